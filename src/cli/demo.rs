@@ -1,0 +1,99 @@
+//! `armlab demo`: a short, honest walkthrough of the kinematics (later: the simulated lab).
+
+use crate::config::arm::load_robot;
+use crate::kin::ik::planar5_pose;
+use crate::kin::numeric::NumericOptions;
+use crate::kin::pose::rotation_angle_between;
+use crate::kin::{EndPoint, FkMethod, Joints};
+use clap::Args;
+
+/// `armlab demo`.
+#[derive(Debug, Args)]
+pub struct DemoArgs {}
+
+fn fmt_q(q: &[f64]) -> String {
+    q.iter()
+        .map(|v| format!("{:7.2}°", v.to_degrees()))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// Runs the walkthrough.
+pub fn run(_: DemoArgs) -> anyhow::Result<i32> {
+    let lite6 = load_robot("lite6")?;
+    println!("== {} — {}", lite6.name(), lite6.description());
+    let zero = Joints::zeros(6);
+    for (label, q) in [
+        ("zero", zero),
+        ("home (Q_DEFAULT)", lite6.pose("home").unwrap_or(zero)),
+    ] {
+        let f = lite6.fk(FkMethod::Dh, &q, EndPoint::Flange)?.pose();
+        let t = lite6.fk(FkMethod::Dh, &q, EndPoint::Tool)?.pose();
+        println!(
+            "{label:>17}: flange ({:.1}, {:.1}, {:.1}) mm rpy ({:.1}, {:.1}, {:.1})°; tool point ({:.1}, {:.1}, {:.1}) mm",
+            f.x,
+            f.y,
+            f.z,
+            f.roll.to_degrees(),
+            f.pitch.to_degrees(),
+            f.yaw.to_degrees(),
+            t.x,
+            t.y,
+            t.z
+        );
+    }
+    let q = [0.4, -0.3, 1.2, 0.5, -0.8, 1.1];
+    let a = lite6.fk(FkMethod::Dh, &q, EndPoint::Flange)?;
+    let b = lite6.fk(FkMethod::Pox, &q, EndPoint::Flange)?;
+    let c = lite6.fk(FkMethod::Mdh, &q, EndPoint::Flange)?;
+    println!(
+        "DH vs PoX vs modified DH at q = [{}]: {:.1e} mm, {:.1e} mm apart",
+        fmt_q(&q),
+        (a.p - b.p).norm(),
+        (a.p - c.p).norm()
+    );
+    let home = lite6.pose("home").unwrap_or(zero);
+    let target = lite6.fk(FkMethod::Pox, &q, EndPoint::Tool)?;
+    let sols = lite6.ik(&target, EndPoint::Tool, &home)?;
+    println!(
+        "closed-form IK of that tool pose: {} solutions (nearest home first)",
+        sols.len()
+    );
+    for s in sols.as_slice() {
+        let back = lite6.fk(FkMethod::Pox, s, EndPoint::Tool)?;
+        println!(
+            "   [{}]  error {:.1e} mm {:.1e} rad",
+            fmt_q(s),
+            (back.p - target.p).norm(),
+            rotation_angle_between(&back.r, &target.r)
+        );
+    }
+    let num = lite6.ik_numeric(&target, EndPoint::Tool, &home, &NumericOptions::default())?;
+    println!("numeric IK from home: [{}]", fmt_q(&num));
+    let far = crate::kin::Pose::from_array([600.0, 0.0, 200.0, std::f64::consts::PI, 0.0, 0.0])
+        .to_frame();
+    if let Err(e) = lite6.ik(&far, EndPoint::Tool, &home) {
+        println!("IK of a tool point at (600, 0, 200): {e}");
+    }
+
+    let rx = load_robot("rx200")?;
+    println!("\n== {} — {}", rx.name(), rx.description());
+    let t = rx
+        .fk(FkMethod::Pox, &Joints::zeros(5), EndPoint::Flange)?
+        .pose();
+    println!("zero: end effector ({:.3}, {:.3}, {:.3}) mm", t.x, t.y, t.z);
+    let target = planar5_pose(250.0, 100.0, 80.0, std::f64::consts::FRAC_PI_2, 0.3);
+    let seed = Joints::zeros(5);
+    let sols = rx.ik(&target, EndPoint::Flange, &seed)?;
+    println!(
+        "IK of (250, 100, 80) mm pointing down, wrist 0.3 rad: {} configurations",
+        sols.len()
+    );
+    for s in sols.as_slice() {
+        println!("   [{}]", fmt_q(s));
+    }
+    println!(
+        "\nTry: armlab fk --robot lite6 0 0 0 0 0 0 --json; armlab sweep --robot lite6 --n 500"
+    );
+    Ok(0)
+}

@@ -1,0 +1,44 @@
+//! The command line: argument shapes (clap) and one function per subcommand.
+
+mod demo;
+mod kincmd;
+
+use clap::{Parser, Subcommand};
+
+/// The armlab command line.
+#[derive(Debug, Parser)]
+#[command(
+    name = "armlab",
+    version,
+    about = "Runtime for a ROB 550 robot-arm lab station (UFACTORY Lite 6 / Interbotix RX200)",
+    long_about = "Runtime for a ROB 550 robot-arm lab station: kinematics, simulator, Lua tasks.\n\
+                  Units are mm and rad everywhere (degrees only where --deg says so)."
+)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Forward kinematics: joint angles to the flange (or tool) pose.
+    Fk(kincmd::FkArgs),
+    /// Inverse kinematics: a pose to every joint solution.
+    Ik(kincmd::IkArgs),
+    /// Compare two FK formulations over random in-limit configurations (lab Tasks 2.2/2.3).
+    Sweep(kincmd::SweepArgs),
+    /// A walkthrough of the kinematics on the Lite 6 and the RX200.
+    Demo(demo::DemoArgs),
+}
+
+/// Runs a parsed command line; returns the process exit code.
+pub fn run(cli: Cli) -> anyhow::Result<i32> {
+    match cli.command {
+        Command::Fk(a) => kincmd::fk(a),
+        Command::Ik(a) => kincmd::ik(a),
+        Command::Sweep(a) => kincmd::sweep(a),
+        Command::Demo(a) => demo::run(a),
+    }
+}

@@ -1,0 +1,322 @@
+//! `config/arm/*.toml`: a robot's kinematics, limits, tool and named poses, validated.
+
+use super::{ConfigError, locate, read_toml};
+use crate::kin::dh::{DhChain, DhConvention, DhRow};
+use crate::kin::model::{JointLimit, RobotModel, Workspace};
+use crate::kin::pose::Frame;
+use crate::kin::pox::{PoxChain, Screw};
+use nalgebra::{Matrix3, Matrix4, Vector3};
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The file's schema. Every table rejects keys it does not know.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArmFile {
+    /// Short name, e.g. "lite6".
+    pub name: String,
+    /// One line for people.
+    #[serde(default)]
+    pub description: String,
+    /// Joint names, base first; their count is the robot's joint count.
+    pub joints: Vec<String>,
+    /// `[min, max]` per joint (rad).
+    pub position_limits: Vec<[f64; 2]>,
+    /// Maximum speed per joint (rad/s).
+    pub speed_limits: Vec<f64>,
+    /// Maximum acceleration per joint (rad/s²).
+    pub accel_limits: Vec<f64>,
+    /// Standard DH table.
+    pub dh: DhTable,
+    /// Modified (Craig) DH table, optional.
+    pub mdh: Option<DhTable>,
+    /// Product of exponentials.
+    pub pox: PoxTable,
+    /// What the arm's firmware reports.
+    #[serde(default)]
+    pub firmware: FirmwareTable,
+    /// The tool (grasp point).
+    pub tool: ToolTable,
+    /// Where the tool point may go (mm).
+    pub workspace: Option<WorkspaceTable>,
+    /// Named joint configurations (rad).
+    #[serde(default)]
+    pub poses: BTreeMap<String, Vec<f64>>,
+}
+
+/// A DH table.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DhTable {
+    /// Rows `[theta_offset, d, alpha, a]` (rad, mm, rad, mm).
+    pub rows: Vec<[f64; 4]>,
+    /// Fixed 4×4 after the last row (mm), row-major; identity when absent.
+    pub end: Option<[[f64; 4]; 4]>,
+}
+
+/// A PoX description.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoxTable {
+    /// End frame at zero, row-major 4×4 (mm).
+    pub m: [[f64; 4]; 4],
+    /// Space-frame screws `[w1, w2, w3, v1, v2, v3]` (v in mm).
+    pub screws: Vec<[f64; 6]>,
+}
+
+/// Firmware facts.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FirmwareTable {
+    /// The convention of the firmware's GET_DH list ("modified" or "standard").
+    pub dh_convention: DhConvention,
+}
+
+impl Default for FirmwareTable {
+    fn default() -> Self {
+        FirmwareTable {
+            dh_convention: DhConvention::Modified,
+        }
+    }
+}
+
+/// The tool.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ToolTable {
+    /// Grasp point in the flange frame (mm).
+    pub offset: [f64; 3],
+}
+
+/// The workspace box the tool point must stay in (mm, world frame).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorkspaceTable {
+    /// `[x, y, z]` lower corner (mm); z is usually 0, the board.
+    pub min: [f64; 3],
+    /// `[x, y, z]` upper corner (mm).
+    pub max: [f64; 3],
+}
+
+/// Loads a robot by name (`config/arm/<name>.toml`) or path.
+pub fn load_robot(name_or_path: &str) -> Result<RobotModel, ConfigError> {
+    let file = locate("arm", name_or_path)?;
+    load_robot_file(&file)
+}
+
+/// Loads and validates a robot file.
+pub fn load_robot_file(file: &Path) -> Result<RobotModel, ConfigError> {
+    let raw: ArmFile = read_toml(file)?;
+    build_model(file, raw)
+}
+
+/// Validates a parsed file and builds the model.
+pub fn build_model(file: &Path, raw: ArmFile) -> Result<RobotModel, ConfigError> {
+    let v = Validator { file };
+    let n = raw.joints.len();
+    if n == 0 || n > crate::kin::MAX_JOINTS {
+        return Err(v.err(
+            "joints",
+            format!(
+                "{n} joints named; a robot has 1 to {} joints",
+                crate::kin::MAX_JOINTS
+            ),
+        ));
+    }
+    v.count("position_limits", raw.position_limits.len(), n)?;
+    v.count("speed_limits", raw.speed_limits.len(), n)?;
+    v.count("accel_limits", raw.accel_limits.len(), n)?;
+    let mut limits = Vec::with_capacity(n);
+    for (i, (&[min, max], (&speed, &accel))) in raw
+        .position_limits
+        .iter()
+        .zip(raw.speed_limits.iter().zip(raw.accel_limits.iter()))
+        .enumerate()
+    {
+        let key = format!("position_limits[{i}]");
+        if !min.is_finite() || !max.is_finite() {
+            return Err(v.err(&key, format!("[{min}, {max}] must be finite numbers (rad)")));
+        }
+        if min > max {
+            return Err(v.err(
+                &key,
+                format!(
+                    "min {min} > max {max} for joint {} ({}): write [min, max] in rad",
+                    i + 1,
+                    raw.joints[i]
+                ),
+            ));
+        }
+        for (what, value, unit) in [
+            ("speed_limits", speed, "rad/s"),
+            ("accel_limits", accel, "rad/s²"),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(v.err(
+                    &format!("{what}[{i}]"),
+                    format!("{value} must be a positive number ({unit})"),
+                ));
+            }
+        }
+        limits.push(JointLimit {
+            min,
+            max,
+            speed,
+            accel,
+        });
+    }
+
+    let dh = v.dh_chain("dh", DhConvention::Standard, &raw.dh, n)?;
+    let mdh = match &raw.mdh {
+        Some(t) => Some(v.dh_chain("mdh", DhConvention::Modified, t, n)?),
+        None => None,
+    };
+
+    v.count("pox.screws", raw.pox.screws.len(), n)?;
+    let mut screws = Vec::with_capacity(n);
+    for (i, s) in raw.pox.screws.iter().enumerate() {
+        screws.push(Screw::new(*s).map_err(|m| v.err(&format!("pox.screws[{i}]"), m))?);
+    }
+    let m = v.rigid("pox.m", &raw.pox.m)?;
+    let pox = PoxChain::new(m, &screws).map_err(|e| v.err("pox.screws", e))?;
+
+    let tool = Frame::translation(raw.tool.offset[0], raw.tool.offset[1], raw.tool.offset[2]);
+    if raw.tool.offset.iter().any(|x| !x.is_finite()) {
+        return Err(v.err(
+            "tool.offset",
+            format!("{:?} must be finite (mm)", raw.tool.offset),
+        ));
+    }
+
+    let workspace = match &raw.workspace {
+        None => None,
+        Some(w) => {
+            for k in 0..3 {
+                if !(w.min[k] <= w.max[k]) {
+                    return Err(v.err(
+                        "workspace",
+                        format!(
+                            "min {:?} must be below max {:?} on every axis (mm)",
+                            w.min, w.max
+                        ),
+                    ));
+                }
+            }
+            Some(Workspace {
+                min: Vector3::from(w.min),
+                max: Vector3::from(w.max),
+            })
+        }
+    };
+
+    let mut poses = BTreeMap::new();
+    for (name, q) in &raw.poses {
+        let key = format!("poses.{name}");
+        v.count(&key, q.len(), n)?;
+        for (i, (&qi, lim)) in q.iter().zip(&limits).enumerate() {
+            if !(qi >= lim.min && qi <= lim.max) {
+                return Err(v.err(
+                    &key,
+                    format!(
+                        "joint {} ({}) = {qi} rad is outside its limits [{}, {}]",
+                        i + 1,
+                        raw.joints[i],
+                        lim.min,
+                        lim.max
+                    ),
+                ));
+            }
+        }
+        poses.insert(name.clone(), q.clone());
+    }
+
+    RobotModel::new(
+        raw.name,
+        raw.description,
+        raw.joints,
+        limits,
+        dh,
+        mdh,
+        pox,
+        raw.firmware.dh_convention,
+        tool,
+        workspace,
+        poses,
+    )
+    .map_err(|e| v.err("pox", e))
+}
+
+/// Helper that knows the file, for messages.
+struct Validator<'a> {
+    file: &'a Path,
+}
+
+impl Validator<'_> {
+    fn err(&self, key: &str, message: String) -> ConfigError {
+        ConfigError::Invalid {
+            file: PathBuf::from(self.file),
+            key: key.to_string(),
+            message,
+        }
+    }
+
+    fn count(&self, key: &str, got: usize, joints: usize) -> Result<(), ConfigError> {
+        if got == joints {
+            Ok(())
+        } else {
+            Err(self.err(
+                key,
+                format!("has {got} entries but `joints` names {joints} joints: give one per joint"),
+            ))
+        }
+    }
+
+    fn dh_chain(
+        &self,
+        key: &str,
+        convention: DhConvention,
+        t: &DhTable,
+        n: usize,
+    ) -> Result<DhChain, ConfigError> {
+        self.count(&format!("{key}.rows"), t.rows.len(), n)?;
+        for (i, r) in t.rows.iter().enumerate() {
+            if r.iter().any(|x| !x.is_finite()) {
+                return Err(self.err(&format!("{key}.rows[{i}]"), format!("{r:?} must be finite")));
+            }
+        }
+        let end = match &t.end {
+            Some(m) => self.rigid(&format!("{key}.end"), m)?,
+            None => Frame::IDENTITY,
+        };
+        let rows: Vec<DhRow> = t.rows.iter().map(|r| DhRow::from_array(*r)).collect();
+        DhChain::new(convention, &rows, end).map_err(|e| self.err(key, e))
+    }
+
+    /// A row-major 4×4 that must be a rigid transform.
+    fn rigid(&self, key: &str, m: &[[f64; 4]; 4]) -> Result<Frame, ConfigError> {
+        let mat = Matrix4::from_fn(|i, j| m[i][j]);
+        if mat.iter().any(|x| !x.is_finite()) {
+            return Err(self.err(key, "entries must be finite".into()));
+        }
+        let last = [m[3][0], m[3][1], m[3][2], m[3][3]];
+        if last != [0.0, 0.0, 0.0, 1.0] {
+            return Err(self.err(
+                key,
+                format!("last row is {last:?}, it must be [0, 0, 0, 1]"),
+            ));
+        }
+        let r: Matrix3<f64> = mat.fixed_view::<3, 3>(0, 0).into_owned();
+        let off = (r.transpose() * r - Matrix3::identity()).abs().max();
+        if off > 1e-9 || r.determinant() < 0.0 {
+            return Err(self.err(
+                key,
+                format!(
+                    "the 3×3 rotation part is not a rotation (|RᵀR − I| = {off:.3e}, det = {:.6}): write an orthonormal, right-handed matrix",
+                    r.determinant()
+                ),
+            ));
+        }
+        Ok(Frame::from_matrix4(&mat))
+    }
+}

@@ -1,0 +1,520 @@
+//! Closed-form inverse kinematics from Paden–Kahan subproblems on the PoX screws.
+//!
+//! Two geometries are recognised from the screws themselves, so a recalibrated config keeps
+//! working as long as its shape holds:
+//! - **spherical wrist 6R** (the Lite 6): axes 1 and 2 intersect, axes 4, 5, 6 meet in one
+//!   point. Up to 8 branches: 2 elbows (subproblem 3) × 2 shoulders (subproblem 2 on axes 1–2)
+//!   × 2 wrists (subproblem 2 on axes 4–5), then axis 6 by subproblem 1.
+//! - **planar 5R** (the RX200): axes 2, 3, 4 parallel and perpendicular to axis 1, axes 4 and 5
+//!   meet. Up to 4 branches: base forward/reverse × elbow up/down. The pose must be one a 5-DOF
+//!   arm can take: [`planar5_pose`] builds it from position, gripper pitch and wrist rotation.
+//!
+//! Every branch is wrapped into the joint limits (continuous joints take the representative
+//! nearest the seed), checked by FK, de-duplicated, and ordered by distance to the seed.
+
+use super::model::{EndPoint, LimitViolation, RobotModel};
+use super::pose::{Frame, Pose, rotation_angle_between};
+use super::pox::PoxChain;
+use super::subproblems::{Angles, REACH_SLACK, rotate_onto, to_distance, two_axes};
+use super::{Joints, JointsError, MAX_JOINTS};
+use nalgebra::Vector3;
+use std::f64::consts::TAU;
+
+/// The most branches any supported geometry has.
+pub const MAX_SOLUTIONS: usize = 8;
+
+/// How far (rad) a solution may sit past a limit and still be clamped onto it: rounding, not motion.
+pub const LIMIT_SLACK: f64 = 1e-9;
+
+/// A returned solution must reproduce the target within this (mm)...
+pub const VERIFY_POSITION_MM: f64 = 1e-6;
+/// ...and this (rad).
+pub const VERIFY_ROTATION_RAD: f64 = 1e-9;
+
+/// Which closed form the geometry admits.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum IkStructure {
+    /// 6R, axes 1–2 intersect at `shoulder`, axes 4–5–6 meet at `wrist` (mm, zero pose).
+    SphericalWrist {
+        /// Intersection of axes 1 and 2 (mm).
+        shoulder: Vector3<f64>,
+        /// Wrist centre (mm).
+        wrist: Vector3<f64>,
+    },
+    /// 5R, axes 2–4 parallel and perpendicular to axis 1, axes 4–5 meet at `wrist` (mm).
+    Planar5 {
+        /// Intersection of axes 4 and 5 (mm).
+        wrist: Vector3<f64>,
+    },
+    /// Only numeric IK.
+    None,
+}
+
+/// Why IK found no solution.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum IkError {
+    /// The target is farther than (or closer than) the arm can reach.
+    #[error(
+        "out of reach: the wrist centre would be {distance:.2} mm from the shoulder, the arm reaches {min:.2} to {max:.2} mm"
+    )]
+    OutOfReach {
+        /// Distance asked for (mm).
+        distance: f64,
+        /// Closest reachable (mm).
+        min: f64,
+        /// Farthest reachable (mm).
+        max: f64,
+    },
+    /// Every branch needs a joint outside its limits; the first branch's violation is shown.
+    #[error("no solution within the joint limits: {0}")]
+    JointLimits(LimitViolation),
+    /// A singular target the solver cannot resolve.
+    #[error("singular target: {0}")]
+    Singular(String),
+    /// The orientation cannot be taken by this arm (5-DOF arms).
+    #[error("orientation not reachable: {0}")]
+    Orientation(String),
+    /// Numeric IK stopped short.
+    #[error(
+        "did not converge after {iterations} iterations from {starts} starts: position error {position_mm:.4} mm, orientation error {rotation_deg:.4}°"
+    )]
+    NotConverged {
+        /// Iterations used in all.
+        iterations: usize,
+        /// Start configurations tried.
+        starts: usize,
+        /// Best remaining position error (mm).
+        position_mm: f64,
+        /// Best remaining orientation error (deg).
+        rotation_deg: f64,
+    },
+    /// The target has NaN or infinite entries.
+    #[error("the target pose is not finite: {0}")]
+    BadTarget(String),
+    /// This robot's geometry has no closed form; use numeric IK.
+    #[error("no closed-form IK for this geometry ({0}); use the numeric solver")]
+    NoClosedForm(String),
+    /// Seed of the wrong length.
+    #[error("seed: {0}")]
+    Seed(#[from] JointsError),
+}
+
+/// Up to [`MAX_SOLUTIONS`] joint vectors, inline.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct IkSolutions {
+    n: usize,
+    sols: [Joints; MAX_SOLUTIONS],
+}
+
+impl IkSolutions {
+    /// One solution.
+    pub fn single(q: Joints) -> IkSolutions {
+        let mut s = IkSolutions::default();
+        s.sols[0] = q;
+        s.n = 1;
+        s
+    }
+
+    /// The solutions, nearest the seed first.
+    pub fn as_slice(&self) -> &[Joints] {
+        &self.sols[..self.n]
+    }
+
+    /// Number of solutions.
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    /// True when empty (never returned by the solvers: they return an error instead).
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// The solution nearest the seed.
+    pub fn best(&self) -> Option<&Joints> {
+        self.as_slice().first()
+    }
+
+    fn push(&mut self, q: Joints) {
+        if self.n < MAX_SOLUTIONS {
+            self.sols[self.n] = q;
+            self.n += 1;
+        }
+    }
+}
+
+/// Distance between two lines (point, unit direction) and, when not parallel, the midpoint of
+/// their closest approach.
+fn lines_meet(
+    p1: &Vector3<f64>,
+    w1: &Vector3<f64>,
+    p2: &Vector3<f64>,
+    w2: &Vector3<f64>,
+) -> Option<(f64, Vector3<f64>)> {
+    let n = w1.cross(w2);
+    let nn = n.norm_squared();
+    if nn < 1e-12 {
+        return None;
+    }
+    let d = p2 - p1;
+    let t1 = d.cross(w2).dot(&n) / nn;
+    let t2 = d.cross(w1).dot(&n) / nn;
+    let c1 = p1 + w1 * t1;
+    let c2 = p2 + w2 * t2;
+    Some(((c1 - c2).norm(), 0.5 * (c1 + c2)))
+}
+
+/// Lines closer than this (mm) count as intersecting.
+const MEET_MM: f64 = 1e-7;
+
+impl IkStructure {
+    /// Recognises the geometry from the screws at the zero pose.
+    pub fn detect(pox: &PoxChain) -> IkStructure {
+        let s = pox.screws();
+        let axis = |i: usize| (s[i].point(), s[i].w);
+        match s.len() {
+            6 => {
+                let (p1, w1) = axis(0);
+                let (p2, w2) = axis(1);
+                let (p4, w4) = axis(3);
+                let (p5, w5) = axis(4);
+                let (p6, w6) = axis(5);
+                let Some((d12, shoulder)) = lines_meet(&p1, &w1, &p2, &w2) else {
+                    return IkStructure::None;
+                };
+                let Some((d45, wrist)) = lines_meet(&p4, &w4, &p5, &w5) else {
+                    return IkStructure::None;
+                };
+                // Axis 6 must pass through the 4–5 intersection.
+                let off6 = (wrist - p6).cross(&w6).norm();
+                if d12 < MEET_MM && d45 < MEET_MM && off6 < MEET_MM {
+                    IkStructure::SphericalWrist { shoulder, wrist }
+                } else {
+                    IkStructure::None
+                }
+            }
+            5 => {
+                let (_, w1) = axis(0);
+                let (_, w2) = axis(1);
+                let (_, w3) = axis(2);
+                let (p4, w4) = axis(3);
+                let (p5, w5) = axis(4);
+                let parallel = w2.cross(&w3).norm() < 1e-9 && w2.cross(&w4).norm() < 1e-9;
+                let perpendicular = w1.dot(&w2).abs() < 1e-9;
+                match lines_meet(&p4, &w4, &p5, &w5) {
+                    Some((d45, wrist)) if parallel && perpendicular && d45 < MEET_MM => {
+                        IkStructure::Planar5 { wrist }
+                    }
+                    _ => IkStructure::None,
+                }
+            }
+            _ => IkStructure::None,
+        }
+    }
+}
+
+/// The full pose a 5-DOF planar arm takes for a tool position (mm), gripper pitch (rad,
+/// positive pointing down, π/2 straight down) and wrist rotation about the approach axis (rad):
+/// yaw is set by the position, `atan2(y, x)`.
+pub fn planar5_pose(x: f64, y: f64, z: f64, pitch: f64, wrist_rotate: f64) -> Frame {
+    let yaw = if x == 0.0 && y == 0.0 {
+        0.0
+    } else {
+        y.atan2(x)
+    };
+    Pose {
+        x,
+        y,
+        z,
+        roll: wrist_rotate,
+        pitch,
+        yaw,
+    }
+    .to_frame()
+}
+
+/// An out-of-reach error when the geometry gives a reach range and the flange target's wrist
+/// centre lies outside it (spherical-wrist arms); `None` otherwise.
+pub fn reach_error(model: &RobotModel, flange: &Frame) -> Option<IkError> {
+    let IkStructure::SphericalWrist { shoulder, wrist } = *model.ik_structure() else {
+        return None;
+    };
+    let s = &model.pox().screws()[2];
+    let pw = flange.mul(&model.pox().m().inverse()).apply(&wrist);
+    let distance = (pw - shoulder).norm();
+    let (min, max) = reach_range(&s.w, &s.point(), &wrist, &shoulder);
+    let slack = REACH_SLACK * (max + 1.0);
+    if distance > max + slack || distance < min - slack {
+        Some(IkError::OutOfReach { distance, min, max })
+    } else {
+        None
+    }
+}
+
+/// All closed-form solutions for `target` at `at`, nearest `seed` first.
+pub fn solve(
+    model: &RobotModel,
+    target: &Frame,
+    at: EndPoint,
+    seed: &[f64],
+) -> Result<IkSolutions, IkError> {
+    JointsError::check(seed, model.joints())?;
+    if target
+        .r
+        .iter()
+        .chain(target.p.iter())
+        .any(|x| !x.is_finite())
+    {
+        return Err(IkError::BadTarget(format!("{:?}", target.p)));
+    }
+    let flange = model.flange_for(target, at);
+    let mut raw = [[0.0; MAX_JOINTS]; MAX_SOLUTIONS];
+    let count = match *model.ik_structure() {
+        IkStructure::SphericalWrist { shoulder, wrist } => {
+            spherical_wrist(model.pox(), &flange, &shoulder, &wrist, &mut raw)?
+        }
+        IkStructure::Planar5 { wrist } => planar5(model.pox(), &flange, &wrist, &mut raw)?,
+        IkStructure::None => {
+            return Err(IkError::NoClosedForm(format!(
+                "{}: the axes do not form a spherical-wrist 6R or planar 5R arm",
+                model.name()
+            )));
+        }
+    };
+    finish(model, &flange, &raw[..count], seed)
+}
+
+/// Wraps, filters by limits, verifies, de-duplicates and orders raw branches.
+fn finish(
+    model: &RobotModel,
+    flange: &Frame,
+    raw: &[[f64; MAX_JOINTS]],
+    seed: &[f64],
+) -> Result<IkSolutions, IkError> {
+    let n = model.joints();
+    let mut out = IkSolutions::default();
+    let mut first_violation = None;
+    let mut failed_verification = None;
+    for branch in raw {
+        let q = match wrap_into_limits(model, &branch[..n], seed) {
+            Ok(q) => q,
+            Err(v) => {
+                first_violation.get_or_insert(v);
+                continue;
+            }
+        };
+        let got = model.pox().fk_unchecked(&q);
+        let dp = (got.p - flange.p).norm();
+        let dr = rotation_angle_between(&got.r, &flange.r);
+        let scale = 1.0 + flange.p.norm() * 1e-3;
+        if !(dp <= VERIFY_POSITION_MM * scale && dr <= VERIFY_ROTATION_RAD) {
+            failed_verification.get_or_insert((dp, dr));
+            continue;
+        }
+        let duplicate = out
+            .as_slice()
+            .iter()
+            .any(|s| s.iter().zip(q.iter()).all(|(a, b)| (a - b).abs() < 1e-9));
+        if !duplicate {
+            out.push(q);
+        }
+    }
+    if out.is_empty() {
+        if let Some(v) = first_violation {
+            return Err(IkError::JointLimits(v));
+        }
+        if let Some((dp, dr)) = failed_verification {
+            return Err(IkError::Orientation(format!(
+                "the nearest configuration misses it by {dp:.3} mm and {:.3}° (a {}-joint arm cannot take every orientation)",
+                dr.to_degrees(),
+                n
+            )));
+        }
+        return Err(IkError::Singular("no branch produced a solution".into()));
+    }
+    let dist = |q: &Joints| -> f64 { q.iter().zip(seed).map(|(a, b)| (a - b) * (a - b)).sum() };
+    let sols = &mut out.sols[..out.n];
+    sols.sort_by(|a, b| dist(a).total_cmp(&dist(b)));
+    Ok(out)
+}
+
+/// Moves each angle by whole turns into its limits (the turn nearest the seed when several
+/// fit), clamping rounding-size overshoots; fails with the first joint that cannot fit.
+pub fn wrap_into_limits(
+    model: &RobotModel,
+    q: &[f64],
+    seed: &[f64],
+) -> Result<Joints, LimitViolation> {
+    let mut out = Joints::zeros(q.len());
+    for (i, ((&v, lim), &s)) in q.iter().zip(model.limits()).zip(seed).enumerate() {
+        let kmin = ((lim.min - LIMIT_SLACK - v) / TAU).ceil();
+        let kmax = ((lim.max + LIMIT_SLACK - v) / TAU).floor();
+        if kmin > kmax {
+            return Err(model.violation(i, super::pose::wrap_pi(v)));
+        }
+        let k = ((s - v) / TAU).round().clamp(kmin, kmax);
+        out.as_mut_slice()[i] = (v + k * TAU).clamp(lim.min, lim.max);
+    }
+    Ok(out)
+}
+
+/// The reachable range of distances from `q` for points on the circle swept by `p` about
+/// axis (`w`, `r`), for the out-of-reach message.
+fn reach_range(
+    w: &Vector3<f64>,
+    r: &Vector3<f64>,
+    p: &Vector3<f64>,
+    q: &Vector3<f64>,
+) -> (f64, f64) {
+    let u = p - r;
+    let v = q - r;
+    let nu = (u - w * w.dot(&u)).norm();
+    let nv = (v - w * w.dot(&v)).norm();
+    let axial = w.dot(&(p - q));
+    ((nu - nv).hypot(axial), (nu + nv).hypot(axial))
+}
+
+fn unit_perpendicular(w: &Vector3<f64>) -> Vector3<f64> {
+    let helper = if w.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    w.cross(&helper).normalize()
+}
+
+/// Lever length (mm) for the auxiliary points that subproblems 1 and 2 rotate.
+const LEVER_MM: f64 = 100.0;
+
+fn spherical_wrist(
+    pox: &PoxChain,
+    flange: &Frame,
+    shoulder: &Vector3<f64>,
+    wrist: &Vector3<f64>,
+    out: &mut [[f64; MAX_JOINTS]; MAX_SOLUTIONS],
+) -> Result<usize, IkError> {
+    let s = pox.screws();
+    let (w1, w2, w3, w4, w5, w6) = (s[0].w, s[1].w, s[2].w, s[3].w, s[4].w, s[5].w);
+    let p3 = s[2].point();
+    // e1…e6 = G; the wrist centre is fixed by e4, e5, e6.
+    let g = flange.mul(&pox.m().inverse());
+    let pw = g.apply(wrist);
+    let delta = (pw - shoulder).norm();
+    let elbows = to_distance(&w3, &p3, wrist, shoulder, delta);
+    if let Angles::None(_) = elbows {
+        let (min, max) = reach_range(&w3, &p3, wrist, shoulder);
+        return Err(IkError::OutOfReach {
+            distance: delta,
+            min,
+            max,
+        });
+    }
+    let p6 = wrist + w6 * LEVER_MM;
+    let p_perp = wrist + unit_perpendicular(&w6) * LEVER_MM;
+    let mut count = 0;
+    for th3 in elbows.iter() {
+        let e3 = pox.exp(2, th3);
+        let p_elbow = e3.apply(wrist);
+        let Ok((shoulders, ns)) = two_axes(&w1, &w2, shoulder, &p_elbow, &pw) else {
+            continue;
+        };
+        for &(th1, th2) in &shoulders[..ns] {
+            let e123 = pox.exp(0, th1).mul(&pox.exp(1, th2)).mul(&e3);
+            let h = e123.inverse().mul(&g); // = e4 e5 e6
+            let Ok((wrists, nw)) = two_axes(&w4, &w5, wrist, &p6, &h.apply(&p6)) else {
+                continue;
+            };
+            for &(th4, th5) in &wrists[..nw] {
+                let e45 = pox.exp(3, th4).mul(&pox.exp(4, th5));
+                let rest = e45.inverse().mul(&h); // = e6
+                let th6 = rotate_onto(&w6, wrist, &p_perp, &rest.apply(&p_perp));
+                if count < MAX_SOLUTIONS {
+                    out[count][..6].copy_from_slice(&[th1, th2, th3, th4, th5, th6]);
+                    count += 1;
+                }
+            }
+        }
+    }
+    if count == 0 {
+        return Err(IkError::Singular(
+            "the shoulder or wrist subproblem has no solution although the elbow reaches".into(),
+        ));
+    }
+    Ok(count)
+}
+
+fn planar5(
+    pox: &PoxChain,
+    flange: &Frame,
+    wrist: &Vector3<f64>,
+    out: &mut [[f64; MAX_JOINTS]; MAX_SOLUTIONS],
+) -> Result<usize, IkError> {
+    let s = pox.screws();
+    let (w1, w2, w3, w4, w5) = (s[0].w, s[1].w, s[2].w, s[3].w, s[4].w);
+    let (r1, r2, r3) = (s[0].point(), s[1].point(), s[2].point());
+    let g = flange.mul(&pox.m().inverse());
+    let pw = g.apply(wrist);
+    // Base angle: joints 2–4 keep a point's component along w2, so e1⁻¹·pw must share the
+    // wrist's: A cos θ1 + B sin θ1 + C = 0.
+    let u = pw - r1;
+    let a = w2.dot(&u);
+    let b = w1.cross(&w2).dot(&u);
+    let c = w2.dot(&(r1 - wrist));
+    let rho = a.hypot(b);
+    if rho < 1e-9 * (1.0 + u.norm()) {
+        return Err(IkError::Singular(
+            "the wrist point is on the base axis, so the base angle is undetermined".into(),
+        ));
+    }
+    let ratio = -c / rho;
+    if ratio.abs() > 1.0 + REACH_SLACK {
+        return Err(IkError::OutOfReach {
+            distance: rho,
+            min: c.abs(),
+            max: f64::INFINITY,
+        });
+    }
+    let phi = b.atan2(a);
+    let spread = ratio.clamp(-1.0, 1.0).acos();
+    let bases: &[f64] = if spread == 0.0 {
+        &[0.0]
+    } else {
+        &[spread, -spread]
+    };
+    let p_on5 = wrist + w5 * LEVER_MM;
+    let p_on4 = wrist + w4 * LEVER_MM;
+    let mut count = 0;
+    let mut reach_miss = None;
+    for &sp in bases {
+        let th1 = phi + sp;
+        let h1 = pox.exp(0, th1).inverse().mul(&g); // = e2 e3 e4 e5
+        let p_target = h1.apply(wrist);
+        let delta = (p_target - r2).norm();
+        let elbows = to_distance(&w3, &r3, wrist, &r2, delta);
+        if let Angles::None(_) = elbows {
+            let (min, max) = reach_range(&w3, &r3, wrist, &r2);
+            reach_miss.get_or_insert(IkError::OutOfReach {
+                distance: delta,
+                min,
+                max,
+            });
+            continue;
+        }
+        for th3 in elbows.iter() {
+            let e3 = pox.exp(2, th3);
+            let th2 = rotate_onto(&w2, &r2, &e3.apply(wrist), &p_target);
+            let h4 = pox.exp(1, th2).mul(&e3).inverse().mul(&h1); // = e4 e5
+            let th4 = rotate_onto(&w4, wrist, &p_on5, &h4.apply(&p_on5));
+            let h5 = pox.exp(3, th4).inverse().mul(&h4); // = e5
+            let th5 = rotate_onto(&w5, wrist, &p_on4, &h5.apply(&p_on4));
+            if count < MAX_SOLUTIONS {
+                out[count][..5].copy_from_slice(&[th1, th2, th3, th4, th5]);
+                count += 1;
+            }
+        }
+    }
+    if count == 0 {
+        return Err(reach_miss.unwrap_or_else(|| IkError::Singular("no branch reaches".into())));
+    }
+    Ok(count)
+}

@@ -1,0 +1,314 @@
+//! A robot as the rest of armlab sees it: chains (DH, modified DH, PoX), joint limits, the tool
+//! point, named poses, and which closed-form IK its geometry admits. Built from a config file
+//! by `config::arm`; nothing here does I/O.
+
+use super::dh::{DhChain, DhConvention};
+use super::ik::{self, IkError, IkSolutions, IkStructure};
+use super::numeric::{self, NumericOptions};
+use super::pose::Frame;
+use super::{Joints, JointsError};
+use nalgebra::Vector3;
+use std::collections::BTreeMap;
+
+/// One joint's limits.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointLimit {
+    /// Lowest angle (rad).
+    pub min: f64,
+    /// Highest angle (rad).
+    pub max: f64,
+    /// Highest speed (rad/s).
+    pub speed: f64,
+    /// Highest acceleration (rad/s²).
+    pub accel: f64,
+}
+
+impl JointLimit {
+    /// True if the range spans at least a full turn, so any angle has a representative in it.
+    pub fn is_continuous(&self) -> bool {
+        self.max - self.min >= std::f64::consts::TAU - 1e-12
+    }
+}
+
+/// The box the tool point must stay inside (mm, world frame).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Workspace {
+    /// Lower corner (mm).
+    pub min: Vector3<f64>,
+    /// Upper corner (mm).
+    pub max: Vector3<f64>,
+}
+
+/// Which formulation computes FK.
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum FkMethod {
+    /// Standard DH.
+    Dh,
+    /// Modified (Craig) DH.
+    Mdh,
+    /// Product of exponentials.
+    Pox,
+}
+
+/// Which point of the end effector a pose refers to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EndPoint {
+    /// The flange (the last joint's frame).
+    Flange,
+    /// The tool point (the gripper's grasp point).
+    Tool,
+}
+
+/// A joint outside its range.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error(
+    "joint {joint} ({name}) = {value:.6} rad ({deg:.2}°) is outside its limits [{min:.6}, {max:.6}] rad"
+)]
+pub struct LimitViolation {
+    /// 1-based joint number.
+    pub joint: usize,
+    /// The joint's name.
+    pub name: String,
+    /// The angle (rad).
+    pub value: f64,
+    /// The same in degrees, for people.
+    pub deg: f64,
+    /// Lower limit (rad).
+    pub min: f64,
+    /// Upper limit (rad).
+    pub max: f64,
+}
+
+/// A robot's kinematic model.
+#[derive(Clone, Debug)]
+pub struct RobotModel {
+    name: String,
+    description: String,
+    joint_names: Vec<String>,
+    limits: Vec<JointLimit>,
+    dh: DhChain,
+    mdh: DhChain,
+    pox: super::pox::PoxChain,
+    firmware_dh: DhConvention,
+    tool: Frame,
+    tool_inv: Frame,
+    workspace: Option<Workspace>,
+    poses: BTreeMap<String, Vec<f64>>,
+    structure: IkStructure,
+}
+
+impl RobotModel {
+    /// Assembles a model; the chains must all have `joint_names.len()` joints. When no modified
+    /// table is given it is derived exactly from the standard one.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        name: String,
+        description: String,
+        joint_names: Vec<String>,
+        limits: Vec<JointLimit>,
+        dh: DhChain,
+        mdh: Option<DhChain>,
+        pox: super::pox::PoxChain,
+        firmware_dh: DhConvention,
+        tool: Frame,
+        workspace: Option<Workspace>,
+        poses: BTreeMap<String, Vec<f64>>,
+    ) -> Result<RobotModel, String> {
+        let n = joint_names.len();
+        let mdh = mdh.unwrap_or_else(|| dh.to_modified());
+        for (what, got) in [
+            ("limits", limits.len()),
+            ("dh", dh.joints()),
+            ("mdh", mdh.joints()),
+            ("pox", pox.joints()),
+        ] {
+            if got != n {
+                return Err(format!("{what} has {got} joints, the robot has {n}"));
+            }
+        }
+        let structure = IkStructure::detect(&pox);
+        Ok(RobotModel {
+            name,
+            description,
+            joint_names,
+            limits,
+            dh,
+            mdh,
+            pox,
+            firmware_dh,
+            tool,
+            tool_inv: tool.inverse(),
+            workspace,
+            poses,
+            structure,
+        })
+    }
+
+    /// Short name ("lite6").
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// One line for people.
+    pub fn description(&self) -> &str {
+        &self.description
+    }
+
+    /// Number of joints.
+    pub fn joints(&self) -> usize {
+        self.joint_names.len()
+    }
+
+    /// Joint names, base first.
+    pub fn joint_names(&self) -> &[String] {
+        &self.joint_names
+    }
+
+    /// Per-joint limits.
+    pub fn limits(&self) -> &[JointLimit] {
+        &self.limits
+    }
+
+    /// The standard DH chain.
+    pub fn dh(&self) -> &DhChain {
+        &self.dh
+    }
+
+    /// The modified DH chain.
+    pub fn mdh(&self) -> &DhChain {
+        &self.mdh
+    }
+
+    /// The PoX chain.
+    pub fn pox(&self) -> &super::pox::PoxChain {
+        &self.pox
+    }
+
+    /// The convention of the firmware's GET_DH list.
+    pub fn firmware_dh_convention(&self) -> DhConvention {
+        self.firmware_dh
+    }
+
+    /// The firmware's 28-float DH list for this robot, in its firmware convention.
+    pub fn firmware_dh_list(&self) -> [f64; 4 * super::MAX_JOINTS] {
+        match self.firmware_dh {
+            DhConvention::Modified => self.mdh.to_flat(),
+            DhConvention::Standard => self.dh.to_flat(),
+        }
+    }
+
+    /// The tool point in the flange frame.
+    pub fn tool(&self) -> &Frame {
+        &self.tool
+    }
+
+    /// The workspace box, if configured.
+    pub fn workspace(&self) -> Option<&Workspace> {
+        self.workspace.as_ref()
+    }
+
+    /// Named poses (rad).
+    pub fn poses(&self) -> &BTreeMap<String, Vec<f64>> {
+        &self.poses
+    }
+
+    /// A named pose (rad).
+    pub fn pose(&self, name: &str) -> Option<Joints> {
+        self.poses
+            .get(name)
+            .and_then(|q| Joints::from_slice(q).ok())
+    }
+
+    /// The closed-form IK this geometry admits.
+    pub fn ik_structure(&self) -> &IkStructure {
+        &self.structure
+    }
+
+    /// FK by the given method, at the flange or the tool point (mm).
+    pub fn fk(&self, method: FkMethod, q: &[f64], at: EndPoint) -> Result<Frame, JointsError> {
+        let flange = match method {
+            FkMethod::Dh => self.dh.fk(q)?,
+            FkMethod::Mdh => self.mdh.fk(q)?,
+            FkMethod::Pox => self.pox.fk(q)?,
+        };
+        Ok(self.at(flange, at))
+    }
+
+    /// A flange frame moved to `at`.
+    #[inline]
+    pub fn at(&self, flange: Frame, at: EndPoint) -> Frame {
+        match at {
+            EndPoint::Flange => flange,
+            EndPoint::Tool => flange.mul(&self.tool),
+        }
+    }
+
+    /// The flange frame that puts `at` on `target`.
+    #[inline]
+    pub fn flange_for(&self, target: &Frame, at: EndPoint) -> Frame {
+        match at {
+            EndPoint::Flange => *target,
+            EndPoint::Tool => target.mul(&self.tool_inv),
+        }
+    }
+
+    /// `Ok` if every joint is within its limits (with `slack` rad to spare for rounding).
+    pub fn check_limits(&self, q: &[f64], slack: f64) -> Result<(), LimitViolation> {
+        for (i, (&v, lim)) in q.iter().zip(&self.limits).enumerate() {
+            if !(v >= lim.min - slack && v <= lim.max + slack) {
+                return Err(self.violation(i, v));
+            }
+        }
+        Ok(())
+    }
+
+    /// The violation record for joint `i` (0-based) at `value`.
+    pub fn violation(&self, i: usize, value: f64) -> LimitViolation {
+        let lim = self.limits[i];
+        LimitViolation {
+            joint: i + 1,
+            name: self.joint_names[i].clone(),
+            value,
+            deg: value.to_degrees(),
+            min: lim.min,
+            max: lim.max,
+        }
+    }
+
+    /// Every closed-form solution for `target` at `at`, wrapped into the limits and ordered by
+    /// distance to `seed` (rad). See [`ik::solve`].
+    pub fn ik(&self, target: &Frame, at: EndPoint, seed: &[f64]) -> Result<IkSolutions, IkError> {
+        ik::solve(self, target, at, seed)
+    }
+
+    /// Numeric IK from `seed` (damped least squares, joint limits). See [`numeric::solve`].
+    pub fn ik_numeric(
+        &self,
+        target: &Frame,
+        at: EndPoint,
+        seed: &[f64],
+        options: &NumericOptions,
+    ) -> Result<Joints, IkError> {
+        numeric::solve(self, target, at, seed, options)
+    }
+
+    /// Closed form where the geometry admits it, numeric otherwise: the solutions ordered by
+    /// distance to `seed`.
+    pub fn ik_any(
+        &self,
+        target: &Frame,
+        at: EndPoint,
+        seed: &[f64],
+    ) -> Result<IkSolutions, IkError> {
+        match self.structure {
+            IkStructure::None => {
+                let q = self.ik_numeric(target, at, seed, &NumericOptions::default())?;
+                Ok(IkSolutions::single(q))
+            }
+            _ => self.ik(target, at, seed),
+        }
+    }
+}

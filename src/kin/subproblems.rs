@@ -1,0 +1,182 @@
+//! Paden–Kahan subproblems: the closed-form pieces the analytic IK is built from.
+//!
+//! Each rotates points about axes given as a unit direction `w` and a point `r` on the axis
+//! (mm); angles are rad. Where rounding makes an exactly reachable target look a hair out of
+//! reach (full stretch, tangent circles), the solvers clamp within [`REACH_SLACK`] rather than
+//! losing the solution, and report the shortfall otherwise.
+
+use nalgebra::Vector3;
+
+/// Relative slack (of the lengths involved) inside which a target counts as reachable.
+pub const REACH_SLACK: f64 = 1e-10;
+
+/// Up to two angles.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Angles {
+    /// No solution; the value says by how much (mm) the target is missed.
+    None(f64),
+    /// One solution (a double root or a degenerate case).
+    One(f64),
+    /// Two solutions.
+    Two(f64, f64),
+}
+
+impl Angles {
+    /// The solutions as a small array slice-like iterator.
+    pub fn iter(&self) -> impl Iterator<Item = f64> {
+        let (a, b, n) = match *self {
+            Angles::None(_) => (0.0, 0.0, 0),
+            Angles::One(a) => (a, 0.0, 1),
+            Angles::Two(a, b) => (a, b, 2),
+        };
+        [a, b].into_iter().take(n)
+    }
+}
+
+/// Subproblem 1: the angle θ that rotates `p` about (`w`, `r`) onto `q`.
+///
+/// When `p` lies on the axis any θ works and 0 is returned (the caller's singular case).
+#[inline]
+pub fn rotate_onto(w: &Vector3<f64>, r: &Vector3<f64>, p: &Vector3<f64>, q: &Vector3<f64>) -> f64 {
+    let u = p - r;
+    let v = q - r;
+    let up = u - w * w.dot(&u);
+    let vp = v - w * w.dot(&v);
+    w.dot(&up.cross(&vp)).atan2(up.dot(&vp))
+}
+
+/// Subproblem 2: angles `(θ1, θ2)` with `e^{w1 θ1} e^{w2 θ2} p = q` for two axes that
+/// intersect at `r`. Returns up to two pairs.
+pub fn two_axes(
+    w1: &Vector3<f64>,
+    w2: &Vector3<f64>,
+    r: &Vector3<f64>,
+    p: &Vector3<f64>,
+    q: &Vector3<f64>,
+) -> Result<([(f64, f64); 2], usize), f64> {
+    let u = p - r;
+    let v = q - r;
+    let c12 = w1.dot(w2);
+    let cross = w1.cross(w2);
+    let denom = cross.norm_squared(); // = 1 − c12²
+    let alpha = (c12 * w2.dot(&u) - w1.dot(&v)) / (c12 * c12 - 1.0);
+    let beta = (c12 * w1.dot(&v) - w2.dot(&u)) / (c12 * c12 - 1.0);
+    let base = u.norm_squared() - alpha * alpha - beta * beta - 2.0 * alpha * beta * c12;
+    let gamma2 = base / denom;
+    let scale = u.norm_squared().max(v.norm_squared()).max(1.0);
+    if gamma2 < -REACH_SLACK * scale {
+        return Err((-gamma2).sqrt());
+    }
+    let gamma = gamma2.max(0.0).sqrt();
+    let mut out = [(0.0, 0.0); 2];
+    let signs: &[f64] = if gamma == 0.0 { &[1.0] } else { &[1.0, -1.0] };
+    for (k, s) in signs.iter().enumerate() {
+        let z = alpha * w1 + beta * w2 + s * gamma * cross;
+        let c = r + z;
+        let theta2 = rotate_onto(w2, r, p, &c);
+        let theta1 = rotate_onto(w1, r, &c, q);
+        out[k] = (theta1, theta2);
+    }
+    Ok((out, signs.len()))
+}
+
+/// Subproblem 3: angles θ with `|e^{wθ} p − q| = delta` for an axis (`w`, `r`).
+pub fn to_distance(
+    w: &Vector3<f64>,
+    r: &Vector3<f64>,
+    p: &Vector3<f64>,
+    q: &Vector3<f64>,
+    delta: f64,
+) -> Angles {
+    let u = p - r;
+    let v = q - r;
+    let up = u - w * w.dot(&u);
+    let vp = v - w * w.dot(&v);
+    let axial = w.dot(&(p - q));
+    let dp2 = delta * delta - axial * axial;
+    let (nu, nv) = (up.norm(), vp.norm());
+    let theta0 = w.dot(&up.cross(&vp)).atan2(up.dot(&vp));
+    let denom = 2.0 * nu * nv;
+    let scale = (nu + nv).max(delta).max(1.0);
+    if denom <= REACH_SLACK * scale * scale {
+        // Degenerate: p or q on the axis, the distance does not depend on θ.
+        return if (nu * nu + nv * nv - dp2).abs() <= REACH_SLACK * scale * scale {
+            Angles::One(0.0)
+        } else {
+            Angles::None((dp2.max(0.0).sqrt() - (nu + nv)).abs())
+        };
+    }
+    let cos_phi = (nu * nu + nv * nv - dp2) / denom;
+    if cos_phi > 1.0 + REACH_SLACK * scale {
+        // Closer than the circle allows.
+        return Angles::None((nu - nv).abs() - dp2.max(0.0).sqrt());
+    }
+    if cos_phi < -1.0 - REACH_SLACK * scale {
+        return Angles::None(dp2.max(0.0).sqrt() - (nu + nv));
+    }
+    let phi = cos_phi.clamp(-1.0, 1.0).acos();
+    if phi == 0.0 {
+        Angles::One(theta0)
+    } else {
+        Angles::Two(theta0 + phi, theta0 - phi)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kin::pose::axis_angle;
+
+    fn rot(w: &Vector3<f64>, r: &Vector3<f64>, theta: f64, p: &Vector3<f64>) -> Vector3<f64> {
+        axis_angle(w, theta) * (p - r) + r
+    }
+
+    #[test]
+    fn subproblem1_recovers_angle() {
+        let w = Vector3::new(1.0, 1.0, 0.0).normalize();
+        let r = Vector3::new(3.0, -2.0, 1.0);
+        let p = Vector3::new(10.0, 4.0, -7.0);
+        for &t in &[-3.0, -1.0, 0.0, 0.5, 2.9] {
+            let q = rot(&w, &r, t, &p);
+            assert!((rotate_onto(&w, &r, &p, &q) - t).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn subproblem2_both_solutions_reproduce() {
+        let w1 = Vector3::z();
+        let w2 = Vector3::new(0.0, 1.0, 0.0);
+        let r = Vector3::new(0.0, 0.0, 100.0);
+        let p = Vector3::new(50.0, 20.0, 160.0);
+        let q = rot(&w1, &r, 0.7, &rot(&w2, &r, -0.4, &p));
+        let (sols, n) = two_axes(&w1, &w2, &r, &p, &q).unwrap();
+        assert_eq!(n, 2);
+        let mut found = false;
+        for &(t1, t2) in &sols[..n] {
+            let got = rot(&w1, &r, t1, &rot(&w2, &r, t2, &p));
+            assert!((got - q).norm() < 1e-10);
+            found |= (t1 - 0.7).abs() < 1e-10 && (t2 + 0.4).abs() < 1e-10;
+        }
+        assert!(found);
+    }
+
+    #[test]
+    fn subproblem3_distances_and_misses() {
+        let w = Vector3::y();
+        let r = Vector3::zeros();
+        let p = Vector3::new(100.0, 0.0, 0.0);
+        let q = Vector3::new(0.0, 0.0, 50.0);
+        let target = rot(&w, &r, 1.1, &p);
+        let d = (target - q).norm();
+        let sols = to_distance(&w, &r, &p, &q, d);
+        assert!(sols.iter().any(|t| (t - 1.1).abs() < 1e-10), "{sols:?}");
+        for t in sols.iter() {
+            assert!(((rot(&w, &r, t, &p) - q).norm() - d).abs() < 1e-9);
+        }
+        assert!(
+            matches!(to_distance(&w, &r, &p, &q, 500.0), Angles::None(m) if (m - (500.0 - 150.0)).abs() < 1e-9)
+        );
+        // Exactly at full stretch: one solution, not a miss.
+        assert!(matches!(to_distance(&w, &r, &p, &q, 150.0), Angles::One(_)));
+    }
+}

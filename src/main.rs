@@ -1,0 +1,14 @@
+//! The `armlab` binary: parses the command line and hands over to the library.
+
+use clap::Parser;
+
+fn main() {
+    let cli = armlab::cli::Cli::parse();
+    match armlab::cli::run(cli) {
+        Ok(code) => std::process::exit(code),
+        Err(e) => {
+            eprintln!("armlab: {e:#}");
+            std::process::exit(1);
+        }
+    }
+}
