@@ -360,7 +360,7 @@ fn report_ik_error(e: &IkError, json: bool) {
 /// One FK evaluator chosen by `--method` / `--against`.
 enum Formulation<'a> {
     Model(&'a RobotModel, FkMethod),
-    Firmware(&'a RobotModel, DhChain),
+    Firmware(&'a RobotModel, Box<DhChain>),
 }
 
 impl Formulation<'_> {
@@ -408,9 +408,8 @@ pub fn sweep(a: SweepArgs) -> anyhow::Result<i32> {
                 Some(p) => read_firmware_list(p)?,
                 None => model.firmware_dh_list().to_vec(),
             };
-            let chain = DhChain::from_flat(model.firmware_dh_convention(), &list, model.joints())
-                .map_err(anyhow::Error::msg)?;
-            Formulation::Firmware(&model, chain)
+            let chain = model.firmware_chain(&list).map_err(anyhow::Error::msg)?;
+            Formulation::Firmware(&model, Box::new(chain))
         }
     };
     let mut rng = rand::rngs::StdRng::seed_from_u64(a.seed);

@@ -193,7 +193,7 @@ pub fn build_model(file: &Path, raw: ArmFile) -> Result<RobotModel, ConfigError>
         None => None,
         Some(w) => {
             for k in 0..3 {
-                if !(w.min[k] <= w.max[k]) {
+                if w.min[k].partial_cmp(&w.max[k]) != Some(std::cmp::Ordering::Less) {
                     return Err(v.err(
                         "workspace",
                         format!(

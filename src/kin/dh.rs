@@ -101,7 +101,7 @@ impl DhChain {
         flat: &[f64],
         joints: usize,
     ) -> Result<DhChain, String> {
-        if flat.len() % 4 != 0 {
+        if !flat.len().is_multiple_of(4) {
             return Err(format!(
                 "a flat DH list holds rows of 4 values, got {} values",
                 flat.len()
@@ -120,6 +120,12 @@ impl DhChain {
             .map(|c| DhRow::from_array([c[0], c[1], c[2], c[3]]))
             .collect();
         DhChain::new(convention, &rows, Frame::IDENTITY)
+    }
+
+    /// The same rows followed by `end` instead of the current end frame.
+    pub fn with_end(mut self, end: Frame) -> DhChain {
+        self.end = end;
+        self
     }
 
     /// The firmware's flat 28-float form of this chain (7 rows, unused rows zero).

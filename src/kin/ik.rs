@@ -271,7 +271,7 @@ pub fn solve(
     let mut raw = [[0.0; MAX_JOINTS]; MAX_SOLUTIONS];
     let count = match *model.ik_structure() {
         IkStructure::SphericalWrist { shoulder, wrist } => {
-            spherical_wrist(model.pox(), &flange, &shoulder, &wrist, &mut raw)?
+            spherical_wrist(model.pox(), &flange, &shoulder, &wrist, seed[0], &mut raw)?
         }
         IkStructure::Planar5 { wrist } => planar5(model.pox(), &flange, &wrist, &mut raw)?,
         IkStructure::None => {
@@ -296,14 +296,9 @@ fn finish(
     let mut first_violation = None;
     let mut failed_verification = None;
     for branch in raw {
-        let q = match wrap_into_limits(model, &branch[..n], seed) {
-            Ok(q) => q,
-            Err(v) => {
-                first_violation.get_or_insert(v);
-                continue;
-            }
-        };
-        let got = model.pox().fk_unchecked(&q);
+        // Verify before wrapping: whole turns do not change FK, and a branch that misses the
+        // target must be reported as such, not as a limit problem.
+        let got = model.pox().fk_unchecked(&branch[..n]);
         let dp = (got.p - flange.p).norm();
         let dr = rotation_angle_between(&got.r, &flange.r);
         let scale = 1.0 + flange.p.norm() * 1e-3;
@@ -311,6 +306,13 @@ fn finish(
             failed_verification.get_or_insert((dp, dr));
             continue;
         }
+        let q = match wrap_into_limits(model, &branch[..n], seed) {
+            Ok(q) => q,
+            Err(v) => {
+                first_violation.get_or_insert(v);
+                continue;
+            }
+        };
         let duplicate = out
             .as_slice()
             .iter()
@@ -324,11 +326,16 @@ fn finish(
             return Err(IkError::JointLimits(v));
         }
         if let Some((dp, dr)) = failed_verification {
-            return Err(IkError::Orientation(format!(
-                "the nearest configuration misses it by {dp:.3} mm and {:.3}° (a {}-joint arm cannot take every orientation)",
-                dr.to_degrees(),
-                n
-            )));
+            return Err(if n < 6 {
+                IkError::Orientation(format!(
+                    "the nearest configuration misses it by {dp:.3} mm and {:.3}°: a {n}-joint arm cannot take every orientation",
+                    dr.to_degrees()
+                ))
+            } else {
+                IkError::Singular(format!(
+                    "the closed form misses the target by {dp:.3e} mm and {dr:.3e} rad here; try the numeric solver"
+                ))
+            });
         }
         return Err(IkError::Singular("no branch produced a solution".into()));
     }
@@ -391,6 +398,7 @@ fn spherical_wrist(
     flange: &Frame,
     shoulder: &Vector3<f64>,
     wrist: &Vector3<f64>,
+    seed_base: f64,
     out: &mut [[f64; MAX_JOINTS]; MAX_SOLUTIONS],
 ) -> Result<usize, IkError> {
     let s = pox.screws();
@@ -411,12 +419,21 @@ fn spherical_wrist(
     }
     let p6 = wrist + w6 * LEVER_MM;
     let p_perp = wrist + unit_perpendicular(&w6) * LEVER_MM;
+    // Wrist centre on the base axis: the base angle is free; keep the seed's.
+    let rel = pw - shoulder;
+    let base_free = (rel - w1 * w1.dot(&rel)).norm() <= 1e-9 * (1.0 + rel.norm());
     let mut count = 0;
     for th3 in elbows.iter() {
         let e3 = pox.exp(2, th3);
         let p_elbow = e3.apply(wrist);
-        let Ok((shoulders, ns)) = two_axes(&w1, &w2, shoulder, &p_elbow, &pw) else {
-            continue;
+        let (shoulders, ns) = if base_free {
+            let th2 = rotate_onto(&w2, shoulder, &p_elbow, &pw);
+            ([(seed_base, th2), (0.0, 0.0)], 1)
+        } else {
+            match two_axes(&w1, &w2, shoulder, &p_elbow, &pw) {
+                Ok(found) => found,
+                Err(_) => continue,
+            }
         };
         for &(th1, th2) in &shoulders[..ns] {
             let e123 = pox.exp(0, th1).mul(&pox.exp(1, th2)).mul(&e3);

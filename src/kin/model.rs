@@ -200,6 +200,16 @@ impl RobotModel {
         }
     }
 
+    /// The firmware's flat DH list chained by our code, followed by this robot's fixed end
+    /// frame for that convention (the list carries only the rows).
+    pub fn firmware_chain(&self, flat: &[f64]) -> Result<DhChain, String> {
+        let end = match self.firmware_dh {
+            DhConvention::Modified => *self.mdh.end(),
+            DhConvention::Standard => *self.dh.end(),
+        };
+        Ok(DhChain::from_flat(self.firmware_dh, flat, self.joints())?.with_end(end))
+    }
+
     /// The tool point in the flange frame.
     pub fn tool(&self) -> &Frame {
         &self.tool

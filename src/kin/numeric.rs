@@ -36,7 +36,7 @@ impl Default for NumericOptions {
     fn default() -> Self {
         NumericOptions {
             max_iterations: 100,
-            restarts: 16,
+            restarts: 32,
             rotation_weight: 200.0,
             position_tolerance: 1e-6,
             rotation_tolerance: 1e-9,
@@ -132,6 +132,52 @@ pub fn solve(
     })
 }
 
+/// One damped Gauss–Newton step from `q` that respects the joint limits: a joint sitting on a
+/// limit that the step would push further out is held there and the step is recomputed for
+/// the others (an active set), so the free joints still get a full Gauss–Newton step instead
+/// of a clamped, distorted one. `None` if the damped system is not positive definite.
+fn bounded_step(
+    model: &RobotModel,
+    q: &Joints,
+    jw: &SMatrix<f64, 6, MAX_JOINTS>,
+    e: &Vec6,
+    lambda: f64,
+) -> Option<Joints> {
+    let n = model.joints();
+    let mut held = [false; MAX_JOINTS];
+    for _ in 0..=n {
+        let mut j = *jw;
+        for (i, h) in held.iter().enumerate() {
+            if *h {
+                j.column_mut(i).fill(0.0);
+            }
+        }
+        let h: MatN = j.transpose() * j;
+        let g: VecN = j.transpose() * e;
+        let mut a = h;
+        for i in 0..MAX_JOINTS {
+            a[(i, i)] += lambda * (h[(i, i)] + 1e-6);
+        }
+        let step = a.cholesky()?.solve(&g);
+        let mut newly_held = false;
+        let mut trial = *q;
+        for (i, v) in trial.as_mut_slice().iter_mut().enumerate() {
+            let lim = model.limits()[i];
+            let next = *v + step[i];
+            if !held[i] && ((*v <= lim.min && next < lim.min) || (*v >= lim.max && next > lim.max))
+            {
+                held[i] = true;
+                newly_held = true;
+            }
+            *v = next.clamp(lim.min, lim.max);
+        }
+        if !newly_held {
+            return Some(trial);
+        }
+    }
+    None
+}
+
 fn clamp(model: &RobotModel, q: &[f64]) -> Joints {
     let mut out = Joints::zeros(q.len());
     for ((o, &v), lim) in out.as_mut_slice().iter_mut().zip(q).zip(model.limits()) {
@@ -167,24 +213,12 @@ fn descend(
                 col[r] *= w;
             }
         }
-        let h: MatN = jw.transpose() * jw;
-        let g: VecN = jw.transpose() * res.e;
         let mut accepted = false;
         while lambda < 1e10 {
-            let mut a = h;
-            for i in 0..MAX_JOINTS {
-                a[(i, i)] += lambda * (h[(i, i)] + 1e-6);
-            }
-            let Some(chol) = a.cholesky() else {
+            let Some(trial) = bounded_step(model, &q, &jw, &res.e, lambda) else {
                 lambda *= 10.0;
                 continue;
             };
-            let step = chol.solve(&g);
-            let mut trial = q;
-            for (i, v) in trial.as_mut_slice().iter_mut().enumerate() {
-                let lim = model.limits()[i];
-                *v = (*v + step[i]).clamp(lim.min, lim.max);
-            }
             let (f2, j2) = pox.fk_with_jacobian(&trial, point);
             let r2 = residual(&f2, target, point, w);
             let c2 = r2.e.norm_squared();

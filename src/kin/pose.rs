@@ -231,9 +231,10 @@ pub fn rotation_log(r: &Matrix3<f64>) -> Vector3<f64> {
     if theta < std::f64::consts::PI - 1e-6 {
         return (theta / (2.0 * s)) * skew;
     }
-    // Near π the skew part vanishes; the axis comes from the symmetric part
-    // (R + I)/2 = ω ωᵀ (exactly at π), using its largest diagonal for accuracy.
-    let b = 0.5 * (r + Matrix3::identity());
+    // Near π the skew part vanishes; the axis comes from the symmetric part,
+    // (sym(R) + I)/2 = ((1 + cos θ) I + (1 − cos θ) ω ωᵀ)/2 → ω ωᵀ, using its largest diagonal
+    // for accuracy. (The skew part must be left out: it is of order sin θ, far above rounding.)
+    let b = 0.5 * (0.5 * (r + r.transpose()) + Matrix3::identity());
     let i = (0..3)
         .max_by(|&i, &j| b[(i, i)].total_cmp(&b[(j, j)]))
         .unwrap_or(0);

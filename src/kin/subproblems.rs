@@ -114,10 +114,12 @@ pub fn to_distance(
     if cos_phi < -1.0 - REACH_SLACK * scale {
         return Angles::None(dp2.max(0.0).sqrt() - (nu + nv));
     }
-    let phi = cos_phi.clamp(-1.0, 1.0).acos();
-    if phi == 0.0 {
+    if cos_phi >= 1.0 {
         Angles::One(theta0)
+    } else if cos_phi <= -1.0 {
+        Angles::One(theta0 + std::f64::consts::PI)
     } else {
+        let phi = cos_phi.acos();
         Angles::Two(theta0 + phi, theta0 - phi)
     }
 }
