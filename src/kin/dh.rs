@@ -4,6 +4,7 @@
 //! the Lite 6 firmware's GET_DH register (67).
 
 use super::pose::Frame;
+use super::trig::sin_cos;
 use super::{JointsError, MAX_JOINTS};
 use nalgebra::{Matrix3, Vector3};
 
@@ -189,7 +190,7 @@ impl DhChain {
     #[inline]
     pub fn link(&self, i: usize, q: f64) -> Frame {
         let row = &self.rows[i];
-        let (st, ct) = (q + row.theta_offset).sin_cos();
+        let (st, ct) = sin_cos(q + row.theta_offset);
         let (sa, ca) = self.alpha_sc[i];
         match self.convention {
             DhConvention::Standard => Frame {
@@ -210,13 +211,46 @@ impl DhChain {
     }
 
     /// Forward kinematics without the length check; `q` must hold at least [`Self::joints`] values.
+    ///
+    /// Each link is applied to the running frame's columns directly (a rotation about z or x
+    /// only mixes two columns), which is about half the work of building the link matrix and
+    /// multiplying 3×3 by 3×3.
     #[inline]
     pub fn fk_unchecked(&self, q: &[f64]) -> Frame {
-        let mut t = self.link(0, q[0]);
-        for (i, &qi) in q.iter().enumerate().take(self.n).skip(1) {
-            t = t.mul(&self.link(i, qi));
+        let mut sc = [(0.0, 1.0); MAX_JOINTS];
+        for ((out, &qi), row) in sc.iter_mut().zip(q).zip(&self.rows).take(self.n) {
+            *out = sin_cos(qi + row.theta_offset);
         }
-        t.mul(&self.end)
+        let mut c0 = Vector3::x();
+        let mut c1 = Vector3::y();
+        let mut c2 = Vector3::z();
+        let mut p = Vector3::zeros();
+        for i in 0..self.n {
+            let (st, ct) = sc[i];
+            let (sa, ca) = self.alpha_sc[i];
+            let DhRow { d, a, .. } = self.rows[i];
+            match self.convention {
+                DhConvention::Standard => {
+                    // Rz(θ) · Tz(d) · Tx(a) · Rx(α)
+                    let x = c0 * ct + c1 * st;
+                    let y = c1 * ct - c0 * st;
+                    p += c2 * d + x * a;
+                    c0 = x;
+                    c1 = y * ca + c2 * sa;
+                    c2 = c2 * ca - y * sa;
+                }
+                DhConvention::Modified => {
+                    // Rx(α) · Tx(a) · Rz(θ) · Tz(d)
+                    let y = c1 * ca + c2 * sa;
+                    c2 = c2 * ca - c1 * sa;
+                    p += c0 * a + c2 * d;
+                    let x = c0 * ct + y * st;
+                    c1 = y * ct - c0 * st;
+                    c0 = x;
+                }
+            }
+        }
+        Frame::new(Matrix3::from_columns(&[c0, c1, c2]), p).mul(&self.end)
     }
 }
 

@@ -15,7 +15,7 @@
 use super::model::{EndPoint, LimitViolation, RobotModel};
 use super::pose::{Frame, Pose, rotation_angle_between};
 use super::pox::PoxChain;
-use super::subproblems::{Angles, REACH_SLACK, rotate_onto, to_distance, two_axes};
+use super::subproblems::{Angles, REACH_SLACK, Turn, rotate_onto, to_distance, two_axes};
 use super::{Joints, JointsError, MAX_JOINTS};
 use nalgebra::Vector3;
 use std::f64::consts::TAU;
@@ -347,20 +347,27 @@ fn finish(
 
 /// Moves each angle by whole turns into its limits (the turn nearest the seed when several
 /// fit), clamping rounding-size overshoots; fails with the first joint that cannot fit.
-pub fn wrap_into_limits(
-    model: &RobotModel,
-    q: &[f64],
-    seed: &[f64],
-) -> Result<Joints, LimitViolation> {
+pub fn wrap_into_limits(model: &RobotModel, q: &[f64], seed: &[f64]) -> Result<Joints, LimitViolation> {
     let mut out = Joints::zeros(q.len());
     for (i, ((&v, lim), &s)) in q.iter().zip(model.limits()).zip(seed).enumerate() {
-        let kmin = ((lim.min - LIMIT_SLACK - v) / TAU).ceil();
-        let kmax = ((lim.max + LIMIT_SLACK - v) / TAU).floor();
-        if kmin > kmax {
+        let (lo, hi) = (lim.min - LIMIT_SLACK, lim.max + LIMIT_SLACK);
+        // The lowest representative at or above `lo` (angles come in within a few turns, so a
+        // loop beats libm's floor/ceil, which are calls on baseline x86-64).
+        let mut x = v;
+        while x - TAU >= lo {
+            x -= TAU;
+        }
+        while x < lo {
+            x += TAU;
+        }
+        if x > hi {
             return Err(model.violation(i, super::pose::wrap_pi(v)));
         }
-        let k = ((s - v) / TAU).round().clamp(kmin, kmax);
-        out.as_mut_slice()[i] = (v + k * TAU).clamp(lim.min, lim.max);
+        // Step up through the representatives in range toward the seed.
+        while x + TAU <= hi && (x + TAU - s).abs() < (x - s).abs() {
+            x += TAU;
+        }
+        out.as_mut_slice()[i] = x.clamp(lim.min, lim.max);
     }
     Ok(out)
 }
@@ -423,12 +430,12 @@ fn spherical_wrist(
     let rel = pw - shoulder;
     let base_free = (rel - w1 * w1.dot(&rel)).norm() <= 1e-9 * (1.0 + rel.norm());
     let mut count = 0;
-    for th3 in elbows.iter() {
-        let e3 = pox.exp(2, th3);
+    for th3 in elbows.iter().map(Turn::of) {
+        let e3 = pox.exp_turn(2, &th3);
         let p_elbow = e3.apply(wrist);
         let (shoulders, ns) = if base_free {
             let th2 = rotate_onto(&w2, shoulder, &p_elbow, &pw);
-            ([(seed_base, th2), (0.0, 0.0)], 1)
+            ([(Turn::of(seed_base), th2), (th2, th2)], 1)
         } else {
             match two_axes(&w1, &w2, shoulder, &p_elbow, &pw) {
                 Ok(found) => found,
@@ -436,17 +443,18 @@ fn spherical_wrist(
             }
         };
         for &(th1, th2) in &shoulders[..ns] {
-            let e123 = pox.exp(0, th1).mul(&pox.exp(1, th2)).mul(&e3);
+            let e123 = pox.exp_turn(0, &th1).mul(&pox.exp_turn(1, &th2)).mul(&e3);
             let h = e123.inverse().mul(&g); // = e4 e5 e6
             let Ok((wrists, nw)) = two_axes(&w4, &w5, wrist, &p6, &h.apply(&p6)) else {
                 continue;
             };
             for &(th4, th5) in &wrists[..nw] {
-                let e45 = pox.exp(3, th4).mul(&pox.exp(4, th5));
+                let e45 = pox.exp_turn(3, &th4).mul(&pox.exp_turn(4, &th5));
                 let rest = e45.inverse().mul(&h); // = e6
                 let th6 = rotate_onto(&w6, wrist, &p_perp, &rest.apply(&p_perp));
                 if count < MAX_SOLUTIONS {
-                    out[count][..6].copy_from_slice(&[th1, th2, th3, th4, th5, th6]);
+                    out[count][..6]
+                        .copy_from_slice(&[th1, th2, th3, th4, th5, th6].map(|t| t.angle));
                     count += 1;
                 }
             }
@@ -520,12 +528,12 @@ fn planar5(
         for th3 in elbows.iter() {
             let e3 = pox.exp(2, th3);
             let th2 = rotate_onto(&w2, &r2, &e3.apply(wrist), &p_target);
-            let h4 = pox.exp(1, th2).mul(&e3).inverse().mul(&h1); // = e4 e5
+            let h4 = pox.exp_turn(1, &th2).mul(&e3).inverse().mul(&h1); // = e4 e5
             let th4 = rotate_onto(&w4, wrist, &p_on5, &h4.apply(&p_on5));
-            let h5 = pox.exp(3, th4).inverse().mul(&h4); // = e5
+            let h5 = pox.exp_turn(3, &th4).inverse().mul(&h4); // = e5
             let th5 = rotate_onto(&w5, wrist, &p_on4, &h5.apply(&p_on4));
             if count < MAX_SOLUTIONS {
-                out[count][..5].copy_from_slice(&[th1, th2, th3, th4, th5]);
+                out[count][..5].copy_from_slice(&[th1, th2.angle, th3, th4.angle, th5.angle]);
                 count += 1;
             }
         }

@@ -6,6 +6,7 @@
 //! - [`subproblems`]: Paden–Kahan subproblems.
 //! - [`ik`]: closed-form IK (spherical-wrist 6R like the Lite 6, planar 5R like the RX200).
 //! - [`numeric`]: damped least-squares IK with joint limits.
+//! - [`trig`]: fast branch-free sine and cosine for the FK loop.
 //! - [`model`]: a robot built from its config: chains, limits, tool, IK structure.
 
 pub mod dh;
@@ -15,6 +16,7 @@ pub mod numeric;
 pub mod pose;
 pub mod pox;
 pub mod subproblems;
+pub mod trig;
 
 pub use model::{EndPoint, FkMethod, RobotModel};
 pub use pose::{Frame, Pose};

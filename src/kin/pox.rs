@@ -1,8 +1,9 @@
 //! Product of exponentials: `T(q) = e^[S1]q1 ··· e^[Sn]qn · M` with space-frame screws (mm).
 
-use super::pose::{Frame, axis_angle};
+use super::pose::{Frame, skew};
+use super::trig::sin_cos;
 use super::{JointsError, MAX_JOINTS};
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 /// How far from unit length a screw axis may be, and how far `v` may stray from `−w × p`.
 pub const SCREW_TOLERANCE: f64 = 1e-9;
@@ -63,6 +64,9 @@ pub struct PoxChain {
     screws: [Screw; MAX_JOINTS],
     /// A point on each axis (mm), so that `e^[S]θ` moves `x` to `R(x − p) + p`.
     points: [Vector3<f64>; MAX_JOINTS],
+    /// `[w]` and `w wᵀ` per joint, for Rodrigues' `R = cI + s[w] + (1 − c) w wᵀ`.
+    skews: [Matrix3<f64>; MAX_JOINTS],
+    outers: [Matrix3<f64>; MAX_JOINTS],
     m: Frame,
 }
 
@@ -81,14 +85,20 @@ impl PoxChain {
         };
         let mut all = [blank; MAX_JOINTS];
         let mut points = [Vector3::zeros(); MAX_JOINTS];
+        let mut skews = [Matrix3::zeros(); MAX_JOINTS];
+        let mut outers = [Matrix3::zeros(); MAX_JOINTS];
         for (i, s) in screws.iter().enumerate() {
             all[i] = *s;
             points[i] = s.point();
+            skews[i] = skew(&s.w);
+            outers[i] = s.w * s.w.transpose();
         }
         Ok(PoxChain {
             n: screws.len(),
             screws: all,
             points,
+            skews,
+            outers,
             m,
         })
     }
@@ -111,7 +121,20 @@ impl PoxChain {
     /// `e^[S_i]θ` (rad): the rigid motion of turning joint `i` (0-based) by `theta`.
     #[inline]
     pub fn exp(&self, i: usize, theta: f64) -> Frame {
-        let r = axis_angle(&self.screws[i].w, theta);
+        let (s, c) = sin_cos(theta);
+        self.exp_sc(i, s, c)
+    }
+
+    /// `e^[S_i]θ` for a turn that carries its sine and cosine.
+    #[inline]
+    pub fn exp_turn(&self, i: usize, t: &super::subproblems::Turn) -> Frame {
+        self.exp_sc(i, t.sin, t.cos)
+    }
+
+    /// `e^[S_i]θ` from `sin θ` and `cos θ` (for callers that have them without the angle).
+    #[inline]
+    pub fn exp_sc(&self, i: usize, s: f64, c: f64) -> Frame {
+        let r = Matrix3::from_diagonal_element(c) + self.skews[i] * s + self.outers[i] * (1.0 - c);
         let p = self.points[i];
         Frame { r, p: p - r * p }
     }
@@ -125,9 +148,13 @@ impl PoxChain {
     /// Forward kinematics without the length check; `q` must hold at least [`Self::joints`] values.
     #[inline]
     pub fn fk_unchecked(&self, q: &[f64]) -> Frame {
-        let mut t = self.exp(0, q[0]);
-        for (i, &qi) in q.iter().enumerate().take(self.n).skip(1) {
-            t = t.mul(&self.exp(i, qi));
+        let mut sc = [(0.0, 1.0); MAX_JOINTS];
+        for (out, &qi) in sc.iter_mut().zip(q).take(self.n) {
+            *out = sin_cos(qi);
+        }
+        let mut t = self.exp_sc(0, sc[0].0, sc[0].1);
+        for (i, &(s, c)) in sc.iter().enumerate().take(self.n).skip(1) {
+            t = t.mul(&self.exp_sc(i, s, c));
         }
         t.mul(&self.m)
     }

@@ -33,17 +33,61 @@ impl Angles {
     }
 }
 
-/// Subproblem 1: the angle θ that rotates `p` about (`w`, `r`) onto `q`.
+/// An angle with its sine and cosine, which the subproblems get for free from the vectors
+/// they compare (no `sin(atan2(…))` round trip).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Turn {
+    /// rad, in (−π, π]
+    pub angle: f64,
+    /// sin(angle)
+    pub sin: f64,
+    /// cos(angle)
+    pub cos: f64,
+}
+
+impl Turn {
+    /// The turn whose sine and cosine are proportional to `y` and `x`; zero if both are 0.
+    #[inline]
+    pub fn from_yx(y: f64, x: f64) -> Turn {
+        // sqrt, not hypot: lengths here are mm-scale, far from overflow, and libm's hypot
+        // costs several times more.
+        let r = (y * y + x * x).sqrt();
+        if r == 0.0 {
+            return Turn {
+                angle: 0.0,
+                sin: 0.0,
+                cos: 1.0,
+            };
+        }
+        Turn {
+            angle: y.atan2(x),
+            sin: y / r,
+            cos: x / r,
+        }
+    }
+
+    /// The turn of an angle (rad).
+    #[inline]
+    pub fn of(angle: f64) -> Turn {
+        let (sin, cos) = super::trig::sin_cos(angle);
+        Turn { angle, sin, cos }
+    }
+}
+
+/// Subproblem 1: the turn that rotates `p` about (`w`, `r`) onto `q`.
 ///
-/// When `p` lies on the axis any θ works and 0 is returned (the caller's singular case).
+/// When `p` lies on the axis any angle works and 0 is returned (the caller's singular case).
 #[inline]
-pub fn rotate_onto(w: &Vector3<f64>, r: &Vector3<f64>, p: &Vector3<f64>, q: &Vector3<f64>) -> f64 {
+pub fn rotate_onto(w: &Vector3<f64>, r: &Vector3<f64>, p: &Vector3<f64>, q: &Vector3<f64>) -> Turn {
     let u = p - r;
     let v = q - r;
     let up = u - w * w.dot(&u);
     let vp = v - w * w.dot(&v);
-    w.dot(&up.cross(&vp)).atan2(up.dot(&vp))
+    Turn::from_yx(w.dot(&up.cross(&vp)), up.dot(&vp))
 }
+
+/// Up to two pairs of turns.
+pub type TurnPairs = ([(Turn, Turn); 2], usize);
 
 /// Subproblem 2: angles `(θ1, θ2)` with `e^{w1 θ1} e^{w2 θ2} p = q` for two axes that
 /// intersect at `r`. Returns up to two pairs.
@@ -53,7 +97,7 @@ pub fn two_axes(
     r: &Vector3<f64>,
     p: &Vector3<f64>,
     q: &Vector3<f64>,
-) -> Result<([(f64, f64); 2], usize), f64> {
+) -> Result<TurnPairs, f64> {
     let u = p - r;
     let v = q - r;
     let c12 = w1.dot(w2);
@@ -68,7 +112,8 @@ pub fn two_axes(
         return Err((-gamma2).sqrt());
     }
     let gamma = gamma2.max(0.0).sqrt();
-    let mut out = [(0.0, 0.0); 2];
+    let zero = Turn::of(0.0);
+    let mut out = [(zero, zero); 2];
     let signs: &[f64] = if gamma == 0.0 { &[1.0] } else { &[1.0, -1.0] };
     for (k, s) in signs.iter().enumerate() {
         let z = alpha * w1 + beta * w2 + s * gamma * cross;
@@ -140,7 +185,9 @@ mod tests {
         let p = Vector3::new(10.0, 4.0, -7.0);
         for &t in &[-3.0, -1.0, 0.0, 0.5, 2.9] {
             let q = rot(&w, &r, t, &p);
-            assert!((rotate_onto(&w, &r, &p, &q) - t).abs() < 1e-12);
+            let turn = rotate_onto(&w, &r, &p, &q);
+            assert!((turn.angle - t).abs() < 1e-12);
+            assert!((turn.sin - t.sin()).abs() < 1e-15 && (turn.cos - t.cos()).abs() < 1e-15);
         }
     }
 
@@ -155,6 +202,7 @@ mod tests {
         assert_eq!(n, 2);
         let mut found = false;
         for &(t1, t2) in &sols[..n] {
+            let (t1, t2) = (t1.angle, t2.angle);
             let got = rot(&w1, &r, t1, &rot(&w2, &r, t2, &p));
             assert!((got - q).norm() < 1e-10);
             found |= (t1 - 0.7).abs() < 1e-10 && (t2 + 0.4).abs() < 1e-10;

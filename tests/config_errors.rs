@@ -1,0 +1,158 @@
+//! Every kind of bad robot file gets an error that names the file and the key.
+
+use armlab::config::arm::load_robot_file;
+use std::path::PathBuf;
+
+const LITE6: &str = include_str!("../config/arm/lite6.toml");
+
+/// Writes `text` to a temporary robot file and loads it; returns the error text.
+fn load_error(text: &str) -> String {
+    let dir = tempfile::tempdir().unwrap();
+    let path: PathBuf = dir.path().join("broken.toml");
+    std::fs::write(&path, text).unwrap();
+    let err = load_robot_file(&path)
+        .expect_err("the broken file loaded")
+        .to_string();
+    assert!(
+        err.contains("broken.toml"),
+        "the message names the file: {err}"
+    );
+    err
+}
+
+/// `LITE6` with one exact piece of text replaced (which must be there).
+fn edit(from: &str, to: &str) -> String {
+    assert!(LITE6.contains(from), "fixture text not found: {from}");
+    LITE6.replacen(from, to, 1)
+}
+
+#[test]
+fn the_shipped_files_load() {
+    for name in ["lite6", "rx200"] {
+        armlab::config::arm::load_robot(name).unwrap();
+    }
+}
+
+#[test]
+fn unknown_key_is_rejected() {
+    let e = load_error(&edit("[tool]\n", "[tool]\ngrasp_depth = 3.0\n"));
+    assert!(e.contains("grasp_depth"), "{e}");
+    let e = load_error(&format!("colour = \"red\"\n{LITE6}"));
+    assert!(e.contains("colour"), "{e}");
+}
+
+#[test]
+fn dh_row_count_must_match_joints() {
+    let e = load_error(&edit(
+        "    [0.0, 61.5, 0.0, 0.0],\n]\n\n[mdh]",
+        "]\n\n[mdh]",
+    ));
+    assert!(
+        e.contains("dh.rows") && e.contains("5 entries") && e.contains("6 joints"),
+        "{e}"
+    );
+}
+
+#[test]
+fn non_unit_screw_axis() {
+    let e = load_error(&edit(
+        "[0.0, 1.0, 0.0, -243.3, 0.0, 0.0]",
+        "[0.0, 2.0, 0.0, -243.3, 0.0, 0.0]",
+    ));
+    assert!(
+        e.contains("pox.screws[1]") && e.contains("unit vector"),
+        "{e}"
+    );
+}
+
+#[test]
+fn screw_that_is_not_a_pure_rotation() {
+    let e = load_error(&edit(
+        "[0.0, 1.0, 0.0, -243.3, 0.0, 0.0]",
+        "[0.0, 1.0, 0.0, -243.3, 5.0, 0.0]",
+    ));
+    assert!(e.contains("pox.screws[1]") && e.contains("−w × p"), "{e}");
+}
+
+#[test]
+fn limits_with_min_above_max() {
+    let e = load_error(&edit(
+        "[-2.6179938779914944, 2.6179938779914944]",
+        "[2.6179938779914944, -2.6179938779914944]",
+    ));
+    assert!(
+        e.contains("position_limits[1]") && e.contains("min 2.6179938779914944 > max"),
+        "{e}"
+    );
+}
+
+#[test]
+fn wrong_number_of_limits_or_speeds() {
+    let e = load_error(&edit(
+        "accel_limits = [20.0, 20.0, 20.0, 20.0, 20.0, 20.0]",
+        "accel_limits = [20.0]",
+    ));
+    assert!(e.contains("accel_limits") && e.contains("1 entries"), "{e}");
+    let e = load_error(&edit(
+        "speed_limits = [3.141592653589793,",
+        "speed_limits = [-1.0,",
+    ));
+    assert!(
+        e.contains("speed_limits[0]") && e.contains("positive"),
+        "{e}"
+    );
+}
+
+#[test]
+fn m_must_be_a_rigid_transform() {
+    let e = load_error(&edit(
+        "    [0.0, -1.0, 0.0, 0.0],\n    [0.0, 0.0, -1.0, 154.2]",
+        "    [0.0, 1.0, 0.0, 0.0],\n    [0.0, 0.0, -1.0, 154.2]",
+    ));
+    assert!(e.contains("pox.m") && e.contains("not a rotation"), "{e}");
+    let e = load_error(&edit(
+        "    [0.0, 0.0, 0.0, 1.0],\n]\nscrews",
+        "    [0.0, 0.0, 1.0, 1.0],\n]\nscrews",
+    ));
+    assert!(e.contains("pox.m") && e.contains("last row"), "{e}");
+}
+
+#[test]
+fn named_pose_outside_limits_or_wrong_length() {
+    let e = load_error(&edit(
+        "zero = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]",
+        "zero = [0.0, 0.0, -1.0, 0.0, 0.0, 0.0]",
+    ));
+    assert!(
+        e.contains("poses.zero") && e.contains("joint 3 (Elbow)"),
+        "{e}"
+    );
+    let e = load_error(&edit(
+        "zero = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]",
+        "zero = [0.0]",
+    ));
+    assert!(e.contains("poses.zero"), "{e}");
+}
+
+#[test]
+fn wrong_type_names_the_key() {
+    let e = load_error(&edit("offset = [0.0, 0.0, 85.0]", "offset = \"85 mm\""));
+    assert!(e.contains("offset"), "{e}");
+}
+
+#[test]
+fn workspace_box_inverted() {
+    let e = load_error(&edit(
+        "min = [-500.0, -500.0, 0.0]",
+        "min = [-500.0, -500.0, 900.0]",
+    ));
+    assert!(e.contains("workspace"), "{e}");
+}
+
+#[test]
+fn unknown_robot_name_says_where_it_looked() {
+    let e = armlab::config::arm::load_robot("ur5")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("ur5") && e.contains("arm"), "{e}");
+}
