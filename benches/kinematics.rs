@@ -31,7 +31,9 @@ fn k_lite6() -> k::SerialChain<f64> {
                 axis: kna::Vector3::z_axis(),
             })
             .translation(kna::Translation3::new(t[0], t[1], t[2]))
-            .rotation(kna::UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]))
+            .rotation(kna::UnitQuaternion::from_euler_angles(
+                rpy[0], rpy[1], rpy[2],
+            ))
             .finalize()
             .into();
         if let Some(parent) = nodes.last() {
@@ -46,7 +48,13 @@ fn k_lite6() -> k::SerialChain<f64> {
 fn random_configs(model: &RobotModel, n: usize) -> Vec<Vec<f64>> {
     let mut rng = rand::rngs::StdRng::seed_from_u64(42);
     (0..n)
-        .map(|_| model.limits().iter().map(|l| rng.random_range(l.min..=l.max)).collect())
+        .map(|_| {
+            model
+                .limits()
+                .iter()
+                .map(|l| rng.random_range(l.min..=l.max))
+                .collect()
+        })
         .collect()
 }
 
@@ -55,7 +63,11 @@ fn kinematics(c: &mut Criterion) {
     let qs = random_configs(&model, 256);
     let targets: Vec<Frame> = qs
         .iter()
-        .map(|q| model.fk(FkMethod::Pox, q, EndPoint::Flange).expect("6 joints"))
+        .map(|q| {
+            model
+                .fk(FkMethod::Pox, q, EndPoint::Flange)
+                .expect("6 joints")
+        })
         .collect();
     let home = model.pose("home").expect("home pose");
 
@@ -64,7 +76,9 @@ fn kinematics(c: &mut Criterion) {
     for q in &qs[..16] {
         chain.set_joint_positions_unchecked(q);
         let kt = chain.end_transform();
-        let ours = model.fk(FkMethod::Dh, q, EndPoint::Flange).expect("6 joints");
+        let ours = model
+            .fk(FkMethod::Dh, q, EndPoint::Flange)
+            .expect("6 joints");
         let d = (kt.translation.vector - kna::Vector3::new(ours.p.x, ours.p.y, ours.p.z)).norm();
         assert!(d < 1e-6, "k chain differs from ours by {d} mm");
     }

@@ -225,10 +225,8 @@ impl DhChain {
         let mut c1 = Vector3::y();
         let mut c2 = Vector3::z();
         let mut p = Vector3::zeros();
-        for i in 0..self.n {
-            let (st, ct) = sc[i];
-            let (sa, ca) = self.alpha_sc[i];
-            let DhRow { d, a, .. } = self.rows[i];
+        let links = sc.iter().zip(&self.alpha_sc).zip(&self.rows).take(self.n);
+        for ((&(st, ct), &(sa, ca)), &DhRow { d, a, .. }) in links {
             match self.convention {
                 DhConvention::Standard => {
                     // Rz(θ) · Tz(d) · Tx(a) · Rx(α)

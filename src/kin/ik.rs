@@ -13,7 +13,7 @@
 //! nearest the seed), checked by FK, de-duplicated, and ordered by distance to the seed.
 
 use super::model::{EndPoint, LimitViolation, RobotModel};
-use super::pose::{Frame, Pose, rotation_angle_between};
+use super::pose::{Frame, Pose};
 use super::pox::PoxChain;
 use super::subproblems::{Angles, REACH_SLACK, Turn, rotate_onto, to_distance, two_axes};
 use super::{Joints, JointsError, MAX_JOINTS};
@@ -268,7 +268,7 @@ pub fn solve(
         return Err(IkError::BadTarget(format!("{:?}", target.p)));
     }
     let flange = model.flange_for(target, at);
-    let mut raw = [[0.0; MAX_JOINTS]; MAX_SOLUTIONS];
+    let mut raw = [Branch::default(); MAX_SOLUTIONS];
     let count = match *model.ik_structure() {
         IkStructure::SphericalWrist { shoulder, wrist } => {
             spherical_wrist(model.pox(), &flange, &shoulder, &wrist, seed[0], &mut raw)?
@@ -284,11 +284,19 @@ pub fn solve(
     finish(model, &flange, &raw[..count], seed)
 }
 
+/// One raw solution: the angles and the flange frame they compose to (the product of the
+/// same exponentials the subproblems used, so verifying costs two frame products, not an FK).
+#[derive(Clone, Copy, Debug, Default)]
+struct Branch {
+    q: [f64; MAX_JOINTS],
+    reached: Frame,
+}
+
 /// Wraps, filters by limits, verifies, de-duplicates and orders raw branches.
 fn finish(
     model: &RobotModel,
     flange: &Frame,
-    raw: &[[f64; MAX_JOINTS]],
+    raw: &[Branch],
     seed: &[f64],
 ) -> Result<IkSolutions, IkError> {
     let n = model.joints();
@@ -298,18 +306,22 @@ fn finish(
     for branch in raw {
         // Verify before wrapping: whole turns do not change FK, and a branch that misses the
         // target must be reported as such, not as a limit problem.
-        let got = model.pox().fk_unchecked(&branch[..n]);
+        let got = branch.reached;
         let dp = (got.p - flange.p).norm();
-        let dr = rotation_angle_between(&got.r, &flange.r);
+        // |R_a − R_b|_F = 2√2·sin(θ/2) exactly, so this is the rotation angle without trig.
+        let dr = 2.0
+            * ((got.r - flange.r).norm() / (2.0 * std::f64::consts::SQRT_2))
+                .min(1.0)
+                .asin();
         let scale = 1.0 + flange.p.norm() * 1e-3;
         if !(dp <= VERIFY_POSITION_MM * scale && dr <= VERIFY_ROTATION_RAD) {
             failed_verification.get_or_insert((dp, dr));
             continue;
         }
-        let q = match wrap_into_limits(model, &branch[..n], seed) {
+        let q = match wrap_angles(model, &branch.q[..n], seed) {
             Ok(q) => q,
-            Err(v) => {
-                first_violation.get_or_insert(v);
+            Err((joint, value)) => {
+                first_violation.get_or_insert((joint, value));
                 continue;
             }
         };
@@ -322,8 +334,8 @@ fn finish(
         }
     }
     if out.is_empty() {
-        if let Some(v) = first_violation {
-            return Err(IkError::JointLimits(v));
+        if let Some((joint, value)) = first_violation {
+            return Err(IkError::JointLimits(model.violation(joint, value)));
         }
         if let Some((dp, dr)) = failed_verification {
             return Err(if n < 6 {
@@ -339,15 +351,32 @@ fn finish(
         }
         return Err(IkError::Singular("no branch produced a solution".into()));
     }
-    let dist = |q: &Joints| -> f64 { q.iter().zip(seed).map(|(a, b)| (a - b) * (a - b)).sum() };
-    let sols = &mut out.sols[..out.n];
-    sols.sort_by(|a, b| dist(a).total_cmp(&dist(b)));
+    // Order by squared distance to the seed, each distance computed once.
+    let mut keyed = [(0.0, Joints::default()); MAX_SOLUTIONS];
+    for (k, q) in keyed.iter_mut().zip(out.as_slice()) {
+        *k = (q.iter().zip(seed).map(|(a, b)| (a - b) * (a - b)).sum(), *q);
+    }
+    let keyed = &mut keyed[..out.n];
+    keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for (slot, (_, q)) in out.sols.iter_mut().zip(keyed.iter()) {
+        *slot = *q;
+    }
     Ok(out)
 }
 
 /// Moves each angle by whole turns into its limits (the turn nearest the seed when several
 /// fit), clamping rounding-size overshoots; fails with the first joint that cannot fit.
-pub fn wrap_into_limits(model: &RobotModel, q: &[f64], seed: &[f64]) -> Result<Joints, LimitViolation> {
+pub fn wrap_into_limits(
+    model: &RobotModel,
+    q: &[f64],
+    seed: &[f64],
+) -> Result<Joints, LimitViolation> {
+    wrap_angles(model, q, seed).map_err(|(joint, value)| model.violation(joint, value))
+}
+
+/// [`wrap_into_limits`] reporting the failing joint (0-based) and its angle, without building
+/// the message (IK tries up to 8 branches and reports only one).
+fn wrap_angles(model: &RobotModel, q: &[f64], seed: &[f64]) -> Result<Joints, (usize, f64)> {
     let mut out = Joints::zeros(q.len());
     for (i, ((&v, lim), &s)) in q.iter().zip(model.limits()).zip(seed).enumerate() {
         let (lo, hi) = (lim.min - LIMIT_SLACK, lim.max + LIMIT_SLACK);
@@ -361,7 +390,7 @@ pub fn wrap_into_limits(model: &RobotModel, q: &[f64], seed: &[f64]) -> Result<J
             x += TAU;
         }
         if x > hi {
-            return Err(model.violation(i, super::pose::wrap_pi(v)));
+            return Err((i, super::pose::wrap_pi(v)));
         }
         // Step up through the representatives in range toward the seed.
         while x + TAU <= hi && (x + TAU - s).abs() < (x - s).abs() {
@@ -406,7 +435,7 @@ fn spherical_wrist(
     shoulder: &Vector3<f64>,
     wrist: &Vector3<f64>,
     seed_base: f64,
-    out: &mut [[f64; MAX_JOINTS]; MAX_SOLUTIONS],
+    out: &mut [Branch; MAX_SOLUTIONS],
 ) -> Result<usize, IkError> {
     let s = pox.screws();
     let (w1, w2, w3, w4, w5, w6) = (s[0].w, s[1].w, s[2].w, s[3].w, s[4].w, s[5].w);
@@ -453,8 +482,9 @@ fn spherical_wrist(
                 let rest = e45.inverse().mul(&h); // = e6
                 let th6 = rotate_onto(&w6, wrist, &p_perp, &rest.apply(&p_perp));
                 if count < MAX_SOLUTIONS {
-                    out[count][..6]
-                        .copy_from_slice(&[th1, th2, th3, th4, th5, th6].map(|t| t.angle));
+                    let b = &mut out[count];
+                    b.q[..6].copy_from_slice(&[th1, th2, th3, th4, th5, th6].map(|t| t.angle));
+                    b.reached = e123.mul(&e45).mul(&pox.exp_turn(5, &th6)).mul(pox.m());
                     count += 1;
                 }
             }
@@ -472,7 +502,7 @@ fn planar5(
     pox: &PoxChain,
     flange: &Frame,
     wrist: &Vector3<f64>,
-    out: &mut [[f64; MAX_JOINTS]; MAX_SOLUTIONS],
+    out: &mut [Branch; MAX_SOLUTIONS],
 ) -> Result<usize, IkError> {
     let s = pox.screws();
     let (w1, w2, w3, w4, w5) = (s[0].w, s[1].w, s[2].w, s[3].w, s[4].w);
@@ -512,7 +542,8 @@ fn planar5(
     let mut reach_miss = None;
     for &sp in bases {
         let th1 = phi + sp;
-        let h1 = pox.exp(0, th1).inverse().mul(&g); // = e2 e3 e4 e5
+        let e1 = pox.exp(0, th1);
+        let h1 = e1.inverse().mul(&g); // = e2 e3 e4 e5
         let p_target = h1.apply(wrist);
         let delta = (p_target - r2).norm();
         let elbows = to_distance(&w3, &r3, wrist, &r2, delta);
@@ -528,12 +559,20 @@ fn planar5(
         for th3 in elbows.iter() {
             let e3 = pox.exp(2, th3);
             let th2 = rotate_onto(&w2, &r2, &e3.apply(wrist), &p_target);
-            let h4 = pox.exp_turn(1, &th2).mul(&e3).inverse().mul(&h1); // = e4 e5
+            let e23 = pox.exp_turn(1, &th2).mul(&e3);
+            let h4 = e23.inverse().mul(&h1); // = e4 e5
             let th4 = rotate_onto(&w4, wrist, &p_on5, &h4.apply(&p_on5));
-            let h5 = pox.exp_turn(3, &th4).inverse().mul(&h4); // = e5
+            let e4 = pox.exp_turn(3, &th4);
+            let h5 = e4.inverse().mul(&h4); // = e5
             let th5 = rotate_onto(&w5, wrist, &p_on4, &h5.apply(&p_on4));
             if count < MAX_SOLUTIONS {
-                out[count][..5].copy_from_slice(&[th1, th2.angle, th3, th4.angle, th5.angle]);
+                let b = &mut out[count];
+                b.q[..5].copy_from_slice(&[th1, th2.angle, th3, th4.angle, th5.angle]);
+                b.reached = e1
+                    .mul(&e23)
+                    .mul(&e4)
+                    .mul(&pox.exp_turn(4, &th5))
+                    .mul(pox.m());
                 count += 1;
             }
         }

@@ -7,9 +7,12 @@
 //! 33-bit head of π/2: exact for |x| < 2²⁰·π/2, far beyond any joint angle. Tests compare it
 //! with libm to 2 × 10⁻¹⁶.
 
+// The fdlibm constants keep their published digits so they can be checked against the source.
+#![allow(clippy::excessive_precision)]
+
 /// π/2 split: `PIO2_HI` has 33 significant bits, so `k·PIO2_HI` is exact for |k| < 2²⁰.
-const PIO2_HI: f64 = 1.570_796_326_734_125_614_17e+00;
-const PIO2_LO: f64 = 6.077_100_506_506_192_249_32e-11;
+const PIO2_HI: f64 = 1.570_796_326_734_125_6;
+const PIO2_LO: f64 = 6.077_100_506_506_192e-11;
 const TWO_OVER_PI: f64 = std::f64::consts::FRAC_2_PI;
 
 // fdlibm __kernel_sin coefficients
@@ -40,7 +43,8 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     let hz = 0.5 * z;
     let w = 1.0 - hz;
     // fdlibm's split keeps the 1 − z/2 part exact: w + ((1 − w) − hz) recovers its rounding.
-    let c = w + (((1.0 - w) - hz) + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6))))));
+    let c =
+        w + (((1.0 - w) - hz) + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6))))));
     // Quadrant: x = k·π/2 + r.
     let q = (k as i64) & 3;
     let (s1, c1) = if q & 1 == 0 { (s, c) } else { (c, -s) };
@@ -66,9 +70,22 @@ mod tests {
     #[test]
     fn exact_at_quadrant_boundaries_and_tiny_angles() {
         use std::f64::consts::{FRAC_PI_2, PI};
-        for &x in &[0.0, -0.0, 1e-300, 1e-9, FRAC_PI_2, PI, -PI, 3.0 * FRAC_PI_2, 2.0 * PI] {
+        for &x in &[
+            0.0,
+            -0.0,
+            1e-300,
+            1e-9,
+            FRAC_PI_2,
+            PI,
+            -PI,
+            3.0 * FRAC_PI_2,
+            2.0 * PI,
+        ] {
             let (s, c) = sin_cos(x);
-            assert!((s - x.sin()).abs() <= 2.3e-16 && (c - x.cos()).abs() <= 2.3e-16, "{x}");
+            assert!(
+                (s - x.sin()).abs() <= 2.3e-16 && (c - x.cos()).abs() <= 2.3e-16,
+                "{x}"
+            );
         }
         assert_eq!(sin_cos(0.0), (0.0, 1.0));
     }
