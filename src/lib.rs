@@ -7,3 +7,6 @@ pub mod config;
 pub mod fsutil;
 pub mod kin;
 pub mod stats;
+pub mod arm;
+pub mod runtime;
+pub mod script;

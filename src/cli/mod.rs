@@ -2,6 +2,7 @@
 
 mod demo;
 mod kincmd;
+mod run;
 
 use clap::{Parser, Subcommand};
 
@@ -31,6 +32,8 @@ pub enum Command {
     Sweep(kincmd::SweepArgs),
     /// A walkthrough of the kinematics on the Lite 6 and the RX200.
     Demo(demo::DemoArgs),
+    /// Run a Lua task script on the simulated arm.
+    Run(run::RunArgs),
 }
 
 /// Runs a parsed command line; returns the process exit code.
@@ -40,5 +43,6 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::Ik(a) => kincmd::ik(a),
         Command::Sweep(a) => kincmd::sweep(a),
         Command::Demo(a) => demo::run(a),
+        Command::Run(a) => run::run(a),
     }
 }

@@ -1,0 +1,107 @@
+//! The arm abstraction: a small trait that the simulator, the Lite 6 driver and test fakes
+//! implement, and the safety layer that wraps any of them (joint angles in rad, speeds in rad/s).
+
+pub mod fake;
+pub mod safety;
+pub mod sim;
+
+use crate::kin::{Joints, Pose};
+
+/// What the arm is doing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ArmMode {
+    /// Holding position or following a joint move.
+    Position,
+    /// Free-drive: joints move by hand (or, in the simulator, by `set_joints_free`).
+    Teach,
+    /// Joint-velocity jog.
+    Jog,
+    /// Stopped by a stop command; motion commands start it again.
+    Stopped,
+}
+
+/// The gripper, which has no feedback on the Lite 6: its state is the last command plus a dwell.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GripperState {
+    /// Open (dwell elapsed).
+    Open,
+    /// Closed and holding (dwell elapsed).
+    Closed,
+    /// Opening or closing until the dwell elapses.
+    Moving,
+    /// Drive off.
+    Stopped,
+}
+
+/// A gripper command.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GripperCommand {
+    /// Open the jaws.
+    Open,
+    /// Close the jaws (and keep holding).
+    Close,
+    /// Switch the drive off.
+    Stop,
+}
+
+/// A snapshot of the arm.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ArmState {
+    /// Joint angles (rad).
+    pub joints: Joints,
+    /// Joint velocities (rad/s).
+    pub velocities: Joints,
+    /// True while a commanded motion has not arrived.
+    pub moving: bool,
+    /// Mode.
+    pub mode: ArmMode,
+    /// Gripper.
+    pub gripper: GripperState,
+    /// A fault the arm reports, in words.
+    pub fault: Option<String>,
+}
+
+/// Why the arm refused or failed a command.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ArmError {
+    /// The safety layer rejected the command; the text names the joint or axis and the value.
+    #[error("rejected by the safety layer: {0}")]
+    Safety(String),
+    /// The arm is in a mode that does not take this command.
+    #[error("{0}")]
+    Mode(String),
+    /// The driver or the connection failed.
+    #[error("arm failure: {0}")]
+    Driver(String),
+}
+
+/// A robot arm, real or simulated. Every call is non-blocking: motion is commanded here and
+/// observed through [`Arm::state`].
+pub trait Arm: Send {
+    /// A short description for people ("sim lite6", "lite6://192.168.1.194").
+    fn describe(&self) -> String;
+    /// The current state.
+    fn state(&self) -> ArmState;
+    /// Move all joints to `target` (rad) with peak joint speed `speed` (rad/s) and acceleration
+    /// `accel` (rad/s²), all joints arriving together.
+    fn move_joints(&mut self, target: &[f64], speed: f64, accel: f64) -> Result<(), ArmError>;
+    /// Stop now, ending any motion or jog.
+    fn stop(&mut self);
+    /// Open, close or stop the gripper.
+    fn gripper(&mut self, cmd: GripperCommand) -> Result<(), ArmError>;
+    /// Free-drive (teach) mode on or off.
+    fn set_teach(&mut self, on: bool) -> Result<(), ArmError>;
+    /// Joint-velocity jog (rad/s per joint); all zeros ends the jog.
+    fn jog(&mut self, velocities: &[f64]) -> Result<(), ArmError>;
+    /// In teach mode, move the joints as a hand would (the simulator's stand-in for a person).
+    fn set_joints_free(&mut self, q: &[f64]) -> Result<(), ArmError>;
+    /// The vendor's own FK of `q`, where the arm has one (the Lite 6 does, the simulator not).
+    fn vendor_fk(&mut self, _q: &[f64]) -> Option<Pose> {
+        None
+    }
+    /// Advance to time `now` (s). The simulator integrates motion here; hardware drivers,
+    /// whose state arrives from their own threads, do nothing.
+    fn tick(&mut self, _now: f64) {}
+}

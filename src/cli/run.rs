@@ -1,0 +1,124 @@
+//! `armlab run`: a task script on the simulated arm (the dashboard and the Lite 6 backend come
+//! with their issues; until then the run is headless).
+
+use crate::arm::sim::SimArm;
+use crate::config::arm::load_robot;
+use crate::kin::Joints;
+use crate::runtime::station::LogLine;
+use crate::runtime::{Pace, Runtime, RuntimeOptions, TaskStatus};
+use anyhow::{Context, bail};
+use clap::Args;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+
+/// `armlab run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// The task script (Lua).
+    pub script: PathBuf,
+    /// Use the simulator (the default backend).
+    #[arg(long)]
+    pub sim: bool,
+    /// A real arm, e.g. lite6://192.168.1.194.
+    #[arg(long)]
+    pub arm: Option<String>,
+    /// Robot: a name under config/arm/ or a path to a TOML file.
+    #[arg(long, default_value = "lite6")]
+    pub robot: String,
+    /// Print log lines instead of the dashboard and exit with the task's status.
+    #[arg(long)]
+    pub headless: bool,
+    /// Station time per real second: a number (1 = real time) or `max` (simulator only).
+    #[arg(long, default_value = "1", value_parser = parse_pace)]
+    pub speed: Pace,
+    /// After a good reload, start the new version by itself.
+    #[arg(long)]
+    pub auto_run: bool,
+    /// Seed for the simulator (also `ctx.args.seed`).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Where `data.load` / `data.save` keep files.
+    #[arg(long, default_value = "data")]
+    pub data: PathBuf,
+    /// Task arguments, `key=value`, available as `ctx.args.key`.
+    #[arg(long = "arg", value_name = "KEY=VALUE")]
+    pub args: Vec<String>,
+    /// Longest a script may run without yielding (ms).
+    #[arg(long, default_value_t = 100)]
+    pub watchdog_ms: u64,
+    /// Stop the task after this much station time (s).
+    #[arg(long, default_value_t = 3600.0)]
+    pub timeout: f64,
+    /// Named pose the simulated arm starts in.
+    #[arg(long, default_value = "home")]
+    pub start: String,
+}
+
+fn parse_pace(s: &str) -> Result<Pace, String> {
+    s.parse()
+}
+
+fn print_line(l: &LogLine) {
+    let line = format!("{:9.3} {} {}: {}", l.t, l.level.label(), l.source, l.text);
+    if l.level == crate::runtime::station::Level::Error {
+        eprintln!("{line}");
+    } else {
+        println!("{line}");
+    }
+}
+
+/// Runs the task; returns the exit code (0 success, 1 failure, 3 stopped).
+pub fn run(a: RunArgs) -> anyhow::Result<i32> {
+    if let Some(addr) = &a.arm {
+        bail!(
+            "--arm {addr}: the Lite 6 driver is not built yet; run with --sim (the default)"
+        );
+    }
+    if !a.headless {
+        eprintln!("armlab: the dashboard is not built yet; running headless");
+    }
+    let model = Arc::new(load_robot(&a.robot)?);
+    let start = model
+        .pose(&a.start)
+        .with_context(|| {
+            format!(
+                "--start {}: {} has no such pose (it has: {})",
+                a.start,
+                model.name(),
+                model.poses().keys().cloned().collect::<Vec<_>>().join(", ")
+            )
+        })?;
+    let arm = SimArm::new(model.clone(), Joints::from_slice(&start)?);
+    let mut opts = RuntimeOptions::new(&a.script);
+    opts.pace = a.speed;
+    opts.auto_run = a.auto_run;
+    opts.seed = a.seed;
+    opts.data_dir = a.data.clone();
+    opts.host.watchdog = Duration::from_millis(a.watchdog_ms);
+    for kv in &a.args {
+        let Some((k, v)) = kv.split_once('=') else {
+            bail!("--arg {kv:?}: write key=value");
+        };
+        opts.args.insert(k.to_string(), v.to_string());
+    }
+    let mut rt = match Runtime::new(opts, Box::new(arm), model) {
+        Ok(rt) => rt,
+        Err(e) => {
+            eprintln!("armlab: {}: {}", a.script.display(), e.message);
+            return Ok(1);
+        }
+    };
+    rt.start();
+    let status = rt.run_until_done(a.timeout, |rt| {
+        let lines = rt.station().lock().map(|mut s| s.take_unprinted()).unwrap_or_default();
+        for l in &lines {
+            print_line(l);
+        }
+    });
+    Ok(match status {
+        TaskStatus::Finished => 0,
+        TaskStatus::Failed(_) => 1,
+        _ => 3,
+    })
+}

@@ -1,0 +1,400 @@
+//! The runtime: one loop that owns the station, drives the arm and the script's coroutine on a
+//! virtual or real clock, takes events from other threads on one channel, and hot-reloads.
+
+pub mod station;
+
+use crate::arm::safety::SafeArm;
+use crate::arm::{Arm, ArmMode, GripperState};
+use crate::kin::RobotModel;
+use crate::script::reload::Watcher;
+use crate::script::{HostOptions, ScriptError, ScriptHost, Step, Task};
+use station::{Level, Station, Wait};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::mpsc::{Receiver, Sender, channel};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// How fast station time runs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Pace {
+    /// As fast as the CPU allows (simulator only); deterministic.
+    Max,
+    /// This many station seconds per real second (1 = real time).
+    Real(f64),
+}
+
+impl std::str::FromStr for Pace {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Pace, String> {
+        if s == "max" {
+            return Ok(Pace::Max);
+        }
+        match s.parse::<f64>() {
+            Ok(v) if v > 0.0 && v.is_finite() => Ok(Pace::Real(v)),
+            _ => Err(format!("speed \"{s}\": give a positive number (1 = real time) or \"max\"")),
+        }
+    }
+}
+
+/// What the task is doing.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TaskStatus {
+    /// Compiled, not running (after start-up with nothing started, or after a reload).
+    Loaded,
+    /// Running.
+    Running,
+    /// Returned normally.
+    Finished,
+    /// Raised an error (message with file:line).
+    Failed(String),
+    /// Stopped from outside (e-stop, reload, quit).
+    Stopped(String),
+}
+
+impl TaskStatus {
+    /// True while the task runs.
+    pub fn is_running(&self) -> bool {
+        matches!(self, TaskStatus::Running)
+    }
+}
+
+/// Events from other threads (dashboard, drivers, attach clients).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Event {
+    /// Stop the arm and the task now.
+    Estop(String),
+    /// Start the task again (after a reload or a stop).
+    Restart,
+}
+
+/// Runtime settings.
+#[derive(Clone, Debug)]
+pub struct RuntimeOptions {
+    /// The script and its host settings.
+    pub host: HostOptions,
+    /// Station clock pace.
+    pub pace: Pace,
+    /// Start the new version by itself after a good reload.
+    pub auto_run: bool,
+    /// Watch the script's files.
+    pub watch: bool,
+    /// `ctx.args` of the task.
+    pub args: BTreeMap<String, String>,
+    /// Seed for anything random in the simulator (`ctx.seed`).
+    pub seed: u64,
+    /// Where `data` reads and writes.
+    pub data_dir: PathBuf,
+    /// One runtime tick of station time (s).
+    pub tick: f64,
+}
+
+impl RuntimeOptions {
+    /// Defaults for a script: max pace, no auto-run, watching, data under `./data`, 10 ms ticks.
+    pub fn new(script: impl Into<PathBuf>) -> RuntimeOptions {
+        RuntimeOptions {
+            host: HostOptions::new(script),
+            pace: Pace::Max,
+            auto_run: false,
+            watch: true,
+            args: BTreeMap::new(),
+            seed: 0,
+            data_dir: PathBuf::from("data"),
+            tick: 0.01,
+        }
+    }
+}
+
+/// The runtime.
+pub struct Runtime {
+    station: Arc<Mutex<Station>>,
+    opts: RuntimeOptions,
+    host: ScriptHost,
+    task: Option<Task>,
+    status: TaskStatus,
+    generation: u64,
+    reloads: u64,
+    last_error: Option<String>,
+    changed_on_disk: bool,
+    watcher: Option<Watcher>,
+    events: (Sender<Event>, Receiver<Event>),
+    real_start: Instant,
+    ticks: u64,
+}
+
+fn lock(station: &Arc<Mutex<Station>>) -> std::sync::MutexGuard<'_, Station> {
+    // A panic while holding the lock would poison it; the state is still usable for stopping.
+    station.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+impl Runtime {
+    /// Loads the script (nothing runs yet) around `arm`, which is wrapped in the safety layer.
+    pub fn new(opts: RuntimeOptions, arm: Box<dyn Arm>, model: Arc<RobotModel>) -> Result<Runtime, ScriptError> {
+        let safe = SafeArm::new(arm, model);
+        let station = Arc::new(Mutex::new(Station::new(safe, opts.data_dir.clone())));
+        let host = ScriptHost::load(&opts.host, station.clone())?;
+        let watcher = if opts.watch {
+            match Watcher::new(host.files()) {
+                Ok(w) => Some(w),
+                Err(e) => {
+                    lock(&station).log(Level::Warn, "runtime", format!("hot reload is off: cannot watch the script's folder: {e}"));
+                    None
+                }
+            }
+        } else {
+            None
+        };
+        Ok(Runtime {
+            station,
+            opts,
+            host,
+            task: None,
+            status: TaskStatus::Loaded,
+            generation: 1,
+            reloads: 0,
+            last_error: None,
+            changed_on_disk: false,
+            watcher,
+            events: channel(),
+            real_start: Instant::now(),
+            ticks: 0,
+        })
+    }
+
+    /// The shared station (lock it briefly; never across [`Runtime::step`]).
+    pub fn station(&self) -> &Arc<Mutex<Station>> {
+        &self.station
+    }
+
+    /// A sender for events from other threads.
+    pub fn sender(&self) -> Sender<Event> {
+        self.events.0.clone()
+    }
+
+    /// The task's status.
+    pub fn status(&self) -> &TaskStatus {
+        &self.status
+    }
+
+    /// The script version in use: 1 at start, +1 per successful reload.
+    pub fn generation(&self) -> u64 {
+        self.generation
+    }
+
+    /// Successful reloads so far.
+    pub fn reloads(&self) -> u64 {
+        self.reloads
+    }
+
+    /// The last load or run error (file:line: message).
+    pub fn last_error(&self) -> Option<&str> {
+        self.last_error.as_deref()
+    }
+
+    /// True after a good reload until the task is restarted ("changed on disk, press r").
+    pub fn changed_on_disk(&self) -> bool {
+        self.changed_on_disk
+    }
+
+    /// Station time (s).
+    pub fn now(&self) -> f64 {
+        lock(&self.station).now
+    }
+
+    /// Starts (or restarts) the task of the current version. A running task is stopped first.
+    pub fn start(&mut self) {
+        if self.task.is_some() {
+            self.end_task(TaskStatus::Stopped("restarted".into()));
+        }
+        let robot = lock(&self.station).model.name().to_string();
+        let mut args = self.opts.args.clone();
+        args.entry("seed".into()).or_insert_with(|| self.opts.seed.to_string());
+        match self.host.start(&args, self.generation, &robot) {
+            Ok(task) => {
+                self.task = Some(task);
+                self.status = TaskStatus::Running;
+                self.changed_on_disk = false;
+                let mut s = lock(&self.station);
+                s.wait = Some(Wait::Until(s.now));
+                s.log(Level::Info, "runtime", format!("task started (version {})", self.generation));
+            }
+            Err(e) => self.fail(e),
+        }
+    }
+
+    /// Emergency stop: the arm stops now, the task ends with `why`.
+    pub fn estop(&mut self, why: &str) {
+        {
+            let mut s = lock(&self.station);
+            s.queue.clear();
+            s.arm.stop();
+            s.log(Level::Warn, "runtime", format!("STOP: {why}"));
+        }
+        if self.task.is_some() {
+            self.end_task(TaskStatus::Stopped(why.to_string()));
+        }
+    }
+
+    fn end_task(&mut self, status: TaskStatus) {
+        self.task = None;
+        let mut s = lock(&self.station);
+        s.wait = None;
+        // Nothing from the ended task may keep the arm moving.
+        if s.arm.state().moving || !s.queue.is_empty() {
+            s.queue.clear();
+            s.arm.stop();
+        }
+        drop(s);
+        self.status = status;
+    }
+
+    fn fail(&mut self, e: ScriptError) {
+        {
+            let mut s = lock(&self.station);
+            s.queue.clear();
+            s.arm.stop();
+            s.log(Level::Error, "runtime", format!("task failed: {}", e.message));
+        }
+        self.last_error = Some(e.message.clone());
+        self.task = None;
+        self.status = TaskStatus::Failed(e.message);
+    }
+
+    /// Compiles the script again in a fresh state; swaps only if it loads. A running task of
+    /// the old version is stopped (nothing of it keeps running); the new one waits for a
+    /// restart unless auto-run is on. A broken save keeps the last good version.
+    pub fn reload(&mut self) {
+        match ScriptHost::load(&self.opts.host, self.station.clone()) {
+            Ok(host) => {
+                if self.task.is_some() {
+                    self.end_task(TaskStatus::Stopped("the script changed on disk".into()));
+                    self.status = TaskStatus::Loaded;
+                } else if !self.status.is_running() {
+                    self.status = TaskStatus::Loaded;
+                }
+                self.host = host;
+                self.generation += 1;
+                self.reloads += 1;
+                self.last_error = None;
+                self.changed_on_disk = true;
+                let mut files = self.host.files().to_vec();
+                files.extend(lock(&self.station).required.iter().cloned());
+                if let Some(w) = &mut self.watcher {
+                    let _ = w.set_files(&files);
+                }
+                lock(&self.station).log(
+                    Level::Info,
+                    "runtime",
+                    format!("reloaded (version {}); restart the task to run it", self.generation),
+                );
+                if self.opts.auto_run {
+                    self.start();
+                }
+            }
+            Err(e) => {
+                lock(&self.station).log(
+                    Level::Error,
+                    "runtime",
+                    format!("reload failed, keeping version {}: {}", self.generation, e.message),
+                );
+                self.last_error = Some(e.message);
+            }
+        }
+    }
+
+    /// One tick: events, reload, clock, arm, script.
+    pub fn step(&mut self) {
+        while let Ok(ev) = self.events.1.try_recv() {
+            match ev {
+                Event::Estop(why) => self.estop(&why),
+                Event::Restart => self.start(),
+            }
+        }
+        if let Some(w) = &mut self.watcher {
+            if w.poll() {
+                self.reload();
+            }
+        }
+        self.ticks += 1;
+        let now = self.ticks as f64 * self.opts.tick;
+        if let Pace::Real(speed) = self.opts.pace {
+            let due = self.real_start + Duration::from_secs_f64(now / speed);
+            if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(wait);
+            }
+        }
+        let ready = {
+            let mut s = lock(&self.station);
+            s.now = now;
+            s.arm.tick(now);
+            self.ready(&mut s)
+        };
+        if let Some(result) = ready {
+            self.resume(result);
+        }
+    }
+
+    /// Whether the waiting task can go on, and with what result.
+    fn ready(&self, s: &mut Station) -> Option<Result<(), String>> {
+        self.task.as_ref()?;
+        let state = s.arm.state();
+        match s.wait {
+            None => Some(Ok(())),
+            Some(Wait::Until(t)) => (s.now >= t - 1e-12).then_some(Ok(())),
+            Some(Wait::Gripper) => (state.gripper != GripperState::Moving).then_some(Ok(())),
+            Some(Wait::Motion) => {
+                if state.moving {
+                    return None;
+                }
+                if state.mode == ArmMode::Stopped && !s.queue.is_empty() {
+                    s.queue.clear();
+                    return Some(Err("the arm was stopped before the move ended".into()));
+                }
+                if let Some(next) = s.queue.pop_front() {
+                    return match s.arm.move_joints(&next.target, next.speed, next.accel) {
+                        Ok(()) => None,
+                        Err(e) => {
+                            s.queue.clear();
+                            Some(Err(e.to_string()))
+                        }
+                    };
+                }
+                Some(Ok(()))
+            }
+        }
+    }
+
+    fn resume(&mut self, result: Result<(), String>) {
+        let Some(mut task) = self.task.take() else { return };
+        lock(&self.station).wait = None;
+        match self.host.resume(&mut task, result) {
+            Ok(Step::Yielded) => {
+                let mut s = lock(&self.station);
+                if s.wait.is_none() {
+                    // A bare coroutine.yield(): go on next tick.
+                    s.wait = Some(Wait::Until(s.now));
+                }
+                drop(s);
+                self.task = Some(task);
+            }
+            Ok(Step::Finished) => {
+                lock(&self.station).log(Level::Info, "runtime", "task finished");
+                self.status = TaskStatus::Finished;
+            }
+            Err(e) => self.fail(e),
+        }
+    }
+
+    /// Runs ticks until the task is no longer running or `limit` station seconds passed
+    /// (then it is stopped). Calls `each` after every tick (headless output).
+    pub fn run_until_done(&mut self, limit: f64, mut each: impl FnMut(&mut Runtime)) -> TaskStatus {
+        while self.status.is_running() {
+            self.step();
+            each(self);
+            if self.now() > limit {
+                self.estop(&format!("time limit of {limit} s reached"));
+            }
+        }
+        self.status.clone()
+    }
+}

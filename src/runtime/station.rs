@@ -1,0 +1,159 @@
+//! The station: everything the runtime owns and the script API reaches (through one lock),
+//! the arm behind its safety layer, the robot, the virtual or real time, and the log.
+
+use crate::arm::safety::SafeArm;
+use crate::kin::RobotModel;
+use std::collections::VecDeque;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// How many log lines are kept for the dashboard.
+pub const LOG_KEEP: usize = 2000;
+
+/// Severity of a log line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Level {
+    /// Information.
+    Info,
+    /// Something to look at.
+    Warn,
+    /// A failure.
+    Error,
+}
+
+impl Level {
+    /// Upper-case label for log output.
+    pub fn label(&self) -> &'static str {
+        match self {
+            Level::Info => "INFO ",
+            Level::Warn => "WARN ",
+            Level::Error => "ERROR",
+        }
+    }
+}
+
+/// One log line.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct LogLine {
+    /// Station time (s).
+    pub t: f64,
+    /// Severity.
+    pub level: Level,
+    /// Where it came from: `file:line` of a script, or `runtime`.
+    pub source: String,
+    /// The message.
+    pub text: String,
+}
+
+/// What a waiting script waits for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Wait {
+    /// The commanded motion to arrive.
+    Motion,
+    /// Station time to reach this (s).
+    Until(f64),
+    /// The gripper's dwell to end.
+    Gripper,
+}
+
+/// One queued joint move (the steps of `arm.move_line`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Segment {
+    /// Target (rad).
+    pub target: Vec<f64>,
+    /// Peak joint speed (rad/s).
+    pub speed: f64,
+    /// Joint acceleration (rad/s²).
+    pub accel: f64,
+}
+
+/// Defaults for motion commands that do not say.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MotionDefaults {
+    /// Joint speed (rad/s).
+    pub speed: f64,
+    /// Joint acceleration (rad/s²).
+    pub accel: f64,
+    /// Cartesian speed of `move_line` (mm/s).
+    pub line_speed: f64,
+    /// Step of `move_line` (mm).
+    pub line_step: f64,
+}
+
+impl Default for MotionDefaults {
+    fn default() -> Self {
+        // The lab's defaults: 20 % of π rad/s, mvacc 10 rad/s².
+        MotionDefaults {
+            speed: 0.2 * std::f64::consts::PI,
+            accel: 10.0,
+            line_speed: 50.0,
+            line_step: 5.0,
+        }
+    }
+}
+
+/// The shared state.
+pub struct Station {
+    /// The arm, behind the safety layer: nothing reaches a driver without passing it.
+    pub arm: SafeArm,
+    /// The robot.
+    pub model: Arc<RobotModel>,
+    /// Station time (s): virtual in the simulator, real on hardware.
+    pub now: f64,
+    /// Recent log lines.
+    pub log: VecDeque<LogLine>,
+    /// Lines not yet printed by headless output.
+    pub unprinted: usize,
+    /// What the running script waits for.
+    pub wait: Option<Wait>,
+    /// Where `data.load`/`data.save` read and write.
+    pub data_dir: PathBuf,
+    /// Defaults for motion.
+    pub motion: MotionDefaults,
+    /// Files the script `require`d (watched for reload).
+    pub required: Vec<PathBuf>,
+    /// Moves still to start after the current one arrives.
+    pub queue: VecDeque<Segment>,
+}
+
+impl Station {
+    /// A station around an arm.
+    pub fn new(arm: SafeArm, data_dir: PathBuf) -> Station {
+        let model = arm.model().clone();
+        Station {
+            arm,
+            model,
+            now: 0.0,
+            log: VecDeque::new(),
+            unprinted: 0,
+            wait: None,
+            data_dir,
+            motion: MotionDefaults::default(),
+            required: Vec::new(),
+            queue: VecDeque::new(),
+        }
+    }
+
+    /// Appends a log line.
+    pub fn log(&mut self, level: Level, source: impl Into<String>, text: impl Into<String>) {
+        if self.log.len() >= LOG_KEEP {
+            self.log.pop_front();
+            self.unprinted = self.unprinted.saturating_sub(1);
+        }
+        self.log.push_back(LogLine {
+            t: self.now,
+            level,
+            source: source.into(),
+            text: text.into(),
+        });
+        self.unprinted += 1;
+    }
+
+    /// The lines not yet handed out by this call, oldest first.
+    pub fn take_unprinted(&mut self) -> Vec<LogLine> {
+        let n = self.unprinted.min(self.log.len());
+        self.unprinted = 0;
+        self.log.iter().skip(self.log.len() - n).cloned().collect()
+    }
+}

@@ -1,0 +1,362 @@
+//! `arm`: read the arm, command it (every command through the safety layer), and the
+//! primitives the prelude's waiting wrappers (`move_j`, `move_to`, `move_line`, `gripper`) use.
+
+use super::{misuse, numbers, poisoned, pose_from, pose_to};
+use crate::arm::{Arm, ArmMode, GripperCommand, GripperState};
+use crate::kin::pose::{Frame, rotation_angle_between};
+use crate::kin::{EndPoint, FkMethod, Joints};
+use crate::runtime::station::{Segment, Station, Wait};
+use mlua::{Lua, MultiValue, Table, Value};
+use nalgebra::UnitQuaternion;
+use std::sync::{Arc, Mutex};
+
+/// `true` for a started action.
+fn started() -> MultiValue {
+    MultiValue::from_vec(vec![Value::Boolean(true)])
+}
+
+fn failed(lua: &Lua, kind: &str, msg: String) -> mlua::Result<MultiValue> {
+    Ok(MultiValue::from_vec(vec![
+        Value::Nil,
+        Value::String(lua.create_string(msg)?),
+        Value::String(lua.create_string(kind)?),
+    ]))
+}
+
+/// An expected failure: the wrapper returns `nil, msg`.
+fn expected(lua: &Lua, msg: String) -> mlua::Result<MultiValue> {
+    failed(lua, "expected", msg)
+}
+
+/// Misuse or a safety rejection: the wrapper raises at the caller's line.
+fn refused(lua: &Lua, msg: String) -> mlua::Result<MultiValue> {
+    failed(lua, "misuse", msg)
+}
+
+fn opt_number(opts: &Option<Table>, key: &str) -> Result<Option<f64>, String> {
+    match opts {
+        None => Ok(None),
+        Some(t) => match t.get::<Value>(key) {
+            Ok(Value::Nil) => Ok(None),
+            Ok(Value::Number(x)) => Ok(Some(x)),
+            Ok(Value::Integer(x)) => Ok(Some(x as f64)),
+            Ok(other) => Err(format!("option {key} must be a number, got {}", other.type_name())),
+            Err(e) => Err(e.to_string()),
+        },
+    }
+}
+
+fn opt_bool(opts: &Option<Table>, key: &str, default: bool) -> bool {
+    opts.as_ref()
+        .and_then(|t| t.get::<Option<bool>>(key).ok().flatten())
+        .unwrap_or(default)
+}
+
+/// Speed and acceleration from the options or the station's defaults.
+fn speed_accel(s: &Station, opts: &Option<Table>) -> Result<(f64, f64), String> {
+    Ok((
+        opt_number(opts, "speed")?.unwrap_or(s.motion.speed),
+        opt_number(opts, "accel")?.unwrap_or(s.motion.accel),
+    ))
+}
+
+pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
+    let t = lua.create_table()?;
+
+    let st = station.clone();
+    t.set(
+        "joints",
+        lua.create_function(move |lua, ()| {
+            let s = st.lock().map_err(poisoned)?;
+            lua.create_sequence_from(s.arm.state().joints.to_vec())
+        })?,
+    )?;
+
+    let st = station.clone();
+    t.set(
+        "state",
+        lua.create_function(move |lua, ()| {
+            let s = st.lock().map_err(poisoned)?;
+            let a = s.arm.state();
+            let out = lua.create_table()?;
+            out.set("joints", lua.create_sequence_from(a.joints.to_vec())?)?;
+            out.set("velocities", lua.create_sequence_from(a.velocities.to_vec())?)?;
+            out.set("moving", a.moving)?;
+            out.set("mode", mode_name(a.mode))?;
+            out.set("gripper", gripper_name(a.gripper))?;
+            out.set("fault", a.fault)?;
+            out.set("backend", s.arm.describe())?;
+            Ok(out)
+        })?,
+    )?;
+
+    let st = station.clone();
+    t.set(
+        "pose",
+        lua.create_function(move |lua, opts: Option<Table>| {
+            let s = st.lock().map_err(poisoned)?;
+            let at = if opt_bool(&opts, "flange", false) { EndPoint::Flange } else { EndPoint::Tool };
+            let q = s.arm.state().joints;
+            let f = s.model.fk(FkMethod::Pox, &q, at).map_err(|e| misuse(lua, e))?;
+            pose_to(lua, &f.pose())
+        })?,
+    )?;
+
+    let st = station.clone();
+    t.set(
+        "_move_j",
+        lua.create_function(move |lua, (q, opts): (Value, Option<Table>)| {
+            let mut s = st.lock().map_err(poisoned)?;
+            let n = s.model.joints();
+            let q = match numbers(&q, "arm.move_j target", Some(n)) {
+                Ok(q) => q,
+                Err(e) => return refused(lua, e),
+            };
+            let (speed, accel) = match speed_accel(&s, &opts) {
+                Ok(v) => v,
+                Err(e) => return refused(lua, e),
+            };
+            s.queue.clear();
+            match s.arm.move_joints(&q, speed, accel) {
+                Ok(()) => {
+                    s.wait = Some(Wait::Motion);
+                    Ok(started())
+                }
+                Err(e) => refused(lua, e.to_string()),
+            }
+        })?,
+    )?;
+
+    let st = station.clone();
+    t.set(
+        "_move_to",
+        lua.create_function(move |lua, (pose, opts): (Value, Option<Table>)| {
+            let mut s = st.lock().map_err(poisoned)?;
+            let target = match pose_from(&pose) {
+                Ok(p) => p.to_frame(),
+                Err(e) => return refused(lua, e),
+            };
+            let at = if opt_bool(&opts, "flange", false) { EndPoint::Flange } else { EndPoint::Tool };
+            let seed = s.arm.state().joints;
+            let q = match s.model.ik_any(&target, at, &seed) {
+                Ok(sols) => match sols.best() {
+                    Some(q) => *q,
+                    None => return expected(lua, "IK returned no solution".into()),
+                },
+                Err(e) => return expected(lua, format!("no IK solution: {e}")),
+            };
+            let (speed, accel) = match speed_accel(&s, &opts) {
+                Ok(v) => v,
+                Err(e) => return refused(lua, e),
+            };
+            s.queue.clear();
+            match s.arm.move_joints(&q, speed, accel) {
+                Ok(()) => {
+                    s.wait = Some(Wait::Motion);
+                    Ok(started())
+                }
+                Err(e) => refused(lua, e.to_string()),
+            }
+        })?,
+    )?;
+
+    let st = station.clone();
+    t.set(
+        "_move_line",
+        lua.create_function(move |lua, (pose, opts): (Value, Option<Table>)| {
+            let mut s = st.lock().map_err(poisoned)?;
+            let goal = match pose_from(&pose) {
+                Ok(p) => p.to_frame(),
+                Err(e) => return refused(lua, e),
+            };
+            let at = if opt_bool(&opts, "flange", false) { EndPoint::Flange } else { EndPoint::Tool };
+            let step = match opt_number(&opts, "step") {
+                Ok(v) => v.unwrap_or(s.motion.line_step),
+                Err(e) => return refused(lua, e),
+            };
+            let line_speed = match opt_number(&opts, "speed") {
+                Ok(v) => v.unwrap_or(s.motion.line_speed),
+                Err(e) => return refused(lua, e),
+            };
+            if !(step > 0.0 && line_speed > 0.0) {
+                return refused(lua, format!("move_line needs a positive step (mm) and speed (mm/s), got {step} and {line_speed}"));
+            }
+            let segments = match plan_line(&s, &goal, at, step, line_speed) {
+                Ok(v) => v,
+                Err(e) => return expected(lua, e),
+            };
+            // Check every segment before anything moves.
+            let mut from = s.arm.state().joints.to_vec();
+            for seg in &segments {
+                if let Err(e) = s.arm.check_move(&from, &seg.target, seg.speed, seg.accel) {
+                    return refused(lua, e.to_string());
+                }
+                from.clone_from(&seg.target);
+            }
+            s.queue = segments.into();
+            match s.queue.pop_front() {
+                None => Ok(started()),
+                Some(first) => match s.arm.move_joints(&first.target, first.speed, first.accel) {
+                    Ok(()) => {
+                        s.wait = Some(Wait::Motion);
+                        Ok(started())
+                    }
+                    Err(e) => {
+                        s.queue.clear();
+                        refused(lua, e.to_string())
+                    }
+                },
+            }
+        })?,
+    )?;
+
+    let st = station.clone();
+    t.set(
+        "_gripper",
+        lua.create_function(move |lua, cmd: String| {
+            let mut s = st.lock().map_err(poisoned)?;
+            let c = match cmd.as_str() {
+                "open" => GripperCommand::Open,
+                "close" => GripperCommand::Close,
+                "stop" => GripperCommand::Stop,
+                other => return refused(lua, format!("arm.gripper(\"{other}\"): say \"open\", \"close\" or \"stop\"")),
+            };
+            match s.arm.gripper(c) {
+                Ok(()) => {
+                    s.wait = Some(Wait::Gripper);
+                    Ok(started())
+                }
+                Err(e) => refused(lua, e.to_string()),
+            }
+        })?,
+    )?;
+
+    let st = station.clone();
+    t.set(
+        "stop",
+        lua.create_function(move |_, ()| {
+            let mut s = st.lock().map_err(poisoned)?;
+            s.queue.clear();
+            s.arm.stop();
+            Ok(())
+        })?,
+    )?;
+
+    let st = station.clone();
+    t.set(
+        "teach",
+        lua.create_function(move |lua, on: bool| {
+            let mut s = st.lock().map_err(poisoned)?;
+            s.queue.clear();
+            s.arm.set_teach(on).map_err(|e| misuse(lua, e))
+        })?,
+    )?;
+
+    let st = station.clone();
+    t.set(
+        "set_joints",
+        lua.create_function(move |lua, q: Value| {
+            let mut s = st.lock().map_err(poisoned)?;
+            let n = s.model.joints();
+            let q = numbers(&q, "arm.set_joints", Some(n)).map_err(|e| misuse(lua, e))?;
+            s.arm.set_joints_free(&q).map_err(|e| misuse(lua, e))
+        })?,
+    )?;
+
+    let st = station.clone();
+    t.set(
+        "jog",
+        lua.create_function(move |lua, v: Value| {
+            let mut s = st.lock().map_err(poisoned)?;
+            let n = s.model.joints();
+            let v = numbers(&v, "arm.jog velocities", Some(n)).map_err(|e| misuse(lua, e))?;
+            s.queue.clear();
+            s.arm.jog(&v).map_err(|e| misuse(lua, e))
+        })?,
+    )?;
+
+    let st = station;
+    t.set(
+        "vendor_fk",
+        lua.create_function(move |lua, q: Value| {
+            let mut s = st.lock().map_err(poisoned)?;
+            let n = s.model.joints();
+            let q = numbers(&q, "arm.vendor_fk", Some(n)).map_err(|e| misuse(lua, e))?;
+            match s.arm.vendor_fk(&q) {
+                Some(p) => Ok((Value::Table(pose_to(lua, &p)?), Value::Nil)),
+                None => Ok((Value::Nil, Value::String(lua.create_string("this arm has no vendor FK (the simulator has none)")?))),
+            }
+        })?,
+    )?;
+
+    lua.globals().set("arm", t)
+}
+
+fn mode_name(m: ArmMode) -> &'static str {
+    match m {
+        ArmMode::Position => "position",
+        ArmMode::Teach => "teach",
+        ArmMode::Jog => "jog",
+        ArmMode::Stopped => "stopped",
+    }
+}
+
+fn gripper_name(g: GripperState) -> &'static str {
+    match g {
+        GripperState::Open => "open",
+        GripperState::Closed => "closed",
+        GripperState::Moving => "moving",
+        GripperState::Stopped => "stopped",
+    }
+}
+
+/// Largest orientation change per `move_line` step (rad).
+const LINE_ROT_STEP: f64 = 2.0 * std::f64::consts::PI / 180.0;
+/// A joint that jumps more than this between steps means a branch change or a singularity (rad).
+const LINE_JUMP: f64 = 0.35;
+
+/// The joint-space steps of a straight tool line from the current pose to `goal`: position
+/// linear, orientation by slerp, each step's IK seeded by the previous one.
+fn plan_line(s: &Station, goal: &Frame, at: EndPoint, step: f64, speed: f64) -> Result<Vec<Segment>, String> {
+    let model = &s.model;
+    let q0 = s.arm.state().joints;
+    let start = model.fk(FkMethod::Pox, &q0, at).map_err(|e| e.to_string())?;
+    let dist = (goal.p - start.p).norm();
+    let angle = rotation_angle_between(&start.r, &goal.r);
+    let steps = ((dist / step).ceil().max((angle / LINE_ROT_STEP).ceil()) as usize).max(1);
+    let ra = UnitQuaternion::from_matrix(&start.r);
+    let rb = UnitQuaternion::from_matrix(&goal.r);
+    let mut prev: Joints = q0;
+    let mut out = Vec::with_capacity(steps);
+    let seg_time = (dist / steps as f64) / speed;
+    for k in 1..=steps {
+        let u = k as f64 / steps as f64;
+        let r = ra.try_slerp(&rb, u, 1e-12).unwrap_or(rb);
+        let f = Frame::new(r.to_rotation_matrix().into_inner(), start.p + (goal.p - start.p) * u);
+        let q = model
+            .ik_any(&f, at, &prev)
+            .map_err(|e| format!("no IK {:.0} % along the line: {e}", 100.0 * u))?;
+        let Some(q) = q.best().copied() else {
+            return Err(format!("no IK {:.0} % along the line", 100.0 * u));
+        };
+        let jump = q.iter().zip(prev.iter()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        if jump > LINE_JUMP {
+            return Err(format!(
+                "the line passes a singularity or a branch change {:.0} % of the way (a joint would jump {:.1}°); split it or move in joint space",
+                100.0 * u,
+                jump.to_degrees()
+            ));
+        }
+        // Joint speed that covers this step in the time the Cartesian speed allows.
+        let max_speed = model.limits().iter().map(|l| l.speed).fold(f64::INFINITY, f64::min);
+        let max_accel = model.limits().iter().map(|l| l.accel).fold(f64::INFINITY, f64::min);
+        let joint_speed = if seg_time > 0.0 { (jump / seg_time).clamp(1e-3, max_speed) } else { s.motion.speed };
+        out.push(Segment {
+            target: q.to_vec(),
+            speed: joint_speed,
+            accel: max_accel,
+        });
+        prev = q;
+    }
+    Ok(out)
+}

@@ -1,0 +1,98 @@
+//! `data`: load and save tables as JSON or TOML files under the data directory, written
+//! atomically (a crash mid-save leaves the old file, never half a file).
+
+use super::{misuse, poisoned};
+use crate::runtime::station::Station;
+use mlua::{Lua, LuaSerdeExt, Value};
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+
+/// Plain file names only: letters, digits, `_`, `-`, `.`; `.json` (the default) or `.toml`.
+fn file_name(name: &str) -> Result<String, String> {
+    let ok = !name.is_empty()
+        && !name.starts_with('.')
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'));
+    if !ok {
+        return Err(format!(
+            "data name \"{name}\": use a plain file name (letters, digits, _ - .), no folders"
+        ));
+    }
+    if name.ends_with(".json") || name.ends_with(".toml") {
+        Ok(name.to_string())
+    } else if name.contains('.') {
+        Err(format!("data name \"{name}\": the file must end in .json or .toml"))
+    } else {
+        Ok(format!("{name}.json"))
+    }
+}
+
+fn path_of(station: &Arc<Mutex<Station>>, lua: &Lua, name: &str) -> mlua::Result<PathBuf> {
+    let f = file_name(name).map_err(|e| misuse(lua, e))?;
+    Ok(station.lock().map_err(poisoned)?.data_dir.join(f))
+}
+
+pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
+    let t = lua.create_table()?;
+    let st = station.clone();
+    t.set(
+        "save",
+        lua.create_function(move |lua, (name, value): (String, Value)| {
+            let path = path_of(&st, lua, &name)?;
+            let json: serde_json::Value = lua
+                .from_value(value)
+                .map_err(|e| misuse(lua, format!("data.save(\"{name}\"): cannot store this value: {e}")))?;
+            let text = if path.extension().is_some_and(|e| e == "toml") {
+                toml::to_string_pretty(&json).map_err(|e| misuse(lua, format!("data.save(\"{name}\"): TOML cannot hold this value ({e}); use .json")))?
+            } else {
+                serde_json::to_string_pretty(&json).map_err(|e| misuse(lua, e))?
+            };
+            match crate::fsutil::write_atomic(&path, text.as_bytes()) {
+                Ok(()) => Ok((Value::Boolean(true), Value::Nil)),
+                Err(e) => Ok((Value::Nil, Value::String(lua.create_string(format!("cannot write {}: {e}", path.display()))?))),
+            }
+        })?,
+    )?;
+    let st = station.clone();
+    t.set(
+        "load",
+        lua.create_function(move |lua, name: String| {
+            let path = path_of(&st, lua, &name)?;
+            let text = match std::fs::read_to_string(&path) {
+                Ok(t) => t,
+                Err(e) => {
+                    return Ok((Value::Nil, Value::String(lua.create_string(format!("cannot read {}: {e}", path.display()))?)));
+                }
+            };
+            let parsed: Result<serde_json::Value, String> = if path.extension().is_some_and(|e| e == "toml") {
+                toml::from_str(&text).map_err(|e| e.to_string())
+            } else {
+                serde_json::from_str(&text).map_err(|e| e.to_string())
+            };
+            match parsed {
+                Ok(v) => Ok((lua.to_value(&v)?, Value::Nil)),
+                Err(e) => Ok((Value::Nil, Value::String(lua.create_string(format!("{}: {e}", path.display()))?))),
+            }
+        })?,
+    )?;
+    let st = station;
+    t.set(
+        "exists",
+        lua.create_function(move |lua, name: String| Ok(path_of(&st, lua, &name)?.is_file()))?,
+    )?;
+    lua.globals().set("data", t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::file_name;
+
+    #[test]
+    fn names() {
+        assert_eq!(file_name("waypoints").unwrap(), "waypoints.json");
+        assert_eq!(file_name("cal.toml").unwrap(), "cal.toml");
+        assert!(file_name("../etc/passwd").is_err());
+        assert!(file_name("a/b").is_err());
+        assert!(file_name(".hidden").is_err());
+        assert!(file_name("x.exe").is_err());
+    }
+}

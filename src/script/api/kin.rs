@@ -1,0 +1,134 @@
+//! `kin`: forward and inverse kinematics and pose helpers on the loaded robot (mm, rad).
+
+use super::{misuse, numbers, pose_from, pose_to};
+use crate::kin::pose::rotation_angle_between;
+use crate::kin::{EndPoint, FkMethod, Frame, Joints, RobotModel};
+use mlua::{Lua, Table, Value};
+use nalgebra::Matrix4;
+use std::sync::Arc;
+
+fn end_point(opts: &Option<Table>) -> EndPoint {
+    let flange = opts
+        .as_ref()
+        .and_then(|t| t.get::<Option<bool>>("flange").ok().flatten())
+        .unwrap_or(false);
+    if flange { EndPoint::Flange } else { EndPoint::Tool }
+}
+
+fn method(lua: &Lua, opts: &Option<Table>, default: FkMethod) -> mlua::Result<FkMethod> {
+    let name = opts.as_ref().and_then(|t| t.get::<Option<String>>("method").ok().flatten());
+    match name.as_deref() {
+        None => Ok(default),
+        Some("dh") => Ok(FkMethod::Dh),
+        Some("mdh") => Ok(FkMethod::Mdh),
+        Some("pox") => Ok(FkMethod::Pox),
+        Some(other) => Err(misuse(lua, format!("method \"{other}\": use \"dh\", \"mdh\" or \"pox\""))),
+    }
+}
+
+fn matrix_to(lua: &Lua, f: &Frame) -> mlua::Result<Table> {
+    let rows = f.to_rows();
+    lua.create_sequence_from(rows.iter().map(|r| lua.create_sequence_from(r.to_vec())).collect::<mlua::Result<Vec<_>>>()?)
+}
+
+fn matrix_from(lua: &Lua, v: &Value) -> mlua::Result<Frame> {
+    let Value::Table(t) = v else {
+        return Err(misuse(lua, "a 4×4 matrix must be a table of 4 rows"));
+    };
+    let mut m = Matrix4::zeros();
+    for i in 0..4 {
+        let row: Value = t.get(i + 1)?;
+        let r = numbers(&row, &format!("matrix row {}", i + 1), Some(4)).map_err(|e| misuse(lua, e))?;
+        for j in 0..4 {
+            m[(i, j)] = r[j];
+        }
+    }
+    Ok(Frame::from_matrix4(&m))
+}
+
+/// `kin.fk` with a fixed default method (fk: PoX; fk_dh; fk_pox).
+fn fk_fn(lua: &Lua, model: Arc<RobotModel>, default: FkMethod) -> mlua::Result<mlua::Function> {
+    lua.create_function(move |lua, (q, opts): (Value, Option<Table>)| {
+        let q = numbers(&q, "joint angles", Some(model.joints())).map_err(|e| misuse(lua, e))?;
+        let m = method(lua, &opts, default)?;
+        let f = model.fk(m, &q, end_point(&opts)).map_err(|e| misuse(lua, e))?;
+        let pose = pose_to(lua, &f.pose())?;
+        Ok((pose, matrix_to(lua, &f)?))
+    })
+}
+
+pub(super) fn install(lua: &Lua, model: Arc<RobotModel>) -> mlua::Result<()> {
+    let t = lua.create_table()?;
+    t.set("fk", fk_fn(lua, model.clone(), FkMethod::Pox)?)?;
+    t.set("fk_dh", fk_fn(lua, model.clone(), FkMethod::Dh)?)?;
+    t.set("fk_pox", fk_fn(lua, model.clone(), FkMethod::Pox)?)?;
+
+    let m = model.clone();
+    t.set(
+        "ik",
+        lua.create_function(move |lua, (pose, opts): (Value, Option<Table>)| {
+            let target = pose_from(&pose).map_err(|e| misuse(lua, e))?.to_frame();
+            let seed: Joints = match opts.as_ref().map(|o| o.get::<Value>("seed")).transpose()? {
+                Some(v @ Value::Table(_)) => {
+                    let s = numbers(&v, "seed", Some(m.joints())).map_err(|e| misuse(lua, e))?;
+                    Joints::from_slice(&s).map_err(|e| misuse(lua, e))?
+                }
+                _ => m.pose("home").unwrap_or_else(|| Joints::zeros(m.joints())),
+            };
+            let numeric = opts
+                .as_ref()
+                .and_then(|o| o.get::<Option<bool>>("numeric").ok().flatten())
+                .unwrap_or(false);
+            let at = end_point(&opts);
+            let result = if numeric {
+                m.ik_numeric(&target, at, &seed, &Default::default())
+                    .map(crate::kin::ik::IkSolutions::single)
+            } else {
+                m.ik_any(&target, at, &seed)
+            };
+            match result {
+                Ok(sols) => {
+                    let list: Vec<Table> = sols
+                        .as_slice()
+                        .iter()
+                        .map(|q| lua.create_sequence_from(q.to_vec()))
+                        .collect::<mlua::Result<_>>()?;
+                    Ok((Value::Table(lua.create_sequence_from(list)?), Value::Nil))
+                }
+                Err(e) => Ok((Value::Nil, Value::String(lua.create_string(e.to_string())?))),
+            }
+        })?,
+    )?;
+
+    t.set(
+        "pose_to_matrix",
+        lua.create_function(|lua, pose: Value| {
+            let p = pose_from(&pose).map_err(|e| misuse(lua, e))?;
+            matrix_to(lua, &p.to_frame())
+        })?,
+    )?;
+    t.set(
+        "matrix_to_pose",
+        lua.create_function(|lua, m: Value| {
+            let f = matrix_from(lua, &m)?;
+            pose_to(lua, &f.pose())
+        })?,
+    )?;
+    t.set(
+        "rotation_error",
+        lua.create_function(|lua, (a, b): (Value, Value)| {
+            let a = pose_from(&a).map_err(|e| misuse(lua, e))?.to_frame();
+            let b = pose_from(&b).map_err(|e| misuse(lua, e))?.to_frame();
+            Ok(rotation_angle_between(&a.r, &b.r))
+        })?,
+    )?;
+    t.set(
+        "distance",
+        lua.create_function(|lua, (a, b): (Value, Value)| {
+            let a = pose_from(&a).map_err(|e| misuse(lua, e))?.to_frame();
+            let b = pose_from(&b).map_err(|e| misuse(lua, e))?.to_frame();
+            Ok((a.p - b.p).norm())
+        })?,
+    )?;
+    lua.globals().set("kin", t)
+}

@@ -1,0 +1,191 @@
+//! The Lua API tables, each built in one file: `arm`, `kin`, `time`, `log`, `config`, `data`,
+//! plus the sandboxed `require`. Shared helpers for converting values live here.
+
+mod arm;
+mod config;
+mod data;
+mod kin;
+mod log;
+mod time;
+
+use crate::kin::Pose;
+use crate::runtime::station::Station;
+use mlua::{Lua, Table, Value};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+/// The global tables the API defines (the stub check enumerates their functions).
+pub const TABLES: [&str; 6] = ["arm", "kin", "time", "log", "config", "data"];
+
+/// Installs every table and `require` into `lua`.
+pub fn install(lua: &Lua, station: Arc<Mutex<Station>>, script_dir: &Path, lib_dir: &Path) -> mlua::Result<()> {
+    let model = station.lock().map_err(poisoned)?.model.clone();
+    arm::install(lua, station.clone())?;
+    kin::install(lua, model.clone())?;
+    time::install(lua, station.clone())?;
+    log::install(lua, station.clone())?;
+    config::install(lua, &model)?;
+    data::install(lua, station.clone())?;
+    install_require(lua, station, script_dir.to_path_buf(), lib_dir.to_path_buf())
+}
+
+pub(crate) fn poisoned<T>(_: T) -> mlua::Error {
+    mlua::Error::RuntimeError("internal error: the station lock is poisoned".into())
+}
+
+/// `file:line` of the nearest Lua caller outside the prelude, for log lines and messages.
+pub fn caller_location(lua: &Lua) -> String {
+    for level in 1..12 {
+        let found = lua.inspect_stack(level, |d| {
+            let src = d.source();
+            let short = src.short_src.as_deref().unwrap_or("?").to_string();
+            let what = src.what;
+            (short, d.current_line(), what)
+        });
+        match found {
+            None => break,
+            Some((short, line, what)) => {
+                if what == "C" || short.contains("armlab prelude") {
+                    continue;
+                }
+                return match line {
+                    Some(l) => format!("{short}:{l}"),
+                    None => short,
+                };
+            }
+        }
+    }
+    "script".into()
+}
+
+/// A misuse error at the caller's line.
+pub(crate) fn misuse(lua: &Lua, msg: impl std::fmt::Display) -> mlua::Error {
+    mlua::Error::RuntimeError(format!("{}: {msg}", caller_location(lua)))
+}
+
+/// `tostring` of each value, joined by spaces (as `print` does).
+pub fn join_values(lua: &Lua, values: &[Value]) -> mlua::Result<String> {
+    let tostring: mlua::Function = lua.globals().get("tostring")?;
+    let mut parts = Vec::with_capacity(values.len());
+    for v in values {
+        parts.push(tostring.call::<String>(v.clone())?);
+    }
+    Ok(parts.join(" "))
+}
+
+/// A sequence of numbers from a Lua table, with a message naming what was wrong.
+pub(crate) fn numbers(value: &Value, what: &str, expected: Option<usize>) -> Result<Vec<f64>, String> {
+    let Value::Table(t) = value else {
+        return Err(format!("{what} must be a table of numbers, got {}", value.type_name()));
+    };
+    let mut out = Vec::new();
+    for (i, v) in t.clone().sequence_values::<Value>().enumerate() {
+        match v {
+            Ok(Value::Number(x)) => out.push(x),
+            Ok(Value::Integer(x)) => out.push(x as f64),
+            Ok(other) => return Err(format!("{what}[{}] must be a number, got {}", i + 1, other.type_name())),
+            Err(e) => return Err(format!("{what}[{}]: {e}", i + 1)),
+        }
+    }
+    if let Some(n) = expected {
+        if out.len() != n {
+            return Err(format!("{what} needs {n} values, got {}", out.len()));
+        }
+    }
+    Ok(out)
+}
+
+/// A pose from `{x, y, z, roll, pitch, yaw}` (array) or `{x=, y=, z=, roll=, pitch=, yaw=}`.
+pub(crate) fn pose_from(value: &Value) -> Result<Pose, String> {
+    let Value::Table(t) = value else {
+        return Err(format!("a pose must be a table, got {}", value.type_name()));
+    };
+    let named = ["x", "y", "z", "roll", "pitch", "yaw"];
+    let mut a = [0.0; 6];
+    if t.raw_len() >= 6 {
+        let v = numbers(value, "pose", None)?;
+        a.copy_from_slice(&v[..6]);
+    } else {
+        for (k, key) in named.iter().enumerate() {
+            a[k] = match t.get::<Value>(*key) {
+                Ok(Value::Number(x)) => x,
+                Ok(Value::Integer(x)) => x as f64,
+                Ok(Value::Nil) if k >= 3 => 0.0,
+                Ok(other) => return Err(format!("pose.{key} must be a number (mm or rad), got {}", other.type_name())),
+                Err(e) => return Err(e.to_string()),
+            };
+        }
+    }
+    if a.iter().any(|x| !x.is_finite()) {
+        return Err(format!("pose {a:?} must be finite"));
+    }
+    Ok(Pose::from_array(a))
+}
+
+/// A pose as a table with both the array part and the named fields.
+pub(crate) fn pose_to(lua: &Lua, p: &Pose) -> mlua::Result<Table> {
+    let t = lua.create_sequence_from(p.to_array())?;
+    for (k, v) in ["x", "y", "z", "roll", "pitch", "yaw"].iter().zip(p.to_array()) {
+        t.set(*k, v)?;
+    }
+    Ok(t)
+}
+
+/// Module names are dotted identifiers: no paths, no `..`.
+pub fn valid_module_name(name: &str) -> bool {
+    !name.is_empty()
+        && name.split('.').all(|part| {
+            !part.is_empty() && part.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+        })
+}
+
+/// The file a module name refers to: the script's folder first, then `scripts/lib`.
+pub fn resolve_module(name: &str, script_dir: &Path, lib_dir: &Path) -> Option<PathBuf> {
+    if !valid_module_name(name) {
+        return None;
+    }
+    let rel = format!("{}.lua", name.replace('.', "/"));
+    [script_dir.join(&rel), lib_dir.join(&rel)]
+        .into_iter()
+        .find(|p| p.is_file())
+}
+
+fn install_require(lua: &Lua, station: Arc<Mutex<Station>>, script_dir: PathBuf, lib_dir: PathBuf) -> mlua::Result<()> {
+    let loaded = lua.create_table()?;
+    let require = lua.create_function(move |lua, name: String| {
+        if let Ok(v) = loaded.get::<Value>(name.as_str()) {
+            if v != Value::Nil {
+                return Ok(v);
+            }
+        }
+        if !valid_module_name(&name) {
+            return Err(misuse(lua, format!("require(\"{name}\"): module names are dotted identifiers like \"motion\" or \"grid.layout\"")));
+        }
+        let Some(path) = resolve_module(&name, &script_dir, &lib_dir) else {
+            return Err(misuse(
+                lua,
+                format!(
+                    "require(\"{name}\"): no {name}.lua in {} or {}",
+                    script_dir.display(),
+                    lib_dir.display()
+                ),
+            ));
+        };
+        let text = std::fs::read_to_string(&path).map_err(|e| misuse(lua, format!("{}: {e}", path.display())))?;
+        let chunk = lua
+            .load(text)
+            .set_name(format!("@{}", path.display()))
+            .set_mode(mlua::chunk::ChunkMode::Text)
+            .into_function()?;
+        let value: Value = chunk.call(name.as_str())?;
+        let value = if value == Value::Nil { Value::Boolean(true) } else { value };
+        loaded.set(name.as_str(), value.clone())?;
+        if let Ok(mut s) = station.lock() {
+            if !s.required.contains(&path) {
+                s.required.push(path);
+            }
+        }
+        Ok(value)
+    })?;
+    lua.globals().set("require", require)
+}

@@ -1,0 +1,29 @@
+//! `time`: the station clock (virtual in the simulator) and the primitive behind `time.sleep`.
+
+use super::{misuse, poisoned};
+use crate::runtime::station::{Station, Wait};
+use mlua::{Lua, MultiValue, Value};
+use std::sync::{Arc, Mutex};
+
+pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
+    let t = lua.create_table()?;
+    let st = station.clone();
+    t.set(
+        "now",
+        lua.create_function(move |_, ()| Ok(st.lock().map_err(poisoned)?.now))?,
+    )?;
+    let st = station;
+    t.set(
+        "_sleep",
+        lua.create_function(move |lua, seconds: f64| {
+            if !(seconds.is_finite() && seconds >= 0.0) {
+                return Err(misuse(lua, format!("time.sleep({seconds}): give seconds ≥ 0")));
+            }
+            let mut s = st.lock().map_err(poisoned)?;
+            let until = s.now + seconds;
+            s.wait = Some(Wait::Until(until));
+            Ok(MultiValue::from_vec(vec![Value::Boolean(true)]))
+        })?,
+    )?;
+    lua.globals().set("time", t)
+}

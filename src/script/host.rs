@@ -1,0 +1,317 @@
+//! The Lua host: a sandboxed Lua 5.4 state per script version, `require` limited to the
+//! script's folder and `scripts/lib`, a memory limit, and a watchdog that interrupts a script
+//! that runs too long without yielding.
+
+use super::api;
+use crate::runtime::station::Station;
+use mlua::thread::ThreadStatus;
+use mlua::{Function, HookTriggers, Lua, LuaOptions, StdLib, Thread, Value, VmState};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// Chunk name of the prelude, so that error locations can skip it.
+pub const PRELUDE_NAME: &str = "=[armlab prelude]";
+
+/// A script failure with its location.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{message}")]
+pub struct ScriptError {
+    /// The message, starting with `file:line:` where Lua knows it.
+    pub message: String,
+    /// The Lua traceback, when there is one.
+    pub traceback: Option<String>,
+}
+
+impl ScriptError {
+    /// An error with a message only.
+    pub fn new(message: impl Into<String>) -> ScriptError {
+        ScriptError {
+            message: message.into(),
+            traceback: None,
+        }
+    }
+
+    /// From an mlua error: the innermost message, with the traceback kept apart.
+    pub fn from_lua(e: &mlua::Error) -> ScriptError {
+        match e {
+            mlua::Error::CallbackError { traceback, cause } => {
+                let mut inner = ScriptError::from_lua(cause);
+                inner.traceback.get_or_insert_with(|| traceback.clone());
+                inner
+            }
+            mlua::Error::SyntaxError { message, .. } => ScriptError::new(message.clone()),
+            mlua::Error::RuntimeError(m) => {
+                // Lua appends "stack traceback:" to runtime errors raised through resume.
+                match m.split_once("\nstack traceback:") {
+                    Some((msg, tb)) => ScriptError {
+                        message: msg.to_string(),
+                        traceback: Some(format!("stack traceback:{tb}")),
+                    },
+                    None => ScriptError::new(m.clone()),
+                }
+            }
+            mlua::Error::MemoryError(m) => ScriptError::new(format!("out of memory: {m} (the script's memory limit)")),
+            mlua::Error::WithContext { context, cause } => {
+                let inner = ScriptError::from_lua(cause);
+                ScriptError::new(format!("{context}: {}", inner.message))
+            }
+            other => ScriptError::new(other.to_string()),
+        }
+    }
+}
+
+/// How to build a host.
+#[derive(Clone, Debug)]
+pub struct HostOptions {
+    /// The task script.
+    pub script: PathBuf,
+    /// Shared Lua modules (`scripts/lib`).
+    pub lib_dir: PathBuf,
+    /// Longest a script may run without yielding.
+    pub watchdog: Duration,
+    /// Lua memory limit (bytes).
+    pub memory_limit: usize,
+}
+
+impl HostOptions {
+    /// Options for `script` with the defaults: `scripts/lib` beside the script's `scripts/`
+    /// folder if there is one, a 100 ms watchdog and 64 MiB of memory.
+    pub fn new(script: impl Into<PathBuf>) -> HostOptions {
+        let script = script.into();
+        HostOptions {
+            lib_dir: default_lib_dir(&script),
+            script,
+            watchdog: Duration::from_millis(100),
+            memory_limit: 64 << 20,
+        }
+    }
+}
+
+/// `scripts/lib` of the tree the script is in: the nearest ancestor named `scripts`, else
+/// `./scripts/lib`.
+pub fn default_lib_dir(script: &Path) -> PathBuf {
+    let abs = std::fs::canonicalize(script).unwrap_or_else(|_| script.to_path_buf());
+    for dir in abs.ancestors().skip(1) {
+        if dir.file_name().is_some_and(|n| n == "scripts") {
+            return dir.join("lib");
+        }
+    }
+    PathBuf::from("scripts/lib")
+}
+
+/// Shared between the watchdog hook and the resumer.
+#[derive(Debug)]
+struct Watchdog {
+    resumed_at: Mutex<Option<Instant>>,
+    budget: Duration,
+}
+
+/// One loaded (compiled, not yet run) version of a script.
+pub struct ScriptHost {
+    lua: Lua,
+    main: Function,
+    files: Vec<PathBuf>,
+    watchdog: Arc<Watchdog>,
+}
+
+/// A running task: a coroutine in a host.
+pub struct Task {
+    thread: Thread,
+    started: bool,
+    chunk: Option<(Function, mlua::Table)>,
+}
+
+/// What a resume ended with.
+#[derive(Debug, PartialEq)]
+pub enum Step {
+    /// The script yielded to wait (see [`Station::wait`]).
+    Yielded,
+    /// The task finished.
+    Finished,
+}
+
+impl ScriptHost {
+    /// Creates a fresh sandboxed state, installs the API and compiles the script and the
+    /// modules it visibly `require`s. Nothing of the script runs yet: saving a file never
+    /// starts anything.
+    pub fn load(opts: &HostOptions, station: Arc<Mutex<Station>>) -> Result<ScriptHost, ScriptError> {
+        let lua = Lua::new_with(
+            StdLib::COROUTINE | StdLib::TABLE | StdLib::STRING | StdLib::UTF8 | StdLib::MATH,
+            LuaOptions::default(),
+        )
+        .map_err(|e| ScriptError::from_lua(&e))?;
+        lua.set_memory_limit(opts.memory_limit)
+            .map_err(|e| ScriptError::from_lua(&e))?;
+        let script_dir = opts
+            .script
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| PathBuf::from("."));
+        sandbox(&lua, station.clone()).map_err(|e| ScriptError::from_lua(&e))?;
+        api::install(&lua, station, &script_dir, &opts.lib_dir).map_err(|e| ScriptError::from_lua(&e))?;
+        lua.load(include_str!("prelude.lua"))
+            .set_name(PRELUDE_NAME)
+            .exec()
+            .map_err(|e| ScriptError::from_lua(&e))?;
+
+        let source = std::fs::read_to_string(&opts.script)
+            .map_err(|e| ScriptError::new(format!("{}: cannot read: {e}", opts.script.display())))?;
+        let main = compile(&lua, &opts.script, &source)?;
+        let mut files = vec![opts.script.clone()];
+        // Compile the modules it requires too, so a broken library is caught on save.
+        for name in required_names(&source) {
+            if let Some(path) = api::resolve_module(&name, &script_dir, &opts.lib_dir) {
+                let text = std::fs::read_to_string(&path)
+                    .map_err(|e| ScriptError::new(format!("{}: cannot read: {e}", path.display())))?;
+                compile(&lua, &path, &text)?;
+                files.push(path);
+            }
+        }
+
+        let watchdog = Arc::new(Watchdog {
+            resumed_at: Mutex::new(None),
+            budget: opts.watchdog,
+        });
+        let dog = watchdog.clone();
+        lua.set_global_hook(HookTriggers::new().every_nth_instruction(1000), move |_lua, debug| {
+            let started = dog.resumed_at.lock().ok().and_then(|g| *g);
+            if let Some(t0) = started {
+                let ran = t0.elapsed();
+                if ran > dog.budget {
+                    let src = debug.source();
+                    let file = src.short_src.as_deref().unwrap_or("?").to_string();
+                    let line = debug.current_line().unwrap_or(0);
+                    return Err(mlua::Error::RuntimeError(format!(
+                        "{file}:{line}: watchdog: the script ran {} ms without yielding (budget {} ms); long loops must call time.sleep() or another waiting call",
+                        ran.as_millis(),
+                        dog.budget.as_millis()
+                    )));
+                }
+            }
+            Ok(VmState::Continue)
+        })
+        .map_err(|e| ScriptError::from_lua(&e))?;
+
+        Ok(ScriptHost {
+            lua,
+            main,
+            files,
+            watchdog,
+        })
+    }
+
+    /// The script and the modules found at load time (to watch).
+    pub fn files(&self) -> &[PathBuf] {
+        &self.files
+    }
+
+    /// Starts a task: a coroutine that will run the chunk with `ctx`.
+    pub fn start(&self, args: &BTreeMap<String, String>, generation: u64, robot: &str) -> Result<Task, ScriptError> {
+        let e = |e: mlua::Error| ScriptError::from_lua(&e);
+        let driver: Function = self.lua.globals().get("__armlab_task").map_err(e)?;
+        let thread = self.lua.create_thread(driver).map_err(e)?;
+        let ctx = self.lua.create_table().map_err(e)?;
+        let a = self.lua.create_table().map_err(e)?;
+        for (k, v) in args {
+            a.set(k.as_str(), v.as_str()).map_err(e)?;
+        }
+        ctx.set("args", a).map_err(e)?;
+        ctx.set("generation", generation).map_err(e)?;
+        ctx.set("robot", robot).map_err(e)?;
+        Ok(Task {
+            thread,
+            started: false,
+            chunk: Some((self.main.clone(), ctx)),
+        })
+    }
+
+    /// Resumes `task` until it yields or ends. `result` is what the awaited call returns:
+    /// `Ok(())` gives `true`, `Err(msg)` gives `nil, msg`.
+    pub fn resume(&self, task: &mut Task, result: Result<(), String>) -> Result<Step, ScriptError> {
+        if let Ok(mut g) = self.watchdog.resumed_at.lock() {
+            *g = Some(Instant::now());
+        }
+        let out = if !task.started {
+            task.started = true;
+            match task.chunk.take() {
+                Some((chunk, ctx)) => task.thread.resume::<mlua::MultiValue>((chunk, ctx)),
+                None => Ok(mlua::MultiValue::new()),
+            }
+        } else {
+            match result {
+                Ok(()) => task.thread.resume::<mlua::MultiValue>(true),
+                Err(msg) => task.thread.resume::<mlua::MultiValue>((Value::Nil, msg)),
+            }
+        };
+        if let Ok(mut g) = self.watchdog.resumed_at.lock() {
+            *g = None;
+        }
+        match out {
+            Err(e) => Err(ScriptError::from_lua(&e)),
+            Ok(_) => Ok(match task.thread.status() {
+                ThreadStatus::Resumable => Step::Yielded,
+                _ => Step::Finished,
+            }),
+        }
+    }
+}
+
+/// Compiles a file's text as a Lua chunk named `@path` (so errors read `path:line:`); text
+/// only, never binary chunks.
+fn compile(lua: &Lua, path: &Path, source: &str) -> Result<Function, ScriptError> {
+    lua.load(source)
+        .set_name(format!("@{}", path.display()))
+        .set_mode(mlua::chunk::ChunkMode::Text)
+        .into_function()
+        .map_err(|e| ScriptError::from_lua(&e))
+}
+
+/// Module names in `require "x"`, `require("x")` and `require 'x'` calls of a source text.
+pub fn required_names(source: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut rest = source;
+    while let Some(i) = rest.find("require") {
+        rest = &rest[i + "require".len()..];
+        let t = rest.trim_start().trim_start_matches('(').trim_start();
+        let quote = match t.chars().next() {
+            Some(q @ ('"' | '\'')) => q,
+            _ => continue,
+        };
+        if let Some(end) = t[1..].find(quote) {
+            let name = &t[1..1 + end];
+            if api::valid_module_name(name) && !out.iter().any(|n| n == name) {
+                out.push(name.to_string());
+            }
+        }
+    }
+    out
+}
+
+/// Removes what a lab script must not have: files outside `data`, processes, binary chunks,
+/// the debug library; `print` goes to the log.
+fn sandbox(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
+    let g = lua.globals();
+    for name in ["dofile", "loadfile", "os", "io", "debug", "package"] {
+        g.set(name, Value::Nil)?;
+    }
+    let string: mlua::Table = g.get("string")?;
+    string.set("dump", Value::Nil)?;
+    // `load` of text only (no binary chunks), in the sandbox's globals.
+    let raw_load: Function = g.get("load")?;
+    let safe_load = lua.create_function(move |_, (chunk, name): (Value, Option<String>)| {
+        raw_load.call::<mlua::MultiValue>((chunk, name.unwrap_or_else(|| "=(load)".into()), "t"))
+    })?;
+    g.set("load", safe_load)?;
+    let print = lua.create_function(move |lua, args: mlua::Variadic<Value>| {
+        let text = api::join_values(lua, &args)?;
+        let at = api::caller_location(lua);
+        if let Ok(mut s) = station.lock() {
+            s.log(crate::runtime::station::Level::Info, at, text);
+        }
+        Ok(())
+    })?;
+    g.set("print", print)?;
+    Ok(())
+}

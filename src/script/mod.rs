@@ -1,0 +1,8 @@
+//! Lua scripting, the only module that uses mlua: the sandboxed host, the API tables,
+//! coroutine tasks and hot reload.
+
+pub mod api;
+pub mod host;
+pub mod reload;
+
+pub use host::{HostOptions, ScriptError, ScriptHost, Step, Task};

@@ -1,0 +1,39 @@
+-- armlab prelude: the waiting half of the API and the task driver, run once in every fresh
+-- Lua state before the user's script. Rust primitives (names starting with `_`) start an
+-- action and say what to wait for; these wrappers yield to the runtime until it is done, so
+-- the dashboard stays live and a stop always works.
+local yield = coroutine.yield
+local error, type, pcall = error, type, pcall
+
+-- Misuse raises at the caller's line (level 3: waited, the API wrapper, the caller; the
+-- wrappers avoid tail calls so that the levels hold); expected failures return nil, err.
+local function waited(ok, err, kind)
+  if not ok then
+    if kind == "expected" then return nil, err end
+    error(err, 3)
+  end
+  return yield()
+end
+
+function arm.move_j(q, opts) local a, b = waited(arm._move_j(q, opts)); return a, b end
+function arm.move_to(pose, opts) local a, b = waited(arm._move_to(pose, opts)); return a, b end
+function arm.move_line(pose, opts) local a, b = waited(arm._move_line(pose, opts)); return a, b end
+function arm.gripper(cmd) local a, b = waited(arm._gripper(cmd)); return a, b end
+function arm.open_gripper() local a, b = waited(arm._gripper("open")); return a, b end
+function arm.close_gripper() local a, b = waited(arm._gripper("close")); return a, b end
+function arm.home(opts) local a, b = waited(arm._move_j(config.robot.poses.home, opts)); return a, b end
+function time.sleep(seconds) local a, b = waited(time._sleep(seconds)); return a, b end
+
+-- The task: run the chunk; if it returns a module with run(ctx), run setup, run and cleanup
+-- (cleanup also after an error in run, then the error is passed on).
+function __armlab_task(chunk, ctx)
+  local mod = chunk(ctx)
+  if type(mod) ~= "table" or type(mod.run) ~= "function" then
+    return mod
+  end
+  if type(mod.setup) == "function" then mod.setup(ctx) end
+  local ok, err = pcall(mod.run, ctx)
+  if type(mod.cleanup) == "function" then mod.cleanup(ctx) end
+  if not ok then error(err, 0) end
+  return err
+end
