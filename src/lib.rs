@@ -2,11 +2,11 @@
 //!
 //! Units are millimetres and radians everywhere; degrees appear only in text for people.
 
+pub mod arm;
 pub mod cli;
 pub mod config;
 pub mod fsutil;
 pub mod kin;
-pub mod stats;
-pub mod arm;
 pub mod runtime;
 pub mod script;
+pub mod stats;

@@ -88,7 +88,11 @@ impl Arm for RecordingArm {
 
     fn set_teach(&mut self, on: bool) -> Result<(), ArmError> {
         self.record(Call::Teach(on));
-        self.mode = if on { ArmMode::Teach } else { ArmMode::Position };
+        self.mode = if on {
+            ArmMode::Teach
+        } else {
+            ArmMode::Position
+        };
         Ok(())
     }
 

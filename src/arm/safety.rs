@@ -31,7 +31,11 @@ impl SafeArm {
     pub fn check_joints(&self, what: &str, q: &[f64]) -> Result<(), ArmError> {
         let n = self.model.joints();
         if q.len() != n {
-            return Err(ArmError::Safety(format!("{what} has {} values, {} has {n} joints", q.len(), self.model.name())));
+            return Err(ArmError::Safety(format!(
+                "{what} has {} values, {} has {n} joints",
+                q.len(),
+                self.model.name()
+            )));
         }
         for (i, &v) in q.iter().enumerate() {
             if !v.is_finite() {
@@ -62,7 +66,10 @@ impl SafeArm {
             ),
         };
         if p.z < min.z && min.z == 0.0 {
-            return Err(format!("the tool point would be at z = {:.1} mm, below the board (z ≥ 0 mm)", p.z));
+            return Err(format!(
+                "the tool point would be at z = {:.1} mm, below the board (z ≥ 0 mm)",
+                p.z
+            ));
         }
         for (k, axis) in ["x", "y", "z"].iter().enumerate() {
             if p[k] < min[k] || p[k] > max[k] {
@@ -77,15 +84,33 @@ impl SafeArm {
 
     /// Checks a whole joint move: the target's limits, the speed and acceleration, and the tool
     /// point at [`PATH_SAMPLES`] points along the way.
-    pub fn check_move(&self, from: &[f64], target: &[f64], speed: f64, accel: f64) -> Result<(), ArmError> {
+    pub fn check_move(
+        &self,
+        from: &[f64],
+        target: &[f64],
+        speed: f64,
+        accel: f64,
+    ) -> Result<(), ArmError> {
         self.check_joints("target", target)?;
         let limits = self.model.limits();
         for (what, value, unit, max) in [
-            ("speed", speed, "rad/s", limits.iter().map(|l| l.speed).fold(0.0, f64::max)),
-            ("acceleration", accel, "rad/s²", limits.iter().map(|l| l.accel).fold(0.0, f64::max)),
+            (
+                "speed",
+                speed,
+                "rad/s",
+                limits.iter().map(|l| l.speed).fold(0.0, f64::max),
+            ),
+            (
+                "acceleration",
+                accel,
+                "rad/s²",
+                limits.iter().map(|l| l.accel).fold(0.0, f64::max),
+            ),
         ] {
             if !(value.is_finite() && value > 0.0) {
-                return Err(ArmError::Safety(format!("{what} {value} {unit}: give a positive number")));
+                return Err(ArmError::Safety(format!(
+                    "{what} {value} {unit}: give a positive number"
+                )));
             }
             if value > max {
                 return Err(ArmError::Safety(format!(
@@ -103,7 +128,10 @@ impl SafeArm {
                 return Err(ArmError::Safety(if k == PATH_SAMPLES {
                     format!("target: {why}")
                 } else {
-                    format!("on the way to the target ({:.0} % of the move): {why}", 100.0 * s)
+                    format!(
+                        "on the way to the target ({:.0} % of the move): {why}",
+                        100.0 * s
+                    )
                 }));
             }
         }
@@ -141,7 +169,10 @@ impl Arm for SafeArm {
     fn jog(&mut self, velocities: &[f64]) -> Result<(), ArmError> {
         let n = self.model.joints();
         if velocities.len() != n {
-            return Err(ArmError::Safety(format!("jog needs {n} velocities, got {}", velocities.len())));
+            return Err(ArmError::Safety(format!(
+                "jog needs {n} velocities, got {}",
+                velocities.len()
+            )));
         }
         for (i, (&v, lim)) in velocities.iter().zip(self.model.limits()).enumerate() {
             if !v.is_finite() || v.abs() > lim.speed {

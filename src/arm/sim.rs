@@ -30,10 +30,20 @@ impl Trapezoid {
         if v * v / a >= 1.0 {
             // Never reaches cruise speed: a triangle.
             let ta = (1.0 / a).sqrt();
-            Trapezoid { v: a * ta, a, ta, tc: 0.0 }
+            Trapezoid {
+                v: a * ta,
+                a,
+                ta,
+                tc: 0.0,
+            }
         } else {
             let ta = v / a;
-            Trapezoid { v, a, ta, tc: (1.0 - v * ta) / v }
+            Trapezoid {
+                v,
+                a,
+                ta,
+                tc: (1.0 - v * ta) / v,
+            }
         }
     }
 
@@ -207,14 +217,20 @@ impl Arm for SimArm {
         self.motion = None;
         self.jog = None;
         self.v = Joints::zeros(self.q.len());
-        self.mode = if on { ArmMode::Teach } else { ArmMode::Position };
+        self.mode = if on {
+            ArmMode::Teach
+        } else {
+            ArmMode::Position
+        };
         Ok(())
     }
 
     fn jog(&mut self, velocities: &[f64]) -> Result<(), ArmError> {
         self.check_len(velocities)?;
         if self.mode == ArmMode::Teach {
-            return Err(ArmError::Mode("teach mode is on: turn it off before jogging".into()));
+            return Err(ArmError::Mode(
+                "teach mode is on: turn it off before jogging".into(),
+            ));
         }
         self.motion = None;
         if velocities.iter().all(|&v| v == 0.0) {
@@ -222,7 +238,8 @@ impl Arm for SimArm {
             self.v = Joints::zeros(self.q.len());
             self.mode = ArmMode::Position;
         } else {
-            self.jog = Some(Joints::from_slice(velocities).map_err(|e| ArmError::Mode(e.to_string()))?);
+            self.jog =
+                Some(Joints::from_slice(velocities).map_err(|e| ArmError::Mode(e.to_string()))?);
             self.mode = ArmMode::Jog;
         }
         Ok(())
@@ -305,7 +322,11 @@ mod tests {
         while a.state().moving && t < 30.0 {
             t += 0.01;
             a.tick(t);
-            max_v = a.state().velocities.iter().fold(max_v, |m, v| m.max(v.abs()));
+            max_v = a
+                .state()
+                .velocities
+                .iter()
+                .fold(max_v, |m, v| m.max(v.abs()));
         }
         assert!(!a.state().moving);
         assert_eq!(a.state().joints.as_slice(), &target);
@@ -315,7 +336,8 @@ mod tests {
     #[test]
     fn stop_halts_immediately_and_teach_blocks_motion() {
         let mut a = arm();
-        a.move_joints(&[2.0, 0.0, 0.0, 0.0, 0.0, 0.0], 1.0, 5.0).unwrap();
+        a.move_joints(&[2.0, 0.0, 0.0, 0.0, 0.0, 0.0], 1.0, 5.0)
+            .unwrap();
         a.tick(0.5);
         a.stop();
         let held = a.state().joints;

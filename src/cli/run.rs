@@ -71,24 +71,20 @@ fn print_line(l: &LogLine) {
 /// Runs the task; returns the exit code (0 success, 1 failure, 3 stopped).
 pub fn run(a: RunArgs) -> anyhow::Result<i32> {
     if let Some(addr) = &a.arm {
-        bail!(
-            "--arm {addr}: the Lite 6 driver is not built yet; run with --sim (the default)"
-        );
+        bail!("--arm {addr}: the Lite 6 driver is not built yet; run with --sim (the default)");
     }
     if !a.headless {
         eprintln!("armlab: the dashboard is not built yet; running headless");
     }
     let model = Arc::new(load_robot(&a.robot)?);
-    let start = model
-        .pose(&a.start)
-        .with_context(|| {
-            format!(
-                "--start {}: {} has no such pose (it has: {})",
-                a.start,
-                model.name(),
-                model.poses().keys().cloned().collect::<Vec<_>>().join(", ")
-            )
-        })?;
+    let start = model.pose(&a.start).with_context(|| {
+        format!(
+            "--start {}: {} has no such pose (it has: {})",
+            a.start,
+            model.name(),
+            model.poses().keys().cloned().collect::<Vec<_>>().join(", ")
+        )
+    })?;
     let arm = SimArm::new(model.clone(), Joints::from_slice(&start)?);
     let mut opts = RuntimeOptions::new(&a.script);
     opts.pace = a.speed;
@@ -111,7 +107,11 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
     };
     rt.start();
     let status = rt.run_until_done(a.timeout, |rt| {
-        let lines = rt.station().lock().map(|mut s| s.take_unprinted()).unwrap_or_default();
+        let lines = rt
+            .station()
+            .lock()
+            .map(|mut s| s.take_unprinted())
+            .unwrap_or_default();
         for l in &lines {
             print_line(l);
         }

@@ -32,7 +32,9 @@ impl std::str::FromStr for Pace {
         }
         match s.parse::<f64>() {
             Ok(v) if v > 0.0 && v.is_finite() => Ok(Pace::Real(v)),
-            _ => Err(format!("speed \"{s}\": give a positive number (1 = real time) or \"max\"")),
+            _ => Err(format!(
+                "speed \"{s}\": give a positive number (1 = real time) or \"max\""
+            )),
         }
     }
 }
@@ -129,7 +131,11 @@ fn lock(station: &Arc<Mutex<Station>>) -> std::sync::MutexGuard<'_, Station> {
 
 impl Runtime {
     /// Loads the script (nothing runs yet) around `arm`, which is wrapped in the safety layer.
-    pub fn new(opts: RuntimeOptions, arm: Box<dyn Arm>, model: Arc<RobotModel>) -> Result<Runtime, ScriptError> {
+    pub fn new(
+        opts: RuntimeOptions,
+        arm: Box<dyn Arm>,
+        model: Arc<RobotModel>,
+    ) -> Result<Runtime, ScriptError> {
         let safe = SafeArm::new(arm, model);
         let station = Arc::new(Mutex::new(Station::new(safe, opts.data_dir.clone())));
         let host = ScriptHost::load(&opts.host, station.clone())?;
@@ -137,7 +143,11 @@ impl Runtime {
             match Watcher::new(host.files()) {
                 Ok(w) => Some(w),
                 Err(e) => {
-                    lock(&station).log(Level::Warn, "runtime", format!("hot reload is off: cannot watch the script's folder: {e}"));
+                    lock(&station).log(
+                        Level::Warn,
+                        "runtime",
+                        format!("hot reload is off: cannot watch the script's folder: {e}"),
+                    );
                     None
                 }
             }
@@ -208,7 +218,8 @@ impl Runtime {
         }
         let robot = lock(&self.station).model.name().to_string();
         let mut args = self.opts.args.clone();
-        args.entry("seed".into()).or_insert_with(|| self.opts.seed.to_string());
+        args.entry("seed".into())
+            .or_insert_with(|| self.opts.seed.to_string());
         match self.host.start(&args, self.generation, &robot) {
             Ok(task) => {
                 self.task = Some(task);
@@ -216,7 +227,11 @@ impl Runtime {
                 self.changed_on_disk = false;
                 let mut s = lock(&self.station);
                 s.wait = Some(Wait::Until(s.now));
-                s.log(Level::Info, "runtime", format!("task started (version {})", self.generation));
+                s.log(
+                    Level::Info,
+                    "runtime",
+                    format!("task started (version {})", self.generation),
+                );
             }
             Err(e) => self.fail(e),
         }
@@ -253,7 +268,11 @@ impl Runtime {
             let mut s = lock(&self.station);
             s.queue.clear();
             s.arm.stop();
-            s.log(Level::Error, "runtime", format!("task failed: {}", e.message));
+            s.log(
+                Level::Error,
+                "runtime",
+                format!("task failed: {}", e.message),
+            );
         }
         self.last_error = Some(e.message.clone());
         self.task = None;
@@ -285,7 +304,10 @@ impl Runtime {
                 lock(&self.station).log(
                     Level::Info,
                     "runtime",
-                    format!("reloaded (version {}); restart the task to run it", self.generation),
+                    format!(
+                        "reloaded (version {}); restart the task to run it",
+                        self.generation
+                    ),
                 );
                 if self.opts.auto_run {
                     self.start();
@@ -295,7 +317,10 @@ impl Runtime {
                 lock(&self.station).log(
                     Level::Error,
                     "runtime",
-                    format!("reload failed, keeping version {}: {}", self.generation, e.message),
+                    format!(
+                        "reload failed, keeping version {}: {}",
+                        self.generation, e.message
+                    ),
                 );
                 self.last_error = Some(e.message);
             }
@@ -365,7 +390,9 @@ impl Runtime {
     }
 
     fn resume(&mut self, result: Result<(), String>) {
-        let Some(mut task) = self.task.take() else { return };
+        let Some(mut task) = self.task.take() else {
+            return;
+        };
         lock(&self.station).wait = None;
         match self.host.resume(&mut task, result) {
             Ok(Step::Yielded) => {

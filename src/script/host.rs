@@ -52,7 +52,9 @@ impl ScriptError {
                     None => ScriptError::new(m.clone()),
                 }
             }
-            mlua::Error::MemoryError(m) => ScriptError::new(format!("out of memory: {m} (the script's memory limit)")),
+            mlua::Error::MemoryError(m) => {
+                ScriptError::new(format!("out of memory: {m} (the script's memory limit)"))
+            }
             mlua::Error::WithContext { context, cause } => {
                 let inner = ScriptError::from_lua(cause);
                 ScriptError::new(format!("{context}: {}", inner.message))
@@ -136,7 +138,10 @@ impl ScriptHost {
     /// Creates a fresh sandboxed state, installs the API and compiles the script and the
     /// modules it visibly `require`s. Nothing of the script runs yet: saving a file never
     /// starts anything.
-    pub fn load(opts: &HostOptions, station: Arc<Mutex<Station>>) -> Result<ScriptHost, ScriptError> {
+    pub fn load(
+        opts: &HostOptions,
+        station: Arc<Mutex<Station>>,
+    ) -> Result<ScriptHost, ScriptError> {
         let lua = Lua::new_with(
             StdLib::COROUTINE | StdLib::TABLE | StdLib::STRING | StdLib::UTF8 | StdLib::MATH,
             LuaOptions::default(),
@@ -150,21 +155,24 @@ impl ScriptHost {
             .map(Path::to_path_buf)
             .unwrap_or_else(|| PathBuf::from("."));
         sandbox(&lua, station.clone()).map_err(|e| ScriptError::from_lua(&e))?;
-        api::install(&lua, station, &script_dir, &opts.lib_dir).map_err(|e| ScriptError::from_lua(&e))?;
+        api::install(&lua, station, &script_dir, &opts.lib_dir)
+            .map_err(|e| ScriptError::from_lua(&e))?;
         lua.load(include_str!("prelude.lua"))
             .set_name(PRELUDE_NAME)
             .exec()
             .map_err(|e| ScriptError::from_lua(&e))?;
 
-        let source = std::fs::read_to_string(&opts.script)
-            .map_err(|e| ScriptError::new(format!("{}: cannot read: {e}", opts.script.display())))?;
+        let source = std::fs::read_to_string(&opts.script).map_err(|e| {
+            ScriptError::new(format!("{}: cannot read: {e}", opts.script.display()))
+        })?;
         let main = compile(&lua, &opts.script, &source)?;
         let mut files = vec![opts.script.clone()];
         // Compile the modules it requires too, so a broken library is caught on save.
         for name in required_names(&source) {
             if let Some(path) = api::resolve_module(&name, &script_dir, &opts.lib_dir) {
-                let text = std::fs::read_to_string(&path)
-                    .map_err(|e| ScriptError::new(format!("{}: cannot read: {e}", path.display())))?;
+                let text = std::fs::read_to_string(&path).map_err(|e| {
+                    ScriptError::new(format!("{}: cannot read: {e}", path.display()))
+                })?;
                 compile(&lua, &path, &text)?;
                 files.push(path);
             }
@@ -208,7 +216,12 @@ impl ScriptHost {
     }
 
     /// Starts a task: a coroutine that will run the chunk with `ctx`.
-    pub fn start(&self, args: &BTreeMap<String, String>, generation: u64, robot: &str) -> Result<Task, ScriptError> {
+    pub fn start(
+        &self,
+        args: &BTreeMap<String, String>,
+        generation: u64,
+        robot: &str,
+    ) -> Result<Task, ScriptError> {
         let e = |e: mlua::Error| ScriptError::from_lua(&e);
         let driver: Function = self.lua.globals().get("__armlab_task").map_err(e)?;
         let thread = self.lua.create_thread(driver).map_err(e)?;

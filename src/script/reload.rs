@@ -26,7 +26,9 @@ fn absolute(p: &Path) -> PathBuf {
     }
     // A file mid-rename may not exist: canonicalise its folder instead.
     match (p.parent(), p.file_name()) {
-        (Some(d), Some(n)) => std::fs::canonicalize(d).unwrap_or_else(|_| d.to_path_buf()).join(n),
+        (Some(d), Some(n)) => std::fs::canonicalize(d)
+            .unwrap_or_else(|_| d.to_path_buf())
+            .join(n),
         _ => p.to_path_buf(),
     }
 }

@@ -40,7 +40,10 @@ fn opt_number(opts: &Option<Table>, key: &str) -> Result<Option<f64>, String> {
             Ok(Value::Nil) => Ok(None),
             Ok(Value::Number(x)) => Ok(Some(x)),
             Ok(Value::Integer(x)) => Ok(Some(x as f64)),
-            Ok(other) => Err(format!("option {key} must be a number, got {}", other.type_name())),
+            Ok(other) => Err(format!(
+                "option {key} must be a number, got {}",
+                other.type_name()
+            )),
             Err(e) => Err(e.to_string()),
         },
     }
@@ -80,7 +83,10 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
             let a = s.arm.state();
             let out = lua.create_table()?;
             out.set("joints", lua.create_sequence_from(a.joints.to_vec())?)?;
-            out.set("velocities", lua.create_sequence_from(a.velocities.to_vec())?)?;
+            out.set(
+                "velocities",
+                lua.create_sequence_from(a.velocities.to_vec())?,
+            )?;
             out.set("moving", a.moving)?;
             out.set("mode", mode_name(a.mode))?;
             out.set("gripper", gripper_name(a.gripper))?;
@@ -95,9 +101,16 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
         "pose",
         lua.create_function(move |lua, opts: Option<Table>| {
             let s = st.lock().map_err(poisoned)?;
-            let at = if opt_bool(&opts, "flange", false) { EndPoint::Flange } else { EndPoint::Tool };
+            let at = if opt_bool(&opts, "flange", false) {
+                EndPoint::Flange
+            } else {
+                EndPoint::Tool
+            };
             let q = s.arm.state().joints;
-            let f = s.model.fk(FkMethod::Pox, &q, at).map_err(|e| misuse(lua, e))?;
+            let f = s
+                .model
+                .fk(FkMethod::Pox, &q, at)
+                .map_err(|e| misuse(lua, e))?;
             pose_to(lua, &f.pose())
         })?,
     )?;
@@ -136,7 +149,11 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
                 Ok(p) => p.to_frame(),
                 Err(e) => return refused(lua, e),
             };
-            let at = if opt_bool(&opts, "flange", false) { EndPoint::Flange } else { EndPoint::Tool };
+            let at = if opt_bool(&opts, "flange", false) {
+                EndPoint::Flange
+            } else {
+                EndPoint::Tool
+            };
             let seed = s.arm.state().joints;
             let q = match s.model.ik_any(&target, at, &seed) {
                 Ok(sols) => match sols.best() {
@@ -219,7 +236,12 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
                 "open" => GripperCommand::Open,
                 "close" => GripperCommand::Close,
                 "stop" => GripperCommand::Stop,
-                other => return refused(lua, format!("arm.gripper(\"{other}\"): say \"open\", \"close\" or \"stop\"")),
+                other => {
+                    return refused(
+                        lua,
+                        format!("arm.gripper(\"{other}\"): say \"open\", \"close\" or \"stop\""),
+                    );
+                }
             };
             match s.arm.gripper(c) {
                 Ok(()) => {
@@ -284,7 +306,12 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
             let q = numbers(&q, "arm.vendor_fk", Some(n)).map_err(|e| misuse(lua, e))?;
             match s.arm.vendor_fk(&q) {
                 Some(p) => Ok((Value::Table(pose_to(lua, &p)?), Value::Nil)),
-                None => Ok((Value::Nil, Value::String(lua.create_string("this arm has no vendor FK (the simulator has none)")?))),
+                None => Ok((
+                    Value::Nil,
+                    Value::String(
+                        lua.create_string("this arm has no vendor FK (the simulator has none)")?,
+                    ),
+                )),
             }
         })?,
     )?;
@@ -317,10 +344,18 @@ const LINE_JUMP: f64 = 0.35;
 
 /// The joint-space steps of a straight tool line from the current pose to `goal`: position
 /// linear, orientation by slerp, each step's IK seeded by the previous one.
-fn plan_line(s: &Station, goal: &Frame, at: EndPoint, step: f64, speed: f64) -> Result<Vec<Segment>, String> {
+fn plan_line(
+    s: &Station,
+    goal: &Frame,
+    at: EndPoint,
+    step: f64,
+    speed: f64,
+) -> Result<Vec<Segment>, String> {
     let model = &s.model;
     let q0 = s.arm.state().joints;
-    let start = model.fk(FkMethod::Pox, &q0, at).map_err(|e| e.to_string())?;
+    let start = model
+        .fk(FkMethod::Pox, &q0, at)
+        .map_err(|e| e.to_string())?;
     let dist = (goal.p - start.p).norm();
     let angle = rotation_angle_between(&start.r, &goal.r);
     let steps = ((dist / step).ceil().max((angle / LINE_ROT_STEP).ceil()) as usize).max(1);
@@ -332,14 +367,21 @@ fn plan_line(s: &Station, goal: &Frame, at: EndPoint, step: f64, speed: f64) -> 
     for k in 1..=steps {
         let u = k as f64 / steps as f64;
         let r = ra.try_slerp(&rb, u, 1e-12).unwrap_or(rb);
-        let f = Frame::new(r.to_rotation_matrix().into_inner(), start.p + (goal.p - start.p) * u);
+        let f = Frame::new(
+            r.to_rotation_matrix().into_inner(),
+            start.p + (goal.p - start.p) * u,
+        );
         let q = model
             .ik_any(&f, at, &prev)
             .map_err(|e| format!("no IK {:.0} % along the line: {e}", 100.0 * u))?;
         let Some(q) = q.best().copied() else {
             return Err(format!("no IK {:.0} % along the line", 100.0 * u));
         };
-        let jump = q.iter().zip(prev.iter()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let jump = q
+            .iter()
+            .zip(prev.iter())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
         if jump > LINE_JUMP {
             return Err(format!(
                 "the line passes a singularity or a branch change {:.0} % of the way (a joint would jump {:.1}°); split it or move in joint space",
@@ -348,9 +390,21 @@ fn plan_line(s: &Station, goal: &Frame, at: EndPoint, step: f64, speed: f64) -> 
             ));
         }
         // Joint speed that covers this step in the time the Cartesian speed allows.
-        let max_speed = model.limits().iter().map(|l| l.speed).fold(f64::INFINITY, f64::min);
-        let max_accel = model.limits().iter().map(|l| l.accel).fold(f64::INFINITY, f64::min);
-        let joint_speed = if seg_time > 0.0 { (jump / seg_time).clamp(1e-3, max_speed) } else { s.motion.speed };
+        let max_speed = model
+            .limits()
+            .iter()
+            .map(|l| l.speed)
+            .fold(f64::INFINITY, f64::min);
+        let max_accel = model
+            .limits()
+            .iter()
+            .map(|l| l.accel)
+            .fold(f64::INFINITY, f64::min);
+        let joint_speed = if seg_time > 0.0 {
+            (jump / seg_time).clamp(1e-3, max_speed)
+        } else {
+            s.motion.speed
+        };
         out.push(Segment {
             target: q.to_vec(),
             speed: joint_speed,

@@ -15,7 +15,10 @@ fn read_only(lua: &Lua, t: Table) -> mlua::Result<Table> {
             Err(super::misuse(lua, format!("config is read-only (tried to set {key}); change the file under config/ instead")))
         })?,
     )?;
-    meta.set("__len", lua.create_function(move |_, _: Value| Ok(t.raw_len()))?)?;
+    meta.set(
+        "__len",
+        lua.create_function(move |_, _: Value| Ok(t.raw_len()))?,
+    )?;
     proxy.set_metatable(Some(meta))?;
     Ok(proxy)
 }
@@ -28,7 +31,13 @@ pub(super) fn install(lua: &Lua, model: &RobotModel) -> mlua::Result<()> {
     let robot = lua.create_table()?;
     robot.set("name", model.name())?;
     robot.set("description", model.description())?;
-    robot.set("joints", read_only(lua, lua.create_sequence_from(model.joint_names().iter().cloned())?)?)?;
+    robot.set(
+        "joints",
+        read_only(
+            lua,
+            lua.create_sequence_from(model.joint_names().iter().cloned())?,
+        )?,
+    )?;
     let limits = lua.create_table()?;
     for (i, l) in model.limits().iter().enumerate() {
         let row = lua.create_table()?;
@@ -41,15 +50,27 @@ pub(super) fn install(lua: &Lua, model: &RobotModel) -> mlua::Result<()> {
     robot.set("limits", read_only(lua, limits)?)?;
     let poses = lua.create_table()?;
     for (name, q) in model.poses() {
-        poses.set(name.as_str(), read_only(lua, lua.create_sequence_from(q.iter().copied())?)?)?;
+        poses.set(
+            name.as_str(),
+            read_only(lua, lua.create_sequence_from(q.iter().copied())?)?,
+        )?;
     }
     robot.set("poses", read_only(lua, poses)?)?;
     let tool = model.tool().p;
-    robot.set("tool_offset", read_only(lua, lua.create_sequence_from([tool.x, tool.y, tool.z])?)?)?;
+    robot.set(
+        "tool_offset",
+        read_only(lua, lua.create_sequence_from([tool.x, tool.y, tool.z])?)?,
+    )?;
     if let Some(w) = model.workspace() {
         let ws = lua.create_table()?;
-        ws.set("min", read_only(lua, lua.create_sequence_from([w.min.x, w.min.y, w.min.z])?)?)?;
-        ws.set("max", read_only(lua, lua.create_sequence_from([w.max.x, w.max.y, w.max.z])?)?)?;
+        ws.set(
+            "min",
+            read_only(lua, lua.create_sequence_from([w.min.x, w.min.y, w.min.z])?)?,
+        )?;
+        ws.set(
+            "max",
+            read_only(lua, lua.create_sequence_from([w.max.x, w.max.y, w.max.z])?)?,
+        )?;
         robot.set("workspace", read_only(lua, ws)?)?;
     }
     let root = lua.create_table()?;

@@ -11,7 +11,9 @@ use std::sync::{Arc, Mutex};
 fn file_name(name: &str) -> Result<String, String> {
     let ok = !name.is_empty()
         && !name.starts_with('.')
-        && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'));
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'));
     if !ok {
         return Err(format!(
             "data name \"{name}\": use a plain file name (letters, digits, _ - .), no folders"
@@ -20,7 +22,9 @@ fn file_name(name: &str) -> Result<String, String> {
     if name.ends_with(".json") || name.ends_with(".toml") {
         Ok(name.to_string())
     } else if name.contains('.') {
-        Err(format!("data name \"{name}\": the file must end in .json or .toml"))
+        Err(format!(
+            "data name \"{name}\": the file must end in .json or .toml"
+        ))
     } else {
         Ok(format!("{name}.json"))
     }
@@ -38,17 +42,32 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
         "save",
         lua.create_function(move |lua, (name, value): (String, Value)| {
             let path = path_of(&st, lua, &name)?;
-            let json: serde_json::Value = lua
-                .from_value(value)
-                .map_err(|e| misuse(lua, format!("data.save(\"{name}\"): cannot store this value: {e}")))?;
+            let json: serde_json::Value = lua.from_value(value).map_err(|e| {
+                misuse(
+                    lua,
+                    format!("data.save(\"{name}\"): cannot store this value: {e}"),
+                )
+            })?;
             let text = if path.extension().is_some_and(|e| e == "toml") {
-                toml::to_string_pretty(&json).map_err(|e| misuse(lua, format!("data.save(\"{name}\"): TOML cannot hold this value ({e}); use .json")))?
+                toml::to_string_pretty(&json).map_err(|e| {
+                    misuse(
+                        lua,
+                        format!(
+                            "data.save(\"{name}\"): TOML cannot hold this value ({e}); use .json"
+                        ),
+                    )
+                })?
             } else {
                 serde_json::to_string_pretty(&json).map_err(|e| misuse(lua, e))?
             };
             match crate::fsutil::write_atomic(&path, text.as_bytes()) {
                 Ok(()) => Ok((Value::Boolean(true), Value::Nil)),
-                Err(e) => Ok((Value::Nil, Value::String(lua.create_string(format!("cannot write {}: {e}", path.display()))?))),
+                Err(e) => Ok((
+                    Value::Nil,
+                    Value::String(
+                        lua.create_string(format!("cannot write {}: {e}", path.display()))?,
+                    ),
+                )),
             }
         })?,
     )?;
@@ -60,17 +79,26 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
             let text = match std::fs::read_to_string(&path) {
                 Ok(t) => t,
                 Err(e) => {
-                    return Ok((Value::Nil, Value::String(lua.create_string(format!("cannot read {}: {e}", path.display()))?)));
+                    return Ok((
+                        Value::Nil,
+                        Value::String(
+                            lua.create_string(format!("cannot read {}: {e}", path.display()))?,
+                        ),
+                    ));
                 }
             };
-            let parsed: Result<serde_json::Value, String> = if path.extension().is_some_and(|e| e == "toml") {
-                toml::from_str(&text).map_err(|e| e.to_string())
-            } else {
-                serde_json::from_str(&text).map_err(|e| e.to_string())
-            };
+            let parsed: Result<serde_json::Value, String> =
+                if path.extension().is_some_and(|e| e == "toml") {
+                    toml::from_str(&text).map_err(|e| e.to_string())
+                } else {
+                    serde_json::from_str(&text).map_err(|e| e.to_string())
+                };
             match parsed {
                 Ok(v) => Ok((lua.to_value(&v)?, Value::Nil)),
-                Err(e) => Ok((Value::Nil, Value::String(lua.create_string(format!("{}: {e}", path.display()))?))),
+                Err(e) => Ok((
+                    Value::Nil,
+                    Value::String(lua.create_string(format!("{}: {e}", path.display()))?),
+                )),
             }
         })?,
     )?;

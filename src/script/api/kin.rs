@@ -12,23 +12,36 @@ fn end_point(opts: &Option<Table>) -> EndPoint {
         .as_ref()
         .and_then(|t| t.get::<Option<bool>>("flange").ok().flatten())
         .unwrap_or(false);
-    if flange { EndPoint::Flange } else { EndPoint::Tool }
+    if flange {
+        EndPoint::Flange
+    } else {
+        EndPoint::Tool
+    }
 }
 
 fn method(lua: &Lua, opts: &Option<Table>, default: FkMethod) -> mlua::Result<FkMethod> {
-    let name = opts.as_ref().and_then(|t| t.get::<Option<String>>("method").ok().flatten());
+    let name = opts
+        .as_ref()
+        .and_then(|t| t.get::<Option<String>>("method").ok().flatten());
     match name.as_deref() {
         None => Ok(default),
         Some("dh") => Ok(FkMethod::Dh),
         Some("mdh") => Ok(FkMethod::Mdh),
         Some("pox") => Ok(FkMethod::Pox),
-        Some(other) => Err(misuse(lua, format!("method \"{other}\": use \"dh\", \"mdh\" or \"pox\""))),
+        Some(other) => Err(misuse(
+            lua,
+            format!("method \"{other}\": use \"dh\", \"mdh\" or \"pox\""),
+        )),
     }
 }
 
 fn matrix_to(lua: &Lua, f: &Frame) -> mlua::Result<Table> {
     let rows = f.to_rows();
-    lua.create_sequence_from(rows.iter().map(|r| lua.create_sequence_from(r.to_vec())).collect::<mlua::Result<Vec<_>>>()?)
+    lua.create_sequence_from(
+        rows.iter()
+            .map(|r| lua.create_sequence_from(r.to_vec()))
+            .collect::<mlua::Result<Vec<_>>>()?,
+    )
 }
 
 fn matrix_from(lua: &Lua, v: &Value) -> mlua::Result<Frame> {
@@ -38,7 +51,8 @@ fn matrix_from(lua: &Lua, v: &Value) -> mlua::Result<Frame> {
     let mut m = Matrix4::zeros();
     for i in 0..4 {
         let row: Value = t.get(i + 1)?;
-        let r = numbers(&row, &format!("matrix row {}", i + 1), Some(4)).map_err(|e| misuse(lua, e))?;
+        let r =
+            numbers(&row, &format!("matrix row {}", i + 1), Some(4)).map_err(|e| misuse(lua, e))?;
         for j in 0..4 {
             m[(i, j)] = r[j];
         }
@@ -51,7 +65,9 @@ fn fk_fn(lua: &Lua, model: Arc<RobotModel>, default: FkMethod) -> mlua::Result<m
     lua.create_function(move |lua, (q, opts): (Value, Option<Table>)| {
         let q = numbers(&q, "joint angles", Some(model.joints())).map_err(|e| misuse(lua, e))?;
         let m = method(lua, &opts, default)?;
-        let f = model.fk(m, &q, end_point(&opts)).map_err(|e| misuse(lua, e))?;
+        let f = model
+            .fk(m, &q, end_point(&opts))
+            .map_err(|e| misuse(lua, e))?;
         let pose = pose_to(lua, &f.pose())?;
         Ok((pose, matrix_to(lua, &f)?))
     })

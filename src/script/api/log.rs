@@ -8,7 +8,11 @@ use std::sync::{Arc, Mutex};
 
 pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
     let t = lua.create_table()?;
-    for (name, level) in [("info", Level::Info), ("warn", Level::Warn), ("error", Level::Error)] {
+    for (name, level) in [
+        ("info", Level::Info),
+        ("warn", Level::Warn),
+        ("error", Level::Error),
+    ] {
         let st = station.clone();
         t.set(
             name,

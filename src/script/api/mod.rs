@@ -18,7 +18,12 @@ use std::sync::{Arc, Mutex};
 pub const TABLES: [&str; 6] = ["arm", "kin", "time", "log", "config", "data"];
 
 /// Installs every table and `require` into `lua`.
-pub fn install(lua: &Lua, station: Arc<Mutex<Station>>, script_dir: &Path, lib_dir: &Path) -> mlua::Result<()> {
+pub fn install(
+    lua: &Lua,
+    station: Arc<Mutex<Station>>,
+    script_dir: &Path,
+    lib_dir: &Path,
+) -> mlua::Result<()> {
     let model = station.lock().map_err(poisoned)?.model.clone();
     arm::install(lua, station.clone())?;
     kin::install(lua, model.clone())?;
@@ -26,7 +31,12 @@ pub fn install(lua: &Lua, station: Arc<Mutex<Station>>, script_dir: &Path, lib_d
     log::install(lua, station.clone())?;
     config::install(lua, &model)?;
     data::install(lua, station.clone())?;
-    install_require(lua, station, script_dir.to_path_buf(), lib_dir.to_path_buf())
+    install_require(
+        lua,
+        station,
+        script_dir.to_path_buf(),
+        lib_dir.to_path_buf(),
+    )
 }
 
 pub(crate) fn poisoned<T>(_: T) -> mlua::Error {
@@ -74,17 +84,31 @@ pub fn join_values(lua: &Lua, values: &[Value]) -> mlua::Result<String> {
 }
 
 /// A sequence of numbers from a Lua table, with a message naming what was wrong.
-pub(crate) fn numbers(value: &Value, what: &str, expected: Option<usize>) -> Result<Vec<f64>, String> {
+pub(crate) fn numbers(
+    value: &Value,
+    what: &str,
+    expected: Option<usize>,
+) -> Result<Vec<f64>, String> {
     let Value::Table(t) = value else {
-        return Err(format!("{what} must be a table of numbers, got {}", value.type_name()));
+        return Err(format!(
+            "{what} must be a table of numbers, got {}",
+            value.type_name()
+        ));
     };
-    let mut out = Vec::new();
-    for (i, v) in t.clone().sequence_values::<Value>().enumerate() {
-        match v {
+    // Through metamethods, so read-only views like config.robot.poses.home work too.
+    let len = t.len().map_err(|e| format!("{what}: {e}"))?;
+    let mut out = Vec::with_capacity(len.max(0) as usize);
+    for i in 1..=len {
+        match t.get::<Value>(i) {
             Ok(Value::Number(x)) => out.push(x),
             Ok(Value::Integer(x)) => out.push(x as f64),
-            Ok(other) => return Err(format!("{what}[{}] must be a number, got {}", i + 1, other.type_name())),
-            Err(e) => return Err(format!("{what}[{}]: {e}", i + 1)),
+            Ok(other) => {
+                return Err(format!(
+                    "{what}[{i}] must be a number, got {}",
+                    other.type_name()
+                ));
+            }
+            Err(e) => return Err(format!("{what}[{i}]: {e}")),
         }
     }
     if let Some(n) = expected {
@@ -102,7 +126,7 @@ pub(crate) fn pose_from(value: &Value) -> Result<Pose, String> {
     };
     let named = ["x", "y", "z", "roll", "pitch", "yaw"];
     let mut a = [0.0; 6];
-    if t.raw_len() >= 6 {
+    if t.len().unwrap_or(0) >= 6 {
         let v = numbers(value, "pose", None)?;
         a.copy_from_slice(&v[..6]);
     } else {
@@ -111,7 +135,12 @@ pub(crate) fn pose_from(value: &Value) -> Result<Pose, String> {
                 Ok(Value::Number(x)) => x,
                 Ok(Value::Integer(x)) => x as f64,
                 Ok(Value::Nil) if k >= 3 => 0.0,
-                Ok(other) => return Err(format!("pose.{key} must be a number (mm or rad), got {}", other.type_name())),
+                Ok(other) => {
+                    return Err(format!(
+                        "pose.{key} must be a number (mm or rad), got {}",
+                        other.type_name()
+                    ));
+                }
                 Err(e) => return Err(e.to_string()),
             };
         }
@@ -125,7 +154,10 @@ pub(crate) fn pose_from(value: &Value) -> Result<Pose, String> {
 /// A pose as a table with both the array part and the named fields.
 pub(crate) fn pose_to(lua: &Lua, p: &Pose) -> mlua::Result<Table> {
     let t = lua.create_sequence_from(p.to_array())?;
-    for (k, v) in ["x", "y", "z", "roll", "pitch", "yaw"].iter().zip(p.to_array()) {
+    for (k, v) in ["x", "y", "z", "roll", "pitch", "yaw"]
+        .iter()
+        .zip(p.to_array())
+    {
         t.set(*k, v)?;
     }
     Ok(t)
@@ -150,7 +182,12 @@ pub fn resolve_module(name: &str, script_dir: &Path, lib_dir: &Path) -> Option<P
         .find(|p| p.is_file())
 }
 
-fn install_require(lua: &Lua, station: Arc<Mutex<Station>>, script_dir: PathBuf, lib_dir: PathBuf) -> mlua::Result<()> {
+fn install_require(
+    lua: &Lua,
+    station: Arc<Mutex<Station>>,
+    script_dir: PathBuf,
+    lib_dir: PathBuf,
+) -> mlua::Result<()> {
     let loaded = lua.create_table()?;
     let require = lua.create_function(move |lua, name: String| {
         if let Ok(v) = loaded.get::<Value>(name.as_str()) {

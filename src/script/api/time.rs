@@ -17,7 +17,10 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
         "_sleep",
         lua.create_function(move |lua, seconds: f64| {
             if !(seconds.is_finite() && seconds >= 0.0) {
-                return Err(misuse(lua, format!("time.sleep({seconds}): give seconds ≥ 0")));
+                return Err(misuse(
+                    lua,
+                    format!("time.sleep({seconds}): give seconds ≥ 0"),
+                ));
             }
             let mut s = st.lock().map_err(poisoned)?;
             let until = s.now + seconds;

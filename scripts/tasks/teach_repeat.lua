@@ -1,0 +1,67 @@
+-- Teach and repeat (Checkpoint 1, Task 1.4).
+--
+--   armlab run scripts/tasks/teach_repeat.lua --arg mode=record --arg name=demo --arg hand=hand
+--   armlab run scripts/tasks/teach_repeat.lua --arg mode=replay --arg name=demo --arg cycles=5
+--
+-- record: turns on teach (free-drive) mode and records a waypoint for each position the arm is
+--   moved to. On the real arm a person moves it and presses the record key; in a headless
+--   simulation `hand` names a data file with the positions and gripper states a hand would
+--   produce ({ {q = {...}, gripper = "closed"}, ... }).
+-- replay: loads `name` and replays it `cycles` times at `speed` rad/s with `pause` s between
+--   waypoints; moves first, then actuates the gripper.
+local teach = require("teach")
+
+local M = {}
+
+local function number_arg(ctx, key, default)
+  local v = ctx.args[key]
+  if v == nil then return default end
+  local n = tonumber(v)
+  if not n then error(string.format("--arg %s=%s: expected a number", key, v), 0) end
+  return n
+end
+
+function M.record(ctx)
+  local name = ctx.args.name or "teach"
+  local hand, err = data.load(ctx.args.hand or "hand")
+  if not hand then
+    error("record mode needs the hand's positions in a data file (--arg hand=NAME): " .. err, 0)
+  end
+  arm.teach(true)
+  local waypoints = {}
+  for i, pos in ipairs(hand) do
+    arm.set_joints(pos.q)               -- the hand moves the arm
+    if pos.gripper == "closed" then arm.close_gripper() else arm.open_gripper() end
+    waypoints[#waypoints + 1] = teach.capture()
+    log.info(string.format("recorded waypoint %d (gripper %s)", i, waypoints[#waypoints].gripper))
+  end
+  arm.teach(false)
+  local ok, werr = teach.save(name, waypoints)
+  if not ok then error(werr, 0) end
+  log.info(string.format("saved %d waypoints as %s", #waypoints, name))
+end
+
+function M.replay(ctx)
+  local name = ctx.args.name or "teach"
+  local waypoints, err = teach.load(name)
+  if not waypoints then error(err, 0) end
+  local cycles = number_arg(ctx, "cycles", 1)
+  local ok, rerr = teach.replay(waypoints, {
+    cycles = cycles,
+    speed = number_arg(ctx, "speed", nil),
+    pause = number_arg(ctx, "pause", 0.5),
+  })
+  if not ok then error(rerr, 0) end
+  local report = { cycles = cycles, final = arm.joints(), gripper = arm.state().gripper, t = time.now() }
+  data.save(name .. "_replay", report)
+  log.info(string.format("replayed %s %d times in %.1f s", name, cycles, time.now()))
+end
+
+function M.run(ctx)
+  local mode = ctx.args.mode or "replay"
+  if mode == "record" then return M.record(ctx) end
+  if mode == "replay" then return M.replay(ctx) end
+  error("--arg mode=" .. mode .. ": use record or replay", 0)
+end
+
+return M

@@ -1,0 +1,231 @@
+---@meta armlab
+-- LuaLS type stubs of the armlab scripting API. Units: mm and rad (rad/s, rad/s², mm/s).
+-- Contract: expected failures return `nil, err` (IK with no solution, a missing data file);
+-- misuse (wrong types, commands the safety layer rejects) raises an error at your line.
+-- Calls marked "waits" yield to the runtime until done: the dashboard stays live and a stop
+-- always works.
+
+---@class Pose
+---@field x number mm
+---@field y number mm
+---@field z number mm
+---@field roll number rad, about fixed X
+---@field pitch number rad, about fixed Y
+---@field yaw number rad, about fixed Z
+---@field [1] number x (mm); a pose may also be written {x, y, z, roll, pitch, yaw}
+
+---@alias Joints number[] joint angles, rad, base first
+
+---@class MoveOptions
+---@field speed? number peak joint speed, rad/s (default 0.2π)
+---@field accel? number joint acceleration, rad/s² (default 10)
+---@field flange? boolean pose of the flange instead of the tool point (move_to, move_line)
+---@field step? number move_line step, mm (default 5)
+
+---@class ArmState
+---@field joints Joints
+---@field velocities number[] rad/s
+---@field moving boolean
+---@field mode "position"|"teach"|"jog"|"stopped"
+---@field gripper "open"|"closed"|"moving"|"stopped"
+---@field fault string|nil
+---@field backend string
+
+---@class TaskContext
+---@field args table<string, string> `--arg key=value` pairs (and `seed`)
+---@field generation integer script version (1, then +1 per reload)
+---@field robot string robot name
+
+arm = {}
+
+---Current joint angles (rad).
+---@return Joints
+function arm.joints() end
+
+---The arm's state.
+---@return ArmState
+function arm.state() end
+
+---Pose of the tool point (or the flange) from our FK of the current joints.
+---@param opts? {flange?: boolean}
+---@return Pose
+function arm.pose(opts) end
+
+---Move to joint angles (rad); waits until arrived. Raises if the safety layer rejects it.
+---@param q Joints
+---@param opts? MoveOptions
+---@return true|nil ok
+---@return string|nil err
+function arm.move_j(q, opts) end
+
+---Move to a pose of the tool point via IK (nearest solution to the current joints); waits.
+---Returns nil, err when no IK solution exists.
+---@param pose Pose|number[]
+---@param opts? MoveOptions
+---@return true|nil ok
+---@return string|nil err
+function arm.move_to(pose, opts) end
+
+---Move the tool point along a straight line in small Cartesian steps; waits. Every step is
+---checked before anything moves; nil, err if a step has no IK or crosses a singularity.
+---@param pose Pose|number[]
+---@param opts? MoveOptions speed in mm/s here
+---@return true|nil ok
+---@return string|nil err
+function arm.move_line(pose, opts) end
+
+---Open, close or stop the gripper; waits for the dwell (the gripper has no feedback).
+---@param cmd "open"|"close"|"stop"
+---@return true|nil ok
+---@return string|nil err
+function arm.gripper(cmd) end
+
+---Open the gripper; waits.
+---@return true|nil ok
+---@return string|nil err
+function arm.open_gripper() end
+
+---Close the gripper; waits.
+---@return true|nil ok
+---@return string|nil err
+function arm.close_gripper() end
+
+---Move to the robot's `home` pose; waits.
+---@param opts? MoveOptions
+---@return true|nil ok
+---@return string|nil err
+function arm.home(opts) end
+
+---Stop now (motion, jog, queued line steps).
+function arm.stop() end
+
+---Teach (free-drive) mode on or off.
+---@param on boolean
+function arm.teach(on) end
+
+---In teach mode, move the joints as a hand would (the simulator's stand-in for a person).
+---@param q Joints
+function arm.set_joints(q) end
+
+---Joint-velocity jog (rad/s per joint); all zeros ends it.
+---@param velocities number[]
+function arm.jog(velocities) end
+
+---The vendor's FK of q (the real Lite 6); nil, err where there is none (the simulator).
+---@param q Joints
+---@return Pose|nil pose
+---@return string|nil err
+function arm.vendor_fk(q) end
+
+kin = {}
+
+---FK by product of exponentials (or opts.method "dh" / "mdh"), at the tool point unless
+---opts.flange.
+---@param q Joints
+---@param opts? {method?: "dh"|"mdh"|"pox", flange?: boolean}
+---@return Pose pose
+---@return number[][] T 4×4, mm
+function kin.fk(q, opts) end
+
+---FK by standard DH.
+---@param q Joints
+---@param opts? {flange?: boolean}
+---@return Pose pose
+---@return number[][] T
+function kin.fk_dh(q, opts) end
+
+---FK by product of exponentials.
+---@param q Joints
+---@param opts? {flange?: boolean}
+---@return Pose pose
+---@return number[][] T
+function kin.fk_pox(q, opts) end
+
+---Every IK solution within the joint limits, nearest the seed first (default seed: home);
+---nil, err with the reason when there is none.
+---@param pose Pose|number[]
+---@param opts? {seed?: Joints, flange?: boolean, numeric?: boolean}
+---@return Joints[]|nil solutions
+---@return string|nil err
+function kin.ik(pose, opts) end
+
+---The 4×4 matrix of a pose.
+---@param pose Pose|number[]
+---@return number[][]
+function kin.pose_to_matrix(pose) end
+
+---The pose of a 4×4 matrix.
+---@param T number[][]
+---@return Pose
+function kin.matrix_to_pose(T) end
+
+---Angle (rad) of the rotation between two poses' orientations.
+---@param a Pose|number[]
+---@param b Pose|number[]
+---@return number
+function kin.rotation_error(a, b) end
+
+---Distance (mm) between two poses' positions.
+---@param a Pose|number[]
+---@param b Pose|number[]
+---@return number
+function kin.distance(a, b) end
+
+time = {}
+
+---Station time (s): virtual in the simulator.
+---@return number
+function time.now() end
+
+---Wait this many seconds of station time.
+---@param seconds number
+---@return true
+function time.sleep(seconds) end
+
+log = {}
+
+---An info line (shown with your file:line).
+---@param ... any
+function log.info(...) end
+
+---A warning line.
+---@param ... any
+function log.warn(...) end
+
+---An error line (does not stop the task; raise with error() for that).
+---@param ... any
+function log.error(...) end
+
+---@class RobotConfig
+---@field name string
+---@field description string
+---@field joints string[] joint names
+---@field limits {min: number, max: number, speed: number, accel: number}[] rad, rad/s, rad/s²
+---@field poses table<string, Joints> named poses (home, zero, ...)
+---@field tool_offset number[] grasp point in the flange frame, mm
+---@field workspace? {min: number[], max: number[]} mm
+
+---Read-only view of the loaded configuration.
+---@class Config
+---@field robot RobotConfig
+config = {}
+
+data = {}
+
+---Save a table as `<name>.json` (or `.toml`) under the data directory, atomically.
+---@param name string plain file name
+---@param value table
+---@return true|nil ok
+---@return string|nil err
+function data.save(name, value) end
+
+---Load a table saved with data.save; nil, err if missing or unreadable.
+---@param name string
+---@return table|nil value
+---@return string|nil err
+function data.load(name) end
+
+---True if the data file exists.
+---@param name string
+---@return boolean
+function data.exists(name) end

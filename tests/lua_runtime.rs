@@ -1,0 +1,471 @@
+//! Acceptance tests of the Lua runtime on the simulated arm and a recording fake arm.
+
+use armlab::arm::fake::{Call, RecordingArm};
+use armlab::arm::sim::SimArm;
+use armlab::arm::{Arm, ArmMode};
+use armlab::config::arm::load_robot;
+use armlab::kin::RobotModel;
+use armlab::runtime::{Event, Runtime, RuntimeOptions, TaskStatus};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+fn model() -> Arc<RobotModel> {
+    Arc::new(load_robot("lite6").unwrap())
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn runtime(script: &Path, arm: Box<dyn Arm>, watch: bool) -> Runtime {
+    let mut opts = RuntimeOptions::new(script);
+    opts.watch = watch;
+    opts.data_dir = script.parent().unwrap().join("data");
+    Runtime::new(opts, arm, model()).unwrap_or_else(|e| panic!("load: {e}"))
+}
+
+fn sim_arm() -> Box<dyn Arm> {
+    let m = model();
+    let home = m.pose("home").unwrap();
+    Box::new(SimArm::new(m, home))
+}
+
+fn log_text(rt: &Runtime) -> String {
+    let s = rt.station().lock().unwrap();
+    s.log
+        .iter()
+        .map(|l| format!("{} {}: {}\n", l.level.label(), l.source, l.text))
+        .collect()
+}
+
+#[test]
+fn script_moves_through_waypoints_and_reads_fk() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(
+        dir.path(),
+        "wp.lua",
+        r#"
+        local wps = { {0.3, 0.2, 0.6, 0, 0.4, 0}, {-0.4, 0.3, 0.9, 0.2, 0.5, 1.0}, config.robot.poses.home }
+        for i, q in ipairs(wps) do
+          assert(arm.move_j(q, {speed = 1.5}))
+          local now = arm.joints()
+          for j = 1, 6 do assert(math.abs(now[j] - q[j]) < 1e-12, "joint " .. j) end
+          local a, b = arm.pose(), kin.fk(q)
+          assert(a.x == b.x and a.y == b.y and a.z == b.z, "FK differs")
+          local d = kin.fk_dh(q)
+          assert(kin.distance(a, d) < 1e-9 and kin.rotation_error(a, d) < 1e-9)
+          log.info(string.format("waypoint %d at %.3f %.3f %.3f", i, a.x, a.y, a.z))
+        end
+        "#,
+    );
+    let mut rt = runtime(&script, sim_arm(), false);
+    rt.start();
+    let status = rt.run_until_done(120.0, |_| {});
+    assert_eq!(status, TaskStatus::Finished, "{}", log_text(&rt));
+    assert!(log_text(&rt).contains("waypoint 3"));
+}
+
+#[test]
+fn rejected_commands_never_reach_the_driver() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(
+        dir.path(),
+        "bad.lua",
+        r#"
+        local function try(f) local ok, err = pcall(f); assert(not ok); log.warn(err) end
+        try(function() arm.move_j({0, 0, 5.5, 0, 0, 0}) end)                 -- J3 over its limit
+        try(function() arm.move_j({0, 1.5, 1.5, 0, 0.5, 0}) end)             -- tool below the board
+        try(function() arm.move_j({0.1, 0.2, 0.5, 0, 0.4, 0}, {speed = 9}) end) -- too fast
+        try(function() arm.move_j({0, 0, 0}) end)                            -- wrong length
+        assert(arm.move_j({0.1, 0.2, 0.5, 0, 0.4, 0}))                     -- this one is fine
+        "#,
+    );
+    let m = model();
+    let fake = RecordingArm::new(m.pose("home").unwrap());
+    let calls = fake.calls.clone();
+    let mut rt = runtime(&script, Box::new(fake), false);
+    rt.start();
+    let status = rt.run_until_done(60.0, |_| {});
+    let log = log_text(&rt);
+    assert_eq!(status, TaskStatus::Finished, "{log}");
+    assert!(log.contains("joint 3 (Elbow) = 5.500000 rad"), "{log}");
+    assert!(log.contains("below the board"), "{log}");
+    assert!(
+        log.contains("speed 9.0000 rad/s is over the limit"),
+        "{log}"
+    );
+    assert!(
+        log.contains("bad.lua:"),
+        "messages carry the script line: {log}"
+    );
+    let moves: Vec<Call> = calls
+        .lock()
+        .unwrap()
+        .iter()
+        .filter(|c| matches!(c, Call::Move(..)))
+        .cloned()
+        .collect();
+    assert_eq!(
+        moves.len(),
+        1,
+        "only the good move reached the arm: {moves:?}"
+    );
+    assert!(matches!(&moves[0], Call::Move(q, _, _) if q == &vec![0.1, 0.2, 0.5, 0.0, 0.4, 0.0]));
+}
+
+#[test]
+fn busy_loop_is_interrupted_within_the_watchdog_budget() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(
+        dir.path(),
+        "spin.lua",
+        "log.info('spinning')\nwhile true do end\n",
+    );
+    let m = model();
+    let fake = RecordingArm::new(m.pose("home").unwrap());
+    let calls = fake.calls.clone();
+    let mut rt = runtime(&script, Box::new(fake), false);
+    rt.start();
+    let t0 = Instant::now();
+    let status = rt.run_until_done(60.0, |_| {});
+    let took = t0.elapsed();
+    match &status {
+        TaskStatus::Failed(msg) => {
+            assert!(
+                msg.contains("watchdog") && msg.contains("spin.lua:2"),
+                "{msg}"
+            );
+        }
+        other => panic!("expected a watchdog failure, got {other:?}"),
+    }
+    // Budget 100 ms; the hook checks every 1000 instructions.
+    assert!(took < Duration::from_millis(400), "took {took:?}");
+    assert!(
+        calls.lock().unwrap().contains(&Call::Stop),
+        "the arm is stopped"
+    );
+}
+
+#[test]
+fn estop_during_a_long_move_halts_within_one_tick() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(
+        dir.path(),
+        "long.lua",
+        "arm.move_j({2.5, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.3})\nlog.info('should not get here')\n",
+    );
+    let mut rt = runtime(&script, sim_arm(), false);
+    let tx = rt.sender();
+    rt.start();
+    for _ in 0..100 {
+        rt.step();
+    }
+    assert!(rt.station().lock().unwrap().arm.state().moving);
+    tx.send(Event::Estop("space pressed".into())).unwrap();
+    rt.step();
+    let held = rt.station().lock().unwrap().arm.state();
+    assert!(!held.moving && held.mode == ArmMode::Stopped);
+    assert_eq!(rt.status(), &TaskStatus::Stopped("space pressed".into()));
+    for _ in 0..50 {
+        rt.step();
+    }
+    assert_eq!(
+        rt.station().lock().unwrap().arm.state().joints,
+        held.joints,
+        "the arm stays put"
+    );
+    assert!(!log_text(&rt).contains("should not get here"));
+}
+
+/// Steps the runtime (real time passes for the file watcher) until `done` or 10 s.
+fn step_until(rt: &mut Runtime, mut done: impl FnMut(&Runtime) -> bool) {
+    let t0 = Instant::now();
+    while !done(rt) {
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "timed out; log:\n{}",
+            log_text(rt)
+        );
+        rt.step();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+#[test]
+fn hot_reload_good_broken_good_and_runtime_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let loop_v1 = "while true do log.info('v1 tick') time.sleep(0.05) end\n";
+    let script = write(dir.path(), "task.lua", loop_v1);
+    let mut rt = runtime(&script, sim_arm(), true);
+    rt.start();
+    for _ in 0..20 {
+        rt.step();
+    }
+    assert!(rt.status().is_running());
+
+    // Broken save: reported with file:line, the last good version keeps running.
+    std::fs::write(&script, "while true do\n  log.info('v2'\nend\n").unwrap();
+    step_until(&mut rt, |rt| rt.last_error().is_some());
+    let err = rt.last_error().unwrap().to_string();
+    assert!(err.contains("task.lua:3"), "{err}");
+    assert_eq!(rt.generation(), 1);
+    assert!(rt.status().is_running(), "the old version still runs");
+    let before = log_text(&rt).matches("v1 tick").count();
+    for _ in 0..20 {
+        rt.step();
+    }
+    assert!(log_text(&rt).matches("v1 tick").count() > before);
+
+    // Good save: swapped in; the old task is stopped; nothing moves until a restart.
+    std::fs::write(
+        &script,
+        "log.info('v3 running')\nlocal t = nil\nreturn t.field\n",
+    )
+    .unwrap();
+    step_until(&mut rt, |rt| rt.generation() == 2);
+    assert_eq!(rt.status(), &TaskStatus::Loaded);
+    assert!(rt.changed_on_disk());
+    for _ in 0..20 {
+        rt.step();
+    }
+    assert!(
+        !log_text(&rt).contains("v3 running"),
+        "saving never starts the task"
+    );
+
+    // A runtime error in the new version fails the task, not the host.
+    rt.start();
+    let status = rt.run_until_done(10.0, |_| {});
+    match status {
+        TaskStatus::Failed(msg) => assert!(msg.contains("task.lua:3"), "{msg}"),
+        other => panic!("expected a failure, got {other:?}"),
+    }
+
+    // And a good version after that runs on restart.
+    std::fs::write(&script, "log.info('v4 ok')\n").unwrap();
+    step_until(&mut rt, |rt| rt.generation() == 3);
+    rt.start();
+    assert_eq!(rt.run_until_done(10.0, |_| {}), TaskStatus::Finished);
+    assert!(log_text(&rt).contains("v4 ok"));
+}
+
+#[test]
+fn reload_watches_required_modules() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "helper.lua", "return { value = 1 }\n");
+    let script = write(
+        dir.path(),
+        "main.lua",
+        "local h = require('helper')\nlog.info('value', h.value)\n",
+    );
+    let mut rt = runtime(&script, sim_arm(), true);
+    std::fs::write(dir.path().join("helper.lua"), "return { value = \n").unwrap();
+    step_until(&mut rt, |rt| rt.last_error().is_some());
+    assert!(
+        rt.last_error().unwrap().contains("helper.lua"),
+        "{:?}",
+        rt.last_error()
+    );
+    std::fs::write(dir.path().join("helper.lua"), "return { value = 2 }\n").unwrap();
+    step_until(&mut rt, |rt| rt.generation() == 2);
+    rt.start();
+    assert_eq!(rt.run_until_done(10.0, |_| {}), TaskStatus::Finished);
+    assert!(log_text(&rt).contains("value 2"));
+}
+
+#[test]
+fn sandbox_has_no_processes_files_or_binary_chunks() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(
+        dir.path(),
+        "sb.lua",
+        r#"
+        assert(os == nil or os.execute == nil, "os.execute is reachable")
+        assert(io == nil or io.popen == nil, "io.popen is reachable")
+        assert(debug == nil and loadfile == nil and dofile == nil and package == nil)
+        assert(string.dump == nil)
+        assert(load("return 40 + 2")() == 42)
+        local ok, err = pcall(require, "../../etc/passwd")
+        assert(not ok and tostring(err):find("dotted identifiers"))
+        local ok2 = pcall(function() config.robot.name = "ur5" end)
+        assert(not ok2, "config is read-only")
+        local saved, serr = pcall(data.save, "../escape", {1})
+        assert(not saved and tostring(serr):find("plain file name"))
+        "#,
+    );
+    let mut rt = runtime(&script, sim_arm(), false);
+    rt.start();
+    let status = rt.run_until_done(10.0, |_| {});
+    assert_eq!(status, TaskStatus::Finished, "{}", log_text(&rt));
+}
+
+#[test]
+fn memory_limit_stops_a_runaway_script() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(
+        dir.path(),
+        "mem.lua",
+        "local t = {}\nlocal i = 0\nwhile true do i = i + 1; t[i] = string.rep('x', 1 << 16) .. i; if i % 64 == 0 then time.sleep(0) end end\n",
+    );
+    let mut rt = runtime(&script, sim_arm(), false);
+    rt.start();
+    match rt.run_until_done(1e6, |_| {}) {
+        TaskStatus::Failed(msg) => assert!(msg.contains("memory"), "{msg}"),
+        other => panic!("expected an out-of-memory failure, got {other:?}"),
+    }
+}
+
+#[test]
+fn same_script_same_trajectory_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(
+        dir.path(),
+        "det.lua",
+        "for i = 1, 3 do arm.move_j({0.2 * i, 0.2, 0.6, 0.1 * i, 0.4, -0.3 * i}, {speed = 0.8}) arm.close_gripper() arm.open_gripper() end\n",
+    );
+    let trace = || {
+        let mut rt = runtime(&script, sim_arm(), false);
+        rt.start();
+        let mut samples: Vec<u64> = Vec::new();
+        rt.run_until_done(100.0, |rt| {
+            let s = rt.station().lock().unwrap();
+            samples.extend(s.arm.state().joints.iter().map(|v| v.to_bits()));
+        });
+        samples
+    };
+    let a = trace();
+    assert!(a.len() > 1000);
+    assert_eq!(a, trace());
+}
+
+#[test]
+fn move_to_and_move_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(
+        dir.path(),
+        "cart.lua",
+        r#"
+        local down = math.pi
+        assert(arm.move_to({250, 50, 60, down, 0, 0}))
+        local p = arm.pose()
+        assert(math.abs(p.x - 250) < 1e-6 and math.abs(p.y - 50) < 1e-6 and math.abs(p.z - 60) < 1e-6)
+        assert(arm.move_line({250, -100, 60, down, 0, 0}, {step = 5, speed = 100}))
+        p = arm.pose()
+        assert(math.abs(p.y + 100) < 1e-6, "line end")
+        local ok, err = arm.move_to({900, 0, 100, down, 0, 0})
+        assert(not ok and err:find("out of reach"), err)
+        log.info("done")
+        "#,
+    );
+    let mut rt = runtime(&script, sim_arm(), false);
+    rt.start();
+    let status = rt.run_until_done(120.0, |_| {});
+    assert_eq!(status, TaskStatus::Finished, "{}", log_text(&rt));
+}
+
+#[test]
+fn teach_blocks_commanded_motion_and_moves_by_hand() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(
+        dir.path(),
+        "teach.lua",
+        r#"
+        arm.teach(true)
+        assert(arm.state().mode == "teach")
+        arm.set_joints({0.5, 0.1, 0.4, 0, 0.3, 0})
+        local ok = pcall(arm.move_j, {0, 0, 0.5, 0, 0, 0})
+        assert(not ok, "motion is refused in teach mode")
+        arm.teach(false)
+        assert(arm.move_j({0, 0.2, 0.5, 0, 0.3, 0}))
+        "#,
+    );
+    let mut rt = runtime(&script, sim_arm(), false);
+    rt.start();
+    assert_eq!(
+        rt.run_until_done(60.0, |_| {}),
+        TaskStatus::Finished,
+        "{}",
+        log_text(&rt)
+    );
+}
+
+#[test]
+fn api_is_fully_described_by_the_stubs() {
+    let stubs = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scripts/types/armlab.lua"
+    ))
+    .unwrap();
+    assert!(stubs.starts_with("---@meta"));
+    let dir = tempfile::tempdir().unwrap();
+    // The script lists every function of every API table into a data file.
+    let tables = armlab::script::api::TABLES
+        .map(|t| format!("\"{t}\""))
+        .join(", ");
+    let script = write(
+        dir.path(),
+        "list.lua",
+        &format!(
+            r#"
+            local names = {{}}
+            for _, t in ipairs({{ {tables} }}) do
+              for k, v in pairs(_G[t]) do
+                if type(v) == "function" and k:sub(1, 1) ~= "_" then names[#names + 1] = t .. "." .. k end
+              end
+            end
+            table.sort(names)
+            data.save("api", names)
+            "#
+        ),
+    );
+    let mut rt = runtime(&script, sim_arm(), false);
+    rt.start();
+    assert_eq!(
+        rt.run_until_done(10.0, |_| {}),
+        TaskStatus::Finished,
+        "{}",
+        log_text(&rt)
+    );
+    let text = std::fs::read_to_string(dir.path().join("data/api.json")).unwrap();
+    let names: Vec<String> = serde_json::from_str(&text).unwrap();
+    assert!(names.len() > 25, "{names:?}");
+    let missing: Vec<&String> = names
+        .iter()
+        .filter(|n| !stubs.contains(&format!("function {n}(")))
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "functions without a stub in scripts/types/armlab.lua: {missing:?}"
+    );
+}
+
+#[test]
+fn data_round_trip_json_and_toml() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(
+        dir.path(),
+        "data.lua",
+        r#"
+        assert(data.save("wp", {name = "a", q = {0.1, 0.2}}))
+        local t = assert(data.load("wp"))
+        assert(t.name == "a" and t.q[2] == 0.2)
+        assert(data.save("cal.toml", {fx = 925.5, note = "hi"}))
+        local c = assert(data.load("cal.toml"))
+        assert(c.fx == 925.5)
+        local none, err = data.load("missing")
+        assert(none == nil and err:find("cannot read"))
+        assert(data.exists("wp") and not data.exists("missing"))
+        "#,
+    );
+    let mut rt = runtime(&script, sim_arm(), false);
+    rt.start();
+    assert_eq!(
+        rt.run_until_done(10.0, |_| {}),
+        TaskStatus::Finished,
+        "{}",
+        log_text(&rt)
+    );
+}
