@@ -3,7 +3,7 @@
 use clap::Parser;
 
 fn main() {
-    let cli = armlab::cli::Cli::parse();
+    let cli = armlab::cli::Cli::parse_from(armlab::cli::normalize_args(std::env::args_os()));
     match armlab::cli::run(cli) {
         Ok(code) => std::process::exit(code),
         Err(e) => {

@@ -133,6 +133,23 @@ fn ik_json_and_round_trip_through_fk() {
 }
 
 #[test]
+fn ik_takes_fk_json_output_verbatim_even_with_exponents() {
+    // FK's JSON of the zero pose holds values like -2.29e-14; pasting them back must work.
+    let (_, out, _) = armlab(&[
+        "fk", "--robot", "lite6", "0", "0", "0", "0", "0", "0", "--json",
+    ]);
+    let pose: Vec<f64> = serde_json::from_value(json(&out)["pose"].clone()).unwrap();
+    let args: Vec<String> = pose.iter().map(|v| format!("{v:e}")).collect();
+    let mut cmd = vec!["ik", "--robot", "lite6"];
+    cmd.extend(args.iter().map(String::as_str));
+    cmd.push("--json");
+    let (code, out, err) = armlab(&cmd);
+    assert_eq!(code, 0, "{err}");
+    let sols = json(&out)["solutions"].as_array().unwrap().len();
+    assert!(sols >= 1, "{out}");
+}
+
+#[test]
 fn ik_unreachable_exits_non_zero_with_a_reason() {
     let (code, out, err) = armlab(&[
         "ik", "--robot", "lite6", "900", "0", "100", "3.14159", "0", "0", "--json",

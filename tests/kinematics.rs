@@ -219,20 +219,26 @@ fn lite6_singularities_give_solutions_or_reasons_never_nan() {
     for (what, q) in &cases {
         m.check_limits(q, 0.0).unwrap();
         let target = m.fk(FkMethod::Pox, q, EndPoint::Flange).unwrap();
-        match m.ik(&target, EndPoint::Flange, &home) {
-            Ok(sols) => {
-                for s in sols.as_slice() {
-                    assert!(s.iter().all(|v| v.is_finite()), "{what}: NaN in {s:?}");
-                    let back = m.fk(FkMethod::Pox, s, EndPoint::Flange).unwrap();
-                    let (dp, dr) = max_diff(&back, &target);
-                    assert!(dp < 1e-6 && dr < 1e-9, "{what}: {dp} mm {dr} rad");
-                }
-            }
-            Err(e) => {
-                // A reason, and a specific one: never a NaN target or a silent failure.
-                assert!(!matches!(e, IkError::BadTarget(_)), "{what}: {e}");
-                assert!(!e.to_string().is_empty());
-            }
+        // Each case is an in-limit configuration, so a solution must come back, and every
+        // solution must reproduce the pose (at J5 = 0 only J4 ± J6 is determined).
+        let sols = m
+            .ik(&target, EndPoint::Flange, &home)
+            .unwrap_or_else(|e| panic!("{what}: {e}"));
+        for s in sols.as_slice() {
+            assert!(s.iter().all(|v| v.is_finite()), "{what}: NaN in {s:?}");
+            let back = m.fk(FkMethod::Pox, s, EndPoint::Flange).unwrap();
+            let (dp, dr) = max_diff(&back, &target);
+            assert!(dp < 1e-6 && dr < 1e-9, "{what}: {dp} mm {dr} rad");
+        }
+        // A free angle (the base, with the wrist on its axis) takes the seed's value, so
+        // seeded with the original the original comes back (J5 = 0 couples J4 and J6).
+        if q[4] != 0.0 {
+            let again = m.ik(&target, EndPoint::Flange, q).unwrap();
+            assert!(
+                again.as_slice().iter().any(|s| same_config(&m, s, q, 1e-6)),
+                "{what}: {q:?} not among {:?}",
+                again.as_slice()
+            );
         }
     }
 }

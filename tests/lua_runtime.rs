@@ -469,3 +469,32 @@ fn data_round_trip_json_and_toml() {
         log_text(&rt)
     );
 }
+
+#[test]
+fn rx200_runs_from_its_config() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(
+        dir.path(),
+        "rx.lua",
+        r#"
+        assert(#arm.joints() == 5 and config.robot.name == "rx200")
+        assert(arm.move_j({0.5, -0.3, 0.4, 0.6, 0.2}, {speed = 0.8}))
+        local p = arm.pose()
+        local f = kin.fk({0.5, -0.3, 0.4, 0.6, 0.2})
+        assert(kin.distance(p, f) == 0)
+        assert(arm.home())
+        "#,
+    );
+    let m = Arc::new(load_robot("rx200").unwrap());
+    let arm = SimArm::new(m.clone(), m.pose("sleep").unwrap());
+    let mut opts = RuntimeOptions::new(&script);
+    opts.watch = false;
+    let mut rt = Runtime::new(opts, Box::new(arm), m).unwrap();
+    rt.start();
+    assert_eq!(
+        rt.run_until_done(60.0, |_| {}),
+        TaskStatus::Finished,
+        "{}",
+        log_text(&rt)
+    );
+}

@@ -5,11 +5,15 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-const TEACH: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/tasks/teach_repeat.lua");
+const TEACH: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/scripts/tasks/teach_repeat.lua"
+);
 
 fn run(data: &Path, script: &str, args: &[&str]) -> (i32, String, String) {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_armlab"));
-    cmd.args(["run", script, "--headless", "--speed", "max", "--data"]).arg(data);
+    cmd.args(["run", script, "--headless", "--speed", "max", "--data"])
+        .arg(data);
     for a in args {
         cmd.args(["--arg", a]);
     }
@@ -38,19 +42,25 @@ fn record_save_restart_load_replay_five_cycles() {
     let (code, out, err) = run(data, TEACH, &["mode=record", "name=demo", "hand=hand"]);
     assert_eq!(code, 0, "{out}{err}");
     assert!(out.contains("saved 3 waypoints as demo"), "{out}");
-    let saved: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(data.join("demo.json")).unwrap()).unwrap();
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(data.join("demo.json")).unwrap()).unwrap();
     let wps = saved["waypoints"].as_array().unwrap();
     assert_eq!(wps.len(), 3);
     assert_eq!(wps[1]["gripper"], "closed");
     assert_eq!(saved["robot"], "lite6");
 
     // A new process loads and replays.
-    let (code, out, err) = run(data, TEACH, &["mode=replay", "name=demo", "cycles=5", "pause=0.2"]);
+    let (code, out, err) = run(
+        data,
+        TEACH,
+        &["mode=replay", "name=demo", "cycles=5", "pause=0.2"],
+    );
     assert_eq!(code, 0, "{out}{err}");
     assert_eq!(out.matches(" of 5 done").count(), 5, "{out}");
     assert!(out.contains("cycle 5 of 5 done"), "{out}");
     let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(data.join("demo_replay.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(data.join("demo_replay.json")).unwrap())
+            .unwrap();
     assert_eq!(report["cycles"], 5);
     // Each cycle ends on the last waypoint, with its gripper state.
     let last: Vec<f64> = serde_json::from_value(wps[2]["q"].clone()).unwrap();
@@ -94,7 +104,16 @@ fn waypoint_file_survives_a_crash_mid_save() {
     let mut checked = 0;
     for round in 0..6 {
         let mut child = Command::new(env!("CARGO_BIN_EXE_armlab"))
-            .args(["run", script.to_str().unwrap(), "--headless", "--speed", "max", "--watchdog-ms", "5000", "--data"])
+            .args([
+                "run",
+                script.to_str().unwrap(),
+                "--headless",
+                "--speed",
+                "max",
+                "--watchdog-ms",
+                "5000",
+                "--data",
+            ])
             .arg(&data)
             .stdout(Stdio::null())
             .stderr(Stdio::null())
@@ -111,5 +130,8 @@ fn waypoint_file_survives_a_crash_mid_save() {
             checked += 1;
         }
     }
-    assert!(checked >= 4, "the saver wrote too rarely to test anything ({checked})");
+    assert!(
+        checked >= 4,
+        "the saver wrote too rarely to test anything ({checked})"
+    );
 }

@@ -124,21 +124,24 @@ kin = {}
 ---@param q Joints
 ---@param opts? {method?: "dh"|"mdh"|"pox", flange?: boolean}
 ---@return Pose pose
----@return number[][] T 4×4, mm
 function kin.fk(q, opts) end
+
+---FK as a 4×4 homogeneous matrix (rows, mm), same options as kin.fk.
+---@param q Joints
+---@param opts? {method?: "dh"|"mdh"|"pox", flange?: boolean}
+---@return number[][] T
+function kin.fk_matrix(q, opts) end
 
 ---FK by standard DH.
 ---@param q Joints
 ---@param opts? {flange?: boolean}
 ---@return Pose pose
----@return number[][] T
 function kin.fk_dh(q, opts) end
 
 ---FK by product of exponentials.
 ---@param q Joints
 ---@param opts? {flange?: boolean}
 ---@return Pose pose
----@return number[][] T
 function kin.fk_pox(q, opts) end
 
 ---Every IK solution within the joint limits, nearest the seed first (default seed: home);

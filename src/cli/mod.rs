@@ -36,6 +36,23 @@ pub enum Command {
     Run(run::RunArgs),
 }
 
+/// Rewrites negative numbers in exponent form (`-2.29e-14`, as JSON and `%g` print them) to
+/// plain decimals, which clap would otherwise take for short flags. Display of an f64 never
+/// uses an exponent and parses back to the same value.
+pub fn normalize_args(
+    args: impl IntoIterator<Item = std::ffi::OsString>,
+) -> Vec<std::ffi::OsString> {
+    args.into_iter()
+        .map(|a| match a.to_str() {
+            Some(s) if s.starts_with('-') && s.contains(['e', 'E']) => match s.parse::<f64>() {
+                Ok(v) if v.is_finite() => format!("{v}").into(),
+                _ => a,
+            },
+            _ => a,
+        })
+        .collect()
+}
+
 /// Runs a parsed command line; returns the process exit code.
 pub fn run(cli: Cli) -> anyhow::Result<i32> {
     match cli.command {

@@ -16,7 +16,7 @@ use super::model::{EndPoint, LimitViolation, RobotModel};
 use super::pose::{Frame, Pose};
 use super::pox::PoxChain;
 use super::subproblems::{Angles, REACH_SLACK, Turn, rotate_onto, to_distance, two_axes};
-use super::{Joints, JointsError, MAX_JOINTS};
+use super::{Joints, JointsError, MAX_JOINTS, numeric};
 use nalgebra::Vector3;
 use std::f64::consts::TAU;
 
@@ -314,14 +314,24 @@ fn finish(
                 .min(1.0)
                 .asin();
         let scale = 1.0 + flange.p.norm() * 1e-3;
-        if !(dp <= VERIFY_POSITION_MM * scale && dr <= VERIFY_ROTATION_RAD) {
-            failed_verification.get_or_insert((dp, dr));
-            continue;
-        }
-        let q = match wrap_angles(model, &branch.q[..n], seed) {
-            Ok(q) => q,
-            Err((joint, value)) => {
-                first_violation.get_or_insert((joint, value));
+        let verified = dp <= VERIFY_POSITION_MM * scale && dr <= VERIFY_ROTATION_RAD;
+        let wrapped = wrap_angles(model, &branch.q[..n], seed);
+        let q = match (verified, wrapped) {
+            (true, Ok(q)) => q,
+            (true, Err(v)) => {
+                first_violation.get_or_insert(v);
+                continue;
+            }
+            // Close but rounding-limited (a subproblem near its double root): polish it.
+            (false, Ok(q)) if dp < 1e-3 && dr < 1e-6 => match numeric::polish(model, flange, &q) {
+                Some(q) => q,
+                None => {
+                    failed_verification.get_or_insert((dp, dr));
+                    continue;
+                }
+            },
+            (false, _) => {
+                failed_verification.get_or_insert((dp, dr));
                 continue;
             }
         };

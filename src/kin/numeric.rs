@@ -178,6 +178,19 @@ fn bounded_step(
     None
 }
 
+/// A few damped Newton steps from a closed-form branch whose subproblems were near a double
+/// root (J5 ≈ 0, full stretch), where the square root leaves only half the digits: one or two
+/// steps restore full precision. `None` if it does not reach the tolerances.
+pub(crate) fn polish(model: &RobotModel, flange_target: &Frame, q: &Joints) -> Option<Joints> {
+    let options = NumericOptions {
+        max_iterations: 8,
+        ..NumericOptions::default()
+    };
+    let (out, res, _) = descend(model, flange_target, &Vector3::zeros(), q, &options);
+    (res.position <= options.position_tolerance && res.rotation <= options.rotation_tolerance)
+        .then_some(out)
+}
+
 fn clamp(model: &RobotModel, q: &[f64]) -> Joints {
     let mut out = Joints::zeros(q.len());
     for ((o, &v), lim) in out.as_mut_slice().iter_mut().zip(q).zip(model.limits()) {

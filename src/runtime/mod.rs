@@ -335,10 +335,10 @@ impl Runtime {
                 Event::Restart => self.start(),
             }
         }
-        if let Some(w) = &mut self.watcher {
-            if w.poll() {
-                self.reload();
-            }
+        if let Some(w) = &mut self.watcher
+            && w.poll()
+        {
+            self.reload();
         }
         self.ticks += 1;
         let now = self.ticks as f64 * self.opts.tick;

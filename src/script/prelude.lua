@@ -24,6 +24,15 @@ function arm.close_gripper() local a, b = waited(arm._gripper("close")); return 
 function arm.home(opts) local a, b = waited(arm._move_j(config.robot.poses.home, opts)); return a, b end
 function time.sleep(seconds) local a, b = waited(time._sleep(seconds)); return a, b end
 
+-- Poses are built here from six numbers: a Lua table constructor is far cheaper than
+-- setting twelve fields through the C API.
+local function pose6(x, y, z, r, p, w)
+  return { x, y, z, r, p, w, x = x, y = y, z = z, roll = r, pitch = p, yaw = w }
+end
+function kin.fk(q, opts) return pose6(kin._fk(q, opts)) end
+function kin.fk_pox(q, opts) return pose6(kin._fk(q, opts)) end
+function kin.fk_dh(q, opts) return pose6(kin._fk_dh(q, opts)) end
+
 -- The task: run the chunk; if it returns a module with run(ctx), run setup, run and cleanup
 -- (cleanup also after an error in run, then the error is passed on).
 function __armlab_task(chunk, ctx)

@@ -56,11 +56,11 @@ impl Watcher {
     pub fn set_files(&mut self, files: &[PathBuf]) -> notify::Result<()> {
         self.files = files.iter().map(|f| absolute(f)).collect();
         for f in &self.files {
-            if let Some(dir) = f.parent() {
-                if !self.dirs.iter().any(|d| d == dir) {
-                    self.watcher.watch(dir, RecursiveMode::NonRecursive)?;
-                    self.dirs.push(dir.to_path_buf());
-                }
+            if let Some(dir) = f.parent()
+                && !self.dirs.iter().any(|d| d == dir)
+            {
+                self.watcher.watch(dir, RecursiveMode::NonRecursive)?;
+                self.dirs.push(dir.to_path_buf());
             }
         }
         Ok(())

@@ -60,7 +60,8 @@ fn matrix_from(lua: &Lua, v: &Value) -> mlua::Result<Frame> {
     Ok(Frame::from_matrix4(&m))
 }
 
-/// `kin.fk` with a fixed default method (fk: PoX; fk_dh; fk_pox).
+/// `kin._fk(q, opts)` → x, y, z, roll, pitch, yaw: six numbers, which the prelude turns
+/// into a pose table (building it in Lua costs a fraction of twelve API calls).
 fn fk_fn(lua: &Lua, model: Arc<RobotModel>, default: FkMethod) -> mlua::Result<mlua::Function> {
     lua.create_function(move |lua, (q, opts): (Value, Option<Table>)| {
         let q = numbers(&q, "joint angles", Some(model.joints())).map_err(|e| misuse(lua, e))?;
@@ -68,16 +69,28 @@ fn fk_fn(lua: &Lua, model: Arc<RobotModel>, default: FkMethod) -> mlua::Result<m
         let f = model
             .fk(m, &q, end_point(&opts))
             .map_err(|e| misuse(lua, e))?;
-        let pose = pose_to(lua, &f.pose())?;
-        Ok((pose, matrix_to(lua, &f)?))
+        let p = f.pose();
+        Ok((p.x, p.y, p.z, p.roll, p.pitch, p.yaw))
+    })
+}
+
+/// `kin.fk_matrix(q, opts)` → the 4×4.
+fn fk_matrix_fn(lua: &Lua, model: Arc<RobotModel>) -> mlua::Result<mlua::Function> {
+    lua.create_function(move |lua, (q, opts): (Value, Option<Table>)| {
+        let q = numbers(&q, "joint angles", Some(model.joints())).map_err(|e| misuse(lua, e))?;
+        let m = method(lua, &opts, FkMethod::Pox)?;
+        let f = model
+            .fk(m, &q, end_point(&opts))
+            .map_err(|e| misuse(lua, e))?;
+        matrix_to(lua, &f)
     })
 }
 
 pub(super) fn install(lua: &Lua, model: Arc<RobotModel>) -> mlua::Result<()> {
     let t = lua.create_table()?;
-    t.set("fk", fk_fn(lua, model.clone(), FkMethod::Pox)?)?;
-    t.set("fk_dh", fk_fn(lua, model.clone(), FkMethod::Dh)?)?;
-    t.set("fk_pox", fk_fn(lua, model.clone(), FkMethod::Pox)?)?;
+    t.set("_fk", fk_fn(lua, model.clone(), FkMethod::Pox)?)?;
+    t.set("_fk_dh", fk_fn(lua, model.clone(), FkMethod::Dh)?)?;
+    t.set("fk_matrix", fk_matrix_fn(lua, model.clone())?)?;
 
     let m = model.clone();
     t.set(

@@ -95,11 +95,22 @@ pub(crate) fn numbers(
             value.type_name()
         ));
     };
-    // Through metamethods, so read-only views like config.robot.poses.home work too.
-    let len = t.len().map_err(|e| format!("{what}: {e}"))?;
+    // Plain tables by raw access (the common, fast case); through metamethods otherwise, so
+    // read-only views like config.robot.poses.home work too.
+    let plain = t.metatable().is_none();
+    let len = if plain {
+        t.raw_len() as i64
+    } else {
+        t.len().map_err(|e| format!("{what}: {e}"))?
+    };
     let mut out = Vec::with_capacity(len.max(0) as usize);
     for i in 1..=len {
-        match t.get::<Value>(i) {
+        let v = if plain {
+            t.raw_get::<Value>(i)
+        } else {
+            t.get::<Value>(i)
+        };
+        match v {
             Ok(Value::Number(x)) => out.push(x),
             Ok(Value::Integer(x)) => out.push(x as f64),
             Ok(other) => {
@@ -111,10 +122,10 @@ pub(crate) fn numbers(
             Err(e) => return Err(format!("{what}[{i}]: {e}")),
         }
     }
-    if let Some(n) = expected {
-        if out.len() != n {
-            return Err(format!("{what} needs {n} values, got {}", out.len()));
-        }
+    if let Some(n) = expected
+        && out.len() != n
+    {
+        return Err(format!("{what} needs {n} values, got {}", out.len()));
     }
     Ok(out)
 }
@@ -190,11 +201,10 @@ fn install_require(
 ) -> mlua::Result<()> {
     let loaded = lua.create_table()?;
     let require = lua.create_function(move |lua, name: String| {
-        if let Ok(v) = loaded.get::<Value>(name.as_str()) {
-            if v != Value::Nil {
+        if let Ok(v) = loaded.get::<Value>(name.as_str())
+            && v != Value::Nil {
                 return Ok(v);
             }
-        }
         if !valid_module_name(&name) {
             return Err(misuse(lua, format!("require(\"{name}\"): module names are dotted identifiers like \"motion\" or \"grid.layout\"")));
         }
@@ -217,11 +227,10 @@ fn install_require(
         let value: Value = chunk.call(name.as_str())?;
         let value = if value == Value::Nil { Value::Boolean(true) } else { value };
         loaded.set(name.as_str(), value.clone())?;
-        if let Ok(mut s) = station.lock() {
-            if !s.required.contains(&path) {
+        if let Ok(mut s) = station.lock()
+            && !s.required.contains(&path) {
                 s.required.push(path);
             }
-        }
         Ok(value)
     })?;
     lua.globals().set("require", require)
