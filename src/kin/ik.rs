@@ -40,6 +40,9 @@ pub enum IkStructure {
         shoulder: Vector3<f64>,
         /// Wrist centre (mm).
         wrist: Vector3<f64>,
+        /// Axes 4 and 6 coincide at zero and axis 5 is perpendicular (a Z-Y-Z wrist): the
+        /// second wrist solution is then (θ4 + π, −θ5, θ6 + π), no subproblem needed.
+        flip: bool,
     },
     /// 5R, axes 2–4 parallel and perpendicular to axis 1, axes 4–5 meet at `wrist` (mm).
     Planar5 {
@@ -188,7 +191,12 @@ impl IkStructure {
                 // Axis 6 must pass through the 4–5 intersection.
                 let off6 = (wrist - p6).cross(&w6).norm();
                 if d12 < MEET_MM && d45 < MEET_MM && off6 < MEET_MM {
-                    IkStructure::SphericalWrist { shoulder, wrist }
+                    let flip = w4.cross(&w6).norm() < 1e-12 && w4.dot(&w5).abs() < 1e-12;
+                    IkStructure::SphericalWrist {
+                        shoulder,
+                        wrist,
+                        flip,
+                    }
                 } else {
                     IkStructure::None
                 }
@@ -236,7 +244,10 @@ pub fn planar5_pose(x: f64, y: f64, z: f64, pitch: f64, wrist_rotate: f64) -> Fr
 /// An out-of-reach error when the geometry gives a reach range and the flange target's wrist
 /// centre lies outside it (spherical-wrist arms); `None` otherwise.
 pub fn reach_error(model: &RobotModel, flange: &Frame) -> Option<IkError> {
-    let IkStructure::SphericalWrist { shoulder, wrist } = *model.ik_structure() else {
+    let IkStructure::SphericalWrist {
+        shoulder, wrist, ..
+    } = *model.ik_structure()
+    else {
         return None;
     };
     let s = &model.pox().screws()[2];
@@ -270,9 +281,19 @@ pub fn solve(
     let flange = model.flange_for(target, at);
     let mut raw = [Branch::default(); MAX_SOLUTIONS];
     let count = match *model.ik_structure() {
-        IkStructure::SphericalWrist { shoulder, wrist } => {
-            spherical_wrist(model.pox(), &flange, &shoulder, &wrist, seed[0], &mut raw)?
-        }
+        IkStructure::SphericalWrist {
+            shoulder,
+            wrist,
+            flip,
+        } => spherical_wrist(
+            model.pox(),
+            &flange,
+            &shoulder,
+            &wrist,
+            flip,
+            seed[0],
+            &mut raw,
+        )?,
         IkStructure::Planar5 { wrist } => planar5(model.pox(), &flange, &wrist, &mut raw)?,
         IkStructure::None => {
             return Err(IkError::NoClosedForm(format!(
@@ -444,6 +465,7 @@ fn spherical_wrist(
     flange: &Frame,
     shoulder: &Vector3<f64>,
     wrist: &Vector3<f64>,
+    flip: bool,
     seed_base: f64,
     out: &mut [Branch; MAX_SOLUTIONS],
 ) -> Result<usize, IkError> {
@@ -487,15 +509,23 @@ fn spherical_wrist(
             let Ok((wrists, nw)) = two_axes(&w4, &w5, wrist, &p6, &h.apply(&p6)) else {
                 continue;
             };
-            for &(th4, th5) in &wrists[..nw] {
+            let solved = if flip { 1.min(nw) } else { nw };
+            for &(th4, th5) in &wrists[..solved] {
                 let e45 = pox.exp_turn(3, &th4).mul(&pox.exp_turn(4, &th5));
                 let rest = e45.inverse().mul(&h); // = e6
                 let th6 = rotate_onto(&w6, wrist, &p_perp, &rest.apply(&p_perp));
-                if count < MAX_SOLUTIONS {
-                    let b = &mut out[count];
-                    b.q[..6].copy_from_slice(&[th1, th2, th3, th4, th5, th6].map(|t| t.angle));
-                    b.reached = e123.mul(&e45).mul(&pox.exp_turn(5, &th6)).mul(pox.m());
-                    count += 1;
+                let reached = e123.mul(&e45).mul(&pox.exp_turn(5, &th6)).mul(pox.m());
+                let mut push = |q: [Turn; 6]| {
+                    if count < MAX_SOLUTIONS {
+                        out[count].q[..6].copy_from_slice(&q.map(|t| t.angle));
+                        out[count].reached = reached;
+                        count += 1;
+                    }
+                };
+                push([th1, th2, th3, th4, th5, th6]);
+                if flip {
+                    // The same wrist rotation, flipped: Rz(a)Ry(b)Rz(c) = Rz(a+π)Ry(−b)Rz(c+π).
+                    push([th1, th2, th3, th4.plus_pi(), th5.neg(), th6.plus_pi()]);
                 }
             }
         }

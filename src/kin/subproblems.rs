@@ -66,6 +66,26 @@ impl Turn {
         }
     }
 
+    /// This turn plus a half turn (angle may leave (−π, π]; callers wrap).
+    #[inline]
+    pub fn plus_pi(&self) -> Turn {
+        Turn {
+            angle: self.angle + std::f64::consts::PI,
+            sin: -self.sin,
+            cos: -self.cos,
+        }
+    }
+
+    /// The opposite turn.
+    #[inline]
+    pub fn neg(&self) -> Turn {
+        Turn {
+            angle: -self.angle,
+            sin: -self.sin,
+            cos: self.cos,
+        }
+    }
+
     /// The turn of an angle (rad).
     #[inline]
     pub fn of(angle: f64) -> Turn {
