@@ -28,3 +28,4 @@ pub mod kin;
 pub mod runtime;
 pub mod script;
 pub mod stats;
+pub mod tui;

@@ -3,10 +3,11 @@
 --   armlab run scripts/tasks/teach_repeat.lua --arg mode=record --arg name=demo --arg hand=hand
 --   armlab run scripts/tasks/teach_repeat.lua --arg mode=replay --arg name=demo --arg cycles=5
 --
--- record: turns on teach (free-drive) mode and records a waypoint for each position the arm is
---   moved to. On the real arm a person moves it and presses the record key; in a headless
---   simulation `hand` names a data file with the positions and gripper states a hand would
---   produce ({ {q = {...}, gripper = "closed"}, ... }).
+-- record: turns on teach (free-drive) mode and records waypoints. In the dashboard, move the arm
+--   (by hand on the real arm; with ↑↓ to pick a joint and ←→ to move it in the simulator), press g
+--   to toggle the gripper state to record, w to record a waypoint and s to save and finish. Headless, `hand` names a data
+--   file with the positions and gripper states a hand would produce
+--   ({ {q = {...}, gripper = "closed"}, ... }).
 -- replay: loads `name` and replays it `cycles` times at `speed` rad/s with `pause` s between
 --   waypoints; moves first, then actuates the gripper.
 local teach = require("teach")
@@ -21,13 +22,43 @@ local function number_arg(ctx, key, default)
   return n
 end
 
+-- Records from the dashboard keys until s is pressed.
+local function record_interactively(name)
+  local waypoints, done, gripper = {}, false, "open"
+  dash.key("g", "gripper open/closed", function()
+    gripper = (gripper == "open") and "closed" or "open"
+    dash.set("gripper to record", gripper)
+  end)
+  dash.key("w", "record waypoint", function()
+    local wp = teach.capture()
+    wp.gripper = gripper
+    waypoints[#waypoints + 1] = wp
+    dash.set("waypoints", #waypoints)
+    log.info(string.format("recorded waypoint %d (gripper %s)", #waypoints, gripper))
+  end)
+  dash.key("s", "save and finish", function() done = true end)
+  dash.set("waypoints", 0)
+  dash.set("gripper to record", gripper)
+  log.info("teach mode: move the arm, g gripper, w record, s save")
+  while not done do time.sleep(0.05) end
+  return waypoints
+end
+
 function M.record(ctx)
   local name = ctx.args.name or "teach"
-  local hand, err = data.load(ctx.args.hand or "hand")
-  if not hand then
-    error("record mode needs the hand's positions in a data file (--arg hand=NAME): " .. err, 0)
-  end
   arm.teach(true)
+  if not ctx.args.hand then
+    local waypoints = record_interactively(name)
+    arm.teach(false)
+    local ok, werr = teach.save(name, waypoints)
+    if not ok then error(werr, 0) end
+    log.info(string.format("saved %d waypoints as %s", #waypoints, name))
+    return
+  end
+  local hand, err = data.load(ctx.args.hand)
+  if not hand then
+    error("record mode: cannot read the hand's positions (--arg hand=NAME): " .. err, 0)
+  end
   local waypoints = {}
   for i, pos in ipairs(hand) do
     arm.set_joints(pos.q)               -- the hand moves the arm

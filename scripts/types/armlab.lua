@@ -232,3 +232,18 @@ function data.load(name) end
 ---@param name string
 ---@return boolean
 function data.exists(name) end
+
+dash = {}
+
+---Registers a dashboard key: `fn` runs when it is pressed (in the dashboard or an attached
+---`--control` client). One character not used by the dashboard (space r p o c t q ?). The
+---handler runs outside the task's coroutine: it must not wait (no move_j, no sleep).
+---@param key string
+---@param label string shown in the key help
+---@param fn fun(key: string)
+function dash.key(key, label, fn) end
+
+---Shows a value in the dashboard's script panel.
+---@param name string
+---@param value any
+function dash.set(name, value) end

@@ -1,5 +1,6 @@
 //! The command line: argument shapes (clap) and one function per subcommand.
 
+mod attach;
 mod demo;
 mod kincmd;
 mod run;
@@ -32,8 +33,10 @@ pub enum Command {
     Sweep(kincmd::SweepArgs),
     /// A walkthrough of the kinematics on the Lite 6 and the RX200.
     Demo(demo::DemoArgs),
-    /// Run a Lua task script on the simulated arm.
+    /// Run a Lua task script on the simulated arm, with the dashboard (or --headless).
     Run(run::RunArgs),
+    /// Watch (or with --control steer) a running station from another terminal.
+    Attach(attach::AttachArgs),
 }
 
 /// Rewrites negative numbers in exponent form (`-2.29e-14`, as JSON and `%g` print them) to
@@ -61,5 +64,6 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::Sweep(a) => kincmd::sweep(a),
         Command::Demo(a) => demo::run(a),
         Command::Run(a) => run::run(a),
+        Command::Attach(a) => attach::run(a),
     }
 }

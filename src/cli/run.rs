@@ -1,11 +1,12 @@
-//! `armlab run`: a task script on the simulated arm (the dashboard and the Lite 6 backend come
-//! with their issues; until then the run is headless).
+//! `armlab run`: a task script on the simulated arm, with the dashboard or headless, and the
+//! attach socket for other terminals.
 
 use crate::arm::sim::SimArm;
 use crate::config::arm::load_robot;
 use crate::kin::Joints;
 use crate::runtime::station::LogLine;
 use crate::runtime::{Pace, Runtime, RuntimeOptions, TaskStatus};
+use crate::tui::attach::AttachServer;
 use anyhow::{Context, bail};
 use clap::Args;
 use std::path::PathBuf;
@@ -73,9 +74,6 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
     if let Some(addr) = &a.arm {
         bail!("--arm {addr}: the Lite 6 driver is not built yet; run with --sim (the default)");
     }
-    if !a.headless {
-        eprintln!("armlab: the dashboard is not built yet; running headless");
-    }
     let model = Arc::new(load_robot(&a.robot)?);
     let start = model.pose(&a.start).with_context(|| {
         format!(
@@ -105,7 +103,24 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
             return Ok(1);
         }
     };
+    // Other terminals attach through the data directory's socket, in both modes.
+    let server = match AttachServer::start(&a.data, rt.sender()) {
+        Ok(s) => Some(s),
+        Err(e) if e.kind() == std::io::ErrorKind::AddrInUse => bail!("{e}"),
+        Err(e) => {
+            eprintln!("armlab: attach is off: {e}");
+            None
+        }
+    };
     rt.start();
+    if !a.headless {
+        let status = crate::tui::terminal::run_local(&mut rt, server.as_ref())?;
+        return Ok(match status {
+            TaskStatus::Failed(_) => 1,
+            _ => 0,
+        });
+    }
+    let mut last_publish = std::time::Instant::now() - Duration::from_secs(1);
     let status = rt.run_until_done(a.timeout, |rt| {
         let lines = rt
             .station()
@@ -114,6 +129,12 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
             .unwrap_or_default();
         for l in &lines {
             print_line(l);
+        }
+        if let Some(s) = &server
+            && last_publish.elapsed() >= Duration::from_millis(33)
+        {
+            s.publish(&rt.snapshot());
+            last_publish = std::time::Instant::now();
         }
     });
     Ok(match status {

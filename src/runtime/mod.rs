@@ -1,6 +1,7 @@
 //! The runtime: one loop that owns the station, drives the arm and the script's coroutine on a
 //! virtual or real clock, takes events from other threads on one channel, and hot-reloads.
 
+pub mod snapshot;
 pub mod station;
 
 use crate::arm::safety::SafeArm;
@@ -46,6 +47,8 @@ pub enum TaskStatus {
     Loaded,
     /// Running.
     Running,
+    /// Paused by the user: the script is not resumed (a move already started completes).
+    Paused,
     /// Returned normally.
     Finished,
     /// Raised an error (message with file:line).
@@ -68,6 +71,38 @@ pub enum Event {
     Estop(String),
     /// Start the task again (after a reload or a stop).
     Restart,
+    /// Something a person asked for (a key, locally or from an attached client).
+    Action(Action),
+}
+
+/// What a person can ask of the station from the dashboard.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "action", rename_all = "snake_case")]
+pub enum Action {
+    /// Stop motion now and stop the task.
+    Estop,
+    /// Start the task again.
+    Restart,
+    /// Pause or resume the task.
+    PauseResume,
+    /// Open the gripper (when no task runs).
+    OpenGripper,
+    /// Close the gripper (when no task runs).
+    CloseGripper,
+    /// Teach (free-drive) on/off (when no task runs).
+    TeachToggle,
+    /// Move one joint (0-based) by `step` rad: by hand in teach mode, else a small move.
+    Jog {
+        /// 0-based joint index.
+        joint: usize,
+        /// rad
+        step: f64,
+    },
+    /// A key the script registered with `dash.key` (or `w` for the teach script).
+    ScriptKey {
+        /// The key.
+        key: String,
+    },
 }
 
 /// Runtime settings.
@@ -211,10 +246,20 @@ impl Runtime {
         lock(&self.station).now
     }
 
+    /// The script file.
+    pub fn script(&self) -> &std::path::Path {
+        &self.opts.host.script
+    }
+
     /// Starts (or restarts) the task of the current version. A running task is stopped first.
     pub fn start(&mut self) {
         if self.task.is_some() {
             self.end_task(TaskStatus::Stopped("restarted".into()));
+        }
+        {
+            let mut s = lock(&self.station);
+            s.dash_keys.clear();
+            s.dash_values.clear();
         }
         let robot = lock(&self.station).model.name().to_string();
         let mut args = self.opts.args.clone();
@@ -285,6 +330,11 @@ impl Runtime {
     pub fn reload(&mut self) {
         match ScriptHost::load(&self.opts.host, self.station.clone()) {
             Ok(host) => {
+                {
+                    let mut s = lock(&self.station);
+                    s.dash_keys.clear();
+                    s.dash_values.clear();
+                }
                 if self.task.is_some() {
                     self.end_task(TaskStatus::Stopped("the script changed on disk".into()));
                     self.status = TaskStatus::Loaded;
@@ -333,6 +383,7 @@ impl Runtime {
             match ev {
                 Event::Estop(why) => self.estop(&why),
                 Event::Restart => self.start(),
+                Event::Action(a) => self.apply(a),
             }
         }
         if let Some(w) = &mut self.watcher
@@ -359,9 +410,103 @@ impl Runtime {
         }
     }
 
+    /// Carries out a person's action; refusals are logged (the dashboard shows the log).
+    pub fn apply(&mut self, action: Action) {
+        let idle = !matches!(self.status, TaskStatus::Running | TaskStatus::Paused);
+        let refuse = |rt: &Runtime, what: &str| {
+            lock(&rt.station).log(
+                Level::Warn,
+                "dashboard",
+                format!("{what} works when no task runs (stop it with space first)"),
+            );
+        };
+        match action {
+            Action::Estop => self.estop("e-stop key"),
+            Action::Restart => self.start(),
+            Action::PauseResume => match self.status {
+                TaskStatus::Running => {
+                    self.status = TaskStatus::Paused;
+                    lock(&self.station).log(Level::Info, "dashboard", "task paused");
+                }
+                TaskStatus::Paused => {
+                    self.status = TaskStatus::Running;
+                    lock(&self.station).log(Level::Info, "dashboard", "task resumed");
+                }
+                _ => {}
+            },
+            Action::OpenGripper | Action::CloseGripper if !idle => refuse(self, "the gripper key"),
+            Action::OpenGripper | Action::CloseGripper => {
+                let cmd = if action == Action::OpenGripper {
+                    crate::arm::GripperCommand::Open
+                } else {
+                    crate::arm::GripperCommand::Close
+                };
+                let mut s = lock(&self.station);
+                if let Err(e) = s.arm.gripper(cmd) {
+                    s.log(Level::Warn, "dashboard", e.to_string());
+                }
+            }
+            Action::TeachToggle if !idle => refuse(self, "teach mode"),
+            Action::TeachToggle => {
+                let mut s = lock(&self.station);
+                let on = s.arm.state().mode != ArmMode::Teach;
+                match s.arm.set_teach(on) {
+                    Ok(()) => s.log(
+                        Level::Info,
+                        "dashboard",
+                        if on {
+                            "teach mode on: move the arm by hand"
+                        } else {
+                            "teach mode off"
+                        },
+                    ),
+                    Err(e) => s.log(Level::Warn, "dashboard", e.to_string()),
+                }
+            }
+            Action::Jog { joint, step } => {
+                let mut s = lock(&self.station);
+                let state = s.arm.state();
+                if joint >= state.joints.len() {
+                    return;
+                }
+                let mut q = state.joints.to_vec();
+                q[joint] += step;
+                let result = if state.mode == ArmMode::Teach {
+                    s.arm.set_joints_free(&q)
+                } else if idle {
+                    let (speed, accel) = (s.motion.speed, s.motion.accel);
+                    s.arm.move_joints(&q, speed, accel)
+                } else {
+                    drop(s);
+                    refuse(self, "jogging");
+                    return;
+                };
+                if let Err(e) = result {
+                    s.log(Level::Warn, "dashboard", e.to_string());
+                }
+            }
+            Action::ScriptKey { key } => match self.host.call_key(&key) {
+                Ok(true) => {}
+                Ok(false) => lock(&self.station).log(
+                    Level::Warn,
+                    "dashboard",
+                    format!("no script key \"{key}\""),
+                ),
+                Err(e) => lock(&self.station).log(
+                    Level::Error,
+                    "dashboard",
+                    format!("key {key}: {}", e.message),
+                ),
+            },
+        }
+    }
+
     /// Whether the waiting task can go on, and with what result.
     fn ready(&self, s: &mut Station) -> Option<Result<(), String>> {
         self.task.as_ref()?;
+        if self.status == TaskStatus::Paused {
+            return None;
+        }
         let state = s.arm.state();
         match s.wait {
             None => Some(Ok(())),
@@ -415,7 +560,7 @@ impl Runtime {
     /// Runs ticks until the task is no longer running or `limit` station seconds passed
     /// (then it is stopped). Calls `each` after every tick (headless output).
     pub fn run_until_done(&mut self, limit: f64, mut each: impl FnMut(&mut Runtime)) -> TaskStatus {
-        while self.status.is_running() {
+        while matches!(self.status, TaskStatus::Running | TaskStatus::Paused) {
             self.step();
             each(self);
             if self.now() > limit {

@@ -11,7 +11,9 @@ use std::sync::Arc;
 pub const LOG_KEEP: usize = 2000;
 
 /// Severity of a log line.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, serde::Serialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Level {
     /// Information.
@@ -34,7 +36,7 @@ impl Level {
 }
 
 /// One log line.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LogLine {
     /// Station time (s).
     pub t: f64,
@@ -115,6 +117,10 @@ pub struct Station {
     pub required: Vec<PathBuf>,
     /// Moves still to start after the current one arrives.
     pub queue: VecDeque<Segment>,
+    /// Keys the script registered with `dash.key`: (key, label).
+    pub dash_keys: Vec<(String, String)>,
+    /// Values the script shows with `dash.set`.
+    pub dash_values: std::collections::BTreeMap<String, String>,
 }
 
 impl Station {
@@ -132,6 +138,8 @@ impl Station {
             motion: MotionDefaults::default(),
             required: Vec::new(),
             queue: VecDeque::new(),
+            dash_keys: Vec::new(),
+            dash_values: std::collections::BTreeMap::new(),
         }
     }
 

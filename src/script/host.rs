@@ -271,6 +271,26 @@ impl ScriptHost {
     }
 }
 
+impl ScriptHost {
+    /// Calls the handler the script registered for dashboard key `key` (outside the task's
+    /// coroutine, so it must not wait; the watchdog applies). `Ok(false)` if none is registered.
+    pub fn call_key(&self, key: &str) -> Result<bool, ScriptError> {
+        let e = |e: mlua::Error| ScriptError::from_lua(&e);
+        let handlers: mlua::Table = self.lua.globals().get(api::dash::HANDLERS).map_err(e)?;
+        let Some(f) = handlers.get::<Option<Function>>(key).map_err(e)? else {
+            return Ok(false);
+        };
+        if let Ok(mut g) = self.watchdog.resumed_at.lock() {
+            *g = Some(Instant::now());
+        }
+        let out = f.call::<()>(key);
+        if let Ok(mut g) = self.watchdog.resumed_at.lock() {
+            *g = None;
+        }
+        out.map(|()| true).map_err(e)
+    }
+}
+
 /// Compiles a file's text as a Lua chunk named `@path` (so errors read `path:line:`); text
 /// only, never binary chunks.
 fn compile(lua: &Lua, path: &Path, source: &str) -> Result<Function, ScriptError> {

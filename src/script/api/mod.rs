@@ -1,8 +1,9 @@
-//! The Lua API tables, each built in one file: `arm`, `kin`, `time`, `log`, `config`, `data`,
+//! The Lua API tables, each built in one file: `arm`, `kin`, `time`, `log`, `config`, `data`, `dash`,
 //! plus the sandboxed `require`. Shared helpers for converting values live here.
 
 mod arm;
 mod config;
+pub mod dash;
 mod data;
 mod kin;
 mod log;
@@ -15,7 +16,7 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
 /// The global tables the API defines (the stub check enumerates their functions).
-pub const TABLES: [&str; 6] = ["arm", "kin", "time", "log", "config", "data"];
+pub const TABLES: [&str; 7] = ["arm", "kin", "time", "log", "config", "data", "dash"];
 
 /// Installs every table and `require` into `lua`.
 pub fn install(
@@ -31,6 +32,7 @@ pub fn install(
     log::install(lua, station.clone())?;
     config::install(lua, &model)?;
     data::install(lua, station.clone())?;
+    dash::install(lua, station.clone())?;
     install_require(
         lua,
         station,

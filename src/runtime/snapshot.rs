@@ -1,0 +1,170 @@
+//! A snapshot: everything the dashboard draws, taken from the runtime in one go. The dashboard
+//! is a pure function of it, and attached clients receive it as one JSON line.
+
+use super::station::LogLine;
+use super::{Runtime, TaskStatus};
+use crate::arm::Arm;
+use crate::kin::{EndPoint, FkMethod};
+use serde::{Deserialize, Serialize};
+
+/// Log lines a snapshot carries.
+pub const SNAPSHOT_LOG_LINES: usize = 200;
+
+/// One joint's reading.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct JointView {
+    /// Name.
+    pub name: String,
+    /// Angle (rad).
+    pub q: f64,
+    /// Lower limit (rad).
+    pub min: f64,
+    /// Upper limit (rad).
+    pub max: f64,
+}
+
+/// The camera, once there is one.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CameraView {
+    /// Backend ("sim", "realsense", "replay").
+    pub backend: String,
+    /// Frames per second.
+    pub fps: f64,
+    /// Tag ids seen in the last frame.
+    pub tags: Vec<u32>,
+    /// Reprojection error of the calibration (px), if calibrated.
+    pub reprojection_px: Option<f64>,
+    /// Camera position in the world (mm), if calibrated.
+    pub position: Option<[f64; 3]>,
+}
+
+/// One detected block.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BlockView {
+    /// Colour name.
+    pub colour: String,
+    /// "large" or "small".
+    pub size: String,
+    /// Centre (mm).
+    pub xyz: [f64; 3],
+    /// Yaw (rad).
+    pub yaw: f64,
+}
+
+/// Everything the dashboard shows.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Snapshot {
+    /// Station time (s).
+    pub t: f64,
+    /// Arm backend ("sim lite6", "lite6://…").
+    pub backend: String,
+    /// Robot name.
+    pub robot: String,
+    /// Arm mode ("position", "teach", "jog", "stopped").
+    pub mode: String,
+    /// True while a motion is under way.
+    pub moving: bool,
+    /// A fault reported by the arm.
+    pub fault: Option<String>,
+    /// Gripper state.
+    pub gripper: String,
+    /// Default joint speed (rad/s).
+    pub speed: f64,
+    /// Joints.
+    pub joints: Vec<JointView>,
+    /// Tool-point pose from our FK: x, y, z (mm), roll, pitch, yaw (rad).
+    pub pose: [f64; 6],
+    /// The vendor's FK of the same joints, where the arm has one.
+    pub vendor_pose: Option<[f64; 6]>,
+    /// Script file.
+    pub script: String,
+    /// Task state ("loaded", "running", "paused", "finished", "failed", "stopped").
+    pub status: String,
+    /// Detail of the state (the stop reason).
+    pub status_detail: Option<String>,
+    /// Script version (1 + good reloads).
+    pub generation: u64,
+    /// The last error (file:line: message).
+    pub last_error: Option<String>,
+    /// A good reload is waiting for a restart.
+    pub changed_on_disk: bool,
+    /// Keys the script registered: (key, label).
+    pub script_keys: Vec<(String, String)>,
+    /// Values the script shows: (name, value).
+    pub script_values: Vec<(String, String)>,
+    /// The camera, if any.
+    pub camera: Option<CameraView>,
+    /// Detected blocks.
+    pub blocks: Vec<BlockView>,
+    /// The last log lines, oldest first.
+    pub log: Vec<LogLine>,
+}
+
+impl Snapshot {
+    /// True if the arm is moving or a task runs (quitting then asks first).
+    pub fn busy(&self) -> bool {
+        self.moving || self.status == "running"
+    }
+}
+
+impl Runtime {
+    /// Takes a snapshot of the station.
+    pub fn snapshot(&self) -> Snapshot {
+        let s = self.station().lock().unwrap_or_else(|p| p.into_inner());
+        let state = s.arm.state();
+        let model = &s.model;
+        let joints = model
+            .joint_names()
+            .iter()
+            .zip(model.limits())
+            .zip(state.joints.iter())
+            .map(|((name, l), &q)| JointView {
+                name: name.clone(),
+                q,
+                min: l.min,
+                max: l.max,
+            })
+            .collect();
+        let pose = model
+            .fk(FkMethod::Pox, &state.joints, EndPoint::Tool)
+            .map(|f| f.pose().to_array())
+            .unwrap_or([f64::NAN; 6]);
+        let (status, detail) = match self.status() {
+            TaskStatus::Loaded => ("loaded", None),
+            TaskStatus::Running => ("running", None),
+            TaskStatus::Paused => ("paused", None),
+            TaskStatus::Finished => ("finished", None),
+            TaskStatus::Failed(m) => ("failed", Some(m.clone())),
+            TaskStatus::Stopped(m) => ("stopped", Some(m.clone())),
+        };
+        let skip = s.log.len().saturating_sub(SNAPSHOT_LOG_LINES);
+        Snapshot {
+            t: s.now,
+            backend: s.arm.describe(),
+            robot: model.name().to_string(),
+            mode: format!("{:?}", state.mode).to_lowercase(),
+            moving: state.moving,
+            fault: state.fault.clone(),
+            gripper: format!("{:?}", state.gripper).to_lowercase(),
+            speed: s.motion.speed,
+            joints,
+            pose,
+            vendor_pose: None,
+            script: self.script().display().to_string(),
+            status: status.to_string(),
+            status_detail: detail,
+            generation: self.generation(),
+            last_error: self.last_error().map(str::to_string),
+            changed_on_disk: self.changed_on_disk(),
+            script_keys: s.dash_keys.clone(),
+            script_values: s
+                .dash_values
+                .iter()
+                .map(|(k, v)| (k.clone(), v.clone()))
+                .collect(),
+            camera: None,
+            blocks: Vec::new(),
+            log: s.log.iter().skip(skip).cloned().collect(),
+        }
+    }
+}

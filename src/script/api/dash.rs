@@ -1,0 +1,46 @@
+//! `dash`: script-defined dashboard keys (`dash.key("x", "label", fn)`) and values
+//! (`dash.set("name", value)`).
+
+use super::{join_values, misuse, poisoned};
+use crate::runtime::station::Station;
+use mlua::{Function, Lua, Value};
+use std::sync::{Arc, Mutex};
+
+/// Name of the global table holding the key handlers (not part of the API).
+pub const HANDLERS: &str = "__armlab_dash_handlers";
+
+/// Keys the dashboard itself uses; scripts cannot take them.
+pub const RESERVED: [&str; 8] = [" ", "r", "p", "o", "c", "t", "q", "?"];
+
+pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
+    let handlers = lua.create_table()?;
+    lua.globals().set(HANDLERS, handlers.clone())?;
+    let t = lua.create_table()?;
+    let st = station.clone();
+    t.set(
+        "key",
+        lua.create_function(move |lua, (key, label, f): (String, String, Function)| {
+            if key.chars().count() != 1 || RESERVED.contains(&key.as_str()) {
+                return Err(misuse(
+                    lua,
+                    format!("dash.key(\"{key}\"): give one character not used by the dashboard (space r p o c t q ?)"),
+                ));
+            }
+            handlers.set(key.as_str(), f)?;
+            let mut s = st.lock().map_err(poisoned)?;
+            s.dash_keys.retain(|(k, _)| k != &key);
+            s.dash_keys.push((key, label));
+            Ok(())
+        })?,
+    )?;
+    let st = station;
+    t.set(
+        "set",
+        lua.create_function(move |lua, (name, value): (String, Value)| {
+            let text = join_values(lua, std::slice::from_ref(&value))?;
+            st.lock().map_err(poisoned)?.dash_values.insert(name, text);
+            Ok(())
+        })?,
+    )?;
+    lua.globals().set("dash", t)
+}

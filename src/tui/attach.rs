@@ -1,0 +1,295 @@
+//! `armlab attach`: other terminals on the same machine watch (and with `--control` steer) a
+//! running station through a Unix socket in its data directory (mode 0600).
+//!
+//! The protocol is JSON lines. A client first sends `{"control": true|false}`; then the server
+//! sends a [`Snapshot`] line whenever the station changes (at most about 30 a second) and a
+//! control client may send [`Action`] lines (`{"action": "estop"}`). Watchers' actions are
+//! ignored. Sockets are non-blocking on the station side: a slow or dead client is dropped, it
+//! never holds the station up.
+
+use crate::runtime::snapshot::Snapshot;
+use crate::runtime::{Action, Event};
+use std::io::{BufRead, BufReader, ErrorKind, Read, Write};
+use std::os::unix::fs::PermissionsExt;
+use std::os::unix::net::{UnixListener, UnixStream};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, Sender, channel};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// The socket's file name inside the data directory.
+pub const SOCKET_NAME: &str = "armlab.sock";
+
+/// A client that has this much unsent output is too slow and is dropped (bytes).
+const MAX_PENDING: usize = 4 << 20;
+
+/// The socket path for a data directory.
+pub fn socket_path(data_dir: &Path) -> PathBuf {
+    data_dir.join(SOCKET_NAME)
+}
+
+#[derive(Default)]
+struct Latest {
+    line: Option<Arc<Vec<u8>>>,
+    version: u64,
+}
+
+struct Client {
+    stream: UnixStream,
+    inbox: Vec<u8>,
+    hello: Option<bool>,
+    pending: Vec<u8>,
+    sent: u64,
+}
+
+/// The station side: accepts clients and forwards control actions to the runtime.
+pub struct AttachServer {
+    path: PathBuf,
+    latest: Arc<Mutex<Latest>>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+    clients: Arc<Mutex<usize>>,
+}
+
+impl AttachServer {
+    /// Listens on `<data_dir>/armlab.sock`. Fails if another station already answers there.
+    pub fn start(data_dir: &Path, events: Sender<Event>) -> std::io::Result<AttachServer> {
+        std::fs::create_dir_all(data_dir)?;
+        let path = socket_path(data_dir);
+        if path.exists() {
+            if UnixStream::connect(&path).is_ok() {
+                return Err(std::io::Error::new(
+                    ErrorKind::AddrInUse,
+                    format!(
+                        "another armlab is running with this data directory ({} answers)",
+                        path.display()
+                    ),
+                ));
+            }
+            std::fs::remove_file(&path)?;
+        }
+        let listener = UnixListener::bind(&path)?;
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600))?;
+        listener.set_nonblocking(true)?;
+        let latest = Arc::new(Mutex::new(Latest::default()));
+        let stop = Arc::new(AtomicBool::new(false));
+        let clients = Arc::new(Mutex::new(0));
+        let (l2, s2, c2) = (latest.clone(), stop.clone(), clients.clone());
+        let thread = std::thread::Builder::new()
+            .name("armlab-attach".into())
+            .spawn(move || serve(listener, l2, s2, c2, events))?;
+        Ok(AttachServer {
+            path,
+            latest,
+            stop,
+            thread: Some(thread),
+            clients,
+        })
+    }
+
+    /// The socket path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Connected clients.
+    pub fn clients(&self) -> usize {
+        self.clients.lock().map(|c| *c).unwrap_or(0)
+    }
+
+    /// Makes `snap` the state sent to clients.
+    pub fn publish(&self, snap: &Snapshot) {
+        let Ok(mut line) = serde_json::to_vec(snap) else {
+            return;
+        };
+        line.push(b'\n');
+        if let Ok(mut l) = self.latest.lock() {
+            l.line = Some(Arc::new(line));
+            l.version += 1;
+        }
+    }
+}
+
+impl Drop for AttachServer {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+fn serve(
+    listener: UnixListener,
+    latest: Arc<Mutex<Latest>>,
+    stop: Arc<AtomicBool>,
+    count: Arc<Mutex<usize>>,
+    events: Sender<Event>,
+) {
+    let mut clients: Vec<Client> = Vec::new();
+    while !stop.load(Ordering::Relaxed) {
+        while let Ok((stream, _)) = listener.accept() {
+            if stream.set_nonblocking(true).is_ok() {
+                clients.push(Client {
+                    stream,
+                    inbox: Vec::new(),
+                    hello: None,
+                    pending: Vec::new(),
+                    sent: 0,
+                });
+            }
+        }
+        let (line, version) = match latest.lock() {
+            Ok(l) => (l.line.clone(), l.version),
+            Err(_) => (None, 0),
+        };
+        clients.retain_mut(|c| service(c, line.as_deref(), version, &events));
+        if let Ok(mut n) = count.lock() {
+            *n = clients.len();
+        }
+        std::thread::sleep(Duration::from_millis(15));
+    }
+}
+
+/// One client's turn; false drops it.
+fn service(c: &mut Client, line: Option<&Vec<u8>>, version: u64, events: &Sender<Event>) -> bool {
+    let mut buf = [0u8; 4096];
+    loop {
+        match c.stream.read(&mut buf) {
+            Ok(0) => return false,
+            Ok(n) => c.inbox.extend_from_slice(&buf[..n]),
+            Err(e) if e.kind() == ErrorKind::WouldBlock => break,
+            Err(e) if e.kind() == ErrorKind::Interrupted => continue,
+            Err(_) => return false,
+        }
+        if c.inbox.len() > 1 << 20 {
+            return false;
+        }
+    }
+    while let Some(i) = c.inbox.iter().position(|&b| b == b'\n') {
+        let msg: Vec<u8> = c.inbox.drain(..=i).collect();
+        let text = String::from_utf8_lossy(&msg);
+        match c.hello {
+            None => {
+                let control = serde_json::from_str::<serde_json::Value>(text.trim())
+                    .ok()
+                    .and_then(|v| v.get("control").and_then(|b| b.as_bool()))
+                    .unwrap_or(false);
+                c.hello = Some(control);
+            }
+            Some(true) => {
+                if let Ok(a) = serde_json::from_str::<Action>(text.trim()) {
+                    let ev = if a == Action::Estop {
+                        Event::Estop("e-stop from an attached client".into())
+                    } else {
+                        Event::Action(a)
+                    };
+                    let _ = events.send(ev);
+                }
+            }
+            Some(false) => {} // watchers only watch
+        }
+    }
+    if c.hello.is_some()
+        && version > c.sent
+        && let Some(l) = line
+    {
+        if c.pending.len() + l.len() > MAX_PENDING {
+            return false;
+        }
+        c.pending.extend_from_slice(l);
+        c.sent = version;
+    }
+    while !c.pending.is_empty() {
+        match c.stream.write(&c.pending) {
+            Ok(0) => return false,
+            Ok(n) => {
+                c.pending.drain(..n);
+            }
+            Err(e) if e.kind() == ErrorKind::WouldBlock => break,
+            Err(e) if e.kind() == ErrorKind::Interrupted => continue,
+            Err(_) => return false,
+        }
+    }
+    true
+}
+
+/// The client side.
+pub struct AttachClient {
+    stream: UnixStream,
+    rx: Receiver<Result<Snapshot, String>>,
+    control: bool,
+}
+
+impl AttachClient {
+    /// Connects to the station using `data_dir`.
+    pub fn connect(data_dir: &Path, control: bool) -> std::io::Result<AttachClient> {
+        let path = socket_path(data_dir);
+        let mut stream = UnixStream::connect(&path).map_err(|e| {
+            std::io::Error::new(
+                e.kind(),
+                format!(
+                    "cannot attach to {}: {e} (is `armlab run` running with --data {}?)",
+                    path.display(),
+                    data_dir.display()
+                ),
+            )
+        })?;
+        stream.write_all(format!("{{\"control\": {control}}}\n").as_bytes())?;
+        let reader = stream.try_clone()?;
+        let (tx, rx) = channel();
+        std::thread::Builder::new()
+            .name("armlab-attach-client".into())
+            .spawn(move || {
+                for line in BufReader::new(reader).lines() {
+                    let msg = match line {
+                        Ok(l) => serde_json::from_str::<Snapshot>(&l)
+                            .map_err(|e| format!("bad state line: {e}")),
+                        Err(e) => Err(format!("connection lost: {e}")),
+                    };
+                    let stop = msg.is_err();
+                    if tx.send(msg).is_err() || stop {
+                        return;
+                    }
+                }
+                let _ = tx.send(Err("the station closed the connection".into()));
+            })?;
+        Ok(AttachClient {
+            stream,
+            rx,
+            control,
+        })
+    }
+
+    /// True for a `--control` client.
+    pub fn control(&self) -> bool {
+        self.control
+    }
+
+    /// The newest state received since the last call, or the error that ended the connection.
+    pub fn latest(&self) -> Result<Option<Snapshot>, String> {
+        let mut newest = None;
+        while let Ok(m) = self.rx.try_recv() {
+            newest = Some(m?);
+        }
+        Ok(newest)
+    }
+
+    /// Waits up to `timeout` for a state.
+    pub fn wait(&self, timeout: Duration) -> Result<Option<Snapshot>, String> {
+        match self.rx.recv_timeout(timeout) {
+            Ok(m) => m.map(Some),
+            Err(_) => Ok(None),
+        }
+    }
+
+    /// Sends an action (the station ignores it unless this is a control client).
+    pub fn send(&mut self, action: &Action) -> std::io::Result<()> {
+        let mut line = serde_json::to_vec(action).map_err(std::io::Error::other)?;
+        line.push(b'\n');
+        self.stream.write_all(&line)
+    }
+}

@@ -1,0 +1,96 @@
+//! The script panel: file, state, version, the reload notice, the last error, and the values
+//! and keys the script registered.
+
+use super::{fit, panel};
+use crate::runtime::snapshot::Snapshot;
+use ratatui::Frame;
+use ratatui::layout::Rect;
+use ratatui::style::{Color, Modifier, Style};
+use ratatui::text::{Line, Span};
+use ratatui::widgets::Paragraph;
+
+fn status_colour(status: &str) -> Color {
+    match status {
+        "running" => Color::Green,
+        "failed" => Color::Red,
+        "paused" | "stopped" => Color::Yellow,
+        _ => Color::Reset,
+    }
+}
+
+/// `dir/sub/file.lua:12: text` → `file.lua:12: text`: the file name and line are what a person
+/// looks for in a narrow panel.
+fn short_location(e: &str) -> String {
+    match e.find(".lua:") {
+        Some(i) => {
+            let head = &e[..i];
+            let start = head.rfind('/').map(|k| k + 1).unwrap_or(0);
+            e[start..].to_string()
+        }
+        None => e.to_string(),
+    }
+}
+
+pub(super) fn draw(f: &mut Frame, area: Rect, snap: &Snapshot, wide: bool) {
+    let width = area.width.saturating_sub(2) as usize;
+    let file = std::path::Path::new(&snap.script)
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| snap.script.clone());
+    let mut lines = vec![Line::from(vec![
+        Span::raw(fit(&file, width.saturating_sub(12))),
+        Span::raw(" "),
+        Span::styled(
+            snap.status.clone(),
+            Style::default()
+                .fg(status_colour(&snap.status))
+                .add_modifier(Modifier::BOLD),
+        ),
+    ])];
+    let mut second = vec![Span::raw(format!("v{}", snap.generation))];
+    if let Some(d) = &snap.status_detail
+        && snap.status == "stopped"
+    {
+        second.push(Span::raw(format!(" {}", fit(d, width.saturating_sub(4)))));
+    }
+    lines.push(Line::from(second));
+    if snap.changed_on_disk {
+        lines.push(Line::from(Span::styled(
+            fit("changed on disk, press r to restart", width),
+            Style::default().fg(Color::Yellow),
+        )));
+    }
+    if let Some(e) = &snap.last_error {
+        // Wrap the error over the lines left; it starts with file:line, shown without folders.
+        let room = (area.height.saturating_sub(2 + lines.len() as u16)).max(1) as usize;
+        let chars: Vec<char> = short_location(e).chars().collect();
+        let w = width.max(1);
+        for (k, chunk) in chars.chunks(w).take(room).enumerate() {
+            let mut text: String = chunk.iter().collect();
+            if k + 1 == room && chars.len() > w * room {
+                text = chunk.iter().take(w - 1).collect::<String>() + "…";
+            }
+            lines.push(Line::from(Span::styled(
+                text,
+                Style::default().fg(Color::Red),
+            )));
+        }
+    }
+    if wide {
+        for (k, v) in &snap.script_values {
+            lines.push(Line::from(fit(&format!("{k}: {v}"), width)));
+        }
+        if !snap.script_keys.is_empty() {
+            let keys: Vec<String> = snap
+                .script_keys
+                .iter()
+                .map(|(k, l)| format!("{k} {l}"))
+                .collect();
+            lines.push(Line::from(Span::styled(
+                fit(&keys.join("  "), width),
+                Style::default().fg(Color::Cyan),
+            )));
+        }
+    }
+    f.render_widget(Paragraph::new(lines).block(panel("Script")), area);
+}

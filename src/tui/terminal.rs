@@ -1,0 +1,156 @@
+//! The real terminal: raw mode and the alternate screen (restored on every exit path and by
+//! the panic hook ratatui installs), input polling, and drawing at most ~30 times a second and
+//! only when something changed.
+
+use super::attach::{AttachClient, AttachServer};
+use super::input::{Command, apply_local, map_key};
+use super::{UiState, draw};
+use crate::runtime::snapshot::Snapshot;
+use crate::runtime::{Runtime, TaskStatus};
+use crossterm::event::{self, Event as TermEvent};
+use std::time::{Duration, Instant};
+
+/// Shortest time between two draws.
+const FRAME: Duration = Duration::from_millis(33);
+
+/// A screen: the terminal, the local UI state and what was drawn last.
+struct Screen {
+    terminal: ratatui::DefaultTerminal,
+    ui: UiState,
+    drawn: Option<(Snapshot, UiState)>,
+    last_draw: Instant,
+}
+
+/// The snapshot without its clock, for "did anything change": the time alone does not redraw
+/// (it is refreshed once a second).
+fn without_time(s: &Snapshot) -> Snapshot {
+    let mut c = s.clone();
+    c.t = 0.0;
+    c
+}
+
+impl Screen {
+    fn new(watch_only: bool) -> std::io::Result<Screen> {
+        let terminal = ratatui::try_init()?;
+        Ok(Screen {
+            terminal,
+            ui: UiState {
+                watch_only,
+                ..UiState::default()
+            },
+            drawn: None,
+            last_draw: Instant::now() - Duration::from_secs(1),
+        })
+    }
+
+    /// Draws if something changed and a frame's time has passed.
+    fn show(&mut self, snap: &Snapshot) -> std::io::Result<()> {
+        let since = self.last_draw.elapsed();
+        if since < FRAME {
+            return Ok(());
+        }
+        let key = (without_time(snap), self.ui.clone());
+        let changed = self.drawn.as_ref() != Some(&key);
+        if changed || since >= Duration::from_secs(1) {
+            let ui = &self.ui;
+            self.terminal.draw(|f| draw(f, snap, ui))?;
+            self.drawn = Some(key);
+            self.last_draw = Instant::now();
+        }
+        Ok(())
+    }
+
+    /// Reads the keys waiting (up to `wait` for the first) into commands for the station.
+    fn keys(&mut self, snap: &Snapshot, wait: Duration) -> std::io::Result<Vec<Command>> {
+        let mut out = Vec::new();
+        let mut timeout = wait;
+        while event::poll(timeout)? {
+            timeout = Duration::ZERO;
+            if let TermEvent::Key(k) = event::read()?
+                && let Some(cmd) = map_key(k, snap, &self.ui)
+                && let Some(cmd) = apply_local(cmd, snap, &mut self.ui)
+            {
+                out.push(cmd);
+            }
+        }
+        Ok(out)
+    }
+}
+
+impl Drop for Screen {
+    fn drop(&mut self) {
+        ratatui::restore();
+    }
+}
+
+/// Runs the station with the dashboard until the user quits; the arm is left stopped.
+pub fn run_local(rt: &mut Runtime, server: Option<&AttachServer>) -> std::io::Result<TaskStatus> {
+    let mut screen = Screen::new(false)?;
+    let mut last_publish = Instant::now() - Duration::from_secs(1);
+    loop {
+        rt.step();
+        let busy = matches!(rt.status(), TaskStatus::Running);
+        let snap = rt.snapshot();
+        if let Some(s) = server
+            && last_publish.elapsed() >= FRAME
+        {
+            s.publish(&snap);
+            last_publish = Instant::now();
+        }
+        screen.show(&snap)?;
+        // Idle: let the terminal wait do the sleeping (and keep the CPU quiet).
+        let wait = if busy {
+            Duration::ZERO
+        } else {
+            Duration::from_millis(10)
+        };
+        for cmd in screen.keys(&snap, wait)? {
+            match cmd {
+                Command::Station(a) => rt.apply(a),
+                Command::Quit | Command::QuitNow => {
+                    rt.estop("quit");
+                    return Ok(rt.status().clone());
+                }
+                _ => {}
+            }
+        }
+    }
+}
+
+/// Shows a remote station; keys go to it only with `--control`. Leaving never affects it.
+pub fn run_attached(mut client: AttachClient) -> std::io::Result<()> {
+    let control = client.control();
+    let mut screen = Screen::new(!control)?;
+    let mut snap = match client.wait(Duration::from_secs(3)) {
+        Ok(Some(s)) => s,
+        Ok(None) => {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::TimedOut,
+                "the station sent no state within 3 s",
+            ));
+        }
+        Err(e) => return Err(std::io::Error::other(e)),
+    };
+    loop {
+        match client.latest() {
+            Ok(Some(s)) => snap = s,
+            Ok(None) => {}
+            Err(e) => {
+                screen.ui.notice = Some(format!("{e}; q to leave"));
+            }
+        }
+        screen.show(&snap)?;
+        for cmd in screen.keys(&snap, Duration::from_millis(15))? {
+            match cmd {
+                Command::Quit | Command::QuitNow => return Ok(()),
+                Command::Station(a) if control && client.send(&a).is_err() => {
+                    screen.ui.notice = Some("connection lost; q to leave".into());
+                }
+                Command::Station(_) => {
+                    screen.ui.notice = Some("watch only: attach with --control to steer".into());
+                }
+                _ => {}
+            }
+        }
+    }
+}

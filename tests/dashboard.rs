@@ -1,0 +1,452 @@
+//! The dashboard: whole-screen snapshots at 80×24 and 160×48, keys against a live simulated
+//! station, attaching from another "terminal", and the real terminal through tmux.
+
+use armlab::arm::sim::SimArm;
+use armlab::config::arm::load_robot;
+use armlab::runtime::snapshot::{JointView, Snapshot};
+use armlab::runtime::station::{Level, LogLine};
+use armlab::runtime::{Runtime, RuntimeOptions, TaskStatus};
+use armlab::tui::attach::{AttachClient, AttachServer};
+use armlab::tui::input::{Command, apply_local, map_key};
+use armlab::tui::{UiState, draw};
+use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
+use ratatui::Terminal;
+use ratatui::backend::TestBackend;
+use std::path::Path;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+fn base() -> Snapshot {
+    let m = load_robot("lite6").unwrap();
+    let home = m.pose("home").unwrap();
+    let joints = m
+        .joint_names()
+        .iter()
+        .zip(m.limits())
+        .zip(home.iter())
+        .map(|((name, l), &q)| JointView {
+            name: name.clone(),
+            q,
+            min: l.min,
+            max: l.max,
+        })
+        .collect();
+    let pose = m
+        .fk(
+            armlab::kin::FkMethod::Pox,
+            &home,
+            armlab::kin::EndPoint::Tool,
+        )
+        .unwrap()
+        .pose()
+        .to_array();
+    Snapshot {
+        t: 12.5,
+        backend: "sim lite6".into(),
+        robot: "lite6".into(),
+        mode: "position".into(),
+        moving: false,
+        fault: None,
+        gripper: "open".into(),
+        speed: 0.2 * std::f64::consts::PI,
+        joints,
+        pose,
+        vendor_pose: None,
+        script: "scripts/tasks/teach_repeat.lua".into(),
+        status: "loaded".into(),
+        status_detail: None,
+        generation: 1,
+        last_error: None,
+        changed_on_disk: false,
+        script_keys: vec![],
+        script_values: vec![],
+        camera: None,
+        blocks: vec![],
+        log: vec![
+            LogLine {
+                t: 0.0,
+                level: Level::Info,
+                source: "runtime".into(),
+                text: "task started (version 1)".into(),
+            },
+            LogLine {
+                t: 0.01,
+                level: Level::Info,
+                source: "teach_repeat.lua:61".into(),
+                text: "cycle 1 of 5 done".into(),
+            },
+        ],
+    }
+}
+
+fn screen(snap: &Snapshot, ui: &UiState, w: u16, h: u16) -> String {
+    let mut t = Terminal::new(TestBackend::new(w, h)).unwrap();
+    t.draw(|f| draw(f, snap, ui)).unwrap();
+    let buf = t.backend().buffer().clone();
+    let mut out = String::new();
+    for y in 0..h {
+        for x in 0..w {
+            out.push_str(buf[(x, y)].symbol());
+        }
+        out.push('\n');
+    }
+    out
+}
+
+fn states() -> Vec<(&'static str, Snapshot, UiState)> {
+    let idle = base();
+    let mut moving = base();
+    moving.moving = true;
+    moving.status = "running".into();
+    moving.joints[0].q = 0.8;
+    moving.script_keys = vec![
+        ("w".into(), "record waypoint".into()),
+        ("s".into(), "save and finish".into()),
+    ];
+    moving.script_values = vec![("waypoints".into(), "2".into())];
+    let mut failed = base();
+    failed.status = "failed".into();
+    failed.last_error = Some("scripts/tasks/pick.lua:42: rejected by the safety layer: target: the tool point would be at z = -12.0 mm, below the board (z ≥ 0 mm)".into());
+    failed.log.push(LogLine {
+        t: 3.2,
+        level: Level::Error,
+        source: "runtime".into(),
+        text: "task failed: scripts/tasks/pick.lua:42: rejected by the safety layer".into(),
+    });
+    let mut near = base();
+    near.joints[4].q = 2.15; // 0.8° inside J5's 124° limit
+    near.joints[2].q = 0.05; // 6.3° above J3's −3.5° limit
+    near.changed_on_disk = true;
+    near.generation = 3;
+    let ui = UiState::default();
+    let confirm = UiState {
+        confirm_quit: true,
+        ..UiState::default()
+    };
+    vec![
+        ("idle", idle, ui.clone()),
+        (
+            "moving",
+            moving.clone(),
+            UiState {
+                selected_joint: 2,
+                ..ui.clone()
+            },
+        ),
+        ("failed", failed, ui.clone()),
+        ("near_limit", near, ui),
+        ("confirm_quit", moving, confirm),
+    ]
+}
+
+#[test]
+fn snapshots_80x24_and_160x48() {
+    for (name, snap, ui) in states() {
+        insta::assert_snapshot!(format!("{name}_80x24"), screen(&snap, &ui, 80, 24));
+        insta::assert_snapshot!(format!("{name}_160x48"), screen(&snap, &ui, 160, 48));
+    }
+}
+
+fn key(c: KeyCode) -> KeyEvent {
+    KeyEvent::new(c, KeyModifiers::NONE)
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn station(script: &Path) -> Runtime {
+    let m = Arc::new(load_robot("lite6").unwrap());
+    let home = m.pose("home").unwrap();
+    let mut opts = RuntimeOptions::new(script);
+    opts.watch = false;
+    opts.data_dir = script.parent().unwrap().join("data");
+    Runtime::new(opts, Box::new(SimArm::new(m.clone(), home)), m).unwrap()
+}
+
+/// Presses `k` on a dashboard showing `rt`, as the terminal loop does.
+fn press(rt: &mut Runtime, ui: &mut UiState, k: KeyEvent) {
+    let snap = rt.snapshot();
+    if let Some(cmd) = map_key(k, &snap, ui).and_then(|c| apply_local(c, &snap, ui)) {
+        match cmd {
+            Command::Station(a) => rt.apply(a),
+            other => panic!("unexpected {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn space_stops_a_moving_arm_within_one_tick() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(
+        dir.path(),
+        "move.lua",
+        "arm.move_j({2.0, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.3})\n",
+    );
+    let mut rt = station(&script);
+    let mut ui = UiState::default();
+    rt.start();
+    for _ in 0..50 {
+        rt.step();
+    }
+    assert!(rt.snapshot().moving);
+    press(&mut rt, &mut ui, key(KeyCode::Char(' ')));
+    let held = rt.snapshot();
+    assert!(!held.moving, "stopped at once");
+    rt.step();
+    let after = rt.snapshot();
+    assert_eq!(after.mode, "stopped");
+    assert_eq!(after.joints, held.joints, "and it stays put");
+    assert_eq!(after.status, "stopped");
+}
+
+#[test]
+fn r_restarts_a_reloaded_task_and_keys_reach_the_script() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(dir.path(), "task.lua", "log.info('v1')\n");
+    let mut rt = station(&script);
+    rt.start();
+    assert_eq!(rt.run_until_done(5.0, |_| {}), TaskStatus::Finished);
+    std::fs::write(&script, "local n = 0\ndash.key('x', 'count', function() n = n + 1; dash.set('n', n) end)\nwhile n < 2 do time.sleep(0.05) end\nlog.info('v2 counted', n)\n").unwrap();
+    rt.reload();
+    assert_eq!(rt.generation(), 2);
+    assert!(rt.snapshot().changed_on_disk);
+    let mut ui = UiState::default();
+    press(&mut rt, &mut ui, key(KeyCode::Char('r')));
+    assert_eq!(rt.status(), &TaskStatus::Running);
+    for _ in 0..5 {
+        rt.step();
+    }
+    let snap = rt.snapshot();
+    assert!(!snap.changed_on_disk);
+    assert_eq!(
+        snap.script_keys,
+        vec![("x".to_string(), "count".to_string())]
+    );
+    press(&mut rt, &mut ui, key(KeyCode::Char('x')));
+    press(&mut rt, &mut ui, key(KeyCode::Char('x')));
+    assert_eq!(
+        rt.snapshot().script_values,
+        vec![("n".to_string(), "2".to_string())]
+    );
+    assert_eq!(rt.run_until_done(5.0, |_| {}), TaskStatus::Finished);
+    assert!(rt.snapshot().log.iter().any(|l| l.text == "v2 counted 2"));
+}
+
+#[test]
+fn jog_keys_move_the_selected_joint_by_hand_in_teach_mode() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(dir.path(), "idle.lua", "log.info('idle')\n");
+    let mut rt = station(&script);
+    rt.start();
+    rt.run_until_done(5.0, |_| {});
+    let mut ui = UiState::default();
+    press(&mut rt, &mut ui, key(KeyCode::Char('t')));
+    assert_eq!(rt.snapshot().mode, "teach");
+    press(&mut rt, &mut ui, key(KeyCode::Down));
+    let before = rt.snapshot().joints[1].q;
+    press(&mut rt, &mut ui, key(KeyCode::Right));
+    press(&mut rt, &mut ui, key(KeyCode::Right));
+    let after = rt.snapshot().joints[1].q;
+    assert!((after - before - 2.0 * armlab::tui::input::JOG_STEP).abs() < 1e-12);
+    // Out of its limits the hand is refused by the safety layer, and the log says why.
+    for _ in 0..200 {
+        press(&mut rt, &mut ui, key(KeyCode::Right));
+    }
+    let snap = rt.snapshot();
+    assert!(snap.joints[1].q <= snap.joints[1].max);
+    assert!(
+        snap.log
+            .iter()
+            .any(|l| l.text.contains("outside its limits"))
+    );
+}
+
+#[test]
+fn quit_asks_first_while_busy() {
+    let mut snap = base();
+    snap.moving = true;
+    let mut ui = UiState::default();
+    let cmd = map_key(key(KeyCode::Char('q')), &snap, &ui).unwrap();
+    assert_eq!(apply_local(cmd, &snap, &mut ui), None);
+    assert!(ui.confirm_quit);
+    let cmd = map_key(key(KeyCode::Char('y')), &snap, &ui).unwrap();
+    assert_eq!(apply_local(cmd, &snap, &mut ui), Some(Command::QuitNow));
+    let idle = base();
+    let mut ui = UiState::default();
+    let cmd = map_key(key(KeyCode::Char('q')), &idle, &ui).unwrap();
+    assert_eq!(apply_local(cmd, &idle, &mut ui), Some(Command::Quit));
+}
+
+#[test]
+fn attach_watchers_watch_and_control_clients_stop() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(
+        dir.path(),
+        "long.lua",
+        "arm.move_j({2.5, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.2})\n",
+    );
+    let mut rt = station(&script);
+    let data = dir.path().join("data");
+    let server = AttachServer::start(&data, rt.sender()).unwrap();
+    let mode = std::fs::metadata(server.path()).unwrap();
+    use std::os::unix::fs::PermissionsExt;
+    assert_eq!(mode.permissions().mode() & 0o777, 0o600);
+    // A second station on the same data directory is refused.
+    assert!(AttachServer::start(&data, rt.sender()).is_err());
+    rt.start();
+    let mut watcher = AttachClient::connect(&data, false).unwrap();
+    let mut second = AttachClient::connect(&data, false).unwrap();
+    let mut control = AttachClient::connect(&data, true).unwrap();
+    let t0 = Instant::now();
+    let mut got = None;
+    while got.is_none() && t0.elapsed() < Duration::from_secs(5) {
+        rt.step();
+        server.publish(&rt.snapshot());
+        got = watcher.wait(Duration::from_millis(5)).unwrap();
+    }
+    let snap = got.expect("the watcher receives the state");
+    assert_eq!(snap.robot, "lite6");
+    assert!(
+        second.wait(Duration::from_secs(2)).unwrap().is_some(),
+        "several watchers at once"
+    );
+    // A watcher's e-stop is ignored.
+    watcher.send(&armlab::runtime::Action::Estop).unwrap();
+    second.send(&armlab::runtime::Action::Estop).unwrap();
+    let t1 = Instant::now();
+    while t1.elapsed() < Duration::from_millis(300) {
+        rt.step();
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    assert!(rt.snapshot().moving, "watchers cannot stop the arm");
+    // Dropping a watcher does not affect the station.
+    drop(second);
+    // The control client's e-stop stops it.
+    control.send(&armlab::runtime::Action::Estop).unwrap();
+    let t2 = Instant::now();
+    while rt.snapshot().moving {
+        assert!(
+            t2.elapsed() < Duration::from_secs(5),
+            "the control e-stop did not arrive"
+        );
+        rt.step();
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    assert_eq!(rt.snapshot().mode, "stopped");
+    assert!(matches!(rt.status(), TaskStatus::Stopped(_)));
+    drop(watcher);
+    drop(control);
+    let path = server.path().to_path_buf();
+    drop(server);
+    assert!(!path.exists(), "the socket is removed on exit");
+}
+
+/// Runs `armlab run` in a real terminal (tmux), presses keys, reads the screen.
+#[test]
+fn real_terminal_through_tmux() {
+    if std::process::Command::new("tmux")
+        .arg("-V")
+        .output()
+        .is_err()
+    {
+        eprintln!("SKIPPED: tmux is not installed (CI installs it)");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(
+        dir.path(),
+        "long.lua",
+        "log.info('moving')\narm.move_j({2.5, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.2})\n",
+    );
+    let session = format!("armlab-test-{}", std::process::id());
+    let socket = dir.path().join("tmux.sock");
+    let tmux = |args: &[&str]| {
+        std::process::Command::new("tmux")
+            .arg("-S")
+            .arg(&socket)
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let cmd = format!(
+        "{} run {} --data {}",
+        env!("CARGO_BIN_EXE_armlab"),
+        script.display(),
+        dir.path().join("data").display()
+    );
+    let out = tmux(&[
+        "new-session",
+        "-d",
+        "-s",
+        &session,
+        "-x",
+        "80",
+        "-y",
+        "24",
+        &cmd,
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let capture = || {
+        String::from_utf8_lossy(&tmux(&["capture-pane", "-p", "-t", &session]).stdout).into_owned()
+    };
+    let wait_for = |what: &str| {
+        let t0 = Instant::now();
+        loop {
+            let screen = capture();
+            if screen.contains(what) {
+                return screen;
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(10),
+                "never showed {what:?}:\n{screen}"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    };
+    let screen = wait_for("moving");
+    assert!(
+        screen.contains("Arm") && screen.contains("Shoulder") && screen.contains("STOP"),
+        "{screen}"
+    );
+    assert!(screen.contains("running"), "{screen}");
+    tmux(&["send-keys", "-t", &session, " "]);
+    let screen = wait_for("e-stop key");
+    assert!(screen.contains("stopped"), "{screen}");
+    tmux(&["send-keys", "-t", &session, "q"]);
+    let t0 = Instant::now();
+    while tmux(&["has-session", "-t", &session]).status.success() {
+        assert!(t0.elapsed() < Duration::from_secs(5), "q did not quit");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let _ = tmux(&["kill-server"]);
+}
+
+#[test]
+fn joints_near_a_limit_are_coloured() {
+    let (_, snap, ui) = states().into_iter().find(|s| s.0 == "near_limit").unwrap();
+    let mut t = Terminal::new(TestBackend::new(80, 24)).unwrap();
+    t.draw(|f| draw(f, &snap, &ui)).unwrap();
+    let buf = t.backend().buffer().clone();
+    let colour_of = |name: &str| {
+        for y in 0..24 {
+            let row: String = (0..80).map(|x| buf[(x, y)].symbol().to_string()).collect();
+            if let Some(i) = row.find(name) {
+                // The angle sits 10 columns after the name starts.
+                let col = row[..i].chars().count() as u16 + 10;
+                return buf[(col, y)].fg;
+            }
+        }
+        panic!("{name} not on screen");
+    };
+    use ratatui::style::Color;
+    assert_eq!(colour_of("W.Pitch"), Color::Red, "0.8° from its limit");
+    assert_eq!(colour_of("Elbow"), Color::Yellow, "6.3° from its limit");
+    assert_eq!(colour_of("Base"), Color::Green);
+}
