@@ -75,6 +75,7 @@ fn formulations_agree_to_floating_point_noise() {
     for robot in ["lite6", "rx200"] {
         let m = load_robot(robot).unwrap();
         let firmware = m.firmware_chain(&m.firmware_dh_list()).unwrap();
+        let urdf = m.urdf().cloned();
         let mut rng = StdRng::seed_from_u64(7);
         let mut worst = (0.0f64, 0.0f64);
         for _ in 0..10_000 {
@@ -84,6 +85,7 @@ fn formulations_agree_to_floating_point_noise() {
                 m.fk(FkMethod::Mdh, &q, EndPoint::Flange).unwrap(),
                 m.fk(FkMethod::Pox, &q, EndPoint::Flange).unwrap(),
                 firmware.fk(&q).unwrap(),
+                urdf.as_ref().map(|u| u.fk(&q).unwrap()).unwrap_or(a),
             ] {
                 let (dp, dr) = max_diff(&a, &other);
                 worst = (worst.0.max(dp), worst.1.max(dr));

@@ -2,6 +2,7 @@
 //! implement, and the safety layer that wraps any of them (joint angles in rad, speeds in rad/s).
 
 pub mod fake;
+pub mod lite6;
 pub mod safety;
 pub mod sim;
 

@@ -2,6 +2,7 @@
 
 mod attach;
 mod demo;
+pub mod fake;
 mod kincmd;
 mod run;
 
@@ -37,6 +38,9 @@ pub enum Command {
     Run(run::RunArgs),
     /// Watch (or with --control steer) a running station from another terminal.
     Attach(attach::AttachArgs),
+    /// A fake Lite 6 controller speaking the real protocol on loopback.
+    #[command(name = "fake-lite6")]
+    FakeLite6(fake::FakeArgs),
 }
 
 /// Rewrites negative numbers in exponent form (`-2.29e-14`, as JSON and `%g` print them) to
@@ -65,5 +69,6 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::Demo(a) => demo::run(a),
         Command::Run(a) => run::run(a),
         Command::Attach(a) => attach::run(a),
+        Command::FakeLite6(a) => fake::run(a),
     }
 }

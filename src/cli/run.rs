@@ -71,9 +71,6 @@ fn print_line(l: &LogLine) {
 
 /// Runs the task; returns the exit code (0 success, 1 failure, 3 stopped).
 pub fn run(a: RunArgs) -> anyhow::Result<i32> {
-    if let Some(addr) = &a.arm {
-        bail!("--arm {addr}: the Lite 6 driver is not built yet; run with --sim (the default)");
-    }
     let model = Arc::new(load_robot(&a.robot)?);
     let start = model.pose(&a.start).with_context(|| {
         format!(
@@ -83,7 +80,18 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
             model.poses().keys().cloned().collect::<Vec<_>>().join(", ")
         )
     })?;
-    let arm = SimArm::new(model.clone(), Joints::from_slice(&start)?);
+    let arm: Box<dyn crate::arm::Arm> = match &a.arm {
+        Some(url) if !a.sim => {
+            if a.speed != Pace::Real(1.0) {
+                bail!("--speed applies to the simulator; a real arm runs in real time");
+            }
+            let addr: crate::arm::lite6::Lite6Address = url.parse().map_err(anyhow::Error::msg)?;
+            let arm = crate::arm::lite6::Lite6Arm::connect(addr, model.clone())?;
+            eprintln!("armlab: connected to {} ({})", url, arm.version());
+            Box::new(arm)
+        }
+        _ => Box::new(SimArm::new(model.clone(), Joints::from_slice(&start)?)),
+    };
     let mut opts = RuntimeOptions::new(&a.script);
     opts.pace = a.speed;
     opts.auto_run = a.auto_run;
@@ -96,7 +104,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
         };
         opts.args.insert(k.to_string(), v.to_string());
     }
-    let mut rt = match Runtime::new(opts, Box::new(arm), model) {
+    let mut rt = match Runtime::new(opts, arm, model) {
         Ok(rt) => rt,
         Err(e) => {
             eprintln!("armlab: {}: {}", a.script.display(), e.message);

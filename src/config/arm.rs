@@ -43,6 +43,17 @@ pub struct ArmFile {
     /// Named joint configurations (rad).
     #[serde(default)]
     pub poses: BTreeMap<String, Vec<f64>>,
+    /// The chain as URDF-style joint origins (the form of the controller's calibration).
+    pub urdf: Option<UrdfTable>,
+}
+
+/// URDF-style joint origins.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UrdfTable {
+    /// Rows `[x, y, z, roll, pitch, yaw]` (mm, rad), one per joint; each joint turns about the
+    /// local z after its origin.
+    pub origins: Vec<[f64; 6]>,
 }
 
 /// A DH table.
@@ -231,7 +242,17 @@ pub fn build_model(file: &Path, raw: ArmFile) -> Result<RobotModel, ConfigError>
         poses.insert(name.clone(), q.clone());
     }
 
-    RobotModel::new(
+    let urdf = match &raw.urdf {
+        None => None,
+        Some(u) => {
+            v.count("urdf.origins", u.origins.len(), n)?;
+            Some(
+                crate::kin::urdf::UrdfChain::new(&u.origins)
+                    .map_err(|e| v.err("urdf.origins", e))?,
+            )
+        }
+    };
+    let model = RobotModel::new(
         raw.name,
         raw.description,
         raw.joints,
@@ -244,7 +265,11 @@ pub fn build_model(file: &Path, raw: ArmFile) -> Result<RobotModel, ConfigError>
         workspace,
         poses,
     )
-    .map_err(|e| v.err("pox", e))
+    .map_err(|e| v.err("pox", e))?;
+    match urdf {
+        Some(u) => model.with_urdf(u).map_err(|e| v.err("urdf", e)),
+        None => Ok(model),
+    }
 }
 
 /// Helper that knows the file, for messages.

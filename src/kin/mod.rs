@@ -7,6 +7,7 @@
 //! - [`ik`]: closed-form IK (spherical-wrist 6R like the Lite 6, planar 5R like the RX200).
 //! - [`numeric`]: damped least-squares IK with joint limits.
 //! - [`trig`]: fast branch-free sine and cosine for the FK loop.
+//! - [`urdf`]: URDF-style joint-origin chains (the controller's kinematic calibration).
 //! - [`model`]: a robot built from its config: chains, limits, tool, IK structure.
 
 pub mod dh;
@@ -17,6 +18,7 @@ pub mod pose;
 pub mod pox;
 pub mod subproblems;
 pub mod trig;
+pub mod urdf;
 
 pub use model::{EndPoint, FkMethod, RobotModel};
 pub use pose::{Frame, Pose};

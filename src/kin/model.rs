@@ -98,6 +98,7 @@ pub struct RobotModel {
     workspace: Option<Workspace>,
     poses: BTreeMap<String, Vec<f64>>,
     structure: IkStructure,
+    urdf: Option<super::urdf::UrdfChain>,
 }
 
 impl RobotModel {
@@ -144,7 +145,28 @@ impl RobotModel {
             workspace,
             poses,
             structure,
+            urdf: None,
         })
+    }
+
+    /// The same robot with a URDF-form chain: the nominal joint origins from the config, or a
+    /// per-arm calibration read from a controller (register 8).
+    pub fn with_urdf(mut self, chain: super::urdf::UrdfChain) -> Result<RobotModel, String> {
+        if chain.joints() != self.joints() {
+            return Err(format!(
+                "the URDF chain has {} joints, {} has {}",
+                chain.joints(),
+                self.name,
+                self.joints()
+            ));
+        }
+        self.urdf = Some(chain);
+        Ok(self)
+    }
+
+    /// The URDF-form chain, if the config or a controller gave one.
+    pub fn urdf(&self) -> Option<&super::urdf::UrdfChain> {
+        self.urdf.as_ref()
     }
 
     /// Short name ("lite6").

@@ -399,12 +399,21 @@ impl Runtime {
                 std::thread::sleep(wait);
             }
         }
-        let ready = {
+        let (ready, fault) = {
             let mut s = lock(&self.station);
             s.now = now;
             s.arm.tick(now);
-            self.ready(&mut s)
+            let fault = s.arm.state().fault;
+            (self.ready(&mut s), fault)
         };
+        // An arm fault (an error code, a lost connection) ends the task: nothing may go on
+        // commanding an arm in that state, and nothing resumes by itself afterwards.
+        if let Some(f) = fault {
+            if self.task.is_some() {
+                self.estop(&format!("arm fault: {f}"));
+                return;
+            }
+        }
         if let Some(result) = ready {
             self.resume(result);
         }

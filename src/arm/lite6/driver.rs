@@ -1,0 +1,475 @@
+//! The Lite 6 behind the [`Arm`] trait: commands over port 502, state from the 100 Hz report
+//! stream on its own thread. A report stream that stops for 200 ms marks the arm as faulted
+//! (the runtime then stops the task) and the driver reconnects in the background; motion never
+//! resumes by itself.
+
+use super::client::{Lite6Client, Lite6Error};
+use super::codes::{error_text, mode, state};
+use super::report;
+use crate::arm::{Arm, ArmError, ArmMode, ArmState, GripperCommand, GripperState};
+use crate::kin::{Joints, Pose, RobotModel};
+use std::io::{ErrorKind, Read};
+use std::net::{SocketAddr, TcpStream, ToSocketAddrs};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// No report for this long means the connection is lost.
+pub const REPORT_SILENCE: Duration = Duration::from_millis(200);
+/// The gripper has no feedback; its state is the last command after this dwell (the lab's).
+pub const GRIPPER_DWELL: Duration = Duration::from_secs(2);
+
+/// Where the arm is: `lite6://HOST[:CMD_PORT][?report=PORT]` (defaults 502 and 30003).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Lite6Address {
+    /// Command socket.
+    pub cmd: SocketAddr,
+    /// "Real" report socket.
+    pub report: SocketAddr,
+}
+
+impl std::str::FromStr for Lite6Address {
+    type Err = String;
+    fn from_str(url: &str) -> Result<Lite6Address, String> {
+        let rest = url
+            .strip_prefix("lite6://")
+            .ok_or_else(|| format!("arm address {url:?}: write lite6://HOST[:PORT][?report=PORT], e.g. lite6://192.168.1.194"))?;
+        let (hostport, query) = rest.split_once('?').unwrap_or((rest, ""));
+        let with_port = if hostport
+            .rsplit_once(':')
+            .is_some_and(|(_, p)| p.parse::<u16>().is_ok())
+        {
+            hostport.to_string()
+        } else {
+            format!("{hostport}:502")
+        };
+        let cmd = with_port
+            .to_socket_addrs()
+            .map_err(|e| format!("arm address {url:?}: {e}"))?
+            .next()
+            .ok_or_else(|| format!("arm address {url:?} resolves to nothing"))?;
+        let mut report_port = 30003;
+        for kv in query.split('&').filter(|s| !s.is_empty()) {
+            match kv.split_once('=') {
+                Some(("report", p)) => {
+                    report_port = p
+                        .parse()
+                        .map_err(|_| format!("arm address {url:?}: report={p} is not a port"))?
+                }
+                _ => {
+                    return Err(format!(
+                        "arm address {url:?}: unknown option {kv:?} (only report=PORT)"
+                    ));
+                }
+            }
+        }
+        Ok(Lite6Address {
+            cmd,
+            report: SocketAddr::new(cmd.ip(), report_port),
+        })
+    }
+}
+
+#[derive(Debug)]
+struct Live {
+    report: Option<report::Report>,
+    last_report: Instant,
+    connected: bool,
+    lost: Option<String>,
+    /// A move was commanded and has not been seen to finish.
+    pending: bool,
+    /// Reports since the command in which the arm was not moving.
+    settled: u32,
+    estop_until: Option<Instant>,
+    gripper: GripperState,
+    gripper_goal: GripperState,
+    gripper_at: Instant,
+}
+
+struct Inner {
+    addr: Lite6Address,
+    client: Mutex<Option<Lite6Client>>,
+    live: Mutex<Live>,
+    stop: AtomicBool,
+    n: usize,
+}
+
+/// The driver.
+pub struct Lite6Arm {
+    inner: Arc<Inner>,
+    thread: Option<JoinHandle<()>>,
+    version: String,
+}
+
+fn live(i: &Inner) -> std::sync::MutexGuard<'_, Live> {
+    i.live.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+fn driver_err(e: Lite6Error) -> ArmError {
+    ArmError::Driver(e.to_string())
+}
+
+/// The lab's start-up: motion enable, position mode, state 0.
+fn startup(c: &mut Lite6Client) -> Result<(), Lite6Error> {
+    let (err, _) = c.error_warn()?;
+    if err != 0 {
+        c.clean_error_warn()?;
+    }
+    c.motion_enable(true)?;
+    c.set_mode(mode::POSITION)?;
+    c.set_state(state::GO)
+}
+
+impl Lite6Arm {
+    /// Connects (both sockets), runs the start-up sequence and starts the report thread.
+    /// Never moves the arm.
+    pub fn connect(addr: Lite6Address, model: Arc<RobotModel>) -> Result<Lite6Arm, ArmError> {
+        let timeout = Duration::from_secs(2);
+        let mut client = Lite6Client::connect(addr.cmd, timeout).map_err(|e| {
+            ArmError::Driver(format!("cannot reach the Lite 6 at {}: {e}", addr.cmd))
+        })?;
+        let version = client.version().map_err(driver_err)?;
+        startup(&mut client).map_err(driver_err)?;
+        let reports = TcpStream::connect_timeout(&addr.report, timeout).map_err(|e| {
+            ArmError::Driver(format!(
+                "cannot open the report stream at {}: {e}",
+                addr.report
+            ))
+        })?;
+        let inner = Arc::new(Inner {
+            addr,
+            client: Mutex::new(Some(client)),
+            live: Mutex::new(Live {
+                report: None,
+                last_report: Instant::now(),
+                connected: true,
+                lost: None,
+                pending: false,
+                settled: 0,
+                estop_until: None,
+                gripper: GripperState::Open,
+                gripper_goal: GripperState::Open,
+                gripper_at: Instant::now(),
+            }),
+            stop: AtomicBool::new(false),
+            n: model.joints(),
+        });
+        let i2 = inner.clone();
+        let thread = std::thread::Builder::new()
+            .name("lite6-reports".into())
+            .spawn(move || report_loop(i2, Some(reports)))
+            .map_err(|e| ArmError::Driver(e.to_string()))?;
+        let arm = Lite6Arm {
+            inner,
+            thread: Some(thread),
+            version,
+        };
+        // Wait for the first report so that state() is meaningful at once.
+        let t0 = Instant::now();
+        while live(&arm.inner).report.is_none() {
+            if t0.elapsed() > Duration::from_secs(2) {
+                return Err(ArmError::Driver(format!(
+                    "no report from {} within 2 s",
+                    arm.inner.addr.report
+                )));
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        Ok(arm)
+    }
+
+    /// The controller's version string.
+    pub fn version(&self) -> &str {
+        &self.version
+    }
+
+    /// Runs `f` with the command connection; a failure drops it (the report thread reconnects).
+    fn with_client<T>(
+        &self,
+        f: impl FnOnce(&mut Lite6Client) -> Result<T, Lite6Error>,
+    ) -> Result<T, ArmError> {
+        let mut guard = self.inner.client.lock().unwrap_or_else(|p| p.into_inner());
+        let Some(c) = guard.as_mut() else {
+            return Err(ArmError::Driver(
+                "not connected to the Lite 6 (reconnecting)".into(),
+            ));
+        };
+        match f(c) {
+            Ok(v) => Ok(v),
+            Err(e) => {
+                if matches!(e, Lite6Error::Io(_) | Lite6Error::Timeout { .. }) {
+                    *guard = None;
+                }
+                Err(driver_err(e))
+            }
+        }
+    }
+
+    /// The per-arm kinematic calibration (register 8).
+    pub fn calibration(&self) -> Result<crate::kin::urdf::UrdfChain, ArmError> {
+        self.with_client(|c| c.calibration())
+    }
+
+    /// The firmware's DH list (register 67).
+    pub fn dh_list(&self) -> Result<Vec<f64>, ArmError> {
+        self.with_client(|c| c.dh())
+    }
+
+    /// Collision sensitivity and self-collision check, as the lab's `initialize()` sets them.
+    pub fn set_collision(&self, sensitivity: u8, self_collision: bool) -> Result<(), ArmError> {
+        self.with_client(|c| {
+            c.set_self_collision(self_collision)?;
+            c.set_collision_sensitivity(sensitivity)
+        })
+    }
+}
+
+impl Drop for Lite6Arm {
+    fn drop(&mut self) {
+        self.inner.stop.store(true, Ordering::SeqCst);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// Reads reports, tracks motion completion and the e-stop, detects silence, reconnects.
+fn report_loop(inner: Arc<Inner>, mut stream: Option<TcpStream>) {
+    let mut buf = Vec::with_capacity(1024);
+    let mut chunk = [0u8; 1024];
+    let mut last_retry = Instant::now();
+    while !inner.stop.load(Ordering::SeqCst) {
+        let Some(s) = stream.as_mut() else {
+            // Reconnect both sockets every 250 ms; run the start-up again (no motion).
+            if last_retry.elapsed() >= Duration::from_millis(250) {
+                last_retry = Instant::now();
+                if let Ok(mut c) = Lite6Client::connect(inner.addr.cmd, Duration::from_millis(200))
+                {
+                    if startup(&mut c).is_ok() {
+                        if let Ok(r) = TcpStream::connect_timeout(
+                            &inner.addr.report,
+                            Duration::from_millis(200),
+                        ) {
+                            *inner.client.lock().unwrap_or_else(|p| p.into_inner()) = Some(c);
+                            stream = Some(r);
+                            buf.clear();
+                            let mut l = live(&inner);
+                            l.last_report = Instant::now();
+                            l.connected = true;
+                            l.lost = None;
+                            l.pending = false;
+                            continue;
+                        }
+                    }
+                }
+            }
+            std::thread::sleep(Duration::from_millis(20));
+            continue;
+        };
+        let _ = s.set_read_timeout(Some(Duration::from_millis(20)));
+        match s.read(&mut chunk) {
+            Ok(0) => stream = None,
+            Ok(n) => buf.extend_from_slice(&chunk[..n]),
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {}
+            Err(_) => stream = None,
+        }
+        while buf.len() >= 4 {
+            let size = u32::from_be_bytes([buf[0], buf[1], buf[2], buf[3]]) as usize;
+            if !(report::REAL_LEN..=4096).contains(&size) {
+                // Out of step: drop the connection and start again.
+                stream = None;
+                buf.clear();
+                break;
+            }
+            if buf.len() < size {
+                break;
+            }
+            let frame: Vec<u8> = buf.drain(..size).collect();
+            if let Ok(r) = report::parse(&frame) {
+                on_report(&inner, r);
+            }
+        }
+        let silent = live(&inner).last_report.elapsed() > REPORT_SILENCE;
+        if silent || stream.is_none() {
+            let mut l = live(&inner);
+            if l.connected {
+                l.connected = false;
+                l.pending = false;
+                l.lost = Some(format!(
+                    "connection to the Lite 6 lost (no report from {} for {} ms); reconnecting",
+                    inner.addr.report,
+                    REPORT_SILENCE.as_millis()
+                ));
+            }
+            drop(l);
+            stream = None;
+            *inner.client.lock().unwrap_or_else(|p| p.into_inner()) = None;
+        }
+    }
+}
+
+fn on_report(inner: &Inner, r: report::Report) {
+    let mut resend_stop = false;
+    {
+        let mut l = live(inner);
+        l.last_report = Instant::now();
+        if l.pending {
+            // As the SDK polls older firmware: finished once the state leaves "moving" for two
+            // reports in a row; a state of 4 or more is an error or a stop.
+            if r.state == state::MOVING {
+                l.settled = 0;
+            } else {
+                l.settled += 1;
+                if l.settled >= 2 || r.state >= state::STOPPED {
+                    l.pending = false;
+                }
+            }
+        }
+        if let Some(until) = l.estop_until {
+            if r.state == state::STOPPED || Instant::now() > until {
+                l.estop_until = None;
+            } else {
+                resend_stop = true;
+            }
+        }
+        l.report = Some(r);
+    }
+    if resend_stop {
+        // `emergency_stop()`: set_state(4) repeated until the state reads 4.
+        if let Ok(mut g) = inner.client.try_lock() {
+            if let Some(c) = g.as_mut() {
+                let _ = c.set_state(state::STOPPED);
+            }
+        }
+    }
+}
+
+impl Arm for Lite6Arm {
+    fn describe(&self) -> String {
+        format!("lite6://{}", self.inner.addr.cmd)
+    }
+
+    fn state(&self) -> ArmState {
+        let mut l = live(&self.inner);
+        if l.gripper == GripperState::Moving && l.gripper_at.elapsed() >= GRIPPER_DWELL {
+            l.gripper = l.gripper_goal;
+        }
+        let n = self.inner.n;
+        let (joints, armmode, fault) = match &l.report {
+            Some(r) => {
+                let m = if r.state == state::STOPPED {
+                    ArmMode::Stopped
+                } else {
+                    match r.mode {
+                        mode::TEACH => ArmMode::Teach,
+                        mode::JOINT_VELOCITY => ArmMode::Jog,
+                        _ => ArmMode::Position,
+                    }
+                };
+                // Warnings (an IK query without a solution, say) are not faults.
+                let fault = (r.error != 0).then(|| error_text(r.error));
+                (
+                    Joints::from_slice(&r.joints[..n]).unwrap_or_else(|_| Joints::zeros(n)),
+                    m,
+                    fault,
+                )
+            }
+            None => (Joints::zeros(n), ArmMode::Stopped, None),
+        };
+        ArmState {
+            joints,
+            velocities: Joints::zeros(n),
+            moving: l.pending,
+            mode: armmode,
+            gripper: l.gripper,
+            fault: l.lost.clone().or(fault),
+        }
+    }
+
+    fn move_joints(&mut self, target: &[f64], speed: f64, accel: f64) -> Result<(), ArmError> {
+        let needs_reset = live(&self.inner)
+            .report
+            .as_ref()
+            .is_some_and(|r| r.state >= state::PAUSED || r.error != 0);
+        let reply = self.with_client(|c| {
+            if needs_reset {
+                // After a stop or an error the lab re-enables before moving again.
+                startup(c)?;
+            }
+            c.move_joints(target, speed, accel)
+        })?;
+        if reply.status() & super::proto::status::NOT_READY != 0 {
+            return Err(ArmError::Driver(
+                "the Lite 6 refused the move: not ready (check the state, mode and errors)".into(),
+            ));
+        }
+        let mut l = live(&self.inner);
+        l.pending = true;
+        l.settled = 0;
+        Ok(())
+    }
+
+    fn stop(&mut self) {
+        {
+            let mut l = live(&self.inner);
+            l.pending = false;
+            l.estop_until = Some(Instant::now() + Duration::from_secs(3));
+        }
+        let _ = self.with_client(|c| c.set_state(state::STOPPED));
+    }
+
+    fn gripper(&mut self, cmd: GripperCommand) -> Result<(), ArmError> {
+        self.with_client(|c| c.gripper(cmd))?;
+        let mut l = live(&self.inner);
+        match cmd {
+            GripperCommand::Stop => {
+                l.gripper = GripperState::Stopped;
+                l.gripper_goal = GripperState::Stopped;
+            }
+            GripperCommand::Open | GripperCommand::Close => {
+                l.gripper = GripperState::Moving;
+                l.gripper_goal = if cmd == GripperCommand::Open {
+                    GripperState::Open
+                } else {
+                    GripperState::Closed
+                };
+                l.gripper_at = Instant::now();
+            }
+        }
+        Ok(())
+    }
+
+    fn set_teach(&mut self, on: bool) -> Result<(), ArmError> {
+        self.with_client(|c| {
+            c.set_mode(if on { mode::TEACH } else { mode::POSITION })?;
+            c.set_state(state::GO)
+        })
+    }
+
+    fn jog(&mut self, velocities: &[f64]) -> Result<(), ArmError> {
+        let stop = velocities.iter().all(|v| *v == 0.0);
+        self.with_client(|c| {
+            if stop {
+                c.joint_velocity(velocities)?;
+                c.set_mode(mode::POSITION)?;
+                c.set_state(state::GO)
+            } else {
+                c.set_mode(mode::JOINT_VELOCITY)?;
+                c.set_state(state::GO)?;
+                c.joint_velocity(velocities)
+            }
+        })
+    }
+
+    fn set_joints_free(&mut self, _q: &[f64]) -> Result<(), ArmError> {
+        Err(ArmError::Mode(
+            "the real arm is moved by hand in teach mode, not from the keyboard".into(),
+        ))
+    }
+
+    fn vendor_fk(&mut self, q: &[f64]) -> Option<Pose> {
+        let p = self.with_client(|c| c.fk(q)).ok()?;
+        Some(Pose::from_array([p[0], p[1], p[2], p[3], p[4], p[5]]))
+    }
+}

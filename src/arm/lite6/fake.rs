@@ -1,0 +1,638 @@
+//! A fake Lite 6 controller on loopback that speaks the real protocol: the command port, the
+//! "real" report (100 Hz) and optionally the "rich" report (5 Hz, what UFACTORY's Python SDK
+//! reads by default). It moves its joints at the commanded speed, answers FK/IK/DH from its own
+//! kinematics (nominal, or a per-arm calibration that it also serves on register 8), tracks the
+//! gripper outputs, and injects faults on request.
+//!
+//! SDK-visible choices (reference §3): it echoes the protocol id it receives, reports robot
+//! type 9 and brake/enable bits 0x3F, sends exact report lengths, and reports firmware 1.12.10
+//! (below 2.0.102, so the SDK polls the state instead of waiting for feedback frames).
+
+use super::codes::{TOOL_DO_ADDR, TOOL_DO_ADDR_ALT, mode, reg, state};
+use super::proto::{Frame, FrameReader, f32s, read_f32s, status};
+use super::report::{self, Report, RichExtras};
+use crate::kin::urdf::UrdfChain;
+use crate::kin::{EndPoint, Pose, RobotModel};
+use std::io::{ErrorKind, Read, Write};
+use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// The version string the fake reports (axis, type, arm SN, box SN, firmware).
+pub const VERSION: &str = "6,9,LI1006F00000,AC1302F00000,v1.12.10";
+
+/// How to run the fake.
+#[derive(Clone)]
+pub struct FakeOptions {
+    /// Address to listen on (loopback).
+    pub host: String,
+    /// Command port (0: any free port).
+    pub cmd_port: u16,
+    /// "Real" report port (0: any).
+    pub report_port: u16,
+    /// "Rich" report port (the SDK's default), if wanted.
+    pub rich_port: Option<u16>,
+    /// The nominal robot (its DH list is what register 67 returns).
+    pub model: Arc<RobotModel>,
+    /// The arm's "true" kinematics: a calibrated chain; nominal when `None`.
+    pub calibration: Option<UrdfChain>,
+}
+
+/// A fault to inject.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Fault {
+    /// Close every connection now (like a cable pulled); new ones are still accepted.
+    DropConnections,
+    /// Raise a controller error code (state 4, motion stops).
+    Error(u8),
+    /// Refuse motion commands (reply "not ready") while true.
+    RefuseMotion(bool),
+}
+
+/// What the fake controller holds.
+#[derive(Clone, Debug)]
+struct Controller {
+    joints: [f64; 7],
+    target: Option<([f64; 7], f64)>,
+    mode: u8,
+    state: u8,
+    error: u8,
+    warn: u8,
+    enabled: bool,
+    tool_do: [bool; 5],
+    refuse_motion: bool,
+    collision_sensitivity: u8,
+    self_collision: bool,
+    moves: u64,
+}
+
+struct Shared {
+    ctl: Mutex<Controller>,
+    stop: AtomicBool,
+    /// Bumped to make every connection close.
+    epoch: AtomicU64,
+    model: Arc<RobotModel>,
+    chain: UrdfChain,
+}
+
+/// A running fake controller; dropping it shuts it down.
+pub struct FakeLite6 {
+    shared: Arc<Shared>,
+    cmd_addr: SocketAddr,
+    report_addr: SocketAddr,
+    rich_addr: Option<SocketAddr>,
+    threads: Vec<JoinHandle<()>>,
+}
+
+fn lock(s: &Shared) -> std::sync::MutexGuard<'_, Controller> {
+    s.ctl.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+impl FakeLite6 {
+    /// Starts listening; returns once the ports are bound.
+    pub fn start(opts: FakeOptions) -> std::io::Result<FakeLite6> {
+        let n = opts.model.joints();
+        let nominal = opts.model.urdf().cloned().ok_or_else(|| {
+            std::io::Error::other(format!(
+                "{} has no [urdf] origins in its config",
+                opts.model.name()
+            ))
+        })?;
+        // The controller stores its chain in f32 and computes with it.
+        let chain = opts.calibration.clone().unwrap_or(nominal).as_f32();
+        if chain.joints() != n {
+            return Err(std::io::Error::other(
+                "the calibration's joint count differs from the robot's",
+            ));
+        }
+        let mut joints = [0.0; 7];
+        if let Some(home) = opts.model.pose("home") {
+            joints[..n].copy_from_slice(&home);
+        }
+        let shared = Arc::new(Shared {
+            ctl: Mutex::new(Controller {
+                joints,
+                target: None,
+                mode: mode::POSITION,
+                state: state::READY,
+                error: 0,
+                warn: 0,
+                enabled: true,
+                tool_do: [false; 5],
+                refuse_motion: false,
+                collision_sensitivity: 3,
+                self_collision: false,
+                moves: 0,
+            }),
+            stop: AtomicBool::new(false),
+            epoch: AtomicU64::new(0),
+            model: opts.model.clone(),
+            chain,
+        });
+        let bind = |port: u16| -> std::io::Result<TcpListener> {
+            let l = TcpListener::bind((opts.host.as_str(), port))?;
+            l.set_nonblocking(true)?;
+            Ok(l)
+        };
+        let cmd = bind(opts.cmd_port)?;
+        let real = bind(opts.report_port)?;
+        let rich = match opts.rich_port {
+            Some(p) => Some(bind(p)?),
+            None => None,
+        };
+        let cmd_addr = cmd.local_addr()?;
+        let report_addr = real.local_addr()?;
+        let rich_addr = rich.as_ref().map(|l| l.local_addr()).transpose()?;
+        let mut threads = Vec::new();
+        let s = shared.clone();
+        threads.push(std::thread::spawn(move || {
+            accept_loop(cmd, s, Kind::Command)
+        }));
+        let s = shared.clone();
+        threads.push(std::thread::spawn(move || {
+            accept_loop(
+                real,
+                s,
+                Kind::Report(report::REAL_LEN, Duration::from_millis(10)),
+            )
+        }));
+        if let Some(l) = rich {
+            let s = shared.clone();
+            threads.push(std::thread::spawn(move || {
+                accept_loop(
+                    l,
+                    s,
+                    Kind::Report(report::RICH_LEN, Duration::from_millis(200)),
+                )
+            }));
+        }
+        let s = shared.clone();
+        threads.push(std::thread::spawn(move || motion_loop(s)));
+        Ok(FakeLite6 {
+            shared,
+            cmd_addr,
+            report_addr,
+            rich_addr,
+            threads,
+        })
+    }
+
+    /// The command port's address.
+    pub fn cmd_addr(&self) -> SocketAddr {
+        self.cmd_addr
+    }
+
+    /// The real report port's address.
+    pub fn report_addr(&self) -> SocketAddr {
+        self.report_addr
+    }
+
+    /// The rich report port's address.
+    pub fn rich_addr(&self) -> Option<SocketAddr> {
+        self.rich_addr
+    }
+
+    /// The `lite6://` address of this fake for `--arm`.
+    pub fn url(&self) -> String {
+        format!(
+            "lite6://{}?report={}",
+            self.cmd_addr,
+            self.report_addr.port()
+        )
+    }
+
+    /// Joint angles (rad).
+    pub fn joints(&self) -> Vec<f64> {
+        lock(&self.shared).joints[..self.shared.model.joints()].to_vec()
+    }
+
+    /// Tool digital outputs DO0 and DO1 (the gripper's two lines).
+    pub fn gripper_outputs(&self) -> (bool, bool) {
+        let c = lock(&self.shared);
+        (c.tool_do[0], c.tool_do[1])
+    }
+
+    /// The state byte and the error code.
+    pub fn state(&self) -> (u8, u8) {
+        let c = lock(&self.shared);
+        (c.state, c.error)
+    }
+
+    /// Joint moves accepted so far.
+    pub fn moves(&self) -> u64 {
+        lock(&self.shared).moves
+    }
+
+    /// Injects a fault.
+    pub fn inject(&self, fault: Fault) {
+        match fault {
+            Fault::DropConnections => {
+                self.shared.epoch.fetch_add(1, Ordering::SeqCst);
+            }
+            Fault::Error(code) => {
+                let mut c = lock(&self.shared);
+                c.error = code;
+                c.state = state::STOPPED;
+                c.target = None;
+            }
+            Fault::RefuseMotion(on) => lock(&self.shared).refuse_motion = on,
+        }
+    }
+
+    /// The fake's own FK (its true, possibly calibrated, kinematics) of `q`.
+    pub fn true_fk(&self, q: &[f64]) -> Option<Pose> {
+        self.shared.chain.fk(q).ok().map(|f| f.pose())
+    }
+}
+
+impl Drop for FakeLite6 {
+    fn drop(&mut self) {
+        self.shared.stop.store(true, Ordering::SeqCst);
+        self.shared.epoch.fetch_add(1, Ordering::SeqCst);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Kind {
+    Command,
+    Report(usize, Duration),
+}
+
+fn accept_loop(listener: TcpListener, shared: Arc<Shared>, kind: Kind) {
+    let mut workers: Vec<JoinHandle<()>> = Vec::new();
+    while !shared.stop.load(Ordering::SeqCst) {
+        match listener.accept() {
+            Ok((stream, _)) => {
+                let s = shared.clone();
+                let epoch = shared.epoch.load(Ordering::SeqCst);
+                workers.push(std::thread::spawn(move || {
+                    let _ = stream.set_nodelay(true);
+                    match kind {
+                        Kind::Command => serve_commands(stream, &s, epoch),
+                        Kind::Report(len, period) => serve_reports(stream, &s, epoch, len, period),
+                    }
+                }));
+            }
+            Err(e) if e.kind() == ErrorKind::WouldBlock => {
+                std::thread::sleep(Duration::from_millis(5))
+            }
+            Err(_) => std::thread::sleep(Duration::from_millis(20)),
+        }
+        workers.retain(|w| !w.is_finished());
+    }
+    for w in workers {
+        let _ = w.join();
+    }
+}
+
+fn alive(s: &Shared, epoch: u64) -> bool {
+    !s.stop.load(Ordering::SeqCst) && s.epoch.load(Ordering::SeqCst) == epoch
+}
+
+fn serve_reports(mut stream: TcpStream, s: &Shared, epoch: u64, len: usize, period: Duration) {
+    let mut next = Instant::now();
+    while alive(s, epoch) {
+        let bytes = {
+            let c = lock(s);
+            let pose = s
+                .chain
+                .fk(&c.joints[..s.model.joints()])
+                .map(|f| f.pose().to_array())
+                .unwrap_or([0.0; 6]);
+            let r = Report {
+                state: c.state,
+                mode: c.mode,
+                cmd_num: 0,
+                joints: c.joints,
+                pose,
+                error: c.error,
+                warn: c.warn,
+            };
+            let extras = RichExtras {
+                error: c.error,
+                warn: c.warn,
+                collision_sensitivity: c.collision_sensitivity,
+                version: "v1.12.10".into(),
+                self_collision: c.self_collision,
+            };
+            report::build(&r, len, &extras)
+        };
+        if stream.write_all(&bytes).is_err() {
+            return;
+        }
+        next += period;
+        let now = Instant::now();
+        if next > now {
+            std::thread::sleep(next - now);
+        } else {
+            next = now;
+        }
+    }
+}
+
+fn serve_commands(mut stream: TcpStream, s: &Shared, epoch: u64) {
+    let _ = stream.set_read_timeout(Some(Duration::from_millis(20)));
+    let mut reader = FrameReader::requests();
+    let mut buf = [0u8; 4096];
+    while alive(s, epoch) {
+        match stream.read(&mut buf) {
+            Ok(0) => return,
+            Ok(n) => reader.push(&buf[..n]),
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => continue,
+            Err(_) => return,
+        }
+        loop {
+            match reader.next_frame() {
+                Ok(Some(f)) => {
+                    if let Some(reply) = handle(s, &f) {
+                        if stream.write_all(&reply.encode()).is_err() {
+                            return;
+                        }
+                    }
+                }
+                Ok(None) => break,
+                // Framing lost: a real controller drops such a client too.
+                Err(_) => return,
+            }
+        }
+    }
+}
+
+/// The status byte for replies given the controller's codes.
+fn status_of(c: &Controller) -> u8 {
+    let mut st = 0;
+    if c.error != 0 {
+        st |= status::ERROR;
+    }
+    if c.warn != 0 {
+        st |= status::WARNING;
+    }
+    st
+}
+
+fn joints_param(f: &Frame) -> Option<[f64; 7]> {
+    let v = read_f32s(f.register(), f.params(), 7).ok()?;
+    let mut q = [0.0; 7];
+    q.copy_from_slice(&v);
+    Some(q)
+}
+
+fn handle(s: &Shared, f: &Frame) -> Option<Frame> {
+    let n = s.model.joints();
+    let r = f.register();
+    let mut c = lock(s);
+    let mut extra_status = 0u8;
+    let data: Vec<u8> = match r {
+        reg::HEARTBEAT => return None,
+        reg::GET_VERSION | reg::GET_ROBOT_SN => {
+            let mut v = if r == reg::GET_VERSION {
+                VERSION.as_bytes().to_vec()
+            } else {
+                b"LI1006F00000\0AC1302F00000".to_vec()
+            };
+            v.resize(40, 0);
+            v
+        }
+        reg::GET_CALIBRATION => s.chain.to_register8(),
+        reg::MOTION_EN => {
+            c.enabled = f.params().get(1).copied().unwrap_or(1) != 0;
+            c.state = state::RESET;
+            vec![]
+        }
+        reg::SET_STATE => {
+            match f.params().first().copied().unwrap_or(0) {
+                state::GO => {
+                    if c.error == 0 {
+                        c.state = if c.target.is_some() {
+                            state::MOVING
+                        } else {
+                            state::READY
+                        };
+                    }
+                }
+                state::PAUSED => c.state = state::PAUSED,
+                state::STOPPED | 6 => {
+                    c.target = None;
+                    c.state = state::STOPPED;
+                }
+                _ => extra_status |= status::INVALID,
+            }
+            vec![]
+        }
+        reg::GET_STATE => vec![c.state],
+        reg::GET_CMDNUM => vec![0, u8::from(c.target.is_some())],
+        reg::GET_ERROR => vec![c.error, c.warn],
+        reg::CLEAN_ERR => {
+            c.error = 0;
+            c.state = state::RESET;
+            vec![]
+        }
+        reg::CLEAN_WAR => {
+            c.warn = 0;
+            vec![]
+        }
+        reg::SET_MODE => {
+            c.mode = f.params().first().copied().unwrap_or(0);
+            c.target = None;
+            c.state = state::RESET;
+            vec![]
+        }
+        reg::MOVE_JOINT | reg::MOVE_HOME => {
+            let ok_state = matches!(c.state, state::READY | state::MOVING);
+            if c.refuse_motion
+                || !ok_state
+                || c.error != 0
+                || !c.enabled
+                || c.mode != mode::POSITION
+            {
+                extra_status |= status::NOT_READY;
+            } else {
+                let params = if r == reg::MOVE_JOINT {
+                    read_f32s(r, f.params(), 9).ok()
+                } else {
+                    read_f32s(r, f.params(), 2).ok()
+                };
+                match params {
+                    Some(p) => {
+                        let (mut q, speed) = if r == reg::MOVE_JOINT {
+                            let mut q = [0.0; 7];
+                            q.copy_from_slice(&p[..7]);
+                            (q, p[7])
+                        } else {
+                            ([0.0; 7], p[0])
+                        };
+                        let within = s.model.check_limits(&q[..n], 1e-6).is_ok();
+                        if !within {
+                            c.error = 23; // joint angle exceeds its limit
+                            c.state = state::STOPPED;
+                        } else {
+                            for v in q.iter_mut().skip(n) {
+                                *v = 0.0;
+                            }
+                            c.target = Some((q, speed.clamp(1e-4, 4.0)));
+                            c.state = state::MOVING;
+                            c.moves += 1;
+                        }
+                    }
+                    None => extra_status |= status::INVALID,
+                }
+            }
+            vec![0, 1] // what UFACTORY's examples show after a motion command
+        }
+        reg::SET_COLLIS_SENS => {
+            c.collision_sensitivity = f.params().first().copied().unwrap_or(3).min(5);
+            vec![]
+        }
+        reg::SET_SELF_COLLIS => {
+            c.self_collision = f.params().first().copied().unwrap_or(0) != 0;
+            vec![]
+        }
+        reg::GET_TCP_POSE => {
+            let pose = s
+                .chain
+                .fk(&c.joints[..n])
+                .map(|t| t.pose().to_array())
+                .unwrap_or([0.0; 6]);
+            f32s(&pose)
+        }
+        reg::GET_JOINT_POS => f32s(&c.joints),
+        reg::GET_FK => match joints_param(f) {
+            Some(q) => f32s(
+                &s.chain
+                    .fk(&q[..n])
+                    .map(|t| t.pose().to_array())
+                    .unwrap_or([0.0; 6]),
+            ),
+            None => {
+                extra_status |= status::INVALID;
+                vec![]
+            }
+        },
+        reg::GET_IK => match read_f32s(r, f.params(), 6) {
+            Ok(p) => {
+                // The fake's IK uses the nominal closed form (it ignores its calibration).
+                let target = Pose::from_array([p[0], p[1], p[2], p[3], p[4], p[5]]).to_frame();
+                match s.model.ik_any(&target, EndPoint::Flange, &c.joints[..n]) {
+                    Ok(sols) => {
+                        let mut q = [0.0; 7];
+                        if let Some(b) = sols.best() {
+                            q[..n].copy_from_slice(b);
+                        }
+                        f32s(&q)
+                    }
+                    Err(_) => {
+                        c.warn = 14; // no solution
+                        extra_status |= status::WARNING;
+                        f32s(&[0.0; 7])
+                    }
+                }
+            }
+            Err(_) => {
+                extra_status |= status::INVALID;
+                vec![]
+            }
+        },
+        reg::GET_DH => f32s(&s.model.firmware_dh_list()),
+        reg::VC_SET_JOINTV => match joints_param(f) {
+            Some(v) if c.mode == mode::JOINT_VELOCITY => {
+                if v.iter().any(|x| *x != 0.0) {
+                    // Integrate a short jog as a move toward a point 0.1 s ahead.
+                    let mut q = c.joints;
+                    for i in 0..n {
+                        q[i] += v[i] * 0.1;
+                    }
+                    let speed = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                    c.target = Some((q, speed.max(1e-4)));
+                    c.state = state::MOVING;
+                } else {
+                    c.target = None;
+                    c.state = state::READY;
+                }
+                vec![]
+            }
+            _ => {
+                extra_status |= status::NOT_READY;
+                vec![]
+            }
+        },
+        reg::TGPIO_W16B => {
+            let p = f.params();
+            if p.len() >= 7 && p[0] == 0x09 {
+                let addr = u16::from_be_bytes([p[1], p[2]]);
+                let word = f32::from_le_bytes([p[3], p[4], p[5], p[6]]) as u32;
+                if addr == TOOL_DO_ADDR || addr == TOOL_DO_ADDR_ALT {
+                    // mask in the high byte, value in the low: DO0 ↔ 0x0001, DO1 ↔ 0x0002 …
+                    for (k, &(mask, bit)) in [
+                        (0x0100u32, 0x0001u32),
+                        (0x0200, 0x0002),
+                        (0x1000, 0x0010),
+                        (0x0400, 0x0004),
+                        (0x0800, 0x0008),
+                    ]
+                    .iter()
+                    .enumerate()
+                    {
+                        if word & mask != 0 {
+                            c.tool_do[k] = word & bit != 0;
+                        }
+                    }
+                }
+            } else {
+                extra_status |= status::INVALID;
+            }
+            vec![]
+        }
+        reg::TGPIO_R16B => {
+            let bits: u32 = c
+                .tool_do
+                .iter()
+                .enumerate()
+                .map(|(k, &on)| u32::from(on) << k)
+                .sum();
+            bits.to_be_bytes().to_vec()
+        }
+        reg::SET_FEEDBACK_TYPE => vec![],
+        _ => {
+            c.warn = 13; // unknown command
+            extra_status |= status::WARNING;
+            vec![]
+        }
+    };
+    let st = status_of(&c) | extra_status;
+    Some(Frame::reply(f.tid, f.protocol, r, st, &data))
+}
+
+/// Moves the joints toward the target at the commanded speed, 100 times a second, all joints
+/// arriving together.
+fn motion_loop(s: Arc<Shared>) {
+    let dt = 0.01;
+    let n = s.model.joints();
+    while !s.stop.load(Ordering::SeqCst) {
+        {
+            let mut c = lock(&s);
+            if let Some((target, speed)) = c.target {
+                if c.state == state::MOVING {
+                    let far = (0..n)
+                        .map(|i| (target[i] - c.joints[i]).abs())
+                        .fold(0.0, f64::max);
+                    if far <= speed * dt {
+                        c.joints = target;
+                        c.target = None;
+                        c.state = state::READY;
+                    } else {
+                        let k = speed * dt / far;
+                        for i in 0..n {
+                            c.joints[i] += (target[i] - c.joints[i]) * k;
+                        }
+                    }
+                }
+            }
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
