@@ -82,6 +82,11 @@ struct Live {
     /// Reports since the command in which the arm was not moving.
     settled: u32,
     estop_until: Option<Instant>,
+    /// The arm stopped without our asking: read its error code before calling the move done.
+    check_error: bool,
+    /// The last error code read with GET_ERROR (the 100 Hz report does not carry it).
+    error: u8,
+    last_error_poll: Instant,
     gripper: GripperState,
     gripper_goal: GripperState,
     gripper_at: Instant,
@@ -148,6 +153,9 @@ impl Lite6Arm {
                 pending: false,
                 settled: 0,
                 estop_until: None,
+                check_error: false,
+                error: 0,
+                last_error_poll: Instant::now(),
                 gripper: GripperState::Open,
                 gripper_goal: GripperState::Open,
                 gripper_at: Instant::now(),
@@ -290,6 +298,7 @@ fn report_loop(inner: Arc<Inner>, mut stream: Option<TcpStream>) {
                 on_report(&inner, r);
             }
         }
+        poll_error(&inner);
         let silent = live(&inner).last_report.elapsed() > REPORT_SILENCE;
         if silent || stream.is_none() {
             let mut l = live(&inner);
@@ -309,6 +318,35 @@ fn report_loop(inner: Arc<Inner>, mut stream: Option<TcpStream>) {
     }
 }
 
+/// Reads the error code when the arm stopped by itself, and once a second anyway: the "real"
+/// report carries state and mode but not the codes.
+fn poll_error(inner: &Inner) {
+    let due = {
+        let l = live(inner);
+        l.connected && (l.check_error || l.last_error_poll.elapsed() >= Duration::from_secs(1))
+    };
+    if !due {
+        return;
+    }
+    let code = match inner.client.try_lock() {
+        Ok(mut g) => match g.as_mut() {
+            Some(c) => c.error_warn().ok().map(|(e, _)| e),
+            None => None,
+        },
+        // The runtime is using the connection; try again on the next report.
+        Err(_) => return,
+    };
+    let mut l = live(inner);
+    l.last_error_poll = Instant::now();
+    if let Some(e) = code {
+        l.error = e;
+    }
+    if l.check_error {
+        l.check_error = false;
+        l.pending = false;
+    }
+}
+
 fn on_report(inner: &Inner, r: report::Report) {
     let mut resend_stop = false;
     {
@@ -319,12 +357,19 @@ fn on_report(inner: &Inner, r: report::Report) {
             // reports in a row; a state of 4 or more is an error or a stop.
             if r.state == state::MOVING {
                 l.settled = 0;
+            } else if r.state >= state::STOPPED && l.estop_until.is_none() {
+                // Stopped by itself: the move is not done until we know why.
+                l.check_error = true;
             } else {
                 l.settled += 1;
                 if l.settled >= 2 || r.state >= state::STOPPED {
                     l.pending = false;
                 }
             }
+        }
+        if r.state < state::PAUSED && r.state != state::GO {
+            // A healthy state again (after set_state(0)): any error was cleared.
+            l.error = 0;
         }
         if let Some(until) = l.estop_until {
             if r.state == state::STOPPED || Instant::now() > until {
@@ -368,7 +413,8 @@ impl Arm for Lite6Arm {
                     }
                 };
                 // Warnings (an IK query without a solution, say) are not faults.
-                let fault = (r.error != 0).then(|| error_text(r.error));
+                let code = if r.error != 0 { r.error } else { l.error };
+                let fault = (code != 0).then(|| error_text(code));
                 (
                     Joints::from_slice(&r.joints[..n]).unwrap_or_else(|_| Joints::zeros(n)),
                     m,

@@ -1,0 +1,356 @@
+//! The Lite 6 driver against the fake controller over 127.0.0.1.
+
+use armlab::arm::lite6::{FakeLite6, FakeOptions, Fault, Lite6Address, Lite6Arm};
+use armlab::arm::sim::SimArm;
+use armlab::arm::{Arm, ArmMode, GripperCommand};
+use armlab::config::arm::load_robot;
+use armlab::kin::urdf::UrdfChain;
+use armlab::kin::{EndPoint, FkMethod, Pose, RobotModel};
+use armlab::runtime::{Pace, Runtime, RuntimeOptions, TaskStatus};
+use rand::{Rng, SeedableRng};
+use std::path::Path;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+fn model() -> Arc<RobotModel> {
+    Arc::new(load_robot("lite6").unwrap())
+}
+
+fn fake(calibration: Option<UrdfChain>) -> FakeLite6 {
+    FakeLite6::start(FakeOptions {
+        host: "127.0.0.1".into(),
+        cmd_port: 0,
+        report_port: 0,
+        rich_port: None,
+        model: model(),
+        calibration,
+    })
+    .unwrap()
+}
+
+fn fake_on(cmd: u16, report: u16) -> std::io::Result<FakeLite6> {
+    FakeLite6::start(FakeOptions {
+        host: "127.0.0.1".into(),
+        cmd_port: cmd,
+        report_port: report,
+        rich_port: None,
+        model: model(),
+        calibration: None,
+    })
+}
+
+fn connect(f: &FakeLite6) -> Lite6Arm {
+    let addr: Lite6Address = f.url().parse().unwrap();
+    Lite6Arm::connect(addr, model()).unwrap()
+}
+
+fn runtime(script: &Path, arm: Box<dyn Arm>) -> Runtime {
+    let mut opts = RuntimeOptions::new(script);
+    opts.watch = false;
+    opts.pace = Pace::Real(1.0);
+    opts.data_dir = script.parent().unwrap().join("data");
+    Runtime::new(opts, arm, model()).unwrap()
+}
+
+fn log_text(rt: &Runtime) -> String {
+    rt.snapshot()
+        .log
+        .iter()
+        .map(|l| format!("{}: {}\n", l.source, l.text))
+        .collect()
+}
+
+const FIVE_WAYPOINTS: &str = r#"
+local wps = { {0.3, 0.2, 0.6, 0, 0.4, 0}, {-0.3, 0.3, 0.7, 0.1, 0.5, 0.2}, {0, 0.1, 0.5, 0, 0.3, 0},
+              {0.5, 0.4, 0.9, 0, 0.5, -0.3}, config.robot.poses.home }
+for i, q in ipairs(wps) do
+  assert(arm.move_j(q, {speed = 1.5, accel = 10}))
+  local now = arm.joints()
+  for j = 1, 6 do
+    assert(math.abs(now[j] - q[j]) < 1e-5, string.format("waypoint %d joint %d: %g vs %g", i, j, now[j], q[j]))
+  end
+  log.info("reached waypoint " .. i)
+end
+assert(arm.close_gripper())
+assert(arm.state().gripper == "closed")
+data.save("closed_at", {t = time.now()})
+assert(arm.open_gripper())
+"#;
+
+#[test]
+fn address_parsing() {
+    let a: Lite6Address = "lite6://127.0.0.1".parse().unwrap();
+    assert_eq!((a.cmd.port(), a.report.port()), (502, 30003));
+    let a: Lite6Address = "lite6://127.0.0.1:15002?report=15003".parse().unwrap();
+    assert_eq!((a.cmd.port(), a.report.port()), (15002, 15003));
+    assert!(
+        "tcp://x"
+            .parse::<Lite6Address>()
+            .unwrap_err()
+            .contains("lite6://")
+    );
+    assert!(
+        "lite6://127.0.0.1?speed=3"
+            .parse::<Lite6Address>()
+            .unwrap_err()
+            .contains("unknown option")
+    );
+}
+
+#[test]
+fn driver_moves_through_waypoints_and_drives_the_gripper() {
+    let f = fake(None);
+    let arm = connect(&f);
+    assert!(arm.version().contains("v1.12.10"));
+    let dir = tempfile::tempdir().unwrap();
+    let script = dir.path().join("wp.lua");
+    std::fs::write(&script, FIVE_WAYPOINTS).unwrap();
+    let mut rt = runtime(&script, Box::new(arm));
+    rt.start();
+    // Watch the gripper lines while it runs: closed (DO0 off, DO1 on) at some point.
+    let mut saw_closed = false;
+    let status = rt.run_until_done(60.0, |_| saw_closed |= f.gripper_outputs() == (false, true));
+    assert_eq!(status, TaskStatus::Finished, "{}", log_text(&rt));
+    assert!(saw_closed, "the close reached the tool outputs");
+    assert_eq!(f.gripper_outputs(), (true, false), "open: DO0 on, DO1 off");
+    assert_eq!(f.moves(), 5);
+    let home = model().pose("home").unwrap();
+    for (a, b) in f.joints().iter().zip(home.iter()) {
+        assert!((a - b).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn the_same_task_runs_on_the_simulator_and_on_the_fake() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = dir.path().join("wp.lua");
+    std::fs::write(&script, FIVE_WAYPOINTS).unwrap();
+    let m = model();
+    let mut sim = runtime(
+        &script,
+        Box::new(SimArm::new(m.clone(), m.pose("home").unwrap())),
+    );
+    sim.start();
+    assert_eq!(
+        sim.run_until_done(60.0, |_| {}),
+        TaskStatus::Finished,
+        "{}",
+        log_text(&sim)
+    );
+    let f = fake(None);
+    let mut real = runtime(&script, Box::new(connect(&f)));
+    real.start();
+    assert_eq!(
+        real.run_until_done(60.0, |_| {}),
+        TaskStatus::Finished,
+        "{}",
+        log_text(&real)
+    );
+}
+
+#[test]
+fn estop_mid_move_stops_the_controller() {
+    let f = fake(None);
+    let mut arm = connect(&f);
+    arm.move_joints(&[2.0, 0.3, 0.8, 0.0, 0.4, 0.0], 0.3, 5.0)
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(arm.state().moving);
+    let before = f.joints();
+    arm.stop();
+    std::thread::sleep(Duration::from_millis(100));
+    assert_eq!(f.state().0, 4, "state 4: stopped");
+    let held = f.joints();
+    std::thread::sleep(Duration::from_millis(200));
+    assert_eq!(f.joints(), held, "no more motion");
+    assert!(held[0] >= before[0] && held[0] < 2.0);
+    let s = arm.state();
+    assert!(!s.moving && s.mode == ArmMode::Stopped);
+    // After a stop the next move re-enables first, as the lab does.
+    arm.move_joints(&[0.1, 0.2, 0.5, 0.0, 0.3, 0.0], 1.0, 5.0)
+        .unwrap();
+    let t0 = Instant::now();
+    while arm.state().moving {
+        assert!(t0.elapsed() < Duration::from_secs(10));
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!((f.joints()[0] - 0.1).abs() < 1e-6);
+}
+
+#[test]
+fn controller_errors_show_as_faults_and_stop_the_task() {
+    let f = fake(None);
+    let dir = tempfile::tempdir().unwrap();
+    let script = dir.path().join("long.lua");
+    std::fs::write(
+        &script,
+        "arm.move_j({2.0, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.3})\n",
+    )
+    .unwrap();
+    let mut rt = runtime(&script, Box::new(connect(&f)));
+    rt.start();
+    for _ in 0..30 {
+        rt.step();
+    }
+    f.inject(Fault::Error(22));
+    let t0 = Instant::now();
+    while rt.status().is_running() {
+        assert!(t0.elapsed() < Duration::from_secs(2));
+        rt.step();
+    }
+    match rt.status() {
+        TaskStatus::Stopped(why) => assert!(why.contains("self-collision (error 22)"), "{why}"),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn killing_the_fake_stops_the_task_within_200_ms_and_reconnect_works() {
+    let f = fake(None);
+    let (cmd, report) = (f.cmd_addr().port(), f.report_addr().port());
+    let dir = tempfile::tempdir().unwrap();
+    let script = dir.path().join("long.lua");
+    std::fs::write(
+        &script,
+        "arm.move_j({2.0, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.3})\n",
+    )
+    .unwrap();
+    let mut rt = runtime(&script, Box::new(connect(&f)));
+    rt.start();
+    for _ in 0..30 {
+        rt.step();
+    }
+    assert!(rt.snapshot().moving);
+    let killed = Instant::now();
+    drop(f);
+    while rt.status().is_running() {
+        assert!(
+            killed.elapsed() < Duration::from_secs(2),
+            "the task did not stop"
+        );
+        rt.step();
+    }
+    let took = killed.elapsed();
+    // 200 ms of silence, plus up to one 10 ms tick and the report thread's 20 ms read slice.
+    assert!(took < Duration::from_millis(300), "took {took:?}");
+    match rt.status() {
+        TaskStatus::Stopped(why) => assert!(why.contains("connection to the Lite 6 lost"), "{why}"),
+        other => panic!("{other:?}"),
+    }
+    assert!(rt.snapshot().fault.unwrap().contains("reconnecting"));
+
+    // The controller comes back on the same ports: the driver reconnects, nothing moves by
+    // itself, and a restarted task works.
+    let back = {
+        let t0 = Instant::now();
+        loop {
+            match fake_on(cmd, report) {
+                Ok(f) => break f,
+                Err(_) if t0.elapsed() < Duration::from_secs(5) => {
+                    std::thread::sleep(Duration::from_millis(50))
+                }
+                Err(e) => panic!("cannot rebind the fake: {e}"),
+            }
+        }
+    };
+    let t0 = Instant::now();
+    while rt.snapshot().fault.is_some() {
+        assert!(t0.elapsed() < Duration::from_secs(5), "no reconnect");
+        rt.step();
+    }
+    assert_eq!(back.moves(), 0, "motion did not resume by itself");
+    std::fs::write(
+        &script,
+        "assert(arm.move_j({0.2, 0.2, 0.6, 0, 0.4, 0}, {speed = 1.0}))\n",
+    )
+    .unwrap();
+    rt.reload();
+    rt.start();
+    assert_eq!(
+        rt.run_until_done(30.0, |_| {}),
+        TaskStatus::Finished,
+        "{}",
+        log_text(&rt)
+    );
+    assert_eq!(back.moves(), 1);
+}
+
+fn sweep(arm: &mut Lite6Arm, ours: impl Fn(&[f64]) -> Pose, n: usize) -> (f64, f64) {
+    let m = model();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(9);
+    let (mut worst_p, mut worst_r) = (0.0f64, 0.0f64);
+    for _ in 0..n {
+        // Joints as the wire carries them (f32), so both sides compute the same configuration.
+        let q: Vec<f64> = m
+            .limits()
+            .iter()
+            .map(|l| rng.random_range(l.min..=l.max) as f32 as f64)
+            .collect();
+        let v = arm.vendor_fk(&q).expect("the fake answers FK");
+        let o = ours(&q);
+        let (a, b) = (v.to_frame(), o.to_frame());
+        worst_p = worst_p.max((a.p - b.p).norm());
+        worst_r = worst_r.max(armlab::kin::pose::rotation_angle_between(&a.r, &b.r));
+    }
+    (worst_p, worst_r)
+}
+
+#[test]
+fn vendor_sweep_nominal_and_calibrated() {
+    let m = model();
+    // Nominal controller: our DH agrees with its FK to well under a micrometre.
+    let f = fake(None);
+    let mut arm = connect(&f);
+    let (p, r) = sweep(
+        &mut arm,
+        |q| m.fk(FkMethod::Dh, q, EndPoint::Flange).unwrap().pose(),
+        300,
+    );
+    assert!(p < 1e-3, "nominal: {p} mm");
+    assert!(r < 1e-5, "nominal: {r} rad");
+    drop(arm);
+    drop(f);
+
+    // A calibrated controller (origins moved by up to 2 mm / 2 mrad, as a real arm's are).
+    let nominal = m.urdf().unwrap().clone();
+    let calibrated = armlab::cli::fake::perturbed(&nominal, 2.0, 4);
+    let f = fake(Some(calibrated));
+    let mut arm = connect(&f);
+    let (p, _) = sweep(
+        &mut arm,
+        |q| m.fk(FkMethod::Dh, q, EndPoint::Flange).unwrap().pose(),
+        300,
+    );
+    assert!(
+        p > 0.5 && p < 20.0,
+        "nominal DH against a calibrated arm: {p} mm"
+    );
+    // Register 8 gives the arm's own chain: then we agree to under a micrometre again.
+    let chain = arm.calibration().unwrap();
+    let (p, r) = sweep(&mut arm, |q| chain.fk(q).unwrap().pose(), 300);
+    assert!(p < 1e-3, "register-8 chain: {p} mm");
+    assert!(r < 1e-5, "register-8 chain: {r} rad");
+    // And the DH list is the nominal modified table.
+    let dh = arm.dh_list().unwrap();
+    assert_eq!(dh.len(), 28);
+    assert!((dh[1] - 243.3).abs() < 1e-4 && dh[24..].iter().all(|v| *v == 0.0));
+}
+
+#[test]
+fn gripper_and_teach_reach_the_controller() {
+    let f = fake(None);
+    let mut arm = connect(&f);
+    arm.gripper(GripperCommand::Close).unwrap();
+    assert_eq!(f.gripper_outputs(), (false, true));
+    arm.gripper(GripperCommand::Stop).unwrap();
+    assert_eq!(f.gripper_outputs(), (false, false));
+    arm.set_teach(true).unwrap();
+    std::thread::sleep(Duration::from_millis(50));
+    assert_eq!(arm.state().mode, ArmMode::Teach);
+    assert!(
+        arm.move_joints(&[0.0; 6], 1.0, 1.0).is_err(),
+        "a teach-mode arm refuses moves"
+    );
+    arm.set_teach(false).unwrap();
+    arm.set_collision(5, true).unwrap();
+}
