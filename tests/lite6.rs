@@ -354,3 +354,59 @@ fn gripper_and_teach_reach_the_controller() {
     arm.set_teach(false).unwrap();
     arm.set_collision(5, true).unwrap();
 }
+
+#[test]
+fn vendor_fk_check_script_on_a_calibrated_fake_and_in_sim() {
+    let script = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scripts/checks/vendor_fk.lua"
+    ));
+    let dir = tempfile::tempdir().unwrap();
+    let nominal = model().urdf().unwrap().clone();
+    let f = fake(Some(armlab::cli::fake::perturbed(&nominal, 2.0, 7)));
+    let mut opts = RuntimeOptions::new(script);
+    opts.watch = false;
+    opts.pace = Pace::Real(1.0);
+    opts.data_dir = dir.path().to_path_buf();
+    opts.args.insert("n".into(), "200".into());
+    let mut rt = Runtime::new(opts.clone(), Box::new(connect(&f)), model()).unwrap();
+    rt.start();
+    assert_eq!(
+        rt.run_until_done(60.0, |_| {}),
+        TaskStatus::Finished,
+        "{}",
+        log_text(&rt)
+    );
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("vendor_fk_summary.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(summary["samples"], 200);
+    let max = |m: &str| summary[m]["position_mm"]["max"].as_f64().unwrap();
+    assert!(
+        max("dh") > 0.5,
+        "nominal DH vs a calibrated arm: {}",
+        max("dh")
+    );
+    assert!(
+        max("calibration") < 1e-3,
+        "register-8 chain: {}",
+        max("calibration")
+    );
+    assert!(
+        summary["calibration"]["hints"][0]
+            .as_str()
+            .unwrap()
+            .contains("micrometre")
+    );
+    let csv = std::fs::read_to_string(dir.path().join("vendor_fk.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 201);
+    assert!(csv.starts_with("q1,q2,q3,q4,q5,q6,vendor_x"));
+    // In the simulator it says there is no vendor solver, and does not fail.
+    let m = model();
+    let sim = SimArm::new(m.clone(), m.pose("home").unwrap());
+    let mut rt = Runtime::new(opts, Box::new(sim), m).unwrap();
+    rt.start();
+    assert_eq!(rt.run_until_done(10.0, |_| {}), TaskStatus::Finished);
+    assert!(log_text(&rt).contains("no vendor solver"));
+}

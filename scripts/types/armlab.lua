@@ -117,6 +117,17 @@ function arm.jog(velocities) end
 ---@return string|nil err
 function arm.vendor_fk(q) end
 
+---The firmware's 28-float DH list (register 67 on the Lite 6); nil, err where there is none.
+---@return number[]|nil list 7 rows of [offset, d, alpha, a]
+---@return string|nil err
+function arm.firmware_dh() end
+
+---The arm's per-joint kinematic calibration (register 8) as origins {x, y, z, roll, pitch, yaw}
+---(mm, rad); nil, err where there is none (the simulator).
+---@return number[][]|nil origins
+---@return string|nil err
+function arm.calibration() end
+
 kin = {}
 
 ---FK by product of exponentials (or opts.method "dh" / "mdh"), at the tool point unless
@@ -151,6 +162,20 @@ function kin.fk_pox(q, opts) end
 ---@return Joints[]|nil solutions
 ---@return string|nil err
 function kin.ik(pose, opts) end
+
+---FK by a firmware DH list (28 floats, from arm.firmware_dh()) chained by our code, in the
+---robot's firmware convention.
+---@param q Joints
+---@param list number[]
+---@param opts? {flange?: boolean}
+---@return Pose
+function kin.fk_firmware(q, list, opts) end
+
+---FK by URDF-style joint origins: opts.origins (e.g. arm.calibration()) or the config's [urdf].
+---@param q Joints
+---@param opts? {origins?: number[][], flange?: boolean}
+---@return Pose
+function kin.fk_urdf(q, opts) end
 
 ---The 4×4 matrix of a pose.
 ---@param pose Pose|number[]
@@ -227,6 +252,13 @@ function data.save(name, value) end
 ---@return table|nil value
 ---@return string|nil err
 function data.load(name) end
+
+---Save rows (tables of values; the first is usually the header) as `<name>.csv`, atomically.
+---@param name string ends in .csv
+---@param rows any[][]
+---@return true|nil ok
+---@return string|nil err
+function data.save_csv(name, rows) end
 
 ---True if the data file exists.
 ---@param name string

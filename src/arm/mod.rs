@@ -102,6 +102,15 @@ pub trait Arm: Send {
     fn vendor_fk(&mut self, _q: &[f64]) -> Option<Pose> {
         None
     }
+    /// The per-arm kinematic calibration as joint origins `[x, y, z, roll, pitch, yaw]` (mm,
+    /// rad; register 8 on the Lite 6), where the arm has one.
+    fn calibration(&mut self) -> Option<Vec<[f64; 6]>> {
+        None
+    }
+    /// The firmware's 28-float DH list (register 67), where the arm has one.
+    fn firmware_dh(&mut self) -> Option<Vec<f64>> {
+        None
+    }
     /// Advance to time `now` (s). The simulator integrates motion here; hardware drivers,
     /// whose state arrives from their own threads, do nothing.
     fn tick(&mut self, _now: f64) {}

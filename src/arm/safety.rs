@@ -196,6 +196,14 @@ impl Arm for SafeArm {
         self.inner.vendor_fk(q)
     }
 
+    fn firmware_dh(&mut self) -> Option<Vec<f64>> {
+        self.inner.firmware_dh()
+    }
+
+    fn calibration(&mut self) -> Option<Vec<[f64; 6]>> {
+        self.inner.calibration()
+    }
+
     fn tick(&mut self, now: f64) {
         self.inner.tick(now);
     }

@@ -408,11 +408,11 @@ impl Runtime {
         };
         // An arm fault (an error code, a lost connection) ends the task: nothing may go on
         // commanding an arm in that state, and nothing resumes by itself afterwards.
-        if let Some(f) = fault {
-            if self.task.is_some() {
-                self.estop(&format!("arm fault: {f}"));
-                return;
-            }
+        if let Some(f) = fault
+            && self.task.is_some()
+        {
+            self.estop(&format!("arm fault: {f}"));
+            return;
         }
         if let Some(result) = ready {
             self.resume(result);

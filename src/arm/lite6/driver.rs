@@ -253,23 +253,19 @@ fn report_loop(inner: Arc<Inner>, mut stream: Option<TcpStream>) {
             if last_retry.elapsed() >= Duration::from_millis(250) {
                 last_retry = Instant::now();
                 if let Ok(mut c) = Lite6Client::connect(inner.addr.cmd, Duration::from_millis(200))
+                    && startup(&mut c).is_ok()
+                    && let Ok(r) =
+                        TcpStream::connect_timeout(&inner.addr.report, Duration::from_millis(200))
                 {
-                    if startup(&mut c).is_ok() {
-                        if let Ok(r) = TcpStream::connect_timeout(
-                            &inner.addr.report,
-                            Duration::from_millis(200),
-                        ) {
-                            *inner.client.lock().unwrap_or_else(|p| p.into_inner()) = Some(c);
-                            stream = Some(r);
-                            buf.clear();
-                            let mut l = live(&inner);
-                            l.last_report = Instant::now();
-                            l.connected = true;
-                            l.lost = None;
-                            l.pending = false;
-                            continue;
-                        }
-                    }
+                    *inner.client.lock().unwrap_or_else(|p| p.into_inner()) = Some(c);
+                    stream = Some(r);
+                    buf.clear();
+                    let mut l = live(&inner);
+                    l.last_report = Instant::now();
+                    l.connected = true;
+                    l.lost = None;
+                    l.pending = false;
+                    continue;
                 }
             }
             std::thread::sleep(Duration::from_millis(20));
@@ -382,10 +378,10 @@ fn on_report(inner: &Inner, r: report::Report) {
     }
     if resend_stop {
         // `emergency_stop()`: set_state(4) repeated until the state reads 4.
-        if let Ok(mut g) = inner.client.try_lock() {
-            if let Some(c) = g.as_mut() {
-                let _ = c.set_state(state::STOPPED);
-            }
+        if let Ok(mut g) = inner.client.try_lock()
+            && let Some(c) = g.as_mut()
+        {
+            let _ = c.set_state(state::STOPPED);
         }
     }
 }
@@ -512,6 +508,14 @@ impl Arm for Lite6Arm {
         Err(ArmError::Mode(
             "the real arm is moved by hand in teach mode, not from the keyboard".into(),
         ))
+    }
+
+    fn firmware_dh(&mut self) -> Option<Vec<f64>> {
+        self.dh_list().ok()
+    }
+
+    fn calibration(&mut self) -> Option<Vec<[f64; 6]>> {
+        Lite6Arm::calibration(self).ok().map(|c| c.rows().to_vec())
     }
 
     fn vendor_fk(&mut self, q: &[f64]) -> Option<Pose> {

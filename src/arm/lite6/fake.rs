@@ -349,10 +349,10 @@ fn serve_commands(mut stream: TcpStream, s: &Shared, epoch: u64) {
         loop {
             match reader.next_frame() {
                 Ok(Some(f)) => {
-                    if let Some(reply) = handle(s, &f) {
-                        if stream.write_all(&reply.encode()).is_err() {
-                            return;
-                        }
+                    if let Some(reply) = handle(s, &f)
+                        && stream.write_all(&reply.encode()).is_err()
+                    {
+                        return;
                     }
                 }
                 Ok(None) => break,
@@ -615,20 +615,20 @@ fn motion_loop(s: Arc<Shared>) {
     while !s.stop.load(Ordering::SeqCst) {
         {
             let mut c = lock(&s);
-            if let Some((target, speed)) = c.target {
-                if c.state == state::MOVING {
-                    let far = (0..n)
-                        .map(|i| (target[i] - c.joints[i]).abs())
-                        .fold(0.0, f64::max);
-                    if far <= speed * dt {
-                        c.joints = target;
-                        c.target = None;
-                        c.state = state::READY;
-                    } else {
-                        let k = speed * dt / far;
-                        for i in 0..n {
-                            c.joints[i] += (target[i] - c.joints[i]) * k;
-                        }
+            if let Some((target, speed)) = c.target
+                && c.state == state::MOVING
+            {
+                let far = (0..n)
+                    .map(|i| (target[i] - c.joints[i]).abs())
+                    .fold(0.0, f64::max);
+                if far <= speed * dt {
+                    c.joints = target;
+                    c.target = None;
+                    c.state = state::READY;
+                } else {
+                    let k = speed * dt / far;
+                    for i in 0..n {
+                        c.joints[i] += (target[i] - c.joints[i]) * k;
                     }
                 }
             }

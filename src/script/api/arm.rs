@@ -297,6 +297,46 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
         })?,
     )?;
 
+    let st = station.clone();
+    t.set(
+        "calibration",
+        lua.create_function(move |lua, ()| {
+            let mut s = st.lock().map_err(poisoned)?;
+            match s.arm.calibration() {
+                Some(rows) => {
+                    let list: Vec<Table> = rows
+                        .iter()
+                        .map(|r| lua.create_sequence_from(r.to_vec()))
+                        .collect::<mlua::Result<_>>()?;
+                    Ok((Value::Table(lua.create_sequence_from(list)?), Value::Nil))
+                }
+                None => Ok((
+                    Value::Nil,
+                    Value::String(lua.create_string(
+                        "this arm reports no kinematic calibration (the simulator has none)",
+                    )?),
+                )),
+            }
+        })?,
+    )?;
+
+    let st = station.clone();
+    t.set(
+        "firmware_dh",
+        lua.create_function(move |lua, ()| {
+            let mut s = st.lock().map_err(poisoned)?;
+            match s.arm.firmware_dh() {
+                Some(list) => Ok((Value::Table(lua.create_sequence_from(list)?), Value::Nil)),
+                None => Ok((
+                    Value::Nil,
+                    Value::String(
+                        lua.create_string("this arm reports no DH list (the simulator has none)")?,
+                    ),
+                )),
+            }
+        })?,
+    )?;
+
     let st = station;
     t.set(
         "vendor_fk",

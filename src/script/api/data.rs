@@ -3,7 +3,7 @@
 
 use super::{misuse, poisoned};
 use crate::runtime::station::Station;
-use mlua::{Lua, LuaSerdeExt, Value};
+use mlua::{Lua, LuaSerdeExt, Table, Value};
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
@@ -99,6 +99,37 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
                     Value::Nil,
                     Value::String(lua.create_string(format!("{}: {e}", path.display()))?),
                 )),
+            }
+        })?,
+    )?;
+    let st = station.clone();
+    t.set(
+        "save_csv",
+        lua.create_function(move |lua, (name, rows): (String, Table)| {
+            if !name.ends_with(".csv") {
+                return Err(misuse(lua, format!("data.save_csv(\"{name}\"): the name must end in .csv")));
+            }
+            let ok = !name.starts_with('.') && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'));
+            if !ok {
+                return Err(misuse(lua, format!("data name \"{name}\": use a plain file name (letters, digits, _ - .), no folders")));
+            }
+            let path = st.lock().map_err(poisoned)?.data_dir.join(&name);
+            let tostring: mlua::Function = lua.globals().get("tostring")?;
+            let mut text = String::new();
+            for row in rows.sequence_values::<Table>() {
+                let row = row.map_err(|e| misuse(lua, format!("data.save_csv: every row must be a table ({e})")))?;
+                let mut cells = Vec::new();
+                for v in row.sequence_values::<Value>() {
+                    let s: String = tostring.call(v?)?;
+                    // Quote cells that need it.
+                    cells.push(if s.contains([',', '"', '\n']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s });
+                }
+                text.push_str(&cells.join(","));
+                text.push('\n');
+            }
+            match crate::fsutil::write_atomic(&path, text.as_bytes()) {
+                Ok(()) => Ok((Value::Boolean(true), Value::Nil)),
+                Err(e) => Ok((Value::Nil, Value::String(lua.create_string(format!("cannot write {}: {e}", path.display()))?))),
             }
         })?,
     )?;

@@ -129,6 +129,49 @@ pub(super) fn install(lua: &Lua, model: Arc<RobotModel>) -> mlua::Result<()> {
         })?,
     )?;
 
+    let m = model.clone();
+    t.set(
+        "fk_firmware",
+        lua.create_function(move |lua, (q, list, opts): (Value, Value, Option<Table>)| {
+            let q = numbers(&q, "joint angles", Some(m.joints())).map_err(|e| misuse(lua, e))?;
+            let flat = numbers(&list, "firmware DH list", Some(28)).map_err(|e| misuse(lua, e))?;
+            let chain = m.firmware_chain(&flat).map_err(|e| misuse(lua, e))?;
+            let flange = chain.fk(&q).map_err(|e| misuse(lua, e))?;
+            pose_to(lua, &m.at(flange, end_point(&opts)).pose())
+        })?,
+    )?;
+    let m = model.clone();
+    t.set(
+        "fk_urdf",
+        lua.create_function(move |lua, (q, opts): (Value, Option<Table>)| {
+            let q = numbers(&q, "joint angles", Some(m.joints())).map_err(|e| misuse(lua, e))?;
+            // opts.origins: a chain of its own (arm.calibration()); else the config's.
+            let given = match opts
+                .as_ref()
+                .map(|o| o.get::<Value>("origins"))
+                .transpose()?
+            {
+                Some(Value::Table(rows)) => {
+                    let mut out = Vec::new();
+                    for (i, r) in rows.sequence_values::<Value>().enumerate() {
+                        let r = numbers(&r?, &format!("origins[{}]", i + 1), Some(6))
+                            .map_err(|e| misuse(lua, e))?;
+                        out.push([r[0], r[1], r[2], r[3], r[4], r[5]]);
+                    }
+                    Some(crate::kin::urdf::UrdfChain::new(&out).map_err(|e| misuse(lua, e))?)
+                }
+                _ => None,
+            };
+            let Some(chain) = given.as_ref().or(m.urdf()) else {
+                return Err(misuse(
+                    lua,
+                    format!("{} has no [urdf] origins in its config", m.name()),
+                ));
+            };
+            let flange = chain.fk(&q).map_err(|e| misuse(lua, e))?;
+            pose_to(lua, &m.at(flange, end_point(&opts)).pose())
+        })?,
+    )?;
     t.set(
         "pose_to_matrix",
         lua.create_function(|lua, pose: Value| {

@@ -1,0 +1,61 @@
+//! UFACTORY's own Python SDK drives `armlab fake-lite6` (CI installs `xarm-python-sdk`). The SDK
+//! always uses the controller's fixed ports (502 and 30002/30003), so this needs root; without
+//! Python, the SDK or root it says SKIPPED.
+
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn have_sdk() -> bool {
+    Command::new("python3")
+        .args(["-c", "import xarm.wrapper"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+fn is_root() -> bool {
+    Command::new("id")
+        .arg("-u")
+        .output()
+        .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0")
+}
+
+#[test]
+fn python_sdk_drives_the_fake() {
+    if !have_sdk() || !is_root() {
+        eprintln!(
+            "SKIPPED: needs python3 with xarm-python-sdk, and root for port 502 (CI has both)"
+        );
+        return;
+    }
+    let mut fake = Command::new(env!("CARGO_BIN_EXE_armlab"))
+        .args(["fake-lite6"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until it listens.
+    let t0 = Instant::now();
+    while std::net::TcpStream::connect("127.0.0.1:502").is_err() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(5),
+            "the fake did not start"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/sdk_drive.py");
+    let out = Command::new("timeout")
+        .args(["60", "python3", script])
+        .output()
+        .unwrap();
+    let _ = fake.kill();
+    let _ = fake.wait();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("SDK drive: all ok"), "{stdout}");
+}
