@@ -543,8 +543,8 @@ fn handle(s: &Shared, f: &Frame) -> Option<Frame> {
                 if v.iter().any(|x| *x != 0.0) {
                     // Integrate a short jog as a move toward a point 0.1 s ahead.
                     let mut q = c.joints;
-                    for i in 0..n {
-                        q[i] += v[i] * 0.1;
+                    for (qi, vi) in q.iter_mut().zip(v).take(n) {
+                        *qi += vi * 0.1;
                     }
                     let speed = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
                     c.target = Some((q, speed.max(1e-4)));
@@ -627,8 +627,8 @@ fn motion_loop(s: Arc<Shared>) {
                     c.state = state::READY;
                 } else {
                     let k = speed * dt / far;
-                    for i in 0..n {
-                        c.joints[i] += (target[i] - c.joints[i]) * k;
+                    for (q, t) in c.joints.iter_mut().zip(target).take(n) {
+                        *q += (t - *q) * k;
                     }
                 }
             }

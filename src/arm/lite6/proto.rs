@@ -273,11 +273,8 @@ mod tests {
             for mut r in [FrameReader::requests(), FrameReader::replies()] {
                 for chunk in bytes.chunks(cut) {
                     r.push(chunk);
-                    loop {
-                        match r.next_frame() {
-                            Ok(Some(f)) => { let _ = (f.register(), f.status(), f.reply_data(), f.params()); }
-                            Ok(None) | Err(_) => break,
-                        }
+                    while let Ok(Some(f)) = r.next_frame() {
+                        let _ = (f.register(), f.status(), f.reply_data(), f.params());
                     }
                 }
             }
