@@ -231,8 +231,10 @@ fn killing_the_fake_stops_the_task_within_200_ms_and_reconnect_works() {
         rt.step();
     }
     let took = killed.elapsed();
-    // 200 ms of silence, plus up to one 10 ms tick and the report thread's 20 ms read slice.
-    assert!(took < Duration::from_millis(300), "took {took:?}");
+    eprintln!("task stopped {took:?} after the controller went away");
+    // A closed socket is seen at once; a silent one after 200 ms. Either way within 200 ms of
+    // the stream stopping, plus one 10 ms tick and the report thread's 20 ms read slice.
+    assert!(took < Duration::from_millis(230), "took {took:?}");
     match rt.status() {
         TaskStatus::Stopped(why) => assert!(why.contains("connection to the Lite 6 lost"), "{why}"),
         other => panic!("{other:?}"),
@@ -254,8 +256,12 @@ fn killing_the_fake_stops_the_task_within_200_ms_and_reconnect_works() {
         }
     };
     let t0 = Instant::now();
-    while rt.snapshot().fault.is_some() {
-        assert!(t0.elapsed() < Duration::from_secs(5), "no reconnect");
+    while !rt.snapshot().fault.is_some_and(|f| f.contains("is back")) {
+        assert!(
+            t0.elapsed() < Duration::from_secs(5),
+            "no reconnect: {:?}",
+            rt.snapshot().fault
+        );
         rt.step();
     }
     assert_eq!(back.moves(), 0, "motion did not resume by itself");
@@ -409,4 +415,43 @@ fn vendor_fk_check_script_on_a_calibrated_fake_and_in_sim() {
     rt.start();
     assert_eq!(rt.run_until_done(10.0, |_| {}), TaskStatus::Finished);
     assert!(log_text(&rt).contains("no vendor solver"));
+}
+
+#[test]
+fn a_silent_report_stream_is_a_lost_connection_within_200_ms() {
+    let f = fake(None);
+    let dir = tempfile::tempdir().unwrap();
+    let script = dir.path().join("long.lua");
+    std::fs::write(
+        &script,
+        "arm.move_j({2.0, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.3})\n",
+    )
+    .unwrap();
+    let mut rt = runtime(&script, Box::new(connect(&f)));
+    rt.start();
+    for _ in 0..20 {
+        rt.step();
+    }
+    let t0 = Instant::now();
+    f.inject(Fault::SilenceReports(true));
+    while rt.status().is_running() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(2),
+            "the task did not stop"
+        );
+        rt.step();
+    }
+    let took = t0.elapsed();
+    eprintln!("silent stream: task stopped after {took:?}");
+    // The last report may have been up to 10 ms old when the silence began.
+    assert!(
+        took >= Duration::from_millis(180) && took < Duration::from_millis(260),
+        "took {took:?}"
+    );
+    assert!(
+        matches!(rt.status(), TaskStatus::Stopped(why) if why.contains("no report")),
+        "{:?}",
+        rt.status()
+    );
+    f.inject(Fault::SilenceReports(false));
 }

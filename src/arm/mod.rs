@@ -111,6 +111,9 @@ pub trait Arm: Send {
     fn firmware_dh(&mut self) -> Option<Vec<f64>> {
         None
     }
+    /// A person (re)started a task: clear faults the arm latched and that are over (a
+    /// connection that was lost and is back). Faults still present stay.
+    fn acknowledge(&mut self) {}
     /// Advance to time `now` (s). The simulator integrates motion here; hardware drivers,
     /// whose state arrives from their own threads, do nothing.
     fn tick(&mut self, _now: f64) {}

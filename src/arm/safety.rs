@@ -204,6 +204,10 @@ impl Arm for SafeArm {
         self.inner.calibration()
     }
 
+    fn acknowledge(&mut self) {
+        self.inner.acknowledge();
+    }
+
     fn tick(&mut self, now: f64) {
         self.inner.tick(now);
     }

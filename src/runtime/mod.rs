@@ -260,6 +260,7 @@ impl Runtime {
             let mut s = lock(&self.station);
             s.dash_keys.clear();
             s.dash_values.clear();
+            s.arm.acknowledge();
         }
         let robot = lock(&self.station).model.name().to_string();
         let mut args = self.opts.args.clone();
@@ -403,8 +404,11 @@ impl Runtime {
             let mut s = lock(&self.station);
             s.now = now;
             s.arm.tick(now);
-            let fault = s.arm.state().fault;
-            (self.ready(&mut s), fault)
+            // One reading of the arm for both questions: a driver thread may change it between
+            // two readings (a lost connection also ends the pending move).
+            let state = s.arm.state();
+            let fault = state.fault.clone();
+            (self.ready(&mut s, &state), fault)
         };
         // An arm fault (an error code, a lost connection) ends the task: nothing may go on
         // commanding an arm in that state, and nothing resumes by itself afterwards.
@@ -511,12 +515,11 @@ impl Runtime {
     }
 
     /// Whether the waiting task can go on, and with what result.
-    fn ready(&self, s: &mut Station) -> Option<Result<(), String>> {
+    fn ready(&self, s: &mut Station, state: &crate::arm::ArmState) -> Option<Result<(), String>> {
         self.task.as_ref()?;
         if self.status == TaskStatus::Paused {
             return None;
         }
-        let state = s.arm.state();
         match s.wait {
             None => Some(Ok(())),
             Some(Wait::Until(t)) => (s.now >= t - 1e-12).then_some(Ok(())),

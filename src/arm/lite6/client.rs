@@ -119,6 +119,17 @@ impl Lite6Client {
             .to_string())
     }
 
+    /// The arm's and the control box's serial numbers.
+    pub fn robot_sn(&mut self) -> Result<String, Lite6Error> {
+        let f = self.call(reg::GET_ROBOT_SN, &[])?;
+        let text: String = String::from_utf8_lossy(f.reply_data())
+            .split('\0')
+            .filter(|s| !s.is_empty())
+            .collect::<Vec<_>>()
+            .join(" / ");
+        Ok(text)
+    }
+
     /// Motion on or off for all joints.
     pub fn motion_enable(&mut self, on: bool) -> Result<(), Lite6Error> {
         self.call(reg::MOTION_EN, &[8, u8::from(on)]).map(drop)

@@ -263,7 +263,11 @@ fn report_loop(inner: Arc<Inner>, mut stream: Option<TcpStream>) {
                     let mut l = live(&inner);
                     l.last_report = Instant::now();
                     l.connected = true;
-                    l.lost = None;
+                    // Latched until a person restarts: the runtime must see that the
+                    // connection was lost even if it came back between two of its ticks.
+                    l.lost = Some(
+                        "the connection to the Lite 6 was lost and is back; nothing moved (restart the task)".into(),
+                    );
                     l.pending = false;
                     continue;
                 }
@@ -301,6 +305,7 @@ fn report_loop(inner: Arc<Inner>, mut stream: Option<TcpStream>) {
             if l.connected {
                 l.connected = false;
                 l.pending = false;
+                last_retry = Instant::now();
                 l.lost = Some(format!(
                     "connection to the Lite 6 lost (no report from {} for {} ms); reconnecting",
                     inner.addr.report,
@@ -516,6 +521,13 @@ impl Arm for Lite6Arm {
 
     fn calibration(&mut self) -> Option<Vec<[f64; 6]>> {
         Lite6Arm::calibration(self).ok().map(|c| c.rows().to_vec())
+    }
+
+    fn acknowledge(&mut self) {
+        let mut l = live(&self.inner);
+        if l.connected {
+            l.lost = None;
+        }
     }
 
     fn vendor_fk(&mut self, q: &[f64]) -> Option<Pose> {

@@ -49,6 +49,9 @@ pub enum Fault {
     Error(u8),
     /// Refuse motion commands (reply "not ready") while true.
     RefuseMotion(bool),
+    /// Stop sending reports while true, keeping the connections open (a hung controller or a
+    /// cable pulled without a reset: no FIN ever arrives).
+    SilenceReports(bool),
 }
 
 /// What the fake controller holds.
@@ -73,6 +76,8 @@ struct Shared {
     stop: AtomicBool,
     /// Bumped to make every connection close.
     epoch: AtomicU64,
+    /// Reports are not sent while set.
+    silent: AtomicBool,
     model: Arc<RobotModel>,
     chain: UrdfChain,
 }
@@ -128,6 +133,7 @@ impl FakeLite6 {
             }),
             stop: AtomicBool::new(false),
             epoch: AtomicU64::new(0),
+            silent: AtomicBool::new(false),
             model: opts.model.clone(),
             chain,
         });
@@ -238,6 +244,7 @@ impl FakeLite6 {
                 c.target = None;
             }
             Fault::RefuseMotion(on) => lock(&self.shared).refuse_motion = on,
+            Fault::SilenceReports(on) => self.shared.silent.store(on, Ordering::SeqCst),
         }
     }
 
@@ -322,7 +329,7 @@ fn serve_reports(mut stream: TcpStream, s: &Shared, epoch: u64, len: usize, peri
             };
             report::build(&r, len, &extras)
         };
-        if stream.write_all(&bytes).is_err() {
+        if !s.silent.load(Ordering::SeqCst) && stream.write_all(&bytes).is_err() {
             return;
         }
         next += period;
