@@ -21,11 +21,14 @@
 //! ```
 
 pub mod arm;
+pub mod camera;
 pub mod cli;
 pub mod config;
 pub mod fsutil;
 pub mod kin;
 pub mod runtime;
 pub mod script;
+pub mod sim;
 pub mod stats;
 pub mod tui;
+pub mod vision;

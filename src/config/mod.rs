@@ -1,6 +1,7 @@
 //! Configuration files: where they live, how they are parsed, and errors that say what to fix.
 
 pub mod arm;
+pub mod workcell;
 
 use std::path::{Path, PathBuf};
 

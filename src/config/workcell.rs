@@ -1,0 +1,217 @@
+//! `config/workcell.toml`: the board, its tags and the camera, validated.
+
+use super::{ConfigError, read_toml};
+use crate::camera::model::{CameraPose, Intrinsics};
+use nalgebra::Vector3;
+use serde::Deserialize;
+use std::path::Path;
+
+/// The file's schema.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    board: BoardTable,
+    tags: TagsTable,
+    camera: CameraTable,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BoardTable {
+    x: [f64; 2],
+    y: [f64; 2],
+    grid: f64,
+    line_width: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TagsTable {
+    family: String,
+    size: f64,
+    positions: Vec<[f64; 3]>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CameraTable {
+    width: u32,
+    height: u32,
+    fx: f64,
+    fy: f64,
+    cx: f64,
+    cy: f64,
+    depth_scale: f64,
+    position: [f64; 3],
+    look_at: [f64; 3],
+}
+
+/// The board (mm).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Board {
+    /// x extent (mm).
+    pub x: [f64; 2],
+    /// y extent (mm).
+    pub y: [f64; 2],
+    /// Grid pitch (mm).
+    pub grid: f64,
+    /// Grid line width (mm).
+    pub line_width: f64,
+}
+
+/// One tag on the board.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TagPlacement {
+    /// Tag id in its family.
+    pub id: u32,
+    /// Centre (mm, on the board, z = 0).
+    pub centre: [f64; 2],
+}
+
+impl TagPlacement {
+    /// The four detected-square corners in world coordinates (mm), in the order the detector
+    /// reports them (verified by rendering and detecting): bottom-left, bottom-right,
+    /// top-right, top-left of the tag's own image, whose "up" is world +y.
+    pub fn corners(&self, size: f64) -> [Vector3<f64>; 4] {
+        let h = size / 2.0;
+        let [x, y] = self.centre;
+        [
+            Vector3::new(x - h, y - h, 0.0),
+            Vector3::new(x + h, y - h, 0.0),
+            Vector3::new(x + h, y + h, 0.0),
+            Vector3::new(x - h, y + h, 0.0),
+        ]
+    }
+}
+
+/// The workcell.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Workcell {
+    /// The board.
+    pub board: Board,
+    /// Tag family name.
+    pub tag_family: String,
+    /// Detected-square side (mm).
+    pub tag_size: f64,
+    /// Tags.
+    pub tags: Vec<TagPlacement>,
+    /// Camera intrinsics.
+    pub intrinsics: Intrinsics,
+    /// mm per depth count.
+    pub depth_scale: f64,
+    /// The camera's true pose.
+    pub camera: CameraPose,
+}
+
+/// Loads `config/workcell.toml` (or a path).
+pub fn load_workcell(name_or_path: &str) -> Result<Workcell, ConfigError> {
+    let file = if name_or_path.ends_with(".toml") || name_or_path.contains('/') {
+        std::path::PathBuf::from(name_or_path)
+    } else {
+        super::config_dir().join(format!("{name_or_path}.toml"))
+    };
+    load_workcell_file(&file)
+}
+
+/// Loads and validates a workcell file.
+pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
+    let raw: File = read_toml(file)?;
+    let err = |key: &str, message: String| ConfigError::Invalid {
+        file: file.to_path_buf(),
+        key: key.into(),
+        message,
+    };
+    for (key, r) in [("board.x", raw.board.x), ("board.y", raw.board.y)] {
+        if r[0].partial_cmp(&r[1]) != Some(std::cmp::Ordering::Less) {
+            return Err(err(
+                key,
+                format!("{r:?}: write [min, max] with min < max (mm)"),
+            ));
+        }
+    }
+    if !(raw.board.grid > 0.0
+        && raw.board.line_width > 0.0
+        && raw.board.line_width < raw.board.grid)
+    {
+        return Err(err(
+            "board.grid",
+            format!(
+                "grid {} and line width {} must be positive, the line thinner than the grid",
+                raw.board.grid, raw.board.line_width
+            ),
+        ));
+    }
+    if raw.tags.family != "tagStandard41h12" {
+        return Err(err(
+            "tags.family",
+            format!(
+                "\"{}\": the simulator renders tagStandard41h12 (the lab's family)",
+                raw.tags.family
+            ),
+        ));
+    }
+    if !(raw.tags.size.is_finite() && raw.tags.size > 0.0) {
+        return Err(err(
+            "tags.size",
+            format!("{} must be positive (mm)", raw.tags.size),
+        ));
+    }
+    let mut tags = Vec::new();
+    for (i, p) in raw.tags.positions.iter().enumerate() {
+        if p[0] < 0.0 || p[0].fract() != 0.0 || p[0] > 2114.0 {
+            return Err(err(
+                &format!("tags.positions[{i}]"),
+                format!("id {} must be a tag id (0–2114)", p[0]),
+            ));
+        }
+        if tags.iter().any(|t: &TagPlacement| t.id == p[0] as u32) {
+            return Err(err(
+                &format!("tags.positions[{i}]"),
+                format!("id {} appears twice", p[0]),
+            ));
+        }
+        tags.push(TagPlacement {
+            id: p[0] as u32,
+            centre: [p[1], p[2]],
+        });
+    }
+    let c = &raw.camera;
+    if c.width == 0
+        || c.height == 0
+        || !(c.fx.is_finite() && c.fy.is_finite() && c.fx > 0.0 && c.fy > 0.0)
+    {
+        return Err(err(
+            "camera",
+            "width, height, fx and fy must be positive".into(),
+        ));
+    }
+    if !(c.depth_scale.is_finite() && c.depth_scale > 0.0) {
+        return Err(err(
+            "camera.depth_scale",
+            format!("{} must be positive (mm per count)", c.depth_scale),
+        ));
+    }
+    let camera = CameraPose::look_at(Vector3::from(c.position), Vector3::from(c.look_at))
+        .map_err(|e| err("camera.look_at", e))?;
+    Ok(Workcell {
+        board: Board {
+            x: raw.board.x,
+            y: raw.board.y,
+            grid: raw.board.grid,
+            line_width: raw.board.line_width,
+        },
+        tag_family: raw.tags.family,
+        tag_size: raw.tags.size,
+        tags,
+        intrinsics: Intrinsics {
+            width: c.width,
+            height: c.height,
+            fx: c.fx,
+            fy: c.fy,
+            cx: c.cx,
+            cy: c.cy,
+        },
+        depth_scale: c.depth_scale,
+        camera,
+    })
+}

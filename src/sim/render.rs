@@ -1,0 +1,249 @@
+//! The renderer: what a RealSense at the workcell's camera pose sees, as RGB and aligned depth.
+//!
+//! Each pixel casts a ray through the pinhole (OpenCV convention: pixel centres at integers)
+//! and meets the blocks (boxes with a yaw) or the board plane z = 0, which carries the grid lines
+//! and the tags. RGB is supersampled (n × n rays a pixel) so that edges, and so tag corners, are
+//! where geometry puts them to a fraction of a pixel; depth is the camera z (mm) of the pixel
+//! centre's ray, in z16 counts of the depth scale.
+
+use super::tags::{TagPattern, tag_standard_41h12};
+use crate::camera::model::{CameraPose, Intrinsics};
+use crate::config::workcell::{Board, TagPlacement, Workcell};
+use nalgebra::Vector3;
+
+/// A block in the scene.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BlockBody {
+    /// RGB colour of its faces.
+    pub colour: [u8; 3],
+    /// Side (mm).
+    pub size: f64,
+    /// Centre of the bottom face (mm).
+    pub base: [f64; 3],
+    /// Rotation about z (rad).
+    pub yaw: f64,
+}
+
+/// What is in front of the camera.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    board: Board,
+    tag_size: f64,
+    tags: Vec<(TagPlacement, TagPattern)>,
+    /// Blocks on the board.
+    pub blocks: Vec<BlockBody>,
+}
+
+/// One rendered frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Image {
+    /// Width (px).
+    pub width: usize,
+    /// Height (px).
+    pub height: usize,
+    /// RGB, row-major, 3 bytes a pixel.
+    pub rgb: Vec<u8>,
+    /// Depth in counts of `depth_scale` mm (0: no depth).
+    pub depth: Vec<u16>,
+    /// mm per depth count.
+    pub depth_scale: f64,
+}
+
+impl Image {
+    /// Grey levels (ITU-R 601 luma), row-major.
+    pub fn grey(&self) -> Vec<u8> {
+        self.rgb
+            .chunks_exact(3)
+            .map(|p| {
+                ((299 * p[0] as u32 + 587 * p[1] as u32 + 114 * p[2] as u32 + 500) / 1000) as u8
+            })
+            .collect()
+    }
+
+    /// Depth at (u, v) in mm (0 where there is none).
+    pub fn depth_mm(&self, u: usize, v: usize) -> f64 {
+        self.depth[v * self.width + u] as f64 * self.depth_scale
+    }
+}
+
+const BOARD: [f64; 3] = [214.0, 200.0, 172.0];
+const LINE: [f64; 3] = [70.0, 70.0, 70.0];
+const TABLE: [f64; 3] = [96.0, 92.0, 88.0];
+const TAG_BLACK: f64 = 18.0;
+const TAG_WHITE: f64 = 238.0;
+
+impl Scene {
+    /// The board and tags of a workcell, no blocks.
+    pub fn from_workcell(w: &Workcell) -> Result<Scene, String> {
+        let mut tags = Vec::new();
+        for t in &w.tags {
+            tags.push((*t, tag_standard_41h12(t.id)?));
+        }
+        Ok(Scene {
+            board: w.board.clone(),
+            tag_size: w.tag_size,
+            tags,
+            blocks: Vec::new(),
+        })
+    }
+
+    /// Colour of the board plane at (x, y) (mm).
+    fn board_colour(&self, x: f64, y: f64) -> [f64; 3] {
+        for (t, p) in &self.tags {
+            let cell = self.tag_size / p.border as f64;
+            let half = cell * p.size as f64 / 2.0;
+            let (dx, dy) = (x - t.centre[0], y - t.centre[1]);
+            if dx.abs() < half && dy.abs() < half {
+                let col = ((dx + half) / cell).floor() as i64;
+                let row = ((half - dy) / cell).floor() as i64;
+                let v = if p.cell(col, row).unwrap_or(255) > 127 {
+                    TAG_WHITE
+                } else {
+                    TAG_BLACK
+                };
+                return [v, v, v];
+            }
+        }
+        let b = &self.board;
+        if x < b.x[0] || x > b.x[1] || y < b.y[0] || y > b.y[1] {
+            return TABLE;
+        }
+        let near = |v: f64| {
+            let r = v.rem_euclid(b.grid);
+            r.min(b.grid - r) < b.line_width / 2.0
+        };
+        if near(x) || near(y) { LINE } else { BOARD }
+    }
+
+    /// The nearest block hit by the ray (origin, direction): distance and face normal (world).
+    fn hit_block(
+        &self,
+        o: &Vector3<f64>,
+        d: &Vector3<f64>,
+    ) -> Option<(f64, Vector3<f64>, [u8; 3])> {
+        let mut best: Option<(f64, Vector3<f64>, [u8; 3])> = None;
+        for b in &self.blocks {
+            let (s, c) = b.yaw.sin_cos();
+            // Into the block's frame: centre at the origin, axes along its faces.
+            let centre = Vector3::new(b.base[0], b.base[1], b.base[2] + b.size / 2.0);
+            let rel = o - centre;
+            let lo = Vector3::new(c * rel.x + s * rel.y, -s * rel.x + c * rel.y, rel.z);
+            let ld = Vector3::new(c * d.x + s * d.y, -s * d.x + c * d.y, d.z);
+            let h = b.size / 2.0;
+            let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
+            let mut axis = 0;
+            for k in 0..3 {
+                if ld[k].abs() < 1e-12 {
+                    if lo[k].abs() > h {
+                        t0 = f64::INFINITY;
+                    }
+                    continue;
+                }
+                let (a, bb) = ((-h - lo[k]) / ld[k], (h - lo[k]) / ld[k]);
+                let (near, far) = if a < bb { (a, bb) } else { (bb, a) };
+                if near > t0 {
+                    t0 = near;
+                    axis = k;
+                }
+                t1 = t1.min(far);
+            }
+            if t0 <= t1 && t0 > 0.0 && best.is_none_or(|(bt, _, _)| t0 < bt) {
+                let mut n_local = Vector3::zeros();
+                n_local[axis] = -ld[axis].signum();
+                let n = Vector3::new(
+                    c * n_local.x - s * n_local.y,
+                    s * n_local.x + c * n_local.y,
+                    n_local.z,
+                );
+                best = Some((t0, n, b.colour));
+            }
+        }
+        best
+    }
+
+    /// Colour and camera-ray distance of one ray.
+    fn shade(&self, o: &Vector3<f64>, d: &Vector3<f64>) -> ([f64; 3], f64) {
+        let board_t = if d.z < 0.0 { -o.z / d.z } else { f64::INFINITY };
+        if let Some((t, n, col)) = self.hit_block(o, d)
+            && t < board_t
+        {
+            // Light from above and a little from the front; faces shaded by it.
+            let light = Vector3::new(0.3, 0.2, 1.0).normalize();
+            let k = 0.45 + 0.55 * n.dot(&light).max(0.0);
+            return ([col[0] as f64 * k, col[1] as f64 * k, col[2] as f64 * k], t);
+        }
+        if board_t.is_finite() {
+            let p = o + d * board_t;
+            return (self.board_colour(p.x, p.y), board_t);
+        }
+        (TABLE, 0.0)
+    }
+}
+
+/// Renders the scene through the camera; `samples` rays a side per pixel for RGB (1–8).
+pub fn render(
+    scene: &Scene,
+    k: &Intrinsics,
+    pose: &CameraPose,
+    depth_scale: f64,
+    samples: usize,
+) -> Image {
+    let (w, h) = (k.width as usize, k.height as usize);
+    let n = samples.clamp(1, 8);
+    let mut rgb = vec![0u8; w * h * 3];
+    let mut depth = vec![0u16; w * h];
+    let c2w = *pose.camera_to_world();
+    let o = c2w.p;
+    let workers = std::thread::available_parallelism()
+        .map(|p| p.get())
+        .unwrap_or(1)
+        .clamp(1, 8);
+    let rows_per = h.div_ceil(workers);
+    std::thread::scope(|sc| {
+        for (chunk, (rgb_rows, depth_rows)) in rgb
+            .chunks_mut(rows_per * w * 3)
+            .zip(depth.chunks_mut(rows_per * w))
+            .enumerate()
+        {
+            sc.spawn(move || {
+                let v0 = chunk * rows_per;
+                for (dv, (rrow, drow)) in rgb_rows
+                    .chunks_mut(w * 3)
+                    .zip(depth_rows.chunks_mut(w))
+                    .enumerate()
+                {
+                    let v = (v0 + dv) as f64;
+                    for u in 0..w {
+                        let mut acc = [0.0; 3];
+                        for sy in 0..n {
+                            for sx in 0..n {
+                                let du = (sx as f64 + 0.5) / n as f64 - 0.5;
+                                let dvv = (sy as f64 + 0.5) / n as f64 - 0.5;
+                                let d = c2w.r * k.ray(u as f64 + du, v + dvv);
+                                let (c, _) = scene.shade(&o, &d);
+                                for i in 0..3 {
+                                    acc[i] += c[i];
+                                }
+                            }
+                        }
+                        let m = (n * n) as f64;
+                        for i in 0..3 {
+                            rrow[3 * u + i] = (acc[i] / m).round().clamp(0.0, 255.0) as u8;
+                        }
+                        // Depth along the optical axis: the ray has camera z = 1, so z = t.
+                        let d = c2w.r * k.ray(u as f64, v);
+                        let (_, t) = scene.shade(&o, &d);
+                        drow[u] = (t / depth_scale).round().clamp(0.0, 65535.0) as u16;
+                    }
+                }
+            });
+        }
+    });
+    Image {
+        width: w,
+        height: h,
+        rgb,
+        depth,
+        depth_scale,
+    }
+}

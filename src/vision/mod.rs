@@ -1,0 +1,4 @@
+//! Vision: tag detection, extrinsics from tags, pixel ↔ world.
+
+pub mod extrinsics;
+pub mod tags;

@@ -1,0 +1,116 @@
+//! The simulated camera: a clean render of the workcell, tags found where geometry puts them,
+//! and pixel ↔ world on the board's grid.
+
+use armlab::camera::model::{deproject, project};
+use armlab::config::workcell::load_workcell;
+use armlab::sim::render::{Scene, render};
+use armlab::vision::tags::TagDetector;
+
+#[test]
+fn clean_render_shows_all_four_tags_within_half_a_pixel() {
+    let w = load_workcell("workcell").unwrap();
+    let scene = Scene::from_workcell(&w).unwrap();
+    let img = render(&scene, &w.intrinsics, &w.camera, w.depth_scale, 4);
+    let mut det = TagDetector::new(2, 1.0).unwrap();
+    let found = det.detect(&img.grey(), img.width, img.height).unwrap();
+    let ids: Vec<u32> = found.iter().map(|d| d.id).collect();
+    assert_eq!(ids, vec![1, 2, 3, 4], "{found:?}");
+    let mut worst = 0.0f64;
+    for d in &found {
+        let t = w.tags.iter().find(|t| t.id == d.id).unwrap();
+        for (c, world) in d.corners.iter().zip(t.corners(w.tag_size)) {
+            let (u, v, _) = project(&w.intrinsics, &w.camera, &world).unwrap();
+            worst = worst.max((c[0] - u).hypot(c[1] - v));
+        }
+    }
+    eprintln!("worst corner error {worst:.3} px");
+    assert!(worst < 0.5, "worst corner error {worst} px");
+}
+
+#[test]
+fn pixel_to_world_at_grid_intersections_on_a_clean_render() {
+    let w = load_workcell("workcell").unwrap();
+    let scene = Scene::from_workcell(&w).unwrap();
+    let img = render(&scene, &w.intrinsics, &w.camera, w.depth_scale, 1);
+    let mut worst = 0.0f64;
+    let mut count = 0;
+    let b = &w.board;
+    let mut x = (b.x[0] / b.grid).ceil() * b.grid;
+    while x <= b.x[1] {
+        let mut y = (b.y[0] / b.grid).ceil() * b.grid;
+        while y <= b.y[1] {
+            let p = nalgebra::Vector3::new(x, y, 0.0);
+            if let Some((u, v, _)) = project(&w.intrinsics, &w.camera, &p) {
+                let (ui, vi) = (u.round(), v.round());
+                if ui >= 0.0 && vi >= 0.0 && (ui as usize) < img.width && (vi as usize) < img.height
+                {
+                    let z = img.depth_mm(ui as usize, vi as usize);
+                    // The depth is the pixel centre's; deproject at the exact intersection's
+                    // pixel with it, as a user clicking on the intersection would.
+                    let back = deproject(&w.intrinsics, &w.camera, ui, vi, z);
+                    let on_board = deproject(
+                        &w.intrinsics,
+                        &w.camera,
+                        u,
+                        v,
+                        project(&w.intrinsics, &w.camera, &p).unwrap().2,
+                    );
+                    assert!((on_board - p).norm() < 1e-9);
+                    // Rounding to the pixel moves the point by up to half a pixel (~0.6 mm).
+                    worst = worst.max((back.z - p.z).abs());
+                    count += 1;
+                }
+            }
+            y += b.grid;
+        }
+        x += b.grid;
+    }
+    eprintln!("{count} grid intersections, worst z error {worst:.3} mm");
+    assert!(count > 100);
+    assert!(worst <= 1.0, "worst {worst} mm");
+}
+
+#[test]
+fn calibration_from_a_clean_render_recovers_the_camera() {
+    let w = load_workcell("workcell").unwrap();
+    let scene = Scene::from_workcell(&w).unwrap();
+    let img = render(&scene, &w.intrinsics, &w.camera, w.depth_scale, 4);
+    let mut det = TagDetector::new(2, 1.0).unwrap();
+    let found = det.detect(&img.grey(), img.width, img.height).unwrap();
+    let cal = armlab::vision::extrinsics::from_tags(&w, &w.intrinsics, &found).unwrap();
+    let dp = (cal.pose.position() - w.camera.position()).norm();
+    let dr = armlab::kin::pose::rotation_angle_between(
+        &cal.pose.world_to_camera().r,
+        &w.camera.world_to_camera().r,
+    )
+    .to_degrees();
+    eprintln!(
+        "camera position error {dp:.3} mm, orientation {dr:.4}°, rms {:.3} px",
+        cal.rms_px
+    );
+    assert!(dp < 1.0 && dr < 0.05, "{dp} mm {dr}°");
+    assert_eq!(cal.tags, vec![1, 2, 3, 4]);
+    // The direction of the matrix: world → camera takes the true camera position to the
+    // camera's origin and a board point in front of it (positive z); the inverse would not.
+    let origin = cal.pose.world_to_camera().apply(&w.camera.position());
+    assert!(origin.norm() < 1.0, "{origin}");
+    let centre = cal
+        .pose
+        .world_to_camera()
+        .apply(&nalgebra::Vector3::new(200.0, 0.0, 0.0));
+    assert!(centre.z > 800.0, "{centre}");
+    let swapped = cal.pose.camera_to_world().apply(&w.camera.position());
+    assert!(swapped.norm() > 100.0, "a swapped matrix is caught");
+    // Too few tags: a message a person understands, not a crash.
+    let err = armlab::vision::extrinsics::from_tags(&w, &w.intrinsics, &found[..2]).unwrap_err();
+    assert!(err.contains("at least 3"), "{err}");
+    // A tag moved on the board (its detection no longer matches its configured place) is
+    // rejected as an outlier.
+    let mut moved = found.clone();
+    for c in moved[0].corners.iter_mut() {
+        c[0] += 25.0;
+    }
+    let cal = armlab::vision::extrinsics::from_tags(&w, &w.intrinsics, &moved).unwrap();
+    assert_eq!(cal.tags.len(), 3);
+    assert_eq!(cal.rejected.len(), 1);
+}
