@@ -114,3 +114,105 @@ fn calibration_from_a_clean_render_recovers_the_camera() {
     assert_eq!(cal.tags.len(), 3);
     assert_eq!(cal.rejected.len(), 1);
 }
+
+use armlab::camera::Camera;
+use armlab::camera::sim::SimCamera;
+use armlab::sim::noise::NoiseModel;
+use armlab::vision::geometry::{DepthCorrection, DepthFill, pixel_to_world};
+
+fn noisy_camera(seed: u64) -> (armlab::config::workcell::Workcell, SimCamera) {
+    let w = load_workcell("workcell").unwrap();
+    let scene = Scene::from_workcell(&w).unwrap();
+    let cam = SimCamera::new(
+        scene,
+        w.intrinsics,
+        w.camera,
+        w.depth_scale,
+        NoiseModel::default_with_seed(seed),
+        2,
+    );
+    (w, cam)
+}
+
+#[test]
+fn calibration_with_the_default_noise_model() {
+    let (w, mut cam) = noisy_camera(1);
+    let frame = cam.frame(0.0).unwrap();
+    let mut det = TagDetector::new(2, 1.0).unwrap();
+    let found = det
+        .detect(&frame.grey(), frame.width, frame.height)
+        .unwrap();
+    assert_eq!(found.len(), 4, "{found:?}");
+    let cal = armlab::vision::extrinsics::from_tags(&w, &w.intrinsics, &found).unwrap();
+    let dp = (cal.pose.position() - w.camera.position()).norm();
+    let dr = armlab::kin::pose::rotation_angle_between(
+        &cal.pose.world_to_camera().r,
+        &w.camera.world_to_camera().r,
+    )
+    .to_degrees();
+    eprintln!(
+        "noisy: camera position error {dp:.3} mm, orientation {dr:.4}°, rms {:.3} px",
+        cal.rms_px
+    );
+    assert!(dp < 5.0 && dr < 0.3, "{dp} mm {dr}°");
+}
+
+#[test]
+fn depth_bias_correction_brings_the_board_to_z_zero() {
+    let (w, mut cam) = noisy_camera(2);
+    let frame = cam.frame(0.0).unwrap();
+    let mut det = TagDetector::new(2, 1.0).unwrap();
+    let found = det
+        .detect(&frame.grey(), frame.width, frame.height)
+        .unwrap();
+    let cal = armlab::vision::extrinsics::from_tags(&w, &w.intrinsics, &found).unwrap();
+    let (corr, report) = DepthCorrection::fit(&frame, &cal.pose, &w.board).unwrap();
+    let (mut before, mut after, mut n) = (0.0f64, 0.0f64, 0);
+    let b = &w.board;
+    let mut x = (b.x[0] / b.grid).ceil() * b.grid;
+    while x <= b.x[1] {
+        let mut y = (b.y[0] / b.grid).ceil() * b.grid;
+        while y <= b.y[1] {
+            let p = nalgebra::Vector3::new(x, y, 0.0);
+            if let Some((u, v, _)) = project(&w.intrinsics, &w.camera, &p) {
+                let (u, v) = (u.round(), v.round());
+                if u >= 2.0
+                    && v >= 2.0
+                    && u < (frame.width - 2) as f64
+                    && v < (frame.height - 2) as f64
+                {
+                    let (u, v) = (u as usize, v as usize);
+                    let raw =
+                        pixel_to_world(&frame, &cal.pose, u, v, DepthFill::Median, None).unwrap();
+                    let fixed =
+                        pixel_to_world(&frame, &cal.pose, u, v, DepthFill::Median, Some(&corr))
+                            .unwrap();
+                    before = before.max(raw.z.abs());
+                    after = after.max(fixed.z.abs());
+                    n += 1;
+                }
+            }
+            y += b.grid;
+        }
+        x += b.grid;
+    }
+    eprintln!(
+        "{n} grid points: worst |z| {before:.2} mm before, {after:.2} mm after the correction (plane rms {:.2} → {:.2} mm over {} pixels)",
+        report.before_rms_mm, report.after_rms_mm, report.samples
+    );
+    assert!(n > 100);
+    assert!(before > 5.0, "the bias is there to correct: {before}");
+    assert!(after <= 2.0, "after correction: {after} mm");
+}
+
+#[test]
+fn a_hole_in_depth_is_an_error_unless_filled() {
+    let (_, mut cam) = noisy_camera(3);
+    let mut frame = cam.frame(0.0).unwrap();
+    let (u, v) = (640, 360);
+    frame.depth[v * frame.width + u] = 0;
+    let pose = *cam.true_pose();
+    let e = pixel_to_world(&frame, &pose, u, v, DepthFill::Exact, None).unwrap_err();
+    assert!(e.contains("no depth"), "{e}");
+    assert!(pixel_to_world(&frame, &pose, u, v, DepthFill::Median, None).is_ok());
+}

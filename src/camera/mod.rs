@@ -1,3 +1,66 @@
-//! Cameras: the pinhole model, frames, and (later) the backends behind one trait.
+//! Cameras: the pinhole model, frames, and the backends behind one trait (the simulator now;
+//! replay and the RealSense next).
 
 pub mod model;
+pub mod sim;
+
+use model::Intrinsics;
+
+/// One frame: RGB and depth aligned to it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Frame {
+    /// Width (px).
+    pub width: usize,
+    /// Height (px).
+    pub height: usize,
+    /// RGB, row-major, 3 bytes a pixel.
+    pub rgb: Vec<u8>,
+    /// Depth in counts of `depth_scale` (0: no depth at that pixel).
+    pub depth: Vec<u16>,
+    /// mm per depth count.
+    pub depth_scale: f64,
+    /// The colour camera's intrinsics (depth is aligned to it).
+    pub intrinsics: Intrinsics,
+    /// When it was taken (station time, s).
+    pub timestamp: f64,
+    /// Frame number.
+    pub seq: u64,
+}
+
+impl Frame {
+    /// Grey levels (ITU-R 601 luma), row-major.
+    pub fn grey(&self) -> Vec<u8> {
+        self.rgb
+            .chunks_exact(3)
+            .map(|p| {
+                ((299 * p[0] as u32 + 587 * p[1] as u32 + 114 * p[2] as u32 + 500) / 1000) as u8
+            })
+            .collect()
+    }
+
+    /// Depth at (u, v) in mm; 0 where the camera has none.
+    pub fn depth_mm(&self, u: usize, v: usize) -> f64 {
+        self.depth[v * self.width + u] as f64 * self.depth_scale
+    }
+}
+
+/// Why a camera gave no frame.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum CameraError {
+    /// No device (RealSense unplugged, replay folder empty).
+    #[error("no camera: {0}")]
+    NoDevice(String),
+    /// The device or file failed.
+    #[error("camera failure: {0}")]
+    Failed(String),
+}
+
+/// A camera: the simulator's renderer, a replayed recording, or a RealSense.
+pub trait Camera: Send {
+    /// For people: "sim", "realsense 1234", "replay DIR".
+    fn describe(&self) -> String;
+    /// The colour intrinsics.
+    fn intrinsics(&self) -> Intrinsics;
+    /// The next frame at station time `now` (s).
+    fn frame(&mut self, now: f64) -> Result<Frame, CameraError>;
+}

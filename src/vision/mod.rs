@@ -1,4 +1,5 @@
 //! Vision: tag detection, extrinsics from tags, pixel ↔ world.
 
 pub mod extrinsics;
+pub mod geometry;
 pub mod tags;

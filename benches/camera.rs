@@ -1,0 +1,79 @@
+//! The simulated camera and the vision on it: rendering a 1280×720 RGB + depth frame, tag
+//! detection, deprojection of a 100-point grid, and the calibration solve.
+
+use armlab::camera::Camera;
+use armlab::camera::sim::SimCamera;
+use armlab::config::workcell::load_workcell;
+use armlab::sim::noise::NoiseModel;
+use armlab::sim::render::Scene;
+use armlab::vision::geometry::{DepthFill, pixel_to_world};
+use armlab::vision::tags::TagDetector;
+use criterion::{Criterion, criterion_group, criterion_main};
+use std::hint::black_box;
+use std::time::Duration;
+
+fn benches(c: &mut Criterion) {
+    let w = load_workcell("workcell").expect("workcell");
+    let scene = Scene::from_workcell(&w).expect("scene");
+    let mut cam = SimCamera::new(
+        scene,
+        w.intrinsics,
+        w.camera,
+        w.depth_scale,
+        NoiseModel::default_with_seed(1),
+        2,
+    );
+    let frame = cam.frame(0.0).expect("frame");
+    let grey = frame.grey();
+    let mut det = TagDetector::new(2, 1.0).expect("detector");
+    let tags = det
+        .detect(&grey, frame.width, frame.height)
+        .expect("detect");
+    assert_eq!(tags.len(), 4);
+    let cal = armlab::vision::extrinsics::from_tags(&w, &w.intrinsics, &tags).expect("calibration");
+    let grid: Vec<(usize, usize)> = (0..10)
+        .flat_map(|i| (0..10).map(move |j| (100 + 100 * i, 80 + 55 * j)))
+        .collect();
+
+    let mut g = c.benchmark_group("camera");
+    g.sample_size(10);
+    g.bench_function("render_1280x720_rgb_depth_noise", |b| {
+        b.iter(|| black_box(cam.frame(0.0).expect("frame")))
+    });
+    g.bench_function("tag_detection_1280x720", |b| {
+        b.iter(|| {
+            black_box(
+                det.detect(&grey, frame.width, frame.height)
+                    .expect("detect"),
+            )
+        })
+    });
+    g.bench_function("tags_plus_100_point_deprojection", |b| {
+        b.iter(|| {
+            let t = det
+                .detect(&frame.grey(), frame.width, frame.height)
+                .expect("detect");
+            let pts: Vec<_> = grid
+                .iter()
+                .map(|&(u, v)| pixel_to_world(&frame, &cal.pose, u, v, DepthFill::Median, None))
+                .collect();
+            black_box((t, pts))
+        })
+    });
+    g.bench_function("calibration_solve", |b| {
+        b.iter(|| {
+            black_box(
+                armlab::vision::extrinsics::from_tags(&w, &w.intrinsics, &tags)
+                    .expect("calibration"),
+            )
+        })
+    });
+    g.finish();
+}
+
+criterion_group! {
+    name = camera;
+    config = Criterion::default().warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(3));
+    targets = benches
+}
+criterion_main!(camera);

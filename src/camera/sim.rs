@@ -1,0 +1,90 @@
+//! The simulator's camera: renders the workcell through the configured intrinsics and pose,
+//! then applies the noise model.
+
+use super::model::{CameraPose, Intrinsics};
+use super::{Camera, CameraError, Frame};
+use crate::sim::noise::NoiseModel;
+use crate::sim::render::{Scene, render};
+
+/// The simulated RealSense.
+pub struct SimCamera {
+    scene: Scene,
+    intrinsics: Intrinsics,
+    pose: CameraPose,
+    depth_scale: f64,
+    noise: NoiseModel,
+    samples: usize,
+    seq: u64,
+}
+
+impl SimCamera {
+    /// A camera looking at `scene`; `samples` RGB rays a side per pixel (2 is plenty with noise).
+    pub fn new(
+        scene: Scene,
+        intrinsics: Intrinsics,
+        pose: CameraPose,
+        depth_scale: f64,
+        noise: NoiseModel,
+        samples: usize,
+    ) -> SimCamera {
+        SimCamera {
+            scene,
+            intrinsics,
+            pose,
+            depth_scale,
+            noise,
+            samples,
+            seq: 0,
+        }
+    }
+
+    /// The scene, to move blocks.
+    pub fn scene_mut(&mut self) -> &mut Scene {
+        &mut self.scene
+    }
+
+    /// The true pose (for scoring a calibration).
+    pub fn true_pose(&self) -> &CameraPose {
+        &self.pose
+    }
+}
+
+impl Camera for SimCamera {
+    fn describe(&self) -> String {
+        "sim".into()
+    }
+
+    fn intrinsics(&self) -> Intrinsics {
+        self.intrinsics
+    }
+
+    fn frame(&mut self, now: f64) -> Result<Frame, CameraError> {
+        let img = render(
+            &self.scene,
+            &self.intrinsics,
+            &self.pose,
+            self.depth_scale,
+            self.samples,
+        );
+        let (mut rgb, mut depth) = (img.rgb, img.depth);
+        self.noise.apply(
+            &mut rgb,
+            &mut depth,
+            img.width,
+            img.height,
+            self.depth_scale,
+            self.seq,
+        );
+        self.seq += 1;
+        Ok(Frame {
+            width: img.width,
+            height: img.height,
+            rgb,
+            depth,
+            depth_scale: self.depth_scale,
+            intrinsics: self.intrinsics,
+            timestamp: now,
+            seq: self.seq,
+        })
+    }
+}
