@@ -48,11 +48,30 @@ fn benches(c: &mut Criterion) {
             )
         })
     });
-    g.bench_function("tags_plus_100_point_deprojection", |b| {
+    g.bench_function("full_frame_tags_plus_100_point_deprojection", |b| {
         b.iter(|| {
             let t = det
                 .detect(&frame.grey(), frame.width, frame.height)
                 .expect("detect");
+            let pts: Vec<_> = grid
+                .iter()
+                .map(|&(u, v)| pixel_to_world(&frame, &cal.pose, u, v, DepthFill::Median, None))
+                .collect();
+            black_box((t, pts))
+        })
+    });
+    // What runs on every frame: tags tracked near where they were, plus the deprojection.
+    let mut tracker =
+        armlab::vision::tags::TagTracker::new(TagDetector::new(2, 1.0).expect("detector"), 4);
+    tracker
+        .detect(&grey, frame.width, frame.height)
+        .expect("first frame");
+    g.bench_function("tracked_tags_plus_100_point_deprojection", |b| {
+        b.iter(|| {
+            let t = tracker
+                .detect(&frame.grey(), frame.width, frame.height)
+                .expect("detect");
+            assert_eq!(t.len(), 4);
             let pts: Vec<_> = grid
                 .iter()
                 .map(|&(u, v)| pixel_to_world(&frame, &cal.pose, u, v, DepthFill::Median, None))

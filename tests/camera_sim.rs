@@ -216,3 +216,38 @@ fn a_hole_in_depth_is_an_error_unless_filled() {
     assert!(e.contains("no depth"), "{e}");
     assert!(pixel_to_world(&frame, &pose, u, v, DepthFill::Median, None).is_ok());
 }
+
+#[test]
+fn tracking_finds_the_same_tags_as_full_frame_detection() {
+    let (w, mut cam) = noisy_camera(4);
+    let mut full = TagDetector::new(2, 1.0).unwrap();
+    let mut tracker =
+        armlab::vision::tags::TagTracker::new(TagDetector::new(2, 1.0).unwrap(), w.tags.len());
+    for _ in 0..3 {
+        let f = cam.frame(0.0).unwrap();
+        let g = f.grey();
+        let a = full.detect(&g, f.width, f.height).unwrap();
+        let b = tracker.detect(&g, f.width, f.height).unwrap();
+        assert_eq!(a.len(), 4);
+        assert_eq!(
+            a.iter().map(|d| d.id).collect::<Vec<_>>(),
+            b.iter().map(|d| d.id).collect::<Vec<_>>()
+        );
+        // The windows see less context than the full frame (the threshold is adaptive), so
+        // corners differ by up to a few tenths of a pixel; both must be right.
+        for (x, y) in a.iter().zip(&b) {
+            let t = w.tags.iter().find(|t| t.id == x.id).unwrap();
+            for ((p, q), world) in x.corners.iter().zip(&y.corners).zip(t.corners(w.tag_size)) {
+                let (u, v, _) = project(&w.intrinsics, &w.camera, &world).unwrap();
+                assert!(
+                    (p[0] - u).hypot(p[1] - v) < 0.5,
+                    "full-frame corner {p:?} vs truth ({u}, {v})"
+                );
+                assert!(
+                    (q[0] - u).hypot(q[1] - v) < 0.5,
+                    "tracked corner {q:?} vs truth ({u}, {v})"
+                );
+            }
+        }
+    }
+}

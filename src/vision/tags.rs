@@ -54,14 +54,28 @@ impl TagDetector {
                 grey.len()
             ));
         }
-        let mut img = Image::zeros_with_alignment(width, height, 96).map_err(|e| e.to_string())?;
+        self.detect_window(grey, width, [0, 0, width, height])
+    }
+
+    /// Detects tags inside the window `[x, y, w, h]` of a grey image `width` pixels wide;
+    /// coordinates stay the full image's.
+    fn detect_window(
+        &mut self,
+        grey: &[u8],
+        width: usize,
+        win: [usize; 4],
+    ) -> Result<Vec<TagDetection>, String> {
+        let [x0, y0, w, h] = win;
+        let mut img = Image::zeros_with_alignment(w, h, 96).map_err(|e| e.to_string())?;
         let stride = img.stride();
         {
             let buf = img.as_slice_mut();
-            for (r, row) in grey.chunks_exact(width).enumerate() {
-                buf[r * stride..r * stride + width].copy_from_slice(row);
+            for r in 0..h {
+                let src = (y0 + r) * width + x0;
+                buf[r * stride..r * stride + w].copy_from_slice(&grey[src..src + w]);
             }
         }
+        let (ox, oy) = (x0 as f64, y0 as f64);
         let mut out: Vec<TagDetection> = self
             .detector
             .detect(&img)
@@ -71,8 +85,8 @@ impl TagDetector {
                 let k = d.corners();
                 TagDetection {
                     id: d.id() as u32,
-                    centre: [c[0] - 0.5, c[1] - 0.5],
-                    corners: k.map(|p| [p[0] - 0.5, p[1] - 0.5]),
+                    centre: [c[0] - 0.5 + ox, c[1] - 0.5 + oy],
+                    corners: k.map(|p| [p[0] - 0.5 + ox, p[1] - 0.5 + oy]),
                     margin: d.decision_margin(),
                     hamming: d.hamming() as u32,
                 }
@@ -80,5 +94,75 @@ impl TagDetector {
             .collect();
         out.sort_by_key(|d| d.id);
         Ok(out)
+    }
+}
+
+/// Detection on every frame at camera rate: after a full-frame detection it searches only
+/// windows around the tags it last saw (three tag widths around each), and goes back to the
+/// full frame whenever a tag it expects is missing.
+pub struct TagTracker {
+    detector: TagDetector,
+    last: Vec<TagDetection>,
+    expected: usize,
+}
+
+impl TagTracker {
+    /// Tracks up to `expected` tags (the board's).
+    pub fn new(detector: TagDetector, expected: usize) -> TagTracker {
+        TagTracker {
+            detector,
+            last: Vec::new(),
+            expected,
+        }
+    }
+
+    /// Detects tags in this frame.
+    pub fn detect(
+        &mut self,
+        grey: &[u8],
+        width: usize,
+        height: usize,
+    ) -> Result<Vec<TagDetection>, String> {
+        if grey.len() != width * height {
+            return Err(format!(
+                "grey image of {} bytes is not {width}×{height}",
+                grey.len()
+            ));
+        }
+        if self.last.len() >= self.expected && self.expected > 0 {
+            let mut found = Vec::new();
+            for t in &self.last {
+                let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+                for c in &t.corners {
+                    x0 = x0.min(c[0]);
+                    y0 = y0.min(c[1]);
+                    x1 = x1.max(c[0]);
+                    y1 = y1.max(c[1]);
+                }
+                let pad = (x1 - x0).max(y1 - y0) * 1.5 + 8.0;
+                let xa = (x0 - pad).max(0.0) as usize;
+                let ya = (y0 - pad).max(0.0) as usize;
+                let xb = ((x1 + pad) as usize).min(width);
+                let yb = ((y1 + pad) as usize).min(height);
+                if xb > xa + 8 && yb > ya + 8 {
+                    for d in self
+                        .detector
+                        .detect_window(grey, width, [xa, ya, xb - xa, yb - ya])?
+                    {
+                        if d.id == t.id && !found.iter().any(|f: &TagDetection| f.id == d.id) {
+                            found.push(d);
+                        }
+                    }
+                }
+            }
+            if found.len() >= self.expected {
+                found.sort_by_key(|d| d.id);
+                self.last.clone_from(&found);
+                return Ok(found);
+            }
+        }
+        let all = self.detector.detect(grey, width, height)?;
+        self.last.clone_from(&all);
+        Ok(all)
     }
 }
