@@ -251,3 +251,76 @@ fn tracking_finds_the_same_tags_as_full_frame_detection() {
         }
     }
 }
+
+#[test]
+fn workspace_view_keeps_the_grid_square_and_round_trips() {
+    let (w, mut cam) = noisy_camera(5);
+    let frame = cam.frame(0.0).unwrap();
+    let mut det = TagDetector::new(2, 1.0).unwrap();
+    let found = det
+        .detect(&frame.grey(), frame.width, frame.height)
+        .unwrap();
+    let cal = armlab::vision::extrinsics::from_tags(&w, &w.intrinsics, &found).unwrap();
+    let view = armlab::vision::workspace::WorkspaceView::new(
+        &w.intrinsics,
+        &cal.pose,
+        &w.board,
+        1280,
+        720,
+    )
+    .unwrap();
+    let (vw, vh) = view.size;
+    // The board's aspect ratio is kept.
+    let aspect = (w.board.y[1] - w.board.y[0]) / (w.board.x[1] - w.board.x[0]);
+    assert!((vw as f64 / vh as f64 - aspect).abs() < 0.01);
+    // Grid lines are parallel to the view's edges: every point of a line of constant x lands
+    // on the same view row, of constant y on the same column.
+    let b = &w.board;
+    let mut worst = 0.0f64;
+    for i in 0..=8 {
+        let x = b.x[0] + 50.0 + 50.0 * i as f64;
+        for j in 0..=16 {
+            let y = b.y[0] + 50.0 + 50.0 * j as f64;
+            let (u, v, _) =
+                project(&w.intrinsics, &cal.pose, &nalgebra::Vector3::new(x, y, 0.0)).unwrap();
+            let (vx, vy) = view.image_to_view(u, v);
+            worst = worst
+                .max((vy - (x - b.x[0]) * view.scale).abs())
+                .max((vx - (y - b.y[0]) * view.scale).abs());
+        }
+    }
+    assert!(
+        worst < 0.01,
+        "grid points off their rows/columns by {worst} px"
+    );
+    // Round trip: a view pixel → image pixel → world (with corrected depth) is the board point
+    // under it.
+    let (corr, _) = DepthCorrection::fit(&frame, &cal.pose, &w.board).unwrap();
+    let (mut worst_rt, mut n) = (0.0f64, 0);
+    for (vx, vy) in [
+        (200.0, 100.0),
+        (640.0, 355.0),
+        (1000.0, 600.0),
+        (300.0, 500.0),
+    ] {
+        let (u, v) = view.view_to_image(vx, vy);
+        let expect = view.view_to_board(vx, vy);
+        let got = pixel_to_world(
+            &frame,
+            &cal.pose,
+            u.round() as usize,
+            v.round() as usize,
+            DepthFill::Median,
+            Some(&corr),
+        )
+        .unwrap();
+        worst_rt = worst_rt.max((got - expect).norm());
+        n += 1;
+    }
+    assert_eq!(n, 4);
+    // Rounding to the image pixel moves the point by up to ~0.7 mm on the board.
+    eprintln!("workspace round trip: worst {worst_rt:.2} mm");
+    assert!(worst_rt < 2.0, "round trip off by {worst_rt} mm");
+    let warped = view.warp(&frame);
+    assert_eq!(warped.len(), vw * vh * 3);
+}

@@ -3,3 +3,4 @@
 pub mod extrinsics;
 pub mod geometry;
 pub mod tags;
+pub mod workspace;
