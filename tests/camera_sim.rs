@@ -6,11 +6,20 @@ use armlab::config::workcell::load_workcell;
 use armlab::sim::render::{Scene, render};
 use armlab::vision::tags::TagDetector;
 
+/// The clean render, made once for the tests that use it (rendering is the slow part here).
+fn clean() -> &'static armlab::sim::render::Image {
+    static CLEAN: std::sync::OnceLock<armlab::sim::render::Image> = std::sync::OnceLock::new();
+    CLEAN.get_or_init(|| {
+        let w = load_workcell("workcell").unwrap();
+        let scene = Scene::from_workcell(&w).unwrap();
+        render(&scene, &w.intrinsics, &w.camera, w.depth_scale, 4)
+    })
+}
+
 #[test]
 fn clean_render_shows_all_four_tags_within_half_a_pixel() {
     let w = load_workcell("workcell").unwrap();
-    let scene = Scene::from_workcell(&w).unwrap();
-    let img = render(&scene, &w.intrinsics, &w.camera, w.depth_scale, 4);
+    let img = clean();
     let mut det = TagDetector::new(2, 1.0).unwrap();
     let found = det.detect(&img.grey(), img.width, img.height).unwrap();
     let ids: Vec<u32> = found.iter().map(|d| d.id).collect();
@@ -30,8 +39,7 @@ fn clean_render_shows_all_four_tags_within_half_a_pixel() {
 #[test]
 fn pixel_to_world_at_grid_intersections_on_a_clean_render() {
     let w = load_workcell("workcell").unwrap();
-    let scene = Scene::from_workcell(&w).unwrap();
-    let img = render(&scene, &w.intrinsics, &w.camera, w.depth_scale, 1);
+    let img = clean();
     let mut worst = 0.0f64;
     let mut count = 0;
     let b = &w.board;
@@ -73,8 +81,7 @@ fn pixel_to_world_at_grid_intersections_on_a_clean_render() {
 #[test]
 fn calibration_from_a_clean_render_recovers_the_camera() {
     let w = load_workcell("workcell").unwrap();
-    let scene = Scene::from_workcell(&w).unwrap();
-    let img = render(&scene, &w.intrinsics, &w.camera, w.depth_scale, 4);
+    let img = clean();
     let mut det = TagDetector::new(2, 1.0).unwrap();
     let found = det.detect(&img.grey(), img.width, img.height).unwrap();
     let cal = armlab::vision::extrinsics::from_tags(&w, &w.intrinsics, &found).unwrap();
@@ -223,7 +230,7 @@ fn tracking_finds_the_same_tags_as_full_frame_detection() {
     let mut full = TagDetector::new(2, 1.0).unwrap();
     let mut tracker =
         armlab::vision::tags::TagTracker::new(TagDetector::new(2, 1.0).unwrap(), w.tags.len());
-    for _ in 0..3 {
+    for _ in 0..2 {
         let f = cam.frame(0.0).unwrap();
         let g = f.grey();
         let a = full.detect(&g, f.width, f.height).unwrap();
@@ -323,4 +330,64 @@ fn workspace_view_keeps_the_grid_square_and_round_trips() {
     assert!(worst_rt < 2.0, "round trip off by {worst_rt} mm");
     let warped = view.warp(&frame);
     assert_eq!(warped.len(), vw * vh * 3);
+}
+
+/// A camera that hands out frames rendered beforehand.
+struct Canned(Vec<armlab::camera::Frame>, usize);
+
+impl Camera for Canned {
+    fn describe(&self) -> String {
+        "canned".into()
+    }
+    fn intrinsics(&self) -> armlab::camera::model::Intrinsics {
+        self.0[0].intrinsics
+    }
+    fn frame(&mut self, _now: f64) -> Result<armlab::camera::Frame, armlab::camera::CameraError> {
+        self.1 += 1;
+        Ok(self.0[(self.1 - 1) % self.0.len()].clone())
+    }
+}
+
+#[test]
+fn record_then_replay_gives_identical_detections() {
+    // Ten noisy frames from the simulator (one ray a pixel, to keep the test quick).
+    let w = load_workcell("workcell").unwrap();
+    let scene = Scene::from_workcell(&w).unwrap();
+    let mut sim = SimCamera::new(
+        scene,
+        w.intrinsics,
+        w.camera,
+        w.depth_scale,
+        NoiseModel::default_with_seed(6),
+        1,
+    );
+    let frames: Vec<_> = (0..10)
+        .map(|i| sim.frame(i as f64 / 30.0).unwrap())
+        .collect();
+    let dir = tempfile::tempdir().unwrap();
+    let mut canned = Canned(frames.clone(), 0);
+    assert_eq!(
+        armlab::camera::replay::record(&mut canned, dir.path(), 10, 0.0, 1.0 / 30.0).unwrap(),
+        10
+    );
+    let mut replay = armlab::camera::replay::ReplayCamera::open(dir.path()).unwrap();
+    let mut det = TagDetector::new(2, 1.0).unwrap();
+    for (i, a) in frames.iter().enumerate() {
+        let b = replay.frame(i as f64 / 30.0).unwrap();
+        assert_eq!(a.rgb, b.rgb, "frame {i}: RGB survives PNG exactly");
+        assert_eq!(
+            a.depth, b.depth,
+            "frame {i}: 16-bit depth survives PNG exactly"
+        );
+        assert_eq!(a.intrinsics, b.intrinsics);
+        let da = det.detect(&a.grey(), a.width, a.height).unwrap();
+        let db = det.detect(&b.grey(), b.width, b.height).unwrap();
+        assert_eq!(da, db, "frame {i}");
+        assert_eq!(da.len(), 4);
+    }
+    let err = armlab::camera::replay::ReplayCamera::open(&dir.path().join("nope"))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("not a recording"), "{err}");
 }

@@ -2,6 +2,7 @@
 //! replay and the RealSense next).
 
 pub mod model;
+pub mod replay;
 pub mod sim;
 
 use model::Intrinsics;

@@ -60,14 +60,18 @@ impl NoiseModel {
         scale: f64,
         frame: u64,
     ) {
-        let mut rng = rand::rngs::StdRng::seed_from_u64(
+        let mut rng = rand::rngs::SmallRng::seed_from_u64(
             self.seed ^ frame.wrapping_mul(0x9E37_79B9_7F4A_7C15),
         );
+        // Unit normal noise as the Irwin–Hall sum of four uniforms (σ scaled to 1): close to a
+        // Gaussian for sensor noise, and a fraction of Box–Muller's cost (no ln, no cos) over
+        // four million samples a frame.
         let mut gauss = move || {
-            // Box–Muller.
-            let u1: f64 = rng.random_range(f64::EPSILON..1.0);
-            let u2: f64 = rng.random();
-            (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+            let s: f64 = rng.random::<f64>()
+                + rng.random::<f64>()
+                + rng.random::<f64>()
+                + rng.random::<f64>();
+            (s - 2.0) * 3.0f64.sqrt()
         };
         if self.pixel_sigma > 0.0 {
             for p in rgb.iter_mut() {
@@ -106,7 +110,7 @@ impl NoiseModel {
             let z = *d as f64 * scale;
             let sigma = self.depth_sigma_1m * (z / 1000.0).powi(2);
             let noisy = z + self.bias(i / width, height) + sigma * gauss();
-            *d = (noisy / scale).round().clamp(1.0, 65535.0) as u16;
+            *d = (noisy / scale + 0.5).clamp(1.0, 65535.0) as u16;
         }
     }
 }

@@ -108,8 +108,15 @@ impl Scene {
         if x < b.x[0] || x > b.x[1] || y < b.y[0] || y > b.y[1] {
             return TABLE;
         }
+        // Distance to the nearest grid line, without fmod (a libm call, and the hottest thing
+        // here): the coordinates are bounded, so truncation does.
         let near = |v: f64| {
-            let r = v.rem_euclid(b.grid);
+            let q = v / b.grid;
+            let mut i = q as i64 as f64;
+            if i > q {
+                i -= 1.0;
+            }
+            let r = (q - i) * b.grid;
             r.min(b.grid - r) < b.line_width / 2.0
         };
         if near(x) || near(y) { LINE } else { BOARD }
@@ -228,12 +235,12 @@ pub fn render(
                         }
                         let m = (n * n) as f64;
                         for i in 0..3 {
-                            rrow[3 * u + i] = (acc[i] / m).round().clamp(0.0, 255.0) as u8;
+                            rrow[3 * u + i] = (acc[i] / m + 0.5).clamp(0.0, 255.0) as u8;
                         }
                         // Depth along the optical axis: the ray has camera z = 1, so z = t.
                         let d = c2w.r * k.ray(u as f64, v);
                         let (_, t) = scene.shade(&o, &d);
-                        drow[u] = (t / depth_scale).round().clamp(0.0, 65535.0) as u16;
+                        drow[u] = (t / depth_scale + 0.5).clamp(0.0, 65535.0) as u16;
                     }
                 }
             });
