@@ -391,3 +391,46 @@ fn record_then_replay_gives_identical_detections() {
         .to_string();
     assert!(err.contains("not a recording"), "{err}");
 }
+
+#[test]
+fn calibrate_script_on_the_simulated_station() {
+    use armlab::runtime::{Runtime, RuntimeOptions, TaskStatus};
+    let dir = tempfile::tempdir().unwrap();
+    let m = std::sync::Arc::new(armlab::config::arm::load_robot("lite6").unwrap());
+    let script = std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scripts/tasks/calibrate.lua"
+    ));
+    let mut opts = RuntimeOptions::new(script);
+    opts.watch = false;
+    opts.data_dir = dir.path().to_path_buf();
+    opts.args.insert("images".into(), "true".into());
+    let arm = armlab::arm::sim::SimArm::new(m.clone(), m.pose("home").unwrap());
+    let mut rt = Runtime::new(opts.clone(), Box::new(arm), m.clone()).unwrap();
+    let (w, cam) = noisy_camera(9);
+    rt.attach_camera(Box::new(cam), w.clone()).unwrap();
+    rt.start();
+    let status = rt.run_until_done(10.0, |_| {});
+    let log: String = rt
+        .snapshot()
+        .log
+        .iter()
+        .map(|l| format!("{}\n", l.text))
+        .collect();
+    assert_eq!(status, TaskStatus::Finished, "{log}");
+    assert!(log.contains("calibrated from tags [1, 2, 3, 4]"), "{log}");
+    assert!(dir.path().join("tags.png").is_file() && dir.path().join("workspace.png").is_file());
+    // Saved, and loaded by the next station on the same data directory.
+    let saved = armlab::vision::extrinsics::Extrinsics::load(&dir.path().join("calibration.json"))
+        .unwrap()
+        .unwrap();
+    assert!((saved.pose.position() - w.camera.position()).norm() < 5.0);
+    let arm = armlab::arm::sim::SimArm::new(m.clone(), m.pose("home").unwrap());
+    let mut rt2 = Runtime::new(opts, Box::new(arm), m).unwrap();
+    let (w2, cam2) = noisy_camera(10);
+    rt2.attach_camera(Box::new(cam2), w2).unwrap();
+    assert!(
+        rt2.snapshot().camera.unwrap().position.is_some(),
+        "the calibration was loaded at start"
+    );
+}

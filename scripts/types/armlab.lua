@@ -279,3 +279,65 @@ function dash.key(key, label, fn) end
 ---@param name string
 ---@param value any
 function dash.set(name, value) end
+
+cam = {}
+
+---Takes a new frame (and finds the tags in it); returns a summary, or nil, err without a camera.
+---@return {width: integer, height: integer, t: number, seq: integer, tags: integer}|nil frame
+---@return string|nil err
+function cam.frame() end
+
+---Tags in the current frame: id, centre {u, v} and corners {{u, v} ×4: bottom-left,
+---bottom-right, top-right, top-left of the tag} (px, OpenCV convention), decision margin.
+---@return {id: integer, centre: number[], corners: number[][], margin: number}[]|nil tags
+---@return string|nil err
+function cam.tags() end
+
+---World point (mm) seen at pixel (u, v), from depth (median of the valid neighbours unless
+---opts.exact) and the calibration, with the depth correction when fitted.
+---@param u number px
+---@param v number px
+---@param opts? {exact?: boolean}
+---@return number|nil x mm
+---@return number|string|nil y mm, or the error
+---@return number|nil z mm
+function cam.pixel_to_world(u, v, opts) end
+
+---Pixel (u, v) of a world point (mm) through the calibration.
+---@param x number
+---@param y number
+---@param z number
+---@return number|nil u
+---@return number|string|nil v, or the error
+function cam.world_to_pixel(x, y, z) end
+
+---Saves the current frame as a PNG under the data directory: rgb, depth (16-bit), tags (the
+---detections drawn on it) or workspace (the top-down view).
+---@param kind "rgb"|"depth"|"tags"|"workspace"
+---@param name string plain file name ending in .png
+---@return true|nil ok
+---@return string|nil err
+function cam.save_image(kind, name) end
+
+calib = {}
+
+---Calibrates the camera from the board's AprilTags (solvePnP on their corners); saves it.
+---On failure the previous calibration is kept and the message says why.
+---@return boolean ok
+---@return string message
+function calib.from_tags() end
+
+---Fits the depth-bias correction on the board plane (after calib.from_tags()).
+---@return boolean ok
+---@return string message
+function calib.fit_depth() end
+
+---The world → camera matrix (4×4, mm), or nil, err.
+---@return number[][]|nil T
+---@return string|nil err
+function calib.extrinsics() end
+
+---RMS reprojection error of the calibration (px), or nil, err.
+---@return number|nil px
+---@return string|nil err
+function calib.reprojection_error() end

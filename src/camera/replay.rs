@@ -27,33 +27,42 @@ fn names(dir: &Path, i: usize) -> (PathBuf, PathBuf) {
     )
 }
 
-/// Writes one frame's two PNGs.
-fn write_frame(dir: &Path, i: usize, f: &Frame) -> Result<(), CameraError> {
-    let (rgb_path, depth_path) = names(dir, i);
+/// Writes an RGB image (row-major, `height` rows) as PNG.
+pub fn save_rgb_png(path: &Path, rgb: &[u8], height: usize) -> Result<(), CameraError> {
     // OpenCV stores BGR.
-    let bgr: Vec<u8> = f
-        .rgb
+    let bgr: Vec<u8> = rgb
         .chunks_exact(3)
         .flat_map(|p| [p[2], p[1], p[0]])
         .collect();
     let m = Mat::from_slice(&bgr).map_err(cv)?;
-    let m = m.reshape(3, f.height as i32).map_err(cv)?;
-    let params = Vector::<i32>::new();
-    if !imgcodecs::imwrite(&rgb_path, &m, &params).map_err(cv)? {
+    let m = m.reshape(3, height as i32).map_err(cv)?;
+    if !imgcodecs::imwrite(path, &m, &Vector::<i32>::new()).map_err(cv)? {
         return Err(CameraError::Failed(format!(
             "cannot write {}",
-            rgb_path.display()
-        )));
-    }
-    let d = Mat::from_slice(&f.depth).map_err(cv)?;
-    let d = d.reshape(1, f.height as i32).map_err(cv)?;
-    if !imgcodecs::imwrite(&depth_path, &d, &params).map_err(cv)? {
-        return Err(CameraError::Failed(format!(
-            "cannot write {}",
-            depth_path.display()
+            path.display()
         )));
     }
     Ok(())
+}
+
+/// Writes a z16 depth image as a 16-bit PNG.
+pub fn save_depth_png(path: &Path, depth: &[u16], height: usize) -> Result<(), CameraError> {
+    let d = Mat::from_slice(depth).map_err(cv)?;
+    let d = d.reshape(1, height as i32).map_err(cv)?;
+    if !imgcodecs::imwrite(path, &d, &Vector::<i32>::new()).map_err(cv)? {
+        return Err(CameraError::Failed(format!(
+            "cannot write {}",
+            path.display()
+        )));
+    }
+    Ok(())
+}
+
+/// Writes one frame's two PNGs.
+fn write_frame(dir: &Path, i: usize, f: &Frame) -> Result<(), CameraError> {
+    let (rgb_path, depth_path) = names(dir, i);
+    save_rgb_png(&rgb_path, &f.rgb, f.height)?;
+    save_depth_png(&depth_path, &f.depth, f.height)
 }
 
 /// Records `n` frames from `camera` into `dir` (created if missing), one every `dt` s of

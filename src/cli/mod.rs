@@ -4,6 +4,7 @@ mod attach;
 mod demo;
 pub mod fake;
 mod kincmd;
+mod record;
 mod run;
 
 use clap::{Parser, Subcommand};
@@ -38,6 +39,8 @@ pub enum Command {
     Run(run::RunArgs),
     /// Watch (or with --control steer) a running station from another terminal.
     Attach(attach::AttachArgs),
+    /// Record camera frames (RGB PNG, 16-bit depth PNG, camera.json) into a folder.
+    Record(record::RecordArgs),
     /// A fake Lite 6 controller speaking the real protocol on loopback.
     #[command(name = "fake-lite6")]
     FakeLite6(fake::FakeArgs),
@@ -70,5 +73,6 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::Run(a) => run::run(a),
         Command::Attach(a) => attach::run(a),
         Command::FakeLite6(a) => fake::run(a),
+        Command::Record(a) => record::run(a),
     }
 }

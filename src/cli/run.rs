@@ -111,6 +111,21 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
             return Ok(1);
         }
     };
+    // The simulator's camera: the workcell rendered with the default noise model.
+    if a.arm.is_none() || a.sim {
+        let w = crate::config::workcell::load_workcell("workcell")?;
+        let scene = crate::sim::render::Scene::from_workcell(&w).map_err(anyhow::Error::msg)?;
+        let cam = crate::camera::sim::SimCamera::new(
+            scene,
+            w.intrinsics,
+            w.camera,
+            w.depth_scale,
+            crate::sim::noise::NoiseModel::default_with_seed(a.seed),
+            2,
+        );
+        rt.attach_camera(Box::new(cam), w)
+            .map_err(anyhow::Error::msg)?;
+    }
     // Other terminals attach through the data directory's socket, in both modes.
     let server = match AttachServer::start(&a.data, rt.sender()) {
         Ok(s) => Some(s),

@@ -206,6 +206,40 @@ impl Runtime {
         })
     }
 
+    /// Gives the station a camera looking at `workcell`; a saved calibration under the data
+    /// directory is loaded.
+    pub fn attach_camera(
+        &mut self,
+        camera: Box<dyn crate::camera::Camera>,
+        workcell: crate::config::workcell::Workcell,
+    ) -> Result<(), String> {
+        let tracker = crate::vision::tags::TagTracker::new(
+            crate::vision::tags::TagDetector::new(2, 1.0)?,
+            workcell.tags.len(),
+        );
+        let path = station::VisionState::calibration_path(&self.opts.data_dir);
+        let calibration = crate::vision::extrinsics::Extrinsics::load(&path)?;
+        let mut s = lock(&self.station);
+        if calibration.is_some() {
+            s.log(
+                Level::Info,
+                "runtime",
+                format!("camera calibration loaded from {}", path.display()),
+            );
+        }
+        s.vision = Some(station::VisionState {
+            camera,
+            workcell,
+            frame: None,
+            tags: Vec::new(),
+            tracker,
+            calibration,
+            depth_correction: None,
+            frame_times: std::collections::VecDeque::new(),
+        });
+        Ok(())
+    }
+
     /// The shared station (lock it briefly; never across [`Runtime::step`]).
     pub fn station(&self) -> &Arc<Mutex<Station>> {
         &self.station

@@ -162,7 +162,16 @@ impl Runtime {
                 .iter()
                 .map(|(k, v)| (k.clone(), v.clone()))
                 .collect(),
-            camera: None,
+            camera: s.vision.as_ref().map(|v| CameraView {
+                backend: v.camera.describe(),
+                fps: v.fps(),
+                tags: v.tags.iter().map(|t| t.id).collect(),
+                reprojection_px: v.calibration.as_ref().map(|c| c.rms_px),
+                position: v.calibration.as_ref().map(|c| {
+                    let p = c.pose.position();
+                    [p.x, p.y, p.z]
+                }),
+            }),
             blocks: Vec::new(),
             log: s.log.iter().skip(skip).cloned().collect(),
         }

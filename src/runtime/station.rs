@@ -121,6 +121,62 @@ pub struct Station {
     pub dash_keys: Vec<(String, String)>,
     /// Values the script shows with `dash.set`.
     pub dash_values: std::collections::BTreeMap<String, String>,
+    /// The camera and what vision knows, if the station has a camera.
+    pub vision: Option<VisionState>,
+}
+
+/// The camera side of the station.
+pub struct VisionState {
+    /// The camera.
+    pub camera: Box<dyn crate::camera::Camera>,
+    /// The board, tags and nominal camera.
+    pub workcell: crate::config::workcell::Workcell,
+    /// The last frame taken.
+    pub frame: Option<crate::camera::Frame>,
+    /// Tags in the last frame.
+    pub tags: Vec<crate::vision::tags::TagDetection>,
+    /// The tag tracker.
+    pub tracker: crate::vision::tags::TagTracker,
+    /// The current calibration (loaded at start, replaced by `calib.from_tags`).
+    pub calibration: Option<crate::vision::extrinsics::Extrinsics>,
+    /// The depth-bias correction fitted on the board (`calib.fit_depth`).
+    pub depth_correction: Option<crate::vision::geometry::DepthCorrection>,
+    /// Frame times (real s) of the last frames, for the frame rate.
+    pub frame_times: std::collections::VecDeque<std::time::Instant>,
+}
+
+impl VisionState {
+    /// Takes a new frame and finds the tags in it.
+    pub fn grab(&mut self, now: f64) -> Result<(), String> {
+        let f = self.camera.frame(now).map_err(|e| e.to_string())?;
+        self.tags = self.tracker.detect(&f.grey(), f.width, f.height)?;
+        self.frame = Some(f);
+        self.frame_times.push_back(std::time::Instant::now());
+        while self.frame_times.len() > 30 {
+            self.frame_times.pop_front();
+        }
+        Ok(())
+    }
+
+    /// Frames per second over the last frames.
+    pub fn fps(&self) -> f64 {
+        match (self.frame_times.front(), self.frame_times.back()) {
+            (Some(a), Some(b)) if self.frame_times.len() > 1 => {
+                let dt = b.duration_since(*a).as_secs_f64();
+                if dt > 0.0 {
+                    (self.frame_times.len() - 1) as f64 / dt
+                } else {
+                    0.0
+                }
+            }
+            _ => 0.0,
+        }
+    }
+
+    /// Where `calibration.json` lives.
+    pub fn calibration_path(data_dir: &std::path::Path) -> PathBuf {
+        data_dir.join("calibration.json")
+    }
 }
 
 impl Station {
@@ -140,6 +196,7 @@ impl Station {
             queue: VecDeque::new(),
             dash_keys: Vec::new(),
             dash_values: std::collections::BTreeMap::new(),
+            vision: None,
         }
     }
 

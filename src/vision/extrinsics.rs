@@ -186,3 +186,46 @@ pub fn from_tags(
         });
     }
 }
+
+/// What `calibration.json` holds.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Saved {
+    world_to_camera: [[f64; 4]; 4],
+    tags: Vec<u32>,
+    per_tag_px: Vec<(u32, f64)>,
+    rms_px: f64,
+}
+
+impl Extrinsics {
+    /// Saves the calibration as JSON, atomically.
+    pub fn save(&self, path: &std::path::Path) -> Result<(), String> {
+        let s = Saved {
+            world_to_camera: self.pose.world_to_camera().to_rows(),
+            tags: self.tags.clone(),
+            per_tag_px: self.per_tag_px.clone(),
+            rms_px: self.rms_px,
+        };
+        let text = serde_json::to_string_pretty(&s).map_err(|e| e.to_string())?;
+        crate::fsutil::write_atomic(path, text.as_bytes())
+            .map_err(|e| format!("cannot save {}: {e}", path.display()))
+    }
+
+    /// Loads a saved calibration; `Ok(None)` if there is none yet.
+    pub fn load(path: &std::path::Path) -> Result<Option<Extrinsics>, String> {
+        let text = match std::fs::read_to_string(path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(format!("{}: {e}", path.display())),
+        };
+        let s: Saved =
+            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        let m = nalgebra::Matrix4::from_fn(|i, j| s.world_to_camera[i][j]);
+        Ok(Some(Extrinsics {
+            pose: CameraPose::from_world_to_camera(Frame::from_matrix4(&m)),
+            tags: s.tags,
+            per_tag_px: s.per_tag_px,
+            rms_px: s.rms_px,
+            rejected: Vec::new(),
+        }))
+    }
+}

@@ -2,5 +2,6 @@
 
 pub mod extrinsics;
 pub mod geometry;
+pub mod overlay;
 pub mod tags;
 pub mod workspace;

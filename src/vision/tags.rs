@@ -27,6 +27,12 @@ pub struct TagDetector {
     detector: Detector,
 }
 
+// SAFETY: the detector is a C struct owned exclusively by this value (the crate keeps the only
+// pointer) and is used only through `&mut self`, so it is never touched from two threads at
+// once; the C library keeps no thread-local or thread-affine state (its worker pool is its own
+// and is joined inside each detect call). Moving it to the runtime's thread is therefore sound.
+unsafe impl Send for TagDetector {}
+
 impl TagDetector {
     /// A detector with `threads` worker threads and quad decimation `decimate` (1 = full
     /// resolution: the lab's 25 mm tags are only ~23 px wide at 1 m).

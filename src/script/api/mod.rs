@@ -2,6 +2,7 @@
 //! plus the sandboxed `require`. Shared helpers for converting values live here.
 
 mod arm;
+mod cam;
 mod config;
 pub mod dash;
 mod data;
@@ -16,7 +17,9 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
 /// The global tables the API defines (the stub check enumerates their functions).
-pub const TABLES: [&str; 7] = ["arm", "kin", "time", "log", "config", "data", "dash"];
+pub const TABLES: [&str; 9] = [
+    "arm", "kin", "time", "log", "config", "data", "dash", "cam", "calib",
+];
 
 /// Installs every table and `require` into `lua`.
 pub fn install(
@@ -33,6 +36,7 @@ pub fn install(
     config::install(lua, &model)?;
     data::install(lua, station.clone())?;
     dash::install(lua, station.clone())?;
+    cam::install(lua, station.clone())?;
     install_require(
         lua,
         station,

@@ -1,0 +1,293 @@
+//! `cam` and `calib`: frames, tags, pixel ↔ world, images for people, and the calibration from
+//! the board's AprilTags (saved atomically under the data directory).
+
+use super::{misuse, poisoned};
+use crate::camera::model::project;
+use crate::runtime::station::{Station, VisionState};
+use crate::vision::geometry::{DepthFill, pixel_to_world};
+use mlua::{Lua, Table, Value};
+use std::sync::{Arc, Mutex};
+
+fn no_camera(lua: &Lua) -> mlua::Result<(Value, Value)> {
+    Ok((
+        Value::Nil,
+        Value::String(lua.create_string("this station has no camera")?),
+    ))
+}
+
+fn err(lua: &Lua, e: impl Into<String>) -> mlua::Result<(Value, Value)> {
+    Ok((Value::Nil, Value::String(lua.create_string(e.into())?)))
+}
+
+/// The current frame, grabbing one if none was taken yet.
+fn ensure_frame(v: &mut VisionState, now: f64) -> Result<(), String> {
+    if v.frame.is_none() {
+        v.grab(now)?;
+    }
+    Ok(())
+}
+
+pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
+    let cam = lua.create_table()?;
+    let st = station.clone();
+    cam.set(
+        "frame",
+        lua.create_function(move |lua, ()| {
+            let mut s = st.lock().map_err(poisoned)?;
+            let now = s.now;
+            let Some(v) = s.vision.as_mut() else {
+                return no_camera(lua);
+            };
+            if let Err(e) = v.grab(now) {
+                return err(lua, e);
+            }
+            let f = v
+                .frame
+                .as_ref()
+                .ok_or_else(|| mlua::Error::RuntimeError("no frame".into()))?;
+            let t = lua.create_table()?;
+            t.set("width", f.width)?;
+            t.set("height", f.height)?;
+            t.set("t", f.timestamp)?;
+            t.set("seq", f.seq)?;
+            t.set("tags", v.tags.len())?;
+            Ok((Value::Table(t), Value::Nil))
+        })?,
+    )?;
+    let st = station.clone();
+    cam.set(
+        "tags",
+        lua.create_function(move |lua, ()| {
+            let mut s = st.lock().map_err(poisoned)?;
+            let now = s.now;
+            let Some(v) = s.vision.as_mut() else {
+                return no_camera(lua);
+            };
+            if let Err(e) = ensure_frame(v, now) {
+                return err(lua, e);
+            }
+            let list = lua.create_table()?;
+            for (i, d) in v.tags.iter().enumerate() {
+                let t = lua.create_table()?;
+                t.set("id", d.id)?;
+                t.set("centre", lua.create_sequence_from(d.centre)?)?;
+                let corners: Vec<Table> = d
+                    .corners
+                    .iter()
+                    .map(|c| lua.create_sequence_from(*c))
+                    .collect::<mlua::Result<_>>()?;
+                t.set("corners", lua.create_sequence_from(corners)?)?;
+                t.set("margin", d.margin)?;
+                list.set(i + 1, t)?;
+            }
+            Ok((Value::Table(list), Value::Nil))
+        })?,
+    )?;
+    let st = station.clone();
+    cam.set(
+        "pixel_to_world",
+        lua.create_function(move |lua, (u, v, opts): (f64, f64, Option<Table>)| {
+            let mut s = st.lock().map_err(poisoned)?;
+            let now = s.now;
+            let Some(vs) = s.vision.as_mut() else {
+                return Ok((
+                    Value::Nil,
+                    Value::String(lua.create_string("this station has no camera")?),
+                    Value::Nil,
+                ));
+            };
+            if let Err(e) = ensure_frame(vs, now) {
+                return Ok((Value::Nil, Value::String(lua.create_string(e)?), Value::Nil));
+            }
+            let Some(cal) = vs.calibration.as_ref() else {
+                return Ok((
+                    Value::Nil,
+                    Value::String(lua.create_string(
+                        "the camera is not calibrated: run calib.from_tags() first",
+                    )?),
+                    Value::Nil,
+                ));
+            };
+            let fill = if opts
+                .as_ref()
+                .and_then(|o| o.get::<Option<bool>>("exact").ok().flatten())
+                .unwrap_or(false)
+            {
+                DepthFill::Exact
+            } else {
+                DepthFill::Median
+            };
+            let Some(f) = vs.frame.as_ref() else {
+                return Ok((Value::Nil, Value::Nil, Value::Nil));
+            };
+            if !(u >= 0.0 && v >= 0.0) {
+                return Err(misuse(
+                    lua,
+                    format!("pixel ({u}, {v}) must be non-negative"),
+                ));
+            }
+            match pixel_to_world(
+                f,
+                &cal.pose,
+                u.round() as usize,
+                v.round() as usize,
+                fill,
+                vs.depth_correction.as_ref(),
+            ) {
+                Ok(p) => Ok((Value::Number(p.x), Value::Number(p.y), Value::Number(p.z))),
+                Err(e) => Ok((Value::Nil, Value::String(lua.create_string(e)?), Value::Nil)),
+            }
+        })?,
+    )?;
+    let st = station.clone();
+    cam.set(
+        "world_to_pixel",
+        lua.create_function(move |lua, (x, y, z): (f64, f64, f64)| {
+            let s = st.lock().map_err(poisoned)?;
+            let Some(vs) = s.vision.as_ref() else {
+                return no_camera(lua);
+            };
+            let Some(cal) = vs.calibration.as_ref() else {
+                return err(
+                    lua,
+                    "the camera is not calibrated: run calib.from_tags() first",
+                );
+            };
+            match project(
+                &vs.camera.intrinsics(),
+                &cal.pose,
+                &nalgebra::Vector3::new(x, y, z),
+            ) {
+                Some((u, v, _)) => Ok((Value::Number(u), Value::Number(v))),
+                None => err(lua, format!("({x}, {y}, {z}) is behind the camera")),
+            }
+        })?,
+    )?;
+    let st = station.clone();
+    cam.set(
+        "save_image",
+        lua.create_function(move |lua, (kind, name): (String, String)| {
+            let ok_name = name.ends_with(".png") && !name.starts_with('.') && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'));
+            if !ok_name {
+                return Err(misuse(lua, format!("cam.save_image(\"{kind}\", \"{name}\"): give a plain file name ending in .png (it goes to the data directory)")));
+            }
+            let mut s = st.lock().map_err(poisoned)?;
+            let now = s.now;
+            let path = s.data_dir.join(&name);
+            let Some(vs) = s.vision.as_mut() else { return no_camera(lua) };
+            if let Err(e) = ensure_frame(vs, now) {
+                return err(lua, e);
+            }
+            let Some(f) = vs.frame.as_ref() else { return no_camera(lua) };
+            let result = match kind.as_str() {
+                "rgb" => crate::camera::replay::save_rgb_png(&path, &f.rgb, f.height).map_err(|e| e.to_string()),
+                "depth" => crate::camera::replay::save_depth_png(&path, &f.depth, f.height).map_err(|e| e.to_string()),
+                "tags" => crate::vision::overlay::draw_tags(&f.rgb, f.width, f.height, &vs.tags)
+                    .and_then(|img| crate::camera::replay::save_rgb_png(&path, &img, f.height).map_err(|e| e.to_string())),
+                "workspace" => match vs.calibration.as_ref() {
+                    None => Err("the workspace view needs a calibration: run calib.from_tags() first".into()),
+                    Some(cal) => crate::vision::workspace::WorkspaceView::new(&f.intrinsics, &cal.pose, &vs.workcell.board, f.width, f.height)
+                        .and_then(|view| crate::camera::replay::save_rgb_png(&path, &view.warp(f), view.size.1).map_err(|e| e.to_string())),
+                },
+                other => return Err(misuse(lua, format!("cam.save_image(\"{other}\"): say rgb, depth, tags or workspace"))),
+            };
+            std::fs::create_dir_all(s.data_dir.clone()).ok();
+            match result {
+                Ok(()) => Ok((Value::Boolean(true), Value::Nil)),
+                Err(e) => err(lua, e),
+            }
+        })?,
+    )?;
+    lua.globals().set("cam", cam)?;
+
+    let calib = lua.create_table()?;
+    let st = station.clone();
+    calib.set(
+        "from_tags",
+        lua.create_function(move |lua, ()| {
+            let mut s = st.lock().map_err(poisoned)?;
+            let now = s.now;
+            let data_dir = s.data_dir.clone();
+            let Some(vs) = s.vision.as_mut() else { return Ok((false, "this station has no camera".to_string())) };
+            if let Err(e) = vs.grab(now) {
+                return Ok((false, e));
+            }
+            let k = vs.camera.intrinsics();
+            match crate::vision::extrinsics::from_tags(&vs.workcell, &k, &vs.tags) {
+                Ok(cal) => {
+                    let p = cal.pose.position();
+                    let mut msg = format!(
+                        "calibrated from tags {:?}: camera at ({:.1}, {:.1}, {:.1}) mm, reprojection {:.2} px",
+                        cal.tags, p.x, p.y, p.z, cal.rms_px
+                    );
+                    for (id, why) in &cal.rejected {
+                        msg.push_str(&format!("; tag {id} ignored: {why}"));
+                    }
+                    let path = VisionState::calibration_path(&data_dir);
+                    if let Err(e) = cal.save(&path) {
+                        msg.push_str(&format!("; NOT saved: {e}"));
+                    }
+                    vs.calibration = Some(cal);
+                    // A new pose invalidates a correction fitted against the old one.
+                    vs.depth_correction = None;
+                    let _ = lua;
+                    Ok((true, msg))
+                }
+                Err(e) => Ok((false, format!("{e} (the previous calibration is kept)"))),
+            }
+        })?,
+    )?;
+    let st = station.clone();
+    calib.set(
+        "fit_depth",
+        lua.create_function(move |_, ()| {
+            let mut s = st.lock().map_err(poisoned)?;
+            let now = s.now;
+            let Some(vs) = s.vision.as_mut() else { return Ok((false, "this station has no camera".to_string())) };
+            let Some(pose) = vs.calibration.as_ref().map(|c| c.pose) else {
+                return Ok((false, "calibrate first (calib.from_tags())".to_string()));
+            };
+            if let Err(e) = vs.grab(now) {
+                return Ok((false, e));
+            }
+            let Some(f) = vs.frame.as_ref() else { return Ok((false, "no frame".to_string())) };
+            match crate::vision::geometry::DepthCorrection::fit(f, &pose, &vs.workcell.board) {
+                Ok((c, r)) => {
+                    vs.depth_correction = Some(c);
+                    Ok((true, format!("depth corrected: the board plane reads {:.2} mm rms before, {:.2} mm after ({} pixels)", r.before_rms_mm, r.after_rms_mm, r.samples)))
+                }
+                Err(e) => Ok((false, e)),
+            }
+        })?,
+    )?;
+    let st = station.clone();
+    calib.set(
+        "extrinsics",
+        lua.create_function(move |lua, ()| {
+            let s = st.lock().map_err(poisoned)?;
+            match s.vision.as_ref().and_then(|v| v.calibration.as_ref()) {
+                Some(c) => {
+                    let rows = c.pose.world_to_camera().to_rows();
+                    let t: Vec<Table> = rows
+                        .iter()
+                        .map(|r| lua.create_sequence_from(r.to_vec()))
+                        .collect::<mlua::Result<_>>()?;
+                    Ok((Value::Table(lua.create_sequence_from(t)?), Value::Nil))
+                }
+                None => err(lua, "not calibrated"),
+            }
+        })?,
+    )?;
+    let st = station;
+    calib.set(
+        "reprojection_error",
+        lua.create_function(move |lua, ()| {
+            let s = st.lock().map_err(poisoned)?;
+            match s.vision.as_ref().and_then(|v| v.calibration.as_ref()) {
+                Some(c) => Ok((Value::Number(c.rms_px), Value::Nil)),
+                None => err(lua, "not calibrated"),
+            }
+        })?,
+    )?;
+    lua.globals().set("calib", calib)
+}
