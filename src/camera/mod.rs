@@ -2,6 +2,8 @@
 //! replay and the RealSense next).
 
 pub mod model;
+#[cfg(feature = "realsense")]
+pub mod realsense;
 pub mod replay;
 pub mod sim;
 
