@@ -54,6 +54,56 @@ pub struct RunArgs {
     /// Named pose the simulated arm starts in.
     #[arg(long, default_value = "home")]
     pub start: String,
+    /// Camera: `sim` (the default with the simulated arm), `none`, `replay:DIR` (a folder from
+    /// `armlab record`) or `realsense` (built with `--features realsense`).
+    #[arg(long)]
+    pub camera: Option<String>,
+}
+
+/// The camera the run asked for, or none.
+fn open_camera(
+    a: &RunArgs,
+    w: &crate::config::workcell::Workcell,
+) -> anyhow::Result<Option<Box<dyn crate::camera::Camera>>> {
+    let default = if a.arm.is_none() || a.sim {
+        "sim"
+    } else {
+        "none"
+    };
+    let choice = a.camera.as_deref().unwrap_or(default);
+    Ok(match choice {
+        "none" => None,
+        "sim" => {
+            let scene = crate::sim::render::Scene::from_workcell(w).map_err(anyhow::Error::msg)?;
+            let noise = crate::sim::noise::NoiseModel::default_with_seed(a.seed);
+            Some(Box::new(crate::camera::sim::SimCamera::new(
+                scene,
+                w.intrinsics,
+                w.camera,
+                w.depth_scale,
+                noise,
+                2,
+            )))
+        }
+        "realsense" => {
+            #[cfg(feature = "realsense")]
+            {
+                Some(Box::new(crate::camera::realsense::RealSenseCamera::open()?))
+            }
+            #[cfg(not(feature = "realsense"))]
+            {
+                bail!(
+                    "--camera realsense: this armlab was built without the realsense feature (run scripts/setup-realsense.sh, then cargo build --features realsense)"
+                )
+            }
+        }
+        other => match other.strip_prefix("replay:") {
+            Some(dir) => Some(Box::new(crate::camera::replay::ReplayCamera::open(
+                std::path::Path::new(dir),
+            )?)),
+            None => bail!("--camera {other}: say sim, none, replay:DIR or realsense"),
+        },
+    })
 }
 
 fn parse_pace(s: &str) -> Result<Pace, String> {
@@ -111,20 +161,10 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
             return Ok(1);
         }
     };
-    // The simulator's camera: the workcell rendered with the default noise model.
-    if a.arm.is_none() || a.sim {
-        let w = crate::config::workcell::load_workcell("workcell")?;
-        let scene = crate::sim::render::Scene::from_workcell(&w).map_err(anyhow::Error::msg)?;
-        let cam = crate::camera::sim::SimCamera::new(
-            scene,
-            w.intrinsics,
-            w.camera,
-            w.depth_scale,
-            crate::sim::noise::NoiseModel::default_with_seed(a.seed),
-            2,
-        );
-        rt.attach_camera(Box::new(cam), w)
-            .map_err(anyhow::Error::msg)?;
+    // The camera (the simulator's by default): the workcell says where the board and tags are.
+    let w = crate::config::workcell::load_workcell("workcell")?;
+    if let Some(cam) = open_camera(&a, &w)? {
+        rt.attach_camera(cam, w).map_err(anyhow::Error::msg)?;
     }
     // Other terminals attach through the data directory's socket, in both modes.
     let server = match AttachServer::start(&a.data, rt.sender()) {
