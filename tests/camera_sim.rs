@@ -6,6 +6,23 @@ use armlab::config::workcell::load_workcell;
 use armlab::sim::render::{Scene, render};
 use armlab::vision::tags::TagDetector;
 
+/// True if the board point `p` is seen by the camera (no block in front of it): the clean
+/// render's depth there is the board's.
+fn visible(w: &armlab::config::workcell::Workcell, p: &nalgebra::Vector3<f64>) -> bool {
+    let img = clean();
+    match project(&w.intrinsics, &w.camera, p) {
+        Some((u, v, z)) => {
+            let (u, v) = (u.round(), v.round());
+            u >= 0.0
+                && v >= 0.0
+                && (u as usize) < img.width
+                && (v as usize) < img.height
+                && (img.depth_mm(u as usize, v as usize) - z).abs() < 5.0
+        }
+        None => false,
+    }
+}
+
 /// The clean render, made once for the tests that use it (rendering is the slow part here).
 fn clean() -> &'static armlab::sim::render::Image {
     static CLEAN: std::sync::OnceLock<armlab::sim::render::Image> = std::sync::OnceLock::new();
@@ -48,6 +65,10 @@ fn pixel_to_world_at_grid_intersections_on_a_clean_render() {
         let mut y = (b.y[0] / b.grid).ceil() * b.grid;
         while y <= b.y[1] {
             let p = nalgebra::Vector3::new(x, y, 0.0);
+            if !visible(&w, &p) {
+                y += b.grid;
+                continue;
+            }
             if let Some((u, v, _)) = project(&w.intrinsics, &w.camera, &p) {
                 let (ui, vi) = (u.round(), v.round());
                 if ui >= 0.0 && vi >= 0.0 && (ui as usize) < img.width && (vi as usize) < img.height
@@ -181,6 +202,10 @@ fn depth_bias_correction_brings_the_board_to_z_zero() {
         let mut y = (b.y[0] / b.grid).ceil() * b.grid;
         while y <= b.y[1] {
             let p = nalgebra::Vector3::new(x, y, 0.0);
+            if !visible(&w, &p) {
+                y += b.grid;
+                continue;
+            }
             if let Some((u, v, _)) = project(&w.intrinsics, &w.camera, &p) {
                 let (u, v) = (u.round(), v.round());
                 if u >= 2.0
@@ -433,4 +458,32 @@ fn calibrate_script_on_the_simulated_station() {
         rt2.snapshot().camera.unwrap().position.is_some(),
         "the calibration was loaded at start"
     );
+}
+
+#[test]
+fn blocks_from_the_config_are_drawn_with_their_colours_and_heights() {
+    let w = load_workcell("workcell").unwrap();
+    assert_eq!(w.blocks.len(), 3);
+    assert_eq!(
+        w.blocks[1].base[2], 38.0,
+        "the small block stands on the large one"
+    );
+    let scene = Scene::from_workcell(&w).unwrap();
+    let img = render(&scene, &w.intrinsics, &w.camera, w.depth_scale, 1);
+    // The top of the stack: blue, 63 mm above the board.
+    let top = nalgebra::Vector3::new(250.0, 100.0, 63.0);
+    let (u, v, z) = project(&w.intrinsics, &w.camera, &top).unwrap();
+    let (u, v) = (u.round() as usize, v.round() as usize);
+    let px = &img.rgb[(v * img.width + u) * 3..(v * img.width + u) * 3 + 3];
+    assert!(px[2] > px[0] && px[2] > px[1], "blue on top, got {px:?}");
+    assert!(
+        (img.depth_mm(u, v) - z).abs() < 1.0,
+        "depth of the top face {} vs {z}",
+        img.depth_mm(u, v)
+    );
+    let green = nalgebra::Vector3::new(200.0, -150.0, 38.0);
+    let (u, v, _) = project(&w.intrinsics, &w.camera, &green).unwrap();
+    let (u, v) = (u.round() as usize, v.round() as usize);
+    let px = &img.rgb[(v * img.width + u) * 3..(v * img.width + u) * 3 + 3];
+    assert!(px[1] > px[0] && px[1] > px[2], "green, got {px:?}");
 }

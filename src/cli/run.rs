@@ -75,7 +75,10 @@ fn open_camera(
         "none" => None,
         "sim" => {
             let scene = crate::sim::render::Scene::from_workcell(w).map_err(anyhow::Error::msg)?;
-            let noise = crate::sim::noise::NoiseModel::default_with_seed(a.seed);
+            let noise = crate::sim::noise::NoiseModel {
+                seed: a.seed,
+                ..w.noise
+            };
             Some(Box::new(crate::camera::sim::SimCamera::new(
                 scene,
                 w.intrinsics,

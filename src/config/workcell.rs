@@ -13,6 +13,56 @@ struct File {
     board: BoardTable,
     tags: TagsTable,
     camera: CameraTable,
+    #[serde(default)]
+    noise: Option<NoiseTable>,
+    #[serde(default)]
+    blocks: Vec<BlockTable>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct NoiseTable {
+    pixel_sigma: f64,
+    depth_sigma_1m: f64,
+    bias_near_mm: f64,
+    bias_far_mm: f64,
+    hole_jump_mm: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BlockTable {
+    colour: String,
+    size: String,
+    x: f64,
+    y: f64,
+    #[serde(default)]
+    yaw: f64,
+    /// Index (0-based, in this list) of the block it stands on.
+    on: Option<usize>,
+}
+
+/// The six block colours and their RGB.
+pub const BLOCK_COLOURS: [(&str, [u8; 3]); 6] = [
+    ("red", [200, 30, 35]),
+    ("orange", [235, 120, 25]),
+    ("yellow", [235, 210, 40]),
+    ("green", [40, 160, 60]),
+    ("blue", [35, 80, 190]),
+    ("purple", [120, 50, 150]),
+];
+
+/// A block placed in the workcell.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BlockPlacement {
+    /// Colour name (one of [`BLOCK_COLOURS`]).
+    pub colour: String,
+    /// Side (mm): 38 for large, 25 for small.
+    pub size: f64,
+    /// Centre of its bottom face (mm).
+    pub base: [f64; 3],
+    /// Rotation about z (rad).
+    pub yaw: f64,
 }
 
 #[derive(Debug, Deserialize)]
@@ -101,6 +151,10 @@ pub struct Workcell {
     pub depth_scale: f64,
     /// The camera's true pose.
     pub camera: CameraPose,
+    /// The simulated camera's noise.
+    pub noise: crate::sim::noise::NoiseModel,
+    /// Blocks on the board (the arm is not drawn yet: it occludes nothing).
+    pub blocks: Vec<BlockPlacement>,
 }
 
 /// Loads `config/workcell.toml` (or a path).
@@ -193,6 +247,69 @@ pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
     }
     let camera = CameraPose::look_at(Vector3::from(c.position), Vector3::from(c.look_at))
         .map_err(|e| err("camera.look_at", e))?;
+    let noise = match &raw.noise {
+        None => crate::sim::noise::NoiseModel::default_with_seed(0),
+        Some(n) => {
+            for (k, v) in [
+                ("pixel_sigma", n.pixel_sigma),
+                ("depth_sigma_1m", n.depth_sigma_1m),
+                ("hole_jump_mm", n.hole_jump_mm),
+            ] {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(err(&format!("noise.{k}"), format!("{v} must be 0 or more")));
+                }
+            }
+            crate::sim::noise::NoiseModel {
+                pixel_sigma: n.pixel_sigma,
+                depth_sigma_1m: n.depth_sigma_1m,
+                bias_near_mm: n.bias_near_mm,
+                bias_far_mm: n.bias_far_mm,
+                hole_jump_mm: n.hole_jump_mm,
+                seed: 0,
+            }
+        }
+    };
+    let mut blocks: Vec<BlockPlacement> = Vec::new();
+    for (i, b) in raw.blocks.iter().enumerate() {
+        let key = format!("blocks[{i}]");
+        if !BLOCK_COLOURS.iter().any(|(n, _)| *n == b.colour) {
+            return Err(err(
+                &key,
+                format!(
+                    "colour \"{}\": use red, orange, yellow, green, blue or purple",
+                    b.colour
+                ),
+            ));
+        }
+        let size = match b.size.as_str() {
+            "large" => 38.0,
+            "small" => 25.0,
+            other => {
+                return Err(err(
+                    &key,
+                    format!("size \"{other}\": use large (38 mm) or small (25 mm)"),
+                ));
+            }
+        };
+        let z = match b.on {
+            None => 0.0,
+            Some(j) if j < i => blocks[j].base[2] + blocks[j].size,
+            Some(j) => {
+                return Err(err(
+                    &key,
+                    format!(
+                        "on = {j}: a block can stand only on one listed before it (index < {i})"
+                    ),
+                ));
+            }
+        };
+        blocks.push(BlockPlacement {
+            colour: b.colour.clone(),
+            size,
+            base: [b.x, b.y, z],
+            yaw: b.yaw,
+        });
+    }
     Ok(Workcell {
         board: Board {
             x: raw.board.x,
@@ -213,5 +330,7 @@ pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
         },
         depth_scale: c.depth_scale,
         camera,
+        noise,
+        blocks,
     })
 }

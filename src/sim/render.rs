@@ -73,17 +73,31 @@ const TAG_BLACK: f64 = 18.0;
 const TAG_WHITE: f64 = 238.0;
 
 impl Scene {
-    /// The board and tags of a workcell, no blocks.
+    /// The board, tags and blocks of a workcell.
     pub fn from_workcell(w: &Workcell) -> Result<Scene, String> {
         let mut tags = Vec::new();
         for t in &w.tags {
             tags.push((*t, tag_standard_41h12(t.id)?));
         }
+        let blocks = w
+            .blocks
+            .iter()
+            .map(|b| BlockBody {
+                colour: crate::config::workcell::BLOCK_COLOURS
+                    .iter()
+                    .find(|(n, _)| *n == b.colour)
+                    .map(|(_, c)| *c)
+                    .unwrap_or([128, 128, 128]),
+                size: b.size,
+                base: b.base,
+                yaw: b.yaw,
+            })
+            .collect();
         Ok(Scene {
             board: w.board.clone(),
             tag_size: w.tag_size,
             tags,
-            blocks: Vec::new(),
+            blocks,
         })
     }
 
