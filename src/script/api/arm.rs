@@ -63,6 +63,35 @@ fn speed_accel(s: &Station, opts: &Option<Table>) -> Result<(f64, f64), String> 
     ))
 }
 
+/// Starts a joint move to `q` through the safety layer and makes the task wait for it.
+fn start_move(
+    lua: &Lua,
+    s: &mut Station,
+    q: &[f64],
+    opts: &Option<Table>,
+) -> mlua::Result<MultiValue> {
+    let (speed, accel) = match speed_accel(s, opts) {
+        Ok(v) => v,
+        Err(e) => return refused(lua, e),
+    };
+    s.queue.clear();
+    match s.arm.move_joints(q, speed, accel) {
+        Ok(()) => {
+            s.wait = Some(Wait::Motion);
+            Ok(started())
+        }
+        Err(e) => refused(lua, e.to_string()),
+    }
+}
+
+fn end_point(opts: &Option<Table>) -> EndPoint {
+    if opt_bool(opts, "flange", false) {
+        EndPoint::Flange
+    } else {
+        EndPoint::Tool
+    }
+}
+
 pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
     let t = lua.create_table()?;
 
@@ -101,11 +130,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
         "pose",
         lua.create_function(move |lua, opts: Option<Table>| {
             let s = st.lock().map_err(poisoned)?;
-            let at = if opt_bool(&opts, "flange", false) {
-                EndPoint::Flange
-            } else {
-                EndPoint::Tool
-            };
+            let at = end_point(&opts);
             let q = s.arm.state().joints;
             let f = s
                 .model
@@ -125,18 +150,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
                 Ok(q) => q,
                 Err(e) => return refused(lua, e),
             };
-            let (speed, accel) = match speed_accel(&s, &opts) {
-                Ok(v) => v,
-                Err(e) => return refused(lua, e),
-            };
-            s.queue.clear();
-            match s.arm.move_joints(&q, speed, accel) {
-                Ok(()) => {
-                    s.wait = Some(Wait::Motion);
-                    Ok(started())
-                }
-                Err(e) => refused(lua, e.to_string()),
-            }
+            start_move(lua, &mut s, &q, &opts)
         })?,
     )?;
 
@@ -149,11 +163,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
                 Ok(p) => p.to_frame(),
                 Err(e) => return refused(lua, e),
             };
-            let at = if opt_bool(&opts, "flange", false) {
-                EndPoint::Flange
-            } else {
-                EndPoint::Tool
-            };
+            let at = end_point(&opts);
             let seed = s.arm.state().joints;
             let q = match s.model.ik_any(&target, at, &seed) {
                 Ok(sols) => match sols.best() {
@@ -162,18 +172,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
                 },
                 Err(e) => return expected(lua, format!("no IK solution: {e}")),
             };
-            let (speed, accel) = match speed_accel(&s, &opts) {
-                Ok(v) => v,
-                Err(e) => return refused(lua, e),
-            };
-            s.queue.clear();
-            match s.arm.move_joints(&q, speed, accel) {
-                Ok(()) => {
-                    s.wait = Some(Wait::Motion);
-                    Ok(started())
-                }
-                Err(e) => refused(lua, e.to_string()),
-            }
+            start_move(lua, &mut s, &q, &opts)
         })?,
     )?;
 
@@ -186,7 +185,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
                 Ok(p) => p.to_frame(),
                 Err(e) => return refused(lua, e),
             };
-            let at = if opt_bool(&opts, "flange", false) { EndPoint::Flange } else { EndPoint::Tool };
+            let at = end_point(&opts);
             let step = match opt_number(&opts, "step") {
                 Ok(v) => v.unwrap_or(s.motion.line_step),
                 Err(e) => return refused(lua, e),
