@@ -22,6 +22,18 @@ pub struct TagDetection {
     pub hamming: u32,
 }
 
+/// `Ok` if `grey` holds `width × height` pixels.
+fn check_size(grey: &[u8], width: usize, height: usize) -> Result<(), String> {
+    if grey.len() == width * height {
+        Ok(())
+    } else {
+        Err(format!(
+            "grey image of {} bytes is not {width}×{height}",
+            grey.len()
+        ))
+    }
+}
+
 /// A tagStandard41h12 detector.
 pub struct TagDetector {
     detector: Detector,
@@ -54,12 +66,7 @@ impl TagDetector {
         width: usize,
         height: usize,
     ) -> Result<Vec<TagDetection>, String> {
-        if grey.len() != width * height {
-            return Err(format!(
-                "grey image of {} bytes is not {width}×{height}",
-                grey.len()
-            ));
-        }
+        check_size(grey, width, height)?;
         self.detect_window(grey, width, [0, 0, width, height])
     }
 
@@ -129,12 +136,7 @@ impl TagTracker {
         width: usize,
         height: usize,
     ) -> Result<Vec<TagDetection>, String> {
-        if grey.len() != width * height {
-            return Err(format!(
-                "grey image of {} bytes is not {width}×{height}",
-                grey.len()
-            ));
-        }
+        check_size(grey, width, height)?;
         if self.last.len() >= self.expected && self.expected > 0 {
             let mut found = Vec::new();
             for t in &self.last {
