@@ -62,6 +62,7 @@ fn base() -> Snapshot {
         script_values: vec![],
         camera: None,
         blocks: vec![],
+        preview: None,
         log: vec![
             LogLine {
                 t: 0.0,
@@ -123,7 +124,30 @@ fn states() -> Vec<(&'static str, Snapshot, UiState)> {
         confirm_quit: true,
         ..UiState::default()
     };
+    // A camera frame (a gradient with a red square) in the half-block preview.
+    let mut camera = base();
+    let (w, h) = (96usize, 54usize);
+    let mut rgb = vec![0u8; w * h * 3];
+    for y in 0..h {
+        for x in 0..w {
+            let i = (y * w + x) * 3;
+            let red = (40..56).contains(&x) && (20..34).contains(&y);
+            rgb[i] = if red { 230 } else { (x * 255 / w) as u8 };
+            rgb[i + 1] = if red { 30 } else { (y * 255 / h) as u8 };
+            rgb[i + 2] = if red { 30 } else { 128 };
+        }
+    }
+    camera.preview = Some(armlab::runtime::snapshot::Preview {
+        width: w,
+        height: h,
+        rgb,
+    });
+    let preview_ui = UiState {
+        preview: true,
+        ..UiState::default()
+    };
     vec![
+        ("camera_preview", camera, preview_ui),
         ("idle", idle, ui.clone()),
         (
             "moving",
@@ -449,4 +473,27 @@ fn joints_near_a_limit_are_coloured() {
     assert_eq!(colour_of("W.Pitch"), Color::Red, "0.8° from its limit");
     assert_eq!(colour_of("Elbow"), Color::Yellow, "6.3° from its limit");
     assert_eq!(colour_of("Base"), Color::Green);
+}
+
+#[test]
+fn camera_preview_uses_256_colour_half_blocks() {
+    let (_, snap, ui) = states()
+        .into_iter()
+        .find(|s| s.0 == "camera_preview")
+        .unwrap();
+    let mut t = Terminal::new(TestBackend::new(80, 24)).unwrap();
+    t.draw(|f| draw(f, &snap, &ui)).unwrap();
+    let buf = t.backend().buffer().clone();
+    use ratatui::style::Color;
+    // The red square (x 40..56, y 20..34 of 96×54) lands in the middle of the preview.
+    let reds = (0..80u16)
+        .flat_map(|x| (0..24u16).map(move |y| (x, y)))
+        .filter(|&(x, y)| buf[(x, y)].symbol() == "▀" && buf[(x, y)].fg == Color::Indexed(203))
+        .count();
+    assert!(reds > 10, "red cells: {reds}");
+    // Toggling with v.
+    let mut ui = UiState::default();
+    let cmd = map_key(key(KeyCode::Char('v')), &snap, &ui).unwrap();
+    assert_eq!(apply_local(cmd, &snap, &mut ui), None);
+    assert!(ui.preview);
 }

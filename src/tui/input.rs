@@ -23,6 +23,8 @@ pub enum Command {
     Select(i32),
     /// Scroll the log by this many lines (+ back, − forward).
     Scroll(i32),
+    /// Camera preview on/off.
+    TogglePreview,
 }
 
 /// Maps a key to a command, given what is on screen.
@@ -50,6 +52,7 @@ pub fn map_key(key: KeyEvent, snap: &Snapshot, ui: &UiState) -> Option<Command> 
         KeyCode::Char('o') => Command::Station(Action::OpenGripper),
         KeyCode::Char('c') => Command::Station(Action::CloseGripper),
         KeyCode::Char('t') => Command::Station(Action::TeachToggle),
+        KeyCode::Char('v') => Command::TogglePreview,
         KeyCode::Up => Command::Select(-1),
         KeyCode::Down => Command::Select(1),
         KeyCode::Left | KeyCode::Right => {
@@ -82,6 +85,10 @@ pub fn apply_local(cmd: Command, snap: &Snapshot, ui: &mut UiState) -> Option<Co
         }
         Command::StayOpen => {
             ui.confirm_quit = false;
+            None
+        }
+        Command::TogglePreview => {
+            ui.preview = !ui.preview;
             None
         }
         Command::Quit if snap.busy() && !ui.watch_only => {

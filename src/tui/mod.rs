@@ -19,6 +19,9 @@ pub struct UiState {
     pub watch_only: bool,
     /// A transient line shown above the help ("watch only", "connection lost").
     pub notice: Option<String>,
+    /// Show the camera preview (`v`): in the camera panel on wide screens, instead of the log
+    /// on small ones.
+    pub preview: bool,
 }
 
 pub use draw::draw;

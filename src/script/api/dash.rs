@@ -10,7 +10,7 @@ use std::sync::{Arc, Mutex};
 pub const HANDLERS: &str = "__armlab_dash_handlers";
 
 /// Keys the dashboard itself uses; scripts cannot take them.
-pub const RESERVED: [&str; 8] = [" ", "r", "p", "o", "c", "t", "q", "?"];
+pub const RESERVED: [&str; 9] = [" ", "r", "p", "o", "c", "t", "q", "v", "?"];
 
 pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
     let handlers = lua.create_table()?;
@@ -23,7 +23,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
             if key.chars().count() != 1 || RESERVED.contains(&key.as_str()) {
                 return Err(misuse(
                     lua,
-                    format!("dash.key(\"{key}\"): give one character not used by the dashboard (space r p o c t q ?)"),
+                    format!("dash.key(\"{key}\"): give one character not used by the dashboard (space r p o c t q v ?)"),
                 ));
             }
             handlers.set(key.as_str(), f)?;

@@ -22,6 +22,55 @@ fn camera_summary(snap: &Snapshot) -> String {
     }
 }
 
+/// The xterm 256-colour cube index nearest an RGB colour (no true colour needed).
+fn indexed(r: u8, g: u8, b: u8) -> Color {
+    let q = |v: u8| ((v as u16 * 5 + 127) / 255) as u8;
+    Color::Indexed(16 + 36 * q(r) + 6 * q(g) + q(b))
+}
+
+/// The preview in `area`: each cell is two pixels, the upper half block in the top pixel's
+/// colour over the bottom pixel's.
+pub(super) fn draw_preview(f: &mut Frame, area: Rect, snap: &Snapshot, title: &str) {
+    let block = panel(title);
+    let inner = block.inner(area);
+    f.render_widget(block, area);
+    let Some(p) = &snap.preview else {
+        f.render_widget(Paragraph::new("no camera frame yet"), inner);
+        return;
+    };
+    let (cw, ch) = (inner.width as usize, inner.height as usize);
+    if cw == 0 || ch == 0 {
+        return;
+    }
+    // Fit the preview's aspect: a cell is two pixels tall.
+    let scale = (cw as f64 / p.width as f64).min((2 * ch) as f64 / p.height as f64);
+    let (w, h) = (
+        ((p.width as f64 * scale) as usize).max(1),
+        ((p.height as f64 * scale) as usize).max(2),
+    );
+    let px = |x: usize, y: usize| {
+        let sx = (x * p.width / w).min(p.width - 1);
+        let sy = (y * p.height / h).min(p.height - 1);
+        let i = (sy * p.width + sx) * 3;
+        indexed(p.rgb[i], p.rgb[i + 1], p.rgb[i + 2])
+    };
+    let lines: Vec<Line> = (0..h / 2)
+        .map(|row| {
+            Line::from(
+                (0..w)
+                    .map(|x| {
+                        Span::styled(
+                            "▀",
+                            Style::default().fg(px(x, 2 * row)).bg(px(x, 2 * row + 1)),
+                        )
+                    })
+                    .collect::<Vec<_>>(),
+            )
+        })
+        .collect();
+    f.render_widget(Paragraph::new(lines), inner);
+}
+
 pub(super) fn draw_camera(f: &mut Frame, area: Rect, snap: &Snapshot) {
     let mut lines = vec![Line::from(camera_summary(snap))];
     if let Some(c) = &snap.camera

@@ -28,7 +28,8 @@ pub(super) fn draw(f: &mut Frame, area: Rect, snap: &Snapshot, ui: &UiState) {
             ("o/c", "grip"),
             ("t", "teach"),
             ("↑↓←→", "jog"),
-            ("w", "record"),
+            ("w", "rec"),
+            ("v", "cam"),
             ("q", "quit"),
         ] {
             spans.push(Span::raw(" "));

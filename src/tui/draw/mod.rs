@@ -64,10 +64,18 @@ pub fn draw(f: &mut Frame, snap: &Snapshot, ui: &UiState) {
     script::draw(f, right[1], snap, wide);
     if wide {
         let mid = Layout::horizontal([Constraint::Length(64), Constraint::Min(20)]).split(v[1]);
-        camera::draw_camera(f, mid[0], snap);
+        if ui.preview {
+            camera::draw_preview(f, mid[0], snap, "Camera (v)");
+        } else {
+            camera::draw_camera(f, mid[0], snap);
+        }
         camera::draw_blocks(f, mid[1], snap);
     }
-    log::draw(f, log_area, snap, ui);
+    if ui.preview && !wide {
+        camera::draw_preview(f, log_area, snap, "Camera (v: back to the log)");
+    } else {
+        log::draw(f, log_area, snap, ui);
+    }
     camera::draw_strip(f, strip, snap, ui);
     help::draw(f, help_area, snap, ui);
     if ui.confirm_quit {
