@@ -167,8 +167,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     cam.set(
         "save_image",
         lua.create_function(move |lua, (kind, name): (String, String)| {
-            let ok_name = name.ends_with(".png") && !name.starts_with('.') && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'));
-            if !ok_name {
+            if !(name.ends_with(".png") && super::is_plain_file_name(&name)) {
                 return Err(misuse(lua, format!("cam.save_image(\"{kind}\", \"{name}\"): give a plain file name ending in .png (it goes to the data directory)")));
             }
             let mut s = st.lock().map_err(poisoned)?;

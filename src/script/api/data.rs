@@ -1,7 +1,7 @@
 //! `data`: load and save tables as JSON or TOML files under the data directory, written
 //! atomically (a crash mid-save leaves the old file, never half a file).
 
-use super::{misuse, poisoned};
+use super::{is_plain_file_name, misuse, poisoned};
 use crate::runtime::station::Station;
 use mlua::{Lua, LuaSerdeExt, Table, Value};
 use std::path::PathBuf;
@@ -9,12 +9,7 @@ use std::sync::{Arc, Mutex};
 
 /// Plain file names only: letters, digits, `_`, `-`, `.`; `.json` (the default) or `.toml`.
 fn file_name(name: &str) -> Result<String, String> {
-    let ok = !name.is_empty()
-        && !name.starts_with('.')
-        && name
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'));
-    if !ok {
+    if !is_plain_file_name(name) {
         return Err(format!(
             "data name \"{name}\": use a plain file name (letters, digits, _ - .), no folders"
         ));
@@ -109,8 +104,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
             if !name.ends_with(".csv") {
                 return Err(misuse(lua, format!("data.save_csv(\"{name}\"): the name must end in .csv")));
             }
-            let ok = !name.starts_with('.') && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'));
-            if !ok {
+            if !is_plain_file_name(&name) {
                 return Err(misuse(lua, format!("data name \"{name}\": use a plain file name (letters, digits, _ - .), no folders")));
             }
             let path = st.lock().map_err(poisoned)?.data_dir.join(&name);

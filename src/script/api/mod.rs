@@ -180,6 +180,17 @@ pub(crate) fn pose_to(lua: &Lua, p: &Pose) -> mlua::Result<Table> {
     Ok(t)
 }
 
+/// True for a plain file name in the data directory: letters, digits, `_`, `-`, `.`, not
+/// starting with a dot (so no folders, no `..`, no hidden files). One rule for every API call
+/// that writes or reads a data file.
+pub(crate) fn is_plain_file_name(name: &str) -> bool {
+    !name.is_empty()
+        && !name.starts_with('.')
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))
+}
+
 /// Module names are dotted identifiers: no paths, no `..`.
 pub fn valid_module_name(name: &str) -> bool {
     !name.is_empty()
