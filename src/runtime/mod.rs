@@ -232,6 +232,7 @@ impl Runtime {
             workcell,
             frame: None,
             tags: Vec::new(),
+            preview: None,
             tracker,
             calibration,
             depth_correction: None,

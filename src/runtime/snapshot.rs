@@ -225,11 +225,7 @@ impl Runtime {
                 }),
             }),
             blocks: Vec::new(),
-            preview: s
-                .vision
-                .as_ref()
-                .and_then(|v| v.frame.as_ref())
-                .map(|f| Preview::of(&f.rgb, f.width, f.height)),
+            preview: s.vision.as_ref().and_then(|v| v.preview.clone()),
             log: s.log.iter().skip(skip).cloned().collect(),
         }
     }

@@ -135,6 +135,8 @@ pub struct VisionState {
     pub frame: Option<crate::camera::Frame>,
     /// Tags in the last frame.
     pub tags: Vec<crate::vision::tags::TagDetection>,
+    /// The dashboard's thumbnail of the last frame, made once per frame (not per snapshot).
+    pub preview: Option<crate::runtime::snapshot::Preview>,
     /// The tag tracker.
     pub tracker: crate::vision::tags::TagTracker,
     /// The current calibration (loaded at start, replaced by `calib.from_tags`).
@@ -150,6 +152,9 @@ impl VisionState {
     pub fn grab(&mut self, now: f64) -> Result<(), String> {
         let f = self.camera.frame(now).map_err(|e| e.to_string())?;
         self.tags = self.tracker.detect(&f.grey(), f.width, f.height)?;
+        self.preview = Some(crate::runtime::snapshot::Preview::of(
+            &f.rgb, f.width, f.height,
+        ));
         self.frame = Some(f);
         self.frame_times.push_back(std::time::Instant::now());
         while self.frame_times.len() > 30 {
