@@ -341,3 +341,80 @@ function calib.extrinsics() end
 ---@return number|nil px
 ---@return string|nil err
 function calib.reprojection_error() end
+
+---@class Block
+---@field colour string red, orange, yellow, green, blue, purple (or "unknown")
+---@field size "large"|"small"|"" "" for a distractor
+---@field side number mean measured side of the top face (mm)
+---@field x number centre of the top face (mm)
+---@field y number
+---@field z number height of the top face above the board (mm)
+---@field yaw number yaw of its faces (rad, 0 to pi/2)
+---@field level integer blocks under it (0 = on the board)
+---@field grabbable boolean the gripper can take it now
+---@field covered boolean something stands on it
+---@field confidence number fraction of its face's pixels in its colour window
+---@field distractor string|nil why it is not a block (only with all = true)
+
+vision = {}
+
+---Blocks in a fresh frame (needs calib.from_tags(); uses calib.fit_depth() if done).
+---Covered blocks and distractors are left out unless opts.all is true.
+---@param opts {region: number[]|nil, all: boolean|nil}|nil region = {x_min, y_min, x_max, y_max} (mm)
+---@return Block[]|nil blocks
+---@return string|nil err
+function vision.blocks(opts) end
+
+---Writes the annotated frame to NAME.png and the detector's masks to NAME_masks.png in the data
+---directory.
+---@param name string plain file name ending in .png
+---@return true|nil ok
+---@return string|nil err
+function vision.save_debug(name) end
+
+---@class WorldPiece
+---@field id integer
+---@field colour string
+---@field shape "cube"|"cylinder"|"semicircle"|"wedge"|"arch"
+---@field size number mm
+---@field size_name "large"|"small"
+---@field x number centre of its footprint (mm)
+---@field y number
+---@field z number its bottom (mm)
+---@field top number its top (mm)
+---@field yaw number rad
+---@field held boolean in the gripper
+
+world = {}
+
+---The simulator's pieces as they really are (ground truth; simulator only).
+---@return WorldPiece[]|nil pieces
+---@return string|nil err
+function world.blocks() end
+
+---Adds a piece; it falls onto whatever is under its centre.
+---@param spec {colour: string, size: "large"|"small"|number|nil, shape: string|nil, x: number, y: number, z: number|nil, yaw: number|nil}
+---@return integer|nil id
+---@return string|nil err
+function world.spawn(spec) end
+
+---Replaces the pieces with a random scene (6–12 blocks unless opts say otherwise).
+---@param seed integer
+---@param opts {blocks: integer|integer[]|nil, max_stack: integer|nil, distractors: integer|nil, colours: string[]|nil, sizes: string[]|nil}|nil
+---@return integer|nil count
+---@return string|nil err
+function world.reset(seed, opts) end
+
+---Replaces the pieces with config/scenes/NAME.toml.
+---@param name string
+---@return integer|nil count
+---@return string|nil err
+function world.load(name) end
+
+---Removes every piece.
+function world.clear() end
+
+---Collisions (gripper or held piece entering another piece or the board) so far.
+---@return integer|nil n
+---@return string|nil err
+function world.collisions() end

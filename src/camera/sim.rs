@@ -5,6 +5,7 @@ use super::model::{CameraPose, Intrinsics};
 use super::{Camera, CameraError, Frame};
 use crate::sim::noise::NoiseModel;
 use crate::sim::render::{Scene, render};
+use crate::sim::world::World;
 
 /// The simulated RealSense.
 pub struct SimCamera {
@@ -15,6 +16,7 @@ pub struct SimCamera {
     noise: NoiseModel,
     samples: usize,
     seq: u64,
+    world: Option<(std::sync::Arc<std::sync::Mutex<World>>, u64)>,
 }
 
 impl SimCamera {
@@ -35,7 +37,15 @@ impl SimCamera {
             noise,
             samples,
             seq: 0,
+            world: None,
         }
+    }
+
+    /// Draws the pieces of `world` (shared with the station, which moves them) instead of the
+    /// scene's own blocks.
+    pub fn with_world(mut self, world: std::sync::Arc<std::sync::Mutex<World>>) -> SimCamera {
+        self.world = Some((world, u64::MAX));
+        self
     }
 
     /// The scene, to move blocks.
@@ -59,6 +69,15 @@ impl Camera for SimCamera {
     }
 
     fn frame(&mut self, now: f64) -> Result<Frame, CameraError> {
+        if let Some((world, seen)) = &mut self.world {
+            let w = world.lock().map_err(|_| {
+                CameraError::Failed("the simulated world's lock is poisoned".into())
+            })?;
+            if w.version() != *seen {
+                *seen = w.version();
+                self.scene.blocks = w.bodies();
+            }
+        }
         let img = render(
             &self.scene,
             &self.intrinsics,
@@ -70,9 +89,9 @@ impl Camera for SimCamera {
         self.noise.apply(
             &mut rgb,
             &mut depth,
-            img.width,
-            img.height,
+            (img.width, img.height),
             self.depth_scale,
+            (self.intrinsics.fx + self.intrinsics.fy) / 2.0,
             self.seq,
         );
         self.seq += 1;

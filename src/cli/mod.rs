@@ -2,6 +2,7 @@
 
 mod attach;
 mod demo;
+mod eval;
 pub mod fake;
 mod kincmd;
 mod record;
@@ -41,6 +42,9 @@ pub enum Command {
     Attach(attach::AttachArgs),
     /// Record camera frames (RGB PNG, 16-bit depth PNG, camera.json) into a folder.
     Record(record::RecordArgs),
+    /// Score block detection on random simulated scenes: errors and the confusion matrix.
+    #[command(name = "eval-blocks")]
+    EvalBlocks(eval::EvalArgs),
     /// A fake Lite 6 controller speaking the real protocol on loopback.
     #[command(name = "fake-lite6")]
     FakeLite6(fake::FakeArgs),
@@ -74,5 +78,6 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::Attach(a) => attach::run(a),
         Command::FakeLite6(a) => fake::run(a),
         Command::Record(a) => record::run(a),
+        Command::EvalBlocks(a) => eval::run(a),
     }
 }

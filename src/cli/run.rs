@@ -58,12 +58,44 @@ pub struct RunArgs {
     /// `armlab record`) or `realsense` (built with `--features realsense`).
     #[arg(long)]
     pub camera: Option<String>,
+    /// Simulator pieces: the workcell's `[[blocks]]` (default), a scene under config/scenes/
+    /// (or a path), or `random` (6–12 blocks from --seed).
+    #[arg(long)]
+    pub scene: Option<String>,
+}
+
+/// The simulator's pieces for this run.
+fn build_world(
+    a: &RunArgs,
+    w: &crate::config::workcell::Workcell,
+) -> anyhow::Result<crate::sim::world::World> {
+    let mut world = match a.scene.as_deref() {
+        None => crate::sim::world::World::from_placements(&w.blocks).map_err(anyhow::Error::msg)?,
+        Some("random") => {
+            let spec = crate::sim::scenes::SceneSpec {
+                keep_out: w.tags.iter().map(|t| [t.centre[0], t.centre[1]]).collect(),
+                ..Default::default()
+            };
+            let mut world = crate::sim::world::World::new();
+            for p in crate::sim::scenes::generate(&spec, a.seed).map_err(anyhow::Error::msg)? {
+                world.spawn(p).map_err(anyhow::Error::msg)?;
+            }
+            world
+        }
+        Some(name) => {
+            crate::sim::world::World::from_placements(&crate::config::workcell::load_scene(name)?)
+                .map_err(anyhow::Error::msg)?
+        }
+    };
+    world.sag = w.sag;
+    Ok(world)
 }
 
 /// The camera the run asked for, or none.
 fn open_camera(
     a: &RunArgs,
     w: &crate::config::workcell::Workcell,
+    world: Option<&Arc<std::sync::Mutex<crate::sim::world::World>>>,
 ) -> anyhow::Result<Option<Box<dyn crate::camera::Camera>>> {
     let default = if a.arm.is_none() || a.sim {
         "sim"
@@ -79,14 +111,18 @@ fn open_camera(
                 seed: a.seed,
                 ..w.noise
             };
-            Some(Box::new(crate::camera::sim::SimCamera::new(
+            let cam = crate::camera::sim::SimCamera::new(
                 scene,
                 w.intrinsics,
                 w.camera,
                 w.depth_scale,
                 noise,
                 2,
-            )))
+            );
+            Some(Box::new(match world {
+                Some(world) => cam.with_world(world.clone()),
+                None => cam,
+            }))
         }
         "realsense" => {
             #[cfg(feature = "realsense")]
@@ -166,7 +202,14 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
     };
     // The camera (the simulator's by default): the workcell says where the board and tags are.
     let w = crate::config::workcell::load_workcell("workcell")?;
-    if let Some(cam) = open_camera(&a, &w)? {
+    let world = if a.arm.is_none() || a.sim {
+        let world = Arc::new(std::sync::Mutex::new(build_world(&a, &w)?));
+        rt.attach_world(world.clone());
+        Some(world)
+    } else {
+        None
+    };
+    if let Some(cam) = open_camera(&a, &w, world.as_ref())? {
         rt.attach_camera(cam, w).map_err(anyhow::Error::msg)?;
     }
     // Other terminals attach through the data directory's socket, in both modes.

@@ -17,6 +17,94 @@ struct File {
     noise: Option<NoiseTable>,
     #[serde(default)]
     blocks: Vec<BlockTable>,
+    #[serde(default)]
+    sim: Option<SimTable>,
+    #[serde(default)]
+    vision: Option<VisionTable>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct VisionTable {
+    min_height_mm: f64,
+    face_tolerance_mm: f64,
+    colours: std::collections::BTreeMap<String, ColourTable>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ColourTable {
+    hue: [f64; 2],
+    s_min: f64,
+    v_min: f64,
+}
+
+/// One colour's HSV window (OpenCV scales: hue 0–180, saturation and value 0–255).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ColourRange {
+    /// Colour name.
+    pub name: String,
+    /// Hue from, to; from > to wraps through 0 (red).
+    pub hue: [f64; 2],
+    /// Least saturation.
+    pub s_min: f64,
+    /// Least value.
+    pub v_min: f64,
+}
+
+impl ColourRange {
+    /// True if (h, s, v) falls in the window.
+    pub fn contains(&self, h: f64, s: f64, v: f64) -> bool {
+        let [a, b] = self.hue;
+        let in_hue = if a <= b {
+            h >= a && h <= b
+        } else {
+            h >= a || h <= b
+        };
+        in_hue && s >= self.s_min && v >= self.v_min
+    }
+}
+
+/// What block detection needs to know.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BlockVision {
+    /// Pixels lower than this above the board are board (tags, lines, shadows) (mm).
+    pub min_height_mm: f64,
+    /// A top face is the pixels within this of its height (mm).
+    pub face_tolerance_mm: f64,
+    /// The colours, in the order they are tried.
+    pub colours: Vec<ColourRange>,
+}
+
+impl Default for BlockVision {
+    fn default() -> Self {
+        let c = |name: &str, hue: [f64; 2]| ColourRange {
+            name: name.into(),
+            hue,
+            s_min: 90.0,
+            v_min: 40.0,
+        };
+        BlockVision {
+            min_height_mm: 10.0,
+            face_tolerance_mm: 3.5,
+            colours: vec![
+                c("red", [168.0, 6.0]),
+                c("orange", [7.0, 19.0]),
+                c("yellow", [20.0, 38.0]),
+                c("green", [45.0, 90.0]),
+                c("blue", [95.0, 125.0]),
+                c("purple", [126.0, 167.0]),
+            ],
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SimTable {
+    /// How far the simulated tool point sags at 400 mm of reach (mm; 0 = off).
+    #[serde(default)]
+    arm_sag_mm_at_400: f64,
 }
 
 #[derive(Debug, Deserialize)]
@@ -27,6 +115,8 @@ struct NoiseTable {
     bias_near_mm: f64,
     bias_far_mm: f64,
     hole_jump_mm: f64,
+    #[serde(default)]
+    grazing_deg: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -40,6 +130,8 @@ struct BlockTable {
     yaw: f64,
     /// Index (0-based, in this list) of the block it stands on.
     on: Option<usize>,
+    /// cube (default), cylinder, semicircle, wedge or arch.
+    shape: Option<String>,
 }
 
 /// The six block colours and their RGB.
@@ -63,6 +155,8 @@ pub struct BlockPlacement {
     pub base: [f64; 3],
     /// Rotation about z (rad).
     pub yaw: f64,
+    /// Its shape (cube unless it is a distractor).
+    pub shape: crate::sim::shapes::Shape,
 }
 
 #[derive(Debug, Deserialize)]
@@ -155,6 +249,10 @@ pub struct Workcell {
     pub noise: crate::sim::noise::NoiseModel,
     /// Blocks on the board (the arm is not drawn yet: it occludes nothing).
     pub blocks: Vec<BlockPlacement>,
+    /// The simulated arm's sag with reach (`[sim] arm_sag_mm_at_400`; off by default).
+    pub sag: Option<crate::sim::world::Sag>,
+    /// Block detection's thresholds (`[vision]`).
+    pub vision: BlockVision,
 }
 
 /// Loads `config/workcell.toml` (or a path).
@@ -265,51 +363,78 @@ pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
                 bias_near_mm: n.bias_near_mm,
                 bias_far_mm: n.bias_far_mm,
                 hole_jump_mm: n.hole_jump_mm,
+                grazing_deg: n.grazing_deg.unwrap_or(0.0),
                 seed: 0,
             }
         }
     };
-    let mut blocks: Vec<BlockPlacement> = Vec::new();
-    for (i, b) in raw.blocks.iter().enumerate() {
-        let key = format!("blocks[{i}]");
-        if !BLOCK_COLOURS.iter().any(|(n, _)| *n == b.colour) {
-            return Err(err(
-                &key,
-                format!(
-                    "colour \"{}\": use red, orange, yellow, green, blue or purple",
-                    b.colour
-                ),
-            ));
-        }
-        let size = match b.size.as_str() {
-            "large" => 38.0,
-            "small" => 25.0,
-            other => {
+    let blocks = parse_blocks(file, &raw.blocks)?;
+    let vision = match &raw.vision {
+        None => BlockVision::default(),
+        Some(v) => {
+            if !(v.min_height_mm > 0.0 && v.min_height_mm < 25.0) {
                 return Err(err(
-                    &key,
-                    format!("size \"{other}\": use large (38 mm) or small (25 mm)"),
-                ));
-            }
-        };
-        let z = match b.on {
-            None => 0.0,
-            Some(j) if j < i => blocks[j].base[2] + blocks[j].size,
-            Some(j) => {
-                return Err(err(
-                    &key,
+                    "vision.min_height_mm",
                     format!(
-                        "on = {j}: a block can stand only on one listed before it (index < {i})"
+                        "{} must be above 0 and below a small block's 25 mm",
+                        v.min_height_mm
                     ),
                 ));
             }
-        };
-        blocks.push(BlockPlacement {
-            colour: b.colour.clone(),
-            size,
-            base: [b.x, b.y, z],
-            yaw: b.yaw,
-        });
-    }
+            if !(v.face_tolerance_mm > 0.0 && v.face_tolerance_mm < 12.0) {
+                return Err(err(
+                    "vision.face_tolerance_mm",
+                    format!("{} must be between 0 and 12 mm", v.face_tolerance_mm),
+                ));
+            }
+            let mut colours = Vec::new();
+            for (name, c) in &v.colours {
+                let key = format!("vision.colours.{name}");
+                if !BLOCK_COLOURS.iter().any(|(n, _)| n == name) {
+                    return Err(err(
+                        &key,
+                        "use red, orange, yellow, green, blue or purple".into(),
+                    ));
+                }
+                if c.hue.iter().any(|h| !(0.0..=180.0).contains(h)) {
+                    return Err(err(
+                        &format!("{key}.hue"),
+                        format!("{:?}: hues are 0–180 (OpenCV's scale)", c.hue),
+                    ));
+                }
+                if !((0.0..=255.0).contains(&c.s_min) && (0.0..=255.0).contains(&c.v_min)) {
+                    return Err(err(
+                        &key,
+                        format!("s_min {} and v_min {} must be 0–255", c.s_min, c.v_min),
+                    ));
+                }
+                colours.push(ColourRange {
+                    name: name.clone(),
+                    hue: c.hue,
+                    s_min: c.s_min,
+                    v_min: c.v_min,
+                });
+            }
+            BlockVision {
+                min_height_mm: v.min_height_mm,
+                face_tolerance_mm: v.face_tolerance_mm,
+                colours,
+            }
+        }
+    };
+    let sag = match raw.sim.as_ref().map(|s| s.arm_sag_mm_at_400) {
+        None => None,
+        Some(0.0) => None,
+        Some(v) if v.is_finite() && v > 0.0 && v < 100.0 => {
+            Some(crate::sim::world::Sag { mm_at_400: v })
+        }
+        Some(v) => {
+            return Err(err(
+                "sim.arm_sag_mm_at_400",
+                format!("{v} must be between 0 (off) and 100 mm"),
+            ));
+        }
+    };
     Ok(Workcell {
         board: Board {
             x: raw.board.x,
@@ -332,5 +457,83 @@ pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
         camera,
         noise,
         blocks,
+        sag,
+        vision,
     })
+}
+
+/// The `[[blocks]]` of a workcell or scene file.
+fn parse_blocks(file: &Path, raw: &[BlockTable]) -> Result<Vec<BlockPlacement>, ConfigError> {
+    let err = |key: &str, message: String| ConfigError::Invalid {
+        file: file.to_path_buf(),
+        key: key.into(),
+        message,
+    };
+    let mut blocks: Vec<BlockPlacement> = Vec::new();
+    for (i, b) in raw.iter().enumerate() {
+        let key = format!("blocks[{i}]");
+        if !BLOCK_COLOURS.iter().any(|(n, _)| *n == b.colour) {
+            return Err(err(
+                &key,
+                format!(
+                    "colour \"{}\": use red, orange, yellow, green, blue or purple",
+                    b.colour
+                ),
+            ));
+        }
+        let size = match b.size.as_str() {
+            "large" => 38.0,
+            "small" => 25.0,
+            other => {
+                return Err(err(
+                    &key,
+                    format!("size \"{other}\": use large (38 mm) or small (25 mm)"),
+                ));
+            }
+        };
+        let shape = match &b.shape {
+            None => crate::sim::shapes::Shape::Cube,
+            Some(name) => crate::sim::shapes::Shape::parse(name).map_err(|e| err(&key, e))?,
+        };
+        let z = match b.on {
+            None => 0.0,
+            Some(j) if j < i => blocks[j].base[2] + blocks[j].size,
+            Some(j) => {
+                return Err(err(
+                    &key,
+                    format!(
+                        "on = {j}: a block can stand only on one listed before it (index < {i})"
+                    ),
+                ));
+            }
+        };
+        blocks.push(BlockPlacement {
+            colour: b.colour.clone(),
+            size,
+            base: [b.x, b.y, z],
+            yaw: b.yaw,
+            shape,
+        });
+    }
+    Ok(blocks)
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneFile {
+    #[serde(default)]
+    blocks: Vec<BlockTable>,
+}
+
+/// A scene: `config/scenes/NAME.toml` (or a path) holding `[[blocks]]` as in the workcell.
+pub fn load_scene(name_or_path: &str) -> Result<Vec<BlockPlacement>, ConfigError> {
+    let file = if name_or_path.ends_with(".toml") || name_or_path.contains('/') {
+        std::path::PathBuf::from(name_or_path)
+    } else {
+        super::config_dir()
+            .join("scenes")
+            .join(format!("{name_or_path}.toml"))
+    };
+    let raw: SceneFile = read_toml(&file)?;
+    parse_blocks(&file, &raw.blocks)
 }

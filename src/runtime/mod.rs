@@ -206,6 +206,12 @@ impl Runtime {
         })
     }
 
+    /// Gives the station the simulator's pieces: the gripper grasps and drops them, collisions
+    /// are logged, and `world.*` in Lua reads and changes them.
+    pub fn attach_world(&mut self, world: Arc<Mutex<crate::sim::world::World>>) {
+        lock(&self.station).world = Some(world);
+    }
+
     /// Gives the station a camera looking at `workcell`; a saved calibration under the data
     /// directory is loaded.
     pub fn attach_camera(
@@ -236,6 +242,7 @@ impl Runtime {
             tracker,
             calibration,
             depth_correction: None,
+            blocks: Vec::new(),
             frame_times: std::collections::VecDeque::new(),
         });
         Ok(())
@@ -439,6 +446,7 @@ impl Runtime {
             let mut s = lock(&self.station);
             s.now = now;
             s.arm.tick(now);
+            step_world(&mut s);
             // One reading of the arm for both questions: a driver thread may change it between
             // two readings (a lost connection also ends the pending move).
             let state = s.arm.state();
@@ -615,5 +623,32 @@ impl Runtime {
             }
         }
         self.status.clone()
+    }
+}
+
+/// Moves the simulator's pieces with the gripper and logs what happened to them.
+fn step_world(s: &mut Station) {
+    let Some(world) = s.world.clone() else {
+        return;
+    };
+    let state = s.arm.state();
+    let Ok(tool) = s.model.fk(
+        crate::kin::model::FkMethod::Pox,
+        &state.joints,
+        crate::kin::model::EndPoint::Tool,
+    ) else {
+        return;
+    };
+    let events = match world.lock() {
+        Ok(mut w) => w.step(&tool, state.gripper),
+        Err(_) => return,
+    };
+    for e in events {
+        let level = match e {
+            crate::sim::world::WorldEvent::Collision(_)
+            | crate::sim::world::WorldEvent::Missed(_) => Level::Warn,
+            _ => Level::Info,
+        };
+        s.log(level, "sim", e.text());
     }
 }

@@ -224,7 +224,22 @@ impl Runtime {
                     [p.x, p.y, p.z]
                 }),
             }),
-            blocks: Vec::new(),
+            blocks: s
+                .vision
+                .as_ref()
+                .map(|v| {
+                    v.blocks
+                        .iter()
+                        .filter(|b| b.distractor.is_none())
+                        .map(|b| BlockView {
+                            colour: b.colour.clone(),
+                            size: b.size.clone(),
+                            xyz: b.centre,
+                            yaw: b.yaw,
+                        })
+                        .collect()
+                })
+                .unwrap_or_default(),
             preview: s.vision.as_ref().and_then(|v| v.preview.clone()),
             log: s.log.iter().skip(skip).cloned().collect(),
         }

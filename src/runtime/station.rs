@@ -123,6 +123,8 @@ pub struct Station {
     pub dash_values: std::collections::BTreeMap<String, String>,
     /// The camera and what vision knows, if the station has a camera.
     pub vision: Option<VisionState>,
+    /// The simulated workcell's pieces (simulator only; shared with the simulated camera).
+    pub world: Option<Arc<std::sync::Mutex<crate::sim::world::World>>>,
 }
 
 /// The camera side of the station.
@@ -143,6 +145,8 @@ pub struct VisionState {
     pub calibration: Option<crate::vision::extrinsics::Extrinsics>,
     /// The depth-bias correction fitted on the board (`calib.fit_depth`).
     pub depth_correction: Option<crate::vision::geometry::DepthCorrection>,
+    /// Blocks found in the last `vision.blocks()` call.
+    pub blocks: Vec<crate::vision::blocks::BlockDetection>,
     /// Frame times (real s) of the last frames, for the frame rate.
     pub frame_times: std::collections::VecDeque<std::time::Instant>,
 }
@@ -202,6 +206,7 @@ impl Station {
             dash_keys: Vec::new(),
             dash_values: std::collections::BTreeMap::new(),
             vision: None,
+            world: None,
         }
     }
 

@@ -11,7 +11,7 @@ use crate::camera::model::{CameraPose, Intrinsics};
 use crate::config::workcell::{Board, TagPlacement, Workcell};
 use nalgebra::Vector3;
 
-/// A block in the scene.
+/// A piece in the scene (a block or a distractor).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BlockBody {
     /// RGB colour of its faces.
@@ -22,6 +22,8 @@ pub struct BlockBody {
     pub base: [f64; 3],
     /// Rotation about z (rad).
     pub yaw: f64,
+    /// Its shape (a cube for the lab's blocks).
+    pub shape: super::shapes::Shape,
 }
 
 /// What is in front of the camera.
@@ -86,6 +88,7 @@ impl Scene {
                 size: b.size,
                 base: b.base,
                 yaw: b.yaw,
+                shape: b.shape,
             })
             .collect();
         Ok(Scene {
@@ -131,47 +134,39 @@ impl Scene {
         if near(x) || near(y) { LINE } else { BOARD }
     }
 
-    /// The nearest block hit by the ray (origin, direction): distance and face normal (world).
+    /// The nearest piece hit by the ray (origin, direction): distance, face normal (world) and
+    /// colour.
     fn hit_block(
         &self,
         o: &Vector3<f64>,
         d: &Vector3<f64>,
     ) -> Option<(f64, Vector3<f64>, [u8; 3])> {
         let mut best: Option<(f64, Vector3<f64>, [u8; 3])> = None;
+        let dn = d.norm();
         for b in &self.blocks {
+            // Cheap rejection by the bounding sphere.
+            let [hx, hy, hz] = b.shape.extents(b.size);
+            let centre = Vector3::new(b.base[0], b.base[1], b.base[2] + hz / 2.0);
+            let r2 = hx * hx + hy * hy + hz * hz / 4.0;
+            let oc = centre - o;
+            let along = oc.dot(d) / dn;
+            if oc.norm_squared() - along * along > r2 {
+                continue;
+            }
             let (s, c) = b.yaw.sin_cos();
-            // Into the block's frame: centre at the origin, axes along its faces.
-            let centre = Vector3::new(b.base[0], b.base[1], b.base[2] + b.size / 2.0);
-            let rel = o - centre;
+            // Into the piece's frame: origin at its base, x along its length.
+            let rel = o - Vector3::from(b.base);
             let lo = Vector3::new(c * rel.x + s * rel.y, -s * rel.x + c * rel.y, rel.z);
             let ld = Vector3::new(c * d.x + s * d.y, -s * d.x + c * d.y, d.z);
-            let h = b.size / 2.0;
-            let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
-            let mut axis = 0;
-            for k in 0..3 {
-                if ld[k].abs() < 1e-12 {
-                    if lo[k].abs() > h {
-                        t0 = f64::INFINITY;
-                    }
-                    continue;
-                }
-                let (a, bb) = ((-h - lo[k]) / ld[k], (h - lo[k]) / ld[k]);
-                let (near, far) = if a < bb { (a, bb) } else { (bb, a) };
-                if near > t0 {
-                    t0 = near;
-                    axis = k;
-                }
-                t1 = t1.min(far);
-            }
-            if t0 <= t1 && t0 > 0.0 && best.is_none_or(|(bt, _, _)| t0 < bt) {
-                let mut n_local = Vector3::zeros();
-                n_local[axis] = -ld[axis].signum();
+            if let Some((t, n_local)) = super::shapes::intersect(b.shape, b.size, &lo, &ld)
+                && best.is_none_or(|(bt, _, _)| t < bt)
+            {
                 let n = Vector3::new(
                     c * n_local.x - s * n_local.y,
                     s * n_local.x + c * n_local.y,
                     n_local.z,
                 );
-                best = Some((t0, n, b.colour));
+                best = Some((t, n, b.colour));
             }
         }
         best

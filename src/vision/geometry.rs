@@ -207,6 +207,11 @@ impl DepthCorrection {
 
     /// Corrected depth (mm) at pixel (u, v).
     pub fn correct(&self, u: f64, v: f64, z: f64) -> f64 {
-        z - basis(u, v, self.width, self.height).dot(&SVector::<f64, 6>::from(self.coeffs))
+        z - self.bias(u, v)
+    }
+
+    /// The depth bias (mm, positive = reads too far) at pixel (u, v).
+    pub fn bias(&self, u: f64, v: f64) -> f64 {
+        basis(u, v, self.width, self.height).dot(&SVector::<f64, 6>::from(self.coeffs))
     }
 }

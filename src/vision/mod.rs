@@ -1,5 +1,7 @@
-//! Vision: tag detection, extrinsics from tags, pixel ↔ world.
+//! Vision: tag detection, extrinsics from tags, pixel ↔ world, block detection.
 
+pub mod blocks;
+pub mod evaluate;
 pub mod extrinsics;
 pub mod geometry;
 pub mod overlay;

@@ -1,5 +1,5 @@
 //! The Lua API tables, each built in one file: `arm`, `kin`, `time`, `log`, `config`, `data`, `dash`,
-//! plus the sandboxed `require`. Shared helpers for converting values live here.
+//! `cam`/`calib`, `vision`, `world` (the simulator's ground truth), plus the sandboxed `require`. Shared helpers for converting values live here.
 
 mod arm;
 mod cam;
@@ -9,6 +9,8 @@ mod data;
 mod kin;
 mod log;
 mod time;
+mod vision;
+mod world;
 
 use crate::kin::Pose;
 use crate::runtime::station::Station;
@@ -17,8 +19,8 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
 /// The global tables the API defines (the stub check enumerates their functions).
-pub const TABLES: [&str; 9] = [
-    "arm", "kin", "time", "log", "config", "data", "dash", "cam", "calib",
+pub const TABLES: [&str; 11] = [
+    "arm", "kin", "time", "log", "config", "data", "dash", "cam", "calib", "vision", "world",
 ];
 
 /// Installs every table and `require` into `lua`.
@@ -37,6 +39,8 @@ pub fn install(
     data::install(lua, station.clone())?;
     dash::install(lua, station.clone())?;
     cam::install(lua, station.clone())?;
+    vision::install(lua, station.clone())?;
+    world::install(lua, station.clone())?;
     install_require(
         lua,
         station,

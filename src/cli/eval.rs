@@ -1,0 +1,138 @@
+//! `armlab eval-blocks`: block detection scored on random simulated scenes (the confusion matrix
+//! and the error figures Checkpoint 3 asks for).
+
+use crate::vision::evaluate::{confusion, evaluate};
+use clap::Args;
+
+/// `armlab eval-blocks`.
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// How many random scenes.
+    #[arg(long, default_value_t = 20)]
+    pub scenes: usize,
+    /// Seed of the first scene (scene i uses seed + i, for the layout and the noise).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Distractor pieces per scene.
+    #[arg(long, default_value_t = 2)]
+    pub distractors: usize,
+    /// Workcell config (name under config/ or a path).
+    #[arg(long, default_value = "workcell")]
+    pub workcell: String,
+}
+
+fn stats(v: &[f64]) -> (f64, f64) {
+    let n = v.len().max(1) as f64;
+    (
+        v.iter().sum::<f64>() / n,
+        v.iter().copied().fold(0.0, f64::max),
+    )
+}
+
+/// Runs the evaluation; exit code 1 if any block was missed, mislabelled or invented.
+pub fn run(a: EvalArgs) -> anyhow::Result<i32> {
+    let w = crate::config::workcell::load_workcell(&a.workcell)?;
+    let started = std::time::Instant::now();
+    let scores = evaluate(&w, a.scenes, a.seed, a.distractors).map_err(anyhow::Error::msg)?;
+    let mut all_c = Vec::new();
+    let mut all_y = Vec::new();
+    let (mut blocks, mut found, mut right, mut level, mut fp, mut dis, mut flagged) =
+        (0, 0, 0, 0, 0, 0, 0);
+    for (i, s) in scores.iter().enumerate() {
+        let (cm, cx) = stats(&s.centre_err);
+        let (_, yx) = stats(&s.yaw_err);
+        println!(
+            "scene {:3} (seed {}): {}/{} found, {} right, levels {}/{}, centre mean {cm:.2} max {cx:.2} mm, yaw max {yx:.2}°, distractors {}/{} flagged, {} false",
+            i,
+            a.seed + i as u64,
+            s.found,
+            s.blocks,
+            s.right,
+            s.level_right,
+            s.found,
+            s.distractors.1,
+            s.distractors.0,
+            s.false_blocks.len()
+        );
+        for m in &s.missed {
+            println!(
+                "    missed: {} {} at ({:.0}, {:.0}, {:.0})",
+                m.colour, m.size, m.centre[0], m.centre[1], m.centre[2]
+            );
+        }
+        for (t, d) in &s.wrong {
+            println!(
+                "    wrong: {} {} (level {}) at ({:.0}, {:.0}) reported as {} {} (level {}){}",
+                t.colour,
+                t.size,
+                t.level,
+                t.centre[0],
+                t.centre[1],
+                d.colour,
+                d.size,
+                d.level,
+                d.distractor
+                    .as_ref()
+                    .map(|r| format!(", a distractor: {r}"))
+                    .unwrap_or_default()
+            );
+        }
+        for (t, d) in &s.unflagged {
+            match d {
+                Some(d) => println!(
+                    "    distractor not flagged: {} {} at ({:.0}, {:.0}) reported as {} {} (sides {:.1} × {:.1} mm)",
+                    t.colour,
+                    t.shape,
+                    t.centre[0],
+                    t.centre[1],
+                    d.colour,
+                    d.size,
+                    d.sides[0],
+                    d.sides[1]
+                ),
+                None => println!(
+                    "    distractor not seen: {} {} at ({:.0}, {:.0})",
+                    t.colour, t.shape, t.centre[0], t.centre[1]
+                ),
+            }
+        }
+        for f in &s.false_blocks {
+            println!(
+                "    false: {} {} at ({:.0}, {:.0}, {:.0})",
+                f.colour, f.size, f.centre[0], f.centre[1], f.centre[2]
+            );
+        }
+        all_c.extend(&s.centre_err);
+        all_y.extend(&s.yaw_err);
+        blocks += s.blocks;
+        found += s.found;
+        right += s.right;
+        level += s.level_right;
+        fp += s.false_blocks.len();
+        dis += s.distractors.0;
+        flagged += s.distractors.1;
+    }
+    let (cm, cx) = stats(&all_c);
+    let (ym, yx) = stats(&all_y);
+    println!();
+    println!(
+        "{} scenes in {:.1} s",
+        scores.len(),
+        started.elapsed().as_secs_f64()
+    );
+    println!("blocks found        {found}/{blocks}");
+    println!("colour and size     {right}/{found} right");
+    println!("stack level         {level}/{found} right");
+    println!("centre error        mean {cm:.2} mm, max {cx:.2} mm (≤ 2 mm wanted)");
+    println!("yaw error           mean {ym:.2}°, max {yx:.2}° (≤ 3° wanted)");
+    println!("distractors flagged {flagged}/{dis}");
+    println!("false blocks        {fp}");
+    println!();
+    println!("confusion matrix (colour and size; rows: truth, columns: detected)");
+    for r in confusion(&scores) {
+        println!("  {r}");
+    }
+    let ok =
+        found == blocks && right == found && fp == 0 && flagged == dis && cx <= 2.0 && yx <= 3.0;
+    Ok(if ok { 0 } else { 1 })
+}

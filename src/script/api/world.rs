@@ -1,0 +1,245 @@
+//! `world`: the simulator's ground truth and its scene controls (simulator only): the pieces as
+//! they really are, spawning pieces, random or named scenes, and the collision count.
+
+use super::{misuse, poisoned};
+use crate::runtime::station::Station;
+use crate::sim::scenes::{SceneSpec, generate};
+use crate::sim::shapes::Shape;
+use crate::sim::world::{Piece, World, colour_rgb};
+use mlua::{Lua, Table, Value};
+use std::sync::{Arc, Mutex};
+
+const NO_WORLD: &str = "this station has no simulated world (world.* works in the simulator)";
+
+/// Runs `f` on the station's world, or returns (nil, message).
+fn with_world<R: mlua::IntoLuaMulti>(
+    lua: &Lua,
+    station: &Arc<Mutex<Station>>,
+    f: impl FnOnce(&Lua, &mut World) -> mlua::Result<R>,
+) -> mlua::Result<mlua::MultiValue> {
+    let world = station.lock().map_err(poisoned)?.world.clone();
+    let Some(world) = world else {
+        return (Value::Nil, NO_WORLD).into_lua_multi(lua);
+    };
+    let mut w = world.lock().map_err(poisoned)?;
+    f(lua, &mut w)?.into_lua_multi(lua)
+}
+
+use mlua::IntoLuaMulti;
+
+fn piece_table(lua: &Lua, p: &Piece, held: bool) -> mlua::Result<Table> {
+    let t = lua.create_table()?;
+    t.set("id", p.id)?;
+    t.set("colour", p.colour.as_str())?;
+    t.set("shape", p.shape.name())?;
+    t.set("size", p.size)?;
+    t.set("size_name", if p.size > 31.0 { "large" } else { "small" })?;
+    t.set("x", p.base[0])?;
+    t.set("y", p.base[1])?;
+    t.set("z", p.base[2])?;
+    t.set("top", p.top())?;
+    t.set("yaw", p.yaw)?;
+    t.set("held", held)?;
+    Ok(t)
+}
+
+/// A piece from `world.spawn`'s table.
+fn piece_from(lua: &Lua, spec: &Table) -> mlua::Result<Piece> {
+    let colour: String = spec.get::<Option<String>>("colour")?.ok_or_else(|| {
+        misuse(
+            lua,
+            "world.spawn needs colour = \"red\" (or orange, yellow, green, blue, purple)",
+        )
+    })?;
+    if !crate::config::workcell::BLOCK_COLOURS
+        .iter()
+        .any(|(n, _)| *n == colour)
+    {
+        return Err(misuse(
+            lua,
+            format!("colour \"{colour}\": use red, orange, yellow, green, blue or purple"),
+        ));
+    }
+    let size = match spec.get::<Value>("size")? {
+        Value::Nil => 38.0,
+        Value::String(s) => match s.to_str()?.as_ref() {
+            "large" => 38.0,
+            "small" => 25.0,
+            other => {
+                return Err(misuse(
+                    lua,
+                    format!("size \"{other}\": use \"large\", \"small\" or a number of mm"),
+                ));
+            }
+        },
+        Value::Integer(n) => n as f64,
+        Value::Number(n) => n,
+        other => {
+            return Err(misuse(
+                lua,
+                format!(
+                    "size must be \"large\", \"small\" or mm, got {}",
+                    other.type_name()
+                ),
+            ));
+        }
+    };
+    let shape = match spec.get::<Option<String>>("shape")? {
+        None => Shape::Cube,
+        Some(s) => Shape::parse(&s).map_err(|e| misuse(lua, e))?,
+    };
+    let num = |k: &str, default: Option<f64>| -> mlua::Result<f64> {
+        match (spec.get::<Option<f64>>(k)?, default) {
+            (Some(v), _) => Ok(v),
+            (None, Some(d)) => Ok(d),
+            (None, None) => Err(misuse(lua, format!("world.spawn needs {k} (mm)"))),
+        }
+    };
+    Ok(Piece {
+        id: 0,
+        rgb: colour_rgb(&colour),
+        colour,
+        shape,
+        size,
+        base: [num("x", None)?, num("y", None)?, num("z", Some(500.0))?],
+        yaw: num("yaw", Some(0.0))?,
+    })
+}
+
+/// The random-scene options of `world.reset(seed, opts)`.
+fn spec_from(lua: &Lua, opts: Option<Table>) -> mlua::Result<SceneSpec> {
+    let mut spec = SceneSpec::default();
+    let Some(o) = opts else { return Ok(spec) };
+    match o.get::<Value>("blocks")? {
+        Value::Nil => {}
+        Value::Integer(n) if n >= 0 => spec.blocks = (n as usize, n as usize),
+        Value::Table(t) => {
+            let lo: usize = t.get(1)?;
+            let hi: usize = t.get(2)?;
+            spec.blocks = (lo, hi);
+        }
+        other => {
+            return Err(misuse(
+                lua,
+                format!("blocks must be a count or {{min, max}}, got {other:?}"),
+            ));
+        }
+    }
+    if let Some(n) = o.get::<Option<usize>>("max_stack")? {
+        spec.max_stack = n.max(1);
+    }
+    if let Some(n) = o.get::<Option<usize>>("distractors")? {
+        spec.distractors = n;
+    }
+    if let Some(t) = o.get::<Option<Vec<String>>>("colours")? {
+        spec.colours = t;
+    }
+    if let Some(t) = o.get::<Option<Vec<String>>>("sizes")? {
+        spec.sizes = t
+            .iter()
+            .map(|s| match s.as_str() {
+                "large" => Ok(38.0),
+                "small" => Ok(25.0),
+                other => Err(misuse(lua, format!("size \"{other}\": use large or small"))),
+            })
+            .collect::<mlua::Result<_>>()?;
+    }
+    Ok(spec)
+}
+
+pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
+    let world = lua.create_table()?;
+    let st = station.clone();
+    world.set(
+        "blocks",
+        lua.create_function(move |lua, ()| {
+            with_world(lua, &st, |lua, w| {
+                let list = lua.create_table()?;
+                let held = w.held();
+                for (i, p) in w.pieces().iter().enumerate() {
+                    list.set(i + 1, piece_table(lua, p, held == Some(p.id))?)?;
+                }
+                Ok(list)
+            })
+        })?,
+    )?;
+    let st = station.clone();
+    world.set(
+        "spawn",
+        lua.create_function(move |lua, spec: Table| {
+            let piece = piece_from(lua, &spec)?;
+            with_world(lua, &st, |lua, w| match w.spawn(piece) {
+                Ok(id) => (id, Value::Nil).into_lua_multi(lua),
+                Err(e) => (Value::Nil, e).into_lua_multi(lua),
+            })
+        })?,
+    )?;
+    let st = station.clone();
+    world.set(
+        "reset",
+        lua.create_function(move |lua, (seed, opts): (u64, Option<Table>)| {
+            let spec = spec_from(lua, opts)?;
+            let keep_out: Vec<[f64; 2]> = {
+                let s = st.lock().map_err(poisoned)?;
+                s.vision
+                    .as_ref()
+                    .map(|v| {
+                        v.workcell
+                            .tags
+                            .iter()
+                            .map(|t| [t.centre[0], t.centre[1]])
+                            .collect()
+                    })
+                    .unwrap_or_default()
+            };
+            let spec = SceneSpec { keep_out, ..spec };
+            with_world(lua, &st, |lua, w| match generate(&spec, seed) {
+                Ok(pieces) => {
+                    w.clear();
+                    for p in pieces {
+                        if let Err(e) = w.spawn(p) {
+                            return (Value::Nil, e).into_lua_multi(lua);
+                        }
+                    }
+                    (w.pieces().len(), Value::Nil).into_lua_multi(lua)
+                }
+                Err(e) => (Value::Nil, e).into_lua_multi(lua),
+            })
+        })?,
+    )?;
+    let st = station.clone();
+    world.set(
+        "load",
+        lua.create_function(move |lua, name: String| {
+            let blocks = match crate::config::workcell::load_scene(&name) {
+                Ok(b) => b,
+                Err(e) => return (Value::Nil, e.to_string()).into_lua_multi(lua),
+            };
+            with_world(lua, &st, |lua, w| {
+                w.clear();
+                for b in &blocks {
+                    if let Err(e) = w.spawn(Piece::from_placement(b)) {
+                        return (Value::Nil, e).into_lua_multi(lua);
+                    }
+                }
+                (w.pieces().len(), Value::Nil).into_lua_multi(lua)
+            })
+        })?,
+    )?;
+    let st = station.clone();
+    world.set(
+        "clear",
+        lua.create_function(move |lua, ()| {
+            with_world(lua, &st, |_, w| {
+                w.clear();
+                Ok(true)
+            })
+        })?,
+    )?;
+    let st = station;
+    world.set(
+        "collisions",
+        lua.create_function(move |lua, ()| with_world(lua, &st, |_, w| Ok(w.collisions())))?,
+    )?;
+    lua.globals().set("world", world)
+}

@@ -1,0 +1,177 @@
+//! Random starting layouts: blocks of the six colours and two sizes, some stacked, some
+//! distractor shapes, none overlapping, all where the arm can reach them with a top-down grasp
+//! and the jaws have room, reproducible from a seed.
+
+use super::shapes::Shape;
+use super::world::{Piece, colour_rgb};
+use rand::{Rng, SeedableRng};
+
+/// What a random scene holds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneSpec {
+    /// Fewest and most blocks (cubes), stacked ones included.
+    pub blocks: (usize, usize),
+    /// Tallest stack (1 = nothing stacked).
+    pub max_stack: usize,
+    /// Distractor pieces (not cubes) besides the blocks.
+    pub distractors: usize,
+    /// Colours to draw from.
+    pub colours: Vec<String>,
+    /// Sizes to draw from (mm).
+    pub sizes: Vec<f64>,
+    /// Where pieces may stand: distance from the arm's base (mm) …
+    pub reach: (f64, f64),
+    /// … and the smallest x (mm), to stay in front of the base.
+    pub min_x: f64,
+    /// Smallest distance between two stacks' centres (mm): room for the open jaws.
+    pub spacing: f64,
+    /// Points pieces keep `spacing` away from (the tags).
+    pub keep_out: Vec<[f64; 2]>,
+}
+
+impl Default for SceneSpec {
+    fn default() -> Self {
+        SceneSpec {
+            blocks: (6, 12),
+            max_stack: 1,
+            distractors: 0,
+            colours: ["red", "orange", "yellow", "green", "blue", "purple"]
+                .map(String::from)
+                .to_vec(),
+            sizes: vec![38.0, 25.0],
+            reach: (170.0, 360.0),
+            min_x: 40.0,
+            spacing: 80.0,
+            keep_out: Vec::new(),
+        }
+    }
+}
+
+/// A random layout for `spec` from `seed`; ids are left for [`super::world::World::spawn`].
+pub fn generate(spec: &SceneSpec, seed: u64) -> Result<Vec<Piece>, String> {
+    if spec.colours.is_empty() || spec.sizes.is_empty() {
+        return Err("a random scene needs at least one colour and one size".into());
+    }
+    if spec.blocks.0 > spec.blocks.1 {
+        return Err(format!(
+            "blocks ({}, {}): the fewest must not exceed the most",
+            spec.blocks.0, spec.blocks.1
+        ));
+    }
+    let mut rng = rand::rngs::SmallRng::seed_from_u64(seed);
+    let n_blocks = rng.random_range(spec.blocks.0..=spec.blocks.1);
+    // Split the blocks into stacks of 1..=max_stack.
+    let mut stacks: Vec<usize> = Vec::new();
+    let mut left = n_blocks;
+    while left > 0 {
+        let h = rng.random_range(1..=spec.max_stack.max(1)).min(left);
+        stacks.push(h);
+        left -= h;
+    }
+    let places = stacks.len() + spec.distractors;
+    let mut spots: Vec<[f64; 2]> = Vec::new();
+    let mut tries = 0;
+    while spots.len() < places {
+        tries += 1;
+        if tries > 20_000 {
+            return Err(format!(
+                "cannot place {places} stacks {:.0} mm apart between {:.0} and {:.0} mm from the base: ask for fewer",
+                spec.spacing, spec.reach.0, spec.reach.1
+            ));
+        }
+        let r = rng.random_range(spec.reach.0..spec.reach.1);
+        let a = rng.random_range(-std::f64::consts::FRAC_PI_2..std::f64::consts::FRAC_PI_2);
+        let p = [r * a.cos(), r * a.sin()];
+        let far =
+            |q: &[f64; 2]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt() >= spec.spacing;
+        if p[0] >= spec.min_x && spots.iter().all(far) && spec.keep_out.iter().all(far) {
+            spots.push(p);
+        }
+    }
+    let colour = |rng: &mut rand::rngs::SmallRng| {
+        spec.colours[rng.random_range(0..spec.colours.len())].clone()
+    };
+    let mut pieces = Vec::new();
+    for (h, spot) in stacks.iter().zip(&spots) {
+        let yaw = rng.random_range(0.0..std::f64::consts::FRAC_PI_2);
+        let mut z = 0.0;
+        let mut below = f64::INFINITY;
+        for _ in 0..*h {
+            // Nothing larger stands on something smaller.
+            let fits: Vec<f64> = spec.sizes.iter().copied().filter(|s| *s <= below).collect();
+            let size = fits[rng.random_range(0..fits.len())];
+            let c = colour(&mut rng);
+            pieces.push(Piece {
+                id: 0,
+                rgb: colour_rgb(&c),
+                colour: c,
+                shape: Shape::Cube,
+                size,
+                base: [spot[0], spot[1], z],
+                yaw: yaw + rng.random_range(-0.03..0.03),
+            });
+            z += size;
+            below = size;
+        }
+    }
+    let others = [
+        Shape::Cylinder,
+        Shape::Semicircle,
+        Shape::Wedge,
+        Shape::Arch,
+    ];
+    for spot in spots.iter().skip(stacks.len()) {
+        let c = colour(&mut rng);
+        pieces.push(Piece {
+            id: 0,
+            rgb: colour_rgb(&c),
+            colour: c,
+            shape: others[rng.random_range(0..others.len())],
+            size: 38.0,
+            base: [spot[0], spot[1], 0.0],
+            yaw: rng.random_range(0.0..std::f64::consts::PI),
+        });
+    }
+    Ok(pieces)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scenes_are_reproducible_apart_and_in_reach() {
+        let spec = SceneSpec {
+            max_stack: 3,
+            distractors: 2,
+            ..SceneSpec::default()
+        };
+        let a = generate(&spec, 7).unwrap();
+        assert_eq!(a, generate(&spec, 7).unwrap());
+        assert_ne!(a, generate(&spec, 8).unwrap());
+        let cubes = a.iter().filter(|p| p.shape == Shape::Cube).count();
+        assert!((6..=12).contains(&cubes));
+        assert_eq!(a.len() - cubes, 2);
+        for p in &a {
+            let r = (p.base[0].powi(2) + p.base[1].powi(2)).sqrt();
+            assert!((170.0..360.0).contains(&r) && p.base[0] >= 40.0, "{p:?}");
+            for q in &a {
+                let d = ((p.base[0] - q.base[0]).powi(2) + (p.base[1] - q.base[1]).powi(2)).sqrt();
+                assert!(!(1e-9..80.0).contains(&d), "stacks apart: {d}");
+                if d < 1e-9 && q.base[2] > p.base[2] {
+                    assert!(q.size <= p.size, "nothing larger on smaller");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn an_impossible_scene_says_so() {
+        let spec = SceneSpec {
+            blocks: (40, 40),
+            ..SceneSpec::default()
+        };
+        let e = generate(&spec, 1).unwrap_err();
+        assert!(e.contains("ask for fewer"), "{e}");
+    }
+}

@@ -1,0 +1,767 @@
+//! The simulated workcell's pieces and what the gripper does to them ("physics-lite").
+//!
+//! - Closing the gripper grasps a piece when the tool point is near the piece's centre, the
+//!   gripper points down, the pads are on the piece, the jaws are square to its faces and it
+//!   fits the 50 mm stroke; otherwise the grasp misses (and says why).
+//! - A held piece follows the tool. Opening the gripper drops it straight down onto whatever is
+//!   under its centre of mass: the board or the top of a stack; a piece whose centre is not
+//!   over a support falls beside it.
+//! - Pieces rest on the highest support under their centre; taking one from a stack lets the
+//!   ones above fall.
+//! - The fingers, the palm and the held piece are boxes; entering any other piece (or the board)
+//!   is reported once per contact as a collision and counted.
+//! - An optional sag model lowers the real tool point with reach (seed 002's "gravity offset").
+//!
+//! Jaw convention: the jaws close along the tool frame's y axis; the tool's z axis points from
+//! the flange through the grasp point (down for a top-down grasp).
+
+use super::obb::Obb;
+use super::shapes::Shape;
+use crate::arm::GripperState;
+use crate::kin::pose::Frame;
+use nalgebra::{Matrix3, Rotation3, Vector3};
+
+/// The gripper's full stroke (mm): the widest piece it can take.
+pub const STROKE: f64 = 50.0;
+const FINGER_THICK: f64 = 8.0;
+const FINGER_WIDE: f64 = 16.0;
+/// How far the fingertips reach past the grasp point along the tool z (mm).
+const FINGER_TIP: f64 = 6.0;
+/// Finger length from the tip up to the palm (mm).
+const FINGER_LEN: f64 = 56.0;
+/// The palm: from the fingers' root up to the flange (mm along tool z).
+const PALM_LEN: f64 = 35.0;
+
+/// One piece on the board (or in the gripper).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Piece {
+    /// Stable id (1, 2, …).
+    pub id: u32,
+    /// Colour name (red, orange, yellow, green, blue, purple).
+    pub colour: String,
+    /// Its RGB.
+    pub rgb: [u8; 3],
+    /// The shape.
+    pub shape: Shape,
+    /// Size (mm): a cube's side, the characteristic size of other shapes.
+    pub size: f64,
+    /// Centre of its footprint on what it stands on (mm).
+    pub base: [f64; 3],
+    /// Rotation about z (rad).
+    pub yaw: f64,
+}
+
+impl Piece {
+    /// Its bounding box.
+    pub fn obb(&self) -> Obb {
+        let [hx, hy, h] = self.shape.extents(self.size);
+        Obb {
+            centre: Vector3::new(self.base[0], self.base[1], self.base[2] + h / 2.0),
+            axes: yaw_matrix(self.yaw),
+            half: Vector3::new(hx, hy, h / 2.0),
+        }
+    }
+
+    /// Height of its top above its base (mm).
+    pub fn height(&self) -> f64 {
+        self.shape.extents(self.size)[2]
+    }
+
+    /// The z of its top (mm).
+    pub fn top(&self) -> f64 {
+        self.base[2] + self.height()
+    }
+
+    /// True if the point (x, y) is over its footprint (mm).
+    pub fn covers(&self, x: f64, y: f64) -> bool {
+        let [hx, hy, _] = self.shape.extents(self.size);
+        let (s, c) = self.yaw.sin_cos();
+        let (dx, dy) = (x - self.base[0], y - self.base[1]);
+        let (lx, ly) = (c * dx + s * dy, -s * dx + c * dy);
+        match self.shape {
+            Shape::Cylinder => lx * lx + ly * ly <= hx * hx,
+            _ => lx.abs() <= hx && ly.abs() <= hy,
+        }
+    }
+
+    /// A piece as a config places it (id given by [`World::spawn`]).
+    pub fn from_placement(b: &crate::config::workcell::BlockPlacement) -> Piece {
+        Piece {
+            id: 0,
+            colour: b.colour.clone(),
+            rgb: colour_rgb(&b.colour),
+            shape: b.shape,
+            size: b.size,
+            base: b.base,
+            yaw: b.yaw,
+        }
+    }
+
+    /// "red large cube #3" for messages.
+    pub fn describe(&self) -> String {
+        let size = if self.shape == Shape::Cube {
+            if self.size > 31.0 { "large " } else { "small " }
+        } else {
+            ""
+        };
+        format!("{} {size}{} #{}", self.colour, self.shape.name(), self.id)
+    }
+}
+
+/// The RGB of a colour name (grey for a name that is not one of the six).
+pub fn colour_rgb(name: &str) -> [u8; 3] {
+    crate::config::workcell::BLOCK_COLOURS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, c)| *c)
+        .unwrap_or([128, 128, 128])
+}
+
+fn yaw_matrix(yaw: f64) -> Matrix3<f64> {
+    *Rotation3::from_axis_angle(&Vector3::z_axis(), yaw).matrix()
+}
+
+/// How forgiving a grasp is.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GraspRules {
+    /// Largest horizontal distance of the grasp point from the piece's centre (mm).
+    pub centre_mm: f64,
+    /// Largest angle between the jaws and the piece's faces (rad).
+    pub yaw_rad: f64,
+    /// Largest tilt of the tool from pointing down (rad).
+    pub tilt_rad: f64,
+}
+
+impl Default for GraspRules {
+    fn default() -> Self {
+        GraspRules {
+            centre_mm: 8.0,
+            yaw_rad: 12f64.to_radians(),
+            tilt_rad: 15f64.to_radians(),
+        }
+    }
+}
+
+/// The arm-sag model: the real tool point is lower than FK says by `mm_at_400 · (r / 400)²` at a
+/// horizontal reach of r mm (the students' table in seed 002: 10–15 % of z far out).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sag {
+    /// Sag at 400 mm of reach (mm).
+    pub mm_at_400: f64,
+}
+
+impl Sag {
+    /// How far the tool point at `p` (mm) really is below where FK puts it (mm).
+    pub fn drop_at(&self, p: &Vector3<f64>) -> f64 {
+        let r2 = p.x * p.x + p.y * p.y;
+        self.mm_at_400 * r2 / (400.0 * 400.0)
+    }
+}
+
+/// Something the world reports.
+#[derive(Clone, Debug, PartialEq)]
+pub enum WorldEvent {
+    /// A piece is now held.
+    Grasped(String),
+    /// A grasp took nothing, and why.
+    Missed(String),
+    /// A piece was put down.
+    Placed(String),
+    /// A collision began.
+    Collision(String),
+}
+
+impl WorldEvent {
+    /// For the log.
+    pub fn text(&self) -> String {
+        match self {
+            WorldEvent::Grasped(s) => format!("grasped {s}"),
+            WorldEvent::Missed(s) => format!("grasp missed: {s}"),
+            WorldEvent::Placed(s) => format!("released {s}"),
+            WorldEvent::Collision(s) => format!("collision: {s}"),
+        }
+    }
+}
+
+struct Held {
+    index: usize,
+    /// The piece's frame in the tool frame.
+    rel: Frame,
+}
+
+/// The pieces and the gripper's effect on them.
+pub struct World {
+    pieces: Vec<Piece>,
+    held: Option<Held>,
+    last_gripper: GripperState,
+    contacts: std::collections::BTreeSet<(String, u32)>,
+    collisions: u32,
+    next_id: u32,
+    /// Grasp tolerances.
+    pub rules: GraspRules,
+    /// The sag model (off when `None`).
+    pub sag: Option<Sag>,
+    /// Bumped on every change the camera can see.
+    version: u64,
+}
+
+impl Default for World {
+    fn default() -> Self {
+        World::new()
+    }
+}
+
+impl World {
+    /// An empty board.
+    pub fn new() -> World {
+        World {
+            pieces: Vec::new(),
+            held: None,
+            last_gripper: GripperState::Open,
+            contacts: Default::default(),
+            collisions: 0,
+            next_id: 1,
+            rules: GraspRules::default(),
+            sag: None,
+            version: 0,
+        }
+    }
+
+    /// A world holding the placed blocks (a workcell's or a scene's).
+    pub fn from_placements(
+        blocks: &[crate::config::workcell::BlockPlacement],
+    ) -> Result<World, String> {
+        let mut w = World::new();
+        for b in blocks {
+            w.spawn(Piece::from_placement(b))?;
+        }
+        Ok(w)
+    }
+
+    /// The pieces as the renderer draws them.
+    pub fn bodies(&self) -> Vec<super::render::BlockBody> {
+        self.pieces
+            .iter()
+            .map(|p| super::render::BlockBody {
+                colour: p.rgb,
+                size: p.size,
+                base: p.base,
+                yaw: p.yaw,
+                shape: p.shape,
+            })
+            .collect()
+    }
+
+    /// The pieces (ground truth).
+    pub fn pieces(&self) -> &[Piece] {
+        &self.pieces
+    }
+
+    /// The id of the held piece.
+    pub fn held(&self) -> Option<u32> {
+        self.held.as_ref().map(|h| self.pieces[h.index].id)
+    }
+
+    /// Collisions since the last reset.
+    pub fn collisions(&self) -> u32 {
+        self.collisions
+    }
+
+    /// Changes with every visible change (for the camera's cache).
+    pub fn version(&self) -> u64 {
+        self.version
+    }
+
+    /// Removes every piece.
+    pub fn clear(&mut self) {
+        self.pieces.clear();
+        self.held = None;
+        self.contacts.clear();
+        self.collisions = 0;
+        self.next_id = 1;
+        self.version += 1;
+    }
+
+    /// Adds a piece; it falls onto whatever is under its centre. Returns its id.
+    pub fn spawn(&mut self, mut piece: Piece) -> Result<u32, String> {
+        if !(piece.size.is_finite() && piece.size > 0.0 && piece.size <= 100.0) {
+            return Err(format!(
+                "size {} mm: a piece is between 0 and 100 mm",
+                piece.size
+            ));
+        }
+        if !piece.base.iter().chain([&piece.yaw]).all(|v| v.is_finite()) {
+            return Err(format!("position {:?} must be finite numbers", piece.base));
+        }
+        piece.id = self.next_id;
+        self.next_id += 1;
+        let id = piece.id;
+        self.pieces.push(piece);
+        self.settle();
+        self.version += 1;
+        Ok(id)
+    }
+
+    /// One step: the tool frame from FK (mm) and the gripper's state.
+    pub fn step(&mut self, tool_fk: &Frame, gripper: GripperState) -> Vec<WorldEvent> {
+        let mut tool = *tool_fk;
+        if let Some(s) = self.sag {
+            tool.p.z -= s.drop_at(&tool.p);
+        }
+        let mut events = Vec::new();
+        let was = std::mem::replace(&mut self.last_gripper, gripper);
+        if gripper == GripperState::Closed && was != GripperState::Closed && self.held.is_none() {
+            events.push(self.grasp(&tool));
+        }
+        if matches!(gripper, GripperState::Open | GripperState::Stopped) && self.held.is_some() {
+            events.push(self.release());
+        }
+        if let Some(h) = &self.held {
+            let f = tool.mul(&h.rel);
+            let p = &mut self.pieces[h.index];
+            let yaw = f.r[(1, 0)].atan2(f.r[(0, 0)]);
+            if (p.base[0] - f.p.x).abs() + (p.base[1] - f.p.y).abs() + (p.base[2] - f.p.z).abs()
+                > 1e-9
+                || (p.yaw - yaw).abs() > 1e-12
+            {
+                p.base = [f.p.x, f.p.y, f.p.z];
+                p.yaw = yaw;
+                self.version += 1;
+            }
+        }
+        events.extend(self.check_collisions(&tool, gripper));
+        events
+    }
+
+    /// Half the opening between the jaws (mm).
+    fn half_opening(&self, gripper: GripperState) -> f64 {
+        match (&self.held, gripper) {
+            (Some(h), _) => self.width_along_jaws(&self.pieces[h.index], 0.0) / 2.0,
+            (None, GripperState::Closed) => 1.0,
+            _ => STROKE / 2.0,
+        }
+    }
+
+    /// The piece's width across the jaws when they meet it at `angle` to its x axis (mm).
+    fn width_along_jaws(&self, p: &Piece, angle: f64) -> f64 {
+        let [hx, hy, _] = p.shape.extents(p.size);
+        if p.shape == Shape::Cylinder {
+            return 2.0 * hx;
+        }
+        let (s, c) = angle.sin_cos();
+        2.0 * (hx * c.abs() + hy * s.abs())
+    }
+
+    /// The gripper's boxes (fingers, palm) in the world, with their names.
+    fn gripper_boxes(&self, tool: &Frame, gripper: GripperState) -> Vec<(&'static str, Obb)> {
+        let g = self.half_opening(gripper);
+        let r = tool.r;
+        let at = |local: Vector3<f64>| tool.p + r * local;
+        let z_mid = FINGER_TIP - FINGER_LEN / 2.0;
+        let finger = |side: f64| Obb {
+            centre: at(Vector3::new(0.0, side * (g + FINGER_THICK / 2.0), z_mid)),
+            axes: r,
+            half: Vector3::new(FINGER_WIDE / 2.0, FINGER_THICK / 2.0, FINGER_LEN / 2.0),
+        };
+        let palm = Obb {
+            centre: at(Vector3::new(
+                0.0,
+                0.0,
+                FINGER_TIP - FINGER_LEN - PALM_LEN / 2.0,
+            )),
+            axes: r,
+            half: Vector3::new(20.0, STROKE / 2.0 + FINGER_THICK + 4.0, PALM_LEN / 2.0),
+        };
+        vec![
+            ("finger", finger(1.0)),
+            ("finger", finger(-1.0)),
+            ("palm", palm),
+        ]
+    }
+
+    fn check_collisions(&mut self, tool: &Frame, gripper: GripperState) -> Vec<WorldEvent> {
+        let held = self.held.as_ref().map(|h| h.index);
+        let mut movers = self.gripper_boxes(tool, gripper);
+        if let Some(i) = held {
+            movers.push(("held piece", self.pieces[i].obb()));
+        }
+        let mut now = std::collections::BTreeSet::new();
+        let mut events = Vec::new();
+        for (name, b) in &movers {
+            // Touching is not a collision: 1 mm of slack on every side.
+            let b = b.shrunk(1.0);
+            if b.bottom() < 0.0 {
+                now.insert((name.to_string(), 0));
+            }
+            for (j, p) in self.pieces.iter().enumerate() {
+                if Some(j) != held && b.overlaps(&p.obb().shrunk(1.0)) {
+                    now.insert((name.to_string(), p.id));
+                }
+            }
+        }
+        for (name, id) in &now {
+            if !self.contacts.contains(&(name.clone(), *id)) {
+                self.collisions += 1;
+                let what = if *id == 0 {
+                    "the board".to_string()
+                } else {
+                    self.pieces
+                        .iter()
+                        .find(|p| p.id == *id)
+                        .map(|p| format!("the {}", p.describe()))
+                        .unwrap_or_default()
+                };
+                events.push(WorldEvent::Collision(format!(
+                    "the {name} hit {what} with the tool point at ({:.1}, {:.1}, {:.1}) mm",
+                    tool.p.x, tool.p.y, tool.p.z
+                )));
+            }
+        }
+        self.contacts = now;
+        events
+    }
+
+    fn grasp(&mut self, tool: &Frame) -> WorldEvent {
+        let down = -tool.r.column(2).z;
+        let tilt = down.clamp(-1.0, 1.0).acos();
+        // The nearest piece whose box, grown by the centre tolerance, holds the grasp point.
+        let near = self
+            .pieces
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| {
+                let b = p.obb();
+                let rel = b.axes.transpose() * (tool.p - b.centre);
+                rel.x.abs() <= b.half.x + self.rules.centre_mm
+                    && rel.y.abs() <= b.half.y + self.rules.centre_mm
+                    && rel.z.abs() <= b.half.z + 5.0
+            })
+            .min_by(|a, b| {
+                let da = (a.1.obb().centre - tool.p).norm();
+                let db = (b.1.obb().centre - tool.p).norm();
+                da.total_cmp(&db)
+            })
+            .map(|(i, _)| i);
+        let Some(i) = near else {
+            return WorldEvent::Missed(format!(
+                "nothing between the jaws at ({:.1}, {:.1}, {:.1}) mm",
+                tool.p.x, tool.p.y, tool.p.z
+            ));
+        };
+        let p = self.pieces[i].clone();
+        if tilt > self.rules.tilt_rad {
+            return WorldEvent::Missed(format!(
+                "the gripper is tilted {:.0}° from pointing down over the {} (at most {:.0}°)",
+                tilt.to_degrees(),
+                p.describe(),
+                self.rules.tilt_rad.to_degrees()
+            ));
+        }
+        let centre = p.obb().centre;
+        let off = ((tool.p.x - centre.x).powi(2) + (tool.p.y - centre.y).powi(2)).sqrt();
+        if off > self.rules.centre_mm {
+            return WorldEvent::Missed(format!(
+                "the grasp point is {off:.1} mm from the centre of the {} (at most {:.0} mm)",
+                p.describe(),
+                self.rules.centre_mm
+            ));
+        }
+        let h = p.height();
+        let up = tool.p.z - p.base[2];
+        if up < 0.2 * h || up > h - 3.0 {
+            return WorldEvent::Missed(format!(
+                "the grasp point is {up:.1} mm above the bottom of the {} (pads need {:.0}–{:.0} mm)",
+                p.describe(),
+                0.2 * h,
+                h - 3.0
+            ));
+        }
+        // The jaws' direction in the piece's frame, folded to ±45° (a cube is square).
+        let jaw = tool.r.column(1);
+        let jaw_yaw = jaw.y.atan2(jaw.x);
+        let mut rel = jaw_yaw - p.yaw;
+        let quarter = std::f64::consts::FRAC_PI_2;
+        let fold = if p.shape == Shape::Cube {
+            quarter
+        } else {
+            std::f64::consts::PI
+        };
+        rel = rel - fold * (rel / fold).round();
+        let misalign = if p.shape == Shape::Cylinder {
+            0.0
+        } else if p.shape == Shape::Cube {
+            rel.abs()
+        } else {
+            // Other shapes are taken across their width (y) or along their length (x).
+            let to_y = (rel.abs() - quarter).abs();
+            rel.abs().min(to_y)
+        };
+        if misalign > self.rules.yaw_rad {
+            return WorldEvent::Missed(format!(
+                "the jaws are {:.0}° off the faces of the {} (at most {:.0}°)",
+                misalign.to_degrees(),
+                p.describe(),
+                self.rules.yaw_rad.to_degrees()
+            ));
+        }
+        let width = self.width_along_jaws(&p, rel);
+        if width > STROKE {
+            return WorldEvent::Missed(format!(
+                "the {} is {width:.0} mm across the jaws, wider than the {STROKE:.0} mm stroke",
+                p.describe()
+            ));
+        }
+        let frame = Frame {
+            r: yaw_matrix(p.yaw),
+            p: Vector3::from(p.base),
+        };
+        self.held = Some(Held {
+            index: i,
+            rel: tool.inverse().mul(&frame),
+        });
+        // What stood on it loses its support (the jaws hold only this piece).
+        self.settle();
+        self.version += 1;
+        WorldEvent::Grasped(p.describe())
+    }
+
+    fn release(&mut self) -> WorldEvent {
+        let Some(h) = self.held.take() else {
+            return WorldEvent::Placed("nothing".into());
+        };
+        let before = self.pieces[h.index].base;
+        self.settle();
+        let p = &self.pieces[h.index];
+        let on = self
+            .pieces
+            .iter()
+            .filter(|q| {
+                q.id != p.id && (q.top() - p.base[2]).abs() < 0.5 && q.covers(p.base[0], p.base[1])
+            })
+            .map(|q| format!("the {}", q.describe()))
+            .next()
+            .unwrap_or_else(|| "the board".into());
+        self.version += 1;
+        WorldEvent::Placed(format!(
+            "the {} onto {on} at ({:.1}, {:.1}, {:.1}) mm after a {:.1} mm drop",
+            p.describe(),
+            p.base[0],
+            p.base[1],
+            p.base[2],
+            before[2] - p.base[2]
+        ))
+    }
+
+    /// Lets every piece not held come to rest: lowest first, each on the highest settled
+    /// support under its centre of mass that is not above it, or on the board; a piece whose
+    /// footprint would cut into a neighbour is moved off it sideways (it fell off).
+    fn settle(&mut self) {
+        let held = self.held.as_ref().map(|h| h.index);
+        let mut order: Vec<usize> = (0..self.pieces.len())
+            .filter(|i| Some(*i) != held)
+            .collect();
+        order.sort_by(|a, b| self.pieces[*a].base[2].total_cmp(&self.pieces[*b].base[2]));
+        let mut settled: Vec<usize> = Vec::new();
+        for i in order {
+            let (x, y, z) = (
+                self.pieces[i].base[0],
+                self.pieces[i].base[1],
+                self.pieces[i].base[2],
+            );
+            let mut rest = 0.0f64;
+            for &j in &settled {
+                let q = &self.pieces[j];
+                if q.top() <= z + 1.0 && q.covers(x, y) {
+                    rest = rest.max(q.top());
+                }
+            }
+            self.pieces[i].base[2] = rest;
+            // Off anything it would cut into at that height.
+            for _ in 0..20 {
+                let me = self.pieces[i].obb().shrunk(0.5);
+                let Some(&j) = settled
+                    .iter()
+                    .find(|&&j| me.overlaps(&self.pieces[j].obb().shrunk(0.5)))
+                else {
+                    break;
+                };
+                let (qx, qy) = (self.pieces[j].base[0], self.pieces[j].base[1]);
+                let (mut dx, mut dy) = (self.pieces[i].base[0] - qx, self.pieces[i].base[1] - qy);
+                let n = (dx * dx + dy * dy).sqrt();
+                if n < 1e-6 {
+                    (dx, dy) = (1.0, 0.0);
+                } else {
+                    (dx, dy) = (dx / n, dy / n);
+                }
+                self.pieces[i].base[0] += dx * 3.0;
+                self.pieces[i].base[1] += dy * 3.0;
+            }
+            settled.push(i);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cube(colour: &str, size: f64, x: f64, y: f64, z: f64, yaw: f64) -> Piece {
+        Piece {
+            id: 0,
+            colour: colour.into(),
+            rgb: [200, 30, 35],
+            shape: Shape::Cube,
+            size,
+            base: [x, y, z],
+            yaw,
+        }
+    }
+
+    /// A top-down tool frame at (x, y, z) with the jaws' axis at `yaw` (rad) from world x.
+    fn tool(x: f64, y: f64, z: f64, yaw: f64) -> Frame {
+        // z down, y along the jaws: columns x, y, z.
+        let (s, c) = yaw.sin_cos();
+        let jy = Vector3::new(c, s, 0.0);
+        let tz = Vector3::new(0.0, 0.0, -1.0);
+        let tx = jy.cross(&tz);
+        Frame {
+            r: Matrix3::from_columns(&[tx, jy, tz]),
+            p: Vector3::new(x, y, z),
+        }
+    }
+
+    fn pick(w: &mut World, t: &Frame) -> Vec<WorldEvent> {
+        let mut ev = w.step(t, GripperState::Open);
+        ev.extend(w.step(t, GripperState::Moving));
+        ev.extend(w.step(t, GripperState::Closed));
+        ev
+    }
+
+    #[test]
+    fn grasp_carry_and_stack() {
+        let mut w = World::new();
+        let a = w.spawn(cube("red", 38.0, 200.0, 0.0, 0.0, 0.3)).unwrap();
+        let b = w.spawn(cube("blue", 38.0, 250.0, 100.0, 0.0, 0.0)).unwrap();
+        let ev = pick(&mut w, &tool(201.0, 0.5, 19.0, 0.3 + 0.05));
+        assert_eq!(w.held(), Some(a), "{ev:?}");
+        // Up, over, and down onto the blue block, 1 mm above its top.
+        for z in [60.0, 120.0] {
+            assert!(
+                w.step(&tool(201.0, 0.5, z, 0.35), GripperState::Closed)
+                    .is_empty()
+            );
+        }
+        let over = tool(250.0, 100.0, 38.0 + 19.0 + 1.0, 0.35);
+        let ev = w.step(&over, GripperState::Closed);
+        assert!(ev.is_empty(), "{ev:?}");
+        let ev = w.step(&over, GripperState::Open);
+        assert!(
+            matches!(&ev[0], WorldEvent::Placed(s) if s.contains("blue")),
+            "{ev:?}"
+        );
+        let red = w.pieces().iter().find(|p| p.id == a).unwrap();
+        assert!((red.base[2] - 38.0).abs() < 1e-9);
+        assert!(
+            (red.base[0] - 249.0).abs() < 1e-6,
+            "lands where the grasp point put it"
+        );
+        assert_eq!(w.collisions(), 0);
+        let _ = b;
+    }
+
+    #[test]
+    fn misses_say_why() {
+        let mut w = World::new();
+        w.spawn(cube("red", 38.0, 200.0, 0.0, 0.0, 0.0)).unwrap();
+        let cases = [
+            (tool(212.0, 0.0, 19.0, 0.0), "from the centre"),
+            (tool(200.0, 0.0, 19.0, 0.5), "off the faces"),
+            (tool(200.0, 0.0, 36.5, 0.0), "above the bottom"),
+            (tool(300.0, 0.0, 19.0, 0.0), "nothing between the jaws"),
+        ];
+        for (t, why) in cases {
+            let ev = pick(&mut w, &t);
+            let miss = ev.iter().find_map(|e| match e {
+                WorldEvent::Missed(s) => Some(s.clone()),
+                _ => None,
+            });
+            assert!(
+                miss.as_deref().is_some_and(|m| m.contains(why)),
+                "{why}: {ev:?}"
+            );
+            assert_eq!(w.held(), None);
+            w.step(&t, GripperState::Open);
+        }
+    }
+
+    #[test]
+    fn a_release_off_the_support_falls_beside_it() {
+        let mut w = World::new();
+        w.spawn(cube("blue", 38.0, 250.0, 0.0, 0.0, 0.0)).unwrap();
+        let a = w.spawn(cube("red", 25.0, 100.0, 0.0, 0.0, 0.0)).unwrap();
+        pick(&mut w, &tool(100.0, 0.0, 12.5, 0.0));
+        assert_eq!(w.held(), Some(a));
+        // Centre 22 mm beside the blue block's centre: over its edge but not over its top.
+        let t = tool(272.0, 0.0, 38.0 + 12.5 + 2.0, 0.0);
+        w.step(&tool(272.0, 0.0, 120.0, 0.0), GripperState::Closed);
+        w.step(&t, GripperState::Closed);
+        w.step(&t, GripperState::Open);
+        let red = w.pieces().iter().find(|p| p.id == a).unwrap();
+        assert_eq!(red.base[2], 0.0, "fell to the board");
+        assert!(
+            red.base[0] >= 250.0 + 19.0 + 12.5 - 0.6,
+            "beside the blue block: {:?}",
+            red.base
+        );
+    }
+
+    #[test]
+    fn taking_the_bottom_block_lets_the_top_one_fall() {
+        let mut w = World::new();
+        let low = w.spawn(cube("green", 38.0, 200.0, 0.0, 0.0, 0.0)).unwrap();
+        let top = w.spawn(cube("red", 25.0, 200.0, 0.0, 38.0, 0.0)).unwrap();
+        assert_eq!(w.pieces()[1].base[2], 38.0, "spawned on the green block");
+        // Grasp the lower block (the fingers go through the top one: reported).
+        let ev = pick(&mut w, &tool(200.0, 0.0, 19.0, 0.0));
+        assert_eq!(w.held(), Some(low));
+        assert!(w.collisions() > 0, "{ev:?}");
+        w.step(&tool(100.0, 200.0, 100.0, 0.0), GripperState::Closed);
+        w.step(&tool(100.0, 200.0, 20.0, 0.0), GripperState::Open);
+        let red = w.pieces().iter().find(|p| p.id == top).unwrap();
+        assert_eq!(
+            red.base[2], 0.0,
+            "fell to the board once its support was gone"
+        );
+    }
+
+    #[test]
+    fn passing_through_a_block_is_a_collision() {
+        let mut w = World::new();
+        w.spawn(cube("red", 38.0, 200.0, 0.0, 0.0, 0.0)).unwrap();
+        let mut hits = 0;
+        for i in 0..20 {
+            let x = 120.0 + 8.0 * i as f64;
+            hits += w
+                .step(&tool(x, 0.0, 30.0, 0.0), GripperState::Closed)
+                .iter()
+                .filter(|e| matches!(e, WorldEvent::Collision(_)))
+                .count();
+        }
+        assert!(hits >= 1 && w.collisions() >= 1);
+        // Once per contact, not once per step.
+        assert!(w.collisions() <= 3, "{}", w.collisions());
+    }
+
+    #[test]
+    fn sag_lowers_the_tool_far_out() {
+        let s = Sag { mm_at_400: 30.0 };
+        assert!((s.drop_at(&Vector3::new(400.0, 0.0, 100.0)) - 30.0).abs() < 1e-12);
+        assert!((s.drop_at(&Vector3::new(0.0, 200.0, 100.0)) - 7.5).abs() < 1e-12);
+        let mut w = World::new();
+        w.sag = Some(s);
+        w.spawn(cube("red", 38.0, 400.0, 0.0, 0.0, 0.0)).unwrap();
+        // FK says 49 mm (above the block's pads); the real tool is 30 mm lower, at 19.
+        pick(&mut w, &tool(400.0, 0.0, 49.0, 0.0));
+        assert!(w.held().is_some());
+    }
+}

@@ -1,0 +1,859 @@
+//! Block detection: coloured cubes on the board, in world millimetres, from one RGB + depth
+//! frame and the calibration.
+//!
+//! 1. Height: every pixel's depth (with the depth-bias correction) becomes a height above the
+//!    board through the calibration. Anything lower than a block (tags, grid lines, shadows) is
+//!    the board; the rest, cleaned by a morphological opening (OpenCV), splits into regions.
+//! 2. Faces: in each region the heights pile up at flat top faces; each pile is a candidate
+//!    top face, its pixels classified by HSV windows (OpenCV's scales, red wrapping through 0).
+//!    Pixels without depth join a face when their colour and brightness are the face's: the
+//!    L515 loses depth along a face's far edge.
+//! 3. Geometry in the world, not in pixels: each face pixel's ray meets the plane of the face's
+//!    height, `minAreaRect` (OpenCV) of the outline gives a first rectangle, and straight lines
+//!    fitted to each side refine yaw, centre and side lengths. Size (38 / 25 mm) comes from the
+//!    sides in mm, so it holds across the board.
+//! 4. Judgement: a face that fills its rectangle, square and of a block's size is a block; a
+//!    lower face under a higher one is a covered block (reported, not grabbable); everything
+//!    else that rises above the board is a distractor, with the reason.
+
+use crate::camera::Frame;
+use crate::camera::model::CameraPose;
+use crate::config::workcell::BlockVision;
+use crate::vision::geometry::DepthCorrection;
+use nalgebra::Vector3;
+use opencv::core::{Mat, Point, Point2f, Size, Vector};
+use opencv::imgproc;
+use opencv::prelude::*;
+
+/// The lab's block sides (mm).
+pub const SIZES: [(&str, f64); 2] = [("large", 38.0), ("small", 25.0)];
+
+/// One detected block (or distractor), in world coordinates.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct BlockDetection {
+    /// Colour name ("unknown" if no window holds most of its pixels).
+    pub colour: String,
+    /// Fraction of its face's pixels in that colour's window.
+    pub confidence: f64,
+    /// "large", "small", or "" for a distractor.
+    pub size: String,
+    /// Measured sides of the top face (mm).
+    pub sides: [f64; 2],
+    /// Centre of the top face (mm); z is the top's height above the board.
+    pub centre: [f64; 3],
+    /// Yaw of the faces (rad, 0 to π/2).
+    pub yaw: f64,
+    /// Blocks under it (0 = on the board).
+    pub level: u32,
+    /// The gripper can take it now (a visible top face, a block, room for the jaws).
+    pub grabbable: bool,
+    /// Something stands on it.
+    pub covered: bool,
+    /// Not a block: why.
+    pub distractor: Option<String>,
+    /// Outline corners (px), for overlays.
+    pub outline_px: Vec<[f64; 2]>,
+}
+
+/// A top face before judgement.
+struct Face {
+    level: f64,
+    colour: usize,
+    confidence: f64,
+    pixels: Vec<(u32, u32)>,
+    outline: Vec<(u32, u32)>,
+}
+
+fn cv(e: opencv::Error) -> String {
+    format!("OpenCV: {e}")
+}
+
+/// Per-pixel height above the board (mm, NaN without depth).
+fn heights(frame: &Frame, pose: &CameraPose, corr: Option<&DepthCorrection>) -> Vec<f32> {
+    let k = &frame.intrinsics;
+    let c2w = pose.camera_to_world();
+    let r = c2w.r;
+    // z_world = Z·(r20·(u − cx)/fx + r21·(v − cy)/fy + r22) + p.z, split into column and row
+    // terms so each pixel costs two additions and a multiplication.
+    let col: Vec<f64> = (0..frame.width)
+        .map(|u| r[(2, 0)] * (u as f64 - k.cx) / k.fx)
+        .collect();
+    let mut out = vec![f32::NAN; frame.width * frame.height];
+    for v in 0..frame.height {
+        let row = r[(2, 1)] * (v as f64 - k.cy) / k.fy + r[(2, 2)];
+        let base = v * frame.width;
+        for u in 0..frame.width {
+            let d = frame.depth[base + u];
+            if d == 0 {
+                continue;
+            }
+            let mut z = d as f64 * frame.depth_scale;
+            if let Some(c) = corr {
+                z = c.correct(u as f64, v as f64, z);
+            }
+            out[base + u] = (z * (col[u] + row) + c2w.p.z) as f32;
+        }
+    }
+    out
+}
+
+/// HSV of one RGB pixel on OpenCV's scales (h 0–180, s and v 0–255).
+fn hsv(p: &[u8]) -> (f64, f64, f64) {
+    let (r, g, b) = (p[0] as f64, p[1] as f64, p[2] as f64);
+    let max = r.max(g).max(b);
+    let min = r.min(g).min(b);
+    let d = max - min;
+    let s = if max > 0.0 { 255.0 * d / max } else { 0.0 };
+    let h = if d <= 0.0 {
+        0.0
+    } else if max == r {
+        60.0 * ((g - b) / d).rem_euclid(6.0)
+    } else if max == g {
+        60.0 * ((b - r) / d + 2.0)
+    } else {
+        60.0 * ((r - g) / d + 4.0)
+    };
+    (h / 2.0, s, max)
+}
+
+/// 4-connected components of the pixels `mask` marks, as pixel lists.
+fn components(mask: &[bool], width: usize, height: usize, min_px: usize) -> Vec<Vec<(u32, u32)>> {
+    let mut seen = vec![false; mask.len()];
+    let mut out = Vec::new();
+    let mut stack = Vec::new();
+    for start in 0..mask.len() {
+        if !mask[start] || seen[start] {
+            continue;
+        }
+        let mut comp = Vec::new();
+        seen[start] = true;
+        stack.push(start);
+        while let Some(i) = stack.pop() {
+            let (u, v) = (i % width, i / width);
+            comp.push((u as u32, v as u32));
+            let mut visit = |j: usize| {
+                if mask[j] && !seen[j] {
+                    seen[j] = true;
+                    stack.push(j);
+                }
+            };
+            if u > 0 {
+                visit(i - 1);
+            }
+            if u + 1 < width {
+                visit(i + 1);
+            }
+            if v > 0 {
+                visit(i - width);
+            }
+            if v + 1 < height {
+                visit(i + width);
+            }
+        }
+        if comp.len() >= min_px {
+            out.push(comp);
+        }
+    }
+    out
+}
+
+/// The raised pixels after a 3×3 opening (OpenCV), which removes speckle and one-pixel strips.
+fn raised_mask(h: &[f32], width: usize, height: usize, min: f64) -> Result<Vec<bool>, String> {
+    let bytes: Vec<u8> = h
+        .iter()
+        .map(|z| if (*z as f64) > min { 255 } else { 0 })
+        .collect();
+    let m = Mat::from_slice(&bytes).map_err(cv)?;
+    let m = m.reshape(1, height as i32).map_err(cv)?;
+    let kernel =
+        imgproc::get_structuring_element(imgproc::MORPH_RECT, Size::new(3, 3), Point::new(-1, -1))
+            .map_err(cv)?;
+    let mut opened = Mat::default();
+    imgproc::morphology_ex(
+        &m,
+        &mut opened,
+        imgproc::MORPH_OPEN,
+        &kernel,
+        Point::new(-1, -1),
+        1,
+        opencv::core::BORDER_CONSTANT,
+        imgproc::morphology_default_border_value().map_err(cv)?,
+    )
+    .map_err(cv)?;
+    let out = opened.data_bytes().map_err(cv)?;
+    if out.len() != width * height {
+        return Err("raised mask size mismatch".into());
+    }
+    Ok(out.iter().map(|b| *b > 0).collect())
+}
+
+/// Heights at which a region's pixels pile up (flat faces), highest first.
+fn face_levels(zs: &[f32], tol: f64, min_px: usize) -> Vec<f64> {
+    let top = zs
+        .iter()
+        .copied()
+        .filter(|z| z.is_finite())
+        .fold(0.0f32, f32::max);
+    let bins = (top as usize + 4).min(400);
+    let mut hist = vec![0usize; bins + 1];
+    for z in zs.iter().filter(|z| z.is_finite()) {
+        let b = (*z).round().clamp(0.0, bins as f32) as usize;
+        hist[b] += 1;
+    }
+    // Counts within ±tol of each bin; a level is a local maximum of that with enough pixels.
+    let w = tol.round().max(1.0) as usize;
+    let win: Vec<usize> = (0..=bins)
+        .map(|i| hist[i.saturating_sub(w)..=(i + w).min(bins)].iter().sum())
+        .collect();
+    // Peaks: bins whose window count is the largest within ±w; a plateau gives its middle.
+    let mut peaks: Vec<(usize, usize)> = Vec::new();
+    for i in (0..=bins).rev() {
+        let around = win[i.saturating_sub(w)..=(i + w).min(bins)]
+            .iter()
+            .copied()
+            .max()
+            .unwrap_or(0);
+        if win[i] >= min_px && win[i] == around {
+            match peaks.last_mut() {
+                Some((lo, _)) if *lo == i + 1 => *lo = i,
+                _ => peaks.push((i, i)),
+            }
+        }
+    }
+    let mut levels: Vec<f64> = Vec::new();
+    for (lo, hi) in peaks {
+        // Refine by the mean of the heights within ±tol (a mean shift, three rounds).
+        let mut level = (lo + hi) as f64 / 2.0;
+        for _ in 0..3 {
+            let (sum, n) = zs
+                .iter()
+                .filter(|z| z.is_finite() && (**z as f64 - level).abs() <= tol)
+                .fold((0.0, 0usize), |(s, n), z| (s + *z as f64, n + 1));
+            if n == 0 {
+                break;
+            }
+            level = sum / n as f64;
+        }
+        if levels.iter().all(|l| (l - level).abs() > tol) {
+            levels.push(level);
+        }
+    }
+    levels
+}
+
+/// World point where pixel (u, v)'s ray meets the plane z = `level`.
+fn on_plane(frame: &Frame, pose: &CameraPose, u: f64, v: f64, level: f64) -> Option<[f64; 2]> {
+    let c2w = pose.camera_to_world();
+    let d = c2w.r * frame.intrinsics.ray(u, v);
+    if d.z.abs() < 1e-9 {
+        return None;
+    }
+    let t = (level - c2w.p.z) / d.z;
+    (t > 0.0).then(|| {
+        let p = c2w.p + d * t;
+        [p.x, p.y]
+    })
+}
+
+/// A rectangle in the world: centre, unit axis of one side, side lengths.
+#[derive(Clone, Copy, Debug)]
+struct Rect {
+    centre: [f64; 2],
+    yaw: f64,
+    sides: [f64; 2],
+    /// RMS distance of the outline points from the rectangle's sides (mm).
+    rms: f64,
+}
+
+/// `minAreaRect` of world points (OpenCV), then each side refined by a line fit.
+fn fit_rect(points: &[[f64; 2]]) -> Result<Rect, String> {
+    // OpenCV works in f32: subtract the mean first so millimetres keep their fractions.
+    let n = points.len().max(1) as f64;
+    let mx = points.iter().map(|p| p[0]).sum::<f64>() / n;
+    let my = points.iter().map(|p| p[1]).sum::<f64>() / n;
+    let pts: Vector<Point2f> = points
+        .iter()
+        .map(|p| Point2f::new((p[0] - mx) as f32, (p[1] - my) as f32))
+        .collect();
+    let rr = imgproc::min_area_rect(&pts).map_err(cv)?;
+    let mut rect = Rect {
+        centre: [rr.center.x as f64 + mx, rr.center.y as f64 + my],
+        yaw: (rr.angle as f64).to_radians(),
+        sides: [rr.size.width as f64, rr.size.height as f64],
+        rms: 0.0,
+    };
+    // Two rounds of: give each outline point to its nearest side (away from the corners), fit
+    // the side's direction, and rebuild the rectangle from the fitted lines.
+    for _ in 0..2 {
+        let (s, c) = rect.yaw.sin_cos();
+        let half = [rect.sides[0] / 2.0, rect.sides[1] / 2.0];
+        // Per side: (normal axis index, sign) → points in the rectangle's frame.
+        let mut sides: [Vec<[f64; 2]>; 4] = Default::default();
+        for p in points {
+            let (dx, dy) = (p[0] - rect.centre[0], p[1] - rect.centre[1]);
+            let (lx, ly) = (c * dx + s * dy, -s * dx + c * dy);
+            let ex = half[0] - lx.abs();
+            let ey = half[1] - ly.abs();
+            // Skip points near a corner: they belong to two sides.
+            if ex < ey {
+                if (half[1] - ly.abs()) > 2.5 {
+                    sides[if lx > 0.0 { 0 } else { 1 }].push([lx, ly]);
+                }
+            } else if (half[0] - lx.abs()) > 2.5 {
+                sides[if ly > 0.0 { 2 } else { 3 }].push([lx, ly]);
+            }
+        }
+        // Angle of each side's points (a line along local y for sides 0/1, x for 2/3) and offset.
+        let mut angle_sum = 0.0;
+        let mut weight = 0.0;
+        let mut offsets = [f64::NAN; 4];
+        for (k, pts) in sides.iter().enumerate() {
+            if pts.len() < 4 {
+                continue;
+            }
+            let (along, across) = if k < 2 { (1, 0) } else { (0, 1) };
+            let m = pts.len() as f64;
+            let ma = pts.iter().map(|p| p[along]).sum::<f64>() / m;
+            let mc = pts.iter().map(|p| p[across]).sum::<f64>() / m;
+            let saa: f64 = pts.iter().map(|p| (p[along] - ma).powi(2)).sum();
+            let sac: f64 = pts.iter().map(|p| (p[along] - ma) * (p[across] - mc)).sum();
+            if saa <= 1e-9 {
+                continue;
+            }
+            let slope = sac / saa;
+            // A side along y tilting by +slope in x is a rotation by −atan(slope).
+            let a = if k < 2 { -slope.atan() } else { slope.atan() };
+            angle_sum += a * m;
+            weight += m;
+            offsets[k] = mc;
+        }
+        if weight == 0.0 {
+            break;
+        }
+        let da = angle_sum / weight;
+        // Centre and sides from opposite offsets where both sides were fitted.
+        let mut local = [0.0, 0.0];
+        let mut sides_len = rect.sides;
+        for (axis, (a, b)) in [(0usize, (0usize, 1usize)), (1, (2, 3))] {
+            if offsets[a].is_finite() && offsets[b].is_finite() {
+                local[axis] = (offsets[a] + offsets[b]) / 2.0;
+                sides_len[axis] = offsets[a] - offsets[b];
+            }
+        }
+        rect.centre = [
+            rect.centre[0] + c * local[0] - s * local[1],
+            rect.centre[1] + s * local[0] + c * local[1],
+        ];
+        rect.sides = sides_len;
+        rect.yaw += da;
+    }
+    // How far the outline strays from the rectangle: a cube's face hugs it, a disc does not.
+    let (s, c) = rect.yaw.sin_cos();
+    let half = [rect.sides[0] / 2.0, rect.sides[1] / 2.0];
+    let sq: f64 = points
+        .iter()
+        .map(|p| {
+            let (dx, dy) = (p[0] - rect.centre[0], p[1] - rect.centre[1]);
+            let (lx, ly) = ((c * dx + s * dy).abs(), (-s * dx + c * dy).abs());
+            let d = if lx <= half[0] && ly <= half[1] {
+                (half[0] - lx).min(half[1] - ly)
+            } else {
+                ((lx - half[0]).max(0.0).powi(2) + (ly - half[1]).max(0.0).powi(2)).sqrt()
+            };
+            d * d
+        })
+        .sum();
+    rect.rms = (sq / points.len().max(1) as f64).sqrt();
+    Ok(rect)
+}
+
+/// The number of blocks (38 and 25 mm) whose stacked height best explains `h` (mm).
+fn blocks_under(h: f64) -> u32 {
+    let mut best = (f64::INFINITY, 0u32);
+    for large in 0..8u32 {
+        for small in 0..8u32 {
+            let err = (h - 38.0 * large as f64 - 25.0 * small as f64).abs();
+            let n = large + small;
+            if err < best.0 - 1e-9 || ((err - best.0).abs() < 1e-9 && n < best.1) {
+                best = (err, n);
+            }
+        }
+    }
+    best.1
+}
+
+/// The detector's masks as an RGB picture: raised pixels in the RGB of their colour class
+/// (white when no window holds them), dark red where there is no depth, black for the board.
+pub fn mask_image(
+    frame: &Frame,
+    pose: &CameraPose,
+    corr: Option<&DepthCorrection>,
+    cfg: &BlockVision,
+) -> Result<Vec<u8>, String> {
+    let (w, h) = (frame.width, frame.height);
+    let heights = heights(frame, pose, corr);
+    let raised = raised_mask(&heights, w, h, cfg.min_height_mm)?;
+    let mut out = vec![0u8; w * h * 3];
+    for i in 0..w * h {
+        let px: [u8; 3] = if heights[i].is_nan() {
+            [110, 0, 0]
+        } else if raised[i] {
+            let (hh, s, v) = hsv(&frame.rgb[3 * i..3 * i + 3]);
+            match cfg.colours.iter().find(|c| c.contains(hh, s, v)) {
+                Some(c) => crate::sim::world::colour_rgb(&c.name),
+                None => [255, 255, 255],
+            }
+        } else {
+            [0, 0, 0]
+        };
+        out[3 * i..3 * i + 3].copy_from_slice(&px);
+    }
+    Ok(out)
+}
+
+/// Detects blocks in `frame` given the calibration `pose` and the depth correction.
+pub fn detect(
+    frame: &Frame,
+    pose: &CameraPose,
+    corr: Option<&DepthCorrection>,
+    cfg: &BlockVision,
+) -> Result<Vec<BlockDetection>, String> {
+    let (w, h) = (frame.width, frame.height);
+    if frame.rgb.len() != w * h * 3 || frame.depth.len() != w * h {
+        return Err(format!("frame buffers do not match its {w}×{h} size"));
+    }
+    let heights = heights(frame, pose, corr);
+    let raised = raised_mask(&heights, w, h, cfg.min_height_mm)?;
+    // Pixels without depth that are strongly coloured may be a face's lost edge.
+    let colour_of = |i: usize| -> Option<(usize, f64)> {
+        let (hh, s, v) = hsv(&frame.rgb[3 * i..3 * i + 3]);
+        cfg.colours
+            .iter()
+            .position(|c| c.contains(hh, s, v))
+            .map(|k| (k, v))
+    };
+    let mut region_mask = raised.clone();
+    for i in 0..w * h {
+        if heights[i].is_nan() && colour_of(i).is_some() {
+            region_mask[i] = true;
+        }
+    }
+    // The smallest face worth a look: a quarter of a small block's top at the far edge.
+    let footprint = frame.intrinsics.fx / pose.position().z.max(1.0);
+    let min_face_px = ((25.0 * footprint).powi(2) * 0.25) as usize;
+    let mut out = Vec::new();
+    for region in components(&region_mask, w, h, min_face_px) {
+        let zs: Vec<f32> = region
+            .iter()
+            .map(|&(u, v)| heights[v as usize * w + u as usize])
+            .collect();
+        let mut faces: Vec<Face> = Vec::new();
+        let mut explained = vec![false; region.len()];
+        for level in face_levels(&zs, cfg.face_tolerance_mm, min_face_px) {
+            let mut mask = vec![false; w * h];
+            let mut colour_votes = vec![0usize; cfg.colours.len()];
+            let mut v_face = Vec::new();
+            for (j, &(u, v)) in region.iter().enumerate() {
+                let i = v as usize * w + u as usize;
+                if explained[j] {
+                    continue;
+                }
+                if (zs[j] as f64 - level).abs() <= cfg.face_tolerance_mm {
+                    mask[i] = true;
+                    if let Some((k, val)) = colour_of(i) {
+                        colour_votes[k] += 1;
+                        v_face.push(val);
+                    }
+                }
+            }
+            let Some((colour, votes)) = colour_votes
+                .iter()
+                .copied()
+                .enumerate()
+                .max_by_key(|(_, n)| *n)
+            else {
+                continue;
+            };
+            v_face.sort_by(f64::total_cmp);
+            let v_med = v_face.get(v_face.len() / 2).copied().unwrap_or(0.0);
+            // Depth-less pixels of the face's colour and brightness, at most two pixels from
+            // the face (the band a depth jump wipes out), join it.
+            let holes: Vec<usize> = region
+                .iter()
+                .map(|&(u, v)| v as usize * w + u as usize)
+                .filter(|&i| {
+                    heights[i].is_nan()
+                        && colour_of(i).is_some_and(|(k, val)| k == colour && val >= 0.8 * v_med)
+                })
+                .collect();
+            for _ in 0..2 {
+                let grow: Vec<usize> = holes
+                    .iter()
+                    .copied()
+                    .filter(|&i| {
+                        !mask[i]
+                            && [i.wrapping_sub(1), i + 1, i.wrapping_sub(w), i + w]
+                                .iter()
+                                .any(|&j| j < mask.len() && mask[j])
+                    })
+                    .collect();
+                for i in grow {
+                    mask[i] = true;
+                }
+            }
+            for comp in components(&mask, w, h, min_face_px) {
+                let total = comp.len();
+                let outline: Vec<(u32, u32)> = comp
+                    .iter()
+                    .copied()
+                    .filter(|&(u, v)| {
+                        let (u, v) = (u as usize, v as usize);
+                        u == 0
+                            || v == 0
+                            || u + 1 == w
+                            || v + 1 == h
+                            || !mask[v * w + u - 1]
+                            || !mask[v * w + u + 1]
+                            || !mask[(v - 1) * w + u]
+                            || !mask[(v + 1) * w + u]
+                    })
+                    .collect();
+                let in_colour = comp
+                    .iter()
+                    .filter(|&&(u, v)| {
+                        colour_of(v as usize * w + u as usize).is_some_and(|(k, _)| k == colour)
+                    })
+                    .count();
+                faces.push(Face {
+                    level,
+                    colour,
+                    confidence: in_colour as f64 / total.max(1) as f64,
+                    pixels: comp,
+                    outline,
+                });
+                let _ = votes;
+            }
+            for (j, &(u, v)) in region.iter().enumerate() {
+                if mask[v as usize * w + u as usize] {
+                    explained[j] = true;
+                }
+            }
+        }
+        let before = out.len();
+        judge(frame, pose, cfg, &faces, footprint, &mut out)?;
+        if out.len() == before {
+            // Something rises above the board but has no flat top: a distractor.
+            out.push(distractor_of(
+                frame,
+                pose,
+                cfg,
+                &region,
+                &zs,
+                "no flat top face",
+            )?);
+        }
+    }
+    mark_grabbable(&mut out);
+    Ok(out)
+}
+
+/// Turns a region's faces into detections.
+fn judge(
+    frame: &Frame,
+    pose: &CameraPose,
+    cfg: &BlockVision,
+    faces: &[Face],
+    footprint: f64,
+    out: &mut Vec<BlockDetection>,
+) -> Result<(), String> {
+    let mut placed: Vec<BlockDetection> = Vec::new();
+    for f in faces {
+        // The outline's pixel centres lie half a pixel inside the true edge, so a pixel's
+        // footprint is added to each measured side (below).
+        let pts: Vec<[f64; 2]> = f
+            .outline
+            .iter()
+            .filter_map(|&(u, v)| on_plane(frame, pose, u as f64, v as f64, f.level))
+            .collect();
+        if pts.len() < 8 {
+            continue;
+        }
+        let rect = fit_rect(&pts)?;
+        // One pixel's footprint on the face's plane (mm), at the face's middle pixel.
+        let (mu, mv) = f.pixels[f.pixels.len() / 2];
+        let (mu, mv) = (mu as f64, mv as f64);
+        let px_mm = match (
+            on_plane(frame, pose, mu, mv, f.level),
+            on_plane(frame, pose, mu + 1.0, mv, f.level),
+            on_plane(frame, pose, mu, mv + 1.0, f.level),
+        ) {
+            (Some(a), Some(b), Some(c)) => {
+                let d = |p: [f64; 2], q: [f64; 2]| {
+                    ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt()
+                };
+                (d(a, b) + d(a, c)) / 2.0
+            }
+            _ => 1.0 / footprint,
+        };
+        let sides = [rect.sides[0] + px_mm, rect.sides[1] + px_mm];
+        let (lo, hi) = if sides[0] < sides[1] {
+            (sides[0], sides[1])
+        } else {
+            (sides[1], sides[0])
+        };
+        let mean = (lo + hi) / 2.0;
+        // How much of its rectangle the face fills, counted in pixels through the camera.
+        let corners = rect_corners(&rect);
+        let poly: Vec<[f64; 2]> = corners
+            .iter()
+            .filter_map(|c| {
+                crate::camera::model::project(
+                    &frame.intrinsics,
+                    pose,
+                    &Vector3::new(c[0], c[1], f.level),
+                )
+                .map(|(u, v, _)| [u, v])
+            })
+            .collect();
+        let poly_px = shoelace(&poly).max(1.0);
+        let fill = f.pixels.len() as f64 / poly_px;
+        let size = SIZES
+            .iter()
+            .find(|(_, s)| (mean - s).abs() <= 5.0)
+            .map(|(n, s)| (n.to_string(), *s));
+        let mut yaw = rect.yaw.rem_euclid(std::f64::consts::FRAC_PI_2);
+        if yaw >= std::f64::consts::FRAC_PI_2 - 1e-12 {
+            yaw = 0.0;
+        }
+        // A higher face standing inside this one's rectangle covers it.
+        let covered_by = placed
+            .iter()
+            .any(|p| p.centre[2] > f.level + 10.0 && inside(&rect, p.centre[0], p.centre[1]));
+        let distractor = if covered_by {
+            None
+        } else if hi / lo > 1.25 {
+            Some(format!("not square: {hi:.0} × {lo:.0} mm"))
+        } else if size.is_none() {
+            Some(format!("{mean:.0} mm across: not a 25 or 38 mm block"))
+        } else if rect.rms > 1.2 {
+            Some(format!(
+                "its outline strays {:.1} mm (rms) from a square: not a cube's face",
+                rect.rms
+            ))
+        } else if fill < 0.88 {
+            Some(format!(
+                "fills {:.0} % of its rectangle: not a cube's face",
+                fill * 100.0
+            ))
+        } else {
+            None
+        };
+        let (size_name, side) = size.clone().unwrap_or_default();
+        let level = if distractor.is_none() && side > 0.0 {
+            blocks_under(f.level - side)
+        } else {
+            0
+        };
+        placed.push(BlockDetection {
+            colour: cfg
+                .colours
+                .get(f.colour)
+                .map(|c| c.name.clone())
+                .unwrap_or_else(|| "unknown".into()),
+            confidence: f.confidence,
+            size: if distractor.is_some() {
+                String::new()
+            } else {
+                size_name
+            },
+            sides: [sides[0], sides[1]],
+            centre: [rect.centre[0], rect.centre[1], f.level],
+            yaw,
+            level,
+            grabbable: false,
+            covered: covered_by,
+            distractor,
+            outline_px: poly,
+        });
+    }
+    // Merge duplicates: two faces of one colour whose centres are within half a block.
+    let mut merged: Vec<BlockDetection> = Vec::new();
+    for d in placed {
+        if let Some(m) = merged.iter_mut().find(|m| {
+            m.colour == d.colour
+                && (m.centre[2] - d.centre[2]).abs() < cfg.face_tolerance_mm * 2.0
+                && ((m.centre[0] - d.centre[0]).powi(2) + (m.centre[1] - d.centre[1]).powi(2))
+                    .sqrt()
+                    < 12.0
+        }) {
+            if d.confidence > m.confidence {
+                *m = d;
+            }
+        } else {
+            merged.push(d);
+        }
+    }
+    out.extend(merged);
+    Ok(())
+}
+
+fn rect_corners(r: &Rect) -> [[f64; 2]; 4] {
+    let (s, c) = r.yaw.sin_cos();
+    let (a, b) = (r.sides[0] / 2.0, r.sides[1] / 2.0);
+    [(-a, -b), (a, -b), (a, b), (-a, b)]
+        .map(|(x, y)| [r.centre[0] + c * x - s * y, r.centre[1] + s * x + c * y])
+}
+
+fn inside(r: &Rect, x: f64, y: f64) -> bool {
+    let (s, c) = r.yaw.sin_cos();
+    let (dx, dy) = (x - r.centre[0], y - r.centre[1]);
+    (c * dx + s * dy).abs() <= r.sides[0] / 2.0 && (-s * dx + c * dy).abs() <= r.sides[1] / 2.0
+}
+
+fn shoelace(p: &[[f64; 2]]) -> f64 {
+    let n = p.len();
+    (0..n)
+        .map(|i| {
+            let (a, b) = (p[i], p[(i + 1) % n]);
+            a[0] * b[1] - b[0] * a[1]
+        })
+        .sum::<f64>()
+        .abs()
+        / 2.0
+}
+
+/// A region with no block face: reported as a distractor at its highest part.
+fn distractor_of(
+    frame: &Frame,
+    pose: &CameraPose,
+    cfg: &BlockVision,
+    region: &[(u32, u32)],
+    zs: &[f32],
+    why: &str,
+) -> Result<BlockDetection, String> {
+    let top = zs
+        .iter()
+        .copied()
+        .filter(|z| z.is_finite())
+        .fold(0.0f32, f32::max) as f64;
+    let mut votes = vec![0usize; cfg.colours.len()];
+    let mut pts = Vec::new();
+    for (j, &(u, v)) in region.iter().enumerate() {
+        let i = v as usize * frame.width + u as usize;
+        let (h, s, val) = hsv(&frame.rgb[3 * i..3 * i + 3]);
+        if let Some(k) = cfg.colours.iter().position(|c| c.contains(h, s, val)) {
+            votes[k] += 1;
+        }
+        if zs[j].is_finite()
+            && let Some(p) = on_plane(frame, pose, u as f64, v as f64, zs[j] as f64)
+        {
+            pts.push(p);
+        }
+    }
+    let (k, n) = votes
+        .iter()
+        .copied()
+        .enumerate()
+        .max_by_key(|(_, n)| *n)
+        .unwrap_or((0, 0));
+    let m = pts.len().max(1) as f64;
+    let cx = pts.iter().map(|p| p[0]).sum::<f64>() / m;
+    let cy = pts.iter().map(|p| p[1]).sum::<f64>() / m;
+    Ok(BlockDetection {
+        colour: if n > 0 {
+            cfg.colours[k].name.clone()
+        } else {
+            "unknown".into()
+        },
+        confidence: n as f64 / region.len().max(1) as f64,
+        size: String::new(),
+        sides: [0.0, 0.0],
+        centre: [cx, cy, top],
+        yaw: 0.0,
+        level: 0,
+        grabbable: false,
+        covered: false,
+        distractor: Some(why.into()),
+        outline_px: Vec::new(),
+    })
+}
+
+/// A block is grabbable when it is a block, not covered, and no other piece's centre sits
+/// where the open jaws must go (within 45 mm of its centre).
+fn mark_grabbable(list: &mut [BlockDetection]) {
+    let centres: Vec<([f64; 3], bool)> = list.iter().map(|d| (d.centre, d.covered)).collect();
+    for d in list.iter_mut() {
+        if d.distractor.is_some() || d.covered {
+            continue;
+        }
+        let crowded = centres.iter().any(|(c, covered)| {
+            let dist = ((c[0] - d.centre[0]).powi(2) + (c[1] - d.centre[1]).powi(2)).sqrt();
+            // Blocks under this one (covered, lower) are its own stack.
+            dist > 1.0 && dist < 45.0 && !(*covered && c[2] < d.centre[2])
+        });
+        d.grabbable = !crowded;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hsv_matches_opencv_scales() {
+        let (h, s, v) = hsv(&[200, 30, 35]);
+        assert!(
+            (h - 179.12).abs() < 0.01 && (s - 216.75).abs() < 0.1 && v == 200.0,
+            "{h} {s} {v}"
+        );
+        let (h, _, _) = hsv(&[35, 80, 190]);
+        assert!((h - 111.29).abs() < 0.01, "{h}");
+        assert_eq!(hsv(&[128, 128, 128]).1, 0.0);
+    }
+
+    #[test]
+    fn stack_counts() {
+        assert_eq!(blocks_under(0.0), 0);
+        assert_eq!(blocks_under(38.4), 1);
+        assert_eq!(blocks_under(24.0), 1);
+        assert_eq!(blocks_under(76.5), 2);
+        assert_eq!(blocks_under(114.0), 3);
+        assert_eq!(blocks_under(63.0), 2);
+    }
+
+    #[test]
+    fn a_rotated_square_outline_gives_centre_side_and_yaw() {
+        let (cx, cy, yaw, side) = (210.0, -40.0, 0.4f64, 38.0);
+        let (s, c) = yaw.sin_cos();
+        let mut pts = Vec::new();
+        for i in 0..40 {
+            let t = -side / 2.0 + side * i as f64 / 39.0;
+            for (x, y) in [
+                (t, -side / 2.0),
+                (t, side / 2.0),
+                (-side / 2.0, t),
+                (side / 2.0, t),
+            ] {
+                pts.push([cx + c * x - s * y, cy + s * x + c * y]);
+            }
+        }
+        let r = fit_rect(&pts).unwrap();
+        assert!((r.centre[0] - cx).abs() < 1e-3 && (r.centre[1] - cy).abs() < 1e-3);
+        assert!((r.sides[0] - side).abs() < 1e-3 && (r.sides[1] - side).abs() < 1e-3);
+        let d = (r.yaw - yaw).rem_euclid(std::f64::consts::FRAC_PI_2);
+        assert!(d.min(std::f64::consts::FRAC_PI_2 - d) < 1e-4, "{}", r.yaw);
+    }
+
+    #[test]
+    fn levels_are_where_heights_pile_up() {
+        let mut zs = vec![38.0f32; 400];
+        zs.extend(vec![63.0f32; 300]);
+        zs.extend((0..200).map(|i| i as f32 * 0.3));
+        let l = face_levels(&zs, 3.0, 100);
+        assert_eq!(l.len(), 2, "{l:?}");
+        assert!(
+            (l[0] - 63.0).abs() < 0.2 && (l[1] - 38.0).abs() < 0.2,
+            "{l:?}"
+        );
+    }
+}

@@ -1,0 +1,264 @@
+//! Scoring block detection against the simulator's ground truth: random scenes rendered with
+//! the noise model, the whole pipeline (tags → calibration → depth correction → blocks), and a
+//! match of every visible top face to a detection. `armlab eval-blocks` prints the result.
+
+use crate::camera::Camera;
+use crate::camera::sim::SimCamera;
+use crate::config::workcell::Workcell;
+use crate::sim::scenes::{SceneSpec, generate};
+use crate::sim::shapes::Shape;
+use crate::sim::world::{Piece, World};
+use crate::vision::blocks::{BlockDetection, detect};
+use std::sync::{Arc, Mutex};
+
+/// What one visible piece should be reported as.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Truth {
+    /// Colour name.
+    pub colour: String,
+    /// "large", "small", or "" for a distractor.
+    pub size: String,
+    /// Centre of the top (mm).
+    pub centre: [f64; 3],
+    /// Yaw folded to 0–90° (rad).
+    pub yaw: f64,
+    /// Blocks under it.
+    pub level: u32,
+    /// A distractor shape.
+    pub distractor: bool,
+    /// The shape's name.
+    pub shape: String,
+}
+
+/// The pieces whose tops the camera can see (nothing stands on them).
+pub fn visible_tops(pieces: &[Piece]) -> Vec<Truth> {
+    pieces
+        .iter()
+        .filter(|p| {
+            !pieces.iter().any(|q| {
+                q.id != p.id && (q.base[2] - p.top()).abs() < 1.0 && p.covers(q.base[0], q.base[1])
+            })
+        })
+        .map(|p| {
+            let level = pieces
+                .iter()
+                .filter(|q| {
+                    q.id != p.id && q.top() <= p.base[2] + 1.0 && q.covers(p.base[0], p.base[1])
+                })
+                .count() as u32;
+            Truth {
+                colour: p.colour.clone(),
+                size: if p.shape != Shape::Cube {
+                    String::new()
+                } else if p.size > 31.0 {
+                    "large".into()
+                } else {
+                    "small".into()
+                },
+                centre: [p.base[0], p.base[1], p.top()],
+                yaw: p.yaw.rem_euclid(std::f64::consts::FRAC_PI_2),
+                level,
+                distractor: p.shape != Shape::Cube,
+                shape: p.shape.name().into(),
+            }
+        })
+        .collect()
+}
+
+/// One scene's outcome.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SceneScore {
+    /// Visible blocks (not distractors).
+    pub blocks: usize,
+    /// Of those, found (a detection within 15 mm).
+    pub found: usize,
+    /// Found with the right colour and size.
+    pub right: usize,
+    /// Found at the right stack level.
+    pub level_right: usize,
+    /// Centre errors (mm) of found blocks.
+    pub centre_err: Vec<f64>,
+    /// Yaw errors (degrees) of found blocks.
+    pub yaw_err: Vec<f64>,
+    /// Distractors in the scene, and how many were flagged.
+    pub distractors: (usize, usize),
+    /// Detections matching nothing (false blocks).
+    pub false_blocks: Vec<BlockDetection>,
+    /// Blocks not found.
+    pub missed: Vec<Truth>,
+    /// Blocks found with the wrong colour, size or level, and what was reported.
+    pub wrong: Vec<(Truth, BlockDetection)>,
+    /// Distractors not flagged, and what was reported there instead.
+    pub unflagged: Vec<(Truth, Option<BlockDetection>)>,
+    /// (truth colour/size, detected colour/size) for every found block.
+    pub pairs: Vec<(String, String)>,
+}
+
+/// Folded yaw difference in degrees (0–45).
+fn yaw_diff_deg(a: f64, b: f64) -> f64 {
+    let q = std::f64::consts::FRAC_PI_2;
+    let d = (a - b).rem_euclid(q);
+    d.min(q - d).to_degrees()
+}
+
+/// Compares detections with the truth.
+pub fn score(truth: &[Truth], found: &[BlockDetection]) -> SceneScore {
+    let mut s = SceneScore::default();
+    let mut used = vec![false; found.len()];
+    for t in truth {
+        let best = found
+            .iter()
+            .enumerate()
+            .filter(|(i, d)| !used[*i] && !d.covered)
+            .map(|(i, d)| {
+                let e = ((d.centre[0] - t.centre[0]).powi(2) + (d.centre[1] - t.centre[1]).powi(2))
+                    .sqrt();
+                (i, e)
+            })
+            // A distractor's "centre" is where its raised part is (a wedge's high end).
+            .filter(|(_, e)| *e < if t.distractor { 40.0 } else { 15.0 })
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        if t.distractor {
+            s.distractors.0 += 1;
+            match best {
+                Some((i, _)) if found[i].distractor.is_some() => {
+                    used[i] = true;
+                    s.distractors.1 += 1;
+                }
+                Some((i, _)) => {
+                    used[i] = true;
+                    s.unflagged.push((t.clone(), Some(found[i].clone())));
+                }
+                None => s.unflagged.push((t.clone(), None)),
+            }
+            continue;
+        }
+        s.blocks += 1;
+        match best {
+            None => s.missed.push(t.clone()),
+            Some((i, e)) => {
+                used[i] = true;
+                let d = &found[i];
+                s.found += 1;
+                s.centre_err.push(e);
+                s.yaw_err.push(yaw_diff_deg(d.yaw, t.yaw));
+                let want = format!("{} {}", t.colour, t.size);
+                let got = if d.distractor.is_some() {
+                    format!("{} distractor", d.colour)
+                } else {
+                    format!("{} {}", d.colour, d.size)
+                };
+                if want == got {
+                    s.right += 1;
+                }
+                if d.level == t.level {
+                    s.level_right += 1;
+                }
+                if want != got || d.level != t.level {
+                    s.wrong.push((t.clone(), d.clone()));
+                }
+                s.pairs.push((want, got));
+            }
+        }
+    }
+    for (i, d) in found.iter().enumerate() {
+        if !used[i] && !d.covered && d.distractor.is_none() {
+            s.false_blocks.push(d.clone());
+        }
+    }
+    s
+}
+
+/// Renders a scene, runs the whole pipeline, and scores it.
+pub fn run_scene(
+    w: &Workcell,
+    pieces: Vec<Piece>,
+    noise_seed: u64,
+) -> Result<(SceneScore, Vec<BlockDetection>, crate::camera::Frame), String> {
+    let mut world = World::new();
+    for p in pieces {
+        world.spawn(p)?;
+    }
+    let truth = visible_tops(world.pieces());
+    let world = Arc::new(Mutex::new(world));
+    let scene = crate::sim::render::Scene::from_workcell(w)?;
+    let noise = crate::sim::noise::NoiseModel {
+        seed: noise_seed,
+        ..w.noise
+    };
+    let mut cam =
+        SimCamera::new(scene, w.intrinsics, w.camera, w.depth_scale, noise, 2).with_world(world);
+    let frame = cam.frame(0.0).map_err(|e| e.to_string())?;
+    let mut det = crate::vision::tags::TagDetector::new(2, 1.0)?;
+    let tags = det.detect(&frame.grey(), frame.width, frame.height)?;
+    let cal = crate::vision::extrinsics::from_tags(w, &w.intrinsics, &tags)?;
+    let (corr, _) = crate::vision::geometry::DepthCorrection::fit(&frame, &cal.pose, &w.board)?;
+    let found = detect(&frame, &cal.pose, Some(&corr), &w.vision)?;
+    Ok((score(&truth, &found), found, frame))
+}
+
+/// The random scenes `eval-blocks` uses: 6–12 blocks, stacks up to 3, `distractors` others.
+pub fn eval_spec(w: &Workcell, distractors: usize) -> SceneSpec {
+    SceneSpec {
+        max_stack: 3,
+        distractors,
+        keep_out: w.tags.iter().map(|t| [t.centre[0], t.centre[1]]).collect(),
+        ..SceneSpec::default()
+    }
+}
+
+/// Scores `scenes` random scenes from `seed`.
+pub fn evaluate(
+    w: &Workcell,
+    scenes: usize,
+    seed: u64,
+    distractors: usize,
+) -> Result<Vec<SceneScore>, String> {
+    let spec = eval_spec(w, distractors);
+    (0..scenes as u64)
+        .map(|i| {
+            let pieces = generate(&spec, seed + i)?;
+            run_scene(w, pieces, seed + i).map(|(s, _, _)| s)
+        })
+        .collect()
+}
+
+/// The colour × size confusion matrix of found blocks as text rows (truth down, detected across).
+pub fn confusion(scores: &[SceneScore]) -> Vec<String> {
+    let mut labels: Vec<String> = Vec::new();
+    for s in scores {
+        for (a, b) in &s.pairs {
+            for l in [a, b] {
+                if !labels.contains(l) {
+                    labels.push(l.clone());
+                }
+            }
+        }
+    }
+    labels.sort();
+    let width = labels.iter().map(|l| l.len()).max().unwrap_or(5).max(5);
+    let mut rows = vec![format!(
+        "{:width$} | {}",
+        "truth \\ found",
+        labels
+            .iter()
+            .map(|l| format!("{l:>width$}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    )];
+    for t in &labels {
+        let cells: Vec<String> = labels
+            .iter()
+            .map(|d| {
+                let n = scores
+                    .iter()
+                    .flat_map(|s| &s.pairs)
+                    .filter(|(a, b)| a == t && b == d)
+                    .count();
+                format!("{n:>width$}")
+            })
+            .collect();
+        rows.push(format!("{t:width$} | {}", cells.join(" ")));
+    }
+    rows
+}
