@@ -1,0 +1,83 @@
+//! Block detection against the simulator's ground truth (Checkpoint 3): random scenes with the
+//! default noise model, stacks, distractors, and an empty board.
+
+use armlab::config::workcell::{load_scene, load_workcell};
+use armlab::sim::world::Piece;
+use armlab::vision::evaluate::{evaluate, run_scene};
+
+fn scene(name: &str) -> Vec<Piece> {
+    load_scene(name)
+        .unwrap()
+        .iter()
+        .map(Piece::from_placement)
+        .collect()
+}
+
+#[test]
+fn twenty_random_scenes_with_the_default_noise() {
+    let w = load_workcell("workcell").unwrap();
+    let scores = evaluate(&w, 20, 1, 2).unwrap();
+    let (mut blocks, mut centre, mut yaw) = (0, 0.0f64, 0.0f64);
+    for (i, s) in scores.iter().enumerate() {
+        assert!(s.missed.is_empty(), "scene {i}: missed {:?}", s.missed);
+        assert_eq!(s.right, s.found, "scene {i}: wrong {:?}", s.wrong);
+        assert_eq!(s.level_right, s.found, "scene {i}: levels {:?}", s.wrong);
+        assert!(s.false_blocks.is_empty(), "scene {i}: false {:?}", s.false_blocks);
+        assert!(s.unflagged.is_empty(), "scene {i}: distractors {:?}", s.unflagged);
+        blocks += s.blocks;
+        centre = s.centre_err.iter().copied().fold(centre, f64::max);
+        yaw = s.yaw_err.iter().copied().fold(yaw, f64::max);
+    }
+    eprintln!("{blocks} blocks: worst centre error {centre:.2} mm, worst yaw error {yaw:.2}°");
+    assert!(blocks >= 60, "enough blocks to mean something: {blocks}");
+    assert!(centre <= 2.0, "centre {centre} mm");
+    assert!(yaw <= 3.0, "yaw {yaw}°");
+}
+
+#[test]
+fn a_small_block_on_a_large_one_is_the_one_offered() {
+    let w = load_workcell("workcell").unwrap();
+    let (score, found, _) = run_scene(&w, scene("small_on_large"), 3).unwrap();
+    assert!(score.missed.is_empty() && score.wrong.is_empty(), "{score:?}");
+    let offered: Vec<_> = found.iter().filter(|b| b.grabbable).collect();
+    assert_eq!(offered.len(), 2, "{found:#?}");
+    for b in &offered {
+        assert_eq!((b.size.as_str(), b.level), ("small", 1), "{b:?}");
+        assert!((b.centre[2] - 63.0).abs() < 2.0, "top at 38 + 25 mm: {b:?}");
+    }
+    // The blue large one under the red small one is seen (its ring) but not offered.
+    let blue = found.iter().find(|b| b.colour == "blue").expect("the ring is seen");
+    assert!(blue.covered && !blue.grabbable && blue.distractor.is_none(), "{blue:?}");
+}
+
+#[test]
+fn a_three_high_stack_reports_its_top_at_level_two() {
+    let w = load_workcell("workcell").unwrap();
+    let (score, found, _) = run_scene(&w, scene("three_high"), 4).unwrap();
+    assert!(score.missed.is_empty() && score.wrong.is_empty(), "{score:?}");
+    let top = found.iter().find(|b| b.colour == "orange").unwrap();
+    assert_eq!((top.size.as_str(), top.level), ("large", 2));
+    assert!((top.centre[2] - 114.0).abs() < 2.0, "{top:?}");
+    assert!(top.grabbable);
+    // The blocks under it are hidden: nothing else there is offered.
+    assert_eq!(found.iter().filter(|b| b.grabbable).count(), 2, "{found:#?}");
+}
+
+#[test]
+fn every_distractor_shape_is_flagged_and_blocks_are_not() {
+    let w = load_workcell("workcell").unwrap();
+    let (score, found, _) = run_scene(&w, scene("distractors"), 5).unwrap();
+    assert_eq!(score.distractors, (4, 4), "{:?}\n{found:#?}", score.unflagged);
+    assert_eq!((score.found, score.right), (2, 2), "{score:?}");
+    for d in found.iter().filter(|b| b.distractor.is_some()) {
+        assert!(!d.grabbable, "{d:?}");
+    }
+}
+
+#[test]
+fn an_empty_board_has_no_blocks() {
+    // Tags, grid lines and the table edge are all at board height.
+    let w = load_workcell("workcell").unwrap();
+    let (_, found, _) = run_scene(&w, Vec::new(), 6).unwrap();
+    assert!(found.is_empty(), "{found:#?}");
+}
