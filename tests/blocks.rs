@@ -22,8 +22,16 @@ fn twenty_random_scenes_with_the_default_noise() {
         assert!(s.missed.is_empty(), "scene {i}: missed {:?}", s.missed);
         assert_eq!(s.right, s.found, "scene {i}: wrong {:?}", s.wrong);
         assert_eq!(s.level_right, s.found, "scene {i}: levels {:?}", s.wrong);
-        assert!(s.false_blocks.is_empty(), "scene {i}: false {:?}", s.false_blocks);
-        assert!(s.unflagged.is_empty(), "scene {i}: distractors {:?}", s.unflagged);
+        assert!(
+            s.false_blocks.is_empty(),
+            "scene {i}: false {:?}",
+            s.false_blocks
+        );
+        assert!(
+            s.unflagged.is_empty(),
+            "scene {i}: distractors {:?}",
+            s.unflagged
+        );
         blocks += s.blocks;
         centre = s.centre_err.iter().copied().fold(centre, f64::max);
         yaw = s.yaw_err.iter().copied().fold(yaw, f64::max);
@@ -38,7 +46,10 @@ fn twenty_random_scenes_with_the_default_noise() {
 fn a_small_block_on_a_large_one_is_the_one_offered() {
     let w = load_workcell("workcell").unwrap();
     let (score, found, _) = run_scene(&w, scene("small_on_large"), 3).unwrap();
-    assert!(score.missed.is_empty() && score.wrong.is_empty(), "{score:?}");
+    assert!(
+        score.missed.is_empty() && score.wrong.is_empty(),
+        "{score:?}"
+    );
     let offered: Vec<_> = found.iter().filter(|b| b.grabbable).collect();
     assert_eq!(offered.len(), 2, "{found:#?}");
     for b in &offered {
@@ -46,28 +57,46 @@ fn a_small_block_on_a_large_one_is_the_one_offered() {
         assert!((b.centre[2] - 63.0).abs() < 2.0, "top at 38 + 25 mm: {b:?}");
     }
     // The blue large one under the red small one is seen (its ring) but not offered.
-    let blue = found.iter().find(|b| b.colour == "blue").expect("the ring is seen");
-    assert!(blue.covered && !blue.grabbable && blue.distractor.is_none(), "{blue:?}");
+    let blue = found
+        .iter()
+        .find(|b| b.colour == "blue")
+        .expect("the ring is seen");
+    assert!(
+        blue.covered && !blue.grabbable && blue.distractor.is_none(),
+        "{blue:?}"
+    );
 }
 
 #[test]
 fn a_three_high_stack_reports_its_top_at_level_two() {
     let w = load_workcell("workcell").unwrap();
     let (score, found, _) = run_scene(&w, scene("three_high"), 4).unwrap();
-    assert!(score.missed.is_empty() && score.wrong.is_empty(), "{score:?}");
+    assert!(
+        score.missed.is_empty() && score.wrong.is_empty(),
+        "{score:?}"
+    );
     let top = found.iter().find(|b| b.colour == "orange").unwrap();
     assert_eq!((top.size.as_str(), top.level), ("large", 2));
     assert!((top.centre[2] - 114.0).abs() < 2.0, "{top:?}");
     assert!(top.grabbable);
     // The blocks under it are hidden: nothing else there is offered.
-    assert_eq!(found.iter().filter(|b| b.grabbable).count(), 2, "{found:#?}");
+    assert_eq!(
+        found.iter().filter(|b| b.grabbable).count(),
+        2,
+        "{found:#?}"
+    );
 }
 
 #[test]
 fn every_distractor_shape_is_flagged_and_blocks_are_not() {
     let w = load_workcell("workcell").unwrap();
     let (score, found, _) = run_scene(&w, scene("distractors"), 5).unwrap();
-    assert_eq!(score.distractors, (4, 4), "{:?}\n{found:#?}", score.unflagged);
+    assert_eq!(
+        score.distractors,
+        (4, 4),
+        "{:?}\n{found:#?}",
+        score.unflagged
+    );
     assert_eq!((score.found, score.right), (2, 2), "{score:?}");
     for d in found.iter().filter(|b| b.distractor.is_some()) {
         assert!(!d.grabbable, "{d:?}");

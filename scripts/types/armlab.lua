@@ -163,6 +163,15 @@ function kin.fk_pox(q, opts) end
 ---@return string|nil err
 function kin.ik(pose, opts) end
 
+---True (and a wrist yaw that works) if a top-down grasp at (x, y, z) mm has an IK solution
+---within the joint limits; false and the reason otherwise.
+---@param x number mm
+---@param y number mm
+---@param z number mm
+---@return boolean ok
+---@return number|string yaw_or_reason
+function kin.reachable(x, y, z) end
+
 ---FK by a firmware DH list (28 floats, from arm.firmware_dh()) chained by our code, in the
 ---robot's firmware convention.
 ---@param q Joints

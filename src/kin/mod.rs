@@ -16,6 +16,7 @@ pub mod model;
 pub mod numeric;
 pub mod pose;
 pub mod pox;
+pub mod reach;
 pub mod subproblems;
 pub mod trig;
 pub mod urdf;

@@ -3,6 +3,7 @@
 
 pub mod snapshot;
 pub mod station;
+pub mod vision_worker;
 
 use crate::arm::safety::SafeArm;
 use crate::arm::{Arm, ArmMode, GripperState};
@@ -233,13 +234,13 @@ impl Runtime {
                 format!("camera calibration loaded from {}", path.display()),
             );
         }
+        let worker = vision_worker::VisionWorker::start(camera, tracker)?;
         s.vision = Some(station::VisionState {
-            camera,
+            worker,
             workcell,
             frame: None,
             tags: Vec::new(),
             preview: None,
-            tracker,
             calibration,
             depth_correction: None,
             blocks: Vec::new(),
@@ -567,6 +568,23 @@ impl Runtime {
             None => Some(Ok(())),
             Some(Wait::Until(t)) => (s.now >= t - 1e-12).then_some(Ok(())),
             Some(Wait::Gripper) => (state.gripper != GripperState::Moving).then_some(Ok(())),
+            Some(Wait::Camera) => {
+                let v = s.vision.as_mut()?;
+                // On the virtual clock a frame takes one tick whatever the render costs, so
+                // runs stay deterministic; on the real clock the station lives on meanwhile.
+                let answer = if self.opts.pace == Pace::Max {
+                    Some(v.worker.wait())
+                } else {
+                    v.worker.poll()
+                };
+                match answer? {
+                    Ok(c) => {
+                        v.install(c);
+                        Some(Ok(()))
+                    }
+                    Err(e) => Some(Err(e)),
+                }
+            }
             Some(Wait::Motion) => {
                 if state.moving {
                     return None;

@@ -215,7 +215,7 @@ impl Runtime {
                 .map(|(k, v)| (k.clone(), v.clone()))
                 .collect(),
             camera: s.vision.as_ref().map(|v| CameraView {
-                backend: v.camera.describe(),
+                backend: v.worker.describe().to_string(),
                 fps: v.fps(),
                 tags: v.tags.iter().map(|t| t.id).collect(),
                 reprojection_px: v.calibration.as_ref().map(|c| c.rms_px),

@@ -57,6 +57,8 @@ pub enum Wait {
     Until(f64),
     /// The gripper's dwell to end.
     Gripper,
+    /// The camera thread's frame.
+    Camera,
 }
 
 /// One queued joint move (the steps of `arm.move_line`).
@@ -129,8 +131,8 @@ pub struct Station {
 
 /// The camera side of the station.
 pub struct VisionState {
-    /// The camera.
-    pub camera: Box<dyn crate::camera::Camera>,
+    /// The camera, on its own thread with the tag tracker.
+    pub worker: crate::runtime::vision_worker::VisionWorker,
     /// The board, tags and nominal camera.
     pub workcell: crate::config::workcell::Workcell,
     /// The last frame taken.
@@ -139,8 +141,6 @@ pub struct VisionState {
     pub tags: Vec<crate::vision::tags::TagDetection>,
     /// The dashboard's thumbnail of the last frame, made once per frame (not per snapshot).
     pub preview: Option<crate::runtime::snapshot::Preview>,
-    /// The tag tracker.
-    pub tracker: crate::vision::tags::TagTracker,
     /// The current calibration (loaded at start, replaced by `calib.from_tags`).
     pub calibration: Option<crate::vision::extrinsics::Extrinsics>,
     /// The depth-bias correction fitted on the board (`calib.fit_depth`).
@@ -152,19 +152,23 @@ pub struct VisionState {
 }
 
 impl VisionState {
-    /// Takes a new frame and finds the tags in it.
+    /// Takes a new frame and finds the tags in it, waiting for the camera thread (for calls
+    /// that cannot yield; the waiting Lua calls use `worker.request` and [`Self::install`]).
     pub fn grab(&mut self, now: f64) -> Result<(), String> {
-        let f = self.camera.frame(now).map_err(|e| e.to_string())?;
-        self.tags = self.tracker.detect(&f.grey(), f.width, f.height)?;
-        self.preview = Some(crate::runtime::snapshot::Preview::of(
-            &f.rgb, f.width, f.height,
-        ));
-        self.frame = Some(f);
+        let c = self.worker.capture_blocking(now)?;
+        self.install(c);
+        Ok(())
+    }
+
+    /// Makes a capture from the camera thread the current frame.
+    pub fn install(&mut self, c: crate::runtime::vision_worker::Captured) {
+        self.tags = c.tags;
+        self.preview = Some(c.preview);
+        self.frame = Some(c.frame);
         self.frame_times.push_back(std::time::Instant::now());
         while self.frame_times.len() > 30 {
             self.frame_times.pop_front();
         }
-        Ok(())
     }
 
     /// Frames per second over the last frames.

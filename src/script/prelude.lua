@@ -24,6 +24,37 @@ function arm.close_gripper() local a, b = waited(arm._gripper("close")); return 
 function arm.home(opts) local a, b = waited(arm._move_j(config.robot.poses.home, opts)); return a, b end
 function time.sleep(seconds) local a, b = waited(time._sleep(seconds)); return a, b end
 
+-- Camera calls wait for a fresh frame from the camera thread (cam._capture), then read it.
+local function captured()
+  local ok, err = cam._capture()
+  if not ok then return nil, err end
+  return yield()
+end
+function cam.frame()
+  local ok, err = captured()
+  if not ok then return nil, err end
+  local t, e = cam._frame()
+  return t, e
+end
+function vision.blocks(opts)
+  local ok, err = captured()
+  if not ok then return nil, err end
+  local b, e = vision._blocks(opts)
+  return b, e
+end
+function calib.from_tags()
+  local ok, err = captured()
+  if not ok then return false, err end
+  local a, b = calib._from_tags()
+  return a, b
+end
+function calib.fit_depth()
+  local ok, err = captured()
+  if not ok then return false, err end
+  local a, b = calib._fit_depth()
+  return a, b
+end
+
 -- Poses are built here from six numbers: a Lua table constructor is far cheaper than
 -- setting twelve fields through the C API.
 local function pose6(x, y, z, r, p, w)

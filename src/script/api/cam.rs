@@ -5,7 +5,7 @@ use super::{misuse, poisoned};
 use crate::camera::model::project;
 use crate::runtime::station::{Station, VisionState};
 use crate::vision::geometry::{DepthFill, pixel_to_world};
-use mlua::{Lua, Table, Value};
+use mlua::{IntoLuaMulti, Lua, Table, Value};
 use std::sync::{Arc, Mutex};
 
 fn no_camera(lua: &Lua) -> mlua::Result<(Value, Value)> {
@@ -31,14 +31,30 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let cam = lua.create_table()?;
     let st = station.clone();
     cam.set(
-        "frame",
+        "_capture",
+        lua.create_function(move |lua, ()| {
+            let mut s = st.lock().map_err(poisoned)?;
+            let now = s.now;
+            let Some(v) = s.vision.as_mut() else {
+                return (false, "this station has no camera", "expected").into_lua_multi(lua);
+            };
+            if let Err(e) = v.worker.request(now) {
+                return (false, e, "expected").into_lua_multi(lua);
+            }
+            s.wait = Some(crate::runtime::station::Wait::Camera);
+            true.into_lua_multi(lua)
+        })?,
+    )?;
+    let st = station.clone();
+    cam.set(
+        "_frame",
         lua.create_function(move |lua, ()| {
             let mut s = st.lock().map_err(poisoned)?;
             let now = s.now;
             let Some(v) = s.vision.as_mut() else {
                 return no_camera(lua);
             };
-            if let Err(e) = v.grab(now) {
+            if let Err(e) = ensure_frame(v, now) {
                 return err(lua, e);
             }
             let f = v
@@ -154,7 +170,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
                 );
             };
             match project(
-                &vs.camera.intrinsics(),
+                &vs.worker.intrinsics(),
                 &cal.pose,
                 &nalgebra::Vector3::new(x, y, z),
             ) {
@@ -202,16 +218,16 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let calib = lua.create_table()?;
     let st = station.clone();
     calib.set(
-        "from_tags",
+        "_from_tags",
         lua.create_function(move |lua, ()| {
             let mut s = st.lock().map_err(poisoned)?;
             let now = s.now;
             let data_dir = s.data_dir.clone();
             let Some(vs) = s.vision.as_mut() else { return Ok((false, "this station has no camera".to_string())) };
-            if let Err(e) = vs.grab(now) {
+            if let Err(e) = ensure_frame(vs, now) {
                 return Ok((false, e));
             }
-            let k = vs.camera.intrinsics();
+            let k = vs.worker.intrinsics();
             match crate::vision::extrinsics::from_tags(&vs.workcell, &k, &vs.tags) {
                 Ok(cal) => {
                     let p = cal.pose.position();
@@ -238,7 +254,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     )?;
     let st = station.clone();
     calib.set(
-        "fit_depth",
+        "_fit_depth",
         lua.create_function(move |_, ()| {
             let mut s = st.lock().map_err(poisoned)?;
             let now = s.now;
@@ -246,7 +262,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
             let Some(pose) = vs.calibration.as_ref().map(|c| c.pose) else {
                 return Ok((false, "calibrate first (calib.from_tags())".to_string()));
             };
-            if let Err(e) = vs.grab(now) {
+            if let Err(e) = ensure_frame(vs, now) {
                 return Ok((false, e));
             }
             let Some(f) = vs.frame.as_ref() else { return Ok((false, "no frame".to_string())) };

@@ -131,6 +131,17 @@ pub(super) fn install(lua: &Lua, model: Arc<RobotModel>) -> mlua::Result<()> {
 
     let m = model.clone();
     t.set(
+        "reachable",
+        lua.create_function(move |lua, (x, y, z): (f64, f64, f64)| {
+            match crate::kin::reach::top_down_reachable(&m, x, y, z) {
+                Ok(yaw) => Ok((Value::Boolean(true), Value::Number(yaw))),
+                Err(e) => Ok((Value::Boolean(false), Value::String(lua.create_string(e)?))),
+            }
+        })?,
+    )?;
+
+    let m = model.clone();
+    t.set(
         "fk_firmware",
         lua.create_function(move |lua, (q, list, opts): (Value, Value, Option<Table>)| {
             let q = numbers(&q, "joint angles", Some(m.joints())).map_err(|e| misuse(lua, e))?;

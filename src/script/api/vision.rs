@@ -7,9 +7,12 @@ use crate::vision::blocks::BlockDetection;
 use mlua::{Lua, Table, Value};
 use std::sync::{Arc, Mutex};
 
-/// A fresh frame and its blocks, kept in the vision state for the dashboard.
+/// The blocks in the current frame (taken now if there is none), kept in the vision state for
+/// the dashboard.
 fn detect(vs: &mut VisionState, now: f64) -> Result<(), String> {
-    vs.grab(now)?;
+    if vs.frame.is_none() {
+        vs.grab(now)?;
+    }
     let Some(cal) = vs.calibration.as_ref() else {
         return Err("the camera is not calibrated: run calib.from_tags() first".into());
     };
@@ -48,7 +51,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let vision = lua.create_table()?;
     let st = station.clone();
     vision.set(
-        "blocks",
+        "_blocks",
         lua.create_function(move |lua, opts: Option<Table>| {
             let region: Option<[f64; 4]> = match opts.as_ref().map(|o| o.get::<Value>("region")) {
                 None | Some(Ok(Value::Nil)) => None,

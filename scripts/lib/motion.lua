@@ -1,0 +1,138 @@
+-- Pick and place with top-down grasps (Checkpoint 3).
+--
+--   local motion = require("motion")
+--   local ok, err = motion.pick(block)          -- a block from vision.blocks()
+--   ok, err = motion.place(x, y, z, yaw)        -- z: the surface it goes on (0 = the board)
+--
+-- Each move goes above the target (approach, default 60 mm), straight down, grips or releases,
+-- and straight back up, with the tool pointing down, the wrist yaw square to the block's faces
+-- (of the four that are, the one nearest the current wrist) and the IK branch nearest the
+-- current joints. Every pose is checked for an IK solution before the arm moves, so an
+-- unreachable target returns nil and the reason with the arm where it was. Every move still
+-- passes the safety layer (limits, speed, workspace).
+local M = {
+  approach = 60,    -- mm above the grasp point to come from and go back to
+  clearance = 1.5,  -- mm between the held block and the surface when it is released
+  travel = 150,     -- mm: the least height for moves between targets
+  speed = nil,      -- joint speed for the moves (rad/s); nil = the station's default
+  held = nil,       -- the block being carried (set by pick, cleared by place)
+}
+
+local quarter = math.pi / 2
+
+local function pose(x, y, z, yaw)
+  return { x = x, y = y, z = z, roll = math.pi, pitch = 0, yaw = yaw }
+end
+
+local function wrap(a)
+  return (a + math.pi) % (2 * math.pi) - math.pi
+end
+
+local function distance(a, b)
+  local d = 0
+  for i = 1, #a do d = d + (a[i] - b[i]) ^ 2 end
+  return math.sqrt(d)
+end
+
+-- The IK solutions of the poses at `heights` over (x, y) for the yaw among yaw + k·90° whose
+-- first solution is nearest the current joints; nil and why if one of them is unreachable.
+local function plan(x, y, heights, yaw)
+  local here = arm.joints()
+  local best, best_cost, why = nil, math.huge, nil
+  for k = -2, 2 do
+    local a = wrap(yaw + k * quarter)
+    local qs, cost = {}, 0
+    local seed = here
+    for i, z in ipairs(heights) do
+      local sols, err = kin.ik(pose(x, y, z, a), { seed = seed })
+      if not sols then
+        why = string.format("(%.1f, %.1f, %.1f) mm is out of reach: %s", x, y, z, err)
+        qs = nil
+        break
+      end
+      qs[i] = sols[1]
+      cost = cost + distance(seed, sols[1])
+      seed = sols[1]
+    end
+    if qs and cost < best_cost then best, best_cost = { yaw = a, q = qs }, cost end
+  end
+  if not best then return nil, why end
+  return best
+end
+
+local function opts()
+  return M.speed and { speed = M.speed } or nil
+end
+
+-- Above (x, y), down to z, act, and back up: the shared part of pick and place. The arm first
+-- rises straight up to the transit height (the travel height, or higher if the target's
+-- approach is), crosses in joint space, and then comes straight down.
+local function visit(x, y, z, yaw, act)
+  local above = math.max(z + M.approach, M.travel)
+  local here = arm.pose()
+  local transit = math.max(above, here.z)
+  local p, why = plan(x, y, { transit, above, z }, yaw)
+  if not p then return nil, why end
+  local function step(what, ok, err)
+    if ok then return true end
+    local q = arm.joints()
+    local t = {}
+    for i = 1, #q do t[i] = string.format("%.4f", q[i]) end
+    return nil, string.format("%s (%.1f, %.1f) from joints [%s]: %s", what, x, y, table.concat(t, ", "), err)
+  end
+  local ok, err
+  if here.z < transit - 0.5 then
+    ok, err = step("rising from", arm.move_line(pose(here.x, here.y, transit, p.yaw), opts()))
+    if not ok then return nil, err end
+  end
+  ok, err = step("crossing to", arm.move_j(p.q[1], opts()))
+  if not ok then return nil, err end
+  -- Straight lines up and down; where a line cannot be followed (a wrist flip on the way),
+  -- the planned joints for its end are reached in joint space instead (the same x, y).
+  local function line(what, z_to, q)
+    local ok2, err2 = arm.move_line(pose(x, y, z_to, p.yaw), opts())
+    if ok2 then return true end
+    log.warn(string.format("%s (%.1f, %.1f): %s; moving in joint space instead", what, x, y, err2))
+    return step(what, arm.move_j(q, opts()))
+  end
+  ok, err = line("approaching", above, p.q[2])
+  if not ok then return nil, err end
+  ok, err = line("descending to", z, p.q[3])
+  if not ok then return nil, err end
+  act()
+  return line("leaving", above, p.q[2])
+end
+
+--- Picks `block` (fields x, y, z = its top, yaw, side or size) with a top-down grasp at its
+--- centre. Returns true, or nil and the reason (nothing moved if it was unreachable).
+function M.pick(block)
+  if M.held then return nil, "already holding a block: place it first" end
+  local side = block.side or (block.size == "small" and 25 or 38)
+  local z = block.z - side / 2
+  local ok, err = arm.open_gripper()
+  if not ok then return nil, err end
+  ok, err = visit(block.x, block.y, z, block.yaw or 0, function() arm.close_gripper() end)
+  if not ok then return nil, err end
+  M.held = { side = side, yaw = block.yaw or 0, colour = block.colour }
+  return true
+end
+
+--- Places the held block on the surface at height z (mm; 0 is the board, a block's top to
+--- stack), centred on (x, y), its faces at `yaw` (default: as it was picked).
+function M.place(x, y, z, yaw)
+  if not M.held then return nil, "not holding a block: pick one first" end
+  local at = z + M.held.side / 2 + M.clearance
+  local ok, err = visit(x, y, at, yaw or M.held.yaw, function() arm.open_gripper() end)
+  if not ok then return nil, err end
+  M.held = nil
+  return true
+end
+
+--- True if a top-down grasp at (x, y, z) and its approach are within reach.
+function M.reachable(x, y, z)
+  local p, why = plan(x, y, { math.max(z + M.approach, M.travel), z }, 0)
+  if p then return true end
+  return false, why
+end
+
+return M

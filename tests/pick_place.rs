@@ -1,0 +1,107 @@
+//! Pick-and-place on the simulator with vision in the loop (Checkpoint 3): scripts/lib/motion.lua
+//! against the simulated world's ground truth.
+
+use armlab::runtime::{Pace, Runtime, RuntimeOptions, TaskStatus};
+use armlab::sim::world::{Piece, World};
+use std::sync::{Arc, Mutex};
+
+fn cube(colour: &str, size: f64, x: f64, y: f64) -> Piece {
+    Piece {
+        id: 0,
+        colour: colour.into(),
+        rgb: armlab::sim::world::colour_rgb(colour),
+        shape: armlab::sim::shapes::Shape::Cube,
+        size,
+        base: [x, y, 0.0],
+        yaw: 0.35,
+    }
+}
+
+/// Runs a test script on a simulated station with these pieces; returns the status, the log
+/// and the world.
+fn run(script: &str, pieces: Vec<Piece>) -> (TaskStatus, String, Arc<Mutex<World>>) {
+    let dir = tempfile::tempdir().unwrap();
+    let m = Arc::new(armlab::config::arm::load_robot("lite6").unwrap());
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/scripts")
+        .join(script);
+    let mut opts = RuntimeOptions::new(&path);
+    opts.watch = false;
+    opts.pace = Pace::Max;
+    opts.data_dir = dir.path().to_path_buf();
+    opts.host.lib_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/lib");
+    let arm = armlab::arm::sim::SimArm::new(m.clone(), m.pose("home").unwrap());
+    let mut rt = Runtime::new(opts, Box::new(arm), m).unwrap();
+    let mut world = World::new();
+    for p in pieces {
+        world.spawn(p).unwrap();
+    }
+    let world = Arc::new(Mutex::new(world));
+    rt.attach_world(world.clone());
+    let w = armlab::config::workcell::load_workcell("workcell").unwrap();
+    let cam = armlab::camera::sim::SimCamera::new(
+        armlab::sim::render::Scene::from_workcell(&w).unwrap(),
+        w.intrinsics,
+        w.camera,
+        w.depth_scale,
+        armlab::sim::noise::NoiseModel::default_with_seed(7),
+        2,
+    )
+    .with_world(world.clone());
+    rt.attach_camera(Box::new(cam), w).unwrap();
+    rt.start();
+    let status = rt.run_until_done(20_000.0, |_| {});
+    let log: String = rt
+        .snapshot()
+        .log
+        .iter()
+        .map(|l| format!("{} {}\n", l.source, l.text))
+        .collect();
+    (status, log, world)
+}
+
+#[test]
+fn fifty_pick_and_place_moves_without_a_collision() {
+    let pieces = vec![
+        cube("red", 38.0, 250.0, -100.0),
+        cube("blue", 25.0, 300.0, 100.0),
+        cube("green", 38.0, 200.0, 150.0),
+        cube("yellow", 25.0, 200.0, -200.0),
+    ];
+    let (status, log, world) = run("pick_place_50.lua", pieces);
+    assert_eq!(status, TaskStatus::Finished, "{log}");
+    assert!(
+        log.contains("pick-and-place moves done: 50, collisions: 0"),
+        "{log}"
+    );
+    assert_eq!(world.lock().unwrap().collisions(), 0);
+}
+
+#[test]
+fn five_large_blocks_stack_five_high() {
+    let pieces = vec![
+        cube("red", 38.0, 200.0, -150.0),
+        cube("blue", 38.0, 300.0, 120.0),
+        cube("green", 38.0, 200.0, 150.0),
+        cube("yellow", 38.0, 320.0, -120.0),
+        cube("purple", 38.0, 180.0, 0.0),
+    ];
+    let (status, log, world) = run("stack_five.lua", pieces);
+    assert_eq!(status, TaskStatus::Finished, "{log}");
+    let w = world.lock().unwrap();
+    let mut tops: Vec<f64> = w.pieces().iter().map(|p| p.top()).collect();
+    tops.sort_by(f64::total_cmp);
+    assert_eq!(tops, vec![38.0, 76.0, 114.0, 152.0, 190.0], "{log}");
+    for p in w.pieces() {
+        assert!(
+            (p.base[0] - 250.0).abs() < 3.0 && p.base[1].abs() < 3.0,
+            "{p:?}"
+        );
+    }
+}
+
+#[test]
+fn an_unreachable_target_is_refused_before_the_arm_moves() {
+    let (status, log, _) = run("unreachable.lua", Vec::new());
+    assert_eq!(status, TaskStatus::Finished, "{log}");
+}
