@@ -110,3 +110,18 @@ fn an_empty_board_has_no_blocks() {
     let (_, found, _) = run_scene(&w, Vec::new(), 6).unwrap();
     assert!(found.is_empty(), "{found:#?}");
 }
+
+#[test]
+fn eval_blocks_prints_the_confusion_matrix() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_armlab"))
+        .args(["eval-blocks", "--scenes", "2", "--seed", "1"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    assert!(
+        text.contains("confusion matrix") && text.contains("truth \\ found"),
+        "{text}"
+    );
+    assert!(text.contains("distractors flagged 4/4"), "{text}");
+}

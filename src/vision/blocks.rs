@@ -157,6 +157,61 @@ fn components(mask: &[bool], width: usize, height: usize, min_px: usize) -> Vec<
     out
 }
 
+/// The 4-connected components of `mask` that contain one of `seeds` (pixel indices); `seen` is
+/// scratch of the image's size, all false on entry and on return (only touched pixels are
+/// reset, so a small region costs what it covers, not the whole image).
+fn components_from(
+    seeds: &[usize],
+    mask: &[bool],
+    seen: &mut [bool],
+    width: usize,
+    height: usize,
+    min_px: usize,
+) -> Vec<Vec<(u32, u32)>> {
+    let mut out = Vec::new();
+    let mut touched = Vec::new();
+    let mut stack = Vec::new();
+    for &start in seeds {
+        if !mask[start] || seen[start] {
+            continue;
+        }
+        let mut comp = Vec::new();
+        seen[start] = true;
+        touched.push(start);
+        stack.push(start);
+        while let Some(i) = stack.pop() {
+            let (u, v) = (i % width, i / width);
+            comp.push((u as u32, v as u32));
+            let mut visit = |j: usize| {
+                if mask[j] && !seen[j] {
+                    seen[j] = true;
+                    touched.push(j);
+                    stack.push(j);
+                }
+            };
+            if u > 0 {
+                visit(i - 1);
+            }
+            if u + 1 < width {
+                visit(i + 1);
+            }
+            if v > 0 {
+                visit(i - width);
+            }
+            if v + 1 < height {
+                visit(i + width);
+            }
+        }
+        if comp.len() >= min_px {
+            out.push(comp);
+        }
+    }
+    for i in touched {
+        seen[i] = false;
+    }
+    out
+}
+
 /// The raised pixels after a 3×3 opening (OpenCV), which removes speckle and one-pixel strips.
 fn raised_mask(h: &[f32], width: usize, height: usize, min: f64) -> Result<Vec<bool>, String> {
     let bytes: Vec<u8> = h
@@ -442,7 +497,14 @@ pub fn detect(
     let footprint = frame.intrinsics.fx / pose.position().z.max(1.0);
     let min_face_px = ((25.0 * footprint).powi(2) * 0.25) as usize;
     let mut out = Vec::new();
+    // Scratch of the image's size, reused by every face (cleared where it was set).
+    let mut mask = vec![false; w * h];
+    let mut seen = vec![false; w * h];
     for region in components(&region_mask, w, h, min_face_px) {
+        let region_idx: Vec<usize> = region
+            .iter()
+            .map(|&(u, v)| v as usize * w + u as usize)
+            .collect();
         let zs: Vec<f32> = region
             .iter()
             .map(|&(u, v)| heights[v as usize * w + u as usize])
@@ -450,7 +512,9 @@ pub fn detect(
         let mut faces: Vec<Face> = Vec::new();
         let mut explained = vec![false; region.len()];
         for level in face_levels(&zs, cfg.face_tolerance_mm, min_face_px) {
-            let mut mask = vec![false; w * h];
+            for &i in &region_idx {
+                mask[i] = false;
+            }
             let mut colour_votes = vec![0usize; cfg.colours.len()];
             let mut v_face = Vec::new();
             for (j, &(u, v)) in region.iter().enumerate() {
@@ -501,7 +565,7 @@ pub fn detect(
                     mask[i] = true;
                 }
             }
-            for comp in components(&mask, w, h, min_face_px) {
+            for comp in components_from(&region_idx, &mask, &mut seen, w, h, min_face_px) {
                 let total = comp.len();
                 let outline: Vec<(u32, u32)> = comp
                     .iter()
@@ -538,6 +602,9 @@ pub fn detect(
                     explained[j] = true;
                 }
             }
+        }
+        for &i in &region_idx {
+            mask[i] = false;
         }
         let before = out.len();
         judge(frame, pose, cfg, &faces, footprint, &mut out)?;

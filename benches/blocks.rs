@@ -1,0 +1,55 @@
+//! Block detection on one 1280×720 frame of the simulated workcell with 12 blocks (some
+//! stacked) and two distractors, after calibration and the depth correction.
+
+use armlab::camera::Camera;
+use armlab::camera::sim::SimCamera;
+use armlab::config::workcell::load_workcell;
+use armlab::sim::scenes::{SceneSpec, generate};
+use armlab::sim::world::World;
+use armlab::vision::blocks::detect;
+use criterion::{Criterion, criterion_group, criterion_main};
+use std::hint::black_box;
+use std::sync::{Arc, Mutex};
+
+fn benches(c: &mut Criterion) {
+    let w = load_workcell("workcell").expect("workcell");
+    let spec = SceneSpec {
+        blocks: (12, 12),
+        max_stack: 2,
+        distractors: 2,
+        keep_out: w.tags.iter().map(|t| [t.centre[0], t.centre[1]]).collect(),
+        ..SceneSpec::default()
+    };
+    let mut world = World::new();
+    for p in generate(&spec, 3).expect("scene") {
+        world.spawn(p).expect("spawn");
+    }
+    let mut cam = SimCamera::new(
+        armlab::sim::render::Scene::from_workcell(&w).expect("scene"),
+        w.intrinsics,
+        w.camera,
+        w.depth_scale,
+        w.noise,
+        2,
+    )
+    .with_world(Arc::new(Mutex::new(world)));
+    let frame = cam.frame(0.0).expect("frame");
+    let mut det = armlab::vision::tags::TagDetector::new(2, 1.0).expect("detector");
+    let tags = det
+        .detect(&frame.grey(), frame.width, frame.height)
+        .expect("tags");
+    let cal = armlab::vision::extrinsics::from_tags(&w, &w.intrinsics, &tags).expect("calibration");
+    let (corr, _) = armlab::vision::geometry::DepthCorrection::fit(&frame, &cal.pose, &w.board)
+        .expect("depth correction");
+    let found = detect(&frame, &cal.pose, Some(&corr), &w.vision).expect("blocks");
+    assert!(found.len() >= 8, "{found:?}");
+    let mut g = c.benchmark_group("blocks");
+    g.sample_size(20);
+    g.bench_function("detect_12_blocks_1280x720", |b| {
+        b.iter(|| black_box(detect(&frame, &cal.pose, Some(&corr), &w.vision).expect("blocks")))
+    });
+    g.finish();
+}
+
+criterion_group!(blocks, benches);
+criterion_main!(blocks);
