@@ -125,3 +125,17 @@ fn eval_blocks_prints_the_confusion_matrix() {
     );
     assert!(text.contains("distractors flagged 4/4"), "{text}");
 }
+
+#[test]
+fn reach_maps_the_board_and_writes_a_png() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("reach.png");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_armlab"))
+        .args(["reach", "--robot", "lite6", "--step", "25", "--png"])
+        .arg(&png)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    assert!(text.contains("reachable at") && png.is_file(), "{text}");
+}

@@ -5,6 +5,7 @@ mod demo;
 mod eval;
 pub mod fake;
 mod kincmd;
+mod reach;
 mod record;
 mod run;
 
@@ -42,6 +43,8 @@ pub enum Command {
     Attach(attach::AttachArgs),
     /// Record camera frames (RGB PNG, 16-bit depth PNG, camera.json) into a folder.
     Record(record::RecordArgs),
+    /// Map where top-down grasps are reachable over the board (numbers and a PNG).
+    Reach(reach::ReachArgs),
     /// Score block detection on random simulated scenes: errors and the confusion matrix.
     #[command(name = "eval-blocks")]
     EvalBlocks(eval::EvalArgs),
@@ -79,5 +82,6 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::FakeLite6(a) => fake::run(a),
         Command::Record(a) => record::run(a),
         Command::EvalBlocks(a) => eval::run(a),
+        Command::Reach(a) => reach::run(a),
     }
 }
