@@ -146,7 +146,37 @@ fn states() -> Vec<(&'static str, Snapshot, UiState)> {
         preview: true,
         ..UiState::default()
     };
+    // Two blocks seen; the dashboard's pick-and-place puts the red one onto the blue one.
+    let mut blocks = base();
+    blocks.blocks = vec![
+        armlab::runtime::snapshot::BlockView {
+            colour: "red".into(),
+            size: "large".into(),
+            xyz: [250.3, -101.2, 38.1],
+            yaw: 0.35,
+            side: 38.2,
+            grabbable: true,
+        },
+        armlab::runtime::snapshot::BlockView {
+            colour: "blue".into(),
+            size: "small".into(),
+            xyz: [300.8, 99.6, 25.3],
+            yaw: 1.1,
+            side: 25.1,
+            grabbable: true,
+        },
+    ];
+    let placing = UiState {
+        pick: Some(armlab::tui::PickUi {
+            choosing_block: false,
+            block: 0,
+            cell: [275.0, -125.0],
+            onto: Some(1),
+        }),
+        ..UiState::default()
+    };
     vec![
+        ("pick_onto_block", blocks, placing),
         ("camera_preview", camera, preview_ui),
         ("idle", idle, ui.clone()),
         (
@@ -286,6 +316,51 @@ fn jog_keys_move_the_selected_joint_by_hand_in_teach_mode() {
             .iter()
             .any(|l| l.text.contains("outside its limits"))
     );
+}
+
+#[test]
+fn pick_and_place_keys_choose_a_block_then_a_cell() {
+    let (_, snap, _) = states()
+        .into_iter()
+        .find(|(n, _, _)| *n == "pick_onto_block")
+        .unwrap();
+    let mut ui = UiState::default();
+    let mut out = Vec::new();
+    for k in [
+        KeyCode::Char('g'),
+        KeyCode::Down, // the blue block
+        KeyCode::Enter,
+        KeyCode::Up,   // one cell further out: +x
+        KeyCode::Left, // one cell to +y
+        KeyCode::Enter,
+    ] {
+        if let Some(cmd) = map_key(key(k), &snap, &ui)
+            && let Some(rest) = apply_local(cmd, &snap, &mut ui)
+        {
+            out.push(rest);
+        }
+    }
+    let Some(Command::Station(armlab::runtime::Action::PickPlace { block, to })) = out.pop() else {
+        panic!("{out:?}");
+    };
+    assert_eq!(block.colour, "blue");
+    // The blue block is in the cell centred at (325, 75); one up and one left.
+    assert_eq!(to, [375.0, 125.0, 0.0]);
+    assert!(ui.pick.is_none(), "done");
+    // Space still stops in pick mode; Esc leaves it.
+    ui.pick = Some(armlab::tui::PickUi {
+        choosing_block: true,
+        block: 0,
+        cell: [0.0, 0.0],
+        onto: None,
+    });
+    assert_eq!(
+        map_key(key(KeyCode::Char(' ')), &snap, &ui),
+        Some(Command::Station(armlab::runtime::Action::Estop))
+    );
+    let esc = map_key(key(KeyCode::Esc), &snap, &ui).unwrap();
+    assert_eq!(apply_local(esc, &snap, &mut ui), None);
+    assert!(ui.pick.is_none());
 }
 
 #[test]

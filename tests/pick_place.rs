@@ -105,3 +105,66 @@ fn an_unreachable_target_is_refused_before_the_arm_moves() {
     let (status, log, _) = run("unreachable.lua", Vec::new());
     assert_eq!(status, TaskStatus::Finished, "{log}");
 }
+
+#[test]
+fn the_dashboard_picks_a_seen_block_and_places_it_on_a_cell() {
+    use armlab::runtime::Action;
+    // A station whose script only calibrates; then the dashboard's b and the pick action.
+    let dir = tempfile::tempdir().unwrap();
+    let m = Arc::new(armlab::config::arm::load_robot("lite6").unwrap());
+    let script =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/tasks/calibrate.lua");
+    let mut opts = RuntimeOptions::new(&script);
+    opts.watch = false;
+    opts.data_dir = dir.path().to_path_buf();
+    let arm = armlab::arm::sim::SimArm::new(m.clone(), m.pose("home").unwrap());
+    let mut rt = Runtime::new(opts, Box::new(arm), m).unwrap();
+    let mut world = World::new();
+    world.spawn(cube("green", 38.0, 220.0, -120.0)).unwrap();
+    let world = Arc::new(Mutex::new(world));
+    rt.attach_world(world.clone());
+    let w = armlab::config::workcell::load_workcell("workcell").unwrap();
+    let cam = armlab::camera::sim::SimCamera::new(
+        armlab::sim::render::Scene::from_workcell(&w).unwrap(),
+        w.intrinsics,
+        w.camera,
+        w.depth_scale,
+        armlab::sim::noise::NoiseModel::default_with_seed(3),
+        2,
+    )
+    .with_world(world.clone());
+    rt.attach_camera(Box::new(cam), w).unwrap();
+    rt.start();
+    assert_eq!(rt.run_until_done(60.0, |_| {}), TaskStatus::Finished);
+    rt.apply(Action::DetectBlocks);
+    let snap = rt.snapshot();
+    assert_eq!(snap.blocks.len(), 1, "{:?}", snap.log);
+    // Out of reach: refused with the reason, nothing moves.
+    let before: Vec<f64> = snap.joints.iter().map(|j| j.q).collect();
+    rt.apply(Action::PickPlace {
+        block: snap.blocks[0].clone(),
+        to: [440.0, 440.0, 0.0],
+    });
+    let status = rt.run_until_done(60.0, |_| {});
+    assert!(
+        matches!(&status, TaskStatus::Failed(e) if e.contains("cannot put it there") && e.contains("out of reach")),
+        "{status:?}"
+    );
+    let after: Vec<f64> = rt.snapshot().joints.iter().map(|j| j.q).collect();
+    assert_eq!(before, after, "nothing moved");
+    // A cell in reach: the block is there afterwards.
+    rt.apply(Action::PickPlace {
+        block: snap.blocks[0].clone(),
+        to: [325.0, 75.0, 0.0],
+    });
+    let status = rt.run_until_done(200.0, |_| {});
+    let log: Vec<String> = rt.snapshot().log.iter().map(|l| l.text.clone()).collect();
+    assert_eq!(status, TaskStatus::Finished, "{log:#?}");
+    let w = world.lock().unwrap();
+    let p = &w.pieces()[0];
+    assert!(
+        (p.base[0] - 325.0).abs() < 3.0 && (p.base[1] - 75.0).abs() < 3.0,
+        "{p:?}"
+    );
+    assert_eq!(w.collisions(), 0);
+}

@@ -128,6 +128,19 @@ function M.place(x, y, z, yaw)
   return true
 end
 
+--- Picks `block` and places it at (x, y) on the surface at height z, after checking that both
+--- ends are within reach (so nothing moves for an impossible request).
+function M.pick_and_place(block, x, y, z, yaw)
+  local side = block.side or (block.size == "small" and 25 or 38)
+  local ok, why = M.reachable(block.x, block.y, block.z - side / 2)
+  if not ok then return nil, "cannot pick it: " .. why end
+  ok, why = M.reachable(x, y, z + side / 2 + M.clearance)
+  if not ok then return nil, "cannot put it there: " .. why end
+  ok, why = M.pick(block)
+  if not ok then return nil, why end
+  return M.place(x, y, z, yaw)
+end
+
 --- True if a top-down grasp at (x, y, z) and its approach are within reach.
 function M.reachable(x, y, z)
   local p, why = plan(x, y, { math.max(z + M.approach, M.travel), z }, 0)

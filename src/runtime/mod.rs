@@ -104,6 +104,16 @@ pub enum Action {
         /// The key.
         key: String,
     },
+    /// Look for blocks now (a fresh frame; needs a calibration) (when no task runs).
+    DetectBlocks,
+    /// Pick a detected block and put it down (the lab's "click to grab, click to place"), by
+    /// `scripts/lib/motion.lua`, when no task runs.
+    PickPlace {
+        /// The block, as the dashboard showed it.
+        block: snapshot::BlockView,
+        /// Where it goes: (x, y) and the height of the surface it lands on (mm).
+        to: [f64; 3],
+    },
 }
 
 /// Runtime settings.
@@ -467,6 +477,64 @@ impl Runtime {
         }
     }
 
+    /// Starts the dashboard's pick-and-place as a task of its own (the script's task can be
+    /// started again with `r` afterwards). Unreachable targets are refused by motion.lua before
+    /// anything moves.
+    fn start_pick_place(&mut self, b: &snapshot::BlockView, to: [f64; 3]) {
+        let side = if b.side > 0.0 {
+            b.side
+        } else if b.size == "small" {
+            25.0
+        } else {
+            38.0
+        };
+        let source = format!(
+            "local motion = require(\"motion\")\n\
+             local block = {{ x = {}, y = {}, z = {}, yaw = {}, side = {}, colour = {:?} }}\n\
+             local ok, err = motion.pick_and_place(block, {}, {}, {})\n\
+             if not ok then error(\"the {} block: \" .. err, 0) end\n\
+             log.info(\"put the {} block at ({:.0}, {:.0}, {:.0}) mm\")\n",
+            b.xyz[0],
+            b.xyz[1],
+            b.xyz[2],
+            b.yaw,
+            side,
+            b.colour,
+            to[0],
+            to[1],
+            to[2],
+            b.colour,
+            b.colour,
+            to[0],
+            to[1],
+            to[2]
+        );
+        if self.task.is_some() {
+            self.end_task(TaskStatus::Stopped("pick-and-place".into()));
+        }
+        let robot = lock(&self.station).model.name().to_string();
+        match self
+            .host
+            .start_source("dashboard pick-and-place", &source, self.generation, &robot)
+        {
+            Ok(task) => {
+                self.task = Some(task);
+                self.status = TaskStatus::Running;
+                let mut s = lock(&self.station);
+                s.wait = Some(Wait::Until(s.now));
+                s.log(
+                    Level::Info,
+                    "dashboard",
+                    format!(
+                        "pick the {} {} block at ({:.0}, {:.0}) and put it at ({:.0}, {:.0}, {:.0})",
+                        b.colour, b.size, b.xyz[0], b.xyz[1], to[0], to[1], to[2]
+                    ),
+                );
+            }
+            Err(e) => self.fail(e),
+        }
+    }
+
     /// Carries out a person's action; refusals are logged (the dashboard shows the log).
     pub fn apply(&mut self, action: Action) {
         let idle = !matches!(self.status, TaskStatus::Running | TaskStatus::Paused);
@@ -503,6 +571,26 @@ impl Runtime {
                     s.log(Level::Warn, "dashboard", e.to_string());
                 }
             }
+            Action::DetectBlocks if !idle => refuse(self, "looking for blocks"),
+            Action::DetectBlocks => {
+                let mut s = lock(&self.station);
+                let now = s.now;
+                let found = match s.vision.as_mut() {
+                    None => Err("this station has no camera".to_string()),
+                    Some(v) => v.detect_blocks(now).map(|()| {
+                        v.blocks
+                            .iter()
+                            .filter(|b| b.distractor.is_none() && !b.covered)
+                            .count()
+                    }),
+                };
+                match found {
+                    Ok(n) => s.log(Level::Info, "dashboard", format!("{n} blocks seen")),
+                    Err(e) => s.log(Level::Warn, "dashboard", format!("no blocks: {e}")),
+                }
+            }
+            Action::PickPlace { .. } if !idle => refuse(self, "pick-and-place"),
+            Action::PickPlace { block, to } => self.start_pick_place(&block, to),
             Action::TeachToggle if !idle => refuse(self, "teach mode"),
             Action::TeachToggle => {
                 let mut s = lock(&self.station);

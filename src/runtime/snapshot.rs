@@ -99,6 +99,12 @@ pub struct BlockView {
     pub xyz: [f64; 3],
     /// Yaw (rad).
     pub yaw: f64,
+    /// Measured side (mm).
+    #[serde(default)]
+    pub side: f64,
+    /// The gripper can take it now.
+    #[serde(default)]
+    pub grabbable: bool,
 }
 
 /// Everything the dashboard shows.
@@ -230,12 +236,14 @@ impl Runtime {
                 .map(|v| {
                     v.blocks
                         .iter()
-                        .filter(|b| b.distractor.is_none())
+                        .filter(|b| b.distractor.is_none() && !b.covered)
                         .map(|b| BlockView {
                             colour: b.colour.clone(),
                             size: b.size.clone(),
                             xyz: b.centre,
                             yaw: b.yaw,
+                            side: (b.sides[0] + b.sides[1]) / 2.0,
+                            grabbable: b.grabbable,
                         })
                         .collect()
                 })

@@ -160,6 +160,29 @@ impl VisionState {
         Ok(())
     }
 
+    /// A fresh frame and the blocks in it (needs a calibration).
+    pub fn detect_blocks(&mut self, now: f64) -> Result<(), String> {
+        self.grab(now)?;
+        self.find_blocks()
+    }
+
+    /// The blocks in the current frame (needs a calibration), kept for the dashboard.
+    pub fn find_blocks(&mut self) -> Result<(), String> {
+        let Some(cal) = self.calibration.as_ref() else {
+            return Err("the camera is not calibrated: run calib.from_tags() first".into());
+        };
+        let Some(f) = self.frame.as_ref() else {
+            return Err("the camera gave no frame".into());
+        };
+        self.blocks = crate::vision::blocks::detect(
+            f,
+            &cal.pose,
+            self.depth_correction.as_ref(),
+            &self.workcell.vision,
+        )?;
+        Ok(())
+    }
+
     /// Makes a capture from the camera thread the current frame.
     pub fn install(&mut self, c: crate::runtime::vision_worker::Captured) {
         self.tags = c.tags;

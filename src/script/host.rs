@@ -222,6 +222,34 @@ impl ScriptHost {
         generation: u64,
         robot: &str,
     ) -> Result<Task, ScriptError> {
+        self.start_chunk(self.main.clone(), args, generation, robot)
+    }
+
+    /// Starts a task from Lua source the runtime writes itself (the dashboard's pick-and-place),
+    /// in this script's state, with its API and `require`.
+    pub fn start_source(
+        &self,
+        name: &str,
+        source: &str,
+        generation: u64,
+        robot: &str,
+    ) -> Result<Task, ScriptError> {
+        let chunk = self
+            .lua
+            .load(source)
+            .set_name(format!("={name}"))
+            .into_function()
+            .map_err(|e| ScriptError::from_lua(&e))?;
+        self.start_chunk(chunk, &BTreeMap::new(), generation, robot)
+    }
+
+    fn start_chunk(
+        &self,
+        chunk: Function,
+        args: &BTreeMap<String, String>,
+        generation: u64,
+        robot: &str,
+    ) -> Result<Task, ScriptError> {
         let e = |e: mlua::Error| ScriptError::from_lua(&e);
         let driver: Function = self.lua.globals().get("__armlab_task").map_err(e)?;
         let thread = self.lua.create_thread(driver).map_err(e)?;
@@ -236,7 +264,7 @@ impl ScriptHost {
         Ok(Task {
             thread,
             started: false,
-            chunk: Some((self.main.clone(), ctx)),
+            chunk: Some((chunk, ctx)),
         })
     }
 

@@ -25,6 +25,16 @@ pub enum Command {
     Scroll(i32),
     /// Camera preview on/off.
     TogglePreview,
+    /// Start choosing a block to pick (`g`).
+    PickStart,
+    /// In pick mode: previous (−1) / next (+1) block, or move the destination cell (dx, dy cells).
+    PickMove(i32, i32),
+    /// In pick mode: stack onto the next block instead of a cell (Tab).
+    PickOnto,
+    /// In pick mode: this block / this destination (Enter).
+    PickConfirm,
+    /// Leave pick mode (Esc).
+    PickCancel,
 }
 
 /// Maps a key to a command, given what is on screen.
@@ -43,6 +53,25 @@ pub fn map_key(key: KeyEvent, snap: &Snapshot, ui: &UiState) -> Option<Command> 
             _ => Some(Command::StayOpen),
         };
     }
+    if let Some(p) = &ui.pick {
+        let cmd = match key.code {
+            // The e-stop works in every mode.
+            KeyCode::Char(' ') => Command::Station(Action::Estop),
+            KeyCode::Esc => Command::PickCancel,
+            KeyCode::Enter => Command::PickConfirm,
+            KeyCode::Tab if !p.choosing_block => Command::PickOnto,
+            // Choosing a block: ↑↓ walk the table. Choosing a cell: as the board is seen from
+            // behind the arm, ↑ is +x (away from the base) and ← is +y.
+            KeyCode::Up if p.choosing_block => Command::PickMove(-1, 0),
+            KeyCode::Down if p.choosing_block => Command::PickMove(1, 0),
+            KeyCode::Up => Command::PickMove(1, 0),
+            KeyCode::Down => Command::PickMove(-1, 0),
+            KeyCode::Left => Command::PickMove(0, 1),
+            KeyCode::Right => Command::PickMove(0, -1),
+            _ => return None,
+        };
+        return Some(cmd);
+    }
     let joints = snap.joints.len().max(1);
     let cmd = match key.code {
         KeyCode::Char(' ') => Command::Station(Action::Estop),
@@ -53,6 +82,8 @@ pub fn map_key(key: KeyEvent, snap: &Snapshot, ui: &UiState) -> Option<Command> 
         KeyCode::Char('c') => Command::Station(Action::CloseGripper),
         KeyCode::Char('t') => Command::Station(Action::TeachToggle),
         KeyCode::Char('v') => Command::TogglePreview,
+        KeyCode::Char('b') => Command::Station(Action::DetectBlocks),
+        KeyCode::Char('g') => Command::PickStart,
         KeyCode::Up => Command::Select(-1),
         KeyCode::Down => Command::Select(1),
         KeyCode::Left | KeyCode::Right => {
@@ -90,6 +121,68 @@ pub fn apply_local(cmd: Command, snap: &Snapshot, ui: &mut UiState) -> Option<Co
         Command::TogglePreview => {
             ui.preview = !ui.preview;
             None
+        }
+        Command::PickStart => {
+            if snap.blocks.is_empty() {
+                ui.notice = Some("no blocks to pick: press b to look for them".into());
+            } else {
+                ui.pick = Some(crate::tui::PickUi {
+                    choosing_block: true,
+                    block: 0,
+                    cell: [0.0, 0.0],
+                    onto: None,
+                });
+                ui.notice = None;
+            }
+            None
+        }
+        Command::PickCancel => {
+            ui.pick = None;
+            None
+        }
+        Command::PickMove(a, b) => {
+            let n = snap.blocks.len().max(1) as i32;
+            if let Some(p) = &mut ui.pick {
+                if p.choosing_block {
+                    p.block = (p.block as i32 + a).rem_euclid(n) as usize;
+                } else {
+                    p.onto = None;
+                    p.cell[0] += a as f64 * crate::tui::CELL_MM;
+                    p.cell[1] += b as f64 * crate::tui::CELL_MM;
+                }
+            }
+            None
+        }
+        Command::PickOnto => {
+            if let Some(p) = &mut ui.pick {
+                // The next block after the current target, skipping the one being moved.
+                let n = snap.blocks.len();
+                let start = p.onto.map_or(0, |i| i + 1);
+                p.onto = (start..n).find(|&i| i != p.block);
+            }
+            None
+        }
+        Command::PickConfirm => {
+            let p = ui.pick.clone()?;
+            let b = snap.blocks.get(p.block)?.clone();
+            if p.choosing_block {
+                // The destination starts at the cell the block is in.
+                let snap_to = |v: f64| {
+                    ((v - crate::tui::CELL_MM / 2.0) / crate::tui::CELL_MM).round()
+                        * crate::tui::CELL_MM
+                        + crate::tui::CELL_MM / 2.0
+                };
+                ui.pick = Some(crate::tui::PickUi {
+                    choosing_block: false,
+                    cell: [snap_to(b.xyz[0]), snap_to(b.xyz[1])],
+                    ..p
+                });
+                None
+            } else {
+                let (to, _) = p.destination(snap);
+                ui.pick = None;
+                Some(Command::Station(Action::PickPlace { block: b, to }))
+            }
         }
         Command::Quit if snap.busy() && !ui.watch_only => {
             ui.confirm_quit = true;

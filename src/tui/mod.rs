@@ -22,6 +22,47 @@ pub struct UiState {
     /// Show the camera preview (`v`): in the camera panel on wide screens, instead of the log
     /// on small ones.
     pub preview: bool,
+    /// Choosing a block and where it goes (`g`), if under way.
+    pub pick: Option<PickUi>,
+}
+
+/// The dashboard's pick-and-place: first a block from the blocks table, then a destination
+/// (a board cell moved by the arrows, or with Tab another block to stack on).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PickUi {
+    /// Choosing the block (true) or the destination (false).
+    pub choosing_block: bool,
+    /// Index of the chosen block in the snapshot's blocks.
+    pub block: usize,
+    /// The destination cell's centre (mm).
+    pub cell: [f64; 2],
+    /// Stack onto this block (index) instead of the cell.
+    pub onto: Option<usize>,
+}
+
+/// Board cells are this wide (mm): the board's grid.
+pub const CELL_MM: f64 = 50.0;
+
+impl PickUi {
+    /// Where the chosen block goes: (x, y) and the surface height (mm), and how to say it.
+    pub fn destination(&self, snap: &crate::runtime::snapshot::Snapshot) -> ([f64; 3], String) {
+        match self.onto.and_then(|i| snap.blocks.get(i)) {
+            Some(b) => (
+                b.xyz,
+                format!(
+                    "onto the {} {} block at ({:.0}, {:.0})",
+                    b.colour, b.size, b.xyz[0], b.xyz[1]
+                ),
+            ),
+            None => (
+                [self.cell[0], self.cell[1], 0.0],
+                format!(
+                    "the board cell at ({:.0}, {:.0})",
+                    self.cell[0], self.cell[1]
+                ),
+            ),
+        }
+    }
 }
 
 pub use draw::draw;

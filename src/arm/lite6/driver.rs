@@ -435,10 +435,15 @@ impl Arm for Lite6Arm {
     }
 
     fn move_joints(&mut self, target: &[f64], speed: f64, accel: f64) -> Result<(), ArmError> {
-        let needs_reset = live(&self.inner)
-            .report
-            .as_ref()
-            .is_some_and(|r| r.state >= state::PAUSED || r.error != 0);
+        // After a stop or an error the arm must be enabled again; a stop we sent may not show
+        // in a report yet (they come every 10 ms, the next command can be sooner).
+        let needs_reset = {
+            let l = live(&self.inner);
+            l.report
+                .as_ref()
+                .is_some_and(|r| r.state >= state::PAUSED || r.error != 0)
+                || l.estop_until.is_some_and(|t| Instant::now() < t)
+        };
         let reply = self.with_client(|c| {
             if needs_reset {
                 // After a stop or an error the lab re-enables before moving again.

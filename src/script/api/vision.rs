@@ -7,25 +7,13 @@ use crate::vision::blocks::BlockDetection;
 use mlua::{Lua, Table, Value};
 use std::sync::{Arc, Mutex};
 
-/// The blocks in the current frame (taken now if there is none), kept in the vision state for
-/// the dashboard.
+/// The blocks in the current frame (taken now if there is none).
 fn detect(vs: &mut VisionState, now: f64) -> Result<(), String> {
     if vs.frame.is_none() {
-        vs.grab(now)?;
+        vs.detect_blocks(now)
+    } else {
+        vs.find_blocks()
     }
-    let Some(cal) = vs.calibration.as_ref() else {
-        return Err("the camera is not calibrated: run calib.from_tags() first".into());
-    };
-    let Some(f) = vs.frame.as_ref() else {
-        return Err("the camera gave no frame".into());
-    };
-    vs.blocks = crate::vision::blocks::detect(
-        f,
-        &cal.pose,
-        vs.depth_correction.as_ref(),
-        &vs.workcell.vision,
-    )?;
-    Ok(())
 }
 
 fn block_table(lua: &Lua, b: &BlockDetection) -> mlua::Result<Table> {

@@ -84,7 +84,7 @@ pub(super) fn draw_camera(f: &mut Frame, area: Rect, snap: &Snapshot) {
     f.render_widget(Paragraph::new(lines).block(panel("Camera")), area);
 }
 
-pub(super) fn draw_blocks(f: &mut Frame, area: Rect, snap: &Snapshot) {
+pub(super) fn draw_blocks(f: &mut Frame, area: Rect, snap: &Snapshot, ui: &UiState) {
     if snap.blocks.is_empty() {
         let text = if snap.camera.is_none() {
             "no camera, no blocks"
@@ -94,7 +94,13 @@ pub(super) fn draw_blocks(f: &mut Frame, area: Rect, snap: &Snapshot) {
         f.render_widget(Paragraph::new(text).block(panel("Blocks")), area);
         return;
     }
-    let rows = snap.blocks.iter().map(|b| {
+    let rows = snap.blocks.iter().enumerate().map(|(i, b)| {
+        let style = match &ui.pick {
+            Some(p) if p.block == i => Style::default().fg(Color::Black).bg(Color::Cyan),
+            Some(p) if p.onto == Some(i) => Style::default().fg(Color::Black).bg(Color::Yellow),
+            _ if !b.grabbable => Style::default().fg(Color::DarkGray),
+            _ => Style::default(),
+        };
         Row::new(vec![
             b.colour.clone(),
             b.size.clone(),
@@ -103,6 +109,7 @@ pub(super) fn draw_blocks(f: &mut Frame, area: Rect, snap: &Snapshot) {
             format!("{:.1}", b.xyz[2]),
             format!("{:.0}°", b.yaw.to_degrees()),
         ])
+        .style(style)
     });
     let widths = [
         Constraint::Length(8),

@@ -20,6 +20,35 @@ pub(super) fn draw(f: &mut Frame, area: Rect, snap: &Snapshot, ui: &UiState) {
         spans.push(Span::raw(" read-only (attach --control to steer)  "));
         spans.push(Span::styled("q", key));
         spans.push(Span::raw(" leave"));
+    } else if let Some(p) = &ui.pick {
+        spans.push(Span::styled("␣ STOP", stop));
+        let chosen = snap.blocks.get(p.block);
+        if p.choosing_block {
+            spans.push(Span::styled(" pick ", key));
+            spans.push(Span::raw(format!(
+                " the {} block?  ",
+                chosen
+                    .map(|b| format!("{} {}", b.colour, b.size))
+                    .unwrap_or_default()
+            )));
+            for (k, what) in [("↑↓", "choose"), ("⏎", "this one"), ("esc", "cancel")] {
+                spans.push(Span::styled(k, key));
+                spans.push(Span::raw(format!(" {what} ")));
+            }
+        } else {
+            let (_, to) = p.destination(snap);
+            spans.push(Span::styled(" place ", key));
+            spans.push(Span::raw(format!(" {}?  ", fit(&to, 40))));
+            for (k, what) in [
+                ("↑↓←→", "cell"),
+                ("tab", "onto a block"),
+                ("⏎", "go"),
+                ("esc", "cancel"),
+            ] {
+                spans.push(Span::styled(k, key));
+                spans.push(Span::raw(format!(" {what} ")));
+            }
+        }
     } else {
         spans.push(Span::styled("␣ STOP", stop));
         for (k, what) in [
@@ -30,6 +59,7 @@ pub(super) fn draw(f: &mut Frame, area: Rect, snap: &Snapshot, ui: &UiState) {
             ("↑↓←→", "jog"),
             ("w", "rec"),
             ("v", "cam"),
+            ("b/g", "pick"),
             ("q", "quit"),
         ] {
             spans.push(Span::raw(" "));

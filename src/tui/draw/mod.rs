@@ -69,7 +69,7 @@ pub fn draw(f: &mut Frame, snap: &Snapshot, ui: &UiState) {
         } else {
             camera::draw_camera(f, mid[0], snap);
         }
-        camera::draw_blocks(f, mid[1], snap);
+        camera::draw_blocks(f, mid[1], snap, ui);
     }
     if ui.preview && !wide {
         camera::draw_preview(f, log_area, snap, "Camera (v: back to the log)");
