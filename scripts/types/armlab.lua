@@ -346,6 +346,45 @@ function calib.fit_depth() end
 ---@return string|nil err
 function calib.extrinsics() end
 
+---@class IntrinsicsComparison
+---@field name string fx, fy, cx, cy, k1, k2, p1, p2, k3
+---@field fit number
+---@field camera number the camera's own (factory or current) value
+---@field diff number fit − camera
+---@field percent number|nil per cent of the camera's value (nil when that is 0)
+
+---@class IntrinsicsResult
+---@field fx number px
+---@field fy number px
+---@field cx number px
+---@field cy number px
+---@field dist number[] k1, k2, p1, p2, k3 (OpenCV's order; k3 is held at 0)
+---@field rms_px number reprojection error over the views used
+---@field per_view_px number[] each view's error
+---@field dropped integer[] views left out (error above drop_above_px)
+---@field views integer views captured
+---@field compare IntrinsicsComparison[]
+---@field distortion_diff_px number largest difference from the camera's own distortion over the image
+
+---Captures a view of the printed checkerboard (a fresh frame; findChessboardCorners +
+---cornerSubPix) for intrinsic calibration. A different pattern starts a new set of views.
+---@param opts? {cols?: integer, rows?: integer, square?: number} inner corners (default 9 × 6) and square (mm, default 25)
+---@return boolean found
+---@return integer|string views_or_reason the number of views so far, or why none was found
+function calib.checkerboard(opts) end
+
+---The number of views captured; `calib.views(true)` forgets them.
+---@param clear? boolean
+---@return integer n
+function calib.views(clear) end
+
+---Fits the intrinsics over the captured views (calibrateCamera, on its own thread; waits),
+---compares them with the camera's own and saves them to intrinsics.json (unless save = false).
+---@param opts? {drop_above_px?: number, save?: boolean} drop views with a larger error and fit again
+---@return IntrinsicsResult|nil fit
+---@return string|nil err
+function calib.intrinsics(opts) end
+
 ---RMS reprojection error of the calibration (px), or nil, err.
 ---@return number|nil px
 ---@return string|nil err
@@ -422,6 +461,16 @@ function world.load(name) end
 
 ---Removes every piece.
 function world.clear() end
+
+---Puts a printed checkerboard in the simulated gripper (its printed side facing back along the
+---tool: up when the tool points down), for intrinsic calibration.
+---@param opts? {cols?: integer, rows?: integer, square?: number} default 9 × 6 inner corners of 25 mm
+---@return true|nil ok
+---@return string|nil err
+function world.hold_checkerboard(opts) end
+
+---Takes the checkerboard out of the gripper.
+function world.drop_checkerboard() end
 
 ---Collisions (gripper or held piece entering another piece or the board) so far.
 ---@return integer|nil n

@@ -1,10 +1,14 @@
-//! The pinhole camera: intrinsics (px), the camera's pose (world → camera, with the inverse
-//! kept), projection and deprojection. OpenCV's pixel convention: pixel centres at integers.
+//! The camera model: pinhole intrinsics (px) with OpenCV's lens distortion (radial k1, k2, k3,
+//! tangential p1, p2), the camera's pose (world → camera, with the inverse kept), projection
+//! and deprojection. OpenCV's pixel convention: pixel centres at integers.
+//!
+//! `ray` takes an observed (distorted) pixel to its undistorted direction and `project` applies
+//! the distortion, so every user of the model works on the camera's real images.
 
 use crate::kin::Frame;
 use nalgebra::{Matrix3, Vector3};
 
-/// Pinhole intrinsics (no distortion).
+/// Intrinsics: pinhole and lens distortion.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Intrinsics {
     /// Image width (px).
@@ -19,6 +23,9 @@ pub struct Intrinsics {
     pub cx: f64,
     /// Principal point y (px).
     pub cy: f64,
+    /// Lens distortion in OpenCV's order (k1, k2, p1, p2, k3); zeros for none.
+    #[serde(default)]
+    pub dist: [f64; 5],
 }
 
 impl Intrinsics {
@@ -27,9 +34,153 @@ impl Intrinsics {
         Matrix3::new(self.fx, 0.0, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0)
     }
 
-    /// The camera-frame direction (z = 1) through pixel (u, v).
+    /// True if the lens distorts.
+    pub fn has_distortion(&self) -> bool {
+        self.dist.iter().any(|d| *d != 0.0)
+    }
+
+    /// These intrinsics without the distortion (the ideal pinhole camera).
+    pub fn pinhole(&self) -> Intrinsics {
+        Intrinsics {
+            dist: [0.0; 5],
+            ..*self
+        }
+    }
+
+    /// OpenCV's distortion of normalised image coordinates (x, y) = (X/Z, Y/Z).
+    pub fn distort(&self, x: f64, y: f64) -> (f64, f64) {
+        let [k1, k2, p1, p2, k3] = self.dist;
+        let r2 = x * x + y * y;
+        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+        (
+            x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
+            y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y,
+        )
+    }
+
+    /// The normalised coordinates whose distortion is (xd, yd): Newton's method on the
+    /// distortion (a few steps reach 1e-12; the lab's lenses are far from folding over).
+    pub fn undistort(&self, xd: f64, yd: f64) -> (f64, f64) {
+        if !self.has_distortion() {
+            return (xd, yd);
+        }
+        let (mut x, mut y) = (xd, yd);
+        for _ in 0..20 {
+            let (fx, fy) = self.distort(x, y);
+            let (ex, ey) = (fx - xd, fy - yd);
+            if ex.abs() < 1e-14 && ey.abs() < 1e-14 {
+                break;
+            }
+            // Jacobian by central differences (the model is smooth; h is far above rounding).
+            let h = 1e-7;
+            let (ax, ay) = self.distort(x + h, y);
+            let (bx, by) = self.distort(x - h, y);
+            let (cx, cy) = self.distort(x, y + h);
+            let (dx, dy) = self.distort(x, y - h);
+            let (j11, j21) = ((ax - bx) / (2.0 * h), (ay - by) / (2.0 * h));
+            let (j12, j22) = ((cx - dx) / (2.0 * h), (cy - dy) / (2.0 * h));
+            let det = j11 * j22 - j12 * j21;
+            if det.abs() < 1e-12 {
+                break;
+            }
+            x -= (j22 * ex - j12 * ey) / det;
+            y -= (-j21 * ex + j11 * ey) / det;
+        }
+        (x, y)
+    }
+
+    /// The camera-frame direction (z = 1) of the light seen at pixel (u, v).
     pub fn ray(&self, u: f64, v: f64) -> Vector3<f64> {
-        Vector3::new((u - self.cx) / self.fx, (v - self.cy) / self.fy, 1.0)
+        let (x, y) = self.undistort((u - self.cx) / self.fx, (v - self.cy) / self.fy);
+        Vector3::new(x, y, 1.0)
+    }
+
+    /// The pixel where normalised coordinates (x, y) are seen.
+    pub fn pixel(&self, x: f64, y: f64) -> (f64, f64) {
+        let (xd, yd) = self.distort(x, y);
+        (self.fx * xd + self.cx, self.fy * yd + self.cy)
+    }
+
+    /// A table of rays for fast per-pixel use (see [`RayMap`]), built once per set of
+    /// intrinsics and shared (renders and block detection ask for it every frame).
+    pub fn ray_map(&self) -> std::sync::Arc<RayMap> {
+        static CACHE: std::sync::Mutex<Vec<std::sync::Arc<RayMap>>> =
+            std::sync::Mutex::new(Vec::new());
+        let mut cache = CACHE.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(m) = cache.iter().find(|m| m.k == *self) {
+            return m.clone();
+        }
+        let m = std::sync::Arc::new(RayMap::new(self));
+        // A few cameras at most; keep the newest.
+        if cache.len() >= 4 {
+            cache.remove(0);
+        }
+        cache.push(m.clone());
+        m
+    }
+}
+
+/// Undistorted rays on a grid every [`RayMap::STEP`] px, bilinearly interpolated: the
+/// distortion is smooth, so the interpolation is within 0.005 px of the exact ray (tested) at a
+/// small fraction of its cost. Without distortion it is exact.
+#[derive(Clone, Debug)]
+pub struct RayMap {
+    k: Intrinsics,
+    nx: usize,
+    ny: usize,
+    xy: Vec<[f64; 2]>,
+}
+
+impl RayMap {
+    /// Grid spacing (px).
+    pub const STEP: f64 = 2.0;
+
+    fn new(k: &Intrinsics) -> RayMap {
+        if !k.has_distortion() {
+            return RayMap {
+                k: *k,
+                nx: 0,
+                ny: 0,
+                xy: Vec::new(),
+            };
+        }
+        // Nodes from −STEP to past the far edge, so every pixel (and sub-pixel) is inside.
+        let nx = (k.width as f64 / Self::STEP).ceil() as usize + 3;
+        let ny = (k.height as f64 / Self::STEP).ceil() as usize + 3;
+        let mut xy = Vec::with_capacity(nx * ny);
+        for j in 0..ny {
+            for i in 0..nx {
+                let u = (i as f64 - 1.0) * Self::STEP;
+                let v = (j as f64 - 1.0) * Self::STEP;
+                let r = k.ray(u, v);
+                xy.push([r.x, r.y]);
+            }
+        }
+        RayMap { k: *k, nx, ny, xy }
+    }
+
+    /// The camera-frame direction (z = 1) seen at pixel (u, v).
+    pub fn ray(&self, u: f64, v: f64) -> Vector3<f64> {
+        if self.xy.is_empty() {
+            return Vector3::new(
+                (u - self.k.cx) / self.k.fx,
+                (v - self.k.cy) / self.k.fy,
+                1.0,
+            );
+        }
+        let gx = (u / Self::STEP + 1.0).clamp(0.0, (self.nx - 2) as f64);
+        let gy = (v / Self::STEP + 1.0).clamp(0.0, (self.ny - 2) as f64);
+        let (i, j) = (gx.floor() as usize, gy.floor() as usize);
+        let (i, j) = (i.min(self.nx - 2), j.min(self.ny - 2));
+        let (fx, fy) = (gx - i as f64, gy - j as f64);
+        let at = |a: usize, b: usize| self.xy[b * self.nx + a];
+        let (p00, p10, p01, p11) = (at(i, j), at(i + 1, j), at(i, j + 1), at(i + 1, j + 1));
+        let lerp = |c: usize| {
+            let top = p00[c] + (p10[c] - p00[c]) * fx;
+            let bottom = p01[c] + (p11[c] - p01[c]) * fx;
+            top + (bottom - top) * fy
+        };
+        Vector3::new(lerp(0), lerp(1), 1.0)
     }
 }
 
@@ -100,10 +251,13 @@ pub fn project(k: &Intrinsics, pose: &CameraPose, p: &Vector3<f64>) -> Option<(f
     if c.z <= 1e-9 {
         return None;
     }
-    Some((k.fx * c.x / c.z + k.cx, k.fy * c.y / c.z + k.cy, c.z))
+    let (u, v) = k.pixel(c.x / c.z, c.y / c.z);
+    Some((u, v, c.z))
 }
 
-/// Pixel (u, v) at camera depth z (mm) → world point (mm): X = (u − cx)·Z/fx, Y = (v − cy)·Z/fy.
+/// Pixel (u, v) at camera depth z (mm) → world point (mm): X = x·Z, Y = y·Z with (x, y) the
+/// undistorted normalised coordinates of the pixel (X = (u − cx)·Z/fx, Y = (v − cy)·Z/fy without
+/// distortion).
 pub fn deproject(k: &Intrinsics, pose: &CameraPose, u: f64, v: f64, z: f64) -> Vector3<f64> {
     pose.camera_to_world().apply(&(k.ray(u, v) * z))
 }
@@ -121,6 +275,7 @@ mod tests {
             fy: 900.0,
             cx: 640.0,
             cy: 360.0,
+            dist: [0.0; 5],
         };
         let pose = CameraPose::look_at(
             Vector3::new(500.0, 0.0, 1000.0),
@@ -140,5 +295,45 @@ mod tests {
         assert!(v2 > v);
         // The camera is above the board, looking down.
         assert!(pose.axis().z < -0.9);
+    }
+
+    fn l515() -> Intrinsics {
+        Intrinsics {
+            width: 1280,
+            height: 720,
+            fx: 938.63443,
+            fy: 938.46233,
+            cx: 662.61742,
+            cy: 364.87657,
+            dist: [0.132089, -0.248230, 0.005286, 0.008272, 0.0],
+        }
+    }
+
+    #[test]
+    fn distortion_round_trips_and_the_ray_map_matches_the_exact_rays() {
+        let k = l515();
+        let pose = CameraPose::look_at(
+            Vector3::new(500.0, 0.0, 1000.0),
+            Vector3::new(200.0, 0.0, 0.0),
+        )
+        .unwrap();
+        let map = k.ray_map();
+        let mut worst_map = 0.0f64;
+        for v in (0..720).step_by(37) {
+            for u in (0..1280).step_by(41) {
+                let (u, v) = (u as f64 + 0.3, v as f64 + 0.7);
+                // Pixel → ray → point → pixel.
+                let p = deproject(&k, &pose, u, v, 900.0);
+                let (u2, v2, z) = project(&k, &pose, &p).unwrap();
+                assert!((u2 - u).abs() < 1e-8 && (v2 - v).abs() < 1e-8 && (z - 900.0).abs() < 1e-9);
+                // The table, in pixels.
+                let (a, b) = (k.ray(u, v), map.ray(u, v));
+                worst_map = worst_map.max(((a - b).norm()) * k.fx);
+            }
+        }
+        assert!(worst_map < 5e-3, "ray map within {worst_map} px");
+        // The corners move by pixels: the distortion is real.
+        let (u, _) = k.pixel(-0.68, -0.39);
+        assert!((u - (k.fx * -0.68 + k.cx)).abs() > 3.0);
     }
 }

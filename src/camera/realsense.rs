@@ -71,6 +71,13 @@ impl RealSenseCamera {
             .stream_profile()
             .intrinsics()
             .map_err(|e| failed("intrinsics", e))?;
+        // The factory distortion, when it is the model OpenCV and we use (Brown–Conrady);
+        // other models are reported as none (the L515's colour stream reports Brown–Conrady).
+        let d = i.distortion();
+        let dist = match d.model {
+            realsense_rust::kind::Rs2DistortionModel::BrownConrady => d.coeffs.map(|c| c as f64),
+            _ => [0.0; 5],
+        };
         let intrinsics = Intrinsics {
             width: i.width() as u32,
             height: i.height() as u32,
@@ -78,6 +85,7 @@ impl RealSenseCamera {
             fy: i.fy() as f64,
             cx: i.ppx() as f64,
             cy: i.ppy() as f64,
+            dist,
         };
         let units = depth
             .first()

@@ -76,6 +76,7 @@ impl Camera for SimCamera {
             if w.version() != *seen {
                 *seen = w.version();
                 self.scene.blocks = w.bodies();
+                self.scene.checkerboards = w.checkerboards();
             }
         }
         let img = render(

@@ -185,6 +185,8 @@ struct CameraTable {
     fy: f64,
     cx: f64,
     cy: f64,
+    #[serde(default)]
+    dist: [f64; 5],
     depth_scale: f64,
     position: [f64; 3],
     look_at: [f64; 3],
@@ -452,6 +454,7 @@ pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
             fy: c.fy,
             cx: c.cx,
             cy: c.cy,
+            dist: c.dist,
         },
         depth_scale: c.depth_scale,
         camera,

@@ -253,6 +253,10 @@ impl Runtime {
             preview: None,
             calibration,
             depth_correction: None,
+            views: Vec::new(),
+            pattern: None,
+            fit_job: None,
+            intrinsics_override: None,
             blocks: Vec::new(),
             frame_times: std::collections::VecDeque::new(),
         });
@@ -656,6 +660,18 @@ impl Runtime {
             None => Some(Ok(())),
             Some(Wait::Until(t)) => (s.now >= t - 1e-12).then_some(Ok(())),
             Some(Wait::Gripper) => (state.gripper != GripperState::Moving).then_some(Ok(())),
+            Some(Wait::IntrinsicsFit) => {
+                let v = s.vision.as_ref()?;
+                // Done when the thread has ended (or there is none: the result call says so).
+                // On the virtual clock the fit costs one tick, as a frame does.
+                let done = || v.fit_job.as_ref().is_none_or(|j| j.is_finished());
+                if self.opts.pace == Pace::Max {
+                    while !done() {
+                        std::thread::sleep(Duration::from_millis(2));
+                    }
+                }
+                done().then_some(Ok(()))
+            }
             Some(Wait::Camera) => {
                 let v = s.vision.as_mut()?;
                 // On the virtual clock a frame takes one tick whatever the render costs, so

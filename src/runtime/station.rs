@@ -59,6 +59,8 @@ pub enum Wait {
     Gripper,
     /// The camera thread's frame.
     Camera,
+    /// The intrinsic calibration running on its own thread.
+    IntrinsicsFit,
 }
 
 /// One queued joint move (the steps of `arm.move_line`).
@@ -145,6 +147,15 @@ pub struct VisionState {
     pub calibration: Option<crate::vision::extrinsics::Extrinsics>,
     /// The depth-bias correction fitted on the board (`calib.fit_depth`).
     pub depth_correction: Option<crate::vision::geometry::DepthCorrection>,
+    /// Checkerboard views captured for intrinsic calibration (corners, px).
+    pub views: Vec<Vec<[f64; 2]>>,
+    /// The pattern of those views.
+    pub pattern: Option<crate::vision::intrinsics::Pattern>,
+    /// An intrinsic calibration under way on its own thread (`calib.intrinsics` waits for it).
+    pub fit_job:
+        Option<std::thread::JoinHandle<Result<crate::vision::intrinsics::IntrinsicsFit, String>>>,
+    /// Intrinsics to use instead of the camera's own (a saved calibration, when asked for).
+    pub intrinsics_override: Option<crate::camera::model::Intrinsics>,
     /// Blocks found in the last `vision.blocks()` call.
     pub blocks: Vec<crate::vision::blocks::BlockDetection>,
     /// Frame times (real s) of the last frames, for the frame rate.
@@ -183,8 +194,22 @@ impl VisionState {
         Ok(())
     }
 
+    /// The intrinsics in use: a saved calibration if one was asked for, else the camera's own.
+    pub fn intrinsics(&self) -> crate::camera::model::Intrinsics {
+        self.intrinsics_override
+            .unwrap_or_else(|| self.worker.intrinsics())
+    }
+
+    /// Where a saved intrinsic calibration lives.
+    pub fn intrinsics_path(data_dir: &std::path::Path) -> PathBuf {
+        data_dir.join("intrinsics.json")
+    }
+
     /// Makes a capture from the camera thread the current frame.
-    pub fn install(&mut self, c: crate::runtime::vision_worker::Captured) {
+    pub fn install(&mut self, mut c: crate::runtime::vision_worker::Captured) {
+        if let Some(k) = self.intrinsics_override {
+            c.frame.intrinsics = k;
+        }
         self.tags = c.tags;
         self.preview = Some(c.preview);
         self.frame = Some(c.frame);

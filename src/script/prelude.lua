@@ -48,6 +48,19 @@ function calib.from_tags()
   local a, b = calib._from_tags()
   return a, b
 end
+function calib.checkerboard(opts)
+  local ok, err = captured()
+  if not ok then return false, err end
+  local a, b = calib._checkerboard(opts)
+  return a, b
+end
+function calib.intrinsics(opts)
+  local ok, err = calib._intrinsics_start(opts)
+  if not ok then return nil, err end
+  yield()
+  local fit, e = calib._intrinsics_result(not (opts and opts.save == false))
+  return fit, e
+end
 function calib.fit_depth()
   local ok, err = captured()
   if not ok then return false, err end

@@ -34,6 +34,75 @@ pub struct Scene {
     tags: Vec<(TagPlacement, TagPattern)>,
     /// Blocks on the board.
     pub blocks: Vec<BlockBody>,
+    /// Printed checkerboards in view (held by the gripper for intrinsic calibration).
+    pub checkerboards: Vec<Checkerboard>,
+}
+
+/// A printed checkerboard on a thin plate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Checkerboard {
+    /// The plate's frame in the world: origin at the pattern's centre, x along the columns of
+    /// inner corners, y along the rows, z out of the printed side (mm).
+    pub frame: crate::kin::Frame,
+    /// Inner corners along x.
+    pub cols: usize,
+    /// Inner corners along y.
+    pub rows: usize,
+    /// Square side (mm).
+    pub square: f64,
+    /// White border around the squares (mm).
+    pub margin: f64,
+}
+
+impl Checkerboard {
+    /// The inner corners in the world, row by row (mm).
+    pub fn corners(&self) -> Vec<Vector3<f64>> {
+        let mut out = Vec::with_capacity(self.cols * self.rows);
+        for j in 0..self.rows {
+            for i in 0..self.cols {
+                let x = (i as f64 - (self.cols as f64 - 1.0) / 2.0) * self.square;
+                let y = (j as f64 - (self.rows as f64 - 1.0) / 2.0) * self.square;
+                out.push(self.frame.apply(&Vector3::new(x, y, 0.0)));
+            }
+        }
+        out
+    }
+
+    /// Where the ray meets the plate, and its grey level there.
+    fn hit(&self, o: &Vector3<f64>, d: &Vector3<f64>) -> Option<(f64, f64)> {
+        let n = self.frame.r.column(2).into_owned();
+        let dn = d.dot(&n);
+        if dn.abs() < 1e-12 {
+            return None;
+        }
+        let t = (self.frame.p - o).dot(&n) / dn;
+        if t <= 0.0 {
+            return None;
+        }
+        let local = self.frame.r.transpose() * (o + d * t - self.frame.p);
+        let half_x = (self.cols + 1) as f64 * self.square / 2.0;
+        let half_y = (self.rows + 1) as f64 * self.square / 2.0;
+        if local.x.abs() > half_x + self.margin || local.y.abs() > half_y + self.margin {
+            return None;
+        }
+        // The back of the plate is grey; the front is white around black and white squares.
+        if dn > 0.0 {
+            return Some((t, 120.0));
+        }
+        if local.x.abs() > half_x || local.y.abs() > half_y {
+            return Some((t, TAG_WHITE));
+        }
+        let a = ((local.x + half_x) / self.square).floor() as i64;
+        let b = ((local.y + half_y) / self.square).floor() as i64;
+        Some((
+            t,
+            if (a + b) % 2 == 0 {
+                TAG_BLACK
+            } else {
+                TAG_WHITE
+            },
+        ))
+    }
 }
 
 /// One rendered frame.
@@ -96,6 +165,7 @@ impl Scene {
             tag_size: w.tag_size,
             tags,
             blocks,
+            checkerboards: Vec::new(),
         })
     }
 
@@ -175,6 +245,18 @@ impl Scene {
     /// Colour and camera-ray distance of one ray.
     fn shade(&self, o: &Vector3<f64>, d: &Vector3<f64>) -> ([f64; 3], f64) {
         let board_t = if d.z < 0.0 { -o.z / d.z } else { f64::INFINITY };
+        // A plate in front of everything else (it is held above the board).
+        let plate = self
+            .checkerboards
+            .iter()
+            .filter_map(|c| c.hit(o, d))
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        if let Some((t, g)) = plate
+            && t < board_t
+            && self.hit_block(o, d).is_none_or(|(tb, _, _)| t < tb)
+        {
+            return ([g, g, g], t);
+        }
         if let Some((t, n, col)) = self.hit_block(o, d)
             && t < board_t
         {
@@ -205,6 +287,10 @@ pub fn render(
     let mut depth = vec![0u16; w * h];
     let c2w = *pose.camera_to_world();
     let o = c2w.p;
+    // Rays through the lens (undistorted), interpolated from a table: the image is what a
+    // camera with this distortion records, in RGB and depth alike.
+    let rays = k.ray_map();
+    let rays = &rays;
     let workers = std::thread::available_parallelism()
         .map(|p| p.get())
         .unwrap_or(1)
@@ -230,7 +316,7 @@ pub fn render(
                             for sx in 0..n {
                                 let du = (sx as f64 + 0.5) / n as f64 - 0.5;
                                 let dvv = (sy as f64 + 0.5) / n as f64 - 0.5;
-                                let d = c2w.r * k.ray(u as f64 + du, v + dvv);
+                                let d = c2w.r * rays.ray(u as f64 + du, v + dvv);
                                 let (c, _) = scene.shade(&o, &d);
                                 for i in 0..3 {
                                     acc[i] += c[i];
@@ -242,7 +328,7 @@ pub fn render(
                             rrow[3 * u + i] = (acc[i] / m + 0.5).clamp(0.0, 255.0) as u8;
                         }
                         // Depth along the optical axis: the ray has camera z = 1, so z = t.
-                        let d = c2w.r * k.ray(u as f64, v);
+                        let d = c2w.r * rays.ray(u as f64, v);
                         let (_, t) = scene.shade(&o, &d);
                         drow[u] = (t / depth_scale + 0.5).clamp(0.0, 65535.0) as u16;
                     }

@@ -203,6 +203,9 @@ pub struct World {
     pub sag: Option<Sag>,
     /// Bumped on every change the camera can see.
     version: u64,
+    /// A printed checkerboard held by the gripper: the plate (pose updated each step) and its
+    /// frame in the tool frame.
+    plate: Option<(super::render::Checkerboard, Frame)>,
 }
 
 impl Default for World {
@@ -224,6 +227,7 @@ impl World {
             rules: GraspRules::default(),
             sag: None,
             version: 0,
+            plate: None,
         }
     }
 
@@ -250,6 +254,50 @@ impl World {
                 shape: p.shape,
             })
             .collect()
+    }
+
+    /// Puts a printed checkerboard (`cols × rows` inner corners of `square` mm) in the gripper:
+    /// the plate's centre 5 mm past the grasp point, its printed side facing back along the
+    /// tool (up, toward the camera, when the tool points down).
+    pub fn hold_checkerboard(
+        &mut self,
+        cols: usize,
+        rows: usize,
+        square: f64,
+    ) -> Result<(), String> {
+        if cols < 3 || rows < 3 || cols == rows {
+            return Err(format!(
+                "a {cols}×{rows} checkerboard: give at least 3 × 3 inner corners, with different counts (e.g. 9 × 6) so its orientation is known"
+            ));
+        }
+        if !(square.is_finite() && square > 5.0 && square < 100.0) {
+            return Err(format!("square {square} mm: between 5 and 100 mm"));
+        }
+        let mount = Frame {
+            r: Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0),
+            p: Vector3::new(0.0, 0.0, 5.0),
+        };
+        let board = super::render::Checkerboard {
+            frame: mount,
+            cols,
+            rows,
+            square,
+            margin: square / 2.0,
+        };
+        self.plate = Some((board, mount));
+        self.version += 1;
+        Ok(())
+    }
+
+    /// Takes the checkerboard out of the gripper.
+    pub fn drop_checkerboard(&mut self) {
+        self.plate = None;
+        self.version += 1;
+    }
+
+    /// The checkerboards in view (the held one, where the gripper has it).
+    pub fn checkerboards(&self) -> Vec<super::render::Checkerboard> {
+        self.plate.iter().map(|(b, _)| *b).collect()
     }
 
     /// The pieces (ground truth).
@@ -326,6 +374,13 @@ impl World {
             {
                 p.base = [f.p.x, f.p.y, f.p.z];
                 p.yaw = yaw;
+                self.version += 1;
+            }
+        }
+        if let Some((board, mount)) = &mut self.plate {
+            let f = tool.mul(mount);
+            if f != board.frame {
+                board.frame = f;
                 self.version += 1;
             }
         }

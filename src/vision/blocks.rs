@@ -73,6 +73,28 @@ fn heights(frame: &Frame, pose: &CameraPose, corr: Option<&DepthCorrection>) -> 
     let k = &frame.intrinsics;
     let c2w = pose.camera_to_world();
     let r = c2w.r;
+    if k.has_distortion() {
+        // Through the lens: each pixel's own ray (from the table).
+        let rays = k.ray_map();
+        let mut out = vec![f32::NAN; frame.width * frame.height];
+        for v in 0..frame.height {
+            for u in 0..frame.width {
+                let i = v * frame.width + u;
+                let d = frame.depth[i];
+                if d == 0 {
+                    continue;
+                }
+                let mut z = d as f64 * frame.depth_scale;
+                if let Some(c) = corr {
+                    z = c.correct(u as f64, v as f64, z);
+                }
+                let ray = rays.ray(u as f64, v as f64);
+                let wz = r[(2, 0)] * ray.x + r[(2, 1)] * ray.y + r[(2, 2)];
+                out[i] = (z * wz + c2w.p.z) as f32;
+            }
+        }
+        return out;
+    }
     // z_world = Z·(r20·(u − cx)/fx + r21·(v − cy)/fy + r22) + p.z, split into column and row
     // terms so each pixel costs two additions and a multiplication.
     let col: Vec<f64> = (0..frame.width)

@@ -41,7 +41,8 @@ fn solve(k: &Intrinsics, world: &[Vector3<f64>], pixels: &[[f64; 2]]) -> Result<
     let img: Vector<Point2d> = pixels.iter().map(|p| Point2d::new(p[0], p[1])).collect();
     let kmat =
         Mat::from_slice_2d(&[[k.fx, 0.0, k.cx], [0.0, k.fy, k.cy], [0.0, 0.0, 1.0]]).map_err(cv)?;
-    let dist = Mat::default();
+    // The lens distortion goes to OpenCV with the corners as they were seen.
+    let dist = Mat::from_slice(&k.dist).map_err(cv)?;
     let mut rvec = Mat::default();
     let mut tvec = Mat::default();
     let ok = opencv::calib3d::solve_pnp(

@@ -4,6 +4,7 @@ pub mod blocks;
 pub mod evaluate;
 pub mod extrinsics;
 pub mod geometry;
+pub mod intrinsics;
 pub mod overlay;
 pub mod tags;
 pub mod workspace;

@@ -1,6 +1,7 @@
 //! The workspace view: the board seen from straight above, by a homography from the board's
 //! corners (projected with the calibration) to a rectangle with the board's aspect ratio
-//! (OpenCV `findHomography`). View right is world +y, view down is world +x, as in the camera's
+//! (OpenCV `findHomography`). The homography works on undistorted (pinhole) pixels; the lens
+//! distortion is applied on the way to the camera's image, so grid lines stay straight. View right is world +y, view down is world +x, as in the camera's
 //! own image, so the view is the picture a person expects.
 
 use crate::camera::Frame;
@@ -13,8 +14,9 @@ use opencv::prelude::*;
 /// The homography and the view's size.
 #[derive(Clone, Debug, PartialEq)]
 pub struct WorkspaceView {
-    /// Image pixel → view pixel.
+    /// Undistorted image pixel → view pixel.
     h: Matrix3<f64>,
+    k: Intrinsics,
     h_inv: Matrix3<f64>,
     /// View pixels per mm.
     pub scale: f64,
@@ -49,7 +51,7 @@ impl WorkspaceView {
         let mut src: Vector<Point2d> = Vector::new();
         let mut dst: Vector<Point2d> = Vector::new();
         for (x, y) in corners {
-            let (u, v, _) = project(k, pose, &Vector3::new(x, y, 0.0))
+            let (u, v, _) = project(&k.pinhole(), pose, &Vector3::new(x, y, 0.0))
                 .ok_or("a board corner is behind the camera")?;
             src.push(Point2d::new(u, v));
             dst.push(Point2d::new(
@@ -72,6 +74,7 @@ impl WorkspaceView {
             .ok_or("the board's homography is singular")?;
         Ok(WorkspaceView {
             h,
+            k: *k,
             h_inv,
             scale,
             size,
@@ -81,12 +84,19 @@ impl WorkspaceView {
 
     /// Image pixel → view pixel.
     pub fn image_to_view(&self, u: f64, v: f64) -> (f64, f64) {
-        apply(&self.h, u, v)
+        let r = self.k.ray(u, v);
+        apply(
+            &self.h,
+            self.k.fx * r.x + self.k.cx,
+            self.k.fy * r.y + self.k.cy,
+        )
     }
 
     /// View pixel → image pixel.
     pub fn view_to_image(&self, x: f64, y: f64) -> (f64, f64) {
-        apply(&self.h_inv, x, y)
+        let (pu, pv) = apply(&self.h_inv, x, y);
+        self.k
+            .pixel((pu - self.k.cx) / self.k.fx, (pv - self.k.cy) / self.k.fy)
     }
 
     /// View pixel → world point on the board plane (mm).

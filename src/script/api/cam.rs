@@ -15,6 +15,39 @@ fn no_camera(lua: &Lua) -> mlua::Result<(Value, Value)> {
     ))
 }
 
+/// The checkerboard pattern from `{cols, rows, square}` (default 9 × 6 of 25 mm).
+fn pattern_from(
+    lua: &Lua,
+    opts: Option<&Table>,
+) -> mlua::Result<crate::vision::intrinsics::Pattern> {
+    let get = |k: &str, d: f64| -> mlua::Result<f64> {
+        Ok(match opts {
+            Some(o) => o.get::<Option<f64>>(k)?.unwrap_or(d),
+            None => d,
+        })
+    };
+    let (cols, rows, square) = (get("cols", 9.0)?, get("rows", 6.0)?, get("square", 25.0)?);
+    if !(cols >= 3.0 && rows >= 3.0 && cols.fract() == 0.0 && rows.fract() == 0.0 && cols != rows) {
+        return Err(misuse(
+            lua,
+            format!(
+                "a {cols}×{rows} checkerboard: give whole inner-corner counts of at least 3, different from each other (e.g. cols = 9, rows = 6)"
+            ),
+        ));
+    }
+    if !(square > 0.0 && square < 200.0) {
+        return Err(misuse(
+            lua,
+            format!("square {square} mm must be between 0 and 200"),
+        ));
+    }
+    Ok(crate::vision::intrinsics::Pattern {
+        cols: cols as usize,
+        rows: rows as usize,
+        square,
+    })
+}
+
 fn err(lua: &Lua, e: impl Into<String>) -> mlua::Result<(Value, Value)> {
     Ok((Value::Nil, Value::String(lua.create_string(e.into())?)))
 }
@@ -170,7 +203,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
                 );
             };
             match project(
-                &vs.worker.intrinsics(),
+                &vs.intrinsics(),
                 &cal.pose,
                 &nalgebra::Vector3::new(x, y, z),
             ) {
@@ -227,7 +260,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
             if let Err(e) = ensure_frame(vs, now) {
                 return Ok((false, e));
             }
-            let k = vs.worker.intrinsics();
+            let k = vs.intrinsics();
             match crate::vision::extrinsics::from_tags(&vs.workcell, &k, &vs.tags) {
                 Ok(cal) => {
                     let p = cal.pose.position();
@@ -250,6 +283,148 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
                 }
                 Err(e) => Ok((false, format!("{e} (the previous calibration is kept)"))),
             }
+        })?,
+    )?;
+    let st = station.clone();
+    calib.set(
+        "_checkerboard",
+        lua.create_function(move |lua, opts: Option<Table>| {
+            let pattern = pattern_from(lua, opts.as_ref())?;
+            let mut s = st.lock().map_err(poisoned)?;
+            let now = s.now;
+            let Some(vs) = s.vision.as_mut() else { return Ok((Value::Boolean(false), Value::String(lua.create_string("this station has no camera")?))) };
+            if let Err(e) = ensure_frame(vs, now) {
+                return Ok((Value::Boolean(false), Value::String(lua.create_string(e)?)));
+            }
+            let Some(f) = vs.frame.as_ref() else { return no_camera(lua) };
+            if vs.pattern.is_some_and(|p| p != pattern) {
+                vs.views.clear();
+            }
+            vs.pattern = Some(pattern);
+            match crate::vision::intrinsics::find_corners(f, &pattern) {
+                Ok(Some(corners)) => {
+                    vs.views.push(corners);
+                    Ok((Value::Boolean(true), Value::Integer(vs.views.len() as i64)))
+                }
+                Ok(None) => Ok((Value::Boolean(false), Value::String(lua.create_string(format!(
+                    "no {}×{} checkerboard in view (all its inner corners must be visible, not too steep, not too small)",
+                    pattern.cols, pattern.rows
+                ))?))),
+                Err(e) => Ok((Value::Boolean(false), Value::String(lua.create_string(e)?))),
+            }
+        })?,
+    )?;
+    let st = station.clone();
+    calib.set(
+        "views",
+        lua.create_function(move |_, clear: Option<bool>| {
+            let mut s = st.lock().map_err(poisoned)?;
+            let Some(vs) = s.vision.as_mut() else {
+                return Ok(0);
+            };
+            if clear == Some(true) {
+                vs.views.clear();
+            }
+            Ok(vs.views.len())
+        })?,
+    )?;
+    let st = station.clone();
+    calib.set(
+        "_intrinsics_start",
+        lua.create_function(move |lua, opts: Option<Table>| {
+            let drop_above: Option<f64> = opts
+                .as_ref()
+                .and_then(|o| o.get::<Option<f64>>("drop_above_px").ok().flatten());
+            let mut s = st.lock().map_err(poisoned)?;
+            let Some(vs) = s.vision.as_mut() else {
+                return (false, "this station has no camera", "expected").into_lua_multi(lua);
+            };
+            let Some(pattern) = vs.pattern else {
+                return (
+                    false,
+                    "no checkerboard views: at least 3 are needed; capture them with calib.checkerboard() first",
+                    "expected",
+                )
+                    .into_lua_multi(lua);
+            };
+            let current = vs.intrinsics();
+            let views = vs.views.clone();
+            // calibrateCamera takes seconds over many views: off the runtime thread, waited for.
+            vs.fit_job = Some(std::thread::spawn(move || {
+                crate::vision::intrinsics::calibrate(
+                    &views,
+                    &pattern,
+                    current.width,
+                    current.height,
+                    drop_above,
+                )
+            }));
+            s.wait = Some(crate::runtime::station::Wait::IntrinsicsFit);
+            true.into_lua_multi(lua)
+        })?,
+    )?;
+    let st = station.clone();
+    calib.set(
+        "_intrinsics_result",
+        lua.create_function(move |lua, save: Option<bool>| {
+            let mut s = st.lock().map_err(poisoned)?;
+            let data_dir = s.data_dir.clone();
+            let Some(vs) = s.vision.as_mut() else {
+                return err(lua, "this station has no camera");
+            };
+            let Some(job) = vs.fit_job.take() else {
+                return err(lua, "no intrinsic calibration was started");
+            };
+            let fit = match job.join() {
+                Ok(Ok(f)) => f,
+                Ok(Err(e)) => return err(lua, e),
+                Err(_) => return err(lua, "the intrinsic calibration thread failed"),
+            };
+            let current = vs.intrinsics();
+            let t = lua.create_table()?;
+            let k = &fit.intrinsics;
+            t.set("fx", k.fx)?;
+            t.set("fy", k.fy)?;
+            t.set("cx", k.cx)?;
+            t.set("cy", k.cy)?;
+            t.set("dist", lua.create_sequence_from(k.dist)?)?;
+            t.set("rms_px", fit.rms_px)?;
+            t.set(
+                "per_view_px",
+                lua.create_sequence_from(fit.per_view_px.clone())?,
+            )?;
+            t.set(
+                "dropped",
+                lua.create_sequence_from(fit.dropped.iter().map(|i| i + 1))?,
+            )?;
+            t.set("views", vs.views.len())?;
+            let cmp = lua.create_table()?;
+            for (i, (name, a, b, d, pct)) in crate::vision::intrinsics::compare(k, &current)
+                .into_iter()
+                .enumerate()
+            {
+                let row = lua.create_table()?;
+                row.set("name", name)?;
+                row.set("fit", a)?;
+                row.set("camera", b)?;
+                row.set("diff", d)?;
+                if pct.is_finite() {
+                    row.set("percent", pct)?;
+                }
+                cmp.set(i + 1, row)?;
+            }
+            t.set("compare", cmp)?;
+            t.set(
+                "distortion_diff_px",
+                crate::vision::intrinsics::distortion_difference_px(k, &current),
+            )?;
+            if save.unwrap_or(true) {
+                let path = VisionState::intrinsics_path(&data_dir);
+                if let Err(e) = fit.save(&path) {
+                    t.set("save_error", e)?;
+                }
+            }
+            Ok((Value::Table(t), Value::Nil))
         })?,
     )?;
     let st = station.clone();

@@ -236,6 +236,35 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
             })
         })?,
     )?;
+    let st = station.clone();
+    world.set(
+        "hold_checkerboard",
+        lua.create_function(move |lua, opts: Option<Table>| {
+            let get = |k: &str, d: f64| -> mlua::Result<f64> {
+                Ok(match &opts {
+                    Some(o) => o.get::<Option<f64>>(k)?.unwrap_or(d),
+                    None => d,
+                })
+            };
+            let (cols, rows, square) = (get("cols", 9.0)?, get("rows", 6.0)?, get("square", 25.0)?);
+            with_world(lua, &st, |lua, w| {
+                match w.hold_checkerboard(cols as usize, rows as usize, square) {
+                    Ok(()) => (true, Value::Nil).into_lua_multi(lua),
+                    Err(e) => (Value::Nil, e).into_lua_multi(lua),
+                }
+            })
+        })?,
+    )?;
+    let st = station.clone();
+    world.set(
+        "drop_checkerboard",
+        lua.create_function(move |lua, ()| {
+            with_world(lua, &st, |_, w| {
+                w.drop_checkerboard();
+                Ok(true)
+            })
+        })?,
+    )?;
     let st = station;
     world.set(
         "collisions",

@@ -1,0 +1,117 @@
+-- Intrinsic calibration from a printed checkerboard (Checkpoint 1's camera calibration).
+--
+--   armlab run scripts/tasks/calibrate_intrinsics.lua --headless --speed max [--arg runs=3]
+--       [--arg cols=9 --arg rows=6 --arg square=25] [--arg drop_above_px=1.0] [--arg max_views=60]
+--
+-- In the simulator the gripper holds the board and the arm presents it at a spread of poses
+-- (over the reachable part of the view, at three heights, tilted up to 40° and turned); each view where
+-- the board is found is kept. With a real camera and no arm to hold it, press k to capture a
+-- view while a person moves the board and s to solve. Each run fits the intrinsics
+-- (calibrateCamera), prints them against the camera's own, and saves them to intrinsics.json
+-- (atomically); several runs give a mean and standard deviation, as the lab's reports do.
+local ctx = ...
+local args = (ctx and ctx.args) or {}
+local pattern = {
+  cols = tonumber(args.cols) or 9,
+  rows = tonumber(args.rows) or 6,
+  square = tonumber(args.square) or 25,
+}
+local runs = tonumber(args.runs) or 1
+local drop = tonumber(args.drop_above_px)
+
+-- Where the board's centre goes (mm) and how it is tilted (roll, pitch about the tool, rad).
+local spots = {}
+for _, z in ipairs({ 200, 300, 380 }) do
+  for _, x in ipairs({ 120, 220, 320, 400 }) do
+    for _, y in ipairs({ -260, -130, 0, 130, 260 }) do
+      if kin.reachable(x, y, z) then
+        -- Several tilts (up to 40°) and turns at every place, so each region of the image
+        -- sees the board at several angles (what pins down the focal length and centre).
+        for _, t in ipairs({ { 0, 0, 0 }, { 0.7, 0, 0 }, { -0.7, 0, 0.8 }, { 0, 0.7, 0 }, { 0, -0.7, 0.8 }, { 0.45, 0.45, 1.57 } }) do
+          spots[#spots + 1] = { x = x, y = y, z = z, roll = t[1], pitch = t[2], yaw = t[3] }
+        end
+      end
+    end
+  end
+end
+
+-- With max_views, an even subset of the poses (a quicker, slightly less exact calibration).
+local max_views = tonumber(args.max_views)
+if max_views and max_views < #spots then
+  local subset = {}
+  for i = 1, max_views do
+    subset[i] = spots[math.floor((i - 1) * #spots / max_views) + 1]
+  end
+  spots = subset
+end
+
+local function present(s)
+  -- Tool pointing down, tilted by (roll, pitch) from straight down.
+  local pose = { x = s.x, y = s.y, z = s.z, roll = math.pi + s.roll, pitch = s.pitch, yaw = s.yaw }
+  local ok = arm.move_to(pose)
+  return ok
+end
+
+local function capture_sim()
+  local got, tried = 0, 0
+  for _, s in ipairs(spots) do
+    if present(s) then
+      tried = tried + 1
+      if calib.checkerboard(pattern) then got = got + 1 end
+    end
+  end
+  return got, tried
+end
+
+local function capture_by_hand()
+  local done, wanted = false, false
+  dash.key("k", "capture view", function() wanted = true end)
+  dash.key("s", "solve", function() done = true end)
+  log.info("move the board in front of the camera; k captures a view, s solves")
+  while not done do
+    if wanted then
+      wanted = false
+      local ok, n = calib.checkerboard(pattern)
+      if ok then log.info("view " .. n .. " captured") else log.warn(n) end
+    end
+    time.sleep(0.1)
+  end
+  return calib.views(), calib.views()
+end
+
+local in_sim = world.hold_checkerboard(pattern)
+local names = { "fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3" }
+local results = {}
+for run = 1, runs do
+  calib.views(true)
+  local got, tried
+  if in_sim then got, tried = capture_sim() else got, tried = capture_by_hand() end
+  log.info(string.format("run %d: the %d×%d board was found in %d of %d views", run, pattern.cols, pattern.rows, got, tried))
+  local fit, err = calib.intrinsics({ drop_above_px = drop })
+  if not fit then error("intrinsic calibration failed: " .. err, 0) end
+  log.info(string.format("run %d: fx %.2f fy %.2f cx %.2f cy %.2f px, rms %.3f px over %d views%s", run,
+    fit.fx, fit.fy, fit.cx, fit.cy, fit.rms_px, fit.views - #fit.dropped,
+    #fit.dropped > 0 and (" (" .. #fit.dropped .. " dropped)") or ""))
+  for _, c in ipairs(fit.compare) do
+    log.info(string.format("  %-3s fit %12.6f  camera %12.6f  diff %+10.6f%s", c.name, c.fit, c.camera, c.diff,
+      c.percent and string.format("  (%+.3f %%)", c.percent) or ""))
+  end
+  log.info(string.format("  the fitted distortion is within %.3f px of the camera's over the image", fit.distortion_diff_px))
+  results[#results + 1] = fit
+  data.save("intrinsics_run" .. run .. ".json", fit)
+end
+if runs > 1 then
+  for i, name in ipairs(names) do
+    local vals = {}
+    for _, f in ipairs(results) do
+      vals[#vals + 1] = (i <= 4) and f[name] or f.dist[i - 4]
+    end
+    local mean = 0
+    for _, v in ipairs(vals) do mean = mean + v end
+    mean = mean / #vals
+    local var = 0
+    for _, v in ipairs(vals) do var = var + (v - mean) ^ 2 end
+    log.info(string.format("%-3s mean %12.6f  std %.6f over %d runs", name, mean, math.sqrt(var / (#vals - 1)), #vals))
+  end
+end
+if in_sim then world.drop_checkerboard() end

@@ -1,0 +1,360 @@
+//! Intrinsic calibration from a printed checkerboard (Checkpoint 1's camera calibration): find
+//! the inner corners in a view (OpenCV `findChessboardCorners`, refined by `cornerSubPix`),
+//! then `calibrateCamera` over the views; per-view errors, dropping bad views and fitting
+//! again, the comparison with the camera's own intrinsics, and an atomic save.
+
+use crate::camera::Frame;
+use crate::camera::model::Intrinsics;
+use opencv::core::{Mat, Point2f, Point3f, Size, TermCriteria, Vector};
+use opencv::prelude::*;
+
+/// The printed pattern: inner corners along each side and the square's side (mm).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Pattern {
+    /// Inner corners along the rows.
+    pub cols: usize,
+    /// Inner corners along the columns.
+    pub rows: usize,
+    /// Square side (mm).
+    pub square: f64,
+}
+
+fn cv(e: opencv::Error) -> String {
+    format!("OpenCV: {e}")
+}
+
+/// The pattern's inner corners in a frame (px, OpenCV's order), or `None` if it is not seen.
+pub fn find_corners(frame: &Frame, p: &Pattern) -> Result<Option<Vec<[f64; 2]>>, String> {
+    let grey = frame.grey();
+    let m = Mat::from_slice(&grey).map_err(cv)?;
+    let m = m.reshape(1, frame.height as i32).map_err(cv)?;
+    let mut corners: Vector<Point2f> = Vector::new();
+    let found = opencv::calib3d::find_chessboard_corners(
+        &m,
+        Size::new(p.cols as i32, p.rows as i32),
+        &mut corners,
+        // FAST_CHECK first looks for any checkerboard at all: without it a view with no board
+        // costs OpenCV tens of seconds.
+        opencv::calib3d::CALIB_CB_ADAPTIVE_THRESH
+            | opencv::calib3d::CALIB_CB_NORMALIZE_IMAGE
+            | opencv::calib3d::CALIB_CB_FAST_CHECK,
+    )
+    .map_err(cv)?;
+    if !found || corners.len() != p.cols * p.rows {
+        return Ok(None);
+    }
+    opencv::imgproc::corner_sub_pix(
+        &m,
+        &mut corners,
+        // A 15 × 15 px window: a square is 20–40 px here, and more edge pixels average better.
+        Size::new(7, 7),
+        Size::new(-1, -1),
+        TermCriteria::new(
+            opencv::core::TermCriteria_EPS + opencv::core::TermCriteria_COUNT,
+            50,
+            1e-4,
+        )
+        .map_err(cv)?,
+    )
+    .map_err(cv)?;
+    Ok(Some(
+        corners.iter().map(|c| [c.x as f64, c.y as f64]).collect(),
+    ))
+}
+
+/// The result of a calibration.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct IntrinsicsFit {
+    /// The fitted intrinsics (with distortion).
+    pub intrinsics: Intrinsics,
+    /// RMS reprojection error over every corner of the views used (px).
+    pub rms_px: f64,
+    /// RMS reprojection error of each view given (px; dropped views included).
+    pub per_view_px: Vec<f64>,
+    /// Views left out of the final fit (their error was above the limit).
+    pub dropped: Vec<usize>,
+    /// The pixel box the views' corners cover `[u0, v0, u1, v1]`.
+    #[serde(default)]
+    pub covered_px: [f64; 4],
+    /// The pattern.
+    pub pattern: Pattern,
+}
+
+/// The pattern's corners on its own plane (mm), in the order OpenCV finds them.
+fn object_points(p: &Pattern) -> Vector<Point3f> {
+    let mut v = Vector::new();
+    for j in 0..p.rows {
+        for i in 0..p.cols {
+            v.push(Point3f::new(
+                (i as f64 * p.square) as f32,
+                (j as f64 * p.square) as f32,
+                0.0,
+            ));
+        }
+    }
+    v
+}
+
+/// One `calibrateCamera` over `views`: the intrinsics, the overall RMS and each view's RMS.
+fn fit_once(
+    views: &[&Vec<[f64; 2]>],
+    p: &Pattern,
+    width: u32,
+    height: u32,
+) -> Result<(Intrinsics, f64, Vec<f64>), String> {
+    let mut obj: Vector<Vector<Point3f>> = Vector::new();
+    let mut img: Vector<Vector<Point2f>> = Vector::new();
+    for v in views {
+        obj.push(object_points(p));
+        img.push(
+            v.iter()
+                .map(|c| Point2f::new(c[0] as f32, c[1] as f32))
+                .collect(),
+        );
+    }
+    let mut k = Mat::default();
+    let mut d = Mat::default();
+    let mut rvecs: Vector<Mat> = Vector::new();
+    let mut tvecs: Vector<Mat> = Vector::new();
+    let rms = opencv::calib3d::calibrate_camera(
+        &obj,
+        &img,
+        Size::new(width as i32, height as i32),
+        &mut k,
+        &mut d,
+        &mut rvecs,
+        &mut tvecs,
+        // k3 stays 0: a mild lens needs k1, k2 (and p1, p2), and a free k3 fitted on views
+        // that do not reach the image corners bends the model there.
+        opencv::calib3d::CALIB_FIX_K3,
+        TermCriteria::new(
+            opencv::core::TermCriteria_EPS + opencv::core::TermCriteria_COUNT,
+            100,
+            1e-12,
+        )
+        .map_err(cv)?,
+    )
+    .map_err(cv)?;
+    let at = |m: &Mat, i: i32, j: i32| -> Result<f64, String> {
+        m.at_2d::<f64>(i, j).copied().map_err(cv)
+    };
+    let mut dist = [0.0; 5];
+    let dv: Vec<f64> = (0..d.total() as i32)
+        .map(|i| d.at::<f64>(i).copied().map_err(cv))
+        .collect::<Result<_, _>>()?;
+    for (i, v) in dv.iter().take(5).enumerate() {
+        dist[i] = *v;
+    }
+    let intrinsics = Intrinsics {
+        width,
+        height,
+        fx: at(&k, 0, 0)?,
+        fy: at(&k, 1, 1)?,
+        cx: at(&k, 0, 2)?,
+        cy: at(&k, 1, 2)?,
+        dist,
+    };
+    let mut per_view = Vec::with_capacity(views.len());
+    for (i, v) in views.iter().enumerate() {
+        let mut projected: Vector<Point2f> = Vector::new();
+        opencv::calib3d::project_points_def(
+            &object_points(p),
+            &rvecs.get(i).map_err(cv)?,
+            &tvecs.get(i).map_err(cv)?,
+            &k,
+            &d,
+            &mut projected,
+        )
+        .map_err(cv)?;
+        let se: f64 = projected
+            .iter()
+            .zip(v.iter())
+            .map(|(a, b)| (a.x as f64 - b[0]).powi(2) + (a.y as f64 - b[1]).powi(2))
+            .sum();
+        per_view.push((se / v.len().max(1) as f64).sqrt());
+    }
+    Ok((intrinsics, rms, per_view))
+}
+
+/// Calibrates from views of the pattern (each the corners [`find_corners`] gave). With
+/// `drop_above_px`, views whose error is above it are dropped and the fit is done again.
+pub fn calibrate(
+    views: &[Vec<[f64; 2]>],
+    p: &Pattern,
+    width: u32,
+    height: u32,
+    drop_above_px: Option<f64>,
+) -> Result<IntrinsicsFit, String> {
+    if views.len() < 3 {
+        return Err(format!(
+            "{} view(s) of the checkerboard: at least 3 are needed (10–20 across the image, at several tilts, give a good fit)",
+            views.len()
+        ));
+    }
+    let n = p.cols * p.rows;
+    if let Some(i) = views.iter().position(|v| v.len() != n) {
+        return Err(format!(
+            "view {i} has {} corners, not the {n} of a {}×{} pattern",
+            views[i].len(),
+            p.cols,
+            p.rows
+        ));
+    }
+    let all: Vec<&Vec<[f64; 2]>> = views.iter().collect();
+    let (mut k, mut rms, per_view) = fit_once(&all, p, width, height)?;
+    let mut dropped = Vec::new();
+    if let Some(limit) = drop_above_px {
+        dropped = (0..views.len()).filter(|&i| per_view[i] > limit).collect();
+        if !dropped.is_empty() {
+            let kept: Vec<&Vec<[f64; 2]>> = (0..views.len())
+                .filter(|i| !dropped.contains(i))
+                .map(|i| &views[i])
+                .collect();
+            if kept.len() < 3 {
+                return Err(format!(
+                    "only {} view(s) have an error below {limit} px: capture more, or raise the limit",
+                    kept.len()
+                ));
+            }
+            (k, rms, _) = fit_once(&kept, p, width, height)?;
+        }
+    }
+    Ok(IntrinsicsFit {
+        intrinsics: k,
+        rms_px: rms,
+        per_view_px: per_view,
+        dropped,
+        covered_px: covered_box(views),
+        pattern: *p,
+    })
+}
+
+/// One line of the comparison with other intrinsics: name, fitted, theirs, difference, per cent.
+pub type Comparison = (&'static str, f64, f64, f64, f64);
+
+/// The fit against other intrinsics (the camera's own, or the current ones), as the lab's
+/// reports tabulate it.
+pub fn compare(fit: &Intrinsics, other: &Intrinsics) -> Vec<Comparison> {
+    let mut rows: Vec<(&'static str, f64, f64)> = vec![
+        ("fx", fit.fx, other.fx),
+        ("fy", fit.fy, other.fy),
+        ("cx", fit.cx, other.cx),
+        ("cy", fit.cy, other.cy),
+    ];
+    for (i, name) in ["k1", "k2", "p1", "p2", "k3"].iter().enumerate() {
+        rows.push((name, fit.dist[i], other.dist[i]));
+    }
+    rows.into_iter()
+        .map(|(n, a, b)| {
+            let pct = if b.abs() > 1e-12 {
+                100.0 * (a - b) / b
+            } else {
+                f64::NAN
+            };
+            (n, a, b, a - b, pct)
+        })
+        .collect()
+}
+
+/// The largest difference (px) between the displacements two lens models undo, over a grid of
+/// the image: how well one reproduces the other's distortion.
+pub fn distortion_difference_px(a: &Intrinsics, b: &Intrinsics) -> f64 {
+    distortion_difference_in(a, b, [0.0, 0.0, a.width as f64, a.height as f64])
+}
+
+/// The pixel box `[u0, v0, u1, v1]` the views' corners cover: where a fit is measured rather
+/// than extrapolated.
+pub fn covered_box(views: &[Vec<[f64; 2]>]) -> [f64; 4] {
+    let mut b = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    for c in views.iter().flatten() {
+        b = [
+            b[0].min(c[0]),
+            b[1].min(c[1]),
+            b[2].max(c[0]),
+            b[3].max(c[1]),
+        ];
+    }
+    b
+}
+
+/// As [`distortion_difference_px`], within the pixel box `[u0, v0, u1, v1]`.
+pub fn distortion_difference_in(a: &Intrinsics, b: &Intrinsics, area: [f64; 4]) -> f64 {
+    let mut worst = 0.0f64;
+    for v in (0..=a.height).step_by(20) {
+        for u in (0..=a.width).step_by(20) {
+            let (uf, vf) = (u as f64, v as f64);
+            if uf < area[0] || uf > area[2] || vf < area[1] || vf > area[3] {
+                continue;
+            }
+            // The displacement each lens model undoes at this pixel: where the pixel lands
+            // once undistorted, by each model's own pinhole (the principal point and focal
+            // length enter only through the distortion's centre and scale).
+            let undistorted = |k: &Intrinsics| {
+                let r = k.ray(uf, vf);
+                (k.fx * r.x + k.cx, k.fy * r.y + k.cy)
+            };
+            let (pa, pb) = (undistorted(a), undistorted(b));
+            worst = worst.max(((pa.0 - pb.0).powi(2) + (pa.1 - pb.1).powi(2)).sqrt());
+        }
+    }
+    worst
+}
+
+impl IntrinsicsFit {
+    /// Saves as JSON, atomically.
+    pub fn save(&self, path: &std::path::Path) -> Result<(), String> {
+        let text = serde_json::to_string_pretty(self).map_err(|e| e.to_string())?;
+        crate::fsutil::write_atomic(path, text.as_bytes())
+            .map_err(|e| format!("cannot save {}: {e}", path.display()))
+    }
+
+    /// Loads a saved fit; `Ok(None)` if there is none.
+    pub fn load(path: &std::path::Path) -> Result<Option<IntrinsicsFit>, String> {
+        match std::fs::read_to_string(path) {
+            Ok(t) => serde_json::from_str(&t)
+                .map(Some)
+                .map_err(|e| format!("{}: {e} (delete it and calibrate again)", path.display())),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(format!("cannot read {}: {e}", path.display())),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_same_distortion_differs_by_nothing_and_another_by_pixels() {
+        let a = Intrinsics {
+            width: 1280,
+            height: 720,
+            fx: 938.6,
+            fy: 938.5,
+            cx: 662.6,
+            cy: 364.9,
+            dist: [0.132089, -0.248230, 0.005286, 0.008272, 0.0],
+        };
+        assert!(distortion_difference_px(&a, &a) < 1e-6);
+        assert!(distortion_difference_px(&a, &a.pinhole()) > 3.0);
+        let c = compare(&a, &a.pinhole());
+        assert_eq!(c[0].0, "fx");
+        assert!(c[4].4.is_nan(), "per cent of a zero is undefined");
+    }
+
+    #[test]
+    fn too_few_views_say_how_many_are_needed() {
+        let p = Pattern {
+            cols: 9,
+            rows: 6,
+            square: 25.0,
+        };
+        let e = calibrate(&[vec![[0.0, 0.0]; 54]], &p, 1280, 720, None).unwrap_err();
+        assert!(e.contains("at least 3"), "{e}");
+    }
+}

@@ -1,0 +1,124 @@
+//! Intrinsic calibration on the simulator (Checkpoint 1): a lens with the L515's distortion, a
+//! checkerboard in the gripper, scripts/tasks/calibrate_intrinsics.lua, scored against truth.
+
+use armlab::runtime::{Runtime, RuntimeOptions, TaskStatus};
+use armlab::sim::world::World;
+use armlab::vision::intrinsics::{IntrinsicsFit, distortion_difference_px};
+use std::sync::{Arc, Mutex};
+
+fn station(
+    script: &std::path::Path,
+    dir: &std::path::Path,
+    noise: armlab::sim::noise::NoiseModel,
+    samples: usize,
+    args: &[(&str, &str)],
+) -> Runtime {
+    let m = Arc::new(armlab::config::arm::load_robot("lite6").unwrap());
+    let mut opts = RuntimeOptions::new(script);
+    opts.watch = false;
+    opts.data_dir = dir.to_path_buf();
+    for (k, v) in args {
+        opts.args.insert(k.to_string(), v.to_string());
+    }
+    let arm = armlab::arm::sim::SimArm::new(m.clone(), m.pose("home").unwrap());
+    let mut rt = Runtime::new(opts, Box::new(arm), m).unwrap();
+    let world = Arc::new(Mutex::new(World::new()));
+    rt.attach_world(world.clone());
+    let w = armlab::config::workcell::load_workcell("workcell").unwrap();
+    let cam = armlab::camera::sim::SimCamera::new(
+        armlab::sim::render::Scene::from_workcell(&w).unwrap(),
+        w.intrinsics,
+        w.camera,
+        w.depth_scale,
+        noise,
+        samples,
+    )
+    .with_world(world);
+    rt.attach_camera(Box::new(cam), w).unwrap();
+    rt
+}
+
+fn log_of(rt: &Runtime) -> String {
+    rt.snapshot()
+        .log
+        .iter()
+        .map(|l| format!("{} {}\n", l.source, l.text))
+        .collect()
+}
+
+#[test]
+fn the_script_recovers_the_simulated_lens() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scripts/tasks/calibrate_intrinsics.lua");
+    let mut rt = station(
+        &script,
+        dir.path(),
+        armlab::sim::noise::NoiseModel::OFF,
+        2,
+        &[],
+    );
+    rt.start();
+    let status = rt.run_until_done(3000.0, |_| {});
+    let log = log_of(&rt);
+    assert_eq!(status, TaskStatus::Finished, "{log}");
+    let fit = IntrinsicsFit::load(&dir.path().join("intrinsics.json"))
+        .unwrap()
+        .expect("saved");
+    let truth = armlab::config::workcell::load_workcell("workcell")
+        .unwrap()
+        .intrinsics;
+    let k = fit.intrinsics;
+    let rel = |a: f64, b: f64| 100.0 * (a - b).abs() / b;
+    let d_all = distortion_difference_px(&k, &truth);
+    let d = armlab::vision::intrinsics::distortion_difference_in(&k, &truth, fit.covered_px);
+    eprintln!(
+        "{} views: fx {:.3}% fy {:.3}% cx {:.3}% cy {:.3}% off; distortion {:?} within {d:.3} px over the {:?} px the views cover ({d_all:.3} px over the whole image); rms {:.3} px",
+        fit.per_view_px.len(),
+        rel(k.fx, truth.fx),
+        rel(k.fy, truth.fy),
+        rel(k.cx, truth.cx),
+        rel(k.cy, truth.cy),
+        k.dist,
+        fit.covered_px,
+        fit.rms_px
+    );
+    assert!(fit.per_view_px.len() >= 40, "{log}");
+    for (a, b) in [
+        (k.fx, truth.fx),
+        (k.fy, truth.fy),
+        (k.cx, truth.cx),
+        (k.cy, truth.cy),
+    ] {
+        assert!(rel(a, b) < 0.5, "{a} vs {b}\n{log}");
+    }
+    assert!(d < 0.2, "distortion {d} px\n{log}");
+    assert!(fit.rms_px < 0.3, "rms {}", fit.rms_px);
+}
+
+#[test]
+fn a_board_never_seen_gives_a_clear_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = dir.path().join("none.lua");
+    std::fs::write(
+        &script,
+        r#"
+        local ok, why = calib.checkerboard({ cols = 9, rows = 6, square = 25 })
+        assert(ok == false and why:find("no 9×6 checkerboard in view"), tostring(why))
+        local fit, err = calib.intrinsics()
+        assert(fit == nil and err:find("at least 3"), tostring(err))
+        log.info("said: " .. why .. " / " .. err)
+        "#,
+    )
+    .unwrap();
+    let mut rt = station(
+        &script,
+        dir.path(),
+        armlab::sim::noise::NoiseModel::OFF,
+        2,
+        &[],
+    );
+    rt.start();
+    let status = rt.run_until_done(30.0, |_| {});
+    assert_eq!(status, TaskStatus::Finished, "{}", log_of(&rt));
+}
