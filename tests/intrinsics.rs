@@ -94,6 +94,30 @@ fn the_script_recovers_the_simulated_lens() {
     }
     assert!(d < 0.2, "distortion {d} px\n{log}");
     assert!(fit.rms_px < 0.3, "rms {}", fit.rms_px);
+
+    // A station told to use the saved intrinsics gives frames with them.
+    let probe = dir.path().join("probe.lua");
+    std::fs::write(&probe, "assert(cam.frame())\n").unwrap();
+    let mut rt2 = station(
+        &probe,
+        dir.path(),
+        armlab::sim::noise::NoiseModel::OFF,
+        2,
+        &[],
+    );
+    let said = rt2.use_saved_intrinsics().unwrap();
+    assert!(said.contains("using the saved intrinsics"), "{said}");
+    rt2.start();
+    assert_eq!(rt2.run_until_done(10.0, |_| {}), TaskStatus::Finished);
+    let frame_k = rt2
+        .station()
+        .lock()
+        .unwrap()
+        .vision
+        .as_ref()
+        .and_then(|v| v.frame.as_ref().map(|f| f.intrinsics))
+        .unwrap();
+    assert_eq!(frame_k, fit.intrinsics);
 }
 
 #[test]

@@ -62,6 +62,10 @@ pub struct RunArgs {
     /// (or a path), or `random` (6–12 blocks from --seed).
     #[arg(long)]
     pub scene: Option<String>,
+    /// Camera intrinsics: `factory` (the camera's own) or `saved` (DATA/intrinsics.json from
+    /// scripts/tasks/calibrate_intrinsics.lua).
+    #[arg(long, default_value = "factory", value_parser = ["factory", "saved"])]
+    pub intrinsics: String,
 }
 
 /// The simulator's pieces for this run.
@@ -211,6 +215,9 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
     };
     if let Some(cam) = open_camera(&a, &w, world.as_ref())? {
         rt.attach_camera(cam, w).map_err(anyhow::Error::msg)?;
+        if a.intrinsics == "saved" {
+            rt.use_saved_intrinsics().map_err(anyhow::Error::msg)?;
+        }
     }
     // Other terminals attach through the data directory's socket, in both modes.
     let server = match AttachServer::start(&a.data, rt.sender()) {

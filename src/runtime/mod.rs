@@ -263,6 +263,47 @@ impl Runtime {
         Ok(())
     }
 
+    /// Uses the intrinsics saved by `calib.intrinsics` (`DATA/intrinsics.json`) instead of the
+    /// camera's own, for every frame from now on; returns what was loaded, for people.
+    pub fn use_saved_intrinsics(&mut self) -> Result<String, String> {
+        let path = station::VisionState::intrinsics_path(&self.opts.data_dir);
+        let fit = crate::vision::intrinsics::IntrinsicsFit::load(&path)?.ok_or_else(|| {
+            format!(
+                "no saved intrinsics at {}: run scripts/tasks/calibrate_intrinsics.lua first",
+                path.display()
+            )
+        })?;
+        let mut s = lock(&self.station);
+        let Some(v) = s.vision.as_mut() else {
+            return Err("this station has no camera".into());
+        };
+        let own = v.worker.intrinsics();
+        if (own.width, own.height) != (fit.intrinsics.width, fit.intrinsics.height) {
+            return Err(format!(
+                "{} is for {}×{} images, the camera gives {}×{}",
+                path.display(),
+                fit.intrinsics.width,
+                fit.intrinsics.height,
+                own.width,
+                own.height
+            ));
+        }
+        v.intrinsics_override = Some(fit.intrinsics);
+        v.frame = None;
+        let k = fit.intrinsics;
+        let msg = format!(
+            "using the saved intrinsics from {}: fx {:.2} fy {:.2} cx {:.2} cy {:.2} px, rms {:.3} px",
+            path.display(),
+            k.fx,
+            k.fy,
+            k.cx,
+            k.cy,
+            fit.rms_px
+        );
+        s.log(Level::Info, "runtime", msg.clone());
+        Ok(msg)
+    }
+
     /// The shared station (lock it briefly; never across [`Runtime::step`]).
     pub fn station(&self) -> &Arc<Mutex<Station>> {
         &self.station
