@@ -68,55 +68,69 @@ fn cv(e: opencv::Error) -> String {
     format!("OpenCV: {e}")
 }
 
+/// What turns a depth into a height at each pixel, for one camera, calibration and depth
+/// correction: height = (depth − bias) · slope + camera height. Built once and reused for
+/// every frame (it changes only with a new calibration).
+struct HeightTerms {
+    key: (
+        crate::camera::model::Intrinsics,
+        CameraPose,
+        Option<DepthCorrection>,
+    ),
+    /// World z per mm of camera depth, through each pixel's (undistorted) ray.
+    slope: Vec<f32>,
+    /// The depth bias to take off at each pixel (mm).
+    bias: Vec<f32>,
+}
+
+fn height_terms(
+    frame: &Frame,
+    pose: &CameraPose,
+    corr: Option<&DepthCorrection>,
+) -> std::sync::Arc<HeightTerms> {
+    static CACHE: std::sync::Mutex<Option<std::sync::Arc<HeightTerms>>> =
+        std::sync::Mutex::new(None);
+    let key = (frame.intrinsics, *pose, corr.copied());
+    let mut cache = CACHE.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some(t) = cache.as_ref()
+        && t.key == key
+    {
+        return t.clone();
+    }
+    let k = &frame.intrinsics;
+    let r = pose.camera_to_world().r;
+    let rays = k.ray_map();
+    let n = frame.width * frame.height;
+    let (mut slope, mut bias) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    for v in 0..frame.height {
+        for u in 0..frame.width {
+            let ray = rays.ray(u as f64, v as f64);
+            slope.push((r[(2, 0)] * ray.x + r[(2, 1)] * ray.y + r[(2, 2)]) as f32);
+            bias.push(corr.map_or(0.0, |c| c.bias(u as f64, v as f64)) as f32);
+        }
+    }
+    let t = std::sync::Arc::new(HeightTerms { key, slope, bias });
+    *cache = Some(t.clone());
+    t
+}
+
 /// Per-pixel height above the board (mm, NaN without depth).
 fn heights(frame: &Frame, pose: &CameraPose, corr: Option<&DepthCorrection>) -> Vec<f32> {
-    let k = &frame.intrinsics;
-    let c2w = pose.camera_to_world();
-    let r = c2w.r;
-    if k.has_distortion() {
-        // Through the lens: each pixel's own ray (from the table).
-        let rays = k.ray_map();
-        let mut out = vec![f32::NAN; frame.width * frame.height];
-        for v in 0..frame.height {
-            for u in 0..frame.width {
-                let i = v * frame.width + u;
-                let d = frame.depth[i];
-                if d == 0 {
-                    continue;
-                }
-                let mut z = d as f64 * frame.depth_scale;
-                if let Some(c) = corr {
-                    z = c.correct(u as f64, v as f64, z);
-                }
-                let ray = rays.ray(u as f64, v as f64);
-                let wz = r[(2, 0)] * ray.x + r[(2, 1)] * ray.y + r[(2, 2)];
-                out[i] = (z * wz + c2w.p.z) as f32;
-            }
-        }
-        return out;
-    }
-    // z_world = Z·(r20·(u − cx)/fx + r21·(v − cy)/fy + r22) + p.z, split into column and row
-    // terms so each pixel costs two additions and a multiplication.
-    let col: Vec<f64> = (0..frame.width)
-        .map(|u| r[(2, 0)] * (u as f64 - k.cx) / k.fx)
-        .collect();
-    let mut out = vec![f32::NAN; frame.width * frame.height];
-    for v in 0..frame.height {
-        let row = r[(2, 1)] * (v as f64 - k.cy) / k.fy + r[(2, 2)];
-        let base = v * frame.width;
-        for u in 0..frame.width {
-            let d = frame.depth[base + u];
+    let t = height_terms(frame, pose, corr);
+    let pz = pose.camera_to_world().p.z as f32;
+    let scale = frame.depth_scale as f32;
+    frame
+        .depth
+        .iter()
+        .zip(t.slope.iter().zip(&t.bias))
+        .map(|(&d, (&s, &b))| {
             if d == 0 {
-                continue;
+                f32::NAN
+            } else {
+                (d as f32 * scale - b) * s + pz
             }
-            let mut z = d as f64 * frame.depth_scale;
-            if let Some(c) = corr {
-                z = c.correct(u as f64, v as f64, z);
-            }
-            out[base + u] = (z * (col[u] + row) + c2w.p.z) as f32;
-        }
-    }
-    out
+        })
+        .collect()
 }
 
 /// HSV of one RGB pixel on OpenCV's scales (h 0–180, s and v 0–255).
