@@ -287,7 +287,7 @@ fn sweep_against_a_given_firmware_list_shows_a_real_difference() {
 
 #[test]
 fn demo_runs() {
-    let (code, out, err) = armlab(&["demo"]);
+    let (code, out, err) = armlab(&["demo", "--kinematics"]);
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("lite6") && out.contains("rx200"));
 }

@@ -476,3 +476,20 @@ function world.drop_checkerboard() end
 ---@return integer|nil n
 ---@return string|nil err
 function world.collisions() end
+
+check = {}
+
+---One criterion of an acceptance check (scripts/checks/*.lua): printed as a PASS/FAIL/SKIP
+---line, written to the report, and counted for `armlab check`'s exit code.
+---@param name string what is checked
+---@param pass boolean|nil true, false, or nil when it does not apply here
+---@param measured string the measured value with its unit
+---@param threshold string what was wanted
+---@param meaning? string what it means, for people
+function check.criterion(name, pass, measured, threshold, meaning) end
+
+---A table for the check's report.
+---@param title string
+---@param header string[]
+---@param rows any[][]
+function check.table(title, header, rows) end

@@ -1,15 +1,30 @@
-//! `armlab demo`: a short, honest walkthrough of the kinematics (later: the simulated lab).
+//! `armlab demo`: the simulated workcell on the dashboard running the whole pipeline
+//! (scripts/tasks/demo.lua: calibrate, detect, sort by size); `--kinematics` prints a short,
+//! honest walkthrough of the kinematics instead.
 
 use crate::config::arm::load_robot;
 use crate::kin::ik::planar5_pose;
 use crate::kin::numeric::NumericOptions;
 use crate::kin::pose::rotation_angle_between;
 use crate::kin::{EndPoint, FkMethod, Joints};
-use clap::Args;
+use clap::{Args, Parser};
 
 /// `armlab demo`.
 #[derive(Debug, Args)]
-pub struct DemoArgs {}
+pub struct DemoArgs {
+    /// Print log lines instead of the dashboard (exit code 0 when the blocks end up sorted).
+    #[arg(long)]
+    pub headless: bool,
+    /// Station time per real second: a number or `max`.
+    #[arg(long, default_value = "4")]
+    pub speed: String,
+    /// The kinematics walkthrough instead (FK, IK branches, the RX200).
+    #[arg(long)]
+    pub kinematics: bool,
+    /// Where the demo keeps its files (calibration).
+    #[arg(long, default_value = "data/demo")]
+    pub data: std::path::PathBuf,
+}
 
 fn fmt_q(q: &[f64]) -> String {
     q.iter()
@@ -18,8 +33,41 @@ fn fmt_q(q: &[f64]) -> String {
         .join(" ")
 }
 
-/// Runs the walkthrough.
-pub fn run(_: DemoArgs) -> anyhow::Result<i32> {
+/// Runs the demo.
+pub fn run(a: DemoArgs) -> anyhow::Result<i32> {
+    if a.kinematics {
+        return kinematics();
+    }
+    let script = crate::config::config_dir()
+        .parent()
+        .map(|p| p.join("scripts/tasks/demo.lua"))
+        .filter(|p| p.is_file())
+        .unwrap_or_else(|| {
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/tasks/demo.lua")
+        });
+    let mut argv = vec![
+        "run".to_string(),
+        script.display().to_string(),
+        "--sim".into(),
+        "--scene".into(),
+        "demo".into(),
+        "--speed".into(),
+        a.speed.clone(),
+        "--data".into(),
+        a.data.display().to_string(),
+        "--timeout".into(),
+        "900".into(),
+    ];
+    if a.headless {
+        argv.push("--headless".into());
+    }
+    let parsed = super::Cli::try_parse_from(std::iter::once("armlab".to_string()).chain(argv))
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    super::run(parsed)
+}
+
+/// The kinematics walkthrough.
+fn kinematics() -> anyhow::Result<i32> {
     let lite6 = load_robot("lite6")?;
     println!("== {} — {}", lite6.name(), lite6.description());
     let zero = Joints::zeros(6);

@@ -1,6 +1,7 @@
 //! The command line: argument shapes (clap) and one function per subcommand.
 
 mod attach;
+mod check;
 mod demo;
 mod eval;
 pub mod fake;
@@ -45,6 +46,8 @@ pub enum Command {
     Record(record::RecordArgs),
     /// Map where top-down grasps are reachable over the board (numbers and a PNG).
     Reach(reach::ReachArgs),
+    /// Run the acceptance checks of a checkpoint (cp1, cp2, cp3, all) and write a report.
+    Check(check::CheckArgs),
     /// Score block detection on random simulated scenes: errors and the confusion matrix.
     #[command(name = "eval-blocks")]
     EvalBlocks(eval::EvalArgs),
@@ -83,5 +86,6 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::Record(a) => record::run(a),
         Command::EvalBlocks(a) => eval::run(a),
         Command::Reach(a) => reach::run(a),
+        Command::Check(a) => check::run(a),
     }
 }

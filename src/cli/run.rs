@@ -164,61 +164,10 @@ fn print_line(l: &LogLine) {
 
 /// Runs the task; returns the exit code (0 success, 1 failure, 3 stopped).
 pub fn run(a: RunArgs) -> anyhow::Result<i32> {
-    let model = Arc::new(load_robot(&a.robot)?);
-    let start = model.pose(&a.start).with_context(|| {
-        format!(
-            "--start {}: {} has no such pose (it has: {})",
-            a.start,
-            model.name(),
-            model.poses().keys().cloned().collect::<Vec<_>>().join(", ")
-        )
-    })?;
-    let arm: Box<dyn crate::arm::Arm> = match &a.arm {
-        Some(url) if !a.sim => {
-            if a.speed != Pace::Real(1.0) {
-                bail!("--speed applies to the simulator; a real arm runs in real time");
-            }
-            let addr: crate::arm::lite6::Lite6Address = url.parse().map_err(anyhow::Error::msg)?;
-            let arm = crate::arm::lite6::Lite6Arm::connect(addr, model.clone())?;
-            eprintln!("armlab: connected to {} ({})", url, arm.version());
-            Box::new(arm)
-        }
-        _ => Box::new(SimArm::new(model.clone(), Joints::from_slice(&start)?)),
-    };
-    let mut opts = RuntimeOptions::new(&a.script);
-    opts.pace = a.speed;
-    opts.auto_run = a.auto_run;
-    opts.seed = a.seed;
-    opts.data_dir = a.data.clone();
-    opts.host.watchdog = Duration::from_millis(a.watchdog_ms);
-    for kv in &a.args {
-        let Some((k, v)) = kv.split_once('=') else {
-            bail!("--arg {kv:?}: write key=value");
-        };
-        opts.args.insert(k.to_string(), v.to_string());
-    }
-    let mut rt = match Runtime::new(opts, arm, model) {
+    let mut rt = match station(&a)? {
         Ok(rt) => rt,
-        Err(e) => {
-            eprintln!("armlab: {}: {}", a.script.display(), e.message);
-            return Ok(1);
-        }
+        Err(code) => return Ok(code),
     };
-    // The camera (the simulator's by default): the workcell says where the board and tags are.
-    let w = crate::config::workcell::load_workcell("workcell")?;
-    let world = if a.arm.is_none() || a.sim {
-        let world = Arc::new(std::sync::Mutex::new(build_world(&a, &w)?));
-        rt.attach_world(world.clone());
-        Some(world)
-    } else {
-        None
-    };
-    if let Some(cam) = open_camera(&a, &w, world.as_ref())? {
-        rt.attach_camera(cam, w).map_err(anyhow::Error::msg)?;
-        if a.intrinsics == "saved" {
-            rt.use_saved_intrinsics().map_err(anyhow::Error::msg)?;
-        }
-    }
     // Other terminals attach through the data directory's socket, in both modes.
     let server = match AttachServer::start(&a.data, rt.sender()) {
         Ok(s) => Some(s),
@@ -258,4 +207,65 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
         TaskStatus::Failed(_) => 1,
         _ => 3,
     })
+}
+
+/// The station a run asks for (arm, world, camera, script loaded, not started); `Err(code)`
+/// when the script does not load (the reason is printed).
+pub(super) fn station(a: &RunArgs) -> anyhow::Result<Result<Runtime, i32>> {
+    let model = Arc::new(load_robot(&a.robot)?);
+    let start = model.pose(&a.start).with_context(|| {
+        format!(
+            "--start {}: {} has no such pose (it has: {})",
+            a.start,
+            model.name(),
+            model.poses().keys().cloned().collect::<Vec<_>>().join(", ")
+        )
+    })?;
+    let arm: Box<dyn crate::arm::Arm> = match &a.arm {
+        Some(url) if !a.sim => {
+            if a.speed != Pace::Real(1.0) {
+                bail!("--speed applies to the simulator; a real arm runs in real time");
+            }
+            let addr: crate::arm::lite6::Lite6Address = url.parse().map_err(anyhow::Error::msg)?;
+            let arm = crate::arm::lite6::Lite6Arm::connect(addr, model.clone())?;
+            eprintln!("armlab: connected to {} ({})", url, arm.version());
+            Box::new(arm)
+        }
+        _ => Box::new(SimArm::new(model.clone(), Joints::from_slice(&start)?)),
+    };
+    let mut opts = RuntimeOptions::new(&a.script);
+    opts.pace = a.speed;
+    opts.auto_run = a.auto_run;
+    opts.seed = a.seed;
+    opts.data_dir = a.data.clone();
+    opts.host.watchdog = Duration::from_millis(a.watchdog_ms);
+    for kv in &a.args {
+        let Some((k, v)) = kv.split_once('=') else {
+            bail!("--arg {kv:?}: write key=value");
+        };
+        opts.args.insert(k.to_string(), v.to_string());
+    }
+    let mut rt = match Runtime::new(opts, arm, model) {
+        Ok(rt) => rt,
+        Err(e) => {
+            eprintln!("armlab: {}: {}", a.script.display(), e.message);
+            return Ok(Err(1));
+        }
+    };
+    // The camera (the simulator's by default): the workcell says where the board and tags are.
+    let w = crate::config::workcell::load_workcell("workcell")?;
+    let world = if a.arm.is_none() || a.sim {
+        let world = Arc::new(std::sync::Mutex::new(build_world(a, &w)?));
+        rt.attach_world(world.clone());
+        Some(world)
+    } else {
+        None
+    };
+    if let Some(cam) = open_camera(a, &w, world.as_ref())? {
+        rt.attach_camera(cam, w).map_err(anyhow::Error::msg)?;
+        if a.intrinsics == "saved" {
+            rt.use_saved_intrinsics().map_err(anyhow::Error::msg)?;
+        }
+    }
+    Ok(Ok(rt))
 }

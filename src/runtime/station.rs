@@ -63,6 +63,54 @@ pub enum Wait {
     IntrinsicsFit,
 }
 
+/// One criterion of an acceptance check.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Criterion {
+    /// The check it belongs to (cp1, cp2, …; set by `armlab check`).
+    pub check: String,
+    /// What is checked.
+    pub name: String,
+    /// Passed, failed, or not applicable here (None: e.g. no vendor solver in the simulator).
+    pub pass: Option<bool>,
+    /// The measured value, with its unit.
+    pub measured: String,
+    /// The threshold, with its unit.
+    pub threshold: String,
+    /// What it means, for people.
+    pub meaning: String,
+}
+
+impl Criterion {
+    /// `PASS name: measured (threshold) — meaning`.
+    pub fn line(&self) -> String {
+        let verdict = match self.pass {
+            Some(true) => "PASS",
+            Some(false) => "FAIL",
+            None => "SKIP",
+        };
+        let mut l = format!(
+            "{verdict} {}: {} (wanted {})",
+            self.name, self.measured, self.threshold
+        );
+        if !self.meaning.is_empty() {
+            l.push_str(" — ");
+            l.push_str(&self.meaning);
+        }
+        l
+    }
+}
+
+/// A table for a check's report.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReportTable {
+    /// Its title.
+    pub title: String,
+    /// Column names.
+    pub header: Vec<String>,
+    /// Rows of cells.
+    pub rows: Vec<Vec<String>>,
+}
+
 /// One queued joint move (the steps of `arm.move_line`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Segment {
@@ -127,6 +175,10 @@ pub struct Station {
     pub dash_values: std::collections::BTreeMap<String, String>,
     /// The camera and what vision knows, if the station has a camera.
     pub vision: Option<VisionState>,
+    /// Criteria an acceptance check reported (`check.criterion`).
+    pub checks: Vec<Criterion>,
+    /// Tables an acceptance check gave for its report (`check.table`).
+    pub report_tables: Vec<ReportTable>,
     /// The simulated workcell's pieces (simulator only; shared with the simulated camera).
     pub world: Option<Arc<std::sync::Mutex<crate::sim::world::World>>>,
 }
@@ -258,6 +310,8 @@ impl Station {
             dash_keys: Vec::new(),
             dash_values: std::collections::BTreeMap::new(),
             vision: None,
+            checks: Vec::new(),
+            report_tables: Vec::new(),
             world: None,
         }
     }

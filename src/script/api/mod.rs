@@ -1,8 +1,9 @@
 //! The Lua API tables, each built in one file: `arm`, `kin`, `time`, `log`, `config`, `data`, `dash`,
-//! `cam`/`calib`, `vision`, `world` (the simulator's ground truth), plus the sandboxed `require`. Shared helpers for converting values live here.
+//! `cam`/`calib`, `vision`, `world`, `check` (the simulator's ground truth), plus the sandboxed `require`. Shared helpers for converting values live here.
 
 mod arm;
 mod cam;
+mod check;
 mod config;
 pub mod dash;
 mod data;
@@ -19,8 +20,9 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
 /// The global tables the API defines (the stub check enumerates their functions).
-pub const TABLES: [&str; 11] = [
+pub const TABLES: [&str; 12] = [
     "arm", "kin", "time", "log", "config", "data", "dash", "cam", "calib", "vision", "world",
+    "check",
 ];
 
 /// Installs every table and `require` into `lua`.
@@ -41,6 +43,7 @@ pub fn install(
     cam::install(lua, station.clone())?;
     vision::install(lua, station.clone())?;
     world::install(lua, station.clone())?;
+    check::install(lua, station.clone())?;
     install_require(
         lua,
         station,

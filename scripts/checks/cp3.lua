@@ -1,0 +1,112 @@
+-- Checkpoint 3 acceptance (`armlab check cp3`): IK round trips, reachability, block detection
+-- against the simulator's ground truth, and pick-and-place of blocks.
+local fkstats = require("fkstats")
+local motion = require("motion")
+local ctx = ...
+local args = (ctx and ctx.args) or {}
+local seed = tonumber(args.seed or "1")
+math.randomseed(seed)
+
+-- IK round trip: q → FK → IK → FK.
+local worst, n = 0, 300
+for i = 1, n do
+  local q = {}
+  for j, lim in ipairs(config.robot.limits) do q[j] = lim.min + (lim.max - lim.min) * math.random() end
+  local p = kin.fk(q)
+  local sols = kin.ik(p, { seed = q })
+  if sols then worst = math.max(worst, kin.distance(kin.fk(sols[1]), p)) else worst = math.huge end
+  if i % 100 == 0 then time.sleep(0) end
+end
+check.criterion("IK round trip", worst < 1e-6, string.format("%.2e mm worst of %d", worst, n), "< 1e-6 mm",
+  "FK of the IK solution is the pose asked for")
+
+-- Reachability of top-down grasps over the board's grid.
+local reach, total = 0, 0
+for x = -50, 450, 50 do
+  for y = -450, 450, 50 do
+    total = total + 1
+    if kin.reachable(x, y, 19) then reach = reach + 1 end
+  end
+end
+check.criterion("top-down reach over the board", reach > 0.5 * total, string.format("%d of %d grid points", reach, total),
+  "more than half", "where a block's centre can be grasped from above (z = 19 mm)")
+
+-- Block detection against ground truth (simulator only).
+local n_world = world.reset(seed, { blocks = { 6, 10 }, max_stack = 2, distractors = 1 })
+if not n_world then
+  check.criterion("block detection", nil, "no simulated world", "every block, ≤ 2 mm", "needs ground truth")
+  return
+end
+assert(calib.from_tags())
+assert(calib.fit_depth())
+local truth = world.blocks()
+local found = assert(vision.blocks())
+local function covered(p)
+  for _, q in ipairs(truth) do
+    if q.id ~= p.id and math.abs(q.z - p.top) < 1 and math.abs(q.x - p.x) < p.size / 2 and math.abs(q.y - p.y) < p.size / 2 then return true end
+  end
+  return false
+end
+local right, total_blocks, cerr, confusion = 0, 0, {}, {}
+for _, p in ipairs(truth) do
+  if p.shape == "cube" and not covered(p) then
+    total_blocks = total_blocks + 1
+    local best, bd
+    for _, b in ipairs(found) do
+      local d = math.sqrt((b.x - p.x) ^ 2 + (b.y - p.y) ^ 2)
+      if d < 15 and (not bd or d < bd) then best, bd = b, d end
+    end
+    local want = p.colour .. " " .. p.size_name
+    local got = best and (best.colour .. " " .. best.size) or "missed"
+    confusion[want] = confusion[want] or {}
+    confusion[want][got] = (confusion[want][got] or 0) + 1
+    if best and got == want then right = right + 1 end
+    if best then cerr[#cerr + 1] = bd end
+  end
+end
+local sc = fkstats.summary(#cerr > 0 and cerr or { 0 })
+check.criterion("blocks found, colour and size", right == total_blocks, string.format("%d of %d", right, total_blocks),
+  "all", "vision.blocks() against the simulator's ground truth")
+check.criterion("block centre error", sc.max <= 2, string.format("max %.2f mm, mean %.2f mm", sc.max, sc.mean), "≤ 2 mm", "")
+local crow = {}
+for want, gots in pairs(confusion) do
+  for got, k in pairs(gots) do crow[#crow + 1] = { want, got, k } end
+end
+table.sort(crow, function(a, b) return a[1] .. a[2] < b[1] .. b[2] end)
+check.table("confusion (truth, detected, count)", { "truth", "detected", "count" }, crow)
+
+-- Pick-and-place: every grabbable block to a free cell, checked against ground truth.
+local cells = {}
+for _, x in ipairs({ 160, 240, 320 }) do
+  for _, y in ipairs({ -240, -120, 0, 120, 240 }) do cells[#cells + 1] = { x, y } end
+end
+local function free(c, blocks)
+  for _, b in ipairs(blocks) do
+    if math.sqrt((b.x - c[1]) ^ 2 + (b.y - c[2]) ^ 2) < 80 then return false end
+  end
+  return true
+end
+local moved, placed = 0, 0
+for _ = 1, tonumber(args.moves or "4") do
+  local blocks = assert(vision.blocks({ all = true }))
+  local pick
+  for _, b in ipairs(blocks) do
+    if b.grabbable and not b.distractor then pick = b break end
+  end
+  if not pick then break end
+  local cell
+  for _, c in ipairs(cells) do
+    if free(c, blocks) then cell = c break end
+  end
+  if not cell then break end
+  local ok = motion.pick_and_place(pick, cell[1], cell[2], 0)
+  moved = moved + 1
+  if ok then
+    for _, p in ipairs(world.blocks()) do
+      if math.abs(p.x - cell[1]) < 3 and math.abs(p.y - cell[2]) < 3 and p.z == 0 then placed = placed + 1 break end
+    end
+  end
+end
+check.criterion("pick and place", moved > 0 and placed == moved and world.collisions() == 0,
+  string.format("%d of %d placed within 3 mm, %d collisions", placed, moved, world.collisions()),
+  "all, no collision", "motion.pick_and_place with vision in the loop")

@@ -1,0 +1,98 @@
+//! `armlab check` and `armlab demo` on the simulator, headless: the checkpoint criteria pass
+//! and the report is written; the demo sorts the blocks.
+
+use std::process::Command;
+
+fn armlab(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
+#[test]
+fn check_all_passes_in_the_simulator_and_writes_the_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("report");
+    let data = dir.path().join("data");
+    let (code, out, err) = armlab(&[
+        "check",
+        "all",
+        "--sim",
+        "--report",
+        report.to_str().unwrap(),
+        "--data",
+        data.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{out}\n{err}");
+    for line in [
+        "PASS zero pose",
+        "PASS DH and PoX agree (position)",
+        "SKIP vendor FK sweep",
+        "PASS tags found",
+        "PASS pixel → world at the grid",
+        "PASS teach and repeat, 5 cycles",
+        "PASS IK round trip",
+        "PASS blocks found, colour and size",
+        "PASS pick and place",
+    ] {
+        assert!(out.contains(line), "{line}:\n{out}");
+    }
+    assert!(!out.contains("FAIL"), "{out}");
+    let md = std::fs::read_to_string(report.join("report.md")).unwrap();
+    assert!(
+        md.contains("## cp2") && md.contains("| PASS | zero pose"),
+        "{md}"
+    );
+    let csv = std::fs::read_to_string(report.join("results.csv")).unwrap();
+    assert!(csv.lines().count() > 15, "{csv}");
+}
+
+#[test]
+fn a_broken_dh_row_fails_cp2() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("config");
+    std::fs::create_dir_all(cfg.join("arm")).unwrap();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
+    std::fs::copy(root.join("workcell.toml"), cfg.join("workcell.toml")).unwrap();
+    std::fs::create_dir_all(cfg.join("scenes")).unwrap();
+    // Row 2's a (200 mm) becomes 210 mm in the standard DH table only (it comes first).
+    let lite6 = std::fs::read_to_string(root.join("arm/lite6.toml")).unwrap();
+    let broken = lite6.replacen("3.141592653589793, 200.0]", "3.141592653589793, 210.0]", 1);
+    assert_ne!(broken, lite6, "the DH table's row 2 has a = 200");
+    std::fs::write(cfg.join("arm/lite6.toml"), broken).unwrap();
+    let data = dir.path().join("data");
+    let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
+        .args(["check", "cp2", "--sim", "--data", data.to_str().unwrap()])
+        .env("ARMLAB_CONFIG", &cfg)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(1), "{text}");
+    assert!(text.contains("FAIL DH and PoX agree (position)"), "{text}");
+    assert!(
+        text.contains("check DH row 2"),
+        "the hint points at the broken row: {text}"
+    );
+}
+
+#[test]
+fn demo_headless_sorts_the_blocks_by_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, out, err) = armlab(&[
+        "demo",
+        "--headless",
+        "--speed",
+        "max",
+        "--data",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{out}\n{err}");
+    assert!(out.contains("calibrated from tags"), "{out}");
+    assert!(out.contains("0 out of place"), "{out}");
+}
