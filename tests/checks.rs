@@ -49,6 +49,10 @@ fn check_all_passes_in_the_simulator_and_writes_the_report() {
         md.contains("## cp2") && md.contains("| PASS | zero pose"),
         "{md}"
     );
+    for f in ["cp2_grid.png", "cp2_zmap.png", "cp2_workspace.png"] {
+        assert!(report.join(f).is_file(), "{f} in the report");
+        assert!(md.contains(&format!("![{f}]({f})")), "{md}");
+    }
     let csv = std::fs::read_to_string(report.join("results.csv")).unwrap();
     assert!(csv.lines().count() > 15, "{csv}");
 }

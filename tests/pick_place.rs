@@ -101,6 +101,17 @@ fn five_large_blocks_stack_five_high() {
 }
 
 #[test]
+fn blocks_in_a_region_and_the_debug_pictures() {
+    let pieces = vec![
+        cube("red", 38.0, 250.0, -100.0),
+        cube("blue", 25.0, 300.0, 100.0),
+    ];
+    let (status, log, _) = run("vision_debug.lua", pieces);
+    assert_eq!(status, TaskStatus::Finished, "{log}");
+    assert!(log.contains("region and debug ok"), "{log}");
+}
+
+#[test]
 fn an_unreachable_target_is_refused_before_the_arm_moves() {
     let (status, log, _) = run("unreachable.lua", Vec::new());
     assert_eq!(status, TaskStatus::Finished, "{log}");

@@ -130,5 +130,10 @@ check.table("grid intersections: world → pixel → world (mm)", { "x", "y", "d
 local saved = cam.save_image("workspace", "cp2_workspace.png")
 check.criterion("top-down view", saved == true, saved and "cp2_workspace.png" or "not written", "written",
   "the homography view of the board (in the data directory)")
+-- The figures of Task 2.8: the grid projected on the image, and the board plane's z error map.
+local grid = cam.save_image("grid", "cp2_grid.png")
+local zmap = cam.save_image("zmap", "cp2_zmap.png")
+check.criterion("figures", grid == true and zmap == true, "cp2_grid.png, cp2_zmap.png", "written",
+  "2.8a grid projection over the camera image; 2.8b board-plane z error (±2 mm, blue–white–red, 8 px cells)")
 check.criterion("12-pose 3-D accuracy study", nil, "not run", "mean and max, centre/edge, low/high",
   "needs the tagged fixture in the gripper, which the simulator does not have yet")

@@ -321,8 +321,9 @@ function cam.pixel_to_world(u, v, opts) end
 function cam.world_to_pixel(x, y, z) end
 
 ---Saves the current frame as a PNG under the data directory: rgb, depth (16-bit), tags (the
----detections drawn on it) or workspace (the top-down view).
----@param kind "rgb"|"depth"|"tags"|"workspace"
+---detections drawn on it), workspace (the top-down view), grid (the board's grid intersections
+---projected through the calibration) or zmap (the board plane's height error, ±2 mm blue–white–red, 8 px cells).
+---@param kind "rgb"|"depth"|"tags"|"workspace"|"grid"|"zmap"
 ---@param name string plain file name ending in .png
 ---@return true|nil ok
 ---@return string|nil err

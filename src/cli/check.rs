@@ -184,6 +184,24 @@ pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
         for f in &failures {
             let _ = writeln!(md, "**Did not finish:** {f}\n");
         }
+        // The figures the checks wrote to the data directory (cpN_*.png) go with the report.
+        let mut figures: Vec<String> = Vec::new();
+        if let Ok(entries) = std::fs::read_dir(&a.data) {
+            for e in entries.flatten() {
+                let name = e.file_name().to_string_lossy().to_string();
+                if name.starts_with("cp") && name.ends_with(".png") {
+                    std::fs::copy(e.path(), dir.join(&name))?;
+                    figures.push(name);
+                }
+            }
+        }
+        figures.sort();
+        if !figures.is_empty() {
+            md.push_str("## Figures\n\n");
+            for f in &figures {
+                let _ = writeln!(md, "![{f}]({f})\n");
+            }
+        }
         crate::fsutil::write_atomic(&dir.join("report.md"), md.as_bytes())?;
         let mut csv = String::from("check,criterion,result,measured,wanted,meaning\n");
         let q = |s: &str| format!("\"{}\"", s.replace('"', "\"\""));

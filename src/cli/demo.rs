@@ -15,8 +15,8 @@ pub struct DemoArgs {
     /// Print log lines instead of the dashboard (exit code 0 when the blocks end up sorted).
     #[arg(long)]
     pub headless: bool,
-    /// Station time per real second: a number or `max`.
-    #[arg(long, default_value = "4")]
+    /// Station time per real second: a number or `max` (2: the demo takes about a minute).
+    #[arg(long, default_value = "2")]
     pub speed: String,
     /// The kinematics walkthrough instead (FK, IK branches, the RX200).
     #[arg(long)]

@@ -115,7 +115,11 @@ fn height_terms(
 }
 
 /// Per-pixel height above the board (mm, NaN without depth).
-fn heights(frame: &Frame, pose: &CameraPose, corr: Option<&DepthCorrection>) -> Vec<f32> {
+pub(crate) fn heights(
+    frame: &Frame,
+    pose: &CameraPose,
+    corr: Option<&DepthCorrection>,
+) -> Vec<f32> {
     let t = height_terms(frame, pose, corr);
     let pz = pose.camera_to_world().p.z as f32;
     let scale = frame.depth_scale as f32;

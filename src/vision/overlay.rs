@@ -142,3 +142,105 @@ pub fn save_block_debug(
     let masks_path = path.with_file_name(format!("{stem}_masks.png"));
     crate::camera::replay::save_rgb_png(&masks_path, masks, frame.height).map_err(|e| e.to_string())
 }
+
+/// The board's grid intersections projected through the calibration, drawn as crosses on a copy
+/// of the frame (lab Task 2.8a: how well the calibration puts the world on the image).
+pub fn draw_grid(
+    frame: &crate::camera::Frame,
+    pose: &crate::camera::model::CameraPose,
+    board: &crate::config::workcell::Board,
+) -> Result<Vec<u8>, String> {
+    let cv = |e: opencv::Error| format!("OpenCV: {e}");
+    let m = Mat::from_slice(&frame.rgb).map_err(cv)?;
+    let m = m.reshape(3, frame.height as i32).map_err(cv)?;
+    let mut img = m.try_clone().map_err(cv)?;
+    let colour = Scalar::new(255.0, 0.0, 255.0, 0.0);
+    let mut x = (board.x[0] / board.grid).ceil() * board.grid;
+    while x <= board.x[1] {
+        let mut y = (board.y[0] / board.grid).ceil() * board.grid;
+        while y <= board.y[1] {
+            if let Some((u, v, _)) = crate::camera::model::project(
+                &frame.intrinsics,
+                pose,
+                &nalgebra::Vector3::new(x, y, 0.0),
+            ) {
+                let (u, v) = (u.round() as i32, v.round() as i32);
+                for (a, b) in [((u - 4, v), (u + 4, v)), ((u, v - 4), (u, v + 4))] {
+                    imgproc::line(
+                        &mut img,
+                        Point::new(a.0, a.1),
+                        Point::new(b.0, b.1),
+                        colour,
+                        1,
+                        imgproc::LINE_8,
+                        0,
+                    )
+                    .map_err(cv)?;
+                }
+            }
+            y += board.grid;
+        }
+        x += board.grid;
+    }
+    let bytes = img.data_bytes().map_err(cv)?;
+    Ok(bytes.to_vec())
+}
+
+/// The board plane's height error as a heat map (lab Task 2.8b): the mean height of each 8 × 8
+/// pixel cell on the board (sensor noise averaged out, the bias's shape left), blue below, white
+/// at 0, red above, saturating at ±`range` mm; grey off the board, where something stands on
+/// it, or where there is no depth.
+pub fn board_z_map(
+    frame: &crate::camera::Frame,
+    pose: &crate::camera::model::CameraPose,
+    corr: Option<&crate::vision::geometry::DepthCorrection>,
+    board: &crate::config::workcell::Board,
+    range: f64,
+) -> Vec<u8> {
+    const CELL: usize = 8;
+    let h = crate::vision::blocks::heights(frame, pose, corr);
+    let (w, ht) = (frame.width, frame.height);
+    let mut out = vec![90u8; w * ht * 3];
+    let c2w = pose.camera_to_world();
+    for cy in (0..ht).step_by(CELL) {
+        for cx in (0..w).step_by(CELL) {
+            // Is the cell's centre on the board?
+            let (u, v) = ((cx + CELL / 2) as f64, (cy + CELL / 2) as f64);
+            let d = c2w.r * frame.intrinsics.ray(u, v);
+            if d.z >= 0.0 {
+                continue;
+            }
+            let p = c2w.p + d * (-c2w.p.z / d.z);
+            if p.x < board.x[0] || p.x > board.x[1] || p.y < board.y[0] || p.y > board.y[1] {
+                continue;
+            }
+            let (mut sum, mut n) = (0.0, 0usize);
+            for y in cy..(cy + CELL).min(ht) {
+                for x in cx..(cx + CELL).min(w) {
+                    let z = h[y * w + x] as f64;
+                    // Blocks and holes are not the board.
+                    if z.is_finite() && z.abs() < 10.0 {
+                        sum += z;
+                        n += 1;
+                    }
+                }
+            }
+            if n < CELL * CELL / 2 {
+                continue;
+            }
+            let t = (sum / n as f64 / range.max(1e-9)).clamp(-1.0, 1.0);
+            let fade = (255.0 * (1.0 - t.abs())) as u8;
+            let px = if t >= 0.0 {
+                [255, fade, fade]
+            } else {
+                [fade, fade, 255]
+            };
+            for y in cy..(cy + CELL).min(ht) {
+                for x in cx..(cx + CELL).min(w) {
+                    out[3 * (y * w + x)..3 * (y * w + x) + 3].copy_from_slice(&px);
+                }
+            }
+        }
+    }
+    out
+}

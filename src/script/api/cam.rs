@@ -237,7 +237,19 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
                     Some(cal) => crate::vision::workspace::WorkspaceView::new(&f.intrinsics, &cal.pose, &vs.workcell.board, f.width, f.height)
                         .and_then(|view| crate::camera::replay::save_rgb_png(&path, &view.warp(f), view.size.1).map_err(|e| e.to_string())),
                 },
-                other => return Err(misuse(lua, format!("cam.save_image(\"{other}\"): say rgb, depth, tags or workspace"))),
+                "grid" => match vs.calibration.as_ref() {
+                    None => Err("the grid overlay needs a calibration: run calib.from_tags() first".into()),
+                    Some(cal) => crate::vision::overlay::draw_grid(f, &cal.pose, &vs.workcell.board)
+                        .and_then(|img| crate::camera::replay::save_rgb_png(&path, &img, f.height).map_err(|e| e.to_string())),
+                },
+                "zmap" => match vs.calibration.as_ref() {
+                    None => Err("the board height map needs a calibration: run calib.from_tags() first".into()),
+                    Some(cal) => {
+                        let img = crate::vision::overlay::board_z_map(f, &cal.pose, vs.depth_correction.as_ref(), &vs.workcell.board, 2.0);
+                        crate::camera::replay::save_rgb_png(&path, &img, f.height).map_err(|e| e.to_string())
+                    }
+                },
+                other => return Err(misuse(lua, format!("cam.save_image(\"{other}\"): say rgb, depth, tags, workspace, grid or zmap"))),
             };
             std::fs::create_dir_all(s.data_dir.clone()).ok();
             match result {

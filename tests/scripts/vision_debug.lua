@@ -1,0 +1,10 @@
+-- vision.blocks with a region, and vision.save_debug's two pictures.
+assert(calib.from_tags())
+local all = assert(vision.blocks())
+assert(#all == 2, "two blocks, got " .. #all)
+local left = assert(vision.blocks({ region = { 0, 0, 450, 450 } }))
+assert(#left == 1 and left[1].y > 0, "the region keeps the block at y > 0")
+assert(vision.save_debug("debug.png"))
+local ok, err = pcall(vision.blocks, { region = { 10, 0, 5, 10 } })
+assert(not ok and tostring(err):find("x_min, y_min, x_max, y_max"), tostring(err))
+log.info("region and debug ok")
