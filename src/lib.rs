@@ -24,6 +24,7 @@ pub mod arm;
 pub mod camera;
 pub mod cli;
 pub mod config;
+pub mod events;
 pub mod fsutil;
 pub mod kin;
 pub mod runtime;

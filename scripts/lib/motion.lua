@@ -64,14 +64,13 @@ local function opts()
   return M.speed and { speed = M.speed } or nil
 end
 
--- Above (x, y), down to z, act, and back up: the shared part of pick and place. The arm first
--- rises straight up to the transit height (the travel height, or higher if the target's
--- approach is), crosses in joint space, and then comes straight down.
+-- Above (x, y), down to z, act, and back up: the shared part of pick and place. If the arm is
+-- lower than the target's approach height it first rises straight up where it is; then it
+-- crosses in joint space to above the target and comes straight down.
 local function visit(x, y, z, yaw, act)
   local above = math.max(z + M.approach, M.travel)
   local here = arm.pose()
-  local transit = math.max(above, here.z)
-  local p, why = plan(x, y, { transit, above, z }, yaw)
+  local p, why = plan(x, y, { above, z }, yaw)
   if not p then return nil, why end
   local function step(what, ok, err)
     if ok then return true end
@@ -81,26 +80,39 @@ local function visit(x, y, z, yaw, act)
     return nil, string.format("%s (%.1f, %.1f) from joints [%s]: %s", what, x, y, table.concat(t, ", "), err)
   end
   local ok, err
-  if here.z < transit - 0.5 then
-    ok, err = step("rising from", arm.move_line(pose(here.x, here.y, transit, p.yaw), opts()))
-    if not ok then return nil, err end
+  if here.z < above - 0.5 then
+    -- Straight up, as high as the arm reaches here (up to the target's approach height); if
+    -- the line cannot be followed (a wrist turn on the way), the same point in joint space.
+    local h = above
+    while h > here.z + 1 and not kin.ik(pose(here.x, here.y, h, here.yaw), { seed = arm.joints() }) do
+      h = h - 20
+    end
+    if h > here.z + 1 then
+      local up = pose(here.x, here.y, h, here.yaw)
+      ok, err = arm.move_line(up, opts())
+      if not ok then
+        log.warn(string.format("rising from (%.1f, %.1f): %s; moving in joint space instead", here.x, here.y, err))
+        local sols, why2 = kin.ik(up, { seed = arm.joints() })
+        if not sols then return nil, "rising: " .. why2 end
+        ok, err = step("rising from", arm.move_j(sols[1], opts()))
+        if not ok then return nil, err end
+      end
+    end
   end
   ok, err = step("crossing to", arm.move_j(p.q[1], opts()))
   if not ok then return nil, err end
-  -- Straight lines up and down; where a line cannot be followed (a wrist flip on the way),
-  -- the planned joints for its end are reached in joint space instead (the same x, y).
+  -- Straight down; where a line cannot be followed (a wrist flip on the way), the planned
+  -- joints for its end are reached in joint space instead (the same x, y).
   local function line(what, z_to, q)
     local ok2, err2 = arm.move_line(pose(x, y, z_to, p.yaw), opts())
     if ok2 then return true end
     log.warn(string.format("%s (%.1f, %.1f): %s; moving in joint space instead", what, x, y, err2))
     return step(what, arm.move_j(q, opts()))
   end
-  ok, err = line("approaching", above, p.q[2])
-  if not ok then return nil, err end
-  ok, err = line("descending to", z, p.q[3])
+  ok, err = line("descending to", z, p.q[2])
   if not ok then return nil, err end
   act()
-  return line("leaving", above, p.q[2])
+  return line("leaving", above, p.q[1])
 end
 
 --- Picks `block` (fields x, y, z = its top, yaw, side or size) with a top-down grasp at its

@@ -4,6 +4,7 @@ mod attach;
 mod check;
 mod demo;
 mod eval;
+mod event;
 pub mod fake;
 mod kincmd;
 mod reach;
@@ -48,6 +49,8 @@ pub enum Command {
     Reach(reach::ReachArgs),
     /// Run the acceptance checks of a checkpoint (cp1, cp2, cp3, all) and write a report.
     Check(check::CheckArgs),
+    /// A competition event on the simulator, scored by the published rules.
+    Event(event::EventArgs),
     /// Score block detection on random simulated scenes: errors and the confusion matrix.
     #[command(name = "eval-blocks")]
     EvalBlocks(eval::EvalArgs),
@@ -87,5 +90,6 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::EvalBlocks(a) => eval::run(a),
         Command::Reach(a) => reach::run(a),
         Command::Check(a) => check::run(a),
+        Command::Event(a) => event::run(a),
     }
 }

@@ -175,6 +175,8 @@ pub struct Station {
     pub dash_values: std::collections::BTreeMap<String, String>,
     /// The camera and what vision knows, if the station has a camera.
     pub vision: Option<VisionState>,
+    /// The competition event running, if any (the `world` ground truth is refused meanwhile).
+    pub event: Option<String>,
     /// Criteria an acceptance check reported (`check.criterion`).
     pub checks: Vec<Criterion>,
     /// Tables an acceptance check gave for its report (`check.table`).
@@ -310,6 +312,7 @@ impl Station {
             dash_keys: Vec::new(),
             dash_values: std::collections::BTreeMap::new(),
             vision: None,
+            event: None,
             checks: Vec::new(),
             report_tables: Vec::new(),
             world: None,

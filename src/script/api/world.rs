@@ -17,7 +17,19 @@ fn with_world<R: mlua::IntoLuaMulti>(
     station: &Arc<Mutex<Station>>,
     f: impl FnOnce(&Lua, &mut World) -> mlua::Result<R>,
 ) -> mlua::Result<mlua::MultiValue> {
-    let world = station.lock().map_err(poisoned)?.world.clone();
+    let (world, event) = {
+        let s = station.lock().map_err(poisoned)?;
+        (s.world.clone(), s.event.clone())
+    };
+    if let Some(e) = event {
+        // An event is judged on what the station can know: vision, not the simulator's truth.
+        return Err(super::misuse(
+            lua,
+            format!(
+                "world.* is the simulator's ground truth and is refused while the event \"{e}\" runs: use vision.blocks()"
+            ),
+        ));
+    }
     let Some(world) = world else {
         return (Value::Nil, NO_WORLD).into_lua_multi(lua);
     };

@@ -1,0 +1,51 @@
+-- "To the sky" (competition E3, 2024-10/2025): one tower of large blocks, as tall as the arm can
+-- build. Vision only. The tower goes where the arm reaches highest with a top-down grasp; the
+-- tallest tower it can physically build there follows from its kinematics (logged).
+local motion = require("motion")
+assert(calib.from_tags())
+calib.fit_depth()
+
+local SIDE = 38
+-- The spot and height: the most blocks k such that placing the k-th (its bottom at 38·(k−1))
+-- and its approach are reachable.
+local function tallest_at(x, y)
+  local k = 0
+  while motion.reachable(x, y, SIDE * k + SIDE / 2 + motion.clearance) do k = k + 1 end
+  return k
+end
+local spot, most = nil, 0
+for _, x in ipairs({ 120, 160, 200, 240 }) do
+  for _, y in ipairs({ -60, 0, 60 }) do
+    local k = tallest_at(x, y)
+    if k > most then spot, most = { x, y }, k end
+  end
+end
+log.info(string.format("the tallest tower the arm can build: %d large blocks (%d mm) at (%d, %d)",
+  most, most * SIDE, spot[1], spot[2]))
+
+local function far_from_spot(b)
+  return math.sqrt((b.x - spot[1]) ^ 2 + (b.y - spot[2]) ^ 2) > 40
+end
+local function in_the_way(blocks)
+  for _, b in ipairs(blocks) do
+    if not far_from_spot(b) then return b end
+  end
+end
+
+-- Clear the spot if a block stands there, then stack.
+local height = 0
+for _ = 1, 40 do
+  if height >= most then break end
+  local blocks = assert(vision.blocks())
+  local candidate
+  for _, b in ipairs(blocks) do
+    if b.size == "large" and b.grabbable and far_from_spot(b) then candidate = b break end
+  end
+  if not candidate then break end
+  local ok, why = motion.pick_and_place(candidate, spot[1], spot[2], SIDE * height)
+  if not ok then error(why, 0) end
+  height = height + 1
+  log.info(string.format("tower: %d", height))
+end
+arm.home()
+log.info(string.format("finished with a tower of %d", height))

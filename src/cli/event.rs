@@ -1,0 +1,131 @@
+//! `armlab event NAME --level L`: a competition event on the simulator: a random starting
+//! layout for the level, the event's script (vision only: the `world` ground truth is refused),
+//! and the score by the published rules from the final world, with a breakdown.
+
+use super::run::RunArgs;
+use crate::events::Event;
+use crate::runtime::{Pace, TaskStatus};
+use clap::Args;
+use std::path::PathBuf;
+
+/// `armlab event`.
+#[derive(Debug, Args)]
+pub struct EventArgs {
+    /// to_the_sky or sort_n_stack.
+    pub name: String,
+    /// Level 1–3.
+    #[arg(long, default_value_t = 1)]
+    pub level: u32,
+    /// Seed of the starting layout (and the camera's noise).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Station time per real second: a number or `max`.
+    #[arg(long, default_value = "max", value_parser = |s: &str| s.parse::<Pace>())]
+    pub speed: Pace,
+    /// Where the event keeps its files.
+    #[arg(long, default_value = "data/event")]
+    pub data: PathBuf,
+}
+
+fn script_for(name: &str) -> PathBuf {
+    let rel = format!("scripts/events/{name}.lua");
+    match crate::config::config_dir().parent().map(|p| p.join(&rel)) {
+        Some(p) if p.is_file() => p,
+        _ => std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(rel),
+    }
+}
+
+/// Runs the event and prints the score; exit code 0 if the run finished.
+pub fn run(a: EventArgs) -> anyhow::Result<i32> {
+    let event = Event::parse(&a.name).map_err(anyhow::Error::msg)?;
+    let w = crate::config::workcell::load_workcell("workcell")?;
+    let keep_out = w.tags.iter().map(|t| [t.centre[0], t.centre[1]]).collect();
+    let layout = event
+        .layout(a.level, a.seed, keep_out)
+        .map_err(anyhow::Error::msg)?;
+    let n_pieces = layout.len();
+    let run = RunArgs {
+        script: script_for(event.script()),
+        sim: true,
+        arm: None,
+        robot: "lite6".into(),
+        headless: true,
+        speed: a.speed,
+        auto_run: false,
+        seed: a.seed,
+        data: a.data.clone(),
+        args: vec![format!("level={}", a.level)],
+        watchdog_ms: 100,
+        timeout: event.time_limit() * 2.0,
+        start: "home".into(),
+        camera: None,
+        scene: None,
+        intrinsics: "factory".into(),
+    };
+    let mut rt = match super::run::station(&run)? {
+        Ok(rt) => rt,
+        Err(code) => return Ok(code),
+    };
+    let world = {
+        let mut s = rt
+            .station()
+            .lock()
+            .map_err(|_| anyhow::anyhow!("the station lock is poisoned"))?;
+        let world = s
+            .world
+            .clone()
+            .ok_or_else(|| anyhow::anyhow!("the event needs the simulator"))?;
+        {
+            let mut wl = world
+                .lock()
+                .map_err(|_| anyhow::anyhow!("the world lock is poisoned"))?;
+            wl.clear();
+            for p in layout {
+                wl.spawn(p).map_err(anyhow::Error::msg)?;
+            }
+        }
+        s.event = Some(a.name.clone());
+        world
+    };
+    println!(
+        "== {} level {} (seed {}): {} pieces, {:.0} s",
+        a.name,
+        a.level,
+        a.seed,
+        n_pieces,
+        event.time_limit()
+    );
+    rt.start();
+    let status = rt.run_until_done(run.timeout, |rt| {
+        let lines = rt
+            .station()
+            .lock()
+            .map(|mut s| s.take_unprinted())
+            .unwrap_or_default();
+        for l in lines {
+            println!("{:9.3} {}: {}", l.t, l.source, l.text);
+        }
+    });
+    let elapsed = rt.station().lock().map(|s| s.now).unwrap_or(f64::INFINITY);
+    let pieces = world
+        .lock()
+        .map_err(|_| anyhow::anyhow!("the world lock is poisoned"))?
+        .pieces()
+        .to_vec();
+    let score = event.score(a.level, &pieces, elapsed);
+    println!("\nscore {} ({:.1} s of station time)", score.total, elapsed);
+    for (what, points) in &score.breakdown {
+        println!("  {points:+5}  {what}");
+    }
+    Ok(match status {
+        TaskStatus::Finished => 0,
+        TaskStatus::Failed(e) => {
+            println!("  the run failed: {e}");
+            1
+        }
+        other => {
+            println!("  the run ended: {other:?}");
+            1
+        }
+    })
+}
