@@ -30,6 +30,27 @@ fn sort_n_stack_level_1_scores_full_marks_on_ten_seeds() {
 }
 
 #[test]
+fn pick_n_stack_scores_full_marks_at_every_level() {
+    // Full marks: +40 a block, +20 × level for finishing in the 120 s.
+    for (level, seeds, full) in [(1, 1..=10, 140), (2, 1..=3, 280), (3, 1..=3, 300)] {
+        for seed in seeds {
+            let (code, out) = event(&[
+                "pick_n_stack",
+                "--level",
+                &level.to_string(),
+                "--seed",
+                &seed.to_string(),
+            ]);
+            assert_eq!(code, 0, "level {level} seed {seed}: {out}");
+            assert!(
+                out.contains(&format!("score {full} ")),
+                "level {level} seed {seed}:\n{out}"
+            );
+        }
+    }
+}
+
+#[test]
 fn to_the_sky_builds_the_tallest_tower_the_arm_can_reach() {
     for seed in [1, 2] {
         let (code, out) = event(&["to_the_sky", "--seed", &seed.to_string()]);

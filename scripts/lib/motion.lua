@@ -14,7 +14,8 @@ local M = {
   approach = 60,    -- mm above the grasp point to come from and go back to
   clearance = 1.5,  -- mm between the held block and the surface when it is released
   travel = 150,     -- mm: the least height for moves between targets
-  speed = nil,      -- joint speed for the moves (rad/s); nil = the station's default
+  speed = nil,      -- joint speed of the joint-space moves (rad/s); nil = the station's default
+  line_speed = nil, -- tool speed of the straight moves (mm/s); nil = the station's default
   held = nil,       -- the block being carried (set by pick, cleared by place)
 }
 
@@ -64,6 +65,10 @@ local function opts()
   return M.speed and { speed = M.speed } or nil
 end
 
+local function line_opts()
+  return M.line_speed and { speed = M.line_speed } or nil
+end
+
 -- Above (x, y), down to z, act, and back up: the shared part of pick and place. If the arm is
 -- lower than the target's approach height it first rises straight up where it is; then it
 -- crosses in joint space to above the target and comes straight down.
@@ -89,7 +94,7 @@ local function visit(x, y, z, yaw, act)
     end
     if h > here.z + 1 then
       local up = pose(here.x, here.y, h, here.yaw)
-      ok, err = arm.move_line(up, opts())
+      ok, err = arm.move_line(up, line_opts())
       if not ok then
         log.warn(string.format("rising from (%.1f, %.1f): %s; moving in joint space instead", here.x, here.y, err))
         local sols, why2 = kin.ik(up, { seed = arm.joints() })
@@ -104,7 +109,7 @@ local function visit(x, y, z, yaw, act)
   -- Straight down; where a line cannot be followed (a wrist flip on the way), the planned
   -- joints for its end are reached in joint space instead (the same x, y).
   local function line(what, z_to, q)
-    local ok2, err2 = arm.move_line(pose(x, y, z_to, p.yaw), opts())
+    local ok2, err2 = arm.move_line(pose(x, y, z_to, p.yaw), line_opts())
     if ok2 then return true end
     log.warn(string.format("%s (%.1f, %.1f): %s; moving in joint space instead", what, x, y, err2))
     return step(what, arm.move_j(q, opts()))

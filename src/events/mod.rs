@@ -13,6 +13,8 @@ pub enum Event {
     ToTheSky,
     /// "Sort 'n stack" (2024-10/2025 E1), level 1: three large blocks into the negative half.
     SortNStack,
+    /// "Pick 'n stack" (2024-02 E2): every block into stacks 3 high on the AprilTags.
+    PickNStack,
 }
 
 /// A score and where it came from.
@@ -30,11 +32,12 @@ impl Event {
         match name {
             "to_the_sky" => Ok(Event::ToTheSky),
             "sort_n_stack" => Ok(Event::SortNStack),
-            "line_em_up" | "pick_n_stack" | "stack_em_high" => Err(format!(
-                "the event {name} is not scored yet (implemented: to_the_sky, sort_n_stack level 1)"
+            "pick_n_stack" => Ok(Event::PickNStack),
+            "line_em_up" | "stack_em_high" => Err(format!(
+                "the event {name} is not scored yet (implemented: to_the_sky, sort_n_stack level 1, pick_n_stack)"
             )),
             other => Err(format!(
-                "no event {other}: say to_the_sky or sort_n_stack (line_em_up, pick_n_stack, stack_em_high are to come)"
+                "no event {other}: say to_the_sky, sort_n_stack or pick_n_stack (line_em_up and stack_em_high are to come)"
             )),
         }
     }
@@ -44,6 +47,7 @@ impl Event {
         match self {
             Event::ToTheSky => "to_the_sky",
             Event::SortNStack => "sort_n_stack",
+            Event::PickNStack => "pick_n_stack",
         }
     }
 
@@ -52,6 +56,7 @@ impl Event {
         match self {
             Event::ToTheSky => 600.0,
             Event::SortNStack => 180.0,
+            Event::PickNStack => 120.0,
         }
     }
 
@@ -62,12 +67,46 @@ impl Event {
         seed: u64,
         keep_out: Vec<[f64; 2]>,
     ) -> Result<Vec<Piece>, String> {
+        let all = vec!["red", "orange", "yellow", "green", "blue", "purple"];
+        if self == Event::PickNStack {
+            // L1: 3 large R, G, B; L2: 3 large and 3 small of random colours; L3: the same,
+            // possibly stacked 2 high.
+            let (spec, sizes) = match level {
+                1 => (vec!["red", "green", "blue"], vec![38.0; 3]),
+                2 | 3 => (all.clone(), vec![38.0, 38.0, 38.0, 25.0, 25.0, 25.0]),
+                l => return Err(format!("pick_n_stack has levels 1–3, not {l}")),
+            };
+            let mut rng = <rand::rngs::SmallRng as rand::SeedableRng>::seed_from_u64(seed);
+            let base = generate(
+                &SceneSpec {
+                    blocks: (sizes.len(), sizes.len()),
+                    max_stack: if level == 3 { 2 } else { 1 },
+                    sizes: vec![38.0],
+                    keep_out: keep_out.clone(),
+                    ..SceneSpec::default()
+                },
+                seed,
+            )?;
+            // The generator placed the right number of cubes (stacked at level 3); give them
+            // the level's sizes (larger ones lower) and colours.
+            let mut pieces = base;
+            pieces.sort_by(|a, b| a.base[2].total_cmp(&b.base[2]));
+            for (i, p) in pieces.iter_mut().enumerate() {
+                p.size = sizes[i];
+                let c = if level == 1 {
+                    spec[i].to_string()
+                } else {
+                    spec[rand::Rng::random_range(&mut rng, 0..spec.len())].to_string()
+                };
+                p.rgb = crate::sim::world::colour_rgb(&c);
+                p.colour = c;
+            }
+            return Ok(pieces);
+        }
         let (blocks, sizes, colours): (usize, Vec<f64>, Vec<&str>) = match (self, level) {
-            (Event::ToTheSky, _) => (
-                12,
-                vec![38.0],
-                vec!["red", "orange", "yellow", "green", "blue", "purple"],
-            ),
+            (Event::ToTheSky, _) => (12, vec![38.0], all),
+            // Laid out above.
+            (Event::PickNStack, _) => return Err("pick_n_stack is laid out above".into()),
             (Event::SortNStack, 1) => (3, vec![38.0], vec!["red", "green", "blue"]),
             (Event::SortNStack, l) => {
                 return Err(format!(
@@ -118,6 +157,38 @@ impl Event {
                 let points = 30 * best.min(8) as i64 + 50 * best.saturating_sub(8) as i64;
                 breakdown.push((format!("tower of {best} large blocks"), points));
             }
+            Event::PickNStack => {
+                // +40 for every block in a stack on an AprilTag (its centre within half a block
+                // of the tag's), at most 3 high; +20 × level if everything is stacked in time.
+                let tags = [
+                    [100.0, 300.0],
+                    [100.0, -300.0],
+                    [400.0, 300.0],
+                    [400.0, -300.0],
+                ];
+                let on_tag = pieces
+                    .iter()
+                    .filter(|p| {
+                        p.base[2] < 3.0 * 38.0
+                            && tags.iter().any(|t| {
+                                (p.base[0] - t[0]).abs() < 12.5 && (p.base[1] - t[1]).abs() < 12.5
+                            })
+                    })
+                    .count();
+                breakdown.push((
+                    format!("{on_tag} blocks stacked on the tags (+40 each)"),
+                    40 * on_tag as i64,
+                ));
+                if on_tag == pieces.len() && elapsed <= self.time_limit() {
+                    breakdown.push((
+                        format!(
+                            "finished in {elapsed:.0} s of {:.0} (+20 × level)",
+                            self.time_limit()
+                        ),
+                        20 * level as i64,
+                    ));
+                }
+            }
             Event::SortNStack => {
                 let placed = pieces
                     .iter()
@@ -152,6 +223,7 @@ impl Event {
                 30 * n.min(8) as i64 + 50 * n.saturating_sub(8) as i64
             }
             Event::SortNStack => 30 * pieces as i64 + 10 * level as i64,
+            Event::PickNStack => 40 * pieces as i64 + 20 * level as i64,
         }
     }
 }
