@@ -85,11 +85,7 @@ fn run_one(
     println!("== {name} ({})", run.script.display());
     rt.start();
     let status = rt.run_until_done(run.timeout, |rt| {
-        let lines = rt
-            .station()
-            .lock()
-            .map(|mut s| s.take_unprinted())
-            .unwrap_or_default();
+        let lines = rt.take_new_lines();
         for l in lines {
             if l.source == "runtime" && l.text.starts_with("task") {
                 continue;

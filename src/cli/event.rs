@@ -97,11 +97,7 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
     );
     rt.start();
     let status = rt.run_until_done(run.timeout, |rt| {
-        let lines = rt
-            .station()
-            .lock()
-            .map(|mut s| s.take_unprinted())
-            .unwrap_or_default();
+        let lines = rt.take_new_lines();
         for l in lines {
             println!("{:9.3} {}: {}", l.t, l.source, l.text);
         }

@@ -187,11 +187,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
     }
     let mut last_publish = std::time::Instant::now() - Duration::from_secs(1);
     let status = rt.run_until_done(a.timeout, |rt| {
-        let lines = rt
-            .station()
-            .lock()
-            .map(|mut s| s.take_unprinted())
-            .unwrap_or_default();
+        let lines = rt.take_new_lines();
         for l in &lines {
             print_line(l);
         }

@@ -304,6 +304,11 @@ impl Runtime {
         Ok(msg)
     }
 
+    /// The log lines not yet handed out (for headless printing).
+    pub fn take_new_lines(&self) -> Vec<station::LogLine> {
+        lock(&self.station).take_unprinted()
+    }
+
     /// The shared station (lock it briefly; never across [`Runtime::step`]).
     pub fn station(&self) -> &Arc<Mutex<Station>> {
         &self.station

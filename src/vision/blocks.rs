@@ -158,43 +158,9 @@ fn hsv(p: &[u8]) -> (f64, f64, f64) {
 
 /// 4-connected components of the pixels `mask` marks, as pixel lists.
 fn components(mask: &[bool], width: usize, height: usize, min_px: usize) -> Vec<Vec<(u32, u32)>> {
+    let seeds: Vec<usize> = (0..mask.len()).filter(|&i| mask[i]).collect();
     let mut seen = vec![false; mask.len()];
-    let mut out = Vec::new();
-    let mut stack = Vec::new();
-    for start in 0..mask.len() {
-        if !mask[start] || seen[start] {
-            continue;
-        }
-        let mut comp = Vec::new();
-        seen[start] = true;
-        stack.push(start);
-        while let Some(i) = stack.pop() {
-            let (u, v) = (i % width, i / width);
-            comp.push((u as u32, v as u32));
-            let mut visit = |j: usize| {
-                if mask[j] && !seen[j] {
-                    seen[j] = true;
-                    stack.push(j);
-                }
-            };
-            if u > 0 {
-                visit(i - 1);
-            }
-            if u + 1 < width {
-                visit(i + 1);
-            }
-            if v > 0 {
-                visit(i - width);
-            }
-            if v + 1 < height {
-                visit(i + width);
-            }
-        }
-        if comp.len() >= min_px {
-            out.push(comp);
-        }
-    }
-    out
+    components_from(&seeds, mask, &mut seen, width, height, min_px)
 }
 
 /// The 4-connected components of `mask` that contain one of `seeds` (pixel indices); `seen` is
