@@ -1,10 +1,30 @@
-//! Tag overlay: outline from the corners, a centre marker and the id, drawn (OpenCV) on a copy
-//! of the frame.
+//! Overlays drawn (OpenCV) on a copy of the frame: tags (outline, centre, id), detected blocks,
+//! the projected board grid; and the board plane's height-error map.
 
 use crate::vision::tags::TagDetection;
 use opencv::core::{Mat, Point, Scalar};
 use opencv::imgproc;
 use opencv::prelude::*;
+
+fn cv(e: opencv::Error) -> String {
+    format!("OpenCV: {e}")
+}
+
+/// A copy of an RGB image (`height` rows) to draw on.
+fn canvas(rgb: &[u8], height: usize) -> Result<Mat, String> {
+    Mat::from_slice(rgb)
+        .and_then(|m| m.reshape(3, height as i32).and_then(|m| m.try_clone()))
+        .map_err(cv)
+}
+
+/// The drawn canvas back as RGB bytes, checked against the image's size.
+fn into_rgb(img: &Mat, width: usize, height: usize) -> Result<Vec<u8>, String> {
+    let bytes = img.data_bytes().map_err(cv)?;
+    if bytes.len() != width * height * 3 {
+        return Err("overlay size mismatch".into());
+    }
+    Ok(bytes.to_vec())
+}
 
 /// A copy of `rgb` (`width × height`) with every tag drawn on it.
 pub fn draw_tags(
@@ -13,10 +33,7 @@ pub fn draw_tags(
     height: usize,
     tags: &[TagDetection],
 ) -> Result<Vec<u8>, String> {
-    let cv = |e: opencv::Error| format!("OpenCV: {e}");
-    let m = Mat::from_slice(rgb).map_err(cv)?;
-    let m = m.reshape(3, height as i32).map_err(cv)?;
-    let mut img = m.try_clone().map_err(cv)?;
+    let mut img = canvas(rgb, height)?;
     let green = Scalar::new(40.0, 220.0, 40.0, 0.0);
     let red = Scalar::new(230.0, 40.0, 40.0, 0.0);
     let p = |c: [f64; 2]| Point::new(c[0].round() as i32, c[1].round() as i32);
@@ -48,11 +65,7 @@ pub fn draw_tags(
         )
         .map_err(cv)?;
     }
-    let bytes = img.data_bytes().map_err(cv)?;
-    if bytes.len() != width * height * 3 {
-        return Err("overlay size mismatch".into());
-    }
-    Ok(bytes.to_vec())
+    into_rgb(&img, width, height)
 }
 
 /// The frame with each detection's outline and label drawn on a copy: blocks in green with
@@ -63,10 +76,7 @@ pub fn draw_blocks(
     height: usize,
     blocks: &[crate::vision::blocks::BlockDetection],
 ) -> Result<Vec<u8>, String> {
-    let cv = |e: opencv::Error| format!("OpenCV: {e}");
-    let m = Mat::from_slice(rgb).map_err(cv)?;
-    let m = m.reshape(3, height as i32).map_err(cv)?;
-    let mut img = m.try_clone().map_err(cv)?;
+    let mut img = canvas(rgb, height)?;
     for b in blocks {
         let colour = if b.distractor.is_some() {
             Scalar::new(230.0, 40.0, 40.0, 0.0)
@@ -115,11 +125,7 @@ pub fn draw_blocks(
             .map_err(cv)?;
         }
     }
-    let bytes = img.data_bytes().map_err(cv)?;
-    if bytes.len() != width * height * 3 {
-        return Err("overlay size mismatch".into());
-    }
-    Ok(bytes.to_vec())
+    into_rgb(&img, width, height)
 }
 
 /// Writes the annotated frame to `path` and the detector's masks beside it
@@ -150,10 +156,7 @@ pub fn draw_grid(
     pose: &crate::camera::model::CameraPose,
     board: &crate::config::workcell::Board,
 ) -> Result<Vec<u8>, String> {
-    let cv = |e: opencv::Error| format!("OpenCV: {e}");
-    let m = Mat::from_slice(&frame.rgb).map_err(cv)?;
-    let m = m.reshape(3, frame.height as i32).map_err(cv)?;
-    let mut img = m.try_clone().map_err(cv)?;
+    let mut img = canvas(&frame.rgb, frame.height)?;
     let colour = Scalar::new(255.0, 0.0, 255.0, 0.0);
     let mut x = (board.x[0] / board.grid).ceil() * board.grid;
     while x <= board.x[1] {
@@ -182,8 +185,7 @@ pub fn draw_grid(
         }
         x += board.grid;
     }
-    let bytes = img.data_bytes().map_err(cv)?;
-    Ok(bytes.to_vec())
+    into_rgb(&img, frame.width, frame.height)
 }
 
 /// The board plane's height error as a heat map (lab Task 2.8b): the mean height of each 8 × 8
