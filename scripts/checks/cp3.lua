@@ -80,12 +80,6 @@ local cells = {}
 for _, x in ipairs({ 160, 240, 320 }) do
   for _, y in ipairs({ -240, -120, 0, 120, 240 }) do cells[#cells + 1] = { x, y } end
 end
-local function free(c, blocks)
-  for _, b in ipairs(blocks) do
-    if math.sqrt((b.x - c[1]) ^ 2 + (b.y - c[2]) ^ 2) < 80 then return false end
-  end
-  return true
-end
 local moved, placed = 0, 0
 for _ = 1, tonumber(args.moves or "4") do
   local blocks = assert(vision.blocks({ all = true }))
@@ -96,7 +90,7 @@ for _ = 1, tonumber(args.moves or "4") do
   if not pick then break end
   local cell
   for _, c in ipairs(cells) do
-    if free(c, blocks) then cell = c break end
+    if motion.cell_free(c, blocks, 80) then cell = c break end
   end
   if not cell then break end
   local ok = motion.pick_and_place(pick, cell[1], cell[2], 0)

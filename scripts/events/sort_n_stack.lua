@@ -12,12 +12,6 @@ for _, y in ipairs({ -140, -220, -300 }) do
     if motion.reachable(x, y, 19) then cells[#cells + 1] = { x, y } end
   end
 end
-local function free(c, blocks)
-  for _, b in ipairs(blocks) do
-    if math.sqrt((b.x - c[1]) ^ 2 + (b.y - c[2]) ^ 2) < 75 then return false end
-  end
-  return true
-end
 for _ = 1, 10 do
   local blocks = assert(vision.blocks())
   local todo
@@ -27,7 +21,7 @@ for _ = 1, 10 do
   if not todo then break end
   local cell
   for _, c in ipairs(cells) do
-    if free(c, blocks) then cell = c break end
+    if motion.cell_free(c, blocks, 75) then cell = c break end
   end
   if not cell then error("no free cell in the negative half plane", 0) end
   local ok, why = motion.pick_and_place(todo, cell[1], cell[2], 0)

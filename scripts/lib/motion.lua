@@ -158,6 +158,15 @@ function M.pick_and_place(block, x, y, z, yaw)
   return M.place(x, y, z, yaw)
 end
 
+--- True if no block of `blocks` (from vision.blocks) has its centre within `mm` of the cell
+--- {x, y} (the room a placed block and the open jaws need); `except` is left out.
+function M.cell_free(cell, blocks, mm, except)
+  for _, b in ipairs(blocks) do
+    if b ~= except and math.sqrt((b.x - cell[1]) ^ 2 + (b.y - cell[2]) ^ 2) < mm then return false end
+  end
+  return true
+end
+
 --- True if a top-down grasp at (x, y, z) and its approach are within reach.
 function M.reachable(x, y, z)
   local p, why = plan(x, y, { math.max(z + M.approach, M.travel), z }, 0)

@@ -20,15 +20,8 @@ local function targets(sign)
   return list
 end
 local homes = { large = targets(-1), small = targets(1) }
-local function wanted_side(b) return b.size == "large" and -1 or 1 end
 local function on_its_side(b) return (b.y < -60 and b.size == "large") or (b.y > 60 and b.size == "small") end
 
-local function free(cell, blocks)
-  for _, b in ipairs(blocks) do
-    if math.sqrt((b.x - cell[1]) ^ 2 + (b.y - cell[2]) ^ 2) < 70 then return false end
-  end
-  return true
-end
 
 local moves = 0
 for _ = 1, 20 do
@@ -49,7 +42,7 @@ for _ = 1, 20 do
   if not todo then break end
   local cell
   for _, c in ipairs(homes[todo.size]) do
-    if free(c, blocks) then cell = c break end
+    if motion.cell_free(c, blocks, 70) then cell = c break end
   end
   if not cell then error("no free cell left for the " .. todo.size .. " blocks", 0) end
   log.info(string.format("moving the %s %s block from (%.0f, %.0f) to (%.0f, %.0f)",

@@ -12,19 +12,13 @@ for x = 125, 375, 50 do
     if r >= 170 and r <= 360 and not near_tag then cells[#cells + 1] = { x, y } end
   end
 end
-local function free(c, blocks, except)
-  for _, b in ipairs(blocks) do
-    if b ~= except and math.sqrt((b.x - c[1]) ^ 2 + (b.y - c[2]) ^ 2) < 80 then return false end
-  end
-  return true
-end
 local moves = 0
 for i = 1, 50 do
   local blocks = assert(vision.blocks())
   assert(#blocks == 4, "four blocks seen, got " .. #blocks)
   local b = blocks[rand(#blocks)]
   local target
-  repeat target = cells[rand(#cells)] until free(target, blocks, b)
+  repeat target = cells[rand(#cells)] until motion.cell_free(target, blocks, 80, b)
   assert(motion.pick(b))
   assert(motion.place(target[1], target[2], 0))
   -- Ground truth: a block of that colour now stands on the target cell.
