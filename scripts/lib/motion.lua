@@ -167,8 +167,11 @@ function M.cell_free(cell, blocks, mm, except)
   return true
 end
 
---- True if a top-down grasp at (x, y, z) and its approach are within reach.
+--- True if a top-down grasp at (x, y, z) and its approach are within reach. It waits one tick
+--- first: scripts search many points with it, and each answer is several IK solves, so a long
+--- search must yield to stay within the watchdog's budget on a loaded machine.
 function M.reachable(x, y, z)
+  time.sleep(0)
   local p, why = plan(x, y, { math.max(z + M.approach, M.travel), z }, 0)
   if p then return true end
   return false, why
