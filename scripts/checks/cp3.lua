@@ -23,6 +23,7 @@ check.criterion("IK round trip", worst < 1e-6, string.format("%.2e mm worst of %
 -- Reachability of top-down grasps over the board's grid.
 local reach, total = 0, 0
 for x = -50, 450, 50 do
+  time.sleep(0) -- a row of IK searches at a time, within the watchdog's budget
   for y = -450, 450, 50 do
     total = total + 1
     if kin.reachable(x, y, 19) then reach = reach + 1 end

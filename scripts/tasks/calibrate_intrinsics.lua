@@ -23,6 +23,7 @@ local drop = tonumber(args.drop_above_px)
 local spots = {}
 for _, z in ipairs({ 200, 300, 380 }) do
   for _, x in ipairs({ 120, 220, 320, 400 }) do
+    time.sleep(0) -- a row of reach checks at a time, within the watchdog's budget
     for _, y in ipairs({ -260, -130, 0, 130, 260 }) do
       if kin.reachable(x, y, z) then
         -- Several tilts (up to 40°) and turns at every place, so each region of the image

@@ -52,6 +52,9 @@ function calib.checkerboard(opts)
   local ok, err = captured()
   if not ok then return false, err end
   local a, b = calib._checkerboard(opts)
+  -- Finding the corners can take most of the watchdog's budget on a busy machine: give the
+  -- next tick a fresh one rather than charge it to the caller's next lines.
+  time.sleep(0)
   return a, b
 end
 function calib.intrinsics(opts)
