@@ -35,12 +35,14 @@ local function distance(a, b)
   return math.sqrt(d)
 end
 
--- The IK solutions of the poses at `heights` over (x, y) for the yaw among yaw + k·90° whose
+-- The IK solutions of the poses at `heights` over (x, y) for the yaw among yaw + k·90° (or
+-- yaw + k·180° when `exact`: the jaws must close across one particular pair of faces) whose
 -- first solution is nearest the current joints; nil and why if one of them is unreachable.
-local function plan(x, y, heights, yaw)
+local function plan(x, y, heights, yaw, exact)
   local here = arm.joints()
   local best, best_cost, why = nil, math.huge, nil
   for k = -2, 2 do
+    if exact and k % 2 ~= 0 then goto continue end
     local a = wrap(yaw + k * quarter)
     local qs, cost = {}, 0
     local seed = here
@@ -56,6 +58,7 @@ local function plan(x, y, heights, yaw)
       seed = sols[1]
     end
     if qs and cost < best_cost then best, best_cost = { yaw = a, q = qs }, cost end
+    ::continue::
   end
   if not best then return nil, why end
   return best
@@ -72,10 +75,10 @@ end
 -- Above (x, y), down to z, act, and back up: the shared part of pick and place. If the arm is
 -- lower than the target's approach height it first rises straight up where it is; then it
 -- crosses in joint space to above the target and comes straight down.
-local function visit(x, y, z, yaw, act)
+local function visit(x, y, z, yaw, act, exact)
   local above = math.max(z + M.approach, M.travel)
   local here = arm.pose()
-  local p, why = plan(x, y, { above, z }, yaw)
+  local p, why = plan(x, y, { above, z }, yaw, exact)
   if not p then return nil, why end
   local function step(what, ok, err)
     if ok then return true end
@@ -121,33 +124,38 @@ local function visit(x, y, z, yaw, act)
 end
 
 --- Picks `block` (fields x, y, z = its top, yaw, side or size) with a top-down grasp at its
---- centre. Returns true, or nil and the reason (nothing moved if it was unreachable).
+--- centre. With `block.exact` the jaws close across the faces at `yaw` + 90° and not any pair
+--- (a piece longer than the jaws open: give its long_yaw). Returns true, or nil and the reason
+--- (nothing moved if it was unreachable).
 function M.pick(block)
   if M.held then return nil, "already holding a block: place it first" end
   local side = block.side or (block.size == "small" and 25 or 38)
   local z = block.z - side / 2
   local ok, err = arm.open_gripper()
   if not ok then return nil, err end
-  ok, err = visit(block.x, block.y, z, block.yaw or 0, function() arm.close_gripper() end)
+  ok, err = visit(block.x, block.y, z, block.yaw or 0, function() arm.close_gripper() end, block.exact)
   if not ok then return nil, err end
   M.held = { side = side, yaw = block.yaw or 0, colour = block.colour }
   return true
 end
 
 --- Places the held block on the surface at height z (mm; 0 is the board, a block's top to
---- stack), centred on (x, y), its faces at `yaw` (default: as it was picked).
-function M.place(x, y, z, yaw)
+--- stack), centred on (x, y), its faces at `yaw` (default: as it was picked). With `exact`
+--- the jaws open along yaw + 90° only (not any quarter turn of it): to set a block beside
+--- another in a line (yaw along the line), the open jaws must not reach the neighbour.
+function M.place(x, y, z, yaw, exact)
   if not M.held then return nil, "not holding a block: pick one first" end
   local at = z + M.held.side / 2 + M.clearance
-  local ok, err = visit(x, y, at, yaw or M.held.yaw, function() arm.open_gripper() end)
+  local ok, err = visit(x, y, at, yaw or M.held.yaw, function() arm.open_gripper() end, exact)
   if not ok then return nil, err end
   M.held = nil
   return true
 end
 
 --- Picks `block` and places it at (x, y) on the surface at height z, after checking that both
---- ends are within reach (so nothing moves for an impossible request).
-function M.pick_and_place(block, x, y, z, yaw)
+--- ends are within reach (so nothing moves for an impossible request); `yaw` and `exact` as
+--- for place.
+function M.pick_and_place(block, x, y, z, yaw, exact)
   local side = block.side or (block.size == "small" and 25 or 38)
   local ok, why = M.reachable(block.x, block.y, block.z - side / 2)
   if not ok then return nil, "cannot pick it: " .. why end
@@ -155,7 +163,7 @@ function M.pick_and_place(block, x, y, z, yaw)
   if not ok then return nil, "cannot put it there: " .. why end
   ok, why = M.pick(block)
   if not ok then return nil, why end
-  return M.place(x, y, z, yaw)
+  return M.place(x, y, z, yaw, exact)
 end
 
 --- True if no block of `blocks` (from vision.blocks) has its centre within `mm` of the cell

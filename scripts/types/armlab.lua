@@ -399,6 +399,9 @@ function calib.reprojection_error() end
 ---@field y number
 ---@field z number height of the top face above the board (mm)
 ---@field yaw number yaw of its faces (rad, 0 to pi/2)
+---@field length number the top face's longer side (mm)
+---@field width number its shorter side (mm)
+---@field long_yaw number direction of the longer side (rad, -pi/2 to pi/2): take a long piece across it
 ---@field level integer blocks under it (0 = on the board)
 ---@field grabbable boolean the gripper can take it now
 ---@field covered boolean something stands on it

@@ -11,7 +11,7 @@ use std::path::PathBuf;
 /// `armlab event`.
 #[derive(Debug, Args)]
 pub struct EventArgs {
-    /// to_the_sky or sort_n_stack.
+    /// to_the_sky, sort_n_stack, pick_n_stack, line_em_up or stack_em_high.
     pub name: String,
     /// Level 1–3.
     #[arg(long, default_value_t = 1)]
@@ -44,6 +44,7 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
         .layout(a.level, a.seed, keep_out)
         .map_err(anyhow::Error::msg)?;
     let n_pieces = layout.len();
+    let start = layout.clone();
     let run = RunArgs {
         script: script_for(event.script()),
         sim: true,
@@ -110,6 +111,14 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
         .to_vec();
     let score = event.score(a.level, &pieces, elapsed);
     println!("\nscore {} ({:.1} s of station time)", score.total, elapsed);
+    if event != Event::ToTheSky {
+        // (To the sky's full marks depend on the tallest tower the arm reaches; its script
+        // states that number.)
+        println!(
+            "full marks {}",
+            event.full_marks(a.level, &start, usize::MAX)
+        );
+    }
     for (what, points) in &score.breakdown {
         println!("  {points:+5}  {what}");
     }

@@ -27,6 +27,11 @@ pub struct SceneSpec {
     pub spacing: f64,
     /// Points pieces keep `spacing` away from (the tags).
     pub keep_out: Vec<[f64; 2]>,
+    /// Smallest y of a stack's centre (mm): the events start their blocks in the positive half
+    /// plane and build in the negative one.
+    pub min_y: f64,
+    /// The shapes distractors are drawn from.
+    pub distractor_shapes: Vec<Shape>,
 }
 
 impl Default for SceneSpec {
@@ -43,6 +48,13 @@ impl Default for SceneSpec {
             min_x: 40.0,
             spacing: 80.0,
             keep_out: Vec::new(),
+            min_y: f64::NEG_INFINITY,
+            distractor_shapes: vec![
+                Shape::Cylinder,
+                Shape::Semicircle,
+                Shape::Wedge,
+                Shape::Arch,
+            ],
         }
     }
 }
@@ -84,7 +96,7 @@ pub fn generate(spec: &SceneSpec, seed: u64) -> Result<Vec<Piece>, String> {
         let p = [r * a.cos(), r * a.sin()];
         let far =
             |q: &[f64; 2]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt() >= spec.spacing;
-        if p[0] >= spec.min_x && spots.iter().all(far) && spec.keep_out.iter().all(far) {
+        if p[0] >= spec.min_x && p[1] >= spec.min_y && spots.iter().all(far) && spec.keep_out.iter().all(far) {
             spots.push(p);
         }
     }
@@ -114,12 +126,10 @@ pub fn generate(spec: &SceneSpec, seed: u64) -> Result<Vec<Piece>, String> {
             below = size;
         }
     }
-    let others = [
-        Shape::Cylinder,
-        Shape::Semicircle,
-        Shape::Wedge,
-        Shape::Arch,
-    ];
+    if spec.distractors > 0 && spec.distractor_shapes.is_empty() {
+        return Err("distractors need at least one shape to be drawn from".into());
+    }
+    let others = &spec.distractor_shapes;
     for spot in spots.iter().skip(stacks.len()) {
         let c = colour(&mut rng);
         pieces.push(Piece {

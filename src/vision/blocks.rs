@@ -43,6 +43,9 @@ pub struct BlockDetection {
     pub centre: [f64; 3],
     /// Yaw of the faces (rad, 0 to π/2).
     pub yaw: f64,
+    /// Direction of the top face's longer side (rad, −π/2 to π/2): how a distractor longer
+    /// than the jaws open must be taken (across its width).
+    pub long_yaw: f64,
     /// Blocks under it (0 = on the board).
     pub level: u32,
     /// The gripper can take it now (a visible top face, a block, room for the jaws).
@@ -742,6 +745,15 @@ fn judge(
             sides: [sides[0], sides[1]],
             centre: [rect.centre[0], rect.centre[1], f.level],
             yaw,
+            long_yaw: {
+                let a = rect.yaw
+                    + if sides[0] >= sides[1] {
+                        0.0
+                    } else {
+                        std::f64::consts::FRAC_PI_2
+                    };
+                a - std::f64::consts::PI * (a / std::f64::consts::PI).round()
+            },
             level,
             grabbable: false,
             covered: covered_by,
@@ -843,6 +855,7 @@ fn distractor_of(
         sides: [0.0, 0.0],
         centre: [cx, cy, top],
         yaw: 0.0,
+        long_yaw: 0.0,
         level: 0,
         grabbable: false,
         covered: false,
@@ -859,10 +872,13 @@ fn mark_grabbable(list: &mut [BlockDetection]) {
         if d.distractor.is_some() || d.covered {
             continue;
         }
+        // Lower things under this block's footprint (and a little beyond: the walls of a tall
+        // stack seen at an angle) are its own stack, not neighbours in the way of the jaws.
+        let own = (d.sides[0] + d.sides[1]) / 4.0 + 6.0;
         let crowded = centres.iter().any(|(c, covered)| {
             let dist = ((c[0] - d.centre[0]).powi(2) + (c[1] - d.centre[1]).powi(2)).sqrt();
-            // Blocks under this one (covered, lower) are its own stack.
-            dist > 1.0 && dist < 45.0 && !(*covered && c[2] < d.centre[2])
+            let below = c[2] < d.centre[2] - 5.0;
+            dist > 1.0 && dist < 45.0 && !(*covered && c[2] < d.centre[2]) && !(below && dist < own)
         });
         d.grabbable = !crowded;
     }

@@ -25,6 +25,9 @@ fn block_table(lua: &Lua, b: &BlockDetection) -> mlua::Result<Table> {
     t.set("y", b.centre[1])?;
     t.set("z", b.centre[2])?;
     t.set("yaw", b.yaw)?;
+    t.set("length", b.sides[0].max(b.sides[1]))?;
+    t.set("width", b.sides[0].min(b.sides[1]))?;
+    t.set("long_yaw", b.long_yaw)?;
     t.set("level", b.level)?;
     t.set("grabbable", b.grabbable)?;
     t.set("covered", b.covered)?;

@@ -1,0 +1,54 @@
+-- "Line 'em up" (competition E2, 2024-10/2025): a line per size in rainbow order, centres on a
+-- straight line, each line shorter than 30 cm. Level 1: six large blocks; level 2: six large
+-- and six small, starting stacked up to 2 high; level 3: up to 3 high, with distractors that
+-- stay where they are. Vision only.
+--
+-- Each size has one block of each rainbow colour, so a block's colour says its slot: the lines
+-- are laid out first and every block goes straight to its slot (stacks need not come apart
+-- first). The lines run along x in the negative half plane; the jaws close across the line, so
+-- the open fingers never reach a neighbour.
+local motion = require("motion")
+local board = require("board")
+local ctx = ...
+local level = tonumber((ctx and ctx.args and ctx.args.level) or "1")
+motion.speed = 1.5
+motion.line_speed = 150
+board.calibrate()
+
+-- A line of six slots `gap` apart at the first y of `ys` where every slot is reachable.
+local function lay_out(side, gap, ys)
+  for _, y in ipairs(ys) do
+    for x0 = 140, 200, 10 do
+      local ok = true
+      for k = 0, 5 do
+        if not motion.reachable(x0 + gap * k, y, side / 2 + motion.clearance) then ok = false break end
+      end
+      if ok then return { x0 = x0, y = y, gap = gap } end
+    end
+  end
+end
+local lines = { large = lay_out(38, 45, { -150, -130, -170 }) }
+if level > 1 then lines.small = lay_out(25, 35, { -240, -260, -220 }) end
+for size, l in pairs(lines) do
+  if not l then error("no reachable place for the " .. size .. " line", 0) end
+  log.info(string.format("the %s line: %d slots from (%d, %d), %d mm apart", size, 6, l.x0, l.y, l.gap))
+end
+
+local moved = 0
+for _ = 1, 40 do
+  local blocks = board.look()
+  -- The next block: not yet in a line (those are at y < -60), grabbable, highest first.
+  local todo
+  for _, b in ipairs(blocks) do
+    if b.y > -60 and b.grabbable and lines[b.size] and (not todo or b.z > todo.z) then todo = b end
+  end
+  if not todo then break end
+  local l = lines[todo.size]
+  local slot = board.rank(todo.colour)
+  if slot > 6 then error("a block of unknown colour at (" .. todo.x .. ", " .. todo.y .. ")", 0) end
+  -- yaw 0 (exact): the jaws close along y, across the line.
+  board.move(todo, l.x0 + l.gap * (slot - 1), l.y, 0, 0, true)
+  moved = moved + 1
+end
+arm.home()
+log.info(string.format("lined up %d blocks", moved))
