@@ -40,19 +40,51 @@ fn check_all_passes_in_the_simulator_and_writes_the_report() {
         "PASS IK round trip",
         "PASS blocks found, colour and size",
         "PASS pick and place",
+        "PASS 12-pose 3-D accuracy study: 12 of 12 poses",
+        "PASS FK error figures",
+        "PASS reachability map",
+        "PASS confusion matrix figure",
     ] {
         assert!(out.contains(line), "{line}:\n{out}");
     }
     assert!(!out.contains("FAIL"), "{out}");
+    // Not a terminal: no progress bar in the output.
+    assert!(!out.contains('\r'), "{out}");
     let md = std::fs::read_to_string(report.join("report.md")).unwrap();
     assert!(
         md.contains("## cp2") && md.contains("| PASS | zero pose"),
         "{md}"
     );
-    for f in ["cp2_grid.png", "cp2_zmap.png", "cp2_workspace.png"] {
-        assert!(report.join(f).is_file(), "{f} in the report");
-        assert!(md.contains(&format!("![{f}]({f})")), "{md}");
+    // Every figure is a PNG in the report, linked with its caption.
+    for f in [
+        "cp2_grid.png",
+        "cp2_zmap.png",
+        "cp2_workspace.png",
+        "cp2_fk_error_hist.png",
+        "cp2_fk_error_joints.png",
+        "cp3_reach.png",
+        "cp3_confusion.png",
+    ] {
+        let bytes = std::fs::read(report.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{f} is a PNG");
+        assert!(bytes.len() > 10_000, "{f} has a picture in it");
+        assert!(md.contains(&format!("]({f})")), "{f} linked:\n{md}");
     }
+    assert!(md.contains("2.8a: the board's grid"), "{md}");
+    assert!(md.contains("### 2.8c: the 12-pose study"), "{md}");
+    // The raw data, as CSV.
+    for (f, rows) in [
+        ("cp2_fk.csv", 500),
+        ("cp2_3d_study.csv", 12),
+        ("cp2_grid.csv", 100),
+        ("cp3_confusion.csv", 1),
+    ] {
+        let text = std::fs::read_to_string(report.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        assert!(text.lines().count() > rows, "{f}: {text}");
+        assert!(md.contains(&format!("[{f}]({f})")), "{f} listed");
+    }
+    let study = std::fs::read_to_string(report.join("cp2_3d_study.csv")).unwrap();
+    assert!(study.starts_with("location,z,FK x"), "{study}");
     let csv = std::fs::read_to_string(report.join("results.csv")).unwrap();
     assert!(csv.lines().count() > 15, "{csv}");
 }

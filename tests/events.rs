@@ -1,5 +1,7 @@
-//! Competition events on the simulator (headless): the score by the published rules from the
-//! final world, and the `world` ground truth refused while an event runs.
+//! Competition events on the simulator (headless): every event at every level scores full marks
+//! by the published rules from the final world, and the `world` ground truth is refused while
+//! an event runs. By default each level runs on one seed (the fast subset); with ARMLAB_FULL=1
+//! (as CI runs it) on ten.
 
 use std::process::Command;
 
@@ -17,42 +19,67 @@ fn event(args: &[&str]) -> (i32, String) {
     )
 }
 
-#[test]
-fn sort_n_stack_level_1_scores_full_marks_on_ten_seeds() {
-    for seed in 1..=10 {
-        let (code, out) = event(&["sort_n_stack", "--level", "1", "--seed", &seed.to_string()]);
-        assert_eq!(code, 0, "seed {seed}: {out}");
-        assert!(
-            out.contains("score 100 "),
-            "seed {seed}: full marks are 3 × 30 + 10:\n{out}"
-        );
+/// The seeds each level runs on.
+fn seeds() -> Vec<u64> {
+    if std::env::var("ARMLAB_FULL").is_ok_and(|v| v != "0" && !v.is_empty()) {
+        (1..=10).collect()
+    } else {
+        vec![1]
     }
 }
 
-#[test]
-fn pick_n_stack_scores_full_marks_at_every_level() {
-    // Full marks: +40 a block, +20 × level for finishing in the 120 s.
-    for (level, seeds, full) in [(1, 1..=10, 140), (2, 1..=3, 280), (3, 1..=3, 300)] {
-        for seed in seeds {
+/// The number after `key` in the output.
+fn number(out: &str, key: &str) -> Option<i64> {
+    out.lines()
+        .find_map(|l| l.strip_prefix(key))
+        .and_then(|t| t.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+}
+
+/// Runs `name` at levels 1–3 on the seeds, and wants full marks (and no collision) each time.
+fn full_marks_at_every_level(name: &str) {
+    for level in 1..=3 {
+        for seed in seeds() {
             let (code, out) = event(&[
-                "pick_n_stack",
+                name,
                 "--level",
                 &level.to_string(),
                 "--seed",
                 &seed.to_string(),
             ]);
-            assert_eq!(code, 0, "level {level} seed {seed}: {out}");
-            assert!(
-                out.contains(&format!("score {full} ")),
-                "level {level} seed {seed}:\n{out}"
-            );
+            let what = format!("{name} level {level} seed {seed}");
+            assert_eq!(code, 0, "{what}: {out}");
+            let score = number(&out, "score ").expect("a score");
+            let full = number(&out, "full marks ").expect("full marks");
+            assert_eq!(score, full, "{what}: full marks\n{out}");
+            assert!(!out.contains("collision"), "{what}: no collision\n{out}");
         }
     }
 }
 
 #[test]
+fn sort_n_stack_scores_full_marks_at_every_level() {
+    full_marks_at_every_level("sort_n_stack");
+}
+
+#[test]
+fn line_em_up_scores_full_marks_at_every_level() {
+    full_marks_at_every_level("line_em_up");
+}
+
+#[test]
+fn stack_em_high_scores_full_marks_at_every_level() {
+    full_marks_at_every_level("stack_em_high");
+}
+
+#[test]
+fn pick_n_stack_scores_full_marks_at_every_level() {
+    full_marks_at_every_level("pick_n_stack");
+}
+
+#[test]
 fn to_the_sky_builds_the_tallest_tower_the_arm_can_reach() {
-    for seed in [1, 2] {
+    for seed in seeds() {
         let (code, out) = event(&["to_the_sky", "--seed", &seed.to_string()]);
         assert_eq!(code, 0, "{out}");
         let tallest: usize = out
@@ -61,7 +88,8 @@ fn to_the_sky_builds_the_tallest_tower_the_arm_can_reach() {
             .and_then(|t| t.split(' ').next())
             .and_then(|n| n.parse().ok())
             .expect("the script says how tall");
-        assert!(tallest >= 8, "{out}");
+        // The Lite 6 reaches 11 large blocks (418 mm) with a top-down grasp (README).
+        assert_eq!(tallest, 11, "{out}");
         let full = 30 * tallest.min(8) + 50 * tallest.saturating_sub(8);
         assert!(
             out.contains(&format!("score {full} ")),
@@ -98,18 +126,21 @@ fn the_ground_truth_is_refused_while_an_event_runs() {
 }
 
 #[test]
-fn unknown_and_unscored_events_say_so() {
-    let (code, out) = event(&["stack_em_high"]);
-    assert_ne!(code, 0, "{out}");
+fn unknown_events_and_levels_say_so() {
     let dir = tempfile::tempdir().unwrap();
-    let err = Command::new(env!("CARGO_BIN_EXE_armlab"))
-        .args([
-            "event",
-            "line_em_up",
-            "--data",
-            dir.path().to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(String::from_utf8_lossy(&err.stderr).contains("not scored yet"));
+    let run = |args: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
+            .arg("event")
+            .args(args)
+            .args(["--data", dir.path().to_str().unwrap()])
+            .output()
+            .unwrap();
+        (out.status.code(), String::from_utf8_lossy(&out.stderr).to_string())
+    };
+    let (code, err) = run(&["free_throw"]);
+    assert_ne!(code, Some(0));
+    assert!(err.contains("no event free_throw") && err.contains("stack_em_high"), "{err}");
+    let (code, err) = run(&["line_em_up", "--level", "4"]);
+    assert_ne!(code, Some(0));
+    assert!(err.contains("levels 1–3, not 4"), "{err}");
 }

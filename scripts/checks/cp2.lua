@@ -60,21 +60,58 @@ check.criterion("DH and PoX agree (position)", sp.max < 1e-6,
 check.criterion("DH and PoX agree (orientation)", sr.max < 1e-6,
   string.format("max %.2e°", sr.max), "< 1e-6°", "rotation angle of R_dhᵀ R_pox")
 
+-- The FK error figures of Task 2.2 (a histogram, and the error against each joint) and the
+-- raw data as CSV: against the vendor's solver where there is one, else DH against PoX.
+local function fk_figures(errors, qs, what)
+  local ok1, e1 = check.figure("histogram", "cp2_fk_error_hist.png", {
+    title = "FK position error, " .. what, x_label = "position error (mm)", values = errors, bins = 30 })
+  local panels = {}
+  for j = 1, #config.robot.limits do
+    local xs, ys = {}, {}
+    for i, q in ipairs(qs) do xs[i], ys[i] = q[j], errors[i] end
+    panels[j] = { label = string.format("q%d (rad)", j), x = xs, y = ys }
+  end
+  local ok2, e2 = check.figure("scatter", "cp2_fk_error_joints.png", {
+    title = "FK position error against each joint, " .. what, y_label = "error (mm)", panels = panels })
+  local rows, header = {}, {}
+  for j = 1, #config.robot.limits do header[j] = "q" .. j .. "_rad" end
+  header[#header + 1] = "error_mm"
+  for i, q in ipairs(qs) do
+    local r = {}
+    for j = 1, #q do r[j] = string.format("%.6f", q[j]) end
+    r[#r + 1] = string.format("%.6e", errors[i])
+    rows[i] = r
+  end
+  local ok3, e3 = check.csv("cp2_fk.csv", header, rows)
+  check.criterion("FK error figures", ok1 == true and ok2 == true and ok3 == true,
+    "cp2_fk_error_hist.png, cp2_fk_error_joints.png, cp2_fk.csv", "written", e1 or e2 or e3 or what)
+end
+
 -- 2.2: the vendor's FK, where the arm has one.
 local probe, why = arm.vendor_fk(arm.joints())
 if not probe then
   check.criterion("vendor FK sweep", nil, "no vendor solver", "< 10 mm (lab)", why)
+  local qs = {}
+  for i = 1, n do
+    qs[i] = {}
+    for j = 1, #joints do qs[i][j] = joints[j][i] end
+  end
+  fk_figures(pos, qs, "DH against PoX (no vendor solver here)")
 else
-  local vp = {}
+  local vp, vq = {}, {}
   for i = 1, 200 do
     local q = {}
     for j, lim in ipairs(config.robot.limits) do q[j] = lim.min + (lim.max - lim.min) * math.random() end
     local v = arm.vendor_fk(q)
-    if v then vp[#vp + 1] = kin.distance(v, kin.fk_dh(q, { flange = true })) end
+    if v then
+      vp[#vp + 1] = kin.distance(v, kin.fk_dh(q, { flange = true }))
+      vq[#vq + 1] = q
+    end
   end
   local s = fkstats.summary(vp)
   check.criterion("vendor FK sweep", s.max < 10, string.format("max %.3f mm, mean %.3f mm over %d", s.max, s.mean, s.n),
     "< 10 mm", "our DH against get_forward_kinematics (the factory calibration explains 2–7 mm)")
+  fk_figures(vp, vq, "our DH against the controller's get_forward_kinematics")
 end
 
 -- 2.4–2.5: tags and extrinsics, on an empty board (in the simulator the pieces are taken off;
@@ -127,13 +164,83 @@ check.criterion("pixel → world at the grid", se.max < 2,
 check.criterion("board plane z", sz.max < 2, string.format("max |z| %.2f mm", sz.max), "< 2 mm",
   "the board reads z = 0 everywhere after the depth correction")
 check.table("grid intersections: world → pixel → world (mm)", { "x", "y", "dx", "dy", "z" }, rows)
+check.csv("cp2_grid.csv", { "x_mm", "y_mm", "dx_mm", "dy_mm", "z_mm" }, rows)
 local saved = cam.save_image("workspace", "cp2_workspace.png")
 check.criterion("top-down view", saved == true, saved and "cp2_workspace.png" or "not written", "written",
   "the homography view of the board (in the data directory)")
 -- The figures of Task 2.8: the grid projected on the image, and the board plane's z error map.
 local grid = cam.save_image("grid", "cp2_grid.png")
 local zmap = cam.save_image("zmap", "cp2_zmap.png")
+check.caption("cp2_workspace.png", "The board seen from above (the homography view)")
+check.caption("cp2_grid.png", "2.8a: the board's grid intersections projected onto the camera image through the calibration")
+check.caption("cp2_zmap.png", "2.8b: board-plane z error after the depth correction (8 px cells; blue −2 mm, white 0, red +2 mm)")
 check.criterion("figures", grid == true and zmap == true, "cp2_grid.png, cp2_zmap.png", "written",
   "2.8a grid projection over the camera image; 2.8b board-plane z error (±2 mm, blue–white–red, 8 px cells)")
-check.criterion("12-pose 3-D accuracy study", nil, "not run", "mean and max, centre/edge, low/high",
-  "needs the tagged fixture in the gripper, which the simulator does not have yet")
+-- 2.8c: the 12-pose 3-D study. The gripper holds a fixture with AprilTag 5 on a bracket 60 mm
+-- out along the tool's x; the arm puts the tag at 4 board locations × 3 heights; the camera's
+-- estimate (the tag's centre pixel and its depth, through the calibration) is compared with
+-- where FK says the tag is. In the simulator the fixture is put in the gripper here; on a real
+-- station, clamp it in by hand and pass fixture=1.
+local FIXTURE_ID, OFFSET = 5, 60
+local held = world.hold_tag({ id = FIXTURE_ID, size = 25, offset = { OFFSET, 0, 0 } })
+if not held and not args.fixture then
+  check.criterion("12-pose 3-D accuracy study", nil, "no fixture", "mean and max, centre/edge, low/high",
+    "put the tagged fixture (tag 5, 60 mm out along the tool's x) in the gripper and pass fixture=1")
+  return
+end
+local locations = {
+  { name = "centre A", x = 250, y = 0, centre = true },
+  { name = "centre B", x = 200, y = -120, centre = true },
+  { name = "edge C", x = 330, y = 240, centre = false },
+  { name = "edge D", x = 130, y = -300, centre = false },
+}
+local heights = { 50, 150, 250 }
+local study, srows = { all = {}, centre = {}, edge = {}, low = {}, high = {} }, {}
+local missing = {}
+for _, loc in ipairs(locations) do
+  for hi, z in ipairs(heights) do
+    -- The tool points down with yaw 0, so its x is the world's: the tag is OFFSET mm further
+    -- along x than the tool point.
+    local target = { x = loc.x - OFFSET, y = loc.y, z = z, roll = math.pi, pitch = 0, yaw = 0 }
+    local sols = kin.ik(target, { seed = arm.joints() })
+    local ok = sols and arm.move_j(sols[1])
+    local found
+    if ok then
+      for _ = 1, 16 do -- frames until the tracker has the moved tag (a full search at worst)
+        cam.frame()
+        for _, t in ipairs(cam.tags() or {}) do
+          if t.id == FIXTURE_ID then found = t end
+        end
+        if found then break end
+      end
+    end
+    local wx, wy, wz
+    if found then wx, wy, wz = cam.pixel_to_world(found.centre[1], found.centre[2]) end
+    if not wx then
+      missing[#missing + 1] = string.format("%s z %d", loc.name, z)
+    else
+      local p = arm.pose()
+      local tx, ty, tz = p.x + OFFSET, p.y, p.z
+      local e = math.sqrt((wx - tx) ^ 2 + (wy - ty) ^ 2 + (wz - tz) ^ 2)
+      study.all[#study.all + 1] = e
+      local part = loc.centre and study.centre or study.edge
+      part[#part + 1] = e
+      if hi == 1 then study.low[#study.low + 1] = e elseif hi == #heights then study.high[#study.high + 1] = e end
+      srows[#srows + 1] = { loc.name, z, tx, ty, tz, wx, wy, wz, wx - tx, wy - ty, wz - tz, e }
+    end
+  end
+end
+world.drop_tag()
+arm.home()
+local function ms(v)
+  local st = fkstats.summary(#v > 0 and v or { 0 })
+  return string.format("mean %.2f / max %.2f mm", st.mean, st.max)
+end
+local sa = fkstats.summary(#study.all > 0 and study.all or { math.huge })
+check.criterion("12-pose 3-D accuracy study", #missing == 0 and sa.max < 5,
+  string.format("%d of 12 poses, %s", #study.all, ms(study.all)), "all 12, max < 5 mm",
+  string.format("centre %s, edge %s; low (z 50) %s, high (z 250) %s%s", ms(study.centre), ms(study.edge),
+    ms(study.low), ms(study.high), #missing > 0 and ("; tag not seen at " .. table.concat(missing, ", ")) or ""))
+local header = { "location", "z", "FK x", "FK y", "FK z", "camera x", "camera y", "camera z", "dx", "dy", "dz", "error" }
+check.table("2.8c: the 12-pose study, tag 5 by FK and by the camera (mm)", header, srows)
+check.csv("cp2_3d_study.csv", header, srows)

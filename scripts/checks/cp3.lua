@@ -20,17 +20,30 @@ end
 check.criterion("IK round trip", worst < 1e-6, string.format("%.2e mm worst of %d", worst, n), "< 1e-6 mm",
   "FK of the IK solution is the pose asked for")
 
--- Reachability of top-down grasps over the board's grid.
-local reach, total = 0, 0
-for x = -50, 450, 50 do
+-- Reachability of top-down grasps over the board's grid, and its map.
+local reach, total, map, STEP = 0, 0, {}, 25
+for y = -450, 450, STEP do
   time.sleep(0) -- a row of IK searches at a time, within the watchdog's budget
-  for y = -450, 450, 50 do
+  local row = {}
+  for x = -50, 450, STEP do
     total = total + 1
-    if kin.reachable(x, y, 19) then reach = reach + 1 end
+    local ok = kin.reachable(x, y, 19) and true or false
+    if ok then reach = reach + 1 end
+    row[#row + 1] = ok
   end
+  map[#map + 1] = row
 end
 check.criterion("top-down reach over the board", reach > 0.5 * total, string.format("%d of %d grid points", reach, total),
   "more than half", "where a block's centre can be grasped from above (z = 19 mm)")
+local marks = {}
+-- The board's tags (config/workcell.toml).
+for i, t in ipairs({ { 100, 300 }, { 100, -300 }, { 400, 300 }, { 400, -300 } }) do
+  marks[i] = { x = t[1], y = t[2], label = "tag" }
+end
+local mapped, merr = check.figure("map", "cp3_reach.png", {
+  title = string.format("Top-down grasps at z = 19 mm: reachable (green) at %d of %d points", reach, total),
+  x = { -50, 450 }, y = { -450, 450 }, step = STEP, map = map, marks = marks })
+check.criterion("reachability map", mapped == true, mapped and "cp3_reach.png" or merr, "written", "every 25 mm over the board")
 
 -- Block detection against ground truth (simulator only).
 local n_world = world.reset(seed, { blocks = { 6, 10 }, max_stack = 2, distractors = 1 })
@@ -75,6 +88,29 @@ for want, gots in pairs(confusion) do
 end
 table.sort(crow, function(a, b) return a[1] .. a[2] < b[1] .. b[2] end)
 check.table("confusion (truth, detected, count)", { "truth", "detected", "count" }, crow)
+check.csv("cp3_confusion.csv", { "truth", "detected", "count" }, crow)
+-- The confusion matrix as a figure: a row per true colour and size, a column per answer.
+local rlabels, clabels, seen = {}, {}, {}
+for want, gots in pairs(confusion) do
+  rlabels[#rlabels + 1] = want
+  for got in pairs(gots) do
+    if not seen[got] then seen[got] = true clabels[#clabels + 1] = got end
+  end
+end
+for _, r in ipairs(rlabels) do
+  if not seen[r] then seen[r] = true clabels[#clabels + 1] = r end
+end
+table.sort(rlabels)
+table.sort(clabels)
+local counts = {}
+for i, r in ipairs(rlabels) do
+  counts[i] = {}
+  for j, c in ipairs(clabels) do counts[i][j] = confusion[r][c] or 0 end
+end
+local drawn, derr = check.figure("matrix", "cp3_confusion.png", {
+  title = string.format("Colour and size: %d of %d visible blocks right", right, total_blocks),
+  rows = rlabels, cols = clabels, counts = counts })
+check.criterion("confusion matrix figure", drawn == true, drawn and "cp3_confusion.png" or derr, "written", "rows truth, columns detected")
 
 -- Pick-and-place: every grabbable block to a free cell, checked against ground truth.
 local cells = {}
@@ -82,11 +118,18 @@ for _, x in ipairs({ 160, 240, 320 }) do
   for _, y in ipairs({ -240, -120, 0, 120, 240 }) do cells[#cells + 1] = { x, y } end
 end
 local moved, placed = 0, 0
+local function on_a_cell(b)
+  for _, c in ipairs(cells) do
+    if math.abs(b.x - c[1]) < 10 and math.abs(b.y - c[2]) < 10 then return true end
+  end
+  return false
+end
 for _ = 1, tonumber(args.moves or "4") do
   local blocks = assert(vision.blocks({ all = true }))
   local pick
   for _, b in ipairs(blocks) do
-    if b.grabbable and not b.distractor then pick = b break end
+    -- A block already set on a cell stays (each move is a different block).
+    if b.grabbable and not b.distractor and not on_a_cell(b) then pick = b break end
   end
   if not pick then break end
   local cell

@@ -50,5 +50,5 @@ for _ = 1, 40 do
   board.move(todo, l.x0 + l.gap * (slot - 1), l.y, 0, 0, true)
   moved = moved + 1
 end
-arm.home()
+motion.home()
 log.info(string.format("lined up %d blocks", moved))

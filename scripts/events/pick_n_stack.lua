@@ -35,5 +35,5 @@ for _ = 1, 20 do
   target.n = target.n + 1
   target.height = target.height + todo.side
 end
-arm.home()
+motion.home()
 log.info("stacked")

@@ -67,5 +67,5 @@ else
     end
   end
 end
-arm.home()
+motion.home()
 log.info("sorted")

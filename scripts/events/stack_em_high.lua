@@ -54,7 +54,11 @@ for _, size in ipairs(sizes) do
     if b.size == size and not on_a_stack(b) then mine[#mine + 1] = b end
   end
   local spot, height = spots[size], 0
-  for k, want in ipairs(board.by_rainbow(mine)) do
+  local order = board.by_rainbow(mine)
+  local names = {}
+  for i, b in ipairs(order) do names[i] = string.format("%s (%.0f, %.0f)", b.colour, b.x, b.y) end
+  log.info(string.format("the %s blocks in rainbow order: %s", size, table.concat(names, ", ")))
+  for k, want in ipairs(order) do
     local b
     for _, c in ipairs(board.look()) do
       if c.size == size and c.colour == want.colour and not on_a_stack(c) then b = c break end
@@ -74,5 +78,5 @@ for _, size in ipairs(sizes) do
   end
   log.info(string.format("the %s stack is %d mm high", size, height))
 end
-arm.home()
+motion.home()
 log.info("stacked")

@@ -2,6 +2,7 @@
 -- build. Vision only. The tower goes where the arm reaches highest with a top-down grasp; the
 -- tallest tower it can physically build there follows from its kinematics (logged).
 local motion = require("motion")
+local board = require("board")
 assert(calib.from_tags())
 calib.fit_depth()
 
@@ -23,8 +24,10 @@ end
 log.info(string.format("the tallest tower the arm can build: %d large blocks (%d mm) at (%d, %d)",
   most, most * SIDE, spot[1], spot[2]))
 
+-- A block nearer the spot than this is in the way of the open jaws there (half a block's
+-- diagonal, the 25 mm half-stroke and a finger's 8 mm).
 local function far_from_spot(b)
-  return math.sqrt((b.x - spot[1]) ^ 2 + (b.y - spot[2]) ^ 2) > 40
+  return math.sqrt((b.x - spot[1]) ^ 2 + (b.y - spot[2]) ^ 2) > 65
 end
 local function in_the_way(blocks)
   for _, b in ipairs(blocks) do
@@ -32,7 +35,17 @@ local function in_the_way(blocks)
   end
 end
 
--- Clear the spot if a block stands there, then stack.
+-- Clear the spot: a block standing there goes to a free cell first.
+local cells = board.cells(60, { spot }, 100)
+for _ = 1, 4 do
+  local blocks, all = board.look()
+  local b = in_the_way(blocks)
+  if not b then break end
+  local cell = board.free_cell(cells, all, 75)
+  if not cell then error("no free cell to clear the tower's spot", 0) end
+  log.info(string.format("clearing the spot: the %s block moves to (%d, %d)", b.colour, cell[1], cell[2]))
+  board.move(b, cell[1], cell[2], 0)
+end
 local height = 0
 for _ = 1, 40 do
   if height >= most then break end
@@ -47,5 +60,5 @@ for _ = 1, 40 do
   height = height + 1
   log.info(string.format("tower: %d", height))
 end
-arm.home()
+motion.home()
 log.info(string.format("finished with a tower of %d", height))

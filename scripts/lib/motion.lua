@@ -72,6 +72,34 @@ local function line_opts()
   return M.line_speed and { speed = M.line_speed } or nil
 end
 
+--- Straight up from where the tool is to height z (mm), or as high as the arm reaches here
+--- below it; if the line cannot be followed (a wrist turn on the way), the same point in joint
+--- space. Nothing happens if the tool is already that high. True, or nil and why.
+function M.rise(z)
+  local here = arm.pose()
+  if here.z >= z - 0.5 then return true end
+  local h = z
+  while h > here.z + 1 and not kin.ik(pose(here.x, here.y, h, here.yaw), { seed = arm.joints() }) do
+    h = h - 20
+  end
+  if h <= here.z + 1 then return true end
+  local up = pose(here.x, here.y, h, here.yaw)
+  local ok, err = arm.move_line(up, line_opts())
+  if ok then return true end
+  log.warn(string.format("rising from (%.1f, %.1f): %s; moving in joint space instead", here.x, here.y, err))
+  local sols, why = kin.ik(up, { seed = arm.joints() })
+  if not sols then return nil, "rising: " .. why end
+  return arm.move_j(sols[1], opts())
+end
+
+--- Home, after rising clear of what the gripper just left (an approach height above the tool,
+--- or the travel height), so the way home does not sweep the open jaws through a stack.
+function M.home()
+  local ok, err = M.rise(math.max(arm.pose().z + M.approach, M.travel))
+  if not ok then return nil, err end
+  return arm.home(opts())
+end
+
 -- Above (x, y), down to z, act, and back up: the shared part of pick and place. If the arm is
 -- lower than the target's approach height it first rises straight up where it is; then it
 -- crosses in joint space to above the target and comes straight down.
@@ -87,26 +115,8 @@ local function visit(x, y, z, yaw, act, exact)
     for i = 1, #q do t[i] = string.format("%.4f", q[i]) end
     return nil, string.format("%s (%.1f, %.1f) from joints [%s]: %s", what, x, y, table.concat(t, ", "), err)
   end
-  local ok, err
-  if here.z < above - 0.5 then
-    -- Straight up, as high as the arm reaches here (up to the target's approach height); if
-    -- the line cannot be followed (a wrist turn on the way), the same point in joint space.
-    local h = above
-    while h > here.z + 1 and not kin.ik(pose(here.x, here.y, h, here.yaw), { seed = arm.joints() }) do
-      h = h - 20
-    end
-    if h > here.z + 1 then
-      local up = pose(here.x, here.y, h, here.yaw)
-      ok, err = arm.move_line(up, line_opts())
-      if not ok then
-        log.warn(string.format("rising from (%.1f, %.1f): %s; moving in joint space instead", here.x, here.y, err))
-        local sols, why2 = kin.ik(up, { seed = arm.joints() })
-        if not sols then return nil, "rising: " .. why2 end
-        ok, err = step("rising from", arm.move_j(sols[1], opts()))
-        if not ok then return nil, err end
-      end
-    end
-  end
+  local ok, err = M.rise(above)
+  if not ok then return nil, err end
   ok, err = step("crossing to", arm.move_j(p.q[1], opts()))
   if not ok then return nil, err end
   -- Straight down; where a line cannot be followed (a wrist flip on the way), the planned

@@ -51,7 +51,7 @@ for _ = 1, 20 do
   if not done then error(why, 0) end
   moves = moves + 1
 end
-arm.home()
+motion.home()
 
 -- The result, as the camera sees it.
 local large, small, wrong = 0, 0, 0

@@ -476,6 +476,18 @@ function world.hold_checkerboard(opts) end
 ---Takes the checkerboard out of the gripper.
 function world.drop_checkerboard() end
 
+---Puts the tagged fixture of Checkpoint 2's 3-D accuracy study in the gripper: tagStandard41h12
+---tag `id` (default 5), `size` mm between its outer black corners (default 25), its centre at
+---`offset` in the tool frame (default {60, 0, 0}: beside the grasp point, out from between the
+---jaws), face up when the tool points down.
+---@param opts? {id?: integer, size?: number, offset?: number[]}
+---@return true|nil ok
+---@return string|nil err
+function world.hold_tag(opts) end
+
+---Takes the tagged fixture out of the gripper.
+function world.drop_tag() end
+
 ---Collisions (gripper or held piece entering another piece or the board) so far.
 ---@return integer|nil n
 ---@return string|nil err
@@ -497,3 +509,30 @@ function check.criterion(name, pass, measured, threshold, meaning) end
 ---@param header string[]
 ---@param rows any[][]
 function check.table(title, header, rows) end
+
+---A plotted figure for the report, written as a PNG to the data directory (drawn on its own
+---thread; the task waits). kind and spec:
+---  "histogram": {title, x_label, values = {...}, bins = 30}
+---  "scatter":   {title, y_label, panels = {{label, x = {...}, y = {...}}, ...}} (a panel per joint)
+---  "matrix":    {title, rows = {...}, cols = {...}, counts = {{...}, ...}} (rows truth, columns detected)
+---  "map":       {title, x = {from, to}, y = {from, to}, step, map = {{bool, ...}, ...} (map[j][i] at
+---               x0 + i·step, y0 + j·step), marks = {{x, y, label}, ...}}
+---@param kind "histogram"|"scatter"|"matrix"|"map"
+---@param file string a plain file name ending in .png
+---@param spec table
+---@return boolean|nil ok
+---@return string|nil err
+function check.figure(kind, file, spec) end
+
+---The caption of a figure in the data directory (one a check wrote with cam.save_image).
+---@param file string
+---@param caption string
+function check.caption(file, caption) end
+
+---Raw data for the report as CSV in the data directory (written atomically).
+---@param file string a plain file name ending in .csv
+---@param header string[]
+---@param rows any[][]
+---@return boolean|nil ok
+---@return string|nil err
+function check.csv(file, header, rows) end

@@ -77,6 +77,7 @@ impl Camera for SimCamera {
                 *seen = w.version();
                 self.scene.blocks = w.bodies();
                 self.scene.checkerboards = w.checkerboards();
+                self.scene.tag_plates = w.tag_plates();
             }
         }
         let img = render(

@@ -43,15 +43,18 @@ fn script_for(name: &str) -> PathBuf {
     }
 }
 
-/// Runs one check; its criteria, and the task's failure if it failed.
-fn run_one(
-    a: &CheckArgs,
-    name: &str,
-) -> anyhow::Result<(
-    Vec<Criterion>,
-    Vec<crate::runtime::station::ReportTable>,
-    Option<String>,
-)> {
+/// What one check reported.
+struct Outcome {
+    criteria: Vec<Criterion>,
+    tables: Vec<crate::runtime::station::ReportTable>,
+    /// (file in the data directory, caption).
+    figures: Vec<(String, String)>,
+    /// Why the task did not finish, if it did not.
+    failure: Option<String>,
+}
+
+/// Runs one check.
+fn run_one(a: &CheckArgs, name: &str, progress: &mut Progress) -> anyhow::Result<Outcome> {
     let run = RunArgs {
         script: script_for(name),
         sim: a.sim || a.arm.is_none(),
@@ -86,13 +89,19 @@ fn run_one(
     rt.start();
     let status = rt.run_until_done(run.timeout, |rt| {
         let lines = rt.take_new_lines();
+        let criteria = rt.station().lock().map(|s| s.checks.len()).unwrap_or(0);
+        if !lines.is_empty() {
+            progress.clear();
+        }
         for l in lines {
             if l.source == "runtime" && l.text.starts_with("task") {
                 continue;
             }
             println!("  {}", l.text);
         }
+        progress.show(name, criteria);
     });
+    progress.clear();
     let s = rt
         .station()
         .lock()
@@ -106,7 +115,68 @@ fn run_one(
         TaskStatus::Failed(e) => Some(e),
         other => Some(format!("{other:?}")),
     };
-    Ok((checks, s.report_tables.clone(), failure))
+    Ok(Outcome {
+        criteria: checks,
+        tables: s.report_tables.clone(),
+        figures: s.report_figures.clone(),
+        failure,
+    })
+}
+
+/// A one-line progress bar on a terminal (nothing when the output is not one): the check
+/// running, the criteria it has reported, and the time so far.
+struct Progress {
+    on: bool,
+    started: std::time::Instant,
+    /// Checks done before this one, and how many there are.
+    done: usize,
+    of: usize,
+    shown: bool,
+    last: std::time::Instant,
+}
+
+impl Progress {
+    fn new(of: usize) -> Progress {
+        use std::io::IsTerminal;
+        Progress {
+            on: std::io::stdout().is_terminal() && std::env::var_os("ARMLAB_NO_PROGRESS").is_none(),
+            started: std::time::Instant::now(),
+            done: 0,
+            of,
+            shown: false,
+            last: std::time::Instant::now(),
+        }
+    }
+
+    fn show(&mut self, name: &str, criteria: usize) {
+        // Redrawn at most 10 times a second (the callback runs every station tick).
+        if !self.on || (self.shown && self.last.elapsed() < std::time::Duration::from_millis(100))
+        {
+            return;
+        }
+        self.last = std::time::Instant::now();
+        let width = 24;
+        let filled = (width * self.done) / self.of.max(1);
+        let bar: String = (0..width)
+            .map(|i| if i < filled { '█' } else if i == filled { '▌' } else { '·' })
+            .collect();
+        print!(
+            "\r  [{bar}] {}/{} {name}: {criteria} criteria, {:.0} s ",
+            self.done + 1,
+            self.of,
+            self.started.elapsed().as_secs_f64()
+        );
+        let _ = std::io::Write::flush(&mut std::io::stdout());
+        self.shown = true;
+    }
+
+    fn clear(&mut self) {
+        if self.shown {
+            print!("\r\x1b[2K");
+            let _ = std::io::Write::flush(&mut std::io::stdout());
+            self.shown = false;
+        }
+    }
 }
 
 /// Runs the checks; exit code 1 if any criterion failed or a check did not finish.
@@ -118,15 +188,19 @@ pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
     };
     let mut all = Vec::new();
     let mut tables = Vec::new();
+    let mut figures: Vec<(String, String, String)> = Vec::new();
     let mut failures = Vec::new();
+    let mut progress = Progress::new(names.len());
     for n in &names {
-        let (c, t, f) = run_one(&a, n)?;
-        if let Some(f) = f {
+        let o = run_one(&a, n, &mut progress)?;
+        progress.done += 1;
+        if let Some(f) = o.failure {
             println!("  FAIL {n} did not finish: {f}");
             failures.push(format!("{n}: {f}"));
         }
-        all.extend(c);
-        tables.extend(t.into_iter().map(|t| (n.to_string(), t)));
+        all.extend(o.criteria);
+        tables.extend(o.tables.into_iter().map(|t| (n.to_string(), t)));
+        figures.extend(o.figures.into_iter().map(|(f, c)| (n.to_string(), f, c)));
     }
     let failed = all.iter().filter(|c| c.pass == Some(false)).count();
     let passed = all.iter().filter(|c| c.pass == Some(true)).count();
@@ -163,6 +237,10 @@ pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
                     c.name, c.measured, c.threshold, c.meaning
                 );
             }
+            // Its figures, with their captions (copied next to the report below).
+            for (_, f, c) in figures.iter().filter(|(c, _, _)| c == n) {
+                let _ = writeln!(md, "\n![{c}]({f})\n\n*{f}: {c}*");
+            }
             for (_, t) in tables.iter().filter(|(c, _)| c == n) {
                 let _ = writeln!(
                     md,
@@ -180,23 +258,38 @@ pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
         for f in &failures {
             let _ = writeln!(md, "**Did not finish:** {f}\n");
         }
-        // The figures the checks wrote to the data directory (cpN_*.png) go with the report.
-        let mut figures: Vec<String> = Vec::new();
+        // The figures and raw data the checks wrote to the data directory (cpN_*.png,
+        // cpN_*.csv) go with the report; any figure without a caption is listed at the end.
+        let mut extra: Vec<String> = Vec::new();
+        let mut data_files: Vec<String> = Vec::new();
         if let Ok(entries) = std::fs::read_dir(&a.data) {
             for e in entries.flatten() {
                 let name = e.file_name().to_string_lossy().to_string();
-                if name.starts_with("cp") && name.ends_with(".png") {
+                let ours = names.iter().any(|n| name.starts_with(&format!("{n}_")));
+                if ours && (name.ends_with(".png") || name.ends_with(".csv")) {
                     std::fs::copy(e.path(), dir.join(&name))?;
-                    figures.push(name);
+                    if name.ends_with(".csv") {
+                        data_files.push(name);
+                    } else if !figures.iter().any(|(_, f, _)| *f == name) {
+                        extra.push(name);
+                    }
                 }
             }
         }
-        figures.sort();
-        if !figures.is_empty() {
-            md.push_str("## Figures\n\n");
-            for f in &figures {
+        extra.sort();
+        data_files.sort();
+        if !extra.is_empty() {
+            md.push_str("## Other figures\n\n");
+            for f in &extra {
                 let _ = writeln!(md, "![{f}]({f})\n");
             }
+        }
+        if !data_files.is_empty() {
+            md.push_str("## Raw data\n\n");
+            for f in &data_files {
+                let _ = writeln!(md, "- [{f}]({f})");
+            }
+            md.push('\n');
         }
         crate::fsutil::write_atomic(&dir.join("report.md"), md.as_bytes())?;
         let mut csv = String::from("check,criterion,result,measured,wanted,meaning\n");

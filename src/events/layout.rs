@@ -172,6 +172,9 @@ pub fn layout(
         // open jaws between stacks: the twelve blocks of the big levels fit in one half.
         reach: (150.0, 400.0),
         spacing: 75.0,
+        // An arch is 76 mm long: distractors keep further off (the camera cannot split two
+        // pieces that touch).
+        distractor_room: 15.0,
         ..SceneSpec::default()
     };
     let mut pieces = generate(&spec, seed)?;

@@ -718,6 +718,15 @@ impl Runtime {
                 }
                 done().then_some(Ok(()))
             }
+            Some(Wait::Job) => {
+                let done = |s: &Station| s.job.as_ref().is_none_or(|j| j.is_finished());
+                if self.opts.pace == Pace::Max {
+                    while !done(s) {
+                        std::thread::sleep(Duration::from_millis(2));
+                    }
+                }
+                done(s).then_some(Ok(()))
+            }
             Some(Wait::Camera) => {
                 let v = s.vision.as_mut()?;
                 // On the virtual clock a frame takes one tick whatever the render costs, so

@@ -61,6 +61,9 @@ pub enum Wait {
     Camera,
     /// The intrinsic calibration running on its own thread.
     IntrinsicsFit,
+    /// A job on its own thread ([`Station::job`]: a report figure), so the script's watchdog
+    /// budget does not pay for it.
+    Job,
 }
 
 /// One criterion of an acceptance check.
@@ -181,6 +184,10 @@ pub struct Station {
     pub checks: Vec<Criterion>,
     /// Tables an acceptance check gave for its report (`check.table`).
     pub report_tables: Vec<ReportTable>,
+    /// Figures a check wrote (file name in the data directory, caption), for the report.
+    pub report_figures: Vec<(String, String)>,
+    /// A job started by an API call on its own thread; the task waits for it (Wait::Job).
+    pub job: Option<std::thread::JoinHandle<Result<(), String>>>,
     /// The simulated workcell's pieces (simulator only; shared with the simulated camera).
     pub world: Option<Arc<std::sync::Mutex<crate::sim::world::World>>>,
 }
@@ -315,6 +322,8 @@ impl Station {
             event: None,
             checks: Vec::new(),
             report_tables: Vec::new(),
+            report_figures: Vec::new(),
+            job: None,
             world: None,
         }
     }

@@ -57,6 +57,14 @@ function calib.checkerboard(opts)
   time.sleep(0)
   return a, b
 end
+-- Report figures are drawn on their own thread; the task waits for them.
+function check.figure(kind, file, spec)
+  local ok, err = check._figure(kind, file, spec)
+  if not ok then return nil, err end
+  yield()
+  local a, b = check._job_result()
+  return a, b
+end
 function calib.intrinsics(opts)
   local ok, err = calib._intrinsics_start(opts)
   if not ok then return nil, err end

@@ -36,6 +36,60 @@ pub struct Scene {
     pub blocks: Vec<BlockBody>,
     /// Printed checkerboards in view (held by the gripper for intrinsic calibration).
     pub checkerboards: Vec<Checkerboard>,
+    /// AprilTags on plates in view (the tagged fixture of the 3-D accuracy study).
+    pub tag_plates: Vec<TagPlate>,
+}
+
+/// An AprilTag printed on a thin plate with a white margin: the tagged fixture the gripper
+/// holds for Checkpoint 2's 3-D accuracy study.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TagPlate {
+    /// The plate's frame in the world: origin at the tag's centre, x to the right of the
+    /// printed tag, y up it, z out of the printed side (mm).
+    pub frame: crate::kin::Frame,
+    /// The tag's side between its outer black corners, as the detector reports them (mm).
+    pub size: f64,
+    /// Its id and cells.
+    pub id: u32,
+    pub pattern: TagPattern,
+    /// White margin around the whole pattern (mm).
+    pub margin: f64,
+}
+
+impl TagPlate {
+    /// The tag's centre in the world (mm).
+    pub fn centre(&self) -> Vector3<f64> {
+        self.frame.p
+    }
+
+    /// Where the ray meets the plate, and its grey level there.
+    fn hit(&self, o: &Vector3<f64>, d: &Vector3<f64>) -> Option<(f64, f64)> {
+        let n = self.frame.r.column(2).into_owned();
+        let dn = d.dot(&n);
+        if dn.abs() < 1e-12 {
+            return None;
+        }
+        let t = (self.frame.p - o).dot(&n) / dn;
+        if t <= 0.0 {
+            return None;
+        }
+        let local = self.frame.r.transpose() * (o + d * t - self.frame.p);
+        let cell = self.size / self.pattern.border as f64;
+        let half = cell * self.pattern.size as f64 / 2.0;
+        if local.x.abs() > half + self.margin || local.y.abs() > half + self.margin {
+            return None;
+        }
+        if dn > 0.0 {
+            return Some((t, 120.0));
+        }
+        let col = ((local.x + half) / cell).floor() as i64;
+        let row = ((half - local.y) / cell).floor() as i64;
+        let g = match self.pattern.cell(col, row) {
+            Some(v) if v <= 127 => TAG_BLACK,
+            _ => TAG_WHITE,
+        };
+        Some((t, g))
+    }
 }
 
 /// A printed checkerboard on a thin plate.
@@ -166,6 +220,7 @@ impl Scene {
             tags,
             blocks,
             checkerboards: Vec::new(),
+            tag_plates: Vec::new(),
         })
     }
 
@@ -250,6 +305,7 @@ impl Scene {
             .checkerboards
             .iter()
             .filter_map(|c| c.hit(o, d))
+            .chain(self.tag_plates.iter().filter_map(|p| p.hit(o, d)))
             .min_by(|a, b| a.0.total_cmp(&b.0));
         if let Some((t, g)) = plate
             && t < board_t

@@ -32,6 +32,9 @@ pub struct SceneSpec {
     pub min_y: f64,
     /// The shapes distractors are drawn from.
     pub distractor_shapes: Vec<Shape>,
+    /// Extra distance a distractor keeps from the other pieces (mm; some are longer than a
+    /// block).
+    pub distractor_room: f64,
 }
 
 impl Default for SceneSpec {
@@ -55,6 +58,7 @@ impl Default for SceneSpec {
                 Shape::Wedge,
                 Shape::Arch,
             ],
+            distractor_room: 0.0,
         }
     }
 }
@@ -85,7 +89,11 @@ pub fn generate(spec: &SceneSpec, seed: u64) -> Result<Vec<Piece>, String> {
     let mut tries = 0;
     while spots.len() < places {
         tries += 1;
-        if tries > 20_000 {
+        // Random sequential placement can paint itself into a corner: start over now and then.
+        if tries % 2_000 == 0 {
+            spots.clear();
+        }
+        if tries > 100_000 {
             return Err(format!(
                 "cannot place {places} stacks {:.0} mm apart between {:.0} and {:.0} mm from the base: ask for fewer",
                 spec.spacing, spec.reach.0, spec.reach.1
@@ -94,8 +102,13 @@ pub fn generate(spec: &SceneSpec, seed: u64) -> Result<Vec<Piece>, String> {
         let r = rng.random_range(spec.reach.0..spec.reach.1);
         let a = rng.random_range(-std::f64::consts::FRAC_PI_2..std::f64::consts::FRAC_PI_2);
         let p = [r * a.cos(), r * a.sin()];
-        let far =
-            |q: &[f64; 2]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt() >= spec.spacing;
+        // The spots after the stacks' are the distractors'.
+        let need = if spots.len() >= stacks.len() {
+            spec.spacing + spec.distractor_room
+        } else {
+            spec.spacing
+        };
+        let far = |q: &[f64; 2]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt() >= need;
         if p[0] >= spec.min_x && p[1] >= spec.min_y && spots.iter().all(far) && spec.keep_out.iter().all(far) {
             spots.push(p);
         }

@@ -206,6 +206,8 @@ pub struct World {
     /// A printed checkerboard held by the gripper: the plate (pose updated each step) and its
     /// frame in the tool frame.
     plate: Option<(super::render::Checkerboard, Frame)>,
+    /// The tagged fixture in the gripper, and where it sits in the tool frame.
+    tag: Option<(super::render::TagPlate, Frame)>,
 }
 
 impl Default for World {
@@ -228,6 +230,7 @@ impl World {
             sag: None,
             version: 0,
             plate: None,
+            tag: None,
         }
     }
 
@@ -287,6 +290,49 @@ impl World {
         self.plate = Some((board, mount));
         self.version += 1;
         Ok(())
+    }
+
+    /// Puts the tagged fixture in the gripper: tagStandard41h12 tag `id`, `size` mm between its
+    /// outer black corners, on a bracket that holds its centre at `offset` in the tool frame
+    /// (mm; the tool's z points out of the gripper), its face looking back along the tool's
+    /// axis (up, toward the camera, when the tool points down).
+    pub fn hold_tag(&mut self, id: u32, size: f64, offset: [f64; 3]) -> Result<(), String> {
+        if !(size.is_finite() && size > 5.0 && size < 100.0) {
+            return Err(format!("tag size {size} mm: between 5 and 100 mm"));
+        }
+        if !offset.iter().all(|v| v.is_finite() && v.abs() < 200.0) {
+            return Err(format!(
+                "the tag at {offset:?} mm from the grasp point: each within ±200 mm"
+            ));
+        }
+        let pattern = super::tags::tag_standard_41h12(id)?;
+        // The face looks back along the tool's −z; its x and y are the tool's x and −y (a
+        // right-handed frame).
+        let mount = Frame {
+            r: Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0),
+            p: Vector3::from(offset),
+        };
+        let plate = super::render::TagPlate {
+            frame: mount,
+            size,
+            id,
+            pattern,
+            margin: size / 5.0,
+        };
+        self.tag = Some((plate, mount));
+        self.version += 1;
+        Ok(())
+    }
+
+    /// Takes the tagged fixture out of the gripper.
+    pub fn drop_tag(&mut self) {
+        self.tag = None;
+        self.version += 1;
+    }
+
+    /// The tag plates in view (the held fixture, where the gripper has it).
+    pub fn tag_plates(&self) -> Vec<super::render::TagPlate> {
+        self.tag.iter().map(|(p, _)| p.clone()).collect()
     }
 
     /// Takes the checkerboard out of the gripper.
@@ -381,6 +427,13 @@ impl World {
             let f = tool.mul(mount);
             if f != board.frame {
                 board.frame = f;
+                self.version += 1;
+            }
+        }
+        if let Some((plate, mount)) = &mut self.tag {
+            let f = tool.mul(mount);
+            if f != plate.frame {
+                plate.frame = f;
                 self.version += 1;
             }
         }

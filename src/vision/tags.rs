@@ -112,20 +112,26 @@ impl TagDetector {
 
 /// Detection on every frame at camera rate: after a full-frame detection it searches only
 /// windows around the tags it last saw (three tag widths around each), and goes back to the
-/// full frame whenever a tag it expects is missing.
+/// full frame whenever a tag it saw last time is missing (a tag that moved, like the fixture in
+/// the gripper) and every [`TagTracker::FULL_EVERY`] frames (to find new ones).
 pub struct TagTracker {
     detector: TagDetector,
     last: Vec<TagDetection>,
     expected: usize,
+    frames: u64,
 }
 
 impl TagTracker {
-    /// Tracks up to `expected` tags (the board's).
+    /// A full-frame detection at least this often (frames).
+    pub const FULL_EVERY: u64 = 15;
+
+    /// Tracks the tags once it has seen at least `expected` (the board's).
     pub fn new(detector: TagDetector, expected: usize) -> TagTracker {
         TagTracker {
             detector,
             last: Vec::new(),
             expected,
+            frames: 0,
         }
     }
 
@@ -137,7 +143,9 @@ impl TagTracker {
         height: usize,
     ) -> Result<Vec<TagDetection>, String> {
         check_size(grey, width, height)?;
-        if self.last.len() >= self.expected && self.expected > 0 {
+        self.frames += 1;
+        let periodic = self.frames % Self::FULL_EVERY == 0;
+        if self.last.len() >= self.expected && self.expected > 0 && !periodic {
             let mut found = Vec::new();
             for t in &self.last {
                 let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
@@ -163,7 +171,7 @@ impl TagTracker {
                     }
                 }
             }
-            if found.len() >= self.expected {
+            if found.len() >= self.last.len() {
                 found.sort_by_key(|d| d.id);
                 self.last.clone_from(&found);
                 return Ok(found);

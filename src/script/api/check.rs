@@ -1,11 +1,170 @@
 //! `check`: what an acceptance check (scripts/checks/*.lua) reports: one criterion per line
-//! (pass or fail, the measured value, the threshold, what it means) and tables for the report.
-//! `armlab check` prints them, writes the report, and sets the exit code.
+//! (pass or fail, the measured value, the threshold, what it means), tables, plotted figures
+//! and raw-data CSV files for the report. `armlab check` prints them, writes the report, and
+//! sets the exit code.
 
-use super::poisoned;
-use crate::runtime::station::{Criterion, Level, ReportTable, Station};
-use mlua::{Lua, Table};
+use super::{is_plain_file_name, misuse, poisoned};
+use crate::report::plot;
+use crate::runtime::station::{Criterion, Level, ReportTable, Station, Wait};
+use mlua::{IntoLuaMulti, Lua, Table, Value};
+use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
+
+/// A figure to draw, read from the script's table (then drawn off the runtime thread).
+enum Figure {
+    Histogram {
+        x_label: String,
+        values: Vec<f64>,
+        bins: usize,
+    },
+    Scatter {
+        y_label: String,
+        panels: Vec<(String, Vec<(f64, f64)>)>,
+    },
+    Matrix {
+        rows: Vec<String>,
+        cols: Vec<String>,
+        counts: Vec<Vec<f64>>,
+    },
+    Map {
+        x: [f64; 2],
+        y: [f64; 2],
+        step: f64,
+        map: Vec<Vec<bool>>,
+        marks: Vec<(f64, f64, String)>,
+    },
+}
+
+impl Figure {
+    fn draw(&self, path: &Path, title: &str) -> Result<(), String> {
+        match self {
+            Figure::Histogram {
+                x_label,
+                values,
+                bins,
+            } => plot::histogram(path, title, x_label, values, *bins),
+            Figure::Scatter { y_label, panels } => {
+                plot::scatter_panels(path, title, y_label, panels)
+            }
+            Figure::Matrix { rows, cols, counts } => plot::matrix(path, title, rows, cols, counts),
+            Figure::Map {
+                x,
+                y,
+                step,
+                map,
+                marks,
+            } => plot::bool_map(path, title, *x, *y, *step, map, marks),
+        }
+    }
+}
+
+fn pair(lua: &Lua, t: &Table, key: &str) -> mlua::Result<[f64; 2]> {
+    let v: Vec<f64> = t.get(key)?;
+    if v.len() != 2 {
+        return Err(misuse(
+            lua,
+            format!("{key} = {v:?}: give {{from, to}} in mm"),
+        ));
+    }
+    Ok([v[0], v[1]])
+}
+
+/// The figure of `kind` described by `spec`.
+fn read_figure(lua: &Lua, kind: &str, spec: &Table) -> mlua::Result<Figure> {
+    Ok(match kind {
+        "histogram" => Figure::Histogram {
+            x_label: spec.get::<Option<String>>("x_label")?.unwrap_or_default(),
+            values: spec.get("values")?,
+            bins: spec.get::<Option<usize>>("bins")?.unwrap_or(30),
+        },
+        "scatter" => {
+            let mut panels = Vec::new();
+            for p in spec.get::<Vec<Table>>("panels")? {
+                let xs: Vec<f64> = p.get("x")?;
+                let ys: Vec<f64> = p.get("y")?;
+                if xs.len() != ys.len() {
+                    return Err(misuse(
+                        lua,
+                        format!(
+                            "a scatter panel has {} x values and {} y values: give as many of each",
+                            xs.len(),
+                            ys.len()
+                        ),
+                    ));
+                }
+                let label = p.get::<Option<String>>("label")?.unwrap_or_default();
+                panels.push((label, xs.into_iter().zip(ys).collect()));
+            }
+            Figure::Scatter {
+                y_label: spec.get::<Option<String>>("y_label")?.unwrap_or_default(),
+                panels,
+            }
+        }
+        "matrix" => Figure::Matrix {
+            rows: spec.get("rows")?,
+            cols: spec.get("cols")?,
+            counts: spec.get("counts")?,
+        },
+        "map" => {
+            let mut marks = Vec::new();
+            for m in spec.get::<Option<Vec<Table>>>("marks")?.unwrap_or_default() {
+                marks.push((
+                    m.get("x")?,
+                    m.get("y")?,
+                    m.get::<Option<String>>("label")?.unwrap_or_default(),
+                ));
+            }
+            Figure::Map {
+                x: pair(lua, spec, "x")?,
+                y: pair(lua, spec, "y")?,
+                step: spec.get("step")?,
+                map: spec.get("map")?,
+                marks,
+            }
+        }
+        other => {
+            return Err(misuse(
+                lua,
+                format!("check.figure(\"{other}\"): say histogram, scatter, matrix or map"),
+            ));
+        }
+    })
+}
+
+/// Where a figure or CSV named `name` goes (the data directory), or a misuse error.
+fn report_file(lua: &Lua, s: &Station, name: &str, ext: &str) -> mlua::Result<PathBuf> {
+    if !(name.ends_with(ext) && is_plain_file_name(name)) {
+        return Err(misuse(
+            lua,
+            format!("\"{name}\": give a plain file name ending in {ext} (it goes to the data directory)"),
+        ));
+    }
+    std::fs::create_dir_all(&s.data_dir).map_err(|e| {
+        misuse(
+            lua,
+            format!("cannot make the data directory {}: {e}", s.data_dir.display()),
+        )
+    })?;
+    Ok(s.data_dir.join(name))
+}
+
+fn cell(v: Value) -> String {
+    match v {
+        Value::Number(n) => format!("{n:.3}"),
+        Value::Integer(i) => i.to_string(),
+        other => other.to_string().unwrap_or_default(),
+    }
+}
+
+fn rows_of(rows: &[Table]) -> mlua::Result<Vec<Vec<String>>> {
+    rows.iter()
+        .map(|r| {
+            r.sequence_values::<Value>()
+                .map(|v| v.map(cell))
+                .collect::<mlua::Result<Vec<String>>>()
+        })
+        .collect()
+}
 
 pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
     let check = lua.create_table()?;
@@ -41,26 +200,86 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
             },
         )?,
     )?;
+    let st = station.clone();
+    check.set(
+        "_figure",
+        lua.create_function(move |lua, (kind, file, spec): (String, String, Table)| {
+            let figure = read_figure(lua, &kind, &spec)?;
+            let title = spec.get::<Option<String>>("title")?.unwrap_or_default();
+            let mut s = st.lock().map_err(poisoned)?;
+            let path = report_file(lua, &s, &file, ".png")?;
+            // Drawing and encoding take tens of milliseconds: off the runtime thread, waited
+            // for, so the watchdog's budget is the script's own.
+            let caption = title.clone();
+            s.job = Some(std::thread::spawn(move || figure.draw(&path, &title)));
+            s.wait = Some(Wait::Job);
+            s.report_figures.retain(|(f, _)| *f != file);
+            s.report_figures.push((file, caption));
+            true.into_lua_multi(lua)
+        })?,
+    )?;
+    let st = station.clone();
+    check.set(
+        "_job_result",
+        lua.create_function(move |lua, ()| {
+            let job = st.lock().map_err(poisoned)?.job.take();
+            let result = match job.map(|j| j.join()) {
+                None => Err("no figure was being drawn".to_string()),
+                Some(Ok(r)) => r,
+                Some(Err(_)) => Err("the thread drawing the figure failed".to_string()),
+            };
+            match result {
+                Ok(()) => true.into_lua_multi(lua),
+                Err(e) => (Value::Nil, e).into_lua_multi(lua),
+            }
+        })?,
+    )?;
+    let st = station.clone();
+    check.set(
+        "caption",
+        lua.create_function(move |lua, (file, caption): (String, String)| {
+            let mut s = st.lock().map_err(poisoned)?;
+            report_file(lua, &s, &file, ".png")?;
+            s.report_figures.retain(|(f, _)| *f != file);
+            s.report_figures.push((file, caption));
+            Ok(())
+        })?,
+    )?;
+    let st = station.clone();
+    check.set(
+        "csv",
+        lua.create_function(
+            move |lua, (file, header, rows): (String, Vec<String>, Vec<Table>)| {
+                let s = st.lock().map_err(poisoned)?;
+                let path = report_file(lua, &s, &file, ".csv")?;
+                let q = |c: &str| {
+                    if c.contains([',', '"', '\n']) {
+                        format!("\"{}\"", c.replace('"', "\"\""))
+                    } else {
+                        c.to_string()
+                    }
+                };
+                let mut text = header.iter().map(|h| q(h)).collect::<Vec<_>>().join(",");
+                text.push('\n');
+                for r in rows_of(&rows)? {
+                    text.push_str(&r.iter().map(|c| q(c)).collect::<Vec<_>>().join(","));
+                    text.push('\n');
+                }
+                match crate::fsutil::write_atomic(&path, text.as_bytes()) {
+                    Ok(()) => true.into_lua_multi(lua),
+                    Err(e) => (Value::Nil, format!("writing {}: {e}", path.display()))
+                        .into_lua_multi(lua),
+                }
+            },
+        )?,
+    )?;
     let st = station;
     check.set(
         "table",
         lua.create_function(
             move |_, (title, header, rows): (String, Vec<String>, Vec<Table>)| {
                 let mut s = st.lock().map_err(poisoned)?;
-                let rows: Vec<Vec<String>> = rows
-                    .iter()
-                    .map(|r| {
-                        r.sequence_values::<mlua::Value>()
-                            .map(|v| {
-                                v.map(|v| match v {
-                                    mlua::Value::Number(n) => format!("{n:.3}"),
-                                    mlua::Value::Integer(i) => i.to_string(),
-                                    other => other.to_string().unwrap_or_default(),
-                                })
-                            })
-                            .collect::<mlua::Result<Vec<String>>>()
-                    })
-                    .collect::<mlua::Result<_>>()?;
+                let rows = rows_of(&rows)?;
                 s.report_tables.push(ReportTable {
                     title,
                     header,

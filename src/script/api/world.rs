@@ -159,6 +159,10 @@ fn spec_from(lua: &Lua, opts: Option<Table>) -> mlua::Result<SceneSpec> {
     Ok(spec)
 }
 
+/// Where the tagged fixture's bracket holds the tag by default, in the tool frame (mm): 60 mm
+/// beside the grasp point along the tool's x (out from between the jaws), at its height.
+const FIXTURE_OFFSET: [f64; 3] = [60.0, 0.0, 0.0];
+
 pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
     let world = lua.create_table()?;
     let st = station.clone();
@@ -273,6 +277,49 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
         lua.create_function(move |lua, ()| {
             with_world(lua, &st, |_, w| {
                 w.drop_checkerboard();
+                Ok(true)
+            })
+        })?,
+    )?;
+    let st = station.clone();
+    world.set(
+        "hold_tag",
+        lua.create_function(move |lua, opts: Option<Table>| {
+            let get = |k: &str, d: f64| -> mlua::Result<f64> {
+                Ok(match &opts {
+                    Some(o) => o.get::<Option<f64>>(k)?.unwrap_or(d),
+                    None => d,
+                })
+            };
+            let (id, size) = (get("id", 5.0)?, get("size", 25.0)?);
+            let offset: Vec<f64> = match &opts {
+                Some(o) => o
+                    .get::<Option<Vec<f64>>>("offset")?
+                    .unwrap_or_else(|| FIXTURE_OFFSET.to_vec()),
+                None => FIXTURE_OFFSET.to_vec(),
+            };
+            if offset.len() != 3 || id < 0.0 || id.fract() != 0.0 {
+                return Err(super::misuse(
+                    lua,
+                    format!(
+                        "world.hold_tag{{id = {id}, offset = {offset:?}}}: give a whole id ≥ 0 and offset = {{x, y, z}} in the tool frame (mm)"
+                    ),
+                ));
+            }
+            with_world(lua, &st, |lua, w| {
+                match w.hold_tag(id as u32, size, [offset[0], offset[1], offset[2]]) {
+                    Ok(()) => (true, Value::Nil).into_lua_multi(lua),
+                    Err(e) => (Value::Nil, e).into_lua_multi(lua),
+                }
+            })
+        })?,
+    )?;
+    let st = station.clone();
+    world.set(
+        "drop_tag",
+        lua.create_function(move |lua, ()| {
+            with_world(lua, &st, |_, w| {
+                w.drop_tag();
                 Ok(true)
             })
         })?,

@@ -1,0 +1,348 @@
+//! Plotted figures for the checkpoint reports (plotters, PNG): a histogram, scatter panels (one
+//! per joint), a labelled matrix (the confusion matrix), and a reachability map. Text is drawn
+//! with the DejaVu Sans font shipped in the binary, so nothing depends on system fonts.
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::Once;
+
+/// The font, registered once per process.
+static FONT: Once = Once::new();
+const FONT_BYTES: &[u8] = include_bytes!("DejaVuSans.ttf");
+/// Figure size (px).
+const SIZE: (u32, u32) = (900, 600);
+
+fn font() {
+    FONT.call_once(|| {
+        // The bytes are a valid TrueType font (shipped with the crate); a failure here would
+        // only mean text is not drawn, which the caller's draw call then reports.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT_BYTES);
+    });
+}
+
+fn err<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> String + '_ {
+    move |e| format!("drawing {}: {e}", path.display())
+}
+
+/// Draws with `f` on a white `size` canvas and writes it to `path` as a PNG (OpenCV's encoder,
+/// which is optimised even in debug builds).
+fn render(
+    path: &Path,
+    size: (u32, u32),
+    f: impl FnOnce(&DrawingArea<BitMapBackend, Shift>) -> Result<(), String>,
+) -> Result<(), String> {
+    font();
+    let mut buf = vec![0u8; size.0 as usize * size.1 as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
+        root.fill(&WHITE).map_err(err(path))?;
+        f(&root)?;
+        root.present().map_err(err(path))?;
+    }
+    crate::camera::replay::save_rgb_png(path, &buf, size.1 as usize)
+        .map_err(|e| format!("writing {}: {e}", path.display()))
+}
+
+/// A tick label for a value on an axis spanning `span`: scientific for tiny spans (FK noise is
+/// 1e-13 mm), else as many decimals as the span needs.
+fn tick(v: f64, span: f64) -> String {
+    if span < 1e-3 {
+        format!("{v:.1e}")
+    } else if span < 1.0 {
+        format!("{v:.3}")
+    } else if span < 100.0 {
+        format!("{v:.1}")
+    } else {
+        format!("{v:.0}")
+    }
+}
+
+fn finite(values: &[f64]) -> Vec<f64> {
+    values.iter().copied().filter(|v| v.is_finite()).collect()
+}
+
+/// Padded (min, max) of `v`, never empty.
+fn span(v: &[f64]) -> (f64, f64) {
+    let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.05).max(hi.abs().max(lo.abs()) * 1e-3).max(1e-12);
+    (lo - pad, hi + pad)
+}
+
+/// A histogram of `values` in `bins` bins, written to `path`.
+pub fn histogram(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    values: &[f64],
+    bins: usize,
+) -> Result<(), String> {
+    let v = finite(values);
+    if v.is_empty() {
+        return Err(format!("histogram {title:?}: no finite values to plot"));
+    }
+    let bins = bins.clamp(1, 200);
+    let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let width = if hi > lo { (hi - lo) / bins as f64 } else { 1.0 };
+    let mut counts = vec![0u32; bins];
+    for x in &v {
+        let k = (((x - lo) / width) as usize).min(bins - 1);
+        counts[k] += 1;
+    }
+    let top = counts.iter().copied().max().unwrap_or(1) as f64 * 1.1;
+    render(path, SIZE, |root| {
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 24))
+        .margin(16)
+        .x_label_area_size(50)
+        .y_label_area_size(60)
+        .build_cartesian_2d(lo..lo + width * bins as f64, 0.0..top)
+        .map_err(err(path))?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc("count")
+        .x_label_formatter(&|x| tick(*x, hi - lo))
+        .y_label_formatter(&|y| format!("{y:.0}"))
+        .draw()
+        .map_err(err(path))?;
+    chart
+        .draw_series(counts.iter().enumerate().map(|(k, n)| {
+            let x0 = lo + width * k as f64;
+            Rectangle::new(
+                [(x0, 0.0), (x0 + width * 0.95, *n as f64)],
+                RGBColor(60, 110, 190).filled(),
+            )
+        }))
+        .map_err(err(path))?;
+    Ok(())
+    })
+}
+
+/// Scatter panels (2 rows, up to 3 columns): each `(x label, points)` against `y_label`.
+pub fn scatter_panels(
+    path: &Path,
+    title: &str,
+    y_label: &str,
+    panels: &[(String, Vec<(f64, f64)>)],
+) -> Result<(), String> {
+    if panels.is_empty() {
+        return Err(format!("scatter {title:?}: no panels"));
+    }
+    let cols = panels.len().min(3);
+    let rows = panels.len().div_ceil(cols);
+    render(path, (SIZE.0 + 300, SIZE.1 + 100), |root| {
+    let root = root
+        .titled(title, ("sans-serif", 24))
+        .map_err(err(path))?;
+    let areas: Vec<DrawingArea<BitMapBackend, Shift>> = root.split_evenly((rows, cols));
+    let ys: Vec<f64> = panels
+        .iter()
+        .flat_map(|(_, p)| p.iter().map(|q| q.1))
+        .collect();
+    let (y0, y1) = span(&finite(&ys));
+    for ((label, pts), area) in panels.iter().zip(&areas) {
+        let xs: Vec<f64> = finite(&pts.iter().map(|p| p.0).collect::<Vec<_>>());
+        let (x0, x1) = span(&xs);
+        let mut chart = ChartBuilder::on(area)
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(err(path))?;
+        chart
+            .configure_mesh()
+            .x_desc(label.as_str())
+            .y_desc(y_label)
+            .x_labels(5)
+            .y_labels(5)
+            .x_label_formatter(&|x| tick(*x, x1 - x0))
+            .y_label_formatter(&|y| tick(*y, y1 - y0))
+            .draw()
+            .map_err(err(path))?;
+        chart
+            .draw_series(
+                pts.iter()
+                    .filter(|(x, y)| x.is_finite() && y.is_finite())
+                    .map(|(x, y)| Circle::new((*x, *y), 2, RGBColor(200, 60, 50).filled())),
+            )
+            .map_err(err(path))?;
+    }
+    Ok(())
+    })
+}
+
+/// A matrix of counts with row and column labels (rows: truth, columns: what was detected),
+/// each cell shaded by its share of its row.
+pub fn matrix(
+    path: &Path,
+    title: &str,
+    rows: &[String],
+    cols: &[String],
+    counts: &[Vec<f64>],
+) -> Result<(), String> {
+    if rows.is_empty() || cols.is_empty() || counts.len() != rows.len() {
+        return Err(format!(
+            "matrix {title:?}: {} rows of counts for {} row labels and {} columns",
+            counts.len(),
+            rows.len(),
+            cols.len()
+        ));
+    }
+    let (w, h) = SIZE;
+    render(path, SIZE, |root| {
+    let text = |size: u32| TextStyle::from(("sans-serif", size).into_font());
+    root.draw_text(title, &text(24).color(&BLACK), (20, 12))
+        .map_err(err(path))?;
+    let (left, topm) = (190i32, 150i32);
+    let cw = ((w as i32 - left - 20) / cols.len() as i32).max(8);
+    let ch = ((h as i32 - topm - 40) / rows.len() as i32).max(8);
+    root.draw_text(
+        "detected →",
+        &text(16).color(&BLACK),
+        (left, topm - 110),
+    )
+    .map_err(err(path))?;
+    root.draw_text("truth ↓", &text(16).color(&BLACK), (20, topm - 24))
+        .map_err(err(path))?;
+    for (j, c) in cols.iter().enumerate() {
+        let style = text(14)
+            .color(&BLACK)
+            .transform(FontTransform::Rotate270);
+        root.draw_text(c, &style, (left + j as i32 * cw + cw / 2 - 7, topm - 6))
+            .map_err(err(path))?;
+    }
+    for (i, (r, row)) in rows.iter().zip(counts).enumerate() {
+        let y = topm + i as i32 * ch;
+        root.draw_text(r, &text(14).color(&BLACK), (20, y + ch / 2 - 7))
+            .map_err(err(path))?;
+        let total: f64 = row.iter().sum::<f64>().max(1.0);
+        for (j, n) in row.iter().enumerate().take(cols.len()) {
+            let x = left + j as i32 * cw;
+            let share = (n / total).clamp(0.0, 1.0);
+            let shade = (255.0 - 180.0 * share) as u8;
+            root.draw(&Rectangle::new(
+                [(x, y), (x + cw - 2, y + ch - 2)],
+                RGBColor(shade, shade, 255).filled(),
+            ))
+            .map_err(err(path))?;
+            if *n > 0.0 {
+                root.draw_text(
+                    &format!("{n:.0}"),
+                    &text(14).color(&BLACK),
+                    (x + cw / 2 - 6, y + ch / 2 - 7),
+                )
+                .map_err(err(path))?;
+            }
+        }
+    }
+    Ok(())
+    })
+}
+
+/// A map of where something holds (true cells green) over x × y of the board, with labelled
+/// points (the tags) marked; `map[j][i]` is at (x0 + i·step, y0 + j·step).
+pub fn bool_map(
+    path: &Path,
+    title: &str,
+    x: [f64; 2],
+    y: [f64; 2],
+    step: f64,
+    map: &[Vec<bool>],
+    marks: &[(f64, f64, String)],
+) -> Result<(), String> {
+    // y across (as the board lies in front of the arm), x up.
+    render(path, (SIZE.0, SIZE.0 * 6 / 10), |root| {
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 22))
+        .margin(16)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(y[0]..y[1], x[0]..x[1])
+        .map_err(err(path))?;
+    chart
+        .configure_mesh()
+        .x_desc("y (mm)")
+        .y_desc("x (mm)")
+        .disable_mesh()
+        .draw()
+        .map_err(err(path))?;
+    let half = step / 2.0;
+    chart
+        .draw_series(map.iter().enumerate().flat_map(|(j, row)| {
+            row.iter().enumerate().map(move |(i, ok)| {
+                let (cx, cy) = (x[0] + i as f64 * step, y[0] + j as f64 * step);
+                let c = if *ok {
+                    RGBColor(70, 170, 90)
+                } else {
+                    RGBColor(225, 225, 225)
+                };
+                Rectangle::new([(cy - half, cx - half), (cy + half, cx + half)], c.filled())
+            })
+        }))
+        .map_err(err(path))?;
+    chart
+        .draw_series(marks.iter().map(|(mx, my, label)| {
+            EmptyElement::at((*my, *mx))
+                + Rectangle::new([(-6, -6), (6, 6)], BLACK.filled())
+                + Text::new(label.clone(), (8, -8), ("sans-serif", 14).into_font())
+        }))
+        .map_err(err(path))?;
+    Ok(())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn png_size(path: &Path) -> (u32, u32) {
+        let b = std::fs::read(path).unwrap();
+        assert_eq!(&b[1..4], b"PNG");
+        let be = |o: usize| u32::from_be_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
+        (be(16), be(20))
+    }
+
+    #[test]
+    fn each_figure_writes_a_png_of_its_size() {
+        let dir = tempfile::tempdir().unwrap();
+        let h = dir.path().join("h.png");
+        histogram(&h, "errors", "mm", &[0.1, 0.2, 0.2, 0.5, f64::NAN], 10).unwrap();
+        assert_eq!(png_size(&h), SIZE);
+        let s = dir.path().join("s.png");
+        let panels: Vec<(String, Vec<(f64, f64)>)> = (1..=6)
+            .map(|j| (format!("q{j} (rad)"), vec![(0.0, 1.0), (1.0, 2.0 * j as f64)]))
+            .collect();
+        scatter_panels(&s, "error vs joint", "mm", &panels).unwrap();
+        assert_eq!(png_size(&s), (SIZE.0 + 300, SIZE.1 + 100));
+        let m = dir.path().join("m.png");
+        let labels = vec!["red large".to_string(), "blue small".to_string()];
+        matrix(&m, "confusion", &labels, &labels, &[vec![3.0, 0.0], vec![1.0, 4.0]]).unwrap();
+        let r = dir.path().join("r.png");
+        bool_map(
+            &r,
+            "reach",
+            [0.0, 100.0],
+            [-50.0, 50.0],
+            50.0,
+            &[vec![true, false, true], vec![false, true, true], vec![true, true, false]],
+            &[(50.0, 0.0, "tag 1".into())],
+        )
+        .unwrap();
+        assert!(png_size(&r).0 > 0);
+    }
+
+    #[test]
+    fn nothing_to_plot_is_an_error_that_names_the_figure() {
+        let dir = tempfile::tempdir().unwrap();
+        let e = histogram(&dir.path().join("x.png"), "FK error", "mm", &[f64::NAN], 5).unwrap_err();
+        assert!(e.contains("FK error") && e.contains("no finite values"), "{e}");
+        let e = matrix(&dir.path().join("y.png"), "c", &["a".into()], &["b".into()], &[]).unwrap_err();
+        assert!(e.contains("0 rows of counts"), "{e}");
+    }
+}
