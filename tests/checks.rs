@@ -132,3 +132,53 @@ fn demo_headless_sorts_the_blocks_by_size() {
     assert!(out.contains("calibrated from tags"), "{out}");
     assert!(out.contains("0 out of place"), "{out}");
 }
+
+#[test]
+fn cp2_against_a_calibrated_controller_plots_the_vendor_fk_error() {
+    // The fake controller with its joint origins moved by up to 2 mm / 2 mrad, as a real arm's
+    // factory calibration moves them: our nominal DH then differs from its FK by millimetres.
+    let model = armlab::config::arm::load_robot("lite6").unwrap();
+    let calibrated = armlab::cli::fake::perturbed(model.urdf().unwrap(), 2.0, 4);
+    let fake = armlab::arm::lite6::fake::FakeLite6::start(armlab::arm::lite6::fake::FakeOptions {
+        host: "127.0.0.1".into(),
+        cmd_port: 0,
+        report_port: 0,
+        rich_port: None,
+        model: model.into(),
+        calibration: Some(calibrated),
+    })
+    .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("report");
+    let data = dir.path().join("data");
+    let url = fake.url();
+    let (code, out, err) = armlab(&[
+        "check",
+        "cp2",
+        "--arm",
+        &url,
+        "--camera",
+        "none",
+        "--report",
+        report.to_str().unwrap(),
+        "--data",
+        data.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{out}\n{err}");
+    assert!(out.contains("PASS vendor FK sweep: max "), "{out}");
+    assert!(out.contains("SKIP camera: no camera"), "{out}");
+    let md = std::fs::read_to_string(report.join("report.md")).unwrap();
+    assert!(
+        md.contains("FK position error, our DH against the controller's get_forward_kinematics"),
+        "{md}"
+    );
+    // The CSV holds the controller's errors: millimetres, not floating-point noise.
+    let csv = std::fs::read_to_string(report.join("cp2_fk.csv")).unwrap();
+    let worst = csv
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.rsplit(',').next()?.parse::<f64>().ok())
+        .fold(0.0, f64::max);
+    assert!(worst > 0.5 && worst < 20.0, "worst {worst} mm\n{csv}");
+    assert!(report.join("cp2_fk_error_joints.png").is_file());
+}

@@ -5,7 +5,8 @@
 
 use std::process::Command;
 
-fn event(args: &[&str]) -> (i32, String) {
+/// `armlab event ARGS` in a fresh data directory: exit code, stdout, stderr.
+fn run(args: &[&str]) -> (i32, String, String) {
     let dir = tempfile::tempdir().unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
         .arg("event")
@@ -16,7 +17,13 @@ fn event(args: &[&str]) -> (i32, String) {
     (
         out.status.code().unwrap_or(-1),
         String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
     )
+}
+
+fn event(args: &[&str]) -> (i32, String) {
+    let (code, out, _) = run(args);
+    (code, out)
 }
 
 /// The seeds each level runs on.
@@ -127,20 +134,13 @@ fn the_ground_truth_is_refused_while_an_event_runs() {
 
 #[test]
 fn unknown_events_and_levels_say_so() {
-    let dir = tempfile::tempdir().unwrap();
-    let run = |args: &[&str]| {
-        let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
-            .arg("event")
-            .args(args)
-            .args(["--data", dir.path().to_str().unwrap()])
-            .output()
-            .unwrap();
-        (out.status.code(), String::from_utf8_lossy(&out.stderr).to_string())
-    };
-    let (code, err) = run(&["free_throw"]);
-    assert_ne!(code, Some(0));
-    assert!(err.contains("no event free_throw") && err.contains("stack_em_high"), "{err}");
-    let (code, err) = run(&["line_em_up", "--level", "4"]);
-    assert_ne!(code, Some(0));
+    let (code, _, err) = run(&["free_throw"]);
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("no event free_throw") && err.contains("stack_em_high"),
+        "{err}"
+    );
+    let (code, _, err) = run(&["line_em_up", "--level", "4"]);
+    assert_ne!(code, 0);
     assert!(err.contains("levels 1–3, not 4"), "{err}");
 }

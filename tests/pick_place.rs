@@ -6,15 +6,7 @@ use armlab::sim::world::{Piece, World};
 use std::sync::{Arc, Mutex};
 
 fn cube(colour: &str, size: f64, x: f64, y: f64) -> Piece {
-    Piece {
-        id: 0,
-        colour: colour.into(),
-        rgb: armlab::sim::world::colour_rgb(colour),
-        shape: armlab::sim::shapes::Shape::Cube,
-        size,
-        base: [x, y, 0.0],
-        yaw: 0.35,
-    }
+    Piece::cube(colour, size, [x, y, 0.0], 0.35)
 }
 
 /// Runs a test script on a simulated station with these pieces; returns the status, the log

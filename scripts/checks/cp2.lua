@@ -114,6 +114,14 @@ else
   fk_figures(vp, vq, "our DH against the controller's get_forward_kinematics")
 end
 
+-- Without a camera (an arm checked on its own) the camera criteria do not apply.
+local frame, ferr = cam.frame()
+if not frame then
+  check.criterion("camera", nil, "no camera", "a camera (--camera realsense on a station)",
+    ferr .. ": tags, extrinsics, pixel → world and the 3-D study are left out")
+  return
+end
+
 -- 2.4–2.5: tags and extrinsics, on an empty board (in the simulator the pieces are taken off;
 -- on a real station, grid points near a block are left out below).
 world.clear()

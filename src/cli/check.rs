@@ -20,6 +20,10 @@ pub struct CheckArgs {
     /// A real arm, e.g. lite6://192.168.1.194.
     #[arg(long)]
     pub arm: Option<String>,
+    /// The camera: sim (the default in the simulator), none (the default with --arm),
+    /// realsense, or replay:DIR. Without one the camera criteria are left out.
+    #[arg(long)]
+    pub camera: Option<String>,
     /// Write report.md and results.csv here.
     #[arg(long)]
     pub report: Option<PathBuf>,
@@ -77,7 +81,7 @@ fn run_one(a: &CheckArgs, name: &str, progress: &mut Progress) -> anyhow::Result
         watchdog_ms: 100,
         timeout: 3600.0,
         start: "home".into(),
-        camera: None,
+        camera: a.camera.clone(),
         scene: None,
         intrinsics: "factory".into(),
     };
@@ -150,15 +154,22 @@ impl Progress {
 
     fn show(&mut self, name: &str, criteria: usize) {
         // Redrawn at most 10 times a second (the callback runs every station tick).
-        if !self.on || (self.shown && self.last.elapsed() < std::time::Duration::from_millis(100))
-        {
+        if !self.on || (self.shown && self.last.elapsed() < std::time::Duration::from_millis(100)) {
             return;
         }
         self.last = std::time::Instant::now();
         let width = 24;
         let filled = (width * self.done) / self.of.max(1);
         let bar: String = (0..width)
-            .map(|i| if i < filled { '█' } else if i == filled { '▌' } else { '·' })
+            .map(|i| {
+                if i < filled {
+                    '█'
+                } else if i == filled {
+                    '▌'
+                } else {
+                    '·'
+                }
+            })
             .collect();
         print!(
             "\r  [{bar}] {}/{} {name}: {criteria} criteria, {:.0} s ",

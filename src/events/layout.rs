@@ -46,10 +46,7 @@ fn both_sizes(n: usize) -> Vec<f64> {
 /// The level's contents, or why there is no such level.
 fn level_spec(event: Event, level: u32) -> Result<Level, String> {
     if !(1..=3).contains(&level) {
-        return Err(format!(
-            "{} has levels 1–3, not {level}",
-            event.script()
-        ));
+        return Err(format!("{} has levels 1–3, not {level}", event.script()));
     }
     let rgb = || Colours::Fixed(vec!["red", "green", "blue"]);
     let none = Vec::new;
@@ -278,8 +275,7 @@ mod tests {
                     let p = layout(event, level, seed, tags())
                         .unwrap_or_else(|e| panic!("{event:?} L{level} seed {seed}: {e}"));
                     let spec = level_spec(event, level).unwrap();
-                    let cubes: Vec<&Piece> =
-                        p.iter().filter(|p| p.shape == Shape::Cube).collect();
+                    let cubes: Vec<&Piece> = p.iter().filter(|p| p.shape == Shape::Cube).collect();
                     assert_eq!(cubes.len(), spec.sizes.len());
                     assert_eq!(p.len() - cubes.len(), spec.distractors);
                     for c in &cubes {

@@ -126,8 +126,7 @@ impl Event {
             layout
                 .iter()
                 .filter(|p| {
-                    p.shape == Shape::Cube
-                        && size.is_none_or(|s| (s == "large") == (p.size > 31.0))
+                    p.shape == Shape::Cube && size.is_none_or(|s| (s == "large") == (p.size > 31.0))
                 })
                 .count() as i64
         };
@@ -168,12 +167,20 @@ mod tests {
             assert_eq!(Event::parse(e.script()), Ok(e));
         }
         let e = Event::parse("free_throw").unwrap_err();
-        assert!(e.contains("line_em_up") && e.contains("stack_em_high"), "{e}");
+        assert!(
+            e.contains("line_em_up") && e.contains("stack_em_high"),
+            "{e}"
+        );
     }
 
     #[test]
     fn full_marks_are_the_published_maxima() {
-        let tags = vec![[100.0, 300.0], [100.0, -300.0], [400.0, 300.0], [400.0, -300.0]];
+        let tags = vec![
+            [100.0, 300.0],
+            [100.0, -300.0],
+            [400.0, 300.0],
+            [400.0, -300.0],
+        ];
         let fm = |e: Event, l: u32| {
             let p = e.layout(l, 1, tags.clone()).unwrap();
             e.full_marks(l, &p, 11)

@@ -62,10 +62,7 @@ fn time_bonus(
 ) {
     if done && elapsed <= event.time_limit() {
         breakdown.push((
-            format!(
-                "finished in {elapsed:.0} s of {:.0}",
-                event.time_limit()
-            ),
+            format!("finished in {elapsed:.0} s of {:.0}", event.time_limit()),
             points,
         ));
     }
@@ -287,7 +284,10 @@ pub(super) fn line_em_up(level: u32, pieces: &[Piece]) -> Score {
             line.along([p.base[0], p.base[1]])
                 .total_cmp(&line.along([q.base[0], q.base[1]]))
         });
-        let t: Vec<f64> = m.iter().map(|p| line.along([p.base[0], p.base[1]])).collect();
+        let t: Vec<f64> = m
+            .iter()
+            .map(|p| line.along([p.base[0], p.base[1]]))
+            .collect();
         let side = if *c == "large" { 38.0 } else { 25.0 };
         let length = t.last().unwrap_or(&0.0) - t.first().unwrap_or(&0.0) + side;
         // Rainbow order either way along the line.
@@ -393,7 +393,9 @@ pub(super) fn stack_em_high(level: u32, pieces: &[Piece]) -> Score {
             format!("{c} stack of {m} (block n worth n × 10)"),
             10 * m * (m + 1) / 2,
         ));
-        let ordered = mine.windows(2).all(|w| rank(&w[0].colour) < rank(&w[1].colour));
+        let ordered = mine
+            .windows(2)
+            .all(|w| rank(&w[0].colour) < rank(&w[1].colour));
         if mine.len() == total && total > 0 && ordered {
             b.push((format!("{c} stack in rainbow order, red lowest"), 40));
         }
@@ -436,15 +438,7 @@ mod tests {
     use super::*;
 
     fn cube(colour: &str, size: f64, x: f64, y: f64, z: f64) -> Piece {
-        Piece {
-            id: 0,
-            colour: colour.into(),
-            rgb: [0, 0, 0],
-            shape: Shape::Cube,
-            size,
-            base: [x, y, z],
-            yaw: 0.0,
-        }
+        Piece::cube(colour, size, [x, y, z], 0.0)
     }
 
     fn arch(x: f64, y: f64, z: f64) -> Piece {

@@ -69,7 +69,9 @@ fn span(v: &[f64]) -> (f64, f64) {
     if !lo.is_finite() {
         return (0.0, 1.0);
     }
-    let pad = ((hi - lo) * 0.05).max(hi.abs().max(lo.abs()) * 1e-3).max(1e-12);
+    let pad = ((hi - lo) * 0.05)
+        .max(hi.abs().max(lo.abs()) * 1e-3)
+        .max(1e-12);
     (lo - pad, hi + pad)
 }
 
@@ -88,7 +90,11 @@ pub fn histogram(
     let bins = bins.clamp(1, 200);
     let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
     let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let width = if hi > lo { (hi - lo) / bins as f64 } else { 1.0 };
+    let width = if hi > lo {
+        (hi - lo) / bins as f64
+    } else {
+        1.0
+    };
     let mut counts = vec![0u32; bins];
     for x in &v {
         let k = (((x - lo) / width) as usize).min(bins - 1);
@@ -96,31 +102,31 @@ pub fn histogram(
     }
     let top = counts.iter().copied().max().unwrap_or(1) as f64 * 1.1;
     render(path, SIZE, |root| {
-    let mut chart = ChartBuilder::on(root)
-        .caption(title, ("sans-serif", 24))
-        .margin(16)
-        .x_label_area_size(50)
-        .y_label_area_size(60)
-        .build_cartesian_2d(lo..lo + width * bins as f64, 0.0..top)
-        .map_err(err(path))?;
-    chart
-        .configure_mesh()
-        .x_desc(x_label)
-        .y_desc("count")
-        .x_label_formatter(&|x| tick(*x, hi - lo))
-        .y_label_formatter(&|y| format!("{y:.0}"))
-        .draw()
-        .map_err(err(path))?;
-    chart
-        .draw_series(counts.iter().enumerate().map(|(k, n)| {
-            let x0 = lo + width * k as f64;
-            Rectangle::new(
-                [(x0, 0.0), (x0 + width * 0.95, *n as f64)],
-                RGBColor(60, 110, 190).filled(),
-            )
-        }))
-        .map_err(err(path))?;
-    Ok(())
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, ("sans-serif", 24))
+            .margin(16)
+            .x_label_area_size(50)
+            .y_label_area_size(60)
+            .build_cartesian_2d(lo..lo + width * bins as f64, 0.0..top)
+            .map_err(err(path))?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc("count")
+            .x_label_formatter(&|x| tick(*x, hi - lo))
+            .y_label_formatter(&|y| format!("{y:.0}"))
+            .draw()
+            .map_err(err(path))?;
+        chart
+            .draw_series(counts.iter().enumerate().map(|(k, n)| {
+                let x0 = lo + width * k as f64;
+                Rectangle::new(
+                    [(x0, 0.0), (x0 + width * 0.95, *n as f64)],
+                    RGBColor(60, 110, 190).filled(),
+                )
+            }))
+            .map_err(err(path))?;
+        Ok(())
     })
 }
 
@@ -137,43 +143,41 @@ pub fn scatter_panels(
     let cols = panels.len().min(3);
     let rows = panels.len().div_ceil(cols);
     render(path, (SIZE.0 + 300, SIZE.1 + 100), |root| {
-    let root = root
-        .titled(title, ("sans-serif", 24))
-        .map_err(err(path))?;
-    let areas: Vec<DrawingArea<BitMapBackend, Shift>> = root.split_evenly((rows, cols));
-    let ys: Vec<f64> = panels
-        .iter()
-        .flat_map(|(_, p)| p.iter().map(|q| q.1))
-        .collect();
-    let (y0, y1) = span(&finite(&ys));
-    for ((label, pts), area) in panels.iter().zip(&areas) {
-        let xs: Vec<f64> = finite(&pts.iter().map(|p| p.0).collect::<Vec<_>>());
-        let (x0, x1) = span(&xs);
-        let mut chart = ChartBuilder::on(area)
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(err(path))?;
-        chart
-            .configure_mesh()
-            .x_desc(label.as_str())
-            .y_desc(y_label)
-            .x_labels(5)
-            .y_labels(5)
-            .x_label_formatter(&|x| tick(*x, x1 - x0))
-            .y_label_formatter(&|y| tick(*y, y1 - y0))
-            .draw()
-            .map_err(err(path))?;
-        chart
-            .draw_series(
-                pts.iter()
-                    .filter(|(x, y)| x.is_finite() && y.is_finite())
-                    .map(|(x, y)| Circle::new((*x, *y), 2, RGBColor(200, 60, 50).filled())),
-            )
-            .map_err(err(path))?;
-    }
-    Ok(())
+        let root = root.titled(title, ("sans-serif", 24)).map_err(err(path))?;
+        let areas: Vec<DrawingArea<BitMapBackend, Shift>> = root.split_evenly((rows, cols));
+        let ys: Vec<f64> = panels
+            .iter()
+            .flat_map(|(_, p)| p.iter().map(|q| q.1))
+            .collect();
+        let (y0, y1) = span(&finite(&ys));
+        for ((label, pts), area) in panels.iter().zip(&areas) {
+            let xs: Vec<f64> = finite(&pts.iter().map(|p| p.0).collect::<Vec<_>>());
+            let (x0, x1) = span(&xs);
+            let mut chart = ChartBuilder::on(area)
+                .margin(10)
+                .x_label_area_size(40)
+                .y_label_area_size(60)
+                .build_cartesian_2d(x0..x1, y0..y1)
+                .map_err(err(path))?;
+            chart
+                .configure_mesh()
+                .x_desc(label.as_str())
+                .y_desc(y_label)
+                .x_labels(5)
+                .y_labels(5)
+                .x_label_formatter(&|x| tick(*x, x1 - x0))
+                .y_label_formatter(&|y| tick(*y, y1 - y0))
+                .draw()
+                .map_err(err(path))?;
+            chart
+                .draw_series(
+                    pts.iter()
+                        .filter(|(x, y)| x.is_finite() && y.is_finite())
+                        .map(|(x, y)| Circle::new((*x, *y), 2, RGBColor(200, 60, 50).filled())),
+                )
+                .map_err(err(path))?;
+        }
+        Ok(())
     })
 }
 
@@ -196,52 +200,46 @@ pub fn matrix(
     }
     let (w, h) = SIZE;
     render(path, SIZE, |root| {
-    let text = |size: u32| TextStyle::from(("sans-serif", size).into_font());
-    root.draw_text(title, &text(24).color(&BLACK), (20, 12))
-        .map_err(err(path))?;
-    let (left, topm) = (190i32, 150i32);
-    let cw = ((w as i32 - left - 20) / cols.len() as i32).max(8);
-    let ch = ((h as i32 - topm - 40) / rows.len() as i32).max(8);
-    root.draw_text(
-        "detected →",
-        &text(16).color(&BLACK),
-        (left, topm - 110),
-    )
-    .map_err(err(path))?;
-    root.draw_text("truth ↓", &text(16).color(&BLACK), (20, topm - 24))
-        .map_err(err(path))?;
-    for (j, c) in cols.iter().enumerate() {
-        let style = text(14)
-            .color(&BLACK)
-            .transform(FontTransform::Rotate270);
-        root.draw_text(c, &style, (left + j as i32 * cw + cw / 2 - 7, topm - 6))
+        let text = |size: u32| TextStyle::from(("sans-serif", size).into_font());
+        root.draw_text(title, &text(24).color(&BLACK), (20, 12))
             .map_err(err(path))?;
-    }
-    for (i, (r, row)) in rows.iter().zip(counts).enumerate() {
-        let y = topm + i as i32 * ch;
-        root.draw_text(r, &text(14).color(&BLACK), (20, y + ch / 2 - 7))
+        let (left, topm) = (190i32, 150i32);
+        let cw = ((w as i32 - left - 20) / cols.len() as i32).max(8);
+        let ch = ((h as i32 - topm - 40) / rows.len() as i32).max(8);
+        root.draw_text("detected →", &text(16).color(&BLACK), (left, topm - 110))
             .map_err(err(path))?;
-        let total: f64 = row.iter().sum::<f64>().max(1.0);
-        for (j, n) in row.iter().enumerate().take(cols.len()) {
-            let x = left + j as i32 * cw;
-            let share = (n / total).clamp(0.0, 1.0);
-            let shade = (255.0 - 180.0 * share) as u8;
-            root.draw(&Rectangle::new(
-                [(x, y), (x + cw - 2, y + ch - 2)],
-                RGBColor(shade, shade, 255).filled(),
-            ))
+        root.draw_text("truth ↓", &text(16).color(&BLACK), (20, topm - 24))
             .map_err(err(path))?;
-            if *n > 0.0 {
-                root.draw_text(
-                    &format!("{n:.0}"),
-                    &text(14).color(&BLACK),
-                    (x + cw / 2 - 6, y + ch / 2 - 7),
-                )
+        for (j, c) in cols.iter().enumerate() {
+            let style = text(14).color(&BLACK).transform(FontTransform::Rotate270);
+            root.draw_text(c, &style, (left + j as i32 * cw + cw / 2 - 7, topm - 6))
                 .map_err(err(path))?;
+        }
+        for (i, (r, row)) in rows.iter().zip(counts).enumerate() {
+            let y = topm + i as i32 * ch;
+            root.draw_text(r, &text(14).color(&BLACK), (20, y + ch / 2 - 7))
+                .map_err(err(path))?;
+            let total: f64 = row.iter().sum::<f64>().max(1.0);
+            for (j, n) in row.iter().enumerate().take(cols.len()) {
+                let x = left + j as i32 * cw;
+                let share = (n / total).clamp(0.0, 1.0);
+                let shade = (255.0 - 180.0 * share) as u8;
+                root.draw(&Rectangle::new(
+                    [(x, y), (x + cw - 2, y + ch - 2)],
+                    RGBColor(shade, shade, 255).filled(),
+                ))
+                .map_err(err(path))?;
+                if *n > 0.0 {
+                    root.draw_text(
+                        &format!("{n:.0}"),
+                        &text(14).color(&BLACK),
+                        (x + cw / 2 - 6, y + ch / 2 - 7),
+                    )
+                    .map_err(err(path))?;
+                }
             }
         }
-    }
-    Ok(())
+        Ok(())
     })
 }
 
@@ -258,42 +256,42 @@ pub fn bool_map(
 ) -> Result<(), String> {
     // y across (as the board lies in front of the arm), x up.
     render(path, (SIZE.0, SIZE.0 * 6 / 10), |root| {
-    let mut chart = ChartBuilder::on(root)
-        .caption(title, ("sans-serif", 22))
-        .margin(16)
-        .x_label_area_size(45)
-        .y_label_area_size(60)
-        .build_cartesian_2d(y[0]..y[1], x[0]..x[1])
-        .map_err(err(path))?;
-    chart
-        .configure_mesh()
-        .x_desc("y (mm)")
-        .y_desc("x (mm)")
-        .disable_mesh()
-        .draw()
-        .map_err(err(path))?;
-    let half = step / 2.0;
-    chart
-        .draw_series(map.iter().enumerate().flat_map(|(j, row)| {
-            row.iter().enumerate().map(move |(i, ok)| {
-                let (cx, cy) = (x[0] + i as f64 * step, y[0] + j as f64 * step);
-                let c = if *ok {
-                    RGBColor(70, 170, 90)
-                } else {
-                    RGBColor(225, 225, 225)
-                };
-                Rectangle::new([(cy - half, cx - half), (cy + half, cx + half)], c.filled())
-            })
-        }))
-        .map_err(err(path))?;
-    chart
-        .draw_series(marks.iter().map(|(mx, my, label)| {
-            EmptyElement::at((*my, *mx))
-                + Rectangle::new([(-6, -6), (6, 6)], BLACK.filled())
-                + Text::new(label.clone(), (8, -8), ("sans-serif", 14).into_font())
-        }))
-        .map_err(err(path))?;
-    Ok(())
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, ("sans-serif", 22))
+            .margin(16)
+            .x_label_area_size(45)
+            .y_label_area_size(60)
+            .build_cartesian_2d(y[0]..y[1], x[0]..x[1])
+            .map_err(err(path))?;
+        chart
+            .configure_mesh()
+            .x_desc("y (mm)")
+            .y_desc("x (mm)")
+            .disable_mesh()
+            .draw()
+            .map_err(err(path))?;
+        let half = step / 2.0;
+        chart
+            .draw_series(map.iter().enumerate().flat_map(|(j, row)| {
+                row.iter().enumerate().map(move |(i, ok)| {
+                    let (cx, cy) = (x[0] + i as f64 * step, y[0] + j as f64 * step);
+                    let c = if *ok {
+                        RGBColor(70, 170, 90)
+                    } else {
+                        RGBColor(225, 225, 225)
+                    };
+                    Rectangle::new([(cy - half, cx - half), (cy + half, cx + half)], c.filled())
+                })
+            }))
+            .map_err(err(path))?;
+        chart
+            .draw_series(marks.iter().map(|(mx, my, label)| {
+                EmptyElement::at((*my, *mx))
+                    + Rectangle::new([(-6, -6), (6, 6)], BLACK.filled())
+                    + Text::new(label.clone(), (8, -8), ("sans-serif", 14).into_font())
+            }))
+            .map_err(err(path))?;
+        Ok(())
     })
 }
 
@@ -316,13 +314,25 @@ mod tests {
         assert_eq!(png_size(&h), SIZE);
         let s = dir.path().join("s.png");
         let panels: Vec<(String, Vec<(f64, f64)>)> = (1..=6)
-            .map(|j| (format!("q{j} (rad)"), vec![(0.0, 1.0), (1.0, 2.0 * j as f64)]))
+            .map(|j| {
+                (
+                    format!("q{j} (rad)"),
+                    vec![(0.0, 1.0), (1.0, 2.0 * j as f64)],
+                )
+            })
             .collect();
         scatter_panels(&s, "error vs joint", "mm", &panels).unwrap();
         assert_eq!(png_size(&s), (SIZE.0 + 300, SIZE.1 + 100));
         let m = dir.path().join("m.png");
         let labels = vec!["red large".to_string(), "blue small".to_string()];
-        matrix(&m, "confusion", &labels, &labels, &[vec![3.0, 0.0], vec![1.0, 4.0]]).unwrap();
+        matrix(
+            &m,
+            "confusion",
+            &labels,
+            &labels,
+            &[vec![3.0, 0.0], vec![1.0, 4.0]],
+        )
+        .unwrap();
         let r = dir.path().join("r.png");
         bool_map(
             &r,
@@ -330,7 +340,11 @@ mod tests {
             [0.0, 100.0],
             [-50.0, 50.0],
             50.0,
-            &[vec![true, false, true], vec![false, true, true], vec![true, true, false]],
+            &[
+                vec![true, false, true],
+                vec![false, true, true],
+                vec![true, true, false],
+            ],
             &[(50.0, 0.0, "tag 1".into())],
         )
         .unwrap();
@@ -341,8 +355,18 @@ mod tests {
     fn nothing_to_plot_is_an_error_that_names_the_figure() {
         let dir = tempfile::tempdir().unwrap();
         let e = histogram(&dir.path().join("x.png"), "FK error", "mm", &[f64::NAN], 5).unwrap_err();
-        assert!(e.contains("FK error") && e.contains("no finite values"), "{e}");
-        let e = matrix(&dir.path().join("y.png"), "c", &["a".into()], &["b".into()], &[]).unwrap_err();
+        assert!(
+            e.contains("FK error") && e.contains("no finite values"),
+            "{e}"
+        );
+        let e = matrix(
+            &dir.path().join("y.png"),
+            "c",
+            &["a".into()],
+            &["b".into()],
+            &[],
+        )
+        .unwrap_err();
         assert!(e.contains("0 rows of counts"), "{e}");
     }
 }

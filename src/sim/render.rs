@@ -64,16 +64,7 @@ impl TagPlate {
 
     /// Where the ray meets the plate, and its grey level there.
     fn hit(&self, o: &Vector3<f64>, d: &Vector3<f64>) -> Option<(f64, f64)> {
-        let n = self.frame.r.column(2).into_owned();
-        let dn = d.dot(&n);
-        if dn.abs() < 1e-12 {
-            return None;
-        }
-        let t = (self.frame.p - o).dot(&n) / dn;
-        if t <= 0.0 {
-            return None;
-        }
-        let local = self.frame.r.transpose() * (o + d * t - self.frame.p);
+        let (t, local, dn) = plane_hit(&self.frame, o, d)?;
         let cell = self.size / self.pattern.border as f64;
         let half = cell * self.pattern.size as f64 / 2.0;
         if local.x.abs() > half + self.margin || local.y.abs() > half + self.margin {
@@ -90,6 +81,25 @@ impl TagPlate {
         };
         Some((t, g))
     }
+}
+
+/// Where the ray (origin `o`, direction `d`) meets the plane z = 0 of `frame`: the distance
+/// along the ray, the point in the frame's coordinates, and `d · n` (negative from the front).
+fn plane_hit(
+    frame: &crate::kin::Frame,
+    o: &Vector3<f64>,
+    d: &Vector3<f64>,
+) -> Option<(f64, Vector3<f64>, f64)> {
+    let n = frame.r.column(2).into_owned();
+    let dn = d.dot(&n);
+    if dn.abs() < 1e-12 {
+        return None;
+    }
+    let t = (frame.p - o).dot(&n) / dn;
+    if t <= 0.0 {
+        return None;
+    }
+    Some((t, frame.r.transpose() * (o + d * t - frame.p), dn))
 }
 
 /// A printed checkerboard on a thin plate.
@@ -124,16 +134,7 @@ impl Checkerboard {
 
     /// Where the ray meets the plate, and its grey level there.
     fn hit(&self, o: &Vector3<f64>, d: &Vector3<f64>) -> Option<(f64, f64)> {
-        let n = self.frame.r.column(2).into_owned();
-        let dn = d.dot(&n);
-        if dn.abs() < 1e-12 {
-            return None;
-        }
-        let t = (self.frame.p - o).dot(&n) / dn;
-        if t <= 0.0 {
-            return None;
-        }
-        let local = self.frame.r.transpose() * (o + d * t - self.frame.p);
+        let (t, local, dn) = plane_hit(&self.frame, o, d)?;
         let half_x = (self.cols + 1) as f64 * self.square / 2.0;
         let half_y = (self.rows + 1) as f64 * self.square / 2.0;
         if local.x.abs() > half_x + self.margin || local.y.abs() > half_y + self.margin {

@@ -109,7 +109,11 @@ pub fn generate(spec: &SceneSpec, seed: u64) -> Result<Vec<Piece>, String> {
             spec.spacing
         };
         let far = |q: &[f64; 2]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt() >= need;
-        if p[0] >= spec.min_x && p[1] >= spec.min_y && spots.iter().all(far) && spec.keep_out.iter().all(far) {
+        if p[0] >= spec.min_x
+            && p[1] >= spec.min_y
+            && spots.iter().all(far)
+            && spec.keep_out.iter().all(far)
+        {
             spots.push(p);
         }
     }

@@ -84,6 +84,20 @@ impl Piece {
         }
     }
 
+    /// A cube of `colour` and `size` (mm) standing at `base` (mm), its faces at `yaw` (rad);
+    /// the id is given by [`World::spawn`].
+    pub fn cube(colour: &str, size: f64, base: [f64; 3], yaw: f64) -> Piece {
+        Piece {
+            id: 0,
+            colour: colour.into(),
+            rgb: colour_rgb(colour),
+            shape: Shape::Cube,
+            size,
+            base,
+            yaw,
+        }
+    }
+
     /// A piece as a config places it (id given by [`World::spawn`]).
     pub fn from_placement(b: &crate::config::workcell::BlockPlacement) -> Piece {
         Piece {
@@ -714,15 +728,7 @@ mod tests {
     use super::*;
 
     fn cube(colour: &str, size: f64, x: f64, y: f64, z: f64, yaw: f64) -> Piece {
-        Piece {
-            id: 0,
-            colour: colour.into(),
-            rgb: [200, 30, 35],
-            shape: Shape::Cube,
-            size,
-            base: [x, y, z],
-            yaw,
-        }
+        Piece::cube(colour, size, [x, y, z], yaw)
     }
 
     /// A top-down tool frame at (x, y, z) with the jaws' axis at `yaw` (rad) from world x.

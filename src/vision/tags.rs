@@ -144,7 +144,7 @@ impl TagTracker {
     ) -> Result<Vec<TagDetection>, String> {
         check_size(grey, width, height)?;
         self.frames += 1;
-        let periodic = self.frames % Self::FULL_EVERY == 0;
+        let periodic = self.frames.is_multiple_of(Self::FULL_EVERY);
         if self.last.len() >= self.expected && self.expected > 0 && !periodic {
             let mut found = Vec::new();
             for t in &self.last {

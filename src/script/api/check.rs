@@ -136,13 +136,18 @@ fn report_file(lua: &Lua, s: &Station, name: &str, ext: &str) -> mlua::Result<Pa
     if !(name.ends_with(ext) && is_plain_file_name(name)) {
         return Err(misuse(
             lua,
-            format!("\"{name}\": give a plain file name ending in {ext} (it goes to the data directory)"),
+            format!(
+                "\"{name}\": give a plain file name ending in {ext} (it goes to the data directory)"
+            ),
         ));
     }
     std::fs::create_dir_all(&s.data_dir).map_err(|e| {
         misuse(
             lua,
-            format!("cannot make the data directory {}: {e}", s.data_dir.display()),
+            format!(
+                "cannot make the data directory {}: {e}",
+                s.data_dir.display()
+            ),
         )
     })?;
     Ok(s.data_dir.join(name))
@@ -267,8 +272,9 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
                 }
                 match crate::fsutil::write_atomic(&path, text.as_bytes()) {
                     Ok(()) => true.into_lua_multi(lua),
-                    Err(e) => (Value::Nil, format!("writing {}: {e}", path.display()))
-                        .into_lua_multi(lua),
+                    Err(e) => {
+                        (Value::Nil, format!("writing {}: {e}", path.display())).into_lua_multi(lua)
+                    }
                 }
             },
         )?,

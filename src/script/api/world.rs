@@ -159,6 +159,22 @@ fn spec_from(lua: &Lua, opts: Option<Table>) -> mlua::Result<SceneSpec> {
     Ok(spec)
 }
 
+/// `opts[key]` as a number, or `default` when absent.
+fn number(opts: &Option<Table>, key: &str, default: f64) -> mlua::Result<f64> {
+    Ok(match opts {
+        Some(o) => o.get::<Option<f64>>(key)?.unwrap_or(default),
+        None => default,
+    })
+}
+
+/// true, or nil and the message.
+fn done(lua: &Lua, r: Result<(), String>) -> mlua::Result<mlua::MultiValue> {
+    match r {
+        Ok(()) => (true, Value::Nil).into_lua_multi(lua),
+        Err(e) => (Value::Nil, e).into_lua_multi(lua),
+    }
+}
+
 /// Where the tagged fixture's bracket holds the tag by default, in the tool frame (mm): 60 mm
 /// beside the grasp point along the tool's x (out from between the jaws), at its height.
 const FIXTURE_OFFSET: [f64; 3] = [60.0, 0.0, 0.0];
@@ -256,18 +272,13 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     world.set(
         "hold_checkerboard",
         lua.create_function(move |lua, opts: Option<Table>| {
-            let get = |k: &str, d: f64| -> mlua::Result<f64> {
-                Ok(match &opts {
-                    Some(o) => o.get::<Option<f64>>(k)?.unwrap_or(d),
-                    None => d,
-                })
-            };
+            let get = |k: &str, d: f64| number(&opts, k, d);
             let (cols, rows, square) = (get("cols", 9.0)?, get("rows", 6.0)?, get("square", 25.0)?);
             with_world(lua, &st, |lua, w| {
-                match w.hold_checkerboard(cols as usize, rows as usize, square) {
-                    Ok(()) => (true, Value::Nil).into_lua_multi(lua),
-                    Err(e) => (Value::Nil, e).into_lua_multi(lua),
-                }
+                done(
+                    lua,
+                    w.hold_checkerboard(cols as usize, rows as usize, square),
+                )
             })
         })?,
     )?;
@@ -285,12 +296,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     world.set(
         "hold_tag",
         lua.create_function(move |lua, opts: Option<Table>| {
-            let get = |k: &str, d: f64| -> mlua::Result<f64> {
-                Ok(match &opts {
-                    Some(o) => o.get::<Option<f64>>(k)?.unwrap_or(d),
-                    None => d,
-                })
-            };
+            let get = |k: &str, d: f64| number(&opts, k, d);
             let (id, size) = (get("id", 5.0)?, get("size", 25.0)?);
             let offset: Vec<f64> = match &opts {
                 Some(o) => o
@@ -307,10 +313,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
                 ));
             }
             with_world(lua, &st, |lua, w| {
-                match w.hold_tag(id as u32, size, [offset[0], offset[1], offset[2]]) {
-                    Ok(()) => (true, Value::Nil).into_lua_multi(lua),
-                    Err(e) => (Value::Nil, e).into_lua_multi(lua),
-                }
+                done(lua, w.hold_tag(id as u32, size, [offset[0], offset[1], offset[2]]))
             })
         })?,
     )?;
