@@ -95,12 +95,17 @@ fn to_the_sky_builds_the_tallest_tower_the_arm_can_reach() {
             .and_then(|t| t.split(' ').next())
             .and_then(|n| n.parse().ok())
             .expect("the script says how tall");
-        // The Lite 6 reaches 11 large blocks (418 mm) with a top-down grasp (README).
-        assert_eq!(tallest, 11, "{out}");
+        // The Lite 6 can place 13 large blocks (494 mm) with a top-down grasp, the last ones
+        // coming down from only 10–20 mm above (README).
+        assert_eq!(tallest, 13, "{out}");
         let full = 30 * tallest.min(8) + 50 * tallest.saturating_sub(8);
         assert!(
             out.contains(&format!("score {full} ")),
             "seed {seed}: {full} expected\n{out}"
+        );
+        assert!(
+            !out.contains("collision"),
+            "seed {seed}: no collision\n{out}"
         );
     }
 }

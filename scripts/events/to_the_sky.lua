@@ -7,11 +7,25 @@ assert(calib.from_tags())
 calib.fit_depth()
 
 local SIDE = 38
+-- The least approach a top block needs: the held block comes straight down from this far above
+-- where it rests, so only this much must clear the tower's top.
+local FINAL = 10
+-- The approach (mm) for placing the k-th block at (x, y): 60 where the arm reaches that high,
+-- less near the top of its reach, down to FINAL; nil where even that is out of reach.
+local function approach_for(x, y, k)
+  local z = SIDE * (k - 1) + SIDE / 2 + motion.clearance
+  for a = 60, FINAL, -10 do
+    motion.approach = a
+    local ok = motion.reachable(x, y, z)
+    motion.approach = 60
+    if ok then return a end
+  end
+end
 -- The spot and height: the most blocks k such that placing the k-th (its bottom at 38·(k−1))
--- and its approach are reachable.
+-- and its approach are reachable with the tool pointing down.
 local function tallest_at(x, y)
   local k = 0
-  while motion.reachable(x, y, SIDE * k + SIDE / 2 + motion.clearance) do k = k + 1 end
+  while approach_for(x, y, k + 1) do k = k + 1 end
   return k
 end
 local spot, most = nil, 0
@@ -55,7 +69,10 @@ for _ = 1, 40 do
     if b.size == "large" and b.grabbable and far_from_spot(b) then candidate = b break end
   end
   if not candidate then break end
+  -- Near the top of the arm's reach the held block comes down from less high.
+  motion.approach = approach_for(spot[1], spot[2], height + 1)
   local ok, why = motion.pick_and_place(candidate, spot[1], spot[2], SIDE * height)
+  motion.approach = 60
   if not ok then error(why, 0) end
   height = height + 1
   log.info(string.format("tower: %d", height))

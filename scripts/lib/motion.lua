@@ -92,8 +92,26 @@ function M.rise(z)
   return arm.move_j(sols[1], opts())
 end
 
+-- The open fingers reach this far below the grasp point's height over what they let go
+-- (a large block's half side and the fingertips' 6 mm): rising less than this leaves them
+-- around it.
+local STRADDLE = 25 + 5
+
+--- Slides the open gripper 50 mm along the tool's x: out from around what it straddles,
+--- between the jaws' faces (across them it would knock it), where it cannot rise clear (near
+--- the top of the arm's reach). Of the two ways, the one toward the home pose, so that the
+--- way on leads away from what it left. True, or nil and why.
+function M.slide_out()
+  local here = arm.pose()
+  local home = kin.fk(config.robot.poses.home)
+  local dx, dy = math.cos(here.yaw), math.sin(here.yaw)
+  local s = ((home.x - here.x) * dx + (home.y - here.y) * dy > 0) and 50 or -50
+  return arm.move_line(pose(here.x + s * dx, here.y + s * dy, here.z, here.yaw), line_opts())
+end
+
 --- Home, after rising clear of what the gripper just left (an approach height above the tool,
---- or the travel height), so the way home does not sweep the open jaws through a stack.
+--- or the travel height), so the way home does not sweep the open jaws through a stack. (A
+--- place with a short approach has already slid out from around its block.)
 function M.home()
   local ok, err = M.rise(math.max(arm.pose().z + M.approach, M.travel))
   if not ok then return nil, err end
@@ -115,10 +133,6 @@ local function visit(x, y, z, yaw, act, exact)
     for i = 1, #q do t[i] = string.format("%.4f", q[i]) end
     return nil, string.format("%s (%.1f, %.1f) from joints [%s]: %s", what, x, y, table.concat(t, ", "), err)
   end
-  local ok, err = M.rise(above)
-  if not ok then return nil, err end
-  ok, err = step("crossing to", arm.move_j(p.q[1], opts()))
-  if not ok then return nil, err end
   -- Straight down; where a line cannot be followed (a wrist flip on the way), the planned
   -- joints for its end are reached in joint space instead (the same x, y).
   local function line(what, z_to, q)
@@ -127,6 +141,22 @@ local function visit(x, y, z, yaw, act, exact)
     log.warn(string.format("%s (%.1f, %.1f): %s; moving in joint space instead", what, x, y, err2))
     return step(what, arm.move_j(q, opts()))
   end
+  local ok, err = M.rise(above)
+  if not ok then return nil, err end
+  -- Coming from higher up (off a tall stack), cross at about the height the tool is at and come
+  -- down over the target, so the crossing does not sweep low past the stack it leaves.
+  local cross
+  for h = here.z, above + 10, -20 do
+    local sols = kin.ik(pose(x, y, h, p.yaw), { seed = p.q[1] })
+    if sols then cross = { h = h, q = sols[1] } break end
+  end
+  if cross then
+    ok, err = step("crossing to", arm.move_j(cross.q, opts()))
+    if ok then ok, err = line("coming down to", above, p.q[1]) end
+  else
+    ok, err = step("crossing to", arm.move_j(p.q[1], opts()))
+  end
+  if not ok then return nil, err end
   ok, err = line("descending to", z, p.q[2])
   if not ok then return nil, err end
   act()
@@ -159,6 +189,8 @@ function M.place(x, y, z, yaw, exact)
   local ok, err = visit(x, y, at, yaw or M.held.yaw, function() arm.open_gripper() end, exact)
   if not ok then return nil, err end
   M.held = nil
+  -- A short approach (near the top of the reach) leaves the open fingers around the block.
+  if M.approach < STRADDLE then return M.slide_out() end
   return true
 end
 

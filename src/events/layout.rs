@@ -54,8 +54,9 @@ fn level_spec(event: Event, level: u32) -> Result<Level, String> {
     // start beyond y = 40 mm so the first stack or line has room.
     let positive = 40.0;
     Ok(match (event, level) {
+        // More large blocks than the arm can stack (13), so the arm is the limit.
         (Event::ToTheSky, _) => Level {
-            sizes: repeat(12, 38.0),
+            sizes: repeat(14, 38.0),
             colours: Colours::Random,
             max_stack: 1,
             distractors: 0,

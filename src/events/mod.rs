@@ -194,6 +194,10 @@ mod tests {
         assert_eq!(fm(Event::StackEmHigh, 1), 250);
         assert_eq!(fm(Event::StackEmHigh, 3), 600);
         assert_eq!(fm(Event::PickNStack, 3), 300);
-        assert_eq!(fm(Event::ToTheSky, 1), 30 * 8 + 50 * 3);
+        assert_eq!(
+            fm(Event::ToTheSky, 1),
+            30 * 8 + 50 * 3,
+            "a tower of 11 of the 14"
+        );
     }
 }

@@ -8,11 +8,10 @@ use crate::vision::geometry::{DepthFill, pixel_to_world};
 use mlua::{IntoLuaMulti, Lua, Table, Value};
 use std::sync::{Arc, Mutex};
 
+const NO_CAMERA: &str = "this station has no camera";
+
 fn no_camera(lua: &Lua) -> mlua::Result<(Value, Value)> {
-    Ok((
-        Value::Nil,
-        Value::String(lua.create_string("this station has no camera")?),
-    ))
+    Ok((Value::Nil, Value::String(lua.create_string(NO_CAMERA)?)))
 }
 
 /// The checkerboard pattern from `{cols, rows, square}` (default 9 × 6 of 25 mm).
@@ -60,6 +59,15 @@ fn ensure_frame(v: &mut VisionState, now: f64) -> Result<(), String> {
     Ok(())
 }
 
+/// The station's camera state with a current frame, or why there is none: the preamble of
+/// every call that reads a frame (each then fails in its own documented way).
+fn framed(s: &mut Station) -> Result<&mut VisionState, String> {
+    let now = s.now;
+    let v = s.vision.as_mut().ok_or_else(|| NO_CAMERA.to_string())?;
+    ensure_frame(v, now)?;
+    Ok(v)
+}
+
 pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
     let cam = lua.create_table()?;
     let st = station.clone();
@@ -69,7 +77,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
             let mut s = st.lock().map_err(poisoned)?;
             let now = s.now;
             let Some(v) = s.vision.as_mut() else {
-                return (false, "this station has no camera", "expected").into_lua_multi(lua);
+                return (false, NO_CAMERA, "expected").into_lua_multi(lua);
             };
             if let Err(e) = v.worker.request(now) {
                 return (false, e, "expected").into_lua_multi(lua);
@@ -83,13 +91,10 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
         "_frame",
         lua.create_function(move |lua, ()| {
             let mut s = st.lock().map_err(poisoned)?;
-            let now = s.now;
-            let Some(v) = s.vision.as_mut() else {
-                return no_camera(lua);
+            let v = match framed(&mut s) {
+                Ok(v) => v,
+                Err(e) => return err(lua, e),
             };
-            if let Err(e) = ensure_frame(v, now) {
-                return err(lua, e);
-            }
             let f = v
                 .frame
                 .as_ref()
@@ -108,13 +113,10 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
         "tags",
         lua.create_function(move |lua, ()| {
             let mut s = st.lock().map_err(poisoned)?;
-            let now = s.now;
-            let Some(v) = s.vision.as_mut() else {
-                return no_camera(lua);
+            let v = match framed(&mut s) {
+                Ok(v) => v,
+                Err(e) => return err(lua, e),
             };
-            if let Err(e) = ensure_frame(v, now) {
-                return err(lua, e);
-            }
             let list = lua.create_table()?;
             for (i, d) in v.tags.iter().enumerate() {
                 let t = lua.create_table()?;
@@ -137,17 +139,12 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
         "pixel_to_world",
         lua.create_function(move |lua, (u, v, opts): (f64, f64, Option<Table>)| {
             let mut s = st.lock().map_err(poisoned)?;
-            let now = s.now;
-            let Some(vs) = s.vision.as_mut() else {
-                return Ok((
-                    Value::Nil,
-                    Value::String(lua.create_string("this station has no camera")?),
-                    Value::Nil,
-                ));
+            let vs = match framed(&mut s) {
+                Ok(v) => v,
+                Err(e) => {
+                    return Ok((Value::Nil, Value::String(lua.create_string(e)?), Value::Nil));
+                }
             };
-            if let Err(e) = ensure_frame(vs, now) {
-                return Ok((Value::Nil, Value::String(lua.create_string(e)?), Value::Nil));
-            }
             let Some(cal) = vs.calibration.as_ref() else {
                 return Ok((
                     Value::Nil,
@@ -220,12 +217,11 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
                 return Err(misuse(lua, format!("cam.save_image(\"{kind}\", \"{name}\"): give a plain file name ending in .png (it goes to the data directory)")));
             }
             let mut s = st.lock().map_err(poisoned)?;
-            let now = s.now;
             let path = s.data_dir.join(&name);
-            let Some(vs) = s.vision.as_mut() else { return no_camera(lua) };
-            if let Err(e) = ensure_frame(vs, now) {
-                return err(lua, e);
-            }
+            let vs = match framed(&mut s) {
+                Ok(v) => v,
+                Err(e) => return err(lua, e),
+            };
             let Some(f) = vs.frame.as_ref() else { return no_camera(lua) };
             let result = match kind.as_str() {
                 "rgb" => crate::camera::replay::save_rgb_png(&path, &f.rgb, f.height).map_err(|e| e.to_string()),
@@ -266,12 +262,11 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
         "_from_tags",
         lua.create_function(move |lua, ()| {
             let mut s = st.lock().map_err(poisoned)?;
-            let now = s.now;
             let data_dir = s.data_dir.clone();
-            let Some(vs) = s.vision.as_mut() else { return Ok((false, "this station has no camera".to_string())) };
-            if let Err(e) = ensure_frame(vs, now) {
-                return Ok((false, e));
-            }
+            let vs = match framed(&mut s) {
+                Ok(v) => v,
+                Err(e) => return Ok((false, e)),
+            };
             let k = vs.intrinsics();
             match crate::vision::extrinsics::from_tags(&vs.workcell, &k, &vs.tags) {
                 Ok(cal) => {
@@ -303,11 +298,10 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
         lua.create_function(move |lua, opts: Option<Table>| {
             let pattern = pattern_from(lua, opts.as_ref())?;
             let mut s = st.lock().map_err(poisoned)?;
-            let now = s.now;
-            let Some(vs) = s.vision.as_mut() else { return Ok((Value::Boolean(false), Value::String(lua.create_string("this station has no camera")?))) };
-            if let Err(e) = ensure_frame(vs, now) {
-                return Ok((Value::Boolean(false), Value::String(lua.create_string(e)?)));
-            }
+            let vs = match framed(&mut s) {
+                Ok(v) => v,
+                Err(e) => return Ok((Value::Boolean(false), Value::String(lua.create_string(e)?))),
+            };
             let Some(f) = vs.frame.as_ref() else { return no_camera(lua) };
             if vs.pattern.is_some_and(|p| p != pattern) {
                 vs.views.clear();
@@ -349,7 +343,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
                 .and_then(|o| o.get::<Option<f64>>("drop_above_px").ok().flatten());
             let mut s = st.lock().map_err(poisoned)?;
             let Some(vs) = s.vision.as_mut() else {
-                return (false, "this station has no camera", "expected").into_lua_multi(lua);
+                return (false, NO_CAMERA, "expected").into_lua_multi(lua);
             };
             let Some(pattern) = vs.pattern else {
                 return (
@@ -382,7 +376,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
             let mut s = st.lock().map_err(poisoned)?;
             let data_dir = s.data_dir.clone();
             let Some(vs) = s.vision.as_mut() else {
-                return err(lua, "this station has no camera");
+                return err(lua, NO_CAMERA);
             };
             let Some(job) = vs.fit_job.take() else {
                 return err(lua, "no intrinsic calibration was started");
@@ -445,7 +439,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
         lua.create_function(move |_, ()| {
             let mut s = st.lock().map_err(poisoned)?;
             let now = s.now;
-            let Some(vs) = s.vision.as_mut() else { return Ok((false, "this station has no camera".to_string())) };
+            let Some(vs) = s.vision.as_mut() else { return Ok((false, NO_CAMERA.to_string())) };
             let Some(pose) = vs.calibration.as_ref().map(|c| c.pose) else {
                 return Ok((false, "calibrate first (calib.from_tags())".to_string()));
             };
