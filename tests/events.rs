@@ -149,3 +149,75 @@ fn unknown_events_and_levels_say_so() {
     assert_ne!(code, 0);
     assert!(err.contains("levels 1–3, not 4"), "{err}");
 }
+
+/// `armlab event --dashboard` in a real terminal (tmux): the event runs on the dashboard, `q`
+/// leaves, and the score of the final layout is printed with the time the run took.
+#[test]
+fn an_event_on_the_dashboard_prints_its_score_after_q() {
+    if Command::new("tmux").arg("-V").output().is_err() {
+        eprintln!("SKIPPED: tmux is not installed (CI installs it)");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let socket = dir.path().join("tmux.sock");
+    let session = format!("armlab-event-{}", std::process::id());
+    let tmux = |args: &[&str]| {
+        Command::new("tmux")
+            .arg("-S")
+            .arg(&socket)
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let cmd = format!(
+        "{} event sort_n_stack --dashboard --speed max --data {}; echo EXITED $?; sleep 30",
+        env!("CARGO_BIN_EXE_armlab"),
+        dir.path().join("data").display()
+    );
+    let out = tmux(&[
+        "new-session",
+        "-d",
+        "-s",
+        &session,
+        "-x",
+        "160",
+        "-y",
+        "48",
+        &cmd,
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let capture = || {
+        String::from_utf8_lossy(&tmux(&["capture-pane", "-p", "-t", &session]).stdout).into_owned()
+    };
+    let wait_for = |what: &str, secs: u64| {
+        let t0 = std::time::Instant::now();
+        loop {
+            let screen = capture();
+            if screen.contains(what) {
+                return screen;
+            }
+            assert!(
+                t0.elapsed() < std::time::Duration::from_secs(secs),
+                "never showed {what:?}:\n{screen}"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(100));
+        }
+    };
+    let screen = wait_for("task finished", 60);
+    assert!(
+        screen.contains("Blocks") && screen.contains("sort_n_stack.lua"),
+        "{screen}"
+    );
+    tmux(&["send-keys", "-t", &session, "q"]);
+    let screen = wait_for("EXITED", 10);
+    let _ = tmux(&["kill-server"]);
+    assert!(
+        screen.contains("score 100 ") && screen.contains("full marks 100"),
+        "{screen}"
+    );
+    assert!(screen.contains("EXITED 0"), "{screen}");
+}

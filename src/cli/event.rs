@@ -25,6 +25,10 @@ pub struct EventArgs {
     /// Where the event keeps its files.
     #[arg(long, default_value = "data/event")]
     pub data: PathBuf,
+    /// Watch it on the dashboard (with `--speed 1` or `2` to follow it); `q` leaves, and the
+    /// score of the final layout is printed then.
+    #[arg(long)]
+    pub dashboard: bool,
 }
 
 fn script_for(name: &str) -> PathBuf {
@@ -50,7 +54,7 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
         sim: true,
         arm: None,
         robot: "lite6".into(),
-        headless: true,
+        headless: !a.dashboard,
         speed: a.speed,
         auto_run: false,
         seed: a.seed,
@@ -97,13 +101,36 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
         event.time_limit()
     );
     rt.start();
-    let status = rt.run_until_done(run.timeout, |rt| {
-        let lines = rt.take_new_lines();
-        for l in lines {
-            println!("{:9.3} {}: {}", l.t, l.source, l.text);
-        }
-    });
-    let elapsed = rt.station().lock().map(|s| s.now).unwrap_or(f64::INFINITY);
+    let (status, elapsed) = if a.dashboard {
+        let status = crate::tui::terminal::run_local(&mut rt, None)?;
+        // The clock goes on while the dashboard stays open after the task: the run took until
+        // the runtime's "task finished" (or failed) line.
+        let s = rt
+            .station()
+            .lock()
+            .map_err(|_| anyhow::anyhow!("the station lock is poisoned"))?;
+        let ended = s
+            .log
+            .iter()
+            .rev()
+            .find(|l| {
+                l.source == "runtime"
+                    && (l.text == "task finished" || l.text.starts_with("task failed"))
+            })
+            .map(|l| l.t)
+            // Left before the end: the run took until then.
+            .unwrap_or(s.now);
+        (status, ended)
+    } else {
+        let status = rt.run_until_done(run.timeout, |rt| {
+            let lines = rt.take_new_lines();
+            for l in lines {
+                println!("{:9.3} {}: {}", l.t, l.source, l.text);
+            }
+        });
+        let elapsed = rt.station().lock().map(|s| s.now).unwrap_or(f64::INFINITY);
+        (status, elapsed)
+    };
     let pieces = world
         .lock()
         .map_err(|_| anyhow::anyhow!("the world lock is poisoned"))?
