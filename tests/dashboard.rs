@@ -1,6 +1,8 @@
 //! The dashboard: whole-screen snapshots at 80×24 and 160×48, keys against a live simulated
 //! station, attaching from another "terminal", and the real terminal through tmux.
 
+mod common;
+
 use armlab::arm::sim::SimArm;
 use armlab::config::arm::load_robot;
 use armlab::runtime::snapshot::{JointView, Snapshot};
@@ -446,11 +448,7 @@ fn attach_watchers_watch_and_control_clients_stop() {
 /// Runs `armlab run` in a real terminal (tmux), presses keys, reads the screen.
 #[test]
 fn real_terminal_through_tmux() {
-    if std::process::Command::new("tmux")
-        .arg("-V")
-        .output()
-        .is_err()
-    {
+    if !common::Tmux::available() {
         eprintln!("SKIPPED: tmux is not installed (CI installs it)");
         return;
     }
@@ -460,71 +458,28 @@ fn real_terminal_through_tmux() {
         "long.lua",
         "log.info('moving')\narm.move_j({2.5, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.2})\n",
     );
-    let session = format!("armlab-test-{}", std::process::id());
-    let socket = dir.path().join("tmux.sock");
-    let tmux = |args: &[&str]| {
-        std::process::Command::new("tmux")
-            .arg("-S")
-            .arg(&socket)
-            .args(args)
-            .output()
-            .unwrap()
-    };
     let cmd = format!(
         "{} run {} --data {}",
         env!("CARGO_BIN_EXE_armlab"),
         script.display(),
         dir.path().join("data").display()
     );
-    let out = tmux(&[
-        "new-session",
-        "-d",
-        "-s",
-        &session,
-        "-x",
-        "80",
-        "-y",
-        "24",
-        &cmd,
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let capture = || {
-        String::from_utf8_lossy(&tmux(&["capture-pane", "-p", "-t", &session]).stdout).into_owned()
-    };
-    let wait_for = |what: &str| {
-        let t0 = Instant::now();
-        loop {
-            let screen = capture();
-            if screen.contains(what) {
-                return screen;
-            }
-            assert!(
-                t0.elapsed() < Duration::from_secs(10),
-                "never showed {what:?}:\n{screen}"
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
-    };
-    let screen = wait_for("moving");
+    let term = common::Tmux::start(dir.path(), "armlab-test", &cmd, 80, 24);
+    let screen = term.wait_for("moving", 10);
     assert!(
         screen.contains("Arm") && screen.contains("Shoulder") && screen.contains("STOP"),
         "{screen}"
     );
     assert!(screen.contains("running"), "{screen}");
-    tmux(&["send-keys", "-t", &session, " "]);
-    let screen = wait_for("e-stop key");
+    term.send(" ");
+    let screen = term.wait_for("e-stop key", 10);
     assert!(screen.contains("stopped"), "{screen}");
-    tmux(&["send-keys", "-t", &session, "q"]);
+    term.send("q");
     let t0 = Instant::now();
-    while tmux(&["has-session", "-t", &session]).status.success() {
+    while term.alive() {
         assert!(t0.elapsed() < Duration::from_secs(5), "q did not quit");
         std::thread::sleep(Duration::from_millis(50));
     }
-    let _ = tmux(&["kill-server"]);
 }
 
 #[test]

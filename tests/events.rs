@@ -3,6 +3,8 @@
 //! an event runs. By default each level runs on one seed (the fast subset); with ARMLAB_FULL=1
 //! (as CI runs it) on ten.
 
+mod common;
+
 use std::process::Command;
 
 /// `armlab event ARGS` in a fresh data directory: exit code, stdout, stderr.
@@ -115,15 +117,14 @@ fn the_ground_truth_is_refused_while_an_event_runs() {
     let dir = tempfile::tempdir().unwrap();
     let script = dir.path().join("peek.lua");
     std::fs::write(&script, "local b = world.blocks()\n").unwrap();
-    let m = std::sync::Arc::new(armlab::config::arm::load_robot("lite6").unwrap());
-    let mut opts = armlab::runtime::RuntimeOptions::new(&script);
-    opts.watch = false;
-    opts.data_dir = dir.path().to_path_buf();
-    let arm = armlab::arm::sim::SimArm::new(m.clone(), m.pose("home").unwrap());
-    let mut rt = armlab::runtime::Runtime::new(opts, Box::new(arm), m).unwrap();
-    rt.attach_world(std::sync::Arc::new(std::sync::Mutex::new(
-        armlab::sim::world::World::new(),
-    )));
+    let (mut rt, _) = common::sim_station(
+        &script,
+        dir.path(),
+        Vec::new(),
+        armlab::sim::noise::NoiseModel::OFF,
+        1,
+        &[],
+    );
     rt.station().lock().unwrap().event = Some("to_the_sky".into());
     rt.start();
     match rt.run_until_done(5.0, |_| {}) {
@@ -154,67 +155,24 @@ fn unknown_events_and_levels_say_so() {
 /// leaves, and the score of the final layout is printed with the time the run took.
 #[test]
 fn an_event_on_the_dashboard_prints_its_score_after_q() {
-    if Command::new("tmux").arg("-V").output().is_err() {
+    if !common::Tmux::available() {
         eprintln!("SKIPPED: tmux is not installed (CI installs it)");
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let socket = dir.path().join("tmux.sock");
-    let session = format!("armlab-event-{}", std::process::id());
-    let tmux = |args: &[&str]| {
-        Command::new("tmux")
-            .arg("-S")
-            .arg(&socket)
-            .args(args)
-            .output()
-            .unwrap()
-    };
     let cmd = format!(
         "{} event sort_n_stack --dashboard --speed max --data {}; echo EXITED $?; sleep 30",
         env!("CARGO_BIN_EXE_armlab"),
         dir.path().join("data").display()
     );
-    let out = tmux(&[
-        "new-session",
-        "-d",
-        "-s",
-        &session,
-        "-x",
-        "160",
-        "-y",
-        "48",
-        &cmd,
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let capture = || {
-        String::from_utf8_lossy(&tmux(&["capture-pane", "-p", "-t", &session]).stdout).into_owned()
-    };
-    let wait_for = |what: &str, secs: u64| {
-        let t0 = std::time::Instant::now();
-        loop {
-            let screen = capture();
-            if screen.contains(what) {
-                return screen;
-            }
-            assert!(
-                t0.elapsed() < std::time::Duration::from_secs(secs),
-                "never showed {what:?}:\n{screen}"
-            );
-            std::thread::sleep(std::time::Duration::from_millis(100));
-        }
-    };
-    let screen = wait_for("task finished", 60);
+    let term = common::Tmux::start(dir.path(), "armlab-event", &cmd, 160, 48);
+    let screen = term.wait_for("task finished", 60);
     assert!(
         screen.contains("Blocks") && screen.contains("sort_n_stack.lua"),
         "{screen}"
     );
-    tmux(&["send-keys", "-t", &session, "q"]);
-    let screen = wait_for("EXITED", 10);
-    let _ = tmux(&["kill-server"]);
+    term.send("q");
+    let screen = term.wait_for("EXITED", 10);
     assert!(
         screen.contains("score 100 ") && screen.contains("full marks 100"),
         "{screen}"

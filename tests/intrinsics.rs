@@ -1,10 +1,10 @@
 //! Intrinsic calibration on the simulator (Checkpoint 1): a lens with the L515's distortion, a
 //! checkerboard in the gripper, scripts/tasks/calibrate_intrinsics.lua, scored against truth.
 
-use armlab::runtime::{Runtime, RuntimeOptions, TaskStatus};
-use armlab::sim::world::World;
+mod common;
+
+use armlab::runtime::{Runtime, TaskStatus};
 use armlab::vision::intrinsics::{IntrinsicsFit, distortion_difference_px};
-use std::sync::{Arc, Mutex};
 
 fn station(
     script: &std::path::Path,
@@ -13,37 +13,7 @@ fn station(
     samples: usize,
     args: &[(&str, &str)],
 ) -> Runtime {
-    let m = Arc::new(armlab::config::arm::load_robot("lite6").unwrap());
-    let mut opts = RuntimeOptions::new(script);
-    opts.watch = false;
-    opts.data_dir = dir.to_path_buf();
-    for (k, v) in args {
-        opts.args.insert(k.to_string(), v.to_string());
-    }
-    let arm = armlab::arm::sim::SimArm::new(m.clone(), m.pose("home").unwrap());
-    let mut rt = Runtime::new(opts, Box::new(arm), m).unwrap();
-    let world = Arc::new(Mutex::new(World::new()));
-    rt.attach_world(world.clone());
-    let w = armlab::config::workcell::load_workcell("workcell").unwrap();
-    let cam = armlab::camera::sim::SimCamera::new(
-        armlab::sim::render::Scene::from_workcell(&w).unwrap(),
-        w.intrinsics,
-        w.camera,
-        w.depth_scale,
-        noise,
-        samples,
-    )
-    .with_world(world);
-    rt.attach_camera(Box::new(cam), w).unwrap();
-    rt
-}
-
-fn log_of(rt: &Runtime) -> String {
-    rt.snapshot()
-        .log
-        .iter()
-        .map(|l| format!("{} {}\n", l.source, l.text))
-        .collect()
+    common::sim_station(script, dir, Vec::new(), noise, samples, args).0
 }
 
 #[test]
@@ -60,7 +30,7 @@ fn the_script_recovers_the_simulated_lens() {
     );
     rt.start();
     let status = rt.run_until_done(3000.0, |_| {});
-    let log = log_of(&rt);
+    let log = common::log_of(&rt);
     assert_eq!(status, TaskStatus::Finished, "{log}");
     let fit = IntrinsicsFit::load(&dir.path().join("intrinsics.json"))
         .unwrap()
@@ -144,5 +114,5 @@ fn a_board_never_seen_gives_a_clear_message() {
     );
     rt.start();
     let status = rt.run_until_done(30.0, |_| {});
-    assert_eq!(status, TaskStatus::Finished, "{}", log_of(&rt));
+    assert_eq!(status, TaskStatus::Finished, "{}", common::log_of(&rt));
 }

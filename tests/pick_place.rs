@@ -1,7 +1,10 @@
 //! Pick-and-place on the simulator with vision in the loop (Checkpoint 3): scripts/lib/motion.lua
 //! against the simulated world's ground truth.
 
-use armlab::runtime::{Pace, Runtime, RuntimeOptions, TaskStatus};
+mod common;
+
+use armlab::runtime::TaskStatus;
+use armlab::sim::noise::NoiseModel;
 use armlab::sim::world::{Piece, World};
 use std::sync::{Arc, Mutex};
 
@@ -13,43 +16,20 @@ fn cube(colour: &str, size: f64, x: f64, y: f64) -> Piece {
 /// and the world.
 fn run(script: &str, pieces: Vec<Piece>) -> (TaskStatus, String, Arc<Mutex<World>>) {
     let dir = tempfile::tempdir().unwrap();
-    let m = Arc::new(armlab::config::arm::load_robot("lite6").unwrap());
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tests/scripts")
         .join(script);
-    let mut opts = RuntimeOptions::new(&path);
-    opts.watch = false;
-    opts.pace = Pace::Max;
-    opts.data_dir = dir.path().to_path_buf();
-    opts.host.lib_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/lib");
-    let arm = armlab::arm::sim::SimArm::new(m.clone(), m.pose("home").unwrap());
-    let mut rt = Runtime::new(opts, Box::new(arm), m).unwrap();
-    let mut world = World::new();
-    for p in pieces {
-        world.spawn(p).unwrap();
-    }
-    let world = Arc::new(Mutex::new(world));
-    rt.attach_world(world.clone());
-    let w = armlab::config::workcell::load_workcell("workcell").unwrap();
-    let cam = armlab::camera::sim::SimCamera::new(
-        armlab::sim::render::Scene::from_workcell(&w).unwrap(),
-        w.intrinsics,
-        w.camera,
-        w.depth_scale,
-        armlab::sim::noise::NoiseModel::default_with_seed(7),
+    let (mut rt, world) = common::sim_station(
+        &path,
+        dir.path(),
+        pieces,
+        NoiseModel::default_with_seed(7),
         2,
-    )
-    .with_world(world.clone());
-    rt.attach_camera(Box::new(cam), w).unwrap();
+        &[],
+    );
     rt.start();
     let status = rt.run_until_done(20_000.0, |_| {});
-    let log: String = rt
-        .snapshot()
-        .log
-        .iter()
-        .map(|l| format!("{} {}\n", l.source, l.text))
-        .collect();
-    (status, log, world)
+    (status, common::log_of(&rt), world)
 }
 
 #[test]
@@ -114,29 +94,16 @@ fn the_dashboard_picks_a_seen_block_and_places_it_on_a_cell() {
     use armlab::runtime::Action;
     // A station whose script only calibrates; then the dashboard's b and the pick action.
     let dir = tempfile::tempdir().unwrap();
-    let m = Arc::new(armlab::config::arm::load_robot("lite6").unwrap());
     let script =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/tasks/calibrate.lua");
-    let mut opts = RuntimeOptions::new(&script);
-    opts.watch = false;
-    opts.data_dir = dir.path().to_path_buf();
-    let arm = armlab::arm::sim::SimArm::new(m.clone(), m.pose("home").unwrap());
-    let mut rt = Runtime::new(opts, Box::new(arm), m).unwrap();
-    let mut world = World::new();
-    world.spawn(cube("green", 38.0, 220.0, -120.0)).unwrap();
-    let world = Arc::new(Mutex::new(world));
-    rt.attach_world(world.clone());
-    let w = armlab::config::workcell::load_workcell("workcell").unwrap();
-    let cam = armlab::camera::sim::SimCamera::new(
-        armlab::sim::render::Scene::from_workcell(&w).unwrap(),
-        w.intrinsics,
-        w.camera,
-        w.depth_scale,
-        armlab::sim::noise::NoiseModel::default_with_seed(3),
+    let (mut rt, world) = common::sim_station(
+        &script,
+        dir.path(),
+        vec![cube("green", 38.0, 220.0, -120.0)],
+        NoiseModel::default_with_seed(3),
         2,
-    )
-    .with_world(world.clone());
-    rt.attach_camera(Box::new(cam), w).unwrap();
+        &[],
+    );
     rt.start();
     assert_eq!(rt.run_until_done(60.0, |_| {}), TaskStatus::Finished);
     rt.apply(Action::DetectBlocks);

@@ -1,0 +1,155 @@
+//! What the integration tests share: a simulated station (arm, world, rendered camera) around a
+//! script, its log as text, and a real terminal through tmux. Each test file uses part of it.
+#![allow(dead_code)]
+
+use armlab::runtime::{Runtime, RuntimeOptions};
+use armlab::sim::noise::NoiseModel;
+use armlab::sim::world::{Piece, World};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// A simulated Lite 6 station running `script` (not started): the simulated arm at home, a
+/// world with `pieces`, the workcell's camera rendering it with `noise` and `samples` rays a
+/// pixel side, data in `data`, the `scripts/lib` modules, `args` as `ctx.args`.
+pub fn sim_station(
+    script: &Path,
+    data: &Path,
+    pieces: Vec<Piece>,
+    noise: NoiseModel,
+    samples: usize,
+    args: &[(&str, &str)],
+) -> (Runtime, Arc<Mutex<World>>) {
+    let m = Arc::new(armlab::config::arm::load_robot("lite6").unwrap());
+    let mut opts = RuntimeOptions::new(script);
+    opts.watch = false;
+    opts.pace = armlab::runtime::Pace::Max;
+    opts.data_dir = data.to_path_buf();
+    opts.host.lib_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/lib");
+    for (k, v) in args {
+        opts.args.insert(k.to_string(), v.to_string());
+    }
+    let arm = armlab::arm::sim::SimArm::new(m.clone(), m.pose("home").unwrap());
+    let mut rt = Runtime::new(opts, Box::new(arm), m).unwrap();
+    let mut world = World::new();
+    for p in pieces {
+        world.spawn(p).unwrap();
+    }
+    let world = Arc::new(Mutex::new(world));
+    rt.attach_world(world.clone());
+    let w = armlab::config::workcell::load_workcell("workcell").unwrap();
+    let cam = armlab::camera::sim::SimCamera::new(
+        armlab::sim::render::Scene::from_workcell(&w).unwrap(),
+        w.intrinsics,
+        w.camera,
+        w.depth_scale,
+        noise,
+        samples,
+    )
+    .with_world(world.clone());
+    rt.attach_camera(Box::new(cam), w).unwrap();
+    (rt, world)
+}
+
+/// The station's log, a line per entry: `source text`.
+pub fn log_of(rt: &Runtime) -> String {
+    rt.snapshot()
+        .log
+        .iter()
+        .map(|l| format!("{} {}\n", l.source, l.text))
+        .collect()
+}
+
+/// A command in a real terminal: a private tmux server with one session.
+pub struct Tmux {
+    socket: PathBuf,
+    session: String,
+}
+
+impl Tmux {
+    /// Whether tmux is installed (CI installs it; without it the terminal tests skip).
+    pub fn available() -> bool {
+        std::process::Command::new("tmux")
+            .arg("-V")
+            .output()
+            .is_ok()
+    }
+
+    /// Runs `cmd` in a `cols × rows` terminal, the server's socket in `dir`.
+    pub fn start(dir: &Path, name: &str, cmd: &str, cols: u16, rows: u16) -> Tmux {
+        let t = Tmux {
+            socket: dir.join("tmux.sock"),
+            session: format!("{name}-{}", std::process::id()),
+        };
+        let out = t.run(&[
+            "new-session",
+            "-d",
+            "-s",
+            &t.session.clone(),
+            "-x",
+            &cols.to_string(),
+            "-y",
+            &rows.to_string(),
+            cmd,
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        t
+    }
+
+    fn run(&self, args: &[&str]) -> std::process::Output {
+        std::process::Command::new("tmux")
+            .arg("-S")
+            .arg(&self.socket)
+            .args(args)
+            .output()
+            .unwrap()
+    }
+
+    /// The screen now.
+    pub fn capture(&self) -> String {
+        String::from_utf8_lossy(
+            &self
+                .run(&["capture-pane", "-p", "-t", &self.session])
+                .stdout,
+        )
+        .into_owned()
+    }
+
+    /// The screen once it shows `what` (a failure after `secs`).
+    pub fn wait_for(&self, what: &str, secs: u64) -> String {
+        let t0 = Instant::now();
+        loop {
+            let screen = self.capture();
+            if screen.contains(what) {
+                return screen;
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(secs),
+                "never showed {what:?}:\n{screen}"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    /// Types `keys`.
+    pub fn send(&self, keys: &str) {
+        self.run(&["send-keys", "-t", &self.session, keys]);
+    }
+
+    /// Whether the command is still running.
+    pub fn alive(&self) -> bool {
+        self.run(&["has-session", "-t", &self.session])
+            .status
+            .success()
+    }
+}
+
+impl Drop for Tmux {
+    fn drop(&mut self) {
+        let _ = self.run(&["kill-server"]);
+    }
+}
