@@ -36,6 +36,10 @@ pub struct CheckArgs {
     /// Where the checks keep their files (calibration, data).
     #[arg(long, default_value = "data/check")]
     pub data: PathBuf,
+    /// Check arguments, `key=value`, as `ctx.args.key` (e.g. `fixture=1`: the tagged fixture
+    /// is in the gripper of a real station for cp2's 3-D study).
+    #[arg(long = "arg", value_name = "KEY=VALUE")]
+    pub args: Vec<String>,
 }
 
 fn script_for(name: &str) -> PathBuf {
@@ -74,10 +78,11 @@ fn run_one(a: &CheckArgs, name: &str, progress: &mut Progress) -> anyhow::Result
         seed: a.seed,
         data: a.data.clone(),
         args: a
-            .report
-            .as_ref()
-            .map(|r| vec![format!("report={}", r.display())])
-            .unwrap_or_default(),
+            .args
+            .iter()
+            .cloned()
+            .chain(a.report.as_ref().map(|r| format!("report={}", r.display())))
+            .collect(),
         watchdog_ms: 100,
         timeout: 3600.0,
         start: "home".into(),
