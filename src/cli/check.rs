@@ -98,7 +98,6 @@ fn run_one(a: &CheckArgs, name: &str, progress: &mut Progress) -> anyhow::Result
     rt.start();
     let status = rt.run_until_done(run.timeout, |rt| {
         let lines = rt.take_new_lines();
-        let criteria = rt.station().lock().map(|s| s.checks.len()).unwrap_or(0);
         if !lines.is_empty() {
             progress.clear();
         }
@@ -108,7 +107,11 @@ fn run_one(a: &CheckArgs, name: &str, progress: &mut Progress) -> anyhow::Result
             }
             println!("  {}", l.text);
         }
-        progress.show(name, criteria);
+        // The callback runs every tick: the station is only asked when a bar is drawn.
+        if progress.on {
+            let criteria = rt.station().lock().map(|s| s.checks.len()).unwrap_or(0);
+            progress.show(name, criteria);
+        }
     });
     progress.clear();
     let s = rt
