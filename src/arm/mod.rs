@@ -78,6 +78,11 @@ pub enum ArmError {
     Driver(String),
 }
 
+/// Stops an arm from any thread without going through the station's lock: the e-stop's own
+/// path to the driver (a key, an attached client or a fault reach the arm through it whatever
+/// the script is doing). Calling it must not block for long.
+pub type StopHandle = std::sync::Arc<dyn Fn() + Send + Sync>;
+
 /// A robot arm, real or simulated. Every call is non-blocking: motion is commanded here and
 /// observed through [`Arm::state`].
 pub trait Arm: Send {
@@ -114,6 +119,10 @@ pub trait Arm: Send {
     /// A person (re)started a task: clear faults the arm latched and that are over (a
     /// connection that was lost and is back). Faults still present stay.
     fn acknowledge(&mut self) {}
+    /// The arm's e-stop path (see [`StopHandle`]), where the driver has one.
+    fn stop_handle(&self) -> Option<StopHandle> {
+        None
+    }
     /// Advance to time `now` (s). The simulator integrates motion here; hardware drivers,
     /// whose state arrives from their own threads, do nothing.
     fn tick(&mut self, _now: f64) {}

@@ -211,4 +211,8 @@ impl Arm for SafeArm {
     fn tick(&mut self, now: f64) {
         self.inner.tick(now);
     }
+
+    fn stop_handle(&self) -> Option<super::StopHandle> {
+        self.inner.stop_handle()
+    }
 }

@@ -8,6 +8,7 @@
 use super::{Arm, ArmError, ArmMode, ArmState, GripperCommand, GripperState};
 use crate::kin::{Joints, RobotModel};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The Lite 6 gripper has no feedback; the lab waits this long after a command (s).
 pub const DEFAULT_GRIPPER_DWELL_S: f64 = 2.0;
@@ -91,6 +92,8 @@ pub struct SimArm {
     gripper_goal: GripperState,
     gripper_until: f64,
     dwell: f64,
+    /// Set by the stop handle from any thread; the next tick (or command) stops the arm.
+    stop_request: Arc<AtomicBool>,
 }
 
 impl SimArm {
@@ -109,6 +112,7 @@ impl SimArm {
             gripper_goal: GripperState::Open,
             gripper_until: 0.0,
             dwell: DEFAULT_GRIPPER_DWELL_S,
+            stop_request: Arc::new(AtomicBool::new(false)),
         }
     }
 
@@ -116,6 +120,13 @@ impl SimArm {
     pub fn with_gripper_dwell(mut self, seconds: f64) -> SimArm {
         self.dwell = seconds.max(0.0);
         self
+    }
+
+    /// Applies a stop asked for through the stop handle.
+    fn take_stop_request(&mut self) {
+        if self.stop_request.swap(false, Ordering::SeqCst) {
+            self.stop();
+        }
     }
 
     fn check_len(&self, q: &[f64]) -> Result<(), ArmError> {
@@ -148,6 +159,11 @@ impl Arm for SimArm {
     }
 
     fn move_joints(&mut self, target: &[f64], speed: f64, accel: f64) -> Result<(), ArmError> {
+        if self.stop_request.swap(false, Ordering::SeqCst) {
+            // An e-stop raced with this command: the stop wins.
+            self.stop();
+            return Err(ArmError::Mode("the arm was just stopped (e-stop)".into()));
+        }
         self.check_len(target)?;
         if self.mode == ArmMode::Teach {
             return Err(ArmError::Mode(
@@ -256,7 +272,14 @@ impl Arm for SimArm {
         Ok(())
     }
 
+    fn stop_handle(&self) -> Option<crate::arm::StopHandle> {
+        let flag = self.stop_request.clone();
+        Some(Arc::new(move || flag.store(true, Ordering::SeqCst)))
+    }
+
     fn tick(&mut self, now: f64) {
+        // A stop from the e-stop line first: the arm does not advance past it.
+        self.take_stop_request();
         let dt = (now - self.now).max(0.0);
         self.now = now;
         if let Some(m) = &self.motion {

@@ -169,7 +169,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
         Err(code) => return Ok(code),
     };
     // Other terminals attach through the data directory's socket, in both modes.
-    let server = match AttachServer::start(&a.data, rt.sender()) {
+    let server = match AttachServer::start_with_estop(&a.data, rt.sender(), Some(rt.estop_line())) {
         Ok(s) => Some(s),
         Err(e) if e.kind() == std::io::ErrorKind::AddrInUse => bail!("{e}"),
         Err(e) => {

@@ -1,6 +1,9 @@
-//! The runtime: one loop that owns the station, drives the arm and the script's coroutine on a
-//! virtual or real clock, takes events from other threads on one channel, and hot-reloads.
+//! The runtime: one loop that owns the station, drives the arm on a virtual or real clock,
+//! resumes the script's coroutine on its own Lua thread, takes events from other threads on one
+//! channel, and hot-reloads. Nothing the script does can hold this loop: it waits for the Lua
+//! thread in short slices, and the e-stop line stops the arm without it.
 
+pub mod estop;
 pub mod snapshot;
 pub mod station;
 pub mod vision_worker;
@@ -9,9 +12,11 @@ use crate::arm::safety::SafeArm;
 use crate::arm::{Arm, ArmMode, GripperState};
 use crate::kin::RobotModel;
 use crate::script::reload::Watcher;
-use crate::script::{HostOptions, ScriptError, ScriptHost, Step, Task};
+use crate::script::worker::{Reply, ScriptThread};
+use crate::script::{HostOptions, ScriptError, ScriptHost, Step};
+use estop::EstopLine;
 use station::{Level, Station, Wait};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::sync::{Arc, Mutex};
@@ -157,8 +162,16 @@ impl RuntimeOptions {
 pub struct Runtime {
     station: Arc<Mutex<Station>>,
     opts: RuntimeOptions,
-    host: ScriptHost,
-    task: Option<Task>,
+    /// The loaded script version on its Lua thread (`None` after a thread that did not answer
+    /// was abandoned: the next start loads the script again).
+    script: Option<ScriptThread>,
+    /// True while a task of the script runs (or is paused).
+    task_running: bool,
+    /// A resume or key handler was sent to the Lua thread and has not answered yet.
+    awaiting: bool,
+    /// Script keys pressed while the Lua thread was busy.
+    keys: VecDeque<String>,
+    estop_line: Arc<EstopLine>,
     status: TaskStatus,
     generation: u64,
     reloads: u64,
@@ -169,6 +182,12 @@ pub struct Runtime {
     real_start: Instant,
     ticks: u64,
 }
+
+/// Longest the runtime waits for the Lua thread in one step before it goes on living (drawing,
+/// keys) and waits again on the next.
+const SCRIPT_SLICE: Duration = Duration::from_millis(20);
+/// How long a task that was told to end gets to come back before its Lua thread is abandoned.
+const ABANDON_AFTER: Duration = Duration::from_millis(200);
 
 fn lock(station: &Arc<Mutex<Station>>) -> std::sync::MutexGuard<'_, Station> {
     // A panic while holding the lock would poison it; the state is still usable for stopping.
@@ -183,10 +202,14 @@ impl Runtime {
         model: Arc<RobotModel>,
     ) -> Result<Runtime, ScriptError> {
         let safe = SafeArm::new(arm, model);
+        let events = channel();
+        let estop_line = EstopLine::new(safe.stop_handle(), events.0.clone());
         let station = Arc::new(Mutex::new(Station::new(safe, opts.data_dir.clone())));
         let host = ScriptHost::load(&opts.host, station.clone())?;
+        estop_line.set_task(host.control().clone());
+        let script = ScriptThread::spawn(host)?;
         let watcher = if opts.watch {
-            match Watcher::new(host.files()) {
+            match Watcher::new(script.files()) {
                 Ok(w) => Some(w),
                 Err(e) => {
                     lock(&station).log(
@@ -203,15 +226,18 @@ impl Runtime {
         Ok(Runtime {
             station,
             opts,
-            host,
-            task: None,
+            script: Some(script),
+            task_running: false,
+            awaiting: false,
+            keys: VecDeque::new(),
+            estop_line,
             status: TaskStatus::Loaded,
             generation: 1,
             reloads: 0,
             last_error: None,
             changed_on_disk: false,
             watcher,
-            events: channel(),
+            events,
             real_start: Instant::now(),
             ticks: 0,
         })
@@ -314,6 +340,12 @@ impl Runtime {
         &self.station
     }
 
+    /// The e-stop line, for threads that must stop the arm whatever the script does (the
+    /// dashboard's input, attached clients).
+    pub fn estop_line(&self) -> Arc<EstopLine> {
+        self.estop_line.clone()
+    }
+
     /// A sender for events from other threads.
     pub fn sender(&self) -> Sender<Event> {
         self.events.0.clone()
@@ -356,7 +388,7 @@ impl Runtime {
 
     /// Starts (or restarts) the task of the current version. A running task is stopped first.
     pub fn start(&mut self) {
-        if self.task.is_some() {
+        if self.task_running {
             self.end_task(TaskStatus::Stopped("restarted".into()));
         }
         {
@@ -369,9 +401,9 @@ impl Runtime {
         let mut args = self.opts.args.clone();
         args.entry("seed".into())
             .or_insert_with(|| self.opts.seed.to_string());
-        match self.host.start(&args, self.generation, &robot) {
-            Ok(task) => {
-                self.task = Some(task);
+        match self.start_on_thread(|t, generation| t.start(args, generation, &robot)) {
+            Ok(()) => {
+                self.task_running = true;
                 self.status = TaskStatus::Running;
                 self.changed_on_disk = false;
                 let mut s = lock(&self.station);
@@ -388,19 +420,96 @@ impl Runtime {
 
     /// Emergency stop: the arm stops now, the task ends with `why`.
     pub fn estop(&mut self, why: &str) {
+        if let Some(t) = &self.script {
+            t.control().abort(why);
+        }
         {
             let mut s = lock(&self.station);
             s.queue.clear();
             s.arm.stop();
             s.log(Level::Warn, "runtime", format!("STOP: {why}"));
         }
-        if self.task.is_some() {
+        if self.task_running {
             self.end_task(TaskStatus::Stopped(why.to_string()));
         }
     }
 
+    /// The Lua thread, idle: a thread still busy (its task was ended and it has not come back)
+    /// is abandoned and the script loaded again on a new one.
+    fn idle_script(&mut self) -> Result<&mut ScriptThread, ScriptError> {
+        if self.script.as_ref().is_some_and(|t| !t.is_idle()) {
+            self.abandon_script();
+        }
+        if self.script.is_none() {
+            let host = ScriptHost::load(&self.opts.host, self.station.clone())?;
+            self.estop_line.set_task(host.control().clone());
+            self.script = Some(ScriptThread::spawn(host)?);
+        }
+        self.script
+            .as_mut()
+            .ok_or_else(|| ScriptError::new("internal error: no script thread"))
+    }
+
+    /// Gives up on a Lua thread that does not answer: its control stays aborted (it can never
+    /// command anything again) and it ends whenever its Lua code returns.
+    fn abandon_script(&mut self) {
+        if let Some(t) = self.script.take() {
+            t.control().abort("the task was abandoned");
+            lock(&self.station).log(
+                Level::Warn,
+                "runtime",
+                "the script's Lua thread did not come back after its task was ended (a loop inside a library call?); it was abandoned and the script will be loaded afresh",
+            );
+        }
+        self.awaiting = false;
+    }
+
+    /// Starts a task on the idle Lua thread with `send` and waits for the answer (no script
+    /// code runs for it, only the coroutine is made).
+    fn start_on_thread(
+        &mut self,
+        send: impl FnOnce(&mut ScriptThread, u64) -> bool,
+    ) -> Result<(), ScriptError> {
+        let generation = self.generation;
+        let t = self.idle_script()?;
+        if !send(t, generation) {
+            return Err(ScriptError::new("internal error: the script's thread is gone"));
+        }
+        match t.reply(Duration::from_secs(5)) {
+            Some(Reply::Started(r)) => r,
+            _ => {
+                self.abandon_script();
+                Err(ScriptError::new(
+                    "internal error: the script's thread did not start the task",
+                ))
+            }
+        }
+    }
+
     fn end_task(&mut self, status: TaskStatus) {
-        self.task = None;
+        self.task_running = false;
+        if let Some(t) = self.script.as_mut() {
+            let why = match &status {
+                TaskStatus::Stopped(w) | TaskStatus::Failed(w) => w.clone(),
+                _ => "the task ended".into(),
+            };
+            t.control().abort(&why);
+            if self.awaiting {
+                // Give the aborted resume a moment to unwind; a thread that stays inside Lua
+                // (or a library call) is abandoned.
+                let t0 = Instant::now();
+                while !t.is_idle() && t0.elapsed() < ABANDON_AFTER {
+                    let _ = t.reply(Duration::from_millis(5));
+                }
+                self.awaiting = false;
+                if !t.is_idle() {
+                    self.abandon_script();
+                }
+            }
+            if let Some(t) = self.script.as_mut() {
+                t.end_task();
+            }
+        }
         let mut s = lock(&self.station);
         s.wait = None;
         // Nothing from the ended task may keep the arm moving.
@@ -424,7 +533,7 @@ impl Runtime {
             );
         }
         self.last_error = Some(e.message.clone());
-        self.task = None;
+        self.task_running = false;
         self.status = TaskStatus::Failed(e.message);
     }
 
@@ -439,18 +548,35 @@ impl Runtime {
                     s.dash_keys.clear();
                     s.dash_values.clear();
                 }
-                if self.task.is_some() {
+                if self.task_running {
                     self.end_task(TaskStatus::Stopped("the script changed on disk".into()));
                     self.status = TaskStatus::Loaded;
                 } else if !self.status.is_running() {
                     self.status = TaskStatus::Loaded;
                 }
-                self.host = host;
+                let control = host.control().clone();
+                match ScriptThread::spawn(host) {
+                    Ok(t) => {
+                        if let Some(old) = self.script.replace(t) {
+                            old.control().abort("the script changed on disk");
+                        }
+                        self.awaiting = false;
+                        self.estop_line.set_task(control);
+                    }
+                    Err(e) => {
+                        self.fail(e);
+                        return;
+                    }
+                }
                 self.generation += 1;
                 self.reloads += 1;
                 self.last_error = None;
                 self.changed_on_disk = true;
-                let mut files = self.host.files().to_vec();
+                let mut files = self
+                    .script
+                    .as_ref()
+                    .map(|t| t.files().to_vec())
+                    .unwrap_or_default();
                 files.extend(lock(&self.station).required.iter().cloned());
                 if let Some(w) = &mut self.watcher {
                     let _ = w.set_files(&files);
@@ -495,6 +621,19 @@ impl Runtime {
         {
             self.reload();
         }
+        // A resume or key handler still running on the Lua thread: wait a slice for it. On
+        // the virtual clock time stands still until it answers (runs stay deterministic); on
+        // the real clock the arm and the world go on meanwhile.
+        if self.awaiting {
+            let slice = match self.opts.pace {
+                Pace::Max => SCRIPT_SLICE,
+                Pace::Real(_) => Duration::from_millis(2),
+            };
+            self.take_reply(slice);
+            if self.awaiting && self.opts.pace == Pace::Max {
+                return;
+            }
+        }
         self.ticks += 1;
         let now = self.ticks as f64 * self.opts.tick;
         if let Pace::Real(speed) = self.opts.pace {
@@ -517,13 +656,62 @@ impl Runtime {
         // An arm fault (an error code, a lost connection) ends the task: nothing may go on
         // commanding an arm in that state, and nothing resumes by itself afterwards.
         if let Some(f) = fault
-            && self.task.is_some()
+            && self.task_running
         {
             self.estop(&format!("arm fault: {f}"));
             return;
         }
-        if let Some(result) = ready {
+        if let Some(result) = ready
+            && !self.awaiting
+        {
             self.resume(result);
+        }
+        self.run_queued_key();
+    }
+
+    /// Sends the next queued script key to an idle Lua thread.
+    fn run_queued_key(&mut self) {
+        if self.awaiting {
+            return;
+        }
+        let Some(key) = self.keys.pop_front() else {
+            return;
+        };
+        let Ok(t) = self.idle_script() else {
+            return;
+        };
+        if t.key(&key) {
+            self.awaiting = true;
+            self.take_reply(SCRIPT_SLICE);
+        }
+    }
+
+    /// Handles the Lua thread's answer if one comes within `wait`.
+    fn take_reply(&mut self, wait: Duration) {
+        let Some(t) = self.script.as_mut() else {
+            self.awaiting = false;
+            return;
+        };
+        let Some(reply) = t.reply(wait) else {
+            return;
+        };
+        self.awaiting = !t.is_idle();
+        match reply {
+            Reply::Resumed(r) => self.resumed(r),
+            Reply::Key(key, r) => match r {
+                Ok(true) => {}
+                Ok(false) => lock(&self.station).log(
+                    Level::Warn,
+                    "dashboard",
+                    format!("no script key \"{key}\""),
+                ),
+                Err(e) => lock(&self.station).log(
+                    Level::Error,
+                    "dashboard",
+                    format!("key {key}: {}", e.message),
+                ),
+            },
+            Reply::Started(_) => {}
         }
     }
 
@@ -559,16 +747,15 @@ impl Runtime {
             to[1],
             to[2]
         );
-        if self.task.is_some() {
+        if self.task_running {
             self.end_task(TaskStatus::Stopped("pick-and-place".into()));
         }
         let robot = lock(&self.station).model.name().to_string();
-        match self
-            .host
-            .start_source("dashboard pick-and-place", &source, self.generation, &robot)
-        {
-            Ok(task) => {
-                self.task = Some(task);
+        match self.start_on_thread(|t, generation| {
+            t.start_source("dashboard pick-and-place", &source, generation, &robot)
+        }) {
+            Ok(()) => {
+                self.task_running = true;
                 self.status = TaskStatus::Running;
                 let mut s = lock(&self.station);
                 s.wait = Some(Wait::Until(s.now));
@@ -680,25 +867,21 @@ impl Runtime {
                     s.log(Level::Warn, "dashboard", e.to_string());
                 }
             }
-            Action::ScriptKey { key } => match self.host.call_key(&key) {
-                Ok(true) => {}
-                Ok(false) => lock(&self.station).log(
-                    Level::Warn,
-                    "dashboard",
-                    format!("no script key \"{key}\""),
-                ),
-                Err(e) => lock(&self.station).log(
-                    Level::Error,
-                    "dashboard",
-                    format!("key {key}: {}", e.message),
-                ),
-            },
+            Action::ScriptKey { key } => {
+                // Keys run on the Lua thread between resumes, in order.
+                if self.keys.len() < 64 {
+                    self.keys.push_back(key);
+                }
+                self.run_queued_key();
+            }
         }
     }
 
     /// Whether the waiting task can go on, and with what result.
     fn ready(&self, s: &mut Station, state: &crate::arm::ArmState) -> Option<Result<(), String>> {
-        self.task.as_ref()?;
+        if !self.task_running || self.awaiting {
+            return None;
+        }
         if self.status == TaskStatus::Paused {
             return None;
         }
@@ -766,22 +949,36 @@ impl Runtime {
         }
     }
 
+    /// Sends the task what it waited for and waits a slice for it to yield again.
     fn resume(&mut self, result: Result<(), String>) {
-        let Some(mut task) = self.task.take() else {
+        if !self.task_running {
             return;
-        };
+        }
         lock(&self.station).wait = None;
-        match self.host.resume(&mut task, result) {
+        let sent = self.script.as_mut().is_some_and(|t| t.resume(result));
+        if !sent {
+            self.fail(ScriptError::new("internal error: the script's thread is gone"));
+            return;
+        }
+        self.awaiting = true;
+        self.take_reply(SCRIPT_SLICE);
+    }
+
+    /// What a resume ended with.
+    fn resumed(&mut self, r: Result<Step, ScriptError>) {
+        if !self.task_running {
+            return;
+        }
+        match r {
             Ok(Step::Yielded) => {
                 let mut s = lock(&self.station);
                 if s.wait.is_none() {
                     // A bare coroutine.yield(): go on next tick.
                     s.wait = Some(Wait::Until(s.now));
                 }
-                drop(s);
-                self.task = Some(task);
             }
             Ok(Step::Finished) => {
+                self.task_running = false;
                 lock(&self.station).log(Level::Info, "runtime", "task finished");
                 self.status = TaskStatus::Finished;
             }

@@ -1,15 +1,18 @@
 //! The Lua host: a sandboxed Lua 5.4 state per script version, `require` limited to the
-//! script's folder and `scripts/lib`, a memory limit, and a watchdog that interrupts a script
-//! that runs too long without yielding.
+//! script's folder and `scripts/lib`, a memory limit, and a watchdog that ends a script that
+//! runs too long in the VM without yielding (its CPU time outside API calls). An aborted task
+//! cannot catch its end: the hook raises again every few thousand instructions and the
+//! sandbox's `pcall`, `xpcall` and `coroutine.resume` pass the abort on.
 
 use super::api;
+use super::control::{self, Link, TaskControl};
 use crate::runtime::station::Station;
 use mlua::thread::ThreadStatus;
 use mlua::{Function, HookTriggers, Lua, LuaOptions, StdLib, Thread, Value, VmState};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Chunk name of the prelude, so that error locations can skip it.
 pub const PRELUDE_NAME: &str = "=[armlab prelude]";
@@ -103,19 +106,16 @@ pub fn default_lib_dir(script: &Path) -> PathBuf {
     PathBuf::from("scripts/lib")
 }
 
-/// Shared between the watchdog hook and the resumer.
-#[derive(Debug)]
-struct Watchdog {
-    resumed_at: Mutex<Option<Instant>>,
-    budget: Duration,
-}
+/// Instructions between two looks of the watchdog at the clock (a CPU-time read costs about
+/// as much as a few hundred VM instructions).
+const HOOK_EVERY: u32 = 4096;
 
 /// One loaded (compiled, not yet run) version of a script.
 pub struct ScriptHost {
     lua: Lua,
     main: Function,
     files: Vec<PathBuf>,
-    watchdog: Arc<Watchdog>,
+    control: Arc<TaskControl>,
 }
 
 /// A running task: a coroutine in a host.
@@ -154,8 +154,10 @@ impl ScriptHost {
             .parent()
             .map(Path::to_path_buf)
             .unwrap_or_else(|| PathBuf::from("."));
-        sandbox(&lua, station.clone()).map_err(|e| ScriptError::from_lua(&e))?;
-        api::install(&lua, station, &script_dir, &opts.lib_dir)
+        let control = TaskControl::new();
+        let link = Link::new(station, control.clone());
+        sandbox(&lua, link.clone()).map_err(|e| ScriptError::from_lua(&e))?;
+        api::install(&lua, link, &script_dir, &opts.lib_dir)
             .map_err(|e| ScriptError::from_lua(&e))?;
         lua.load(include_str!("prelude.lua"))
             .set_name(PRELUDE_NAME)
@@ -178,36 +180,57 @@ impl ScriptHost {
             }
         }
 
-        let watchdog = Arc::new(Watchdog {
-            resumed_at: Mutex::new(None),
-            budget: opts.watchdog,
-        });
-        let dog = watchdog.clone();
-        lua.set_global_hook(HookTriggers::new().every_nth_instruction(1000), move |_lua, debug| {
-            let started = dog.resumed_at.lock().ok().and_then(|g| *g);
-            if let Some(t0) = started {
-                let ran = t0.elapsed();
-                if ran > dog.budget {
-                    let src = debug.source();
-                    let file = src.short_src.as_deref().unwrap_or("?").to_string();
-                    let line = debug.current_line().unwrap_or(0);
-                    return Err(mlua::Error::RuntimeError(format!(
-                        "{file}:{line}: watchdog: the script ran {} ms without yielding (budget {} ms); long loops must call time.sleep() or another waiting call",
-                        ran.as_millis(),
-                        dog.budget.as_millis()
-                    )));
+        let ctl = control.clone();
+        let budget = opts.watchdog;
+        lua.set_global_hook(
+            HookTriggers::new().every_nth_instruction(HOOK_EVERY),
+            move |_lua, debug| {
+                if let Some(why) = ctl.reason().filter(|_| ctl.is_aborted()) {
+                    return Err(mlua::Error::RuntimeError(why));
                 }
-            }
-            Ok(VmState::Continue)
-        })
+                let Some((vm, inside_api)) = control::vm_time() else {
+                    return Ok(VmState::Continue);
+                };
+                let what = if vm > budget {
+                    Some(format!(
+                        "the script ran {} ms in Lua without yielding",
+                        vm.as_millis()
+                    ))
+                } else {
+                    inside_api.filter(|t| *t > budget).map(|t| {
+                        format!(
+                            "Lua code run from inside an armlab call (a metamethod or callback) ran {} ms",
+                            t.as_millis()
+                        )
+                    })
+                };
+                let Some(what) = what else {
+                    return Ok(VmState::Continue);
+                };
+                let src = debug.source();
+                let file = src.short_src.as_deref().unwrap_or("?").to_string();
+                let line = debug.current_line().unwrap_or(0);
+                let msg = format!(
+                    "{file}:{line}: watchdog: {what} (budget {} ms); long loops must call time.sleep() or another waiting call",
+                    budget.as_millis()
+                );
+                ctl.abort(&msg);
+                Err(mlua::Error::RuntimeError(msg))
+            },
+        )
         .map_err(|e| ScriptError::from_lua(&e))?;
 
         Ok(ScriptHost {
             lua,
             main,
             files,
-            watchdog,
+            control,
         })
+    }
+
+    /// The control that ends this host's tasks from outside (the e-stop line holds it).
+    pub fn control(&self) -> &Arc<TaskControl> {
+        &self.control
     }
 
     /// The script and the modules found at load time (to watch).
@@ -271,9 +294,10 @@ impl ScriptHost {
     /// Resumes `task` until it yields or ends. `result` is what the awaited call returns:
     /// `Ok(())` gives `true`, `Err(msg)` gives `nil, msg`.
     pub fn resume(&self, task: &mut Task, result: Result<(), String>) -> Result<Step, ScriptError> {
-        if let Ok(mut g) = self.watchdog.resumed_at.lock() {
-            *g = Some(Instant::now());
+        if let Some(why) = self.aborted() {
+            return Err(ScriptError::new(why));
         }
+        control::begin_resume();
         let out = if !task.started {
             task.started = true;
             match task.chunk.take() {
@@ -286,8 +310,11 @@ impl ScriptHost {
                 Err(msg) => task.thread.resume::<mlua::MultiValue>((Value::Nil, msg)),
             }
         };
-        if let Ok(mut g) = self.watchdog.resumed_at.lock() {
-            *g = None;
+        control::end_resume();
+        // Aborted meanwhile: whatever the script did with the error (or if it reached a yield
+        // first), the task is over.
+        if let Some(why) = self.aborted() {
+            return Err(ScriptError::new(why));
         }
         match out {
             Err(e) => Err(ScriptError::from_lua(&e)),
@@ -300,6 +327,13 @@ impl ScriptHost {
 }
 
 impl ScriptHost {
+    /// The reason the current task was aborted, if it was.
+    fn aborted(&self) -> Option<String> {
+        self.control
+            .is_aborted()
+            .then(|| self.control.reason().unwrap_or_else(|| "the task was stopped".into()))
+    }
+
     /// Calls the handler the script registered for dashboard key `key` (outside the task's
     /// coroutine, so it must not wait; the watchdog applies). `Ok(false)` if none is registered.
     pub fn call_key(&self, key: &str) -> Result<bool, ScriptError> {
@@ -308,12 +342,11 @@ impl ScriptHost {
         let Some(f) = handlers.get::<Option<Function>>(key).map_err(e)? else {
             return Ok(false);
         };
-        if let Ok(mut g) = self.watchdog.resumed_at.lock() {
-            *g = Some(Instant::now());
-        }
+        control::begin_resume();
         let out = f.call::<()>(key);
-        if let Ok(mut g) = self.watchdog.resumed_at.lock() {
-            *g = None;
+        control::end_resume();
+        if let Some(why) = self.aborted() {
+            return Err(ScriptError::new(why));
         }
         out.map(|()| true).map_err(e)
     }
@@ -352,7 +385,7 @@ pub fn required_names(source: &str) -> Vec<String> {
 
 /// Removes what a lab script must not have: files outside `data`, processes, binary chunks,
 /// the debug library; `print` goes to the log.
-fn sandbox(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
+fn sandbox(lua: &Lua, link: Link) -> mlua::Result<()> {
     let g = lua.globals();
     for name in ["dofile", "loadfile", "os", "io", "debug", "package"] {
         g.set(name, Value::Nil)?;
@@ -365,14 +398,25 @@ fn sandbox(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
         raw_load.call::<mlua::MultiValue>((chunk, name.unwrap_or_else(|| "=(load)".into()), "t"))
     })?;
     g.set("load", safe_load)?;
+    let ctl = link.control().clone();
     let print = lua.create_function(move |lua, args: mlua::Variadic<Value>| {
         let text = api::join_values(lua, &args)?;
         let at = api::caller_location(lua);
-        if let Ok(mut s) = station.lock() {
-            s.log(crate::runtime::station::Level::Info, at, text);
-        }
+        link.lock()
+            .map_err(api::poisoned)?
+            .log(crate::runtime::station::Level::Info, at, text);
         Ok(())
     })?;
     g.set("print", print)?;
+    // For the prelude's pcall/xpcall/coroutine.resume, which pass an abort on (the prelude
+    // keeps it in a local and removes the global).
+    g.set(
+        "__armlab_aborted",
+        lua.create_function(move |_, ()| {
+            Ok(ctl
+                .is_aborted()
+                .then(|| ctl.reason().unwrap_or_else(|| "the task was stopped".into())))
+        })?,
+    )?;
     Ok(())
 }

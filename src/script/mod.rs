@@ -2,7 +2,9 @@
 //! coroutine tasks and hot reload.
 
 pub mod api;
+pub mod control;
 pub mod host;
 pub mod reload;
+pub mod worker;
 
 pub use host::{HostOptions, ScriptError, ScriptHost, Step, Task};

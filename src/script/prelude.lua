@@ -3,7 +3,22 @@
 -- action and say what to wait for; these wrappers yield to the runtime until it is done, so
 -- the dashboard stays live and a stop always works.
 local yield = coroutine.yield
-local error, type, pcall = error, type, pcall
+local error, type = error, type
+
+-- An aborted task (e-stop, reload, watchdog) must not be able to catch its end: these pass
+-- the abort on as soon as the protected call returns, whatever it caught.
+local aborted = __armlab_aborted
+__armlab_aborted = nil
+local raw_pcall, raw_xpcall, raw_resume = pcall, xpcall, coroutine.resume
+local function passed(...)
+  local why = aborted()
+  if why then error(why, 0) end
+  return ...
+end
+function pcall(f, ...) return passed(raw_pcall(f, ...)) end
+function xpcall(f, handler, ...) return passed(raw_xpcall(f, handler, ...)) end
+function coroutine.resume(co, ...) return passed(raw_resume(co, ...)) end
+local pcall = pcall
 
 -- Misuse raises at the caller's line (level 3: waited, the API wrapper, the caller; the
 -- wrappers avoid tail calls so that the levels hold); expected failures return nil, err.

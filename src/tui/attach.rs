@@ -8,6 +8,7 @@
 //! never holds the station up.
 
 use crate::runtime::snapshot::Snapshot;
+use crate::runtime::estop::EstopLine;
 use crate::runtime::{Action, Event};
 use std::io::{BufRead, BufReader, ErrorKind, Read, Write};
 use std::os::unix::fs::PermissionsExt;
@@ -24,6 +25,10 @@ pub const SOCKET_NAME: &str = "armlab.sock";
 
 /// A client that has this much unsent output is too slow and is dropped (bytes).
 const MAX_PENDING: usize = 4 << 20;
+/// Most clients at once. At the cap a new connection takes the place of the oldest client that
+/// is not a control client (idle connections first), so a flood of watchers or of idle
+/// connections can never lock out a control client and its e-stop.
+pub const MAX_CLIENTS: usize = 64;
 
 /// The socket path for a data directory.
 pub fn socket_path(data_dir: &Path) -> PathBuf {
@@ -56,6 +61,16 @@ pub struct AttachServer {
 impl AttachServer {
     /// Listens on `<data_dir>/armlab.sock`. Fails if another station already answers there.
     pub fn start(data_dir: &Path, events: Sender<Event>) -> std::io::Result<AttachServer> {
+        AttachServer::start_with_estop(data_dir, events, None)
+    }
+
+    /// As [`AttachServer::start`]; a control client's e-stop trips `estop` directly, from the
+    /// server's thread (the arm stops whatever the runtime is doing).
+    pub fn start_with_estop(
+        data_dir: &Path,
+        events: Sender<Event>,
+        estop: Option<Arc<EstopLine>>,
+    ) -> std::io::Result<AttachServer> {
         std::fs::create_dir_all(data_dir)?;
         let path = socket_path(data_dir);
         if path.exists() {
@@ -79,7 +94,7 @@ impl AttachServer {
         let (l2, s2, c2) = (latest.clone(), stop.clone(), clients.clone());
         let thread = std::thread::Builder::new()
             .name("armlab-attach".into())
-            .spawn(move || serve(listener, l2, s2, c2, events))?;
+            .spawn(move || serve(listener, l2, s2, c2, events, estop))?;
         Ok(AttachServer {
             path,
             latest,
@@ -128,10 +143,24 @@ fn serve(
     stop: Arc<AtomicBool>,
     count: Arc<Mutex<usize>>,
     events: Sender<Event>,
+    estop: Option<Arc<EstopLine>>,
 ) {
     let mut clients: Vec<Client> = Vec::new();
     while !stop.load(Ordering::Relaxed) {
         while let Ok((stream, _)) = listener.accept() {
+            if clients.len() >= MAX_CLIENTS {
+                // Idle connections (no hello yet) go first, then the oldest watcher.
+                let victim = clients
+                    .iter()
+                    .position(|c| c.hello.is_none())
+                    .or_else(|| clients.iter().position(|c| c.hello == Some(false)));
+                match victim {
+                    Some(i) => {
+                        clients.remove(i);
+                    }
+                    None => continue, // every slot is a control client: refuse this one
+                }
+            }
             if stream.set_nonblocking(true).is_ok() {
                 clients.push(Client {
                     stream,
@@ -146,7 +175,7 @@ fn serve(
             Ok(l) => (l.line.clone(), l.version),
             Err(_) => (None, 0),
         };
-        clients.retain_mut(|c| service(c, line.as_deref(), version, &events));
+        clients.retain_mut(|c| service(c, line.as_deref(), version, &events, estop.as_deref()));
         if let Ok(mut n) = count.lock() {
             *n = clients.len();
         }
@@ -155,7 +184,13 @@ fn serve(
 }
 
 /// One client's turn; false drops it.
-fn service(c: &mut Client, line: Option<&Vec<u8>>, version: u64, events: &Sender<Event>) -> bool {
+fn service(
+    c: &mut Client,
+    line: Option<&Vec<u8>>,
+    version: u64,
+    events: &Sender<Event>,
+    estop: Option<&EstopLine>,
+) -> bool {
     let mut buf = [0u8; 4096];
     loop {
         match c.stream.read(&mut buf) {
@@ -182,12 +217,16 @@ fn service(c: &mut Client, line: Option<&Vec<u8>>, version: u64, events: &Sender
             }
             Some(true) => {
                 if let Ok(a) = serde_json::from_str::<Action>(text.trim()) {
-                    let ev = if a == Action::Estop {
-                        Event::Estop("e-stop from an attached client".into())
-                    } else {
-                        Event::Action(a)
-                    };
-                    let _ = events.send(ev);
+                    const WHY: &str = "e-stop from an attached client";
+                    match (a, estop) {
+                        (Action::Estop, Some(line)) => line.trip(WHY),
+                        (Action::Estop, None) => {
+                            let _ = events.send(Event::Estop(WHY.into()));
+                        }
+                        (a, _) => {
+                            let _ = events.send(Event::Action(a));
+                        }
+                    }
                 }
             }
             Some(false) => {} // watchers only watch

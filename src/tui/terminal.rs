@@ -1,13 +1,18 @@
 //! The real terminal: raw mode and the alternate screen (restored on every exit path and by
-//! the panic hook ratatui installs), input polling, and drawing at most ~30 times a second and
-//! only when something changed.
+//! the panic hook ratatui installs), input read on a thread of its own (the space bar trips the
+//! e-stop line there, before the runtime hears of it), and drawing at most ~30 times a second
+//! and only when something changed.
 
 use super::attach::{AttachClient, AttachServer};
 use super::input::{Command, apply_local, map_key};
 use super::{UiState, draw};
+use crate::runtime::estop::EstopLine;
 use crate::runtime::snapshot::Snapshot;
-use crate::runtime::{Runtime, TaskStatus};
-use crossterm::event::{self, Event as TermEvent};
+use crate::runtime::{Action, Runtime, TaskStatus};
+use crossterm::event::{self, Event as TermEvent, KeyCode, KeyEventKind};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// Shortest time between two draws.
@@ -19,6 +24,56 @@ struct Screen {
     ui: UiState,
     drawn: Option<(Snapshot, UiState)>,
     last_draw: Instant,
+    input: Input,
+}
+
+/// The terminal's events, read on their own thread.
+struct Input {
+    events: Receiver<TermEvent>,
+    stop: Arc<AtomicBool>,
+    /// True when this thread trips the e-stop line itself on the space bar.
+    trips: bool,
+}
+
+impl Input {
+    fn start(estop: Option<Arc<EstopLine>>) -> std::io::Result<Input> {
+        let (tx, events) = channel();
+        let stop = Arc::new(AtomicBool::new(false));
+        let trips = estop.is_some();
+        let halt = stop.clone();
+        std::thread::Builder::new()
+            .name("armlab-keys".into())
+            .spawn(move || {
+                while !halt.load(Ordering::Relaxed) {
+                    match event::poll(Duration::from_millis(25)) {
+                        Ok(false) => continue,
+                        Ok(true) => {}
+                        Err(_) => break,
+                    }
+                    let Ok(ev) = event::read() else { break };
+                    if let (Some(line), TermEvent::Key(k)) = (&estop, &ev)
+                        && k.code == KeyCode::Char(' ')
+                        && k.kind != KeyEventKind::Release
+                    {
+                        line.trip("e-stop key");
+                    }
+                    if tx.send(ev).is_err() {
+                        break;
+                    }
+                }
+            })?;
+        Ok(Input {
+            events,
+            stop,
+            trips,
+        })
+    }
+}
+
+impl Drop for Input {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+    }
 }
 
 /// The snapshot without its clock, for "did anything change": the time alone does not redraw
@@ -30,9 +85,11 @@ fn without_time(s: &Snapshot) -> Snapshot {
 }
 
 impl Screen {
-    fn new(watch_only: bool) -> std::io::Result<Screen> {
+    fn new(watch_only: bool, estop: Option<Arc<EstopLine>>) -> std::io::Result<Screen> {
         let terminal = ratatui::try_init()?;
+        let input = Input::start(estop)?;
         Ok(Screen {
+            input,
             terminal,
             ui: UiState {
                 watch_only,
@@ -64,12 +121,23 @@ impl Screen {
     fn keys(&mut self, snap: &Snapshot, wait: Duration) -> std::io::Result<Vec<Command>> {
         let mut out = Vec::new();
         let mut timeout = wait;
-        while event::poll(timeout)? {
+        loop {
+            let ev = match self.input.events.recv_timeout(timeout) {
+                Ok(ev) => ev,
+                Err(RecvTimeoutError::Timeout) => break,
+                Err(RecvTimeoutError::Disconnected) => {
+                    return Err(std::io::Error::other("the terminal's input ended"));
+                }
+            };
             timeout = Duration::ZERO;
-            if let TermEvent::Key(k) = event::read()?
+            if let TermEvent::Key(k) = ev
                 && let Some(cmd) = map_key(k, snap, &self.ui)
                 && let Some(cmd) = apply_local(cmd, snap, &mut self.ui)
             {
+                // The input thread has tripped the e-stop line already.
+                if self.input.trips && cmd == Command::Station(Action::Estop) {
+                    continue;
+                }
                 out.push(cmd);
             }
         }
@@ -85,7 +153,7 @@ impl Drop for Screen {
 
 /// Runs the station with the dashboard until the user quits; the arm is left stopped.
 pub fn run_local(rt: &mut Runtime, server: Option<&AttachServer>) -> std::io::Result<TaskStatus> {
-    let mut screen = Screen::new(false)?;
+    let mut screen = Screen::new(false, Some(rt.estop_line()))?;
     let mut last_publish = Instant::now() - Duration::from_secs(1);
     loop {
         rt.step();
@@ -120,7 +188,7 @@ pub fn run_local(rt: &mut Runtime, server: Option<&AttachServer>) -> std::io::Re
 /// Shows a remote station; keys go to it only with `--control`. Leaving never affects it.
 pub fn run_attached(mut client: AttachClient) -> std::io::Result<()> {
     let control = client.control();
-    let mut screen = Screen::new(!control)?;
+    let mut screen = Screen::new(!control, None)?;
     let mut snap = match client.wait(Duration::from_secs(3)) {
         Ok(Some(s)) => s,
         Ok(None) => {

@@ -1,6 +1,7 @@
 //! `arm`: read the arm, command it (every command through the safety layer), and the
 //! primitives the prelude's waiting wrappers (`move_j`, `move_to`, `move_line`, `gripper`) use.
 
+use crate::script::control::Link;
 use super::{misuse, numbers, poisoned, pose_from, pose_to};
 use crate::arm::{Arm, ArmMode, GripperCommand, GripperState};
 use crate::kin::pose::{Frame, rotation_angle_between};
@@ -8,7 +9,6 @@ use crate::kin::{EndPoint, FkMethod, Joints};
 use crate::runtime::station::{Segment, Station, Wait};
 use mlua::{Lua, MultiValue, Table, Value};
 use nalgebra::UnitQuaternion;
-use std::sync::{Arc, Mutex};
 
 /// `true` for a started action.
 fn started() -> MultiValue {
@@ -92,13 +92,13 @@ fn end_point(opts: &Option<Table>) -> EndPoint {
     }
 }
 
-pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
+pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let t = lua.create_table()?;
 
     let st = station.clone();
     t.set(
         "joints",
-        lua.create_function(move |lua, ()| {
+        super::func(lua, move |lua, ()| {
             let s = st.lock().map_err(poisoned)?;
             lua.create_sequence_from(s.arm.state().joints.to_vec())
         })?,
@@ -107,7 +107,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     t.set(
         "state",
-        lua.create_function(move |lua, ()| {
+        super::func(lua, move |lua, ()| {
             let s = st.lock().map_err(poisoned)?;
             let a = s.arm.state();
             let out = lua.create_table()?;
@@ -128,7 +128,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     t.set(
         "pose",
-        lua.create_function(move |lua, opts: Option<Table>| {
+        super::func(lua, move |lua, opts: Option<Table>| {
             let s = st.lock().map_err(poisoned)?;
             let at = end_point(&opts);
             let q = s.arm.state().joints;
@@ -143,7 +143,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     t.set(
         "_move_j",
-        lua.create_function(move |lua, (q, opts): (Value, Option<Table>)| {
+        super::func(lua, move |lua, (q, opts): (Value, Option<Table>)| {
             let mut s = st.lock().map_err(poisoned)?;
             let n = s.model.joints();
             let q = match numbers(&q, "arm.move_j target", Some(n)) {
@@ -157,7 +157,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     t.set(
         "_move_to",
-        lua.create_function(move |lua, (pose, opts): (Value, Option<Table>)| {
+        super::func(lua, move |lua, (pose, opts): (Value, Option<Table>)| {
             let mut s = st.lock().map_err(poisoned)?;
             let target = match pose_from(&pose) {
                 Ok(p) => p.to_frame(),
@@ -179,7 +179,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     t.set(
         "_move_line",
-        lua.create_function(move |lua, (pose, opts): (Value, Option<Table>)| {
+        super::func(lua, move |lua, (pose, opts): (Value, Option<Table>)| {
             let mut s = st.lock().map_err(poisoned)?;
             let goal = match pose_from(&pose) {
                 Ok(p) => p.to_frame(),
@@ -229,7 +229,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     t.set(
         "_gripper",
-        lua.create_function(move |lua, cmd: String| {
+        super::func(lua, move |lua, cmd: String| {
             let mut s = st.lock().map_err(poisoned)?;
             let c = match cmd.as_str() {
                 "open" => GripperCommand::Open,
@@ -255,7 +255,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     t.set(
         "stop",
-        lua.create_function(move |_, ()| {
+        super::func(lua, move |_, ()| {
             let mut s = st.lock().map_err(poisoned)?;
             s.queue.clear();
             s.arm.stop();
@@ -266,7 +266,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     t.set(
         "teach",
-        lua.create_function(move |lua, on: bool| {
+        super::func(lua, move |lua, on: bool| {
             let mut s = st.lock().map_err(poisoned)?;
             s.queue.clear();
             s.arm.set_teach(on).map_err(|e| misuse(lua, e))
@@ -276,7 +276,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     t.set(
         "set_joints",
-        lua.create_function(move |lua, q: Value| {
+        super::func(lua, move |lua, q: Value| {
             let mut s = st.lock().map_err(poisoned)?;
             let n = s.model.joints();
             let q = numbers(&q, "arm.set_joints", Some(n)).map_err(|e| misuse(lua, e))?;
@@ -287,7 +287,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     t.set(
         "jog",
-        lua.create_function(move |lua, v: Value| {
+        super::func(lua, move |lua, v: Value| {
             let mut s = st.lock().map_err(poisoned)?;
             let n = s.model.joints();
             let v = numbers(&v, "arm.jog velocities", Some(n)).map_err(|e| misuse(lua, e))?;
@@ -299,7 +299,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     t.set(
         "calibration",
-        lua.create_function(move |lua, ()| {
+        super::func(lua, move |lua, ()| {
             let mut s = st.lock().map_err(poisoned)?;
             match s.arm.calibration() {
                 Some(rows) => {
@@ -322,7 +322,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     t.set(
         "firmware_dh",
-        lua.create_function(move |lua, ()| {
+        super::func(lua, move |lua, ()| {
             let mut s = st.lock().map_err(poisoned)?;
             match s.arm.firmware_dh() {
                 Some(list) => Ok((Value::Table(lua.create_sequence_from(list)?), Value::Nil)),
@@ -339,7 +339,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station;
     t.set(
         "vendor_fk",
-        lua.create_function(move |lua, q: Value| {
+        super::func(lua, move |lua, q: Value| {
             let mut s = st.lock().map_err(poisoned)?;
             let n = s.model.joints();
             let q = numbers(&q, "arm.vendor_fk", Some(n)).map_err(|e| misuse(lua, e))?;

@@ -1,12 +1,12 @@
 //! `cam` and `calib`: frames, tags, pixel ↔ world, images for people, and the calibration from
 //! the board's AprilTags (saved atomically under the data directory).
 
+use crate::script::control::Link;
 use super::{misuse, poisoned};
 use crate::camera::model::project;
 use crate::runtime::station::{Station, VisionState};
 use crate::vision::geometry::{DepthFill, pixel_to_world};
 use mlua::{IntoLuaMulti, Lua, Table, Value};
-use std::sync::{Arc, Mutex};
 
 const NO_CAMERA: &str = "this station has no camera";
 
@@ -68,12 +68,12 @@ fn framed(s: &mut Station) -> Result<&mut VisionState, String> {
     Ok(v)
 }
 
-pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
+pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let cam = lua.create_table()?;
     let st = station.clone();
     cam.set(
         "_capture",
-        lua.create_function(move |lua, ()| {
+        super::func(lua, move |lua, ()| {
             let mut s = st.lock().map_err(poisoned)?;
             let now = s.now;
             let Some(v) = s.vision.as_mut() else {
@@ -89,7 +89,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     cam.set(
         "_frame",
-        lua.create_function(move |lua, ()| {
+        super::func(lua, move |lua, ()| {
             let mut s = st.lock().map_err(poisoned)?;
             let v = match framed(&mut s) {
                 Ok(v) => v,
@@ -111,7 +111,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     cam.set(
         "tags",
-        lua.create_function(move |lua, ()| {
+        super::func(lua, move |lua, ()| {
             let mut s = st.lock().map_err(poisoned)?;
             let v = match framed(&mut s) {
                 Ok(v) => v,
@@ -137,7 +137,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     cam.set(
         "pixel_to_world",
-        lua.create_function(move |lua, (u, v, opts): (f64, f64, Option<Table>)| {
+        super::func(lua, move |lua, (u, v, opts): (f64, f64, Option<Table>)| {
             let mut s = st.lock().map_err(poisoned)?;
             let vs = match framed(&mut s) {
                 Ok(v) => v,
@@ -188,7 +188,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     cam.set(
         "world_to_pixel",
-        lua.create_function(move |lua, (x, y, z): (f64, f64, f64)| {
+        super::func(lua, move |lua, (x, y, z): (f64, f64, f64)| {
             let s = st.lock().map_err(poisoned)?;
             let Some(vs) = s.vision.as_ref() else {
                 return no_camera(lua);
@@ -212,7 +212,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     cam.set(
         "save_image",
-        lua.create_function(move |lua, (kind, name): (String, String)| {
+        super::func(lua, move |lua, (kind, name): (String, String)| {
             if !(name.ends_with(".png") && super::is_plain_file_name(&name)) {
                 return Err(misuse(lua, format!("cam.save_image(\"{kind}\", \"{name}\"): give a plain file name ending in .png (it goes to the data directory)")));
             }
@@ -260,7 +260,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     calib.set(
         "_from_tags",
-        lua.create_function(move |lua, ()| {
+        super::func(lua, move |lua, ()| {
             let mut s = st.lock().map_err(poisoned)?;
             let data_dir = s.data_dir.clone();
             let vs = match framed(&mut s) {
@@ -295,7 +295,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     calib.set(
         "_checkerboard",
-        lua.create_function(move |lua, opts: Option<Table>| {
+        super::func(lua, move |lua, opts: Option<Table>| {
             let pattern = pattern_from(lua, opts.as_ref())?;
             let mut s = st.lock().map_err(poisoned)?;
             let vs = match framed(&mut s) {
@@ -323,7 +323,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     calib.set(
         "views",
-        lua.create_function(move |_, clear: Option<bool>| {
+        super::func(lua, move |_, clear: Option<bool>| {
             let mut s = st.lock().map_err(poisoned)?;
             let Some(vs) = s.vision.as_mut() else {
                 return Ok(0);
@@ -337,7 +337,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     calib.set(
         "_intrinsics_start",
-        lua.create_function(move |lua, opts: Option<Table>| {
+        super::func(lua, move |lua, opts: Option<Table>| {
             let drop_above: Option<f64> = opts
                 .as_ref()
                 .and_then(|o| o.get::<Option<f64>>("drop_above_px").ok().flatten());
@@ -372,7 +372,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     calib.set(
         "_intrinsics_result",
-        lua.create_function(move |lua, save: Option<bool>| {
+        super::func(lua, move |lua, save: Option<bool>| {
             let mut s = st.lock().map_err(poisoned)?;
             let data_dir = s.data_dir.clone();
             let Some(vs) = s.vision.as_mut() else {
@@ -436,7 +436,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     calib.set(
         "_fit_depth",
-        lua.create_function(move |_, ()| {
+        super::func(lua, move |_, ()| {
             let mut s = st.lock().map_err(poisoned)?;
             let now = s.now;
             let Some(vs) = s.vision.as_mut() else { return Ok((false, NO_CAMERA.to_string())) };
@@ -459,7 +459,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     calib.set(
         "extrinsics",
-        lua.create_function(move |lua, ()| {
+        super::func(lua, move |lua, ()| {
             let s = st.lock().map_err(poisoned)?;
             match s.vision.as_ref().and_then(|v| v.calibration.as_ref()) {
                 Some(c) => {
@@ -477,7 +477,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station;
     calib.set(
         "reprojection_error",
-        lua.create_function(move |lua, ()| {
+        super::func(lua, move |lua, ()| {
             let s = st.lock().map_err(poisoned)?;
             match s.vision.as_ref().and_then(|v| v.calibration.as_ref()) {
                 Some(c) => Ok((Value::Number(c.rms_px), Value::Nil)),

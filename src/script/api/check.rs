@@ -3,12 +3,12 @@
 //! and raw-data CSV files for the report. `armlab check` prints them, writes the report, and
 //! sets the exit code.
 
+use crate::script::control::Link;
 use super::{is_plain_file_name, misuse, poisoned};
 use crate::report::plot;
 use crate::runtime::station::{Criterion, Level, ReportTable, Station, Wait};
 use mlua::{IntoLuaMulti, Lua, Table, Value};
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
 
 /// A figure to draw, read from the script's table (then drawn off the runtime thread).
 enum Figure {
@@ -171,12 +171,12 @@ fn rows_of(rows: &[Table]) -> mlua::Result<Vec<Vec<String>>> {
         .collect()
 }
 
-pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
+pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let check = lua.create_table()?;
     let st = station.clone();
     check.set(
         "criterion",
-        lua.create_function(
+        super::func(lua, 
             move |lua,
                   (name, pass, measured, threshold, meaning): (
                 String,
@@ -208,7 +208,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     check.set(
         "_figure",
-        lua.create_function(move |lua, (kind, file, spec): (String, String, Table)| {
+        super::func(lua, move |lua, (kind, file, spec): (String, String, Table)| {
             let figure = read_figure(lua, &kind, &spec)?;
             let title = spec.get::<Option<String>>("title")?.unwrap_or_default();
             let mut s = st.lock().map_err(poisoned)?;
@@ -226,7 +226,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     check.set(
         "_job_result",
-        lua.create_function(move |lua, ()| {
+        super::func(lua, move |lua, ()| {
             let job = st.lock().map_err(poisoned)?.job.take();
             let result = match job.map(|j| j.join()) {
                 None => Err("no figure was being drawn".to_string()),
@@ -242,7 +242,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     check.set(
         "caption",
-        lua.create_function(move |lua, (file, caption): (String, String)| {
+        super::func(lua, move |lua, (file, caption): (String, String)| {
             let mut s = st.lock().map_err(poisoned)?;
             report_file(lua, &s, &file, ".png")?;
             s.report_figures.retain(|(f, _)| *f != file);
@@ -253,7 +253,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     check.set(
         "csv",
-        lua.create_function(
+        super::func(lua, 
             move |lua, (file, header, rows): (String, Vec<String>, Vec<Table>)| {
                 let s = st.lock().map_err(poisoned)?;
                 let path = report_file(lua, &s, &file, ".csv")?;
@@ -282,7 +282,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station;
     check.set(
         "table",
-        lua.create_function(
+        super::func(lua, 
             move |_, (title, header, rows): (String, Vec<String>, Vec<Table>)| {
                 let mut s = st.lock().map_err(poisoned)?;
                 let rows = rows_of(&rows)?;

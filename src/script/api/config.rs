@@ -10,14 +10,14 @@ fn read_only(lua: &Lua, t: Table) -> mlua::Result<Table> {
     meta.set("__index", t.clone())?;
     meta.set(
         "__newindex",
-        lua.create_function(|lua, (_, k): (Value, Value)| -> mlua::Result<()> {
+        super::func(lua, |lua, (_, k): (Value, Value)| -> mlua::Result<()> {
             let key = join_key(lua, &k);
             Err(super::misuse(lua, format!("config is read-only (tried to set {key}); change the file under config/ instead")))
         })?,
     )?;
     meta.set(
         "__len",
-        lua.create_function(move |_, _: Value| Ok(t.raw_len()))?,
+        super::func(lua, move |_, _: Value| Ok(t.raw_len()))?,
     )?;
     proxy.set_metatable(Some(meta))?;
     Ok(proxy)

@@ -1,10 +1,9 @@
 //! `dash`: script-defined dashboard keys (`dash.key("x", "label", fn)`) and values
 //! (`dash.set("name", value)`).
 
+use crate::script::control::Link;
 use super::{join_values, misuse, poisoned};
-use crate::runtime::station::Station;
 use mlua::{Function, Lua, Value};
-use std::sync::{Arc, Mutex};
 
 /// Name of the global table holding the key handlers (not part of the API).
 pub const HANDLERS: &str = "__armlab_dash_handlers";
@@ -12,14 +11,14 @@ pub const HANDLERS: &str = "__armlab_dash_handlers";
 /// Keys the dashboard itself uses; scripts cannot take them.
 pub const RESERVED: [&str; 9] = [" ", "r", "p", "o", "c", "t", "q", "v", "?"];
 
-pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
+pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let handlers = lua.create_table()?;
     lua.globals().set(HANDLERS, handlers.clone())?;
     let t = lua.create_table()?;
     let st = station.clone();
     t.set(
         "key",
-        lua.create_function(move |lua, (key, label, f): (String, String, Function)| {
+        super::func(lua, move |lua, (key, label, f): (String, String, Function)| {
             if key.chars().count() != 1 || RESERVED.contains(&key.as_str()) {
                 return Err(misuse(
                     lua,
@@ -36,7 +35,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station;
     t.set(
         "set",
-        lua.create_function(move |lua, (name, value): (String, Value)| {
+        super::func(lua, move |lua, (name, value): (String, Value)| {
             let text = join_values(lua, std::slice::from_ref(&value))?;
             st.lock().map_err(poisoned)?.dash_values.insert(name, text);
             Ok(())

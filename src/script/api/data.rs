@@ -1,11 +1,10 @@
 //! `data`: load and save tables as JSON or TOML files under the data directory, written
 //! atomically (a crash mid-save leaves the old file, never half a file).
 
+use crate::script::control::Link;
 use super::{is_plain_file_name, misuse, poisoned};
-use crate::runtime::station::Station;
 use mlua::{Lua, LuaSerdeExt, Table, Value};
 use std::path::PathBuf;
-use std::sync::{Arc, Mutex};
 
 /// Plain file names only: letters, digits, `_`, `-`, `.`; `.json` (the default) or `.toml`.
 fn file_name(name: &str) -> Result<String, String> {
@@ -25,17 +24,17 @@ fn file_name(name: &str) -> Result<String, String> {
     }
 }
 
-fn path_of(station: &Arc<Mutex<Station>>, lua: &Lua, name: &str) -> mlua::Result<PathBuf> {
+fn path_of(station: &Link, lua: &Lua, name: &str) -> mlua::Result<PathBuf> {
     let f = file_name(name).map_err(|e| misuse(lua, e))?;
     Ok(station.lock().map_err(poisoned)?.data_dir.join(f))
 }
 
-pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
+pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let t = lua.create_table()?;
     let st = station.clone();
     t.set(
         "save",
-        lua.create_function(move |lua, (name, value): (String, Value)| {
+        super::func(lua, move |lua, (name, value): (String, Value)| {
             let path = path_of(&st, lua, &name)?;
             let json: serde_json::Value = lua.from_value(value).map_err(|e| {
                 misuse(
@@ -69,7 +68,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     t.set(
         "load",
-        lua.create_function(move |lua, name: String| {
+        super::func(lua, move |lua, name: String| {
             let path = path_of(&st, lua, &name)?;
             let text = match std::fs::read_to_string(&path) {
                 Ok(t) => t,
@@ -100,7 +99,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     t.set(
         "save_csv",
-        lua.create_function(move |lua, (name, rows): (String, Table)| {
+        super::func(lua, move |lua, (name, rows): (String, Table)| {
             if !name.ends_with(".csv") {
                 return Err(misuse(lua, format!("data.save_csv(\"{name}\"): the name must end in .csv")));
             }
@@ -130,7 +129,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station;
     t.set(
         "exists",
-        lua.create_function(move |lua, name: String| Ok(path_of(&st, lua, &name)?.is_file()))?,
+        super::func(lua, move |lua, name: String| Ok(path_of(&st, lua, &name)?.is_file()))?,
     )?;
     lua.globals().set("data", t)
 }

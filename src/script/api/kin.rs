@@ -63,7 +63,7 @@ fn matrix_from(lua: &Lua, v: &Value) -> mlua::Result<Frame> {
 /// `kin._fk(q, opts)` → x, y, z, roll, pitch, yaw: six numbers, which the prelude turns
 /// into a pose table (building it in Lua costs a fraction of twelve API calls).
 fn fk_fn(lua: &Lua, model: Arc<RobotModel>, default: FkMethod) -> mlua::Result<mlua::Function> {
-    lua.create_function(move |lua, (q, opts): (Value, Option<Table>)| {
+    super::func(lua, move |lua, (q, opts): (Value, Option<Table>)| {
         let q = numbers(&q, "joint angles", Some(model.joints())).map_err(|e| misuse(lua, e))?;
         let m = method(lua, &opts, default)?;
         let f = model
@@ -76,7 +76,7 @@ fn fk_fn(lua: &Lua, model: Arc<RobotModel>, default: FkMethod) -> mlua::Result<m
 
 /// `kin.fk_matrix(q, opts)` → the 4×4.
 fn fk_matrix_fn(lua: &Lua, model: Arc<RobotModel>) -> mlua::Result<mlua::Function> {
-    lua.create_function(move |lua, (q, opts): (Value, Option<Table>)| {
+    super::func(lua, move |lua, (q, opts): (Value, Option<Table>)| {
         let q = numbers(&q, "joint angles", Some(model.joints())).map_err(|e| misuse(lua, e))?;
         let m = method(lua, &opts, FkMethod::Pox)?;
         let f = model
@@ -95,7 +95,7 @@ pub(super) fn install(lua: &Lua, model: Arc<RobotModel>) -> mlua::Result<()> {
     let m = model.clone();
     t.set(
         "ik",
-        lua.create_function(move |lua, (pose, opts): (Value, Option<Table>)| {
+        super::func(lua, move |lua, (pose, opts): (Value, Option<Table>)| {
             let target = pose_from(&pose).map_err(|e| misuse(lua, e))?.to_frame();
             let seed: Joints = match opts.as_ref().map(|o| o.get::<Value>("seed")).transpose()? {
                 Some(v @ Value::Table(_)) => {
@@ -132,7 +132,7 @@ pub(super) fn install(lua: &Lua, model: Arc<RobotModel>) -> mlua::Result<()> {
     let m = model.clone();
     t.set(
         "reachable",
-        lua.create_function(move |lua, (x, y, z): (f64, f64, f64)| {
+        super::func(lua, move |lua, (x, y, z): (f64, f64, f64)| {
             match crate::kin::reach::top_down_reachable(&m, x, y, z) {
                 Ok(yaw) => Ok((Value::Boolean(true), Value::Number(yaw))),
                 Err(e) => Ok((Value::Boolean(false), Value::String(lua.create_string(e)?))),
@@ -143,7 +143,7 @@ pub(super) fn install(lua: &Lua, model: Arc<RobotModel>) -> mlua::Result<()> {
     let m = model.clone();
     t.set(
         "fk_firmware",
-        lua.create_function(move |lua, (q, list, opts): (Value, Value, Option<Table>)| {
+        super::func(lua, move |lua, (q, list, opts): (Value, Value, Option<Table>)| {
             let q = numbers(&q, "joint angles", Some(m.joints())).map_err(|e| misuse(lua, e))?;
             let flat = numbers(&list, "firmware DH list", Some(28)).map_err(|e| misuse(lua, e))?;
             let chain = m.firmware_chain(&flat).map_err(|e| misuse(lua, e))?;
@@ -154,7 +154,7 @@ pub(super) fn install(lua: &Lua, model: Arc<RobotModel>) -> mlua::Result<()> {
     let m = model.clone();
     t.set(
         "fk_urdf",
-        lua.create_function(move |lua, (q, opts): (Value, Option<Table>)| {
+        super::func(lua, move |lua, (q, opts): (Value, Option<Table>)| {
             let q = numbers(&q, "joint angles", Some(m.joints())).map_err(|e| misuse(lua, e))?;
             // opts.origins: a chain of its own (arm.calibration()); else the config's.
             let given = match opts
@@ -185,21 +185,21 @@ pub(super) fn install(lua: &Lua, model: Arc<RobotModel>) -> mlua::Result<()> {
     )?;
     t.set(
         "pose_to_matrix",
-        lua.create_function(|lua, pose: Value| {
+        super::func(lua, |lua, pose: Value| {
             let p = pose_from(&pose).map_err(|e| misuse(lua, e))?;
             matrix_to(lua, &p.to_frame())
         })?,
     )?;
     t.set(
         "matrix_to_pose",
-        lua.create_function(|lua, m: Value| {
+        super::func(lua, |lua, m: Value| {
             let f = matrix_from(lua, &m)?;
             pose_to(lua, &f.pose())
         })?,
     )?;
     t.set(
         "rotation_error",
-        lua.create_function(|lua, (a, b): (Value, Value)| {
+        super::func(lua, |lua, (a, b): (Value, Value)| {
             let a = pose_from(&a).map_err(|e| misuse(lua, e))?.to_frame();
             let b = pose_from(&b).map_err(|e| misuse(lua, e))?.to_frame();
             Ok(rotation_angle_between(&a.r, &b.r))
@@ -207,7 +207,7 @@ pub(super) fn install(lua: &Lua, model: Arc<RobotModel>) -> mlua::Result<()> {
     )?;
     t.set(
         "distance",
-        lua.create_function(|lua, (a, b): (Value, Value)| {
+        super::func(lua, |lua, (a, b): (Value, Value)| {
             let a = pose_from(&a).map_err(|e| misuse(lua, e))?.to_frame();
             let b = pose_from(&b).map_err(|e| misuse(lua, e))?.to_frame();
             Ok((a.p - b.p).norm())

@@ -14,10 +14,9 @@ mod vision;
 mod world;
 
 use crate::kin::Pose;
-use crate::runtime::station::Station;
+use crate::script::control::{ApiCall, Link};
 use mlua::{Lua, Table, Value};
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
 
 /// The global tables the API defines (the stub check enumerates their functions).
 pub const TABLES: [&str; 12] = [
@@ -28,11 +27,11 @@ pub const TABLES: [&str; 12] = [
 /// Installs every table and `require` into `lua`.
 pub fn install(
     lua: &Lua,
-    station: Arc<Mutex<Station>>,
+    station: Link,
     script_dir: &Path,
     lib_dir: &Path,
 ) -> mlua::Result<()> {
-    let model = station.lock().map_err(poisoned)?.model.clone();
+    let model = station.lock_any().map_err(poisoned)?.model.clone();
     arm::install(lua, station.clone())?;
     kin::install(lua, model.clone())?;
     time::install(lua, station.clone())?;
@@ -52,8 +51,23 @@ pub fn install(
     )
 }
 
-pub(crate) fn poisoned<T>(_: T) -> mlua::Error {
-    mlua::Error::RuntimeError("internal error: the station lock is poisoned".into())
+/// The error of a refused station lock (the task was stopped, or a re-entrant call) or of a
+/// poisoned world lock, as a Lua error.
+pub(crate) fn poisoned<E: std::fmt::Display>(e: E) -> mlua::Error {
+    mlua::Error::RuntimeError(e.to_string())
+}
+
+/// An API function: timed, so that the watchdog counts only the script's own VM time.
+pub(crate) fn func<A, R, F>(lua: &Lua, f: F) -> mlua::Result<mlua::Function>
+where
+    A: mlua::FromLuaMulti,
+    R: mlua::IntoLuaMulti,
+    F: Fn(&Lua, A) -> mlua::Result<R> + mlua::MaybeSend + 'static,
+{
+    lua.create_function(move |lua, args: A| {
+        let _timed = ApiCall::enter();
+        f(lua, args)
+    })
 }
 
 /// `file:line` of the nearest Lua caller outside the prelude, for log lines and messages.
@@ -219,7 +233,7 @@ pub fn resolve_module(name: &str, script_dir: &Path, lib_dir: &Path) -> Option<P
 
 fn install_require(
     lua: &Lua,
-    station: Arc<Mutex<Station>>,
+    station: Link,
     script_dir: PathBuf,
     lib_dir: PathBuf,
 ) -> mlua::Result<()> {
@@ -251,7 +265,7 @@ fn install_require(
         let value: Value = chunk.call(name.as_str())?;
         let value = if value == Value::Nil { Value::Boolean(true) } else { value };
         loaded.set(name.as_str(), value.clone())?;
-        if let Ok(mut s) = station.lock()
+        if let Ok(mut s) = station.lock_any()
             && !s.required.contains(&path) {
                 s.required.push(path);
             }

@@ -1,21 +1,21 @@
 //! `time`: the station clock (virtual in the simulator) and the primitive behind `time.sleep`.
 
+use crate::script::control::Link;
 use super::{misuse, poisoned};
-use crate::runtime::station::{Station, Wait};
+use crate::runtime::station::Wait;
 use mlua::{Lua, MultiValue, Value};
-use std::sync::{Arc, Mutex};
 
-pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
+pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let t = lua.create_table()?;
     let st = station.clone();
     t.set(
         "now",
-        lua.create_function(move |_, ()| Ok(st.lock().map_err(poisoned)?.now))?,
+        super::func(lua, move |_, ()| Ok(st.lock().map_err(poisoned)?.now))?,
     )?;
     let st = station;
     t.set(
         "_sleep",
-        lua.create_function(move |lua, seconds: f64| {
+        super::func(lua, move |lua, seconds: f64| {
             if !(seconds.is_finite() && seconds >= 0.0) {
                 return Err(misuse(
                     lua,

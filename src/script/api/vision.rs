@@ -1,11 +1,11 @@
 //! `vision`: blocks on the board from the current camera frame and the calibration, and a debug
 //! picture of what the detector saw.
 
+use crate::script::control::Link;
 use super::{misuse, poisoned};
-use crate::runtime::station::{Station, VisionState};
+use crate::runtime::station::VisionState;
 use crate::vision::blocks::BlockDetection;
 use mlua::{Lua, Table, Value};
-use std::sync::{Arc, Mutex};
 
 /// The blocks in the current frame (taken now if there is none).
 fn detect(vs: &mut VisionState, now: f64) -> Result<(), String> {
@@ -38,12 +38,12 @@ fn block_table(lua: &Lua, b: &BlockDetection) -> mlua::Result<Table> {
     Ok(t)
 }
 
-pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
+pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let vision = lua.create_table()?;
     let st = station.clone();
     vision.set(
         "_blocks",
-        lua.create_function(move |lua, opts: Option<Table>| {
+        super::func(lua, move |lua, opts: Option<Table>| {
             let region: Option<[f64; 4]> = match opts.as_ref().map(|o| o.get::<Value>("region")) {
                 None | Some(Ok(Value::Nil)) => None,
                 Some(Ok(Value::Table(r))) => {
@@ -101,7 +101,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station;
     vision.set(
         "save_debug",
-        lua.create_function(move |lua, name: String| {
+        super::func(lua, move |lua, name: String| {
             if !(name.ends_with(".png") && super::is_plain_file_name(&name)) {
                 return Err(misuse(
                     lua,

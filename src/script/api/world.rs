@@ -1,20 +1,19 @@
 //! `world`: the simulator's ground truth and its scene controls (simulator only): the pieces as
 //! they really are, spawning pieces, random or named scenes, and the collision count.
 
+use crate::script::control::Link;
 use super::{misuse, poisoned};
-use crate::runtime::station::Station;
 use crate::sim::scenes::{SceneSpec, generate};
 use crate::sim::shapes::Shape;
 use crate::sim::world::{Piece, World, colour_rgb};
 use mlua::{Lua, Table, Value};
-use std::sync::{Arc, Mutex};
 
 const NO_WORLD: &str = "this station has no simulated world (world.* works in the simulator)";
 
 /// Runs `f` on the station's world, or returns (nil, message).
 fn with_world<R: mlua::IntoLuaMulti>(
     lua: &Lua,
-    station: &Arc<Mutex<Station>>,
+    station: &Link,
     f: impl FnOnce(&Lua, &mut World) -> mlua::Result<R>,
 ) -> mlua::Result<mlua::MultiValue> {
     let (world, event) = {
@@ -179,12 +178,12 @@ fn done(lua: &Lua, r: Result<(), String>) -> mlua::Result<mlua::MultiValue> {
 /// beside the grasp point along the tool's x (out from between the jaws), at its height.
 const FIXTURE_OFFSET: [f64; 3] = [60.0, 0.0, 0.0];
 
-pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<()> {
+pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let world = lua.create_table()?;
     let st = station.clone();
     world.set(
         "blocks",
-        lua.create_function(move |lua, ()| {
+        super::func(lua, move |lua, ()| {
             with_world(lua, &st, |lua, w| {
                 let list = lua.create_table()?;
                 let held = w.held();
@@ -198,7 +197,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     world.set(
         "spawn",
-        lua.create_function(move |lua, spec: Table| {
+        super::func(lua, move |lua, spec: Table| {
             let piece = piece_from(lua, &spec)?;
             with_world(lua, &st, |lua, w| match w.spawn(piece) {
                 Ok(id) => (id, Value::Nil).into_lua_multi(lua),
@@ -209,7 +208,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     world.set(
         "reset",
-        lua.create_function(move |lua, (seed, opts): (u64, Option<Table>)| {
+        super::func(lua, move |lua, (seed, opts): (u64, Option<Table>)| {
             let spec = spec_from(lua, opts)?;
             let keep_out: Vec<[f64; 2]> = {
                 let s = st.lock().map_err(poisoned)?;
@@ -242,7 +241,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     world.set(
         "load",
-        lua.create_function(move |lua, name: String| {
+        super::func(lua, move |lua, name: String| {
             let blocks = match crate::config::workcell::load_scene(&name) {
                 Ok(b) => b,
                 Err(e) => return (Value::Nil, e.to_string()).into_lua_multi(lua),
@@ -261,7 +260,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     world.set(
         "clear",
-        lua.create_function(move |lua, ()| {
+        super::func(lua, move |lua, ()| {
             with_world(lua, &st, |_, w| {
                 w.clear();
                 Ok(true)
@@ -271,7 +270,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     world.set(
         "hold_checkerboard",
-        lua.create_function(move |lua, opts: Option<Table>| {
+        super::func(lua, move |lua, opts: Option<Table>| {
             let get = |k: &str, d: f64| number(&opts, k, d);
             let (cols, rows, square) = (get("cols", 9.0)?, get("rows", 6.0)?, get("square", 25.0)?);
             with_world(lua, &st, |lua, w| {
@@ -285,7 +284,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     world.set(
         "drop_checkerboard",
-        lua.create_function(move |lua, ()| {
+        super::func(lua, move |lua, ()| {
             with_world(lua, &st, |_, w| {
                 w.drop_checkerboard();
                 Ok(true)
@@ -295,7 +294,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     world.set(
         "hold_tag",
-        lua.create_function(move |lua, opts: Option<Table>| {
+        super::func(lua, move |lua, opts: Option<Table>| {
             let get = |k: &str, d: f64| number(&opts, k, d);
             let (id, size) = (get("id", 5.0)?, get("size", 25.0)?);
             let offset: Vec<f64> = match &opts {
@@ -320,7 +319,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station.clone();
     world.set(
         "drop_tag",
-        lua.create_function(move |lua, ()| {
+        super::func(lua, move |lua, ()| {
             with_world(lua, &st, |_, w| {
                 w.drop_tag();
                 Ok(true)
@@ -330,7 +329,7 @@ pub(super) fn install(lua: &Lua, station: Arc<Mutex<Station>>) -> mlua::Result<(
     let st = station;
     world.set(
         "collisions",
-        lua.create_function(move |lua, ()| with_world(lua, &st, |_, w| Ok(w.collisions())))?,
+        super::func(lua, move |lua, ()| with_world(lua, &st, |_, w| Ok(w.collisions())))?,
     )?;
     lua.globals().set("world", world)
 }

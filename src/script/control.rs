@@ -1,0 +1,296 @@
+//! What stops a script from outside and what the watchdog measures: the task's abort flag (set
+//! by the e-stop, a reload or the watchdog, never cleared while the task lives), the Lua
+//! thread's CPU time spent in the VM (time inside API calls is not the script's), and the
+//! guard that refuses an API call made while another one holds the station (a metamethod or
+//! callback reached from inside an API call), which would otherwise deadlock on the lock.
+
+use crate::runtime::station::Station;
+use std::cell::Cell;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+/// Shared between the runtime, the e-stop line and a script host's Lua thread.
+#[derive(Debug, Default)]
+pub struct TaskControl {
+    aborted: AtomicBool,
+    reason: Mutex<Option<String>>,
+}
+
+impl TaskControl {
+    /// A control with nothing aborted.
+    pub fn new() -> Arc<TaskControl> {
+        Arc::new(TaskControl::default())
+    }
+
+    /// Ends the running task: from now on every VM step and every API call of it raises
+    /// `why` (the first reason given is kept), however the script catches errors.
+    pub fn abort(&self, why: &str) {
+        if let Ok(mut r) = self.reason.lock()
+            && r.is_none()
+        {
+            *r = Some(why.to_string());
+        }
+        self.aborted.store(true, Ordering::SeqCst);
+    }
+
+    /// True once [`TaskControl::abort`] was called for the current task.
+    pub fn is_aborted(&self) -> bool {
+        self.aborted.load(Ordering::SeqCst)
+    }
+
+    /// Why the task was aborted.
+    pub fn reason(&self) -> Option<String> {
+        self.reason.lock().ok().and_then(|r| r.clone())
+    }
+
+    /// Clears the flag for a new task (only while no Lua code of this host runs).
+    pub fn reset(&self) {
+        if let Ok(mut r) = self.reason.lock() {
+            *r = None;
+        }
+        self.aborted.store(false, Ordering::SeqCst);
+    }
+}
+
+/// CPU time this thread has used (ns), from `CLOCK_THREAD_CPUTIME_ID`: unlike wall time it does
+/// not grow while other processes have the CPU, so a busy machine never trips the watchdog.
+pub fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec through a valid pointer.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if rc != 0 {
+        return 0;
+    }
+    (ts.tv_sec as u64)
+        .saturating_mul(1_000_000_000)
+        .saturating_add(ts.tv_nsec as u64)
+}
+
+thread_local! {
+    /// Depth of API calls on this thread (only the outermost one is timed).
+    static API_DEPTH: Cell<u32> = const { Cell::new(0) };
+    /// Wall time spent inside API calls on this thread (ns), since the thread started.
+    static API_NS: Cell<u64> = const { Cell::new(0) };
+    /// True while this thread holds the station for an API call.
+    static HOLDS_STATION: Cell<bool> = const { Cell::new(false) };
+    /// When the outermost API call running on this thread began (Lua code run from inside
+    /// it, a metamethod or callback, is timed against the budget by this).
+    static API_SINCE: Cell<Option<Instant>> = const { Cell::new(None) };
+    /// The VM clock of the resume running on this thread.
+    static RESUMED: Cell<Option<VmClock>> = const { Cell::new(None) };
+}
+
+/// Times one API call: the watchdog subtracts this from the Lua thread's CPU time. Wall time
+/// is used here because it is cheap to read; it is never less than the call's CPU time, so the
+/// subtraction can only favour the script.
+pub struct ApiCall {
+    start: Option<Instant>,
+}
+
+impl ApiCall {
+    /// Marks the start of an API call.
+    pub fn enter() -> ApiCall {
+        let outer = API_DEPTH.with(|d| {
+            let v = d.get();
+            d.set(v + 1);
+            v == 0
+        });
+        let start = outer.then(Instant::now);
+        if outer {
+            API_SINCE.with(|a| a.set(start));
+        }
+        ApiCall { start }
+    }
+}
+
+impl Drop for ApiCall {
+    fn drop(&mut self) {
+        API_DEPTH.with(|d| d.set(d.get().saturating_sub(1)));
+        if let Some(t0) = self.start {
+            API_SINCE.with(|a| a.set(None));
+            let ns = t0.elapsed().as_nanos().min(u64::MAX as u128) as u64;
+            API_NS.with(|a| a.set(a.get().saturating_add(ns)));
+        }
+    }
+}
+
+/// Wall time this thread has spent inside API calls (ns).
+pub fn api_ns() -> u64 {
+    API_NS.with(|a| a.get())
+}
+
+/// The script's own CPU time since a resume began: the thread's CPU time less the time inside
+/// API calls.
+#[derive(Clone, Copy, Debug)]
+pub struct VmClock {
+    cpu0: u64,
+    api0: u64,
+}
+
+impl VmClock {
+    /// Starts counting now (on the Lua thread).
+    pub fn start() -> VmClock {
+        VmClock {
+            cpu0: thread_cpu_ns(),
+            api0: api_ns(),
+        }
+    }
+
+    /// VM time since [`VmClock::start`] (call on the same thread).
+    pub fn elapsed(&self) -> Duration {
+        let cpu = thread_cpu_ns().saturating_sub(self.cpu0);
+        let api = api_ns().saturating_sub(self.api0);
+        Duration::from_nanos(cpu.saturating_sub(api))
+    }
+}
+
+/// Marks the start of a resume on this (the Lua) thread: the watchdog's clock starts.
+pub fn begin_resume() {
+    RESUMED.with(|r| r.set(Some(VmClock::start())));
+}
+
+/// Marks the end of a resume.
+pub fn end_resume() {
+    RESUMED.with(|r| r.set(None));
+}
+
+/// How long the script has run in the VM since the current resume began, and, when Lua code
+/// runs inside an API call (a metamethod or callback), how long that call has lasted; `None`
+/// outside a resume.
+pub fn vm_time() -> Option<(Duration, Option<Duration>)> {
+    let clock = RESUMED.with(|r| r.get())?;
+    let inside = API_SINCE.with(|a| a.get()).map(|t| t.elapsed());
+    Some((clock.elapsed(), inside))
+}
+
+/// Why an API call could not have the station.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum LinkError {
+    /// The task was ended from outside (e-stop, reload, watchdog).
+    #[error("{0}")]
+    Aborted(String),
+    /// Called from inside another API call (a metamethod or callback of its arguments).
+    #[error(
+        "an armlab call was made from inside another one (a metamethod such as __index or __len of an argument, or a callback): pass plain values"
+    )]
+    Reentrant,
+}
+
+/// The script's way to the station: checks that its task still lives and that this thread is
+/// not already inside an API call before taking the lock.
+#[derive(Clone)]
+pub struct Link {
+    station: Arc<Mutex<Station>>,
+    control: Arc<TaskControl>,
+}
+
+/// The station, held for one API call.
+pub struct StationGuard<'a> {
+    guard: MutexGuard<'a, Station>,
+}
+
+impl std::ops::Deref for StationGuard<'_> {
+    type Target = Station;
+    fn deref(&self) -> &Station {
+        &self.guard
+    }
+}
+
+impl std::ops::DerefMut for StationGuard<'_> {
+    fn deref_mut(&mut self) -> &mut Station {
+        &mut self.guard
+    }
+}
+
+impl Drop for StationGuard<'_> {
+    fn drop(&mut self) {
+        HOLDS_STATION.with(|h| h.set(false));
+    }
+}
+
+impl Link {
+    /// A link for a host whose tasks `control` governs.
+    pub fn new(station: Arc<Mutex<Station>>, control: Arc<TaskControl>) -> Link {
+        Link { station, control }
+    }
+
+    /// The task's control.
+    pub fn control(&self) -> &Arc<TaskControl> {
+        &self.control
+    }
+
+    /// The station for one API call. Refused when the task was aborted or when this thread
+    /// already holds it; a poisoned lock is taken anyway (the state stays usable).
+    pub fn lock(&self) -> Result<StationGuard<'_>, LinkError> {
+        if self.control.is_aborted() {
+            return Err(LinkError::Aborted(self.control.reason().unwrap_or_else(
+                || "the task was stopped".to_string(),
+            )));
+        }
+        if HOLDS_STATION.with(|h| h.get()) {
+            return Err(LinkError::Reentrant);
+        }
+        let guard = self.station.lock().unwrap_or_else(|p| p.into_inner());
+        HOLDS_STATION.with(|h| h.set(true));
+        Ok(StationGuard { guard })
+    }
+
+    /// The station without the task check (for logging from outside a task, e.g. `print`
+    /// in a key handler); still refuses re-entry.
+    pub fn lock_any(&self) -> Result<StationGuard<'_>, LinkError> {
+        if HOLDS_STATION.with(|h| h.get()) {
+            return Err(LinkError::Reentrant);
+        }
+        let guard = self.station.lock().unwrap_or_else(|p| p.into_inner());
+        HOLDS_STATION.with(|h| h.set(true));
+        Ok(StationGuard { guard })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn abort_keeps_the_first_reason_until_reset() {
+        let c = TaskControl::new();
+        assert!(!c.is_aborted());
+        c.abort("e-stop key");
+        c.abort("reload");
+        assert!(c.is_aborted());
+        assert_eq!(c.reason().as_deref(), Some("e-stop key"));
+        c.reset();
+        assert!(!c.is_aborted());
+        assert_eq!(c.reason(), None);
+    }
+
+    #[test]
+    fn api_time_is_not_vm_time() {
+        let clock = VmClock::start();
+        {
+            let _call = ApiCall::enter();
+            let t0 = Instant::now();
+            let mut x = 0u64;
+            while t0.elapsed() < Duration::from_millis(30) {
+                x = x.wrapping_add(1);
+            }
+            std::hint::black_box(x);
+        }
+        assert!(
+            clock.elapsed() < Duration::from_millis(10),
+            "{:?}",
+            clock.elapsed()
+        );
+        let t0 = Instant::now();
+        let mut x = 0u64;
+        while t0.elapsed() < Duration::from_millis(30) {
+            x = x.wrapping_add(1);
+        }
+        std::hint::black_box(x);
+        assert!(clock.elapsed() >= Duration::from_millis(5));
+    }
+}
