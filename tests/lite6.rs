@@ -1,6 +1,6 @@
 //! The Lite 6 driver against the fake controller over 127.0.0.1.
 
-use armlab::arm::lite6::{FakeLite6, FakeOptions, Fault, Lite6Address, Lite6Arm};
+use armlab::arm::lite6::{FakeLite6, FakeOptions, Fault, Lite6Address, Lite6Arm, ReportFault};
 use armlab::arm::sim::SimArm;
 use armlab::arm::{Arm, ArmMode, GripperCommand};
 use armlab::config::arm::load_robot;
@@ -449,9 +449,160 @@ fn a_silent_report_stream_is_a_lost_connection_within_200_ms() {
         "took {took:?}"
     );
     assert!(
-        matches!(rt.status(), TaskStatus::Stopped(why) if why.contains("no report")),
+        matches!(rt.status(), TaskStatus::Stopped(why) if why.contains("no valid report")),
         "{:?}",
         rt.status()
     );
     f.inject(Fault::SilenceReports(false));
+}
+
+/// Waits until the fake controller reads state 4 (stopped); the time it took, if within `limit`.
+fn until_stopped(f: &FakeLite6, limit: Duration) -> Option<Duration> {
+    let t0 = Instant::now();
+    while t0.elapsed() < limit {
+        if f.state().0 == 4 {
+            return Some(t0.elapsed());
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    None
+}
+
+#[test]
+fn a_stop_reaches_the_arm_however_the_report_stream_breaks() {
+    let faults = [
+        ReportFault::Garbage,
+        ReportFault::HugeLength,
+        ReportFault::HalfThenSilence,
+        ReportFault::StateFF,
+        ReportFault::Short,
+        ReportFault::Trickle,
+        ReportFault::NanJoints,
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    let script = dir.path().join("long.lua");
+    std::fs::write(
+        &script,
+        "arm.move_j({2.0, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.3})\n",
+    )
+    .unwrap();
+    for fault in faults {
+        let f = fake(None);
+        let mut rt = runtime(&script, Box::new(connect(&f)));
+        rt.start();
+        let t0 = Instant::now();
+        while t0.elapsed() < Duration::from_millis(300) {
+            rt.step();
+        }
+        assert_eq!(f.state().0, 1, "{fault:?}: the fake is moving");
+        f.inject(Fault::Reports(Some(fault)));
+        let t1 = Instant::now();
+        while rt.status().is_running() {
+            assert!(
+                t1.elapsed() < Duration::from_secs(2),
+                "{fault:?}: the task did not stop"
+            );
+            rt.step();
+        }
+        let detected = t1.elapsed();
+        let stopped = until_stopped(&f, Duration::from_secs(3))
+            .unwrap_or_else(|| panic!("{fault:?}: the controller never got the stop"));
+        let q = f.joints();
+        std::thread::sleep(Duration::from_millis(100));
+        assert_eq!(f.joints(), q, "{fault:?}: the arm stays put");
+        // The dashboard's Arm panel shows the fault with what became of the stop.
+        let mut said = String::new();
+        for _ in 0..100 {
+            said = rt.snapshot().fault.unwrap_or_default();
+            if said.contains("STOP confirmed") {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        assert!(said.contains("STOP confirmed"), "{fault:?}: {said}");
+        eprintln!(
+            "{fault:?}: fault after {:.0} ms, controller stopped {:.0} ms later",
+            detected.as_secs_f64() * 1e3,
+            stopped.as_secs_f64() * 1e3
+        );
+        assert!(
+            detected < Duration::from_millis(700),
+            "{fault:?}: {detected:?}"
+        );
+    }
+}
+
+#[test]
+fn the_estop_line_stops_the_fake_while_a_move_reply_never_comes() {
+    let f = fake(None);
+    let dir = tempfile::tempdir().unwrap();
+    let script = dir.path().join("stuck.lua");
+    std::fs::write(
+        &script,
+        "time.sleep(0.1)\narm.move_j({2.0, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.3})\n",
+    )
+    .unwrap();
+    let mut rt = runtime(&script, Box::new(connect(&f)));
+    f.inject(Fault::SwallowMoveReplies(true));
+    let line = rt.estop_line();
+    rt.start();
+    // The script's move waits for a reply that never comes, inside the API call; the runtime
+    // is stuck behind it. The line must not be.
+    let t0 = Instant::now();
+    let after = std::thread::scope(|scope| {
+        let watcher = scope.spawn(|| {
+            std::thread::sleep(Duration::from_millis(600));
+            line.trip("e-stop key");
+            until_stopped(&f, Duration::from_secs(3))
+        });
+        while t0.elapsed() < Duration::from_millis(1200) {
+            rt.step();
+        }
+        watcher.join().unwrap()
+    });
+    let after = after.expect("the controller stopped");
+    eprintln!(
+        "stuck move reply: controller stopped {:.1} ms after the e-stop",
+        after.as_secs_f64() * 1e3
+    );
+    assert!(after < Duration::from_millis(300), "{after:?}");
+    f.inject(Fault::SwallowMoveReplies(false));
+    while rt.status().is_running() {
+        rt.step();
+        assert!(t0.elapsed() < Duration::from_secs(8), "the task ended");
+    }
+}
+
+#[test]
+fn the_estop_stops_the_fake_while_the_script_spins_in_pcall() {
+    let f = fake(None);
+    let dir = tempfile::tempdir().unwrap();
+    let script = dir.path().join("spin.lua");
+    std::fs::write(
+        &script,
+        "arm._move_j({2.0, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.3})\n\
+         while true do pcall(function() while true do end end) end\n",
+    )
+    .unwrap();
+    let mut opts = RuntimeOptions::new(&script);
+    opts.watch = false;
+    opts.pace = Pace::Real(1.0);
+    opts.data_dir = dir.path().join("data");
+    opts.host.watchdog = Duration::from_secs(3600);
+    let mut rt = Runtime::new(opts, Box::new(connect(&f)), model()).unwrap();
+    rt.start();
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_millis(500) {
+        rt.step();
+    }
+    assert_eq!(f.state().0, 1, "moving");
+    rt.estop_line().trip("e-stop key");
+    let took = until_stopped(&f, Duration::from_secs(2)).expect("the controller stopped");
+    rt.step();
+    assert_eq!(rt.status(), &TaskStatus::Stopped("e-stop key".into()));
+    eprintln!(
+        "spinning script: controller stopped {:.1} ms after the e-stop",
+        took.as_secs_f64() * 1e3
+    );
+    assert!(took < Duration::from_millis(100), "{took:?}");
 }

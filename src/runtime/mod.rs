@@ -473,7 +473,9 @@ impl Runtime {
         let generation = self.generation;
         let t = self.idle_script()?;
         if !send(t, generation) {
-            return Err(ScriptError::new("internal error: the script's thread is gone"));
+            return Err(ScriptError::new(
+                "internal error: the script's thread is gone",
+            ));
         }
         match t.reply(Duration::from_secs(5)) {
             Some(Reply::Started(r)) => r,
@@ -957,7 +959,9 @@ impl Runtime {
         lock(&self.station).wait = None;
         let sent = self.script.as_mut().is_some_and(|t| t.resume(result));
         if !sent {
-            self.fail(ScriptError::new("internal error: the script's thread is gone"));
+            self.fail(ScriptError::new(
+                "internal error: the script's thread is gone",
+            ));
             return;
         }
         self.awaiting = true;

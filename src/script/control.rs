@@ -227,9 +227,11 @@ impl Link {
     /// already holds it; a poisoned lock is taken anyway (the state stays usable).
     pub fn lock(&self) -> Result<StationGuard<'_>, LinkError> {
         if self.control.is_aborted() {
-            return Err(LinkError::Aborted(self.control.reason().unwrap_or_else(
-                || "the task was stopped".to_string(),
-            )));
+            return Err(LinkError::Aborted(
+                self.control
+                    .reason()
+                    .unwrap_or_else(|| "the task was stopped".to_string()),
+            ));
         }
         if HOLDS_STATION.with(|h| h.get()) {
             return Err(LinkError::Reentrant);

@@ -329,9 +329,11 @@ impl ScriptHost {
 impl ScriptHost {
     /// The reason the current task was aborted, if it was.
     fn aborted(&self) -> Option<String> {
-        self.control
-            .is_aborted()
-            .then(|| self.control.reason().unwrap_or_else(|| "the task was stopped".into()))
+        self.control.is_aborted().then(|| {
+            self.control
+                .reason()
+                .unwrap_or_else(|| "the task was stopped".into())
+        })
     }
 
     /// Calls the handler the script registered for dashboard key `key` (outside the task's
@@ -413,9 +415,10 @@ fn sandbox(lua: &Lua, link: Link) -> mlua::Result<()> {
     g.set(
         "__armlab_aborted",
         lua.create_function(move |_, ()| {
-            Ok(ctl
-                .is_aborted()
-                .then(|| ctl.reason().unwrap_or_else(|| "the task was stopped".into())))
+            Ok(ctl.is_aborted().then(|| {
+                ctl.reason()
+                    .unwrap_or_else(|| "the task was stopped".into())
+            }))
         })?,
     )?;
     Ok(())

@@ -16,9 +16,26 @@ local function passed(...)
   return ...
 end
 function pcall(f, ...) return passed(raw_pcall(f, ...)) end
-function xpcall(f, handler, ...) return passed(raw_xpcall(f, handler, ...)) end
+-- Lua runs a message handler with the debug hook off when the error came from the hook: once
+-- the task is aborted the script's handler is not called at all (it could loop unwatched).
+function xpcall(f, handler, ...)
+  local function guarded(e)
+    if aborted() then return e end
+    return handler(e)
+  end
+  return passed(raw_xpcall(f, guarded, ...))
+end
 function coroutine.resume(co, ...) return passed(raw_resume(co, ...)) end
 local pcall = pcall
+-- Finalizers run with the debug hook off, so an endless __gc could never be stopped: scripts
+-- may not set them.
+local raw_setmetatable, rawget = setmetatable, rawget
+function setmetatable(t, mt)
+  if type(mt) == "table" and rawget(mt, "__gc") ~= nil then
+    error("setmetatable: __gc finalizers are not allowed in armlab scripts (they run where the watchdog cannot stop them); close resources explicitly or with a <close> variable", 2)
+  end
+  return raw_setmetatable(t, mt)
+end
 
 -- Misuse raises at the caller's line (level 3: waited, the API wrapper, the caller; the
 -- wrappers avoid tail calls so that the levels hold); expected failures return nil, err.

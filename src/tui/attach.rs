@@ -7,8 +7,8 @@
 //! ignored. Sockets are non-blocking on the station side: a slow or dead client is dropped, it
 //! never holds the station up.
 
-use crate::runtime::snapshot::Snapshot;
 use crate::runtime::estop::EstopLine;
+use crate::runtime::snapshot::Snapshot;
 use crate::runtime::{Action, Event};
 use std::io::{BufRead, BufReader, ErrorKind, Read, Write};
 use std::os::unix::fs::PermissionsExt;

@@ -10,9 +10,9 @@ use crate::runtime::estop::EstopLine;
 use crate::runtime::snapshot::Snapshot;
 use crate::runtime::{Action, Runtime, TaskStatus};
 use crossterm::event::{self, Event as TermEvent, KeyCode, KeyEventKind};
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// Shortest time between two draws.

@@ -1,22 +1,34 @@
 //! The Lite 6 behind the [`Arm`] trait: commands over port 502, state from the 100 Hz report
-//! stream on its own thread. A report stream that stops for 200 ms marks the arm as faulted
-//! (the runtime then stops the task) and the driver reconnects in the background; motion never
-//! resumes by itself.
+//! stream on its own thread. A report stream that gives no complete, valid report for 200 ms
+//! (silent, trickling, garbled, out of range) marks the arm as faulted (the runtime then stops
+//! the task) and the driver reconnects in the background; motion never resumes by itself.
+//! Every stop (the e-stop line, the runtime, a fault) goes through a stopper thread that sends
+//! it on the command connection or, when that is gone or busy, on a fresh one, and repeats it
+//! until the controller reads back state 4 or cannot be reached; the fault text says which.
 
 use super::client::{Lite6Client, Lite6Error};
 use super::codes::{error_text, mode, state};
 use super::report;
 use crate::arm::{Arm, ArmError, ArmMode, ArmState, GripperCommand, GripperState};
 use crate::kin::{Joints, Pose, RobotModel};
+use std::collections::VecDeque;
 use std::io::{ErrorKind, Read};
 use std::net::{SocketAddr, TcpStream, ToSocketAddrs};
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 /// No report for this long means the connection is lost.
 pub const REPORT_SILENCE: Duration = Duration::from_millis(200);
+/// The longest a stop is repeated before the driver says it could not be confirmed.
+pub const STOP_CONFIRM_WITHIN: Duration = Duration::from_secs(2);
+/// Fewer valid reports than this in [`RATE_WINDOW`] is a fault (the stream sends 100 a second;
+/// a trickle that completes a report now and then is not a live arm).
+pub const MIN_REPORTS_PER_WINDOW: usize = 10;
+/// The window over which the report rate is judged.
+pub const RATE_WINDOW: Duration = Duration::from_millis(500);
 /// The gripper has no feedback; its state is the last command after this dwell (the lab's).
 pub const GRIPPER_DWELL: Duration = Duration::from_secs(2);
 
@@ -90,6 +102,12 @@ struct Live {
     gripper: GripperState,
     gripper_goal: GripperState,
     gripper_at: Instant,
+    /// When the last valid reports came (for the rate check).
+    report_times: VecDeque<Instant>,
+    /// When the report stream was (re)opened.
+    connected_at: Instant,
+    /// What became of the last stop: confirmed, or not and why.
+    stop_note: Option<String>,
 }
 
 struct Inner {
@@ -98,13 +116,100 @@ struct Inner {
     live: Mutex<Live>,
     stop: AtomicBool,
     n: usize,
+    /// Joint limits with a margin (rad): a report outside them is not a real arm's.
+    limits: Vec<(f64, f64)>,
+    /// Wakes the stopper thread.
+    stopper: Mutex<Sender<()>>,
 }
 
 /// The driver.
 pub struct Lite6Arm {
     inner: Arc<Inner>,
     thread: Option<JoinHandle<()>>,
+    stopper: Option<JoinHandle<()>>,
     version: String,
+}
+
+/// Asks the stopper thread to stop the arm (never blocks).
+fn request_stop(inner: &Inner) {
+    {
+        let mut l = live(inner);
+        l.pending = false;
+        l.estop_until = Some(Instant::now() + Duration::from_secs(3));
+        l.stop_note = Some("STOP sent, waiting for the controller to confirm".into());
+    }
+    let _ = inner
+        .stopper
+        .lock()
+        .unwrap_or_else(|p| p.into_inner())
+        .send(());
+}
+
+/// Sends STOP (state 4) until the controller reads it back, on the command connection when it
+/// is free and works, else on a fresh connection; gives up after [`STOP_CONFIRM_WITHIN`].
+fn deliver_stop(inner: &Inner) {
+    let deadline = Instant::now() + STOP_CONFIRM_WITHIN;
+    let mut fresh: Option<Lite6Client> = None;
+    let note = |text: String| live(inner).stop_note = Some(text);
+    loop {
+        let mut confirmed = None;
+        if fresh.is_none()
+            && let Ok(mut g) = inner.client.try_lock()
+            && let Some(c) = g.as_mut()
+        {
+            match c.set_state(state::STOPPED).and_then(|()| c.state()) {
+                Ok(st) => confirmed = Some((st, "the command connection")),
+                // Unusable: drop it (the report thread reconnects) and use a fresh one.
+                Err(_) => *g = None,
+            }
+        }
+        if confirmed.is_none() {
+            if fresh.is_none() {
+                fresh = Lite6Client::connect(inner.addr.cmd, Duration::from_millis(200)).ok();
+            }
+            if let Some(c) = fresh.as_mut() {
+                match c.set_state(state::STOPPED).and_then(|()| c.state()) {
+                    Ok(st) => confirmed = Some((st, "a fresh connection")),
+                    Err(_) => fresh = None,
+                }
+            }
+        }
+        if let Some((st, via)) = confirmed
+            && st == state::STOPPED
+        {
+            note(format!(
+                "STOP confirmed by the controller (state 4, sent on {via})"
+            ));
+            return;
+        }
+        if Instant::now() > deadline {
+            note(format!(
+                "STOP NOT CONFIRMED: the Lite 6 at {} {} within {} s — use the arm's hardware e-stop",
+                inner.addr.cmd,
+                match confirmed {
+                    Some((st, _)) => format!("still reads state {st}"),
+                    None => "cannot be reached".into(),
+                },
+                STOP_CONFIRM_WITHIN.as_secs()
+            ));
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The stopper thread: one stop at a time, requests that come meanwhile are folded in.
+fn stop_loop(inner: Arc<Inner>, wake: Receiver<()>) {
+    while !inner.stop.load(Ordering::SeqCst) {
+        match wake.recv_timeout(Duration::from_millis(50)) {
+            Ok(()) => {
+                while wake.try_recv().is_ok() {}
+                deliver_stop(&inner);
+            }
+            Err(RecvTimeoutError::Timeout) => {}
+            Err(RecvTimeoutError::Disconnected) => return,
+        }
+    }
 }
 
 fn live(i: &Inner) -> std::sync::MutexGuard<'_, Live> {
@@ -142,6 +247,7 @@ impl Lite6Arm {
                 addr.report
             ))
         })?;
+        let (wake_tx, wake_rx) = channel();
         let inner = Arc::new(Inner {
             addr,
             client: Mutex::new(Some(client)),
@@ -159,18 +265,33 @@ impl Lite6Arm {
                 gripper: GripperState::Open,
                 gripper_goal: GripperState::Open,
                 gripper_at: Instant::now(),
+                report_times: VecDeque::new(),
+                connected_at: Instant::now(),
+                stop_note: None,
             }),
             stop: AtomicBool::new(false),
             n: model.joints(),
+            limits: model
+                .limits()
+                .iter()
+                .map(|l| (l.min - 0.2, l.max + 0.2))
+                .collect(),
+            stopper: Mutex::new(wake_tx),
         });
         let i2 = inner.clone();
         let thread = std::thread::Builder::new()
             .name("lite6-reports".into())
             .spawn(move || report_loop(i2, Some(reports)))
             .map_err(|e| ArmError::Driver(e.to_string()))?;
+        let i3 = inner.clone();
+        let stopper = std::thread::Builder::new()
+            .name("lite6-stop".into())
+            .spawn(move || stop_loop(i3, wake_rx))
+            .map_err(|e| ArmError::Driver(e.to_string()))?;
         let arm = Lite6Arm {
             inner,
             thread: Some(thread),
+            stopper: Some(stopper),
             version,
         };
         // Wait for the first report so that state() is meaningful at once.
@@ -239,6 +360,9 @@ impl Drop for Lite6Arm {
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
+        if let Some(t) = self.stopper.take() {
+            let _ = t.join();
+        }
     }
 }
 
@@ -262,6 +386,8 @@ fn report_loop(inner: Arc<Inner>, mut stream: Option<TcpStream>) {
                     buf.clear();
                     let mut l = live(&inner);
                     l.last_report = Instant::now();
+                    l.connected_at = Instant::now();
+                    l.report_times.clear();
                     l.connected = true;
                     // Latched until a person restarts: the runtime must see that the
                     // connection was lost even if it came back between two of its ticks.
@@ -282,39 +408,77 @@ fn report_loop(inner: Arc<Inner>, mut stream: Option<TcpStream>) {
             Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {}
             Err(_) => stream = None,
         }
+        let mut bad: Option<String> = None;
         while buf.len() >= 4 {
             let size = u32::from_be_bytes([buf[0], buf[1], buf[2], buf[3]]) as usize;
             if !(report::REAL_LEN..=4096).contains(&size) {
                 // Out of step: drop the connection and start again.
-                stream = None;
-                buf.clear();
+                bad = Some(format!("a report of {size} bytes (out of step)"));
                 break;
             }
             if buf.len() < size {
                 break;
             }
             let frame: Vec<u8> = buf.drain(..size).collect();
-            if let Ok(r) = report::parse(&frame) {
-                on_report(&inner, r);
+            match report::parse(&frame)
+                .map_err(|e| e.to_string())
+                .and_then(|r| {
+                    check_report(&inner, &r)?;
+                    Ok(r)
+                }) {
+                Ok(r) => on_report(&inner, r),
+                Err(e) => {
+                    bad = Some(format!("an invalid report ({e})"));
+                    break;
+                }
             }
         }
         poll_error(&inner);
-        let silent = live(&inner).last_report.elapsed() > REPORT_SILENCE;
-        if silent || stream.is_none() {
+        let why = {
+            let l = live(&inner);
+            let recent = l.report_times.len();
+            if let Some(b) = bad {
+                Some(format!("the Lite 6 sent {b}"))
+            } else if l.last_report.elapsed() > REPORT_SILENCE {
+                Some(format!(
+                    "no valid report from {} for {} ms",
+                    inner.addr.report,
+                    REPORT_SILENCE.as_millis()
+                ))
+            } else if l.connected_at.elapsed() > RATE_WINDOW && recent < MIN_REPORTS_PER_WINDOW {
+                Some(format!(
+                    "the report stream from {} is too slow ({recent} reports in {} ms, 50 expected)",
+                    inner.addr.report,
+                    RATE_WINDOW.as_millis()
+                ))
+            } else if stream.is_none() {
+                Some(format!(
+                    "the report stream from {} closed",
+                    inner.addr.report
+                ))
+            } else {
+                None
+            }
+        };
+        if let Some(why) = why {
             let mut l = live(&inner);
+            let was_connected = l.connected;
             if l.connected {
                 l.connected = false;
                 l.pending = false;
                 last_retry = Instant::now();
                 l.lost = Some(format!(
-                    "connection to the Lite 6 lost (no report from {} for {} ms); reconnecting",
-                    inner.addr.report,
-                    REPORT_SILENCE.as_millis()
+                    "connection to the Lite 6 lost: {why}; reconnecting"
                 ));
             }
+            buf.clear();
             drop(l);
             stream = None;
             *inner.client.lock().unwrap_or_else(|p| p.into_inner()) = None;
+            if was_connected {
+                // Whatever the arm was doing, it must not go on doing it unwatched.
+                request_stop(&inner);
+            }
         }
     }
 }
@@ -348,11 +512,38 @@ fn poll_error(inner: &Inner) {
     }
 }
 
+/// A report a real arm could send: finite joints within the limits (with a margin) and a
+/// finite pose. Anything else means the stream cannot be trusted and nothing is commanded
+/// from it.
+fn check_report(inner: &Inner, r: &report::Report) -> Result<(), String> {
+    for (i, (&q, &(lo, hi))) in r.joints.iter().zip(&inner.limits).enumerate() {
+        if !q.is_finite() || q < lo || q > hi {
+            return Err(format!(
+                "joint {} = {q} rad, outside [{lo:.3}, {hi:.3}]",
+                i + 1
+            ));
+        }
+    }
+    if let Some(p) = r.pose.iter().find(|p| !p.is_finite() || p.abs() > 1e5) {
+        return Err(format!("a pose value of {p}"));
+    }
+    Ok(())
+}
+
 fn on_report(inner: &Inner, r: report::Report) {
     let mut resend_stop = false;
     {
         let mut l = live(inner);
-        l.last_report = Instant::now();
+        let now = Instant::now();
+        l.last_report = now;
+        l.report_times.push_back(now);
+        while l
+            .report_times
+            .front()
+            .is_some_and(|t| now.duration_since(*t) > RATE_WINDOW)
+        {
+            l.report_times.pop_front();
+        }
         if l.pending {
             // As the SDK polls older firmware: finished once the state leaves "moving" for two
             // reports in a row; a state of 4 or more is an error or a stop.
@@ -430,7 +621,10 @@ impl Arm for Lite6Arm {
             moving: l.pending,
             mode: armmode,
             gripper: l.gripper,
-            fault: l.lost.clone().or(fault),
+            fault: l.lost.clone().or(fault).map(|f| match &l.stop_note {
+                Some(n) => format!("{f} — {n}"),
+                None => f,
+            }),
         }
     }
 
@@ -463,12 +657,12 @@ impl Arm for Lite6Arm {
     }
 
     fn stop(&mut self) {
-        {
-            let mut l = live(&self.inner);
-            l.pending = false;
-            l.estop_until = Some(Instant::now() + Duration::from_secs(3));
-        }
-        let _ = self.with_client(|c| c.set_state(state::STOPPED));
+        request_stop(&self.inner);
+    }
+
+    fn stop_handle(&self) -> Option<crate::arm::StopHandle> {
+        let inner = self.inner.clone();
+        Some(Arc::new(move || request_stop(&inner)))
     }
 
     fn gripper(&mut self, cmd: GripperCommand) -> Result<(), ArmError> {
@@ -532,6 +726,7 @@ impl Arm for Lite6Arm {
         let mut l = live(&self.inner);
         if l.connected {
             l.lost = None;
+            l.stop_note = None;
         }
     }
 

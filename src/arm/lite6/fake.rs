@@ -52,6 +52,29 @@ pub enum Fault {
     /// Stop sending reports while true, keeping the connections open (a hung controller or a
     /// cable pulled without a reset: no FIN ever arrives).
     SilenceReports(bool),
+    /// Send the report stream wrong in this way from now on (`None`: right again).
+    Reports(Option<ReportFault>),
+    /// Never answer motion commands while true (the move still starts).
+    SwallowMoveReplies(bool),
+}
+
+/// Ways a report stream can go wrong.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ReportFault {
+    /// Random bytes instead of reports.
+    Garbage,
+    /// A length field of 0x7FFFFFFF.
+    HugeLength,
+    /// Half of one report, then nothing (the connection stays open).
+    HalfThenSilence,
+    /// The state/mode byte 0xFF.
+    StateFF,
+    /// A report whose length field says 20 bytes.
+    Short,
+    /// Reports one byte every 2 ms.
+    Trickle,
+    /// NaN joint angles.
+    NanJoints,
 }
 
 /// What the fake controller holds.
@@ -78,6 +101,10 @@ struct Shared {
     epoch: AtomicU64,
     /// Reports are not sent while set.
     silent: AtomicBool,
+    /// How the report stream is broken, if it is.
+    report_fault: Mutex<Option<ReportFault>>,
+    /// Motion commands get no reply while set.
+    swallow_moves: AtomicBool,
     model: Arc<RobotModel>,
     chain: UrdfChain,
 }
@@ -134,6 +161,8 @@ impl FakeLite6 {
             stop: AtomicBool::new(false),
             epoch: AtomicU64::new(0),
             silent: AtomicBool::new(false),
+            report_fault: Mutex::new(None),
+            swallow_moves: AtomicBool::new(false),
             model: opts.model.clone(),
             chain,
         });
@@ -245,6 +274,14 @@ impl FakeLite6 {
             }
             Fault::RefuseMotion(on) => lock(&self.shared).refuse_motion = on,
             Fault::SilenceReports(on) => self.shared.silent.store(on, Ordering::SeqCst),
+            Fault::Reports(f) => {
+                *self
+                    .shared
+                    .report_fault
+                    .lock()
+                    .unwrap_or_else(|p| p.into_inner()) = f
+            }
+            Fault::SwallowMoveReplies(on) => self.shared.swallow_moves.store(on, Ordering::SeqCst),
         }
     }
 
@@ -329,6 +366,41 @@ fn serve_reports(mut stream: TcpStream, s: &Shared, epoch: u64, len: usize, peri
             };
             report::build(&r, len, &extras)
         };
+        let fault = *s.report_fault.lock().unwrap_or_else(|p| p.into_inner());
+        let mut bytes = bytes;
+        match fault {
+            None => {}
+            Some(ReportFault::Garbage) => {
+                for (i, b) in bytes.iter_mut().enumerate() {
+                    *b = (i as u8).wrapping_mul(151).wrapping_add(17);
+                }
+            }
+            Some(ReportFault::HugeLength) => {
+                bytes[..4].copy_from_slice(&0x7FFF_FFFFu32.to_be_bytes())
+            }
+            Some(ReportFault::StateFF) => bytes[4] = 0xFF,
+            Some(ReportFault::Short) => bytes[..4].copy_from_slice(&20u32.to_be_bytes()),
+            Some(ReportFault::NanJoints) => bytes[7..11].copy_from_slice(&f32::NAN.to_le_bytes()),
+            Some(ReportFault::HalfThenSilence) => {
+                let _ = stream.write_all(&bytes[..bytes.len() / 2]);
+                while alive(s, epoch)
+                    && *s.report_fault.lock().unwrap_or_else(|p| p.into_inner())
+                        == Some(ReportFault::HalfThenSilence)
+                {
+                    std::thread::sleep(Duration::from_millis(10));
+                }
+                return;
+            }
+            Some(ReportFault::Trickle) => {
+                for b in &bytes {
+                    if !alive(s, epoch) || stream.write_all(&[*b]).is_err() {
+                        return;
+                    }
+                    std::thread::sleep(Duration::from_millis(2));
+                }
+                continue;
+            }
+        }
         if !s.silent.load(Ordering::SeqCst) && stream.write_all(&bytes).is_err() {
             return;
         }
@@ -356,7 +428,12 @@ fn serve_commands(mut stream: TcpStream, s: &Shared, epoch: u64) {
         loop {
             match reader.next_frame() {
                 Ok(Some(f)) => {
+                    let is_move = matches!(
+                        f.body.first().copied(),
+                        Some(reg::MOVE_JOINT | reg::MOVE_HOME)
+                    );
                     if let Some(reply) = handle(s, &f)
+                        && !(is_move && s.swallow_moves.load(Ordering::SeqCst))
                         && stream.write_all(&reply.encode()).is_err()
                     {
                         return;

@@ -9,4 +9,4 @@ pub mod proto;
 pub mod report;
 
 pub use driver::{Lite6Address, Lite6Arm};
-pub use fake::{FakeLite6, FakeOptions, Fault};
+pub use fake::{FakeLite6, FakeOptions, Fault, ReportFault};

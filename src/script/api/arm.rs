@@ -1,12 +1,12 @@
 //! `arm`: read the arm, command it (every command through the safety layer), and the
 //! primitives the prelude's waiting wrappers (`move_j`, `move_to`, `move_line`, `gripper`) use.
 
-use crate::script::control::Link;
 use super::{misuse, numbers, poisoned, pose_from, pose_to};
 use crate::arm::{Arm, ArmMode, GripperCommand, GripperState};
 use crate::kin::pose::{Frame, rotation_angle_between};
 use crate::kin::{EndPoint, FkMethod, Joints};
 use crate::runtime::station::{Segment, Station, Wait};
+use crate::script::control::Link;
 use mlua::{Lua, MultiValue, Table, Value};
 use nalgebra::UnitQuaternion;
 

@@ -1,10 +1,10 @@
 //! `cam` and `calib`: frames, tags, pixel ↔ world, images for people, and the calibration from
 //! the board's AprilTags (saved atomically under the data directory).
 
-use crate::script::control::Link;
 use super::{misuse, poisoned};
 use crate::camera::model::project;
 use crate::runtime::station::{Station, VisionState};
+use crate::script::control::Link;
 use crate::vision::geometry::{DepthFill, pixel_to_world};
 use mlua::{IntoLuaMulti, Lua, Table, Value};
 

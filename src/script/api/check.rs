@@ -3,10 +3,10 @@
 //! and raw-data CSV files for the report. `armlab check` prints them, writes the report, and
 //! sets the exit code.
 
-use crate::script::control::Link;
 use super::{is_plain_file_name, misuse, poisoned};
 use crate::report::plot;
 use crate::runtime::station::{Criterion, Level, ReportTable, Station, Wait};
+use crate::script::control::Link;
 use mlua::{IntoLuaMulti, Lua, Table, Value};
 use std::path::{Path, PathBuf};
 
@@ -176,7 +176,8 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let st = station.clone();
     check.set(
         "criterion",
-        super::func(lua, 
+        super::func(
+            lua,
             move |lua,
                   (name, pass, measured, threshold, meaning): (
                 String,
@@ -208,20 +209,23 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let st = station.clone();
     check.set(
         "_figure",
-        super::func(lua, move |lua, (kind, file, spec): (String, String, Table)| {
-            let figure = read_figure(lua, &kind, &spec)?;
-            let title = spec.get::<Option<String>>("title")?.unwrap_or_default();
-            let mut s = st.lock().map_err(poisoned)?;
-            let path = report_file(lua, &s, &file, ".png")?;
-            // Drawing and encoding take tens of milliseconds: off the runtime thread, waited
-            // for, so the watchdog's budget is the script's own.
-            let caption = title.clone();
-            s.job = Some(std::thread::spawn(move || figure.draw(&path, &title)));
-            s.wait = Some(Wait::Job);
-            s.report_figures.retain(|(f, _)| *f != file);
-            s.report_figures.push((file, caption));
-            true.into_lua_multi(lua)
-        })?,
+        super::func(
+            lua,
+            move |lua, (kind, file, spec): (String, String, Table)| {
+                let figure = read_figure(lua, &kind, &spec)?;
+                let title = spec.get::<Option<String>>("title")?.unwrap_or_default();
+                let mut s = st.lock().map_err(poisoned)?;
+                let path = report_file(lua, &s, &file, ".png")?;
+                // Drawing and encoding take tens of milliseconds: off the runtime thread, waited
+                // for, so the watchdog's budget is the script's own.
+                let caption = title.clone();
+                s.job = Some(std::thread::spawn(move || figure.draw(&path, &title)));
+                s.wait = Some(Wait::Job);
+                s.report_figures.retain(|(f, _)| *f != file);
+                s.report_figures.push((file, caption));
+                true.into_lua_multi(lua)
+            },
+        )?,
     )?;
     let st = station.clone();
     check.set(
@@ -253,7 +257,8 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let st = station.clone();
     check.set(
         "csv",
-        super::func(lua, 
+        super::func(
+            lua,
             move |lua, (file, header, rows): (String, Vec<String>, Vec<Table>)| {
                 let s = st.lock().map_err(poisoned)?;
                 let path = report_file(lua, &s, &file, ".csv")?;
@@ -282,7 +287,8 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let st = station;
     check.set(
         "table",
-        super::func(lua, 
+        super::func(
+            lua,
             move |_, (title, header, rows): (String, Vec<String>, Vec<Table>)| {
                 let mut s = st.lock().map_err(poisoned)?;
                 let rows = rows_of(&rows)?;

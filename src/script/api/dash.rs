@@ -1,8 +1,8 @@
 //! `dash`: script-defined dashboard keys (`dash.key("x", "label", fn)`) and values
 //! (`dash.set("name", value)`).
 
-use crate::script::control::Link;
 use super::{join_values, misuse, poisoned};
+use crate::script::control::Link;
 use mlua::{Function, Lua, Value};
 
 /// Name of the global table holding the key handlers (not part of the API).

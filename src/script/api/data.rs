@@ -1,8 +1,8 @@
 //! `data`: load and save tables as JSON or TOML files under the data directory, written
 //! atomically (a crash mid-save leaves the old file, never half a file).
 
-use crate::script::control::Link;
 use super::{is_plain_file_name, misuse, poisoned};
+use crate::script::control::Link;
 use mlua::{Lua, LuaSerdeExt, Table, Value};
 use std::path::PathBuf;
 
@@ -129,7 +129,9 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let st = station;
     t.set(
         "exists",
-        super::func(lua, move |lua, name: String| Ok(path_of(&st, lua, &name)?.is_file()))?,
+        super::func(lua, move |lua, name: String| {
+            Ok(path_of(&st, lua, &name)?.is_file())
+        })?,
     )?;
     lua.globals().set("data", t)
 }

@@ -143,13 +143,18 @@ pub(super) fn install(lua: &Lua, model: Arc<RobotModel>) -> mlua::Result<()> {
     let m = model.clone();
     t.set(
         "fk_firmware",
-        super::func(lua, move |lua, (q, list, opts): (Value, Value, Option<Table>)| {
-            let q = numbers(&q, "joint angles", Some(m.joints())).map_err(|e| misuse(lua, e))?;
-            let flat = numbers(&list, "firmware DH list", Some(28)).map_err(|e| misuse(lua, e))?;
-            let chain = m.firmware_chain(&flat).map_err(|e| misuse(lua, e))?;
-            let flange = chain.fk(&q).map_err(|e| misuse(lua, e))?;
-            pose_to(lua, &m.at(flange, end_point(&opts)).pose())
-        })?,
+        super::func(
+            lua,
+            move |lua, (q, list, opts): (Value, Value, Option<Table>)| {
+                let q =
+                    numbers(&q, "joint angles", Some(m.joints())).map_err(|e| misuse(lua, e))?;
+                let flat =
+                    numbers(&list, "firmware DH list", Some(28)).map_err(|e| misuse(lua, e))?;
+                let chain = m.firmware_chain(&flat).map_err(|e| misuse(lua, e))?;
+                let flange = chain.fk(&q).map_err(|e| misuse(lua, e))?;
+                pose_to(lua, &m.at(flange, end_point(&opts)).pose())
+            },
+        )?,
     )?;
     let m = model.clone();
     t.set(

@@ -1,9 +1,9 @@
 //! `log`: info, warn and error lines with the script's file and line, for the dashboard and
 //! headless output.
 
-use crate::script::control::Link;
 use super::{caller_location, join_values, poisoned};
 use crate::runtime::station::Level;
+use crate::script::control::Link;
 use mlua::{Lua, Value, Variadic};
 
 pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {

@@ -25,12 +25,7 @@ pub const TABLES: [&str; 12] = [
 ];
 
 /// Installs every table and `require` into `lua`.
-pub fn install(
-    lua: &Lua,
-    station: Link,
-    script_dir: &Path,
-    lib_dir: &Path,
-) -> mlua::Result<()> {
+pub fn install(lua: &Lua, station: Link, script_dir: &Path, lib_dir: &Path) -> mlua::Result<()> {
     let model = station.lock_any().map_err(poisoned)?.model.clone();
     arm::install(lua, station.clone())?;
     kin::install(lua, model.clone())?;

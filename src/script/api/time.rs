@@ -1,8 +1,8 @@
 //! `time`: the station clock (virtual in the simulator) and the primitive behind `time.sleep`.
 
-use crate::script::control::Link;
 use super::{misuse, poisoned};
 use crate::runtime::station::Wait;
+use crate::script::control::Link;
 use mlua::{Lua, MultiValue, Value};
 
 pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {

@@ -1,9 +1,9 @@
 //! `vision`: blocks on the board from the current camera frame and the calibration, and a debug
 //! picture of what the detector saw.
 
-use crate::script::control::Link;
 use super::{misuse, poisoned};
 use crate::runtime::station::VisionState;
+use crate::script::control::Link;
 use crate::vision::blocks::BlockDetection;
 use mlua::{Lua, Table, Value};
 

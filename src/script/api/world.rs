@@ -1,8 +1,8 @@
 //! `world`: the simulator's ground truth and its scene controls (simulator only): the pieces as
 //! they really are, spawning pieces, random or named scenes, and the collision count.
 
-use crate::script::control::Link;
 use super::{misuse, poisoned};
+use crate::script::control::Link;
 use crate::sim::scenes::{SceneSpec, generate};
 use crate::sim::shapes::Shape;
 use crate::sim::world::{Piece, World, colour_rgb};
@@ -329,7 +329,9 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let st = station;
     world.set(
         "collisions",
-        super::func(lua, move |lua, ()| with_world(lua, &st, |_, w| Ok(w.collisions())))?,
+        super::func(lua, move |lua, ()| {
+            with_world(lua, &st, |_, w| Ok(w.collisions()))
+        })?,
     )?;
     lua.globals().set("world", world)
 }
