@@ -1,25 +1,76 @@
 //! The safety layer: an [`Arm`] that wraps any other and refuses, before the driver sees it,
 //! every command outside the joint limits, over the speed or acceleration limits, or whose tool
-//! point would leave the workspace box or go below the board, anywhere along the move.
+//! point would leave the workspace box or go below the board, anywhere along the move. Along a
+//! joint-space move the tool point is checked at samples close enough that it cannot leave the
+//! allowed region by more than [`PATH_TOLERANCE_MM`] between two of them; a jog is watched every
+//! tick [`JOG_LOOKAHEAD_S`] ahead and ended before it would leave.
 
 use super::{Arm, ArmError, ArmState, GripperCommand};
 use crate::kin::{EndPoint, FkMethod, Pose, RobotModel};
 use std::sync::Arc;
 
-/// Points checked along a joint-space move (a straight line in joint space can dip below the
-/// board between two safe end points).
+/// Fewest points checked along a joint-space move (a straight line in joint space can dip below
+/// the board between two safe end points).
 pub const PATH_SAMPLES: usize = 32;
+/// How far the tool point may stray between two checked samples of a move (mm).
+pub const PATH_TOLERANCE_MM: f64 = 0.5;
+/// Most samples of one move (a full-range move of every joint needs about 60,000 at 0.5 mm).
+pub const PATH_SAMPLES_MAX: usize = 200_000;
+/// How far ahead a jog is checked (s).
+pub const JOG_LOOKAHEAD_S: f64 = 0.1;
 
 /// A safe wrapper around an arm.
 pub struct SafeArm {
     inner: Box<dyn Arm>,
     model: Arc<RobotModel>,
+    /// The longest lever from any joint axis to the tool point (mm): a joint turning by `dq`
+    /// moves the tool point at most `lever · |dq|`.
+    lever: f64,
+    /// The jog velocities commanded (rad/s), while a jog runs.
+    jog: Option<Vec<f64>>,
+    /// Why the layer ended a jog by itself, for the log.
+    notes: Vec<String>,
 }
 
 impl SafeArm {
     /// Wraps `inner`, checking against `model`'s limits and workspace.
     pub fn new(inner: Box<dyn Arm>, model: Arc<RobotModel>) -> SafeArm {
-        SafeArm { inner, model }
+        // Every link's length and offset, plus the tool: no point of the chain is farther from
+        // an axis than their sum.
+        let links: f64 = model
+            .dh()
+            .rows()
+            .iter()
+            .map(|r| r.a.abs() + r.d.abs())
+            .sum::<f64>()
+            + model.dh().end().p.norm()
+            + model.tool().p.norm();
+        SafeArm {
+            inner,
+            model,
+            lever: links.max(1.0),
+            jog: None,
+            notes: Vec::new(),
+        }
+    }
+
+    /// What the layer did by itself since the last call (a jog it ended), for the log.
+    pub fn take_notes(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.notes)
+    }
+
+    /// How many samples a joint move from `from` to `to` needs so that the tool point cannot
+    /// stray more than [`PATH_TOLERANCE_MM`] from the checked ones.
+    pub fn samples_for(&self, from: &[f64], to: &[f64]) -> Result<usize, ArmError> {
+        let travel: f64 = from.iter().zip(to).map(|(a, b)| (b - a).abs()).sum();
+        // Between two samples the tool point is at most half a step's sweep from one of them.
+        let n = (self.lever * travel / (2.0 * PATH_TOLERANCE_MM)).ceil();
+        if !n.is_finite() || n > PATH_SAMPLES_MAX as f64 {
+            return Err(ArmError::Safety(format!(
+                "a joint move of {travel:.3} rad in all would need {n} path checks (at most {PATH_SAMPLES_MAX}): split it"
+            )));
+        }
+        Ok((n as usize).max(PATH_SAMPLES))
     }
 
     /// The robot model the checks use.
@@ -65,7 +116,13 @@ impl SafeArm {
                 nalgebra::Vector3::repeat(f64::INFINITY),
             ),
         };
-        if p.z < min.z && min.z == 0.0 {
+        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+            return Err(format!(
+                "the tool point would be at {p:?}: not a real position"
+            ));
+        }
+        // The board is a hard floor whatever the workspace box says.
+        if p.z < min.z.max(0.0) && min.z <= 0.0 {
             return Err(format!(
                 "the tool point would be at z = {:.1} mm, below the board (z ≥ 0 mm)",
                 p.z
@@ -114,18 +171,25 @@ impl SafeArm {
             }
             if value > max {
                 return Err(ArmError::Safety(format!(
-                    "{what} {value:.4} {unit} is over the limit {max:.4} {unit}: ask for at most {max:.4}"
+                    "{what} {value} {unit} is over the limit {max} {unit}: ask for at most {max}"
                 )));
             }
         }
+        // A position from a report that is not a number would make every check below pass.
+        if let Some(v) = from.iter().find(|v| !v.is_finite()) {
+            return Err(ArmError::Safety(format!(
+                "the arm reports a joint at {v}: no move is planned from an unknown position"
+            )));
+        }
+        let samples = self.samples_for(from, target)?;
         let mut q = vec![0.0; target.len()];
-        for k in 1..=PATH_SAMPLES {
-            let s = k as f64 / PATH_SAMPLES as f64;
+        for k in 1..=samples {
+            let s = k as f64 / samples as f64;
             for (i, v) in q.iter_mut().enumerate() {
                 *v = from[i] + (target[i] - from[i]) * s;
             }
             if let Err(why) = self.check_tool_point(&q) {
-                return Err(ArmError::Safety(if k == PATH_SAMPLES {
+                return Err(ArmError::Safety(if k == samples {
                     format!("target: {why}")
                 } else {
                     format!(
@@ -134,6 +198,30 @@ impl SafeArm {
                     )
                 }));
             }
+        }
+        Ok(())
+    }
+}
+
+impl SafeArm {
+    /// Whether jogging at `v` (rad/s) from `q` stays inside for the next [`JOG_LOOKAHEAD_S`],
+    /// checked at path-check spacing.
+    fn check_jog(&self, q: &[f64], v: &[f64]) -> Result<(), String> {
+        let ahead: Vec<f64> = q
+            .iter()
+            .zip(v)
+            .zip(self.model.limits())
+            // A jog stops at a joint limit (the controller's and the simulator's rule).
+            .map(|((a, dv), l)| (a + dv * JOG_LOOKAHEAD_S).clamp(l.min, l.max))
+            .collect();
+        let samples = self.samples_for(q, &ahead).map_err(|e| e.to_string())?;
+        let mut p = vec![0.0; q.len()];
+        for k in 0..=samples {
+            let s = k as f64 / samples as f64;
+            for (i, x) in p.iter_mut().enumerate() {
+                *x = q[i] + (ahead[i] - q[i]) * s;
+            }
+            self.check_tool_point(&p)?;
         }
         Ok(())
     }
@@ -177,14 +265,22 @@ impl Arm for SafeArm {
         for (i, (&v, lim)) in velocities.iter().zip(self.model.limits()).enumerate() {
             if !v.is_finite() || v.abs() > lim.speed {
                 return Err(ArmError::Safety(format!(
-                    "joint {} ({}) jog speed {v:.4} rad/s is over its limit {:.4} rad/s",
+                    "joint {} ({}) jog speed {v} rad/s is over its limit {} rad/s",
                     i + 1,
                     self.model.joint_names()[i],
                     lim.speed
                 )));
             }
         }
-        self.inner.jog(velocities)
+        if velocities.iter().all(|v| *v == 0.0) {
+            self.jog = None;
+            return self.inner.jog(velocities);
+        }
+        let q = self.inner.state().joints;
+        self.check_jog(&q, velocities).map_err(ArmError::Safety)?;
+        self.inner.jog(velocities)?;
+        self.jog = Some(velocities.to_vec());
+        Ok(())
     }
 
     fn set_joints_free(&mut self, q: &[f64]) -> Result<(), ArmError> {
@@ -210,6 +306,20 @@ impl Arm for SafeArm {
 
     fn tick(&mut self, now: f64) {
         self.inner.tick(now);
+        if let Some(v) = self.jog.clone() {
+            let state = self.inner.state();
+            if state.mode != super::ArmMode::Jog {
+                self.jog = None;
+            } else if let Err(why) = self.check_jog(&state.joints, &v) {
+                let zeros = vec![0.0; v.len()];
+                if self.inner.jog(&zeros).is_err() {
+                    self.inner.stop();
+                }
+                self.jog = None;
+                self.notes
+                    .push(format!("jog ended by the safety layer: {why}"));
+            }
+        }
     }
 
     fn stop_handle(&self) -> Option<super::StopHandle> {

@@ -648,6 +648,9 @@ impl Runtime {
             let mut s = lock(&self.station);
             s.now = now;
             s.arm.tick(now);
+            for note in s.arm.take_notes() {
+                s.log(Level::Warn, "safety", note);
+            }
             step_world(&mut s);
             // One reading of the arm for both questions: a driver thread may change it between
             // two readings (a lost connection also ends the pending move).
