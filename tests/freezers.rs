@@ -192,3 +192,52 @@ fn an_api_call_from_a_metamethod_is_refused_not_deadlocked() {
         .collect();
     assert!(log.contains("from inside another one"), "{log}");
 }
+
+#[test]
+fn hostile_arguments_get_errors_not_crashes() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("hostile.lua");
+    std::fs::write(
+        &path,
+        r#"
+        local function refused(f, ...)
+          local ok, r, msg = pcall(f, ...)
+          assert(not ok or r == nil, "accepted")
+          log.info("refused: " .. tostring(ok and msg or r))
+        end
+        refused(arm.move_line, {1e308, 0, 100, 3.14159, 0, 0})
+        refused(arm.move_line, {250, 0, 100, 3.14159, 0, 0}, {step = 1e-300})
+        refused(arm.move_j, setmetatable({}, {__len = function() return 2^62 end}))
+        refused(arm.move_j, setmetatable({}, {__len = function() return math.maxinteger end}))
+        local a, b = world.load("/etc/passwd")
+        log.info("load: " .. tostring(b))
+        refused(world.reset, 1, {blocks = 1e10})
+        log.info("hello\27[2J\7 there " .. string.rep("x", 100000))
+        "#,
+    )
+    .unwrap();
+    let mut rt = runtime(&path, Duration::from_millis(100));
+    rt.start();
+    let t0 = Instant::now();
+    while rt.status().is_running() && t0.elapsed() < Duration::from_secs(5) {
+        rt.step();
+    }
+    let log: Vec<String> = rt
+        .station()
+        .lock()
+        .unwrap()
+        .log
+        .iter()
+        .map(|l| l.text.clone())
+        .collect();
+    let all = log.join("\n");
+    assert_eq!(rt.status(), &TaskStatus::Finished, "{all}");
+    assert_eq!(all.matches("refused: ").count(), 5, "{all}");
+    assert!(!all.contains("root:"), "no file contents quoted: {all}");
+    assert!(all.contains("give a scene name"), "{all}");
+    assert!(
+        all.contains("\\u{1b}[2J") && !all.contains('\u{1b}'),
+        "escaped"
+    );
+    assert!(all.contains("bytes cut]") || all.len() < 200_000);
+}

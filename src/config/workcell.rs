@@ -339,6 +339,15 @@ pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
             "width, height, fx and fy must be positive".into(),
         ));
     }
+    if c.width > MAX_IMAGE_SIDE || c.height > MAX_IMAGE_SIDE {
+        return Err(err(
+            "camera",
+            format!(
+                "{}×{} px is larger than any camera armlab takes (at most {MAX_IMAGE_SIDE} px a side)",
+                c.width, c.height
+            ),
+        ));
+    }
     if !(c.depth_scale.is_finite() && c.depth_scale > 0.0) {
         return Err(err(
             "camera.depth_scale",
@@ -529,6 +538,9 @@ struct SceneFile {
 }
 
 /// A scene: `config/scenes/NAME.toml` (or a path) holding `[[blocks]]` as in the workcell.
+/// Largest image side a camera may have (px): frames are allocated from it.
+pub const MAX_IMAGE_SIDE: u32 = 8192;
+
 pub fn load_scene(name_or_path: &str) -> Result<Vec<BlockPlacement>, ConfigError> {
     let file = if name_or_path.ends_with(".toml") || name_or_path.contains('/') {
         std::path::PathBuf::from(name_or_path)

@@ -183,6 +183,18 @@ pub struct Runtime {
     ticks: u64,
 }
 
+/// The dashboard's pick-and-place task; what to pick and where to put it come as `ctx.args`.
+const PICK_PLACE_SOURCE: &str = r#"local ctx = ...
+local a = ctx.args
+local motion = require("motion")
+local block = { x = tonumber(a.x), y = tonumber(a.y), z = tonumber(a.z), yaw = tonumber(a.yaw),
+  side = tonumber(a.side), colour = a.colour }
+local tx, ty, tz = tonumber(a.to_x), tonumber(a.to_y), tonumber(a.to_z)
+local ok, err = motion.pick_and_place(block, tx, ty, tz)
+if not ok then error("the " .. a.colour .. " block: " .. tostring(err), 0) end
+log.info(string.format("put the %s block at (%.0f, %.0f, %.0f) mm", a.colour, tx, ty, tz))
+"#;
+
 /// Longest the runtime waits for the Lua thread in one step before it goes on living (drawing,
 /// keys) and waits again on the next.
 const SCRIPT_SLICE: Duration = Duration::from_millis(20);
@@ -731,33 +743,38 @@ impl Runtime {
         } else {
             38.0
         };
-        let source = format!(
-            "local motion = require(\"motion\")\n\
-             local block = {{ x = {}, y = {}, z = {}, yaw = {}, side = {}, colour = {:?} }}\n\
-             local ok, err = motion.pick_and_place(block, {}, {}, {})\n\
-             if not ok then error(\"the {} block: \" .. err, 0) end\n\
-             log.info(\"put the {} block at ({:.0}, {:.0}, {:.0}) mm\")\n",
-            b.xyz[0],
-            b.xyz[1],
-            b.xyz[2],
-            b.yaw,
-            side,
-            b.colour,
-            to[0],
-            to[1],
-            to[2],
-            b.colour,
-            b.colour,
-            to[0],
-            to[1],
-            to[2]
-        );
+        // Data, never code: the block and the target reach the fixed source as ctx.args (an
+        // attached client chooses them).
+        let numbers = [
+            ("x", b.xyz[0]),
+            ("y", b.xyz[1]),
+            ("z", b.xyz[2]),
+            ("yaw", b.yaw),
+            ("side", side),
+            ("to_x", to[0]),
+            ("to_y", to[1]),
+            ("to_z", to[2]),
+        ];
+        if let Some((k, v)) = numbers.iter().find(|(_, v)| !v.is_finite()) {
+            lock(&self.station).log(
+                Level::Warn,
+                "dashboard",
+                format!("pick-and-place refused: {k} = {v} is not a position"),
+            );
+            return;
+        }
+        let mut args: BTreeMap<String, String> = numbers
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect();
+        args.insert("colour".into(), b.colour.clone());
+        let source = PICK_PLACE_SOURCE;
         if self.task_running {
             self.end_task(TaskStatus::Stopped("pick-and-place".into()));
         }
         let robot = lock(&self.station).model.name().to_string();
         match self.start_on_thread(|t, generation| {
-            t.start_source("dashboard pick-and-place", &source, generation, &robot)
+            t.start_source("dashboard pick-and-place", source, args, generation, &robot)
         }) {
             Ok(()) => {
                 self.task_running = true;

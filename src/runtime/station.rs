@@ -10,6 +10,31 @@ use std::sync::Arc;
 /// How many log lines are kept for the dashboard.
 pub const LOG_KEEP: usize = 2000;
 
+/// Longest log line kept (bytes); the rest is cut and the cut is said.
+pub const LOG_LINE_MAX: usize = 64 * 1024;
+
+/// A log text safe to print on a terminal: control characters (escape sequences, bells, C1
+/// codes) are shown as `\u{..}` escapes, newlines and tabs are kept, and text over `max`
+/// bytes is cut at a character boundary with a note of how much was left out.
+pub fn clean_log_text(text: &str, max: usize) -> String {
+    let mut cut = text.len().min(max);
+    while !text.is_char_boundary(cut) {
+        cut -= 1;
+    }
+    let mut out = String::with_capacity(cut + 16);
+    for c in text[..cut].chars() {
+        if c.is_control() && c != '\n' && c != '\t' {
+            out.push_str(&c.escape_unicode().to_string());
+        } else {
+            out.push(c);
+        }
+    }
+    if cut < text.len() {
+        out.push_str(&format!(" […{} bytes cut]", text.len() - cut));
+    }
+    out
+}
+
 /// Severity of a log line.
 #[derive(
     Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
@@ -301,6 +326,27 @@ impl VisionState {
     }
 }
 
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_text_is_cut_and_escaped() {
+        assert_eq!(
+            clean_log_text("a\x1b[2Jb\u{7}\n\tc", 100),
+            "a\\u{1b}[2Jb\\u{7}\n\tc"
+        );
+        let long = "é".repeat(40_000);
+        let c = clean_log_text(&long, LOG_LINE_MAX);
+        assert!(
+            c.len() < LOG_LINE_MAX + 40 && c.ends_with("bytes cut]"),
+            "{}",
+            &c[c.len() - 30..]
+        );
+        assert_eq!(clean_log_text("fine", 100), "fine");
+    }
+}
+
 impl Station {
     /// A station around an arm.
     pub fn new(arm: SafeArm, data_dir: PathBuf) -> Station {
@@ -337,8 +383,8 @@ impl Station {
         self.log.push_back(LogLine {
             t: self.now,
             level,
-            source: source.into(),
-            text: text.into(),
+            source: clean_log_text(&source.into(), 256),
+            text: clean_log_text(&text.into(), LOG_LINE_MAX),
         });
         self.unprinted += 1;
     }

@@ -248,12 +248,14 @@ impl ScriptHost {
         self.start_chunk(self.main.clone(), args, generation, robot)
     }
 
-    /// Starts a task from Lua source the runtime writes itself (the dashboard's pick-and-place),
-    /// in this script's state, with its API and `require`.
+    /// Starts a task from fixed Lua source of the runtime's own (the dashboard's pick-and-place),
+    /// in this script's state, with its API and `require`; what it acts on comes as `args`
+    /// (data, never pasted into the source).
     pub fn start_source(
         &self,
         name: &str,
         source: &str,
+        args: &BTreeMap<String, String>,
         generation: u64,
         robot: &str,
     ) -> Result<Task, ScriptError> {
@@ -263,7 +265,7 @@ impl ScriptHost {
             .set_name(format!("={name}"))
             .into_function()
             .map_err(|e| ScriptError::from_lua(&e))?;
-        self.start_chunk(chunk, &BTreeMap::new(), generation, robot)
+        self.start_chunk(chunk, args, generation, robot)
     }
 
     fn start_chunk(

@@ -22,6 +22,7 @@ enum Command {
     StartSource {
         name: String,
         source: String,
+        args: BTreeMap<String, String>,
         generation: u64,
         robot: String,
     },
@@ -104,10 +105,18 @@ impl ScriptThread {
     }
 
     /// Starts a task from source the runtime wrote (answered by [`Reply::Started`]).
-    pub fn start_source(&mut self, name: &str, source: &str, generation: u64, robot: &str) -> bool {
+    pub fn start_source(
+        &mut self,
+        name: &str,
+        source: &str,
+        args: BTreeMap<String, String>,
+        generation: u64,
+        robot: &str,
+    ) -> bool {
         self.send(Command::StartSource {
             name: name.to_string(),
             source: source.to_string(),
+            args,
             generation,
             robot: robot.to_string(),
         })
@@ -172,11 +181,12 @@ fn serve(host: ScriptHost, inbox: Receiver<Command>, outbox: Sender<Reply>) {
             Command::StartSource {
                 name,
                 source,
+                args,
                 generation,
                 robot,
             } => {
                 host.control().reset();
-                match host.start_source(&name, &source, generation, &robot) {
+                match host.start_source(&name, &source, &args, generation, &robot) {
                     Ok(t) => {
                         task = Some(t);
                         Reply::Started(Ok(()))

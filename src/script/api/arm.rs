@@ -383,6 +383,11 @@ const LINE_JUMP: f64 = 0.35;
 
 /// The joint-space steps of a straight tool line from the current pose to `goal`: position
 /// linear, orientation by slerp, each step's IK seeded by the previous one.
+/// Most steps of one `move_line`.
+const MAX_LINE_STEPS: usize = 20_000;
+/// Smallest step of `move_line` (mm).
+const MIN_LINE_STEP: f64 = 0.05;
+
 fn plan_line(
     s: &Station,
     goal: &Frame,
@@ -397,7 +402,18 @@ fn plan_line(
         .map_err(|e| e.to_string())?;
     let dist = (goal.p - start.p).norm();
     let angle = rotation_angle_between(&start.r, &goal.r);
-    let steps = ((dist / step).ceil().max((angle / LINE_ROT_STEP).ceil()) as usize).max(1);
+    if !(step.is_finite() && step >= MIN_LINE_STEP) || !(speed.is_finite() && speed > 0.0) {
+        return Err(format!(
+            "move_line step {step} mm and speed {speed} mm/s: give a step of at least {MIN_LINE_STEP} mm and a positive speed"
+        ));
+    }
+    let steps_f = (dist / step).ceil().max((angle / LINE_ROT_STEP).ceil());
+    if !steps_f.is_finite() || steps_f > MAX_LINE_STEPS as f64 {
+        return Err(format!(
+            "a line of {dist:.1} mm in steps of {step} mm would take {steps_f} steps (at most {MAX_LINE_STEPS}): the target is out of reach or the step too small"
+        ));
+    }
+    let steps = (steps_f as usize).max(1);
     let ra = UnitQuaternion::from_matrix(&start.r);
     let rb = UnitQuaternion::from_matrix(&goal.r);
     let mut prev: Joints = q0;

@@ -105,6 +105,9 @@ pub fn join_values(lua: &Lua, values: &[Value]) -> mlua::Result<String> {
     Ok(parts.join(" "))
 }
 
+/// Most numbers a sequence argument may hold (a length from `__len` is the script's word).
+pub const MAX_SEQUENCE: usize = 100_000;
+
 /// A sequence of numbers from a Lua table, with a message naming what was wrong.
 pub(crate) fn numbers(
     value: &Value,
@@ -125,7 +128,17 @@ pub(crate) fn numbers(
     } else {
         t.len().map_err(|e| format!("{what}: {e}"))?
     };
-    let mut out = Vec::with_capacity(len.max(0) as usize);
+    if len < 0 || len > MAX_SEQUENCE as i64 {
+        return Err(format!(
+            "{what} has {len} entries: give at most {MAX_SEQUENCE} numbers"
+        ));
+    }
+    if let Some(n) = expected
+        && len != n as i64
+    {
+        return Err(format!("{what} needs {n} values, got {len}"));
+    }
+    let mut out = Vec::with_capacity(len as usize);
     for i in 1..=len {
         let v = if plain {
             t.raw_get::<Value>(i)

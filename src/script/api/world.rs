@@ -117,16 +117,35 @@ fn piece_from(lua: &Lua, spec: &Table) -> mlua::Result<Piece> {
     })
 }
 
+/// Most pieces a random scene may ask for.
+const MAX_SCENE_BLOCKS: usize = 200;
+
 /// The random-scene options of `world.reset(seed, opts)`.
 fn spec_from(lua: &Lua, opts: Option<Table>) -> mlua::Result<SceneSpec> {
     let mut spec = SceneSpec::default();
     let Some(o) = opts else { return Ok(spec) };
+    let count = |n: i64| -> mlua::Result<usize> {
+        if (0..=MAX_SCENE_BLOCKS as i64).contains(&n) {
+            Ok(n as usize)
+        } else {
+            Err(misuse(
+                lua,
+                format!("blocks = {n}: give 0 to {MAX_SCENE_BLOCKS} (the board holds no more)"),
+            ))
+        }
+    };
     match o.get::<Value>("blocks")? {
         Value::Nil => {}
-        Value::Integer(n) if n >= 0 => spec.blocks = (n as usize, n as usize),
+        Value::Integer(n) => spec.blocks = (count(n)?, count(n)?),
         Value::Table(t) => {
-            let lo: usize = t.get(1)?;
-            let hi: usize = t.get(2)?;
+            let lo = count(t.raw_get::<i64>(1)?)?;
+            let hi = count(t.raw_get::<i64>(2)?)?;
+            if lo > hi {
+                return Err(misuse(
+                    lua,
+                    format!("blocks = {{{lo}, {hi}}}: min above max"),
+                ));
+            }
             spec.blocks = (lo, hi);
         }
         other => {
@@ -137,7 +156,7 @@ fn spec_from(lua: &Lua, opts: Option<Table>) -> mlua::Result<SceneSpec> {
         }
     }
     if let Some(n) = o.get::<Option<usize>>("max_stack")? {
-        spec.max_stack = n.max(1);
+        spec.max_stack = n.clamp(1, 16);
     }
     if let Some(n) = o.get::<Option<usize>>("distractors")? {
         spec.distractors = n;
@@ -177,6 +196,39 @@ fn done(lua: &Lua, r: Result<(), String>) -> mlua::Result<mlua::MultiValue> {
 /// Where the tagged fixture's bracket holds the tag by default, in the tool frame (mm): 60 mm
 /// beside the grasp point along the tool's x (out from between the jaws), at its height.
 const FIXTURE_OFFSET: [f64; 3] = [60.0, 0.0, 0.0];
+
+/// The scene a script asked for: a name under `config/scenes/`, or a `.toml` file name in the
+/// station's data folder. Nothing else is opened, and a data file that does not parse is not
+/// quoted back (the message names the file only).
+fn scene_for_script(
+    station: &Link,
+    name: &str,
+) -> mlua::Result<Result<Vec<crate::config::workcell::BlockPlacement>, String>> {
+    let plain = !name.is_empty()
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-'));
+    if plain {
+        return Ok(crate::config::workcell::load_scene(name).map_err(|e| e.to_string()));
+    }
+    if name.ends_with(".toml") && super::is_plain_file_name(name) {
+        let path = station.lock().map_err(poisoned)?.data_dir.join(name);
+        if !path.is_file() {
+            return Ok(Err(format!("world.load: no {} in the data folder", name)));
+        }
+        return Ok(
+            crate::config::workcell::load_scene(&path.display().to_string()).map_err(|_| {
+                format!(
+                    "world.load: {} is not a valid scene file (see config/scenes/ for the format)",
+                    path.display()
+                )
+            }),
+        );
+    }
+    Ok(Err(format!(
+        "world.load({name:?}): give a scene name from config/scenes/ (letters, digits, _ and -) or a .toml file name in the data folder"
+    )))
+}
 
 pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let world = lua.create_table()?;
@@ -242,9 +294,9 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     world.set(
         "load",
         super::func(lua, move |lua, name: String| {
-            let blocks = match crate::config::workcell::load_scene(&name) {
+            let blocks = match scene_for_script(&st, &name)? {
                 Ok(b) => b,
-                Err(e) => return (Value::Nil, e.to_string()).into_lua_multi(lua),
+                Err(e) => return (Value::Nil, e).into_lua_multi(lua),
             };
             with_world(lua, &st, |lua, w| {
                 w.clear();
