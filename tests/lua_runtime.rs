@@ -94,7 +94,7 @@ fn rejected_commands_never_reach_the_driver() {
     assert!(log.contains("joint 3 (Elbow) = 5.500000 rad"), "{log}");
     assert!(log.contains("below the board"), "{log}");
     assert!(
-        log.contains("speed 9.0000 rad/s is over the limit"),
+        log.contains("speed 9 rad/s is over the limit"),
         "{log}"
     );
     assert!(
