@@ -93,10 +93,7 @@ fn rejected_commands_never_reach_the_driver() {
     assert_eq!(status, TaskStatus::Finished, "{log}");
     assert!(log.contains("joint 3 (Elbow) = 5.500000 rad"), "{log}");
     assert!(log.contains("below the board"), "{log}");
-    assert!(
-        log.contains("speed 9 rad/s is over the limit"),
-        "{log}"
-    );
+    assert!(log.contains("speed 9 rad/s is over the limit"), "{log}");
     assert!(
         log.contains("bad.lua:"),
         "messages carry the script line: {log}"

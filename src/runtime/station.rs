@@ -326,27 +326,6 @@ impl VisionState {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn log_text_is_cut_and_escaped() {
-        assert_eq!(
-            clean_log_text("a\x1b[2Jb\u{7}\n\tc", 100),
-            "a\\u{1b}[2Jb\\u{7}\n\tc"
-        );
-        let long = "é".repeat(40_000);
-        let c = clean_log_text(&long, LOG_LINE_MAX);
-        assert!(
-            c.len() < LOG_LINE_MAX + 40 && c.ends_with("bytes cut]"),
-            "{}",
-            &c[c.len() - 30..]
-        );
-        assert_eq!(clean_log_text("fine", 100), "fine");
-    }
-}
-
 impl Station {
     /// A station around an arm.
     pub fn new(arm: SafeArm, data_dir: PathBuf) -> Station {
@@ -394,5 +373,26 @@ impl Station {
         let n = self.unprinted.min(self.log.len());
         self.unprinted = 0;
         self.log.iter().skip(self.log.len() - n).cloned().collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_text_is_cut_and_escaped() {
+        assert_eq!(
+            clean_log_text("a\x1b[2Jb\u{7}\n\tc", 100),
+            "a\\u{1b}[2Jb\\u{7}\n\tc"
+        );
+        let long = "é".repeat(40_000);
+        let c = clean_log_text(&long, LOG_LINE_MAX);
+        assert!(
+            c.len() < LOG_LINE_MAX + 40 && c.ends_with("bytes cut]"),
+            "{}",
+            &c[c.len() - 30..]
+        );
+        assert_eq!(clean_log_text("fine", 100), "fine");
     }
 }

@@ -402,7 +402,7 @@ fn plan_line(
         .map_err(|e| e.to_string())?;
     let dist = (goal.p - start.p).norm();
     let angle = rotation_angle_between(&start.r, &goal.r);
-    if !(step.is_finite() && step >= MIN_LINE_STEP) || !(speed.is_finite() && speed > 0.0) {
+    if !(step.is_finite() && step >= MIN_LINE_STEP && speed.is_finite() && speed > 0.0) {
         return Err(format!(
             "move_line step {step} mm and speed {speed} mm/s: give a step of at least {MIN_LINE_STEP} mm and a positive speed"
         ));
