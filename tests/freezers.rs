@@ -62,6 +62,29 @@ fn runtime(script: &Path, watchdog: Duration) -> Runtime {
     Runtime::new(opts, Box::new(SimArm::new(m.clone(), home)), m).unwrap()
 }
 
+/// Runs `path` with a 100 ms watchdog until its task ends or `limit` passes; the runtime and
+/// how long it took.
+fn run_to_end(path: &Path, limit: Duration) -> (Runtime, Duration) {
+    let mut rt = runtime(path, Duration::from_millis(100));
+    rt.start();
+    let t0 = Instant::now();
+    while rt.status().is_running() && t0.elapsed() < limit {
+        rt.step();
+    }
+    (rt, t0.elapsed())
+}
+
+/// The log's texts, a line each.
+fn log_text(rt: &Runtime) -> String {
+    rt.station()
+        .lock()
+        .unwrap()
+        .log
+        .iter()
+        .map(|l| l.text.clone() + "\n")
+        .collect()
+}
+
 fn arm_state(rt: &Runtime) -> armlab::arm::ArmState {
     rt.station().lock().unwrap().arm.state()
 }
@@ -127,21 +150,12 @@ fn the_watchdog_error_cannot_be_caught() {
     let dir = tempfile::tempdir().unwrap();
     for (name, body) in &FREEZERS[..3] {
         let path = script(dir.path(), name, body);
-        let mut rt = runtime(&path, Duration::from_millis(100));
-        rt.start();
-        let t0 = Instant::now();
-        while rt.status().is_running() && t0.elapsed() < Duration::from_secs(10) {
-            rt.step();
-        }
+        let (rt, took) = run_to_end(&path, Duration::from_secs(10));
         match rt.status() {
             TaskStatus::Failed(msg) => assert!(msg.contains("watchdog"), "{name}: {msg}"),
             other => panic!("{name}: expected a watchdog failure, got {other:?}"),
         }
-        assert!(
-            t0.elapsed() < Duration::from_secs(2),
-            "{name}: took {:?}",
-            t0.elapsed()
-        );
+        assert!(took < Duration::from_secs(2), "{name}: took {took:?}");
         assert!(!arm_state(&rt).moving, "{name}: the arm was stopped");
     }
 }
@@ -151,12 +165,7 @@ fn finalizers_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("gc.lua");
     std::fs::write(&path, "setmetatable({}, {__gc = function() end})\n").unwrap();
-    let mut rt = runtime(&path, Duration::from_millis(100));
-    rt.start();
-    let t0 = Instant::now();
-    while rt.status().is_running() && t0.elapsed() < Duration::from_secs(5) {
-        rt.step();
-    }
+    let (rt, _) = run_to_end(&path, Duration::from_secs(5));
     match rt.status() {
         TaskStatus::Failed(msg) => {
             assert!(msg.contains("gc.lua:1") && msg.contains("__gc"), "{msg}")
@@ -175,21 +184,9 @@ fn an_api_call_from_a_metamethod_is_refused_not_deadlocked() {
          local ok, err = pcall(arm.move_j, q)\nassert(not ok)\nlog.info('refused: ' .. tostring(err))\n",
     )
     .unwrap();
-    let mut rt = runtime(&path, Duration::from_millis(100));
-    rt.start();
-    let t0 = Instant::now();
-    while rt.status().is_running() && t0.elapsed() < Duration::from_secs(5) {
-        rt.step();
-    }
+    let (rt, _) = run_to_end(&path, Duration::from_secs(5));
     assert_eq!(rt.status(), &TaskStatus::Finished);
-    let log: String = rt
-        .station()
-        .lock()
-        .unwrap()
-        .log
-        .iter()
-        .map(|l| l.text.clone() + "\n")
-        .collect();
+    let log = log_text(&rt);
     assert!(log.contains("from inside another one"), "{log}");
 }
 
@@ -216,21 +213,8 @@ fn hostile_arguments_get_errors_not_crashes() {
         "#,
     )
     .unwrap();
-    let mut rt = runtime(&path, Duration::from_millis(100));
-    rt.start();
-    let t0 = Instant::now();
-    while rt.status().is_running() && t0.elapsed() < Duration::from_secs(5) {
-        rt.step();
-    }
-    let log: Vec<String> = rt
-        .station()
-        .lock()
-        .unwrap()
-        .log
-        .iter()
-        .map(|l| l.text.clone())
-        .collect();
-    let all = log.join("\n");
+    let (rt, _) = run_to_end(&path, Duration::from_secs(5));
+    let all = log_text(&rt);
     assert_eq!(rt.status(), &TaskStatus::Finished, "{all}");
     assert_eq!(all.matches("refused: ").count(), 5, "{all}");
     assert!(!all.contains("root:"), "no file contents quoted: {all}");

@@ -8,7 +8,7 @@ use armlab::kin::urdf::UrdfChain;
 use armlab::kin::{EndPoint, FkMethod, Pose, RobotModel};
 use armlab::runtime::{Pace, Runtime, RuntimeOptions, TaskStatus};
 use rand::{Rng, SeedableRng};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -45,12 +45,27 @@ fn connect(f: &FakeLite6) -> Lite6Arm {
 }
 
 fn runtime(script: &Path, arm: Box<dyn Arm>) -> Runtime {
+    runtime_with_watchdog(script, arm, Duration::from_millis(100))
+}
+
+fn runtime_with_watchdog(script: &Path, arm: Box<dyn Arm>, watchdog: Duration) -> Runtime {
     let mut opts = RuntimeOptions::new(script);
     opts.watch = false;
     opts.pace = Pace::Real(1.0);
     opts.data_dir = script.parent().unwrap().join("data");
+    opts.host.watchdog = watchdog;
     Runtime::new(opts, arm, model()).unwrap()
 }
+
+/// A script file `name` with `text` in `dir`.
+fn script_in(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// A joint move that takes several seconds at its speed.
+const LONG_MOVE: &str = "arm.move_j({2.0, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.3})\n";
 
 fn log_text(rt: &Runtime) -> String {
     rt.snapshot()
@@ -103,8 +118,7 @@ fn driver_moves_through_waypoints_and_drives_the_gripper() {
     let arm = connect(&f);
     assert!(arm.version().contains("v1.12.10"));
     let dir = tempfile::tempdir().unwrap();
-    let script = dir.path().join("wp.lua");
-    std::fs::write(&script, FIVE_WAYPOINTS).unwrap();
+    let script = script_in(dir.path(), "wp.lua", FIVE_WAYPOINTS);
     let mut rt = runtime(&script, Box::new(arm));
     rt.start();
     // Watch the gripper lines while it runs: closed (DO0 off, DO1 on) at some point.
@@ -123,8 +137,7 @@ fn driver_moves_through_waypoints_and_drives_the_gripper() {
 #[test]
 fn the_same_task_runs_on_the_simulator_and_on_the_fake() {
     let dir = tempfile::tempdir().unwrap();
-    let script = dir.path().join("wp.lua");
-    std::fs::write(&script, FIVE_WAYPOINTS).unwrap();
+    let script = script_in(dir.path(), "wp.lua", FIVE_WAYPOINTS);
     let m = model();
     let mut sim = runtime(
         &script,
@@ -181,12 +194,7 @@ fn estop_mid_move_stops_the_controller() {
 fn controller_errors_show_as_faults_and_stop_the_task() {
     let f = fake(None);
     let dir = tempfile::tempdir().unwrap();
-    let script = dir.path().join("long.lua");
-    std::fs::write(
-        &script,
-        "arm.move_j({2.0, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.3})\n",
-    )
-    .unwrap();
+    let script = script_in(dir.path(), "long.lua", LONG_MOVE);
     let mut rt = runtime(&script, Box::new(connect(&f)));
     rt.start();
     for _ in 0..30 {
@@ -209,12 +217,7 @@ fn killing_the_fake_stops_the_task_within_200_ms_and_reconnect_works() {
     let f = fake(None);
     let (cmd, report) = (f.cmd_addr().port(), f.report_addr().port());
     let dir = tempfile::tempdir().unwrap();
-    let script = dir.path().join("long.lua");
-    std::fs::write(
-        &script,
-        "arm.move_j({2.0, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.3})\n",
-    )
-    .unwrap();
+    let script = script_in(dir.path(), "long.lua", LONG_MOVE);
     let mut rt = runtime(&script, Box::new(connect(&f)));
     rt.start();
     for _ in 0..30 {
@@ -421,12 +424,7 @@ fn vendor_fk_check_script_on_a_calibrated_fake_and_in_sim() {
 fn a_silent_report_stream_is_a_lost_connection_within_200_ms() {
     let f = fake(None);
     let dir = tempfile::tempdir().unwrap();
-    let script = dir.path().join("long.lua");
-    std::fs::write(
-        &script,
-        "arm.move_j({2.0, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.3})\n",
-    )
-    .unwrap();
+    let script = script_in(dir.path(), "long.lua", LONG_MOVE);
     let mut rt = runtime(&script, Box::new(connect(&f)));
     rt.start();
     for _ in 0..20 {
@@ -480,12 +478,7 @@ fn a_stop_reaches_the_arm_however_the_report_stream_breaks() {
         ReportFault::NanJoints,
     ];
     let dir = tempfile::tempdir().unwrap();
-    let script = dir.path().join("long.lua");
-    std::fs::write(
-        &script,
-        "arm.move_j({2.0, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.3})\n",
-    )
-    .unwrap();
+    let script = script_in(dir.path(), "long.lua", LONG_MOVE);
     for fault in faults {
         let f = fake(None);
         let mut rt = runtime(&script, Box::new(connect(&f)));
@@ -536,12 +529,11 @@ fn a_stop_reaches_the_arm_however_the_report_stream_breaks() {
 fn the_estop_line_stops_the_fake_while_a_move_reply_never_comes() {
     let f = fake(None);
     let dir = tempfile::tempdir().unwrap();
-    let script = dir.path().join("stuck.lua");
-    std::fs::write(
-        &script,
+    let script = script_in(
+        dir.path(),
+        "stuck.lua",
         "time.sleep(0.1)\narm.move_j({2.0, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.3})\n",
-    )
-    .unwrap();
+    );
     let mut rt = runtime(&script, Box::new(connect(&f)));
     f.inject(Fault::SwallowMoveReplies(true));
     let line = rt.estop_line();
@@ -577,19 +569,13 @@ fn the_estop_line_stops_the_fake_while_a_move_reply_never_comes() {
 fn the_estop_stops_the_fake_while_the_script_spins_in_pcall() {
     let f = fake(None);
     let dir = tempfile::tempdir().unwrap();
-    let script = dir.path().join("spin.lua");
-    std::fs::write(
-        &script,
+    let script = script_in(
+        dir.path(),
+        "spin.lua",
         "arm._move_j({2.0, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.3})\n\
          while true do pcall(function() while true do end end) end\n",
-    )
-    .unwrap();
-    let mut opts = RuntimeOptions::new(&script);
-    opts.watch = false;
-    opts.pace = Pace::Real(1.0);
-    opts.data_dir = dir.path().join("data");
-    opts.host.watchdog = Duration::from_secs(3600);
-    let mut rt = Runtime::new(opts, Box::new(connect(&f)), model()).unwrap();
+    );
+    let mut rt = runtime_with_watchdog(&script, Box::new(connect(&f)), Duration::from_secs(3600));
     rt.start();
     let t0 = Instant::now();
     while t0.elapsed() < Duration::from_millis(500) {

@@ -182,22 +182,29 @@ impl SafeArm {
             )));
         }
         let samples = self.samples_for(from, target)?;
-        let mut q = vec![0.0; target.len()];
+        self.check_line(from, target, samples).map_err(|(s, why)| {
+            ArmError::Safety(if s >= 1.0 {
+                format!("target: {why}")
+            } else {
+                format!(
+                    "on the way to the target ({:.0} % of the move): {why}",
+                    100.0 * s
+                )
+            })
+        })
+    }
+
+    /// Checks the tool point at `samples` points of the joint-space line from `from` to `to`
+    /// (`from` itself excluded, `to` included); the first one outside as (fraction of the way,
+    /// why).
+    fn check_line(&self, from: &[f64], to: &[f64], samples: usize) -> Result<(), (f64, String)> {
+        let mut q = vec![0.0; to.len()];
         for k in 1..=samples {
             let s = k as f64 / samples as f64;
             for (i, v) in q.iter_mut().enumerate() {
-                *v = from[i] + (target[i] - from[i]) * s;
+                *v = from[i] + (to[i] - from[i]) * s;
             }
-            if let Err(why) = self.check_tool_point(&q) {
-                return Err(ArmError::Safety(if k == samples {
-                    format!("target: {why}")
-                } else {
-                    format!(
-                        "on the way to the target ({:.0} % of the move): {why}",
-                        100.0 * s
-                    )
-                }));
-            }
+            self.check_tool_point(&q).map_err(|why| (s, why))?;
         }
         Ok(())
     }
@@ -214,16 +221,13 @@ impl SafeArm {
             // A jog stops at a joint limit (the controller's and the simulator's rule).
             .map(|((a, dv), l)| (a + dv * JOG_LOOKAHEAD_S).clamp(l.min, l.max))
             .collect();
-        let samples = self.samples_for(q, &ahead).map_err(|e| e.to_string())?;
-        let mut p = vec![0.0; q.len()];
-        for k in 0..=samples {
-            let s = k as f64 / samples as f64;
-            for (i, x) in p.iter_mut().enumerate() {
-                *x = q[i] + (ahead[i] - q[i]) * s;
-            }
-            self.check_tool_point(&p)?;
-        }
-        Ok(())
+        let samples = self.samples_for(q, &ahead).map_err(|e| match e {
+            // The caller says "rejected by the safety layer" once.
+            ArmError::Safety(why) => why,
+            other => other.to_string(),
+        })?;
+        self.check_tool_point(q)?;
+        self.check_line(q, &ahead, samples).map_err(|(_, why)| why)
     }
 }
 

@@ -122,11 +122,13 @@ impl SimArm {
         self
     }
 
-    /// Applies a stop asked for through the stop handle.
-    fn take_stop_request(&mut self) {
-        if self.stop_request.swap(false, Ordering::SeqCst) {
+    /// Applies a stop asked for through the stop handle; true if there was one.
+    fn take_stop_request(&mut self) -> bool {
+        let asked = self.stop_request.swap(false, Ordering::SeqCst);
+        if asked {
             self.stop();
         }
+        asked
     }
 
     fn check_len(&self, q: &[f64]) -> Result<(), ArmError> {
@@ -159,9 +161,8 @@ impl Arm for SimArm {
     }
 
     fn move_joints(&mut self, target: &[f64], speed: f64, accel: f64) -> Result<(), ArmError> {
-        if self.stop_request.swap(false, Ordering::SeqCst) {
+        if self.take_stop_request() {
             // An e-stop raced with this command: the stop wins.
-            self.stop();
             return Err(ArmError::Mode("the arm was just stopped (e-stop)".into()));
         }
         self.check_len(target)?;
@@ -279,7 +280,7 @@ impl Arm for SimArm {
 
     fn tick(&mut self, now: f64) {
         // A stop from the e-stop line first: the arm does not advance past it.
-        self.take_stop_request();
+        let _ = self.take_stop_request();
         let dt = (now - self.now).max(0.0);
         self.now = now;
         if let Some(m) = &self.motion {

@@ -167,8 +167,6 @@ pub struct Runtime {
     script: Option<ScriptThread>,
     /// True while a task of the script runs (or is paused).
     task_running: bool,
-    /// A resume or key handler was sent to the Lua thread and has not answered yet.
-    awaiting: bool,
     /// Script keys pressed while the Lua thread was busy.
     keys: VecDeque<String>,
     estop_line: Arc<EstopLine>,
@@ -240,7 +238,6 @@ impl Runtime {
             opts,
             script: Some(script),
             task_running: false,
-            awaiting: false,
             keys: VecDeque::new(),
             estop_line,
             status: TaskStatus::Loaded,
@@ -449,17 +446,33 @@ impl Runtime {
     /// The Lua thread, idle: a thread still busy (its task was ended and it has not come back)
     /// is abandoned and the script loaded again on a new one.
     fn idle_script(&mut self) -> Result<&mut ScriptThread, ScriptError> {
-        if self.script.as_ref().is_some_and(|t| !t.is_idle()) {
+        if self.awaiting() {
             self.abandon_script();
         }
-        if self.script.is_none() {
-            let host = ScriptHost::load(&self.opts.host, self.station.clone())?;
-            self.estop_line.set_task(host.control().clone());
-            self.script = Some(ScriptThread::spawn(host)?);
+        match self.script.take() {
+            Some(t) => Ok(self.script.insert(t)),
+            None => {
+                let host = ScriptHost::load(&self.opts.host, self.station.clone())?;
+                self.install_script(host)
+            }
         }
-        self.script
-            .as_mut()
-            .ok_or_else(|| ScriptError::new("internal error: no script thread"))
+    }
+
+    /// Moves a loaded host onto a new Lua thread that becomes the script's; a thread it
+    /// replaces is aborted (it ends when its Lua code returns). The e-stop line follows.
+    fn install_script(&mut self, host: ScriptHost) -> Result<&mut ScriptThread, ScriptError> {
+        let control = host.control().clone();
+        let thread = ScriptThread::spawn(host)?;
+        if let Some(old) = self.script.take() {
+            old.control().abort("the script changed on disk");
+        }
+        self.estop_line.set_task(control);
+        Ok(self.script.insert(thread))
+    }
+
+    /// True while a resume or key handler sent to the Lua thread has not answered.
+    fn awaiting(&self) -> bool {
+        self.script.as_ref().is_some_and(|t| !t.is_idle())
     }
 
     /// Gives up on a Lua thread that does not answer: its control stays aborted (it can never
@@ -473,7 +486,6 @@ impl Runtime {
                 "the script's Lua thread did not come back after its task was ended (a loop inside a library call?); it was abandoned and the script will be loaded afresh",
             );
         }
-        self.awaiting = false;
     }
 
     /// Starts a task on the idle Lua thread with `send` and waits for the answer (no script
@@ -508,17 +520,14 @@ impl Runtime {
                 _ => "the task ended".into(),
             };
             t.control().abort(&why);
-            if self.awaiting {
-                // Give the aborted resume a moment to unwind; a thread that stays inside Lua
-                // (or a library call) is abandoned.
-                let t0 = Instant::now();
-                while !t.is_idle() && t0.elapsed() < ABANDON_AFTER {
-                    let _ = t.reply(Duration::from_millis(5));
-                }
-                self.awaiting = false;
-                if !t.is_idle() {
-                    self.abandon_script();
-                }
+            // Give an aborted resume a moment to unwind; a thread that stays inside Lua (or a
+            // library call) is abandoned.
+            let t0 = Instant::now();
+            while !t.is_idle() && t0.elapsed() < ABANDON_AFTER {
+                let _ = t.reply(Duration::from_millis(5));
+            }
+            if !t.is_idle() {
+                self.abandon_script();
             }
             if let Some(t) = self.script.as_mut() {
                 t.end_task();
@@ -568,19 +577,9 @@ impl Runtime {
                 } else if !self.status.is_running() {
                     self.status = TaskStatus::Loaded;
                 }
-                let control = host.control().clone();
-                match ScriptThread::spawn(host) {
-                    Ok(t) => {
-                        if let Some(old) = self.script.replace(t) {
-                            old.control().abort("the script changed on disk");
-                        }
-                        self.awaiting = false;
-                        self.estop_line.set_task(control);
-                    }
-                    Err(e) => {
-                        self.fail(e);
-                        return;
-                    }
+                if let Err(e) = self.install_script(host) {
+                    self.fail(e);
+                    return;
                 }
                 self.generation += 1;
                 self.reloads += 1;
@@ -638,13 +637,13 @@ impl Runtime {
         // A resume or key handler still running on the Lua thread: wait a slice for it. On
         // the virtual clock time stands still until it answers (runs stay deterministic); on
         // the real clock the arm and the world go on meanwhile.
-        if self.awaiting {
+        if self.awaiting() {
             let slice = match self.opts.pace {
                 Pace::Max => SCRIPT_SLICE,
                 Pace::Real(_) => Duration::from_millis(2),
             };
             self.take_reply(slice);
-            if self.awaiting && self.opts.pace == Pace::Max {
+            if self.awaiting() && self.opts.pace == Pace::Max {
                 return;
             }
         }
@@ -679,7 +678,7 @@ impl Runtime {
             return;
         }
         if let Some(result) = ready
-            && !self.awaiting
+            && !self.awaiting()
         {
             self.resume(result);
         }
@@ -688,7 +687,7 @@ impl Runtime {
 
     /// Sends the next queued script key to an idle Lua thread.
     fn run_queued_key(&mut self) {
-        if self.awaiting {
+        if self.awaiting() {
             return;
         }
         let Some(key) = self.keys.pop_front() else {
@@ -698,21 +697,15 @@ impl Runtime {
             return;
         };
         if t.key(&key) {
-            self.awaiting = true;
             self.take_reply(SCRIPT_SLICE);
         }
     }
 
     /// Handles the Lua thread's answer if one comes within `wait`.
     fn take_reply(&mut self, wait: Duration) {
-        let Some(t) = self.script.as_mut() else {
-            self.awaiting = false;
+        let Some(reply) = self.script.as_mut().and_then(|t| t.reply(wait)) else {
             return;
         };
-        let Some(reply) = t.reply(wait) else {
-            return;
-        };
-        self.awaiting = !t.is_idle();
         match reply {
             Reply::Resumed(r) => self.resumed(r),
             Reply::Key(key, r) => match r {
@@ -768,13 +761,18 @@ impl Runtime {
             .map(|(k, v)| (k.to_string(), v.to_string()))
             .collect();
         args.insert("colour".into(), b.colour.clone());
-        let source = PICK_PLACE_SOURCE;
         if self.task_running {
             self.end_task(TaskStatus::Stopped("pick-and-place".into()));
         }
         let robot = lock(&self.station).model.name().to_string();
         match self.start_on_thread(|t, generation| {
-            t.start_source("dashboard pick-and-place", source, args, generation, &robot)
+            t.start_source(
+                "dashboard pick-and-place",
+                PICK_PLACE_SOURCE,
+                args,
+                generation,
+                &robot,
+            )
         }) {
             Ok(()) => {
                 self.task_running = true;
@@ -901,7 +899,7 @@ impl Runtime {
 
     /// Whether the waiting task can go on, and with what result.
     fn ready(&self, s: &mut Station, state: &crate::arm::ArmState) -> Option<Result<(), String>> {
-        if !self.task_running || self.awaiting {
+        if !self.task_running || self.awaiting() {
             return None;
         }
         if self.status == TaskStatus::Paused {
@@ -984,7 +982,6 @@ impl Runtime {
             ));
             return;
         }
-        self.awaiting = true;
         self.take_reply(SCRIPT_SLICE);
     }
 

@@ -39,9 +39,15 @@ impl TaskControl {
         self.aborted.load(Ordering::SeqCst)
     }
 
-    /// Why the task was aborted.
-    pub fn reason(&self) -> Option<String> {
-        self.reason.lock().ok().and_then(|r| r.clone())
+    /// Why the task was aborted, if it was.
+    pub fn abort_reason(&self) -> Option<String> {
+        self.is_aborted().then(|| {
+            self.reason
+                .lock()
+                .ok()
+                .and_then(|r| r.clone())
+                .unwrap_or_else(|| "the task was stopped".to_string())
+        })
     }
 
     /// Clears the flag for a new task (only while no Lua code of this host runs).
@@ -88,7 +94,8 @@ thread_local! {
 /// is used here because it is cheap to read; it is never less than the call's CPU time, so the
 /// subtraction can only favour the script.
 pub struct ApiCall {
-    start: Option<Instant>,
+    /// The outermost call on this thread (the one that is timed).
+    outer: bool,
 }
 
 impl ApiCall {
@@ -99,19 +106,19 @@ impl ApiCall {
             d.set(v + 1);
             v == 0
         });
-        let start = outer.then(Instant::now);
         if outer {
-            API_SINCE.with(|a| a.set(start));
+            API_SINCE.with(|a| a.set(Some(Instant::now())));
         }
-        ApiCall { start }
+        ApiCall { outer }
     }
 }
 
 impl Drop for ApiCall {
     fn drop(&mut self) {
         API_DEPTH.with(|d| d.set(d.get().saturating_sub(1)));
-        if let Some(t0) = self.start {
-            API_SINCE.with(|a| a.set(None));
+        if self.outer
+            && let Some(t0) = API_SINCE.with(|a| a.take())
+        {
             let ns = t0.elapsed().as_nanos().min(u64::MAX as u128) as u64;
             API_NS.with(|a| a.set(a.get().saturating_add(ns)));
         }
@@ -226,19 +233,10 @@ impl Link {
     /// The station for one API call. Refused when the task was aborted or when this thread
     /// already holds it; a poisoned lock is taken anyway (the state stays usable).
     pub fn lock(&self) -> Result<StationGuard<'_>, LinkError> {
-        if self.control.is_aborted() {
-            return Err(LinkError::Aborted(
-                self.control
-                    .reason()
-                    .unwrap_or_else(|| "the task was stopped".to_string()),
-            ));
+        if let Some(why) = self.control.abort_reason() {
+            return Err(LinkError::Aborted(why));
         }
-        if HOLDS_STATION.with(|h| h.get()) {
-            return Err(LinkError::Reentrant);
-        }
-        let guard = self.station.lock().unwrap_or_else(|p| p.into_inner());
-        HOLDS_STATION.with(|h| h.set(true));
-        Ok(StationGuard { guard })
+        self.lock_any()
     }
 
     /// The station without the task check (for logging from outside a task, e.g. `print`
@@ -264,10 +262,10 @@ mod tests {
         c.abort("e-stop key");
         c.abort("reload");
         assert!(c.is_aborted());
-        assert_eq!(c.reason().as_deref(), Some("e-stop key"));
+        assert_eq!(c.abort_reason().as_deref(), Some("e-stop key"));
         c.reset();
         assert!(!c.is_aborted());
-        assert_eq!(c.reason(), None);
+        assert_eq!(c.abort_reason(), None);
     }
 
     #[test]

@@ -185,7 +185,7 @@ impl ScriptHost {
         lua.set_global_hook(
             HookTriggers::new().every_nth_instruction(HOOK_EVERY),
             move |_lua, debug| {
-                if let Some(why) = ctl.reason().filter(|_| ctl.is_aborted()) {
+                if let Some(why) = ctl.abort_reason() {
                     return Err(mlua::Error::RuntimeError(why));
                 }
                 let Some((vm, inside_api)) = control::vm_time() else {
@@ -296,7 +296,7 @@ impl ScriptHost {
     /// Resumes `task` until it yields or ends. `result` is what the awaited call returns:
     /// `Ok(())` gives `true`, `Err(msg)` gives `nil, msg`.
     pub fn resume(&self, task: &mut Task, result: Result<(), String>) -> Result<Step, ScriptError> {
-        if let Some(why) = self.aborted() {
+        if let Some(why) = self.control.abort_reason() {
             return Err(ScriptError::new(why));
         }
         control::begin_resume();
@@ -315,7 +315,7 @@ impl ScriptHost {
         control::end_resume();
         // Aborted meanwhile: whatever the script did with the error (or if it reached a yield
         // first), the task is over.
-        if let Some(why) = self.aborted() {
+        if let Some(why) = self.control.abort_reason() {
             return Err(ScriptError::new(why));
         }
         match out {
@@ -329,15 +329,6 @@ impl ScriptHost {
 }
 
 impl ScriptHost {
-    /// The reason the current task was aborted, if it was.
-    fn aborted(&self) -> Option<String> {
-        self.control.is_aborted().then(|| {
-            self.control
-                .reason()
-                .unwrap_or_else(|| "the task was stopped".into())
-        })
-    }
-
     /// Calls the handler the script registered for dashboard key `key` (outside the task's
     /// coroutine, so it must not wait; the watchdog applies). `Ok(false)` if none is registered.
     pub fn call_key(&self, key: &str) -> Result<bool, ScriptError> {
@@ -349,7 +340,7 @@ impl ScriptHost {
         control::begin_resume();
         let out = f.call::<()>(key);
         control::end_resume();
-        if let Some(why) = self.aborted() {
+        if let Some(why) = self.control.abort_reason() {
             return Err(ScriptError::new(why));
         }
         out.map(|()| true).map_err(e)
@@ -416,12 +407,7 @@ fn sandbox(lua: &Lua, link: Link) -> mlua::Result<()> {
     // keeps it in a local and removes the global).
     g.set(
         "__armlab_aborted",
-        lua.create_function(move |_, ()| {
-            Ok(ctl.is_aborted().then(|| {
-                ctl.reason()
-                    .unwrap_or_else(|| "the task was stopped".into())
-            }))
-        })?,
+        lua.create_function(move |_, ()| Ok(ctl.abort_reason()))?,
     )?;
     Ok(())
 }

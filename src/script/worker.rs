@@ -14,14 +14,9 @@ use std::time::Duration;
 
 /// What the runtime asks of the Lua thread.
 enum Command {
+    /// The script's task, or with `source` (name, text) one of the runtime's own.
     Start {
-        args: BTreeMap<String, String>,
-        generation: u64,
-        robot: String,
-    },
-    StartSource {
-        name: String,
-        source: String,
+        source: Option<(String, String)>,
         args: BTreeMap<String, String>,
         generation: u64,
         robot: String,
@@ -98,6 +93,7 @@ impl ScriptThread {
     /// Starts the script's task (answered by [`Reply::Started`]).
     pub fn start(&mut self, args: BTreeMap<String, String>, generation: u64, robot: &str) -> bool {
         self.send(Command::Start {
+            source: None,
             args,
             generation,
             robot: robot.to_string(),
@@ -113,9 +109,8 @@ impl ScriptThread {
         generation: u64,
         robot: &str,
     ) -> bool {
-        self.send(Command::StartSource {
-            name: name.to_string(),
-            source: source.to_string(),
+        self.send(Command::Start {
+            source: Some((name.to_string(), source.to_string())),
             args,
             generation,
             robot: robot.to_string(),
@@ -165,34 +160,19 @@ fn serve(host: ScriptHost, inbox: Receiver<Command>, outbox: Sender<Reply>) {
     while let Ok(c) = inbox.recv() {
         let reply = match c {
             Command::Start {
-                args,
-                generation,
-                robot,
-            } => {
-                host.control().reset();
-                match host.start(&args, generation, &robot) {
-                    Ok(t) => {
-                        task = Some(t);
-                        Reply::Started(Ok(()))
-                    }
-                    Err(e) => Reply::Started(Err(e)),
-                }
-            }
-            Command::StartSource {
-                name,
                 source,
                 args,
                 generation,
                 robot,
             } => {
                 host.control().reset();
-                match host.start_source(&name, &source, &args, generation, &robot) {
-                    Ok(t) => {
-                        task = Some(t);
-                        Reply::Started(Ok(()))
+                let started = match source {
+                    None => host.start(&args, generation, &robot),
+                    Some((name, text)) => {
+                        host.start_source(&name, &text, &args, generation, &robot)
                     }
-                    Err(e) => Reply::Started(Err(e)),
-                }
+                };
+                Reply::Started(started.map(|t| task = Some(t)))
             }
             Command::Resume(result) => match task.as_mut() {
                 None => Reply::Resumed(Err(ScriptError::new("no task is running"))),

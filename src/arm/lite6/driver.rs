@@ -151,13 +151,14 @@ fn deliver_stop(inner: &Inner) {
     let deadline = Instant::now() + STOP_CONFIRM_WITHIN;
     let mut fresh: Option<Lite6Client> = None;
     let note = |text: String| live(inner).stop_note = Some(text);
+    let stop_and_read = |c: &mut Lite6Client| c.set_state(state::STOPPED).and_then(|()| c.state());
     loop {
         let mut confirmed = None;
         if fresh.is_none()
             && let Ok(mut g) = inner.client.try_lock()
             && let Some(c) = g.as_mut()
         {
-            match c.set_state(state::STOPPED).and_then(|()| c.state()) {
+            match stop_and_read(c) {
                 Ok(st) => confirmed = Some((st, "the command connection")),
                 // Unusable: drop it (the report thread reconnects) and use a fresh one.
                 Err(_) => *g = None,
@@ -168,7 +169,7 @@ fn deliver_stop(inner: &Inner) {
                 fresh = Lite6Client::connect(inner.addr.cmd, Duration::from_millis(200)).ok();
             }
             if let Some(c) = fresh.as_mut() {
-                match c.set_state(state::STOPPED).and_then(|()| c.state()) {
+                match stop_and_read(c) {
                     Ok(st) => confirmed = Some((st, "a fresh connection")),
                     Err(_) => fresh = None,
                 }

@@ -157,11 +157,6 @@ pub(crate) fn numbers(
             Err(e) => return Err(format!("{what}[{i}]: {e}")),
         }
     }
-    if let Some(n) = expected
-        && out.len() != n
-    {
-        return Err(format!("{what} needs {n} values, got {}", out.len()));
-    }
     Ok(out)
 }
 
