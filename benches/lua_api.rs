@@ -1,5 +1,7 @@
 //! Cost of one Lua → Rust API call: `kin.fk` (builds a pose and a 4×4 table) and `time.now`
-//! (the bare crossing), each called 1000 times from a Lua loop per iteration.
+//! (the bare crossing), each called 1000 times from a Lua loop per iteration. Each iteration
+//! also starts a task and resumes it on the Lua thread (two thread hand-offs):
+//! `task_round_trip` measures that alone, to subtract.
 
 use armlab::arm::sim::SimArm;
 use armlab::config::arm::load_robot;
@@ -10,7 +12,7 @@ use std::time::Duration;
 
 /// Runs `body` (Lua, inside a task) `iters` times and returns how long the calls took, as the
 /// script measured it with a real-time counter handed in through `ctx.args`.
-fn lua_loop(c: &mut Criterion, name: &str, body: &str) {
+fn lua_loop(c: &mut Criterion, name: &str, n: u64, body: &str) {
     let dir = tempfile::tempdir().expect("temp dir");
     let script = dir.path().join("bench.lua");
     // One task per criterion batch: the task runs the loop `n` times and returns.
@@ -29,11 +31,11 @@ fn lua_loop(c: &mut Criterion, name: &str, body: &str) {
     let mut opts = RuntimeOptions::new(&script);
     opts.watch = false;
     opts.host.watchdog = Duration::from_secs(60);
-    opts.args.insert("n".into(), "1000".into());
+    opts.args.insert("n".into(), n.to_string());
     let mut rt =
         Runtime::new(opts, Box::new(SimArm::new(model.clone(), home)), model).expect("load");
     let mut g = c.benchmark_group("lua_api");
-    g.throughput(Throughput::Elements(1000));
+    g.throughput(Throughput::Elements(n.max(1)));
     g.bench_function(name, |b| {
         b.iter(|| {
             rt.start();
@@ -46,9 +48,10 @@ fn lua_loop(c: &mut Criterion, name: &str, body: &str) {
 }
 
 fn benches(c: &mut Criterion) {
-    lua_loop(c, "kin_fk_x1000", "local p = kin.fk(q)");
-    lua_loop(c, "time_now_x1000", "local t = time.now()");
-    lua_loop(c, "empty_loop_x1000", "local x = i");
+    lua_loop(c, "task_round_trip", 0, "local x = i");
+    lua_loop(c, "kin_fk_x1000", 1000, "local p = kin.fk(q)");
+    lua_loop(c, "time_now_x1000", 1000, "local t = time.now()");
+    lua_loop(c, "empty_loop_x1000", 1000, "local x = i");
 }
 
 criterion_group! {

@@ -8,7 +8,7 @@ use crate::runtime::station::Station;
 use std::cell::Cell;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Shared between the runtime, the e-stop line and a script host's Lua thread.
 #[derive(Debug, Default)]
@@ -76,6 +76,26 @@ pub fn thread_cpu_ns() -> u64 {
         .saturating_add(ts.tv_nsec as u64)
 }
 
+/// A cheap monotonic clock (ns) for timing API calls: `CLOCK_MONOTONIC_COARSE` is read from
+/// the vDSO in a few ns (a precise clock costs ~25 ns a read, paid twice on every API call).
+/// Its ticks are a few ms, but a call's measured length is right on average whatever its
+/// phase against them, so the sum over many calls is right and one long call is off by at most
+/// a tick.
+fn coarse_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec through a valid pointer.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC_COARSE, &mut ts) };
+    if rc != 0 {
+        return 0;
+    }
+    (ts.tv_sec as u64)
+        .saturating_mul(1_000_000_000)
+        .saturating_add(ts.tv_nsec as u64)
+}
+
 thread_local! {
     /// Depth of API calls on this thread (only the outermost one is timed).
     static API_DEPTH: Cell<u32> = const { Cell::new(0) };
@@ -83,16 +103,16 @@ thread_local! {
     static API_NS: Cell<u64> = const { Cell::new(0) };
     /// True while this thread holds the station for an API call.
     static HOLDS_STATION: Cell<bool> = const { Cell::new(false) };
-    /// When the outermost API call running on this thread began (Lua code run from inside
-    /// it, a metamethod or callback, is timed against the budget by this).
-    static API_SINCE: Cell<Option<Instant>> = const { Cell::new(None) };
+    /// When the outermost API call running on this thread began ([`coarse_ns`]; Lua code run
+    /// from inside it, a metamethod or callback, is timed against the budget by this).
+    static API_SINCE: Cell<Option<u64>> = const { Cell::new(None) };
     /// The VM clock of the resume running on this thread.
     static RESUMED: Cell<Option<VmClock>> = const { Cell::new(None) };
 }
 
 /// Times one API call: the watchdog subtracts this from the Lua thread's CPU time. Wall time
-/// is used here because it is cheap to read; it is never less than the call's CPU time, so the
-/// subtraction can only favour the script.
+/// is used here because it is cheap to read; on average it is never less than the call's CPU
+/// time, so the subtraction can only favour the script.
 pub struct ApiCall {
     /// The outermost call on this thread (the one that is timed).
     outer: bool,
@@ -107,7 +127,7 @@ impl ApiCall {
             v == 0
         });
         if outer {
-            API_SINCE.with(|a| a.set(Some(Instant::now())));
+            API_SINCE.with(|a| a.set(Some(coarse_ns())));
         }
         ApiCall { outer }
     }
@@ -119,7 +139,7 @@ impl Drop for ApiCall {
         if self.outer
             && let Some(t0) = API_SINCE.with(|a| a.take())
         {
-            let ns = t0.elapsed().as_nanos().min(u64::MAX as u128) as u64;
+            let ns = coarse_ns().saturating_sub(t0);
             API_NS.with(|a| a.set(a.get().saturating_add(ns)));
         }
     }
@@ -170,7 +190,9 @@ pub fn end_resume() {
 /// outside a resume.
 pub fn vm_time() -> Option<(Duration, Option<Duration>)> {
     let clock = RESUMED.with(|r| r.get())?;
-    let inside = API_SINCE.with(|a| a.get()).map(|t| t.elapsed());
+    let inside = API_SINCE
+        .with(|a| a.get())
+        .map(|t| Duration::from_nanos(coarse_ns().saturating_sub(t)));
     Some((clock.elapsed(), inside))
 }
 
@@ -254,6 +276,7 @@ impl Link {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::time::Instant;
 
     #[test]
     fn abort_keeps_the_first_reason_until_reset() {
