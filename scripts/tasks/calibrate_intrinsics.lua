@@ -55,10 +55,13 @@ end
 
 local function capture_sim()
   local got, tried = 0, 0
-  for _, s in ipairs(spots) do
+  for i, s in ipairs(spots) do
     if present(s) then
       tried = tried + 1
       if calib.checkerboard(pattern) then got = got + 1 end
+    end
+    if i % 25 == 0 and i < #spots then
+      log.info(string.format("pose %d of %d: the board found in %d of %d views so far", i, #spots, got, tried))
     end
   end
   return got, tried

@@ -4,6 +4,7 @@
 //! thread in short slices, and the e-stop line stops the arm without it.
 
 pub mod estop;
+pub mod job;
 pub mod snapshot;
 pub mod station;
 pub mod vision_worker;
@@ -290,7 +291,6 @@ impl Runtime {
             depth_correction: None,
             views: Vec::new(),
             pattern: None,
-            fit_job: None,
             intrinsics_override: None,
             blocks: Vec::new(),
             frame_times: std::collections::VecDeque::new(),
@@ -647,6 +647,23 @@ impl Runtime {
                 return;
             }
         }
+        // A job the task waits for (a corner search, a fit): on the virtual clock it costs no
+        // time, as a frame does; it is waited for without the station's lock, a slice at a
+        // time, so the dashboard and the attach server live on meanwhile.
+        if self.opts.pace == Pace::Max {
+            let job = {
+                let s = lock(&self.station);
+                match (s.wait, s.job.as_ref()) {
+                    (Some(Wait::Job), Some(j)) if self.task_running => Some(j.waiter()),
+                    _ => None,
+                }
+            };
+            if let Some(job) = job
+                && !job.wait(SCRIPT_SLICE)
+            {
+                return;
+            }
+        }
         self.ticks += 1;
         let now = self.ticks as f64 * self.opts.tick;
         if let Pace::Real(speed) = self.opts.pace {
@@ -909,27 +926,13 @@ impl Runtime {
             None => Some(Ok(())),
             Some(Wait::Until(t)) => (s.now >= t - 1e-12).then_some(Ok(())),
             Some(Wait::Gripper) => (state.gripper != GripperState::Moving).then_some(Ok(())),
-            Some(Wait::IntrinsicsFit) => {
-                let v = s.vision.as_ref()?;
-                // Done when the thread has ended (or there is none: the result call says so).
-                // On the virtual clock the fit costs one tick, as a frame does.
-                let done = || v.fit_job.as_ref().is_none_or(|j| j.is_finished());
-                if self.opts.pace == Pace::Max {
-                    while !done() {
-                        std::thread::sleep(Duration::from_millis(2));
-                    }
-                }
-                done().then_some(Ok(()))
-            }
-            Some(Wait::Job) => {
-                let done = |s: &Station| s.job.as_ref().is_none_or(|j| j.is_finished());
-                if self.opts.pace == Pace::Max {
-                    while !done(s) {
-                        std::thread::sleep(Duration::from_millis(2));
-                    }
-                }
-                done(s).then_some(Ok(()))
-            }
+            // On the virtual clock `step` has waited for the job before the tick (time stands
+            // still meanwhile); on the real clock the station lives on until it ends.
+            Some(Wait::Job) => s
+                .job
+                .as_ref()
+                .is_none_or(|j| j.is_finished())
+                .then_some(Ok(())),
             Some(Wait::Camera) => {
                 let v = s.vision.as_mut()?;
                 // On the virtual clock a frame takes one tick whatever the render costs, so

@@ -84,10 +84,8 @@ pub enum Wait {
     Gripper,
     /// The camera thread's frame.
     Camera,
-    /// The intrinsic calibration running on its own thread.
-    IntrinsicsFit,
-    /// A job on its own thread ([`Station::job`]: a report figure), so the script's watchdog
-    /// budget does not pay for it.
+    /// A job on its own thread ([`Station::job`]: a corner search, block detection, a
+    /// calibration fit, a report figure).
     Job,
 }
 
@@ -212,7 +210,7 @@ pub struct Station {
     /// Figures a check wrote (file name in the data directory, caption), for the report.
     pub report_figures: Vec<(String, String)>,
     /// A job started by an API call on its own thread; the task waits for it (Wait::Job).
-    pub job: Option<std::thread::JoinHandle<Result<(), String>>>,
+    pub job: Option<crate::runtime::job::Job>,
     /// The simulated workcell's pieces (simulator only; shared with the simulated camera).
     pub world: Option<Arc<std::sync::Mutex<crate::sim::world::World>>>,
 }
@@ -223,8 +221,8 @@ pub struct VisionState {
     pub worker: crate::runtime::vision_worker::VisionWorker,
     /// The board, tags and nominal camera.
     pub workcell: crate::config::workcell::Workcell,
-    /// The last frame taken.
-    pub frame: Option<crate::camera::Frame>,
+    /// The last frame taken (shared with the jobs that look at it).
+    pub frame: Option<Arc<crate::camera::Frame>>,
     /// Tags in the last frame.
     pub tags: Vec<crate::vision::tags::TagDetection>,
     /// The dashboard's thumbnail of the last frame, made once per frame (not per snapshot).
@@ -237,9 +235,6 @@ pub struct VisionState {
     pub views: Vec<Vec<[f64; 2]>>,
     /// The pattern of those views.
     pub pattern: Option<crate::vision::intrinsics::Pattern>,
-    /// An intrinsic calibration under way on its own thread (`calib.intrinsics` waits for it).
-    pub fit_job:
-        Option<std::thread::JoinHandle<Result<crate::vision::intrinsics::IntrinsicsFit, String>>>,
     /// Intrinsics to use instead of the camera's own (a saved calibration, when asked for).
     pub intrinsics_override: Option<crate::camera::model::Intrinsics>,
     /// Blocks found in the last `vision.blocks()` call.
@@ -298,7 +293,7 @@ impl VisionState {
         }
         self.tags = c.tags;
         self.preview = Some(c.preview);
-        self.frame = Some(c.frame);
+        self.frame = Some(Arc::new(c.frame));
         self.frame_times.push_back(std::time::Instant::now());
         while self.frame_times.len() > 30 {
             self.frame_times.pop_front();
@@ -350,6 +345,34 @@ impl Station {
             report_figures: Vec::new(),
             job: None,
             world: None,
+        }
+    }
+
+    /// Starts `work` on a thread of its own and makes the task wait for it (the API call then
+    /// yields, and its result call takes the output with [`Self::take_job`]).
+    pub fn start_job(
+        &mut self,
+        what: &'static str,
+        work: impl FnOnce() -> crate::runtime::job::JobOutput + Send + 'static,
+    ) -> Result<(), String> {
+        self.job = Some(crate::runtime::job::Job::spawn(what, work)?);
+        self.wait = Some(Wait::Job);
+        Ok(())
+    }
+
+    /// The output of the job the task waited for (`what` names the work in the errors: a
+    /// result call without its start, or before the job ended — never a wait with the
+    /// station held).
+    pub fn take_job(&mut self, what: &str) -> Result<crate::runtime::job::JobOutput, String> {
+        match self.job.take() {
+            None => Err(format!("no {what} was started")),
+            Some(job) if !job.is_finished() => {
+                self.job = Some(job);
+                Err(format!(
+                    "the {what} is still running: call the API function that waits for it"
+                ))
+            }
+            Some(job) => job.join(),
         }
     }
 

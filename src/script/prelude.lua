@@ -71,8 +71,12 @@ end
 function vision.blocks(opts)
   local ok, err = captured()
   if not ok then return nil, err end
-  local b, e = vision._blocks(opts)
-  return b, e
+  -- Detection is a job on its own thread; the task waits for it.
+  local started, e = vision._blocks(opts)
+  if not started then return nil, e end
+  yield()
+  local b, e2 = vision._blocks_result(opts)
+  return b, e2
 end
 function calib.from_tags()
   local ok, err = captured()
@@ -83,10 +87,11 @@ end
 function calib.checkerboard(opts)
   local ok, err = captured()
   if not ok then return false, err end
-  local a, b = calib._checkerboard(opts)
-  -- Finding the corners can take most of the watchdog's budget on a busy machine: give the
-  -- next tick a fresh one rather than charge it to the caller's next lines.
-  time.sleep(0)
+  -- The corner search is a job on its own thread; the task waits for it.
+  local started, e = calib._checkerboard(opts)
+  if not started then return false, e end
+  yield()
+  local a, b = calib._checkerboard_result()
   return a, b
 end
 -- Report figures are drawn on their own thread; the task waits for them.

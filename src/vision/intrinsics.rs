@@ -1,11 +1,12 @@
 //! Intrinsic calibration from a printed checkerboard (Checkpoint 1's camera calibration): find
-//! the inner corners in a view (OpenCV `findChessboardCorners`, refined by `cornerSubPix`),
+//! the inner corners in a view (OpenCV's sector-based search to find the board, then
+//! `findChessboardCorners` and `cornerSubPix` on its box for exact corners),
 //! then `calibrateCamera` over the views; per-view errors, dropping bad views and fitting
 //! again, the comparison with the camera's own intrinsics, and an atomic save.
 
 use crate::camera::Frame;
 use crate::camera::model::Intrinsics;
-use opencv::core::{Mat, Point2f, Point3f, Size, TermCriteria, Vector};
+use opencv::core::{Mat, Point2f, Point3f, Rect, Size, TermCriteria, Vector};
 use opencv::prelude::*;
 
 /// The printed pattern: inner corners along each side and the square's side (mm).
@@ -24,17 +25,43 @@ fn cv(e: opencv::Error) -> String {
 }
 
 /// The pattern's inner corners in a frame (px, OpenCV's order), or `None` if it is not seen.
+///
+/// Two OpenCV searches, each used for what it does best. The sector-based search
+/// (`findChessboardCornersSB`) decides whether the whole board is in view and where: it takes a
+/// bounded ~0.1 s on a 1280×720 frame whatever the view holds. The classic search
+/// (`findChessboardCorners` + `cornerSubPix`) gives the more exact corners (its calibrations
+/// come out within 0.14 px of the true distortion here, the sector search's within 0.44 px),
+/// but on a frame with the board partly out of view or too steep it can take 30 s and more
+/// before it gives up; run on the board's box only, it takes a few ms.
 pub fn find_corners(frame: &Frame, p: &Pattern) -> Result<Option<Vec<[f64; 2]>>, String> {
     let grey = frame.grey();
     let m = Mat::from_slice(&grey).map_err(cv)?;
     let m = m.reshape(1, frame.height as i32).map_err(cv)?;
+    let size = Size::new(p.cols as i32, p.rows as i32);
+    let mut rough = Mat::default();
+    let seen = opencv::calib3d::find_chessboard_corners_sb(
+        &m,
+        size,
+        &mut rough,
+        opencv::calib3d::CALIB_CB_NORMALIZE_IMAGE,
+    )
+    .map_err(cv)?;
+    if !seen || rough.total() != p.cols * p.rows {
+        return Ok(None);
+    }
+    let rough: Vec<Point2f> = (0..rough.total() as i32)
+        .map(|i| rough.at::<Point2f>(i).copied())
+        .collect::<Result<_, _>>()
+        .map_err(cv)?;
+    let Some(region) = board_box(&rough, p.cols, m.cols(), m.rows()) else {
+        return Ok(None);
+    };
+    let crop = Mat::roi(&m, region).map_err(cv)?.try_clone().map_err(cv)?;
     let mut corners: Vector<Point2f> = Vector::new();
     let found = opencv::calib3d::find_chessboard_corners(
-        &m,
-        Size::new(p.cols as i32, p.rows as i32),
+        &crop,
+        size,
         &mut corners,
-        // FAST_CHECK first looks for any checkerboard at all: without it a view with no board
-        // costs OpenCV tens of seconds.
         opencv::calib3d::CALIB_CB_ADAPTIVE_THRESH
             | opencv::calib3d::CALIB_CB_NORMALIZE_IMAGE
             | opencv::calib3d::CALIB_CB_FAST_CHECK,
@@ -44,7 +71,7 @@ pub fn find_corners(frame: &Frame, p: &Pattern) -> Result<Option<Vec<[f64; 2]>>,
         return Ok(None);
     }
     opencv::imgproc::corner_sub_pix(
-        &m,
+        &crop,
         &mut corners,
         // A 15 × 15 px window: a square is 20–40 px here, and more edge pixels average better.
         Size::new(7, 7),
@@ -58,8 +85,49 @@ pub fn find_corners(frame: &Frame, p: &Pattern) -> Result<Option<Vec<[f64; 2]>>,
     )
     .map_err(cv)?;
     Ok(Some(
-        corners.iter().map(|c| [c.x as f64, c.y as f64]).collect(),
+        corners
+            .iter()
+            .map(|c| {
+                [
+                    (c.x + region.x as f32) as f64,
+                    (c.y + region.y as f32) as f64,
+                ]
+            })
+            .collect(),
     ))
+}
+
+/// The image box (px) around a board's rough inner corners, with a margin of one and a half
+/// squares (the outer squares and a quiet border, which the classic search needs) plus 10 px,
+/// clipped to the image; `None` if nothing of it is left.
+fn board_box(corners: &[Point2f], cols: usize, width: i32, height: i32) -> Option<Rect> {
+    if corners
+        .iter()
+        .any(|c| !(c.x.is_finite() && c.y.is_finite()))
+    {
+        return None;
+    }
+    let mut square = 0f32;
+    for pair in corners.chunks(cols).flat_map(|row| row.windows(2)) {
+        square =
+            square.max(((pair[0].x - pair[1].x).powi(2) + (pair[0].y - pair[1].y).powi(2)).sqrt());
+    }
+    let margin = 1.5 * square + 10.0;
+    let (mut x0, mut y0, mut x1, mut y1) = (f32::MAX, f32::MAX, f32::MIN, f32::MIN);
+    for c in corners {
+        x0 = x0.min(c.x);
+        y0 = y0.min(c.y);
+        x1 = x1.max(c.x);
+        y1 = y1.max(c.y);
+    }
+    if corners.is_empty() {
+        return None;
+    }
+    let left = ((x0 - margin).floor() as i32).clamp(0, width);
+    let top = ((y0 - margin).floor() as i32).clamp(0, height);
+    let right = ((x1 + margin).ceil() as i32).clamp(0, width);
+    let bottom = ((y1 + margin).ceil() as i32).clamp(0, height);
+    (right - left > 2 && bottom - top > 2).then(|| Rect::new(left, top, right - left, bottom - top))
 }
 
 /// The result of a calibration.
@@ -328,6 +396,32 @@ impl IntrinsicsFit {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_board_box_has_a_square_and_a_half_of_margin_and_stays_in_the_image() {
+        // A 3 × 2 grid of 20 px squares from (100, 50).
+        let grid: Vec<Point2f> = (0..2)
+            .flat_map(|r| {
+                (0..3).map(move |c| Point2f::new(100.0 + 20.0 * c as f32, 50.0 + 20.0 * r as f32))
+            })
+            .collect();
+        let b = board_box(&grid, 3, 640, 480).unwrap();
+        // Margin 1.5 × 20 + 10 = 40 px on each side.
+        assert_eq!(
+            (b.x, b.y, b.width, b.height),
+            (60, 10, 40 + 40 + 40, 20 + 80)
+        );
+        let b = board_box(&grid, 3, 130, 80).unwrap();
+        assert_eq!((b.x, b.y, b.x + b.width, b.y + b.height), (60, 10, 130, 80));
+        let mut bad = grid.clone();
+        bad[2].x = f32::NAN;
+        assert_eq!(board_box(&bad, 3, 640, 480), None);
+        assert_eq!(
+            board_box(&grid, 3, 50, 40),
+            None,
+            "nothing left inside a small image"
+        );
+    }
 
     #[test]
     fn the_same_distortion_differs_by_nothing_and_another_by_pixels() {

@@ -3,6 +3,7 @@
 
 use super::{misuse, poisoned};
 use crate::camera::model::project;
+use crate::runtime::job::JobOutput;
 use crate::runtime::station::{Station, VisionState};
 use crate::script::control::Link;
 use crate::vision::geometry::{DepthFill, pixel_to_world};
@@ -302,20 +303,42 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                 Ok(v) => v,
                 Err(e) => return Ok((Value::Boolean(false), Value::String(lua.create_string(e)?))),
             };
-            let Some(f) = vs.frame.as_ref() else { return no_camera(lua) };
+            let Some(frame) = vs.frame.clone() else {
+                return no_camera(lua);
+            };
             if vs.pattern.is_some_and(|p| p != pattern) {
                 vs.views.clear();
             }
             vs.pattern = Some(pattern);
-            match crate::vision::intrinsics::find_corners(f, &pattern) {
+            s.start_job("the checkerboard search", move || {
+                JobOutput::Corners(crate::vision::intrinsics::find_corners(&frame, &pattern))
+            })
+            .map_err(|e| misuse(lua, e))?;
+            Ok((Value::Boolean(true), Value::Nil))
+        })?,
+    )?;
+    let st = station.clone();
+    calib.set(
+        "_checkerboard_result",
+        super::func(lua, move |lua, ()| {
+            let mut s = st.lock().map_err(poisoned)?;
+            let found = match s.take_job("checkerboard search") {
+                Ok(JobOutput::Corners(r)) => r,
+                Ok(other) => Err(other.unexpected("a checkerboard search")),
+                Err(e) => Err(e),
+            };
+            let Some(vs) = s.vision.as_mut() else { return no_camera(lua) };
+            match found {
                 Ok(Some(corners)) => {
                     vs.views.push(corners);
                     Ok((Value::Boolean(true), Value::Integer(vs.views.len() as i64)))
                 }
-                Ok(None) => Ok((Value::Boolean(false), Value::String(lua.create_string(format!(
-                    "no {}×{} checkerboard in view (all its inner corners must be visible, not too steep, not too small)",
-                    pattern.cols, pattern.rows
-                ))?))),
+                Ok(None) => {
+                    let board = vs.pattern.map_or(String::new(), |p| format!("{}×{} ", p.cols, p.rows));
+                    Ok((Value::Boolean(false), Value::String(lua.create_string(format!(
+                        "no {board}checkerboard in view (all its inner corners must be visible, not too steep, not too small)"
+                    ))?)))
+                }
                 Err(e) => Ok((Value::Boolean(false), Value::String(lua.create_string(e)?))),
             }
         })?,
@@ -355,17 +378,17 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
             };
             let current = vs.intrinsics();
             let views = vs.views.clone();
-            // calibrateCamera takes seconds over many views: off the runtime thread, waited for.
-            vs.fit_job = Some(std::thread::spawn(move || {
-                crate::vision::intrinsics::calibrate(
+            // calibrateCamera takes seconds over many views: a job, waited for.
+            s.start_job("the intrinsic calibration", move || {
+                JobOutput::IntrinsicsFit(crate::vision::intrinsics::calibrate(
                     &views,
                     &pattern,
                     current.width,
                     current.height,
                     drop_above,
-                )
-            }));
-            s.wait = Some(crate::runtime::station::Wait::IntrinsicsFit);
+                ))
+            })
+            .map_err(|e| misuse(lua, e))?;
             true.into_lua_multi(lua)
         })?,
     )?;
@@ -375,16 +398,13 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
         super::func(lua, move |lua, save: Option<bool>| {
             let mut s = st.lock().map_err(poisoned)?;
             let data_dir = s.data_dir.clone();
+            let fit = match s.take_job("intrinsic calibration") {
+                Ok(JobOutput::IntrinsicsFit(Ok(f))) => f,
+                Ok(JobOutput::IntrinsicsFit(Err(e))) | Err(e) => return err(lua, e),
+                Ok(other) => return err(lua, other.unexpected("an intrinsic calibration")),
+            };
             let Some(vs) = s.vision.as_mut() else {
                 return err(lua, NO_CAMERA);
-            };
-            let Some(job) = vs.fit_job.take() else {
-                return err(lua, "no intrinsic calibration was started");
-            };
-            let fit = match job.join() {
-                Ok(Ok(f)) => f,
-                Ok(Err(e)) => return err(lua, e),
-                Err(_) => return err(lua, "the intrinsic calibration thread failed"),
             };
             let current = vs.intrinsics();
             let t = lua.create_table()?;

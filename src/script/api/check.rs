@@ -5,7 +5,8 @@
 
 use super::{is_plain_file_name, misuse, poisoned};
 use crate::report::plot;
-use crate::runtime::station::{Criterion, Level, ReportTable, Station, Wait};
+use crate::runtime::job::JobOutput;
+use crate::runtime::station::{Criterion, Level, ReportTable, Station};
 use crate::script::control::Link;
 use mlua::{IntoLuaMulti, Lua, Table, Value};
 use std::path::{Path, PathBuf};
@@ -219,8 +220,10 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                 // Drawing and encoding take tens of milliseconds: off the runtime thread, waited
                 // for, so the watchdog's budget is the script's own.
                 let caption = title.clone();
-                s.job = Some(std::thread::spawn(move || figure.draw(&path, &title)));
-                s.wait = Some(Wait::Job);
+                s.start_job("drawing the figure", move || {
+                    JobOutput::Figure(figure.draw(&path, &title))
+                })
+                .map_err(|e| misuse(lua, e))?;
                 s.report_figures.retain(|(f, _)| *f != file);
                 s.report_figures.push((file, caption));
                 true.into_lua_multi(lua)
@@ -231,11 +234,10 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     check.set(
         "_job_result",
         super::func(lua, move |lua, ()| {
-            let job = st.lock().map_err(poisoned)?.job.take();
-            let result = match job.map(|j| j.join()) {
-                None => Err("no figure was being drawn".to_string()),
-                Some(Ok(r)) => r,
-                Some(Err(_)) => Err("the thread drawing the figure failed".to_string()),
+            let result = match st.lock().map_err(poisoned)?.take_job("figure") {
+                Ok(JobOutput::Figure(r)) => r,
+                Ok(other) => Err(other.unexpected("a figure")),
+                Err(e) => Err(e),
             };
             match result {
                 Ok(()) => true.into_lua_multi(lua),

@@ -2,6 +2,7 @@
 //! picture of what the detector saw.
 
 use super::{misuse, poisoned};
+use crate::runtime::job::JobOutput;
 use crate::runtime::station::VisionState;
 use crate::script::control::Link;
 use crate::vision::blocks::BlockDetection;
@@ -14,6 +15,49 @@ fn detect(vs: &mut VisionState, now: f64) -> Result<(), String> {
     } else {
         vs.find_blocks()
     }
+}
+
+/// `vision.blocks` options: the region `{x_min, y_min, x_max, y_max}` (mm) the centres must be
+/// in, and `all` (also distractors and covered blocks).
+fn filter_from(lua: &Lua, opts: Option<&Table>) -> mlua::Result<(Option<[f64; 4]>, bool)> {
+    let region = match opts.map(|o| o.get::<Value>("region")) {
+        None | Some(Ok(Value::Nil)) => None,
+        Some(Ok(Value::Table(r))) => {
+            let v =
+                super::numbers(&Value::Table(r), "region", Some(4)).map_err(|e| misuse(lua, e))?;
+            if v.len() != 4 || v[0] > v[2] || v[1] > v[3] {
+                return Err(misuse(
+                    lua,
+                    format!(
+                        "region {v:?}: give {{x_min, y_min, x_max, y_max}} in mm, the minimum first"
+                    ),
+                ));
+            }
+            Some([v[0], v[1], v[2], v[3]])
+        }
+        Some(Ok(other)) => {
+            return Err(misuse(
+                lua,
+                format!(
+                    "region must be a table {{x_min, y_min, x_max, y_max}} (mm), got {}",
+                    other.type_name()
+                ),
+            ));
+        }
+        Some(Err(e)) => return Err(e),
+    };
+    let all = match opts.map(|o| o.get::<Value>("all")) {
+        None | Some(Ok(Value::Nil)) => false,
+        Some(Ok(Value::Boolean(b))) => b,
+        Some(Ok(other)) => {
+            return Err(misuse(
+                lua,
+                format!("all must be true or false, got {}", other.type_name()),
+            ));
+        }
+        Some(Err(e)) => return Err(e),
+    };
+    Ok((region, all))
 }
 
 fn block_table(lua: &Lua, b: &BlockDetection) -> mlua::Result<Table> {
@@ -44,39 +88,64 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     vision.set(
         "_blocks",
         super::func(lua, move |lua, opts: Option<Table>| {
-            let region: Option<[f64; 4]> = match opts.as_ref().map(|o| o.get::<Value>("region")) {
-                None | Some(Ok(Value::Nil)) => None,
-                Some(Ok(Value::Table(r))) => {
-                    let v: Vec<f64> = r.sequence_values::<f64>().collect::<mlua::Result<_>>()?;
-                    if v.len() != 4 || v[0] > v[2] || v[1] > v[3] {
-                        return Err(misuse(
-                            lua,
-                            format!("region {v:?}: give {{x_min, y_min, x_max, y_max}} in mm"),
-                        ));
-                    }
-                    Some([v[0], v[1], v[2], v[3]])
-                }
-                Some(other) => {
-                    return Err(misuse(
-                        lua,
-                        format!("region must be a table, got {other:?}"),
-                    ));
-                }
-            };
-            let all = opts
-                .as_ref()
-                .and_then(|o| o.get::<Option<bool>>("all").ok().flatten())
-                .unwrap_or(false);
+            filter_from(lua, opts.as_ref())?;
             let mut s = st.lock().map_err(poisoned)?;
             let now = s.now;
+            let Some(vs) = s.vision.as_mut() else {
+                return Ok((false, Some("this station has no camera".to_string())));
+            };
+            if vs.frame.is_none()
+                && let Err(e) = vs.grab(now)
+            {
+                return Ok((false, Some(e)));
+            }
+            let Some(cal) = vs.calibration.as_ref() else {
+                return Ok((
+                    false,
+                    Some("the camera is not calibrated: run calib.from_tags() first".into()),
+                ));
+            };
+            let Some(frame) = vs.frame.clone() else {
+                return Ok((false, Some("the camera gave no frame".into())));
+            };
+            let (pose, correction, cfg) = (
+                cal.pose,
+                vs.depth_correction,
+                vs.workcell.vision.clone(),
+            );
+            s.start_job("block detection", move || {
+                JobOutput::Blocks(crate::vision::blocks::detect(
+                    &frame,
+                    &pose,
+                    correction.as_ref(),
+                    &cfg,
+                ))
+            })
+            .map_err(|e| misuse(lua, e))?;
+            Ok((true, None))
+        })?,
+    )?;
+    let st = station.clone();
+    vision.set(
+        "_blocks_result",
+        super::func(lua, move |lua, opts: Option<Table>| {
+            let (region, all) = filter_from(lua, opts.as_ref())?;
+            let mut s = st.lock().map_err(poisoned)?;
+            let found = match s.take_job("block detection") {
+                Ok(JobOutput::Blocks(r)) => r,
+                Ok(other) => Err(other.unexpected("a block detection")),
+                Err(e) => Err(e),
+            };
             let Some(vs) = s.vision.as_mut() else {
                 return Ok((
                     Value::Nil,
                     Value::String(lua.create_string("this station has no camera")?),
                 ));
             };
-            if let Err(e) = detect(vs, now) {
-                return Ok((Value::Nil, Value::String(lua.create_string(e)?)));
+            match found {
+                // Kept for the dashboard's Blocks panel and vision.save_debug.
+                Ok(blocks) => vs.blocks = blocks,
+                Err(e) => return Ok((Value::Nil, Value::String(lua.create_string(e)?))),
             }
             let list = lua.create_table()?;
             let mut n = 0;
