@@ -34,28 +34,46 @@ impl JobOutput {
     }
 }
 
-/// Set when the job's thread ends, however it ends (also when the work panics: the flag is
-/// set by a guard's drop during the unwind).
+/// A count of things done (a job's end, a camera's answers) that another thread can wait on
+/// without holding anything else.
 #[derive(Default)]
-struct Done {
-    flag: Mutex<bool>,
-    ended: Condvar,
+pub struct Signal {
+    count: Mutex<u64>,
+    changed: Condvar,
 }
 
-impl Done {
-    fn set(&self) {
-        if let Ok(mut f) = self.flag.lock() {
-            *f = true;
+impl Signal {
+    /// One more thing done.
+    pub fn bump(&self) {
+        if let Ok(mut n) = self.count.lock() {
+            *n += 1;
         }
-        self.ended.notify_all();
+        self.changed.notify_all();
+    }
+
+    /// How many so far.
+    pub fn count(&self) -> u64 {
+        self.count.lock().map(|n| *n).unwrap_or(u64::MAX)
+    }
+
+    /// Whether the count passes `seen` within `wait`.
+    pub fn wait_past(&self, seen: u64, wait: Duration) -> bool {
+        let Ok(n) = self.count.lock() else {
+            return true;
+        };
+        match self.changed.wait_timeout_while(n, wait, |n| *n <= seen) {
+            Ok((n, _)) => *n > seen,
+            Err(_) => true,
+        }
     }
 }
 
-struct SetOnDrop(Arc<Done>);
+/// Bumps its signal when dropped: at the end of a job's work, also when the work panics.
+pub struct BumpOnDrop(pub Arc<Signal>);
 
-impl Drop for SetOnDrop {
+impl Drop for BumpOnDrop {
     fn drop(&mut self) {
-        self.0.set();
+        self.0.bump();
     }
 }
 
@@ -63,23 +81,17 @@ impl Drop for SetOnDrop {
 pub struct Job {
     what: &'static str,
     handle: JoinHandle<JobOutput>,
-    done: Arc<Done>,
+    done: Arc<Signal>,
 }
 
-/// Waits for a job without holding the station (a clone of the job's end flag).
+/// Waits for a job without holding the station.
 #[derive(Clone)]
-pub struct JobWaiter(Arc<Done>);
+pub struct JobWaiter(Arc<Signal>);
 
 impl JobWaiter {
     /// Whether the job ended within `wait`.
     pub fn wait(&self, wait: Duration) -> bool {
-        let Ok(flag) = self.0.flag.lock() else {
-            return true;
-        };
-        match self.0.ended.wait_timeout_while(flag, wait, |ended| !*ended) {
-            Ok((flag, _)) => *flag,
-            Err(_) => true,
-        }
+        self.0.wait_past(0, wait)
     }
 }
 
@@ -89,8 +101,8 @@ impl Job {
         what: &'static str,
         work: impl FnOnce() -> JobOutput + Send + 'static,
     ) -> Result<Job, String> {
-        let done = Arc::new(Done::default());
-        let guard = SetOnDrop(done.clone());
+        let done = Arc::new(Signal::default());
+        let guard = BumpOnDrop(done.clone());
         let handle = std::thread::Builder::new()
             .name(format!("armlab job: {what}"))
             .spawn(move || {
@@ -104,7 +116,7 @@ impl Job {
     /// Whether the work has ended (its output is ready; [`Self::join`] then waits at most for
     /// the thread's exit).
     pub fn is_finished(&self) -> bool {
-        self.done.flag.lock().map(|f| *f).unwrap_or(true)
+        self.done.count() > 0
     }
 
     /// A handle to wait for the end with.

@@ -647,22 +647,10 @@ impl Runtime {
                 return;
             }
         }
-        // A job the task waits for (a corner search, a fit): on the virtual clock it costs no
-        // time, as a frame does; it is waited for without the station's lock, a slice at a
-        // time, so the dashboard and the attach server live on meanwhile.
-        if self.opts.pace == Pace::Max {
-            let job = {
-                let s = lock(&self.station);
-                match (s.wait, s.job.as_ref()) {
-                    (Some(Wait::Job), Some(j)) if self.task_running => Some(j.waiter()),
-                    _ => None,
-                }
-            };
-            if let Some(job) = job
-                && !job.wait(SCRIPT_SLICE)
-            {
-                return;
-            }
+        // A job (a corner search, a fit) or a frame the task waits for: on the virtual clock it
+        // costs no time; it is waited for without the station's lock, a slice at a time.
+        if self.opts.pace == Pace::Max && self.task_running && !self.waited_off_lock() {
+            return;
         }
         self.ticks += 1;
         let now = self.ticks as f64 * self.opts.tick;
@@ -700,6 +688,32 @@ impl Runtime {
             self.resume(result);
         }
         self.run_queued_key();
+    }
+
+    /// Waits a slice for the job or the frame the task waits for, without the station's lock
+    /// (so the dashboard and the attach server are answered meanwhile); whether it came.
+    fn waited_off_lock(&self) -> bool {
+        enum Off {
+            Job(job::JobWaiter),
+            Frame(vision_worker::FrameWaiter),
+        }
+        let off = {
+            let s = lock(&self.station);
+            match s.wait {
+                Some(Wait::Job) => s.job.as_ref().map(|j| Off::Job(j.waiter())),
+                Some(Wait::Camera) => s
+                    .vision
+                    .as_ref()
+                    .and_then(|v| v.worker.waiter())
+                    .map(Off::Frame),
+                _ => None,
+            }
+        };
+        match off {
+            None => true,
+            Some(Off::Job(j)) => j.wait(SCRIPT_SLICE),
+            Some(Off::Frame(f)) => f.wait(SCRIPT_SLICE),
+        }
     }
 
     /// Sends the next queued script key to an idle Lua thread.

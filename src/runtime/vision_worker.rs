@@ -7,10 +7,12 @@
 
 use crate::camera::model::Intrinsics;
 use crate::camera::{Camera, Frame};
+use crate::runtime::job::Signal;
 use crate::runtime::snapshot::Preview;
 use crate::vision::tags::{TagDetection, TagTracker};
+use std::sync::Arc;
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// One frame and what the worker found in it.
 pub struct Captured {
@@ -29,7 +31,29 @@ pub struct VisionWorker {
     describe: String,
     intrinsics: Intrinsics,
     in_flight: bool,
+    /// Requests sent so far.
+    sent: u64,
+    /// When the request in flight was sent.
+    asked_at: Instant,
+    /// Bumped by the thread after each answer, so the runtime can wait for one without the
+    /// station's lock.
+    answered: Arc<Signal>,
     thread: Option<std::thread::JoinHandle<()>>,
+}
+
+/// Waits for the camera's answer without holding the station.
+pub struct FrameWaiter {
+    answered: Arc<Signal>,
+    seen: u64,
+    asked_at: Instant,
+}
+
+impl FrameWaiter {
+    /// Whether the answer came within `wait` (or the frame is overdue: the worker's own wait
+    /// then says so).
+    pub fn wait(&self, wait: Duration) -> bool {
+        self.asked_at.elapsed() >= FRAME_TIMEOUT || self.answered.wait_past(self.seen, wait)
+    }
 }
 
 /// Longest wait for one frame (s): a slow render on a busy machine is well under it.
@@ -45,9 +69,12 @@ impl VisionWorker {
         let intrinsics = camera.intrinsics();
         let (req_tx, req_rx) = channel::<f64>();
         let (res_tx, res_rx) = channel();
+        let answered = Arc::new(Signal::default());
+        let signal = answered.clone();
         let thread = std::thread::Builder::new()
             .name("armlab-camera".into())
             .spawn(move || {
+                let _ended = crate::runtime::job::BumpOnDrop(signal.clone());
                 while let Ok(now) = req_rx.recv() {
                     let r = camera
                         .frame(now)
@@ -64,6 +91,7 @@ impl VisionWorker {
                     if res_tx.send(r).is_err() {
                         break;
                     }
+                    signal.bump();
                 }
             })
             .map_err(|e| format!("cannot start the camera thread: {e}"))?;
@@ -73,6 +101,9 @@ impl VisionWorker {
             describe,
             intrinsics,
             in_flight: false,
+            sent: 0,
+            asked_at: Instant::now(),
+            answered,
             thread: Some(thread),
         })
     }
@@ -98,7 +129,20 @@ impl VisionWorker {
             .send(now)
             .map_err(|_| "the camera thread has stopped".to_string())?;
         self.in_flight = true;
+        self.sent += 1;
+        self.asked_at = Instant::now();
         Ok(())
+    }
+
+    /// A waiter for the request in flight, if there is one.
+    pub fn waiter(&self) -> Option<FrameWaiter> {
+        self.in_flight.then(|| FrameWaiter {
+            answered: self.answered.clone(),
+            // One answer (then one bump) per request, in order: the one in flight is answered
+            // once the count passes the requests before it. The thread also bumps as it ends.
+            seen: self.sent - 1,
+            asked_at: self.asked_at,
+        })
     }
 
     /// The answer to the request in flight, if it has come.
@@ -130,7 +174,8 @@ impl VisionWorker {
         if !self.in_flight {
             return Err("no frame was asked for".into());
         }
-        let r = match self.results.recv_timeout(FRAME_TIMEOUT) {
+        let left = FRAME_TIMEOUT.saturating_sub(self.asked_at.elapsed());
+        let r = match self.results.recv_timeout(left) {
             Ok(r) => r,
             Err(RecvTimeoutError::Timeout) => Err(format!(
                 "the camera gave no frame in {} s",

@@ -108,11 +108,8 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
             let Some(frame) = vs.frame.clone() else {
                 return Ok((false, Some("the camera gave no frame".into())));
             };
-            let (pose, correction, cfg) = (
-                cal.pose,
-                vs.depth_correction,
-                vs.workcell.vision.clone(),
-            );
+            let (pose, correction, cfg) =
+                (cal.pose, vs.depth_correction, vs.workcell.vision.clone());
             s.start_job("block detection", move || {
                 JobOutput::Blocks(crate::vision::blocks::detect(
                     &frame,
