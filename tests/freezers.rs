@@ -225,3 +225,26 @@ fn hostile_arguments_get_errors_not_crashes() {
     );
     assert!(all.contains("bytes cut]") || all.len() < 200_000);
 }
+
+#[test]
+fn a_script_stuck_inside_the_pattern_matcher_is_ended_without_an_estop() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = script(
+        dir.path(),
+        "pattern",
+        "local s = string.rep('a', 40) .. 'b'\nstring.find(s, string.rep('a*', 40) .. 'c')",
+    );
+    let (rt, took) = run_to_end(&path, Duration::from_secs(30));
+    let log = log_text(&rt);
+    match rt.status() {
+        armlab::runtime::TaskStatus::Failed(msg) => {
+            assert!(msg.contains("inside a Lua library function"), "{msg}")
+        }
+        other => panic!("the stuck script was not ended: {other:?}\n{log}"),
+    }
+    eprintln!("ended after {took:?}");
+    assert!(
+        !arm_state(&rt).moving,
+        "the arm still moves after the task failed"
+    );
+}

@@ -495,3 +495,73 @@ fn rx200_runs_from_its_config() {
         log_text(&rt)
     );
 }
+
+#[test]
+fn an_empty_save_is_not_a_new_version_and_the_running_task_goes_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(
+        dir.path(),
+        "task.lua",
+        "while true do log.info('v1 tick') time.sleep(0.05) end\n",
+    );
+    let mut rt = runtime(&script, sim_arm(), true);
+    rt.start();
+    for _ in 0..20 {
+        rt.step();
+    }
+    std::fs::write(&script, "  \n\n").unwrap();
+    step_until(&mut rt, |rt| rt.last_error().is_some());
+    let err = rt.last_error().unwrap().to_string();
+    assert!(err.contains("task.lua is empty"), "{err}");
+    assert_eq!(rt.generation(), 1, "an empty file counted as a version");
+    assert!(rt.status().is_running(), "the running task was stopped");
+}
+
+fn failure_of(body: &str) -> String {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(dir.path(), "bad.lua", body);
+    let mut rt = runtime(&script, sim_arm(), false);
+    rt.start();
+    match rt.run_until_done(10.0, |_| {}) {
+        TaskStatus::Failed(msg) => msg,
+        other => panic!("{body}: expected a failure, got {other:?}"),
+    }
+}
+
+#[test]
+fn error_values_that_are_not_messages_are_described_with_their_line() {
+    let msg = failure_of("log.info('x')\nerror({ code = 3 })\n");
+    assert!(
+        msg.contains("bad.lua:2")
+            && msg.contains("whose value is a table")
+            && msg.contains("give error() a string"),
+        "{msg}"
+    );
+    let msg = failure_of("error()\n");
+    assert!(msg.contains("whose value is nil"), "{msg}");
+    let msg = failure_of("error(true)\n");
+    assert!(msg.contains("whose value is a boolean"), "{msg}");
+    // A real message is left as it is.
+    let msg = failure_of("error('the board is not in view')\n");
+    assert!(
+        msg.ends_with("bad.lua:1: the board is not in view"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn a_wrong_argument_names_the_function_the_argument_and_the_line() {
+    let msg = failure_of("\nkin.distance({1, 2, 3})\n");
+    assert!(msg.contains("bad.lua:2:"), "{msg}");
+    let msg = failure_of("\n\ntime.sleep('soon')\n");
+    assert!(
+        msg.contains("bad.lua:3:")
+            && msg.contains("sleep: argument 1 must be a number, got string"),
+        "{msg}"
+    );
+    let msg = failure_of("dash.key(nil, 'label', function() end)\n");
+    assert!(
+        msg.contains("bad.lua:1:") && msg.contains("key: argument 1 must be a string, got nil"),
+        "{msg}"
+    );
+}

@@ -113,6 +113,11 @@ impl Job {
         Ok(Job { what, handle, done })
     }
 
+    /// What the job does ("the checkerboard search").
+    pub fn what(&self) -> &'static str {
+        self.what
+    }
+
     /// Whether the work has ended (its output is ready; [`Self::join`] then waits at most for
     /// the thread's exit).
     pub fn is_finished(&self) -> bool {

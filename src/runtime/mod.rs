@@ -180,7 +180,14 @@ pub struct Runtime {
     events: (Sender<Event>, Receiver<Event>),
     real_start: Instant,
     ticks: u64,
+    /// The Lua thread's heartbeat and CPU time when it last moved (see [`Self::watch_for_stuck`]).
+    last_beat: Option<(u64, Duration)>,
 }
+
+/// CPU time the Lua thread may spend with its heartbeat still — no VM instruction and no API
+/// call — before it counts as stuck inside a C library function (ten watchdog budgets: far
+/// beyond any reasonable library call, such as sorting a million numbers).
+const STUCK_AFTER: Duration = Duration::from_secs(1);
 
 /// The dashboard's pick-and-place task; what to pick and where to put it come as `ctx.args`.
 const PICK_PLACE_SOURCE: &str = r#"local ctx = ...
@@ -240,6 +247,7 @@ impl Runtime {
             script: Some(script),
             task_running: false,
             keys: VecDeque::new(),
+            last_beat: None,
             estop_line,
             status: TaskStatus::Loaded,
             generation: 1,
@@ -643,6 +651,7 @@ impl Runtime {
                 Pace::Real(_) => Duration::from_millis(2),
             };
             self.take_reply(slice);
+            self.watch_for_stuck();
             if self.awaiting() && self.opts.pace == Pace::Max {
                 return;
             }
@@ -688,6 +697,42 @@ impl Runtime {
             self.resume(result);
         }
         self.run_queued_key();
+    }
+
+    /// Ends a task whose Lua thread is stuck inside a C library function, where the VM's hook
+    /// never runs and so neither the watchdog nor an abort can reach it (Lua's pattern matcher
+    /// backtracking through `("a*"):rep(40)`, for one): its CPU time grows while its heartbeat
+    /// stands still. The thread is abandoned (it can never command anything again) and the task
+    /// fails with what happened.
+    fn watch_for_stuck(&mut self) {
+        let Some(control) = self.script.as_ref().map(|t| t.control().clone()) else {
+            self.last_beat = None;
+            return;
+        };
+        if !self.awaiting() || control.in_api() {
+            self.last_beat = None;
+            return;
+        }
+        let (Some(cpu), beat) = (control.lua_cpu(), control.heartbeat()) else {
+            return;
+        };
+        match self.last_beat {
+            Some((b, since)) if b == beat => {
+                let stuck = cpu.saturating_sub(since);
+                if stuck >= STUCK_AFTER {
+                    self.last_beat = None;
+                    // Abandoned: its control stays aborted, so it can never command anything.
+                    if let Some(t) = self.script.take() {
+                        t.control().abort("the task was abandoned");
+                    }
+                    self.fail(ScriptError::new(format!(
+                        "the script spent {:.1} s of CPU inside a Lua library function without coming back (a string pattern that backtracks without end, such as string.find(s, (\"a*\"):rep(40) .. \"c\")?); the task was ended and its thread abandoned (it keeps a core busy until armlab exits)",
+                        stuck.as_secs_f64()
+                    )));
+                }
+            }
+            _ => self.last_beat = Some((beat, cpu)),
+        }
     }
 
     /// Waits a slice for the job or the frame the task waits for, without the station's lock
@@ -1032,9 +1077,23 @@ impl Runtime {
             each(self);
             if self.now() > limit {
                 self.estop(&format!("time limit of {limit} s reached"));
+                // The stop's own lines (and the tick's) are the caller's to print too.
+                each(self);
             }
         }
         self.status.clone()
+    }
+}
+
+impl Drop for Runtime {
+    fn drop(&mut self) {
+        // A job still running (an ended task's corner search, a fit) is waited for: OpenCV's
+        // thread pool torn down under a running job at process exit aborts the process
+        // ("terminate called without an active exception").
+        let job = self.station.lock().ok().and_then(|mut s| s.job.take());
+        if let Some(job) = job {
+            let _ = job.join();
+        }
     }
 }
 

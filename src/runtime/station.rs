@@ -355,6 +355,12 @@ impl Station {
         what: &'static str,
         work: impl FnOnce() -> crate::runtime::job::JobOutput + Send + 'static,
     ) -> Result<(), String> {
+        if let Some(running) = self.job.as_ref().filter(|j| !j.is_finished()) {
+            return Err(format!(
+                "{what}: {} is still running; wait for it (the API function that starts it also waits)",
+                running.what()
+            ));
+        }
         self.job = Some(crate::runtime::job::Job::spawn(what, work)?);
         self.wait = Some(Wait::Job);
         Ok(())

@@ -6,7 +6,7 @@
 
 use crate::runtime::station::Station;
 use std::cell::Cell;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
@@ -15,6 +15,14 @@ use std::time::Duration;
 pub struct TaskControl {
     aborted: AtomicBool,
     reason: Mutex<Option<String>>,
+    /// Bumped by the VM's instruction hook and at each API call's start and end: while Lua
+    /// code runs it moves; stuck inside a C library function (a backtracking string pattern)
+    /// it does not.
+    heartbeat: AtomicU64,
+    /// API calls under way on the Lua thread (long ones legitimately leave the heartbeat still).
+    in_api: AtomicU32,
+    /// The Lua thread's CPU clock (`pthread_getcpuclockid`), once it has registered.
+    cpu_clock: Mutex<Option<libc::clockid_t>>,
 }
 
 impl TaskControl {
@@ -48,6 +56,46 @@ impl TaskControl {
                 .and_then(|r| r.clone())
                 .unwrap_or_else(|| "the task was stopped".to_string())
         })
+    }
+
+    /// A sign of life from the VM (the instruction hook) or an API call.
+    pub fn beat(&self) {
+        self.heartbeat.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// The signs of life so far.
+    pub fn heartbeat(&self) -> u64 {
+        self.heartbeat.load(Ordering::Relaxed)
+    }
+
+    /// Whether the Lua thread is inside an API call now.
+    pub fn in_api(&self) -> bool {
+        self.in_api.load(Ordering::Relaxed) > 0
+    }
+
+    /// Called on the Lua thread as it starts: its CPU clock, for [`Self::lua_cpu`], and this
+    /// control as the one its API calls report to.
+    pub fn register_lua_thread(self: &Arc<Self>) {
+        let mut clock: libc::clockid_t = 0;
+        // SAFETY: pthread_self() is this live thread; clock is a valid out-pointer.
+        let ok = unsafe { libc::pthread_getcpuclockid(libc::pthread_self(), &mut clock) } == 0;
+        if let Ok(mut c) = self.cpu_clock.lock() {
+            *c = ok.then_some(clock);
+        }
+        THREAD_CONTROL.with(|t| *t.borrow_mut() = Some(self.clone()));
+    }
+
+    /// CPU time the Lua thread has used, read from another thread; `None` before it registered
+    /// (or once it has ended and its clock is gone).
+    pub fn lua_cpu(&self) -> Option<Duration> {
+        let clock = (*self.cpu_clock.lock().ok()?)?;
+        let mut ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: ts is a valid out-pointer; a stale clock id gives an error, not UB.
+        (unsafe { libc::clock_gettime(clock, &mut ts) } == 0)
+            .then(|| Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32))
     }
 
     /// Clears the flag for a new task (only while no Lua code of this host runs).
@@ -108,6 +156,22 @@ thread_local! {
     static API_SINCE: Cell<Option<u64>> = const { Cell::new(None) };
     /// The VM clock of the resume running on this thread.
     static RESUMED: Cell<Option<VmClock>> = const { Cell::new(None) };
+    /// The control of the Lua thread's host (set by [`TaskControl::register_lua_thread`]).
+    static THREAD_CONTROL: std::cell::RefCell<Option<Arc<TaskControl>>> = const { std::cell::RefCell::new(None) };
+}
+
+/// Tells this thread's control that an outermost API call starts (`+1`) or ends (`-1`).
+fn report_api(entering: bool) {
+    THREAD_CONTROL.with(|t| {
+        if let Some(c) = t.borrow().as_ref() {
+            if entering {
+                c.in_api.fetch_add(1, Ordering::Relaxed);
+            } else {
+                c.in_api.fetch_sub(1, Ordering::Relaxed);
+            }
+            c.beat();
+        }
+    });
 }
 
 /// Times one API call: the watchdog subtracts this from the Lua thread's CPU time. Wall time
@@ -128,6 +192,7 @@ impl ApiCall {
         });
         if outer {
             API_SINCE.with(|a| a.set(Some(coarse_ns())));
+            report_api(true);
         }
         ApiCall { outer }
     }
@@ -136,11 +201,12 @@ impl ApiCall {
 impl Drop for ApiCall {
     fn drop(&mut self) {
         API_DEPTH.with(|d| d.set(d.get().saturating_sub(1)));
-        if self.outer
-            && let Some(t0) = API_SINCE.with(|a| a.take())
-        {
-            let ns = coarse_ns().saturating_sub(t0);
-            API_NS.with(|a| a.set(a.get().saturating_add(ns)));
+        if self.outer {
+            report_api(false);
+            if let Some(t0) = API_SINCE.with(|a| a.take()) {
+                let ns = coarse_ns().saturating_sub(t0);
+                API_NS.with(|a| a.set(a.get().saturating_add(ns)));
+            }
         }
     }
 }

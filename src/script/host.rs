@@ -47,12 +47,13 @@ impl ScriptError {
             mlua::Error::SyntaxError { message, .. } => ScriptError::new(message.clone()),
             mlua::Error::RuntimeError(m) => {
                 // Lua appends "stack traceback:" to runtime errors raised through resume.
-                match m.split_once("\nstack traceback:") {
-                    Some((msg, tb)) => ScriptError {
-                        message: msg.to_string(),
-                        traceback: Some(format!("stack traceback:{tb}")),
-                    },
-                    None => ScriptError::new(m.clone()),
+                let (msg, tb) = match m.split_once("\nstack traceback:") {
+                    Some((msg, tb)) => (msg, Some(format!("stack traceback:{tb}"))),
+                    None => (m.as_str(), None),
+                };
+                ScriptError {
+                    message: not_a_message(msg, tb.as_deref()).unwrap_or_else(|| msg.to_string()),
+                    traceback: tb,
                 }
             }
             mlua::Error::MemoryError(m) => {
@@ -65,6 +66,45 @@ impl ScriptError {
             other => ScriptError::new(other.to_string()),
         }
     }
+}
+
+/// What to say when a script raised an error whose value is not a message — `error({...})`,
+/// `error(nil)`, `error(true)` — which Lua renders as `table: 0x5581…` or `nil`: what it was, where
+/// (the first script line of the traceback), and what to do instead.
+fn not_a_message(msg: &str, traceback: Option<&str>) -> Option<String> {
+    let kind = match msg {
+        "nil" => "nil",
+        "true" | "false" => "a boolean",
+        _ => {
+            let (kind, addr) = msg.split_once(": 0x")?;
+            if !addr.chars().all(|c| c.is_ascii_hexdigit()) {
+                return None;
+            }
+            match kind {
+                "table" => "a table",
+                "userdata" => "a userdata",
+                "function" => "a function",
+                "thread" => "a coroutine",
+                _ => return None,
+            }
+        }
+    };
+    let place = traceback
+        .into_iter()
+        .flat_map(|t| t.lines())
+        .map(str::trim)
+        .find(|l| {
+            !l.starts_with("[C]")
+                && !l.contains("armlab prelude")
+                && l.contains(':')
+                && !l.starts_with("stack traceback")
+        })
+        .and_then(|l| l.split(": in ").next())
+        .map(|l| format!("{l}: "))
+        .unwrap_or_default();
+    Some(format!(
+        "{place}the script raised an error whose value is {kind} ({msg}), not a message: give error() a string that says what went wrong"
+    ))
 }
 
 /// How to build a host.
@@ -167,6 +207,13 @@ impl ScriptHost {
         let source = std::fs::read_to_string(&opts.script).map_err(|e| {
             ScriptError::new(format!("{}: cannot read: {e}", opts.script.display()))
         })?;
+        // An empty file is a save still being written (or a mistake), never a new version.
+        if source.trim().is_empty() {
+            return Err(ScriptError::new(format!(
+                "{} is empty: nothing to run (a save still being written?)",
+                opts.script.display()
+            )));
+        }
         let main = compile(&lua, &opts.script, &source)?;
         let mut files = vec![opts.script.clone()];
         // Compile the modules it requires too, so a broken library is caught on save.
@@ -185,6 +232,7 @@ impl ScriptHost {
         lua.set_global_hook(
             HookTriggers::new().every_nth_instruction(HOOK_EVERY),
             move |_lua, debug| {
+                ctl.beat();
                 if let Some(why) = ctl.abort_reason() {
                     return Err(mlua::Error::RuntimeError(why));
                 }

@@ -56,7 +56,10 @@ impl ScriptThread {
         let files = host.files().to_vec();
         std::thread::Builder::new()
             .name("lua".into())
-            .spawn(move || serve(host, inbox, outbox))
+            .spawn(move || {
+                host.control().register_lua_thread();
+                serve(host, inbox, outbox)
+            })
             .map_err(|e| ScriptError::new(format!("cannot start the script's thread: {e}")))?;
         Ok(ScriptThread {
             commands,

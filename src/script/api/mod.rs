@@ -59,10 +59,62 @@ where
     R: mlua::IntoLuaMulti,
     F: Fn(&Lua, A) -> mlua::Result<R> + mlua::MaybeSend + 'static,
 {
-    lua.create_function(move |lua, args: A| {
+    lua.create_function(move |lua, args: mlua::MultiValue| {
         let _timed = ApiCall::enter();
+        let args = A::from_lua_args(args, 1, None, lua).map_err(|e| bad_argument(lua, e))?;
         f(lua, args)
     })
+}
+
+/// A conversion error of an API function's arguments, as a misuse at the caller's line that
+/// names the function and the argument and says what was expected: `script.lua:9:
+/// save_image: argument 2 must be a string, got nil` (mlua's own says "bad argument #2: error
+/// converting Lua nil to String", with no line).
+fn bad_argument(lua: &Lua, e: mlua::Error) -> mlua::Error {
+    let mlua::Error::BadArgument { pos, cause, .. } = &e else {
+        return e;
+    };
+    let name = lua
+        .inspect_stack(0, |d| {
+            d.names()
+                .name
+                .map(|n| n.trim_start_matches('_').to_string())
+        })
+        .flatten()
+        .unwrap_or_else(|| "this function".into());
+    let wanted = match cause.as_ref() {
+        mlua::Error::FromLuaConversionError { from, to, message } => Some((
+            *from,
+            expected(to),
+            message
+                .as_deref()
+                .map(|m| format!(" ({m})"))
+                .unwrap_or_default(),
+        )),
+        _ => None,
+    };
+    match wanted {
+        Some((from, want, why)) => misuse(
+            lua,
+            format!("{name}: argument {pos} must be {want}, got {from}{why}"),
+        ),
+        None => misuse(lua, format!("{name}: argument {pos}: {cause}")),
+    }
+}
+
+/// What a Rust argument type asks of a Lua value, in words.
+fn expected(rust_type: &str) -> String {
+    match rust_type {
+        "String" | "BString" | "LuaString" | "string" => "a string".into(),
+        "f64" | "f32" => "a number".into(),
+        "i64" | "i32" | "u64" | "u32" | "usize" | "isize" | "u8" | "u16" | "i16" | "i8" => {
+            "an integer".into()
+        }
+        "bool" => "true or false".into(),
+        "Table" | "table" => "a table".into(),
+        "Function" | "function" => "a function".into(),
+        other => format!("a {other}"),
+    }
 }
 
 /// `file:line` of the nearest Lua caller outside the prelude, for log lines and messages.
