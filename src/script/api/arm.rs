@@ -469,3 +469,26 @@ fn plan_line(
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::hostile::{build, lua, spec};
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+        #[test]
+        fn options_are_numbers_or_errors(s in spec()) {
+            let lua = lua();
+            let v = build(&lua, &s).unwrap();
+            let opts = match &v { Value::Table(t) => Some(t.clone()), _ => None };
+            match opt_number(&opts, "speed") {
+                Ok(_) => {}
+                Err(e) => prop_assert!(!e.is_empty()),
+            }
+            let _ = opt_bool(&opts, "flange", false);
+        }
+    }
+}

@@ -15,6 +15,10 @@ fn no_camera(lua: &Lua) -> mlua::Result<(Value, Value)> {
     Ok((Value::Nil, Value::String(lua.create_string(NO_CAMERA)?)))
 }
 
+/// Most inner corners a checkerboard side may have (a printed board has far fewer; the bound
+/// keeps every corner count and allocation small).
+const MAX_CORNERS: f64 = 64.0;
+
 /// The checkerboard pattern from `{cols, rows, square}` (default 9 × 6 of 25 mm).
 fn pattern_from(
     lua: &Lua,
@@ -27,11 +31,12 @@ fn pattern_from(
         })
     };
     let (cols, rows, square) = (get("cols", 9.0)?, get("rows", 6.0)?, get("square", 25.0)?);
-    if !(cols >= 3.0 && rows >= 3.0 && cols.fract() == 0.0 && rows.fract() == 0.0 && cols != rows) {
+    let count = |n: f64| (3.0..=MAX_CORNERS).contains(&n) && n.fract() == 0.0;
+    if !(count(cols) && count(rows) && cols != rows) {
         return Err(misuse(
             lua,
             format!(
-                "a {cols}×{rows} checkerboard: give whole inner-corner counts of at least 3, different from each other (e.g. cols = 9, rows = 6)"
+                "a {cols}×{rows} checkerboard: give whole inner-corner counts from 3 to {MAX_CORNERS}, different from each other (e.g. cols = 9, rows = 6)"
             ),
         ));
     }
@@ -506,4 +511,29 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
         })?,
     )?;
     lua.globals().set("calib", calib)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::hostile::{build, lua, spec};
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+        #[test]
+        fn pattern_from_gives_only_boards_that_can_be_searched(s in spec()) {
+            let lua = lua();
+            let v = build(&lua, &s).unwrap();
+            let opts = match &v {
+                Value::Table(t) => Some(t.clone()),
+                _ => None,
+            };
+            if let Ok(p) = pattern_from(&lua, opts.as_ref()) {
+                prop_assert!((3..=64).contains(&p.cols) && (3..=64).contains(&p.rows) && p.cols != p.rows, "{:?}", p);
+                prop_assert!(p.square > 0.0 && p.square < 200.0, "{:?}", p);
+            }
+        }
+    }
 }

@@ -37,6 +37,45 @@ enum Figure {
 }
 
 impl Figure {
+    /// Refuses what the plotting library cannot draw (it may panic on a NaN axis range) or
+    /// would draw forever: non-finite numbers, empty or reversed ranges, a map step that gives
+    /// more than 10,000 cells a side.
+    fn check(&self) -> Result<(), String> {
+        fn finite(what: &str, mut xs: impl Iterator<Item = f64>) -> Result<(), String> {
+            match xs.find(|x| !x.is_finite()) {
+                Some(x) => Err(format!("{what} holds {x}: give finite numbers")),
+                None => Ok(()),
+            }
+        }
+        match self {
+            Figure::Histogram { values, .. } => finite("values", values.iter().copied()),
+            Figure::Scatter { panels, .. } => {
+                for (_, pts) in panels {
+                    finite("a scatter panel", pts.iter().flat_map(|(x, y)| [*x, *y]))?;
+                }
+                Ok(())
+            }
+            Figure::Matrix { counts, .. } => finite("counts", counts.iter().flatten().copied()),
+            Figure::Map {
+                x, y, step, marks, ..
+            } => {
+                finite("x, y and step", [x[0], x[1], y[0], y[1], *step].into_iter())?;
+                finite("marks", marks.iter().flat_map(|(a, b, _)| [*a, *b]))?;
+                if !(x[0] < x[1] && y[0] < y[1]) {
+                    return Err(format!(
+                        "x = {x:?}, y = {y:?}: give {{from, to}} with from below to"
+                    ));
+                }
+                if !(*step > 0.0 && (x[1] - x[0]) / step <= 1e4 && (y[1] - y[0]) / step <= 1e4) {
+                    return Err(format!(
+                        "step {step} mm: give a step that makes at most 10,000 cells a side"
+                    ));
+                }
+                Ok(())
+            }
+        }
+    }
+
     fn draw(&self, path: &Path, title: &str) -> Result<(), String> {
         match self {
             Figure::Histogram {
@@ -214,6 +253,9 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
             lua,
             move |lua, (kind, file, spec): (String, String, Table)| {
                 let figure = read_figure(lua, &kind, &spec)?;
+                figure
+                    .check()
+                    .map_err(|e| misuse(lua, format!("check.figure(\"{kind}\"): {e}")))?;
                 let title = spec.get::<Option<String>>("title")?.unwrap_or_default();
                 let mut s = st.lock().map_err(poisoned)?;
                 let path = report_file(lua, &s, &file, ".png")?;
@@ -304,4 +346,30 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
         )?,
     )?;
     lua.globals().set("check", check)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::hostile::{build, lua, spec};
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+        #[test]
+        fn a_figure_read_and_checked_can_be_drawn(
+            kind in prop_oneof![Just("histogram"), Just("scatter"), Just("matrix"), Just("map"), Just("pie")],
+            s in spec(),
+        ) {
+            let lua = lua();
+            let Value::Table(t) = build(&lua, &s).unwrap() else { return Ok(()) };
+            let Ok(figure) = read_figure(&lua, kind, &t) else { return Ok(()) };
+            if figure.check().is_ok() {
+                let dir = tempfile::tempdir().unwrap();
+                // Drawing may refuse (no data), but never panics.
+                let _ = figure.draw(&dir.path().join("f.png"), "a title");
+            }
+        }
+    }
 }

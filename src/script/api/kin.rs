@@ -57,6 +57,23 @@ fn matrix_from(lua: &Lua, v: &Value) -> mlua::Result<Frame> {
             m[(i, j)] = r[j];
         }
     }
+    // A homogeneous transform: finite, the last row 0 0 0 1, the rotation orthonormal and
+    // right-handed (a mirror or a scale has no pose).
+    let r = m.fixed_view::<3, 3>(0, 0).into_owned();
+    let off = (r.transpose() * r - nalgebra::Matrix3::identity())
+        .abs()
+        .max();
+    let last = [m[(3, 0)], m[(3, 1)], m[(3, 2)], m[(3, 3)] - 1.0];
+    if !m.iter().all(|x| x.is_finite())
+        || last.iter().any(|x| x.abs() > 1e-9)
+        || off > 1e-6
+        || r.determinant() < 0.0
+    {
+        return Err(misuse(
+            lua,
+            "a 4×4 matrix must be a rigid transform: a rotation (orthonormal, determinant +1) and a translation in mm, last row 0 0 0 1",
+        ));
+    }
     Ok(Frame::from_matrix4(&m))
 }
 
@@ -219,4 +236,46 @@ pub(super) fn install(lua: &Lua, model: Arc<RobotModel>) -> mlua::Result<()> {
         })?,
     )?;
     lua.globals().set("kin", t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::hostile::{build, lua, spec};
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+        #[test]
+        fn matrix_from_gives_only_rigid_transforms(rows in proptest::collection::vec(spec(), 0..5)) {
+            let lua = lua();
+            let t = lua.create_table().unwrap();
+            for (i, r) in rows.iter().enumerate() {
+                t.raw_set(i + 1, build(&lua, r).unwrap()).unwrap();
+            }
+            if let Ok(f) = matrix_from(&lua, &Value::Table(t)) {
+                prop_assert!(f.p.iter().all(|x| x.is_finite()));
+                prop_assert!((f.r.determinant() - 1.0).abs() < 1e-5);
+            }
+        }
+    }
+
+    #[test]
+    fn the_identity_is_a_transform_and_a_mirror_is_not() {
+        let lua = lua();
+        let ok: Value = lua
+            .load("return {{1,0,0,5},{0,1,0,6},{0,0,1,7},{0,0,0,1}}")
+            .eval()
+            .unwrap();
+        assert_eq!(
+            matrix_from(&lua, &ok).unwrap().p,
+            nalgebra::Vector3::new(5.0, 6.0, 7.0)
+        );
+        let mirror: Value = lua
+            .load("return {{-1,0,0,0},{0,1,0,0},{0,0,1,0},{0,0,0,1}}")
+            .eval()
+            .unwrap();
+        assert!(matrix_from(&lua, &mirror).is_err());
+    }
 }

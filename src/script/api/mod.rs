@@ -328,3 +328,71 @@ fn install_require(
     })?;
     lua.globals().set("require", require)
 }
+
+#[cfg(test)]
+pub(crate) mod hostile;
+
+#[cfg(test)]
+mod tests {
+    use super::hostile::{Spec, build, lua, spec};
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
+
+        #[test]
+        fn numbers_never_panics_and_gives_only_what_it_promises(s in spec(), n in prop_oneof![Just(None), Just(Some(6usize)), Just(Some(3usize))]) {
+            let lua = lua();
+            let v = build(&lua, &s).unwrap();
+            match numbers(&v, "q", n) {
+                Ok(xs) => {
+                    prop_assert!(xs.len() <= MAX_SEQUENCE);
+                    if let Some(n) = n {
+                        prop_assert_eq!(xs.len(), n);
+                    }
+                    // A plain table of numbers comes back as it is.
+                    if let Spec::Table { items, meta: None, .. } = &s {
+                        let plain: Option<Vec<f64>> = items
+                            .iter()
+                            .map(|i| match i {
+                                Spec::Num(x) => Some(*x),
+                                Spec::Int(n) => Some(*n as f64),
+                                _ => None,
+                            })
+                            .collect();
+                        if let Some(want) = plain {
+                            prop_assert_eq!(xs.len(), want.len());
+                            for (a, b) in xs.iter().zip(&want) {
+                                prop_assert!(a == b || (a.is_nan() && b.is_nan()));
+                            }
+                        }
+                    }
+                }
+                Err(e) => prop_assert!(e.starts_with("q"), "{}", e),
+            }
+        }
+
+        #[test]
+        fn pose_from_never_panics_and_gives_finite_poses(s in spec()) {
+            let lua = lua();
+            let v = build(&lua, &s).unwrap();
+            match pose_from(&v) {
+                Ok(p) => prop_assert!(p.to_array().iter().all(|x| x.is_finite()), "{:?}", p),
+                Err(e) => prop_assert!(!e.is_empty()),
+            }
+        }
+    }
+
+    #[test]
+    fn a_plain_sequence_of_numbers_is_read_exactly() {
+        let lua = lua();
+        let v: Value = lua
+            .load("return {1, -0.0, 2.5, 1e308, math.maxinteger}")
+            .eval()
+            .unwrap();
+        let xs = numbers(&v, "q", None).unwrap();
+        assert_eq!(xs, vec![1.0, -0.0, 2.5, 1e308, i64::MAX as f64]);
+        assert!(xs[1].is_sign_negative(), "−0 kept");
+    }
+}

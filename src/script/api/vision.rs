@@ -202,3 +202,24 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     )?;
     lua.globals().set("vision", vision)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::hostile::{build, lua, spec};
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+        #[test]
+        fn filter_from_gives_only_ordered_regions(s in spec()) {
+            let lua = lua();
+            let v = build(&lua, &s).unwrap();
+            let opts = match &v { Value::Table(t) => Some(t.clone()), _ => None };
+            if let Ok((Some(r), _)) = filter_from(&lua, opts.as_ref()) {
+                prop_assert!(r[0] <= r[2] && r[1] <= r[3], "{:?}", r);
+            }
+        }
+    }
+}

@@ -68,7 +68,10 @@ fn piece_from(lua: &Lua, spec: &Table) -> mlua::Result<Piece> {
     {
         return Err(misuse(
             lua,
-            format!("colour \"{colour}\": use red, orange, yellow, green, blue or purple"),
+            format!(
+                "colour \"{}\": use red, orange, yellow, green, blue or purple",
+                clean(&colour)
+            ),
         ));
     }
     let size = match spec.get::<Value>("size")? {
@@ -79,7 +82,10 @@ fn piece_from(lua: &Lua, spec: &Table) -> mlua::Result<Piece> {
             other => {
                 return Err(misuse(
                     lua,
-                    format!("size \"{other}\": use \"large\", \"small\" or a number of mm"),
+                    format!(
+                        "size \"{}\": use \"large\", \"small\" or a number of mm",
+                        clean(other)
+                    ),
                 ));
             }
         },
@@ -137,6 +143,18 @@ fn spec_from(lua: &Lua, opts: Option<Table>) -> mlua::Result<SceneSpec> {
     match o.get::<Value>("blocks")? {
         Value::Nil => {}
         Value::Integer(n) => spec.blocks = (count(n)?, count(n)?),
+        // A whole float (from arithmetic) is a count too; anything else is said as it is.
+        Value::Number(x) if x.fract() == 0.0 && x.abs() <= MAX_SCENE_BLOCKS as f64 => {
+            spec.blocks = (count(x as i64)?, count(x as i64)?)
+        }
+        Value::Number(x) => {
+            return Err(misuse(
+                lua,
+                format!(
+                    "blocks = {x}: give a whole count from 0 to {MAX_SCENE_BLOCKS} (the board holds no more)"
+                ),
+            ));
+        }
         Value::Table(t) => {
             let lo = count(t.raw_get::<i64>(1)?)?;
             let hi = count(t.raw_get::<i64>(2)?)?;
@@ -151,7 +169,10 @@ fn spec_from(lua: &Lua, opts: Option<Table>) -> mlua::Result<SceneSpec> {
         other => {
             return Err(misuse(
                 lua,
-                format!("blocks must be a count or {{min, max}}, got {other:?}"),
+                format!(
+                    "blocks must be a count or {{min, max}}, got {}",
+                    other.type_name()
+                ),
             ));
         }
     }
@@ -159,9 +180,28 @@ fn spec_from(lua: &Lua, opts: Option<Table>) -> mlua::Result<SceneSpec> {
         spec.max_stack = n.clamp(1, 16);
     }
     if let Some(n) = o.get::<Option<usize>>("distractors")? {
+        if n > MAX_SCENE_BLOCKS {
+            return Err(misuse(
+                lua,
+                format!("distractors = {n}: give 0 to {MAX_SCENE_BLOCKS}"),
+            ));
+        }
         spec.distractors = n;
     }
     if let Some(t) = o.get::<Option<Vec<String>>>("colours")? {
+        if let Some(bad) = t.iter().find(|c| {
+            !crate::config::workcell::BLOCK_COLOURS
+                .iter()
+                .any(|(n, _)| n == c)
+        }) {
+            return Err(misuse(
+                lua,
+                format!(
+                    "colour \"{}\": use red, orange, yellow, green, blue or purple",
+                    clean(bad)
+                ),
+            ));
+        }
         spec.colours = t;
     }
     if let Some(t) = o.get::<Option<Vec<String>>>("sizes")? {
@@ -170,11 +210,23 @@ fn spec_from(lua: &Lua, opts: Option<Table>) -> mlua::Result<SceneSpec> {
             .map(|s| match s.as_str() {
                 "large" => Ok(38.0),
                 "small" => Ok(25.0),
-                other => Err(misuse(lua, format!("size \"{other}\": use large or small"))),
+                other => Err(misuse(
+                    lua,
+                    format!("size \"{}\": use large or small", clean(other)),
+                )),
             })
             .collect::<mlua::Result<_>>()?;
     }
     Ok(spec)
+}
+
+/// A script's string for a message: control characters escaped, cut at 60 characters.
+fn clean(s: &str) -> String {
+    let mut out: String = s.chars().take(60).flat_map(char::escape_debug).collect();
+    if s.chars().count() > 60 {
+        out.push('…');
+    }
+    out
 }
 
 /// `opts[key]` as a number, or `default` when absent.
@@ -386,4 +438,47 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
         })?,
     )?;
     lua.globals().set("world", world)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::hostile::{build, lua, spec};
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+        #[test]
+        fn a_scene_spec_is_bounded(s in spec()) {
+            let lua = lua();
+            let v = build(&lua, &s).unwrap();
+            let opts = match &v { Value::Table(t) => Some(t.clone()), _ => None };
+            if let Ok(spec) = spec_from(&lua, opts) {
+                prop_assert!(spec.blocks.0 <= spec.blocks.1 && spec.blocks.1 <= MAX_SCENE_BLOCKS, "{:?}", spec.blocks);
+                prop_assert!(spec.distractors <= MAX_SCENE_BLOCKS);
+                prop_assert!((1..=16).contains(&spec.max_stack));
+            }
+        }
+
+        #[test]
+        fn a_spawned_piece_is_real_or_refused(s in spec()) {
+            let lua = lua();
+            let Value::Table(t) = build(&lua, &s).unwrap() else { return Ok(()) };
+            if let Ok(piece) = piece_from(&lua, &t) {
+                let mut w = crate::sim::world::World::new();
+                if w.spawn(piece).is_ok() {
+                    let p = &w.pieces()[0];
+                    prop_assert!(p.size > 0.0 && p.size <= 100.0);
+                    prop_assert!(p.base.iter().all(|v| v.is_finite()) && p.yaw.is_finite());
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn messages_quote_script_strings_escaped_and_short() {
+        assert_eq!(clean("a\u{1b}[2J"), "a\\u{1b}[2J");
+        assert_eq!(clean(&"x".repeat(100)).chars().count(), 61);
+    }
 }
