@@ -59,11 +59,41 @@ where
     R: mlua::IntoLuaMulti,
     F: Fn(&Lua, A) -> mlua::Result<R> + mlua::MaybeSend + 'static,
 {
-    lua.create_function(move |lua, args: mlua::MultiValue| {
+    lua.create_function(move |lua, args: Args<A>| {
         let _timed = ApiCall::enter();
-        let args = A::from_lua_args(args, 1, None, lua).map_err(|e| bad_argument(lua, e))?;
+        let args = args.0.map_err(|e| bad_argument(lua, e))?;
         f(lua, args)
     })
+}
+
+/// An API function's arguments, or the error converting them — kept rather than raised, so
+/// that [`func`] can say which function and argument at the caller's line. Converted from
+/// the Lua stack as mlua converts plain arguments (no list of values is built on the way).
+struct Args<A>(mlua::Result<A>);
+
+impl<A: mlua::FromLuaMulti> mlua::FromLuaMulti for Args<A> {
+    fn from_lua_multi(values: mlua::MultiValue, lua: &Lua) -> mlua::Result<Self> {
+        Ok(Args(A::from_lua_args(values, 1, None, lua)))
+    }
+
+    fn from_lua_args(
+        values: mlua::MultiValue,
+        i: usize,
+        to: Option<&str>,
+        lua: &Lua,
+    ) -> mlua::Result<Self> {
+        Ok(Args(A::from_lua_args(values, i, to, lua)))
+    }
+
+    unsafe fn from_stack_args(
+        nargs: std::ffi::c_int,
+        i: usize,
+        to: Option<&str>,
+        lua: &mlua::state::RawLua,
+    ) -> mlua::Result<Self> {
+        // SAFETY: the same call, with the same stack, that mlua makes for `A` itself.
+        Ok(Args(unsafe { A::from_stack_args(nargs, i, to, lua) }))
+    }
 }
 
 /// A conversion error of an API function's arguments, as a misuse at the caller's line that
