@@ -43,12 +43,9 @@ pub struct CheckArgs {
 }
 
 fn script_for(name: &str) -> PathBuf {
-    let rel = format!("scripts/checks/{name}.lua");
-    let near_config = crate::config::config_dir().parent().map(|p| p.join(&rel));
-    match near_config {
-        Some(p) if p.is_file() => p,
-        _ => std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(rel),
-    }
+    crate::config::root::root()
+        .scripts()
+        .join(format!("checks/{name}.lua"))
 }
 
 /// What one check reported.

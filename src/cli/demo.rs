@@ -38,13 +38,7 @@ pub fn run(a: DemoArgs) -> anyhow::Result<i32> {
     if a.kinematics {
         return kinematics();
     }
-    let script = crate::config::config_dir()
-        .parent()
-        .map(|p| p.join("scripts/tasks/demo.lua"))
-        .filter(|p| p.is_file())
-        .unwrap_or_else(|| {
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/tasks/demo.lua")
-        });
+    let script = crate::config::root::root().scripts().join("tasks/demo.lua");
     let mut argv = vec![
         "run".to_string(),
         script.display().to_string(),

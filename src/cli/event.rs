@@ -32,11 +32,9 @@ pub struct EventArgs {
 }
 
 fn script_for(name: &str) -> PathBuf {
-    let rel = format!("scripts/events/{name}.lua");
-    match crate::config::config_dir().parent().map(|p| p.join(&rel)) {
-        Some(p) if p.is_file() => p,
-        _ => std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(rel),
-    }
+    crate::config::root::root()
+        .scripts()
+        .join(format!("events/{name}.lua"))
 }
 
 /// Runs the event and prints the score; exit code 0 if the run finished.

@@ -20,9 +20,17 @@ use clap::{Parser, Subcommand};
     version,
     about = "Runtime for a ROB 550 robot-arm lab station (UFACTORY Lite 6 / Interbotix RX200)",
     long_about = "Runtime for a ROB 550 robot-arm lab station: kinematics, simulator, Lua tasks.\n\
-                  Units are mm and rad everywhere (degrees only where --deg says so)."
+                  Units are mm and rad everywhere (degrees only where --deg says so).\n\n\
+                  Where things are found: a station folder holds config/, scripts/ and data/. It is\n\
+                  --root DIR, else $ARMLAB_ROOT, else the current folder or the nearest parent with\n\
+                  config/ and scripts/, else the stock files built into armlab (unpacked under\n\
+                  ~/.local/share/armlab/). `armlab init DIR` writes a new station folder;\n\
+                  `armlab where` prints the folders in use."
 )]
 pub struct Cli {
+    /// The station folder (config/, scripts/, data/); see "Where things are found" above.
+    #[arg(long, global = true, value_name = "DIR")]
+    pub root: Option<std::path::PathBuf>,
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
@@ -57,6 +65,20 @@ pub enum Command {
     /// A fake Lite 6 controller speaking the real protocol on loopback.
     #[command(name = "fake-lite6")]
     FakeLite6(fake::FakeArgs),
+    /// Print the station folder in use (and how it was found), its config, scripts and data.
+    Where,
+    /// Write the stock config/ and scripts/ (and an empty data/) into DIR, a new station folder.
+    Init(InitArgs),
+}
+
+/// `armlab init`.
+#[derive(Debug, clap::Args)]
+pub struct InitArgs {
+    /// The folder to make a station folder of (created if missing).
+    pub dir: std::path::PathBuf,
+    /// Replace files that are already there (by default they are kept).
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 /// Rewrites negative numbers in exponent form (`-2.29e-14`, as JSON and `%g` print them) to
@@ -78,7 +100,33 @@ pub fn normalize_args(
 
 /// Runs a parsed command line; returns the process exit code.
 pub fn run(cli: Cli) -> anyhow::Result<i32> {
+    if !matches!(cli.command, Command::Init(_)) {
+        crate::config::root::set_root(cli.root.as_deref()).map_err(anyhow::Error::msg)?;
+    }
     match cli.command {
+        Command::Where => {
+            let r = crate::config::root::root();
+            println!("station folder  {}  ({})", r.dir.display(), r.found_by);
+            println!("config          {}", crate::config::config_dir().display());
+            println!("scripts         {}", r.scripts().display());
+            println!("script modules  {}", r.lib().display());
+            println!("data            {}", r.data().display());
+            Ok(0)
+        }
+        Command::Init(a) => {
+            let n = crate::config::root::init(&a.dir, a.overwrite).map_err(anyhow::Error::msg)?;
+            println!(
+                "{}: {n} stock files written{}; run armlab from there (or with --root {})",
+                a.dir.display(),
+                if a.overwrite {
+                    ""
+                } else {
+                    " (files already there kept)"
+                },
+                a.dir.display()
+            );
+            Ok(0)
+        }
         Command::Fk(a) => kincmd::fk(a),
         Command::Ik(a) => kincmd::ik(a),
         Command::Sweep(a) => kincmd::sweep(a),

@@ -1,6 +1,7 @@
 //! Configuration files: where they live, how they are parsed, and errors that say what to fix.
 
 pub mod arm;
+pub mod root;
 pub mod workcell;
 
 use std::path::{Path, PathBuf};
@@ -48,17 +49,13 @@ pub enum ConfigError {
     },
 }
 
-/// The configuration directory: `$ARMLAB_CONFIG` if set, else `./config` if it exists, else
-/// the `config/` folder of the source tree this binary was built from.
+/// The configuration directory: `$ARMLAB_CONFIG` if set, else `config/` of the station folder
+/// ([`root::root`]).
 pub fn config_dir() -> PathBuf {
-    if let Some(dir) = std::env::var_os("ARMLAB_CONFIG") {
+    if let Some(dir) = std::env::var_os("ARMLAB_CONFIG").filter(|d| !d.is_empty()) {
         return PathBuf::from(dir);
     }
-    let local = PathBuf::from("config");
-    if local.is_dir() {
-        return local;
-    }
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("config")
+    root::root().config()
 }
 
 /// Resolves `name` to a file: a path (anything with a `/` or ending in `.toml`) is taken as

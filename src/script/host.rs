@@ -121,12 +121,12 @@ pub struct HostOptions {
 }
 
 impl HostOptions {
-    /// Options for `script` with the defaults: `scripts/lib` beside the script's `scripts/`
-    /// folder if there is one, a 100 ms watchdog and 64 MiB of memory.
+    /// Options for `script` with the defaults: the station's `scripts/lib`, a 100 ms watchdog
+    /// and 64 MiB of memory.
     pub fn new(script: impl Into<PathBuf>) -> HostOptions {
         let script = script.into();
         HostOptions {
-            lib_dir: default_lib_dir(&script),
+            lib_dir: default_lib_dir(),
             script,
             watchdog: Duration::from_millis(100),
             memory_limit: 64 << 20,
@@ -134,16 +134,9 @@ impl HostOptions {
     }
 }
 
-/// `scripts/lib` of the tree the script is in: the nearest ancestor named `scripts`, else
-/// `./scripts/lib`.
-pub fn default_lib_dir(script: &Path) -> PathBuf {
-    let abs = std::fs::canonicalize(script).unwrap_or_else(|_| script.to_path_buf());
-    for dir in abs.ancestors().skip(1) {
-        if dir.file_name().is_some_and(|n| n == "scripts") {
-            return dir.join("lib");
-        }
-    }
-    PathBuf::from("scripts/lib")
+/// `scripts/lib` of the station folder (`require` looks in the script's own folder first).
+pub fn default_lib_dir() -> PathBuf {
+    crate::config::root::root().lib()
 }
 
 /// Instructions between two looks of the watchdog at the clock (a CPU-time read costs about
@@ -189,11 +182,12 @@ impl ScriptHost {
         .map_err(|e| ScriptError::from_lua(&e))?;
         lua.set_memory_limit(opts.memory_limit)
             .map_err(|e| ScriptError::from_lua(&e))?;
-        let script_dir = opts
-            .script
-            .parent()
-            .map(Path::to_path_buf)
-            .unwrap_or_else(|| PathBuf::from("."));
+        // The script's own folder, absolute ("task.lua" has the empty folder "": the current one).
+        let script_dir = match opts.script.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        let script_dir = std::fs::canonicalize(&script_dir).unwrap_or(script_dir);
         let control = TaskControl::new();
         let link = Link::new(station, control.clone());
         sandbox(&lua, link.clone()).map_err(|e| ScriptError::from_lua(&e))?;

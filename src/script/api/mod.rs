@@ -335,7 +335,8 @@ fn install_require(
             return Err(misuse(
                 lua,
                 format!(
-                    "require(\"{name}\"): no {name}.lua in {} or {}",
+                    "require(\"{name}\"): no {}.lua in {} (the script's folder) or {} (the station's scripts/lib)",
+                    name.replace('.', "/"),
                     script_dir.display(),
                     lib_dir.display()
                 ),
