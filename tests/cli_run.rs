@@ -169,3 +169,59 @@ fn the_station_folder_is_found_by_the_rule_never_in_the_build_tree() {
     assert_eq!(code, Some(0), "{out}");
     assert!(out.contains("THIS STATION'S CP1"), "{out}");
 }
+
+#[test]
+fn a_students_own_check_runs_with_armlab_check_and_a_failed_criterion_fails_armlab_run() {
+    let home = tempfile::tempdir().unwrap();
+    let station = tempfile::tempdir().unwrap();
+    let (code, out) = armlab(station.path(), home.path(), &["init", "."]);
+    assert_eq!(code, Some(0), "{out}");
+    std::fs::write(
+        station.path().join("my_check.lua"),
+        r#"
+local q = arm.joints()
+check.criterion("joint 1 near zero", math.abs(q[1]) < 1e-6, string.format("%.3g rad", q[1]), "< 1e-6 rad", "the arm starts at home")
+check.criterion("a criterion that fails", false, "1", "0")
+check.table("what was measured", { "joint", "rad" }, { { "1", string.format("%.4f", q[1]) }, { "2", string.format("%.4f", q[2]) } })
+"#,
+    )
+    .unwrap();
+    let (code, out) = armlab(
+        station.path(),
+        home.path(),
+        &["check", "my_check.lua", "--report", "report"],
+    );
+    assert_eq!(code, Some(1), "{out}");
+    assert!(
+        out.contains("PASS joint 1 near zero") && out.contains("FAIL a criterion that fails"),
+        "{out}"
+    );
+    let report = std::fs::read_to_string(station.path().join("report/report.md")).unwrap();
+    assert!(
+        report.contains("## my_check") && report.contains("what was measured"),
+        "{report}"
+    );
+    let (code, out) = armlab(station.path(), home.path(), &["check", "nope"]);
+    assert_ne!(code, Some(0));
+    assert!(out.contains("give the path of a check script"), "{out}");
+
+    // The same script through `armlab run`: the table is printed and the failure is the exit code.
+    let (code, out) = armlab(
+        station.path(),
+        home.path(),
+        &[
+            "run",
+            "my_check.lua",
+            "--headless",
+            "--speed",
+            "max",
+            "--camera",
+            "none",
+        ],
+    );
+    assert_eq!(code, Some(1), "{out}");
+    assert!(
+        out.contains("what was measured") && out.contains("1 passed, 1 failed"),
+        "{out}"
+    );
+}

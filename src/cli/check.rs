@@ -12,7 +12,7 @@ use std::path::PathBuf;
 /// `armlab check`.
 #[derive(Debug, Args)]
 pub struct CheckArgs {
-    /// cp1, cp2, cp3 or all.
+    /// cp1, cp2, cp3 or all (the station's scripts/checks/), or the path of any check script.
     pub name: String,
     /// The simulator (the default).
     #[arg(long)]
@@ -48,6 +48,33 @@ fn script_for(name: &str) -> PathBuf {
         .join(format!("checks/{name}.lua"))
 }
 
+/// The checks `name` stands for, each (name in the report, script): the stock names are
+/// shortcuts for the station's scripts/checks/; anything ending in .lua or holding a `/` is a
+/// check script of the student's own, named after its file.
+fn checks_for(name: &str) -> anyhow::Result<Vec<(String, PathBuf)>> {
+    let stock = |n: &str| (n.to_string(), script_for(n));
+    Ok(match name {
+        "all" => vec![stock("cp1"), stock("cp2"), stock("cp3")],
+        n @ ("cp1" | "cp2" | "cp3") => vec![stock(n)],
+        path if path.ends_with(".lua") || path.contains('/') => {
+            let p = PathBuf::from(path);
+            if !p.is_file() {
+                anyhow::bail!(
+                    "check {path}: no such file (give a check script's path, or cp1, cp2, cp3 or all)"
+                );
+            }
+            let label = p
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| path.to_string());
+            vec![(label, p)]
+        }
+        other => anyhow::bail!(
+            "check {other}: say cp1, cp2, cp3 or all, or give the path of a check script (my_check.lua)"
+        ),
+    })
+}
+
 /// What one check reported.
 struct Outcome {
     criteria: Vec<Criterion>,
@@ -59,9 +86,14 @@ struct Outcome {
 }
 
 /// Runs one check.
-fn run_one(a: &CheckArgs, name: &str, progress: &mut Progress) -> anyhow::Result<Outcome> {
+fn run_one(
+    a: &CheckArgs,
+    name: &str,
+    script: &std::path::Path,
+    progress: &mut Progress,
+) -> anyhow::Result<Outcome> {
     let run = RunArgs {
-        script: script_for(name),
+        script: script.to_path_buf(),
         sim: a.sim || a.arm.is_none(),
         arm: a.arm.clone(),
         robot: a.robot.clone(),
@@ -197,18 +229,15 @@ impl Progress {
 
 /// Runs the checks; exit code 1 if any criterion failed or a check did not finish.
 pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
-    let names: Vec<&str> = match a.name.as_str() {
-        "all" => vec!["cp1", "cp2", "cp3"],
-        n @ ("cp1" | "cp2" | "cp3") => vec![n],
-        other => anyhow::bail!("check {other}: say cp1, cp2, cp3 or all"),
-    };
+    let checks = checks_for(&a.name)?;
+    let names: Vec<&str> = checks.iter().map(|(n, _)| n.as_str()).collect();
     let mut all = Vec::new();
     let mut tables = Vec::new();
     let mut figures: Vec<(String, String, String)> = Vec::new();
     let mut failures = Vec::new();
     let mut progress = Progress::new(names.len());
-    for n in &names {
-        let o = run_one(&a, n, &mut progress)?;
+    for (n, script) in &checks {
+        let o = run_one(&a, n, script, &mut progress)?;
         progress.done += 1;
         if let Some(f) = o.failure {
             println!("  FAIL {n} did not finish: {f}");

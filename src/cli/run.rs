@@ -198,11 +198,54 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
             last_publish = std::time::Instant::now();
         }
     });
+    let failed_criteria = report_checks(&rt);
     Ok(match status {
+        TaskStatus::Finished if failed_criteria > 0 => 1,
         TaskStatus::Finished => 0,
         TaskStatus::Failed(_) => 1,
         _ => 3,
     })
+}
+
+/// After a headless run of a script that used `check`: its tables, as text, and the count of
+/// criteria that failed (which make the exit code 1, as `armlab check` does).
+fn report_checks(rt: &Runtime) -> usize {
+    let Ok(s) = rt.station().lock() else {
+        return 0;
+    };
+    for t in &s.report_tables {
+        println!("\n{}", t.title);
+        let mut widths: Vec<usize> = t.header.iter().map(|h| h.chars().count()).collect();
+        for row in &t.rows {
+            for (i, cell) in row.iter().enumerate() {
+                if i >= widths.len() {
+                    widths.push(0);
+                }
+                widths[i] = widths[i].max(cell.chars().count());
+            }
+        }
+        let line = |cells: &[String]| {
+            cells
+                .iter()
+                .enumerate()
+                .map(|(i, c)| format!("{c:<w$}", w = widths.get(i).copied().unwrap_or(0)))
+                .collect::<Vec<_>>()
+                .join("  ")
+        };
+        println!("  {}", line(&t.header));
+        for row in &t.rows {
+            println!("  {}", line(row));
+        }
+    }
+    let failed = s.checks.iter().filter(|c| c.pass == Some(false)).count();
+    if !s.checks.is_empty() {
+        let passed = s.checks.iter().filter(|c| c.pass == Some(true)).count();
+        println!(
+            "\n{passed} passed, {failed} failed, {} not applicable here",
+            s.checks.len() - passed - failed
+        );
+    }
+    failed
 }
 
 /// The station a run asks for (arm, world, camera, script loaded, not started); `Err(code)`
