@@ -225,3 +225,50 @@ check.table("what was measured", { "joint", "rad" }, { { "1", string.format("%.4
         "{out}"
     );
 }
+
+#[test]
+fn an_event_scores_a_students_own_strategy_by_the_same_rules() {
+    let home = tempfile::tempdir().unwrap();
+    let station = tempfile::tempdir().unwrap();
+    armlab(station.path(), home.path(), &["init", "."]);
+    // A strategy that only looks: the layout stays as it started.
+    std::fs::write(
+        station.path().join("lazy.lua"),
+        "assert(calib.from_tags())\nlocal b = assert(vision.blocks())\nlog.info('LAZY saw ' .. #b .. ' blocks')\n",
+    )
+    .unwrap();
+    let (code, out) = armlab(
+        station.path(),
+        home.path(),
+        &[
+            "event",
+            "sort_n_stack",
+            "--level",
+            "1",
+            "--script",
+            "lazy.lua",
+        ],
+    );
+    assert_eq!(code, Some(0), "{out}");
+    assert!(out.contains("LAZY saw 3 blocks"), "{out}");
+    assert!(out.contains("score 0"), "{out}");
+    // The ground truth stays refused for a student's strategy too.
+    std::fs::write(
+        station.path().join("cheat.lua"),
+        "local b = world.blocks()\n",
+    )
+    .unwrap();
+    let (code, out) = armlab(
+        station.path(),
+        home.path(),
+        &["event", "sort_n_stack", "--script", "cheat.lua"],
+    );
+    assert_ne!(code, Some(0), "{out}");
+    let (code, out) = armlab(
+        station.path(),
+        home.path(),
+        &["event", "sort_n_stack", "--script", "none.lua"],
+    );
+    assert_ne!(code, Some(0));
+    assert!(out.contains("no such file"), "{out}");
+}

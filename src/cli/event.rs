@@ -25,6 +25,10 @@ pub struct EventArgs {
     /// Where the event keeps its files.
     #[arg(long, default_value = "data/event")]
     pub data: PathBuf,
+    /// Your own strategy for the event, instead of the station's scripts/events/NAME.lua: the
+    /// same starting layout, rules (vision only) and scoring.
+    #[arg(long, value_name = "PATH.lua")]
+    pub script: Option<PathBuf>,
     /// Watch it on the dashboard (with `--speed 1` or `2` to follow it); `q` leaves, and the
     /// score of the final layout is printed then.
     #[arg(long)]
@@ -48,7 +52,14 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
     let n_pieces = layout.len();
     let start = layout.clone();
     let run = RunArgs {
-        script: script_for(event.script()),
+        script: match &a.script {
+            Some(p) if p.is_file() => p.clone(),
+            Some(p) => anyhow::bail!(
+                "--script {}: no such file (give the path of your strategy script)",
+                p.display()
+            ),
+            None => script_for(event.script()),
+        },
         sim: true,
         arm: None,
         robot: "lite6".into(),
