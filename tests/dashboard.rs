@@ -527,3 +527,40 @@ fn camera_preview_uses_256_colour_half_blocks() {
     assert_eq!(apply_local(cmd, &snap, &mut ui), None);
     assert!(ui.preview);
 }
+
+#[test]
+fn a_running_tasks_keys_win_over_the_dashboards_and_a_second_q_confirms_quitting() {
+    use armlab::runtime::Action;
+    let mut snap = base();
+    snap.script_keys = vec![("g".into(), "toggle gripper".into())];
+    let ui = armlab::tui::UiState::default();
+    // No task: g is the dashboard's pick-and-place.
+    snap.status = "loaded".into();
+    assert_eq!(
+        map_key(key(KeyCode::Char('g')), &snap, &ui),
+        Some(Command::PickStart)
+    );
+    // A running task registered g: it is the task's.
+    snap.status = "running".into();
+    assert_eq!(
+        map_key(key(KeyCode::Char('g')), &snap, &ui),
+        Some(Command::Station(Action::ScriptKey { key: "g".into() }))
+    );
+    // b is not registered: still the dashboard's; space is always the e-stop.
+    assert_eq!(
+        map_key(key(KeyCode::Char('b')), &snap, &ui),
+        Some(Command::Station(Action::DetectBlocks))
+    );
+    assert_eq!(
+        map_key(key(KeyCode::Char(' ')), &snap, &ui),
+        Some(Command::Station(Action::Estop))
+    );
+    let asking = armlab::tui::UiState {
+        confirm_quit: true,
+        ..Default::default()
+    };
+    assert_eq!(
+        map_key(key(KeyCode::Char('q')), &snap, &asking),
+        Some(Command::QuitNow)
+    );
+}

@@ -277,8 +277,10 @@ function data.exists(name) end
 dash = {}
 
 ---Registers a dashboard key: `fn` runs when it is pressed (in the dashboard or an attached
----`--control` client). One character not used by the dashboard (space r p o c t q ?). The
----handler runs outside the task's coroutine: it must not wait (no move_j, no sleep).
+---`--control` client). One character, not one the station keeps (space r p o c t q v ?: an
+---error names them). While the task runs its keys win over the dashboard's own, so `g` and `b`
+---(pick-and-place, detect blocks when no task runs) can be taken. The handler runs outside the
+---task's coroutine: it must not wait (no move_j, no sleep).
 ---@param key string
 ---@param label string shown in the key help
 ---@param fn fun(key: string)

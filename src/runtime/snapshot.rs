@@ -159,6 +159,11 @@ pub struct Snapshot {
 }
 
 impl Snapshot {
+    /// True while a task runs or is paused (its registered keys are then its own).
+    pub fn task_active(&self) -> bool {
+        self.status == "running" || self.status == "paused"
+    }
+
     /// True if the arm is moving or a task runs (quitting then asks first).
     pub fn busy(&self) -> bool {
         self.moving || self.status == "running"

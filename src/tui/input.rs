@@ -47,7 +47,8 @@ pub fn map_key(key: KeyEvent, snap: &Snapshot, ui: &UiState) -> Option<Command> 
     }
     if ui.confirm_quit {
         return match key.code {
-            KeyCode::Char('y') | KeyCode::Char('Y') => Some(Command::QuitNow),
+            // A second q confirms, as y does (people press the key they pressed first).
+            KeyCode::Char('y') | KeyCode::Char('Y') | KeyCode::Char('q') => Some(Command::QuitNow),
             // The e-stop works even here.
             KeyCode::Char(' ') => Some(Command::Station(Action::Estop)),
             _ => Some(Command::StayOpen),
@@ -71,6 +72,15 @@ pub fn map_key(key: KeyEvent, snap: &Snapshot, ui: &UiState) -> Option<Command> 
             _ => return None,
         };
         return Some(cmd);
+    }
+    // While a task runs, a key it registered is its own (teach_repeat's g records the gripper
+    // state; the dashboard's g and b pick-and-place then wait until no task runs). The keys the
+    // station must keep (space, q, ? and the others in dash::RESERVED) cannot be registered.
+    if let KeyCode::Char(c) = key.code
+        && snap.task_active()
+        && snap.script_keys.iter().any(|(k, _)| k.chars().eq([c]))
+    {
+        return Some(Command::Station(Action::ScriptKey { key: c.to_string() }));
     }
     let joints = snap.joints.len().max(1);
     let cmd = match key.code {
