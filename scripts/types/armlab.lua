@@ -5,6 +5,8 @@
 -- Calls marked "waits" yield to the runtime until done: the dashboard stays live and a stop
 -- always works.
 
+---All six are needed (a missing one is an error that names it); an angle beyond ±2π is an error
+---that suggests math.rad. The tool points down at roll = math.pi, pitch = 0.
 ---@class Pose
 ---@field x number mm
 ---@field y number mm

@@ -257,7 +257,19 @@ pub(crate) fn pose_from(value: &Value) -> Result<Pose, String> {
             a[k] = match t.get::<Value>(*key) {
                 Ok(Value::Number(x)) => x,
                 Ok(Value::Integer(x)) => x as f64,
-                Ok(Value::Nil) if k >= 3 => 0.0,
+                // No silent defaults: a missing roll once became 0 (the tool pointing up) and
+                // the error that followed was about joint 2.
+                Ok(Value::Nil) => {
+                    let missing: Vec<&str> = named
+                        .iter()
+                        .filter(|k| matches!(t.get::<Value>(**k), Ok(Value::Nil)))
+                        .copied()
+                        .collect();
+                    return Err(format!(
+                        "the pose has no {}: give x, y, z (mm) and roll, pitch, yaw (rad; the tool points down at roll = math.pi, pitch = 0), or a 6-array",
+                        missing.join(", ")
+                    ));
+                }
                 Ok(other) => {
                     return Err(format!(
                         "pose.{key} must be a number (mm or rad), got {}",
@@ -270,6 +282,14 @@ pub(crate) fn pose_from(value: &Value) -> Result<Pose, String> {
     }
     if a.iter().any(|x| !x.is_finite()) {
         return Err(format!("pose {a:?} must be finite"));
+    }
+    for (k, key) in named.iter().enumerate().skip(3) {
+        if a[k].abs() > 2.0 * std::f64::consts::PI + 1e-9 {
+            return Err(format!(
+                "pose.{key} = {} is more than 2π: angles are in radians (math.rad({}) if you meant degrees)",
+                a[k], a[k]
+            ));
+        }
     }
     Ok(Pose::from_array(a))
 }
@@ -413,6 +433,28 @@ mod tests {
                 Err(e) => prop_assert!(!e.is_empty()),
             }
         }
+    }
+
+    #[test]
+    fn a_pose_says_what_is_missing_and_catches_degrees() {
+        let lua = lua();
+        let v: Value = lua.load("return {x = 250, y = 0, z = 100}").eval().unwrap();
+        let e = pose_from(&v).unwrap_err();
+        assert!(e.contains("the pose has no roll, pitch, yaw"), "{e}");
+        let v: Value = lua
+            .load("return {x = 250, y = 0, z = 100, roll = 180, pitch = 0, yaw = 0}")
+            .eval()
+            .unwrap();
+        let e = pose_from(&v).unwrap_err();
+        assert!(
+            e.contains("pose.roll = 180 is more than 2π") && e.contains("math.rad(180)"),
+            "{e}"
+        );
+        let v: Value = lua
+            .load("return {250, 0, 100, math.pi, 0, -2 * math.pi}")
+            .eval()
+            .unwrap();
+        assert!(pose_from(&v).is_ok(), "±2π is an angle");
     }
 
     #[test]
