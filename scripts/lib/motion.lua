@@ -86,7 +86,8 @@ function M.rise(z)
   local up = pose(here.x, here.y, h, here.yaw)
   local ok, err = arm.move_line(up, line_opts())
   if ok then return true end
-  log.warn(string.format("rising from (%.1f, %.1f): %s; moving in joint space instead", here.x, here.y, err))
+  -- The same place by another path: detail, not a warning.
+  log.debug(string.format("rising from (%.1f, %.1f): %s; moving in joint space instead", here.x, here.y, err))
   local sols, why = kin.ik(up, { seed = arm.joints() })
   if not sols then return nil, "rising: " .. why end
   return arm.move_j(sols[1], opts())
@@ -138,7 +139,7 @@ local function visit(x, y, z, yaw, act, exact)
   local function line(what, z_to, q)
     local ok2, err2 = arm.move_line(pose(x, y, z_to, p.yaw), line_opts())
     if ok2 then return true end
-    log.warn(string.format("%s (%.1f, %.1f): %s; moving in joint space instead", what, x, y, err2))
+    log.debug(string.format("%s (%.1f, %.1f): %s; moving in joint space instead", what, x, y, err2))
     return step(what, arm.move_j(q, opts()))
   end
   local ok, err = M.rise(above)

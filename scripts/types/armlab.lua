@@ -223,6 +223,10 @@ function time.sleep(seconds) end
 
 log = {}
 
+---A detail line (DEBUG, dimmed on the dashboard): how something was done, not news.
+---@param ... any
+function log.debug(...) end
+
 ---An info line (shown with your file:line).
 ---@param ... any
 function log.info(...) end

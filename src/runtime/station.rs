@@ -41,6 +41,9 @@ pub fn clean_log_text(text: &str, max: usize) -> String {
 )]
 #[serde(rename_all = "lowercase")]
 pub enum Level {
+    /// Detail for someone looking into how something was done (a fallback that changes
+    /// nothing about where the arm goes).
+    Debug,
     /// Information.
     Info,
     /// Something to look at.
@@ -53,6 +56,7 @@ impl Level {
     /// Upper-case label for log output.
     pub fn label(&self) -> &'static str {
         match self {
+            Level::Debug => "DEBUG",
             Level::Info => "INFO ",
             Level::Warn => "WARN ",
             Level::Error => "ERROR",

@@ -1,4 +1,4 @@
-//! `log`: info, warn and error lines with the script's file and line, for the dashboard and
+//! `log`: debug, info, warn and error lines with the script's file and line, for the dashboard and
 //! headless output.
 
 use super::{caller_location, join_values, poisoned};
@@ -9,6 +9,7 @@ use mlua::{Lua, Value, Variadic};
 pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let t = lua.create_table()?;
     for (name, level) in [
+        ("debug", Level::Debug),
         ("info", Level::Info),
         ("warn", Level::Warn),
         ("error", Level::Error),

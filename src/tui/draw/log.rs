@@ -19,6 +19,7 @@ pub(super) fn draw(f: &mut Frame, area: Rect, snap: &Snapshot, ui: &UiState) {
         .iter()
         .map(|l| {
             let colour = match l.level {
+                Level::Debug => Color::DarkGray,
                 Level::Info => Color::Reset,
                 Level::Warn => Color::Yellow,
                 Level::Error => Color::Red,
