@@ -472,7 +472,7 @@ fn plan_line(
 
 #[cfg(test)]
 mod tests {
-    use super::super::hostile::{build, lua, spec};
+    use super::super::hostile::{lua, options, spec};
     use super::*;
     use proptest::prelude::*;
 
@@ -482,8 +482,7 @@ mod tests {
         #[test]
         fn options_are_numbers_or_errors(s in spec()) {
             let lua = lua();
-            let v = build(&lua, &s).unwrap();
-            let opts = match &v { Value::Table(t) => Some(t.clone()), _ => None };
+            let opts = options(&lua, &s);
             match opt_number(&opts, "speed") {
                 Ok(_) => {}
                 Err(e) => prop_assert!(!e.is_empty()),

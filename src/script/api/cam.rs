@@ -515,7 +515,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::hostile::{build, lua, spec};
+    use super::super::hostile::{lua, options, spec};
     use super::*;
     use proptest::prelude::*;
 
@@ -525,11 +525,7 @@ mod tests {
         #[test]
         fn pattern_from_gives_only_boards_that_can_be_searched(s in spec()) {
             let lua = lua();
-            let v = build(&lua, &s).unwrap();
-            let opts = match &v {
-                Value::Table(t) => Some(t.clone()),
-                _ => None,
-            };
+            let opts = options(&lua, &s);
             if let Ok(p) = pattern_from(&lua, opts.as_ref()) {
                 prop_assert!((3..=64).contains(&p.cols) && (3..=64).contains(&p.rows) && p.cols != p.rows, "{:?}", p);
                 prop_assert!(p.square > 0.0 && p.square < 200.0, "{:?}", p);

@@ -181,6 +181,15 @@ pub fn build(lua: &Lua, spec: &Spec) -> mlua::Result<Value> {
     })
 }
 
+/// `spec` built in `lua` as an API function's options argument: the table, or `None` when
+/// the value is not one (what the converters see for a missing or non-table argument).
+pub fn options(lua: &Lua, spec: &Spec) -> Option<mlua::Table> {
+    match build(lua, spec) {
+        Ok(Value::Table(t)) => Some(t),
+        _ => None,
+    }
+}
+
 /// A Lua state with the sandbox's memory limit, for building values in.
 pub fn lua() -> Lua {
     let lua = Lua::new();

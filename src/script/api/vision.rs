@@ -205,7 +205,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::hostile::{build, lua, spec};
+    use super::super::hostile::{lua, options, spec};
     use super::*;
     use proptest::prelude::*;
 
@@ -215,8 +215,7 @@ mod tests {
         #[test]
         fn filter_from_gives_only_ordered_regions(s in spec()) {
             let lua = lua();
-            let v = build(&lua, &s).unwrap();
-            let opts = match &v { Value::Table(t) => Some(t.clone()), _ => None };
+            let opts = options(&lua, &s);
             if let Ok((Some(r), _)) = filter_from(&lua, opts.as_ref()) {
                 prop_assert!(r[0] <= r[2] && r[1] <= r[3], "{:?}", r);
             }

@@ -442,7 +442,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::hostile::{build, lua, spec};
+    use super::super::hostile::{build, lua, options, spec};
     use super::*;
     use proptest::prelude::*;
 
@@ -452,8 +452,7 @@ mod tests {
         #[test]
         fn a_scene_spec_is_bounded(s in spec()) {
             let lua = lua();
-            let v = build(&lua, &s).unwrap();
-            let opts = match &v { Value::Table(t) => Some(t.clone()), _ => None };
+            let opts = options(&lua, &s);
             if let Ok(spec) = spec_from(&lua, opts) {
                 prop_assert!(spec.blocks.0 <= spec.blocks.1 && spec.blocks.1 <= MAX_SCENE_BLOCKS, "{:?}", spec.blocks);
                 prop_assert!(spec.distractors <= MAX_SCENE_BLOCKS);
