@@ -40,11 +40,7 @@ fn station_folder() -> tempfile::TempDir {
     std::fs::create_dir_all(dir.path().join("data")).unwrap();
     std::fs::write(
         dir.path().join("data/hand.json"),
-        r#"[
-          {"q": [0.0, 0.17278759594743864, 0.5550147021341968, 0.0, 0.38222710618675815, 0.0], "gripper": "open"},
-          {"q": [0.5, 0.35, 0.9, 0.0, 0.5, 0.5], "gripper": "closed"},
-          {"q": [-0.5, 0.35, 0.9, 0.0, 0.5, -0.5], "gripper": "open"}
-        ]"#,
+        include_str!("fixtures/hand.json"),
     )
     .unwrap();
     dir

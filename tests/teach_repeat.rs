@@ -29,16 +29,9 @@ fn run(data: &Path, script: &str, args: &[&str]) -> (i32, String, String) {
 fn record_save_restart_load_replay_five_cycles() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path();
-    // What a hand does in teach mode: three positions, gripper states with them.
-    std::fs::write(
-        data.join("hand.json"),
-        r#"[
-          {"q": [0.0, 0.17278759594743864, 0.5550147021341968, 0.0, 0.38222710618675815, 0.0], "gripper": "open"},
-          {"q": [0.5, 0.35, 0.9, 0.0, 0.5, 0.5], "gripper": "closed"},
-          {"q": [-0.5, 0.35, 0.9, 0.0, 0.5, -0.5], "gripper": "open"}
-        ]"#,
-    )
-    .unwrap();
+    // What a hand does in teach mode (tests/fixtures/hand.json): three positions, gripper
+    // states with them.
+    std::fs::write(data.join("hand.json"), include_str!("fixtures/hand.json")).unwrap();
     let (code, out, err) = run(data, TEACH, &["mode=record", "name=demo", "hand=hand"]);
     assert_eq!(code, 0, "{out}{err}");
     assert!(out.contains("saved 3 waypoints as demo"), "{out}");

@@ -264,19 +264,30 @@ impl VisionState {
 
     /// The blocks in the current frame (needs a calibration), kept for the dashboard.
     pub fn find_blocks(&mut self) -> Result<(), String> {
+        self.blocks = self.block_detection()?()?;
+        Ok(())
+    }
+
+    /// Block detection on the current frame with the current calibration, to run here or on
+    /// a job's thread (it owns what it needs); an error if there is no calibration or frame.
+    pub fn block_detection(
+        &self,
+    ) -> Result<
+        impl FnOnce() -> Result<Vec<crate::vision::blocks::BlockDetection>, String> + Send + 'static,
+        String,
+    > {
         let Some(cal) = self.calibration.as_ref() else {
             return Err("the camera is not calibrated: run calib.from_tags() first".into());
         };
-        let Some(f) = self.frame.as_ref() else {
+        let Some(frame) = self.frame.clone() else {
             return Err("the camera gave no frame".into());
         };
-        self.blocks = crate::vision::blocks::detect(
-            f,
-            &cal.pose,
-            self.depth_correction.as_ref(),
-            &self.workcell.vision,
-        )?;
-        Ok(())
+        let (pose, correction, cfg) = (
+            cal.pose,
+            self.depth_correction,
+            self.workcell.vision.clone(),
+        );
+        Ok(move || crate::vision::blocks::detect(&frame, &pose, correction.as_ref(), &cfg))
     }
 
     /// The intrinsics in use: a saved calibration if one was asked for, else the camera's own.

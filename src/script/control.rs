@@ -89,13 +89,7 @@ impl TaskControl {
     /// (or once it has ended and its clock is gone).
     pub fn lua_cpu(&self) -> Option<Duration> {
         let clock = (*self.cpu_clock.lock().ok()?)?;
-        let mut ts = libc::timespec {
-            tv_sec: 0,
-            tv_nsec: 0,
-        };
-        // SAFETY: ts is a valid out-pointer; a stale clock id gives an error, not UB.
-        (unsafe { libc::clock_gettime(clock, &mut ts) } == 0)
-            .then(|| Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32))
+        clock_ns(clock).map(Duration::from_nanos)
     }
 
     /// Clears the flag for a new task (only while no Lua code of this host runs).
@@ -110,18 +104,24 @@ impl TaskControl {
 /// CPU time this thread has used (ns), from `CLOCK_THREAD_CPUTIME_ID`: unlike wall time it does
 /// not grow while other processes have the CPU, so a busy machine never trips the watchdog.
 pub fn thread_cpu_ns() -> u64 {
+    clock_ns(libc::CLOCK_THREAD_CPUTIME_ID).unwrap_or(0)
+}
+
+/// `clock`'s time (ns), or `None` if the clock cannot be read (a thread's clock once the
+/// thread has ended).
+fn clock_ns(clock: libc::clockid_t) -> Option<u64> {
     let mut ts = libc::timespec {
         tv_sec: 0,
         tv_nsec: 0,
     };
-    // SAFETY: clock_gettime writes one timespec through a valid pointer.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    if rc != 0 {
-        return 0;
-    }
-    (ts.tv_sec as u64)
-        .saturating_mul(1_000_000_000)
-        .saturating_add(ts.tv_nsec as u64)
+    // SAFETY: clock_gettime writes one timespec through a valid pointer; a stale clock id
+    // gives an error, not UB.
+    let rc = unsafe { libc::clock_gettime(clock, &mut ts) };
+    (rc == 0).then(|| {
+        (ts.tv_sec as u64)
+            .saturating_mul(1_000_000_000)
+            .saturating_add(ts.tv_nsec as u64)
+    })
 }
 
 /// A cheap monotonic clock (ns) for timing API calls: `CLOCK_MONOTONIC_COARSE` is read from
@@ -130,18 +130,7 @@ pub fn thread_cpu_ns() -> u64 {
 /// phase against them, so the sum over many calls is right and one long call is off by at most
 /// a tick.
 fn coarse_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes one timespec through a valid pointer.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC_COARSE, &mut ts) };
-    if rc != 0 {
-        return 0;
-    }
-    (ts.tv_sec as u64)
-        .saturating_mul(1_000_000_000)
-        .saturating_add(ts.tv_nsec as u64)
+    clock_ns(libc::CLOCK_MONOTONIC_COARSE).unwrap_or(0)
 }
 
 thread_local! {

@@ -99,26 +99,12 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
             {
                 return Ok((false, Some(e)));
             }
-            let Some(cal) = vs.calibration.as_ref() else {
-                return Ok((
-                    false,
-                    Some("the camera is not calibrated: run calib.from_tags() first".into()),
-                ));
+            let detection = match vs.block_detection() {
+                Ok(d) => d,
+                Err(e) => return Ok((false, Some(e))),
             };
-            let Some(frame) = vs.frame.clone() else {
-                return Ok((false, Some("the camera gave no frame".into())));
-            };
-            let (pose, correction, cfg) =
-                (cal.pose, vs.depth_correction, vs.workcell.vision.clone());
-            s.start_job("block detection", move || {
-                JobOutput::Blocks(crate::vision::blocks::detect(
-                    &frame,
-                    &pose,
-                    correction.as_ref(),
-                    &cfg,
-                ))
-            })
-            .map_err(|e| misuse(lua, e))?;
+            s.start_job("block detection", move || JobOutput::Blocks(detection()))
+                .map_err(|e| misuse(lua, e))?;
             Ok((true, None))
         })?,
     )?;
