@@ -529,3 +529,36 @@ fn turned_and_moved_tags_render_where_the_workcell_says_and_calibrate() {
     eprintln!("turned tags: worst corner {worst:.3} px, camera within {dp:.3} mm");
     assert!(dp < 1.0, "{dp} mm");
 }
+
+/// Tags printed turned by 90°, 180° and 270° against the config (issue 16): the calibration
+/// says which tag and by how much, uses each at its detected turn, and recovers the camera.
+/// Rendered and detected by the AprilTag library, so the corner order is the real one.
+#[test]
+fn tags_printed_turned_are_named_and_used_as_they_lie() {
+    let w = load_workcell("workcell").unwrap();
+    let mut printed = w.clone();
+    let quarter = std::f64::consts::FRAC_PI_2;
+    for (t, k) in printed.tags.iter_mut().zip([0.0, 1.0, 2.0, 3.0]) {
+        t.yaw += k * quarter;
+    }
+    let scene = Scene::from_workcell(&printed).unwrap();
+    let img = render(&scene, &w.intrinsics, &w.camera, w.depth_scale, 4);
+    let mut det = TagDetector::new(2, 1.0).unwrap();
+    let found = det.detect(&img.grey(), img.width, img.height).unwrap();
+    assert_eq!(found.len(), 4, "{found:?}");
+    let cal = armlab::vision::extrinsics::from_tags(&w, &w.intrinsics, &found).unwrap();
+    let turns: Vec<(u32, u8)> = cal.turned.iter().map(|t| (t.id, t.quarter_turns)).collect();
+    let ids: Vec<u32> = w.tags.iter().map(|t| t.id).collect();
+    assert_eq!(turns, vec![(ids[1], 1), (ids[2], 2), (ids[3], 3)]);
+    let m = cal.turned[2].message();
+    assert!(
+        m.contains(&format!("tag {} is rotated 90° clockwise", ids[3])),
+        "{m}"
+    );
+    let dp = (cal.pose.position() - w.camera.position()).norm();
+    eprintln!(
+        "turned prints: camera within {dp:.3} mm, {:.3} px rms; {m}",
+        cal.rms_px
+    );
+    assert!(dp < 1.0 && cal.rms_px < 0.5, "{dp} mm, {} px", cal.rms_px);
+}

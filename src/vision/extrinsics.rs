@@ -5,6 +5,13 @@
 //! picks the better of the two planar-pose ambiguities), then `solvePnPRefineLM` minimises the
 //! reprojection error over all corners. A tag whose corners reproject far worse than the
 //! others' is dropped as an outlier and the pose solved again.
+//!
+//! Before the solve, each tag's corner order is checked against the config: a tag printed or
+//! taped turned by a quarter turn still decodes, but its corners come in a rotated order, and
+//! solving with them gives a plausible-looking but wrong camera (20 px, 15 mm off). The tags'
+//! centres do not depend on the turn, so an affine map board → image fitted on the centres
+//! predicts where each tag's corners should be; the cyclic order that matches best is the
+//! tag's real turn. The tag is used at that turn and the turn reported.
 
 use crate::camera::model::{CameraPose, Intrinsics, project};
 use crate::config::workcell::Workcell;
@@ -27,7 +34,39 @@ pub struct Extrinsics {
     pub rms_px: f64,
     /// Tags dropped, and why.
     pub rejected: Vec<(u32, String)>,
+    /// Tags whose print is turned against the config, used at their detected turn.
+    pub turned: Vec<TurnedTag>,
 }
+
+/// A tag whose detected corner order is turned by quarter turns against the config.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TurnedTag {
+    /// Tag id.
+    pub id: u32,
+    /// Quarter turns counter-clockwise seen from above (1, 2 or 3).
+    pub quarter_turns: u8,
+    /// The yaw the config should say for the tag as it lies (rad, in (−π, π]).
+    pub actual_yaw: f64,
+}
+
+impl TurnedTag {
+    /// What to tell the user: which tag, by how much, and what to change.
+    pub fn message(&self) -> String {
+        let how = match self.quarter_turns {
+            1 => "90° counter-clockwise",
+            2 => "180°",
+            _ => "90° clockwise",
+        };
+        format!(
+            "tag {} is rotated {how} (seen from above) relative to the workcell config (config/workcell.toml); used as it lies — set its yaw to {:.4} rad in the tag's [id, x, y, yaw] entry or turn the print",
+            self.id, self.actual_yaw
+        )
+    }
+}
+
+/// The final calibration fails above this RMS reprojection error (px): the lab's cameras reach
+/// well under 1 px; over 2 px the tags, the intrinsics or the config disagree.
+pub const MAX_RMS_PX: f64 = 2.0;
 
 /// A tag whose RMS error is above this (px) and five times the median is an outlier.
 const OUTLIER_PX: f64 = 2.0;
@@ -79,6 +118,9 @@ fn solve(k: &Intrinsics, world: &[Vector3<f64>], pixels: &[[f64; 2]]) -> Result<
 
 type TagCorners = (u32, [Vector3<f64>; 4], [[f64; 2]; 4]);
 
+/// A tag's four corners on the board (mm) and in the image (px), in the detector's order.
+type CornerPair = ([Vector3<f64>; 4], [[f64; 2]; 4]);
+
 /// RMS reprojection error (px) of one tag's corners under a pose.
 fn tag_error(
     k: &Intrinsics,
@@ -109,6 +151,92 @@ fn solve_set(k: &Intrinsics, set: &[TagCorners]) -> Result<(CameraPose, Vec<(u32
     Ok((pose, errs))
 }
 
+/// An affine map board (x, y) → image (u, v), least squares over point pairs; `None` when the
+/// points do not span the plane (fewer than 3, or collinear).
+fn fit_affine(pairs: &[([f64; 2], [f64; 2])]) -> Option<nalgebra::Matrix2x3<f64>> {
+    if pairs.len() < 3 {
+        return None;
+    }
+    let mut a = Matrix3::<f64>::zeros();
+    let mut bu = Vector3::<f64>::zeros();
+    let mut bv = Vector3::<f64>::zeros();
+    for (w, px) in pairs {
+        let f = Vector3::new(w[0], w[1], 1.0);
+        a += f * f.transpose();
+        bu += f * px[0];
+        bv += f * px[1];
+    }
+    // Collinear centres make the normal matrix (nearly) singular: the turn cannot be judged.
+    let scale = a[(0, 0)].max(a[(1, 1)]).max(1.0);
+    if a.determinant().abs() < 1e-9 * scale * scale * a[(2, 2)] {
+        return None;
+    }
+    let lu = a.lu();
+    let cu = lu.solve(&bu)?;
+    let cv = lu.solve(&bv)?;
+    Some(nalgebra::Matrix2x3::new(
+        cu[0], cu[1], cu[2], cv[0], cv[1], cv[2],
+    ))
+}
+
+/// For each tag (config corners, detected corners): the quarter turns `k` (counter-clockwise
+/// seen from above) such that detected corner `i` lies at config corner `(i + k) mod 4`.
+/// The corners' offsets from the tag's own detected centre are compared with the config's
+/// offsets mapped by the linear part of the centre affine, so perspective over the board
+/// (which bends the affine by a few per cent) cannot be mistaken for a turn (which moves a
+/// corner by the tag's whole width). `None` when the centres cannot fix the map.
+fn quarter_turns(tags: &[CornerPair]) -> Option<Vec<u8>> {
+    let centre = |c: &[Vector3<f64>; 4]| {
+        let s = c.iter().fold(Vector3::zeros(), |a, p| a + p) / 4.0;
+        [s.x, s.y]
+    };
+    let px_centre = |c: &[[f64; 2]; 4]| {
+        [
+            c.iter().map(|p| p[0]).sum::<f64>() / 4.0,
+            c.iter().map(|p| p[1]).sum::<f64>() / 4.0,
+        ]
+    };
+    let pairs: Vec<([f64; 2], [f64; 2])> = tags
+        .iter()
+        .map(|(w, px)| (centre(w), px_centre(px)))
+        .collect();
+    let m = fit_affine(&pairs)?;
+    Some(
+        tags.iter()
+            .map(|(w, px)| {
+                let (wc, pc) = (centre(w), px_centre(px));
+                let cost = |k: usize| -> f64 {
+                    (0..4)
+                        .map(|i| {
+                            let q = &w[(i + k) % 4];
+                            let (dx, dy) = (q.x - wc[0], q.y - wc[1]);
+                            let pu = m[(0, 0)] * dx + m[(0, 1)] * dy;
+                            let pv = m[(1, 0)] * dx + m[(1, 1)] * dy;
+                            (px[i][0] - pc[0] - pu).powi(2) + (px[i][1] - pc[1] - pv).powi(2)
+                        })
+                        .sum()
+                };
+                (0..4)
+                    .map(|k| (k, cost(k)))
+                    .fold((0, f64::MAX), |a, b| if b.1 < a.1 { b } else { a })
+                    .0 as u8
+            })
+            .collect(),
+    )
+}
+
+/// `yaw` turned by `k` quarter turns counter-clockwise, in (−π, π].
+fn turned_yaw(yaw: f64, k: u8) -> f64 {
+    let mut a = yaw + f64::from(k) * std::f64::consts::FRAC_PI_2;
+    while a > std::f64::consts::PI {
+        a -= std::f64::consts::TAU;
+    }
+    while a <= -std::f64::consts::PI {
+        a += std::f64::consts::TAU;
+    }
+    a
+}
+
 /// Calibrates from detections: at least 3 of the configured tags; unknown ids are ignored.
 /// The message of a failure says what to do.
 pub fn from_tags(
@@ -125,6 +253,23 @@ pub fn from_tags(
                 .map(|t| (d.id, t.corners(), d.corners))
         })
         .collect();
+    let mut turned = Vec::new();
+    let pairs: Vec<_> = used.iter().map(|u| (u.1, u.2)).collect();
+    if let Some(turns) = quarter_turns(&pairs) {
+        for (u, k) in used.iter_mut().zip(turns) {
+            if k == 0 {
+                continue;
+            }
+            let cfg = u.1;
+            u.1 = std::array::from_fn(|i| cfg[(i + usize::from(k)) % 4]);
+            let yaw = w.tags.iter().find(|t| t.id == u.0).map_or(0.0, |t| t.yaw);
+            turned.push(TurnedTag {
+                id: u.0,
+                quarter_turns: k,
+                actual_yaw: turned_yaw(yaw, k),
+            });
+        }
+    }
     let mut rejected = Vec::new();
     loop {
         if used.len() < 3 {
@@ -178,12 +323,23 @@ pub fn from_tags(
                 pose.axis().as_slice()
             ));
         }
+        if rms > MAX_RMS_PX {
+            let each: Vec<String> = per_tag
+                .iter()
+                .map(|(id, e)| format!("tag {id} {e:.1} px"))
+                .collect();
+            return Err(format!(
+                "the tags reproject {rms:.1} px rms ({}), over the {MAX_RMS_PX} px a good calibration reaches: the camera intrinsics (calib.intrinsics or the camera's own) or the tag positions and sizes in config/workcell.toml do not match the camera; measure the tags again or recalibrate the intrinsics",
+                each.join(", ")
+            ));
+        }
         return Ok(Extrinsics {
             pose,
             tags: used.iter().map(|u| u.0).collect(),
             per_tag_px: per_tag,
             rms_px: rms,
             rejected,
+            turned,
         });
     }
 }
@@ -227,6 +383,141 @@ impl Extrinsics {
             per_tag_px: s.per_tag_px,
             rms_px: s.rms_px,
             rejected: Vec::new(),
+            turned: Vec::new(),
         }))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::workcell::load_workcell;
+
+    /// Exact detections of the stock tags as the stock camera sees them, with tag `i` printed
+    /// turned by `turns[i]` quarter turns counter-clockwise.
+    fn detections(w: &Workcell, pose: &CameraPose, turns: &[u8]) -> Vec<TagDetection> {
+        w.tags
+            .iter()
+            .zip(turns)
+            .map(|(t, k)| {
+                let mut real = *t;
+                real.yaw = turned_yaw(t.yaw, *k);
+                let corners = real.corners().map(|p| {
+                    let (u, v, _) = project(&w.intrinsics, pose, &p).unwrap();
+                    [u, v]
+                });
+                let (u, v, _) = project(
+                    &w.intrinsics,
+                    pose,
+                    &Vector3::new(t.centre[0], t.centre[1], 0.0),
+                )
+                .unwrap();
+                TagDetection {
+                    id: t.id,
+                    centre: [u, v],
+                    corners,
+                    margin: 100.0,
+                    hamming: 0,
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn every_quarter_turn_of_every_tag_is_found_and_the_camera_is_exact() {
+        let w = load_workcell("workcell").unwrap();
+        for turns in [
+            [0, 0, 0, 0],
+            [1, 0, 0, 0],
+            [0, 2, 0, 0],
+            [0, 0, 3, 0],
+            [1, 2, 3, 1],
+            [2, 2, 2, 2],
+        ] {
+            let found = detections(&w, &w.camera, &turns);
+            let cal = from_tags(&w, &w.intrinsics, &found).unwrap();
+            let dp = (cal.pose.position() - w.camera.position()).norm();
+            assert!(dp < 1e-6, "{turns:?}: camera {dp} mm off");
+            assert!(cal.rms_px < 1e-6, "{turns:?}: {} px", cal.rms_px);
+            let got: Vec<(u32, u8)> = cal.turned.iter().map(|t| (t.id, t.quarter_turns)).collect();
+            let want: Vec<(u32, u8)> = w
+                .tags
+                .iter()
+                .zip(turns)
+                .filter(|(_, k)| *k != 0)
+                .map(|(t, k)| (t.id, k))
+                .collect();
+            assert_eq!(got, want, "{turns:?}");
+            for t in &cal.turned {
+                let cfg = w.tags.iter().find(|c| c.id == t.id).unwrap();
+                let back = turned_yaw(t.actual_yaw, 4 - t.quarter_turns);
+                assert!((back - cfg.yaw).abs() < 1e-12, "{t:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_tilted_camera_does_not_fake_a_turn() {
+        let w = load_workcell("workcell").unwrap();
+        // 25° of tilt about the camera's x axis: strong perspective over the board.
+        let tilt = Frame::new(
+            *nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), 25f64.to_radians()).matrix(),
+            Vector3::zeros(),
+        );
+        let pose = CameraPose::from_world_to_camera(tilt.mul(w.camera.world_to_camera()));
+        let found = detections(&w, &pose, &[0, 3, 0, 0]);
+        let turns = quarter_turns(
+            &found
+                .iter()
+                .map(|d| {
+                    (
+                        w.tags.iter().find(|t| t.id == d.id).unwrap().corners(),
+                        d.corners,
+                    )
+                })
+                .collect::<Vec<_>>(),
+        )
+        .unwrap();
+        assert_eq!(turns, vec![0, 3, 0, 0]);
+    }
+
+    #[test]
+    fn the_message_names_the_tag_the_turn_and_the_fix() {
+        let t = TurnedTag {
+            id: 3,
+            quarter_turns: 3,
+            actual_yaw: -std::f64::consts::FRAC_PI_2,
+        };
+        let m = t.message();
+        assert!(m.contains("tag 3 is rotated 90° clockwise"), "{m}");
+        assert!(
+            m.contains("config/workcell.toml") && m.contains("-1.5708"),
+            "{m}"
+        );
+    }
+
+    #[test]
+    fn collinear_centres_cannot_judge_a_turn() {
+        let c = [Vector3::zeros(); 4];
+        let tags: Vec<_> = (0..3)
+            .map(|i| {
+                let x = f64::from(i) * 100.0;
+                (c.map(|p| p + Vector3::new(x, 0.0, 0.0)), [[x, 0.0]; 4])
+            })
+            .collect();
+        assert_eq!(quarter_turns(&tags), None);
+    }
+
+    #[test]
+    fn a_calibration_over_two_pixels_fails_and_says_why() {
+        let w = load_workcell("workcell").unwrap();
+        let found = detections(&w, &w.camera, &[0, 0, 0, 0]);
+        // The config's tag positions 10 % too wide in x only: no camera pose fits that.
+        let mut wrong = w.clone();
+        for t in &mut wrong.tags {
+            t.centre[0] = 200.0 + (t.centre[0] - 200.0) * 1.10;
+        }
+        let e = from_tags(&wrong, &w.intrinsics, &found).unwrap_err();
+        assert!(e.contains("px rms") && e.contains("tag positions"), "{e}");
     }
 }

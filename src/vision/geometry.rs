@@ -99,9 +99,12 @@ pub struct DepthCorrection {
 /// How well the board reads before and after the correction.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CorrectionReport {
-    /// Samples used.
+    /// Board samples used (inliers of the plane).
     pub samples: usize,
-    /// RMS of the plane residual before (mm).
+    /// Samples inside the board's outline left out as off the plane (blocks, the arm, noise).
+    pub excluded: usize,
+    /// RMS of the plane residual before (mm), over the same board samples as `after_rms_mm`,
+    /// so the two compare the board alone.
     pub before_rms_mm: f64,
     /// RMS after (mm).
     pub after_rms_mm: f64,
@@ -146,7 +149,6 @@ impl DepthCorrection {
                 samples.len()
             ));
         }
-        let before = (samples.iter().map(|s| s.2 * s.2).sum::<f64>() / samples.len() as f64).sqrt();
         let mut keep = vec![true; samples.len()];
         let mut coeffs = SVector::<f64, 6>::zeros();
         for _ in 0..4 {
@@ -189,6 +191,14 @@ impl DepthCorrection {
             .map(|(s, _)| s.2 - basis(s.0, s.1, w, h).dot(&coeffs))
             .collect();
         let after = (used.iter().map(|r| r * r).sum::<f64>() / used.len() as f64).sqrt();
+        // "Before" over the board's own pixels: the blocks on it are not a depth error.
+        let raw: Vec<f64> = samples
+            .iter()
+            .zip(&keep)
+            .filter(|(_, k)| **k)
+            .map(|(s, _)| s.2)
+            .collect();
+        let before = (raw.iter().map(|r| r * r).sum::<f64>() / raw.len() as f64).sqrt();
         let mut c = [0.0; 6];
         c.copy_from_slice(coeffs.as_slice());
         Ok((
@@ -199,6 +209,7 @@ impl DepthCorrection {
             },
             CorrectionReport {
                 samples: used.len(),
+                excluded: samples.len() - used.len(),
                 before_rms_mm: before,
                 after_rms_mm: after,
             },

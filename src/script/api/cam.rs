@@ -284,6 +284,10 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                     for (id, why) in &cal.rejected {
                         msg.push_str(&format!("; tag {id} ignored: {why}"));
                     }
+                    let turned: Vec<String> = cal.turned.iter().map(|t| t.message()).collect();
+                    for t in &turned {
+                        msg.push_str(&format!("; {t}"));
+                    }
                     let path = VisionState::calibration_path(&data_dir);
                     if let Err(e) = cal.save(&path) {
                         msg.push_str(&format!("; NOT saved: {e}"));
@@ -291,6 +295,11 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                     vs.calibration = Some(cal);
                     // A new pose invalidates a correction fitted against the old one.
                     vs.depth_correction = None;
+                    // A turned tag is worth more than a line in the script's message: the
+                    // config is wrong and every later run would hit it again.
+                    for t in turned {
+                        s.log(crate::runtime::station::Level::Warn, "calib", t);
+                    }
                     let _ = lua;
                     Ok((true, msg))
                 }
@@ -475,7 +484,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
             match crate::vision::geometry::DepthCorrection::fit(f, &pose, &vs.workcell.board) {
                 Ok((c, r)) => {
                     vs.depth_correction = Some(c);
-                    Ok((true, format!("depth corrected: the board plane reads {:.2} mm rms before, {:.2} mm after ({} pixels)", r.before_rms_mm, r.after_rms_mm, r.samples)))
+                    Ok((true, format!("depth corrected: the board plane reads {:.2} mm rms before, {:.2} mm after ({} board pixels; {} off the plane, blocks, left out of both)", r.before_rms_mm, r.after_rms_mm, r.samples, r.excluded)))
                 }
                 Err(e) => Ok((false, e)),
             }
