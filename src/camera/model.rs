@@ -39,6 +39,23 @@ impl Intrinsics {
         self.dist.iter().any(|d| *d != 0.0)
     }
 
+    /// The same lens on a sensor read out at `width × height` (px): scaled by the width ratio
+    /// (square pixels), the height cropped or padded about the middle, as a camera's lower
+    /// resolution modes do (1280×720 → 640×480 keeps the width's field of view). Distortion
+    /// is in normalised coordinates and stays.
+    pub fn resized(&self, width: u32, height: u32) -> Intrinsics {
+        let s = f64::from(width) / f64::from(self.width);
+        Intrinsics {
+            width,
+            height,
+            fx: self.fx * s,
+            fy: self.fy * s,
+            cx: (self.cx + 0.5) * s - 0.5,
+            cy: (self.cy + 0.5) * s - 0.5 + (f64::from(height) - f64::from(self.height) * s) / 2.0,
+            dist: self.dist,
+        }
+    }
+
     /// These intrinsics without the distortion (the ideal pinhole camera).
     pub fn pinhole(&self) -> Intrinsics {
         Intrinsics {
@@ -265,6 +282,35 @@ pub fn deproject(k: &Intrinsics, pose: &CameraPose, u: f64, v: f64, z: f64) -> V
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_resized_readout_sees_the_same_rays_at_scaled_pixels() {
+        let k = Intrinsics {
+            width: 1280,
+            height: 720,
+            fx: 938.6,
+            fy: 938.5,
+            cx: 662.6,
+            cy: 364.9,
+            dist: [0.13, -0.25, 0.005, 0.008, 0.0],
+        };
+        let pose = CameraPose::from_world_to_camera(Frame::translation(0.0, 0.0, 1000.0));
+        for (w, h) in [(640, 480), (848, 480), (1920, 1080)] {
+            let r = k.resized(w, h);
+            let s = f64::from(w) / 1280.0;
+            let pad = (f64::from(h) - 720.0 * s) / 2.0;
+            for p in [
+                Vector3::new(0.0, 0.0, 0.0),
+                Vector3::new(210.0, -120.0, 30.0),
+            ] {
+                let (u, v, _) = project(&k, &pose, &p).unwrap();
+                let (u2, v2, _) = project(&r, &pose, &p).unwrap();
+                // Pixel centres at integers: the image edge (−0.5) scales to the edge.
+                assert!((u2 - ((u + 0.5) * s - 0.5)).abs() < 1e-9, "{w}×{h} u");
+                assert!((v2 - ((v + 0.5) * s - 0.5 + pad)).abs() < 1e-9, "{w}×{h} v");
+            }
+        }
+    }
 
     #[test]
     fn project_deproject_round_trip_and_direction() {

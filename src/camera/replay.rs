@@ -1,6 +1,20 @@
-//! Recordings: a folder of frames (`frame_NNNNN_rgb.png`, 16-bit `frame_NNNNN_depth.png`) and
-//! `camera.json` (intrinsics and depth scale), written by `record` from any camera and played
-//! back by [`ReplayCamera`], which loops.
+//! Recordings: a folder of frames and `camera.json`, written by `record` from any camera or by
+//! another tool (the vendor's viewer, a student's Python), played back by [`ReplayCamera`],
+//! which loops.
+//!
+//! `camera.json` (every key but `intrinsics` and `depth_scale` optional):
+//! - `intrinsics`: `{width, height, fx, fy, cx, cy, dist: [k1, k2, p1, p2, k3]}` (px) of the
+//!   colour stream the frames come from; any resolution.
+//! - `depth_scale`: mm per depth count (librealsense's unit is metres: 0.00025 m is 0.25 here).
+//! - `color_order`: `"rgb"` (the PNGs hold true colours, as a viewer shows them; the default)
+//!   or `"bgr"` (red and blue swapped in the files, as `cv2.imwrite` of an RGB array leaves them).
+//! - `files`: `[[colour, depth], …]` relative to the folder, in playing order; without it the
+//!   frames are `frame_NNNNN_rgb.png` / `frame_NNNNN_depth.png` from 0, `frames` of them (or as
+//!   many as are there).
+//!
+//! Colour: 8-bit, 3 or 4 channels (alpha dropped), any format OpenCV reads. Depth: single-channel
+//! 16-bit PNG of raw counts, aligned to colour (the same size). A file that breaks this is an
+//! error that names it.
 
 use super::model::Intrinsics;
 use super::{Camera, CameraError, Frame};
@@ -9,11 +23,30 @@ use opencv::imgcodecs;
 use opencv::prelude::*;
 use std::path::{Path, PathBuf};
 
+/// How the colour files store red and blue.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ColorOrder {
+    /// True colours.
+    #[default]
+    Rgb,
+    /// Red and blue swapped.
+    Bgr,
+}
+
+/// `camera.json`.
 #[derive(serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 struct Meta {
     intrinsics: Intrinsics,
+    /// mm per depth count.
     depth_scale: f64,
-    frames: usize,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    frames: Option<usize>,
+    #[serde(default)]
+    color_order: ColorOrder,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    files: Option<Vec<[String; 2]>>,
 }
 
 fn cv(e: opencv::Error) -> CameraError {
@@ -85,7 +118,9 @@ pub fn record(
     let meta = Meta {
         intrinsics: camera.intrinsics(),
         depth_scale: scale,
-        frames: n,
+        frames: Some(n),
+        color_order: ColorOrder::Rgb,
+        files: None,
     };
     let text =
         serde_json::to_string_pretty(&meta).map_err(|e| CameraError::Failed(e.to_string()))?;
@@ -97,36 +132,229 @@ pub fn record(
 /// Plays a recording back, frame after frame, looping.
 pub struct ReplayCamera {
     dir: PathBuf,
-    meta: Meta,
+    intrinsics: Intrinsics,
+    depth_scale: f64,
+    color_order: ColorOrder,
+    /// (colour, depth) paths in playing order.
+    files: Vec<(PathBuf, PathBuf)>,
     next: usize,
     seq: u64,
 }
 
+/// Checks the intrinsics and the depth scale of `camera.json` (named `meta_path`).
+fn check_meta(meta: &Meta, meta_path: &Path) -> Result<(), CameraError> {
+    let bad = |what: String| {
+        Err(CameraError::Failed(format!(
+            "{}: {what}",
+            meta_path.display()
+        )))
+    };
+    let k = &meta.intrinsics;
+    if k.width == 0 || k.height == 0 || k.width > 16384 || k.height > 16384 {
+        return bad(format!(
+            "intrinsics width × height {}×{} is not an image size",
+            k.width, k.height
+        ));
+    }
+    for (name, v) in [("fx", k.fx), ("fy", k.fy)] {
+        if !(v.is_finite() && v > 0.0) {
+            return bad(format!(
+                "intrinsics {name} {v} must be a positive focal length in px"
+            ));
+        }
+    }
+    for (name, v, size) in [("cx", k.cx, k.width), ("cy", k.cy, k.height)] {
+        if !(v.is_finite() && v >= 0.0 && v <= f64::from(size)) {
+            return bad(format!(
+                "intrinsics {name} {v} px is outside the {}×{} image",
+                k.width, k.height
+            ));
+        }
+    }
+    if k.dist.iter().any(|d| !d.is_finite()) {
+        return bad(format!("intrinsics dist {:?} holds a non-number", k.dist));
+    }
+    let d = meta.depth_scale;
+    if !(d.is_finite() && d > 0.0) {
+        return bad(format!(
+            "depth_scale {d} must be the mm per depth count (> 0)"
+        ));
+    }
+    if d < 0.01 {
+        return bad(format!(
+            "depth_scale {d} is given in mm per count here; {d} looks like metres per count (librealsense's unit): write {} instead",
+            d * 1000.0
+        ));
+    }
+    if d > 100.0 {
+        return bad(format!(
+            "depth_scale {d} mm per count is implausible (a RealSense counts 0.25 or 1 mm)"
+        ));
+    }
+    Ok(())
+}
+
+/// Reads a colour file as RGB; the size is checked against the intrinsics.
+fn read_colour(
+    path: &Path,
+    order: ColorOrder,
+    k: &Intrinsics,
+) -> Result<(usize, usize, Vec<u8>), CameraError> {
+    // Checked first: OpenCV would also print its own warning for a missing file.
+    if !path.is_file() {
+        return Err(CameraError::Failed(format!(
+            "cannot read {}: no such file",
+            path.display()
+        )));
+    }
+    let m = imgcodecs::imread(path, imgcodecs::IMREAD_UNCHANGED).map_err(cv)?;
+    if m.empty() {
+        return Err(CameraError::Failed(format!(
+            "cannot read {} (missing, or not an image)",
+            path.display()
+        )));
+    }
+    let (w, h) = (m.cols() as usize, m.rows() as usize);
+    if m.depth() != opencv::core::CV_8U || !(m.channels() == 3 || m.channels() == 4) {
+        return Err(CameraError::Failed(format!(
+            "{} has {} channel(s) of {}: a colour frame must be 8-bit RGB (3 channels) or RGBA",
+            path.display(),
+            m.channels(),
+            if m.depth() == opencv::core::CV_8U {
+                "8 bits"
+            } else {
+                "more than 8 bits"
+            }
+        )));
+    }
+    if (w, h) != (k.width as usize, k.height as usize) {
+        return Err(CameraError::Failed(format!(
+            "{} is {w}×{h} but camera.json's intrinsics are for {}×{}: write the intrinsics of the stream the frames come from",
+            path.display(),
+            k.width,
+            k.height
+        )));
+    }
+    let n = m.channels() as usize;
+    let bytes = m.data_bytes().map_err(cv)?;
+    // OpenCV holds a true-colour file as B, G, R (A) in memory; a file with red and blue
+    // swapped comes out as R, G, B.
+    let rgb = match order {
+        ColorOrder::Rgb => bytes
+            .chunks_exact(n)
+            .flat_map(|p| [p[2], p[1], p[0]])
+            .collect(),
+        ColorOrder::Bgr => bytes
+            .chunks_exact(n)
+            .flat_map(|p| [p[0], p[1], p[2]])
+            .collect(),
+    };
+    Ok((w, h, rgb))
+}
+
+/// Reads a depth file (16-bit counts) of the colour frame's size.
+fn read_depth(path: &Path, colour: &Path, w: usize, h: usize) -> Result<Vec<u16>, CameraError> {
+    if !path.is_file() {
+        return Err(CameraError::Failed(format!(
+            "cannot read {}: no such file",
+            path.display()
+        )));
+    }
+    let d = imgcodecs::imread(path, imgcodecs::IMREAD_UNCHANGED).map_err(cv)?;
+    if d.empty() {
+        return Err(CameraError::Failed(format!(
+            "cannot read {} (missing, or not an image)",
+            path.display()
+        )));
+    }
+    if d.depth() != opencv::core::CV_16U || d.channels() != 1 {
+        return Err(CameraError::Failed(format!(
+            "{} is not single-channel 16-bit ({} channel(s), {}): depth must be raw z16 counts in a 16-bit PNG; an 8-bit or colourised depth image has lost the range",
+            path.display(),
+            d.channels(),
+            if d.depth() == opencv::core::CV_8U {
+                "8-bit"
+            } else {
+                "not 16-bit unsigned"
+            }
+        )));
+    }
+    let (dw, dh) = (d.cols() as usize, d.rows() as usize);
+    if (dw, dh) != (w, h) {
+        return Err(CameraError::Failed(format!(
+            "{} is {dw}×{dh} but its colour frame {} is {w}×{h}: depth must be aligned to colour (librealsense's align block, or the viewer's depth-to-colour alignment)",
+            path.display(),
+            colour.display()
+        )));
+    }
+    Ok(d.data_typed::<u16>().map_err(cv)?.to_vec())
+}
+
 impl ReplayCamera {
-    /// Opens a recording; says what is missing if it is not one.
+    /// Opens a recording and reads its first frame; says what is missing or wrong if it is not
+    /// one.
     pub fn open(dir: &Path) -> Result<ReplayCamera, CameraError> {
         let meta_path = dir.join("camera.json");
         let text = std::fs::read_to_string(&meta_path).map_err(|e| {
             CameraError::NoDevice(format!(
-                "{} is not a recording ({}: {e}); make one with `armlab record`",
+                "{} is not a recording ({}: {e}); make one with `armlab record`, or write camera.json as README's 'Replay folders' says",
                 dir.display(),
                 meta_path.display()
             ))
         })?;
-        let meta: Meta = serde_json::from_str(&text)
-            .map_err(|e| CameraError::Failed(format!("{}: {e}", meta_path.display())))?;
-        if meta.frames == 0 {
+        let meta: Meta = serde_json::from_str(&text).map_err(|e| {
+            CameraError::Failed(format!(
+                "{}: {e} (keys: intrinsics, depth_scale, and optionally frames, color_order \"rgb\"/\"bgr\", files)",
+                meta_path.display()
+            ))
+        })?;
+        check_meta(&meta, &meta_path)?;
+        let files: Vec<(PathBuf, PathBuf)> = match (&meta.files, meta.frames) {
+            (Some(list), frames) => {
+                if let Some(n) = frames.filter(|n| *n != list.len()) {
+                    return Err(CameraError::Failed(format!(
+                        "{}: frames says {n} but files lists {}",
+                        meta_path.display(),
+                        list.len()
+                    )));
+                }
+                list.iter()
+                    .map(|[c, d]| (dir.join(c), dir.join(d)))
+                    .collect()
+            }
+            (None, Some(n)) => (0..n).map(|i| names(dir, i)).collect(),
+            // As many numbered frames as there are.
+            (None, None) => (0..)
+                .map(|i| names(dir, i))
+                .take_while(|(c, _)| c.exists())
+                .collect(),
+        };
+        if files.is_empty() {
             return Err(CameraError::NoDevice(format!(
                 "{} holds no frames",
                 dir.display()
             )));
         }
-        Ok(ReplayCamera {
+        let cam = ReplayCamera {
             dir: dir.to_path_buf(),
-            meta,
+            intrinsics: meta.intrinsics,
+            depth_scale: meta.depth_scale,
+            color_order: meta.color_order,
+            files,
             next: 0,
             seq: 0,
-        })
+        };
+        // The first frame now, so a wrong file shows when the camera is chosen, not later.
+        cam.read(0)?;
+        Ok(cam)
+    }
+
+    /// Frame `i` of the list, checked.
+    fn read(&self, i: usize) -> Result<(usize, usize, Vec<u8>, Vec<u16>), CameraError> {
+        let (c, d) = &self.files[i];
+        let (w, h, rgb) = read_colour(c, self.color_order, &self.intrinsics)?;
+        let depth = read_depth(d, c, w, h)?;
+        Ok((w, h, rgb, depth))
     }
 }
 
@@ -136,36 +364,21 @@ impl Camera for ReplayCamera {
     }
 
     fn intrinsics(&self) -> Intrinsics {
-        self.meta.intrinsics
+        self.intrinsics
     }
 
     fn frame(&mut self, now: f64) -> Result<Frame, CameraError> {
-        let (rgb_path, depth_path) = names(&self.dir, self.next);
-        self.next = (self.next + 1) % self.meta.frames;
-        let m = imgcodecs::imread(&rgb_path, imgcodecs::IMREAD_COLOR).map_err(cv)?;
-        let d = imgcodecs::imread(&depth_path, imgcodecs::IMREAD_UNCHANGED).map_err(cv)?;
-        let (w, h) = (m.cols() as usize, m.rows() as usize);
-        if w == 0 || d.cols() as usize != w || d.rows() as usize != h {
-            return Err(CameraError::Failed(format!(
-                "{} or {} is missing or the sizes differ",
-                rgb_path.display(),
-                depth_path.display()
-            )));
-        }
-        let bgr = m.data_bytes().map_err(cv)?;
-        let rgb: Vec<u8> = bgr
-            .chunks_exact(3)
-            .flat_map(|p| [p[2], p[1], p[0]])
-            .collect();
-        let depth = d.data_typed::<u16>().map_err(cv)?.to_vec();
+        let i = self.next;
+        self.next = (self.next + 1) % self.files.len();
+        let (width, height, rgb, depth) = self.read(i)?;
         self.seq += 1;
         Ok(Frame {
-            width: w,
-            height: h,
+            width,
+            height,
             rgb,
             depth,
-            depth_scale: self.meta.depth_scale,
-            intrinsics: self.meta.intrinsics,
+            depth_scale: self.depth_scale,
+            intrinsics: self.intrinsics,
             timestamp: now,
             seq: self.seq,
         })

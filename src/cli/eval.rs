@@ -30,6 +30,24 @@ pub struct EvalArgs {
     /// Where the sweep's heat map of found % goes (PNG).
     #[arg(long, default_value = "eval_sweep.png")]
     pub png: std::path::PathBuf,
+    /// Render at another resolution, `WIDTHxHEIGHT` (px): the workcell camera's lens on a
+    /// sensor read out so (e.g. 640x480, 848x480), to check the detector at other resolutions.
+    #[arg(long, value_parser = parse_resolution)]
+    pub resolution: Option<(u32, u32)>,
+}
+
+/// `WIDTHxHEIGHT` → (width, height), each 16…8192 px.
+fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
+    let bad = || format!("{s:?}: say WIDTHxHEIGHT in pixels, e.g. 640x480");
+    let (a, b) = s.split_once(['x', 'X', '×']).ok_or_else(bad)?;
+    let (w, h): (u32, u32) = (
+        a.trim().parse().map_err(|_| bad())?,
+        b.trim().parse().map_err(|_| bad())?,
+    );
+    if !(16..=8192).contains(&w) || !(16..=8192).contains(&h) {
+        return Err(format!("{s:?}: width and height from 16 to 8192 px"));
+    }
+    Ok((w, h))
 }
 
 /// The sweep: a row per cell, the heat map, and the requirement (σ ≤ 2 mm: every cell ≥ 99 %
@@ -143,7 +161,14 @@ fn stats(v: &[f64]) -> (f64, f64) {
 
 /// Runs the evaluation; exit code 1 if any block was missed, mislabelled or invented.
 pub fn run(a: EvalArgs) -> anyhow::Result<i32> {
-    let w = crate::config::workcell::load_workcell(&a.workcell)?;
+    let mut w = crate::config::workcell::load_workcell(&a.workcell)?;
+    if let Some((width, height)) = a.resolution {
+        w.intrinsics = w.intrinsics.resized(width, height);
+        println!(
+            "rendering at {width}×{height} (fx {:.1}, cx {:.1}, cy {:.1} px)",
+            w.intrinsics.fx, w.intrinsics.cx, w.intrinsics.cy
+        );
+    }
     if a.sweep {
         return run_sweep(&a, &w);
     }

@@ -58,15 +58,118 @@ pub struct BlockDetection {
     pub outline_px: Vec<[f64; 2]>,
 }
 
-/// How far (rms, mm) a cube face's outline may stray from its rectangle: 1.2 mm, or more on a
-/// face whose own heights are noisier (a noisy rim decides which pixels are in the face), at
-/// 0.7 mm per mm of height σ. Discs and wedges are told apart by the corner and fill tests too.
-fn outline_limit(noise_mm: f64) -> f64 {
-    1.2f64.max(0.7 * noise_mm)
+/// How far (rms, mm) a cube face's outline may stray from its rectangle: 1.2 mm where a pixel
+/// covers up to 1 mm of the face (in proportion on coarser pixels: a lower-resolution camera's
+/// outline is a staircase of bigger steps), or more on a face whose own heights are noisier (a
+/// noisy rim decides which pixels are in the face), at 0.7 mm per mm of height σ. Discs and
+/// wedges are told apart by the corner and fill tests too.
+fn outline_limit(noise_mm: f64, px_mm: f64) -> f64 {
+    (1.2 * px_mm.max(1.0)).max(0.7 * noise_mm)
 }
 
-/// The farthest a cube face's outline may pass from a corner of its fitted rectangle (mm).
+/// The farthest a cube face's outline may pass from a corner of its fitted rectangle (mm) where
+/// a pixel covers up to 1 mm of the face; in proportion on coarser pixels (the 3×3 median
+/// rounds a corner by about a pixel). A 38 mm disc passes ~8 mm from its square's corners, a
+/// 25 mm one ~5 mm, and the fill test catches both as well.
 const CORNER_GAP_MM: f64 = 3.5;
+
+/// How much of its smallest enclosing rectangle a disc's convex hull fills (π/4), whatever the
+/// resolution.
+const DISC_FILL: f64 = std::f64::consts::FRAC_PI_4;
+
+/// The pixels (legs of a right triangle) a face's mask loses at each corner, where the 3×3
+/// median and the mixed pixels of two edges meet.
+const CORNER_CHIP_PX: f64 = 2.5;
+
+/// Below this hull fill a face `side_px` pixels across is round: midway between a disc's π/4
+/// and a square's fill with its four corners chipped (1 − 2·(chip/side)²). A square with
+/// corners rounded by a pixel or two fills ~0.97 at 1280×720; a 25 mm cube at 640×480 is only
+/// 12 px across and fills ~0.87. The ratio does not depend on scale, unlike the corner gap,
+/// whose allowance must grow with the pixels (at VGA a 34 mm disc and a 38 mm cube differ there
+/// by less than a pixel).
+fn round_fill_limit(side_px: f64) -> f64 {
+    let square = 1.0 - 2.0 * (CORNER_CHIP_PX / side_px.max(1.0)).powi(2);
+    ((DISC_FILL + square) / 2.0).clamp(0.83, 0.88)
+}
+
+/// The convex hull of `pts` (counter-clockwise), by Andrew's monotone chain.
+fn convex_hull(pts: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let mut p: Vec<[f64; 2]> = pts.to_vec();
+    p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    p.dedup();
+    if p.len() < 3 {
+        return p;
+    }
+    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    };
+    let mut hull: Vec<[f64; 2]> = Vec::with_capacity(2 * p.len());
+    for pass in 0..2 {
+        let start = hull.len();
+        let chain: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 {
+            Box::new(p.iter())
+        } else {
+            Box::new(p.iter().rev())
+        };
+        for &q in chain {
+            while hull.len() >= start + 2
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(q);
+        }
+        // The last point of each chain is the first of the other.
+        hull.pop();
+    }
+    hull
+}
+
+/// The area of the convex hull of `pts` over the area of the smallest rectangle around it
+/// (whose one side lies along a hull edge); 0 for fewer than 3 points not on a line.
+fn hull_fill(pts: &[[f64; 2]]) -> f64 {
+    let hull = convex_hull(pts);
+    let n = hull.len();
+    if n < 3 {
+        return 0.0;
+    }
+    let area = (0..n)
+        .map(|i| {
+            let (a, b) = (hull[i], hull[(i + 1) % n]);
+            a[0] * b[1] - b[0] * a[1]
+        })
+        .sum::<f64>()
+        .abs()
+        / 2.0;
+    let mut best = f64::INFINITY;
+    for i in 0..n {
+        let (a, b) = (hull[i], hull[(i + 1) % n]);
+        let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+        if len <= 1e-12 {
+            continue;
+        }
+        let (ux, uy) = ((b[0] - a[0]) / len, (b[1] - a[1]) / len);
+        let (mut lo, mut hi, mut top) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
+        for q in &hull {
+            let (dx, dy) = (q[0] - a[0], q[1] - a[1]);
+            let along = dx * ux + dy * uy;
+            lo = lo.min(along);
+            hi = hi.max(along);
+            top = top.max((dx * uy - dy * ux).abs());
+        }
+        best = best.min((hi - lo) * top);
+    }
+    if best > 0.0 && best.is_finite() {
+        area / best
+    } else {
+        0.0
+    }
+}
+
+/// The corner gap allowed at a pixel footprint of `px_mm`.
+fn corner_limit(px_mm: f64) -> f64 {
+    CORNER_GAP_MM * px_mm.max(1.0)
+}
 
 /// How far a measured side may be from a cube's and still be that cube (mm).
 const SIDE_TOLERANCE_MM: f64 = 5.0;
@@ -830,15 +933,23 @@ fn judge(
                 "{mean:.0} mm across: not a {} or {} mm block",
                 cfg.cubes.small_mm, cfg.cubes.large_mm
             ))
-        } else if rect.rms > outline_limit(f.noise_mm) {
+        } else if rect.rms > outline_limit(f.noise_mm, px_mm) {
             Some(format!(
-                "its outline strays {:.1} mm (rms) from a square, more than its {:.1} mm of height noise explains: not a cube's face",
+                "its outline strays {:.1} mm (rms) from a square, more than its {:.1} mm of height noise and {px_mm:.1} mm pixels explain: not a cube's face",
                 rect.rms,
-                outline_limit(f.noise_mm)
+                outline_limit(f.noise_mm, px_mm)
             ))
-        } else if corner_gap > CORNER_GAP_MM {
+        } else if hull_fill(&pts) < round_fill_limit(mean / px_mm) {
             Some(format!(
-                "its corners are round (the outline passes {corner_gap:.1} mm from one): not a cube's face"
+                "it is round (its outline fills {:.0} % of the rectangle around it, under the {:.0} % a {:.0} px square reaches; a disc's fills 79 %): not a cube's face",
+                100.0 * hull_fill(&pts),
+                100.0 * round_fill_limit(mean / px_mm),
+                mean / px_mm
+            ))
+        } else if corner_gap > corner_limit(px_mm) {
+            Some(format!(
+                "its corners are round (the outline passes {corner_gap:.1} mm from one, more than the {:.1} mm its {px_mm:.1} mm pixels explain): not a cube's face",
+                corner_limit(px_mm)
             ))
         } else if fill < 0.88 {
             Some(format!(
@@ -1026,6 +1137,36 @@ fn mark_grabbable(list: &mut [BlockDetection]) {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn hull_fill_tells_discs_from_squares_at_any_scale_and_turn() {
+        for (scale, turn) in [(1.0, 0.0), (10.0, 0.3), (38.0, 1.1)] {
+            let (sn, cs) = f64::sin_cos(turn);
+            let at = |x: f64, y: f64| [scale * (cs * x - sn * y), scale * (sn * x + cs * y)];
+            let square: Vec<[f64; 2]> = (0..40)
+                .map(|i| {
+                    let f = f64::from(i % 10) / 10.0;
+                    match i / 10 {
+                        0 => at(f, 0.0),
+                        1 => at(1.0, f),
+                        2 => at(1.0 - f, 1.0),
+                        _ => at(0.0, 1.0 - f),
+                    }
+                })
+                .collect();
+            let disc: Vec<[f64; 2]> = (0..64)
+                .map(|i| {
+                    let a = f64::from(i) * std::f64::consts::TAU / 64.0;
+                    at(a.cos(), a.sin())
+                })
+                .collect();
+            let (q, d) = (hull_fill(&square), hull_fill(&disc));
+            assert!((q - 1.0).abs() < 1e-9, "square {q}");
+            assert!((d - std::f64::consts::FRAC_PI_4).abs() < 0.01, "disc {d}");
+        }
+        assert_eq!(hull_fill(&[[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]), 0.0);
+        assert_eq!(hull_fill(&[]), 0.0);
+    }
+
     use super::*;
 
     #[test]

@@ -1,0 +1,299 @@
+//! `--camera replay:DIR` on folders written by other tools (issue 16, item 5): colour stored
+//! RGB or BGR as camera.json says, any resolution, depth in any scale, files named as the tool
+//! names them; and every wrong file is an error that names it. The folders here are written
+//! with OpenCV directly, not with armlab's recorder, so nothing of our writer is assumed.
+
+use armlab::camera::Camera;
+use armlab::camera::replay::ReplayCamera;
+use armlab::camera::sim::SimCamera;
+use armlab::config::workcell::{Workcell, load_workcell};
+use armlab::sim::noise::NoiseModel;
+use armlab::sim::render::Scene;
+use opencv::core::{Mat, Vector};
+use opencv::imgcodecs;
+use opencv::prelude::*;
+use std::path::Path;
+use std::process::Command;
+
+/// The stock workcell as a 640×480 camera would see it (the L515's lens read out at half width,
+/// the 4:3 crop), default noise.
+fn vga_frame(w: &Workcell) -> armlab::camera::Frame {
+    let k = w.intrinsics.resized(640, 480);
+    let scene = Scene::from_workcell(w).unwrap();
+    let mut cam = SimCamera::new(
+        scene,
+        k,
+        w.camera,
+        w.depth_scale,
+        NoiseModel::default_with_seed(4),
+        2,
+    );
+    cam.frame(0.0).unwrap()
+}
+
+/// Writes `bytes` (rows of `channels` bytes a pixel) as the image file `path`, as is.
+fn write_u8(path: &Path, bytes: &[u8], channels: i32, height: usize) {
+    let m = Mat::from_slice(bytes).unwrap();
+    let m = m.reshape(channels, height as i32).unwrap();
+    assert!(imgcodecs::imwrite(path, &m, &Vector::<i32>::new()).unwrap());
+}
+
+fn write_u16(path: &Path, depth: &[u16], height: usize) {
+    let m = Mat::from_slice(depth).unwrap();
+    let m = m.reshape(1, height as i32).unwrap();
+    assert!(imgcodecs::imwrite(path, &m, &Vector::<i32>::new()).unwrap());
+}
+
+/// A folder as a student's Python (cv2) would leave it: RGB bytes handed to imwrite (so red and
+/// blue are swapped in the files), depth re-scaled to whole millimetres, Intel-viewer-like
+/// names, an explicit file list, camera.json written by hand.
+fn foreign_folder(dir: &Path, f: &armlab::camera::Frame) {
+    std::fs::create_dir_all(dir).unwrap();
+    // imwrite takes memory as B, G, R: handing it R, G, B swaps the two in the file.
+    write_u8(&dir.join("take_Color_0001.png"), &f.rgb, 3, f.height);
+    let mm: Vec<u16> = f
+        .depth
+        .iter()
+        .map(|d| (f64::from(*d) * f.depth_scale).round() as u16)
+        .collect();
+    write_u16(&dir.join("take_Depth_0001.png"), &mm, f.height);
+    let k = f.intrinsics;
+    let json = format!(
+        r#"{{
+  "intrinsics": {{"width": {}, "height": {}, "fx": {}, "fy": {}, "cx": {}, "cy": {},
+                  "dist": [{}, {}, {}, {}, {}]}},
+  "depth_scale": 1.0,
+  "color_order": "bgr",
+  "files": [["take_Color_0001.png", "take_Depth_0001.png"]]
+}}"#,
+        k.width,
+        k.height,
+        k.fx,
+        k.fy,
+        k.cx,
+        k.cy,
+        k.dist[0],
+        k.dist[1],
+        k.dist[2],
+        k.dist[3],
+        k.dist[4]
+    );
+    std::fs::write(dir.join("camera.json"), json).unwrap();
+}
+
+#[test]
+fn a_bgr_folder_at_another_resolution_replays_true_colours_and_depth() {
+    let w = load_workcell("workcell").unwrap();
+    let f = vga_frame(&w);
+    let dir = tempfile::tempdir().unwrap();
+    foreign_folder(dir.path(), &f);
+    let mut cam = ReplayCamera::open(dir.path()).unwrap();
+    assert_eq!(cam.intrinsics(), f.intrinsics);
+    let g = cam.frame(0.0).unwrap();
+    assert_eq!((g.width, g.height), (640, 480));
+    assert_eq!(g.rgb, f.rgb, "colours come back true, not swapped");
+    assert_eq!(g.depth_scale, 1.0);
+    let worst = f
+        .depth
+        .iter()
+        .zip(&g.depth)
+        .map(|(a, b)| (f64::from(*a) * f.depth_scale - f64::from(*b)).abs())
+        .fold(0.0, f64::max);
+    assert!(worst <= 0.5, "depth within the mm rounding: {worst} mm");
+}
+
+/// The binary, from a folder outside the repo, on the foreign folder: the calibration and the
+/// blocks as a student would get them.
+#[test]
+fn the_binary_calibrates_and_finds_the_blocks_on_a_foreign_vga_folder() {
+    let w = load_workcell("workcell").unwrap();
+    let f = vga_frame(&w);
+    let tmp = tempfile::tempdir().unwrap();
+    let frames = tmp.path().join("from_python");
+    foreign_folder(&frames, &f);
+    let script = r#"
+local ok, msg = calib.from_tags()
+print("CALIB " .. tostring(ok) .. " " .. msg)
+-- As calibrate.lua does: the depth bias of the camera, fitted on the board.
+print("DEPTH " .. select(2, calib.fit_depth()))
+local blocks = assert(vision.blocks())
+for _, b in ipairs(assert(vision.blocks{all=true})) do if b.why then print(string.format("WHY %s %.1f %.1f %s", b.colour, b.x or 0, b.y or 0, b.why)) end end
+for _, b in ipairs(blocks) do
+  print(string.format("BLOCK %s %.2f %.2f %.2f", b.colour, b.x, b.y, b.z))
+end
+"#;
+    std::fs::write(tmp.path().join("probe.lua"), script).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
+        .args([
+            "run",
+            "probe.lua",
+            "--headless",
+            "--speed",
+            "max",
+            "--camera",
+        ])
+        .arg(format!("replay:{}", frames.display()))
+        .current_dir(tmp.path())
+        .env("HOME", tmp.path())
+        .env_remove("ARMLAB_ROOT")
+        .output()
+        .unwrap();
+    let text =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{text}");
+    assert!(text.contains("CALIB true"), "{text}");
+    let seen: Vec<(String, f64, f64, f64)> = text
+        .lines()
+        .filter_map(|l| l.split("BLOCK ").nth(1))
+        .map(|l| {
+            let p: Vec<&str> = l.split_whitespace().collect();
+            (
+                p[0].to_string(),
+                p[1].parse().unwrap(),
+                p[2].parse().unwrap(),
+                p[3].parse().unwrap(),
+            )
+        })
+        .collect();
+    let mut worst = 0.0f64;
+    let mut worst_top = 0.0f64;
+    for b in &w.blocks {
+        let top = b.base[2] + b.size;
+        let covered = w.blocks.iter().any(|o| {
+            (o.base[2] - top).abs() < 1.0
+                && (o.base[0] - b.base[0]).hypot(o.base[1] - b.base[1]) < b.size / 2.0
+        });
+        if covered {
+            continue;
+        }
+        let hit = seen
+            .iter()
+            .find(|s| (s.1 - b.base[0]).hypot(s.2 - b.base[1]) < 10.0)
+            .unwrap_or_else(|| panic!("{b:?} not found at 640×480 in\n{text}"));
+        assert_eq!(hit.0, b.colour.name(), "{b:?}: {text}");
+        let e = (hit.1 - b.base[0]).hypot(hit.2 - b.base[1]);
+        worst = worst.max(e);
+        eprintln!(
+            "{:?} {} at ({:.1}, {:.1}) top {top}: seen at ({:.1}, {:.1}) top {:.1}",
+            b.colour, b.size, b.base[0], b.base[1], hit.1, hit.2, hit.3
+        );
+        worst_top = worst_top.max((hit.3 - top).abs());
+    }
+    eprintln!(
+        "640×480 BGR folder: {} blocks seen, worst centre {worst:.2} mm",
+        seen.len()
+    );
+    assert!(worst < 3.0, "worst centre {worst} mm");
+    assert!(worst_top < 4.0, "worst top {worst_top} mm");
+}
+
+/// Opens `dir` after `edit` spoiled it; the error text.
+fn spoiled(edit: impl FnOnce(&Path)) -> String {
+    let w = load_workcell("workcell").unwrap();
+    let f = vga_frame_cached(&w);
+    let dir = tempfile::tempdir().unwrap();
+    foreign_folder(dir.path(), f);
+    edit(dir.path());
+    match ReplayCamera::open(dir.path()) {
+        Ok(_) => panic!("opened a spoiled folder"),
+        Err(e) => e.to_string(),
+    }
+}
+
+fn vga_frame_cached(w: &Workcell) -> &'static armlab::camera::Frame {
+    static F: std::sync::OnceLock<armlab::camera::Frame> = std::sync::OnceLock::new();
+    F.get_or_init(|| vga_frame(w))
+}
+
+fn edit_json(dir: &Path, from: &str, to: &str) {
+    let p = dir.join("camera.json");
+    let s = std::fs::read_to_string(&p).unwrap();
+    assert!(s.contains(from), "{s}");
+    std::fs::write(&p, s.replace(from, to)).unwrap();
+}
+
+#[test]
+fn wrong_folders_are_errors_that_name_the_file_and_the_fix() {
+    let e = spoiled(|d| edit_json(d, r#""width": 640"#, r#""width": 1280"#));
+    assert!(
+        e.contains("take_Color_0001.png is 640×480") && e.contains("for 1280×480"),
+        "{e}"
+    );
+    let e = spoiled(|d| {
+        let g = vec![0u8; 640 * 480];
+        write_u8(&d.join("take_Depth_0001.png"), &g, 1, 480);
+    });
+    assert!(
+        e.contains("take_Depth_0001.png is not single-channel 16-bit") && e.contains("8-bit"),
+        "{e}"
+    );
+    let e = spoiled(|d| write_u16(&d.join("take_Depth_0001.png"), &vec![0u16; 320 * 240], 240));
+    assert!(
+        e.contains("is 320×240") && e.contains("aligned to colour"),
+        "{e}"
+    );
+    let e = spoiled(|d| std::fs::remove_file(d.join("take_Color_0001.png")).unwrap());
+    assert!(
+        e.contains("cannot read") && e.contains("take_Color_0001.png"),
+        "{e}"
+    );
+    let e = spoiled(|d| write_u16(&d.join("take_Color_0001.png"), &vec![0u16; 640 * 480], 480));
+    assert!(e.contains("take_Color_0001.png has 1 channel"), "{e}");
+    let e = spoiled(|d| edit_json(d, r#""depth_scale": 1.0"#, r#""depth_scale": 0.00025"#));
+    assert!(
+        e.contains("looks like metres") && e.contains("write 0.25"),
+        "{e}"
+    );
+    let e = spoiled(|d| edit_json(d, r#""color_order": "bgr""#, r#""colour_order": "bgr""#));
+    assert!(
+        e.contains("colour_order") && e.contains("color_order"),
+        "{e}"
+    );
+    let e = spoiled(|d| edit_json(d, r#""color_order": "bgr""#, r#""color_order": "yuv""#));
+    assert!(e.contains("yuv"), "{e}");
+    let e = spoiled(|d| edit_json(d, r#""fx": "#, r#""fx": -"#));
+    assert!(
+        e.contains("fx") && e.contains("positive focal length"),
+        "{e}"
+    );
+    let e = spoiled(|d| {
+        edit_json(d, r#""files""#, r#""frames": 3, "files""#);
+    });
+    assert!(e.contains("frames says 3 but files lists 1"), "{e}");
+}
+
+/// armlab's own recordings (no `files`, no `color_order`) still open, and a folder of numbered
+/// frames without `frames` plays as many as are there.
+#[test]
+fn numbered_frames_without_a_count_play_as_many_as_there_are() {
+    let w = load_workcell("workcell").unwrap();
+    let f = vga_frame_cached(&w);
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path();
+    for i in 0..3 {
+        // True colours in the file: OpenCV's memory order is B, G, R.
+        let bgr: Vec<u8> = f
+            .rgb
+            .chunks_exact(3)
+            .flat_map(|c| [c[2], c[1], c[0]])
+            .collect();
+        write_u8(&p.join(format!("frame_{i:05}_rgb.png")), &bgr, 3, f.height);
+        write_u16(
+            &p.join(format!("frame_{i:05}_depth.png")),
+            &f.depth,
+            f.height,
+        );
+    }
+    let k = serde_json::to_string(&f.intrinsics).unwrap();
+    std::fs::write(
+        p.join("camera.json"),
+        format!(r#"{{"intrinsics": {k}, "depth_scale": {}}}"#, f.depth_scale),
+    )
+    .unwrap();
+    let mut cam = ReplayCamera::open(p).unwrap();
+    let seqs: Vec<u64> = (0..4)
+        .map(|i| cam.frame(f64::from(i)).unwrap().seq)
+        .collect();
+    assert_eq!(seqs, vec![1, 2, 3, 4]);
+    assert_eq!(cam.frame(0.0).unwrap().rgb, f.rgb);
+}
