@@ -1,5 +1,7 @@
 //! Block detection on one 1280×720 frame of the simulated workcell with 12 blocks (some
-//! stacked) and two distractors, after calibration and the depth correction.
+//! stacked) and two distractors, after calibration and the depth correction; and the whole
+//! perception frame the station runs on it: grey image, tracked tags, blocks (with the depth
+//! correction applied to every pixel's height).
 
 use armlab::camera::Camera;
 use armlab::camera::sim::SimCamera;
@@ -34,7 +36,11 @@ fn benches(c: &mut Criterion) {
     )
     .with_world(Arc::new(Mutex::new(world)));
     let frame = cam.frame(0.0).expect("frame");
-    let mut det = armlab::vision::tags::TagDetector::new(2, 1.0).expect("detector");
+    let mut det = armlab::vision::tags::TagDetector::new(
+        2,
+        armlab::vision::tags::TagDetector::STATION_DECIMATION,
+    )
+    .expect("detector");
     let tags = det
         .detect(&frame.grey(), frame.width, frame.height)
         .expect("tags");
@@ -48,6 +54,40 @@ fn benches(c: &mut Criterion) {
     g.bench_function("detect_12_blocks_1280x720", |b| {
         b.iter(|| black_box(detect(&frame, &cal.pose, Some(&corr), &w.vision).expect("blocks")))
     });
+    let mut tracker = armlab::vision::tags::TagTracker::new(det, w.tags.len());
+    // One full-frame search, as at start; then frames are tracked, with a full-frame search
+    // every FULL_EVERY frames, as on the station.
+    tracker
+        .detect(&frame.grey(), frame.width, frame.height)
+        .expect("tags");
+    g.bench_function("perception_frame_1280x720_tracked_tags_and_blocks", |b| {
+        b.iter(|| {
+            let grey = frame.grey();
+            let tags = tracker
+                .detect(&grey, frame.width, frame.height)
+                .expect("tags");
+            assert_eq!(tags.len(), 4);
+            black_box(detect(&frame, &cal.pose, Some(&corr), &w.vision).expect("blocks"))
+        })
+    });
+    let mut fresh = armlab::vision::tags::TagDetector::new(
+        2,
+        armlab::vision::tags::TagDetector::STATION_DECIMATION,
+    )
+    .expect("detector");
+    g.bench_function(
+        "perception_frame_1280x720_full_tag_search_and_blocks",
+        |b| {
+            b.iter(|| {
+                let grey = frame.grey();
+                let tags = fresh
+                    .detect(&grey, frame.width, frame.height)
+                    .expect("tags");
+                assert_eq!(tags.len(), 4);
+                black_box(detect(&frame, &cal.pose, Some(&corr), &w.vision).expect("blocks"))
+            })
+        },
+    );
     g.finish();
 }
 

@@ -1,5 +1,7 @@
 //! The simulated camera and the vision on it: rendering a 1280×720 RGB + depth frame, tag
-//! detection, deprojection of a 100-point grid, and the calibration solve.
+//! detection (exhaustive at full resolution, and the station's decimated search with
+//! full-resolution windows), deprojection of a 100-point grid, the calibration solve, and a
+//! whole perception frame (grey, tracked tags, blocks with the depth correction).
 
 use armlab::camera::Camera;
 use armlab::camera::sim::SimCamera;
@@ -40,7 +42,24 @@ fn benches(c: &mut Criterion) {
     g.bench_function("render_1280x720_rgb_depth_noise", |b| {
         b.iter(|| black_box(cam.frame(0.0).expect("frame")))
     });
-    g.bench_function("tag_detection_1280x720", |b| {
+    let mut station = TagDetector::new(2, TagDetector::STATION_DECIMATION).expect("detector");
+    assert_eq!(
+        station
+            .detect(&grey, frame.width, frame.height)
+            .expect("detect")
+            .len(),
+        4
+    );
+    g.bench_function("tag_search_1280x720_station_decimated_plus_windows", |b| {
+        b.iter(|| {
+            black_box(
+                station
+                    .detect(&grey, frame.width, frame.height)
+                    .expect("detect"),
+            )
+        })
+    });
+    g.bench_function("tag_detection_1280x720_exhaustive_full_resolution", |b| {
         b.iter(|| {
             black_box(
                 det.detect(&grey, frame.width, frame.height)
@@ -50,7 +69,7 @@ fn benches(c: &mut Criterion) {
     });
     g.bench_function("full_frame_tags_plus_100_point_deprojection", |b| {
         b.iter(|| {
-            let t = det
+            let t = station
                 .detect(&frame.grey(), frame.width, frame.height)
                 .expect("detect");
             let pts: Vec<_> = grid
@@ -61,8 +80,10 @@ fn benches(c: &mut Criterion) {
         })
     });
     // What runs on every frame: tags tracked near where they were, plus the deprojection.
-    let mut tracker =
-        armlab::vision::tags::TagTracker::new(TagDetector::new(2, 1.0).expect("detector"), 4);
+    let mut tracker = armlab::vision::tags::TagTracker::new(
+        TagDetector::new(2, TagDetector::STATION_DECIMATION).expect("detector"),
+        4,
+    );
     tracker
         .detect(&grey, frame.width, frame.height)
         .expect("first frame");

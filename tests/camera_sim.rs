@@ -253,8 +253,10 @@ fn a_hole_in_depth_is_an_error_unless_filled() {
 fn tracking_finds_the_same_tags_as_full_frame_detection() {
     let (w, mut cam) = noisy_camera(4);
     let mut full = TagDetector::new(2, 1.0).unwrap();
-    let mut tracker =
-        armlab::vision::tags::TagTracker::new(TagDetector::new(2, 1.0).unwrap(), w.tags.len());
+    let mut tracker = armlab::vision::tags::TagTracker::new(
+        TagDetector::new(2, TagDetector::STATION_DECIMATION).unwrap(),
+        w.tags.len(),
+    );
     for _ in 0..2 {
         let f = cam.frame(0.0).unwrap();
         let g = f.grey();
@@ -561,4 +563,49 @@ fn tags_printed_turned_are_named_and_used_as_they_lie() {
         cal.rms_px
     );
     assert!(dp < 1.0 && cal.rms_px < 0.5, "{dp} mm, {} px", cal.rms_px);
+}
+
+/// The station's full-frame search (decimated 2×, each tag found again at full resolution in a
+/// window) against the exhaustive full-resolution search, on every noise preset: the same tags,
+/// and corners as close to the truth.
+#[test]
+fn the_decimated_search_finds_what_the_exhaustive_one_does_on_every_preset() {
+    let w = load_workcell("workcell").unwrap();
+    let mut exhaustive = TagDetector::new(2, 1.0).unwrap();
+    let mut station = TagDetector::new(2, TagDetector::STATION_DECIMATION).unwrap();
+    let (mut worst_a, mut worst_b) = (0.0f64, 0.0f64);
+    for preset in armlab::sim::noise::PRESETS {
+        for seed in 1..3u64 {
+            let mut cam = SimCamera::new(
+                Scene::from_workcell(&w).unwrap(),
+                w.intrinsics,
+                w.camera,
+                w.depth_scale,
+                NoiseModel::preset(preset, seed).unwrap(),
+                2,
+            );
+            let f = cam.frame(0.0).unwrap();
+            let g = f.grey();
+            let a = exhaustive.detect(&g, f.width, f.height).unwrap();
+            let b = station.detect(&g, f.width, f.height).unwrap();
+            let ids = |v: &[armlab::vision::tags::TagDetection]| {
+                v.iter().map(|d| d.id).collect::<Vec<_>>()
+            };
+            assert_eq!(ids(&a), ids(&b), "{preset} seed {seed}");
+            assert_eq!(a.len(), 4, "{preset} seed {seed}");
+            for (x, y) in a.iter().zip(&b) {
+                let t = w.tags.iter().find(|t| t.id == x.id).unwrap();
+                for ((p, q), world) in x.corners.iter().zip(&y.corners).zip(t.corners()) {
+                    let (u, v, _) = project(&w.intrinsics, &w.camera, &world).unwrap();
+                    worst_a = worst_a.max((p[0] - u).hypot(p[1] - v));
+                    worst_b = worst_b.max((q[0] - u).hypot(q[1] - v));
+                }
+            }
+        }
+    }
+    eprintln!("corners vs truth, worst: exhaustive {worst_a:.3} px, station {worst_b:.3} px");
+    assert!(
+        worst_b < 0.5 && worst_b < worst_a + 0.1,
+        "{worst_b} vs {worst_a}"
+    );
 }

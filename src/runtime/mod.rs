@@ -290,7 +290,10 @@ impl Runtime {
         workcell: crate::config::workcell::Workcell,
     ) -> Result<(), String> {
         let tracker = crate::vision::tags::TagTracker::new(
-            crate::vision::tags::TagDetector::new(2, 1.0)?,
+            crate::vision::tags::TagDetector::new(
+                2,
+                crate::vision::tags::TagDetector::STATION_DECIMATION,
+            )?,
             workcell.tags.len(),
         );
         let path = station::VisionState::calibration_path(&self.opts.data_dir);

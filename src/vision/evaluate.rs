@@ -188,7 +188,10 @@ pub fn run_scene(
     let mut cam =
         SimCamera::new(scene, w.intrinsics, w.camera, w.depth_scale, noise, 2).with_world(world);
     let frame = cam.frame(0.0).map_err(|e| e.to_string())?;
-    let mut det = crate::vision::tags::TagDetector::new(2, 1.0)?;
+    let mut det = crate::vision::tags::TagDetector::new(
+        2,
+        crate::vision::tags::TagDetector::STATION_DECIMATION,
+    )?;
     let tags = det.detect(&frame.grey(), frame.width, frame.height)?;
     let cal = crate::vision::extrinsics::from_tags(w, &w.intrinsics, &tags)?;
     let (corr, _) = crate::vision::geometry::DepthCorrection::fit(&frame, &cal.pose, &w.board)?;

@@ -35,28 +35,113 @@ fn check_size(grey: &[u8], width: usize, height: usize) -> Result<(), String> {
 }
 
 /// A tagStandard41h12 detector.
+///
+/// With a quad decimation above 1 the full-frame search runs on the decimated image (the
+/// library's own 1.5× / 2× downsampling: 4–5× faster on a noisy 1280×720 frame, where image noise
+/// makes many small candidate quads at full resolution), and every tag it finds is detected
+/// again at full resolution in a window around it, so the corners are full-resolution corners.
+/// A tag the decimated search found but the window does not keeps the decimated corners (the
+/// library refines edges on the full-resolution image in both cases).
 pub struct TagDetector {
-    detector: Detector,
+    /// Full resolution: windows, and the exhaustive search.
+    fine: Detector,
+    /// The decimated full-frame search, when asked for.
+    coarse: Option<Detector>,
 }
 
-// SAFETY: the detector is a C struct owned exclusively by this value (the crate keeps the only
-// pointer) and is used only through `&mut self`, so it is never touched from two threads at
-// once; the C library keeps no thread-local or thread-affine state (its worker pool is its own
-// and is joined inside each detect call). Moving it to the runtime's thread is therefore sound.
+// SAFETY: the detectors are C structs owned exclusively by this value (the crate keeps the only
+// pointers) and are used only through `&mut self`, so they are never touched from two threads
+// at once; the C library keeps no thread-local or thread-affine state (its worker pool is its
+// own and is joined inside each detect call). Moving them to the runtime's thread is sound.
 unsafe impl Send for TagDetector {}
 
+fn build(threads: u8, decimate: f32) -> Result<Detector, String> {
+    let mut detector = DetectorBuilder::new()
+        .add_family_bits(Family::tag_standard_41h12(), 1)
+        .build()
+        .map_err(|e| format!("cannot build the AprilTag detector: {e}"))?;
+    detector.set_thread_number(threads.max(1));
+    detector.set_decimation(decimate.max(1.0));
+    detector.set_refine_edges(true);
+    Ok(detector)
+}
+
+/// The window `[x, y, w, h]` around a detection where it is searched again: three tag widths
+/// around it (and 8 px), clipped to the image; `None` if that leaves too little.
+fn window_around(t: &TagDetection, width: usize, height: usize) -> Option<[usize; 4]> {
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for c in &t.corners {
+        x0 = x0.min(c[0]);
+        y0 = y0.min(c[1]);
+        x1 = x1.max(c[0]);
+        y1 = y1.max(c[1]);
+    }
+    if !(x0.is_finite() && y0.is_finite() && x1.is_finite() && y1.is_finite()) {
+        return None;
+    }
+    let pad = (x1 - x0).max(y1 - y0) * 1.5 + 8.0;
+    let xa = (x0 - pad).max(0.0) as usize;
+    let ya = (y0 - pad).max(0.0) as usize;
+    let xb = ((x1 + pad).max(0.0) as usize).min(width);
+    let yb = ((y1 + pad).max(0.0) as usize).min(height);
+    (xb > xa + 8 && yb > ya + 8).then_some([xa, ya, xb - xa, yb - ya])
+}
+
+/// Runs `detector` inside the window `[x, y, w, h]` of a grey image `width` pixels wide;
+/// coordinates stay the full image's.
+fn detect_in(
+    detector: &mut Detector,
+    grey: &[u8],
+    width: usize,
+    win: [usize; 4],
+) -> Result<Vec<TagDetection>, String> {
+    let [x0, y0, w, h] = win;
+    let mut img = Image::zeros_with_alignment(w, h, 96).map_err(|e| e.to_string())?;
+    let stride = img.stride();
+    {
+        let buf = img.as_slice_mut();
+        for r in 0..h {
+            let src = (y0 + r) * width + x0;
+            buf[r * stride..r * stride + w].copy_from_slice(&grey[src..src + w]);
+        }
+    }
+    let (ox, oy) = (x0 as f64, y0 as f64);
+    let mut out: Vec<TagDetection> = detector
+        .detect(&img)
+        .into_iter()
+        .map(|d| {
+            let c = d.center();
+            let k = d.corners();
+            TagDetection {
+                id: d.id() as u32,
+                centre: [c[0] - 0.5 + ox, c[1] - 0.5 + oy],
+                corners: k.map(|p| [p[0] - 0.5 + ox, p[1] - 0.5 + oy]),
+                margin: d.decision_margin(),
+                hamming: d.hamming() as u32,
+            }
+        })
+        .collect();
+    out.sort_by_key(|d| d.id);
+    Ok(out)
+}
+
 impl TagDetector {
-    /// A detector with `threads` worker threads and quad decimation `decimate` (1 = full
-    /// resolution: the lab's 25 mm tags are only ~23 px wide at 1 m).
+    /// The station's full-frame quad decimation (the runtime's tracker and `eval-blocks`).
+    pub const STATION_DECIMATION: f32 = 2.0;
+
+    /// A detector with `threads` worker threads whose full-frame search runs at quad
+    /// decimation `decimate` (1 = exhaustive at full resolution; 2 = the station's: the 25 mm
+    /// tags are ~23 px wide at 1 m, ~11 px decimated, which the library still finds).
     pub fn new(threads: u8, decimate: f32) -> Result<TagDetector, String> {
-        let mut detector = DetectorBuilder::new()
-            .add_family_bits(Family::tag_standard_41h12(), 1)
-            .build()
-            .map_err(|e| format!("cannot build the AprilTag detector: {e}"))?;
-        detector.set_thread_number(threads.max(1));
-        detector.set_decimation(decimate.max(1.0));
-        detector.set_refine_edges(true);
-        Ok(TagDetector { detector })
+        let coarse = if decimate > 1.0 {
+            Some(build(threads, decimate)?)
+        } else {
+            None
+        };
+        Ok(TagDetector {
+            fine: build(threads, 1.0)?,
+            coarse,
+        })
     }
 
     /// Detects tags in a grey image (row-major, `width × height`).
@@ -67,53 +152,62 @@ impl TagDetector {
         height: usize,
     ) -> Result<Vec<TagDetection>, String> {
         check_size(grey, width, height)?;
-        self.detect_window(grey, width, [0, 0, width, height])
+        let Some(coarse) = self.coarse.as_mut() else {
+            return detect_in(&mut self.fine, grey, width, [0, 0, width, height]);
+        };
+        let found = detect_in(coarse, grey, width, [0, 0, width, height])?;
+        self.search_near(grey, width, height, &found, true)
     }
 
-    /// Detects tags inside the window `[x, y, w, h]` of a grey image `width` pixels wide;
-    /// coordinates stay the full image's.
-    fn detect_window(
+    /// The exhaustive search at full resolution (what `detect` falls back to when the decimated
+    /// search misses a tag that should be there).
+    pub fn detect_full_resolution(
         &mut self,
         grey: &[u8],
         width: usize,
-        win: [usize; 4],
+        height: usize,
     ) -> Result<Vec<TagDetection>, String> {
-        let [x0, y0, w, h] = win;
-        let mut img = Image::zeros_with_alignment(w, h, 96).map_err(|e| e.to_string())?;
-        let stride = img.stride();
-        {
-            let buf = img.as_slice_mut();
-            for r in 0..h {
-                let src = (y0 + r) * width + x0;
-                buf[r * stride..r * stride + w].copy_from_slice(&grey[src..src + w]);
+        check_size(grey, width, height)?;
+        detect_in(&mut self.fine, grey, width, [0, 0, width, height])
+    }
+
+    /// Each of `near` searched again at full resolution in a window around it; the ones found
+    /// (sorted by id), and for a tag the window misses its detection in `near` when `keep`.
+    fn search_near(
+        &mut self,
+        grey: &[u8],
+        width: usize,
+        height: usize,
+        near: &[TagDetection],
+        keep: bool,
+    ) -> Result<Vec<TagDetection>, String> {
+        let mut found: Vec<TagDetection> = Vec::with_capacity(near.len());
+        for t in near {
+            if found.iter().any(|f| f.id == t.id) {
+                continue;
+            }
+            let again = match window_around(t, width, height) {
+                Some(win) => detect_in(&mut self.fine, grey, width, win)?
+                    .into_iter()
+                    .find(|d| d.id == t.id),
+                None => None,
+            };
+            match again {
+                Some(d) => found.push(d),
+                None if keep => found.push(t.clone()),
+                None => {}
             }
         }
-        let (ox, oy) = (x0 as f64, y0 as f64);
-        let mut out: Vec<TagDetection> = self
-            .detector
-            .detect(&img)
-            .into_iter()
-            .map(|d| {
-                let c = d.center();
-                let k = d.corners();
-                TagDetection {
-                    id: d.id() as u32,
-                    centre: [c[0] - 0.5 + ox, c[1] - 0.5 + oy],
-                    corners: k.map(|p| [p[0] - 0.5 + ox, p[1] - 0.5 + oy]),
-                    margin: d.decision_margin(),
-                    hamming: d.hamming() as u32,
-                }
-            })
-            .collect();
-        out.sort_by_key(|d| d.id);
-        Ok(out)
+        found.sort_by_key(|d| d.id);
+        Ok(found)
     }
 }
 
 /// Detection on every frame at camera rate: after a full-frame detection it searches only
 /// windows around the tags it last saw (three tag widths around each), and goes back to the
 /// full frame whenever a tag it saw last time is missing (a tag that moved, like the fixture in
-/// the gripper) and every [`TagTracker::FULL_EVERY`] frames (to find new ones).
+/// the gripper) and every [`TagTracker::FULL_EVERY`] frames (to find new ones). A full-frame
+/// search that finds fewer than the board's tags is repeated exhaustively at full resolution.
 pub struct TagTracker {
     detector: TagDetector,
     last: Vec<TagDetection>,
@@ -146,38 +240,19 @@ impl TagTracker {
         self.frames += 1;
         let periodic = self.frames.is_multiple_of(Self::FULL_EVERY);
         if self.last.len() >= self.expected && self.expected > 0 && !periodic {
-            let mut found = Vec::new();
-            for t in &self.last {
-                let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-                for c in &t.corners {
-                    x0 = x0.min(c[0]);
-                    y0 = y0.min(c[1]);
-                    x1 = x1.max(c[0]);
-                    y1 = y1.max(c[1]);
-                }
-                let pad = (x1 - x0).max(y1 - y0) * 1.5 + 8.0;
-                let xa = (x0 - pad).max(0.0) as usize;
-                let ya = (y0 - pad).max(0.0) as usize;
-                let xb = ((x1 + pad) as usize).min(width);
-                let yb = ((y1 + pad) as usize).min(height);
-                if xb > xa + 8 && yb > ya + 8 {
-                    for d in self
-                        .detector
-                        .detect_window(grey, width, [xa, ya, xb - xa, yb - ya])?
-                    {
-                        if d.id == t.id && !found.iter().any(|f: &TagDetection| f.id == d.id) {
-                            found.push(d);
-                        }
-                    }
-                }
-            }
+            let found = self
+                .detector
+                .search_near(grey, width, height, &self.last, false)?;
             if found.len() >= self.last.len() {
-                found.sort_by_key(|d| d.id);
                 self.last.clone_from(&found);
                 return Ok(found);
             }
         }
-        let all = self.detector.detect(grey, width, height)?;
+        let mut all = self.detector.detect(grey, width, height)?;
+        // Fewer than the board's tags: look harder, at full resolution, before saying so.
+        if all.len() < self.expected && self.detector.coarse.is_some() {
+            all = self.detector.detect_full_resolution(grey, width, height)?;
+        }
         self.last.clone_from(&all);
         Ok(all)
     }
