@@ -37,7 +37,6 @@ fn benches(c: &mut Criterion) {
     .with_world(Arc::new(Mutex::new(world)));
     let frame = cam.frame(0.0).expect("frame");
     let mut det = armlab::vision::tags::TagDetector::new(
-        2,
         armlab::vision::tags::TagDetector::STATION_DECIMATION,
     )
     .expect("detector");
@@ -71,7 +70,6 @@ fn benches(c: &mut Criterion) {
         })
     });
     let mut fresh = armlab::vision::tags::TagDetector::new(
-        2,
         armlab::vision::tags::TagDetector::STATION_DECIMATION,
     )
     .expect("detector");

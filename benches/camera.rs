@@ -27,7 +27,7 @@ fn benches(c: &mut Criterion) {
     );
     let frame = cam.frame(0.0).expect("frame");
     let grey = frame.grey();
-    let mut det = TagDetector::new(2, 1.0).expect("detector");
+    let mut det = TagDetector::new(1.0).expect("detector");
     let tags = det
         .detect(&grey, frame.width, frame.height)
         .expect("detect");
@@ -42,7 +42,7 @@ fn benches(c: &mut Criterion) {
     g.bench_function("render_1280x720_rgb_depth_noise", |b| {
         b.iter(|| black_box(cam.frame(0.0).expect("frame")))
     });
-    let mut station = TagDetector::new(2, TagDetector::STATION_DECIMATION).expect("detector");
+    let mut station = TagDetector::new(TagDetector::STATION_DECIMATION).expect("detector");
     assert_eq!(
         station
             .detect(&grey, frame.width, frame.height)
@@ -81,7 +81,7 @@ fn benches(c: &mut Criterion) {
     });
     // What runs on every frame: tags tracked near where they were, plus the deprojection.
     let mut tracker = armlab::vision::tags::TagTracker::new(
-        TagDetector::new(2, TagDetector::STATION_DECIMATION).expect("detector"),
+        TagDetector::new(TagDetector::STATION_DECIMATION).expect("detector"),
         4,
     );
     tracker

@@ -37,7 +37,7 @@ fn clean() -> &'static armlab::sim::render::Image {
 fn clean_render_shows_all_four_tags_within_half_a_pixel() {
     let w = load_workcell("workcell").unwrap();
     let img = clean();
-    let mut det = TagDetector::new(2, 1.0).unwrap();
+    let mut det = TagDetector::new(1.0).unwrap();
     let found = det.detect(&img.grey(), img.width, img.height).unwrap();
     let ids: Vec<u32> = found.iter().map(|d| d.id).collect();
     assert_eq!(ids, vec![1, 2, 3, 4], "{found:?}");
@@ -103,7 +103,7 @@ fn pixel_to_world_at_grid_intersections_on_a_clean_render() {
 fn calibration_from_a_clean_render_recovers_the_camera() {
     let w = load_workcell("workcell").unwrap();
     let img = clean();
-    let mut det = TagDetector::new(2, 1.0).unwrap();
+    let mut det = TagDetector::new(1.0).unwrap();
     let found = det.detect(&img.grey(), img.width, img.height).unwrap();
     let cal = armlab::vision::extrinsics::from_tags(&w, &w.intrinsics, &found).unwrap();
     let dp = (cal.pose.position() - w.camera.position()).norm();
@@ -166,7 +166,7 @@ fn noisy_camera(seed: u64) -> (armlab::config::workcell::Workcell, SimCamera) {
 fn calibration_with_the_default_noise_model() {
     let (w, mut cam) = noisy_camera(1);
     let frame = cam.frame(0.0).unwrap();
-    let mut det = TagDetector::new(2, 1.0).unwrap();
+    let mut det = TagDetector::new(1.0).unwrap();
     let found = det
         .detect(&frame.grey(), frame.width, frame.height)
         .unwrap();
@@ -189,7 +189,7 @@ fn calibration_with_the_default_noise_model() {
 fn depth_bias_correction_brings_the_board_to_z_zero() {
     let (w, mut cam) = noisy_camera(2);
     let frame = cam.frame(0.0).unwrap();
-    let mut det = TagDetector::new(2, 1.0).unwrap();
+    let mut det = TagDetector::new(1.0).unwrap();
     let found = det
         .detect(&frame.grey(), frame.width, frame.height)
         .unwrap();
@@ -252,9 +252,9 @@ fn a_hole_in_depth_is_an_error_unless_filled() {
 #[test]
 fn tracking_finds_the_same_tags_as_full_frame_detection() {
     let (w, mut cam) = noisy_camera(4);
-    let mut full = TagDetector::new(2, 1.0).unwrap();
+    let mut full = TagDetector::new(1.0).unwrap();
     let mut tracker = armlab::vision::tags::TagTracker::new(
-        TagDetector::new(2, TagDetector::STATION_DECIMATION).unwrap(),
+        TagDetector::new(TagDetector::STATION_DECIMATION).unwrap(),
         w.tags.len(),
     );
     for _ in 0..2 {
@@ -290,7 +290,7 @@ fn tracking_finds_the_same_tags_as_full_frame_detection() {
 fn workspace_view_keeps_the_grid_square_and_round_trips() {
     let (w, mut cam) = noisy_camera(5);
     let frame = cam.frame(0.0).unwrap();
-    let mut det = TagDetector::new(2, 1.0).unwrap();
+    let mut det = TagDetector::new(1.0).unwrap();
     let found = det
         .detect(&frame.grey(), frame.width, frame.height)
         .unwrap();
@@ -398,7 +398,7 @@ fn record_then_replay_gives_identical_detections() {
         10
     );
     let mut replay = armlab::camera::replay::ReplayCamera::open(dir.path()).unwrap();
-    let mut det = TagDetector::new(2, 1.0).unwrap();
+    let mut det = TagDetector::new(1.0).unwrap();
     for (i, a) in frames.iter().enumerate() {
         let b = replay.frame(i as f64 / 30.0).unwrap();
         assert_eq!(a.rgb, b.rgb, "frame {i}: RGB survives PNG exactly");
@@ -514,7 +514,7 @@ fn turned_and_moved_tags_render_where_the_workcell_says_and_calibrate() {
     assert_eq!(w.tags[1].yaw, -1.2);
     let scene = Scene::from_workcell(&w).unwrap();
     let img = render(&scene, &w.intrinsics, &w.camera, w.depth_scale, 4);
-    let mut det = TagDetector::new(2, 1.0).unwrap();
+    let mut det = TagDetector::new(1.0).unwrap();
     let found = det.detect(&img.grey(), img.width, img.height).unwrap();
     assert_eq!(found.len(), 4, "{found:?}");
     let mut worst = 0.0f64;
@@ -545,7 +545,7 @@ fn tags_printed_turned_are_named_and_used_as_they_lie() {
     }
     let scene = Scene::from_workcell(&printed).unwrap();
     let img = render(&scene, &w.intrinsics, &w.camera, w.depth_scale, 4);
-    let mut det = TagDetector::new(2, 1.0).unwrap();
+    let mut det = TagDetector::new(1.0).unwrap();
     let found = det.detect(&img.grey(), img.width, img.height).unwrap();
     assert_eq!(found.len(), 4, "{found:?}");
     let cal = armlab::vision::extrinsics::from_tags(&w, &w.intrinsics, &found).unwrap();
@@ -571,8 +571,8 @@ fn tags_printed_turned_are_named_and_used_as_they_lie() {
 #[test]
 fn the_decimated_search_finds_what_the_exhaustive_one_does_on_every_preset() {
     let w = load_workcell("workcell").unwrap();
-    let mut exhaustive = TagDetector::new(2, 1.0).unwrap();
-    let mut station = TagDetector::new(2, TagDetector::STATION_DECIMATION).unwrap();
+    let mut exhaustive = TagDetector::new(1.0).unwrap();
+    let mut station = TagDetector::new(TagDetector::STATION_DECIMATION).unwrap();
     let (mut worst_a, mut worst_b) = (0.0f64, 0.0f64);
     for preset in armlab::sim::noise::PRESETS {
         for seed in 1..3u64 {
@@ -607,5 +607,58 @@ fn the_decimated_search_finds_what_the_exhaustive_one_does_on_every_preset() {
     assert!(
         worst_b < 0.5 && worst_b < worst_a + 0.1,
         "{worst_b} vs {worst_a}"
+    );
+}
+
+/// The lamp's soft shadows on the board and its highlight on the blocks' tops (`[noise] shadow`
+/// and `specular`): a board point just past a block, away from the lamp, is darker with shadows
+/// on; one far from the block is not; the top under the highlight is brighter and paler.
+#[test]
+fn blocks_cast_soft_shadows_and_tops_catch_the_highlight() {
+    let w = load_workcell("workcell").unwrap();
+    let side = w.cubes.large_mm;
+    let lit = |shadow: f64, specular: f64| {
+        let mut scene = Scene::from_workcell(&w).unwrap();
+        scene.blocks = vec![armlab::sim::render::BlockBody {
+            colour: [40, 150, 60],
+            size: side,
+            base: [150.0, 100.0, 0.0],
+            yaw: 0.0,
+            shape: armlab::sim::shapes::Shape::Cube,
+        }];
+        scene.lighting.shadow = shadow;
+        scene.lighting.specular = specular;
+        render(&scene, &w.intrinsics, &w.camera, w.depth_scale, 2)
+    };
+    let (flat, lamp) = (lit(0.0, 0.0), lit(0.5, 0.8));
+    let at = |img: &armlab::sim::render::Image, x: f64, y: f64, z: f64| {
+        let (u, v, _) =
+            project(&w.intrinsics, &w.camera, &nalgebra::Vector3::new(x, y, z)).unwrap();
+        let i = v.round() as usize * img.width + u.round() as usize;
+        let px: Vec<f64> = img.rgb[3 * i..3 * i + 3]
+            .iter()
+            .map(|c| f64::from(*c))
+            .collect();
+        (
+            px.iter().sum::<f64>() / 3.0,
+            px[0].max(px[1]).max(px[2]) - px[0].min(px[1]).min(px[2]),
+        )
+    };
+    // The lamp is up along (0.3, 0.2, 1): the shadow falls toward −x, −y. A board point 2 mm
+    // past the block's −y face sees the lamp through the block from 10 mm up (the umbra), and
+    // the camera (at +x, y ≈ 0) sees that point past the block's face.
+    let (x, y) = (150.0 - 5.0, 100.0 - side / 2.0 - 2.0);
+    let (a, _) = at(&flat, x, y, 0.0);
+    let (b, _) = at(&lamp, x, y, 0.0);
+    assert!(b < 0.7 * a, "shadow: {b} vs {a}");
+    let (a, _) = at(&flat, 120.0, -60.0, 0.0);
+    let (b, _) = at(&lamp, 120.0, -60.0, 0.0);
+    assert!((a - b).abs() < 1.0, "no shadow far away: {b} vs {a}");
+    let (l0, s0) = at(&flat, 150.0, 100.0, side);
+    let (l1, s1) = at(&lamp, 150.0, 100.0, side);
+    eprintln!("top: luma {l0:.0} → {l1:.0}, colour spread {s0:.0} → {s1:.0}");
+    assert!(
+        l1 > l0 + 5.0 && s1 <= s0,
+        "highlight: luma {l0} → {l1}, spread {s0} → {s1}"
     );
 }

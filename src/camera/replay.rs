@@ -194,12 +194,8 @@ fn check_meta(meta: &Meta, meta_path: &Path) -> Result<(), CameraError> {
     Ok(())
 }
 
-/// Reads a colour file as RGB; the size is checked against the intrinsics.
-fn read_colour(
-    path: &Path,
-    order: ColorOrder,
-    k: &Intrinsics,
-) -> Result<(usize, usize, Vec<u8>), CameraError> {
+/// An image file as it is stored (channels and bit depth kept), or which file and why not.
+fn read_image(path: &Path) -> Result<Mat, CameraError> {
     // Checked first: OpenCV would also print its own warning for a missing file.
     if !path.is_file() {
         return Err(CameraError::Failed(format!(
@@ -210,10 +206,20 @@ fn read_colour(
     let m = imgcodecs::imread(path, imgcodecs::IMREAD_UNCHANGED).map_err(cv)?;
     if m.empty() {
         return Err(CameraError::Failed(format!(
-            "cannot read {} (missing, or not an image)",
+            "cannot read {} (not an image OpenCV can decode)",
             path.display()
         )));
     }
+    Ok(m)
+}
+
+/// Reads a colour file as RGB; the size is checked against the intrinsics.
+fn read_colour(
+    path: &Path,
+    order: ColorOrder,
+    k: &Intrinsics,
+) -> Result<(usize, usize, Vec<u8>), CameraError> {
+    let m = read_image(path)?;
     let (w, h) = (m.cols() as usize, m.rows() as usize);
     if m.depth() != opencv::core::CV_8U || !(m.channels() == 3 || m.channels() == 4) {
         return Err(CameraError::Failed(format!(
@@ -254,19 +260,7 @@ fn read_colour(
 
 /// Reads a depth file (16-bit counts) of the colour frame's size.
 fn read_depth(path: &Path, colour: &Path, w: usize, h: usize) -> Result<Vec<u16>, CameraError> {
-    if !path.is_file() {
-        return Err(CameraError::Failed(format!(
-            "cannot read {}: no such file",
-            path.display()
-        )));
-    }
-    let d = imgcodecs::imread(path, imgcodecs::IMREAD_UNCHANGED).map_err(cv)?;
-    if d.empty() {
-        return Err(CameraError::Failed(format!(
-            "cannot read {} (missing, or not an image)",
-            path.display()
-        )));
-    }
+    let d = read_image(path)?;
     if d.depth() != opencv::core::CV_16U || d.channels() != 1 {
         return Err(CameraError::Failed(format!(
             "{} is not single-channel 16-bit ({} channel(s), {}): depth must be raw z16 counts in a 16-bit PNG; an 8-bit or colourised depth image has lost the range",

@@ -28,10 +28,15 @@ pub struct RecordArgs {
 pub fn run(a: RecordArgs) -> anyhow::Result<i32> {
     let w = load_workcell("workcell")?;
     let scene = Scene::from_workcell(&w).map_err(anyhow::Error::msg)?;
+    // The workcell's own noise ([noise]: the `default` preset unless the station says
+    // otherwise), with the seed asked for.
     let noise = if a.clean {
         NoiseModel::OFF
     } else {
-        NoiseModel::default_with_seed(a.seed)
+        NoiseModel {
+            seed: a.seed,
+            ..w.noise
+        }
     };
     let mut cam = SimCamera::new(scene, w.intrinsics, w.camera, w.depth_scale, noise, 2);
     let n = crate::camera::replay::record(

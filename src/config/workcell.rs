@@ -114,6 +114,8 @@ struct NoiseTable {
     exposure: Option<f64>,
     white_balance: Option<[f64; 3]>,
     gradient: Option<f64>,
+    shadow: Option<f64>,
+    specular: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -490,7 +492,7 @@ fn parse_noise(
     };
     // (key, the file's value, the model's field, range, unit): each given key is checked and
     // replaces the preset's value.
-    let keys: [NoiseKey<'_>; 11] = [
+    let keys: [NoiseKey<'_>; 13] = [
         (
             "pixel_sigma",
             n.pixel_sigma,
@@ -578,6 +580,22 @@ fn parse_noise(
             0.0,
             1.0,
             "(a fraction across the image)",
+        ),
+        (
+            "shadow",
+            n.shadow,
+            &mut m.shadow,
+            0.0,
+            1.0,
+            "(the fraction of light lost in the umbra; 0 = off)",
+        ),
+        (
+            "specular",
+            n.specular,
+            &mut m.specular,
+            0.0,
+            1.0,
+            "(highlight strength; 0 = matt)",
         ),
     ];
     for (key, given, field, lo, hi, unit) in keys {

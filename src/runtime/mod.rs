@@ -291,7 +291,6 @@ impl Runtime {
     ) -> Result<(), String> {
         let tracker = crate::vision::tags::TagTracker::new(
             crate::vision::tags::TagDetector::new(
-                2,
                 crate::vision::tags::TagDetector::STATION_DECIMATION,
             )?,
             workcell.tags.len(),

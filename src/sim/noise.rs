@@ -43,6 +43,12 @@ pub struct NoiseModel {
     pub white_balance: [f64; 3],
     /// Brightness across the image: ×(1 − g/2) at the left edge to ×(1 + g/2) at the right.
     pub gradient: f64,
+    /// How dark the blocks' soft shadows on the board are: the fraction of the board's light
+    /// lost where the lamp is wholly hidden (0 = no shadows). Drawn by the renderer.
+    pub shadow: f64,
+    /// Strength of a white highlight of the lamp on the blocks' top faces (0 = matt paint, 1 =
+    /// a full-white peak). Drawn by the renderer.
+    pub specular: f64,
     /// Seed.
     pub seed: u64,
 }
@@ -68,6 +74,8 @@ impl NoiseModel {
         exposure: 0.0,
         white_balance: [1.0, 1.0, 1.0],
         gradient: 0.0,
+        shadow: 0.0,
+        specular: 0.0,
         seed: 0,
     };
 
@@ -92,6 +100,7 @@ impl NoiseModel {
                 mixed_fraction: 0.5,
                 quant_mm: 0.25,
                 gradient: 0.1,
+                shadow: 0.35,
                 ..base
             },
             // The harder default: the L515 with more depth noise and every edge pixel mixed.
@@ -104,6 +113,8 @@ impl NoiseModel {
                 mixed_fraction: 0.8,
                 quant_mm: 0.25,
                 gradient: 0.15,
+                shadow: 0.35,
+                specular: 0.3,
                 ..base
             },
             // A D435 at 1 m: stereo, a 50 mm baseline (occlusion shadows), σ ≈ 2.5 mm, 1 mm depth
@@ -118,6 +129,7 @@ impl NoiseModel {
                 shadow_baseline_mm: 50.0,
                 quant_mm: 1.0,
                 gradient: 0.1,
+                shadow: 0.35,
                 ..base
             },
             // Everything at once, worse: σ 3 mm, shadows, every edge mixed, a dim warm image.
@@ -133,6 +145,8 @@ impl NoiseModel {
                 exposure: -0.25,
                 white_balance: [1.15, 1.0, 0.8],
                 gradient: 0.3,
+                shadow: 0.5,
+                specular: 0.6,
                 ..base
             },
             other => {

@@ -37,7 +37,47 @@ pub struct Scene {
     pub checkerboards: Vec<Checkerboard>,
     /// AprilTags on plates in view (the tagged fixture of the 3-D accuracy study).
     pub tag_plates: Vec<TagPlate>,
+    /// The blocks' shadows and highlights.
+    pub lighting: Lighting,
 }
+
+/// What the lamp does beyond shading the faces: the blocks' soft shadows on the board and
+/// highlights on their tops (`[noise] shadow` and `specular`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lighting {
+    /// The fraction of the board's light lost where the lamp is wholly hidden (0 = none).
+    pub shadow: f64,
+    /// Strength of the lamp's highlight on top faces (0 = matt).
+    pub specular: f64,
+}
+
+/// Direction to the lamp (from above and a little from the front), for shading and shadows.
+fn lamp_direction() -> Vector3<f64> {
+    Vector3::new(0.3, 0.2, 1.0).normalize()
+}
+
+/// The lamp is a panel, not a point: its angular radius as seen from the board (rad), which
+/// makes shadows soft (a penumbra of ~4 mm per 38 mm of block height).
+const LAMP_RADIUS_RAD: f64 = 0.1;
+
+/// The lamp's position for highlights (mm): the same direction, 1.8 m up.
+const LAMP_AT: [f64; 3] = [200.0 + 0.3 * 1800.0, 0.2 * 1800.0, 1800.0];
+
+/// Blinn–Phong exponent of the blocks' paint: a broad, semi-gloss lobe.
+const SHININESS: i32 = 40;
+
+/// Where one block's shadow can fall on the board: within √reach2 mm of (x, y).
+#[derive(Clone, Copy, Debug)]
+struct ShadowCaster {
+    block: usize,
+    x: f64,
+    y: f64,
+    reach2: f64,
+}
+
+/// Shadow rays per board point near a block: fixed directions over the lamp's disc (a Vogel
+/// spiral), so frames are deterministic.
+const SHADOW_RAYS: usize = 8;
 
 /// An AprilTag printed on a thin plate with a white margin: the tagged fixture the gripper
 /// holds for Checkpoint 2's 3-D accuracy study.
@@ -216,7 +256,67 @@ impl Scene {
             blocks,
             checkerboards: Vec::new(),
             tag_plates: Vec::new(),
+            lighting: Lighting {
+                shadow: w.noise.shadow,
+                specular: w.noise.specular,
+            },
         })
+    }
+
+    /// Where each block's shadow can fall: its bounding sphere's shadow on the board along
+    /// the lamp, widened by the penumbra. Made once a frame.
+    fn shadow_casters(&self) -> Vec<ShadowCaster> {
+        let l = lamp_direction();
+        if self.lighting.shadow <= 0.0 {
+            return Vec::new();
+        }
+        self.blocks
+            .iter()
+            .enumerate()
+            .map(|(i, blk)| {
+                let [hx, hy, hz] = blk.shape.extents(blk.size);
+                let c = Vector3::new(blk.base[0], blk.base[1], blk.base[2] + hz / 2.0);
+                let r = (hx * hx + hy * hy + hz * hz / 4.0).sqrt();
+                let top = c.z + r;
+                let centre = c - l * (c.z / l.z);
+                let reach = 2.0 * r / l.z + top * (LAMP_RADIUS_RAD * 1.2 + 1e-3) / l.z;
+                ShadowCaster {
+                    block: i,
+                    x: centre.x,
+                    y: centre.y,
+                    reach2: reach * reach,
+                }
+            })
+            .collect()
+    }
+
+    /// The fraction of the lamp's disc seen from the board point `p` past the blocks (1 = in
+    /// full light). Only the blocks whose shadow can reach `p` are tested.
+    fn lamp_seen(&self, p: &Vector3<f64>, casters: &[ShadowCaster]) -> f64 {
+        let near = |c: &&ShadowCaster| (p.x - c.x).powi(2) + (p.y - c.y).powi(2) <= c.reach2;
+        if !casters.iter().any(|c| near(&c)) {
+            return 1.0;
+        }
+        let l = lamp_direction();
+        // The lamp disc's directions: an orthonormal pair across `l`.
+        let a = l.cross(&Vector3::x()).normalize();
+        let b = l.cross(&a);
+        let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+        let mut seen = 0usize;
+        for i in 0..SHADOW_RAYS {
+            let rho = LAMP_RADIUS_RAD * ((i as f64 + 0.5) / SHADOW_RAYS as f64).sqrt();
+            let phi = i as f64 * golden;
+            let d = (l + a * (rho * phi.cos()) + b * (rho * phi.sin())).normalize();
+            let o = p + d * 0.01;
+            if !casters
+                .iter()
+                .filter(near)
+                .any(|c| body_hit(&self.blocks[c.block], &o, &d).is_some())
+            {
+                seen += 1;
+            }
+        }
+        seen as f64 / SHADOW_RAYS as f64
     }
 
     /// Colour of the board plane at (x, y) (mm).
@@ -262,38 +362,25 @@ impl Scene {
         d: &Vector3<f64>,
     ) -> Option<(f64, Vector3<f64>, [u8; 3])> {
         let mut best: Option<(f64, Vector3<f64>, [u8; 3])> = None;
-        let dn = d.norm();
         for b in &self.blocks {
-            // Cheap rejection by the bounding sphere.
-            let [hx, hy, hz] = b.shape.extents(b.size);
-            let centre = Vector3::new(b.base[0], b.base[1], b.base[2] + hz / 2.0);
-            let r2 = hx * hx + hy * hy + hz * hz / 4.0;
-            let oc = centre - o;
-            let along = oc.dot(d) / dn;
-            if oc.norm_squared() - along * along > r2 {
-                continue;
-            }
-            let (s, c) = b.yaw.sin_cos();
-            // Into the piece's frame: origin at its base, x along its length.
-            let rel = o - Vector3::from(b.base);
-            let lo = Vector3::new(c * rel.x + s * rel.y, -s * rel.x + c * rel.y, rel.z);
-            let ld = Vector3::new(c * d.x + s * d.y, -s * d.x + c * d.y, d.z);
-            if let Some((t, n_local)) = super::shapes::intersect(b.shape, b.size, &lo, &ld)
+            if let Some((t, n)) = body_hit(b, o, d)
                 && best.is_none_or(|(bt, _, _)| t < bt)
             {
-                let n = Vector3::new(
-                    c * n_local.x - s * n_local.y,
-                    s * n_local.x + c * n_local.y,
-                    n_local.z,
-                );
                 best = Some((t, n, b.colour));
             }
         }
         best
     }
 
-    /// Colour and camera-ray distance of one ray.
-    fn shade(&self, o: &Vector3<f64>, d: &Vector3<f64>) -> ([f64; 3], f64) {
+    /// Colour and camera-ray distance of one ray. Board points are darkened by the blocks'
+    /// shadows (`casters`), computed once a pixel (`lit` keeps it for the pixel's other rays).
+    fn shade(
+        &self,
+        o: &Vector3<f64>,
+        d: &Vector3<f64>,
+        casters: &[ShadowCaster],
+        lit: &mut Option<f64>,
+    ) -> ([f64; 3], f64) {
         let board_t = if d.z < 0.0 { -o.z / d.z } else { f64::INFINITY };
         // A plate in front of everything else (it is held above the board).
         let plate = self
@@ -312,16 +399,64 @@ impl Scene {
             && t < board_t
         {
             // Light from above and a little from the front; faces shaded by it.
-            let light = Vector3::new(0.3, 0.2, 1.0).normalize();
+            let light = lamp_direction();
             let k = 0.45 + 0.55 * n.dot(&light).max(0.0);
-            return ([col[0] as f64 * k, col[1] as f64 * k, col[2] as f64 * k], t);
+            let mut c = [col[0] as f64 * k, col[1] as f64 * k, col[2] as f64 * k];
+            if self.lighting.specular > 0.0 && n.z > 0.9 {
+                // Blinn–Phong: the lamp's highlight where the face's normal bisects the
+                // directions to the lamp and to the camera; white light, so it desaturates.
+                let p = o + d * t;
+                let to_lamp = (Vector3::from(LAMP_AT) - p).normalize();
+                let h = (to_lamp - d.normalize()).normalize();
+                let spec = self.lighting.specular * 255.0 * n.dot(&h).max(0.0).powi(SHININESS);
+                for ch in &mut c {
+                    *ch += spec;
+                }
+            }
+            return (c, t);
         }
         if board_t.is_finite() {
             let p = o + d * board_t;
-            return (self.board_colour(p.x, p.y), board_t);
+            let mut c = self.board_colour(p.x, p.y);
+            if !casters.is_empty() {
+                let k = *lit.get_or_insert_with(|| {
+                    1.0 - self.lighting.shadow * (1.0 - self.lamp_seen(&p, casters))
+                });
+                for ch in &mut c {
+                    *ch *= k;
+                }
+            }
+            return (c, board_t);
         }
         (TABLE, 0.0)
     }
+}
+
+/// The ray (origin `o`, direction `d`) against one piece: distance and world normal.
+fn body_hit(b: &BlockBody, o: &Vector3<f64>, d: &Vector3<f64>) -> Option<(f64, Vector3<f64>)> {
+    // Cheap rejection by the bounding sphere.
+    let [hx, hy, hz] = b.shape.extents(b.size);
+    let centre = Vector3::new(b.base[0], b.base[1], b.base[2] + hz / 2.0);
+    let r2 = hx * hx + hy * hy + hz * hz / 4.0;
+    let oc = centre - o;
+    let along = oc.dot(d) / d.norm();
+    if oc.norm_squared() - along * along > r2 {
+        return None;
+    }
+    let (s, c) = b.yaw.sin_cos();
+    // Into the piece's frame: origin at its base, x along its length.
+    let rel = o - Vector3::from(b.base);
+    let lo = Vector3::new(c * rel.x + s * rel.y, -s * rel.x + c * rel.y, rel.z);
+    let ld = Vector3::new(c * d.x + s * d.y, -s * d.x + c * d.y, d.z);
+    let (t, n_local) = super::shapes::intersect(b.shape, b.size, &lo, &ld)?;
+    Some((
+        t,
+        Vector3::new(
+            c * n_local.x - s * n_local.y,
+            s * n_local.x + c * n_local.y,
+            n_local.z,
+        ),
+    ))
 }
 
 /// Renders the scene through the camera; `samples` rays a side per pixel for RGB (1–8).
@@ -342,6 +477,8 @@ pub fn render(
     // camera with this distortion records, in RGB and depth alike.
     let rays = k.ray_map();
     let rays = &rays;
+    let casters = scene.shadow_casters();
+    let casters = &casters[..];
     let workers = std::thread::available_parallelism()
         .map(|p| p.get())
         .unwrap_or(1)
@@ -363,12 +500,13 @@ pub fn render(
                     let v = (v0 + dv) as f64;
                     for u in 0..w {
                         let mut acc = [0.0; 3];
+                        let mut lit = None;
                         for sy in 0..n {
                             for sx in 0..n {
                                 let du = (sx as f64 + 0.5) / n as f64 - 0.5;
                                 let dvv = (sy as f64 + 0.5) / n as f64 - 0.5;
                                 let d = c2w.r * rays.ray(u as f64 + du, v + dvv);
-                                let (c, _) = scene.shade(&o, &d);
+                                let (c, _) = scene.shade(&o, &d, casters, &mut lit);
                                 for i in 0..3 {
                                     acc[i] += c[i];
                                 }
@@ -380,7 +518,7 @@ pub fn render(
                         }
                         // Depth along the optical axis: the ray has camera z = 1, so z = t.
                         let d = c2w.r * rays.ray(u as f64, v);
-                        let (_, t) = scene.shade(&o, &d);
+                        let (_, t) = scene.shade(&o, &d, &[], &mut None);
                         drow[u] = (t / depth_scale + 0.5).clamp(0.0, 65535.0) as u16;
                     }
                 }

@@ -171,6 +171,11 @@ fn corner_limit(px_mm: f64) -> f64 {
     CORNER_GAP_MM * px_mm.max(1.0)
 }
 
+/// A pixel of a face's colour is the face's own if it is at least this bright relative to the
+/// face's median value: the lamp lights a top ~1.6× as much as a side face turned toward the
+/// camera, and a blend with the board stays near the top's brightness.
+const SAME_FACE_VALUE: f64 = 0.8;
+
 /// How far a measured side may be from a cube's and still be that cube (mm).
 const SIDE_TOLERANCE_MM: f64 = 5.0;
 
@@ -728,17 +733,25 @@ pub fn detect(
                 for &i in &region_idx {
                     mask[i] = false;
                 }
-                let mut v_face = Vec::new();
+                let mut v_face: Vec<f64> = band
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(b, _)| band_colour[b].filter(|c| c.0 == colour).map(|c| c.1))
+                    .collect();
+                v_face.sort_by(f64::total_cmp);
+                let v_med = v_face.get(v_face.len() / 2).copied().unwrap_or(0.0);
+                // The face's own pixels: of its colour and about its brightness. A side face of
+                // the block turned toward the camera has the colour too, and its topmost pixels
+                // lie in the height band, but the lamp lights it less (it is ~40 % darker):
+                // letting them in bulges the face toward the camera.
                 for (b, &j) in band.iter().enumerate() {
                     if let Some((k, val)) = band_colour[b]
                         && k == colour
+                        && val >= SAME_FACE_VALUE * v_med
                     {
                         mask[region_idx[j]] = true;
-                        v_face.push(val);
                     }
                 }
-                v_face.sort_by(f64::total_cmp);
-                let v_med = v_face.get(v_face.len() / 2).copied().unwrap_or(0.0);
                 let touches = |mask: &[bool], i: usize| {
                     [i.wrapping_sub(1), i + 1, i.wrapping_sub(w), i + w]
                         .iter()
@@ -752,15 +765,21 @@ pub fn detect(
                     .filter(|(b, _)| band_colour[*b].is_none())
                     .map(|(_, &j)| region_idx[j])
                     .collect();
-                // Depth-less pixels of the face's colour and brightness, at most two pixels from
-                // the face (the band a depth jump wipes out), join it too.
+                // Pixels of the face's colour and brightness without a depth of the face's at
+                // most two pixels from it join it too: depth-less ones (the band a depth jump
+                // wipes out) and mixed ones (a depth between the face and the board, where a
+                // pixel straddles the face's edge over the board behind). Their colour is the
+                // blend of the two, so the colour decides where the edge is, at the half-way
+                // point, where the depth would cut the face short by a pixel.
                 let holes: Vec<usize> = region_idx
                     .iter()
                     .copied()
                     .filter(|&i| {
-                        heights[i].is_nan()
-                            && colour_of(i)
-                                .is_some_and(|(k, val)| k == colour && val >= 0.8 * v_med)
+                        let z = f64::from(heights[i]);
+                        (z.is_nan() || z < level - cfg.face_tolerance_mm)
+                            && colour_of(i).is_some_and(|(k, val)| {
+                                k == colour && val >= SAME_FACE_VALUE * v_med
+                            })
                     })
                     .collect();
                 for _ in 0..2 {
@@ -854,7 +873,9 @@ fn judge(
     let mut placed: Vec<BlockDetection> = Vec::new();
     for f in faces {
         // The outline's pixel centres lie half a pixel inside the true edge, so a pixel's
-        // footprint is added to each measured side (below).
+        // footprint is added to each measured side (below). Every outline pixel is the face's
+        // (its colour and brightness say so, whatever its depth), so each is put on the face's
+        // plane.
         let pts: Vec<[f64; 2]> = f
             .outline
             .iter()

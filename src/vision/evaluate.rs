@@ -188,11 +188,15 @@ pub fn run_scene(
     let mut cam =
         SimCamera::new(scene, w.intrinsics, w.camera, w.depth_scale, noise, 2).with_world(world);
     let frame = cam.frame(0.0).map_err(|e| e.to_string())?;
-    let mut det = crate::vision::tags::TagDetector::new(
-        2,
-        crate::vision::tags::TagDetector::STATION_DECIMATION,
-    )?;
-    let tags = det.detect(&frame.grey(), frame.width, frame.height)?;
+    // As the station does: the decimated search, and the exhaustive one if it sees fewer
+    // than the board's tags (at 640×480 the tags are too small to decimate).
+    let mut tracker = crate::vision::tags::TagTracker::new(
+        crate::vision::tags::TagDetector::new(
+            crate::vision::tags::TagDetector::STATION_DECIMATION,
+        )?,
+        w.tags.len(),
+    );
+    let tags = tracker.detect(&frame.grey(), frame.width, frame.height)?;
     let cal = crate::vision::extrinsics::from_tags(w, &w.intrinsics, &tags)?;
     let (corr, _) = crate::vision::geometry::DepthCorrection::fit(&frame, &cal.pose, &w.board)?;
     let found = detect(&frame, &cal.pose, Some(&corr), &w.vision)?;
@@ -361,7 +365,9 @@ pub struct SweepCell {
 }
 
 /// The hard layouts every sweep cell also sees: six large blocks in a line at a 45 mm pitch
-/// (Line 'em up's spacing, 7 mm gaps), two blocks touching, and a small and a large 3 mm apart.
+/// (Line 'em up's spacing, 7 mm gaps); two blocks touching, and a small and a large 3 mm apart;
+/// a small block 5 mm beside each tag, a block 3 mm inside each edge of the board and a 3-high
+/// stack.
 pub fn hard_scenes(w: &Workcell) -> Vec<Vec<Piece>> {
     use crate::config::pieces::Colour;
     let (l, s) = (w.cubes.large_mm, w.cubes.small_mm);
@@ -377,7 +383,38 @@ pub fn hard_scenes(w: &Workcell) -> Vec<Vec<Piece>> {
         cube(Colour::Blue, s, 200.0, -120.0),
         cube(Colour::Green, l, 200.0 + (l + s) / 2.0 + 3.0, -120.0),
     ];
-    vec![line, touching]
+    // A block 5 mm beside each printed tag (its whole pattern, the code ring outside the
+    // detected square included; toward the board's middle in y), one 3 mm inside each edge of
+    // the board, and a 3-high stack.
+    let mut edges: Vec<Piece> = w
+        .tags
+        .iter()
+        .zip(Colour::ALL.iter().cycle())
+        .map(|(t, c)| {
+            let printed_half = crate::sim::tags::tag_standard_41h12(t.id)
+                .map(|p| t.size / p.border as f64 * p.size as f64 / 2.0)
+                .unwrap_or(t.size);
+            let toward = if t.centre[1] > 0.0 { -1.0 } else { 1.0 };
+            cube(
+                *c,
+                s,
+                t.centre[0],
+                t.centre[1] + toward * (printed_half + s / 2.0 + 5.0),
+            )
+        })
+        .collect();
+    let b = &w.board;
+    let mid = |r: [f64; 2]| (r[0] + r[1]) / 2.0;
+    edges.extend([
+        cube(Colour::Blue, l, b.x[1] - l / 2.0 - 3.0, mid(b.y) + 60.0),
+        cube(Colour::Yellow, l, b.x[0] + l / 2.0 + 3.0, mid(b.y) - 60.0),
+        cube(Colour::Purple, s, mid(b.x), b.y[0] + s / 2.0 + 3.0),
+        cube(Colour::Red, l, mid(b.x) + 60.0, b.y[1] - l / 2.0 - 3.0),
+        Piece::cube(Colour::Green, l, [mid(b.x), mid(b.y), 0.0], 0.2),
+        Piece::cube(Colour::Orange, l, [mid(b.x), mid(b.y), l], 0.3),
+        Piece::cube(Colour::Red, s, [mid(b.x), mid(b.y), 2.0 * l], 0.1),
+    ]);
+    vec![line, touching, edges]
 }
 
 /// Runs block detection over the grid `sigmas × Edges × Light`, `scenes` random scenes per

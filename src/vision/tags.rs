@@ -51,16 +51,22 @@ pub struct TagDetector {
 
 // SAFETY: the detectors are C structs owned exclusively by this value (the crate keeps the only
 // pointers) and are used only through `&mut self`, so they are never touched from two threads
-// at once; the C library keeps no thread-local or thread-affine state (its worker pool is its
-// own and is joined inside each detect call). Moving them to the runtime's thread is sound.
+// at once; the C library keeps no thread-local or thread-affine state, and with one thread it
+// starts no worker pool. Moving them to the runtime's thread is sound.
 unsafe impl Send for TagDetector {}
 
-fn build(threads: u8, decimate: f32) -> Result<Detector, String> {
+/// A detector on the calling thread only. The vendored library's worker pool (apriltag-sys
+/// 0.3, `common/workerpool.c`) appends tasks to its queue without its lock while its workers
+/// may be awake (a worker just started, or woken spuriously): the worker then reads a torn
+/// task and jumps through it. Seen here as SIGSEGV at workerpool.c:97 in about one test run in
+/// eight with 2 threads; with one thread the pool starts no workers at all. The decimated search
+/// makes the second core unnecessary (12 ms a frame on one).
+fn build(decimate: f32) -> Result<Detector, String> {
     let mut detector = DetectorBuilder::new()
         .add_family_bits(Family::tag_standard_41h12(), 1)
         .build()
         .map_err(|e| format!("cannot build the AprilTag detector: {e}"))?;
-    detector.set_thread_number(threads.max(1));
+    detector.set_thread_number(1);
     detector.set_decimation(decimate.max(1.0));
     detector.set_refine_edges(true);
     Ok(detector)
@@ -129,17 +135,17 @@ impl TagDetector {
     /// The station's full-frame quad decimation (the runtime's tracker and `eval-blocks`).
     pub const STATION_DECIMATION: f32 = 2.0;
 
-    /// A detector with `threads` worker threads whose full-frame search runs at quad
-    /// decimation `decimate` (1 = exhaustive at full resolution; 2 = the station's: the 25 mm
-    /// tags are ~23 px wide at 1 m, ~11 px decimated, which the library still finds).
-    pub fn new(threads: u8, decimate: f32) -> Result<TagDetector, String> {
+    /// A detector whose full-frame search runs at quad decimation `decimate` (1 = exhaustive
+    /// at full resolution; 2 = the station's: the 25 mm tags are ~23 px wide at 1 m, ~11 px
+    /// decimated, which the library still finds). It runs on the calling thread (see `build`).
+    pub fn new(decimate: f32) -> Result<TagDetector, String> {
         let coarse = if decimate > 1.0 {
-            Some(build(threads, decimate)?)
+            Some(build(decimate)?)
         } else {
             None
         };
         Ok(TagDetector {
-            fine: build(threads, 1.0)?,
+            fine: build(1.0)?,
             coarse,
         })
     }
