@@ -232,7 +232,8 @@ fn wrong_folders_are_errors_that_name_the_file_and_the_fix() {
         e.contains("is 320×240") && e.contains("aligned to colour"),
         "{e}"
     );
-    let e = spoiled(|d| std::fs::write(d.join("take_Depth_0001.png"), b"not a png at all").unwrap());
+    let e =
+        spoiled(|d| std::fs::write(d.join("take_Depth_0001.png"), b"not a png at all").unwrap());
     assert!(e.contains("take_Depth_0001.png (not an image"), "{e}");
     let e = spoiled(|d| std::fs::remove_file(d.join("take_Color_0001.png")).unwrap());
     assert!(

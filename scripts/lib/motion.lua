@@ -168,6 +168,17 @@ end
 ---@param exact boolean|nil
 ---@return true|nil ok
 ---@return string|nil why
+-- Joints for the pose `BESIDE_MM` from (x, y) toward where the tool is now, at height `h`,
+-- with the target's yaw (nil if out of reach or the tool is right above).
+local BESIDE_MM = 50
+local function beside(x, y, here, h, p)
+  local dx, dy = here.x - x, here.y - y
+  local d = math.sqrt(dx * dx + dy * dy)
+  if d < 1 then return nil end
+  local sols = kin.ik(pose(x + dx / d * BESIDE_MM, y + dy / d * BESIDE_MM, h, p.yaw), { seed = p.q[1] })
+  return sols and sols[1]
+end
+
 local function visit(x, y, z, yaw, act, exact)
   local above = math.max(z + M.approach, M.travel)
   local here = arm.pose()
@@ -197,9 +208,18 @@ local function visit(x, y, z, yaw, act, exact)
     local sols = kin.ik(pose(x, y, h, p.yaw), { seed = p.q[1] })
     if sols then cross = { h = h, q = sols[1] } break end
   end
+  -- A short approach (the top of the reach) leaves only millimetres between what is held and
+  -- the stack below, and a joint-space move can dip a few millimetres on its way: the crossing
+  -- ends beside the target at that height, and the last stretch is a straight line.
+  local side_q = not cross and M.approach < STRADDLE and beside(x, y, here, above, p)
   if cross then
     ok, err = step("crossing to", arm.move_j(cross.q, opts()))
     if ok then ok, err = line("coming down to", above, p.q[1]) end
+  elseif side_q then
+    ok, err = step("crossing to", arm.move_j(side_q, opts()))
+    if ok and not arm.move_line(pose(x, y, above, p.yaw), line_opts()) then
+      ok, err = step("crossing to", arm.move_j(p.q[1], opts()))
+    end
   else
     ok, err = step("crossing to", arm.move_j(p.q[1], opts()))
   end

@@ -189,6 +189,33 @@ struct Face {
     /// The face's own height noise (mm, σ from the median absolute deviation of its raw
     /// heights): how much its outline may wander.
     noise_mm: f64,
+    /// The median HSV value of its pixels of its colour (0–255).
+    value: f64,
+}
+
+/// Faces that are a side wall of a block above them left out: a face smaller than half a small
+/// cube's top (`max_px`), of the same colour as a face higher in the region and darker than it
+/// (under [`SAME_FACE_VALUE`] of its value), is the camera-facing side of that block — a band
+/// of it can pile up at one height (a 41 × 4 mm "piece" beside a stack), which would read as a
+/// distractor standing next to the block. (A whole top of a darker same-coloured block beside
+/// it, in a real shadow, is bigger than that and stays.)
+fn without_side_walls(faces: Vec<Face>, tolerance_mm: f64, max_px: usize) -> Vec<Face> {
+    let walls: Vec<bool> = faces
+        .iter()
+        .map(|f| {
+            f.pixels.len() < max_px
+                && faces.iter().any(|g| {
+                    g.colour == f.colour
+                        && g.level > f.level + tolerance_mm
+                        && f.value < SAME_FACE_VALUE * g.value
+                })
+        })
+        .collect();
+    faces
+        .into_iter()
+        .zip(walls)
+        .filter_map(|(f, wall)| (!wall).then_some(f))
+        .collect()
 }
 
 fn cv(e: opencv::Error) -> String {
@@ -831,6 +858,7 @@ pub fn detect(
                         pixels: comp,
                         outline,
                         noise_mm,
+                        value: v_med,
                     });
                 }
                 for (j, &(u, v)) in region.iter().enumerate() {
@@ -843,6 +871,8 @@ pub fn detect(
         for &i in &region_idx {
             mask[i] = false;
         }
+        let half_small_top = ((cfg.cubes.small_mm * footprint).powi(2) / 2.0) as usize;
+        let faces = without_side_walls(faces, cfg.face_tolerance_mm, half_small_top);
         let before = out.len();
         judge(frame, pose, cfg, &faces, footprint, &mut out)?;
         if out.len() == before {
