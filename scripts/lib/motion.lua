@@ -157,6 +157,25 @@ function M.home()
   return arm.home(opts())
 end
 
+-- How far beside the target a crossing at the top of the reach ends (mm).
+local BESIDE_MM = 50
+
+--- Joints for the pose `BESIDE_MM` from (x, y) toward where the tool is now, at height `h`,
+--- with the target's yaw (nil if out of reach or the tool is right above the target).
+---@param x number mm
+---@param y number mm
+---@param here table the tool's pose now (arm.pose())
+---@param h number mm
+---@param p table the target's plan (its yaw and joints)
+---@return number[]|nil joints rad
+local function beside(x, y, here, h, p)
+  local dx, dy = here.x - x, here.y - y
+  local d = math.sqrt(dx * dx + dy * dy)
+  if d < 1 then return nil end
+  local sols = kin.ik(pose(x + dx / d * BESIDE_MM, y + dy / d * BESIDE_MM, h, p.yaw), { seed = p.q[1] })
+  return sols and sols[1]
+end
+
 --- Above (x, y), down to z, act, and back up: the shared part of pick and place. If the arm is
 --- lower than the target's approach height it first rises straight up where it is; then it
 --- crosses in joint space to above the target and comes straight down.
@@ -168,17 +187,6 @@ end
 ---@param exact boolean|nil
 ---@return true|nil ok
 ---@return string|nil why
--- Joints for the pose `BESIDE_MM` from (x, y) toward where the tool is now, at height `h`,
--- with the target's yaw (nil if out of reach or the tool is right above).
-local BESIDE_MM = 50
-local function beside(x, y, here, h, p)
-  local dx, dy = here.x - x, here.y - y
-  local d = math.sqrt(dx * dx + dy * dy)
-  if d < 1 then return nil end
-  local sols = kin.ik(pose(x + dx / d * BESIDE_MM, y + dy / d * BESIDE_MM, h, p.yaw), { seed = p.q[1] })
-  return sols and sols[1]
-end
-
 local function visit(x, y, z, yaw, act, exact)
   local above = math.max(z + M.approach, M.travel)
   local here = arm.pose()
