@@ -142,8 +142,9 @@ fn reach_maps_the_board_and_writes_a_png() {
 
 /// The perception sweep (issue 16's requirement) on a reduced grid: depth σ × edge model
 /// (holes, mixed pixels, none) × lighting (nominal, dim, bright, warm), a random scene and the
-/// hard layouts (six blocks in a line at a 45 mm pitch, touching blocks of two colours, a small
-/// one 3 mm from a large one) per cell. Every cell up to σ 2 mm finds every block with the right
+/// hard layouts (six blocks in a line at a 45 mm pitch; touching blocks of two colours and a small
+/// one 3 mm from a large one; blocks beside the tags, at the board's edges and a 3-high stack)
+/// per cell. Every cell up to σ 2 mm finds every block with the right
 /// colour and size, no false block, centres within 2 mm; σ 3 mm ≥ 95 %. By default σ 1 and 2
 /// mm; with ARMLAB_FULL=1 (CI) σ 0.5–3 mm and ten random scenes a cell.
 #[test]
@@ -157,25 +158,11 @@ fn the_sweep_over_noise_edges_and_lighting_meets_the_requirement() {
     };
     let cells = armlab::vision::evaluate::sweep(&w, &sigmas, scenes, 11, 2).unwrap();
     assert_eq!(cells.len(), sigmas.len() * 12);
-    let mut bad = Vec::new();
-    for c in &cells {
-        let right = 100.0 * c.right as f64 / c.blocks.max(1) as f64;
-        let ok = if c.sigma <= 2.0 {
-            right >= 99.0 && c.false_blocks == 0 && c.centre.1 <= 2.0
-        } else {
-            right >= 95.0
-        };
-        if !ok {
-            bad.push(format!(
-                "σ {} {} {}: {right:.1} % right of {}, {} false, centre max {:.2} mm",
-                c.sigma,
-                c.edges.name(),
-                c.light.name(),
-                c.blocks,
-                c.false_blocks,
-                c.centre.1
-            ));
-        }
-    }
+    // The grid here stops at σ 3 mm, where the requirement still asks for 95 %.
+    let bad: Vec<String> = cells
+        .iter()
+        .filter(|c| !c.meets_requirement())
+        .map(|c| c.summary())
+        .collect();
     assert!(bad.is_empty(), "{}", bad.join("\n"));
 }

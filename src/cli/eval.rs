@@ -82,23 +82,8 @@ fn run_sweep(a: &EvalArgs, w: &crate::config::workcell::Workcell) -> anyhow::Res
             c.centre.1,
             c.yaw_max
         );
-        let ok = if c.sigma <= 2.0 + 1e-9 {
-            pct(c.right) >= 99.0 && c.false_blocks == 0 && c.centre.1 <= 2.0
-        } else if c.sigma <= 3.0 + 1e-9 {
-            pct(c.right) >= 95.0
-        } else {
-            true
-        };
-        if !ok {
-            failed.push(format!(
-                "σ {} {} {}: {:.1} % right, {} false, centre max {:.2} mm",
-                c.sigma,
-                c.edges.name(),
-                c.light.name(),
-                pct(c.right),
-                c.false_blocks,
-                c.centre.1
-            ));
+        if !c.meets_requirement() {
+            failed.push(c.summary());
         }
     }
     let cols: Vec<String> = crate::vision::evaluate::Edges::ALL

@@ -364,6 +364,39 @@ pub struct SweepCell {
     pub yaw_max: f64,
 }
 
+impl SweepCell {
+    /// Blocks found with the right colour and size (% of the visible ones).
+    pub fn right_percent(&self) -> f64 {
+        100.0 * self.right as f64 / self.blocks.max(1) as f64
+    }
+
+    /// The requirement for this cell: up to σ 2 mm ≥ 99 % right, no false block and
+    /// centres within 2 mm; up to σ 3 mm ≥ 95 % right; above that, none.
+    pub fn meets_requirement(&self) -> bool {
+        if self.sigma <= 2.0 + 1e-9 {
+            self.right_percent() >= 99.0 && self.false_blocks == 0 && self.centre.1 <= 2.0
+        } else if self.sigma <= 3.0 + 1e-9 {
+            self.right_percent() >= 95.0
+        } else {
+            true
+        }
+    }
+
+    /// The cell in one line, for a failed requirement.
+    pub fn summary(&self) -> String {
+        format!(
+            "σ {} {} {}: {:.1} % right of {}, {} false, centre max {:.2} mm",
+            self.sigma,
+            self.edges.name(),
+            self.light.name(),
+            self.right_percent(),
+            self.blocks,
+            self.false_blocks,
+            self.centre.1
+        )
+    }
+}
+
 /// The hard layouts every sweep cell also sees: six large blocks in a line at a 45 mm pitch
 /// (Line 'em up's spacing, 7 mm gaps); two blocks touching, and a small and a large 3 mm apart;
 /// a small block 5 mm beside each tag, a block 3 mm inside each edge of the board and a 3-high
