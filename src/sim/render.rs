@@ -79,6 +79,12 @@ struct ShadowCaster {
 /// spiral), so frames are deterministic.
 const SHADOW_RAYS: usize = 8;
 
+/// A frame's shadow casters and the directions toward the lamp's disc.
+struct Shadows {
+    casters: Vec<ShadowCaster>,
+    rays: [Vector3<f64>; SHADOW_RAYS],
+}
+
 /// An AprilTag printed on a thin plate with a white margin: the tagged fixture the gripper
 /// holds for Checkpoint 2's 3-D accuracy study.
 #[derive(Clone, Debug, PartialEq)]
@@ -263,14 +269,28 @@ impl Scene {
         })
     }
 
-    /// Where each block's shadow can fall: its bounding sphere's shadow on the board along
-    /// the lamp, widened by the penumbra. Made once a frame.
-    fn shadow_casters(&self) -> Vec<ShadowCaster> {
+    /// Where each block's shadow can fall (its bounding sphere's shadow on the board along
+    /// the lamp, widened by the penumbra) and the directions over the lamp's disc. Made once a
+    /// frame; no casters when shadows are off.
+    fn shadows(&self) -> Shadows {
         let l = lamp_direction();
+        // The lamp disc's directions: an orthonormal pair across `l`, a Vogel spiral over it.
+        let a = l.cross(&Vector3::x()).normalize();
+        let b = l.cross(&a);
+        let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+        let rays = std::array::from_fn(|i| {
+            let rho = LAMP_RADIUS_RAD * ((i as f64 + 0.5) / SHADOW_RAYS as f64).sqrt();
+            let phi = i as f64 * golden;
+            (l + a * (rho * phi.cos()) + b * (rho * phi.sin())).normalize()
+        });
         if self.lighting.shadow <= 0.0 {
-            return Vec::new();
+            return Shadows {
+                casters: Vec::new(),
+                rays,
+            };
         }
-        self.blocks
+        let casters = self
+            .blocks
             .iter()
             .enumerate()
             .map(|(i, blk)| {
@@ -287,35 +307,29 @@ impl Scene {
                     reach2: reach * reach,
                 }
             })
-            .collect()
+            .collect();
+        Shadows { casters, rays }
     }
 
     /// The fraction of the lamp's disc seen from the board point `p` past the blocks (1 = in
     /// full light). Only the blocks whose shadow can reach `p` are tested.
-    fn lamp_seen(&self, p: &Vector3<f64>, casters: &[ShadowCaster]) -> f64 {
+    fn lamp_seen(&self, p: &Vector3<f64>, shadows: &Shadows) -> f64 {
         let near = |c: &&ShadowCaster| (p.x - c.x).powi(2) + (p.y - c.y).powi(2) <= c.reach2;
-        if !casters.iter().any(|c| near(&c)) {
+        if !shadows.casters.iter().any(|c| near(&c)) {
             return 1.0;
         }
-        let l = lamp_direction();
-        // The lamp disc's directions: an orthonormal pair across `l`.
-        let a = l.cross(&Vector3::x()).normalize();
-        let b = l.cross(&a);
-        let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
-        let mut seen = 0usize;
-        for i in 0..SHADOW_RAYS {
-            let rho = LAMP_RADIUS_RAD * ((i as f64 + 0.5) / SHADOW_RAYS as f64).sqrt();
-            let phi = i as f64 * golden;
-            let d = (l + a * (rho * phi.cos()) + b * (rho * phi.sin())).normalize();
-            let o = p + d * 0.01;
-            if !casters
-                .iter()
-                .filter(near)
-                .any(|c| body_hit(&self.blocks[c.block], &o, &d).is_some())
-            {
-                seen += 1;
-            }
-        }
+        let seen = shadows
+            .rays
+            .iter()
+            .filter(|d| {
+                let o = p + *d * 0.01;
+                !shadows
+                    .casters
+                    .iter()
+                    .filter(near)
+                    .any(|c| body_hit(&self.blocks[c.block], &o, d).is_some())
+            })
+            .count();
         seen as f64 / SHADOW_RAYS as f64
     }
 
@@ -373,12 +387,12 @@ impl Scene {
     }
 
     /// Colour and camera-ray distance of one ray. Board points are darkened by the blocks'
-    /// shadows (`casters`), computed once a pixel (`lit` keeps it for the pixel's other rays).
+    /// shadows, computed once a pixel (`lit` keeps it for the pixel's other rays).
     fn shade(
         &self,
         o: &Vector3<f64>,
         d: &Vector3<f64>,
-        casters: &[ShadowCaster],
+        shadows: Option<&Shadows>,
         lit: &mut Option<f64>,
     ) -> ([f64; 3], f64) {
         let board_t = if d.z < 0.0 { -o.z / d.z } else { f64::INFINITY };
@@ -418,9 +432,9 @@ impl Scene {
         if board_t.is_finite() {
             let p = o + d * board_t;
             let mut c = self.board_colour(p.x, p.y);
-            if !casters.is_empty() {
+            if let Some(sh) = shadows.filter(|sh| !sh.casters.is_empty()) {
                 let k = *lit.get_or_insert_with(|| {
-                    1.0 - self.lighting.shadow * (1.0 - self.lamp_seen(&p, casters))
+                    1.0 - self.lighting.shadow * (1.0 - self.lamp_seen(&p, sh))
                 });
                 for ch in &mut c {
                     *ch *= k;
@@ -477,8 +491,8 @@ pub fn render(
     // camera with this distortion records, in RGB and depth alike.
     let rays = k.ray_map();
     let rays = &rays;
-    let casters = scene.shadow_casters();
-    let casters = &casters[..];
+    let shadows = scene.shadows();
+    let shadows = &shadows;
     let workers = std::thread::available_parallelism()
         .map(|p| p.get())
         .unwrap_or(1)
@@ -506,7 +520,7 @@ pub fn render(
                                 let du = (sx as f64 + 0.5) / n as f64 - 0.5;
                                 let dvv = (sy as f64 + 0.5) / n as f64 - 0.5;
                                 let d = c2w.r * rays.ray(u as f64 + du, v + dvv);
-                                let (c, _) = scene.shade(&o, &d, casters, &mut lit);
+                                let (c, _) = scene.shade(&o, &d, Some(shadows), &mut lit);
                                 for i in 0..3 {
                                     acc[i] += c[i];
                                 }
@@ -518,7 +532,7 @@ pub fn render(
                         }
                         // Depth along the optical axis: the ray has camera z = 1, so z = t.
                         let d = c2w.r * rays.ray(u as f64, v);
-                        let (_, t) = scene.shade(&o, &d, &[], &mut None);
+                        let (_, t) = scene.shade(&o, &d, None, &mut None);
                         drow[u] = (t / depth_scale + 0.5).clamp(0.0, 65535.0) as u16;
                     }
                 }
