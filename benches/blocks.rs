@@ -46,12 +46,14 @@ fn benches(c: &mut Criterion) {
     let cal = armlab::vision::extrinsics::from_tags(&w, &w.intrinsics, &tags).expect("calibration");
     let (corr, _) = armlab::vision::geometry::DepthCorrection::fit(&frame, &cal.pose, &w.board)
         .expect("depth correction");
-    let found = detect(&frame, &cal.pose, Some(&corr), &w.vision).expect("blocks");
+    let found = detect(&frame, &cal.pose, Some(&corr), &w.vision, None).expect("blocks");
     assert!(found.len() >= 8, "{found:?}");
     let mut g = c.benchmark_group("blocks");
     g.sample_size(20);
     g.bench_function("detect_12_blocks_1280x720", |b| {
-        b.iter(|| black_box(detect(&frame, &cal.pose, Some(&corr), &w.vision).expect("blocks")))
+        b.iter(|| {
+            black_box(detect(&frame, &cal.pose, Some(&corr), &w.vision, None).expect("blocks"))
+        })
     });
     let mut tracker = armlab::vision::tags::TagTracker::new(det, w.tags.len());
     // One full-frame search, as at start; then frames are tracked, with a full-frame search
@@ -66,7 +68,7 @@ fn benches(c: &mut Criterion) {
                 .detect(&grey, frame.width, frame.height)
                 .expect("tags");
             assert_eq!(tags.len(), 4);
-            black_box(detect(&frame, &cal.pose, Some(&corr), &w.vision).expect("blocks"))
+            black_box(detect(&frame, &cal.pose, Some(&corr), &w.vision, None).expect("blocks"))
         })
     });
     let mut fresh = armlab::vision::tags::TagDetector::new(
@@ -82,7 +84,7 @@ fn benches(c: &mut Criterion) {
                     .detect(&grey, frame.width, frame.height)
                     .expect("tags");
                 assert_eq!(tags.len(), 4);
-                black_box(detect(&frame, &cal.pose, Some(&corr), &w.vision).expect("blocks"))
+                black_box(detect(&frame, &cal.pose, Some(&corr), &w.vision, None).expect("blocks"))
             })
         },
     );

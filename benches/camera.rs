@@ -42,6 +42,51 @@ fn benches(c: &mut Criterion) {
     g.bench_function("render_1280x720_rgb_depth_noise", |b| {
         b.iter(|| black_box(cam.frame(0.0).expect("frame")))
     });
+    let scene_only = Scene::from_workcell(&w).expect("scene");
+    g.bench_function("render_1280x720_clean_no_noise", |b| {
+        b.iter(|| {
+            black_box(armlab::sim::render::render(
+                &scene_only,
+                &w.intrinsics,
+                &w.camera,
+                w.depth_scale,
+                2,
+            ))
+        })
+    });
+    let clean =
+        armlab::sim::render::render(&scene_only, &w.intrinsics, &w.camera, w.depth_scale, 2);
+    // The live camera's case: the arm moves a little every frame over a cached picture.
+    let model = armlab::config::arm::load_robot("lite6").expect("robot");
+    let home = model.pose("home").expect("home");
+    let mut moving = Scene::from_workcell(&w).expect("scene");
+    let mut renderer =
+        armlab::sim::tiles::Renderer::new(&w.intrinsics, &w.camera, w.depth_scale, 2);
+    let mut step = 0u32;
+    g.bench_function("render_1280x720_incremental_arm_moving", |b| {
+        b.iter(|| {
+            let mut q = home;
+            step += 1;
+            q.as_mut_slice()[0] = -0.6 + 0.01 * (step % 120) as f64;
+            moving.arm = armlab::kin::body::arm_solids(&model, q.as_slice(), 20.0).expect("arm");
+            black_box(renderer.render(&moving))
+        })
+    });
+    let noise = NoiseModel::default_with_seed(1);
+    g.bench_function("noise_1280x720_default_preset", |b| {
+        b.iter(|| {
+            let (mut rgb, mut depth) = (clean.rgb.clone(), clean.depth.clone());
+            noise.apply(
+                &mut rgb,
+                &mut depth,
+                (clean.width, clean.height),
+                w.depth_scale,
+                w.intrinsics.fx,
+                3,
+            );
+            black_box((rgb, depth))
+        })
+    });
     let mut station = TagDetector::new(TagDetector::STATION_DECIMATION).expect("detector");
     assert_eq!(
         station

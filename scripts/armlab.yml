@@ -388,6 +388,12 @@ globals:
     args:
       - type: any
         required: false
+  vision.hidden:
+    args:
+      - type: any
+      - type: any
+      - type: any
+        required: false
   vision.save_debug:
     args:
       - type: any

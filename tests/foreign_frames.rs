@@ -384,7 +384,7 @@ fn blocks_on_frames_from_an_independent_ray_caster() {
         let sigma = [0.5, 1.5, 2.5][i % 3];
         let frame = caster.render(sigma, i as u64);
         let pose = CameraPose::from_world_to_camera(w2c);
-        let found = detect(&frame, &pose, None, &w.vision).unwrap();
+        let found = detect(&frame, &pose, None, &w.vision, None).unwrap();
         let tops: Vec<&Cube> = cubes
             .iter()
             .filter(|c| {

@@ -2,6 +2,7 @@
 -- FK where there is one, and the camera: tags, extrinsics, pixel → world at the grid
 -- intersections, the depth-bias correction, and the top-down view.
 local fkstats = require("fkstats")
+local motion = require("motion")
 local ctx = ...
 local args = (ctx and ctx.args) or {}
 
@@ -114,7 +115,9 @@ else
   fk_figures(vp, vq, "our DH against the controller's get_forward_kinematics")
 end
 
--- Without a camera (an arm checked on its own) the camera criteria do not apply.
+-- Without a camera (an arm checked on its own) the camera criteria do not apply. The arm is in
+-- the picture: it goes out of the camera's way first.
+assert(motion.clear_view())
 local frame, ferr = cam.frame()
 if not frame then
   check.criterion("camera", nil, "no camera", "a camera (--camera realsense on a station)",
@@ -149,10 +152,14 @@ local function near_block(x, y)
   end
   return false
 end
+-- Intersections the arm hides (its base's column, even with the arm out of the way) are left out.
+local hidden_by_arm = 0
 for x = 0, 400, 50 do
   for y = -400, 400, 50 do
     local u, v = cam.world_to_pixel(x, y, 0)
-    if u and u >= 3 and v >= 3 and u < 1277 and v < 717 and not near_block(x, y) then
+    local behind = u and vision.hidden(x, y, 0)
+    if behind then hidden_by_arm = hidden_by_arm + 1 end
+    if u and u >= 3 and v >= 3 and u < 1277 and v < 717 and not near_block(x, y) and not behind then
       local wx, wy, wz = cam.pixel_to_world(u, v)
       if wx then
         local e = math.sqrt((wx - x) ^ 2 + (wy - y) ^ 2 + wz ^ 2)
@@ -168,7 +175,8 @@ local se, sz = fkstats.summary(errs), fkstats.summary(zerr)
 local sc, sg = fkstats.summary(centre), fkstats.summary(edge)
 check.criterion("pixel → world at the grid", se.max < 2,
   string.format("max %.2f mm, mean %.2f mm at %d intersections", se.max, se.mean, se.n), "< 2 mm",
-  string.format("centre mean %.2f / max %.2f mm, edge mean %.2f / max %.2f mm", sc.mean, sc.max, sg.mean, sg.max))
+  string.format("centre mean %.2f / max %.2f mm, edge mean %.2f / max %.2f mm; %d behind the arm left out",
+    sc.mean, sc.max, sg.mean, sg.max, hidden_by_arm))
 check.criterion("board plane z", sz.max < 2, string.format("max |z| %.2f mm", sz.max), "< 2 mm",
   "the board reads z = 0 everywhere after the depth correction")
 check.table("grid intersections: world → pixel → world (mm)", { "x", "y", "dx", "dy", "z" }, rows)

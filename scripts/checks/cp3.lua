@@ -55,6 +55,7 @@ if not n_world then
   check.criterion("block detection", nil, "no simulated world", "every block, ≤ 2 mm", "needs ground truth")
   return
 end
+assert(motion.clear_view())
 assert(calib.from_tags())
 assert(calib.fit_depth())
 local truth = world.blocks()
@@ -129,6 +130,7 @@ local function on_a_cell(b)
   return false
 end
 for _ = 1, tonumber(args.moves or "4") do
+  assert(motion.clear_view())
   local blocks = assert(vision.blocks({ all = true }))
   local pick
   for _, b in ipairs(blocks) do

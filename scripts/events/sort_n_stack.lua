@@ -67,5 +67,6 @@ else
     end
   end
 end
-motion.home()
+-- Parked out of the camera's way: the judge (and `armlab event`) looks at the board.
+assert(motion.clear_view())
 log.info("sorted")

@@ -29,18 +29,21 @@ function M.side(size)
   return side
 end
 
---- Camera pose from the tags, then the depth correction; an error if the tags are not seen.
+--- The arm out of the camera's way, then the camera pose from the tags and the depth correction;
+--- an error if the tags are not seen.
 function M.calibrate()
+  assert(motion.clear_view())
   local ok, message = calib.from_tags()
   if not ok then error("calibration failed: " .. message, 0) end
   calib.fit_depth()
 end
 
---- The blocks the camera sees (not distractors), and every piece (distractors and covered
---- blocks too: what takes room).
+--- The blocks the camera sees with the arm out of its way (not distractors), and every piece
+--- (distractors and covered blocks too: what takes room).
 ---@return Block[] blocks
 ---@return Block[] all
 function M.look()
+  assert(motion.clear_view())
   local all = assert(vision.blocks({ all = true }))
   local blocks = {}
   for _, b in ipairs(all) do

@@ -4,6 +4,8 @@
 --   local ok, err = motion.pick(block)          -- a block from vision.blocks()
 --   ok, err = motion.place(x, y, z, yaw)        -- z: the surface it goes on (0 = the board)
 --
+--   motion.clear_view()                         -- the arm out of the camera's way, to look
+--
 -- Each move goes above the target (approach, default 60 mm), straight down, grips or releases,
 -- and straight back up, with the tool pointing down, the wrist yaw square to the block's faces
 -- (of the four that are, the one nearest the current wrist) and the IK branch nearest the
@@ -155,6 +157,27 @@ function M.home()
   local ok, err = M.rise(math.max(arm.pose().z + M.approach, M.travel))
   if not ok then return nil, err end
   return arm.home(opts())
+end
+
+--- Moves the arm out of the camera's view of the board, to the robot's `clear` pose
+--- (config/arm/*.toml, [poses]), after rising clear of what the gripper just left. The arm is in
+--- the picture and hides what is under it: call this before vision.blocks() or calib.from_tags().
+--- Nothing happens if the arm is there already. True, or nil and why.
+---@return true|nil ok
+---@return string|nil why
+function M.clear_view()
+  local clear = config.robot.poses.clear
+  if not clear then
+    return nil, "this robot has no clear pose: add [poses] clear = [...] to its config (config/arm/"
+      .. config.robot.name .. ".toml)"
+  end
+  local here = arm.joints()
+  local far = 0
+  for i, q in ipairs(clear) do far = math.max(far, math.abs(q - here[i])) end
+  if far < 1e-3 then return true end
+  local ok, err = M.rise(math.max(arm.pose().z + M.approach, M.travel))
+  if not ok then return nil, err end
+  return arm.move_j(clear, opts())
 end
 
 -- How far beside the target a crossing at the top of the reach ends (mm).

@@ -7,6 +7,8 @@
 -- camera is. With images=true it also writes
 -- tags.png (the detections drawn on the frame) and workspace.png (the top-down view).
 local ctx = ...
+-- The arm is in the picture: out of the camera's way first.
+assert(require("motion").clear_view())
 local ok, message = calib.from_tags()
 if not ok then error("calibration failed: " .. message, 0) end
 log.info(message)

@@ -3,6 +3,7 @@
 -- y < 0, small to y > 0), and report what the camera sees at the end.
 local motion = require("motion")
 
+assert(motion.clear_view())
 local ok, message = calib.from_tags()
 if not ok then error("calibration failed: " .. message, 0) end
 log.info(message)
@@ -25,6 +26,7 @@ local function on_its_side(b) return (b.y < -60 and b.size == "large") or (b.y >
 
 local moves = 0
 for _ = 1, 20 do
+  assert(motion.clear_view())
   local all = assert(vision.blocks({ all = true }))
   local blocks, todo = {}, nil
   for _, b in ipairs(all) do
@@ -55,6 +57,7 @@ motion.home()
 
 -- The result, as the camera sees it.
 local large, small, wrong = 0, 0, 0
+assert(motion.clear_view())
 for _, b in ipairs(assert(vision.blocks())) do
   if b.size == "large" then large = large + 1 else small = small + 1 end
   if not on_its_side(b) or b.level > 0 then wrong = wrong + 1 end

@@ -328,7 +328,9 @@ function dash.set(name, value) end
 cam = {}
 
 ---Takes a new frame (and finds the tags in it); returns a summary, or nil, err without a camera.
----@return {width: integer, height: integer, t: number, seq: integer, tags: integer}|nil frame
+---`seq` counts the camera's frames (on the real clock a streaming camera takes them by itself, so
+---it grows between calls); `fps` is the rate it takes them at.
+---@return {width: integer, height: integer, t: number, seq: integer, tags: integer, fps: number}|nil frame
 ---@return string|nil err
 function cam.frame() end
 
@@ -444,6 +446,7 @@ function calib.reprojection_error() end
 ---@field grabbable boolean the gripper can take it now
 ---@field why string|nil why it is not grabbable (nil when it is)
 ---@field covered boolean something stands on it
+---@field occluded boolean part of it may be behind the arm: its centre and size are not to be trusted (motion.clear_view() and look again)
 ---@field confidence number fraction of its face's pixels in its colour window
 ---@field distractor string|nil why it is not a block (only with all = true)
 
@@ -455,6 +458,16 @@ vision = {}
 ---@return Block[]|nil blocks
 ---@return string|nil err
 function vision.blocks(opts) end
+
+---Whether the arm may hide the world point (x, y, z) (mm; z = 0, the board, if not given) in the
+---current frame: the arm's links and gripper where its joints were when the frame was taken, with
+---a margin. A block looked for and not found there may be behind the arm.
+---@param x number mm
+---@param y number mm
+---@param z number|nil mm
+---@return boolean|nil hidden
+---@return string|nil err
+function vision.hidden(x, y, z) end
 
 ---Writes the annotated frame to NAME.png and the detector's masks to NAME_masks.png in the data
 ---directory.

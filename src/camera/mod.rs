@@ -68,4 +68,9 @@ pub trait Camera: Send {
     fn intrinsics(&self) -> Intrinsics;
     /// The next frame at station time `now` (s).
     fn frame(&mut self, now: f64) -> Result<Frame, CameraError>;
+    /// Whether it makes frames by itself at a rate, as a live camera does (a replay folder
+    /// does not: each frame taken is the next file).
+    fn streams(&self) -> bool {
+        false
+    }
 }

@@ -187,7 +187,9 @@ impl RayMap {
         }
         let gx = (u / Self::STEP + 1.0).clamp(0.0, (self.nx - 2) as f64);
         let gy = (v / Self::STEP + 1.0).clamp(0.0, (self.ny - 2) as f64);
-        let (i, j) = (gx.floor() as usize, gy.floor() as usize);
+        // Both are clamped to ≥ 0, so truncation is the floor (and no libm call: this runs
+        // five times a rendered pixel).
+        let (i, j) = (gx as usize, gy as usize);
         let (i, j) = (i.min(self.nx - 2), j.min(self.ny - 2));
         let (fx, fy) = (gx - i as f64, gy - j as f64);
         let at = |a: usize, b: usize| self.xy[b * self.nx + a];

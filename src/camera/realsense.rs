@@ -113,6 +113,10 @@ impl Camera for RealSenseCamera {
         self.intrinsics
     }
 
+    fn streams(&self) -> bool {
+        true
+    }
+
     fn frame(&mut self, now: f64) -> Result<Frame, CameraError> {
         let frames = self
             .pipeline

@@ -4,7 +4,8 @@
 use super::model::{CameraPose, Intrinsics};
 use super::{Camera, CameraError, Frame};
 use crate::sim::noise::NoiseModel;
-use crate::sim::render::{Scene, render};
+use crate::sim::render::Scene;
+use crate::sim::tiles::Renderer;
 use crate::sim::world::World;
 
 /// The simulated RealSense.
@@ -14,7 +15,7 @@ pub struct SimCamera {
     pose: CameraPose,
     depth_scale: f64,
     noise: NoiseModel,
-    samples: usize,
+    renderer: Renderer,
     seq: u64,
     world: Option<(std::sync::Arc<std::sync::Mutex<World>>, u64)>,
 }
@@ -30,12 +31,12 @@ impl SimCamera {
         samples: usize,
     ) -> SimCamera {
         SimCamera {
+            renderer: Renderer::new(&intrinsics, &pose, depth_scale, samples),
             scene,
             intrinsics,
             pose,
             depth_scale,
             noise,
-            samples,
             seq: 0,
             world: None,
         }
@@ -53,6 +54,11 @@ impl SimCamera {
         &mut self.scene
     }
 
+    /// Tiles the last frame drew (out of [`Renderer::tiles`]): 0 when nothing moved.
+    pub fn tiles_drawn(&self) -> usize {
+        self.renderer.tiles_drawn()
+    }
+
     /// The true pose (for scoring a calibration).
     pub fn true_pose(&self) -> &CameraPose {
         &self.pose
@@ -68,6 +74,10 @@ impl Camera for SimCamera {
         self.intrinsics
     }
 
+    fn streams(&self) -> bool {
+        true
+    }
+
     fn frame(&mut self, now: f64) -> Result<Frame, CameraError> {
         if let Some((world, seen)) = &mut self.world {
             let w = world.lock().map_err(|_| {
@@ -78,15 +88,10 @@ impl Camera for SimCamera {
                 self.scene.blocks = w.bodies();
                 self.scene.checkerboards = w.checkerboards();
                 self.scene.tag_plates = w.tag_plates();
+                self.scene.arm = w.arm_solids().to_vec();
             }
         }
-        let img = render(
-            &self.scene,
-            &self.intrinsics,
-            &self.pose,
-            self.depth_scale,
-            self.samples,
-        );
+        let img = self.renderer.render(&self.scene);
         let (mut rgb, mut depth) = (img.rgb, img.depth);
         self.noise.apply(
             &mut rgb,

@@ -118,6 +118,7 @@ fn run_one(
         camera: a.camera.clone(),
         scene: None,
         intrinsics: "factory".into(),
+        camera_fps: 30.0,
     };
     let mut rt = match super::run::station(&run)? {
         Ok(rt) => rt,

@@ -18,6 +18,9 @@ pub struct DemoArgs {
     /// Station time per real second: a number or `max` (2: the demo takes about a minute).
     #[arg(long, default_value = "2")]
     pub speed: String,
+    /// The most frames a second the simulated camera takes (0: only when the script asks).
+    #[arg(long, default_value = "30")]
+    pub camera_fps: String,
     /// The kinematics walkthrough instead (FK, IK branches, the RX200).
     #[arg(long)]
     pub kinematics: bool,
@@ -51,6 +54,8 @@ pub fn run(a: DemoArgs) -> anyhow::Result<i32> {
         super::data_dir(&a.data, Some("demo")).display().to_string(),
         "--timeout".into(),
         "900".into(),
+        "--camera-fps".into(),
+        a.camera_fps.clone(),
     ];
     if a.headless {
         argv.push("--headless".into());

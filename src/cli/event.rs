@@ -97,6 +97,7 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
         camera: None,
         scene: None,
         intrinsics: "factory".into(),
+        camera_fps: 30.0,
     };
     let mut rt = match super::run::station(&run)? {
         Ok(rt) => rt,

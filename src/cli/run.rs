@@ -66,6 +66,21 @@ pub struct RunArgs {
     /// scripts/tasks/calibrate_intrinsics.lua).
     #[arg(long, default_value = "factory", value_parser = ["factory", "saved"])]
     pub intrinsics: String,
+    /// On the real clock, the most frames a second the camera takes by itself (the simulated
+    /// camera and a RealSense stream; 0 = only when a script asks). `--speed max` always
+    /// takes one frame per request.
+    #[arg(long, default_value_t = 30.0, value_parser = parse_fps)]
+    pub camera_fps: f64,
+}
+
+/// `--camera-fps`: 0 to 240.
+fn parse_fps(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if (0.0..=240.0).contains(&v) => Ok(v),
+        _ => Err(format!(
+            "{s:?}: frames a second from 0 (only when a script asks) to 240"
+        )),
+    }
 }
 
 /// The simulator's pieces for this run.
@@ -289,6 +304,7 @@ pub(super) fn station(a: &RunArgs) -> anyhow::Result<Result<Runtime, i32>> {
     let mut opts = RuntimeOptions::new(&a.script);
     opts.workcell = Some(Arc::new(w.clone()));
     opts.pace = a.speed;
+    opts.camera_fps = a.camera_fps;
     opts.auto_run = a.auto_run;
     opts.seed = a.seed;
     opts.data_dir = super::data_dir(&a.data, None);

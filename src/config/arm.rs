@@ -40,6 +40,8 @@ pub struct ArmFile {
     pub tool: ToolTable,
     /// The gripper's geometry.
     pub gripper: super::gripper::Gripper,
+    /// The links as the camera sees them (optional: without it the arm is not drawn).
+    pub body: Option<crate::kin::body::BodyLinks>,
     /// Where the tool point may go (mm).
     pub workspace: Option<WorkspaceTable>,
     /// Named joint configurations (rad).
@@ -203,6 +205,9 @@ pub fn build_model(file: &Path, raw: ArmFile) -> Result<RobotModel, ConfigError>
     }
 
     raw.gripper.check().map_err(|e| v.err("gripper", e))?;
+    if let Some(b) = &raw.body {
+        b.check(n).map_err(|e| v.err("body", e))?;
+    }
 
     let workspace = match &raw.workspace {
         None => None,
@@ -271,6 +276,10 @@ pub fn build_model(file: &Path, raw: ArmFile) -> Result<RobotModel, ConfigError>
     )
     .map_err(|e| v.err("pox", e))?
     .with_gripper(raw.gripper);
+    let model = match raw.body {
+        Some(b) => model.with_body(b),
+        None => model,
+    };
     match urdf {
         Some(u) => model.with_urdf(u).map_err(|e| v.err("urdf", e)),
         None => Ok(model),

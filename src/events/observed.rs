@@ -10,7 +10,8 @@
 //! more than the truth. A
 //! distractor becomes a non-cube whose kind is read from its footprint: about twice as long as
 //! wide is an arch (the only shape a rule asks for by name), anything else a cylinder (scoring
-//! only asks that it is not a cube). Detections of unknown colour are left out and counted.
+//! only asks that it is not a cube). Detections of unknown colour, and pieces partly hidden by
+//! the arm, are left out and counted.
 //! Measured heights carry the camera's noise, so a piece whose base comes within
 //! [`SNAP_MM`] of the board or of the top of a piece under its centre is set on it: scoring
 //! chains stacks by exact contact.
@@ -41,6 +42,13 @@ pub fn pieces_from(detections: &[BlockDetection], cubes: &Cubes) -> Observed {
     let mut pieces = Vec::new();
     let mut skipped = Vec::new();
     for d in detections {
+        if d.occluded {
+            skipped.push(format!(
+                "a piece at ({:.0}, {:.0}) partly hidden by the arm (not counted: park the arm with motion.clear_view() before the end)",
+                d.centre[0], d.centre[1]
+            ));
+            continue;
+        }
         if d.covered {
             skipped.push(format!(
                 "a covered face at ({:.0}, {:.0}, {:.0}) (under another piece: not counted)",
@@ -134,6 +142,7 @@ mod tests {
             covered: false,
             distractor: None,
             outline_px: Vec::new(),
+            occluded: false,
         }
     }
 

@@ -1,6 +1,7 @@
 //! Kinematics: pure math on fixed-size types, no I/O (mm and rad).
 //!
 //! - [`pose`]: rigid transforms, roll-pitch-yaw, rotation distances.
+//! - [`body`]: the arm's links and gripper as solids at a joint vector (camera and masks).
 //! - [`dh`]: standard and modified DH chains, and the firmware's flat list.
 //! - [`pox`]: product of exponentials.
 //! - [`subproblems`]: Paden–Kahan subproblems.
@@ -10,6 +11,7 @@
 //! - [`urdf`]: URDF-style joint-origin chains (the controller's kinematic calibration).
 //! - [`model`]: a robot built from its config: chains, limits, tool, IK structure.
 
+pub mod body;
 pub mod dh;
 pub mod ik;
 pub mod model;

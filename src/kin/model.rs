@@ -100,6 +100,7 @@ pub struct RobotModel {
     structure: IkStructure,
     urdf: Option<super::urdf::UrdfChain>,
     gripper: Option<crate::config::gripper::Gripper>,
+    body: Option<super::body::BodyLinks>,
 }
 
 impl RobotModel {
@@ -148,6 +149,7 @@ impl RobotModel {
             structure,
             urdf: None,
             gripper: None,
+            body: None,
         })
     }
 
@@ -155,6 +157,17 @@ impl RobotModel {
     pub fn with_gripper(mut self, gripper: crate::config::gripper::Gripper) -> RobotModel {
         self.gripper = Some(gripper);
         self
+    }
+
+    /// The same robot with its links' solids (from the config's `[body]`), for the camera.
+    pub fn with_body(mut self, body: super::body::BodyLinks) -> RobotModel {
+        self.body = Some(body);
+        self
+    }
+
+    /// The links' solids, if the config gives them (every stock robot does).
+    pub fn body(&self) -> Option<&super::body::BodyLinks> {
+        self.body.as_ref()
     }
 
     /// The gripper's geometry, if the config gives it (every stock robot does).

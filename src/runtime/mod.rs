@@ -143,6 +143,9 @@ pub struct RuntimeOptions {
     pub tick: f64,
     /// The workcell; `None` loads the station's `config/workcell.toml`.
     pub workcell: Option<Arc<crate::config::workcell::Workcell>>,
+    /// On the real clock, the most frames a second a streaming camera takes (0: only when a
+    /// script asks).
+    pub camera_fps: f64,
 }
 
 impl RuntimeOptions {
@@ -158,6 +161,7 @@ impl RuntimeOptions {
             data_dir: PathBuf::from("data"),
             tick: 0.01,
             workcell: None,
+            camera_fps: 30.0,
         }
     }
 }
@@ -305,7 +309,13 @@ impl Runtime {
                 format!("camera calibration loaded from {}", path.display()),
             );
         }
-        let worker = vision_worker::VisionWorker::start(camera, tracker)?;
+        // The real clock streams (the dashboard's picture moves with the arm); the virtual one
+        // takes a frame when a script asks, so runs stay deterministic.
+        let stream = match self.opts.pace {
+            Pace::Real(_) => Some(self.opts.camera_fps),
+            Pace::Max => None,
+        };
+        let worker = vision_worker::VisionWorker::start(camera, tracker, stream)?;
         let workcell = Arc::new(workcell);
         s.workcell = workcell.clone();
         s.vision = Some(station::VisionState {
@@ -321,7 +331,14 @@ impl Runtime {
             intrinsics_override: None,
             blocks: Vec::new(),
             frame_times: std::collections::VecDeque::new(),
+            body: s.model.clone(),
+            frame_joints: None,
         });
+        let q = s.arm.state().joints;
+        let now = s.now;
+        if let Some(v) = &s.vision {
+            v.worker.set_state(now, q);
+        }
         Ok(())
     }
 
@@ -692,6 +709,9 @@ impl Runtime {
             let mut s = lock(&self.station);
             s.now = now;
             s.arm.tick(now);
+            if let Some(v) = &s.vision {
+                v.worker.set_state(now, s.arm.state().joints);
+            }
             for note in s.arm.take_notes() {
                 s.log(Level::Warn, "safety", note);
             }
@@ -1132,7 +1152,13 @@ fn step_world(s: &mut Station) {
         return;
     };
     let events = match world.lock() {
-        Ok(mut w) => w.step(&tool, state.gripper),
+        Ok(mut w) => {
+            let events = w.step(&tool, state.gripper);
+            if let Err(e) = w.set_arm(&s.model, state.joints.as_slice(), state.gripper) {
+                s.log(Level::Warn, "sim", format!("the arm cannot be drawn: {e}"));
+            }
+            events
+        }
         Err(_) => return,
     };
     for e in events {

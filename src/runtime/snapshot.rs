@@ -264,7 +264,7 @@ impl Runtime {
             camera: s.vision.as_ref().map(|v| CameraView {
                 backend: v.worker.describe().to_string(),
                 fps: v.fps(),
-                tags: v.tags.iter().map(|t| t.id).collect(),
+                tags: v.live_tags(),
                 reprojection_px: v.calibration.as_ref().map(|c| c.rms_px),
                 position: v.calibration.as_ref().map(|c| {
                     let p = c.pose.position();
@@ -290,7 +290,7 @@ impl Runtime {
                         .collect()
                 })
                 .unwrap_or_default(),
-            preview: s.vision.as_ref().and_then(|v| v.preview.clone()),
+            preview: s.vision.as_ref().and_then(|v| v.current_preview()),
             log: s.log.iter().skip(skip).cloned().collect(),
             station: crate::config::root::root().dir.display().to_string(),
             grid_mm: s.workcell.board.grid,

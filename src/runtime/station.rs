@@ -247,6 +247,10 @@ pub struct VisionState {
     pub blocks: Vec<crate::vision::blocks::BlockDetection>,
     /// Frame times (real s) of the last frames, for the frame rate.
     pub frame_times: std::collections::VecDeque<std::time::Instant>,
+    /// The robot, whose body vision masks out of the frames.
+    pub body: Arc<crate::kin::RobotModel>,
+    /// The arm's joints (rad) when the current frame was taken.
+    pub frame_joints: Option<crate::kin::Joints>,
 }
 
 impl VisionState {
@@ -289,7 +293,32 @@ impl VisionState {
             self.depth_correction,
             self.workcell.vision.clone(),
         );
-        Ok(move || crate::vision::blocks::detect(&frame, &pose, correction.as_ref(), &cfg))
+        let arm = self.arm_mask()?;
+        Ok(move || {
+            crate::vision::blocks::detect(&frame, &pose, correction.as_ref(), &cfg, arm.as_ref())
+        })
+    }
+
+    /// The pixels of the current frame the arm may hide (from its joints when the frame was
+    /// taken and the calibration); `None` without a frame, a calibration or a body to mask.
+    pub fn arm_mask(&self) -> Result<Option<crate::vision::arm_mask::ArmMask>, String> {
+        let (Some(cal), Some(frame), Some(q)) = (
+            self.calibration.as_ref(),
+            self.frame.as_ref(),
+            self.frame_joints.as_ref(),
+        ) else {
+            return Ok(None);
+        };
+        // The jaws at their widest: the mask must hold them however open they are.
+        let half = self.body.gripper().map_or(0.0, |g| g.stroke_mm / 2.0);
+        crate::vision::arm_mask::ArmMask::new(
+            &self.body,
+            q.as_slice(),
+            half,
+            &cal.pose,
+            &frame.intrinsics,
+            crate::vision::arm_mask::ARM_MARGIN_MM,
+        )
     }
 
     /// The intrinsics in use: a saved calibration if one was asked for, else the camera's own.
@@ -310,6 +339,7 @@ impl VisionState {
         }
         self.tags = c.tags;
         self.preview = Some(c.preview);
+        self.frame_joints = c.joints;
         self.frame = Some(Arc::new(c.frame));
         self.frame_times.push_back(std::time::Instant::now());
         while self.frame_times.len() > 30 {
@@ -317,18 +347,28 @@ impl VisionState {
         }
     }
 
-    /// Frames per second over the last frames.
+    /// Frames per second the camera takes: the streaming thread's measured rate, or on
+    /// request the rate of the frames scripts took.
     pub fn fps(&self) -> f64 {
-        match (self.frame_times.front(), self.frame_times.back()) {
-            (Some(a), Some(b)) if self.frame_times.len() > 1 => {
-                let dt = b.duration_since(*a).as_secs_f64();
-                if dt > 0.0 {
-                    (self.frame_times.len() - 1) as f64 / dt
-                } else {
-                    0.0
-                }
-            }
-            _ => 0.0,
+        match self.worker.live() {
+            Some(l) => l.fps(),
+            None => crate::runtime::vision_worker::rate(&self.frame_times),
+        }
+    }
+
+    /// The dashboard's thumbnail: the newest streamed frame's, else the last one taken.
+    pub fn current_preview(&self) -> Option<crate::runtime::snapshot::Preview> {
+        match self.worker.live() {
+            Some(l) if l.preview.is_some() => l.preview.clone(),
+            _ => self.preview.clone(),
+        }
+    }
+
+    /// Tag ids for the dashboard: the stream's newest search, else the last frame's.
+    pub fn live_tags(&self) -> Vec<u32> {
+        match self.worker.live() {
+            Some(l) if l.frames > 0 => l.tags.iter().map(|t| t.id).collect(),
+            _ => self.tags.iter().map(|t| t.id).collect(),
         }
     }
 

@@ -2,16 +2,24 @@
 //! made off the runtime thread, so a script waiting for a frame yields (the dashboard, the
 //! e-stop and the watchdog go on) while the camera renders or streams.
 //!
-//! A request carries the station time; the worker answers each with one capture. The simulated
-//! camera renders at that time (deterministic); a RealSense returns its next frame.
+//! Two ways to run it:
+//! - **On request** (the virtual clock, `--speed max`, and cameras that do not stream, such as
+//!   a replay folder): a request carries the station time and the worker answers each with one
+//!   capture; the simulated camera renders at that time, so runs are deterministic.
+//! - **Streaming** (the real clock): the worker takes frames by itself at up to `fps` a second
+//!   (`--camera-fps`), stamped with the station time, keeps the dashboard's thumbnail and the
+//!   measured rate current, and answers a request with the next frame it takes. Tags are found
+//!   on every answered frame and, for the dashboard, twice a second.
 
 use crate::camera::model::Intrinsics;
 use crate::camera::{Camera, Frame};
 use crate::runtime::job::Signal;
 use crate::runtime::snapshot::Preview;
 use crate::vision::tags::{TagDetection, TagTracker};
-use std::sync::Arc;
-use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, TryRecvError, channel};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// One frame and what the worker found in it.
@@ -22,6 +30,9 @@ pub struct Captured {
     pub tags: Vec<TagDetection>,
     /// Its thumbnail for the dashboard.
     pub preview: Preview,
+    /// The arm's joints (rad) when it was taken, as the station last told the thread: where
+    /// vision masks the arm out.
+    pub joints: Option<crate::kin::Joints>,
 }
 
 /// The handle the station keeps.
@@ -39,7 +50,54 @@ pub struct VisionWorker {
     /// station's lock.
     answered: Arc<Signal>,
     thread: Option<std::thread::JoinHandle<()>>,
+    /// The streaming thread's latest thumbnail, tags and frame times (`None` on request).
+    live: Option<Arc<Mutex<Live>>>,
+    /// The station time, for the streaming thread's stamps (f64 bits).
+    clock: Arc<AtomicU64>,
+    /// The arm's joints as of the last tick, stamped on each capture.
+    joints: Arc<Mutex<Option<crate::kin::Joints>>>,
 }
+
+/// What the streaming thread shows between requests.
+#[derive(Default)]
+pub struct Live {
+    /// The thumbnail of the newest frame.
+    pub preview: Option<Preview>,
+    /// Tags of the newest frame they were looked for in.
+    pub tags: Vec<TagDetection>,
+    /// When the last frames were taken.
+    times: VecDeque<Instant>,
+    /// Frames taken so far.
+    pub frames: u64,
+    /// The last error the camera gave, if its last frame failed.
+    pub error: Option<String>,
+}
+
+impl Live {
+    /// Frames a second over the last ones taken (0 with fewer than two).
+    pub fn fps(&self) -> f64 {
+        rate(&self.times)
+    }
+}
+
+/// Frames per second over the instants in `times`.
+pub fn rate(times: &VecDeque<Instant>) -> f64 {
+    match (times.front(), times.back()) {
+        (Some(a), Some(b)) if times.len() > 1 => {
+            let dt = b.duration_since(*a).as_secs_f64();
+            if dt > 0.0 {
+                (times.len() - 1) as f64 / dt
+            } else {
+                0.0
+            }
+        }
+        _ => 0.0,
+    }
+}
+
+/// How often the streaming thread looks for tags when no request asks (s): the dashboard's
+/// tag list needs no more.
+const LIVE_TAGS_EVERY: Duration = Duration::from_millis(500);
 
 /// Waits for the camera's answer without holding the station.
 pub struct FrameWaiter {
@@ -60,10 +118,12 @@ impl FrameWaiter {
 const FRAME_TIMEOUT: Duration = Duration::from_secs(30);
 
 impl VisionWorker {
-    /// Starts the thread around `camera` and `tracker`.
+    /// Starts the thread around `camera` and `tracker`: streaming at up to `stream_fps` frames
+    /// a second when given (and above 0) and the camera streams, else on request.
     pub fn start(
-        mut camera: Box<dyn Camera>,
-        mut tracker: TagTracker,
+        camera: Box<dyn Camera>,
+        tracker: TagTracker,
+        stream_fps: Option<f64>,
     ) -> Result<VisionWorker, String> {
         let describe = camera.describe();
         let intrinsics = camera.intrinsics();
@@ -71,27 +131,31 @@ impl VisionWorker {
         let (res_tx, res_rx) = channel();
         let answered = Arc::new(Signal::default());
         let signal = answered.clone();
+        let clock = Arc::new(AtomicU64::new(0f64.to_bits()));
+        let fps = stream_fps.filter(|f| f.is_finite() && *f > 0.0 && camera.streams());
+        let live = fps.map(|_| Arc::new(Mutex::new(Live::default())));
+        let joints = Arc::new(Mutex::new(None));
+        let (thread_live, thread_clock, thread_joints) =
+            (live.clone(), clock.clone(), joints.clone());
         let thread = std::thread::Builder::new()
             .name("armlab-camera".into())
             .spawn(move || {
                 let _ended = crate::runtime::job::BumpOnDrop(signal.clone());
-                while let Ok(now) = req_rx.recv() {
-                    let r = camera
-                        .frame(now)
-                        .map_err(|e| e.to_string())
-                        .and_then(|frame| {
-                            let tags = tracker.detect(&frame.grey(), frame.width, frame.height)?;
-                            let preview = Preview::of(&frame.rgb, frame.width, frame.height);
-                            Ok(Captured {
-                                frame,
-                                tags,
-                                preview,
-                            })
-                        });
-                    if res_tx.send(r).is_err() {
-                        break;
-                    }
-                    signal.bump();
+                match (fps, thread_live) {
+                    (Some(fps), Some(live)) => stream(
+                        camera,
+                        tracker,
+                        Streaming {
+                            fps,
+                            live,
+                            clock: thread_clock,
+                            joints: thread_joints,
+                        },
+                        req_rx,
+                        res_tx,
+                        &signal,
+                    ),
+                    _ => on_request(camera, tracker, thread_joints, req_rx, res_tx, &signal),
                 }
             })
             .map_err(|e| format!("cannot start the camera thread: {e}"))?;
@@ -105,7 +169,24 @@ impl VisionWorker {
             asked_at: Instant::now(),
             answered,
             thread: Some(thread),
+            live,
+            clock,
+            joints,
         })
+    }
+
+    /// Tells the thread the station time (s) and the arm's joints (rad), for its frames'
+    /// stamps.
+    pub fn set_state(&self, now: f64, joints: crate::kin::Joints) {
+        self.clock.store(now.to_bits(), Ordering::Relaxed);
+        *self.joints.lock().unwrap_or_else(|p| p.into_inner()) = Some(joints);
+    }
+
+    /// The streaming thread's state (`None` when frames come on request).
+    pub fn live(&self) -> Option<std::sync::MutexGuard<'_, Live>> {
+        self.live
+            .as_ref()
+            .map(|l| l.lock().unwrap_or_else(|p| p.into_inner()))
     }
 
     /// The camera, for people.
@@ -194,6 +275,122 @@ impl Drop for VisionWorker {
         self.requests = None;
         if let Some(t) = self.thread.take() {
             let _ = t.join();
+        }
+    }
+}
+
+/// One capture: the frame, its tags (searched when `tags` is true, else none) and thumbnail.
+fn capture(
+    camera: &mut Box<dyn Camera>,
+    tracker: &mut TagTracker,
+    joints: &Mutex<Option<crate::kin::Joints>>,
+    now: f64,
+    tags: bool,
+) -> Result<Captured, String> {
+    let joints = *joints.lock().unwrap_or_else(|p| p.into_inner());
+    let frame = camera.frame(now).map_err(|e| e.to_string())?;
+    let tags = if tags {
+        tracker.detect(&frame.grey(), frame.width, frame.height)?
+    } else {
+        Vec::new()
+    };
+    let preview = Preview::of(&frame.rgb, frame.width, frame.height);
+    Ok(Captured {
+        frame,
+        tags,
+        preview,
+        joints,
+    })
+}
+
+/// The thread on request: one capture per request, at the request's station time.
+fn on_request(
+    mut camera: Box<dyn Camera>,
+    mut tracker: TagTracker,
+    joints: Arc<Mutex<Option<crate::kin::Joints>>>,
+    requests: Receiver<f64>,
+    results: Sender<Result<Captured, String>>,
+    signal: &Signal,
+) {
+    while let Ok(now) = requests.recv() {
+        let r = capture(&mut camera, &mut tracker, &joints, now, true);
+        if results.send(r).is_err() {
+            break;
+        }
+        signal.bump();
+    }
+}
+
+/// What the streaming thread shares with the station.
+struct Streaming {
+    fps: f64,
+    live: Arc<Mutex<Live>>,
+    clock: Arc<AtomicU64>,
+    joints: Arc<Mutex<Option<crate::kin::Joints>>>,
+}
+
+/// The streaming thread: a frame every 1/fps s (or as fast as the camera gives them, if
+/// slower), a request answered by the next frame, taken at once.
+fn stream(
+    mut camera: Box<dyn Camera>,
+    mut tracker: TagTracker,
+    st: Streaming,
+    requests: Receiver<f64>,
+    results: Sender<Result<Captured, String>>,
+    signal: &Signal,
+) {
+    let period = Duration::from_secs_f64(1.0 / st.fps.clamp(0.1, 1000.0));
+    let mut next = Instant::now();
+    let mut pending = false;
+    let mut tags_at: Option<Instant> = None;
+    loop {
+        let now = Instant::now();
+        if !pending && now < next {
+            match requests.recv_timeout(next - now) {
+                Ok(_) => pending = true,
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => return,
+            }
+            continue;
+        }
+        loop {
+            match requests.try_recv() {
+                Ok(_) => pending = true,
+                Err(TryRecvError::Empty) => break,
+                Err(TryRecvError::Disconnected) => return,
+            }
+        }
+        // Behind schedule (a slow frame) the next one is due a period from now, not at once:
+        // no burst of frames to catch up.
+        next = (next + period).max(Instant::now());
+        let want_tags = pending || tags_at.is_none_or(|t| t.elapsed() >= LIVE_TAGS_EVERY);
+        let t = f64::from_bits(st.clock.load(Ordering::Relaxed));
+        let r = capture(&mut camera, &mut tracker, &st.joints, t, want_tags);
+        {
+            let mut live = st.live.lock().unwrap_or_else(|p| p.into_inner());
+            match &r {
+                Ok(c) => {
+                    live.preview = Some(c.preview.clone());
+                    if want_tags {
+                        live.tags = c.tags.clone();
+                        tags_at = Some(Instant::now());
+                    }
+                    live.times.push_back(Instant::now());
+                    while live.times.len() > 30 {
+                        live.times.pop_front();
+                    }
+                    live.frames += 1;
+                    live.error = None;
+                }
+                Err(e) => live.error = Some(e.clone()),
+            }
+        }
+        if pending {
+            pending = false;
+            if results.send(r).is_err() {
+                return;
+            }
+            signal.bump();
         }
     }
 }

@@ -7,4 +7,5 @@ pub mod render;
 pub mod scenes;
 pub mod shapes;
 pub mod tags;
+pub mod tiles;
 pub mod world;

@@ -179,6 +179,10 @@ impl NoiseModel {
     }
 
     /// Applies the model to RGB and depth (counts of `scale` mm) of a `width × height` frame.
+    ///
+    /// Rows are done in parallel. Each row draws its randomness from its own generator, seeded
+    /// by the model's seed, the frame and the row, so a frame is the same on any number of
+    /// cores; where depth goes missing and which pixels mix are read from the clean depth.
     pub fn apply(
         &self,
         rgb: &mut [u8],
@@ -188,211 +192,381 @@ impl NoiseModel {
         focal_px: f64,
         frame: u64,
     ) {
-        let mut rng = rand::rngs::SmallRng::seed_from_u64(
-            self.seed ^ frame.wrapping_mul(0x9E37_79B9_7F4A_7C15),
-        );
-        let mut rng2 = rand::rngs::SmallRng::seed_from_u64(
-            (self.seed ^ 0x6d69_7865_6400_0000) ^ frame.wrapping_mul(0xA24B_AED4_963E_E407),
-        );
-        // Unit normal noise as the Irwin–Hall sum of four uniforms (σ scaled to 1): close to a
-        // Gaussian for sensor noise, and a fraction of Box–Muller's cost (no ln, no cos) over
-        // four million samples a frame.
-        let mut gauss = move || {
-            let s: f64 = rng.random::<f64>()
-                + rng.random::<f64>()
-                + rng.random::<f64>()
-                + rng.random::<f64>();
-            (s - 2.0) * 3.0f64.sqrt()
-        };
-        self.light(rgb, width);
-        if self.pixel_sigma > 0.0 {
-            for p in rgb.iter_mut() {
-                *p = (*p as f64 + self.pixel_sigma * gauss())
-                    .round()
-                    .clamp(0.0, 255.0) as u8;
-            }
-        }
-        // Where depth goes missing and which pixels mix are properties of the clean depth.
-        let mut holes = self.holes(depth, width, height, scale, focal_px);
-        self.shadows(depth, width, height, scale, focal_px, &mut holes);
-        let mixed = self.mixed(depth, width, height, scale, &mut rng2);
-        for (i, d) in depth.iter_mut().enumerate() {
-            if *d == 0 {
-                continue;
-            }
-            if holes[i] {
-                *d = 0;
-                continue;
-            }
-            let z = mixed[i].unwrap_or(*d as f64 * scale);
-            let sigma = self.depth_sigma_1m * (z / 1000.0).powi(2);
-            let mut noisy = z + self.bias(i / width, height) + sigma * gauss();
-            if self.quant_mm > 0.0 {
-                noisy = (noisy / self.quant_mm).round() * self.quant_mm;
-            }
-            *d = (noisy / scale + 0.5).clamp(1.0, 65535.0) as u16;
-        }
-    }
-
-    /// Exposure, white balance and the gradient, on RGB (`width` pixels a row).
-    fn light(&self, rgb: &mut [u8], width: usize) {
-        let plain = self.exposure == 0.0 && self.white_balance == [1.0; 3] && self.gradient == 0.0;
-        if plain || width == 0 {
+        if width == 0 || height == 0 || depth.len() < width * height {
             return;
         }
-        for (k, px) in rgb.chunks_exact_mut(3).enumerate() {
-            let u = (k % width) as f64 / (width.max(2) - 1) as f64;
-            let g = (1.0 + self.exposure) * (1.0 + self.gradient * (u - 0.5));
-            for (c, v) in px.iter_mut().enumerate() {
-                *v = (*v as f64 * g * self.white_balance[c])
-                    .round()
-                    .clamp(0.0, 255.0) as u8;
-            }
-        }
-    }
-
-    /// Mixed pixels: on a depth edge, `mixed_fraction` of the pixels return a depth between
-    /// their own and their neighbour's across the edge (mm; None where a pixel keeps its own).
-    fn mixed(
-        &self,
-        depth: &[u16],
-        width: usize,
-        height: usize,
-        scale: f64,
-        rng: &mut rand::rngs::SmallRng,
-    ) -> Vec<Option<f64>> {
-        let mut out = vec![None; width * height];
-        if self.mixed_fraction <= 0.0 {
-            return out;
-        }
-        let at = |u: usize, v: usize| depth[v * width + u] as f64 * scale;
-        for v in 0..height {
-            for u in 0..width {
-                let z = at(u, v);
-                if z <= 0.0 {
-                    continue;
-                }
-                let mut other: Option<f64> = None;
-                for (du, dv) in [(1i64, 0i64), (0, 1), (-1, 0), (0, -1)] {
-                    let (x, y) = (u as i64 + du, v as i64 + dv);
-                    if x >= 0 && y >= 0 && (x as usize) < width && (y as usize) < height {
-                        let n = at(x as usize, y as usize);
-                        if n > 0.0
-                            && (n - z).abs() > MIXED_JUMP_MM
-                            && other.is_none_or(|o| (n - z).abs() > (o - z).abs())
-                        {
-                            other = Some(n);
+        let clean: Vec<u16> = depth[..width * height].to_vec();
+        let clean = &clean;
+        let workers = std::thread::available_parallelism()
+            .map(|p| p.get())
+            .unwrap_or(1)
+            .clamp(1, 8);
+        let rows_per = height.div_ceil(workers);
+        let chunks = height.div_ceil(rows_per);
+        let rgb_chunks: Vec<Option<&mut [u8]>> = if rgb.len() >= width * height * 3 {
+            rgb[..width * height * 3]
+                .chunks_mut(rows_per * width * 3)
+                .map(Some)
+                .collect()
+        } else {
+            (0..chunks).map(|_| None).collect()
+        };
+        std::thread::scope(|sc| {
+            for (c, (mut rrows, drows)) in rgb_chunks
+                .into_iter()
+                .zip(depth[..width * height].chunks_mut(rows_per * width))
+                .enumerate()
+            {
+                sc.spawn(move || {
+                    let mut holes = vec![false; width];
+                    for (dv, drow) in drows.chunks_mut(width).enumerate() {
+                        let v = c * rows_per + dv;
+                        let mut rng = Gauss::new(self.row_rng(frame, v));
+                        if let Some(r) = rrows.as_deref_mut() {
+                            let row = &mut r[dv * width * 3..(dv + 1) * width * 3];
+                            self.colour_row(row, width, &mut rng);
+                        }
+                        let size = (width, height);
+                        let bias = self.bias(v, height);
+                        self.holes_row(clean, v, size, scale, focal_px, &mut holes);
+                        let clean_row = &clean[v * width..(v + 1) * width];
+                        self.shadows_row(clean_row, scale, focal_px, &mut holes);
+                        for (u, d) in drow.iter_mut().enumerate() {
+                            if *d == 0 {
+                                continue;
+                            }
+                            if holes[u] {
+                                *d = 0;
+                                continue;
+                            }
+                            let z = self
+                                .mixed_at(clean, u, v, size, scale, &mut rng)
+                                .unwrap_or(*d as f64 * scale);
+                            let sigma = self.depth_sigma_1m * (z / 1000.0).powi(2);
+                            let mut noisy = z + bias + sigma * rng.next();
+                            if self.quant_mm > 0.0 {
+                                // Depth is positive: rounding by truncation (no libm call).
+                                let steps = (noisy.max(0.0) / self.quant_mm + 0.5) as u64;
+                                noisy = steps as f64 * self.quant_mm;
+                            }
+                            *d = (noisy / scale + 0.5).clamp(1.0, 65535.0) as u16;
                         }
                     }
+                });
+            }
+        });
+    }
+
+    /// Row `v`'s own generator: seeded by the model's seed, the frame and the row.
+    fn row_rng(&self, frame: u64, v: usize) -> rand::rngs::SmallRng {
+        rand::rngs::SmallRng::seed_from_u64(
+            self.seed
+                ^ frame.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                ^ (v as u64 + 1).wrapping_mul(0xA24B_AED4_963E_E407),
+        )
+    }
+
+    /// Exposure, white balance, the gradient and grey-level noise, on one RGB row of `width`
+    /// pixels: the gain of each pixel and channel, then the noise, rounded once (half up, by
+    /// truncation of the clamped value: no libm call on 2.8 million values a frame).
+    fn colour_row(&self, row: &mut [u8], width: usize, rng: &mut Gauss) {
+        let plain = self.exposure == 0.0 && self.white_balance == [1.0; 3] && self.gradient == 0.0;
+        if plain && self.pixel_sigma <= 0.0 {
+            return;
+        }
+        for (k, px) in row.chunks_exact_mut(3).enumerate() {
+            let u = k as f64 / (width.max(2) - 1) as f64;
+            let g = (1.0 + self.exposure) * (1.0 + self.gradient * (u - 0.5));
+            for (c, v) in px.iter_mut().enumerate() {
+                let mut x = *v as f64;
+                if !plain {
+                    x *= g * self.white_balance[c];
                 }
-                if let Some(n) = other
-                    && rng.random::<f64>() < self.mixed_fraction
+                if self.pixel_sigma > 0.0 {
+                    x += self.pixel_sigma * rng.next();
+                }
+                *v = (x.clamp(0.0, 255.0) + 0.5) as u8;
+            }
+        }
+    }
+
+    /// A mixed pixel: on a depth edge (a neighbour more than [`MIXED_JUMP_MM`] nearer or
+    /// farther), `mixed_fraction` of the pixels return a depth between their own and the
+    /// farthest-off neighbour's (mm; None where the pixel keeps its own).
+    fn mixed_at(
+        &self,
+        depth: &[u16],
+        u: usize,
+        v: usize,
+        (width, height): (usize, usize),
+        scale: f64,
+        rng: &mut Gauss,
+    ) -> Option<f64> {
+        if self.mixed_fraction <= 0.0 {
+            return None;
+        }
+        let at = |u: usize, v: usize| depth[v * width + u] as f64 * scale;
+        let z = at(u, v);
+        if z <= 0.0 {
+            return None;
+        }
+        // Most pixels are inside a surface: their four neighbours are within the jump, which
+        // the raw counts tell without converting anything.
+        let jump = (MIXED_JUMP_MM / scale) as i32;
+        let c = depth[v * width + u] as i32;
+        let flat = u > 0
+            && v > 0
+            && u + 1 < width
+            && v + 1 < height
+            && [
+                depth[v * width + u - 1],
+                depth[v * width + u + 1],
+                depth[(v - 1) * width + u],
+                depth[(v + 1) * width + u],
+            ]
+            .iter()
+            .all(|&n| (n as i32 - c).abs() <= jump);
+        if flat {
+            return None;
+        }
+        let mut other: Option<f64> = None;
+        for (du, dv) in [(1i64, 0i64), (0, 1), (-1, 0), (0, -1)] {
+            let (x, y) = (u as i64 + du, v as i64 + dv);
+            if x >= 0 && y >= 0 && (x as usize) < width && (y as usize) < height {
+                let n = at(x as usize, y as usize);
+                if n > 0.0
+                    && (n - z).abs() > MIXED_JUMP_MM
+                    && other.is_none_or(|o| (n - z).abs() > (o - z).abs())
                 {
-                    let t = rng.random_range(0.1..0.9);
-                    out[v * width + u] = Some(z + t * (n - z));
+                    other = Some(n);
                 }
             }
         }
-        out
+        let n = other?;
+        if rng.uniform() < self.mixed_fraction {
+            let t = 0.1 + 0.8 * rng.uniform();
+            Some(z + t * (n - z))
+        } else {
+            None
+        }
     }
 
-    /// The occlusion shadow: background pixels to the +u side of a nearer edge that the
-    /// emitter (or second imager) `shadow_baseline_mm` away cannot see: as many pixels as the
-    /// disparity between the two depths, f·B·(1/z_near − 1/z_far).
-    fn shadows(
+    /// The occlusion shadow on one row of clean depth: background pixels to the +u side of a
+    /// nearer edge that the emitter (or second imager) `shadow_baseline_mm` away cannot see:
+    /// as many pixels as the disparity between the two depths, f·B·(1/z_near − 1/z_far).
+    fn shadows_row(&self, row: &[u16], scale: f64, focal_px: f64, holes: &mut [bool]) {
+        if self.shadow_baseline_mm <= 0.0 {
+            return;
+        }
+        let width = row.len();
+        let fb = focal_px * self.shadow_baseline_mm;
+        for u in 0..width.saturating_sub(1) {
+            let (near, far) = (row[u] as f64 * scale, row[u + 1] as f64 * scale);
+            if near <= 0.0 || far <= near + MIXED_JUMP_MM {
+                continue;
+            }
+            let px = (fb * (1.0 / near - 1.0 / far)).round() as usize;
+            for k in 1..=px.min(width - 1 - u) {
+                let z = row[u + k] as f64 * scale;
+                // The shadow falls on what is behind the edge, not on the next raised face.
+                if z > near + MIXED_JUMP_MM {
+                    holes[u + k] = true;
+                }
+            }
+        }
+    }
+
+    /// Where row `v` gets no depth (into `holes`, one flag a pixel): jumps between neighbours
+    /// (block edges) and surfaces seen at more than `grazing_deg` from their normal. The
+    /// obliquity comes from the depth itself: neighbouring pixels `focal_px` apart in the image
+    /// are `z / focal_px` mm apart across the view, so a depth step of Δ between them tilts the
+    /// surface by atan(Δ·focal_px / z) away from facing the camera.
+    fn holes_row(
         &self,
         depth: &[u16],
-        width: usize,
-        height: usize,
+        v: usize,
+        (width, height): (usize, usize),
         scale: f64,
         focal_px: f64,
         holes: &mut [bool],
     ) {
-        if self.shadow_baseline_mm <= 0.0 {
-            return;
-        }
-        let fb = focal_px * self.shadow_baseline_mm;
-        for v in 0..height {
-            let row = &depth[v * width..(v + 1) * width];
-            for u in 0..width.saturating_sub(1) {
-                let (near, far) = (row[u] as f64 * scale, row[u + 1] as f64 * scale);
-                if near <= 0.0 || far <= near + MIXED_JUMP_MM {
-                    continue;
-                }
-                let px = (fb * (1.0 / near - 1.0 / far)).round() as usize;
-                for k in 1..=px.min(width - 1 - u) {
-                    let z = row[u + k] as f64 * scale;
-                    // The shadow falls on what is behind the edge, not on the next raised face.
-                    if z > near + MIXED_JUMP_MM {
-                        holes[v * width + u + k] = true;
-                    }
-                }
-            }
-        }
-    }
-
-    /// Where the camera gets no depth: jumps between neighbours (block edges) and surfaces seen
-    /// at more than `grazing_deg` from their normal. The obliquity comes from the depth itself:
-    /// neighbouring pixels `focal_px` apart in the image are `z / focal_px` mm apart across the
-    /// view, so a depth step of Δ between them tilts the surface by atan(Δ·focal_px / z) away
-    /// from facing the camera.
-    fn holes(
-        &self,
-        depth: &[u16],
-        width: usize,
-        height: usize,
-        scale: f64,
-        focal_px: f64,
-    ) -> Vec<bool> {
-        let mut holes = vec![false; width * height];
+        holes.fill(false);
         let grazing_tan = if self.grazing_deg > 0.0 && self.grazing_deg < 90.0 {
             self.grazing_deg.to_radians().tan()
         } else {
             f64::INFINITY
         };
         if self.hole_jump_mm <= 0.0 && grazing_tan.is_infinite() {
-            return holes;
+            return;
         }
         let jump = if self.hole_jump_mm > 0.0 {
             self.hole_jump_mm
         } else {
             f64::INFINITY
         };
+        let grazing_tan2 = grazing_tan * grazing_tan;
         let at = |u: usize, v: usize| depth[v * width + u] as f64 * scale;
-        for v in 0..height {
-            for u in 0..width {
-                let z = at(u, v);
-                if z <= 0.0 {
+        let f2 = focal_px * focal_px;
+        let jump_counts = jump / scale;
+        let inside_rows = v > 0 && v + 1 < height;
+        #[allow(clippy::needless_range_loop)] // u is also the column of the neighbour reads
+        for u in 0..width {
+            if inside_rows && u > 0 && u + 1 < width {
+                // The inside of the image, on raw counts: the same tests as below (scale
+                // cancels from the grazing one), each neighbour read once.
+                let i = v * width + u;
+                let c = depth[i] as f64;
+                if c <= 0.0 {
                     continue;
                 }
-                let mut edge = false;
+                let (l, r) = (depth[i - 1] as f64, depth[i + 1] as f64);
+                let (up, dn) = (depth[i - width] as f64, depth[i + width] as f64);
+                let mut edge =
+                    jump.is_finite() && [l, r, up, dn].iter().any(|n| (n - c).abs() > jump_counts);
+                if !edge && grazing_tan.is_finite() {
+                    let smaller = |a: f64, b: f64| if a.abs() < b.abs() { a } else { b };
+                    let gu = smaller(r - c, c - l);
+                    let gv = smaller(dn - c, c - up);
+                    edge = (gu * gu + gv * gv) * f2 > grazing_tan2 * c * c;
+                }
+                holes[u] = edge;
+                continue;
+            }
+            // The image's rim.
+            let z = at(u, v);
+            if z <= 0.0 {
+                continue;
+            }
+            let mut edge = false;
+            if jump.is_finite() {
                 for (du, dv) in [(1i64, 0i64), (0, 1), (-1, 0), (0, -1)] {
                     let (x, y) = (u as i64 + du, v as i64 + dv);
                     if x >= 0 && y >= 0 && (x as usize) < width && (y as usize) < height {
                         edge |= (at(x as usize, y as usize) - z).abs() > jump;
                     }
                 }
-                if !edge
-                    && grazing_tan.is_finite()
-                    && u > 0
-                    && v > 0
-                    && u + 1 < width
-                    && v + 1 < height
-                {
-                    // The slope of depth per pixel in u and v, each the smaller of the two
-                    // one-sided differences: a pixel on a face's rim has its face on one side,
-                    // and a difference across the edge is the edge, not the face's tilt (central
-                    // differences made every edge pixel "grazing" and so a hole).
-                    let smaller = |a: f64, b: f64| if a.abs() < b.abs() { a } else { b };
-                    let gu = smaller(at(u + 1, v) - z, z - at(u - 1, v));
-                    let gv = smaller(at(u, v + 1) - z, z - at(u, v - 1));
-                    let tan = (gu * gu + gv * gv).sqrt() * focal_px / z;
-                    edge = tan > grazing_tan;
-                }
-                holes[v * width + u] = edge;
             }
+            if !edge && grazing_tan.is_finite() && u > 0 && v > 0 && u + 1 < width && v + 1 < height
+            {
+                // The slope of depth per pixel in u and v, each the smaller of the two
+                // one-sided differences: a pixel on a face's rim has its face on one side, and
+                // a difference across the edge is the edge, not the face's tilt (central
+                // differences made every edge pixel "grazing" and so a hole).
+                let smaller = |a: f64, b: f64| if a.abs() < b.abs() { a } else { b };
+                let gu = smaller(at(u + 1, v) - z, z - at(u - 1, v));
+                let gv = smaller(at(u, v + 1) - z, z - at(u, v - 1));
+                // tan = |g|·f / z > tan_max, squared (no root or division per pixel).
+                edge = (gu * gu + gv * gv) * focal_px * focal_px > grazing_tan2 * z * z;
+            }
+            holes[u] = edge;
         }
-        holes
+    }
+}
+
+/// Unit normal samples: each the sum of two entries of a table of the normal's quantiles at
+/// (i + ½)/4096, scaled so the sum has unit variance, indexed by 12 random bits (five indices
+/// a 64-bit draw). The table is 16 KB (it stays in the first-level cache); the sum of two
+/// normals is a normal, here quantised to a few thousandths of σ with tails to ±4.7 σ. A few
+/// nanoseconds a sample, against Box–Muller's tens, over four million samples a frame.
+struct Gauss {
+    rng: rand::rngs::SmallRng,
+    bits: u64,
+    left: u32,
+}
+
+/// Entries of the quantile table (a power of two: indices are bit fields).
+const NORMAL_TABLE: usize = 4096;
+
+impl Gauss {
+    fn new(rng: rand::rngs::SmallRng) -> Gauss {
+        Gauss {
+            rng,
+            bits: 0,
+            left: 0,
+        }
+    }
+
+    fn index(&mut self) -> usize {
+        if self.left == 0 {
+            self.bits = self.rng.random();
+            self.left = 5;
+        }
+        let i = (self.bits & (NORMAL_TABLE as u64 - 1)) as usize;
+        self.bits >>= 12;
+        self.left -= 1;
+        i
+    }
+
+    fn next(&mut self) -> f64 {
+        let t = normal_table();
+        (t[self.index()] + t[self.index()]) as f64
+    }
+
+    /// A uniform draw in [0, 1) from the same generator.
+    fn uniform(&mut self) -> f64 {
+        self.rng.random::<f64>()
+    }
+}
+
+/// The quantile table behind [`Gauss`], scaled so that the sum of two entries has unit
+/// variance.
+fn normal_table() -> &'static [f32; NORMAL_TABLE] {
+    static TABLE: std::sync::OnceLock<[f32; NORMAL_TABLE]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let q: Vec<f64> = (0..NORMAL_TABLE)
+            .map(|i| inverse_normal_cdf((i as f64 + 0.5) / NORMAL_TABLE as f64))
+            .collect();
+        let var = q.iter().map(|x| x * x).sum::<f64>() / q.len() as f64;
+        // Each entry has variance 1/2, so two of them sum to 1.
+        let sd = (2.0 * var).sqrt();
+        std::array::from_fn(|i| (q[i] / sd) as f32)
+    })
+}
+
+/// Φ⁻¹(p) for 0 < p < 1: Acklam's rational approximation (relative error below 1.2e-9).
+fn inverse_normal_cdf(p: f64) -> f64 {
+    const A: [f64; 6] = [
+        -3.969_683_028_665_376e1,
+        2.209_460_984_245_205e2,
+        -2.759_285_104_469_687e2,
+        1.383_577_518_672_69e2,
+        -3.066_479_806_614_716e1,
+        2.506_628_277_459_239,
+    ];
+    const B: [f64; 5] = [
+        -5.447_609_879_822_406e1,
+        1.615_858_368_580_409e2,
+        -1.556_989_798_598_866e2,
+        6.680_131_188_771_972e1,
+        -1.328_068_155_288_572e1,
+    ];
+    const C: [f64; 6] = [
+        -7.784_894_002_430_293e-3,
+        -3.223_964_580_411_365e-1,
+        -2.400_758_277_161_838,
+        -2.549_732_539_343_734,
+        4.374_664_141_464_968,
+        2.938_163_982_698_783,
+    ];
+    const D: [f64; 4] = [
+        7.784_695_709_041_462e-3,
+        3.224_671_290_700_398e-1,
+        2.445_134_137_142_996,
+        3.754_408_661_907_416,
+    ];
+    let tail = |q: f64| {
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    };
+    if p < 0.02425 {
+        tail((-2.0 * p.ln()).sqrt())
+    } else if p > 1.0 - 0.02425 {
+        -tail((-2.0 * (1.0 - p).ln()).sqrt())
+    } else {
+        let q = p - 0.5;
+        let r = q * q;
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
     }
 }
 
@@ -519,6 +693,39 @@ mod tests {
         let mut rgb = vec![100u8; 3 * 4];
         n.apply(&mut rgb, &mut [0; 4], (4, 1), 0.25, 900.0, 0);
         assert_eq!(&rgb[..3], &[90, 75, 38]);
+    }
+
+    #[test]
+    fn the_table_gaussian_has_the_moments_of_a_unit_normal() {
+        let mut rng = Gauss::new(rand::rngs::SmallRng::seed_from_u64(7));
+        let n = 1_000_000;
+        let xs: Vec<f64> = (0..n).map(|_| rng.next()).collect();
+        let mean = xs.iter().sum::<f64>() / n as f64;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
+        let kurt = xs.iter().map(|x| (x - mean).powi(4)).sum::<f64>() / n as f64 / (var * var);
+        let beyond_2 = xs.iter().filter(|x| x.abs() > 2.0).count() as f64 / n as f64;
+        assert!(mean.abs() < 0.005, "{mean}");
+        assert!((var - 1.0).abs() < 0.005, "{var}");
+        assert!((kurt - 3.0).abs() < 0.03, "{kurt}");
+        // A normal has 4.55 % beyond 2 σ.
+        assert!((beyond_2 - 0.0455).abs() < 0.002, "{beyond_2}");
+    }
+
+    #[test]
+    fn a_frame_is_the_same_whatever_the_rows_per_thread() {
+        // Rows carry their own generators: the same frame from the same seed, twice, and a
+        // different frame number gives different noise.
+        let n = NoiseModel::preset("default", 5).unwrap();
+        let base = step();
+        let (mut a, mut b, mut c) = (base.clone(), base.clone(), base.clone());
+        let mut rgb = vec![120u8; 40 * 20 * 3];
+        let mut rgb2 = rgb.clone();
+        n.apply(&mut rgb, &mut a, (40, 20), 0.25, 900.0, 3);
+        n.apply(&mut rgb2, &mut b, (40, 20), 0.25, 900.0, 3);
+        n.apply(&mut [], &mut c, (40, 20), 0.25, 900.0, 4);
+        assert_eq!(a, b);
+        assert_eq!(rgb, rgb2);
+        assert_ne!(a, c);
     }
 
     #[test]

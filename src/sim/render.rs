@@ -1,14 +1,18 @@
-//! The renderer: what a RealSense at the workcell's camera pose sees, as RGB and aligned depth.
+//! The renderer's scene and what one ray sees in it: what a RealSense at the workcell's camera
+//! pose sees, as RGB and aligned depth.
 //!
-//! Each pixel casts a ray through the pinhole (OpenCV convention: pixel centres at integers)
-//! and meets the blocks (boxes with a yaw) or the board plane z = 0, which carries the grid lines
-//! and the tags. RGB is supersampled (n × n rays a pixel) so that edges, and so tag corners, are
-//! where geometry puts them to a fraction of a pixel; depth is the camera z (mm) of the pixel
-//! centre's ray, in z16 counts of the depth scale.
+//! Each pixel casts a ray through the lens (OpenCV convention: pixel centres at integers) and
+//! meets the pieces (solids with a yaw), the arm's links and gripper, held plates, or the board
+//! plane z = 0, which carries the grid lines and the tags and takes the soft shadows of
+//! everything above it. RGB is supersampled (n × n rays a pixel) so that edges, and so tag
+//! corners, are where geometry puts them to a fraction of a pixel; depth is the camera z (mm) of
+//! the pixel centre's ray, in z16 counts of the depth scale. Which solids a ray is tested
+//! against, and which pixels are drawn again, is [`super::tiles`]' job.
 
 use super::tags::{TagPattern, tag_standard_41h12};
 use crate::camera::model::{CameraPose, Intrinsics};
 use crate::config::workcell::{Board, TagPlacement, Workcell};
+use crate::kin::body::PaintedSolid;
 use nalgebra::Vector3;
 
 /// A piece in the scene (a block or a distractor).
@@ -37,6 +41,8 @@ pub struct Scene {
     pub checkerboards: Vec<Checkerboard>,
     /// AprilTags on plates in view (the tagged fixture of the 3-D accuracy study).
     pub tag_plates: Vec<TagPlate>,
+    /// The arm's links and gripper where the arm really is.
+    pub arm: Vec<PaintedSolid>,
     /// The blocks' shadows and highlights.
     pub lighting: Lighting,
 }
@@ -63,27 +69,11 @@ const LAMP_RADIUS_RAD: f64 = 0.1;
 /// The lamp's position for highlights (mm): the same direction, 1.8 m up.
 const LAMP_AT: [f64; 3] = [200.0 + 0.3 * 1800.0, 0.2 * 1800.0, 1800.0];
 
+/// Shadow rays per board point near a caster: fixed directions over the lamp's disc.
+pub(super) const SHADOW_RAYS: usize = 8;
+
 /// Blinn–Phong exponent of the blocks' paint: a broad, semi-gloss lobe.
 const SHININESS: i32 = 40;
-
-/// Where one block's shadow can fall on the board: within √reach2 mm of (x, y).
-#[derive(Clone, Copy, Debug)]
-struct ShadowCaster {
-    block: usize,
-    x: f64,
-    y: f64,
-    reach2: f64,
-}
-
-/// Shadow rays per board point near a block: fixed directions over the lamp's disc (a Vogel
-/// spiral), so frames are deterministic.
-const SHADOW_RAYS: usize = 8;
-
-/// A frame's shadow casters and the directions toward the lamp's disc.
-struct Shadows {
-    casters: Vec<ShadowCaster>,
-    rays: [Vector3<f64>; SHADOW_RAYS],
-}
 
 /// An AprilTag printed on a thin plate with a white margin: the tagged fixture the gripper
 /// holds for Checkpoint 2's 3-D accuracy study.
@@ -262,80 +252,150 @@ impl Scene {
             blocks,
             checkerboards: Vec::new(),
             tag_plates: Vec::new(),
+            arm: Vec::new(),
             lighting: Lighting {
                 shadow: w.noise.shadow,
                 specular: w.noise.specular,
             },
         })
     }
+}
 
-    /// Where each block's shadow can fall (its bounding sphere's shadow on the board along
-    /// the lamp, widened by the penumbra) and the directions over the lamp's disc. Made once a
-    /// frame; no casters when shadows are off.
-    fn shadows(&self) -> Shadows {
-        let l = lamp_direction();
-        // The lamp disc's directions: an orthonormal pair across `l`, a Vogel spiral over it.
-        let a = l.cross(&Vector3::x()).normalize();
-        let b = l.cross(&a);
-        let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
-        let rays = std::array::from_fn(|i| {
-            let rho = LAMP_RADIUS_RAD * ((i as f64 + 0.5) / SHADOW_RAYS as f64).sqrt();
-            let phi = i as f64 * golden;
-            (l + a * (rho * phi.cos()) + b * (rho * phi.sin())).normalize()
-        });
-        if self.lighting.shadow <= 0.0 {
-            return Shadows {
-                casters: Vec::new(),
-                rays,
-            };
+/// Anything a ray can meet above the board.
+#[derive(Clone, Debug, PartialEq)]
+pub(super) enum Item {
+    Piece(BlockBody),
+    Arm(PaintedSolid),
+    Checker(Checkerboard),
+    Plate(TagPlate),
+}
+
+/// What a ray met: distance along it and how the surface looks.
+struct Hit<'a> {
+    t: f64,
+    surface: Surface<'a>,
+}
+
+enum Surface<'a> {
+    /// A solid of the arm: its normal is found only if it is the nearest hit.
+    Solid(&'a PaintedSolid),
+    /// Paint lit by the lamp: the outward normal, the colour, and whether the lamp's
+    /// highlight shows on it (the pieces' top faces).
+    Painted {
+        n: Vector3<f64>,
+        colour: [u8; 3],
+        glossy: bool,
+    },
+    /// A print seen as it is (plates: white, black, or the grey back).
+    Flat(f64),
+}
+
+impl Item {
+    /// The nearest hit ahead of `o` along `d`.
+    fn hit(&self, o: &Vector3<f64>, d: &Vector3<f64>) -> Option<Hit<'_>> {
+        match self {
+            Item::Piece(b) => body_hit(b, o, d).map(|(t, n)| Hit {
+                t,
+                surface: Surface::Painted {
+                    n,
+                    colour: b.colour,
+                    glossy: true,
+                },
+            }),
+            Item::Arm(a) => a.solid.distance(o, d).map(|t| Hit {
+                t,
+                surface: Surface::Solid(a),
+            }),
+            Item::Checker(c) => c.hit(o, d).map(|(t, g)| Hit {
+                t,
+                surface: Surface::Flat(g),
+            }),
+            Item::Plate(p) => p.hit(o, d).map(|(t, g)| Hit {
+                t,
+                surface: Surface::Flat(g),
+            }),
         }
-        let casters = self
-            .blocks
-            .iter()
-            .enumerate()
-            .map(|(i, blk)| {
-                let [hx, hy, hz] = blk.shape.extents(blk.size);
-                let c = Vector3::new(blk.base[0], blk.base[1], blk.base[2] + hz / 2.0);
-                let r = (hx * hx + hy * hy + hz * hz / 4.0).sqrt();
-                let top = c.z + r;
-                let centre = c - l * (c.z / l.z);
-                let reach = 2.0 * r / l.z + top * (LAMP_RADIUS_RAD * 1.2 + 1e-3) / l.z;
-                ShadowCaster {
-                    block: i,
-                    x: centre.x,
-                    y: centre.y,
-                    reach2: reach * reach,
-                }
-            })
-            .collect();
-        Shadows { casters, rays }
     }
 
-    /// The fraction of the lamp's disc seen from the board point `p` past the blocks (1 = in
-    /// full light). Only the blocks whose shadow can reach `p` are tested.
-    fn lamp_seen(&self, p: &Vector3<f64>, shadows: &Shadows) -> f64 {
-        let near = |c: &&ShadowCaster| (p.x - c.x).powi(2) + (p.y - c.y).powi(2) <= c.reach2;
-        if !shadows.casters.iter().any(|c| near(&c)) {
-            return 1.0;
+    /// Whether the ray meets the item at all (a shadow ray's question).
+    fn blocks(&self, o: &Vector3<f64>, d: &Vector3<f64>) -> bool {
+        match self {
+            Item::Arm(a) => a.solid.distance(o, d).is_some(),
+            other => other.hit(o, d).is_some(),
         }
-        let seen = shadows
-            .rays
+    }
+
+    /// Spheres that hold the whole item (centre, radius; mm), for culling.
+    pub(super) fn bounding_spheres(&self, out: &mut Vec<(Vector3<f64>, f64)>) {
+        match self {
+            Item::Piece(b) => {
+                let [hx, hy, hz] = b.shape.extents(b.size);
+                let c = Vector3::new(b.base[0], b.base[1], b.base[2] + hz / 2.0);
+                out.push((c, (hx * hx + hy * hy + hz * hz / 4.0).sqrt()));
+            }
+            Item::Arm(a) => a.solid.bounding_spheres(out),
+            Item::Checker(c) => {
+                let hx = (c.cols + 1) as f64 * c.square / 2.0 + c.margin;
+                let hy = (c.rows + 1) as f64 * c.square / 2.0 + c.margin;
+                out.push((c.frame.p, (hx * hx + hy * hy).sqrt() + 1.0));
+            }
+            Item::Plate(p) => {
+                let half = p.size / p.pattern.border as f64 * p.pattern.size as f64 / 2.0;
+                out.push((p.frame.p, (half + p.margin) * 2f64.sqrt() + 1.0));
+            }
+        }
+    }
+}
+
+impl Scene {
+    /// Everything above the board, in a fixed order: pieces, the arm, plates.
+    pub(super) fn items(&self) -> Vec<Item> {
+        self.blocks
             .iter()
-            .filter(|d| {
+            .map(|b| Item::Piece(*b))
+            .chain(self.arm.iter().map(|a| Item::Arm(*a)))
+            .chain(self.checkerboards.iter().map(|c| Item::Checker(*c)))
+            .chain(self.tag_plates.iter().map(|p| Item::Plate(p.clone())))
+            .collect()
+    }
+
+    /// Whether `other` has the same board, tags and lighting (what a cache may keep).
+    pub(super) fn same_setting(&self, other: &Scene) -> bool {
+        self.board == other.board && self.tags == other.tags && self.lighting == other.lighting
+    }
+
+    /// The tags (index into the scene's list) and their reach from the tag's centre (mm): the
+    /// printed square's half diagonal.
+    pub(super) fn tag_reach(&self) -> Vec<([f64; 2], f64)> {
+        self.tags
+            .iter()
+            .map(|(t, p)| {
+                let half = t.size / p.border as f64 * p.size as f64 / 2.0;
+                ([t.centre[0], t.centre[1]], half * 2f64.sqrt())
+            })
+            .collect()
+    }
+
+    /// The fraction of the lamp's disc seen from the board point `p` past `casters` (1 = in
+    /// full light).
+    fn lamp_seen(&self, p: &Vector3<f64>, view: &TileView<'_>) -> f64 {
+        let seen = lamp_rays()
+            .iter()
+            .zip(view.casters)
+            .filter(|(d, casters)| {
                 let o = p + *d * 0.01;
-                !shadows
-                    .casters
+                !casters
                     .iter()
-                    .filter(near)
-                    .any(|c| body_hit(&self.blocks[c.block], &o, d).is_some())
+                    .any(|&i| view.items[i as usize].blocks(&o, d))
             })
             .count();
         seen as f64 / SHADOW_RAYS as f64
     }
 
-    /// Colour of the board plane at (x, y) (mm).
-    fn board_colour(&self, x: f64, y: f64) -> [f64; 3] {
-        for (t, p) in &self.tags {
+    /// Colour of the board plane at (x, y) (mm), with the tags in `tags` printed on it.
+    fn board_colour(&self, x: f64, y: f64, tags: &[u16]) -> [f64; 3] {
+        for &i in tags {
+            let (t, p) = &self.tags[i as usize];
             let cell = t.size / p.border as f64;
             let half = cell * p.size as f64 / 2.0;
             let (dx, dy) = t.to_tag(x, y);
@@ -368,73 +428,78 @@ impl Scene {
         if near(x) || near(y) { LINE } else { BOARD }
     }
 
-    /// The nearest piece hit by the ray (origin, direction): distance, face normal (world) and
-    /// colour.
-    fn hit_block(
+    /// Colour and camera-ray distance of one ray, tested against the items in `near` (the
+    /// ones it can meet), with board points shadowed by `casters` (computed once a pixel:
+    /// `lit` keeps it for the pixel's other rays). With `lit = None` the ray is a depth ray:
+    /// the distance alone, and the colour black.
+    pub(super) fn shade(
         &self,
         o: &Vector3<f64>,
         d: &Vector3<f64>,
-    ) -> Option<(f64, Vector3<f64>, [u8; 3])> {
-        let mut best: Option<(f64, Vector3<f64>, [u8; 3])> = None;
-        for b in &self.blocks {
-            if let Some((t, n)) = body_hit(b, o, d)
-                && best.is_none_or(|(bt, _, _)| t < bt)
-            {
-                best = Some((t, n, b.colour));
-            }
-        }
-        best
-    }
-
-    /// Colour and camera-ray distance of one ray. Board points are darkened by the blocks'
-    /// shadows, computed once a pixel (`lit` keeps it for the pixel's other rays).
-    fn shade(
-        &self,
-        o: &Vector3<f64>,
-        d: &Vector3<f64>,
-        shadows: Option<&Shadows>,
-        lit: &mut Option<f64>,
+        view: &TileView<'_>,
+        lit: Option<&mut Option<f64>>,
     ) -> ([f64; 3], f64) {
         let board_t = if d.z < 0.0 { -o.z / d.z } else { f64::INFINITY };
-        // A plate in front of everything else (it is held above the board).
-        let plate = self
-            .checkerboards
-            .iter()
-            .filter_map(|c| c.hit(o, d))
-            .chain(self.tag_plates.iter().filter_map(|p| p.hit(o, d)))
-            .min_by(|a, b| a.0.total_cmp(&b.0));
-        if let Some((t, g)) = plate
-            && t < board_t
-            && self.hit_block(o, d).is_none_or(|(tb, _, _)| t < tb)
-        {
-            return ([g, g, g], t);
-        }
-        if let Some((t, n, col)) = self.hit_block(o, d)
-            && t < board_t
-        {
-            // Light from above and a little from the front; faces shaded by it.
-            let light = lamp_direction();
-            let k = 0.45 + 0.55 * n.dot(&light).max(0.0);
-            let mut c = [col[0] as f64 * k, col[1] as f64 * k, col[2] as f64 * k];
-            if self.lighting.specular > 0.0 && n.z > 0.9 {
-                // Blinn–Phong: the lamp's highlight where the face's normal bisects the
-                // directions to the lamp and to the camera; white light, so it desaturates.
-                let p = o + d * t;
-                let to_lamp = (Vector3::from(LAMP_AT) - p).normalize();
-                let h = (to_lamp - d.normalize()).normalize();
-                let spec = self.lighting.specular * 255.0 * n.dot(&h).max(0.0).powi(SHININESS);
-                for ch in &mut c {
-                    *ch += spec;
-                }
+        let mut best: Option<Hit> = None;
+        for &i in view.near {
+            if let Some(h) = view.items[i as usize].hit(o, d)
+                && h.t < board_t
+                && best.as_ref().is_none_or(|b| h.t < b.t)
+            {
+                best = Some(h);
             }
-            return (c, t);
+        }
+        let Some(lit) = lit else {
+            // A depth ray: only the distance matters.
+            return match best {
+                Some(h) => ([0.0; 3], h.t),
+                None if board_t.is_finite() => ([0.0; 3], board_t),
+                None => ([0.0; 3], 0.0),
+            };
+        };
+        if let Some(mut h) = best {
+            if let Surface::Solid(a) = h.surface {
+                h.surface = Surface::Painted {
+                    n: a.solid.normal_at(&(o + d * h.t)),
+                    colour: a.colour,
+                    glossy: false,
+                };
+            }
+            return match h.surface {
+                Surface::Flat(g) => ([g, g, g], h.t),
+                Surface::Solid(_) => (TABLE, h.t),
+                Surface::Painted { n, colour, glossy } => {
+                    // Light from above and a little from the front; faces shaded by it.
+                    let light = lamp_direction();
+                    let k = 0.45 + 0.55 * n.dot(&light).max(0.0);
+                    let mut c = [
+                        colour[0] as f64 * k,
+                        colour[1] as f64 * k,
+                        colour[2] as f64 * k,
+                    ];
+                    if glossy && self.lighting.specular > 0.0 && n.z > 0.9 {
+                        // Blinn–Phong: the lamp's highlight where the face's normal bisects
+                        // the directions to the lamp and to the camera; white light, so it
+                        // desaturates.
+                        let p = o + d * h.t;
+                        let to_lamp = (Vector3::from(LAMP_AT) - p).normalize();
+                        let half = (to_lamp - d.normalize()).normalize();
+                        let spec =
+                            self.lighting.specular * 255.0 * n.dot(&half).max(0.0).powi(SHININESS);
+                        for ch in &mut c {
+                            *ch += spec;
+                        }
+                    }
+                    (c, h.t)
+                }
+            };
         }
         if board_t.is_finite() {
             let p = o + d * board_t;
-            let mut c = self.board_colour(p.x, p.y);
-            if let Some(sh) = shadows.filter(|sh| !sh.casters.is_empty()) {
+            let mut c = self.board_colour(p.x, p.y, view.tags);
+            if self.lighting.shadow > 0.0 && view.casters.iter().any(|c| !c.is_empty()) {
                 let k = *lit.get_or_insert_with(|| {
-                    1.0 - self.lighting.shadow * (1.0 - self.lamp_seen(&p, sh))
+                    1.0 - self.lighting.shadow * (1.0 - self.lamp_seen(&p, view))
                 });
                 for ch in &mut c {
                     *ch *= k;
@@ -446,17 +511,65 @@ impl Scene {
     }
 }
 
+/// What one tile's rays are tested against: indices into `items`.
+pub(super) struct TileView<'a> {
+    pub items: &'a [Item],
+    /// Items a ray through the tile can meet.
+    pub near: &'a [u16],
+    /// For each lamp ray, the items whose shadow along it can fall on the board seen in the
+    /// tile.
+    pub casters: [&'a [u16]; SHADOW_RAYS],
+    /// Tags printed on the board seen in the tile (index into the scene's tags).
+    pub tags: &'a [u16],
+}
+
+/// The directions toward the lamp's disc: fixed (a Vogel spiral), so frames are deterministic.
+pub(super) fn lamp_rays() -> &'static [Vector3<f64>; SHADOW_RAYS] {
+    static RAYS: std::sync::OnceLock<[Vector3<f64>; SHADOW_RAYS]> = std::sync::OnceLock::new();
+    RAYS.get_or_init(|| {
+        let l = lamp_direction();
+        // An orthonormal pair across `l`, a Vogel spiral over the disc.
+        let a = l.cross(&Vector3::x()).normalize();
+        let b = l.cross(&a);
+        let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+        std::array::from_fn(|i| {
+            let rho = LAMP_RADIUS_RAD * ((i as f64 + 0.5) / SHADOW_RAYS as f64).sqrt();
+            let phi = i as f64 * golden;
+            (l + a * (rho * phi.cos()) + b * (rho * phi.sin())).normalize()
+        })
+    })
+}
+
+/// Where a sphere (centre, radius; mm) can shadow the board along any of the lamp rays: a
+/// circle (x, y, radius; mm) on z = 0. Along one direction d the shadow is an ellipse around
+/// `c − d·c.z/d.z` with semi-axes r and r/d.z, so the circle around the central direction's
+/// point that reaches every ray's ellipse holds them all.
+pub(super) fn shadow_circle(c: &Vector3<f64>, r: f64) -> [f64; 3] {
+    let l = lamp_direction();
+    let centre = c - l * (c.z / l.z);
+    let reach = lamp_rays()
+        .iter()
+        .map(|d| {
+            let at = c - d * (c.z / d.z);
+            (at - centre).xy().norm() + r / d.z
+        })
+        .fold(0.0, f64::max);
+    [centre.x, centre.y, reach + 0.5]
+}
+
+/// The sphere's shadow along each lamp ray alone: circles (x, y, radius; mm) on z = 0 that
+/// hold the ellipse around `c − d·c.z/d.z` with semi-axes r and r/d.z.
+pub(super) fn shadow_circles(c: &Vector3<f64>, r: f64) -> [[f64; 3]; SHADOW_RAYS] {
+    let rays = lamp_rays();
+    std::array::from_fn(|i| {
+        let d = rays[i];
+        let at = c - d * (c.z / d.z);
+        [at.x, at.y, r / d.z + 0.5]
+    })
+}
+
 /// The ray (origin `o`, direction `d`) against one piece: distance and world normal.
 fn body_hit(b: &BlockBody, o: &Vector3<f64>, d: &Vector3<f64>) -> Option<(f64, Vector3<f64>)> {
-    // Cheap rejection by the bounding sphere.
-    let [hx, hy, hz] = b.shape.extents(b.size);
-    let centre = Vector3::new(b.base[0], b.base[1], b.base[2] + hz / 2.0);
-    let r2 = hx * hx + hy * hy + hz * hz / 4.0;
-    let oc = centre - o;
-    let along = oc.dot(d) / d.norm();
-    if oc.norm_squared() - along * along > r2 {
-        return None;
-    }
     let (s, c) = b.yaw.sin_cos();
     // Into the piece's frame: origin at its base, x along its length.
     let rel = o - Vector3::from(b.base);
@@ -473,7 +586,8 @@ fn body_hit(b: &BlockBody, o: &Vector3<f64>, d: &Vector3<f64>) -> Option<(f64, V
     ))
 }
 
-/// Renders the scene through the camera; `samples` rays a side per pixel for RGB (1–8).
+/// Renders the whole scene through the camera; `samples` rays a side per pixel for RGB (1–8).
+/// The same picture as [`super::tiles::Renderer::render`] draws frame after frame.
 pub fn render(
     scene: &Scene,
     k: &Intrinsics,
@@ -481,69 +595,5 @@ pub fn render(
     depth_scale: f64,
     samples: usize,
 ) -> Image {
-    let (w, h) = (k.width as usize, k.height as usize);
-    let n = samples.clamp(1, 8);
-    let mut rgb = vec![0u8; w * h * 3];
-    let mut depth = vec![0u16; w * h];
-    let c2w = *pose.camera_to_world();
-    let o = c2w.p;
-    // Rays through the lens (undistorted), interpolated from a table: the image is what a
-    // camera with this distortion records, in RGB and depth alike.
-    let rays = k.ray_map();
-    let rays = &rays;
-    let shadows = scene.shadows();
-    let shadows = &shadows;
-    let workers = std::thread::available_parallelism()
-        .map(|p| p.get())
-        .unwrap_or(1)
-        .clamp(1, 8);
-    let rows_per = h.div_ceil(workers);
-    std::thread::scope(|sc| {
-        for (chunk, (rgb_rows, depth_rows)) in rgb
-            .chunks_mut(rows_per * w * 3)
-            .zip(depth.chunks_mut(rows_per * w))
-            .enumerate()
-        {
-            sc.spawn(move || {
-                let v0 = chunk * rows_per;
-                for (dv, (rrow, drow)) in rgb_rows
-                    .chunks_mut(w * 3)
-                    .zip(depth_rows.chunks_mut(w))
-                    .enumerate()
-                {
-                    let v = (v0 + dv) as f64;
-                    for u in 0..w {
-                        let mut acc = [0.0; 3];
-                        let mut lit = None;
-                        for sy in 0..n {
-                            for sx in 0..n {
-                                let du = (sx as f64 + 0.5) / n as f64 - 0.5;
-                                let dvv = (sy as f64 + 0.5) / n as f64 - 0.5;
-                                let d = c2w.r * rays.ray(u as f64 + du, v + dvv);
-                                let (c, _) = scene.shade(&o, &d, Some(shadows), &mut lit);
-                                for i in 0..3 {
-                                    acc[i] += c[i];
-                                }
-                            }
-                        }
-                        let m = (n * n) as f64;
-                        for i in 0..3 {
-                            rrow[3 * u + i] = (acc[i] / m + 0.5).clamp(0.0, 255.0) as u8;
-                        }
-                        // Depth along the optical axis: the ray has camera z = 1, so z = t.
-                        let d = c2w.r * rays.ray(u as f64, v);
-                        let (_, t) = scene.shade(&o, &d, None, &mut None);
-                        drow[u] = (t / depth_scale + 0.5).clamp(0.0, 65535.0) as u16;
-                    }
-                }
-            });
-        }
-    });
-    Image {
-        width: w,
-        height: h,
-        rgb,
-        depth,
-        depth_scale,
-    }
+    super::tiles::Renderer::new(k, pose, depth_scale, samples).render_full(scene)
 }

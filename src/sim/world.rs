@@ -204,6 +204,8 @@ pub struct World {
     plate: Option<(super::render::Checkerboard, Frame)>,
     /// The tagged fixture in the gripper, and where it sits in the tool frame.
     tag: Option<(super::render::TagPlate, Frame)>,
+    /// The arm's body for the camera.
+    arm: Vec<crate::kin::body::PaintedSolid>,
 }
 
 impl World {
@@ -224,6 +226,7 @@ impl World {
             gripper: None,
             plate: None,
             tag: None,
+            arm: Vec::new(),
         }
     }
 
@@ -475,41 +478,37 @@ impl World {
         let Some(k) = &self.gripper else {
             return Vec::new();
         };
-        let g = self.half_opening(gripper);
-        let r = tool.r;
-        let at = |local: Vector3<f64>| tool.p + r * local;
-        let z_mid = k.finger_tip_mm - k.finger_len_mm / 2.0;
-        let finger = |side: f64| Obb {
-            centre: at(Vector3::new(
-                0.0,
-                side * (g + k.finger_thick_mm / 2.0),
-                z_mid,
-            )),
-            axes: r,
-            half: Vector3::new(
-                k.finger_wide_mm / 2.0,
-                k.finger_thick_mm / 2.0,
-                k.finger_len_mm / 2.0,
-            ),
-        };
-        let palm = Obb {
-            centre: at(Vector3::new(
-                0.0,
-                0.0,
-                k.finger_tip_mm - k.finger_len_mm - k.palm_len_mm / 2.0,
-            )),
-            axes: r,
-            half: Vector3::new(
-                k.palm_depth_mm / 2.0,
-                k.palm_width_mm / 2.0,
-                k.palm_len_mm / 2.0,
-            ),
-        };
-        vec![
-            ("finger", finger(1.0)),
-            ("finger", finger(-1.0)),
-            ("palm", palm),
-        ]
+        crate::kin::body::gripper_boxes(k, tool, self.half_opening(gripper))
+            .into_iter()
+            .filter_map(|(name, s)| match s {
+                crate::kin::body::Solid::Box { centre, axes, half } => {
+                    Some((name, Obb { centre, axes, half }))
+                }
+                crate::kin::body::Solid::Capsule { .. } => None,
+            })
+            .collect()
+    }
+
+    /// Puts the arm's body where the arm really is: links at joints `q` (rad), the gripper as
+    /// open as `gripper` and the held piece leave it. What the camera draws.
+    pub fn set_arm(
+        &mut self,
+        model: &crate::kin::RobotModel,
+        q: &[f64],
+        gripper: GripperState,
+    ) -> Result<(), String> {
+        let solids = crate::kin::body::arm_solids(model, q, self.half_opening(gripper))
+            .map_err(|e| e.to_string())?;
+        if solids != self.arm {
+            self.arm = solids;
+            self.version += 1;
+        }
+        Ok(())
+    }
+
+    /// The arm's links and gripper as the camera draws them (empty until [`Self::set_arm`]).
+    pub fn arm_solids(&self) -> &[crate::kin::body::PaintedSolid] {
+        &self.arm
     }
 
     fn check_collisions(&mut self, tool: &Frame, gripper: GripperState) -> Vec<WorldEvent> {

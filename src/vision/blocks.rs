@@ -20,6 +20,7 @@ use crate::camera::Frame;
 use crate::camera::model::CameraPose;
 use crate::config::pieces::Cubes;
 use crate::config::workcell::BlockVision;
+use crate::vision::arm_mask::ArmMask;
 use crate::vision::geometry::DepthCorrection;
 use nalgebra::Vector3;
 use opencv::core::{Mat, Point, Point2f, Size, Vector};
@@ -56,6 +57,9 @@ pub struct BlockDetection {
     pub distractor: Option<String>,
     /// Outline corners (px), for overlays.
     pub outline_px: Vec<[f64; 2]>,
+    /// Part of it may be behind the arm: its centre, size and yaw are not to be trusted, and
+    /// the gripper is not sent to it (move the arm clear, `motion.clear_view()`, and look again).
+    pub occluded: bool,
 }
 
 /// How far (rms, mm) a cube face's outline may stray from its rectangle: 1.2 mm where a pixel
@@ -691,12 +695,23 @@ pub fn detect(
     pose: &CameraPose,
     corr: Option<&DepthCorrection>,
     cfg: &BlockVision,
+    arm: Option<&ArmMask>,
 ) -> Result<Vec<BlockDetection>, String> {
     let (w, h) = (frame.width, frame.height);
     if frame.rgb.len() != w * h * 3 || frame.depth.len() != w * h {
         return Err(format!("frame buffers do not match its {w}×{h} size"));
     }
-    let heights = heights(frame, pose, corr);
+    let arm = arm.filter(|m| m.width == w && m.height == h && m.count() > 0);
+    let mut heights = heights(frame, pose, corr);
+    // What the arm may hide is no part of anything: no height, no colour.
+    if let Some(m) = arm {
+        for (i, z) in heights.iter_mut().enumerate() {
+            if m.hides_index(i) {
+                *z = f32::NAN;
+            }
+        }
+    }
+    let hidden = |i: usize| arm.is_some_and(|m| m.hides_index(i));
     let raised = raised_mask(&heights, w, h, cfg.min_height_mm)?;
     // Pixels without depth that are strongly coloured may be a face's lost edge.
     let colour_of = |i: usize| -> Option<(usize, f64)> {
@@ -708,7 +723,7 @@ pub fn detect(
     };
     let mut region_mask = raised.clone();
     for i in 0..w * h {
-        if heights[i].is_nan() && colour_of(i).is_some() {
+        if heights[i].is_nan() && !hidden(i) && colour_of(i).is_some() {
             region_mask[i] = true;
         }
     }
@@ -873,6 +888,12 @@ pub fn detect(
         }
         let half_small_top = ((cfg.cubes.small_mm * footprint).powi(2) / 2.0) as usize;
         let faces = without_side_walls(faces, cfg.face_tolerance_mm, half_small_top);
+        // A region that reaches the arm's mask may go on behind the arm.
+        let behind_arm = arm.is_some_and(|m| {
+            region
+                .iter()
+                .any(|&(u, v)| m.near(u as f64, v as f64, OCCLUSION_PX))
+        });
         let before = out.len();
         judge(frame, pose, cfg, &faces, footprint, &mut out)?;
         if out.len() == before {
@@ -886,10 +907,18 @@ pub fn detect(
                 "no flat top face",
             )?);
         }
+        if behind_arm {
+            for d in &mut out[before..] {
+                d.occluded = true;
+            }
+        }
     }
     mark_grabbable(&mut out);
     Ok(out)
 }
+
+/// A region within this many pixels of the arm's mask may go on behind it (px).
+const OCCLUSION_PX: f64 = 2.0;
 
 /// Turns a region's faces into detections.
 fn judge(
@@ -1046,6 +1075,7 @@ fn judge(
             covered: covered_by,
             distractor,
             outline_px: poly,
+            occluded: false,
         });
     }
     // Merge duplicates: two faces of one colour whose centres are within half a block.
@@ -1149,6 +1179,7 @@ fn distractor_of(
         covered: false,
         distractor: Some(why.into()),
         outline_px: Vec::new(),
+        occluded: false,
     })
 }
 
@@ -1160,6 +1191,14 @@ fn mark_grabbable(list: &mut [BlockDetection]) {
         .map(|d| (d.centre, d.covered, d.colour.clone()))
         .collect();
     for d in list.iter_mut() {
+        if d.occluded {
+            d.grabbable = false;
+            d.why = Some(
+                "partly hidden by the arm: move it clear (motion.clear_view()) and look again"
+                    .into(),
+            );
+            continue;
+        }
         if let Some(r) = &d.distractor {
             d.why = Some(format!("not a block: {r}"));
             continue;

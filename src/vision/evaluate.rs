@@ -199,7 +199,7 @@ pub fn run_scene(
     let tags = tracker.detect(&frame.grey(), frame.width, frame.height)?;
     let cal = crate::vision::extrinsics::from_tags(w, &w.intrinsics, &tags)?;
     let (corr, _) = crate::vision::geometry::DepthCorrection::fit(&frame, &cal.pose, &w.board)?;
-    let found = detect(&frame, &cal.pose, Some(&corr), &w.vision)?;
+    let found = detect(&frame, &cal.pose, Some(&corr), &w.vision, None)?;
     Ok((score(&truth, &found), found, frame))
 }
 

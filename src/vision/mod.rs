@@ -1,5 +1,6 @@
-//! Vision: tag detection, extrinsics from tags, pixel ↔ world, block detection.
+//! Vision: tag detection, extrinsics from tags, pixel ↔ world, block detection, the arm's mask.
 
+pub mod arm_mask;
 pub mod blocks;
 pub mod evaluate;
 pub mod extrinsics;

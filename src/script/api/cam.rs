@@ -111,6 +111,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
             t.set("t", f.timestamp)?;
             t.set("seq", f.seq)?;
             t.set("tags", v.tags.len())?;
+            t.set("fps", v.fps())?;
             Ok((Value::Table(t), Value::Nil))
         })?,
     )?;

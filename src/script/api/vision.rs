@@ -80,6 +80,7 @@ fn block_table(lua: &Lua, b: &BlockDetection) -> mlua::Result<Table> {
         t.set("why", why.as_str())?;
     }
     t.set("covered", b.covered)?;
+    t.set("occluded", b.occluded)?;
     t.set("confidence", b.confidence)?;
     if let Some(r) = &b.distractor {
         t.set("distractor", r.as_str())?;
@@ -153,6 +154,47 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                 list.set(n, block_table(lua, b)?)?;
             }
             Ok((Value::Table(list), Value::Nil))
+        })?,
+    )?;
+    let st = station.clone();
+    vision.set(
+        "hidden",
+        super::func(lua, move |lua, (x, y, z): (f64, f64, Option<f64>)| {
+            let z = z.unwrap_or(0.0);
+            if !(x.is_finite() && y.is_finite() && z.is_finite()) {
+                return Err(misuse(
+                    lua,
+                    format!("vision.hidden({x}, {y}, {z}): give a point in mm, finite numbers"),
+                ));
+            }
+            let s = st.lock().map_err(poisoned)?;
+            let Some(vs) = s.vision.as_ref() else {
+                return Ok((
+                    Value::Nil,
+                    Value::String(lua.create_string("this station has no camera")?),
+                ));
+            };
+            let (Some(cal), Some(frame)) = (vs.calibration.as_ref(), vs.frame.as_ref()) else {
+                return Ok((
+                    Value::Nil,
+                    Value::String(lua.create_string(
+                        "no calibrated frame yet: run calib.from_tags() and take a frame",
+                    )?),
+                ));
+            };
+            let mask = match vs.arm_mask() {
+                Ok(m) => m,
+                Err(e) => return Ok((Value::Nil, Value::String(lua.create_string(e)?))),
+            };
+            let p = nalgebra::Vector3::new(x, y, z);
+            let hidden = match (
+                mask,
+                crate::camera::model::project(&frame.intrinsics, &cal.pose, &p),
+            ) {
+                (Some(m), Some((u, v, _))) => m.near(u, v, 1.0),
+                _ => false,
+            };
+            Ok((Value::Boolean(hidden), Value::Nil))
         })?,
     )?;
     let st = station;
