@@ -269,7 +269,7 @@ fn an_event_scores_a_students_own_strategy_by_the_same_rules() {
     // A strategy that only looks: the layout stays as it started.
     std::fs::write(
         station.path().join("lazy.lua"),
-        "assert(calib.from_tags())\nlocal b = assert(vision.blocks())\nlog.info('LAZY saw ' .. #b .. ' blocks')\n",
+        "local motion = require('motion')\nassert(motion.clear_view())\nassert(calib.from_tags())\nlocal b = assert(vision.blocks())\nlog.info('LAZY saw ' .. #b .. ' blocks')\n",
     )
     .unwrap();
     let (code, out) = armlab(

@@ -62,7 +62,10 @@ fn the_script_recovers_the_simulated_lens() {
     ] {
         assert!(rel(a, b) < 0.5, "{a} vs {b}\n{log}");
     }
-    assert!(d < 0.2, "distortion {d} px\n{log}");
+    // The gripper holding the board is in the picture (issue 17): it hides the board in some
+    // tilted views, so fewer views reach the image's edges than when the board floated free
+    // (0.2 px then; 0.30 px measured now with 188 views).
+    assert!(d < 0.35, "distortion {d} px\n{log}");
     assert!(fit.rms_px < 0.3, "rms {}", fit.rms_px);
 
     // A station told to use the saved intrinsics gives frames with them.

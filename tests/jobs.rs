@@ -19,8 +19,9 @@ fn the_station_is_free_while_frames_corner_searches_and_detections_run() {
         r#"
 assert(calib.from_tags())
 for _ = 1, 3 do assert(vision.blocks()) end
-assert(world.hold_checkerboard({ cols = 9, rows = 6, square = 25 }))
-assert(arm.move_to({ x = 220, y = 0, z = 300, roll = math.pi, pitch = 0, yaw = 0 }))
+local mount = assert(world.hold_checkerboard({ cols = 9, rows = 6, square = 25 }))
+-- The board's centre at (220, 0): the jaws hold its tab, `mount` mm out along the tool's x.
+assert(arm.move_to({ x = 220 - mount[1], y = 0, z = 300 + mount[3], roll = math.pi, pitch = 0, yaw = 0 }))
 for _ = 1, 3 do
   local ok, n = calib.checkerboard({ cols = 9, rows = 6, square = 25 })
   assert(ok, n)

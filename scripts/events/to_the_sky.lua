@@ -68,7 +68,8 @@ local height = 0
 local stuck = false
 for _ = 1, 40 do
   if height >= most then break end
-  assert(motion.clear_view())
+  -- No clear_view here: the tower stands beside the clear pose, the way there from its top
+  -- sweeps the jaws through it, and the arm over the tower hides little of the board.
   local blocks = assert(vision.blocks())
   local candidate
   for _, b in ipairs(blocks) do
@@ -92,6 +93,7 @@ for _ = 1, 40 do
   height = height + 1
   log.info(string.format("tower: %d", height))
 end
--- Parked out of the camera's way: the judge (and `armlab event`) looks at the board.
-if not stuck then assert(motion.clear_view()) end
+-- Home, as before: the clear pose stands beside the tower (the camera judge may count fewer
+-- pieces than the simulator; the arm hides part of the tower's top).
+if not stuck then motion.home() end
 log.info(string.format("finished with a tower of %d", height))

@@ -160,9 +160,12 @@ function M.home()
 end
 
 --- Moves the arm out of the camera's view of the board, to the robot's `clear` pose
---- (config/arm/*.toml, [poses]), after rising clear of what the gripper just left. The arm is in
---- the picture and hides what is under it: call this before vision.blocks() or calib.from_tags().
---- Nothing happens if the arm is there already. True, or nil and why.
+--- (config/arm/*.toml, [poses]), by way of home (rising clear of what the gripper just left
+--- first, as M.home does): the way from home to the clear pose is known, the way from anywhere
+--- is not (from the top of a tower the arm cannot rise, and a joint move sweeps the jaws
+--- through it). The arm is in the picture and hides what is under it: call this before
+--- vision.blocks() or calib.from_tags(). Nothing happens if the arm is there already. True, or
+--- nil and why.
 ---@return true|nil ok
 ---@return string|nil why
 function M.clear_view()
@@ -175,7 +178,7 @@ function M.clear_view()
   local far = 0
   for i, q in ipairs(clear) do far = math.max(far, math.abs(q - here[i])) end
   if far < 1e-3 then return true end
-  local ok, err = M.rise(math.max(arm.pose().z + M.approach, M.travel))
+  local ok, err = M.home()
   if not ok then return nil, err end
   return arm.move_j(clear, opts())
 end

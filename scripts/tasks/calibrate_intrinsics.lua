@@ -19,13 +19,17 @@ local pattern = {
 local runs = tonumber(args.runs) or 1
 local drop = tonumber(args.drop_above_px)
 
+-- In the simulator the gripper holds the board by a tab: where its centre is in the tool frame.
+local in_sim = world.hold_checkerboard(pattern)
+-- Where the gripper holds the board (tool frame, mm).
+local mount = in_sim or { 0, 0, 0 }
 -- Where the board's centre goes (mm) and how it is tilted (roll, pitch about the tool, rad).
 local spots = {}
 for _, z in ipairs({ 200, 300, 380 }) do
-  for _, x in ipairs({ 120, 220, 320, 400 }) do
+  for _, x in ipairs({ 60, 140, 220, 300, 380 }) do
     time.sleep(0) -- a row of reach checks at a time, within the watchdog's budget
     for _, y in ipairs({ -260, -130, 0, 130, 260 }) do
-      if kin.reachable(x, y, z) then
+      if kin.reachable(x - mount[1], y, z + mount[3]) then
         -- Several tilts (up to 40°) and turns at every place, so each region of the image
         -- sees the board at several angles (what pins down the focal length and centre).
         for _, t in ipairs({ { 0, 0, 0 }, { 0.7, 0, 0 }, { -0.7, 0, 0.8 }, { 0, 0.7, 0 }, { 0, -0.7, 0.8 }, { 0.45, 0.45, 1.57 } }) do
@@ -47,12 +51,14 @@ if max_views and max_views < #spots then
 end
 
 local function present(s)
-  -- Tool pointing down, tilted by (roll, pitch) from straight down.
-  local pose = { x = s.x, y = s.y, z = s.z, roll = math.pi + s.roll, pitch = s.pitch, yaw = s.yaw }
-  local ok = arm.move_to(pose)
-  return ok
+  -- Tool pointing down, tilted by (roll, pitch) from straight down; the tool stands back from
+  -- the spot by the mount (its x along the tool's x, turned by the yaw; the tilt moves the
+  -- board's centre a little off the spot, which only spreads the views).
+  local c, sn = math.cos(s.yaw), math.sin(s.yaw)
+  local pose = { x = s.x - mount[1] * c, y = s.y - mount[1] * sn, z = s.z + mount[3],
+    roll = math.pi + s.roll, pitch = s.pitch, yaw = s.yaw }
+  return kin.ik(pose, { seed = arm.joints() }) and arm.move_to(pose)
 end
-
 local function capture_sim()
   local got, tried = 0, 0
   for i, s in ipairs(spots) do
@@ -83,7 +89,6 @@ local function capture_by_hand()
   return calib.views(), calib.views()
 end
 
-local in_sim = world.hold_checkerboard(pattern)
 local names = { "fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3" }
 local results = {}
 for run = 1, runs do

@@ -521,9 +521,10 @@ function world.load(name) end
 function world.clear() end
 
 ---Puts a printed checkerboard in the simulated gripper (its printed side facing back along the
----tool: up when the tool points down), for intrinsic calibration.
+---tool: up when the tool points down), for intrinsic calibration. The jaws hold it by a tab at
+---its edge, so its centre is out along the tool's x; returns where, in the tool frame (mm).
 ---@param opts? {cols?: integer, rows?: integer, square?: number} default 9 × 6 inner corners of 25 mm
----@return true|nil ok
+---@return number[]|nil centre {x, y, z} of the board in the tool frame (mm)
 ---@return string|nil err
 function world.hold_checkerboard(opts) end
 

@@ -280,7 +280,7 @@ impl World {
         cols: usize,
         rows: usize,
         square: f64,
-    ) -> Result<(), String> {
+    ) -> Result<[f64; 3], String> {
         if cols < 3 || rows < 3 || cols == rows {
             return Err(format!(
                 "a {cols}×{rows} checkerboard: give at least 3 × 3 inner corners, with different counts (e.g. 9 × 6) so its orientation is known"
@@ -289,20 +289,26 @@ impl World {
         if !(square.is_finite() && square > 5.0 && square < 100.0) {
             return Err(format!("square {square} mm: between 5 and 100 mm"));
         }
+        // Held by a tab at its edge, as a paddle: the plate's centre is out along the tool's x
+        // by its half width and the palm's half depth, so the gripper (drawn in the camera's
+        // picture) is beside the printed squares, not over them.
+        let margin = square / 2.0;
+        let half_x = (cols + 1) as f64 * square / 2.0 + margin;
+        let palm = self.gripper.map_or(0.0, |g| g.palm_depth_mm / 2.0);
         let mount = Frame {
             r: Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0),
-            p: Vector3::new(0.0, 0.0, 5.0),
+            p: Vector3::new(half_x + palm, 0.0, 5.0),
         };
         let board = super::render::Checkerboard {
             frame: mount,
             cols,
             rows,
             square,
-            margin: square / 2.0,
+            margin,
         };
         self.plate = Some((board, mount));
         self.version += 1;
-        Ok(())
+        Ok([mount.p.x, mount.p.y, mount.p.z])
     }
 
     /// Puts the tagged fixture in the gripper: tagStandard41h12 tag `id`, `size` mm between its

@@ -889,7 +889,7 @@ pub fn detect(
         let half_small_top = ((cfg.cubes.small_mm * footprint).powi(2) / 2.0) as usize;
         let faces = without_side_walls(faces, cfg.face_tolerance_mm, half_small_top);
         // A region that reaches the arm's mask may go on behind the arm.
-        let behind_arm = arm.is_some_and(|m| {
+        let region_at_arm = arm.is_some_and(|m| {
             region
                 .iter()
                 .any(|&(u, v)| m.near(u as f64, v as f64, OCCLUSION_PX))
@@ -907,9 +907,12 @@ pub fn detect(
                 "no flat top face",
             )?);
         }
-        if behind_arm {
+        // Of such a region, what may be cut by the arm is a detection whose outline (its top
+        // face's rectangle, or a distractor's hull) comes within reach of the mask: a tower's
+        // top seen clear beside the arm is not, though its walls run down to it.
+        if let (true, Some(m)) = (region_at_arm, arm) {
             for d in &mut out[before..] {
-                d.occluded = true;
+                d.occluded = d.outline_px.is_empty() || outline_near(&d.outline_px, m);
             }
         }
     }
@@ -919,6 +922,20 @@ pub fn detect(
 
 /// A region within this many pixels of the arm's mask may go on behind it (px).
 const OCCLUSION_PX: f64 = 2.0;
+
+/// Whether the closed polygon `outline` (px) passes within [`OCCLUSION_PX`] of the mask:
+/// its edges sampled every pixel.
+fn outline_near(outline: &[[f64; 2]], m: &ArmMask) -> bool {
+    (0..outline.len()).any(|i| {
+        let (a, b) = (outline[i], outline[(i + 1) % outline.len()]);
+        let n = ((b[0] - a[0]).hypot(b[1] - a[1]).ceil() as usize).max(1);
+        (0..=n).any(|k| {
+            let t = k as f64 / n as f64;
+            let (u, v) = (a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t);
+            m.near(u, v, OCCLUSION_PX + 1.0)
+        })
+    })
+}
 
 /// Turns a region's faces into detections.
 fn judge(

@@ -1,5 +1,6 @@
 -- 50 pick-and-place moves between random free cells, found by vision, checked by ground truth.
 local motion = require("motion")
+assert(motion.clear_view())
 assert(calib.from_tags())
 assert(calib.fit_depth())
 local seed = 12345
@@ -14,6 +15,8 @@ for x = 125, 375, 50 do
 end
 local moves = 0
 for i = 1, 50 do
+  -- The arm is in the picture: out of the camera's way before each look.
+  assert(motion.clear_view())
   local blocks = assert(vision.blocks())
   assert(#blocks == 4, "four blocks seen, got " .. #blocks)
   local b = blocks[rand(#blocks)]

@@ -1,9 +1,12 @@
 -- Five large blocks, each found by vision, stacked in one place.
 local motion = require("motion")
+assert(motion.clear_view())
 assert(calib.from_tags())
 assert(calib.fit_depth())
 local spot = { 250, 0 }
 for k = 0, 4 do
+  -- The arm is in the picture: out of the camera's way before each look.
+  assert(motion.clear_view())
   local blocks = assert(vision.blocks())
   local pick
   for _, b in ipairs(blocks) do

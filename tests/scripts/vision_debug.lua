@@ -1,4 +1,5 @@
 -- vision.blocks with a region, and vision.save_debug's two pictures.
+assert(require("motion").clear_view())
 assert(calib.from_tags())
 local all = assert(vision.blocks())
 assert(#all == 2, "two blocks, got " .. #all)

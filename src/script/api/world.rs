@@ -373,10 +373,10 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
             let get = |k: &str, d: f64| number(&opts, k, d);
             let (cols, rows, square) = (get("cols", 9.0)?, get("rows", 6.0)?, get("square", 25.0)?);
             with_world(lua, &st, |lua, w| {
-                done(
-                    lua,
-                    w.hold_checkerboard(cols as usize, rows as usize, square),
-                )
+                match w.hold_checkerboard(cols as usize, rows as usize, square) {
+                    Ok(at) => (lua.create_sequence_from(at)?, Value::Nil).into_lua_multi(lua),
+                    Err(e) => (Value::Nil, e).into_lua_multi(lua),
+                }
             })
         })?,
     )?;
