@@ -430,6 +430,8 @@ globals:
   world.spawn:
     args:
       - type: any
+  world.tool:
+    args: []
   xpcall:
     args:
       - type: "..."

@@ -548,6 +548,11 @@ function world.drop_tag() end
 ---@return string|nil err
 function world.collisions() end
 
+---Where the simulated tool point really is (mm): with the workcell's `[sim] arm_sag` on, the
+---arm gives way under gravity and this differs from arm.pose() (FK of the commanded joints).
+---@return {x: number, y: number, z: number}
+function world.tool() end
+
 check = {}
 
 ---One criterion of an acceptance check (scripts/checks/*.lua): printed as a PASS/FAIL/SKIP

@@ -114,7 +114,7 @@ fn build_world(
             World::from_placements(&blocks, w.cubes).map_err(anyhow::Error::msg)?
         }
     };
-    world.sag = w.sag;
+    world.density_kg_m3 = w.density_kg_m3;
     Ok(world.with_gripper(gripper))
 }
 

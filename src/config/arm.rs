@@ -42,6 +42,8 @@ pub struct ArmFile {
     pub gripper: super::gripper::Gripper,
     /// The links as the camera sees them (optional: without it the arm is not drawn).
     pub body: Option<crate::kin::body::BodyLinks>,
+    /// How the arm gives way under gravity (optional: without it the simulated arm is stiff).
+    pub sag: Option<crate::kin::sag::SagModel>,
     /// Where the tool point may go (mm).
     pub workspace: Option<WorkspaceTable>,
     /// Named joint configurations (rad).
@@ -208,6 +210,9 @@ pub fn build_model(file: &Path, raw: ArmFile) -> Result<RobotModel, ConfigError>
     if let Some(b) = &raw.body {
         b.check(n).map_err(|e| v.err("body", e))?;
     }
+    if let Some(sg) = &raw.sag {
+        sg.check(n).map_err(|e| v.err("sag", e))?;
+    }
 
     let workspace = match &raw.workspace {
         None => None,
@@ -278,6 +283,10 @@ pub fn build_model(file: &Path, raw: ArmFile) -> Result<RobotModel, ConfigError>
     .with_gripper(raw.gripper);
     let model = match raw.body {
         Some(b) => model.with_body(b),
+        None => model,
+    };
+    let model = match raw.sag {
+        Some(sg) => model.with_sag(sg),
         None => model,
     };
     match urdf {

@@ -31,6 +31,14 @@ struct File {
 struct CubesTable {
     large: f64,
     small: f64,
+    /// The blocks' density (kg/m³): the payload the arm carries.
+    #[serde(default = "wood_density")]
+    density_kg_m3: f64,
+}
+
+/// Pine, about (kg/m³): the lab's wooden blocks.
+fn wood_density() -> f64 {
+    600.0
 }
 
 #[derive(Debug, Deserialize)]
@@ -91,9 +99,9 @@ pub struct BlockVision {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SimTable {
-    /// How far the simulated tool point sags at 400 mm of reach (mm; 0 = off).
+    /// Whether the simulated arm gives way under gravity as its robot config's `[sag]` says.
     #[serde(default)]
-    arm_sag_mm_at_400: f64,
+    arm_sag: bool,
 }
 
 #[derive(Debug, Deserialize)]
@@ -249,10 +257,12 @@ pub struct Workcell {
     pub camera: CameraPose,
     /// The simulated camera's noise.
     pub noise: crate::sim::noise::NoiseModel,
-    /// Blocks on the board (the arm is not drawn yet: it occludes nothing).
+    /// Blocks on the board.
     pub blocks: Vec<BlockPlacement>,
-    /// The simulated arm's sag with reach (`[sim] arm_sag_mm_at_400`; off by default).
-    pub sag: Option<crate::sim::world::Sag>,
+    /// Whether the simulated arm sags as its robot config's `[sag]` says (`[sim] arm_sag`).
+    pub sag: bool,
+    /// The blocks' density (kg/m³, `[cubes] density_kg_m3`).
+    pub density_kg_m3: f64,
     /// Block detection's thresholds (`[vision]`).
     pub vision: BlockVision,
 }
@@ -340,6 +350,13 @@ pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
         });
     }
     let cubes = Cubes::new(raw.cubes.large, raw.cubes.small).map_err(|e| err("cubes", e))?;
+    let density_kg_m3 = raw.cubes.density_kg_m3;
+    if !(density_kg_m3.is_finite() && density_kg_m3 > 0.0 && density_kg_m3 < 20_000.0) {
+        return Err(err(
+            "cubes.density_kg_m3",
+            format!("{density_kg_m3} kg/m³: above 0 and below 20000 (pine is about 600)"),
+        ));
+    }
     let c = &raw.camera;
     if c.width == 0
         || c.height == 0
@@ -420,19 +437,7 @@ pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
         colours,
         cubes,
     };
-    let sag = match raw.sim.as_ref().map(|s| s.arm_sag_mm_at_400) {
-        None => None,
-        Some(0.0) => None,
-        Some(v) if v.is_finite() && v > 0.0 && v < 100.0 => {
-            Some(crate::sim::world::Sag { mm_at_400: v })
-        }
-        Some(v) => {
-            return Err(err(
-                "sim.arm_sag_mm_at_400",
-                format!("{v} must be between 0 (off) and 100 mm"),
-            ));
-        }
-    };
+    let sag = raw.sim.as_ref().is_some_and(|s| s.arm_sag);
     Ok(Workcell {
         board: Board {
             x: raw.board.x,
@@ -458,6 +463,7 @@ pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
         noise,
         blocks,
         sag,
+        density_kg_m3,
         vision,
     })
 }

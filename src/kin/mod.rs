@@ -7,6 +7,7 @@
 //! - [`subproblems`]: Paden–Kahan subproblems.
 //! - [`ik`]: closed-form IK (spherical-wrist 6R like the Lite 6, planar 5R like the RX200).
 //! - [`numeric`]: damped least-squares IK with joint limits.
+//! - [`sag`]: gravity sag as joint compliance: the real joints for commanded ones, and back.
 //! - [`trig`]: fast branch-free sine and cosine for the FK loop.
 //! - [`urdf`]: URDF-style joint-origin chains (the controller's kinematic calibration).
 //! - [`model`]: a robot built from its config: chains, limits, tool, IK structure.
@@ -19,6 +20,7 @@ pub mod numeric;
 pub mod pose;
 pub mod pox;
 pub mod reach;
+pub mod sag;
 pub mod subproblems;
 pub mod trig;
 pub mod urdf;

@@ -101,6 +101,7 @@ pub struct RobotModel {
     urdf: Option<super::urdf::UrdfChain>,
     gripper: Option<crate::config::gripper::Gripper>,
     body: Option<super::body::BodyLinks>,
+    sag: Option<super::sag::SagModel>,
 }
 
 impl RobotModel {
@@ -150,6 +151,7 @@ impl RobotModel {
             urdf: None,
             gripper: None,
             body: None,
+            sag: None,
         })
     }
 
@@ -163,6 +165,18 @@ impl RobotModel {
     pub fn with_body(mut self, body: super::body::BodyLinks) -> RobotModel {
         self.body = Some(body);
         self
+    }
+
+    /// The same robot with its gravity sag (the config's `[sag]`): how the simulated arm gives
+    /// way.
+    pub fn with_sag(mut self, sag: super::sag::SagModel) -> RobotModel {
+        self.sag = Some(sag);
+        self
+    }
+
+    /// Its gravity sag, if the config gives one (every stock robot does: the simulator's arm).
+    pub fn sag(&self) -> Option<&super::sag::SagModel> {
+        self.sag.as_ref()
     }
 
     /// The links' solids, if the config gives them (every stock robot does).

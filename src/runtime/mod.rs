@@ -1144,17 +1144,25 @@ fn step_world(s: &mut Station) {
         return;
     };
     let state = s.arm.state();
-    let Ok(tool) = s.model.fk(
-        crate::kin::model::FkMethod::Pox,
-        &state.joints,
-        crate::kin::model::EndPoint::Tool,
-    ) else {
-        return;
-    };
     let events = match world.lock() {
         Ok(mut w) => {
+            // Where the arm really is: the commanded joints given way under gravity, when the
+            // workcell turns the robot's sag model on.
+            let real = match (s.workcell.sag, s.model.sag()) {
+                (true, Some(sag)) => {
+                    sag.real_joints(&s.model, state.joints.as_slice(), w.held_mass_kg())
+                }
+                _ => state.joints,
+            };
+            let Ok(tool) = s.model.fk(
+                crate::kin::model::FkMethod::Pox,
+                real.as_slice(),
+                crate::kin::model::EndPoint::Tool,
+            ) else {
+                return;
+            };
             let events = w.step(&tool, state.gripper);
-            if let Err(e) = w.set_arm(&s.model, state.joints.as_slice(), state.gripper) {
+            if let Err(e) = w.set_arm(&s.model, real.as_slice(), state.gripper) {
                 s.log(Level::Warn, "sim", format!("the arm cannot be drawn: {e}"));
             }
             events

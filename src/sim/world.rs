@@ -10,7 +10,9 @@
 //!   ones above fall.
 //! - The fingers, the palm and the held piece are boxes; entering any other piece (or the board)
 //!   is reported once per contact as a collision and counted.
-//! - An optional sag model lowers the real tool point with reach (seed 002's "gravity offset").
+//! - The tool frame it is given is where the arm really is (the station applies the robot's sag
+//!   model to the commanded joints when the workcell turns it on); [`World::held_mass_kg`] is the
+//!   payload that sag model carries.
 //!
 //! Jaw convention: the jaws close along the tool frame's y axis; the tool's z axis points from
 //! the flange through the grasp point (down for a top-down grasp).
@@ -134,22 +136,6 @@ impl Default for GraspRules {
     }
 }
 
-/// The arm-sag model: the real tool point is lower than FK says by `mm_at_400 · (r / 400)²` at a
-/// horizontal reach of r mm (the students' table in seed 002: 10–15 % of z far out).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Sag {
-    /// Sag at 400 mm of reach (mm).
-    pub mm_at_400: f64,
-}
-
-impl Sag {
-    /// How far the tool point at `p` (mm) really is below where FK puts it (mm).
-    pub fn drop_at(&self, p: &Vector3<f64>) -> f64 {
-        let r2 = p.x * p.x + p.y * p.y;
-        self.mm_at_400 * r2 / (400.0 * 400.0)
-    }
-}
-
 /// Something the world reports.
 #[derive(Clone, Debug, PartialEq)]
 pub enum WorldEvent {
@@ -191,8 +177,8 @@ pub struct World {
     next_id: u32,
     /// Grasp tolerances.
     pub rules: GraspRules,
-    /// The sag model (off when `None`).
-    pub sag: Option<Sag>,
+    /// The pieces' density (kg/m³), for the payload the arm carries (workcell `[cubes]`).
+    pub density_kg_m3: f64,
     /// Bumped on every change the camera can see.
     version: u64,
     /// The workcell's cube sizes (for names: "large", "small").
@@ -206,6 +192,8 @@ pub struct World {
     tag: Option<(super::render::TagPlate, Frame)>,
     /// The arm's body for the camera.
     arm: Vec<crate::kin::body::PaintedSolid>,
+    /// Where the tool really was at the last step.
+    tool: Frame,
 }
 
 impl World {
@@ -220,13 +208,14 @@ impl World {
             collisions: 0,
             next_id: 1,
             rules: GraspRules::default(),
-            sag: None,
+            density_kg_m3: 600.0,
             version: 0,
             cubes,
             gripper: None,
             plate: None,
             tag: None,
             arm: Vec::new(),
+            tool: Frame::translation(0.0, 0.0, 0.0),
         }
     }
 
@@ -417,10 +406,8 @@ impl World {
 
     /// One step: the tool frame from FK (mm) and the gripper's state.
     pub fn step(&mut self, tool_fk: &Frame, gripper: GripperState) -> Vec<WorldEvent> {
-        let mut tool = *tool_fk;
-        if let Some(s) = self.sag {
-            tool.p.z -= s.drop_at(&tool.p);
-        }
+        let tool = *tool_fk;
+        self.tool = tool;
         let mut events = Vec::new();
         let was = std::mem::replace(&mut self.last_gripper, gripper);
         if gripper == GripperState::Closed && was != GripperState::Closed && self.held.is_none() {
@@ -458,6 +445,22 @@ impl World {
         }
         events.extend(self.check_collisions(&tool, gripper));
         events
+    }
+
+    /// Where the tool point really was at the last step (the sagged arm's, not FK's of the
+    /// commanded joints).
+    pub fn tool(&self) -> Frame {
+        self.tool
+    }
+
+    /// The mass of the piece in the gripper (kg; 0 when empty): its volume (its bounding box,
+    /// a cube's for the lab's blocks) at the workcell's density.
+    pub fn held_mass_kg(&self) -> f64 {
+        self.held.as_ref().map_or(0.0, |h| {
+            let p = &self.pieces[h.index];
+            let [hx, hy, hz] = p.shape.extents(p.size);
+            self.density_kg_m3 * (2.0 * hx) * (2.0 * hy) * hz * 1e-9
+        })
     }
 
     /// Half the opening between the jaws (mm).
@@ -896,15 +899,17 @@ mod tests {
     }
 
     #[test]
-    fn sag_lowers_the_tool_far_out() {
-        let s = Sag { mm_at_400: 30.0 };
-        assert!((s.drop_at(&Vector3::new(400.0, 0.0, 100.0)) - 30.0).abs() < 1e-12);
-        assert!((s.drop_at(&Vector3::new(0.0, 200.0, 100.0)) - 7.5).abs() < 1e-12);
+    fn the_held_piece_weighs_its_volume_at_the_density() {
         let mut w = empty();
-        w.sag = Some(s);
-        w.spawn(cube("red", 38.0, 400.0, 0.0, 0.0, 0.0)).unwrap();
-        // FK says 49 mm (above the block's pads); the real tool is 30 mm lower, at 19.
-        pick(&mut w, &tool(400.0, 0.0, 49.0, 0.0));
+        w.spawn(cube("red", 38.0, 200.0, 0.0, 0.0, 0.0)).unwrap();
+        assert_eq!(w.held_mass_kg(), 0.0);
+        pick(&mut w, &tool(200.0, 0.0, 19.0, 0.0));
         assert!(w.held().is_some());
+        // 38³ mm³ of wood at 600 kg/m³: 33 g.
+        assert!(
+            (w.held_mass_kg() - 0.0329).abs() < 1e-3,
+            "{}",
+            w.held_mass_kg()
+        );
     }
 }

@@ -426,11 +426,25 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
             })
         })?,
     )?;
-    let st = station;
+    let st = station.clone();
     world.set(
         "collisions",
         super::func(lua, move |lua, ()| {
             with_world(lua, &st, |_, w| Ok(w.collisions()))
+        })?,
+    )?;
+    let st = station;
+    world.set(
+        "tool",
+        super::func(lua, move |lua, ()| {
+            with_world(lua, &st, |lua, w| {
+                let p = w.tool().p;
+                let t = lua.create_table()?;
+                t.set("x", p.x)?;
+                t.set("y", p.y)?;
+                t.set("z", p.z)?;
+                Ok(t)
+            })
         })?,
     )?;
     lua.globals().set("world", world)

@@ -1,0 +1,235 @@
+//! Gravity sag as a joint-space compliance model (robot config `[sag]`, or fitted from the arm
+//! itself): every joint gives way by its compliance (rad per N·m) times the gravity torque it
+//! carries — the links outboard of it (each link's mass at the middle of its segment between
+//! two standard-DH frame origins), the gripper and the held payload at the tool point — on top
+//! of a fixed zero offset:
+//!
+//! `q_real = q_cmd + offsets + C · τ(q_real)`
+//!
+//! The simulator places its arm with the robot's own model, so the real tool point is not where
+//! FK of the commanded joints puts it; compensation uses a model fitted on the station (the
+//! inverse is exact for this form: `q_cmd = q_real − offsets − C · τ(q_real)`).
+
+use super::pose::Frame;
+use super::{Joints, RobotModel};
+use nalgebra::Vector3;
+
+/// Standard gravity (m/s²), along −z of the world.
+const G: f64 = 9.806_65;
+
+/// The model's parameters.
+#[derive(Clone, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SagModel {
+    /// How far each joint gives way per N·m of gravity torque (rad/(N·m)).
+    pub compliance: Vec<f64>,
+    /// A fixed error of each joint's zero (rad), added to every commanded angle.
+    #[serde(default)]
+    pub offsets: Vec<f64>,
+    /// Each link's mass (kg): link i runs from DH frame i−1 to frame i.
+    pub link_masses_kg: Vec<f64>,
+    /// The gripper's mass at the tool point (kg).
+    pub tool_mass_kg: f64,
+}
+
+impl SagModel {
+    /// Checks the lengths against a chain of `joints` joints and every value's range.
+    pub fn check(&self, joints: usize) -> Result<(), String> {
+        for (key, v) in [
+            ("compliance", &self.compliance),
+            ("link_masses_kg", &self.link_masses_kg),
+        ] {
+            if v.len() != joints {
+                return Err(format!(
+                    "{key} has {} values, the robot has {joints} joints",
+                    v.len()
+                ));
+            }
+        }
+        if !self.offsets.is_empty() && self.offsets.len() != joints {
+            return Err(format!(
+                "offsets has {} values, the robot has {joints} joints (or leave it out)",
+                self.offsets.len()
+            ));
+        }
+        for (i, c) in self.compliance.iter().enumerate() {
+            if !(c.is_finite() && (0.0..1.0).contains(c)) {
+                return Err(format!(
+                    "compliance[{i}] = {c}: rad per N·m, 0 (stiff) up to below 1"
+                ));
+            }
+        }
+        for (i, o) in self.offsets.iter().enumerate() {
+            if !(o.is_finite() && o.abs() < 0.2) {
+                return Err(format!("offsets[{i}] = {o} rad: within ±0.2 rad"));
+            }
+        }
+        for (i, m) in self
+            .link_masses_kg
+            .iter()
+            .chain([&self.tool_mass_kg])
+            .enumerate()
+        {
+            if !(m.is_finite() && (0.0..50.0).contains(m)) {
+                return Err(format!("mass {i} = {m} kg: 0 up to 50 kg"));
+            }
+        }
+        Ok(())
+    }
+
+    /// The gravity torque each joint carries (N·m) with the arm at `q` (rad) and `payload_kg`
+    /// held at the tool point.
+    pub fn torques(&self, model: &RobotModel, q: &[f64], payload_kg: f64) -> Vec<f64> {
+        let dh = model.dh();
+        let n = q.len().min(dh.joints());
+        // Frame origins and joint axes: joint i turns about z of frame i − 1.
+        let mut frames = Vec::with_capacity(n + 1);
+        let mut f = Frame::translation(0.0, 0.0, 0.0);
+        frames.push(f);
+        for (i, qi) in q.iter().take(n).enumerate() {
+            f = f.mul(&dh.link(i, *qi));
+            frames.push(f);
+        }
+        let tool = model.at(f.mul(dh.end()), super::EndPoint::Tool);
+        // Point masses (m, kg) where they act.
+        let mut masses: Vec<(Vector3<f64>, f64)> = (1..=n)
+            .map(|k| {
+                let mid = (frames[k - 1].p + frames[k].p) / 2.0;
+                (
+                    mid / 1000.0,
+                    self.link_masses_kg.get(k - 1).copied().unwrap_or(0.0),
+                )
+            })
+            .collect();
+        masses.push((tool.p / 1000.0, self.tool_mass_kg + payload_kg.max(0.0)));
+        let weight = |m: f64| Vector3::new(0.0, 0.0, -m * G);
+        (0..n)
+            .map(|i| {
+                let axis = frames[i].r.column(2).into_owned();
+                let origin = frames[i].p / 1000.0;
+                // Only what moves with joint i: links i+1.. (index ≥ i) and the tool.
+                masses
+                    .iter()
+                    .enumerate()
+                    .filter(|(k, _)| *k >= i)
+                    .map(|(_, (p, m))| axis.dot(&(p - origin).cross(&weight(*m))))
+                    .sum()
+            })
+            .collect()
+    }
+
+    /// The joints the arm really has (rad) when commanded to `q` with `payload_kg` held: a
+    /// fixed point of `q + offsets + C·τ` (the deflection is small, so it converges in a few
+    /// steps to far below a micro-radian).
+    pub fn real_joints(&self, model: &RobotModel, q: &[f64], payload_kg: f64) -> Joints {
+        let mut real = q.to_vec();
+        for _ in 0..6 {
+            let tau = self.torques(model, &real, payload_kg);
+            for i in 0..q.len() {
+                real[i] = q[i]
+                    + self.offsets.get(i).copied().unwrap_or(0.0)
+                    + self.compliance.get(i).copied().unwrap_or(0.0)
+                        * tau.get(i).copied().unwrap_or(0.0);
+            }
+        }
+        Joints::from_slice(&real).unwrap_or_default()
+    }
+
+    /// The joints to command (rad) so that the arm really is at `real` with `payload_kg`
+    /// held: exact for this model.
+    pub fn command_for(&self, model: &RobotModel, real: &[f64], payload_kg: f64) -> Joints {
+        let tau = self.torques(model, real, payload_kg);
+        let q: Vec<f64> = (0..real.len())
+            .map(|i| {
+                real[i]
+                    - self.offsets.get(i).copied().unwrap_or(0.0)
+                    - self.compliance.get(i).copied().unwrap_or(0.0)
+                        * tau.get(i).copied().unwrap_or(0.0)
+            })
+            .collect();
+        Joints::from_slice(&q).unwrap_or_default()
+    }
+
+    /// How far (mm) the real tool point is from FK's at commanded joints `q`.
+    pub fn tool_error_mm(&self, model: &RobotModel, q: &[f64], payload_kg: f64) -> f64 {
+        let fk = |q: &[f64]| {
+            model
+                .fk(super::FkMethod::Pox, q, super::EndPoint::Tool)
+                .map(|f| f.p)
+        };
+        let real = self.real_joints(model, q, payload_kg);
+        match (fk(q), fk(real.as_slice())) {
+            (Ok(a), Ok(b)) => (a - b).norm(),
+            _ => f64::NAN,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::config::arm::load_robot;
+    use crate::kin::{EndPoint, FkMethod};
+
+    #[test]
+    fn the_arm_sags_more_the_farther_it_reaches_and_the_inverse_is_exact() {
+        let m = load_robot("lite6").unwrap();
+        let sag = m.sag().expect("the Lite 6 config has [sag]").clone();
+        let down = |x: f64, y: f64, z: f64| {
+            let target = crate::kin::Pose {
+                x,
+                y,
+                z,
+                roll: std::f64::consts::PI,
+                pitch: 0.0,
+                yaw: 0.0,
+            }
+            .to_frame();
+            *m.ik(&target, EndPoint::Tool, m.pose("home").unwrap().as_slice())
+                .unwrap()
+                .best()
+                .unwrap()
+        };
+        let near = sag.tool_error_mm(&m, down(200.0, 0.0, 50.0).as_slice(), 0.0);
+        let far = sag.tool_error_mm(&m, down(380.0, 100.0, 30.0).as_slice(), 0.0);
+        eprintln!("Lite 6 sag: {near:.2} mm at (200, 0, 50), {far:.2} mm at (380, 100, 30)");
+        assert!(near > 0.5 && near < far && far > 2.0 && far < 15.0);
+        // Commanding the inverse puts the real arm exactly where it was asked to be.
+        let want = down(350.0, -150.0, 40.0);
+        let cmd = sag.command_for(&m, want.as_slice(), 0.03);
+        let real = sag.real_joints(&m, cmd.as_slice(), 0.03);
+        let a = m
+            .fk(FkMethod::Pox, want.as_slice(), EndPoint::Tool)
+            .unwrap()
+            .p;
+        let b = m
+            .fk(FkMethod::Pox, real.as_slice(), EndPoint::Tool)
+            .unwrap()
+            .p;
+        assert!((a - b).norm() < 1e-6, "{} mm", (a - b).norm());
+        // The tool goes down, not up.
+        let q = down(400.0, 0.0, 30.0);
+        let r = sag.real_joints(&m, q.as_slice(), 0.0);
+        let za = m
+            .fk(FkMethod::Pox, q.as_slice(), EndPoint::Tool)
+            .unwrap()
+            .p
+            .z;
+        let zb = m
+            .fk(FkMethod::Pox, r.as_slice(), EndPoint::Tool)
+            .unwrap()
+            .p
+            .z;
+        assert!(zb < za, "{zb} vs {za}");
+    }
+
+    #[test]
+    fn the_rx200_sags_tens_of_millimetres_at_full_stretch() {
+        let m = load_robot("rx200").unwrap();
+        let sag = m.sag().expect("the RX200 config has [sag]").clone();
+        // Stretched out level: shoulder forward, elbow straight.
+        let q = [0.0, 1.2, -1.1, 0.0, 0.0];
+        let e = sag.tool_error_mm(&m, &q, 0.0);
+        eprintln!("RX200 sag at full stretch: {e:.1} mm");
+        assert!(e > 15.0 && e < 60.0, "{e} mm");
+    }
+}
