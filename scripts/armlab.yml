@@ -80,6 +80,11 @@ globals:
     args:
       - type: any
         required: false
+  calib.volume:
+    args:
+      - type: any
+      - type: any
+        required: false
   cam.frame:
     args: []
   cam.pixel_to_world:
@@ -216,6 +221,9 @@ globals:
     removed: true
   getfenv:
     removed: true
+  kin.compensate:
+    args:
+      - type: any
   kin.distance:
     args:
       - type: any
@@ -271,6 +279,8 @@ globals:
     args:
       - type: any
       - type: any
+  kin.sag:
+    args: []
   load:
     args:
       - type: "..."

@@ -68,3 +68,58 @@ fn the_simulated_arm_sags_when_the_workcell_says_so_and_more_far_out() {
     );
     assert!(on[0] > 0.5 && on[3] > 3.0 && on[3] < 15.0, "{on:?}");
 }
+
+#[test]
+fn a_sag_model_fitted_on_the_arm_aims_it_where_it_was_sent() {
+    let dir = tempfile::tempdir().unwrap();
+    armlab(dir.path(), &["init", "."]);
+    let cell = dir.path().join("config/workcell.toml");
+    let text = std::fs::read_to_string(&cell).unwrap();
+    std::fs::write(&cell, text.replace("arm_sag = false", "arm_sag = true")).unwrap();
+    // The volume calibration: the fixture over the board, the camera's view of it, the fit.
+    let out = armlab(
+        dir.path(),
+        &[
+            "run",
+            "scripts/tasks/calibrate_volume.lua",
+            "--headless",
+            "--speed",
+            "max",
+        ],
+    );
+    let fit = out
+        .lines()
+        .find(|l| l.contains("sag fit over"))
+        .expect("the fit's summary");
+    eprintln!("{fit}");
+    assert!(dir.path().join("data/sag.json").is_file(), "{out}");
+    // Without the model and with it (sag.json is loaded at start).
+    let aim = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scripts/sag_aim.lua");
+    let out = armlab(
+        dir.path(),
+        &["run", aim.to_str().unwrap(), "--headless", "--speed", "max"],
+    );
+    assert!(out.contains("sag model loaded from"), "{out}");
+    let stat = |z: u32, way: &str, key: &str| -> f64 {
+        let l = out
+            .lines()
+            .find(|l| l.contains(&format!("AIM z={z} {way} ")))
+            .unwrap_or_else(|| panic!("no AIM z={z} {way}: {out}"));
+        l.split(&format!("{key}="))
+            .nth(1)
+            .unwrap()
+            .split(' ')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    for l in out.lines().filter(|l| l.contains("AIM ")) {
+        eprintln!("{}", l.trim());
+    }
+    // Before: the arm lands millimetres off; aimed: within 2 mm over the board, 3 mm high up.
+    assert!(stat(19, "nominal", "max") > 3.0);
+    assert!(stat(19, "aimed", "max") <= 2.0);
+    assert!(stat(250, "aimed", "max") <= 3.0);
+    assert!(stat(19, "aimed", "mean") < stat(19, "nominal", "mean") / 2.0);
+}

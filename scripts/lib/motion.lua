@@ -23,6 +23,16 @@ local M = {
 
 local quarter = math.pi / 2
 
+--- The joints to command for IK's joints `q`: with this station's fitted sag model (calib.volume)
+--- the ones that make the sagging arm really arrive (arm.move_to and arm.move_line aim the same
+--- way by themselves); without one, `q`.
+---@param q Joints
+---@return Joints
+local function aimed(q)
+  if kin.sag() then return assert(kin.compensate(q)) end
+  return q
+end
+
 --- A tool-down pose at (x, y, z) mm with the wrist at `yaw`.
 ---@param x number
 ---@param y number
@@ -119,7 +129,7 @@ function M.rise(z)
   log.debug(string.format("rising from (%.1f, %.1f): %s; moving in joint space instead", here.x, here.y, err))
   local sols, why = kin.ik(up, { seed = arm.joints() })
   if not sols then return nil, "rising: " .. why end
-  return arm.move_j(sols[1], opts())
+  return arm.move_j(aimed(sols[1]), opts())
 end
 
 -- The open fingers reach this far below the grasp point's height over what they let go
@@ -231,7 +241,7 @@ local function visit(x, y, z, yaw, act, exact)
     local ok2, err2 = arm.move_line(pose(x, y, z_to, p.yaw), line_opts())
     if ok2 then return true end
     log.debug(string.format("%s (%.1f, %.1f): %s; moving in joint space instead", what, x, y, err2))
-    return step(what, arm.move_j(q, opts()))
+    return step(what, arm.move_j(aimed(q), opts()))
   end
   local ok, err = M.rise(above)
   if not ok then return nil, err end
@@ -247,15 +257,15 @@ local function visit(x, y, z, yaw, act, exact)
   -- ends beside the target at that height, and the last stretch is a straight line.
   local side_q = not cross and M.approach < STRADDLE and beside(x, y, here, above, p)
   if cross then
-    ok, err = step("crossing to", arm.move_j(cross.q, opts()))
+    ok, err = step("crossing to", arm.move_j(aimed(cross.q), opts()))
     if ok then ok, err = line("coming down to", above, p.q[1]) end
   elseif side_q then
-    ok, err = step("crossing to", arm.move_j(side_q, opts()))
+    ok, err = step("crossing to", arm.move_j(aimed(side_q), opts()))
     if ok and not arm.move_line(pose(x, y, above, p.yaw), line_opts()) then
-      ok, err = step("crossing to", arm.move_j(p.q[1], opts()))
+      ok, err = step("crossing to", arm.move_j(aimed(p.q[1]), opts()))
     end
   else
-    ok, err = step("crossing to", arm.move_j(p.q[1], opts()))
+    ok, err = step("crossing to", arm.move_j(aimed(p.q[1]), opts()))
   end
   if not ok then return nil, err end
   ok, err = line("descending to", z, p.q[2])

@@ -133,11 +133,23 @@ function arm.calibration() end
 kin = {}
 
 ---FK by product of exponentials (or opts.method "dh" / "mdh"), at the tool point unless
----opts.flange.
+---opts.flange. With opts.compensated, where the arm really is for commanded joints q: the joints
+---given way as this station's fitted sag model says (calib.volume; an error without one).
 ---@param q Joints
----@param opts? {method?: "dh"|"mdh"|"pox", flange?: boolean}
+---@param opts? {method?: "dh"|"mdh"|"pox", flange?: boolean, compensated?: boolean}
 ---@return Pose pose
 function kin.fk(q, opts) end
+
+---The joints to command so that the arm really is at joints q (rad), by this station's fitted sag
+---model (calib.volume); nil and why without one.
+---@param q Joints
+---@return Joints|nil commanded
+---@return string|nil err
+function kin.compensate(q) end
+
+---This station's fitted sag model (offsets rad, compliance rad per N·m, per joint), or nil.
+---@return {offsets: number[], compliance: number[]}|nil sag
+function kin.sag() end
 
 ---FK as a 4×4 homogeneous matrix (rows, mm), same options as kin.fk.
 ---@param q Joints
@@ -374,6 +386,18 @@ calib = {}
 ---@return boolean ok
 ---@return string message
 function calib.from_tags() end
+
+---Fits the arm's sag (a zero offset and a compliance per joint, on the robot config's link masses)
+---to poses of the arm: the commanded joints and where a point fixed to the tool (the tagged
+---fixture's centre, opts.point in the tool frame, default {60, 0, 0} mm) was seen in the world.
+---Saves sag.json in the data directory (atomically, unless opts.save is false); from then on
+---kin.fk{compensated = true} and kin.compensate use it. At least 12 poses (30 or more, over the
+---reach and at several heights and wrist angles, give a good fit).
+---@param poses {q: Joints, seen: number[]}[]
+---@param opts? {point?: number[], save?: boolean}
+---@return {poses: integer, before_rms_mm: number, before_max_mm: number, rms_mm: number, max_mm: number, leave_out_rms_mm: number, residuals_mm: number[], offsets: number[], compliance: number[], save_error: string|nil}|nil fit
+---@return string|nil err
+function calib.volume(poses, opts) end
 
 ---Fits the depth-bias correction on the board plane (after calib.from_tags()).
 ---@return boolean ok

@@ -8,6 +8,7 @@
 //! - [`ik`]: closed-form IK (spherical-wrist 6R like the Lite 6, planar 5R like the RX200).
 //! - [`numeric`]: damped least-squares IK with joint limits.
 //! - [`sag`]: gravity sag as joint compliance: the real joints for commanded ones, and back.
+//! - [`sag_fit`]: fitting that model from measured points on the arm itself.
 //! - [`trig`]: fast branch-free sine and cosine for the FK loop.
 //! - [`urdf`]: URDF-style joint-origin chains (the controller's kinematic calibration).
 //! - [`model`]: a robot built from its config: chains, limits, tool, IK structure.
@@ -21,6 +22,7 @@ pub mod pose;
 pub mod pox;
 pub mod reach;
 pub mod sag;
+pub mod sag_fit;
 pub mod subproblems;
 pub mod trig;
 pub mod urdf;

@@ -241,6 +241,28 @@ impl Runtime {
             opts.data_dir.clone(),
             workcell,
         )));
+        {
+            // The arm's sag as fitted on this station, if it has been (calib.volume).
+            let mut s = lock(&station);
+            let path = Station::sag_path(&opts.data_dir);
+            match Station::load_sag(&path) {
+                Ok(Some(fit)) => {
+                    s.log(
+                        Level::Info,
+                        "runtime",
+                        format!(
+                            "sag model loaded from {} ({} poses, {:.2} mm rms)",
+                            path.display(),
+                            fit.poses,
+                            fit.rms_mm
+                        ),
+                    );
+                    *s.aim.lock().unwrap_or_else(|p| p.into_inner()) = Some(fit.model);
+                }
+                Ok(None) => {}
+                Err(e) => s.log(Level::Warn, "runtime", e),
+            }
+        }
         let host = ScriptHost::load(&opts.host, station.clone())?;
         estop_line.set_task(host.control().clone());
         let script = ScriptThread::spawn(host)?;

@@ -217,6 +217,9 @@ pub struct Station {
     pub report_figures: Vec<(String, String)>,
     /// A job started by an API call on its own thread; the task waits for it (Wait::Job).
     pub job: Option<crate::runtime::job::Job>,
+    /// The arm's sag as fitted on this station (`data/sag.json`, from `calib.volume`): what
+    /// `kin.fk{compensated}` and `kin.compensate` use. Shared with the kin API.
+    pub aim: Arc<std::sync::Mutex<Option<crate::kin::sag::SagModel>>>,
     /// The simulated workcell's pieces (simulator only; shared with the simulated camera).
     pub world: Option<Arc<std::sync::Mutex<crate::sim::world::World>>>,
 }
@@ -379,6 +382,36 @@ impl VisionState {
 }
 
 impl Station {
+    /// Where the fitted sag model (`sag.json`) lives.
+    pub fn sag_path(data_dir: &std::path::Path) -> PathBuf {
+        data_dir.join("sag.json")
+    }
+
+    /// Saves a sag fit as JSON, atomically.
+    pub fn save_sag(
+        fit: &crate::kin::sag_fit::SagFit,
+        path: &std::path::Path,
+    ) -> Result<(), String> {
+        let text = serde_json::to_string_pretty(fit).map_err(|e| e.to_string())?;
+        crate::fsutil::write_atomic(path, text.as_bytes())
+            .map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// The sag fit saved at `path`, if there is one; an error naming the file if it does not
+    /// read.
+    pub fn load_sag(path: &std::path::Path) -> Result<Option<crate::kin::sag_fit::SagFit>, String> {
+        if !path.exists() {
+            return Ok(None);
+        }
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        serde_json::from_str(&text).map(Some).map_err(|e| {
+            format!(
+                "{}: not a sag fit ({e}); run scripts/tasks/calibrate_volume.lua again",
+                path.display()
+            )
+        })
+    }
+
     /// A station around an arm in `workcell`.
     pub fn new(
         arm: SafeArm,
@@ -406,6 +439,7 @@ impl Station {
             report_tables: Vec::new(),
             report_figures: Vec::new(),
             job: None,
+            aim: Arc::new(std::sync::Mutex::new(None)),
             world: None,
         }
     }

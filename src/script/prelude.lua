@@ -109,6 +109,13 @@ function calib.intrinsics(opts)
   local fit, e = calib._intrinsics_result(not (opts and opts.save == false))
   return fit, e
 end
+function calib.volume(poses, opts)
+  local ok, err = calib._volume_start(poses, opts)
+  if not ok then return nil, err end
+  yield()
+  local fit, e = calib._volume_result(not (opts and opts.save == false))
+  return fit, e
+end
 function calib.fit_depth()
   local ok, err = captured()
   if not ok then return false, err end

@@ -131,7 +131,12 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
         super::func(lua, move |lua, opts: Option<Table>| {
             let s = st.lock().map_err(poisoned)?;
             let at = end_point(&opts);
-            let q = s.arm.state().joints;
+            // Where the tool is: with a fitted sag model, where the arm really is for the
+            // commanded joints (unless asked for `compensated = false`, FK's nominal pose).
+            let q = match aim(&s, &opts) {
+                Some(sag) => sag.real_joints(&s.model, s.arm.state().joints.as_slice(), 0.0),
+                None => s.arm.state().joints,
+            };
             let f = s
                 .model
                 .fk(FkMethod::Pox, &q, at)
@@ -172,6 +177,11 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                 },
                 Err(e) => return expected(lua, format!("no IK solution: {e}")),
             };
+            // Aimed: the joints that make the sagging arm really arrive there.
+            let q = match aim(&s, &opts) {
+                Some(sag) => sag.command_for(&s.model, q.as_slice(), 0.0),
+                None => q,
+            };
             start_move(lua, &mut s, &q, &opts)
         })?,
     )?;
@@ -197,7 +207,8 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
             if !(step > 0.0 && line_speed > 0.0) {
                 return refused(lua, format!("move_line needs a positive step (mm) and speed (mm/s), got {step} and {line_speed}"));
             }
-            let segments = match plan_line(&s, &goal, at, step, line_speed) {
+            let sag = aim(&s, &opts);
+            let segments = match plan_line(&s, &goal, at, step, line_speed, sag.as_ref()) {
                 Ok(v) => v,
                 Err(e) => return expected(lua, e),
             };
@@ -388,15 +399,34 @@ const MAX_LINE_STEPS: usize = 20_000;
 /// Smallest step of `move_line` (mm).
 const MIN_LINE_STEP: f64 = 0.05;
 
+/// The sag model a Cartesian move aims with: the station's fitted one, unless the call says
+/// `compensated = false`.
+fn aim(s: &Station, opts: &Option<Table>) -> Option<crate::kin::sag::SagModel> {
+    let off = opts
+        .as_ref()
+        .and_then(|o| o.get::<Option<bool>>("compensated").ok().flatten())
+        == Some(false);
+    if off {
+        return None;
+    }
+    s.aim.lock().unwrap_or_else(|p| p.into_inner()).clone()
+}
+
 fn plan_line(
     s: &Station,
     goal: &Frame,
     at: EndPoint,
     step: f64,
     speed: f64,
+    sag: Option<&crate::kin::sag::SagModel>,
 ) -> Result<Vec<Segment>, String> {
     let model = &s.model;
-    let q0 = s.arm.state().joints;
+    // Aimed with a sag model, the line runs through where the arm really is: planned in real
+    // joints, each step commanded by the model's inverse.
+    let q0 = match sag {
+        Some(m) => m.real_joints(model, s.arm.state().joints.as_slice(), 0.0),
+        None => s.arm.state().joints,
+    };
     let start = model
         .fk(FkMethod::Pox, &q0, at)
         .map_err(|e| e.to_string())?;
@@ -460,8 +490,12 @@ fn plan_line(
         } else {
             s.motion.speed
         };
+        let command = match sag {
+            Some(m) => m.command_for(model, q.as_slice(), 0.0),
+            None => q,
+        };
         out.push(Segment {
-            target: q.to_vec(),
+            target: command.to_vec(),
             speed: joint_speed,
             accel: max_accel,
         });

@@ -79,9 +79,51 @@ fn matrix_from(lua: &Lua, v: &Value) -> mlua::Result<Frame> {
 
 /// `kin._fk(q, opts)` → x, y, z, roll, pitch, yaw: six numbers, which the prelude turns
 /// into a pose table (building it in Lua costs a fraction of twelve API calls).
-fn fk_fn(lua: &Lua, model: Arc<RobotModel>, default: FkMethod) -> mlua::Result<mlua::Function> {
+/// The arm's sag as fitted on this station (`calib.volume`), shared with the station.
+pub type Aim = Arc<std::sync::Mutex<Option<crate::kin::sag::SagModel>>>;
+
+/// The fitted sag model, or the error a compensated call gives without one.
+fn fitted(aim: &Aim) -> Result<crate::kin::sag::SagModel, String> {
+    aim.lock()
+        .unwrap_or_else(|p| p.into_inner())
+        .clone()
+        .ok_or_else(|| {
+            "no sag model on this station: run scripts/tasks/calibrate_volume.lua (calib.volume) first"
+                .to_string()
+        })
+}
+
+fn fk_fn(
+    lua: &Lua,
+    model: Arc<RobotModel>,
+    default: FkMethod,
+    aim: Aim,
+) -> mlua::Result<mlua::Function> {
     super::func(lua, move |lua, (q, opts): (Value, Option<Table>)| {
-        let q = numbers(&q, "joint angles", Some(model.joints())).map_err(|e| misuse(lua, e))?;
+        let mut q =
+            numbers(&q, "joint angles", Some(model.joints())).map_err(|e| misuse(lua, e))?;
+        let compensated = match opts
+            .as_ref()
+            .map(|o| o.get::<Value>("compensated"))
+            .transpose()?
+        {
+            None | Some(Value::Nil) => false,
+            Some(Value::Boolean(b)) => b,
+            Some(other) => {
+                return Err(misuse(
+                    lua,
+                    format!(
+                        "compensated must be true or false, got {}",
+                        other.type_name()
+                    ),
+                ));
+            }
+        };
+        if compensated {
+            // Where the arm really is: the commanded joints given way as the fit says.
+            let sag = fitted(&aim).map_err(|e| misuse(lua, e))?;
+            q = sag.real_joints(&model, &q, 0.0).to_vec();
+        }
         let m = method(lua, &opts, default)?;
         let f = model
             .fk(m, &q, end_point(&opts))
@@ -103,10 +145,48 @@ fn fk_matrix_fn(lua: &Lua, model: Arc<RobotModel>) -> mlua::Result<mlua::Functio
     })
 }
 
-pub(super) fn install(lua: &Lua, model: Arc<RobotModel>) -> mlua::Result<()> {
+pub(super) fn install(lua: &Lua, model: Arc<RobotModel>, aim: Aim) -> mlua::Result<()> {
     let t = lua.create_table()?;
-    t.set("_fk", fk_fn(lua, model.clone(), FkMethod::Pox)?)?;
-    t.set("_fk_dh", fk_fn(lua, model.clone(), FkMethod::Dh)?)?;
+    t.set(
+        "_fk",
+        fk_fn(lua, model.clone(), FkMethod::Pox, aim.clone())?,
+    )?;
+    t.set(
+        "_fk_dh",
+        fk_fn(lua, model.clone(), FkMethod::Dh, aim.clone())?,
+    )?;
+    let (m, a) = (model.clone(), aim.clone());
+    t.set(
+        "compensate",
+        super::func(lua, move |lua, q: Value| {
+            let q = numbers(&q, "joint angles", Some(m.joints())).map_err(|e| misuse(lua, e))?;
+            let sag = match fitted(&a) {
+                Ok(s) => s,
+                Err(e) => return Ok((Value::Nil, Value::String(lua.create_string(e)?))),
+            };
+            let cmd = sag.command_for(&m, &q, 0.0);
+            Ok((
+                Value::Table(lua.create_sequence_from(cmd.to_vec())?),
+                Value::Nil,
+            ))
+        })?,
+    )?;
+    let a = aim.clone();
+    t.set(
+        "sag",
+        super::func(lua, move |lua, ()| {
+            let Ok(sag) = fitted(&a) else {
+                return Ok(Value::Nil);
+            };
+            let t = lua.create_table()?;
+            t.set("offsets", lua.create_sequence_from(sag.offsets.clone())?)?;
+            t.set(
+                "compliance",
+                lua.create_sequence_from(sag.compliance.clone())?,
+            )?;
+            Ok(Value::Table(t))
+        })?,
+    )?;
     t.set("fk_matrix", fk_matrix_fn(lua, model.clone())?)?;
 
     let m = model.clone();

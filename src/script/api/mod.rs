@@ -11,6 +11,7 @@ mod kin;
 mod log;
 mod time;
 mod vision;
+mod volume;
 mod world;
 
 use crate::kin::Pose;
@@ -26,12 +27,12 @@ pub const TABLES: [&str; 12] = [
 
 /// Installs every table and `require` into `lua`.
 pub fn install(lua: &Lua, station: Link, script_dir: &Path, lib_dir: &Path) -> mlua::Result<()> {
-    let (model, workcell) = {
+    let (model, workcell, aim) = {
         let s = station.lock_any().map_err(poisoned)?;
-        (s.model.clone(), s.workcell.clone())
+        (s.model.clone(), s.workcell.clone(), s.aim.clone())
     };
     arm::install(lua, station.clone())?;
-    kin::install(lua, model.clone())?;
+    kin::install(lua, model.clone(), aim)?;
     time::install(lua, station.clone())?;
     log::install(lua, station.clone())?;
     config::install(lua, &model, &workcell)?;
@@ -39,6 +40,7 @@ pub fn install(lua: &Lua, station: Link, script_dir: &Path, lib_dir: &Path) -> m
     dash::install(lua, station.clone())?;
     cam::install(lua, station.clone())?;
     vision::install(lua, station.clone())?;
+    volume::install(lua, station.clone())?;
     world::install(lua, station.clone())?;
     check::install(lua, station.clone())?;
     install_require(

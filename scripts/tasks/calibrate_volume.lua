@@ -1,0 +1,74 @@
+-- The arm's sag from the arm itself (issue 17): the tagged fixture held at poses over the
+-- reachable volume, the camera's view of its centre against where FK puts it, and a fit of the
+-- arm's sag model (calib.volume) that predicts where the tool really is.
+--
+--   armlab run scripts/tasks/calibrate_volume.lua --headless [--arg fixture=1]
+--
+-- Poses: a grid over the board at three heights, two wrist angles each; those the arm cannot
+-- reach are skipped with the reason. In the simulator the fixture is put in the gripper here; on
+-- a real station clamp it in (tag 5, 60 mm out along the tool's x) and pass fixture=1. Saves
+-- sag.json in the data directory; kin.fk{compensated = true} and kin.compensate use it.
+local motion = require("motion")
+local ctx = ...
+local args = (ctx and ctx.args) or {}
+local FIXTURE_ID, OFFSET = 5, 60
+
+-- An empty board: the fixture goes low over all of it (in the simulator the pieces are taken off;
+-- on a station, clear the board first).
+world.clear()
+assert(motion.clear_view())
+assert(calib.from_tags())
+calib.fit_depth()
+local held = world.hold_tag({ id = FIXTURE_ID, size = config.workcell.tag_size, offset = { OFFSET, 0, 0 } })
+if not held and not args.fixture then
+  error("no fixture: clamp the tagged fixture (tag 5, 60 mm out along the tool's x) in the gripper and pass fixture=1", 0)
+end
+
+local poses, skipped, unseen = {}, {}, 0
+for _, z in ipairs({ 60, 150, 250 }) do
+  for _, x in ipairs({ 120, 200, 280, 360 }) do
+    time.sleep(0) -- a row of IK at a time, within the watchdog's budget
+    for _, y in ipairs({ -240, -80, 80, 240 }) do
+      for _, pitch in ipairs({ 0, 0.35 }) do
+        -- The tool down (tilted by `pitch`), yaw 0: the fixture's centre is OFFSET mm along x.
+        local target = { x = x - OFFSET, y = y, z = z, roll = math.pi, pitch = pitch, yaw = 0 }
+        local sols, why = kin.ik(target, { seed = arm.joints() })
+        if not sols then
+          skipped[#skipped + 1] = string.format("(%d, %d, %d) pitch %.2f: %s", x, y, z, pitch, why)
+        elseif arm.move_j(sols[1]) then
+          local found
+          for _ = 1, 16 do -- frames until the tracker has the moved tag
+            cam.frame()
+            for _, t in ipairs(cam.tags() or {}) do
+              if t.id == FIXTURE_ID then found = t end
+            end
+            if found then break end
+          end
+          local wx, wy, wz
+          if found then wx, wy, wz = cam.pixel_to_world(found.centre[1], found.centre[2]) end
+          if wx then
+            poses[#poses + 1] = { q = arm.joints(), seen = { wx, wy, wz } }
+          else
+            unseen = unseen + 1
+          end
+        end
+      end
+    end
+  end
+end
+world.drop_tag()
+assert(motion.clear_view())
+log.info(string.format("%d poses measured, %d unreachable, %d with the tag not seen", #poses, #skipped, unseen))
+for _, s in ipairs(skipped) do log.debug("skipped " .. s) end
+local fit, err = calib.volume(poses, { point = { OFFSET, 0, 0 } })
+if not fit then error("the sag fit failed: " .. err, 0) end
+log.info(string.format("sag fit over %d poses: FK alone %.2f mm rms (%.2f max); fitted %.2f mm rms (%.2f max); left-out %.2f mm rms",
+  fit.poses, fit.before_rms_mm, fit.before_max_mm, fit.rms_mm, fit.max_mm, fit.leave_out_rms_mm))
+local function list(v, fmt)
+  local out = {}
+  for i, x in ipairs(v) do out[i] = string.format(fmt, x) end
+  return table.concat(out, ", ")
+end
+log.info("offsets (mrad): " .. list((function() local t = {} for i, o in ipairs(fit.offsets) do t[i] = o * 1000 end return t end)(), "%.3f"))
+log.info("compliance (mrad per N·m): " .. list((function() local t = {} for i, c in ipairs(fit.compliance) do t[i] = c * 1000 end return t end)(), "%.3f"))
+if fit.save_error then log.warn("sag.json not saved: " .. fit.save_error) end
