@@ -54,6 +54,7 @@ fn base() -> Snapshot {
         joints,
         pose,
         vendor_pose: None,
+        compensated_pose: None,
         script: "scripts/tasks/teach_repeat.lua".into(),
         status: "loaded".into(),
         status_detail: None,
@@ -600,5 +601,18 @@ fn a_running_tasks_keys_win_over_the_dashboards_and_a_second_q_confirms_quitting
     assert_eq!(
         map_key(key(KeyCode::Char('q')), &snap, &asking),
         Some(Command::QuitNow)
+    );
+}
+
+#[test]
+fn the_end_effector_panel_shows_where_the_fitted_sag_model_says_the_tool_is() {
+    let mut snap = base();
+    let plain = screen(&snap, &UiState::default(), 160, 48);
+    assert!(!plain.contains("aimed "), "{plain}");
+    snap.compensated_pose = Some([201.0, 0.5, 112.4, std::f64::consts::PI, 0.0, 0.0]);
+    let aimed = screen(&snap, &UiState::default(), 160, 48);
+    assert!(
+        aimed.contains("aimed   201.0      0.5    112.4 mm"),
+        "{aimed}"
     );
 }

@@ -126,6 +126,8 @@ fn runs(seed: u64, level: u32, full: bool) -> Vec<Run> {
             ]),
         });
     }
+    // Last: it leaves a sag.json in the data folder, which the tasks before it would aim with.
+    out.push(task("scripts/tasks/calibrate_volume.lua", &[]));
     out
 }
 

@@ -3,6 +3,7 @@
 -- intersections, the depth-bias correction, and the top-down view.
 local fkstats = require("fkstats")
 local motion = require("motion")
+local fixture = require("fixture")
 local ctx = ...
 local args = (ctx and ctx.args) or {}
 
@@ -220,18 +221,8 @@ for _, loc in ipairs(locations) do
     local target = { x = loc.x - OFFSET, y = loc.y, z = height, roll = math.pi, pitch = 0, yaw = 0 }
     local sols = kin.ik(target, { seed = arm.joints() })
     local moved = sols and arm.move_j(sols[1])
-    local found
-    if moved then
-      for _ = 1, 16 do -- frames until the tracker has the moved tag (a full search at worst)
-        cam.frame()
-        for _, t in ipairs(cam.tags() or {}) do
-          if t.id == FIXTURE_ID then found = t end
-        end
-        if found then break end
-      end
-    end
     local wx, wy, wz
-    if found then wx, wy, wz = cam.pixel_to_world(found.centre[1], found.centre[2]) end
+    if moved then wx, wy, wz = fixture.seen(FIXTURE_ID) end
     if not wx then
       missing[#missing + 1] = string.format("%s z %d", loc.name, height)
     else

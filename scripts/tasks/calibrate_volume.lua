@@ -9,6 +9,7 @@
 -- a real station clamp it in (tag 5, 60 mm out along the tool's x) and pass fixture=1. Saves
 -- sag.json in the data directory; kin.fk{compensated = true} and kin.compensate use it.
 local motion = require("motion")
+local fixture = require("fixture")
 local ctx = ...
 local args = (ctx and ctx.args) or {}
 local FIXTURE_ID, OFFSET = 5, 60
@@ -36,16 +37,7 @@ for _, z in ipairs({ 60, 150, 250 }) do
         if not sols then
           skipped[#skipped + 1] = string.format("(%d, %d, %d) pitch %.2f: %s", x, y, z, pitch, why)
         elseif arm.move_j(sols[1]) then
-          local found
-          for _ = 1, 16 do -- frames until the tracker has the moved tag
-            cam.frame()
-            for _, t in ipairs(cam.tags() or {}) do
-              if t.id == FIXTURE_ID then found = t end
-            end
-            if found then break end
-          end
-          local wx, wy, wz
-          if found then wx, wy, wz = cam.pixel_to_world(found.centre[1], found.centre[2]) end
+          local wx, wy, wz = fixture.seen(FIXTURE_ID)
           if wx then
             poses[#poses + 1] = { q = arm.joints(), seen = { wx, wy, wz } }
           else

@@ -135,6 +135,9 @@ pub struct Snapshot {
     pub pose: [f64; 6],
     /// The vendor's FK of the same joints, where the arm has one.
     pub vendor_pose: Option<[f64; 6]>,
+    /// Where the tool really is by this station's fitted sag model (`sag.json`), if it has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub compensated_pose: Option<[f64; 6]>,
     /// Script file.
     pub script: String,
     /// Task state ("loaded", "running", "paused", "finished", "failed", "stopped").
@@ -228,6 +231,14 @@ impl Runtime {
             .fk(FkMethod::Pox, &state.joints, EndPoint::Tool)
             .map(|f| f.pose().to_array())
             .unwrap_or([f64::NAN; 6]);
+        let fitted = s.aim.lock().ok().and_then(|a| a.clone());
+        let compensated_pose = fitted.and_then(|sag| {
+            let real = sag.real_joints(model, state.joints.as_slice(), 0.0);
+            model
+                .fk(FkMethod::Pox, real.as_slice(), EndPoint::Tool)
+                .ok()
+                .map(|f| f.pose().to_array())
+        });
         let (status, detail) = match self.status() {
             TaskStatus::Loaded => ("loaded", None),
             TaskStatus::Running => ("running", None),
@@ -249,6 +260,7 @@ impl Runtime {
             joints,
             pose,
             vendor_pose: None,
+            compensated_pose,
             script: self.script().display().to_string(),
             status: status.to_string(),
             status_detail: detail,

@@ -1,4 +1,5 @@
-//! The end-effector panel: our FK of the tool point, and the vendor's where it exists.
+//! The end-effector panel: our FK of the tool point, where the fitted sag model says the tool
+//! really is (with a `sag.json`), and the vendor's FK where it exists.
 
 use super::{panel, tidy};
 use crate::kin::Pose;
@@ -26,6 +27,15 @@ pub(super) fn draw(f: &mut Frame, area: Rect, snap: &Snapshot) {
             tidy(p[5].to_degrees())
         )),
     ];
+    if let Some(c) = snap.compensated_pose {
+        // Where the arm really is by the fitted sag model: what the aimed moves steer.
+        lines.push(Line::from(format!(
+            "aimed {:7.1}  {:7.1}  {:7.1} mm",
+            tidy(c[0]),
+            tidy(c[1]),
+            tidy(c[2])
+        )));
+    }
     lines.push(match snap.vendor_pose {
         None => Line::from(Span::styled(
             "vendor FK: n/a",
