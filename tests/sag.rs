@@ -93,6 +93,31 @@ fn a_sag_model_fitted_on_the_arm_aims_it_where_it_was_sent() {
         .expect("the fit's summary");
     eprintln!("{fit}");
     assert!(dir.path().join("data/sag.json").is_file(), "{out}");
+    // The script's own before/after, as the camera sees the fixture, and its figure.
+    let check = out
+        .lines()
+        .find(|l| l.contains("as the camera sees the fixture"))
+        .unwrap_or_else(|| panic!("no camera check: {out}"));
+    eprintln!("{check}");
+    let figure = dir.path().join("data/sag_before_after.png");
+    assert!(
+        std::fs::metadata(&figure)
+            .map(|m| m.len() > 10_000)
+            .unwrap_or(false),
+        "{out}"
+    );
+    // "… FK alone M mean / X max mm, aimed M / X mm".
+    let max_of = |key: &str| -> f64 {
+        check
+            .split(key)
+            .nth(1)
+            .and_then(|t| t.split(" / ").nth(1))
+            .and_then(|t| t.split(' ').next())
+            .and_then(|t| t.parse().ok())
+            .unwrap_or(f64::NAN)
+    };
+    assert!(max_of("FK alone ") > 3.0, "{check}");
+    assert!(max_of("aimed ") <= 2.0, "{check}");
     // Without the model and with it (sag.json is loaded at start).
     let aim = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scripts/sag_aim.lua");
     let out = armlab(

@@ -48,8 +48,6 @@ for _, z in ipairs({ 60, 150, 250 }) do
     end
   end
 end
-world.drop_tag()
-assert(motion.clear_view())
 log.info(string.format("%d poses measured, %d unreachable, %d with the tag not seen", #poses, #skipped, unseen))
 for _, s in ipairs(skipped) do log.debug("skipped " .. s) end
 local fit, err = calib.volume(poses, { point = { OFFSET, 0, 0 } })
@@ -64,3 +62,44 @@ end
 log.info("offsets (mrad): " .. list((function() local t = {} for i, o in ipairs(fit.offsets) do t[i] = o * 1000 end return t end)(), "%.3f"))
 log.info("compliance (mrad per N·m): " .. list((function() local t = {} for i, c in ipairs(fit.compliance) do t[i] = c * 1000 end return t end)(), "%.3f"))
 if fit.save_error then log.warn("sag.json not saved: " .. fit.save_error) end
+
+-- Before and after, as the camera sees it: the fixture sent to targets it was not fitted on,
+-- once by FK alone (compensated = false) and once aimed with the fit; the error between where
+-- it was sent and where it is seen, against the reach; a figure of both (sag_before_after.png).
+local reach, before, after = {}, {}, {}
+local function stats(v)
+  local sum, worst = 0, 0
+  for _, e in ipairs(v) do sum, worst = sum + e, math.max(worst, e) end
+  return sum / math.max(#v, 1), worst
+end
+for _, z in ipairs({ 50, 250 }) do
+  for _, x in ipairs({ 160, 240, 320, 400 }) do
+    time.sleep(0)
+    for _, y in ipairs({ -160, 0, 160 }) do
+      local target = { x = x - OFFSET, y = y, z = z, roll = math.pi, pitch = 0, yaw = 0 }
+      if kin.ik(target) then
+        local errs = {}
+        for _, aimed in ipairs({ false, true }) do
+          if arm.move_to(target, { compensated = aimed }) then
+            local wx, wy, wz = fixture.seen(FIXTURE_ID)
+            if wx then errs[#errs + 1] = math.sqrt((wx - x) ^ 2 + (wy - y) ^ 2 + (wz - z) ^ 2) end
+          end
+        end
+        if #errs == 2 then
+          reach[#reach + 1] = math.sqrt(x ^ 2 + y ^ 2)
+          before[#before + 1], after[#after + 1] = errs[1], errs[2]
+        end
+      end
+    end
+  end
+end
+world.drop_tag()
+assert(motion.clear_view())
+local bm, bx = stats(before)
+local am, ax = stats(after)
+log.info(string.format("check on %d targets (z 50 and 250), as the camera sees the fixture: FK alone %.2f mean / %.2f max mm, aimed %.2f / %.2f mm",
+  #before, bm, bx, am, ax))
+local drawn, derr = check.figure("scatter", "sag_before_after.png", {
+  title = "Where the fixture was sent against where the camera sees it", y_label = "error (mm)",
+  panels = { { label = "reach (mm), FK alone", x = reach, y = before }, { label = "reach (mm), aimed with the fit", x = reach, y = after } } })
+if not drawn then log.warn("sag_before_after.png not drawn: " .. tostring(derr)) end
