@@ -72,6 +72,22 @@ fn benches(c: &mut Criterion) {
             black_box(renderer.render(&moving))
         })
     });
+    // What vision computes before each block detection: the arm's pixels at home.
+    g.bench_function("arm_mask_1280x720_home", |b| {
+        b.iter(|| {
+            black_box(
+                armlab::vision::arm_mask::ArmMask::new(
+                    &model,
+                    home.as_slice(),
+                    25.0,
+                    &w.camera,
+                    &w.intrinsics,
+                    armlab::vision::arm_mask::ARM_MARGIN_MM,
+                )
+                .expect("mask"),
+            )
+        })
+    });
     let noise = NoiseModel::default_with_seed(1);
     g.bench_function("noise_1280x720_default_preset", |b| {
         b.iter(|| {
