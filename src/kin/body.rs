@@ -79,13 +79,8 @@ impl Solid {
     /// The nearest point ahead of `o` where the ray `o + t·d` (any non-zero `d`) enters the
     /// solid: `t` in units of `d`, and the outward unit normal there.
     pub fn hit(&self, o: &Vector3<f64>, d: &Vector3<f64>) -> Option<(f64, Vector3<f64>)> {
-        match self {
-            Solid::Capsule { a, b, radius } => {
-                let t = capsule_distance(a, b, *radius, o, d)?;
-                Some((t, self.normal_at(&(o + d * t))))
-            }
-            Solid::Box { centre, axes, half } => box_hit(centre, axes, half, o, d),
-        }
+        let t = self.distance(o, d)?;
+        Some((t, self.normal_at(&(o + d * t))))
     }
 
     /// Where the ray enters the solid (`t` in units of `d`), without the normal: what a
@@ -93,7 +88,7 @@ impl Solid {
     pub fn distance(&self, o: &Vector3<f64>, d: &Vector3<f64>) -> Option<f64> {
         match self {
             Solid::Capsule { a, b, radius } => capsule_distance(a, b, *radius, o, d),
-            Solid::Box { centre, axes, half } => box_hit(centre, axes, half, o, d).map(|h| h.0),
+            Solid::Box { centre, axes, half } => box_distance(centre, axes, half, o, d),
         }
     }
 
@@ -209,19 +204,17 @@ fn capsule_distance(
     best
 }
 
-/// Ray against box by slabs in the box's frame.
-fn box_hit(
+/// Ray against box by slabs in the box's frame (`t` in units of `d`).
+fn box_distance(
     centre: &Vector3<f64>,
     axes: &Matrix3<f64>,
     half: &Vector3<f64>,
     o: &Vector3<f64>,
     d: &Vector3<f64>,
-) -> Option<(f64, Vector3<f64>)> {
+) -> Option<f64> {
     let lo = axes.transpose() * (o - centre);
     let ld = axes.transpose() * d;
     let (mut t_in, mut t_out) = (f64::NEG_INFINITY, f64::INFINITY);
-    let mut axis = 0;
-    let mut sign = 1.0;
     for i in 0..3 {
         if ld[i].abs() < 1e-15 {
             if lo[i].abs() > half[i] {
@@ -231,19 +224,10 @@ fn box_hit(
         }
         let t1 = (-half[i] - lo[i]) / ld[i];
         let t2 = (half[i] - lo[i]) / ld[i];
-        let (near, far) = if t1 < t2 { (t1, t2) } else { (t2, t1) };
-        if near > t_in {
-            t_in = near;
-            axis = i;
-            // Entering through the face that looks back along the ray.
-            sign = if ld[i] > 0.0 { -1.0 } else { 1.0 };
-        }
-        t_out = t_out.min(far);
+        t_in = t_in.max(t1.min(t2));
+        t_out = t_out.min(t1.max(t2));
     }
-    if t_in > t_out || t_in <= 0.0 {
-        return None;
-    }
-    Some((t_in, axes.column(axis) * sign))
+    (t_in <= t_out && t_in > 0.0).then_some(t_in)
 }
 
 /// The gripper's boxes in the tool frame `tool` with the jaws `half_opening` mm from the

@@ -118,48 +118,58 @@ impl SagModel {
             .collect()
     }
 
+    /// How far each joint is off what it was told (rad) when the arm stands at `at` with
+    /// `payload_kg` held: `offsets + C·τ(at)`.
+    fn deflection(&self, model: &RobotModel, at: &[f64], payload_kg: f64) -> Vec<f64> {
+        let tau = self.torques(model, at, payload_kg);
+        (0..at.len())
+            .map(|i| {
+                self.offsets.get(i).copied().unwrap_or(0.0)
+                    + self.compliance.get(i).copied().unwrap_or(0.0)
+                        * tau.get(i).copied().unwrap_or(0.0)
+            })
+            .collect()
+    }
+
     /// The joints the arm really has (rad) when commanded to `q` with `payload_kg` held: a
-    /// fixed point of `q + offsets + C·τ` (the deflection is small, so it converges in a few
+    /// fixed point of `q + deflection(real)` (the deflection is small, so it converges in a few
     /// steps to far below a micro-radian).
     pub fn real_joints(&self, model: &RobotModel, q: &[f64], payload_kg: f64) -> Joints {
         let mut real = q.to_vec();
         for _ in 0..6 {
-            let tau = self.torques(model, &real, payload_kg);
-            for i in 0..q.len() {
-                real[i] = q[i]
-                    + self.offsets.get(i).copied().unwrap_or(0.0)
-                    + self.compliance.get(i).copied().unwrap_or(0.0)
-                        * tau.get(i).copied().unwrap_or(0.0);
+            let d = self.deflection(model, &real, payload_kg);
+            for (r, (qi, di)) in real.iter_mut().zip(q.iter().zip(&d)) {
+                *r = qi + di;
             }
         }
         Joints::from_slice(&real).unwrap_or_default()
     }
 
     /// The joints to command (rad) so that the arm really is at `real` with `payload_kg`
-    /// held: exact for this model.
+    /// held: `real − deflection(real)`, exact for this model.
     pub fn command_for(&self, model: &RobotModel, real: &[f64], payload_kg: f64) -> Joints {
-        let tau = self.torques(model, real, payload_kg);
-        let q: Vec<f64> = (0..real.len())
-            .map(|i| {
-                real[i]
-                    - self.offsets.get(i).copied().unwrap_or(0.0)
-                    - self.compliance.get(i).copied().unwrap_or(0.0)
-                        * tau.get(i).copied().unwrap_or(0.0)
-            })
-            .collect();
+        let d = self.deflection(model, real, payload_kg);
+        let q: Vec<f64> = real.iter().zip(&d).map(|(r, di)| r - di).collect();
         Joints::from_slice(&q).unwrap_or_default()
+    }
+
+    /// Where the tool point really is (world, mm) for commanded joints `q` with `payload_kg`
+    /// held: FK of the real joints.
+    pub fn real_tool(
+        &self,
+        model: &RobotModel,
+        q: &[f64],
+        payload_kg: f64,
+    ) -> Result<Frame, super::JointsError> {
+        let real = self.real_joints(model, q, payload_kg);
+        model.fk(super::FkMethod::Pox, real.as_slice(), super::EndPoint::Tool)
     }
 
     /// How far (mm) the real tool point is from FK's at commanded joints `q`.
     pub fn tool_error_mm(&self, model: &RobotModel, q: &[f64], payload_kg: f64) -> f64 {
-        let fk = |q: &[f64]| {
-            model
-                .fk(super::FkMethod::Pox, q, super::EndPoint::Tool)
-                .map(|f| f.p)
-        };
-        let real = self.real_joints(model, q, payload_kg);
-        match (fk(q), fk(real.as_slice())) {
-            (Ok(a), Ok(b)) => (a - b).norm(),
+        let nominal = model.fk(super::FkMethod::Pox, q, super::EndPoint::Tool);
+        match (nominal, self.real_tool(model, q, payload_kg)) {
+            (Ok(a), Ok(b)) => (a.p - b.p).norm(),
             _ => f64::NAN,
         }
     }

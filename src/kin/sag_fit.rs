@@ -8,7 +8,6 @@
 //! leave-one-out error: each pose predicted by a fit without it.
 
 use super::RobotModel;
-use super::pose::Frame;
 use super::sag::SagModel;
 use nalgebra::{DMatrix, DVector, Vector3};
 
@@ -53,8 +52,7 @@ const PRIOR_SCALE: f64 = 0.05;
 
 /// Where the tool-fixed point is (mm, world) for commanded joints `q` under `model`.
 fn predict(robot: &RobotModel, model: &SagModel, q: &[f64], point: &Vector3<f64>) -> Vector3<f64> {
-    let real = model.real_joints(robot, q, 0.0);
-    match robot.fk(super::FkMethod::Pox, real.as_slice(), super::EndPoint::Tool) {
+    match model.real_tool(robot, q, 0.0) {
         Ok(t) => t.apply(point),
         Err(_) => Vector3::repeat(f64::NAN),
     }
@@ -208,14 +206,6 @@ pub fn fit(
     })
 }
 
-/// Where the tool really is (mm, world) for commanded joints `q` under `model`.
-pub fn compensated_tool(robot: &RobotModel, model: &SagModel, q: &[f64]) -> Result<Frame, String> {
-    let real = model.real_joints(robot, q, 0.0);
-    robot
-        .fk(super::FkMethod::Pox, real.as_slice(), super::EndPoint::Tool)
-        .map_err(|e| e.to_string())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -305,8 +295,8 @@ mod tests {
             )
             .unwrap();
         let q = q.best().unwrap();
-        let real = compensated_tool(&robot, &truth, q.as_slice()).unwrap().p;
-        let predicted = compensated_tool(&robot, &f.model, q.as_slice()).unwrap().p;
+        let real = truth.real_tool(&robot, q.as_slice(), 0.0).unwrap().p;
+        let predicted = f.model.real_tool(&robot, q.as_slice(), 0.0).unwrap().p;
         assert!(
             (real - predicted).norm() < 0.5,
             "{} mm",

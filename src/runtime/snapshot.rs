@@ -233,9 +233,7 @@ impl Runtime {
             .unwrap_or([f64::NAN; 6]);
         let fitted = s.aim.lock().ok().and_then(|a| a.clone());
         let compensated_pose = fitted.and_then(|sag| {
-            let real = sag.real_joints(model, state.joints.as_slice(), 0.0);
-            model
-                .fk(FkMethod::Pox, real.as_slice(), EndPoint::Tool)
+            sag.real_tool(model, state.joints.as_slice(), 0.0)
                 .ok()
                 .map(|f| f.pose().to_array())
         });

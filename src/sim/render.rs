@@ -457,42 +457,32 @@ impl Scene {
                 None => ([0.0; 3], 0.0),
             };
         };
-        if let Some(mut h) = best {
-            if let Surface::Solid(a) = h.surface {
-                h.surface = Surface::Painted {
-                    n: a.solid.normal_at(&(o + d * h.t)),
-                    colour: a.colour,
-                    glossy: false,
-                };
-            }
-            return match h.surface {
-                Surface::Flat(g) => ([g, g, g], h.t),
-                Surface::Solid(_) => (TABLE, h.t),
-                Surface::Painted { n, colour, glossy } => {
-                    // Light from above and a little from the front; faces shaded by it.
-                    let light = lamp_direction();
-                    let k = 0.45 + 0.55 * n.dot(&light).max(0.0);
-                    let mut c = [
-                        colour[0] as f64 * k,
-                        colour[1] as f64 * k,
-                        colour[2] as f64 * k,
-                    ];
-                    if glossy && self.lighting.specular > 0.0 && n.z > 0.9 {
-                        // Blinn–Phong: the lamp's highlight where the face's normal bisects
-                        // the directions to the lamp and to the camera; white light, so it
-                        // desaturates.
-                        let p = o + d * h.t;
-                        let to_lamp = (Vector3::from(LAMP_AT) - p).normalize();
-                        let half = (to_lamp - d.normalize()).normalize();
-                        let spec =
-                            self.lighting.specular * 255.0 * n.dot(&half).max(0.0).powi(SHININESS);
-                        for ch in &mut c {
-                            *ch += spec;
-                        }
-                    }
-                    (c, h.t)
-                }
+        if let Some(h) = best {
+            let (n, colour, glossy) = match h.surface {
+                Surface::Flat(g) => return ([g, g, g], h.t),
+                Surface::Solid(a) => (a.solid.normal_at(&(o + d * h.t)), a.colour, false),
+                Surface::Painted { n, colour, glossy } => (n, colour, glossy),
             };
+            // Light from above and a little from the front; faces shaded by it.
+            let light = lamp_direction();
+            let k = 0.45 + 0.55 * n.dot(&light).max(0.0);
+            let mut c = [
+                colour[0] as f64 * k,
+                colour[1] as f64 * k,
+                colour[2] as f64 * k,
+            ];
+            if glossy && self.lighting.specular > 0.0 && n.z > 0.9 {
+                // Blinn–Phong: the lamp's highlight where the face's normal bisects the
+                // directions to the lamp and to the camera; white light, so it desaturates.
+                let p = o + d * h.t;
+                let to_lamp = (Vector3::from(LAMP_AT) - p).normalize();
+                let half = (to_lamp - d.normalize()).normalize();
+                let spec = self.lighting.specular * 255.0 * n.dot(&half).max(0.0).powi(SHININESS);
+                for ch in &mut c {
+                    *ch += spec;
+                }
+            }
+            return (c, h.t);
         }
         if board_t.is_finite() {
             let p = o + d * board_t;

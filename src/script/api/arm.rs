@@ -402,11 +402,7 @@ const MIN_LINE_STEP: f64 = 0.05;
 /// The sag model a Cartesian move aims with: the station's fitted one, unless the call says
 /// `compensated = false`.
 fn aim(s: &Station, opts: &Option<Table>) -> Option<crate::kin::sag::SagModel> {
-    let off = opts
-        .as_ref()
-        .and_then(|o| o.get::<Option<bool>>("compensated").ok().flatten())
-        == Some(false);
-    if off {
+    if !opt_bool(opts, "compensated", true) {
         return None;
     }
     s.aim.lock().unwrap_or_else(|p| p.into_inner()).clone()
