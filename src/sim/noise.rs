@@ -412,8 +412,8 @@ impl NoiseModel {
         #[allow(clippy::needless_range_loop)] // u is also the column of the neighbour reads
         for u in 0..width {
             if inside_rows && u > 0 && u + 1 < width {
-                // The inside of the image, on raw counts: the same tests as below (scale
-                // cancels from the grazing one), each neighbour read once.
+                // The inside of the image, on raw counts (scale cancels from the grazing test),
+                // each neighbour read once.
                 let i = v * width + u;
                 let c = depth[i] as f64;
                 if c <= 0.0 {
@@ -424,6 +424,11 @@ impl NoiseModel {
                 let mut edge =
                     jump.is_finite() && [l, r, up, dn].iter().any(|n| (n - c).abs() > jump_counts);
                 if !edge && grazing_tan.is_finite() {
+                    // The slope of depth per pixel in u and v, each the smaller of the two
+                    // one-sided differences: a pixel on a face's rim has its face on one side,
+                    // and a difference across the edge is the edge, not the face's tilt
+                    // (central differences made every edge pixel "grazing" and so a hole).
+                    // tan = |g|·f / z against tan_max, squared (no root or division a pixel).
                     let smaller = |a: f64, b: f64| if a.abs() < b.abs() { a } else { b };
                     let gu = smaller(r - c, c - l);
                     let gv = smaller(dn - c, c - up);
@@ -432,7 +437,8 @@ impl NoiseModel {
                 holes[u] = edge;
                 continue;
             }
-            // The image's rim.
+            // The image's rim: the jump test over the neighbours it has (the grazing test
+            // needs all four, so it is the inside's alone).
             let z = at(u, v);
             if z <= 0.0 {
                 continue;
@@ -445,18 +451,6 @@ impl NoiseModel {
                         edge |= (at(x as usize, y as usize) - z).abs() > jump;
                     }
                 }
-            }
-            if !edge && grazing_tan.is_finite() && u > 0 && v > 0 && u + 1 < width && v + 1 < height
-            {
-                // The slope of depth per pixel in u and v, each the smaller of the two
-                // one-sided differences: a pixel on a face's rim has its face on one side, and
-                // a difference across the edge is the edge, not the face's tilt (central
-                // differences made every edge pixel "grazing" and so a hole).
-                let smaller = |a: f64, b: f64| if a.abs() < b.abs() { a } else { b };
-                let gu = smaller(at(u + 1, v) - z, z - at(u - 1, v));
-                let gv = smaller(at(u, v + 1) - z, z - at(u, v - 1));
-                // tan = |g|·f / z > tan_max, squared (no root or division per pixel).
-                edge = (gu * gu + gv * gv) * focal_px * focal_px > grazing_tan2 * z * z;
             }
             holes[u] = edge;
         }
