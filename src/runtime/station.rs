@@ -296,8 +296,14 @@ impl VisionState {
             self.depth_correction,
             self.workcell.vision.clone(),
         );
-        let arm = self.arm_mask()?;
+        // The arm's mask is made on the job's thread with the detection (milliseconds of ray
+        // casting that need not hold the station).
+        let (body, joints) = (self.body.clone(), self.frame_joints);
         Ok(move || {
+            let arm = match joints {
+                Some(q) => arm_mask_of(&body, &q, &pose, &frame.intrinsics)?,
+                None => None,
+            };
             crate::vision::blocks::detect(&frame, &pose, correction.as_ref(), &cfg, arm.as_ref())
         })
     }
@@ -312,16 +318,7 @@ impl VisionState {
         ) else {
             return Ok(None);
         };
-        // The jaws at their widest: the mask must hold them however open they are.
-        let half = self.body.gripper().map_or(0.0, |g| g.stroke_mm / 2.0);
-        crate::vision::arm_mask::ArmMask::new(
-            &self.body,
-            q.as_slice(),
-            half,
-            &cal.pose,
-            &frame.intrinsics,
-            crate::vision::arm_mask::ARM_MARGIN_MM,
-        )
+        arm_mask_of(&self.body, q, &cal.pose, &frame.intrinsics)
     }
 
     /// The intrinsics in use: a saved calibration if one was asked for, else the camera's own.
@@ -499,6 +496,25 @@ impl Station {
         self.unprinted = 0;
         self.log.iter().skip(self.log.len() - n).cloned().collect()
     }
+}
+
+/// The mask of `body` at joints `q` seen through `k` at `pose`, the jaws at their widest (the
+/// mask must hold them however open they are), with the vision margin.
+fn arm_mask_of(
+    body: &crate::kin::RobotModel,
+    q: &crate::kin::Joints,
+    pose: &crate::camera::model::CameraPose,
+    k: &crate::camera::model::Intrinsics,
+) -> Result<Option<crate::vision::arm_mask::ArmMask>, String> {
+    let half = body.gripper().map_or(0.0, |g| g.stroke_mm / 2.0);
+    crate::vision::arm_mask::ArmMask::new(
+        body,
+        q.as_slice(),
+        half,
+        pose,
+        k,
+        crate::vision::arm_mask::ARM_MARGIN_MM,
+    )
 }
 
 #[cfg(test)]
