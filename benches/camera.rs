@@ -135,7 +135,16 @@ fn benches(c: &mut Criterion) {
                 .expect("detect");
             let pts: Vec<_> = grid
                 .iter()
-                .map(|&(u, v)| pixel_to_world(&frame, &cal.pose, u, v, DepthFill::Median, None))
+                .map(|&(u, v)| {
+                    pixel_to_world(
+                        &frame,
+                        &cal.pose,
+                        u as f64,
+                        v as f64,
+                        DepthFill::Median,
+                        None,
+                    )
+                })
                 .collect();
             black_box((t, pts))
         })
@@ -156,7 +165,16 @@ fn benches(c: &mut Criterion) {
             assert_eq!(t.len(), 4);
             let pts: Vec<_> = grid
                 .iter()
-                .map(|&(u, v)| pixel_to_world(&frame, &cal.pose, u, v, DepthFill::Median, None))
+                .map(|&(u, v)| {
+                    pixel_to_world(
+                        &frame,
+                        &cal.pose,
+                        u as f64,
+                        v as f64,
+                        DepthFill::Median,
+                        None,
+                    )
+                })
                 .collect();
             black_box((t, pts))
         })

@@ -85,6 +85,12 @@ globals:
       - type: any
       - type: any
         required: false
+  cam.depth_at:
+    args:
+      - type: any
+      - type: any
+      - type: any
+        required: false
   cam.frame:
     args: []
   cam.pixel_to_world:

@@ -27,6 +27,7 @@ pub mod config;
 pub mod events;
 pub mod fsutil;
 pub mod kin;
+pub mod lm;
 pub mod report;
 pub mod runtime;
 pub mod script;

@@ -213,7 +213,6 @@ fn depth_bias_correction_brings_the_board_to_z_zero() {
                     && u < (frame.width - 2) as f64
                     && v < (frame.height - 2) as f64
                 {
-                    let (u, v) = (u as usize, v as usize);
                     let raw =
                         pixel_to_world(&frame, &cal.pose, u, v, DepthFill::Median, None).unwrap();
                     let fixed =
@@ -244,9 +243,10 @@ fn a_hole_in_depth_is_an_error_unless_filled() {
     let (u, v) = (640, 360);
     frame.depth[v * frame.width + u] = 0;
     let pose = *cam.true_pose();
-    let e = pixel_to_world(&frame, &pose, u, v, DepthFill::Exact, None).unwrap_err();
+    let (uf, vf) = (u as f64, v as f64);
+    let e = pixel_to_world(&frame, &pose, uf, vf, DepthFill::Exact, None).unwrap_err();
     assert!(e.contains("no depth"), "{e}");
-    assert!(pixel_to_world(&frame, &pose, u, v, DepthFill::Median, None).is_ok());
+    assert!(pixel_to_world(&frame, &pose, uf, vf, DepthFill::Median, None).is_ok());
 }
 
 #[test]
@@ -339,15 +339,7 @@ fn workspace_view_keeps_the_grid_square_and_round_trips() {
     ] {
         let (u, v) = view.view_to_image(vx, vy);
         let expect = view.view_to_board(vx, vy);
-        let got = pixel_to_world(
-            &frame,
-            &cal.pose,
-            u.round() as usize,
-            v.round() as usize,
-            DepthFill::Median,
-            Some(&corr),
-        )
-        .unwrap();
+        let got = pixel_to_world(&frame, &cal.pose, u, v, DepthFill::Median, Some(&corr)).unwrap();
         worst_rt = worst_rt.max((got - expect).norm());
         n += 1;
     }

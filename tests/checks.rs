@@ -1,6 +1,8 @@
 //! `armlab check` and `armlab demo` on the simulator, headless: the checkpoint criteria pass
 //! and the report is written; the demo sorts the blocks.
 
+mod common;
+
 use std::process::Command;
 
 fn armlab(args: &[&str]) -> (i32, String, String) {
@@ -48,6 +50,11 @@ fn check_all_passes_in_the_simulator_and_writes_the_report() {
         assert!(out.contains(line), "{line}:\n{out}");
     }
     assert!(!out.contains("FAIL"), "{out}");
+    // A fresh station on a sagging simulated arm: the working volume is calibrated first, once.
+    assert!(
+        out.contains("calibrating the working volume first") && data.join("sag.json").is_file(),
+        "{out}"
+    );
     // Not a terminal: no progress bar in the output.
     assert!(!out.contains('\r'), "{out}");
     let md = std::fs::read_to_string(report.join("report.md")).unwrap();
@@ -104,7 +111,15 @@ fn a_broken_dh_row_fails_cp2() {
     std::fs::write(cfg.join("arm/lite6.toml"), broken).unwrap();
     let data = dir.path().join("data");
     let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
-        .args(["check", "cp2", "--sim", "--data", data.to_str().unwrap()])
+        .args([
+            "check",
+            "cp2",
+            "--sim",
+            "--data",
+            data.to_str().unwrap(),
+            "--sag",
+        ])
+        .arg(common::fitted_sag())
         .env("ARMLAB_CONFIG", &cfg)
         .output()
         .unwrap();
@@ -127,6 +142,8 @@ fn demo_headless_sorts_the_blocks_by_size() {
         "max",
         "--data",
         dir.path().to_str().unwrap(),
+        "--sag",
+        common::fitted_sag().to_str().unwrap(),
     ]);
     assert_eq!(code, 0, "{out}\n{err}");
     assert!(out.contains("calibrated from tags"), "{out}");

@@ -1,6 +1,15 @@
 //! `armlab run` as a student calls it: what the binary prints and the exit code it gives.
 
+mod common;
+
 use std::process::Command;
+
+/// A station folder as one that has had its working volume calibrated: the shared fitted
+/// `sag.json` in its data folder (else its first `check` or `event` calibrates it first).
+fn calibrated(station: &std::path::Path) {
+    std::fs::create_dir_all(station.join("data")).unwrap();
+    std::fs::copy(common::fitted_sag(), station.join("data/sag.json")).unwrap();
+}
 
 fn run(dir: &std::path::Path, script: &str, args: &[&str]) -> (Option<i32>, String, String) {
     std::fs::write(dir.join("task.lua"), script).unwrap();
@@ -200,6 +209,7 @@ fn the_station_folder_is_found_by_the_rule_never_in_the_build_tree() {
     let cp1 = station.path().join("scripts/checks/cp1.lua");
     let text = std::fs::read_to_string(&cp1).unwrap();
     std::fs::write(&cp1, format!("log.info('THIS STATION\\'S CP1')\n{text}")).unwrap();
+    calibrated(station.path());
     let (code, out) = armlab(station.path(), home.path(), &["check", "cp1"]);
     assert_eq!(code, Some(0), "{out}");
     assert!(out.contains("THIS STATION'S CP1"), "{out}");
@@ -211,6 +221,7 @@ fn a_students_own_check_runs_with_armlab_check_and_a_failed_criterion_fails_arml
     let station = tempfile::tempdir().unwrap();
     let (code, out) = armlab(station.path(), home.path(), &["init", "."]);
     assert_eq!(code, Some(0), "{out}");
+    calibrated(station.path());
     std::fs::write(
         station.path().join("my_check.lua"),
         r#"
@@ -266,6 +277,7 @@ fn an_event_scores_a_students_own_strategy_by_the_same_rules() {
     let home = tempfile::tempdir().unwrap();
     let station = tempfile::tempdir().unwrap();
     armlab(station.path(), home.path(), &["init", "."]);
+    calibrated(station.path());
     // A strategy that only looks: the layout stays as it started.
     std::fs::write(
         station.path().join("lazy.lua"),

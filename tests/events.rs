@@ -14,6 +14,8 @@ fn run(args: &[&str]) -> (i32, String, String) {
         .arg("event")
         .args(args)
         .args(["--data", dir.path().to_str().unwrap()])
+        .arg("--sag")
+        .arg(common::fitted_sag())
         .output()
         .unwrap();
     (
@@ -168,9 +170,10 @@ fn an_event_on_the_dashboard_prints_its_score_after_q() {
     }
     let dir = tempfile::tempdir().unwrap();
     let cmd = format!(
-        "{} event sort_n_stack --dashboard --speed max --data {}; echo EXITED $?; sleep 30",
+        "{} event sort_n_stack --dashboard --speed max --data {} --sag {}; echo EXITED $?; sleep 30",
         env!("CARGO_BIN_EXE_armlab"),
-        dir.path().join("data").display()
+        dir.path().join("data").display(),
+        common::fitted_sag().display()
     );
     let term = common::Tmux::start(dir.path(), "armlab-event", &cmd, 160, 48);
     let screen = term.wait_for("task finished", 60);

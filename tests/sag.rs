@@ -27,10 +27,10 @@ fn drops(sag: bool) -> Vec<f64> {
     armlab(dir.path(), &["init", "."]);
     let cell = dir.path().join("config/workcell.toml");
     let text = std::fs::read_to_string(&cell).unwrap();
-    assert!(text.contains("arm_sag = false"));
+    assert!(text.contains("arm_sag = true"), "sag is on by default");
     std::fs::write(
         &cell,
-        text.replace("arm_sag = false", &format!("arm_sag = {sag}")),
+        text.replace("arm_sag = true", &format!("arm_sag = {sag}")),
     )
     .unwrap();
     std::fs::write(
@@ -73,9 +73,6 @@ fn the_simulated_arm_sags_when_the_workcell_says_so_and_more_far_out() {
 fn a_sag_model_fitted_on_the_arm_aims_it_where_it_was_sent() {
     let dir = tempfile::tempdir().unwrap();
     armlab(dir.path(), &["init", "."]);
-    let cell = dir.path().join("config/workcell.toml");
-    let text = std::fs::read_to_string(&cell).unwrap();
-    std::fs::write(&cell, text.replace("arm_sag = false", "arm_sag = true")).unwrap();
     // The volume calibration: the fixture over the board, the camera's view of it, the fit.
     let out = armlab(
         dir.path(),
@@ -147,4 +144,40 @@ fn a_sag_model_fitted_on_the_arm_aims_it_where_it_was_sent() {
     assert!(stat(19, "aimed", "max") <= 2.0);
     assert!(stat(250, "aimed", "max") <= 3.0);
     assert!(stat(19, "aimed", "mean") < stat(19, "nominal", "mean") / 2.0);
+    // Pick-and-place: a block set down over the board with FK alone and aimed.
+    let place =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scripts/sag_place.lua");
+    let out = armlab(
+        dir.path(),
+        &[
+            "run",
+            place.to_str().unwrap(),
+            "--headless",
+            "--speed",
+            "max",
+        ],
+    );
+    let place_stat = |way: &str, key: &str| -> f64 {
+        let l = out
+            .lines()
+            .find(|l| l.contains(&format!("PLACE {way} ")))
+            .unwrap_or_else(|| panic!("no PLACE {way}: {out}"));
+        l.split(&format!(" {key}="))
+            .nth(1)
+            .unwrap()
+            .split(' ')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    for l in out.lines().filter(|l| l.contains("PLACE ")) {
+        eprintln!("{}", l.trim());
+    }
+    // Before: the tool opens the jaws millimetres low (the block pushed into the board); aimed:
+    // within 2 mm where it was sent and the block within 2 mm of its target, nothing hit.
+    assert!(place_stat("nominal", "tool_max") >= 5.0);
+    assert!(place_stat("aimed", "tool_max") <= 2.0);
+    assert!(place_stat("aimed", "block_max") <= 2.0);
+    assert_eq!(place_stat("aimed", "collisions"), 0.0);
 }

@@ -78,7 +78,11 @@ fn runs(seed: u64, level: u32, full: bool) -> Vec<Run> {
         );
         Run { covers, args }
     };
+    // First, as on a station: the working volume's calibration, whose sag.json in the data
+    // folder every later run (and `check` and `event`, which fall back to the station's
+    // data/sag.json) aims the sagging simulated arm with.
     let mut out = vec![
+        task("scripts/tasks/calibrate_volume.lua", &[]),
         task("scripts/tasks/calibrate.lua", &["images=true"]),
         task("scripts/tasks/demo.lua", &[]),
         task("scripts/tasks/waypoints.lua", &[]),
@@ -126,8 +130,6 @@ fn runs(seed: u64, level: u32, full: bool) -> Vec<Run> {
             ]),
         });
     }
-    // Last: it leaves a sag.json in the data folder, which the tasks before it would aim with.
-    out.push(task("scripts/tasks/calibrate_volume.lua", &[]));
     out
 }
 

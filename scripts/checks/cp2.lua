@@ -196,8 +196,10 @@ check.criterion("figures", grid == true and zmap == true, "cp2_grid.png, cp2_zma
 -- 2.8c: the 12-pose 3-D study. The gripper holds a fixture with AprilTag 5 on a bracket 60 mm
 -- out along the tool's x; the arm puts the tag at 4 board locations × 3 heights; the camera's
 -- estimate (the tag's centre pixel and its depth, through the calibration) is compared with
--- where FK says the tag is. In the simulator the fixture is put in the gripper here; on a real
--- station, clamp it in by hand and pass fixture=1.
+-- where the tag should be, two ways: where FK of the commanded joints puts it ("FK alone") and
+-- where it was sent ("aimed": arm.move_to aims with the station's sag model, sag.json from
+-- scripts/tasks/calibrate_volume.lua; without one the two are the same). In the simulator the
+-- fixture is put in the gripper here; on a real station, clamp it in by hand and pass fixture=1.
 local FIXTURE_ID, OFFSET = 5, 60
 local held = world.hold_tag({ id = FIXTURE_ID, size = config.workcell.tag_size, offset = { OFFSET, 0, 0 } })
 if not held and not args.fixture then
@@ -205,6 +207,32 @@ if not held and not args.fixture then
     "put the tagged fixture (tag 5, 60 mm out along the tool's x) in the gripper and pass fixture=1")
   return
 end
+local aimed = kin.sag() ~= nil
+
+--- The fixture sent to have its tag's centre at (tx, ty, tz): the camera's view of it, the
+--- distance from where FK of the commanded joints puts the tag and from (tx, ty, tz) (mm); nil
+--- if it is out of reach or not seen.
+---@param tx number mm
+---@param ty number mm
+---@param tz number mm
+---@return table|nil seen {x, y, z, fk = mm, aimed = mm}
+local function sent_to(tx, ty, tz)
+  -- The tool points down with yaw 0, so its x is the world's: the tool point is OFFSET mm
+  -- short of the tag along x.
+  local target = { x = tx - OFFSET, y = ty, z = tz, roll = math.pi, pitch = 0, yaw = 0 }
+  if not (kin.ik(target, { seed = arm.joints() }) and arm.move_to(target)) then return nil end
+  local wx, wy, wz = fixture.seen(FIXTURE_ID)
+  if not wx then return nil end
+  -- Where FK of the joints commanded puts the tag: the tool frame's x axis, OFFSET mm out.
+  local m = kin.fk_matrix(arm.joints())
+  local fx, fy, fz = m[1][4] + OFFSET * m[1][1], m[2][4] + OFFSET * m[2][1], m[3][4] + OFFSET * m[3][1]
+  return {
+    x = wx, y = wy, z = wz,
+    fk = math.sqrt((wx - fx) ^ 2 + (wy - fy) ^ 2 + (wz - fz) ^ 2),
+    aimed = math.sqrt((wx - tx) ^ 2 + (wy - ty) ^ 2 + (wz - tz) ^ 2),
+  }
+end
+
 local locations = {
   { name = "centre A", x = 250, y = 0, centre = true },
   { name = "centre B", x = 200, y = -120, centre = true },
@@ -212,42 +240,63 @@ local locations = {
   { name = "edge D", x = 130, y = -300, centre = false },
 }
 local heights = { 50, 150, 250 }
-local study, srows = { all = {}, centre = {}, edge = {}, low = {}, high = {} }, {}
+local study, srows = { all = {}, fk = {}, centre = {}, edge = {}, low = {}, high = {} }, {}
 local missing = {}
 for _, loc in ipairs(locations) do
   for hi, height in ipairs(heights) do
-    -- The tool points down with yaw 0, so its x is the world's: the tag is OFFSET mm further
-    -- along x than the tool point.
-    local target = { x = loc.x - OFFSET, y = loc.y, z = height, roll = math.pi, pitch = 0, yaw = 0 }
-    local sols = kin.ik(target, { seed = arm.joints() })
-    local moved = sols and arm.move_j(sols[1])
-    local wx, wy, wz
-    if moved then wx, wy, wz = fixture.seen(FIXTURE_ID) end
-    if not wx then
+    local seen = sent_to(loc.x, loc.y, height)
+    if not seen then
       missing[#missing + 1] = string.format("%s z %d", loc.name, height)
     else
-      local p = arm.pose()
-      local tx, ty, tz = p.x + OFFSET, p.y, p.z
-      local e = math.sqrt((wx - tx) ^ 2 + (wy - ty) ^ 2 + (wz - tz) ^ 2)
+      local e = seen.aimed
       study.all[#study.all + 1] = e
+      study.fk[#study.fk + 1] = seen.fk
       local part = loc.centre and study.centre or study.edge
       part[#part + 1] = e
       if hi == 1 then study.low[#study.low + 1] = e elseif hi == #heights then study.high[#study.high + 1] = e end
-      srows[#srows + 1] = { loc.name, height, tx, ty, tz, wx, wy, wz, wx - tx, wy - ty, wz - tz, e }
+      srows[#srows + 1] = { loc.name, height, loc.x, loc.y, height, seen.x, seen.y, seen.z,
+        seen.x - loc.x, seen.y - loc.y, seen.z - height, seen.fk, e }
     end
   end
 end
-world.drop_tag()
-arm.home()
 local function ms(v)
   local st = fkstats.summary(#v > 0 and v or { 0 })
   return string.format("mean %.2f / max %.2f mm", st.mean, st.max)
 end
 local sa = fkstats.summary(#study.all > 0 and study.all or { math.huge })
 check.criterion("12-pose 3-D accuracy study", #missing == 0 and sa.max < 5,
-  string.format("%d of 12 poses, %s", #study.all, ms(study.all)), "all 12, max < 5 mm",
-  string.format("centre %s, edge %s; low (z 50) %s, high (z 250) %s%s", ms(study.centre), ms(study.edge),
-    ms(study.low), ms(study.high), #missing > 0 and ("; tag not seen at " .. table.concat(missing, ", ")) or ""))
-local header = { "location", "z", "FK x", "FK y", "FK z", "camera x", "camera y", "camera z", "dx", "dy", "dz", "error" }
-check.table("2.8c: the 12-pose study, tag 5 by FK and by the camera (mm)", header, srows)
+  string.format("%d of 12 poses, %s%s", #study.all, ms(study.all), aimed and " aimed" or " (FK alone: no sag.json)"),
+  "all 12, max < 5 mm",
+  string.format("FK alone %s; centre %s, edge %s; low (z 50) %s, high (z 250) %s%s", ms(study.fk), ms(study.centre),
+    ms(study.edge), ms(study.low), ms(study.high),
+    #missing > 0 and ("; tag not seen at " .. table.concat(missing, ", ")) or ""))
+local header = { "location", "z", "sent x", "sent y", "sent z", "camera x", "camera y", "camera z", "dx", "dy", "dz",
+  "FK alone error", "aimed error" }
+check.table("2.8c: the 12-pose study, tag 5 where it was sent and as the camera sees it (mm)", header, srows)
 check.csv("cp2_3d_study.csv", header, srows)
+
+-- 2.8d: the same error over the board (z 50), before (FK alone) and after (aimed): a map.
+local cells = { x = { 140, 380 }, y = { -240, 240 }, step = 60, z = 50 }
+local before, after, fk_all, aimed_all = {}, {}, {}, {}
+for y = cells.y[1], cells.y[2], cells.step do
+  time.sleep(0) -- a row of moves at a time
+  local brow, arow = {}, {}
+  for x = cells.x[1], cells.x[2], cells.step do
+    local seen = sent_to(x, y, cells.z)
+    brow[#brow + 1] = seen and seen.fk or false
+    arow[#arow + 1] = seen and seen.aimed or false
+    if seen then fk_all[#fk_all + 1], aimed_all[#aimed_all + 1] = seen.fk, seen.aimed end
+  end
+  before[#before + 1], after[#after + 1] = brow, arow
+end
+world.drop_tag()
+arm.home()
+local panels = { { label = "FK alone", values = before } }
+if aimed then panels[2] = { label = "aimed with the sag model (sag.json)", values = after } end
+local drawn, derr = check.figure("field", "cp2_error_map.png", {
+  title = "2.8d: the fixture's 3-D error over the board at z 50", unit = "mm",
+  x = cells.x, y = cells.y, step = cells.step, panels = panels })
+check.caption("cp2_error_map.png", "2.8d: the tag's 3-D error (camera against where it should be) over the board at z 50 mm: FK alone and aimed with the sag model")
+check.criterion("error map over the board", drawn == true and #aimed_all > 0,
+  string.format("%d cells: FK alone %s, aimed %s", #aimed_all, ms(fk_all), ms(aimed_all)),
+  "drawn", drawn and "cp2_error_map.png" or tostring(derr))

@@ -3,26 +3,46 @@
 --
 --   local fixture = require("fixture")
 --   local x, y, z = fixture.seen(5)
+--   local view = fixture.observe(5)   -- {pixel = {u, v}, depth = mm}, for calib.volume
 local M = {}
 
+--- The camera's view of tag `id` (the fixture's tag), taking frames until the tag tracker has
+--- found the moved tag (16 at most, a full search at worst); nil if it is not seen.
+---@param id integer
+---@return table|nil tag {id, centre = {u, v}, corners, margin}
+local function found(id)
+  for _ = 1, 16 do
+    cam.frame()
+    for _, t in ipairs(cam.tags() or {}) do
+      if t.id == id then return t end
+    end
+  end
+  return nil
+end
+
 --- Where the camera sees tag `id`'s centre (mm, world: its centre pixel and depth through the
---- calibration), taking frames until the tag tracker has found the moved tag (16 at most, a
---- full search at worst); nil if it is not seen.
+--- calibration); nil if it is not seen.
 ---@param id integer
 ---@return number|nil x
 ---@return number|nil y
 ---@return number|nil z
 function M.seen(id)
-  local found
-  for _ = 1, 16 do
-    cam.frame()
-    for _, t in ipairs(cam.tags() or {}) do
-      if t.id == id then found = t end
-    end
-    if found then break end
-  end
-  if not found then return nil end
-  return cam.pixel_to_world(found.centre[1], found.centre[2])
+  local t = found(id)
+  if not t then return nil end
+  return cam.pixel_to_world(t.centre[1], t.centre[2])
+end
+
+--- What the volume calibration needs of a view of tag `id`: its centre pixel (sub-pixel) and
+--- the camera depth there (mm, board-corrected); nil and why if the tag or its depth is not seen.
+---@param id integer
+---@return table|nil view {pixel = {u, v}, depth = mm}
+---@return string|nil why
+function M.observe(id)
+  local t = found(id)
+  if not t then return nil, "tag " .. id .. " not seen" end
+  local d, why = cam.depth_at(t.centre[1], t.centre[2])
+  if not d then return nil, why end
+  return { pixel = { t.centre[1], t.centre[2] }, depth = d }
 end
 
 return M

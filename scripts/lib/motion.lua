@@ -19,6 +19,7 @@ local M = {
   speed = nil,      -- joint speed of the joint-space moves (rad/s); nil = the station's default
   line_speed = nil, -- tool speed of the straight moves (mm/s); nil = the station's default
   held = nil,       -- the block being carried (set by pick, cleared by place)
+  compensate = true, -- aim with the station's fitted sag model (kin.sag()); false: FK alone
 }
 
 local quarter = math.pi / 2
@@ -29,7 +30,7 @@ local quarter = math.pi / 2
 ---@param q Joints
 ---@return Joints
 local function aimed(q)
-  if kin.sag() then return assert(kin.compensate(q)) end
+  if M.compensate and kin.sag() then return assert(kin.compensate(q)) end
   return q
 end
 
@@ -102,10 +103,11 @@ local function opts()
   return M.speed and { speed = M.speed } or nil
 end
 
---- The straight-move options of this module (its line speed), or nil for the station's.
+--- The straight-move options of this module: its line speed (nil: the station's) and whether
+--- the line is aimed with the sag model.
 ---@return MoveOptions|nil
 local function line_opts()
-  return M.line_speed and { speed = M.line_speed } or nil
+  return { speed = M.line_speed, compensated = M.compensate }
 end
 
 --- Straight up from where the tool is to height z (mm), or as high as the arm reaches here

@@ -1,13 +1,15 @@
--- The arm's sag from the arm itself (issue 17): the tagged fixture held at poses over the
--- reachable volume, the camera's view of its centre against where FK puts it, and a fit of the
--- arm's sag model (calib.volume) that predicts where the tool really is.
+-- The working volume calibrated from the arm itself (issue 17): the tagged fixture held at poses
+-- over the reachable volume, the camera's view of its centre (pixel and depth) and the board's
+-- tag corners, fitted jointly (calib.volume) for the camera's pose, the depth error above the
+-- board and the arm's sag model, which predicts where the tool really is.
 --
 --   armlab run scripts/tasks/calibrate_volume.lua --headless [--arg fixture=1]
 --
 -- Poses: a grid over the board at three heights, two wrist angles each; those the arm cannot
 -- reach are skipped with the reason. In the simulator the fixture is put in the gripper here; on
 -- a real station clamp it in (tag 5, 60 mm out along the tool's x) and pass fixture=1. Saves
--- sag.json in the data directory; kin.fk{compensated = true} and kin.compensate use it.
+-- sag.json (and the refitted camera in calibration.json) in the data directory; the arm's moves,
+-- kin.fk{compensated = true}, kin.compensate and cam.pixel_to_world use them.
 local motion = require("motion")
 local fixture = require("fixture")
 local ctx = ...
@@ -37,9 +39,10 @@ for _, z in ipairs({ 60, 150, 250 }) do
         if not sols then
           skipped[#skipped + 1] = string.format("(%d, %d, %d) pitch %.2f: %s", x, y, z, pitch, why)
         elseif arm.move_j(sols[1]) then
-          local wx, wy, wz = fixture.seen(FIXTURE_ID)
-          if wx then
-            poses[#poses + 1] = { q = arm.joints(), seen = { wx, wy, wz } }
+          local view = fixture.observe(FIXTURE_ID)
+          if view then
+            view.q = arm.joints()
+            poses[#poses + 1] = view
           else
             unseen = unseen + 1
           end
@@ -54,6 +57,9 @@ local fit, err = calib.volume(poses, { point = { OFFSET, 0, 0 } })
 if not fit then error("the sag fit failed: " .. err, 0) end
 log.info(string.format("sag fit over %d poses: FK alone %.2f mm rms (%.2f max); fitted %.2f mm rms (%.2f max); left-out %.2f mm rms",
   fit.poses, fit.before_rms_mm, fit.before_max_mm, fit.rms_mm, fit.max_mm, fit.leave_out_rms_mm))
+log.info(string.format("fitted with it: the camera moved %.2f mm and %.2f mrad from the tags' solve (board corners %.2f px, fixture %.2f px, depth %.2f mm rms); depth above the board reads %.2f mm per 100 mm of height %s",
+  fit.camera_shift_mm, fit.camera_turn_mrad, fit.board_rms_px, fit.fixture_rms_px, fit.depth_rms_mm,
+  math.abs(fit.depth_scale) * 100, fit.depth_scale > 0 and "too near" or "too far"))
 local function list(v, fmt)
   local out = {}
   for i, x in ipairs(v) do out[i] = string.format(fmt, x) end

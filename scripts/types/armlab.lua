@@ -362,6 +362,15 @@ function cam.tags() end
 ---@return number|nil z mm
 function cam.pixel_to_world(u, v, opts) end
 
+---The camera depth (mm) at pixel (u, v) (sub-pixel: the nearest pixel's), the median of the
+---valid neighbours unless opts.exact, with the board's depth correction when fitted.
+---@param u number px
+---@param v number px
+---@param opts? {exact?: boolean}
+---@return number|nil depth mm
+---@return string|nil err
+function cam.depth_at(u, v, opts) end
+
 ---Pixel (u, v) of a world point (mm) through the calibration.
 ---@param x number
 ---@param y number
@@ -387,15 +396,19 @@ calib = {}
 ---@return string message
 function calib.from_tags() end
 
----Fits the arm's sag (a zero offset and a compliance per joint, on the robot config's link masses)
----to poses of the arm: the commanded joints and where a point fixed to the tool (the tagged
----fixture's centre, opts.point in the tool frame, default {60, 0, 0} mm) was seen in the world.
----Saves sag.json in the data directory (atomically, unless opts.save is false); from then on
----kin.fk{compensated = true} and kin.compensate use it. At least 12 poses (30 or more, over the
----reach and at several heights and wrist angles, give a good fit).
----@param poses {q: Joints, seen: number[]}[]
+---Calibrates the working volume from poses of the arm holding the tagged fixture: the commanded
+---joints, the fixture's centre pixel and its camera depth (fixture.observe gives both), fitted
+---jointly with the board's tag corners for the camera's pose, the depth above the board (a range
+---scale s: the camera reads z + s·(z − z_board)) and the arm's sag (a zero offset and a compliance
+---per joint, on the robot config's link masses). opts.point: the fixture's centre in the tool
+---frame (default {60, 0, 0} mm). Saves sag.json and the refitted camera (calibration.json) in the
+---data directory (atomically, unless opts.save is false); from then on the arm's moves,
+---kin.fk{compensated = true}, kin.compensate and cam.pixel_to_world use them. At least 12 poses
+---(30 or more, over the reach and at several heights and wrist angles, give a good fit); needs
+---calib.from_tags() first.
+---@param poses {q: Joints, pixel: number[], depth: number}[]
 ---@param opts? {point?: number[], save?: boolean}
----@return {poses: integer, before_rms_mm: number, before_max_mm: number, rms_mm: number, max_mm: number, leave_out_rms_mm: number, residuals_mm: number[], offsets: number[], compliance: number[], save_error: string|nil}|nil fit
+---@return {poses: integer, before_rms_mm: number, before_max_mm: number, rms_mm: number, max_mm: number, leave_out_rms_mm: number, residuals_mm: number[], offsets: number[], compliance: number[], depth_scale: number, camera_shift_mm: number, camera_turn_mrad: number, board_rms_px: number, fixture_rms_px: number, depth_rms_mm: number, save_error: string|nil}|nil fit
 ---@return string|nil err
 function calib.volume(poses, opts) end
 
@@ -601,7 +614,10 @@ function check.table(title, header, rows) end
 ---  "matrix":    {title, rows = {...}, cols = {...}, counts = {{...}, ...}} (rows truth, columns detected)
 ---  "map":       {title, x = {from, to}, y = {from, to}, step, map = {{bool, ...}, ...} (map[j][i] at
 ---               x0 + i·step, y0 + j·step), marks = {{x, y, label}, ...}}
----@param kind "histogram"|"scatter"|"matrix"|"map"
+---  "field":     {title, unit, x = {from, to}, y = {from, to}, step, panels = {{label, values =
+---               {{number|false, ...}, ...}}, ...}} (1–4 maps of a value side by side on one
+---               white → red scale; values[j][i] at x0 + i·step, y0 + j·step; false: not measured)
+---@param kind "histogram"|"scatter"|"matrix"|"map"|"field"
 ---@param file string a plain file name ending in .png
 ---@param spec table
 ---@return boolean|nil ok

@@ -36,6 +36,11 @@ pub struct CheckArgs {
     /// Where the checks keep their files (calibration, data) (default: the station's data/check/; see `armlab where`).
     #[arg(long)]
     pub data: Option<PathBuf>,
+    /// The fitted sag model to aim the arm with (default: the data folder's sag.json, else the
+    /// station's data/sag.json; in the simulator, with a sagging arm and none yet, a volume
+    /// calibration makes it first).
+    #[arg(long)]
+    pub sag: Option<PathBuf>,
     /// Check arguments, `key=value`, as `ctx.args.key` (e.g. `fixture=1`: the tagged fixture
     /// is in the gripper of a real station for cp2's 3-D study).
     #[arg(long = "arg", value_name = "KEY=VALUE")]
@@ -90,6 +95,7 @@ fn run_one(
     a: &CheckArgs,
     name: &str,
     script: &std::path::Path,
+    sag: &std::path::Path,
     progress: &mut Progress,
 ) -> anyhow::Result<Outcome> {
     let run = RunArgs {
@@ -119,6 +125,7 @@ fn run_one(
         scene: None,
         intrinsics: "factory".into(),
         camera_fps: 30.0,
+        sag: Some(sag.to_path_buf()),
     };
     let mut rt = match super::run::station(&run)? {
         Ok(rt) => rt,
@@ -237,8 +244,10 @@ pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
     let mut figures: Vec<(String, String, String)> = Vec::new();
     let mut failures = Vec::new();
     let mut progress = Progress::new(names.len());
+    let sag = super::aim::sag_file(&a.sag, &a.data, &super::data_dir(&a.data, Some("check")));
+    super::aim::calibrate_if_needed(&sag, a.sag.is_some(), &a.robot, a.arm.is_none() || a.sim)?;
     for (n, script) in &checks {
-        let o = run_one(&a, n, script, &mut progress)?;
+        let o = run_one(&a, n, script, &sag, &mut progress)?;
         progress.done += 1;
         if let Some(f) = o.failure {
             println!("  FAIL {n} did not finish: {f}");

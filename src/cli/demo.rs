@@ -27,6 +27,10 @@ pub struct DemoArgs {
     /// Where the demo keeps its files (calibration) (default: the station's data/demo/; see `armlab where`).
     #[arg(long)]
     pub data: Option<std::path::PathBuf>,
+    /// The fitted sag model to aim the arm with (default: the data folder's sag.json, else the
+    /// station's data/sag.json; with none yet, a volume calibration makes it first).
+    #[arg(long)]
+    pub sag: Option<std::path::PathBuf>,
 }
 
 fn fmt_q(q: &[f64]) -> String {
@@ -42,6 +46,9 @@ pub fn run(a: DemoArgs) -> anyhow::Result<i32> {
         return kinematics();
     }
     let script = crate::config::root::root().scripts().join("tasks/demo.lua");
+    let own = super::data_dir(&a.data, Some("demo"));
+    let sag = super::aim::sag_file(&a.sag, &a.data, &own);
+    super::aim::calibrate_if_needed(&sag, a.sag.is_some(), "lite6", true)?;
     let mut argv = vec![
         "run".to_string(),
         script.display().to_string(),
@@ -51,7 +58,9 @@ pub fn run(a: DemoArgs) -> anyhow::Result<i32> {
         "--speed".into(),
         a.speed.clone(),
         "--data".into(),
-        super::data_dir(&a.data, Some("demo")).display().to_string(),
+        own.display().to_string(),
+        "--sag".into(),
+        sag.display().to_string(),
         "--timeout".into(),
         "900".into(),
         "--camera-fps".into(),

@@ -25,6 +25,11 @@ pub struct EventArgs {
     /// Where the event keeps its files (default: the station's data/event/; see `armlab where`).
     #[arg(long)]
     pub data: Option<PathBuf>,
+    /// The fitted sag model to aim the arm with (default: the data folder's sag.json, else the
+    /// station's data/sag.json; in the simulator, with a sagging arm and none yet, a volume
+    /// calibration makes it first).
+    #[arg(long)]
+    pub sag: Option<PathBuf>,
     /// Your own strategy for the event, instead of the station's scripts/events/NAME.lua: the
     /// same starting layout, rules (vision only) and scoring.
     #[arg(long, value_name = "PATH.lua")]
@@ -73,6 +78,9 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
         .map_err(anyhow::Error::msg)?;
     let n_pieces = layout.len();
     let start = layout.clone();
+    let own = super::data_dir(&a.data, Some("event"));
+    let sag = super::aim::sag_file(&a.sag, &a.data, &own);
+    super::aim::calibrate_if_needed(&sag, a.sag.is_some(), "lite6", true)?;
     let run = RunArgs {
         script: match &a.script {
             Some(p) if p.is_file() => p.clone(),
@@ -89,7 +97,7 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
         speed: a.speed,
         auto_run: false,
         seed: a.seed,
-        data: Some(super::data_dir(&a.data, Some("event"))),
+        data: Some(own),
         args: vec![format!("level={}", a.level)],
         watchdog_ms: 100,
         timeout: event.time_limit() * 2.0,
@@ -98,6 +106,7 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
         scene: None,
         intrinsics: "factory".into(),
         camera_fps: 30.0,
+        sag: Some(sag),
     };
     let mut rt = match super::run::station(&run)? {
         Ok(rt) => rt,

@@ -1,5 +1,6 @@
 //! The command line: argument shapes (clap) and one function per subcommand.
 
+mod aim;
 mod attach;
 mod check;
 mod demo;

@@ -71,6 +71,10 @@ pub struct RunArgs {
     /// takes one frame per request.
     #[arg(long, default_value_t = 30.0, value_parser = parse_fps)]
     pub camera_fps: f64,
+    /// The fitted sag model to aim the arm with (default: DATA/sag.json, written by
+    /// scripts/tasks/calibrate_volume.lua).
+    #[arg(long)]
+    pub sag: Option<PathBuf>,
 }
 
 /// `--camera-fps`: 0 to 240.
@@ -308,6 +312,7 @@ pub(super) fn station(a: &RunArgs) -> anyhow::Result<Result<Runtime, i32>> {
     opts.auto_run = a.auto_run;
     opts.seed = a.seed;
     opts.data_dir = super::data_dir(&a.data, None);
+    opts.sag_file = a.sag.clone();
     opts.host.watchdog = Duration::from_millis(a.watchdog_ms);
     for kv in &a.args {
         let Some((k, v)) = kv.split_once('=') else {

@@ -114,6 +114,7 @@ struct NoiseTable {
     depth_sigma_1m: Option<f64>,
     bias_near_mm: Option<f64>,
     bias_far_mm: Option<f64>,
+    range_scale: Option<f64>,
     hole_jump_mm: Option<f64>,
     grazing_deg: Option<f64>,
     mixed_fraction: Option<f64>,
@@ -498,7 +499,7 @@ fn parse_noise(
     };
     // (key, the file's value, the model's field, range, unit): each given key is checked and
     // replaces the preset's value.
-    let keys: [NoiseKey<'_>; 13] = [
+    let keys: [NoiseKey<'_>; 14] = [
         (
             "pixel_sigma",
             n.pixel_sigma,
@@ -530,6 +531,14 @@ fn parse_noise(
             -100.0,
             100.0,
             "mm",
+        ),
+        (
+            "range_scale",
+            n.range_scale,
+            &mut m.range_scale,
+            -0.05,
+            0.05,
+            "(a fraction of the range: 0.004 reads 4 mm far at 1 m)",
         ),
         (
             "hole_jump_mm",

@@ -355,6 +355,97 @@ pub fn bool_map(
     })
 }
 
+/// Maps of a value over x × y of the board side by side (before and after, say), on one
+/// colour scale from white (0) to red (the largest value of all panels), each cell labelled
+/// with its value; `values[j][i]` is at (x0 + i·step, y0 + j·step), `None` not measured (grey).
+pub fn value_maps(
+    path: &Path,
+    title: &str,
+    unit: &str,
+    x: [f64; 2],
+    y: [f64; 2],
+    step: f64,
+    panels: &[(String, Vec<Vec<Option<f64>>>)],
+) -> Result<(), String> {
+    if panels.is_empty() {
+        return Err(format!("value maps {title:?}: no panels"));
+    }
+    let top = panels
+        .iter()
+        .flat_map(|(_, m)| m.iter().flatten().flatten())
+        .copied()
+        .filter(|v| v.is_finite())
+        .fold(0.0, f64::max)
+        .max(1e-9);
+    let width = (SIZE.0 * 6 / 10) * panels.len() as u32;
+    render(path, (width, SIZE.0 * 7 / 10), |root| {
+        let (head, body) = root.split_vertically(40);
+        head.draw_text(
+            &format!("{title} (white 0 → red {top:.1} {unit})"),
+            &TextStyle::from(("sans-serif", 20).into_font()).color(&BLACK),
+            (16, 10),
+        )
+        .map_err(err(path))?;
+        let areas = body.split_evenly((1, panels.len()));
+        for (area, (label, map)) in areas.iter().zip(panels) {
+            let mut chart = ChartBuilder::on(area)
+                .caption(label, ("sans-serif", 18))
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(55)
+                // The outer cells whole: their centres are on the ranges' ends.
+                .build_cartesian_2d(
+                    y[0] - step / 2.0..y[1] + step / 2.0,
+                    x[0] - step / 2.0..x[1] + step / 2.0,
+                )
+                .map_err(err(path))?;
+            chart
+                .configure_mesh()
+                .x_desc("y (mm)")
+                .y_desc("x (mm)")
+                .disable_mesh()
+                .draw()
+                .map_err(err(path))?;
+            let half = step / 2.0;
+            let cells: Vec<(f64, f64, Option<f64>)> = map
+                .iter()
+                .enumerate()
+                .flat_map(|(j, row)| {
+                    row.iter()
+                        .enumerate()
+                        .map(move |(i, v)| (x[0] + i as f64 * step, y[0] + j as f64 * step, *v))
+                })
+                .collect();
+            chart
+                .draw_series(cells.iter().map(|(cx, cy, v)| {
+                    let c = match v {
+                        Some(v) if v.is_finite() => {
+                            let f = (v / top).clamp(0.0, 1.0);
+                            let gb = (255.0 * (1.0 - f)) as u8;
+                            RGBColor(255, gb, gb)
+                        }
+                        _ => RGBColor(200, 200, 200),
+                    };
+                    Rectangle::new([(cy - half, cx - half), (cy + half, cx + half)], c.filled())
+                }))
+                .map_err(err(path))?;
+            chart
+                .draw_series(cells.iter().filter_map(|(cx, cy, v)| {
+                    v.filter(|v| v.is_finite()).map(|v| {
+                        EmptyElement::at((*cy, *cx))
+                            + Text::new(
+                                format!("{v:.1}"),
+                                (-12, -7),
+                                ("sans-serif", 13).into_font(),
+                            )
+                    })
+                }))
+                .map_err(err(path))?;
+        }
+        Ok(())
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -409,6 +500,33 @@ mod tests {
         )
         .unwrap();
         assert!(png_size(&r).0 > 0);
+        let v = dir.path().join("v.png");
+        let before = vec![vec![Some(4.0), Some(6.5)], vec![None, Some(3.0)]];
+        let after = vec![vec![Some(0.2), Some(0.4)], vec![None, Some(0.1)]];
+        value_maps(
+            &v,
+            "error over the board",
+            "mm",
+            [100.0, 200.0],
+            [-50.0, 50.0],
+            100.0,
+            &[("before".into(), before), ("after".into(), after)],
+        )
+        .unwrap();
+        assert_eq!(png_size(&v), (2 * SIZE.0 * 6 / 10, SIZE.0 * 7 / 10));
+        // The worst cell of the first panel is full red, the best of the second near white.
+        use opencv::prelude::MatTraitConst;
+        let img = opencv::imgcodecs::imread(v.to_str().unwrap(), opencv::imgcodecs::IMREAD_COLOR)
+            .unwrap();
+        let reds = (0..img.rows())
+            .flat_map(|r| (0..img.cols()).map(move |c| (r, c)))
+            .filter(|(r, c)| {
+                let p = *img.at_2d::<opencv::core::Vec3b>(*r, *c).unwrap();
+                p[2] == 255 && p[1] < 10 && p[0] < 10
+            })
+            .count();
+        assert!(reds > 1000, "{reds} full-red pixels");
+        assert!(value_maps(&v, "none", "mm", [0.0, 1.0], [0.0, 1.0], 1.0, &[]).is_err());
     }
 
     #[test]

@@ -17,8 +17,8 @@ pub enum JobOutput {
     Corners(Result<Option<Vec<[f64; 2]>>, String>),
     /// An intrinsic calibration.
     IntrinsicsFit(Result<crate::vision::intrinsics::IntrinsicsFit, String>),
-    /// A sag model fitted on the arm's own poses.
-    SagFit(Result<crate::kin::sag_fit::SagFit, String>),
+    /// The working volume fitted on the arm's own poses (camera, depth above the board, sag).
+    VolumeFit(Result<Box<crate::vision::volume::VolumeFit>, String>),
     /// The blocks found in a frame.
     Blocks(Result<Vec<crate::vision::blocks::BlockDetection>, String>),
 }
@@ -30,7 +30,7 @@ impl JobOutput {
             JobOutput::Figure(_) => "a figure",
             JobOutput::Corners(_) => "a corner search",
             JobOutput::IntrinsicsFit(_) => "an intrinsic calibration",
-            JobOutput::SagFit(_) => "a sag fit",
+            JobOutput::VolumeFit(_) => "a volume fit",
             JobOutput::Blocks(_) => "a block detection",
         };
         format!("internal error: {wanted} was waited for, but the job was {got}")

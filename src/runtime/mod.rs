@@ -146,6 +146,9 @@ pub struct RuntimeOptions {
     /// On the real clock, the most frames a second a streaming camera takes (0: only when a
     /// script asks).
     pub camera_fps: f64,
+    /// The fitted sag model the arm is aimed with; `None` reads `data_dir/sag.json` (absent:
+    /// the arm is aimed by FK alone).
+    pub sag_file: Option<PathBuf>,
 }
 
 impl RuntimeOptions {
@@ -162,6 +165,7 @@ impl RuntimeOptions {
             tick: 0.01,
             workcell: None,
             camera_fps: 30.0,
+            sag_file: None,
         }
     }
 }
@@ -244,8 +248,11 @@ impl Runtime {
         {
             // The arm's sag as fitted on this station, if it has been (calib.volume).
             let mut s = lock(&station);
-            let path = Station::sag_path(&opts.data_dir);
-            match Station::load_sag(&path) {
+            let path = opts
+                .sag_file
+                .clone()
+                .unwrap_or_else(|| Station::sag_path(&opts.data_dir));
+            match Station::load_sag(&path, s.model.joints()) {
                 Ok(Some(fit)) => {
                     s.log(
                         Level::Info,
@@ -258,6 +265,7 @@ impl Runtime {
                         ),
                     );
                     *s.aim.lock().unwrap_or_else(|p| p.into_inner()) = Some(fit.model);
+                    s.depth_scale = fit.depth_scale;
                 }
                 Ok(None) => {}
                 Err(e) => s.log(Level::Warn, "runtime", e),

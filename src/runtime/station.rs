@@ -220,6 +220,9 @@ pub struct Station {
     /// The arm's sag as fitted on this station (`data/sag.json`, from `calib.volume`): what
     /// `kin.fk{compensated}` and `kin.compensate` use. Shared with the kin API.
     pub aim: Arc<std::sync::Mutex<Option<crate::kin::sag::SagModel>>>,
+    /// The depth above the board's range scale fitted with the sag (`sag.json`): every board
+    /// depth correction (`calib.fit_depth`) carries it.
+    pub depth_scale: f64,
     /// The simulated workcell's pieces (simulator only; shared with the simulated camera).
     pub world: Option<Arc<std::sync::Mutex<crate::sim::world::World>>>,
 }
@@ -394,19 +397,37 @@ impl Station {
             .map_err(|e| format!("{}: {e}", path.display()))
     }
 
-    /// The sag fit saved at `path`, if there is one; an error naming the file if it does not
-    /// read.
-    pub fn load_sag(path: &std::path::Path) -> Result<Option<crate::kin::sag_fit::SagFit>, String> {
+    /// The sag fit saved at `path` for an arm of `joints` joints, if there is one; an error
+    /// naming the file if it does not read or was fitted on another arm.
+    pub fn load_sag(
+        path: &std::path::Path,
+        joints: usize,
+    ) -> Result<Option<crate::kin::sag_fit::SagFit>, String> {
         if !path.exists() {
             return Ok(None);
         }
         let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        serde_json::from_str(&text).map(Some).map_err(|e| {
+        let fit: crate::kin::sag_fit::SagFit = serde_json::from_str(&text).map_err(|e| {
             format!(
                 "{}: not a sag fit ({e}); run scripts/tasks/calibrate_volume.lua again",
                 path.display()
             )
-        })
+        })?;
+        // A hand-edited, damaged or other arm's file must not aim this arm somewhere wild.
+        fit.model.check(joints).map_err(|e| {
+            format!(
+                "{}: {e}: not used; run scripts/tasks/calibrate_volume.lua on this arm",
+                path.display()
+            )
+        })?;
+        if !(fit.depth_scale.is_finite() && fit.depth_scale.abs() <= 0.05) {
+            return Err(format!(
+                "{}: depth_scale {} is not a calibration (within ±0.05): not used; run scripts/tasks/calibrate_volume.lua again",
+                path.display(),
+                fit.depth_scale
+            ));
+        }
+        Ok(Some(fit))
     }
 
     /// A station around an arm in `workcell`.
@@ -437,6 +458,7 @@ impl Station {
             report_figures: Vec::new(),
             job: None,
             aim: Arc::new(std::sync::Mutex::new(None)),
+            depth_scale: 0.0,
             world: None,
         }
     }

@@ -24,6 +24,10 @@ pub struct NoiseModel {
     pub bias_near_mm: f64,
     /// Depth bias at the image's top (far) edge (mm).
     pub bias_far_mm: f64,
+    /// The sensor's range scale error: depth reads (1 + this) × the true range (the L515's
+    /// data sheet allows ±5 mm at 1 m). The board's depth correction takes it out at the board;
+    /// above the board, nearer the camera, it is left (the volume calibration fits it).
+    pub range_scale: f64,
     /// Zero depth where neighbouring depths jump by more than this (mm); 0 turns holes off.
     pub hole_jump_mm: f64,
     /// Zero depth where the surface is seen more obliquely than this (degrees from its normal:
@@ -66,6 +70,7 @@ impl NoiseModel {
         depth_sigma_1m: 0.0,
         bias_near_mm: 0.0,
         bias_far_mm: 0.0,
+        range_scale: 0.0,
         hole_jump_mm: 0.0,
         grazing_deg: 0.0,
         mixed_fraction: 0.0,
@@ -96,6 +101,7 @@ impl NoiseModel {
                 depth_sigma_1m: 1.0,
                 bias_near_mm: 13.0,
                 bias_far_mm: 1.0,
+                range_scale: 0.003,
                 grazing_deg: 80.0,
                 mixed_fraction: 0.5,
                 quant_mm: 0.25,
@@ -109,6 +115,7 @@ impl NoiseModel {
                 depth_sigma_1m: 1.5,
                 bias_near_mm: 13.0,
                 bias_far_mm: 1.0,
+                range_scale: 0.004,
                 grazing_deg: 80.0,
                 mixed_fraction: 0.8,
                 quant_mm: 0.25,
@@ -124,6 +131,7 @@ impl NoiseModel {
                 depth_sigma_1m: 2.5,
                 bias_near_mm: 3.0,
                 bias_far_mm: 1.0,
+                range_scale: 0.01,
                 grazing_deg: 80.0,
                 mixed_fraction: 0.3,
                 shadow_baseline_mm: 50.0,
@@ -138,6 +146,7 @@ impl NoiseModel {
                 depth_sigma_1m: 3.0,
                 bias_near_mm: 15.0,
                 bias_far_mm: 2.0,
+                range_scale: 0.012,
                 grazing_deg: 75.0,
                 mixed_fraction: 1.0,
                 shadow_baseline_mm: 50.0,
@@ -243,7 +252,8 @@ impl NoiseModel {
                                 .mixed_at(clean, u, v, size, scale, &mut rng)
                                 .unwrap_or(*d as f64 * scale);
                             let sigma = self.depth_sigma_1m * (z / 1000.0).powi(2);
-                            let mut noisy = z + bias + sigma * rng.next();
+                            let mut noisy =
+                                z * (1.0 + self.range_scale) + bias + sigma * rng.next();
                             if self.quant_mm > 0.0 {
                                 // Depth is positive: rounding by truncation (no libm call).
                                 let steps = (noisy.max(0.0) / self.quant_mm + 0.5) as u64;

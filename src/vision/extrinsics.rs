@@ -21,6 +21,9 @@ use nalgebra::{Matrix3, Vector3};
 use opencv::core::{Mat, Point2d, Point3d, Vector};
 use opencv::prelude::*;
 
+/// A board corner the calibration used: where it is on the board (mm) and was seen (px).
+pub type BoardCorner = ([f64; 3], [f64; 2]);
+
 /// A calibration.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Extrinsics {
@@ -36,6 +39,9 @@ pub struct Extrinsics {
     pub rejected: Vec<(u32, String)>,
     /// Tags whose print is turned against the config, used at their detected turn.
     pub turned: Vec<TurnedTag>,
+    /// The corners the solve used: where each is on the board (mm) and was seen (px). The
+    /// volume calibration fits the camera again with them and the arm's views.
+    pub corners: Vec<BoardCorner>,
 }
 
 /// A tag whose detected corner order is turned by quarter turns against the config.
@@ -340,6 +346,10 @@ pub fn from_tags(
             rms_px: rms,
             rejected,
             turned,
+            corners: used
+                .iter()
+                .flat_map(|u| u.1.iter().zip(u.2).map(|(w, p)| ([w.x, w.y, w.z], p)))
+                .collect(),
         });
     }
 }
@@ -351,6 +361,8 @@ struct Saved {
     tags: Vec<u32>,
     per_tag_px: Vec<(u32, f64)>,
     rms_px: f64,
+    #[serde(default)]
+    corners: Vec<BoardCorner>,
 }
 
 impl Extrinsics {
@@ -361,6 +373,7 @@ impl Extrinsics {
             tags: self.tags.clone(),
             per_tag_px: self.per_tag_px.clone(),
             rms_px: self.rms_px,
+            corners: self.corners.clone(),
         };
         let text = serde_json::to_string_pretty(&s).map_err(|e| e.to_string())?;
         crate::fsutil::write_atomic(path, text.as_bytes())
@@ -384,6 +397,7 @@ impl Extrinsics {
             rms_px: s.rms_px,
             rejected: Vec::new(),
             turned: Vec::new(),
+            corners: s.corners,
         }))
     }
 }

@@ -55,20 +55,25 @@ pub fn depth_at(frame: &Frame, u: usize, v: usize, fill: DepthFill) -> Result<f6
     }
 }
 
-/// World point (mm) seen at pixel (u, v), with the depth correction if given.
+/// World point (mm) seen at pixel (u, v) (sub-pixel: the depth is read at the nearest pixel,
+/// the ray goes through (u, v) itself, so a tag centre keeps its precision), with the depth
+/// correction if given.
 pub fn pixel_to_world(
     frame: &Frame,
     pose: &CameraPose,
-    u: usize,
-    v: usize,
+    u: f64,
+    v: f64,
     fill: DepthFill,
     correction: Option<&DepthCorrection>,
 ) -> Result<Vector3<f64>, String> {
-    let mut z = depth_at(frame, u, v, fill)?;
-    if let Some(c) = correction {
-        z = c.correct(u as f64, v as f64, z);
+    if !(u.is_finite() && v.is_finite() && u >= -0.5 && v >= -0.5) {
+        return Err(format!("pixel ({u}, {v}) is outside the image"));
     }
-    Ok(deproject(&frame.intrinsics, pose, u as f64, v as f64, z))
+    let mut z = depth_at(frame, u.round() as usize, v.round() as usize, fill)?;
+    if let Some(c) = correction {
+        z = c.correct(u, v, z);
+    }
+    Ok(deproject(&frame.intrinsics, pose, u, v, z))
 }
 
 /// The camera depth (mm) at which pixel (u, v)'s ray meets the board plane z = 0, and the point.
@@ -88,12 +93,27 @@ pub fn board_depth(
 }
 
 /// A smooth correction of depth over the image: the residual of the board plane (which is known
-/// to be z = 0) as a quadratic in normalised pixel coordinates.
+/// to be z = 0) as a quadratic in normalised pixel coordinates; and, once the volume calibration
+/// has fitted it, the range error above the board: reading `z + s·(z − z_board)` where the board
+/// correction alone would read `z` (a sensor's range scale, zero on the board itself).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DepthCorrection {
     coeffs: [f64; 6],
     width: f64,
     height: f64,
+    above: Option<AboveBoard>,
+}
+
+/// The range error above the board: its scale and the board plane in the camera's frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct AboveBoard {
+    /// `s` (a fraction of the height above the board along the ray).
+    scale: f64,
+    /// The board plane n·X = d in camera coordinates (n unit, d mm).
+    normal: [f64; 3],
+    distance: f64,
+    /// The pinhole part of the intrinsics (fx, fy, cx, cy), for the ray of a pixel.
+    pinhole: [f64; 4],
 }
 
 /// How well the board reads before and after the correction.
@@ -206,6 +226,7 @@ impl DepthCorrection {
                 coeffs: c,
                 width: w,
                 height: h,
+                above: None,
             },
             CorrectionReport {
                 samples: used.len(),
@@ -218,7 +239,50 @@ impl DepthCorrection {
 
     /// Corrected depth (mm) at pixel (u, v).
     pub fn correct(&self, u: f64, v: f64, z: f64) -> f64 {
-        z - self.bias(u, v)
+        let on_board = z - self.bias(u, v);
+        match &self.above {
+            None => on_board,
+            Some(a) => {
+                let [fx, fy, cx, cy] = a.pinhole;
+                let ray = Vector3::new((u - cx) / fx, (v - cy) / fy, 1.0);
+                let along = Vector3::from(a.normal).dot(&ray);
+                if along.abs() < 1e-9 {
+                    return on_board;
+                }
+                // The board's depth at this pixel; the reading is z + s·(z − z_board).
+                let z_board = a.distance / along;
+                (on_board + a.scale * z_board) / (1.0 + a.scale)
+            }
+        }
+    }
+
+    /// This correction with the volume calibration's range scale `scale` above the board
+    /// (0 = none), for a camera at `pose` with intrinsics `k`.
+    pub fn with_range_scale(
+        self,
+        scale: f64,
+        k: &Intrinsics,
+        pose: &CameraPose,
+    ) -> DepthCorrection {
+        if scale == 0.0 || !scale.is_finite() || scale.abs() > 0.5 {
+            return DepthCorrection {
+                above: None,
+                ..self
+            };
+        }
+        let w2c = pose.world_to_camera();
+        // The board z = 0: normal +z and the origin, in camera coordinates.
+        let n = w2c.r * Vector3::z();
+        let d = n.dot(&w2c.p);
+        DepthCorrection {
+            above: Some(AboveBoard {
+                scale,
+                normal: [n.x, n.y, n.z],
+                distance: d,
+                pinhole: [k.fx, k.fy, k.cx, k.cy],
+            }),
+            ..self
+        }
     }
 
     /// The depth bias (mm, positive = reads too far) at pixel (u, v).

@@ -8,4 +8,5 @@ pub mod geometry;
 pub mod intrinsics;
 pub mod overlay;
 pub mod tags;
+pub mod volume;
 pub mod workspace;

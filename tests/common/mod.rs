@@ -153,3 +153,33 @@ impl Drop for Tmux {
         let _ = self.run(&["kill-server"]);
     }
 }
+
+/// A `sag.json` fitted once per test binary by the stock volume calibration
+/// (`scripts/tasks/calibrate_volume.lua` through the binary, `--speed max`) on the stock
+/// workcell, whose simulated arm sags: what `armlab event`, `check` and `demo` would otherwise
+/// make first in every fresh `--data` folder. Pass it with `--sag`.
+pub fn fitted_sag() -> &'static Path {
+    static DIR: std::sync::OnceLock<tempfile::TempDir> = std::sync::OnceLock::new();
+    let dir = DIR.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let script =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/tasks/calibrate_volume.lua");
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_armlab"))
+            .arg("run")
+            .arg(&script)
+            .args(["--headless", "--speed", "max", "--data"])
+            .arg(dir.path())
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success() && dir.path().join("sag.json").is_file(),
+            "the volume calibration failed: {}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        dir
+    });
+    static FILE: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    FILE.get_or_init(|| dir.path().join("sag.json"))
+}

@@ -6,7 +6,7 @@ use crate::camera::model::project;
 use crate::runtime::job::JobOutput;
 use crate::runtime::station::{Station, VisionState};
 use crate::script::control::Link;
-use crate::vision::geometry::{DepthFill, pixel_to_world};
+use crate::vision::geometry::{DepthFill, depth_at, pixel_to_world};
 use mlua::{IntoLuaMulti, Lua, Table, Value};
 
 const NO_CAMERA: &str = "this station has no camera";
@@ -63,6 +63,20 @@ fn ensure_frame(v: &mut VisionState, now: f64) -> Result<(), String> {
         v.grab(now)?;
     }
     Ok(())
+}
+
+/// The depth fill of a pixel call's options: `exact = true` reads that pixel alone, else the
+/// median of the nearest valid readings.
+fn fill_of(opts: &Option<Table>) -> DepthFill {
+    let exact = opts
+        .as_ref()
+        .and_then(|o| o.get::<Option<bool>>("exact").ok().flatten())
+        .unwrap_or(false);
+    if exact {
+        DepthFill::Exact
+    } else {
+        DepthFill::Median
+    }
 }
 
 /// The station's camera state with a current frame, or why there is none: the preamble of
@@ -161,15 +175,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                     Value::Nil,
                 ));
             };
-            let fill = if opts
-                .as_ref()
-                .and_then(|o| o.get::<Option<bool>>("exact").ok().flatten())
-                .unwrap_or(false)
-            {
-                DepthFill::Exact
-            } else {
-                DepthFill::Median
-            };
+            let fill = fill_of(&opts);
             let Some(f) = vs.frame.as_ref() else {
                 return Ok((Value::Nil, Value::Nil, Value::Nil));
             };
@@ -179,16 +185,40 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                     format!("pixel ({u}, {v}) must be non-negative"),
                 ));
             }
-            match pixel_to_world(
-                f,
-                &cal.pose,
-                u.round() as usize,
-                v.round() as usize,
-                fill,
-                vs.depth_correction.as_ref(),
-            ) {
+            match pixel_to_world(f, &cal.pose, u, v, fill, vs.depth_correction.as_ref()) {
                 Ok(p) => Ok((Value::Number(p.x), Value::Number(p.y), Value::Number(p.z))),
                 Err(e) => Ok((Value::Nil, Value::String(lua.create_string(e)?), Value::Nil)),
+            }
+        })?,
+    )?;
+    let st = station.clone();
+    cam.set(
+        "depth_at",
+        super::func(lua, move |lua, (u, v, opts): (f64, f64, Option<Table>)| {
+            let mut s = st.lock().map_err(poisoned)?;
+            let vs = match framed(&mut s) {
+                Ok(v) => v,
+                Err(e) => return err(lua, e),
+            };
+            if !(u >= 0.0 && v >= 0.0) {
+                return Err(misuse(
+                    lua,
+                    format!("pixel ({u}, {v}) must be non-negative"),
+                ));
+            }
+            let Some(f) = vs.frame.as_ref() else {
+                return err(lua, "no frame".to_string());
+            };
+            let (ui, vi) = (u.round() as usize, v.round() as usize);
+            match depth_at(f, ui, vi, fill_of(&opts)) {
+                Ok(z) => {
+                    let z = match vs.depth_correction.as_ref() {
+                        Some(c) => c.correct(ui as f64, vi as f64, z),
+                        None => z,
+                    };
+                    Ok((Value::Number(z), Value::Nil))
+                }
+                Err(e) => err(lua, e),
             }
         })?,
     )?;
@@ -474,6 +504,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
         super::func(lua, move |_, ()| {
             let mut s = st.lock().map_err(poisoned)?;
             let now = s.now;
+            let scale = s.depth_scale;
             let Some(vs) = s.vision.as_mut() else { return Ok((false, NO_CAMERA.to_string())) };
             let Some(pose) = vs.calibration.as_ref().map(|c| c.pose) else {
                 return Ok((false, "calibrate first (calib.from_tags())".to_string()));
@@ -484,7 +515,9 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
             let Some(f) = vs.frame.as_ref() else { return Ok((false, "no frame".to_string())) };
             match crate::vision::geometry::DepthCorrection::fit(f, &pose, &vs.workcell.board) {
                 Ok((c, r)) => {
-                    vs.depth_correction = Some(c);
+                    // Above the board, the range scale the volume calibration fitted.
+                    let k = vs.intrinsics();
+                    vs.depth_correction = Some(c.with_range_scale(scale, &k, &pose));
                     Ok((true, format!("depth corrected: the board plane reads {:.2} mm rms before, {:.2} mm after ({} board pixels; {} off the plane, blocks, left out of both)", r.before_rms_mm, r.after_rms_mm, r.samples, r.excluded)))
                 }
                 Err(e) => Ok((false, e)),

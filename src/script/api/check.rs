@@ -34,6 +34,34 @@ enum Figure {
         map: Vec<Vec<bool>>,
         marks: Vec<(f64, f64, String)>,
     },
+    Field {
+        unit: String,
+        x: [f64; 2],
+        y: [f64; 2],
+        step: f64,
+        panels: Vec<(String, Vec<Vec<Option<f64>>>)>,
+    },
+}
+
+/// The grid of a map: finite, increasing ranges and a step that makes at most 10,000 cells a side.
+fn grid(x: &[f64; 2], y: &[f64; 2], step: f64) -> Result<(), String> {
+    if let Some(v) = [x[0], x[1], y[0], y[1], step]
+        .iter()
+        .find(|v| !v.is_finite())
+    {
+        return Err(format!("x, y and step hold {v}: give finite numbers"));
+    }
+    if !(x[0] < x[1] && y[0] < y[1]) {
+        return Err(format!(
+            "x = {x:?}, y = {y:?}: give {{from, to}} with from below to"
+        ));
+    }
+    if !(step > 0.0 && (x[1] - x[0]) / step <= 1e4 && (y[1] - y[0]) / step <= 1e4) {
+        return Err(format!(
+            "step {step} mm: give a step that makes at most 10,000 cells a side"
+        ));
+    }
+    Ok(())
 }
 
 impl Figure {
@@ -59,19 +87,31 @@ impl Figure {
             Figure::Map {
                 x, y, step, marks, ..
             } => {
-                finite("x, y and step", [x[0], x[1], y[0], y[1], *step].into_iter())?;
                 finite("marks", marks.iter().flat_map(|(a, b, _)| [*a, *b]))?;
-                if !(x[0] < x[1] && y[0] < y[1]) {
+                grid(x, y, *step)
+            }
+            Figure::Field {
+                x, y, step, panels, ..
+            } => {
+                for (_, m) in panels {
+                    finite("a field panel", m.iter().flatten().flatten().copied())?;
+                }
+                let cells: usize = panels
+                    .iter()
+                    .map(|(_, m)| m.iter().map(Vec::len).sum::<usize>())
+                    .sum();
+                if cells > 40_000 {
                     return Err(format!(
-                        "x = {x:?}, y = {y:?}: give {{from, to}} with from below to"
+                        "{cells} cells: a field figure draws at most 40,000 (a coarser step)"
                     ));
                 }
-                if !(*step > 0.0 && (x[1] - x[0]) / step <= 1e4 && (y[1] - y[0]) / step <= 1e4) {
+                if panels.is_empty() || panels.len() > 4 {
                     return Err(format!(
-                        "step {step} mm: give a step that makes at most 10,000 cells a side"
+                        "{} panels: give 1 to 4 {{label, values}}",
+                        panels.len()
                     ));
                 }
-                Ok(())
+                grid(x, y, *step)
             }
         }
     }
@@ -94,6 +134,13 @@ impl Figure {
                 map,
                 marks,
             } => plot::bool_map(path, title, *x, *y, *step, map, marks),
+            Figure::Field {
+                unit,
+                x,
+                y,
+                step,
+                panels,
+            } => plot::value_maps(path, title, unit, *x, *y, *step, panels),
         }
     }
 }
@@ -162,10 +209,45 @@ fn read_figure(lua: &Lua, kind: &str, spec: &Table) -> mlua::Result<Figure> {
                 marks,
             }
         }
+        "field" => {
+            let mut panels = Vec::new();
+            for p in spec.get::<Vec<Table>>("panels")? {
+                let label = p.get::<Option<String>>("label")?.unwrap_or_default();
+                let mut rows = Vec::new();
+                for row in p.get::<Vec<Table>>("values")? {
+                    let mut cells = Vec::new();
+                    for v in row.sequence_values::<Value>() {
+                        cells.push(match v? {
+                            Value::Number(n) => Some(n),
+                            Value::Integer(i) => Some(i as f64),
+                            Value::Boolean(false) => None,
+                            other => {
+                                return Err(misuse(
+                                    lua,
+                                    format!(
+                                        "a field value is {}: give numbers, or false where nothing was measured",
+                                        other.type_name()
+                                    ),
+                                ));
+                            }
+                        });
+                    }
+                    rows.push(cells);
+                }
+                panels.push((label, rows));
+            }
+            Figure::Field {
+                unit: spec.get::<Option<String>>("unit")?.unwrap_or_default(),
+                x: pair(lua, spec, "x")?,
+                y: pair(lua, spec, "y")?,
+                step: spec.get("step")?,
+                panels,
+            }
+        }
         other => {
             return Err(misuse(
                 lua,
-                format!("check.figure(\"{other}\"): say histogram, scatter, matrix or map"),
+                format!("check.figure(\"{other}\"): say histogram, scatter, matrix, map or field"),
             ));
         }
     })
@@ -359,7 +441,7 @@ mod tests {
 
         #[test]
         fn a_figure_read_and_checked_can_be_drawn(
-            kind in prop_oneof![Just("histogram"), Just("scatter"), Just("matrix"), Just("map"), Just("pie")],
+            kind in prop_oneof![Just("histogram"), Just("scatter"), Just("matrix"), Just("map"), Just("field"), Just("pie")],
             s in spec(),
         ) {
             let lua = lua();

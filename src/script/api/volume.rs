@@ -1,26 +1,28 @@
-//! `calib.volume`: the arm's sag fitted from the arm itself — the commanded joints of many
-//! poses and where the tool-held fixture's centre was seen — saved to `sag.json` (atomically)
-//! and used from then on by `kin.fk{compensated = true}` and `kin.compensate`.
+//! `calib.volume`: the working volume calibrated from the arm itself — the board's tag corners
+//! and the tool-held fixture seen at many poses, fitted jointly for the camera's pose, the
+//! depth above the board and the arm's sag (`crate::vision::volume`). The sag model is saved
+//! to `sag.json` and the camera to `calibration.json` (both atomically) and used from then on
+//! by the arm's moves, `kin.fk{compensated = true}`, `kin.compensate` and `cam.pixel_to_world`.
 
 use super::{misuse, numbers, poisoned};
-use crate::kin::sag_fit::Observation;
 use crate::runtime::job::JobOutput;
-use crate::runtime::station::Station;
+use crate::runtime::station::{Station, VisionState};
 use crate::script::control::Link;
+use crate::vision::volume::FixtureView;
 use mlua::{IntoLuaMulti, Lua, Table, Value};
 
 /// Where the tagged fixture holds its tag by default, in the tool frame (mm).
 const FIXTURE_POINT: [f64; 3] = [60.0, 0.0, 0.0];
 
-/// The observations of `calib.volume(list)`: `{ q = {…}, seen = {x, y, z} }` each.
-fn observations(lua: &Lua, list: &Table, joints: usize) -> mlua::Result<Vec<Observation>> {
+/// The views of `calib.volume(list)`: `{ q = {…}, pixel = {u, v}, depth = mm }` each.
+fn views(lua: &Lua, list: &Table, joints: usize) -> mlua::Result<Vec<FixtureView>> {
     let mut out = Vec::new();
     for (k, item) in list.sequence_values::<Value>().enumerate() {
         let Value::Table(t) = item? else {
             return Err(misuse(
                 lua,
                 format!(
-                    "pose {}: give a table {{ q = {{…}}, seen = {{x, y, z}} }}",
+                    "pose {}: give a table {{ q = {{…}}, pixel = {{u, v}}, depth = mm }} (fixture.observe gives pixel and depth)",
                     k + 1
                 ),
             ));
@@ -31,26 +33,41 @@ fn observations(lua: &Lua, list: &Table, joints: usize) -> mlua::Result<Vec<Obse
             Some(joints),
         )
         .map_err(|e| misuse(lua, e))?;
-        let seen = numbers(
-            &t.get::<Value>("seen")?,
-            &format!("pose {} seen", k + 1),
-            Some(3),
+        let pixel = numbers(
+            &t.get::<Value>("pixel")?,
+            &format!("pose {} pixel", k + 1),
+            Some(2),
         )
         .map_err(|e| misuse(lua, e))?;
-        if q.len() != joints || seen.len() != 3 {
+        let depth = match t.get::<Value>("depth")? {
+            Value::Number(d) => d,
+            Value::Integer(d) => d as f64,
+            other => {
+                return Err(misuse(
+                    lua,
+                    format!(
+                        "pose {}: depth is {}: give the camera depth at the pixel (mm, cam.depth_at)",
+                        k + 1,
+                        other.type_name()
+                    ),
+                ));
+            }
+        };
+        if q.len() != joints || pixel.len() != 2 {
             return Err(misuse(
                 lua,
                 format!(
-                    "pose {}: {} joint angles and {} coordinates: give {joints} angles (rad) and x, y, z (mm)",
+                    "pose {}: {} joint angles and {} pixel coordinates: give {joints} angles (rad) and u, v (px)",
                     k + 1,
                     q.len(),
-                    seen.len()
+                    pixel.len()
                 ),
             ));
         }
-        out.push(Observation {
+        out.push(FixtureView {
             q,
-            seen: [seen[0], seen[1], seen[2]],
+            pixel: [pixel[0], pixel[1]],
+            depth_mm: depth,
         });
     }
     Ok(out)
@@ -64,7 +81,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
         super::func(lua, move |lua, (list, opts): (Table, Option<Table>)| {
             let mut s = st.lock().map_err(poisoned)?;
             let robot = s.model.clone();
-            let obs = observations(lua, &list, robot.joints())?;
+            let views = views(lua, &list, robot.joints())?;
             let point = match opts.as_ref().map(|o| o.get::<Value>("point")).transpose()? {
                 None | Some(Value::Nil) => FIXTURE_POINT,
                 Some(v) => {
@@ -75,9 +92,23 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                     [p[0], p[1], p[2]]
                 }
             };
+            let Some(vs) = s.vision.as_ref() else {
+                return (false, "calib.volume needs the camera").into_lua_multi(lua);
+            };
+            let Some(cal) = vs.calibration.as_ref() else {
+                return (
+                    false,
+                    "calibrate the camera from the tags first (calib.from_tags())",
+                )
+                    .into_lua_multi(lua);
+            };
+            let (k, camera, corners) = (vs.intrinsics(), cal.pose, cal.corners.clone());
             // Hundreds of FK evaluations per pose and a fit per left-out pose: a job.
-            s.start_job("the sag fit", move || {
-                JobOutput::SagFit(crate::kin::sag_fit::fit(&robot, &obs, point))
+            s.start_job("the volume fit", move || {
+                JobOutput::VolumeFit(
+                    crate::vision::volume::fit(&robot, &k, &camera, &corners, &views, point)
+                        .map(Box::new),
+                )
             })
             .map_err(|e| misuse(lua, e))?;
             true.into_lua_multi(lua)
@@ -88,40 +119,66 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
         "_volume_result",
         super::func(lua, move |lua, save: Option<bool>| {
             let mut s = st.lock().map_err(poisoned)?;
-            let fit = match s.take_job("sag fit") {
-                Ok(JobOutput::SagFit(Ok(f))) => f,
-                Ok(JobOutput::SagFit(Err(e))) | Err(e) => {
+            let fit = match s.take_job("volume fit") {
+                Ok(JobOutput::VolumeFit(Ok(f))) => f,
+                Ok(JobOutput::VolumeFit(Err(e))) | Err(e) => {
                     return (Value::Nil, e).into_lua_multi(lua);
                 }
                 Ok(other) => {
-                    return (Value::Nil, other.unexpected("a sag fit")).into_lua_multi(lua);
+                    return (Value::Nil, other.unexpected("a volume fit")).into_lua_multi(lua);
                 }
             };
+            let sag = &fit.sag;
             let t = lua.create_table()?;
-            t.set("poses", fit.poses)?;
-            t.set("before_rms_mm", fit.before_rms_mm)?;
-            t.set("before_max_mm", fit.before_max_mm)?;
-            t.set("rms_mm", fit.rms_mm)?;
-            t.set("max_mm", fit.max_mm)?;
-            t.set("leave_out_rms_mm", fit.leave_out_rms_mm)?;
+            t.set("poses", sag.poses)?;
+            t.set("before_rms_mm", sag.before_rms_mm)?;
+            t.set("before_max_mm", sag.before_max_mm)?;
+            t.set("rms_mm", sag.rms_mm)?;
+            t.set("max_mm", sag.max_mm)?;
+            t.set("leave_out_rms_mm", sag.leave_out_rms_mm)?;
             t.set(
                 "residuals_mm",
-                lua.create_sequence_from(fit.residuals_mm.clone())?,
+                lua.create_sequence_from(sag.residuals_mm.clone())?,
             )?;
             t.set(
                 "offsets",
-                lua.create_sequence_from(fit.model.offsets.clone())?,
+                lua.create_sequence_from(sag.model.offsets.clone())?,
             )?;
             t.set(
                 "compliance",
-                lua.create_sequence_from(fit.model.compliance.clone())?,
+                lua.create_sequence_from(sag.model.compliance.clone())?,
             )?;
-            *s.aim.lock().unwrap_or_else(|p| p.into_inner()) = Some(fit.model.clone());
-            if save.unwrap_or(true) {
-                let path = Station::sag_path(&s.data_dir);
-                if let Err(e) = Station::save_sag(&fit, &path) {
-                    t.set("save_error", e)?;
+            t.set("depth_scale", fit.depth_scale)?;
+            t.set("camera_shift_mm", fit.camera_shift_mm)?;
+            t.set("camera_turn_mrad", fit.camera_turn_mrad)?;
+            t.set("board_rms_px", fit.board_rms_px)?;
+            t.set("fixture_rms_px", fit.fixture_rms_px)?;
+            t.set("depth_rms_mm", fit.depth_rms_mm)?;
+            *s.aim.lock().unwrap_or_else(|p| p.into_inner()) = Some(sag.model.clone());
+            s.depth_scale = fit.depth_scale;
+            let data_dir = s.data_dir.clone();
+            let mut errors = Vec::new();
+            if let Some(vs) = s.vision.as_mut() {
+                let k = vs.intrinsics();
+                if let Some(cal) = vs.calibration.as_mut() {
+                    cal.pose = fit.camera;
+                    if save.unwrap_or(true)
+                        && let Err(e) = cal.save(&VisionState::calibration_path(&data_dir))
+                    {
+                        errors.push(e);
+                    }
                 }
+                vs.depth_correction = vs
+                    .depth_correction
+                    .map(|c| c.with_range_scale(fit.depth_scale, &k, &fit.camera));
+            }
+            if save.unwrap_or(true)
+                && let Err(e) = Station::save_sag(sag, &Station::sag_path(&data_dir))
+            {
+                errors.push(e);
+            }
+            if !errors.is_empty() {
+                t.set("save_error", errors.join("; "))?;
             }
             (Value::Table(t), Value::Nil).into_lua_multi(lua)
         })?,

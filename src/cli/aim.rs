@@ -1,0 +1,108 @@
+//! Which fitted sag model (`sag.json`) a run of `event`, `check` or `demo` aims the arm with,
+//! and, when the simulated arm sags and the station has none yet, the volume calibration that
+//! makes one, run once before (as a student calibrates a station before the competition).
+
+use crate::runtime::{Pace, TaskStatus};
+use std::path::{Path, PathBuf};
+
+/// The `sag.json` a command keeping its files in `own` (its `--data`, or the station's
+/// `data/<command>/`) aims with: `--sag` if given; else `own/sag.json` if it is there; else,
+/// without `--data`, the station's `data/sag.json` (the one `calibrate_volume.lua` writes by
+/// default), which is also where a first calibration goes; with `--data`, `own/sag.json`.
+pub(crate) fn sag_file(given: &Option<PathBuf>, data: &Option<PathBuf>, own: &Path) -> PathBuf {
+    if let Some(p) = given {
+        return p.clone();
+    }
+    let mine = own.join("sag.json");
+    if mine.is_file() || data.is_some() {
+        return mine;
+    }
+    super::data_dir(&None, None).join("sag.json")
+}
+
+/// Whether the simulated `robot` sags in this station's workcell (`[sim] arm_sag` and the
+/// robot config's `[sag]`).
+fn simulated_arm_sags(robot: &str) -> anyhow::Result<bool> {
+    let w = crate::config::workcell::load_workcell("workcell")?;
+    Ok(w.sag && crate::config::arm::load_robot(robot)?.sag().is_some())
+}
+
+/// Before a simulated run on an arm that sags: if `path` is missing, runs
+/// `scripts/tasks/calibrate_volume.lua` (headless, `--speed max`, its data folder `path`'s) so
+/// the run is aimed as a calibrated station's is. A `--sag` file that was named but is missing
+/// is an error. Prints what it did.
+pub(crate) fn calibrate_if_needed(
+    path: &Path,
+    named: bool,
+    robot: &str,
+    sim: bool,
+) -> anyhow::Result<()> {
+    if path.is_file() {
+        return Ok(());
+    }
+    if named {
+        anyhow::bail!(
+            "--sag {}: no such file (give a sag.json written by scripts/tasks/calibrate_volume.lua, or leave --sag out)",
+            path.display()
+        );
+    }
+    if !sim || !simulated_arm_sags(robot)? {
+        return Ok(());
+    }
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or_else(|| Path::new("."));
+    let script = crate::config::root::root()
+        .scripts()
+        .join("tasks/calibrate_volume.lua");
+    println!(
+        "== the simulated arm sags and this station has no sag model yet ({}): calibrating the working volume first ({}, once)",
+        path.display(),
+        script.display()
+    );
+    let run = super::run::RunArgs {
+        script,
+        sim: true,
+        arm: None,
+        robot: robot.into(),
+        headless: true,
+        speed: Pace::Max,
+        auto_run: false,
+        seed: 0,
+        data: Some(dir.to_path_buf()),
+        args: Vec::new(),
+        watchdog_ms: 100,
+        timeout: 3600.0,
+        start: "home".into(),
+        camera: None,
+        scene: None,
+        intrinsics: "factory".into(),
+        camera_fps: 0.0,
+        sag: None,
+    };
+    let mut rt = match super::run::station(&run)? {
+        Ok(rt) => rt,
+        Err(_) => anyhow::bail!("{}: does not load", run.script.display()),
+    };
+    rt.start();
+    let mut failure = None;
+    let status = rt.run_until_done(run.timeout, |rt| {
+        for l in rt.take_new_lines() {
+            let level = l.level;
+            if level == crate::runtime::station::Level::Error {
+                failure = Some(l.text.clone());
+            }
+            if l.source.starts_with("scripts/") && level >= crate::runtime::station::Level::Info {
+                println!("  {}", l.text);
+            }
+        }
+    });
+    if status != TaskStatus::Finished || !path.is_file() {
+        anyhow::bail!(
+            "the volume calibration did not finish ({status:?}{}): run `armlab run scripts/tasks/calibrate_volume.lua` and read its log",
+            failure.map(|f| format!(": {f}")).unwrap_or_default()
+        );
+    }
+    Ok(())
+}
