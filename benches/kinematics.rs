@@ -1,5 +1,7 @@
 //! Kinematics benchmarks: our FK (DH, modified DH, PoX), closed-form IK (all branches) and
-//! numeric IK on the Lite 6, against the `k` crate (openrr) on the same chain.
+//! numeric IK on the Lite 6, against the `k` crate (openrr) on the same chain; the sag model
+//! (where the sagging arm really is, and the joints that aim it) and the working volume's joint
+//! fit over the views a calibration takes.
 
 use armlab::config::arm::load_robot;
 use armlab::kin::numeric::NumericOptions;
@@ -176,11 +178,98 @@ fn kinematics(c: &mut Criterion) {
     g.finish();
 }
 
+/// Views of the fixture (60 mm along the tool's x) on the sagging Lite 6 as the stock camera
+/// sees them: a 4 × 4 grid over the board at three heights, two wrist pitches (as
+/// scripts/tasks/calibrate_volume.lua takes them), exact pixels and depths.
+fn fixture_views(robot: &RobotModel) -> Vec<armlab::vision::volume::FixtureView> {
+    use armlab::camera::model::project;
+    let w = armlab::config::workcell::load_workcell("workcell").expect("workcell");
+    let sag = robot.sag().expect("the Lite 6's [sag]");
+    let home = robot.pose("home").expect("home");
+    let mut out = Vec::new();
+    for z in [60.0, 150.0, 250.0] {
+        for x in [120.0, 200.0, 280.0, 360.0] {
+            for y in [-240.0, -80.0, 80.0, 240.0] {
+                for pitch in [0.0, 0.35] {
+                    let target = armlab::kin::Pose {
+                        x: x - 60.0,
+                        y,
+                        z,
+                        roll: PI,
+                        pitch,
+                        yaw: 0.0,
+                    }
+                    .to_frame();
+                    let Ok(sols) = robot.ik(&target, EndPoint::Tool, home.as_slice()) else {
+                        continue;
+                    };
+                    let Some(q) = sols.best() else { continue };
+                    let Ok(real) = sag.real_tool(robot, q.as_slice(), 0.0) else {
+                        continue;
+                    };
+                    let p = real.apply(&nalgebra::Vector3::new(60.0, 0.0, 0.0));
+                    if let Some((u, v, d)) = project(&w.intrinsics, &w.camera, &p) {
+                        out.push(armlab::vision::volume::FixtureView {
+                            q: q.to_vec(),
+                            pixel: [u, v],
+                            depth_mm: d,
+                        });
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+fn sag(c: &mut Criterion) {
+    let robot = load_robot("lite6").expect("lite6");
+    let model = robot.sag().expect("the Lite 6's [sag]").clone();
+    let q = robot.pose("home").expect("home").to_vec();
+    let mut g = c.benchmark_group("sag");
+    g.bench_function("real_tool_lite6", |b| {
+        b.iter(|| black_box(model.real_tool(&robot, black_box(&q), 0.2)))
+    });
+    g.bench_function("command_for_lite6", |b| {
+        b.iter(|| black_box(model.command_for(&robot, black_box(&q), 0.2)))
+    });
+    g.finish();
+    let w = armlab::config::workcell::load_workcell("workcell").expect("workcell");
+    let corners: Vec<armlab::vision::extrinsics::BoardCorner> = w
+        .tags
+        .iter()
+        .flat_map(|t| t.corners())
+        .filter_map(|c| {
+            armlab::camera::model::project(&w.intrinsics, &w.camera, &c)
+                .map(|(u, v, _)| ([c.x, c.y, c.z], [u, v]))
+        })
+        .collect();
+    let views = fixture_views(&robot);
+    let mut g = c.benchmark_group("volume");
+    g.sample_size(10);
+    g.bench_function(
+        format!("joint_fit_with_leave_out_{}_views", views.len()),
+        |b| {
+            b.iter(|| {
+                black_box(armlab::vision::volume::fit(
+                    &robot,
+                    &w.intrinsics,
+                    &w.camera,
+                    &corners,
+                    black_box(&views),
+                    [60.0, 0.0, 0.0],
+                ))
+            })
+        },
+    );
+    g.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default()
         .warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(2));
-    targets = kinematics
+    targets = kinematics, sag
 }
 criterion_main!(benches);

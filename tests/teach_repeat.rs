@@ -114,7 +114,17 @@ fn waypoint_file_survives_a_crash_mid_save() {
             .stderr(Stdio::null())
             .spawn()
             .unwrap();
-        std::thread::sleep(Duration::from_millis(300 + 70 * round));
+        // Killed while it is saving: once this process has written the file at least once (its
+        // time changes; a debug build takes a few hundred ms a save), then a little later each
+        // round, so the kill falls at different points of a write.
+        let before = std::fs::metadata(&path).and_then(|m| m.modified()).ok();
+        let start = std::time::Instant::now();
+        while std::fs::metadata(&path).and_then(|m| m.modified()).ok() == before
+            && start.elapsed() < Duration::from_secs(20)
+        {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        std::thread::sleep(Duration::from_millis(20 + 45 * round));
         child.kill().unwrap(); // SIGKILL: no chance to finish the write
         child.wait().unwrap();
         if path.exists() {

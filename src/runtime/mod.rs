@@ -363,6 +363,7 @@ impl Runtime {
             frame_times: std::collections::VecDeque::new(),
             body: s.model.clone(),
             frame_joints: None,
+            arm_mask_cache: None,
         });
         let q = s.arm.state().joints;
         let now = s.now;

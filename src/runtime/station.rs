@@ -257,6 +257,17 @@ pub struct VisionState {
     pub body: Arc<crate::kin::RobotModel>,
     /// The arm's joints (rad) when the current frame was taken.
     pub frame_joints: Option<crate::kin::Joints>,
+    /// The arm's mask of the current frame as last made, and what it was made for (the frame
+    /// and the camera pose): `vision.hidden` asks for it once per point, and it takes ~5 ms.
+    pub arm_mask_cache: Option<MaskCache>,
+}
+
+/// A made arm mask and the frame and camera pose it belongs to.
+#[derive(Clone)]
+pub struct MaskCache {
+    frame: usize,
+    pose: [[f64; 4]; 4],
+    mask: Option<Arc<crate::vision::arm_mask::ArmMask>>,
 }
 
 impl VisionState {
@@ -313,7 +324,8 @@ impl VisionState {
 
     /// The pixels of the current frame the arm may hide (from its joints when the frame was
     /// taken and the calibration); `None` without a frame, a calibration or a body to mask.
-    pub fn arm_mask(&self) -> Result<Option<crate::vision::arm_mask::ArmMask>, String> {
+    /// Made once per frame and calibration (cached).
+    pub fn arm_mask(&mut self) -> Result<Option<Arc<crate::vision::arm_mask::ArmMask>>, String> {
         let (Some(cal), Some(frame), Some(q)) = (
             self.calibration.as_ref(),
             self.frame.as_ref(),
@@ -321,7 +333,22 @@ impl VisionState {
         ) else {
             return Ok(None);
         };
-        arm_mask_of(&self.body, q, &cal.pose, &frame.intrinsics)
+        let key = (
+            Arc::as_ptr(frame) as usize,
+            cal.pose.world_to_camera().to_rows(),
+        );
+        if let Some(c) = &self.arm_mask_cache
+            && (c.frame, c.pose) == key
+        {
+            return Ok(c.mask.clone());
+        }
+        let mask = arm_mask_of(&self.body, q, &cal.pose, &frame.intrinsics)?.map(Arc::new);
+        self.arm_mask_cache = Some(MaskCache {
+            frame: key.0,
+            pose: key.1,
+            mask: mask.clone(),
+        });
+        Ok(mask)
     }
 
     /// The intrinsics in use: a saved calibration if one was asked for, else the camera's own.
@@ -344,6 +371,7 @@ impl VisionState {
         self.preview = Some(c.preview);
         self.frame_joints = c.joints;
         self.frame = Some(Arc::new(c.frame));
+        self.arm_mask_cache = None;
         self.frame_times.push_back(std::time::Instant::now());
         while self.frame_times.len() > 30 {
             self.frame_times.pop_front();

@@ -167,14 +167,17 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                     format!("vision.hidden({x}, {y}, {z}): give a point in mm, finite numbers"),
                 ));
             }
-            let s = st.lock().map_err(poisoned)?;
-            let Some(vs) = s.vision.as_ref() else {
+            let mut s = st.lock().map_err(poisoned)?;
+            let Some(vs) = s.vision.as_mut() else {
                 return Ok((
                     Value::Nil,
                     Value::String(lua.create_string("this station has no camera")?),
                 ));
             };
-            let (Some(cal), Some(frame)) = (vs.calibration.as_ref(), vs.frame.as_ref()) else {
+            let (Some(pose), Some(k)) = (
+                vs.calibration.as_ref().map(|c| c.pose),
+                vs.frame.as_ref().map(|f| f.intrinsics),
+            ) else {
                 return Ok((
                     Value::Nil,
                     Value::String(lua.create_string(
@@ -187,10 +190,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                 Err(e) => return Ok((Value::Nil, Value::String(lua.create_string(e)?))),
             };
             let p = nalgebra::Vector3::new(x, y, z);
-            let hidden = match (
-                mask,
-                crate::camera::model::project(&frame.intrinsics, &cal.pose, &p),
-            ) {
+            let hidden = match (mask, crate::camera::model::project(&k, &pose, &p)) {
                 (Some(m), Some((u, v, _))) => m.near(u, v, 1.0),
                 _ => false,
             };
