@@ -91,7 +91,15 @@ fn check_all_passes_in_the_simulator_and_writes_the_report() {
         assert!(md.contains(&format!("[{f}]({f})")), "{f} listed");
     }
     let study = std::fs::read_to_string(report.join("cp2_3d_study.csv")).unwrap();
-    assert!(study.starts_with("location,z,FK x"), "{study}");
+    assert!(
+        study.starts_with("location,z,sent x") && study.contains(",FK alone error,aimed error"),
+        "{study}"
+    );
+    // The error over the board, before and after, is a figure of the report.
+    assert!(
+        md.contains("cp2_error_map.png") && report.join("cp2_error_map.png").is_file(),
+        "{md}"
+    );
     let csv = std::fs::read_to_string(report.join("results.csv")).unwrap();
     assert!(csv.lines().count() > 15, "{csv}");
 }

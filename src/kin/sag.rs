@@ -146,10 +146,24 @@ impl SagModel {
     }
 
     /// The joints to command (rad) so that the arm really is at `real` with `payload_kg`
-    /// held: `real − deflection(real)`, exact for this model.
+    /// held: `real − deflection(real)`, exact for this model, within the joints' limits: where
+    /// `real` is within a deflection (milliradians) of a limit, the command is the limit and the
+    /// arm really stops that little short of `real` (the safety layer would refuse a command past
+    /// it, and the arm cannot go there).
     pub fn command_for(&self, model: &RobotModel, real: &[f64], payload_kg: f64) -> Joints {
         let d = self.deflection(model, real, payload_kg);
-        let q: Vec<f64> = real.iter().zip(&d).map(|(r, di)| r - di).collect();
+        let q: Vec<f64> = real
+            .iter()
+            .zip(&d)
+            .enumerate()
+            .map(|(i, (r, di))| {
+                let c = r - di;
+                match model.limits().get(i) {
+                    Some(l) => c.clamp(l.min, l.max),
+                    None => c,
+                }
+            })
+            .collect();
         Joints::from_slice(&q).unwrap_or_default()
     }
 
@@ -177,8 +191,23 @@ impl SagModel {
 
 #[cfg(test)]
 mod tests {
+    use super::SagModel;
     use crate::config::arm::load_robot;
     use crate::kin::{EndPoint, FkMethod};
+
+    #[test]
+    fn a_command_near_a_joint_limit_stays_within_it() {
+        let m = crate::config::arm::load_robot("lite6").unwrap();
+        let sag = SagModel {
+            offsets: vec![0.0, 0.0, 0.0, -0.002, 0.0, 0.0],
+            ..m.sag().unwrap().clone()
+        };
+        let mut real = m.pose("home").unwrap().to_vec();
+        real[3] = m.limits()[3].max - 1e-4;
+        let cmd = sag.command_for(&m, &real, 0.0);
+        assert_eq!(cmd.as_slice()[3], m.limits()[3].max, "{cmd:?}");
+        assert!(m.check_limits(cmd.as_slice(), 0.0).is_ok());
+    }
 
     #[test]
     fn the_arm_sags_more_the_farther_it_reaches_and_the_inverse_is_exact() {
