@@ -654,3 +654,43 @@ fn blocks_cast_soft_shadows_and_tops_catch_the_highlight() {
         "highlight: luma {l0} → {l1}, spread {s0} → {s1}"
     );
 }
+
+/// The live stream's thumbnail frames (`Camera::preview_frame`) keep the picture's colour
+/// (exposure, white balance, gradient: exactly what the full frame's colour is without
+/// grey-level noise) and leave out only the per-pixel noise; the depth stays clean.
+#[test]
+fn a_preview_frame_has_the_frames_colour_without_its_per_pixel_noise() {
+    use armlab::camera::Camera;
+    let w = load_workcell("workcell").unwrap();
+    let colour_only = NoiseModel {
+        exposure: -0.2,
+        white_balance: [1.1, 1.0, 0.85],
+        gradient: 0.3,
+        ..NoiseModel::OFF
+    };
+    let make = |noise| {
+        SimCamera::new(
+            Scene::from_workcell(&w).unwrap(),
+            w.intrinsics,
+            w.camera,
+            w.depth_scale,
+            noise,
+            1,
+        )
+    };
+    let full = make(colour_only).frame(0.0).unwrap();
+    let preview = make(colour_only).preview_frame(0.0).unwrap();
+    assert!(full.rgb == preview.rgb, "the same colour, byte for byte");
+    let clean = make(NoiseModel::OFF).frame(0.0).unwrap();
+    assert!(clean.rgb != preview.rgb, "the colour effects are there");
+    // With the stock noise: the preview's depth is the clean render's, the full frame's is not,
+    // and the two pictures agree on average (the noise is zero-mean).
+    let stock = NoiseModel::preset("default", 1).unwrap();
+    let noisy = make(stock).frame(0.0).unwrap();
+    let preview = make(stock).preview_frame(0.0).unwrap();
+    assert_eq!(preview.depth, clean.depth);
+    assert_ne!(noisy.depth, clean.depth);
+    let mean = |v: &[u8]| v.iter().map(|x| *x as f64).sum::<f64>() / v.len() as f64;
+    let (a, b) = (mean(&noisy.rgb), mean(&preview.rgb));
+    assert!((a - b).abs() < 0.5, "mean grey {a:.2} against {b:.2}");
+}

@@ -73,4 +73,11 @@ pub trait Camera: Send {
     fn streams(&self) -> bool {
         false
     }
+    /// The next frame of a live stream that only the dashboard's thumbnail will see: the same
+    /// as [`Camera::frame`] for a real camera; the simulator leaves out the per-pixel noise
+    /// there (which a thumbnail averages away, and which is half of a simulated frame's cost),
+    /// keeping the picture's colour (exposure, white balance, gradient).
+    fn preview_frame(&mut self, now: f64) -> Result<Frame, CameraError> {
+        self.frame(now)
+    }
 }

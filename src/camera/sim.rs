@@ -79,6 +79,18 @@ impl Camera for SimCamera {
     }
 
     fn frame(&mut self, now: f64) -> Result<Frame, CameraError> {
+        self.take(now, true)
+    }
+
+    fn preview_frame(&mut self, now: f64) -> Result<Frame, CameraError> {
+        self.take(now, false)
+    }
+}
+
+impl SimCamera {
+    /// A rendered frame of the world as it is; with `noisy` the noise model's every effect,
+    /// else only its colour (for a thumbnail; the depth stays clean).
+    fn take(&mut self, now: f64, noisy: bool) -> Result<Frame, CameraError> {
         if let Some((world, seen)) = &mut self.world {
             let w = world.lock().map_err(|_| {
                 CameraError::Failed("the simulated world's lock is poisoned".into())
@@ -93,14 +105,18 @@ impl Camera for SimCamera {
         }
         let img = self.renderer.render(&self.scene);
         let (mut rgb, mut depth) = (img.rgb, img.depth);
-        self.noise.apply(
-            &mut rgb,
-            &mut depth,
-            (img.width, img.height),
-            self.depth_scale,
-            (self.intrinsics.fx + self.intrinsics.fy) / 2.0,
-            self.seq,
-        );
+        if noisy {
+            self.noise.apply(
+                &mut rgb,
+                &mut depth,
+                (img.width, img.height),
+                self.depth_scale,
+                (self.intrinsics.fx + self.intrinsics.fy) / 2.0,
+                self.seq,
+            );
+        } else {
+            self.noise.apply_colour(&mut rgb, (img.width, img.height));
+        }
         self.seq += 1;
         Ok(Frame {
             width: img.width,

@@ -279,16 +279,30 @@ impl Drop for VisionWorker {
     }
 }
 
-/// One capture: the frame, its tags (searched when `tags` is true, else none) and thumbnail.
+/// What a capture is for.
+#[derive(Clone, Copy, PartialEq)]
+enum Use {
+    /// A script or the tag search reads it: the camera's whole frame.
+    Read,
+    /// Only the dashboard's thumbnail shows it ([`Camera::preview_frame`]).
+    Preview,
+}
+
+/// One capture: the frame, its tags (searched when `mode` is `Read`, else none) and thumbnail.
 fn capture(
     camera: &mut Box<dyn Camera>,
     tracker: &mut TagTracker,
     joints: &Mutex<Option<crate::kin::Joints>>,
     now: f64,
-    tags: bool,
+    mode: Use,
 ) -> Result<Captured, String> {
+    let tags = mode == Use::Read;
     let joints = *joints.lock().unwrap_or_else(|p| p.into_inner());
-    let frame = camera.frame(now).map_err(|e| e.to_string())?;
+    let frame = match mode {
+        Use::Read => camera.frame(now),
+        Use::Preview => camera.preview_frame(now),
+    }
+    .map_err(|e| e.to_string())?;
     let tags = if tags {
         tracker.detect(&frame.grey(), frame.width, frame.height)?
     } else {
@@ -313,7 +327,7 @@ fn on_request(
     signal: &Signal,
 ) {
     while let Ok(now) = requests.recv() {
-        let r = capture(&mut camera, &mut tracker, &joints, now, true);
+        let r = capture(&mut camera, &mut tracker, &joints, now, Use::Read);
         if results.send(r).is_err() {
             break;
         }
@@ -360,12 +374,19 @@ fn stream(
                 Err(TryRecvError::Disconnected) => return,
             }
         }
-        // Behind schedule (a slow frame) the next one is due a period from now, not at once:
-        // no burst of frames to catch up.
-        next = (next + period).max(Instant::now());
+        // On the rate's own clock, as a camera's shutter is: a frame that ran late (one with a
+        // tag search) is made up by the next coming at once; more than a period behind (a
+        // machine too slow for the rate), the clock starts again from now: no burst of frames.
+        next += period;
+        let now = Instant::now();
+        if next + period < now {
+            next = now;
+        }
         let want_tags = pending || tags_at.is_none_or(|t| t.elapsed() >= LIVE_TAGS_EVERY);
         let t = f64::from_bits(st.clock.load(Ordering::Relaxed));
-        let r = capture(&mut camera, &mut tracker, &st.joints, t, want_tags);
+        // A frame nobody reads (no request, no tag search due) is made for the thumbnail.
+        let mode = if want_tags { Use::Read } else { Use::Preview };
+        let r = capture(&mut camera, &mut tracker, &st.joints, t, mode);
         {
             let mut live = st.live.lock().unwrap_or_else(|p| p.into_inner());
             match &r {

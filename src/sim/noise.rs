@@ -220,6 +220,8 @@ impl NoiseModel {
         } else {
             (0..chunks).map(|_| None).collect()
         };
+        let gains = self.column_gains(width);
+        let gains = gains.as_deref();
         std::thread::scope(|sc| {
             for (c, (mut rrows, drows)) in rgb_chunks
                 .into_iter()
@@ -233,7 +235,7 @@ impl NoiseModel {
                         let mut rng = Gauss::new(self.row_rng(frame, v));
                         if let Some(r) = rrows.as_deref_mut() {
                             let row = &mut r[dv * width * 3..(dv + 1) * width * 3];
-                            self.colour_row(row, width, &mut rng);
+                            self.colour_row(row, gains, &mut rng);
                         }
                         let size = (width, height);
                         let bias = self.bias(v, height);
@@ -279,23 +281,76 @@ impl NoiseModel {
     /// Exposure, white balance, the gradient and grey-level noise, on one RGB row of `width`
     /// pixels: the gain of each pixel and channel, then the noise, rounded once (half up, by
     /// truncation of the clamped value: no libm call on 2.8 million values a frame).
-    fn colour_row(&self, row: &mut [u8], width: usize, rng: &mut Gauss) {
-        let plain = self.exposure == 0.0 && self.white_balance == [1.0; 3] && self.gradient == 0.0;
-        if plain && self.pixel_sigma <= 0.0 {
+    /// Only the colour of [`Self::apply`]: exposure, white balance and the gradient, without
+    /// any per-pixel noise (the thumbnail of a live stream, which would average it away).
+    pub fn apply_colour(&self, rgb: &mut [u8], (width, height): (usize, usize)) {
+        let Some(gains) = self.column_gains(width) else {
             return;
+        };
+        // One gain per byte of a row, so the loop over a row is a plain multiply (vectorised).
+        let flat: Vec<f32> = gains.iter().flatten().copied().collect();
+        let n = (width * height * 3).min(rgb.len());
+        let row_len = (width * 3).max(1);
+        let workers = std::thread::available_parallelism()
+            .map_or(1, |p| p.get())
+            .clamp(1, 8);
+        let rows_per = height.div_ceil(workers).max(1);
+        std::thread::scope(|sc| {
+            for chunk in rgb[..n].chunks_mut(rows_per * row_len) {
+                let flat = &flat;
+                sc.spawn(move || {
+                    for row in chunk.chunks_mut(row_len) {
+                        for (v, g) in row.iter_mut().zip(flat) {
+                            *v = ((*v as f32 * g).clamp(0.0, 255.0) + 0.5) as u8;
+                        }
+                    }
+                });
+            }
+        });
+    }
+
+    /// Each column's gain per channel (exposure × gradient × white balance), or `None` when the
+    /// colour is left as rendered.
+    fn column_gains(&self, width: usize) -> Option<Vec<[f32; 3]>> {
+        if self.exposure == 0.0 && self.white_balance == [1.0; 3] && self.gradient == 0.0 {
+            return None;
         }
-        for (k, px) in row.chunks_exact_mut(3).enumerate() {
-            let u = k as f64 / (width.max(2) - 1) as f64;
-            let g = (1.0 + self.exposure) * (1.0 + self.gradient * (u - 0.5));
-            for (c, v) in px.iter_mut().enumerate() {
-                let mut x = *v as f64;
-                if !plain {
-                    x *= g * self.white_balance[c];
+        let span = (width.max(2) - 1) as f64;
+        Some(
+            (0..width)
+                .map(|k| {
+                    let g = (1.0 + self.exposure) * (1.0 + self.gradient * (k as f64 / span - 0.5));
+                    self.white_balance.map(|w| (g * w) as f32)
+                })
+                .collect(),
+        )
+    }
+
+    /// A row's colour: the column gains (if any) and grey-level noise.
+    fn colour_row(&self, row: &mut [u8], gains: Option<&[[f32; 3]]>, rng: &mut Gauss) {
+        let sigma = self.pixel_sigma;
+        match (gains, sigma > 0.0) {
+            (None, false) => {}
+            (Some(gains), false) => {
+                for (px, g) in row.chunks_exact_mut(3).zip(gains) {
+                    for (v, gc) in px.iter_mut().zip(g) {
+                        *v = ((*v as f32 * gc).clamp(0.0, 255.0) + 0.5) as u8;
+                    }
                 }
-                if self.pixel_sigma > 0.0 {
-                    x += self.pixel_sigma * rng.next();
+            }
+            (None, true) => {
+                for v in row.iter_mut() {
+                    let x = *v as f64 + sigma * rng.next();
+                    *v = (x.clamp(0.0, 255.0) + 0.5) as u8;
                 }
-                *v = (x.clamp(0.0, 255.0) + 0.5) as u8;
+            }
+            (Some(gains), true) => {
+                for (px, g) in row.chunks_exact_mut(3).zip(gains) {
+                    for (v, gc) in px.iter_mut().zip(g) {
+                        let x = *v as f64 * *gc as f64 + sigma * rng.next();
+                        *v = (x.clamp(0.0, 255.0) + 0.5) as u8;
+                    }
+                }
             }
         }
     }
