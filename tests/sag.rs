@@ -21,6 +21,19 @@ fn armlab(dir: &std::path::Path, args: &[&str]) -> String {
     text
 }
 
+/// The number after ` key=` on the first line of `out` that holds `line`.
+fn value(out: &str, line: &str, key: &str) -> f64 {
+    let l = out
+        .lines()
+        .find(|l| l.contains(line))
+        .unwrap_or_else(|| panic!("no {line:?} line: {out}"));
+    l.split(&format!(" {key}="))
+        .nth(1)
+        .and_then(|t| t.split(' ').next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no {key}= in {l:?}"))
+}
+
 /// The tool's drop (FK z − real z, mm) at each of the script's poses, near to far.
 fn drops(sag: bool) -> Vec<f64> {
     let dir = tempfile::tempdir().unwrap();
@@ -122,20 +135,7 @@ fn a_sag_model_fitted_on_the_arm_aims_it_where_it_was_sent() {
         &["run", aim.to_str().unwrap(), "--headless", "--speed", "max"],
     );
     assert!(out.contains("sag model loaded from"), "{out}");
-    let stat = |z: u32, way: &str, key: &str| -> f64 {
-        let l = out
-            .lines()
-            .find(|l| l.contains(&format!("AIM z={z} {way} ")))
-            .unwrap_or_else(|| panic!("no AIM z={z} {way}: {out}"));
-        l.split(&format!("{key}="))
-            .nth(1)
-            .unwrap()
-            .split(' ')
-            .next()
-            .unwrap()
-            .parse()
-            .unwrap()
-    };
+    let stat = |z: u32, way: &str, key: &str| value(&out, &format!("AIM z={z} {way} "), key);
     for l in out.lines().filter(|l| l.contains("AIM ")) {
         eprintln!("{}", l.trim());
     }
@@ -157,20 +157,7 @@ fn a_sag_model_fitted_on_the_arm_aims_it_where_it_was_sent() {
             "max",
         ],
     );
-    let place_stat = |way: &str, key: &str| -> f64 {
-        let l = out
-            .lines()
-            .find(|l| l.contains(&format!("PLACE {way} ")))
-            .unwrap_or_else(|| panic!("no PLACE {way}: {out}"));
-        l.split(&format!(" {key}="))
-            .nth(1)
-            .unwrap()
-            .split(' ')
-            .next()
-            .unwrap()
-            .parse()
-            .unwrap()
-    };
+    let place_stat = |way: &str, key: &str| value(&out, &format!("PLACE {way} "), key);
     for l in out.lines().filter(|l| l.contains("PLACE ")) {
         eprintln!("{}", l.trim());
     }
