@@ -335,6 +335,21 @@ pub(super) fn station(a: &RunArgs) -> anyhow::Result<Result<Runtime, i32>> {
     } else {
         None
     };
+    if world.is_some() && w.sag && model.sag().is_some() {
+        // The simulated arm gives way, as a real one does; without a fitted model nothing
+        // aims it, and a student should hear why the tool lands low.
+        let mut s = rt
+            .station()
+            .lock()
+            .map_err(|_| anyhow::anyhow!("the station lock is poisoned"))?;
+        if s.aim.lock().map(|m| m.is_none()).unwrap_or(false) {
+            s.log(
+                crate::runtime::station::Level::Warn,
+                "runtime",
+                "the simulated arm sags ([sim] arm_sag in config/workcell.toml) and this station has no sag.json: the tool lands up to ~6 mm low; run scripts/tasks/calibrate_volume.lua once (or pass --sag FILE)",
+            );
+        }
+    }
     if let Some(cam) = open_camera(a, &w, world.as_ref())? {
         rt.attach_camera(cam, w).map_err(anyhow::Error::msg)?;
         if a.intrinsics == "saved" {
