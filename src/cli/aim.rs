@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 /// `data/<command>/`) aims with: `--sag` if given; else `own/sag.json` if it is there; else,
 /// without `--data`, the station's `data/sag.json` (the one `calibrate_volume.lua` writes by
 /// default), which is also where a first calibration goes; with `--data`, `own/sag.json`.
-pub(crate) fn sag_file(given: &Option<PathBuf>, data: &Option<PathBuf>, own: &Path) -> PathBuf {
+fn sag_file(given: &Option<PathBuf>, data: &Option<PathBuf>, own: &Path) -> PathBuf {
     if let Some(p) = given {
         return p.clone();
     }
@@ -18,6 +18,20 @@ pub(crate) fn sag_file(given: &Option<PathBuf>, data: &Option<PathBuf>, own: &Pa
         return mine;
     }
     super::data_dir(&None, None).join("sag.json")
+}
+
+/// The `sag.json` a command aims with ([`sag_file`]), made first by [`calibrate_if_needed`]
+/// where the simulator sags and there is none: what `event`, `check` and `demo` call.
+pub(crate) fn sag_for(
+    given: &Option<PathBuf>,
+    data: &Option<PathBuf>,
+    own: &Path,
+    robot: &str,
+    sim: bool,
+) -> anyhow::Result<PathBuf> {
+    let path = sag_file(given, data, own);
+    calibrate_if_needed(&path, given.is_some(), robot, sim)?;
+    Ok(path)
 }
 
 /// Whether the simulated `robot` sags in this station's workcell (`[sim] arm_sag` and the
@@ -31,12 +45,7 @@ fn simulated_arm_sags(robot: &str) -> anyhow::Result<bool> {
 /// `scripts/tasks/calibrate_volume.lua` (headless, `--speed max`, its data folder `path`'s) so
 /// the run is aimed as a calibrated station's is. A `--sag` file that was named but is missing
 /// is an error. Prints what it did.
-pub(crate) fn calibrate_if_needed(
-    path: &Path,
-    named: bool,
-    robot: &str,
-    sim: bool,
-) -> anyhow::Result<()> {
+fn calibrate_if_needed(path: &Path, named: bool, robot: &str, sim: bool) -> anyhow::Result<()> {
     if path.is_file() {
         return Ok(());
     }

@@ -244,8 +244,8 @@ pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
     let mut figures: Vec<(String, String, String)> = Vec::new();
     let mut failures = Vec::new();
     let mut progress = Progress::new(names.len());
-    let sag = super::aim::sag_file(&a.sag, &a.data, &super::data_dir(&a.data, Some("check")));
-    super::aim::calibrate_if_needed(&sag, a.sag.is_some(), &a.robot, a.arm.is_none() || a.sim)?;
+    let own = super::data_dir(&a.data, Some("check"));
+    let sag = super::aim::sag_for(&a.sag, &a.data, &own, &a.robot, a.arm.is_none() || a.sim)?;
     for (n, script) in &checks {
         let o = run_one(&a, n, script, &sag, &mut progress)?;
         progress.done += 1;

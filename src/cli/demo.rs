@@ -47,8 +47,7 @@ pub fn run(a: DemoArgs) -> anyhow::Result<i32> {
     }
     let script = crate::config::root::root().scripts().join("tasks/demo.lua");
     let own = super::data_dir(&a.data, Some("demo"));
-    let sag = super::aim::sag_file(&a.sag, &a.data, &own);
-    super::aim::calibrate_if_needed(&sag, a.sag.is_some(), "lite6", true)?;
+    let sag = super::aim::sag_for(&a.sag, &a.data, &own, "lite6", true)?;
     let mut argv = vec![
         "run".to_string(),
         script.display().to_string(),

@@ -79,8 +79,7 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
     let n_pieces = layout.len();
     let start = layout.clone();
     let own = super::data_dir(&a.data, Some("event"));
-    let sag = super::aim::sag_file(&a.sag, &a.data, &own);
-    super::aim::calibrate_if_needed(&sag, a.sag.is_some(), "lite6", true)?;
+    let sag = super::aim::sag_for(&a.sag, &a.data, &own, "lite6", true)?;
     let run = RunArgs {
         script: match &a.script {
             Some(p) if p.is_file() => p.clone(),

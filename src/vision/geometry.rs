@@ -66,14 +66,27 @@ pub fn pixel_to_world(
     fill: DepthFill,
     correction: Option<&DepthCorrection>,
 ) -> Result<Vector3<f64>, String> {
+    let z = corrected_depth(frame, u, v, fill, correction)?;
+    Ok(deproject(&frame.intrinsics, pose, u, v, z))
+}
+
+/// The camera depth (mm) at pixel (u, v) (sub-pixel: read at the nearest pixel), with the
+/// depth correction at (u, v) if given: what [`pixel_to_world`] deprojects.
+pub fn corrected_depth(
+    frame: &Frame,
+    u: f64,
+    v: f64,
+    fill: DepthFill,
+    correction: Option<&DepthCorrection>,
+) -> Result<f64, String> {
     if !(u.is_finite() && v.is_finite() && u >= -0.5 && v >= -0.5) {
         return Err(format!("pixel ({u}, {v}) is outside the image"));
     }
-    let mut z = depth_at(frame, u.round() as usize, v.round() as usize, fill)?;
-    if let Some(c) = correction {
-        z = c.correct(u, v, z);
-    }
-    Ok(deproject(&frame.intrinsics, pose, u, v, z))
+    let z = depth_at(frame, u.round() as usize, v.round() as usize, fill)?;
+    Ok(match correction {
+        Some(c) => c.correct(u, v, z),
+        None => z,
+    })
 }
 
 /// The camera depth (mm) at which pixel (u, v)'s ray meets the board plane z = 0, and the point.

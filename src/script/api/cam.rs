@@ -6,7 +6,7 @@ use crate::camera::model::project;
 use crate::runtime::job::JobOutput;
 use crate::runtime::station::{Station, VisionState};
 use crate::script::control::Link;
-use crate::vision::geometry::{DepthFill, depth_at, pixel_to_world};
+use crate::vision::geometry::{DepthFill, corrected_depth, pixel_to_world};
 use mlua::{IntoLuaMulti, Lua, Table, Value};
 
 const NO_CAMERA: &str = "this station has no camera";
@@ -209,15 +209,8 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
             let Some(f) = vs.frame.as_ref() else {
                 return err(lua, "no frame".to_string());
             };
-            let (ui, vi) = (u.round() as usize, v.round() as usize);
-            match depth_at(f, ui, vi, fill_of(&opts)) {
-                Ok(z) => {
-                    let z = match vs.depth_correction.as_ref() {
-                        Some(c) => c.correct(ui as f64, vi as f64, z),
-                        None => z,
-                    };
-                    Ok((Value::Number(z), Value::Nil))
-                }
+            match corrected_depth(f, u, v, fill_of(&opts), vs.depth_correction.as_ref()) {
+                Ok(z) => Ok((Value::Number(z), Value::Nil)),
                 Err(e) => err(lua, e),
             }
         })?,
