@@ -59,3 +59,60 @@ fn python_sdk_drives_the_fake() {
     );
     assert!(stdout.contains("SDK drive: all ok"), "{stdout}");
 }
+
+fn have_dynamixel_sdk() -> bool {
+    Command::new("python3")
+        .args(["-c", "import dynamixel_sdk"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+/// ROBOTIS's own Python SDK (dynamixel-sdk, CI installs it) drives `armlab fake-rx200` through
+/// its pseudo-terminal: ping with model numbers, broadcast ping, torque, goals, a refused goal
+/// beyond the limits, sync write, sync read, the shadow's Secondary ID, bulk read.
+#[test]
+fn dynamixel_sdk_drives_the_fake_rx200() {
+    if !have_dynamixel_sdk() {
+        eprintln!("SKIPPED: needs python3 with dynamixel-sdk (CI installs it)");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("ttyRX200");
+    let mut fake = Command::new(env!("CARGO_BIN_EXE_armlab"))
+        .args(["fake-rx200", "--pty"])
+        .arg(&link)
+        .current_dir(dir.path())
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while !link.exists() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "the fake did not start"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let script = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/dxl_sdk_drive.py"
+    );
+    let out = Command::new("timeout")
+        .args(["60", "python3", script])
+        .arg(&link)
+        .output()
+        .unwrap();
+    let _ = fake.kill();
+    let _ = fake.wait();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("DXL SDK drive: all ok"), "{stdout}");
+}

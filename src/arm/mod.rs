@@ -1,8 +1,10 @@
 //! The arm abstraction: a small trait that the simulator, the Lite 6 driver and test fakes
 //! implement, and the safety layer that wraps any of them (joint angles in rad, speeds in rad/s).
 
+pub mod dynamixel;
 pub mod fake;
 pub mod lite6;
+pub mod rx200;
 pub mod safety;
 pub mod sim;
 

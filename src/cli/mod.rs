@@ -7,6 +7,7 @@ mod demo;
 mod eval;
 mod event;
 pub mod fake;
+pub mod fake_rx200;
 mod kincmd;
 mod lintstd;
 mod reach;
@@ -67,6 +68,9 @@ pub enum Command {
     /// A fake Lite 6 controller speaking the real protocol on loopback.
     #[command(name = "fake-lite6")]
     FakeLite6(fake::FakeArgs),
+    /// A fake RX200 servo bus (seven Dynamixels, Protocol 2.0) behind a pseudo-terminal.
+    #[command(name = "fake-rx200")]
+    FakeRx200(fake_rx200::FakeRx200Args),
     /// The API as a selene standard library (YAML), for linting scripts: `selene` in scripts/.
     #[command(name = "lint-std")]
     LintStd(lintstd::LintStdArgs),
@@ -139,6 +143,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::Run(a) => run::run(a),
         Command::Attach(a) => attach::run(a),
         Command::FakeLite6(a) => fake::run(a),
+        Command::FakeRx200(a) => fake_rx200::run(a),
         Command::Record(a) => record::run(a),
         Command::EvalBlocks(a) => eval::run(a),
         Command::Reach(a) => reach::run(a),

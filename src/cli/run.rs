@@ -279,6 +279,37 @@ fn report_checks(rt: &Runtime) -> usize {
     failed
 }
 
+/// Connects to the real arm at `url` (`lite6://…` or `rx200://…`) for `model`.
+pub(super) fn open_arm(
+    url: &str,
+    model: &Arc<crate::kin::RobotModel>,
+) -> anyhow::Result<Box<dyn crate::arm::Arm>> {
+    if url.starts_with("rx200://") {
+        if model.servos().is_none() {
+            bail!(
+                "--arm {url} drives a Dynamixel arm; {} has no [servos] table: add --robot rx200",
+                model.name()
+            );
+        }
+        let addr: crate::arm::rx200::Rx200Address = url.parse().map_err(anyhow::Error::msg)?;
+        let arm = crate::arm::rx200::Rx200Arm::connect(addr, model.clone())?;
+        eprintln!("armlab: connected to {url} ({})", arm.servos_found());
+        return Ok(Box::new(arm));
+    }
+    if url.starts_with("lite6://") && model.servos().is_some() {
+        bail!(
+            "--arm {url} is a Lite 6; --robot {} is a Dynamixel arm: use --robot lite6",
+            model.name()
+        );
+    }
+    let addr: crate::arm::lite6::Lite6Address = url
+        .parse()
+        .map_err(|e: String| anyhow::anyhow!("{e}; or rx200:///dev/ttyUSB0 for an RX200"))?;
+    let arm = crate::arm::lite6::Lite6Arm::connect(addr, model.clone())?;
+    eprintln!("armlab: connected to {} ({})", url, arm.version());
+    Ok(Box::new(arm))
+}
+
 /// The station a run asks for (arm, world, camera, script loaded, not started); `Err(code)`
 /// when the script does not load (the reason is printed).
 pub(super) fn station(a: &RunArgs) -> anyhow::Result<Result<Runtime, i32>> {
@@ -296,10 +327,7 @@ pub(super) fn station(a: &RunArgs) -> anyhow::Result<Result<Runtime, i32>> {
             if a.speed != Pace::Real(1.0) {
                 bail!("--speed applies to the simulator; a real arm runs in real time");
             }
-            let addr: crate::arm::lite6::Lite6Address = url.parse().map_err(anyhow::Error::msg)?;
-            let arm = crate::arm::lite6::Lite6Arm::connect(addr, model.clone())?;
-            eprintln!("armlab: connected to {} ({})", url, arm.version());
-            Box::new(arm)
+            open_arm(url, &model)?
         }
         _ => Box::new(SimArm::new(model.clone(), Joints::from_slice(&start)?)),
     };

@@ -51,6 +51,11 @@ pub struct ArmFile {
     pub poses: BTreeMap<String, Vec<f64>>,
     /// The chain as URDF-style joint origins (the form of the controller's calibration).
     pub urdf: Option<UrdfTable>,
+    /// The Dynamixel servos behind the joints (a Dynamixel arm only).
+    pub servos: Option<super::servos::ServoLayout>,
+    /// The workcell config this arm's simulated station uses (`config/<name>.toml`;
+    /// default "workcell").
+    pub workcell: Option<String>,
 }
 
 /// URDF-style joint origins.
@@ -210,6 +215,18 @@ pub fn build_model(file: &Path, raw: ArmFile) -> Result<RobotModel, ConfigError>
     if let Some(b) = &raw.body {
         b.check(n).map_err(|e| v.err("body", e))?;
     }
+    if let Some(sv) = &raw.servos {
+        let lims: Vec<(f64, f64)> = raw.position_limits.iter().map(|l| (l[0], l[1])).collect();
+        sv.check(n, &lims).map_err(|e| v.err("servos", e))?;
+    }
+    if let Some(wc) = &raw.workcell
+        && (wc.is_empty() || wc.contains(['/', '\\']) || wc.starts_with('.'))
+    {
+        return Err(v.err(
+            "workcell",
+            format!("{wc:?}: the name of a file in config/ without .toml, e.g. \"workcell_rx200\""),
+        ));
+    }
     if let Some(sg) = &raw.sag {
         sg.check(n).map_err(|e| v.err("sag", e))?;
     }
@@ -289,6 +306,7 @@ pub fn build_model(file: &Path, raw: ArmFile) -> Result<RobotModel, ConfigError>
         Some(sg) => model.with_sag(sg),
         None => model,
     };
+    let model = model.with_station(raw.servos, raw.workcell);
     match urdf {
         Some(u) => model.with_urdf(u).map_err(|e| v.err("urdf", e)),
         None => Ok(model),

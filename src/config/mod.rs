@@ -4,6 +4,7 @@ pub mod arm;
 pub mod gripper;
 pub mod pieces;
 pub mod root;
+pub mod servos;
 pub mod workcell;
 
 use std::path::{Path, PathBuf};

@@ -102,6 +102,8 @@ pub struct RobotModel {
     gripper: Option<crate::config::gripper::Gripper>,
     body: Option<super::body::BodyLinks>,
     sag: Option<super::sag::SagModel>,
+    servos: Option<crate::config::servos::ServoLayout>,
+    workcell: Option<String>,
 }
 
 impl RobotModel {
@@ -152,6 +154,8 @@ impl RobotModel {
             gripper: None,
             body: None,
             sag: None,
+            servos: None,
+            workcell: None,
         })
     }
 
@@ -172,6 +176,28 @@ impl RobotModel {
     pub fn with_sag(mut self, sag: super::sag::SagModel) -> RobotModel {
         self.sag = Some(sag);
         self
+    }
+
+    /// The same robot with its Dynamixel servo layout and its station's workcell name.
+    pub fn with_station(
+        mut self,
+        servos: Option<crate::config::servos::ServoLayout>,
+        workcell: Option<String>,
+    ) -> RobotModel {
+        self.servos = servos;
+        self.workcell = workcell;
+        self
+    }
+
+    /// The Dynamixel servos behind the joints (`[servos]`), for a Dynamixel arm.
+    pub fn servos(&self) -> Option<&crate::config::servos::ServoLayout> {
+        self.servos.as_ref()
+    }
+
+    /// The workcell config the arm's simulated station loads ("workcell" unless the robot
+    /// config names its own, as the RX200's does).
+    pub fn workcell_name(&self) -> &str {
+        self.workcell.as_deref().unwrap_or("workcell")
     }
 
     /// Its gravity sag, if the config gives one (every stock robot does: the simulator's arm).

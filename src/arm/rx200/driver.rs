@@ -1,0 +1,1109 @@
+//! The RX200 behind the [`Arm`] trait, over its Dynamixel bus (a U2D2 at 1 Mbps). One bus
+//! thread owns the port: every 10 ms it sends what was commanded (one sync write of profile
+//! and goal for all joints: the shoulder's shadow follows through its Secondary ID, as
+//! Interbotix sets it up) and reads every servo's current, velocity, position, voltage and
+//! temperature in one sync read, with Hardware Error Status read whenever a servo raises its
+//! alert bit (and every tenth cycle). From those it keeps the arm's state and its faults:
+//!
+//! * a hardware error (overload, overheating, voltage…) is a fault in words naming the joint;
+//!   the other joints are told to hold where they are (the one in error has shut its own
+//!   torque off, as its Shutdown register says); a person's restart reboots it and holds it.
+//! * the shoulder and its shadow reading more than `shadow_tolerance_deg` apart is a fault
+//!   (a slipped horn or a stripped gear: the two would fight).
+//! * no answer for [`BUS_SILENCE`] is a fault; the thread keeps trying (reopening the port
+//!   when it failed) and says when the servos answer again; motion never resumes by itself.
+//!
+//! The e-stop holds: each joint's goal becomes where it stands (plus a short stopping
+//! distance), and the torque stays on. Interbotix's own control station turns the torque off
+//! on e-stop, which drops the arm onto the board; here torque goes off only when a person asks
+//! for teach mode. On a bus that does not answer a stop cannot be confirmed, and the fault
+//! says so: the servos then finish the last move they were given.
+
+use crate::arm::dynamixel::bus::{Bus, Reply};
+use crate::arm::dynamixel::table::{self as t, hardware_error_text, mode};
+use crate::arm::{Arm, ArmError, ArmMode, ArmState, GripperCommand, GripperState, StopHandle};
+use crate::config::servos::ServoLayout;
+use crate::kin::{Joints, RobotModel};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, Sender, channel};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// The bus loop's period.
+pub const PERIOD: Duration = Duration::from_millis(10);
+/// No answer for this long is a lost bus.
+pub const BUS_SILENCE: Duration = Duration::from_millis(200);
+/// How long one transaction waits for its answers.
+pub const REPLY_TIMEOUT: Duration = Duration::from_millis(25);
+/// The e-stop's profile: the whole stop (ms), half of it ramp.
+const STOP_PROFILE_MS: u32 = 200;
+/// A move not settled this long after its profile ended is a fault (s).
+const SETTLE_GRACE: f64 = 2.0;
+
+/// Where the arm is: `rx200:///dev/ttyUSB0[?baud=1000000]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Rx200Address {
+    /// The serial device (the U2D2).
+    pub port: PathBuf,
+    /// Bus speed; the robot config's when absent.
+    pub baud: Option<u32>,
+}
+
+impl std::str::FromStr for Rx200Address {
+    type Err = String;
+    fn from_str(url: &str) -> Result<Rx200Address, String> {
+        let help =
+            "write rx200:///dev/ttyUSB0[?baud=1000000] (three slashes: the device's absolute path)";
+        let rest = url
+            .strip_prefix("rx200://")
+            .ok_or_else(|| format!("arm address {url:?}: {help}"))?;
+        let (path, query) = rest.split_once('?').unwrap_or((rest, ""));
+        if !path.starts_with('/') || path.len() < 2 || path.contains('\0') {
+            return Err(format!(
+                "arm address {url:?}: {path:?} is not an absolute device path; {help}"
+            ));
+        }
+        let mut baud = None;
+        for kv in query.split('&').filter(|s| !s.is_empty()) {
+            match kv.split_once('=') {
+                Some(("baud", b)) => {
+                    let v: u32 = b
+                        .parse()
+                        .ok()
+                        .filter(|v| (9600..=4_500_000).contains(v))
+                        .ok_or_else(|| {
+                            format!(
+                                "arm address {url:?}: baud={b} is not a rate from 9600 to 4500000"
+                            )
+                        })?;
+                    baud = Some(v);
+                }
+                _ => {
+                    return Err(format!(
+                        "arm address {url:?}: unknown option {kv:?} (only baud=RATE)"
+                    ));
+                }
+            }
+        }
+        Ok(Rx200Address {
+            port: PathBuf::from(path),
+            baud,
+        })
+    }
+}
+
+/// What one servo said last.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ServoReading {
+    /// Present Position (ticks).
+    pub ticks: i32,
+    /// Present Velocity (rad/s at the servo).
+    pub velocity: f64,
+    /// Present Current (A).
+    pub current: f64,
+    /// Present Input Voltage (V).
+    pub voltage: f64,
+    /// Present Temperature (°C).
+    pub temperature: f64,
+    /// Hardware Error Status.
+    pub hw_error: u8,
+}
+
+/// What the bus loop knows.
+#[derive(Debug)]
+struct Live {
+    readings: Vec<Option<ServoReading>>,
+    /// When every servo last answered.
+    last_answer: Instant,
+    lost: Option<String>,
+    /// Latched faults (hardware errors, shadow disagreement), each in words.
+    faults: Vec<String>,
+    mode: ArmMode,
+    /// A move's goal and when its profile ends.
+    pending: Option<(Vec<i32>, Instant)>,
+    gripper: GripperState,
+    /// Loop cycles completed and when the count started (for the rate).
+    cycles: u64,
+    since: Instant,
+    stop_note: Option<String>,
+}
+
+/// A command for the bus thread.
+#[derive(Debug)]
+enum Cmd {
+    Move {
+        goals: Vec<i32>,
+        total_ms: u32,
+        ramp_ms: u32,
+    },
+    Torque(bool),
+    Jog(Vec<f64>),
+    Gripper(GripperCommand),
+    Acknowledge,
+}
+
+struct Inner {
+    layout: ServoLayout,
+    ids: Vec<u8>,
+    live: Mutex<Live>,
+    stop: AtomicBool,
+    quit: AtomicBool,
+    tx: Mutex<Sender<Cmd>>,
+    addr: Rx200Address,
+    joints: usize,
+    names: Vec<String>,
+}
+
+fn live(i: &Inner) -> MutexGuard<'_, Live> {
+    i.live.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// The driver.
+pub struct Rx200Arm {
+    inner: Arc<Inner>,
+    thread: Option<JoinHandle<()>>,
+    servos_found: String,
+}
+
+fn open_port(addr: &Rx200Address, baud: u32) -> Result<serial2::SerialPort, String> {
+    serial2::SerialPort::open(&addr.port, baud).map_err(|e| {
+        format!(
+            "cannot open {} at {baud} baud: {e} (is the U2D2 plugged in, and are you in the dialout group?)",
+            addr.port.display()
+        )
+    })
+}
+
+impl Rx200Arm {
+    /// Opens the bus, finds every servo of the robot's `[servos]`, checks their models, sets
+    /// them up as Interbotix does (drive mode, operating mode, shadow) where their torque is
+    /// off, and holds the arm where it stands.
+    pub fn connect(addr: Rx200Address, model: Arc<RobotModel>) -> Result<Rx200Arm, ArmError> {
+        let layout = model.servos().cloned().ok_or_else(|| {
+            ArmError::Driver(format!(
+                "robot {} has no [servos] table: rx200:// drives a Dynamixel arm (try --robot rx200)",
+                model.name()
+            ))
+        })?;
+        let baud = addr.baud.unwrap_or(layout.baud);
+        let port = open_port(&addr, baud).map_err(ArmError::Driver)?;
+        let mut bus = Bus::new(port, REPLY_TIMEOUT);
+        let found = setup(&mut bus, &layout).map_err(ArmError::Driver)?;
+        let ids = layout.all_ids();
+        let (tx, rx) = channel();
+        let now = Instant::now();
+        let inner = Arc::new(Inner {
+            joints: layout.joints.len(),
+            names: model.joint_names().to_vec(),
+            ids: ids.clone(),
+            layout,
+            live: Mutex::new(Live {
+                readings: vec![None; ids.len()],
+                last_answer: now,
+                lost: None,
+                faults: Vec::new(),
+                mode: ArmMode::Position,
+                pending: None,
+                gripper: GripperState::Open,
+                cycles: 0,
+                since: now,
+                stop_note: None,
+            }),
+            stop: AtomicBool::new(false),
+            quit: AtomicBool::new(false),
+            tx: Mutex::new(tx),
+            addr,
+        });
+        // One reading before returning, so that the first state is real.
+        let mut looper = Looper::new(inner.clone(), bus, rx);
+        looper.read_state(true);
+        let i = inner.clone();
+        let thread = std::thread::Builder::new()
+            .name("rx200-bus".into())
+            .spawn(move || looper.run())
+            .map_err(|e| ArmError::Driver(format!("cannot start the bus thread: {e}")))?;
+        let _ = i;
+        Ok(Rx200Arm {
+            inner,
+            thread: Some(thread),
+            servos_found: found,
+        })
+    }
+
+    /// What was found on the bus ("7 servos: 1 XM430-W350 fw 46, …").
+    pub fn servos_found(&self) -> &str {
+        &self.servos_found
+    }
+
+    /// The loop's rate over its life so far (Hz).
+    pub fn loop_rate(&self) -> f64 {
+        let l = live(&self.inner);
+        l.cycles as f64 / l.since.elapsed().as_secs_f64().max(1e-9)
+    }
+
+    /// The last reading of every servo, by ID (joints, shadow, gripper).
+    pub fn readings(&self) -> Vec<(u8, Option<ServoReading>)> {
+        let l = live(&self.inner);
+        self.inner
+            .ids
+            .iter()
+            .copied()
+            .zip(l.readings.iter().copied())
+            .collect()
+    }
+
+    fn send(&self, c: Cmd) -> Result<(), ArmError> {
+        self.inner
+            .tx
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .send(c)
+            .map_err(|_| ArmError::Driver("the bus thread has ended".into()))
+    }
+
+    fn check_ready(&self) -> Result<(), ArmError> {
+        let l = live(&self.inner);
+        if let Some(f) = l.lost.as_ref().or(l.faults.first()) {
+            return Err(ArmError::Driver(format!(
+                "{f} (restart the task once it is mended)"
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Pings every servo, checks its model, writes the EEPROM setup where it differs (torque off
+/// only), and returns what was found.
+fn setup<P: crate::arm::dynamixel::bus::Port>(
+    bus: &mut Bus<P>,
+    layout: &ServoLayout,
+) -> Result<String, String> {
+    let mut found = Vec::new();
+    // (id, model, drive mode, operating mode, secondary id)
+    let mut want: Vec<(u8, &str, u8, u8, u8)> = Vec::new();
+    for j in &layout.joints {
+        let dm = t::DRIVE_TIME_BASED | if j.reverse { t::DRIVE_REVERSE } else { 0 };
+        want.push((j.id, &j.model, dm, mode::POSITION, 255));
+        if let Some(s) = j.shadow {
+            let dm = t::DRIVE_TIME_BASED | if j.reverse { 0 } else { t::DRIVE_REVERSE };
+            want.push((s, &j.model, dm, mode::POSITION, j.id));
+        }
+    }
+    let g = &layout.gripper;
+    want.push((
+        g.id,
+        &g.model,
+        if g.reverse { t::DRIVE_REVERSE } else { 0 },
+        mode::PWM,
+        255,
+    ));
+    for (id, model, dm, om, sec) in want {
+        let (m, fw) = bus.ping(id).map_err(|e| format!("servo ID {id} ({model}) does not answer a ping: {e}; check its cable and power, and that it is set to {} baud", layout.baud))?;
+        if t::model_number(model) != Some(m) {
+            return Err(format!(
+                "servo ID {id} is a {}, the robot config says {model}: is this the right arm or the right ID?",
+                t::model_name(m)
+            ));
+        }
+        found.push(format!("{id} {} fw {fw}", t::model_name(m)));
+        let r = |bus: &mut Bus<P>, e: t::Entry| -> Result<u32, String> {
+            let rep = bus
+                .read(id, e.0, e.1)
+                .map_err(|x| format!("servo ID {id}: {x}"))?;
+            let mut b = [0u8; 4];
+            b[..rep.data.len().min(4)].copy_from_slice(&rep.data[..rep.data.len().min(4)]);
+            Ok(u32::from_le_bytes(b))
+        };
+        let have = (
+            r(bus, t::DRIVE_MODE)? as u8,
+            r(bus, t::OPERATING_MODE)? as u8,
+            r(bus, t::SECONDARY_ID)? as u8,
+            r(bus, t::RETURN_DELAY)? as u8,
+        );
+        if (have.0, have.1, have.2) == (dm, om, sec) && have.3 == 0 {
+            continue;
+        }
+        if r(bus, t::TORQUE_ENABLE)? == 1 {
+            return Err(format!(
+                "servo ID {id}: Drive Mode {}, Operating Mode {}, Secondary ID {} where armlab needs {dm}, {om}, {sec}; these are written only with the torque off, and turning it off now would drop the arm: rest the arm in its sleep pose, power the servos off and on (they start with the torque off), and connect again",
+                have.0, have.1, have.2
+            ));
+        }
+        for (e, v) in [
+            (t::DRIVE_MODE, dm),
+            (t::OPERATING_MODE, om),
+            (t::SECONDARY_ID, sec),
+            (t::RETURN_DELAY, 0),
+        ] {
+            bus.write(id, e.0, &[v])
+                .map_err(|x| format!("servo ID {id}: writing address {}: {x}", e.0))?;
+        }
+    }
+    // Hold where the arm stands, then torque on: the goal first, so nothing jumps.
+    let ids = layout.all_ids();
+    let state = bus
+        .sync_read(t::PRESENT_POSITION.0, 4, &ids)
+        .map_err(|e| format!("reading the servos' positions: {e}"))?;
+    let mut items = Vec::new();
+    for j in &layout.joints {
+        let k = ids.iter().position(|&i| i == j.id).unwrap_or(0);
+        let Some(Some(rep)) = state.get(k) else {
+            return Err(format!(
+                "servo ID {} did not answer the position read",
+                j.id
+            ));
+        };
+        let ticks = i32::from_le_bytes([rep.data[0], rep.data[1], rep.data[2], rep.data[3]])
+            .clamp(j.ticks[0], j.ticks[1]);
+        items.push((j.id, profile_block(1000, 300, ticks)));
+    }
+    bus.sync_write(t::PROFILE_ACCELERATION.0, &items)
+        .map_err(|e| e.to_string())?;
+    let on: Vec<(u8, Vec<u8>)> = ids.iter().map(|&i| (i, vec![1])).collect();
+    bus.sync_write(t::TORQUE_ENABLE.0, &on)
+        .map_err(|e| e.to_string())?;
+    Ok(format!("{} servos: {}", found.len(), found.join(", ")))
+}
+
+/// Profile Acceleration, Profile Velocity and Goal Position, contiguous from address 108.
+fn profile_block(total_ms: u32, ramp_ms: u32, goal: i32) -> Vec<u8> {
+    let mut b = Vec::with_capacity(12);
+    b.extend_from_slice(&ramp_ms.to_le_bytes());
+    b.extend_from_slice(&total_ms.to_le_bytes());
+    b.extend_from_slice(&goal.to_le_bytes());
+    b
+}
+
+/// The bus thread's state.
+struct Looper {
+    inner: Arc<Inner>,
+    bus: Option<Bus<serial2::SerialPort>>,
+    rx: Receiver<Cmd>,
+    jog: Option<Vec<f64>>,
+    goals: Vec<i32>,
+    grip: GripperCommand,
+    grip_stalled_since: Option<Instant>,
+    /// Servo IDs whose hardware error was already handled.
+    handled_hw: Vec<u8>,
+    last_reopen: Instant,
+    cycle: u64,
+}
+
+impl Looper {
+    fn new(inner: Arc<Inner>, bus: Bus<serial2::SerialPort>, rx: Receiver<Cmd>) -> Looper {
+        let n = inner.joints;
+        Looper {
+            inner,
+            bus: Some(bus),
+            rx,
+            jog: None,
+            goals: vec![t::CENTRE_TICK; n],
+            grip: GripperCommand::Stop,
+            grip_stalled_since: None,
+            handled_hw: Vec::new(),
+            last_reopen: Instant::now(),
+            cycle: 0,
+        }
+    }
+
+    fn run(mut self) {
+        let mut next = Instant::now();
+        while !self.inner.quit.load(Ordering::Relaxed) {
+            if self.inner.stop.swap(false, Ordering::SeqCst) {
+                self.hold(true);
+            }
+            while let Ok(c) = self.rx.try_recv() {
+                self.command(c);
+            }
+            self.jog_step();
+            let deep = self.cycle.is_multiple_of(10);
+            self.read_state(deep);
+            self.gripper_step();
+            self.cycle += 1;
+            live(&self.inner).cycles += 1;
+            next += PERIOD;
+            let now = Instant::now();
+            if next > now {
+                std::thread::sleep(next - now);
+            } else {
+                next = now;
+            }
+        }
+    }
+
+    fn joint_ticks(&self) -> Vec<Option<i32>> {
+        let l = live(&self.inner);
+        self.inner
+            .layout
+            .joints
+            .iter()
+            .map(|j| {
+                let k = self.inner.ids.iter().position(|&i| i == j.id)?;
+                l.readings.get(k).copied().flatten().map(|r| r.ticks)
+            })
+            .collect()
+    }
+
+    /// Holds every joint where it stands: goal = present + a short stopping distance. `stop`
+    /// says it was a STOP (whose fate the fault text then reports).
+    fn hold(&mut self, stop: bool) {
+        let ticks = self.joint_ticks();
+        let vel: Vec<f64> = {
+            let l = live(&self.inner);
+            self.inner
+                .layout
+                .joints
+                .iter()
+                .map(|j| {
+                    let k = self.inner.ids.iter().position(|&i| i == j.id).unwrap_or(0);
+                    l.readings
+                        .get(k)
+                        .copied()
+                        .flatten()
+                        .map(|r| r.velocity)
+                        .unwrap_or(0.0)
+                })
+                .collect()
+        };
+        let mut items = Vec::new();
+        for (k, j) in self.inner.layout.joints.iter().enumerate() {
+            let Some(now) = ticks[k] else { continue };
+            // Half the profile's time at the present speed: the distance a triangular stop covers.
+            let ahead = (vel[k] / t::TICK_RAD * STOP_PROFILE_MS as f64 / 2000.0).round() as i32;
+            let goal = (now + ahead).clamp(j.ticks[0], j.ticks[1]);
+            self.goals[k] = goal;
+            items.push((
+                j.id,
+                profile_block(STOP_PROFILE_MS, STOP_PROFILE_MS / 2, goal),
+            ));
+        }
+        self.jog = None;
+        let sent = match self.bus.as_mut() {
+            Some(b) if !items.is_empty() => b.sync_write(t::PROFILE_ACCELERATION.0, &items).is_ok(),
+            _ => false,
+        };
+        let mut l = live(&self.inner);
+        l.pending = None;
+        if l.mode != ArmMode::Teach {
+            l.mode = ArmMode::Stopped;
+        }
+        if stop {
+            l.stop_note = Some(if sent && l.lost.is_none() {
+                "STOP sent: every joint holds where it stood, torque on".into()
+            } else {
+                "STOP could not be sent: the bus does not answer, so the servos finish the last move they were given".into()
+            });
+        }
+    }
+
+    fn command(&mut self, c: Cmd) {
+        match c {
+            Cmd::Move {
+                goals,
+                total_ms,
+                ramp_ms,
+            } => {
+                let items: Vec<(u8, Vec<u8>)> = self
+                    .inner
+                    .layout
+                    .joints
+                    .iter()
+                    .zip(&goals)
+                    .map(|(j, &g)| (j.id, profile_block(total_ms, ramp_ms, g)))
+                    .collect();
+                let sent = self
+                    .bus
+                    .as_mut()
+                    .is_some_and(|b| b.sync_write(t::PROFILE_ACCELERATION.0, &items).is_ok());
+                let mut l = live(&self.inner);
+                if sent {
+                    self.goals = goals.clone();
+                    l.pending = Some((
+                        goals,
+                        Instant::now() + Duration::from_millis(total_ms as u64),
+                    ));
+                    l.mode = ArmMode::Position;
+                    l.stop_note = None;
+                } else {
+                    l.pending = None;
+                }
+            }
+            Cmd::Torque(on) => self.torque(on),
+            Cmd::Jog(v) => {
+                if v.iter().all(|x| *x == 0.0) {
+                    self.jog = None;
+                    live(&self.inner).mode = ArmMode::Position;
+                } else {
+                    // Start from where the joints stand.
+                    for (k, tk) in self.joint_ticks().into_iter().enumerate() {
+                        if let Some(tk) = tk {
+                            self.goals[k] = tk;
+                        }
+                    }
+                    self.jog = Some(v);
+                    let mut l = live(&self.inner);
+                    l.mode = ArmMode::Jog;
+                    l.pending = None;
+                }
+            }
+            Cmd::Gripper(g) => {
+                self.grip = g;
+                self.grip_stalled_since = None;
+                let pwm = match g {
+                    GripperCommand::Open => self.inner.layout.gripper.pwm,
+                    GripperCommand::Close => -self.inner.layout.gripper.pwm,
+                    GripperCommand::Stop => 0,
+                };
+                self.write_pwm(pwm);
+                live(&self.inner).gripper = if g == GripperCommand::Stop {
+                    GripperState::Stopped
+                } else {
+                    GripperState::Moving
+                };
+            }
+            Cmd::Acknowledge => self.acknowledge(),
+        }
+    }
+
+    fn write_pwm(&mut self, pwm: i32) {
+        let id = self.inner.layout.gripper.id;
+        if let Some(b) = self.bus.as_mut() {
+            let _ = b.sync_write(t::GOAL_PWM.0, &[(id, (pwm as i16).to_le_bytes().to_vec())]);
+        }
+    }
+
+    /// Torque off (teach) or on (hold where the hand left the arm: the goal first).
+    fn torque(&mut self, on: bool) {
+        let arm_ids: Vec<u8> = self
+            .inner
+            .layout
+            .joints
+            .iter()
+            .flat_map(|j| std::iter::once(j.id).chain(j.shadow))
+            .collect();
+        if on {
+            let ticks = self.joint_ticks();
+            let items: Vec<(u8, Vec<u8>)> = self
+                .inner
+                .layout
+                .joints
+                .iter()
+                .zip(&ticks)
+                .filter_map(|(j, tk)| {
+                    tk.map(|tk| {
+                        (
+                            j.id,
+                            profile_block(500, 200, tk.clamp(j.ticks[0], j.ticks[1])),
+                        )
+                    })
+                })
+                .collect();
+            for (k, tk) in ticks.iter().enumerate() {
+                if let Some(tk) = tk {
+                    self.goals[k] = *tk;
+                }
+            }
+            if let Some(b) = self.bus.as_mut() {
+                let _ = b.sync_write(t::PROFILE_ACCELERATION.0, &items);
+            }
+        }
+        let items: Vec<(u8, Vec<u8>)> = arm_ids.iter().map(|&i| (i, vec![on as u8])).collect();
+        if let Some(b) = self.bus.as_mut() {
+            let _ = b.sync_write(t::TORQUE_ENABLE.0, &items);
+        }
+        let mut l = live(&self.inner);
+        l.mode = if on {
+            ArmMode::Position
+        } else {
+            ArmMode::Teach
+        };
+        l.pending = None;
+        self.jog = None;
+    }
+
+    fn jog_step(&mut self) {
+        let Some(v) = self.jog.clone() else { return };
+        let dt = PERIOD.as_secs_f64();
+        let items: Vec<(u8, Vec<u8>)> = self
+            .inner
+            .layout
+            .joints
+            .iter()
+            .enumerate()
+            .map(|(k, j)| {
+                let step = (v.get(k).copied().unwrap_or(0.0) * dt / t::TICK_RAD).round() as i32;
+                self.goals[k] = (self.goals[k] + step).clamp(j.ticks[0], j.ticks[1]);
+                (
+                    j.id,
+                    profile_block(3 * PERIOD.as_millis() as u32, 0, self.goals[k]),
+                )
+            })
+            .collect();
+        if let Some(b) = self.bus.as_mut() {
+            let _ = b.sync_write(t::PROFILE_ACCELERATION.0, &items);
+        }
+    }
+
+    fn gripper_step(&mut self) {
+        let g = &self.inner.layout.gripper;
+        let (lo, hi) = g.tick_limits();
+        let k = self.inner.ids.iter().position(|&i| i == g.id).unwrap_or(0);
+        let Some(r) = live(&self.inner).readings.get(k).copied().flatten() else {
+            return;
+        };
+        let next = match self.grip {
+            GripperCommand::Open if r.ticks >= hi => Some(GripperState::Open),
+            GripperCommand::Close if r.ticks <= lo => Some(GripperState::Closed),
+            GripperCommand::Close if r.velocity.abs() < 0.05 => {
+                // Stalled on something between the fingers: holding it (PWM stays on).
+                let since = *self.grip_stalled_since.get_or_insert_with(Instant::now);
+                (since.elapsed() > Duration::from_millis(300)).then_some(GripperState::Closed)
+            }
+            _ => {
+                self.grip_stalled_since = None;
+                None
+            }
+        };
+        if let Some(s) = next {
+            let at_limit = r.ticks >= hi || r.ticks <= lo;
+            if at_limit {
+                // Past its limits the linkage meets a hard stop: cut the PWM, as Interbotix does.
+                self.write_pwm(0);
+            }
+            live(&self.inner).gripper = s;
+            if at_limit {
+                self.grip = GripperCommand::Stop;
+            }
+        }
+    }
+
+    fn reopen(&mut self) {
+        if self.last_reopen.elapsed() < Duration::from_millis(500) {
+            return;
+        }
+        self.last_reopen = Instant::now();
+        let baud = self.inner.addr.baud.unwrap_or(self.inner.layout.baud);
+        if let Ok(p) = open_port(&self.inner.addr, baud) {
+            self.bus = Some(Bus::new(p, REPLY_TIMEOUT));
+        }
+    }
+
+    /// One state read; `deep` also reads every servo's Hardware Error Status.
+    fn read_state(&mut self, deep: bool) {
+        let ids = self.inner.ids.clone();
+        let Some(bus) = self.bus.as_mut() else {
+            self.reopen();
+            self.note_silence(&ids, "the serial port is closed");
+            return;
+        };
+        let replies = match bus.sync_read(t::STATE_BLOCK.0, t::STATE_BLOCK.1, &ids) {
+            Ok(r) => r,
+            Err(e) => {
+                // The port itself failed (unplugged): drop it and reopen later.
+                self.bus = None;
+                self.note_silence(&ids, &format!("{e}"));
+                return;
+            }
+        };
+        let alert = replies.iter().flatten().any(Reply::alert);
+        let hw = if deep || alert {
+            bus.sync_read(t::HARDWARE_ERROR.0, 1, &ids).ok()
+        } else {
+            None
+        };
+        let now = Instant::now();
+        let mut silent = Vec::new();
+        {
+            let mut l = live(&self.inner);
+            for (k, r) in replies.iter().enumerate() {
+                match r {
+                    Some(rep) if rep.result() == 0 && rep.data.len() == 21 => {
+                        let d = &rep.data;
+                        let cur = i16::from_le_bytes([d[0], d[1]]) as f64 * t::CURRENT_UNIT_A;
+                        let vel = i32::from_le_bytes([d[2], d[3], d[4], d[5]]) as f64
+                            * t::VELOCITY_UNIT_RAD_S;
+                        let pos = i32::from_le_bytes([d[6], d[7], d[8], d[9]]);
+                        let volt = u16::from_le_bytes([d[18], d[19]]) as f64 * 0.1;
+                        let temp = d[20] as f64;
+                        let prev_hw = l.readings[k].map(|r| r.hw_error).unwrap_or(0);
+                        l.readings[k] = Some(ServoReading {
+                            ticks: pos,
+                            velocity: vel,
+                            current: cur,
+                            voltage: volt,
+                            temperature: temp,
+                            hw_error: if rep.alert() { prev_hw } else { 0 },
+                        });
+                    }
+                    _ => silent.push(ids[k]),
+                }
+            }
+            if let Some(hw) = &hw {
+                for (k, r) in hw.iter().enumerate() {
+                    if let (Some(rep), Some(reading)) = (r, l.readings[k].as_mut())
+                        && rep.result() == 0
+                        && !rep.data.is_empty()
+                    {
+                        reading.hw_error = rep.data[0];
+                    }
+                }
+            }
+            if silent.is_empty() {
+                l.last_answer = now;
+                if let Some(lost) = l.lost.take() {
+                    // Back; the fault stays for the task (a person restarts it).
+                    l.faults.push(format!("{lost}; the servos answer again"));
+                }
+            }
+        }
+        if !silent.is_empty() {
+            let names = self.names(&silent);
+            self.note_silence(&silent, &format!("no answer from {names}"));
+        }
+        self.check_faults();
+        self.check_settled();
+    }
+
+    /// "Elbow (ID 4), Shoulder shadow (ID 3)".
+    fn names(&self, ids: &[u8]) -> String {
+        ids.iter()
+            .map(|&i| self.name_of(i))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    fn name_of(&self, id: u8) -> String {
+        let l = &self.inner.layout;
+        for (k, j) in l.joints.iter().enumerate() {
+            let name = self.inner_name(k);
+            if j.id == id {
+                return format!("{name} (ID {id})");
+            }
+            if j.shadow == Some(id) {
+                return format!("{name} shadow (ID {id})");
+            }
+        }
+        if l.gripper.id == id {
+            return format!("Gripper (ID {id})");
+        }
+        format!("ID {id}")
+    }
+
+    fn inner_name(&self, k: usize) -> String {
+        self.inner
+            .names
+            .get(k)
+            .cloned()
+            .unwrap_or_else(|| format!("joint {}", k + 1))
+    }
+
+    fn note_silence(&mut self, _ids: &[u8], why: &str) {
+        let mut l = live(&self.inner);
+        if l.lost.is_none() && l.last_answer.elapsed() >= BUS_SILENCE {
+            l.lost = Some(format!(
+                "the Dynamixel bus stopped answering for {} ms ({why})",
+                BUS_SILENCE.as_millis()
+            ));
+            l.pending = None;
+            l.stop_note = Some(
+                "no STOP can reach servos that do not answer: they finish the last move they were given".into(),
+            );
+        }
+    }
+
+    fn check_faults(&mut self) {
+        let (hw, shadow): (Vec<(u8, u8)>, Option<f64>) = {
+            let l = live(&self.inner);
+            let hw = self
+                .inner
+                .ids
+                .iter()
+                .zip(&l.readings)
+                .filter_map(|(&i, r)| r.filter(|r| r.hw_error != 0).map(|r| (i, r.hw_error)))
+                .collect();
+            let shadow = self.inner.layout.joints.iter().find_map(|j| {
+                let s = j.shadow?;
+                let a = self.inner.ids.iter().position(|&i| i == j.id)?;
+                let b = self.inner.ids.iter().position(|&i| i == s)?;
+                let (ra, rb) = (l.readings[a]?, l.readings[b]?);
+                Some(((ra.ticks - rb.ticks) as f64 * t::TICK_RAD).to_degrees())
+            });
+            (hw, shadow)
+        };
+        let mut new_faults = Vec::new();
+        for (id, bits) in hw {
+            if self.handled_hw.contains(&id) {
+                continue;
+            }
+            self.handled_hw.push(id);
+            new_faults.push(format!(
+                "{}: {} — it has shut its torque off; restarting the task reboots it",
+                self.name_of(id),
+                hardware_error_text(bits)
+            ));
+        }
+        if let Some(d) = shadow
+            && d.abs() > self.inner.layout.shadow_tolerance_deg
+            && !live(&self.inner)
+                .faults
+                .iter()
+                .any(|f| f.contains("shadow disagree"))
+        {
+            new_faults.push(format!(
+                "the shoulder and its shadow servo disagree by {:.1}° (more than {}°): a slipped horn or a stripped gear — the two would fight; check the shoulder",
+                d.abs(),
+                self.inner.layout.shadow_tolerance_deg
+            ));
+        }
+        if !new_faults.is_empty() {
+            // Hold every joint; the one in error has already let go.
+            self.hold(false);
+            let mut l = live(&self.inner);
+            l.faults.extend(new_faults);
+        }
+    }
+
+    fn check_settled(&mut self) {
+        let ticks = self.joint_ticks();
+        let mut l = live(&self.inner);
+        let Some((goals, end)) = l.pending.clone() else {
+            return;
+        };
+        let now = Instant::now();
+        if now < end {
+            return;
+        }
+        let vel_ok = self.inner.layout.joints.iter().all(|j| {
+            let k = self.inner.ids.iter().position(|&i| i == j.id).unwrap_or(0);
+            l.readings[k].is_some_and(|r| r.velocity.abs() < 0.02)
+        });
+        let worst = goals
+            .iter()
+            .zip(&ticks)
+            .enumerate()
+            .filter_map(|(k, (g, t))| t.map(|t| (k, (g - t).abs())))
+            .max_by_key(|x| x.1);
+        if vel_ok && worst.is_none_or(|(_, e)| e <= 12) {
+            l.pending = None;
+        } else if now.duration_since(end).as_secs_f64() > SETTLE_GRACE {
+            let (k, e) = worst.unwrap_or((0, 0));
+            l.faults.push(format!(
+                "{} stopped {:.1}° short of its goal {:.1} s after its move should have ended: blocked, or too heavy a load",
+                self.inner_name(k),
+                (e as f64 * t::TICK_RAD).to_degrees(),
+                SETTLE_GRACE
+            ));
+            l.pending = None;
+        }
+    }
+
+    fn acknowledge(&mut self) {
+        // Reboot servos that shut down (their torque returns off), then hold them.
+        let hw: Vec<u8> = {
+            let l = live(&self.inner);
+            self.inner
+                .ids
+                .iter()
+                .zip(&l.readings)
+                .filter_map(|(&i, r)| r.filter(|r| r.hw_error != 0).map(|_| i))
+                .collect()
+        };
+        let mut rebooted = false;
+        if let Some(b) = self.bus.as_mut() {
+            for id in &hw {
+                rebooted |= b.reboot(*id).is_ok();
+            }
+        }
+        if rebooted {
+            std::thread::sleep(Duration::from_millis(50));
+            self.read_state(true);
+            if live(&self.inner).mode != ArmMode::Teach {
+                self.torque(true);
+            }
+        }
+        self.handled_hw.clear();
+        let mut l = live(&self.inner);
+        if l.lost.is_none() {
+            l.faults.clear();
+            l.stop_note = None;
+        }
+    }
+}
+
+/// The trapezoid all joints share: (whole move, ramp) in ms for the largest distance `d` (rad)
+/// at peak speed `v` (rad/s) and acceleration `a` (rad/s²).
+pub fn profile_times(d: f64, v: f64, a: f64) -> (u32, u32) {
+    let (v, a) = (v.max(1e-3), a.max(1e-3));
+    let (total, ramp) = if d <= v * v / a {
+        let t = 2.0 * (d / a).sqrt();
+        (t, t / 2.0)
+    } else {
+        (d / v + v / a, v / a)
+    };
+    // At least two loop periods, so that even a tiny move is a profile and not a jump.
+    let total_ms = (total * 1000.0).ceil().max(20.0) as u32;
+    (total_ms, ((ramp * 1000.0).round() as u32).min(total_ms / 2))
+}
+
+impl Drop for Rx200Arm {
+    fn drop(&mut self) {
+        self.inner.quit.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Arm for Rx200Arm {
+    fn describe(&self) -> String {
+        format!("rx200://{}", self.inner.addr.port.display())
+    }
+
+    fn state(&self) -> ArmState {
+        let l = live(&self.inner);
+        let n = self.inner.joints;
+        let mut q = vec![0.0; n];
+        let mut v = vec![0.0; n];
+        for (k, j) in self.inner.layout.joints.iter().enumerate() {
+            if let Some(kk) = self.inner.ids.iter().position(|&i| i == j.id)
+                && let Some(r) = l.readings[kk]
+            {
+                q[k] = j.angle_of(r.ticks);
+                v[k] = r.velocity;
+            }
+        }
+        let fault = l
+            .lost
+            .clone()
+            .or_else(|| (!l.faults.is_empty()).then(|| l.faults.join("; ")))
+            .map(|f| match &l.stop_note {
+                Some(n) => format!("{f} — {n}"),
+                None => f,
+            });
+        ArmState {
+            joints: Joints::from_slice(&q).unwrap_or_else(|_| Joints::zeros(n)),
+            velocities: Joints::from_slice(&v).unwrap_or_else(|_| Joints::zeros(n)),
+            moving: l.pending.is_some(),
+            mode: l.mode,
+            gripper: l.gripper,
+            fault,
+        }
+    }
+
+    fn move_joints(&mut self, target: &[f64], speed: f64, accel: f64) -> Result<(), ArmError> {
+        self.check_ready()?;
+        let n = self.inner.joints;
+        if target.len() != n {
+            return Err(ArmError::Driver(format!(
+                "{} joint angles for a {n}-joint arm",
+                target.len()
+            )));
+        }
+        if live(&self.inner).mode == ArmMode::Teach {
+            return Err(ArmError::Mode(
+                "the torque is off (teach mode): leave teach mode before moving".into(),
+            ));
+        }
+        let now = self.state().joints;
+        let d = target
+            .iter()
+            .zip(now.iter())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        let (total_ms, ramp_ms) = profile_times(d, speed, accel);
+        let goals = self
+            .inner
+            .layout
+            .joints
+            .iter()
+            .zip(target)
+            .map(|(j, &q)| j.ticks_for(q).clamp(j.ticks[0], j.ticks[1]))
+            .collect();
+        // Moving from now on, even before the bus thread has written it (which then puts the
+        // goals here).
+        live(&self.inner).pending = Some((
+            vec![],
+            Instant::now() + Duration::from_millis(total_ms as u64 + 20),
+        ));
+        self.send(Cmd::Move {
+            goals,
+            total_ms,
+            ramp_ms,
+        })
+    }
+
+    fn stop(&mut self) {
+        self.inner.stop.store(true, Ordering::SeqCst);
+    }
+
+    fn stop_handle(&self) -> Option<StopHandle> {
+        let inner = self.inner.clone();
+        Some(Arc::new(move || inner.stop.store(true, Ordering::SeqCst)))
+    }
+
+    fn gripper(&mut self, cmd: GripperCommand) -> Result<(), ArmError> {
+        self.check_ready()?;
+        self.send(Cmd::Gripper(cmd))
+    }
+
+    fn set_teach(&mut self, on: bool) -> Result<(), ArmError> {
+        if on {
+            self.check_ready()?;
+        }
+        self.send(Cmd::Torque(!on))
+    }
+
+    fn jog(&mut self, velocities: &[f64]) -> Result<(), ArmError> {
+        if velocities.iter().any(|v| *v != 0.0) {
+            self.check_ready()?;
+        }
+        self.send(Cmd::Jog(velocities.to_vec()))
+    }
+
+    fn set_joints_free(&mut self, _q: &[f64]) -> Result<(), ArmError> {
+        Err(ArmError::Mode(
+            "the real arm is moved by hand with its torque off (teach mode), not from the keyboard"
+                .into(),
+        ))
+    }
+
+    fn acknowledge(&mut self) {
+        let _ = self.send(Cmd::Acknowledge);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn addresses() {
+        let a: Rx200Address = "rx200:///dev/ttyUSB0".parse().unwrap();
+        assert_eq!(a.port, PathBuf::from("/dev/ttyUSB0"));
+        assert_eq!(a.baud, None);
+        let a: Rx200Address = "rx200:///dev/ttyUSB1?baud=57600".parse().unwrap();
+        assert_eq!(a.baud, Some(57600));
+        for bad in [
+            "rx200://dev/ttyUSB0",
+            "lite6://x",
+            "rx200:///dev/x?baud=12",
+            "rx200:///dev/x?speed=1",
+            "rx200://",
+        ] {
+            let e = bad.parse::<Rx200Address>().unwrap_err();
+            assert!(e.contains(bad), "{e}");
+        }
+    }
+
+    #[test]
+    fn profile_times_are_trapezoids() {
+        // 1 rad at 1 rad/s, 2 rad/s²: 0.5 s ramps, 1.5 s in all.
+        assert_eq!(profile_times(1.0, 1.0, 2.0), (1500, 500));
+        // Short: triangular.
+        let (t, r) = profile_times(0.02, 1.0, 2.0);
+        assert_eq!(r * 2, t.max(r * 2));
+        assert!(profile_times(0.0, 1.0, 1.0).0 >= 20);
+    }
+}

@@ -1,0 +1,134 @@
+//! `armlab fake-rx200`: a fake RX200 servo bus behind a pseudo-terminal, driven by the driver
+//! (`--arm rx200://PATH`) or ROBOTIS's own SDK, with faults injected by lines on stdin.
+
+use crate::arm::dynamixel::table::hw;
+use crate::arm::rx200::{FakeFault, FakeRx200};
+use crate::config::arm::load_robot;
+use anyhow::Context;
+use clap::Args;
+use std::io::BufRead;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// `armlab fake-rx200`.
+#[derive(Debug, Args)]
+pub struct FakeRx200Args {
+    /// Where to link the pseudo-terminal's device (what `--arm rx200://PATH` opens); without
+    /// it the /dev/pts name is printed.
+    #[arg(long)]
+    pub pty: Option<PathBuf>,
+    /// Robot config (its [servos] say which servos answer).
+    #[arg(long, default_value = "rx200")]
+    pub robot: String,
+    /// The named pose the servos stand in at power-on.
+    #[arg(long, default_value = "sleep")]
+    pub start: String,
+}
+
+/// What stdin may say, one per line.
+pub const COMMANDS: &str = "overload ID | overheat ID | voltage ID | silent ID | answer ID | cut | mend | slip TICKS | hand ID TICKS | garbage N";
+
+/// Parses one control line.
+pub fn parse_command(line: &str) -> Result<FakeFault, String> {
+    let w: Vec<&str> = line.split_whitespace().collect();
+    let num = |i: usize| -> Result<i64, String> {
+        w.get(i)
+            .ok_or_else(|| format!("{line:?}: a number is missing"))?
+            .parse::<i64>()
+            .map_err(|_| format!("{line:?}: {:?} is not a number", w[i]))
+    };
+    let id = |i: usize| -> Result<u8, String> {
+        let v = num(i)?;
+        u8::try_from(v).map_err(|_| format!("{line:?}: ID {v} is not 0..=255"))
+    };
+    Ok(match w.first().copied() {
+        Some("overload") => FakeFault::Hardware {
+            id: id(1)?,
+            bits: hw::OVERLOAD,
+        },
+        Some("overheat") => FakeFault::Hardware {
+            id: id(1)?,
+            bits: hw::OVERHEAT,
+        },
+        Some("voltage") => FakeFault::Hardware {
+            id: id(1)?,
+            bits: hw::VOLTAGE,
+        },
+        Some("silent") => FakeFault::Silent(id(1)?),
+        Some("answer") => FakeFault::Answer(id(1)?),
+        Some("cut") => FakeFault::Cut(true),
+        Some("mend") => FakeFault::Cut(false),
+        Some("slip") => FakeFault::ShadowSlip(num(1)?.clamp(-4096, 4096) as i32),
+        Some("hand") => FakeFault::Hand {
+            id: id(1)?,
+            ticks: num(2)?.clamp(0, 4095) as i32,
+        },
+        Some("garbage") => {
+            let n = num(1)?.clamp(0, 65536) as usize;
+            FakeFault::Garbage((0..n).map(|i| (i * 37 % 251) as u8 ^ 0xFF).collect())
+        }
+        _ => return Err(format!("{line:?}: say {COMMANDS}")),
+    })
+}
+
+/// Runs the fake until stdin closes (or forever, when stdin is not a pipe).
+pub fn run(a: FakeRx200Args) -> anyhow::Result<i32> {
+    let model = Arc::new(load_robot(&a.robot)?);
+    let start = model
+        .pose(&a.start)
+        .with_context(|| format!("--start {}: {} has no such pose", a.start, model.name()))?;
+    let fake = FakeRx200::start_pty(model, &start, a.pty.as_deref()).map_err(anyhow::Error::msg)?;
+    println!(
+        "fake RX200 servo bus on {}; arm address {}",
+        fake.path().display(),
+        fake.url()
+    );
+    println!("faults on stdin: {COMMANDS}");
+    let stdin = std::io::stdin();
+    let mut any = false;
+    for line in stdin.lock().lines() {
+        let Ok(line) = line else { break };
+        any = true;
+        if line.trim().is_empty() {
+            continue;
+        }
+        match parse_command(&line) {
+            Ok(f) => {
+                fake.inject(f);
+                println!("ok {}", line.trim());
+            }
+            Err(e) => println!("error {e}"),
+        }
+    }
+    if !any {
+        // No stdin (a terminal closed, /dev/null): serve until killed.
+        loop {
+            std::thread::sleep(std::time::Duration::from_secs(3600));
+        }
+    }
+    Ok(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn commands_parse_and_refuse() {
+        assert_eq!(
+            parse_command("overload 4"),
+            Ok(FakeFault::Hardware {
+                id: 4,
+                bits: hw::OVERLOAD
+            })
+        );
+        assert_eq!(
+            parse_command("hand 1 99999"),
+            Ok(FakeFault::Hand { id: 1, ticks: 4095 })
+        );
+        for bad in ["", "overload", "overload x", "silent 300", "fly 1"] {
+            let e = parse_command(bad).unwrap_err();
+            assert!(e.contains(&format!("{bad:?}")), "{e}");
+        }
+    }
+}

@@ -1,0 +1,335 @@
+//! The RX200 driver against the fake servo bus over a pseudo-terminal: setup as Interbotix
+//! does it, waypoints reached, the e-stop holds with the torque on, a servo's hardware error
+//! ends the task in words, the shadow's disagreement is caught, a bus cut mid-move is a fault
+//! and its return is noticed, garbage on the line costs nothing, teaching by hand with the
+//! torque off, the gripper, and servo offsets applied.
+
+use armlab::arm::dynamixel::table::{self as t, hw};
+use armlab::arm::rx200::{FakeFault, FakeRx200, Rx200Address, Rx200Arm};
+use armlab::arm::{Arm, ArmMode, GripperCommand, GripperState};
+use armlab::config::arm::load_robot;
+use armlab::kin::RobotModel;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+fn model() -> Arc<RobotModel> {
+    Arc::new(load_robot("rx200").unwrap())
+}
+
+fn pair_with(model: Arc<RobotModel>) -> (FakeRx200, Rx200Arm) {
+    let sleep = model.pose("sleep").unwrap();
+    let fake = FakeRx200::start_pty(model.clone(), &sleep, None).unwrap();
+    let addr: Rx200Address = fake.url().parse().unwrap();
+    let arm = Rx200Arm::connect(addr, model).unwrap();
+    (fake, arm)
+}
+
+fn pair() -> (FakeRx200, Rx200Arm) {
+    pair_with(model())
+}
+
+/// Waits until `f` holds or `secs` pass; returns whether it held.
+fn wait(secs: f64, mut f: impl FnMut() -> bool) -> bool {
+    let t0 = Instant::now();
+    while t0.elapsed().as_secs_f64() < secs {
+        if f() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    f()
+}
+
+fn max_err(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn setup_writes_interbotix_modes_and_holds_where_it_stands() {
+    let (fake, arm) = pair();
+    // Drive Mode: time-based profile; elbow and wrist angle reversed; the shadow mirrored.
+    assert_eq!(fake.register(1, t::DRIVE_MODE), Some(4));
+    assert_eq!(fake.register(2, t::DRIVE_MODE), Some(4));
+    assert_eq!(fake.register(3, t::DRIVE_MODE), Some(5));
+    assert_eq!(fake.register(4, t::DRIVE_MODE), Some(5));
+    assert_eq!(fake.register(3, t::SECONDARY_ID), Some(2));
+    assert_eq!(fake.register(7, t::OPERATING_MODE), Some(16));
+    for id in 1..=7 {
+        assert_eq!(fake.register(id, t::TORQUE_ENABLE), Some(1), "ID {id}");
+    }
+    let sleep = model().pose("sleep").unwrap();
+    let s = arm.state();
+    assert!(
+        max_err(s.joints.as_slice(), &sleep) < 0.002,
+        "{:?}",
+        s.joints
+    );
+    assert!(
+        arm.servos_found().starts_with("7 servos"),
+        "{}",
+        arm.servos_found()
+    );
+    assert!(s.fault.is_none(), "{:?}", s.fault);
+}
+
+#[test]
+fn waypoints_are_reached_at_the_profile() {
+    let (_fake, mut arm) = pair();
+    let waypoints = [
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [-std::f64::consts::FRAC_PI_2, -0.5, -0.3, 0.0, 0.0],
+        [0.6, 0.3, 0.4, -0.5, 1.0],
+    ];
+    for w in waypoints {
+        let t0 = Instant::now();
+        arm.move_joints(&w, 1.0, 4.0).unwrap();
+        assert!(arm.state().moving);
+        assert!(
+            wait(10.0, || !arm.state().moving),
+            "move to {w:?} never ended"
+        );
+        let took = t0.elapsed().as_secs_f64();
+        let s = arm.state();
+        assert!(
+            max_err(s.joints.as_slice(), &w) < 0.003,
+            "{w:?}: at {:?}",
+            s.joints
+        );
+        assert!(s.fault.is_none(), "{:?}", s.fault);
+        assert!(took > 0.2, "{took}");
+    }
+    assert!(
+        arm.loop_rate() >= 50.0,
+        "bus loop at {:.1} Hz",
+        arm.loop_rate()
+    );
+    // Current from the load model: the shoulder carries the arm at the last pose.
+    let shoulder = arm
+        .readings()
+        .into_iter()
+        .find(|(i, _)| *i == 2)
+        .unwrap()
+        .1
+        .unwrap();
+    assert!(shoulder.current.abs() > 0.01, "{shoulder:?}");
+    assert!((shoulder.voltage - 12.0).abs() < 0.5);
+}
+
+#[test]
+fn estop_holds_with_the_torque_on() {
+    let (fake, mut arm) = pair();
+    arm.move_joints(&[1.5, 0.0, 0.0, 0.0, 0.0], 0.5, 2.0)
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1000));
+    let stop = arm.stop_handle().unwrap();
+    stop();
+    assert!(wait(2.0, || arm.state().mode == ArmMode::Stopped));
+    std::thread::sleep(Duration::from_millis(400));
+    let a = fake.positions()[&1];
+    std::thread::sleep(Duration::from_millis(300));
+    let b = fake.positions()[&1];
+    assert_eq!(a, b, "the waist still moves after the stop");
+    // Stopped well short of 1.5 rad (3025 ticks), never dropped: torque on everywhere.
+    assert!(b < 2900, "{b}");
+    for id in 1..=6 {
+        assert_eq!(
+            fake.register(id, t::TORQUE_ENABLE),
+            Some(1),
+            "ID {id} let go"
+        );
+    }
+    // Moving again after a stop works.
+    arm.move_joints(&[0.0; 5], 1.0, 4.0).unwrap();
+    assert!(wait(6.0, || !arm.state().moving));
+}
+
+#[test]
+fn a_servo_error_is_a_fault_in_words_and_a_restart_reboots_it() {
+    let (fake, mut arm) = pair();
+    fake.inject(FakeFault::Hardware {
+        id: 4,
+        bits: hw::OVERLOAD,
+    });
+    assert!(wait(2.0, || arm.state().fault.is_some()));
+    let f = arm.state().fault.unwrap();
+    assert!(f.contains("Elbow (ID 4)") && f.contains("overload"), "{f}");
+    let e = arm.move_joints(&[0.0; 5], 1.0, 4.0).unwrap_err();
+    assert!(e.to_string().contains("overload"), "{e}");
+    // The elbow let go (its Shutdown), the others hold.
+    assert_eq!(fake.register(4, t::TORQUE_ENABLE), Some(0));
+    assert_eq!(fake.register(1, t::TORQUE_ENABLE), Some(1));
+    arm.acknowledge();
+    assert!(
+        wait(2.0, || arm.state().fault.is_none()),
+        "{:?}",
+        arm.state().fault
+    );
+    assert!(wait(1.0, || fake.register(4, t::TORQUE_ENABLE) == Some(1)));
+    assert_eq!(fake.register(4, t::HARDWARE_ERROR), Some(0));
+    arm.move_joints(&[0.0; 5], 1.0, 4.0).unwrap();
+    assert!(wait(6.0, || !arm.state().moving));
+    // Overheating and voltage read in words too.
+    fake.inject(FakeFault::Hardware {
+        id: 6,
+        bits: hw::VOLTAGE,
+    });
+    assert!(wait(2.0, || arm.state().fault.is_some_and(|f| f
+        .contains("Wrist Rotate (ID 6)")
+        && f.contains("voltage"))));
+}
+
+#[test]
+fn the_shadow_disagreeing_is_a_fault() {
+    let (fake, arm) = pair();
+    fake.inject(FakeFault::ShadowSlip(20));
+    std::thread::sleep(Duration::from_millis(200));
+    assert!(arm.state().fault.is_none(), "1.8° is within tolerance");
+    fake.inject(FakeFault::ShadowSlip(80));
+    assert!(wait(2.0, || arm.state().fault.is_some()));
+    let f = arm.state().fault.unwrap();
+    assert!(f.contains("shadow") && f.contains("7.0°"), "{f}");
+}
+
+#[test]
+fn a_bus_cut_mid_move_is_a_fault_and_its_return_is_noticed() {
+    let (fake, mut arm) = pair();
+    arm.move_joints(&[1.0, 0.0, 0.0, 0.0, 0.0], 1.0, 4.0)
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    fake.inject(FakeFault::Cut(true));
+    let t0 = Instant::now();
+    assert!(wait(2.0, || arm.state().fault.is_some()));
+    let noticed = t0.elapsed();
+    let f = arm.state().fault.unwrap();
+    assert!(f.contains("stopped answering"), "{f}");
+    assert!(noticed < Duration::from_millis(600), "{noticed:?}");
+    assert!(!arm.state().moving);
+    // A stop cannot reach servos that do not answer, and the fault says so.
+    arm.stop();
+    assert!(wait(1.0, || arm.state().fault.is_some_and(|f| f
+        .contains("could not be sent")
+        || f.contains("no STOP can reach"))));
+    assert!(arm.move_joints(&[0.0; 5], 1.0, 4.0).is_err());
+    fake.inject(FakeFault::Cut(false));
+    assert!(wait(2.0, || arm
+        .state()
+        .fault
+        .is_some_and(|f| f.contains("answer again"))));
+    arm.acknowledge();
+    assert!(
+        wait(2.0, || arm.state().fault.is_none()),
+        "{:?}",
+        arm.state().fault
+    );
+    arm.move_joints(&[0.0; 5], 1.0, 4.0).unwrap();
+    assert!(wait(6.0, || !arm.state().moving));
+    // One silent servo is a lost bus too (it breaks every sync read after it).
+    fake.inject(FakeFault::Silent(5));
+    assert!(
+        wait(2.0, || arm
+            .state()
+            .fault
+            .is_some_and(|f| f.contains("Wrist Angle (ID 5)"))),
+        "{:?}",
+        arm.state().fault
+    );
+}
+
+#[test]
+fn garbage_on_the_line_costs_nothing() {
+    let (fake, mut arm) = pair();
+    arm.move_joints(&[0.5, 0.2, 0.2, 0.0, 0.0], 1.0, 4.0)
+        .unwrap();
+    let mut rng = 12345u64;
+    for _ in 0..60 {
+        let bytes: Vec<u8> = (0..200)
+            .map(|_| {
+                rng = rng
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let b = (rng >> 33) as u8;
+                // Plenty of header bytes, so the decoder meets false starts.
+                if b < 60 {
+                    0xFF
+                } else if b < 90 {
+                    0xFD
+                } else {
+                    b
+                }
+            })
+            .collect();
+        fake.inject(FakeFault::Garbage(bytes));
+        std::thread::sleep(Duration::from_millis(15));
+    }
+    assert!(wait(6.0, || !arm.state().moving));
+    let s = arm.state();
+    assert!(s.fault.is_none(), "{:?}", s.fault);
+    assert!(max_err(s.joints.as_slice(), &[0.5, 0.2, 0.2, 0.0, 0.0]) < 0.003);
+}
+
+#[test]
+fn teaching_by_hand_with_the_torque_off() {
+    let (fake, mut arm) = pair();
+    arm.set_teach(true).unwrap();
+    assert!(wait(1.0, || fake.register(1, t::TORQUE_ENABLE) == Some(0)));
+    assert_eq!(fake.register(3, t::TORQUE_ENABLE), Some(0));
+    assert_eq!(arm.state().mode, ArmMode::Teach);
+    assert!(arm.move_joints(&[0.0; 5], 1.0, 4.0).is_err());
+    // A hand turns the waist to 2500 ticks (+0.694 rad) and the shoulder to 1500.
+    fake.inject(FakeFault::Hand { id: 1, ticks: 2500 });
+    fake.inject(FakeFault::Hand { id: 2, ticks: 1500 });
+    assert!(wait(1.0, || (arm.state().joints[0] - 452.0 * t::TICK_RAD)
+        .abs()
+        < 1e-9));
+    // Torque back on: the arm holds where the hand left it (no jump to an old goal).
+    arm.set_teach(false).unwrap();
+    assert!(wait(1.0, || fake.register(1, t::TORQUE_ENABLE) == Some(1)));
+    std::thread::sleep(Duration::from_millis(700));
+    let p = fake.positions();
+    assert_eq!((p[&1], p[&2], p[&3]), (2500, 1500, 1500));
+}
+
+#[test]
+fn gripper_opens_and_closes_to_its_limits() {
+    let (fake, mut arm) = pair();
+    arm.gripper(GripperCommand::Close).unwrap();
+    assert!(wait(5.0, || arm.state().gripper == GripperState::Closed));
+    // At the closed limit the PWM is cut, as Interbotix's SDK does.
+    assert!(wait(1.0, || fake.register(7, t::GOAL_PWM) == Some(0)));
+    let g = model().servos().unwrap().gripper.clone();
+    let w = g.width_at(fake.positions()[&7]);
+    assert!((w - 30.0).abs() < 1.5, "closed at {w:.1} mm");
+    arm.gripper(GripperCommand::Open).unwrap();
+    assert!(wait(5.0, || arm.state().gripper == GripperState::Open));
+    let w = g.width_at(fake.positions()[&7]);
+    assert!((w - 74.0).abs() < 1.5, "open at {w:.1} mm");
+}
+
+#[test]
+fn seed_servo_offsets_are_applied() {
+    // Seed 001's TABLE II "SERVO OFFSETS" as the station's offsets: the kinematic angle at the
+    // servo's centre tick.
+    let mut m = load_robot("rx200").unwrap();
+    let mut layout = m.servos().unwrap().clone();
+    let offsets = [90.0, -74.14, 70.0, -3.0, 0.0];
+    for (j, o) in layout.joints.iter_mut().zip(offsets) {
+        j.offset_deg = o;
+        j.ticks = [0, 4095];
+    }
+    let wc = m.workcell_name().to_string();
+    m = m.with_station(Some(layout.clone()), Some(wc));
+    let model = Arc::new(m);
+    let (fake, mut arm) = pair_with(model);
+    let q = [1.2, -1.0, 1.0, 0.2, 0.5];
+    arm.move_joints(&q, 1.0, 4.0).unwrap();
+    assert!(wait(8.0, || !arm.state().moving));
+    let p = fake.positions();
+    for (k, (j, o)) in layout.joints.iter().zip(offsets).enumerate() {
+        let want = 2048 + ((q[k] - f64::to_radians(o)) / t::TICK_RAD).round() as i32;
+        assert_eq!(p[&j.id], want, "joint {k}");
+    }
+    assert!(max_err(arm.state().joints.as_slice(), &q) < 0.001);
+}
