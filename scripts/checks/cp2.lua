@@ -7,11 +7,24 @@ local fixture = require("fixture")
 local ctx = ...
 local args = (ctx and ctx.args) or {}
 
--- 2.1: the zero pose.
-local z = kin.fk_dh({ 0, 0, 0, 0, 0, 0 }, { flange = true })
-local dz = kin.distance(z, { x = 87, y = 0, z = 154.2, roll = z.roll, pitch = z.pitch, yaw = z.yaw })
-check.criterion("zero pose (87, 0, 154.2)", dz < 0.01,
-  string.format("(%.3f, %.3f, %.3f) mm", z.x, z.y, z.z), "within 0.01 mm", "FK by DH at q = 0")
+-- 2.1: the zero pose, against each arm's published figure: the Lite 6 lab text's FK(0) of the
+-- flange, the RX200's M (Interbotix's mr_descriptions.py: ee_gripper_link at q = 0).
+local published = {
+  lite6 = { 87, 0, 154.2, "the lab text's FK(0)" },
+  rx200 = { 408.575, 0, 304.57, "Interbotix's M" },
+}
+local zeros = {}
+for j = 1, #config.robot.joints do zeros[j] = 0 end
+local z = kin.fk_dh(zeros, { flange = true })
+local want = published[config.robot.name]
+if want then
+  local dz = kin.distance(z, { x = want[1], y = want[2], z = want[3], roll = z.roll, pitch = z.pitch, yaw = z.yaw })
+  check.criterion(string.format("zero pose (%g, %g, %g)", want[1], want[2], want[3]), dz < 0.01,
+    string.format("(%.3f, %.3f, %.3f) mm", z.x, z.y, z.z), "within 0.01 mm", "FK by DH at q = 0 against " .. want[4])
+else
+  check.criterion("zero pose", nil, string.format("(%.3f, %.3f, %.3f) mm", z.x, z.y, z.z), "a published figure",
+    "no published zero pose for robot " .. config.robot.name)
+end
 
 -- 2.3: DH against PoX over random configurations within the limits.
 math.randomseed(tonumber(args.seed or "1"))
@@ -155,8 +168,21 @@ local function near_block(x, y)
 end
 -- Intersections the arm hides (its base's column, even with the arm out of the way) are left out.
 local hidden_by_arm = 0
-for x = 0, 400, 50 do
-  for y = -400, 400, 50 do
+-- The grid's lines (config.workcell.board: its pitch and a point they pass through), inside
+-- the board by a pitch, in front of the arm's base (x ≥ 0).
+local board = config.workcell.board
+local function lines(lo, hi, origin)
+  local first = origin + board.grid * math.ceil((lo + board.grid - origin) / board.grid)
+  local out = {}
+  for v = first, hi - board.grid + 1e-9, board.grid do out[#out + 1] = v end
+  return out
+end
+local xs = {}
+for _, x in ipairs(lines(board.x[1], board.x[2], board.grid_origin[1])) do
+  if x >= 0 then xs[#xs + 1] = x end
+end
+for _, x in ipairs(xs) do
+  for _, y in ipairs(lines(board.y[1], board.y[2], board.grid_origin[2])) do
     local u, v = cam.world_to_pixel(x, y, 0)
     local behind = u and vision.hidden(x, y, 0)
     if behind then hidden_by_arm = hidden_by_arm + 1 end
@@ -166,7 +192,10 @@ for x = 0, 400, 50 do
         local e = math.sqrt((wx - x) ^ 2 + (wy - y) ^ 2 + wz ^ 2)
         errs[#errs + 1] = e
         zerr[#zerr + 1] = math.abs(wz)
-        if math.abs(y) <= 200 and x >= 100 and x <= 300 then centre[#centre + 1] = e else edge[#edge + 1] = e end
+        -- "Centre": the middle half of the board each way.
+        local cx, cy = 0.5 * (board.x[1] + board.x[2]), 0.5 * (board.y[1] + board.y[2])
+        local hx, hy = 0.25 * (board.x[2] - board.x[1]), 0.25 * (board.y[2] - board.y[1])
+        if math.abs(y - cy) <= hy and math.abs(x - cx) <= hx then centre[#centre + 1] = e else edge[#edge + 1] = e end
         rows[#rows + 1] = { x, y, wx - x, wy - y, wz }
       end
     end
@@ -233,12 +262,23 @@ local function sent_to(tx, ty, tz)
   }
 end
 
-local locations = {
-  { name = "centre A", x = 250, y = 0, centre = true },
-  { name = "centre B", x = 200, y = -120, centre = true },
-  { name = "edge C", x = 330, y = 240, centre = false },
-  { name = "edge D", x = 130, y = -300, centre = false },
+-- Two locations near the board's centre and two towards its edges, as far out as the arm
+-- holds the fixture at z 250 (the RX200 reaches less far up there than the Lite 6).
+local locations_for = {
+  lite6 = {
+    { name = "centre A", x = 250, y = 0, centre = true },
+    { name = "centre B", x = 200, y = -120, centre = true },
+    { name = "edge C", x = 330, y = 240, centre = false },
+    { name = "edge D", x = 130, y = -300, centre = false },
+  },
+  rx200 = {
+    { name = "centre A", x = 250, y = 0, centre = true },
+    { name = "centre B", x = 200, y = -120, centre = true },
+    { name = "edge C", x = 240, y = 150, centre = false },
+    { name = "edge D", x = 130, y = -220, centre = false },
+  },
 }
+local locations = locations_for[config.robot.name] or locations_for.lite6
 local heights = { 50, 150, 250 }
 local study, srows = { all = {}, fk = {}, centre = {}, edge = {}, low = {}, high = {} }, {}
 local missing = {}

@@ -280,7 +280,7 @@ function log.error(...) end
 
 ---The workcell (config/workcell.toml): the one place board, tags and cube sizes are written.
 ---@class WorkcellConfig
----@field board {x: number[], y: number[], grid: number, line_width: number} extent {min, max} and grid pitch (mm)
+---@field board {x: number[], y: number[], grid: number, line_width: number, grid_origin: number[]} extent {min, max}, grid pitch and a point the grid lines pass through (mm)
 ---@field tag_family string
 ---@field tag_size number the side the tags are printed at (mm)
 ---@field tags WorkcellTag[]

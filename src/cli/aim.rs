@@ -9,15 +9,20 @@ use std::path::{Path, PathBuf};
 /// `data/<command>/`) aims with: `--sag` if given; else `own/sag.json` if it is there; else,
 /// without `--data`, the station's `data/sag.json` (the one `calibrate_volume.lua` writes by
 /// default), which is also where a first calibration goes; with `--data`, `own/sag.json`.
-fn sag_file(given: &Option<PathBuf>, data: &Option<PathBuf>, own: &Path) -> PathBuf {
+fn sag_file(
+    given: &Option<PathBuf>,
+    data: &Option<PathBuf>,
+    own: &Path,
+    robot: &str,
+) -> anyhow::Result<PathBuf> {
     if let Some(p) = given {
-        return p.clone();
+        return Ok(p.clone());
     }
     let mine = own.join("sag.json");
     if mine.is_file() || data.is_some() {
-        return mine;
+        return Ok(mine);
     }
-    super::data_dir(&None, None).join("sag.json")
+    Ok(super::robot_data_dir(&None, None, robot)?.join("sag.json"))
 }
 
 /// The `sag.json` a command aims with ([`sag_file`]), made first by [`calibrate_if_needed`]
@@ -29,7 +34,7 @@ pub(crate) fn sag_for(
     robot: &str,
     sim: bool,
 ) -> anyhow::Result<PathBuf> {
-    let path = sag_file(given, data, own);
+    let path = sag_file(given, data, own, robot)?;
     calibrate_if_needed(&path, given.is_some(), robot, sim)?;
     Ok(path)
 }
@@ -37,8 +42,9 @@ pub(crate) fn sag_for(
 /// Whether the simulated `robot` sags in this station's workcell (`[sim] arm_sag` and the
 /// robot config's `[sag]`).
 fn simulated_arm_sags(robot: &str) -> anyhow::Result<bool> {
-    let w = crate::config::workcell::load_workcell("workcell")?;
-    Ok(w.sag && crate::config::arm::load_robot(robot)?.sag().is_some())
+    let model = crate::config::arm::load_robot(robot)?;
+    let w = crate::config::workcell::load_workcell(model.workcell_name())?;
+    Ok(w.sag && model.sag().is_some())
 }
 
 /// Before a simulated run on an arm that sags: if `path` is missing, runs

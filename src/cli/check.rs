@@ -111,7 +111,7 @@ fn run_one(
         },
         auto_run: false,
         seed: a.seed,
-        data: Some(super::data_dir(&a.data, Some("check"))),
+        data: Some(super::robot_data_dir(&a.data, Some("check"), &a.robot)?),
         args: a
             .args
             .iter()
@@ -244,7 +244,7 @@ pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
     let mut figures: Vec<(String, String, String)> = Vec::new();
     let mut failures = Vec::new();
     let mut progress = Progress::new(names.len());
-    let own = super::data_dir(&a.data, Some("check"));
+    let own = super::robot_data_dir(&a.data, Some("check"), &a.robot)?;
     let sag = super::aim::sag_for(&a.sag, &a.data, &own, &a.robot, a.arm.is_none() || a.sim)?;
     for (n, script) in &checks {
         let o = run_one(&a, n, script, &sag, &mut progress)?;
@@ -317,7 +317,9 @@ pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
         // cpN_*.csv) go with the report; any figure without a caption is listed at the end.
         let mut extra: Vec<String> = Vec::new();
         let mut data_files: Vec<String> = Vec::new();
-        if let Ok(entries) = std::fs::read_dir(super::data_dir(&a.data, Some("check"))) {
+        if let Ok(entries) =
+            std::fs::read_dir(super::robot_data_dir(&a.data, Some("check"), &a.robot)?)
+        {
             for e in entries.flatten() {
                 let name = e.file_name().to_string_lossy().to_string();
                 let ours = names.iter().any(|n| name.starts_with(&format!("{n}_")));

@@ -19,6 +19,9 @@ pub struct EventArgs {
     /// Seed of the starting layout (and the camera's noise).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Robot config: lite6 (the 2026 station) or rx200 (its own workcell, config/workcell_rx200.toml).
+    #[arg(long, default_value = "lite6")]
+    pub robot: String,
     /// Station time per real second: a number or `max`.
     #[arg(long, default_value = "max", value_parser = |s: &str| s.parse::<Pace>())]
     pub speed: Pace,
@@ -72,14 +75,15 @@ fn camera_score(
 /// Runs the event and prints the score; exit code 0 if the run finished.
 pub fn run(a: EventArgs) -> anyhow::Result<i32> {
     let event = Event::parse(&a.name).map_err(anyhow::Error::msg)?;
-    let w = crate::config::workcell::load_workcell("workcell")?;
+    let model = crate::config::arm::load_robot(&a.robot)?;
+    let w = crate::config::workcell::load_workcell(model.workcell_name())?;
     let layout = event
         .layout(a.level, a.seed, &w)
         .map_err(anyhow::Error::msg)?;
     let n_pieces = layout.len();
     let start = layout.clone();
-    let own = super::data_dir(&a.data, Some("event"));
-    let sag = super::aim::sag_for(&a.sag, &a.data, &own, "lite6", true)?;
+    let own = super::robot_data_dir(&a.data, Some("event"), &a.robot)?;
+    let sag = super::aim::sag_for(&a.sag, &a.data, &own, &a.robot, true)?;
     let run = RunArgs {
         script: match &a.script {
             Some(p) if p.is_file() => p.clone(),
@@ -91,7 +95,7 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
         },
         sim: true,
         arm: None,
-        robot: "lite6".into(),
+        robot: a.robot.clone(),
         headless: !a.dashboard,
         speed: a.speed,
         auto_run: false,

@@ -153,6 +153,28 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
     }
 }
 
+/// The data folder a command on `robot` uses: [`data_dir`], except that a robot with its own
+/// workcell (the RX200) keeps its station's data in `data/<robot>/` (its camera calibration,
+/// sag model and waypoints are not the Lite 6's).
+pub(crate) fn robot_data_dir(
+    given: &Option<std::path::PathBuf>,
+    sub: Option<&str>,
+    robot: &str,
+) -> anyhow::Result<std::path::PathBuf> {
+    if given.is_some() {
+        return Ok(data_dir(given, sub));
+    }
+    let model = crate::config::arm::load_robot(robot)?;
+    let mut d = data_dir(&None, None);
+    if model.workcell_name() != "workcell" {
+        d = d.join(model.name());
+    }
+    Ok(match sub {
+        Some(s) => d.join(s),
+        None => d,
+    })
+}
+
 /// The data folder a command uses: `--data` if given, else the station's `data/` (or, with the
 /// stock files, `./data`), then `sub` under it (check, event, demo keep theirs apart).
 pub(crate) fn data_dir(

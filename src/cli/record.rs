@@ -22,11 +22,14 @@ pub struct RecordArgs {
     /// Render without noise.
     #[arg(long)]
     pub clean: bool,
+    /// Whose station's workcell to render: lite6 (config/workcell.toml) or rx200 (its own).
+    #[arg(long, default_value = "lite6")]
+    pub robot: String,
 }
 
 /// Records from the simulated camera (the RealSense backend is not built yet).
 pub fn run(a: RecordArgs) -> anyhow::Result<i32> {
-    let w = load_workcell("workcell")?;
+    let w = load_workcell(crate::config::arm::load_robot(&a.robot)?.workcell_name())?;
     let scene = Scene::from_workcell(&w).map_err(anyhow::Error::msg)?;
     // The workcell's own noise ([noise]: the `default` preset unless the station says
     // otherwise), with the seed asked for.

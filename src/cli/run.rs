@@ -331,15 +331,15 @@ pub(super) fn station(a: &RunArgs) -> anyhow::Result<Result<Runtime, i32>> {
         }
         _ => Box::new(SimArm::new(model.clone(), Joints::from_slice(&start)?)),
     };
-    // The workcell first: the script's `config.workcell` reads it.
-    let w = crate::config::workcell::load_workcell("workcell")?;
+    // The workcell first (the robot's station's): the script's `config.workcell` reads it.
+    let w = crate::config::workcell::load_workcell(model.workcell_name())?;
     let mut opts = RuntimeOptions::new(&a.script);
     opts.workcell = Some(Arc::new(w.clone()));
     opts.pace = a.speed;
     opts.camera_fps = a.camera_fps;
     opts.auto_run = a.auto_run;
     opts.seed = a.seed;
-    opts.data_dir = super::data_dir(&a.data, None);
+    opts.data_dir = super::robot_data_dir(&a.data, None, &a.robot)?;
     opts.sag_file = a.sag.clone();
     opts.host.watchdog = Duration::from_millis(a.watchdog_ms);
     for kv in &a.args {
@@ -363,7 +363,10 @@ pub(super) fn station(a: &RunArgs) -> anyhow::Result<Result<Runtime, i32>> {
     } else {
         None
     };
-    if world.is_some() && w.sag && model.sag().is_some() {
+    if world.is_some()
+        && w.sag
+        && let Some(sag) = model.sag()
+    {
         // The simulated arm gives way, as a real one does; without a fitted model nothing
         // aims it, and a student should hear why the tool lands low.
         let mut s = rt
@@ -374,7 +377,12 @@ pub(super) fn station(a: &RunArgs) -> anyhow::Result<Result<Runtime, i32>> {
             s.log(
                 crate::runtime::station::Level::Warn,
                 "runtime",
-                "the simulated arm sags ([sim] arm_sag in config/workcell.toml) and this station has no sag.json: the tool lands up to ~6 mm low; run scripts/tasks/calibrate_volume.lua once (or pass --sag FILE)",
+                format!(
+                    "the simulated {} sags ([sim] arm_sag in config/{}.toml) and this station has no sag.json: the tool lands up to {:.0} mm low on the board; run scripts/tasks/calibrate_volume.lua once (or pass --sag FILE)",
+                    model.name(),
+                    model.workcell_name(),
+                    sag.board_worst_mm(&model)
+                ),
             );
         }
     }

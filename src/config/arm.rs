@@ -109,6 +109,10 @@ impl Default for FirmwareTable {
 pub struct ToolTable {
     /// Grasp point in the flange frame (mm).
     pub offset: [f64; 3],
+    /// The tool frame's axes in the flange frame (rows of a rotation matrix), when they
+    /// differ: armlab's tool frame has z along the approach (out between the fingers) on
+    /// every robot, so "tool down" is roll π on each.
+    pub rotation: Option<[[f64; 3]; 3]>,
 }
 
 /// The workspace box the tool point must stay in (mm, world frame).
@@ -203,13 +207,25 @@ pub fn build_model(file: &Path, raw: ArmFile) -> Result<RobotModel, ConfigError>
     let m = v.rigid("pox.m", &raw.pox.m)?;
     let pox = PoxChain::new(m, &screws).map_err(|e| v.err("pox.screws", e))?;
 
-    let tool = Frame::translation(raw.tool.offset[0], raw.tool.offset[1], raw.tool.offset[2]);
     if raw.tool.offset.iter().any(|x| !x.is_finite()) {
         return Err(v.err(
             "tool.offset",
             format!("{:?} must be finite (mm)", raw.tool.offset),
         ));
     }
+    let o = raw.tool.offset;
+    let tool = match raw.tool.rotation {
+        None => Frame::translation(o[0], o[1], o[2]),
+        Some(r) => v.rigid(
+            "tool.rotation",
+            &[
+                [r[0][0], r[0][1], r[0][2], o[0]],
+                [r[1][0], r[1][1], r[1][2], o[1]],
+                [r[2][0], r[2][1], r[2][2], o[2]],
+                [0.0, 0.0, 0.0, 1.0],
+            ],
+        )?,
+    };
 
     raw.gripper.check().map_err(|e| v.err("gripper", e))?;
     if let Some(b) = &raw.body {

@@ -164,6 +164,8 @@ struct BoardTable {
     y: [f64; 2],
     grid: f64,
     line_width: f64,
+    #[serde(default)]
+    grid_origin: [f64; 2],
 }
 
 #[derive(Debug, Deserialize)]
@@ -201,6 +203,9 @@ pub struct Board {
     pub grid: f64,
     /// Grid line width (mm).
     pub line_width: f64,
+    /// A point the grid lines pass through (mm; the origin unless the board's lines are
+    /// offset from the arm's base, as the RX200 board's are by 25 mm).
+    pub grid_origin: [f64; 2],
 }
 
 /// One tag on the board.
@@ -278,9 +283,75 @@ pub fn load_workcell(name_or_path: &str) -> Result<Workcell, ConfigError> {
     load_workcell_file(&file)
 }
 
+/// Reads a workcell file; one that says `extends = "NAME"` is that workcell (`NAME.toml`
+/// beside it) with this file's tables merged over it key by key (a table merges, any other
+/// value, arrays included, replaces), so a second station states only what differs.
+fn read_extended<T: serde::de::DeserializeOwned>(
+    file: &Path,
+    depth: usize,
+) -> Result<T, ConfigError> {
+    let text = std::fs::read_to_string(file).map_err(|e| ConfigError::Read {
+        file: file.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    if !text.lines().any(|l| l.trim_start().starts_with("extends")) {
+        return super::parse_toml(file, &text);
+    }
+    let merged = extended_table(file, &text, depth)?;
+    toml::Value::Table(merged)
+        .try_into()
+        .map_err(|e: toml::de::Error| ConfigError::Parse {
+            file: file.to_path_buf(),
+            message: format!(
+                "{} (with the workcell it extends)",
+                e.to_string().trim_end()
+            ),
+        })
+}
+
+fn extended_table(file: &Path, text: &str, depth: usize) -> Result<toml::Table, ConfigError> {
+    let mut own: toml::Table = super::parse_toml(file, text)?;
+    let Some(base) = own.remove("extends") else {
+        return Ok(own);
+    };
+    let invalid = |message: String| ConfigError::Invalid {
+        file: file.to_path_buf(),
+        key: "extends".into(),
+        message,
+    };
+    let name = base
+        .as_str()
+        .filter(|n| !n.is_empty() && !n.contains(['/', '\\']) && !n.starts_with('.'))
+        .ok_or_else(|| invalid(format!("{base}: the name of a workcell file beside this one, without .toml, e.g. \"workcell\"")))?;
+    if depth >= 4 {
+        return Err(invalid(format!(
+            "{name:?}: workcells extend each other more than 4 deep (a cycle?)"
+        )));
+    }
+    let base_file = file.with_file_name(format!("{name}.toml"));
+    let base_text = std::fs::read_to_string(&base_file).map_err(|e| ConfigError::Read {
+        file: base_file.clone(),
+        reason: e.to_string(),
+    })?;
+    let mut merged = extended_table(&base_file, &base_text, depth + 1)?;
+    merge(&mut merged, own);
+    Ok(merged)
+}
+
+fn merge(into: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (into.get_mut(&k), v) {
+            (Some(toml::Value::Table(a)), toml::Value::Table(b)) => merge(a, b),
+            (_, v) => {
+                into.insert(k, v);
+            }
+        }
+    }
+}
+
 /// Loads and validates a workcell file.
 pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
-    let raw: File = read_toml(file)?;
+    let raw: File = read_extended(file, 0)?;
     let err = |key: &str, message: String| ConfigError::Invalid {
         file: file.to_path_buf(),
         key: key.into(),
@@ -293,6 +364,20 @@ pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
                 format!("{r:?}: write [min, max] with min < max (mm)"),
             ));
         }
+    }
+    if raw
+        .board
+        .grid_origin
+        .iter()
+        .any(|v| !v.is_finite() || v.abs() > 10_000.0)
+    {
+        return Err(err(
+            "board.grid_origin",
+            format!(
+                "{:?}: a point (mm) the grid lines pass through, e.g. [25.0, 0.0]",
+                raw.board.grid_origin
+            ),
+        ));
     }
     if !(raw.board.grid > 0.0
         && raw.board.line_width > 0.0
@@ -445,6 +530,7 @@ pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
             y: raw.board.y,
             grid: raw.board.grid,
             line_width: raw.board.line_width,
+            grid_origin: raw.board.grid_origin,
         },
         tag_family: raw.tags.family,
         tag_size: raw.tags.size,

@@ -118,6 +118,28 @@ impl SagModel {
             .collect()
     }
 
+    /// The largest tool error (mm) over top-down reaches on the board in front of the base
+    /// (block-centre height, 150 mm out to the arm's reach in 25 mm steps): how low an unaimed
+    /// tool lands at worst, for messages.
+    pub fn board_worst_mm(&self, model: &RobotModel) -> f64 {
+        let seed = model
+            .pose("home")
+            .unwrap_or_else(|| Joints::zeros(model.joints()));
+        (0..=24)
+            .filter_map(|k| {
+                let r = 150.0 + 25.0 * k as f64;
+                let target =
+                    crate::kin::Pose::from_array([r, 0.0, 19.0, std::f64::consts::PI, 0.0, 0.0])
+                        .to_frame();
+                let q = model
+                    .ik(&target, super::EndPoint::Tool, seed.as_slice())
+                    .ok()?;
+                let q = q.best()?.clone();
+                Some(self.tool_error_mm(model, q.as_slice(), 0.0))
+            })
+            .fold(0.0, f64::max)
+    }
+
     /// How far each joint is off what it was told (rad) when the arm stands at `at` with
     /// `payload_kg` held: `offsets + C·τ(at)`.
     fn deflection(&self, model: &RobotModel, at: &[f64], payload_kg: f64) -> Vec<f64> {

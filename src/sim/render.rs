@@ -425,7 +425,11 @@ impl Scene {
             let r = (q - i) * b.grid;
             r.min(b.grid - r) < b.line_width / 2.0
         };
-        if near(x) || near(y) { LINE } else { BOARD }
+        if near(x - b.grid_origin[0]) || near(y - b.grid_origin[1]) {
+            LINE
+        } else {
+            BOARD
+        }
     }
 
     /// Colour and camera-ray distance of one ray, tested against the items in `near` (the

@@ -51,6 +51,7 @@ fn workcell_table(lua: &Lua, w: &Workcell) -> mlua::Result<Table> {
     board.set("y", numbers(lua, &w.board.y)?)?;
     board.set("grid", w.board.grid)?;
     board.set("line_width", w.board.line_width)?;
+    board.set("grid_origin", w.board.grid_origin.to_vec())?;
     let tags = lua.create_table()?;
     for (i, t) in w.tags.iter().enumerate() {
         let row = lua.create_table()?;
