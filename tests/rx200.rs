@@ -333,3 +333,85 @@ fn seed_servo_offsets_are_applied() {
     }
     assert!(max_err(arm.state().joints.as_slice(), &q) < 0.001);
 }
+
+/// `armlab fake-rx200` and `armlab run --arm rx200://…` as a station runs them, from a folder
+/// other than the repo: waypoints reached; then a servo's overload, injected on the fake's
+/// stdin mid-task, ends the task with the fault in words.
+#[test]
+fn the_binary_drives_the_fake_and_a_servo_error_ends_the_task() {
+    use std::io::Write;
+    use std::process::{Command, Stdio};
+    let dir = tempfile::tempdir().unwrap();
+    let tty = dir.path().join("ttyRX200");
+    let mut fake = Command::new(env!("CARGO_BIN_EXE_armlab"))
+        .args(["fake-rx200", "--pty"])
+        .arg(&tty)
+        .current_dir(dir.path())
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    assert!(wait(10.0, || tty.exists()), "the fake did not start");
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scripts/rx200_moves.lua");
+    let url = format!("rx200://{}", tty.display());
+    let run = |rounds: &str| {
+        Command::new(env!("CARGO_BIN_EXE_armlab"))
+            .args([
+                "run",
+                script,
+                "--robot",
+                "rx200",
+                "--arm",
+                &url,
+                "--headless",
+                "--arg",
+            ])
+            .arg(format!("rounds={rounds}"))
+            .arg("--data")
+            .arg(dir.path())
+            .current_dir(dir.path())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let out = run("1").wait_with_output().unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(out.status.success(), "{text}");
+    assert!(
+        text.contains("connected to rx200://") && text.contains("7 servos"),
+        "{text}"
+    );
+    assert_eq!(text.matches("reached, 0.00").count(), 3, "{text}");
+    assert!(text.contains("gripper closed"), "{text}");
+
+    // A long task; the elbow overloads two seconds in.
+    let child = run("20");
+    std::thread::sleep(Duration::from_secs(2));
+    fake.stdin
+        .as_mut()
+        .unwrap()
+        .write_all(b"overload 4\n")
+        .unwrap();
+    let t0 = Instant::now();
+    let out = child.wait_with_output().unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(out.status.code(), Some(1), "{text}");
+    assert!(text.contains("Elbow (ID 4): overload"), "{text}");
+    assert!(
+        t0.elapsed() < Duration::from_secs(5),
+        "the task went on for {:?}",
+        t0.elapsed()
+    );
+    let _ = fake.kill();
+    let _ = fake.wait();
+}

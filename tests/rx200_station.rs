@@ -36,3 +36,103 @@ fn the_rx200_sags_tens_of_mm_at_full_stretch() {
     assert!(rows[3].1 > 20.0, "{rows:?}");
     assert!(rows[0].1 < 15.0, "{rows:?}");
 }
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+
+const TEACH: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/scripts/tasks/teach_repeat.lua"
+);
+
+fn run_rx200(dir: &Path, script: &str, args: &[&str]) -> (i32, String) {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_armlab"));
+    cmd.args([
+        "run",
+        script,
+        "--robot",
+        "rx200",
+        "--headless",
+        "--speed",
+        "max",
+        "--data",
+    ])
+    .arg(dir)
+    .current_dir(dir);
+    for a in args {
+        cmd.args(["--arg", a]);
+    }
+    let out = cmd.output().unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        ),
+    )
+}
+
+/// Seed 001/002's teach and repeat on the RX200: taught by hand with the torque off (in the
+/// simulator, the hand's positions from a file), saved, replayed five cycles in a new process.
+#[test]
+fn rx200_teach_by_hand_and_repeat_five_cycles() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path();
+    std::fs::write(
+        data.join("hand.json"),
+        include_str!("fixtures/hand_rx200.json"),
+    )
+    .unwrap();
+    let (code, out) = run_rx200(data, TEACH, &["mode=record", "name=demo", "hand=hand"]);
+    assert_eq!(code, 0, "{out}");
+    assert!(out.contains("saved 3 waypoints as demo"), "{out}");
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(data.join("demo.json")).unwrap()).unwrap();
+    assert_eq!(saved["robot"], "rx200");
+    assert_eq!(saved["waypoints"][0]["q"].as_array().unwrap().len(), 5);
+    let (code, out) = run_rx200(
+        data,
+        TEACH,
+        &["mode=replay", "name=demo", "cycles=5", "pause=0.2"],
+    );
+    assert_eq!(code, 0, "{out}");
+    assert!(out.contains("cycle 5 of 5 done"), "{out}");
+    assert!(!out.contains("collision"), "{out}");
+}
+
+/// The stock checkpoints through the binary on the simulated RX200, from a folder other than
+/// the repo: cp1 and cp3 pass whole; cp2's vendor sweep is not applicable (no vendor solver),
+/// its DH-vs-PoX and camera parts pass, the 12-pose study among them with the sag aimed out.
+#[test]
+fn rx200_checkpoints_through_the_binary() {
+    let dir = tempfile::tempdir().unwrap();
+    let sag = common::fitted_sag_for("rx200");
+    let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
+        .args(["check", "all", "--robot", "rx200", "--data"])
+        .arg(dir.path())
+        .arg("--sag")
+        .arg(&sag)
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(out.status.success(), "{text}");
+    assert!(!text.contains("FAIL"), "{text}");
+    assert!(text.contains("zero pose (408.575, 0, 304.57)"), "{text}");
+    assert!(
+        text.contains("12-pose 3-D accuracy study: 12 of 12"),
+        "{text}"
+    );
+    assert!(text.contains("pick and place: 4 of 4"), "{text}");
+    assert!(
+        text.contains("waypoint follower") && text.contains("worst of 10"),
+        "{text}"
+    );
+}

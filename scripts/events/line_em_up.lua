@@ -15,10 +15,14 @@ motion.speed = 1.5
 motion.line_speed = 150
 board.calibrate()
 
--- A line of six slots `gap` apart at the first y of `ys` where every slot is reachable.
+-- A line of six slots `gap` apart at the first y of `ys` where every slot is reachable,
+-- starting 140–200 mm out, or nearer the base for an arm with a shorter reach (the RX200).
 local function lay_out(side, gap, ys)
+  local starts = {}
+  for x0 = 140, 200, 10 do starts[#starts + 1] = x0 end
+  for x0 = 130, 40, -10 do starts[#starts + 1] = x0 end
   for _, y in ipairs(ys) do
-    for x0 = 140, 200, 10 do
+    for _, x0 in ipairs(starts) do
       local ok = true
       for k = 0, 5 do
         if not motion.reachable(x0 + gap * k, y, side / 2 + motion.clearance) then ok = false break end
@@ -30,9 +34,14 @@ end
 -- Slots a side and 7 mm (large) or 10 mm (small) apart: room for the jaws between neighbours.
 local LARGE, SMALL = board.side("large"), board.side("small")
 local lines = { large = lay_out(LARGE, LARGE + 7, { -150, -130, -170 }) }
-if level > 1 then lines.small = lay_out(SMALL, SMALL + 10, { -240, -260, -220 }) end
-for size, l in pairs(lines) do
-  if not l then error("no reachable place for the " .. size .. " line", 0) end
+local sizes = { "large" }
+if level > 1 then
+  lines.small = lay_out(SMALL, SMALL + 10, { -240, -260, -220 })
+  sizes[2] = "small"
+end
+for _, size in ipairs(sizes) do
+  local l = lines[size]
+  if not l then error("no reachable place for the " .. size .. " line: six slots in a row the arm reaches top-down", 0) end
   log.info(string.format("the %s line: %d slots from (%d, %d), %d mm apart", size, 6, l.x0, l.y, l.gap))
 end
 

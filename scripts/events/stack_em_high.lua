@@ -15,17 +15,42 @@ local LARGE, SMALL = board.side("large"), board.side("small")
 -- An arch piece is as high as a large cube (the distractors are cut to the large blocks).
 local ARCH = LARGE
 local sizes = level == 1 and { "large" } or { "large", "small" }
--- The height of the surface the last piece of each stack goes on.
-local last = { large = 5 * LARGE, small = level == 3 and 5 * SMALL + 2 * ARCH or 5 * SMALL }
-local spots = {
-  large = board.reachable_spot({ 160, 190, 130, 220 }, { -140, -110, -170 }, last.large, LARGE),
-}
+-- Each stack's pieces from the bottom: six blocks, and at level 3 an arch after the small
+-- stack's second and fourth.
+local pieces = { large = { LARGE, LARGE, LARGE, LARGE, LARGE, LARGE } }
 if level > 1 then
-  spots.small = board.reachable_spot({ 260, 230, 290 }, { -160, -130, -190, -220 }, last.small, SMALL)
+  pieces.small = level == 3 and { SMALL, SMALL, ARCH, SMALL, SMALL, ARCH, SMALL, SMALL }
+    or { SMALL, SMALL, SMALL, SMALL, SMALL, SMALL }
 end
-for size, s in pairs(spots) do
-  if not s then error("no reachable spot for the " .. size .. " stack", 0) end
-  log.info(string.format("the %s stack goes up at (%d, %d)", size, s[1], s[2]))
+local candidates = {
+  large = { { 160, 190, 130, 220 }, { -140, -110, -170 } },
+  small = { { 260, 230, 290 }, { -160, -130, -190, -220 } },
+}
+-- The tallest stack the arm can finish at one of the spots: the whole level's where it
+-- reaches, else as many pieces as it can set down (and the log says why it stops short: a
+-- 5-joint arm like the RX200 cannot hold a block top-down high above a spot near its base).
+local spots, caps = {}, {}
+for size, list in pairs(pieces) do
+  local surface = {}
+  local z = 0
+  for i, h in ipairs(list) do
+    surface[i] = z
+    z = z + h
+  end
+  for k = #list, 1, -1 do
+    local s = board.reachable_spot(candidates[size][1], candidates[size][2], surface[k], list[k])
+    if s then
+      spots[size], caps[size] = s, k
+      break
+    end
+  end
+  if not spots[size] then error("no spot where the arm can set a " .. size .. " block down on the board", 0) end
+  if caps[size] < #list then
+    log.warn(string.format(
+      "the %s stack stops at %d of %d pieces: the arm cannot set piece %d down top-down at z %.0f mm at any of the spots (out of its reach with the gripper pointing down)",
+      size, caps[size], #list, caps[size] + 1, surface[caps[size] + 1] + list[caps[size] + 1] / 2))
+  end
+  log.info(string.format("the %s stack goes up at (%d, %d)", size, spots[size][1], spots[size][2]))
 end
 
 -- Starting stacks come apart first (every colour must be seen before red goes down), onto free
@@ -55,12 +80,13 @@ for _, size in ipairs(sizes) do
   for _, b in ipairs(blocks) do
     if b.size == size and not on_a_stack(b) then mine[#mine + 1] = b end
   end
-  local spot, height = spots[size], 0
+  local spot, height, placed = spots[size], 0, 0
   local order = board.by_rainbow(mine)
   local names = {}
   for i, b in ipairs(order) do names[i] = string.format("%s (%.0f, %.0f)", b.colour, b.x, b.y) end
   log.info(string.format("the %s blocks in rainbow order: %s", size, table.concat(names, ", ")))
   for k, want in ipairs(order) do
+    if placed >= caps[size] then break end
     local b
     for _, c in ipairs(board.look()) do
       if c.size == size and c.colour == want.colour and not on_a_stack(c) then b = c break end
@@ -68,7 +94,8 @@ for _, size in ipairs(sizes) do
     if not b then error("the " .. want.colour .. " " .. size .. " block is gone from view", 0) end
     board.move(b, spot[1], spot[2], height)
     height = height + board.side(size)
-    if level == 3 and size == "small" and (k == 2 or k == 4) then
+    placed = placed + 1
+    if level == 3 and size == "small" and (k == 2 or k == 4) and placed < caps[size] then
       local a = an_arch()
       if not a then error("no arch piece in view for the small stack", 0) end
       -- Taken across its width: the jaws close across the long axis's normal.
@@ -76,6 +103,7 @@ for _, size in ipairs(sizes) do
         colour = a.colour, size = "arch" }
       board.move(piece, spot[1], spot[2], height)
       height = height + ARCH
+      placed = placed + 1
     end
   end
   log.info(string.format("the %s stack is %d mm high", size, height))

@@ -78,20 +78,29 @@ function M.reachable_spot(xs, ys, z, side)
 end
 
 --- Cells every `step` mm over the board where a large block on the board can be picked and
---- set down, away (`mm`) from the points of `avoid`.
+--- set down, away (`mm`) from the points of `avoid`: first those of the middle of the board
+--- (120–380 mm out, within 340 mm to either side), then the rest of the board the arm reaches
+--- (an arm with a shorter reach, the RX200, needs them sooner).
 ---@param step number mm
 ---@param avoid number[][]|nil points {x, y} to keep away from
 ---@param mm number
 ---@return number[][] cells
 function M.cells(step, avoid, mm)
   local list = {}
+  local function consider(x, y)
+    for _, p in ipairs(avoid or {}) do
+      if math.sqrt((x - p[1]) ^ 2 + (y - p[2]) ^ 2) < mm then return end
+    end
+    if motion.reachable(x, y, M.side("large") / 2) then list[#list + 1] = { x, y } end
+  end
+  local function middle(x, y) return x >= 120 and x <= 380 and y >= -340 and y <= 340 end
   for x = 120, 380, step do
-    for y = -340, 340, step do
-      local clear = true
-      for _, p in ipairs(avoid or {}) do
-        if math.sqrt((x - p[1]) ^ 2 + (y - p[2]) ^ 2) < mm then clear = false end
-      end
-      if clear and motion.reachable(x, y, M.side("large") / 2) then list[#list + 1] = { x, y } end
+    for y = -340, 340, step do consider(x, y) end
+  end
+  local b = config.workcell.board
+  for x = b.x[1] + step / 2, b.x[2] - step / 2, step do
+    for y = b.y[1] + step / 2, b.y[2] - step / 2, step do
+      if not middle(x, y) then consider(x, y) end
     end
   end
   return list

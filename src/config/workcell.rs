@@ -24,6 +24,17 @@ struct File {
     #[serde(default)]
     sim: Option<SimTable>,
     vision: VisionTable,
+    #[serde(default)]
+    events: Option<EventsTable>,
+}
+
+/// `[events]`: where the competition events' pieces start.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct EventsTable {
+    /// Distance from the base (mm) pieces start within: a top-down grasp and its approach from
+    /// the travel height must reach them.
+    reach: [f64; 2],
 }
 
 #[derive(Debug, Deserialize)]
@@ -267,6 +278,9 @@ pub struct Workcell {
     pub blocks: Vec<BlockPlacement>,
     /// Whether the simulated arm sags as its robot config's `[sag]` says (`[sim] arm_sag`).
     pub sag: bool,
+    /// The competition events' pieces start this far from the base (mm, `[events] reach`;
+    /// 150–400 unless the station says otherwise).
+    pub events_reach: (f64, f64),
     /// The blocks' density (kg/m³, `[cubes] density_kg_m3`).
     pub density_kg_m3: f64,
     /// Block detection's thresholds (`[vision]`).
@@ -524,7 +538,24 @@ pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
         cubes,
     };
     let sag = raw.sim.as_ref().is_some_and(|s| s.arm_sag);
+    let events_reach = match &raw.events {
+        None => (150.0, 400.0),
+        Some(e) => {
+            let [lo, hi] = e.reach;
+            if !(lo.is_finite() && hi.is_finite() && lo >= 50.0 && hi > lo + 50.0 && hi < 2000.0) {
+                return Err(err(
+                    "events.reach",
+                    format!(
+                        "{:?}: [near, far] mm from the base, near ≥ 50 and far at least 50 beyond it",
+                        e.reach
+                    ),
+                ));
+            }
+            (lo, hi)
+        }
+    };
     Ok(Workcell {
+        events_reach,
         board: Board {
             x: raw.board.x,
             y: raw.board.y,

@@ -168,9 +168,10 @@ pub fn layout(event: Event, level: u32, seed: u64, cell: &Workcell) -> Result<Ve
         sizes: vec![cubes.large_mm],
         keep_out: cell.tags.iter().map(|t| t.centre).collect(),
         min_y: l.min_y,
-        // The whole reach of a top-down grasp (150–400 mm from the base), and room for the
-        // open jaws between stacks: the twelve blocks of the big levels fit in one half.
-        reach: (150.0, 400.0),
+        // The station's reach for a top-down grasp from the travel height ([events] reach:
+        // 150–400 mm on the Lite 6), and room for the open jaws between stacks: the twelve
+        // blocks of the big levels fit in one half.
+        reach: cell.events_reach,
         spacing: 75.0,
         // An arch is 76 mm long: distractors keep further off (the camera cannot split two
         // pieces that touch).

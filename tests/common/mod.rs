@@ -159,27 +159,42 @@ impl Drop for Tmux {
 /// workcell, whose simulated arm sags: what `armlab event`, `check` and `demo` would otherwise
 /// make first in every fresh `--data` folder. Pass it with `--sag`.
 pub fn fitted_sag() -> &'static Path {
-    static DIR: std::sync::OnceLock<tempfile::TempDir> = std::sync::OnceLock::new();
-    let dir = DIR.get_or_init(|| {
-        let dir = tempfile::tempdir().unwrap();
-        let script =
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/tasks/calibrate_volume.lua");
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_armlab"))
-            .arg("run")
-            .arg(&script)
-            .args(["--headless", "--speed", "max", "--data"])
-            .arg(dir.path())
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success() && dir.path().join("sag.json").is_file(),
-            "the volume calibration failed: {}{}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        );
-        dir
-    });
     static FILE: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
-    FILE.get_or_init(|| dir.path().join("sag.json"))
+    FILE.get_or_init(|| fit_sag("lite6"))
+}
+
+/// [`fitted_sag`] for another robot (`--robot`), fitted once per test binary.
+#[allow(dead_code)]
+pub fn fitted_sag_for(robot: &'static str) -> &'static Path {
+    static FILES: std::sync::Mutex<Vec<(&'static str, &'static Path)>> =
+        std::sync::Mutex::new(Vec::new());
+    let mut files = FILES.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some((_, p)) = files.iter().find(|(r, _)| *r == robot) {
+        return p;
+    }
+    let p: &'static Path = Box::leak(fit_sag(robot).into_boxed_path());
+    files.push((robot, p));
+    p
+}
+
+/// Runs calibrate_volume.lua for `robot` in a folder kept for the test binary's life.
+fn fit_sag(robot: &str) -> PathBuf {
+    let dir = tempfile::tempdir().unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/tasks/calibrate_volume.lua");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_armlab"))
+        .arg("run")
+        .arg(&script)
+        .args(["--robot", robot, "--headless", "--speed", "max", "--data"])
+        .arg(dir.path())
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success() && dir.path().join("sag.json").is_file(),
+        "the volume calibration failed: {}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // Kept: the folder lives as long as the test binary.
+    dir.keep().join("sag.json")
 }
