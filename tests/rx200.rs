@@ -132,6 +132,7 @@ fn estop_holds_with_the_torque_on() {
     std::thread::sleep(Duration::from_millis(300));
     let b = fake.positions()[&1];
     assert_eq!(a, b, "the waist still moves after the stop");
+    eprintln!("e-stop: the waist held at tick {b} (goal 3025, from 2048)");
     // Stopped well short of 1.5 rad (3025 ticks), never dropped: torque on everywhere.
     assert!(b < 2900, "{b}");
     for id in 1..=6 {
@@ -205,6 +206,7 @@ fn a_bus_cut_mid_move_is_a_fault_and_its_return_is_noticed() {
     let noticed = t0.elapsed();
     let f = arm.state().fault.unwrap();
     assert!(f.contains("stopped answering"), "{f}");
+    eprintln!("bus cut noticed after {noticed:?}");
     assert!(noticed < Duration::from_millis(600), "{noticed:?}");
     assert!(!arm.state().moving);
     // A stop cannot reach servos that do not answer, and the fault says so.
@@ -405,8 +407,12 @@ fn the_binary_drives_the_fake_and_a_servo_error_ends_the_task() {
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );
-    assert_eq!(out.status.code(), Some(1), "{text}");
-    assert!(text.contains("Elbow (ID 4): overload"), "{text}");
+    // Exit 3: the task was stopped (an arm fault stops it).
+    assert_eq!(out.status.code(), Some(3), "{text}");
+    assert!(
+        text.contains("STOP: arm fault: Elbow (ID 4): overload"),
+        "{text}"
+    );
     assert!(
         t0.elapsed() < Duration::from_secs(5),
         "the task went on for {:?}",

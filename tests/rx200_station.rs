@@ -18,8 +18,8 @@ fn the_rx200_sags_tens_of_mm_at_full_stretch() {
             .ik(&target, EndPoint::Tool, &m.pose("home").unwrap())
             .unwrap()
             .best()
-            .unwrap()
-            .clone();
+            .copied()
+            .unwrap();
         let e = sag.tool_error_mm(&m, q.as_slice(), 0.05);
         rows.push((r, e));
     }
@@ -114,7 +114,7 @@ fn rx200_checkpoints_through_the_binary() {
         .args(["check", "all", "--robot", "rx200", "--data"])
         .arg(dir.path())
         .arg("--sag")
-        .arg(&sag)
+        .arg(sag)
         .current_dir(dir.path())
         .output()
         .unwrap();
@@ -135,4 +135,81 @@ fn rx200_checkpoints_through_the_binary() {
         text.contains("waypoint follower") && text.contains("worst of 10"),
         "{text}"
     );
+}
+
+/// The number after `key` at the start of a line of `out`.
+fn number(out: &str, key: &str) -> Option<i64> {
+    out.lines()
+        .find_map(|l| l.strip_prefix(key))
+        .and_then(|t| t.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+}
+
+/// Every competition event at every level on the simulated RX200, scored by the same rules:
+/// each run finishes and scores what the 5-joint arm achieves; Line 'em up takes full marks;
+/// Stack 'em high builds its stacks as high as the arm reaches and says why it stops short.
+/// One seed by default, three with ARMLAB_FULL=1. The scores are printed (README's table).
+#[test]
+fn rx200_events_at_every_level() {
+    let seeds: Vec<u64> = if std::env::var("ARMLAB_FULL").is_ok_and(|v| v != "0" && !v.is_empty()) {
+        vec![1, 2, 3]
+    } else {
+        vec![1]
+    };
+    let sag = common::fitted_sag_for("rx200");
+    let mut table = Vec::new();
+    for name in [
+        "sort_n_stack",
+        "pick_n_stack",
+        "line_em_up",
+        "stack_em_high",
+        "to_the_sky",
+    ] {
+        for level in 1..=3 {
+            for &seed in &seeds {
+                let dir = tempfile::tempdir().unwrap();
+                let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
+                    .args([
+                        "event",
+                        name,
+                        "--robot",
+                        "rx200",
+                        "--level",
+                        &level.to_string(),
+                    ])
+                    .args(["--seed", &seed.to_string(), "--data"])
+                    .arg(dir.path())
+                    .arg("--sag")
+                    .arg(sag)
+                    .current_dir(dir.path())
+                    .output()
+                    .unwrap();
+                let text = String::from_utf8_lossy(&out.stdout).into_owned();
+                let what = format!("{name} level {level} seed {seed}");
+                assert!(
+                    out.status.success(),
+                    "{what}: {text}{}",
+                    String::from_utf8_lossy(&out.stderr)
+                );
+                assert!(!text.contains("the run failed"), "{what}: {text}");
+                let score = number(&text, "score ").expect("a score");
+                let full = number(&text, "full marks ");
+                assert!(score > 0, "{what}: {text}");
+                if name == "line_em_up" {
+                    assert_eq!(Some(score), full, "{what}: full marks\n{text}");
+                }
+                if name == "stack_em_high" {
+                    assert!(
+                        text.contains("stops at"),
+                        "{what}: says why the stacks stop short\n{text}"
+                    );
+                }
+                table.push(format!(
+                    "{what}: {score} of {}",
+                    full.map(|f| f.to_string()).unwrap_or("-".into())
+                ));
+            }
+        }
+    }
+    eprintln!("RX200 events:\n{}", table.join("\n"));
 }

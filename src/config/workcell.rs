@@ -35,6 +35,13 @@ struct EventsTable {
     /// Distance from the base (mm) pieces start within: a top-down grasp and its approach from
     /// the travel height must reach them.
     reach: [f64; 2],
+    /// The smallest x (mm) a piece starts at (40: in front of the base).
+    #[serde(default = "default_min_x")]
+    min_x: f64,
+}
+
+fn default_min_x() -> f64 {
+    40.0
 }
 
 #[derive(Debug, Deserialize)]
@@ -281,6 +288,8 @@ pub struct Workcell {
     /// The competition events' pieces start this far from the base (mm, `[events] reach`;
     /// 150–400 unless the station says otherwise).
     pub events_reach: (f64, f64),
+    /// … and at x ≥ this (mm, `[events] min_x`; 40, in front of the base, by default).
+    pub events_min_x: f64,
     /// The blocks' density (kg/m³, `[cubes] density_kg_m3`).
     pub density_kg_m3: f64,
     /// Block detection's thresholds (`[vision]`).
@@ -538,6 +547,13 @@ pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
         cubes,
     };
     let sag = raw.sim.as_ref().is_some_and(|s| s.arm_sag);
+    let events_min_x = raw.events.as_ref().map_or(40.0, |e| e.min_x);
+    if !(events_min_x.is_finite() && events_min_x.abs() < 1000.0) {
+        return Err(err(
+            "events.min_x",
+            format!("{events_min_x}: mm, within ±1000"),
+        ));
+    }
     let events_reach = match &raw.events {
         None => (150.0, 400.0),
         Some(e) => {
@@ -556,6 +572,7 @@ pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
     };
     Ok(Workcell {
         events_reach,
+        events_min_x,
         board: Board {
             x: raw.board.x,
             y: raw.board.y,

@@ -172,6 +172,7 @@ pub fn layout(event: Event, level: u32, seed: u64, cell: &Workcell) -> Result<Ve
         // 150–400 mm on the Lite 6), and room for the open jaws between stacks: the twelve
         // blocks of the big levels fit in one half.
         reach: cell.events_reach,
+        min_x: cell.events_min_x,
         spacing: 75.0,
         // An arch is 76 mm long: distractors keep further off (the camera cannot split two
         // pieces that touch).

@@ -134,7 +134,7 @@ impl SagModel {
                 let q = model
                     .ik(&target, super::EndPoint::Tool, seed.as_slice())
                     .ok()?;
-                let q = q.best()?.clone();
+                let q = *q.best()?;
                 Some(self.tool_error_mm(model, q.as_slice(), 0.0))
             })
             .fold(0.0, f64::max)

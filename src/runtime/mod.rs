@@ -1181,7 +1181,7 @@ fn step_world(s: &mut Station) {
             // workcell turns the robot's sag model on.
             let real = match (s.workcell.sag, s.model.sag()) {
                 (true, Some(sag)) => {
-                    sag.real_joints(&s.model, state.joints.as_slice(), w.held_mass_kg())
+                    sag.real_joints(&s.model, state.joints.as_slice(), w.carried_mass_kg())
                 }
                 _ => state.joints,
             };

@@ -165,7 +165,14 @@ struct Held {
     index: usize,
     /// The piece's frame in the tool frame.
     rel: Frame,
+    /// The tool's height when the jaws closed (mm): until the tool has lifted the piece off
+    /// what it stood on, that surface bears its weight, not the arm.
+    grasp_z: f64,
 }
+
+/// How far (mm) the tool lifts a grasped piece before the arm carries all of its weight (the
+/// board or the stack under it bears the rest until then).
+const LIFT_OFF_MM: f64 = 2.0;
 
 /// The pieces and the gripper's effect on them.
 pub struct World {
@@ -463,6 +470,16 @@ impl World {
         })
     }
 
+    /// The weight (kg) the arm carries of the piece in its gripper: none while the piece still
+    /// rests on what it stood on, all of it once the tool has lifted it [`LIFT_OFF_MM`] above
+    /// where it closed, in between on the way (the support's share falling as it lifts off).
+    pub fn carried_mass_kg(&self) -> f64 {
+        self.held.as_ref().map_or(0.0, |h| {
+            let lifted = ((self.tool.p.z - h.grasp_z) / LIFT_OFF_MM).clamp(0.0, 1.0);
+            self.held_mass_kg() * lifted
+        })
+    }
+
     /// Half the opening between the jaws (mm).
     fn half_opening(&self, gripper: GripperState) -> f64 {
         match (&self.held, gripper) {
@@ -665,6 +682,7 @@ impl World {
         self.held = Some(Held {
             index: i,
             rel: tool.inverse().mul(&frame),
+            grasp_z: tool.p.z,
         });
         // What stood on it loses its support (the jaws hold only this piece).
         self.settle();
