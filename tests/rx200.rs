@@ -101,6 +101,7 @@ fn waypoints_are_reached_at_the_profile() {
         assert!(s.fault.is_none(), "{:?}", s.fault);
         assert!(took > 0.2, "{took}");
     }
+    eprintln!("bus loop at {:.1} Hz", arm.loop_rate());
     assert!(
         arm.loop_rate() >= 50.0,
         "bus loop at {:.1} Hz",
