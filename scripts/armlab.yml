@@ -172,6 +172,8 @@ globals:
     any: true
   config.workcell.board.grid:
     property: read-only
+  config.workcell.board.grid_origin:
+    any: true
   config.workcell.board.line_width:
     property: read-only
   config.workcell.board.x:

@@ -242,6 +242,21 @@ fn a_bus_cut_mid_move_is_a_fault_and_its_return_is_noticed() {
 }
 
 #[test]
+fn a_well_framed_impossible_reading_is_no_reading() {
+    let (fake, arm) = pair();
+    let before = arm.state().joints;
+    fake.inject(FakeFault::Nonsense(4));
+    assert!(wait(2.0, || arm.state().fault.is_some()));
+    let f = arm.state().fault.unwrap();
+    assert!(
+        f.contains("none a servo could give") && f.contains("Elbow (ID 4)"),
+        "{f}"
+    );
+    // The state keeps the last sensible reading, never the million ticks.
+    assert!((arm.state().joints[2] - before[2]).abs() < 0.01);
+}
+
+#[test]
 fn garbage_on_the_line_costs_nothing() {
     let (fake, mut arm) = pair();
     arm.move_joints(&[0.5, 0.2, 0.2, 0.0, 0.0], 1.0, 4.0)

@@ -14,7 +14,7 @@ const BANNED: [&str; 10] = [
 
 /// Lines that hold such a number for another reason: (file, a piece of the line — empty for
 /// the whole file —, why).
-const ALLOWED: [(&str, &str, &str); 13] = [
+const ALLOWED: [(&str, &str, &str); 14] = [
     (
         "src/arm/lite6/codes.rs",
         "",
@@ -66,9 +66,14 @@ const ALLOWED: [(&str, &str, &str); 13] = [
         "progress every 25 poses",
     ),
     (
-        "scripts/checks/cp2.lua",
-        "x >= 100 and x <= 300",
-        "the accuracy study's centre region",
+        "src/arm/dynamixel/table.rs",
+        "",
+        "the Dynamixel control table's addresses and sizes",
+    ),
+    (
+        "src/arm/rx200/driver.rs",
+        "u16::from_le_bytes([d[18], d[19]])",
+        "Present Input Voltage's byte offsets in the state block",
     ),
     (
         "src/config/pieces.rs",

@@ -26,7 +26,7 @@ pub struct FakeRx200Args {
 }
 
 /// What stdin may say, one per line.
-pub const COMMANDS: &str = "overload ID | overheat ID | voltage ID | silent ID | answer ID | cut | mend | slip TICKS | hand ID TICKS | garbage N";
+pub const COMMANDS: &str = "overload ID | overheat ID | voltage ID | silent ID | answer ID | nonsense ID | cut | mend | slip TICKS | hand ID TICKS | garbage N";
 
 /// Parses one control line.
 pub fn parse_command(line: &str) -> Result<FakeFault, String> {
@@ -56,6 +56,7 @@ pub fn parse_command(line: &str) -> Result<FakeFault, String> {
         },
         Some("silent") => FakeFault::Silent(id(1)?),
         Some("answer") => FakeFault::Answer(id(1)?),
+        Some("nonsense") => FakeFault::Nonsense(id(1)?),
         Some("cut") => FakeFault::Cut(true),
         Some("mend") => FakeFault::Cut(false),
         Some("slip") => FakeFault::ShadowSlip(num(1)?.clamp(-4096, 4096) as i32),

@@ -381,7 +381,7 @@ pub(super) fn station(a: &RunArgs) -> anyhow::Result<Result<Runtime, i32>> {
                     "the simulated {} sags ([sim] arm_sag in config/{}.toml) and this station has no sag.json: the tool lands up to {:.0} mm low on the board; run scripts/tasks/calibrate_volume.lua once (or pass --sag FILE)",
                     model.name(),
                     model.workcell_name(),
-                    sag.board_worst_mm(&model)
+                    sag.board_worst_mm(&model, w.cubes.large_mm / 2.0)
                 ),
             );
         }

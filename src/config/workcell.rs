@@ -397,7 +397,7 @@ pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
         return Err(err(
             "board.grid_origin",
             format!(
-                "{:?}: a point (mm) the grid lines pass through, e.g. [25.0, 0.0]",
+                "{:?}: a point [x, y] (mm) the grid lines pass through, within 10 m",
                 raw.board.grid_origin
             ),
         ));

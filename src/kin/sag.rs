@@ -118,18 +118,18 @@ impl SagModel {
             .collect()
     }
 
-    /// The largest tool error (mm) over top-down reaches on the board in front of the base
-    /// (block-centre height, 150 mm out to the arm's reach in 25 mm steps): how low an unaimed
+    /// The largest tool error (mm) over top-down reaches at height `z` (mm; a block's centre)
+    /// in front of the base, 150 mm out to the arm's reach in 20 mm steps: how low an unaimed
     /// tool lands at worst, for messages.
-    pub fn board_worst_mm(&self, model: &RobotModel) -> f64 {
+    pub fn board_worst_mm(&self, model: &RobotModel, z: f64) -> f64 {
         let seed = model
             .pose("home")
             .unwrap_or_else(|| Joints::zeros(model.joints()));
-        (0..=24)
+        (0..=30)
             .filter_map(|k| {
-                let r = 150.0 + 25.0 * k as f64;
+                let r = 150.0 + 20.0 * k as f64;
                 let target =
-                    crate::kin::Pose::from_array([r, 0.0, 19.0, std::f64::consts::PI, 0.0, 0.0])
+                    crate::kin::Pose::from_array([r, 0.0, z, std::f64::consts::PI, 0.0, 0.0])
                         .to_frame();
                 let q = model
                     .ik(&target, super::EndPoint::Tool, seed.as_slice())

@@ -36,7 +36,7 @@ pub const PERIOD: Duration = Duration::from_millis(10);
 /// No answer for this long is a lost bus.
 pub const BUS_SILENCE: Duration = Duration::from_millis(200);
 /// How long one transaction waits for its answers.
-pub const REPLY_TIMEOUT: Duration = Duration::from_millis(25);
+pub const REPLY_TIMEOUT: Duration = Duration::from_millis(30);
 /// The e-stop's profile: the whole stop (ms), half of it ramp.
 const STOP_PROFILE_MS: u32 = 200;
 /// A move not settled this long after its profile ended is a fault (s).
@@ -719,7 +719,11 @@ impl Looper {
             let mut l = live(&self.inner);
             for (k, r) in replies.iter().enumerate() {
                 match r {
-                    Some(rep) if rep.result() == 0 && rep.data.len() == 21 => {
+                    // A position a position-mode servo cannot hold, or a temperature or voltage
+                    // no servo reads, is not a servo's answer: as good as none.
+                    Some(rep)
+                        if rep.result() == 0 && rep.data.len() == 21 && plausible(&rep.data) =>
+                    {
                         let d = &rep.data;
                         let cur = i16::from_le_bytes([d[0], d[1]]) as f64 * t::CURRENT_UNIT_A;
                         let vel = i32::from_le_bytes([d[2], d[3], d[4], d[5]]) as f64
@@ -760,7 +764,10 @@ impl Looper {
         }
         if !silent.is_empty() {
             let names = self.names(&silent);
-            self.note_silence(&silent, &format!("no answer from {names}"));
+            self.note_silence(
+                &silent,
+                &format!("no answer, or none a servo could give, from {names}"),
+            );
         }
         self.check_faults();
         self.check_settled();
@@ -930,6 +937,14 @@ impl Looper {
             l.stop_note = None;
         }
     }
+}
+
+/// Whether a state block (Present Current … Present Temperature) could come from a servo in
+/// position mode: position within a turn (a few ticks of slack), 0–30 V, 0–150 °C.
+fn plausible(d: &[u8]) -> bool {
+    let pos = i32::from_le_bytes([d[6], d[7], d[8], d[9]]);
+    let volt = u16::from_le_bytes([d[18], d[19]]);
+    (-16..=4111).contains(&pos) && volt <= 300 && d[20] <= 150
 }
 
 /// The trapezoid all joints share: (whole move, ramp) in ms for the largest distance `d` (rad)

@@ -55,6 +55,8 @@ pub enum FakeFault {
     },
     /// Bytes of noise before the next answer.
     Garbage(Vec<u8>),
+    /// The servo's Present Position reads a million ticks off: well framed, impossible.
+    Nonsense(u8),
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -751,6 +753,11 @@ impl FakeRx200 {
                 }
             }
             FakeFault::Garbage(bytes) => b.garbage.extend(bytes),
+            FakeFault::Nonsense(id) => {
+                if let Some(s) = b.servos.get_mut(&id) {
+                    s.read_offset = 1_000_000;
+                }
+            }
         }
     }
 
