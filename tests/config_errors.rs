@@ -196,3 +196,95 @@ fn workcell_mistakes_name_the_key_and_say_what_to_write() {
         "{e}"
     );
 }
+
+const RX200: &str = include_str!("../config/arm/rx200.toml");
+
+/// `RX200` with one exact piece of text replaced.
+fn edit_rx200(from: &str, to: &str) -> String {
+    assert!(RX200.contains(from), "fixture text not found: {from}");
+    RX200.replacen(from, to, 1)
+}
+
+#[test]
+fn servo_layout_errors_name_the_key_and_the_fix() {
+    // A servo ID twice.
+    let e = load_error(&edit_rx200("{ id = 4, model", "{ id = 2, model"));
+    assert!(
+        e.contains("servos") && e.contains("ID 2 is listed twice"),
+        "{e}"
+    );
+    // An unknown model.
+    let e = load_error(&edit_rx200(
+        "{ id = 6, model = \"XL430-W250\"",
+        "{ id = 6, model = \"AX-12A\"",
+    ));
+    assert!(e.contains("joints[4].model") && e.contains("AX-12A"), "{e}");
+    // Tick limits narrower than the joint's limits.
+    let e = load_error(&edit_rx200("ticks = [819, 3106]", "ticks = [1500, 3106]"));
+    assert!(
+        e.contains("joints[2]") && e.contains("narrow position_limits or widen ticks"),
+        "{e}"
+    );
+    // A gripper whose limits the linkage cannot reach.
+    let e = load_error(&edit_rx200(
+        "finger_mm = [15.0, 37.0]",
+        "finger_mm = [15.0, 45.0]",
+    ));
+    assert!(
+        e.contains("gripper.finger_mm") && e.contains("linkage reaches"),
+        "{e}"
+    );
+    // A workcell name that is a path.
+    let e = load_error(&edit_rx200(
+        "workcell = \"workcell_rx200\"",
+        "workcell = \"../etc/x\"",
+    ));
+    assert!(e.contains("workcell") && e.contains("without .toml"), "{e}");
+    // A tool rotation that is not one.
+    let e = load_error(&edit_rx200(
+        "    [0.0, -1.0, 0.0],\n    [1.0, 0.0, 0.0],\n]",
+        "    [0.0, 1.0, 0.0],\n    [1.0, 0.0, 0.0],\n]",
+    ));
+    assert!(
+        e.contains("tool.rotation") && e.contains("not a rotation"),
+        "{e}"
+    );
+}
+
+/// A second station's workcell extends the first: only what differs is written, and its own
+/// bad values still name the file and the key.
+#[test]
+fn workcell_extends_and_its_errors() {
+    use armlab::config::workcell::load_workcell_file;
+    let rx = armlab::config::workcell::load_workcell("workcell_rx200").unwrap();
+    let lite = armlab::config::workcell::load_workcell("workcell").unwrap();
+    assert_eq!(rx.cubes, lite.cubes);
+    assert_eq!(rx.intrinsics, lite.intrinsics);
+    assert_eq!(rx.board.grid_origin, [25.0, 0.0]);
+    assert_eq!(rx.tags[0].centre, [-25.0, 250.0]);
+    assert_eq!(rx.events_reach, (150.0, 340.0));
+    assert_eq!(lite.events_reach, (150.0, 400.0));
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(
+        concat!(env!("CARGO_MANIFEST_DIR"), "/config/workcell.toml"),
+        dir.path().join("workcell.toml"),
+    )
+    .unwrap();
+    for (text, key) in [
+        (
+            "extends = \"workcell\"\n[events]\nreach = [300.0, 200.0]\n",
+            "events.reach",
+        ),
+        (
+            "extends = \"workcell\"\n[board]\ngrid_origin = [1e9, 0.0]\n",
+            "board.grid_origin",
+        ),
+        ("extends = \"../workcell\"\n", "extends"),
+        ("extends = \"loop\"\n", "extends"),
+    ] {
+        let path = dir.path().join("loop.toml");
+        std::fs::write(&path, text).unwrap();
+        let e = load_workcell_file(&path).expect_err(text).to_string();
+        assert!(e.contains(key) && e.contains("loop.toml"), "{text}: {e}");
+    }
+}
