@@ -437,3 +437,35 @@ fn the_binary_drives_the_fake_and_a_servo_error_ends_the_task() {
     let _ = fake.kill();
     let _ = fake.wait();
 }
+
+/// The bus master's bulk read against the fake: different addresses and lengths from
+/// different servos in one transaction, in order; a silent servo's entry is missing.
+#[test]
+fn bulk_read_of_different_registers() {
+    use armlab::arm::dynamixel::bus::Bus;
+    let model = model();
+    let sleep = model.pose("sleep").unwrap();
+    let fake = FakeRx200::start_pty(model, &sleep, None).unwrap();
+    let port = serial2::SerialPort::open(fake.path(), 1_000_000).unwrap();
+    let mut bus = Bus::new(port, Duration::from_millis(50));
+    let r = bus
+        .bulk_read(&[
+            (1, t::MODEL_NUMBER.0, 2),
+            (7, t::OPERATING_MODE.0, 1),
+            (5, t::PRESENT_VOLTAGE.0, 2),
+        ])
+        .unwrap();
+    let r: Vec<_> = r.into_iter().map(|x| x.unwrap()).collect();
+    assert_eq!(u16::from_le_bytes([r[0].data[0], r[0].data[1]]), 1020);
+    assert_eq!(r[1].data, vec![16]);
+    assert_eq!(u16::from_le_bytes([r[2].data[0], r[2].data[1]]), 120);
+    fake.inject(FakeFault::Silent(7));
+    let r = bus
+        .bulk_read(&[(1, t::MODEL_NUMBER.0, 2), (7, t::OPERATING_MODE.0, 1)])
+        .unwrap();
+    assert!(r[0].is_some() && r[1].is_none());
+    assert_eq!(bus.stats.timeouts, 1);
+    // A read past the control table is refused by the servo, in words.
+    let e = bus.read(1, 200, 4).unwrap_err().to_string();
+    assert!(e.contains("ID 1") && e.contains("access error"), "{e}");
+}

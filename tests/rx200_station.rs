@@ -213,3 +213,72 @@ fn rx200_events_at_every_level() {
     }
     eprintln!("RX200 events:\n{}", table.join("\n"));
 }
+
+/// Teaching the simulated RX200 from the dashboard: ←→ move the selected joint (the
+/// simulator's stand-in for a hand on the torque-off arm), ↓ selects the next, w records, g
+/// toggles the gripper state, s saves; the file is the RX200's, in its station's data folder.
+#[test]
+fn rx200_teach_through_the_dashboard_keys() {
+    use std::time::Duration;
+    if !common::Tmux::available() {
+        eprintln!("SKIPPED: tmux is not installed (CI installs it)");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let station = dir.path().join("station");
+    let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
+        .arg("init")
+        .arg(&station)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let record = format!(
+        "cd {} && {} run scripts/tasks/teach_repeat.lua --robot rx200 --arg mode=record --arg name=keys",
+        station.display(),
+        env!("CARGO_BIN_EXE_armlab"),
+    );
+    let term = common::Tmux::start(dir.path(), "rxteach", &record, 80, 24);
+    term.wait_for("teach mode: move the arm", 20);
+    let keys = |ks: &[&str]| {
+        for k in ks {
+            term.send(k);
+            std::thread::sleep(Duration::from_millis(60));
+        }
+    };
+    keys(&["Right", "Right", "Right"]);
+    term.send("w");
+    term.wait_for("recorded waypoint 1", 10);
+    keys(&["Down", "Left", "Left"]);
+    term.send("g");
+    std::thread::sleep(Duration::from_millis(300));
+    term.send("w");
+    term.wait_for("recorded waypoint 2", 10);
+    term.send("s");
+    term.wait_for("saved 2 waypoints as keys", 10);
+    term.send("q");
+    let t0 = std::time::Instant::now();
+    while term.alive() {
+        if t0.elapsed() > Duration::from_secs(2) {
+            term.send("y");
+        }
+        assert!(t0.elapsed() < Duration::from_secs(10), "q did not quit");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let file = station.join("data/rx200/keys.json");
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+    assert_eq!(saved["robot"], "rx200");
+    let wps = saved["waypoints"].as_array().unwrap();
+    let q = |i: usize| -> Vec<f64> { serde_json::from_value(wps[i]["q"].clone()).unwrap() };
+    assert_eq!(q(0).len(), 5);
+    assert!(q(0)[0].abs() > 0.05, "the waist moved: {saved}");
+    assert!(
+        (q(1)[1] - q(0)[1]).abs() > 0.03,
+        "the shoulder moved: {saved}"
+    );
+    assert_eq!(wps[1]["gripper"], "closed");
+}

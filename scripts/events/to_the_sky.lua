@@ -95,5 +95,8 @@ for _ = 1, 40 do
 end
 -- Home, as before: the clear pose stands beside the tower (the camera judge may count fewer
 -- pieces than the simulator; the arm hides part of the tower's top).
-if not stuck then motion.home() end
+if not stuck then
+  local ok, why = motion.home()
+  if not ok then log.warn("the arm stays at the tower: " .. tostring(why)) end
+end
 log.info(string.format("finished with a tower of %d", height))

@@ -19,6 +19,7 @@ local M = {
   speed = nil,      -- joint speed of the joint-space moves (rad/s); nil = the station's default
   line_speed = nil, -- tool speed of the straight moves (mm/s); nil = the station's default
   held = nil,       -- the block being carried (set by pick, cleared by place)
+  left = nil,       -- {x, y, z} where the last place let go (mm), until home rises clear of it
   compensate = true, -- aim with the station's fitted sag model (kin.sag()); false: FK alone
 }
 
@@ -166,8 +167,22 @@ end
 ---@return true|nil ok
 ---@return string|nil why
 function M.home()
-  local ok, err = M.rise(math.max(arm.pose().z + M.approach, M.travel))
+  local here = arm.pose()
+  local want = math.max(here.z + M.approach, M.travel)
+  local ok, err = M.rise(want)
   if not ok then return nil, err end
+  -- At the top of the reach (a 5-joint arm over a tall tower) there may be no rising at all:
+  -- the way home from beside what the fingers just left would sweep them through it.
+  local g = config.robot.gripper
+  local left = M.left
+  local beside = left and math.abs(here.z - left.z) < STRADDLE + 5
+    and math.sqrt((here.x - left.x) ^ 2 + (here.y - left.y) ^ 2) < g.stroke_mm + g.finger_thick_mm
+  if beside and want > here.z + STRADDLE and arm.pose().z < here.z + STRADDLE then
+    return nil, string.format(
+      "cannot rise clear of what the gripper left at (%.0f, %.0f, %.0f): no pose above is in reach; staying rather than sweep it",
+      here.x, here.y, here.z)
+  end
+  M.left = nil
   return arm.home(opts())
 end
 
@@ -321,6 +336,8 @@ function M.place(x, y, z, yaw, exact)
   local ok, err = visit(x, y, at, yaw or M.held.yaw, function() arm.open_gripper() end, exact)
   if not ok then return nil, err end
   M.held = nil
+  -- Where the open fingers let go (M.home will not sweep them through it).
+  M.left = { x = x, y = y, z = at }
   -- A short approach (near the top of the reach) leaves the open fingers around the block.
   if M.approach < STRADDLE then return M.slide_out() end
   return true

@@ -269,6 +269,19 @@ pub fn solve(
     at: EndPoint,
     seed: &[f64],
 ) -> Result<IkSolutions, IkError> {
+    solve_within(model, target, at, seed, None)
+}
+
+/// [`solve`], accepting a branch that misses `target` by up to `tolerance` (mm, rad) instead
+/// of only exact ones: a 5-joint arm's nearest configuration to an orientation it cannot take
+/// exactly (what a straight line between two of its poses passes through). `None` is exact.
+pub fn solve_within(
+    model: &RobotModel,
+    target: &Frame,
+    at: EndPoint,
+    seed: &[f64],
+    tolerance: Option<(f64, f64)>,
+) -> Result<IkSolutions, IkError> {
     JointsError::check(seed, model.joints())?;
     if target
         .r
@@ -302,7 +315,7 @@ pub fn solve(
             )));
         }
     };
-    finish(model, &flange, &raw[..count], seed)
+    finish(model, &flange, &raw[..count], seed, tolerance)
 }
 
 /// One raw solution: the angles and the flange frame they compose to (the product of the
@@ -319,6 +332,7 @@ fn finish(
     flange: &Frame,
     raw: &[Branch],
     seed: &[f64],
+    tolerance: Option<(f64, f64)>,
 ) -> Result<IkSolutions, IkError> {
     let n = model.joints();
     let mut out = IkSolutions::default();
@@ -335,7 +349,12 @@ fn finish(
                 .min(1.0)
                 .asin();
         let scale = 1.0 + flange.p.norm() * 1e-3;
-        let verified = dp <= VERIFY_POSITION_MM * scale && dr <= VERIFY_ROTATION_RAD;
+        let verified = match tolerance {
+            Some((mm, rad)) => {
+                dp <= mm.max(VERIFY_POSITION_MM * scale) && dr <= rad.max(VERIFY_ROTATION_RAD)
+            }
+            None => dp <= VERIFY_POSITION_MM * scale && dr <= VERIFY_ROTATION_RAD,
+        };
         let wrapped = wrap_angles(model, &branch.q[..n], seed);
         let q = match (verified, wrapped) {
             (true, Ok(q)) => q,

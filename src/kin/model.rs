@@ -382,6 +382,20 @@ impl RobotModel {
         ik::solve(self, target, at, seed)
     }
 
+    /// Closed-form IK that also takes the nearest configuration within `mm` and `rad` of
+    /// `target` (see [`ik::solve_within`]): for a 5-joint arm on a path through orientations
+    /// it cannot hold exactly. A 6-joint arm's answers are exact either way.
+    pub fn ik_nearest(
+        &self,
+        target: &Frame,
+        at: EndPoint,
+        seed: &[f64],
+        mm: f64,
+        rad: f64,
+    ) -> Result<IkSolutions, IkError> {
+        ik::solve_within(self, target, at, seed, Some((mm, rad)))
+    }
+
     /// Numeric IK from `seed` (damped least squares, joint limits). See [`numeric::solve`].
     pub fn ik_numeric(
         &self,

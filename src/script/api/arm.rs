@@ -391,6 +391,9 @@ fn gripper_name(g: GripperState) -> &'static str {
 const LINE_ROT_STEP: f64 = 2.0 * std::f64::consts::PI / 180.0;
 /// A joint that jumps more than this between steps means a branch change or a singularity (rad).
 const LINE_JUMP: f64 = 0.35;
+/// How far (mm, rad) a 5-joint arm's step may be from the line's own pose between its ends:
+/// a twentieth of a millimetre and of a degree, far below what the arm's own sag does.
+const LINE_NEAREST: (f64, f64) = (0.05, 0.05 * std::f64::consts::PI / 180.0);
 
 /// The joint-space steps of a straight tool line from the current pose to `goal`: position
 /// linear, orientation by slerp, each step's IK seeded by the previous one.
@@ -452,9 +455,18 @@ fn plan_line(
             r.to_rotation_matrix().into_inner(),
             start.p + (goal.p - start.p) * u,
         );
-        let q = model
-            .ik_any(&f, at, &prev)
-            .map_err(|e| format!("no IK {:.0} % along the line: {e}", 100.0 * u))?;
+        // A 5-joint arm cannot hold every orientation between the line's two ends: it follows
+        // the line with the nearest configuration it can take, when that is within
+        // LINE_NEAREST of the step (the end itself, one of its poses, is met exactly).
+        let q = if model.joints() < 6
+            && k < steps
+            && !matches!(model.ik_structure(), crate::kin::ik::IkStructure::None)
+        {
+            model.ik_nearest(&f, at, &prev, LINE_NEAREST.0, LINE_NEAREST.1)
+        } else {
+            model.ik_any(&f, at, &prev)
+        }
+        .map_err(|e| format!("no IK {:.0} % along the line: {e}", 100.0 * u))?;
         let Some(q) = q.best().copied() else {
             return Err(format!("no IK {:.0} % along the line", 100.0 * u));
         };
