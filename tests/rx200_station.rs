@@ -146,7 +146,8 @@ fn number(out: &str, key: &str) -> Option<i64> {
 }
 
 /// Every competition event at every level on the simulated RX200, scored by the same rules:
-/// each run finishes and scores what the 5-joint arm achieves; Line 'em up takes full marks;
+/// each run finishes, without a collision, and scores what the 5-joint arm achieves; Line 'em up
+/// takes full marks;
 /// Stack 'em high builds its stacks as high as the arm reaches and says why it stops short.
 /// One seed by default, three with ARMLAB_FULL=1. The scores are printed (README's table).
 #[test]
@@ -192,6 +193,7 @@ fn rx200_events_at_every_level() {
                     String::from_utf8_lossy(&out.stderr)
                 );
                 assert!(!text.contains("the run failed"), "{what}: {text}");
+                assert!(!text.contains("collision"), "{what}: no collision\n{text}");
                 let score = number(&text, "score ").expect("a score");
                 let full = number(&text, "full marks ");
                 assert!(score > 0, "{what}: {text}");
