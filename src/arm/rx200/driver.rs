@@ -433,7 +433,8 @@ impl Looper {
         }
     }
 
-    fn joint_ticks(&self) -> Vec<Option<i32>> {
+    /// The last reading of each arm joint's servo (not the shadow's), base first.
+    fn joint_readings(&self) -> Vec<Option<ServoReading>> {
         let l = live(&self.inner);
         self.inner
             .layout
@@ -441,32 +442,27 @@ impl Looper {
             .iter()
             .map(|j| {
                 let k = self.inner.ids.iter().position(|&i| i == j.id)?;
-                l.readings.get(k).copied().flatten().map(|r| r.ticks)
+                l.readings.get(k).copied().flatten()
             })
+            .collect()
+    }
+
+    fn joint_ticks(&self) -> Vec<Option<i32>> {
+        self.joint_readings()
+            .iter()
+            .map(|r| r.map(|r| r.ticks))
             .collect()
     }
 
     /// Holds every joint where it stands: goal = present + a short stopping distance. `stop`
     /// says it was a STOP (whose fate the fault text then reports).
     fn hold(&mut self, stop: bool) {
-        let ticks = self.joint_ticks();
-        let vel: Vec<f64> = {
-            let l = live(&self.inner);
-            self.inner
-                .layout
-                .joints
-                .iter()
-                .map(|j| {
-                    let k = self.inner.ids.iter().position(|&i| i == j.id).unwrap_or(0);
-                    l.readings
-                        .get(k)
-                        .copied()
-                        .flatten()
-                        .map(|r| r.velocity)
-                        .unwrap_or(0.0)
-                })
-                .collect()
-        };
+        let readings = self.joint_readings();
+        let ticks: Vec<Option<i32>> = readings.iter().map(|r| r.map(|r| r.ticks)).collect();
+        let vel: Vec<f64> = readings
+            .iter()
+            .map(|r| r.map_or(0.0, |r| r.velocity))
+            .collect();
         let mut items = Vec::new();
         for (k, j) in self.inner.layout.joints.iter().enumerate() {
             let Some(now) = ticks[k] else { continue };
@@ -873,7 +869,8 @@ impl Looper {
     }
 
     fn check_settled(&mut self) {
-        let ticks = self.joint_ticks();
+        let readings = self.joint_readings();
+        let ticks: Vec<Option<i32>> = readings.iter().map(|r| r.map(|r| r.ticks)).collect();
         let mut l = live(&self.inner);
         let Some((goals, end)) = l.pending.clone() else {
             return;
@@ -882,10 +879,9 @@ impl Looper {
         if now < end {
             return;
         }
-        let vel_ok = self.inner.layout.joints.iter().all(|j| {
-            let k = self.inner.ids.iter().position(|&i| i == j.id).unwrap_or(0);
-            l.readings[k].is_some_and(|r| r.velocity.abs() < 0.02)
-        });
+        let vel_ok = readings
+            .iter()
+            .all(|r| r.is_some_and(|r| r.velocity.abs() < 0.02));
         let worst = goals
             .iter()
             .zip(&ticks)
