@@ -7,8 +7,9 @@ local function pass_if(name, ok, measured, wanted, meaning)
 end
 
 -- What each arm is asked: test points (mm, tool down) within its reach, joint waypoints (rad),
--- and the joints a hand moves it through to teach. The RX200's waypoints are the RX200-era
--- template's ten (state_machine.py: the waist sweeping from -π/2 to π/2), with its forward
+-- and the joints a hand moves it through to teach. The RX200's waypoints follow the RX200-era
+-- template's ten (state_machine.py; the reference quotes only the first, the rest as the
+-- template is remembered: the waist sweeping from -π/2 to π/2), with its forward
 -- reaches (shoulder 0.5, elbow 0.3) raised to (0.3, 0.2): those put the tool within 2 mm of
 -- the board, which an arm sagging 15 mm there would hit.
 local half = math.pi / 2
