@@ -469,3 +469,41 @@ fn bulk_read_of_different_registers() {
     let e = bus.read(1, 200, 4).unwrap_err().to_string();
     assert!(e.contains("ID 1") && e.contains("access error"), "{e}");
 }
+
+/// The U2D2 unplugged and plugged back: the port itself fails (the fake's pty goes away), the
+/// driver says the bus stopped answering, reopens the device when it is back, and says so.
+#[test]
+fn an_unplugged_port_is_reopened() {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("ttyUSB0");
+    let model = model();
+    let sleep = model.pose("sleep").unwrap();
+    let fake = FakeRx200::start_pty(model.clone(), &sleep, Some(&link)).unwrap();
+    let addr: Rx200Address = fake.url().parse().unwrap();
+    let mut arm = Rx200Arm::connect(addr, model.clone()).unwrap();
+    drop(fake);
+    assert!(
+        wait(3.0, || arm
+            .state()
+            .fault
+            .is_some_and(|f| f.contains("stopped answering"))),
+        "{:?}",
+        arm.state().fault
+    );
+    // Plugged back in (a new device at the same path).
+    let _fake = FakeRx200::start_pty(model, &sleep, Some(&link)).unwrap();
+    assert!(
+        wait(5.0, || arm
+            .state()
+            .fault
+            .is_some_and(|f| f.contains("answer again"))),
+        "{:?}",
+        arm.state().fault
+    );
+    arm.acknowledge();
+    assert!(
+        wait(2.0, || arm.state().fault.is_none()),
+        "{:?}",
+        arm.state().fault
+    );
+}
