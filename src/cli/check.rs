@@ -17,7 +17,7 @@ pub struct CheckArgs {
     /// The simulator (the default).
     #[arg(long)]
     pub sim: bool,
-    /// A real arm, e.g. lite6://192.168.1.194.
+    /// A real arm: lite6://192.168.1.194, or rx200:///dev/ttyUSB0 (with --robot rx200).
     #[arg(long)]
     pub arm: Option<String>,
     /// The camera: sim (the default in the simulator), none (the default with --arm),

@@ -21,7 +21,7 @@ pub struct RunArgs {
     /// Use the simulator (the default backend).
     #[arg(long)]
     pub sim: bool,
-    /// A real arm, e.g. lite6://192.168.1.194.
+    /// A real arm: lite6://192.168.1.194, or rx200:///dev/ttyUSB0 (with --robot rx200).
     #[arg(long)]
     pub arm: Option<String>,
     /// Robot: a name under config/arm/ or a path to a TOML file.
