@@ -2,6 +2,7 @@
 //! and, when the simulated arm sags and the station has none yet, the volume calibration that
 //! makes one, run once before (as a student calibrates a station before the competition).
 
+use crate::kin::RobotModel;
 use crate::runtime::{Pace, TaskStatus};
 use std::path::{Path, PathBuf};
 
@@ -13,16 +14,16 @@ fn sag_file(
     given: &Option<PathBuf>,
     data: &Option<PathBuf>,
     own: &Path,
-    robot: &str,
-) -> anyhow::Result<PathBuf> {
+    model: &RobotModel,
+) -> PathBuf {
     if let Some(p) = given {
-        return Ok(p.clone());
+        return p.clone();
     }
     let mine = own.join("sag.json");
     if mine.is_file() || data.is_some() {
-        return Ok(mine);
+        return mine;
     }
-    Ok(super::robot_data_dir(&None, None, robot)?.join("sag.json"))
+    super::robot_data_dir(&None, None, model).join("sag.json")
 }
 
 /// The `sag.json` a command aims with ([`sag_file`]), made first by [`calibrate_if_needed`]
@@ -34,15 +35,15 @@ pub(crate) fn sag_for(
     robot: &str,
     sim: bool,
 ) -> anyhow::Result<PathBuf> {
-    let path = sag_file(given, data, own, robot)?;
-    calibrate_if_needed(&path, given.is_some(), robot, sim)?;
+    let model = crate::config::arm::load_robot(robot)?;
+    let path = sag_file(given, data, own, &model);
+    calibrate_if_needed(&path, given.is_some(), robot, &model, sim)?;
     Ok(path)
 }
 
-/// Whether the simulated `robot` sags in this station's workcell (`[sim] arm_sag` and the
+/// Whether the simulated `model` sags in its station's workcell (`[sim] arm_sag` and the
 /// robot config's `[sag]`).
-fn simulated_arm_sags(robot: &str) -> anyhow::Result<bool> {
-    let model = crate::config::arm::load_robot(robot)?;
+fn simulated_arm_sags(model: &RobotModel) -> anyhow::Result<bool> {
     let w = crate::config::workcell::load_workcell(model.workcell_name())?;
     Ok(w.sag && model.sag().is_some())
 }
@@ -51,7 +52,13 @@ fn simulated_arm_sags(robot: &str) -> anyhow::Result<bool> {
 /// `scripts/tasks/calibrate_volume.lua` (headless, `--speed max`, its data folder `path`'s) so
 /// the run is aimed as a calibrated station's is. A `--sag` file that was named but is missing
 /// is an error. Prints what it did.
-fn calibrate_if_needed(path: &Path, named: bool, robot: &str, sim: bool) -> anyhow::Result<()> {
+fn calibrate_if_needed(
+    path: &Path,
+    named: bool,
+    robot: &str,
+    model: &RobotModel,
+    sim: bool,
+) -> anyhow::Result<()> {
     if path.is_file() {
         return Ok(());
     }
@@ -61,7 +68,7 @@ fn calibrate_if_needed(path: &Path, named: bool, robot: &str, sim: bool) -> anyh
             path.display()
         );
     }
-    if !sim || !simulated_arm_sags(robot)? {
+    if !sim || !simulated_arm_sags(model)? {
         return Ok(());
     }
     let dir = path

@@ -96,6 +96,7 @@ fn run_one(
     name: &str,
     script: &std::path::Path,
     sag: &std::path::Path,
+    data: &std::path::Path,
     progress: &mut Progress,
 ) -> anyhow::Result<Outcome> {
     let run = RunArgs {
@@ -111,7 +112,7 @@ fn run_one(
         },
         auto_run: false,
         seed: a.seed,
-        data: Some(super::robot_data_dir(&a.data, Some("check"), &a.robot)?),
+        data: Some(data.to_path_buf()),
         args: a
             .args
             .iter()
@@ -244,10 +245,11 @@ pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
     let mut figures: Vec<(String, String, String)> = Vec::new();
     let mut failures = Vec::new();
     let mut progress = Progress::new(names.len());
-    let own = super::robot_data_dir(&a.data, Some("check"), &a.robot)?;
+    let model = crate::config::arm::load_robot(&a.robot)?;
+    let own = super::robot_data_dir(&a.data, Some("check"), &model);
     let sag = super::aim::sag_for(&a.sag, &a.data, &own, &a.robot, a.arm.is_none() || a.sim)?;
     for (n, script) in &checks {
-        let o = run_one(&a, n, script, &sag, &mut progress)?;
+        let o = run_one(&a, n, script, &sag, &own, &mut progress)?;
         progress.done += 1;
         if let Some(f) = o.failure {
             println!("  FAIL {n} did not finish: {f}");
@@ -317,9 +319,7 @@ pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
         // cpN_*.csv) go with the report; any figure without a caption is listed at the end.
         let mut extra: Vec<String> = Vec::new();
         let mut data_files: Vec<String> = Vec::new();
-        if let Ok(entries) =
-            std::fs::read_dir(super::robot_data_dir(&a.data, Some("check"), &a.robot)?)
-        {
+        if let Ok(entries) = std::fs::read_dir(&own) {
             for e in entries.flatten() {
                 let name = e.file_name().to_string_lossy().to_string();
                 let ours = names.iter().any(|n| name.starts_with(&format!("{n}_")));

@@ -82,7 +82,7 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
         .map_err(anyhow::Error::msg)?;
     let n_pieces = layout.len();
     let start = layout.clone();
-    let own = super::robot_data_dir(&a.data, Some("event"), &a.robot)?;
+    let own = super::robot_data_dir(&a.data, Some("event"), &model);
     let sag = super::aim::sag_for(&a.sag, &a.data, &own, &a.robot, true)?;
     let run = RunArgs {
         script: match &a.script {

@@ -159,20 +159,19 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
 pub(crate) fn robot_data_dir(
     given: &Option<std::path::PathBuf>,
     sub: Option<&str>,
-    robot: &str,
-) -> anyhow::Result<std::path::PathBuf> {
+    model: &crate::kin::RobotModel,
+) -> std::path::PathBuf {
     if given.is_some() {
-        return Ok(data_dir(given, sub));
+        return data_dir(given, sub);
     }
-    let model = crate::config::arm::load_robot(robot)?;
     let mut d = data_dir(&None, None);
     if model.workcell_name() != "workcell" {
         d = d.join(model.name());
     }
-    Ok(match sub {
+    match sub {
         Some(s) => d.join(s),
         None => d,
-    })
+    }
 }
 
 /// The data folder a command uses: `--data` if given, else the station's `data/` (or, with the

@@ -339,7 +339,7 @@ pub(super) fn station(a: &RunArgs) -> anyhow::Result<Result<Runtime, i32>> {
     opts.camera_fps = a.camera_fps;
     opts.auto_run = a.auto_run;
     opts.seed = a.seed;
-    opts.data_dir = super::robot_data_dir(&a.data, None, &a.robot)?;
+    opts.data_dir = super::robot_data_dir(&a.data, None, &model);
     opts.sag_file = a.sag.clone();
     opts.host.watchdog = Duration::from_millis(a.watchdog_ms);
     for kv in &a.args {

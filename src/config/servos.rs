@@ -62,16 +62,9 @@ pub struct ServoLayout {
     pub joints: Vec<JointServo>,
     /// The gripper.
     pub gripper: GripperServo,
-    /// The profile's ramp time when a move asks for none (ms; Interbotix's accel_time 300).
-    #[serde(default = "default_ramp")]
-    pub ramp_ms: u32,
     /// Shoulder and shadow further apart than this is a fault (degrees).
     #[serde(default = "default_shadow_tolerance")]
     pub shadow_tolerance_deg: f64,
-}
-
-fn default_ramp() -> u32 {
-    300
 }
 
 fn default_shadow_tolerance() -> f64 {

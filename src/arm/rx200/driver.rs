@@ -154,10 +154,29 @@ struct Inner {
     addr: Rx200Address,
     joints: usize,
     names: Vec<String>,
+    /// The gripper's closed and open limits (ticks), from its linkage.
+    grip_ticks: (i32, i32),
 }
 
 fn live(i: &Inner) -> MutexGuard<'_, Live> {
     i.live.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+impl Inner {
+    /// The last reading of servo `id` in `l`.
+    fn reading(&self, l: &Live, id: u8) -> Option<ServoReading> {
+        let k = self.ids.iter().position(|&i| i == id)?;
+        l.readings.get(k).copied().flatten()
+    }
+
+    /// The last reading of each arm joint's servo (not a shadow's), base first.
+    fn joint_readings(&self, l: &Live) -> Vec<Option<ServoReading>> {
+        self.layout
+            .joints
+            .iter()
+            .map(|j| self.reading(l, j.id))
+            .collect()
+    }
 }
 
 /// The driver.
@@ -197,6 +216,7 @@ impl Rx200Arm {
         let inner = Arc::new(Inner {
             joints: layout.joints.len(),
             names: model.joint_names().to_vec(),
+            grip_ticks: layout.gripper.tick_limits(),
             ids: ids.clone(),
             layout,
             live: Mutex::new(Live {
@@ -219,12 +239,10 @@ impl Rx200Arm {
         // One reading before returning, so that the first state is real.
         let mut looper = Looper::new(inner.clone(), bus, rx);
         looper.read_state(true);
-        let i = inner.clone();
         let thread = std::thread::Builder::new()
             .name("rx200-bus".into())
             .spawn(move || looper.run())
             .map_err(|e| ArmError::Driver(format!("cannot start the bus thread: {e}")))?;
-        let _ = i;
         Ok(Rx200Arm {
             inner,
             thread: Some(thread),
@@ -433,18 +451,9 @@ impl Looper {
         }
     }
 
-    /// The last reading of each arm joint's servo (not the shadow's), base first.
+    /// The last reading of each arm joint's servo (not a shadow's), base first.
     fn joint_readings(&self) -> Vec<Option<ServoReading>> {
-        let l = live(&self.inner);
-        self.inner
-            .layout
-            .joints
-            .iter()
-            .map(|j| {
-                let k = self.inner.ids.iter().position(|&i| i == j.id)?;
-                l.readings.get(k).copied().flatten()
-            })
-            .collect()
+        self.inner.joint_readings(&live(&self.inner))
     }
 
     fn joint_ticks(&self) -> Vec<Option<i32>> {
@@ -643,10 +652,9 @@ impl Looper {
     }
 
     fn gripper_step(&mut self) {
-        let g = &self.inner.layout.gripper;
-        let (lo, hi) = g.tick_limits();
-        let k = self.inner.ids.iter().position(|&i| i == g.id).unwrap_or(0);
-        let Some(r) = live(&self.inner).readings.get(k).copied().flatten() else {
+        let (lo, hi) = self.inner.grip_ticks;
+        let id = self.inner.layout.gripper.id;
+        let Some(r) = self.inner.reading(&live(&self.inner), id) else {
             return;
         };
         let next = match self.grip {
@@ -827,10 +835,8 @@ impl Looper {
                 .filter_map(|(&i, r)| r.filter(|r| r.hw_error != 0).map(|r| (i, r.hw_error)))
                 .collect();
             let shadow = self.inner.layout.joints.iter().find_map(|j| {
-                let s = j.shadow?;
-                let a = self.inner.ids.iter().position(|&i| i == j.id)?;
-                let b = self.inner.ids.iter().position(|&i| i == s)?;
-                let (ra, rb) = (l.readings[a]?, l.readings[b]?);
+                let ra = self.inner.reading(&l, j.id)?;
+                let rb = self.inner.reading(&l, j.shadow?)?;
                 Some(((ra.ticks - rb.ticks) as f64 * t::TICK_RAD).to_degrees())
             });
             (hw, shadow)
@@ -977,10 +983,9 @@ impl Arm for Rx200Arm {
         let n = self.inner.joints;
         let mut q = vec![0.0; n];
         let mut v = vec![0.0; n];
-        for (k, j) in self.inner.layout.joints.iter().enumerate() {
-            if let Some(kk) = self.inner.ids.iter().position(|&i| i == j.id)
-                && let Some(r) = l.readings[kk]
-            {
+        let readings = self.inner.joint_readings(&l);
+        for (k, (j, r)) in self.inner.layout.joints.iter().zip(readings).enumerate() {
+            if let Some(r) = r {
                 q[k] = j.angle_of(r.ticks);
                 v[k] = r.velocity;
             }

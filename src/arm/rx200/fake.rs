@@ -366,6 +366,8 @@ struct Bus {
     last: f64,
     model: Arc<RobotModel>,
     layout: ServoLayout,
+    /// The gripper linkage's hard stops (ticks): just beyond the driver's finger limits.
+    grip_stops: (f64, f64),
     /// Requests handled.
     requests: u64,
     /// Packets that failed their check.
@@ -384,7 +386,7 @@ impl Bus {
             return;
         }
         self.last = now;
-        // Gravity load from the arm's pose (the shoulder's torque shared by its two servos).
+        // Gravity load from the arm's pose.
         let q: Vec<f64> = self
             .layout
             .joints
@@ -399,21 +401,19 @@ impl Bus {
             .sag()
             .map(|s| s.torques(&self.model, &q, 0.0))
             .unwrap_or_default();
-        let g = &self.layout.gripper;
-        let (glo, ghi) = {
-            // The linkage's hard stops: just beyond the software limits.
-            let lo = crate::arm::dynamixel::table::CENTRE_TICK as f64
-                + g.angle_for(g.finger_mm[0] - 1.0) / t::TICK_RAD;
-            let hi = crate::arm::dynamixel::table::CENTRE_TICK as f64
-                + g.angle_for(g.finger_mm[1] + 0.5) / t::TICK_RAD;
-            (lo, hi)
-        };
-        for (k, j) in self.layout.joints.clone().iter().enumerate() {
+        // Disjoint fields: the layout is read while the servos change.
+        let Bus {
+            layout,
+            servos,
+            grip_stops,
+            ..
+        } = self;
+        for (k, j) in layout.joints.iter().enumerate() {
+            // Gravity only (the shoulder's torque shared by its two servos).
             let share = if j.shadow.is_some() { 0.5 } else { 1.0 };
-            // Gravity plus what the profile's acceleration asks (a crude inertia).
             let torque = tau.get(k).copied().unwrap_or(0.0) * share;
             for id in std::iter::once(j.id).chain(j.shadow) {
-                if let Some(s) = self.servos.get_mut(&id) {
+                if let Some(s) = servos.get_mut(&id) {
                     let sign = if s.get(t::DRIVE_MODE) as u8 & t::DRIVE_REVERSE != 0 {
                         -1.0
                     } else {
@@ -424,8 +424,8 @@ impl Bus {
                 }
             }
         }
-        if let Some(s) = self.servos.get_mut(&g.id) {
-            s.advance(now, dt, (glo, ghi));
+        if let Some(s) = servos.get_mut(&layout.gripper.id) {
+            s.advance(now, dt, *grip_stops);
         }
     }
 
@@ -627,7 +627,10 @@ impl FakeRx200 {
         let mut gs = Servo::new(g.id, m, g.reverse, [0, 4095], mode::PWM);
         gs.pos = g.tick_limits().1 as f64;
         servos.insert(g.id, gs);
+        let stop_at = |finger: f64| t::CENTRE_TICK as f64 + g.angle_for(finger) / t::TICK_RAD;
+        let grip_stops = (stop_at(g.finger_mm[0] - 1.0), stop_at(g.finger_mm[1] + 0.5));
         let mut bus = Bus {
+            grip_stops,
             servos,
             cut: false,
             garbage: Vec::new(),
