@@ -1,6 +1,7 @@
 //! Build script: the stock station files built into the binary (so that an installed armlab
 //! can write out a station folder, `armlab init`, and run from anywhere), and the rpath of the
-//! `realsense` feature, whose library lives in third_party/.
+//! `realsense` feature, whose library lives in third_party/, and the git commit the binary is
+//! built from (with a dirty flag), which every result armlab writes is stamped with.
 
 use std::path::{Path, PathBuf};
 
@@ -48,5 +49,51 @@ fn main() {
         let dir = root.join("third_party/realsense/lib");
         println!("cargo:rustc-link-arg=-Wl,-rpath,{}", dir.display());
     }
+    git_stamp(root);
     println!("cargo:rerun-if-changed=build.rs");
+}
+
+/// `ARMLAB_GIT_COMMIT` (the commit hash, or "unknown" outside a git checkout or without git)
+/// and `ARMLAB_GIT_DIRTY` ("true" when tracked files differ from that commit, "unknown" when
+/// it cannot be told) for `provenance.rs`.
+fn git_stamp(root: &Path) {
+    let git = |args: &[&str]| -> Option<String> {
+        let out = std::process::Command::new("git")
+            // Never write the index (a plain `git status` refreshes it, which would make cargo
+            // rerun this script on every build).
+            .arg("--no-optional-locks")
+            .args(args)
+            .current_dir(root)
+            .output()
+            .ok()?;
+        out.status
+            .success()
+            .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
+    };
+    let commit = git(&["rev-parse", "HEAD"]).filter(|c| c.len() >= 7);
+    let dirty = match &commit {
+        Some(_) => match git(&["status", "--porcelain", "--untracked-files=no"]) {
+            Some(s) => (!s.is_empty()).to_string(),
+            None => "unknown".into(),
+        },
+        None => "unknown".into(),
+    };
+    println!(
+        "cargo:rustc-env=ARMLAB_GIT_COMMIT={}",
+        commit.as_deref().unwrap_or("unknown")
+    );
+    println!("cargo:rustc-env=ARMLAB_GIT_DIRTY={dirty}");
+    // A new commit moves the branch's ref and rewrites the index; an edit shows in src/.
+    if let Some(git_dir) = git(&["rev-parse", "--absolute-git-dir"]) {
+        let g = Path::new(&git_dir);
+        for f in ["HEAD", "index", "packed-refs"] {
+            println!("cargo:rerun-if-changed={}", g.join(f).display());
+        }
+        if let Some(head) = git(&["symbolic-ref", "-q", "HEAD"]) {
+            println!("cargo:rerun-if-changed={}", g.join(head).display());
+        }
+    }
+    for dir in ["src", "Cargo.toml", "Cargo.lock"] {
+        println!("cargo:rerun-if-changed={dir}");
+    }
 }

@@ -62,6 +62,7 @@ impl Arm for RecordingArm {
             mode: self.mode,
             gripper: self.gripper,
             fault: None,
+            vendor_pose: None,
         }
     }
 

@@ -64,6 +64,9 @@ pub struct ArmState {
     pub gripper: GripperState,
     /// A fault the arm reports, in words.
     pub fault: Option<String>,
+    /// The tool pose the arm's own controller reports for these joints (its FK: x, y, z mm,
+    /// roll, pitch, yaw rad), where it reports one (the Lite 6 does in every report).
+    pub vendor_pose: Option<[f64; 6]>,
 }
 
 /// Why the arm refused or failed a command.

@@ -30,6 +30,22 @@ pub struct SafeArm {
     jog: Option<Vec<f64>>,
     /// Why the layer ended a jog by itself, for the log.
     notes: Vec<String>,
+    /// Every command since the last [`SafeArm::take_commands`], while a session records.
+    journal: Option<Vec<CommandRecord>>,
+}
+
+/// One command the layer was given, and what became of it (a session's `commands.jsonl`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CommandRecord {
+    /// `move_joints`, `stop`, `gripper`, `teach`, `jog`, `free_drive`.
+    pub command: String,
+    /// Its arguments: joints (rad), speed (rad/s), accel (rad/s²), the gripper command, …
+    pub args: serde_json::Value,
+    /// The safety layer let it through to the driver.
+    pub passed: bool,
+    /// Why the layer refused it, or the driver's error after it passed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
 }
 
 impl SafeArm {
@@ -51,7 +67,74 @@ impl SafeArm {
             lever: links.max(1.0),
             jog: None,
             notes: Vec::new(),
+            journal: None,
         }
+    }
+
+    /// A jog checked against the speed limits and the workspace ahead, then passed on.
+    fn checked_jog(&mut self, velocities: &[f64]) -> Result<(), ArmError> {
+        let n = self.model.joints();
+        if velocities.len() != n {
+            return Err(ArmError::Safety(format!(
+                "jog needs {n} velocities, got {}",
+                velocities.len()
+            )));
+        }
+        for (i, (&v, lim)) in velocities.iter().zip(self.model.limits()).enumerate() {
+            if !v.is_finite() || v.abs() > lim.speed {
+                return Err(ArmError::Safety(format!(
+                    "joint {} ({}) jog speed {v} rad/s is over its limit {} rad/s",
+                    i + 1,
+                    self.model.joint_names()[i],
+                    lim.speed
+                )));
+            }
+        }
+        if velocities.iter().all(|v| *v == 0.0) {
+            self.jog = None;
+            return self.inner.jog(velocities);
+        }
+        let q = self.inner.state().joints;
+        self.check_jog(&q, velocities).map_err(ArmError::Safety)?;
+        self.inner.jog(velocities)?;
+        self.jog = Some(velocities.to_vec());
+        Ok(())
+    }
+
+    /// Starts (or ends) keeping every command for [`Self::take_commands`].
+    pub fn keep_commands(&mut self, on: bool) {
+        self.journal = on.then(Vec::new);
+    }
+
+    /// The commands since the last call (none unless [`Self::keep_commands`] is on).
+    pub fn take_commands(&mut self) -> Vec<CommandRecord> {
+        self.journal
+            .as_mut()
+            .map(std::mem::take)
+            .unwrap_or_default()
+    }
+
+    /// Notes `result` of `command` in the journal, if one is kept, and passes it on.
+    fn journal(
+        &mut self,
+        command: &str,
+        args: impl FnOnce() -> serde_json::Value,
+        result: Result<(), ArmError>,
+    ) -> Result<(), ArmError> {
+        if let Some(j) = self.journal.as_mut() {
+            let (passed, error) = match &result {
+                Ok(()) => (true, None),
+                Err(ArmError::Safety(why)) => (false, Some(why.clone())),
+                Err(e) => (true, Some(e.to_string())),
+            };
+            j.push(CommandRecord {
+                command: command.to_string(),
+                args: args(),
+                passed,
+                error,
+            });
+        }
+        result
     }
 
     /// What the layer did by itself since the last call (a jog it ended), for the log.
@@ -242,54 +325,45 @@ impl Arm for SafeArm {
 
     fn move_joints(&mut self, target: &[f64], speed: f64, accel: f64) -> Result<(), ArmError> {
         let from = self.inner.state().joints;
-        self.check_move(&from, target, speed, accel)?;
-        self.inner.move_joints(target, speed, accel)
+        let r = self
+            .check_move(&from, target, speed, accel)
+            .and_then(|()| self.inner.move_joints(target, speed, accel));
+        self.journal(
+            "move_joints",
+            || serde_json::json!({"joints": target, "speed": speed, "accel": accel}),
+            r,
+        )
     }
 
     fn stop(&mut self) {
         self.inner.stop();
+        let _ = self.journal("stop", || serde_json::Value::Null, Ok(()));
     }
 
     fn gripper(&mut self, cmd: GripperCommand) -> Result<(), ArmError> {
-        self.inner.gripper(cmd)
+        let r = self.inner.gripper(cmd);
+        self.journal(
+            "gripper",
+            || serde_json::json!(format!("{cmd:?}").to_lowercase()),
+            r,
+        )
     }
 
     fn set_teach(&mut self, on: bool) -> Result<(), ArmError> {
-        self.inner.set_teach(on)
+        let r = self.inner.set_teach(on);
+        self.journal("teach", || serde_json::json!(on), r)
     }
 
     fn jog(&mut self, velocities: &[f64]) -> Result<(), ArmError> {
-        let n = self.model.joints();
-        if velocities.len() != n {
-            return Err(ArmError::Safety(format!(
-                "jog needs {n} velocities, got {}",
-                velocities.len()
-            )));
-        }
-        for (i, (&v, lim)) in velocities.iter().zip(self.model.limits()).enumerate() {
-            if !v.is_finite() || v.abs() > lim.speed {
-                return Err(ArmError::Safety(format!(
-                    "joint {} ({}) jog speed {v} rad/s is over its limit {} rad/s",
-                    i + 1,
-                    self.model.joint_names()[i],
-                    lim.speed
-                )));
-            }
-        }
-        if velocities.iter().all(|v| *v == 0.0) {
-            self.jog = None;
-            return self.inner.jog(velocities);
-        }
-        let q = self.inner.state().joints;
-        self.check_jog(&q, velocities).map_err(ArmError::Safety)?;
-        self.inner.jog(velocities)?;
-        self.jog = Some(velocities.to_vec());
-        Ok(())
+        let r = self.checked_jog(velocities);
+        self.journal("jog", || serde_json::json!(velocities), r)
     }
 
     fn set_joints_free(&mut self, q: &[f64]) -> Result<(), ArmError> {
-        self.check_joints("free-drive position", q)?;
-        self.inner.set_joints_free(q)
+        let r = self
+            .check_joints("free-drive position", q)
+            .and_then(|()| self.inner.set_joints_free(q));
+        self.journal("free_drive", || serde_json::json!(q), r)
     }
 
     fn vendor_fk(&mut self, q: &[f64]) -> Option<Pose> {

@@ -157,6 +157,7 @@ impl Arm for SimArm {
             mode: self.mode,
             gripper: self.gripper,
             fault: None,
+            vendor_pose: None,
         }
     }
 

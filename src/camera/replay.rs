@@ -91,6 +91,55 @@ pub fn save_depth_png(path: &Path, depth: &[u16], height: usize) -> Result<(), C
     Ok(())
 }
 
+/// Writes `camera.json` for frames to come (numbered, as many as there will be) into `dir`
+/// (made if missing): what a session's `frames/` holds.
+pub fn write_meta(dir: &Path, k: &Intrinsics, depth_scale: f64) -> Result<(), CameraError> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| CameraError::Failed(format!("{}: {e}", dir.display())))?;
+    let meta = Meta {
+        intrinsics: *k,
+        depth_scale,
+        frames: None,
+        color_order: ColorOrder::Rgb,
+        files: None,
+    };
+    let text =
+        serde_json::to_string_pretty(&meta).map_err(|e| CameraError::Failed(e.to_string()))?;
+    crate::fsutil::write_atomic(&dir.join("camera.json"), text.as_bytes())
+        .map_err(|e| CameraError::Failed(format!("cannot write camera.json: {e}")))
+}
+
+/// Writes a frame's colour and depth PNGs as `dir/rgb` and `dir/depth`, each under a temporary
+/// name first and renamed when whole (a reader never sees half a frame), with light
+/// compression (a recording runs beside the station: speed over size).
+pub fn save_frame_pngs(dir: &Path, rgb: &str, depth: &str, f: &Frame) -> Result<(), CameraError> {
+    fn write(
+        dir: &Path,
+        name: &str,
+        m: &impl opencv::core::ToInputArray,
+    ) -> Result<(), CameraError> {
+        let fast = Vector::<i32>::from_slice(&[imgcodecs::IMWRITE_PNG_COMPRESSION, 1]);
+        let tmp = dir.join(format!(".{name}.tmp.png"));
+        if !imgcodecs::imwrite(&tmp, m, &fast).map_err(cv)? {
+            return Err(CameraError::Failed(format!(
+                "cannot write {}",
+                tmp.display()
+            )));
+        }
+        std::fs::rename(&tmp, dir.join(name))
+            .map_err(|e| CameraError::Failed(format!("{}: {e}", dir.join(name).display())))
+    }
+    let bgr: Vec<u8> = f
+        .rgb
+        .chunks_exact(3)
+        .flat_map(|p| [p[2], p[1], p[0]])
+        .collect();
+    let m = Mat::from_slice(&bgr).map_err(cv)?;
+    write(dir, rgb, &m.reshape(3, f.height as i32).map_err(cv)?)?;
+    let d = Mat::from_slice(&f.depth).map_err(cv)?;
+    write(dir, depth, &d.reshape(1, f.height as i32).map_err(cv)?)
+}
+
 /// Writes one frame's two PNGs.
 fn write_frame(dir: &Path, i: usize, f: &Frame) -> Result<(), CameraError> {
     let (rgb_path, depth_path) = names(dir, i);
@@ -211,6 +260,27 @@ fn read_image(path: &Path) -> Result<Mat, CameraError> {
         )));
     }
     Ok(m)
+}
+
+/// Reads an 8-bit colour PNG (true colours) as (width, height, RGB): a session's frame or a
+/// figure read back.
+pub fn read_rgb_png(path: &Path) -> Result<(usize, usize, Vec<u8>), CameraError> {
+    let m = read_image(path)?;
+    let n = m.channels() as usize;
+    if m.depth() != opencv::core::CV_8U || !(n == 3 || n == 4) {
+        return Err(CameraError::Failed(format!(
+            "{} is not an 8-bit colour image",
+            path.display()
+        )));
+    }
+    let (w, h) = (m.cols() as usize, m.rows() as usize);
+    let rgb = m
+        .data_bytes()
+        .map_err(cv)?
+        .chunks_exact(n)
+        .flat_map(|p| [p[2], p[1], p[0]])
+        .collect();
+    Ok((w, h, rgb))
 }
 
 /// Reads a colour file as RGB; the size is checked against the intrinsics.

@@ -102,6 +102,8 @@ fn calibrate_if_needed(
         intrinsics: "factory".into(),
         camera_fps: 0.0,
         sag: None,
+        record: None,
+        record_fps: 0.0,
     };
     let mut rt = match super::run::station(&run)? {
         Ok(rt) => rt,

@@ -13,7 +13,19 @@ use std::path::PathBuf;
 #[derive(Debug, Args)]
 pub struct CheckArgs {
     /// cp1, cp2, cp3 or all (the station's scripts/checks/), or the path of any check script.
-    pub name: String,
+    #[arg(required_unless_present = "compare")]
+    pub name: Option<String>,
+    /// Compare two report folders (each with results.csv and provenance.json from
+    /// `--report`) criterion by criterion, and say where their stamps differ.
+    #[arg(long, num_args = 2, value_names = ["A", "B"], conflicts_with = "name")]
+    pub compare: Option<Vec<PathBuf>>,
+    /// Record each check's run as a session (DIR/<check>/; default:
+    /// DATA/check/sessions/<time>-<check>/), for `armlab replay` and `armlab plot`.
+    #[arg(long, value_name = "DIR", num_args = 0..=1, default_missing_value = "")]
+    pub record: Option<PathBuf>,
+    /// Camera frames a second a recording keeps (0: none; at most the frames a check takes).
+    #[arg(long, default_value_t = crate::session::DEFAULT_RECORD_FPS, value_parser = super::session::parse_record_fps)]
+    pub record_fps: f64,
     /// The simulator (the default).
     #[arg(long)]
     pub sim: bool,
@@ -88,6 +100,8 @@ struct Outcome {
     figures: Vec<(String, String)>,
     /// Why the task did not finish, if it did not.
     failure: Option<String>,
+    /// Where its results come from.
+    stamp: crate::provenance::Stamp,
 }
 
 /// Runs one check.
@@ -126,6 +140,8 @@ fn run_one(
         scene: None,
         intrinsics: "factory".into(),
         camera_fps: 30.0,
+        record: None,
+        record_fps: a.record_fps,
         sag: Some(sag.to_path_buf()),
     };
     let mut rt = match super::run::station(&run)? {
@@ -133,6 +149,14 @@ fn run_one(
         Err(_) => anyhow::bail!("{}: the check script does not load", run.script.display()),
     };
     println!("== {name} ({})", run.script.display());
+    if let Some(given) = &a.record {
+        let dir = if given.as_os_str().is_empty() {
+            super::session::default_dir(&data.join("sessions"), script)
+        } else {
+            given.join(name)
+        };
+        super::session::start(&mut rt, &dir, a.record_fps, &a.robot, script)?;
+    }
     rt.start();
     let status = rt.run_until_done(run.timeout, |rt| {
         let lines = rt.take_new_lines();
@@ -152,6 +176,9 @@ fn run_one(
         }
     });
     progress.clear();
+    if let Some(dir) = rt.finish_recording() {
+        println!("  session recorded in {}", dir.display());
+    }
     let s = rt
         .station()
         .lock()
@@ -170,6 +197,7 @@ fn run_one(
         tables: s.report_tables.clone(),
         figures: s.report_figures.clone(),
         failure,
+        stamp: (*s.provenance).clone(),
     })
 }
 
@@ -238,12 +266,19 @@ impl Progress {
 
 /// Runs the checks; exit code 1 if any criterion failed or a check did not finish.
 pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
-    let checks = checks_for(&a.name)?;
+    if let Some(pair) = &a.compare {
+        return super::compare::run(&pair[0], &pair[1]);
+    }
+    let Some(check_name) = a.name.clone() else {
+        anyhow::bail!("say which check: cp1, cp2, cp3 or all (or --compare A B)");
+    };
+    let checks = checks_for(&check_name)?;
     let names: Vec<&str> = checks.iter().map(|(n, _)| n.as_str()).collect();
     let mut all = Vec::new();
     let mut tables = Vec::new();
     let mut figures: Vec<(String, String, String)> = Vec::new();
     let mut failures = Vec::new();
+    let mut stamps: Vec<(String, crate::provenance::Stamp)> = Vec::new();
     let mut progress = Progress::new(names.len());
     let model = crate::config::arm::load_robot(&a.robot)?;
     let own = super::robot_data_dir(&a.data, Some("check"), &model);
@@ -256,6 +291,7 @@ pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
             failures.push(format!("{n}: {f}"));
         }
         all.extend(o.criteria);
+        stamps.push((n.to_string(), o.stamp));
         tables.extend(o.tables.into_iter().map(|t| (n.to_string(), t)));
         figures.extend(o.figures.into_iter().map(|(f, c)| (n.to_string(), f, c)));
     }
@@ -272,7 +308,7 @@ pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
     );
     if let Some(dir) = &a.report {
         std::fs::create_dir_all(dir)?;
-        let mut md = format!("# armlab check {}\n\n", a.name);
+        let mut md = format!("# armlab check {check_name}\n\n");
         let _ = writeln!(
             md,
             "{passed} passed, {failed} failed, {skipped} not applicable.\n"
@@ -348,6 +384,29 @@ pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
             }
             md.push('\n');
         }
+        // Where these results come from: the first check's stamp, and each check's where
+        // they differ (a check that calibrates changes the calibration the next one starts
+        // from).
+        if let Some((_, first)) = stamps.first() {
+            md.push_str("## Provenance\n\n");
+            md.push_str(&first.markdown());
+            for (n, st) in stamps.iter().skip(1) {
+                let d = first.differences(st);
+                if !d.is_empty() {
+                    let words: Vec<String> = d.into_iter().map(|(_, w)| w).collect();
+                    let _ = writeln!(md, "\n{n} started from: {}", words.join("; "));
+                }
+            }
+            md.push('\n');
+            let prov = serde_json::json!({
+                "provenance": first,
+                "checks": stamps.iter().map(|(n, s)| (n.clone(), serde_json::to_value(s).unwrap_or_default())).collect::<serde_json::Map<_, _>>(),
+            });
+            crate::fsutil::write_atomic(
+                &dir.join("provenance.json"),
+                serde_json::to_string_pretty(&prov)?.as_bytes(),
+            )?;
+        }
         crate::fsutil::write_atomic(&dir.join("report.md"), md.as_bytes())?;
         let mut csv = String::from("check,criterion,result,measured,wanted,meaning\n");
         let q = |s: &str| format!("\"{}\"", s.replace('"', "\"\""));
@@ -369,9 +428,10 @@ pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
         }
         crate::fsutil::write_atomic(&dir.join("results.csv"), csv.as_bytes())?;
         println!(
-            "wrote {} and {}",
+            "wrote {}, {} and {}",
             dir.join("report.md").display(),
-            dir.join("results.csv").display()
+            dir.join("results.csv").display(),
+            dir.join("provenance.json").display()
         );
     }
     Ok(if failed == 0 && failures.is_empty() {

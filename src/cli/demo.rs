@@ -31,6 +31,12 @@ pub struct DemoArgs {
     /// station's data/sag.json; with none yet, a volume calibration makes it first).
     #[arg(long)]
     pub sag: Option<std::path::PathBuf>,
+    /// Record the demo as a session (default: DATA/demo/sessions/<time>-demo/).
+    #[arg(long, value_name = "DIR", num_args = 0..=1, default_missing_value = "")]
+    pub record: Option<std::path::PathBuf>,
+    /// Camera frames a second a recording keeps (0: none).
+    #[arg(long, default_value = "2")]
+    pub record_fps: String,
 }
 
 fn fmt_q(q: &[f64]) -> String {
@@ -67,6 +73,11 @@ pub fn run(a: DemoArgs) -> anyhow::Result<i32> {
     ];
     if a.headless {
         argv.push("--headless".into());
+    }
+    if let Some(dir) = &a.record {
+        argv.push(format!("--record={}", dir.display()));
+        argv.push("--record-fps".into());
+        argv.push(a.record_fps.clone());
     }
     let parsed = super::Cli::try_parse_from(std::iter::once("armlab".to_string()).chain(argv))
         .map_err(|e| anyhow::anyhow!("{e}"))?;

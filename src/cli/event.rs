@@ -6,7 +6,7 @@ use super::run::RunArgs;
 use crate::events::Event;
 use crate::runtime::{Pace, TaskStatus};
 use clap::Args;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// `armlab event`.
 #[derive(Debug, Args)]
@@ -41,6 +41,14 @@ pub struct EventArgs {
     /// score of the final layout is printed then.
     #[arg(long)]
     pub dashboard: bool,
+    /// Record the run as a session (default: DATA/event/sessions/<time>-<event>/), for
+    /// `armlab replay` and `armlab plot`; the score goes into it too.
+    #[arg(long, value_name = "DIR", num_args = 0..=1, default_missing_value = "")]
+    pub record: Option<PathBuf>,
+    /// Camera frames a second a recording keeps (0: none; at most the frames the script takes
+    /// on the virtual clock).
+    #[arg(long, default_value_t = crate::session::DEFAULT_RECORD_FPS, value_parser = super::session::parse_record_fps)]
+    pub record_fps: f64,
 }
 
 fn script_for(name: &str) -> PathBuf {
@@ -100,7 +108,7 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
         speed: a.speed,
         auto_run: false,
         seed: a.seed,
-        data: Some(own),
+        data: Some(own.clone()),
         args: vec![format!("level={}", a.level)],
         watchdog_ms: 100,
         timeout: event.time_limit() * 2.0,
@@ -109,6 +117,8 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
         scene: None,
         intrinsics: "factory".into(),
         camera_fps: 30.0,
+        record: None,
+        record_fps: a.record_fps,
         sag: Some(sag),
     };
     let mut rt = match super::run::station(&run)? {
@@ -144,6 +154,23 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
         n_pieces,
         event.time_limit()
     );
+    let session = match &a.record {
+        Some(given) => {
+            let dir = if given.as_os_str().is_empty() {
+                super::session::default_dir(&own.join("sessions"), Path::new(&a.name))
+            } else {
+                given.clone()
+            };
+            Some(super::session::start(
+                &mut rt,
+                &dir,
+                a.record_fps,
+                &a.robot,
+                &run.script,
+            )?)
+        }
+        None => None,
+    };
     rt.start();
     let (status, elapsed) = if a.dashboard {
         let status = crate::tui::terminal::run_local(&mut rt, None)?;
@@ -194,7 +221,8 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
         println!("  {points:+5}  {what}");
     }
     // What a real station can score: the pieces its camera sees at the end.
-    match camera_score(&rt, &w, event, a.level, elapsed) {
+    let seen_score = camera_score(&rt, &w, event, a.level, elapsed);
+    match &seen_score {
         Ok((seen, observed)) => {
             println!(
                 "\ncamera's score {} (from the {} pieces block detection sees{})",
@@ -210,13 +238,41 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
                     )
                 }
             );
-            if seen != score {
+            if *seen != score {
                 for (what, points) in &seen.breakdown {
                     println!("  {points:+5}  {what}");
                 }
             }
         }
         Err(e) => println!("\ncamera's score: none ({e})"),
+    }
+    rt.finish_recording();
+    // The result, stamped with where it came from (beside the data, and in the session).
+    let result = serde_json::json!({
+        "event": a.name,
+        "level": a.level,
+        "seed": a.seed,
+        "robot": a.robot,
+        "script": run.script.display().to_string(),
+        "elapsed_s": elapsed,
+        "status": format!("{status:?}"),
+        "score": score.total,
+        "breakdown": score.breakdown,
+        "full_marks": (event != Event::ToTheSky).then(|| event.full_marks(&w, a.level, &start, usize::MAX)),
+        "camera_score": seen_score.as_ref().ok().map(|(s, _)| s.total),
+    });
+    let stamp = rt
+        .station()
+        .lock()
+        .map(|s| (*s.provenance).clone())
+        .unwrap_or_else(|_| crate::provenance::Stamp::code());
+    let text = serde_json::to_string_pretty(&stamp.into_json(result))?;
+    let file = format!("event_{}_L{}_s{}.json", a.name, a.level, a.seed);
+    crate::fsutil::write_atomic(&own.join(&file), text.as_bytes())?;
+    println!("\nwrote {}", own.join(&file).display());
+    if let Some(dir) = &session {
+        crate::fsutil::write_atomic(&dir.join(&file), text.as_bytes())?;
+        println!("session recorded in {}", dir.display());
     }
     Ok(match status {
         TaskStatus::Finished => 0,

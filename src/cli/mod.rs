@@ -3,6 +3,7 @@
 mod aim;
 mod attach;
 mod check;
+mod compare;
 mod demo;
 mod eval;
 mod event;
@@ -13,6 +14,7 @@ mod lintstd;
 mod reach;
 mod record;
 mod run;
+mod session;
 
 use clap::{Parser, Subcommand};
 
@@ -56,6 +58,10 @@ pub enum Command {
     Attach(attach::AttachArgs),
     /// Record camera frames (RGB PNG, 16-bit depth PNG, camera.json) into a folder.
     Record(record::RecordArgs),
+    /// Show a recorded session (`--record`) on the dashboard as if live, or print its log.
+    Replay(session::ReplayArgs),
+    /// Figures (PNG) of a recorded session: joints, tool path, speeds, vendor FK; `--csv`.
+    Plot(session::PlotArgs),
     /// Map where top-down grasps are reachable over the board (numbers and a PNG).
     Reach(reach::ReachArgs),
     /// Run the acceptance checks of a checkpoint (cp1, cp2, cp3, all) and write a report.
@@ -145,6 +151,8 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::FakeLite6(a) => fake::run(a),
         Command::FakeRx200(a) => fake_rx200::run(a),
         Command::Record(a) => record::run(a),
+        Command::Replay(a) => session::replay(a),
+        Command::Plot(a) => session::plot(a),
         Command::EvalBlocks(a) => eval::run(a),
         Command::Reach(a) => reach::run(a),
         Command::Check(a) => check::run(a),

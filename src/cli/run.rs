@@ -75,6 +75,15 @@ pub struct RunArgs {
     /// scripts/tasks/calibrate_volume.lua).
     #[arg(long)]
     pub sag: Option<PathBuf>,
+    /// Record the run into a session folder (default: DATA/sessions/<time>-<script>/): the
+    /// arm at every tick, commands, events, the log, frames, the scripts and a manifest, for
+    /// `armlab replay` and `armlab plot`.
+    #[arg(long, value_name = "DIR", num_args = 0..=1, default_missing_value = "")]
+    pub record: Option<PathBuf>,
+    /// Camera frames a second a recording keeps (station time; 0: none). On the virtual clock
+    /// (`--speed max`) only the frames the script takes exist, at most this many.
+    #[arg(long, default_value_t = crate::session::DEFAULT_RECORD_FPS, value_parser = super::session::parse_record_fps)]
+    pub record_fps: f64,
 }
 
 /// `--camera-fps`: 0 to 240.
@@ -208,9 +217,16 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
             None
         }
     };
+    if let Some(dir) = &a.record {
+        let dir = record_dir(dir, &a.data, &a.script);
+        super::session::start(&mut rt, &dir, a.record_fps, &a.robot, &a.script)?;
+    }
     rt.start();
     if !a.headless {
         let status = crate::tui::terminal::run_local(&mut rt, server.as_ref())?;
+        if let Some(dir) = rt.finish_recording() {
+            eprintln!("armlab: session recorded in {}", dir.display());
+        }
         return Ok(match status {
             TaskStatus::Failed(_) => 1,
             _ => 0,
@@ -230,12 +246,28 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
         }
     });
     let failed_criteria = report_checks(&rt);
+    if let Some(dir) = rt.finish_recording() {
+        println!("session recorded in {}", dir.display());
+    }
     Ok(match status {
         TaskStatus::Finished if failed_criteria > 0 => 1,
         TaskStatus::Finished => 0,
         TaskStatus::Failed(_) => 1,
         _ => 3,
     })
+}
+
+/// The folder `--record` named (empty: a new one under the data folder's sessions/).
+pub(super) fn record_dir(
+    given: &std::path::Path,
+    data: &Option<PathBuf>,
+    script: &std::path::Path,
+) -> PathBuf {
+    if given.as_os_str().is_empty() {
+        super::session::default_dir(&super::data_dir(data, Some("sessions")), script)
+    } else {
+        given.to_path_buf()
+    }
 }
 
 /// After a headless run of a script that used `check`: its tables, as text, and the count of
@@ -341,6 +373,24 @@ pub(super) fn station(a: &RunArgs) -> anyhow::Result<Result<Runtime, i32>> {
     opts.seed = a.seed;
     opts.data_dir = super::robot_data_dir(&a.data, None, &model);
     opts.sag_file = a.sag.clone();
+    let camera_choice = a.camera.clone().unwrap_or_else(|| {
+        if a.arm.is_none() || a.sim {
+            "sim"
+        } else {
+            "none"
+        }
+        .into()
+    });
+    opts.provenance = Some(super::session::run_stamp(
+        &a.robot,
+        &model,
+        &opts.data_dir,
+        a.sag.as_deref(),
+        a.seed,
+        a.speed,
+        arm.describe(),
+        camera_choice,
+    ));
     opts.host.watchdog = Duration::from_millis(a.watchdog_ms);
     for kv in &a.args {
         let Some((k, v)) = kv.split_once('=') else {

@@ -296,14 +296,18 @@ pub struct Workcell {
     pub vision: BlockVision,
 }
 
-/// Loads `config/workcell.toml` (or a path).
-pub fn load_workcell(name_or_path: &str) -> Result<Workcell, ConfigError> {
-    let file = if name_or_path.ends_with(".toml") || name_or_path.contains('/') {
+/// The file a workcell name (`workcell` → `config/workcell.toml`) or path stands for.
+pub fn workcell_file(name_or_path: &str) -> std::path::PathBuf {
+    if name_or_path.ends_with(".toml") || name_or_path.contains('/') {
         std::path::PathBuf::from(name_or_path)
     } else {
         super::config_dir().join(format!("{name_or_path}.toml"))
-    };
-    load_workcell_file(&file)
+    }
+}
+
+/// Loads `config/workcell.toml` (or a path).
+pub fn load_workcell(name_or_path: &str) -> Result<Workcell, ConfigError> {
+    load_workcell_file(&workcell_file(name_or_path))
 }
 
 /// Reads a workcell file; one that says `extends = "NAME"` is that workcell (`NAME.toml`

@@ -548,3 +548,174 @@ mod tests {
         assert!(e.contains("0 rows of counts"), "{e}");
     }
 }
+
+/// One panel of [`line_panels`].
+#[derive(Clone, Debug, Default)]
+pub struct LinePanel {
+    /// The y axis' label.
+    pub y_label: String,
+    /// The x axis' label.
+    pub x_label: String,
+    /// Lines: (name, points).
+    pub series: Vec<(String, Vec<(f64, f64)>)>,
+    /// y values outside `[lo, hi]` shaded (a joint's limits), if given.
+    pub allowed: Option<(f64, f64)>,
+    /// Vertical marks: (x, label; empty for none).
+    pub marks: Vec<(f64, String)>,
+    /// Points marked with a dot (waypoints reached).
+    pub dots: Vec<(f64, f64)>,
+    /// Horizontal lines (a speed limit).
+    pub levels: Vec<f64>,
+    /// One unit on x is one on y (a path in mm).
+    pub equal_axes: bool,
+}
+
+/// Line colours, in order.
+const LINE_COLOURS: [RGBColor; 6] = [
+    RGBColor(40, 90, 200),
+    RGBColor(210, 70, 50),
+    RGBColor(40, 150, 70),
+    RGBColor(150, 60, 170),
+    RGBColor(220, 140, 20),
+    RGBColor(20, 150, 160),
+];
+
+/// Panels of lines against x (2 columns when there are more than 2), written to `path`:
+/// joint traces with their limits shaded and waypoints and cycles marked, paths, speeds.
+pub fn line_panels(path: &Path, title: &str, panels: &[LinePanel]) -> Result<(), String> {
+    if panels.is_empty()
+        || panels
+            .iter()
+            .all(|p| p.series.iter().all(|s| s.1.is_empty()))
+    {
+        return Err(format!("{title:?}: nothing to plot"));
+    }
+    let cols = if panels.len() > 2 { 2 } else { panels.len() };
+    let rows = panels.len().div_ceil(cols);
+    let size = (SIZE.0 + 500, (260 * rows as u32).max(SIZE.1));
+    render(path, size, |root| {
+        let root = root.titled(title, ("sans-serif", 24)).map_err(err(path))?;
+        let areas: Vec<DrawingArea<BitMapBackend, Shift>> = root.split_evenly((rows, cols));
+        for (p, area) in panels.iter().zip(&areas) {
+            let pts: Vec<(f64, f64)> = p
+                .series
+                .iter()
+                .flat_map(|s| s.1.iter().copied())
+                .chain(p.dots.iter().copied())
+                .filter(|(x, y)| x.is_finite() && y.is_finite())
+                .collect();
+            let xs: Vec<f64> = pts.iter().map(|q| q.0).collect();
+            let mut ys: Vec<f64> = pts
+                .iter()
+                .map(|q| q.1)
+                .chain(p.levels.iter().copied())
+                .collect();
+            let (mut x0, mut x1) = span(&xs);
+            let (mut y0, mut y1) = span(&ys);
+            // A limit near the trace is drawn (and its shading seen); a far one is not worth
+            // flattening the trace for.
+            if let Some((lo, hi)) = p.allowed {
+                let reach = (y1 - y0).max(0.5);
+                for l in [lo, hi] {
+                    if l.is_finite() && l > y0 - reach && l < y1 + reach {
+                        ys.push(l);
+                    }
+                }
+                (y0, y1) = span(&ys);
+            }
+            if p.equal_axes {
+                // The wider span sets both.
+                let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+                let half = (x1 - x0).max(y1 - y0) / 2.0;
+                (x0, x1, y0, y1) = (cx - half, cx + half, cy - half, cy + half);
+            }
+            let mut chart = ChartBuilder::on(area)
+                .margin(10)
+                .x_label_area_size(36)
+                .y_label_area_size(64)
+                .build_cartesian_2d(x0..x1, y0..y1)
+                .map_err(err(path))?;
+            chart
+                .configure_mesh()
+                .x_desc(p.x_label.as_str())
+                .y_desc(p.y_label.as_str())
+                .x_labels(6)
+                .y_labels(5)
+                .x_label_formatter(&|x| tick(*x, x1 - x0))
+                .y_label_formatter(&|y| tick(*y, y1 - y0))
+                .draw()
+                .map_err(err(path))?;
+            if let Some((lo, hi)) = p.allowed {
+                let shade = RGBColor(240, 170, 170).mix(0.5).filled();
+                if lo > y0 {
+                    chart
+                        .draw_series(std::iter::once(Rectangle::new([(x0, y0), (x1, lo)], shade)))
+                        .map_err(err(path))?;
+                }
+                if hi < y1 {
+                    chart
+                        .draw_series(std::iter::once(Rectangle::new([(x0, hi), (x1, y1)], shade)))
+                        .map_err(err(path))?;
+                }
+            }
+            for l in &p.levels {
+                chart
+                    .draw_series(LineSeries::new([(x0, *l), (x1, *l)], RGBColor(200, 60, 60)))
+                    .map_err(err(path))?;
+            }
+            for (x, label) in &p.marks {
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        [(*x, y0), (*x, y1)],
+                        4,
+                        4,
+                        RGBColor(120, 120, 120).into(),
+                    ))
+                    .map_err(err(path))?;
+                if !label.is_empty() {
+                    chart
+                        .draw_series(std::iter::once(Text::new(
+                            label.clone(),
+                            (*x, y1),
+                            ("sans-serif", 12).into_font(),
+                        )))
+                        .map_err(err(path))?;
+                }
+            }
+            for (i, (name, pts)) in p.series.iter().enumerate() {
+                let colour = LINE_COLOURS[i % LINE_COLOURS.len()];
+                let line = chart
+                    .draw_series(LineSeries::new(
+                        pts.iter()
+                            .copied()
+                            .filter(|(x, y)| x.is_finite() && y.is_finite()),
+                        colour.stroke_width(2),
+                    ))
+                    .map_err(err(path))?;
+                if !name.is_empty() {
+                    line.label(name.as_str()).legend(move |(x, y)| {
+                        PathElement::new([(x, y), (x + 16, y)], colour.stroke_width(2))
+                    });
+                }
+            }
+            if !p.dots.is_empty() {
+                chart
+                    .draw_series(
+                        p.dots
+                            .iter()
+                            .map(|(x, y)| Circle::new((*x, *y), 3, BLACK.filled())),
+                    )
+                    .map_err(err(path))?;
+            }
+            if p.series.iter().filter(|s| !s.0.is_empty()).count() > 1 {
+                chart
+                    .configure_series_labels()
+                    .background_style(WHITE.mix(0.8))
+                    .border_style(BLACK)
+                    .draw()
+                    .map_err(err(path))?;
+            }
+        }
+        Ok(())
+    })
+}

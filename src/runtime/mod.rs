@@ -149,6 +149,9 @@ pub struct RuntimeOptions {
     /// The fitted sag model the arm is aimed with; `None` reads `data_dir/sag.json` (absent:
     /// the arm is aimed by FK alone).
     pub sag_file: Option<PathBuf>,
+    /// Where this run's results come from (stamped into every file it writes); `None`: the
+    /// code alone.
+    pub provenance: Option<crate::provenance::Stamp>,
 }
 
 impl RuntimeOptions {
@@ -166,6 +169,7 @@ impl RuntimeOptions {
             workcell: None,
             camera_fps: 30.0,
             sag_file: None,
+            provenance: None,
         }
     }
 }
@@ -193,6 +197,9 @@ pub struct Runtime {
     ticks: u64,
     /// The Lua thread's heartbeat and CPU time when it last moved (see [`Self::watch_for_stuck`]).
     last_beat: Option<(u64, Duration)>,
+    /// The session being recorded (`--record`), and the last tick it saw.
+    recorder: Option<crate::session::recorder::Recorder>,
+    recorded_tick: u64,
 }
 
 /// CPU time the Lua thread may spend with its heartbeat still — no VM instruction and no API
@@ -248,6 +255,9 @@ impl Runtime {
         {
             // The arm's sag as fitted on this station, if it has been (calib.volume).
             let mut s = lock(&station);
+            if let Some(p) = &opts.provenance {
+                s.provenance = Arc::new(p.clone());
+            }
             let path = opts
                 .sag_file
                 .clone()
@@ -306,7 +316,99 @@ impl Runtime {
             events,
             real_start: Instant::now(),
             ticks: 0,
+            recorder: None,
+            recorded_tick: u64::MAX,
         })
+    }
+
+    /// Records the rest of the run into `recorder`'s session: every tick from now on, the
+    /// script files (now, and each version on reload) and the frames at its rate.
+    pub fn record(&mut self, mut recorder: crate::session::recorder::Recorder) {
+        let files = self.script_files();
+        let mut s = lock(&self.station);
+        s.arm.keep_commands(true);
+        if let Some(v) = &s.vision {
+            v.worker.keep_frames(recorder.fps());
+        }
+        recorder.scripts(s.now, self.generation, &files);
+        s.log(
+            Level::Info,
+            "runtime",
+            format!("recording this session into {}", recorder.dir().display()),
+        );
+        drop(s);
+        self.recorder = Some(recorder);
+    }
+
+    /// Ends the recording (its manifest gets the end and the task's status); the folder.
+    pub fn finish_recording(&mut self) -> Option<PathBuf> {
+        let mut r = self.recorder.take()?;
+        self.record_tick();
+        let t = self.now();
+        let status = match &self.status {
+            TaskStatus::Failed(m) => format!("failed: {m}"),
+            TaskStatus::Stopped(m) => format!("stopped: {m}"),
+            other => format!("{other:?}").to_lowercase(),
+        };
+        r.finish(t, &status);
+        Some(r.dir().to_path_buf())
+    }
+
+    /// The script's files and the modules it required.
+    fn script_files(&self) -> Vec<PathBuf> {
+        let mut files = self
+            .script
+            .as_ref()
+            .map(|t| t.files().to_vec())
+            .unwrap_or_default();
+        files.extend(lock(&self.station).required.iter().cloned());
+        files
+    }
+
+    /// What the dashboard shows of the task, for the session's `status.jsonl`.
+    fn status_rec(&self, s: &Station) -> crate::session::StatusRec {
+        let (status, detail) = match &self.status {
+            TaskStatus::Loaded => ("loaded", None),
+            TaskStatus::Running => ("running", None),
+            TaskStatus::Paused => ("paused", None),
+            TaskStatus::Finished => ("finished", None),
+            TaskStatus::Failed(m) => ("failed", Some(m.clone())),
+            TaskStatus::Stopped(m) => ("stopped", Some(m.clone())),
+        };
+        crate::session::StatusRec {
+            t: s.now,
+            status: status.into(),
+            detail,
+            generation: self.generation,
+            last_error: self.last_error.clone(),
+            changed_on_disk: self.changed_on_disk,
+            speed: s.motion.speed,
+            keys: s.dash_keys.clone(),
+            values: s
+                .dash_values
+                .iter()
+                .map(|(k, v)| (k.clone(), v.clone()))
+                .collect(),
+            blocks: snapshot::block_views(s),
+            camera: snapshot::camera_view(s),
+        }
+    }
+
+    /// Hands the tick just made to the recorder (once per tick).
+    fn record_tick(&mut self) {
+        if self.recorder.is_none() || self.recorded_tick == self.ticks {
+            return;
+        }
+        self.recorded_tick = self.ticks;
+        let station = self.station.clone();
+        let mut s = lock(&station);
+        let status = self.status_rec(&s);
+        if let Some(r) = self.recorder.as_mut() {
+            r.tick(&mut s, status);
+            for f in r.take_failures() {
+                s.log(Level::Warn, "session", f);
+            }
+        }
     }
 
     /// Gives the station the simulator's pieces: the gripper grasps and drops them, collisions
@@ -465,6 +567,11 @@ impl Runtime {
         lock(&self.station).now
     }
 
+    /// One tick of station time (s).
+    pub fn tick(&self) -> f64 {
+        self.opts.tick
+    }
+
     /// The script file.
     pub fn script(&self) -> &std::path::Path {
         &self.opts.host.script
@@ -497,6 +604,15 @@ impl Runtime {
                     "runtime",
                     format!("task started (version {})", self.generation),
                 );
+                drop(s);
+                // Modules a task requires as it starts are saved with the session too.
+                if self.recorder.is_some() {
+                    let files = self.script_files();
+                    let now = self.now();
+                    if let Some(r) = self.recorder.as_mut() {
+                        r.scripts(now, self.generation, &files);
+                    }
+                }
             }
             Err(e) => self.fail(e),
         }
@@ -512,6 +628,9 @@ impl Runtime {
             s.queue.clear();
             s.arm.stop();
             s.log(Level::Warn, "runtime", format!("STOP: {why}"));
+            if let Some(r) = self.recorder.as_mut() {
+                r.event(s.now, "estop", why);
+            }
         }
         if self.task_running {
             self.end_task(TaskStatus::Stopped(why.to_string()));
@@ -669,6 +788,11 @@ impl Runtime {
                 if let Some(w) = &mut self.watcher {
                     let _ = w.set_files(&files);
                 }
+                if let Some(r) = self.recorder.as_mut() {
+                    let now = lock(&self.station).now;
+                    r.event(now, "reload", format!("version {}", self.generation));
+                    r.scripts(now, self.generation, &files);
+                }
                 lock(&self.station).log(
                     Level::Info,
                     "runtime",
@@ -697,6 +821,12 @@ impl Runtime {
 
     /// One tick: events, reload, clock, arm, script.
     pub fn step(&mut self) {
+        self.step_station();
+        self.record_tick();
+    }
+
+    /// One step: events, reloads, the script, and a tick of station time when it is due.
+    fn step_station(&mut self) {
         while let Ok(ev) = self.events.1.try_recv() {
             match ev {
                 Event::Estop(why) => self.estop(&why),
@@ -1159,6 +1289,7 @@ impl Runtime {
 
 impl Drop for Runtime {
     fn drop(&mut self) {
+        self.finish_recording();
         // A job still running (an ended task's corner search, a fit) is waited for: OpenCV's
         // thread pool torn down under a running job at process exit aborts the process
         // ("terminate called without an active exception").

@@ -133,7 +133,8 @@ pub struct Snapshot {
     pub joints: Vec<JointView>,
     /// Tool-point pose from our FK: x, y, z (mm), roll, pitch, yaw (rad).
     pub pose: [f64; 6],
-    /// The vendor's FK of the same joints, where the arm has one.
+    /// The pose the arm's controller reports for the same joints (its own FK), carried from its
+    /// flange to our tool point, where the arm reports one.
     pub vendor_pose: Option<[f64; 6]>,
     /// Where the tool really is by this station's fitted sag model (`sag.json`), if it has one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -257,7 +258,15 @@ impl Runtime {
             speed: s.motion.speed,
             joints,
             pose,
-            vendor_pose: None,
+            // The controller reports its flange (no TCP offset is set on it); carried to our tool
+            // point, it compares with `pose`.
+            vendor_pose: state.vendor_pose.map(|v| {
+                crate::kin::Pose::from_array(v)
+                    .to_frame()
+                    .mul(model.tool())
+                    .pose()
+                    .to_array()
+            }),
             compensated_pose,
             script: self.script().display().to_string(),
             status: status.to_string(),
@@ -271,39 +280,48 @@ impl Runtime {
                 .iter()
                 .map(|(k, v)| (k.clone(), v.clone()))
                 .collect(),
-            camera: s.vision.as_ref().map(|v| CameraView {
-                backend: v.worker.describe().to_string(),
-                fps: v.fps(),
-                tags: v.live_tags(),
-                reprojection_px: v.calibration.as_ref().map(|c| c.rms_px),
-                position: v.calibration.as_ref().map(|c| {
-                    let p = c.pose.position();
-                    [p.x, p.y, p.z]
-                }),
-            }),
-            blocks: s
-                .vision
-                .as_ref()
-                .map(|v| {
-                    v.blocks
-                        .iter()
-                        .filter(|b| b.distractor.is_none() && !b.covered)
-                        .map(|b| BlockView {
-                            colour: b.colour.clone(),
-                            size: b.size.clone(),
-                            xyz: b.centre,
-                            yaw: b.yaw,
-                            side: (b.sides[0] + b.sides[1]) / 2.0,
-                            grabbable: b.grabbable,
-                            why: b.why.clone(),
-                        })
-                        .collect()
-                })
-                .unwrap_or_default(),
+            camera: camera_view(&s),
+            blocks: block_views(&s),
             preview: s.vision.as_ref().and_then(|v| v.current_preview()),
             log: s.log.iter().skip(skip).cloned().collect(),
             station: crate::config::root::root().dir.display().to_string(),
             grid_mm: s.workcell.board.grid,
         }
     }
+}
+
+/// The camera panel's view of the station.
+pub fn camera_view(s: &super::station::Station) -> Option<CameraView> {
+    s.vision.as_ref().map(|v| CameraView {
+        backend: v.worker.describe().to_string(),
+        fps: v.fps(),
+        tags: v.live_tags(),
+        reprojection_px: v.calibration.as_ref().map(|c| c.rms_px),
+        position: v.calibration.as_ref().map(|c| {
+            let p = c.pose.position();
+            [p.x, p.y, p.z]
+        }),
+    })
+}
+
+/// The blocks the last detection found, as the dashboard lists them.
+pub fn block_views(s: &super::station::Station) -> Vec<BlockView> {
+    s.vision
+        .as_ref()
+        .map(|v| {
+            v.blocks
+                .iter()
+                .filter(|b| b.distractor.is_none() && !b.covered)
+                .map(|b| BlockView {
+                    colour: b.colour.clone(),
+                    size: b.size.clone(),
+                    xyz: b.centre,
+                    yaw: b.yaw,
+                    side: (b.sides[0] + b.sides[1]) / 2.0,
+                    grabbable: b.grabbable,
+                    why: b.why.clone(),
+                })
+                .collect()
+        })
+        .unwrap_or_default()
 }

@@ -191,6 +191,10 @@ pub struct Station {
     pub log: VecDeque<LogLine>,
     /// Lines not yet printed by headless output.
     pub unprinted: usize,
+    /// Lines logged since the start (a session recorder's cursor counts against it).
+    pub logged: u64,
+    /// Where this run's results come from: stamped into every file it writes.
+    pub provenance: Arc<crate::provenance::Stamp>,
     /// What the running script waits for.
     pub wait: Option<Wait>,
     /// Where `data.load`/`data.save` read and write.
@@ -419,8 +423,9 @@ impl Station {
     pub fn save_sag(
         fit: &crate::kin::sag_fit::SagFit,
         path: &std::path::Path,
+        stamp: &crate::provenance::Stamp,
     ) -> Result<(), String> {
-        let text = serde_json::to_string_pretty(fit).map_err(|e| e.to_string())?;
+        let text = stamp.json_text(fit)?;
         crate::fsutil::write_atomic(path, text.as_bytes())
             .map_err(|e| format!("{}: {e}", path.display()))
     }
@@ -472,6 +477,8 @@ impl Station {
             now: 0.0,
             log: VecDeque::new(),
             unprinted: 0,
+            logged: 0,
+            provenance: Arc::new(crate::provenance::Stamp::code()),
             wait: None,
             data_dir,
             motion: MotionDefaults::default(),
@@ -538,6 +545,14 @@ impl Station {
             text: clean_log_text(&text.into(), LOG_LINE_MAX),
         });
         self.unprinted += 1;
+        self.logged += 1;
+    }
+
+    /// The lines logged after the first `seen` (as counted by [`Self::logged`]) that are still
+    /// kept, and the new count.
+    pub fn lines_since(&self, seen: u64) -> (impl Iterator<Item = &LogLine>, u64) {
+        let n = (self.logged.saturating_sub(seen) as usize).min(self.log.len());
+        (self.log.iter().skip(self.log.len() - n), self.logged)
     }
 
     /// The lines not yet handed out by this call, oldest first.

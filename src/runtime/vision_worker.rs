@@ -56,6 +56,8 @@ pub struct VisionWorker {
     clock: Arc<AtomicU64>,
     /// The arm's joints as of the last tick, stamped on each capture.
     joints: Arc<Mutex<Option<crate::kin::Joints>>>,
+    /// Whole frames the streaming thread keeps a second for a session (f64 bits; 0: none).
+    keep_fps: Arc<AtomicU64>,
 }
 
 /// What the streaming thread shows between requests.
@@ -71,6 +73,9 @@ pub struct Live {
     pub frames: u64,
     /// The last error the camera gave, if its last frame failed.
     pub error: Option<String>,
+    /// The newest whole frame (not a thumbnail's cheaper render), while frames are kept for a
+    /// session ([`VisionWorker::keep_frames`]) or read.
+    pub latest: Option<Arc<Frame>>,
 }
 
 impl Live {
@@ -135,8 +140,13 @@ impl VisionWorker {
         let fps = stream_fps.filter(|f| f.is_finite() && *f > 0.0 && camera.streams());
         let live = fps.map(|_| Arc::new(Mutex::new(Live::default())));
         let joints = Arc::new(Mutex::new(None));
-        let (thread_live, thread_clock, thread_joints) =
-            (live.clone(), clock.clone(), joints.clone());
+        let keep_fps = Arc::new(AtomicU64::new(0f64.to_bits()));
+        let (thread_live, thread_clock, thread_joints, thread_keep) = (
+            live.clone(),
+            clock.clone(),
+            joints.clone(),
+            keep_fps.clone(),
+        );
         let thread = std::thread::Builder::new()
             .name("armlab-camera".into())
             .spawn(move || {
@@ -150,6 +160,7 @@ impl VisionWorker {
                             live,
                             clock: thread_clock,
                             joints: thread_joints,
+                            keep_fps: thread_keep,
                         },
                         req_rx,
                         res_tx,
@@ -172,7 +183,19 @@ impl VisionWorker {
             live,
             clock,
             joints,
+            keep_fps,
         })
+    }
+
+    /// Has the streaming thread take a whole frame (not a thumbnail's render) at least `fps`
+    /// times a second and keep it as [`Live::latest`], for a session's recording.
+    pub fn keep_frames(&self, fps: f64) {
+        let fps = if fps.is_finite() && fps > 0.0 {
+            fps
+        } else {
+            0.0
+        };
+        self.keep_fps.store(fps.to_bits(), Ordering::Relaxed);
     }
 
     /// Tells the thread the station time (s) and the arm's joints (rad), for its frames'
@@ -288,15 +311,16 @@ enum Use {
     Preview,
 }
 
-/// One capture: the frame, its tags (searched when `mode` is `Read`, else none) and thumbnail.
+/// One capture: the frame (whole when `mode` is `Read`), its tags (searched when `tags`, else
+/// none) and thumbnail.
 fn capture(
     camera: &mut Box<dyn Camera>,
     tracker: &mut TagTracker,
     joints: &Mutex<Option<crate::kin::Joints>>,
     now: f64,
     mode: Use,
+    tags: bool,
 ) -> Result<Captured, String> {
-    let tags = mode == Use::Read;
     let joints = *joints.lock().unwrap_or_else(|p| p.into_inner());
     let frame = match mode {
         Use::Read => camera.frame(now),
@@ -327,7 +351,7 @@ fn on_request(
     signal: &Signal,
 ) {
     while let Ok(now) = requests.recv() {
-        let r = capture(&mut camera, &mut tracker, &joints, now, Use::Read);
+        let r = capture(&mut camera, &mut tracker, &joints, now, Use::Read, true);
         if results.send(r).is_err() {
             break;
         }
@@ -341,6 +365,7 @@ struct Streaming {
     live: Arc<Mutex<Live>>,
     clock: Arc<AtomicU64>,
     joints: Arc<Mutex<Option<crate::kin::Joints>>>,
+    keep_fps: Arc<AtomicU64>,
 }
 
 /// The streaming thread: a frame every 1/fps s (or as fast as the camera gives them, if
@@ -357,6 +382,7 @@ fn stream(
     let mut next = Instant::now();
     let mut pending = false;
     let mut tags_at: Option<Instant> = None;
+    let mut kept_at: Option<Instant> = None;
     loop {
         let now = Instant::now();
         if !pending && now < next {
@@ -383,10 +409,20 @@ fn stream(
             next = now;
         }
         let want_tags = pending || tags_at.is_none_or(|t| t.elapsed() >= LIVE_TAGS_EVERY);
+        let keep = f64::from_bits(st.keep_fps.load(Ordering::Relaxed));
+        let want_whole = keep > 0.0
+            && kept_at.is_none_or(|t| {
+                t.elapsed().as_secs_f64() >= 1.0 / keep - period.as_secs_f64() / 2.0
+            });
         let t = f64::from_bits(st.clock.load(Ordering::Relaxed));
-        // A frame nobody reads (no request, no tag search due) is made for the thumbnail.
-        let mode = if want_tags { Use::Read } else { Use::Preview };
-        let r = capture(&mut camera, &mut tracker, &st.joints, t, mode);
+        // A frame nobody reads (no request, no tag search due, none kept) is made for the
+        // thumbnail.
+        let mode = if want_tags || want_whole {
+            Use::Read
+        } else {
+            Use::Preview
+        };
+        let r = capture(&mut camera, &mut tracker, &st.joints, t, mode, want_tags);
         {
             let mut live = st.live.lock().unwrap_or_else(|p| p.into_inner());
             match &r {
@@ -395,6 +431,12 @@ fn stream(
                     if want_tags {
                         live.tags = c.tags.clone();
                         tags_at = Some(Instant::now());
+                    }
+                    if mode == Use::Read && keep > 0.0 {
+                        live.latest = Some(Arc::new(c.frame.clone()));
+                        if want_whole {
+                            kept_at = Some(Instant::now());
+                        }
                     }
                     live.times.push_back(Instant::now());
                     while live.times.len() > 30 {

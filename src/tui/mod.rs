@@ -17,6 +17,8 @@ pub struct UiState {
     pub confirm_quit: bool,
     /// An attached client without `--control`: keys are not sent.
     pub watch_only: bool,
+    /// A recorded session is shown (`armlab replay`): the help line says so.
+    pub replay: bool,
     /// A transient line shown above the help ("watch only", "connection lost").
     pub notice: Option<String>,
     /// Show the camera preview (`v`): in the camera panel on wide screens, instead of the log

@@ -222,3 +222,81 @@ pub fn run_attached(mut client: AttachClient) -> std::io::Result<()> {
         }
     }
 }
+
+/// Shows a recorded session as if live (`armlab replay`): `p`/space play and pause, ←/→ seek
+/// 5 s, `n`/`N` the next/previous event, `+`/`-` the speed, Home/End, `q` quits. The other
+/// view keys (Tab, `v`, PgUp/PgDn) work as on the live dashboard; nothing reaches an arm.
+pub fn run_replay(timeline: &mut crate::session::timeline::Timeline) -> std::io::Result<()> {
+    use crate::session::timeline::{Player, SEEK_S};
+    let mut screen = Screen::new(true, None)?;
+    screen.ui.replay = true;
+    let mut player = Player::new(timeline.duration());
+    let mut said: Option<(String, Instant)> = None;
+    loop {
+        player.advance();
+        let snap = timeline.snapshot_at(player.t);
+        let mut notice = player.line();
+        if let Some((text, at)) = &said
+            && at.elapsed() < Duration::from_secs(3)
+        {
+            notice = format!("{notice} · {text}");
+        }
+        screen.ui.notice = Some(notice);
+        screen.show(&snap)?;
+        let mut timeout = Duration::from_millis(15);
+        loop {
+            let ev = match screen.input.events.recv_timeout(timeout) {
+                Ok(ev) => ev,
+                Err(RecvTimeoutError::Timeout) => break,
+                Err(RecvTimeoutError::Disconnected) => {
+                    return Err(std::io::Error::other("the terminal's input ended"));
+                }
+            };
+            timeout = Duration::ZERO;
+            let TermEvent::Key(k) = ev else { continue };
+            if k.kind == KeyEventKind::Release {
+                continue;
+            }
+            let ctrl_c = k
+                .modifiers
+                .contains(crossterm::event::KeyModifiers::CONTROL)
+                && k.code == KeyCode::Char('c');
+            match k.code {
+                _ if ctrl_c => return Ok(()),
+                KeyCode::Char('q') | KeyCode::Esc => return Ok(()),
+                KeyCode::Char(' ') | KeyCode::Char('p') => player.toggle(),
+                KeyCode::Left => player.seek_to(player.t - SEEK_S),
+                KeyCode::Right => player.seek_to(player.t + SEEK_S),
+                KeyCode::Home => player.seek_to(0.0),
+                KeyCode::End => player.seek_to(player.end),
+                KeyCode::Char('+') | KeyCode::Char('=') => player.faster(),
+                KeyCode::Char('-') => player.slower(),
+                KeyCode::Char('n') | KeyCode::Char('N') => {
+                    let e = if k.code == KeyCode::Char('n') {
+                        timeline.next_event(player.t)
+                    } else {
+                        timeline.previous_event(player.t)
+                    };
+                    said = Some((
+                        match e {
+                            Some(e) => {
+                                player.seek_to(e.t);
+                                format!("{} at {:.2} s: {}", e.kind, e.t, e.text)
+                            }
+                            None => "no further event".to_string(),
+                        },
+                        Instant::now(),
+                    ));
+                }
+                _ => {
+                    // The view keys; a station command has nothing to reach.
+                    if let Some(cmd) = map_key(k, &snap, &screen.ui)
+                        && let Some(Command::Station(_)) = apply_local(cmd, &snap, &mut screen.ui)
+                    {
+                        said = Some(("a replay moves no arm".into(), Instant::now()));
+                    }
+                }
+            }
+        }
+    }
+}

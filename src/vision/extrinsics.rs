@@ -366,8 +366,12 @@ struct Saved {
 }
 
 impl Extrinsics {
-    /// Saves the calibration as JSON, atomically.
-    pub fn save(&self, path: &std::path::Path) -> Result<(), String> {
+    /// Saves the calibration as JSON, atomically, with where it came from (`"provenance"`).
+    pub fn save(
+        &self,
+        path: &std::path::Path,
+        stamp: &crate::provenance::Stamp,
+    ) -> Result<(), String> {
         let s = Saved {
             world_to_camera: self.pose.world_to_camera().to_rows(),
             tags: self.tags.clone(),
@@ -375,7 +379,7 @@ impl Extrinsics {
             rms_px: self.rms_px,
             corners: self.corners.clone(),
         };
-        let text = serde_json::to_string_pretty(&s).map_err(|e| e.to_string())?;
+        let text = stamp.json_text(&s)?;
         crate::fsutil::write_atomic(path, text.as_bytes())
             .map_err(|e| format!("cannot save {}: {e}", path.display()))
     }

@@ -374,9 +374,13 @@ pub fn distortion_difference_in(a: &Intrinsics, b: &Intrinsics, area: [f64; 4]) 
 }
 
 impl IntrinsicsFit {
-    /// Saves as JSON, atomically.
-    pub fn save(&self, path: &std::path::Path) -> Result<(), String> {
-        let text = serde_json::to_string_pretty(self).map_err(|e| e.to_string())?;
+    /// Saves as JSON, atomically, with where it came from (`"provenance"`).
+    pub fn save(
+        &self,
+        path: &std::path::Path,
+        stamp: &crate::provenance::Stamp,
+    ) -> Result<(), String> {
+        let text = stamp.json_text(self)?;
         crate::fsutil::write_atomic(path, text.as_bytes())
             .map_err(|e| format!("cannot save {}: {e}", path.display()))
     }

@@ -594,6 +594,7 @@ impl Arm for Lite6Arm {
             l.gripper = l.gripper_goal;
         }
         let n = self.inner.n;
+        let vendor_pose = l.report.as_ref().map(|r| r.pose);
         let (joints, armmode, fault) = match &l.report {
             Some(r) => {
                 let m = if r.state == state::STOPPED {
@@ -626,6 +627,7 @@ impl Arm for Lite6Arm {
                 Some(n) => format!("{f} — {n}"),
                 None => f,
             }),
+            vendor_pose,
         }
     }
 

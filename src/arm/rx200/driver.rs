@@ -1005,6 +1005,7 @@ impl Arm for Rx200Arm {
             mode: l.mode,
             gripper: l.gripper,
             fault,
+            vendor_pose: None,
         }
     }
 

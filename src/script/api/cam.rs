@@ -293,6 +293,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
         super::func(lua, move |lua, ()| {
             let mut s = st.lock().map_err(poisoned)?;
             let data_dir = s.data_dir.clone();
+            let stamp = s.provenance.clone();
             let vs = match framed(&mut s) {
                 Ok(v) => v,
                 Err(e) => return Ok((false, e)),
@@ -313,7 +314,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                         msg.push_str(&format!("; {t}"));
                     }
                     let path = VisionState::calibration_path(&data_dir);
-                    if let Err(e) = cal.save(&path) {
+                    if let Err(e) = cal.save(&path, &stamp) {
                         msg.push_str(&format!("; NOT saved: {e}"));
                     }
                     vs.calibration = Some(cal);
@@ -436,6 +437,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
         super::func(lua, move |lua, save: Option<bool>| {
             let mut s = st.lock().map_err(poisoned)?;
             let data_dir = s.data_dir.clone();
+            let stamp = s.provenance.clone();
             let fit = match s.take_job("intrinsic calibration") {
                 Ok(JobOutput::IntrinsicsFit(Ok(f))) => f,
                 Ok(JobOutput::IntrinsicsFit(Err(e))) | Err(e) => return err(lua, e),
@@ -484,7 +486,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
             )?;
             if save.unwrap_or(true) {
                 let path = VisionState::intrinsics_path(&data_dir);
-                if let Err(e) = fit.save(&path) {
+                if let Err(e) = fit.save(&path, &stamp) {
                     t.set("save_error", e)?;
                 }
             }

@@ -1,5 +1,6 @@
 //! `data`: load and save tables as JSON or TOML files under the data directory, written
-//! atomically (a crash mid-save leaves the old file, never half a file).
+//! atomically (a crash mid-save leaves the old file, never half a file). A saved table carries
+//! the run's provenance stamp under `provenance` (which `data.load` leaves out again).
 
 use super::{is_plain_file_name, misuse, poisoned};
 use crate::script::control::Link;
@@ -42,6 +43,9 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                     format!("data.save(\"{name}\"): cannot store this value: {e}"),
                 )
             })?;
+            // A table carries where it came from (stripped again by data.load).
+            let stamp = st.lock().map_err(poisoned)?.provenance.clone();
+            let json = stamp.into_json(json);
             let text = if path.extension().is_some_and(|e| e == "toml") {
                 toml::to_string_pretty(&json).map_err(|e| {
                     misuse(
@@ -87,7 +91,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                 } else {
                     serde_json::from_str(&text).map_err(|e| e.to_string())
                 };
-            match parsed {
+            match parsed.map(crate::provenance::Stamp::strip_json) {
                 Ok(v) => Ok((lua.to_value(&v)?, Value::Nil)),
                 Err(e) => Ok((
                     Value::Nil,

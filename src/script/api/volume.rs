@@ -157,13 +157,14 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
             *s.aim.lock().unwrap_or_else(|p| p.into_inner()) = Some(sag.model.clone());
             s.depth_scale = fit.depth_scale;
             let data_dir = s.data_dir.clone();
+            let stamp = s.provenance.clone();
             let mut errors = Vec::new();
             if let Some(vs) = s.vision.as_mut() {
                 let k = vs.intrinsics();
                 if let Some(cal) = vs.calibration.as_mut() {
                     cal.pose = fit.camera;
                     if save.unwrap_or(true)
-                        && let Err(e) = cal.save(&VisionState::calibration_path(&data_dir))
+                        && let Err(e) = cal.save(&VisionState::calibration_path(&data_dir), &stamp)
                     {
                         errors.push(e);
                     }
@@ -173,7 +174,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                     .map(|c| c.with_range_scale(fit.depth_scale, &k, &fit.camera));
             }
             if save.unwrap_or(true)
-                && let Err(e) = Station::save_sag(sag, &Station::sag_path(&data_dir))
+                && let Err(e) = Station::save_sag(sag, &Station::sag_path(&data_dir), &stamp)
             {
                 errors.push(e);
             }

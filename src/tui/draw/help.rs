@@ -15,7 +15,12 @@ pub(super) fn draw(f: &mut Frame, area: Rect, snap: &Snapshot, ui: &UiState) {
         .bg(Color::Red)
         .add_modifier(Modifier::BOLD);
     let mut spans = Vec::new();
-    if ui.watch_only {
+    if ui.replay {
+        spans.push(Span::styled(" replay ", key));
+        spans.push(Span::raw(" a recording: nothing reaches an arm  "));
+        spans.push(Span::styled("q", key));
+        spans.push(Span::raw(" leave"));
+    } else if ui.watch_only {
         spans.push(Span::styled(" watching ", key));
         spans.push(Span::raw(" read-only (attach --control to steer)  "));
         spans.push(Span::styled("q", key));

@@ -1,0 +1,211 @@
+//! Sessions on the command line: `--record [DIR]` on run/check/event/demo starts one,
+//! `armlab replay SESSION` shows it on the dashboard (or prints its log), `armlab plot SESSION`
+//! draws its figures.
+
+use crate::provenance::Stamp;
+use crate::runtime::Runtime;
+use crate::session::reader::Session;
+use crate::session::recorder::Recorder;
+use crate::session::{FORMAT, JointInfo, Manifest, utc_now};
+use clap::Args;
+use std::path::{Path, PathBuf};
+
+/// `--record-fps`: 0 to 60.
+pub(super) fn parse_record_fps(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if (0.0..=60.0).contains(&v) => Ok(v),
+        _ => Err(format!(
+            "{s:?}: frames a second to record, from 0 (none) to 60"
+        )),
+    }
+}
+
+/// A new session folder under `base` named for the time and the script.
+pub(super) fn default_dir(base: &Path, script: &Path) -> PathBuf {
+    let stamp: String = utc_now()
+        .chars()
+        .filter(|c| c.is_ascii_digit() || *c == 'T')
+        .collect::<String>()
+        .replace('T', "-");
+    let stem = script
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_else(|| "session".into());
+    let mut dir = base.join(format!("{stamp}-{stem}"));
+    let mut n = 2;
+    while dir.exists() {
+        dir = base.join(format!("{stamp}-{stem}-{n}"));
+        n += 1;
+    }
+    dir
+}
+
+/// Starts recording `rt` into `dir` (the runtime's stamp, robot and workcell; `robot` as
+/// `--robot` named it); returns the folder.
+pub(super) fn start(
+    rt: &mut Runtime,
+    dir: &Path,
+    fps: f64,
+    robot: &str,
+    script: &Path,
+) -> anyhow::Result<PathBuf> {
+    let (stamp, joints, tick, workcell_name) = {
+        let s = rt
+            .station()
+            .lock()
+            .map_err(|_| anyhow::anyhow!("the station lock is poisoned"))?;
+        let joints = s
+            .model
+            .joint_names()
+            .iter()
+            .zip(s.model.limits())
+            .map(|(name, l)| JointInfo {
+                name: name.clone(),
+                min: l.min,
+                max: l.max,
+                speed: l.speed,
+            })
+            .collect();
+        (
+            (*s.provenance).clone(),
+            joints,
+            rt.tick(),
+            s.model.workcell_name().to_string(),
+        )
+    };
+    let robot_file = crate::config::locate("arm", robot)?;
+    let robot_rel = format!(
+        "config/arm/{}",
+        robot_file
+            .file_name()
+            .map(|f| f.to_string_lossy().to_string())
+            .unwrap_or_else(|| "robot.toml".into())
+    );
+    let mut configs = vec![(robot_rel.clone(), robot_file)];
+    for f in
+        crate::provenance::workcell_chain(&crate::config::workcell::workcell_file(&workcell_name))
+    {
+        if let Some(name) = f.file_name() {
+            configs.push((format!("config/{}", name.to_string_lossy()), f.clone()));
+        }
+    }
+    let manifest = Manifest {
+        format: FORMAT,
+        started: utc_now(),
+        provenance: stamp,
+        command: std::env::args().collect(),
+        script: script.display().to_string(),
+        joints,
+        tick,
+        record_fps: fps,
+        robot_file: robot_rel,
+        end: None,
+    };
+    let rec = Recorder::create(dir, manifest, &configs).map_err(anyhow::Error::msg)?;
+    rt.record(rec);
+    Ok(dir.to_path_buf())
+}
+
+/// `armlab replay`.
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// The session folder (from `--record`).
+    pub session: PathBuf,
+    /// Print the log with its times instead of the dashboard.
+    #[arg(long)]
+    pub headless: bool,
+}
+
+/// Replays a session; never touches an arm.
+pub fn replay(a: ReplayArgs) -> anyhow::Result<i32> {
+    let session = Session::open(&a.session).map_err(anyhow::Error::msg)?;
+    for n in &session.notes {
+        eprintln!("armlab: {}: {n}", a.session.display());
+    }
+    if a.headless {
+        let m = &session.manifest;
+        println!(
+            "session {} — {} ({}), started {}",
+            a.session.display(),
+            m.script,
+            m.provenance.line(),
+            m.started
+        );
+        for l in &session.log {
+            println!("{:9.3} {} {}: {}", l.t, l.level.label(), l.source, l.text);
+        }
+        println!(
+            "{:.1} s of station time: {} arm states, {} commands ({} refused), {} events, {} frames, {} script version(s); {}",
+            session.end_time(),
+            session.states.len(),
+            session.commands.len(),
+            session
+                .commands
+                .iter()
+                .filter(|c| !c.command.passed)
+                .count(),
+            session.events.len(),
+            session.frames.len(),
+            session.scripts.len(),
+            match &m.end {
+                Some(e) => format!("ended {}: {}", e.ended, e.status),
+                None => "cut short (no end recorded)".into(),
+            }
+        );
+        return Ok(0);
+    }
+    let mut timeline = crate::session::timeline::Timeline::new(session);
+    crate::tui::terminal::run_replay(&mut timeline)?;
+    Ok(0)
+}
+
+/// `armlab plot`.
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// The session folder (from `--record`).
+    pub session: PathBuf,
+    /// Where the figures go (default: SESSION/plots).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Also write the plotted series as CSV.
+    #[arg(long)]
+    pub csv: bool,
+}
+
+/// Draws a session's figures.
+pub fn plot(a: PlotArgs) -> anyhow::Result<i32> {
+    let session = Session::open(&a.session).map_err(anyhow::Error::msg)?;
+    for n in &session.notes {
+        eprintln!("armlab: {}: {n}", a.session.display());
+    }
+    let out = a.out.unwrap_or_else(|| a.session.join("plots"));
+    let files = crate::session::plot::write(&session, &out, a.csv).map_err(anyhow::Error::msg)?;
+    for f in files {
+        println!("wrote {}", f.display());
+    }
+    Ok(0)
+}
+
+/// The stamp a run on these settings carries.
+pub(super) fn run_stamp(
+    robot: &str,
+    model: &crate::kin::RobotModel,
+    data_dir: &Path,
+    sag: Option<&Path>,
+    seed: u64,
+    speed: crate::runtime::Pace,
+    arm: String,
+    camera: String,
+) -> Stamp {
+    Stamp {
+        calibration: crate::provenance::calibration_hashes(data_dir, sag),
+        seed,
+        speed: match speed {
+            crate::runtime::Pace::Max => "max".into(),
+            crate::runtime::Pace::Real(v) => format!("{v}"),
+        },
+        arm,
+        camera,
+        ..Stamp::for_robot(robot, model)
+    }
+}

@@ -1,0 +1,165 @@
+//! Reading a session folder back: the manifest and every stream, each line checked. A session
+//! is hostile input like any other: a torn last line (a run cut by `kill -9` mid-write) or a
+//! damaged one is skipped and said, never a panic.
+
+use super::{CommandRec, EventRec, FrameRec, Manifest, ScriptRec, StateRec, StatusRec};
+use crate::runtime::station::LogLine;
+use serde::de::DeserializeOwned;
+use std::path::{Path, PathBuf};
+
+/// A session, read.
+#[derive(Clone, Debug)]
+pub struct Session {
+    /// The folder.
+    pub dir: PathBuf,
+    /// `manifest.json`.
+    pub manifest: Manifest,
+    /// The arm, in time order.
+    pub states: Vec<StateRec>,
+    /// The task's status changes.
+    pub statuses: Vec<StatusRec>,
+    /// Commands the safety layer was given.
+    pub commands: Vec<CommandRec>,
+    /// The log.
+    pub log: Vec<LogLine>,
+    /// Events.
+    pub events: Vec<EventRec>,
+    /// Frames.
+    pub frames: Vec<FrameRec>,
+    /// Script versions.
+    pub scripts: Vec<ScriptRec>,
+    /// What was skipped or is missing, in words.
+    pub notes: Vec<String>,
+}
+
+/// The lines of `dir/name` as `T`, skipping (and noting) lines that do not read.
+fn lines<T: DeserializeOwned>(dir: &Path, name: &str, notes: &mut Vec<String>) -> Vec<T> {
+    let path = dir.join(name);
+    let bytes = match std::fs::read(&path) {
+        Ok(b) => b,
+        Err(e) => {
+            notes.push(format!("{name}: {e}"));
+            return Vec::new();
+        }
+    };
+    let text = String::from_utf8_lossy(&bytes);
+    let ends_whole = text.ends_with('\n');
+    let all: Vec<&str> = text.lines().collect();
+    let mut out = Vec::with_capacity(all.len());
+    let mut bad = 0usize;
+    let mut first_bad = None;
+    for (i, line) in all.iter().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        match serde_json::from_str::<T>(line) {
+            Ok(v) => out.push(v),
+            Err(e) if i + 1 == all.len() && !ends_whole => {
+                notes.push(format!(
+                    "{name}: the last line is cut short (the run was cut off while writing it): skipped ({e})"
+                ));
+            }
+            Err(e) => {
+                bad += 1;
+                first_bad.get_or_insert(format!("line {}: {e}", i + 1));
+            }
+        }
+    }
+    if let Some(first) = first_bad {
+        notes.push(format!(
+            "{name}: {bad} line(s) that do not read were skipped (first: {first})"
+        ));
+    }
+    out
+}
+
+/// Sorts by time, keeping the written order of equal times (a NaN time sorts last).
+fn by_time<T>(v: &mut [T], t: impl Fn(&T) -> f64) {
+    v.sort_by(|a, b| t(a).total_cmp(&t(b)));
+}
+
+impl Session {
+    /// Reads the session in `dir`.
+    pub fn open(dir: &Path) -> Result<Session, String> {
+        let mpath = dir.join("manifest.json");
+        let text = std::fs::read_to_string(&mpath).map_err(|e| {
+            format!(
+                "{} is not a session ({}: {e}); record one with `armlab run SCRIPT --record DIR`",
+                dir.display(),
+                mpath.display()
+            )
+        })?;
+        let manifest: Manifest =
+            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", mpath.display()))?;
+        if manifest.format != super::FORMAT {
+            return Err(format!(
+                "{}: session format {} (this armlab reads format {})",
+                mpath.display(),
+                manifest.format,
+                super::FORMAT
+            ));
+        }
+        let mut notes = Vec::new();
+        if manifest.end.is_none() {
+            notes.push(
+                "the session has no end in its manifest: the run was cut short (killed or crashed); it reads up to its last written second".into(),
+            );
+        }
+        let mut s = Session {
+            dir: dir.to_path_buf(),
+            states: lines(dir, "state.jsonl", &mut notes),
+            statuses: lines(dir, "status.jsonl", &mut notes),
+            commands: lines(dir, "commands.jsonl", &mut notes),
+            log: lines(dir, "log.jsonl", &mut notes),
+            events: lines(dir, "events.jsonl", &mut notes),
+            frames: lines(dir, "frames.jsonl", &mut notes),
+            scripts: lines(dir, "scripts.jsonl", &mut notes),
+            manifest,
+            notes,
+        };
+        let n = s.manifest.joints.len();
+        let before = s.states.len();
+        s.states
+            .retain(|r| r.q.len() == n && r.q.iter().all(|v| v.is_finite()) && r.t.is_finite());
+        if s.states.len() < before {
+            s.notes.push(format!(
+                "state.jsonl: {} line(s) without {n} finite joint angles skipped",
+                before - s.states.len()
+            ));
+        }
+        by_time(&mut s.states, |r| r.t);
+        by_time(&mut s.statuses, |r| r.t);
+        by_time(&mut s.commands, |r| r.t);
+        by_time(&mut s.log, |r| r.t);
+        by_time(&mut s.events, |r| r.t);
+        by_time(&mut s.frames, |r| r.t);
+        Ok(s)
+    }
+
+    /// The last station time any stream reached (s).
+    pub fn end_time(&self) -> f64 {
+        let last = [
+            self.states.last().map(|r| r.t),
+            self.statuses.last().map(|r| r.t),
+            self.log.last().map(|r| r.t),
+            self.events.last().map(|r| r.t),
+            self.manifest.end.as_ref().map(|e| e.t),
+        ];
+        last.into_iter()
+            .flatten()
+            .filter(|t| t.is_finite())
+            .fold(0.0, f64::max)
+    }
+
+    /// The robot as the run loaded it (the session's copy of its config).
+    pub fn robot(&self) -> Result<crate::kin::RobotModel, String> {
+        let file = self.dir.join(&self.manifest.robot_file);
+        crate::config::arm::load_robot_file(&file).map_err(|e| e.to_string())
+    }
+
+    /// The index of the last of `times` at or before `t`, if any.
+    pub fn at<T>(v: &[T], t: f64, time: impl Fn(&T) -> f64) -> Option<usize> {
+        let n = v.partition_point(|r| time(r) <= t);
+        n.checked_sub(1)
+    }
+}
