@@ -83,6 +83,11 @@ fn git_stamp(root: &Path) {
         commit.as_deref().unwrap_or("unknown")
     );
     println!("cargo:rustc-env=ARMLAB_GIT_DIRTY={dirty}");
+    let built = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    println!("cargo:rustc-env=ARMLAB_BUILD_ID={built}");
     // A new commit moves the branch's ref and rewrites the index; an edit shows in src/.
     if let Some(git_dir) = git(&["rev-parse", "--absolute-git-dir"]) {
         let g = Path::new(&git_dir);

@@ -16,6 +16,9 @@ pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 pub const COMMIT: &str = env!("ARMLAB_GIT_COMMIT");
 /// "true" if tracked files differed from [`COMMIT`] at build time, "false", or "unknown".
 const DIRTY: &str = env!("ARMLAB_GIT_DIRTY");
+/// When the build script last ran (s since 1970): two dirty builds of one commit are the same
+/// code only if they share it.
+pub const BUILD_ID: &str = env!("ARMLAB_BUILD_ID");
 
 /// The calibration files of a data folder a stamp hashes (those present).
 pub const CALIBRATION_FILES: [&str; 3] = ["calibration.json", "intrinsics.json", "sag.json"];
@@ -39,6 +42,9 @@ pub struct Stamp {
     /// Tracked files differed from the commit at build time (`None`: unknown).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dirty: Option<bool>,
+    /// The build ([`BUILD_ID`]).
+    #[serde(default)]
+    pub build: String,
     /// The robot (its config's name).
     #[serde(default)]
     pub robot: String,
@@ -103,8 +109,15 @@ fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
-/// One hash over `files` (names and contents); `None` if one cannot be read.
+/// One hash over `files`; `None` if one cannot be read. A single file's is its plain SHA-256
+/// (what `sha256sum` prints); several are hashed as names and contents in order.
 pub fn hash_files(files: &[PathBuf]) -> Option<FilesHash> {
+    if let [one] = files {
+        return Some(FilesHash {
+            files: vec![one.display().to_string()],
+            sha256: sha256_hex(&std::fs::read(one).ok()?),
+        });
+    }
     let mut h = Sha256::new();
     for f in files {
         let bytes = std::fs::read(f).ok()?;
@@ -175,6 +188,7 @@ impl Stamp {
                 "false" => Some(false),
                 _ => None,
             },
+            build: BUILD_ID.to_string(),
             ..Stamp::default()
         }
     }
@@ -296,14 +310,18 @@ impl Stamp {
             dirty(self.dirty),
             dirty(other.dirty),
         );
-        if self.dirty == Some(true) && other.dirty == Some(true) && self.commit == other.commit {
-            // Two dirty builds of one commit may hold different code: say so rather than
-            // call them the same.
+        if self.dirty != Some(false)
+            && self.commit == other.commit
+            && self.dirty == other.dirty
+            && self.build != other.build
+        {
+            // Two builds of one commit with uncommitted changes may hold different code: say
+            // so rather than call them the same.
             say(
                 Differs::Code,
-                "both built from uncommitted changes: the code may differ",
-                String::new(),
-                "?".into(),
+                "build (uncommitted changes, built at different times)",
+                self.build.clone(),
+                other.build.clone(),
             );
         }
         let cfg = |h: &Option<FilesHash>| {

@@ -21,7 +21,7 @@ pub struct CheckArgs {
     pub compare: Option<Vec<PathBuf>>,
     /// Record each check's run as a session (DIR/<check>/; default:
     /// DATA/check/sessions/<time>-<check>/), for `armlab replay` and `armlab plot`.
-    #[arg(long, value_name = "DIR", num_args = 0..=1, default_missing_value = "")]
+    #[arg(long, value_name = "DIR", num_args = 0..=1, default_missing_value = super::session::NEW_SESSION)]
     pub record: Option<PathBuf>,
     /// Camera frames a second a recording keeps (0: none; at most the frames a check takes).
     #[arg(long, default_value_t = crate::session::DEFAULT_RECORD_FPS, value_parser = super::session::parse_record_fps)]
@@ -150,7 +150,7 @@ fn run_one(
     };
     println!("== {name} ({})", run.script.display());
     if let Some(given) = &a.record {
-        let dir = if given.as_os_str().is_empty() {
+        let dir = if given.as_os_str() == super::session::NEW_SESSION {
             super::session::default_dir(&data.join("sessions"), script)
         } else {
             given.join(name)

@@ -32,7 +32,7 @@ pub struct DemoArgs {
     #[arg(long)]
     pub sag: Option<std::path::PathBuf>,
     /// Record the demo as a session (default: DATA/demo/sessions/<time>-demo/).
-    #[arg(long, value_name = "DIR", num_args = 0..=1, default_missing_value = "")]
+    #[arg(long, value_name = "DIR", num_args = 0..=1, default_missing_value = super::session::NEW_SESSION)]
     pub record: Option<std::path::PathBuf>,
     /// Camera frames a second a recording keeps (0: none).
     #[arg(long, default_value = "2")]
@@ -75,7 +75,8 @@ pub fn run(a: DemoArgs) -> anyhow::Result<i32> {
         argv.push("--headless".into());
     }
     if let Some(dir) = &a.record {
-        argv.push(format!("--record={}", dir.display()));
+        argv.push("--record".into());
+        argv.push(dir.display().to_string());
         argv.push("--record-fps".into());
         argv.push(a.record_fps.clone());
     }

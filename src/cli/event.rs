@@ -43,7 +43,7 @@ pub struct EventArgs {
     pub dashboard: bool,
     /// Record the run as a session (default: DATA/event/sessions/<time>-<event>/), for
     /// `armlab replay` and `armlab plot`; the score goes into it too.
-    #[arg(long, value_name = "DIR", num_args = 0..=1, default_missing_value = "")]
+    #[arg(long, value_name = "DIR", num_args = 0..=1, default_missing_value = super::session::NEW_SESSION)]
     pub record: Option<PathBuf>,
     /// Camera frames a second a recording keeps (0: none; at most the frames the script takes
     /// on the virtual clock).
@@ -156,11 +156,7 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
     );
     let session = match &a.record {
         Some(given) => {
-            let dir = if given.as_os_str().is_empty() {
-                super::session::default_dir(&own.join("sessions"), Path::new(&a.name))
-            } else {
-                given.clone()
-            };
+            let dir = super::session::session_dir(given, &own.join("sessions"), Path::new(&a.name));
             Some(super::session::start(
                 &mut rt,
                 &dir,

@@ -78,7 +78,7 @@ pub struct RunArgs {
     /// Record the run into a session folder (default: DATA/sessions/<time>-<script>/): the
     /// arm at every tick, commands, events, the log, frames, the scripts and a manifest, for
     /// `armlab replay` and `armlab plot`.
-    #[arg(long, value_name = "DIR", num_args = 0..=1, default_missing_value = "")]
+    #[arg(long, value_name = "DIR", num_args = 0..=1, default_missing_value = super::session::NEW_SESSION)]
     pub record: Option<PathBuf>,
     /// Camera frames a second a recording keeps (station time; 0: none). On the virtual clock
     /// (`--speed max`) only the frames the script takes exist, at most this many.
@@ -257,17 +257,13 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
     })
 }
 
-/// The folder `--record` named (empty: a new one under the data folder's sessions/).
+/// The folder `--record` named (none: a new one under the data folder's sessions/).
 pub(super) fn record_dir(
     given: &std::path::Path,
     data: &Option<PathBuf>,
     script: &std::path::Path,
 ) -> PathBuf {
-    if given.as_os_str().is_empty() {
-        super::session::default_dir(&super::data_dir(data, Some("sessions")), script)
-    } else {
-        given.to_path_buf()
-    }
+    super::session::session_dir(given, &super::data_dir(data, Some("sessions")), script)
 }
 
 /// After a headless run of a script that used `check`: its tables, as text, and the count of

@@ -10,6 +10,18 @@ use crate::session::{FORMAT, JointInfo, Manifest, utc_now};
 use clap::Args;
 use std::path::{Path, PathBuf};
 
+/// What `--record` without a folder stands for: a new folder under the data's sessions/.
+pub(super) const NEW_SESSION: &str = "<new>";
+
+/// The folder `--record` named, or (without one) a new one under `base`.
+pub(super) fn session_dir(given: &Path, base: &Path, script: &Path) -> PathBuf {
+    if given.as_os_str() == NEW_SESSION {
+        default_dir(base, script)
+    } else {
+        given.to_path_buf()
+    }
+}
+
 /// `--record-fps`: 0 to 60.
 pub(super) fn parse_record_fps(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {

@@ -328,7 +328,12 @@ impl Runtime {
         let mut s = lock(&self.station);
         s.arm.keep_commands(true);
         if let Some(v) = &s.vision {
-            v.worker.keep_frames(recorder.fps());
+            // The stream's clock is the real one; the recording's rate is in station time.
+            let per_real_s = match self.opts.pace {
+                Pace::Real(speed) => recorder.fps() * speed,
+                Pace::Max => recorder.fps(),
+            };
+            v.worker.keep_frames(per_real_s);
         }
         recorder.scripts(s.now, self.generation, &files);
         s.log(
@@ -390,7 +395,11 @@ impl Runtime {
                 .map(|(k, v)| (k.clone(), v.clone()))
                 .collect(),
             blocks: snapshot::block_views(s),
-            camera: snapshot::camera_view(s),
+            // The measured frame rate to a whole frame a second: its jitter is no change.
+            camera: snapshot::camera_view(s).map(|mut c| {
+                c.fps = c.fps.round();
+                c
+            }),
         }
     }
 
