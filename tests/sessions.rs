@@ -573,3 +573,72 @@ fn a_folder_that_holds_a_session_is_not_overwritten() {
     assert_ne!(code, 0);
     assert!(err.contains("is not a session"), "{err}");
 }
+
+#[test]
+fn replay_on_the_dashboard_plays_pauses_seeks_and_names_events() {
+    if !common::Tmux::available() {
+        eprintln!("SKIPPED: tmux is not installed (CI installs it)");
+        return;
+    }
+    let st = station();
+    let dir = st.path();
+    teach(dir);
+    let (code, out, err) = output({
+        let mut c = armlab(dir);
+        c.args([
+            "run",
+            "scripts/tasks/teach_repeat.lua",
+            "--headless",
+            "--speed",
+            "max",
+            "--record",
+            "session",
+        ])
+        .args(REPEAT);
+        c
+    });
+    assert_eq!(code, 0, "{out}{err}");
+    let first_grasp = Session::open(&dir.join("session"))
+        .unwrap()
+        .events
+        .iter()
+        .find(|e| e.kind == "grasp")
+        .unwrap()
+        .t;
+    let t = common::Tmux::start(
+        dir,
+        "replay",
+        &format!(
+            "cd {} && {} replay session",
+            dir.display(),
+            env!("CARGO_BIN_EXE_armlab")
+        ),
+        160,
+        48,
+    );
+    t.wait_for("REPLAY ▶", 10);
+    t.send("p");
+    t.wait_for("REPLAY ⏸", 5);
+    t.send("Home");
+    t.send("n");
+    let screen = t.wait_for("grasp at", 5);
+    assert!(
+        screen.contains(&format!("grasp at {first_grasp:.2} s")),
+        "{screen}"
+    );
+    assert!(screen.contains(&format!("{first_grasp:.1}/")), "{screen}");
+    // The end: the task's last state and log are shown.
+    t.send("End");
+    let screen = t.wait_for("finished", 5);
+    assert!(screen.contains("replayed demo 5 times"), "{screen}");
+    assert!(screen.contains("replay"), "{screen}");
+    t.send("q");
+    let t0 = Instant::now();
+    while t.alive() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(5),
+            "q did not leave the replay"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}

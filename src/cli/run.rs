@@ -257,6 +257,35 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
     })
 }
 
+/// The stamp a run on these settings carries: the code, the robot's and workcell's configs,
+/// the calibration in `data_dir` (and `--sag`), the seed, speed and backends.
+fn run_stamp(
+    a: &RunArgs,
+    model: &RobotModel,
+    data_dir: &std::path::Path,
+    arm: String,
+) -> crate::provenance::Stamp {
+    let camera = a.camera.clone().unwrap_or_else(|| {
+        if a.arm.is_none() || a.sim {
+            "sim"
+        } else {
+            "none"
+        }
+        .into()
+    });
+    crate::provenance::Stamp {
+        calibration: crate::provenance::calibration_hashes(data_dir, a.sag.as_deref()),
+        seed: a.seed,
+        speed: match a.speed {
+            Pace::Max => "max".into(),
+            Pace::Real(v) => format!("{v}"),
+        },
+        arm,
+        camera,
+        ..crate::provenance::Stamp::for_robot(&a.robot, model)
+    }
+}
+
 /// The folder `--record` named (none: a new one under the data folder's sessions/).
 pub(super) fn record_dir(
     given: &std::path::Path,
@@ -369,24 +398,7 @@ pub(super) fn station(a: &RunArgs) -> anyhow::Result<Result<Runtime, i32>> {
     opts.seed = a.seed;
     opts.data_dir = super::robot_data_dir(&a.data, None, &model);
     opts.sag_file = a.sag.clone();
-    let camera_choice = a.camera.clone().unwrap_or_else(|| {
-        if a.arm.is_none() || a.sim {
-            "sim"
-        } else {
-            "none"
-        }
-        .into()
-    });
-    opts.provenance = Some(super::session::run_stamp(
-        &a.robot,
-        &model,
-        &opts.data_dir,
-        a.sag.as_deref(),
-        a.seed,
-        a.speed,
-        arm.describe(),
-        camera_choice,
-    ));
+    opts.provenance = Some(run_stamp(a, &model, &opts.data_dir, arm.describe()));
     opts.host.watchdog = Duration::from_millis(a.watchdog_ms);
     for kv in &a.args {
         let Some((k, v)) = kv.split_once('=') else {

@@ -2,7 +2,6 @@
 //! `armlab replay SESSION` shows it on the dashboard (or prints its log), `armlab plot SESSION`
 //! draws its figures.
 
-use crate::provenance::Stamp;
 use crate::runtime::Runtime;
 use crate::session::reader::Session;
 use crate::session::recorder::Recorder;
@@ -196,28 +195,4 @@ pub fn plot(a: PlotArgs) -> anyhow::Result<i32> {
         println!("wrote {}", f.display());
     }
     Ok(0)
-}
-
-/// The stamp a run on these settings carries.
-pub(super) fn run_stamp(
-    robot: &str,
-    model: &crate::kin::RobotModel,
-    data_dir: &Path,
-    sag: Option<&Path>,
-    seed: u64,
-    speed: crate::runtime::Pace,
-    arm: String,
-    camera: String,
-) -> Stamp {
-    Stamp {
-        calibration: crate::provenance::calibration_hashes(data_dir, sag),
-        seed,
-        speed: match speed {
-            crate::runtime::Pace::Max => "max".into(),
-            crate::runtime::Pace::Real(v) => format!("{v}"),
-        },
-        arm,
-        camera,
-        ..Stamp::for_robot(robot, model)
-    }
 }

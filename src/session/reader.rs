@@ -163,3 +163,109 @@ impl Session {
         n.checked_sub(1)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn manifest(dir: &Path) {
+        let m = Manifest {
+            format: crate::session::FORMAT,
+            started: "2026-12-20T00:00:00Z".into(),
+            provenance: crate::provenance::Stamp::code(),
+            command: vec![],
+            script: "x.lua".into(),
+            joints: vec![crate::session::JointInfo {
+                name: "j".into(),
+                min: -1.0,
+                max: 1.0,
+                speed: 1.0,
+            }],
+            tick: 0.01,
+            record_fps: 2.0,
+            robot_file: "config/arm/none.toml".into(),
+            end: None,
+        };
+        std::fs::write(
+            dir.join("manifest.json"),
+            serde_json::to_string(&m).expect("json"),
+        )
+        .expect("write");
+    }
+
+    #[test]
+    fn bad_lines_are_skipped_and_said() {
+        let dir = tempfile::tempdir().expect("tmp");
+        manifest(dir.path());
+        std::fs::write(
+            dir.path().join("state.jsonl"),
+            concat!(
+                r#"{"t":0.5,"q":[0.1],"gripper":"open","mode":"position","moving":false}"#,
+                "\n",
+                "not json\n",
+                r#"{"t":0.2,"q":[0.1, 0.2],"gripper":"open","mode":"position","moving":false}"#,
+                "\n",
+                r#"{"t":0.1,"q":[0.3],"gripper":"open","mode":"position","moving":true}"#,
+                "\n",
+                r#"{"t":0.9,"q":[0."#
+            ),
+        )
+        .expect("write");
+        let s = Session::open(dir.path()).expect("open");
+        // Sorted by time; the wrong joint count, the damaged and the torn lines left out.
+        let t: Vec<f64> = s.states.iter().map(|r| r.t).collect();
+        assert_eq!(t, [0.1, 0.5]);
+        let notes = s.notes.join("\n");
+        assert!(notes.contains("cut short"), "{notes}");
+        assert!(notes.contains("1 line(s) that do not read"), "{notes}");
+        assert!(notes.contains("without 1 finite joint angles"), "{notes}");
+        assert!(
+            notes.contains("log.jsonl"),
+            "missing streams are said: {notes}"
+        );
+        assert_eq!(Session::at(&s.states, 0.3, |r| r.t), Some(0));
+        assert_eq!(Session::at(&s.states, 0.05, |r| r.t), None);
+        assert_eq!(Session::at(&s.states, f64::NAN, |r| r.t), None);
+        assert!(s.robot().is_err());
+    }
+
+    #[test]
+    fn not_a_session_is_an_error_that_says_how_to_make_one() {
+        let dir = tempfile::tempdir().expect("tmp");
+        let e = Session::open(dir.path()).expect_err("no manifest");
+        assert!(
+            e.contains("is not a session") && e.contains("--record"),
+            "{e}"
+        );
+        std::fs::write(dir.path().join("manifest.json"), "{\"format\": 99}").expect("write");
+        assert!(Session::open(dir.path()).is_err());
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        /// Any bytes in any stream: the session opens or says why, never a panic, and the
+        /// timeline draws it at any time.
+        #[test]
+        fn hostile_streams_never_panic(
+            state in proptest::collection::vec(any::<u8>(), 0..400),
+            log in proptest::collection::vec(any::<u8>(), 0..400),
+            events in ".{0,300}",
+            t in proptest::num::f64::ANY,
+        ) {
+            let dir = tempfile::tempdir().expect("tmp");
+            manifest(dir.path());
+            std::fs::write(dir.path().join("state.jsonl"), &state).expect("write");
+            std::fs::write(dir.path().join("log.jsonl"), &log).expect("write");
+            std::fs::write(dir.path().join("events.jsonl"), &events).expect("write");
+            if let Ok(s) = Session::open(dir.path()) {
+                let _ = s.end_time();
+                let mut tl = crate::session::timeline::Timeline::new(s);
+                let snap = tl.snapshot_at(t);
+                prop_assert_eq!(snap.joints.len(), 1);
+                let _ = tl.next_event(t);
+                let _ = tl.previous_event(t);
+            }
+        }
+    }
+}

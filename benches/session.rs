@@ -1,0 +1,185 @@
+//! What recording a session (`--record`) costs the runtime loop: one second of station time
+//! (100 ticks) of a task that moves the arm back and forth and takes a camera frame at 2 or 30
+//! frames a second, without and with the recorder (state every tick, status, log, commands,
+//! the frames at the same rate encoded on the recorder's own thread). The camera hands out a
+//! prepared 1280×720 frame, so the numbers are the runtime's and the recorder's, not a
+//! renderer's. Reported per tick.
+
+use armlab::arm::sim::SimArm;
+use armlab::camera::model::Intrinsics;
+use armlab::camera::{Camera, CameraError, Frame};
+use armlab::config::arm::load_robot;
+use armlab::runtime::{Runtime, RuntimeOptions};
+use armlab::session::recorder::Recorder;
+use armlab::session::{FORMAT, JointInfo, Manifest};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// A camera that hands out one prepared frame (a noisy gradient: PNG has real work).
+struct Prepared {
+    frame: Frame,
+    seq: u64,
+}
+
+impl Prepared {
+    fn new(k: Intrinsics) -> Prepared {
+        let (w, h) = (k.width as usize, k.height as usize);
+        let mut state = 12345u32;
+        let mut noise = || {
+            state = state.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+            (state >> 24) as u8 & 7
+        };
+        let mut rgb = Vec::with_capacity(w * h * 3);
+        let mut depth = Vec::with_capacity(w * h);
+        for y in 0..h {
+            for x in 0..w {
+                rgb.extend([
+                    (x / 5) as u8 + noise(),
+                    (y / 3) as u8 + noise(),
+                    90 + noise(),
+                ]);
+                depth.push(3000 + (x + y) as u16 + noise() as u16);
+            }
+        }
+        Prepared {
+            frame: Frame {
+                width: w,
+                height: h,
+                rgb,
+                depth,
+                depth_scale: 0.25,
+                intrinsics: k,
+                timestamp: 0.0,
+                seq: 0,
+            },
+            seq: 0,
+        }
+    }
+}
+
+impl Camera for Prepared {
+    fn describe(&self) -> String {
+        "prepared frame".into()
+    }
+    fn intrinsics(&self) -> Intrinsics {
+        self.frame.intrinsics
+    }
+    fn frame(&mut self, now: f64) -> Result<Frame, CameraError> {
+        self.seq += 1;
+        let mut f = self.frame.clone();
+        f.timestamp = now;
+        f.seq = self.seq;
+        Ok(f)
+    }
+}
+
+/// The task: the base swinging (a short move at a time), a frame every 1/fps s of station
+/// time.
+fn script(fps: f64) -> String {
+    format!(
+        r#"local every = {every}
+local next_frame = 0
+while true do
+  local t = time.now()
+  -- A short move each time round: the arm is always moving and commanded.
+  arm.move_j({{0.4 * math.sin(t), 0.1, 0.2, 0, 0.3, 0}}, {{speed = 1.0}})
+  if t >= next_frame then
+    cam.frame()
+    next_frame = t + every
+  end
+end
+"#,
+        every = 1.0 / fps
+    )
+}
+
+fn station(dir: &std::path::Path, fps: f64) -> Runtime {
+    let path = dir.join("bench.lua");
+    std::fs::write(&path, script(fps)).expect("write script");
+    let model = Arc::new(load_robot("lite6").expect("lite6"));
+    let home = model.pose("home").expect("home");
+    let mut opts = RuntimeOptions::new(&path);
+    opts.watch = false;
+    opts.data_dir = dir.to_path_buf();
+    let mut rt =
+        Runtime::new(opts, Box::new(SimArm::new(model.clone(), home)), model).expect("load");
+    let w = armlab::config::workcell::load_workcell("workcell").expect("workcell");
+    rt.attach_camera(Box::new(Prepared::new(w.intrinsics)), w)
+        .expect("camera");
+    rt
+}
+
+fn recorder(dir: &std::path::Path, fps: f64) -> Recorder {
+    let model = load_robot("lite6").expect("lite6");
+    let manifest = Manifest {
+        format: FORMAT,
+        started: armlab::session::utc_now(),
+        provenance: armlab::provenance::Stamp::code(),
+        command: vec!["bench".into()],
+        script: "bench.lua".into(),
+        joints: model
+            .joint_names()
+            .iter()
+            .zip(model.limits())
+            .map(|(n, l)| JointInfo {
+                name: n.clone(),
+                min: l.min,
+                max: l.max,
+                speed: l.speed,
+            })
+            .collect(),
+        tick: 0.01,
+        record_fps: fps,
+        robot_file: "config/arm/lite6.toml".into(),
+        end: None,
+    };
+    Recorder::create(dir, manifest, &[]).expect("session")
+}
+
+/// Time for `ticks` ticks of station time.
+fn run_ticks(rt: &mut Runtime, ticks: u64) -> Duration {
+    let end = rt.now() + ticks as f64 * 0.01 - 1e-9;
+    let t0 = Instant::now();
+    while rt.now() < end {
+        rt.step();
+    }
+    t0.elapsed()
+}
+
+fn benches(c: &mut Criterion) {
+    let mut g = c.benchmark_group("session");
+    const TICKS: u64 = 100;
+    g.throughput(Throughput::Elements(TICKS));
+    for fps in [2.0, 30.0] {
+        for record in [false, true] {
+            let name = format!(
+                "{}_frames_{fps}fps",
+                if record { "recording" } else { "not_recording" }
+            );
+            let dir = tempfile::tempdir().expect("temp dir");
+            let mut rt = station(dir.path(), fps);
+            if record {
+                rt.record(recorder(&dir.path().join("session"), fps));
+            }
+            rt.start();
+            // Past the task's start and the camera's first frame.
+            run_ticks(&mut rt, 50);
+            g.bench_function(&name, |b| {
+                b.iter_custom(|iters| (0..iters).map(|_| run_ticks(&mut rt, TICKS)).sum())
+            });
+            drop(rt);
+        }
+    }
+    g.finish();
+}
+
+criterion_group! {
+    name = session;
+    config = Criterion::default()
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(6))
+        .sample_size(20);
+    targets = benches
+}
+criterion_main!(session);
