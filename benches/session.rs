@@ -79,7 +79,7 @@ impl Camera for Prepared {
 fn script(fps: f64) -> String {
     format!(
         r#"local every = {every}
-local next_frame = 0
+local next_frame = {first}
 while true do
   local t = time.now()
   -- A short move each time round: the arm is always moving and commanded.
@@ -90,7 +90,8 @@ while true do
   end
 end
 "#,
-        every = 1.0 / fps
+        every = if fps > 0.0 { 1.0 / fps } else { 1e9 },
+        first = if fps > 0.0 { 0.0 } else { 1e9 }
     )
 }
 
@@ -151,7 +152,8 @@ fn benches(c: &mut Criterion) {
     let mut g = c.benchmark_group("session");
     const TICKS: u64 = 100;
     g.throughput(Throughput::Elements(TICKS));
-    for fps in [2.0, 30.0] {
+    // 0: no frames at all, the recorder's own per-tick cost.
+    for fps in [0.0, 2.0, 30.0] {
         for record in [false, true] {
             let name = format!(
                 "{}_frames_{fps}fps",
@@ -172,6 +174,29 @@ fn benches(c: &mut Criterion) {
         }
     }
     g.finish();
+    // What the encoder thread spends on one frame (the CPU it takes beside the loop).
+    let dir = tempfile::tempdir().expect("temp dir");
+    let w = armlab::config::workcell::load_workcell("workcell").expect("workcell");
+    let mut cam = Prepared::new(w.intrinsics);
+    let f = cam.frame(0.0).expect("frame");
+    c.bench_function("session/encode_rgb_only", |b| {
+        b.iter(|| {
+            armlab::camera::replay::save_rgb_png(&dir.path().join("x.png"), &f.rgb, f.height)
+                .expect("write")
+        })
+    });
+    c.bench_function("session/encode_depth_only", |b| {
+        b.iter(|| {
+            armlab::camera::replay::save_depth_png(&dir.path().join("y.png"), &f.depth, f.height)
+                .expect("write")
+        })
+    });
+    c.bench_function("session/encode_one_frame_1280x720_png", |b| {
+        b.iter(|| {
+            armlab::camera::replay::save_frame_pngs(dir.path(), "c.png", "d.png", &f)
+                .expect("write")
+        })
+    });
 }
 
 criterion_group! {

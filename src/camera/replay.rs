@@ -110,34 +110,63 @@ pub fn write_meta(dir: &Path, k: &Intrinsics, depth_scale: f64) -> Result<(), Ca
 }
 
 /// Writes a frame's colour and depth PNGs as `dir/rgb` and `dir/depth`, each under a temporary
-/// name first and renamed when whole (a reader never sees half a frame), with light
-/// compression (a recording runs beside the station: speed over size).
+/// name first and renamed when whole (a reader never sees half a frame).
 pub fn save_frame_pngs(dir: &Path, rgb: &str, depth: &str, f: &Frame) -> Result<(), CameraError> {
+    if f.rgb.len() != f.width * f.height * 3 || f.depth.len() != f.width * f.height {
+        return Err(CameraError::Failed(format!(
+            "a frame of {}×{} with {} colour bytes and {} depth values",
+            f.width,
+            f.height,
+            f.rgb.len(),
+            f.depth.len()
+        )));
+    }
+    // The png crate's fast deflate (fdeflate) with the Up filter: 3–4× quicker than OpenCV's
+    // encoder on a camera frame, and what a recording beside a running station needs. Any
+    // PNG reader (OpenCV's included) reads the files.
     fn write(
         dir: &Path,
         name: &str,
-        m: &impl opencv::core::ToInputArray,
+        (w, h): (usize, usize),
+        colour: png::ColorType,
+        depth: png::BitDepth,
+        data: &[u8],
     ) -> Result<(), CameraError> {
-        let fast = Vector::<i32>::from_slice(&[imgcodecs::IMWRITE_PNG_COMPRESSION, 1]);
-        let tmp = dir.join(format!(".{name}.tmp.png"));
-        if !imgcodecs::imwrite(&tmp, m, &fast).map_err(cv)? {
-            return Err(CameraError::Failed(format!(
-                "cannot write {}",
-                tmp.display()
-            )));
-        }
+        let tmp = dir.join(format!(".{name}.tmp"));
+        let fail = |e: &dyn std::fmt::Display| {
+            CameraError::Failed(format!("cannot write {}: {e}", tmp.display()))
+        };
+        let file = std::fs::File::create(&tmp).map_err(|e| fail(&e))?;
+        let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w as u32, h as u32);
+        enc.set_color(colour);
+        enc.set_depth(depth);
+        enc.set_compression(png::Compression::Fast);
+        enc.set_filter(png::FilterType::Up);
+        let mut writer = enc.write_header().map_err(|e| fail(&e))?;
+        writer.write_image_data(data).map_err(|e| fail(&e))?;
+        writer.finish().map_err(|e| fail(&e))?;
         std::fs::rename(&tmp, dir.join(name))
             .map_err(|e| CameraError::Failed(format!("{}: {e}", dir.join(name).display())))
     }
-    let bgr: Vec<u8> = f
-        .rgb
-        .chunks_exact(3)
-        .flat_map(|p| [p[2], p[1], p[0]])
-        .collect();
-    let m = Mat::from_slice(&bgr).map_err(cv)?;
-    write(dir, rgb, &m.reshape(3, f.height as i32).map_err(cv)?)?;
-    let d = Mat::from_slice(&f.depth).map_err(cv)?;
-    write(dir, depth, &d.reshape(1, f.height as i32).map_err(cv)?)
+    let size = (f.width, f.height);
+    write(
+        dir,
+        rgb,
+        size,
+        png::ColorType::Rgb,
+        png::BitDepth::Eight,
+        &f.rgb,
+    )?;
+    // 16-bit PNG samples are big-endian.
+    let be: Vec<u8> = f.depth.iter().flat_map(|d| d.to_be_bytes()).collect();
+    write(
+        dir,
+        depth,
+        size,
+        png::ColorType::Grayscale,
+        png::BitDepth::Sixteen,
+        &be,
+    )
 }
 
 /// Writes one frame's two PNGs.
@@ -446,5 +475,59 @@ impl Camera for ReplayCamera {
             timestamp: now,
             seq: self.seq,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_sessions_frames_play_back_exactly() {
+        let dir = tempfile::tempdir().expect("tmp");
+        let k = Intrinsics {
+            width: 64,
+            height: 48,
+            fx: 60.0,
+            fy: 60.0,
+            cx: 32.0,
+            cy: 24.0,
+            dist: [0.0; 5],
+        };
+        let frames: Vec<Frame> = (0..2u16)
+            .map(|n| Frame {
+                width: 64,
+                height: 48,
+                rgb: (0..64 * 48 * 3)
+                    .map(|i| ((i * 7 + n as usize * 13) % 251) as u8)
+                    .collect(),
+                depth: (0..64 * 48)
+                    .map(|i| (i as u16).wrapping_mul(977).wrapping_add(n))
+                    .collect(),
+                depth_scale: 0.25,
+                intrinsics: k,
+                timestamp: 0.0,
+                seq: 0,
+            })
+            .collect();
+        write_meta(dir.path(), &k, 0.25).expect("meta");
+        for (i, f) in frames.iter().enumerate() {
+            let (c, d) = names(dir.path(), i);
+            let name = |p: &Path| p.file_name().expect("name").to_string_lossy().to_string();
+            save_frame_pngs(dir.path(), &name(&c), &name(&d), f).expect("write");
+        }
+        // No temporaries are left, and the replay camera gives the frames back bit for bit.
+        assert_eq!(std::fs::read_dir(dir.path()).expect("dir").count(), 5);
+        let mut cam = ReplayCamera::open(dir.path()).expect("open");
+        for f in &frames {
+            let g = cam.frame(1.0).expect("frame");
+            assert!(g.rgb == f.rgb && g.depth == f.depth);
+            assert_eq!(g.depth_scale, 0.25);
+        }
+        let short = Frame {
+            rgb: vec![0; 5],
+            ..frames[0].clone()
+        };
+        assert!(save_frame_pngs(dir.path(), "a.png", "b.png", &short).is_err());
     }
 }

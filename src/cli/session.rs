@@ -159,6 +159,10 @@ pub fn replay(a: ReplayArgs) -> anyhow::Result<i32> {
             session.frames.len(),
             session.scripts.len(),
             match &m.end {
+                Some(e) if e.dropped_frames > 0 => format!(
+                    "ended {}: {} ({} frames dropped: the encoder was behind)",
+                    e.ended, e.status, e.dropped_frames
+                ),
                 Some(e) => format!("ended {}: {}", e.ended, e.status),
                 None => "cut short (no end recorded)".into(),
             }

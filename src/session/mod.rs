@@ -64,6 +64,12 @@ pub struct End {
     pub status: String,
     /// When (UTC).
     pub ended: String,
+    /// Frames recorded, and those dropped because the encoder was behind.
+    #[serde(default)]
+    pub frames: usize,
+    /// See `frames`.
+    #[serde(default)]
+    pub dropped_frames: u64,
 }
 
 /// `manifest.json`.

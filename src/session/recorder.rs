@@ -497,6 +497,8 @@ impl Recorder {
             t,
             status: status.to_string(),
             ended: utc_now(),
+            frames: self.frames,
+            dropped_frames: self.dropped_frames,
         });
         self.send(Msg::End(Box::new(m)));
         self.tx = None;
