@@ -9,7 +9,7 @@ use armlab::arm::sim::SimArm;
 use armlab::camera::model::Intrinsics;
 use armlab::camera::{Camera, CameraError, Frame};
 use armlab::config::arm::load_robot;
-use armlab::runtime::{Runtime, RuntimeOptions};
+use armlab::runtime::{Pace, Runtime, RuntimeOptions};
 use armlab::session::recorder::Recorder;
 use armlab::session::{FORMAT, JointInfo, Manifest};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
@@ -95,7 +95,7 @@ end
     )
 }
 
-fn station(dir: &std::path::Path, fps: f64) -> Runtime {
+fn station(dir: &std::path::Path, fps: f64, pace: Pace) -> Runtime {
     let path = dir.join("bench.lua");
     std::fs::write(&path, script(fps)).expect("write script");
     let model = Arc::new(load_robot("lite6").expect("lite6"));
@@ -103,6 +103,7 @@ fn station(dir: &std::path::Path, fps: f64) -> Runtime {
     let mut opts = RuntimeOptions::new(&path);
     opts.watch = false;
     opts.data_dir = dir.to_path_buf();
+    opts.pace = pace;
     let mut rt =
         Runtime::new(opts, Box::new(SimArm::new(model.clone(), home)), model).expect("load");
     let w = armlab::config::workcell::load_workcell("workcell").expect("workcell");
@@ -148,6 +149,64 @@ fn run_ticks(rt: &mut Runtime, ticks: u64) -> Duration {
     t0.elapsed()
 }
 
+/// CPU time (user + system) of this thread (`RUSAGE_THREAD`) or the whole process.
+fn cpu(thread: bool) -> Duration {
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    let who = if thread {
+        libc::RUSAGE_THREAD
+    } else {
+        libc::RUSAGE_SELF
+    };
+    // SAFETY: getrusage writes into the struct it is given.
+    unsafe { libc::getrusage(who, &mut u) };
+    let t = |v: libc::timeval| Duration::new(v.tv_sec as u64, v.tv_usec as u32 * 1000);
+    t(u.ru_utime) + t(u.ru_stime)
+}
+
+/// The station's case: the real clock (`--speed 1`), where a tick is 10 ms of wall time. The
+/// "time" reported is CPU time per tick: the runtime loop's own thread (what recording adds to
+/// the loop), and the whole process (the encoder's thread included).
+fn real_time(c: &mut Criterion) {
+    const TICKS: u64 = 50;
+    for (group, thread) in [
+        ("session_real_time_loop_cpu", true),
+        ("session_real_time_process_cpu", false),
+    ] {
+        let mut g = c.benchmark_group(group);
+        g.throughput(Throughput::Elements(TICKS));
+        g.sample_size(10);
+        g.warm_up_time(Duration::from_millis(500));
+        g.measurement_time(Duration::from_secs(5));
+        for fps in [2.0, 30.0] {
+            for record in [false, true] {
+                let name = format!(
+                    "{}_frames_{fps}fps",
+                    if record { "recording" } else { "not_recording" }
+                );
+                let dir = tempfile::tempdir().expect("temp dir");
+                let mut rt = station(dir.path(), fps, Pace::Real(1.0));
+                if record {
+                    rt.record(recorder(&dir.path().join("session"), fps));
+                }
+                rt.start();
+                run_ticks(&mut rt, 20);
+                g.bench_function(&name, |b| {
+                    b.iter_custom(|iters| {
+                        (0..iters)
+                            .map(|_| {
+                                let c0 = cpu(thread);
+                                run_ticks(&mut rt, TICKS);
+                                cpu(thread) - c0
+                            })
+                            .sum()
+                    })
+                });
+            }
+        }
+        g.finish();
+    }
+}
+
 fn benches(c: &mut Criterion) {
     let mut g = c.benchmark_group("session");
     const TICKS: u64 = 100;
@@ -160,7 +219,7 @@ fn benches(c: &mut Criterion) {
                 if record { "recording" } else { "not_recording" }
             );
             let dir = tempfile::tempdir().expect("temp dir");
-            let mut rt = station(dir.path(), fps);
+            let mut rt = station(dir.path(), fps, Pace::Max);
             if record {
                 rt.record(recorder(&dir.path().join("session"), fps));
             }
@@ -174,6 +233,7 @@ fn benches(c: &mut Criterion) {
         }
     }
     g.finish();
+    real_time(c);
     // What the encoder thread spends on one frame (the CPU it takes beside the loop).
     let dir = tempfile::tempdir().expect("temp dir");
     let w = armlab::config::workcell::load_workcell("workcell").expect("workcell");

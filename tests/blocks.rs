@@ -113,8 +113,11 @@ fn an_empty_board_has_no_blocks() {
 
 #[test]
 fn eval_blocks_prints_the_confusion_matrix() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("eval.json");
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_armlab"))
-        .args(["eval-blocks", "--scenes", "2", "--seed", "1"])
+        .args(["eval-blocks", "--scenes", "2", "--seed", "1", "--json"])
+        .arg(&json)
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
@@ -124,6 +127,14 @@ fn eval_blocks_prints_the_confusion_matrix() {
         "{text}"
     );
     assert!(text.contains("distractors flagged 4/4"), "{text}");
+    // The totals, stamped with where they come from.
+    let saved = std::fs::read_to_string(&json).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&saved).unwrap();
+    assert_eq!(v["distractors_flagged"], 4);
+    let stamp = armlab::provenance::Stamp::of_json(&saved).unwrap();
+    assert_eq!(stamp.commit, armlab::provenance::COMMIT);
+    assert_eq!(stamp.seed, 1);
+    assert!(stamp.workcell_config.is_some());
 }
 
 #[test]

@@ -642,3 +642,59 @@ fn replay_on_the_dashboard_plays_pauses_seeks_and_names_events() {
         std::thread::sleep(Duration::from_millis(50));
     }
 }
+
+#[test]
+fn recorded_frames_show_on_replay_and_play_as_a_camera() {
+    let st = station();
+    let dir = st.path();
+    let (code, out, err) = output({
+        let mut c = armlab(dir);
+        c.args([
+            "run",
+            "scripts/tasks/calibrate.lua",
+            "--headless",
+            "--speed",
+            "2",
+            "--record",
+            "cal",
+            "--record-fps",
+            "2",
+        ]);
+        c
+    });
+    assert_eq!(code, 0, "{out}{err}");
+    let session = Session::open(&dir.join("cal")).unwrap();
+    let end = session.end_time();
+    let n = session.frames.len();
+    // About two a second of station time (the stream keeps a whole frame at that rate).
+    assert!(
+        n >= 3 && (n as f64) <= 2.0 * end + 2.0,
+        "{n} frames in {end:.1} s"
+    );
+    assert!(session.frames.windows(2).all(|w| w[1].t > w[0].t));
+    assert_eq!(session.manifest.end.as_ref().unwrap().frames, n);
+    let mut timeline = Timeline::new(session.clone());
+    let shown = timeline.snapshot_at(session.frames[1].t + 0.01);
+    assert!(shown.preview.is_some(), "no preview at a recorded frame");
+    assert!(timeline.snapshot_at(0.0).preview.is_none() || session.frames[0].t <= 0.0);
+    // The frames are a camera: the calibration runs on them and is stamped with it.
+    let (code, out, err) = output({
+        let mut c = armlab(dir);
+        c.args([
+            "run",
+            "scripts/tasks/calibrate.lua",
+            "--headless",
+            "--speed",
+            "max",
+            "--camera",
+            "replay:cal/frames",
+            "--data",
+            "again",
+        ]);
+        c
+    });
+    assert_eq!(code, 0, "{out}{err}");
+    let saved = std::fs::read_to_string(dir.join("again/calibration.json")).unwrap();
+    let stamp = armlab::provenance::Stamp::of_json(&saved).unwrap();
+    assert_eq!(stamp.camera, "replay:cal/frames");
+}

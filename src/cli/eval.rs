@@ -34,6 +34,39 @@ pub struct EvalArgs {
     /// sensor read out so (e.g. 640x480, 848x480), to check the detector at other resolutions.
     #[arg(long, value_parser = parse_resolution)]
     pub resolution: Option<(u32, u32)>,
+    /// Also write the totals (and the confusion matrix) as JSON here, with the provenance
+    /// stamp (the sweep writes its cells beside the heat map, `--png` with `.json`, always).
+    #[arg(long)]
+    pub json: Option<std::path::PathBuf>,
+}
+
+/// Where these numbers come from: the code, the workcell, the seed, the simulated camera.
+fn stamp(a: &EvalArgs) -> crate::provenance::Stamp {
+    let file = crate::config::workcell::workcell_file(&a.workcell);
+    crate::provenance::Stamp {
+        workcell: a.workcell.clone(),
+        workcell_config: crate::provenance::hash_files(&crate::provenance::workcell_chain(&file)),
+        seed: a.seed,
+        speed: "n/a".into(),
+        arm: "none".into(),
+        camera: match a.resolution {
+            Some((w, h)) => format!("sim {w}x{h}"),
+            None => "sim".into(),
+        },
+        ..crate::provenance::Stamp::code()
+    }
+}
+
+/// Writes `value` with the stamp to `path`, atomically, and says so.
+fn write_stamped(
+    path: &std::path::Path,
+    a: &EvalArgs,
+    value: serde_json::Value,
+) -> anyhow::Result<()> {
+    let text = serde_json::to_string_pretty(&stamp(a).into_json(value))?;
+    crate::fsutil::write_atomic(path, text.as_bytes())?;
+    println!("wrote {}", path.display());
+    Ok(())
 }
 
 /// `WIDTHxHEIGHT` → (width, height), each 16…8192 px.
@@ -114,6 +147,23 @@ fn run_sweep(a: &EvalArgs, w: &crate::config::workcell::Workcell) -> anyhow::Res
         &percent,
     )
     .map_err(anyhow::Error::msg)?;
+    let table: Vec<serde_json::Value> = cells
+        .iter()
+        .map(|c| {
+            serde_json::json!({
+                "sigma_mm": c.sigma, "edges": c.edges.name(), "light": c.light.name(),
+                "blocks": c.blocks, "found": c.found, "right": c.right,
+                "false_blocks": c.false_blocks, "centre_mean_mm": c.centre.0,
+                "centre_max_mm": c.centre.1, "yaw_max_deg": c.yaw_max,
+                "meets_requirement": c.meets_requirement(),
+            })
+        })
+        .collect();
+    write_stamped(
+        &a.png.with_extension("json"),
+        a,
+        serde_json::json!({ "scenes_per_cell": a.scenes, "cells": table, "requirement_met": failed.is_empty() }),
+    )?;
     println!(
         "\n{} cells, {} scenes each (+{} hard layouts), {:.1} s; heat map {}",
         cells.len(),
@@ -259,5 +309,18 @@ pub fn run(a: EvalArgs) -> anyhow::Result<i32> {
     }
     let ok =
         found == blocks && right == found && fp == 0 && flagged == dis && cx <= 2.0 && yx <= 3.0;
+    if let Some(path) = &a.json {
+        write_stamped(
+            path,
+            &a,
+            serde_json::json!({
+                "scenes": scores.len(), "blocks": blocks, "found": found, "right": right,
+                "level_right": level, "false_blocks": fp, "distractors": dis,
+                "distractors_flagged": flagged, "centre_mean_mm": cm, "centre_max_mm": cx,
+                "yaw_mean_deg": ym, "yaw_max_deg": yx,
+                "confusion": confusion(&scores), "all_right": ok,
+            }),
+        )?;
+    }
     Ok(if ok { 0 } else { 1 })
 }
