@@ -79,6 +79,27 @@ const REPEAT: [&str; 8] = [
     "pause=0.2",
 ];
 
+/// Teaches, then repeats five cycles with `--record session`; the run's output.
+fn record_teach_and_repeat(dir: &Path) -> String {
+    teach(dir);
+    let (code, out, err) = output({
+        let mut c = armlab(dir);
+        c.args([
+            "run",
+            "scripts/tasks/teach_repeat.lua",
+            "--headless",
+            "--speed",
+            "max",
+            "--record",
+            "session",
+        ])
+        .args(REPEAT);
+        c
+    });
+    assert_eq!(code, 0, "{out}{err}");
+    out
+}
+
 /// The joints at every tick of the same run, made in this process without a recorder.
 fn reference_trace(dir: &Path) -> Vec<(f64, Vec<f64>)> {
     let m = std::sync::Arc::new(armlab::config::arm::load_robot("lite6").unwrap());
@@ -111,22 +132,7 @@ fn reference_trace(dir: &Path) -> Vec<(f64, Vec<f64>)> {
 fn a_recorded_teach_and_repeat_replays_to_the_same_joint_trace_and_plots() {
     let st = station();
     let dir = st.path();
-    teach(dir);
-    let (code, out, err) = output({
-        let mut c = armlab(dir);
-        c.args([
-            "run",
-            "scripts/tasks/teach_repeat.lua",
-            "--headless",
-            "--speed",
-            "max",
-            "--record",
-            "session",
-        ])
-        .args(REPEAT);
-        c
-    });
-    assert_eq!(code, 0, "{out}{err}");
+    let out = record_teach_and_repeat(dir);
     assert!(out.contains("cycle 5 of 5 done"), "{out}");
     assert!(out.contains("session recorded in session"), "{out}");
 
@@ -564,6 +570,28 @@ fn a_folder_that_holds_a_session_is_not_overwritten() {
         .unwrap()
         .count();
     assert_eq!(n, 2);
+    // With --data elsewhere, under that folder's sessions/.
+    let (code, out, err) = output({
+        let mut c = armlab(dir);
+        c.args([
+            "run",
+            "scripts/nothing.lua",
+            "--headless",
+            "--speed",
+            "max",
+            "--data",
+            "mine",
+            "--record",
+        ]);
+        c
+    });
+    assert_eq!(code, 0, "{out}{err}");
+    assert_eq!(
+        std::fs::read_dir(dir.join("mine/sessions"))
+            .unwrap()
+            .count(),
+        1
+    );
     // Not a session: a clear error.
     let (code, _, err) = output({
         let mut c = armlab(dir);
@@ -582,22 +610,7 @@ fn replay_on_the_dashboard_plays_pauses_seeks_and_names_events() {
     }
     let st = station();
     let dir = st.path();
-    teach(dir);
-    let (code, out, err) = output({
-        let mut c = armlab(dir);
-        c.args([
-            "run",
-            "scripts/tasks/teach_repeat.lua",
-            "--headless",
-            "--speed",
-            "max",
-            "--record",
-            "session",
-        ])
-        .args(REPEAT);
-        c
-    });
-    assert_eq!(code, 0, "{out}{err}");
+    record_teach_and_repeat(dir);
     let first_grasp = Session::open(&dir.join("session"))
         .unwrap()
         .events

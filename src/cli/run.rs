@@ -292,7 +292,8 @@ pub(super) fn record_dir(
     data: &Option<PathBuf>,
     script: &std::path::Path,
 ) -> PathBuf {
-    super::session::session_dir(given, &super::data_dir(data, Some("sessions")), script)
+    // Under the data folder, `--data` included (data_dir's sub-folder is for the default).
+    super::session::session_dir(given, &super::data_dir(data, None).join("sessions"), script)
 }
 
 /// After a headless run of a script that used `check`: its tables, as text, and the count of

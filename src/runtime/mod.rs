@@ -69,6 +69,19 @@ impl TaskStatus {
     pub fn is_running(&self) -> bool {
         matches!(self, TaskStatus::Running)
     }
+
+    /// Its name as the dashboard and a session show it ("running", …) and its detail (the stop
+    /// reason or the failure).
+    pub fn parts(&self) -> (&'static str, Option<String>) {
+        match self {
+            TaskStatus::Loaded => ("loaded", None),
+            TaskStatus::Running => ("running", None),
+            TaskStatus::Paused => ("paused", None),
+            TaskStatus::Finished => ("finished", None),
+            TaskStatus::Failed(m) => ("failed", Some(m.clone())),
+            TaskStatus::Stopped(m) => ("stopped", Some(m.clone())),
+        }
+    }
 }
 
 /// Events from other threads (dashboard, drivers, attach clients).
@@ -372,14 +385,7 @@ impl Runtime {
 
     /// What the dashboard shows of the task, for the session's `status.jsonl`.
     fn status_rec(&self, s: &Station) -> crate::session::StatusRec {
-        let (status, detail) = match &self.status {
-            TaskStatus::Loaded => ("loaded", None),
-            TaskStatus::Running => ("running", None),
-            TaskStatus::Paused => ("paused", None),
-            TaskStatus::Finished => ("finished", None),
-            TaskStatus::Failed(m) => ("failed", Some(m.clone())),
-            TaskStatus::Stopped(m) => ("stopped", Some(m.clone())),
-        };
+        let (status, detail) = self.status.parts();
         crate::session::StatusRec {
             t: s.now,
             status: status.into(),
@@ -788,12 +794,7 @@ impl Runtime {
                 self.reloads += 1;
                 self.last_error = None;
                 self.changed_on_disk = true;
-                let mut files = self
-                    .script
-                    .as_ref()
-                    .map(|t| t.files().to_vec())
-                    .unwrap_or_default();
-                files.extend(lock(&self.station).required.iter().cloned());
+                let files = self.script_files();
                 if let Some(w) = &mut self.watcher {
                     let _ = w.set_files(&files);
                 }

@@ -1,8 +1,8 @@
 //! A snapshot: everything the dashboard draws, taken from the runtime in one go. The dashboard
 //! is a pure function of it, and attached clients receive it as one JSON line.
 
+use super::Runtime;
 use super::station::LogLine;
-use super::{Runtime, TaskStatus};
 use crate::arm::Arm;
 use crate::kin::{EndPoint, FkMethod};
 use serde::{Deserialize, Serialize};
@@ -238,14 +238,7 @@ impl Runtime {
                 .ok()
                 .map(|f| f.pose().to_array())
         });
-        let (status, detail) = match self.status() {
-            TaskStatus::Loaded => ("loaded", None),
-            TaskStatus::Running => ("running", None),
-            TaskStatus::Paused => ("paused", None),
-            TaskStatus::Finished => ("finished", None),
-            TaskStatus::Failed(m) => ("failed", Some(m.clone())),
-            TaskStatus::Stopped(m) => ("stopped", Some(m.clone())),
-        };
+        let (status, detail) = self.status().parts();
         let skip = s.log.len().saturating_sub(SNAPSHOT_LOG_LINES);
         Snapshot {
             t: s.now,
