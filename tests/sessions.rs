@@ -711,3 +711,54 @@ fn recorded_frames_show_on_replay_and_play_as_a_camera() {
     let stamp = armlab::provenance::Stamp::of_json(&saved).unwrap();
     assert_eq!(stamp.camera, "replay:cal/frames");
 }
+
+#[test]
+fn a_flood_of_log_lines_is_recorded_or_its_loss_said() {
+    let st = station();
+    let dir = st.path();
+    std::fs::write(
+        dir.join("scripts/flood.lua"),
+        "for i = 1, 3000 do log.info('line ' .. i) end\n",
+    )
+    .unwrap();
+    let (code, out, err) = output({
+        let mut c = armlab(dir);
+        c.args([
+            "run",
+            "scripts/flood.lua",
+            "--headless",
+            "--speed",
+            "max",
+            "--record",
+            "f",
+        ]);
+        c
+    });
+    assert_eq!(code, 0, "{out}{err}");
+    let session = Session::open(&dir.join("f")).unwrap();
+    let kept = session
+        .log
+        .iter()
+        .filter(|l| l.text.starts_with("line "))
+        .count();
+    let said = session
+        .log
+        .iter()
+        .find(|l| l.source == "session")
+        .expect("the loss is said");
+    let lost: usize = said
+        .text
+        .split_whitespace()
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    // Every line is in the session or counted as lost (with the few start-up lines of the same
+    // tick); the newest are the ones kept.
+    assert!(
+        lost >= 3000 - kept && lost <= 3000 - kept + 10,
+        "{kept} kept, {}",
+        said.text
+    );
+    assert!(session.log.iter().any(|l| l.text == "line 3000"));
+}

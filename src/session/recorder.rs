@@ -398,7 +398,20 @@ impl Recorder {
         self.status(status);
         let (lines, seen) = s.lines_since(self.log_seen);
         let lines: Vec<LogLine> = lines.cloned().collect();
+        // More lines in one tick than the station keeps: say how many the session lost.
+        let lost = (seen - self.log_seen).saturating_sub(lines.len() as u64);
         self.log_seen = seen;
+        if lost > 0 {
+            self.send(Msg::Log(LogLine {
+                t,
+                level: Level::Warn,
+                source: "session".into(),
+                text: format!(
+                    "{lost} log lines in one tick were not recorded (the station keeps the last {})",
+                    crate::runtime::station::LOG_KEEP
+                ),
+            }));
+        }
         for l in lines {
             if l.level == Level::Error {
                 self.event(l.t, "error", l.text.clone());
