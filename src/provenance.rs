@@ -198,12 +198,20 @@ impl Stamp {
         let robot_config = crate::config::locate("arm", robot)
             .ok()
             .and_then(|f| hash_files(&[f]));
-        let workcell_file = crate::config::workcell::workcell_file(model.workcell_name());
         Stamp {
             robot: model.name().to_string(),
             robot_config,
-            workcell: model.workcell_name().to_string(),
-            workcell_config: hash_files(&workcell_chain(&workcell_file)),
+            ..Stamp::for_workcell(model.workcell_name())
+        }
+    }
+
+    /// The code and a workcell (`name` as the loader takes it: a name under config/ or a path)
+    /// with the files it extends.
+    pub fn for_workcell(name: &str) -> Stamp {
+        let file = crate::config::workcell::workcell_file(name);
+        Stamp {
+            workcell: name.to_string(),
+            workcell_config: hash_files(&workcell_chain(&file)),
             ..Stamp::code()
         }
     }

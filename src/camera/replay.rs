@@ -91,15 +91,20 @@ pub fn save_depth_png(path: &Path, depth: &[u16], height: usize) -> Result<(), C
     Ok(())
 }
 
-/// Writes `camera.json` for frames to come (numbered, as many as there will be) into `dir`
-/// (made if missing): what a session's `frames/` holds.
-pub fn write_meta(dir: &Path, k: &Intrinsics, depth_scale: f64) -> Result<(), CameraError> {
+/// Writes `camera.json` for numbered frames into `dir` (made if missing): `frames` of them, or
+/// (`None`, what a session's `frames/` holds) as many as there will be.
+pub fn write_meta(
+    dir: &Path,
+    k: &Intrinsics,
+    depth_scale: f64,
+    frames: Option<usize>,
+) -> Result<(), CameraError> {
     std::fs::create_dir_all(dir)
         .map_err(|e| CameraError::Failed(format!("{}: {e}", dir.display())))?;
     let meta = Meta {
         intrinsics: *k,
         depth_scale,
-        frames: None,
+        frames,
         color_order: ColorOrder::Rgb,
         files: None,
     };
@@ -193,17 +198,7 @@ pub fn record(
         scale = f.depth_scale;
         write_frame(dir, i, &f)?;
     }
-    let meta = Meta {
-        intrinsics: camera.intrinsics(),
-        depth_scale: scale,
-        frames: Some(n),
-        color_order: ColorOrder::Rgb,
-        files: None,
-    };
-    let text =
-        serde_json::to_string_pretty(&meta).map_err(|e| CameraError::Failed(e.to_string()))?;
-    crate::fsutil::write_atomic(&dir.join("camera.json"), text.as_bytes())
-        .map_err(|e| CameraError::Failed(format!("cannot write camera.json: {e}")))?;
+    write_meta(dir, &camera.intrinsics(), scale, Some(n))?;
     Ok(n)
 }
 
@@ -510,7 +505,7 @@ mod tests {
                 seq: 0,
             })
             .collect();
-        write_meta(dir.path(), &k, 0.25).expect("meta");
+        write_meta(dir.path(), &k, 0.25, None).expect("meta");
         for (i, f) in frames.iter().enumerate() {
             let (c, d) = names(dir.path(), i);
             let name = |p: &Path| p.file_name().expect("name").to_string_lossy().to_string();

@@ -155,7 +155,7 @@ fn run_one(
         } else {
             given.join(name)
         };
-        super::session::start(&mut rt, &dir, a.record_fps, &a.robot, script)?;
+        super::session::start(&mut rt, &dir, a.record_fps, script)?;
     }
     rt.start();
     let status = rt.run_until_done(run.timeout, |rt| {

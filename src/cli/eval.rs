@@ -42,10 +42,7 @@ pub struct EvalArgs {
 
 /// Where these numbers come from: the code, the workcell, the seed, the simulated camera.
 fn stamp(a: &EvalArgs) -> crate::provenance::Stamp {
-    let file = crate::config::workcell::workcell_file(&a.workcell);
     crate::provenance::Stamp {
-        workcell: a.workcell.clone(),
-        workcell_config: crate::provenance::hash_files(&crate::provenance::workcell_chain(&file)),
         seed: a.seed,
         speed: "n/a".into(),
         arm: "none".into(),
@@ -53,7 +50,7 @@ fn stamp(a: &EvalArgs) -> crate::provenance::Stamp {
             Some((w, h)) => format!("sim {w}x{h}"),
             None => "sim".into(),
         },
-        ..crate::provenance::Stamp::code()
+        ..crate::provenance::Stamp::for_workcell(&a.workcell)
     }
 }
 

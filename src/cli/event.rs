@@ -161,7 +161,6 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
                 &mut rt,
                 &dir,
                 a.record_fps,
-                &a.robot,
                 &run.script,
             )?)
         }

@@ -131,18 +131,23 @@ fn build_world(
     Ok(world.with_gripper(gripper))
 }
 
+/// The camera `--camera` names: by default the simulator's with the simulated arm, none with a
+/// real one.
+fn camera_choice(a: &RunArgs) -> &str {
+    a.camera.as_deref().unwrap_or(if a.arm.is_none() || a.sim {
+        "sim"
+    } else {
+        "none"
+    })
+}
+
 /// The camera the run asked for, or none.
 fn open_camera(
     a: &RunArgs,
     w: &crate::config::workcell::Workcell,
     world: Option<&Arc<std::sync::Mutex<crate::sim::world::World>>>,
 ) -> anyhow::Result<Option<Box<dyn crate::camera::Camera>>> {
-    let default = if a.arm.is_none() || a.sim {
-        "sim"
-    } else {
-        "none"
-    };
-    let choice = a.camera.as_deref().unwrap_or(default);
+    let choice = camera_choice(a);
     Ok(match choice {
         "none" => None,
         "sim" => {
@@ -219,7 +224,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
     };
     if let Some(dir) = &a.record {
         let dir = record_dir(dir, &a.data, &a.script);
-        super::session::start(&mut rt, &dir, a.record_fps, &a.robot, &a.script)?;
+        super::session::start(&mut rt, &dir, a.record_fps, &a.script)?;
     }
     rt.start();
     if !a.headless {
@@ -265,14 +270,7 @@ fn run_stamp(
     data_dir: &std::path::Path,
     arm: String,
 ) -> crate::provenance::Stamp {
-    let camera = a.camera.clone().unwrap_or_else(|| {
-        if a.arm.is_none() || a.sim {
-            "sim"
-        } else {
-            "none"
-        }
-        .into()
-    });
+    let camera = camera_choice(a).to_string();
     crate::provenance::Stamp {
         calibration: crate::provenance::calibration_hashes(data_dir, a.sag.as_deref()),
         seed: a.seed,

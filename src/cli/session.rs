@@ -51,16 +51,15 @@ pub(super) fn default_dir(base: &Path, script: &Path) -> PathBuf {
     dir
 }
 
-/// Starts recording `rt` into `dir` (the runtime's stamp, robot and workcell; `robot` as
-/// `--robot` named it); returns the folder.
+/// Starts recording `rt` into `dir` (the runtime's stamp, and copies of the robot and workcell
+/// files it hashed); returns the folder.
 pub(super) fn start(
     rt: &mut Runtime,
     dir: &Path,
     fps: f64,
-    robot: &str,
     script: &Path,
 ) -> anyhow::Result<PathBuf> {
-    let (stamp, joints, tick, workcell_name) = {
+    let (stamp, joints, tick) = {
         let s = rt
             .station()
             .lock()
@@ -77,28 +76,29 @@ pub(super) fn start(
                 speed: l.speed,
             })
             .collect();
-        (
-            (*s.provenance).clone(),
-            joints,
-            rt.tick(),
-            s.model.workcell_name().to_string(),
-        )
+        ((*s.provenance).clone(), joints, rt.tick())
     };
-    let robot_file = crate::config::locate("arm", robot)?;
-    let robot_rel = format!(
-        "config/arm/{}",
-        robot_file
-            .file_name()
-            .map(|f| f.to_string_lossy().to_string())
-            .unwrap_or_else(|| "robot.toml".into())
-    );
+    // The files the stamp hashed are the ones the run loaded: the session keeps copies.
+    let hashed = |h: &Option<crate::provenance::FilesHash>| -> Vec<PathBuf> {
+        h.iter()
+            .flat_map(|h| h.files.iter().map(PathBuf::from))
+            .collect()
+    };
+    let file_name = |f: &Path| {
+        f.file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_default()
+    };
+    let Some(robot_file) = hashed(&stamp.robot_config).into_iter().next() else {
+        anyhow::bail!(
+            "--record: the robot config {} could not be read",
+            stamp.robot
+        );
+    };
+    let robot_rel = format!("config/arm/{}", file_name(&robot_file));
     let mut configs = vec![(robot_rel.clone(), robot_file)];
-    for f in
-        crate::provenance::workcell_chain(&crate::config::workcell::workcell_file(&workcell_name))
-    {
-        if let Some(name) = f.file_name() {
-            configs.push((format!("config/{}", name.to_string_lossy()), f.clone()));
-        }
+    for f in hashed(&stamp.workcell_config) {
+        configs.push((format!("config/{}", file_name(&f)), f));
     }
     let manifest = Manifest {
         format: FORMAT,

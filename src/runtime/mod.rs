@@ -363,10 +363,9 @@ impl Runtime {
         let mut r = self.recorder.take()?;
         self.record_tick();
         let t = self.now();
-        let status = match &self.status {
-            TaskStatus::Failed(m) => format!("failed: {m}"),
-            TaskStatus::Stopped(m) => format!("stopped: {m}"),
-            other => format!("{other:?}").to_lowercase(),
+        let status = match self.status.parts() {
+            (name, Some(detail)) => format!("{name}: {detail}"),
+            (name, None) => name.to_string(),
         };
         r.finish(t, &status);
         Some(r.dir().to_path_buf())

@@ -169,7 +169,7 @@ fn frame_loop(
         let depth = format!("frame_{i:05}_depth.png");
         let r = (|| -> Result<(), String> {
             if !wrote_meta {
-                crate::camera::replay::write_meta(&frames, &f.intrinsics, f.depth_scale)
+                crate::camera::replay::write_meta(&frames, &f.intrinsics, f.depth_scale, None)
                     .map_err(|e| e.to_string())?;
                 wrote_meta = true;
             }
