@@ -203,6 +203,34 @@ impl RayMap {
     }
 }
 
+/// A depth sensor beside the colour camera, as a RealSense has one: its own image and where it
+/// sits (`[camera.depth]` in the workcell).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DepthSensor {
+    /// Its image (px); no lens distortion.
+    pub intrinsics: Intrinsics,
+    /// Depth sensor → colour camera (`p_colour = R·p_depth + t`, mm).
+    pub depth_to_colour: Frame,
+}
+
+impl DepthSensor {
+    /// A sensor that sees through the colour camera itself (depth already aligned).
+    pub fn aligned(colour: &Intrinsics) -> DepthSensor {
+        DepthSensor {
+            intrinsics: *colour,
+            depth_to_colour: Frame::IDENTITY,
+        }
+    }
+
+    /// Where it is, given the colour camera's pose.
+    pub fn pose(&self, colour: &CameraPose) -> CameraPose {
+        // world → depth = (depth → colour)⁻¹ ∘ (world → colour).
+        CameraPose::from_world_to_camera(
+            self.depth_to_colour.inverse().mul(colour.world_to_camera()),
+        )
+    }
+}
+
 /// Where the camera is: world → camera (`p_cam = R·p_world + t`) and its inverse.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CameraPose {

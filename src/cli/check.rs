@@ -33,7 +33,8 @@ pub struct CheckArgs {
     #[arg(long)]
     pub arm: Option<String>,
     /// The camera: sim (the default in the simulator), none (the default with --arm),
-    /// realsense, or replay:DIR. Without one the camera criteria are left out.
+    /// realsense, realsense:FILE.bag (a librealsense recording) or replay:DIR. Without one the
+    /// camera criteria are left out.
     #[arg(long)]
     pub camera: Option<String>,
     /// Write report.md and results.csv here.

@@ -56,7 +56,8 @@ pub enum Command {
     Run(run::RunArgs),
     /// Watch (or with --control steer) a running station from another terminal.
     Attach(attach::AttachArgs),
-    /// Record camera frames (RGB PNG, 16-bit depth PNG, camera.json) into a folder.
+    /// Record camera frames into a folder (RGB PNG, 16-bit depth PNG, camera.json) or a
+    /// librealsense recording (FILE.bag).
     Record(record::RecordArgs),
     /// Show a recorded session (`--record`) on the dashboard as if live, or print its log.
     Replay(session::ReplayArgs),

@@ -55,7 +55,9 @@ pub struct RunArgs {
     #[arg(long, default_value = "home")]
     pub start: String,
     /// Camera: `sim` (the default with the simulated arm), `none`, `replay:DIR` (a folder from
-    /// `armlab record`) or `realsense` (built with `--features realsense`).
+    /// `armlab record`), `realsense` or `realsense:FILE.bag` (a librealsense recording, played
+    /// frame by frame at `--speed max`, in real time otherwise; both built with
+    /// `--features realsense`).
     #[arg(long)]
     pub camera: Option<String>,
     /// Simulator pieces: the workcell's `[[blocks]]` (default), a scene under config/scenes/
@@ -102,14 +104,24 @@ fn build_world(
     w: &crate::config::workcell::Workcell,
     model: &RobotModel,
 ) -> anyhow::Result<crate::sim::world::World> {
-    use crate::sim::world::World;
     let gripper = *model.gripper().ok_or_else(|| {
         anyhow::anyhow!(
             "the simulator needs the gripper's geometry: add a [gripper] table to config/arm/{}.toml (see lite6.toml)",
             model.name()
         )
     })?;
-    let mut world = match a.scene.as_deref() {
+    Ok(scene_world(a.scene.as_deref(), a.seed, w)?.with_gripper(gripper))
+}
+
+/// The pieces `--scene` names: the workcell's `[[blocks]]` (none given), a scene under
+/// config/scenes/ (or a path), or `random` (6–12 blocks from `seed`).
+pub(super) fn scene_world(
+    scene: Option<&str>,
+    seed: u64,
+    w: &crate::config::workcell::Workcell,
+) -> anyhow::Result<crate::sim::world::World> {
+    use crate::sim::world::World;
+    let mut world = match scene {
         None => World::from_placements(&w.blocks, w.cubes).map_err(anyhow::Error::msg)?,
         Some("random") => {
             let spec = crate::sim::scenes::SceneSpec {
@@ -117,7 +129,7 @@ fn build_world(
                 ..crate::sim::scenes::SceneSpec::of(&w.cubes)
             };
             let mut world = World::new(w.cubes);
-            for p in crate::sim::scenes::generate(&spec, a.seed).map_err(anyhow::Error::msg)? {
+            for p in crate::sim::scenes::generate(&spec, seed).map_err(anyhow::Error::msg)? {
                 world.spawn(p).map_err(anyhow::Error::msg)?;
             }
             world
@@ -128,7 +140,7 @@ fn build_world(
         }
     };
     world.density_kg_m3 = w.density_kg_m3;
-    Ok(world.with_gripper(gripper))
+    Ok(world)
 }
 
 /// The camera `--camera` names: by default the simulator's with the simulated arm, none with a
@@ -169,25 +181,55 @@ fn open_camera(
                 None => cam,
             }))
         }
-        "realsense" => {
-            #[cfg(feature = "realsense")]
-            {
-                Some(Box::new(crate::camera::realsense::RealSenseCamera::open()?))
-            }
-            #[cfg(not(feature = "realsense"))]
-            {
-                bail!(
-                    "--camera realsense: this armlab was built without the realsense feature (run scripts/setup-realsense.sh, then cargo build --features realsense)"
-                )
-            }
-        }
-        other => match other.strip_prefix("replay:") {
-            Some(dir) => Some(Box::new(crate::camera::replay::ReplayCamera::open(
+        "realsense" => Some(realsense_camera(None, a.speed)?),
+        other => match (
+            other.strip_prefix("replay:"),
+            other.strip_prefix("realsense:"),
+        ) {
+            (Some(dir), _) => Some(Box::new(crate::camera::replay::ReplayCamera::open(
                 std::path::Path::new(dir),
             )?)),
-            None => bail!("--camera {other}: say sim, none, replay:DIR or realsense"),
+            (None, Some(file)) => {
+                Some(realsense_camera(Some(std::path::Path::new(file)), a.speed)?)
+            }
+            (None, None) => bail!(
+                "--camera {other}: say sim, none, replay:DIR, realsense or realsense:FILE.bag"
+            ),
         },
     })
+}
+
+/// A RealSense: the connected one, or a librealsense recording (`.bag`) played frame by frame
+/// on the virtual clock and in real time (times the speed) otherwise.
+pub(super) fn realsense_camera(
+    file: Option<&std::path::Path>,
+    pace: Pace,
+) -> anyhow::Result<Box<dyn crate::camera::Camera>> {
+    #[cfg(feature = "realsense")]
+    {
+        use crate::camera::realsense::{FilePace, RealSenseCamera};
+        Ok(Box::new(match file {
+            None => RealSenseCamera::open()?,
+            Some(f) => RealSenseCamera::open_file(
+                f,
+                match pace {
+                    Pace::Max => FilePace::AsAsked,
+                    Pace::Real(s) => FilePace::RealTime(s),
+                },
+            )?,
+        }))
+    }
+    #[cfg(not(feature = "realsense"))]
+    {
+        let _ = pace;
+        bail!(
+            "--camera {}: this armlab was built without the realsense feature (run scripts/setup-realsense.sh, then cargo build --features realsense)",
+            match file {
+                Some(f) => format!("realsense:{}", f.display()),
+                None => "realsense".into(),
+            }
+        )
+    }
 }
 
 fn parse_pace(s: &str) -> Result<Pace, String> {

@@ -4,7 +4,7 @@
 
 use super::pieces::{Colour, CubeSize, Cubes};
 use super::{ConfigError, read_toml};
-use crate::camera::model::{CameraPose, Intrinsics};
+use crate::camera::model::{CameraPose, DepthSensor, Intrinsics};
 use nalgebra::Vector3;
 use serde::Deserialize;
 use std::path::Path;
@@ -208,6 +208,22 @@ struct CameraTable {
     depth_scale: f64,
     position: [f64; 3],
     look_at: [f64; 3],
+    #[serde(default)]
+    depth: Option<DepthTable>,
+}
+
+/// `[camera.depth]`: the depth sensor's own image and where it sits.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DepthTable {
+    width: u32,
+    height: u32,
+    fx: f64,
+    fy: f64,
+    cx: f64,
+    cy: f64,
+    rotation_rpy: [f64; 3],
+    translation: [f64; 3],
 }
 
 /// The board (mm).
@@ -279,6 +295,9 @@ pub struct Workcell {
     pub depth_scale: f64,
     /// The camera's true pose.
     pub camera: CameraPose,
+    /// The depth sensor beside the colour camera (`[camera.depth]`; without one, a sensor
+    /// that sees through the colour camera's own lens and pose).
+    pub depth_sensor: DepthSensor,
     /// The simulated camera's noise.
     pub noise: crate::sim::noise::NoiseModel,
     /// Blocks on the board.
@@ -497,6 +516,19 @@ pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
     }
     let camera = CameraPose::look_at(Vector3::from(c.position), Vector3::from(c.look_at))
         .map_err(|e| err("camera.look_at", e))?;
+    let intrinsics = Intrinsics {
+        width: c.width,
+        height: c.height,
+        fx: c.fx,
+        fy: c.fy,
+        cx: c.cx,
+        cy: c.cy,
+        dist: c.dist,
+    };
+    let depth_sensor = match &c.depth {
+        None => DepthSensor::aligned(&intrinsics),
+        Some(d) => parse_depth_sensor(d).map_err(|e| err("camera.depth", e))?,
+    };
     let noise = parse_noise(&raw.noise, &err)?;
     let blocks = parse_blocks(file, &raw.blocks, &cubes)?;
     let v = &raw.vision;
@@ -588,22 +620,67 @@ pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
         tag_size: raw.tags.size,
         tags,
         cubes,
-        intrinsics: Intrinsics {
-            width: c.width,
-            height: c.height,
-            fx: c.fx,
-            fy: c.fy,
-            cx: c.cx,
-            cy: c.cy,
-            dist: c.dist,
-        },
+        intrinsics,
         depth_scale: c.depth_scale,
         camera,
+        depth_sensor,
         noise,
         blocks,
         sag,
         density_kg_m3,
         vision,
+    })
+}
+
+/// `[camera.depth]`, checked: a plausible image and a small offset from the colour camera.
+fn parse_depth_sensor(d: &DepthTable) -> Result<DepthSensor, String> {
+    if d.width == 0 || d.height == 0 || d.width > MAX_IMAGE_SIDE || d.height > MAX_IMAGE_SIDE {
+        return Err(format!(
+            "{}×{} px: width and height from 1 to {MAX_IMAGE_SIDE}",
+            d.width, d.height
+        ));
+    }
+    let fine = |v: f64| v.is_finite() && v > 0.0;
+    if !(fine(d.fx) && fine(d.fy) && d.cx.is_finite() && d.cy.is_finite()) {
+        return Err(format!(
+            "fx {} and fy {} must be positive, cx {} and cy {} numbers",
+            d.fx, d.fy, d.cx, d.cy
+        ));
+    }
+    // A depth sensor sits beside the colour lens: centimetres and a few degrees, not more.
+    if d.rotation_rpy
+        .iter()
+        .any(|a| !(a.is_finite() && a.abs() <= 0.2))
+    {
+        return Err(format!(
+            "rotation_rpy {:?}: each within ±0.2 rad of the colour camera's axes",
+            d.rotation_rpy
+        ));
+    }
+    if d.translation
+        .iter()
+        .any(|t| !(t.is_finite() && t.abs() <= 100.0))
+    {
+        return Err(format!(
+            "translation {:?}: each within ±100 mm of the colour camera",
+            d.translation
+        ));
+    }
+    let [roll, pitch, yaw] = d.rotation_rpy;
+    Ok(DepthSensor {
+        intrinsics: Intrinsics {
+            width: d.width,
+            height: d.height,
+            fx: d.fx,
+            fy: d.fy,
+            cx: d.cx,
+            cy: d.cy,
+            dist: [0.0; 5],
+        },
+        depth_to_colour: crate::kin::Frame::new(
+            crate::kin::pose::matrix_from_rpy(roll, pitch, yaw),
+            Vector3::from(d.translation),
+        ),
     })
 }
 

@@ -1306,6 +1306,12 @@ impl Drop for Runtime {
         if let Some(job) = job {
             let _ = job.join();
         }
+        // The camera is closed here, before the process can exit: the station itself may be
+        // dropped last by another thread (the script's), and a camera library still running at
+        // exit crashes (librealsense's playback threads log into a logger already destroyed).
+        // Dropping the vision worker joins its thread, which owns and drops the camera.
+        let vision = self.station.lock().ok().and_then(|mut s| s.vision.take());
+        drop(vision);
     }
 }
 
