@@ -1,7 +1,8 @@
 //! The simulated camera and the vision on it: rendering a 1280×720 RGB + depth frame, tag
 //! detection (exhaustive at full resolution, and the station's decimated search with
 //! full-resolution windows), deprojection of a 100-point grid, the calibration solve, and a
-//! whole perception frame (grey, tracked tags, blocks with the depth correction).
+//! whole perception frame (grey, tracked tags, blocks with the depth correction), and the
+//! RealSense backend's mapping of its depth sensor's image onto colour.
 
 use armlab::camera::Camera;
 use armlab::camera::sim::SimCamera;
@@ -186,6 +187,27 @@ fn benches(c: &mut Criterion) {
                     .expect("calibration"),
             )
         })
+    });
+    // The RealSense backend's depth alignment: the L515-like depth sensor's 1024×768 image
+    // ([camera.depth]) mapped onto the 1280×720 colour image through its distorted lens, as
+    // each live or recorded frame is.
+    let ds = w.depth_sensor;
+    let mut depth_cam = SimCamera::new(
+        Scene::from_workcell(&w).expect("scene"),
+        ds.intrinsics,
+        ds.pose(&w.camera),
+        w.depth_scale,
+        NoiseModel::default_with_seed(2),
+        1,
+    );
+    let depth = depth_cam.frame(0.0).expect("depth frame").depth;
+    let map = armlab::camera::depth_align::DepthToColour::new(
+        &ds.intrinsics,
+        &w.intrinsics,
+        ds.depth_to_colour,
+    );
+    g.bench_function("depth_1024x768_mapped_onto_colour_1280x720", |b| {
+        b.iter(|| black_box(map.align(black_box(&depth), w.depth_scale)))
     });
     g.finish();
 }

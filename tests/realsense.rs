@@ -167,15 +167,36 @@ fn sim_and_bag_agree(dir: &Path, seed: u64, scene: Option<&str>) -> (f64, f64, u
 }
 
 /// Test what ships: the binary records the simulated workcell as a .bag (depth from its own
-/// L515-like sensor) and plays it back through librealsense, on three layouts and noise seeds.
+/// L515-like sensor) and plays it back through librealsense, on three layouts and noise seeds
+/// with the workcell's default noise, and two more in a station folder whose workcell asks for
+/// the `l515` preset.
 #[test]
 fn a_recording_of_the_sim_gives_the_sim_cameras_calibration_and_blocks() {
     let tmp = tempfile::tempdir().unwrap();
     std::fs::write(tmp.path().join("probe.lua"), PROBE).unwrap();
-    for (seed, scene) in [(0, None), (5, Some("random")), (17, Some("random"))] {
-        let (dcam, worst, n) = sim_and_bag_agree(tmp.path(), seed, scene);
+    let station = tmp.path().join("station");
+    let (out, text) = armlab(tmp.path(), &["init", "station"]);
+    assert_eq!(out.status.code(), Some(0), "{text}");
+    let wc = station.join("config/workcell.toml");
+    let toml = std::fs::read_to_string(&wc).unwrap();
+    assert!(toml.contains("preset = \"default\""), "{toml}");
+    std::fs::write(
+        &wc,
+        toml.replace("preset = \"default\"", "preset = \"l515\""),
+    )
+    .unwrap();
+    std::fs::write(station.join("probe.lua"), PROBE).unwrap();
+    let cases: [(&Path, &str, u64, Option<&str>); 5] = [
+        (tmp.path(), "default", 0, None),
+        (tmp.path(), "default", 5, Some("random")),
+        (tmp.path(), "default", 17, Some("random")),
+        (&station, "l515", 3, Some("random")),
+        (&station, "l515", 12, Some("random")),
+    ];
+    for (dir, noise, seed, scene) in cases {
+        let (dcam, worst, n) = sim_and_bag_agree(dir, seed, scene);
         eprintln!(
-            "seed {seed} {}: camera {dcam:.3} mm apart, {n} blocks, worst centre {worst:.3} mm",
+            "{noise} noise, seed {seed} {}: camera {dcam:.3} mm apart, {n} blocks, worst centre {worst:.3} mm",
             scene.unwrap_or("workcell")
         );
     }

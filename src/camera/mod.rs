@@ -1,6 +1,7 @@
-//! Cameras: the pinhole model, frames, and the backends behind one trait (the simulator now;
-//! replay and the RealSense next).
+//! Cameras: the pinhole model, frames, and the backends behind one trait (the simulator, a
+//! replayed folder, and the RealSense, live or recorded).
 
+pub mod depth_align;
 pub mod model;
 #[cfg(feature = "realsense")]
 pub mod realsense;

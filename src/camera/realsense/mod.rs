@@ -1,17 +1,17 @@
 //! The Intel RealSense backend (an L515 in the lab), behind the `realsense` cargo feature:
-//! colour, and depth aligned to colour ([`align`]: through the colour lens's distortion, which
+//! colour, and depth aligned to colour ([`crate::camera::depth_align`]: through the colour lens's distortion, which
 //! librealsense's own align block leaves out), with the streams' own intrinsics, distortion and
 //! extrinsics and the depth sensor's units. The same code plays a librealsense recording
 //! (`.bag`, from Intel's viewer or [`bag::write_sim`]): only the device the pipeline starts on
 //! differs. With no device it says so at once (devices are queried before a pipeline is
 //! started, which would otherwise wait 15 s).
 
-pub mod align;
 pub mod bag;
 mod rs2;
 
 pub use rs2::Rs2Error;
 
+use super::depth_align::DepthToColour;
 use super::model::Intrinsics;
 use super::{Camera, CameraError, Frame};
 use realsense_rust::frame::{ColorFrame, DepthFrame};
@@ -71,7 +71,7 @@ pub struct RealSenseCamera {
     /// The depth stream's lens.
     depth_intrinsics: Intrinsics,
     /// Depth mapped onto colour.
-    align: align::DepthToColour,
+    align: DepthToColour,
     colour_format: Rs2Format,
     depth_scale: f64,
     depth_to_colour: crate::kin::Frame,
@@ -178,7 +178,7 @@ impl RealSenseCamera {
             None => format!("realsense {}", info(Rs2CameraInfo::SerialNumber)),
         };
         Ok(RealSenseCamera {
-            align: align::DepthToColour::new(&depth_intrinsics, &intrinsics, depth_to_colour),
+            align: DepthToColour::new(&depth_intrinsics, &intrinsics, depth_to_colour),
             depth_intrinsics,
             playback,
             pipeline,

@@ -1,4 +1,5 @@
-//! Depth mapped onto the colour image, with the colour lens's distortion.
+//! Depth mapped onto the colour image, with the colour lens's distortion: how the RealSense
+//! backend aligns depth from its own sensor (`--features realsense`).
 //!
 //! librealsense's align block would do this, but the build every station links (2.56, x86
 //! with SSE) projects onto colour as if the colour lens had no Brown–Conrady distortion, the
@@ -18,103 +19,142 @@ use crate::kin::Frame;
 /// A depth image's mapping onto a colour image.
 pub struct DepthToColour {
     colour: Intrinsics,
-    depth_size: (usize, usize),
-    /// Depth → colour (mm).
-    d2c: Frame,
-    /// The depth lens's rays (z = 1) through the corners of its pixels, (w + 1) × (h + 1).
-    corners: Vec<[f64; 2]>,
+    /// Depth → colour translation (mm).
+    t: [f64; 3],
+    /// Per depth pixel: the ray through its centre (z = 1 in the depth lens) turned into the
+    /// colour camera's axes (a point at depth z is z·ray + t there), and the half-extents (px)
+    /// of its footprint in the colour image.
+    pixels: Vec<PixelMap>,
 }
+
+/// One depth pixel's mapping (f32: a hundred-thousandth of a pixel, half the memory to stream).
+#[derive(Clone, Copy)]
+struct PixelMap {
+    ray: [f32; 3],
+    half: [f32; 2],
+}
+
+/// Where a footprint's half-extents are measured (mm). A footprint's size in the colour image
+/// barely depends on depth (by the sensors' 4 mm offset along the view: 0.4 % at 1 m, under a
+/// hundredth of a pixel); where it lands does, and that is computed at each pixel's own depth.
+const FOOTPRINT_DEPTH_MM: f64 = 1000.0;
+
+/// Added to a footprint's half-extents (px): the box around the centre stands for a slightly
+/// turned, slightly uneven quadrilateral, and neighbouring footprints on one surface must leave
+/// no colour pixel between them.
+const SEAM_PX: f64 = 0.1;
 
 impl DepthToColour {
     /// The mapping of `depth`'s image (its own lens, distortion included) onto `colour`'s, the
     /// depth sensor sitting at `depth_to_colour` (`p_colour = R·p_depth + t`, mm).
     pub fn new(depth: &Intrinsics, colour: &Intrinsics, depth_to_colour: Frame) -> DepthToColour {
         let (w, h) = (depth.width as usize, depth.height as usize);
-        let mut corners = Vec::with_capacity((w + 1) * (h + 1));
-        for y in 0..=h {
-            for x in 0..=w {
-                // Pixel centres at integers: a pixel's corners at ±0.5.
-                let r = depth.ray(x as f64 - 0.5, y as f64 - 0.5);
-                corners.push([r.x, r.y]);
+        let r = depth_to_colour.r;
+        let t = depth_to_colour.p;
+        let at = |u: f64, v: f64| -> Option<(f64, f64)> {
+            let p = r * depth.ray(u, v) * FOOTPRINT_DEPTH_MM + t;
+            (p.z > 1e-6).then(|| colour.pixel(p.x / p.z, p.y / p.z))
+        };
+        let mut pixels = Vec::with_capacity(w * h);
+        for y in 0..h {
+            for x in 0..w {
+                let (xf, yf) = (x as f64, y as f64);
+                let ray = r * depth.ray(xf, yf);
+                // Pixel centres at integers: its corners at ±0.5.
+                let corners = [(-0.5, -0.5), (0.5, -0.5), (-0.5, 0.5), (0.5, 0.5)]
+                    .map(|(dx, dy)| at(xf + dx, yf + dy));
+                let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+                for (u, v) in corners.into_iter().flatten() {
+                    lo = [lo[0].min(u), lo[1].min(v)];
+                    hi = [hi[0].max(u), hi[1].max(v)];
+                }
+                let half = if lo[0].is_finite() && hi[0].is_finite() {
+                    [
+                        ((hi[0] - lo[0]) / 2.0 + SEAM_PX) as f32,
+                        ((hi[1] - lo[1]) / 2.0 + SEAM_PX) as f32,
+                    ]
+                } else {
+                    [0.0; 2]
+                };
+                pixels.push(PixelMap {
+                    ray: [ray.x as f32, ray.y as f32, ray.z as f32],
+                    half,
+                });
             }
         }
         DepthToColour {
             colour: *colour,
-            depth_size: (w, h),
-            d2c: depth_to_colour,
-            corners,
+            t: [t.x, t.y, t.z],
+            pixels,
         }
-    }
-
-    /// The colour pixel (u, v) and colour-camera z (mm) of the depth lens's corner ray `c` at
-    /// depth-sensor z `z`.
-    fn to_colour(&self, c: [f64; 2], z: f64) -> Option<(f64, f64, f64)> {
-        let p = self.d2c.r * nalgebra::Vector3::new(c[0] * z, c[1] * z, z) + self.d2c.p;
-        if p.z <= 1e-6 {
-            return None;
-        }
-        let (u, v) = self.colour.pixel(p.x / p.z, p.y / p.z);
-        Some((u, v, p.z))
     }
 
     /// `depth` (counts of `scale` mm, the depth sensor's z) as counts of the colour camera's z at
     /// each colour pixel; 0 where the depth sensor saw nothing there.
     pub fn align(&self, depth: &[u16], scale: f64) -> Vec<u16> {
         let (cw, ch) = (self.colour.width as usize, self.colour.height as usize);
-        let mut out = vec![u16::MAX; cw * ch];
-        let (w, h) = self.depth_size;
-        if depth.len() != w * h || !(scale.is_finite() && scale > 0.0) {
-            return vec![0; cw * ch];
+        let mut out = vec![0u16; cw * ch];
+        if depth.len() != self.pixels.len() || !(scale.is_finite() && scale > 0.0) {
+            return out;
         }
+        let k = &self.colour;
+        let [k1, k2, p1, p2, k3] = k.dist;
+        let [tx, ty, tz] = self.t;
         // The colour pixels whose centres (at integers) lie in [a, b): none when the footprint
         // falls between two centres, which only a depth image finer than the colour's allows.
-        // The footprint's box is taken from two opposite corners, which a slight rotation between
-        // the sensors leaves a hair short of the other two: widened by SEAM px so neighbouring
-        // footprints on one surface leave no pixel between them.
-        const SEAM: f64 = 0.1;
         let centres = |a: f64, b: f64, n: usize| -> Option<(usize, usize)> {
-            let first = (a - SEAM).ceil().max(0.0);
-            let last = ((b + SEAM).ceil() - 1.0).min(n as f64 - 1.0);
+            let first = ceil(a).max(0);
+            let last = (ceil(b) - 1).min(n as i64 - 1);
             (first <= last).then_some((first as usize, last as usize))
         };
-        for y in 0..h {
-            for x in 0..w {
-                let count = depth[y * w + x];
-                if count == 0 {
-                    continue;
-                }
-                let z = count as f64 * scale;
-                let (Some(a), Some(b)) = (
-                    self.to_colour(self.corners[y * (w + 1) + x], z),
-                    self.to_colour(self.corners[(y + 1) * (w + 1) + x + 1], z),
-                ) else {
-                    continue;
-                };
-                let zc = ((a.2 + b.2) / 2.0 / scale).round();
-                if !(1.0..65535.0).contains(&zc) {
-                    continue;
-                }
-                let zc = zc as u16;
-                let (Some((u0, u1)), Some((v0, v1))) = (
-                    centres(a.0.min(b.0), a.0.max(b.0), cw),
-                    centres(a.1.min(b.1), a.1.max(b.1), ch),
-                ) else {
-                    continue;
-                };
-                for v in v0..=v1 {
-                    for px in &mut out[v * cw + u0..=v * cw + u1] {
-                        *px = (*px).min(zc);
+        for (&count, m) in depth.iter().zip(&self.pixels) {
+            if count == 0 {
+                continue;
+            }
+            let z = f64::from(count) * scale;
+            let [rx, ry, rz] = m.ray.map(f64::from);
+            let (px, py, pz) = (rx * z + tx, ry * z + ty, rz * z + tz);
+            if pz <= 1e-6 {
+                continue;
+            }
+            // The colour lens (OpenCV's model, written out: this runs for each of the depth
+            // image's pixels, 30 times a second).
+            let inv = 1.0 / pz;
+            let (x, y) = (px * inv, py * inv);
+            let r2 = x * x + y * y;
+            let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+            let u = k.fx * (x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)) + k.cx;
+            let v = k.fy * (y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y) + k.cy;
+            let zc = pz / scale + 0.5;
+            if !(1.0..65535.0).contains(&zc) {
+                continue;
+            }
+            let zc = zc as u16;
+            let [hu, hv] = m.half.map(f64::from);
+            let (Some((u0, u1)), Some((v0, v1))) =
+                (centres(u - hu, u + hu, cw), centres(v - hv, v + hv, ch))
+            else {
+                continue;
+            };
+            for row in v0..=v1 {
+                for px in &mut out[row * cw + u0..=row * cw + u1] {
+                    if *px == 0 || zc < *px {
+                        *px = zc;
                     }
                 }
             }
         }
-        for px in &mut out {
-            if *px == u16::MAX {
-                *px = 0;
-            }
-        }
         out
     }
+}
+
+/// ⌈a⌉ for the pixel range of a footprint, without libm's `ceil` (a function call on
+/// baseline x86-64, four of them a depth pixel).
+#[inline]
+fn ceil(a: f64) -> i64 {
+    // Saturating: a far-off corner becomes ±i64::MAX, which the clipping removes.
+    let i = a as i64;
+    if (i as f64) < a { i + 1 } else { i }
 }
 
 #[cfg(test)]
@@ -178,6 +218,13 @@ mod tests {
                 want,
                 "depth pixel ({px}, {py}) at colour ({u}, {v})"
             );
+        }
+    }
+
+    #[test]
+    fn ceil_is_the_ceiling() {
+        for a in [-2.5, -2.0, -0.5, -0.0, 0.0, 0.25, 1.0, 1.0000001, 719.5] {
+            assert_eq!(ceil(a), a.ceil() as i64, "{a}");
         }
     }
 
