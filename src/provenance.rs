@@ -113,9 +113,12 @@ fn hex(bytes: &[u8]) -> String {
 /// (what `sha256sum` prints); several are hashed as names and contents in order.
 pub fn hash_files(files: &[PathBuf]) -> Option<FilesHash> {
     if let [one] = files {
+        // Streamed: a camera recording can be gigabytes.
+        let mut h = Sha256::new();
+        std::io::copy(&mut std::fs::File::open(one).ok()?, &mut h).ok()?;
         return Some(FilesHash {
             files: vec![one.display().to_string()],
-            sha256: sha256_hex(&std::fs::read(one).ok()?),
+            sha256: hex(&h.finalize()),
         });
     }
     let mut h = Sha256::new();

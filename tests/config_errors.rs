@@ -197,6 +197,29 @@ fn workcell_mistakes_name_the_key_and_say_what_to_write() {
     );
 }
 
+#[test]
+fn the_depth_sensors_mistakes_name_the_key() {
+    let e = workcell_error(
+        "rotation_rpy = [0.0053, 0.0018, 0.0079]",
+        "rotation_rpy = [0.0053, 0.0018, 45.0]",
+    );
+    assert!(
+        e.contains("camera.depth") && e.contains("rotation_rpy") && e.contains("±0.2 rad"),
+        "{e}"
+    );
+    let e = workcell_error(
+        "translation = [-0.28, 14.12, -3.67]",
+        "translation = [-0.28, 1412.0, -3.67]",
+    );
+    assert!(e.contains("translation") && e.contains("±100 mm"), "{e}");
+    let e = workcell_error("width = 1024", "width = 0");
+    assert!(e.contains("camera.depth") && e.contains("0×768"), "{e}");
+    let e = workcell_error("fx = 730.7", "fx = -730.7");
+    assert!(e.contains("camera.depth") && e.contains("fx -730.7"), "{e}");
+    let e = workcell_error("fx = 730.7", "fx = 730.7\nbaseline = 14.0");
+    assert!(e.contains("baseline"), "{e}");
+}
+
 const RX200: &str = include_str!("../config/arm/rx200.toml");
 
 /// `RX200` with one exact piece of text replaced.

@@ -44,6 +44,9 @@ const FOOTPRINT_DEPTH_MM: f64 = 1000.0;
 /// no colour pixel between them.
 const SEAM_PX: f64 = 0.1;
 
+/// The largest half-extent of a footprint (px).
+const MAX_HALF_PX: f64 = 32.0;
+
 impl DepthToColour {
     /// The mapping of `depth`'s image (its own lens, distortion included) onto `colour`'s, the
     /// depth sensor sitting at `depth_to_colour` (`p_colour = R·p_depth + t`, mm).
@@ -68,14 +71,17 @@ impl DepthToColour {
                     lo = [lo[0].min(u), lo[1].min(v)];
                     hi = [hi[0].max(u), hi[1].max(v)];
                 }
-                let half = if lo[0].is_finite() && hi[0].is_finite() {
-                    [
-                        ((hi[0] - lo[0]) / 2.0 + SEAM_PX) as f32,
-                        ((hi[1] - lo[1]) / 2.0 + SEAM_PX) as f32,
-                    ]
-                } else {
-                    [0.0; 2]
+                // At most MAX_HALF_PX: a footprint wider than that is no lens's (and would
+                // make one depth pixel fill the image).
+                let half = |a: f64, b: f64| {
+                    let h = (b - a) / 2.0 + SEAM_PX;
+                    if h.is_finite() {
+                        h.min(MAX_HALF_PX) as f32
+                    } else {
+                        0.0
+                    }
                 };
+                let half = [half(lo[0], hi[0]), half(lo[1], hi[1])];
                 pixels.push(PixelMap {
                     ray: [ray.x as f32, ray.y as f32, ray.z as f32],
                     half,
@@ -154,7 +160,11 @@ impl DepthToColour {
 fn ceil(a: f64) -> i64 {
     // Saturating: a far-off corner becomes ±i64::MAX, which the clipping removes.
     let i = a as i64;
-    if (i as f64) < a { i + 1 } else { i }
+    if (i as f64) < a {
+        i.saturating_add(1)
+    } else {
+        i
+    }
 }
 
 #[cfg(test)]
@@ -226,6 +236,10 @@ mod tests {
         for a in [-2.5, -2.0, -0.5, -0.0, 0.0, 0.25, 1.0, 1.0000001, 719.5] {
             assert_eq!(ceil(a), a.ceil() as i64, "{a}");
         }
+        // Far-off corners saturate rather than overflow.
+        assert_eq!(ceil(f64::INFINITY), i64::MAX);
+        assert_eq!(ceil(f64::NEG_INFINITY), i64::MIN);
+        assert_eq!(ceil(f64::NAN), 0);
     }
 
     #[test]

@@ -312,7 +312,13 @@ fn run_stamp(
     data_dir: &std::path::Path,
     arm: String,
 ) -> crate::provenance::Stamp {
-    let camera = camera_choice(a).to_string();
+    let mut camera = camera_choice(a).to_string();
+    // A recording is named by its contents too: two takes saved under one name differ.
+    if let Some(bag) = camera.strip_prefix("realsense:")
+        && let Some(h) = crate::provenance::hash_files(&[std::path::PathBuf::from(bag)])
+    {
+        camera = format!("{camera} (sha256 {})", h.sha256);
+    }
     crate::provenance::Stamp {
         calibration: crate::provenance::calibration_hashes(data_dir, a.sag.as_deref()),
         seed: a.seed,

@@ -648,24 +648,17 @@ fn parse_depth_sensor(d: &DepthTable) -> Result<DepthSensor, String> {
         ));
     }
     // A depth sensor sits beside the colour lens: centimetres and a few degrees, not more.
-    if d.rotation_rpy
-        .iter()
-        .any(|a| !(a.is_finite() && a.abs() <= 0.2))
-    {
-        return Err(format!(
-            "rotation_rpy {:?}: each within ±0.2 rad of the colour camera's axes",
-            d.rotation_rpy
-        ));
-    }
-    if d.translation
-        .iter()
-        .any(|t| !(t.is_finite() && t.abs() <= 100.0))
-    {
-        return Err(format!(
-            "translation {:?}: each within ±100 mm of the colour camera",
-            d.translation
-        ));
-    }
+    let within = |key: &str, v: &[f64; 3], limit: f64, unit: &str| {
+        if v.iter().all(|a| a.is_finite() && a.abs() <= limit) {
+            Ok(())
+        } else {
+            Err(format!(
+                "{key} {v:?}: each within ±{limit} {unit} of the colour camera's"
+            ))
+        }
+    };
+    within("rotation_rpy", &d.rotation_rpy, 0.2, "rad about the axes")?;
+    within("translation", &d.translation, 100.0, "mm along the axes")?;
     let [roll, pitch, yaw] = d.rotation_rpy;
     Ok(DepthSensor {
         intrinsics: Intrinsics {

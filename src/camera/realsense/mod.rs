@@ -448,6 +448,27 @@ fn stream_of(
 /// models (the D400's modified Brown–Conrady, Kannala–Brandt) are taken as none.
 fn lens_of(s: &realsense_rust::stream_profile::StreamProfile) -> Result<Intrinsics, CameraError> {
     let i = s.intrinsics().map_err(|e| failed("intrinsics", e))?;
+    // A recording is anyone's file: its sizes and lens decide allocations and divisions.
+    let side = crate::config::workcell::MAX_IMAGE_SIDE as usize;
+    let fine = |v: f32| v.is_finite() && v > 0.0;
+    if i.width() == 0 || i.height() == 0 || i.width() > side || i.height() > side {
+        return Err(CameraError::Failed(format!(
+            "the {:?} stream is {}×{} px: armlab takes 1 to {side} px a side",
+            s.kind(),
+            i.width(),
+            i.height()
+        )));
+    }
+    if !(fine(i.fx()) && fine(i.fy()) && i.ppx().is_finite() && i.ppy().is_finite()) {
+        return Err(CameraError::Failed(format!(
+            "the {:?} stream's intrinsics are not a lens: fx {} fy {} ppx {} ppy {}",
+            s.kind(),
+            i.fx(),
+            i.fy(),
+            i.ppx(),
+            i.ppy()
+        )));
+    }
     let d = i.distortion();
     let dist = match d.model {
         Rs2DistortionModel::BrownConrady => d.coeffs.map(f64::from),
@@ -490,10 +511,23 @@ fn depth_to_colour_of(profile: &PipelineProfile) -> Result<crate::kin::Frame, Ca
     let e = d.extrinsics(c).map_err(|e| failed("extrinsics", e))?;
     let (r, t) = (e.rotation(), e.translation());
     // librealsense's rotation is column-major, its translation in metres.
-    Ok(crate::kin::Frame::new(
-        nalgebra::Matrix3::from_column_slice(&r.map(f64::from)),
-        nalgebra::Vector3::from(t.map(|v| f64::from(v) * 1000.0)),
-    ))
+    let rot = nalgebra::Matrix3::from_column_slice(&r.map(f64::from));
+    let t = nalgebra::Vector3::from(t.map(|v| f64::from(v) * 1000.0));
+    // A recording is anyone's file: a rotation (to f32's precision) and the sensors within a
+    // metre of each other.
+    let off = (rot.transpose() * rot - nalgebra::Matrix3::identity())
+        .abs()
+        .max();
+    if !(off < 1e-4
+        && (rot.determinant() - 1.0).abs() < 1e-4
+        && t.iter().all(|v| v.abs() <= 1000.0))
+    {
+        return Err(CameraError::Failed(format!(
+            "the depth → colour extrinsics are not a rigid motion (rotation {r:?}, translation {:?} mm)",
+            t.as_slice()
+        )));
+    }
+    Ok(crate::kin::Frame::new(rot, t))
 }
 
 /// The depth units (m a count) the device's depth sensor reports.
