@@ -213,8 +213,7 @@ pub fn sim_layout(w: &Workcell, seed: u64) -> BagLayout {
 
 /// Records `frames` frames of the simulated workcell into `path`: colour rendered through the
 /// colour camera, depth rendered from the depth sensor's own place and lens (the recording's
-/// depth is not aligned: playing it, librealsense's align block maps it onto colour, as a real
-/// L515's). The pieces are `world`'s when given (both cameras draw them), else the workcell's
+/// depth is not aligned: whoever plays it maps it onto colour, as for a real L515's). The pieces are `world`'s when given (both cameras draw them), else the workcell's
 /// `[[blocks]]`. The frames it will play.
 pub fn write_sim(
     path: &Path,

@@ -84,8 +84,7 @@ pub struct RealSenseCamera {
     seq: u64,
 }
 
-// SAFETY: every librealsense handle here (pipeline, context, align block and its queue,
-// playback device) is owned by this value alone and used only through `&mut self`, never from
+// SAFETY: every librealsense handle here (pipeline, context, playback device) is owned by this value alone and used only through `&mut self`, never from
 // two threads at once; librealsense's C API is documented as thread-safe and its objects are not
 // tied to the thread that made them, so moving the camera to the runtime's thread is sound.
 unsafe impl Send for RealSenseCamera {}
@@ -108,8 +107,8 @@ impl RealSenseCamera {
         })
     }
 
-    /// Opens `source`: one pipeline start, stream request and align block for a live camera and
-    /// a recording alike.
+    /// Opens `source`: one pipeline start, stream request, lens and extrinsics reading and
+    /// depth mapping for a live camera and a recording alike.
     pub fn open_source(source: &Source) -> Result<RealSenseCamera, CameraError> {
         let context = rs2::Context::new().map_err(|e| failed("context", e))?;
         let file = match source {
@@ -207,7 +206,7 @@ impl RealSenseCamera {
     }
 
     /// Where the depth sensor sits: depth → colour (`p_colour = R·p_depth + t`, mm), as the
-    /// device or recording reports it (what the align block maps depth with).
+    /// device or recording reports it (what depth is mapped onto colour with).
     pub fn depth_to_colour(&self) -> crate::kin::Frame {
         self.depth_to_colour
     }
