@@ -96,13 +96,64 @@ impl DepthToColour {
     }
 
     /// `depth` (counts of `scale` mm, the depth sensor's z) as counts of the colour camera's z at
-    /// each colour pixel; 0 where the depth sensor saw nothing there.
+    /// each colour pixel; 0 where the depth sensor saw nothing there. The depth image is split
+    /// among the machine's cores (each maps its rows into an image of its own, merged by the
+    /// nearest depth: the same result as one pass, as the nearest depth is the nearest whatever
+    /// the order).
     pub fn align(&self, depth: &[u16], scale: f64) -> Vec<u16> {
+        let workers = std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+            .clamp(1, 4);
+        self.align_in(depth, scale, workers)
+    }
+
+    /// [`DepthToColour::align`] on `workers` threads.
+    fn align_in(&self, depth: &[u16], scale: f64, workers: usize) -> Vec<u16> {
         let (cw, ch) = (self.colour.width as usize, self.colour.height as usize);
         let mut out = vec![0u16; cw * ch];
         if depth.len() != self.pixels.len() || !(scale.is_finite() && scale > 0.0) {
             return out;
         }
+        let chunk = depth.len().div_ceil(workers.max(1)).max(1);
+        if workers <= 1 || depth.len() <= chunk {
+            self.map_into(depth, &self.pixels, scale, &mut out);
+            return out;
+        }
+        let parts: Vec<Vec<u16>> = std::thread::scope(|sc| {
+            let handles: Vec<_> = depth
+                .chunks(chunk)
+                .zip(self.pixels.chunks(chunk))
+                .skip(1)
+                .map(|(d, m)| {
+                    sc.spawn(move || {
+                        let mut part = vec![0u16; cw * ch];
+                        self.map_into(d, m, scale, &mut part);
+                        part
+                    })
+                })
+                .collect();
+            // The first share on this thread.
+            self.map_into(&depth[..chunk], &self.pixels[..chunk], scale, &mut out);
+            handles
+                .into_iter()
+                .map(|h| h.join().unwrap_or_else(|_| vec![0u16; cw * ch]))
+                .collect()
+        });
+        for part in parts {
+            for (o, p) in out.iter_mut().zip(part) {
+                if p != 0 && (*o == 0 || p < *o) {
+                    *o = p;
+                }
+            }
+        }
+        out
+    }
+
+    /// Maps the depth pixels `depth` (with their `pixels`) into `out`, the colour image,
+    /// keeping the nearest depth at each colour pixel (0: none yet).
+    fn map_into(&self, depth: &[u16], pixels: &[PixelMap], scale: f64, out: &mut [u16]) {
+        let (cw, ch) = (self.colour.width as usize, self.colour.height as usize);
         let k = &self.colour;
         let [k1, k2, p1, p2, k3] = k.dist;
         let [tx, ty, tz] = self.t;
@@ -113,7 +164,7 @@ impl DepthToColour {
             let last = (ceil(b) - 1).min(n as i64 - 1);
             (first <= last).then_some((first as usize, last as usize))
         };
-        for (&count, m) in depth.iter().zip(&self.pixels) {
+        for (&count, m) in depth.iter().zip(pixels) {
             if count == 0 {
                 continue;
             }
@@ -150,7 +201,6 @@ impl DepthToColour {
                 }
             }
         }
-        out
     }
 }
 
@@ -252,5 +302,52 @@ mod tests {
                 .iter()
                 .all(|&c| c == 0)
         );
+    }
+
+    /// Split among threads, the mapping is the same as in one pass.
+    #[test]
+    fn threads_change_nothing() {
+        let depth = lens(320, 240, 300.0, [0.0; 5]);
+        let colour = lens(640, 480, 600.0, [0.13, -0.25, 0.005, 0.008, 0.0]);
+        let d2c = Frame::new(
+            crate::kin::pose::matrix_from_rpy(0.005, 0.002, 0.008),
+            Vector3::new(-0.3, 14.1, -3.7),
+        );
+        let map = DepthToColour::new(&depth, &colour, d2c);
+        // Steps and holes: a floor at 1 m, boxes, missing pixels.
+        let img: Vec<u16> = (0..320 * 240)
+            .map(|i| {
+                let (x, y) = (i % 320, i / 320);
+                match (x / 40 + y / 30) % 4 {
+                    0 => 0,
+                    1 => 2800 + (x % 7) as u16,
+                    _ => 4000 - (y % 5) as u16,
+                }
+            })
+            .collect();
+        let one = map.align_in(&img, 0.25, 1);
+        for n in [2, 3, 4, 7] {
+            assert!(map.align_in(&img, 0.25, n) == one, "{n} threads differ");
+        }
+        assert!(one.iter().filter(|&&c| c != 0).count() > 640 * 480 / 2);
+    }
+
+    /// Whatever a recording's extrinsics hold (they are checked before, but the mapping must
+    /// not depend on it), mapping gives an image, never a panic or an endless fill.
+    #[test]
+    fn wild_extrinsics_give_an_image_not_a_panic() {
+        let k = lens(64, 48, 60.0, [0.1, -0.2, 0.0, 0.0, 0.0]);
+        for p in [
+            Vector3::new(f64::NAN, 0.0, 0.0),
+            Vector3::new(f64::INFINITY, 0.0, 0.0),
+            Vector3::new(0.0, 0.0, -5000.0),
+            Vector3::new(1e300, -1e300, 1e300),
+        ] {
+            let map = DepthToColour::new(&k, &k, Frame::new(nalgebra::Matrix3::identity(), p));
+            for count in [1u16, 4000, u16::MAX] {
+                let out = map.align(&vec![count; 64 * 48], 0.25);
+                assert_eq!(out.len(), 64 * 48);
+            }
+        }
     }
 }
