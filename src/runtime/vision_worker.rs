@@ -33,6 +33,8 @@ pub struct Captured {
     /// The arm's joints (rad) when it was taken, as the station last told the thread: where
     /// vision masks the arm out.
     pub joints: Option<crate::kin::Joints>,
+    /// The camera's description then (a recording says when it has ended).
+    pub camera: String,
 }
 
 /// The handle the station keeps.
@@ -257,6 +259,7 @@ impl VisionWorker {
         match self.results.try_recv() {
             Ok(r) => {
                 self.in_flight = false;
+                self.note_camera(&r);
                 Some(r)
             }
             Err(std::sync::mpsc::TryRecvError::Empty) => None,
@@ -288,7 +291,17 @@ impl VisionWorker {
             Err(RecvTimeoutError::Disconnected) => Err("the camera thread has stopped".into()),
         };
         self.in_flight = false;
+        self.note_camera(&r);
         r
+    }
+
+    /// Keeps the camera's description as its latest frame gave it.
+    fn note_camera(&mut self, r: &Result<Captured, String>) {
+        if let Ok(c) = r
+            && c.camera != self.describe
+        {
+            self.describe = c.camera.clone();
+        }
     }
 }
 
@@ -338,6 +351,7 @@ fn capture(
         tags,
         preview,
         joints,
+        camera: camera.describe(),
     })
 }
 
