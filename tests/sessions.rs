@@ -29,14 +29,17 @@ fn output(mut c: Command) -> (i32, String, String) {
     )
 }
 
+/// The binary in `cwd` with `args`: exit code, stdout, stderr.
+fn run_in(cwd: &Path, args: &[&str]) -> (i32, String, String) {
+    let mut c = armlab(cwd);
+    c.args(args);
+    output(c)
+}
+
 /// A station folder of the stock files (`armlab init`), as a student makes one.
 fn station() -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
-    let (code, out, err) = output({
-        let mut c = armlab(dir.path());
-        c.args(["init", "."]);
-        c
-    });
+    let (code, out, err) = run_in(dir.path(), &["init", "."]);
     assert_eq!(code, 0, "{out}{err}");
     dir
 }
@@ -48,9 +51,9 @@ fn teach(dir: &Path) {
         include_str!("fixtures/hand.json"),
     )
     .unwrap();
-    let (code, out, err) = output({
-        let mut c = armlab(dir);
-        c.args([
+    let (code, out, err) = run_in(
+        dir,
+        &[
             "run",
             "scripts/tasks/teach_repeat.lua",
             "--headless",
@@ -62,9 +65,8 @@ fn teach(dir: &Path) {
             "name=demo",
             "--arg",
             "hand=hand",
-        ]);
-        c
-    });
+        ],
+    );
     assert_eq!(code, 0, "{out}{err}");
 }
 
@@ -211,11 +213,7 @@ fn a_recorded_teach_and_repeat_replays_to_the_same_joint_trace_and_plots() {
     assert_eq!(stamp.commit, armlab::provenance::COMMIT);
 
     // The figures: made, and drawn (pixels read back, not only files).
-    let (code, out, err) = output({
-        let mut c = armlab(dir);
-        c.args(["plot", "session", "--csv"]);
-        c
-    });
+    let (code, out, err) = run_in(dir, &["plot", "session", "--csv"]);
     assert_eq!(code, 0, "{out}{err}");
     for f in ["joints.png", "tool_path.png", "joint_speeds.png"] {
         let (w, h, rgb) =
@@ -252,11 +250,7 @@ fn a_recorded_teach_and_repeat_replays_to_the_same_joint_trace_and_plots() {
     assert_eq!(armlab::session::plot::arrivals(&session.states).len(), 14);
 
     // Replay prints the log with its times and never moves an arm.
-    let (code, out, err) = output({
-        let mut c = armlab(dir);
-        c.args(["replay", "session", "--headless"]);
-        c
-    });
+    let (code, out, err) = run_in(dir, &["replay", "session", "--headless"]);
     assert_eq!(code, 0, "{out}{err}");
     assert!(out.contains("cycle 5 of 5 done"), "{out}");
     assert!(out.contains("ended"), "{out}");
@@ -378,11 +372,7 @@ fn a_controller_error_on_the_fake_lite6_shows_on_replay_when_it_happened() {
     .sqrt();
     assert!(d < 0.01, "vendor vs ours at the tool: {d} mm");
     // The vendor-FK figure is drawn for it.
-    let (code, out, err) = output({
-        let mut c = armlab(dir);
-        c.args(["plot", "s"]);
-        c
-    });
+    let (code, out, err) = run_in(dir, &["plot", "s"]);
     assert_eq!(code, 0, "{out}{err}");
     assert!(out.contains("vendor_fk.png"), "{out}");
 }
@@ -460,19 +450,11 @@ fn a_session_cut_by_kill_9_reads_up_to_its_last_second() {
     assert!(last < 99.0);
     assert!(session.commands.len() > 2 && !session.log.is_empty());
     // Replay and plot both read it.
-    let (code, out, err) = output({
-        let mut c = armlab(dir);
-        c.args(["replay", "cut", "--headless"]);
-        c
-    });
+    let (code, out, err) = run_in(dir, &["replay", "cut", "--headless"]);
     assert_eq!(code, 0, "{out}{err}");
     assert!(out.contains("cut short"), "{out}");
     assert!(err.contains("cut short"), "{err}");
-    let (code, out, err) = output({
-        let mut c = armlab(dir);
-        c.args(["plot", "cut"]);
-        c
-    });
+    let (code, out, err) = run_in(dir, &["plot", "cut"]);
     assert_eq!(code, 0, "{out}{err}");
 }
 
@@ -498,11 +480,7 @@ fn check_reports_carry_provenance_and_compare_says_what_differs() {
         "{md}"
     );
     let compare = |a: &str, b: &str| {
-        let (code, out, err) = output({
-            let mut c = armlab(dir);
-            c.args(["check", "--compare", a, b]);
-            c
-        });
+        let (code, out, err) = run_in(dir, &["check", "--compare", a, b]);
         assert_eq!(code, 0, "{out}{err}");
         out
     };
@@ -531,9 +509,9 @@ fn a_folder_that_holds_a_session_is_not_overwritten() {
     let dir = st.path();
     std::fs::write(dir.join("scripts/nothing.lua"), "log.info('hi')\n").unwrap();
     let run = || {
-        output({
-            let mut c = armlab(dir);
-            c.args([
+        run_in(
+            dir,
+            &[
                 "run",
                 "scripts/nothing.lua",
                 "--headless",
@@ -541,9 +519,8 @@ fn a_folder_that_holds_a_session_is_not_overwritten() {
                 "max",
                 "--record",
                 "one",
-            ]);
-            c
-        })
+            ],
+        )
     };
     let (code, out, err) = run();
     assert_eq!(code, 0, "{out}{err}");
@@ -552,18 +529,17 @@ fn a_folder_that_holds_a_session_is_not_overwritten() {
     assert!(err.contains("already holds a session"), "{out}{err}");
     // Without a folder: a new one under data/sessions/ each time.
     for _ in 0..2 {
-        let (code, out, err) = output({
-            let mut c = armlab(dir);
-            c.args([
+        let (code, out, err) = run_in(
+            dir,
+            &[
                 "run",
                 "scripts/nothing.lua",
                 "--headless",
                 "--speed",
                 "max",
                 "--record",
-            ]);
-            c
-        });
+            ],
+        );
         assert_eq!(code, 0, "{out}{err}");
     }
     let n = std::fs::read_dir(dir.join("data/sessions"))
@@ -571,9 +547,9 @@ fn a_folder_that_holds_a_session_is_not_overwritten() {
         .count();
     assert_eq!(n, 2);
     // With --data elsewhere, under that folder's sessions/.
-    let (code, out, err) = output({
-        let mut c = armlab(dir);
-        c.args([
+    let (code, out, err) = run_in(
+        dir,
+        &[
             "run",
             "scripts/nothing.lua",
             "--headless",
@@ -582,9 +558,8 @@ fn a_folder_that_holds_a_session_is_not_overwritten() {
             "--data",
             "mine",
             "--record",
-        ]);
-        c
-    });
+        ],
+    );
     assert_eq!(code, 0, "{out}{err}");
     assert_eq!(
         std::fs::read_dir(dir.join("mine/sessions"))
@@ -593,11 +568,7 @@ fn a_folder_that_holds_a_session_is_not_overwritten() {
         1
     );
     // Not a session: a clear error.
-    let (code, _, err) = output({
-        let mut c = armlab(dir);
-        c.args(["replay", "data"]);
-        c
-    });
+    let (code, _, err) = run_in(dir, &["replay", "data"]);
     assert_ne!(code, 0);
     assert!(err.contains("is not a session"), "{err}");
 }
@@ -660,9 +631,9 @@ fn replay_on_the_dashboard_plays_pauses_seeks_and_names_events() {
 fn recorded_frames_show_on_replay_and_play_as_a_camera() {
     let st = station();
     let dir = st.path();
-    let (code, out, err) = output({
-        let mut c = armlab(dir);
-        c.args([
+    let (code, out, err) = run_in(
+        dir,
+        &[
             "run",
             "scripts/tasks/calibrate.lua",
             "--headless",
@@ -672,9 +643,8 @@ fn recorded_frames_show_on_replay_and_play_as_a_camera() {
             "cal",
             "--record-fps",
             "2",
-        ]);
-        c
-    });
+        ],
+    );
     assert_eq!(code, 0, "{out}{err}");
     let session = Session::open(&dir.join("cal")).unwrap();
     let end = session.end_time();
@@ -691,9 +661,9 @@ fn recorded_frames_show_on_replay_and_play_as_a_camera() {
     assert!(shown.preview.is_some(), "no preview at a recorded frame");
     assert!(timeline.snapshot_at(0.0).preview.is_none() || session.frames[0].t <= 0.0);
     // The frames are a camera: the calibration runs on them and is stamped with it.
-    let (code, out, err) = output({
-        let mut c = armlab(dir);
-        c.args([
+    let (code, out, err) = run_in(
+        dir,
+        &[
             "run",
             "scripts/tasks/calibrate.lua",
             "--headless",
@@ -703,9 +673,8 @@ fn recorded_frames_show_on_replay_and_play_as_a_camera() {
             "replay:cal/frames",
             "--data",
             "again",
-        ]);
-        c
-    });
+        ],
+    );
     assert_eq!(code, 0, "{out}{err}");
     let saved = std::fs::read_to_string(dir.join("again/calibration.json")).unwrap();
     let stamp = armlab::provenance::Stamp::of_json(&saved).unwrap();
@@ -721,9 +690,9 @@ fn a_flood_of_log_lines_is_recorded_or_its_loss_said() {
         "for i = 1, 3000 do log.info('line ' .. i) end\n",
     )
     .unwrap();
-    let (code, out, err) = output({
-        let mut c = armlab(dir);
-        c.args([
+    let (code, out, err) = run_in(
+        dir,
+        &[
             "run",
             "scripts/flood.lua",
             "--headless",
@@ -731,9 +700,8 @@ fn a_flood_of_log_lines_is_recorded_or_its_loss_said() {
             "max",
             "--record",
             "f",
-        ]);
-        c
-    });
+        ],
+    );
     assert_eq!(code, 0, "{out}{err}");
     let session = Session::open(&dir.join("f")).unwrap();
     let kept = session
