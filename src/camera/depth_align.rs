@@ -234,6 +234,18 @@ mod tests {
         }
     }
 
+    /// A small depth sensor beside a distorted colour lens, turned and offset as an L515's.
+    fn l515_like() -> (Intrinsics, Intrinsics, Frame) {
+        (
+            lens(320, 240, 300.0, [0.0; 5]),
+            lens(640, 480, 600.0, [0.13, -0.25, 0.005, 0.008, 0.0]),
+            Frame::new(
+                crate::kin::pose::matrix_from_rpy(0.005, 0.002, 0.008),
+                Vector3::new(-0.3, 14.1, -3.7),
+            ),
+        )
+    }
+
     /// A plane facing the cameras at 1 m: every colour pixel it covers gets the colour
     /// camera's z of it, and the distortion moves where, not what.
     #[test]
@@ -256,12 +268,7 @@ mod tests {
     /// the distorted lens gives, also near the corners where distortion is largest.
     #[test]
     fn a_near_patch_lands_where_the_colour_lens_sees_it() {
-        let depth = lens(320, 240, 300.0, [0.0; 5]);
-        let colour = lens(640, 480, 600.0, [0.13, -0.25, 0.005, 0.008, 0.0]);
-        let d2c = Frame::new(
-            crate::kin::pose::matrix_from_rpy(0.005, 0.002, 0.008),
-            Vector3::new(-0.3, 14.1, -3.7),
-        );
+        let (depth, colour, d2c) = l515_like();
         let map = DepthToColour::new(&depth, &colour, d2c);
         for (px, py) in [(160usize, 120usize), (30, 25), (290, 215)] {
             // One depth pixel at 600 mm on a floor at 1000 mm.
@@ -307,12 +314,7 @@ mod tests {
     /// Split among threads, the mapping is the same as in one pass.
     #[test]
     fn threads_change_nothing() {
-        let depth = lens(320, 240, 300.0, [0.0; 5]);
-        let colour = lens(640, 480, 600.0, [0.13, -0.25, 0.005, 0.008, 0.0]);
-        let d2c = Frame::new(
-            crate::kin::pose::matrix_from_rpy(0.005, 0.002, 0.008),
-            Vector3::new(-0.3, 14.1, -3.7),
-        );
+        let (depth, colour, d2c) = l515_like();
         let map = DepthToColour::new(&depth, &colour, d2c);
         // Steps and holes: a floor at 1 m, boxes, missing pixels.
         let img: Vec<u16> = (0..320 * 240)
