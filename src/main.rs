@@ -7,6 +7,9 @@ fn main() {
     match armlab::cli::run(cli) {
         Ok(code) => std::process::exit(code),
         Err(e) => {
+            if let Some(armlab::cli::EndedBy(code)) = e.downcast_ref::<armlab::cli::EndedBy>() {
+                std::process::exit(*code);
+            }
             eprintln!("armlab: {e:#}");
             std::process::exit(1);
         }

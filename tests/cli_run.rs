@@ -319,3 +319,271 @@ fn an_event_scores_a_students_own_strategy_by_the_same_rules() {
     assert_ne!(code, Some(0));
     assert!(out.contains("no such file"), "{out}");
 }
+
+/// Every exit path stops the arm: a signal to the built binary while a fake controller moves,
+/// headless and on the dashboard, checked on the fake's own state.
+mod signals {
+    use super::common::Tmux;
+    use armlab::arm::lite6::{FakeLite6, FakeOptions, Fault};
+    use armlab::arm::rx200::FakeRx200;
+    use armlab::config::arm::load_robot;
+    use std::path::Path;
+    use std::process::{Child, Command, Stdio};
+    use std::sync::Arc;
+    use std::time::{Duration, Instant};
+
+    /// A move of several seconds on either arm.
+    const LONG_MOVE: &str = "arm.move_j({1.5, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.3})\n";
+    const LONG_MOVE_RX200: &str = "arm.move_j({1.5, 0, 0, 0, 0}, {speed = 0.3})\n";
+
+    fn fake_lite6() -> FakeLite6 {
+        FakeLite6::start(FakeOptions {
+            host: "127.0.0.1".into(),
+            cmd_port: 0,
+            report_port: 0,
+            rich_port: None,
+            model: Arc::new(load_robot("lite6").unwrap()),
+            calibration: None,
+        })
+        .unwrap()
+    }
+
+    /// `armlab run task.lua --headless --arm URL [extra]` in `dir`, output to files there.
+    fn spawn(dir: &Path, script: &str, url: &str, extra: &[&str]) -> Child {
+        std::fs::write(dir.join("task.lua"), script).unwrap();
+        Command::new(env!("CARGO_BIN_EXE_armlab"))
+            .args([
+                "run",
+                "task.lua",
+                "--headless",
+                "--camera",
+                "none",
+                "--arm",
+                url,
+            ])
+            .args(extra)
+            .current_dir(dir)
+            .stdout(std::fs::File::create(dir.join("out.txt")).unwrap())
+            .stderr(std::fs::File::create(dir.join("err.txt")).unwrap())
+            .stdin(Stdio::null())
+            .spawn()
+            .unwrap()
+    }
+
+    fn kill(child: &Child, sig: i32) {
+        // SAFETY: kill(2) on our own child's pid.
+        assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
+    }
+
+    /// Waits for `f` up to `limit`; how long it took.
+    fn until(limit: Duration, mut f: impl FnMut() -> bool) -> Option<Duration> {
+        let t0 = Instant::now();
+        while t0.elapsed() < limit {
+            if f() {
+                return Some(t0.elapsed());
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        None
+    }
+
+    /// The process's exit code within `limit` (it is killed and the test fails otherwise).
+    fn exit_code(child: &mut Child, limit: Duration) -> i32 {
+        let t0 = Instant::now();
+        loop {
+            if let Some(st) = child.try_wait().unwrap() {
+                use std::os::unix::process::ExitStatusExt;
+                assert_eq!(st.signal(), None, "armlab was killed by a signal: {st:?}");
+                return st.code().unwrap_or(-1);
+            }
+            if t0.elapsed() > limit {
+                let _ = child.kill();
+                panic!("armlab did not exit within {limit:?}");
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    fn text(dir: &Path, name: &str) -> String {
+        std::fs::read_to_string(dir.join(name)).unwrap_or_default()
+    }
+
+    /// Starts a long move on the fake Lite 6 through the binary; returns once the fake moves.
+    fn moving_lite6(dir: &Path, fake: &FakeLite6, extra: &[&str]) -> Child {
+        let mut child = spawn(dir, LONG_MOVE, &fake.url(), extra);
+        let moved = until(Duration::from_secs(20), || {
+            fake.state().0 == 1 && fake.joints()[0] > 0.05
+        });
+        if moved.is_none() {
+            let _ = child.kill();
+            panic!("the fake never moved: {}", text(dir, "err.txt"));
+        }
+        child
+    }
+
+    #[test]
+    fn each_signal_stops_the_lite6_within_200_ms_and_exits_with_its_code() {
+        for (sig, name) in [
+            (libc::SIGINT, "SIGINT"),
+            (libc::SIGTERM, "SIGTERM"),
+            (libc::SIGHUP, "SIGHUP"),
+            (libc::SIGQUIT, "SIGQUIT"),
+        ] {
+            let dir = tempfile::tempdir().unwrap();
+            let fake = fake_lite6();
+            let mut child = moving_lite6(dir.path(), &fake, &[]);
+            kill(&child, sig);
+            let stopped = until(Duration::from_millis(200), || fake.state().0 == 4);
+            assert!(
+                stopped.is_some(),
+                "{name}: the fake still moves 200 ms later"
+            );
+            let held = fake.joints();
+            std::thread::sleep(Duration::from_millis(100));
+            assert_eq!(fake.joints(), held, "{name}: the joints still move");
+            assert!(held[0] < 1.4, "{name}: the move ran to its end");
+            let code = exit_code(&mut child, Duration::from_secs(5));
+            let err = text(dir.path(), "err.txt");
+            assert_eq!(code, 128 + sig, "{name}: {err}");
+            assert!(err.contains(&format!("{name} received")), "{name}: {err}");
+            assert!(err.contains("STOP confirmed after"), "{name}: {err}");
+            eprintln!(
+                "{name}: the fake read state 4 after {:.0} ms",
+                stopped.unwrap_or_default().as_secs_f64() * 1e3
+            );
+        }
+    }
+
+    #[test]
+    fn a_signal_closes_the_session_with_its_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let fake = fake_lite6();
+        let session = dir.path().join("session");
+        let mut child = moving_lite6(dir.path(), &fake, &["--record", session.to_str().unwrap()]);
+        kill(&child, libc::SIGTERM);
+        assert_eq!(exit_code(&mut child, Duration::from_secs(5)), 143);
+        let manifest = std::fs::read_to_string(session.join("manifest.json")).unwrap();
+        let m: serde_json::Value = serde_json::from_str(&manifest).unwrap();
+        let end = m["end"]["status"].as_str().unwrap_or_default();
+        assert!(end.contains("SIGTERM"), "{manifest}");
+        let events = std::fs::read_to_string(session.join("events.jsonl")).unwrap();
+        assert!(events.contains("STOP confirmed"), "{events}");
+    }
+
+    #[test]
+    fn a_controller_that_ignores_stop_is_said_and_a_second_signal_exits_at_once() {
+        let dir = tempfile::tempdir().unwrap();
+        let fake = fake_lite6();
+        let mut child = moving_lite6(dir.path(), &fake, &[]);
+        fake.inject(Fault::IgnoreStop(true));
+        let t0 = Instant::now();
+        kill(&child, libc::SIGTERM);
+        let code = exit_code(&mut child, Duration::from_secs(5));
+        let err = text(dir.path(), "err.txt");
+        assert_eq!(code, 4, "{err}");
+        assert!(err.contains("STOP NOT CONFIRMED"), "{err}");
+        assert!(err.contains("hardware e-stop"), "{err}");
+        eprintln!("not confirmed, said after {:?}", t0.elapsed());
+
+        let dir = tempfile::tempdir().unwrap();
+        let fake = fake_lite6();
+        let mut child = moving_lite6(dir.path(), &fake, &[]);
+        fake.inject(Fault::IgnoreStop(true));
+        kill(&child, libc::SIGTERM);
+        std::thread::sleep(Duration::from_millis(100));
+        let t1 = Instant::now();
+        kill(&child, libc::SIGTERM);
+        let code = exit_code(&mut child, Duration::from_secs(1));
+        let err = text(dir.path(), "err.txt");
+        assert!(
+            t1.elapsed() < Duration::from_millis(600),
+            "{:?}",
+            t1.elapsed()
+        );
+        assert_eq!(code, 4, "{err}");
+        assert!(err.contains("a second signal (SIGTERM)"), "{err}");
+    }
+
+    #[test]
+    fn sigterm_stops_the_rx200_within_200_ms() {
+        let model = Arc::new(load_robot("rx200").unwrap());
+        let sleep = model.pose("sleep").unwrap();
+        let fake = FakeRx200::start_pty(model, &sleep, None).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let mut child = spawn(
+            dir.path(),
+            LONG_MOVE_RX200,
+            &fake.url(),
+            &["--robot", "rx200"],
+        );
+        let start = fake.positions()[&1];
+        let moved = until(Duration::from_secs(20), || {
+            (fake.positions()[&1] - start).abs() > 40
+        });
+        assert!(moved.is_some(), "{}", text(dir.path(), "err.txt"));
+        kill(&child, libc::SIGTERM);
+        // Stopped: the waist reads the same tick for 100 ms running.
+        let mut last = fake.positions()[&1];
+        let mut since = Instant::now();
+        let t0 = Instant::now();
+        let still = until(Duration::from_millis(400), || {
+            let now = fake.positions()[&1];
+            if now != last {
+                last = now;
+                since = Instant::now();
+            }
+            since.elapsed() >= Duration::from_millis(100)
+        });
+        let took = t0.elapsed().saturating_sub(Duration::from_millis(100));
+        assert!(still.is_some(), "the waist still moves");
+        assert!(took <= Duration::from_millis(200), "{took:?}");
+        let code = exit_code(&mut child, Duration::from_secs(5));
+        let err = text(dir.path(), "err.txt");
+        assert_eq!(code, 143, "{err}");
+        assert!(err.contains("STOP confirmed after"), "{err}");
+        assert!(err.contains("every servo reads still"), "{err}");
+    }
+
+    #[test]
+    fn on_the_dashboard_ctrl_c_stops_and_asks_and_a_hangup_stops() {
+        if !Tmux::available() {
+            eprintln!("SKIPPED: tmux is not installed");
+            return;
+        }
+        for hang_up in [false, true] {
+            let dir = tempfile::tempdir().unwrap();
+            let fake = fake_lite6();
+            std::fs::write(dir.path().join("task.lua"), LONG_MOVE).unwrap();
+            let cmd = format!(
+                "cd {} && {} run task.lua --camera none --arm '{}' 2>err.txt; echo $? > rc.txt",
+                dir.path().display(),
+                env!("CARGO_BIN_EXE_armlab"),
+                fake.url()
+            );
+            let mut tmux = Some(Tmux::start(dir.path(), "stops", &cmd, 100, 30));
+            let moved = until(Duration::from_secs(20), || {
+                fake.state().0 == 1 && fake.joints()[0] > 0.05
+            });
+            let screen = tmux.as_ref().map(Tmux::capture).unwrap_or_default();
+            assert!(moved.is_some(), "{screen}");
+            if hang_up {
+                // What an SSH connection dropping does: the terminal goes, SIGHUP comes.
+                drop(tmux.take());
+            } else if let Some(t) = &tmux {
+                t.send("C-c");
+            }
+            let stopped = until(Duration::from_millis(200), || fake.state().0 == 4);
+            assert!(stopped.is_some(), "hang up {hang_up}: the fake still moves");
+            let rc = dir.path().join("rc.txt");
+            if let Some(tmux) = &tmux {
+                tmux.wait_for("Quit armlab?", 5);
+                tmux.send("y");
+                assert!(until(Duration::from_secs(5), || rc.exists()).is_some());
+                let code = std::fs::read_to_string(&rc).unwrap();
+                assert_eq!(code.trim(), "0", "{}", text(dir.path(), "err.txt"));
+                let err = text(dir.path(), "err.txt");
+                assert!(err.contains("STOP confirmed after"), "{err}");
+            }
+        }
+    }
+}

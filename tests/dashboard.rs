@@ -49,6 +49,7 @@ fn base() -> Snapshot {
         mode: "position".into(),
         moving: false,
         fault: None,
+        stop_alarm: None,
         gripper: "open".into(),
         speed: 0.2 * std::f64::consts::PI,
         joints,

@@ -126,8 +126,13 @@ fn estop_holds_with_the_torque_on() {
         .unwrap();
     std::thread::sleep(Duration::from_millis(1000));
     let stop = arm.stop_handle().unwrap();
-    stop();
+    stop.stop();
     assert!(wait(2.0, || arm.state().mode == ArmMode::Stopped));
+    // Confirmed once every servo reads still.
+    assert!(wait(1.0, || matches!(
+        stop.outcome(),
+        armlab::arm::StopOutcome::Confirmed { .. }
+    )));
     std::thread::sleep(Duration::from_millis(400));
     let a = fake.positions()[&1];
     std::thread::sleep(Duration::from_millis(300));

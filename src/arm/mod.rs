@@ -7,6 +7,9 @@ pub mod lite6;
 pub mod rx200;
 pub mod safety;
 pub mod sim;
+pub mod stop;
+
+pub use stop::{StopHandle, StopLine, StopOutcome, StopTracker};
 
 use crate::kin::{Joints, Pose};
 
@@ -83,11 +86,6 @@ pub enum ArmError {
     Driver(String),
 }
 
-/// Stops an arm from any thread without going through the station's lock: the e-stop's own
-/// path to the driver (a key, an attached client or a fault reach the arm through it whatever
-/// the script is doing). Calling it must not block for long.
-pub type StopHandle = std::sync::Arc<dyn Fn() + Send + Sync>;
-
 /// A robot arm, real or simulated. Every call is non-blocking: motion is commanded here and
 /// observed through [`Arm::state`].
 pub trait Arm: Send {
@@ -124,9 +122,15 @@ pub trait Arm: Send {
     /// A person (re)started a task: clear faults the arm latched and that are over (a
     /// connection that was lost and is back). Faults still present stay.
     fn acknowledge(&mut self) {}
-    /// The arm's e-stop path (see [`StopHandle`]), where the driver has one.
+    /// The arm's e-stop path (see [`StopLine`]), where the driver has one.
     fn stop_handle(&self) -> Option<StopHandle> {
         None
+    }
+    /// What became of the last stop (see [`StopOutcome`]). An arm without a stop line stops
+    /// inside [`Arm::stop`] and has nothing to wait for.
+    fn stop_outcome(&self) -> StopOutcome {
+        self.stop_handle()
+            .map_or(StopOutcome::None, |h| h.outcome())
     }
     /// Advance to time `now` (s). The simulator integrates motion here; hardware drivers,
     /// whose state arrives from their own threads, do nothing.

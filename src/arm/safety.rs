@@ -403,4 +403,8 @@ impl Arm for SafeArm {
     fn stop_handle(&self) -> Option<super::StopHandle> {
         self.inner.stop_handle()
     }
+
+    fn stop_outcome(&self) -> super::StopOutcome {
+        self.inner.stop_outcome()
+    }
 }

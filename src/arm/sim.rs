@@ -5,7 +5,10 @@
 //! Time is whatever the runtime passes to [`Arm::tick`], so a virtual clock gives the same
 //! trajectory, bit for bit, for the same commands.
 
-use super::{Arm, ArmError, ArmMode, ArmState, GripperCommand, GripperState};
+use super::{
+    Arm, ArmError, ArmMode, ArmState, GripperCommand, GripperState, StopLine, StopOutcome,
+    StopTracker,
+};
 use crate::kin::{Joints, RobotModel};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -94,6 +97,24 @@ pub struct SimArm {
     dwell: f64,
     /// Set by the stop handle from any thread; the next tick (or command) stops the arm.
     stop_request: Arc<AtomicBool>,
+    /// What became of the last stop (the simulator confirms as it stops).
+    stops: StopTracker,
+}
+
+/// The simulated arm's stop line: a flag the next tick (or command) acts on.
+struct SimStop {
+    request: Arc<AtomicBool>,
+    stops: StopTracker,
+}
+
+impl StopLine for SimStop {
+    fn stop(&self) {
+        self.stops.ask();
+        self.request.store(true, Ordering::SeqCst);
+    }
+    fn outcome(&self) -> StopOutcome {
+        self.stops.get()
+    }
 }
 
 impl SimArm {
@@ -113,6 +134,7 @@ impl SimArm {
             gripper_until: 0.0,
             dwell: DEFAULT_GRIPPER_DWELL_S,
             stop_request: Arc::new(AtomicBool::new(false)),
+            stops: StopTracker::default(),
         }
     }
 
@@ -201,12 +223,22 @@ impl Arm for SimArm {
     }
 
     fn stop(&mut self) {
+        // A stop of an arm standing still changes nothing, and has nothing to confirm.
+        let still = self.motion.is_none() && self.jog.is_none();
+        if still && !self.stops.get().is_pending() {
+            if self.mode != ArmMode::Teach {
+                self.mode = ArmMode::Stopped;
+            }
+            return;
+        }
+        self.stops.ask();
         self.motion = None;
         self.jog = None;
         self.v = Joints::zeros(self.q.len());
         if self.mode != ArmMode::Teach {
             self.mode = ArmMode::Stopped;
         }
+        self.stops.confirm("the simulated arm stopped at once");
     }
 
     fn gripper(&mut self, cmd: GripperCommand) -> Result<(), ArmError> {
@@ -274,9 +306,19 @@ impl Arm for SimArm {
         Ok(())
     }
 
+    fn stop_outcome(&self) -> StopOutcome {
+        self.stops.get()
+    }
+
     fn stop_handle(&self) -> Option<crate::arm::StopHandle> {
-        let flag = self.stop_request.clone();
-        Some(Arc::new(move || flag.store(true, Ordering::SeqCst)))
+        Some(Arc::new(SimStop {
+            request: self.stop_request.clone(),
+            stops: self.stops.clone(),
+        }))
+    }
+
+    fn acknowledge(&mut self) {
+        self.stops.acknowledge();
     }
 
     fn tick(&mut self, now: f64) {

@@ -122,6 +122,7 @@ fn calibrate_if_needed(
             }
         }
     });
+    super::run::stop_here(&rt.shut_down("the volume calibration ended"))?;
     if status != TaskStatus::Finished || !path.is_file() {
         anyhow::bail!(
             "the volume calibration did not finish ({status:?}{}): run `armlab run scripts/tasks/calibrate_volume.lua` and read its log",

@@ -177,9 +177,11 @@ fn run_one(
         }
     });
     progress.clear();
-    if let Some(dir) = rt.finish_recording() {
+    let ending = rt.shut_down("the check ended");
+    if let Some(dir) = &ending.session {
         println!("  session recorded in {}", dir.display());
     }
+    super::run::stop_here(&ending)?;
     let s = rt
         .station()
         .lock()

@@ -197,6 +197,9 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
         let elapsed = rt.station().lock().map(|s| s.now).unwrap_or(f64::INFINITY);
         (status, elapsed)
     };
+    if rt.quit_requested().is_some() {
+        super::run::stop_here(&rt.shut_down("quit"))?;
+    }
     let pieces = world
         .lock()
         .map_err(|_| anyhow::anyhow!("the world lock is poisoned"))?
@@ -241,7 +244,7 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
         }
         Err(e) => println!("\ncamera's score: none ({e})"),
     }
-    rt.finish_recording();
+    super::run::stop_here(&rt.shut_down("the event ended"))?;
     // The result, stamped with where it came from (beside the data, and in the session).
     let result = serde_json::json!({
         "event": a.name,

@@ -114,6 +114,12 @@ pub fn normalize_args(
         .collect()
 }
 
+/// A command ended early by a signal or by a stop the controller did not confirm: what happened
+/// was said already; the process exits with this code (see `run::say_ending`).
+#[derive(Debug, thiserror::Error)]
+#[error("ended with exit code {0} (said above)")]
+pub struct EndedBy(pub i32);
+
 /// Runs a parsed command line; returns the process exit code.
 pub fn run(cli: Cli) -> anyhow::Result<i32> {
     if !matches!(cli.command, Command::Init(_)) {

@@ -270,14 +270,20 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
     }
     rt.start();
     if !a.headless {
-        let status = crate::tui::terminal::run_local(&mut rt, server.as_ref())?;
-        if let Some(dir) = rt.finish_recording() {
+        let shown = crate::tui::terminal::run_local(&mut rt, server.as_ref());
+        // The arm is stopped and the session closed on every path, a terminal gone included.
+        let ending = rt.shut_down("quit");
+        if let Some(dir) = &ending.session {
             eprintln!("armlab: session recorded in {}", dir.display());
         }
-        return Ok(match status {
-            TaskStatus::Failed(_) => 1,
-            _ => 0,
-        });
+        let code = say_ending(
+            &ending,
+            matches!(ending.status, TaskStatus::Failed(_)) as i32,
+        );
+        return match shown {
+            Err(e) if ending.signal.is_none() => Err(e.into()),
+            _ => Ok(code),
+        };
     }
     let mut last_publish = std::time::Instant::now() - Duration::from_secs(1);
     let status = rt.run_until_done(a.timeout, |rt| {
@@ -293,15 +299,42 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
         }
     });
     let failed_criteria = report_checks(&rt);
-    if let Some(dir) = rt.finish_recording() {
+    let ending = rt.shut_down("the run ended");
+    for l in rt.take_new_lines() {
+        print_line(&l);
+    }
+    if let Some(dir) = &ending.session {
         println!("session recorded in {}", dir.display());
     }
-    Ok(match status {
-        TaskStatus::Finished if failed_criteria > 0 => 1,
-        TaskStatus::Finished => 0,
-        TaskStatus::Failed(_) => 1,
-        _ => 3,
-    })
+    Ok(say_ending(
+        &ending,
+        match status {
+            TaskStatus::Finished if failed_criteria > 0 => 1,
+            TaskStatus::Finished => 0,
+            TaskStatus::Failed(_) => 1,
+            _ => 3,
+        },
+    ))
+}
+
+/// A signal or a stop not confirmed ends the whole command (the rest of a check series or an
+/// event's scoring would only keep the person waiting): the line is said and the error carries
+/// the exit code.
+pub(super) fn stop_here(ending: &crate::runtime::shutdown::Ending) -> anyhow::Result<()> {
+    if ending.signal.is_some() || ending.stop.is_not_confirmed() {
+        return Err(super::EndedBy(say_ending(ending, 3)).into());
+    }
+    Ok(())
+}
+
+/// Prints how the run ended when there is something to say of the arm (a signal, a stop and
+/// whether the controller confirmed it) and gives the exit code: 4 for a stop not confirmed,
+/// 128 + the signal, else `otherwise`.
+pub(super) fn say_ending(ending: &crate::runtime::shutdown::Ending, otherwise: i32) -> i32 {
+    if let Some(line) = ending.line() {
+        eprintln!("armlab: {line}");
+    }
+    ending.exit_code(otherwise)
 }
 
 /// The stamp a run on these settings carries: the code, the robot's and workcell's configs,
@@ -460,6 +493,8 @@ pub(super) fn station(a: &RunArgs) -> anyhow::Result<Result<Runtime, i32>> {
             return Ok(Err(1));
         }
     };
+    // From here a signal stops the arm first (it no longer ends the process where it stands).
+    crate::runtime::signals::install(rt.estop_line()).map_err(anyhow::Error::msg)?;
     // The camera (the simulator's by default): the workcell says where the board and tags are.
     let world = if a.arm.is_none() || a.sim {
         let world = Arc::new(std::sync::Mutex::new(build_world(a, &w, &model)?));

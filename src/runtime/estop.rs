@@ -4,7 +4,8 @@
 //! once; the runtime is told afterwards on its event channel and ends the task.
 
 use super::Event;
-use crate::arm::StopHandle;
+use super::signals::Signal;
+use crate::arm::{StopHandle, StopOutcome};
 use crate::script::control::TaskControl;
 use std::sync::mpsc::Sender;
 use std::sync::{Arc, Mutex};
@@ -34,17 +35,31 @@ impl EstopLine {
     /// Stops the arm now and ends the task; `why` is logged by the runtime.
     pub fn trip(&self, why: &str) {
         // The arm first: nothing below may delay it.
-        if let Some(stop) = &self.arm {
-            stop();
+        if let Some(arm) = &self.arm {
+            arm.stop();
         }
         self.task
             .lock()
             .unwrap_or_else(|p| p.into_inner())
-            .abort(why);
+            .stop(why);
         let _ = self
             .events
             .lock()
             .unwrap_or_else(|p| p.into_inner())
             .send(Event::Estop(why.to_string()));
+    }
+
+    /// What became of the arm's last stop (none: the arm has no stop line of its own).
+    pub fn stop_outcome(&self) -> StopOutcome {
+        self.arm.as_ref().map_or(StopOutcome::None, |a| a.outcome())
+    }
+
+    /// Asks the runtime to quit because of `sig` (after [`EstopLine::trip`]).
+    pub fn quit(&self, sig: Signal) {
+        let _ = self
+            .events
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .send(Event::Quit(sig));
     }
 }

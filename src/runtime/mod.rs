@@ -5,6 +5,8 @@
 
 pub mod estop;
 pub mod job;
+pub mod shutdown;
+pub mod signals;
 pub mod snapshot;
 pub mod station;
 pub mod vision_worker;
@@ -93,6 +95,8 @@ pub enum Event {
     Restart,
     /// Something a person asked for (a key, locally or from an attached client).
     Action(Action),
+    /// A signal asks the run to end (the arm was stopped on the e-stop line first).
+    Quit(signals::Signal),
 }
 
 /// What a person can ask of the station from the dashboard.
@@ -213,6 +217,12 @@ pub struct Runtime {
     /// The session being recorded (`--record`), and the last tick it saw.
     recorder: Option<crate::session::recorder::Recorder>,
     recorded_tick: u64,
+    /// A signal asked the run to end.
+    quit: Option<signals::Signal>,
+    /// The last stop outcome logged (each is said once).
+    stop_seen: crate::arm::StopOutcome,
+    /// [`Runtime::shut_down`] ran (a drop then has nothing left to do).
+    shut: bool,
 }
 
 /// CPU time the Lua thread may spend with its heartbeat still — no VM instruction and no API
@@ -331,6 +341,9 @@ impl Runtime {
             ticks: 0,
             recorder: None,
             recorded_tick: u64::MAX,
+            quit: None,
+            stop_seen: crate::arm::StopOutcome::None,
+            shut: false,
         })
     }
 
@@ -831,6 +844,7 @@ impl Runtime {
     /// One tick: events, reload, clock, arm, script.
     pub fn step(&mut self) {
         self.step_station();
+        self.watch_stop();
         self.record_tick();
     }
 
@@ -841,6 +855,12 @@ impl Runtime {
                 Event::Estop(why) => self.estop(&why),
                 Event::Restart => self.start(),
                 Event::Action(a) => self.apply(a),
+                Event::Quit(sig) => {
+                    self.quit = Some(sig);
+                    if self.task_running {
+                        self.estop(&format!("{} received", sig.name()));
+                    }
+                }
             }
         }
         if let Some(w) = &mut self.watcher
@@ -1276,14 +1296,20 @@ impl Runtime {
                 lock(&self.station).log(Level::Info, "runtime", "task finished");
                 self.status = TaskStatus::Finished;
             }
-            Err(e) => self.fail(e),
+            // The error of a task the e-stop line aborted is the stop itself, not a failure
+            // of the script (the line's own event says "STOP: …").
+            Err(e) => match self.script.as_ref().and_then(|t| t.control().stop_reason()) {
+                Some(why) => self.end_task(TaskStatus::Stopped(why)),
+                None => self.fail(e),
+            },
         }
     }
 
     /// Runs ticks until the task is no longer running or `limit` station seconds passed
     /// (then it is stopped). Calls `each` after every tick (headless output).
     pub fn run_until_done(&mut self, limit: f64, mut each: impl FnMut(&mut Runtime)) -> TaskStatus {
-        while matches!(self.status, TaskStatus::Running | TaskStatus::Paused) {
+        while matches!(self.status, TaskStatus::Running | TaskStatus::Paused) && self.quit.is_none()
+        {
             self.step();
             each(self);
             if self.now() > limit {
@@ -1298,6 +1324,13 @@ impl Runtime {
 
 impl Drop for Runtime {
     fn drop(&mut self) {
+        // Every exit path stops the arm, an error's early return included.
+        if !self.shut {
+            let ending = self.shut_down("armlab is exiting");
+            if let Some(line) = ending.line() {
+                eprintln!("armlab: {line}");
+            }
+        }
         self.finish_recording();
         // A job still running (an ended task's corner search, a fit) is waited for: OpenCV's
         // thread pool torn down under a running job at process exit aborts the process

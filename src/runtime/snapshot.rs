@@ -125,6 +125,10 @@ pub struct Snapshot {
     pub moving: bool,
     /// A fault reported by the arm.
     pub fault: Option<String>,
+    /// A stop the controller did not confirm, in words: the arm may still move (red on the
+    /// dashboard until a restart acknowledges it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop_alarm: Option<String>,
     /// Gripper state.
     pub gripper: String,
     /// Default joint speed (rad/s).
@@ -247,6 +251,9 @@ impl Runtime {
             mode: format!("{:?}", state.mode).to_lowercase(),
             moving: state.moving,
             fault: state.fault.clone(),
+            stop_alarm: Some(s.arm.stop_outcome())
+                .filter(|o| o.is_not_confirmed())
+                .and_then(|o| o.describe()),
             gripper: format!("{:?}", state.gripper).to_lowercase(),
             speed: s.motion.speed,
             joints,

@@ -14,6 +14,9 @@ use std::time::Duration;
 #[derive(Debug, Default)]
 pub struct TaskControl {
     aborted: AtomicBool,
+    /// The abort came from the e-stop line (a key, a client, a signal, a fault), not from the
+    /// watchdog: the task was stopped, it did not fail.
+    stopped: AtomicBool,
     reason: Mutex<Option<String>>,
     /// Bumped by the VM's instruction hook and at each API call's start and end: while Lua
     /// code runs it moves; stuck inside a C library function (a backtracking string pattern)
@@ -40,6 +43,22 @@ impl TaskControl {
             *r = Some(why.to_string());
         }
         self.aborted.store(true, Ordering::SeqCst);
+    }
+
+    /// Ends the running task as [`TaskControl::abort`] does, for a stop from outside: the
+    /// error the script then raises is the stop, not a failure of its own.
+    pub fn stop(&self, why: &str) {
+        self.stopped.store(true, Ordering::SeqCst);
+        self.abort(why);
+    }
+
+    /// Why the task was stopped from outside, if it was ([`TaskControl::stop`]).
+    pub fn stop_reason(&self) -> Option<String> {
+        if self.stopped.load(Ordering::SeqCst) {
+            self.abort_reason()
+        } else {
+            None
+        }
     }
 
     /// True once [`TaskControl::abort`] was called for the current task.
@@ -98,6 +117,7 @@ impl TaskControl {
             *r = None;
         }
         self.aborted.store(false, Ordering::SeqCst);
+        self.stopped.store(false, Ordering::SeqCst);
     }
 }
 

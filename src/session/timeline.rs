@@ -138,6 +138,7 @@ impl Timeline {
             mode: state.as_ref().map_or("—".into(), |s| s.mode.clone()),
             moving: state.as_ref().is_some_and(|s| s.moving),
             fault: state.as_ref().and_then(|s| s.fault.clone()),
+            stop_alarm: None,
             gripper: state.as_ref().map_or("—".into(), |s| s.gripper.clone()),
             speed: status.speed,
             joints,

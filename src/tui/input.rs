@@ -17,6 +17,8 @@ pub enum Command {
     Quit,
     /// Quit confirmed.
     QuitNow,
+    /// Ctrl-C: the e-stop, then the quit question (a second Ctrl-C quits).
+    Interrupt,
     /// Quit cancelled.
     StayOpen,
     /// Select the previous (−1) or next (+1) joint.
@@ -47,7 +49,11 @@ pub fn map_key(key: KeyEvent, snap: &Snapshot, ui: &UiState) -> Option<Command> 
         return None;
     }
     if key.modifiers.contains(KeyModifiers::CONTROL) && key.code == KeyCode::Char('c') {
-        return Some(Command::Quit);
+        return Some(if ui.confirm_quit {
+            Command::QuitNow
+        } else {
+            Command::Interrupt
+        });
     }
     if ui.confirm_quit {
         return match key.code {
@@ -208,6 +214,12 @@ pub fn apply_local(cmd: Command, snap: &Snapshot, ui: &mut UiState) -> Option<Co
         Command::Quit if snap.busy() && !ui.watch_only => {
             ui.confirm_quit = true;
             None
+        }
+        // Watching another station, Ctrl-C leaves it (and never stops its arm).
+        Command::Interrupt if ui.watch_only => Some(Command::Quit),
+        Command::Interrupt => {
+            ui.confirm_quit = true;
+            Some(Command::Station(Action::Estop))
         }
         other => Some(other),
     }

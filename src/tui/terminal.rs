@@ -9,7 +9,7 @@ use super::{UiState, draw};
 use crate::runtime::estop::EstopLine;
 use crate::runtime::snapshot::Snapshot;
 use crate::runtime::{Action, Runtime, TaskStatus};
-use crossterm::event::{self, Event as TermEvent, KeyCode, KeyEventKind};
+use crossterm::event::{self, Event as TermEvent, KeyCode, KeyEventKind, KeyModifiers};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
@@ -52,10 +52,15 @@ impl Input {
                     }
                     let Ok(ev) = event::read() else { break };
                     if let (Some(line), TermEvent::Key(k)) = (&estop, &ev)
-                        && k.code == KeyCode::Char(' ')
                         && k.kind != KeyEventKind::Release
                     {
-                        line.trip("e-stop key");
+                        if k.code == KeyCode::Char(' ') {
+                            line.trip("e-stop key");
+                        } else if k.code == KeyCode::Char('c')
+                            && k.modifiers.contains(KeyModifiers::CONTROL)
+                        {
+                            line.trip("Ctrl-C");
+                        }
                     }
                     if tx.send(ev).is_err() {
                         break;
@@ -151,12 +156,16 @@ impl Drop for Screen {
     }
 }
 
-/// Runs the station with the dashboard until the user quits; the arm is left stopped.
+/// Runs the station with the dashboard until the user quits or a signal asks it to end; the
+/// caller ends the run ([`Runtime::shut_down`]) on every path, errors included.
 pub fn run_local(rt: &mut Runtime, server: Option<&AttachServer>) -> std::io::Result<TaskStatus> {
     let mut screen = Screen::new(false, Some(rt.estop_line()))?;
     let mut last_publish = Instant::now() - Duration::from_secs(1);
     loop {
         rt.step();
+        if rt.quit_requested().is_some() {
+            return Ok(rt.status().clone());
+        }
         let busy = matches!(rt.status(), TaskStatus::Running);
         let snap = rt.snapshot();
         if let Some(s) = server

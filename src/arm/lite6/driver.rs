@@ -9,7 +9,10 @@
 use super::client::{Lite6Client, Lite6Error};
 use super::codes::{error_text, mode, state};
 use super::report;
-use crate::arm::{Arm, ArmError, ArmMode, ArmState, GripperCommand, GripperState};
+use crate::arm::{
+    Arm, ArmError, ArmMode, ArmState, GripperCommand, GripperState, StopLine, StopOutcome,
+    StopTracker,
+};
 use crate::kin::{Joints, Pose, RobotModel};
 use std::collections::VecDeque;
 use std::io::{ErrorKind, Read};
@@ -23,7 +26,7 @@ use std::time::{Duration, Instant};
 /// No report for this long means the connection is lost.
 pub const REPORT_SILENCE: Duration = Duration::from_millis(200);
 /// The longest a stop is repeated before the driver says it could not be confirmed.
-pub const STOP_CONFIRM_WITHIN: Duration = Duration::from_secs(2);
+pub const STOP_CONFIRM_WITHIN: Duration = Duration::from_secs(1);
 /// Fewer valid reports than this in [`RATE_WINDOW`] is a fault (the stream sends 100 a second;
 /// a trickle that completes a report now and then is not a live arm).
 pub const MIN_REPORTS_PER_WINDOW: usize = 10;
@@ -106,8 +109,6 @@ struct Live {
     report_times: VecDeque<Instant>,
     /// When the report stream was (re)opened.
     connected_at: Instant,
-    /// What became of the last stop: confirmed, or not and why.
-    stop_note: Option<String>,
 }
 
 struct Inner {
@@ -120,6 +121,8 @@ struct Inner {
     limits: Vec<(f64, f64)>,
     /// Wakes the stopper thread.
     stopper: Mutex<Sender<()>>,
+    /// What became of the last stop: pending, confirmed, or not and why.
+    stops: StopTracker,
 }
 
 /// The driver.
@@ -130,14 +133,26 @@ pub struct Lite6Arm {
     version: String,
 }
 
+/// The Lite 6's stop line: the stopper thread, woken.
+struct Lite6Stop(Arc<Inner>);
+
+impl StopLine for Lite6Stop {
+    fn stop(&self) {
+        request_stop(&self.0);
+    }
+    fn outcome(&self) -> StopOutcome {
+        self.0.stops.get()
+    }
+}
+
 /// Asks the stopper thread to stop the arm (never blocks).
 fn request_stop(inner: &Inner) {
     {
         let mut l = live(inner);
         l.pending = false;
         l.estop_until = Some(Instant::now() + Duration::from_secs(3));
-        l.stop_note = Some("STOP sent, waiting for the controller to confirm".into());
     }
+    inner.stops.ask();
     let _ = inner
         .stopper
         .lock()
@@ -150,7 +165,6 @@ fn request_stop(inner: &Inner) {
 fn deliver_stop(inner: &Inner) {
     let deadline = Instant::now() + STOP_CONFIRM_WITHIN;
     let mut fresh: Option<Lite6Client> = None;
-    let note = |text: String| live(inner).stop_note = Some(text);
     let stop_and_read = |c: &mut Lite6Client| c.set_state(state::STOPPED).and_then(|()| c.state());
     loop {
         let mut confirmed = None;
@@ -178,20 +192,20 @@ fn deliver_stop(inner: &Inner) {
         if let Some((st, via)) = confirmed
             && st == state::STOPPED
         {
-            note(format!(
-                "STOP confirmed by the controller (state 4, sent on {via})"
-            ));
+            inner
+                .stops
+                .confirm(format!("the controller reads state 4; sent on {via}"));
             return;
         }
         if Instant::now() > deadline {
-            note(format!(
-                "STOP NOT CONFIRMED: the Lite 6 at {} {} within {} s — use the arm's hardware e-stop",
+            inner.stops.fail(format!(
+                "the Lite 6 at {} {} {} ms after the first STOP",
                 inner.addr.cmd,
                 match confirmed {
                     Some((st, _)) => format!("still reads state {st}"),
                     None => "cannot be reached".into(),
                 },
-                STOP_CONFIRM_WITHIN.as_secs()
+                STOP_CONFIRM_WITHIN.as_millis()
             ));
             return;
         }
@@ -268,7 +282,6 @@ impl Lite6Arm {
                 gripper_at: Instant::now(),
                 report_times: VecDeque::new(),
                 connected_at: Instant::now(),
-                stop_note: None,
             }),
             stop: AtomicBool::new(false),
             n: model.joints(),
@@ -278,6 +291,7 @@ impl Lite6Arm {
                 .map(|l| (l.min - 0.2, l.max + 0.2))
                 .collect(),
             stopper: Mutex::new(wake_tx),
+            stops: StopTracker::default(),
         });
         let i2 = inner.clone();
         let thread = std::thread::Builder::new()
@@ -595,6 +609,11 @@ impl Arm for Lite6Arm {
         }
         let n = self.inner.n;
         let vendor_pose = l.report.as_ref().map(|r| r.pose);
+        let stops = self.inner.stops.get();
+        // After a stop the controller's own word counts: a report still saying "moving" is
+        // an arm that moves, whatever we asked of it.
+        let reported_moving = l.report.as_ref().is_some_and(|r| r.state == state::MOVING)
+            && (stops.is_pending() || stops.is_not_confirmed());
         let (joints, armmode, fault) = match &l.report {
             Some(r) => {
                 let m = if r.state == state::STOPPED {
@@ -620,10 +639,10 @@ impl Arm for Lite6Arm {
         ArmState {
             joints,
             velocities: Joints::zeros(n),
-            moving: l.pending,
+            moving: l.pending || reported_moving,
             mode: armmode,
             gripper: l.gripper,
-            fault: l.lost.clone().or(fault).map(|f| match &l.stop_note {
+            fault: l.lost.clone().or(fault).map(|f| match stops.describe() {
                 Some(n) => format!("{f} — {n}"),
                 None => f,
             }),
@@ -663,9 +682,12 @@ impl Arm for Lite6Arm {
         request_stop(&self.inner);
     }
 
+    fn stop_outcome(&self) -> StopOutcome {
+        self.inner.stops.get()
+    }
+
     fn stop_handle(&self) -> Option<crate::arm::StopHandle> {
-        let inner = self.inner.clone();
-        Some(Arc::new(move || request_stop(&inner)))
+        Some(Arc::new(Lite6Stop(self.inner.clone())))
     }
 
     fn gripper(&mut self, cmd: GripperCommand) -> Result<(), ArmError> {
@@ -729,7 +751,7 @@ impl Arm for Lite6Arm {
         let mut l = live(&self.inner);
         if l.connected {
             l.lost = None;
-            l.stop_note = None;
+            self.inner.stops.acknowledge();
         }
     }
 

@@ -56,6 +56,8 @@ pub enum Fault {
     Reports(Option<ReportFault>),
     /// Never answer motion commands while true (the move still starts).
     SwallowMoveReplies(bool),
+    /// Answer STOP (state 4) as done but go on moving while true (a controller that lies).
+    IgnoreStop(bool),
 }
 
 /// Ways a report stream can go wrong.
@@ -89,6 +91,7 @@ struct Controller {
     enabled: bool,
     tool_do: [bool; 5],
     refuse_motion: bool,
+    ignore_stop: bool,
     collision_sensitivity: u8,
     self_collision: bool,
     moves: u64,
@@ -154,6 +157,7 @@ impl FakeLite6 {
                 enabled: true,
                 tool_do: [false; 5],
                 refuse_motion: false,
+                ignore_stop: false,
                 collision_sensitivity: 3,
                 self_collision: false,
                 moves: 0,
@@ -282,6 +286,7 @@ impl FakeLite6 {
                     .unwrap_or_else(|p| p.into_inner()) = f
             }
             Fault::SwallowMoveReplies(on) => self.shared.swallow_moves.store(on, Ordering::SeqCst),
+            Fault::IgnoreStop(on) => lock(&self.shared).ignore_stop = on,
         }
     }
 
@@ -500,6 +505,7 @@ fn handle(s: &Shared, f: &Frame) -> Option<Frame> {
                     }
                 }
                 state::PAUSED => c.state = state::PAUSED,
+                state::STOPPED | 6 if c.ignore_stop => {}
                 state::STOPPED | 6 => {
                     c.target = None;
                     c.state = state::STOPPED;

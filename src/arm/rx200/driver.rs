@@ -21,7 +21,10 @@
 
 use crate::arm::dynamixel::bus::{Bus, Reply};
 use crate::arm::dynamixel::table::{self as t, hardware_error_text, mode};
-use crate::arm::{Arm, ArmError, ArmMode, ArmState, GripperCommand, GripperState, StopHandle};
+use crate::arm::{
+    Arm, ArmError, ArmMode, ArmState, GripperCommand, GripperState, StopHandle, StopLine,
+    StopOutcome, StopTracker,
+};
 use crate::config::servos::ServoLayout;
 use crate::kin::{Joints, RobotModel};
 use std::path::PathBuf;
@@ -156,7 +159,28 @@ struct Inner {
     names: Vec<String>,
     /// The gripper's closed and open limits (ticks), from its linkage.
     grip_ticks: (i32, i32),
+    /// What became of the last stop.
+    stops: StopTracker,
 }
+
+/// The RX200's stop line: a flag the bus thread acts on at its next cycle (10 ms).
+struct Rx200Stop(Arc<Inner>);
+
+impl StopLine for Rx200Stop {
+    fn stop(&self) {
+        self.0.stops.ask();
+        self.0.stop.store(true, Ordering::SeqCst);
+    }
+    fn outcome(&self) -> StopOutcome {
+        self.0.stops.get()
+    }
+}
+
+/// A joint whose servo reads no faster than this (rad/s, a little over one velocity unit of
+/// 0.229 rpm) stands still.
+const STILL_RAD_S: f64 = 0.05;
+/// How long after a STOP every servo must read still before the stop counts as confirmed.
+const STOP_CONFIRM_WITHIN: Duration = Duration::from_secs(1);
 
 fn live(i: &Inner) -> MutexGuard<'_, Live> {
     i.live.lock().unwrap_or_else(|p| p.into_inner())
@@ -235,6 +259,7 @@ impl Rx200Arm {
             quit: AtomicBool::new(false),
             tx: Mutex::new(tx),
             addr,
+            stops: StopTracker::default(),
         });
         // One reading before returning, so that the first state is real.
         let mut looper = Looper::new(inner.clone(), bus, rx);
@@ -407,6 +432,8 @@ struct Looper {
     handled_hw: Vec<u8>,
     last_reopen: Instant,
     cycle: u64,
+    /// A STOP was sent and must be seen to hold by then.
+    confirming: Option<Instant>,
 }
 
 impl Looper {
@@ -423,6 +450,7 @@ impl Looper {
             handled_hw: Vec::new(),
             last_reopen: Instant::now(),
             cycle: 0,
+            confirming: None,
         }
     }
 
@@ -438,6 +466,7 @@ impl Looper {
             self.jog_step();
             let deep = self.cycle.is_multiple_of(10);
             self.read_state(deep);
+            self.confirm_stop();
             self.gripper_step();
             self.cycle += 1;
             live(&self.inner).cycles += 1;
@@ -495,11 +524,42 @@ impl Looper {
             l.mode = ArmMode::Stopped;
         }
         if stop {
-            l.stop_note = Some(if sent && l.lost.is_none() {
-                "STOP sent: every joint holds where it stood, torque on".into()
+            if sent && l.lost.is_none() {
+                l.stop_note = Some("STOP sent: every joint holds where it stood, torque on".into());
+                self.confirming = Some(Instant::now() + STOP_CONFIRM_WITHIN);
             } else {
-                "STOP could not be sent: the bus does not answer, so the servos finish the last move they were given".into()
-            });
+                let why = "STOP could not be sent: the bus does not answer, so the servos finish the last move they were given";
+                l.stop_note = Some(why.into());
+                self.inner.stops.fail(why);
+            }
+        }
+    }
+
+    /// After a STOP was sent: confirmed once every joint's servo reads still, not confirmed if
+    /// one still moves (or does not answer) [`STOP_CONFIRM_WITHIN`] later.
+    fn confirm_stop(&mut self) {
+        let Some(deadline) = self.confirming else {
+            return;
+        };
+        let readings = self.joint_readings();
+        let moving: Vec<String> = readings
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.is_none_or(|r| r.velocity.abs() > STILL_RAD_S))
+            .map(|(k, _)| self.inner_name(k))
+            .collect();
+        if moving.is_empty() {
+            self.confirming = None;
+            self.inner
+                .stops
+                .confirm("every servo reads still, torque on");
+        } else if Instant::now() > deadline {
+            self.confirming = None;
+            self.inner.stops.fail(format!(
+                "{} still moving or silent {} ms after STOP",
+                moving.join(", "),
+                STOP_CONFIRM_WITHIN.as_millis()
+            ));
         }
     }
 
@@ -937,6 +997,7 @@ impl Looper {
         if l.lost.is_none() {
             l.faults.clear();
             l.stop_note = None;
+            self.inner.stops.acknowledge();
         }
     }
 }
@@ -1052,12 +1113,15 @@ impl Arm for Rx200Arm {
     }
 
     fn stop(&mut self) {
-        self.inner.stop.store(true, Ordering::SeqCst);
+        Rx200Stop(self.inner.clone()).stop();
+    }
+
+    fn stop_outcome(&self) -> StopOutcome {
+        self.inner.stops.get()
     }
 
     fn stop_handle(&self) -> Option<StopHandle> {
-        let inner = self.inner.clone();
-        Some(Arc::new(move || inner.stop.store(true, Ordering::SeqCst)))
+        Some(Arc::new(Rx200Stop(self.inner.clone())))
     }
 
     fn gripper(&mut self, cmd: GripperCommand) -> Result<(), ArmError> {

@@ -83,12 +83,22 @@ pub fn draw(f: &mut Frame, snap: &Snapshot, ui: &UiState) {
         }
     }
     if let Some(e) = snap.unacknowledged_error(ui.dismissed_error.as_deref()) {
-        error_box(f, log_area, &snap.relative(e));
+        red_box(f, log_area, &snap.relative(e), " Error (⏎ dismiss) ", false);
+    }
+    if let Some(alarm) = &snap.stop_alarm {
+        // Over everything below the arm until a restart acknowledges it: the arm may move.
+        red_box(
+            f,
+            log_area,
+            alarm,
+            " STOP NOT CONFIRMED (r: acknowledge) ",
+            true,
+        );
     }
     camera::draw_strip(f, strip, snap, ui);
     help::draw(f, help_area, snap, ui);
     if ui.confirm_quit {
-        confirm(f, area);
+        confirm(f, area, snap.busy());
     }
 }
 
@@ -101,15 +111,21 @@ fn capitalised(name: &str) -> String {
     }
 }
 
-/// The last error, whole, over the bottom of `area` until it is dismissed (⏎): an error must
-/// not scroll away before someone has read it.
-fn error_box(f: &mut Frame, area: Rect, error: &str) {
+/// `text`, whole, in red over the bottom (or the `top`) of `area`: the last error until it is
+/// dismissed (⏎), which must not scroll away before someone has read it, and a stop the
+/// controller did not confirm.
+fn red_box(f: &mut Frame, area: Rect, text: &str, title: &str, top: bool) {
     let width = area.width.saturating_sub(2) as usize;
-    let rows = log::wrap(error, width);
+    let rows = log::wrap(text, width);
     let h = (rows.len() as u16 + 2)
         .min(area.height.saturating_sub(1).max(3))
         .min(area.height);
-    let r = Rect::new(area.x, area.y + area.height - h, area.width, h);
+    let y = if top {
+        area.y
+    } else {
+        area.y + area.height - h
+    };
+    let r = Rect::new(area.x, y, area.width, h);
     f.render_widget(Clear, r);
     let lines: Vec<Line> = rows
         .into_iter()
@@ -118,14 +134,11 @@ fn error_box(f: &mut Frame, area: Rect, error: &str) {
     let block = Block::default()
         .borders(Borders::ALL)
         .border_style(Style::default().fg(Color::Red))
-        .title(Span::styled(
-            " Error (⏎ dismiss) ",
-            Style::default().fg(Color::Red),
-        ));
+        .title(Span::styled(title, Style::default().fg(Color::Red)));
     f.render_widget(Paragraph::new(lines).block(block), r);
 }
 
-fn confirm(f: &mut Frame, area: Rect) {
+fn confirm(f: &mut Frame, area: Rect, busy: bool) {
     let w = 44.min(area.width);
     let h = 3.min(area.height);
     let r = Rect::new(
@@ -135,9 +148,14 @@ fn confirm(f: &mut Frame, area: Rect) {
         h,
     );
     f.render_widget(Clear, r);
+    let (said, asked) = if busy {
+        ("The arm is busy. ", "Stop it and quit? ")
+    } else {
+        ("The arm is stopped. ", "Quit armlab? ")
+    };
     let text = Line::from(vec![
-        Span::styled("The arm is busy. ", Style::default().fg(Color::Yellow)),
-        Span::raw("Stop it and quit? "),
+        Span::styled(said, Style::default().fg(Color::Yellow)),
+        Span::raw(asked),
         Span::styled("y", Style::default().fg(Color::Green)),
         Span::raw("/"),
         Span::styled("n", Style::default().fg(Color::Red)),
