@@ -505,6 +505,21 @@ mod signals {
     }
 
     #[test]
+    fn a_cut_report_link_ends_the_run_only_after_the_stop_is_confirmed() {
+        let dir = tempfile::tempdir().unwrap();
+        let fake = fake_lite6();
+        let mut child = moving_lite6(dir.path(), &fake, &[]);
+        // A hung controller's report stream: the connection stays open, no report comes.
+        fake.inject(Fault::SilenceReports(true));
+        let code = exit_code(&mut child, Duration::from_secs(5));
+        let err = text(dir.path(), "err.txt");
+        // Stopped before armlab exited: the STOP went on a fresh command connection.
+        assert_eq!(fake.state().0, 4, "{err}");
+        assert_eq!(code, 3, "{err}");
+        assert!(err.contains("STOP confirmed after"), "{err}");
+    }
+
+    #[test]
     fn sigterm_stops_the_rx200_within_200_ms() {
         let model = Arc::new(load_robot("rx200").unwrap());
         let sleep = model.pose("sleep").unwrap();

@@ -592,3 +592,57 @@ fn the_estop_stops_the_fake_while_the_script_spins_in_pcall() {
     );
     assert!(took < Duration::from_millis(100), "{took:?}");
 }
+
+#[test]
+fn a_controller_that_lies_is_not_believed() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = script_in(dir.path(), "long.lua", LONG_MOVE);
+    for (fault, words, within) in [
+        (
+            ReportFault::ShoulderJump,
+            "Shoulder (joint 2) jumped 0.800 rad",
+            700,
+        ),
+        (ReportFault::FrozenJoints, "while no joint moved", 1700),
+    ] {
+        let f = fake(None);
+        let mut rt = runtime(&script, Box::new(connect(&f)));
+        rt.start();
+        let t0 = Instant::now();
+        while t0.elapsed() < Duration::from_millis(300) {
+            rt.step();
+        }
+        assert_eq!(f.state().0, 1, "{fault:?}: the fake is moving");
+        let before = rt.snapshot().joints[1].q;
+        f.inject(Fault::Reports(Some(fault)));
+        let t1 = Instant::now();
+        let mut worst_shoulder: f64 = 0.0;
+        while rt.status().is_running() {
+            assert!(
+                t1.elapsed() < Duration::from_secs(3),
+                "{fault:?}: the task did not stop"
+            );
+            rt.step();
+            worst_shoulder = worst_shoulder.max((rt.snapshot().joints[1].q - before).abs());
+        }
+        let detected = t1.elapsed();
+        assert!(
+            detected < Duration::from_millis(within),
+            "{fault:?}: {detected:?}"
+        );
+        match rt.status() {
+            TaskStatus::Stopped(why) => assert!(why.contains(words), "{fault:?}: {why}"),
+            other => panic!("{fault:?}: {other:?}"),
+        }
+        // The lie never reached the station's state.
+        assert!(worst_shoulder < 0.1, "{fault:?}: {worst_shoulder}");
+        assert!(
+            until_stopped(&f, Duration::from_secs(2)).is_some(),
+            "{fault:?}: the controller never got the stop"
+        );
+        eprintln!(
+            "{fault:?}: fault after {:.0} ms",
+            detected.as_secs_f64() * 1e3
+        );
+    }
+}

@@ -512,3 +512,35 @@ fn an_unplugged_port_is_reopened() {
         arm.state().fault
     );
 }
+
+#[test]
+fn nonsense_at_connect_is_no_arm_and_a_jumping_reading_is_not_believed() {
+    let model = model();
+    let sleep = model.pose("sleep").unwrap();
+    let fake = FakeRx200::start_pty(model.clone(), &sleep, None).unwrap();
+    fake.inject(FakeFault::Nonsense(4));
+    let addr: Rx200Address = fake.url().parse().unwrap();
+    let err = match Rx200Arm::connect(addr, model) {
+        Ok(_) => panic!("connected to an arm whose elbow reads nonsense"),
+        Err(e) => e.to_string(),
+    };
+    assert!(
+        err.contains("no valid reading from") && err.contains("Elbow"),
+        "{err}"
+    );
+
+    let (fake, mut arm) = pair();
+    arm.move_joints(&[0.5, 0.0, 0.0, 0.0, 0.0], 0.5, 2.0)
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(200));
+    let before = arm.state().joints;
+    // The shoulder reads 500 ticks (0.77 rad) off in one reading.
+    fake.inject(FakeFault::ReadingJump(2, 500));
+    assert!(wait(1.0, || arm.state().fault.is_some()));
+    let f = arm.state().fault.unwrap();
+    assert!(f.contains("Shoulder") && f.contains("not believed"), "{f}");
+    assert!(
+        (arm.state().joints[1] - before[1]).abs() < 0.05,
+        "the jump reached the state"
+    );
+}

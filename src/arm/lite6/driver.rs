@@ -32,6 +32,15 @@ pub const STOP_CONFIRM_WITHIN: Duration = Duration::from_secs(1);
 pub const MIN_REPORTS_PER_WINDOW: usize = 10;
 /// The window over which the report rate is judged.
 pub const RATE_WINDOW: Duration = Duration::from_millis(500);
+/// The report stream's period: each report stands for this much of the arm's motion.
+pub const REPORT_PERIOD: Duration = Duration::from_millis(10);
+/// A joint may move at most this many times its speed limit's worth in one report (and
+/// [`JUMP_SLACK_RAD`] more): anything further is a reading no arm makes.
+pub const JUMP_FACTOR: f64 = 3.0;
+/// Reading noise allowed on top of a joint's motion in one report (rad).
+pub const JUMP_SLACK_RAD: f64 = 0.005;
+/// A controller that reports "moving" while no joint moves for this long is not believed.
+pub const FROZEN_AFTER: Duration = Duration::from_secs(1);
 /// The gripper has no feedback; its state is the last command after this dwell (the lab's).
 pub const GRIPPER_DWELL: Duration = Duration::from_secs(2);
 
@@ -109,6 +118,11 @@ struct Live {
     report_times: VecDeque<Instant>,
     /// When the report stream was (re)opened.
     connected_at: Instant,
+    /// The joints of the last report accepted on this connection (reports are checked
+    /// against it: no joint jumps further than its speed allows).
+    baseline: Option<[f64; 7]>,
+    /// Since when the controller says "moving" with every joint standing still.
+    frozen_since: Option<Instant>,
 }
 
 struct Inner {
@@ -119,6 +133,10 @@ struct Inner {
     n: usize,
     /// Joint limits with a margin (rad): a report outside them is not a real arm's.
     limits: Vec<(f64, f64)>,
+    /// Each joint's speed limit (rad/s), for the jump check.
+    speeds: Vec<f64>,
+    /// The joints' names, for faults that name one.
+    names: Vec<String>,
     /// Wakes the stopper thread.
     stopper: Mutex<Sender<()>>,
     /// What became of the last stop: pending, confirmed, or not and why.
@@ -282,6 +300,8 @@ impl Lite6Arm {
                 gripper_at: Instant::now(),
                 report_times: VecDeque::new(),
                 connected_at: Instant::now(),
+                baseline: None,
+                frozen_since: None,
             }),
             stop: AtomicBool::new(false),
             n: model.joints(),
@@ -290,6 +310,8 @@ impl Lite6Arm {
                 .iter()
                 .map(|l| (l.min - 0.2, l.max + 0.2))
                 .collect(),
+            speeds: model.limits().iter().map(|l| l.speed).collect(),
+            names: model.joint_names().to_vec(),
             stopper: Mutex::new(wake_tx),
             stops: StopTracker::default(),
         });
@@ -403,6 +425,8 @@ fn report_loop(inner: Arc<Inner>, mut stream: Option<TcpStream>) {
                     l.last_report = Instant::now();
                     l.connected_at = Instant::now();
                     l.report_times.clear();
+                    l.baseline = None;
+                    l.frozen_since = None;
                     l.connected = true;
                     // Latched until a person restarts: the runtime must see that the
                     // connection was lost even if it came back between two of its ticks.
@@ -542,6 +566,42 @@ fn check_report(inner: &Inner, r: &report::Report) -> Result<(), String> {
     if let Some(p) = r.pose.iter().find(|p| !p.is_finite() || p.abs() > 1e5) {
         return Err(format!("a pose value of {p}"));
     }
+    check_motion(inner, r)
+}
+
+/// A report consistent with the last: no joint further than its speed allows in one report
+/// interval, and no "moving" with every joint still for longer than [`FROZEN_AFTER`].
+fn check_motion(inner: &Inner, r: &report::Report) -> Result<(), String> {
+    let mut l = live(inner);
+    let Some(prev) = l.baseline else {
+        return Ok(());
+    };
+    let mut still = true;
+    for (i, speed) in inner.speeds.iter().enumerate() {
+        let step = (r.joints[i] - prev[i]).abs();
+        let allowed = speed * REPORT_PERIOD.as_secs_f64() * JUMP_FACTOR + JUMP_SLACK_RAD;
+        if step > allowed {
+            return Err(format!(
+                "{} (joint {}) jumped {step:.3} rad in one report, from {:.3} to {:.3} rad; at its {speed:.2} rad/s an arm moves at most {allowed:.3}",
+                inner.names.get(i).map_or("?", String::as_str),
+                i + 1,
+                prev[i],
+                r.joints[i]
+            ));
+        }
+        still &= step < 1e-6;
+    }
+    if r.state == state::MOVING && still {
+        let since = *l.frozen_since.get_or_insert_with(Instant::now);
+        if since.elapsed() >= FROZEN_AFTER {
+            return Err(format!(
+                "reports saying \"moving\" for {} ms while no joint moved (a controller that is not what it reports)",
+                since.elapsed().as_millis()
+            ));
+        }
+    } else {
+        l.frozen_since = None;
+    }
     Ok(())
 }
 
@@ -551,6 +611,7 @@ fn on_report(inner: &Inner, r: report::Report) {
         let mut l = live(inner);
         let now = Instant::now();
         l.last_report = now;
+        l.baseline = Some(r.joints);
         l.report_times.push_back(now);
         while l
             .report_times

@@ -77,6 +77,11 @@ pub enum ReportFault {
     Trickle,
     /// NaN joint angles.
     NanJoints,
+    /// One report with the shoulder 0.8 rad off, then right again (the fault clears itself).
+    ShoulderJump,
+    /// The joints reported as they were when the fault began, the state as it is ("moving"
+    /// while the move goes on unseen).
+    FrozenJoints,
 }
 
 /// What the fake controller holds.
@@ -345,9 +350,20 @@ fn alive(s: &Shared, epoch: u64) -> bool {
 
 fn serve_reports(mut stream: TcpStream, s: &Shared, epoch: u64, len: usize, period: Duration) {
     let mut next = Instant::now();
+    let mut frozen: Option<[f64; 7]> = None;
     while alive(s, epoch) {
+        let fault = *s.report_fault.lock().unwrap_or_else(|p| p.into_inner());
         let bytes = {
             let c = lock(s);
+            let mut joints = c.joints;
+            match fault {
+                Some(ReportFault::ShoulderJump) => {
+                    joints[1] += 0.8;
+                    *s.report_fault.lock().unwrap_or_else(|p| p.into_inner()) = None;
+                }
+                Some(ReportFault::FrozenJoints) => joints = *frozen.get_or_insert(joints),
+                _ => frozen = None,
+            }
             let pose = s
                 .chain
                 .fk(&c.joints[..s.model.joints()])
@@ -357,7 +373,7 @@ fn serve_reports(mut stream: TcpStream, s: &Shared, epoch: u64, len: usize, peri
                 state: c.state,
                 mode: c.mode,
                 cmd_num: 0,
-                joints: c.joints,
+                joints,
                 pose,
                 error: c.error,
                 warn: c.warn,
@@ -371,10 +387,9 @@ fn serve_reports(mut stream: TcpStream, s: &Shared, epoch: u64, len: usize, peri
             };
             report::build(&r, len, &extras)
         };
-        let fault = *s.report_fault.lock().unwrap_or_else(|p| p.into_inner());
         let mut bytes = bytes;
         match fault {
-            None => {}
+            None | Some(ReportFault::ShoulderJump | ReportFault::FrozenJoints) => {}
             Some(ReportFault::Garbage) => {
                 for (i, b) in bytes.iter_mut().enumerate() {
                     *b = (i as u8).wrapping_mul(151).wrapping_add(17);

@@ -179,6 +179,8 @@ impl StopLine for Rx200Stop {
 /// A joint whose servo reads no faster than this (rad/s, a little over one velocity unit of
 /// 0.229 rpm) stands still.
 const STILL_RAD_S: f64 = 0.05;
+/// The fastest any of the arm's servos turns (rad/s; an XM430-W350 unloaded, 46 rpm).
+const MAX_SERVO_RAD_S: f64 = 4.8;
 /// How long after a STOP every servo must read still before the stop counts as confirmed.
 const STOP_CONFIRM_WITHIN: Duration = Duration::from_secs(1);
 
@@ -261,9 +263,31 @@ impl Rx200Arm {
             addr,
             stops: StopTracker::default(),
         });
-        // One reading before returning, so that the first state is real.
+        // A valid reading of every joint before returning: no state reaches a script before
+        // the arm's own (nonsense at connect is no reading, and says which servo gave it).
         let mut looper = Looper::new(inner.clone(), bus, rx);
-        looper.read_state(true);
+        let t0 = Instant::now();
+        loop {
+            looper.read_state(true);
+            let missing: Vec<usize> = looper
+                .joint_readings()
+                .iter()
+                .enumerate()
+                .filter(|(_, r)| r.is_none())
+                .map(|(k, _)| k)
+                .collect();
+            if missing.is_empty() {
+                break;
+            }
+            if t0.elapsed() > Duration::from_millis(500) {
+                let names: Vec<String> = missing.iter().map(|&k| looper.inner_name(k)).collect();
+                return Err(ArmError::Driver(format!(
+                    "no valid reading from {} within 500 ms of connecting (nonsense or silence on the bus): check its cable and power",
+                    names.join(", ")
+                )));
+            }
+            std::thread::sleep(PERIOD);
+        }
         let thread = std::thread::Builder::new()
             .name("rx200-bus".into())
             .spawn(move || looper.run())
@@ -434,11 +458,14 @@ struct Looper {
     cycle: u64,
     /// A STOP was sent and must be seen to hold by then.
     confirming: Option<Instant>,
+    /// When each servo (in `inner.ids` order) last gave a reading that was believed.
+    read_at: Vec<Option<Instant>>,
 }
 
 impl Looper {
     fn new(inner: Arc<Inner>, bus: Bus<serial2::SerialPort>, rx: Receiver<Cmd>) -> Looper {
         let n = inner.joints;
+        let servos = inner.ids.len();
         Looper {
             inner,
             bus: Some(bus),
@@ -451,6 +478,7 @@ impl Looper {
             last_reopen: Instant::now(),
             cycle: 0,
             confirming: None,
+            read_at: vec![None; servos],
         }
     }
 
@@ -796,6 +824,18 @@ impl Looper {
                         let volt = u16::from_le_bytes([d[18], d[19]]) as f64 * 0.1;
                         let temp = d[20] as f64;
                         let prev_hw = l.readings[k].map(|r| r.hw_error).unwrap_or(0);
+                        // With the torque off a hand moves the joints, not the servo.
+                        let driven = l.mode != ArmMode::Teach;
+                        if let Some(jump) =
+                            self.jumped(k, l.readings[k], pos, now).filter(|_| driven)
+                        {
+                            // Not believed: the last good reading stays, the task is ended.
+                            if !l.faults.contains(&jump) {
+                                l.faults.push(jump);
+                            }
+                            continue;
+                        }
+                        self.read_at[k] = Some(now);
                         l.readings[k] = Some(ServoReading {
                             ticks: pos,
                             velocity: vel,
@@ -843,6 +883,31 @@ impl Looper {
             .map(|&i| self.name_of(i))
             .collect::<Vec<_>>()
             .join(", ")
+    }
+
+    /// Why a servo's new position `pos` (ticks) at `now` cannot follow its last believed
+    /// reading: further than any of the arm's servos turns in the time between (an XM430 at
+    /// most ~4.8 rad/s unloaded; twice that and a few ticks of slack are allowed).
+    fn jumped(
+        &self,
+        k: usize,
+        prev: Option<ServoReading>,
+        pos: i32,
+        now: Instant,
+    ) -> Option<String> {
+        let (prev, at) = (prev?, self.read_at[k]?);
+        // Two loop periods at least: a reading's moment on the bus is not exact.
+        let dt = now.duration_since(at).max(2 * PERIOD).as_secs_f64();
+        let allowed = ((MAX_SERVO_RAD_S * 2.0 * dt + 0.02) / t::TICK_RAD).ceil() as i32;
+        let step = (pos - prev.ticks).abs();
+        (step > allowed).then(|| {
+            format!(
+                "{} read {step} ticks ({:.2} rad) from its last reading {:.0} ms before, more than a servo turns (at most {allowed}): its readings are not believed",
+                self.name_of(self.inner.ids[k]),
+                step as f64 * t::TICK_RAD,
+                dt * 1e3
+            )
+        })
     }
 
     fn name_of(&self, id: u8) -> String {
@@ -993,6 +1058,8 @@ impl Looper {
             }
         }
         self.handled_hw.clear();
+        // A person restarted: the next reading of a servo that jumped is its position again.
+        self.read_at.iter_mut().for_each(|t| *t = None);
         let mut l = live(&self.inner);
         if l.lost.is_none() {
             l.faults.clear();

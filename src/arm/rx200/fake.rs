@@ -57,6 +57,9 @@ pub enum FakeFault {
     Garbage(Vec<u8>),
     /// The servo's Present Position reads a million ticks off: well framed, impossible.
     Nonsense(u8),
+    /// The servo's Present Position reads this many ticks off from now on: plausible, but
+    /// further than a servo turns between two readings.
+    ReadingJump(u8, i32),
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -759,6 +762,11 @@ impl FakeRx200 {
             FakeFault::Nonsense(id) => {
                 if let Some(s) = b.servos.get_mut(&id) {
                     s.read_offset = 1_000_000;
+                }
+            }
+            FakeFault::ReadingJump(id, ticks) => {
+                if let Some(s) = b.servos.get_mut(&id) {
+                    s.read_offset = ticks;
                 }
             }
         }
