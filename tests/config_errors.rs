@@ -141,6 +141,27 @@ fn wrong_type_names_the_key() {
 }
 
 #[test]
+fn a_workspace_floor_below_the_board_needs_saying_so() {
+    let e = load_error(&edit(
+        "min = [-500.0, -500.0, 0.0]",
+        "min = [-500.0, -500.0, -100.0]",
+    ));
+    assert!(
+        e.contains("min z = -100") && e.contains("allow_below_board"),
+        "{e}"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("raised.toml");
+    let text = edit(
+        "min = [-500.0, -500.0, 0.0]",
+        "min = [-500.0, -500.0, -100.0]\nallow_below_board = true",
+    );
+    std::fs::write(&path, text).unwrap();
+    let m = load_robot_file(&path).unwrap();
+    assert!(m.workspace().unwrap().allow_below_board);
+}
+
+#[test]
 fn workspace_box_inverted() {
     let e = load_error(&edit(
         "min = [-500.0, -500.0, 0.0]",

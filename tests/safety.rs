@@ -111,3 +111,83 @@ fn a_position_that_is_not_a_number_plans_nothing() {
     from[1] = 3e38;
     assert!(safe.check_move(&from, home.as_slice(), 1.0, 5.0).is_err());
 }
+
+/// The simulator's board collisions of the gripper (fingers, palm) at `q`, jaws open.
+fn board_hits(world: &mut armlab::sim::world::World, m: &RobotModel, q: &[f64]) -> Vec<String> {
+    let tool = m.fk(FkMethod::Pox, q, EndPoint::Tool).unwrap();
+    world
+        .step(&tool, armlab::arm::GripperState::Open)
+        .into_iter()
+        .map(|e| e.text())
+        .filter(|t| t.contains("the board"))
+        .collect()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+    /// Targets right at the board in every tool orientation: whatever the layer accepts, the
+    /// simulator (whose fingers and palm are boxes with 1 mm of slack) reports no collision
+    /// with the board anywhere along the move.
+    #[test]
+    fn no_accepted_move_puts_the_gripper_into_the_board(
+        x in 150.0f64..400.0, y in -250.0f64..250.0, z in 0.0f64..90.0,
+        roll in -3.2f64..3.2, pitch in -1.6f64..1.6, yaw in -3.2f64..3.2,
+    ) {
+        let m = model();
+        let home = m.pose("home").unwrap();
+        let target = armlab::kin::Pose::from_array([x, y, z, roll, pitch, yaw]).to_frame();
+        let Ok(sols) = m.ik(&target, EndPoint::Tool, home.as_slice()) else {
+            return Ok(());
+        };
+        let Some(to) = sols.best().cloned() else { return Ok(()) };
+        let safe = SafeArm::new(Box::new(SimArm::new(m.clone(), home)), m.clone());
+        if safe.check_move(home.as_slice(), to.as_slice(), 1.0, 5.0).is_err() {
+            return Ok(());
+        }
+        let cubes = armlab::config::workcell::load_workcell("workcell").unwrap().cubes;
+        let mut world = armlab::sim::world::World::new(cubes).with_gripper(*m.gripper().unwrap());
+        let n = 4_000;
+        let mut q = vec![0.0; 6];
+        for k in 0..=n {
+            let s = k as f64 / n as f64;
+            for i in 0..6 { q[i] = home[i] + (to[i] - home[i]) * s; }
+            let hits = board_hits(&mut world, &m, &q);
+            prop_assert!(hits.is_empty(), "{hits:?} at s = {s} towards {:?}", [x, y, z, roll, pitch, yaw]);
+        }
+    }
+}
+
+#[test]
+fn the_reported_finger_and_palm_moves_are_refused_and_crawling_speeds_too() {
+    let m = model();
+    let home = m.pose("home").unwrap();
+    let safe = SafeArm::new(Box::new(SimArm::new(m.clone(), home)), m.clone());
+    for (pose, part) in [
+        ([300.0, 0.0, 5.0, std::f64::consts::PI, 0.0, 0.0], "finger"),
+        (
+            [300.0, 0.0, 1.0, std::f64::consts::FRAC_PI_2, 0.0, 0.0],
+            "would reach z",
+        ),
+    ] {
+        let target = armlab::kin::Pose::from_array(pose).to_frame();
+        let to = m
+            .ik(&target, EndPoint::Tool, home.as_slice())
+            .unwrap()
+            .best()
+            .cloned()
+            .unwrap();
+        let err = safe
+            .check_move(home.as_slice(), to.as_slice(), 1.0, 5.0)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains(part) && err.contains("below the board"),
+            "{pose:?}: {err}"
+        );
+    }
+    let err = safe
+        .check_move(home.as_slice(), home.as_slice(), 1e-300, 5.0)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("below the least"), "{err}");
+}

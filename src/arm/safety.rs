@@ -1,9 +1,10 @@
 //! The safety layer: an [`Arm`] that wraps any other and refuses, before the driver sees it,
-//! every command outside the joint limits, over the speed or acceleration limits, or whose tool
-//! point would leave the workspace box or go below the board, anywhere along the move. Along a
-//! joint-space move the tool point is checked at samples close enough that it cannot leave the
-//! allowed region by more than [`PATH_TOLERANCE_MM`] between two of them; a jog is watched every
-//! tick [`JOG_LOOKAHEAD_S`] ahead and ended before it would leave.
+//! every command outside the joint limits, over the speed or acceleration limits (or too slow
+//! to end), or whose tool point or gripper (fingers and palm as boxes, the jaws as wide as they
+//! open) would leave the workspace box or go below the board, anywhere along the move. Along a
+//! joint-space move the body is checked at samples close enough that no point of it can leave
+//! the allowed region by more than [`PATH_TOLERANCE_MM`] between two of them; a jog is watched
+//! every tick [`JOG_LOOKAHEAD_S`] ahead and ended before it would leave.
 
 use super::{Arm, ArmError, ArmState, GripperCommand};
 use crate::kin::{EndPoint, FkMethod, Pose, RobotModel};
@@ -18,13 +19,18 @@ pub const PATH_TOLERANCE_MM: f64 = 0.5;
 pub const PATH_SAMPLES_MAX: usize = 200_000;
 /// How far ahead a jog is checked (s).
 pub const JOG_LOOKAHEAD_S: f64 = 0.1;
+/// The slowest joint move taken (rad/s): slower, a move of any length never ends in a lab
+/// session (and 1e-300 is a typo, not a speed).
+pub const MIN_SPEED: f64 = 1e-3;
+/// The gentlest acceleration taken (rad/s²), for the same reason.
+pub const MIN_ACCEL: f64 = 1e-3;
 
 /// A safe wrapper around an arm.
 pub struct SafeArm {
     inner: Box<dyn Arm>,
     model: Arc<RobotModel>,
-    /// The longest lever from any joint axis to the tool point (mm): a joint turning by `dq`
-    /// moves the tool point at most `lever · |dq|`.
+    /// The longest lever from any joint axis to the tool point or any point of the gripper
+    /// (mm): a joint turning by `dq` moves none of them further than `lever · |dq|`.
     lever: f64,
     /// The jog velocities commanded (rad/s), while a jog runs.
     jog: Option<Vec<f64>>,
@@ -60,7 +66,8 @@ impl SafeArm {
             .map(|r| r.a.abs() + r.d.abs())
             .sum::<f64>()
             + model.dh().end().p.norm()
-            + model.tool().p.norm();
+            + model.tool().p.norm()
+            + model.gripper().map_or(0.0, gripper_reach);
         SafeArm {
             inner,
             model,
@@ -185,18 +192,21 @@ impl SafeArm {
             .map_err(|v| ArmError::Safety(format!("{what}: {v}")))
     }
 
-    /// Checks where the tool point is at `q`: above the board and inside the workspace box.
+    /// Checks where the tool point and the gripper are at `q`: above the board and inside the
+    /// workspace box.
     pub fn check_tool_point(&self, q: &[f64]) -> Result<(), String> {
-        let p = self
+        let tool = self
             .model
             .fk(FkMethod::Pox, q, EndPoint::Tool)
-            .map_err(|e| e.to_string())?
-            .p;
-        let (min, max) = match self.model.workspace() {
-            Some(w) => (w.min, w.max),
+            .map_err(|e| e.to_string())?;
+        let p = tool.p;
+        let (min, max, floor) = match self.model.workspace() {
+            Some(w) if w.allow_below_board => (w.min, w.max, w.min.z),
+            Some(w) => (w.min, w.max, w.min.z.max(0.0)),
             None => (
                 nalgebra::Vector3::new(f64::NEG_INFINITY, f64::NEG_INFINITY, 0.0),
                 nalgebra::Vector3::repeat(f64::INFINITY),
+                0.0,
             ),
         };
         if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
@@ -204,11 +214,12 @@ impl SafeArm {
                 "the tool point would be at {p:?}: not a real position"
             ));
         }
-        // The board is a hard floor whatever the workspace box says.
-        if p.z < min.z.max(0.0) && min.z <= 0.0 {
+        // The board is a hard floor unless the workspace says nothing is there.
+        if p.z < floor {
             return Err(format!(
-                "the tool point would be at z = {:.1} mm, below the board (z ≥ 0 mm)",
-                p.z
+                "the tool point would be at z = {:.1} mm, {}",
+                p.z,
+                below(floor)
             ));
         }
         for (k, axis) in ["x", "y", "z"].iter().enumerate() {
@@ -217,6 +228,42 @@ impl SafeArm {
                     "the tool point would be at {axis} = {:.1} mm, outside the workspace [{}, {}] mm",
                     p[k], min[k], max[k]
                 ));
+            }
+        }
+        let Some(g) = self.model.gripper() else {
+            return Ok(());
+        };
+        // The whole gripper, not a point: fingers and palm with the jaws as wide as they open
+        // (the widest they can be: a held piece keeps them apart whatever was commanded).
+        for (name, solid) in crate::kin::body::gripper_boxes(g, &tool, g.stroke_mm / 2.0) {
+            let crate::kin::body::Solid::Box { centre, axes, half } = solid else {
+                continue;
+            };
+            // The box's extent along each world axis: Σ |R_jk| h_k.
+            let reach = axes.abs() * half;
+            let (lo, hi) = (centre - reach, centre + reach);
+            if lo.z < floor {
+                return Err(format!(
+                    "the {name} would reach z = {:.1} mm, {} with the tool point at ({:.1}, {:.1}, {:.1}) mm: raise the tool or point it down",
+                    lo.z,
+                    below(floor),
+                    p.x,
+                    p.y,
+                    p.z
+                ));
+            }
+            for (k, axis) in ["x", "y", "z"].iter().enumerate() {
+                if lo[k] < min[k] || hi[k] > max[k] {
+                    return Err(format!(
+                        "the {name} would reach {axis} = {:.1} mm, outside the workspace [{}, {}] mm (tool point at ({:.1}, {:.1}, {:.1}) mm)",
+                        if lo[k] < min[k] { lo[k] } else { hi[k] },
+                        min[k],
+                        max[k],
+                        p.x,
+                        p.y,
+                        p.z
+                    ));
+                }
             }
         }
         Ok(())
@@ -250,6 +297,16 @@ impl SafeArm {
             if !(value.is_finite() && value > 0.0) {
                 return Err(ArmError::Safety(format!(
                     "{what} {value} {unit}: give a positive number"
+                )));
+            }
+            let least = if what == "speed" {
+                MIN_SPEED
+            } else {
+                MIN_ACCEL
+            };
+            if value < least {
+                return Err(ArmError::Safety(format!(
+                    "{what} {value} {unit} is below the least {least} {unit}: at it the move would not end in a lab session"
                 )));
             }
             if value > max {
@@ -291,6 +348,28 @@ impl SafeArm {
         }
         Ok(())
     }
+}
+
+/// "below the board (z ≥ 0 mm)", or the floor a workspace lets below it.
+fn below(floor: f64) -> String {
+    if floor == 0.0 {
+        "below the board (z ≥ 0 mm)".into()
+    } else {
+        format!("below the workspace's floor (z ≥ {floor} mm)")
+    }
+}
+
+/// The farthest any point of the gripper's boxes lies from the tool point (mm).
+fn gripper_reach(g: &crate::config::gripper::Gripper) -> f64 {
+    let at = crate::kin::Frame::IDENTITY;
+    crate::kin::body::gripper_boxes(g, &at, g.stroke_mm / 2.0)
+        .iter()
+        .filter_map(|(_, s)| match s {
+            crate::kin::body::Solid::Box { centre, half, .. } => Some(centre.abs() + half),
+            crate::kin::body::Solid::Capsule { .. } => None,
+        })
+        .map(|corner| corner.norm())
+        .fold(0.0, f64::max)
 }
 
 impl SafeArm {

@@ -123,6 +123,10 @@ pub struct WorkspaceTable {
     pub min: [f64; 3],
     /// `[x, y, z]` upper corner (mm).
     pub max: [f64; 3],
+    /// Let the tool and the gripper go below the board (z < 0): only where nothing is there
+    /// (the board raised on a table edge, say); the station says so in its log at start.
+    #[serde(default)]
+    pub allow_below_board: bool,
 }
 
 /// Loads a robot by name (`config/arm/<name>.toml`) or path.
@@ -261,9 +265,19 @@ pub fn build_model(file: &Path, raw: ArmFile) -> Result<RobotModel, ConfigError>
                     ));
                 }
             }
+            if w.min[2] < 0.0 && !w.allow_below_board {
+                return Err(v.err(
+                    "workspace",
+                    format!(
+                        "min z = {} mm is below the board (z = 0): the gripper would be let into it; write min z = 0, or add allow_below_board = true if nothing is there",
+                        w.min[2]
+                    ),
+                ));
+            }
             Some(Workspace {
                 min: Vector3::from(w.min),
                 max: Vector3::from(w.max),
+                allow_below_board: w.allow_below_board,
             })
         }
     };

@@ -37,6 +37,8 @@ pub struct Workspace {
     pub min: Vector3<f64>,
     /// Upper corner (mm).
     pub max: Vector3<f64>,
+    /// The floor is `min.z` even below the board (z = 0), which is otherwise the floor.
+    pub allow_below_board: bool,
 }
 
 /// Which formulation computes FK.

@@ -278,6 +278,14 @@ impl Runtime {
         {
             // The arm's sag as fitted on this station, if it has been (calib.volume).
             let mut s = lock(&station);
+            if let Some(w) = s.model.workspace().filter(|w| w.allow_below_board) {
+                let text = format!(
+                    "the workspace lets the tool and the gripper below the board, to z = {} mm (allow_below_board = true in {}'s config): nothing must be there",
+                    w.min.z,
+                    s.model.name()
+                );
+                s.log(Level::Warn, "safety", text);
+            }
             if let Some(p) = &opts.provenance {
                 s.provenance = Arc::new(p.clone());
             }
