@@ -1,7 +1,86 @@
-//! File helpers: atomic writes, so that a crash mid-save never leaves a half-written file.
+//! File helpers: atomic writes, so that a crash mid-save never leaves a half-written file; and
+//! reading only what a folder holds: paths that stay inside it, regular files that end (never a
+//! FIFO that blocks, a device that never ends, or a symlink out of the folder).
 
 use std::io::Write;
-use std::path::Path;
+use std::path::{Component, Path, PathBuf};
+
+/// Why a file of a folder was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum FileError {
+    /// The path leaves the folder (absolute, `..`, or a symlink out).
+    #[error("{path} is outside {dir}: a folder's files must stay inside it")]
+    Outside {
+        /// The path asked for.
+        path: String,
+        /// The folder.
+        dir: String,
+    },
+    /// Not a regular file.
+    #[error("{0} is not a regular file (a FIFO, a device or a folder): give a file")]
+    NotRegular(String),
+    /// Reading failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// What failed.
+        source: std::io::Error,
+    },
+}
+
+/// `rel` under `dir`, where it stays inside: no absolute path, no `..`, and when it exists, no
+/// symlink (of it or of a folder on the way) that leads out of `dir`.
+pub fn inside(dir: &Path, rel: &Path) -> Result<PathBuf, FileError> {
+    let outside = || FileError::Outside {
+        path: rel.display().to_string(),
+        dir: dir.display().to_string(),
+    };
+    if rel
+        .components()
+        .any(|c| !matches!(c, Component::Normal(_) | Component::CurDir))
+    {
+        return Err(outside());
+    }
+    let path = dir.join(rel);
+    if let (Ok(real), Ok(root)) = (path.canonicalize(), dir.canonicalize())
+        && !real.starts_with(&root)
+    {
+        return Err(outside());
+    }
+    Ok(path)
+}
+
+/// Whether `path` is a regular file (following symlinks); an error says what it is instead.
+pub fn regular(path: &Path) -> Result<(), FileError> {
+    let meta = std::fs::metadata(path).map_err(|source| FileError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    if meta.is_file() {
+        Ok(())
+    } else {
+        Err(FileError::NotRegular(path.display().to_string()))
+    }
+}
+
+/// The bytes of `path`, a regular file (see [`regular`]).
+pub fn read_regular(path: &Path) -> Result<Vec<u8>, FileError> {
+    regular(path)?;
+    std::fs::read(path).map_err(|source| FileError::Io {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
+/// The text of `path`, a regular file (see [`regular`]).
+pub fn read_regular_string(path: &Path) -> Result<String, FileError> {
+    let bytes = read_regular(path)?;
+    String::from_utf8(bytes).map_err(|e| FileError::Io {
+        path: path.display().to_string(),
+        source: std::io::Error::new(std::io::ErrorKind::InvalidData, e),
+    })
+}
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder is written,
 /// flushed to disk and renamed over `path`, so readers see the old or the new file, never a
@@ -104,5 +183,29 @@ mod tests {
         assert!(!dead.exists(), "the dead writer's temporary stays");
         assert!(live.exists(), "a live writer's temporary was removed");
         assert!(other.exists(), "another file's temporary was removed");
+    }
+
+    #[test]
+    fn inside_refuses_ways_out_and_regular_refuses_fifos_and_devices() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        std::fs::write(d.join("log.jsonl"), b"{}").unwrap();
+        assert!(inside(d, Path::new("log.jsonl")).is_ok());
+        assert!(inside(d, Path::new("not/yet/there.png")).is_ok());
+        for bad in ["/etc/passwd", "../x", "a/../../x"] {
+            let e = inside(d, Path::new(bad)).unwrap_err().to_string();
+            assert!(e.contains("outside"), "{bad}: {e}");
+        }
+        std::os::unix::fs::symlink("/etc", d.join("plots")).unwrap();
+        assert!(inside(d, Path::new("plots")).is_err());
+        assert!(inside(d, Path::new("plots/passwd")).is_err());
+        let fifo = d.join("fifo");
+        let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+        // SAFETY: mkfifo on a path we own.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        let e = read_regular(&fifo).unwrap_err().to_string();
+        assert!(e.contains("not a regular file"), "{e}");
+        assert!(read_regular(Path::new("/dev/zero")).is_err());
+        assert_eq!(read_regular(&d.join("log.jsonl")).unwrap(), b"{}");
     }
 }

@@ -565,3 +565,52 @@ fn a_wrong_argument_names_the_function_the_argument_and_the_line() {
         "{msg}"
     );
 }
+
+#[test]
+fn script_data_the_station_copies_is_bounded_with_errors_naming_the_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(
+        dir.path(),
+        "big.lua",
+        r#"
+        local big = string.rep("x", 1024 * 1024)
+        local function refused(f, ...)
+          local ok, err = pcall(f, ...)
+          assert(not ok, "accepted")
+          return tostring(err)
+        end
+        local e = refused(dash.set, "a", big)
+        assert(e:find("at most 1024", 1, true), e)
+        for i = 1, 64 do dash.set("n" .. i, i) end
+        dash.set("n1", "an old name takes a new value")
+        e = refused(dash.set, "one more", 1)
+        assert(e:find("at most 64", 1, true), e)
+        e = refused(dash.key, "x", big, function() end)
+        assert(e:find("label", 1, true), e)
+        e = refused(check.criterion, big, true, "1", "2")
+        assert(e:find("at most 1024", 1, true), e)
+        local row = {}
+        for i = 1, 1024 do row[i] = string.rep("y", 1023) end
+        local tables = 0
+        e = refused(function()
+          for i = 1, 100 do check.table("t" .. i, {"a"}, {row}); tables = i end
+        end)
+        assert(tables == 16 and e:find("report fewer rows", 1, true), tables .. ": " .. e)
+        for i = 1, 3000 do log.info(big) end
+        log.info("the last line")
+        "#,
+    );
+    let mut rt = runtime(&script, sim_arm(), false);
+    rt.start();
+    let status = rt.run_until_done(120.0, |_| {});
+    assert_eq!(status, TaskStatus::Finished, "{}", log_text(&rt));
+    let snap = rt.snapshot();
+    assert_eq!(snap.script_values.len(), 64);
+    let json = serde_json::to_string(&snap).unwrap();
+    assert!(
+        json.len() < 4 * 1024 * 1024,
+        "a snapshot of {} bytes",
+        json.len()
+    );
+    assert!(log_text(&rt).contains("the last line"));
+}

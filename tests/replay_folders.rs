@@ -263,6 +263,52 @@ fn wrong_folders_are_errors_that_name_the_file_and_the_fix() {
         edit_json(d, r#""files""#, r#""frames": 3, "files""#);
     });
     assert!(e.contains("frames says 3 but files lists 1"), "{e}");
+    // Hostile headers: a count no folder holds, frames too small to be a camera's, files
+    // outside the folder, a FIFO for camera.json.
+    let e = spoiled(|d| {
+        edit_json(
+            d,
+            r#""files": [["take_Color_0001.png", "take_Depth_0001.png"]]"#,
+            r#""frames": 1000000000000"#,
+        );
+    });
+    assert!(e.contains("at most 1000000 frames"), "{e}");
+    let e = spoiled(|d| {
+        edit_json(
+            d,
+            r#""files": [["take_Color_0001.png", "take_Depth_0001.png"]]"#,
+            r#""frames": 5"#,
+        );
+    });
+    assert!(
+        e.contains("frames says 5 but") && e.contains("frame_00004_rgb.png"),
+        "{e}"
+    );
+    let e = spoiled(|d| {
+        edit_json(
+            d,
+            r#""width": 640, "height": 480"#,
+            r#""width": 1, "height": 1"#,
+        )
+    });
+    assert!(e.contains("1×1 is not a camera's image size"), "{e}");
+    let e = spoiled(|d| edit_json(d, r#"["take_Color_0001.png""#, r#"["/etc/passwd""#));
+    assert!(e.contains("outside"), "{e}");
+    let e = spoiled(|d| {
+        edit_json(
+            d,
+            r#"["take_Color_0001.png""#,
+            r#"["../take_Color_0001.png""#,
+        )
+    });
+    assert!(e.contains("outside"), "{e}");
+    let e = spoiled(|d| {
+        std::fs::remove_file(d.join("camera.json")).unwrap();
+        let c = std::ffi::CString::new(d.join("camera.json").to_str().unwrap()).unwrap();
+        // SAFETY: mkfifo on a path in our own temporary folder.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    });
+    assert!(e.contains("not a regular file"), "{e}");
 }
 
 /// armlab's own recordings (no `files`, no `color_order`) still open, and a folder of numbered

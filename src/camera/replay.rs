@@ -53,6 +53,14 @@ fn cv(e: opencv::Error) -> CameraError {
     CameraError::Failed(format!("OpenCV: {e}"))
 }
 
+/// The smallest frame a recording may hold (px): below it nothing the station does with a
+/// frame (tags, blocks, the preview) has anything to work on.
+pub const MIN_WIDTH: u32 = 64;
+/// See [`MIN_WIDTH`].
+pub const MIN_HEIGHT: u32 = 48;
+/// The most frames a recording's `camera.json` may say it holds.
+pub const MAX_FRAMES: usize = 1_000_000;
+
 fn names(dir: &Path, i: usize) -> (PathBuf, PathBuf) {
     (
         dir.join(format!("frame_{i:05}_rgb.png")),
@@ -223,10 +231,15 @@ fn check_meta(meta: &Meta, meta_path: &Path) -> Result<(), CameraError> {
         )))
     };
     let k = &meta.intrinsics;
-    if k.width == 0 || k.height == 0 || k.width > 16384 || k.height > 16384 {
+    if k.width < MIN_WIDTH || k.height < MIN_HEIGHT || k.width > 16384 || k.height > 16384 {
         return bad(format!(
-            "intrinsics width × height {}×{} is not an image size",
+            "intrinsics width × height {}×{} is not a camera's image size ({MIN_WIDTH}×{MIN_HEIGHT} to 16384×16384)",
             k.width, k.height
+        ));
+    }
+    if let Some(n) = meta.frames.filter(|n| *n > MAX_FRAMES) {
+        return bad(format!(
+            "frames = {n}: a recording holds at most {MAX_FRAMES} frames"
         ));
     }
     for (name, v) in [("fx", k.fx), ("fy", k.fy)] {
@@ -383,7 +396,7 @@ impl ReplayCamera {
     /// one.
     pub fn open(dir: &Path) -> Result<ReplayCamera, CameraError> {
         let meta_path = dir.join("camera.json");
-        let text = std::fs::read_to_string(&meta_path).map_err(|e| {
+        let text = crate::fsutil::read_regular_string(&meta_path).map_err(|e| {
             CameraError::NoDevice(format!(
                 "{} is not a recording ({}: {e}); make one with `armlab record`, or write camera.json as README's 'Replay folders' says",
                 dir.display(),
@@ -406,13 +419,36 @@ impl ReplayCamera {
                         list.len()
                     )));
                 }
+                if list.len() > MAX_FRAMES {
+                    return Err(CameraError::Failed(format!(
+                        "{}: files lists {} frames; a recording holds at most {MAX_FRAMES}",
+                        meta_path.display(),
+                        list.len()
+                    )));
+                }
+                let inside = |f: &String| {
+                    crate::fsutil::inside(dir, Path::new(f)).map_err(|e| {
+                        CameraError::Failed(format!("{}: files: {e}", meta_path.display()))
+                    })
+                };
                 list.iter()
-                    .map(|[c, d]| (dir.join(c), dir.join(d)))
-                    .collect()
+                    .map(|[c, d]| Ok((inside(c)?, inside(d)?)))
+                    .collect::<Result<_, CameraError>>()?
             }
-            (None, Some(n)) => (0..n).map(|i| names(dir, i)).collect(),
+            (None, Some(n)) => {
+                // Said, then seen: the last frame must be there before n names are made.
+                let last = names(dir, n.saturating_sub(1)).0;
+                if n > 0 && !last.is_file() {
+                    return Err(CameraError::Failed(format!(
+                        "{}: frames says {n} but {} is not there",
+                        meta_path.display(),
+                        last.display()
+                    )));
+                }
+                (0..n).map(|i| names(dir, i)).collect()
+            }
             // As many numbered frames as there are.
-            (None, None) => (0..)
+            (None, None) => (0..MAX_FRAMES)
                 .map(|i| names(dir, i))
                 .take_while(|(c, _)| c.exists())
                 .collect(),

@@ -205,6 +205,11 @@ pub(super) fn realsense_camera(
     file: Option<&std::path::Path>,
     pace: Pace,
 ) -> anyhow::Result<Box<dyn crate::camera::Camera>> {
+    if let Some(f) = file {
+        // librealsense would wait on a FIFO and read a device for ever.
+        crate::fsutil::regular(f)
+            .map_err(|e| anyhow::anyhow!("--camera realsense:{}: {e}", f.display()))?;
+    }
     #[cfg(feature = "realsense")]
     {
         use crate::camera::realsense::{FilePace, RealSenseCamera};

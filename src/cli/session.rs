@@ -193,7 +193,12 @@ pub fn plot(a: PlotArgs) -> anyhow::Result<i32> {
     for n in &session.notes {
         eprintln!("armlab: {}: {n}", a.session.display());
     }
-    let out = a.out.unwrap_or_else(|| a.session.join("plots"));
+    // Default: the session's plots/, which must stay inside it (a symlinked plots/ is not
+    // followed out); an --out the person names is theirs to choose.
+    let out = match a.out {
+        Some(out) => out,
+        None => crate::fsutil::inside(&a.session, std::path::Path::new("plots"))?,
+    };
     let files = crate::session::plot::write(&session, &out, a.csv).map_err(anyhow::Error::msg)?;
     for f in files {
         println!("wrote {}", f.display());

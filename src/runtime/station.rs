@@ -11,7 +11,7 @@ use std::sync::Arc;
 pub const LOG_KEEP: usize = 2000;
 
 /// Longest log line kept (bytes); the rest is cut and the cut is said.
-pub const LOG_LINE_MAX: usize = 64 * 1024;
+pub const LOG_LINE_MAX: usize = 8 * 1024;
 
 /// A log text safe to print on a terminal: control characters (escape sequences, bells, C1
 /// codes) are shown as `\u{..}` escapes, newlines and tabs are kept, and text over `max`

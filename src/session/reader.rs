@@ -34,8 +34,10 @@ pub struct Session {
 
 /// The lines of `dir/name` as `T`, skipping (and noting) lines that do not read.
 fn lines<T: DeserializeOwned>(dir: &Path, name: &str, notes: &mut Vec<String>) -> Vec<T> {
-    let path = dir.join(name);
-    let bytes = match std::fs::read(&path) {
+    // Inside the session, a regular file: a symlink out or a FIFO is no stream of ours.
+    let bytes = match crate::fsutil::inside(dir, Path::new(name))
+        .and_then(|path| crate::fsutil::read_regular(&path))
+    {
         Ok(b) => b,
         Err(e) => {
             notes.push(format!("{name}: {e}"));
@@ -82,7 +84,7 @@ impl Session {
     /// Reads the session in `dir`.
     pub fn open(dir: &Path) -> Result<Session, String> {
         let mpath = dir.join("manifest.json");
-        let text = std::fs::read_to_string(&mpath).map_err(|e| {
+        let text = crate::fsutil::read_regular_string(&mpath).map_err(|e| {
             format!(
                 "{} is not a session ({}: {e}); record one with `armlab run SCRIPT --record DIR`",
                 dir.display(),
@@ -153,7 +155,10 @@ impl Session {
 
     /// The robot as the run loaded it (the session's copy of its config).
     pub fn robot(&self) -> Result<crate::kin::RobotModel, String> {
-        let file = self.dir.join(&self.manifest.robot_file);
+        // The session's own copy: a manifest naming a file elsewhere is not followed.
+        let file = crate::fsutil::inside(&self.dir, Path::new(&self.manifest.robot_file))
+            .map_err(|e| format!("the manifest's robot_file: {e}"))?;
+        crate::fsutil::regular(&file).map_err(|e| e.to_string())?;
         crate::config::arm::load_robot_file(&file).map_err(|e| e.to_string())
     }
 
@@ -228,6 +233,36 @@ mod tests {
         assert_eq!(Session::at(&s.states, 0.05, |r| r.t), None);
         assert_eq!(Session::at(&s.states, f64::NAN, |r| r.t), None);
         assert!(s.robot().is_err());
+    }
+
+    #[test]
+    fn a_session_reads_only_its_own_regular_files() {
+        let dir = tempfile::tempdir().expect("tmp");
+        manifest(dir.path());
+        // A log that is a symlink out, a state stream that is a FIFO (it would block), and a
+        // manifest naming a robot file elsewhere.
+        std::os::unix::fs::symlink("/etc/passwd", dir.path().join("log.jsonl")).expect("link");
+        let fifo =
+            std::ffi::CString::new(dir.path().join("state.jsonl").to_string_lossy().as_bytes())
+                .expect("path");
+        // SAFETY: mkfifo on a path in our own temporary folder.
+        assert_eq!(unsafe { libc::mkfifo(fifo.as_ptr(), 0o600) }, 0);
+        let text = std::fs::read_to_string(dir.path().join("manifest.json")).expect("read");
+        std::fs::write(
+            dir.path().join("manifest.json"),
+            text.replace("config/arm/none.toml", "/etc/passwd"),
+        )
+        .expect("write");
+        let s = Session::open(dir.path()).expect("open");
+        let notes = s.notes.join("\n");
+        assert!(notes.contains("log.jsonl: log.jsonl is outside"), "{notes}");
+        assert!(
+            notes.contains("state.jsonl") && notes.contains("not a regular file"),
+            "{notes}"
+        );
+        assert!(s.log.is_empty() && s.states.is_empty());
+        let e = s.robot().err().unwrap_or_default();
+        assert!(e.contains("robot_file") && e.contains("outside"), "{e}");
     }
 
     #[test]

@@ -83,10 +83,14 @@ impl Timeline {
         {
             return p.clone();
         }
-        let path = self.session.dir.join(&self.session.frames[i].rgb);
-        let p = crate::camera::replay::read_rgb_png(&path)
-            .ok()
-            .map(|(w, h, rgb)| Preview::of(&rgb, w, h));
+        // A frame named in the session's frames.jsonl, read only from inside the session.
+        let p = crate::fsutil::inside(
+            &self.session.dir,
+            std::path::Path::new(&self.session.frames[i].rgb),
+        )
+        .ok()
+        .and_then(|path| crate::camera::replay::read_rgb_png(&path).ok())
+        .map(|(w, h, rgb)| Preview::of(&rgb, w, h));
         self.preview = Some((i, p.clone()));
         p
     }

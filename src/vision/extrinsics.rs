@@ -354,6 +354,33 @@ pub fn from_tags(
     }
 }
 
+/// Whether `m` is a rigid transform: a rotation (orthonormal, determinant +1, to 1e-6), a finite
+/// translation within 100 m, and a last row of 0 0 0 1.
+fn rigid(m: &nalgebra::Matrix4<f64>) -> Result<(), String> {
+    if m.iter().any(|v| !v.is_finite()) {
+        return Err("it holds a non-number".into());
+    }
+    let last = m.row(3);
+    if (last[0], last[1], last[2], last[3]) != (0.0, 0.0, 0.0, 1.0) {
+        return Err(format!("its last row is {last:?}, not 0 0 0 1"));
+    }
+    let r = m.fixed_view::<3, 3>(0, 0).into_owned();
+    let off = (r.transpose() * r - nalgebra::Matrix3::identity())
+        .abs()
+        .max();
+    let det = r.determinant();
+    if off > 1e-6 || (det - 1.0).abs() > 1e-6 {
+        return Err(format!(
+            "its rotation is not one: RᵀR is {off:.2e} from the identity, det R = {det:.6}"
+        ));
+    }
+    let t = m.fixed_view::<3, 1>(0, 3).norm();
+    if t > 100_000.0 {
+        return Err(format!("its translation is {t:.0} mm long"));
+    }
+    Ok(())
+}
+
 /// What `calibration.json` holds.
 #[derive(serde::Serialize, serde::Deserialize)]
 struct Saved {
@@ -394,6 +421,19 @@ impl Extrinsics {
         let s: Saved =
             serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
         let m = nalgebra::Matrix4::from_fn(|i, j| s.world_to_camera[i][j]);
+        rigid(&m).map_err(|why| {
+            format!(
+                "{}: world_to_camera is not a camera pose ({why}): calibrate the camera again (scripts/tasks/calibrate.lua) or delete the file",
+                path.display()
+            )
+        })?;
+        if !(s.rms_px.is_finite() && s.rms_px >= 0.0) {
+            return Err(format!(
+                "{}: rms_px = {}: a reprojection error in px, 0 or more",
+                path.display(),
+                s.rms_px
+            ));
+        }
         Ok(Some(Extrinsics {
             pose: CameraPose::from_world_to_camera(Frame::from_matrix4(&m)),
             tags: s.tags,
@@ -410,6 +450,26 @@ impl Extrinsics {
 mod tests {
     use super::*;
     use crate::config::workcell::load_workcell;
+
+    #[test]
+    fn a_calibration_of_zeros_or_a_stretched_matrix_is_refused_at_load() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("calibration.json");
+        let zeros = r#"{"world_to_camera": [[0,0,0,0],[0,0,0,0],[0,0,0,0],[0,0,0,0]], "tags": [], "per_tag_px": [], "rms_px": 0.0}"#;
+        std::fs::write(&path, zeros).unwrap();
+        let e = Extrinsics::load(&path).err().unwrap_or_default();
+        assert!(
+            e.contains("calibration.json") && e.contains("world_to_camera"),
+            "{e}"
+        );
+        let stretched = r#"{"world_to_camera": [[2,0,0,0],[0,1,0,0],[0,0,1,1000],[0,0,0,1]], "tags": [], "per_tag_px": [], "rms_px": 0.3}"#;
+        std::fs::write(&path, stretched).unwrap();
+        let e = Extrinsics::load(&path).err().unwrap_or_default();
+        assert!(e.contains("rotation"), "{e}");
+        let fine = r#"{"world_to_camera": [[1,0,0,0],[0,-1,0,0],[0,0,-1,1000],[0,0,0,1]], "tags": [1], "per_tag_px": [], "rms_px": 0.3}"#;
+        std::fs::write(&path, fine).unwrap();
+        assert!(Extrinsics::load(&path).unwrap().is_some());
+    }
 
     /// Exact detections of the stock tags as the stock camera sees them, with tag `i` printed
     /// turned by `turns[i]` quarter turns counter-clockwise.

@@ -294,6 +294,9 @@ fn rows_of(rows: &[Table]) -> mlua::Result<Vec<Vec<String>>> {
 }
 
 pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
+    use super::limits::{
+        CHECK_CRITERIA_MAX, CHECK_TABLES_BYTES_MAX, CHECK_TEXT_MAX, bounded, room,
+    };
     let check = lua.create_table()?;
     let st = station.clone();
     check.set(
@@ -308,15 +311,17 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                 String,
                 Option<String>,
             )| {
-                let mut s = st.lock().map_err(poisoned)?;
+                let text = |what: &str, t: String| bounded(lua, what, t, CHECK_TEXT_MAX);
                 let c = Criterion {
                     check: String::new(),
-                    name,
+                    name: text("check.criterion's name", name)?,
                     pass,
-                    measured,
-                    threshold,
-                    meaning: meaning.unwrap_or_default(),
+                    measured: text("check.criterion's measured value", measured)?,
+                    threshold: text("check.criterion's threshold", threshold)?,
+                    meaning: text("check.criterion's meaning", meaning.unwrap_or_default())?,
                 };
+                let mut s = st.lock().map_err(poisoned)?;
+                room(lua, "check.criterion", s.checks.len(), CHECK_CRITERIA_MAX)?;
                 let line = c.line();
                 let level = match c.pass {
                     Some(false) => Level::Warn,
@@ -415,9 +420,25 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
         "table",
         super::func(
             lua,
-            move |_, (title, header, rows): (String, Vec<String>, Vec<Table>)| {
-                let mut s = st.lock().map_err(poisoned)?;
+            move |lua, (title, header, rows): (String, Vec<String>, Vec<Table>)| {
                 let rows = rows_of(&rows)?;
+                let cells = |r: &Vec<String>| r.iter().map(String::len).sum::<usize>();
+                let bytes = title.len() + cells(&header) + rows.iter().map(cells).sum::<usize>();
+                let mut s = st.lock().map_err(poisoned)?;
+                let kept: usize = s
+                    .report_tables
+                    .iter()
+                    .map(|t| t.title.len() + cells(&t.header) + t.rows.iter().map(cells).sum::<usize>())
+                    .sum();
+                if kept + bytes > CHECK_TABLES_BYTES_MAX {
+                    return Err(super::misuse(
+                        lua,
+                        format!(
+                            "check.table(\"{}\"): {bytes} bytes more than the {kept} kept would pass the {CHECK_TABLES_BYTES_MAX} a run's tables may hold: report fewer rows",
+                            title.chars().take(40).collect::<String>()
+                        ),
+                    ));
+                }
                 s.report_tables.push(ReportTable {
                     title,
                     header,

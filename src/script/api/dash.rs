@@ -1,6 +1,7 @@
 //! `dash`: script-defined dashboard keys (`dash.key("x", "label", fn)`) and values
 //! (`dash.set("name", value)`).
 
+use super::limits::{DASH_KEYS_MAX, DASH_NAME_MAX, DASH_VALUE_MAX, DASH_VALUES_MAX, bounded, room};
 use super::{join_values, misuse, poisoned};
 use crate::script::control::Link;
 use mlua::{Function, Lua, Value};
@@ -27,9 +28,11 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                     format!("dash.key(\"{shown}\"): give one printable character not used by the dashboard (space r p o c t q v ?; Tab, Enter and the arrows are the dashboard's too)"),
                 ));
             }
-            handlers.set(key.as_str(), f)?;
+            let label = bounded(lua, "dash.key's label", label, DASH_NAME_MAX)?;
             let mut s = st.lock().map_err(poisoned)?;
             s.dash_keys.retain(|(k, _)| k != &key);
+            room(lua, "dash.key", s.dash_keys.len(), DASH_KEYS_MAX)?;
+            handlers.set(key.as_str(), f)?;
             s.dash_keys.push((key, label));
             Ok(())
         })?,
@@ -38,8 +41,24 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     t.set(
         "set",
         super::func(lua, move |lua, (name, value): (String, Value)| {
+            let name = bounded(lua, "dash.set's name", name, DASH_NAME_MAX)?;
             let text = join_values(lua, std::slice::from_ref(&value))?;
-            st.lock().map_err(poisoned)?.dash_values.insert(name, text);
+            let text = bounded(
+                lua,
+                &format!("dash.set(\"{name}\")'s value"),
+                text,
+                DASH_VALUE_MAX,
+            )?;
+            let mut s = st.lock().map_err(poisoned)?;
+            if !s.dash_values.contains_key(&name) {
+                room(
+                    lua,
+                    "dash.set of a new name",
+                    s.dash_values.len(),
+                    DASH_VALUES_MAX,
+                )?;
+            }
+            s.dash_values.insert(name, text);
             Ok(())
         })?,
     )?;

@@ -8,6 +8,7 @@ mod config;
 pub mod dash;
 mod data;
 mod kin;
+pub mod limits;
 mod log;
 mod time;
 mod vision;
