@@ -602,3 +602,124 @@ mod signals {
         }
     }
 }
+
+#[test]
+fn record_refuses_to_replace_a_recording_without_overwrite() {
+    let dir = tempfile::tempdir().unwrap();
+    let record = |extra: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
+            .args(["record", "take", "--frames", "1"])
+            .args(extra)
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    assert_eq!(record(&[]).0, Some(0));
+    let (code, err) = record(&[]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("holds a recording already") && err.contains("--overwrite"),
+        "{err}"
+    );
+    assert_eq!(record(&["--overwrite"]).0, Some(0));
+}
+
+#[test]
+fn a_log_flood_is_counted_on_stdout_and_the_last_line_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, out, err) = run(
+        dir.path(),
+        "for i = 1, 5000 do log.info('line ' .. i) end\nlog.info('the final line')\n",
+        &[],
+    );
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        out.contains(" log lines dropped here"),
+        "{}",
+        &out[..out.len().min(2000)]
+    );
+    assert!(out.contains("line 5000") && out.contains("the final line"));
+    // Every line is printed or counted (which ones go depends on when the loop printed).
+    let dropped: usize = out
+        .lines()
+        .filter_map(|l| l.split_once(" log lines dropped"))
+        .filter_map(|(head, _)| head.rsplit(' ').next()?.parse::<usize>().ok())
+        .sum();
+    let printed = out.lines().filter(|l| l.contains(": line ")).count();
+    assert!(
+        (5000..=5003).contains(&(printed + dropped)),
+        "{printed} printed, {dropped} dropped"
+    );
+}
+
+/// A small filesystem of its own (tmpfs; needs root, else the test says SKIPPED).
+struct SmallDisk(std::path::PathBuf);
+
+impl SmallDisk {
+    fn mount(at: &std::path::Path, size: &str) -> Option<SmallDisk> {
+        std::fs::create_dir_all(at).ok()?;
+        let ok = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
+            .arg(at)
+            .status()
+            .is_ok_and(|s| s.success());
+        ok.then(|| SmallDisk(at.to_path_buf()))
+    }
+}
+
+impl Drop for SmallDisk {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.0).status();
+    }
+}
+
+#[test]
+fn a_full_disk_ends_the_recording_cleanly_and_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(disk) = SmallDisk::mount(&dir.path().join("small"), "400k") else {
+        eprintln!("SKIPPED: cannot mount a tmpfs here (not root?)");
+        return;
+    };
+    let session = disk.0.join("session");
+    std::fs::write(
+        dir.path().join("task.lua"),
+        "for i = 1, 6 do cam.frame(); time.sleep(0.5) end\nlog.info('done')\n",
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
+        .args([
+            "run",
+            "task.lua",
+            "--headless",
+            "--speed",
+            "max",
+            "--record",
+        ])
+        .arg(&session)
+        .args(["--record-fps", "10"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let (code, err) = (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    );
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("the session is not whole"), "{err}");
+    // No temporaries left to keep the disk full.
+    let frames = session.join("frames");
+    let left: Vec<String> = std::fs::read_dir(&frames)
+        .map(|d| {
+            d.flatten()
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| n.ends_with(".tmp"))
+                .collect()
+        })
+        .unwrap_or_default();
+    assert!(left.is_empty(), "{left:?}");
+    eprintln!("{err}");
+}

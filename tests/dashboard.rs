@@ -496,7 +496,7 @@ fn real_terminal_through_tmux() {
     let script = write(
         dir.path(),
         "long.lua",
-        "log.info('moving')\narm.move_j({2.5, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.2})\n",
+        "log.info('on its way')\narm.move_j({2.5, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.2})\n",
     );
     let cmd = format!(
         "{} run {} --data {}",
@@ -505,7 +505,9 @@ fn real_terminal_through_tmux() {
         dir.path().join("data").display()
     );
     let term = common::Tmux::start(dir.path(), "armlab-test", &cmd, 80, 24);
-    let screen = term.wait_for("moving", 10);
+    // The log line, drawn below the panels (the Arm panel's "moving" comes first).
+    term.wait_for("on its way", 10);
+    let screen = term.wait_for("STOP", 10);
     assert!(
         screen.contains("Arm") && screen.contains("Shoulder") && screen.contains("STOP"),
         "{screen}"

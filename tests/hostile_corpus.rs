@@ -126,6 +126,11 @@ const BOMBS: &[&str] = &[
     "for i = 1, 1e6 do arm.jog({1e308, 0, 0, 0, 0, 0}) end",
     "string.format(\"%099999999d\", 1)",
     "local s = (\"x\"):rep(1e6) for i = 1, 100 do s = s .. s end",
+    // Memory through the API: copies the station makes on the Rust side, outside Lua's cap.
+    "local v = string.rep(\"v\", 2^20) for i = 1, 3000 do pcall(dash.set, \"n\" .. i, v) end",
+    "local l = string.rep(\"l\", 2^20) for i = 1, 3000 do pcall(dash.key, utf8.char(0x100 + i), l, function() end) end",
+    "local r = {} for i = 1, 1000 do r[i] = string.rep(\"c\", 2^16) end for i = 1, 1000 do pcall(check.table, \"t\", {\"a\"}, {r}) end",
+    "local n = string.rep(\"n\", 2^16) for i = 1, 100000 do pcall(check.criterion, n, true, \"1\", \"2\") end",
 ];
 
 /// The registered API functions, as the binary lists them.

@@ -614,3 +614,61 @@ fn script_data_the_station_copies_is_bounded_with_errors_naming_the_limit() {
     );
     assert!(log_text(&rt).contains("the last line"));
 }
+
+#[test]
+fn a_task_whose_save_was_not_written_does_not_end_as_finished() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(
+        dir.path(),
+        "save.lua",
+        r#"
+        -- The script ignores the error, as a careless one does.
+        data.save("report.json", {ok = true})
+        log.info("carried on")
+        "#,
+    );
+    // A folder where the file should go: the write fails (as on a full disk, for root too).
+    std::fs::create_dir_all(dir.path().join("data/report.json")).unwrap();
+    let mut rt = runtime(&script, sim_arm(), false);
+    rt.start();
+    match rt.run_until_done(60.0, |_| {}) {
+        TaskStatus::Failed(msg) => {
+            assert!(
+                msg.contains("were not written") && msg.contains("report.json"),
+                "{msg}"
+            )
+        }
+        other => panic!("{other:?}: {}", log_text(&rt)),
+    }
+    assert!(log_text(&rt).contains("not saved: cannot write"));
+}
+
+#[test]
+fn a_require_cycle_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    write(
+        dir.path(),
+        "ping.lua",
+        "local pong = require('pong')\nreturn {}\n",
+    );
+    write(
+        dir.path(),
+        "pong.lua",
+        "local ping = require('ping')\nreturn {}\n",
+    );
+    let script = write(dir.path(), "main.lua", "local ping = require('ping')\n");
+    let mut opts = RuntimeOptions::new(&script);
+    opts.watch = false;
+    opts.data_dir = dir.path().join("data");
+    let msg = match Runtime::new(opts, sim_arm(), model()) {
+        Err(e) => e.message,
+        Ok(mut rt) => {
+            rt.start();
+            match rt.run_until_done(10.0, |_| {}) {
+                TaskStatus::Failed(m) => m,
+                other => panic!("{other:?}"),
+            }
+        }
+    };
+    assert!(msg.contains("a cycle (ping → pong → ping)"), "{msg}");
+}

@@ -149,17 +149,27 @@ pub fn save_frame_pngs(dir: &Path, rgb: &str, depth: &str, f: &Frame) -> Result<
         let fail = |e: &dyn std::fmt::Display| {
             CameraError::Failed(format!("cannot write {}: {e}", tmp.display()))
         };
-        let file = std::fs::File::create(&tmp).map_err(|e| fail(&e))?;
-        let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w as u32, h as u32);
-        enc.set_color(colour);
-        enc.set_depth(depth);
-        enc.set_compression(png::Compression::Fast);
-        enc.set_filter(png::FilterType::Up);
-        let mut writer = enc.write_header().map_err(|e| fail(&e))?;
-        writer.write_image_data(data).map_err(|e| fail(&e))?;
-        writer.finish().map_err(|e| fail(&e))?;
-        std::fs::rename(&tmp, dir.join(name))
-            .map_err(|e| CameraError::Failed(format!("{}: {e}", dir.join(name).display())))
+        let written = (|| {
+            let file = std::fs::File::create(&tmp).map_err(|e| fail(&e))?;
+            let mut buf = std::io::BufWriter::new(file);
+            let mut enc = png::Encoder::new(&mut buf, w as u32, h as u32);
+            enc.set_color(colour);
+            enc.set_depth(depth);
+            enc.set_compression(png::Compression::Fast);
+            enc.set_filter(png::FilterType::Up);
+            let mut writer = enc.write_header().map_err(|e| fail(&e))?;
+            writer.write_image_data(data).map_err(|e| fail(&e))?;
+            writer.finish().map_err(|e| fail(&e))?;
+            // Flushed here, where a full disk is an error (a drop would swallow it).
+            std::io::Write::flush(&mut buf).map_err(|e| fail(&e))?;
+            std::fs::rename(&tmp, dir.join(name))
+                .map_err(|e| CameraError::Failed(format!("{}: {e}", dir.join(name).display())))
+        })();
+        if written.is_err() {
+            // A temporary left behind would keep a full disk full.
+            let _ = std::fs::remove_file(&tmp);
+        }
+        written
     }
     let size = (f.width, f.height);
     write(

@@ -37,6 +37,9 @@ pub struct RecordArgs {
     /// Whose station's workcell to render: lite6 (config/workcell.toml) or rx200 (its own).
     #[arg(long, default_value = "lite6")]
     pub robot: String,
+    /// Write over an existing recording (otherwise refused: a take is not replaced by accident).
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 /// Whether `out` names a librealsense recording.
@@ -58,6 +61,17 @@ pub fn run(a: RecordArgs) -> anyhow::Result<i32> {
             ..w.noise
         }
     };
+    let existing = if is_bag(&a.out) {
+        a.out.exists()
+    } else {
+        a.out.join("camera.json").exists()
+    };
+    if existing && !a.overwrite {
+        bail!(
+            "{} holds a recording already: give another name, or add --overwrite to replace it",
+            a.out.display()
+        );
+    }
     if is_bag(&a.out) {
         return record_bag(&a, &w, noise);
     }

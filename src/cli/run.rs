@@ -339,6 +339,9 @@ pub(super) fn say_ending(ending: &crate::runtime::shutdown::Ending, otherwise: i
     if let Some(line) = ending.line() {
         eprintln!("armlab: {line}");
     }
+    if let Some(e) = &ending.session_error {
+        eprintln!("armlab: the session is not whole: {e}");
+    }
     ending.exit_code(otherwise)
 }
 

@@ -622,6 +622,7 @@ impl Runtime {
             s.dash_keys.clear();
             s.dash_values.clear();
             s.arm.acknowledge();
+            s.take_lost_writes();
         }
         let robot = lock(&self.station).model.name().to_string();
         let mut args = self.opts.args.clone();
@@ -1300,6 +1301,15 @@ impl Runtime {
                 }
             }
             Ok(Step::Finished) => {
+                let lost = lock(&self.station).take_lost_writes();
+                if let Some(first) = lost.first() {
+                    // Nothing lost without a word: a task whose files were not written did
+                    // not do its job, whatever its script made of the error.
+                    return self.fail(ScriptError::new(format!(
+                        "the task ended, but {} file(s) it saved were not written (first: {first})",
+                        lost.len()
+                    )));
+                }
                 self.task_running = false;
                 lock(&self.station).log(Level::Info, "runtime", "task finished");
                 self.status = TaskStatus::Finished;

@@ -27,6 +27,8 @@ pub struct Ending {
     pub stop: StopOutcome,
     /// The session folder closed, when the run was recorded.
     pub session: Option<std::path::PathBuf>,
+    /// Why the session is not whole (a write failed), when it is not.
+    pub session_error: Option<String>,
 }
 
 impl Ending {
@@ -47,12 +49,15 @@ impl Ending {
     }
 
     /// The exit code: [`EXIT_STOP_NOT_CONFIRMED`] over everything, then 128 + the signal, else
-    /// `otherwise` (the command's own code for the task's end).
+    /// `otherwise` (the command's own code for the task's end), made 1 when a session that was
+    /// recorded is not whole.
     pub fn exit_code(&self, otherwise: i32) -> i32 {
         if self.stop.is_not_confirmed() {
             EXIT_STOP_NOT_CONFIRMED
         } else if let Some(sig) = self.signal {
             sig.exit_code()
+        } else if self.session_error.is_some() && otherwise == 0 {
+            1
         } else {
             otherwise
         }
@@ -102,6 +107,7 @@ impl Runtime {
             let now = lock(&self.station).now;
             r.event(now, "signal", sig.name());
         }
+        let session_error = self.recorder.as_mut().and_then(|r| r.failure());
         let session = self.finish_recording();
         self.shut = true;
         Ending {
@@ -109,6 +115,7 @@ impl Runtime {
             signal: self.quit,
             stop,
             session,
+            session_error,
         }
     }
 
@@ -168,6 +175,7 @@ mod tests {
             signal: signal.map(super::super::signals::Signal::from_raw),
             stop,
             session: None,
+            session_error: None,
         }
     }
 

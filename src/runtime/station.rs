@@ -193,6 +193,10 @@ pub struct Station {
     pub unprinted: usize,
     /// Lines logged since the start (a session recorder's cursor counts against it).
     pub logged: u64,
+    /// Files the running task asked to save and that were not written (a full disk, …).
+    lost_writes: Vec<String>,
+    /// Lines that left the kept log before [`Self::take_unprinted`] handed them out.
+    dropped_unprinted: u64,
     /// Where this run's results come from: stamped into every file it writes.
     pub provenance: Arc<crate::provenance::Stamp>,
     /// What the running script waits for.
@@ -478,6 +482,8 @@ impl Station {
             log: VecDeque::new(),
             unprinted: 0,
             logged: 0,
+            lost_writes: Vec::new(),
+            dropped_unprinted: 0,
             provenance: Arc::new(crate::provenance::Stamp::code()),
             wait: None,
             data_dir,
@@ -536,7 +542,12 @@ impl Station {
     pub fn log(&mut self, level: Level, source: impl Into<String>, text: impl Into<String>) {
         if self.log.len() >= LOG_KEEP {
             self.log.pop_front();
-            self.unprinted = self.unprinted.saturating_sub(1);
+            // The oldest line went: it was unprinted only if every kept line is (the count
+            // is of the newest). Then it is counted, to say so; a printed one changes nothing.
+            if self.unprinted >= LOG_KEEP {
+                self.dropped_unprinted += 1;
+                self.unprinted -= 1;
+            }
         }
         self.log.push_back(LogLine {
             t: self.now,
@@ -548,6 +559,20 @@ impl Station {
         self.logged += 1;
     }
 
+    /// A file the task saved was not written (`why`): said now in the log, and the task cannot
+    /// end as finished (see [`Self::take_lost_writes`]).
+    pub fn note_lost_write(&mut self, why: String) {
+        self.log(Level::Error, "data", format!("not saved: {why}"));
+        if self.lost_writes.len() < 100 {
+            self.lost_writes.push(why);
+        }
+    }
+
+    /// The files not written since the last call (a task's start clears them).
+    pub fn take_lost_writes(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.lost_writes)
+    }
+
     /// The lines logged after the first `seen` (as counted by [`Self::logged`]) that are still
     /// kept, and the new count.
     pub fn lines_since(&self, seen: u64) -> (impl Iterator<Item = &LogLine>, u64) {
@@ -556,10 +581,24 @@ impl Station {
     }
 
     /// The lines not yet handed out by this call, oldest first.
+    /// Lines that went unprinted (a flood of more than [`LOG_KEEP`] between two calls) are said
+    /// as one line first: "N log lines dropped".
     pub fn take_unprinted(&mut self) -> Vec<LogLine> {
         let n = self.unprinted.min(self.log.len());
         self.unprinted = 0;
-        self.log.iter().skip(self.log.len() - n).cloned().collect()
+        let dropped = std::mem::take(&mut self.dropped_unprinted);
+        let notice = (dropped > 0).then(|| LogLine {
+            t: self.now,
+            level: Level::Warn,
+            source: "runtime".into(),
+            text: format!(
+                "{dropped} log lines dropped here (more than the {LOG_KEEP} the station keeps came at once); the last {n} follow"
+            ),
+        });
+        notice
+            .into_iter()
+            .chain(self.log.iter().skip(self.log.len() - n).cloned())
+            .collect()
     }
 }
 

@@ -70,6 +70,9 @@ pub struct End {
     /// See `frames`.
     #[serde(default)]
     pub dropped_frames: u64,
+    /// The first write that failed (a full disk): from then on the session is not whole.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
 }
 
 /// `manifest.json`.

@@ -201,6 +201,8 @@ pub struct Recorder {
     writer: Option<std::thread::JoinHandle<()>>,
     framer: Option<std::thread::JoinHandle<()>>,
     failures: Receiver<String>,
+    /// The first failure the writer threads reported (the manifest's `end` says it).
+    first_failure: Option<String>,
     last_state: Option<StateRec>,
     last_status: Option<StatusRec>,
     log_seen: u64,
@@ -275,6 +277,7 @@ impl Recorder {
             writer: Some(writer),
             framer: Some(framer),
             failures,
+            first_failure: None,
             last_state: None,
             last_status: None,
             log_seen: 0,
@@ -304,8 +307,18 @@ impl Recorder {
     }
 
     /// What went wrong on the writer threads since the last call, for the log.
-    pub fn take_failures(&self) -> Vec<String> {
-        self.failures.try_iter().collect()
+    pub fn take_failures(&mut self) -> Vec<String> {
+        let new: Vec<String> = self.failures.try_iter().collect();
+        if self.first_failure.is_none() {
+            self.first_failure = new.first().cloned();
+        }
+        new
+    }
+
+    /// The first write that failed, if one did.
+    pub fn failure(&mut self) -> Option<String> {
+        let _ = self.take_failures();
+        self.first_failure.clone()
     }
 
     /// Notes an event.
@@ -512,6 +525,7 @@ impl Recorder {
             ended: utc_now(),
             frames: self.frames,
             dropped_frames: self.dropped_frames,
+            error: self.failure(),
         });
         self.send(Msg::End(Box::new(m)));
         self.tx = None;

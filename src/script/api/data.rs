@@ -60,12 +60,11 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
             };
             match crate::fsutil::write_atomic(&path, text.as_bytes()) {
                 Ok(()) => Ok((Value::Boolean(true), Value::Nil)),
-                Err(e) => Ok((
-                    Value::Nil,
-                    Value::String(
-                        lua.create_string(format!("cannot write {}: {e}", path.display()))?,
-                    ),
-                )),
+                Err(e) => {
+                    let why = format!("cannot write {}: {e}", path.display());
+                    st.lock().map_err(poisoned)?.note_lost_write(why.clone());
+                    Ok((Value::Nil, Value::String(lua.create_string(why)?)))
+                }
             }
         })?,
     )?;
@@ -126,7 +125,11 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
             }
             match crate::fsutil::write_atomic(&path, text.as_bytes()) {
                 Ok(()) => Ok((Value::Boolean(true), Value::Nil)),
-                Err(e) => Ok((Value::Nil, Value::String(lua.create_string(format!("cannot write {}: {e}", path.display()))?))),
+                Err(e) => {
+                    let why = format!("cannot write {}: {e}", path.display());
+                    st.lock().map_err(poisoned)?.note_lost_write(why.clone());
+                    Ok((Value::Nil, Value::String(lua.create_string(why)?)))
+                }
             }
         })?,
     )?;

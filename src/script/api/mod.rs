@@ -349,6 +349,8 @@ fn install_require(
     lib_dir: PathBuf,
 ) -> mlua::Result<()> {
     let loaded = lua.create_table()?;
+    // The modules being loaded now, outermost first: a require of one of them is a cycle.
+    let loading: std::sync::Arc<std::sync::Mutex<Vec<String>>> = Default::default();
     let require = lua.create_function(move |lua, name: String| {
         if let Ok(v) = loaded.get::<Value>(name.as_str())
             && v != Value::Nil {
@@ -374,7 +376,20 @@ fn install_require(
             .set_name(format!("@{}", path.display()))
             .set_mode(mlua::chunk::ChunkMode::Text)
             .into_function()?;
-        let value: Value = chunk.call(name.as_str())?;
+        {
+            let mut now = loading.lock().unwrap_or_else(|p| p.into_inner());
+            if let Some(i) = now.iter().position(|n| *n == name) {
+                let cycle: Vec<&str> = now[i..].iter().map(String::as_str).chain([name.as_str()]).collect();
+                return Err(misuse(lua, format!(
+                    "require(\"{name}\"): a cycle ({}): a module cannot require one that is still loading; move what both need into a third module",
+                    cycle.join(" → ")
+                )));
+            }
+            now.push(name.clone());
+        }
+        let called = chunk.call::<Value>(name.as_str());
+        loading.lock().unwrap_or_else(|p| p.into_inner()).retain(|n| *n != name);
+        let value = called?;
         let value = if value == Value::Nil { Value::Boolean(true) } else { value };
         loaded.set(name.as_str(), value.clone())?;
         if let Ok(mut s) = station.lock_any()
