@@ -39,6 +39,14 @@ fn armlab(dir: &Path, args: &[&str]) -> (Output, String) {
         .unwrap();
     let text =
         String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    // How the process ended counts, not only what it printed (a playback thread once crashed
+    // every .bag run at exit, after "task finished").
+    use std::os::unix::process::ExitStatusExt;
+    assert_eq!(
+        out.status.signal(),
+        None,
+        "armlab {args:?} was killed:\n{text}"
+    );
     (out, text)
 }
 

@@ -205,10 +205,17 @@ pub(super) fn realsense_camera(
     file: Option<&std::path::Path>,
     pace: Pace,
 ) -> anyhow::Result<Box<dyn crate::camera::Camera>> {
-    if let Some(f) = file {
-        // librealsense would wait on a FIFO and read a device for ever.
-        crate::fsutil::regular(f)
-            .map_err(|e| anyhow::anyhow!("--camera realsense:{}: {e}", f.display()))?;
+    // librealsense would wait on a FIFO and read a device for ever (a missing file or a
+    // folder it says itself).
+    if let Some(f) = file
+        && let Ok(meta) = std::fs::metadata(f)
+        && !meta.is_file()
+        && !meta.is_dir()
+    {
+        bail!(
+            "--camera realsense:{}: not a regular file (a FIFO or a device): give a .bag file",
+            f.display()
+        );
     }
     #[cfg(feature = "realsense")]
     {
