@@ -470,12 +470,18 @@ mod signals {
         assert!(events.contains("STOP confirmed"), "{events}");
     }
 
+    /// A long move through the binary on a fake Lite 6 that then ignores every STOP.
+    fn moving_on_a_liar(dir: &Path) -> (FakeLite6, Child) {
+        let fake = fake_lite6();
+        let child = moving_lite6(dir, &fake, &[]);
+        fake.inject(Fault::IgnoreStop(true));
+        (fake, child)
+    }
+
     #[test]
     fn a_controller_that_ignores_stop_is_said_and_a_second_signal_exits_at_once() {
         let dir = tempfile::tempdir().unwrap();
-        let fake = fake_lite6();
-        let mut child = moving_lite6(dir.path(), &fake, &[]);
-        fake.inject(Fault::IgnoreStop(true));
+        let (_fake, mut child) = moving_on_a_liar(dir.path());
         let t0 = Instant::now();
         kill(&child, libc::SIGTERM);
         let code = exit_code(&mut child, Duration::from_secs(5));
@@ -486,9 +492,7 @@ mod signals {
         eprintln!("not confirmed, said after {:?}", t0.elapsed());
 
         let dir = tempfile::tempdir().unwrap();
-        let fake = fake_lite6();
-        let mut child = moving_lite6(dir.path(), &fake, &[]);
-        fake.inject(Fault::IgnoreStop(true));
+        let (_fake, mut child) = moving_on_a_liar(dir.path());
         kill(&child, libc::SIGTERM);
         std::thread::sleep(Duration::from_millis(100));
         let t1 = Instant::now();

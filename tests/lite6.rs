@@ -466,6 +466,19 @@ fn until_stopped(f: &FakeLite6, limit: Duration) -> Option<Duration> {
     None
 }
 
+/// A fresh fake and a runtime whose task (`script`) has had 300 ms to set it moving.
+fn moving(script: &Path) -> (FakeLite6, Runtime) {
+    let f = fake(None);
+    let mut rt = runtime(script, Box::new(connect(&f)));
+    rt.start();
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_millis(300) {
+        rt.step();
+    }
+    assert_eq!(f.state().0, 1, "the fake is moving");
+    (f, rt)
+}
+
 #[test]
 fn a_stop_reaches_the_arm_however_the_report_stream_breaks() {
     let faults = [
@@ -480,14 +493,7 @@ fn a_stop_reaches_the_arm_however_the_report_stream_breaks() {
     let dir = tempfile::tempdir().unwrap();
     let script = script_in(dir.path(), "long.lua", LONG_MOVE);
     for fault in faults {
-        let f = fake(None);
-        let mut rt = runtime(&script, Box::new(connect(&f)));
-        rt.start();
-        let t0 = Instant::now();
-        while t0.elapsed() < Duration::from_millis(300) {
-            rt.step();
-        }
-        assert_eq!(f.state().0, 1, "{fault:?}: the fake is moving");
+        let (f, mut rt) = moving(&script);
         f.inject(Fault::Reports(Some(fault)));
         let t1 = Instant::now();
         while rt.status().is_running() {
@@ -605,14 +611,7 @@ fn a_controller_that_lies_is_not_believed() {
         ),
         (ReportFault::FrozenJoints, "while no joint moved", 1700),
     ] {
-        let f = fake(None);
-        let mut rt = runtime(&script, Box::new(connect(&f)));
-        rt.start();
-        let t0 = Instant::now();
-        while t0.elapsed() < Duration::from_millis(300) {
-            rt.step();
-        }
-        assert_eq!(f.state().0, 1, "{fault:?}: the fake is moving");
+        let (f, mut rt) = moving(&script);
         let before = rt.snapshot().joints[1].q;
         f.inject(Fault::Reports(Some(fault)));
         let t1 = Instant::now();
