@@ -332,6 +332,14 @@ mod signals {
     use std::sync::Arc;
     use std::time::{Duration, Instant};
 
+    /// The signals that end armlab, each of which must stop the arm first.
+    const SIGNALS: [(i32, &str); 4] = [
+        (libc::SIGINT, "SIGINT"),
+        (libc::SIGTERM, "SIGTERM"),
+        (libc::SIGHUP, "SIGHUP"),
+        (libc::SIGQUIT, "SIGQUIT"),
+    ];
+
     /// A move of several seconds on either arm.
     const LONG_MOVE: &str = "arm.move_j({1.5, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.3})\n";
     const LONG_MOVE_RX200: &str = "arm.move_j({1.5, 0, 0, 0, 0}, {speed = 0.3})\n";
@@ -423,12 +431,7 @@ mod signals {
 
     #[test]
     fn each_signal_stops_the_lite6_within_200_ms_and_exits_with_its_code() {
-        for (sig, name) in [
-            (libc::SIGINT, "SIGINT"),
-            (libc::SIGTERM, "SIGTERM"),
-            (libc::SIGHUP, "SIGHUP"),
-            (libc::SIGQUIT, "SIGQUIT"),
-        ] {
+        for (sig, name) in SIGNALS {
             let dir = tempfile::tempdir().unwrap();
             let fake = fake_lite6();
             let mut child = moving_lite6(dir.path(), &fake, &[]);
@@ -523,44 +526,85 @@ mod signals {
         assert!(err.contains("STOP confirmed after"), "{err}");
     }
 
-    #[test]
-    fn sigterm_stops_the_rx200_within_200_ms() {
-        let model = Arc::new(load_robot("rx200").unwrap());
-        let sleep = model.pose("sleep").unwrap();
-        let fake = FakeRx200::start_pty(model, &sleep, None).unwrap();
-        let dir = tempfile::tempdir().unwrap();
-        let mut child = spawn(
-            dir.path(),
-            LONG_MOVE_RX200,
-            &fake.url(),
-            &["--robot", "rx200"],
-        );
-        let start = fake.positions()[&1];
-        let moved = until(Duration::from_secs(20), || {
-            (fake.positions()[&1] - start).abs() > 40
-        });
-        assert!(moved.is_some(), "{}", text(dir.path(), "err.txt"));
-        kill(&child, libc::SIGTERM);
-        // Stopped: the waist reads the same tick for 100 ms running.
+    /// How long until the RX200's waist stops: it reads the same tick for 100 ms running (the
+    /// time counted to the first of those readings; `None` if it still moves after 300 ms).
+    fn waist_still_within(fake: &FakeRx200) -> Option<Duration> {
         let mut last = fake.positions()[&1];
         let mut since = Instant::now();
         let t0 = Instant::now();
-        let still = until(Duration::from_millis(400), || {
+        until(Duration::from_millis(400), || {
             let now = fake.positions()[&1];
             if now != last {
                 last = now;
                 since = Instant::now();
             }
             since.elapsed() >= Duration::from_millis(100)
+        })?;
+        Some(t0.elapsed().saturating_sub(Duration::from_millis(100)))
+    }
+
+    #[test]
+    fn ctrl_c_on_the_rx200_dashboard_stops_the_waist() {
+        if !Tmux::available() {
+            eprintln!("SKIPPED: tmux is not installed");
+            return;
+        }
+        let model = Arc::new(load_robot("rx200").unwrap());
+        let sleep = model.pose("sleep").unwrap();
+        let fake = FakeRx200::start_pty(model, &sleep, None).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("task.lua"), LONG_MOVE_RX200).unwrap();
+        let cmd = format!(
+            "cd {} && {} run task.lua --robot rx200 --camera none --arm '{}' 2>err.txt",
+            dir.path().display(),
+            env!("CARGO_BIN_EXE_armlab"),
+            fake.url()
+        );
+        let tmux = Tmux::start(dir.path(), "stops-rx200", &cmd, 100, 30);
+        let start = fake.positions()[&1];
+        let moved = until(Duration::from_secs(20), || {
+            (fake.positions()[&1] - start).abs() > 40
         });
-        let took = t0.elapsed().saturating_sub(Duration::from_millis(100));
-        assert!(still.is_some(), "the waist still moves");
-        assert!(took <= Duration::from_millis(200), "{took:?}");
-        let code = exit_code(&mut child, Duration::from_secs(5));
-        let err = text(dir.path(), "err.txt");
-        assert_eq!(code, 143, "{err}");
-        assert!(err.contains("STOP confirmed after"), "{err}");
-        assert!(err.contains("every servo reads still"), "{err}");
+        assert!(moved.is_some(), "{}", tmux.capture());
+        tmux.send("C-c");
+        let took = waist_still_within(&fake);
+        assert!(
+            took.is_some_and(|t| t <= Duration::from_millis(200)),
+            "the waist still moves ({took:?})"
+        );
+        tmux.wait_for("Quit armlab?", 5);
+    }
+
+    #[test]
+    fn each_signal_stops_the_rx200_within_200_ms() {
+        let model = Arc::new(load_robot("rx200").unwrap());
+        let sleep = model.pose("sleep").unwrap();
+        for (sig, name) in SIGNALS {
+            let fake = FakeRx200::start_pty(model.clone(), &sleep, None).unwrap();
+            let dir = tempfile::tempdir().unwrap();
+            let mut child = spawn(
+                dir.path(),
+                LONG_MOVE_RX200,
+                &fake.url(),
+                &["--robot", "rx200"],
+            );
+            let start = fake.positions()[&1];
+            let moved = until(Duration::from_secs(20), || {
+                (fake.positions()[&1] - start).abs() > 40
+            });
+            assert!(moved.is_some(), "{name}: {}", text(dir.path(), "err.txt"));
+            kill(&child, sig);
+            let took = waist_still_within(&fake);
+            assert!(
+                took.is_some_and(|t| t <= Duration::from_millis(200)),
+                "{name}: the waist still moves ({took:?})"
+            );
+            let code = exit_code(&mut child, Duration::from_secs(5));
+            let err = text(dir.path(), "err.txt");
+            assert_eq!(code, 128 + sig, "{name}: {err}");
+            assert!(err.contains("STOP confirmed after"), "{name}: {err}");
+            assert!(err.contains("every servo reads still"), "{name}: {err}");
+        }
     }
 
     #[test]
