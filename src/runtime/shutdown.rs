@@ -93,11 +93,12 @@ impl Runtime {
         if self.task_running {
             self.estop(&why);
         }
-        let moving = lock(&self.station).arm.state().moving;
-        if moving {
+        {
             let mut s = lock(&self.station);
-            s.queue.clear();
-            s.arm.stop();
+            if s.arm.state().moving {
+                s.queue.clear();
+                s.arm.stop();
+            }
         }
         let stop = self.await_stop();
         self.note_stop(&stop);

@@ -141,6 +141,14 @@ pub struct ReportTable {
     pub rows: Vec<Vec<String>>,
 }
 
+impl ReportTable {
+    /// The bytes of its text (title, header and cells): what a run's tables are limited by.
+    pub fn text_bytes(&self) -> usize {
+        let cells = |r: &Vec<String>| r.iter().map(String::len).sum::<usize>();
+        self.title.len() + cells(&self.header) + self.rows.iter().map(cells).sum::<usize>()
+    }
+}
+
 /// One queued joint move (the steps of `arm.move_line`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Segment {

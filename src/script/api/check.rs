@@ -421,29 +421,24 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
         super::func(
             lua,
             move |lua, (title, header, rows): (String, Vec<String>, Vec<Table>)| {
-                let rows = rows_of(&rows)?;
-                let cells = |r: &Vec<String>| r.iter().map(String::len).sum::<usize>();
-                let bytes = title.len() + cells(&header) + rows.iter().map(cells).sum::<usize>();
+                let table = ReportTable {
+                    title,
+                    header,
+                    rows: rows_of(&rows)?,
+                };
+                let bytes = table.text_bytes();
                 let mut s = st.lock().map_err(poisoned)?;
-                let kept: usize = s
-                    .report_tables
-                    .iter()
-                    .map(|t| t.title.len() + cells(&t.header) + t.rows.iter().map(cells).sum::<usize>())
-                    .sum();
+                let kept: usize = s.report_tables.iter().map(ReportTable::text_bytes).sum();
                 if kept + bytes > CHECK_TABLES_BYTES_MAX {
                     return Err(super::misuse(
                         lua,
                         format!(
                             "check.table(\"{}\"): {bytes} bytes more than the {kept} kept would pass the {CHECK_TABLES_BYTES_MAX} a run's tables may hold: report fewer rows",
-                            title.chars().take(40).collect::<String>()
+                            table.title.chars().take(40).collect::<String>()
                         ),
                     ));
                 }
-                s.report_tables.push(ReportTable {
-                    title,
-                    header,
-                    rows,
-                });
+                s.report_tables.push(table);
                 Ok(())
             },
         )?,

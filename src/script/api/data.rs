@@ -30,6 +30,19 @@ fn path_of(station: &Link, lua: &Lua, name: &str) -> mlua::Result<PathBuf> {
     Ok(station.lock().map_err(poisoned)?.data_dir.join(f))
 }
 
+/// Writes `text` to `path` atomically: `true`, or `nil, err` with the failure also noted on
+/// the station (a task whose files were not written cannot end as finished).
+fn saved(lua: &Lua, st: &Link, path: &std::path::Path, text: &str) -> mlua::Result<(Value, Value)> {
+    match crate::fsutil::write_atomic(path, text.as_bytes()) {
+        Ok(()) => Ok((Value::Boolean(true), Value::Nil)),
+        Err(e) => {
+            let why = format!("cannot write {}: {e}", path.display());
+            st.lock().map_err(poisoned)?.note_lost_write(why.clone());
+            Ok((Value::Nil, Value::String(lua.create_string(why)?)))
+        }
+    }
+}
+
 pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let t = lua.create_table()?;
     let st = station.clone();
@@ -58,14 +71,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
             } else {
                 serde_json::to_string_pretty(&json).map_err(|e| misuse(lua, e))?
             };
-            match crate::fsutil::write_atomic(&path, text.as_bytes()) {
-                Ok(()) => Ok((Value::Boolean(true), Value::Nil)),
-                Err(e) => {
-                    let why = format!("cannot write {}: {e}", path.display());
-                    st.lock().map_err(poisoned)?.note_lost_write(why.clone());
-                    Ok((Value::Nil, Value::String(lua.create_string(why)?)))
-                }
-            }
+            saved(lua, &st, &path, &text)
         })?,
     )?;
     let st = station.clone();
@@ -123,14 +129,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                 text.push_str(&cells.join(","));
                 text.push('\n');
             }
-            match crate::fsutil::write_atomic(&path, text.as_bytes()) {
-                Ok(()) => Ok((Value::Boolean(true), Value::Nil)),
-                Err(e) => {
-                    let why = format!("cannot write {}: {e}", path.display());
-                    st.lock().map_err(poisoned)?.note_lost_write(why.clone());
-                    Ok((Value::Nil, Value::String(lua.create_string(why)?)))
-                }
-            }
+            saved(lua, &st, &path, &text)
         })?,
     )?;
     let st = station;
