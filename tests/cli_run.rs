@@ -685,13 +685,10 @@ fn a_log_flood_is_counted_on_stdout_and_the_last_line_kept() {
         &[],
     );
     assert_eq!(code, Some(0), "{err}");
-    assert!(
-        out.contains(" log lines dropped here"),
-        "{}",
-        &out[..out.len().min(2000)]
-    );
     assert!(out.contains("line 5000") && out.contains("the final line"));
-    // Every line is printed or counted (which ones go depends on when the loop printed).
+    // Every line is printed or counted. Whether any are dropped depends on how fast this
+    // machine prints (a fast one prints all 5000): the count itself is tested on
+    // `runtime::log_book` with every print rhythm.
     let dropped: usize = out
         .lines()
         .filter_map(|l| l.split_once(" log lines dropped"))

@@ -5,8 +5,8 @@ mod common;
 
 use armlab::arm::sim::SimArm;
 use armlab::config::arm::load_robot;
+use armlab::runtime::log_book::{Level, LogLine};
 use armlab::runtime::snapshot::{JointView, Snapshot};
-use armlab::runtime::station::{Level, LogLine};
 use armlab::runtime::{Runtime, RuntimeOptions, TaskStatus};
 use armlab::tui::attach::{AttachClient, AttachServer};
 use armlab::tui::input::{Command, apply_local, map_key};

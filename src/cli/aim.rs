@@ -114,10 +114,10 @@ fn calibrate_if_needed(
     let status = rt.run_until_done(run.timeout, |rt| {
         for l in rt.take_new_lines() {
             let level = l.level;
-            if level == crate::runtime::station::Level::Error {
+            if level == crate::runtime::log_book::Level::Error {
                 failure = Some(l.text.clone());
             }
-            if l.source.starts_with("scripts/") && level >= crate::runtime::station::Level::Info {
+            if l.source.starts_with("scripts/") && level >= crate::runtime::log_book::Level::Info {
                 println!("  {}", l.text);
             }
         }

@@ -176,7 +176,8 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
             .lock()
             .map_err(|_| anyhow::anyhow!("the station lock is poisoned"))?;
         let ended = s
-            .log
+            .log_book()
+            .lines()
             .iter()
             .rev()
             .find(|l| {

@@ -4,7 +4,7 @@
 use crate::arm::sim::SimArm;
 use crate::config::arm::load_robot;
 use crate::kin::{Joints, RobotModel};
-use crate::runtime::station::LogLine;
+use crate::runtime::log_book::LogLine;
 use crate::runtime::{Pace, Runtime, RuntimeOptions, TaskStatus};
 use crate::tui::attach::AttachServer;
 use anyhow::{Context, bail};
@@ -250,7 +250,7 @@ fn parse_pace(s: &str) -> Result<Pace, String> {
 
 fn print_line(l: &LogLine) {
     let line = format!("{:9.3} {} {}: {}", l.t, l.level.label(), l.source, l.text);
-    if l.level == crate::runtime::station::Level::Error {
+    if l.level == crate::runtime::log_book::Level::Error {
         eprintln!("{line}");
     } else {
         println!("{line}");
@@ -530,7 +530,7 @@ pub(super) fn station(a: &RunArgs) -> anyhow::Result<Result<Runtime, i32>> {
             .map_err(|_| anyhow::anyhow!("the station lock is poisoned"))?;
         if s.aim.lock().map(|m| m.is_none()).unwrap_or(false) {
             s.log(
-                crate::runtime::station::Level::Warn,
+                crate::runtime::log_book::Level::Warn,
                 "runtime",
                 format!(
                     "the simulated {} sags ([sim] arm_sag in config/{}.toml) and this station has no sag.json: the tool lands up to {:.0} mm low on the board; run scripts/tasks/calibrate_volume.lua once (or pass --sag FILE)",

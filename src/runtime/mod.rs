@@ -5,6 +5,7 @@
 
 pub mod estop;
 pub mod job;
+pub mod log_book;
 pub mod shutdown;
 pub mod signals;
 pub mod snapshot;
@@ -18,7 +19,8 @@ use crate::script::reload::Watcher;
 use crate::script::worker::{Reply, ScriptThread};
 use crate::script::{HostOptions, ScriptError, ScriptHost, Step};
 use estop::EstopLine;
-use station::{Level, Station, Wait};
+use log_book::Level;
+use station::{Station, Wait};
 use std::collections::{BTreeMap, VecDeque};
 use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, Sender, channel};
@@ -552,7 +554,7 @@ impl Runtime {
     }
 
     /// The log lines not yet handed out (for headless printing).
-    pub fn take_new_lines(&self) -> Vec<station::LogLine> {
+    pub fn take_new_lines(&self) -> Vec<log_book::LogLine> {
         lock(&self.station).take_unprinted()
     }
 

@@ -3,8 +3,8 @@
 //! (bounded), what became of the stop is logged and recorded, the session is closed, and the
 //! caller gets one line to print and an exit code that tells the cases apart.
 
+use super::log_book::Level;
 use super::signals::Signal;
-use super::station::Level;
 use super::{Event, Runtime, TaskStatus, lock};
 use crate::arm::{Arm, StopOutcome};
 use std::time::{Duration, Instant};

@@ -2,7 +2,7 @@
 //! is a pure function of it, and attached clients receive it as one JSON line.
 
 use super::Runtime;
-use super::station::LogLine;
+use super::log_book::LogLine;
 use crate::arm::Arm;
 use crate::kin::{EndPoint, FkMethod};
 use serde::{Deserialize, Serialize};
@@ -243,7 +243,11 @@ impl Runtime {
                 .map(|f| f.pose().to_array())
         });
         let (status, detail) = self.status().parts();
-        let skip = s.log.len().saturating_sub(SNAPSHOT_LOG_LINES);
+        let skip = s
+            .log_book()
+            .lines()
+            .len()
+            .saturating_sub(SNAPSHOT_LOG_LINES);
         Snapshot {
             t: s.now,
             backend: s.arm.describe(),
@@ -283,7 +287,7 @@ impl Runtime {
             camera: camera_view(&s),
             blocks: block_views(&s),
             preview: s.vision.as_ref().and_then(|v| v.current_preview()),
-            log: s.log.iter().skip(skip).cloned().collect(),
+            log: s.log_book().lines().iter().skip(skip).cloned().collect(),
             station: crate::config::root::root().dir.display().to_string(),
             grid_mm: s.workcell.board.grid,
         }

@@ -1,81 +1,13 @@
 //! The station: everything the runtime owns and the script API reaches (through one lock),
 //! the arm behind its safety layer, the robot, the virtual or real time, and the log.
 
+pub use super::log_book::LogBook;
+use super::log_book::{Level, LogLine};
 use crate::arm::safety::SafeArm;
 use crate::kin::RobotModel;
 use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::sync::Arc;
-
-/// How many log lines are kept for the dashboard.
-pub const LOG_KEEP: usize = 2000;
-
-/// Longest log line kept (bytes); the rest is cut and the cut is said.
-pub const LOG_LINE_MAX: usize = 8 * 1024;
-
-/// A log text safe to print on a terminal: control characters (escape sequences, bells, C1
-/// codes) are shown as `\u{..}` escapes, newlines and tabs are kept, and text over `max`
-/// bytes is cut at a character boundary with a note of how much was left out.
-pub fn clean_log_text(text: &str, max: usize) -> String {
-    let mut cut = text.len().min(max);
-    while !text.is_char_boundary(cut) {
-        cut -= 1;
-    }
-    let mut out = String::with_capacity(cut + 16);
-    for c in text[..cut].chars() {
-        if c.is_control() && c != '\n' && c != '\t' {
-            out.push_str(&c.escape_unicode().to_string());
-        } else {
-            out.push(c);
-        }
-    }
-    if cut < text.len() {
-        out.push_str(&format!(" […{} bytes cut]", text.len() - cut));
-    }
-    out
-}
-
-/// Severity of a log line.
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
-)]
-#[serde(rename_all = "lowercase")]
-pub enum Level {
-    /// Detail for someone looking into how something was done (a fallback that changes
-    /// nothing about where the arm goes).
-    Debug,
-    /// Information.
-    Info,
-    /// Something to look at.
-    Warn,
-    /// A failure.
-    Error,
-}
-
-impl Level {
-    /// Upper-case label for log output.
-    pub fn label(&self) -> &'static str {
-        match self {
-            Level::Debug => "DEBUG",
-            Level::Info => "INFO ",
-            Level::Warn => "WARN ",
-            Level::Error => "ERROR",
-        }
-    }
-}
-
-/// One log line.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct LogLine {
-    /// Station time (s).
-    pub t: f64,
-    /// Severity.
-    pub level: Level,
-    /// Where it came from: `file:line` of a script, or `runtime`.
-    pub source: String,
-    /// The message.
-    pub text: String,
-}
 
 /// What a waiting script waits for.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -195,16 +127,10 @@ pub struct Station {
     pub workcell: Arc<crate::config::workcell::Workcell>,
     /// Station time (s): virtual in the simulator, real on hardware.
     pub now: f64,
-    /// Recent log lines.
-    pub log: VecDeque<LogLine>,
-    /// Lines not yet printed by headless output.
-    pub unprinted: usize,
-    /// Lines logged since the start (a session recorder's cursor counts against it).
-    pub logged: u64,
+    /// The log: recent lines, and which of them headless output has printed.
+    log: LogBook,
     /// Files the running task asked to save and that were not written (a full disk, …).
     lost_writes: Vec<String>,
-    /// Lines that left the kept log before [`Self::take_unprinted`] handed them out.
-    dropped_unprinted: u64,
     /// Where this run's results come from: stamped into every file it writes.
     pub provenance: Arc<crate::provenance::Stamp>,
     /// What the running script waits for.
@@ -487,11 +413,8 @@ impl Station {
             model,
             workcell,
             now: 0.0,
-            log: VecDeque::new(),
-            unprinted: 0,
-            logged: 0,
+            log: LogBook::default(),
             lost_writes: Vec::new(),
-            dropped_unprinted: 0,
             provenance: Arc::new(crate::provenance::Stamp::code()),
             wait: None,
             data_dir,
@@ -546,25 +469,19 @@ impl Station {
         }
     }
 
-    /// Appends a log line.
+    /// Appends a log line (see [`LogBook::push`]), stamped with the station's time.
     pub fn log(&mut self, level: Level, source: impl Into<String>, text: impl Into<String>) {
-        if self.log.len() >= LOG_KEEP {
-            self.log.pop_front();
-            // The oldest line went: it was unprinted only if every kept line is (the count
-            // is of the newest). Then it is counted, to say so; a printed one changes nothing.
-            if self.unprinted >= LOG_KEEP {
-                self.dropped_unprinted += 1;
-                self.unprinted -= 1;
-            }
-        }
-        self.log.push_back(LogLine {
-            t: self.now,
-            level,
-            source: clean_log_text(&source.into(), 256),
-            text: clean_log_text(&text.into(), LOG_LINE_MAX),
-        });
-        self.unprinted += 1;
-        self.logged += 1;
+        self.log.push(self.now, level, source, text);
+    }
+
+    /// The log (the kept lines and the recorder's cursor).
+    pub fn log_book(&self) -> &LogBook {
+        &self.log
+    }
+
+    /// The lines headless output has not printed yet (see [`LogBook::take_unprinted`]).
+    pub fn take_unprinted(&mut self) -> Vec<LogLine> {
+        self.log.take_unprinted(self.now)
     }
 
     /// A file the task saved was not written (`why`): said now in the log, and the task cannot
@@ -579,34 +496,6 @@ impl Station {
     /// The files not written since the last call (a task's start clears them).
     pub fn take_lost_writes(&mut self) -> Vec<String> {
         std::mem::take(&mut self.lost_writes)
-    }
-
-    /// The lines logged after the first `seen` (as counted by [`Self::logged`]) that are still
-    /// kept, and the new count.
-    pub fn lines_since(&self, seen: u64) -> (impl Iterator<Item = &LogLine>, u64) {
-        let n = (self.logged.saturating_sub(seen) as usize).min(self.log.len());
-        (self.log.iter().skip(self.log.len() - n), self.logged)
-    }
-
-    /// The lines not yet handed out by this call, oldest first.
-    /// Lines that went unprinted (a flood of more than [`LOG_KEEP`] between two calls) are said
-    /// as one line first: "N log lines dropped".
-    pub fn take_unprinted(&mut self) -> Vec<LogLine> {
-        let n = self.unprinted.min(self.log.len());
-        self.unprinted = 0;
-        let dropped = std::mem::take(&mut self.dropped_unprinted);
-        let notice = (dropped > 0).then(|| LogLine {
-            t: self.now,
-            level: Level::Warn,
-            source: "runtime".into(),
-            text: format!(
-                "{dropped} log lines dropped here (more than the {LOG_KEEP} the station keeps came at once); the last {n} follow"
-            ),
-        });
-        notice
-            .into_iter()
-            .chain(self.log.iter().skip(self.log.len() - n).cloned())
-            .collect()
     }
 }
 
@@ -627,25 +516,4 @@ fn arm_mask_of(
         k,
         crate::vision::arm_mask::ARM_MARGIN_MM,
     )
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn log_text_is_cut_and_escaped() {
-        assert_eq!(
-            clean_log_text("a\x1b[2Jb\u{7}\n\tc", 100),
-            "a\\u{1b}[2Jb\\u{7}\n\tc"
-        );
-        let long = "é".repeat(40_000);
-        let c = clean_log_text(&long, LOG_LINE_MAX);
-        assert!(
-            c.len() < LOG_LINE_MAX + 40 && c.ends_with("bytes cut]"),
-            "{}",
-            &c[c.len() - 30..]
-        );
-        assert_eq!(clean_log_text("fine", 100), "fine");
-    }
 }

@@ -447,7 +447,7 @@ pub(crate) fn sandbox(lua: &Lua, link: Link) -> mlua::Result<()> {
         let at = api::caller_location(lua);
         link.lock()
             .map_err(api::poisoned)?
-            .log(crate::runtime::station::Level::Info, at, text);
+            .log(crate::runtime::log_book::Level::Info, at, text);
         Ok(())
     })?;
     g.set("print", print)?;

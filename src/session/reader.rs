@@ -3,7 +3,7 @@
 //! damaged one is skipped and said, never a panic.
 
 use super::{CommandRec, EventRec, FrameRec, Manifest, ScriptRec, StateRec, StatusRec};
-use crate::runtime::station::LogLine;
+use crate::runtime::log_book::LogLine;
 use serde::de::DeserializeOwned;
 use std::path::{Path, PathBuf};
 

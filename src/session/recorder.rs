@@ -8,7 +8,8 @@ use super::{
 };
 use crate::arm::Arm;
 use crate::camera::Frame;
-use crate::runtime::station::{Level, LogLine, Station};
+use crate::runtime::log_book::{Level, LogLine};
+use crate::runtime::station::Station;
 use std::collections::HashSet;
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -409,7 +410,7 @@ impl Recorder {
             self.last_state = prev;
         }
         self.status(status);
-        let (lines, seen) = s.lines_since(self.log_seen);
+        let (lines, seen) = s.log_book().lines_since(self.log_seen);
         let lines: Vec<LogLine> = lines.cloned().collect();
         // More lines in one tick than the station keeps: say how many the session lost.
         let lost = (seen - self.log_seen).saturating_sub(lines.len() as u64);
@@ -421,7 +422,7 @@ impl Recorder {
                 source: "session".into(),
                 text: format!(
                     "{lost} log lines in one tick were not recorded (the station keeps the last {})",
-                    crate::runtime::station::LOG_KEEP
+                    crate::runtime::log_book::LOG_KEEP
                 ),
             }));
         }

@@ -323,7 +323,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                     // A turned tag is worth more than a line in the script's message: the
                     // config is wrong and every later run would hit it again.
                     for t in turned {
-                        s.log(crate::runtime::station::Level::Warn, "calib", t);
+                        s.log(crate::runtime::log_book::Level::Warn, "calib", t);
                     }
                     let _ = lua;
                     Ok((true, msg))

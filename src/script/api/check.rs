@@ -6,7 +6,8 @@
 use super::{is_plain_file_name, misuse, poisoned};
 use crate::report::plot;
 use crate::runtime::job::JobOutput;
-use crate::runtime::station::{Criterion, Level, ReportTable, Station};
+use crate::runtime::log_book::Level;
+use crate::runtime::station::{Criterion, ReportTable, Station};
 use crate::script::control::Link;
 use mlua::{IntoLuaMulti, Lua, Table, Value};
 use std::path::{Path, PathBuf};

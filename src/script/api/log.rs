@@ -2,7 +2,7 @@
 //! headless output.
 
 use super::{caller_location, join_values, poisoned};
-use crate::runtime::station::Level;
+use crate::runtime::log_book::Level;
 use crate::script::control::Link;
 use mlua::{Lua, Value, Variadic};
 

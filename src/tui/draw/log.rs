@@ -3,8 +3,8 @@
 //! under the station folder are shown relative to it.
 
 use super::{UiState, panel};
+use crate::runtime::log_book::Level;
 use crate::runtime::snapshot::Snapshot;
-use crate::runtime::station::Level;
 use ratatui::Frame;
 use ratatui::layout::Rect;
 use ratatui::style::{Color, Style};
