@@ -79,7 +79,8 @@ fn log_text(rt: &Runtime) -> String {
     rt.station()
         .lock()
         .unwrap()
-        .log
+        .log_book()
+        .lines()
         .iter()
         .map(|l| l.text.clone() + "\n")
         .collect()

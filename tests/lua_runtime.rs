@@ -35,7 +35,8 @@ fn sim_arm() -> Box<dyn Arm> {
 
 fn log_text(rt: &Runtime) -> String {
     let s = rt.station().lock().unwrap();
-    s.log
+    s.log_book()
+        .lines()
         .iter()
         .map(|l| format!("{} {}: {}\n", l.level.label(), l.source, l.text))
         .collect()
