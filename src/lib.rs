@@ -27,6 +27,8 @@ pub mod config;
 pub mod events;
 pub mod fsutil;
 pub mod kin;
+#[cfg(test)]
+mod layers;
 pub mod lm;
 pub mod provenance;
 pub mod report;

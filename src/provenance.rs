@@ -196,15 +196,16 @@ impl Stamp {
         }
     }
 
-    /// The code, this robot's config (`name` as `--robot` gave it) and its workcell.
-    pub fn for_robot(robot: &str, model: &crate::kin::RobotModel) -> Stamp {
+    /// The code, this robot's config (`robot` as `--robot` gave it, the robot's own `name`) and
+    /// its workcell (`workcell` as the robot's config names it).
+    pub fn for_robot(robot: &str, name: &str, workcell: &str) -> Stamp {
         let robot_config = crate::config::locate("arm", robot)
             .ok()
             .and_then(|f| hash_files(&[f]));
         Stamp {
-            robot: model.name().to_string(),
+            robot: name.to_string(),
             robot_config,
-            ..Stamp::for_workcell(model.workcell_name())
+            ..Stamp::for_workcell(workcell)
         }
     }
 

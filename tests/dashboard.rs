@@ -50,6 +50,7 @@ fn base() -> Snapshot {
         moving: false,
         fault: None,
         stop_alarm: None,
+        below_board_to: None,
         gripper: "open".into(),
         speed: 0.2 * std::f64::consts::PI,
         joints,
@@ -230,7 +231,15 @@ fn states() -> Vec<(&'static str, Snapshot, UiState)> {
         ("failed_dismissed", failed, dismissed),
         ("blocks_view", crowded, blocks_view),
         ("script_view", teaching, script_view),
-        ("near_limit", near, ui),
+        ("near_limit", near, ui.clone()),
+        (
+            "below_board",
+            Snapshot {
+                below_board_to: Some(-100.0),
+                ..base()
+            },
+            ui,
+        ),
         ("confirm_quit", moving, confirm),
     ]
 }

@@ -673,3 +673,92 @@ fn a_require_cycle_is_named() {
     };
     assert!(msg.contains("a cycle (ping → pong → ping)"), "{msg}");
 }
+
+/// The moves that reached the fake arm.
+fn moves_of(calls: &std::sync::Mutex<Vec<Call>>) -> usize {
+    calls
+        .lock()
+        .unwrap()
+        .iter()
+        .filter(|c| matches!(c, Call::Move(..)))
+        .count()
+}
+
+#[test]
+fn an_error_objects_tostring_cannot_move_the_arm_after_the_task_failed() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(
+        dir.path(),
+        "task.lua",
+        "error(setmetatable({}, {__tostring = function()\n\
+           arm.move_j({0.5, 0.2, 0.5, 0, 0.4, 0})\n\
+           return 'boom'\n\
+         end}))\n",
+    );
+    let m = model();
+    let fake = RecordingArm::new(m.pose("home").unwrap());
+    let calls = fake.calls.clone();
+    let mut rt = runtime(&script, Box::new(fake), false);
+    rt.start();
+    let status = rt.run_until_done(10.0, |_| {});
+    let TaskStatus::Failed(msg) = &status else {
+        panic!("{status:?}")
+    };
+    // The __tostring ran (as the error was turned into a message) and its move was refused.
+    assert!(
+        msg.contains("arm.move_j moves the arm or waits, so only the task itself may call it"),
+        "{msg}"
+    );
+    assert_eq!(moves_of(&calls), 0, "no MOVE after the task failed");
+}
+
+#[test]
+fn a_key_handler_may_not_move_the_arm_nor_resume_the_task() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(
+        dir.path(),
+        "task.lua",
+        r#"
+        local co = coroutine.running()
+        dash.key("m", "move", function() arm.move_j({0.5, 0.2, 0.5, 0, 0.4, 0}) end)
+        dash.key("x", "resume", function() coroutine.resume(co, true) end)
+        dash.key("j", "jog", function() arm.jog({0.1, 0, 0, 0, 0, 0}) end)
+        assert(arm.move_j({1.2, 0.2, 0.5, 0, 0.4, 0}, {speed = 0.3}))
+        log.info("move_j returned; moving=" .. tostring(arm.state().moving))
+        -- Inside a coroutine of the script's own, nothing would wait for the motion.
+        local ok, err = pcall(coroutine.wrap(function() return arm.move_j({0, 0.2, 0.5, 0, 0.4, 0}) end))
+        log.info("in a coroutine: " .. tostring(ok) .. " " .. tostring(err))
+        "#,
+    );
+    let mut rt = runtime(&script, sim_arm(), false);
+    let tx = rt.sender();
+    rt.start();
+    step_until(&mut rt, |rt| {
+        rt.station().lock().unwrap().arm.state().moving
+    });
+    for key in ["m", "x", "j"] {
+        tx.send(Event::Action(armlab::runtime::Action::ScriptKey {
+            key: key.into(),
+        }))
+        .unwrap();
+    }
+    let status = rt.run_until_done(60.0, |_| {});
+    let log = log_text(&rt);
+    assert_eq!(status, TaskStatus::Finished, "{log}");
+    for call in ["arm.move_j", "arm.jog"] {
+        assert!(
+            log.contains(&format!(
+                "{call} moves the arm or waits, so only the task itself may call it"
+            )),
+            "{call}: {log}"
+        );
+    }
+    assert!(
+        log.contains("coroutine.resume: this is the task's own coroutine"),
+        "{log}"
+    );
+    assert!(log.contains("move_j returned; moving=false"), "{log}");
+    assert!(log.contains("in a coroutine: false"), "{log}");
+    let q = rt.station().lock().unwrap().arm.state().joints;
+    assert!((q[0] - 1.2).abs() < 1e-3, "only the task's move ran: {q:?}");
+}

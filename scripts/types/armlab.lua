@@ -326,7 +326,8 @@ dash = {}
 ---`--control` client). One character, not one the station keeps (space r p o c t q v ?: an
 ---error names them). While the task runs its keys win over the dashboard's own, so `g` and `b`
 ---(pick-and-place, detect blocks when no task runs) can be taken. The handler runs outside the
----task's coroutine: it must not wait (no move_j, no sleep).
+---task's coroutine: a call that moves the arm or waits (move_j, jog, sleep, cam.frame, …) raises
+---there; set a flag and let the task act on it. It may not resume the task's coroutine either.
 ---@param key string
 ---@param label string shown in the key help
 ---@param fn fun(key: string)
@@ -535,7 +536,8 @@ world = {}
 ---@return string|nil err
 function world.blocks() end
 
----Adds a piece; it falls onto whatever is under its centre.
+---Adds a piece; it falls onto whatever is under its centre (or is moved off what it would cut
+---into). A world holds at most 600 pieces: past that, nil and the reason.
 ---@param spec {colour: string, size: "large"|"small"|number|nil, shape: string|nil, x: number, y: number, z: number|nil, yaw: number|nil}
 ---@return integer|nil id
 ---@return string|nil err

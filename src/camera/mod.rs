@@ -31,17 +31,10 @@ pub struct Frame {
     pub seq: u64,
 }
 
-/// Grey levels (ITU-R 601 luma) of RGB pixels, row-major.
-pub fn grey_of(rgb: &[u8]) -> Vec<u8> {
-    rgb.chunks_exact(3)
-        .map(|p| ((299 * p[0] as u32 + 587 * p[1] as u32 + 114 * p[2] as u32 + 500) / 1000) as u8)
-        .collect()
-}
-
 impl Frame {
     /// Grey levels (ITU-R 601 luma), row-major.
     pub fn grey(&self) -> Vec<u8> {
-        grey_of(&self.rgb)
+        model::grey_of(&self.rgb)
     }
 
     /// Depth at (u, v) in mm; 0 where the camera has none.

@@ -309,6 +309,13 @@ pub fn deproject(k: &Intrinsics, pose: &CameraPose, u: f64, v: f64, z: f64) -> V
     pose.camera_to_world().apply(&(k.ray(u, v) * z))
 }
 
+/// Grey levels (ITU-R 601 luma) of RGB pixels, row-major.
+pub fn grey_of(rgb: &[u8]) -> Vec<u8> {
+    rgb.chunks_exact(3)
+        .map(|p| ((299 * p[0] as u32 + 587 * p[1] as u32 + 114 * p[2] as u32 + 500) / 1000) as u8)
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

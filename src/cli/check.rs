@@ -3,7 +3,7 @@
 //! exits non-zero if anything failed.
 
 use super::run::RunArgs;
-use crate::runtime::station::Criterion;
+use crate::runtime::report::Criterion;
 use crate::runtime::{Pace, TaskStatus};
 use clap::Args;
 use std::fmt::Write as _;
@@ -96,7 +96,7 @@ fn checks_for(name: &str) -> anyhow::Result<Vec<(String, PathBuf)>> {
 /// What one check reported.
 struct Outcome {
     criteria: Vec<Criterion>,
-    tables: Vec<crate::runtime::station::ReportTable>,
+    tables: Vec<crate::runtime::report::ReportTable>,
     /// (file in the data directory, caption).
     figures: Vec<(String, String)>,
     /// Why the task did not finish, if it did not.
@@ -172,7 +172,11 @@ fn run_one(
         }
         // The callback runs every tick: the station is only asked when a bar is drawn.
         if progress.on {
-            let criteria = rt.station().lock().map(|s| s.checks.len()).unwrap_or(0);
+            let criteria = rt
+                .station()
+                .lock()
+                .map(|s| s.report().criteria().len())
+                .unwrap_or(0);
             progress.show(name, criteria);
         }
     });
@@ -186,7 +190,7 @@ fn run_one(
         .station()
         .lock()
         .map_err(|_| anyhow::anyhow!("the station lock is poisoned"))?;
-    let mut checks = s.checks.clone();
+    let mut checks = s.report().criteria().to_vec();
     for c in &mut checks {
         c.check = name.to_string();
     }
@@ -197,8 +201,8 @@ fn run_one(
     };
     Ok(Outcome {
         criteria: checks,
-        tables: s.report_tables.clone(),
-        figures: s.report_figures.clone(),
+        tables: s.report().tables().to_vec(),
+        figures: s.report().figures().to_vec(),
         failure,
         stamp: (*s.provenance).clone(),
     })

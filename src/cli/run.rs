@@ -376,7 +376,7 @@ fn run_stamp(
         },
         arm,
         camera,
-        ..crate::provenance::Stamp::for_robot(&a.robot, model)
+        ..crate::provenance::Stamp::for_robot(&a.robot, model.name(), model.workcell_name())
     }
 }
 
@@ -396,7 +396,7 @@ fn report_checks(rt: &Runtime) -> usize {
     let Ok(s) = rt.station().lock() else {
         return 0;
     };
-    for t in &s.report_tables {
+    for t in s.report().tables() {
         println!("\n{}", t.title);
         let mut widths: Vec<usize> = t.header.iter().map(|h| h.chars().count()).collect();
         for row in &t.rows {
@@ -420,13 +420,9 @@ fn report_checks(rt: &Runtime) -> usize {
             println!("  {}", line(row));
         }
     }
-    let failed = s.checks.iter().filter(|c| c.pass == Some(false)).count();
-    if !s.checks.is_empty() {
-        let passed = s.checks.iter().filter(|c| c.pass == Some(true)).count();
-        println!(
-            "\n{passed} passed, {failed} failed, {} not applicable here",
-            s.checks.len() - passed - failed
-        );
+    let (passed, failed, skipped) = s.report().tally();
+    if !s.report().criteria().is_empty() {
+        println!("\n{passed} passed, {failed} failed, {skipped} not applicable here");
     }
     failed
 }

@@ -6,6 +6,8 @@
 pub mod estop;
 pub mod job;
 pub mod log_book;
+pub mod report;
+pub mod script_panel;
 pub mod shutdown;
 pub mod signals;
 pub mod snapshot;
@@ -416,12 +418,8 @@ impl Runtime {
             last_error: self.last_error.clone(),
             changed_on_disk: self.changed_on_disk,
             speed: s.motion.speed,
-            keys: s.dash_keys.clone(),
-            values: s
-                .dash_values
-                .iter()
-                .map(|(k, v)| (k.clone(), v.clone()))
-                .collect(),
+            keys: s.panel().keys().to_vec(),
+            values: s.panel().value_pairs(),
             blocks: snapshot::block_views(s),
             // The measured frame rate to a whole frame a second: its jitter is no change.
             camera: snapshot::camera_view(s).map(|mut c| {
@@ -553,6 +551,19 @@ impl Runtime {
         Ok(msg)
     }
 
+    /// Takes a snapshot of the station and the task.
+    pub fn snapshot(&self) -> snapshot::Snapshot {
+        let mut snap = snapshot::Snapshot::of_station(&lock(&self.station));
+        let (status, detail) = self.status().parts();
+        snap.script = self.script().display().to_string();
+        snap.status = status.to_string();
+        snap.status_detail = detail;
+        snap.generation = self.generation();
+        snap.last_error = self.last_error().map(str::to_string);
+        snap.changed_on_disk = self.changed_on_disk();
+        snap
+    }
+
     /// The log lines not yet handed out (for headless printing).
     pub fn take_new_lines(&self) -> Vec<log_book::LogLine> {
         lock(&self.station).take_unprinted()
@@ -621,8 +632,7 @@ impl Runtime {
         }
         {
             let mut s = lock(&self.station);
-            s.dash_keys.clear();
-            s.dash_values.clear();
+            s.panel_mut().clear();
             s.arm.acknowledge();
             s.take_lost_writes();
         }
@@ -800,8 +810,7 @@ impl Runtime {
             Ok(host) => {
                 {
                     let mut s = lock(&self.station);
-                    s.dash_keys.clear();
-                    s.dash_values.clear();
+                    s.panel_mut().clear();
                 }
                 if self.task_running {
                     self.end_task(TaskStatus::Stopped("the script changed on disk".into()));

@@ -1,8 +1,8 @@
 //! A snapshot: everything the dashboard draws, taken from the runtime in one go. The dashboard
 //! is a pure function of it, and attached clients receive it as one JSON line.
 
-use super::Runtime;
 use super::log_book::LogLine;
+use super::station::Station;
 use crate::arm::Arm;
 use crate::kin::{EndPoint, FkMethod};
 use serde::{Deserialize, Serialize};
@@ -129,6 +129,10 @@ pub struct Snapshot {
     /// dashboard until a restart acknowledges it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stop_alarm: Option<String>,
+    /// How far below the board (mm, negative z) the workspace lets the gripper go, when its
+    /// config allows it (`allow_below_board = true`): shown on the dashboard the whole run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub below_board_to: Option<f64>,
     /// Gripper state.
     pub gripper: String,
     /// Default joint speed (rad/s).
@@ -214,10 +218,10 @@ impl Snapshot {
     }
 }
 
-impl Runtime {
-    /// Takes a snapshot of the station.
-    pub fn snapshot(&self) -> Snapshot {
-        let s = self.station().lock().unwrap_or_else(|p| p.into_inner());
+impl Snapshot {
+    /// A snapshot of the station `s`; the task's fields (script, status, generation, error,
+    /// changed on disk) are the runtime's to fill in (see `Runtime::snapshot`).
+    pub fn of_station(s: &Station) -> Snapshot {
         let state = s.arm.state();
         let model = &s.model;
         let joints = model
@@ -242,7 +246,6 @@ impl Runtime {
                 .ok()
                 .map(|f| f.pose().to_array())
         });
-        let (status, detail) = self.status().parts();
         let skip = s
             .log_book()
             .lines()
@@ -258,6 +261,10 @@ impl Runtime {
             stop_alarm: Some(s.arm.stop_outcome())
                 .filter(|o| o.is_not_confirmed())
                 .and_then(|o| o.describe()),
+            below_board_to: model
+                .workspace()
+                .filter(|w| w.allow_below_board && w.min[2] < 0.0)
+                .map(|w| w.min[2]),
             gripper: format!("{:?}", state.gripper).to_lowercase(),
             speed: s.motion.speed,
             joints,
@@ -272,20 +279,16 @@ impl Runtime {
                     .to_array()
             }),
             compensated_pose,
-            script: self.script().display().to_string(),
-            status: status.to_string(),
-            status_detail: detail,
-            generation: self.generation(),
-            last_error: self.last_error().map(str::to_string),
-            changed_on_disk: self.changed_on_disk(),
-            script_keys: s.dash_keys.clone(),
-            script_values: s
-                .dash_values
-                .iter()
-                .map(|(k, v)| (k.clone(), v.clone()))
-                .collect(),
-            camera: camera_view(&s),
-            blocks: block_views(&s),
+            script: String::new(),
+            status: String::new(),
+            status_detail: None,
+            generation: 0,
+            last_error: None,
+            changed_on_disk: false,
+            script_keys: s.panel().keys().to_vec(),
+            script_values: s.panel().value_pairs(),
+            camera: camera_view(s),
+            blocks: block_views(s),
             preview: s.vision.as_ref().and_then(|v| v.current_preview()),
             log: s.log_book().lines().iter().skip(skip).cloned().collect(),
             station: crate::config::root::root().dir.display().to_string(),

@@ -3,6 +3,8 @@
 
 pub use super::log_book::LogBook;
 use super::log_book::{Level, LogLine};
+use super::report::Report;
+use super::script_panel::ScriptPanel;
 use crate::arm::safety::SafeArm;
 use crate::kin::RobotModel;
 use std::collections::VecDeque;
@@ -23,62 +25,6 @@ pub enum Wait {
     /// A job on its own thread ([`Station::job`]: a corner search, block detection, a
     /// calibration fit, a report figure).
     Job,
-}
-
-/// One criterion of an acceptance check.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Criterion {
-    /// The check it belongs to (cp1, cp2, …; set by `armlab check`).
-    pub check: String,
-    /// What is checked.
-    pub name: String,
-    /// Passed, failed, or not applicable here (None: e.g. no vendor solver in the simulator).
-    pub pass: Option<bool>,
-    /// The measured value, with its unit.
-    pub measured: String,
-    /// The threshold, with its unit.
-    pub threshold: String,
-    /// What it means, for people.
-    pub meaning: String,
-}
-
-impl Criterion {
-    /// `PASS name: measured (threshold) — meaning`.
-    pub fn line(&self) -> String {
-        let verdict = match self.pass {
-            Some(true) => "PASS",
-            Some(false) => "FAIL",
-            None => "SKIP",
-        };
-        let mut l = format!(
-            "{verdict} {}: {} (wanted {})",
-            self.name, self.measured, self.threshold
-        );
-        if !self.meaning.is_empty() {
-            l.push_str(" — ");
-            l.push_str(&self.meaning);
-        }
-        l
-    }
-}
-
-/// A table for a check's report.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ReportTable {
-    /// Its title.
-    pub title: String,
-    /// Column names.
-    pub header: Vec<String>,
-    /// Rows of cells.
-    pub rows: Vec<Vec<String>>,
-}
-
-impl ReportTable {
-    /// The bytes of its text (title, header and cells): what a run's tables are limited by.
-    pub fn text_bytes(&self) -> usize {
-        let cells = |r: &Vec<String>| r.iter().map(String::len).sum::<usize>();
-        self.title.len() + cells(&self.header) + self.rows.iter().map(cells).sum::<usize>()
-    }
 }
 
 /// One queued joint move (the steps of `arm.move_line`).
@@ -143,20 +89,14 @@ pub struct Station {
     pub required: Vec<PathBuf>,
     /// Moves still to start after the current one arrives.
     pub queue: VecDeque<Segment>,
-    /// Keys the script registered with `dash.key`: (key, label).
-    pub dash_keys: Vec<(String, String)>,
-    /// Values the script shows with `dash.set`.
-    pub dash_values: std::collections::BTreeMap<String, String>,
+    /// The keys and values the script shows on the dashboard.
+    panel: ScriptPanel,
     /// The camera and what vision knows, if the station has a camera.
     pub vision: Option<VisionState>,
     /// The competition event running, if any (the `world` ground truth is refused meanwhile).
     pub event: Option<String>,
-    /// Criteria an acceptance check reported (`check.criterion`).
-    pub checks: Vec<Criterion>,
-    /// Tables an acceptance check gave for its report (`check.table`).
-    pub report_tables: Vec<ReportTable>,
-    /// Figures a check wrote (file name in the data directory, caption), for the report.
-    pub report_figures: Vec<(String, String)>,
+    /// What an acceptance check reported: criteria, tables, figures.
+    report: Report,
     /// A job started by an API call on its own thread; the task waits for it (Wait::Job).
     pub job: Option<crate::runtime::job::Job>,
     /// The arm's sag as fitted on this station (`data/sag.json`, from `calib.volume`): what
@@ -421,13 +361,10 @@ impl Station {
             motion: MotionDefaults::default(),
             required: Vec::new(),
             queue: VecDeque::new(),
-            dash_keys: Vec::new(),
-            dash_values: std::collections::BTreeMap::new(),
+            panel: ScriptPanel::default(),
             vision: None,
             event: None,
-            checks: Vec::new(),
-            report_tables: Vec::new(),
-            report_figures: Vec::new(),
+            report: Report::default(),
             job: None,
             aim: Arc::new(std::sync::Mutex::new(None)),
             depth_scale: 0.0,
@@ -472,6 +409,26 @@ impl Station {
     /// Appends a log line (see [`LogBook::push`]), stamped with the station's time.
     pub fn log(&mut self, level: Level, source: impl Into<String>, text: impl Into<String>) {
         self.log.push(self.now, level, source, text);
+    }
+
+    /// The keys and values the script shows on the dashboard.
+    pub fn panel(&self) -> &ScriptPanel {
+        &self.panel
+    }
+
+    /// The script's dashboard panel, to change.
+    pub fn panel_mut(&mut self) -> &mut ScriptPanel {
+        &mut self.panel
+    }
+
+    /// What the acceptance check reported so far.
+    pub fn report(&self) -> &Report {
+        &self.report
+    }
+
+    /// The check's report, to add to.
+    pub fn report_mut(&mut self) -> &mut Report {
+        &mut self.report
     }
 
     /// The log (the kept lines and the recorder's cursor).

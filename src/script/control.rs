@@ -6,7 +6,7 @@
 
 use crate::runtime::station::Station;
 use std::cell::Cell;
-use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
@@ -26,6 +26,9 @@ pub struct TaskControl {
     in_api: AtomicU32,
     /// The Lua thread's CPU clock (`pthread_getcpuclockid`), once it has registered.
     cpu_clock: Mutex<Option<libc::clockid_t>>,
+    /// The task's coroutine (its Lua thread's address) while the runtime resumes it, else 0:
+    /// only code running there may move the arm or wait (see [`Link::lock_in_task`]).
+    resumed_task: AtomicUsize,
 }
 
 impl TaskControl {
@@ -109,6 +112,23 @@ impl TaskControl {
     pub fn lua_cpu(&self) -> Option<Duration> {
         let clock = (*self.cpu_clock.lock().ok()?)?;
         clock_ns(clock).map(Duration::from_nanos)
+    }
+
+    /// Marks the task coroutine at `thread` (its address) as resumed by the runtime, until
+    /// [`Self::leave_task`].
+    pub fn enter_task(&self, thread: *const std::ffi::c_void) {
+        self.resumed_task.store(thread as usize, Ordering::SeqCst);
+    }
+
+    /// Marks the end of the runtime's resume of the task.
+    pub fn leave_task(&self) {
+        self.resumed_task.store(0, Ordering::SeqCst);
+    }
+
+    /// Whether Lua code on `thread` (its address) is the task itself, resumed by the runtime.
+    pub fn is_task(&self, thread: *const std::ffi::c_void) -> bool {
+        let t = self.resumed_task.load(Ordering::SeqCst);
+        t != 0 && t == thread as usize
     }
 
     /// Clears the flag for a new task (only while no Lua code of this host runs).
@@ -282,6 +302,11 @@ pub enum LinkError {
         "an armlab call was made from inside another one (a metamethod such as __index or __len of an argument, or a callback): pass plain values"
     )]
     Reentrant,
+    /// A call that moves the arm or waits, made from Lua code that is not the task itself.
+    #[error(
+        "{0} moves the arm or waits, so only the task itself may call it: not a dash.key handler, an error's __tostring, or a coroutine the script made (there nothing waits for the arm); set a flag there and act on it in the task"
+    )]
+    OutsideTask(&'static str),
 }
 
 /// The script's way to the station: checks that its task still lives and that this thread is
@@ -332,6 +357,23 @@ impl Link {
     pub fn lock(&self) -> Result<StationGuard<'_>, LinkError> {
         if let Some(why) = self.control.abort_reason() {
             return Err(LinkError::Aborted(why));
+        }
+        self.lock_any()
+    }
+
+    /// The station for a call that moves the arm or waits (`what`, e.g. `"arm.move_j"`): as
+    /// [`Self::lock`], and refused unless the calling Lua thread is the task's own coroutine
+    /// resumed by the runtime — the only place where the runtime then waits for the motion.
+    pub fn lock_in_task(
+        &self,
+        lua: &mlua::Lua,
+        what: &'static str,
+    ) -> Result<StationGuard<'_>, LinkError> {
+        if let Some(why) = self.control.abort_reason() {
+            return Err(LinkError::Aborted(why));
+        }
+        if !self.control.is_task(lua.current_thread().to_pointer()) {
+            return Err(LinkError::OutsideTask(what));
         }
         self.lock_any()
     }

@@ -339,6 +339,7 @@ impl ScriptHost {
             return Err(ScriptError::new(why));
         }
         control::begin_resume();
+        self.control.enter_task(task.thread.to_pointer());
         let out = if !task.started {
             task.started = true;
             match task.chunk.take() {
@@ -351,6 +352,7 @@ impl ScriptHost {
                 Err(msg) => task.thread.resume::<mlua::MultiValue>((Value::Nil, msg)),
             }
         };
+        self.control.leave_task();
         control::end_resume();
         // Aborted meanwhile: whatever the script did with the error (or if it reached a yield
         // first), the task is over.

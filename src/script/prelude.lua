@@ -25,7 +25,23 @@ function xpcall(f, handler, ...)
   end
   return passed(raw_xpcall(f, guarded, ...))
 end
-function coroutine.resume(co, ...) return passed(raw_resume(co, ...)) end
+-- The task's own coroutine is resumed by armlab alone, when what it waits for is done: resumed
+-- from a key handler, a waiting call would return while the arm still moves.
+local task_threads = setmetatable({}, { __mode = "k" })
+local raw_close = coroutine.close
+local function not_the_task(co, what)
+  if task_threads[co] then
+    error(what .. ": this is the task's own coroutine, which only armlab resumes (when the motion or wait it is in is done); set a flag and let the task act on it", 3)
+  end
+end
+function coroutine.resume(co, ...)
+  not_the_task(co, "coroutine.resume")
+  return passed(raw_resume(co, ...))
+end
+function coroutine.close(co)
+  not_the_task(co, "coroutine.close")
+  return raw_close(co)
+end
 local pcall = pcall
 -- Finalizers run with the debug hook off, so an endless __gc could never be stopped: scripts
 -- may not set them.
@@ -135,6 +151,7 @@ function kin.fk_dh(q, opts) return pose6(kin._fk_dh(q, opts)) end
 -- The task: run the chunk; if it returns a module with run(ctx), run setup, run and cleanup
 -- (cleanup also after an error in run, then the error is passed on).
 function __armlab_task(chunk, ctx)
+  task_threads[coroutine.running()] = true
   local mod = chunk(ctx)
   if type(mod) ~= "table" or type(mod.run) ~= "function" then
     return mod

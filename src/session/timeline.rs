@@ -143,6 +143,7 @@ impl Timeline {
             moving: state.as_ref().is_some_and(|s| s.moving),
             fault: state.as_ref().and_then(|s| s.fault.clone()),
             stop_alarm: None,
+            below_board_to: None,
             gripper: state.as_ref().map_or("—".into(), |s| s.gripper.clone()),
             speed: status.speed,
             joints,

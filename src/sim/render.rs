@@ -213,7 +213,7 @@ pub struct Image {
 impl Image {
     /// Grey levels (ITU-R 601 luma), row-major.
     pub fn grey(&self) -> Vec<u8> {
-        crate::camera::grey_of(&self.rgb)
+        crate::camera::model::grey_of(&self.rgb)
     }
 
     /// Depth at (u, v) in mm (0 where there is none).

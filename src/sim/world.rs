@@ -174,6 +174,18 @@ struct Held {
 /// board or the stack under it bears the rest until then).
 const LIFT_OFF_MM: f64 = 2.0;
 
+/// How a piece that would cut into a neighbour is moved off: this many steps of
+/// [`PUSH_STEP_MM`], then up to [`PUSH_JUMPS`] jumps clear of the one in the way.
+const PUSH_STEPS: usize = 20;
+/// See [`PUSH_STEPS`] (mm).
+const PUSH_STEP_MM: f64 = 3.0;
+/// See [`PUSH_STEPS`].
+const PUSH_JUMPS: usize = 40;
+
+/// Most pieces a world holds: more than a layer of 25 mm cubes over 600 × 600 mm (576); the
+/// camera renders every one in every frame.
+pub const MAX_PIECES: usize = 600;
+
 /// The pieces and the gripper's effect on them.
 pub struct World {
     pieces: Vec<Piece>,
@@ -391,7 +403,8 @@ impl World {
         self.version += 1;
     }
 
-    /// Adds a piece; it falls onto whatever is under its centre. Returns its id.
+    /// Adds a piece; it falls onto whatever is under its centre (or is moved off what it
+    /// would cut into). Returns its id; refused past [`MAX_PIECES`].
     pub fn spawn(&mut self, mut piece: Piece) -> Result<u32, String> {
         if !(piece.size.is_finite() && piece.size > 0.0 && piece.size <= 100.0) {
             return Err(format!(
@@ -402,11 +415,22 @@ impl World {
         if !piece.base.iter().chain([&piece.yaw]).all(|v| v.is_finite()) {
             return Err(format!("position {:?} must be finite numbers", piece.base));
         }
+        if self.pieces.len() >= MAX_PIECES {
+            return Err(format!(
+                "the world holds {} pieces already, the most it takes ({MAX_PIECES}); clear it or remove some",
+                self.pieces.len()
+            ));
+        }
         piece.id = self.next_id;
         self.next_id += 1;
         let id = piece.id;
         self.pieces.push(piece);
-        self.settle();
+        // Everything else is at rest already: only the new piece falls (settling the whole
+        // world again would make every spawn cost the square of the pieces).
+        let others: Vec<usize> = (0..self.pieces.len() - 1)
+            .filter(|i| self.held.as_ref().is_none_or(|h| h.index != *i))
+            .collect();
+        self.rest_on(self.pieces.len() - 1, &others);
         self.version += 1;
         Ok(id)
     }
@@ -728,40 +752,59 @@ impl World {
         order.sort_by(|a, b| self.pieces[*a].base[2].total_cmp(&self.pieces[*b].base[2]));
         let mut settled: Vec<usize> = Vec::new();
         for i in order {
-            let (x, y, z) = (
-                self.pieces[i].base[0],
-                self.pieces[i].base[1],
-                self.pieces[i].base[2],
-            );
-            let mut rest = 0.0f64;
-            for &j in &settled {
-                let q = &self.pieces[j];
-                if q.top() <= z + 1.0 && q.covers(x, y) {
-                    rest = rest.max(q.top());
-                }
-            }
-            self.pieces[i].base[2] = rest;
-            // Off anything it would cut into at that height.
-            for _ in 0..20 {
-                let me = self.pieces[i].obb().shrunk(0.5);
-                let Some(&j) = settled
-                    .iter()
-                    .find(|&&j| me.overlaps(&self.pieces[j].obb().shrunk(0.5)))
-                else {
-                    break;
-                };
-                let (qx, qy) = (self.pieces[j].base[0], self.pieces[j].base[1]);
-                let (mut dx, mut dy) = (self.pieces[i].base[0] - qx, self.pieces[i].base[1] - qy);
-                let n = (dx * dx + dy * dy).sqrt();
-                if n < 1e-6 {
-                    (dx, dy) = (1.0, 0.0);
-                } else {
-                    (dx, dy) = (dx / n, dy / n);
-                }
-                self.pieces[i].base[0] += dx * 3.0;
-                self.pieces[i].base[1] += dy * 3.0;
-            }
+            self.rest_on(i, &settled);
             settled.push(i);
+        }
+    }
+
+    /// Brings piece `i` to rest on the highest of `settled` under its centre of mass that is
+    /// not above it (else the board), then moves it off sideways any of them its footprint
+    /// would cut into.
+    fn rest_on(&mut self, i: usize, settled: &[usize]) {
+        let (x, y, z) = (
+            self.pieces[i].base[0],
+            self.pieces[i].base[1],
+            self.pieces[i].base[2],
+        );
+        let mut rest = 0.0f64;
+        for &j in settled {
+            let q = &self.pieces[j];
+            if q.top() <= z + 1.0 && q.covers(x, y) {
+                rest = rest.max(q.top());
+            }
+        }
+        self.pieces[i].base[2] = rest;
+        // Off anything it would cut into at that height: in small steps first (it ends just
+        // clear), then, crowded, by a jump past the one it cuts into (bounded either way).
+        for step in 0..PUSH_STEPS + PUSH_JUMPS {
+            let me = self.pieces[i].obb().shrunk(0.5);
+            let Some(&j) = settled
+                .iter()
+                .find(|&&j| me.overlaps(&self.pieces[j].obb().shrunk(0.5)))
+            else {
+                break;
+            };
+            let (qx, qy) = (self.pieces[j].base[0], self.pieces[j].base[1]);
+            let (mut dx, mut dy) = (self.pieces[i].base[0] - qx, self.pieces[i].base[1] - qy);
+            let n = (dx * dx + dy * dy).sqrt();
+            if n < 1e-6 {
+                (dx, dy) = (1.0, 0.0);
+            } else {
+                (dx, dy) = (dx / n, dy / n);
+            }
+            let by = if step < PUSH_STEPS {
+                PUSH_STEP_MM
+            } else {
+                // Past the other's bounding circle, whatever the two yaws.
+                let radius = |p: &Piece| {
+                    let [hx, hy, _] = p.shape.extents(p.size);
+                    hx.hypot(hy)
+                };
+                let reach = radius(&self.pieces[i]) + radius(&self.pieces[j]);
+                (reach - n.min(reach)) + PUSH_STEP_MM
+            };
+            self.pieces[i].base[0] += dx * by;
+            self.pieces[i].base[1] += dy * by;
         }
     }
 }
@@ -929,5 +972,44 @@ mod tests {
             "{}",
             w.held_mass_kg()
         );
+    }
+
+    #[test]
+    fn pieces_spawned_at_one_spot_land_apart_and_the_world_has_a_ceiling() {
+        let mut w = empty();
+        for _ in 0..MAX_PIECES {
+            w.spawn(cube("red", 25.0, 300.0, 0.0, 0.0, 0.0)).unwrap();
+        }
+        let err = w
+            .spawn(cube("red", 25.0, 300.0, 0.0, 0.0, 0.0))
+            .unwrap_err();
+        assert!(
+            err.contains("600 pieces already") && err.contains("clear it"),
+            "{err}"
+        );
+        // The first few are pushed off each other: none cuts into another.
+        for (i, a) in w.pieces().iter().enumerate().take(12) {
+            for b in &w.pieces()[..i] {
+                assert!(
+                    !a.obb().shrunk(0.5).overlaps(&b.obb().shrunk(0.5)),
+                    "{:?} cuts into {:?}",
+                    a.base,
+                    b.base
+                );
+            }
+        }
+        w.clear();
+        assert!(w.spawn(cube("red", 25.0, 300.0, 0.0, 0.0, 0.0)).is_ok());
+    }
+
+    #[test]
+    fn a_piece_spawned_above_a_stack_lands_on_top() {
+        let mut w = empty();
+        w.spawn(cube("red", 38.0, 300.0, 0.0, 0.0, 0.0)).unwrap();
+        w.spawn(cube("blue", 25.0, 300.0, 0.0, 100.0, 0.0)).unwrap();
+        w.spawn(cube("green", 25.0, 301.0, 1.0, 200.0, 0.0))
+            .unwrap();
+        let z: Vec<f64> = w.pieces().iter().map(|p| p.base[2]).collect();
+        assert_eq!(z, vec![0.0, 38.0, 63.0]);
     }
 }

@@ -149,7 +149,9 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     t.set(
         "_move_j",
         super::func(lua, move |lua, (q, opts): (Value, Option<Table>)| {
-            let mut s = st.lock().map_err(poisoned)?;
+            let mut s = st
+                .lock_in_task(lua, "arm.move_j")
+                .map_err(|e| misuse(lua, e))?;
             let n = s.model.joints();
             let q = match numbers(&q, "arm.move_j target", Some(n)) {
                 Ok(q) => q,
@@ -163,7 +165,9 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     t.set(
         "_move_to",
         super::func(lua, move |lua, (pose, opts): (Value, Option<Table>)| {
-            let mut s = st.lock().map_err(poisoned)?;
+            let mut s = st
+                .lock_in_task(lua, "arm.move_to")
+                .map_err(|e| misuse(lua, e))?;
             let target = match pose_from(&pose) {
                 Ok(p) => p.to_frame(),
                 Err(e) => return refused(lua, e),
@@ -190,7 +194,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     t.set(
         "_move_line",
         super::func(lua, move |lua, (pose, opts): (Value, Option<Table>)| {
-            let mut s = st.lock().map_err(poisoned)?;
+            let mut s = st.lock_in_task(lua, "arm.move_line").map_err(|e| misuse(lua, e))?;
             let goal = match pose_from(&pose) {
                 Ok(p) => p.to_frame(),
                 Err(e) => return refused(lua, e),
@@ -241,7 +245,9 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     t.set(
         "_gripper",
         super::func(lua, move |lua, cmd: String| {
-            let mut s = st.lock().map_err(poisoned)?;
+            let mut s = st
+                .lock_in_task(lua, "arm.gripper")
+                .map_err(|e| misuse(lua, e))?;
             let c = match cmd.as_str() {
                 "open" => GripperCommand::Open,
                 "close" => GripperCommand::Close,
@@ -278,7 +284,9 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     t.set(
         "teach",
         super::func(lua, move |lua, on: bool| {
-            let mut s = st.lock().map_err(poisoned)?;
+            let mut s = st
+                .lock_in_task(lua, "arm.teach")
+                .map_err(|e| misuse(lua, e))?;
             s.queue.clear();
             s.arm.set_teach(on).map_err(|e| misuse(lua, e))
         })?,
@@ -288,7 +296,9 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     t.set(
         "set_joints",
         super::func(lua, move |lua, q: Value| {
-            let mut s = st.lock().map_err(poisoned)?;
+            let mut s = st
+                .lock_in_task(lua, "arm.set_joints")
+                .map_err(|e| misuse(lua, e))?;
             let n = s.model.joints();
             let q = numbers(&q, "arm.set_joints", Some(n)).map_err(|e| misuse(lua, e))?;
             s.arm.set_joints_free(&q).map_err(|e| misuse(lua, e))
@@ -299,7 +309,9 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     t.set(
         "jog",
         super::func(lua, move |lua, v: Value| {
-            let mut s = st.lock().map_err(poisoned)?;
+            let mut s = st
+                .lock_in_task(lua, "arm.jog")
+                .map_err(|e| misuse(lua, e))?;
             let n = s.model.joints();
             let v = numbers(&v, "arm.jog velocities", Some(n)).map_err(|e| misuse(lua, e))?;
             s.queue.clear();

@@ -94,7 +94,9 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     cam.set(
         "_capture",
         super::func(lua, move |lua, ()| {
-            let mut s = st.lock().map_err(poisoned)?;
+            let mut s = st
+                .lock_in_task(lua, "cam.frame")
+                .map_err(|e| misuse(lua, e))?;
             let now = s.now;
             let Some(v) = s.vision.as_mut() else {
                 return (false, NO_CAMERA, "expected").into_lua_multi(lua);
@@ -337,7 +339,9 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
         "_checkerboard",
         super::func(lua, move |lua, opts: Option<Table>| {
             let pattern = pattern_from(lua, opts.as_ref())?;
-            let mut s = st.lock().map_err(poisoned)?;
+            let mut s = st
+                .lock_in_task(lua, "calib.checkerboard")
+                .map_err(|e| misuse(lua, e))?;
             let vs = match framed(&mut s) {
                 Ok(v) => v,
                 Err(e) => return Ok((Value::Boolean(false), Value::String(lua.create_string(e)?))),
@@ -403,7 +407,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
             let drop_above: Option<f64> = opts
                 .as_ref()
                 .and_then(|o| o.get::<Option<f64>>("drop_above_px").ok().flatten());
-            let mut s = st.lock().map_err(poisoned)?;
+            let mut s = st.lock_in_task(lua, "calib.intrinsics").map_err(|e| misuse(lua, e))?;
             let Some(vs) = s.vision.as_mut() else {
                 return (false, NO_CAMERA, "expected").into_lua_multi(lua);
             };

@@ -7,7 +7,8 @@ use super::{is_plain_file_name, misuse, poisoned};
 use crate::report::plot;
 use crate::runtime::job::JobOutput;
 use crate::runtime::log_book::Level;
-use crate::runtime::station::{Criterion, ReportTable, Station};
+use crate::runtime::report::{Criterion, ReportTable};
+use crate::runtime::station::Station;
 use crate::script::control::Link;
 use mlua::{IntoLuaMulti, Lua, Table, Value};
 use std::path::{Path, PathBuf};
@@ -322,14 +323,19 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                     meaning: text("check.criterion's meaning", meaning.unwrap_or_default())?,
                 };
                 let mut s = st.lock().map_err(poisoned)?;
-                room(lua, "check.criterion", s.checks.len(), CHECK_CRITERIA_MAX)?;
+                room(
+                    lua,
+                    "check.criterion",
+                    s.report().criteria().len(),
+                    CHECK_CRITERIA_MAX,
+                )?;
                 let line = c.line();
                 let level = match c.pass {
                     Some(false) => Level::Warn,
                     _ => Level::Info,
                 };
                 s.log(level, super::caller_location(lua), line);
-                s.checks.push(c);
+                s.report_mut().add_criterion(c);
                 Ok(())
             },
         )?,
@@ -345,7 +351,9 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                     .check()
                     .map_err(|e| misuse(lua, format!("check.figure(\"{kind}\"): {e}")))?;
                 let title = spec.get::<Option<String>>("title")?.unwrap_or_default();
-                let mut s = st.lock().map_err(poisoned)?;
+                let mut s = st
+                    .lock_in_task(lua, "check.figure")
+                    .map_err(|e| misuse(lua, e))?;
                 let path = report_file(lua, &s, &file, ".png")?;
                 // Drawing and encoding take tens of milliseconds: off the runtime thread, waited
                 // for, so the watchdog's budget is the script's own.
@@ -354,8 +362,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                     JobOutput::Figure(figure.draw(&path, &title))
                 })
                 .map_err(|e| misuse(lua, e))?;
-                s.report_figures.retain(|(f, _)| *f != file);
-                s.report_figures.push((file, caption));
+                s.report_mut().name_figure(file, caption);
                 true.into_lua_multi(lua)
             },
         )?,
@@ -381,8 +388,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
         super::func(lua, move |lua, (file, caption): (String, String)| {
             let mut s = st.lock().map_err(poisoned)?;
             report_file(lua, &s, &file, ".png")?;
-            s.report_figures.retain(|(f, _)| *f != file);
-            s.report_figures.push((file, caption));
+            s.report_mut().name_figure(file, caption);
             Ok(())
         })?,
     )?;
@@ -429,7 +435,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                 };
                 let bytes = table.text_bytes();
                 let mut s = st.lock().map_err(poisoned)?;
-                let kept: usize = s.report_tables.iter().map(ReportTable::text_bytes).sum();
+                let kept = s.report().table_bytes();
                 if kept + bytes > CHECK_TABLES_BYTES_MAX {
                     return Err(super::misuse(
                         lua,
@@ -439,7 +445,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                         ),
                     ));
                 }
-                s.report_tables.push(table);
+                s.report_mut().add_table(table);
                 Ok(())
             },
         )?,

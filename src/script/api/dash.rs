@@ -30,10 +30,10 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
             }
             let label = bounded(lua, "dash.key's label", label, DASH_NAME_MAX)?;
             let mut s = st.lock().map_err(poisoned)?;
-            s.dash_keys.retain(|(k, _)| k != &key);
-            room(lua, "dash.key", s.dash_keys.len(), DASH_KEYS_MAX)?;
+            s.panel_mut().remove_key(&key);
+            room(lua, "dash.key", s.panel().keys().len(), DASH_KEYS_MAX)?;
             handlers.set(key.as_str(), f)?;
-            s.dash_keys.push((key, label));
+            s.panel_mut().add_key(key, label);
             Ok(())
         })?,
     )?;
@@ -50,15 +50,15 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                 DASH_VALUE_MAX,
             )?;
             let mut s = st.lock().map_err(poisoned)?;
-            if !s.dash_values.contains_key(&name) {
+            if !s.panel().values().contains_key(&name) {
                 room(
                     lua,
                     "dash.set of a new name",
-                    s.dash_values.len(),
+                    s.panel().values().len(),
                     DASH_VALUES_MAX,
                 )?;
             }
-            s.dash_values.insert(name, text);
+            s.panel_mut().set_value(name, text);
             Ok(())
         })?,
     )?;

@@ -22,7 +22,9 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
                     format!("time.sleep({seconds}): give seconds ≥ 0"),
                 ));
             }
-            let mut s = st.lock().map_err(poisoned)?;
+            let mut s = st
+                .lock_in_task(lua, "time.sleep")
+                .map_err(|e| misuse(lua, e))?;
             let until = s.now + seconds;
             s.wait = Some(Wait::Until(until));
             Ok(MultiValue::from_vec(vec![Value::Boolean(true)]))

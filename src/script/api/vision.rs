@@ -95,7 +95,9 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
         "_blocks",
         super::func(lua, move |lua, opts: Option<Table>| {
             filter_from(lua, opts.as_ref())?;
-            let mut s = st.lock().map_err(poisoned)?;
+            let mut s = st
+                .lock_in_task(lua, "vision.blocks")
+                .map_err(|e| misuse(lua, e))?;
             let now = s.now;
             let Some(vs) = s.vision.as_mut() else {
                 return Ok((false, Some("this station has no camera".to_string())));

@@ -79,7 +79,9 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     calib.set(
         "_volume_start",
         super::func(lua, move |lua, (list, opts): (Table, Option<Table>)| {
-            let mut s = st.lock().map_err(poisoned)?;
+            let mut s = st
+                .lock_in_task(lua, "calib.volume")
+                .map_err(|e| misuse(lua, e))?;
             let robot = s.model.clone();
             let views = views(lua, &list, robot.joints())?;
             let point = match opts.as_ref().map(|o| o.get::<Value>("point")).transpose()? {

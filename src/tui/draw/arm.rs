@@ -91,7 +91,18 @@ pub(super) fn draw(f: &mut Frame, area: Rect, snap: &Snapshot, ui: &UiState) {
             Span::styled(bar(j, bar_width), Style::default().fg(colour)),
         ]));
     }
-    f.render_widget(Paragraph::new(lines).block(panel("Arm")), area);
+    // The panel has no line to spare: a workspace that lets the gripper below the board is
+    // said in its title, all run long.
+    let block = match snap.below_board_to {
+        Some(z) => panel("Arm").title(Span::styled(
+            format!("⚠ below the board to z {z:.0} mm "),
+            Style::default()
+                .fg(Color::Yellow)
+                .add_modifier(Modifier::BOLD),
+        )),
+        None => panel("Arm"),
+    };
+    f.render_widget(Paragraph::new(lines).block(block), area);
 }
 
 #[cfg(test)]
