@@ -58,7 +58,7 @@ fn benches(c: &mut Criterion) {
     let clean =
         armlab::sim::render::render(&scene_only, &w.intrinsics, &w.camera, w.depth_scale, 2);
     // The live camera's case: the arm moves a little every frame over a cached picture.
-    let model = armlab::config::arm::load_robot("lite6").expect("robot");
+    let model = armlab::kin::load::load_robot("lite6").expect("robot");
     let home = model.pose("home").expect("home");
     let mut moving = Scene::from_workcell(&w).expect("scene");
     let mut renderer =

@@ -2,7 +2,7 @@
 //! buffer diff; a real terminal adds only the bytes written).
 
 use armlab::arm::sim::SimArm;
-use armlab::config::arm::load_robot;
+use armlab::kin::load::load_robot;
 use armlab::runtime::{Runtime, RuntimeOptions};
 use armlab::tui::{UiState, draw};
 use criterion::{Criterion, criterion_group, criterion_main};

@@ -8,7 +8,7 @@ use armlab::arm::dynamixel::bus::Bus;
 use armlab::arm::dynamixel::packet::{Decoder, encode_status};
 use armlab::arm::dynamixel::table as t;
 use armlab::arm::rx200::FakeRx200;
-use armlab::config::arm::load_robot;
+use armlab::kin::load::load_robot;
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use std::sync::Arc;

@@ -3,7 +3,7 @@
 //! (where the sagging arm really is, and the joints that aim it) and the working volume's joint
 //! fit over the views a calibration takes.
 
-use armlab::config::arm::load_robot;
+use armlab::kin::load::load_robot;
 use armlab::kin::numeric::NumericOptions;
 use armlab::kin::{EndPoint, FkMethod, Frame, RobotModel};
 use criterion::{Criterion, criterion_group, criterion_main};

@@ -4,7 +4,7 @@
 //! `task_round_trip` measures that alone, to subtract.
 
 use armlab::arm::sim::SimArm;
-use armlab::config::arm::load_robot;
+use armlab::kin::load::load_robot;
 use armlab::runtime::{Runtime, RuntimeOptions, TaskStatus};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use std::sync::Arc;

@@ -8,7 +8,7 @@
 use armlab::arm::sim::SimArm;
 use armlab::camera::model::Intrinsics;
 use armlab::camera::{Camera, CameraError, Frame};
-use armlab::config::arm::load_robot;
+use armlab::kin::load::load_robot;
 use armlab::runtime::{Pace, Runtime, RuntimeOptions};
 use armlab::session::recorder::Recorder;
 use armlab::session::{FORMAT, JointInfo, Manifest};

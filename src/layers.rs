@@ -49,14 +49,10 @@ const LAYERS: &[(&str, u8)] = &[
 
 /// Imports that run back up today (file, the module it reaches up to), to be taken off.
 const KNOWN_UPWARD: &[(&str, &str)] = &[
-    // config builds the kinematic model and the simulator's noise and shapes: the data
-    // should come down to config and the building go up to kin/sim.
-    ("config/arm.rs", "kin"),
+    // The workcell holds the camera's intrinsics and pose as camera-model types (built
+    // with kin's rotation): plain numbers should come down to config, the building go up.
     ("config/workcell.rs", "kin"),
-    ("config/workcell.rs", "sim"),
     ("config/workcell.rs", "camera::model"),
-    // The servo table's validation uses the Dynamixel control table's tick constants.
-    ("config/servos.rs", "arm"),
 ];
 
 /// The layer of module path `m` (`a::b::c`); `None` for the crate root.

@@ -4,7 +4,7 @@
 //! Units are millimetres and radians everywhere; degrees appear only in text for people.
 //!
 //! ```
-//! use armlab::config::arm::load_robot;
+//! use armlab::kin::load::load_robot;
 //! use armlab::kin::{EndPoint, FkMethod};
 //!
 //! let lite6 = load_robot("lite6")?;

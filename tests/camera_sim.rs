@@ -415,7 +415,7 @@ fn record_then_replay_gives_identical_detections() {
 fn calibrate_script_on_the_simulated_station() {
     use armlab::runtime::{Runtime, RuntimeOptions, TaskStatus};
     let dir = tempfile::tempdir().unwrap();
-    let m = std::sync::Arc::new(armlab::config::arm::load_robot("lite6").unwrap());
+    let m = std::sync::Arc::new(armlab::kin::load::load_robot("lite6").unwrap());
     let script = std::path::Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/scripts/tasks/calibrate.lua"

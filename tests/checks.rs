@@ -162,7 +162,7 @@ fn demo_headless_sorts_the_blocks_by_size() {
 fn cp2_against_a_calibrated_controller_plots_the_vendor_fk_error() {
     // The fake controller with its joint origins moved by up to 2 mm / 2 mrad, as a real arm's
     // factory calibration moves them: our nominal DH then differs from its FK by millimetres.
-    let model = armlab::config::arm::load_robot("lite6").unwrap();
+    let model = armlab::kin::load::load_robot("lite6").unwrap();
     let calibrated = armlab::cli::fake::perturbed(model.urdf().unwrap(), 2.0, 4);
     let fake = armlab::arm::lite6::fake::FakeLite6::start(armlab::arm::lite6::fake::FakeOptions {
         host: "127.0.0.1".into(),

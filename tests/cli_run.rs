@@ -326,7 +326,7 @@ mod signals {
     use super::common::Tmux;
     use armlab::arm::lite6::{FakeLite6, FakeOptions, Fault};
     use armlab::arm::rx200::FakeRx200;
-    use armlab::config::arm::load_robot;
+    use armlab::kin::load::load_robot;
     use std::path::Path;
     use std::process::{Child, Command, Stdio};
     use std::sync::Arc;

@@ -1,6 +1,6 @@
 //! Every kind of bad robot file gets an error that names the file and the key.
 
-use armlab::config::arm::load_robot_file;
+use armlab::kin::load::load_robot_file;
 use std::path::PathBuf;
 
 const LITE6: &str = include_str!("../config/arm/lite6.toml");
@@ -29,7 +29,7 @@ fn edit(from: &str, to: &str) -> String {
 #[test]
 fn the_shipped_files_load() {
     for name in ["lite6", "rx200"] {
-        armlab::config::arm::load_robot(name).unwrap();
+        armlab::kin::load::load_robot(name).unwrap();
     }
 }
 
@@ -172,7 +172,7 @@ fn workspace_box_inverted() {
 
 #[test]
 fn unknown_robot_name_says_where_it_looked() {
-    let e = armlab::config::arm::load_robot("ur5")
+    let e = armlab::kin::load::load_robot("ur5")
         .unwrap_err()
         .to_string();
     assert!(e.contains("ur5") && e.contains("arm"), "{e}");

@@ -4,7 +4,7 @@
 mod common;
 
 use armlab::arm::sim::SimArm;
-use armlab::config::arm::load_robot;
+use armlab::kin::load::load_robot;
 use armlab::runtime::log_book::{Level, LogLine};
 use armlab::runtime::snapshot::{JointView, Snapshot};
 use armlab::runtime::{Runtime, RuntimeOptions, TaskStatus};

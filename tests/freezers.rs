@@ -5,8 +5,8 @@
 
 use armlab::arm::sim::SimArm;
 use armlab::arm::{Arm, ArmMode};
-use armlab::config::arm::load_robot;
 use armlab::kin::RobotModel;
+use armlab::kin::load::load_robot;
 use armlab::runtime::{Pace, Runtime, RuntimeOptions, TaskStatus};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

@@ -220,7 +220,7 @@ struct Counts {
 /// The joint limits (rad) and the box the tool point must stay in (mm): the workspace, and
 /// never below the board.
 fn limits() -> (Vec<[f64; 2]>, [f64; 3], [f64; 3]) {
-    let m = armlab::config::arm::load_robot("lite6").unwrap();
+    let m = armlab::kin::load::load_robot("lite6").unwrap();
     let lim = m.limits().iter().map(|j| [j.min, j.max]).collect();
     let (mut lo, mut hi) = (
         [f64::NEG_INFINITY, f64::NEG_INFINITY, 0.0],

@@ -1,7 +1,7 @@
 //! Acceptance tests of the kinematics (issue: foundation and kinematics).
 
-use armlab::config::arm::load_robot;
 use armlab::kin::ik::{IkError, planar5_pose};
+use armlab::kin::load::load_robot;
 use armlab::kin::numeric::NumericOptions;
 use armlab::kin::pose::{Frame, rotation_angle_between, wrap_pi};
 use armlab::kin::{EndPoint, FkMethod, Joints, RobotModel};

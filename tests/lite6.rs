@@ -3,7 +3,7 @@
 use armlab::arm::lite6::{FakeLite6, FakeOptions, Fault, Lite6Address, Lite6Arm, ReportFault};
 use armlab::arm::sim::SimArm;
 use armlab::arm::{Arm, ArmMode, GripperCommand};
-use armlab::config::arm::load_robot;
+use armlab::kin::load::load_robot;
 use armlab::kin::urdf::UrdfChain;
 use armlab::kin::{EndPoint, FkMethod, Pose, RobotModel};
 use armlab::runtime::{Pace, Runtime, RuntimeOptions, TaskStatus};

@@ -3,8 +3,8 @@
 use armlab::arm::fake::{Call, RecordingArm};
 use armlab::arm::sim::SimArm;
 use armlab::arm::{Arm, ArmMode};
-use armlab::config::arm::load_robot;
 use armlab::kin::RobotModel;
+use armlab::kin::load::load_robot;
 use armlab::runtime::{Event, Runtime, RuntimeOptions, TaskStatus};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

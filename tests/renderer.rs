@@ -3,9 +3,9 @@
 //! nothing; the arm is in the picture (RGB, depth, its shadow on the board).
 
 use armlab::camera::model::project;
-use armlab::config::arm::load_robot;
 use armlab::config::workcell::load_workcell;
 use armlab::kin::body::arm_solids;
+use armlab::kin::load::load_robot;
 use armlab::sim::render::{BlockBody, Scene, render};
 use armlab::sim::tiles::{BAKE_AFTER, Renderer};
 

@@ -7,8 +7,8 @@
 use armlab::arm::dynamixel::table::{self as t, hw};
 use armlab::arm::rx200::{FakeFault, FakeRx200, Rx200Address, Rx200Arm};
 use armlab::arm::{Arm, ArmMode, GripperCommand, GripperState};
-use armlab::config::arm::load_robot;
 use armlab::kin::RobotModel;
+use armlab::kin::load::load_robot;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 

@@ -1,7 +1,7 @@
 //! The simulated RX200 station: its gravity sag is the size seed 002 measured, its workcell is
 //! the RX200 lab's, and the lab's stock scripts run on it.
 
-use armlab::config::arm::load_robot;
+use armlab::kin::load::load_robot;
 use armlab::kin::{EndPoint, FkMethod};
 
 /// Seed 002: up to ~45 mm of end-point error, growing with reach. The simulated RX200 drops

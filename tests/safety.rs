@@ -5,7 +5,7 @@
 use armlab::arm::safety::{PATH_TOLERANCE_MM, SafeArm};
 use armlab::arm::sim::SimArm;
 use armlab::arm::{Arm, ArmMode};
-use armlab::config::arm::load_robot;
+use armlab::kin::load::load_robot;
 use armlab::kin::{EndPoint, FkMethod, Joints, RobotModel};
 use proptest::prelude::*;
 use std::sync::Arc;

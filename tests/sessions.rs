@@ -104,7 +104,7 @@ fn record_teach_and_repeat(dir: &Path) -> String {
 
 /// The joints at every tick of the same run, made in this process without a recorder.
 fn reference_trace(dir: &Path) -> Vec<(f64, Vec<f64>)> {
-    let m = std::sync::Arc::new(armlab::config::arm::load_robot("lite6").unwrap());
+    let m = std::sync::Arc::new(armlab::kin::load::load_robot("lite6").unwrap());
     let mut opts = RuntimeOptions::new(dir.join("scripts/tasks/teach_repeat.lua"));
     opts.watch = false;
     opts.data_dir = dir.join("data");
@@ -285,7 +285,7 @@ fn a_controller_error_on_the_fake_lite6_shows_on_replay_when_it_happened() {
         cmd_port: 0,
         report_port: 0,
         rich_port: None,
-        model: std::sync::Arc::new(armlab::config::arm::load_robot("lite6").unwrap()),
+        model: std::sync::Arc::new(armlab::kin::load::load_robot("lite6").unwrap()),
         calibration: None,
     })
     .unwrap();

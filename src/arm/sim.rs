@@ -357,7 +357,7 @@ impl Arm for SimArm {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::arm::load_robot;
+    use crate::kin::load::load_robot;
 
     fn arm() -> SimArm {
         let m = Arc::new(load_robot("lite6").unwrap());

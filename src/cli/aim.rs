@@ -35,7 +35,7 @@ pub(crate) fn sag_for(
     robot: &str,
     sim: bool,
 ) -> anyhow::Result<PathBuf> {
-    let model = crate::config::arm::load_robot(robot)?;
+    let model = crate::kin::load::load_robot(robot)?;
     let path = sag_file(given, data, own, &model);
     calibrate_if_needed(&path, given.is_some(), robot, &model, sim)?;
     Ok(path)

@@ -287,7 +287,7 @@ pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
     let mut failures = Vec::new();
     let mut stamps: Vec<(String, crate::provenance::Stamp)> = Vec::new();
     let mut progress = Progress::new(names.len());
-    let model = crate::config::arm::load_robot(&a.robot)?;
+    let model = crate::kin::load::load_robot(&a.robot)?;
     let own = super::robot_data_dir(&a.data, Some("check"), &model);
     let sag = super::aim::sag_for(&a.sag, &a.data, &own, &a.robot, a.arm.is_none() || a.sim)?;
     for (n, script) in &checks {

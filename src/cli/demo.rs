@@ -2,8 +2,8 @@
 //! (scripts/tasks/demo.lua: calibrate, detect, sort by size); `--kinematics` prints a short,
 //! honest walkthrough of the kinematics instead.
 
-use crate::config::arm::load_robot;
 use crate::kin::ik::planar5_pose;
+use crate::kin::load::load_robot;
 use crate::kin::numeric::NumericOptions;
 use crate::kin::pose::rotation_angle_between;
 use crate::kin::{EndPoint, FkMethod, Joints};

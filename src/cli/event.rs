@@ -83,7 +83,7 @@ fn camera_score(
 /// Runs the event and prints the score; exit code 0 if the run finished.
 pub fn run(a: EventArgs) -> anyhow::Result<i32> {
     let event = Event::parse(&a.name).map_err(anyhow::Error::msg)?;
-    let model = crate::config::arm::load_robot(&a.robot)?;
+    let model = crate::kin::load::load_robot(&a.robot)?;
     let w = crate::config::workcell::load_workcell(model.workcell_name())?;
     let layout = event
         .layout(a.level, a.seed, &w)

@@ -1,7 +1,7 @@
 //! `armlab fake-lite6`: a protocol-faithful fake Lite 6 controller on loopback.
 
 use crate::arm::lite6::{FakeLite6, FakeOptions};
-use crate::config::arm::load_robot;
+use crate::kin::load::load_robot;
 use crate::kin::urdf::UrdfChain;
 use anyhow::Context;
 use clap::Args;

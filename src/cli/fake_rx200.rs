@@ -3,7 +3,7 @@
 
 use crate::arm::dynamixel::table::hw;
 use crate::arm::rx200::{FakeFault, FakeRx200};
-use crate::config::arm::load_robot;
+use crate::kin::load::load_robot;
 use anyhow::Context;
 use clap::Args;
 use std::io::BufRead;

@@ -1,8 +1,8 @@
 //! `armlab fk`, `armlab ik` and `armlab sweep`.
 
-use crate::config::arm::load_robot;
 use crate::kin::dh::DhChain;
 use crate::kin::ik::{IkError, IkStructure, planar5_pose};
+use crate::kin::load::load_robot;
 use crate::kin::numeric::NumericOptions;
 use crate::kin::pose::{Frame, Pose, rotation_angle_between};
 use crate::kin::{EndPoint, FkMethod, Joints, RobotModel};

@@ -21,7 +21,7 @@ pub struct LintStdArgs {
 
 /// Prints or writes the standard library.
 pub fn run(a: LintStdArgs) -> anyhow::Result<i32> {
-    let model = Arc::new(crate::config::arm::load_robot(&a.robot)?);
+    let model = Arc::new(crate::kin::load::load_robot(&a.robot)?);
     let workcell = Arc::new(crate::config::workcell::load_workcell("workcell")?);
     let home = model
         .pose("home")

@@ -34,7 +34,7 @@ pub fn run(a: ReachArgs) -> anyhow::Result<i32> {
     if !(a.step.is_finite() && a.step >= 1.0) {
         anyhow::bail!("--step {}: use 1 mm or more", a.step);
     }
-    let model = crate::config::arm::load_robot(&a.robot)?;
+    let model = crate::kin::load::load_robot(&a.robot)?;
     let w = crate::config::workcell::load_workcell(&a.workcell)?;
     let z = a.z.unwrap_or(w.cubes.large_mm / 2.0);
     if !z.is_finite() {

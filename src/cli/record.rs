@@ -50,7 +50,7 @@ fn is_bag(out: &Path) -> bool {
 
 /// Records `a.frames` frames.
 pub fn run(a: RecordArgs) -> anyhow::Result<i32> {
-    let w = load_workcell(crate::config::arm::load_robot(&a.robot)?.workcell_name())?;
+    let w = load_workcell(crate::kin::load::load_robot(&a.robot)?.workcell_name())?;
     // The workcell's own noise ([noise]: the `default` preset unless the station says
     // otherwise), with the seed asked for.
     let noise = if a.clean {

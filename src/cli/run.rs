@@ -2,7 +2,7 @@
 //! attach socket for other terminals.
 
 use crate::arm::sim::SimArm;
-use crate::config::arm::load_robot;
+use crate::kin::load::load_robot;
 use crate::kin::{Joints, RobotModel};
 use crate::runtime::log_book::LogLine;
 use crate::runtime::{Pace, Runtime, RuntimeOptions, TaskStatus};

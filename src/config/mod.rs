@@ -1,9 +1,13 @@
 //! Configuration files: where they live, how they are parsed, and errors that say what to fix.
 
 pub mod arm;
+pub mod body;
+pub mod dynamixel;
 pub mod gripper;
+pub mod noise;
 pub mod pieces;
 pub mod root;
+pub mod sag;
 pub mod servos;
 pub mod workcell;
 

@@ -4,7 +4,7 @@
 //! "SERVO OFFSETS"), and the gripper as Interbotix drives it (PWM, horn-and-arm fingers).
 //! Angles in the file are degrees where the name says `_deg`; everything else is rad, mm, ms.
 
-use crate::arm::dynamixel::table::{CENTRE_TICK, TICK_RAD, model_number};
+use super::dynamixel::{CENTRE_TICK, TICK_RAD, model_number};
 use serde::Deserialize;
 
 /// One arm joint's servo (and its shadow, if the joint has two).

@@ -172,7 +172,7 @@ pub struct BlockPlacement {
     /// Rotation about z (rad).
     pub yaw: f64,
     /// Its shape (cube unless it is a distractor).
-    pub shape: crate::sim::shapes::Shape,
+    pub shape: super::pieces::Shape,
 }
 
 #[derive(Debug, Deserialize)]
@@ -299,7 +299,7 @@ pub struct Workcell {
     /// that sees through the colour camera's own lens and pose).
     pub depth_sensor: DepthSensor,
     /// The simulated camera's noise.
-    pub noise: crate::sim::noise::NoiseModel,
+    pub noise: super::noise::NoiseModel,
     /// Blocks on the board.
     pub blocks: Vec<BlockPlacement>,
     /// Whether the simulated arm sags as its robot config's `[sag]` says (`[sim] arm_sag`).
@@ -684,8 +684,8 @@ type NoiseKey<'a> = (&'a str, Option<f64>, &'a mut f64, f64, f64, &'a str);
 fn parse_noise(
     table: &Option<NoiseTable>,
     err: &dyn Fn(&str, String) -> ConfigError,
-) -> Result<crate::sim::noise::NoiseModel, ConfigError> {
-    use crate::sim::noise::NoiseModel;
+) -> Result<super::noise::NoiseModel, ConfigError> {
+    use super::noise::NoiseModel;
     let Some(n) = table else {
         return NoiseModel::preset("default", 0).map_err(|e| err("noise.preset", e));
     };
@@ -860,8 +860,8 @@ fn parse_blocks(
             .map(|c| cubes.side(c))
             .map_err(|e| err(&key, e))?;
         let shape = match &b.shape {
-            None => crate::sim::shapes::Shape::Cube,
-            Some(name) => crate::sim::shapes::Shape::parse(name).map_err(|e| err(&key, e))?,
+            None => super::pieces::Shape::Cube,
+            Some(name) => super::pieces::Shape::parse(name).map_err(|e| err(&key, e))?,
         };
         let z = match b.on {
             None => 0.0,

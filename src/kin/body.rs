@@ -6,51 +6,7 @@
 use super::pose::Frame;
 use nalgebra::{Matrix3, Vector3};
 
-/// One link drawn as a capsule from the origin of DH frame `from` to that of frame `to`
-/// (0 = the base frame, i = the frame after joint i).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct LinkCapsule {
-    /// The frame the capsule starts at.
-    pub from: usize,
-    /// The frame it ends at.
-    pub to: usize,
-    /// Its radius (mm).
-    pub radius: f64,
-}
-
-/// The `[body]` table of a robot config: what the arm looks like to a camera.
-#[derive(Clone, Debug, PartialEq, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct BodyLinks {
-    /// The links, base first.
-    pub links: Vec<LinkCapsule>,
-    /// The links' paint (RGB).
-    pub colour: [u8; 3],
-    /// The gripper's paint (RGB).
-    pub gripper_colour: [u8; 3],
-}
-
-impl BodyLinks {
-    /// Checks every link against a chain of `joints` joints: frames in range, radii in mm.
-    pub fn check(&self, joints: usize) -> Result<(), String> {
-        for (i, l) in self.links.iter().enumerate() {
-            if l.from > joints || l.to > joints || l.from == l.to {
-                return Err(format!(
-                    "links[{i}] runs from frame {} to frame {}: both must be 0..={joints} and differ",
-                    l.from, l.to
-                ));
-            }
-            if !(l.radius.is_finite() && l.radius > 0.0 && l.radius < 500.0) {
-                return Err(format!(
-                    "links[{i}].radius = {}: a radius in mm, above 0 and below 500",
-                    l.radius
-                ));
-            }
-        }
-        Ok(())
-    }
-}
+pub use crate::config::body::{BodyLinks, LinkCapsule};
 
 /// A solid of the arm in the world (mm).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -422,7 +378,7 @@ mod tests {
 
     #[test]
     fn the_lite6_body_follows_the_joints() {
-        let m = crate::config::arm::load_robot("lite6").unwrap();
+        let m = crate::kin::load::load_robot("lite6").unwrap();
         let q = [0.3, 0.2, 0.9, 0.0, 0.6, 0.0];
         let solids = arm_solids(&m, &q, 20.0).unwrap();
         assert!(solids.len() >= 5 + 3);

@@ -8,16 +8,7 @@ use super::trig::sin_cos;
 use super::{JointsError, MAX_JOINTS};
 use nalgebra::{Matrix3, Vector3};
 
-/// Which DH convention a table is written in.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum DhConvention {
-    /// `A_i = Rz(θ_i + off_i)·Tz(d_i)·Tx(a_i)·Rx(α_i)`.
-    Standard,
-    /// Craig's: `A_i = Rx(α_{i−1})·Tx(a_{i−1})·Rz(θ_i + off_i)·Tz(d_i)`; α and a sit in the row
-    /// of the joint they precede.
-    Modified,
-}
+pub use crate::config::arm::DhConvention;
 
 /// One DH row.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]

@@ -16,6 +16,7 @@
 pub mod body;
 pub mod dh;
 pub mod ik;
+pub mod load;
 pub mod model;
 pub mod numeric;
 pub mod pose;

@@ -64,7 +64,7 @@ mod tests {
 
     #[test]
     fn the_lite6_reaches_the_middle_of_the_board_but_not_its_far_corner() {
-        let m = crate::config::arm::load_robot("lite6").unwrap();
+        let m = crate::kin::load::load_robot("lite6").unwrap();
         assert!(top_down_reachable(&m, 250.0, 0.0, 19.0).is_ok());
         let e = top_down_reachable(&m, 450.0, 450.0, 19.0).unwrap_err();
         assert!(e.contains("636 mm from the base"), "{e}");

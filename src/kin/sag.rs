@@ -17,66 +17,9 @@ use nalgebra::Vector3;
 /// Standard gravity (m/s²), along −z of the world.
 const G: f64 = 9.806_65;
 
-/// The model's parameters.
-#[derive(Clone, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct SagModel {
-    /// How far each joint gives way per N·m of gravity torque (rad/(N·m)).
-    pub compliance: Vec<f64>,
-    /// A fixed error of each joint's zero (rad), added to every commanded angle.
-    #[serde(default)]
-    pub offsets: Vec<f64>,
-    /// Each link's mass (kg): link i runs from DH frame i−1 to frame i.
-    pub link_masses_kg: Vec<f64>,
-    /// The gripper's mass at the tool point (kg).
-    pub tool_mass_kg: f64,
-}
+pub use crate::config::sag::SagModel;
 
 impl SagModel {
-    /// Checks the lengths against a chain of `joints` joints and every value's range.
-    pub fn check(&self, joints: usize) -> Result<(), String> {
-        for (key, v) in [
-            ("compliance", &self.compliance),
-            ("link_masses_kg", &self.link_masses_kg),
-        ] {
-            if v.len() != joints {
-                return Err(format!(
-                    "{key} has {} values, the robot has {joints} joints",
-                    v.len()
-                ));
-            }
-        }
-        if !self.offsets.is_empty() && self.offsets.len() != joints {
-            return Err(format!(
-                "offsets has {} values, the robot has {joints} joints (or leave it out)",
-                self.offsets.len()
-            ));
-        }
-        for (i, c) in self.compliance.iter().enumerate() {
-            if !(c.is_finite() && (0.0..1.0).contains(c)) {
-                return Err(format!(
-                    "compliance[{i}] = {c}: rad per N·m, 0 (stiff) up to below 1"
-                ));
-            }
-        }
-        for (i, o) in self.offsets.iter().enumerate() {
-            if !(o.is_finite() && o.abs() < 0.2) {
-                return Err(format!("offsets[{i}] = {o} rad: within ±0.2 rad"));
-            }
-        }
-        for (i, m) in self
-            .link_masses_kg
-            .iter()
-            .chain([&self.tool_mass_kg])
-            .enumerate()
-        {
-            if !(m.is_finite() && (0.0..50.0).contains(m)) {
-                return Err(format!("mass {i} = {m} kg: 0 up to 50 kg"));
-            }
-        }
-        Ok(())
-    }
-
     /// The gravity torque each joint carries (N·m) with the arm at `q` (rad) and `payload_kg`
     /// held at the tool point.
     pub fn torques(&self, model: &RobotModel, q: &[f64], payload_kg: f64) -> Vec<f64> {
@@ -214,12 +157,12 @@ impl SagModel {
 #[cfg(test)]
 mod tests {
     use super::SagModel;
-    use crate::config::arm::load_robot;
+    use crate::kin::load::load_robot;
     use crate::kin::{EndPoint, FkMethod};
 
     #[test]
     fn a_command_near_a_joint_limit_stays_within_it() {
-        let m = crate::config::arm::load_robot("lite6").unwrap();
+        let m = crate::kin::load::load_robot("lite6").unwrap();
         let sag = SagModel {
             offsets: vec![0.0, 0.0, 0.0, -0.002, 0.0, 0.0],
             ..m.sag().unwrap().clone()

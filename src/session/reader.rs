@@ -159,7 +159,7 @@ impl Session {
         let file = crate::fsutil::inside(&self.dir, Path::new(&self.manifest.robot_file))
             .map_err(|e| format!("the manifest's robot_file: {e}"))?;
         crate::fsutil::regular(&file).map_err(|e| e.to_string())?;
-        crate::config::arm::load_robot_file(&file).map_err(|e| e.to_string())
+        crate::kin::load::load_robot_file(&file).map_err(|e| e.to_string())
     }
 
     /// The index of the last of `times` at or before `t`, if any.

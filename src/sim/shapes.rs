@@ -8,66 +8,7 @@
 
 use nalgebra::Vector3;
 
-/// What a piece is.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Shape {
-    /// A cube of side `size` (the lab's blocks).
-    Cube,
-    /// An upright cylinder: diameter and height `size`.
-    Cylinder,
-    /// A half cylinder lying on its flat face: radius `size / 2`, length `size`.
-    Semicircle,
-    /// A wedge: footprint `1.5 size × size`, rising from 0 to `size` along its length.
-    Wedge,
-    /// An arch: a `2 size × size × size` box with a half-cylinder of radius `size / 2` cut out
-    /// of its underside.
-    Arch,
-}
-
-impl Shape {
-    /// Every shape, for parsing and random scenes.
-    pub const ALL: [Shape; 5] = [
-        Shape::Cube,
-        Shape::Cylinder,
-        Shape::Semicircle,
-        Shape::Wedge,
-        Shape::Arch,
-    ];
-
-    /// Its name in configs and Lua.
-    pub fn name(self) -> &'static str {
-        match self {
-            Shape::Cube => "cube",
-            Shape::Cylinder => "cylinder",
-            Shape::Semicircle => "semicircle",
-            Shape::Wedge => "wedge",
-            Shape::Arch => "arch",
-        }
-    }
-
-    /// The shape called `name`.
-    pub fn parse(name: &str) -> Result<Shape, String> {
-        Shape::ALL
-            .iter()
-            .copied()
-            .find(|s| s.name() == name)
-            .ok_or_else(|| {
-                format!("shape \"{name}\": use cube, cylinder, semicircle, wedge or arch")
-            })
-    }
-
-    /// Half extents of the bounding box in the piece's frame (x, y, and the full height) (mm).
-    pub fn extents(self, size: f64) -> [f64; 3] {
-        let h = size / 2.0;
-        match self {
-            Shape::Cube | Shape::Cylinder => [h, h, size],
-            Shape::Semicircle => [h, h, h],
-            Shape::Wedge => [0.75 * size, h, size],
-            Shape::Arch => [size, h, size],
-        }
-    }
-}
+pub use crate::config::pieces::Shape;
 
 /// A ray's hit: distance along the ray and the outward normal there (piece frame).
 type Hit = (f64, Vector3<f64>);

@@ -820,7 +820,7 @@ mod tests {
     /// An empty world of the stock workcell and the Lite 6's gripper.
     fn empty() -> World {
         let w = crate::config::workcell::load_workcell("workcell").unwrap();
-        let m = crate::config::arm::load_robot("lite6").unwrap();
+        let m = crate::kin::load::load_robot("lite6").unwrap();
         World::new(w.cubes).with_gripper(*m.gripper().unwrap())
     }
 

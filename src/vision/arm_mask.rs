@@ -117,7 +117,7 @@ mod tests {
     #[test]
     fn the_mask_covers_every_pixel_the_renderer_draws_the_arm_on() {
         let w = crate::config::workcell::load_workcell("workcell").unwrap();
-        let model = crate::config::arm::load_robot("lite6").unwrap();
+        let model = crate::kin::load::load_robot("lite6").unwrap();
         let q = model.pose("home").unwrap();
         let mut scene = crate::sim::render::Scene::from_workcell(&w).unwrap();
         scene.blocks.clear();
@@ -153,7 +153,7 @@ mod tests {
         // margin) is seen at `clear`; at home
         // the arm hides a large part of it.
         let w = crate::config::workcell::load_workcell("workcell").unwrap();
-        let model = crate::config::arm::load_robot("lite6").unwrap();
+        let model = crate::kin::load::load_robot("lite6").unwrap();
         let (k, c2w) = (&w.intrinsics, *w.camera.camera_to_world());
         let rays = k.ray_map();
         let board: Vec<usize> = (0..(k.width * k.height) as usize)

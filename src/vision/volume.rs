@@ -308,8 +308,8 @@ fn leave_one_out(problem: &Problem, views: &[FixtureView], p: &DVector<f64>) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::arm::load_robot;
     use crate::config::workcell::load_workcell;
+    use crate::kin::load::load_robot;
     use rand::{Rng, SeedableRng};
 
     /// The stock camera, the board's tag corners as it sees them (with `px` of noise), and the

@@ -20,7 +20,7 @@ pub fn sim_station(
     samples: usize,
     args: &[(&str, &str)],
 ) -> (Runtime, Arc<Mutex<World>>) {
-    let m = Arc::new(armlab::config::arm::load_robot("lite6").unwrap());
+    let m = Arc::new(armlab::kin::load::load_robot("lite6").unwrap());
     let mut opts = RuntimeOptions::new(script);
     opts.watch = false;
     opts.pace = armlab::runtime::Pace::Max;

@@ -104,31 +104,7 @@ pub const DRIVE_REVERSE: u8 = 0x01;
 /// Drive Mode bit 2: time-based profile (Profile Velocity / Acceleration are ms).
 pub const DRIVE_TIME_BASED: u8 = 0x04;
 
-/// Model numbers.
-pub mod model {
-    /// XM430-W350.
-    pub const XM430_W350: u16 = 1020;
-    /// XL430-W250.
-    pub const XL430_W250: u16 = 1060;
-}
-
-/// A model name for a model number.
-pub fn model_name(n: u16) -> String {
-    match n {
-        model::XM430_W350 => "XM430-W350".into(),
-        model::XL430_W250 => "XL430-W250".into(),
-        other => format!("model {other}"),
-    }
-}
-
-/// The model number for a name in the robot config.
-pub fn model_number(name: &str) -> Option<u16> {
-    match name {
-        "XM430-W350" => Some(model::XM430_W350),
-        "XL430-W250" => Some(model::XL430_W250),
-        _ => None,
-    }
-}
+pub use crate::config::dynamixel::{model, model_name, model_number};
 
 /// Hardware Error Status bits.
 pub mod hw {
@@ -176,7 +152,4 @@ pub fn hardware_error_text(bits: u8) -> String {
 pub const VELOCITY_UNIT_RAD_S: f64 = 0.229 * std::f64::consts::TAU / 60.0;
 /// Present Current units: A per count (2.69 mA).
 pub const CURRENT_UNIT_A: f64 = 0.00269;
-/// Position units: rad per tick (4096 a turn).
-pub const TICK_RAD: f64 = std::f64::consts::TAU / 4096.0;
-/// The middle tick (the servo's zero).
-pub const CENTRE_TICK: i32 = 2048;
+pub use crate::config::dynamixel::{CENTRE_TICK, TICK_RAD};
