@@ -1,0 +1,180 @@
+//! What a person asks of the station from the dashboard or an attached client: e-stop,
+//! restart, pause, the gripper, teach, jogs, block detection, pick-and-place.
+
+use super::*;
+
+impl Runtime {
+    /// Starts the dashboard's pick-and-place as a task of its own (the script's task can be
+    /// started again with `r` afterwards). Unreachable targets are refused by motion.lua before
+    /// anything moves.
+    pub(super) fn start_pick_place(&mut self, b: &snapshot::BlockView, to: [f64; 3]) {
+        let cubes = lock(&self.station).workcell.cubes;
+        let side = if b.side > 0.0 {
+            b.side
+        } else {
+            match crate::config::pieces::CubeSize::parse(&b.size) {
+                Ok(c) => cubes.side(c),
+                Err(_) => cubes.large_mm,
+            }
+        };
+        // Data, never code: the block and the target reach the fixed source as ctx.args (an
+        // attached client chooses them).
+        let numbers = [
+            ("x", b.xyz[0]),
+            ("y", b.xyz[1]),
+            ("z", b.xyz[2]),
+            ("yaw", b.yaw),
+            ("side", side),
+            ("to_x", to[0]),
+            ("to_y", to[1]),
+            ("to_z", to[2]),
+        ];
+        if let Some((k, v)) = numbers.iter().find(|(_, v)| !v.is_finite()) {
+            lock(&self.station).log(
+                Level::Warn,
+                "dashboard",
+                format!("pick-and-place refused: {k} = {v} is not a position"),
+            );
+            return;
+        }
+        let mut args: BTreeMap<String, String> = numbers
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect();
+        args.insert("colour".into(), b.colour.clone());
+        if self.task_running {
+            self.end_task(TaskStatus::Stopped("pick-and-place".into()));
+        }
+        let robot = lock(&self.station).model.name().to_string();
+        match self.start_on_thread(|t, generation| {
+            t.start_source(
+                "dashboard pick-and-place",
+                PICK_PLACE_SOURCE,
+                args,
+                generation,
+                &robot,
+            )
+        }) {
+            Ok(()) => {
+                self.task_running = true;
+                self.status = TaskStatus::Running;
+                let mut s = lock(&self.station);
+                s.wait = Some(Wait::Until(s.now));
+                s.log(
+                    Level::Info,
+                    "dashboard",
+                    format!(
+                        "pick the {} {} block at ({:.0}, {:.0}) and put it at ({:.0}, {:.0}, {:.0})",
+                        b.colour, b.size, b.xyz[0], b.xyz[1], to[0], to[1], to[2]
+                    ),
+                );
+            }
+            Err(e) => self.fail(e),
+        }
+    }
+
+    /// Carries out a person's action; refusals are logged (the dashboard shows the log).
+    pub fn apply(&mut self, action: Action) {
+        let idle = !matches!(self.status, TaskStatus::Running | TaskStatus::Paused);
+        let refuse = |rt: &Runtime, what: &str| {
+            lock(&rt.station).log(
+                Level::Warn,
+                "dashboard",
+                format!("{what} works when no task runs (stop it with space first)"),
+            );
+        };
+        match action {
+            Action::Estop => self.estop("e-stop key"),
+            Action::Restart => self.start(),
+            Action::PauseResume => match self.status {
+                TaskStatus::Running => {
+                    self.status = TaskStatus::Paused;
+                    lock(&self.station).log(Level::Info, "dashboard", "task paused");
+                }
+                TaskStatus::Paused => {
+                    self.status = TaskStatus::Running;
+                    lock(&self.station).log(Level::Info, "dashboard", "task resumed");
+                }
+                _ => {}
+            },
+            Action::OpenGripper | Action::CloseGripper if !idle => refuse(self, "the gripper key"),
+            Action::OpenGripper | Action::CloseGripper => {
+                let cmd = if action == Action::OpenGripper {
+                    crate::arm::GripperCommand::Open
+                } else {
+                    crate::arm::GripperCommand::Close
+                };
+                let mut s = lock(&self.station);
+                if let Err(e) = s.arm.gripper(cmd) {
+                    s.log(Level::Warn, "dashboard", e.to_string());
+                }
+            }
+            Action::DetectBlocks if !idle => refuse(self, "looking for blocks"),
+            Action::DetectBlocks => {
+                let mut s = lock(&self.station);
+                let now = s.now;
+                let found = match s.vision.as_mut() {
+                    None => Err("this station has no camera".to_string()),
+                    Some(v) => v.detect_blocks(now).map(|()| {
+                        v.blocks
+                            .iter()
+                            .filter(|b| b.distractor.is_none() && !b.covered)
+                            .count()
+                    }),
+                };
+                match found {
+                    Ok(n) => s.log(Level::Info, "dashboard", format!("{n} blocks seen")),
+                    Err(e) => s.log(Level::Warn, "dashboard", format!("no blocks: {e}")),
+                }
+            }
+            Action::PickPlace { .. } if !idle => refuse(self, "pick-and-place"),
+            Action::PickPlace { block, to } => self.start_pick_place(&block, to),
+            Action::TeachToggle if !idle => refuse(self, "teach mode"),
+            Action::TeachToggle => {
+                let mut s = lock(&self.station);
+                let on = s.arm.state().mode != ArmMode::Teach;
+                match s.arm.set_teach(on) {
+                    Ok(()) => s.log(
+                        Level::Info,
+                        "dashboard",
+                        if on {
+                            "teach mode on: move the arm by hand"
+                        } else {
+                            "teach mode off"
+                        },
+                    ),
+                    Err(e) => s.log(Level::Warn, "dashboard", e.to_string()),
+                }
+            }
+            Action::Jog { joint, step } => {
+                let mut s = lock(&self.station);
+                let state = s.arm.state();
+                if joint >= state.joints.len() {
+                    return;
+                }
+                let mut q = state.joints.to_vec();
+                q[joint] += step;
+                let result = if state.mode == ArmMode::Teach {
+                    s.arm.set_joints_free(&q)
+                } else if idle {
+                    let (speed, accel) = (s.motion.speed, s.motion.accel);
+                    s.arm.move_joints(&q, speed, accel)
+                } else {
+                    drop(s);
+                    refuse(self, "jogging");
+                    return;
+                };
+                if let Err(e) = result {
+                    s.log(Level::Warn, "dashboard", e.to_string());
+                }
+            }
+            Action::ScriptKey { key } => {
+                // Keys run on the Lua thread between resumes, in order.
+                if self.keys.len() < 64 {
+                    self.keys.push_back(key);
+                }
+                self.run_queued_key();
+            }
+        }
+    }
+}

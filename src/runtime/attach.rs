@@ -1,0 +1,111 @@
+//! What the runtime is given after it is built: the simulator's world and the camera (with the
+//! calibrations found in the data folder), and the saved intrinsics.
+
+use super::*;
+
+impl Runtime {
+    /// Gives the station the simulator's pieces: the gripper grasps and drops them, collisions
+    /// are logged, and `world.*` in Lua reads and changes them.
+    pub fn attach_world(&mut self, world: Arc<Mutex<crate::sim::world::World>>) {
+        lock(&self.station).world = Some(world);
+    }
+
+    /// Gives the station a camera looking at `workcell` (which becomes the station's: the
+    /// simulated camera's may carry other noise settings); a saved calibration under the data
+    /// directory is loaded.
+    pub fn attach_camera(
+        &mut self,
+        camera: Box<dyn crate::camera::Camera>,
+        workcell: crate::config::workcell::Workcell,
+    ) -> Result<(), String> {
+        let tracker = crate::vision::tags::TagTracker::new(
+            crate::vision::tags::TagDetector::new(
+                crate::vision::tags::TagDetector::STATION_DECIMATION,
+            )?,
+            workcell.tags.len(),
+        );
+        let path = station::VisionState::calibration_path(&self.opts.data_dir);
+        let calibration = crate::vision::extrinsics::Extrinsics::load(&path)?;
+        let mut s = lock(&self.station);
+        if calibration.is_some() {
+            s.log(
+                Level::Info,
+                "runtime",
+                format!("camera calibration loaded from {}", path.display()),
+            );
+        }
+        // The real clock streams (the dashboard's picture moves with the arm); the virtual one
+        // takes a frame when a script asks, so runs stay deterministic.
+        let stream = match self.opts.pace {
+            Pace::Real(_) => Some(self.opts.camera_fps),
+            Pace::Max => None,
+        };
+        let worker = vision_worker::VisionWorker::start(camera, tracker, stream)?;
+        let workcell = Arc::new(workcell);
+        s.workcell = workcell.clone();
+        s.vision = Some(station::VisionState {
+            worker,
+            workcell,
+            frame: None,
+            tags: Vec::new(),
+            preview: None,
+            calibration,
+            depth_correction: None,
+            views: Vec::new(),
+            pattern: None,
+            intrinsics_override: None,
+            blocks: Vec::new(),
+            frame_times: std::collections::VecDeque::new(),
+            body: s.model.clone(),
+            frame_joints: None,
+            arm_mask_cache: None,
+        });
+        let q = s.arm.state().joints;
+        let now = s.now;
+        if let Some(v) = &s.vision {
+            v.worker.set_state(now, q);
+        }
+        Ok(())
+    }
+
+    /// Uses the intrinsics saved by `calib.intrinsics` (`DATA/intrinsics.json`) instead of the
+    /// camera's own, for every frame from now on; returns what was loaded, for people.
+    pub fn use_saved_intrinsics(&mut self) -> Result<String, String> {
+        let path = station::VisionState::intrinsics_path(&self.opts.data_dir);
+        let fit = crate::vision::intrinsics::IntrinsicsFit::load(&path)?.ok_or_else(|| {
+            format!(
+                "no saved intrinsics at {}: run scripts/tasks/calibrate_intrinsics.lua first",
+                path.display()
+            )
+        })?;
+        let mut s = lock(&self.station);
+        let Some(v) = s.vision.as_mut() else {
+            return Err("this station has no camera".into());
+        };
+        let own = v.worker.intrinsics();
+        if (own.width, own.height) != (fit.intrinsics.width, fit.intrinsics.height) {
+            return Err(format!(
+                "{} is for {}×{} images, the camera gives {}×{}",
+                path.display(),
+                fit.intrinsics.width,
+                fit.intrinsics.height,
+                own.width,
+                own.height
+            ));
+        }
+        v.intrinsics_override = Some(fit.intrinsics);
+        v.frame = None;
+        let k = fit.intrinsics;
+        let msg = format!(
+            "using the saved intrinsics from {}: fx {:.2} fy {:.2} cx {:.2} cy {:.2} px, rms {:.3} px",
+            path.display(),
+            k.fx,
+            k.fy,
+            k.cx,
+            k.cy,
+            fit.rms_px
+        );
+        s.log(Level::Info, "runtime", msg.clone());
+        Ok(msg)
+    }
+}
