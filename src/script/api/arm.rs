@@ -1,7 +1,7 @@
 //! `arm`: read the arm, command it (every command through the safety layer), and the
 //! primitives the prelude's waiting wrappers (`move_j`, `move_to`, `move_line`, `gripper`) use.
 
-use super::{misuse, numbers, poisoned, pose_from, pose_to};
+use super::{add, misuse, numbers, poisoned, pose_from, pose_to};
 use crate::arm::{Arm, ArmMode, GripperCommand, GripperState};
 use crate::kin::pose::{Frame, rotation_angle_between};
 use crate::kin::{EndPoint, FkMethod, Joints};
@@ -94,291 +94,284 @@ fn end_point(opts: &Option<Table>) -> EndPoint {
 
 pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let t = lua.create_table()?;
-
-    let st = station.clone();
-    t.set(
-        "joints",
-        super::func(lua, move |lua, ()| {
-            let s = st.lock().map_err(poisoned)?;
-            lua.create_sequence_from(s.arm.state().joints.to_vec())
-        })?,
-    )?;
-
-    let st = station.clone();
-    t.set(
-        "state",
-        super::func(lua, move |lua, ()| {
-            let s = st.lock().map_err(poisoned)?;
-            let a = s.arm.state();
-            let out = lua.create_table()?;
-            out.set("joints", lua.create_sequence_from(a.joints.to_vec())?)?;
-            out.set(
-                "velocities",
-                lua.create_sequence_from(a.velocities.to_vec())?,
-            )?;
-            out.set("moving", a.moving)?;
-            out.set("mode", mode_name(a.mode))?;
-            out.set("gripper", gripper_name(a.gripper))?;
-            out.set("fault", a.fault)?;
-            out.set("backend", s.arm.describe())?;
-            Ok(out)
-        })?,
-    )?;
-
-    let st = station.clone();
-    t.set(
-        "pose",
-        super::func(lua, move |lua, opts: Option<Table>| {
-            let s = st.lock().map_err(poisoned)?;
-            let at = end_point(&opts);
-            // Where the tool is: with a fitted sag model, where the arm really is for the
-            // commanded joints (unless asked for `compensated = false`, FK's nominal pose).
-            let q = match aim(&s, &opts) {
-                Some(sag) => sag.real_joints(&s.model, s.arm.state().joints.as_slice(), 0.0),
-                None => s.arm.state().joints,
-            };
-            let f = s
-                .model
-                .fk(FkMethod::Pox, &q, at)
-                .map_err(|e| misuse(lua, e))?;
-            pose_to(lua, &f.pose())
-        })?,
-    )?;
-
-    let st = station.clone();
-    t.set(
-        "_move_j",
-        super::func(lua, move |lua, (q, opts): (Value, Option<Table>)| {
-            let mut s = st
-                .lock_in_task(lua, "arm.move_j")
-                .map_err(|e| misuse(lua, e))?;
-            let n = s.model.joints();
-            let q = match numbers(&q, "arm.move_j target", Some(n)) {
-                Ok(q) => q,
-                Err(e) => return refused(lua, e),
-            };
-            start_move(lua, &mut s, &q, &opts)
-        })?,
-    )?;
-
-    let st = station.clone();
-    t.set(
-        "_move_to",
-        super::func(lua, move |lua, (pose, opts): (Value, Option<Table>)| {
-            let mut s = st
-                .lock_in_task(lua, "arm.move_to")
-                .map_err(|e| misuse(lua, e))?;
-            let target = match pose_from(&pose) {
-                Ok(p) => p.to_frame(),
-                Err(e) => return refused(lua, e),
-            };
-            let at = end_point(&opts);
-            let seed = s.arm.state().joints;
-            let q = match s.model.ik_any(&target, at, &seed) {
-                Ok(sols) => match sols.best() {
-                    Some(q) => *q,
-                    None => return expected(lua, "IK returned no solution".into()),
-                },
-                Err(e) => return expected(lua, format!("no IK solution: {e}")),
-            };
-            // Aimed: the joints that make the sagging arm really arrive there.
-            let q = match aim(&s, &opts) {
-                Some(sag) => sag.command_for(&s.model, q.as_slice(), 0.0),
-                None => q,
-            };
-            start_move(lua, &mut s, &q, &opts)
-        })?,
-    )?;
-
-    let st = station.clone();
-    t.set(
-        "_move_line",
-        super::func(lua, move |lua, (pose, opts): (Value, Option<Table>)| {
-            let mut s = st.lock_in_task(lua, "arm.move_line").map_err(|e| misuse(lua, e))?;
-            let goal = match pose_from(&pose) {
-                Ok(p) => p.to_frame(),
-                Err(e) => return refused(lua, e),
-            };
-            let at = end_point(&opts);
-            let step = match opt_number(&opts, "step") {
-                Ok(v) => v.unwrap_or(s.motion.line_step),
-                Err(e) => return refused(lua, e),
-            };
-            let line_speed = match opt_number(&opts, "speed") {
-                Ok(v) => v.unwrap_or(s.motion.line_speed),
-                Err(e) => return refused(lua, e),
-            };
-            if !(step > 0.0 && line_speed > 0.0) {
-                return refused(lua, format!("move_line needs a positive step (mm) and speed (mm/s), got {step} and {line_speed}"));
-            }
-            let sag = aim(&s, &opts);
-            let segments = match plan_line(&s, &goal, at, step, line_speed, sag.as_ref()) {
-                Ok(v) => v,
-                Err(e) => return expected(lua, e),
-            };
-            // Check every segment before anything moves.
-            let mut from = s.arm.state().joints.to_vec();
-            for seg in &segments {
-                if let Err(e) = s.arm.check_move(&from, &seg.target, seg.speed, seg.accel) {
-                    return refused(lua, e.to_string());
-                }
-                from.clone_from(&seg.target);
-            }
-            s.queue = segments.into();
-            match s.queue.pop_front() {
-                None => Ok(started()),
-                Some(first) => match s.arm.move_joints(&first.target, first.speed, first.accel) {
-                    Ok(()) => {
-                        s.wait = Some(Wait::Motion);
-                        Ok(started())
-                    }
-                    Err(e) => {
-                        s.queue.clear();
-                        refused(lua, e.to_string())
-                    }
-                },
-            }
-        })?,
-    )?;
-
-    let st = station.clone();
-    t.set(
-        "_gripper",
-        super::func(lua, move |lua, cmd: String| {
-            let mut s = st
-                .lock_in_task(lua, "arm.gripper")
-                .map_err(|e| misuse(lua, e))?;
-            let c = match cmd.as_str() {
-                "open" => GripperCommand::Open,
-                "close" => GripperCommand::Close,
-                "stop" => GripperCommand::Stop,
-                other => {
-                    return refused(
-                        lua,
-                        format!("arm.gripper(\"{other}\"): say \"open\", \"close\" or \"stop\""),
-                    );
-                }
-            };
-            match s.arm.gripper(c) {
-                Ok(()) => {
-                    s.wait = Some(Wait::Gripper);
-                    Ok(started())
-                }
-                Err(e) => refused(lua, e.to_string()),
-            }
-        })?,
-    )?;
-
-    let st = station.clone();
-    t.set(
-        "stop",
-        super::func(lua, move |_, ()| {
-            let mut s = st.lock().map_err(poisoned)?;
-            s.queue.clear();
-            s.arm.stop();
-            Ok(())
-        })?,
-    )?;
-
-    let st = station.clone();
-    t.set(
-        "teach",
-        super::func(lua, move |lua, on: bool| {
-            let mut s = st
-                .lock_in_task(lua, "arm.teach")
-                .map_err(|e| misuse(lua, e))?;
-            s.queue.clear();
-            s.arm.set_teach(on).map_err(|e| misuse(lua, e))
-        })?,
-    )?;
-
-    let st = station.clone();
-    t.set(
-        "set_joints",
-        super::func(lua, move |lua, q: Value| {
-            let mut s = st
-                .lock_in_task(lua, "arm.set_joints")
-                .map_err(|e| misuse(lua, e))?;
-            let n = s.model.joints();
-            let q = numbers(&q, "arm.set_joints", Some(n)).map_err(|e| misuse(lua, e))?;
-            s.arm.set_joints_free(&q).map_err(|e| misuse(lua, e))
-        })?,
-    )?;
-
-    let st = station.clone();
-    t.set(
-        "jog",
-        super::func(lua, move |lua, v: Value| {
-            let mut s = st
-                .lock_in_task(lua, "arm.jog")
-                .map_err(|e| misuse(lua, e))?;
-            let n = s.model.joints();
-            let v = numbers(&v, "arm.jog velocities", Some(n)).map_err(|e| misuse(lua, e))?;
-            s.queue.clear();
-            s.arm.jog(&v).map_err(|e| misuse(lua, e))
-        })?,
-    )?;
-
-    let st = station.clone();
-    t.set(
-        "calibration",
-        super::func(lua, move |lua, ()| {
-            let mut s = st.lock().map_err(poisoned)?;
-            match s.arm.calibration() {
-                Some(rows) => {
-                    let list: Vec<Table> = rows
-                        .iter()
-                        .map(|r| lua.create_sequence_from(r.to_vec()))
-                        .collect::<mlua::Result<_>>()?;
-                    Ok((Value::Table(lua.create_sequence_from(list)?), Value::Nil))
-                }
-                None => Ok((
-                    Value::Nil,
-                    Value::String(lua.create_string(
-                        "this arm reports no kinematic calibration (the simulator has none)",
-                    )?),
-                )),
-            }
-        })?,
-    )?;
-
-    let st = station.clone();
-    t.set(
-        "firmware_dh",
-        super::func(lua, move |lua, ()| {
-            let mut s = st.lock().map_err(poisoned)?;
-            match s.arm.firmware_dh() {
-                Some(list) => Ok((Value::Table(lua.create_sequence_from(list)?), Value::Nil)),
-                None => Ok((
-                    Value::Nil,
-                    Value::String(
-                        lua.create_string("this arm reports no DH list (the simulator has none)")?,
-                    ),
-                )),
-            }
-        })?,
-    )?;
-
-    let st = station;
-    t.set(
-        "vendor_fk",
-        super::func(lua, move |lua, q: Value| {
-            let mut s = st.lock().map_err(poisoned)?;
-            let n = s.model.joints();
-            let q = numbers(&q, "arm.vendor_fk", Some(n)).map_err(|e| misuse(lua, e))?;
-            match s.arm.vendor_fk(&q) {
-                Some(p) => Ok((Value::Table(pose_to(lua, &p)?), Value::Nil)),
-                None => Ok((
-                    Value::Nil,
-                    Value::String(
-                        lua.create_string("this arm has no vendor FK (the simulator has none)")?,
-                    ),
-                )),
-            }
-        })?,
-    )?;
-
+    // Reading the arm.
+    add(lua, &t, "joints", &station, joints)?;
+    add(lua, &t, "state", &station, state)?;
+    add(lua, &t, "pose", &station, pose)?;
+    // Motion: started here, waited for by the prelude's wrappers (`arm.move_j` …).
+    add(lua, &t, "_move_j", &station, move_j)?;
+    add(lua, &t, "_move_to", &station, move_to)?;
+    add(lua, &t, "_move_line", &station, move_line)?;
+    add(lua, &t, "_gripper", &station, gripper)?;
+    add(lua, &t, "stop", &station, stop)?;
+    add(lua, &t, "teach", &station, teach)?;
+    add(lua, &t, "set_joints", &station, set_joints)?;
+    add(lua, &t, "jog", &station, jog)?;
+    // What the controller says of itself.
+    add(lua, &t, "calibration", &station, calibration)?;
+    add(lua, &t, "firmware_dh", &station, firmware_dh)?;
+    add(lua, &t, "vendor_fk", &station, vendor_fk)?;
     lua.globals().set("arm", t)
+}
+
+/// `arm.joints()`: the joint angles (rad).
+fn joints(lua: &Lua, st: &Link, (): ()) -> mlua::Result<Table> {
+    let s = st.lock().map_err(poisoned)?;
+    lua.create_sequence_from(s.arm.state().joints.to_vec())
+}
+
+/// `arm.state()`: joints, velocities, moving, mode, gripper, fault, backend.
+fn state(lua: &Lua, st: &Link, (): ()) -> mlua::Result<Table> {
+    let s = st.lock().map_err(poisoned)?;
+    let a = s.arm.state();
+    let out = lua.create_table()?;
+    out.set("joints", lua.create_sequence_from(a.joints.to_vec())?)?;
+    out.set(
+        "velocities",
+        lua.create_sequence_from(a.velocities.to_vec())?,
+    )?;
+    out.set("moving", a.moving)?;
+    out.set("mode", mode_name(a.mode))?;
+    out.set("gripper", gripper_name(a.gripper))?;
+    out.set("fault", a.fault)?;
+    out.set("backend", s.arm.describe())?;
+    Ok(out)
+}
+
+/// `arm.pose(opts)`: where the tool (or flange) is (mm, rad).
+fn pose(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result<Table> {
+    let s = st.lock().map_err(poisoned)?;
+    let at = end_point(&opts);
+    // Where the tool is: with a fitted sag model, where the arm really is for the
+    // commanded joints (unless asked for `compensated = false`, FK's nominal pose).
+    let q = match aim(&s, &opts) {
+        Some(sag) => sag.real_joints(&s.model, s.arm.state().joints.as_slice(), 0.0),
+        None => s.arm.state().joints,
+    };
+    let f = s
+        .model
+        .fk(FkMethod::Pox, &q, at)
+        .map_err(|e| misuse(lua, e))?;
+    pose_to(lua, &f.pose())
+}
+
+/// `arm._move_j(q, opts)`: starts a joint move.
+fn move_j(lua: &Lua, st: &Link, (q, opts): (Value, Option<Table>)) -> mlua::Result<MultiValue> {
+    let mut s = st
+        .lock_in_task(lua, "arm.move_j")
+        .map_err(|e| misuse(lua, e))?;
+    let n = s.model.joints();
+    let q = match numbers(&q, "arm.move_j target", Some(n)) {
+        Ok(q) => q,
+        Err(e) => return refused(lua, e),
+    };
+    start_move(lua, &mut s, &q, &opts)
+}
+
+/// `arm._move_to(pose, opts)`: starts a joint move to the IK solution nearest the arm.
+fn move_to(lua: &Lua, st: &Link, (pose, opts): (Value, Option<Table>)) -> mlua::Result<MultiValue> {
+    let mut s = st
+        .lock_in_task(lua, "arm.move_to")
+        .map_err(|e| misuse(lua, e))?;
+    let target = match pose_from(&pose) {
+        Ok(p) => p.to_frame(),
+        Err(e) => return refused(lua, e),
+    };
+    let at = end_point(&opts);
+    let seed = s.arm.state().joints;
+    let q = match s.model.ik_any(&target, at, &seed) {
+        Ok(sols) => match sols.best() {
+            Some(q) => *q,
+            None => return expected(lua, "IK returned no solution".into()),
+        },
+        Err(e) => return expected(lua, format!("no IK solution: {e}")),
+    };
+    // Aimed: the joints that make the sagging arm really arrive there.
+    let q = match aim(&s, &opts) {
+        Some(sag) => sag.command_for(&s.model, q.as_slice(), 0.0),
+        None => q,
+    };
+    start_move(lua, &mut s, &q, &opts)
+}
+
+/// `arm._move_line(pose, opts)`: plans a straight tool line, checks every step, starts it.
+fn move_line(
+    lua: &Lua,
+    st: &Link,
+    (pose, opts): (Value, Option<Table>),
+) -> mlua::Result<MultiValue> {
+    let mut s = st
+        .lock_in_task(lua, "arm.move_line")
+        .map_err(|e| misuse(lua, e))?;
+    let goal = match pose_from(&pose) {
+        Ok(p) => p.to_frame(),
+        Err(e) => return refused(lua, e),
+    };
+    let at = end_point(&opts);
+    let step = match opt_number(&opts, "step") {
+        Ok(v) => v.unwrap_or(s.motion.line_step),
+        Err(e) => return refused(lua, e),
+    };
+    let line_speed = match opt_number(&opts, "speed") {
+        Ok(v) => v.unwrap_or(s.motion.line_speed),
+        Err(e) => return refused(lua, e),
+    };
+    if !(step > 0.0 && line_speed > 0.0) {
+        return refused(
+            lua,
+            format!(
+                "move_line needs a positive step (mm) and speed (mm/s), got {step} and {line_speed}"
+            ),
+        );
+    }
+    let sag = aim(&s, &opts);
+    let segments = match plan_line(&s, &goal, at, step, line_speed, sag.as_ref()) {
+        Ok(v) => v,
+        Err(e) => return expected(lua, e),
+    };
+    // Check every segment before anything moves.
+    let mut from = s.arm.state().joints.to_vec();
+    for seg in &segments {
+        if let Err(e) = s.arm.check_move(&from, &seg.target, seg.speed, seg.accel) {
+            return refused(lua, e.to_string());
+        }
+        from.clone_from(&seg.target);
+    }
+    s.queue = segments.into();
+    match s.queue.pop_front() {
+        None => Ok(started()),
+        Some(first) => match s.arm.move_joints(&first.target, first.speed, first.accel) {
+            Ok(()) => {
+                s.wait = Some(Wait::Motion);
+                Ok(started())
+            }
+            Err(e) => {
+                s.queue.clear();
+                refused(lua, e.to_string())
+            }
+        },
+    }
+}
+
+/// `arm._gripper(cmd)`: "open", "close" or "stop".
+fn gripper(lua: &Lua, st: &Link, cmd: String) -> mlua::Result<MultiValue> {
+    let mut s = st
+        .lock_in_task(lua, "arm.gripper")
+        .map_err(|e| misuse(lua, e))?;
+    let c = match cmd.as_str() {
+        "open" => GripperCommand::Open,
+        "close" => GripperCommand::Close,
+        "stop" => GripperCommand::Stop,
+        other => {
+            return refused(
+                lua,
+                format!("arm.gripper(\"{other}\"): say \"open\", \"close\" or \"stop\""),
+            );
+        }
+    };
+    match s.arm.gripper(c) {
+        Ok(()) => {
+            s.wait = Some(Wait::Gripper);
+            Ok(started())
+        }
+        Err(e) => refused(lua, e.to_string()),
+    }
+}
+
+/// `arm.stop()`: stops the arm (allowed from anywhere).
+fn stop(_: &Lua, st: &Link, (): ()) -> mlua::Result<()> {
+    let mut s = st.lock().map_err(poisoned)?;
+    s.queue.clear();
+    s.arm.stop();
+    Ok(())
+}
+
+/// `arm.teach(on)`: free-drive on or off.
+fn teach(lua: &Lua, st: &Link, on: bool) -> mlua::Result<()> {
+    let mut s = st
+        .lock_in_task(lua, "arm.teach")
+        .map_err(|e| misuse(lua, e))?;
+    s.queue.clear();
+    s.arm.set_teach(on).map_err(|e| misuse(lua, e))
+}
+
+/// `arm.set_joints(q)`: moves the arm by hand to `q` (the simulator's free drive).
+fn set_joints(lua: &Lua, st: &Link, q: Value) -> mlua::Result<()> {
+    let mut s = st
+        .lock_in_task(lua, "arm.set_joints")
+        .map_err(|e| misuse(lua, e))?;
+    let n = s.model.joints();
+    let q = numbers(&q, "arm.set_joints", Some(n)).map_err(|e| misuse(lua, e))?;
+    s.arm.set_joints_free(&q).map_err(|e| misuse(lua, e))
+}
+
+/// `arm.jog(v)`: joint velocities (rad/s) until the next jog or stop.
+fn jog(lua: &Lua, st: &Link, v: Value) -> mlua::Result<()> {
+    let mut s = st
+        .lock_in_task(lua, "arm.jog")
+        .map_err(|e| misuse(lua, e))?;
+    let n = s.model.joints();
+    let v = numbers(&v, "arm.jog velocities", Some(n)).map_err(|e| misuse(lua, e))?;
+    s.queue.clear();
+    s.arm.jog(&v).map_err(|e| misuse(lua, e))
+}
+
+/// A value, or nil and why there is none.
+fn value_or_why(lua: &Lua, v: Option<Value>, why: &str) -> mlua::Result<(Value, Value)> {
+    Ok(match v {
+        Some(v) => (v, Value::Nil),
+        None => (Value::Nil, Value::String(lua.create_string(why)?)),
+    })
+}
+
+/// `arm.calibration()`: the controller's kinematic calibration rows.
+fn calibration(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
+    let mut s = st.lock().map_err(poisoned)?;
+    let rows = match s.arm.calibration() {
+        Some(rows) => {
+            let list: Vec<Table> = rows
+                .iter()
+                .map(|r| lua.create_sequence_from(r.to_vec()))
+                .collect::<mlua::Result<_>>()?;
+            Some(Value::Table(lua.create_sequence_from(list)?))
+        }
+        None => None,
+    };
+    value_or_why(
+        lua,
+        rows,
+        "this arm reports no kinematic calibration (the simulator has none)",
+    )
+}
+
+/// `arm.firmware_dh()`: the DH list the controller reports.
+fn firmware_dh(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
+    let mut s = st.lock().map_err(poisoned)?;
+    let list = match s.arm.firmware_dh() {
+        Some(list) => Some(Value::Table(lua.create_sequence_from(list)?)),
+        None => None,
+    };
+    value_or_why(
+        lua,
+        list,
+        "this arm reports no DH list (the simulator has none)",
+    )
+}
+
+/// `arm.vendor_fk(q)`: the controller's own FK of `q`.
+fn vendor_fk(lua: &Lua, st: &Link, q: Value) -> mlua::Result<(Value, Value)> {
+    let mut s = st.lock().map_err(poisoned)?;
+    let n = s.model.joints();
+    let q = numbers(&q, "arm.vendor_fk", Some(n)).map_err(|e| misuse(lua, e))?;
+    let pose = match s.arm.vendor_fk(&q) {
+        Some(p) => Some(Value::Table(pose_to(lua, &p)?)),
+        None => None,
+    };
+    value_or_why(
+        lua,
+        pose,
+        "this arm has no vendor FK (the simulator has none)",
+    )
 }
 
 fn mode_name(m: ArmMode) -> &'static str {

@@ -72,6 +72,24 @@ where
     })
 }
 
+/// Registers `f` as `table[name]`: a named Rust function of the Lua table, given the script's
+/// link to the station and its converted arguments (timed and with argument errors named as
+/// [`func`] does). One line per Lua function, so an install reads like a table of contents.
+pub(crate) fn add<A, R>(
+    lua: &Lua,
+    table: &mlua::Table,
+    name: &str,
+    link: &crate::script::control::Link,
+    f: fn(&Lua, &crate::script::control::Link, A) -> mlua::Result<R>,
+) -> mlua::Result<()>
+where
+    A: mlua::FromLuaMulti + 'static,
+    R: mlua::IntoLuaMulti + 'static,
+{
+    let link = link.clone();
+    table.set(name, func(lua, move |lua, args: A| f(lua, &link, args))?)
+}
+
 /// An API function's arguments, or the error converting them — kept rather than raised, so
 /// that [`func`] can say which function and argument at the caller's line. Converted from
 /// the Lua stack as mlua converts plain arguments (no list of values is built on the way).
