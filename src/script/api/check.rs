@@ -3,14 +3,15 @@
 //! and raw-data CSV files for the report. `armlab check` prints them, writes the report, and
 //! sets the exit code.
 
-use super::{is_plain_file_name, misuse, poisoned};
+use super::limits::{CHECK_CRITERIA_MAX, CHECK_TABLES_BYTES_MAX, CHECK_TEXT_MAX, bounded, room};
+use super::{add, is_plain_file_name, misuse, poisoned};
 use crate::report::plot;
 use crate::runtime::job::JobOutput;
 use crate::runtime::log_book::Level;
 use crate::runtime::report::{Criterion, ReportTable};
 use crate::runtime::station::Station;
 use crate::script::control::Link;
-use mlua::{IntoLuaMulti, Lua, Table, Value};
+use mlua::{IntoLuaMulti, Lua, MultiValue, Table, Value};
 use std::path::{Path, PathBuf};
 
 /// A figure to draw, read from the script's table (then drawn off the runtime thread).
@@ -296,161 +297,153 @@ fn rows_of(rows: &[Table]) -> mlua::Result<Vec<Vec<String>>> {
 }
 
 pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
-    use super::limits::{
-        CHECK_CRITERIA_MAX, CHECK_TABLES_BYTES_MAX, CHECK_TEXT_MAX, bounded, room,
-    };
     let check = lua.create_table()?;
-    let st = station.clone();
-    check.set(
-        "criterion",
-        super::func(
-            lua,
-            move |lua,
-                  (name, pass, measured, threshold, meaning): (
-                String,
-                Option<bool>,
-                String,
-                String,
-                Option<String>,
-            )| {
-                let text = |what: &str, t: String| bounded(lua, what, t, CHECK_TEXT_MAX);
-                let c = Criterion {
-                    check: String::new(),
-                    name: text("check.criterion's name", name)?,
-                    pass,
-                    measured: text("check.criterion's measured value", measured)?,
-                    threshold: text("check.criterion's threshold", threshold)?,
-                    meaning: text("check.criterion's meaning", meaning.unwrap_or_default())?,
-                };
-                let mut s = st.lock().map_err(poisoned)?;
-                room(
-                    lua,
-                    "check.criterion",
-                    s.report().criteria().len(),
-                    CHECK_CRITERIA_MAX,
-                )?;
-                let line = c.line();
-                let level = match c.pass {
-                    Some(false) => Level::Warn,
-                    _ => Level::Info,
-                };
-                s.log(level, super::caller_location(lua), line);
-                s.report_mut().add_criterion(c);
-                Ok(())
-            },
-        )?,
-    )?;
-    let st = station.clone();
-    check.set(
-        "_figure",
-        super::func(
-            lua,
-            move |lua, (kind, file, spec): (String, String, Table)| {
-                let figure = read_figure(lua, &kind, &spec)?;
-                figure
-                    .check()
-                    .map_err(|e| misuse(lua, format!("check.figure(\"{kind}\"): {e}")))?;
-                let title = spec.get::<Option<String>>("title")?.unwrap_or_default();
-                let mut s = st
-                    .lock_in_task(lua, "check.figure")
-                    .map_err(|e| misuse(lua, e))?;
-                let path = report_file(lua, &s, &file, ".png")?;
-                // Drawing and encoding take tens of milliseconds: off the runtime thread, waited
-                // for, so the watchdog's budget is the script's own.
-                let caption = title.clone();
-                s.start_job("drawing the figure", move || {
-                    JobOutput::Figure(figure.draw(&path, &title))
-                })
-                .map_err(|e| misuse(lua, e))?;
-                s.report_mut().name_figure(file, caption);
-                true.into_lua_multi(lua)
-            },
-        )?,
-    )?;
-    let st = station.clone();
-    check.set(
-        "_job_result",
-        super::func(lua, move |lua, ()| {
-            let result = match st.lock().map_err(poisoned)?.take_job("figure") {
-                Ok(JobOutput::Figure(r)) => r,
-                Ok(other) => Err(other.unexpected("a figure")),
-                Err(e) => Err(e),
-            };
-            match result {
-                Ok(()) => true.into_lua_multi(lua),
-                Err(e) => (Value::Nil, e).into_lua_multi(lua),
-            }
-        })?,
-    )?;
-    let st = station.clone();
-    check.set(
-        "caption",
-        super::func(lua, move |lua, (file, caption): (String, String)| {
-            let mut s = st.lock().map_err(poisoned)?;
-            report_file(lua, &s, &file, ".png")?;
-            s.report_mut().name_figure(file, caption);
-            Ok(())
-        })?,
-    )?;
-    let st = station.clone();
-    check.set(
-        "csv",
-        super::func(
-            lua,
-            move |lua, (file, header, rows): (String, Vec<String>, Vec<Table>)| {
-                let s = st.lock().map_err(poisoned)?;
-                let path = report_file(lua, &s, &file, ".csv")?;
-                let q = |c: &str| {
-                    if c.contains([',', '"', '\n']) {
-                        format!("\"{}\"", c.replace('"', "\"\""))
-                    } else {
-                        c.to_string()
-                    }
-                };
-                let mut text = header.iter().map(|h| q(h)).collect::<Vec<_>>().join(",");
-                text.push('\n');
-                for r in rows_of(&rows)? {
-                    text.push_str(&r.iter().map(|c| q(c)).collect::<Vec<_>>().join(","));
-                    text.push('\n');
-                }
-                match crate::fsutil::write_atomic(&path, text.as_bytes()) {
-                    Ok(()) => true.into_lua_multi(lua),
-                    Err(e) => {
-                        (Value::Nil, format!("writing {}: {e}", path.display())).into_lua_multi(lua)
-                    }
-                }
-            },
-        )?,
-    )?;
-    let st = station;
-    check.set(
-        "table",
-        super::func(
-            lua,
-            move |lua, (title, header, rows): (String, Vec<String>, Vec<Table>)| {
-                let table = ReportTable {
-                    title,
-                    header,
-                    rows: rows_of(&rows)?,
-                };
-                let bytes = table.text_bytes();
-                let mut s = st.lock().map_err(poisoned)?;
-                let kept = s.report().table_bytes();
-                if kept + bytes > CHECK_TABLES_BYTES_MAX {
-                    return Err(super::misuse(
-                        lua,
-                        format!(
-                            "check.table(\"{}\"): {bytes} bytes more than the {kept} kept would pass the {CHECK_TABLES_BYTES_MAX} a run's tables may hold: report fewer rows",
-                            table.title.chars().take(40).collect::<String>()
-                        ),
-                    ));
-                }
-                s.report_mut().add_table(table);
-                Ok(())
-            },
-        )?,
-    )?;
+    add(lua, &check, "criterion", &station, check_criterion)?;
+    add(lua, &check, "_figure", &station, check_figure)?;
+    add(lua, &check, "_job_result", &station, check_job_result)?;
+    add(lua, &check, "caption", &station, check_caption)?;
+    add(lua, &check, "csv", &station, check_csv)?;
+    add(lua, &check, "table", &station, check_table)?;
     lua.globals().set("check", check)
+}
+
+/// The Lua function `check.criterion`.
+fn check_criterion(
+    lua: &Lua,
+    st: &Link,
+    (name, pass, measured, threshold, meaning): (
+        String,
+        Option<bool>,
+        String,
+        String,
+        Option<String>,
+    ),
+) -> mlua::Result<()> {
+    let text = |what: &str, t: String| bounded(lua, what, t, CHECK_TEXT_MAX);
+    let c = Criterion {
+        check: String::new(),
+        name: text("check.criterion's name", name)?,
+        pass,
+        measured: text("check.criterion's measured value", measured)?,
+        threshold: text("check.criterion's threshold", threshold)?,
+        meaning: text("check.criterion's meaning", meaning.unwrap_or_default())?,
+    };
+    let mut s = st.lock().map_err(poisoned)?;
+    room(
+        lua,
+        "check.criterion",
+        s.report().criteria().len(),
+        CHECK_CRITERIA_MAX,
+    )?;
+    let line = c.line();
+    let level = match c.pass {
+        Some(false) => Level::Warn,
+        _ => Level::Info,
+    };
+    s.log(level, super::caller_location(lua), line);
+    s.report_mut().add_criterion(c);
+    Ok(())
+}
+
+/// The Lua function `check._figure`.
+fn check_figure(
+    lua: &Lua,
+    st: &Link,
+    (kind, file, spec): (String, String, Table),
+) -> mlua::Result<MultiValue> {
+    let figure = read_figure(lua, &kind, &spec)?;
+    figure
+        .check()
+        .map_err(|e| misuse(lua, format!("check.figure(\"{kind}\"): {e}")))?;
+    let title = spec.get::<Option<String>>("title")?.unwrap_or_default();
+    let mut s = st
+        .lock_in_task(lua, "check.figure")
+        .map_err(|e| misuse(lua, e))?;
+    let path = report_file(lua, &s, &file, ".png")?;
+    // Drawing and encoding take tens of milliseconds: off the runtime thread, waited
+    // for, so the watchdog's budget is the script's own.
+    let caption = title.clone();
+    s.start_job("drawing the figure", move || {
+        JobOutput::Figure(figure.draw(&path, &title))
+    })
+    .map_err(|e| misuse(lua, e))?;
+    s.report_mut().name_figure(file, caption);
+    true.into_lua_multi(lua)
+}
+
+/// The Lua function `check._job_result`.
+fn check_job_result(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
+    let result = match st.lock().map_err(poisoned)?.take_job("figure") {
+        Ok(JobOutput::Figure(r)) => r,
+        Ok(other) => Err(other.unexpected("a figure")),
+        Err(e) => Err(e),
+    };
+    match result {
+        Ok(()) => true.into_lua_multi(lua),
+        Err(e) => (Value::Nil, e).into_lua_multi(lua),
+    }
+}
+
+/// The Lua function `check.caption`.
+fn check_caption(lua: &Lua, st: &Link, (file, caption): (String, String)) -> mlua::Result<()> {
+    let mut s = st.lock().map_err(poisoned)?;
+    report_file(lua, &s, &file, ".png")?;
+    s.report_mut().name_figure(file, caption);
+    Ok(())
+}
+
+/// The Lua function `check.csv`.
+fn check_csv(
+    lua: &Lua,
+    st: &Link,
+    (file, header, rows): (String, Vec<String>, Vec<Table>),
+) -> mlua::Result<MultiValue> {
+    let s = st.lock().map_err(poisoned)?;
+    let path = report_file(lua, &s, &file, ".csv")?;
+    let q = |c: &str| {
+        if c.contains([',', '"', '\n']) {
+            format!("\"{}\"", c.replace('"', "\"\""))
+        } else {
+            c.to_string()
+        }
+    };
+    let mut text = header.iter().map(|h| q(h)).collect::<Vec<_>>().join(",");
+    text.push('\n');
+    for r in rows_of(&rows)? {
+        text.push_str(&r.iter().map(|c| q(c)).collect::<Vec<_>>().join(","));
+        text.push('\n');
+    }
+    match crate::fsutil::write_atomic(&path, text.as_bytes()) {
+        Ok(()) => true.into_lua_multi(lua),
+        Err(e) => (Value::Nil, format!("writing {}: {e}", path.display())).into_lua_multi(lua),
+    }
+}
+
+/// The Lua function `check.table`.
+fn check_table(
+    lua: &Lua,
+    st: &Link,
+    (title, header, rows): (String, Vec<String>, Vec<Table>),
+) -> mlua::Result<()> {
+    let table = ReportTable {
+        title,
+        header,
+        rows: rows_of(&rows)?,
+    };
+    let bytes = table.text_bytes();
+    let mut s = st.lock().map_err(poisoned)?;
+    let kept = s.report().table_bytes();
+    if kept + bytes > CHECK_TABLES_BYTES_MAX {
+        return Err(super::misuse(
+            lua,
+            format!(
+                "check.table(\"{}\"): {bytes} bytes more than the {kept} kept would pass the {CHECK_TABLES_BYTES_MAX} a run's tables may hold: report fewer rows",
+                table.title.chars().take(40).collect::<String>()
+            ),
+        ));
+    }
+    s.report_mut().add_table(table);
+    Ok(())
 }
 
 #[cfg(test)]

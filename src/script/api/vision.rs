@@ -1,7 +1,7 @@
 //! `vision`: blocks on the board from the current camera frame and the calibration, and a debug
 //! picture of what the detector saw.
 
-use super::{misuse, poisoned};
+use super::{add, misuse, poisoned};
 use crate::runtime::job::JobOutput;
 use crate::runtime::station::VisionState;
 use crate::script::control::Link;
@@ -90,152 +90,176 @@ fn block_table(lua: &Lua, b: &BlockDetection) -> mlua::Result<Table> {
 
 pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let vision = lua.create_table()?;
-    let st = station.clone();
-    vision.set(
-        "_blocks",
-        super::func(lua, move |lua, opts: Option<Table>| {
-            filter_from(lua, opts.as_ref())?;
-            let mut s = st
-                .lock_in_task(lua, "vision.blocks")
-                .map_err(|e| misuse(lua, e))?;
-            let now = s.now;
-            let Some(vs) = s.vision.as_mut() else {
-                return Ok((false, Some("this station has no camera".to_string())));
-            };
-            if vs.frame.is_none()
-                && let Err(e) = vs.grab(now)
-            {
-                return Ok((false, Some(e)));
-            }
-            let detection = match vs.block_detection() {
-                Ok(d) => d,
-                Err(e) => return Ok((false, Some(e))),
-            };
-            s.start_job("block detection", move || JobOutput::Blocks(detection()))
-                .map_err(|e| misuse(lua, e))?;
-            Ok((true, None))
-        })?,
-    )?;
-    let st = station.clone();
-    vision.set(
+    add(lua, &vision, "_blocks", &station, vision_blocks)?;
+    add(
+        lua,
+        &vision,
         "_blocks_result",
-        super::func(lua, move |lua, opts: Option<Table>| {
-            let (region, all) = filter_from(lua, opts.as_ref())?;
-            let mut s = st.lock().map_err(poisoned)?;
-            let found = match s.take_job("block detection") {
-                Ok(JobOutput::Blocks(r)) => r,
-                Ok(other) => Err(other.unexpected("a block detection")),
-                Err(e) => Err(e),
-            };
-            let Some(vs) = s.vision.as_mut() else {
-                return Ok((
-                    Value::Nil,
-                    Value::String(lua.create_string("this station has no camera")?),
-                ));
-            };
-            match found {
-                // Kept for the dashboard's Blocks panel and vision.save_debug.
-                Ok(blocks) => vs.blocks = blocks,
-                Err(e) => return Ok((Value::Nil, Value::String(lua.create_string(e)?))),
-            }
-            let list = lua.create_table()?;
-            let mut n = 0;
-            for b in &vs.blocks {
-                if !all && (b.distractor.is_some() || b.covered) {
-                    continue;
-                }
-                if let Some([x0, y0, x1, y1]) = region
-                    && !(b.centre[0] >= x0
-                        && b.centre[0] <= x1
-                        && b.centre[1] >= y0
-                        && b.centre[1] <= y1)
-                {
-                    continue;
-                }
-                n += 1;
-                list.set(n, block_table(lua, b)?)?;
-            }
-            Ok((Value::Table(list), Value::Nil))
-        })?,
+        &station,
+        vision_blocks_result,
     )?;
-    let st = station.clone();
-    vision.set(
-        "hidden",
-        super::func(lua, move |lua, (x, y, z): (f64, f64, Option<f64>)| {
-            let z = z.unwrap_or(0.0);
-            if !(x.is_finite() && y.is_finite() && z.is_finite()) {
-                return Err(misuse(
-                    lua,
-                    format!("vision.hidden({x}, {y}, {z}): give a point in mm, finite numbers"),
-                ));
-            }
-            let mut s = st.lock().map_err(poisoned)?;
-            let Some(vs) = s.vision.as_mut() else {
-                return Ok((
-                    Value::Nil,
-                    Value::String(lua.create_string("this station has no camera")?),
-                ));
-            };
-            let (Some(pose), Some(k)) = (
-                vs.calibration.as_ref().map(|c| c.pose),
-                vs.frame.as_ref().map(|f| f.intrinsics),
-            ) else {
-                return Ok((
-                    Value::Nil,
-                    Value::String(lua.create_string(
-                        "no calibrated frame yet: run calib.from_tags() and take a frame",
-                    )?),
-                ));
-            };
-            let mask = match vs.arm_mask() {
-                Ok(m) => m,
-                Err(e) => return Ok((Value::Nil, Value::String(lua.create_string(e)?))),
-            };
-            let p = nalgebra::Vector3::new(x, y, z);
-            let hidden = match (mask, crate::camera::model::project(&k, &pose, &p)) {
-                (Some(m), Some((u, v, _))) => m.near(u, v, 1.0),
-                _ => false,
-            };
-            Ok((Value::Boolean(hidden), Value::Nil))
-        })?,
-    )?;
-    let st = station;
-    vision.set(
-        "save_debug",
-        super::func(lua, move |lua, name: String| {
-            if !(name.ends_with(".png") && super::is_plain_file_name(&name)) {
-                return Err(misuse(
-                    lua,
-                    format!("vision.save_debug(\"{name}\"): give a plain file name ending in .png (it goes to the data directory)"),
-                ));
-            }
-            let mut s = st.lock().map_err(poisoned)?;
-            let now = s.now;
-            let dir = s.data_dir.clone();
-            let Some(vs) = s.vision.as_mut() else {
-                return Ok((Value::Nil, Value::String(lua.create_string("this station has no camera")?)));
-            };
-            if vs.frame.is_none()
-                && let Err(e) = detect(vs, now)
-            {
-                return Ok((Value::Nil, Value::String(lua.create_string(e)?)));
-            }
-            let Some(f) = vs.frame.as_ref() else {
-                return Ok((Value::Nil, Value::String(lua.create_string("no frame")?)));
-            };
-            let Some(cal) = vs.calibration.as_ref() else {
-                return Ok((Value::Nil, Value::String(lua.create_string("the camera is not calibrated: run calib.from_tags() first")?)));
-            };
-            std::fs::create_dir_all(&dir).ok();
-            let saved = crate::vision::blocks::mask_image(f, &cal.pose, vs.depth_correction.as_ref(), &vs.workcell.vision)
-                .and_then(|masks| crate::vision::overlay::save_block_debug(&dir.join(&name), f, &vs.blocks, &masks));
-            match saved {
-                Ok(()) => Ok((Value::Boolean(true), Value::Nil)),
-                Err(e) => Ok((Value::Nil, Value::String(lua.create_string(e)?))),
-            }
-        })?,
-    )?;
+    add(lua, &vision, "hidden", &station, vision_hidden)?;
+    add(lua, &vision, "save_debug", &station, vision_save_debug)?;
     lua.globals().set("vision", vision)
+}
+
+/// The Lua function `vision._blocks`.
+fn vision_blocks(
+    lua: &Lua,
+    st: &Link,
+    opts: Option<Table>,
+) -> mlua::Result<(bool, Option<String>)> {
+    filter_from(lua, opts.as_ref())?;
+    let mut s = st
+        .lock_in_task(lua, "vision.blocks")
+        .map_err(|e| misuse(lua, e))?;
+    let now = s.now;
+    let Some(vs) = s.vision.as_mut() else {
+        return Ok((false, Some("this station has no camera".to_string())));
+    };
+    if vs.frame.is_none()
+        && let Err(e) = vs.grab(now)
+    {
+        return Ok((false, Some(e)));
+    }
+    let detection = match vs.block_detection() {
+        Ok(d) => d,
+        Err(e) => return Ok((false, Some(e))),
+    };
+    s.start_job("block detection", move || JobOutput::Blocks(detection()))
+        .map_err(|e| misuse(lua, e))?;
+    Ok((true, None))
+}
+
+/// The Lua function `vision._blocks_result`.
+fn vision_blocks_result(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result<(Value, Value)> {
+    let (region, all) = filter_from(lua, opts.as_ref())?;
+    let mut s = st.lock().map_err(poisoned)?;
+    let found = match s.take_job("block detection") {
+        Ok(JobOutput::Blocks(r)) => r,
+        Ok(other) => Err(other.unexpected("a block detection")),
+        Err(e) => Err(e),
+    };
+    let Some(vs) = s.vision.as_mut() else {
+        return Ok((
+            Value::Nil,
+            Value::String(lua.create_string("this station has no camera")?),
+        ));
+    };
+    match found {
+        // Kept for the dashboard's Blocks panel and vision.save_debug.
+        Ok(blocks) => vs.blocks = blocks,
+        Err(e) => return Ok((Value::Nil, Value::String(lua.create_string(e)?))),
+    }
+    let list = lua.create_table()?;
+    let mut n = 0;
+    for b in &vs.blocks {
+        if !all && (b.distractor.is_some() || b.covered) {
+            continue;
+        }
+        if let Some([x0, y0, x1, y1]) = region
+            && !(b.centre[0] >= x0 && b.centre[0] <= x1 && b.centre[1] >= y0 && b.centre[1] <= y1)
+        {
+            continue;
+        }
+        n += 1;
+        list.set(n, block_table(lua, b)?)?;
+    }
+    Ok((Value::Table(list), Value::Nil))
+}
+
+/// The Lua function `vision.hidden`.
+fn vision_hidden(
+    lua: &Lua,
+    st: &Link,
+    (x, y, z): (f64, f64, Option<f64>),
+) -> mlua::Result<(Value, Value)> {
+    let z = z.unwrap_or(0.0);
+    if !(x.is_finite() && y.is_finite() && z.is_finite()) {
+        return Err(misuse(
+            lua,
+            format!("vision.hidden({x}, {y}, {z}): give a point in mm, finite numbers"),
+        ));
+    }
+    let mut s = st.lock().map_err(poisoned)?;
+    let Some(vs) = s.vision.as_mut() else {
+        return Ok((
+            Value::Nil,
+            Value::String(lua.create_string("this station has no camera")?),
+        ));
+    };
+    let (Some(pose), Some(k)) = (
+        vs.calibration.as_ref().map(|c| c.pose),
+        vs.frame.as_ref().map(|f| f.intrinsics),
+    ) else {
+        return Ok((
+            Value::Nil,
+            Value::String(lua.create_string(
+                "no calibrated frame yet: run calib.from_tags() and take a frame",
+            )?),
+        ));
+    };
+    let mask = match vs.arm_mask() {
+        Ok(m) => m,
+        Err(e) => return Ok((Value::Nil, Value::String(lua.create_string(e)?))),
+    };
+    let p = nalgebra::Vector3::new(x, y, z);
+    let hidden = match (mask, crate::camera::model::project(&k, &pose, &p)) {
+        (Some(m), Some((u, v, _))) => m.near(u, v, 1.0),
+        _ => false,
+    };
+    Ok((Value::Boolean(hidden), Value::Nil))
+}
+
+/// The Lua function `vision.save_debug`.
+fn vision_save_debug(lua: &Lua, st: &Link, name: String) -> mlua::Result<(Value, Value)> {
+    if !(name.ends_with(".png") && super::is_plain_file_name(&name)) {
+        return Err(misuse(
+            lua,
+            format!(
+                "vision.save_debug(\"{name}\"): give a plain file name ending in .png (it goes to the data directory)"
+            ),
+        ));
+    }
+    let mut s = st.lock().map_err(poisoned)?;
+    let now = s.now;
+    let dir = s.data_dir.clone();
+    let Some(vs) = s.vision.as_mut() else {
+        return Ok((
+            Value::Nil,
+            Value::String(lua.create_string("this station has no camera")?),
+        ));
+    };
+    if vs.frame.is_none()
+        && let Err(e) = detect(vs, now)
+    {
+        return Ok((Value::Nil, Value::String(lua.create_string(e)?)));
+    }
+    let Some(f) = vs.frame.as_ref() else {
+        return Ok((Value::Nil, Value::String(lua.create_string("no frame")?)));
+    };
+    let Some(cal) = vs.calibration.as_ref() else {
+        return Ok((
+            Value::Nil,
+            Value::String(
+                lua.create_string("the camera is not calibrated: run calib.from_tags() first")?,
+            ),
+        ));
+    };
+    std::fs::create_dir_all(&dir).ok();
+    let saved = crate::vision::blocks::mask_image(
+        f,
+        &cal.pose,
+        vs.depth_correction.as_ref(),
+        &vs.workcell.vision,
+    )
+    .and_then(|masks| {
+        crate::vision::overlay::save_block_debug(&dir.join(&name), f, &vs.blocks, &masks)
+    });
+    match saved {
+        Ok(()) => Ok((Value::Boolean(true), Value::Nil)),
+        Err(e) => Ok((Value::Nil, Value::String(lua.create_string(e)?))),
+    }
 }
 
 #[cfg(test)]

@@ -4,12 +4,12 @@
 //! to `sag.json` and the camera to `calibration.json` (both atomically) and used from then on
 //! by the arm's moves, `kin.fk{compensated = true}`, `kin.compensate` and `cam.pixel_to_world`.
 
-use super::{misuse, numbers, poisoned};
+use super::{add, misuse, numbers, poisoned};
 use crate::runtime::job::JobOutput;
 use crate::runtime::station::{Station, VisionState};
 use crate::script::control::Link;
 use crate::vision::volume::FixtureView;
-use mlua::{IntoLuaMulti, Lua, Table, Value};
+use mlua::{IntoLuaMulti, Lua, MultiValue, Table, Value};
 
 /// Where the tagged fixture holds its tag by default, in the tool frame (mm).
 const FIXTURE_POINT: [f64; 3] = [60.0, 0.0, 0.0];
@@ -75,116 +75,117 @@ fn views(lua: &Lua, list: &Table, joints: usize) -> mlua::Result<Vec<FixtureView
 
 pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let calib: Table = lua.globals().get("calib")?;
-    let st = station.clone();
-    calib.set(
-        "_volume_start",
-        super::func(lua, move |lua, (list, opts): (Table, Option<Table>)| {
-            let mut s = st
-                .lock_in_task(lua, "calib.volume")
-                .map_err(|e| misuse(lua, e))?;
-            let robot = s.model.clone();
-            let views = views(lua, &list, robot.joints())?;
-            let point = match opts.as_ref().map(|o| o.get::<Value>("point")).transpose()? {
-                None | Some(Value::Nil) => FIXTURE_POINT,
-                Some(v) => {
-                    let p = numbers(&v, "point", Some(3)).map_err(|e| misuse(lua, e))?;
-                    if p.len() != 3 {
-                        return Err(misuse(lua, "point: give {x, y, z} in the tool frame (mm)"));
-                    }
-                    [p[0], p[1], p[2]]
-                }
-            };
-            let Some(vs) = s.vision.as_ref() else {
-                return (false, "calib.volume needs the camera").into_lua_multi(lua);
-            };
-            let Some(cal) = vs.calibration.as_ref() else {
-                return (
-                    false,
-                    "calibrate the camera from the tags first (calib.from_tags())",
-                )
-                    .into_lua_multi(lua);
-            };
-            let (k, camera, corners) = (vs.intrinsics(), cal.pose, cal.corners.clone());
-            // Hundreds of FK evaluations per pose and a fit per left-out pose: a job.
-            s.start_job("the volume fit", move || {
-                JobOutput::VolumeFit(
-                    crate::vision::volume::fit(&robot, &k, &camera, &corners, &views, point)
-                        .map(Box::new),
-                )
-            })
-            .map_err(|e| misuse(lua, e))?;
-            true.into_lua_multi(lua)
-        })?,
-    )?;
-    let st = station;
-    calib.set(
-        "_volume_result",
-        super::func(lua, move |lua, save: Option<bool>| {
-            let mut s = st.lock().map_err(poisoned)?;
-            let fit = match s.take_job("volume fit") {
-                Ok(JobOutput::VolumeFit(Ok(f))) => f,
-                Ok(JobOutput::VolumeFit(Err(e))) | Err(e) => {
-                    return (Value::Nil, e).into_lua_multi(lua);
-                }
-                Ok(other) => {
-                    return (Value::Nil, other.unexpected("a volume fit")).into_lua_multi(lua);
-                }
-            };
-            let sag = &fit.sag;
-            let t = lua.create_table()?;
-            t.set("poses", sag.poses)?;
-            t.set("before_rms_mm", sag.before_rms_mm)?;
-            t.set("before_max_mm", sag.before_max_mm)?;
-            t.set("rms_mm", sag.rms_mm)?;
-            t.set("max_mm", sag.max_mm)?;
-            t.set("leave_out_rms_mm", sag.leave_out_rms_mm)?;
-            t.set(
-                "residuals_mm",
-                lua.create_sequence_from(sag.residuals_mm.clone())?,
-            )?;
-            t.set(
-                "offsets",
-                lua.create_sequence_from(sag.model.offsets.clone())?,
-            )?;
-            t.set(
-                "compliance",
-                lua.create_sequence_from(sag.model.compliance.clone())?,
-            )?;
-            t.set("depth_scale", fit.depth_scale)?;
-            t.set("camera_shift_mm", fit.camera_shift_mm)?;
-            t.set("camera_turn_mrad", fit.camera_turn_mrad)?;
-            t.set("board_rms_px", fit.board_rms_px)?;
-            t.set("fixture_rms_px", fit.fixture_rms_px)?;
-            t.set("depth_rms_mm", fit.depth_rms_mm)?;
-            *s.aim.lock().unwrap_or_else(|p| p.into_inner()) = Some(sag.model.clone());
-            s.depth_scale = fit.depth_scale;
-            let data_dir = s.data_dir.clone();
-            let stamp = s.provenance.clone();
-            let mut errors = Vec::new();
-            if let Some(vs) = s.vision.as_mut() {
-                let k = vs.intrinsics();
-                if let Some(cal) = vs.calibration.as_mut() {
-                    cal.pose = fit.camera;
-                    if save.unwrap_or(true)
-                        && let Err(e) = cal.save(&VisionState::calibration_path(&data_dir), &stamp)
-                    {
-                        errors.push(e);
-                    }
-                }
-                vs.depth_correction = vs
-                    .depth_correction
-                    .map(|c| c.with_range_scale(fit.depth_scale, &k, &fit.camera));
+    add(lua, &calib, "_volume_start", &station, calib_volume_start)?;
+    add(lua, &calib, "_volume_result", &station, calib_volume_result)?;
+    Ok(())
+}
+
+/// The Lua function `calib._volume_start`.
+fn calib_volume_start(
+    lua: &Lua,
+    st: &Link,
+    (list, opts): (Table, Option<Table>),
+) -> mlua::Result<MultiValue> {
+    let mut s = st
+        .lock_in_task(lua, "calib.volume")
+        .map_err(|e| misuse(lua, e))?;
+    let robot = s.model.clone();
+    let views = views(lua, &list, robot.joints())?;
+    let point = match opts.as_ref().map(|o| o.get::<Value>("point")).transpose()? {
+        None | Some(Value::Nil) => FIXTURE_POINT,
+        Some(v) => {
+            let p = numbers(&v, "point", Some(3)).map_err(|e| misuse(lua, e))?;
+            if p.len() != 3 {
+                return Err(misuse(lua, "point: give {x, y, z} in the tool frame (mm)"));
             }
+            [p[0], p[1], p[2]]
+        }
+    };
+    let Some(vs) = s.vision.as_ref() else {
+        return (false, "calib.volume needs the camera").into_lua_multi(lua);
+    };
+    let Some(cal) = vs.calibration.as_ref() else {
+        return (
+            false,
+            "calibrate the camera from the tags first (calib.from_tags())",
+        )
+            .into_lua_multi(lua);
+    };
+    let (k, camera, corners) = (vs.intrinsics(), cal.pose, cal.corners.clone());
+    // Hundreds of FK evaluations per pose and a fit per left-out pose: a job.
+    s.start_job("the volume fit", move || {
+        JobOutput::VolumeFit(
+            crate::vision::volume::fit(&robot, &k, &camera, &corners, &views, point).map(Box::new),
+        )
+    })
+    .map_err(|e| misuse(lua, e))?;
+    true.into_lua_multi(lua)
+}
+
+/// The Lua function `calib._volume_result`.
+fn calib_volume_result(lua: &Lua, st: &Link, save: Option<bool>) -> mlua::Result<MultiValue> {
+    let mut s = st.lock().map_err(poisoned)?;
+    let fit = match s.take_job("volume fit") {
+        Ok(JobOutput::VolumeFit(Ok(f))) => f,
+        Ok(JobOutput::VolumeFit(Err(e))) | Err(e) => {
+            return (Value::Nil, e).into_lua_multi(lua);
+        }
+        Ok(other) => {
+            return (Value::Nil, other.unexpected("a volume fit")).into_lua_multi(lua);
+        }
+    };
+    let sag = &fit.sag;
+    let t = lua.create_table()?;
+    t.set("poses", sag.poses)?;
+    t.set("before_rms_mm", sag.before_rms_mm)?;
+    t.set("before_max_mm", sag.before_max_mm)?;
+    t.set("rms_mm", sag.rms_mm)?;
+    t.set("max_mm", sag.max_mm)?;
+    t.set("leave_out_rms_mm", sag.leave_out_rms_mm)?;
+    t.set(
+        "residuals_mm",
+        lua.create_sequence_from(sag.residuals_mm.clone())?,
+    )?;
+    t.set(
+        "offsets",
+        lua.create_sequence_from(sag.model.offsets.clone())?,
+    )?;
+    t.set(
+        "compliance",
+        lua.create_sequence_from(sag.model.compliance.clone())?,
+    )?;
+    t.set("depth_scale", fit.depth_scale)?;
+    t.set("camera_shift_mm", fit.camera_shift_mm)?;
+    t.set("camera_turn_mrad", fit.camera_turn_mrad)?;
+    t.set("board_rms_px", fit.board_rms_px)?;
+    t.set("fixture_rms_px", fit.fixture_rms_px)?;
+    t.set("depth_rms_mm", fit.depth_rms_mm)?;
+    *s.aim.lock().unwrap_or_else(|p| p.into_inner()) = Some(sag.model.clone());
+    s.depth_scale = fit.depth_scale;
+    let data_dir = s.data_dir.clone();
+    let stamp = s.provenance.clone();
+    let mut errors = Vec::new();
+    if let Some(vs) = s.vision.as_mut() {
+        let k = vs.intrinsics();
+        if let Some(cal) = vs.calibration.as_mut() {
+            cal.pose = fit.camera;
             if save.unwrap_or(true)
-                && let Err(e) = Station::save_sag(sag, &Station::sag_path(&data_dir), &stamp)
+                && let Err(e) = cal.save(&VisionState::calibration_path(&data_dir), &stamp)
             {
                 errors.push(e);
             }
-            if !errors.is_empty() {
-                t.set("save_error", errors.join("; "))?;
-            }
-            (Value::Table(t), Value::Nil).into_lua_multi(lua)
-        })?,
-    )?;
-    Ok(())
+        }
+        vs.depth_correction = vs
+            .depth_correction
+            .map(|c| c.with_range_scale(fit.depth_scale, &k, &fit.camera));
+    }
+    if save.unwrap_or(true)
+        && let Err(e) = Station::save_sag(sag, &Station::sag_path(&data_dir), &stamp)
+    {
+        errors.push(e);
+    }
+    if !errors.is_empty() {
+        t.set("save_error", errors.join("; "))?;
+    }
+    (Value::Table(t), Value::Nil).into_lua_multi(lua)
 }

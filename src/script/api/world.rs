@@ -1,7 +1,7 @@
 //! `world`: the simulator's ground truth and its scene controls (simulator only): the pieces as
 //! they really are, spawning pieces, random or named scenes, and the collision count.
 
-use super::{misuse, poisoned};
+use super::{add, misuse, poisoned};
 use crate::config::pieces::{Colour, CubeSize, Cubes};
 use crate::script::control::Link;
 use crate::sim::scenes::{SceneSpec, generate};
@@ -37,7 +37,7 @@ fn with_world<R: mlua::IntoLuaMulti>(
     f(lua, &mut w)?.into_lua_multi(lua)
 }
 
-use mlua::IntoLuaMulti;
+use mlua::{IntoLuaMulti, MultiValue};
 
 /// The station's cube sizes (`config.workcell.cubes`).
 fn cubes_of(station: &Link) -> mlua::Result<Cubes> {
@@ -284,170 +284,178 @@ fn scene_for_script(
 
 pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let world = lua.create_table()?;
-    let st = station.clone();
-    world.set(
-        "blocks",
-        super::func(lua, move |lua, ()| {
-            with_world(lua, &st, |lua, w| {
-                let list = lua.create_table()?;
-                let held = w.held();
-                let cubes = *w.cubes();
-                for (i, p) in w.pieces().iter().enumerate() {
-                    list.set(i + 1, piece_table(lua, p, held == Some(p.id), &cubes)?)?;
-                }
-                Ok(list)
-            })
-        })?,
-    )?;
-    let st = station.clone();
-    world.set(
-        "spawn",
-        super::func(lua, move |lua, spec: Table| {
-            let piece = piece_from(lua, &spec, &cubes_of(&st)?)?;
-            with_world(lua, &st, |lua, w| match w.spawn(piece) {
-                Ok(id) => (id, Value::Nil).into_lua_multi(lua),
-                Err(e) => (Value::Nil, e).into_lua_multi(lua),
-            })
-        })?,
-    )?;
-    let st = station.clone();
-    world.set(
-        "reset",
-        super::func(lua, move |lua, (seed, opts): (u64, Option<Table>)| {
-            let (cubes, keep_out): (Cubes, Vec<[f64; 2]>) = {
-                let s = st.lock().map_err(poisoned)?;
-                (
-                    s.workcell.cubes,
-                    s.workcell.tags.iter().map(|t| t.centre).collect(),
-                )
-            };
-            let spec = spec_from(lua, opts, &cubes)?;
-            let spec = SceneSpec { keep_out, ..spec };
-            with_world(lua, &st, |lua, w| match generate(&spec, seed) {
-                Ok(pieces) => {
-                    w.clear();
-                    for p in pieces {
-                        if let Err(e) = w.spawn(p) {
-                            return (Value::Nil, e).into_lua_multi(lua);
-                        }
-                    }
-                    (w.pieces().len(), Value::Nil).into_lua_multi(lua)
-                }
-                Err(e) => (Value::Nil, e).into_lua_multi(lua),
-            })
-        })?,
-    )?;
-    let st = station.clone();
-    world.set(
-        "load",
-        super::func(lua, move |lua, name: String| {
-            let blocks = match scene_for_script(&st, &name)? {
-                Ok(b) => b,
-                Err(e) => return (Value::Nil, e).into_lua_multi(lua),
-            };
-            with_world(lua, &st, |lua, w| {
-                w.clear();
-                for b in &blocks {
-                    if let Err(e) = w.spawn(Piece::from_placement(b)) {
-                        return (Value::Nil, e).into_lua_multi(lua);
-                    }
-                }
-                (w.pieces().len(), Value::Nil).into_lua_multi(lua)
-            })
-        })?,
-    )?;
-    let st = station.clone();
-    world.set(
-        "clear",
-        super::func(lua, move |lua, ()| {
-            with_world(lua, &st, |_, w| {
-                w.clear();
-                Ok(true)
-            })
-        })?,
-    )?;
-    let st = station.clone();
-    world.set(
+    add(lua, &world, "blocks", &station, world_blocks)?;
+    add(lua, &world, "spawn", &station, world_spawn)?;
+    add(lua, &world, "reset", &station, world_reset)?;
+    add(lua, &world, "load", &station, world_load)?;
+    add(lua, &world, "clear", &station, world_clear)?;
+    add(
+        lua,
+        &world,
         "hold_checkerboard",
-        super::func(lua, move |lua, opts: Option<Table>| {
-            let get = |k: &str, d: f64| number(&opts, k, d);
-            let (cols, rows, square) = (get("cols", 9.0)?, get("rows", 6.0)?, get("square", 25.0)?);
-            with_world(lua, &st, |lua, w| {
-                match w.hold_checkerboard(cols as usize, rows as usize, square) {
-                    Ok(at) => (lua.create_sequence_from(at)?, Value::Nil).into_lua_multi(lua),
-                    Err(e) => (Value::Nil, e).into_lua_multi(lua),
-                }
-            })
-        })?,
+        &station,
+        world_hold_checkerboard,
     )?;
-    let st = station.clone();
-    world.set(
+    add(
+        lua,
+        &world,
         "drop_checkerboard",
-        super::func(lua, move |lua, ()| {
-            with_world(lua, &st, |_, w| {
-                w.drop_checkerboard();
-                Ok(true)
-            })
-        })?,
+        &station,
+        world_drop_checkerboard,
     )?;
-    let st = station.clone();
-    world.set(
-        "hold_tag",
-        super::func(lua, move |lua, opts: Option<Table>| {
-            let get = |k: &str, d: f64| number(&opts, k, d);
-            let printed = st.lock().map_err(poisoned)?.workcell.tag_size;
-            let (id, size) = (get("id", 5.0)?, get("size", printed)?);
-            let offset: Vec<f64> = match &opts {
-                Some(o) => o
-                    .get::<Option<Vec<f64>>>("offset")?
-                    .unwrap_or_else(|| FIXTURE_OFFSET.to_vec()),
-                None => FIXTURE_OFFSET.to_vec(),
-            };
-            if offset.len() != 3 || id < 0.0 || id.fract() != 0.0 {
-                return Err(super::misuse(
-                    lua,
-                    format!(
-                        "world.hold_tag{{id = {id}, offset = {offset:?}}}: give a whole id ≥ 0 and offset = {{x, y, z}} in the tool frame (mm)"
-                    ),
-                ));
-            }
-            with_world(lua, &st, |lua, w| {
-                done(lua, w.hold_tag(id as u32, size, [offset[0], offset[1], offset[2]]))
-            })
-        })?,
-    )?;
-    let st = station.clone();
-    world.set(
-        "drop_tag",
-        super::func(lua, move |lua, ()| {
-            with_world(lua, &st, |_, w| {
-                w.drop_tag();
-                Ok(true)
-            })
-        })?,
-    )?;
-    let st = station.clone();
-    world.set(
-        "collisions",
-        super::func(lua, move |lua, ()| {
-            with_world(lua, &st, |_, w| Ok(w.collisions()))
-        })?,
-    )?;
-    let st = station;
-    world.set(
-        "tool",
-        super::func(lua, move |lua, ()| {
-            with_world(lua, &st, |lua, w| {
-                let p = w.tool().p;
-                let t = lua.create_table()?;
-                t.set("x", p.x)?;
-                t.set("y", p.y)?;
-                t.set("z", p.z)?;
-                Ok(t)
-            })
-        })?,
-    )?;
+    add(lua, &world, "hold_tag", &station, world_hold_tag)?;
+    add(lua, &world, "drop_tag", &station, world_drop_tag)?;
+    add(lua, &world, "collisions", &station, world_collisions)?;
+    add(lua, &world, "tool", &station, world_tool)?;
     lua.globals().set("world", world)
+}
+
+/// The Lua function `world.blocks`.
+fn world_blocks(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
+    with_world(lua, st, |lua, w| {
+        let list = lua.create_table()?;
+        let held = w.held();
+        let cubes = *w.cubes();
+        for (i, p) in w.pieces().iter().enumerate() {
+            list.set(i + 1, piece_table(lua, p, held == Some(p.id), &cubes)?)?;
+        }
+        Ok(list)
+    })
+}
+
+/// The Lua function `world.spawn`.
+fn world_spawn(lua: &Lua, st: &Link, spec: Table) -> mlua::Result<MultiValue> {
+    let piece = piece_from(lua, &spec, &cubes_of(st)?)?;
+    with_world(lua, st, |lua, w| match w.spawn(piece) {
+        Ok(id) => (id, Value::Nil).into_lua_multi(lua),
+        Err(e) => (Value::Nil, e).into_lua_multi(lua),
+    })
+}
+
+/// The Lua function `world.reset`.
+fn world_reset(
+    lua: &Lua,
+    st: &Link,
+    (seed, opts): (u64, Option<Table>),
+) -> mlua::Result<MultiValue> {
+    let (cubes, keep_out): (Cubes, Vec<[f64; 2]>) = {
+        let s = st.lock().map_err(poisoned)?;
+        (
+            s.workcell.cubes,
+            s.workcell.tags.iter().map(|t| t.centre).collect(),
+        )
+    };
+    let spec = spec_from(lua, opts, &cubes)?;
+    let spec = SceneSpec { keep_out, ..spec };
+    with_world(lua, st, |lua, w| match generate(&spec, seed) {
+        Ok(pieces) => {
+            w.clear();
+            for p in pieces {
+                if let Err(e) = w.spawn(p) {
+                    return (Value::Nil, e).into_lua_multi(lua);
+                }
+            }
+            (w.pieces().len(), Value::Nil).into_lua_multi(lua)
+        }
+        Err(e) => (Value::Nil, e).into_lua_multi(lua),
+    })
+}
+
+/// The Lua function `world.load`.
+fn world_load(lua: &Lua, st: &Link, name: String) -> mlua::Result<MultiValue> {
+    let blocks = match scene_for_script(st, &name)? {
+        Ok(b) => b,
+        Err(e) => return (Value::Nil, e).into_lua_multi(lua),
+    };
+    with_world(lua, st, |lua, w| {
+        w.clear();
+        for b in &blocks {
+            if let Err(e) = w.spawn(Piece::from_placement(b)) {
+                return (Value::Nil, e).into_lua_multi(lua);
+            }
+        }
+        (w.pieces().len(), Value::Nil).into_lua_multi(lua)
+    })
+}
+
+/// The Lua function `world.clear`.
+fn world_clear(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
+    with_world(lua, st, |_, w| {
+        w.clear();
+        Ok(true)
+    })
+}
+
+/// The Lua function `world.hold_checkerboard`.
+fn world_hold_checkerboard(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result<MultiValue> {
+    let get = |k: &str, d: f64| number(&opts, k, d);
+    let (cols, rows, square) = (get("cols", 9.0)?, get("rows", 6.0)?, get("square", 25.0)?);
+    with_world(lua, st, |lua, w| {
+        match w.hold_checkerboard(cols as usize, rows as usize, square) {
+            Ok(at) => (lua.create_sequence_from(at)?, Value::Nil).into_lua_multi(lua),
+            Err(e) => (Value::Nil, e).into_lua_multi(lua),
+        }
+    })
+}
+
+/// The Lua function `world.drop_checkerboard`.
+fn world_drop_checkerboard(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
+    with_world(lua, st, |_, w| {
+        w.drop_checkerboard();
+        Ok(true)
+    })
+}
+
+/// The Lua function `world.hold_tag`.
+fn world_hold_tag(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result<MultiValue> {
+    let get = |k: &str, d: f64| number(&opts, k, d);
+    let printed = st.lock().map_err(poisoned)?.workcell.tag_size;
+    let (id, size) = (get("id", 5.0)?, get("size", printed)?);
+    let offset: Vec<f64> = match &opts {
+        Some(o) => o
+            .get::<Option<Vec<f64>>>("offset")?
+            .unwrap_or_else(|| FIXTURE_OFFSET.to_vec()),
+        None => FIXTURE_OFFSET.to_vec(),
+    };
+    if offset.len() != 3 || id < 0.0 || id.fract() != 0.0 {
+        return Err(super::misuse(
+            lua,
+            format!(
+                "world.hold_tag{{id = {id}, offset = {offset:?}}}: give a whole id ≥ 0 and offset = {{x, y, z}} in the tool frame (mm)"
+            ),
+        ));
+    }
+    with_world(lua, st, |lua, w| {
+        done(
+            lua,
+            w.hold_tag(id as u32, size, [offset[0], offset[1], offset[2]]),
+        )
+    })
+}
+
+/// The Lua function `world.drop_tag`.
+fn world_drop_tag(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
+    with_world(lua, st, |_, w| {
+        w.drop_tag();
+        Ok(true)
+    })
+}
+
+/// The Lua function `world.collisions`.
+fn world_collisions(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
+    with_world(lua, st, |_, w| Ok(w.collisions()))
+}
+
+/// The Lua function `world.tool`.
+fn world_tool(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
+    with_world(lua, st, |lua, w| {
+        let p = w.tool().p;
+        let t = lua.create_table()?;
+        t.set("x", p.x)?;
+        t.set("y", p.y)?;
+        t.set("z", p.z)?;
+        Ok(t)
+    })
 }
 
 #[cfg(test)]
