@@ -112,9 +112,16 @@ fn a_position_that_is_not_a_number_plans_nothing() {
     assert!(safe.check_move(&from, home.as_slice(), 1.0, 5.0).is_err());
 }
 
-/// The simulator's board collisions of the gripper (fingers, palm) at `q`, jaws open.
+/// The simulator's board collisions of the gripper (fingers, palm) at commanded joints `q`,
+/// jaws open, with the arm sagging as the stock workcell's simulator makes it (`[sim] arm_sag`).
 fn board_hits(world: &mut armlab::sim::world::World, m: &RobotModel, q: &[f64]) -> Vec<String> {
-    let tool = m.fk(FkMethod::Pox, q, EndPoint::Tool).unwrap();
+    let real = m
+        .sag()
+        .expect("the Lite 6 config has a [sag]")
+        .real_joints(m, q, 0.0);
+    let tool = m
+        .fk(FkMethod::Pox, real.as_slice(), EndPoint::Tool)
+        .unwrap();
     world
         .step(&tool, armlab::arm::GripperState::Open)
         .into_iter()
@@ -126,8 +133,9 @@ fn board_hits(world: &mut armlab::sim::world::World, m: &RobotModel, q: &[f64]) 
 proptest! {
     #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
     /// Targets right at the board in every tool orientation: whatever the layer accepts, the
-    /// simulator (whose fingers and palm are boxes with 1 mm of slack) reports no collision
-    /// with the board anywhere along the move.
+    /// simulator (whose fingers and palm are boxes with 1 mm of slack, on an arm that sags up
+    /// to 6 mm as the stock workcell's does) reports no collision with the board anywhere along
+    /// the move.
     #[test]
     fn no_accepted_move_puts_the_gripper_into_the_board(
         x in 150.0f64..400.0, y in -250.0f64..250.0, z in 0.0f64..90.0,

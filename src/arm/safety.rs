@@ -193,8 +193,21 @@ impl SafeArm {
     }
 
     /// Checks where the tool point and the gripper are at `q`: above the board and inside the
-    /// workspace box.
+    /// workspace box, at the commanded joints and, for an arm whose config has a `[sag]`, where
+    /// it really is once gravity has bent it (millimetres lower at the board's far side).
     pub fn check_tool_point(&self, q: &[f64]) -> Result<(), String> {
+        self.check_gripper_at(q)?;
+        if let Some(sag) = self.model.sag() {
+            let real = sag.real_joints(&self.model, q, 0.0);
+            self.check_gripper_at(real.as_slice()).map_err(|e| {
+                format!("{e}, where the arm really is once it sags (its config's [sag])")
+            })?;
+        }
+        Ok(())
+    }
+
+    /// [`Self::check_tool_point`] at joints `q` as they are (no sag).
+    fn check_gripper_at(&self, q: &[f64]) -> Result<(), String> {
         let tool = self
             .model
             .fk(FkMethod::Pox, q, EndPoint::Tool)

@@ -3,6 +3,7 @@
 
 pub mod noise;
 pub mod obb;
+pub mod piece;
 pub mod render;
 pub mod scenes;
 pub mod shapes;

@@ -2,7 +2,7 @@
 //! atomically (a crash mid-save leaves the old file, never half a file). A saved table carries
 //! the run's provenance stamp under `provenance` (which `data.load` leaves out again).
 
-use super::{is_plain_file_name, misuse, poisoned};
+use super::{add, is_plain_file_name, misuse, poisoned};
 use crate::script::control::Link;
 use mlua::{Lua, LuaSerdeExt, Table, Value};
 use std::path::PathBuf;
@@ -45,101 +45,114 @@ fn saved(lua: &Lua, st: &Link, path: &std::path::Path, text: &str) -> mlua::Resu
 
 pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let t = lua.create_table()?;
-    let st = station.clone();
-    t.set(
-        "save",
-        super::func(lua, move |lua, (name, value): (String, Value)| {
-            let path = path_of(&st, lua, &name)?;
-            let json: serde_json::Value = lua.from_value(value).map_err(|e| {
-                misuse(
-                    lua,
-                    format!("data.save(\"{name}\"): cannot store this value: {e}"),
-                )
-            })?;
-            // A table carries where it came from (stripped again by data.load).
-            let stamp = st.lock().map_err(poisoned)?.provenance.clone();
-            let json = stamp.into_json(json);
-            let text = if path.extension().is_some_and(|e| e == "toml") {
-                toml::to_string_pretty(&json).map_err(|e| {
-                    misuse(
-                        lua,
-                        format!(
-                            "data.save(\"{name}\"): TOML cannot hold this value ({e}); use .json"
-                        ),
-                    )
-                })?
-            } else {
-                serde_json::to_string_pretty(&json).map_err(|e| misuse(lua, e))?
-            };
-            saved(lua, &st, &path, &text)
-        })?,
-    )?;
-    let st = station.clone();
-    t.set(
-        "load",
-        super::func(lua, move |lua, name: String| {
-            let path = path_of(&st, lua, &name)?;
-            let text = match std::fs::read_to_string(&path) {
-                Ok(t) => t,
-                Err(e) => {
-                    return Ok((
-                        Value::Nil,
-                        Value::String(
-                            lua.create_string(format!("cannot read {}: {e}", path.display()))?,
-                        ),
-                    ));
-                }
-            };
-            let parsed: Result<serde_json::Value, String> =
-                if path.extension().is_some_and(|e| e == "toml") {
-                    toml::from_str(&text).map_err(|e| e.to_string())
-                } else {
-                    serde_json::from_str(&text).map_err(|e| e.to_string())
-                };
-            match parsed.map(crate::provenance::Stamp::strip_json) {
-                Ok(v) => Ok((lua.to_value(&v)?, Value::Nil)),
-                Err(e) => Ok((
-                    Value::Nil,
-                    Value::String(lua.create_string(format!("{}: {e}", path.display()))?),
-                )),
-            }
-        })?,
-    )?;
-    let st = station.clone();
-    t.set(
-        "save_csv",
-        super::func(lua, move |lua, (name, rows): (String, Table)| {
-            if !name.ends_with(".csv") {
-                return Err(misuse(lua, format!("data.save_csv(\"{name}\"): the name must end in .csv")));
-            }
-            if !is_plain_file_name(&name) {
-                return Err(misuse(lua, format!("data name \"{name}\": use a plain file name (letters, digits, _ - .), no folders")));
-            }
-            let path = st.lock().map_err(poisoned)?.data_dir.join(&name);
-            let tostring: mlua::Function = lua.globals().get("tostring")?;
-            let mut text = String::new();
-            for row in rows.sequence_values::<Table>() {
-                let row = row.map_err(|e| misuse(lua, format!("data.save_csv: every row must be a table ({e})")))?;
-                let mut cells = Vec::new();
-                for v in row.sequence_values::<Value>() {
-                    let s: String = tostring.call(v?)?;
-                    // Quote cells that need it.
-                    cells.push(if s.contains([',', '"', '\n']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s });
-                }
-                text.push_str(&cells.join(","));
-                text.push('\n');
-            }
-            saved(lua, &st, &path, &text)
-        })?,
-    )?;
-    let st = station;
-    t.set(
-        "exists",
-        super::func(lua, move |lua, name: String| {
-            Ok(path_of(&st, lua, &name)?.is_file())
-        })?,
-    )?;
+    add(lua, &t, "save", &station, data_save)?;
+    add(lua, &t, "load", &station, data_load)?;
+    add(lua, &t, "save_csv", &station, data_save_csv)?;
+    add(lua, &t, "exists", &station, data_exists)?;
     lua.globals().set("data", t)
+}
+
+/// The Lua function `data.save`.
+fn data_save(lua: &Lua, st: &Link, (name, value): (String, Value)) -> mlua::Result<(Value, Value)> {
+    let path = path_of(st, lua, &name)?;
+    let json: serde_json::Value = lua.from_value(value).map_err(|e| {
+        misuse(
+            lua,
+            format!("data.save(\"{name}\"): cannot store this value: {e}"),
+        )
+    })?;
+    // A table carries where it came from (stripped again by data.load).
+    let stamp = st.lock().map_err(poisoned)?.provenance.clone();
+    let json = stamp.into_json(json);
+    let text = if path.extension().is_some_and(|e| e == "toml") {
+        toml::to_string_pretty(&json).map_err(|e| {
+            misuse(
+                lua,
+                format!("data.save(\"{name}\"): TOML cannot hold this value ({e}); use .json"),
+            )
+        })?
+    } else {
+        serde_json::to_string_pretty(&json).map_err(|e| misuse(lua, e))?
+    };
+    saved(lua, st, &path, &text)
+}
+
+/// The Lua function `data.load`.
+fn data_load(lua: &Lua, st: &Link, name: String) -> mlua::Result<(Value, Value)> {
+    let path = path_of(st, lua, &name)?;
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) => {
+            return Ok((
+                Value::Nil,
+                Value::String(lua.create_string(format!("cannot read {}: {e}", path.display()))?),
+            ));
+        }
+    };
+    let parsed: Result<serde_json::Value, String> = if path.extension().is_some_and(|e| e == "toml")
+    {
+        toml::from_str(&text).map_err(|e| e.to_string())
+    } else {
+        serde_json::from_str(&text).map_err(|e| e.to_string())
+    };
+    match parsed.map(crate::provenance::Stamp::strip_json) {
+        Ok(v) => Ok((lua.to_value(&v)?, Value::Nil)),
+        Err(e) => Ok((
+            Value::Nil,
+            Value::String(lua.create_string(format!("{}: {e}", path.display()))?),
+        )),
+    }
+}
+
+/// The Lua function `data.save_csv`.
+fn data_save_csv(
+    lua: &Lua,
+    st: &Link,
+    (name, rows): (String, Table),
+) -> mlua::Result<(Value, Value)> {
+    if !name.ends_with(".csv") {
+        return Err(misuse(
+            lua,
+            format!("data.save_csv(\"{name}\"): the name must end in .csv"),
+        ));
+    }
+    if !is_plain_file_name(&name) {
+        return Err(misuse(
+            lua,
+            format!(
+                "data name \"{name}\": use a plain file name (letters, digits, _ - .), no folders"
+            ),
+        ));
+    }
+    let path = st.lock().map_err(poisoned)?.data_dir.join(&name);
+    let tostring: mlua::Function = lua.globals().get("tostring")?;
+    let mut text = String::new();
+    for row in rows.sequence_values::<Table>() {
+        let row = row.map_err(|e| {
+            misuse(
+                lua,
+                format!("data.save_csv: every row must be a table ({e})"),
+            )
+        })?;
+        let mut cells = Vec::new();
+        for v in row.sequence_values::<Value>() {
+            let s: String = tostring.call(v?)?;
+            // Quote cells that need it.
+            cells.push(if s.contains([',', '"', '\n']) {
+                format!("\"{}\"", s.replace('"', "\"\""))
+            } else {
+                s
+            });
+        }
+        text.push_str(&cells.join(","));
+        text.push('\n');
+    }
+    saved(lua, st, &path, &text)
+}
+
+/// The Lua function `data.exists`.
+fn data_exists(lua: &Lua, st: &Link, name: String) -> mlua::Result<bool> {
+    Ok(path_of(st, lua, &name)?.is_file())
 }
 
 #[cfg(test)]

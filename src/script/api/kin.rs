@@ -1,6 +1,6 @@
 //! `kin`: forward and inverse kinematics and pose helpers on the loaded robot (mm, rad).
 
-use super::{misuse, numbers, pose_from, pose_to};
+use super::{add, misuse, numbers, pose_from, pose_to};
 use crate::kin::pose::rotation_angle_between;
 use crate::kin::{EndPoint, FkMethod, Frame, Joints, RobotModel};
 use mlua::{Lua, Table, Value};
@@ -145,8 +145,16 @@ fn fk_matrix_fn(lua: &Lua, model: Arc<RobotModel>) -> mlua::Result<mlua::Functio
     })
 }
 
+/// What the `kin` table works on: the robot and the station's fitted sag model.
+#[derive(Clone)]
+struct Kin {
+    model: Arc<RobotModel>,
+    aim: Aim,
+}
+
 pub(super) fn install(lua: &Lua, model: Arc<RobotModel>, aim: Aim) -> mlua::Result<()> {
     let t = lua.create_table()?;
+    // Forward kinematics (hot: built once per method, no handle lookup).
     t.set(
         "_fk",
         fk_fn(lua, model.clone(), FkMethod::Pox, aim.clone())?,
@@ -155,167 +163,163 @@ pub(super) fn install(lua: &Lua, model: Arc<RobotModel>, aim: Aim) -> mlua::Resu
         "_fk_dh",
         fk_fn(lua, model.clone(), FkMethod::Dh, aim.clone())?,
     )?;
-    let (m, a) = (model.clone(), aim.clone());
-    t.set(
-        "compensate",
-        super::func(lua, move |lua, q: Value| {
-            let q = numbers(&q, "joint angles", Some(m.joints())).map_err(|e| misuse(lua, e))?;
-            let sag = match fitted(&a) {
-                Ok(s) => s,
-                Err(e) => return Ok((Value::Nil, Value::String(lua.create_string(e)?))),
-            };
-            let cmd = sag.command_for(&m, &q, 0.0);
-            Ok((
-                Value::Table(lua.create_sequence_from(cmd.to_vec())?),
-                Value::Nil,
-            ))
-        })?,
-    )?;
-    let a = aim.clone();
-    t.set(
-        "sag",
-        super::func(lua, move |lua, ()| {
-            let Ok(sag) = fitted(&a) else {
-                return Ok(Value::Nil);
-            };
-            let t = lua.create_table()?;
-            t.set("offsets", lua.create_sequence_from(sag.offsets.clone())?)?;
-            t.set(
-                "compliance",
-                lua.create_sequence_from(sag.compliance.clone())?,
-            )?;
-            Ok(Value::Table(t))
-        })?,
-    )?;
     t.set("fk_matrix", fk_matrix_fn(lua, model.clone())?)?;
-
-    let m = model.clone();
-    t.set(
-        "ik",
-        super::func(lua, move |lua, (pose, opts): (Value, Option<Table>)| {
-            let target = pose_from(&pose).map_err(|e| misuse(lua, e))?.to_frame();
-            let seed: Joints = match opts.as_ref().map(|o| o.get::<Value>("seed")).transpose()? {
-                Some(v @ Value::Table(_)) => {
-                    let s = numbers(&v, "seed", Some(m.joints())).map_err(|e| misuse(lua, e))?;
-                    Joints::from_slice(&s).map_err(|e| misuse(lua, e))?
-                }
-                _ => m.pose("home").unwrap_or_else(|| Joints::zeros(m.joints())),
-            };
-            let numeric = opts
-                .as_ref()
-                .and_then(|o| o.get::<Option<bool>>("numeric").ok().flatten())
-                .unwrap_or(false);
-            let at = end_point(&opts);
-            let result = if numeric {
-                m.ik_numeric(&target, at, &seed, &Default::default())
-                    .map(crate::kin::ik::IkSolutions::single)
-            } else {
-                m.ik_any(&target, at, &seed)
-            };
-            match result {
-                Ok(sols) => {
-                    let list: Vec<Table> = sols
-                        .as_slice()
-                        .iter()
-                        .map(|q| lua.create_sequence_from(q.to_vec()))
-                        .collect::<mlua::Result<_>>()?;
-                    Ok((Value::Table(lua.create_sequence_from(list)?), Value::Nil))
-                }
-                Err(e) => Ok((Value::Nil, Value::String(lua.create_string(e.to_string())?))),
-            }
-        })?,
-    )?;
-
-    let m = model.clone();
-    t.set(
-        "reachable",
-        super::func(lua, move |lua, (x, y, z): (f64, f64, f64)| {
-            match crate::kin::reach::top_down_reachable(&m, x, y, z) {
-                Ok(yaw) => Ok((Value::Boolean(true), Value::Number(yaw))),
-                Err(e) => Ok((Value::Boolean(false), Value::String(lua.create_string(e)?))),
-            }
-        })?,
-    )?;
-
-    let m = model.clone();
-    t.set(
-        "fk_firmware",
-        super::func(
-            lua,
-            move |lua, (q, list, opts): (Value, Value, Option<Table>)| {
-                let q =
-                    numbers(&q, "joint angles", Some(m.joints())).map_err(|e| misuse(lua, e))?;
-                let flat =
-                    numbers(&list, "firmware DH list", Some(28)).map_err(|e| misuse(lua, e))?;
-                let chain = m.firmware_chain(&flat).map_err(|e| misuse(lua, e))?;
-                let flange = chain.fk(&q).map_err(|e| misuse(lua, e))?;
-                pose_to(lua, &m.at(flange, end_point(&opts)).pose())
-            },
-        )?,
-    )?;
-    let m = model.clone();
-    t.set(
-        "fk_urdf",
-        super::func(lua, move |lua, (q, opts): (Value, Option<Table>)| {
-            let q = numbers(&q, "joint angles", Some(m.joints())).map_err(|e| misuse(lua, e))?;
-            // opts.origins: a chain of its own (arm.calibration()); else the config's.
-            let given = match opts
-                .as_ref()
-                .map(|o| o.get::<Value>("origins"))
-                .transpose()?
-            {
-                Some(Value::Table(rows)) => {
-                    let mut out = Vec::new();
-                    for (i, r) in rows.sequence_values::<Value>().enumerate() {
-                        let r = numbers(&r?, &format!("origins[{}]", i + 1), Some(6))
-                            .map_err(|e| misuse(lua, e))?;
-                        out.push([r[0], r[1], r[2], r[3], r[4], r[5]]);
-                    }
-                    Some(crate::kin::urdf::UrdfChain::new(&out).map_err(|e| misuse(lua, e))?)
-                }
-                _ => None,
-            };
-            let Some(chain) = given.as_ref().or(m.urdf()) else {
-                return Err(misuse(
-                    lua,
-                    format!("{} has no [urdf] origins in its config", m.name()),
-                ));
-            };
-            let flange = chain.fk(&q).map_err(|e| misuse(lua, e))?;
-            pose_to(lua, &m.at(flange, end_point(&opts)).pose())
-        })?,
-    )?;
-    t.set(
-        "pose_to_matrix",
-        super::func(lua, |lua, pose: Value| {
-            let p = pose_from(&pose).map_err(|e| misuse(lua, e))?;
-            matrix_to(lua, &p.to_frame())
-        })?,
-    )?;
-    t.set(
-        "matrix_to_pose",
-        super::func(lua, |lua, m: Value| {
-            let f = matrix_from(lua, &m)?;
-            pose_to(lua, &f.pose())
-        })?,
-    )?;
-    t.set(
-        "rotation_error",
-        super::func(lua, |lua, (a, b): (Value, Value)| {
-            let a = pose_from(&a).map_err(|e| misuse(lua, e))?.to_frame();
-            let b = pose_from(&b).map_err(|e| misuse(lua, e))?.to_frame();
-            Ok(rotation_angle_between(&a.r, &b.r))
-        })?,
-    )?;
-    t.set(
-        "distance",
-        super::func(lua, |lua, (a, b): (Value, Value)| {
-            let a = pose_from(&a).map_err(|e| misuse(lua, e))?.to_frame();
-            let b = pose_from(&b).map_err(|e| misuse(lua, e))?.to_frame();
-            Ok((a.p - b.p).norm())
-        })?,
-    )?;
+    let kin = Kin { model, aim };
+    add(lua, &t, "compensate", &kin, compensate)?;
+    add(lua, &t, "sag", &kin, sag)?;
+    add(lua, &t, "ik", &kin, ik)?;
+    add(lua, &t, "reachable", &kin, reachable)?;
+    add(lua, &t, "fk_firmware", &kin, fk_firmware)?;
+    add(lua, &t, "fk_urdf", &kin, fk_urdf)?;
+    // Pose arithmetic (no robot needed).
+    add(lua, &t, "pose_to_matrix", &(), pose_to_matrix)?;
+    add(lua, &t, "matrix_to_pose", &(), matrix_to_pose)?;
+    add(lua, &t, "rotation_error", &(), rotation_error)?;
+    add(lua, &t, "distance", &(), distance)?;
     lua.globals().set("kin", t)
+}
+
+/// `kin.compensate(q)`: the joints to command so the sagging arm really is at `q`.
+fn compensate(lua: &Lua, k: &Kin, q: Value) -> mlua::Result<(Value, Value)> {
+    let m = &k.model;
+    let q = numbers(&q, "joint angles", Some(m.joints())).map_err(|e| misuse(lua, e))?;
+    let sag = match fitted(&k.aim) {
+        Ok(s) => s,
+        Err(e) => return Ok((Value::Nil, Value::String(lua.create_string(e)?))),
+    };
+    let cmd = sag.command_for(m, &q, 0.0);
+    Ok((
+        Value::Table(lua.create_sequence_from(cmd.to_vec())?),
+        Value::Nil,
+    ))
+}
+
+/// `kin.sag()`: the fitted model's offsets and compliances, or nil.
+fn sag(lua: &Lua, k: &Kin, (): ()) -> mlua::Result<Value> {
+    let Ok(sag) = fitted(&k.aim) else {
+        return Ok(Value::Nil);
+    };
+    let t = lua.create_table()?;
+    t.set("offsets", lua.create_sequence_from(sag.offsets.clone())?)?;
+    t.set(
+        "compliance",
+        lua.create_sequence_from(sag.compliance.clone())?,
+    )?;
+    Ok(Value::Table(t))
+}
+
+/// `kin.ik(pose, opts)`: every closed-form solution (or the numeric one), or nil and why.
+fn ik(lua: &Lua, k: &Kin, (pose, opts): (Value, Option<Table>)) -> mlua::Result<(Value, Value)> {
+    let m = &k.model;
+    let target = pose_from(&pose).map_err(|e| misuse(lua, e))?.to_frame();
+    let seed: Joints = match opts.as_ref().map(|o| o.get::<Value>("seed")).transpose()? {
+        Some(v @ Value::Table(_)) => {
+            let s = numbers(&v, "seed", Some(m.joints())).map_err(|e| misuse(lua, e))?;
+            Joints::from_slice(&s).map_err(|e| misuse(lua, e))?
+        }
+        _ => m.pose("home").unwrap_or_else(|| Joints::zeros(m.joints())),
+    };
+    let numeric = opts
+        .as_ref()
+        .and_then(|o| o.get::<Option<bool>>("numeric").ok().flatten())
+        .unwrap_or(false);
+    let at = end_point(&opts);
+    let result = if numeric {
+        m.ik_numeric(&target, at, &seed, &Default::default())
+            .map(crate::kin::ik::IkSolutions::single)
+    } else {
+        m.ik_any(&target, at, &seed)
+    };
+    match result {
+        Ok(sols) => {
+            let list: Vec<Table> = sols
+                .as_slice()
+                .iter()
+                .map(|q| lua.create_sequence_from(q.to_vec()))
+                .collect::<mlua::Result<_>>()?;
+            Ok((Value::Table(lua.create_sequence_from(list)?), Value::Nil))
+        }
+        Err(e) => Ok((Value::Nil, Value::String(lua.create_string(e.to_string())?))),
+    }
+}
+
+/// `kin.reachable(x, y, z)`: true and the yaw of a top-down grasp there, or false and why.
+fn reachable(lua: &Lua, k: &Kin, (x, y, z): (f64, f64, f64)) -> mlua::Result<(Value, Value)> {
+    match crate::kin::reach::top_down_reachable(&k.model, x, y, z) {
+        Ok(yaw) => Ok((Value::Boolean(true), Value::Number(yaw))),
+        Err(e) => Ok((Value::Boolean(false), Value::String(lua.create_string(e)?))),
+    }
+}
+
+/// `kin.fk_firmware(q, list, opts)`: FK through the controller's 28-number DH list.
+fn fk_firmware(
+    lua: &Lua,
+    k: &Kin,
+    (q, list, opts): (Value, Value, Option<Table>),
+) -> mlua::Result<Table> {
+    let m = &k.model;
+    let q = numbers(&q, "joint angles", Some(m.joints())).map_err(|e| misuse(lua, e))?;
+    let flat = numbers(&list, "firmware DH list", Some(28)).map_err(|e| misuse(lua, e))?;
+    let chain = m.firmware_chain(&flat).map_err(|e| misuse(lua, e))?;
+    let flange = chain.fk(&q).map_err(|e| misuse(lua, e))?;
+    pose_to(lua, &m.at(flange, end_point(&opts)).pose())
+}
+
+/// `kin.fk_urdf(q, opts)`: FK through URDF-style joint origins (`opts.origins` or the config's).
+fn fk_urdf(lua: &Lua, k: &Kin, (q, opts): (Value, Option<Table>)) -> mlua::Result<Table> {
+    let m = &k.model;
+    let q = numbers(&q, "joint angles", Some(m.joints())).map_err(|e| misuse(lua, e))?;
+    // opts.origins: a chain of its own (arm.calibration()); else the config's.
+    let given = match opts
+        .as_ref()
+        .map(|o| o.get::<Value>("origins"))
+        .transpose()?
+    {
+        Some(Value::Table(rows)) => {
+            let mut out = Vec::new();
+            for (i, r) in rows.sequence_values::<Value>().enumerate() {
+                let r = numbers(&r?, &format!("origins[{}]", i + 1), Some(6))
+                    .map_err(|e| misuse(lua, e))?;
+                out.push([r[0], r[1], r[2], r[3], r[4], r[5]]);
+            }
+            Some(crate::kin::urdf::UrdfChain::new(&out).map_err(|e| misuse(lua, e))?)
+        }
+        _ => None,
+    };
+    let Some(chain) = given.as_ref().or(m.urdf()) else {
+        return Err(misuse(
+            lua,
+            format!("{} has no [urdf] origins in its config", m.name()),
+        ));
+    };
+    let flange = chain.fk(&q).map_err(|e| misuse(lua, e))?;
+    pose_to(lua, &m.at(flange, end_point(&opts)).pose())
+}
+
+/// `kin.pose_to_matrix(pose)`: the 4×4 of a pose.
+fn pose_to_matrix(lua: &Lua, _: &(), pose: Value) -> mlua::Result<Table> {
+    let p = pose_from(&pose).map_err(|e| misuse(lua, e))?;
+    matrix_to(lua, &p.to_frame())
+}
+
+/// `kin.matrix_to_pose(m)`: the pose of a 4×4.
+fn matrix_to_pose(lua: &Lua, _: &(), m: Value) -> mlua::Result<Table> {
+    let f = matrix_from(lua, &m)?;
+    pose_to(lua, &f.pose())
+}
+
+/// `kin.rotation_error(a, b)`: the angle between two poses' orientations (rad).
+fn rotation_error(lua: &Lua, _: &(), (a, b): (Value, Value)) -> mlua::Result<f64> {
+    let a = pose_from(&a).map_err(|e| misuse(lua, e))?.to_frame();
+    let b = pose_from(&b).map_err(|e| misuse(lua, e))?.to_frame();
+    Ok(rotation_angle_between(&a.r, &b.r))
+}
+
+/// `kin.distance(a, b)`: the distance between two poses' positions (mm).
+fn distance(lua: &Lua, _: &(), (a, b): (Value, Value)) -> mlua::Result<f64> {
+    let a = pose_from(&a).map_err(|e| misuse(lua, e))?.to_frame();
+    let b = pose_from(&b).map_err(|e| misuse(lua, e))?.to_frame();
+    Ok((a.p - b.p).norm())
 }
 
 #[cfg(test)]

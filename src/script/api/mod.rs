@@ -72,22 +72,24 @@ where
     })
 }
 
-/// Registers `f` as `table[name]`: a named Rust function of the Lua table, given the script's
-/// link to the station and its converted arguments (timed and with argument errors named as
-/// [`func`] does). One line per Lua function, so an install reads like a table of contents.
-pub(crate) fn add<A, R>(
+/// Registers `f` as `table[name]`: a named Rust function of the Lua table, given the handle
+/// it works on (the script's link to the station, or a smaller one such as the robot model) and
+/// its converted arguments (timed, and with argument errors named, as [`func`] does). One line
+/// per Lua function, so an install reads like a table of contents.
+pub(crate) fn add<H, A, R>(
     lua: &Lua,
     table: &mlua::Table,
     name: &str,
-    link: &crate::script::control::Link,
-    f: fn(&Lua, &crate::script::control::Link, A) -> mlua::Result<R>,
+    handle: &H,
+    f: fn(&Lua, &H, A) -> mlua::Result<R>,
 ) -> mlua::Result<()>
 where
+    H: Clone + mlua::MaybeSend + 'static,
     A: mlua::FromLuaMulti + 'static,
     R: mlua::IntoLuaMulti + 'static,
 {
-    let link = link.clone();
-    table.set(name, func(lua, move |lua, args: A| f(lua, &link, args))?)
+    let handle = handle.clone();
+    table.set(name, func(lua, move |lua, args: A| f(lua, &handle, args))?)
 }
 
 /// An API function's arguments, or the error converting them — kept rather than raised, so
