@@ -40,6 +40,87 @@ pub fn build_model(file: &Path, raw: ArmFile) -> Result<RobotModel, ConfigError>
     v.count("position_limits", raw.position_limits.len(), n)?;
     v.count("speed_limits", raw.speed_limits.len(), n)?;
     v.count("accel_limits", raw.accel_limits.len(), n)?;
+    let limits = limits_of(&v, &raw)?;
+
+    let dh = v.dh_chain("dh", DhConvention::Standard, &raw.dh, n)?;
+    let mdh = match &raw.mdh {
+        Some(t) => Some(v.dh_chain("mdh", DhConvention::Modified, t, n)?),
+        None => None,
+    };
+
+    v.count("pox.screws", raw.pox.screws.len(), n)?;
+    let mut screws = Vec::with_capacity(n);
+    for (i, s) in raw.pox.screws.iter().enumerate() {
+        screws.push(Screw::new(*s).map_err(|m| v.err(&format!("pox.screws[{i}]"), m))?);
+    }
+    let m = v.rigid("pox.m", &raw.pox.m)?;
+    let pox = PoxChain::new(m, &screws).map_err(|e| v.err("pox.screws", e))?;
+
+    let tool = tool_of(&v, &raw)?;
+
+    raw.gripper.check().map_err(|e| v.err("gripper", e))?;
+    if let Some(b) = &raw.body {
+        b.check(n).map_err(|e| v.err("body", e))?;
+    }
+    if let Some(sv) = &raw.servos {
+        let lims: Vec<(f64, f64)> = raw.position_limits.iter().map(|l| (l[0], l[1])).collect();
+        sv.check(n, &lims).map_err(|e| v.err("servos", e))?;
+    }
+    if let Some(wc) = &raw.workcell
+        && (wc.is_empty() || wc.contains(['/', '\\']) || wc.starts_with('.'))
+    {
+        return Err(v.err(
+            "workcell",
+            format!("{wc:?}: the name of a file in config/ without .toml, e.g. \"workcell_rx200\""),
+        ));
+    }
+    if let Some(sg) = &raw.sag {
+        sg.check(n).map_err(|e| v.err("sag", e))?;
+    }
+
+    let workspace = workspace_of(&v, &raw)?;
+    let poses = poses_of(&v, &raw, &limits)?;
+
+    let urdf = match &raw.urdf {
+        None => None,
+        Some(u) => {
+            v.count("urdf.origins", u.origins.len(), n)?;
+            Some(super::urdf::UrdfChain::new(&u.origins).map_err(|e| v.err("urdf.origins", e))?)
+        }
+    };
+    let model = RobotModel::new(
+        raw.name,
+        raw.description,
+        raw.joints,
+        limits,
+        dh,
+        mdh,
+        pox,
+        raw.firmware.dh_convention,
+        tool,
+        workspace,
+        poses,
+    )
+    .map_err(|e| v.err("pox", e))?
+    .with_gripper(raw.gripper);
+    let model = match raw.body {
+        Some(b) => model.with_body(b),
+        None => model,
+    };
+    let model = match raw.sag {
+        Some(sg) => model.with_sag(sg),
+        None => model,
+    };
+    let model = model.with_station(raw.servos, raw.workcell);
+    match urdf {
+        Some(u) => model.with_urdf(u).map_err(|e| v.err("urdf", e)),
+        None => Ok(model),
+    }
+}
+
+/// The joint limits: finite, ordered positions and positive speeds and accelerations.
+fn limits_of(v: &Validator, raw: &ArmFile) -> Result<Vec<JointLimit>, ConfigError> {
+    let n = raw.joints.len();
     let mut limits = Vec::with_capacity(n);
     for (i, (&[min, max], (&speed, &accel))) in raw
         .position_limits
@@ -79,21 +160,11 @@ pub fn build_model(file: &Path, raw: ArmFile) -> Result<RobotModel, ConfigError>
             accel,
         });
     }
+    Ok(limits)
+}
 
-    let dh = v.dh_chain("dh", DhConvention::Standard, &raw.dh, n)?;
-    let mdh = match &raw.mdh {
-        Some(t) => Some(v.dh_chain("mdh", DhConvention::Modified, t, n)?),
-        None => None,
-    };
-
-    v.count("pox.screws", raw.pox.screws.len(), n)?;
-    let mut screws = Vec::with_capacity(n);
-    for (i, s) in raw.pox.screws.iter().enumerate() {
-        screws.push(Screw::new(*s).map_err(|m| v.err(&format!("pox.screws[{i}]"), m))?);
-    }
-    let m = v.rigid("pox.m", &raw.pox.m)?;
-    let pox = PoxChain::new(m, &screws).map_err(|e| v.err("pox.screws", e))?;
-
+/// The tool frame: a finite offset (mm) and, if given, a rigid rotation.
+fn tool_of(v: &Validator, raw: &ArmFile) -> Result<Frame, ConfigError> {
     if raw.tool.offset.iter().any(|x| !x.is_finite()) {
         return Err(v.err(
             "tool.offset",
@@ -113,27 +184,11 @@ pub fn build_model(file: &Path, raw: ArmFile) -> Result<RobotModel, ConfigError>
             ],
         )?,
     };
+    Ok(tool)
+}
 
-    raw.gripper.check().map_err(|e| v.err("gripper", e))?;
-    if let Some(b) = &raw.body {
-        b.check(n).map_err(|e| v.err("body", e))?;
-    }
-    if let Some(sv) = &raw.servos {
-        let lims: Vec<(f64, f64)> = raw.position_limits.iter().map(|l| (l[0], l[1])).collect();
-        sv.check(n, &lims).map_err(|e| v.err("servos", e))?;
-    }
-    if let Some(wc) = &raw.workcell
-        && (wc.is_empty() || wc.contains(['/', '\\']) || wc.starts_with('.'))
-    {
-        return Err(v.err(
-            "workcell",
-            format!("{wc:?}: the name of a file in config/ without .toml, e.g. \"workcell_rx200\""),
-        ));
-    }
-    if let Some(sg) = &raw.sag {
-        sg.check(n).map_err(|e| v.err("sag", e))?;
-    }
-
+/// The workspace box (mm): ordered corners, and a floor below the board only when allowed.
+fn workspace_of(v: &Validator, raw: &ArmFile) -> Result<Option<Workspace>, ConfigError> {
     let workspace = match &raw.workspace {
         None => None,
         Some(w) => {
@@ -164,12 +219,21 @@ pub fn build_model(file: &Path, raw: ArmFile) -> Result<RobotModel, ConfigError>
             })
         }
     };
+    Ok(workspace)
+}
 
+/// The named poses: one angle per joint, each within its limits.
+fn poses_of(
+    v: &Validator,
+    raw: &ArmFile,
+    limits: &[JointLimit],
+) -> Result<BTreeMap<String, Vec<f64>>, ConfigError> {
+    let n = raw.joints.len();
     let mut poses = BTreeMap::new();
     for (name, q) in &raw.poses {
         let key = format!("poses.{name}");
         v.count(&key, q.len(), n)?;
-        for (i, (&qi, lim)) in q.iter().zip(&limits).enumerate() {
+        for (i, (&qi, lim)) in q.iter().zip(limits).enumerate() {
             if !(qi >= lim.min && qi <= lim.max) {
                 return Err(v.err(
                     &key,
@@ -185,42 +249,7 @@ pub fn build_model(file: &Path, raw: ArmFile) -> Result<RobotModel, ConfigError>
         }
         poses.insert(name.clone(), q.clone());
     }
-
-    let urdf = match &raw.urdf {
-        None => None,
-        Some(u) => {
-            v.count("urdf.origins", u.origins.len(), n)?;
-            Some(super::urdf::UrdfChain::new(&u.origins).map_err(|e| v.err("urdf.origins", e))?)
-        }
-    };
-    let model = RobotModel::new(
-        raw.name,
-        raw.description,
-        raw.joints,
-        limits,
-        dh,
-        mdh,
-        pox,
-        raw.firmware.dh_convention,
-        tool,
-        workspace,
-        poses,
-    )
-    .map_err(|e| v.err("pox", e))?
-    .with_gripper(raw.gripper);
-    let model = match raw.body {
-        Some(b) => model.with_body(b),
-        None => model,
-    };
-    let model = match raw.sag {
-        Some(sg) => model.with_sag(sg),
-        None => model,
-    };
-    let model = model.with_station(raw.servos, raw.workcell);
-    match urdf {
-        Some(u) => model.with_urdf(u).map_err(|e| v.err("urdf", e)),
-        None => Ok(model),
-    }
+    Ok(poses)
 }
 
 /// Helper that knows the file, for messages.
