@@ -110,42 +110,11 @@ impl Runtime {
                 }
             }
             Action::DetectBlocks if !idle => refuse(self, "looking for blocks"),
-            Action::DetectBlocks => {
-                let mut s = lock(&self.station);
-                let now = s.now;
-                let found = match s.vision.as_mut() {
-                    None => Err("this station has no camera".to_string()),
-                    Some(v) => v.detect_blocks(now).map(|()| {
-                        v.blocks
-                            .iter()
-                            .filter(|b| b.distractor.is_none() && !b.covered)
-                            .count()
-                    }),
-                };
-                match found {
-                    Ok(n) => s.log(Level::Info, "dashboard", format!("{n} blocks seen")),
-                    Err(e) => s.log(Level::Warn, "dashboard", format!("no blocks: {e}")),
-                }
-            }
+            Action::DetectBlocks => self.detect_blocks_now(),
             Action::PickPlace { .. } if !idle => refuse(self, "pick-and-place"),
             Action::PickPlace { block, to } => self.start_pick_place(&block, to),
             Action::TeachToggle if !idle => refuse(self, "teach mode"),
-            Action::TeachToggle => {
-                let mut s = lock(&self.station);
-                let on = s.arm.state().mode != ArmMode::Teach;
-                match s.arm.set_teach(on) {
-                    Ok(()) => s.log(
-                        Level::Info,
-                        "dashboard",
-                        if on {
-                            "teach mode on: move the arm by hand"
-                        } else {
-                            "teach mode off"
-                        },
-                    ),
-                    Err(e) => s.log(Level::Warn, "dashboard", e.to_string()),
-                }
-            }
+            Action::TeachToggle => self.toggle_teach(),
             Action::Jog { joint, step } => {
                 let mut s = lock(&self.station);
                 let state = s.arm.state();
@@ -175,6 +144,43 @@ impl Runtime {
                 }
                 self.run_queued_key();
             }
+        }
+    }
+
+    /// The `b` key: looks for blocks in a fresh frame and says how many it sees.
+    fn detect_blocks_now(&mut self) {
+        let mut s = lock(&self.station);
+        let now = s.now;
+        let found = match s.vision.as_mut() {
+            None => Err("this station has no camera".to_string()),
+            Some(v) => v.detect_blocks(now).map(|()| {
+                v.blocks
+                    .iter()
+                    .filter(|b| b.distractor.is_none() && !b.covered)
+                    .count()
+            }),
+        };
+        match found {
+            Ok(n) => s.log(Level::Info, "dashboard", format!("{n} blocks seen")),
+            Err(e) => s.log(Level::Warn, "dashboard", format!("no blocks: {e}")),
+        }
+    }
+
+    /// The `t` key: free-drive (teach) on or off.
+    fn toggle_teach(&mut self) {
+        let mut s = lock(&self.station);
+        let on = s.arm.state().mode != ArmMode::Teach;
+        match s.arm.set_teach(on) {
+            Ok(()) => s.log(
+                Level::Info,
+                "dashboard",
+                if on {
+                    "teach mode on: move the arm by hand"
+                } else {
+                    "teach mode off"
+                },
+            ),
+            Err(e) => s.log(Level::Warn, "dashboard", e.to_string()),
         }
     }
 }
