@@ -57,11 +57,16 @@ const KNOWN_UPWARD: &[(&str, &str)] = &[
 
 /// The layer of module path `m` (`a::b::c`); `None` for the crate root.
 fn layer_of(m: &str) -> Option<u8> {
+    entry_of(m).map(|(_, l)| l)
+}
+
+/// The [`LAYERS`] entry that places module path `m`: its longest matching prefix and layer.
+fn entry_of(m: &str) -> Option<(&'static str, u8)> {
     LAYERS
         .iter()
         .filter(|(p, _)| m == *p || m.starts_with(&format!("{p}::")))
         .max_by_key(|(p, _)| p.len())
-        .map(|(_, l)| *l)
+        .copied()
 }
 
 #[cfg(test)]
@@ -162,12 +167,7 @@ mod tests {
                 };
                 if theirs > mine {
                     let rel = f.strip_prefix(&src).unwrap().display().to_string();
-                    let top = LAYERS
-                        .iter()
-                        .filter(|(p, _)| path == *p || path.starts_with(&format!("{p}::")))
-                        .max_by_key(|(p, _)| p.len())
-                        .map(|(p, _)| p.to_string())
-                        .unwrap_or_default();
+                    let top = entry_of(&path).map_or("", |(p, _)| p).to_string();
                     upward.push((rel, line, top, path, mine, theirs));
                 }
             }
