@@ -612,3 +612,92 @@ fn bad_recordings_are_clear_errors() {
         eprintln!("{file}: {}", text.lines().last().unwrap_or(""));
     }
 }
+
+/// A generated family of damaged recordings played to the end through the binary: a 3-frame
+/// recording cut at 12 places and with bytes overwritten at 12 places (chunk headers, index,
+/// frame data), each run by a task that asks for more frames than the file holds. Every run
+/// ends by itself (no signal: the exit crash after "task finished" was one), either finished
+/// or failed with a message naming the file; none hangs.
+#[test]
+fn damaged_recordings_played_to_the_end_end_cleanly() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let (path, _) = sim_bag(
+        dir,
+        NoiseModel {
+            seed: 5,
+            ..w_noise()
+        },
+        3,
+    );
+    let bytes = std::fs::read(&path).unwrap();
+    std::fs::write(
+        dir.join("play.lua"),
+        "for i = 1, 8 do local f, e = cam.frame() if not f then error(e) end end print('PLAYED')\n",
+    )
+    .unwrap();
+    // SplitMix64: the same places on every run, so a failure names a file one can rebuild.
+    let mut s = 0x5EED_u64;
+    let mut next = move || {
+        s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = s;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    };
+    let mut damaged = Vec::new();
+    for i in 0..12 {
+        let cut = 16 + (next() as usize) % (bytes.len() - 16);
+        damaged.push((format!("cut_{i}.bag"), bytes[..cut].to_vec()));
+        let mut b = bytes.clone();
+        let at = (next() as usize) % (b.len() - 64);
+        for k in 0..(1 + next() as usize % 48) {
+            b[at + k] = next() as u8;
+        }
+        damaged.push((format!("spoilt_{i}.bag"), b));
+    }
+    let (mut finished, mut refused) = (0, 0);
+    for (name, b) in &damaged {
+        std::fs::write(dir.join(name), b).unwrap();
+        let camera = format!("realsense:{name}");
+        let t0 = Instant::now();
+        let (out, text) = armlab(
+            dir,
+            &[
+                "run",
+                "play.lua",
+                "--headless",
+                "--speed",
+                "max",
+                "--timeout",
+                "60",
+                "--camera",
+                &camera,
+            ],
+        );
+        match out.status.code() {
+            Some(0) => {
+                assert!(text.contains("PLAYED"), "{name}: {text}");
+                finished += 1;
+            }
+            Some(_) => {
+                assert!(
+                    text.contains(name.as_str()),
+                    "{name}: the error does not name the file:\n{text}"
+                );
+                refused += 1;
+            }
+            None => unreachable!("armlab() checks for a signal"),
+        }
+        eprintln!(
+            "{name}: exit {:?} in {:.1} s: {}",
+            out.status.code(),
+            t0.elapsed().as_secs_f64(),
+            text.lines().last().unwrap_or("")
+        );
+    }
+    eprintln!(
+        "{} damaged recordings: {finished} played, {refused} refused",
+        damaged.len()
+    );
+}

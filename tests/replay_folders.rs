@@ -346,3 +346,249 @@ fn numbered_frames_without_a_count_play_as_many_as_there_are() {
     assert_eq!(seqs, vec![1, 2, 3, 4]);
     assert_eq!(cam.frame(0.0).unwrap().rgb, f.rgb);
 }
+
+/// A generated corpus of hostile recordings: camera.json with keys replaced by hostile values
+/// (huge and negative counts, sizes of 0, 1 and 2^32, NaN-like strings, paths out of the
+/// folder, wrong types) and frame files replaced by hostile images (1×1 and 2×2 frames, a
+/// pixel short, wrong channels, empty, text, cut in half, and headers that claim 30000 ×
+/// 30000 or the largest size camera.json allows while holding nothing). Each folder either
+/// opens and plays frames of its declared size, or is refused with a message that names a
+/// file of the folder; nothing crashes, and nothing is allocated from a size before it is
+/// checked (a 30000 × 30000 header would cost 2.7 GB).
+mod hostile_headers {
+    use super::*;
+    use proptest::prelude::*;
+    use serde_json::{Value, json};
+
+    const SIDE: (usize, usize) = (64, 48);
+
+    fn crc32(bytes: &[u8]) -> u32 {
+        let mut c = !0u32;
+        for b in bytes {
+            c ^= u32::from(*b);
+            for _ in 0..8 {
+                c = if c & 1 != 0 {
+                    (c >> 1) ^ 0xEDB8_8320
+                } else {
+                    c >> 1
+                };
+            }
+        }
+        !c
+    }
+
+    /// A PNG of only a signature and an IHDR (valid CRC) that claims `w` × `h`.
+    fn header_only_png(w: u32, h: u32, colour_type: u8, bits: u8) -> Vec<u8> {
+        let mut b = vec![0x89, b'P', b'N', b'G', 0x0D, 0x0A, 0x1A, 0x0A];
+        let mut chunk = b"IHDR".to_vec();
+        chunk.extend_from_slice(&w.to_be_bytes());
+        chunk.extend_from_slice(&h.to_be_bytes());
+        chunk.extend_from_slice(&[bits, colour_type, 0, 0, 0]);
+        b.extend_from_slice(&13u32.to_be_bytes());
+        b.extend_from_slice(&chunk);
+        b.extend_from_slice(&crc32(&chunk).to_be_bytes());
+        b
+    }
+
+    fn colour(w: usize, h: usize) -> Vec<u8> {
+        (0..w * h * 3).map(|i| (i * 31 % 251) as u8).collect()
+    }
+
+    fn base_folder(dir: &Path) -> Value {
+        for i in 0..3 {
+            write_u8(
+                &dir.join(format!("frame_{i:05}_rgb.png")),
+                &colour(SIDE.0, SIDE.1),
+                3,
+                SIDE.1,
+            );
+            let d: Vec<u16> = (0..SIDE.0 * SIDE.1).map(|p| (p * 7 + i) as u16).collect();
+            write_u16(&dir.join(format!("frame_{i:05}_depth.png")), &d, SIDE.1);
+        }
+        json!({
+            "intrinsics": {"width": 64, "height": 48, "fx": 60.0, "fy": 60.0, "cx": 32.0,
+                           "cy": 24.0, "dist": [0.0, 0.0, 0.0, 0.0, 0.0]},
+            "depth_scale": 0.25,
+            "frames": 3
+        })
+    }
+
+    const KEYS: &[&str] = &[
+        "intrinsics.width",
+        "intrinsics.height",
+        "intrinsics.fx",
+        "intrinsics.fy",
+        "intrinsics.cx",
+        "intrinsics.cy",
+        "intrinsics.dist",
+        "intrinsics",
+        "depth_scale",
+        "frames",
+        "color_order",
+        "files",
+        "surprise",
+    ];
+
+    fn hostile_value() -> impl Strategy<Value = Option<Value>> {
+        let fixed = [
+            json!(null),
+            json!(0),
+            json!(1),
+            json!(2),
+            json!(-1),
+            json!(63),
+            json!(4096),
+            json!(4097),
+            json!(30000),
+            json!(1_000_000),
+            json!(1_000_001),
+            json!(1_000_000_000_000u64),
+            json!(u64::MAX),
+            json!(i64::MIN),
+            json!(4_294_967_296u64),
+            json!(1e308),
+            json!(-1e308),
+            json!(1e-300),
+            json!(0.5),
+            json!(""),
+            json!("NaN"),
+            json!("bgr"),
+            json!("yuv"),
+            json!("../frame_00000_rgb.png"),
+            json!("/etc/passwd"),
+            json!([]),
+            json!([0.0, 0.0]),
+            json!([["frame_00000_rgb.png", "frame_00000_depth.png"]]),
+            json!([["frame_00002_rgb.png", "frame_00000_depth.png"]]),
+            json!([["/dev/zero", "frame_00000_depth.png"]]),
+            json!([["frame_00000_rgb.png"]]),
+            json!({}),
+            json!({"width": 1, "height": 1, "fx": 1.0, "fy": 1.0, "cx": 0.0, "cy": 0.0,
+                   "dist": [0.0, 0.0, 0.0, 0.0, 0.0]}),
+            json!({"width": 4096, "height": 4096, "fx": 1.0, "fy": 1.0, "cx": 0.0, "cy": 0.0,
+                   "dist": [0.0, 0.0, 0.0, 0.0, 0.0]}),
+        ];
+        prop_oneof![
+            1 => Just(None),
+            6 => proptest::sample::select(fixed.to_vec()).prop_map(Some),
+            1 => any::<i64>().prop_map(|v| Some(json!(v))),
+            1 => any::<f64>().prop_map(|v| Some(serde_json::Number::from_f64(v).map_or(json!(null), Value::Number))),
+        ]
+    }
+
+    /// What may replace a frame file.
+    #[derive(Clone, Debug)]
+    enum Image {
+        Tiny(usize, usize),
+        Grey16(usize, usize),
+        Empty,
+        Text,
+        CutInHalf,
+        Claims(u32, u32),
+        Jpeg,
+    }
+
+    fn hostile_image() -> impl Strategy<Value = Image> {
+        prop_oneof![
+            Just(Image::Tiny(1, 1)),
+            Just(Image::Tiny(2, 2)),
+            Just(Image::Tiny(63, 48)),
+            Just(Image::Grey16(1, 1)),
+            Just(Image::Grey16(64, 48)),
+            Just(Image::Empty),
+            Just(Image::Text),
+            Just(Image::CutInHalf),
+            Just(Image::Claims(30000, 30000)),
+            Just(Image::Claims(4096, 4096)),
+            Just(Image::Claims(64, 48)),
+            Just(Image::Claims(0, 0)),
+            Just(Image::Jpeg),
+        ]
+    }
+
+    fn spoil(path: &Path, img: &Image) {
+        match img {
+            Image::Tiny(w, h) => write_u8(path, &colour(*w, *h), 3, *h),
+            Image::Grey16(w, h) => write_u16(path, &vec![500u16; w * h], *h),
+            Image::Empty => std::fs::write(path, b"").unwrap(),
+            Image::Text => std::fs::write(path, b"depth 1 2 3\n").unwrap(),
+            Image::CutInHalf => {
+                let b = std::fs::read(path).unwrap();
+                std::fs::write(path, &b[..b.len() / 2]).unwrap();
+            }
+            Image::Claims(w, h) => std::fs::write(path, header_only_png(*w, *h, 2, 8)).unwrap(),
+            Image::Jpeg => {
+                let pixels = colour(SIDE.0, SIDE.1);
+                let m = Mat::from_slice(&pixels).unwrap();
+                let m = m.reshape(3, SIDE.1 as i32).unwrap();
+                let mut buf = Vector::<u8>::new();
+                imgcodecs::imencode(".jpg", &m, &mut buf, &Vector::new()).unwrap();
+                std::fs::write(path, buf.as_slice()).unwrap();
+            }
+        }
+    }
+
+    fn set(meta: &mut Value, key: &str, v: Option<Value>) {
+        let (obj, last) = match key.split_once('.') {
+            Some((a, b)) => (&mut meta[a], b),
+            None => (&mut *meta, key),
+        };
+        if let Some(o) = obj.as_object_mut() {
+            match v {
+                Some(v) => {
+                    o.insert(last.to_string(), v);
+                }
+                None => {
+                    o.remove(last);
+                }
+            }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 160, ..ProptestConfig::default() })]
+        #[test]
+        fn hostile_recordings_are_refused_by_name_or_play_their_declared_frames(
+            edits in proptest::collection::vec((proptest::sample::select(KEYS), hostile_value()), 0..3),
+            images in proptest::collection::vec((0usize..6, hostile_image()), 0..3),
+        ) {
+            let tmp = tempfile::tempdir().unwrap();
+            let dir = tmp.path();
+            let mut meta = base_folder(dir);
+            for (key, v) in &edits {
+                set(&mut meta, key, v.clone());
+            }
+            std::fs::write(dir.join("camera.json"), meta.to_string()).unwrap();
+            for (k, img) in &images {
+                let kind = if k % 2 == 0 { "rgb" } else { "depth" };
+                spoil(&dir.join(format!("frame_{:05}_{kind}.png", k / 2)), img);
+            }
+            match ReplayCamera::open(dir) {
+                Err(e) => {
+                    let e = e.to_string();
+                    prop_assert!(
+                        e.contains(dir.to_str().unwrap()),
+                        "the error does not name the folder or a file of it: {e}"
+                    );
+                }
+                Ok(mut cam) => {
+                    let k = cam.intrinsics();
+                    for _ in 0..4 {
+                        match cam.frame(0.0) {
+                            Ok(f) => {
+                                prop_assert_eq!((f.width, f.height), (k.width as usize, k.height as usize));
+                                prop_assert_eq!(f.rgb.len(), f.width * f.height * 3);
+                                prop_assert_eq!(f.depth.len(), f.width * f.height);
+                                prop_assert!(f.width >= 64 && f.height >= 48);
+                            }
+                            Err(e) => {
+                                let e = e.to_string();
+                                prop_assert!(e.contains(dir.to_str().unwrap()), "{e}");
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}

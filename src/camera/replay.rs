@@ -12,7 +12,7 @@
 //!   frames are `frame_NNNNN_rgb.png` / `frame_NNNNN_depth.png` from 0, `frames` of them (or as
 //!   many as are there).
 //!
-//! Colour: 8-bit, 3 or 4 channels (alpha dropped), any format OpenCV reads. Depth: single-channel
+//! Colour: 8-bit, 3 or 4 channels (alpha dropped), PNG or JPEG. Depth: single-channel
 //! 16-bit PNG of raw counts, aligned to colour (the same size). A file that breaks this is an
 //! error that names it.
 
@@ -58,6 +58,9 @@ fn cv(e: opencv::Error) -> CameraError {
 pub const MIN_WIDTH: u32 = 64;
 /// See [`MIN_WIDTH`].
 pub const MIN_HEIGHT: u32 = 48;
+/// The largest side (px) of a frame: 4K (3840 × 2160) fits, and no frame costs more than 50 MB
+/// to decode.
+pub const MAX_SIDE: u32 = 4096;
 /// The most frames a recording's `camera.json` may say it holds.
 pub const MAX_FRAMES: usize = 1_000_000;
 
@@ -241,9 +244,9 @@ fn check_meta(meta: &Meta, meta_path: &Path) -> Result<(), CameraError> {
         )))
     };
     let k = &meta.intrinsics;
-    if k.width < MIN_WIDTH || k.height < MIN_HEIGHT || k.width > 16384 || k.height > 16384 {
+    if k.width < MIN_WIDTH || k.height < MIN_HEIGHT || k.width > MAX_SIDE || k.height > MAX_SIDE {
         return bad(format!(
-            "intrinsics width × height {}×{} is not a camera's image size ({MIN_WIDTH}×{MIN_HEIGHT} to 16384×16384)",
+            "intrinsics width × height {}×{} is not a camera's image size ({MIN_WIDTH}×{MIN_HEIGHT} to {MAX_SIDE}×{MAX_SIDE})",
             k.width, k.height
         ));
     }
@@ -290,8 +293,9 @@ fn check_meta(meta: &Meta, meta_path: &Path) -> Result<(), CameraError> {
     Ok(())
 }
 
-/// An image file as it is stored (channels and bit depth kept), or which file and why not.
-fn read_image(path: &Path) -> Result<Mat, CameraError> {
+/// The size (px) the image file `path` declares in its header, before it is decoded, or which
+/// file and why not.
+fn declared(path: &Path) -> Result<(usize, usize), CameraError> {
     // Checked first: OpenCV would also print its own warning for a missing file.
     if !path.is_file() {
         return Err(CameraError::Failed(format!(
@@ -299,11 +303,33 @@ fn read_image(path: &Path) -> Result<Mat, CameraError> {
             path.display()
         )));
     }
+    let (w, h) = super::image_size::declared_size(path).map_err(|e| {
+        CameraError::Failed(format!(
+            "cannot read {} (not an image armlab reads: {e})",
+            path.display()
+        ))
+    })?;
+    Ok((w as usize, h as usize))
+}
+
+/// An image file as it is stored (channels and bit depth kept), decoded only after its header
+/// said the size `size` (px) the caller accepted, and checked to be that size.
+fn read_image(path: &Path, size: (usize, usize)) -> Result<Mat, CameraError> {
     let m = imgcodecs::imread(path, imgcodecs::IMREAD_UNCHANGED).map_err(cv)?;
     if m.empty() {
         return Err(CameraError::Failed(format!(
             "cannot read {} (not an image OpenCV can decode)",
             path.display()
+        )));
+    }
+    if (m.cols() as usize, m.rows() as usize) != size {
+        return Err(CameraError::Failed(format!(
+            "{} decodes to {}×{} but its header says {}×{}: the file is damaged",
+            path.display(),
+            m.cols(),
+            m.rows(),
+            size.0,
+            size.1
         )));
     }
     Ok(m)
@@ -312,7 +338,16 @@ fn read_image(path: &Path) -> Result<Mat, CameraError> {
 /// Reads an 8-bit colour PNG (true colours) as (width, height, RGB): a session's frame or a
 /// figure read back.
 pub fn read_rgb_png(path: &Path) -> Result<(usize, usize, Vec<u8>), CameraError> {
-    let m = read_image(path)?;
+    let size = declared(path)?;
+    if size.0 > MAX_SIDE as usize || size.1 > MAX_SIDE as usize {
+        return Err(CameraError::Failed(format!(
+            "{} says it is {}×{}: more than a camera's frame ({MAX_SIDE} px a side at most)",
+            path.display(),
+            size.0,
+            size.1
+        )));
+    }
+    let m = read_image(path, size)?;
     let n = m.channels() as usize;
     if m.depth() != opencv::core::CV_8U || !(n == 3 || n == 4) {
         return Err(CameraError::Failed(format!(
@@ -336,8 +371,16 @@ fn read_colour(
     order: ColorOrder,
     k: &Intrinsics,
 ) -> Result<(usize, usize, Vec<u8>), CameraError> {
-    let m = read_image(path)?;
-    let (w, h) = (m.cols() as usize, m.rows() as usize);
+    let (w, h) = declared(path)?;
+    if (w, h) != (k.width as usize, k.height as usize) {
+        return Err(CameraError::Failed(format!(
+            "{} is {w}×{h} but camera.json's intrinsics are for {}×{}: write the intrinsics of the stream the frames come from",
+            path.display(),
+            k.width,
+            k.height
+        )));
+    }
+    let m = read_image(path, (w, h))?;
     if m.depth() != opencv::core::CV_8U || !(m.channels() == 3 || m.channels() == 4) {
         return Err(CameraError::Failed(format!(
             "{} has {} channel(s) of {}: a colour frame must be 8-bit RGB (3 channels) or RGBA",
@@ -348,14 +391,6 @@ fn read_colour(
             } else {
                 "more than 8 bits"
             }
-        )));
-    }
-    if (w, h) != (k.width as usize, k.height as usize) {
-        return Err(CameraError::Failed(format!(
-            "{} is {w}×{h} but camera.json's intrinsics are for {}×{}: write the intrinsics of the stream the frames come from",
-            path.display(),
-            k.width,
-            k.height
         )));
     }
     let n = m.channels() as usize;
@@ -377,7 +412,15 @@ fn read_colour(
 
 /// Reads a depth file (16-bit counts) of the colour frame's size.
 fn read_depth(path: &Path, colour: &Path, w: usize, h: usize) -> Result<Vec<u16>, CameraError> {
-    let d = read_image(path)?;
+    let (dw, dh) = declared(path)?;
+    if (dw, dh) != (w, h) {
+        return Err(CameraError::Failed(format!(
+            "{} is {dw}×{dh} but its colour frame {} is {w}×{h}: depth must be aligned to colour (librealsense's align block, or the viewer's depth-to-colour alignment)",
+            path.display(),
+            colour.display()
+        )));
+    }
+    let d = read_image(path, (w, h))?;
     if d.depth() != opencv::core::CV_16U || d.channels() != 1 {
         return Err(CameraError::Failed(format!(
             "{} is not single-channel 16-bit ({} channel(s), {}): depth must be raw z16 counts in a 16-bit PNG; an 8-bit or colourised depth image has lost the range",
@@ -388,14 +431,6 @@ fn read_depth(path: &Path, colour: &Path, w: usize, h: usize) -> Result<Vec<u16>
             } else {
                 "not 16-bit unsigned"
             }
-        )));
-    }
-    let (dw, dh) = (d.cols() as usize, d.rows() as usize);
-    if (dw, dh) != (w, h) {
-        return Err(CameraError::Failed(format!(
-            "{} is {dw}×{dh} but its colour frame {} is {w}×{h}: depth must be aligned to colour (librealsense's align block, or the viewer's depth-to-colour alignment)",
-            path.display(),
-            colour.display()
         )));
     }
     Ok(d.data_typed::<u16>().map_err(cv)?.to_vec())
