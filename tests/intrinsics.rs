@@ -101,7 +101,7 @@ fn a_board_never_seen_gives_a_clear_message() {
         &script,
         r#"
         local ok, why = calib.checkerboard({ cols = 9, rows = 6, square = 25 })
-        assert(ok == false and why:find("no 9×6 checkerboard in view"), tostring(why))
+        assert(ok == nil and why.kind == "calibration" and why:find("no 9×6 checkerboard in view"), tostring(why))
         local fit, err = calib.intrinsics()
         assert(fit == nil and err:find("at least 3"), tostring(err))
         log.info("said: " .. why .. " / " .. err)

@@ -97,7 +97,12 @@ for run = 1, runs do
   if in_sim then got, tried = capture_sim() else got, tried = capture_by_hand() end
   log.info(string.format("run %d: the %d×%d board was found in %d of %d views", run, pattern.cols, pattern.rows, got, tried))
   local fit, err = calib.intrinsics({ drop_above_px = drop })
-  if not fit then error("intrinsic calibration failed: " .. err, 0) end
+  if not fit and err.fit then
+    log.warn(err) -- fitted, not saved (a full disk)
+    fit = err.fit
+  elseif not fit then
+    error("intrinsic calibration failed: " .. err, 0)
+  end
   log.info(string.format("run %d: fx %.2f fy %.2f cx %.2f cy %.2f px, rms %.3f px over %d views%s", run,
     fit.fx, fit.fy, fit.cx, fit.cy, fit.rms_px, fit.views - #fit.dropped,
     #fit.dropped > 0 and (" (" .. #fit.dropped .. " dropped)") or ""))

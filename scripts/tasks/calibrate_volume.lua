@@ -54,7 +54,13 @@ end
 log.info(string.format("%d poses measured, %d unreachable, %d with the tag not seen", #poses, #skipped, unseen))
 for _, s in ipairs(skipped) do log.debug("skipped " .. s) end
 local fit, err = calib.volume(poses, { point = { OFFSET, 0, 0 } })
-if not fit then error("the sag fit failed: " .. err, 0) end
+if not fit and err.fit then
+  -- Fitted and in use, but not on disk (a full disk): say so, and go on with the fit.
+  log.warn(err)
+  fit = err.fit
+elseif not fit then
+  error("the sag fit failed: " .. err, 0)
+end
 log.info(string.format("sag fit over %d poses: FK alone %.2f mm rms (%.2f max); fitted %.2f mm rms (%.2f max); left-out %.2f mm rms",
   fit.poses, fit.before_rms_mm, fit.before_max_mm, fit.rms_mm, fit.max_mm, fit.leave_out_rms_mm))
 log.info(string.format("fitted with it: the camera moved %.2f mm and %.2f mrad from the tags' solve (board corners %.2f px, fixture %.2f px, depth %.2f mm rms); depth above the board reads %.2f mm per 100 mm of height %s",
@@ -67,7 +73,6 @@ local function list(v, fmt)
 end
 log.info("offsets (mrad): " .. list((function() local t = {} for i, o in ipairs(fit.offsets) do t[i] = o * 1000 end return t end)(), "%.3f"))
 log.info("compliance (mrad per N·m): " .. list((function() local t = {} for i, c in ipairs(fit.compliance) do t[i] = c * 1000 end return t end)(), "%.3f"))
-if fit.save_error then log.warn("sag.json not saved: " .. fit.save_error) end
 
 -- Before and after, as the camera sees it: the fixture sent to targets it was not fitted on,
 -- once by FK alone (compensated = false) and once aimed with the fit; the error between where

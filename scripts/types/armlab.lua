@@ -1,12 +1,30 @@
 ---@meta armlab
 -- LuaLS type stubs of the armlab scripting API. Units: mm and rad (rad/s, rad/s², mm/s).
--- Contract: expected failures return `nil, err` (IK with no solution, a missing data file);
--- misuse (wrong types, commands the safety layer rejects) raises an error at your line.
+-- Contract: expected failures return `nil, err` (IK with no solution, a missing data file, no
+-- camera): `err` is an armlab.Error, a table {kind, message} that reads as its message
+-- (print(err), log.warn(err), "why: " .. err, err:find(...)); misuse (wrong types, commands
+-- the safety layer rejects) raises an error at your line.
 -- Calls marked "waits" yield to the runtime until done: the dashboard stays live and a stop
 -- always works.
 
 ---All six are needed (a missing one is an error that names it); an angle beyond ±2π is an error
 ---that suggests math.rad. The tool points down at roll = math.pi, pitch = 0.
+---Why an expected failure happened (`err.kind`): no_camera, camera (no usable frame),
+---not_calibrated (calibrate first), calibration (could not be fitted from what was seen),
+---unreachable (no IK solution, or the path leaves the reach), out_of_view (outside what the
+---camera sees or has depth for), file (not read or written: missing, damaged, a full disk),
+---controller (the arm did not do it: stopped before the move ended, or its controller lacks it
+---or did not answer), vision (detection failed),
+---world (the simulated world refused it).
+---@alias armlab.ErrorKind "no_camera"|"camera"|"not_calibrated"|"calibration"|"unreachable"|"out_of_view"|"file"|"controller"|"vision"|"world"
+
+---An expected failure: the second value of a call that returned nil. It reads as its message
+---wherever a string is read (tostring, .., #, string methods, string.format's %s).
+---@class armlab.Error
+---@field kind armlab.ErrorKind
+---@field message string what happened and what to do, as a person reads it
+---@field fit? table a fit that was made and is in use but could not be saved (calib.intrinsics, calib.volume)
+
 ---@class Pose
 ---@field x number mm
 ---@field y number mm
@@ -57,7 +75,7 @@ function arm.pose(opts) end
 ---@param q Joints
 ---@param opts? MoveOptions
 ---@return true|nil ok
----@return string|nil err
+---@return armlab.Error|nil err
 function arm.move_j(q, opts) end
 
 ---Move to a pose of the tool point via IK (nearest solution to the current joints); waits.
@@ -65,7 +83,7 @@ function arm.move_j(q, opts) end
 ---@param pose Pose|number[]
 ---@param opts? MoveOptions
 ---@return true|nil ok
----@return string|nil err
+---@return armlab.Error|nil err
 function arm.move_to(pose, opts) end
 
 ---Move the tool point along a straight line in small Cartesian steps; waits. Every step is
@@ -73,29 +91,29 @@ function arm.move_to(pose, opts) end
 ---@param pose Pose|number[]
 ---@param opts? MoveOptions speed in mm/s here
 ---@return true|nil ok
----@return string|nil err
+---@return armlab.Error|nil err
 function arm.move_line(pose, opts) end
 
 ---Open, close or stop the gripper; waits for the dwell (the gripper has no feedback).
 ---@param cmd "open"|"close"|"stop"
 ---@return true|nil ok
----@return string|nil err
+---@return armlab.Error|nil err
 function arm.gripper(cmd) end
 
 ---Open the gripper; waits.
 ---@return true|nil ok
----@return string|nil err
+---@return armlab.Error|nil err
 function arm.open_gripper() end
 
 ---Close the gripper; waits.
 ---@return true|nil ok
----@return string|nil err
+---@return armlab.Error|nil err
 function arm.close_gripper() end
 
 ---Move to the robot's `home` pose; waits.
 ---@param opts? MoveOptions
 ---@return true|nil ok
----@return string|nil err
+---@return armlab.Error|nil err
 function arm.home(opts) end
 
 ---Stop now (motion, jog, queued line steps).
@@ -116,18 +134,18 @@ function arm.jog(velocities) end
 ---The vendor's FK of q (the real Lite 6); nil, err where there is none (the simulator).
 ---@param q Joints
 ---@return Pose|nil pose
----@return string|nil err
+---@return armlab.Error|nil err
 function arm.vendor_fk(q) end
 
 ---The firmware's 28-float DH list (register 67 on the Lite 6); nil, err where there is none.
 ---@return number[]|nil list 7 rows of [offset, d, alpha, a]
----@return string|nil err
+---@return armlab.Error|nil err
 function arm.firmware_dh() end
 
 ---The arm's per-joint kinematic calibration (register 8) as origins {x, y, z, roll, pitch, yaw}
 ---(mm, rad); nil, err where there is none (the simulator).
 ---@return number[][]|nil origins
----@return string|nil err
+---@return armlab.Error|nil err
 function arm.calibration() end
 
 kin = {}
@@ -144,7 +162,7 @@ function kin.fk(q, opts) end
 ---model (calib.volume); nil and why without one.
 ---@param q Joints
 ---@return Joints|nil commanded
----@return string|nil err
+---@return armlab.Error|nil err
 function kin.compensate(q) end
 
 ---This station's fitted sag model (offsets rad, compliance rad per N·m, per joint), or nil.
@@ -174,16 +192,16 @@ function kin.fk_pox(q, opts) end
 ---@param pose Pose|number[]
 ---@param opts? {seed?: Joints, flange?: boolean, numeric?: boolean}
 ---@return Joints[]|nil solutions
----@return string|nil err
+---@return armlab.Error|nil err
 function kin.ik(pose, opts) end
 
 ---True (and a wrist yaw that works) if a top-down grasp at (x, y, z) mm has an IK solution
----within the joint limits; false and the reason otherwise.
+---within the joint limits; nil, err (kind unreachable) otherwise.
 ---@param x number mm
 ---@param y number mm
 ---@param z number mm
----@return boolean ok
----@return number|string yaw_or_reason
+---@return true|nil ok
+---@return number|armlab.Error yaw_or_err
 function kin.reachable(x, y, z) end
 
 ---FK by a firmware DH list (28 floats, from arm.firmware_dh()) chained by our code, in the
@@ -299,20 +317,20 @@ data = {}
 ---@param name string plain file name
 ---@param value table
 ---@return true|nil ok
----@return string|nil err
+---@return armlab.Error|nil err
 function data.save(name, value) end
 
 ---Load a table saved with data.save; nil, err if missing or unreadable.
 ---@param name string
 ---@return table|nil value
----@return string|nil err
+---@return armlab.Error|nil err
 function data.load(name) end
 
 ---Save rows (tables of values; the first is usually the header) as `<name>.csv`, atomically.
 ---@param name string ends in .csv
 ---@param rows any[][]
 ---@return true|nil ok
----@return string|nil err
+---@return armlab.Error|nil err
 function data.save_csv(name, rows) end
 
 ---True if the data file exists.
@@ -344,13 +362,13 @@ cam = {}
 ---`seq` counts the camera's frames (on the real clock a streaming camera takes them by itself, so
 ---it grows between calls); `fps` is the rate it takes them at.
 ---@return {width: integer, height: integer, t: number, seq: integer, tags: integer, fps: number}|nil frame
----@return string|nil err
+---@return armlab.Error|nil err
 function cam.frame() end
 
 ---Tags in the current frame: id, centre {u, v} and corners {{u, v} ×4: bottom-left,
 ---bottom-right, top-right, top-left of the tag} (px, OpenCV convention), decision margin.
 ---@return {id: integer, centre: number[], corners: number[][], margin: number}[]|nil tags
----@return string|nil err
+---@return armlab.Error|nil err
 function cam.tags() end
 
 ---World point (mm) seen at pixel (u, v), from depth (median of the valid neighbours unless
@@ -359,7 +377,7 @@ function cam.tags() end
 ---@param v number px
 ---@param opts? {exact?: boolean}
 ---@return number|nil x mm
----@return number|string|nil y mm, or the error
+---@return number|armlab.Error|nil y mm, or the error
 ---@return number|nil z mm
 function cam.pixel_to_world(u, v, opts) end
 
@@ -369,7 +387,7 @@ function cam.pixel_to_world(u, v, opts) end
 ---@param v number px
 ---@param opts? {exact?: boolean}
 ---@return number|nil depth mm
----@return string|nil err
+---@return armlab.Error|nil err
 function cam.depth_at(u, v, opts) end
 
 ---Pixel (u, v) of a world point (mm) through the calibration.
@@ -377,7 +395,7 @@ function cam.depth_at(u, v, opts) end
 ---@param y number
 ---@param z number
 ---@return number|nil u
----@return number|string|nil v, or the error
+---@return number|armlab.Error|nil v, or the error
 function cam.world_to_pixel(x, y, z) end
 
 ---Saves the current frame as a PNG under the data directory: rgb, depth (16-bit), tags (the
@@ -386,15 +404,16 @@ function cam.world_to_pixel(x, y, z) end
 ---@param kind "rgb"|"depth"|"tags"|"workspace"|"grid"|"zmap"
 ---@param name string plain file name ending in .png
 ---@return true|nil ok
----@return string|nil err
+---@return armlab.Error|nil err
 function cam.save_image(kind, name) end
 
 calib = {}
 
 ---Calibrates the camera from the board's AprilTags (solvePnP on their corners); saves it.
----On failure the previous calibration is kept and the message says why.
----@return boolean ok
----@return string message
+---On failure (nil, err) the previous calibration is kept and err says why; a calibration
+---that could not be saved is in use but returns nil, err (kind file).
+---@return true|nil ok
+---@return string|armlab.Error message the summary, or why not
 function calib.from_tags() end
 
 ---Calibrates the working volume from poses of the arm holding the tagged fixture: the commanded
@@ -406,21 +425,22 @@ function calib.from_tags() end
 ---data directory (atomically, unless opts.save is false); from then on the arm's moves,
 ---kin.fk{compensated = true}, kin.compensate and cam.pixel_to_world use them. At least 12 poses
 ---(30 or more, over the reach and at several heights and wrist angles, give a good fit); needs
----calib.from_tags() first.
+---calib.from_tags() first. A fit that could not be saved is in use but returns nil, err (kind
+---file) with err.fit.
 ---@param poses {q: Joints, pixel: number[], depth: number}[]
 ---@param opts? {point?: number[], save?: boolean}
----@return {poses: integer, before_rms_mm: number, before_max_mm: number, rms_mm: number, max_mm: number, leave_out_rms_mm: number, residuals_mm: number[], offsets: number[], compliance: number[], depth_scale: number, camera_shift_mm: number, camera_turn_mrad: number, board_rms_px: number, fixture_rms_px: number, depth_rms_mm: number, save_error: string|nil}|nil fit
----@return string|nil err
+---@return {poses: integer, before_rms_mm: number, before_max_mm: number, rms_mm: number, max_mm: number, leave_out_rms_mm: number, residuals_mm: number[], offsets: number[], compliance: number[], depth_scale: number, camera_shift_mm: number, camera_turn_mrad: number, board_rms_px: number, fixture_rms_px: number, depth_rms_mm: number}|nil fit
+---@return armlab.Error|nil err
 function calib.volume(poses, opts) end
 
 ---Fits the depth-bias correction on the board plane (after calib.from_tags()).
----@return boolean ok
----@return string message
+---@return true|nil ok
+---@return string|armlab.Error message the summary, or why not
 function calib.fit_depth() end
 
 ---The world → camera matrix (4×4, mm), or nil, err.
 ---@return number[][]|nil T
----@return string|nil err
+---@return armlab.Error|nil err
 function calib.extrinsics() end
 
 ---@class IntrinsicsComparison
@@ -446,8 +466,8 @@ function calib.extrinsics() end
 ---Captures a view of the printed checkerboard (a fresh frame; findChessboardCorners +
 ---cornerSubPix) for intrinsic calibration. A different pattern starts a new set of views.
 ---@param opts? {cols?: integer, rows?: integer, square?: number} inner corners (default 9 × 6) and square (mm, default 25)
----@return boolean found
----@return integer|string views_or_reason the number of views so far, or why none was found
+---@return true|nil found
+---@return integer|armlab.Error views_or_err the number of views so far, or why none was found
 function calib.checkerboard(opts) end
 
 ---The number of views captured; `calib.views(true)` forgets them.
@@ -456,15 +476,16 @@ function calib.checkerboard(opts) end
 function calib.views(clear) end
 
 ---Fits the intrinsics over the captured views (calibrateCamera, on its own thread; waits),
----compares them with the camera's own and saves them to intrinsics.json (unless save = false).
+---compares them with the camera's own and saves them to intrinsics.json (unless save = false;
+---fitted but not saved: nil, err with err.fit).
 ---@param opts? {drop_above_px?: number, save?: boolean} drop views with a larger error and fit again
 ---@return IntrinsicsResult|nil fit
----@return string|nil err
+---@return armlab.Error|nil err
 function calib.intrinsics(opts) end
 
 ---RMS reprojection error of the calibration (px), or nil, err.
 ---@return number|nil px
----@return string|nil err
+---@return armlab.Error|nil err
 function calib.reprojection_error() end
 
 ---The same field names and meanings as world.blocks()' WorldPiece: size is the class name,
@@ -494,7 +515,7 @@ vision = {}
 ---Covered blocks and distractors are left out unless opts.all is true.
 ---@param opts {region: number[]|nil, all: boolean|nil}|nil region = {x_min, y_min, x_max, y_max} (mm)
 ---@return Block[]|nil blocks
----@return string|nil err
+---@return armlab.Error|nil err
 function vision.blocks(opts) end
 
 ---Whether the arm may hide the world point (x, y, z) (mm; z = 0, the board, if not given) in the
@@ -504,14 +525,14 @@ function vision.blocks(opts) end
 ---@param y number mm
 ---@param z number|nil mm
 ---@return boolean|nil hidden
----@return string|nil err
+---@return armlab.Error|nil err
 function vision.hidden(x, y, z) end
 
 ---Writes the annotated frame to NAME.png and the detector's masks to NAME_masks.png in the data
 ---directory.
 ---@param name string plain file name ending in .png
 ---@return true|nil ok
----@return string|nil err
+---@return armlab.Error|nil err
 function vision.save_debug(name) end
 
 ---The same field names and meanings as vision.blocks()' Block, plus what only the simulator
@@ -533,27 +554,27 @@ world = {}
 
 ---The simulator's pieces as they really are (ground truth; simulator only).
 ---@return WorldPiece[]|nil pieces
----@return string|nil err
+---@return armlab.Error|nil err
 function world.blocks() end
 
 ---Adds a piece; it falls onto whatever is under its centre (or is moved off what it would cut
 ---into). A world holds at most 600 pieces: past that, nil and the reason.
 ---@param spec {colour: string, size: "large"|"small"|number|nil, shape: string|nil, x: number, y: number, z: number|nil, yaw: number|nil}
 ---@return integer|nil id
----@return string|nil err
+---@return armlab.Error|nil err
 function world.spawn(spec) end
 
 ---Replaces the pieces with a random scene (6–12 blocks unless opts say otherwise).
 ---@param seed integer
 ---@param opts {blocks: integer|integer[]|nil, max_stack: integer|nil, distractors: integer|nil, colours: string[]|nil, sizes: string[]|nil}|nil
 ---@return integer|nil count
----@return string|nil err
+---@return armlab.Error|nil err
 function world.reset(seed, opts) end
 
 ---Replaces the pieces with config/scenes/NAME.toml.
 ---@param name string
 ---@return integer|nil count
----@return string|nil err
+---@return armlab.Error|nil err
 function world.load(name) end
 
 ---Removes every piece.
@@ -564,7 +585,7 @@ function world.clear() end
 ---its edge, so its centre is out along the tool's x; returns where, in the tool frame (mm).
 ---@param opts? {cols?: integer, rows?: integer, square?: number} default 9 × 6 inner corners of 25 mm
 ---@return number[]|nil centre {x, y, z} of the board in the tool frame (mm)
----@return string|nil err
+---@return armlab.Error|nil err
 function world.hold_checkerboard(opts) end
 
 ---Takes the checkerboard out of the gripper.
@@ -576,7 +597,7 @@ function world.drop_checkerboard() end
 ---jaws), face up when the tool points down.
 ---@param opts? {id?: integer, size?: number, offset?: number[]}
 ---@return true|nil ok
----@return string|nil err
+---@return armlab.Error|nil err
 function world.hold_tag(opts) end
 
 ---Takes the tagged fixture out of the gripper.
@@ -584,7 +605,7 @@ function world.drop_tag() end
 
 ---Collisions (gripper or held piece entering another piece or the board) so far.
 ---@return integer|nil n
----@return string|nil err
+---@return armlab.Error|nil err
 function world.collisions() end
 
 ---Where the simulated tool point really is (mm): with the workcell's `[sim] arm_sag` on, the
@@ -622,8 +643,8 @@ function check.table(title, header, rows) end
 ---@param kind "histogram"|"scatter"|"matrix"|"map"|"field"
 ---@param file string a plain file name ending in .png
 ---@param spec table
----@return boolean|nil ok
----@return string|nil err
+---@return true|nil ok
+---@return armlab.Error|nil err
 function check.figure(kind, file, spec) end
 
 ---The caption of a figure in the data directory (one a check wrote with cam.save_image).
@@ -635,6 +656,6 @@ function check.caption(file, caption) end
 ---@param file string a plain file name ending in .csv
 ---@param header string[]
 ---@param rows any[][]
----@return boolean|nil ok
----@return string|nil err
+---@return true|nil ok
+---@return armlab.Error|nil err
 function check.csv(file, header, rows) end

@@ -2,6 +2,7 @@
 //! ending it (finished, failed, stopped), the dashboard keys it registered, and the e-stop.
 
 use super::*;
+use crate::script::failure::Failure;
 
 impl Runtime {
     /// Starts (or restarts) the task of the current version. A running task is stopped first.
@@ -225,7 +226,7 @@ impl Runtime {
     }
 
     /// Sends the task what it waited for and waits a slice for it to yield again.
-    pub(super) fn resume(&mut self, result: Result<(), String>) {
+    pub(super) fn resume(&mut self, result: Result<(), Failure>) {
         if !self.task_running {
             return;
         }

@@ -2,6 +2,7 @@
 //! the resume of the script when what it waits for has come.
 
 use super::*;
+use crate::script::failure::{Failure, Kind};
 
 impl Runtime {
     /// One tick: events, reload, clock, arm, script.
@@ -158,7 +159,7 @@ impl Runtime {
         &self,
         s: &mut Station,
         state: &crate::arm::ArmState,
-    ) -> Option<Result<(), String>> {
+    ) -> Option<Result<(), Failure>> {
         if !self.task_running || self.awaiting() {
             return None;
         }
@@ -190,7 +191,7 @@ impl Runtime {
                         v.install(c);
                         Some(Ok(()))
                     }
-                    Err(e) => Some(Err(e)),
+                    Err(e) => Some(Err(Failure::new(Kind::Camera, e))),
                 }
             }
             Some(Wait::Motion) => {
@@ -199,14 +200,17 @@ impl Runtime {
                 }
                 if state.mode == ArmMode::Stopped && !s.queue.is_empty() {
                     s.queue.clear();
-                    return Some(Err("the arm was stopped before the move ended".into()));
+                    return Some(Err(Failure::new(
+                        Kind::Controller,
+                        "the arm was stopped before the move ended",
+                    )));
                 }
                 if let Some(next) = s.queue.pop_front() {
                     return match s.arm.move_joints(&next.target, next.speed, next.accel) {
                         Ok(()) => None,
                         Err(e) => {
                             s.queue.clear();
-                            Some(Err(e.to_string()))
+                            Some(Err(Failure::new(Kind::Controller, e.to_string())))
                         }
                     };
                 }

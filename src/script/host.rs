@@ -7,6 +7,7 @@
 use super::api;
 use super::control::{self, Link, TaskControl};
 use crate::runtime::station::Station;
+use crate::script::failure::Failure;
 use mlua::thread::ThreadStatus;
 use mlua::{Function, HookTriggers, Lua, LuaOptions, StdLib, Thread, Value, VmState};
 use std::collections::BTreeMap;
@@ -333,8 +334,12 @@ impl ScriptHost {
     }
 
     /// Resumes `task` until it yields or ends. `result` is what the awaited call returns:
-    /// `Ok(())` gives `true`, `Err(msg)` gives `nil, msg`.
-    pub fn resume(&self, task: &mut Task, result: Result<(), String>) -> Result<Step, ScriptError> {
+    /// `Ok(())` gives `true`, `Err(failure)` gives `nil, err`.
+    pub fn resume(
+        &self,
+        task: &mut Task,
+        result: Result<(), Failure>,
+    ) -> Result<Step, ScriptError> {
         if let Some(why) = self.control.abort_reason() {
             return Err(ScriptError::new(why));
         }
@@ -349,7 +354,9 @@ impl ScriptHost {
         } else {
             match result {
                 Ok(()) => task.thread.resume::<mlua::MultiValue>(true),
-                Err(msg) => task.thread.resume::<mlua::MultiValue>((Value::Nil, msg)),
+                Err(f) => f
+                    .to_lua(&self.lua)
+                    .and_then(|err| task.thread.resume::<mlua::MultiValue>((Value::Nil, err))),
             }
         };
         self.control.leave_task();

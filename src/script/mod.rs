@@ -3,6 +3,7 @@
 
 pub mod api;
 pub mod control;
+pub mod failure;
 pub mod host;
 pub mod lint_std;
 pub mod reload;

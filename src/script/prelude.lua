@@ -84,57 +84,33 @@ function cam.frame()
   local t, e = cam._frame()
   return t, e
 end
-function vision.blocks(opts)
-  local ok, err = captured()
-  if not ok then return nil, err end
-  -- Detection is a job on its own thread; the task waits for it.
-  local started, e = vision._blocks(opts)
-  if not started then return nil, e end
-  yield()
-  local b, e2 = vision._blocks_result(opts)
-  return b, e2
-end
 function calib.from_tags()
   local ok, err = captured()
-  if not ok then return false, err end
+  if not ok then return nil, err end
   local a, b = calib._from_tags()
   return a, b
 end
-function calib.checkerboard(opts)
-  local ok, err = captured()
-  if not ok then return false, err end
-  -- The corner search is a job on its own thread; the task waits for it.
-  local started, e = calib._checkerboard(opts)
-  if not started then return false, e end
-  yield()
-  local a, b = calib._checkerboard_result()
-  return a, b
+-- Heavy calls (a block detection, a corner search, a fit, a figure): the Rust half starts the
+-- work on a thread of its own or says why not; the task waits for it (after a fresh frame, for
+-- those that look), and the Rust half turns what the job gave into the call's results.
+for _, h in ipairs(__armlab_heavy) do
+  local start, finish, fresh_frame = h.start, h.finish, h.fresh_frame
+  _G[h.table][h.name] = function(...)
+    if fresh_frame then
+      local ok, err = captured()
+      if not ok then return nil, err end
+    end
+    local started, err = start(...)
+    if not started then return nil, err end
+    yield()
+    local a, b = finish(...)
+    return a, b
+  end
 end
--- Report figures are drawn on their own thread; the task waits for them.
-function check.figure(kind, file, spec)
-  local ok, err = check._figure(kind, file, spec)
-  if not ok then return nil, err end
-  yield()
-  local a, b = check._job_result()
-  return a, b
-end
-function calib.intrinsics(opts)
-  local ok, err = calib._intrinsics_start(opts)
-  if not ok then return nil, err end
-  yield()
-  local fit, e = calib._intrinsics_result(not (opts and opts.save == false))
-  return fit, e
-end
-function calib.volume(poses, opts)
-  local ok, err = calib._volume_start(poses, opts)
-  if not ok then return nil, err end
-  yield()
-  local fit, e = calib._volume_result(not (opts and opts.save == false))
-  return fit, e
-end
+__armlab_heavy = nil
 function calib.fit_depth()
   local ok, err = captured()
-  if not ok then return false, err end
+  if not ok then return nil, err end
   local a, b = calib._fit_depth()
   return a, b
 end

@@ -6,6 +6,7 @@
 
 use super::control::TaskControl;
 use super::host::{ScriptError, ScriptHost, Step, Task};
+use crate::script::failure::Failure;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -21,7 +22,7 @@ enum Command {
         generation: u64,
         robot: String,
     },
-    Resume(Result<(), String>),
+    Resume(Result<(), Failure>),
     Key(String),
     EndTask,
 }
@@ -121,7 +122,7 @@ impl ScriptThread {
     }
 
     /// Resumes the task with what it waited for (answered by [`Reply::Resumed`]).
-    pub fn resume(&mut self, result: Result<(), String>) -> bool {
+    pub fn resume(&mut self, result: Result<(), Failure>) -> bool {
         self.send(Command::Resume(result))
     }
 

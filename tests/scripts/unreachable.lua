@@ -6,6 +6,6 @@ assert(not ok and why:find("out of reach"), tostring(why))
 local after = arm.joints()
 for i = 1, #before do assert(before[i] == after[i], "the arm moved") end
 local r, reason = kin.reachable(440, 440, 19)
-assert(r == false and reason:find("no top%-down grasp"), tostring(reason))
+assert(r == nil and reason.kind == "unreachable" and reason:find("no top%-down grasp"), tostring(reason))
 assert(kin.reachable(250, 0, 19))
 log.info("refused: " .. why)

@@ -7,6 +7,7 @@ use crate::kin::pose::{Frame, rotation_angle_between};
 use crate::kin::{EndPoint, FkMethod, Joints};
 use crate::runtime::station::{Segment, Station, Wait};
 use crate::script::control::Link;
+use crate::script::failure::{Failure, Kind};
 use mlua::{Lua, MultiValue, Table, Value};
 use nalgebra::UnitQuaternion;
 
@@ -15,22 +16,23 @@ fn started() -> MultiValue {
     MultiValue::from_vec(vec![Value::Boolean(true)])
 }
 
-fn failed(lua: &Lua, kind: &str, msg: String) -> mlua::Result<MultiValue> {
+/// An expected failure, out of reach: the wrapper returns `nil, err`.
+fn unreachable(lua: &Lua, msg: String) -> mlua::Result<MultiValue> {
+    let err = Failure::new(Kind::Unreachable, msg).to_lua(lua)?;
     Ok(MultiValue::from_vec(vec![
         Value::Nil,
-        Value::String(lua.create_string(msg)?),
-        Value::String(lua.create_string(kind)?),
+        Value::Table(err),
+        Value::String(lua.create_string("expected")?),
     ]))
-}
-
-/// An expected failure: the wrapper returns `nil, msg`.
-fn expected(lua: &Lua, msg: String) -> mlua::Result<MultiValue> {
-    failed(lua, "expected", msg)
 }
 
 /// Misuse or a safety rejection: the wrapper raises at the caller's line.
 fn refused(lua: &Lua, msg: String) -> mlua::Result<MultiValue> {
-    failed(lua, "misuse", msg)
+    Ok(MultiValue::from_vec(vec![
+        Value::Nil,
+        Value::String(lua.create_string(msg)?),
+        Value::String(lua.create_string("misuse")?),
+    ]))
 }
 
 fn opt_number(opts: &Option<Table>, key: &str) -> Result<Option<f64>, String> {
@@ -182,9 +184,9 @@ fn move_to(lua: &Lua, st: &Link, (pose, opts): (Value, Option<Table>)) -> mlua::
     let q = match s.model.ik_any(&target, at, &seed) {
         Ok(sols) => match sols.best() {
             Some(q) => *q,
-            None => return expected(lua, "IK returned no solution".into()),
+            None => return unreachable(lua, "IK returned no solution".into()),
         },
-        Err(e) => return expected(lua, format!("no IK solution: {e}")),
+        Err(e) => return unreachable(lua, format!("no IK solution: {e}")),
     };
     // Aimed: the joints that make the sagging arm really arrive there.
     let q = match aim(&s, &opts) {
@@ -227,7 +229,7 @@ fn move_line(
     let sag = aim(&s, &opts);
     let segments = match plan_line(&s, &goal, at, step, line_speed, sag.as_ref()) {
         Ok(v) => v,
-        Err(e) => return expected(lua, e),
+        Err(e) => return unreachable(lua, e),
     };
     // Check every segment before anything moves.
     let mut from = s.arm.state().joints.to_vec();
@@ -320,7 +322,7 @@ fn jog(lua: &Lua, st: &Link, v: Value) -> mlua::Result<()> {
 fn value_or_why(lua: &Lua, v: Option<Value>, why: &str) -> mlua::Result<(Value, Value)> {
     Ok(match v {
         Some(v) => (v, Value::Nil),
-        None => (Value::Nil, Value::String(lua.create_string(why)?)),
+        None => Failure::new(Kind::Controller, why).nil_err(lua)?,
     })
 }
 

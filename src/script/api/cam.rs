@@ -1,18 +1,17 @@
 //! `cam` and `calib`: frames, tags, pixel ↔ world, images for people, and the calibration from
 //! the board's AprilTags (saved atomically under the data directory).
 
-use super::{add, misuse, poisoned};
+use super::{add, add_heavy, misuse, poisoned};
 use crate::camera::model::project;
 use crate::runtime::job::JobOutput;
 use crate::runtime::station::{Station, VisionState};
 use crate::script::control::Link;
+use crate::script::failure::{Failure, Kind};
 use crate::vision::geometry::{DepthFill, corrected_depth, pixel_to_world};
 use mlua::{IntoLuaMulti, Lua, MultiValue, Table, Value};
 
-const NO_CAMERA: &str = "this station has no camera";
-
 fn no_camera(lua: &Lua) -> mlua::Result<(Value, Value)> {
-    Ok((Value::Nil, Value::String(lua.create_string(NO_CAMERA)?)))
+    Failure::no_camera().nil_err(lua)
 }
 
 /// Most inner corners a checkerboard side may have (a printed board has far fewer; the bound
@@ -53,14 +52,15 @@ fn pattern_from(
     })
 }
 
-fn err(lua: &Lua, e: impl Into<String>) -> mlua::Result<(Value, Value)> {
-    Ok((Value::Nil, Value::String(lua.create_string(e.into())?)))
+/// `nil, err` of `kind` saying `e`.
+fn err(lua: &Lua, kind: Kind, e: impl Into<String>) -> mlua::Result<(Value, Value)> {
+    Failure::new(kind, e).nil_err(lua)
 }
 
 /// The current frame, grabbing one if none was taken yet.
-fn ensure_frame(v: &mut VisionState, now: f64) -> Result<(), String> {
+fn ensure_frame(v: &mut VisionState, now: f64) -> Result<(), Failure> {
     if v.frame.is_none() {
-        v.grab(now)?;
+        v.grab(now).map_err(|e| Failure::new(Kind::Camera, e))?;
     }
     Ok(())
 }
@@ -81,9 +81,9 @@ fn fill_of(opts: &Option<Table>) -> DepthFill {
 
 /// The station's camera state with a current frame, or why there is none: the preamble of
 /// every call that reads a frame (each then fails in its own documented way).
-fn framed(s: &mut Station) -> Result<&mut VisionState, String> {
+fn framed(s: &mut Station) -> Result<&mut VisionState, Failure> {
     let now = s.now;
-    let v = s.vision.as_mut().ok_or_else(|| NO_CAMERA.to_string())?;
+    let v = s.vision.as_mut().ok_or_else(Failure::no_camera)?;
     ensure_frame(v, now)?;
     Ok(v)
 }
@@ -101,27 +101,21 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
 
     let calib = lua.create_table()?;
     add(lua, &calib, "_from_tags", &station, calib_from_tags)?;
-    add(lua, &calib, "_checkerboard", &station, calib_checkerboard)?;
-    add(
+    add_heavy(
         lua,
-        &calib,
-        "_checkerboard_result",
+        ("calib", "checkerboard"),
         &station,
+        true,
+        calib_checkerboard,
         calib_checkerboard_result,
     )?;
     add(lua, &calib, "views", &station, calib_views)?;
-    add(
+    add_heavy(
         lua,
-        &calib,
-        "_intrinsics_start",
+        ("calib", "intrinsics"),
         &station,
+        false,
         calib_intrinsics_start,
-    )?;
-    add(
-        lua,
-        &calib,
-        "_intrinsics_result",
-        &station,
         calib_intrinsics_result,
     )?;
     add(lua, &calib, "_fit_depth", &station, calib_fit_depth)?;
@@ -143,10 +137,10 @@ fn cam_capture(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
         .map_err(|e| misuse(lua, e))?;
     let now = s.now;
     let Some(v) = s.vision.as_mut() else {
-        return (false, NO_CAMERA, "expected").into_lua_multi(lua);
+        return (false, Failure::no_camera().to_lua(lua)?).into_lua_multi(lua);
     };
     if let Err(e) = v.worker.request(now) {
-        return (false, e, "expected").into_lua_multi(lua);
+        return (false, Failure::new(Kind::Camera, e).to_lua(lua)?).into_lua_multi(lua);
     }
     s.wait = Some(crate::runtime::station::Wait::Camera);
     true.into_lua_multi(lua)
@@ -157,7 +151,7 @@ fn cam_frame(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
     let mut s = st.lock().map_err(poisoned)?;
     let v = match framed(&mut s) {
         Ok(v) => v,
-        Err(e) => return err(lua, e),
+        Err(e) => return e.nil_err(lua),
     };
     let f = v
         .frame
@@ -178,7 +172,7 @@ fn cam_tags(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
     let mut s = st.lock().map_err(poisoned)?;
     let v = match framed(&mut s) {
         Ok(v) => v,
-        Err(e) => return err(lua, e),
+        Err(e) => return e.nil_err(lua),
     };
     let list = lua.create_table()?;
     for (i, d) in v.tags.iter().enumerate() {
@@ -206,18 +200,11 @@ fn cam_pixel_to_world(
     let mut s = st.lock().map_err(poisoned)?;
     let vs = match framed(&mut s) {
         Ok(v) => v,
-        Err(e) => {
-            return Ok((Value::Nil, Value::String(lua.create_string(e)?), Value::Nil));
-        }
+        Err(e) => return Ok((Value::Nil, Value::Table(e.to_lua(lua)?), Value::Nil)),
     };
     let Some(cal) = vs.calibration.as_ref() else {
-        return Ok((
-            Value::Nil,
-            Value::String(
-                lua.create_string("the camera is not calibrated: run calib.from_tags() first")?,
-            ),
-            Value::Nil,
-        ));
+        let e = Failure::not_calibrated();
+        return Ok((Value::Nil, Value::Table(e.to_lua(lua)?), Value::Nil));
     };
     let fill = fill_of(&opts);
     let Some(f) = vs.frame.as_ref() else {
@@ -231,7 +218,10 @@ fn cam_pixel_to_world(
     }
     match pixel_to_world(f, &cal.pose, u, v, fill, vs.depth_correction.as_ref()) {
         Ok(p) => Ok((Value::Number(p.x), Value::Number(p.y), Value::Number(p.z))),
-        Err(e) => Ok((Value::Nil, Value::String(lua.create_string(e)?), Value::Nil)),
+        Err(e) => {
+            let e = Failure::new(Kind::OutOfView, e);
+            Ok((Value::Nil, Value::Table(e.to_lua(lua)?), Value::Nil))
+        }
     }
 }
 
@@ -244,7 +234,7 @@ fn cam_depth_at(
     let mut s = st.lock().map_err(poisoned)?;
     let vs = match framed(&mut s) {
         Ok(v) => v,
-        Err(e) => return err(lua, e),
+        Err(e) => return e.nil_err(lua),
     };
     if !(u >= 0.0 && v >= 0.0) {
         return Err(misuse(
@@ -253,11 +243,11 @@ fn cam_depth_at(
         ));
     }
     let Some(f) = vs.frame.as_ref() else {
-        return err(lua, "no frame".to_string());
+        return err(lua, Kind::Camera, "no frame");
     };
     match corrected_depth(f, u, v, fill_of(&opts), vs.depth_correction.as_ref()) {
         Ok(z) => Ok((Value::Number(z), Value::Nil)),
-        Err(e) => err(lua, e),
+        Err(e) => err(lua, Kind::OutOfView, e),
     }
 }
 
@@ -272,10 +262,7 @@ fn cam_world_to_pixel(
         return no_camera(lua);
     };
     let Some(cal) = vs.calibration.as_ref() else {
-        return err(
-            lua,
-            "the camera is not calibrated: run calib.from_tags() first",
-        );
+        return Failure::not_calibrated().nil_err(lua);
     };
     match project(
         &vs.intrinsics(),
@@ -283,7 +270,11 @@ fn cam_world_to_pixel(
         &nalgebra::Vector3::new(x, y, z),
     ) {
         Some((u, v, _)) => Ok((Value::Number(u), Value::Number(v))),
-        None => err(lua, format!("({x}, {y}, {z}) is behind the camera")),
+        None => err(
+            lua,
+            Kind::OutOfView,
+            format!("({x}, {y}, {z}) is behind the camera"),
+        ),
     }
 }
 
@@ -305,27 +296,29 @@ fn cam_save_image(
     let path = s.data_dir.join(&name);
     let vs = match framed(&mut s) {
         Ok(v) => v,
-        Err(e) => return err(lua, e),
+        Err(e) => return e.nil_err(lua),
     };
     let Some(f) = vs.frame.as_ref() else {
         return no_camera(lua);
     };
+    let file = |e: crate::camera::CameraError| Failure::new(Kind::File, e.to_string());
+    let drawn = |e: String| Failure::new(Kind::Vision, e);
+    let needs = |what: &str| {
+        Err(Failure::new(
+            Kind::NotCalibrated,
+            format!("{what} needs a calibration: run calib.from_tags() first"),
+        ))
+    };
     let result = match kind.as_str() {
-        "rgb" => {
-            crate::camera::replay::save_rgb_png(&path, &f.rgb, f.height).map_err(|e| e.to_string())
-        }
-        "depth" => crate::camera::replay::save_depth_png(&path, &f.depth, f.height)
-            .map_err(|e| e.to_string()),
-        "tags" => {
-            crate::vision::overlay::draw_tags(&f.rgb, f.width, f.height, &vs.tags).and_then(|img| {
-                crate::camera::replay::save_rgb_png(&path, &img, f.height)
-                    .map_err(|e| e.to_string())
-            })
-        }
+        "rgb" => crate::camera::replay::save_rgb_png(&path, &f.rgb, f.height).map_err(file),
+        "depth" => crate::camera::replay::save_depth_png(&path, &f.depth, f.height).map_err(file),
+        "tags" => crate::vision::overlay::draw_tags(&f.rgb, f.width, f.height, &vs.tags)
+            .map_err(drawn)
+            .and_then(|img| {
+                crate::camera::replay::save_rgb_png(&path, &img, f.height).map_err(file)
+            }),
         "workspace" => match vs.calibration.as_ref() {
-            None => {
-                Err("the workspace view needs a calibration: run calib.from_tags() first".into())
-            }
+            None => needs("the workspace view"),
             Some(cal) => crate::vision::workspace::WorkspaceView::new(
                 &f.intrinsics,
                 &cal.pose,
@@ -333,23 +326,21 @@ fn cam_save_image(
                 f.width,
                 f.height,
             )
+            .map_err(drawn)
             .and_then(|view| {
-                crate::camera::replay::save_rgb_png(&path, &view.warp(f), view.size.1)
-                    .map_err(|e| e.to_string())
+                crate::camera::replay::save_rgb_png(&path, &view.warp(f), view.size.1).map_err(file)
             }),
         },
         "grid" => match vs.calibration.as_ref() {
-            None => Err("the grid overlay needs a calibration: run calib.from_tags() first".into()),
+            None => needs("the grid overlay"),
             Some(cal) => crate::vision::overlay::draw_grid(f, &cal.pose, &vs.workcell.board)
+                .map_err(drawn)
                 .and_then(|img| {
-                    crate::camera::replay::save_rgb_png(&path, &img, f.height)
-                        .map_err(|e| e.to_string())
+                    crate::camera::replay::save_rgb_png(&path, &img, f.height).map_err(file)
                 }),
         },
         "zmap" => match vs.calibration.as_ref() {
-            None => {
-                Err("the board height map needs a calibration: run calib.from_tags() first".into())
-            }
+            None => needs("the board height map"),
             Some(cal) => {
                 let img = crate::vision::overlay::board_z_map(
                     f,
@@ -358,8 +349,7 @@ fn cam_save_image(
                     &vs.workcell.board,
                     2.0,
                 );
-                crate::camera::replay::save_rgb_png(&path, &img, f.height)
-                    .map_err(|e| e.to_string())
+                crate::camera::replay::save_rgb_png(&path, &img, f.height).map_err(file)
             }
         },
         other => {
@@ -374,18 +364,18 @@ fn cam_save_image(
     std::fs::create_dir_all(s.data_dir.clone()).ok();
     match result {
         Ok(()) => Ok((Value::Boolean(true), Value::Nil)),
-        Err(e) => err(lua, e),
+        Err(e) => e.nil_err(lua),
     }
 }
 
 /// The Lua function `calib._from_tags`.
-fn calib_from_tags(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(bool, String)> {
+fn calib_from_tags(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
     let mut s = st.lock().map_err(poisoned)?;
     let data_dir = s.data_dir.clone();
     let stamp = s.provenance.clone();
     let vs = match framed(&mut s) {
         Ok(v) => v,
-        Err(e) => return Ok((false, e)),
+        Err(e) => return e.nil_err(lua),
     };
     let k = vs.intrinsics();
     match crate::vision::extrinsics::from_tags(&vs.workcell, &k, &vs.tags) {
@@ -403,9 +393,12 @@ fn calib_from_tags(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(bool, String)>
                 msg.push_str(&format!("; {t}"));
             }
             let path = VisionState::calibration_path(&data_dir);
-            if let Err(e) = cal.save(&path, &stamp) {
-                msg.push_str(&format!("; NOT saved: {e}"));
-            }
+            let unsaved = cal.save(&path, &stamp).err().map(|e| {
+                Failure::new(
+                    Kind::File,
+                    format!("{msg}; but NOT saved ({e}): it is used until armlab stops"),
+                )
+            });
             vs.calibration = Some(cal);
             // A new pose invalidates a correction fitted against the old one.
             vs.depth_correction = None;
@@ -414,14 +407,23 @@ fn calib_from_tags(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(bool, String)>
             for t in turned {
                 s.log(crate::runtime::log_book::Level::Warn, "calib", t);
             }
-            let _ = lua;
-            Ok((true, msg))
+            match unsaved {
+                Some(e) => {
+                    s.note_lost_write(format!("{}: {e}", path.display()));
+                    e.nil_err(lua)
+                }
+                None => Ok((Value::Boolean(true), Value::String(lua.create_string(msg)?))),
+            }
         }
-        Err(e) => Ok((false, format!("{e} (the previous calibration is kept)"))),
+        Err(e) => err(
+            lua,
+            Kind::Calibration,
+            format!("{e} (the previous calibration is kept)"),
+        ),
     }
 }
 
-/// The Lua function `calib._checkerboard`.
+/// `calib.checkerboard(opts)`, started: the corner search handed to a job.
 fn calib_checkerboard(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result<(Value, Value)> {
     let pattern = pattern_from(lua, opts.as_ref())?;
     let mut s = st
@@ -429,7 +431,7 @@ fn calib_checkerboard(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result
         .map_err(|e| misuse(lua, e))?;
     let vs = match framed(&mut s) {
         Ok(v) => v,
-        Err(e) => return Ok((Value::Boolean(false), Value::String(lua.create_string(e)?))),
+        Err(e) => return e.nil_err(lua),
     };
     let Some(frame) = vs.frame.clone() else {
         return no_camera(lua);
@@ -445,7 +447,7 @@ fn calib_checkerboard(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result
     Ok((Value::Boolean(true), Value::Nil))
 }
 
-/// The Lua function `calib._checkerboard_result`.
+/// `calib.checkerboard(opts)`, finished: the view kept, and how many there are.
 fn calib_checkerboard_result(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
     let mut s = st.lock().map_err(poisoned)?;
     let found = match s.take_job("checkerboard search") {
@@ -465,11 +467,15 @@ fn calib_checkerboard_result(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Valu
             let board = vs
                 .pattern
                 .map_or(String::new(), |p| format!("{}×{} ", p.cols, p.rows));
-            Ok((Value::Boolean(false), Value::String(lua.create_string(format!(
-                "no {board}checkerboard in view (all its inner corners must be visible, not too steep, not too small)"
-            ))?)))
+            err(
+                lua,
+                Kind::Calibration,
+                format!(
+                    "no {board}checkerboard in view (all its inner corners must be visible, not too steep, not too small)"
+                ),
+            )
         }
-        Err(e) => Ok((Value::Boolean(false), Value::String(lua.create_string(e)?))),
+        Err(e) => err(lua, Kind::Vision, e),
     }
 }
 
@@ -485,7 +491,7 @@ fn calib_views(_: &Lua, st: &Link, clear: Option<bool>) -> mlua::Result<usize> {
     Ok(vs.views.len())
 }
 
-/// The Lua function `calib._intrinsics_start`.
+/// `calib.intrinsics(opts)`, started: calibrateCamera over the views handed to a job.
 fn calib_intrinsics_start(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result<MultiValue> {
     let drop_above: Option<f64> = opts
         .as_ref()
@@ -494,15 +500,14 @@ fn calib_intrinsics_start(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Re
         .lock_in_task(lua, "calib.intrinsics")
         .map_err(|e| misuse(lua, e))?;
     let Some(vs) = s.vision.as_mut() else {
-        return (false, NO_CAMERA, "expected").into_lua_multi(lua);
+        return (false, Failure::no_camera().to_lua(lua)?).into_lua_multi(lua);
     };
     let Some(pattern) = vs.pattern else {
-        return (
-            false,
+        let e = Failure::new(
+            Kind::Calibration,
             "no checkerboard views: at least 3 are needed; capture them with calib.checkerboard() first",
-            "expected",
-        )
-            .into_lua_multi(lua);
+        );
+        return (false, e.to_lua(lua)?).into_lua_multi(lua);
     };
     let current = vs.intrinsics();
     let views = vs.views.clone();
@@ -520,22 +525,30 @@ fn calib_intrinsics_start(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Re
     true.into_lua_multi(lua)
 }
 
-/// The Lua function `calib._intrinsics_result`.
+/// `calib.intrinsics(opts)`, finished: the fit, compared, saved unless `opts.save == false`.
 fn calib_intrinsics_result(
     lua: &Lua,
     st: &Link,
-    save: Option<bool>,
+    opts: Option<Table>,
 ) -> mlua::Result<(Value, Value)> {
+    // As before: saved unless `save = false` is given.
+    let save = opts.and_then(|o| o.get::<Option<bool>>("save").ok().flatten());
     let mut s = st.lock().map_err(poisoned)?;
     let data_dir = s.data_dir.clone();
     let stamp = s.provenance.clone();
     let fit = match s.take_job("intrinsic calibration") {
         Ok(JobOutput::IntrinsicsFit(Ok(f))) => f,
-        Ok(JobOutput::IntrinsicsFit(Err(e))) | Err(e) => return err(lua, e),
-        Ok(other) => return err(lua, other.unexpected("an intrinsic calibration")),
+        Ok(JobOutput::IntrinsicsFit(Err(e))) | Err(e) => return err(lua, Kind::Calibration, e),
+        Ok(other) => {
+            return err(
+                lua,
+                Kind::Calibration,
+                other.unexpected("an intrinsic calibration"),
+            );
+        }
     };
     let Some(vs) = s.vision.as_mut() else {
-        return err(lua, NO_CAMERA);
+        return no_camera(lua);
     };
     let current = vs.intrinsics();
     let t = lua.create_table()?;
@@ -578,43 +591,48 @@ fn calib_intrinsics_result(
     if save.unwrap_or(true) {
         let path = VisionState::intrinsics_path(&data_dir);
         if let Err(e) = fit.save(&path, &stamp) {
-            t.set("save_error", e)?;
+            s.note_lost_write(format!("{}: {e}", path.display()));
+            let e = Failure::new(
+                Kind::File,
+                format!("the intrinsics were fitted but NOT saved ({e}); err.fit holds them"),
+            );
+            let e = e.to_lua(lua)?;
+            e.raw_set("fit", t)?;
+            return Ok((Value::Nil, Value::Table(e)));
         }
     }
     Ok((Value::Table(t), Value::Nil))
 }
 
 /// The Lua function `calib._fit_depth`.
-fn calib_fit_depth(_: &Lua, st: &Link, (): ()) -> mlua::Result<(bool, String)> {
+fn calib_fit_depth(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
     let mut s = st.lock().map_err(poisoned)?;
     let now = s.now;
     let scale = s.depth_scale;
     let Some(vs) = s.vision.as_mut() else {
-        return Ok((false, NO_CAMERA.to_string()));
+        return no_camera(lua);
     };
     let Some(pose) = vs.calibration.as_ref().map(|c| c.pose) else {
-        return Ok((false, "calibrate first (calib.from_tags())".to_string()));
+        return Failure::not_calibrated().nil_err(lua);
     };
     if let Err(e) = ensure_frame(vs, now) {
-        return Ok((false, e));
+        return e.nil_err(lua);
     }
     let Some(f) = vs.frame.as_ref() else {
-        return Ok((false, "no frame".to_string()));
+        return err(lua, Kind::Camera, "no frame");
     };
     match crate::vision::geometry::DepthCorrection::fit(f, &pose, &vs.workcell.board) {
         Ok((c, r)) => {
             // Above the board, the range scale the volume calibration fitted.
             let k = vs.intrinsics();
             vs.depth_correction = Some(c.with_range_scale(scale, &k, &pose));
-            Ok((
-                true,
-                format!(
-                    "depth corrected: the board plane reads {:.2} mm rms before, {:.2} mm after ({} board pixels; {} off the plane, blocks, left out of both)",
-                    r.before_rms_mm, r.after_rms_mm, r.samples, r.excluded
-                ),
-            ))
+            let msg = format!(
+                "depth corrected: the board plane reads {:.2} mm rms before, {:.2} mm after ({} board pixels; {} off the plane, blocks, left out of both)",
+                r.before_rms_mm, r.after_rms_mm, r.samples, r.excluded
+            );
+            Ok((Value::Boolean(true), Value::String(lua.create_string(msg)?)))
         }
-        Err(e) => Ok((false, e)),
+        Err(e) => err(lua, Kind::Calibration, e),
     }
 }
 
@@ -630,7 +648,7 @@ fn calib_extrinsics(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)
                 .collect::<mlua::Result<_>>()?;
             Ok((Value::Table(lua.create_sequence_from(t)?), Value::Nil))
         }
-        None => err(lua, "not calibrated"),
+        None => Failure::not_calibrated().nil_err(lua),
     }
 }
 
@@ -639,7 +657,7 @@ fn calib_reprojection_error(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value
     let s = st.lock().map_err(poisoned)?;
     match s.vision.as_ref().and_then(|v| v.calibration.as_ref()) {
         Some(c) => Ok((Value::Number(c.rms_px), Value::Nil)),
-        None => err(lua, "not calibrated"),
+        None => Failure::not_calibrated().nil_err(lua),
     }
 }
 

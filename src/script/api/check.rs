@@ -4,13 +4,14 @@
 //! sets the exit code.
 
 use super::limits::{CHECK_CRITERIA_MAX, CHECK_TABLES_BYTES_MAX, CHECK_TEXT_MAX, bounded, room};
-use super::{add, is_plain_file_name, misuse, poisoned};
+use super::{Text, add, add_heavy, is_plain_file_name, misuse, poisoned};
 use crate::report::plot;
 use crate::runtime::job::JobOutput;
 use crate::runtime::log_book::Level;
 use crate::runtime::report::{Criterion, ReportTable};
 use crate::runtime::station::Station;
 use crate::script::control::Link;
+use crate::script::failure::{Failure, Kind};
 use mlua::{IntoLuaMulti, Lua, MultiValue, Table, Value};
 use std::path::{Path, PathBuf};
 
@@ -299,8 +300,14 @@ fn rows_of(rows: &[Table]) -> mlua::Result<Vec<Vec<String>>> {
 pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let check = lua.create_table()?;
     add(lua, &check, "criterion", &station, check_criterion)?;
-    add(lua, &check, "_figure", &station, check_figure)?;
-    add(lua, &check, "_job_result", &station, check_job_result)?;
+    add_heavy(
+        lua,
+        ("check", "figure"),
+        &station,
+        false,
+        check_figure,
+        check_job_result,
+    )?;
     add(lua, &check, "caption", &station, check_caption)?;
     add(lua, &check, "csv", &station, check_csv)?;
     add(lua, &check, "table", &station, check_table)?;
@@ -311,22 +318,19 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
 fn check_criterion(
     lua: &Lua,
     st: &Link,
-    (name, pass, measured, threshold, meaning): (
-        String,
-        Option<bool>,
-        String,
-        String,
-        Option<String>,
-    ),
+    (name, pass, measured, threshold, meaning): (String, Option<bool>, Text, Text, Option<Text>),
 ) -> mlua::Result<()> {
     let text = |what: &str, t: String| bounded(lua, what, t, CHECK_TEXT_MAX);
     let c = Criterion {
         check: String::new(),
         name: text("check.criterion's name", name)?,
         pass,
-        measured: text("check.criterion's measured value", measured)?,
-        threshold: text("check.criterion's threshold", threshold)?,
-        meaning: text("check.criterion's meaning", meaning.unwrap_or_default())?,
+        measured: text("check.criterion's measured value", measured.0)?,
+        threshold: text("check.criterion's threshold", threshold.0)?,
+        meaning: text(
+            "check.criterion's meaning",
+            meaning.map(|t| t.0).unwrap_or_default(),
+        )?,
     };
     let mut s = st.lock().map_err(poisoned)?;
     room(
@@ -345,7 +349,7 @@ fn check_criterion(
     Ok(())
 }
 
-/// The Lua function `check._figure`.
+/// `check.figure(kind, file, spec)`, started: the figure read and handed to a job to draw.
 fn check_figure(
     lua: &Lua,
     st: &Link,
@@ -371,7 +375,7 @@ fn check_figure(
     true.into_lua_multi(lua)
 }
 
-/// The Lua function `check._job_result`.
+/// `check.figure(kind, file, spec)`, finished: whether the figure was written.
 fn check_job_result(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
     let result = match st.lock().map_err(poisoned)?.take_job("figure") {
         Ok(JobOutput::Figure(r)) => r,
@@ -380,12 +384,15 @@ fn check_job_result(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
     };
     match result {
         Ok(()) => true.into_lua_multi(lua),
-        Err(e) => (Value::Nil, e).into_lua_multi(lua),
+        Err(e) => Failure::new(Kind::File, e)
+            .nil_err(lua)?
+            .into_lua_multi(lua),
     }
 }
 
 /// The Lua function `check.caption`.
-fn check_caption(lua: &Lua, st: &Link, (file, caption): (String, String)) -> mlua::Result<()> {
+fn check_caption(lua: &Lua, st: &Link, (file, caption): (String, Text)) -> mlua::Result<()> {
+    let caption = caption.0;
     let mut s = st.lock().map_err(poisoned)?;
     report_file(lua, &s, &file, ".png")?;
     s.report_mut().name_figure(file, caption);
@@ -415,7 +422,10 @@ fn check_csv(
     }
     match crate::fsutil::write_atomic(&path, text.as_bytes()) {
         Ok(()) => true.into_lua_multi(lua),
-        Err(e) => (Value::Nil, format!("writing {}: {e}", path.display())).into_lua_multi(lua),
+        Err(e) => {
+            let e = Failure::new(Kind::File, format!("writing {}: {e}", path.display()));
+            e.nil_err(lua)?.into_lua_multi(lua)
+        }
     }
 }
 

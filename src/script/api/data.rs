@@ -4,6 +4,7 @@
 
 use super::{add, is_plain_file_name, misuse, poisoned};
 use crate::script::control::Link;
+use crate::script::failure::{Failure, Kind};
 use mlua::{Lua, LuaSerdeExt, Table, Value};
 use std::path::PathBuf;
 
@@ -38,7 +39,7 @@ fn saved(lua: &Lua, st: &Link, path: &std::path::Path, text: &str) -> mlua::Resu
         Err(e) => {
             let why = format!("cannot write {}: {e}", path.display());
             st.lock().map_err(poisoned)?.note_lost_write(why.clone());
-            Ok((Value::Nil, Value::String(lua.create_string(why)?)))
+            Failure::new(Kind::File, why).nil_err(lua)
         }
     }
 }
@@ -83,10 +84,8 @@ fn data_load(lua: &Lua, st: &Link, name: String) -> mlua::Result<(Value, Value)>
     let text = match std::fs::read_to_string(&path) {
         Ok(t) => t,
         Err(e) => {
-            return Ok((
-                Value::Nil,
-                Value::String(lua.create_string(format!("cannot read {}: {e}", path.display()))?),
-            ));
+            let why = format!("cannot read {}: {e}", path.display());
+            return Failure::new(Kind::File, why).nil_err(lua);
         }
     };
     let parsed: Result<serde_json::Value, String> = if path.extension().is_some_and(|e| e == "toml")
@@ -97,10 +96,7 @@ fn data_load(lua: &Lua, st: &Link, name: String) -> mlua::Result<(Value, Value)>
     };
     match parsed.map(crate::provenance::Stamp::strip_json) {
         Ok(v) => Ok((lua.to_value(&v)?, Value::Nil)),
-        Err(e) => Ok((
-            Value::Nil,
-            Value::String(lua.create_string(format!("{}: {e}", path.display()))?),
-        )),
+        Err(e) => Failure::new(Kind::File, format!("{}: {e}", path.display())).nil_err(lua),
     }
 }
 

@@ -3,6 +3,7 @@
 use super::{add, misuse, numbers, pose_from, pose_to};
 use crate::kin::pose::rotation_angle_between;
 use crate::kin::{EndPoint, FkMethod, Frame, Joints, RobotModel};
+use crate::script::failure::{Failure, Kind};
 use mlua::{Lua, Table, Value};
 use nalgebra::Matrix4;
 use std::sync::Arc;
@@ -185,7 +186,7 @@ fn compensate(lua: &Lua, k: &Kin, q: Value) -> mlua::Result<(Value, Value)> {
     let q = numbers(&q, "joint angles", Some(m.joints())).map_err(|e| misuse(lua, e))?;
     let sag = match fitted(&k.aim) {
         Ok(s) => s,
-        Err(e) => return Ok((Value::Nil, Value::String(lua.create_string(e)?))),
+        Err(e) => return Failure::new(Kind::NotCalibrated, e).nil_err(lua),
     };
     let cmd = sag.command_for(m, &q, 0.0);
     Ok((
@@ -239,15 +240,15 @@ fn ik(lua: &Lua, k: &Kin, (pose, opts): (Value, Option<Table>)) -> mlua::Result<
                 .collect::<mlua::Result<_>>()?;
             Ok((Value::Table(lua.create_sequence_from(list)?), Value::Nil))
         }
-        Err(e) => Ok((Value::Nil, Value::String(lua.create_string(e.to_string())?))),
+        Err(e) => Failure::new(Kind::Unreachable, e.to_string()).nil_err(lua),
     }
 }
 
-/// `kin.reachable(x, y, z)`: true and the yaw of a top-down grasp there, or false and why.
+/// `kin.reachable(x, y, z)`: true and the yaw of a top-down grasp there, or nil and why.
 fn reachable(lua: &Lua, k: &Kin, (x, y, z): (f64, f64, f64)) -> mlua::Result<(Value, Value)> {
     match crate::kin::reach::top_down_reachable(&k.model, x, y, z) {
         Ok(yaw) => Ok((Value::Boolean(true), Value::Number(yaw))),
-        Err(e) => Ok((Value::Boolean(false), Value::String(lua.create_string(e)?))),
+        Err(e) => Failure::new(Kind::Unreachable, e).nil_err(lua),
     }
 }
 

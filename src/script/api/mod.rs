@@ -92,6 +92,49 @@ where
     table.set(name, func(lua, move |lua, args: A| f(lua, &handle, args))?)
 }
 
+/// Where [`add_heavy`] lists the heavy calls for the prelude, which wraps each and removes it.
+const HEAVY: &str = "__armlab_heavy";
+
+/// Registers the heavy call `table.name` (work of tens of milliseconds to seconds: a block
+/// detection, a corner search, a fit, a figure): `start` checks the arguments and hands the
+/// work to a job (`true`), or says why not (`false`/`nil, err`); the task waits for the job
+/// (after a fresh frame first, with `fresh_frame`); then `finish`, given the same arguments,
+/// turns the job's output into the call's results. The prelude makes the one Lua wrapper all
+/// of them share, so the table need not exist yet (install order does not matter).
+pub(crate) fn add_heavy<H, A, B, R1, R2>(
+    lua: &Lua,
+    (table, name): (&str, &str),
+    handle: &H,
+    fresh_frame: bool,
+    start: fn(&Lua, &H, A) -> mlua::Result<R1>,
+    finish: fn(&Lua, &H, B) -> mlua::Result<R2>,
+) -> mlua::Result<()>
+where
+    H: Clone + mlua::MaybeSend + 'static,
+    A: mlua::FromLuaMulti + 'static,
+    B: mlua::FromLuaMulti + 'static,
+    R1: mlua::IntoLuaMulti + 'static,
+    R2: mlua::IntoLuaMulti + 'static,
+{
+    let list = match lua.globals().raw_get::<Option<Table>>(HEAVY)? {
+        Some(t) => t,
+        None => {
+            let t = lua.create_table()?;
+            lua.globals().raw_set(HEAVY, &t)?;
+            t
+        }
+    };
+    let entry = lua.create_table()?;
+    entry.raw_set("table", table)?;
+    entry.raw_set("name", name)?;
+    entry.raw_set("fresh_frame", fresh_frame)?;
+    let h = handle.clone();
+    entry.raw_set("start", func(lua, move |lua, a: A| start(lua, &h, a))?)?;
+    let h = handle.clone();
+    entry.raw_set("finish", func(lua, move |lua, b: B| finish(lua, &h, b))?)?;
+    list.raw_push(entry)
+}
+
 /// An API function's arguments, or the error converting them — kept rather than raised, so
 /// that [`func`] can say which function and argument at the caller's line. Converted from
 /// the Lua stack as mlua converts plain arguments (no list of values is built on the way).
@@ -211,6 +254,22 @@ pub fn join_values(lua: &Lua, values: &[Value]) -> mlua::Result<String> {
         parts.push(tostring.call::<String>(v.clone())?);
     }
     Ok(parts.join(" "))
+}
+
+/// A text argument: a string, a number (as Lua writes it), or the `err` of a failing call (its
+/// message), so that `check.criterion(name, nil, "none", "some", err)` takes what the call
+/// returned.
+pub(crate) struct Text(pub String);
+
+impl mlua::FromLua for Text {
+    fn from_lua(value: Value, lua: &Lua) -> mlua::Result<Text> {
+        if let Value::Table(t) = &value
+            && let Some(m) = crate::script::failure::message_of(lua, t)
+        {
+            return Ok(Text(m));
+        }
+        String::from_lua(value, lua).map(Text)
+    }
 }
 
 /// Most numbers a sequence argument may hold (a length from `__len` is the script's word).

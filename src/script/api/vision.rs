@@ -1,10 +1,11 @@
 //! `vision`: blocks on the board from the current camera frame and the calibration, and a debug
 //! picture of what the detector saw.
 
-use super::{add, misuse, poisoned};
+use super::{add, add_heavy, misuse, poisoned};
 use crate::runtime::job::JobOutput;
 use crate::runtime::station::VisionState;
 use crate::script::control::Link;
+use crate::script::failure::{Failure, Kind};
 use crate::vision::blocks::BlockDetection;
 use mlua::{Lua, Table, Value};
 
@@ -90,12 +91,12 @@ fn block_table(lua: &Lua, b: &BlockDetection) -> mlua::Result<Table> {
 
 pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let vision = lua.create_table()?;
-    add(lua, &vision, "_blocks", &station, vision_blocks)?;
-    add(
+    add_heavy(
         lua,
-        &vision,
-        "_blocks_result",
+        ("vision", "blocks"),
         &station,
+        true,
+        vision_blocks,
         vision_blocks_result,
     )?;
     add(lua, &vision, "hidden", &station, vision_hidden)?;
@@ -103,35 +104,31 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     lua.globals().set("vision", vision)
 }
 
-/// The Lua function `vision._blocks`.
-fn vision_blocks(
-    lua: &Lua,
-    st: &Link,
-    opts: Option<Table>,
-) -> mlua::Result<(bool, Option<String>)> {
+/// `vision.blocks(opts)`, started: the detection handed to a job on the current frame.
+fn vision_blocks(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result<(Value, Value)> {
     filter_from(lua, opts.as_ref())?;
     let mut s = st
         .lock_in_task(lua, "vision.blocks")
         .map_err(|e| misuse(lua, e))?;
     let now = s.now;
     let Some(vs) = s.vision.as_mut() else {
-        return Ok((false, Some("this station has no camera".to_string())));
+        return Failure::no_camera().nil_err(lua);
     };
     if vs.frame.is_none()
         && let Err(e) = vs.grab(now)
     {
-        return Ok((false, Some(e)));
+        return Failure::new(Kind::Camera, e).nil_err(lua);
     }
     let detection = match vs.block_detection() {
         Ok(d) => d,
-        Err(e) => return Ok((false, Some(e))),
+        Err(e) => return Failure::new(Kind::Vision, e).nil_err(lua),
     };
     s.start_job("block detection", move || JobOutput::Blocks(detection()))
         .map_err(|e| misuse(lua, e))?;
-    Ok((true, None))
+    Ok((Value::Boolean(true), Value::Nil))
 }
 
-/// The Lua function `vision._blocks_result`.
+/// `vision.blocks(opts)`, finished: the blocks the job found, filtered by `opts`.
 fn vision_blocks_result(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result<(Value, Value)> {
     let (region, all) = filter_from(lua, opts.as_ref())?;
     let mut s = st.lock().map_err(poisoned)?;
@@ -141,15 +138,12 @@ fn vision_blocks_result(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Resu
         Err(e) => Err(e),
     };
     let Some(vs) = s.vision.as_mut() else {
-        return Ok((
-            Value::Nil,
-            Value::String(lua.create_string("this station has no camera")?),
-        ));
+        return Failure::no_camera().nil_err(lua);
     };
     match found {
         // Kept for the dashboard's Blocks panel and vision.save_debug.
         Ok(blocks) => vs.blocks = blocks,
-        Err(e) => return Ok((Value::Nil, Value::String(lua.create_string(e)?))),
+        Err(e) => return Failure::new(Kind::Vision, e).nil_err(lua),
     }
     let list = lua.create_table()?;
     let mut n = 0;
@@ -183,25 +177,21 @@ fn vision_hidden(
     }
     let mut s = st.lock().map_err(poisoned)?;
     let Some(vs) = s.vision.as_mut() else {
-        return Ok((
-            Value::Nil,
-            Value::String(lua.create_string("this station has no camera")?),
-        ));
+        return Failure::no_camera().nil_err(lua);
     };
     let (Some(pose), Some(k)) = (
         vs.calibration.as_ref().map(|c| c.pose),
         vs.frame.as_ref().map(|f| f.intrinsics),
     ) else {
-        return Ok((
-            Value::Nil,
-            Value::String(lua.create_string(
-                "no calibrated frame yet: run calib.from_tags() and take a frame",
-            )?),
-        ));
+        let e = Failure::new(
+            Kind::NotCalibrated,
+            "no calibrated frame yet: run calib.from_tags() and take a frame",
+        );
+        return e.nil_err(lua);
     };
     let mask = match vs.arm_mask() {
         Ok(m) => m,
-        Err(e) => return Ok((Value::Nil, Value::String(lua.create_string(e)?))),
+        Err(e) => return Failure::new(Kind::Vision, e).nil_err(lua),
     };
     let p = nalgebra::Vector3::new(x, y, z);
     let hidden = match (mask, crate::camera::model::project(&k, &pose, &p)) {
@@ -225,26 +215,18 @@ fn vision_save_debug(lua: &Lua, st: &Link, name: String) -> mlua::Result<(Value,
     let now = s.now;
     let dir = s.data_dir.clone();
     let Some(vs) = s.vision.as_mut() else {
-        return Ok((
-            Value::Nil,
-            Value::String(lua.create_string("this station has no camera")?),
-        ));
+        return Failure::no_camera().nil_err(lua);
     };
     if vs.frame.is_none()
         && let Err(e) = detect(vs, now)
     {
-        return Ok((Value::Nil, Value::String(lua.create_string(e)?)));
+        return Failure::new(Kind::Camera, e).nil_err(lua);
     }
     let Some(f) = vs.frame.as_ref() else {
-        return Ok((Value::Nil, Value::String(lua.create_string("no frame")?)));
+        return Failure::new(Kind::Camera, "no frame").nil_err(lua);
     };
     let Some(cal) = vs.calibration.as_ref() else {
-        return Ok((
-            Value::Nil,
-            Value::String(
-                lua.create_string("the camera is not calibrated: run calib.from_tags() first")?,
-            ),
-        ));
+        return Failure::not_calibrated().nil_err(lua);
     };
     std::fs::create_dir_all(&dir).ok();
     let saved = crate::vision::blocks::mask_image(
@@ -258,7 +240,7 @@ fn vision_save_debug(lua: &Lua, st: &Link, name: String) -> mlua::Result<(Value,
     });
     match saved {
         Ok(()) => Ok((Value::Boolean(true), Value::Nil)),
-        Err(e) => Ok((Value::Nil, Value::String(lua.create_string(e)?))),
+        Err(e) => Failure::new(Kind::File, e).nil_err(lua),
     }
 }
 

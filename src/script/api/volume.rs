@@ -4,10 +4,11 @@
 //! to `sag.json` and the camera to `calibration.json` (both atomically) and used from then on
 //! by the arm's moves, `kin.fk{compensated = true}`, `kin.compensate` and `cam.pixel_to_world`.
 
-use super::{add, misuse, numbers, poisoned};
+use super::{add_heavy, misuse, numbers, poisoned};
 use crate::runtime::job::JobOutput;
 use crate::runtime::station::{Station, VisionState};
 use crate::script::control::Link;
+use crate::script::failure::{Failure, Kind};
 use crate::vision::volume::FixtureView;
 use mlua::{IntoLuaMulti, Lua, MultiValue, Table, Value};
 
@@ -74,13 +75,17 @@ fn views(lua: &Lua, list: &Table, joints: usize) -> mlua::Result<Vec<FixtureView
 }
 
 pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
-    let calib: Table = lua.globals().get("calib")?;
-    add(lua, &calib, "_volume_start", &station, calib_volume_start)?;
-    add(lua, &calib, "_volume_result", &station, calib_volume_result)?;
-    Ok(())
+    add_heavy(
+        lua,
+        ("calib", "volume"),
+        &station,
+        false,
+        calib_volume_start,
+        calib_volume_result,
+    )
 }
 
-/// The Lua function `calib._volume_start`.
+/// `calib.volume(poses, opts)`, started: the joint fit handed to a job.
 fn calib_volume_start(
     lua: &Lua,
     st: &Link,
@@ -102,14 +107,11 @@ fn calib_volume_start(
         }
     };
     let Some(vs) = s.vision.as_ref() else {
-        return (false, "calib.volume needs the camera").into_lua_multi(lua);
+        let e = Failure::new(Kind::NoCamera, "calib.volume needs the camera");
+        return (false, e.to_lua(lua)?).into_lua_multi(lua);
     };
     let Some(cal) = vs.calibration.as_ref() else {
-        return (
-            false,
-            "calibrate the camera from the tags first (calib.from_tags())",
-        )
-            .into_lua_multi(lua);
+        return (false, Failure::not_calibrated().to_lua(lua)?).into_lua_multi(lua);
     };
     let (k, camera, corners) = (vs.intrinsics(), cal.pose, cal.corners.clone());
     // Hundreds of FK evaluations per pose and a fit per left-out pose: a job.
@@ -122,16 +124,25 @@ fn calib_volume_start(
     true.into_lua_multi(lua)
 }
 
-/// The Lua function `calib._volume_result`.
-fn calib_volume_result(lua: &Lua, st: &Link, save: Option<bool>) -> mlua::Result<MultiValue> {
+/// `calib.volume(poses, opts)`, finished: the fit in use, saved unless `opts.save == false`.
+fn calib_volume_result(
+    lua: &Lua,
+    st: &Link,
+    (_poses, opts): (Value, Option<Table>),
+) -> mlua::Result<MultiValue> {
+    // As before: saved unless `save = false` is given.
+    let save = opts.and_then(|o| o.get::<Option<bool>>("save").ok().flatten());
     let mut s = st.lock().map_err(poisoned)?;
     let fit = match s.take_job("volume fit") {
         Ok(JobOutput::VolumeFit(Ok(f))) => f,
         Ok(JobOutput::VolumeFit(Err(e))) | Err(e) => {
-            return (Value::Nil, e).into_lua_multi(lua);
+            return Failure::new(Kind::Calibration, e)
+                .nil_err(lua)?
+                .into_lua_multi(lua);
         }
         Ok(other) => {
-            return (Value::Nil, other.unexpected("a volume fit")).into_lua_multi(lua);
+            let e = Failure::new(Kind::Calibration, other.unexpected("a volume fit"));
+            return e.nil_err(lua)?.into_lua_multi(lua);
         }
     };
     let sag = &fit.sag;
@@ -185,7 +196,18 @@ fn calib_volume_result(lua: &Lua, st: &Link, save: Option<bool>) -> mlua::Result
         errors.push(e);
     }
     if !errors.is_empty() {
-        t.set("save_error", errors.join("; "))?;
+        s.note_lost_write(errors.join("; "));
+        // Fitted and in use, but not on disk: a failure, with the fit kept in err.fit.
+        let err = Failure::new(
+            Kind::File,
+            format!(
+                "the volume was fitted and is used until armlab stops, but NOT saved ({}); err.fit holds the fit",
+                errors.join("; ")
+            ),
+        )
+        .to_lua(lua)?;
+        err.raw_set("fit", t)?;
+        return (Value::Nil, err).into_lua_multi(lua);
     }
     (Value::Table(t), Value::Nil).into_lua_multi(lua)
 }

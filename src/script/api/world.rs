@@ -4,6 +4,7 @@
 use super::{add, misuse, poisoned};
 use crate::config::pieces::{Colour, CubeSize, Cubes};
 use crate::script::control::Link;
+use crate::script::failure::{Failure, Kind};
 use crate::sim::scenes::{SceneSpec, generate};
 use crate::sim::shapes::Shape;
 use crate::sim::world::{Piece, World};
@@ -31,7 +32,7 @@ fn with_world<R: mlua::IntoLuaMulti>(
         ));
     }
     let Some(world) = world else {
-        return (Value::Nil, NO_WORLD).into_lua_multi(lua);
+        return refused(lua, NO_WORLD);
     };
     let mut w = world.lock().map_err(poisoned)?;
     f(lua, &mut w)?.into_lua_multi(lua)
@@ -240,8 +241,15 @@ fn number(opts: &Option<Table>, key: &str, default: f64) -> mlua::Result<f64> {
 fn done(lua: &Lua, r: Result<(), String>) -> mlua::Result<mlua::MultiValue> {
     match r {
         Ok(()) => (true, Value::Nil).into_lua_multi(lua),
-        Err(e) => (Value::Nil, e).into_lua_multi(lua),
+        Err(e) => refused(lua, e),
     }
+}
+
+/// `nil, err`: the world refused it (kind `world`).
+fn refused(lua: &Lua, e: impl Into<String>) -> mlua::Result<MultiValue> {
+    Failure::new(Kind::World, e)
+        .nil_err(lua)?
+        .into_lua_multi(lua)
 }
 
 /// Where the tagged fixture's bracket holds the tag by default, in the tool frame (mm): 60 mm
@@ -328,7 +336,7 @@ fn world_spawn(lua: &Lua, st: &Link, spec: Table) -> mlua::Result<MultiValue> {
     let piece = piece_from(lua, &spec, &cubes_of(st)?)?;
     with_world(lua, st, |lua, w| match w.spawn(piece) {
         Ok(id) => (id, Value::Nil).into_lua_multi(lua),
-        Err(e) => (Value::Nil, e).into_lua_multi(lua),
+        Err(e) => refused(lua, e),
     })
 }
 
@@ -352,12 +360,12 @@ fn world_reset(
             w.clear();
             for p in pieces {
                 if let Err(e) = w.spawn(p) {
-                    return (Value::Nil, e).into_lua_multi(lua);
+                    return refused(lua, e);
                 }
             }
             (w.pieces().len(), Value::Nil).into_lua_multi(lua)
         }
-        Err(e) => (Value::Nil, e).into_lua_multi(lua),
+        Err(e) => refused(lua, e),
     })
 }
 
@@ -365,13 +373,17 @@ fn world_reset(
 fn world_load(lua: &Lua, st: &Link, name: String) -> mlua::Result<MultiValue> {
     let blocks = match scene_for_script(st, &name)? {
         Ok(b) => b,
-        Err(e) => return (Value::Nil, e).into_lua_multi(lua),
+        Err(e) => {
+            return Failure::new(Kind::File, e)
+                .nil_err(lua)?
+                .into_lua_multi(lua);
+        }
     };
     with_world(lua, st, |lua, w| {
         w.clear();
         for b in &blocks {
             if let Err(e) = w.spawn(Piece::from_placement(b)) {
-                return (Value::Nil, e).into_lua_multi(lua);
+                return refused(lua, e);
             }
         }
         (w.pieces().len(), Value::Nil).into_lua_multi(lua)
@@ -393,7 +405,7 @@ fn world_hold_checkerboard(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::R
     with_world(lua, st, |lua, w| {
         match w.hold_checkerboard(cols as usize, rows as usize, square) {
             Ok(at) => (lua.create_sequence_from(at)?, Value::Nil).into_lua_multi(lua),
-            Err(e) => (Value::Nil, e).into_lua_multi(lua),
+            Err(e) => refused(lua, e),
         }
     })
 }
