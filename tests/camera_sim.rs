@@ -131,7 +131,11 @@ fn calibration_from_a_clean_render_recovers_the_camera() {
     assert!(swapped.norm() > 100.0, "a swapped matrix is caught");
     // Too few tags: a message a person understands, not a crash.
     let err = armlab::vision::extrinsics::from_tags(&w, &w.intrinsics, &found[..2]).unwrap_err();
-    assert!(err.contains("at least 3"), "{err}");
+    assert!(
+        matches!(err, armlab::vision::error::VisionError::Unseen(_)),
+        "{err:?}"
+    );
+    assert!(err.to_string().contains("at least 3"), "{err}");
     // A tag moved on the board (its detection no longer matches its configured place) is
     // rejected as an outlier.
     let mut moved = found.clone();
@@ -245,7 +249,11 @@ fn a_hole_in_depth_is_an_error_unless_filled() {
     let pose = *cam.true_pose();
     let (uf, vf) = (u as f64, v as f64);
     let e = pixel_to_world(&frame, &pose, uf, vf, DepthFill::Exact, None).unwrap_err();
-    assert!(e.contains("no depth"), "{e}");
+    assert!(
+        matches!(e, armlab::vision::error::VisionError::OutOfView(_)),
+        "{e:?}"
+    );
+    assert!(e.to_string().contains("no depth"), "{e}");
     assert!(pixel_to_world(&frame, &pose, uf, vf, DepthFill::Median, None).is_ok());
 }
 

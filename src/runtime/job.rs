@@ -4,6 +4,7 @@
 //! server are answered), and the task yields until it ends ([`super::station::Wait::Job`]).
 //! The watchdog never sees this time: it is not on the Lua thread at all.
 
+use crate::vision::error::VisionError;
 use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
@@ -14,13 +15,13 @@ pub enum JobOutput {
     /// A report figure drawn and written.
     Figure(Result<(), String>),
     /// A checkerboard's inner corners (px), or `None` if it was not in view.
-    Corners(Result<Option<Vec<[f64; 2]>>, String>),
+    Corners(Result<Option<Vec<[f64; 2]>>, VisionError>),
     /// An intrinsic calibration.
-    IntrinsicsFit(Result<crate::vision::intrinsics::IntrinsicsFit, String>),
+    IntrinsicsFit(Result<crate::vision::intrinsics::IntrinsicsFit, VisionError>),
     /// The working volume fitted on the arm's own poses (camera, depth above the board, sag).
-    VolumeFit(Result<Box<crate::vision::volume::VolumeFit>, String>),
+    VolumeFit(Result<Box<crate::vision::volume::VolumeFit>, VisionError>),
     /// The blocks found in a frame.
-    Blocks(Result<Vec<crate::vision::blocks::BlockDetection>, String>),
+    Blocks(Result<Vec<crate::vision::blocks::BlockDetection>, VisionError>),
 }
 
 impl JobOutput {

@@ -7,6 +7,7 @@ use super::report::Report;
 use super::script_panel::ScriptPanel;
 use crate::arm::safety::SafeArm;
 use crate::kin::RobotModel;
+use crate::vision::error::VisionError;
 use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -178,14 +179,16 @@ impl VisionState {
     pub fn block_detection(
         &self,
     ) -> Result<
-        impl FnOnce() -> Result<Vec<crate::vision::blocks::BlockDetection>, String> + Send + 'static,
-        String,
+        impl FnOnce() -> Result<Vec<crate::vision::blocks::BlockDetection>, VisionError>
+        + Send
+        + 'static,
+        VisionError,
     > {
         let Some(cal) = self.calibration.as_ref() else {
-            return Err("the camera is not calibrated: run calib.from_tags() first".into());
+            return Err(VisionError::NotCalibrated);
         };
         let Some(frame) = self.frame.clone() else {
-            return Err("the camera gave no frame".into());
+            return Err(VisionError::unseen("the camera gave no frame"));
         };
         let (pose, correction, cfg) = (
             cal.pose,
@@ -207,7 +210,9 @@ impl VisionState {
     /// The pixels of the current frame the arm may hide (from its joints when the frame was
     /// taken and the calibration); `None` without a frame, a calibration or a body to mask.
     /// Made once per frame and calibration (cached).
-    pub fn arm_mask(&mut self) -> Result<Option<Arc<crate::vision::arm_mask::ArmMask>>, String> {
+    pub fn arm_mask(
+        &mut self,
+    ) -> Result<Option<Arc<crate::vision::arm_mask::ArmMask>>, VisionError> {
         let (Some(cal), Some(frame), Some(q)) = (
             self.calibration.as_ref(),
             self.frame.as_ref(),
@@ -463,7 +468,7 @@ fn arm_mask_of(
     q: &crate::kin::Joints,
     pose: &crate::camera::model::CameraPose,
     k: &crate::camera::model::Intrinsics,
-) -> Result<Option<crate::vision::arm_mask::ArmMask>, String> {
+) -> Result<Option<crate::vision::arm_mask::ArmMask>, VisionError> {
     let half = body.gripper().map_or(0.0, |g| g.stroke_mm / 2.0);
     crate::vision::arm_mask::ArmMask::new(
         body,

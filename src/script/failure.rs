@@ -97,6 +97,20 @@ impl Failure {
         )
     }
 
+    /// A vision failure as a script sees it: out of view, file and not-calibrated keep their
+    /// own kinds; the rest take `kind`, the call's (calibration for a fit, vision for a
+    /// detection).
+    pub fn of_vision(kind: Kind, e: crate::vision::error::VisionError) -> Failure {
+        use crate::vision::error::VisionError as V;
+        let kind = match &e {
+            V::OutOfView(_) => Kind::OutOfView,
+            V::File(_) => Kind::File,
+            V::NotCalibrated => Kind::NotCalibrated,
+            V::OpenCv(_) | V::AprilTag(_) | V::Input(_) | V::Unseen(_) | V::Fit(_) => kind,
+        };
+        Failure::new(kind, e.to_string())
+    }
+
     /// Its kind.
     pub fn kind(&self) -> Kind {
         self.kind

@@ -6,6 +6,7 @@
 //! The arm is placed by nominal FK: the margin (mm) covers what the real arm adds (sag, the
 //! calibration's error, motion between the joints' reading and the exposure).
 
+use super::error::VisionError;
 use crate::camera::model::{CameraPose, Intrinsics};
 use crate::kin::RobotModel;
 use crate::kin::body::Solid;
@@ -38,9 +39,9 @@ impl ArmMask {
         pose: &CameraPose,
         k: &Intrinsics,
         margin: f64,
-    ) -> Result<Option<ArmMask>, String> {
-        let solids =
-            crate::kin::body::arm_solids(model, q, half_opening_mm).map_err(|e| e.to_string())?;
+    ) -> Result<Option<ArmMask>, VisionError> {
+        let solids = crate::kin::body::arm_solids(model, q, half_opening_mm)
+            .map_err(|e| VisionError::Input(e.to_string()))?;
         if solids.is_empty() {
             return Ok(None);
         }

@@ -16,6 +16,7 @@
 //!    lower face under a higher one is a covered block (reported, not grabbable); everything
 //!    else that rises above the board is a distractor, with the reason.
 
+use super::error::VisionError;
 use crate::camera::Frame;
 use crate::camera::model::CameraPose;
 use crate::config::pieces::Cubes;
@@ -222,10 +223,6 @@ fn without_side_walls(faces: Vec<Face>, tolerance_mm: f64, max_px: usize) -> Vec
         .collect()
 }
 
-fn cv(e: opencv::Error) -> String {
-    format!("OpenCV: {e}")
-}
-
 /// What turns a depth into a height at each pixel, for one camera, calibration and depth
 /// correction: height = (depth − bias) · slope + camera height. Built once and reused for
 /// every frame (it changes only with a new calibration).
@@ -377,16 +374,15 @@ fn components_from(
 }
 
 /// The raised pixels after a 3×3 opening (OpenCV), which removes speckle and one-pixel strips.
-fn raised_mask(h: &[f32], width: usize, height: usize, min: f64) -> Result<Vec<bool>, String> {
+fn raised_mask(h: &[f32], width: usize, height: usize, min: f64) -> Result<Vec<bool>, VisionError> {
     let bytes: Vec<u8> = h
         .iter()
         .map(|z| if (*z as f64) > min { 255 } else { 0 })
         .collect();
-    let m = Mat::from_slice(&bytes).map_err(cv)?;
-    let m = m.reshape(1, height as i32).map_err(cv)?;
+    let m = Mat::from_slice(&bytes)?;
+    let m = m.reshape(1, height as i32)?;
     let kernel =
-        imgproc::get_structuring_element(imgproc::MORPH_RECT, Size::new(3, 3), Point::new(-1, -1))
-            .map_err(cv)?;
+        imgproc::get_structuring_element(imgproc::MORPH_RECT, Size::new(3, 3), Point::new(-1, -1))?;
     let mut opened = Mat::default();
     imgproc::morphology_ex(
         &m,
@@ -396,12 +392,11 @@ fn raised_mask(h: &[f32], width: usize, height: usize, min: f64) -> Result<Vec<b
         Point::new(-1, -1),
         1,
         opencv::core::BORDER_CONSTANT,
-        imgproc::morphology_default_border_value().map_err(cv)?,
-    )
-    .map_err(cv)?;
-    let out = opened.data_bytes().map_err(cv)?;
+        imgproc::morphology_default_border_value()?,
+    )?;
+    let out = opened.data_bytes()?;
     if out.len() != width * height {
-        return Err("raised mask size mismatch".into());
+        return Err(VisionError::Input("raised mask size mismatch".into()));
     }
     Ok(out.iter().map(|b| *b > 0).collect())
 }
@@ -537,7 +532,7 @@ struct Rect {
 }
 
 /// `minAreaRect` of world points (OpenCV), then each side refined by a line fit.
-fn fit_rect(points: &[[f64; 2]]) -> Result<Rect, String> {
+fn fit_rect(points: &[[f64; 2]]) -> Result<Rect, VisionError> {
     // OpenCV works in f32: subtract the mean first so millimetres keep their fractions.
     let n = points.len().max(1) as f64;
     let mx = points.iter().map(|p| p[0]).sum::<f64>() / n;
@@ -546,7 +541,7 @@ fn fit_rect(points: &[[f64; 2]]) -> Result<Rect, String> {
         .iter()
         .map(|p| Point2f::new((p[0] - mx) as f32, (p[1] - my) as f32))
         .collect();
-    let rr = imgproc::min_area_rect(&pts).map_err(cv)?;
+    let rr = imgproc::min_area_rect(&pts)?;
     let mut rect = Rect {
         centre: [rr.center.x as f64 + mx, rr.center.y as f64 + my],
         yaw: (rr.angle as f64).to_radians(),
@@ -667,7 +662,7 @@ pub fn mask_image(
     pose: &CameraPose,
     corr: Option<&DepthCorrection>,
     cfg: &BlockVision,
-) -> Result<Vec<u8>, String> {
+) -> Result<Vec<u8>, VisionError> {
     let (w, h) = (frame.width, frame.height);
     let heights = heights(frame, pose, corr);
     let raised = raised_mask(&heights, w, h, cfg.min_height_mm)?;
@@ -696,10 +691,12 @@ pub fn detect(
     corr: Option<&DepthCorrection>,
     cfg: &BlockVision,
     arm: Option<&ArmMask>,
-) -> Result<Vec<BlockDetection>, String> {
+) -> Result<Vec<BlockDetection>, VisionError> {
     let (w, h) = (frame.width, frame.height);
     if frame.rgb.len() != w * h * 3 || frame.depth.len() != w * h {
-        return Err(format!("frame buffers do not match its {w}×{h} size"));
+        return Err(VisionError::Input(format!(
+            "frame buffers do not match its {w}×{h} size"
+        )));
     }
     let arm = arm.filter(|m| m.width == w && m.height == h && m.count() > 0);
     let mut heights = heights(frame, pose, corr);
@@ -945,7 +942,7 @@ fn judge(
     faces: &[Face],
     footprint: f64,
     out: &mut Vec<BlockDetection>,
-) -> Result<(), String> {
+) -> Result<(), VisionError> {
     let mut placed: Vec<BlockDetection> = Vec::new();
     for f in faces {
         // The outline's pixel centres lie half a pixel inside the true edge, so a pixel's
@@ -1149,7 +1146,7 @@ fn distractor_of(
     region: &[(u32, u32)],
     zs: &[f32],
     why: &str,
-) -> Result<BlockDetection, String> {
+) -> Result<BlockDetection, VisionError> {
     let top = zs
         .iter()
         .copied()

@@ -2,6 +2,7 @@
 //! the noise model, the whole pipeline (tags → calibration → depth correction → blocks), and a
 //! match of every visible top face to a detection. `armlab eval-blocks` prints the result.
 
+use super::error::VisionError;
 use crate::camera::Camera;
 use crate::camera::sim::SimCamera;
 use crate::config::pieces::Cubes;
@@ -173,21 +174,23 @@ pub fn run_scene(
     w: &Workcell,
     pieces: Vec<Piece>,
     noise_seed: u64,
-) -> Result<(SceneScore, Vec<BlockDetection>, crate::camera::Frame), String> {
+) -> Result<(SceneScore, Vec<BlockDetection>, crate::camera::Frame), VisionError> {
     let mut world = World::new(w.cubes);
     for p in pieces {
-        world.spawn(p)?;
+        world.spawn(p).map_err(VisionError::Input)?;
     }
     let truth = visible_tops(world.pieces(), &w.cubes);
     let world = Arc::new(Mutex::new(world));
-    let scene = crate::sim::render::Scene::from_workcell(w)?;
+    let scene = crate::sim::render::Scene::from_workcell(w).map_err(VisionError::Input)?;
     let noise = crate::sim::noise::NoiseModel {
         seed: noise_seed,
         ..w.noise
     };
     let mut cam =
         SimCamera::new(scene, w.intrinsics, w.camera, w.depth_scale, noise, 2).with_world(world);
-    let frame = cam.frame(0.0).map_err(|e| e.to_string())?;
+    let frame = cam
+        .frame(0.0)
+        .map_err(|e| VisionError::Input(e.to_string()))?;
     // As the station does: the decimated search, and the exhaustive one if it sees fewer
     // than the board's tags (at 640×480 the tags are too small to decimate).
     let mut tracker = crate::vision::tags::TagTracker::new(
@@ -219,11 +222,11 @@ pub fn evaluate(
     scenes: usize,
     seed: u64,
     distractors: usize,
-) -> Result<Vec<SceneScore>, String> {
+) -> Result<Vec<SceneScore>, VisionError> {
     let spec = eval_spec(w, distractors);
     (0..scenes as u64)
         .map(|i| {
-            let pieces = generate(&spec, seed + i)?;
+            let pieces = generate(&spec, seed + i).map_err(VisionError::Input)?;
             run_scene(w, pieces, seed + i).map(|(s, _, _)| s)
         })
         .collect()
@@ -459,11 +462,12 @@ pub fn sweep(
     scenes: usize,
     seed: u64,
     distractors: usize,
-) -> Result<Vec<SweepCell>, String> {
+) -> Result<Vec<SweepCell>, VisionError> {
     let spec = eval_spec(w, distractors);
     let mut layouts: Vec<Vec<Piece>> = (0..scenes as u64)
         .map(|i| generate(&spec, seed + i))
-        .collect::<Result<_, _>>()?;
+        .collect::<Result<_, _>>()
+        .map_err(VisionError::Input)?;
     layouts.extend(hard_scenes(w));
     let mut out = Vec::new();
     for &sigma in sigmas {

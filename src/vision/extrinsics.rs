@@ -13,6 +13,7 @@
 //! predicts where each tag's corners should be; the cyclic order that matches best is the
 //! tag's real turn. The tag is used at that turn and the turn reported.
 
+use super::error::VisionError;
 use crate::camera::model::{CameraPose, Intrinsics, project};
 use crate::config::workcell::Workcell;
 use crate::kin::Frame;
@@ -77,17 +78,16 @@ pub const MAX_RMS_PX: f64 = 2.0;
 /// A tag whose RMS error is above this (px) and five times the median is an outlier.
 const OUTLIER_PX: f64 = 2.0;
 
-fn cv(e: opencv::Error) -> String {
-    format!("OpenCV: {e}")
-}
-
-fn solve(k: &Intrinsics, world: &[Vector3<f64>], pixels: &[[f64; 2]]) -> Result<Frame, String> {
+fn solve(
+    k: &Intrinsics,
+    world: &[Vector3<f64>],
+    pixels: &[[f64; 2]],
+) -> Result<Frame, VisionError> {
     let obj: Vector<Point3d> = world.iter().map(|p| Point3d::new(p.x, p.y, p.z)).collect();
     let img: Vector<Point2d> = pixels.iter().map(|p| Point2d::new(p[0], p[1])).collect();
-    let kmat =
-        Mat::from_slice_2d(&[[k.fx, 0.0, k.cx], [0.0, k.fy, k.cy], [0.0, 0.0, 1.0]]).map_err(cv)?;
+    let kmat = Mat::from_slice_2d(&[[k.fx, 0.0, k.cx], [0.0, k.fy, k.cy], [0.0, 0.0, 1.0]])?;
     // The lens distortion goes to OpenCV with the corners as they were seen.
-    let dist = Mat::from_slice(&k.dist).map_err(cv)?;
+    let dist = Mat::from_slice(&k.dist)?;
     let mut rvec = Mat::default();
     let mut tvec = Mat::default();
     let ok = opencv::calib3d::solve_pnp(
@@ -99,25 +99,23 @@ fn solve(k: &Intrinsics, world: &[Vector3<f64>], pixels: &[[f64; 2]]) -> Result<
         &mut tvec,
         false,
         opencv::calib3d::SOLVEPNP_IPPE,
-    )
-    .map_err(cv)?;
+    )?;
     if !ok {
-        return Err("solvePnP found no pose".into());
+        return Err(VisionError::Unseen("solvePnP found no pose".into()));
     }
-    opencv::calib3d::solve_pnp_refine_lm_def(&obj, &img, &kmat, &dist, &mut rvec, &mut tvec)
-        .map_err(cv)?;
+    opencv::calib3d::solve_pnp_refine_lm_def(&obj, &img, &kmat, &dist, &mut rvec, &mut tvec)?;
     let mut rmat = Mat::default();
-    opencv::calib3d::rodrigues_def(&rvec, &mut rmat).map_err(cv)?;
+    opencv::calib3d::rodrigues_def(&rvec, &mut rmat)?;
     let mut r = Matrix3::zeros();
     for i in 0..3 {
         for j in 0..3 {
-            r[(i, j)] = *rmat.at_2d::<f64>(i as i32, j as i32).map_err(cv)?;
+            r[(i, j)] = *rmat.at_2d::<f64>(i as i32, j as i32)?;
         }
     }
     let t = Vector3::new(
-        *tvec.at::<f64>(0).map_err(cv)?,
-        *tvec.at::<f64>(1).map_err(cv)?,
-        *tvec.at::<f64>(2).map_err(cv)?,
+        *tvec.at::<f64>(0)?,
+        *tvec.at::<f64>(1)?,
+        *tvec.at::<f64>(2)?,
     );
     Ok(Frame::new(r, t))
 }
@@ -146,7 +144,10 @@ fn tag_error(
 }
 
 /// Solves with a set of tags; the pose and each tag's RMS error.
-fn solve_set(k: &Intrinsics, set: &[TagCorners]) -> Result<(CameraPose, Vec<(u32, f64)>), String> {
+fn solve_set(
+    k: &Intrinsics,
+    set: &[TagCorners],
+) -> Result<(CameraPose, Vec<(u32, f64)>), VisionError> {
     let world: Vec<Vector3<f64>> = set.iter().flat_map(|u| u.1).collect();
     let pixels: Vec<[f64; 2]> = set.iter().flat_map(|u| u.2).collect();
     let pose = CameraPose::from_world_to_camera(solve(k, &world, &pixels)?);
@@ -249,7 +250,7 @@ pub fn from_tags(
     w: &Workcell,
     k: &Intrinsics,
     detections: &[TagDetection],
-) -> Result<Extrinsics, String> {
+) -> Result<Extrinsics, VisionError> {
     let mut used: Vec<TagCorners> = detections
         .iter()
         .filter_map(|d| {
@@ -280,10 +281,10 @@ pub fn from_tags(
     loop {
         if used.len() < 3 {
             let seen: Vec<u32> = detections.iter().map(|d| d.id).collect();
-            return Err(format!(
+            return Err(VisionError::Unseen(format!(
                 "calibration needs at least 3 of the board's tags {:?}; the camera sees {seen:?} (check lighting, focus and that the tags are in view)",
                 w.tags.iter().map(|t| t.id).collect::<Vec<_>>()
-            ));
+            )));
         }
         let (pose, per_tag) = solve_set(k, &used)?;
         let worst = per_tag
@@ -324,20 +325,20 @@ pub fn from_tags(
         // Sanity: the lab's camera hangs about a metre above the board, looking down.
         let height = pose.position().z;
         if !(200.0..=3000.0).contains(&height) || pose.axis().z > -0.3 {
-            return Err(format!(
+            return Err(VisionError::Fit(format!(
                 "the solved camera is at height {height:.0} mm looking along {:?}: not above the board looking down; check the tag positions in config/workcell.toml",
                 pose.axis().as_slice()
-            ));
+            )));
         }
         if rms > MAX_RMS_PX {
             let each: Vec<String> = per_tag
                 .iter()
                 .map(|(id, e)| format!("tag {id} {e:.1} px"))
                 .collect();
-            return Err(format!(
+            return Err(VisionError::Fit(format!(
                 "the tags reproject {rms:.1} px rms ({}), over the {MAX_RMS_PX} px a good calibration reaches: the camera intrinsics (calib.intrinsics or the camera's own) or the tag positions and sizes in config/workcell.toml do not match the camera; measure the tags again or recalibrate the intrinsics",
                 each.join(", ")
-            ));
+            )));
         }
         return Ok(Extrinsics {
             pose,
@@ -356,13 +357,15 @@ pub fn from_tags(
 
 /// Whether `m` is a rigid transform: a rotation (orthonormal, determinant +1, to 1e-6), a finite
 /// translation within 100 m, and a last row of 0 0 0 1.
-fn rigid(m: &nalgebra::Matrix4<f64>) -> Result<(), String> {
+fn rigid(m: &nalgebra::Matrix4<f64>) -> Result<(), VisionError> {
     if m.iter().any(|v| !v.is_finite()) {
-        return Err("it holds a non-number".into());
+        return Err(VisionError::Input("it holds a non-number".into()));
     }
     let last = m.row(3);
     if (last[0], last[1], last[2], last[3]) != (0.0, 0.0, 0.0, 1.0) {
-        return Err(format!("its last row is {last:?}, not 0 0 0 1"));
+        return Err(VisionError::Input(format!(
+            "its last row is {last:?}, not 0 0 0 1"
+        )));
     }
     let r = m.fixed_view::<3, 3>(0, 0).into_owned();
     let off = (r.transpose() * r - nalgebra::Matrix3::identity())
@@ -370,13 +373,15 @@ fn rigid(m: &nalgebra::Matrix4<f64>) -> Result<(), String> {
         .max();
     let det = r.determinant();
     if off > 1e-6 || (det - 1.0).abs() > 1e-6 {
-        return Err(format!(
+        return Err(VisionError::Input(format!(
             "its rotation is not one: RᵀR is {off:.2e} from the identity, det R = {det:.6}"
-        ));
+        )));
     }
     let t = m.fixed_view::<3, 1>(0, 3).norm();
     if t > 100_000.0 {
-        return Err(format!("its translation is {t:.0} mm long"));
+        return Err(VisionError::Input(format!(
+            "its translation is {t:.0} mm long"
+        )));
     }
     Ok(())
 }
@@ -398,7 +403,7 @@ impl Extrinsics {
         &self,
         path: &std::path::Path,
         stamp: &crate::provenance::Stamp,
-    ) -> Result<(), String> {
+    ) -> Result<(), VisionError> {
         let s = Saved {
             world_to_camera: self.pose.world_to_camera().to_rows(),
             tags: self.tags.clone(),
@@ -406,33 +411,33 @@ impl Extrinsics {
             rms_px: self.rms_px,
             corners: self.corners.clone(),
         };
-        let text = stamp.json_text(&s)?;
+        let text = stamp.json_text(&s).map_err(VisionError::File)?;
         crate::fsutil::write_atomic(path, text.as_bytes())
-            .map_err(|e| format!("cannot save {}: {e}", path.display()))
+            .map_err(|e| VisionError::File(format!("cannot save {}: {e}", path.display())))
     }
 
     /// Loads a saved calibration; `Ok(None)` if there is none yet.
-    pub fn load(path: &std::path::Path) -> Result<Option<Extrinsics>, String> {
+    pub fn load(path: &std::path::Path) -> Result<Option<Extrinsics>, VisionError> {
         let text = match std::fs::read_to_string(path) {
             Ok(t) => t,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-            Err(e) => return Err(format!("{}: {e}", path.display())),
+            Err(e) => return Err(VisionError::File(format!("{}: {e}", path.display()))),
         };
-        let s: Saved =
-            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        let s: Saved = serde_json::from_str(&text)
+            .map_err(|e| VisionError::File(format!("{}: {e}", path.display())))?;
         let m = nalgebra::Matrix4::from_fn(|i, j| s.world_to_camera[i][j]);
         rigid(&m).map_err(|why| {
-            format!(
+            VisionError::File(format!(
                 "{}: world_to_camera is not a camera pose ({why}): calibrate the camera again (scripts/tasks/calibrate.lua) or delete the file",
                 path.display()
-            )
+            ))
         })?;
         if !(s.rms_px.is_finite() && s.rms_px >= 0.0) {
-            return Err(format!(
+            return Err(VisionError::File(format!(
                 "{}: rms_px = {}: a reprojection error in px, 0 or more",
                 path.display(),
                 s.rms_px
-            ));
+            )));
         }
         Ok(Some(Extrinsics {
             pose: CameraPose::from_world_to_camera(Frame::from_matrix4(&m)),
@@ -457,14 +462,14 @@ mod tests {
         let path = dir.path().join("calibration.json");
         let zeros = r#"{"world_to_camera": [[0,0,0,0],[0,0,0,0],[0,0,0,0],[0,0,0,0]], "tags": [], "per_tag_px": [], "rms_px": 0.0}"#;
         std::fs::write(&path, zeros).unwrap();
-        let e = Extrinsics::load(&path).err().unwrap_or_default();
+        let e = Extrinsics::load(&path).err().map(|e| e.to_string()).unwrap_or_default();
         assert!(
             e.contains("calibration.json") && e.contains("world_to_camera"),
             "{e}"
         );
         let stretched = r#"{"world_to_camera": [[2,0,0,0],[0,1,0,0],[0,0,1,1000],[0,0,0,1]], "tags": [], "per_tag_px": [], "rms_px": 0.3}"#;
         std::fs::write(&path, stretched).unwrap();
-        let e = Extrinsics::load(&path).err().unwrap_or_default();
+        let e = Extrinsics::load(&path).err().map(|e| e.to_string()).unwrap_or_default();
         assert!(e.contains("rotation"), "{e}");
         let fine = r#"{"world_to_camera": [[1,0,0,0],[0,-1,0,0],[0,0,-1,1000],[0,0,0,1]], "tags": [1], "per_tag_px": [], "rms_px": 0.3}"#;
         std::fs::write(&path, fine).unwrap();
@@ -596,6 +601,8 @@ mod tests {
             t.centre[0] = 200.0 + (t.centre[0] - 200.0) * 1.10;
         }
         let e = from_tags(&wrong, &w.intrinsics, &found).unwrap_err();
+        assert!(matches!(e, VisionError::Fit(_)), "{e:?}");
+        let e = e.to_string();
         assert!(e.contains("px rms") && e.contains("tag positions"), "{e}");
     }
 }

@@ -4,6 +4,7 @@
 //! calibration's camera → world. A pixel without depth is an error unless the caller asks for
 //! the median of the valid depths around it.
 
+use super::error::VisionError;
 use crate::camera::Frame;
 use crate::camera::model::{CameraPose, Intrinsics, deproject};
 use crate::config::workcell::Board;
@@ -19,19 +20,19 @@ pub enum DepthFill {
 }
 
 /// The camera depth (mm) at a pixel.
-pub fn depth_at(frame: &Frame, u: usize, v: usize, fill: DepthFill) -> Result<f64, String> {
+pub fn depth_at(frame: &Frame, u: usize, v: usize, fill: DepthFill) -> Result<f64, VisionError> {
     if u >= frame.width || v >= frame.height {
-        return Err(format!(
+        return Err(VisionError::OutOfView(format!(
             "pixel ({u}, {v}) is outside the {}×{} image",
             frame.width, frame.height
-        ));
+        )));
     }
     let z = frame.depth_mm(u, v);
     match fill {
         DepthFill::Exact if z > 0.0 => Ok(z),
-        DepthFill::Exact => Err(format!(
+        DepthFill::Exact => Err(VisionError::OutOfView(format!(
             "no depth at pixel ({u}, {v}) (a hole: an edge or a shiny surface); try the median of its neighbours"
-        )),
+        ))),
         DepthFill::Median => {
             let mut zs = Vec::with_capacity(25);
             for dv in -2i64..=2 {
@@ -47,7 +48,9 @@ pub fn depth_at(frame: &Frame, u: usize, v: usize, fill: DepthFill) -> Result<f6
                 }
             }
             if zs.is_empty() {
-                return Err(format!("no depth at or around pixel ({u}, {v})"));
+                return Err(VisionError::OutOfView(format!(
+                    "no depth at or around pixel ({u}, {v})"
+                )));
             }
             zs.sort_by(|a, b| a.total_cmp(b));
             Ok(zs[zs.len() / 2])
@@ -65,7 +68,7 @@ pub fn pixel_to_world(
     v: f64,
     fill: DepthFill,
     correction: Option<&DepthCorrection>,
-) -> Result<Vector3<f64>, String> {
+) -> Result<Vector3<f64>, VisionError> {
     let z = corrected_depth(frame, u, v, fill, correction)?;
     Ok(deproject(&frame.intrinsics, pose, u, v, z))
 }
@@ -78,9 +81,11 @@ pub fn corrected_depth(
     v: f64,
     fill: DepthFill,
     correction: Option<&DepthCorrection>,
-) -> Result<f64, String> {
+) -> Result<f64, VisionError> {
     if !(u.is_finite() && v.is_finite() && u >= -0.5 && v >= -0.5) {
-        return Err(format!("pixel ({u}, {v}) is outside the image"));
+        return Err(VisionError::OutOfView(format!(
+            "pixel ({u}, {v}) is outside the image"
+        )));
     }
     let z = depth_at(frame, u.round() as usize, v.round() as usize, fill)?;
     Ok(match correction {
@@ -155,7 +160,7 @@ impl DepthCorrection {
         frame: &Frame,
         pose: &CameraPose,
         board: &Board,
-    ) -> Result<(DepthCorrection, CorrectionReport), String> {
+    ) -> Result<(DepthCorrection, CorrectionReport), VisionError> {
         let k = &frame.intrinsics;
         let (w, h) = (frame.width as f64, frame.height as f64);
         let mut samples: Vec<(f64, f64, f64)> = Vec::new();
@@ -177,10 +182,10 @@ impl DepthCorrection {
             }
         }
         if samples.len() < 50 {
-            return Err(format!(
+            return Err(VisionError::Unseen(format!(
                 "only {} board pixels with depth: is the board in view?",
                 samples.len()
-            ));
+            )));
         }
         let mut keep = vec![true; samples.len()];
         let mut coeffs = SVector::<f64, 6>::zeros();
@@ -196,9 +201,11 @@ impl DepthCorrection {
             }
             coeffs = a
                 .cholesky()
-                .ok_or(
-                    "the depth-bias fit is singular (too few board pixels spread over the image)",
-                )?
+                .ok_or_else(|| {
+                    VisionError::unseen(
+                        "the depth-bias fit is singular (too few board pixels spread over the image)",
+                    )
+                })?
                 .solve(&b);
             let res: Vec<f64> = samples
                 .iter()

@@ -4,6 +4,7 @@
 //! then `calibrateCamera` over the views; per-view errors, dropping bad views and fitting
 //! again, the comparison with the camera's own intrinsics, and an atomic save.
 
+use super::error::VisionError;
 use crate::camera::Frame;
 use crate::camera::model::Intrinsics;
 use opencv::core::{Mat, Point2f, Point3f, Rect, Size, TermCriteria, Vector};
@@ -20,10 +21,6 @@ pub struct Pattern {
     pub square: f64,
 }
 
-fn cv(e: opencv::Error) -> String {
-    format!("OpenCV: {e}")
-}
-
 /// The pattern's inner corners in a frame (px, OpenCV's order), or `None` if it is not seen.
 ///
 /// Two OpenCV searches, each used for what it does best. The sector-based search
@@ -33,10 +30,10 @@ fn cv(e: opencv::Error) -> String {
 /// come out within 0.14 px of the true distortion here, the sector search's within 0.44 px),
 /// but on a frame with the board partly out of view or too steep it can take 30 s and more
 /// before it gives up; run on the board's box only, it takes a few ms.
-pub fn find_corners(frame: &Frame, p: &Pattern) -> Result<Option<Vec<[f64; 2]>>, String> {
+pub fn find_corners(frame: &Frame, p: &Pattern) -> Result<Option<Vec<[f64; 2]>>, VisionError> {
     let grey = frame.grey();
-    let m = Mat::from_slice(&grey).map_err(cv)?;
-    let m = m.reshape(1, frame.height as i32).map_err(cv)?;
+    let m = Mat::from_slice(&grey)?;
+    let m = m.reshape(1, frame.height as i32)?;
     let size = Size::new(p.cols as i32, p.rows as i32);
     let mut rough = Mat::default();
     let seen = opencv::calib3d::find_chessboard_corners_sb(
@@ -44,19 +41,17 @@ pub fn find_corners(frame: &Frame, p: &Pattern) -> Result<Option<Vec<[f64; 2]>>,
         size,
         &mut rough,
         opencv::calib3d::CALIB_CB_NORMALIZE_IMAGE,
-    )
-    .map_err(cv)?;
+    )?;
     if !seen || rough.total() != p.cols * p.rows {
         return Ok(None);
     }
     let rough: Vec<Point2f> = (0..rough.total() as i32)
         .map(|i| rough.at::<Point2f>(i).copied())
-        .collect::<Result<_, _>>()
-        .map_err(cv)?;
+        .collect::<Result<_, _>>()?;
     let Some(region) = board_box(&rough, p.cols, m.cols(), m.rows()) else {
         return Ok(None);
     };
-    let crop = Mat::roi(&m, region).map_err(cv)?.try_clone().map_err(cv)?;
+    let crop = Mat::roi(&m, region)?.try_clone()?;
     let mut corners: Vector<Point2f> = Vector::new();
     let found = opencv::calib3d::find_chessboard_corners(
         &crop,
@@ -65,8 +60,7 @@ pub fn find_corners(frame: &Frame, p: &Pattern) -> Result<Option<Vec<[f64; 2]>>,
         opencv::calib3d::CALIB_CB_ADAPTIVE_THRESH
             | opencv::calib3d::CALIB_CB_NORMALIZE_IMAGE
             | opencv::calib3d::CALIB_CB_FAST_CHECK,
-    )
-    .map_err(cv)?;
+    )?;
     if !found || corners.len() != p.cols * p.rows {
         return Ok(None);
     }
@@ -80,10 +74,8 @@ pub fn find_corners(frame: &Frame, p: &Pattern) -> Result<Option<Vec<[f64; 2]>>,
             opencv::core::TermCriteria_EPS + opencv::core::TermCriteria_COUNT,
             50,
             1e-4,
-        )
-        .map_err(cv)?,
-    )
-    .map_err(cv)?;
+        )?,
+    )?;
     Ok(Some(
         corners
             .iter()
@@ -169,7 +161,7 @@ fn fit_once(
     p: &Pattern,
     width: u32,
     height: u32,
-) -> Result<(Intrinsics, f64, Vec<f64>), String> {
+) -> Result<(Intrinsics, f64, Vec<f64>), VisionError> {
     let mut obj: Vector<Vector<Point3f>> = Vector::new();
     let mut img: Vector<Vector<Point2f>> = Vector::new();
     for v in views {
@@ -199,16 +191,14 @@ fn fit_once(
             opencv::core::TermCriteria_EPS + opencv::core::TermCriteria_COUNT,
             100,
             1e-12,
-        )
-        .map_err(cv)?,
-    )
-    .map_err(cv)?;
-    let at = |m: &Mat, i: i32, j: i32| -> Result<f64, String> {
-        m.at_2d::<f64>(i, j).copied().map_err(cv)
+        )?,
+    )?;
+    let at = |m: &Mat, i: i32, j: i32| -> Result<f64, VisionError> {
+        m.at_2d::<f64>(i, j).copied().map_err(VisionError::from)
     };
     let mut dist = [0.0; 5];
     let dv: Vec<f64> = (0..d.total() as i32)
-        .map(|i| d.at::<f64>(i).copied().map_err(cv))
+        .map(|i| d.at::<f64>(i).copied().map_err(VisionError::from))
         .collect::<Result<_, _>>()?;
     for (i, v) in dv.iter().take(5).enumerate() {
         dist[i] = *v;
@@ -227,13 +217,12 @@ fn fit_once(
         let mut projected: Vector<Point2f> = Vector::new();
         opencv::calib3d::project_points_def(
             &object_points(p),
-            &rvecs.get(i).map_err(cv)?,
-            &tvecs.get(i).map_err(cv)?,
+            &rvecs.get(i)?,
+            &tvecs.get(i)?,
             &k,
             &d,
             &mut projected,
-        )
-        .map_err(cv)?;
+        )?;
         let se: f64 = projected
             .iter()
             .zip(v.iter())
@@ -252,21 +241,21 @@ pub fn calibrate(
     width: u32,
     height: u32,
     drop_above_px: Option<f64>,
-) -> Result<IntrinsicsFit, String> {
+) -> Result<IntrinsicsFit, VisionError> {
     if views.len() < 3 {
-        return Err(format!(
+        return Err(VisionError::Unseen(format!(
             "{} view(s) of the checkerboard: at least 3 are needed (10–20 across the image, at several tilts, give a good fit)",
             views.len()
-        ));
+        )));
     }
     let n = p.cols * p.rows;
     if let Some(i) = views.iter().position(|v| v.len() != n) {
-        return Err(format!(
+        return Err(VisionError::Input(format!(
             "view {i} has {} corners, not the {n} of a {}×{} pattern",
             views[i].len(),
             p.cols,
             p.rows
-        ));
+        )));
     }
     let all: Vec<&Vec<[f64; 2]>> = views.iter().collect();
     let (mut k, mut rms, per_view) = fit_once(&all, p, width, height)?;
@@ -279,10 +268,10 @@ pub fn calibrate(
                 .map(|i| &views[i])
                 .collect();
             if kept.len() < 3 {
-                return Err(format!(
+                return Err(VisionError::Unseen(format!(
                     "only {} view(s) have an error below {limit} px: capture more, or raise the limit",
                     kept.len()
-                ));
+                )));
             }
             (k, rms, _) = fit_once(&kept, p, width, height)?;
         }
@@ -379,20 +368,26 @@ impl IntrinsicsFit {
         &self,
         path: &std::path::Path,
         stamp: &crate::provenance::Stamp,
-    ) -> Result<(), String> {
-        let text = stamp.json_text(self)?;
+    ) -> Result<(), VisionError> {
+        let text = stamp.json_text(self).map_err(VisionError::File)?;
         crate::fsutil::write_atomic(path, text.as_bytes())
-            .map_err(|e| format!("cannot save {}: {e}", path.display()))
+            .map_err(|e| VisionError::File(format!("cannot save {}: {e}", path.display())))
     }
 
     /// Loads a saved fit; `Ok(None)` if there is none.
-    pub fn load(path: &std::path::Path) -> Result<Option<IntrinsicsFit>, String> {
+    pub fn load(path: &std::path::Path) -> Result<Option<IntrinsicsFit>, VisionError> {
         match std::fs::read_to_string(path) {
-            Ok(t) => serde_json::from_str(&t)
-                .map(Some)
-                .map_err(|e| format!("{}: {e} (delete it and calibrate again)", path.display())),
+            Ok(t) => serde_json::from_str(&t).map(Some).map_err(|e| {
+                VisionError::File(format!(
+                    "{}: {e} (delete it and calibrate again)",
+                    path.display()
+                ))
+            }),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-            Err(e) => Err(format!("cannot read {}: {e}", path.display())),
+            Err(e) => Err(VisionError::File(format!(
+                "cannot read {}: {e}",
+                path.display()
+            ))),
         }
     }
 }
@@ -453,6 +448,7 @@ mod tests {
             square: 25.0,
         };
         let e = calibrate(&[vec![[0.0, 0.0]; 54]], &p, 1280, 720, None).unwrap_err();
-        assert!(e.contains("at least 3"), "{e}");
+        assert!(matches!(e, VisionError::Unseen(_)), "{e:?}");
+        assert!(e.to_string().contains("at least 3"), "{e}");
     }
 }

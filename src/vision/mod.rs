@@ -2,6 +2,7 @@
 
 pub mod arm_mask;
 pub mod blocks;
+pub mod error;
 pub mod evaluate;
 pub mod extrinsics;
 pub mod geometry;

@@ -1,27 +1,24 @@
 //! Overlays drawn (OpenCV) on a copy of the frame: tags (outline, centre, id), detected blocks,
 //! the projected board grid; and the board plane's height-error map.
 
+use super::error::VisionError;
 use crate::vision::tags::TagDetection;
 use opencv::core::{Mat, Point, Scalar};
 use opencv::imgproc;
 use opencv::prelude::*;
 
-fn cv(e: opencv::Error) -> String {
-    format!("OpenCV: {e}")
-}
-
 /// A copy of an RGB image (`height` rows) to draw on.
-fn canvas(rgb: &[u8], height: usize) -> Result<Mat, String> {
+fn canvas(rgb: &[u8], height: usize) -> Result<Mat, VisionError> {
     Mat::from_slice(rgb)
         .and_then(|m| m.reshape(3, height as i32).and_then(|m| m.try_clone()))
-        .map_err(cv)
+        .map_err(VisionError::from)
 }
 
 /// The drawn canvas back as RGB bytes, checked against the image's size.
-fn into_rgb(img: &Mat, width: usize, height: usize) -> Result<Vec<u8>, String> {
-    let bytes = img.data_bytes().map_err(cv)?;
+fn into_rgb(img: &Mat, width: usize, height: usize) -> Result<Vec<u8>, VisionError> {
+    let bytes = img.data_bytes()?;
     if bytes.len() != width * height * 3 {
-        return Err("overlay size mismatch".into());
+        return Err(VisionError::Input("overlay size mismatch".into()));
     }
     Ok(bytes.to_vec())
 }
@@ -32,7 +29,7 @@ pub fn draw_tags(
     width: usize,
     height: usize,
     tags: &[TagDetection],
-) -> Result<Vec<u8>, String> {
+) -> Result<Vec<u8>, VisionError> {
     let mut img = canvas(rgb, height)?;
     let green = Scalar::new(40.0, 220.0, 40.0, 0.0);
     let red = Scalar::new(230.0, 40.0, 40.0, 0.0);
@@ -47,10 +44,9 @@ pub fn draw_tags(
                 1,
                 imgproc::LINE_AA,
                 0,
-            )
-            .map_err(cv)?;
+            )?;
         }
-        imgproc::circle(&mut img, p(t.centre), 2, red, -1, imgproc::LINE_AA, 0).map_err(cv)?;
+        imgproc::circle(&mut img, p(t.centre), 2, red, -1, imgproc::LINE_AA, 0)?;
         let at = Point::new(t.centre[0] as i32 + 8, t.centre[1] as i32 - 8);
         imgproc::put_text(
             &mut img,
@@ -62,8 +58,7 @@ pub fn draw_tags(
             2,
             imgproc::LINE_AA,
             false,
-        )
-        .map_err(cv)?;
+        )?;
     }
     into_rgb(&img, width, height)
 }
@@ -75,7 +70,7 @@ pub fn draw_blocks(
     width: usize,
     height: usize,
     blocks: &[crate::vision::blocks::BlockDetection],
-) -> Result<Vec<u8>, String> {
+) -> Result<Vec<u8>, VisionError> {
     let mut img = canvas(rgb, height)?;
     for b in blocks {
         let colour = if b.distractor.is_some() {
@@ -96,8 +91,7 @@ pub fn draw_blocks(
                 1,
                 imgproc::LINE_AA,
                 0,
-            )
-            .map_err(cv)?;
+            )?;
         }
         let label = match &b.distractor {
             Some(_) => format!("{} ?", b.colour),
@@ -121,8 +115,7 @@ pub fn draw_blocks(
                 1,
                 imgproc::LINE_AA,
                 false,
-            )
-            .map_err(cv)?;
+            )?;
         }
     }
     into_rgb(&img, width, height)
@@ -136,17 +129,18 @@ pub fn save_block_debug(
     frame: &crate::camera::Frame,
     blocks: &[crate::vision::blocks::BlockDetection],
     masks: &[u8],
-) -> Result<(), String> {
+) -> Result<(), VisionError> {
     let annotated = draw_blocks(&frame.rgb, frame.width, frame.height, blocks)?;
     crate::camera::replay::save_rgb_png(path, &annotated, frame.height)
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| VisionError::File(e.to_string()))?;
     let stem = path
         .file_stem()
         .and_then(|s| s.to_str())
         .unwrap_or("debug")
         .to_string();
     let masks_path = path.with_file_name(format!("{stem}_masks.png"));
-    crate::camera::replay::save_rgb_png(&masks_path, masks, frame.height).map_err(|e| e.to_string())
+    crate::camera::replay::save_rgb_png(&masks_path, masks, frame.height)
+        .map_err(|e| VisionError::File(e.to_string()))
 }
 
 /// The board's grid intersections projected through the calibration, drawn as crosses on a copy
@@ -155,7 +149,7 @@ pub fn draw_grid(
     frame: &crate::camera::Frame,
     pose: &crate::camera::model::CameraPose,
     board: &crate::config::workcell::Board,
-) -> Result<Vec<u8>, String> {
+) -> Result<Vec<u8>, VisionError> {
     let mut img = canvas(&frame.rgb, frame.height)?;
     let colour = Scalar::new(255.0, 0.0, 255.0, 0.0);
     let mut x = (board.x[0] / board.grid).ceil() * board.grid;
@@ -177,8 +171,7 @@ pub fn draw_grid(
                         1,
                         imgproc::LINE_8,
                         0,
-                    )
-                    .map_err(cv)?;
+                    )?;
                 }
             }
             y += board.grid;

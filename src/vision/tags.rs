@@ -5,6 +5,7 @@
 //! Corner order, as the library reports it in the tag's own frame: bottom-left, bottom-right,
 //! top-right, top-left (see `TagPlacement::corners`).
 
+use super::error::VisionError;
 use apriltag::{Detector, DetectorBuilder, Family, Image};
 
 /// One detected tag.
@@ -23,14 +24,14 @@ pub struct TagDetection {
 }
 
 /// `Ok` if `grey` holds `width × height` pixels.
-fn check_size(grey: &[u8], width: usize, height: usize) -> Result<(), String> {
+fn check_size(grey: &[u8], width: usize, height: usize) -> Result<(), VisionError> {
     if grey.len() == width * height {
         Ok(())
     } else {
-        Err(format!(
+        Err(VisionError::Input(format!(
             "grey image of {} bytes is not {width}×{height}",
             grey.len()
-        ))
+        )))
     }
 }
 
@@ -61,11 +62,11 @@ unsafe impl Send for TagDetector {}
 /// task and jumps through it. Seen here as SIGSEGV at workerpool.c:97 in about one test run in
 /// eight with 2 threads; with one thread the pool starts no workers at all. The decimated search
 /// makes the second core unnecessary (12 ms a frame on one).
-fn build(decimate: f32) -> Result<Detector, String> {
+fn build(decimate: f32) -> Result<Detector, VisionError> {
     let mut detector = DetectorBuilder::new()
         .add_family_bits(Family::tag_standard_41h12(), 1)
         .build()
-        .map_err(|e| format!("cannot build the AprilTag detector: {e}"))?;
+        .map_err(|e| VisionError::AprilTag(format!("cannot build the AprilTag detector: {e}")))?;
     detector.set_thread_number(1);
     detector.set_decimation(decimate.max(1.0));
     detector.set_refine_edges(true);
@@ -100,9 +101,10 @@ fn detect_in(
     grey: &[u8],
     width: usize,
     win: [usize; 4],
-) -> Result<Vec<TagDetection>, String> {
+) -> Result<Vec<TagDetection>, VisionError> {
     let [x0, y0, w, h] = win;
-    let mut img = Image::zeros_with_alignment(w, h, 96).map_err(|e| e.to_string())?;
+    let mut img =
+        Image::zeros_with_alignment(w, h, 96).map_err(|e| VisionError::AprilTag(e.to_string()))?;
     let stride = img.stride();
     {
         let buf = img.as_slice_mut();
@@ -138,7 +140,7 @@ impl TagDetector {
     /// A detector whose full-frame search runs at quad decimation `decimate` (1 = exhaustive
     /// at full resolution; 2 = the station's: the 25 mm tags are ~23 px wide at 1 m, ~11 px
     /// decimated, which the library still finds). It runs on the calling thread (see `build`).
-    pub fn new(decimate: f32) -> Result<TagDetector, String> {
+    pub fn new(decimate: f32) -> Result<TagDetector, VisionError> {
         let coarse = if decimate > 1.0 {
             Some(build(decimate)?)
         } else {
@@ -156,7 +158,7 @@ impl TagDetector {
         grey: &[u8],
         width: usize,
         height: usize,
-    ) -> Result<Vec<TagDetection>, String> {
+    ) -> Result<Vec<TagDetection>, VisionError> {
         check_size(grey, width, height)?;
         let Some(coarse) = self.coarse.as_mut() else {
             return detect_in(&mut self.fine, grey, width, [0, 0, width, height]);
@@ -172,7 +174,7 @@ impl TagDetector {
         grey: &[u8],
         width: usize,
         height: usize,
-    ) -> Result<Vec<TagDetection>, String> {
+    ) -> Result<Vec<TagDetection>, VisionError> {
         check_size(grey, width, height)?;
         detect_in(&mut self.fine, grey, width, [0, 0, width, height])
     }
@@ -186,7 +188,7 @@ impl TagDetector {
         height: usize,
         near: &[TagDetection],
         keep: bool,
-    ) -> Result<Vec<TagDetection>, String> {
+    ) -> Result<Vec<TagDetection>, VisionError> {
         let mut found: Vec<TagDetection> = Vec::with_capacity(near.len());
         for t in near {
             if found.iter().any(|f| f.id == t.id) {
@@ -241,7 +243,7 @@ impl TagTracker {
         grey: &[u8],
         width: usize,
         height: usize,
-    ) -> Result<Vec<TagDetection>, String> {
+    ) -> Result<Vec<TagDetection>, VisionError> {
         check_size(grey, width, height)?;
         self.frames += 1;
         let periodic = self.frames.is_multiple_of(Self::FULL_EVERY);

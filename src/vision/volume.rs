@@ -16,6 +16,7 @@
 //! and depth see it against where the fitted sag model puts it, and the same with each pose
 //! left out of the fit.
 
+use super::error::VisionError;
 use crate::camera::model::{CameraPose, Intrinsics, deproject, project};
 use crate::kin::sag::SagModel;
 use crate::kin::sag_fit::{self, SagFit};
@@ -190,25 +191,25 @@ pub fn fit(
     corners: &[BoardCorner],
     views: &[FixtureView],
     point_in_tool: [f64; 3],
-) -> Result<VolumeFit, String> {
+) -> Result<VolumeFit, VisionError> {
     let n = robot.joints();
     if views.len() < sag_fit::MIN_POSES {
-        return Err(format!(
+        return Err(VisionError::Unseen(format!(
             "{} poses: the volume fit needs at least {} (30 or more, spread over the reach and heights, give a good one)",
             views.len(),
             sag_fit::MIN_POSES
-        ));
+        )));
     }
     for (i, v) in views.iter().enumerate() {
         let finite = v.q.iter().chain(&v.pixel).all(|x| x.is_finite()) && v.depth_mm.is_finite();
         if v.q.len() != n || !finite || v.depth_mm <= 0.0 {
-            return Err(format!(
+            return Err(VisionError::Input(format!(
                 "pose {}: {} joints, pixel {:?}, depth {} mm: give {n} finite joint angles (rad), a finite pixel and a positive depth (mm)",
                 i + 1,
                 v.q.len(),
                 v.pixel,
                 v.depth_mm
-            ));
+            )));
         }
     }
     let board: Vec<BoardCorner> = corners
@@ -217,10 +218,10 @@ pub fn fit(
         .copied()
         .collect();
     if board.len() < 12 {
-        return Err(format!(
+        return Err(VisionError::Unseen(format!(
             "{} board corners: calibrate from the tags first (calib.from_tags, 3 tags or more)",
             board.len()
-        ));
+        )));
     }
     let base = robot.sag().cloned().unwrap_or(SagModel {
         compliance: vec![0.0; n],
@@ -475,7 +476,8 @@ mod tests {
             &views[..5],
             [60.0, 0.0, 0.0],
         );
-        assert!(e.unwrap_err().contains("at least 12"));
+        let e = e.unwrap_err();
+        assert!(matches!(e, VisionError::Unseen(_)) && e.to_string().contains("at least 12"));
         views[3].depth_mm = f64::NAN;
         let e = fit(
             &robot,
@@ -485,7 +487,8 @@ mod tests {
             &views,
             [60.0, 0.0, 0.0],
         );
-        assert!(e.unwrap_err().contains("pose 4"));
+        let e = e.unwrap_err();
+        assert!(matches!(e, VisionError::Input(_)) && e.to_string().contains("pose 4"));
         views[3].depth_mm = 900.0;
         let e = fit(
             &robot,
@@ -495,6 +498,7 @@ mod tests {
             &views,
             [60.0, 0.0, 0.0],
         );
-        assert!(e.unwrap_err().contains("calib.from_tags"));
+        let e = e.unwrap_err();
+        assert!(matches!(e, VisionError::Unseen(_)) && e.to_string().contains("calib.from_tags"));
     }
 }

@@ -4,6 +4,7 @@
 //! distortion is applied on the way to the camera's image, so grid lines stay straight. View right is world +y, view down is world +x, as in the camera's
 //! own image, so the view is the picture a person expects.
 
+use super::error::VisionError;
 use crate::camera::Frame;
 use crate::camera::model::{CameraPose, Intrinsics, project};
 use crate::config::workcell::Board;
@@ -38,7 +39,7 @@ impl WorkspaceView {
         board: &Board,
         max_w: usize,
         max_h: usize,
-    ) -> Result<WorkspaceView, String> {
+    ) -> Result<WorkspaceView, VisionError> {
         let (bw, bh) = (board.y[1] - board.y[0], board.x[1] - board.x[0]);
         let scale = (max_w as f64 / bw).min(max_h as f64 / bh);
         let size = ((bw * scale).round() as usize, (bh * scale).round() as usize);
@@ -52,7 +53,7 @@ impl WorkspaceView {
         let mut dst: Vector<Point2d> = Vector::new();
         for (x, y) in corners {
             let (u, v, _) = project(&k.pinhole(), pose, &Vector3::new(x, y, 0.0))
-                .ok_or("a board corner is behind the camera")?;
+                .ok_or_else(|| VisionError::Input("a board corner is behind the camera".into()))?;
             src.push(Point2d::new(u, v));
             dst.push(Point2d::new(
                 (y - board.y[0]) * scale,
@@ -60,18 +61,18 @@ impl WorkspaceView {
             ));
         }
         let hm = opencv::calib3d::find_homography(&src, &dst, &mut Mat::default(), 0, 3.0)
-            .map_err(|e| format!("OpenCV: {e}"))?;
+            .map_err(VisionError::from)?;
         let mut h = Matrix3::zeros();
         for i in 0..3 {
             for j in 0..3 {
                 h[(i, j)] = *hm
                     .at_2d::<f64>(i as i32, j as i32)
-                    .map_err(|e| format!("OpenCV: {e}"))?;
+                    .map_err(VisionError::from)?;
             }
         }
         let h_inv = h
             .try_inverse()
-            .ok_or("the board's homography is singular")?;
+            .ok_or_else(|| VisionError::Input("the board's homography is singular".into()))?;
         Ok(WorkspaceView {
             h,
             k: *k,

@@ -7,6 +7,7 @@ use crate::runtime::job::JobOutput;
 use crate::runtime::station::{Station, VisionState};
 use crate::script::control::Link;
 use crate::script::failure::{Failure, Kind};
+use crate::vision::error::VisionError;
 use crate::vision::geometry::{DepthFill, corrected_depth, pixel_to_world};
 use mlua::{IntoLuaMulti, Lua, MultiValue, Table, Value};
 
@@ -302,7 +303,7 @@ fn cam_save_image(
         return no_camera(lua);
     };
     let file = |e: crate::camera::CameraError| Failure::new(Kind::File, e.to_string());
-    let drawn = |e: String| Failure::new(Kind::Vision, e);
+    let drawn = |e: VisionError| Failure::of_vision(Kind::Vision, e);
     let needs = |what: &str| {
         Err(Failure::new(
             Kind::NotCalibrated,
@@ -451,9 +452,12 @@ fn calib_checkerboard(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result
 fn calib_checkerboard_result(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
     let mut s = st.lock().map_err(poisoned)?;
     let found = match s.take_job("checkerboard search") {
-        Ok(JobOutput::Corners(r)) => r,
-        Ok(other) => Err(other.unexpected("a checkerboard search")),
-        Err(e) => Err(e),
+        Ok(JobOutput::Corners(r)) => r.map_err(|e| Failure::of_vision(Kind::Vision, e)),
+        Ok(other) => Err(Failure::new(
+            Kind::Vision,
+            other.unexpected("a checkerboard search"),
+        )),
+        Err(e) => Err(Failure::new(Kind::Vision, e)),
     };
     let Some(vs) = s.vision.as_mut() else {
         return no_camera(lua);
@@ -475,7 +479,7 @@ fn calib_checkerboard_result(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Valu
                 ),
             )
         }
-        Err(e) => err(lua, Kind::Vision, e),
+        Err(e) => e.nil_err(lua),
     }
 }
 
@@ -538,7 +542,10 @@ fn calib_intrinsics_result(
     let stamp = s.provenance.clone();
     let fit = match s.take_job("intrinsic calibration") {
         Ok(JobOutput::IntrinsicsFit(Ok(f))) => f,
-        Ok(JobOutput::IntrinsicsFit(Err(e))) | Err(e) => return err(lua, Kind::Calibration, e),
+        Ok(JobOutput::IntrinsicsFit(Err(e))) => {
+            return Failure::of_vision(Kind::Calibration, e).nil_err(lua);
+        }
+        Err(e) => return err(lua, Kind::Calibration, e),
         Ok(other) => {
             return err(
                 lua,

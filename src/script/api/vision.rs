@@ -133,9 +133,12 @@ fn vision_blocks_result(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Resu
     let (region, all) = filter_from(lua, opts.as_ref())?;
     let mut s = st.lock().map_err(poisoned)?;
     let found = match s.take_job("block detection") {
-        Ok(JobOutput::Blocks(r)) => r,
-        Ok(other) => Err(other.unexpected("a block detection")),
-        Err(e) => Err(e),
+        Ok(JobOutput::Blocks(r)) => r.map_err(|e| Failure::of_vision(Kind::Vision, e)),
+        Ok(other) => Err(Failure::new(
+            Kind::Vision,
+            other.unexpected("a block detection"),
+        )),
+        Err(e) => Err(Failure::new(Kind::Vision, e)),
     };
     let Some(vs) = s.vision.as_mut() else {
         return Failure::no_camera().nil_err(lua);
@@ -143,7 +146,7 @@ fn vision_blocks_result(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Resu
     match found {
         // Kept for the dashboard's Blocks panel and vision.save_debug.
         Ok(blocks) => vs.blocks = blocks,
-        Err(e) => return Failure::new(Kind::Vision, e).nil_err(lua),
+        Err(e) => return e.nil_err(lua),
     }
     let list = lua.create_table()?;
     let mut n = 0;

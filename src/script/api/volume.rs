@@ -135,7 +135,11 @@ fn calib_volume_result(
     let mut s = st.lock().map_err(poisoned)?;
     let fit = match s.take_job("volume fit") {
         Ok(JobOutput::VolumeFit(Ok(f))) => f,
-        Ok(JobOutput::VolumeFit(Err(e))) | Err(e) => {
+        Ok(JobOutput::VolumeFit(Err(e))) => {
+            let e = Failure::of_vision(Kind::Calibration, e);
+            return e.nil_err(lua)?.into_lua_multi(lua);
+        }
+        Err(e) => {
             return Failure::new(Kind::Calibration, e)
                 .nil_err(lua)?
                 .into_lua_multi(lua);
@@ -175,7 +179,7 @@ fn calib_volume_result(
     s.depth_scale = fit.depth_scale;
     let data_dir = s.data_dir.clone();
     let stamp = s.provenance.clone();
-    let mut errors = Vec::new();
+    let mut errors: Vec<String> = Vec::new();
     if let Some(vs) = s.vision.as_mut() {
         let k = vs.intrinsics();
         if let Some(cal) = vs.calibration.as_mut() {
@@ -183,7 +187,7 @@ fn calib_volume_result(
             if save.unwrap_or(true)
                 && let Err(e) = cal.save(&VisionState::calibration_path(&data_dir), &stamp)
             {
-                errors.push(e);
+                errors.push(e.to_string());
             }
         }
         vs.depth_correction = vs
