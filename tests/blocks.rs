@@ -1,6 +1,8 @@
 //! Block detection against the simulator's ground truth (Checkpoint 3): random scenes with the
 //! default noise model, stacks, distractors, and an empty board.
 
+mod common;
+
 use armlab::config::workcell::{load_scene, load_workcell};
 use armlab::sim::world::Piece;
 use armlab::vision::evaluate::{evaluate, run_scene};
@@ -161,7 +163,7 @@ fn reach_maps_the_board_and_writes_a_png() {
 #[test]
 fn the_sweep_over_noise_edges_and_lighting_meets_the_requirement() {
     let w = load_workcell("workcell").unwrap();
-    let full = std::env::var("ARMLAB_FULL").is_ok_and(|v| v != "0" && !v.is_empty());
+    let full = common::full();
     let (sigmas, scenes): (Vec<f64>, usize) = if full {
         (vec![0.5, 1.0, 1.5, 2.0, 2.5, 3.0], 10)
     } else {

@@ -32,7 +32,7 @@ fn event(args: &[&str]) -> (i32, String) {
 
 /// The seeds each level runs on.
 fn seeds() -> Vec<u64> {
-    if std::env::var("ARMLAB_FULL").is_ok_and(|v| v != "0" && !v.is_empty()) {
+    if common::full() {
         (1..=10).collect()
     } else {
         vec![1]

@@ -8,6 +8,8 @@
 //! lines at a 45 mm pitch. The detector gets the true camera pose (this is about blocks, not
 //! calibration) and the workcell's own `[vision]` and `[cubes]`.
 
+mod common;
+
 use armlab::camera::Frame;
 use armlab::camera::model::{CameraPose, Intrinsics};
 use armlab::config::workcell::load_workcell;
@@ -354,11 +356,7 @@ fn blocks_on_frames_from_an_independent_ray_caster() {
         cy: 360.0,
         dist: [0.0; 5],
     };
-    let scenes: usize = if std::env::var_os("ARMLAB_FULL").is_some() {
-        28
-    } else {
-        8
-    };
+    let scenes: usize = if common::full() { 28 } else { 8 };
     let (mut truth_n, mut right, mut false_n) = (0usize, 0usize, 0usize);
     let mut centre = Vec::new();
     let mut misses = Vec::new();

@@ -12,6 +12,8 @@
 //!
 //! 250 scripts by default; ARMLAB_FULL=1 (CI) runs 1,200. The counts are printed.
 
+mod common;
+
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -238,7 +240,7 @@ fn limits() -> (Vec<[f64; 2]>, [f64; 3], [f64; 3]) {
 
 #[test]
 fn hostile_scripts_never_crash_freeze_or_pass_a_limit() {
-    let full = std::env::var("ARMLAB_FULL").is_ok_and(|v| v != "0" && !v.is_empty());
+    let full = common::full();
     let n: u64 = if full { 1200 } else { 250 };
     let bin = env!("CARGO_BIN_EXE_armlab");
     let station = tempfile::tempdir().unwrap();

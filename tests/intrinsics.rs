@@ -21,12 +21,19 @@ fn the_script_recovers_the_simulated_lens() {
     let dir = tempfile::tempdir().unwrap();
     let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("scripts/tasks/calibrate_intrinsics.lua");
+    // By default an even half of the script's poses (the views still reach the image's
+    // corners); ARMLAB_FULL=1 presents them all.
+    let args: &[(&str, &str)] = if common::full() {
+        &[]
+    } else {
+        &[("max_views", "200")]
+    };
     let mut rt = station(
         &script,
         dir.path(),
         armlab::sim::noise::NoiseModel::OFF,
         2,
-        &[],
+        args,
     );
     rt.start();
     let status = rt.run_until_done(3000.0, |_| {});

@@ -6,6 +6,8 @@
 //! selene-lib/lua52,selene-lib/lua53,selene-lib/lua54`); without it the selene tests skip, except
 //! under ARMLAB_FULL=1 (CI), where they fail.
 
+mod common;
+
 use std::path::Path;
 use std::process::Command;
 
@@ -18,7 +20,7 @@ fn selene() -> Option<&'static str> {
         return Some("selene");
     }
     assert!(
-        !std::env::var("ARMLAB_FULL").is_ok_and(|v| v != "0" && !v.is_empty()),
+        !common::full(),
         "selene is not installed; CI installs it (.ci/run): cargo install selene --version 0.31.0 --locked --no-default-features --features selene-lib/lua52,selene-lib/lua53,selene-lib/lua54"
     );
     eprintln!("SKIPPED: selene is not installed");

@@ -152,7 +152,7 @@ fn number(out: &str, key: &str) -> Option<i64> {
 /// One seed by default, three with ARMLAB_FULL=1. The scores are printed (README's table).
 #[test]
 fn rx200_events_at_every_level() {
-    let seeds: Vec<u64> = if std::env::var("ARMLAB_FULL").is_ok_and(|v| v != "0" && !v.is_empty()) {
+    let seeds: Vec<u64> = if common::full() {
         vec![1, 2, 3]
     } else {
         vec![1]

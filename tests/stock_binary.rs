@@ -4,9 +4,11 @@
 //!
 //! Every script under `scripts/tasks`, `scripts/checks` and `scripts/events` must have a run
 //! here (a new stock script without one fails the test). Each run must exit 0 and no watchdog may
-//! trip. By default each runs once, the intrinsic calibration on 40 poses; with ARMLAB_FULL=1 on
-//! all of them. `ARMLAB_SOAK=N` repeats everything N times, with another seed each time and two
+//! trip. Each runs once, the intrinsic calibration on 40 poses (tests/intrinsics.rs runs all of
+//! them). `ARMLAB_SOAK=N` repeats everything N times, with another seed each time and two
 //! CPU burners spinning meanwhile (issue 14's acceptance: 0 trips), and prints the counts.
+
+mod common;
 
 use std::path::Path;
 use std::process::Command;
@@ -57,7 +59,7 @@ fn strings(a: &[&str]) -> Vec<String> {
 }
 
 /// The runs of one pass; `seed` varies layouts and noise, `level` the events' level.
-fn runs(seed: u64, level: u32, full: bool) -> Vec<Run> {
+fn runs(seed: u64, level: u32) -> Vec<Run> {
     let seed = seed.to_string();
     let level = level.to_string();
     let task = |covers: &'static str, extra: &[&str]| {
@@ -96,7 +98,9 @@ fn runs(seed: u64, level: u32, full: bool) -> Vec<Run> {
         ),
         task(
             "scripts/tasks/calibrate_intrinsics.lua",
-            if full { &[] } else { &["max_views=40"] },
+            // 40 of its poses: tests/intrinsics.rs fits the whole set in-process, where its
+            // accuracy is judged; here what counts is that the binary runs it to the end.
+            &["max_views=40"],
         ),
         task("scripts/checks/vendor_fk.lua", &[]),
     ];
@@ -188,15 +192,11 @@ impl Drop for Burner {
 
 #[test]
 fn every_stock_script_runs_through_the_binary_from_a_station_folder() {
-    let full = env_flag("ARMLAB_FULL").is_some();
     let passes: u64 = env_flag("ARMLAB_SOAK")
         .map(|v| v.parse().expect("ARMLAB_SOAK=N: a number of passes"))
         .unwrap_or(1);
     let covered: Vec<String> = {
-        let mut c: Vec<String> = runs(1, 3, full)
-            .iter()
-            .map(|r| r.covers.to_string())
-            .collect();
+        let mut c: Vec<String> = runs(1, 3).iter().map(|r| r.covers.to_string()).collect();
         c.sort();
         c.dedup();
         c
@@ -218,7 +218,7 @@ fn every_stock_script_runs_through_the_binary_from_a_station_folder() {
     let t_all = Instant::now();
     for pass in 0..passes {
         let level = 1 + (2 + pass as u32) % 3; // 3, 1, 2, 3, …
-        for run in runs(1 + pass, level, full) {
+        for run in runs(1 + pass, level) {
             let t0 = Instant::now();
             let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
                 .args(&run.args)

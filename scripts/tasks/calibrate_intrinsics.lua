@@ -57,7 +57,14 @@ local function present(s)
   local c, sn = math.cos(s.yaw), math.sin(s.yaw)
   local pose = { x = s.x - mount[1] * c, y = s.y - mount[1] * sn, z = s.z + mount[3],
     roll = math.pi + s.roll, pitch = s.pitch, yaw = s.yaw }
-  return kin.ik(pose, { seed = arm.joints() }) and arm.move_to(pose)
+  if not kin.ik(pose, { seed = arm.joints() }) then return nil end
+  -- A joint move straight from the last view may swing the board out of the workspace on the
+  -- way (the safety layer refuses it before anything moves): then go by home.
+  local ok, moved = pcall(arm.move_to, pose)
+  if ok then return moved end
+  if not tostring(moved):find("rejected by the safety layer", 1, true) then error(moved, 0) end
+  arm.home()
+  return arm.move_to(pose)
 end
 local function capture_sim()
   local got, tried = 0, 0

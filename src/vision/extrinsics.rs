@@ -462,14 +462,20 @@ mod tests {
         let path = dir.path().join("calibration.json");
         let zeros = r#"{"world_to_camera": [[0,0,0,0],[0,0,0,0],[0,0,0,0],[0,0,0,0]], "tags": [], "per_tag_px": [], "rms_px": 0.0}"#;
         std::fs::write(&path, zeros).unwrap();
-        let e = Extrinsics::load(&path).err().map(|e| e.to_string()).unwrap_or_default();
+        let e = Extrinsics::load(&path)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
         assert!(
             e.contains("calibration.json") && e.contains("world_to_camera"),
             "{e}"
         );
         let stretched = r#"{"world_to_camera": [[2,0,0,0],[0,1,0,0],[0,0,1,1000],[0,0,0,1]], "tags": [], "per_tag_px": [], "rms_px": 0.3}"#;
         std::fs::write(&path, stretched).unwrap();
-        let e = Extrinsics::load(&path).err().map(|e| e.to_string()).unwrap_or_default();
+        let e = Extrinsics::load(&path)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
         assert!(e.contains("rotation"), "{e}");
         let fine = r#"{"world_to_camera": [[1,0,0,0],[0,-1,0,0],[0,0,-1,1000],[0,0,0,1]], "tags": [1], "per_tag_px": [], "rms_px": 0.3}"#;
         std::fs::write(&path, fine).unwrap();

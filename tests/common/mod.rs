@@ -51,6 +51,12 @@ pub fn sim_station(
     (rt, world)
 }
 
+/// Whether the full sets run: `ARMLAB_FULL=1` exactly (CI); anything else, or nothing, runs
+/// the default ones.
+pub fn full() -> bool {
+    std::env::var("ARMLAB_FULL").is_ok_and(|v| v == "1")
+}
+
 /// The station's log, a line per entry: `source text`.
 pub fn log_of(rt: &Runtime) -> String {
     rt.snapshot()
