@@ -1,4 +1,4 @@
--- Joint moves back and forth on the RX200 (tests/rx200.rs drives it on the fake servo bus):
+-- Joint moves back and forth on the RX200 (tests/station/rx200.rs drives it on the fake servo bus):
 -- `--arg rounds=N` times through three waypoints, logging each arrival.
 local ctx = ...
 local rounds = tonumber((ctx and ctx.args and ctx.args.rounds) or "1")

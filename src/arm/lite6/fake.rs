@@ -113,6 +113,8 @@ struct Shared {
     report_fault: Mutex<Option<ReportFault>>,
     /// Motion commands get no reply while set.
     swallow_moves: AtomicBool,
+    /// Reports sent so far, on every stream: the controller's clock (see [`motion_loop`]).
+    reports_sent: AtomicU64,
     model: Arc<RobotModel>,
     chain: UrdfChain,
 }
@@ -168,6 +170,7 @@ impl FakeLite6 {
                 moves: 0,
             }),
             stop: AtomicBool::new(false),
+            reports_sent: AtomicU64::new(0),
             epoch: AtomicU64::new(0),
             silent: AtomicBool::new(false),
             report_fault: Mutex::new(None),
@@ -421,8 +424,11 @@ fn serve_reports(mut stream: TcpStream, s: &Shared, epoch: u64, len: usize, peri
                 continue;
             }
         }
-        if !s.silent.load(Ordering::SeqCst) && stream.write_all(&bytes).is_err() {
-            return;
+        if !s.silent.load(Ordering::SeqCst) {
+            if stream.write_all(&bytes).is_err() {
+                return;
+            }
+            s.reports_sent.fetch_add(1, Ordering::SeqCst);
         }
         next += period;
         let now = Instant::now();
@@ -713,11 +719,24 @@ fn handle(s: &Shared, f: &Frame) -> Option<Frame> {
 }
 
 /// Moves the joints toward the target at the commanded speed, 100 times a second, all joints
-/// arriving together.
+/// arriving together. A real controller samples its reports from the motion on its own clock,
+/// so two reports in a row differ by one step of it however late the host reads them; here
+/// the report and motion threads are both at the host's mercy, so the motion waits (up to
+/// half a second, after which nobody is listening) while no report has gone out since its
+/// last step — else a report thread held up by a busy machine would show a jump no arm makes.
 fn motion_loop(s: Arc<Shared>) {
     let dt = 0.01;
     let n = s.model.joints();
+    let (mut seen, mut waited) = (0u64, 0u32);
     while !s.stop.load(Ordering::SeqCst) {
+        let sent = s.reports_sent.load(Ordering::SeqCst);
+        if sent != seen {
+            (seen, waited) = (sent, 0);
+        } else if waited < 50 {
+            waited += 1;
+            std::thread::sleep(Duration::from_millis(10));
+            continue;
+        }
         {
             let mut c = lock(&s);
             if let Some((target, speed)) = c.target

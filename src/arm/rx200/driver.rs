@@ -19,7 +19,7 @@
 //! for teach mode. On a bus that does not answer a stop cannot be confirmed, and the fault
 //! says so: the servos then finish the last move they were given.
 
-use crate::arm::dynamixel::bus::{Bus, Reply};
+use crate::arm::dynamixel::bus::{Bus, BusError, Reply};
 use crate::arm::dynamixel::table::{self as t, hardware_error_text, mode};
 use crate::arm::{
     Arm, ArmError, ArmMode, ArmState, GripperCommand, GripperState, StopHandle, StopLine,
@@ -376,9 +376,16 @@ fn setup<P: crate::arm::dynamixel::bus::Port>(
         }
         found.push(format!("{id} {} fw {fw}", t::model_name(m)));
         let r = |bus: &mut Bus<P>, e: t::Entry| -> Result<u32, String> {
-            let rep = bus
-                .read(id, e.0, e.1)
-                .map_err(|x| format!("servo ID {id}: {x}"))?;
+            // An answer lost once (a noisy cable, a busy host) is asked for again, twice,
+            // before the servo is called silent; anything else fails at once.
+            let mut tries = 0;
+            let rep = loop {
+                match bus.read(id, e.0, e.1) {
+                    Ok(rep) => break rep,
+                    Err(BusError::Timeout { .. }) if tries < 2 => tries += 1,
+                    Err(x) => return Err(format!("servo ID {id}: {x}")),
+                }
+            };
             let mut b = [0u8; 4];
             b[..rep.data.len().min(4)].copy_from_slice(&rep.data[..rep.data.len().min(4)]);
             Ok(u32::from_le_bytes(b))
@@ -1193,7 +1200,16 @@ impl Arm for Rx200Arm {
 
     fn gripper(&mut self, cmd: GripperCommand) -> Result<(), ArmError> {
         self.check_ready()?;
-        self.send(Cmd::Gripper(cmd))
+        self.send(Cmd::Gripper(cmd))?;
+        // Moving from the moment the command is accepted, as the bus thread will say once it
+        // takes it: a wait for the gripper that looked before then would see the old state
+        // ("open") and end before the jaws moved (seen on a busy machine).
+        live(&self.inner).gripper = if cmd == GripperCommand::Stop {
+            GripperState::Stopped
+        } else {
+            GripperState::Moving
+        };
+        Ok(())
     }
 
     fn set_teach(&mut self, on: bool) -> Result<(), ArmError> {

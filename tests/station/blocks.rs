@@ -1,0 +1,181 @@
+//! Block detection against the simulator's ground truth (Checkpoint 3): random scenes with the
+//! default noise model, stacks, distractors, and an empty board.
+
+use crate::common;
+
+use armlab::config::workcell::{load_scene, load_workcell};
+use armlab::sim::world::Piece;
+use armlab::vision::evaluate::{evaluate, run_scene};
+
+fn scene(name: &str) -> Vec<Piece> {
+    load_scene(name, &load_workcell("workcell").unwrap().cubes)
+        .unwrap()
+        .iter()
+        .map(Piece::from_placement)
+        .collect()
+}
+
+#[test]
+fn twenty_random_scenes_with_the_default_noise() {
+    let w = load_workcell("workcell").unwrap();
+    let scores = evaluate(&w, 20, 1, 2).unwrap();
+    let (mut blocks, mut centre, mut yaw) = (0, 0.0f64, 0.0f64);
+    for (i, s) in scores.iter().enumerate() {
+        assert!(s.missed.is_empty(), "scene {i}: missed {:?}", s.missed);
+        assert_eq!(s.right, s.found, "scene {i}: wrong {:?}", s.wrong);
+        assert_eq!(s.level_right, s.found, "scene {i}: levels {:?}", s.wrong);
+        assert!(
+            s.false_blocks.is_empty(),
+            "scene {i}: false {:?}",
+            s.false_blocks
+        );
+        assert!(
+            s.unflagged.is_empty(),
+            "scene {i}: distractors {:?}",
+            s.unflagged
+        );
+        blocks += s.blocks;
+        centre = s.centre_err.iter().copied().fold(centre, f64::max);
+        yaw = s.yaw_err.iter().copied().fold(yaw, f64::max);
+    }
+    eprintln!("{blocks} blocks: worst centre error {centre:.2} mm, worst yaw error {yaw:.2}°");
+    assert!(blocks >= 60, "enough blocks to mean something: {blocks}");
+    assert!(centre <= 2.0, "centre {centre} mm");
+    assert!(yaw <= 3.0, "yaw {yaw}°");
+}
+
+#[test]
+fn a_small_block_on_a_large_one_is_the_one_offered() {
+    let w = load_workcell("workcell").unwrap();
+    let (score, found, _) = run_scene(&w, scene("small_on_large"), 3).unwrap();
+    assert!(
+        score.missed.is_empty() && score.wrong.is_empty(),
+        "{score:?}"
+    );
+    let offered: Vec<_> = found.iter().filter(|b| b.grabbable).collect();
+    assert_eq!(offered.len(), 2, "{found:#?}");
+    for b in &offered {
+        assert_eq!((b.size.as_str(), b.level), ("small", 1), "{b:?}");
+        assert!((b.centre[2] - 63.0).abs() < 2.0, "top at 38 + 25 mm: {b:?}");
+    }
+    // The blue large one under the red small one is seen (its ring) but not offered.
+    let blue = found
+        .iter()
+        .find(|b| b.colour == "blue")
+        .expect("the ring is seen");
+    assert!(
+        blue.covered && !blue.grabbable && blue.distractor.is_none(),
+        "{blue:?}"
+    );
+}
+
+#[test]
+fn a_three_high_stack_reports_its_top_at_level_two() {
+    let w = load_workcell("workcell").unwrap();
+    let (score, found, _) = run_scene(&w, scene("three_high"), 4).unwrap();
+    assert!(
+        score.missed.is_empty() && score.wrong.is_empty(),
+        "{score:?}"
+    );
+    let top = found.iter().find(|b| b.colour == "orange").unwrap();
+    assert_eq!((top.size.as_str(), top.level), ("large", 2));
+    assert!((top.centre[2] - 114.0).abs() < 2.0, "{top:?}");
+    assert!(top.grabbable);
+    // The blocks under it are hidden: nothing else there is offered.
+    assert_eq!(
+        found.iter().filter(|b| b.grabbable).count(),
+        2,
+        "{found:#?}"
+    );
+}
+
+#[test]
+fn every_distractor_shape_is_flagged_and_blocks_are_not() {
+    let w = load_workcell("workcell").unwrap();
+    let (score, found, _) = run_scene(&w, scene("distractors"), 5).unwrap();
+    assert_eq!(
+        score.distractors,
+        (4, 4),
+        "{:?}\n{found:#?}",
+        score.unflagged
+    );
+    assert_eq!((score.found, score.right), (2, 2), "{score:?}");
+    for d in found.iter().filter(|b| b.distractor.is_some()) {
+        assert!(!d.grabbable, "{d:?}");
+    }
+}
+
+#[test]
+fn an_empty_board_has_no_blocks() {
+    // Tags, grid lines and the table edge are all at board height.
+    let w = load_workcell("workcell").unwrap();
+    let (_, found, _) = run_scene(&w, Vec::new(), 6).unwrap();
+    assert!(found.is_empty(), "{found:#?}");
+}
+
+#[test]
+fn eval_blocks_prints_the_confusion_matrix() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("eval.json");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_armlab"))
+        .args(["eval-blocks", "--scenes", "2", "--seed", "1", "--json"])
+        .arg(&json)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    assert!(
+        text.contains("confusion matrix") && text.contains("truth \\ found"),
+        "{text}"
+    );
+    assert!(text.contains("distractors flagged 4/4"), "{text}");
+    // The totals, stamped with where they come from.
+    let saved = std::fs::read_to_string(&json).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&saved).unwrap();
+    assert_eq!(v["distractors_flagged"], 4);
+    let stamp = armlab::provenance::Stamp::of_json(&saved).unwrap();
+    assert_eq!(stamp.commit, armlab::provenance::COMMIT);
+    assert_eq!(stamp.seed, 1);
+    assert!(stamp.workcell_config.is_some());
+}
+
+#[test]
+fn reach_maps_the_board_and_writes_a_png() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("reach.png");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_armlab"))
+        .args(["reach", "--robot", "lite6", "--step", "25", "--png"])
+        .arg(&png)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    assert!(text.contains("reachable at") && png.is_file(), "{text}");
+}
+
+/// The perception sweep (issue 16's requirement) on a reduced grid: depth σ × edge model
+/// (holes, mixed pixels, none) × lighting (nominal, dim, bright, warm), a random scene and the
+/// hard layouts (six blocks in a line at a 45 mm pitch; touching blocks of two colours and a small
+/// one 3 mm from a large one; blocks beside the tags, at the board's edges and a 3-high stack)
+/// per cell. Every cell up to σ 2 mm finds every block with the right
+/// colour and size, no false block, centres within 2 mm; σ 3 mm ≥ 95 %. By default σ 1 and 2
+/// mm; with ARMLAB_FULL=1 (CI) σ 0.5–3 mm and ten random scenes a cell.
+#[test]
+fn the_sweep_over_noise_edges_and_lighting_meets_the_requirement() {
+    let w = load_workcell("workcell").unwrap();
+    let full = common::full();
+    let (sigmas, scenes): (Vec<f64>, usize) = if full {
+        (vec![0.5, 1.0, 1.5, 2.0, 2.5, 3.0], 10)
+    } else {
+        (vec![1.0, 2.0], 1)
+    };
+    let cells = armlab::vision::evaluate::sweep(&w, &sigmas, scenes, 11, 2).unwrap();
+    assert_eq!(cells.len(), sigmas.len() * 12);
+    // The grid here stops at σ 3 mm, where the requirement still asks for 95 %.
+    let bad: Vec<String> = cells
+        .iter()
+        .filter(|c| !c.meets_requirement())
+        .map(|c| c.summary())
+        .collect();
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+}

@@ -1,0 +1,470 @@
+//! Block detection on frames from a renderer that is not ours (issue 16: "the simulator is not the
+//! judge"). This file has its own small ray caster, sharing no code with `src/sim/`: a pinhole
+//! camera placed by a look-at (not the workcell's pose), its own paint colours, its own light,
+//! the board plane with its grid and dark tag squares, cubes as oriented boxes whose **side faces
+//! keep their depth** (no holes anywhere), depth along the optical axis with Gaussian noise
+//! growing with range² (σ at 1 m of 0.5, 1.5 and 2.5 mm), z16 at 0.25 mm a count, colour
+//! antialiased 2×2. Layouts: random singles, stacks up to three, touching pairs (gap 0–7 mm) and
+//! lines at a 45 mm pitch. The detector gets the true camera pose (this is about blocks, not
+//! calibration) and the workcell's own `[vision]` and `[cubes]`.
+
+use crate::common;
+
+use armlab::camera::Frame;
+use armlab::camera::model::{CameraPose, Intrinsics};
+use armlab::config::workcell::load_workcell;
+use armlab::kin::Frame as Pose;
+use armlab::vision::blocks::detect;
+use nalgebra::{Matrix3, Vector3};
+
+/// xorshift64*: the caster's own random numbers.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn range(&mut self, a: f64, b: f64) -> f64 {
+        a + (b - a) * self.next()
+    }
+    fn gauss(&mut self) -> f64 {
+        let (u, v) = (self.next().max(1e-12), self.next());
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+    }
+}
+
+/// A cube: colour name, paint, side, centre of its bottom face, yaw.
+#[derive(Clone, Debug)]
+struct Cube {
+    colour: &'static str,
+    paint: [f64; 3],
+    side: f64,
+    base: [f64; 3],
+    yaw: f64,
+}
+
+/// This caster's paints: not the workcell's RGB, as another person's renderer would choose.
+const PAINTS: [(&str, [f64; 3]); 6] = [
+    ("red", [196.0, 28.0, 36.0]),
+    ("orange", [232.0, 118.0, 24.0]),
+    ("yellow", [228.0, 196.0, 30.0]),
+    ("green", [36.0, 146.0, 66.0]),
+    ("blue", [28.0, 72.0, 186.0]),
+    ("purple", [104.0, 48.0, 146.0]),
+];
+
+impl Cube {
+    fn top(&self) -> f64 {
+        self.base[2] + self.side
+    }
+
+    /// The ray (o, d) against the box: distance and world normal of the nearest hit.
+    fn hit(&self, o: &Vector3<f64>, d: &Vector3<f64>) -> Option<(f64, Vector3<f64>)> {
+        let (s, c) = self.yaw.sin_cos();
+        let r = o - Vector3::from(self.base);
+        let lo = [c * r.x + s * r.y, -s * r.x + c * r.y, r.z];
+        let ld = [c * d.x + s * d.y, -s * d.x + c * d.y, d.z];
+        let h = self.side / 2.0;
+        let (min, max) = ([-h, -h, 0.0], [h, h, self.side]);
+        let (mut t0, mut t1, mut axis) = (f64::NEG_INFINITY, f64::INFINITY, 0usize);
+        let mut sign = 1.0;
+        for k in 0..3 {
+            if ld[k].abs() < 1e-12 {
+                if lo[k] < min[k] || lo[k] > max[k] {
+                    return None;
+                }
+                continue;
+            }
+            let (mut a, mut b) = ((min[k] - lo[k]) / ld[k], (max[k] - lo[k]) / ld[k]);
+            let mut sg = -1.0;
+            if a > b {
+                std::mem::swap(&mut a, &mut b);
+                sg = 1.0;
+            }
+            if a > t0 {
+                t0 = a;
+                axis = k;
+                sign = sg;
+            }
+            t1 = t1.min(b);
+        }
+        if t0 > t1 || t0 <= 0.0 {
+            return None;
+        }
+        let mut n = [0.0; 3];
+        n[axis] = sign;
+        Some((
+            t0,
+            Vector3::new(c * n[0] - s * n[1], s * n[0] + c * n[1], n[2]),
+        ))
+    }
+}
+
+struct Caster {
+    k: Intrinsics,
+    w2c: Pose,
+    eye: Vector3<f64>,
+    cubes: Vec<Cube>,
+    tags: Vec<[f64; 2]>,
+    tag_size: f64,
+    board: ([f64; 2], [f64; 2], f64),
+}
+
+impl Caster {
+    fn ray(&self, u: f64, v: f64) -> Vector3<f64> {
+        let dc = Vector3::new(
+            (u - self.k.cx) / self.k.fx,
+            (v - self.k.cy) / self.k.fy,
+            1.0,
+        );
+        self.w2c.r.transpose() * dc
+    }
+
+    /// Colour and camera z of one ray.
+    fn trace(&self, d: &Vector3<f64>) -> ([f64; 3], f64) {
+        let to_camera_z = |t: f64| t; // the ray has camera z = 1
+        let mut best: Option<(f64, Vector3<f64>, [f64; 3])> = None;
+        for c in &self.cubes {
+            if let Some((t, n)) = c.hit(&self.eye, d)
+                && best.as_ref().is_none_or(|b| t < b.0)
+            {
+                best = Some((t, n, c.paint));
+            }
+        }
+        // Light from the left and behind the camera, and a soft ambient.
+        let light = Vector3::new(-0.25, 0.35, 1.0).normalize();
+        if let Some((t, n, p)) = best {
+            let k = 0.38 + 0.62 * n.dot(&light).max(0.0);
+            return ([p[0] * k, p[1] * k, p[2] * k], to_camera_z(t));
+        }
+        if d.z >= 0.0 {
+            return ([60.0, 60.0, 60.0], 0.0);
+        }
+        let t = -self.eye.z / d.z;
+        let p = self.eye + d * t;
+        let (bx, by, grid) = self.board;
+        let g = if p.x < bx[0] || p.x > bx[1] || p.y < by[0] || p.y > by[1] {
+            [70.0, 66.0, 60.0]
+        } else if self.tags.iter().any(|c| {
+            (p.x - c[0]).abs() < self.tag_size / 2.0 && (p.y - c[1]).abs() < self.tag_size / 2.0
+        }) {
+            [25.0, 25.0, 25.0]
+        } else {
+            let line = |x: f64| {
+                let r = x.rem_euclid(grid);
+                r.min(grid - r) < 0.8
+            };
+            if line(p.x) || line(p.y) {
+                [45.0, 45.0, 45.0]
+            } else {
+                [205.0, 200.0, 190.0]
+            }
+        };
+        (g, to_camera_z(t))
+    }
+
+    fn render(&self, sigma_at_1m: f64, seed: u64) -> Frame {
+        let (w, h) = (self.k.width as usize, self.k.height as usize);
+        let mut rgb = vec![0u8; w * h * 3];
+        let mut depth = vec![0u16; w * h];
+        let scale = 0.25;
+        std::thread::scope(|sc| {
+            let rows = h.div_ceil(2);
+            for (part, (rgb_part, depth_part)) in rgb
+                .chunks_mut(rows * w * 3)
+                .zip(depth.chunks_mut(rows * w))
+                .enumerate()
+            {
+                sc.spawn(move || {
+                    let mut rng = Rng(seed.wrapping_mul(7919) + part as u64 * 104_729 + 1);
+                    for (r, (rr, dr)) in rgb_part
+                        .chunks_mut(w * 3)
+                        .zip(depth_part.chunks_mut(w))
+                        .enumerate()
+                    {
+                        let v = (part * rows + r) as f64;
+                        for u in 0..w {
+                            let mut acc = [0.0; 3];
+                            for (su, sv) in
+                                [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)]
+                            {
+                                let (c, _) = self.trace(&self.ray(u as f64 + su, v + sv));
+                                for i in 0..3 {
+                                    acc[i] += c[i] / 4.0;
+                                }
+                            }
+                            for i in 0..3 {
+                                rr[3 * u + i] = acc[i].round().clamp(0.0, 255.0) as u8;
+                            }
+                            let (_, z) = self.trace(&self.ray(u as f64, v));
+                            let sigma = sigma_at_1m * (z / 1000.0).powi(2);
+                            let zn = z + sigma * rng.gauss();
+                            dr[u] = (zn / scale).round().clamp(0.0, 65535.0) as u16;
+                        }
+                    }
+                });
+            }
+        });
+        Frame {
+            width: w,
+            height: h,
+            rgb,
+            depth,
+            depth_scale: scale,
+            intrinsics: self.k,
+            timestamp: 0.0,
+            seq: 1,
+        }
+    }
+}
+
+/// A look-at camera: eye, target; image x across the board, y toward the arm.
+fn look_at(eye: Vector3<f64>, target: Vector3<f64>) -> Pose {
+    let z = (target - eye).normalize();
+    let x = z.cross(&Vector3::x()).normalize();
+    let y = z.cross(&x);
+    let r = Matrix3::from_rows(&[x.transpose(), y.transpose(), z.transpose()]);
+    Pose::new(r, -(r * eye))
+}
+
+/// A layout: singles, stacks, a touching pair, a 45 mm line, as `kind` asks.
+fn layout(rng: &mut Rng, kind: usize, large: f64, small: f64, tags: &[[f64; 2]]) -> Vec<Cube> {
+    let mut cubes: Vec<Cube> = Vec::new();
+    let paint = |rng: &mut Rng| PAINTS[(rng.next() * 6.0) as usize % 6];
+    let free = |cubes: &[Cube], x: f64, y: f64, r: f64| {
+        x > 10.0
+            && x < 400.0
+            && y.abs() < 390.0
+            && tags.iter().all(|t| (t[0] - x).hypot(t[1] - y) > r + 30.0)
+            && cubes
+                .iter()
+                .filter(|c| c.base[2] == 0.0)
+                .all(|c| (c.base[0] - x).hypot(c.base[1] - y) > r + c.side * 0.71 + 12.0)
+    };
+    if kind % 4 == 1 {
+        // A line of large cubes at a 45 mm pitch (a 7 mm gap), alternating colours.
+        let (x0, y0) = (rng.range(80.0, 300.0), rng.range(-250.0, -100.0));
+        for i in 0..5 {
+            let (name, p) = PAINTS[(i * 2 + kind) % 6];
+            cubes.push(Cube {
+                colour: name,
+                paint: p,
+                side: large,
+                base: [x0, y0 + 45.0 * i as f64, 0.0],
+                yaw: 0.0,
+            });
+        }
+    }
+    if kind % 4 == 2 {
+        // Touching pairs: gap 0–7 mm, side by side along a common yaw.
+        for _ in 0..2 {
+            for _ in 0..50 {
+                let (x, y, yaw) = (
+                    rng.range(60.0, 340.0),
+                    rng.range(-330.0, 330.0),
+                    rng.range(0.0, 1.5),
+                );
+                let (s1, s2) = (if rng.next() < 0.5 { large } else { small }, large);
+                let gap = rng.range(0.0, 7.0);
+                let along = (s1 + s2) / 2.0 + gap;
+                let (x2, y2) = (x + along * yaw.cos(), y + along * yaw.sin());
+                if free(&cubes, x, y, s1 * 0.71) && free(&cubes, x2, y2, s2 * 0.71) {
+                    let (n1, p1) = PAINTS[(rng.next() * 6.0) as usize % 6];
+                    let (n2, p2) = PAINTS[((rng.next() * 5.0) as usize
+                        + 1
+                        + PAINTS.iter().position(|q| q.0 == n1).unwrap_or(0))
+                        % 6];
+                    cubes.push(Cube {
+                        colour: n1,
+                        paint: p1,
+                        side: s1,
+                        base: [x, y, 0.0],
+                        yaw,
+                    });
+                    cubes.push(Cube {
+                        colour: n2,
+                        paint: p2,
+                        side: s2,
+                        base: [x2, y2, 0.0],
+                        yaw,
+                    });
+                    break;
+                }
+            }
+        }
+    }
+    // Singles, some of them stacked on (up to three high).
+    let n = 5 + (rng.next() * 5.0) as usize;
+    for _ in 0..n {
+        for _ in 0..100 {
+            let side = if rng.next() < 0.5 { large } else { small };
+            let (x, y) = (rng.range(20.0, 390.0), rng.range(-380.0, 380.0));
+            if !free(&cubes, x, y, side * 0.71) {
+                continue;
+            }
+            let (name, p) = paint(rng);
+            let yaw = rng.range(0.0, std::f64::consts::FRAC_PI_2);
+            cubes.push(Cube {
+                colour: name,
+                paint: p,
+                side,
+                base: [x, y, 0.0],
+                yaw,
+            });
+            if kind % 4 == 3 || rng.next() < 0.3 {
+                // A stack: a smaller or equal cube on top, then maybe a third.
+                let mut z = side;
+                let mut below = side;
+                for _ in 0..(1 + (rng.next() * 2.0) as usize) {
+                    let s = if below == large && rng.next() < 0.6 {
+                        large
+                    } else {
+                        small
+                    };
+                    let (name, p) = paint(rng);
+                    cubes.push(Cube {
+                        colour: name,
+                        paint: p,
+                        side: s,
+                        base: [x + rng.range(-2.0, 2.0), y + rng.range(-2.0, 2.0), z],
+                        yaw: yaw + rng.range(-0.3, 0.3),
+                    });
+                    z += s;
+                    below = s;
+                }
+            }
+            break;
+        }
+    }
+    cubes
+}
+
+#[test]
+fn blocks_on_frames_from_an_independent_ray_caster() {
+    let w = load_workcell("workcell").unwrap();
+    let (large, small) = (w.cubes.large_mm, w.cubes.small_mm);
+    let tags: Vec<[f64; 2]> = w.tags.iter().map(|t| t.centre).collect();
+    let k = Intrinsics {
+        width: 1280,
+        height: 720,
+        fx: 905.0,
+        fy: 905.0,
+        cx: 640.0,
+        cy: 360.0,
+        dist: [0.0; 5],
+    };
+    let scenes: usize = if common::full() { 28 } else { 8 };
+    let (mut truth_n, mut right, mut false_n) = (0usize, 0usize, 0usize);
+    let mut centre = Vec::new();
+    let mut misses = Vec::new();
+    for i in 0..scenes {
+        let mut rng = Rng(0x9E37_79B9_7F4A_7C15 ^ (i as u64 + 1));
+        let eye = Vector3::new(
+            rng.range(520.0, 600.0),
+            rng.range(-40.0, 40.0),
+            rng.range(950.0, 1050.0),
+        );
+        let target = Vector3::new(rng.range(170.0, 220.0), rng.range(-20.0, 20.0), 0.0);
+        let w2c = look_at(eye, target);
+        let cubes = layout(&mut rng, i, large, small, &tags);
+        let caster = Caster {
+            k,
+            w2c,
+            eye,
+            cubes: cubes.clone(),
+            tags: tags.clone(),
+            tag_size: w.tag_size + 8.0,
+            board: (w.board.x, w.board.y, w.board.grid),
+        };
+        let sigma = [0.5, 1.5, 2.5][i % 3];
+        let frame = caster.render(sigma, i as u64);
+        let pose = CameraPose::from_world_to_camera(w2c);
+        let found = detect(&frame, &pose, None, &w.vision, None).unwrap();
+        let tops: Vec<&Cube> = cubes
+            .iter()
+            .filter(|c| {
+                !cubes.iter().any(|o| {
+                    (o.base[2] - c.top()).abs() < 0.5
+                        && (o.base[0] - c.base[0]).hypot(o.base[1] - c.base[1]) < c.side / 2.0
+                })
+            })
+            .collect();
+        let mut used = vec![false; found.len()];
+        for c in &tops {
+            truth_n += 1;
+            let hit = found.iter().enumerate().find(|(j, d)| {
+                !used[*j]
+                    && d.distractor.is_none()
+                    && !d.covered
+                    && (d.centre[0] - c.base[0]).hypot(d.centre[1] - c.base[1]) < 12.0
+                    && (d.centre[2] - c.top()).abs() < 6.0
+            });
+            let want = if c.side == large { "large" } else { "small" };
+            match hit {
+                Some((j, d)) if d.colour == c.colour && d.size == want => {
+                    used[j] = true;
+                    right += 1;
+                    let e = (d.centre[0] - c.base[0]).hypot(d.centre[1] - c.base[1]);
+                    if e > 2.0 {
+                        misses.push(format!(
+                            "scene {i} σ {sigma}: {} {want} at ({:.1}, {:.1}, top {:.0}, yaw {:.2}) found {e:.2} mm off at ({:.1}, {:.1}), sides {:.1} × {:.1}",
+                            c.colour, c.base[0], c.base[1], c.top(), c.yaw, d.centre[0], d.centre[1], d.sides[0], d.sides[1]
+                        ));
+                    }
+                    centre.push(e);
+                }
+                Some((j, d)) => {
+                    used[j] = true;
+                    misses.push(format!(
+                        "scene {i} σ {sigma}: {} {want} at ({:.0}, {:.0}, top {:.0}) read as {} {}",
+                        c.colour,
+                        c.base[0],
+                        c.base[1],
+                        c.top(),
+                        d.colour,
+                        d.size
+                    ));
+                }
+                None => {
+                    let near = found
+                        .iter()
+                        .filter(|d| (d.centre[0] - c.base[0]).hypot(d.centre[1] - c.base[1]) < 30.0)
+                        .map(|d| {
+                            format!(
+                                "{} {:?} covered {} at z {:.0}",
+                                d.colour, d.distractor, d.covered, d.centre[2]
+                            )
+                        })
+                        .collect::<Vec<_>>();
+                    misses.push(format!("scene {i} σ {sigma}: {} {want} at ({:.0}, {:.0}, top {:.0}) not found; near it: {near:?}", c.colour, c.base[0], c.base[1], c.top()));
+                }
+            }
+        }
+        for (j, d) in found.iter().enumerate() {
+            if !used[j] && d.distractor.is_none() && !d.covered {
+                false_n += 1;
+                misses.push(format!(
+                    "scene {i} σ {sigma}: false {} {} at ({:.0}, {:.0}, {:.0})",
+                    d.colour, d.size, d.centre[0], d.centre[1], d.centre[2]
+                ));
+            }
+        }
+    }
+    let mean = centre.iter().sum::<f64>() / centre.len().max(1) as f64;
+    let max = centre.iter().copied().fold(0.0, f64::max);
+    eprintln!(
+        "independent caster, {scenes} scenes: {right}/{truth_n} right, {false_n} false, centre mean {mean:.2} max {max:.2} mm"
+    );
+    for m in &misses {
+        eprintln!("  {m}");
+    }
+    assert!(
+        right as f64 >= 0.99 * truth_n as f64,
+        "{right}/{truth_n}: {misses:#?}"
+    );
+    assert_eq!(false_n, 0, "{misses:#?}");
+    assert!(max < 2.0, "centre max {max} mm");
+}
