@@ -121,12 +121,6 @@ impl Failure {
         &self.message
     }
 
-    /// The same failure with `more` after its message.
-    pub fn and(mut self, more: impl std::fmt::Display) -> Failure {
-        self.message.push_str(&more.to_string());
-        self
-    }
-
     /// The `err` table a script receives.
     pub fn to_lua(&self, lua: &Lua) -> mlua::Result<Table> {
         let t = lua.create_table_with_capacity(0, 2)?;

@@ -35,11 +35,6 @@ pub enum VisionError {
 }
 
 impl VisionError {
-    /// An [`Input`](VisionError::Input) error.
-    pub fn input(msg: impl Into<String>) -> VisionError {
-        VisionError::Input(msg.into())
-    }
-
     /// An [`Unseen`](VisionError::Unseen) error.
     pub fn unseen(msg: impl Into<String>) -> VisionError {
         VisionError::Unseen(msg.into())
