@@ -4,13 +4,19 @@
 //! workcell through a software device, and recordings pyrealsense2's own recorder writes.
 #![cfg(feature = "realsense")]
 
+// The integration tests' one way to run the binary, and their timing (tests/station/common).
+#[path = "station/common/bin.rs"]
+mod bin;
+#[path = "station/common/timing.rs"]
+mod timing;
+
 use armlab::camera::Camera;
 use armlab::camera::model::Intrinsics;
 use armlab::camera::realsense::{FilePace, RealSenseCamera, bag};
 use armlab::config::workcell::load_workcell;
 use armlab::sim::noise::NoiseModel;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 #[test]
@@ -29,24 +35,17 @@ fn no_device_is_reported_cleanly_and_quickly() {
 }
 
 /// The binary, run in `dir` (outside the repo) as a student runs it.
-fn armlab(dir: &Path, args: &[&str]) -> (Output, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
+fn armlab(dir: &Path, args: &[&str]) -> (bin::Ended, String) {
+    // How the process ended counts, not only what it printed (a playback thread once crashed
+    // every .bag run at exit, after "task finished"): the helper fails the test on a signal, a
+    // panic or a process left behind.
+    let out = bin::armlab()
         .args(args)
         .current_dir(dir)
         .env("HOME", dir)
         .env_remove("ARMLAB_ROOT")
-        .output()
-        .unwrap();
-    let text =
-        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
-    // How the process ended counts, not only what it printed (a playback thread once crashed
-    // every .bag run at exit, after "task finished").
-    use std::os::unix::process::ExitStatusExt;
-    assert_eq!(
-        out.status.signal(),
-        None,
-        "armlab {args:?} was killed:\n{text}"
-    );
+        .output();
+    let text = out.text();
     (out, text)
 }
 

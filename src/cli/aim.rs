@@ -117,7 +117,9 @@ fn calibrate_if_needed(
             if level == crate::runtime::log_book::Level::Error {
                 failure = Some(l.text.clone());
             }
-            if l.source.starts_with("scripts/") && level >= crate::runtime::log_book::Level::Info {
+            // The script's own lines (`…/calibrate_volume.lua:75`, absolute from a station
+            // folder), not the runtime's.
+            if l.source.contains(".lua:") && level >= crate::runtime::log_book::Level::Info {
                 println!("  {}", l.text);
             }
         }

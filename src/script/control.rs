@@ -393,7 +393,6 @@ impl Link {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::time::Instant;
 
     #[test]
     fn abort_keeps_the_first_reason_until_reset() {
@@ -410,27 +409,32 @@ mod tests {
 
     #[test]
     fn api_time_is_not_vm_time() {
-        let clock = VmClock::start();
-        {
-            let _call = ApiCall::enter();
-            let t0 = Instant::now();
+        // Work measured in this thread's CPU time, not wall time: on a loaded machine a 30 ms
+        // wall-clock loop may get a few ms of CPU, and the VM clock counts CPU.
+        let spin_cpu = |ms: u64| {
+            let t0 = thread_cpu_ns();
             let mut x = 0u64;
-            while t0.elapsed() < Duration::from_millis(30) {
+            while thread_cpu_ns().saturating_sub(t0) < ms * 1_000_000 {
                 x = x.wrapping_add(1);
             }
             std::hint::black_box(x);
+        };
+        let clock = VmClock::start();
+        {
+            let _call = ApiCall::enter();
+            spin_cpu(30);
         }
+        // Inside an API call: not the script's time (the API clock is coarse, a few ms).
         assert!(
             clock.elapsed() < Duration::from_millis(10),
             "{:?}",
             clock.elapsed()
         );
-        let t0 = Instant::now();
-        let mut x = 0u64;
-        while t0.elapsed() < Duration::from_millis(30) {
-            x = x.wrapping_add(1);
-        }
-        std::hint::black_box(x);
-        assert!(clock.elapsed() >= Duration::from_millis(5));
+        spin_cpu(30);
+        assert!(
+            clock.elapsed() >= Duration::from_millis(20),
+            "{:?}",
+            clock.elapsed()
+        );
     }
 }

@@ -3,21 +3,20 @@
 //! the arm is out of the way (`motion.clear_view()`). Run through the built binary from a
 //! folder other than the repo.
 
-use std::process::Command;
+use crate::common;
 
 #[test]
 fn a_block_under_the_arm_is_occluded_not_missing_or_misplaced() {
     let dir = tempfile::tempdir().unwrap();
     let script =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scripts/arm_over_block.lua");
-    let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
+    let out = common::bin::armlab()
         .args(["run"])
         .arg(&script)
         .args(["--headless", "--speed", "max", "--data"])
         .arg(dir.path().join("data"))
         .current_dir(dir.path())
-        .output()
-        .unwrap();
+        .output();
     let text =
         String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{text}");

@@ -117,11 +117,10 @@ fn an_empty_board_has_no_blocks() {
 fn eval_blocks_prints_the_confusion_matrix() {
     let dir = tempfile::tempdir().unwrap();
     let json = dir.path().join("eval.json");
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_armlab"))
+    let out = common::bin::armlab()
         .args(["eval-blocks", "--scenes", "2", "--seed", "1", "--json"])
         .arg(&json)
-        .output()
-        .unwrap();
+        .output();
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{text}");
     assert!(
@@ -143,11 +142,10 @@ fn eval_blocks_prints_the_confusion_matrix() {
 fn reach_maps_the_board_and_writes_a_png() {
     let dir = tempfile::tempdir().unwrap();
     let png = dir.path().join("reach.png");
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_armlab"))
+    let out = common::bin::armlab()
         .args(["reach", "--robot", "lite6", "--step", "25", "--png"])
         .arg(&png)
-        .output()
-        .unwrap();
+        .output();
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{text}");
     assert!(text.contains("reachable at") && png.is_file(), "{text}");

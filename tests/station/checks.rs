@@ -3,34 +3,18 @@
 
 use crate::common;
 
-use std::process::Command;
-
 fn armlab(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
+    let out = common::bin::armlab().args(args).output();
+    (out.code(), out.out(), out.err())
 }
 
 #[test]
 fn check_all_passes_in_the_simulator_and_writes_the_report() {
-    let dir = tempfile::tempdir().unwrap();
-    let report = dir.path().join("report");
-    let data = dir.path().join("data");
-    let (code, out, err) = armlab(&[
-        "check",
-        "all",
-        "--sim",
-        "--report",
-        report.to_str().unwrap(),
-        "--data",
-        data.to_str().unwrap(),
-    ]);
+    // `armlab check all --sim --report report` in a fresh station folder: the shared station.
+    let station = common::checked_station();
+    let (code, out, err) = (station.run.code(), station.run.out(), station.run.err());
+    let report = station.dir.join("report");
+    let data = station.dir.join("data");
     assert_eq!(code, 0, "{out}\n{err}");
     for line in [
         "PASS zero pose",
@@ -118,7 +102,7 @@ fn a_broken_dh_row_fails_cp2() {
     assert_ne!(broken, lite6, "the DH table's row 2 has a = 200");
     std::fs::write(cfg.join("arm/lite6.toml"), broken).unwrap();
     let data = dir.path().join("data");
-    let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
+    let out = common::bin::armlab()
         .args([
             "check",
             "cp2",
@@ -129,10 +113,9 @@ fn a_broken_dh_row_fails_cp2() {
         ])
         .arg(common::fitted_sag())
         .env("ARMLAB_CONFIG", &cfg)
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(out.status.code(), Some(1), "{text}");
+        .output();
+    let text = out.out();
+    assert_eq!(out.code(), 1, "{text}");
     assert!(text.contains("FAIL DH and PoX agree (position)"), "{text}");
     assert!(
         text.contains("check DH row 2"),

@@ -1,18 +1,10 @@
 //! The command-line shapes later checks and scripts rely on: fk, ik, sweep.
 
-use std::io::Write;
-use std::process::{Command, Stdio};
+use crate::common;
 
 fn armlab(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
-        .args(args)
-        .output()
-        .expect("armlab runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    let out = common::bin::armlab().args(args).output();
+    (out.code(), out.out(), out.err())
 }
 
 fn json(text: &str) -> serde_json::Value {
@@ -75,23 +67,15 @@ fn fk_wrong_joint_count_is_a_clear_error() {
 
 #[test]
 fn fk_stdin_streams_one_object_per_line() {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_armlab"))
-        .args(["fk", "--robot", "lite6", "--json", "--stdin"])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    {
-        let stdin = child.stdin.as_mut().unwrap();
-        let mut text = String::new();
-        for k in 0..1000 {
-            let a = k as f64 * 0.001;
-            text.push_str(&format!("{a} 0.1 0.2 0.3 0.4 {a}\n"));
-        }
-        text.push_str("0 0 0\n");
-        stdin.write_all(text.as_bytes()).unwrap();
+    let mut input = String::new();
+    for k in 0..1000 {
+        let a = k as f64 * 0.001;
+        input.push_str(&format!("{a} 0.1 0.2 0.3 0.4 {a}\n"));
     }
-    let out = child.wait_with_output().unwrap();
+    input.push_str("0 0 0\n");
+    let out = common::bin::armlab()
+        .args(["fk", "--robot", "lite6", "--json", "--stdin"])
+        .output_with_stdin(input.as_bytes());
     let text = String::from_utf8(out.stdout).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), 1001);

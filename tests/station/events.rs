@@ -5,24 +5,17 @@
 
 use crate::common;
 
-use std::process::Command;
-
 /// `armlab event ARGS` in a fresh data directory: exit code, stdout, stderr.
 fn run(args: &[&str]) -> (i32, String, String) {
     let dir = tempfile::tempdir().unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
+    let out = common::bin::armlab()
         .arg("event")
         .args(args)
         .args(["--data", dir.path().to_str().unwrap()])
         .arg("--sag")
         .arg(common::fitted_sag())
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
+        .output();
+    (out.code(), out.out(), out.err())
 }
 
 fn event(args: &[&str]) -> (i32, String) {

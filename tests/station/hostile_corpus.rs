@@ -15,7 +15,7 @@
 use crate::common;
 
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 /// A small deterministic generator (SplitMix64), so a failing script can be rebuilt from its
@@ -136,7 +136,7 @@ const BOMBS: &[&str] = &[
 ];
 
 /// The registered API functions, as the binary lists them.
-fn api_functions(bin: &str, station: &Path) -> Vec<String> {
+fn api_functions(station: &Path) -> Vec<String> {
     std::fs::write(
         station.join("list.lua"),
         r#"
@@ -151,7 +151,7 @@ log.info("API " .. table.concat(names, " "))
 "#,
     )
     .unwrap();
-    let out = Command::new(bin)
+    let out = common::bin::armlab()
         .args([
             "run",
             "list.lua",
@@ -162,8 +162,7 @@ log.info("API " .. table.concat(names, " "))
             "none",
         ])
         .current_dir(station)
-        .output()
-        .unwrap();
+        .output();
     let text = String::from_utf8_lossy(&out.stdout);
     let line = text
         .lines()
@@ -242,20 +241,8 @@ fn limits() -> (Vec<[f64; 2]>, [f64; 3], [f64; 3]) {
 fn hostile_scripts_never_crash_freeze_or_pass_a_limit() {
     let full = common::full();
     let n: u64 = if full { 1200 } else { 250 };
-    let bin = env!("CARGO_BIN_EXE_armlab");
-    let station = tempfile::tempdir().unwrap();
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    for sub in ["config", "scripts"] {
-        let status = Command::new("cp")
-            .arg("-r")
-            .arg(root.join(sub))
-            .arg(station.path())
-            .status()
-            .unwrap();
-        assert!(status.success());
-    }
-    std::fs::create_dir_all(station.path().join("data")).unwrap();
-    let api = api_functions(bin, station.path());
+    let station = common::bin::station_folder();
+    let api = api_functions(station.path());
     assert!(api.len() > 60, "only {} API functions: {api:?}", api.len());
     let (joint_limits, lo, hi) = limits();
     let before = listing(station.path());
@@ -267,7 +254,7 @@ fn hostile_scripts_never_crash_freeze_or_pass_a_limit() {
         let file = station.path().join("corpus.lua");
         let text = script(i, &api);
         std::fs::write(&file, &text).unwrap();
-        let mut child = Command::new(bin)
+        let mut child = common::bin::armlab()
             .args([
                 "run",
                 "corpus.lua",
@@ -281,35 +268,30 @@ fn hostile_scripts_never_crash_freeze_or_pass_a_limit() {
             .current_dir(station.path())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        // Read both pipes on threads so a chatty script cannot block on a full pipe.
-        let mut so = child.stdout.take().unwrap();
-        let mut se = child.stderr.take().unwrap();
-        let ro = std::thread::spawn(move || {
-            let mut v = Vec::new();
-            std::io::Read::read_to_end(&mut so, &mut v).ok();
-            v
-        });
-        let re = std::thread::spawn(move || {
-            let mut v = Vec::new();
-            std::io::Read::read_to_end(&mut se, &mut v).ok();
-            v
-        });
-        let started = Instant::now();
-        let status = loop {
-            if let Some(s) = child.try_wait().unwrap() {
-                break Some(s);
+            .spawn();
+        // The helper judges how it ended (a signal, a panic, a process left behind): its
+        // verdict is counted as a crash of this script, with the script, not the end of the run.
+        let verdict = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            child.wait_at_most(Duration::from_secs(60))
+        }));
+        let (status, out, err) = match verdict {
+            Ok(Some(e)) => (Some(e.status), e.out(), e.err()),
+            // Still running: the child is killed when dropped.
+            Ok(None) => (None, String::new(), String::new()),
+            Err(why) => {
+                let why = why
+                    .downcast_ref::<String>()
+                    .cloned()
+                    .unwrap_or_else(|| "a panic".into());
+                c.crashes += 1;
+                problems.push(format!(
+                    "script {i}: {}\n--- script ---\n{text}",
+                    tail_of(&why)
+                ));
+                continue;
             }
-            if started.elapsed() > Duration::from_secs(60) {
-                let _ = child.kill();
-                let _ = child.wait();
-                break None;
-            }
-            std::thread::sleep(Duration::from_millis(5));
         };
-        let out = String::from_utf8_lossy(&ro.join().unwrap()).into_owned();
-        let err = String::from_utf8_lossy(&re.join().unwrap()).into_owned();
+        drop(child);
         let mut problem = |what: String| {
             problems.push(format!(
                 "script {i}: {what}\n--- script ---\n{text}--- stderr ---\n{}",

@@ -45,10 +45,9 @@ fn lint(dir: &Path, what: &str) -> (bool, String) {
 
 #[test]
 fn the_committed_standard_library_is_the_generated_one() {
-    let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
+    let out = common::bin::armlab()
         .args(["--root", ROOT, "lint-std"])
-        .output()
-        .unwrap();
+        .output();
     assert!(
         out.status.success(),
         "{}",

@@ -2,6 +2,8 @@
 //! always uses the controller's fixed ports (502 and 30002/30003), so this needs root; without
 //! Python, the SDK or root it says SKIPPED.
 
+use crate::common;
+
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -29,12 +31,11 @@ fn python_sdk_drives_the_fake() {
         );
         return;
     }
-    let mut fake = Command::new(env!("CARGO_BIN_EXE_armlab"))
+    let fake = common::bin::armlab()
         .args(["fake-lite6"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+        .spawn();
     // Wait until it listens.
     let t0 = Instant::now();
     while std::net::TcpStream::connect("127.0.0.1:502").is_err() {
@@ -49,8 +50,7 @@ fn python_sdk_drives_the_fake() {
         .args(["60", "python3", script])
         .output()
         .unwrap();
-    let _ = fake.kill();
-    let _ = fake.wait();
+    fake.kill();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success(),
@@ -80,15 +80,14 @@ fn dynamixel_sdk_drives_the_fake_rx200() {
     }
     let dir = tempfile::tempdir().unwrap();
     let link = dir.path().join("ttyRX200");
-    let mut fake = Command::new(env!("CARGO_BIN_EXE_armlab"))
+    let fake = common::bin::armlab()
         .args(["fake-rx200", "--pty"])
         .arg(&link)
         .current_dir(dir.path())
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+        .spawn();
     let t0 = Instant::now();
     while !link.exists() {
         assert!(
@@ -106,8 +105,7 @@ fn dynamixel_sdk_drives_the_fake_rx200() {
         .arg(&link)
         .output()
         .unwrap();
-    let _ = fake.kill();
-    let _ = fake.wait();
+    fake.kill();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success(),

@@ -3,6 +3,8 @@
 //! names them; and every wrong file is an error that names it. The folders here are written
 //! with OpenCV directly, not with armlab's recorder, so nothing of our writer is assumed.
 
+use crate::common;
+
 use armlab::camera::Camera;
 use armlab::camera::replay::ReplayCamera;
 use armlab::camera::sim::SimCamera;
@@ -13,7 +15,6 @@ use opencv::core::{Mat, Vector};
 use opencv::imgcodecs;
 use opencv::prelude::*;
 use std::path::Path;
-use std::process::Command;
 
 /// The stock workcell as a 640×480 camera would see it (the L515's lens read out at half width,
 /// the 4:3 crop), default noise.
@@ -123,7 +124,7 @@ for _, b in ipairs(blocks) do
 end
 "#;
     std::fs::write(tmp.path().join("probe.lua"), script).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
+    let out = common::bin::armlab()
         .args([
             "run",
             "probe.lua",
@@ -136,8 +137,7 @@ end
         .current_dir(tmp.path())
         .env("HOME", tmp.path())
         .env_remove("ARMLAB_ROOT")
-        .output()
-        .unwrap();
+        .output();
     let text =
         String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(0), "{text}");

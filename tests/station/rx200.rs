@@ -4,6 +4,8 @@
 //! and its return is noticed, garbage on the line costs nothing, teaching by hand with the
 //! torque off, the gripper, and servo offsets applied.
 
+use crate::common;
+
 use armlab::arm::dynamixel::table::{self as t, hw};
 use armlab::arm::rx200::{FakeFault, FakeRx200, Rx200Address, Rx200Arm};
 use armlab::arm::{Arm, ArmMode, GripperCommand, GripperState};
@@ -363,23 +365,22 @@ fn seed_servo_offsets_are_applied() {
 #[test]
 fn the_binary_drives_the_fake_and_a_servo_error_ends_the_task() {
     use std::io::Write;
-    use std::process::{Command, Stdio};
+    use std::process::Stdio;
     let dir = tempfile::tempdir().unwrap();
     let tty = dir.path().join("ttyRX200");
-    let mut fake = Command::new(env!("CARGO_BIN_EXE_armlab"))
+    let mut fake = common::bin::armlab()
         .args(["fake-rx200", "--pty"])
         .arg(&tty)
         .current_dir(dir.path())
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+        .spawn();
     assert!(wait(10.0, || tty.exists()), "the fake did not start");
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scripts/rx200_moves.lua");
     let url = format!("rx200://{}", tty.display());
     let run = |rounds: &str| {
-        Command::new(env!("CARGO_BIN_EXE_armlab"))
+        common::bin::armlab()
             .args([
                 "run",
                 script,
@@ -397,9 +398,8 @@ fn the_binary_drives_the_fake_and_a_servo_error_ends_the_task() {
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
-            .unwrap()
     };
-    let out = run("1").wait_with_output().unwrap();
+    let out = run("1").wait();
     let text = format!(
         "{}{}",
         String::from_utf8_lossy(&out.stdout),
@@ -416,18 +416,15 @@ fn the_binary_drives_the_fake_and_a_servo_error_ends_the_task() {
     // A long task; the elbow overloads two seconds in.
     let child = run("20");
     std::thread::sleep(Duration::from_secs(2));
-    fake.stdin
+    fake.child()
+        .stdin
         .as_mut()
         .unwrap()
         .write_all(b"overload 4\n")
         .unwrap();
     let t0 = Instant::now();
-    let out = child.wait_with_output().unwrap();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = child.wait();
+    let text = out.text();
     // Exit 3: the task was stopped (an arm fault stops it).
     assert_eq!(out.status.code(), Some(3), "{text}");
     assert!(
@@ -439,7 +436,8 @@ fn the_binary_drives_the_fake_and_a_servo_error_ends_the_task() {
         "the task went on for {:?}",
         t0.elapsed()
     );
-    let _ = fake.kill();
+    // The fake ends with its stdin.
+    drop(fake.child().stdin.take());
     let _ = fake.wait();
 }
 

@@ -40,7 +40,6 @@ fn the_rx200_sags_tens_of_mm_at_full_stretch() {
 use crate::common;
 
 use std::path::Path;
-use std::process::Command;
 
 const TEACH: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
@@ -48,7 +47,7 @@ const TEACH: &str = concat!(
 );
 
 fn run_rx200(dir: &Path, script: &str, args: &[&str]) -> (i32, String) {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_armlab"));
+    let mut cmd = common::bin::armlab();
     cmd.args([
         "run",
         script,
@@ -64,7 +63,7 @@ fn run_rx200(dir: &Path, script: &str, args: &[&str]) -> (i32, String) {
     for a in args {
         cmd.args(["--arg", a]);
     }
-    let out = cmd.output().unwrap();
+    let out = cmd.output();
     (
         out.status.code().unwrap_or(-1),
         format!(
@@ -110,14 +109,13 @@ fn rx200_teach_by_hand_and_repeat_five_cycles() {
 fn rx200_checkpoints_through_the_binary() {
     let dir = tempfile::tempdir().unwrap();
     let sag = common::fitted_sag_for("rx200");
-    let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
+    let out = common::bin::armlab()
         .args(["check", "all", "--robot", "rx200", "--data"])
         .arg(dir.path())
         .arg("--sag")
         .arg(sag)
         .current_dir(dir.path())
-        .output()
-        .unwrap();
+        .output();
     let text = format!(
         "{}{}",
         String::from_utf8_lossy(&out.stdout),
@@ -169,7 +167,7 @@ fn rx200_events_at_every_level() {
         for level in 1..=3 {
             for &seed in &seeds {
                 let dir = tempfile::tempdir().unwrap();
-                let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
+                let out = common::bin::armlab()
                     .args([
                         "event",
                         name,
@@ -183,8 +181,7 @@ fn rx200_events_at_every_level() {
                     .arg("--sag")
                     .arg(sag)
                     .current_dir(dir.path())
-                    .output()
-                    .unwrap();
+                    .output();
                 let text = String::from_utf8_lossy(&out.stdout).into_owned();
                 let what = format!("{name} level {level} seed {seed}");
                 assert!(
@@ -228,11 +225,7 @@ fn rx200_teach_through_the_dashboard_keys() {
     }
     let dir = tempfile::tempdir().unwrap();
     let station = dir.path().join("station");
-    let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
-        .arg("init")
-        .arg(&station)
-        .output()
-        .unwrap();
+    let out = common::bin::armlab().arg("init").arg(&station).output();
     assert!(
         out.status.success(),
         "{}",

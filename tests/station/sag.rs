@@ -3,21 +3,19 @@
 //! arm reaches (the Lite 6's `[sag]`: a few mm); off, it is where FK says. Through the binary
 //! in a station folder of its own.
 
-use std::process::Command;
+use crate::common;
 
 fn armlab(dir: &std::path::Path, args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
+    let out = common::bin::armlab()
         .args(args)
         .current_dir(dir)
         .env("HOME", dir)
         .env_remove("XDG_DATA_HOME")
         .env_remove("ARMLAB_ROOT")
         .env_remove("ARMLAB_CONFIG")
-        .output()
-        .unwrap();
-    let text =
-        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "armlab {args:?}: {text}");
+        .output();
+    let text = out.text();
+    assert_eq!(out.code(), 0, "armlab {args:?}: {text}");
     text
 }
 
@@ -84,38 +82,34 @@ fn the_simulated_arm_sags_when_the_workcell_says_so_and_more_far_out() {
 
 #[test]
 fn a_sag_model_fitted_on_the_arm_aims_it_where_it_was_sent() {
-    let dir = tempfile::tempdir().unwrap();
-    armlab(dir.path(), &["init", "."]);
-    // The volume calibration: the fixture over the board, the camera's view of it, the fit.
-    let out = armlab(
-        dir.path(),
-        &[
-            "run",
-            "scripts/tasks/calibrate_volume.lua",
-            "--headless",
-            "--speed",
-            "max",
-        ],
-    );
+    // The volume calibration, as a fresh station's `armlab check all --sim` runs it first (the
+    // shared station): the fixture over the board, the camera's view of it, the fit.
+    let station = common::checked_station();
+    let out = station.run.text();
     let fit = out
         .lines()
         .find(|l| l.contains("sag fit over"))
-        .expect("the fit's summary");
+        .unwrap_or_else(|| panic!("the fit's summary: {out}"));
     eprintln!("{fit}");
-    assert!(dir.path().join("data/sag.json").is_file(), "{out}");
+    assert!(station.dir.join("data/sag.json").is_file(), "{out}");
     // The script's own before/after, as the camera sees the fixture, and its figure.
     let check = out
         .lines()
         .find(|l| l.contains("as the camera sees the fixture"))
         .unwrap_or_else(|| panic!("no camera check: {out}"));
     eprintln!("{check}");
-    let figure = dir.path().join("data/sag_before_after.png");
+    let figure = station.dir.join("data/sag_before_after.png");
     assert!(
         std::fs::metadata(&figure)
             .map(|m| m.len() > 10_000)
             .unwrap_or(false),
         "{out}"
     );
+    // A station of its own with that model in its data folder.
+    let dir = tempfile::tempdir().unwrap();
+    armlab(dir.path(), &["init", "."]);
+    std::fs::create_dir_all(dir.path().join("data")).unwrap();
+    std::fs::copy(common::fitted_sag(), dir.path().join("data/sag.json")).unwrap();
     // "… FK alone M mean / X max mm, aimed M / X mm".
     let max_of = |key: &str| -> f64 {
         check

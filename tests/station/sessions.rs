@@ -11,22 +11,18 @@ use armlab::session::reader::Session;
 use armlab::session::timeline::Timeline;
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-fn armlab(cwd: &Path) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_armlab"));
+fn armlab(cwd: &Path) -> common::bin::Armlab {
+    let mut c = common::bin::armlab();
     c.current_dir(cwd);
     c
 }
 
-fn output(mut c: Command) -> (i32, String, String) {
-    let out = c.output().unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+fn output(mut c: common::bin::Armlab) -> (i32, String, String) {
+    let out = c.output();
+    (out.code(), out.out(), out.err())
 }
 
 /// The binary in `cwd` with `args`: exit code, stdout, stderr.
@@ -301,9 +297,8 @@ fn a_controller_error_on_the_fake_lite6_shows_on_replay_when_it_happened() {
         .arg(fake.url())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut lines = std::io::BufReader::new(child.stdout.take().unwrap())
+        .spawn();
+    let mut lines = std::io::BufReader::new(child.child().stdout.take().unwrap())
         .lines()
         .map_while(Result::ok);
     let moving = wait_line(&mut lines, "moving", Duration::from_secs(20));
@@ -313,7 +308,7 @@ fn a_controller_error_on_the_fake_lite6_shows_on_replay_when_it_happened() {
     let injected = t_moving + seen.elapsed().as_secs_f64();
     fake.inject(Fault::Error(22));
     let rest: Vec<String> = lines.collect();
-    let status = child.wait().unwrap();
+    let status = child.wait().status;
     // Stopped by the fault (3), or failed by the move it cut short (1).
     assert!(matches!(status.code(), Some(1 | 3)), "{status:?} {rest:?}");
     assert!(
@@ -402,8 +397,7 @@ fn a_session_cut_by_kill_9_reads_up_to_its_last_second() {
         .args(["run", "scripts/busy.lua", "--headless", "--record", "cut"])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+        .spawn();
     let state = session_dir.join("state.jsonl");
     let t0 = Instant::now();
     while last_state_t(&state) < 2.0 {
@@ -414,9 +408,7 @@ fn a_session_cut_by_kill_9_reads_up_to_its_last_second() {
     let (t_seen, at) = (last_state_t(&state), Instant::now());
     std::thread::sleep(Duration::from_millis(1700));
     let t_killed = t_seen + at.elapsed().as_secs_f64();
-    unsafe {
-        libc::kill(child.id() as i32, libc::SIGKILL);
-    }
+    child.signal(libc::SIGKILL);
     let _ = child.wait();
     // A torn last line, as a kill mid-write leaves one.
     {
@@ -462,6 +454,10 @@ fn a_session_cut_by_kill_9_reads_up_to_its_last_second() {
 fn check_reports_carry_provenance_and_compare_says_what_differs() {
     let st = station();
     let dir = st.path();
+    // A station whose working volume is calibrated (the shared fit), as after its first check:
+    // both reports are made alike (the calibrating first is the checks' test).
+    std::fs::create_dir_all(dir.join("data")).unwrap();
+    std::fs::copy(common::fitted_sag(), dir.join("data/sag.json")).unwrap();
     let check = |report: &str| {
         let (code, out, err) = output({
             let mut c = armlab(dir);

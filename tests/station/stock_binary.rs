@@ -5,11 +5,15 @@
 //! Every script under `scripts/tasks`, `scripts/checks` and `scripts/events` must have a run
 //! here (a new stock script without one fails the test). Each run must exit 0 and no watchdog may
 //! trip. Each runs once, the intrinsic calibration on 40 poses (tests/station/intrinsics.rs runs all of
-//! them). `ARMLAB_SOAK=N` repeats everything N times, with another seed each time and two
-//! CPU burners spinning meanwhile (issue 14's acceptance: 0 trips), and prints the counts.
+//! them); the volume calibration and the checkpoints are the shared station's `check all`
+//! (`common::checked_station`), judged here too. `ARMLAB_SOAK=N` repeats everything N times
+//! (those too), with another seed each time and two CPU burners spinning meanwhile (0 watchdog
+//! trips wanted), and prints the counts.
+
+use crate::common;
 
 use std::path::Path;
-use std::process::Command;
+
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -18,26 +22,10 @@ fn repo() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        let target = to.join(e.file_name());
-        if e.file_type().unwrap().is_dir() {
-            copy_dir(&e.path(), &target);
-        } else {
-            std::fs::copy(e.path(), target).unwrap();
-        }
-    }
-}
-
 /// A station folder: the stock config and scripts, a data folder with the "hand" a
 /// teach-and-repeat recording follows headless.
 fn station_folder() -> tempfile::TempDir {
-    let dir = tempfile::tempdir().unwrap();
-    copy_dir(&repo().join("config"), &dir.path().join("config"));
-    copy_dir(&repo().join("scripts"), &dir.path().join("scripts"));
-    std::fs::create_dir_all(dir.path().join("data")).unwrap();
+    let dir = common::bin::station_folder();
     std::fs::write(
         dir.path().join("data/hand.json"),
         include_str!("../fixtures/hand.json"),
@@ -56,8 +44,9 @@ fn strings(a: &[&str]) -> Vec<String> {
     a.iter().map(|s| s.to_string()).collect()
 }
 
-/// The runs of one pass; `seed` varies layouts and noise, `level` the events' level.
-fn runs(seed: u64, level: u32) -> Vec<Run> {
+/// The runs of one pass; `seed` varies layouts and noise, `level` the events' level; `shared`
+/// adds the runs of SHARED (a soak's later passes repeat them here).
+fn runs(seed: u64, level: u32, shared: bool) -> Vec<Run> {
     let seed = seed.to_string();
     let level = level.to_string();
     let task = |covers: &'static str, extra: &[&str]| {
@@ -78,11 +67,24 @@ fn runs(seed: u64, level: u32) -> Vec<Run> {
         );
         Run { covers, args }
     };
-    // First, as on a station: the working volume's calibration, whose sag.json in the data
-    // folder every later run (and `check` and `event`, which fall back to the station's
-    // data/sag.json) aims the sagging simulated arm with.
-    let mut out = vec![
-        task("scripts/tasks/calibrate_volume.lua", &[]),
+    // The working volume's calibration and the checks ran in the shared station (its `check
+    // all`, see SHARED); its sag.json is in this station's data folder, where every run (and
+    // `check` and `event`, which fall back to the station's data/sag.json) aims the sagging
+    // simulated arm with it.
+    let mut out = Vec::new();
+    if shared {
+        out.push(task(SHARED[0], &[]));
+        for (check, covers) in ["cp1", "cp2", "cp3"]
+            .into_iter()
+            .zip(SHARED[1..].iter().copied())
+        {
+            out.push(Run {
+                covers,
+                args: strings(&["check", check, "--seed", &seed, "--report", "report"]),
+            });
+        }
+    }
+    out.extend([
         task("scripts/tasks/calibrate.lua", &["images=true"]),
         task("scripts/tasks/demo.lua", &[]),
         task("scripts/tasks/waypoints.lua", &[]),
@@ -101,17 +103,7 @@ fn runs(seed: u64, level: u32) -> Vec<Run> {
             &["max_views=40"],
         ),
         task("scripts/checks/vendor_fk.lua", &[]),
-    ];
-    for check in ["cp1", "cp2", "cp3"] {
-        out.push(Run {
-            covers: match check {
-                "cp1" => "scripts/checks/cp1.lua",
-                "cp2" => "scripts/checks/cp2.lua",
-                _ => "scripts/checks/cp3.lua",
-            },
-            args: strings(&["check", check, "--seed", &seed, "--report", "report"]),
-        });
-    }
+    ]);
     for event in [
         "sort_n_stack",
         "line_em_up",
@@ -134,6 +126,16 @@ fn runs(seed: u64, level: u32) -> Vec<Run> {
     }
     out
 }
+
+/// The stock scripts the shared station's `armlab check all --sim` ran through the binary from
+/// a station folder ([`common::checked_station`]): the working volume's calibration first (the
+/// stock arm sags and the station has no sag model yet), then the three checkpoints.
+const SHARED: [&str; 4] = [
+    "scripts/tasks/calibrate_volume.lua",
+    "scripts/checks/cp1.lua",
+    "scripts/checks/cp2.lua",
+    "scripts/checks/cp3.lua",
+];
 
 fn stock_scripts() -> Vec<String> {
     let mut all = Vec::new();
@@ -194,7 +196,11 @@ fn every_stock_script_runs_through_the_binary_from_a_station_folder() {
         .map(|v| v.parse().expect("ARMLAB_SOAK=N: a number of passes"))
         .unwrap_or(1);
     let covered: Vec<String> = {
-        let mut c: Vec<String> = runs(1, 3).iter().map(|r| r.covers.to_string()).collect();
+        let mut c: Vec<String> = runs(1, 3, false)
+            .iter()
+            .map(|r| r.covers.to_string())
+            .collect();
+        c.extend(SHARED.iter().map(|s| s.to_string()));
         c.sort();
         c.dedup();
         c
@@ -205,7 +211,21 @@ fn every_stock_script_runs_through_the_binary_from_a_station_folder() {
         "every stock script needs a run in this test"
     );
 
+    // The shared station's run covers SHARED: it must have passed, calibrated first, and run
+    // every checkpoint.
+    let shared = common::checked_station();
+    let text = shared.run.text();
+    assert_eq!(shared.run.code(), 0, "armlab check all --sim: {text}");
+    for (script, says) in [
+        (SHARED[0], "calibrating the working volume first"),
+        (SHARED[1], "== cp1"),
+        (SHARED[2], "== cp2"),
+        (SHARED[3], "== cp3"),
+    ] {
+        assert!(text.contains(says), "{script}: no {says:?} in\n{text}");
+    }
     let station = station_folder();
+    std::fs::copy(common::fitted_sag(), station.path().join("data/sag.json")).unwrap();
     let _burners: Vec<Burner> = if passes > 1 {
         vec![Burner::start(), Burner::start()]
     } else {
@@ -216,30 +236,25 @@ fn every_stock_script_runs_through_the_binary_from_a_station_folder() {
     let t_all = Instant::now();
     for pass in 0..passes {
         let level = 1 + (2 + pass as u32) % 3; // 3, 1, 2, 3, …
-        for run in runs(1 + pass, level) {
+        for run in runs(1 + pass, level, pass > 0) {
             let t0 = Instant::now();
-            let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
+            let out = common::bin::armlab()
                 .args(&run.args)
                 .current_dir(station.path())
                 .env_remove("ARMLAB_CONFIG")
-                .output()
-                .unwrap();
+                .output();
             let took = t0.elapsed();
             count += 1;
-            let text = format!(
-                "{}{}",
-                String::from_utf8_lossy(&out.stdout),
-                String::from_utf8_lossy(&out.stderr)
-            );
+            let text = out.text();
             let line = format!("armlab {}", run.args.join(" "));
             if text.contains("watchdog") {
                 trips += 1;
             }
-            if !out.status.success() || text.contains("watchdog") {
+            if out.code() != 0 || text.contains("watchdog") {
                 let tail: Vec<&str> = text.lines().rev().take(15).collect();
                 failures.push(format!(
                     "{line}: exit {:?}\n{}",
-                    out.status.code(),
+                    out.code(),
                     tail.into_iter().rev().collect::<Vec<_>>().join("\n")
                 ));
             }
@@ -266,8 +281,8 @@ fn every_stock_script_runs_through_the_binary_from_a_station_folder() {
         "data/intrinsics.json",
         "data/calibration.json",
         "data/soak.json",
-        "report/report.md",
     ] {
         assert!(station.path().join(file).is_file(), "no {file}");
     }
+    assert!(shared.dir.join("report/report.md").is_file());
 }

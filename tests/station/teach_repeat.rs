@@ -4,7 +4,7 @@
 use crate::common;
 
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::Duration;
 
 const TEACH: &str = concat!(
@@ -13,13 +13,13 @@ const TEACH: &str = concat!(
 );
 
 fn run(data: &Path, script: &str, args: &[&str]) -> (i32, String, String) {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_armlab"));
+    let mut cmd = common::bin::armlab();
     cmd.args(["run", script, "--headless", "--speed", "max", "--data"])
         .arg(data);
     for a in args {
         cmd.args(["--arg", a]);
     }
-    let out = cmd.output().unwrap();
+    let out = cmd.output();
     (
         out.status.code().unwrap_or(-1),
         String::from_utf8_lossy(&out.stdout).into_owned(),
@@ -102,7 +102,7 @@ fn waypoint_file_survives_a_crash_mid_save() {
     let path = data.join("wp.json");
     let mut checked = 0;
     for round in 0..6 {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_armlab"))
+        let mut child = common::bin::armlab()
             .args([
                 "run",
                 script.to_str().unwrap(),
@@ -116,8 +116,7 @@ fn waypoint_file_survives_a_crash_mid_save() {
             .arg(&data)
             .stdout(Stdio::null())
             .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
+            .spawn();
         // Killed while it is saving: once this process has written the file at least once (its
         // time changes; a debug build takes a few hundred ms a save), then a little later each
         // round, so the kill falls at different points of a write.
@@ -129,8 +128,8 @@ fn waypoint_file_survives_a_crash_mid_save() {
             std::thread::sleep(Duration::from_millis(5));
         }
         std::thread::sleep(Duration::from_millis(20 + 45 * round));
-        child.kill().unwrap(); // SIGKILL: no chance to finish the write
-        child.wait().unwrap();
+        child.signal(libc::SIGKILL); // no chance to finish the write
+        let _ = child.wait();
         if path.exists() {
             let text = std::fs::read_to_string(&path).unwrap();
             let v: serde_json::Value = serde_json::from_str(&text)
@@ -158,11 +157,7 @@ fn teach_and_repeat_through_the_dashboard_keys() {
     }
     let dir = tempfile::tempdir().unwrap();
     let station = dir.path().join("station");
-    let out = Command::new(env!("CARGO_BIN_EXE_armlab"))
-        .arg("init")
-        .arg(&station)
-        .output()
-        .unwrap();
+    let out = common::bin::armlab().arg("init").arg(&station).output();
     assert!(
         out.status.success(),
         "{}",

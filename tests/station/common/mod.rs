@@ -1,6 +1,11 @@
-//! What the integration tests share: a simulated station (arm, world, rendered camera) around a
-//! script, its log as text, and a real terminal through tmux. Each test file uses part of it.
+//! What the integration tests share: the one way to run the built binary ([`bin`]), each test's
+//! time ([`timing`]), a simulated station (arm, world, rendered camera) around a script, its log
+//! as text, a real terminal through tmux, and the fixtures made once per test run (the shared
+//! station's `check all` and its fitted sag model). Each test file uses part of it.
 #![allow(dead_code)]
+
+pub mod bin;
+pub mod timing;
 
 use armlab::runtime::{Runtime, RuntimeOptions};
 use armlab::sim::noise::NoiseModel;
@@ -20,6 +25,7 @@ pub fn sim_station(
     samples: usize,
     args: &[(&str, &str)],
 ) -> (Runtime, Arc<Mutex<World>>) {
+    timing::stamp();
     let m = Arc::new(armlab::kin::load::load_robot("lite6").unwrap());
     let mut opts = RuntimeOptions::new(script);
     opts.watch = false;
@@ -54,6 +60,7 @@ pub fn sim_station(
 /// Whether the full sets run: `ARMLAB_FULL=1` exactly (CI); anything else, or nothing, runs
 /// the default ones.
 pub fn full() -> bool {
+    timing::stamp();
     std::env::var("ARMLAB_FULL").is_ok_and(|v| v == "1")
 }
 
@@ -66,9 +73,13 @@ pub fn log_of(rt: &Runtime) -> String {
         .collect()
 }
 
-/// A command in a real terminal: a private tmux server with one session.
+/// A command in a real terminal: a private tmux server with one session. The pane stays after
+/// its command ends (`remain-on-exit`), so how it ended is known: dropped, the terminal fails the
+/// test if the command ended by a signal or printed a Rust panic (as the binary's helper,
+/// [`bin`], does for the runs it makes).
 pub struct Tmux {
     socket: PathBuf,
+    config: PathBuf,
     session: String,
 }
 
@@ -83,10 +94,13 @@ impl Tmux {
 
     /// Runs `cmd` in a `cols × rows` terminal, the server's socket in `dir`.
     pub fn start(dir: &Path, name: &str, cmd: &str, cols: u16, rows: u16) -> Tmux {
+        timing::stamp();
         let t = Tmux {
             socket: dir.join("tmux.sock"),
+            config: dir.join("tmux.conf"),
             session: format!("{name}-{}", std::process::id()),
         };
+        std::fs::write(&t.config, "set -g remain-on-exit on\n").unwrap();
         let out = t.run(&[
             "new-session",
             "-d",
@@ -110,6 +124,8 @@ impl Tmux {
         std::process::Command::new("tmux")
             .arg("-S")
             .arg(&self.socket)
+            .arg("-f")
+            .arg(&self.config)
             .args(args)
             .output()
             .unwrap()
@@ -146,31 +162,96 @@ impl Tmux {
         self.run(&["send-keys", "-t", &self.session, keys]);
     }
 
+    /// `#{pane_dead}|#{pane_dead_status}|#{pane_dead_signal}` of the pane; empty once the
+    /// server is gone.
+    fn pane_state(&self) -> String {
+        let out = self.run(&[
+            "display-message",
+            "-p",
+            "-t",
+            &self.session,
+            "#{pane_dead}|#{pane_dead_status}|#{pane_dead_signal}",
+        ]);
+        String::from_utf8_lossy(&out.stdout).trim().to_string()
+    }
+
     /// Whether the command is still running.
     pub fn alive(&self) -> bool {
-        self.run(&["has-session", "-t", &self.session])
-            .status
-            .success()
+        self.pane_state().starts_with('0')
     }
 }
 
 impl Drop for Tmux {
     fn drop(&mut self) {
+        let state = self.pane_state();
+        let screen = self.capture();
         let _ = self.run(&["kill-server"]);
+        if std::thread::panicking() {
+            return;
+        }
+        let signal = state.split('|').nth(2).unwrap_or("");
+        assert!(
+            signal.is_empty(),
+            "the command in the terminal ended by signal {signal}:\n{screen}"
+        );
+        assert!(
+            !screen.contains("panicked at"),
+            "the command in the terminal panicked:\n{screen}"
+        );
     }
 }
 
-/// A `sag.json` fitted once per test binary by the stock volume calibration
-/// (`scripts/tasks/calibrate_volume.lua` through the binary, `--speed max`) on the stock
-/// workcell, whose simulated arm sags: what `armlab event`, `check` and `demo` would otherwise
-/// make first in every fresh `--data` folder. Pass it with `--sag`.
-pub fn fitted_sag() -> &'static Path {
-    static FILE: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
-    FILE.get_or_init(|| fit_sag("lite6"))
+/// The shared station: a station folder of the stock files where `armlab check all --sim
+/// --report report` ran once per test run, as on a fresh station: the simulated arm sags and
+/// there is no sag model yet, so the check first calibrates the working volume
+/// (`scripts/tasks/calibrate_volume.lua`, its log in the output), writes `data/sag.json` and
+/// the volume's figures, then runs cp1, cp2 and cp3 into `report/`. The heaviest run of the
+/// suite, made once: the checks, the sag and the stock-script tests judge it, and everything
+/// that needs a fitted sag model takes this one ([`fitted_sag`]).
+pub struct CheckedStation {
+    /// The station folder (kept for the test binary's life).
+    pub dir: PathBuf,
+    /// How `check all` ended and what it printed.
+    pub run: bin::Ended,
 }
 
-/// [`fitted_sag`] for another robot (`--robot`), fitted once per test binary.
-#[allow(dead_code)]
+/// The [`CheckedStation`], made by the first test that asks.
+pub fn checked_station() -> &'static CheckedStation {
+    timing::stamp();
+    static STATION: std::sync::OnceLock<CheckedStation> = std::sync::OnceLock::new();
+    STATION.get_or_init(|| {
+        let dir = bin::station_folder();
+        let run = bin::armlab()
+            .args(["check", "all", "--sim", "--report", "report"])
+            .current_dir(dir.path())
+            .env_remove("ARMLAB_CONFIG")
+            .output();
+        CheckedStation {
+            dir: dir.keep(),
+            run,
+        }
+    })
+}
+
+/// The `sag.json` of the [`CheckedStation`]'s volume calibration (the stock workcell, whose
+/// simulated arm sags): what `armlab event`, `check` and `demo` would otherwise make first in
+/// every fresh `--data` folder. Pass it with `--sag`.
+pub fn fitted_sag() -> &'static Path {
+    static FILE: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    FILE.get_or_init(|| {
+        let station = checked_station();
+        let file = station.dir.join("data/sag.json");
+        assert!(
+            file.is_file(),
+            "the shared station's volume calibration wrote no sag.json: {}",
+            station.run.text()
+        );
+        file
+    })
+}
+
+/// A `sag.json` fitted once per test binary for another robot (`--robot`), by the stock
+/// volume calibration through the binary.
 pub fn fitted_sag_for(robot: &'static str) -> &'static Path {
     static FILES: std::sync::Mutex<Vec<(&'static str, &'static Path)>> =
         std::sync::Mutex::new(Vec::new());
@@ -187,19 +268,17 @@ pub fn fitted_sag_for(robot: &'static str) -> &'static Path {
 fn fit_sag(robot: &str) -> PathBuf {
     let dir = tempfile::tempdir().unwrap();
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/tasks/calibrate_volume.lua");
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_armlab"))
+    let out = bin::armlab()
         .arg("run")
         .arg(&script)
         .args(["--robot", robot, "--headless", "--speed", "max", "--data"])
         .arg(dir.path())
         .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
+        .output();
     assert!(
-        out.status.success() && dir.path().join("sag.json").is_file(),
-        "the volume calibration failed: {}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
+        out.code() == 0 && dir.path().join("sag.json").is_file(),
+        "the volume calibration failed: {}",
+        out.text()
     );
     // Kept: the folder lives as long as the test binary.
     dir.keep().join("sag.json")
