@@ -108,27 +108,64 @@ fn jpeg_size(f: &mut (impl Read + Seek)) -> Result<(u32, u32), HeaderError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use opencv::core::{Mat, Scalar, Vector};
-    use opencv::imgcodecs;
 
-    fn written(ext: &str, w: i32, h: i32, kind: i32) -> (tempfile::TempDir, std::path::PathBuf) {
+    /// A PNG (the png crate) or JPEG (jpeg-encoder, with its APP0 segment before the frame
+    /// header) of `w × h` px with `channels` samples of `bits` each.
+    fn written(
+        ext: &str,
+        w: u16,
+        h: u16,
+        channels: usize,
+        bits: u8,
+    ) -> (tempfile::TempDir, std::path::PathBuf) {
         let dir = tempfile::tempdir().expect("tmp");
         let path = dir.path().join(format!("f.{ext}"));
-        let m = Mat::new_rows_cols_with_default(h, w, kind, Scalar::all(7.0)).expect("mat");
-        assert!(imgcodecs::imwrite(&path, &m, &Vector::<i32>::new()).expect("write"));
+        let n = usize::from(w) * usize::from(h);
+        if ext == "png" {
+            let f = std::fs::File::create(&path).expect("create");
+            let mut enc = png::Encoder::new(f, u32::from(w), u32::from(h));
+            enc.set_color(if channels == 3 {
+                png::ColorType::Rgb
+            } else {
+                png::ColorType::Grayscale
+            });
+            enc.set_depth(if bits == 16 {
+                png::BitDepth::Sixteen
+            } else {
+                png::BitDepth::Eight
+            });
+            let bytes = vec![7u8; n * channels * usize::from(bits / 8)];
+            enc.write_header()
+                .expect("header")
+                .write_image_data(&bytes)
+                .expect("data");
+        } else {
+            let colour = if channels == 3 {
+                jpeg_encoder::ColorType::Rgb
+            } else {
+                jpeg_encoder::ColorType::Luma
+            };
+            let enc = jpeg_encoder::Encoder::new_file(&path, 90).expect("create");
+            enc.encode(&vec![7u8; n * channels], w, h, colour)
+                .expect("encode");
+        }
         (dir, path)
     }
 
     #[test]
-    fn pngs_and_jpegs_as_opencv_writes_them() {
-        for (ext, w, h, kind) in [
-            ("png", 640, 480, opencv::core::CV_8UC3),
-            ("png", 65, 1, opencv::core::CV_16UC1),
-            ("jpg", 1280, 720, opencv::core::CV_8UC3),
-            ("jpg", 3, 5, opencv::core::CV_8UC1),
+    fn pngs_and_jpegs_as_encoders_write_them() {
+        for (ext, w, h, channels, bits) in [
+            ("png", 640, 480, 3, 8),
+            ("png", 65, 1, 1, 16),
+            ("jpg", 1280, 720, 3, 8),
+            ("jpg", 3, 5, 1, 8),
         ] {
-            let (_d, p) = written(ext, w, h, kind);
-            assert_eq!(declared_size(&p), Ok((w as u32, h as u32)), "{ext} {w}×{h}");
+            let (_d, p) = written(ext, w, h, channels, bits);
+            assert_eq!(
+                declared_size(&p),
+                Ok((u32::from(w), u32::from(h))),
+                "{ext} {w}×{h}"
+            );
         }
     }
 

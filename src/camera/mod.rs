@@ -2,6 +2,7 @@
 //! replayed folder, and the RealSense, live or recorded).
 
 pub mod depth_align;
+pub mod image_file;
 pub mod image_size;
 pub mod model;
 #[cfg(feature = "realsense")]

@@ -16,11 +16,9 @@
 //! 16-bit PNG of raw counts, aligned to colour (the same size). A file that breaks this is an
 //! error that names it.
 
+use super::image_file::{self, DecodeError, Decoded, PngData, Samples};
 use super::model::Intrinsics;
 use super::{Camera, CameraError, Frame};
-use opencv::core::{Mat, Vector};
-use opencv::imgcodecs;
-use opencv::prelude::*;
 use std::path::{Path, PathBuf};
 
 /// How the colour files store red and blue.
@@ -49,10 +47,6 @@ struct Meta {
     files: Option<Vec<[String; 2]>>,
 }
 
-fn cv(e: opencv::Error) -> CameraError {
-    CameraError::Failed(format!("OpenCV: {e}"))
-}
-
 /// The smallest frame a recording may hold (px): below it nothing the station does with a
 /// frame (tags, blocks, the preview) has anything to work on.
 pub const MIN_WIDTH: u32 = 64;
@@ -71,35 +65,18 @@ fn names(dir: &Path, i: usize) -> (PathBuf, PathBuf) {
     )
 }
 
-/// Writes an RGB image (row-major, `height` rows) as PNG.
+/// Writes an RGB image (row-major, `height` rows) as PNG (whole or not at all).
 pub fn save_rgb_png(path: &Path, rgb: &[u8], height: usize) -> Result<(), CameraError> {
-    // OpenCV stores BGR.
-    let bgr: Vec<u8> = rgb
-        .chunks_exact(3)
-        .flat_map(|p| [p[2], p[1], p[0]])
-        .collect();
-    let m = Mat::from_slice(&bgr).map_err(cv)?;
-    let m = m.reshape(3, height as i32).map_err(cv)?;
-    if !imgcodecs::imwrite(path, &m, &Vector::<i32>::new()).map_err(cv)? {
-        return Err(CameraError::Failed(format!(
-            "cannot write {}",
-            path.display()
-        )));
-    }
-    Ok(())
+    let width = rgb.len() / 3 / height.max(1);
+    image_file::write_png(path, (width, height), PngData::Rgb8(rgb), false)
+        .map_err(CameraError::Failed)
 }
 
-/// Writes a z16 depth image as a 16-bit PNG.
+/// Writes a z16 depth image as a 16-bit PNG (whole or not at all).
 pub fn save_depth_png(path: &Path, depth: &[u16], height: usize) -> Result<(), CameraError> {
-    let d = Mat::from_slice(depth).map_err(cv)?;
-    let d = d.reshape(1, height as i32).map_err(cv)?;
-    if !imgcodecs::imwrite(path, &d, &Vector::<i32>::new()).map_err(cv)? {
-        return Err(CameraError::Failed(format!(
-            "cannot write {}",
-            path.display()
-        )));
-    }
-    Ok(())
+    let width = depth.len() / height.max(1);
+    image_file::write_png(path, (width, height), PngData::Grey16(depth), false)
+        .map_err(CameraError::Failed)
 }
 
 /// Writes `camera.json` for numbered frames into `dir` (made if missing): `frames` of them, or
@@ -140,59 +117,11 @@ pub fn save_frame_pngs(dir: &Path, rgb: &str, depth: &str, f: &Frame) -> Result<
     // The png crate's fast deflate (fdeflate) with the Up filter: 3–4× quicker than OpenCV's
     // encoder on a camera frame, and what a recording beside a running station needs. Any
     // PNG reader (OpenCV's included) reads the files.
-    fn write(
-        dir: &Path,
-        name: &str,
-        (w, h): (usize, usize),
-        colour: png::ColorType,
-        depth: png::BitDepth,
-        data: &[u8],
-    ) -> Result<(), CameraError> {
-        let tmp = dir.join(format!(".{name}.tmp"));
-        let fail = |e: &dyn std::fmt::Display| {
-            CameraError::Failed(format!("cannot write {}: {e}", tmp.display()))
-        };
-        let written = (|| {
-            let file = std::fs::File::create(&tmp).map_err(|e| fail(&e))?;
-            let mut buf = std::io::BufWriter::new(file);
-            let mut enc = png::Encoder::new(&mut buf, w as u32, h as u32);
-            enc.set_color(colour);
-            enc.set_depth(depth);
-            enc.set_compression(png::Compression::Fast);
-            enc.set_filter(png::FilterType::Up);
-            let mut writer = enc.write_header().map_err(|e| fail(&e))?;
-            writer.write_image_data(data).map_err(|e| fail(&e))?;
-            writer.finish().map_err(|e| fail(&e))?;
-            // Flushed here, where a full disk is an error (a drop would swallow it).
-            std::io::Write::flush(&mut buf).map_err(|e| fail(&e))?;
-            std::fs::rename(&tmp, dir.join(name))
-                .map_err(|e| CameraError::Failed(format!("{}: {e}", dir.join(name).display())))
-        })();
-        if written.is_err() {
-            // A temporary left behind would keep a full disk full.
-            let _ = std::fs::remove_file(&tmp);
-        }
-        written
-    }
     let size = (f.width, f.height);
-    write(
-        dir,
-        rgb,
-        size,
-        png::ColorType::Rgb,
-        png::BitDepth::Eight,
-        &f.rgb,
-    )?;
-    // 16-bit PNG samples are big-endian.
-    let be: Vec<u8> = f.depth.iter().flat_map(|d| d.to_be_bytes()).collect();
-    write(
-        dir,
-        depth,
-        size,
-        png::ColorType::Grayscale,
-        png::BitDepth::Sixteen,
-        &be,
-    )
+    image_file::write_png(&dir.join(rgb), size, PngData::Rgb8(&f.rgb), true)
+        .map_err(CameraError::Failed)?;
+    image_file::write_png(&dir.join(depth), size, PngData::Grey16(&f.depth), true)
+        .map_err(CameraError::Failed)
 }
 
 /// Writes one frame's two PNGs.
@@ -312,27 +241,40 @@ fn declared(path: &Path) -> Result<(usize, usize), CameraError> {
     Ok((w as usize, h as usize))
 }
 
-/// An image file as it is stored (channels and bit depth kept), decoded only after its header
-/// said the size `size` (px) the caller accepted, and checked to be that size.
-fn read_image(path: &Path, size: (usize, usize)) -> Result<Mat, CameraError> {
-    let m = imgcodecs::imread(path, imgcodecs::IMREAD_UNCHANGED).map_err(cv)?;
-    if m.empty() {
-        return Err(CameraError::Failed(format!(
-            "cannot read {} (not an image OpenCV can decode)",
+/// An image file as it is stored (channels and bit depth kept, true colour order), decoded
+/// only after its header said the size `size` (px) the caller accepted, and checked to be that
+/// size.
+fn read_image(path: &Path, size: (usize, usize)) -> Result<Decoded, CameraError> {
+    // RGBA at 16 bits a sample is the most a frame of the largest side can hold.
+    let max_bytes = size.0 * size.1 * 8;
+    image_file::decode(path, size, max_bytes).map_err(|e| match e {
+        DecodeError::Size { .. } => CameraError::Failed(format!("{}: {e}", path.display())),
+        e => CameraError::Failed(format!(
+            "cannot read {} (not an image armlab can decode: {e})",
             path.display()
-        )));
+        )),
+    })
+}
+
+/// The RGB of an 8-bit colour image (3 or 4 channels; alpha dropped), red and blue swapped
+/// when the file stores them so.
+fn rgb_of(d: &Decoded, order: ColorOrder) -> Option<Vec<u8>> {
+    let Samples::U8(px) = &d.samples else {
+        return None;
+    };
+    if !(d.channels == 3 || d.channels == 4) {
+        return None;
     }
-    if (m.cols() as usize, m.rows() as usize) != size {
-        return Err(CameraError::Failed(format!(
-            "{} decodes to {}×{} but its header says {}×{}: the file is damaged",
-            path.display(),
-            m.cols(),
-            m.rows(),
-            size.0,
-            size.1
-        )));
-    }
-    Ok(m)
+    Some(match order {
+        ColorOrder::Rgb => px
+            .chunks_exact(d.channels)
+            .flat_map(|p| [p[0], p[1], p[2]])
+            .collect(),
+        ColorOrder::Bgr => px
+            .chunks_exact(d.channels)
+            .flat_map(|p| [p[2], p[1], p[0]])
+            .collect(),
+    })
 }
 
 /// Reads an 8-bit colour PNG (true colours) as (width, height, RGB): a session's frame or a
@@ -347,22 +289,11 @@ pub fn read_rgb_png(path: &Path) -> Result<(usize, usize, Vec<u8>), CameraError>
             size.1
         )));
     }
-    let m = read_image(path, size)?;
-    let n = m.channels() as usize;
-    if m.depth() != opencv::core::CV_8U || !(n == 3 || n == 4) {
-        return Err(CameraError::Failed(format!(
-            "{} is not an 8-bit colour image",
-            path.display()
-        )));
-    }
-    let (w, h) = (m.cols() as usize, m.rows() as usize);
-    let rgb = m
-        .data_bytes()
-        .map_err(cv)?
-        .chunks_exact(n)
-        .flat_map(|p| [p[2], p[1], p[0]])
-        .collect();
-    Ok((w, h, rgb))
+    let d = read_image(path, size)?;
+    let rgb = rgb_of(&d, ColorOrder::Rgb).ok_or_else(|| {
+        CameraError::Failed(format!("{} is not an 8-bit colour image", path.display()))
+    })?;
+    Ok((d.width, d.height, rgb))
 }
 
 /// Reads a colour file as RGB; the size is checked against the intrinsics.
@@ -380,33 +311,15 @@ fn read_colour(
             k.height
         )));
     }
-    let m = read_image(path, (w, h))?;
-    if m.depth() != opencv::core::CV_8U || !(m.channels() == 3 || m.channels() == 4) {
-        return Err(CameraError::Failed(format!(
-            "{} has {} channel(s) of {}: a colour frame must be 8-bit RGB (3 channels) or RGBA",
+    let d = read_image(path, (w, h))?;
+    let rgb = rgb_of(&d, order).ok_or_else(|| {
+        CameraError::Failed(format!(
+            "{} has {} channel(s) of {} bits: a colour frame must be 8-bit RGB (3 channels) or RGBA",
             path.display(),
-            m.channels(),
-            if m.depth() == opencv::core::CV_8U {
-                "8 bits"
-            } else {
-                "more than 8 bits"
-            }
-        )));
-    }
-    let n = m.channels() as usize;
-    let bytes = m.data_bytes().map_err(cv)?;
-    // OpenCV holds a true-colour file as B, G, R (A) in memory; a file with red and blue
-    // swapped comes out as R, G, B.
-    let rgb = match order {
-        ColorOrder::Rgb => bytes
-            .chunks_exact(n)
-            .flat_map(|p| [p[2], p[1], p[0]])
-            .collect(),
-        ColorOrder::Bgr => bytes
-            .chunks_exact(n)
-            .flat_map(|p| [p[0], p[1], p[2]])
-            .collect(),
-    };
+            d.channels,
+            d.bits()
+        ))
+    })?;
     Ok((w, h, rgb))
 }
 
@@ -421,19 +334,15 @@ fn read_depth(path: &Path, colour: &Path, w: usize, h: usize) -> Result<Vec<u16>
         )));
     }
     let d = read_image(path, (w, h))?;
-    if d.depth() != opencv::core::CV_16U || d.channels() != 1 {
-        return Err(CameraError::Failed(format!(
-            "{} is not single-channel 16-bit ({} channel(s), {}): depth must be raw z16 counts in a 16-bit PNG; an 8-bit or colourised depth image has lost the range",
+    match d.samples {
+        Samples::U16(v) if d.channels == 1 => Ok(v),
+        _ => Err(CameraError::Failed(format!(
+            "{} is not single-channel 16-bit ({} channel(s) of {} bits): depth must be raw z16 counts in a 16-bit PNG; an 8-bit or colourised depth image has lost the range",
             path.display(),
-            d.channels(),
-            if d.depth() == opencv::core::CV_8U {
-                "8-bit"
-            } else {
-                "not 16-bit unsigned"
-            }
-        )));
+            d.channels,
+            d.bits()
+        ))),
     }
-    Ok(d.data_typed::<u16>().map_err(cv)?.to_vec())
 }
 
 impl ReplayCamera {

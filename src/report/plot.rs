@@ -515,15 +515,10 @@ mod tests {
         .unwrap();
         assert_eq!(png_size(&v), (2 * SIZE.0 * 6 / 10, SIZE.0 * 7 / 10));
         // The worst cell of the first panel is full red, the best of the second near white.
-        use opencv::prelude::MatTraitConst;
-        let img = opencv::imgcodecs::imread(v.to_str().unwrap(), opencv::imgcodecs::IMREAD_COLOR)
-            .unwrap();
-        let reds = (0..img.rows())
-            .flat_map(|r| (0..img.cols()).map(move |c| (r, c)))
-            .filter(|(r, c)| {
-                let p = *img.at_2d::<opencv::core::Vec3b>(*r, *c).unwrap();
-                p[2] == 255 && p[1] < 10 && p[0] < 10
-            })
+        let (_, _, rgb) = crate::camera::replay::read_rgb_png(&v).unwrap();
+        let reds = rgb
+            .chunks_exact(3)
+            .filter(|p| p[0] == 255 && p[1] < 10 && p[2] < 10)
             .count();
         assert!(reds > 1000, "{reds} full-red pixels");
         assert!(value_maps(&v, "none", "mm", [0.0, 1.0], [0.0, 1.0], 1.0, &[]).is_err());

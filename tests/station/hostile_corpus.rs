@@ -250,7 +250,9 @@ fn hostile_scripts_never_crash_freeze_or_pass_a_limit() {
     let mut c = Counts::default();
     let mut problems = Vec::new();
     let t0 = Instant::now();
+    let mut slowest: Vec<(Duration, u64)> = Vec::new();
     for i in 0..n {
+        let script_t0 = Instant::now();
         let file = station.path().join("corpus.lua");
         let text = script(i, &api);
         std::fs::write(&file, &text).unwrap();
@@ -292,6 +294,7 @@ fn hostile_scripts_never_crash_freeze_or_pass_a_limit() {
             }
         };
         drop(child);
+        slowest.push((script_t0.elapsed(), i));
         let mut problem = |what: String| {
             problems.push(format!(
                 "script {i}: {what}\n--- script ---\n{text}--- stderr ---\n{}",
@@ -352,6 +355,10 @@ fn hostile_scripts_never_crash_freeze_or_pass_a_limit() {
         problems.push(format!(
             "files written outside the data folder: {outside:?}"
         ));
+    }
+    slowest.sort();
+    for (t, i) in slowest.iter().rev().take(5) {
+        eprintln!("slow: script {i} took {:.2} s", t.as_secs_f64());
     }
     eprintln!(
         "{n} hostile scripts over {} API functions in {:.0} s: {} finished, {} failed with a message, {} stopped; the arm read back after {}; {} crashes, {} freezes, {} limit violations",

@@ -11,9 +11,6 @@ use armlab::camera::sim::SimCamera;
 use armlab::config::workcell::{Workcell, load_workcell};
 use armlab::sim::noise::NoiseModel;
 use armlab::sim::render::Scene;
-use opencv::core::{Mat, Vector};
-use opencv::imgcodecs;
-use opencv::prelude::*;
 use std::path::Path;
 
 /// The stock workcell as a 640×480 camera would see it (the L515's lens read out at half width,
@@ -32,17 +29,43 @@ fn vga_frame(w: &Workcell) -> armlab::camera::Frame {
     cam.frame(0.0).unwrap()
 }
 
-/// Writes `bytes` (rows of `channels` bytes a pixel) as the image file `path`, as is.
+/// Writes `bytes` (rows of `channels` bytes a pixel) as a PNG at `path` as `cv2.imwrite` would:
+/// it takes 3- and 4-channel bytes as B, G, R (A), so the file holds them reversed.
 fn write_u8(path: &Path, bytes: &[u8], channels: i32, height: usize) {
-    let m = Mat::from_slice(bytes).unwrap();
-    let m = m.reshape(channels, height as i32).unwrap();
-    assert!(imgcodecs::imwrite(path, &m, &Vector::<i32>::new()).unwrap());
+    let n = channels as usize;
+    let width = bytes.len() / n / height;
+    let f = std::fs::File::create(path).unwrap();
+    let mut enc = png::Encoder::new(f, width as u32, height as u32);
+    enc.set_color(match n {
+        1 => png::ColorType::Grayscale,
+        2 => png::ColorType::GrayscaleAlpha,
+        3 => png::ColorType::Rgb,
+        _ => png::ColorType::Rgba,
+    });
+    let data: Vec<u8> = if n >= 3 {
+        bytes
+            .chunks_exact(n)
+            .flat_map(|p| {
+                let mut q = p.to_vec();
+                q.swap(0, 2);
+                q
+            })
+            .collect()
+    } else {
+        bytes.to_vec()
+    };
+    enc.write_header().unwrap().write_image_data(&data).unwrap();
 }
 
+/// Writes 16-bit counts as a single-channel 16-bit PNG.
 fn write_u16(path: &Path, depth: &[u16], height: usize) {
-    let m = Mat::from_slice(depth).unwrap();
-    let m = m.reshape(1, height as i32).unwrap();
-    assert!(imgcodecs::imwrite(path, &m, &Vector::<i32>::new()).unwrap());
+    let width = depth.len() / height;
+    let f = std::fs::File::create(path).unwrap();
+    let mut enc = png::Encoder::new(f, width as u32, height as u32);
+    enc.set_color(png::ColorType::Grayscale);
+    enc.set_depth(png::BitDepth::Sixteen);
+    let be: Vec<u8> = depth.iter().flat_map(|d| d.to_be_bytes()).collect();
+    enc.write_header().unwrap().write_image_data(&be).unwrap();
 }
 
 /// A folder as a student's Python (cv2) would leave it: RGB bytes handed to imwrite (so red and
@@ -519,11 +542,14 @@ mod hostile_headers {
             Image::Claims(w, h) => std::fs::write(path, header_only_png(*w, *h, 2, 8)).unwrap(),
             Image::Jpeg => {
                 let pixels = colour(SIDE.0, SIDE.1);
-                let m = Mat::from_slice(&pixels).unwrap();
-                let m = m.reshape(3, SIDE.1 as i32).unwrap();
-                let mut buf = Vector::<u8>::new();
-                imgcodecs::imencode(".jpg", &m, &mut buf, &Vector::new()).unwrap();
-                std::fs::write(path, buf.as_slice()).unwrap();
+                let enc = jpeg_encoder::Encoder::new_file(path, 90).unwrap();
+                enc.encode(
+                    &pixels,
+                    SIDE.0 as u16,
+                    SIDE.1 as u16,
+                    jpeg_encoder::ColorType::Bgr,
+                )
+                .unwrap();
             }
         }
     }
