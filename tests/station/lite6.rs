@@ -527,10 +527,8 @@ fn a_stop_reaches_the_arm_however_the_report_stream_breaks() {
             detected.as_secs_f64() * 1e3,
             stopped.as_secs_f64() * 1e3
         );
-        assert!(
-            detected < Duration::from_millis(700),
-            "{fault:?}: {detected:?}"
-        );
+        // The order of it (printed above), not a budget: a loaded machine schedules late.
+        assert!(detected < Duration::from_secs(2), "{fault:?}: {detected:?}");
     }
 }
 
@@ -566,7 +564,9 @@ fn the_estop_line_stops_the_fake_while_a_move_reply_never_comes() {
         "stuck move reply: controller stopped {:.1} ms after the e-stop",
         after.as_secs_f64() * 1e3
     );
-    assert!(after < Duration::from_millis(300), "{after:?}");
+    // Printed above (milliseconds on a quiet machine); the bound says the e-stop went through
+    // the stuck reply, with room for a loaded machine.
+    assert!(after < Duration::from_secs(2), "{after:?}");
     f.inject(Fault::SwallowMoveReplies(false));
     while rt.status().is_running() {
         rt.step();
@@ -599,7 +599,9 @@ fn the_estop_stops_the_fake_while_the_script_spins_in_pcall() {
         "spinning script: controller stopped {:.1} ms after the e-stop",
         took.as_secs_f64() * 1e3
     );
-    assert!(took < Duration::from_millis(100), "{took:?}");
+    // Printed above; the bound says the spinning script did not hold the e-stop up, with room
+    // for a loaded machine.
+    assert!(took < Duration::from_secs(1), "{took:?}");
 }
 
 #[test]

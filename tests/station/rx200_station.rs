@@ -147,9 +147,9 @@ fn number(out: &str, key: &str) -> Option<i64> {
 /// each run finishes, without a collision, and scores what the 5-joint arm achieves; Line 'em up
 /// takes full marks;
 /// Stack 'em high builds its stacks as high as the arm reaches and says why it stops short.
-/// One seed by default, three with ARMLAB_FULL=1. The scores are printed (README's table).
-#[test]
-fn rx200_events_at_every_level() {
+/// One seed by default, three with ARMLAB_FULL=1. The scores are printed (README's table). A
+/// test per event, so that the events run beside the other tests.
+fn rx200_event_at_every_level(name: &str) {
     let seeds: Vec<u64> = if common::full() {
         vec![1, 2, 3]
     } else {
@@ -157,60 +157,77 @@ fn rx200_events_at_every_level() {
     };
     let sag = common::fitted_sag_for("rx200");
     let mut table = Vec::new();
-    for name in [
-        "sort_n_stack",
-        "pick_n_stack",
-        "line_em_up",
-        "stack_em_high",
-        "to_the_sky",
-    ] {
-        for level in 1..=3 {
-            for &seed in &seeds {
-                let dir = tempfile::tempdir().unwrap();
-                let out = common::bin::armlab()
-                    .args([
-                        "event",
-                        name,
-                        "--robot",
-                        "rx200",
-                        "--level",
-                        &level.to_string(),
-                    ])
-                    .args(["--seed", &seed.to_string(), "--data"])
-                    .arg(dir.path())
-                    .arg("--sag")
-                    .arg(sag)
-                    .current_dir(dir.path())
-                    .output();
-                let text = String::from_utf8_lossy(&out.stdout).into_owned();
-                let what = format!("{name} level {level} seed {seed}");
-                assert!(
-                    out.status.success(),
-                    "{what}: {text}{}",
-                    String::from_utf8_lossy(&out.stderr)
-                );
-                assert!(!text.contains("the run failed"), "{what}: {text}");
-                assert!(!text.contains("collision"), "{what}: no collision\n{text}");
-                let score = number(&text, "score ").expect("a score");
-                let full = number(&text, "full marks ");
-                assert!(score > 0, "{what}: {text}");
-                if name == "line_em_up" {
-                    assert_eq!(Some(score), full, "{what}: full marks\n{text}");
-                }
-                if name == "stack_em_high" {
-                    assert!(
-                        text.contains("stops at"),
-                        "{what}: says why the stacks stop short\n{text}"
-                    );
-                }
-                table.push(format!(
-                    "{what}: {score} of {}",
-                    full.map(|f| f.to_string()).unwrap_or("-".into())
-                ));
+    for level in 1..=3 {
+        for &seed in &seeds {
+            let dir = tempfile::tempdir().unwrap();
+            let out = common::bin::armlab()
+                .args([
+                    "event",
+                    name,
+                    "--robot",
+                    "rx200",
+                    "--level",
+                    &level.to_string(),
+                ])
+                .args(["--seed", &seed.to_string(), "--data"])
+                .arg(dir.path())
+                .arg("--sag")
+                .arg(sag)
+                .current_dir(dir.path())
+                .output();
+            let text = String::from_utf8_lossy(&out.stdout).into_owned();
+            let what = format!("{name} level {level} seed {seed}");
+            assert!(
+                out.status.success(),
+                "{what}: {text}{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            assert!(!text.contains("the run failed"), "{what}: {text}");
+            assert!(!text.contains("collision"), "{what}: no collision\n{text}");
+            let score = number(&text, "score ").expect("a score");
+            let full = number(&text, "full marks ");
+            assert!(score > 0, "{what}: {text}");
+            if name == "line_em_up" {
+                assert_eq!(Some(score), full, "{what}: full marks\n{text}");
             }
+            if name == "stack_em_high" {
+                assert!(
+                    text.contains("stops at"),
+                    "{what}: says why the stacks stop short\n{text}"
+                );
+            }
+            table.push(format!(
+                "{what}: {score} of {}",
+                full.map(|f| f.to_string()).unwrap_or("-".into())
+            ));
         }
     }
-    eprintln!("RX200 events:\n{}", table.join("\n"));
+    eprintln!("RX200 {name}:\n{}", table.join("\n"));
+}
+
+#[test]
+fn rx200_sort_n_stack_at_every_level() {
+    rx200_event_at_every_level("sort_n_stack");
+}
+
+#[test]
+fn rx200_pick_n_stack_at_every_level() {
+    rx200_event_at_every_level("pick_n_stack");
+}
+
+#[test]
+fn rx200_line_em_up_at_every_level() {
+    rx200_event_at_every_level("line_em_up");
+}
+
+#[test]
+fn rx200_stack_em_high_at_every_level() {
+    rx200_event_at_every_level("stack_em_high");
+}
+
+#[test]
+fn rx200_to_the_sky_at_every_level() {
+    rx200_event_at_every_level("to_the_sky");
 }
 
 /// Teaching the simulated RX200 from the dashboard: ←→ move the selected joint (the

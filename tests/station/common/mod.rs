@@ -26,6 +26,7 @@ pub fn sim_station(
     args: &[(&str, &str)],
 ) -> (Runtime, Arc<Mutex<World>>) {
     timing::stamp();
+    prewarm();
     let m = Arc::new(armlab::kin::load::load_robot("lite6").unwrap());
     let mut opts = RuntimeOptions::new(script);
     opts.watch = false;
@@ -61,6 +62,7 @@ pub fn sim_station(
 /// the default ones.
 pub fn full() -> bool {
     timing::stamp();
+    prewarm();
     std::env::var("ARMLAB_FULL").is_ok_and(|v| v == "1")
 }
 
@@ -95,6 +97,7 @@ impl Tmux {
     /// Runs `cmd` in a `cols × rows` terminal, the server's socket in `dir`.
     pub fn start(dir: &Path, name: &str, cmd: &str, cols: u16, rows: u16) -> Tmux {
         timing::stamp();
+        prewarm();
         let t = Tmux {
             socket: dir.join("tmux.sock"),
             config: dir.join("tmux.conf"),
@@ -199,6 +202,46 @@ impl Drop for Tmux {
             "the command in the terminal panicked:\n{screen}"
         );
     }
+}
+
+/// In a run of the whole suite (no test name given on the command line), starts making the
+/// fixtures of a run on a thread of their own ("fixtures", listed with the tests' times) at the
+/// first helper a test calls: they take a minute or two, and a test that needs one waits for
+/// it, so made in the background they overlap the tests that come first instead of holding two
+/// test threads idle. A run of a few tests makes what it needs when it needs it.
+pub fn prewarm() {
+    static STARTED: std::sync::Once = std::sync::Once::new();
+    if names_a_test() {
+        return;
+    }
+    STARTED.call_once(|| {
+        let spawned = std::thread::Builder::new()
+            .name("fixtures".into())
+            .spawn(|| {
+                let _ = checked_station();
+                let _ = fitted_sag_for("rx200");
+            });
+        // Without the thread, each fixture is made by the first test that asks.
+        drop(spawned);
+    });
+}
+
+/// Whether the test binary was given a test name (a filter) or asked for the list.
+fn names_a_test() -> bool {
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--list" => return true,
+            // Options that take a value.
+            "--test-threads" | "--skip" | "--format" | "--color" | "--logfile" | "-Z"
+            | "--shuffle-seed" => {
+                args.next();
+            }
+            _ if a.starts_with('-') => {}
+            _ => return true,
+        }
+    }
+    false
 }
 
 /// The shared station: a station folder of the stock files where `armlab check all --sim
