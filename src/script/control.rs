@@ -430,6 +430,10 @@ mod tests {
             "{:?}",
             clock.elapsed()
         );
+        // Outside one: the script's time. A fresh clock: the one above may hold credit, as the
+        // API's wall time on a loaded machine exceeds the CPU it took (which favours the
+        // script, by design: see ApiCall).
+        let clock = VmClock::start();
         spin_cpu(30);
         assert!(
             clock.elapsed() >= Duration::from_millis(20),
