@@ -542,12 +542,15 @@ fn poll_error(inner: &Inner) {
     };
     let mut l = live(inner);
     l.last_error_poll = Instant::now();
+    // The move that stopped by itself is done only once its error code is known: a read that
+    // failed (a reply late on a loaded machine) is asked again at the next report, never taken
+    // for "no error" (a task once ended "finished" after a controller error so).
     if let Some(e) = code {
         l.error = e;
-    }
-    if l.check_error {
-        l.check_error = false;
-        l.pending = false;
+        if l.check_error {
+            l.check_error = false;
+            l.pending = false;
+        }
     }
 }
 
