@@ -109,8 +109,8 @@ fn jpeg_size(f: &mut (impl Read + Seek)) -> Result<(u32, u32), HeaderError> {
 mod tests {
     use super::*;
 
-    /// A PNG (the png crate) or JPEG (jpeg-encoder, with its APP0 segment before the frame
-    /// header) of `w × h` px with `channels` samples of `bits` each.
+    /// A PNG (armlab's own writer: 8-bit RGB or 16-bit grey) or JPEG (jpeg-encoder, with its APP0
+    /// segment before the frame header) of `w × h` px with `channels` samples of `bits` each.
     fn written(
         ext: &str,
         w: u16,
@@ -118,36 +118,29 @@ mod tests {
         channels: usize,
         bits: u8,
     ) -> (tempfile::TempDir, std::path::PathBuf) {
+        use crate::camera::image_file::{PngData, write_png};
         let dir = tempfile::tempdir().expect("tmp");
         let path = dir.path().join(format!("f.{ext}"));
         let n = usize::from(w) * usize::from(h);
-        if ext == "png" {
-            let f = std::fs::File::create(&path).expect("create");
-            let mut enc = png::Encoder::new(f, u32::from(w), u32::from(h));
-            enc.set_color(if channels == 3 {
-                png::ColorType::Rgb
-            } else {
-                png::ColorType::Grayscale
-            });
-            enc.set_depth(if bits == 16 {
-                png::BitDepth::Sixteen
-            } else {
-                png::BitDepth::Eight
-            });
-            let bytes = vec![7u8; n * channels * usize::from(bits / 8)];
-            enc.write_header()
-                .expect("header")
-                .write_image_data(&bytes)
-                .expect("data");
-        } else {
-            let colour = if channels == 3 {
-                jpeg_encoder::ColorType::Rgb
-            } else {
-                jpeg_encoder::ColorType::Luma
-            };
-            let enc = jpeg_encoder::Encoder::new_file(&path, 90).expect("create");
-            enc.encode(&vec![7u8; n * channels], w, h, colour)
-                .expect("encode");
+        let size = (usize::from(w), usize::from(h));
+        match (ext, channels, bits) {
+            ("png", 3, 8) => {
+                write_png(&path, size, PngData::Rgb8(&vec![7u8; n * 3]), false).expect("png")
+            }
+            ("png", 1, 16) => {
+                write_png(&path, size, PngData::Grey16(&vec![7u16; n]), false).expect("png")
+            }
+            ("jpg", _, 8) => {
+                let colour = if channels == 3 {
+                    jpeg_encoder::ColorType::Rgb
+                } else {
+                    jpeg_encoder::ColorType::Luma
+                };
+                let enc = jpeg_encoder::Encoder::new_file(&path, 90).expect("create");
+                enc.encode(&vec![7u8; n * channels], w, h, colour)
+                    .expect("encode");
+            }
+            other => panic!("no writer for {other:?}"),
         }
         (dir, path)
     }

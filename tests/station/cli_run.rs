@@ -68,14 +68,7 @@ fn armlab(dir: &std::path::Path, home: &std::path::Path, args: &[&str]) -> (Opti
         .env_remove("ARMLAB_ROOT")
         .env_remove("ARMLAB_CONFIG")
         .output();
-    (
-        out.status.code(),
-        format!(
-            "{}{}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        ),
-    )
+    (out.status.code(), out.text())
 }
 
 #[test]

@@ -4,6 +4,7 @@
 //! with OpenCV directly, not with armlab's recorder, so nothing of our writer is assumed.
 
 use crate::common;
+use armlab::camera::image_file::PngData;
 
 use armlab::camera::Camera;
 use armlab::camera::replay::ReplayCamera;
@@ -59,13 +60,8 @@ fn write_u8(path: &Path, bytes: &[u8], channels: i32, height: usize) {
 
 /// Writes 16-bit counts as a single-channel 16-bit PNG.
 fn write_u16(path: &Path, depth: &[u16], height: usize) {
-    let width = depth.len() / height;
-    let f = std::fs::File::create(path).unwrap();
-    let mut enc = png::Encoder::new(f, width as u32, height as u32);
-    enc.set_color(png::ColorType::Grayscale);
-    enc.set_depth(png::BitDepth::Sixteen);
-    let be: Vec<u8> = depth.iter().flat_map(|d| d.to_be_bytes()).collect();
-    enc.write_header().unwrap().write_image_data(&be).unwrap();
+    let size = (depth.len() / height, height);
+    armlab::camera::image_file::write_png(path, size, PngData::Grey16(depth), false).unwrap();
 }
 
 /// A folder as a student's Python (cv2) would leave it: RGB bytes handed to imwrite (so red and

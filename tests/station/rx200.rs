@@ -401,11 +401,7 @@ fn the_binary_drives_the_fake_and_a_servo_error_ends_the_task() {
             .spawn()
     };
     let out = run("1").wait();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let text = out.text();
     assert!(out.status.success(), "{text}");
     assert!(
         text.contains("connected to rx200://") && text.contains("7 servos"),

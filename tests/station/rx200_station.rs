@@ -64,14 +64,7 @@ fn run_rx200(dir: &Path, script: &str, args: &[&str]) -> (i32, String) {
         cmd.args(["--arg", a]);
     }
     let out = cmd.output();
-    (
-        out.status.code().unwrap_or(-1),
-        format!(
-            "{}{}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        ),
-    )
+    (out.status.code().unwrap_or(-1), out.text())
 }
 
 /// Seed 001/002's teach and repeat on the RX200: taught by hand with the torque off (in the
@@ -116,11 +109,7 @@ fn rx200_checkpoints_through_the_binary() {
         .arg(sag)
         .current_dir(dir.path())
         .output();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let text = out.text();
     assert!(out.status.success(), "{text}");
     assert!(!text.contains("FAIL"), "{text}");
     assert!(text.contains("zero pose (408.575, 0, 304.57)"), "{text}");

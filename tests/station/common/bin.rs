@@ -123,27 +123,27 @@ impl Armlab {
         self
     }
 
-    /// Runs it to its end, stdin empty and stdout and stderr captured unless set.
-    pub fn output(&mut self) -> Ended {
-        self.cmd.stdin(Stdio::null());
+    /// Pipes stdout and stderr, where the test did not set them, for `output`.
+    fn capture(&mut self) {
         if !self.set_out {
             self.cmd.stdout(Stdio::piped());
         }
         if !self.set_err {
             self.cmd.stderr(Stdio::piped());
         }
+    }
+
+    /// Runs it to its end, stdin empty and stdout and stderr captured unless set.
+    pub fn output(&mut self) -> Ended {
+        self.cmd.stdin(Stdio::null());
+        self.capture();
         self.spawn().wait()
     }
 
     /// Runs it to its end with `input` on its stdin.
     pub fn output_with_stdin(&mut self, input: &[u8]) -> Ended {
         self.cmd.stdin(Stdio::piped());
-        if !self.set_out {
-            self.cmd.stdout(Stdio::piped());
-        }
-        if !self.set_err {
-            self.cmd.stderr(Stdio::piped());
-        }
+        self.capture();
         let mut running = self.spawn();
         if let Some(mut stdin) = running.child.stdin.take() {
             // A binary that does not read its stdin closes it: not the test's failure.
@@ -242,7 +242,9 @@ impl Running {
         if self.readers.is_some() {
             return;
         }
-        let read = |pipe: Option<Box<dyn Read + Send>>| {
+        fn read<R: Read + Send + 'static>(
+            pipe: Option<R>,
+        ) -> Option<std::thread::JoinHandle<Vec<u8>>> {
             pipe.map(|mut p| {
                 std::thread::spawn(move || {
                     let mut v = Vec::new();
@@ -250,20 +252,11 @@ impl Running {
                     v
                 })
             })
-        };
-        let out = read(
-            self.child
-                .stdout
-                .take()
-                .map(|p| Box::new(p) as Box<dyn Read + Send>),
-        );
-        let err = read(
-            self.child
-                .stderr
-                .take()
-                .map(|p| Box::new(p) as Box<dyn Read + Send>),
-        );
-        self.readers = Some([out, err]);
+        }
+        self.readers = Some([
+            read(self.child.stdout.take()),
+            read(self.child.stderr.take()),
+        ]);
     }
 
     fn finish(&mut self) -> Ended {
