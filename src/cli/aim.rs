@@ -3,7 +3,8 @@
 //! makes one, run once before (as a student calibrates a station before the competition).
 
 use crate::kin::RobotModel;
-use crate::runtime::{Pace, TaskStatus};
+use crate::runtime::TaskStatus;
+use crate::runtime::builder::{BuildError, StationBuilder};
 use std::path::{Path, PathBuf};
 
 /// The `sag.json` a command keeping its files in `own` (its `--data`, or the station's
@@ -83,35 +84,18 @@ fn calibrate_if_needed(
         path.display(),
         script.display()
     );
-    let run = super::run::RunArgs {
-        script,
-        sim: true,
-        arm: None,
-        robot: robot.into(),
-        headless: true,
-        speed: Pace::Max,
-        auto_run: false,
-        seed: 0,
-        data: Some(dir.to_path_buf()),
-        args: Vec::new(),
-        watchdog_ms: 100,
-        timeout: 3600.0,
-        start: "home".into(),
-        camera: None,
-        scene: None,
-        intrinsics: "factory".into(),
-        camera_fps: 0.0,
-        sag: None,
-        record: None,
-        record_fps: 0.0,
-    };
-    let mut rt = match super::run::station(&run)? {
+    let built = StationBuilder::new(&script, robot)?
+        .data_dir(dir)
+        .camera_fps(0.0)
+        .stop_on_signals();
+    let mut rt = match built.build() {
         Ok(rt) => rt,
-        Err(_) => anyhow::bail!("{}: does not load", run.script.display()),
+        Err(BuildError::Script { .. }) => anyhow::bail!("{}: does not load", script.display()),
+        Err(e) => return Err(e.into()),
     };
     rt.start();
     let mut failure = None;
-    let status = rt.run_until_done(run.timeout, |rt| {
+    let status = rt.run_until_done(3600.0, |rt| {
         for l in rt.take_new_lines() {
             let level = l.level;
             if level == crate::runtime::log_book::Level::Error {

@@ -2,7 +2,7 @@
 //! (scripts/checks/<name>.lua) headless, prints one line per criterion, writes a report, and
 //! exits non-zero if anything failed.
 
-use super::run::RunArgs;
+use crate::runtime::builder::{ArmChoice, BuildError, StationBuilder};
 use crate::runtime::report::Criterion;
 use crate::runtime::{Pace, TaskStatus};
 use clap::Args;
@@ -114,42 +114,32 @@ fn run_one(
     data: &std::path::Path,
     progress: &mut Progress,
 ) -> anyhow::Result<Outcome> {
-    let run = RunArgs {
-        script: script.to_path_buf(),
-        sim: a.sim || a.arm.is_none(),
-        arm: a.arm.clone(),
-        robot: a.robot.clone(),
-        headless: true,
-        speed: if a.arm.is_some() {
+    let mut built = StationBuilder::new(script, &a.robot)?
+        .arm(ArmChoice::from_flags(a.sim, a.arm.as_deref()))
+        .pace(if a.arm.is_some() {
             Pace::Real(1.0)
         } else {
             Pace::Max
-        },
-        auto_run: false,
-        seed: a.seed,
-        data: Some(data.to_path_buf()),
-        args: a
-            .args
-            .iter()
-            .cloned()
-            .chain(a.report.as_ref().map(|r| format!("report={}", r.display())))
-            .collect(),
-        watchdog_ms: 100,
-        timeout: 3600.0,
-        start: "home".into(),
-        camera: a.camera.clone(),
-        scene: None,
-        intrinsics: "factory".into(),
-        camera_fps: 30.0,
-        record: None,
-        record_fps: a.record_fps,
-        sag: Some(sag.to_path_buf()),
-    };
-    let mut rt = match super::run::station(&run)? {
+        })
+        .seed(a.seed)
+        .data_dir(data)
+        .args_written(&a.args)?
+        .sag_file(Some(sag.to_path_buf()))
+        .stop_on_signals();
+    if let Some(r) = &a.report {
+        built = built.arg("report", &r.display().to_string());
+    }
+    if let Some(c) = &a.camera {
+        built = built.camera(c.parse()?);
+    }
+    let mut rt = match built.build() {
         Ok(rt) => rt,
-        Err(_) => anyhow::bail!("{}: the check script does not load", run.script.display()),
+        Err(BuildError::Script { .. }) => {
+            anyhow::bail!("{}: the check script does not load", script.display())
+        }
+        Err(e) => return Err(e.into()),
     };
-    println!("== {name} ({})", run.script.display());
+    println!("== {name} ({})", script.display());
     if let Some(given) = &a.record {
         let dir = if given.as_os_str() == super::session::NEW_SESSION {
             super::session::default_dir(&data.join("sessions"), script)
@@ -159,7 +149,7 @@ fn run_one(
         super::session::start(&mut rt, &dir, a.record_fps, script)?;
     }
     rt.start();
-    let status = rt.run_until_done(run.timeout, |rt| {
+    let status = rt.run_until_done(3600.0, |rt| {
         let lines = rt.take_new_lines();
         if !lines.is_empty() {
             progress.clear();

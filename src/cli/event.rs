@@ -2,11 +2,12 @@
 //! layout for the level, the event's script (vision only: the `world` ground truth is refused),
 //! and the score by the published rules from the final world, with a breakdown.
 
-use super::run::RunArgs;
 use crate::events::Event;
+use crate::runtime::builder::{Pieces, StationBuilder};
 use crate::runtime::{Pace, TaskStatus};
 use clap::Args;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// `armlab event`.
 #[derive(Debug, Args)]
@@ -83,92 +84,114 @@ fn camera_score(
 /// Runs the event and prints the score; exit code 0 if the run finished.
 pub fn run(a: EventArgs) -> anyhow::Result<i32> {
     let event = Event::parse(&a.name).map_err(anyhow::Error::msg)?;
-    let model = crate::kin::load::load_robot(&a.robot)?;
+    let model = Arc::new(crate::kin::load::load_robot(&a.robot)?);
     let w = crate::config::workcell::load_workcell(model.workcell_name())?;
-    let layout = event
+    let start = event
         .layout(a.level, a.seed, &w)
         .map_err(anyhow::Error::msg)?;
-    let n_pieces = layout.len();
-    let start = layout.clone();
     let own = super::robot_data_dir(&a.data, Some("event"), &model);
     let sag = super::aim::sag_for(&a.sag, &a.data, &own, &a.robot, true)?;
-    let run = RunArgs {
-        script: match &a.script {
-            Some(p) if p.is_file() => p.clone(),
-            Some(p) => anyhow::bail!(
-                "--script {}: no such file (give the path of your strategy script)",
-                p.display()
-            ),
-            None => script_for(event.script()),
-        },
-        sim: true,
-        arm: None,
-        robot: a.robot.clone(),
-        headless: !a.dashboard,
-        speed: a.speed,
-        auto_run: false,
-        seed: a.seed,
-        data: Some(own.clone()),
-        args: vec![format!("level={}", a.level)],
-        watchdog_ms: 100,
-        timeout: event.time_limit() * 2.0,
-        start: "home".into(),
-        camera: None,
-        scene: None,
-        intrinsics: "factory".into(),
-        camera_fps: 30.0,
-        record: None,
-        record_fps: a.record_fps,
-        sag: Some(sag),
-    };
-    let mut rt = match super::run::station(&run)? {
+    let script = strategy(&a, event)?;
+    let built = StationBuilder::for_model(&script, &a.robot, model)
+        .workcell(w.clone())
+        .pieces(Pieces::Given(start.clone()))
+        .pace(a.speed)
+        .seed(a.seed)
+        .data_dir(&own)
+        .arg("level", &a.level.to_string())
+        .sag_file(Some(sag))
+        .event(&a.name)
+        .stop_on_signals();
+    let mut rt = match super::run::build(built)? {
         Ok(rt) => rt,
         Err(code) => return Ok(code),
     };
-    let world = {
-        let mut s = rt
-            .station()
-            .lock()
-            .map_err(|_| anyhow::anyhow!("the station lock is poisoned"))?;
-        let world = s
-            .world
-            .clone()
-            .ok_or_else(|| anyhow::anyhow!("the event needs the simulator"))?;
-        {
-            let mut wl = world
-                .lock()
-                .map_err(|_| anyhow::anyhow!("the world lock is poisoned"))?;
-            wl.clear();
-            for p in layout {
-                wl.spawn(p).map_err(anyhow::Error::msg)?;
-            }
-        }
-        s.event = Some(a.name.clone());
-        world
-    };
+    let world = rt
+        .world()
+        .ok_or_else(|| anyhow::anyhow!("the event needs the simulator"))?;
     println!(
         "== {} level {} (seed {}): {} pieces, {:.0} s",
         a.name,
         a.level,
         a.seed,
-        n_pieces,
+        start.len(),
         event.time_limit()
     );
     let session = match &a.record {
         Some(given) => {
             let dir = super::session::session_dir(given, &own.join("sessions"), Path::new(&a.name));
-            Some(super::session::start(
-                &mut rt,
-                &dir,
-                a.record_fps,
-                &run.script,
-            )?)
+            Some(super::session::start(&mut rt, &dir, a.record_fps, &script)?)
         }
         None => None,
     };
     rt.start();
-    let (status, elapsed) = if a.dashboard {
-        let status = crate::tui::terminal::run_local(&mut rt, None)?;
+    let (status, elapsed) = run_task(&mut rt, a.dashboard, event.time_limit() * 2.0)?;
+    if rt.quit_requested().is_some() {
+        super::run::stop_here(&rt.shut_down("quit"))?;
+    }
+    let pieces = world
+        .lock()
+        .map_err(|_| anyhow::anyhow!("the world lock is poisoned"))?
+        .pieces()
+        .to_vec();
+    let score = event.score(&w, a.level, &pieces, elapsed);
+    let full_marks =
+        (event != Event::ToTheSky).then(|| event.full_marks(&w, a.level, &start, usize::MAX));
+    print_score(&score, full_marks, elapsed);
+    // What a real station can score: the pieces its camera sees at the end.
+    let seen_score = camera_score(&rt, &w, event, a.level, elapsed);
+    print_camera_score(&seen_score, &score);
+    super::run::stop_here(&rt.shut_down("the event ended"))?;
+    // The result, stamped with where it came from (beside the data, and in the session).
+    let result = serde_json::json!({
+        "event": a.name,
+        "level": a.level,
+        "seed": a.seed,
+        "robot": a.robot,
+        "script": script.display().to_string(),
+        "elapsed_s": elapsed,
+        "status": format!("{status:?}"),
+        "score": score.total,
+        "breakdown": score.breakdown,
+        "full_marks": full_marks,
+        "camera_score": seen_score.as_ref().ok().map(|(s, _)| s.total),
+    });
+    let file = format!("event_{}_L{}_s{}.json", a.name, a.level, a.seed);
+    write_result(&rt, result, &own.join(&file), session.as_deref())?;
+    Ok(match status {
+        TaskStatus::Finished => 0,
+        TaskStatus::Failed(e) => {
+            println!("  the run failed: {e}");
+            1
+        }
+        other => {
+            println!("  the run ended: {other:?}");
+            1
+        }
+    })
+}
+
+/// The strategy script: the person's own (`--script`), else the station's for the event.
+fn strategy(a: &EventArgs, event: Event) -> anyhow::Result<PathBuf> {
+    Ok(match &a.script {
+        Some(p) if p.is_file() => p.clone(),
+        Some(p) => anyhow::bail!(
+            "--script {}: no such file (give the path of your strategy script)",
+            p.display()
+        ),
+        None => script_for(event.script()),
+    })
+}
+
+/// Runs the started task to its end, on the dashboard or printing its log; gives how it ended
+/// and the station time it took.
+fn run_task(
+    rt: &mut crate::runtime::Runtime,
+    dashboard: bool,
+    timeout: f64,
+) -> anyhow::Result<(TaskStatus, f64)> {
+    if dashboard {
+        let status = crate::tui::terminal::run_local(rt, None)?;
         // The clock goes on while the dashboard stays open after the task: the run took until
         // the runtime's "task finished" (or failed) line.
         let s = rt
@@ -187,41 +210,36 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
             .map(|l| l.t)
             // Left before the end: the run took until then.
             .unwrap_or(s.now);
-        (status, ended)
-    } else {
-        let status = rt.run_until_done(run.timeout, |rt| {
-            let lines = rt.take_new_lines();
-            for l in lines {
-                println!("{:9.3} {}: {}", l.t, l.source, l.text);
-            }
-        });
-        let elapsed = rt.station().lock().map(|s| s.now).unwrap_or(f64::INFINITY);
-        (status, elapsed)
-    };
-    if rt.quit_requested().is_some() {
-        super::run::stop_here(&rt.shut_down("quit"))?;
+        return Ok((status, ended));
     }
-    let pieces = world
-        .lock()
-        .map_err(|_| anyhow::anyhow!("the world lock is poisoned"))?
-        .pieces()
-        .to_vec();
-    let score = event.score(&w, a.level, &pieces, elapsed);
+    let status = rt.run_until_done(timeout, |rt| {
+        for l in rt.take_new_lines() {
+            println!("{:9.3} {}: {}", l.t, l.source, l.text);
+        }
+    });
+    let elapsed = rt.station().lock().map(|s| s.now).unwrap_or(f64::INFINITY);
+    Ok((status, elapsed))
+}
+
+/// The score by the rules from the final world, with its breakdown.
+fn print_score(score: &crate::events::Score, full_marks: Option<i64>, elapsed: f64) {
     println!("\nscore {} ({:.1} s of station time)", score.total, elapsed);
-    if event != Event::ToTheSky {
-        // (To the sky's full marks depend on the tallest tower the arm reaches; its script
-        // states that number.)
-        println!(
-            "full marks {}",
-            event.full_marks(&w, a.level, &start, usize::MAX)
-        );
+    // (To the sky's full marks depend on the tallest tower the arm reaches; its script states
+    // that number.)
+    if let Some(full) = full_marks {
+        println!("full marks {full}");
     }
     for (what, points) in &score.breakdown {
         println!("  {points:+5}  {what}");
     }
-    // What a real station can score: the pieces its camera sees at the end.
-    let seen_score = camera_score(&rt, &w, event, a.level, elapsed);
-    match &seen_score {
+}
+
+/// The score of what the camera sees, and its breakdown where it differs from the world's.
+fn print_camera_score(
+    seen: &Result<(crate::events::Score, crate::events::observed::Observed), String>,
+    score: &crate::events::Score,
+) {
+    match seen {
         Ok((seen, observed)) => {
             println!(
                 "\ncamera's score {} (from the {} pieces block detection sees{})",
@@ -237,7 +255,7 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
                     )
                 }
             );
-            if *seen != score {
+            if seen != score {
                 for (what, points) in &seen.breakdown {
                     println!("  {points:+5}  {what}");
                 }
@@ -245,43 +263,27 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
         }
         Err(e) => println!("\ncamera's score: none ({e})"),
     }
-    super::run::stop_here(&rt.shut_down("the event ended"))?;
-    // The result, stamped with where it came from (beside the data, and in the session).
-    let result = serde_json::json!({
-        "event": a.name,
-        "level": a.level,
-        "seed": a.seed,
-        "robot": a.robot,
-        "script": run.script.display().to_string(),
-        "elapsed_s": elapsed,
-        "status": format!("{status:?}"),
-        "score": score.total,
-        "breakdown": score.breakdown,
-        "full_marks": (event != Event::ToTheSky).then(|| event.full_marks(&w, a.level, &start, usize::MAX)),
-        "camera_score": seen_score.as_ref().ok().map(|(s, _)| s.total),
-    });
+}
+
+/// Writes the event's result, stamped with the run's provenance, to `file` (and into the
+/// session's folder).
+fn write_result(
+    rt: &crate::runtime::Runtime,
+    result: serde_json::Value,
+    file: &Path,
+    session: Option<&Path>,
+) -> anyhow::Result<()> {
     let stamp = rt
         .station()
         .lock()
         .map(|s| (*s.provenance).clone())
         .unwrap_or_else(|_| crate::provenance::Stamp::code());
     let text = serde_json::to_string_pretty(&stamp.into_json(result))?;
-    let file = format!("event_{}_L{}_s{}.json", a.name, a.level, a.seed);
-    crate::fsutil::write_atomic(&own.join(&file), text.as_bytes())?;
-    println!("\nwrote {}", own.join(&file).display());
-    if let Some(dir) = &session {
-        crate::fsutil::write_atomic(&dir.join(&file), text.as_bytes())?;
+    crate::fsutil::write_atomic(file, text.as_bytes())?;
+    println!("\nwrote {}", file.display());
+    if let (Some(dir), Some(name)) = (session, file.file_name()) {
+        crate::fsutil::write_atomic(&dir.join(name), text.as_bytes())?;
         println!("session recorded in {}", dir.display());
     }
-    Ok(match status {
-        TaskStatus::Finished => 0,
-        TaskStatus::Failed(e) => {
-            println!("  the run failed: {e}");
-            1
-        }
-        other => {
-            println!("  the run ended: {other:?}");
-            1
-        }
-    })
+    Ok(())
 }

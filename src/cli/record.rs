@@ -84,12 +84,14 @@ pub fn run(a: RecordArgs) -> anyhow::Result<i32> {
                 None => cam,
             })
         }
-        "realsense" => super::run::realsense_camera(None, Pace::Real(1.0))?,
+        "realsense" => crate::runtime::builder::open_realsense(None, Pace::Real(1.0))?,
         other => match (
             other.strip_prefix("realsense:"),
             other.strip_prefix("replay:"),
         ) {
-            (Some(file), _) => super::run::realsense_camera(Some(Path::new(file)), Pace::Max)?,
+            (Some(file), _) => {
+                crate::runtime::builder::open_realsense(Some(Path::new(file)), Pace::Max)?
+            }
             (None, Some(dir)) => {
                 Box::new(crate::camera::replay::ReplayCamera::open(Path::new(dir))?)
             }
@@ -116,7 +118,11 @@ fn sim_world(
     Ok(match &a.scene {
         None => None,
         Some(s) => Some(std::sync::Arc::new(std::sync::Mutex::new(
-            super::run::scene_world(Some(s), a.seed, w)?,
+            crate::runtime::builder::pieces_world(
+                crate::runtime::builder::Pieces::from_flag(Some(s)),
+                a.seed,
+                w,
+            )?,
         ))),
     })
 }

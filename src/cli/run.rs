@@ -1,16 +1,13 @@
 //! `armlab run`: a task script on the simulated arm, with the dashboard or headless, and the
 //! attach socket for other terminals.
 
-use crate::arm::sim::SimArm;
-use crate::kin::load::load_robot;
-use crate::kin::{Joints, RobotModel};
+use crate::runtime::builder::{ArmChoice, BuildError, Pieces, StationBuilder};
 use crate::runtime::log_book::LogLine;
-use crate::runtime::{Pace, Runtime, RuntimeOptions, TaskStatus};
+use crate::runtime::{Pace, Runtime, TaskStatus};
 use crate::tui::attach::AttachServer;
-use anyhow::{Context, bail};
+use anyhow::bail;
 use clap::Args;
 use std::path::PathBuf;
-use std::sync::Arc;
 use std::time::Duration;
 
 /// `armlab run`.
@@ -95,152 +92,6 @@ fn parse_fps(s: &str) -> Result<f64, String> {
         _ => Err(format!(
             "{s:?}: frames a second from 0 (only when a script asks) to 240"
         )),
-    }
-}
-
-/// The simulator's pieces for this run.
-fn build_world(
-    a: &RunArgs,
-    w: &crate::config::workcell::Workcell,
-    model: &RobotModel,
-) -> anyhow::Result<crate::sim::world::World> {
-    let gripper = *model.gripper().ok_or_else(|| {
-        anyhow::anyhow!(
-            "the simulator needs the gripper's geometry: add a [gripper] table to config/arm/{}.toml (see lite6.toml)",
-            model.name()
-        )
-    })?;
-    Ok(scene_world(a.scene.as_deref(), a.seed, w)?.with_gripper(gripper))
-}
-
-/// The pieces `--scene` names: the workcell's `[[blocks]]` (none given), a scene under
-/// config/scenes/ (or a path), or `random` (6–12 blocks from `seed`).
-pub(super) fn scene_world(
-    scene: Option<&str>,
-    seed: u64,
-    w: &crate::config::workcell::Workcell,
-) -> anyhow::Result<crate::sim::world::World> {
-    use crate::sim::world::World;
-    let mut world = match scene {
-        None => World::from_placements(&w.blocks, w.cubes).map_err(anyhow::Error::msg)?,
-        Some("random") => {
-            let spec = crate::sim::scenes::SceneSpec {
-                keep_out: w.tags.iter().map(|t| t.centre).collect(),
-                ..crate::sim::scenes::SceneSpec::of(&w.cubes)
-            };
-            let mut world = World::new(w.cubes);
-            for p in crate::sim::scenes::generate(&spec, seed).map_err(anyhow::Error::msg)? {
-                world.spawn(p).map_err(anyhow::Error::msg)?;
-            }
-            world
-        }
-        Some(name) => {
-            let blocks = crate::config::workcell::load_scene(name, &w.cubes)?;
-            World::from_placements(&blocks, w.cubes).map_err(anyhow::Error::msg)?
-        }
-    };
-    world.density_kg_m3 = w.density_kg_m3;
-    Ok(world)
-}
-
-/// The camera `--camera` names: by default the simulator's with the simulated arm, none with a
-/// real one.
-fn camera_choice(a: &RunArgs) -> &str {
-    a.camera.as_deref().unwrap_or(if a.arm.is_none() || a.sim {
-        "sim"
-    } else {
-        "none"
-    })
-}
-
-/// The camera the run asked for, or none.
-fn open_camera(
-    a: &RunArgs,
-    w: &crate::config::workcell::Workcell,
-    world: Option<&Arc<std::sync::Mutex<crate::sim::world::World>>>,
-) -> anyhow::Result<Option<Box<dyn crate::camera::Camera>>> {
-    let choice = camera_choice(a);
-    Ok(match choice {
-        "none" => None,
-        "sim" => {
-            let scene = crate::sim::render::Scene::from_workcell(w).map_err(anyhow::Error::msg)?;
-            let noise = crate::sim::noise::NoiseModel {
-                seed: a.seed,
-                ..w.noise
-            };
-            let cam = crate::camera::sim::SimCamera::new(
-                scene,
-                w.intrinsics,
-                w.camera,
-                w.depth_scale,
-                noise,
-                2,
-            );
-            Some(Box::new(match world {
-                Some(world) => cam.with_world(world.clone()),
-                None => cam,
-            }))
-        }
-        "realsense" => Some(realsense_camera(None, a.speed)?),
-        other => match (
-            other.strip_prefix("replay:"),
-            other.strip_prefix("realsense:"),
-        ) {
-            (Some(dir), _) => Some(Box::new(crate::camera::replay::ReplayCamera::open(
-                std::path::Path::new(dir),
-            )?)),
-            (None, Some(file)) => {
-                Some(realsense_camera(Some(std::path::Path::new(file)), a.speed)?)
-            }
-            (None, None) => bail!(
-                "--camera {other}: say sim, none, replay:DIR, realsense or realsense:FILE.bag"
-            ),
-        },
-    })
-}
-
-/// A RealSense: the connected one, or a librealsense recording (`.bag`) played frame by frame
-/// on the virtual clock and in real time (times the speed) otherwise.
-pub(super) fn realsense_camera(
-    file: Option<&std::path::Path>,
-    pace: Pace,
-) -> anyhow::Result<Box<dyn crate::camera::Camera>> {
-    // librealsense would wait on a FIFO and read a device for ever (a missing file or a
-    // folder it says itself).
-    if let Some(f) = file
-        && let Ok(meta) = std::fs::metadata(f)
-        && !meta.is_file()
-        && !meta.is_dir()
-    {
-        bail!(
-            "--camera realsense:{}: not a regular file (a FIFO or a device): give a .bag file",
-            f.display()
-        );
-    }
-    #[cfg(feature = "realsense")]
-    {
-        use crate::camera::realsense::{FilePace, RealSenseCamera};
-        Ok(Box::new(match file {
-            None => RealSenseCamera::open()?,
-            Some(f) => RealSenseCamera::open_file(
-                f,
-                match pace {
-                    Pace::Max => FilePace::AsAsked,
-                    Pace::Real(s) => FilePace::RealTime(s),
-                },
-            )?,
-        }))
-    }
-    #[cfg(not(feature = "realsense"))]
-    {
-        let _ = pace;
-        bail!(
-            "--camera {}: this armlab was built without the realsense feature (run scripts/setup-realsense.sh, then cargo build --features realsense)",
-            match file {
-                Some(f) => format!("realsense:{}", f.display()),
-                None => "realsense".into(),
-            }
-        )
     }
 }
 
@@ -352,34 +203,6 @@ pub(super) fn say_ending(ending: &crate::runtime::shutdown::Ending, otherwise: i
     ending.exit_code(otherwise)
 }
 
-/// The stamp a run on these settings carries: the code, the robot's and workcell's configs,
-/// the calibration in `data_dir` (and `--sag`), the seed, speed and backends.
-fn run_stamp(
-    a: &RunArgs,
-    model: &RobotModel,
-    data_dir: &std::path::Path,
-    arm: String,
-) -> crate::provenance::Stamp {
-    let mut camera = camera_choice(a).to_string();
-    // A recording is named by its contents too: two takes saved under one name differ.
-    if let Some(bag) = camera.strip_prefix("realsense:")
-        && let Some(h) = crate::provenance::hash_files(&[std::path::PathBuf::from(bag)])
-    {
-        camera = format!("{camera} (sha256 {})", h.sha256);
-    }
-    crate::provenance::Stamp {
-        calibration: crate::provenance::calibration_hashes(data_dir, a.sag.as_deref()),
-        seed: a.seed,
-        speed: match a.speed {
-            Pace::Max => "max".into(),
-            Pace::Real(v) => format!("{v}"),
-        },
-        arm,
-        camera,
-        ..crate::provenance::Stamp::for_robot(&a.robot, model.name(), model.workcell_name())
-    }
-}
-
 /// The folder `--record` named (none: a new one under the data folder's sessions/).
 pub(super) fn record_dir(
     given: &std::path::Path,
@@ -427,121 +250,44 @@ fn report_checks(rt: &Runtime) -> usize {
     failed
 }
 
-/// Connects to the real arm at `url` (`lite6://…` or `rx200://…`) for `model`.
-pub(super) fn open_arm(
-    url: &str,
-    model: &Arc<crate::kin::RobotModel>,
-) -> anyhow::Result<Box<dyn crate::arm::Arm>> {
-    if url.starts_with("rx200://") {
-        if model.servos().is_none() {
-            bail!(
-                "--arm {url} drives a Dynamixel arm; {} has no [servos] table: add --robot rx200",
-                model.name()
-            );
-        }
-        let addr: crate::arm::rx200::Rx200Address = url.parse().map_err(anyhow::Error::msg)?;
-        let arm = crate::arm::rx200::Rx200Arm::connect(addr, model.clone())?;
-        eprintln!("armlab: connected to {url} ({})", arm.servos_found());
-        return Ok(Box::new(arm));
-    }
-    if url.starts_with("lite6://") && model.servos().is_some() {
-        bail!(
-            "--arm {url} is a Lite 6; --robot {} is a Dynamixel arm: use --robot lite6",
-            model.name()
-        );
-    }
-    let addr: crate::arm::lite6::Lite6Address = url
-        .parse()
-        .map_err(|e: String| anyhow::anyhow!("{e}; or rx200:///dev/ttyUSB0 for an RX200"))?;
-    let arm = crate::arm::lite6::Lite6Arm::connect(addr, model.clone())?;
-    eprintln!("armlab: connected to {} ({})", url, arm.version());
-    Ok(Box::new(arm))
-}
-
 /// The station a run asks for (arm, world, camera, script loaded, not started); `Err(code)`
 /// when the script does not load (the reason is printed).
 pub(super) fn station(a: &RunArgs) -> anyhow::Result<Result<Runtime, i32>> {
-    let model = Arc::new(load_robot(&a.robot)?);
-    let start = model.pose(&a.start).with_context(|| {
-        format!(
-            "--start {}: {} has no such pose (it has: {})",
-            a.start,
-            model.name(),
-            model.poses().keys().cloned().collect::<Vec<_>>().join(", ")
-        )
-    })?;
-    let arm: Box<dyn crate::arm::Arm> = match &a.arm {
-        Some(url) if !a.sim => {
-            if a.speed != Pace::Real(1.0) {
-                bail!("--speed applies to the simulator; a real arm runs in real time");
-            }
-            open_arm(url, &model)?
-        }
-        _ => Box::new(SimArm::new(model.clone(), Joints::from_slice(&start)?)),
-    };
-    // The workcell first (the robot's station's): the script's `config.workcell` reads it.
-    let w = crate::config::workcell::load_workcell(model.workcell_name())?;
-    let mut opts = RuntimeOptions::new(&a.script);
-    opts.workcell = Some(Arc::new(w.clone()));
-    opts.pace = a.speed;
-    opts.camera_fps = a.camera_fps;
-    opts.auto_run = a.auto_run;
-    opts.seed = a.seed;
-    opts.data_dir = super::robot_data_dir(&a.data, None, &model);
-    opts.sag_file = a.sag.clone();
-    opts.provenance = Some(run_stamp(a, &model, &opts.data_dir, arm.describe()));
-    opts.host.watchdog = Duration::from_millis(a.watchdog_ms);
-    for kv in &a.args {
-        let Some((k, v)) = kv.split_once('=') else {
-            bail!("--arg {kv:?}: write key=value");
-        };
-        opts.args.insert(k.to_string(), v.to_string());
+    build(builder(a)?)
+}
+
+/// `armlab run`'s flags as the station's choices.
+fn builder(a: &RunArgs) -> anyhow::Result<StationBuilder> {
+    let b = StationBuilder::new(&a.script, &a.robot)?;
+    let data = super::robot_data_dir(&a.data, None, b.model());
+    let mut b = b
+        .arm(ArmChoice::from_flags(a.sim, a.arm.as_deref()))
+        .start(&a.start)
+        .pieces(Pieces::from_flag(a.scene.as_deref()))
+        .pace(a.speed)
+        .camera_fps(a.camera_fps)
+        .auto_run(a.auto_run)
+        .seed(a.seed)
+        .data_dir(data)
+        .sag_file(a.sag.clone())
+        .watchdog(Duration::from_millis(a.watchdog_ms))
+        .args_written(&a.args)?
+        .saved_intrinsics(a.intrinsics == "saved")
+        .stop_on_signals();
+    if let Some(c) = &a.camera {
+        b = b.camera(c.parse()?);
     }
-    let mut rt = match Runtime::new(opts, arm, model.clone()) {
-        Ok(rt) => rt,
-        Err(e) => {
-            eprintln!("armlab: {}: {}", a.script.display(), e.message);
-            return Ok(Err(1));
+    Ok(b)
+}
+
+/// Builds a command's station; a script that does not load is said and gives exit code 1.
+pub(super) fn build(b: StationBuilder) -> anyhow::Result<Result<Runtime, i32>> {
+    match b.build() {
+        Ok(rt) => Ok(Ok(rt)),
+        Err(e @ BuildError::Script { .. }) => {
+            eprintln!("armlab: {e}");
+            Ok(Err(1))
         }
-    };
-    // From here a signal stops the arm first (it no longer ends the process where it stands).
-    crate::runtime::signals::install(rt.estop_line()).map_err(anyhow::Error::msg)?;
-    // The camera (the simulator's by default): the workcell says where the board and tags are.
-    let world = if a.arm.is_none() || a.sim {
-        let world = Arc::new(std::sync::Mutex::new(build_world(a, &w, &model)?));
-        rt.attach_world(world.clone());
-        Some(world)
-    } else {
-        None
-    };
-    if world.is_some()
-        && w.sag
-        && let Some(sag) = model.sag()
-    {
-        // The simulated arm gives way, as a real one does; without a fitted model nothing
-        // aims it, and a student should hear why the tool lands low.
-        let mut s = rt
-            .station()
-            .lock()
-            .map_err(|_| anyhow::anyhow!("the station lock is poisoned"))?;
-        if s.aim.lock().map(|m| m.is_none()).unwrap_or(false) {
-            s.log(
-                crate::runtime::log_book::Level::Warn,
-                "runtime",
-                format!(
-                    "the simulated {} sags ([sim] arm_sag in config/{}.toml) and this station has no sag.json: the tool lands up to {:.0} mm low on the board; run scripts/tasks/calibrate_volume.lua once (or pass --sag FILE)",
-                    model.name(),
-                    model.workcell_name(),
-                    sag.board_worst_mm(&model, w.cubes.large_mm / 2.0)
-                ),
-            );
-        }
+        Err(e) => Err(e.into()),
     }
-    if let Some(cam) = open_camera(a, &w, world.as_ref())? {
-        rt.attach_camera(cam, w).map_err(anyhow::Error::msg)?;
-        if a.intrinsics == "saved" {
-            rt.use_saved_intrinsics().map_err(anyhow::Error::msg)?;
-        }
-    }
-    Ok(Ok(rt))
 }

@@ -10,6 +10,11 @@ impl Runtime {
         lock(&self.station).world = Some(world);
     }
 
+    /// The simulator's pieces, if the station has them.
+    pub fn world(&self) -> Option<Arc<Mutex<crate::sim::world::World>>> {
+        lock(&self.station).world.clone()
+    }
+
     /// Gives the station a camera looking at `workcell` (which becomes the station's: the
     /// simulated camera's may carry other noise settings); a saved calibration under the data
     /// directory is loaded.

@@ -5,6 +5,7 @@
 
 mod actions;
 mod attach;
+pub mod builder;
 pub mod estop;
 pub mod job;
 pub mod log_book;

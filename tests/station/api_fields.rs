@@ -414,19 +414,12 @@ end
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("failures.lua");
     std::fs::write(&path, script).unwrap();
-    let m = std::sync::Arc::new(armlab::kin::load::load_robot("lite6").unwrap());
-    let mut opts = armlab::runtime::RuntimeOptions::new(&path);
-    opts.watch = false;
-    opts.pace = armlab::runtime::Pace::Max;
-    opts.data_dir = dir.path().join("data");
-    let arm = armlab::arm::sim::SimArm::new(m.clone(), m.pose("home").unwrap());
-    let gripper = m.gripper().copied();
-    let mut rt = armlab::runtime::Runtime::new(opts, Box::new(arm), m).unwrap();
-    if world {
-        let w = armlab::config::workcell::load_workcell("workcell").unwrap();
-        let sim = armlab::sim::world::World::new(w.cubes).with_gripper(gripper.unwrap());
-        rt.attach_world(std::sync::Arc::new(std::sync::Mutex::new(sim)));
-    }
+    let mut rt = common::bare_station(&path)
+        .data_dir(dir.path().join("data"))
+        .world(world)
+        .pieces(armlab::runtime::builder::Pieces::Given(Vec::new()))
+        .build()
+        .unwrap();
     rt.start();
     let status = rt.run_until_done(60.0, |_| {});
     assert_eq!(status, TaskStatus::Finished, "{}", common::log_of(&rt));

@@ -421,21 +421,25 @@ fn record_then_replay_gives_identical_detections() {
 
 #[test]
 fn calibrate_script_on_the_simulated_station() {
-    use armlab::runtime::{Runtime, RuntimeOptions, TaskStatus};
+    use armlab::runtime::TaskStatus;
+    use armlab::runtime::builder::CameraChoice;
     let dir = tempfile::tempdir().unwrap();
-    let m = std::sync::Arc::new(armlab::kin::load::load_robot("lite6").unwrap());
     let script = std::path::Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/scripts/tasks/calibrate.lua"
     ));
-    let mut opts = RuntimeOptions::new(script);
-    opts.watch = false;
-    opts.data_dir = dir.path().to_path_buf();
-    opts.args.insert("images".into(), "true".into());
-    let arm = armlab::arm::sim::SimArm::new(m.clone(), m.pose("home").unwrap());
-    let mut rt = Runtime::new(opts.clone(), Box::new(arm), m.clone()).unwrap();
-    let (w, cam) = noisy_camera(9);
-    rt.attach_camera(Box::new(cam), w.clone()).unwrap();
+    let station = |seed: u64| {
+        let (w, cam) = noisy_camera(seed);
+        let rt = crate::common::bare_station(script)
+            .data_dir(dir.path())
+            .arg("images", "true")
+            .workcell(w.clone())
+            .camera(CameraChoice::Given(Box::new(cam)))
+            .build()
+            .unwrap();
+        (rt, w)
+    };
+    let (mut rt, w) = station(9);
     rt.start();
     let status = rt.run_until_done(10.0, |_| {});
     let log: String = rt
@@ -452,10 +456,7 @@ fn calibrate_script_on_the_simulated_station() {
         .unwrap()
         .unwrap();
     assert!((saved.pose.position() - w.camera.position()).norm() < 5.0);
-    let arm = armlab::arm::sim::SimArm::new(m.clone(), m.pose("home").unwrap());
-    let mut rt2 = Runtime::new(opts, Box::new(arm), m).unwrap();
-    let (w2, cam2) = noisy_camera(10);
-    rt2.attach_camera(Box::new(cam2), w2).unwrap();
+    let (rt2, _) = station(10);
     assert!(
         rt2.snapshot().camera.unwrap().position.is_some(),
         "the calibration was loaded at start"

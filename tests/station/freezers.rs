@@ -3,18 +3,11 @@
 //! target whose metamethods call back into the API. Whatever the script does, the e-stop stops
 //! the arm within one tick and ends the task; the watchdog's error cannot be caught.
 
-use armlab::arm::sim::SimArm;
+use crate::common;
 use armlab::arm::{Arm, ArmMode};
-use armlab::kin::RobotModel;
-use armlab::kin::load::load_robot;
-use armlab::runtime::{Pace, Runtime, RuntimeOptions, TaskStatus};
+use armlab::runtime::{Pace, Runtime, TaskStatus};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use std::time::{Duration, Instant};
-
-fn model() -> Arc<RobotModel> {
-    Arc::new(load_robot("lite6").unwrap())
-}
 
 /// The freezers, each after starting a long move that it does not wait for.
 const FREEZERS: [(&str, &str); 5] = [
@@ -52,14 +45,12 @@ fn script(dir: &Path, name: &str, body: &str) -> PathBuf {
 }
 
 fn runtime(script: &Path, watchdog: Duration) -> Runtime {
-    let mut opts = RuntimeOptions::new(script);
-    opts.watch = false;
-    opts.pace = Pace::Real(1.0);
-    opts.data_dir = script.parent().unwrap().join("data");
-    opts.host.watchdog = watchdog;
-    let m = model();
-    let home = m.pose("home").unwrap();
-    Runtime::new(opts, Box::new(SimArm::new(m.clone(), home)), m).unwrap()
+    common::bare_station(script)
+        .pace(Pace::Real(1.0))
+        .data_dir(script.parent().unwrap().join("data"))
+        .watchdog(watchdog)
+        .build()
+        .unwrap()
 }
 
 /// Runs `path` with a 100 ms watchdog until its task ends or `limit` passes; the runtime and

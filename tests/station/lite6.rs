@@ -1,12 +1,14 @@
 //! The Lite 6 driver against the fake controller over 127.0.0.1.
 
+use crate::common;
 use armlab::arm::lite6::{FakeLite6, FakeOptions, Fault, Lite6Address, Lite6Arm, ReportFault};
 use armlab::arm::sim::SimArm;
 use armlab::arm::{Arm, ArmMode, GripperCommand};
 use armlab::kin::load::load_robot;
 use armlab::kin::urdf::UrdfChain;
 use armlab::kin::{EndPoint, FkMethod, Pose, RobotModel};
-use armlab::runtime::{Pace, Runtime, RuntimeOptions, TaskStatus};
+use armlab::runtime::builder::ArmChoice;
+use armlab::runtime::{Pace, Runtime, TaskStatus};
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -49,12 +51,13 @@ fn runtime(script: &Path, arm: Box<dyn Arm>) -> Runtime {
 }
 
 fn runtime_with_watchdog(script: &Path, arm: Box<dyn Arm>, watchdog: Duration) -> Runtime {
-    let mut opts = RuntimeOptions::new(script);
-    opts.watch = false;
-    opts.pace = Pace::Real(1.0);
-    opts.data_dir = script.parent().unwrap().join("data");
-    opts.host.watchdog = watchdog;
-    Runtime::new(opts, arm, model()).unwrap()
+    common::bare_station(script)
+        .arm(ArmChoice::Given(arm))
+        .pace(Pace::Real(1.0))
+        .data_dir(script.parent().unwrap().join("data"))
+        .watchdog(watchdog)
+        .build()
+        .unwrap()
 }
 
 /// A script file `name` with `text` in `dir`.
@@ -374,12 +377,16 @@ fn vendor_fk_check_script_on_a_calibrated_fake_and_in_sim() {
     let dir = tempfile::tempdir().unwrap();
     let nominal = model().urdf().unwrap().clone();
     let f = fake(Some(armlab::cli::fake::perturbed(&nominal, 2.0, 7)));
-    let mut opts = RuntimeOptions::new(script);
-    opts.watch = false;
-    opts.pace = Pace::Real(1.0);
-    opts.data_dir = dir.path().to_path_buf();
-    opts.args.insert("n".into(), "200".into());
-    let mut rt = Runtime::new(opts.clone(), Box::new(connect(&f)), model()).unwrap();
+    let station = |arm: Box<dyn Arm>| {
+        common::bare_station(script)
+            .arm(ArmChoice::Given(arm))
+            .pace(Pace::Real(1.0))
+            .data_dir(dir.path())
+            .arg("n", "200")
+            .build()
+            .unwrap()
+    };
+    let mut rt = station(Box::new(connect(&f)));
     rt.start();
     assert_eq!(
         rt.run_until_done(60.0, |_| {}),
@@ -414,8 +421,7 @@ fn vendor_fk_check_script_on_a_calibrated_fake_and_in_sim() {
     assert!(csv.starts_with("q1,q2,q3,q4,q5,q6,vendor_x"));
     // In the simulator it says there is no vendor solver, and does not fail.
     let m = model();
-    let sim = SimArm::new(m.clone(), m.pose("home").unwrap());
-    let mut rt = Runtime::new(opts, Box::new(sim), m).unwrap();
+    let mut rt = station(Box::new(SimArm::new(m.clone(), m.pose("home").unwrap())));
     rt.start();
     assert_eq!(rt.run_until_done(10.0, |_| {}), TaskStatus::Finished);
     assert!(log_text(&rt).contains("no vendor solver"));

@@ -6,7 +6,6 @@
 
 use crate::common;
 
-use armlab::runtime::{Runtime, RuntimeOptions};
 use armlab::session::reader::Session;
 use armlab::session::timeline::Timeline;
 use std::io::BufRead;
@@ -100,17 +99,14 @@ fn record_teach_and_repeat(dir: &Path) -> String {
 
 /// The joints at every tick of the same run, made in this process without a recorder.
 fn reference_trace(dir: &Path) -> Vec<(f64, Vec<f64>)> {
-    let m = std::sync::Arc::new(armlab::kin::load::load_robot("lite6").unwrap());
-    let mut opts = RuntimeOptions::new(dir.join("scripts/tasks/teach_repeat.lua"));
-    opts.watch = false;
-    opts.data_dir = dir.join("data");
-    opts.host.lib_dir = dir.join("scripts/lib");
-    for kv in REPEAT.iter().skip(1).step_by(2) {
-        let (k, v) = kv.split_once('=').unwrap();
-        opts.args.insert(k.into(), v.into());
-    }
-    let arm = armlab::arm::sim::SimArm::new(m.clone(), m.pose("home").unwrap());
-    let mut rt = Runtime::new(opts, Box::new(arm), m).unwrap();
+    let args: Vec<&str> = REPEAT.iter().skip(1).step_by(2).copied().collect();
+    let mut rt = common::bare_station(&dir.join("scripts/tasks/teach_repeat.lua"))
+        .data_dir(dir.join("data"))
+        .lib_dir(dir.join("scripts/lib"))
+        .args_written(&args)
+        .unwrap()
+        .build()
+        .unwrap();
     rt.start();
     let mut trace = Vec::new();
     let mut last = f64::NAN;

@@ -7,7 +7,8 @@
 pub mod bin;
 pub mod timing;
 
-use armlab::runtime::{Runtime, RuntimeOptions};
+use armlab::runtime::Runtime;
+use armlab::runtime::builder::{CameraChoice, Pieces, StationBuilder};
 use armlab::sim::noise::NoiseModel;
 use armlab::sim::world::{Piece, World};
 use std::path::{Path, PathBuf};
@@ -27,35 +28,32 @@ pub fn sim_station(
 ) -> (Runtime, Arc<Mutex<World>>) {
     timing::stamp();
     prewarm();
-    let m = Arc::new(armlab::kin::load::load_robot("lite6").unwrap());
-    let mut opts = RuntimeOptions::new(script);
-    opts.watch = false;
-    opts.pace = armlab::runtime::Pace::Max;
-    opts.data_dir = data.to_path_buf();
-    opts.host.lib_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/lib");
+    let mut b = StationBuilder::new(script, "lite6")
+        .unwrap()
+        .watch(false)
+        .pace(armlab::runtime::Pace::Max)
+        .data_dir(data)
+        .lib_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/lib"))
+        .pieces(Pieces::Given(pieces))
+        .noise(noise)
+        .render_samples(samples);
     for (k, v) in args {
-        opts.args.insert(k.to_string(), v.to_string());
+        b = b.arg(k, v);
     }
-    let arm = armlab::arm::sim::SimArm::new(m.clone(), m.pose("home").unwrap());
-    let w = armlab::config::workcell::load_workcell("workcell").unwrap();
-    let mut world = World::new(w.cubes).with_gripper(*m.gripper().unwrap());
-    let mut rt = Runtime::new(opts, Box::new(arm), m).unwrap();
-    for p in pieces {
-        world.spawn(p).unwrap();
-    }
-    let world = Arc::new(Mutex::new(world));
-    rt.attach_world(world.clone());
-    let cam = armlab::camera::sim::SimCamera::new(
-        armlab::sim::render::Scene::from_workcell(&w).unwrap(),
-        w.intrinsics,
-        w.camera,
-        w.depth_scale,
-        noise,
-        samples,
-    )
-    .with_world(world.clone());
-    rt.attach_camera(Box::new(cam), w).unwrap();
+    let rt = b.build().unwrap();
+    let world = rt.world().unwrap();
     (rt, world)
+}
+
+/// A bare Lite 6 station running `script`, to be finished by the test: the simulated arm at
+/// home, no world, no camera, no file watching, the virtual clock.
+pub fn bare_station(script: &Path) -> StationBuilder {
+    timing::stamp();
+    StationBuilder::new(script, "lite6")
+        .unwrap()
+        .watch(false)
+        .world(false)
+        .camera(CameraChoice::Off)
 }
 
 /// Whether the full sets run: `ARMLAB_FULL=1` exactly (CI); anything else, or nothing, runs
