@@ -414,9 +414,9 @@ impl Stamp {
     }
 
     /// `value` serialised as pretty JSON with this stamp under `"provenance"`.
-    pub fn json_text<T: Serialize>(&self, value: &T) -> Result<String, String> {
-        let v = serde_json::to_value(value).map_err(|e| e.to_string())?;
-        serde_json::to_string_pretty(&self.into_json(v)).map_err(|e| e.to_string())
+    pub fn json_text<T: Serialize>(&self, value: &T) -> Result<String, serde_json::Error> {
+        let v = serde_json::to_value(value)?;
+        serde_json::to_string_pretty(&self.into_json(v))
     }
 
     /// `value` without the stamp [`Self::into_json`] put there (a `"provenance"` key that is

@@ -54,6 +54,12 @@ pub struct CommandRecord {
     pub error: Option<String>,
 }
 
+/// Why a pose or a path is refused, in words that name the part of the arm, the value and the
+/// limit (the callers say "rejected by the safety layer" once, with where on the move).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct Refusal(pub String);
+
 impl SafeArm {
     /// Wraps `inner`, checking against `model`'s limits and workspace.
     pub fn new(inner: Box<dyn Arm>, model: Arc<RobotModel>) -> SafeArm {
@@ -102,7 +108,8 @@ impl SafeArm {
             return self.inner.jog(velocities);
         }
         let q = self.inner.state().joints;
-        self.check_jog(&q, velocities).map_err(ArmError::Safety)?;
+        self.check_jog(&q, velocities)
+            .map_err(|r| ArmError::Safety(r.0))?;
         self.inner.jog(velocities)?;
         self.jog = Some(velocities.to_vec());
         Ok(())
@@ -195,23 +202,25 @@ impl SafeArm {
     /// Checks where the tool point and the gripper are at `q`: above the board and inside the
     /// workspace box, at the commanded joints and, for an arm whose config has a `[sag]`, where
     /// it really is once gravity has bent it (millimetres lower at the board's far side).
-    pub fn check_tool_point(&self, q: &[f64]) -> Result<(), String> {
+    pub fn check_tool_point(&self, q: &[f64]) -> Result<(), Refusal> {
         self.check_gripper_at(q)?;
         if let Some(sag) = self.model.sag() {
             let real = sag.real_joints(&self.model, q, 0.0);
             self.check_gripper_at(real.as_slice()).map_err(|e| {
-                format!("{e}, where the arm really is once it sags (its config's [sag])")
+                Refusal(format!(
+                    "{e}, where the arm really is once it sags (its config's [sag])"
+                ))
             })?;
         }
         Ok(())
     }
 
     /// [`Self::check_tool_point`] at joints `q` as they are (no sag).
-    fn check_gripper_at(&self, q: &[f64]) -> Result<(), String> {
+    fn check_gripper_at(&self, q: &[f64]) -> Result<(), Refusal> {
         let tool = self
             .model
             .fk(FkMethod::Pox, q, EndPoint::Tool)
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| Refusal(e.to_string()))?;
         let p = tool.p;
         let (min, max, floor) = match self.model.workspace() {
             Some(w) if w.allow_below_board => (w.min, w.max, w.min.z),
@@ -223,24 +232,24 @@ impl SafeArm {
             ),
         };
         if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
-            return Err(format!(
+            return Err(Refusal(format!(
                 "the tool point would be at {p:?}: not a real position"
-            ));
+            )));
         }
         // The board is a hard floor unless the workspace says nothing is there.
         if p.z < floor {
-            return Err(format!(
+            return Err(Refusal(format!(
                 "the tool point would be at z = {:.1} mm, {}",
                 p.z,
                 below(floor)
-            ));
+            )));
         }
         for (k, axis) in ["x", "y", "z"].iter().enumerate() {
             if p[k] < min[k] || p[k] > max[k] {
-                return Err(format!(
+                return Err(Refusal(format!(
                     "the tool point would be at {axis} = {:.1} mm, outside the workspace [{}, {}] mm",
                     p[k], min[k], max[k]
-                ));
+                )));
             }
         }
         let Some(g) = self.model.gripper() else {
@@ -256,18 +265,18 @@ impl SafeArm {
             let reach = axes.abs() * half;
             let (lo, hi) = (centre - reach, centre + reach);
             if lo.z < floor {
-                return Err(format!(
+                return Err(Refusal(format!(
                     "the {name} would reach z = {:.1} mm, {} with the tool point at ({:.1}, {:.1}, {:.1}) mm: raise the tool or point it down",
                     lo.z,
                     below(floor),
                     p.x,
                     p.y,
                     p.z
-                ));
+                )));
             }
             for (k, axis) in ["x", "y", "z"].iter().enumerate() {
                 if lo[k] < min[k] || hi[k] > max[k] {
-                    return Err(format!(
+                    return Err(Refusal(format!(
                         "the {name} would reach {axis} = {:.1} mm, outside the workspace [{}, {}] mm (tool point at ({:.1}, {:.1}, {:.1}) mm)",
                         if lo[k] < min[k] { lo[k] } else { hi[k] },
                         min[k],
@@ -275,7 +284,7 @@ impl SafeArm {
                         p.x,
                         p.y,
                         p.z
-                    ));
+                    )));
                 }
             }
         }
@@ -350,7 +359,7 @@ impl SafeArm {
     /// Checks the tool point at `samples` points of the joint-space line from `from` to `to`
     /// (`from` itself excluded, `to` included); the first one outside as (fraction of the way,
     /// why).
-    fn check_line(&self, from: &[f64], to: &[f64], samples: usize) -> Result<(), (f64, String)> {
+    fn check_line(&self, from: &[f64], to: &[f64], samples: usize) -> Result<(), (f64, Refusal)> {
         let mut q = vec![0.0; to.len()];
         for k in 1..=samples {
             let s = k as f64 / samples as f64;
@@ -388,7 +397,7 @@ fn gripper_reach(g: &crate::config::gripper::Gripper) -> f64 {
 impl SafeArm {
     /// Whether jogging at `v` (rad/s) from `q` stays inside for the next [`JOG_LOOKAHEAD_S`],
     /// checked at path-check spacing.
-    fn check_jog(&self, q: &[f64], v: &[f64]) -> Result<(), String> {
+    fn check_jog(&self, q: &[f64], v: &[f64]) -> Result<(), Refusal> {
         let ahead: Vec<f64> = q
             .iter()
             .zip(v)
@@ -398,8 +407,8 @@ impl SafeArm {
             .collect();
         let samples = self.samples_for(q, &ahead).map_err(|e| match e {
             // The caller says "rejected by the safety layer" once.
-            ArmError::Safety(why) => why,
-            other => other.to_string(),
+            ArmError::Safety(why) => Refusal(why),
+            other => Refusal(other.to_string()),
         })?;
         self.check_tool_point(q)?;
         self.check_line(q, &ahead, samples).map_err(|(_, why)| why)

@@ -203,36 +203,38 @@ pub fn write_png(
     (w, h): (usize, usize),
     data: PngData<'_>,
     fast: bool,
-) -> Result<(), String> {
+) -> Result<(), crate::camera::CameraError> {
     let (colour, depth, bytes): (_, _, std::borrow::Cow<'_, [u8]>) = match data {
         PngData::Rgb8(rgb) => {
             if rgb.len() != w * h * 3 {
-                return Err(format!(
+                return Err(crate::camera::CameraError::Failed(format!(
                     "{}: {} bytes for {w}×{h} RGB pixels",
                     path.display(),
                     rgb.len()
-                ));
+                )));
             }
             (png::ColorType::Rgb, png::BitDepth::Eight, rgb.into())
         }
         PngData::Grey16(d) => {
             if d.len() != w * h {
-                return Err(format!(
+                return Err(crate::camera::CameraError::Failed(format!(
                     "{}: {} samples for {w}×{h} pixels",
                     path.display(),
                     d.len()
-                ));
+                )));
             }
             // 16-bit PNG samples are big-endian.
             let be: Vec<u8> = d.iter().flat_map(|v| v.to_be_bytes()).collect();
             (png::ColorType::Grayscale, png::BitDepth::Sixteen, be.into())
         }
     };
-    let name = path
-        .file_name()
-        .ok_or_else(|| format!("{}: not a file name", path.display()))?;
+    let name = path.file_name().ok_or_else(|| {
+        crate::camera::CameraError::Failed(format!("{}: not a file name", path.display()))
+    })?;
     let tmp = path.with_file_name(format!(".{}.tmp", name.to_string_lossy()));
-    let fail = |e: &dyn std::fmt::Display| format!("cannot write {}: {e}", path.display());
+    let fail = |e: &dyn std::fmt::Display| {
+        crate::camera::CameraError::Failed(format!("cannot write {}: {e}", path.display()))
+    };
     let written = (|| {
         let file = std::fs::File::create(&tmp).map_err(|e| fail(&e))?;
         let mut buf = std::io::BufWriter::new(file);

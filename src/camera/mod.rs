@@ -54,6 +54,12 @@ pub enum CameraError {
     /// The device or file failed.
     #[error("camera failure: {0}")]
     Failed(String),
+    /// The station's camera thread has ended (shutting down, or it failed).
+    #[error("the camera thread has stopped")]
+    Stopped,
+    /// No frame came within this many seconds.
+    #[error("the camera gave no frame in {0} s")]
+    Timeout(u64),
 }
 
 /// A camera: the simulator's renderer, a replayed recording, or a RealSense.

@@ -249,16 +249,23 @@ impl CameraPose {
 
     /// A camera at `position` (mm) looking at `target`, with the image's "up" toward world −x
     /// (the arm's side of the board) as far as the view direction allows.
-    pub fn look_at(position: Vector3<f64>, target: Vector3<f64>) -> Result<CameraPose, String> {
+    pub fn look_at(
+        position: Vector3<f64>,
+        target: Vector3<f64>,
+    ) -> Result<CameraPose, crate::kin::ModelError> {
         let z = target - position;
         if z.norm() < 1e-9 {
-            return Err("the camera cannot look at its own position".into());
+            return Err(crate::kin::ModelError(
+                "the camera cannot look at its own position".into(),
+            ));
         }
         let z = z.normalize();
         // Image y (down) toward world +x, x = y × z.
         let down = Vector3::x() - z * z.dot(&Vector3::x());
         if down.norm() < 1e-6 {
-            return Err("the camera must not look along world x".into());
+            return Err(crate::kin::ModelError(
+                "the camera must not look along world x".into(),
+            ));
         }
         let y = down.normalize();
         let x = y.cross(&z);

@@ -69,14 +69,12 @@ fn names(dir: &Path, i: usize) -> (PathBuf, PathBuf) {
 pub fn save_rgb_png(path: &Path, rgb: &[u8], height: usize) -> Result<(), CameraError> {
     let width = rgb.len() / 3 / height.max(1);
     image_file::write_png(path, (width, height), PngData::Rgb8(rgb), false)
-        .map_err(CameraError::Failed)
 }
 
 /// Writes a z16 depth image as a 16-bit PNG (whole or not at all).
 pub fn save_depth_png(path: &Path, depth: &[u16], height: usize) -> Result<(), CameraError> {
     let width = depth.len() / height.max(1);
     image_file::write_png(path, (width, height), PngData::Grey16(depth), false)
-        .map_err(CameraError::Failed)
 }
 
 /// Writes `camera.json` for numbered frames into `dir` (made if missing): `frames` of them, or
@@ -118,10 +116,8 @@ pub fn save_frame_pngs(dir: &Path, rgb: &str, depth: &str, f: &Frame) -> Result<
     // encoder on a camera frame, and what a recording beside a running station needs. Any
     // PNG reader (OpenCV's included) reads the files.
     let size = (f.width, f.height);
-    image_file::write_png(&dir.join(rgb), size, PngData::Rgb8(&f.rgb), true)
-        .map_err(CameraError::Failed)?;
+    image_file::write_png(&dir.join(rgb), size, PngData::Rgb8(&f.rgb), true)?;
     image_file::write_png(&dir.join(depth), size, PngData::Grey16(&f.depth), true)
-        .map_err(CameraError::Failed)
 }
 
 /// Writes one frame's two PNGs.

@@ -194,7 +194,7 @@ fn run_one(
         tables: s.report().tables().to_vec(),
         figures: s.report().figures().to_vec(),
         failure,
-        stamp: (*s.provenance).clone(),
+        stamp: s.provenance().as_ref().clone(),
     })
 }
 

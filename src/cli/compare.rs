@@ -64,10 +64,10 @@ fn csv_records(text: &str) -> Vec<String> {
 }
 
 /// Reads a report folder's results.csv.
-pub fn read_results(dir: &Path) -> Result<Vec<Row>, String> {
+pub fn read_results(dir: &Path) -> anyhow::Result<Vec<Row>> {
     let path = dir.join("results.csv");
     let text = std::fs::read_to_string(&path).map_err(|e| {
-        format!(
+        anyhow::anyhow!(
             "{}: {e} (give a folder written by `armlab check … --report DIR`)",
             path.display()
         )
@@ -77,7 +77,7 @@ pub fn read_results(dir: &Path) -> Result<Vec<Row>, String> {
         let f = csv_fields(rec);
         if i == 0 {
             if f.first().map(String::as_str) != Some("check") {
-                return Err(format!(
+                return Err(anyhow::anyhow!(
                     "{}: the first line is not results.csv's header (check,criterion,result,…)",
                     path.display()
                 ));
@@ -88,7 +88,7 @@ pub fn read_results(dir: &Path) -> Result<Vec<Row>, String> {
             continue;
         }
         if f.len() < 5 {
-            return Err(format!(
+            return Err(anyhow::anyhow!(
                 "{}: record {} has {} fields, a results row has 6",
                 path.display(),
                 i + 1,
@@ -107,14 +107,14 @@ pub fn read_results(dir: &Path) -> Result<Vec<Row>, String> {
 }
 
 /// A report folder's stamp (provenance.json), if it has one.
-fn read_stamp(dir: &Path) -> Result<Option<Stamp>, String> {
+fn read_stamp(dir: &Path) -> anyhow::Result<Option<Stamp>> {
     let path = dir.join("provenance.json");
     match std::fs::read_to_string(&path) {
         Ok(t) => Stamp::of_json(&t)
             .map(Some)
-            .ok_or_else(|| format!("{}: no provenance stamp in it", path.display())),
+            .ok_or_else(|| anyhow::anyhow!("{}: no provenance stamp in it", path.display())),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-        Err(e) => Err(format!("{}: {e}", path.display())),
+        Err(e) => Err(anyhow::anyhow!("{}: {e}", path.display())),
     }
 }
 
@@ -130,8 +130,8 @@ fn cut(s: &str, n: usize) -> String {
 
 /// Prints the comparison; exit code 0 (a comparison is not a verdict).
 pub fn run(a: &Path, b: &Path) -> anyhow::Result<i32> {
-    let ra = read_results(a).map_err(anyhow::Error::msg)?;
-    let rb = read_results(b).map_err(anyhow::Error::msg)?;
+    let ra = read_results(a)?;
+    let rb = read_results(b)?;
     println!("A = {}\nB = {}\n", a.display(), b.display());
     let key = |r: &Row| (r.check.clone(), r.criterion.clone());
     let mut keys: Vec<(String, String)> = ra.iter().map(key).collect();
@@ -187,10 +187,7 @@ pub fn run(a: &Path, b: &Path) -> anyhow::Result<i32> {
     println!(
         "\n{same} criteria the same, {changed} different (✓ now passes, ✗ now fails, ≠ changed or only in one)"
     );
-    match (
-        read_stamp(a).map_err(anyhow::Error::msg)?,
-        read_stamp(b).map_err(anyhow::Error::msg)?,
-    ) {
+    match (read_stamp(a)?, read_stamp(b)?) {
         (Some(sa), Some(sb)) => {
             let d = sa.differences(&sb);
             if d.is_empty() {

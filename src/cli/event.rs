@@ -66,13 +66,16 @@ fn camera_score(
     event: Event,
     level: u32,
     elapsed: f64,
-) -> Result<(crate::events::Score, crate::events::observed::Observed), String> {
+) -> anyhow::Result<(crate::events::Score, crate::events::observed::Observed)> {
     let mut s = rt
         .station()
         .lock()
-        .map_err(|_| "the station lock is poisoned".to_string())?;
+        .map_err(|_| anyhow::anyhow!("the station lock is poisoned"))?;
     let now = s.now;
-    let vision = s.vision.as_mut().ok_or("this station has no camera")?;
+    let vision = s
+        .vision
+        .as_mut()
+        .ok_or_else(|| anyhow::anyhow!("this station has no camera"))?;
     vision.detect_blocks(now)?;
     let observed = crate::events::observed::pieces_from(&vision.blocks, &cell.cubes);
     Ok((
@@ -236,7 +239,7 @@ fn print_score(score: &crate::events::Score, full_marks: Option<i64>, elapsed: f
 
 /// The score of what the camera sees, and its breakdown where it differs from the world's.
 fn print_camera_score(
-    seen: &Result<(crate::events::Score, crate::events::observed::Observed), String>,
+    seen: &anyhow::Result<(crate::events::Score, crate::events::observed::Observed)>,
     score: &crate::events::Score,
 ) {
     match seen {
@@ -276,7 +279,7 @@ fn write_result(
     let stamp = rt
         .station()
         .lock()
-        .map(|s| (*s.provenance).clone())
+        .map(|s| s.provenance().as_ref().clone())
         .unwrap_or_else(|_| crate::provenance::Stamp::code());
     let text = serde_json::to_string_pretty(&stamp.into_json(result))?;
     crate::fsutil::write_atomic(file, text.as_bytes())?;

@@ -29,17 +29,17 @@ pub struct FakeRx200Args {
 pub const COMMANDS: &str = "overload ID | overheat ID | voltage ID | silent ID | answer ID | nonsense ID | cut | mend | slip TICKS | hand ID TICKS | garbage N";
 
 /// Parses one control line.
-pub fn parse_command(line: &str) -> Result<FakeFault, String> {
+pub fn parse_command(line: &str) -> anyhow::Result<FakeFault> {
     let w: Vec<&str> = line.split_whitespace().collect();
-    let num = |i: usize| -> Result<i64, String> {
+    let num = |i: usize| -> anyhow::Result<i64> {
         w.get(i)
-            .ok_or_else(|| format!("{line:?}: a number is missing"))?
+            .ok_or_else(|| anyhow::anyhow!("{line:?}: a number is missing"))?
             .parse::<i64>()
-            .map_err(|_| format!("{line:?}: {:?} is not a number", w[i]))
+            .map_err(|_| anyhow::anyhow!("{line:?}: {:?} is not a number", w[i]))
     };
-    let id = |i: usize| -> Result<u8, String> {
+    let id = |i: usize| -> anyhow::Result<u8> {
         let v = num(i)?;
-        u8::try_from(v).map_err(|_| format!("{line:?}: ID {v} is not 0..=255"))
+        u8::try_from(v).map_err(|_| anyhow::anyhow!("{line:?}: ID {v} is not 0..=255"))
     };
     Ok(match w.first().copied() {
         Some("overload") => FakeFault::Hardware {
@@ -68,7 +68,7 @@ pub fn parse_command(line: &str) -> Result<FakeFault, String> {
             let n = num(1)?.clamp(0, 65536) as usize;
             FakeFault::Garbage((0..n).map(|i| (i * 37 % 251) as u8 ^ 0xFF).collect())
         }
-        _ => return Err(format!("{line:?}: say {COMMANDS}")),
+        _ => return Err(anyhow::anyhow!("{line:?}: say {COMMANDS}")),
     })
 }
 
@@ -117,18 +117,18 @@ mod tests {
     #[test]
     fn commands_parse_and_refuse() {
         assert_eq!(
-            parse_command("overload 4"),
-            Ok(FakeFault::Hardware {
+            parse_command("overload 4").ok(),
+            Some(FakeFault::Hardware {
                 id: 4,
                 bits: hw::OVERLOAD
             })
         );
         assert_eq!(
-            parse_command("hand 1 99999"),
-            Ok(FakeFault::Hand { id: 1, ticks: 4095 })
+            parse_command("hand 1 99999").ok(),
+            Some(FakeFault::Hand { id: 1, ticks: 4095 })
         );
         for bad in ["", "overload", "overload x", "silent 300", "fly 1"] {
-            let e = parse_command(bad).unwrap_err();
+            let e = parse_command(bad).unwrap_err().to_string();
             assert!(e.contains(&format!("{bad:?}")), "{e}");
         }
     }

@@ -76,7 +76,7 @@ pub(super) fn start(
                 speed: l.speed,
             })
             .collect();
-        ((*s.provenance).clone(), joints, rt.tick())
+        (s.provenance().as_ref().clone(), joints, rt.tick())
     };
     // The files the stamp hashed are the ones the run loaded: the session keeps copies.
     let hashed = |h: &Option<crate::provenance::FilesHash>| -> Vec<PathBuf> {

@@ -2,6 +2,7 @@
 //! of its fingers and palm, for the simulator's grasps and collisions and for scripts that must
 //! know how far the open jaws reach (`config.robot.gripper`). Units: mm.
 
+use super::BadValue;
 use serde::Deserialize;
 
 /// The `[gripper]` table, as written.
@@ -29,7 +30,7 @@ pub struct Gripper {
 impl Gripper {
     /// Checks every dimension: finite and positive (the tip may be 0), fingers longer than the
     /// tip reaches.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), BadValue> {
         let fields = [
             ("stroke_mm", self.stroke_mm),
             ("finger_thick_mm", self.finger_thick_mm),
@@ -41,19 +42,19 @@ impl Gripper {
         ];
         for (key, v) in fields {
             if !(v.is_finite() && v > 0.0 && v < 1000.0) {
-                return Err(format!(
+                return Err(BadValue(format!(
                     "{key} = {v}: a length in mm, above 0 and below 1000"
-                ));
+                )));
             }
         }
         if !(self.finger_tip_mm.is_finite()
             && self.finger_tip_mm >= 0.0
             && self.finger_tip_mm < self.finger_len_mm)
         {
-            return Err(format!(
+            return Err(BadValue(format!(
                 "finger_tip_mm = {}: 0 or more and shorter than the fingers ({} mm)",
                 self.finger_tip_mm, self.finger_len_mm
-            ));
+            )));
         }
         Ok(())
     }

@@ -56,6 +56,20 @@ pub enum ConfigError {
     },
 }
 
+/// A value that parses but makes no sense (or a name that is none of the known ones), in
+/// words that quote it and say what to give; the loader that knows the file and the key makes
+/// it a [`ConfigError::Invalid`], the Lua API an error of the script's call.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct BadValue(pub String);
+
+impl BadValue {
+    /// Whether the words contain `s` (for tests of the messages).
+    pub fn says(&self, s: &str) -> bool {
+        self.0.contains(s)
+    }
+}
+
 /// The configuration directory: `$ARMLAB_CONFIG` if set, else `config/` of the station folder
 /// ([`root::root`]).
 pub fn config_dir() -> PathBuf {

@@ -1,5 +1,6 @@
 //! The simulated camera's noise settings (`[noise]` of a workcell config) and their named
 //! presets: plain numbers; `sim::noise` applies them to rendered frames.
+use super::BadValue;
 
 /// Noise settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -73,7 +74,7 @@ impl NoiseModel {
     };
 
     /// A named preset (see [`PRESETS`] and README "The camera"), or why not.
-    pub fn preset(name: &str, seed: u64) -> Result<NoiseModel, String> {
+    pub fn preset(name: &str, seed: u64) -> Result<NoiseModel, BadValue> {
         let base = NoiseModel {
             seed,
             ..NoiseModel::OFF
@@ -147,10 +148,10 @@ impl NoiseModel {
                 ..base
             },
             other => {
-                return Err(format!(
+                return Err(BadValue(format!(
                     "noise preset {other:?}: use {}",
                     PRESETS.join(", ")
-                ));
+                )));
             }
         })
     }

@@ -2,6 +2,7 @@
 //! rendering RGB) and the two cube sizes of `[cubes]` in `config/workcell.toml`, with the
 //! threshold between them derived from the sides (never written as a number anywhere else).
 
+use super::BadValue;
 use std::fmt;
 
 /// A block colour. The order is the rainbow order the events rank by (red first).
@@ -46,11 +47,11 @@ impl Colour {
     }
 
     /// The colour of a name, or an error quoting it and listing the names.
-    pub fn parse(name: &str) -> Result<Colour, String> {
+    pub fn parse(name: &str) -> Result<Colour, BadValue> {
         Colour::ALL
             .into_iter()
             .find(|c| c.name() == name)
-            .ok_or_else(|| format!("colour {name:?}: use {}", Colour::names()))
+            .ok_or_else(|| BadValue(format!("colour {name:?}: use {}", Colour::names())))
     }
 
     /// "red, orange, yellow, green, blue or purple", for messages.
@@ -110,11 +111,11 @@ impl CubeSize {
     }
 
     /// The size of a name, or an error quoting it.
-    pub fn parse(name: &str) -> Result<CubeSize, String> {
+    pub fn parse(name: &str) -> Result<CubeSize, BadValue> {
         CubeSize::ALL
             .into_iter()
             .find(|c| c.name() == name)
-            .ok_or_else(|| format!("size {name:?}: use large or small"))
+            .ok_or_else(|| BadValue(format!("size {name:?}: use large or small")))
     }
 }
 
@@ -135,12 +136,12 @@ pub struct Cubes {
 
 impl Cubes {
     /// Checks the sides: positive, finite, the large one larger.
-    pub fn new(large_mm: f64, small_mm: f64) -> Result<Cubes, String> {
+    pub fn new(large_mm: f64, small_mm: f64) -> Result<Cubes, BadValue> {
         if !(small_mm.is_finite() && small_mm > 0.0 && large_mm.is_finite() && large_mm > small_mm)
         {
-            return Err(format!(
+            return Err(BadValue(format!(
                 "large = {large_mm}, small = {small_mm}: both are cube sides in mm, the large one larger"
-            ));
+            )));
         }
         Ok(Cubes { large_mm, small_mm })
     }
@@ -214,13 +215,15 @@ impl Shape {
     }
 
     /// The shape called `name`.
-    pub fn parse(name: &str) -> Result<Shape, String> {
+    pub fn parse(name: &str) -> Result<Shape, BadValue> {
         Shape::ALL
             .iter()
             .copied()
             .find(|s| s.name() == name)
             .ok_or_else(|| {
-                format!("shape \"{name}\": use cube, cylinder, semicircle, wedge or arch")
+                BadValue(format!(
+                    "shape \"{name}\": use cube, cylinder, semicircle, wedge or arch"
+                ))
             })
     }
 
@@ -248,7 +251,9 @@ mod tests {
         }
         let e = Colour::parse("violet").unwrap_err();
         assert!(
-            e.contains("\"violet\"") && e.contains("red, orange") && e.contains("or purple"),
+            e.to_string().contains("\"violet\"")
+                && e.to_string().contains("red, orange")
+                && e.to_string().contains("or purple"),
             "{e}"
         );
         assert!(Colour::Red.rank() < Colour::Purple.rank());
@@ -265,6 +270,11 @@ mod tests {
         assert!(Cubes::new(20.0, 40.0).is_err());
         assert!(Cubes::new(f64::NAN, 20.0).is_err());
         assert_eq!(CubeSize::parse("large"), Ok(CubeSize::Large));
-        assert!(CubeSize::parse("huge").unwrap_err().contains("\"huge\""));
+        assert!(
+            CubeSize::parse("huge")
+                .unwrap_err()
+                .to_string()
+                .contains("\"huge\"")
+        );
     }
 }

@@ -64,9 +64,43 @@ fn absolute(p: &Path) -> PathBuf {
     std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf())
 }
 
+/// Why no station folder could be used.
+#[derive(Debug, thiserror::Error)]
+pub enum RootError {
+    /// A folder named by `--root` or `$ARMLAB_ROOT` is not a station folder.
+    #[error(
+        "{how} {dir}: that folder has no config/ (a station folder holds config/, scripts/ and data/; `armlab init {dir}` writes one)"
+    )]
+    NotAStation {
+        /// How it was named (`--root`, `$ARMLAB_ROOT`).
+        how: &'static str,
+        /// The folder.
+        dir: String,
+    },
+    /// This process already uses another station folder.
+    #[error("the station folder was already {dir} ({found_by})")]
+    AlreadySet {
+        /// The folder in use.
+        dir: String,
+        /// How it was found.
+        found_by: String,
+    },
+    /// The stock files could not be written.
+    #[error("{path}: {message}")]
+    Write {
+        /// The file or folder.
+        path: String,
+        /// What failed.
+        message: String,
+    },
+    /// Nowhere to unpack the stock files.
+    #[error("no station folder here and no $HOME to unpack the stock files under")]
+    NoHome,
+}
+
 /// Finds the station folder by the rule above (`explicit` is `--root`).
-pub fn resolve(explicit: Option<&Path>) -> Result<Root, String> {
-    let given = |dir: &Path, how: &str| -> Result<Root, String> {
+pub fn resolve(explicit: Option<&Path>) -> Result<Root, RootError> {
+    let given = |dir: &Path, how: &'static str| -> Result<Root, RootError> {
         if dir.join("config").is_dir() {
             Ok(Root {
                 dir: absolute(dir),
@@ -74,11 +108,10 @@ pub fn resolve(explicit: Option<&Path>) -> Result<Root, String> {
                 stock: false,
             })
         } else {
-            Err(format!(
-                "{how} {}: that folder has no config/ (a station folder holds config/, scripts/ and data/; `armlab init {}` writes one)",
-                dir.display(),
-                dir.display()
-            ))
+            Err(RootError::NotAStation {
+                how,
+                dir: dir.display().to_string(),
+            })
         }
     };
     if let Some(dir) = explicit {
@@ -126,7 +159,7 @@ pub fn root() -> &'static Root {
 
 /// Sets the station folder from `--root` (or the rule, with `None`); an error if it was
 /// already set to another folder.
-pub fn set_root(explicit: Option<&Path>) -> Result<&'static Root, String> {
+pub fn set_root(explicit: Option<&Path>) -> Result<&'static Root, RootError> {
     if explicit.is_none()
         && let Some(set) = ROOT.get()
     {
@@ -135,40 +168,41 @@ pub fn set_root(explicit: Option<&Path>) -> Result<&'static Root, String> {
     let r = resolve(explicit)?;
     let set = ROOT.get_or_init(|| r.clone());
     if set.dir != r.dir {
-        return Err(format!(
-            "the station folder was already {} ({})",
-            set.dir.display(),
-            set.found_by
-        ));
+        return Err(RootError::AlreadySet {
+            dir: set.dir.display().to_string(),
+            found_by: set.found_by.clone(),
+        });
     }
     Ok(set)
 }
 
 /// Writes the stock files into `dir` (a new station folder, with an empty `data/`); files that
 /// exist are kept unless `overwrite`. Returns how many were written.
-pub fn init(dir: &Path, overwrite: bool) -> Result<usize, String> {
+pub fn init(dir: &Path, overwrite: bool) -> Result<usize, RootError> {
+    let failed = |path: &Path, e: std::io::Error| RootError::Write {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    };
     let mut written = 0;
     for (rel, bytes) in stock_files() {
         let path = dir.join(rel);
         if path.exists() && !overwrite {
             continue;
         }
-        crate::fsutil::write_atomic(&path, bytes)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+        crate::fsutil::write_atomic(&path, bytes).map_err(|e| failed(&path, e))?;
         written += 1;
     }
-    std::fs::create_dir_all(dir.join("data"))
-        .map_err(|e| format!("{}: {e}", dir.join("data").display()))?;
+    std::fs::create_dir_all(dir.join("data")).map_err(|e| failed(&dir.join("data"), e))?;
     Ok(written)
 }
 
 /// The stock files unpacked (once per binary) under the user's data folder.
-fn unpacked_stock() -> Result<Root, String> {
+fn unpacked_stock() -> Result<Root, RootError> {
     let base = std::env::var_os("XDG_DATA_HOME")
         .filter(|d| !d.is_empty())
         .map(PathBuf::from)
         .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".local/share")))
-        .ok_or("no station folder here and no $HOME to unpack the stock files under")?;
+        .ok_or(RootError::NoHome)?;
     // One folder per build of the stock files, so an upgrade never mixes versions.
     let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
     for (rel, bytes) in stock_files() {
@@ -212,7 +246,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let e = resolve(Some(dir.path())).unwrap_err();
         assert!(
-            e.contains("has no config/") && e.contains("armlab init"),
+            e.to_string().contains("has no config/") && e.to_string().contains("armlab init"),
             "{e}"
         );
         assert!(init(dir.path(), false).unwrap() > 20);

@@ -4,6 +4,7 @@
 //! "SERVO OFFSETS"), and the gripper as Interbotix drives it (PWM, horn-and-arm fingers).
 //! Angles in the file are degrees where the name says `_deg`; everything else is rad, mm, ms.
 
+use super::BadValue;
 use super::dynamixel::{CENTRE_TICK, TICK_RAD, model_number};
 use serde::Deserialize;
 
@@ -135,77 +136,77 @@ impl ServoLayout {
 
     /// Checks the table against the robot's joints and limits (rad): IDs distinct and valid,
     /// models known, tick limits inside 0..=4095 and covering the joint's limits.
-    pub fn check(&self, joints: usize, limits: &[(f64, f64)]) -> Result<(), String> {
+    pub fn check(&self, joints: usize, limits: &[(f64, f64)]) -> Result<(), BadValue> {
         if self.joints.len() != joints {
-            return Err(format!(
+            return Err(BadValue(format!(
                 "joints: {} servos listed for a {joints}-joint arm (one entry per joint, base first)",
                 self.joints.len()
-            ));
+            )));
         }
         if !(9600..=4_500_000).contains(&self.baud) {
-            return Err(format!(
+            return Err(BadValue(format!(
                 "baud = {}: a Dynamixel bus runs at 9600 to 4500000",
                 self.baud
-            ));
+            )));
         }
         let mut seen = std::collections::BTreeSet::new();
         for id in self.all_ids() {
             if !(1..=252).contains(&id) {
-                return Err(format!("servo ID {id}: IDs are 1 to 252"));
+                return Err(BadValue(format!("servo ID {id}: IDs are 1 to 252")));
             }
             if !seen.insert(id) {
-                return Err(format!("servo ID {id} is listed twice"));
+                return Err(BadValue(format!("servo ID {id} is listed twice")));
             }
         }
         for (i, j) in self.joints.iter().enumerate() {
             if model_number(&j.model).is_none() {
-                return Err(format!(
+                return Err(BadValue(format!(
                     "joints[{i}].model = {:?}: say \"XM430-W350\" or \"XL430-W250\"",
                     j.model
-                ));
+                )));
             }
             let [lo, hi] = j.ticks;
             if !(0..=4095).contains(&lo) || !(0..=4095).contains(&hi) || lo >= hi {
-                return Err(format!(
+                return Err(BadValue(format!(
                     "joints[{i}].ticks = [{lo}, {hi}]: two ticks in 0..=4095, the smaller first"
-                ));
+                )));
             }
             if !(j.offset_deg.is_finite() && j.offset_deg.abs() <= 180.0) {
-                return Err(format!(
+                return Err(BadValue(format!(
                     "joints[{i}].offset_deg = {}: degrees within ±180",
                     j.offset_deg
-                ));
+                )));
             }
             if let Some(&(qlo, qhi)) = limits.get(i) {
                 // The joint's limits must be reachable by the servo (one tick of rounding).
                 let (tlo, thi) = (j.ticks_for(qlo), j.ticks_for(qhi));
                 if tlo < lo - 1 || thi > hi + 1 {
-                    return Err(format!(
+                    return Err(BadValue(format!(
                         "joints[{i}]: the joint's limits [{:.2}°, {:.2}°] need ticks [{tlo}, {thi}], outside the servo's [{lo}, {hi}]; narrow position_limits or widen ticks",
                         qlo.to_degrees(),
                         qhi.to_degrees()
-                    ));
+                    )));
                 }
             }
         }
         let g = &self.gripper;
         if model_number(&g.model).is_none() {
-            return Err(format!(
+            return Err(BadValue(format!(
                 "gripper.model = {:?}: say \"XM430-W350\" or \"XL430-W250\"",
                 g.model
-            ));
+            )));
         }
         if !(1..=885).contains(&g.pwm) {
-            return Err(format!("gripper.pwm = {}: 1 to 885", g.pwm));
+            return Err(BadValue(format!("gripper.pwm = {}: 1 to 885", g.pwm)));
         }
         if !(g.horn_radius_mm > 0.0
             && g.arm_length_mm > g.horn_radius_mm
             && g.arm_length_mm < 200.0)
         {
-            return Err(format!(
+            return Err(BadValue(format!(
                 "gripper: horn_radius_mm = {} and arm_length_mm = {}: positive, the arm longer than the horn",
                 g.horn_radius_mm, g.arm_length_mm
-            ));
+            )));
         }
         let (fmin, fmax) = (
             g.finger_at(-std::f64::consts::FRAC_PI_2),
@@ -213,15 +214,15 @@ impl ServoLayout {
         );
         let [f0, f1] = g.finger_mm;
         if !(f0 > fmin && f1 < fmax && f0 < f1) {
-            return Err(format!(
+            return Err(BadValue(format!(
                 "gripper.finger_mm = [{f0}, {f1}]: the linkage reaches {fmin:.1} to {fmax:.1} mm; give closed < open inside it"
-            ));
+            )));
         }
         if !(self.shadow_tolerance_deg > 0.0 && self.shadow_tolerance_deg < 45.0) {
-            return Err(format!(
+            return Err(BadValue(format!(
                 "shadow_tolerance_deg = {}: degrees above 0 and below 45",
                 self.shadow_tolerance_deg
-            ));
+            )));
         }
         Ok(())
     }

@@ -2,6 +2,7 @@
 //! validated into [`Workcell`], the one model of the workcell that the simulator, vision, the
 //! events' layouts and scoring, the dashboard and Lua (`config.workcell`) all read.
 
+use super::BadValue;
 use super::pieces::{Colour, CubeSize, Cubes};
 use super::{ConfigError, read_toml};
 use crate::camera::model::{CameraPose, DepthSensor, Intrinsics};
@@ -481,7 +482,7 @@ pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
             size: raw.tags.size,
         });
     }
-    let cubes = Cubes::new(raw.cubes.large, raw.cubes.small).map_err(|e| err("cubes", e))?;
+    let cubes = Cubes::new(raw.cubes.large, raw.cubes.small).map_err(|e| err("cubes", e.0))?;
     let density_kg_m3 = raw.cubes.density_kg_m3;
     if !(density_kg_m3.is_finite() && density_kg_m3 > 0.0 && density_kg_m3 < 20_000.0) {
         return Err(err(
@@ -515,7 +516,7 @@ pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
         ));
     }
     let camera = CameraPose::look_at(Vector3::from(c.position), Vector3::from(c.look_at))
-        .map_err(|e| err("camera.look_at", e))?;
+        .map_err(|e| err("camera.look_at", e.0))?;
     let intrinsics = Intrinsics {
         width: c.width,
         height: c.height,
@@ -527,7 +528,7 @@ pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
     };
     let depth_sensor = match &c.depth {
         None => DepthSensor::aligned(&intrinsics),
-        Some(d) => parse_depth_sensor(d).map_err(|e| err("camera.depth", e))?,
+        Some(d) => parse_depth_sensor(d).map_err(|e| err("camera.depth", e.0))?,
     };
     let noise = parse_noise(&raw.noise, &err)?;
     let blocks = parse_blocks(file, &raw.blocks, &cubes)?;
@@ -554,7 +555,7 @@ pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
     let mut colours = Vec::new();
     for (name, c) in &v.colours {
         let key = format!("vision.colours.{name}");
-        let colour = Colour::parse(name).map_err(|e| err(&key, e))?;
+        let colour = Colour::parse(name).map_err(|e| err(&key, e.0))?;
         if c.hue.iter().any(|h| !(0.0..=180.0).contains(h)) {
             return Err(err(
                 &format!("{key}.hue"),
@@ -633,28 +634,28 @@ pub fn load_workcell_file(file: &Path) -> Result<Workcell, ConfigError> {
 }
 
 /// `[camera.depth]`, checked: a plausible image and a small offset from the colour camera.
-fn parse_depth_sensor(d: &DepthTable) -> Result<DepthSensor, String> {
+fn parse_depth_sensor(d: &DepthTable) -> Result<DepthSensor, BadValue> {
     if d.width == 0 || d.height == 0 || d.width > MAX_IMAGE_SIDE || d.height > MAX_IMAGE_SIDE {
-        return Err(format!(
+        return Err(BadValue(format!(
             "{}×{} px: width and height from 1 to {MAX_IMAGE_SIDE}",
             d.width, d.height
-        ));
+        )));
     }
     let fine = |v: f64| v.is_finite() && v > 0.0;
     if !(fine(d.fx) && fine(d.fy) && d.cx.is_finite() && d.cy.is_finite()) {
-        return Err(format!(
+        return Err(BadValue(format!(
             "fx {} and fy {} must be positive, cx {} and cy {} numbers",
             d.fx, d.fy, d.cx, d.cy
-        ));
+        )));
     }
     // A depth sensor sits beside the colour lens: centimetres and a few degrees, not more.
     let within = |key: &str, v: &[f64; 3], limit: f64, unit: &str| {
         if v.iter().all(|a| a.is_finite() && a.abs() <= limit) {
             Ok(())
         } else {
-            Err(format!(
+            Err(BadValue(format!(
                 "{key} {v:?}: each within ±{limit} {unit} of the colour camera's"
-            ))
+            )))
         }
     };
     within("rotation_rpy", &d.rotation_rpy, 0.2, "rad about the axes")?;
@@ -687,10 +688,10 @@ fn parse_noise(
 ) -> Result<super::noise::NoiseModel, ConfigError> {
     use super::noise::NoiseModel;
     let Some(n) = table else {
-        return NoiseModel::preset("default", 0).map_err(|e| err("noise.preset", e));
+        return NoiseModel::preset("default", 0).map_err(|e| err("noise.preset", e.0));
     };
     let mut m = NoiseModel::preset(n.preset.as_deref().unwrap_or("default"), 0)
-        .map_err(|e| err("noise.preset", e))?;
+        .map_err(|e| err("noise.preset", e.0))?;
     let check = |key: &str,
                  v: Option<f64>,
                  lo: f64,
@@ -855,13 +856,13 @@ fn parse_blocks(
     let mut blocks: Vec<BlockPlacement> = Vec::new();
     for (i, b) in raw.iter().enumerate() {
         let key = format!("blocks[{i}]");
-        let colour = Colour::parse(&b.colour).map_err(|e| err(&key, e))?;
+        let colour = Colour::parse(&b.colour).map_err(|e| err(&key, e.0))?;
         let size = CubeSize::parse(&b.size)
             .map(|c| cubes.side(c))
-            .map_err(|e| err(&key, e))?;
+            .map_err(|e| err(&key, e.0))?;
         let shape = match &b.shape {
             None => super::pieces::Shape::Cube,
-            Some(name) => super::pieces::Shape::parse(name).map_err(|e| err(&key, e))?,
+            Some(name) => super::pieces::Shape::parse(name).map_err(|e| err(&key, e.0))?,
         };
         let z = match b.on {
             None => 0.0,

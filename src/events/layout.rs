@@ -2,6 +2,7 @@
 //! which sizes and colours, whether they start stacked, and the distractors.
 
 use super::Event;
+use super::EventError;
 use crate::config::pieces::{Colour, CubeSize, Cubes};
 use crate::config::workcell::Workcell;
 use crate::sim::scenes::{SceneSpec, generate};
@@ -50,9 +51,12 @@ fn both_sizes(n: usize) -> Vec<CubeSize> {
 }
 
 /// The level's contents, or why there is no such level.
-fn level_spec(event: Event, level: u32) -> Result<Level, String> {
+fn level_spec(event: Event, level: u32) -> Result<Level, EventError> {
     if !(1..=3).contains(&level) {
-        return Err(format!("{} has levels 1–3, not {level}", event.script()));
+        return Err(EventError::NoLevel {
+            event: event.script(),
+            level,
+        });
     }
     let rgb = || Colours::Fixed(vec![Colour::Red, Colour::Green, Colour::Blue]);
     let none = Vec::new;
@@ -156,7 +160,12 @@ fn all_distractors() -> Vec<Shape> {
 
 /// The starting layout of `event` at `level` from `seed` in `cell`, with its tags kept clear;
 /// ids are left for the world to give.
-pub fn layout(event: Event, level: u32, seed: u64, cell: &Workcell) -> Result<Vec<Piece>, String> {
+pub fn layout(
+    event: Event,
+    level: u32,
+    seed: u64,
+    cell: &Workcell,
+) -> Result<Vec<Piece>, EventError> {
     let l = level_spec(event, level)?;
     let n = l.sizes.len();
     let cubes = &cell.cubes;
@@ -316,6 +325,6 @@ mod tests {
     #[test]
     fn a_level_that_does_not_exist_is_named() {
         let e = layout(Event::LineEmUp, 4, 1, &cell()).unwrap_err();
-        assert!(e.contains("levels 1–3, not 4"), "{e}");
+        assert!(e.to_string().contains("levels 1–3, not 4"), "{e}");
     }
 }

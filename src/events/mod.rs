@@ -12,6 +12,30 @@ use crate::config::workcell::Workcell;
 use crate::sim::shapes::Shape;
 use crate::sim::world::Piece;
 
+/// Why an event cannot be set up.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum EventError {
+    /// No event of that name.
+    #[error("no event {name}: say one of {known}")]
+    Unknown {
+        /// The name given.
+        name: String,
+        /// The events' names.
+        known: String,
+    },
+    /// The event has no such level.
+    #[error("{event} has levels 1–3, not {level}")]
+    NoLevel {
+        /// The event's name.
+        event: &'static str,
+        /// The level asked for.
+        level: u32,
+    },
+    /// The starting layout could not be placed.
+    #[error(transparent)]
+    Layout(#[from] crate::sim::world::WorldError),
+}
+
 /// The events armlab can run and score.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Event {
@@ -58,13 +82,16 @@ impl Event {
     ];
 
     /// The event called `name` (the script's file name).
-    pub fn parse(name: &str) -> Result<Event, String> {
+    pub fn parse(name: &str) -> Result<Event, EventError> {
         Event::ALL
             .into_iter()
             .find(|e| e.script() == name)
             .ok_or_else(|| {
                 let names: Vec<&str> = Event::ALL.iter().map(|e| e.script()).collect();
-                format!("no event {name}: say one of {}", names.join(", "))
+                EventError::Unknown {
+                    name: name.to_string(),
+                    known: names.join(", "),
+                }
             })
     }
 
@@ -90,7 +117,7 @@ impl Event {
 
     /// The starting layout for `level` from `seed` in `cell` (its cubes, its tags kept
     /// clear).
-    pub fn layout(self, level: u32, seed: u64, cell: &Workcell) -> Result<Vec<Piece>, String> {
+    pub fn layout(self, level: u32, seed: u64, cell: &Workcell) -> Result<Vec<Piece>, EventError> {
         layout::layout(self, level, seed, cell)
     }
 
@@ -162,7 +189,7 @@ mod tests {
         }
         let e = Event::parse("free_throw").unwrap_err();
         assert!(
-            e.contains("line_em_up") && e.contains("stack_em_high"),
+            e.to_string().contains("line_em_up") && e.to_string().contains("stack_em_high"),
             "{e}"
         );
     }

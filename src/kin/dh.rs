@@ -55,12 +55,16 @@ pub struct DhChain {
 impl DhChain {
     /// A chain from rows and an end transform. Fails if there are no rows or more than
     /// [`MAX_JOINTS`].
-    pub fn new(convention: DhConvention, rows: &[DhRow], end: Frame) -> Result<DhChain, String> {
+    pub fn new(
+        convention: DhConvention,
+        rows: &[DhRow],
+        end: Frame,
+    ) -> Result<DhChain, super::ModelError> {
         if rows.is_empty() || rows.len() > MAX_JOINTS {
-            return Err(format!(
+            return Err(super::ModelError(format!(
                 "a DH chain needs 1 to {MAX_JOINTS} rows, got {}",
                 rows.len()
-            ));
+            )));
         }
         Ok(Self::build(convention, rows, end))
     }
@@ -92,19 +96,19 @@ impl DhChain {
         convention: DhConvention,
         flat: &[f64],
         joints: usize,
-    ) -> Result<DhChain, String> {
+    ) -> Result<DhChain, super::ModelError> {
         if !flat.len().is_multiple_of(4) {
-            return Err(format!(
+            return Err(super::ModelError(format!(
                 "a flat DH list holds rows of 4 values, got {} values",
                 flat.len()
-            ));
+            )));
         }
         if joints == 0 || joints * 4 > flat.len() {
-            return Err(format!(
+            return Err(super::ModelError(format!(
                 "joint count {joints} needs {} values, the list has {}",
                 joints * 4,
                 flat.len()
-            ));
+            )));
         }
         let rows: Vec<DhRow> = flat
             .chunks_exact(4)

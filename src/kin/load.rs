@@ -51,20 +51,20 @@ pub fn build_model(file: &Path, raw: ArmFile) -> Result<RobotModel, ConfigError>
     v.count("pox.screws", raw.pox.screws.len(), n)?;
     let mut screws = Vec::with_capacity(n);
     for (i, s) in raw.pox.screws.iter().enumerate() {
-        screws.push(Screw::new(*s).map_err(|m| v.err(&format!("pox.screws[{i}]"), m))?);
+        screws.push(Screw::new(*s).map_err(|m| v.err(&format!("pox.screws[{i}]"), m.0))?);
     }
     let m = v.rigid("pox.m", &raw.pox.m)?;
-    let pox = PoxChain::new(m, &screws).map_err(|e| v.err("pox.screws", e))?;
+    let pox = PoxChain::new(m, &screws).map_err(|e| v.err("pox.screws", e.0))?;
 
     let tool = tool_of(&v, &raw)?;
 
-    raw.gripper.check().map_err(|e| v.err("gripper", e))?;
+    raw.gripper.check().map_err(|e| v.err("gripper", e.0))?;
     if let Some(b) = &raw.body {
-        b.check(n).map_err(|e| v.err("body", e))?;
+        b.check(n).map_err(|e| v.err("body", e.0))?;
     }
     if let Some(sv) = &raw.servos {
         let lims: Vec<(f64, f64)> = raw.position_limits.iter().map(|l| (l[0], l[1])).collect();
-        sv.check(n, &lims).map_err(|e| v.err("servos", e))?;
+        sv.check(n, &lims).map_err(|e| v.err("servos", e.0))?;
     }
     if let Some(wc) = &raw.workcell
         && (wc.is_empty() || wc.contains(['/', '\\']) || wc.starts_with('.'))
@@ -75,7 +75,7 @@ pub fn build_model(file: &Path, raw: ArmFile) -> Result<RobotModel, ConfigError>
         ));
     }
     if let Some(sg) = &raw.sag {
-        sg.check(n).map_err(|e| v.err("sag", e))?;
+        sg.check(n).map_err(|e| v.err("sag", e.0))?;
     }
 
     let workspace = workspace_of(&v, &raw)?;
@@ -85,7 +85,7 @@ pub fn build_model(file: &Path, raw: ArmFile) -> Result<RobotModel, ConfigError>
         None => None,
         Some(u) => {
             v.count("urdf.origins", u.origins.len(), n)?;
-            Some(super::urdf::UrdfChain::new(&u.origins).map_err(|e| v.err("urdf.origins", e))?)
+            Some(super::urdf::UrdfChain::new(&u.origins).map_err(|e| v.err("urdf.origins", e.0))?)
         }
     };
     let model = RobotModel::new(
@@ -101,7 +101,7 @@ pub fn build_model(file: &Path, raw: ArmFile) -> Result<RobotModel, ConfigError>
         workspace,
         poses,
     )
-    .map_err(|e| v.err("pox", e))?
+    .map_err(|e| v.err("pox", e.0))?
     .with_gripper(raw.gripper);
     let model = match raw.body {
         Some(b) => model.with_body(b),
@@ -113,7 +113,7 @@ pub fn build_model(file: &Path, raw: ArmFile) -> Result<RobotModel, ConfigError>
     };
     let model = model.with_station(raw.servos, raw.workcell);
     match urdf {
-        Some(u) => model.with_urdf(u).map_err(|e| v.err("urdf", e)),
+        Some(u) => model.with_urdf(u).map_err(|e| v.err("urdf", e.0)),
         None => Ok(model),
     }
 }
@@ -295,7 +295,7 @@ impl Validator<'_> {
             None => Frame::IDENTITY,
         };
         let rows: Vec<DhRow> = t.rows.iter().map(|r| DhRow::from_array(*r)).collect();
-        DhChain::new(convention, &rows, end).map_err(|e| self.err(key, e))
+        DhChain::new(convention, &rows, end).map_err(|e| self.err(key, e.0))
     }
 
     /// A row-major 4×4 that must be a rigid transform.

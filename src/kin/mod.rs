@@ -90,6 +90,13 @@ impl std::ops::Deref for Joints {
     }
 }
 
+/// A kinematic model that cannot be built as given (rows, screws, a chain of the wrong
+/// length, a controller's parameters that do not parse): the words name the part, quote the
+/// value and say what to give.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct ModelError(pub String);
+
 /// A joint vector of the wrong length.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
 #[error("expected {expected} joint angles, got {got}")]

@@ -124,7 +124,7 @@ impl RobotModel {
         tool: Frame,
         workspace: Option<Workspace>,
         poses: BTreeMap<String, Vec<f64>>,
-    ) -> Result<RobotModel, String> {
+    ) -> Result<RobotModel, super::ModelError> {
         let n = joint_names.len();
         let mdh = mdh.unwrap_or_else(|| dh.to_modified());
         for (what, got) in [
@@ -134,7 +134,9 @@ impl RobotModel {
             ("pox", pox.joints()),
         ] {
             if got != n {
-                return Err(format!("{what} has {got} joints, the robot has {n}"));
+                return Err(super::ModelError(format!(
+                    "{what} has {got} joints, the robot has {n}"
+                )));
             }
         }
         let structure = IkStructure::detect(&pox);
@@ -219,14 +221,17 @@ impl RobotModel {
 
     /// The same robot with a URDF-form chain: the nominal joint origins from the config, or a
     /// per-arm calibration read from a controller (register 8).
-    pub fn with_urdf(mut self, chain: super::urdf::UrdfChain) -> Result<RobotModel, String> {
+    pub fn with_urdf(
+        mut self,
+        chain: super::urdf::UrdfChain,
+    ) -> Result<RobotModel, super::ModelError> {
         if chain.joints() != self.joints() {
-            return Err(format!(
+            return Err(super::ModelError(format!(
                 "the URDF chain has {} joints, {} has {}",
                 chain.joints(),
                 self.name,
                 self.joints()
-            ));
+            )));
         }
         self.urdf = Some(chain);
         Ok(self)
@@ -292,7 +297,7 @@ impl RobotModel {
 
     /// The firmware's flat DH list chained by our code, followed by this robot's fixed end
     /// frame for that convention (the list carries only the rows).
-    pub fn firmware_chain(&self, flat: &[f64]) -> Result<DhChain, String> {
+    pub fn firmware_chain(&self, flat: &[f64]) -> Result<DhChain, super::ModelError> {
         let end = match self.firmware_dh {
             DhConvention::Modified => *self.mdh.end(),
             DhConvention::Standard => *self.dh.end(),

@@ -21,22 +21,22 @@ pub struct Screw {
 impl Screw {
     /// A screw from `[w1, w2, w3, v1, v2, v3]`, checked: `w` must be a unit vector and `v` must
     /// be `−w × p` for some point `p` (equivalently `w · v = 0`: a pure rotation, no pitch).
-    pub fn new(wv: [f64; 6]) -> Result<Screw, String> {
+    pub fn new(wv: [f64; 6]) -> Result<Screw, super::ModelError> {
         let w = Vector3::new(wv[0], wv[1], wv[2]);
         let v = Vector3::new(wv[3], wv[4], wv[5]);
         let norm = w.norm();
         if (norm - 1.0).abs() > SCREW_TOLERANCE {
-            return Err(format!(
+            return Err(super::ModelError(format!(
                 "axis w = [{}, {}, {}] has length {norm}, it must be a unit vector",
                 w.x, w.y, w.z
-            ));
+            )));
         }
         let pitch = w.dot(&v);
         if pitch.abs() > SCREW_TOLERANCE * v.norm().max(1.0) {
-            return Err(format!(
+            return Err(super::ModelError(format!(
                 "v = [{}, {}, {}] is not −w × p for any point p (w·v = {pitch}, must be 0 for a revolute joint)",
                 v.x, v.y, v.z
-            ));
+            )));
         }
         Ok(Screw { w, v })
     }
@@ -72,12 +72,12 @@ pub struct PoxChain {
 
 impl PoxChain {
     /// A chain from its end frame at zero and 1 to [`MAX_JOINTS`] screws.
-    pub fn new(m: Frame, screws: &[Screw]) -> Result<PoxChain, String> {
+    pub fn new(m: Frame, screws: &[Screw]) -> Result<PoxChain, super::ModelError> {
         if screws.is_empty() || screws.len() > MAX_JOINTS {
-            return Err(format!(
+            return Err(super::ModelError(format!(
                 "a PoX chain needs 1 to {MAX_JOINTS} screws, got {}",
                 screws.len()
-            ));
+            )));
         }
         let blank = Screw {
             w: Vector3::z(),
@@ -193,9 +193,9 @@ mod tests {
     #[test]
     fn screw_validation_messages() {
         let e = Screw::new([0.0, 0.0, 2.0, 0.0, 0.0, 0.0]).unwrap_err();
-        assert!(e.contains("unit vector"), "{e}");
+        assert!(e.to_string().contains("unit vector"), "{e}");
         let e = Screw::new([0.0, 0.0, 1.0, 0.0, 0.0, 5.0]).unwrap_err();
-        assert!(e.contains("−w × p"), "{e}");
+        assert!(e.to_string().contains("−w × p"), "{e}");
         let s = Screw::new([0.0, 1.0, 0.0, -243.3, 0.0, 0.0]).unwrap();
         assert!((s.point() - Vector3::new(0.0, 0.0, 243.3)).norm() < 1e-12);
         let back = Screw::from_axis(s.w, s.point());

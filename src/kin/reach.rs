@@ -17,9 +17,32 @@ pub fn top_down(x: f64, y: f64, z: f64, yaw: f64) -> Pose {
     }
 }
 
+/// No wrist yaw gives a top-down grasp at a point.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error(
+    "no top-down grasp at ({x:.1}, {y:.1}, {z:.1}) mm, {r:.0} mm from the base, at any wrist yaw: {last}"
+)]
+pub struct NoTopDownGrasp {
+    /// The point (mm).
+    pub x: f64,
+    /// The point (mm).
+    pub y: f64,
+    /// The point (mm).
+    pub z: f64,
+    /// Its distance from the base axis (mm).
+    pub r: f64,
+    /// Why the last yaw tried failed.
+    pub last: String,
+}
+
 /// Ok(a yaw that works) if a top-down grasp at (x, y, z) has an IK solution within the joint
 /// limits (yaws tried every 15°); otherwise why not.
-pub fn top_down_reachable(model: &RobotModel, x: f64, y: f64, z: f64) -> Result<f64, String> {
+pub fn top_down_reachable(
+    model: &RobotModel,
+    x: f64,
+    y: f64,
+    z: f64,
+) -> Result<f64, NoTopDownGrasp> {
     let seed = model
         .pose("home")
         .unwrap_or_else(|| super::Joints::zeros(model.joints()));
@@ -32,9 +55,7 @@ pub fn top_down_reachable(model: &RobotModel, x: f64, y: f64, z: f64) -> Result<
         }
     }
     let r = (x * x + y * y).sqrt();
-    Err(format!(
-        "no top-down grasp at ({x:.1}, {y:.1}, {z:.1}) mm, {r:.0} mm from the base, at any wrist yaw: {last}"
-    ))
+    Err(NoTopDownGrasp { x, y, z, r, last })
 }
 
 /// Reachability on a grid: rows from y_max down to y_min, columns from x_min to x_max, every
@@ -67,6 +88,6 @@ mod tests {
         let m = crate::kin::load::load_robot("lite6").unwrap();
         assert!(top_down_reachable(&m, 250.0, 0.0, 19.0).is_ok());
         let e = top_down_reachable(&m, 450.0, 450.0, 19.0).unwrap_err();
-        assert!(e.contains("636 mm from the base"), "{e}");
+        assert!(e.to_string().contains("636 mm from the base"), "{e}");
     }
 }

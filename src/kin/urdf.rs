@@ -17,19 +17,22 @@ pub struct UrdfChain {
 
 impl UrdfChain {
     /// From rows `[x, y, z, roll, pitch, yaw]` (mm, rad), one per joint.
-    pub fn new(rows: &[[f64; 6]]) -> Result<UrdfChain, String> {
+    pub fn new(rows: &[[f64; 6]]) -> Result<UrdfChain, super::ModelError> {
         if rows.is_empty() || rows.len() > MAX_JOINTS {
-            return Err(format!(
+            return Err(super::ModelError(format!(
                 "a chain needs 1 to {MAX_JOINTS} joint origins, got {}",
                 rows.len()
-            ));
+            )));
         }
         if let Some((i, r)) = rows
             .iter()
             .enumerate()
             .find(|(_, r)| r.iter().any(|v| !v.is_finite()))
         {
-            return Err(format!("origin {} {r:?} must be finite", i + 1));
+            return Err(super::ModelError(format!(
+                "origin {} {r:?} must be finite",
+                i + 1
+            )));
         }
         let mut origins = [Frame::IDENTITY; MAX_JOINTS];
         let mut all = [[0.0; 6]; MAX_JOINTS];
@@ -74,28 +77,30 @@ impl UrdfChain {
 
     /// Parses register 8's data: valid u8, dof u8, robot type u8, then 6 × (x, y, z in m;
     /// roll, pitch, yaw in rad) as f32 LE. Lengths in the chain are mm.
-    pub fn from_register8(data: &[u8]) -> Result<UrdfChain, String> {
+    pub fn from_register8(data: &[u8]) -> Result<UrdfChain, super::ModelError> {
         if data.len() < 3 {
-            return Err(format!(
+            return Err(super::ModelError(format!(
                 "calibration reply has {} bytes, expected 3 + 168",
                 data.len()
-            ));
+            )));
         }
         let (valid, dof) = (data[0], data[1] as usize);
         if valid == 0 {
-            return Err(
+            return Err(super::ModelError(
                 "the controller reports no valid kinematic calibration (valid flag 0)".into(),
-            );
+            ));
         }
         if dof == 0 || dof > MAX_JOINTS {
-            return Err(format!("calibration reports {dof} joints"));
+            return Err(super::ModelError(format!(
+                "calibration reports {dof} joints"
+            )));
         }
         let need = 3 + 4 * 6 * dof;
         if data.len() < need {
-            return Err(format!(
+            return Err(super::ModelError(format!(
                 "calibration reply has {} bytes, {dof} joints need {need}",
                 data.len()
-            ));
+            )));
         }
         let f = |k: usize| {
             let o = 3 + 4 * k;
@@ -171,6 +176,7 @@ mod tests {
         assert!(
             UrdfChain::from_register8(&[0, 6, 9])
                 .unwrap_err()
+                .to_string()
                 .contains("no valid")
         );
         assert!(UrdfChain::from_register8(&[1, 6, 9, 0, 0]).is_err());

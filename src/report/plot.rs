@@ -21,8 +21,30 @@ fn font() {
     });
 }
 
-fn err<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> String + '_ {
-    move |e| format!("drawing {}: {e}", path.display())
+/// Why a figure was not made.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum PlotError {
+    /// The data cannot make this figure (nothing to plot, sizes that do not match).
+    #[error("{0}")]
+    Data(String),
+    /// Drawing or writing the image failed.
+    #[error("{what} {path}: {message}")]
+    Output {
+        /// "drawing" or "writing".
+        what: &'static str,
+        /// The figure's file.
+        path: String,
+        /// The library's words.
+        message: String,
+    },
+}
+
+fn err<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> PlotError + '_ {
+    move |e| PlotError::Output {
+        what: "drawing",
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
 }
 
 /// Draws with `f` on a white `size` canvas and writes it to `path` as a PNG (OpenCV's encoder,
@@ -30,8 +52,8 @@ fn err<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> String + '_ {
 fn render(
     path: &Path,
     size: (u32, u32),
-    f: impl FnOnce(&DrawingArea<BitMapBackend, Shift>) -> Result<(), String>,
-) -> Result<(), String> {
+    f: impl FnOnce(&DrawingArea<BitMapBackend, Shift>) -> Result<(), PlotError>,
+) -> Result<(), PlotError> {
     font();
     let mut buf = vec![0u8; size.0 as usize * size.1 as usize * 3];
     {
@@ -40,8 +62,13 @@ fn render(
         f(&root)?;
         root.present().map_err(err(path))?;
     }
-    crate::camera::replay::save_rgb_png(path, &buf, size.1 as usize)
-        .map_err(|e| format!("writing {}: {e}", path.display()))
+    crate::camera::replay::save_rgb_png(path, &buf, size.1 as usize).map_err(|e| {
+        PlotError::Output {
+            what: "writing",
+            path: path.display().to_string(),
+            message: e.to_string(),
+        }
+    })
 }
 
 /// A tick label for a value on an axis spanning `span`: scientific for tiny spans (FK noise is
@@ -82,10 +109,12 @@ pub fn histogram(
     x_label: &str,
     values: &[f64],
     bins: usize,
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     let v = finite(values);
     if v.is_empty() {
-        return Err(format!("histogram {title:?}: no finite values to plot"));
+        return Err(PlotError::Data(format!(
+            "histogram {title:?}: no finite values to plot"
+        )));
     }
     let bins = bins.clamp(1, 200);
     let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
@@ -136,9 +165,9 @@ pub fn scatter_panels(
     title: &str,
     y_label: &str,
     panels: &[(String, Vec<(f64, f64)>)],
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     if panels.is_empty() {
-        return Err(format!("scatter {title:?}: no panels"));
+        return Err(PlotError::Data(format!("scatter {title:?}: no panels")));
     }
     let cols = panels.len().min(3);
     let rows = panels.len().div_ceil(cols);
@@ -189,14 +218,14 @@ pub fn matrix(
     rows: &[String],
     cols: &[String],
     counts: &[Vec<f64>],
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     if rows.is_empty() || cols.is_empty() || counts.len() != rows.len() {
-        return Err(format!(
+        return Err(PlotError::Data(format!(
             "matrix {title:?}: {} rows of counts for {} row labels and {} columns",
             counts.len(),
             rows.len(),
             cols.len()
-        ));
+        )));
     }
     let (w, h) = SIZE;
     render(path, SIZE, |root| {
@@ -251,14 +280,14 @@ pub fn heat_map(
     rows: &[String],
     cols: &[String],
     percent: &[Vec<f64>],
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     if rows.is_empty() || cols.is_empty() || percent.len() != rows.len() {
-        return Err(format!(
+        return Err(PlotError::Data(format!(
             "heat map {title:?}: {} rows of values for {} row labels and {} columns",
             percent.len(),
             rows.len(),
             cols.len()
-        ));
+        )));
     }
     let (w, h) = SIZE;
     render(path, SIZE, |root| {
@@ -313,7 +342,7 @@ pub fn bool_map(
     step: f64,
     map: &[Vec<bool>],
     marks: &[(f64, f64, String)],
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     // y across (as the board lies in front of the arm), x up.
     render(path, (SIZE.0, SIZE.0 * 6 / 10), |root| {
         let mut chart = ChartBuilder::on(root)
@@ -366,9 +395,9 @@ pub fn value_maps(
     y: [f64; 2],
     step: f64,
     panels: &[(String, Vec<Vec<Option<f64>>>)],
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     if panels.is_empty() {
-        return Err(format!("value maps {title:?}: no panels"));
+        return Err(PlotError::Data(format!("value maps {title:?}: no panels")));
     }
     let top = panels
         .iter()
@@ -529,7 +558,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let e = histogram(&dir.path().join("x.png"), "FK error", "mm", &[f64::NAN], 5).unwrap_err();
         assert!(
-            e.contains("FK error") && e.contains("no finite values"),
+            e.to_string().contains("FK error") && e.to_string().contains("no finite values"),
             "{e}"
         );
         let e = matrix(
@@ -540,7 +569,7 @@ mod tests {
             &[],
         )
         .unwrap_err();
-        assert!(e.contains("0 rows of counts"), "{e}");
+        assert!(e.to_string().contains("0 rows of counts"), "{e}");
     }
 }
 
@@ -577,13 +606,13 @@ const LINE_COLOURS: [RGBColor; 6] = [
 
 /// Panels of lines against x (2 columns when there are more than 2), written to `path`:
 /// joint traces with their limits shaded and waypoints and cycles marked, paths, speeds.
-pub fn line_panels(path: &Path, title: &str, panels: &[LinePanel]) -> Result<(), String> {
+pub fn line_panels(path: &Path, title: &str, panels: &[LinePanel]) -> Result<(), PlotError> {
     if panels.is_empty()
         || panels
             .iter()
             .all(|p| p.series.iter().all(|s| s.1.is_empty()))
     {
-        return Err(format!("{title:?}: nothing to plot"));
+        return Err(PlotError::Data(format!("{title:?}: nothing to plot")));
     }
     let cols = if panels.len() > 2 { 2 } else { panels.len() };
     let rows = panels.len().div_ceil(cols);

@@ -153,12 +153,15 @@ impl Runtime {
         let now = s.now;
         let found = match s.vision.as_mut() {
             None => Err("this station has no camera".to_string()),
-            Some(v) => v.detect_blocks(now).map(|()| {
-                v.blocks
-                    .iter()
-                    .filter(|b| b.distractor.is_none() && !b.covered)
-                    .count()
-            }),
+            Some(v) => v
+                .detect_blocks(now)
+                .map(|()| {
+                    v.blocks
+                        .iter()
+                        .filter(|b| b.distractor.is_none() && !b.covered)
+                        .count()
+                })
+                .map_err(|e| e.to_string()),
         };
         match found {
             Ok(n) => s.log(Level::Info, "dashboard", format!("{n} blocks seen")),

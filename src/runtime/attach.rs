@@ -2,17 +2,18 @@
 //! calibrations found in the data folder), and the saved intrinsics.
 
 use super::*;
+use crate::vision::error::VisionError;
 
 impl Runtime {
     /// Gives the station the simulator's pieces: the gripper grasps and drops them, collisions
     /// are logged, and `world.*` in Lua reads and changes them.
     pub fn attach_world(&mut self, world: Arc<Mutex<crate::sim::world::World>>) {
-        lock(&self.station).world = Some(world);
+        lock(&self.station).set_world(world);
     }
 
     /// The simulator's pieces, if the station has them.
     pub fn world(&self) -> Option<Arc<Mutex<crate::sim::world::World>>> {
-        lock(&self.station).world.clone()
+        lock(&self.station).world().cloned()
     }
 
     /// Gives the station a camera looking at `workcell` (which becomes the station's: the
@@ -22,7 +23,7 @@ impl Runtime {
         &mut self,
         camera: Box<dyn crate::camera::Camera>,
         workcell: crate::config::workcell::Workcell,
-    ) -> Result<(), String> {
+    ) -> Result<(), VisionError> {
         let tracker = crate::vision::tags::TagTracker::new(
             crate::vision::tags::TagDetector::new(
                 crate::vision::tags::TagDetector::STATION_DECIMATION,
@@ -75,28 +76,30 @@ impl Runtime {
 
     /// Uses the intrinsics saved by `calib.intrinsics` (`DATA/intrinsics.json`) instead of the
     /// camera's own, for every frame from now on; returns what was loaded, for people.
-    pub fn use_saved_intrinsics(&mut self) -> Result<String, String> {
+    pub fn use_saved_intrinsics(&mut self) -> Result<String, VisionError> {
         let path = station::VisionState::intrinsics_path(&self.opts.data_dir);
         let fit = crate::vision::intrinsics::IntrinsicsFit::load(&path)?.ok_or_else(|| {
-            format!(
+            VisionError::File(format!(
                 "no saved intrinsics at {}: run scripts/tasks/calibrate_intrinsics.lua first",
                 path.display()
-            )
+            ))
         })?;
         let mut s = lock(&self.station);
         let Some(v) = s.vision.as_mut() else {
-            return Err("this station has no camera".into());
+            return Err(
+                crate::camera::CameraError::NoDevice("this station has no camera".into()).into(),
+            );
         };
         let own = v.worker.intrinsics();
         if (own.width, own.height) != (fit.intrinsics.width, fit.intrinsics.height) {
-            return Err(format!(
+            return Err(VisionError::Input(format!(
                 "{} is for {}×{} images, the camera gives {}×{}",
                 path.display(),
                 fit.intrinsics.width,
                 fit.intrinsics.height,
                 own.width,
                 own.height
-            ));
+            )));
         }
         v.intrinsics_override = Some(fit.intrinsics);
         v.frame = None;

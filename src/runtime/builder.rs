@@ -128,13 +128,13 @@ pub enum BuildError {
     Camera(#[from] crate::camera::CameraError),
     /// The simulator's pieces cannot be placed as asked.
     #[error("the simulator's pieces: {0}")]
-    Pieces(String),
+    Pieces(#[from] crate::sim::world::WorldError),
     /// The camera's vision (tag detector, saved calibrations) could not be set up.
-    #[error("{0}")]
-    Vision(String),
+    #[error(transparent)]
+    Vision(#[from] crate::vision::error::VisionError),
     /// The stop on signals could not be installed.
-    #[error("{0}")]
-    Signals(String),
+    #[error(transparent)]
+    Signals(#[from] super::signals::SetupError),
     /// The script does not load (syntax, a missing module): the person fixes the file.
     #[error("{}: {}", script.display(), error.message)]
     Script {
@@ -362,12 +362,12 @@ impl StationBuilder {
         let mut rt = Runtime::new(opts, arm, self.model.clone())
             .map_err(|error| BuildError::Script { script, error })?;
         if self.stop_on_signals {
-            super::signals::install(rt.estop_line()).map_err(BuildError::Signals)?;
+            super::signals::install(rt.estop_line())?;
         }
         if let Some(text) = connected {
             lock(rt.station()).log(Level::Info, "arm", text);
         }
-        lock(rt.station()).event = self.event.take();
+        lock(rt.station()).set_event(self.event.take());
         let world = if self.world.unwrap_or(sim_arm) {
             let world = Arc::new(Mutex::new(self.make_world(&w)?));
             rt.attach_world(world.clone());
@@ -378,9 +378,9 @@ impl StationBuilder {
         };
         let saved_intrinsics = self.saved_intrinsics;
         if let Some(cam) = self.make_camera(&w, world, sim_arm)? {
-            rt.attach_camera(cam, w).map_err(BuildError::Vision)?;
+            rt.attach_camera(cam, w)?;
             if saved_intrinsics {
-                rt.use_saved_intrinsics().map_err(BuildError::Vision)?;
+                rt.use_saved_intrinsics()?;
             }
         }
         Ok(rt)
@@ -441,7 +441,7 @@ impl StationBuilder {
             return;
         };
         let mut s = lock(rt.station());
-        if s.aim.lock().map(|m| m.is_none()).unwrap_or(false) {
+        if s.sag_model().is_none() {
             let text = format!(
                 "the simulated {} sags ([sim] arm_sag in config/{}.toml) and this station has no sag.json: the tool lands up to {:.0} mm low on the board; run scripts/tasks/calibrate_volume.lua once (or pass --sag FILE)",
                 self.model.name(),
@@ -464,8 +464,7 @@ impl StationBuilder {
             CameraChoice::Default if !sim_arm => None,
             CameraChoice::Off => None,
             CameraChoice::Default | CameraChoice::Sim => {
-                let scene =
-                    crate::sim::render::Scene::from_workcell(w).map_err(BuildError::Choice)?;
+                let scene = crate::sim::render::Scene::from_workcell(w)?;
                 let noise = self.noise.unwrap_or(NoiseModel {
                     seed: self.opts.seed,
                     ..w.noise
@@ -569,7 +568,7 @@ pub fn connect_arm(
 /// block sizes and density.
 pub fn pieces_world(pieces: Pieces, seed: u64, w: &Workcell) -> Result<World, BuildError> {
     let placed = |blocks: &[crate::config::workcell::BlockPlacement]| {
-        World::from_placements(blocks, w.cubes).map_err(BuildError::Pieces)
+        World::from_placements(blocks, w.cubes)
     };
     let mut world = match pieces {
         Pieces::Workcell => placed(&w.blocks)?,
@@ -580,15 +579,15 @@ pub fn pieces_world(pieces: Pieces, seed: u64, w: &Workcell) -> Result<World, Bu
                 ..crate::sim::scenes::SceneSpec::of(&w.cubes)
             };
             let mut world = World::new(w.cubes);
-            for p in crate::sim::scenes::generate(&spec, seed).map_err(BuildError::Pieces)? {
-                world.spawn(p).map_err(BuildError::Pieces)?;
+            for p in crate::sim::scenes::generate(&spec, seed)? {
+                world.spawn(p)?;
             }
             world
         }
         Pieces::Given(list) => {
             let mut world = World::new(w.cubes);
             for p in list {
-                world.spawn(p).map_err(BuildError::Pieces)?;
+                world.spawn(p)?;
             }
             world
         }

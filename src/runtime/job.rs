@@ -13,7 +13,7 @@ use std::time::Duration;
 #[derive(Debug)]
 pub enum JobOutput {
     /// A report figure drawn and written.
-    Figure(Result<(), String>),
+    Figure(Result<(), crate::report::plot::PlotError>),
     /// A checkerboard's inner corners (px), or `None` if it was not in view.
     Corners(Result<Option<Vec<[f64; 2]>>, VisionError>),
     /// An intrinsic calibration.
@@ -24,9 +24,49 @@ pub enum JobOutput {
     Blocks(Result<Vec<crate::vision::blocks::BlockDetection>, VisionError>),
 }
 
+/// Why a job gave no output: the calls that start and take it used out of turn, or its thread.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum JobError {
+    /// Another job is still running (one at a time: the task waits for each).
+    #[error(
+        "{what}: {running} is still running; wait for it (the API function that starts it also waits)"
+    )]
+    Busy {
+        /// The work asked for.
+        what: &'static str,
+        /// The work running.
+        running: &'static str,
+    },
+    /// The thread could not be started.
+    #[error("{what}: could not start a thread for it: {reason}")]
+    Spawn {
+        /// The work.
+        what: &'static str,
+        /// The OS's words.
+        reason: String,
+    },
+    /// A result call without its start.
+    #[error("no {0} was started")]
+    NotStarted(String),
+    /// A result call before the job ended.
+    #[error("the {0} is still running: call the API function that waits for it")]
+    StillRunning(String),
+    /// The work panicked.
+    #[error("internal error: the thread doing {0} failed")]
+    Panicked(&'static str),
+    /// A result call found another kind of job's output.
+    #[error("internal error: {wanted} was waited for, but the job was {got}")]
+    Unexpected {
+        /// The output the call wanted.
+        wanted: String,
+        /// The job that ran.
+        got: &'static str,
+    },
+}
+
 impl JobOutput {
     /// The error for a result call that found another kind of job's output.
-    pub fn unexpected(&self, wanted: &str) -> String {
+    pub fn unexpected(&self, wanted: &str) -> JobError {
         let got = match self {
             JobOutput::Figure(_) => "a figure",
             JobOutput::Corners(_) => "a corner search",
@@ -34,7 +74,10 @@ impl JobOutput {
             JobOutput::VolumeFit(_) => "a volume fit",
             JobOutput::Blocks(_) => "a block detection",
         };
-        format!("internal error: {wanted} was waited for, but the job was {got}")
+        JobError::Unexpected {
+            wanted: wanted.to_string(),
+            got,
+        }
     }
 }
 
@@ -104,7 +147,7 @@ impl Job {
     pub fn spawn(
         what: &'static str,
         work: impl FnOnce() -> JobOutput + Send + 'static,
-    ) -> Result<Job, String> {
+    ) -> Result<Job, JobError> {
         let done = Arc::new(Signal::default());
         let guard = BumpOnDrop(done.clone());
         let handle = std::thread::Builder::new()
@@ -113,7 +156,10 @@ impl Job {
                 let _guard = guard;
                 work()
             })
-            .map_err(|e| format!("{what}: could not start a thread for it: {e}"))?;
+            .map_err(|e| JobError::Spawn {
+                what,
+                reason: e.to_string(),
+            })?;
         Ok(Job { what, handle, done })
     }
 
@@ -134,11 +180,9 @@ impl Job {
     }
 
     /// The job's output, waiting for it if it is still running.
-    pub fn join(self) -> Result<JobOutput, String> {
+    pub fn join(self) -> Result<JobOutput, JobError> {
         let what = self.what;
-        self.handle
-            .join()
-            .map_err(|_| format!("internal error: the thread doing {what} failed"))
+        self.handle.join().map_err(|_| JobError::Panicked(what))
     }
 }
 
@@ -164,6 +208,6 @@ mod tests {
         let job = Job::spawn("a failing test", || panic!("on purpose")).unwrap();
         assert!(job.waiter().wait(Duration::from_secs(5)));
         let e = job.join().unwrap_err();
-        assert!(e.contains("a failing test"), "{e}");
+        assert!(e.to_string().contains("a failing test"), "{e}");
     }
 }

@@ -298,7 +298,7 @@ impl Runtime {
                 s.log(Level::Warn, "safety", text);
             }
             if let Some(p) = &opts.provenance {
-                s.provenance = Arc::new(p.clone());
+                s.set_provenance(p.clone());
             }
             let path = opts
                 .sag_file
@@ -316,11 +316,10 @@ impl Runtime {
                             fit.rms_mm
                         ),
                     );
-                    *s.aim.lock().unwrap_or_else(|p| p.into_inner()) = Some(fit.model);
-                    s.depth_scale = fit.depth_scale;
+                    s.set_sag(fit.model, fit.depth_scale);
                 }
                 Ok(None) => {}
-                Err(e) => s.log(Level::Warn, "runtime", e),
+                Err(e) => s.log(Level::Warn, "runtime", e.to_string()),
             }
         }
         let host = ScriptHost::load(&opts.host, station.clone())?;
@@ -373,7 +372,7 @@ impl Runtime {
             .as_ref()
             .map(|t| t.files().to_vec())
             .unwrap_or_default();
-        files.extend(lock(&self.station).required.iter().cloned());
+        files.extend(lock(&self.station).required().iter().cloned());
         files
     }
 
@@ -465,7 +464,11 @@ impl Drop for Runtime {
         // A job still running (an ended task's corner search, a fit) is waited for: OpenCV's
         // thread pool torn down under a running job at process exit aborts the process
         // ("terminate called without an active exception").
-        let job = self.station.lock().ok().and_then(|mut s| s.job.take());
+        let job = self
+            .station
+            .lock()
+            .ok()
+            .and_then(|mut s| s.take_running_job());
         if let Some(job) = job {
             let _ = job.join();
         }

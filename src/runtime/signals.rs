@@ -52,7 +52,12 @@ static TARGET: Mutex<Option<Arc<EstopLine>>> = Mutex::new(None);
 /// The first signal received (0: none yet).
 static FIRST: AtomicI32 = AtomicI32::new(0);
 /// Whether the handlers and the reader are in place (`install` runs once a process).
-static INSTALLED: OnceLock<Result<(), String>> = OnceLock::new();
+static INSTALLED: OnceLock<Result<(), SetupError>> = OnceLock::new();
+
+/// The stop on signals could not be set up (a pipe or a thread the OS refused).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct SetupError(pub String);
 
 extern "C" fn on_signal(sig: libc::c_int) {
     let fd = PIPE_WRITE.load(Ordering::Relaxed);
@@ -67,7 +72,7 @@ extern "C" fn on_signal(sig: libc::c_int) {
 
 /// Routes SIGINT, SIGTERM, SIGHUP and SIGQUIT to `line` from now on (the handlers are installed
 /// on the first call; later calls move them to another station's line).
-pub fn install(line: Arc<EstopLine>) -> Result<(), String> {
+pub fn install(line: Arc<EstopLine>) -> Result<(), SetupError> {
     *TARGET.lock().unwrap_or_else(|p| p.into_inner()) = Some(line);
     INSTALLED.get_or_init(install_handlers).clone()
 }
@@ -80,14 +85,14 @@ pub fn received() -> Option<Signal> {
     }
 }
 
-fn install_handlers() -> Result<(), String> {
+fn install_handlers() -> Result<(), SetupError> {
     let mut fds = [0 as libc::c_int; 2];
     // SAFETY: pipe2 fills the two descriptors it is given.
     if unsafe { libc::pipe2(fds.as_mut_ptr(), libc::O_CLOEXEC) } != 0 {
-        return Err(format!(
+        return Err(SetupError(format!(
             "cannot make the signal pipe: {}",
             std::io::Error::last_os_error()
-        ));
+        )));
     }
     // SAFETY: fcntl on a descriptor we own; a full pipe must drop a signal, not block a handler.
     unsafe {
@@ -99,7 +104,7 @@ fn install_handlers() -> Result<(), String> {
     std::thread::Builder::new()
         .name("armlab-signals".into())
         .spawn(move || read_loop(read_fd))
-        .map_err(|e| format!("cannot start the signal thread: {e}"))?;
+        .map_err(|e| SetupError(format!("cannot start the signal thread: {e}")))?;
     for sig in HANDLED {
         // SAFETY: a zeroed sigaction with a plain handler and an empty mask is valid; the
         // handler only calls write(2).
@@ -111,11 +116,11 @@ fn install_handlers() -> Result<(), String> {
             libc::sigaction(sig, &act, std::ptr::null_mut()) == 0
         };
         if !ok {
-            return Err(format!(
+            return Err(SetupError(format!(
                 "cannot handle {}: {}",
                 Signal(sig).name(),
                 std::io::Error::last_os_error()
-            ));
+            )));
         }
     }
     Ok(())

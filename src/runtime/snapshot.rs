@@ -240,7 +240,7 @@ impl Snapshot {
             .fk(FkMethod::Pox, &state.joints, EndPoint::Tool)
             .map(|f| f.pose().to_array())
             .unwrap_or([f64::NAN; 6]);
-        let fitted = s.aim.lock().ok().and_then(|a| a.clone());
+        let fitted = s.sag_model();
         let compensated_pose = fitted.and_then(|sag| {
             sag.real_tool(model, state.joints.as_slice(), 0.0)
                 .ok()

@@ -6,7 +6,9 @@ use super::log_book::{Level, LogLine};
 use super::report::Report;
 use super::script_panel::ScriptPanel;
 use crate::arm::safety::SafeArm;
+use crate::config::ConfigError;
 use crate::kin::RobotModel;
+use crate::runtime::job::JobError;
 use crate::vision::error::VisionError;
 use std::collections::VecDeque;
 use std::path::PathBuf;
@@ -79,15 +81,15 @@ pub struct Station {
     /// Files the running task asked to save and that were not written (a full disk, …).
     lost_writes: Vec<String>,
     /// Where this run's results come from: stamped into every file it writes.
-    pub provenance: Arc<crate::provenance::Stamp>,
+    provenance: Arc<crate::provenance::Stamp>,
     /// What the running script waits for.
     pub wait: Option<Wait>,
     /// Where `data.load`/`data.save` read and write.
-    pub data_dir: PathBuf,
+    data_dir: PathBuf,
     /// Defaults for motion.
     pub motion: MotionDefaults,
     /// Files the script `require`d (watched for reload).
-    pub required: Vec<PathBuf>,
+    required: Vec<PathBuf>,
     /// Moves still to start after the current one arrives.
     pub queue: VecDeque<Segment>,
     /// The keys and values the script shows on the dashboard.
@@ -95,19 +97,19 @@ pub struct Station {
     /// The camera and what vision knows, if the station has a camera.
     pub vision: Option<VisionState>,
     /// The competition event running, if any (the `world` ground truth is refused meanwhile).
-    pub event: Option<String>,
+    event: Option<String>,
     /// What an acceptance check reported: criteria, tables, figures.
     report: Report,
     /// A job started by an API call on its own thread; the task waits for it (Wait::Job).
-    pub job: Option<crate::runtime::job::Job>,
+    job: Option<crate::runtime::job::Job>,
     /// The arm's sag as fitted on this station (`data/sag.json`, from `calib.volume`): what
     /// `kin.fk{compensated}` and `kin.compensate` use. Shared with the kin API.
-    pub aim: Arc<std::sync::Mutex<Option<crate::kin::sag::SagModel>>>,
+    aim: Arc<std::sync::Mutex<Option<crate::kin::sag::SagModel>>>,
     /// The depth above the board's range scale fitted with the sag (`sag.json`): every board
     /// depth correction (`calib.fit_depth`) carries it.
-    pub depth_scale: f64,
+    depth_scale: f64,
     /// The simulated workcell's pieces (simulator only; shared with the simulated camera).
-    pub world: Option<Arc<std::sync::Mutex<crate::sim::world::World>>>,
+    world: Option<Arc<std::sync::Mutex<crate::sim::world::World>>>,
 }
 
 /// The camera side of the station.
@@ -156,20 +158,20 @@ pub struct MaskCache {
 impl VisionState {
     /// Takes a new frame and finds the tags in it, waiting for the camera thread (for calls
     /// that cannot yield; the waiting Lua calls use `worker.request` and [`Self::install`]).
-    pub fn grab(&mut self, now: f64) -> Result<(), String> {
+    pub fn grab(&mut self, now: f64) -> Result<(), VisionError> {
         let c = self.worker.capture_blocking(now)?;
         self.install(c);
         Ok(())
     }
 
     /// A fresh frame and the blocks in it (needs a calibration).
-    pub fn detect_blocks(&mut self, now: f64) -> Result<(), String> {
+    pub fn detect_blocks(&mut self, now: f64) -> Result<(), VisionError> {
         self.grab(now)?;
         self.find_blocks()
     }
 
     /// The blocks in the current frame (needs a calibration), kept for the dashboard.
-    pub fn find_blocks(&mut self) -> Result<(), String> {
+    pub fn find_blocks(&mut self) -> Result<(), VisionError> {
         self.blocks = self.block_detection()?()?;
         Ok(())
     }
@@ -307,10 +309,13 @@ impl Station {
         fit: &crate::kin::sag_fit::SagFit,
         path: &std::path::Path,
         stamp: &crate::provenance::Stamp,
-    ) -> Result<(), String> {
-        let text = stamp.json_text(fit)?;
-        crate::fsutil::write_atomic(path, text.as_bytes())
-            .map_err(|e| format!("{}: {e}", path.display()))
+    ) -> Result<(), ConfigError> {
+        let failed = |e: &dyn std::fmt::Display| ConfigError::Read {
+            file: path.to_path_buf(),
+            reason: format!("cannot write: {e}"),
+        };
+        let text = stamp.json_text(fit).map_err(|e| failed(&e))?;
+        crate::fsutil::write_atomic(path, text.as_bytes()).map_err(|e| failed(&e))
     }
 
     /// The sag fit saved at `path` for an arm of `joints` joints, if there is one; an error
@@ -318,30 +323,36 @@ impl Station {
     pub fn load_sag(
         path: &std::path::Path,
         joints: usize,
-    ) -> Result<Option<crate::kin::sag_fit::SagFit>, String> {
+    ) -> Result<Option<crate::kin::sag_fit::SagFit>, ConfigError> {
         if !path.exists() {
             return Ok(None);
         }
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let fit: crate::kin::sag_fit::SagFit = serde_json::from_str(&text).map_err(|e| {
-            format!(
-                "{}: not a sag fit ({e}); run scripts/tasks/calibrate_volume.lua again",
-                path.display()
-            )
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Read {
+            file: path.to_path_buf(),
+            reason: e.to_string(),
         })?;
+        let fit: crate::kin::sag_fit::SagFit =
+            serde_json::from_str(&text).map_err(|e| ConfigError::Parse {
+                file: path.to_path_buf(),
+                message: format!(
+                    "not a sag fit ({e}); run scripts/tasks/calibrate_volume.lua again"
+                ),
+            })?;
         // A hand-edited, damaged or other arm's file must not aim this arm somewhere wild.
-        fit.model.check(joints).map_err(|e| {
-            format!(
-                "{}: {e}: not used; run scripts/tasks/calibrate_volume.lua on this arm",
-                path.display()
-            )
+        fit.model.check(joints).map_err(|e| ConfigError::Invalid {
+            file: path.to_path_buf(),
+            key: "model".into(),
+            message: format!("{e}: not used; run scripts/tasks/calibrate_volume.lua on this arm"),
         })?;
         if !(fit.depth_scale.is_finite() && fit.depth_scale.abs() <= 0.05) {
-            return Err(format!(
-                "{}: depth_scale {} is not a calibration (within ±0.05): not used; run scripts/tasks/calibrate_volume.lua again",
-                path.display(),
-                fit.depth_scale
-            ));
+            return Err(ConfigError::Invalid {
+                file: path.to_path_buf(),
+                key: "depth_scale".into(),
+                message: format!(
+                    "{} is not a calibration (within ±0.05): not used; run scripts/tasks/calibrate_volume.lua again",
+                    fit.depth_scale
+                ),
+            });
         }
         Ok(Some(fit))
     }
@@ -383,12 +394,12 @@ impl Station {
         &mut self,
         what: &'static str,
         work: impl FnOnce() -> crate::runtime::job::JobOutput + Send + 'static,
-    ) -> Result<(), String> {
+    ) -> Result<(), JobError> {
         if let Some(running) = self.job.as_ref().filter(|j| !j.is_finished()) {
-            return Err(format!(
-                "{what}: {} is still running; wait for it (the API function that starts it also waits)",
-                running.what()
-            ));
+            return Err(JobError::Busy {
+                what,
+                running: running.what(),
+            });
         }
         self.job = Some(crate::runtime::job::Job::spawn(what, work)?);
         self.wait = Some(Wait::Job);
@@ -398,17 +409,99 @@ impl Station {
     /// The output of the job the task waited for (`what` names the work in the errors: a
     /// result call without its start, or before the job ended — never a wait with the
     /// station held).
-    pub fn take_job(&mut self, what: &str) -> Result<crate::runtime::job::JobOutput, String> {
+    pub fn take_job(&mut self, what: &str) -> Result<crate::runtime::job::JobOutput, JobError> {
         match self.job.take() {
-            None => Err(format!("no {what} was started")),
+            None => Err(JobError::NotStarted(what.to_string())),
             Some(job) if !job.is_finished() => {
                 self.job = Some(job);
-                Err(format!(
-                    "the {what} is still running: call the API function that waits for it"
-                ))
+                Err(JobError::StillRunning(what.to_string()))
             }
             Some(job) => job.join(),
         }
+    }
+
+    /// Where this run's results come from (stamped into every file it writes).
+    pub fn provenance(&self) -> &Arc<crate::provenance::Stamp> {
+        &self.provenance
+    }
+
+    /// Sets where this run's results come from.
+    pub fn set_provenance(&mut self, stamp: crate::provenance::Stamp) {
+        self.provenance = Arc::new(stamp);
+    }
+
+    /// Where `data.load`/`data.save` read and write, and the calibrations live.
+    pub fn data_dir(&self) -> &std::path::Path {
+        &self.data_dir
+    }
+
+    /// The files the script `require`d (watched for reload).
+    pub fn required(&self) -> &[PathBuf] {
+        &self.required
+    }
+
+    /// Notes a file the script `require`d (once).
+    pub fn note_required(&mut self, path: PathBuf) {
+        if !self.required.contains(&path) {
+            self.required.push(path);
+        }
+    }
+
+    /// The competition event running, if any.
+    pub fn event(&self) -> Option<&str> {
+        self.event.as_deref()
+    }
+
+    /// Says which competition event runs (`None`: none; the `world` ground truth is refused
+    /// while one does).
+    pub fn set_event(&mut self, name: Option<String>) {
+        self.event = name;
+    }
+
+    /// The simulator's pieces, if the station has them.
+    pub fn world(&self) -> Option<&Arc<std::sync::Mutex<crate::sim::world::World>>> {
+        self.world.as_ref()
+    }
+
+    /// Gives the station the simulator's pieces.
+    pub fn set_world(&mut self, world: Arc<std::sync::Mutex<crate::sim::world::World>>) {
+        self.world = Some(world);
+    }
+
+    /// The arm's fitted sag model, shared with the kin API (`None` until fitted or loaded).
+    pub fn aim(&self) -> &Arc<std::sync::Mutex<Option<crate::kin::sag::SagModel>>> {
+        &self.aim
+    }
+
+    /// The fitted sag model, if there is one.
+    pub fn sag_model(&self) -> Option<crate::kin::sag::SagModel> {
+        self.aim.lock().unwrap_or_else(|p| p.into_inner()).clone()
+    }
+
+    /// Takes a fitted sag model and the depth-above-the-board scale fitted with it (`sag.json`).
+    pub fn set_sag(&mut self, model: crate::kin::sag::SagModel, depth_scale: f64) {
+        *self.aim.lock().unwrap_or_else(|p| p.into_inner()) = Some(model);
+        self.depth_scale = depth_scale;
+    }
+
+    /// The depth-above-the-board range scale fitted with the sag (0 without one).
+    pub fn depth_scale(&self) -> f64 {
+        self.depth_scale
+    }
+
+    /// Whether the job the task waits for has ended (true when there is none).
+    pub fn job_done(&self) -> bool {
+        self.job.as_ref().is_none_or(|j| j.is_finished())
+    }
+
+    /// A handle to wait for the running job's end with, if there is one.
+    pub fn job_waiter(&self) -> Option<crate::runtime::job::JobWaiter> {
+        self.job.as_ref().map(|j| j.waiter())
+    }
+
+    /// The job still running, taken from the station (to wait for it at the end).
+    pub fn take_running_job(&mut self) -> Option<crate::runtime::job::Job> {
+        self.job.take()
     }
 
     /// Appends a log line (see [`LogBook::push`]), stamped with the station's time.

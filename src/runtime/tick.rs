@@ -138,7 +138,7 @@ impl Runtime {
         let off = {
             let s = lock(&self.station);
             match s.wait {
-                Some(Wait::Job) => s.job.as_ref().map(|j| Off::Job(j.waiter())),
+                Some(Wait::Job) => s.job_waiter().map(Off::Job),
                 Some(Wait::Camera) => s
                     .vision
                     .as_ref()
@@ -172,11 +172,7 @@ impl Runtime {
             Some(Wait::Gripper) => (state.gripper != GripperState::Moving).then_some(Ok(())),
             // On the virtual clock `step` has waited for the job before the tick (time stands
             // still meanwhile); on the real clock the station lives on until it ends.
-            Some(Wait::Job) => s
-                .job
-                .as_ref()
-                .is_none_or(|j| j.is_finished())
-                .then_some(Ok(())),
+            Some(Wait::Job) => s.job_done().then_some(Ok(())),
             Some(Wait::Camera) => {
                 let v = s.vision.as_mut()?;
                 // On the virtual clock a frame takes one tick whatever the render costs, so
@@ -222,7 +218,7 @@ impl Runtime {
 
 /// Moves the simulator's pieces with the gripper and logs what happened to them.
 fn step_world(s: &mut Station) {
-    let Some(world) = s.world.clone() else {
+    let Some(world) = s.world().cloned() else {
         return;
     };
     let state = s.arm.state();

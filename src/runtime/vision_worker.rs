@@ -12,9 +12,10 @@
 //!   on every answered frame and, for the dashboard, twice a second.
 
 use crate::camera::model::Intrinsics;
-use crate::camera::{Camera, Frame};
+use crate::camera::{Camera, CameraError, Frame};
 use crate::runtime::job::Signal;
 use crate::runtime::snapshot::Preview;
+use crate::vision::error::VisionError;
 use crate::vision::tags::{TagDetection, TagTracker};
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -40,7 +41,7 @@ pub struct Captured {
 /// The handle the station keeps.
 pub struct VisionWorker {
     requests: Option<Sender<f64>>,
-    results: Receiver<Result<Captured, String>>,
+    results: Receiver<Result<Captured, VisionError>>,
     describe: String,
     intrinsics: Intrinsics,
     in_flight: bool,
@@ -131,7 +132,7 @@ impl VisionWorker {
         camera: Box<dyn Camera>,
         tracker: TagTracker,
         stream_fps: Option<f64>,
-    ) -> Result<VisionWorker, String> {
+    ) -> Result<VisionWorker, CameraError> {
         let describe = camera.describe();
         let intrinsics = camera.intrinsics();
         let (req_tx, req_rx) = channel::<f64>();
@@ -171,7 +172,7 @@ impl VisionWorker {
                     _ => on_request(camera, tracker, thread_joints, req_rx, res_tx, &signal),
                 }
             })
-            .map_err(|e| format!("cannot start the camera thread: {e}"))?;
+            .map_err(|e| CameraError::Failed(format!("cannot start the camera thread: {e}")))?;
         Ok(VisionWorker {
             requests: Some(req_tx),
             results: res_rx,
@@ -225,15 +226,15 @@ impl VisionWorker {
     }
 
     /// Asks for a frame at station time `now` (once: a request in flight is not repeated).
-    pub fn request(&mut self, now: f64) -> Result<(), String> {
+    pub fn request(&mut self, now: f64) -> Result<(), CameraError> {
         if self.in_flight {
             return Ok(());
         }
         self.requests
             .as_ref()
-            .ok_or("the camera thread has stopped")?
+            .ok_or(CameraError::Stopped)?
             .send(now)
-            .map_err(|_| "the camera thread has stopped".to_string())?;
+            .map_err(|_| CameraError::Stopped)?;
         self.in_flight = true;
         self.sent += 1;
         self.asked_at = Instant::now();
@@ -252,7 +253,7 @@ impl VisionWorker {
     }
 
     /// The answer to the request in flight, if it has come.
-    pub fn poll(&mut self) -> Option<Result<Captured, String>> {
+    pub fn poll(&mut self) -> Option<Result<Captured, VisionError>> {
         if !self.in_flight {
             return None;
         }
@@ -265,30 +266,29 @@ impl VisionWorker {
             Err(std::sync::mpsc::TryRecvError::Empty) => None,
             Err(std::sync::mpsc::TryRecvError::Disconnected) => {
                 self.in_flight = false;
-                Some(Err("the camera thread has stopped".into()))
+                Some(Err(CameraError::Stopped.into()))
             }
         }
     }
 
     /// A frame at `now`, waiting for it (for calls that cannot yield).
-    pub fn capture_blocking(&mut self, now: f64) -> Result<Captured, String> {
+    pub fn capture_blocking(&mut self, now: f64) -> Result<Captured, VisionError> {
         self.request(now)?;
         self.wait()
     }
 
     /// Waits for the answer to the request in flight.
-    pub fn wait(&mut self) -> Result<Captured, String> {
+    pub fn wait(&mut self) -> Result<Captured, VisionError> {
         if !self.in_flight {
-            return Err("no frame was asked for".into());
+            return Err(CameraError::Failed("no frame was asked for".into()).into());
         }
         let left = FRAME_TIMEOUT.saturating_sub(self.asked_at.elapsed());
         let r = match self.results.recv_timeout(left) {
             Ok(r) => r,
-            Err(RecvTimeoutError::Timeout) => Err(format!(
-                "the camera gave no frame in {} s",
-                FRAME_TIMEOUT.as_secs()
-            )),
-            Err(RecvTimeoutError::Disconnected) => Err("the camera thread has stopped".into()),
+            Err(RecvTimeoutError::Timeout) => {
+                Err(CameraError::Timeout(FRAME_TIMEOUT.as_secs()).into())
+            }
+            Err(RecvTimeoutError::Disconnected) => Err(CameraError::Stopped.into()),
         };
         self.in_flight = false;
         self.note_camera(&r);
@@ -296,7 +296,7 @@ impl VisionWorker {
     }
 
     /// Keeps the camera's description as its latest frame gave it.
-    fn note_camera(&mut self, r: &Result<Captured, String>) {
+    fn note_camera(&mut self, r: &Result<Captured, VisionError>) {
         if let Ok(c) = r
             && c.camera != self.describe
         {
@@ -333,13 +333,12 @@ fn capture(
     now: f64,
     mode: Use,
     tags: bool,
-) -> Result<Captured, String> {
+) -> Result<Captured, VisionError> {
     let joints = *joints.lock().unwrap_or_else(|p| p.into_inner());
     let frame = match mode {
         Use::Read => camera.frame(now),
         Use::Preview => camera.preview_frame(now),
-    }
-    .map_err(|e| e.to_string())?;
+    }?;
     let tags = if tags {
         tracker.detect(&frame.grey(), frame.width, frame.height)?
     } else {
@@ -361,7 +360,7 @@ fn on_request(
     mut tracker: TagTracker,
     joints: Arc<Mutex<Option<crate::kin::Joints>>>,
     requests: Receiver<f64>,
-    results: Sender<Result<Captured, String>>,
+    results: Sender<Result<Captured, VisionError>>,
     signal: &Signal,
 ) {
     while let Ok(now) = requests.recv() {
@@ -389,7 +388,7 @@ fn stream(
     mut tracker: TagTracker,
     st: Streaming,
     requests: Receiver<f64>,
-    results: Sender<Result<Captured, String>>,
+    results: Sender<Result<Captured, VisionError>>,
     signal: &Signal,
 ) {
     let period = Duration::from_secs_f64(1.0 / st.fps.clamp(0.1, 1000.0));
@@ -459,7 +458,7 @@ fn stream(
                     live.frames += 1;
                     live.error = None;
                 }
-                Err(e) => live.error = Some(e.clone()),
+                Err(e) => live.error = Some(e.to_string()),
             }
         }
         if pending {

@@ -77,10 +77,10 @@ pub struct Failure {
 
 impl Failure {
     /// A failure of `kind` saying `message`.
-    pub fn new(kind: Kind, message: impl Into<String>) -> Failure {
+    pub fn new(kind: Kind, message: impl std::fmt::Display) -> Failure {
         Failure {
             kind,
-            message: message.into(),
+            message: message.to_string(),
         }
     }
 
@@ -106,6 +106,8 @@ impl Failure {
             V::OutOfView(_) => Kind::OutOfView,
             V::File(_) => Kind::File,
             V::NotCalibrated => Kind::NotCalibrated,
+            V::Camera(crate::camera::CameraError::NoDevice(_)) => Kind::NoCamera,
+            V::Camera(_) => Kind::Camera,
             V::OpenCv(_) | V::AprilTag(_) | V::Input(_) | V::Unseen(_) | V::Fit(_) => kind,
         };
         Failure::new(kind, e.to_string())

@@ -8,6 +8,7 @@
 use super::api;
 use super::control::{Link, TaskControl};
 use crate::runtime::station::Station;
+use mlua::ErrorContext as _;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::sync::{Arc, Mutex};
@@ -232,34 +233,27 @@ fn stub_params(stubs: &str) -> BTreeMap<String, Vec<Param>> {
 
 /// The selene standard library (YAML, std v2) for the API registered on `station`, with the
 /// argument lists of `stubs`.
-pub fn selene_std(station: Arc<Mutex<Station>>, stubs: &str) -> Result<String, String> {
+pub fn selene_std(station: Arc<Mutex<Station>>, stubs: &str) -> mlua::Result<String> {
     // The state a script gets: the same libraries, the sandbox, the API and the prelude (which
     // defines the waiting calls over their `_` halves).
-    let lua = mlua::Lua::new_with(super::host::script_libs(), mlua::LuaOptions::default())
-        .map_err(|e| e.to_string())?;
+    let lua = mlua::Lua::new_with(super::host::script_libs(), mlua::LuaOptions::default())?;
     let link = Link::new(station, TaskControl::new());
     let dir = std::env::temp_dir();
-    super::host::sandbox(&lua, link.clone()).map_err(|e| format!("the sandbox: {e}"))?;
-    api::install(&lua, link, &dir, &dir).map_err(|e| format!("installing the API: {e}"))?;
+    super::host::sandbox(&lua, link.clone()).context("the sandbox")?;
+    api::install(&lua, link, &dir, &dir).context("installing the API")?;
     lua.load(super::host::PRELUDE)
         .set_name(super::host::PRELUDE_NAME)
         .exec()
-        .map_err(|e| format!("the prelude: {e}"))?;
-    let out = lua.create_table().map_err(|e| e.to_string())?;
-    let tables = lua
-        .create_sequence_from(api::TABLES)
-        .map_err(|e| e.to_string())?;
-    let lua54 = lua.create_sequence_from(LUA54).map_err(|e| e.to_string())?;
-    let data_maps = lua
-        .create_sequence_from(DATA_MAPS)
-        .map_err(|e| e.to_string())?;
-    let lua51_only = lua
-        .create_sequence_from(LUA51_ONLY)
-        .map_err(|e| e.to_string())?;
+        .context("the prelude")?;
+    let out = lua.create_table()?;
+    let tables = lua.create_sequence_from(api::TABLES)?;
+    let lua54 = lua.create_sequence_from(LUA54)?;
+    let data_maps = lua.create_sequence_from(DATA_MAPS)?;
+    let lua51_only = lua.create_sequence_from(LUA51_ONLY)?;
     lua.load(WALK)
         .set_name("=[lint-std walk]")
         .call::<()>((tables, out.clone(), lua54, data_maps, lua51_only))
-        .map_err(|e| format!("walking the API: {e}"))?;
+        .context("walking the API")?;
     let mut entries: Vec<(String, String)> = out
         .sequence_values::<String>()
         .filter_map(Result::ok)

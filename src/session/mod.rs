@@ -28,6 +28,35 @@
 
 pub mod plot;
 pub mod reader;
+
+/// Why a session could not be recorded, read or plotted.
+#[derive(Debug, thiserror::Error)]
+pub enum SessionError {
+    /// A file or folder of the session could not be made, read or written.
+    #[error("{path}: {message}")]
+    File {
+        /// The file or folder (as `--record` or `armlab plot` was given it, for recordings).
+        path: String,
+        /// What failed.
+        message: String,
+    },
+    /// The folder's content is not a session this armlab reads (manifest, format, robot).
+    #[error("{0}")]
+    Format(String),
+    /// A figure failed.
+    #[error(transparent)]
+    Plot(#[from] crate::report::plot::PlotError),
+}
+
+impl SessionError {
+    /// A [`SessionError::File`] of `path`.
+    fn file(path: &std::path::Path, message: impl std::fmt::Display) -> SessionError {
+        SessionError::File {
+            path: path.display().to_string(),
+            message: message.to_string(),
+        }
+    }
+}
 pub mod recorder;
 pub mod timeline;
 

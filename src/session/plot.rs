@@ -4,6 +4,7 @@
 //! the controller's FK against ours where the arm reported its own — and the same series as
 //! CSV.
 
+use super::SessionError;
 use super::StateRec;
 use super::reader::Session;
 use crate::kin::pose::rotation_angle_between;
@@ -190,15 +191,15 @@ fn series(session: &Session, model: &RobotModel) -> Series {
 
 /// Writes the figures (PNG) of `session` into `out` and, with `csv`, their series; returns the
 /// files written.
-pub fn write(session: &Session, out: &Path, csv: bool) -> Result<Vec<PathBuf>, String> {
+pub fn write(session: &Session, out: &Path, csv: bool) -> Result<Vec<PathBuf>, SessionError> {
     if session.states.is_empty() {
-        return Err(format!(
+        return Err(SessionError::Format(format!(
             "{}: the session recorded no arm states (state.jsonl is empty)",
             session.dir.display()
-        ));
+        )));
     }
     let model = session.robot()?;
-    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    std::fs::create_dir_all(out).map_err(|e| SessionError::file(out, e))?;
     let sr = series(session, &model);
     let mut written = Vec::new();
     let info = &session.manifest.joints;
@@ -316,7 +317,7 @@ pub fn write(session: &Session, out: &Path, csv: bool) -> Result<Vec<PathBuf>, S
         for (file, t) in tables {
             let path = out.join(file);
             crate::fsutil::write_atomic(&path, t.text().as_bytes())
-                .map_err(|e| format!("{}: {e}", path.display()))?;
+                .map_err(|e| SessionError::file(&path, e))?;
             written.push(path);
         }
     }

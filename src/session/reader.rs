@@ -2,6 +2,7 @@
 //! is hostile input like any other: a torn last line (a run cut by `kill -9` mid-write) or a
 //! damaged one is skipped and said, never a panic.
 
+use super::SessionError;
 use super::{CommandRec, EventRec, FrameRec, Manifest, ScriptRec, StateRec, StatusRec};
 use crate::runtime::log_book::LogLine;
 use serde::de::DeserializeOwned;
@@ -82,24 +83,24 @@ fn by_time<T>(v: &mut [T], t: impl Fn(&T) -> f64) {
 
 impl Session {
     /// Reads the session in `dir`.
-    pub fn open(dir: &Path) -> Result<Session, String> {
+    pub fn open(dir: &Path) -> Result<Session, SessionError> {
         let mpath = dir.join("manifest.json");
         let text = crate::fsutil::read_regular_string(&mpath).map_err(|e| {
-            format!(
+            SessionError::Format(format!(
                 "{} is not a session ({}: {e}); record one with `armlab run SCRIPT --record DIR`",
                 dir.display(),
                 mpath.display()
-            )
+            ))
         })?;
         let manifest: Manifest =
-            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", mpath.display()))?;
+            serde_json::from_str(&text).map_err(|e| SessionError::file(&mpath, e))?;
         if manifest.format != super::FORMAT {
-            return Err(format!(
+            return Err(SessionError::Format(format!(
                 "{}: session format {} (this armlab reads format {})",
                 mpath.display(),
                 manifest.format,
                 super::FORMAT
-            ));
+            )));
         }
         let mut notes = Vec::new();
         if manifest.end.is_none() {
@@ -154,12 +155,12 @@ impl Session {
     }
 
     /// The robot as the run loaded it (the session's copy of its config).
-    pub fn robot(&self) -> Result<crate::kin::RobotModel, String> {
+    pub fn robot(&self) -> Result<crate::kin::RobotModel, SessionError> {
         // The session's own copy: a manifest naming a file elsewhere is not followed.
         let file = crate::fsutil::inside(&self.dir, Path::new(&self.manifest.robot_file))
-            .map_err(|e| format!("the manifest's robot_file: {e}"))?;
-        crate::fsutil::regular(&file).map_err(|e| e.to_string())?;
-        crate::kin::load::load_robot_file(&file).map_err(|e| e.to_string())
+            .map_err(|e| SessionError::Format(format!("the manifest's robot_file: {e}")))?;
+        crate::fsutil::regular(&file).map_err(|e| SessionError::Format(e.to_string()))?;
+        crate::kin::load::load_robot_file(&file).map_err(|e| SessionError::Format(e.to_string()))
     }
 
     /// The index of the last of `times` at or before `t`, if any.
@@ -261,7 +262,7 @@ mod tests {
             "{notes}"
         );
         assert!(s.log.is_empty() && s.states.is_empty());
-        let e = s.robot().err().unwrap_or_default();
+        let e = s.robot().err().map(|e| e.to_string()).unwrap_or_default();
         assert!(e.contains("robot_file") && e.contains("outside"), "{e}");
     }
 
@@ -270,7 +271,7 @@ mod tests {
         let dir = tempfile::tempdir().expect("tmp");
         let e = Session::open(dir.path()).expect_err("no manifest");
         assert!(
-            e.contains("is not a session") && e.contains("--record"),
+            e.to_string().contains("is not a session") && e.to_string().contains("--record"),
             "{e}"
         );
         std::fs::write(dir.path().join("manifest.json"), "{\"format\": 99}").expect("write");

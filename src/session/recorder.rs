@@ -3,6 +3,7 @@
 //! encoder thread (PNGs under temporary names, renamed when whole), so the runtime loop pays
 //! only for noticing what changed — never for a disk write or an fsync.
 
+use super::SessionError;
 use super::{
     CommandRec, End, EventRec, FrameRec, Manifest, ScriptRec, StateRec, StatusRec, utc_now,
 };
@@ -168,14 +169,12 @@ fn frame_loop(
     while let Ok((t, i, f)) = rx.recv() {
         let rgb = format!("frame_{i:05}_rgb.png");
         let depth = format!("frame_{i:05}_depth.png");
-        let r = (|| -> Result<(), String> {
+        let r = (|| -> Result<(), crate::camera::CameraError> {
             if !wrote_meta {
-                crate::camera::replay::write_meta(&frames, &f.intrinsics, f.depth_scale, None)
-                    .map_err(|e| e.to_string())?;
+                crate::camera::replay::write_meta(&frames, &f.intrinsics, f.depth_scale, None)?;
                 wrote_meta = true;
             }
             crate::camera::replay::save_frame_pngs(&frames, &rgb, &depth, &f)
-                .map_err(|e| e.to_string())
         })();
         match r {
             Ok(()) => {
@@ -219,8 +218,11 @@ pub struct Recorder {
 }
 
 /// Why a session folder cannot be used.
-fn refuse(dir: &Path, why: impl std::fmt::Display) -> String {
-    format!("--record {}: {why}", dir.display())
+fn refuse(dir: &Path, why: impl std::fmt::Display) -> SessionError {
+    SessionError::File {
+        path: format!("--record {}", dir.display()),
+        message: why.to_string(),
+    }
 }
 
 impl Recorder {
@@ -231,7 +233,7 @@ impl Recorder {
         dir: &Path,
         manifest: Manifest,
         configs: &[(String, PathBuf)],
-    ) -> Result<Recorder, String> {
+    ) -> Result<Recorder, SessionError> {
         if dir.join("manifest.json").exists() {
             return Err(refuse(
                 dir,
@@ -248,7 +250,7 @@ impl Recorder {
             std::fs::copy(file, &to)
                 .map_err(|e| refuse(dir, format!("copying {}: {e}", file.display())))?;
         }
-        let text = serde_json::to_string_pretty(&manifest).map_err(|e| e.to_string())?;
+        let text = serde_json::to_string_pretty(&manifest).map_err(|e| refuse(dir, e))?;
         crate::fsutil::write_atomic(&dir.join("manifest.json"), text.as_bytes())
             .map_err(|e| refuse(dir, e))?;
         let streams = Streams::open(dir).map_err(|e| refuse(dir, e))?;

@@ -574,7 +574,10 @@ mod tests {
         let l515 = NoiseModel::preset("l515", 0).unwrap();
         assert!(harsh.depth_sigma_1m > l515.depth_sigma_1m);
         let e = NoiseModel::preset("sunny", 0).unwrap_err();
-        assert!(e.contains("\"sunny\"") && e.contains("d435"), "{e}");
+        assert!(
+            e.to_string().contains("\"sunny\"") && e.to_string().contains("d435"),
+            "{e}"
+        );
     }
 
     #[test]

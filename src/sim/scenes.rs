@@ -68,15 +68,17 @@ impl SceneSpec {
 }
 
 /// A random layout for `spec` from `seed`; ids are left for [`super::world::World::spawn`].
-pub fn generate(spec: &SceneSpec, seed: u64) -> Result<Vec<Piece>, String> {
+pub fn generate(spec: &SceneSpec, seed: u64) -> Result<Vec<Piece>, crate::sim::world::WorldError> {
     if spec.colours.is_empty() || spec.sizes.is_empty() {
-        return Err("a random scene needs at least one colour and one size".into());
+        return Err(crate::sim::world::WorldError::Refused(
+            "a random scene needs at least one colour and one size".into(),
+        ));
     }
     if spec.blocks.0 > spec.blocks.1 {
-        return Err(format!(
+        return Err(crate::sim::world::WorldError::Refused(format!(
             "blocks ({}, {}): the fewest must not exceed the most",
             spec.blocks.0, spec.blocks.1
-        ));
+        )));
     }
     let mut rng = rand::rngs::SmallRng::seed_from_u64(seed);
     let n_blocks = rng.random_range(spec.blocks.0..=spec.blocks.1);
@@ -98,10 +100,10 @@ pub fn generate(spec: &SceneSpec, seed: u64) -> Result<Vec<Piece>, String> {
             spots.clear();
         }
         if tries > 100_000 {
-            return Err(format!(
+            return Err(crate::sim::world::WorldError::Refused(format!(
                 "cannot place {places} stacks {:.0} mm apart between {:.0} and {:.0} mm from the base: ask for fewer",
                 spec.spacing, spec.reach.0, spec.reach.1
-            ));
+            )));
         }
         let r = rng.random_range(spec.reach.0..spec.reach.1);
         let a = rng.random_range(-std::f64::consts::FRAC_PI_2..std::f64::consts::FRAC_PI_2);
@@ -146,7 +148,9 @@ pub fn generate(spec: &SceneSpec, seed: u64) -> Result<Vec<Piece>, String> {
         }
     }
     if spec.distractors > 0 && spec.distractor_shapes.is_empty() {
-        return Err("distractors need at least one shape to be drawn from".into());
+        return Err(crate::sim::world::WorldError::Refused(
+            "distractors need at least one shape to be drawn from".into(),
+        ));
     }
     let others = &spec.distractor_shapes;
     for spot in spots.iter().skip(stacks.len()) {
@@ -204,6 +208,6 @@ mod tests {
             ..lab()
         };
         let e = generate(&spec, 1).unwrap_err();
-        assert!(e.contains("ask for fewer"), "{e}");
+        assert!(e.to_string().contains("ask for fewer"), "{e}");
     }
 }

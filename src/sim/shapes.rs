@@ -226,6 +226,11 @@ mod tests {
         for s in Shape::ALL {
             assert_eq!(Shape::parse(s.name()), Ok(s));
         }
-        assert!(Shape::parse("cone").unwrap_err().contains("cube, cylinder"));
+        assert!(
+            Shape::parse("cone")
+                .unwrap_err()
+                .to_string()
+                .contains("cube, cylinder")
+        );
     }
 }

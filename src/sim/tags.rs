@@ -25,28 +25,32 @@ impl TagPattern {
 }
 
 /// The pattern of tagStandard41h12 tag `id`.
-pub fn tag_standard_41h12(id: u32) -> Result<TagPattern, String> {
+pub fn tag_standard_41h12(id: u32) -> Result<TagPattern, crate::sim::world::WorldError> {
     // SAFETY: the family is created and destroyed here and never escapes; the index is checked
     // against `ncodes` before `apriltag_to_image` (which asserts it); the image is read within
     // its own width, height and stride and destroyed before returning.
     unsafe {
         let fam = apriltag_sys::tagStandard41h12_create();
         if fam.is_null() {
-            return Err("the AprilTag library could not create tagStandard41h12".into());
+            return Err(crate::sim::world::WorldError::Refused(
+                "the AprilTag library could not create tagStandard41h12".into(),
+            ));
         }
         let ncodes = (*fam).ncodes;
         let border = (*fam).width_at_border as usize;
         if id >= ncodes {
             apriltag_sys::tagStandard41h12_destroy(fam);
-            return Err(format!(
+            return Err(crate::sim::world::WorldError::Refused(format!(
                 "tag id {id}: tagStandard41h12 has ids 0 to {}",
                 ncodes - 1
-            ));
+            )));
         }
         let im = apriltag_sys::apriltag_to_image(fam, id as i32);
         if im.is_null() {
             apriltag_sys::tagStandard41h12_destroy(fam);
-            return Err(format!("the AprilTag library could not draw tag {id}"));
+            return Err(crate::sim::world::WorldError::Refused(format!(
+                "the AprilTag library could not draw tag {id}"
+            )));
         }
         let (w, h, stride) = (
             (*im).width as usize,
@@ -61,7 +65,9 @@ pub fn tag_standard_41h12(id: u32) -> Result<TagPattern, String> {
         apriltag_sys::image_u8_destroy(im);
         apriltag_sys::tagStandard41h12_destroy(fam);
         if w != h {
-            return Err(format!("tag image is {w}×{h}, expected square"));
+            return Err(crate::sim::world::WorldError::Refused(format!(
+                "tag image is {w}×{h}, expected square"
+            )));
         }
         Ok(TagPattern {
             size: w,
@@ -89,6 +95,11 @@ mod tests {
             tag_standard_41h12(1).unwrap(),
             tag_standard_41h12(2).unwrap()
         );
-        assert!(tag_standard_41h12(99_999).unwrap_err().contains("ids 0 to"));
+        assert!(
+            tag_standard_41h12(99_999)
+                .unwrap_err()
+                .to_string()
+                .contains("ids 0 to")
+        );
     }
 }

@@ -28,6 +28,18 @@ use nalgebra::{Matrix3, Vector3};
 pub use super::piece::Piece;
 use super::piece::yaw_matrix;
 
+/// Why the world refused a change.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum WorldError {
+    /// A piece or fixture with a value out of range, or past the world's room; the words
+    /// quote the value and the range.
+    #[error("{0}")]
+    Refused(String),
+    /// The arm's joints do not fit the robot.
+    #[error(transparent)]
+    Arm(#[from] crate::kin::JointsError),
+}
+
 /// How forgiving a grasp is.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GraspRules {
@@ -155,7 +167,7 @@ impl World {
     pub fn from_placements(
         blocks: &[crate::config::workcell::BlockPlacement],
         cubes: Cubes,
-    ) -> Result<World, String> {
+    ) -> Result<World, WorldError> {
         let mut w = World::new(cubes);
         for b in blocks {
             w.spawn(Piece::from_placement(b))?;
@@ -201,14 +213,16 @@ impl World {
         cols: usize,
         rows: usize,
         square: f64,
-    ) -> Result<[f64; 3], String> {
+    ) -> Result<[f64; 3], WorldError> {
         if cols < 3 || rows < 3 || cols == rows {
-            return Err(format!(
+            return Err(WorldError::Refused(format!(
                 "a {cols}×{rows} checkerboard: give at least 3 × 3 inner corners, with different counts (e.g. 9 × 6) so its orientation is known"
-            ));
+            )));
         }
         if !(square.is_finite() && square > 5.0 && square < 100.0) {
-            return Err(format!("square {square} mm: between 5 and 100 mm"));
+            return Err(WorldError::Refused(format!(
+                "square {square} mm: between 5 and 100 mm"
+            )));
         }
         // Held by a tab at its edge, as a paddle: the plate's centre is out along the tool's x
         // by its half width and the palm's half depth, so the gripper (drawn in the camera's
@@ -236,14 +250,16 @@ impl World {
     /// outer black corners, on a bracket that holds its centre at `offset` in the tool frame
     /// (mm; the tool's z points out of the gripper), its face looking back along the tool's
     /// axis (up, toward the camera, when the tool points down).
-    pub fn hold_tag(&mut self, id: u32, size: f64, offset: [f64; 3]) -> Result<(), String> {
+    pub fn hold_tag(&mut self, id: u32, size: f64, offset: [f64; 3]) -> Result<(), WorldError> {
         if !(size.is_finite() && size > 5.0 && size < 100.0) {
-            return Err(format!("tag size {size} mm: between 5 and 100 mm"));
+            return Err(WorldError::Refused(format!(
+                "tag size {size} mm: between 5 and 100 mm"
+            )));
         }
         if !offset.iter().all(|v| v.is_finite() && v.abs() < 200.0) {
-            return Err(format!(
+            return Err(WorldError::Refused(format!(
                 "the tag at {offset:?} mm from the grasp point: each within ±200 mm"
-            ));
+            )));
         }
         let pattern = super::tags::tag_standard_41h12(id)?;
         // The face looks back along the tool's −z; its x and y are the tool's x and −y (a
@@ -318,21 +334,24 @@ impl World {
 
     /// Adds a piece; it falls onto whatever is under its centre (or is moved off what it
     /// would cut into). Returns its id; refused past [`MAX_PIECES`].
-    pub fn spawn(&mut self, mut piece: Piece) -> Result<u32, String> {
+    pub fn spawn(&mut self, mut piece: Piece) -> Result<u32, WorldError> {
         if !(piece.size.is_finite() && piece.size > 0.0 && piece.size <= 100.0) {
-            return Err(format!(
+            return Err(WorldError::Refused(format!(
                 "size {} mm: a piece is between 0 and 100 mm",
                 piece.size
-            ));
+            )));
         }
         if !piece.base.iter().chain([&piece.yaw]).all(|v| v.is_finite()) {
-            return Err(format!("position {:?} must be finite numbers", piece.base));
+            return Err(WorldError::Refused(format!(
+                "position {:?} must be finite numbers",
+                piece.base
+            )));
         }
         if self.pieces.len() >= MAX_PIECES {
-            return Err(format!(
+            return Err(WorldError::Refused(format!(
                 "the world holds {} pieces already, the most it takes ({MAX_PIECES}); clear it or remove some",
                 self.pieces.len()
-            ));
+            )));
         }
         piece.id = self.next_id;
         self.next_id += 1;
@@ -459,9 +478,8 @@ impl World {
         model: &crate::kin::RobotModel,
         q: &[f64],
         gripper: GripperState,
-    ) -> Result<(), String> {
-        let solids = crate::kin::body::arm_solids(model, q, self.half_opening(gripper))
-            .map_err(|e| e.to_string())?;
+    ) -> Result<(), WorldError> {
+        let solids = crate::kin::body::arm_solids(model, q, self.half_opening(gripper))?;
         if solids != self.arm {
             self.arm = solids;
             self.version += 1;
@@ -898,7 +916,7 @@ mod tests {
             .spawn(cube("red", 25.0, 300.0, 0.0, 0.0, 0.0))
             .unwrap_err();
         assert!(
-            err.contains("600 pieces already") && err.contains("clear it"),
+            err.to_string().contains("600 pieces already") && err.to_string().contains("clear it"),
             "{err}"
         );
         // The first few are pushed off each other: none cuts into another.

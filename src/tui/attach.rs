@@ -256,10 +256,25 @@ fn service(
     true
 }
 
+/// Why an attached terminal no longer hears the station.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum LinkError {
+    /// The station ended the connection (it quit).
+    #[error("the station closed the connection")]
+    Closed,
+    /// The socket failed.
+    #[error("connection lost: {0}")]
+    Lost(String),
+    /// A line that is not a station state (another program on the socket, or a version
+    /// mismatch).
+    #[error("bad state line: {0}")]
+    Garbled(String),
+}
+
 /// The client side.
 pub struct AttachClient {
     stream: UnixStream,
-    rx: Receiver<Result<Snapshot, String>>,
+    rx: Receiver<Result<Snapshot, LinkError>>,
     control: bool,
 }
 
@@ -286,15 +301,15 @@ impl AttachClient {
                 for line in BufReader::new(reader).lines() {
                     let msg = match line {
                         Ok(l) => serde_json::from_str::<Snapshot>(&l)
-                            .map_err(|e| format!("bad state line: {e}")),
-                        Err(e) => Err(format!("connection lost: {e}")),
+                            .map_err(|e| LinkError::Garbled(e.to_string())),
+                        Err(e) => Err(LinkError::Lost(e.to_string())),
                     };
                     let stop = msg.is_err();
                     if tx.send(msg).is_err() || stop {
                         return;
                     }
                 }
-                let _ = tx.send(Err("the station closed the connection".into()));
+                let _ = tx.send(Err(LinkError::Closed));
             })?;
         Ok(AttachClient {
             stream,
@@ -309,7 +324,7 @@ impl AttachClient {
     }
 
     /// The newest state received since the last call, or the error that ended the connection.
-    pub fn latest(&self) -> Result<Option<Snapshot>, String> {
+    pub fn latest(&self) -> Result<Option<Snapshot>, LinkError> {
         let mut newest = None;
         while let Ok(m) = self.rx.try_recv() {
             newest = Some(m?);
@@ -318,7 +333,7 @@ impl AttachClient {
     }
 
     /// Waits up to `timeout` for a state.
-    pub fn wait(&self, timeout: Duration) -> Result<Option<Snapshot>, String> {
+    pub fn wait(&self, timeout: Duration) -> Result<Option<Snapshot>, LinkError> {
         match self.rx.recv_timeout(timeout) {
             Ok(m) => m.map(Some),
             Err(_) => Ok(None),

@@ -32,6 +32,9 @@ pub enum VisionError {
     /// A station file (calibration.json, intrinsics.json) could not be read, parsed or written.
     #[error("{0}")]
     File(String),
+    /// The camera gave no frame.
+    #[error(transparent)]
+    Camera(#[from] crate::camera::CameraError),
 }
 
 impl VisionError {

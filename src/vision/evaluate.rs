@@ -177,11 +177,14 @@ pub fn run_scene(
 ) -> Result<(SceneScore, Vec<BlockDetection>, crate::camera::Frame), VisionError> {
     let mut world = World::new(w.cubes);
     for p in pieces {
-        world.spawn(p).map_err(VisionError::Input)?;
+        world
+            .spawn(p)
+            .map_err(|e| VisionError::Input(e.to_string()))?;
     }
     let truth = visible_tops(world.pieces(), &w.cubes);
     let world = Arc::new(Mutex::new(world));
-    let scene = crate::sim::render::Scene::from_workcell(w).map_err(VisionError::Input)?;
+    let scene = crate::sim::render::Scene::from_workcell(w)
+        .map_err(|e| VisionError::Input(e.to_string()))?;
     let noise = crate::sim::noise::NoiseModel {
         seed: noise_seed,
         ..w.noise
@@ -226,7 +229,8 @@ pub fn evaluate(
     let spec = eval_spec(w, distractors);
     (0..scenes as u64)
         .map(|i| {
-            let pieces = generate(&spec, seed + i).map_err(VisionError::Input)?;
+            let pieces =
+                generate(&spec, seed + i).map_err(|e| VisionError::Input(e.to_string()))?;
             run_scene(w, pieces, seed + i).map(|(s, _, _)| s)
         })
         .collect()
@@ -467,7 +471,7 @@ pub fn sweep(
     let mut layouts: Vec<Vec<Piece>> = (0..scenes as u64)
         .map(|i| generate(&spec, seed + i))
         .collect::<Result<_, _>>()
-        .map_err(VisionError::Input)?;
+        .map_err(|e| VisionError::Input(e.to_string()))?;
     layouts.extend(hard_scenes(w));
     let mut out = Vec::new();
     for &sigma in sigmas {

@@ -411,7 +411,9 @@ impl Extrinsics {
             rms_px: self.rms_px,
             corners: self.corners.clone(),
         };
-        let text = stamp.json_text(&s).map_err(VisionError::File)?;
+        let text = stamp
+            .json_text(&s)
+            .map_err(|e| VisionError::File(e.to_string()))?;
         crate::fsutil::write_atomic(path, text.as_bytes())
             .map_err(|e| VisionError::File(format!("cannot save {}: {e}", path.display())))
     }

@@ -369,7 +369,9 @@ impl IntrinsicsFit {
         path: &std::path::Path,
         stamp: &crate::provenance::Stamp,
     ) -> Result<(), VisionError> {
-        let text = stamp.json_text(self).map_err(VisionError::File)?;
+        let text = stamp
+            .json_text(self)
+            .map_err(|e| VisionError::File(e.to_string()))?;
         crate::fsutil::write_atomic(path, text.as_bytes())
             .map_err(|e| VisionError::File(format!("cannot save {}: {e}", path.display())))
     }

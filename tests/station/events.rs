@@ -127,7 +127,10 @@ fn the_ground_truth_is_refused_while_an_event_runs() {
         1,
         &[],
     );
-    rt.station().lock().unwrap().event = Some("to_the_sky".into());
+    rt.station()
+        .lock()
+        .unwrap()
+        .set_event(Some("to_the_sky".into()));
     rt.start();
     match rt.run_until_done(5.0, |_| {}) {
         armlab::runtime::TaskStatus::Failed(e) => {

@@ -50,9 +50,7 @@ log.info("views " .. calib.views())
                 if let Ok(s) = station.lock() {
                     let mut seen = seen.lock().unwrap();
                     match s.wait {
-                        Some(Wait::Job) if s.job.as_ref().is_some_and(|j| !j.is_finished()) => {
-                            seen.0 += 1
-                        }
+                        Some(Wait::Job) if !s.job_done() => seen.0 += 1,
                         Some(Wait::Camera) => seen.1 += 1,
                         _ => {}
                     }

@@ -37,5 +37,6 @@ mod safety;
 mod sag;
 mod sessions;
 mod stock_binary;
+mod string_errors;
 mod teach_repeat;
 mod workcell_literals;

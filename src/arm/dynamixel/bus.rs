@@ -138,7 +138,8 @@ impl<P: Port> Bus<P> {
     }
 
     fn send(&mut self, id: u8, instruction: u8, params: &[u8]) -> Result<(), BusError> {
-        let bytes = packet::encode(id, instruction, params).map_err(BusError::Encode)?;
+        let bytes =
+            packet::encode(id, instruction, params).map_err(|e| BusError::Encode(e.to_string()))?;
         // A late answer to an earlier request must not be taken for this one's.
         self.port.discard_input()?;
         self.decoder.clear();

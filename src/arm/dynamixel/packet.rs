@@ -106,7 +106,7 @@ impl Frame {
 
 /// Encodes a packet (the payload is stuffed here). Fails only when it would exceed
 /// [`MAX_PACKET`].
-pub fn encode(id: u8, instruction: u8, payload: &[u8]) -> Result<Vec<u8>, String> {
+pub fn encode(id: u8, instruction: u8, payload: &[u8]) -> Result<Vec<u8>, FrameError> {
     let mut body = Vec::with_capacity(payload.len() + 4);
     body.push(instruction);
     // Stuffing: after every FF FF FD in INST..PARAMS, an extra FD.
@@ -119,10 +119,7 @@ pub fn encode(id: u8, instruction: u8, payload: &[u8]) -> Result<Vec<u8>, String
     }
     let len = body.len() + 2;
     if len + 7 > MAX_PACKET {
-        return Err(format!(
-            "a packet of {} bytes is longer than the protocol's {MAX_PACKET}",
-            len + 7
-        ));
+        return Err(FrameError::TooLong(len + 7));
     }
     let mut out = Vec::with_capacity(len + 7);
     out.extend_from_slice(&HEADER);
@@ -135,7 +132,7 @@ pub fn encode(id: u8, instruction: u8, payload: &[u8]) -> Result<Vec<u8>, String
 }
 
 /// Encodes a status packet.
-pub fn encode_status(id: u8, error: u8, params: &[u8]) -> Result<Vec<u8>, String> {
+pub fn encode_status(id: u8, error: u8, params: &[u8]) -> Result<Vec<u8>, FrameError> {
     let mut p = Vec::with_capacity(params.len() + 1);
     p.push(error);
     p.extend_from_slice(params);
@@ -164,6 +161,8 @@ fn unstuff(stuffed: &[u8]) -> Vec<u8> {
 pub enum FrameError {
     /// The length field is impossible (under 3, or the packet would exceed [`MAX_PACKET`]).
     BadLength(u16),
+    /// A packet to send would be this many bytes, over [`MAX_PACKET`].
+    TooLong(usize),
     /// The CRC does not match: the packet's ID, as read, and the two CRCs.
     BadCrc {
         /// The ID byte as it arrived (it may itself be corrupt).
@@ -182,6 +181,10 @@ impl std::fmt::Display for FrameError {
                 f,
                 "a packet with length field {n} (must be 3..={})",
                 MAX_PACKET - 7
+            ),
+            FrameError::TooLong(n) => write!(
+                f,
+                "a packet of {n} bytes is longer than the protocol's {MAX_PACKET}"
             ),
             FrameError::BadCrc { id, got, want } => {
                 write!(

@@ -459,12 +459,10 @@ fn report_loop(inner: Arc<Inner>, mut stream: Option<TcpStream>) {
                 break;
             }
             let frame: Vec<u8> = buf.drain(..size).collect();
-            match report::parse(&frame)
-                .map_err(|e| e.to_string())
-                .and_then(|r| {
-                    check_report(&inner, &r)?;
-                    Ok(r)
-                }) {
+            match report::parse(&frame).and_then(|r| {
+                check_report(&inner, &r)?;
+                Ok(r)
+            }) {
                 Ok(r) => on_report(&inner, r),
                 Err(e) => {
                     bad = Some(format!("an invalid report ({e})"));
@@ -557,24 +555,26 @@ fn poll_error(inner: &Inner) {
 /// A report a real arm could send: finite joints within the limits (with a margin) and a
 /// finite pose. Anything else means the stream cannot be trusted and nothing is commanded
 /// from it.
-fn check_report(inner: &Inner, r: &report::Report) -> Result<(), String> {
+fn check_report(inner: &Inner, r: &report::Report) -> Result<(), report::ReportError> {
     for (i, (&q, &(lo, hi))) in r.joints.iter().zip(&inner.limits).enumerate() {
         if !q.is_finite() || q < lo || q > hi {
-            return Err(format!(
+            return Err(report::ReportError::Implausible(format!(
                 "joint {} = {q} rad, outside [{lo:.3}, {hi:.3}]",
                 i + 1
-            ));
+            )));
         }
     }
     if let Some(p) = r.pose.iter().find(|p| !p.is_finite() || p.abs() > 1e5) {
-        return Err(format!("a pose value of {p}"));
+        return Err(report::ReportError::Implausible(format!(
+            "a pose value of {p}"
+        )));
     }
     check_motion(inner, r)
 }
 
 /// A report consistent with the last: no joint further than its speed allows in one report
 /// interval, and no "moving" with every joint still for longer than [`FROZEN_AFTER`].
-fn check_motion(inner: &Inner, r: &report::Report) -> Result<(), String> {
+fn check_motion(inner: &Inner, r: &report::Report) -> Result<(), report::ReportError> {
     let mut l = live(inner);
     let Some(prev) = l.baseline else {
         return Ok(());
@@ -584,23 +584,23 @@ fn check_motion(inner: &Inner, r: &report::Report) -> Result<(), String> {
         let step = (r.joints[i] - prev[i]).abs();
         let allowed = speed * REPORT_PERIOD.as_secs_f64() * JUMP_FACTOR + JUMP_SLACK_RAD;
         if step > allowed {
-            return Err(format!(
+            return Err(report::ReportError::Implausible(format!(
                 "{} (joint {}) jumped {step:.3} rad in one report, from {:.3} to {:.3} rad; at its {speed:.2} rad/s an arm moves at most {allowed:.3}",
                 inner.names.get(i).map_or("?", String::as_str),
                 i + 1,
                 prev[i],
                 r.joints[i]
-            ));
+            )));
         }
         still &= step < 1e-6;
     }
     if r.state == state::MOVING && still {
         let since = *l.frozen_since.get_or_insert_with(Instant::now);
         if since.elapsed() >= FROZEN_AFTER {
-            return Err(format!(
+            return Err(report::ReportError::Implausible(format!(
                 "reports saying \"moving\" for {} ms while no joint moved (a controller that is not what it reports)",
                 since.elapsed().as_millis()
-            ));
+            )));
         }
     } else {
         l.frozen_since = None;

@@ -44,6 +44,10 @@ pub enum ReportError {
         /// Mode nibble.
         mode: u8,
     },
+    /// Values no real arm reports (a joint past its limits, a jump, a frozen "moving"): the
+    /// stream cannot be trusted.
+    #[error("{0}")]
+    Implausible(String),
 }
 
 /// Parses one whole report (`bytes` includes the 4-byte length).

@@ -212,12 +212,12 @@ pub struct Rx200Arm {
     servos_found: String,
 }
 
-fn open_port(addr: &Rx200Address, baud: u32) -> Result<serial2::SerialPort, String> {
+fn open_port(addr: &Rx200Address, baud: u32) -> Result<serial2::SerialPort, ArmError> {
     serial2::SerialPort::open(&addr.port, baud).map_err(|e| {
-        format!(
+        ArmError::Driver(format!(
             "cannot open {} at {baud} baud: {e} (is the U2D2 plugged in, and are you in the dialout group?)",
             addr.port.display()
-        )
+        ))
     })
 }
 
@@ -233,9 +233,9 @@ impl Rx200Arm {
             ))
         })?;
         let baud = addr.baud.unwrap_or(layout.baud);
-        let port = open_port(&addr, baud).map_err(ArmError::Driver)?;
+        let port = open_port(&addr, baud)?;
         let mut bus = Bus::new(port, REPLY_TIMEOUT);
-        let found = setup(&mut bus, &layout).map_err(ArmError::Driver)?;
+        let found = setup(&mut bus, &layout)?;
         let ids = layout.all_ids();
         let (tx, rx) = channel();
         let now = Instant::now();
@@ -346,7 +346,7 @@ impl Rx200Arm {
 fn setup<P: crate::arm::dynamixel::bus::Port>(
     bus: &mut Bus<P>,
     layout: &ServoLayout,
-) -> Result<String, String> {
+) -> Result<String, ArmError> {
     let mut found = Vec::new();
     // (id, model, drive mode, operating mode, secondary id)
     let mut want: Vec<(u8, &str, u8, u8, u8)> = Vec::new();
@@ -367,15 +367,20 @@ fn setup<P: crate::arm::dynamixel::bus::Port>(
         255,
     ));
     for (id, model, dm, om, sec) in want {
-        let (m, fw) = bus.ping(id).map_err(|e| format!("servo ID {id} ({model}) does not answer a ping: {e}; check its cable and power, and that it is set to {} baud", layout.baud))?;
+        let (m, fw) = bus.ping(id).map_err(|e| {
+            ArmError::Driver(format!(
+                "servo ID {id} ({model}) does not answer a ping: {e}; check its cable and power, and that it is set to {} baud",
+                layout.baud
+            ))
+        })?;
         if t::model_number(model) != Some(m) {
-            return Err(format!(
+            return Err(ArmError::Driver(format!(
                 "servo ID {id} is a {}, the robot config says {model}: is this the right arm or the right ID?",
                 t::model_name(m)
-            ));
+            )));
         }
         found.push(format!("{id} {} fw {fw}", t::model_name(m)));
-        let r = |bus: &mut Bus<P>, e: t::Entry| -> Result<u32, String> {
+        let r = |bus: &mut Bus<P>, e: t::Entry| -> Result<u32, ArmError> {
             // An answer lost once (a noisy cable, a busy host) is asked for again, twice,
             // before the servo is called silent; anything else fails at once.
             let mut tries = 0;
@@ -383,7 +388,7 @@ fn setup<P: crate::arm::dynamixel::bus::Port>(
                 match bus.read(id, e.0, e.1) {
                     Ok(rep) => break rep,
                     Err(BusError::Timeout { .. }) if tries < 2 => tries += 1,
-                    Err(x) => return Err(format!("servo ID {id}: {x}")),
+                    Err(x) => return Err(ArmError::Driver(format!("servo ID {id}: {x}"))),
                 }
             };
             let mut b = [0u8; 4];
@@ -400,10 +405,10 @@ fn setup<P: crate::arm::dynamixel::bus::Port>(
             continue;
         }
         if r(bus, t::TORQUE_ENABLE)? == 1 {
-            return Err(format!(
+            return Err(ArmError::Driver(format!(
                 "servo ID {id}: Drive Mode {}, Operating Mode {}, Secondary ID {} where armlab needs {dm}, {om}, {sec}; these are written only with the torque off, and turning it off now would drop the arm: rest the arm in its sleep pose, power the servos off and on (they start with the torque off), and connect again",
                 have.0, have.1, have.2
-            ));
+            )));
         }
         for (e, v) in [
             (t::DRIVE_MODE, dm),
@@ -411,33 +416,34 @@ fn setup<P: crate::arm::dynamixel::bus::Port>(
             (t::SECONDARY_ID, sec),
             (t::RETURN_DELAY, 0),
         ] {
-            bus.write(id, e.0, &[v])
-                .map_err(|x| format!("servo ID {id}: writing address {}: {x}", e.0))?;
+            bus.write(id, e.0, &[v]).map_err(|x| {
+                ArmError::Driver(format!("servo ID {id}: writing address {}: {x}", e.0))
+            })?;
         }
     }
     // Hold where the arm stands, then torque on: the goal first, so nothing jumps.
     let ids = layout.all_ids();
     let state = bus
         .sync_read(t::PRESENT_POSITION.0, 4, &ids)
-        .map_err(|e| format!("reading the servos' positions: {e}"))?;
+        .map_err(|e| ArmError::Driver(format!("reading the servos' positions: {e}")))?;
     let mut items = Vec::new();
     for j in &layout.joints {
         let k = ids.iter().position(|&i| i == j.id).unwrap_or(0);
         let Some(Some(rep)) = state.get(k) else {
-            return Err(format!(
+            return Err(ArmError::Driver(format!(
                 "servo ID {} did not answer the position read",
                 j.id
-            ));
+            )));
         };
         let ticks = i32::from_le_bytes([rep.data[0], rep.data[1], rep.data[2], rep.data[3]])
             .clamp(j.ticks[0], j.ticks[1]);
         items.push((j.id, profile_block(1000, 300, ticks)));
     }
     bus.sync_write(t::PROFILE_ACCELERATION.0, &items)
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| ArmError::Driver(e.to_string()))?;
     let on: Vec<(u8, Vec<u8>)> = ids.iter().map(|&i| (i, vec![1])).collect();
     bus.sync_write(t::TORQUE_ENABLE.0, &on)
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| ArmError::Driver(e.to_string()))?;
     Ok(format!("{} servos: {}", found.len(), found.join(", ")))
 }
 

@@ -8,6 +8,7 @@
 //! It serves any byte pipe; [`FakeRx200::start_pty`] puts it behind a pseudo-terminal whose
 //! slave a driver (or ROBOTIS's own SDK) opens as if it were a U2D2.
 
+use crate::arm::ArmError;
 use crate::arm::dynamixel::packet::{self, BROADCAST, Decoder, FrameError, Request, inst, result};
 use crate::arm::dynamixel::table::{self as t, hw, mode};
 use crate::config::servos::ServoLayout;
@@ -601,12 +602,12 @@ pub struct FakeRx200 {
 
 impl FakeRx200 {
     /// A fake for `model`'s `[servos]`, its joints at `start` (rad), not yet serving.
-    fn shared(model: Arc<RobotModel>, start: &[f64]) -> Result<Arc<Shared>, String> {
+    fn shared(model: Arc<RobotModel>, start: &[f64]) -> Result<Arc<Shared>, ArmError> {
         let layout = model.servos().cloned().ok_or_else(|| {
-            format!(
+            ArmError::Driver(format!(
                 "robot {} has no [servos] table: it is not a Dynamixel arm",
                 model.name()
-            )
+            ))
         })?;
         let mut servos = BTreeMap::new();
         for (k, j) in layout.joints.iter().enumerate() {
@@ -660,27 +661,33 @@ impl FakeRx200 {
         model: Arc<RobotModel>,
         start: &[f64],
         link: Option<&Path>,
-    ) -> Result<FakeRx200, String> {
+    ) -> Result<FakeRx200, ArmError> {
         let shared = Self::shared(model, start)?;
+        let failed =
+            |what: String| move |e: std::io::Error| ArmError::Driver(format!("{what}: {e}"));
         let (master, slave, name) =
-            open_pty().map_err(|e| format!("cannot open a pseudo-terminal: {e}"))?;
+            open_pty().map_err(failed("cannot open a pseudo-terminal".into()))?;
         let path = match link {
             Some(l) => {
                 let _ = std::fs::remove_file(l);
-                std::os::unix::fs::symlink(&name, l).map_err(|e| {
-                    format!("cannot link {} to {}: {e}", l.display(), name.display())
-                })?;
+                std::os::unix::fs::symlink(&name, l).map_err(failed(format!(
+                    "cannot link {} to {}",
+                    l.display(),
+                    name.display()
+                )))?;
                 l.to_path_buf()
             }
             None => name,
         };
         let file = std::fs::File::from(master);
-        let reader = file.try_clone().map_err(|e| e.to_string())?;
+        let reader = file
+            .try_clone()
+            .map_err(failed("cannot read the pseudo-terminal".into()))?;
         let s = shared.clone();
         let thread = std::thread::Builder::new()
             .name("fake-rx200".into())
             .spawn(move || serve(reader, file, &s))
-            .map_err(|e| e.to_string())?;
+            .map_err(failed("cannot start the fake's thread".into()))?;
         let s = shared.clone();
         let ticker = std::thread::Builder::new()
             .name("fake-rx200-physics".into())
@@ -690,7 +697,7 @@ impl FakeRx200 {
                     std::thread::sleep(Duration::from_millis(5));
                 }
             })
-            .map_err(|e| e.to_string())?;
+            .map_err(failed("cannot start the fake's thread".into()))?;
         Ok(FakeRx200 {
             shared,
             thread: Some(thread),
@@ -868,7 +875,7 @@ fn serve(mut input: std::fs::File, mut output: std::fs::File, s: &Shared) {
                             Vec::new()
                         }
                     }
-                    Err(FrameError::BadLength(_)) => {
+                    Err(FrameError::BadLength(_) | FrameError::TooLong(_)) => {
                         b.bad_frames += 1;
                         Vec::new()
                     }

@@ -1,7 +1,7 @@
 //! `arm`: read the arm, command it (every command through the safety layer), and the
 //! primitives the prelude's waiting wrappers (`move_j`, `move_to`, `move_line`, `gripper`) use.
 
-use super::{add, misuse, numbers, poisoned, pose_from, pose_to};
+use super::{Misuse, add, misuse, numbers, poisoned, pose_from, pose_to};
 use crate::arm::{Arm, ArmMode, GripperCommand, GripperState};
 use crate::kin::pose::{Frame, rotation_angle_between};
 use crate::kin::{EndPoint, FkMethod, Joints};
@@ -17,7 +17,7 @@ fn started() -> MultiValue {
 }
 
 /// An expected failure, out of reach: the wrapper returns `nil, err`.
-fn unreachable(lua: &Lua, msg: String) -> mlua::Result<MultiValue> {
+fn unreachable(lua: &Lua, msg: impl std::fmt::Display) -> mlua::Result<MultiValue> {
     let err = Failure::new(Kind::Unreachable, msg).to_lua(lua)?;
     Ok(MultiValue::from_vec(vec![
         Value::Nil,
@@ -27,26 +27,26 @@ fn unreachable(lua: &Lua, msg: String) -> mlua::Result<MultiValue> {
 }
 
 /// Misuse or a safety rejection: the wrapper raises at the caller's line.
-fn refused(lua: &Lua, msg: String) -> mlua::Result<MultiValue> {
+fn refused(lua: &Lua, msg: impl std::fmt::Display) -> mlua::Result<MultiValue> {
     Ok(MultiValue::from_vec(vec![
         Value::Nil,
-        Value::String(lua.create_string(msg)?),
+        Value::String(lua.create_string(msg.to_string())?),
         Value::String(lua.create_string("misuse")?),
     ]))
 }
 
-fn opt_number(opts: &Option<Table>, key: &str) -> Result<Option<f64>, String> {
+fn opt_number(opts: &Option<Table>, key: &str) -> Result<Option<f64>, Misuse> {
     match opts {
         None => Ok(None),
         Some(t) => match t.get::<Value>(key) {
             Ok(Value::Nil) => Ok(None),
             Ok(Value::Number(x)) => Ok(Some(x)),
             Ok(Value::Integer(x)) => Ok(Some(x as f64)),
-            Ok(other) => Err(format!(
+            Ok(other) => Err(Misuse(format!(
                 "option {key} must be a number, got {}",
                 other.type_name()
-            )),
-            Err(e) => Err(e.to_string()),
+            ))),
+            Err(e) => Err(Misuse(e.to_string())),
         },
     }
 }
@@ -58,7 +58,7 @@ fn opt_bool(opts: &Option<Table>, key: &str, default: bool) -> bool {
 }
 
 /// Speed and acceleration from the options or the station's defaults.
-fn speed_accel(s: &Station, opts: &Option<Table>) -> Result<(f64, f64), String> {
+fn speed_accel(s: &Station, opts: &Option<Table>) -> Result<(f64, f64), Misuse> {
     Ok((
         opt_number(opts, "speed")?.unwrap_or(s.motion.speed),
         opt_number(opts, "accel")?.unwrap_or(s.motion.accel),
@@ -184,7 +184,7 @@ fn move_to(lua: &Lua, st: &Link, (pose, opts): (Value, Option<Table>)) -> mlua::
     let q = match s.model.ik_any(&target, at, &seed) {
         Ok(sols) => match sols.best() {
             Some(q) => *q,
-            None => return unreachable(lua, "IK returned no solution".into()),
+            None => return unreachable(lua, "IK returned no solution"),
         },
         Err(e) => return unreachable(lua, format!("no IK solution: {e}")),
     };
@@ -409,13 +409,19 @@ const MAX_LINE_STEPS: usize = 20_000;
 /// Smallest step of `move_line` (mm).
 const MIN_LINE_STEP: f64 = 0.05;
 
+/// Why a straight line cannot be planned (out of reach, a singularity on the way, a step
+/// that makes too many segments): the task hears it as `nil, err` of kind `unreachable`.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{0}")]
+struct NoLine(String);
+
 /// The sag model a Cartesian move aims with: the station's fitted one, unless the call says
 /// `compensated = false`.
 fn aim(s: &Station, opts: &Option<Table>) -> Option<crate::kin::sag::SagModel> {
     if !opt_bool(opts, "compensated", true) {
         return None;
     }
-    s.aim.lock().unwrap_or_else(|p| p.into_inner()).clone()
+    s.sag_model()
 }
 
 fn plan_line(
@@ -425,7 +431,7 @@ fn plan_line(
     step: f64,
     speed: f64,
     sag: Option<&crate::kin::sag::SagModel>,
-) -> Result<Vec<Segment>, String> {
+) -> Result<Vec<Segment>, NoLine> {
     let model = &s.model;
     // Aimed with a sag model, the line runs through where the arm really is: planned in real
     // joints, each step commanded by the model's inverse.
@@ -435,19 +441,19 @@ fn plan_line(
     };
     let start = model
         .fk(FkMethod::Pox, &q0, at)
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| NoLine(e.to_string()))?;
     let dist = (goal.p - start.p).norm();
     let angle = rotation_angle_between(&start.r, &goal.r);
     if !(step.is_finite() && step >= MIN_LINE_STEP && speed.is_finite() && speed > 0.0) {
-        return Err(format!(
+        return Err(NoLine(format!(
             "move_line step {step} mm and speed {speed} mm/s: give a step of at least {MIN_LINE_STEP} mm and a positive speed"
-        ));
+        )));
     }
     let steps_f = (dist / step).ceil().max((angle / LINE_ROT_STEP).ceil());
     if !steps_f.is_finite() || steps_f > MAX_LINE_STEPS as f64 {
-        return Err(format!(
+        return Err(NoLine(format!(
             "a line of {dist:.1} mm in steps of {step} mm would take {steps_f} steps (at most {MAX_LINE_STEPS}): the target is out of reach or the step too small"
-        ));
+        )));
     }
     let steps = (steps_f as usize).max(1);
     let ra = UnitQuaternion::from_matrix(&start.r);
@@ -473,9 +479,9 @@ fn plan_line(
         } else {
             model.ik_any(&f, at, &prev)
         }
-        .map_err(|e| format!("no IK {:.0} % along the line: {e}", 100.0 * u))?;
+        .map_err(|e| NoLine(format!("no IK {:.0} % along the line: {e}", 100.0 * u)))?;
         let Some(q) = q.best().copied() else {
-            return Err(format!("no IK {:.0} % along the line", 100.0 * u));
+            return Err(NoLine(format!("no IK {:.0} % along the line", 100.0 * u)));
         };
         let jump = q
             .iter()
@@ -483,11 +489,11 @@ fn plan_line(
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
         if jump > LINE_JUMP {
-            return Err(format!(
+            return Err(NoLine(format!(
                 "the line passes a singularity or a branch change {:.0} % of the way (a joint would jump {:.1}°); split it or move in joint space",
                 100.0 * u,
                 jump.to_degrees()
-            ));
+            )));
         }
         // Joint speed that covers this step in the time the Cartesian speed allows.
         let max_speed = model
@@ -534,7 +540,7 @@ mod tests {
             let opts = options(&lua, &s);
             match opt_number(&opts, "speed") {
                 Ok(_) => {}
-                Err(e) => prop_assert!(!e.is_empty()),
+                Err(e) => prop_assert!(!e.to_string().is_empty()),
             }
             let _ = opt_bool(&opts, "flange", false);
         }

@@ -54,7 +54,7 @@ fn pattern_from(
 }
 
 /// `nil, err` of `kind` saying `e`.
-fn err(lua: &Lua, kind: Kind, e: impl Into<String>) -> mlua::Result<(Value, Value)> {
+fn err(lua: &Lua, kind: Kind, e: impl std::fmt::Display) -> mlua::Result<(Value, Value)> {
     Failure::new(kind, e).nil_err(lua)
 }
 
@@ -141,7 +141,11 @@ fn cam_capture(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
         return (false, Failure::no_camera().to_lua(lua)?).into_lua_multi(lua);
     };
     if let Err(e) = v.worker.request(now) {
-        return (false, Failure::new(Kind::Camera, e).to_lua(lua)?).into_lua_multi(lua);
+        return (
+            false,
+            Failure::of_vision(Kind::Camera, e.into()).to_lua(lua)?,
+        )
+            .into_lua_multi(lua);
     }
     s.wait = Some(crate::runtime::station::Wait::Camera);
     true.into_lua_multi(lua)
@@ -294,7 +298,7 @@ fn cam_save_image(
         ));
     }
     let mut s = st.lock().map_err(poisoned)?;
-    let path = s.data_dir.join(&name);
+    let path = s.data_dir().join(&name);
     let vs = match framed(&mut s) {
         Ok(v) => v,
         Err(e) => return e.nil_err(lua),
@@ -362,7 +366,7 @@ fn cam_save_image(
             ));
         }
     };
-    std::fs::create_dir_all(s.data_dir.clone()).ok();
+    std::fs::create_dir_all(s.data_dir()).ok();
     match result {
         Ok(()) => Ok((Value::Boolean(true), Value::Nil)),
         Err(e) => e.nil_err(lua),
@@ -372,8 +376,8 @@ fn cam_save_image(
 /// The Lua function `calib._from_tags`.
 fn calib_from_tags(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
     let mut s = st.lock().map_err(poisoned)?;
-    let data_dir = s.data_dir.clone();
-    let stamp = s.provenance.clone();
+    let data_dir = s.data_dir().to_path_buf();
+    let stamp = s.provenance().clone();
     let vs = match framed(&mut s) {
         Ok(v) => v,
         Err(e) => return e.nil_err(lua),
@@ -538,8 +542,8 @@ fn calib_intrinsics_result(
     // As before: saved unless `save = false` is given.
     let save = opts.and_then(|o| o.get::<Option<bool>>("save").ok().flatten());
     let mut s = st.lock().map_err(poisoned)?;
-    let data_dir = s.data_dir.clone();
-    let stamp = s.provenance.clone();
+    let data_dir = s.data_dir().to_path_buf();
+    let stamp = s.provenance().clone();
     let fit = match s.take_job("intrinsic calibration") {
         Ok(JobOutput::IntrinsicsFit(Ok(f))) => f,
         Ok(JobOutput::IntrinsicsFit(Err(e))) => {
@@ -615,7 +619,7 @@ fn calib_intrinsics_result(
 fn calib_fit_depth(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
     let mut s = st.lock().map_err(poisoned)?;
     let now = s.now;
-    let scale = s.depth_scale;
+    let scale = s.depth_scale();
     let Some(vs) = s.vision.as_mut() else {
         return no_camera(lua);
     };

@@ -4,7 +4,7 @@
 //! sets the exit code.
 
 use super::limits::{CHECK_CRITERIA_MAX, CHECK_TABLES_BYTES_MAX, CHECK_TEXT_MAX, bounded, room};
-use super::{Text, add, add_heavy, is_plain_file_name, misuse, poisoned};
+use super::{Misuse, Text, add, add_heavy, is_plain_file_name, misuse, poisoned};
 use crate::report::plot;
 use crate::runtime::job::JobOutput;
 use crate::runtime::log_book::Level;
@@ -48,22 +48,24 @@ enum Figure {
 }
 
 /// The grid of a map: finite, increasing ranges and a step that makes at most 10,000 cells a side.
-fn grid(x: &[f64; 2], y: &[f64; 2], step: f64) -> Result<(), String> {
+fn grid(x: &[f64; 2], y: &[f64; 2], step: f64) -> Result<(), Misuse> {
     if let Some(v) = [x[0], x[1], y[0], y[1], step]
         .iter()
         .find(|v| !v.is_finite())
     {
-        return Err(format!("x, y and step hold {v}: give finite numbers"));
+        return Err(Misuse(format!(
+            "x, y and step hold {v}: give finite numbers"
+        )));
     }
     if !(x[0] < x[1] && y[0] < y[1]) {
-        return Err(format!(
+        return Err(Misuse(format!(
             "x = {x:?}, y = {y:?}: give {{from, to}} with from below to"
-        ));
+        )));
     }
     if !(step > 0.0 && (x[1] - x[0]) / step <= 1e4 && (y[1] - y[0]) / step <= 1e4) {
-        return Err(format!(
+        return Err(Misuse(format!(
             "step {step} mm: give a step that makes at most 10,000 cells a side"
-        ));
+        )));
     }
     Ok(())
 }
@@ -72,10 +74,10 @@ impl Figure {
     /// Refuses what the plotting library cannot draw (it may panic on a NaN axis range) or
     /// would draw forever: non-finite numbers, empty or reversed ranges, a map step that gives
     /// more than 10,000 cells a side.
-    fn check(&self) -> Result<(), String> {
-        fn finite(what: &str, mut xs: impl Iterator<Item = f64>) -> Result<(), String> {
+    fn check(&self) -> Result<(), Misuse> {
+        fn finite(what: &str, mut xs: impl Iterator<Item = f64>) -> Result<(), Misuse> {
             match xs.find(|x| !x.is_finite()) {
-                Some(x) => Err(format!("{what} holds {x}: give finite numbers")),
+                Some(x) => Err(Misuse(format!("{what} holds {x}: give finite numbers"))),
                 None => Ok(()),
             }
         }
@@ -105,22 +107,22 @@ impl Figure {
                     .map(|(_, m)| m.iter().map(Vec::len).sum::<usize>())
                     .sum();
                 if cells > 40_000 {
-                    return Err(format!(
+                    return Err(Misuse(format!(
                         "{cells} cells: a field figure draws at most 40,000 (a coarser step)"
-                    ));
+                    )));
                 }
                 if panels.is_empty() || panels.len() > 4 {
-                    return Err(format!(
+                    return Err(Misuse(format!(
                         "{} panels: give 1 to 4 {{label, values}}",
                         panels.len()
-                    ));
+                    )));
                 }
                 grid(x, y, *step)
             }
         }
     }
 
-    fn draw(&self, path: &Path, title: &str) -> Result<(), String> {
+    fn draw(&self, path: &Path, title: &str) -> Result<(), plot::PlotError> {
         match self {
             Figure::Histogram {
                 x_label,
@@ -267,16 +269,16 @@ fn report_file(lua: &Lua, s: &Station, name: &str, ext: &str) -> mlua::Result<Pa
             ),
         ));
     }
-    std::fs::create_dir_all(&s.data_dir).map_err(|e| {
+    std::fs::create_dir_all(s.data_dir()).map_err(|e| {
         misuse(
             lua,
             format!(
                 "cannot make the data directory {}: {e}",
-                s.data_dir.display()
+                s.data_dir().display()
             ),
         )
     })?;
-    Ok(s.data_dir.join(name))
+    Ok(s.data_dir().join(name))
 }
 
 fn cell(v: Value) -> String {
@@ -378,9 +380,9 @@ fn check_figure(
 /// `check.figure(kind, file, spec)`, finished: whether the figure was written.
 fn check_job_result(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
     let result = match st.lock().map_err(poisoned)?.take_job("figure") {
-        Ok(JobOutput::Figure(r)) => r,
-        Ok(other) => Err(other.unexpected("a figure")),
-        Err(e) => Err(e),
+        Ok(JobOutput::Figure(r)) => r.map_err(|e| e.to_string()),
+        Ok(other) => Err(other.unexpected("a figure").to_string()),
+        Err(e) => Err(e.to_string()),
     };
     match result {
         Ok(()) => true.into_lua_multi(lua),

@@ -9,18 +9,18 @@ use mlua::{Lua, LuaSerdeExt, Table, Value};
 use std::path::PathBuf;
 
 /// Plain file names only: letters, digits, `_`, `-`, `.`; `.json` (the default) or `.toml`.
-fn file_name(name: &str) -> Result<String, String> {
+fn file_name(name: &str) -> Result<String, super::Misuse> {
     if !is_plain_file_name(name) {
-        return Err(format!(
+        return Err(super::Misuse(format!(
             "data name \"{name}\": use a plain file name (letters, digits, _ - .), no folders"
-        ));
+        )));
     }
     if name.ends_with(".json") || name.ends_with(".toml") {
         Ok(name.to_string())
     } else if name.contains('.') {
-        Err(format!(
+        Err(super::Misuse(format!(
             "data name \"{name}\": the file must end in .json or .toml"
-        ))
+        )))
     } else {
         Ok(format!("{name}.json"))
     }
@@ -28,7 +28,7 @@ fn file_name(name: &str) -> Result<String, String> {
 
 fn path_of(station: &Link, lua: &Lua, name: &str) -> mlua::Result<PathBuf> {
     let f = file_name(name).map_err(|e| misuse(lua, e))?;
-    Ok(station.lock().map_err(poisoned)?.data_dir.join(f))
+    Ok(station.lock().map_err(poisoned)?.data_dir().join(f))
 }
 
 /// Writes `text` to `path` atomically: `true`, or `nil, err` with the failure also noted on
@@ -63,7 +63,7 @@ fn data_save(lua: &Lua, st: &Link, (name, value): (String, Value)) -> mlua::Resu
         )
     })?;
     // A table carries where it came from (stripped again by data.load).
-    let stamp = st.lock().map_err(poisoned)?.provenance.clone();
+    let stamp = st.lock().map_err(poisoned)?.provenance().clone();
     let json = stamp.into_json(json);
     let text = if path.extension().is_some_and(|e| e == "toml") {
         toml::to_string_pretty(&json).map_err(|e| {
@@ -88,16 +88,22 @@ fn data_load(lua: &Lua, st: &Link, name: String) -> mlua::Result<(Value, Value)>
             return Failure::new(Kind::File, why).nil_err(lua);
         }
     };
-    let parsed: Result<serde_json::Value, String> = if path.extension().is_some_and(|e| e == "toml")
-    {
-        toml::from_str(&text).map_err(|e| e.to_string())
-    } else {
-        serde_json::from_str(&text).map_err(|e| e.to_string())
+    let unreadable = |e: &dyn std::fmt::Display| {
+        Failure::new(Kind::File, format!("{}: {e}", path.display())).nil_err(lua)
     };
-    match parsed.map(crate::provenance::Stamp::strip_json) {
-        Ok(v) => Ok((lua.to_value(&v)?, Value::Nil)),
-        Err(e) => Failure::new(Kind::File, format!("{}: {e}", path.display())).nil_err(lua),
-    }
+    let parsed: serde_json::Value = if path.extension().is_some_and(|e| e == "toml") {
+        match toml::from_str(&text) {
+            Ok(v) => v,
+            Err(e) => return unreadable(&e),
+        }
+    } else {
+        match serde_json::from_str(&text) {
+            Ok(v) => v,
+            Err(e) => return unreadable(&e),
+        }
+    };
+    let v = crate::provenance::Stamp::strip_json(parsed);
+    Ok((lua.to_value(&v)?, Value::Nil))
 }
 
 /// The Lua function `data.save_csv`.
@@ -120,7 +126,7 @@ fn data_save_csv(
             ),
         ));
     }
-    let path = st.lock().map_err(poisoned)?.data_dir.join(&name);
+    let path = st.lock().map_err(poisoned)?.data_dir().join(&name);
     let tostring: mlua::Function = lua.globals().get("tostring")?;
     let mut text = String::new();
     for row in rows.sequence_values::<Table>() {

@@ -84,13 +84,15 @@ fn matrix_from(lua: &Lua, v: &Value) -> mlua::Result<Frame> {
 pub type Aim = Arc<std::sync::Mutex<Option<crate::kin::sag::SagModel>>>;
 
 /// The fitted sag model, or the error a compensated call gives without one.
-fn fitted(aim: &Aim) -> Result<crate::kin::sag::SagModel, String> {
+fn fitted(aim: &Aim) -> Result<crate::kin::sag::SagModel, Failure> {
     aim.lock()
         .unwrap_or_else(|p| p.into_inner())
         .clone()
         .ok_or_else(|| {
-            "no sag model on this station: run scripts/tasks/calibrate_volume.lua (calib.volume) first"
-                .to_string()
+            Failure::new(
+                Kind::NotCalibrated,
+                "no sag model on this station: run scripts/tasks/calibrate_volume.lua (calib.volume) first",
+            )
         })
 }
 
@@ -186,7 +188,7 @@ fn compensate(lua: &Lua, k: &Kin, q: Value) -> mlua::Result<(Value, Value)> {
     let q = numbers(&q, "joint angles", Some(m.joints())).map_err(|e| misuse(lua, e))?;
     let sag = match fitted(&k.aim) {
         Ok(s) => s,
-        Err(e) => return Failure::new(Kind::NotCalibrated, e).nil_err(lua),
+        Err(e) => return e.nil_err(lua),
     };
     let cmd = sag.command_for(m, &q, 0.0);
     Ok((

@@ -30,7 +30,7 @@ pub const TABLES: [&str; 12] = [
 pub fn install(lua: &Lua, station: Link, script_dir: &Path, lib_dir: &Path) -> mlua::Result<()> {
     let (model, workcell, aim) = {
         let s = station.lock_any().map_err(poisoned)?;
-        (s.model.clone(), s.workcell.clone(), s.aim.clone())
+        (s.model.clone(), s.workcell.clone(), s.aim().clone())
     };
     arm::install(lua, station.clone())?;
     kin::install(lua, model.clone(), aim)?;
@@ -242,6 +242,12 @@ pub fn caller_location(lua: &Lua) -> String {
 }
 
 /// A misuse error at the caller's line.
+/// A Lua value that is not what a call takes, in words that quote it and say what to give;
+/// raised as the script's error at its line by [`misuse`].
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub(crate) struct Misuse(pub String);
+
 pub(crate) fn misuse(lua: &Lua, msg: impl std::fmt::Display) -> mlua::Error {
     mlua::Error::RuntimeError(format!("{}: {msg}", caller_location(lua)))
 }
@@ -280,12 +286,12 @@ pub(crate) fn numbers(
     value: &Value,
     what: &str,
     expected: Option<usize>,
-) -> Result<Vec<f64>, String> {
+) -> Result<Vec<f64>, Misuse> {
     let Value::Table(t) = value else {
-        return Err(format!(
+        return Err(Misuse(format!(
             "{what} must be a table of numbers, got {}",
             value.type_name()
-        ));
+        )));
     };
     // Plain tables by raw access (the common, fast case); through metamethods otherwise, so
     // read-only views like config.robot.poses.home work too.
@@ -293,17 +299,17 @@ pub(crate) fn numbers(
     let len = if plain {
         t.raw_len() as i64
     } else {
-        t.len().map_err(|e| format!("{what}: {e}"))?
+        t.len().map_err(|e| Misuse(format!("{what}: {e}")))?
     };
     if len < 0 || len > MAX_SEQUENCE as i64 {
-        return Err(format!(
+        return Err(Misuse(format!(
             "{what} has {len} entries: give at most {MAX_SEQUENCE} numbers"
-        ));
+        )));
     }
     if let Some(n) = expected
         && len != n as i64
     {
-        return Err(format!("{what} needs {n} values, got {len}"));
+        return Err(Misuse(format!("{what} needs {n} values, got {len}")));
     }
     let mut out = Vec::with_capacity(len as usize);
     for i in 1..=len {
@@ -316,21 +322,24 @@ pub(crate) fn numbers(
             Ok(Value::Number(x)) => out.push(x),
             Ok(Value::Integer(x)) => out.push(x as f64),
             Ok(other) => {
-                return Err(format!(
+                return Err(Misuse(format!(
                     "{what}[{i}] must be a number, got {}",
                     other.type_name()
-                ));
+                )));
             }
-            Err(e) => return Err(format!("{what}[{i}]: {e}")),
+            Err(e) => return Err(Misuse(format!("{what}[{i}]: {e}"))),
         }
     }
     Ok(out)
 }
 
 /// A pose from `{x, y, z, roll, pitch, yaw}` (array) or `{x=, y=, z=, roll=, pitch=, yaw=}`.
-pub(crate) fn pose_from(value: &Value) -> Result<Pose, String> {
+pub(crate) fn pose_from(value: &Value) -> Result<Pose, Misuse> {
     let Value::Table(t) = value else {
-        return Err(format!("a pose must be a table, got {}", value.type_name()));
+        return Err(Misuse(format!(
+            "a pose must be a table, got {}",
+            value.type_name()
+        )));
     };
     let named = ["x", "y", "z", "roll", "pitch", "yaw"];
     let mut a = [0.0; 6];
@@ -350,30 +359,30 @@ pub(crate) fn pose_from(value: &Value) -> Result<Pose, String> {
                         .filter(|k| matches!(t.get::<Value>(**k), Ok(Value::Nil)))
                         .copied()
                         .collect();
-                    return Err(format!(
+                    return Err(Misuse(format!(
                         "the pose has no {}: give x, y, z (mm) and roll, pitch, yaw (rad; the tool points down at roll = math.pi, pitch = 0), or a 6-array",
                         missing.join(", ")
-                    ));
+                    )));
                 }
                 Ok(other) => {
-                    return Err(format!(
+                    return Err(Misuse(format!(
                         "pose.{key} must be a number (mm or rad), got {}",
                         other.type_name()
-                    ));
+                    )));
                 }
-                Err(e) => return Err(e.to_string()),
+                Err(e) => return Err(Misuse(e.to_string())),
             };
         }
     }
     if a.iter().any(|x| !x.is_finite()) {
-        return Err(format!("pose {a:?} must be finite"));
+        return Err(Misuse(format!("pose {a:?} must be finite")));
     }
     for (k, key) in named.iter().enumerate().skip(3) {
         if a[k].abs() > 2.0 * std::f64::consts::PI + 1e-9 {
-            return Err(format!(
+            return Err(Misuse(format!(
                 "pose.{key} = {} is more than 2π: angles are in radians (math.rad({}) if you meant degrees)",
                 a[k], a[k]
-            ));
+            )));
         }
     }
     Ok(Pose::from_array(a))
@@ -471,10 +480,9 @@ fn install_require(
         let value = called?;
         let value = if value == Value::Nil { Value::Boolean(true) } else { value };
         loaded.set(name.as_str(), value.clone())?;
-        if let Ok(mut s) = station.lock_any()
-            && !s.required.contains(&path) {
-                s.required.push(path);
-            }
+        if let Ok(mut s) = station.lock_any() {
+            s.note_required(path);
+        }
         Ok(value)
     })?;
     lua.globals().set("require", require)
@@ -520,7 +528,7 @@ mod tests {
                         }
                     }
                 }
-                Err(e) => prop_assert!(e.starts_with("q"), "{}", e),
+                Err(e) => prop_assert!(e.to_string().starts_with("q"), "{}", e),
             }
         }
 
@@ -530,7 +538,7 @@ mod tests {
             let v = build(&lua, &s).unwrap();
             match pose_from(&v) {
                 Ok(p) => prop_assert!(p.to_array().iter().all(|x| x.is_finite()), "{:?}", p),
-                Err(e) => prop_assert!(!e.is_empty()),
+                Err(e) => prop_assert!(!e.to_string().is_empty()),
             }
         }
     }
@@ -540,14 +548,18 @@ mod tests {
         let lua = lua();
         let v: Value = lua.load("return {x = 250, y = 0, z = 100}").eval().unwrap();
         let e = pose_from(&v).unwrap_err();
-        assert!(e.contains("the pose has no roll, pitch, yaw"), "{e}");
+        assert!(
+            e.to_string().contains("the pose has no roll, pitch, yaw"),
+            "{e}"
+        );
         let v: Value = lua
             .load("return {x = 250, y = 0, z = 100, roll = 180, pitch = 0, yaw = 0}")
             .eval()
             .unwrap();
         let e = pose_from(&v).unwrap_err();
         assert!(
-            e.contains("pose.roll = 180 is more than 2π") && e.contains("math.rad(180)"),
+            e.to_string().contains("pose.roll = 180 is more than 2π")
+                && e.to_string().contains("math.rad(180)"),
             "{e}"
         );
         let v: Value = lua

@@ -7,10 +7,11 @@ use crate::runtime::station::VisionState;
 use crate::script::control::Link;
 use crate::script::failure::{Failure, Kind};
 use crate::vision::blocks::BlockDetection;
+use crate::vision::error::VisionError;
 use mlua::{Lua, Table, Value};
 
 /// The blocks in the current frame (taken now if there is none).
-fn detect(vs: &mut VisionState, now: f64) -> Result<(), String> {
+fn detect(vs: &mut VisionState, now: f64) -> Result<(), VisionError> {
     if vs.frame.is_none() {
         vs.detect_blocks(now)
     } else {
@@ -117,7 +118,7 @@ fn vision_blocks(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result<(Val
     if vs.frame.is_none()
         && let Err(e) = vs.grab(now)
     {
-        return Failure::new(Kind::Camera, e).nil_err(lua);
+        return Failure::of_vision(Kind::Camera, e).nil_err(lua);
     }
     let detection = match vs.block_detection() {
         Ok(d) => d,
@@ -216,7 +217,7 @@ fn vision_save_debug(lua: &Lua, st: &Link, name: String) -> mlua::Result<(Value,
     }
     let mut s = st.lock().map_err(poisoned)?;
     let now = s.now;
-    let dir = s.data_dir.clone();
+    let dir = s.data_dir().to_path_buf();
     let Some(vs) = s.vision.as_mut() else {
         return Failure::no_camera().nil_err(lua);
     };

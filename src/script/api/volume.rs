@@ -175,10 +175,9 @@ fn calib_volume_result(
     t.set("board_rms_px", fit.board_rms_px)?;
     t.set("fixture_rms_px", fit.fixture_rms_px)?;
     t.set("depth_rms_mm", fit.depth_rms_mm)?;
-    *s.aim.lock().unwrap_or_else(|p| p.into_inner()) = Some(sag.model.clone());
-    s.depth_scale = fit.depth_scale;
-    let data_dir = s.data_dir.clone();
-    let stamp = s.provenance.clone();
+    s.set_sag(sag.model.clone(), fit.depth_scale);
+    let data_dir = s.data_dir().to_path_buf();
+    let stamp = s.provenance().clone();
     let mut errors: Vec<String> = Vec::new();
     if let Some(vs) = s.vision.as_mut() {
         let k = vs.intrinsics();
@@ -197,7 +196,7 @@ fn calib_volume_result(
     if save.unwrap_or(true)
         && let Err(e) = Station::save_sag(sag, &Station::sag_path(&data_dir), &stamp)
     {
-        errors.push(e);
+        errors.push(e.to_string());
     }
     if !errors.is_empty() {
         s.note_lost_write(errors.join("; "));

@@ -20,7 +20,7 @@ fn with_world<R: mlua::IntoLuaMulti>(
 ) -> mlua::Result<mlua::MultiValue> {
     let (world, event) = {
         let s = station.lock().map_err(poisoned)?;
-        (s.world.clone(), s.event.clone())
+        (s.world().cloned(), s.event().map(str::to_string))
     };
     if let Some(e) = event {
         // An event is judged on what the station can know: vision, not the simulator's truth.
@@ -238,7 +238,7 @@ fn number(opts: &Option<Table>, key: &str, default: f64) -> mlua::Result<f64> {
 }
 
 /// true, or nil and the message.
-fn done(lua: &Lua, r: Result<(), String>) -> mlua::Result<mlua::MultiValue> {
+fn done<E: std::fmt::Display>(lua: &Lua, r: Result<(), E>) -> mlua::Result<mlua::MultiValue> {
     match r {
         Ok(()) => (true, Value::Nil).into_lua_multi(lua),
         Err(e) => refused(lua, e),
@@ -246,7 +246,7 @@ fn done(lua: &Lua, r: Result<(), String>) -> mlua::Result<mlua::MultiValue> {
 }
 
 /// `nil, err`: the world refused it (kind `world`).
-fn refused(lua: &Lua, e: impl Into<String>) -> mlua::Result<MultiValue> {
+fn refused(lua: &Lua, e: impl std::fmt::Display) -> mlua::Result<MultiValue> {
     Failure::new(Kind::World, e)
         .nil_err(lua)?
         .into_lua_multi(lua)
@@ -262,32 +262,38 @@ const FIXTURE_OFFSET: [f64; 3] = [60.0, 0.0, 0.0];
 fn scene_for_script(
     station: &Link,
     name: &str,
-) -> mlua::Result<Result<Vec<crate::config::workcell::BlockPlacement>, String>> {
+) -> mlua::Result<Result<Vec<crate::config::workcell::BlockPlacement>, Failure>> {
+    let bad = |message: String| Failure::new(Kind::File, message);
     let plain = !name.is_empty()
         && name
             .chars()
             .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-'));
     let cubes = cubes_of(station)?;
     if plain {
-        return Ok(crate::config::workcell::load_scene(name, &cubes).map_err(|e| e.to_string()));
+        return Ok(
+            crate::config::workcell::load_scene(name, &cubes).map_err(|e| bad(e.to_string()))
+        );
     }
     if name.ends_with(".toml") && super::is_plain_file_name(name) {
-        let path = station.lock().map_err(poisoned)?.data_dir.join(name);
+        let path = station.lock().map_err(poisoned)?.data_dir().join(name);
         if !path.is_file() {
-            return Ok(Err(format!("world.load: no {} in the data folder", name)));
+            return Ok(Err(bad(format!(
+                "world.load: no {} in the data folder",
+                name
+            ))));
         }
         return Ok(
             crate::config::workcell::load_scene(&path.display().to_string(), &cubes).map_err(|_| {
-                format!(
+                bad(format!(
                     "world.load: {} is not a valid scene file (see config/scenes/ for the format)",
                     path.display()
-                )
+                ))
             }),
         );
     }
-    Ok(Err(format!(
+    Ok(Err(bad(format!(
         "world.load({name:?}): give a scene name from config/scenes/ (letters, digits, _ and -) or a .toml file name in the data folder"
-    )))
+    ))))
 }
 
 pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
@@ -374,9 +380,7 @@ fn world_load(lua: &Lua, st: &Link, name: String) -> mlua::Result<MultiValue> {
     let blocks = match scene_for_script(st, &name)? {
         Ok(b) => b,
         Err(e) => {
-            return Failure::new(Kind::File, e)
-                .nil_err(lua)?
-                .into_lua_multi(lua);
+            return e.nil_err(lua)?.into_lua_multi(lua);
         }
     };
     with_world(lua, st, |lua, w| {
