@@ -261,7 +261,28 @@ impl Progress {
     }
 }
 
-/// Runs the checks; exit code 1 if any criterion failed or a check did not finish.
+/// What a series of checks gave: the criteria, tables, figures and stamps of each, and the
+/// checks that did not finish.
+struct Series<'a> {
+    names: Vec<&'a str>,
+    all: Vec<Criterion>,
+    tables: Vec<(String, crate::runtime::report::ReportTable)>,
+    /// (check, file, caption).
+    figures: Vec<(String, String, String)>,
+    failures: Vec<String>,
+    stamps: Vec<(String, crate::provenance::Stamp)>,
+}
+
+impl Series<'_> {
+    /// (passed, failed, not applicable).
+    fn tally(&self) -> (usize, usize, usize) {
+        let count = |p: Option<bool>| self.all.iter().filter(|c| c.pass == p).count();
+        (count(Some(true)), count(Some(false)), count(None))
+    }
+}
+
+/// Runs the checks `name` names (or compares two reports) and prints one line per criterion;
+/// exit code 0 if every criterion passed and every check finished.
 pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
     if let Some(pair) = &a.compare {
         return super::compare::run(&pair[0], &pair[1]);
@@ -270,13 +291,15 @@ pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
         anyhow::bail!("say which check: cp1, cp2, cp3 or all (or --compare A B)");
     };
     let checks = checks_for(&check_name)?;
-    let names: Vec<&str> = checks.iter().map(|(n, _)| n.as_str()).collect();
-    let mut all = Vec::new();
-    let mut tables = Vec::new();
-    let mut figures: Vec<(String, String, String)> = Vec::new();
-    let mut failures = Vec::new();
-    let mut stamps: Vec<(String, crate::provenance::Stamp)> = Vec::new();
-    let mut progress = Progress::new(names.len());
+    let mut series = Series {
+        names: checks.iter().map(|(n, _)| n.as_str()).collect(),
+        all: Vec::new(),
+        tables: Vec::new(),
+        figures: Vec::new(),
+        failures: Vec::new(),
+        stamps: Vec::new(),
+    };
+    let mut progress = Progress::new(checks.len());
     let model = crate::kin::load::load_robot(&a.robot)?;
     let own = super::robot_data_dir(&a.data, Some("check"), &model);
     let sag = super::aim::sag_for(&a.sag, &a.data, &own, &a.robot, a.arm.is_none() || a.sim)?;
@@ -285,155 +308,206 @@ pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
         progress.done += 1;
         if let Some(f) = o.failure {
             println!("  FAIL {n} did not finish: {f}");
-            failures.push(format!("{n}: {f}"));
+            series.failures.push(format!("{n}: {f}"));
         }
-        all.extend(o.criteria);
-        stamps.push((n.to_string(), o.stamp));
-        tables.extend(o.tables.into_iter().map(|t| (n.to_string(), t)));
-        figures.extend(o.figures.into_iter().map(|(f, c)| (n.to_string(), f, c)));
+        series.all.extend(o.criteria);
+        series.stamps.push((n.to_string(), o.stamp));
+        series
+            .tables
+            .extend(o.tables.into_iter().map(|t| (n.to_string(), t)));
+        series
+            .figures
+            .extend(o.figures.into_iter().map(|(f, c)| (n.to_string(), f, c)));
     }
-    let failed = all.iter().filter(|c| c.pass == Some(false)).count();
-    let passed = all.iter().filter(|c| c.pass == Some(true)).count();
-    let skipped = all.iter().filter(|c| c.pass.is_none()).count();
+    let (passed, failed, skipped) = series.tally();
     println!(
         "\n{passed} passed, {failed} failed, {skipped} not applicable here{}",
-        if failures.is_empty() {
+        if series.failures.is_empty() {
             String::new()
         } else {
-            format!("; {} check(s) did not finish", failures.len())
+            format!("; {} check(s) did not finish", series.failures.len())
         }
     );
     if let Some(dir) = &a.report {
-        std::fs::create_dir_all(dir)?;
-        let mut md = format!("# armlab check {check_name}\n\n");
-        let _ = writeln!(
-            md,
-            "{passed} passed, {failed} failed, {skipped} not applicable.\n"
-        );
-        for n in &names {
-            let _ = writeln!(
-                md,
-                "## {n}\n\n| | criterion | measured | wanted | meaning |\n|---|---|---|---|---|"
-            );
-            for c in all.iter().filter(|c| c.check == *n) {
-                let v = match c.pass {
-                    Some(true) => "PASS",
-                    Some(false) => "**FAIL**",
-                    None => "n/a",
-                };
-                let _ = writeln!(
-                    md,
-                    "| {v} | {} | {} | {} | {} |",
-                    c.name, c.measured, c.threshold, c.meaning
-                );
-            }
-            // Its figures, with their captions (copied next to the report below).
-            for (_, f, c) in figures.iter().filter(|(c, _, _)| c == n) {
-                let _ = writeln!(md, "\n![{c}]({f})\n\n*{f}: {c}*");
-            }
-            for (_, t) in tables.iter().filter(|(c, _)| c == n) {
-                let _ = writeln!(
-                    md,
-                    "\n### {}\n\n| {} |\n|{}|",
-                    t.title,
-                    t.header.join(" | "),
-                    vec!["---"; t.header.len()].join("|")
-                );
-                for r in &t.rows {
-                    let _ = writeln!(md, "| {} |", r.join(" | "));
-                }
-            }
-            md.push('\n');
-        }
-        for f in &failures {
-            let _ = writeln!(md, "**Did not finish:** {f}\n");
-        }
-        // The figures and raw data the checks wrote to the data directory (cpN_*.png,
-        // cpN_*.csv) go with the report; any figure without a caption is listed at the end.
-        let mut extra: Vec<String> = Vec::new();
-        let mut data_files: Vec<String> = Vec::new();
-        if let Ok(entries) = std::fs::read_dir(&own) {
-            for e in entries.flatten() {
-                let name = e.file_name().to_string_lossy().to_string();
-                let ours = names.iter().any(|n| name.starts_with(&format!("{n}_")));
-                if ours && (name.ends_with(".png") || name.ends_with(".csv")) {
-                    std::fs::copy(e.path(), dir.join(&name))?;
-                    if name.ends_with(".csv") {
-                        data_files.push(name);
-                    } else if !figures.iter().any(|(_, f, _)| *f == name) {
-                        extra.push(name);
-                    }
-                }
-            }
-        }
-        extra.sort();
-        data_files.sort();
-        if !extra.is_empty() {
-            md.push_str("## Other figures\n\n");
-            for f in &extra {
-                let _ = writeln!(md, "![{f}]({f})\n");
-            }
-        }
-        if !data_files.is_empty() {
-            md.push_str("## Raw data\n\n");
-            for f in &data_files {
-                let _ = writeln!(md, "- [{f}]({f})");
-            }
-            md.push('\n');
-        }
-        // Where these results come from: the first check's stamp, and each check's where
-        // they differ (a check that calibrates changes the calibration the next one starts
-        // from).
-        if let Some((_, first)) = stamps.first() {
-            md.push_str("## Provenance\n\n");
-            md.push_str(&first.markdown());
-            for (n, st) in stamps.iter().skip(1) {
-                let d = first.differences(st);
-                if !d.is_empty() {
-                    let words: Vec<String> = d.into_iter().map(|(_, w)| w).collect();
-                    let _ = writeln!(md, "\n{n} started from: {}", words.join("; "));
-                }
-            }
-            md.push('\n');
-            let prov = serde_json::json!({
-                "provenance": first,
-                "checks": stamps.iter().map(|(n, s)| (n.clone(), serde_json::to_value(s).unwrap_or_default())).collect::<serde_json::Map<_, _>>(),
-            });
-            crate::fsutil::write_atomic(
-                &dir.join("provenance.json"),
-                serde_json::to_string_pretty(&prov)?.as_bytes(),
-            )?;
-        }
-        crate::fsutil::write_atomic(&dir.join("report.md"), md.as_bytes())?;
-        let mut csv = String::from("check,criterion,result,measured,wanted,meaning\n");
-        let q = |s: &str| format!("\"{}\"", s.replace('"', "\"\""));
-        for c in &all {
-            let v = match c.pass {
-                Some(true) => "pass",
-                Some(false) => "fail",
-                None => "n/a",
-            };
-            let _ = writeln!(
-                csv,
-                "{},{},{v},{},{},{}",
-                c.check,
-                q(&c.name),
-                q(&c.measured),
-                q(&c.threshold),
-                q(&c.meaning)
-            );
-        }
-        crate::fsutil::write_atomic(&dir.join("results.csv"), csv.as_bytes())?;
-        println!(
-            "wrote {}, {} and {}",
-            dir.join("report.md").display(),
-            dir.join("results.csv").display(),
-            dir.join("provenance.json").display()
-        );
+        write_report(dir, &check_name, &series, &own)?;
     }
-    Ok(if failed == 0 && failures.is_empty() {
+    Ok(if failed == 0 && series.failures.is_empty() {
         0
     } else {
         1
     })
+}
+
+/// Writes `report.md` (every criterion, table and figure), `results.csv`, `provenance.json`
+/// and the checks' figures and raw data (copied from the data folder `own`) into `dir`.
+fn write_report(
+    dir: &std::path::Path,
+    check_name: &str,
+    series: &Series<'_>,
+    own: &std::path::Path,
+) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    let (passed, failed, skipped) = series.tally();
+    let mut md = format!("# armlab check {check_name}\n\n");
+    let _ = writeln!(
+        md,
+        "{passed} passed, {failed} failed, {skipped} not applicable.\n"
+    );
+    for n in &series.names {
+        check_section(&mut md, n, series);
+    }
+    for f in &series.failures {
+        let _ = writeln!(md, "**Did not finish:** {f}\n");
+    }
+    copy_check_files(&mut md, dir, series, own)?;
+    provenance_section(&mut md, dir, &series.stamps)?;
+    crate::fsutil::write_atomic(&dir.join("report.md"), md.as_bytes())?;
+    crate::fsutil::write_atomic(
+        &dir.join("results.csv"),
+        results_csv(&series.all).as_bytes(),
+    )?;
+    println!(
+        "wrote {}, {} and {}",
+        dir.join("report.md").display(),
+        dir.join("results.csv").display(),
+        dir.join("provenance.json").display()
+    );
+    Ok(())
+}
+
+/// A check's part of report.md: its criteria, figures (with captions) and tables.
+fn check_section(md: &mut String, n: &str, series: &Series<'_>) {
+    let _ = writeln!(
+        md,
+        "## {n}\n\n| | criterion | measured | wanted | meaning |\n|---|---|---|---|---|"
+    );
+    for c in series.all.iter().filter(|c| c.check == n) {
+        let v = match c.pass {
+            Some(true) => "PASS",
+            Some(false) => "**FAIL**",
+            None => "n/a",
+        };
+        let _ = writeln!(
+            md,
+            "| {v} | {} | {} | {} | {} |",
+            c.name, c.measured, c.threshold, c.meaning
+        );
+    }
+    // Its figures, with their captions (copied next to the report).
+    for (_, f, c) in series.figures.iter().filter(|(c, _, _)| c == n) {
+        let _ = writeln!(md, "\n![{c}]({f})\n\n*{f}: {c}*");
+    }
+    for (_, t) in series.tables.iter().filter(|(c, _)| c == n) {
+        let _ = writeln!(
+            md,
+            "\n### {}\n\n| {} |\n|{}|",
+            t.title,
+            t.header.join(" | "),
+            vec!["---"; t.header.len()].join("|")
+        );
+        for r in &t.rows {
+            let _ = writeln!(md, "| {} |", r.join(" | "));
+        }
+    }
+    md.push('\n');
+}
+
+/// Copies the figures and raw data the checks wrote to the data folder (`cpN_*.png`,
+/// `cpN_*.csv`) next to the report; a figure without a caption is listed at the end.
+fn copy_check_files(
+    md: &mut String,
+    dir: &std::path::Path,
+    series: &Series<'_>,
+    own: &std::path::Path,
+) -> anyhow::Result<()> {
+    let mut extra: Vec<String> = Vec::new();
+    let mut data_files: Vec<String> = Vec::new();
+    if let Ok(entries) = std::fs::read_dir(own) {
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().to_string();
+            let ours = series
+                .names
+                .iter()
+                .any(|n| name.starts_with(&format!("{n}_")));
+            if ours && (name.ends_with(".png") || name.ends_with(".csv")) {
+                std::fs::copy(e.path(), dir.join(&name))?;
+                if name.ends_with(".csv") {
+                    data_files.push(name);
+                } else if !series.figures.iter().any(|(_, f, _)| *f == name) {
+                    extra.push(name);
+                }
+            }
+        }
+    }
+    extra.sort();
+    data_files.sort();
+    if !extra.is_empty() {
+        md.push_str("## Other figures\n\n");
+        for f in &extra {
+            let _ = writeln!(md, "![{f}]({f})\n");
+        }
+    }
+    if !data_files.is_empty() {
+        md.push_str("## Raw data\n\n");
+        for f in &data_files {
+            let _ = writeln!(md, "- [{f}]({f})");
+        }
+        md.push('\n');
+    }
+    Ok(())
+}
+
+/// Where the results come from: the first check's stamp, and each check's where they differ
+/// (a check that calibrates changes the calibration the next one starts from); also as
+/// `provenance.json`.
+fn provenance_section(
+    md: &mut String,
+    dir: &std::path::Path,
+    stamps: &[(String, crate::provenance::Stamp)],
+) -> anyhow::Result<()> {
+    let Some((_, first)) = stamps.first() else {
+        return Ok(());
+    };
+    md.push_str("## Provenance\n\n");
+    md.push_str(&first.markdown());
+    for (n, st) in stamps.iter().skip(1) {
+        let d = first.differences(st);
+        if !d.is_empty() {
+            let words: Vec<String> = d.into_iter().map(|(_, w)| w).collect();
+            let _ = writeln!(md, "\n{n} started from: {}", words.join("; "));
+        }
+    }
+    md.push('\n');
+    let prov = serde_json::json!({
+        "provenance": first,
+        "checks": stamps.iter().map(|(n, s)| (n.clone(), serde_json::to_value(s).unwrap_or_default())).collect::<serde_json::Map<_, _>>(),
+    });
+    crate::fsutil::write_atomic(
+        &dir.join("provenance.json"),
+        serde_json::to_string_pretty(&prov)?.as_bytes(),
+    )?;
+    Ok(())
+}
+
+/// results.csv: a row per criterion.
+fn results_csv(all: &[Criterion]) -> String {
+    let mut csv = String::from("check,criterion,result,measured,wanted,meaning\n");
+    let q = |s: &str| format!("\"{}\"", s.replace('"', "\"\""));
+    for c in all {
+        let v = match c.pass {
+            Some(true) => "pass",
+            Some(false) => "fail",
+            None => "n/a",
+        };
+        let _ = writeln!(
+            csv,
+            "{},{},{v},{},{},{}",
+            c.check,
+            q(&c.name),
+            q(&c.measured),
+            q(&c.threshold),
+            q(&c.meaning)
+        );
+    }
+    csv
 }

@@ -191,6 +191,73 @@ fn stats(v: &[f64]) -> (f64, f64) {
     )
 }
 
+/// One scene's line and what it got wrong (missed, wrong class, distractors, false blocks).
+fn print_scene(i: usize, seed: u64, s: &crate::vision::evaluate::SceneScore) {
+    let (cm, cx) = stats(&s.centre_err);
+    let (_, yx) = stats(&s.yaw_err);
+    println!(
+        "scene {:3} (seed {}): {}/{} found, {} right, levels {}/{}, centre mean {cm:.2} max {cx:.2} mm, yaw max {yx:.2}°, distractors {}/{} flagged, {} false",
+        i,
+        seed,
+        s.found,
+        s.blocks,
+        s.right,
+        s.level_right,
+        s.found,
+        s.distractors.1,
+        s.distractors.0,
+        s.false_blocks.len()
+    );
+    for m in &s.missed {
+        println!(
+            "    missed: {} {} at ({:.0}, {:.0}, {:.0})",
+            m.colour, m.size, m.centre[0], m.centre[1], m.centre[2]
+        );
+    }
+    for (t, d) in &s.wrong {
+        println!(
+            "    wrong: {} {} (level {}) at ({:.0}, {:.0}) reported as {} {} (level {}){}",
+            t.colour,
+            t.size,
+            t.level,
+            t.centre[0],
+            t.centre[1],
+            d.colour,
+            d.size,
+            d.level,
+            d.distractor
+                .as_ref()
+                .map(|r| format!(", a distractor: {r}"))
+                .unwrap_or_default()
+        );
+    }
+    for (t, d) in &s.unflagged {
+        match d {
+            Some(d) => println!(
+                "    distractor not flagged: {} {} at ({:.0}, {:.0}) reported as {} {} (sides {:.1} × {:.1} mm)",
+                t.colour,
+                t.shape,
+                t.centre[0],
+                t.centre[1],
+                d.colour,
+                d.size,
+                d.sides[0],
+                d.sides[1]
+            ),
+            None => println!(
+                "    distractor not seen: {} {} at ({:.0}, {:.0})",
+                t.colour, t.shape, t.centre[0], t.centre[1]
+            ),
+        }
+    }
+    for f in &s.false_blocks {
+        println!(
+            "    false: {} {} at ({:.0}, {:.0}, {:.0})",
+            f.colour, f.size, f.centre[0], f.centre[1], f.centre[2]
+        );
+    }
+}
+
 /// Runs the evaluation; exit code 1 if any block was missed, mislabelled or invented.
 pub fn run(a: EvalArgs) -> anyhow::Result<i32> {
     let mut w = crate::config::workcell::load_workcell(&a.workcell)?;
@@ -211,69 +278,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<i32> {
     let (mut blocks, mut found, mut right, mut level, mut fp, mut dis, mut flagged) =
         (0, 0, 0, 0, 0, 0, 0);
     for (i, s) in scores.iter().enumerate() {
-        let (cm, cx) = stats(&s.centre_err);
-        let (_, yx) = stats(&s.yaw_err);
-        println!(
-            "scene {:3} (seed {}): {}/{} found, {} right, levels {}/{}, centre mean {cm:.2} max {cx:.2} mm, yaw max {yx:.2}°, distractors {}/{} flagged, {} false",
-            i,
-            a.seed + i as u64,
-            s.found,
-            s.blocks,
-            s.right,
-            s.level_right,
-            s.found,
-            s.distractors.1,
-            s.distractors.0,
-            s.false_blocks.len()
-        );
-        for m in &s.missed {
-            println!(
-                "    missed: {} {} at ({:.0}, {:.0}, {:.0})",
-                m.colour, m.size, m.centre[0], m.centre[1], m.centre[2]
-            );
-        }
-        for (t, d) in &s.wrong {
-            println!(
-                "    wrong: {} {} (level {}) at ({:.0}, {:.0}) reported as {} {} (level {}){}",
-                t.colour,
-                t.size,
-                t.level,
-                t.centre[0],
-                t.centre[1],
-                d.colour,
-                d.size,
-                d.level,
-                d.distractor
-                    .as_ref()
-                    .map(|r| format!(", a distractor: {r}"))
-                    .unwrap_or_default()
-            );
-        }
-        for (t, d) in &s.unflagged {
-            match d {
-                Some(d) => println!(
-                    "    distractor not flagged: {} {} at ({:.0}, {:.0}) reported as {} {} (sides {:.1} × {:.1} mm)",
-                    t.colour,
-                    t.shape,
-                    t.centre[0],
-                    t.centre[1],
-                    d.colour,
-                    d.size,
-                    d.sides[0],
-                    d.sides[1]
-                ),
-                None => println!(
-                    "    distractor not seen: {} {} at ({:.0}, {:.0})",
-                    t.colour, t.shape, t.centre[0], t.centre[1]
-                ),
-            }
-        }
-        for f in &s.false_blocks {
-            println!(
-                "    false: {} {} at ({:.0}, {:.0}, {:.0})",
-                f.colour, f.size, f.centre[0], f.centre[1], f.centre[2]
-            );
-        }
+        print_scene(i, a.seed + i as u64, s);
         all_c.extend(&s.centre_err);
         all_y.extend(&s.yaw_err);
         blocks += s.blocks;

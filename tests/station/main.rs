@@ -36,6 +36,7 @@ mod rx200_station;
 mod safety;
 mod sag;
 mod sessions;
+mod sizes;
 mod stock_binary;
 mod string_errors;
 mod teach_repeat;

@@ -19,8 +19,9 @@
 //! for teach mode. On a bus that does not answer a stop cannot be confirmed, and the fault
 //! says so: the servos then finish the last move they were given.
 
-use crate::arm::dynamixel::bus::{Bus, BusError, Reply};
-use crate::arm::dynamixel::table::{self as t, hardware_error_text, mode};
+use super::setup::{profile_block, setup};
+use crate::arm::dynamixel::bus::{Bus, Reply};
+use crate::arm::dynamixel::table::{self as t, hardware_error_text};
 use crate::arm::{
     Arm, ArmError, ArmMode, ArmState, GripperCommand, GripperState, StopHandle, StopLine,
     StopOutcome, StopTracker,
@@ -339,121 +340,6 @@ impl Rx200Arm {
         }
         Ok(())
     }
-}
-
-/// Pings every servo, checks its model, writes the EEPROM setup where it differs (torque off
-/// only), and returns what was found.
-fn setup<P: crate::arm::dynamixel::bus::Port>(
-    bus: &mut Bus<P>,
-    layout: &ServoLayout,
-) -> Result<String, ArmError> {
-    let mut found = Vec::new();
-    // (id, model, drive mode, operating mode, secondary id)
-    let mut want: Vec<(u8, &str, u8, u8, u8)> = Vec::new();
-    for j in &layout.joints {
-        let dm = t::DRIVE_TIME_BASED | if j.reverse { t::DRIVE_REVERSE } else { 0 };
-        want.push((j.id, &j.model, dm, mode::POSITION, 255));
-        if let Some(s) = j.shadow {
-            let dm = t::DRIVE_TIME_BASED | if j.reverse { 0 } else { t::DRIVE_REVERSE };
-            want.push((s, &j.model, dm, mode::POSITION, j.id));
-        }
-    }
-    let g = &layout.gripper;
-    want.push((
-        g.id,
-        &g.model,
-        if g.reverse { t::DRIVE_REVERSE } else { 0 },
-        mode::PWM,
-        255,
-    ));
-    for (id, model, dm, om, sec) in want {
-        let (m, fw) = bus.ping(id).map_err(|e| {
-            ArmError::Driver(format!(
-                "servo ID {id} ({model}) does not answer a ping: {e}; check its cable and power, and that it is set to {} baud",
-                layout.baud
-            ))
-        })?;
-        if t::model_number(model) != Some(m) {
-            return Err(ArmError::Driver(format!(
-                "servo ID {id} is a {}, the robot config says {model}: is this the right arm or the right ID?",
-                t::model_name(m)
-            )));
-        }
-        found.push(format!("{id} {} fw {fw}", t::model_name(m)));
-        let r = |bus: &mut Bus<P>, e: t::Entry| -> Result<u32, ArmError> {
-            // An answer lost once (a noisy cable, a busy host) is asked for again, twice,
-            // before the servo is called silent; anything else fails at once.
-            let mut tries = 0;
-            let rep = loop {
-                match bus.read(id, e.0, e.1) {
-                    Ok(rep) => break rep,
-                    Err(BusError::Timeout { .. }) if tries < 2 => tries += 1,
-                    Err(x) => return Err(ArmError::Driver(format!("servo ID {id}: {x}"))),
-                }
-            };
-            let mut b = [0u8; 4];
-            b[..rep.data.len().min(4)].copy_from_slice(&rep.data[..rep.data.len().min(4)]);
-            Ok(u32::from_le_bytes(b))
-        };
-        let have = (
-            r(bus, t::DRIVE_MODE)? as u8,
-            r(bus, t::OPERATING_MODE)? as u8,
-            r(bus, t::SECONDARY_ID)? as u8,
-            r(bus, t::RETURN_DELAY)? as u8,
-        );
-        if (have.0, have.1, have.2) == (dm, om, sec) && have.3 == 0 {
-            continue;
-        }
-        if r(bus, t::TORQUE_ENABLE)? == 1 {
-            return Err(ArmError::Driver(format!(
-                "servo ID {id}: Drive Mode {}, Operating Mode {}, Secondary ID {} where armlab needs {dm}, {om}, {sec}; these are written only with the torque off, and turning it off now would drop the arm: rest the arm in its sleep pose, power the servos off and on (they start with the torque off), and connect again",
-                have.0, have.1, have.2
-            )));
-        }
-        for (e, v) in [
-            (t::DRIVE_MODE, dm),
-            (t::OPERATING_MODE, om),
-            (t::SECONDARY_ID, sec),
-            (t::RETURN_DELAY, 0),
-        ] {
-            bus.write(id, e.0, &[v]).map_err(|x| {
-                ArmError::Driver(format!("servo ID {id}: writing address {}: {x}", e.0))
-            })?;
-        }
-    }
-    // Hold where the arm stands, then torque on: the goal first, so nothing jumps.
-    let ids = layout.all_ids();
-    let state = bus
-        .sync_read(t::PRESENT_POSITION.0, 4, &ids)
-        .map_err(|e| ArmError::Driver(format!("reading the servos' positions: {e}")))?;
-    let mut items = Vec::new();
-    for j in &layout.joints {
-        let k = ids.iter().position(|&i| i == j.id).unwrap_or(0);
-        let Some(Some(rep)) = state.get(k) else {
-            return Err(ArmError::Driver(format!(
-                "servo ID {} did not answer the position read",
-                j.id
-            )));
-        };
-        let ticks = i32::from_le_bytes([rep.data[0], rep.data[1], rep.data[2], rep.data[3]])
-            .clamp(j.ticks[0], j.ticks[1]);
-        items.push((j.id, profile_block(1000, 300, ticks)));
-    }
-    bus.sync_write(t::PROFILE_ACCELERATION.0, &items)
-        .map_err(|e| ArmError::Driver(e.to_string()))?;
-    let on: Vec<(u8, Vec<u8>)> = ids.iter().map(|&i| (i, vec![1])).collect();
-    bus.sync_write(t::TORQUE_ENABLE.0, &on)
-        .map_err(|e| ArmError::Driver(e.to_string()))?;
-    Ok(format!("{} servos: {}", found.len(), found.join(", ")))
-}
-
-/// Profile Acceleration, Profile Velocity and Goal Position, contiguous from address 108.
-fn profile_block(total_ms: u32, ramp_ms: u32, goal: i32) -> Vec<u8> {
-    let mut b = Vec::with_capacity(12);
-    b.extend_from_slice(&ramp_ms.to_le_bytes());
-    b.extend_from_slice(&total_ms.to_le_bytes());
-    b.extend_from_slice(&goal.to_le_bytes());
-    b
 }
 
 /// The bus thread's state.

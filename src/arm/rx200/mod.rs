@@ -3,6 +3,7 @@
 
 pub mod driver;
 pub mod fake;
+mod setup;
 
 pub use driver::{Rx200Address, Rx200Arm};
 pub use fake::{FakeFault, FakeRx200};
