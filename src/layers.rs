@@ -1,8 +1,9 @@
 //! The crate's layer order, written once, and the test that holds the code to it: a module
 //! may use modules of its own layer or below, never above (README, "Architecture").
 //!
-//! Imports that still run back up are listed in [`KNOWN_UPWARD`]: the list may only shrink
-//! (an entry that no longer happens fails the test too, so it is taken off when fixed).
+//! Imports that still run back up are listed in [`KNOWN_UPWARD`] (none today), and files that
+//! still import each other round a circle in [`KNOWN_CIRCLES`]: the lists may only shrink (an
+//! entry that no longer happens fails the test too, so it is taken off when fixed).
 
 /// Module path prefixes and their layers, lowest first; the longest matching prefix counts.
 const LAYERS: &[(&str, u8)] = &[
@@ -12,11 +13,13 @@ const LAYERS: &[(&str, u8)] = &[
     ("stats", 1),
     ("lm", 1),
     ("provenance", 1),
+    // The geometry a workcell file is written in: poses (frames, roll-pitch-yaw) and the
+    // pinhole camera (intrinsics, a camera's pose, projection), plain types with their math,
+    // on the ground floor so that config reads a camera into them without reaching up.
+    ("kin::pose", 1),
+    ("camera::model", 1),
     // 2 pure math.
     ("kin", 2),
-    // The pinhole camera model (intrinsics, poses, projection, luma) is math the simulator
-    // renders with: beside kin, below the cameras that deliver frames.
-    ("camera::model", 2),
     // 3 the arm: trait, drivers, fakes, safety.
     ("arm", 3),
     // 4 the simulated workcell.
@@ -48,11 +51,20 @@ const LAYERS: &[(&str, u8)] = &[
 ];
 
 /// Imports that run back up today (file, the module it reaches up to), to be taken off.
-const KNOWN_UPWARD: &[(&str, &str)] = &[
-    // The workcell holds the camera's intrinsics and pose as camera-model types (built
-    // with kin's rotation): plain numbers should come down to config, the building go up.
-    ("config/workcell.rs", "kin"),
-    ("config/workcell.rs", "camera::model"),
+const KNOWN_UPWARD: &[(&str, &str)] = &[];
+
+/// Files that still import each other round a circle (each circle by its files, sorted), to
+/// be taken apart: like [`KNOWN_UPWARD`], the list may only shrink.
+const KNOWN_CIRCLES: &[&[&str]] = &[
+    // The model dispatches to its IK solvers, which take the model.
+    &["kin::ik", "kin::model"],
+    &["kin::model", "kin::numeric"],
+    // The signal reader stops the station's e-stop line; the line and the shutdown name the
+    // signal.
+    &["runtime::estop", "runtime::signals"],
+    &["runtime::shutdown", "runtime::signals"],
+    // The incremental renderer's tiles ask the scene's rays; the scene renders by tiles.
+    &["sim::render", "sim::tiles"],
 ];
 
 /// The layer of module path `m` (`a::b::c`); `None` for the crate root.
@@ -188,6 +200,78 @@ mod tests {
             new.is_empty() && gone.is_empty(),
             "imports running back up the layers (src/layers.rs):\n{}\nknown ones that are gone (take them off KNOWN_UPWARD): {gone:?}",
             new.join("\n")
+        );
+    }
+
+    /// The file modules each file imports (a path resolved to the longest module a file is:
+    /// `kin::pose::Frame` → `kin::pose`); a folder's `mod.rs` reaching its own files is left
+    /// out (that is how a folder presents its parts, not a circle).
+    fn file_imports(src: &Path) -> std::collections::BTreeMap<String, Vec<(usize, String)>> {
+        let mut files = Vec::new();
+        rust_files(src, &mut files);
+        let modules: std::collections::BTreeSet<String> =
+            files.iter().map(|f| module_of(src, f)).collect();
+        let mut out = std::collections::BTreeMap::new();
+        for f in &files {
+            let me = module_of(src, f);
+            let text = std::fs::read_to_string(f).unwrap();
+            let mut to = Vec::new();
+            for (line, path) in paths_in(without_tests(&text), &me) {
+                let mut parts: Vec<&str> = path.split("::").collect();
+                while !parts.is_empty() && !modules.contains(&parts.join("::")) {
+                    parts.pop();
+                }
+                let target = parts.join("::");
+                let own_part = target.starts_with(&format!("{me}::")) || me.is_empty();
+                if !target.is_empty() && target != me && !own_part {
+                    to.push((line, target));
+                }
+            }
+            out.insert(me, to);
+        }
+        out
+    }
+
+    #[test]
+    fn no_circle_of_files_imports_itself() {
+        let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+        let graph = file_imports(&src);
+        // For each file, the files it reaches; a file that reaches itself is on a circle,
+        // said with one of its circles' paths.
+        let mut circles = Vec::new();
+        let mut found: std::collections::BTreeSet<Vec<String>> = Default::default();
+        for start in graph.keys() {
+            let mut seen = std::collections::BTreeSet::new();
+            let mut stack: Vec<(String, Vec<String>)> = vec![(start.clone(), vec![start.clone()])];
+            while let Some((m, trail)) = stack.pop() {
+                for (_, next) in graph.get(&m).map(Vec::as_slice).unwrap_or(&[]) {
+                    if next == start {
+                        let mut files = trail.clone();
+                        files.sort();
+                        let known = KNOWN_CIRCLES.iter().any(|c| c.iter().eq(files.iter()));
+                        if !known {
+                            circles.push(format!("{} → {start}", trail.join(" → ")));
+                        }
+                        found.insert(files);
+                        stack.clear();
+                        break;
+                    }
+                    if seen.insert(next.clone()) {
+                        let mut t = trail.clone();
+                        t.push(next.clone());
+                        stack.push((next.clone(), t));
+                    }
+                }
+            }
+        }
+        let gone: Vec<_> = KNOWN_CIRCLES
+            .iter()
+            .filter(|c| !found.iter().any(|f| c.iter().eq(f.iter())))
+            .collect();
+        assert!(
+            circles.is_empty() && gone.is_empty(),
+            "files that import each other round a circle (move what both need below them):\n{}\nknown circles that are gone (take them off KNOWN_CIRCLES): {gone:?}",
+            circles.join("\n")
         );
     }
 

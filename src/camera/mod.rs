@@ -5,6 +5,7 @@ pub mod depth_align;
 pub mod image_file;
 pub mod image_size;
 pub mod model;
+pub mod preview;
 #[cfg(feature = "realsense")]
 pub mod realsense;
 pub mod replay;

@@ -5,8 +5,13 @@
 //! `ray` takes an observed (distorted) pixel to its undistorted direction and `project` applies
 //! the distortion, so every user of the model works on the camera's real images.
 
-use crate::kin::Frame;
+use crate::kin::pose::Frame;
 use nalgebra::{Matrix3, Vector3};
+
+/// A camera pose that cannot be made as asked (looking at its own position, or along world x).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct PoseError(pub String);
 
 /// Intrinsics: pinhole and lens distortion.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -249,13 +254,10 @@ impl CameraPose {
 
     /// A camera at `position` (mm) looking at `target`, with the image's "up" toward world −x
     /// (the arm's side of the board) as far as the view direction allows.
-    pub fn look_at(
-        position: Vector3<f64>,
-        target: Vector3<f64>,
-    ) -> Result<CameraPose, crate::kin::ModelError> {
+    pub fn look_at(position: Vector3<f64>, target: Vector3<f64>) -> Result<CameraPose, PoseError> {
         let z = target - position;
         if z.norm() < 1e-9 {
-            return Err(crate::kin::ModelError(
+            return Err(PoseError(
                 "the camera cannot look at its own position".into(),
             ));
         }
@@ -263,9 +265,7 @@ impl CameraPose {
         // Image y (down) toward world +x, x = y × z.
         let down = Vector3::x() - z * z.dot(&Vector3::x());
         if down.norm() < 1e-6 {
-            return Err(crate::kin::ModelError(
-                "the camera must not look along world x".into(),
-            ));
+            return Err(PoseError("the camera must not look along world x".into()));
         }
         let y = down.normalize();
         let x = y.cross(&z);

@@ -671,7 +671,7 @@ fn parse_depth_sensor(d: &DepthTable) -> Result<DepthSensor, BadValue> {
             cy: d.cy,
             dist: [0.0; 5],
         },
-        depth_to_colour: crate::kin::Frame::new(
+        depth_to_colour: crate::kin::pose::Frame::new(
             crate::kin::pose::matrix_from_rpy(roll, pitch, yaw),
             Vector3::from(d.translation),
         ),

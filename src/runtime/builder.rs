@@ -464,7 +464,8 @@ impl StationBuilder {
             CameraChoice::Default if !sim_arm => None,
             CameraChoice::Off => None,
             CameraChoice::Default | CameraChoice::Sim => {
-                let scene = crate::sim::render::Scene::from_workcell(w)?;
+                let scene = crate::sim::render::Scene::from_workcell(w)
+                    .map_err(crate::sim::world::WorldError::from)?;
                 let noise = self.noise.unwrap_or(NoiseModel {
                     seed: self.opts.seed,
                     ..w.noise

@@ -123,7 +123,7 @@ pub struct VisionState {
     /// Tags in the last frame.
     pub tags: Vec<crate::vision::tags::TagDetection>,
     /// The dashboard's thumbnail of the last frame, made once per frame (not per snapshot).
-    pub preview: Option<crate::runtime::snapshot::Preview>,
+    pub preview: Option<crate::camera::preview::Preview>,
     /// The current calibration (loaded at start, replaced by `calib.from_tags`).
     pub calibration: Option<crate::vision::extrinsics::Extrinsics>,
     /// The depth-bias correction fitted on the board (`calib.fit_depth`).
@@ -277,7 +277,7 @@ impl VisionState {
     }
 
     /// The dashboard's thumbnail: the newest streamed frame's, else the last one taken.
-    pub fn current_preview(&self) -> Option<crate::runtime::snapshot::Preview> {
+    pub fn current_preview(&self) -> Option<crate::camera::preview::Preview> {
         match self.worker.live() {
             Some(l) if l.preview.is_some() => l.preview.clone(),
             _ => self.preview.clone(),

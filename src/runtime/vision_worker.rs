@@ -12,9 +12,9 @@
 //!   on every answered frame and, for the dashboard, twice a second.
 
 use crate::camera::model::Intrinsics;
+use crate::camera::preview::Preview;
 use crate::camera::{Camera, CameraError, Frame};
 use crate::runtime::job::Signal;
-use crate::runtime::snapshot::Preview;
 use crate::vision::error::VisionError;
 use crate::vision::tags::{TagDetection, TagTracker};
 use std::collections::VecDeque;

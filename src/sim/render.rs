@@ -230,7 +230,7 @@ const TAG_WHITE: f64 = 238.0;
 
 impl Scene {
     /// The board, tags and blocks of a workcell.
-    pub fn from_workcell(w: &Workcell) -> Result<Scene, crate::sim::world::WorldError> {
+    pub fn from_workcell(w: &Workcell) -> Result<Scene, super::tags::NoSuchTag> {
         let mut tags = Vec::new();
         for t in &w.tags {
             tags.push((*t, tag_standard_41h12(t.id)?));

@@ -24,15 +24,20 @@ impl TagPattern {
     }
 }
 
+/// Why a tag's pattern cannot be drawn: an id past the family's codes, or the library failing.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct NoSuchTag(pub String);
+
 /// The pattern of tagStandard41h12 tag `id`.
-pub fn tag_standard_41h12(id: u32) -> Result<TagPattern, crate::sim::world::WorldError> {
+pub fn tag_standard_41h12(id: u32) -> Result<TagPattern, NoSuchTag> {
     // SAFETY: the family is created and destroyed here and never escapes; the index is checked
     // against `ncodes` before `apriltag_to_image` (which asserts it); the image is read within
     // its own width, height and stride and destroyed before returning.
     unsafe {
         let fam = apriltag_sys::tagStandard41h12_create();
         if fam.is_null() {
-            return Err(crate::sim::world::WorldError::Refused(
+            return Err(NoSuchTag(
                 "the AprilTag library could not create tagStandard41h12".into(),
             ));
         }
@@ -40,7 +45,7 @@ pub fn tag_standard_41h12(id: u32) -> Result<TagPattern, crate::sim::world::Worl
         let border = (*fam).width_at_border as usize;
         if id >= ncodes {
             apriltag_sys::tagStandard41h12_destroy(fam);
-            return Err(crate::sim::world::WorldError::Refused(format!(
+            return Err(NoSuchTag(format!(
                 "tag id {id}: tagStandard41h12 has ids 0 to {}",
                 ncodes - 1
             )));
@@ -48,7 +53,7 @@ pub fn tag_standard_41h12(id: u32) -> Result<TagPattern, crate::sim::world::Worl
         let im = apriltag_sys::apriltag_to_image(fam, id as i32);
         if im.is_null() {
             apriltag_sys::tagStandard41h12_destroy(fam);
-            return Err(crate::sim::world::WorldError::Refused(format!(
+            return Err(NoSuchTag(format!(
                 "the AprilTag library could not draw tag {id}"
             )));
         }
@@ -65,9 +70,7 @@ pub fn tag_standard_41h12(id: u32) -> Result<TagPattern, crate::sim::world::Worl
         apriltag_sys::image_u8_destroy(im);
         apriltag_sys::tagStandard41h12_destroy(fam);
         if w != h {
-            return Err(crate::sim::world::WorldError::Refused(format!(
-                "tag image is {w}×{h}, expected square"
-            )));
+            return Err(NoSuchTag(format!("tag image is {w}×{h}, expected square")));
         }
         Ok(TagPattern {
             size: w,

@@ -38,6 +38,9 @@ pub enum WorldError {
     /// The arm's joints do not fit the robot.
     #[error(transparent)]
     Arm(#[from] crate::kin::JointsError),
+    /// A tag the AprilTag family does not have.
+    #[error(transparent)]
+    Tag(#[from] super::tags::NoSuchTag),
 }
 
 /// How forgiving a grasp is.
