@@ -222,7 +222,7 @@ pub fn write_sim(
     frames: usize,
     world: Option<std::sync::Arc<std::sync::Mutex<crate::sim::world::World>>>,
 ) -> Result<usize, CameraError> {
-    let scene = Scene::from_workcell(w).map_err(CameraError::Failed)?;
+    let scene = Scene::from_workcell(w).map_err(|e| CameraError::Failed(e.to_string()))?;
     let layout = sim_layout(w, noise.seed);
     let mut colour = SimCamera::new(
         scene.clone(),
