@@ -126,7 +126,7 @@ impl Runtime {
                 let result = if state.mode == ArmMode::Teach {
                     s.arm.set_joints_free(&q)
                 } else if idle {
-                    let (speed, accel) = (s.motion.speed, s.motion.accel);
+                    let (speed, accel) = (s.motion().speed, s.motion().accel);
                     s.arm.move_joints(&q, speed, accel)
                 } else {
                     drop(s);

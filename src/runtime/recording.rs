@@ -51,7 +51,7 @@ impl Runtime {
             generation: self.generation,
             last_error: self.last_error.clone(),
             changed_on_disk: self.changed_on_disk,
-            speed: s.motion.speed,
+            speed: s.motion().speed,
             keys: s.panel().keys().to_vec(),
             values: s.panel().value_pairs(),
             blocks: snapshot::block_views(s),

@@ -96,7 +96,7 @@ impl Runtime {
         {
             let mut s = lock(&self.station);
             if s.arm.state().moving {
-                s.queue.clear();
+                s.clear_moves();
                 s.arm.stop();
             }
         }

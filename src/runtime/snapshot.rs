@@ -218,7 +218,7 @@ impl Snapshot {
                 .filter(|w| w.allow_below_board && w.min[2] < 0.0)
                 .map(|w| w.min[2]),
             gripper: format!("{:?}", state.gripper).to_lowercase(),
-            speed: s.motion.speed,
+            speed: s.motion().speed,
             joints,
             pose,
             // The controller reports its flange (no TCP offset is set on it); carried to our tool

@@ -87,11 +87,11 @@ pub struct Station {
     /// Where `data.load`/`data.save` read and write.
     data_dir: PathBuf,
     /// Defaults for motion.
-    pub motion: MotionDefaults,
+    motion: MotionDefaults,
     /// Files the script `require`d (watched for reload).
     required: Vec<PathBuf>,
     /// Moves still to start after the current one arrives.
-    pub queue: VecDeque<Segment>,
+    queue: VecDeque<Segment>,
     /// The keys and values the script shows on the dashboard.
     panel: ScriptPanel,
     /// The camera and what vision knows, if the station has a camera.
@@ -418,6 +418,31 @@ impl Station {
             }
             Some(job) => job.join(),
         }
+    }
+
+    /// The defaults for motion (joint speed and acceleration, a line's speed and step).
+    pub fn motion(&self) -> &MotionDefaults {
+        &self.motion
+    }
+
+    /// Moves the line of `segments` still has to start, in order, after the current one.
+    pub fn queue_moves(&mut self, segments: Vec<Segment>) {
+        self.queue = segments.into();
+    }
+
+    /// The next queued move, taken off the queue.
+    pub fn next_move(&mut self) -> Option<Segment> {
+        self.queue.pop_front()
+    }
+
+    /// Whether moves are queued after the current one.
+    pub fn has_queued_moves(&self) -> bool {
+        !self.queue.is_empty()
+    }
+
+    /// Drops the queued moves (a stop, a new command, the task's end).
+    pub fn clear_moves(&mut self) {
+        self.queue.clear();
     }
 
     /// Where this run's results come from (stamped into every file it writes).

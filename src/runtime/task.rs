@@ -53,7 +53,7 @@ impl Runtime {
         }
         {
             let mut s = lock(&self.station);
-            s.queue.clear();
+            s.clear_moves();
             s.arm.stop();
             s.log(Level::Warn, "runtime", format!("STOP: {why}"));
             if let Some(r) = self.recorder.as_mut() {
@@ -161,8 +161,8 @@ impl Runtime {
         let mut s = lock(&self.station);
         s.wait = None;
         // Nothing from the ended task may keep the arm moving.
-        if s.arm.state().moving || !s.queue.is_empty() {
-            s.queue.clear();
+        if s.arm.state().moving || s.has_queued_moves() {
+            s.clear_moves();
             s.arm.stop();
         }
         drop(s);
@@ -172,7 +172,7 @@ impl Runtime {
     pub(super) fn fail(&mut self, e: ScriptError) {
         {
             let mut s = lock(&self.station);
-            s.queue.clear();
+            s.clear_moves();
             s.arm.stop();
             s.log(
                 Level::Error,

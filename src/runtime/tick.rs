@@ -194,18 +194,18 @@ impl Runtime {
                 if state.moving {
                     return None;
                 }
-                if state.mode == ArmMode::Stopped && !s.queue.is_empty() {
-                    s.queue.clear();
+                if state.mode == ArmMode::Stopped && s.has_queued_moves() {
+                    s.clear_moves();
                     return Some(Err(Failure::new(
                         Kind::Controller,
                         "the arm was stopped before the move ended",
                     )));
                 }
-                if let Some(next) = s.queue.pop_front() {
+                if let Some(next) = s.next_move() {
                     return match s.arm.move_joints(&next.target, next.speed, next.accel) {
                         Ok(()) => None,
                         Err(e) => {
-                            s.queue.clear();
+                            s.clear_moves();
                             Some(Err(Failure::new(Kind::Controller, e.to_string())))
                         }
                     };

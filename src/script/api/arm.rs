@@ -60,8 +60,8 @@ fn opt_bool(opts: &Option<Table>, key: &str, default: bool) -> bool {
 /// Speed and acceleration from the options or the station's defaults.
 fn speed_accel(s: &Station, opts: &Option<Table>) -> Result<(f64, f64), Misuse> {
     Ok((
-        opt_number(opts, "speed")?.unwrap_or(s.motion.speed),
-        opt_number(opts, "accel")?.unwrap_or(s.motion.accel),
+        opt_number(opts, "speed")?.unwrap_or(s.motion().speed),
+        opt_number(opts, "accel")?.unwrap_or(s.motion().accel),
     ))
 }
 
@@ -76,7 +76,7 @@ fn start_move(
         Ok(v) => v,
         Err(e) => return refused(lua, e),
     };
-    s.queue.clear();
+    s.clear_moves();
     match s.arm.move_joints(q, speed, accel) {
         Ok(()) => {
             s.wait = Some(Wait::Motion);
@@ -211,11 +211,11 @@ fn move_line(
     };
     let at = end_point(&opts);
     let step = match opt_number(&opts, "step") {
-        Ok(v) => v.unwrap_or(s.motion.line_step),
+        Ok(v) => v.unwrap_or(s.motion().line_step),
         Err(e) => return refused(lua, e),
     };
     let line_speed = match opt_number(&opts, "speed") {
-        Ok(v) => v.unwrap_or(s.motion.line_speed),
+        Ok(v) => v.unwrap_or(s.motion().line_speed),
         Err(e) => return refused(lua, e),
     };
     if !(step > 0.0 && line_speed > 0.0) {
@@ -239,8 +239,8 @@ fn move_line(
         }
         from.clone_from(&seg.target);
     }
-    s.queue = segments.into();
-    match s.queue.pop_front() {
+    s.queue_moves(segments);
+    match s.next_move() {
         None => Ok(started()),
         Some(first) => match s.arm.move_joints(&first.target, first.speed, first.accel) {
             Ok(()) => {
@@ -248,7 +248,7 @@ fn move_line(
                 Ok(started())
             }
             Err(e) => {
-                s.queue.clear();
+                s.clear_moves();
                 refused(lua, e.to_string())
             }
         },
@@ -283,7 +283,7 @@ fn gripper(lua: &Lua, st: &Link, cmd: String) -> mlua::Result<MultiValue> {
 /// `arm.stop()`: stops the arm (allowed from anywhere).
 fn stop(_: &Lua, st: &Link, (): ()) -> mlua::Result<()> {
     let mut s = st.lock().map_err(poisoned)?;
-    s.queue.clear();
+    s.clear_moves();
     s.arm.stop();
     Ok(())
 }
@@ -293,7 +293,7 @@ fn teach(lua: &Lua, st: &Link, on: bool) -> mlua::Result<()> {
     let mut s = st
         .lock_in_task(lua, "arm.teach")
         .map_err(|e| misuse(lua, e))?;
-    s.queue.clear();
+    s.clear_moves();
     s.arm.set_teach(on).map_err(|e| misuse(lua, e))
 }
 
@@ -314,7 +314,7 @@ fn jog(lua: &Lua, st: &Link, v: Value) -> mlua::Result<()> {
         .map_err(|e| misuse(lua, e))?;
     let n = s.model.joints();
     let v = numbers(&v, "arm.jog velocities", Some(n)).map_err(|e| misuse(lua, e))?;
-    s.queue.clear();
+    s.clear_moves();
     s.arm.jog(&v).map_err(|e| misuse(lua, e))
 }
 
@@ -509,7 +509,7 @@ fn plan_line(
         let joint_speed = if seg_time > 0.0 {
             (jump / seg_time).clamp(1e-3, max_speed)
         } else {
-            s.motion.speed
+            s.motion().speed
         };
         let command = match sag {
             Some(m) => m.command_for(model, q.as_slice(), 0.0),
