@@ -213,8 +213,7 @@ pub fn write(session: &Session, out: &Path, csv: bool) -> Result<Vec<PathBuf>, S
         .script
         .rsplit('/')
         .next()
-        .unwrap_or("session")
-        .to_string();
+        .unwrap_or("session");
 
     let joints: Vec<LinePanel> = info
         .iter()
@@ -237,29 +236,11 @@ pub fn write(session: &Session, out: &Path, csv: bool) -> Result<Vec<PathBuf>, S
     )?;
     written.push(path);
 
-    let xyz = |a: usize, b: usize| -> Vec<(f64, f64)> {
-        thin(&sr.tool.rows).iter().map(|r| (r[a], r[b])).collect()
-    };
     let path = out.join("tool_path.png");
     line_panels(
         &path,
         &format!("{name}: tool path (our FK of the recorded joints)"),
-        &[
-            LinePanel {
-                x_label: "x (mm)".into(),
-                y_label: "y (mm)".into(),
-                series: vec![(String::new(), xyz(1, 2))],
-                equal_axes: true,
-                ..LinePanel::default()
-            },
-            LinePanel {
-                x_label: "x (mm)".into(),
-                y_label: "z (mm)".into(),
-                series: vec![(String::new(), xyz(1, 3))],
-                equal_axes: true,
-                ..LinePanel::default()
-            },
-        ],
+        &tool_path_panels(&sr.tool),
     )?;
     written.push(path);
 
@@ -306,20 +287,50 @@ pub fn write(session: &Session, out: &Path, csv: bool) -> Result<Vec<PathBuf>, S
     }
 
     if csv {
-        let mut tables = vec![
-            ("joints.csv", &sr.joints),
-            ("tool_path.csv", &sr.tool),
-            ("joint_speeds.csv", &sr.speeds),
-        ];
-        if let Some(v) = &sr.vendor {
-            tables.push(("vendor_fk.csv", v));
-        }
-        for (file, t) in tables {
-            let path = out.join(file);
-            crate::fsutil::write_atomic(&path, t.text().as_bytes())
-                .map_err(|e| SessionError::file(&path, e))?;
-            written.push(path);
-        }
+        written.extend(write_csv(out, &sr)?);
+    }
+    Ok(written)
+}
+
+/// The tool's path seen from above (x, y) and from the side (x, z), axes to scale.
+fn tool_path_panels(tool: &Table) -> [LinePanel; 2] {
+    let xyz = |a: usize, b: usize| -> Vec<(f64, f64)> {
+        thin(&tool.rows).iter().map(|r| (r[a], r[b])).collect()
+    };
+    [
+        LinePanel {
+            x_label: "x (mm)".into(),
+            y_label: "y (mm)".into(),
+            series: vec![(String::new(), xyz(1, 2))],
+            equal_axes: true,
+            ..LinePanel::default()
+        },
+        LinePanel {
+            x_label: "x (mm)".into(),
+            y_label: "z (mm)".into(),
+            series: vec![(String::new(), xyz(1, 3))],
+            equal_axes: true,
+            ..LinePanel::default()
+        },
+    ]
+}
+
+/// The figures' series as CSV files in `out`; gives the files written.
+fn write_csv(out: &Path, sr: &Series) -> Result<Vec<PathBuf>, SessionError> {
+    let mut tables = vec![
+        ("joints.csv", &sr.joints),
+        ("tool_path.csv", &sr.tool),
+        ("joint_speeds.csv", &sr.speeds),
+    ];
+    if let Some(v) = &sr.vendor {
+        tables.push(("vendor_fk.csv", v));
+    }
+    let mut written = Vec::new();
+    for (file, t) in tables {
+        let path = out.join(file);
+        crate::fsutil::write_atomic(&path, t.text().as_bytes())
+            .map_err(|e| SessionError::file(&path, e))?;
+        written.push(path);
     }
     Ok(written)
 }

@@ -18,13 +18,12 @@ const BIG_FILES: [(&str, usize); 5] = [
 ];
 
 /// Functions over [`MAX_FN_LINES`] today: (file, function, lines now).
-const LONG_FNS: [(&str, &str, usize); 15] = [
+const LONG_FNS: [(&str, &str, usize); 14] = [
     ("src/config/workcell.rs", "load_workcell_file", 235),
     ("src/vision/blocks.rs", "detect", 231),
     ("src/arm/lite6/fake.rs", "handle", 225),
     ("src/vision/blocks.rs", "judge", 177),
     ("src/config/workcell.rs", "parse_noise", 159),
-    ("src/session/plot.rs", "write", 132),
     ("src/arm/lite6/driver.rs", "report_loop", 115),
     ("src/sim/world.rs", "grasp", 110),
     ("src/events/score.rs", "line_em_up", 110),
