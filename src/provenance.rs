@@ -180,6 +180,18 @@ fn short(hash: &str) -> &str {
     &hash[..hash.len().min(12)]
 }
 
+/// What [`Stamp::differences`] collects: a line for each field that differs.
+struct Differences(Vec<(Differs, String)>);
+
+impl Differences {
+    /// Notes `what` if `a` and `b` differ.
+    fn say(&mut self, d: Differs, what: &str, a: String, b: String) {
+        if a != b {
+            self.0.push((d, format!("{what}: {a} vs {b}")));
+        }
+    }
+}
+
 impl Stamp {
     /// The code part alone (version, commit, dirty), for results made outside a run.
     pub fn code() -> Stamp {
@@ -293,19 +305,22 @@ impl Stamp {
 
     /// What `other` differs from this stamp in, each with what differs, in words.
     pub fn differences(&self, other: &Stamp) -> Vec<(Differs, String)> {
-        let mut out = Vec::new();
-        let mut say = |d: Differs, what: &str, a: String, b: String| {
-            if a != b {
-                out.push((d, format!("{what}: {a} vs {b}")));
-            }
-        };
-        say(
+        let mut out = Differences(Vec::new());
+        self.code_differences(other, &mut out);
+        self.config_differences(other, &mut out);
+        self.run_differences(other, &mut out);
+        out.0
+    }
+
+    /// Where the code differs: version, commit, working tree, build.
+    fn code_differences(&self, other: &Stamp, out: &mut Differences) {
+        out.say(
             Differs::Code,
             "armlab",
             self.armlab.clone(),
             other.armlab.clone(),
         );
-        say(
+        out.say(
             Differs::Code,
             "commit",
             short(&self.commit).to_string(),
@@ -316,7 +331,7 @@ impl Stamp {
             Some(false) => "clean".to_string(),
             None => "unknown".to_string(),
         };
-        say(
+        out.say(
             Differs::Code,
             "working tree",
             dirty(self.dirty),
@@ -329,36 +344,40 @@ impl Stamp {
         {
             // Two builds of one commit with uncommitted changes may hold different code: say
             // so rather than call them the same.
-            say(
+            out.say(
                 Differs::Code,
                 "build (uncommitted changes, built at different times)",
                 self.build.clone(),
                 other.build.clone(),
             );
         }
+    }
+
+    /// Where the configs and the calibration differ.
+    fn config_differences(&self, other: &Stamp, out: &mut Differences) {
         let cfg = |h: &Option<FilesHash>| {
             h.as_ref()
                 .map_or("unread".to_string(), |h| short(&h.sha256).to_string())
         };
-        say(
+        out.say(
             Differs::Config,
             "robot",
             self.robot.clone(),
             other.robot.clone(),
         );
-        say(
+        out.say(
             Differs::Config,
             "robot config",
             cfg(&self.robot_config),
             cfg(&other.robot_config),
         );
-        say(
+        out.say(
             Differs::Config,
             "workcell",
             self.workcell.clone(),
             other.workcell.clone(),
         );
-        say(
+        out.say(
             Differs::Config,
             "workcell config",
             cfg(&self.workcell_config),
@@ -375,28 +394,31 @@ impl Stamp {
                     .get(n)
                     .map_or("absent".to_string(), |h| short(h).to_string())
             };
-            say(Differs::Calibration, n, get(self), get(other));
+            out.say(Differs::Calibration, n, get(self), get(other));
         }
-        say(
+    }
+
+    /// Where the run's settings differ: seed, speed, backends.
+    fn run_differences(&self, other: &Stamp, out: &mut Differences) {
+        out.say(
             Differs::Run,
             "seed",
             self.seed.to_string(),
             other.seed.to_string(),
         );
-        say(
+        out.say(
             Differs::Run,
             "speed",
             self.speed.clone(),
             other.speed.clone(),
         );
-        say(Differs::Run, "arm", self.arm.clone(), other.arm.clone());
-        say(
+        out.say(Differs::Run, "arm", self.arm.clone(), other.arm.clone());
+        out.say(
             Differs::Run,
             "camera",
             self.camera.clone(),
             other.camera.clone(),
         );
-        out
     }
 
     /// `value` with this stamp under `"provenance"` when it is a JSON object (any other value

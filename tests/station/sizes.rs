@@ -18,7 +18,7 @@ const BIG_FILES: [(&str, usize); 5] = [
 ];
 
 /// Functions over [`MAX_FN_LINES`] today: (file, function, lines now).
-const LONG_FNS: [(&str, &str, usize); 14] = [
+const LONG_FNS: [(&str, &str, usize); 13] = [
     ("src/config/workcell.rs", "load_workcell_file", 235),
     ("src/vision/blocks.rs", "detect", 231),
     ("src/arm/lite6/fake.rs", "handle", 225),
@@ -36,7 +36,6 @@ const LONG_FNS: [(&str, &str, usize); 14] = [
     ),
     ("src/vision/extrinsics.rs", "from_tags", 108),
     ("src/vision/blocks.rs", "fit_rect", 106),
-    ("src/provenance.rs", "differences", 106),
     (
         "src/camera/realsense/rs2.rs",
         "rs2_software_device_create_matcher",
