@@ -3,8 +3,6 @@
 //! size they have now: they may shrink, not grow, and an entry that is no longer over fails
 //! too, so the list only gets shorter.
 
-use std::path::{Path, PathBuf};
-
 const MAX_FILE_LINES: usize = 800;
 const MAX_FN_LINES: usize = 100;
 
@@ -42,17 +40,6 @@ const LONG_FNS: [(&str, &str, usize); 13] = [
         104,
     ),
 ];
-
-fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    for e in std::fs::read_dir(dir).unwrap() {
-        let p = e.unwrap().path();
-        if p.is_dir() {
-            rust_files(&p, out);
-        } else if p.extension().is_some_and(|x| x == "rs") {
-            out.push(p);
-        }
-    }
-}
 
 /// The name of a function item that line `l` opens (`fn NAME` at the line's start, after
 /// `pub`, `pub(crate)`, `const` or `async`), if it does.
@@ -95,32 +82,19 @@ fn functions(code: &str) -> Vec<(String, usize)> {
 type Measured = (String, usize, Vec<(String, usize)>);
 
 /// Every file of src/, measured.
-fn measured(root: &Path) -> Vec<Measured> {
-    let mut files = Vec::new();
-    rust_files(&root.join("src"), &mut files);
-    files.sort();
-    files
-        .iter()
+fn measured() -> Vec<Measured> {
+    crate::common::source::src_files()
+        .into_iter()
         .map(|f| {
-            let text = std::fs::read_to_string(f).unwrap();
-            let code = match text.find("#[cfg(test)]\nmod tests") {
-                Some(at) => &text[..at],
-                None => &text[..],
-            };
-            let rel = f
-                .strip_prefix(root)
-                .unwrap()
-                .to_string_lossy()
-                .replace('\\', "/");
-            (rel, code.matches('\n').count(), functions(code))
+            let fns = functions(&f.code);
+            (f.path, f.code.matches('\n').count(), fns)
         })
         .collect()
 }
 
 #[test]
 fn files_and_functions_stay_within_their_sizes() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let files = measured(root);
+    let files = measured();
     let mut wrong = Vec::new();
     for (f, n, fns) in &files {
         let allowed = BIG_FILES

@@ -4,8 +4,6 @@
 //! below, each with its reason; an allowed place that no longer has one fails too, so the
 //! list only shrinks.
 
-use std::path::{Path, PathBuf};
-
 /// The functions that still give a `String` error: (file, function, why).
 const ALLOWED: [(&str, &str, &str); 7] = [
     (
@@ -45,17 +43,6 @@ const ALLOWED: [(&str, &str, &str); 7] = [
     ),
 ];
 
-fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    for e in std::fs::read_dir(dir).unwrap() {
-        let p = e.unwrap().path();
-        if p.is_dir() {
-            rust_files(&p, out);
-        } else if p.extension().is_some_and(|x| x == "rs") {
-            out.push(p);
-        }
-    }
-}
-
 /// The name of the function whose signature holds line `i` (the nearest `fn NAME` at or above
 /// it, within the few lines a signature spans).
 fn function_at(lines: &[&str], i: usize) -> String {
@@ -78,22 +65,10 @@ fn function_at(lines: &[&str], i: usize) -> String {
 
 /// Every `Result<…, String>` in the code of `src/` (unit tests left out): (file, function,
 /// line number, line).
-fn string_results(root: &Path) -> Vec<(String, String, usize, String)> {
-    let mut files = Vec::new();
-    rust_files(&root.join("src"), &mut files);
-    files.sort();
+fn string_results() -> Vec<(String, String, usize, String)> {
     let mut found = Vec::new();
-    for f in files {
-        let text = std::fs::read_to_string(&f).unwrap();
-        let code = match text.find("#[cfg(test)]\nmod tests") {
-            Some(at) => &text[..at],
-            None => &text[..],
-        };
-        let rel = f
-            .strip_prefix(root)
-            .unwrap()
-            .to_string_lossy()
-            .replace('\\', "/");
+    for f in crate::common::source::src_files() {
+        let (rel, code) = (f.path, f.code);
         let lines: Vec<&str> = code.lines().collect();
         for (i, l) in lines.iter().enumerate() {
             let Some(at) = l.find("Result<") else {
@@ -115,8 +90,7 @@ fn string_results(root: &Path) -> Vec<(String, String, usize, String)> {
 
 #[test]
 fn errors_are_typed_outside_the_allowed_places() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let found = string_results(root);
+    let found = string_results();
     let stray: Vec<String> = found
         .iter()
         .filter(|(f, func, _, _)| !ALLOWED.iter().any(|(af, afn, _)| af == f && afn == func))

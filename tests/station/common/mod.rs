@@ -5,6 +5,7 @@
 #![allow(dead_code)]
 
 pub mod bin;
+pub mod source;
 pub mod timing;
 
 use armlab::runtime::Runtime;
