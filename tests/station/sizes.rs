@@ -12,15 +12,12 @@ const BIG_FILES: [(&str, usize); 5] = [
     ("src/arm/rx200/driver.rs", 1132),
     ("src/arm/rx200/fake.rs", 930),
     ("src/config/workcell.rs", 912),
-    ("src/vision/blocks.rs", 1241),
 ];
 
 /// Functions over [`MAX_FN_LINES`] today: (file, function, lines now).
 const LONG_FNS: [(&str, &str, usize); 13] = [
     ("src/config/workcell.rs", "load_workcell_file", 235),
-    ("src/vision/blocks.rs", "detect", 231),
     ("src/arm/lite6/fake.rs", "handle", 225),
-    ("src/vision/blocks.rs", "judge", 177),
     ("src/config/workcell.rs", "parse_noise", 159),
     ("src/arm/lite6/driver.rs", "report_loop", 115),
     ("src/sim/world.rs", "grasp", 110),
@@ -33,7 +30,6 @@ const LONG_FNS: [(&str, &str, usize); 13] = [
         109,
     ),
     ("src/vision/extrinsics.rs", "from_tags", 108),
-    ("src/vision/blocks.rs", "fit_rect", 106),
     (
         "src/camera/realsense/rs2.rs",
         "rs2_software_device_create_matcher",

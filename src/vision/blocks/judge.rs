@@ -1,0 +1,424 @@
+//! What each top face is: a block (its size, yaw and stack level), a covered block, or a
+//! distractor with the reason; and which blocks the gripper can take.
+
+use super::shape::{Rect, fit_rect, hull_fill, inside, on_plane, rect_corners, shoelace};
+use super::{BlockDetection, Look, faces::Face, pixels::hsv};
+use crate::config::pieces::Cubes;
+use crate::config::workcell::BlockVision;
+use crate::vision::arm_mask::ArmMask;
+use crate::vision::error::VisionError;
+use nalgebra::Vector3;
+
+/// Turns a region's faces into detections (appended to `out`), highest face first.
+pub(super) fn judge(
+    look: &Look,
+    faces: &[Face],
+    out: &mut Vec<BlockDetection>,
+) -> Result<(), VisionError> {
+    let cubes = &look.cfg.cubes;
+    let mut placed: Vec<BlockDetection> = Vec::new();
+    for f in faces {
+        let Some(m) = measure(look, f)? else {
+            continue;
+        };
+        let size = cubes
+            .matching(m.mean, SIDE_TOLERANCE_MM)
+            .map(|c| (c.name().to_string(), cubes.side(c)));
+        // A higher face standing inside this one's rectangle covers it.
+        let covered = placed
+            .iter()
+            .any(|p| p.centre[2] > f.level + 10.0 && inside(&m.rect, p.centre[0], p.centre[1]));
+        let distractor = if covered {
+            None
+        } else {
+            not_a_cube(cubes, f, &m, size.is_some())
+        };
+        placed.push(detection(look.cfg, f, m, size, covered, distractor));
+    }
+    out.extend(merge_duplicates(placed, look.cfg.face_tolerance_mm));
+    Ok(())
+}
+
+/// A face's rectangle on its plane and what it measures.
+struct Measured {
+    /// The outline on the face's plane (mm).
+    pts: Vec<[f64; 2]>,
+    rect: Rect,
+    /// One pixel's footprint on the face's plane (mm).
+    px_mm: f64,
+    /// The rectangle's sides with a pixel's footprint added (mm).
+    sides: [f64; 2],
+    /// The shorter and the longer side, and their mean (mm).
+    lo: f64,
+    hi: f64,
+    mean: f64,
+    /// The farthest the outline passes from a corner of the rectangle (mm).
+    corner_gap: f64,
+    /// The rectangle's corners in the image (px).
+    poly: Vec<[f64; 2]>,
+    /// How much of its rectangle the face fills, counted in pixels through the camera.
+    fill: f64,
+}
+
+/// Fits face `f`'s rectangle on its plane; None when too little of its outline meets it.
+fn measure(look: &Look, f: &Face) -> Result<Option<Measured>, VisionError> {
+    let (frame, pose) = (look.frame, look.pose);
+    // The outline's pixel centres lie half a pixel inside the true edge, so a pixel's
+    // footprint is added to each measured side (below). Every outline pixel is the face's (its
+    // colour and brightness say so, whatever its depth), so each is put on the face's plane.
+    let pts: Vec<[f64; 2]> = f
+        .outline
+        .iter()
+        .filter_map(|&(u, v)| on_plane(frame, pose, u as f64, v as f64, f.level))
+        .collect();
+    if pts.len() < 8 {
+        return Ok(None);
+    }
+    let rect = fit_rect(&pts)?;
+    let px_mm = pixel_mm(look, f);
+    let sides = [rect.sides[0] + px_mm, rect.sides[1] + px_mm];
+    let (lo, hi) = if sides[0] < sides[1] {
+        (sides[0], sides[1])
+    } else {
+        (sides[1], sides[0])
+    };
+    let corners = rect_corners(&rect);
+    // A cube's face reaches the corners of its rectangle; a disc's outline cuts them off (a
+    // 38 mm cylinder passes ~7 mm from them), whatever the noise does to single points.
+    let corner_gap = corners
+        .iter()
+        .map(|c| {
+            pts.iter()
+                .map(|p| ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)).sqrt())
+                .fold(f64::INFINITY, f64::min)
+        })
+        .fold(0.0, f64::max);
+    let poly: Vec<[f64; 2]> = corners
+        .iter()
+        .filter_map(|c| {
+            crate::camera::model::project(
+                &frame.intrinsics,
+                pose,
+                &Vector3::new(c[0], c[1], f.level),
+            )
+            .map(|(u, v, _)| [u, v])
+        })
+        .collect();
+    let fill = f.pixels.len() as f64 / shoelace(&poly).max(1.0);
+    Ok(Some(Measured {
+        pts,
+        rect,
+        px_mm,
+        sides,
+        lo,
+        hi,
+        mean: (lo + hi) / 2.0,
+        corner_gap,
+        poly,
+        fill,
+    }))
+}
+
+/// One pixel's footprint on face `f`'s plane (mm), at the face's middle pixel.
+fn pixel_mm(look: &Look, f: &Face) -> f64 {
+    let (mu, mv) = f.pixels[f.pixels.len() / 2];
+    let (mu, mv) = (mu as f64, mv as f64);
+    let at = |u: f64, v: f64| on_plane(look.frame, look.pose, u, v, f.level);
+    match (at(mu, mv), at(mu + 1.0, mv), at(mu, mv + 1.0)) {
+        (Some(a), Some(b), Some(c)) => {
+            let d =
+                |p: [f64; 2], q: [f64; 2]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
+            (d(a, b) + d(a, c)) / 2.0
+        }
+        _ => 1.0 / look.footprint,
+    }
+}
+
+/// Why face `f` (measured as `m`; `sized` when its sides are a cube's) is not a cube's top
+/// face, or None when it is.
+fn not_a_cube(cubes: &Cubes, f: &Face, m: &Measured, sized: bool) -> Option<String> {
+    let (lo, hi, mean, px_mm) = (m.lo, m.hi, m.mean, m.px_mm);
+    if hi / lo > 1.25 {
+        Some(format!("not square: {hi:.0} × {lo:.0} mm"))
+    } else if !sized {
+        Some(format!(
+            "{mean:.0} mm across: not a {} or {} mm block",
+            cubes.small_mm, cubes.large_mm
+        ))
+    } else if m.rect.rms > outline_limit(f.noise_mm, px_mm) {
+        Some(format!(
+            "its outline strays {:.1} mm (rms) from a square, more than its {:.1} mm of height noise and {px_mm:.1} mm pixels explain: not a cube's face",
+            m.rect.rms,
+            outline_limit(f.noise_mm, px_mm)
+        ))
+    } else if hull_fill(&m.pts) < round_fill_limit(mean / px_mm) {
+        Some(format!(
+            "it is round (its outline fills {:.0} % of the rectangle around it, under the {:.0} % a {:.0} px square reaches; a disc's fills 79 %): not a cube's face",
+            100.0 * hull_fill(&m.pts),
+            100.0 * round_fill_limit(mean / px_mm),
+            mean / px_mm
+        ))
+    } else if m.corner_gap > corner_limit(px_mm) {
+        Some(format!(
+            "its corners are round (the outline passes {:.1} mm from one, more than the {:.1} mm its {px_mm:.1} mm pixels explain): not a cube's face",
+            m.corner_gap,
+            corner_limit(px_mm)
+        ))
+    } else if m.fill < 0.88 {
+        Some(format!(
+            "fills {:.0} % of its rectangle: not a cube's face",
+            m.fill * 100.0
+        ))
+    } else {
+        None
+    }
+}
+
+/// The detection of face `f`: a block of `size` (its name and side) unless `distractor` says
+/// why not.
+fn detection(
+    cfg: &BlockVision,
+    f: &Face,
+    m: Measured,
+    size: Option<(String, f64)>,
+    covered: bool,
+    distractor: Option<String>,
+) -> BlockDetection {
+    use std::f64::consts::{FRAC_PI_2, PI};
+    let (size_name, side) = size.unwrap_or_default();
+    let level = if distractor.is_none() && side > 0.0 {
+        blocks_under(&cfg.cubes, f.level - side)
+    } else {
+        0
+    };
+    let mut yaw = m.rect.yaw.rem_euclid(FRAC_PI_2);
+    if yaw >= FRAC_PI_2 - 1e-12 {
+        yaw = 0.0;
+    }
+    let long = m.rect.yaw
+        + if m.sides[0] >= m.sides[1] {
+            0.0
+        } else {
+            FRAC_PI_2
+        };
+    BlockDetection {
+        colour: cfg
+            .colours
+            .get(f.colour)
+            .map(|c| c.colour.name().to_string())
+            .unwrap_or_else(|| "unknown".into()),
+        confidence: f.confidence,
+        size: if distractor.is_some() {
+            String::new()
+        } else {
+            size_name
+        },
+        sides: m.sides,
+        centre: [m.rect.centre[0], m.rect.centre[1], f.level],
+        yaw,
+        long_yaw: long - PI * (long / PI).round(),
+        level,
+        grabbable: false,
+        why: None,
+        covered,
+        distractor,
+        outline_px: m.poly,
+        occluded: false,
+    }
+}
+
+/// Duplicates merged: of two detections of one colour whose centres are within 12 mm and
+/// whose levels are within twice the face tolerance `tol` (mm), the more confident one.
+fn merge_duplicates(placed: Vec<BlockDetection>, tol: f64) -> Vec<BlockDetection> {
+    let mut merged: Vec<BlockDetection> = Vec::new();
+    for d in placed {
+        if let Some(m) = merged.iter_mut().find(|m| {
+            m.colour == d.colour
+                && (m.centre[2] - d.centre[2]).abs() < tol * 2.0
+                && ((m.centre[0] - d.centre[0]).powi(2) + (m.centre[1] - d.centre[1]).powi(2))
+                    .sqrt()
+                    < 12.0
+        }) {
+            if d.confidence > m.confidence {
+                *m = d;
+            }
+        } else {
+            merged.push(d);
+        }
+    }
+    merged
+}
+
+/// How far (rms, mm) a cube face's outline may stray from its rectangle: 1.2 mm where a pixel
+/// covers up to 1 mm of the face (in proportion on coarser pixels: a lower-resolution camera's
+/// outline is a staircase of bigger steps), or more on a face whose own heights are noisier (a
+/// noisy rim decides which pixels are in the face), at 0.7 mm per mm of height σ. Discs and
+/// wedges are told apart by the corner and fill tests too.
+fn outline_limit(noise_mm: f64, px_mm: f64) -> f64 {
+    (1.2 * px_mm.max(1.0)).max(0.7 * noise_mm)
+}
+
+/// The farthest a cube face's outline may pass from a corner of its fitted rectangle (mm) where
+/// a pixel covers up to 1 mm of the face; in proportion on coarser pixels (the 3×3 median
+/// rounds a corner by about a pixel). A 38 mm disc passes ~8 mm from its square's corners, a
+/// 25 mm one ~5 mm, and the fill test catches both as well.
+const CORNER_GAP_MM: f64 = 3.5;
+
+/// How much of its smallest enclosing rectangle a disc's convex hull fills (π/4), whatever the
+/// resolution.
+const DISC_FILL: f64 = std::f64::consts::FRAC_PI_4;
+
+/// The pixels (legs of a right triangle) a face's mask loses at each corner, where the 3×3
+/// median and the mixed pixels of two edges meet.
+const CORNER_CHIP_PX: f64 = 2.5;
+
+/// Below this hull fill a face `side_px` pixels across is round: midway between a disc's π/4
+/// and a square's fill with its four corners chipped (1 − 2·(chip/side)²). A square with
+/// corners rounded by a pixel or two fills ~0.97 at 1280×720; a 25 mm cube at 640×480 is only
+/// 12 px across and fills ~0.87. The ratio does not depend on scale, unlike the corner gap,
+/// whose allowance must grow with the pixels (at VGA a 34 mm disc and a 38 mm cube differ there
+/// by less than a pixel).
+fn round_fill_limit(side_px: f64) -> f64 {
+    let square = 1.0 - 2.0 * (CORNER_CHIP_PX / side_px.max(1.0)).powi(2);
+    ((DISC_FILL + square) / 2.0).clamp(0.83, 0.88)
+}
+
+/// The corner gap allowed at a pixel footprint of `px_mm`.
+fn corner_limit(px_mm: f64) -> f64 {
+    CORNER_GAP_MM * px_mm.max(1.0)
+}
+
+/// How far a measured side may be from a cube's and still be that cube (mm).
+const SIDE_TOLERANCE_MM: f64 = 5.0;
+
+/// The number of cubes (of the workcell's two sizes) whose stacked height best explains `h`
+/// (mm).
+pub(super) fn blocks_under(cubes: &Cubes, h: f64) -> u32 {
+    let mut best = (f64::INFINITY, 0u32);
+    for large in 0..8u32 {
+        for small in 0..8u32 {
+            let err = (h - cubes.large_mm * large as f64 - cubes.small_mm * small as f64).abs();
+            let n = large + small;
+            if err < best.0 - 1e-9 || ((err - best.0).abs() < 1e-9 && n < best.1) {
+                best = (err, n);
+            }
+        }
+    }
+    best.1
+}
+
+/// A region with no block face: reported as a distractor at its highest part.
+pub(super) fn distractor_of(
+    look: &Look,
+    region: &[(u32, u32)],
+    zs: &[f32],
+    why: &str,
+) -> BlockDetection {
+    let top = zs
+        .iter()
+        .copied()
+        .filter(|z| z.is_finite())
+        .fold(0.0f32, f32::max) as f64;
+    let mut votes = vec![0usize; look.cfg.colours.len()];
+    let mut pts = Vec::new();
+    for (j, &(u, v)) in region.iter().enumerate() {
+        let i = v as usize * look.frame.width + u as usize;
+        let (h, s, val) = hsv(&look.frame.rgb[3 * i..3 * i + 3]);
+        if let Some(k) = look.cfg.colours.iter().position(|c| c.contains(h, s, val)) {
+            votes[k] += 1;
+        }
+        if zs[j].is_finite()
+            && let Some(p) = on_plane(look.frame, look.pose, u as f64, v as f64, zs[j] as f64)
+        {
+            pts.push(p);
+        }
+    }
+    let (k, n) = votes
+        .iter()
+        .copied()
+        .enumerate()
+        .max_by_key(|(_, n)| *n)
+        .unwrap_or((0, 0));
+    let m = pts.len().max(1) as f64;
+    let cx = pts.iter().map(|p| p[0]).sum::<f64>() / m;
+    let cy = pts.iter().map(|p| p[1]).sum::<f64>() / m;
+    BlockDetection {
+        colour: if n > 0 {
+            look.cfg.colours[k].colour.name().to_string()
+        } else {
+            "unknown".into()
+        },
+        confidence: n as f64 / region.len().max(1) as f64,
+        size: String::new(),
+        sides: [0.0, 0.0],
+        centre: [cx, cy, top],
+        yaw: 0.0,
+        long_yaw: 0.0,
+        level: 0,
+        grabbable: false,
+        why: None,
+        covered: false,
+        distractor: Some(why.into()),
+        outline_px: Vec::new(),
+        occluded: false,
+    }
+}
+
+/// A block is grabbable when it is a block, not covered, and no other piece's centre sits
+/// where the open jaws must go (within 45 mm of its centre); `why` says which it is not.
+pub(super) fn mark_grabbable(list: &mut [BlockDetection]) {
+    let others: Vec<([f64; 3], bool, String)> = list
+        .iter()
+        .map(|d| (d.centre, d.covered, d.colour.clone()))
+        .collect();
+    for d in list.iter_mut() {
+        if d.occluded {
+            d.grabbable = false;
+            d.why = Some(
+                "partly hidden by the arm: move it clear (motion.clear_view()) and look again"
+                    .into(),
+            );
+            continue;
+        }
+        if let Some(r) = &d.distractor {
+            d.why = Some(format!("not a block: {r}"));
+            continue;
+        }
+        if d.covered {
+            d.why = Some("something stands on it: take that first".into());
+            continue;
+        }
+        // Lower things under this block's footprint (and a little beyond: the walls of a tall
+        // stack seen at an angle) are its own stack, not neighbours in the way of the jaws.
+        let own = (d.sides[0] + d.sides[1]) / 4.0 + 6.0;
+        let crowding = others.iter().find_map(|(c, covered, colour)| {
+            let dist = ((c[0] - d.centre[0]).powi(2) + (c[1] - d.centre[1]).powi(2)).sqrt();
+            let below = c[2] < d.centre[2] - 5.0;
+            (dist > 1.0 && dist < 45.0 && !(*covered && c[2] < d.centre[2]) && !(below && dist < own))
+                .then(|| {
+                    format!(
+                        "a {colour} piece {dist:.0} mm away stands where the open jaws must go (keep 45 mm clear)"
+                    )
+                })
+        });
+        d.grabbable = crowding.is_none();
+        d.why = crowding;
+    }
+}
+
+/// A region within this many pixels of the arm's mask may go on behind it (px).
+pub(super) const OCCLUSION_PX: f64 = 2.0;
+
+/// Whether the closed polygon `outline` (px) passes within [`OCCLUSION_PX`] of the mask:
+/// its edges sampled every pixel.
+pub(super) fn outline_near(outline: &[[f64; 2]], m: &ArmMask) -> bool {
+    (0..outline.len()).any(|i| {
+        let (a, b) = (outline[i], outline[(i + 1) % outline.len()]);
+        let n = ((b[0] - a[0]).hypot(b[1] - a[1]).ceil() as usize).max(1);
+        (0..=n).any(|k| {
+            let t = k as f64 / n as f64;
+            let (u, v) = (a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t);
+            m.near(u, v, OCCLUSION_PX + 1.0)
+        })
+    })
+}
