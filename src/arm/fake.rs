@@ -1,7 +1,10 @@
 //! A recording fake arm for tests: it logs every command it receives and moves instantly, so a
 //! test can prove what reached (or never reached) the driver.
 
-use super::{Arm, ArmError, ArmMode, ArmState, GripperCommand, GripperState};
+use super::{
+    Arm, ArmError, ArmMode, ArmState, FreeDrive, GripperCommand, GripperDrive, GripperState,
+    HandGuide,
+};
 use crate::kin::Joints;
 use std::sync::{Arc, Mutex};
 
@@ -77,7 +80,26 @@ impl Arm for RecordingArm {
         self.mode = ArmMode::Stopped;
     }
 
-    fn gripper(&mut self, cmd: GripperCommand) -> Result<(), ArmError> {
+    fn jog(&mut self, velocities: &[f64]) -> Result<(), ArmError> {
+        self.record(Call::Jog(velocities.to_vec()));
+        Ok(())
+    }
+
+    fn gripper(&mut self) -> Option<&mut dyn GripperDrive> {
+        Some(self)
+    }
+
+    fn free_drive(&mut self) -> Option<&mut dyn FreeDrive> {
+        Some(self)
+    }
+
+    fn hand_guide(&mut self) -> Option<&mut dyn HandGuide> {
+        Some(self)
+    }
+}
+
+impl GripperDrive for RecordingArm {
+    fn grip(&mut self, cmd: GripperCommand) -> Result<(), ArmError> {
         self.record(Call::Gripper(cmd));
         self.gripper = match cmd {
             GripperCommand::Open => GripperState::Open,
@@ -86,7 +108,9 @@ impl Arm for RecordingArm {
         };
         Ok(())
     }
+}
 
+impl FreeDrive for RecordingArm {
     fn set_teach(&mut self, on: bool) -> Result<(), ArmError> {
         self.record(Call::Teach(on));
         self.mode = if on {
@@ -96,12 +120,9 @@ impl Arm for RecordingArm {
         };
         Ok(())
     }
+}
 
-    fn jog(&mut self, velocities: &[f64]) -> Result<(), ArmError> {
-        self.record(Call::Jog(velocities.to_vec()));
-        Ok(())
-    }
-
+impl HandGuide for RecordingArm {
     fn set_joints_free(&mut self, q: &[f64]) -> Result<(), ArmError> {
         self.record(Call::Free(q.to_vec()));
         self.q = Joints::from_slice(q).map_err(|e| ArmError::Driver(e.to_string()))?;

@@ -3,6 +3,7 @@
 
 pub mod dynamixel;
 pub mod fake;
+pub mod journal;
 pub mod lite6;
 pub mod rx200;
 pub mod safety;
@@ -84,10 +85,16 @@ pub enum ArmError {
     /// The driver or the connection failed.
     #[error("arm failure: {0}")]
     Driver(String),
+    /// The arm has no such capability (a gripper, free-drive, …); the text says which.
+    #[error("{0}")]
+    Unsupported(String),
 }
 
-/// A robot arm, real or simulated. Every call is non-blocking: motion is commanded here and
-/// observed through [`Arm::state`].
+/// A robot arm, real or simulated: motion and state. Every call is non-blocking: motion is
+/// commanded here and observed through [`Arm::state`]. What only some arms have (a gripper,
+/// free-drive, a simulated hand, the vendor's own solver) is a small trait of its own, reached
+/// through the accessors at the end: None where the arm has none, so a driver implements only
+/// what it has ([`Needs`] turns a None into an error that says so).
 pub trait Arm: Send {
     /// A short description for people ("sim lite6", "lite6://192.168.1.194").
     fn describe(&self) -> String;
@@ -98,27 +105,8 @@ pub trait Arm: Send {
     fn move_joints(&mut self, target: &[f64], speed: f64, accel: f64) -> Result<(), ArmError>;
     /// Stop now, ending any motion or jog.
     fn stop(&mut self);
-    /// Open, close or stop the gripper.
-    fn gripper(&mut self, cmd: GripperCommand) -> Result<(), ArmError>;
-    /// Free-drive (teach) mode on or off.
-    fn set_teach(&mut self, on: bool) -> Result<(), ArmError>;
     /// Joint-velocity jog (rad/s per joint); all zeros ends the jog.
     fn jog(&mut self, velocities: &[f64]) -> Result<(), ArmError>;
-    /// In teach mode, move the joints as a hand would (the simulator's stand-in for a person).
-    fn set_joints_free(&mut self, q: &[f64]) -> Result<(), ArmError>;
-    /// The vendor's own FK of `q`, where the arm has one (the Lite 6 does, the simulator not).
-    fn vendor_fk(&mut self, _q: &[f64]) -> Option<Pose> {
-        None
-    }
-    /// The per-arm kinematic calibration as joint origins `[x, y, z, roll, pitch, yaw]` (mm,
-    /// rad; register 8 on the Lite 6), where the arm has one.
-    fn calibration(&mut self) -> Option<Vec<[f64; 6]>> {
-        None
-    }
-    /// The firmware's 28-float DH list (register 67), where the arm has one.
-    fn firmware_dh(&mut self) -> Option<Vec<f64>> {
-        None
-    }
     /// A person (re)started a task: clear faults the arm latched and that are over (a
     /// connection that was lost and is back). Faults still present stay.
     fn acknowledge(&mut self) {}
@@ -135,4 +123,76 @@ pub trait Arm: Send {
     /// Advance to time `now` (s). The simulator integrates motion here; hardware drivers,
     /// whose state arrives from their own threads, do nothing.
     fn tick(&mut self, _now: f64) {}
+    /// The gripper, where the arm has one.
+    fn gripper(&mut self) -> Option<&mut dyn GripperDrive> {
+        None
+    }
+    /// Free-drive (teach) mode, where the arm has one.
+    fn free_drive(&mut self) -> Option<&mut dyn FreeDrive> {
+        None
+    }
+    /// A hand that moves the joints in teach mode: the simulator's stand-in for a person.
+    fn hand_guide(&mut self) -> Option<&mut dyn HandGuide> {
+        None
+    }
+    /// The vendor controller's own knowledge of the arm (the Lite 6 has it).
+    fn vendor(&mut self) -> Option<&mut dyn VendorInfo> {
+        None
+    }
 }
+
+/// An arm's gripper.
+pub trait GripperDrive {
+    /// Open, close or stop the gripper.
+    fn grip(&mut self, cmd: GripperCommand) -> Result<(), ArmError>;
+}
+
+/// Free-drive: the joints go limp for a person's hand.
+pub trait FreeDrive {
+    /// Free-drive (teach) mode on or off.
+    fn set_teach(&mut self, on: bool) -> Result<(), ArmError>;
+}
+
+/// The simulator's stand-in for a person's hand in free-drive.
+pub trait HandGuide {
+    /// In teach mode, move the joints to `q` (rad) as a hand would.
+    fn set_joints_free(&mut self, q: &[f64]) -> Result<(), ArmError>;
+}
+
+/// What the vendor's controller knows of its own arm; each query can fail on the wire.
+pub trait VendorInfo {
+    /// The vendor's own FK of `q` (rad): the flange pose (mm, rad).
+    fn vendor_fk(&mut self, q: &[f64]) -> Result<Pose, ArmError>;
+    /// The per-arm kinematic calibration as joint origins `[x, y, z, roll, pitch, yaw]` (mm,
+    /// rad; register 8 on the Lite 6).
+    fn calibration(&mut self) -> Result<Vec<[f64; 6]>, ArmError>;
+    /// The firmware's 28-float DH list (register 67).
+    fn firmware_dh(&mut self) -> Result<Vec<f64>, ArmError>;
+}
+
+/// Each capability of an arm, or the error that says plainly it has none.
+pub trait Needs: Arm {
+    /// The gripper, or [`ArmError::Unsupported`].
+    fn need_gripper(&mut self) -> Result<&mut dyn GripperDrive, ArmError> {
+        let who = self.describe();
+        self.gripper()
+            .ok_or_else(|| ArmError::Unsupported(format!("{who} has no gripper")))
+    }
+    /// Free-drive, or [`ArmError::Unsupported`].
+    fn need_free_drive(&mut self) -> Result<&mut dyn FreeDrive, ArmError> {
+        let who = self.describe();
+        self.free_drive()
+            .ok_or_else(|| ArmError::Unsupported(format!("{who} has no free-drive (teach) mode")))
+    }
+    /// The simulated hand, or [`ArmError::Unsupported`]: a real arm is moved by a person.
+    fn need_hand_guide(&mut self) -> Result<&mut dyn HandGuide, ArmError> {
+        let who = self.describe();
+        self.hand_guide().ok_or_else(|| {
+            ArmError::Unsupported(format!(
+                "the real arm ({who}) is moved by hand in teach mode, not from the keyboard"
+            ))
+        })
+    }
+}
+
+impl<T: Arm + ?Sized> Needs for T {}

@@ -6,8 +6,8 @@
 //! the allowed region by more than [`PATH_TOLERANCE_MM`] between two of them; a jog is watched
 //! every tick [`JOG_LOOKAHEAD_S`] ahead and ended before it would leave.
 
-use super::{Arm, ArmError, ArmState, GripperCommand};
-use crate::kin::{EndPoint, FkMethod, Pose, RobotModel};
+use super::{Arm, ArmError, ArmState, FreeDrive, GripperDrive, HandGuide, Needs, VendorInfo};
+use crate::kin::{EndPoint, FkMethod, RobotModel};
 use std::sync::Arc;
 
 /// Fewest points checked along a joint-space move (a straight line in joint space can dip below
@@ -36,22 +36,6 @@ pub struct SafeArm {
     jog: Option<Vec<f64>>,
     /// Why the layer ended a jog by itself, for the log.
     notes: Vec<String>,
-    /// Every command since the last [`SafeArm::take_commands`], while a session records.
-    journal: Option<Vec<CommandRecord>>,
-}
-
-/// One command the layer was given, and what became of it (a session's `commands.jsonl`).
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct CommandRecord {
-    /// `move_joints`, `stop`, `gripper`, `teach`, `jog`, `free_drive`.
-    pub command: String,
-    /// Its arguments: joints (rad), speed (rad/s), accel (rad/s²), the gripper command, …
-    pub args: serde_json::Value,
-    /// The safety layer let it through to the driver.
-    pub passed: bool,
-    /// Why the layer refused it, or the driver's error after it passed.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub error: Option<String>,
 }
 
 /// Why a pose or a path is refused, in words that name the part of the arm, the value and the
@@ -80,7 +64,6 @@ impl SafeArm {
             lever: links.max(1.0),
             jog: None,
             notes: Vec::new(),
-            journal: None,
         }
     }
 
@@ -113,42 +96,6 @@ impl SafeArm {
         self.inner.jog(velocities)?;
         self.jog = Some(velocities.to_vec());
         Ok(())
-    }
-
-    /// Starts (or ends) keeping every command for [`Self::take_commands`].
-    pub fn keep_commands(&mut self, on: bool) {
-        self.journal = on.then(Vec::new);
-    }
-
-    /// The commands since the last call (none unless [`Self::keep_commands`] is on).
-    pub fn take_commands(&mut self) -> Vec<CommandRecord> {
-        self.journal
-            .as_mut()
-            .map(std::mem::take)
-            .unwrap_or_default()
-    }
-
-    /// Notes `result` of `command` in the journal, if one is kept, and passes it on.
-    fn journal(
-        &mut self,
-        command: &str,
-        args: impl FnOnce() -> serde_json::Value,
-        result: Result<(), ArmError>,
-    ) -> Result<(), ArmError> {
-        if let Some(j) = self.journal.as_mut() {
-            let (passed, error) = match &result {
-                Ok(()) => (true, None),
-                Err(ArmError::Safety(why)) => (false, Some(why.clone())),
-                Err(e) => (true, Some(e.to_string())),
-            };
-            j.push(CommandRecord {
-                command: command.to_string(),
-                args: args(),
-                passed,
-                error,
-            });
-        }
-        result
     }
 
     /// What the layer did by itself since the last call (a jog it ended), for the log.
@@ -426,57 +373,16 @@ impl Arm for SafeArm {
 
     fn move_joints(&mut self, target: &[f64], speed: f64, accel: f64) -> Result<(), ArmError> {
         let from = self.inner.state().joints;
-        let r = self
-            .check_move(&from, target, speed, accel)
-            .and_then(|()| self.inner.move_joints(target, speed, accel));
-        self.journal(
-            "move_joints",
-            || serde_json::json!({"joints": target, "speed": speed, "accel": accel}),
-            r,
-        )
+        self.check_move(&from, target, speed, accel)?;
+        self.inner.move_joints(target, speed, accel)
     }
 
     fn stop(&mut self) {
         self.inner.stop();
-        let _ = self.journal("stop", || serde_json::Value::Null, Ok(()));
-    }
-
-    fn gripper(&mut self, cmd: GripperCommand) -> Result<(), ArmError> {
-        let r = self.inner.gripper(cmd);
-        self.journal(
-            "gripper",
-            || serde_json::json!(format!("{cmd:?}").to_lowercase()),
-            r,
-        )
-    }
-
-    fn set_teach(&mut self, on: bool) -> Result<(), ArmError> {
-        let r = self.inner.set_teach(on);
-        self.journal("teach", || serde_json::json!(on), r)
     }
 
     fn jog(&mut self, velocities: &[f64]) -> Result<(), ArmError> {
-        let r = self.checked_jog(velocities);
-        self.journal("jog", || serde_json::json!(velocities), r)
-    }
-
-    fn set_joints_free(&mut self, q: &[f64]) -> Result<(), ArmError> {
-        let r = self
-            .check_joints("free-drive position", q)
-            .and_then(|()| self.inner.set_joints_free(q));
-        self.journal("free_drive", || serde_json::json!(q), r)
-    }
-
-    fn vendor_fk(&mut self, q: &[f64]) -> Option<Pose> {
-        self.inner.vendor_fk(q)
-    }
-
-    fn firmware_dh(&mut self) -> Option<Vec<f64>> {
-        self.inner.firmware_dh()
-    }
-
-    fn calibration(&mut self) -> Option<Vec<[f64; 6]>> {
-        self.inner.calibration()
+        self.checked_jog(velocities)
     }
 
     fn acknowledge(&mut self) {
@@ -507,5 +413,30 @@ impl Arm for SafeArm {
 
     fn stop_outcome(&self) -> super::StopOutcome {
         self.inner.stop_outcome()
+    }
+
+    fn gripper(&mut self) -> Option<&mut dyn GripperDrive> {
+        self.inner.gripper()
+    }
+
+    fn free_drive(&mut self) -> Option<&mut dyn FreeDrive> {
+        self.inner.free_drive()
+    }
+
+    fn hand_guide(&mut self) -> Option<&mut dyn HandGuide> {
+        self.inner.hand_guide()?;
+        Some(self)
+    }
+
+    fn vendor(&mut self) -> Option<&mut dyn VendorInfo> {
+        self.inner.vendor()
+    }
+}
+
+/// A simulated hand's move is checked like any other position: in limits, nothing hit.
+impl HandGuide for SafeArm {
+    fn set_joints_free(&mut self, q: &[f64]) -> Result<(), ArmError> {
+        self.check_joints("free-drive position", q)?;
+        self.inner.need_hand_guide()?.set_joints_free(q)
     }
 }

@@ -6,8 +6,8 @@
 //! trajectory, bit for bit, for the same commands.
 
 use super::{
-    Arm, ArmError, ArmMode, ArmState, GripperCommand, GripperState, StopLine, StopOutcome,
-    StopTracker,
+    Arm, ArmError, ArmMode, ArmState, FreeDrive, GripperCommand, GripperDrive, GripperState,
+    HandGuide, StopLine, StopOutcome, StopTracker,
 };
 use crate::kin::{Joints, RobotModel};
 use std::sync::Arc;
@@ -241,40 +241,6 @@ impl Arm for SimArm {
         self.stops.confirm("the simulated arm stopped at once");
     }
 
-    fn gripper(&mut self, cmd: GripperCommand) -> Result<(), ArmError> {
-        match cmd {
-            GripperCommand::Stop => {
-                self.gripper = GripperState::Stopped;
-                self.gripper_goal = GripperState::Stopped;
-            }
-            GripperCommand::Open | GripperCommand::Close => {
-                self.gripper_goal = if cmd == GripperCommand::Open {
-                    GripperState::Open
-                } else {
-                    GripperState::Closed
-                };
-                self.gripper = GripperState::Moving;
-                self.gripper_until = self.now + self.dwell;
-                if self.dwell == 0.0 {
-                    self.gripper = self.gripper_goal;
-                }
-            }
-        }
-        Ok(())
-    }
-
-    fn set_teach(&mut self, on: bool) -> Result<(), ArmError> {
-        self.motion = None;
-        self.jog = None;
-        self.v = Joints::zeros(self.q.len());
-        self.mode = if on {
-            ArmMode::Teach
-        } else {
-            ArmMode::Position
-        };
-        Ok(())
-    }
-
     fn jog(&mut self, velocities: &[f64]) -> Result<(), ArmError> {
         self.check_len(velocities)?;
         if self.mode == ArmMode::Teach {
@@ -292,17 +258,6 @@ impl Arm for SimArm {
                 Some(Joints::from_slice(velocities).map_err(|e| ArmError::Mode(e.to_string()))?);
             self.mode = ArmMode::Jog;
         }
-        Ok(())
-    }
-
-    fn set_joints_free(&mut self, q: &[f64]) -> Result<(), ArmError> {
-        self.check_len(q)?;
-        if self.mode != ArmMode::Teach {
-            return Err(ArmError::Mode(
-                "joints can be moved by hand only in teach mode (arm.teach(true))".into(),
-            ));
-        }
-        self.q = Joints::from_slice(q).map_err(|e| ArmError::Mode(e.to_string()))?;
         Ok(())
     }
 
@@ -351,6 +306,69 @@ impl Arm for SimArm {
         if self.gripper == GripperState::Moving && now >= self.gripper_until {
             self.gripper = self.gripper_goal;
         }
+    }
+
+    fn gripper(&mut self) -> Option<&mut dyn GripperDrive> {
+        Some(self)
+    }
+
+    fn free_drive(&mut self) -> Option<&mut dyn FreeDrive> {
+        Some(self)
+    }
+
+    fn hand_guide(&mut self) -> Option<&mut dyn HandGuide> {
+        Some(self)
+    }
+}
+
+impl GripperDrive for SimArm {
+    fn grip(&mut self, cmd: GripperCommand) -> Result<(), ArmError> {
+        match cmd {
+            GripperCommand::Stop => {
+                self.gripper = GripperState::Stopped;
+                self.gripper_goal = GripperState::Stopped;
+            }
+            GripperCommand::Open | GripperCommand::Close => {
+                self.gripper_goal = if cmd == GripperCommand::Open {
+                    GripperState::Open
+                } else {
+                    GripperState::Closed
+                };
+                self.gripper = GripperState::Moving;
+                self.gripper_until = self.now + self.dwell;
+                if self.dwell == 0.0 {
+                    self.gripper = self.gripper_goal;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl FreeDrive for SimArm {
+    fn set_teach(&mut self, on: bool) -> Result<(), ArmError> {
+        self.motion = None;
+        self.jog = None;
+        self.v = Joints::zeros(self.q.len());
+        self.mode = if on {
+            ArmMode::Teach
+        } else {
+            ArmMode::Position
+        };
+        Ok(())
+    }
+}
+
+impl HandGuide for SimArm {
+    fn set_joints_free(&mut self, q: &[f64]) -> Result<(), ArmError> {
+        self.check_len(q)?;
+        if self.mode != ArmMode::Teach {
+            return Err(ArmError::Mode(
+                "joints can be moved by hand only in teach mode (arm.teach(true))".into(),
+            ));
+        }
+        self.q = Joints::from_slice(q).map_err(|e| ArmError::Mode(e.to_string()))?;
+        Ok(())
     }
 }
 
@@ -421,7 +439,7 @@ mod tests {
     #[test]
     fn gripper_dwell() {
         let mut a = arm();
-        a.gripper(GripperCommand::Close).unwrap();
+        a.grip(GripperCommand::Close).unwrap();
         a.tick(1.0);
         assert_eq!(a.state().gripper, GripperState::Moving);
         a.tick(2.0);

@@ -397,7 +397,6 @@ pub fn sweep(a: SweepArgs) -> anyhow::Result<i32> {
     if a.n == 0 {
         bail!("--n must be at least 1");
     }
-    let at = end_point(a.tool);
     let reference = Formulation::Model(&model, a.method);
     let other = match a.against {
         Against::Dh => Formulation::Model(&model, FkMethod::Dh),
@@ -412,19 +411,46 @@ pub fn sweep(a: SweepArgs) -> anyhow::Result<i32> {
             Formulation::Firmware(&model, Box::new(chain))
         }
     };
+    let run = compare(&model, &reference, &other, &a)?;
+    if let Some(path) = &a.csv {
+        crate::fsutil::write_atomic(path, run.csv.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    print_sweep(&model, &a, &run);
+    Ok(0)
+}
+
+/// What a sweep measured: the position (mm) and orientation (deg) differences of each
+/// sample, the joints of the worst position difference, and the samples as CSV when asked.
+struct SweepRun {
+    pos: Vec<f64>,
+    rot: Vec<f64>,
+    worst: (f64, Vec<f64>),
+    csv: String,
+}
+
+/// FK of `reference` against `other` at `a.n` random in-limit joint sets (seed `a.seed`).
+fn compare(
+    model: &RobotModel,
+    reference: &Formulation,
+    other: &Formulation,
+    a: &SweepArgs,
+) -> anyhow::Result<SweepRun> {
+    let at = end_point(a.tool);
     let mut rng = rand::rngs::StdRng::seed_from_u64(a.seed);
-    let n = model.joints();
-    let mut pos = Vec::with_capacity(a.n);
-    let mut rot = Vec::with_capacity(a.n);
-    let mut csv = String::new();
+    let mut run = SweepRun {
+        pos: Vec::with_capacity(a.n),
+        rot: Vec::with_capacity(a.n),
+        worst: (0.0, Vec::new()),
+        csv: String::new(),
+    };
     if a.csv.is_some() {
-        let qs: Vec<String> = (1..=n).map(|i| format!("q{i}")).collect();
-        csv.push_str(&format!(
+        let qs: Vec<String> = (1..=model.joints()).map(|i| format!("q{i}")).collect();
+        run.csv.push_str(&format!(
             "{},x_ref,y_ref,z_ref,x_other,y_other,z_other,position_error_mm,orientation_error_deg\n",
             qs.join(",")
         ));
     }
-    let mut worst = (0.0f64, Vec::new());
     for _ in 0..a.n {
         let q: Vec<f64> = model
             .limits()
@@ -435,12 +461,9 @@ pub fn sweep(a: SweepArgs) -> anyhow::Result<i32> {
         let tb = other.fk(&q, at)?;
         let dp = (ta.p - tb.p).norm();
         let dr = rotation_angle_between(&ta.r, &tb.r).to_degrees();
-        if dp >= worst.0 {
-            worst = (dp, q.clone());
-        }
         if a.csv.is_some() {
             let qs: Vec<String> = q.iter().map(|v| format!("{v:.12}")).collect();
-            csv.push_str(&format!(
+            run.csv.push_str(&format!(
                 "{},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.6e},{:.6e}\n",
                 qs.join(","),
                 ta.p.x,
@@ -453,14 +476,18 @@ pub fn sweep(a: SweepArgs) -> anyhow::Result<i32> {
                 dr
             ));
         }
-        pos.push(dp);
-        rot.push(dr);
+        if dp >= run.worst.0 {
+            run.worst = (dp, q);
+        }
+        run.pos.push(dp);
+        run.rot.push(dr);
     }
-    if let Some(path) = &a.csv {
-        crate::fsutil::write_atomic(path, csv.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
-    }
-    let (sp, sr) = (Summary::of(&pos), Summary::of(&rot));
+    Ok(run)
+}
+
+/// The sweep's summary: JSON with `--json`, else a table.
+fn print_sweep(model: &RobotModel, a: &SweepArgs, run: &SweepRun) {
+    let (sp, sr) = (Summary::of(&run.pos), Summary::of(&run.rot));
     let against = format!("{:?}", a.against).to_lowercase();
     let method = format!("{:?}", a.method).to_lowercase();
     if a.json {
@@ -468,37 +495,36 @@ pub fn sweep(a: SweepArgs) -> anyhow::Result<i32> {
             "{}",
             serde_json::json!({
                 "robot": model.name(), "n": a.n, "seed": a.seed, "method": method, "against": against,
-                "position_mm": sp, "orientation_deg": sr, "worst_q": worst.1,
+                "position_mm": sp, "orientation_deg": sr, "worst_q": run.worst.1,
             })
         );
-    } else {
-        println!(
-            "{}: {method} vs {against} over {} random in-limit configurations (seed {})",
-            model.name(),
-            a.n,
-            a.seed
-        );
-        println!("                     mean        median      p95         max");
-        println!(
-            "  position (mm)      {:<11.3e} {:<11.3e} {:<11.3e} {:<11.3e}",
-            sp.mean, sp.median, sp.p95, sp.max
-        );
-        println!(
-            "  orientation (deg)  {:<11.3e} {:<11.3e} {:<11.3e} {:<11.3e}",
-            sr.mean, sr.median, sr.p95, sr.max
-        );
-        println!(
-            "  worst position error at q = [{}] rad",
-            worst
-                .1
-                .iter()
-                .map(|v| format!("{v:.4}"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
-        if let Some(path) = &a.csv {
-            println!("  samples written to {}", path.display());
-        }
+        return;
     }
-    Ok(0)
+    println!(
+        "{}: {method} vs {against} over {} random in-limit configurations (seed {})",
+        model.name(),
+        a.n,
+        a.seed
+    );
+    println!("                     mean        median      p95         max");
+    println!(
+        "  position (mm)      {:<11.3e} {:<11.3e} {:<11.3e} {:<11.3e}",
+        sp.mean, sp.median, sp.p95, sp.max
+    );
+    println!(
+        "  orientation (deg)  {:<11.3e} {:<11.3e} {:<11.3e} {:<11.3e}",
+        sr.mean, sr.median, sr.p95, sr.max
+    );
+    println!(
+        "  worst position error at q = [{}] rad",
+        run.worst
+            .1
+            .iter()
+            .map(|v| format!("{v:.4}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    if let Some(path) = &a.csv {
+        println!("  samples written to {}", path.display());
+    }
 }

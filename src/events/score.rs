@@ -268,103 +268,26 @@ fn best_line(pts: &[[f64; 2]]) -> Option<(Line, Vec<usize>)> {
     best.map(|(l, m, _)| (l, m))
 }
 
+/// Line 'em up: per size, the best line of blocks on the board, scored for rainbow order, its
+/// length and neatness; at level 3 distractors must be kept out of the lines.
 pub(super) fn line_em_up(cell: &Workcell, level: u32, pieces: &[Piece]) -> Score {
-    let cubes = &cell.cubes;
     let mut b = Vec::new();
-    let mut lines: Vec<(Line, Vec<[f64; 2]>)> = Vec::new();
+    let mut lines: Vec<Vec<[f64; 2]>> = Vec::new();
     let classes: &[CubeSize] = if level == 1 {
         &[CubeSize::Large]
     } else {
         &[CubeSize::Large, CubeSize::Small]
     };
     for &c in classes {
-        let all: Vec<&Piece> = pieces
-            .iter()
-            .filter(|p| class(cubes, p) == Some(c))
-            .collect();
-        // Only blocks standing on the board line up.
-        let on_board: Vec<&Piece> = all.iter().copied().filter(|p| p.base[2] < 1.0).collect();
-        let pts: Vec<[f64; 2]> = on_board.iter().map(|p| [p.base[0], p.base[1]]).collect();
-        let Some((line, members)) = best_line(&pts) else {
-            b.push((format!("no {c} block on the board"), 0));
-            continue;
-        };
-        let mut m: Vec<&Piece> = members.iter().map(|k| on_board[*k]).collect();
-        m.sort_by(|p, q| {
-            line.along([p.base[0], p.base[1]])
-                .total_cmp(&line.along([q.base[0], q.base[1]]))
-        });
-        let t: Vec<f64> = m
-            .iter()
-            .map(|p| line.along([p.base[0], p.base[1]]))
-            .collect();
-        let side = cubes.side(c);
-        let length = t.last().unwrap_or(&0.0) - t.first().unwrap_or(&0.0) + side;
-        // Rainbow order either way along the line.
-        let mut want: Vec<usize> = m.iter().map(|p| p.colour.rank()).collect();
-        want.sort_unstable();
-        let forward = m
-            .iter()
-            .zip(&want)
-            .filter(|(p, w)| p.colour.rank() == **w)
-            .count();
-        let backward = m
-            .iter()
-            .rev()
-            .zip(&want)
-            .filter(|(p, w)| p.colour.rank() == **w)
-            .count();
-        let in_order = if length < LINE_LENGTH_MM {
-            forward.max(backward)
-        } else {
-            0
-        };
-        // Off the line (within twice the distance) still counts as lined up.
-        let near = on_board
-            .iter()
-            .enumerate()
-            .filter(|(k, p)| {
-                !members.contains(k) && line.distance([p.base[0], p.base[1]]) <= 2.0 * LINE_MM
-            })
-            .count();
-        let loose = m.len() - in_order + near;
-        b.push((
-            format!(
-                "{c} line: {} blocks, {length:.0} mm long, {in_order} in rainbow order (+30 each)",
-                m.len()
-            ),
-            30 * in_order as i64,
-        ));
-        if loose > 0 {
-            b.push((
-                format!("{c}: {loose} blocks out of order or off the line (+10 each)"),
-                10 * loose as i64,
-            ));
+        if let Some(members) = score_line(&cell.cubes, c, pieces, &mut b) {
+            lines.push(members);
         }
-        // Neat: every block of the size in it, straight to 5 mm, even gaps to 5 mm, faces square
-        // to the line to 10°.
-        let straight = m
-            .iter()
-            .all(|p| line.distance([p.base[0], p.base[1]]) <= 5.0);
-        let gaps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
-        let mean_gap = gaps.iter().sum::<f64>() / gaps.len().max(1) as f64;
-        let even = gaps.iter().all(|g| (g - mean_gap).abs() <= 5.0);
-        let dir = line.dir[1].atan2(line.dir[0]);
-        let quarter = std::f64::consts::FRAC_PI_2;
-        let square = m.iter().all(|p| {
-            let d = (p.yaw - dir).rem_euclid(quarter);
-            d.min(quarter - d) <= 10f64.to_radians()
-        });
-        if m.len() == all.len() && in_order == m.len() && straight && even && square {
-            b.push((format!("{c} line is neat"), 20));
-        }
-        lines.push((line, m.iter().map(|p| [p.base[0], p.base[1]]).collect()));
     }
     if level == 3 {
         let mixed = distractors(pieces)
             .iter()
             .filter(|d| {
-                lines.iter().any(|(_, pts)| {
+                lines.iter().any(|pts| {
                     pts.iter()
                         .any(|q| (q[0] - d.base[0]).hypot(q[1] - d.base[1]) < 60.0)
                 })
@@ -377,6 +300,106 @@ pub(super) fn line_em_up(cell: &Workcell, level: u32, pieces: &[Piece]) -> Score
         }
     }
     Score::from(b)
+}
+
+/// Scores the line of `c` blocks into `b`: +30 for each in rainbow order (a line shorter than
+/// the rules' length), +10 for each out of order or off the line, +20 when it is neat. The
+/// centres of the line's blocks, or None when no such block stands on the board.
+fn score_line(
+    cubes: &Cubes,
+    c: CubeSize,
+    pieces: &[Piece],
+    b: &mut Vec<(String, i64)>,
+) -> Option<Vec<[f64; 2]>> {
+    let all: Vec<&Piece> = pieces
+        .iter()
+        .filter(|p| class(cubes, p) == Some(c))
+        .collect();
+    // Only blocks standing on the board line up.
+    let on_board: Vec<&Piece> = all.iter().copied().filter(|p| p.base[2] < 1.0).collect();
+    let pts: Vec<[f64; 2]> = on_board.iter().map(|p| [p.base[0], p.base[1]]).collect();
+    let Some((line, members)) = best_line(&pts) else {
+        b.push((format!("no {c} block on the board"), 0));
+        return None;
+    };
+    let mut m: Vec<&Piece> = members.iter().map(|k| on_board[*k]).collect();
+    m.sort_by(|p, q| {
+        line.along([p.base[0], p.base[1]])
+            .total_cmp(&line.along([q.base[0], q.base[1]]))
+    });
+    let t: Vec<f64> = m
+        .iter()
+        .map(|p| line.along([p.base[0], p.base[1]]))
+        .collect();
+    let length = t.last().unwrap_or(&0.0) - t.first().unwrap_or(&0.0) + cubes.side(c);
+    let in_order = if length < LINE_LENGTH_MM {
+        rainbow_run(&m)
+    } else {
+        0
+    };
+    // Off the line (within twice the distance) still counts as lined up.
+    let near = on_board
+        .iter()
+        .enumerate()
+        .filter(|(k, p)| {
+            !members.contains(k) && line.distance([p.base[0], p.base[1]]) <= 2.0 * LINE_MM
+        })
+        .count();
+    let loose = m.len() - in_order + near;
+    b.push((
+        format!(
+            "{c} line: {} blocks, {length:.0} mm long, {in_order} in rainbow order (+30 each)",
+            m.len()
+        ),
+        30 * in_order as i64,
+    ));
+    if loose > 0 {
+        b.push((
+            format!("{c}: {loose} blocks out of order or off the line (+10 each)"),
+            10 * loose as i64,
+        ));
+    }
+    if m.len() == all.len() && in_order == m.len() && neat(&line, &m, &t) {
+        b.push((format!("{c} line is neat"), 20));
+    }
+    Some(m.iter().map(|p| [p.base[0], p.base[1]]).collect())
+}
+
+/// How many of the line's blocks `m` (in order along it) stand where rainbow order puts their
+/// colour, read whichever way along the line gives more.
+fn rainbow_run(m: &[&Piece]) -> usize {
+    let mut want: Vec<usize> = m.iter().map(|p| p.colour.rank()).collect();
+    want.sort_unstable();
+    let forward = m
+        .iter()
+        .zip(&want)
+        .filter(|(p, w)| p.colour.rank() == **w)
+        .count();
+    let backward = m
+        .iter()
+        .rev()
+        .zip(&want)
+        .filter(|(p, w)| p.colour.rank() == **w)
+        .count();
+    forward.max(backward)
+}
+
+/// Neat: straight to 5 mm, even gaps to 5 mm (`t`: the blocks' positions along the line, mm),
+/// faces square to the line to 10°.
+fn neat(line: &Line, m: &[&Piece], t: &[f64]) -> bool {
+    let straight = m
+        .iter()
+        .all(|p| line.distance([p.base[0], p.base[1]]) <= 5.0);
+    let gaps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+    let mean_gap = gaps.iter().sum::<f64>() / gaps.len().max(1) as f64;
+    let even = gaps.iter().all(|g| (g - mean_gap).abs() <= 5.0);
+    let dir = line.dir[1].atan2(line.dir[0]);
+    let quarter = std::f64::consts::FRAC_PI_2;
+    let square = m.iter().all(|p| {
+        let d = (p.yaw - dir).rem_euclid(quarter);
+        d.min(quarter - d) <= 10f64.to_radians()
+    });
+    straight && even && square
 }
 
 pub(super) fn stack_em_high(cell: &Workcell, level: u32, pieces: &[Piece]) -> Score {

@@ -2,6 +2,7 @@
 //! restart, pause, the gripper, teach, jogs, block detection, pick-and-place.
 
 use super::*;
+use crate::arm::Needs;
 
 impl Runtime {
     /// Starts the dashboard's pick-and-place as a task of its own (the script's task can be
@@ -105,7 +106,7 @@ impl Runtime {
                     crate::arm::GripperCommand::Close
                 };
                 let mut s = lock(&self.station);
-                if let Err(e) = s.arm.gripper(cmd) {
+                if let Err(e) = s.arm.need_gripper().and_then(|g| g.grip(cmd)) {
                     s.log(Level::Warn, "dashboard", e.to_string());
                 }
             }
@@ -124,7 +125,7 @@ impl Runtime {
                 let mut q = state.joints.to_vec();
                 q[joint] += step;
                 let result = if state.mode == ArmMode::Teach {
-                    s.arm.set_joints_free(&q)
+                    s.arm.need_hand_guide().and_then(|h| h.set_joints_free(&q))
                 } else if idle {
                     let (speed, accel) = (s.motion().speed, s.motion().accel);
                     s.arm.move_joints(&q, speed, accel)
@@ -173,7 +174,7 @@ impl Runtime {
     fn toggle_teach(&mut self) {
         let mut s = lock(&self.station);
         let on = s.arm.state().mode != ArmMode::Teach;
-        match s.arm.set_teach(on) {
+        match s.arm.need_free_drive().and_then(|f| f.set_teach(on)) {
             Ok(()) => s.log(
                 Level::Info,
                 "dashboard",

@@ -5,6 +5,7 @@ pub use super::log_book::LogBook;
 use super::log_book::{Level, LogLine};
 use super::report::Report;
 use super::script_panel::ScriptPanel;
+use crate::arm::journal::Journaled;
 use crate::arm::safety::SafeArm;
 use crate::config::ConfigError;
 use crate::kin::RobotModel;
@@ -68,8 +69,9 @@ impl Default for MotionDefaults {
 
 /// The shared state.
 pub struct Station {
-    /// The arm, behind the safety layer: nothing reaches a driver without passing it.
-    pub arm: SafeArm,
+    /// The arm, behind the safety layer (nothing reaches a driver without passing it), its
+    /// commands journaled while a session records.
+    pub arm: Journaled<SafeArm>,
     /// The robot.
     pub model: Arc<RobotModel>,
     /// The workcell: board, tags, cubes, camera (`config/workcell.toml`).
@@ -365,7 +367,7 @@ impl Station {
     ) -> Station {
         let model = arm.model().clone();
         Station {
-            arm,
+            arm: Journaled::new(arm),
             model,
             workcell,
             now: 0.0,

@@ -66,7 +66,7 @@ impl Runtime {
             if let Some(v) = &s.vision {
                 v.worker.set_state(now, s.arm.state().joints);
             }
-            for note in s.arm.take_notes() {
+            for note in s.arm.inner_mut().take_notes() {
                 s.log(Level::Warn, "safety", note);
             }
             step_world(&mut s);

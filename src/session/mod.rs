@@ -60,7 +60,7 @@ impl SessionError {
 pub mod recorder;
 pub mod timeline;
 
-use crate::arm::safety::CommandRecord;
+use crate::arm::journal::CommandRecord;
 use crate::provenance::Stamp;
 use crate::runtime::snapshot::{BlockView, CameraView};
 use serde::{Deserialize, Serialize};

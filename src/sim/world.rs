@@ -537,17 +537,41 @@ impl World {
         events
     }
 
+    /// Closes the jaws at `tool`: the piece between them held, or why none is.
     fn grasp(&mut self, tool: &Frame) -> WorldEvent {
         if self.gripper.is_none() {
             return WorldEvent::Missed(
                 "this world has no gripper: the robot config gives no [gripper] geometry".into(),
             );
         }
-        let down = -tool.r.column(2).z;
-        let tilt = down.clamp(-1.0, 1.0).acos();
-        // The nearest piece whose box, grown by the centre tolerance, holds the grasp point.
-        let near = self
-            .pieces
+        let Some(i) = self.between_jaws(tool) else {
+            return WorldEvent::Missed(format!(
+                "nothing between the jaws at ({:.1}, {:.1}, {:.1}) mm",
+                tool.p.x, tool.p.y, tool.p.z
+            ));
+        };
+        let p = self.pieces[i].clone();
+        if let Some(why) = self.why_not_grasped(&p, tool) {
+            return WorldEvent::Missed(why);
+        }
+        let frame = Frame {
+            r: yaw_matrix(p.yaw),
+            p: Vector3::from(p.base),
+        };
+        self.held = Some(Held {
+            index: i,
+            rel: tool.inverse().mul(&frame),
+            grasp_z: tool.p.z,
+        });
+        // What stood on it loses its support (the jaws hold only this piece).
+        self.settle();
+        self.version += 1;
+        WorldEvent::Grasped(p.describe(&self.cubes))
+    }
+
+    /// The nearest piece whose box, grown by the centre tolerance, holds the grasp point.
+    fn between_jaws(&self, tool: &Frame) -> Option<usize> {
+        self.pieces
             .iter()
             .enumerate()
             .filter(|(_, p)| {
@@ -562,16 +586,17 @@ impl World {
                 let db = (b.1.obb().centre - tool.p).norm();
                 da.total_cmp(&db)
             })
-            .map(|(i, _)| i);
-        let Some(i) = near else {
-            return WorldEvent::Missed(format!(
-                "nothing between the jaws at ({:.1}, {:.1}, {:.1}) mm",
-                tool.p.x, tool.p.y, tool.p.z
-            ));
-        };
-        let p = self.pieces[i].clone();
+            .map(|(i, _)| i)
+    }
+
+    /// Why jaws at `tool` cannot take piece `p`, in the student's words, or None when they
+    /// can: pointing down, over its centre, at a height the pads can hold, square to its faces
+    /// and wide enough.
+    fn why_not_grasped(&self, p: &Piece, tool: &Frame) -> Option<String> {
+        let down = -tool.r.column(2).z;
+        let tilt = down.clamp(-1.0, 1.0).acos();
         if tilt > self.rules.tilt_rad {
-            return WorldEvent::Missed(format!(
+            return Some(format!(
                 "the gripper is tilted {:.0}° from pointing down over the {} (at most {:.0}°)",
                 tilt.to_degrees(),
                 p.describe(&self.cubes),
@@ -581,7 +606,7 @@ impl World {
         let centre = p.obb().centre;
         let off = ((tool.p.x - centre.x).powi(2) + (tool.p.y - centre.y).powi(2)).sqrt();
         if off > self.rules.centre_mm {
-            return WorldEvent::Missed(format!(
+            return Some(format!(
                 "the grasp point is {off:.1} mm from the centre of the {} (at most {:.0} mm)",
                 p.describe(&self.cubes),
                 self.rules.centre_mm
@@ -590,7 +615,7 @@ impl World {
         let h = p.height();
         let up = tool.p.z - p.base[2];
         if up < 0.2 * h || up > h - 3.0 {
-            return WorldEvent::Missed(format!(
+            return Some(format!(
                 "the grasp point is {up:.1} mm above the bottom of the {} (pads need {:.0}–{:.0} mm)",
                 p.describe(&self.cubes),
                 0.2 * h,
@@ -618,34 +643,22 @@ impl World {
             rel.abs().min(to_y)
         };
         if misalign > self.rules.yaw_rad {
-            return WorldEvent::Missed(format!(
+            return Some(format!(
                 "the jaws are {:.0}° off the faces of the {} (at most {:.0}°)",
                 misalign.to_degrees(),
                 p.describe(&self.cubes),
                 self.rules.yaw_rad.to_degrees()
             ));
         }
-        let width = self.width_along_jaws(&p, rel);
+        let width = self.width_along_jaws(p, rel);
         let stroke = self.gripper.map_or(0.0, |g| g.stroke_mm);
         if width > stroke {
-            return WorldEvent::Missed(format!(
+            return Some(format!(
                 "the {} is {width:.0} mm across the jaws, wider than the {stroke:.0} mm stroke",
                 p.describe(&self.cubes),
             ));
         }
-        let frame = Frame {
-            r: yaw_matrix(p.yaw),
-            p: Vector3::from(p.base),
-        };
-        self.held = Some(Held {
-            index: i,
-            rel: tool.inverse().mul(&frame),
-            grasp_z: tool.p.z,
-        });
-        // What stood on it loses its support (the jaws hold only this piece).
-        self.settle();
-        self.version += 1;
-        WorldEvent::Grasped(p.describe(&self.cubes))
+        None
     }
 
     fn release(&mut self) -> WorldEvent {

@@ -260,23 +260,7 @@ pub fn from_tags(
                 .map(|t| (d.id, t.corners(), d.corners))
         })
         .collect();
-    let mut turned = Vec::new();
-    let pairs: Vec<_> = used.iter().map(|u| (u.1, u.2)).collect();
-    if let Some(turns) = quarter_turns(&pairs) {
-        for (u, k) in used.iter_mut().zip(turns) {
-            if k == 0 {
-                continue;
-            }
-            let cfg = u.1;
-            u.1 = std::array::from_fn(|i| cfg[(i + usize::from(k)) % 4]);
-            let yaw = w.tags.iter().find(|t| t.id == u.0).map_or(0.0, |t| t.yaw);
-            turned.push(TurnedTag {
-                id: u.0,
-                quarter_turns: k,
-                actual_yaw: turned_yaw(yaw, k),
-            });
-        }
-    }
+    let turned = turn_tags(w, &mut used);
     let mut rejected = Vec::new();
     loop {
         if used.len() < 3 {
@@ -291,55 +275,15 @@ pub fn from_tags(
             .iter()
             .cloned()
             .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
-        if worst.1 > OUTLIER_PX && used.len() > 3 {
-            // Leave each tag out in turn: the one the others predict worst, with the others
-            // then agreeing among themselves, is the outlier.
-            let mut best: Option<(usize, f64, f64)> = None;
-            for i in 0..used.len() {
-                let rest: Vec<_> = used
-                    .iter()
-                    .enumerate()
-                    .filter(|(j, _)| *j != i)
-                    .map(|(_, u)| *u)
-                    .collect();
-                let (p, errs) = solve_set(k, &rest)?;
-                let rms_rest =
-                    (errs.iter().map(|e| e.1 * e.1).sum::<f64>() / errs.len() as f64).sqrt();
-                let predicted = tag_error(k, &p, &used[i].1, &used[i].2);
-                if best.is_none_or(|b| rms_rest < b.1) {
-                    best = Some((i, rms_rest, predicted));
-                }
-            }
-            if let Some((i, rms_rest, predicted)) = best
-                && predicted > OUTLIER_PX.max(10.0 * rms_rest)
-            {
-                rejected.push((
-                        used[i].0,
-                        format!("{predicted:.1} px from where the other tags put it (they agree to {rms_rest:.2} px): moved, or its position in the config is wrong"),
-                    ));
-                used.remove(i);
-                continue;
-            }
+        if worst.1 > OUTLIER_PX
+            && used.len() > 3
+            && let Some((i, why)) = outlier(k, &used)?
+        {
+            rejected.push((used[i].0, why));
+            used.remove(i);
+            continue;
         }
-        let rms = (per_tag.iter().map(|e| e.1 * e.1).sum::<f64>() / per_tag.len() as f64).sqrt();
-        // Sanity: the lab's camera hangs about a metre above the board, looking down.
-        let height = pose.position().z;
-        if !(200.0..=3000.0).contains(&height) || pose.axis().z > -0.3 {
-            return Err(VisionError::Fit(format!(
-                "the solved camera is at height {height:.0} mm looking along {:?}: not above the board looking down; check the tag positions in config/workcell.toml",
-                pose.axis().as_slice()
-            )));
-        }
-        if rms > MAX_RMS_PX {
-            let each: Vec<String> = per_tag
-                .iter()
-                .map(|(id, e)| format!("tag {id} {e:.1} px"))
-                .collect();
-            return Err(VisionError::Fit(format!(
-                "the tags reproject {rms:.1} px rms ({}), over the {MAX_RMS_PX} px a good calibration reaches: the camera intrinsics (calib.intrinsics or the camera's own) or the tag positions and sizes in config/workcell.toml do not match the camera; measure the tags again or recalibrate the intrinsics",
-                each.join(", ")
-            )));
-        }
+        let rms = plausible(&pose, &per_tag)?;
         return Ok(Extrinsics {
             pose,
             tags: used.iter().map(|u| u.0).collect(),
@@ -353,6 +297,82 @@ pub fn from_tags(
                 .collect(),
         });
     }
+}
+
+/// Tags printed turned by quarter turns (seen so against the others) get their configured
+/// corners turned to match; the tags so turned, with the yaw they really have.
+fn turn_tags(w: &Workcell, used: &mut [TagCorners]) -> Vec<TurnedTag> {
+    let mut turned = Vec::new();
+    let pairs: Vec<_> = used.iter().map(|u| (u.1, u.2)).collect();
+    let Some(turns) = quarter_turns(&pairs) else {
+        return turned;
+    };
+    for (u, k) in used.iter_mut().zip(turns) {
+        if k == 0 {
+            continue;
+        }
+        let cfg = u.1;
+        u.1 = std::array::from_fn(|i| cfg[(i + usize::from(k)) % 4]);
+        let yaw = w.tags.iter().find(|t| t.id == u.0).map_or(0.0, |t| t.yaw);
+        turned.push(TurnedTag {
+            id: u.0,
+            quarter_turns: k,
+            actual_yaw: turned_yaw(yaw, k),
+        });
+    }
+    turned
+}
+
+/// The outlier among `used` (more than 3 tags), if one is: each tag left out in turn, the one
+/// the others predict worst, with the others then agreeing among themselves; its index and why.
+fn outlier(k: &Intrinsics, used: &[TagCorners]) -> Result<Option<(usize, String)>, VisionError> {
+    let mut best: Option<(usize, f64, f64)> = None;
+    for i in 0..used.len() {
+        let rest: Vec<_> = used
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| *j != i)
+            .map(|(_, u)| *u)
+            .collect();
+        let (p, errs) = solve_set(k, &rest)?;
+        let rms_rest = (errs.iter().map(|e| e.1 * e.1).sum::<f64>() / errs.len() as f64).sqrt();
+        let predicted = tag_error(k, &p, &used[i].1, &used[i].2);
+        if best.is_none_or(|b| rms_rest < b.1) {
+            best = Some((i, rms_rest, predicted));
+        }
+    }
+    Ok(best
+        .filter(|&(_, rms_rest, predicted)| predicted > OUTLIER_PX.max(10.0 * rms_rest))
+        .map(|(i, rms_rest, predicted)| {
+            (
+                i,
+                format!("{predicted:.1} px from where the other tags put it (they agree to {rms_rest:.2} px): moved, or its position in the config is wrong"),
+            )
+        }))
+}
+
+/// The solution's rms reprojection (px) when it is a camera above the board looking down
+/// (the lab's hangs about a metre up) whose tags reproject within [`MAX_RMS_PX`]; else why not.
+fn plausible(pose: &CameraPose, per_tag: &[(u32, f64)]) -> Result<f64, VisionError> {
+    let rms = (per_tag.iter().map(|e| e.1 * e.1).sum::<f64>() / per_tag.len() as f64).sqrt();
+    let height = pose.position().z;
+    if !(200.0..=3000.0).contains(&height) || pose.axis().z > -0.3 {
+        return Err(VisionError::Fit(format!(
+            "the solved camera is at height {height:.0} mm looking along {:?}: not above the board looking down; check the tag positions in config/workcell.toml",
+            pose.axis().as_slice()
+        )));
+    }
+    if rms > MAX_RMS_PX {
+        let each: Vec<String> = per_tag
+            .iter()
+            .map(|(id, e)| format!("tag {id} {e:.1} px"))
+            .collect();
+        return Err(VisionError::Fit(format!(
+            "the tags reproject {rms:.1} px rms ({}), over the {MAX_RMS_PX} px a good calibration reaches: the camera intrinsics (calib.intrinsics or the camera's own) or the tag positions and sizes in config/workcell.toml do not match the camera; measure the tags again or recalibrate the intrinsics",
+            each.join(", ")
+        )));
+    }
+    Ok(rms)
 }
 
 /// Whether `m` is a rigid transform: a rotation (orthonormal, determinant +1, to 1e-6), a finite

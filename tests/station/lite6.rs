@@ -3,7 +3,7 @@
 use crate::common;
 use armlab::arm::lite6::{FakeLite6, FakeOptions, Fault, Lite6Address, Lite6Arm, ReportFault};
 use armlab::arm::sim::SimArm;
-use armlab::arm::{Arm, ArmMode, GripperCommand};
+use armlab::arm::{Arm, ArmMode, FreeDrive, GripperCommand, GripperDrive, VendorInfo};
 use armlab::kin::load::load_robot;
 use armlab::kin::urdf::UrdfChain;
 use armlab::kin::{EndPoint, FkMethod, Pose, RobotModel};
@@ -353,9 +353,9 @@ fn vendor_sweep_nominal_and_calibrated() {
 fn gripper_and_teach_reach_the_controller() {
     let f = fake(None);
     let mut arm = connect(&f);
-    arm.gripper(GripperCommand::Close).unwrap();
+    arm.grip(GripperCommand::Close).unwrap();
     assert_eq!(f.gripper_outputs(), (false, true));
-    arm.gripper(GripperCommand::Stop).unwrap();
+    arm.grip(GripperCommand::Stop).unwrap();
     assert_eq!(f.gripper_outputs(), (false, false));
     arm.set_teach(true).unwrap();
     std::thread::sleep(Duration::from_millis(50));

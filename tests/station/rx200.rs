@@ -8,7 +8,7 @@ use crate::common;
 
 use armlab::arm::dynamixel::table::{self as t, hw};
 use armlab::arm::rx200::{FakeFault, FakeRx200, Rx200Address, Rx200Arm};
-use armlab::arm::{Arm, ArmMode, GripperCommand, GripperState};
+use armlab::arm::{Arm, ArmMode, FreeDrive, GripperCommand, GripperDrive, GripperState};
 use armlab::kin::RobotModel;
 use armlab::kin::load::load_robot;
 use std::sync::Arc;
@@ -321,14 +321,14 @@ fn teaching_by_hand_with_the_torque_off() {
 #[test]
 fn gripper_opens_and_closes_to_its_limits() {
     let (fake, mut arm) = pair();
-    arm.gripper(GripperCommand::Close).unwrap();
+    arm.grip(GripperCommand::Close).unwrap();
     assert!(wait(5.0, || arm.state().gripper == GripperState::Closed));
     // At the closed limit the PWM is cut, as Interbotix's SDK does.
     assert!(wait(1.0, || fake.register(7, t::GOAL_PWM) == Some(0)));
     let g = model().servos().unwrap().gripper.clone();
     let w = g.width_at(fake.positions()[&7]);
     assert!((w - 30.0).abs() < 1.5, "closed at {w:.1} mm");
-    arm.gripper(GripperCommand::Open).unwrap();
+    arm.grip(GripperCommand::Open).unwrap();
     assert!(wait(5.0, || arm.state().gripper == GripperState::Open));
     let w = g.width_at(fake.positions()[&7]);
     assert!((w - 74.0).abs() < 1.5, "open at {w:.1} mm");

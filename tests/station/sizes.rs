@@ -6,30 +6,17 @@
 const MAX_FILE_LINES: usize = 800;
 const MAX_FN_LINES: usize = 100;
 
-/// Files over [`MAX_FILE_LINES`] today: (file, lines now).
-const BIG_FILES: [(&str, usize); 5] = [
-    ("src/arm/lite6/driver.rs", 826),
-    ("src/arm/rx200/driver.rs", 1132),
-    ("src/arm/rx200/fake.rs", 930),
-    ("src/config/workcell.rs", 912),
-];
+/// Files over [`MAX_FILE_LINES`] today: (file, lines now). None: keep it so.
+const BIG_FILES: &[(&str, usize)] = &[];
 
 /// Functions over [`MAX_FN_LINES`] today: (file, function, lines now).
-const LONG_FNS: [(&str, &str, usize); 13] = [
-    ("src/config/workcell.rs", "load_workcell_file", 235),
-    ("src/arm/lite6/fake.rs", "handle", 225),
-    ("src/config/workcell.rs", "parse_noise", 159),
-    ("src/arm/lite6/driver.rs", "report_loop", 115),
-    ("src/sim/world.rs", "grasp", 110),
-    ("src/events/score.rs", "line_em_up", 110),
-    ("src/cli/kincmd.rs", "sweep", 110),
-    // librealsense's C declarations, a table of signatures.
+const LONG_FNS: &[(&str, &str, usize)] = &[
+    // librealsense's C declarations: tables of signatures, one argument a line.
     (
         "src/camera/realsense/rs2.rs",
         "rs2_software_device_add_sensor",
         109,
     ),
-    ("src/vision/extrinsics.rs", "from_tags", 108),
     (
         "src/camera/realsense/rs2.rs",
         "rs2_software_device_create_matcher",

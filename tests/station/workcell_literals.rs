@@ -71,7 +71,7 @@ const ALLOWED: [(&str, &str, &str); 14] = [
         "the Dynamixel control table's addresses and sizes",
     ),
     (
-        "src/arm/rx200/driver.rs",
+        "src/arm/rx200/driver/bus_loop.rs",
         "u16::from_le_bytes([d[18], d[19]])",
         "Present Input Voltage's byte offsets in the state block",
     ),

@@ -492,212 +492,86 @@ fn joints_param(f: &Frame) -> Option<[f64; 7]> {
     Some(q)
 }
 
-fn handle(s: &Shared, f: &Frame) -> Option<Frame> {
-    let n = s.model.joints();
-    let r = f.register();
-    let mut c = lock(s);
-    let mut extra_status = 0u8;
-    let data: Vec<u8> = match r {
-        reg::HEARTBEAT => return None,
-        reg::GET_VERSION | reg::GET_ROBOT_SN => {
-            let mut v = if r == reg::GET_VERSION {
-                VERSION.as_bytes().to_vec()
-            } else {
-                b"LI1006F00000\0AC1302F00000".to_vec()
-            };
-            v.resize(40, 0);
-            v
+/// What a command's reply carries: its data and the status bits the command itself adds to
+/// the controller's (a refused or malformed command).
+struct Answer {
+    data: Vec<u8>,
+    status: u8,
+}
+
+impl Answer {
+    fn data(data: Vec<u8>) -> Answer {
+        Answer { data, status: 0 }
+    }
+
+    fn empty() -> Answer {
+        Answer::data(Vec::new())
+    }
+
+    fn flag(status: u8) -> Answer {
+        Answer {
+            data: Vec::new(),
+            status,
         }
-        reg::GET_CALIBRATION => s.chain.to_register8(),
+    }
+}
+
+/// The reply to one command frame (None for a heartbeat, which gets none), the controller
+/// changed as the real one would be.
+fn handle(s: &Shared, f: &Frame) -> Option<Frame> {
+    let r = f.register();
+    if r == reg::HEARTBEAT {
+        return None;
+    }
+    let n = s.model.joints();
+    let mut c = lock(s);
+    let a = match r {
+        reg::GET_VERSION => Answer::data(padded(VERSION.as_bytes(), 40)),
+        reg::GET_ROBOT_SN => Answer::data(padded(b"LI1006F00000\0AC1302F00000", 40)),
+        reg::GET_CALIBRATION => Answer::data(s.chain.to_register8()),
         reg::MOTION_EN => {
             c.enabled = f.params().get(1).copied().unwrap_or(1) != 0;
             c.state = state::RESET;
-            vec![]
+            Answer::empty()
         }
-        reg::SET_STATE => {
-            match f.params().first().copied().unwrap_or(0) {
-                state::GO => {
-                    if c.error == 0 {
-                        c.state = if c.target.is_some() {
-                            state::MOVING
-                        } else {
-                            state::READY
-                        };
-                    }
-                }
-                state::PAUSED => c.state = state::PAUSED,
-                state::STOPPED | 6 if c.ignore_stop => {}
-                state::STOPPED | 6 => {
-                    c.target = None;
-                    c.state = state::STOPPED;
-                }
-                _ => extra_status |= status::INVALID,
-            }
-            vec![]
-        }
-        reg::GET_STATE => vec![c.state],
-        reg::GET_CMDNUM => vec![0, u8::from(c.target.is_some())],
-        reg::GET_ERROR => vec![c.error, c.warn],
+        reg::SET_STATE => set_state(&mut c, f),
+        reg::GET_STATE => Answer::data(vec![c.state]),
+        reg::GET_CMDNUM => Answer::data(vec![0, u8::from(c.target.is_some())]),
+        reg::GET_ERROR => Answer::data(vec![c.error, c.warn]),
         reg::CLEAN_ERR => {
             c.error = 0;
             c.state = state::RESET;
-            vec![]
+            Answer::empty()
         }
         reg::CLEAN_WAR => {
             c.warn = 0;
-            vec![]
+            Answer::empty()
         }
         reg::SET_MODE => {
             c.mode = f.params().first().copied().unwrap_or(0);
             c.target = None;
             c.state = state::RESET;
-            vec![]
+            Answer::empty()
         }
-        reg::MOVE_JOINT | reg::MOVE_HOME => {
-            let ok_state = matches!(c.state, state::READY | state::MOVING);
-            if c.refuse_motion
-                || !ok_state
-                || c.error != 0
-                || !c.enabled
-                || c.mode != mode::POSITION
-            {
-                extra_status |= status::NOT_READY;
-            } else {
-                let params = if r == reg::MOVE_JOINT {
-                    read_f32s(r, f.params(), 9).ok()
-                } else {
-                    read_f32s(r, f.params(), 2).ok()
-                };
-                match params {
-                    Some(p) => {
-                        let (mut q, speed) = if r == reg::MOVE_JOINT {
-                            let mut q = [0.0; 7];
-                            q.copy_from_slice(&p[..7]);
-                            (q, p[7])
-                        } else {
-                            ([0.0; 7], p[0])
-                        };
-                        let within = s.model.check_limits(&q[..n], 1e-6).is_ok();
-                        if !within {
-                            c.error = 23; // joint angle exceeds its limit
-                            c.state = state::STOPPED;
-                        } else {
-                            for v in q.iter_mut().skip(n) {
-                                *v = 0.0;
-                            }
-                            c.target = Some((q, speed.clamp(1e-4, 4.0)));
-                            c.state = state::MOVING;
-                            c.moves += 1;
-                        }
-                    }
-                    None => extra_status |= status::INVALID,
-                }
-            }
-            vec![0, 1] // what UFACTORY's examples show after a motion command
-        }
+        reg::MOVE_JOINT | reg::MOVE_HOME => move_joints(s, &mut c, f),
         reg::SET_COLLIS_SENS => {
             c.collision_sensitivity = f.params().first().copied().unwrap_or(3).min(5);
-            vec![]
+            Answer::empty()
         }
         reg::SET_SELF_COLLIS => {
             c.self_collision = f.params().first().copied().unwrap_or(0) != 0;
-            vec![]
+            Answer::empty()
         }
-        reg::GET_TCP_POSE => {
-            let pose = s
-                .chain
-                .fk(&c.joints[..n])
-                .map(|t| t.pose().to_array())
-                .unwrap_or([0.0; 6]);
-            f32s(&pose)
-        }
-        reg::GET_JOINT_POS => f32s(&c.joints),
+        reg::GET_TCP_POSE => Answer::data(f32s(&flange_pose(s, &c.joints[..n]))),
+        reg::GET_JOINT_POS => Answer::data(f32s(&c.joints)),
         reg::GET_FK => match joints_param(f) {
-            Some(q) => f32s(
-                &s.chain
-                    .fk(&q[..n])
-                    .map(|t| t.pose().to_array())
-                    .unwrap_or([0.0; 6]),
-            ),
-            None => {
-                extra_status |= status::INVALID;
-                vec![]
-            }
+            Some(q) => Answer::data(f32s(&flange_pose(s, &q[..n]))),
+            None => Answer::flag(status::INVALID),
         },
-        reg::GET_IK => match read_f32s(r, f.params(), 6) {
-            Ok(p) => {
-                // The fake's IK uses the nominal closed form (it ignores its calibration).
-                let target = Pose::from_array([p[0], p[1], p[2], p[3], p[4], p[5]]).to_frame();
-                match s.model.ik_any(&target, EndPoint::Flange, &c.joints[..n]) {
-                    Ok(sols) => {
-                        let mut q = [0.0; 7];
-                        if let Some(b) = sols.best() {
-                            q[..n].copy_from_slice(b);
-                        }
-                        f32s(&q)
-                    }
-                    Err(_) => {
-                        c.warn = 14; // no solution
-                        extra_status |= status::WARNING;
-                        f32s(&[0.0; 7])
-                    }
-                }
-            }
-            Err(_) => {
-                extra_status |= status::INVALID;
-                vec![]
-            }
-        },
-        reg::GET_DH => f32s(&s.model.firmware_dh_list()),
-        reg::VC_SET_JOINTV => match joints_param(f) {
-            Some(v) if c.mode == mode::JOINT_VELOCITY => {
-                if v.iter().any(|x| *x != 0.0) {
-                    // Integrate a short jog as a move toward a point 0.1 s ahead.
-                    let mut q = c.joints;
-                    for (qi, vi) in q.iter_mut().zip(v).take(n) {
-                        *qi += vi * 0.1;
-                    }
-                    let speed = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-                    c.target = Some((q, speed.max(1e-4)));
-                    c.state = state::MOVING;
-                } else {
-                    c.target = None;
-                    c.state = state::READY;
-                }
-                vec![]
-            }
-            _ => {
-                extra_status |= status::NOT_READY;
-                vec![]
-            }
-        },
-        reg::TGPIO_W16B => {
-            let p = f.params();
-            if p.len() >= 7 && p[0] == 0x09 {
-                let addr = u16::from_be_bytes([p[1], p[2]]);
-                let word = f32::from_le_bytes([p[3], p[4], p[5], p[6]]) as u32;
-                if addr == TOOL_DO_ADDR || addr == TOOL_DO_ADDR_ALT {
-                    // mask in the high byte, value in the low: DO0 ↔ 0x0001, DO1 ↔ 0x0002 …
-                    for (k, &(mask, bit)) in [
-                        (0x0100u32, 0x0001u32),
-                        (0x0200, 0x0002),
-                        (0x1000, 0x0010),
-                        (0x0400, 0x0004),
-                        (0x0800, 0x0008),
-                    ]
-                    .iter()
-                    .enumerate()
-                    {
-                        if word & mask != 0 {
-                            c.tool_do[k] = word & bit != 0;
-                        }
-                    }
-                }
-            } else {
-                extra_status |= status::INVALID;
-            }
-            vec![]
-        }
+        reg::GET_IK => ik(s, &mut c, f),
+        reg::GET_DH => Answer::data(f32s(&s.model.firmware_dh_list())),
+        reg::VC_SET_JOINTV => jog(n, &mut c, f),
+        reg::TGPIO_W16B => write_tool_outputs(&mut c, f),
         reg::TGPIO_R16B => {
             let bits: u32 = c
                 .tool_do
@@ -705,17 +579,171 @@ fn handle(s: &Shared, f: &Frame) -> Option<Frame> {
                 .enumerate()
                 .map(|(k, &on)| u32::from(on) << k)
                 .sum();
-            bits.to_be_bytes().to_vec()
+            Answer::data(bits.to_be_bytes().to_vec())
         }
-        reg::SET_FEEDBACK_TYPE => vec![],
+        reg::SET_FEEDBACK_TYPE => Answer::empty(),
         _ => {
             c.warn = 13; // unknown command
-            extra_status |= status::WARNING;
-            vec![]
+            Answer::flag(status::WARNING)
         }
     };
-    let st = status_of(&c) | extra_status;
-    Some(Frame::reply(f.tid, f.protocol, r, st, &data))
+    let st = status_of(&c) | a.status;
+    Some(Frame::reply(f.tid, f.protocol, r, st, &a.data))
+}
+
+/// `bytes` zero-padded (or cut) to `len`.
+fn padded(bytes: &[u8], len: usize) -> Vec<u8> {
+    let mut v = bytes.to_vec();
+    v.resize(len, 0);
+    v
+}
+
+/// The flange pose at joints `q` through the fake's calibrated chain ([x, y, z, roll, pitch,
+/// yaw], mm and rad; zeros where the chain has no answer).
+fn flange_pose(s: &Shared, q: &[f64]) -> [f64; 6] {
+    s.chain
+        .fk(q)
+        .map(|t| t.pose().to_array())
+        .unwrap_or([0.0; 6])
+}
+
+/// `SET_STATE`: go, pause or stop (a stop ignored when the controller is told to misbehave so).
+fn set_state(c: &mut Controller, f: &Frame) -> Answer {
+    match f.params().first().copied().unwrap_or(0) {
+        state::GO => {
+            if c.error == 0 {
+                c.state = if c.target.is_some() {
+                    state::MOVING
+                } else {
+                    state::READY
+                };
+            }
+        }
+        state::PAUSED => c.state = state::PAUSED,
+        state::STOPPED | 6 if c.ignore_stop => {}
+        state::STOPPED | 6 => {
+            c.target = None;
+            c.state = state::STOPPED;
+        }
+        _ => return Answer::flag(status::INVALID),
+    }
+    Answer::empty()
+}
+
+/// `MOVE_JOINT` / `MOVE_HOME`: a joint move, taken only when the arm is enabled, in position
+/// mode, ready and without an error; a target beyond the joint limits is the controller's
+/// error 23.
+fn move_joints(s: &Shared, c: &mut Controller, f: &Frame) -> Answer {
+    // What UFACTORY's examples show after a motion command.
+    let queued = || vec![0, 1];
+    let r = f.register();
+    let ok_state = matches!(c.state, state::READY | state::MOVING);
+    if c.refuse_motion || !ok_state || c.error != 0 || !c.enabled || c.mode != mode::POSITION {
+        return Answer {
+            data: queued(),
+            status: status::NOT_READY,
+        };
+    }
+    let count = if r == reg::MOVE_JOINT { 9 } else { 2 };
+    let Ok(p) = read_f32s(r, f.params(), count) else {
+        return Answer {
+            data: queued(),
+            status: status::INVALID,
+        };
+    };
+    let (mut q, speed) = if r == reg::MOVE_JOINT {
+        let mut q = [0.0; 7];
+        q.copy_from_slice(&p[..7]);
+        (q, p[7])
+    } else {
+        ([0.0; 7], p[0])
+    };
+    let n = s.model.joints();
+    if s.model.check_limits(&q[..n], 1e-6).is_err() {
+        c.error = 23; // joint angle exceeds its limit
+        c.state = state::STOPPED;
+    } else {
+        for v in q.iter_mut().skip(n) {
+            *v = 0.0;
+        }
+        c.target = Some((q, speed.clamp(1e-4, 4.0)));
+        c.state = state::MOVING;
+        c.moves += 1;
+    }
+    Answer::data(queued())
+}
+
+/// `GET_IK`: the joints for a flange pose, nearest the arm's; warning 14 when there is none.
+fn ik(s: &Shared, c: &mut Controller, f: &Frame) -> Answer {
+    let Ok(p) = read_f32s(f.register(), f.params(), 6) else {
+        return Answer::flag(status::INVALID);
+    };
+    let n = s.model.joints();
+    // The fake's IK uses the nominal closed form (it ignores its calibration).
+    let target = Pose::from_array([p[0], p[1], p[2], p[3], p[4], p[5]]).to_frame();
+    match s.model.ik_any(&target, EndPoint::Flange, &c.joints[..n]) {
+        Ok(sols) => {
+            let mut q = [0.0; 7];
+            if let Some(b) = sols.best() {
+                q[..n].copy_from_slice(b);
+            }
+            Answer::data(f32s(&q))
+        }
+        Err(_) => {
+            c.warn = 14; // no solution
+            Answer {
+                data: f32s(&[0.0; 7]),
+                status: status::WARNING,
+            }
+        }
+    }
+}
+
+/// `VC_SET_JOINTV`: a joint-velocity jog (rad/s) in velocity mode, integrated as a move toward
+/// the point 0.1 s ahead; all zeros stop it.
+fn jog(n: usize, c: &mut Controller, f: &Frame) -> Answer {
+    let Some(v) = joints_param(f).filter(|_| c.mode == mode::JOINT_VELOCITY) else {
+        return Answer::flag(status::NOT_READY);
+    };
+    if v.iter().any(|x| *x != 0.0) {
+        let mut q = c.joints;
+        for (qi, vi) in q.iter_mut().zip(v).take(n) {
+            *qi += vi * 0.1;
+        }
+        let speed = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        c.target = Some((q, speed.max(1e-4)));
+        c.state = state::MOVING;
+    } else {
+        c.target = None;
+        c.state = state::READY;
+    }
+    Answer::empty()
+}
+
+/// `TGPIO_W16B` to the tool's digital outputs: the mask in the high byte, the value in the
+/// low (DO0 ↔ 0x0001, DO1 ↔ 0x0002 …).
+fn write_tool_outputs(c: &mut Controller, f: &Frame) -> Answer {
+    let p = f.params();
+    if p.len() < 7 || p[0] != 0x09 {
+        return Answer::flag(status::INVALID);
+    }
+    let addr = u16::from_be_bytes([p[1], p[2]]);
+    let word = f32::from_le_bytes([p[3], p[4], p[5], p[6]]) as u32;
+    if addr == TOOL_DO_ADDR || addr == TOOL_DO_ADDR_ALT {
+        let bits = [
+            (0x0100u32, 0x0001u32),
+            (0x0200, 0x0002),
+            (0x1000, 0x0010),
+            (0x0400, 0x0004),
+            (0x0800, 0x0008),
+        ];
+        for (k, &(mask, bit)) in bits.iter().enumerate() {
+            if word & mask != 0 {
+                c.tool_do[k] = word & bit != 0;
+            }
+        }
+    }
+    Answer::empty()
 }
 
 /// Moves the joints toward the target at the commanded speed, 100 times a second, all joints

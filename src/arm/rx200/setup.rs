@@ -52,6 +52,30 @@ fn read_entry<P: crate::arm::dynamixel::bus::Port>(
     Ok(u32::from_le_bytes(b))
 }
 
+/// Writes one byte to servo `id`'s entry `e`. The same value written again is harmless, so an
+/// answer lost once (as in [`read_entry`]) is written again, twice, before the servo is called
+/// silent.
+fn write_entry<P: crate::arm::dynamixel::bus::Port>(
+    bus: &mut Bus<P>,
+    id: u8,
+    e: t::Entry,
+    v: u8,
+) -> Result<(), ArmError> {
+    let mut tries = 0;
+    loop {
+        match bus.write(id, e.0, &[v]) {
+            Ok(_) => return Ok(()),
+            Err(BusError::Timeout { .. }) if tries < 2 => tries += 1,
+            Err(x) => {
+                return Err(ArmError::Driver(format!(
+                    "servo ID {id}: writing address {}: {x}",
+                    e.0
+                )));
+            }
+        }
+    }
+}
+
 /// Pings every servo, checks its model, writes the EEPROM setup where it differs (torque off
 /// only), and returns what was found.
 pub(super) fn setup<P: crate::arm::dynamixel::bus::Port>(
@@ -95,9 +119,7 @@ pub(super) fn setup<P: crate::arm::dynamixel::bus::Port>(
             (t::SECONDARY_ID, sec),
             (t::RETURN_DELAY, 0),
         ] {
-            bus.write(id, e.0, &[v]).map_err(|x| {
-                ArmError::Driver(format!("servo ID {id}: writing address {}: {x}", e.0))
-            })?;
+            write_entry(bus, id, e, v)?;
         }
     }
     // Hold where the arm stands, then torque on: the goal first, so nothing jumps.

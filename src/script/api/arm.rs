@@ -2,7 +2,7 @@
 //! primitives the prelude's waiting wrappers (`move_j`, `move_to`, `move_line`, `gripper`) use.
 
 use super::{Misuse, add, misuse, numbers, poisoned, pose_from, pose_to};
-use crate::arm::{Arm, ArmMode, GripperCommand, GripperState};
+use crate::arm::{Arm, ArmError, ArmMode, GripperCommand, GripperState, Needs, VendorInfo};
 use crate::kin::pose::{Frame, rotation_angle_between};
 use crate::kin::{EndPoint, FkMethod, Joints};
 use crate::runtime::station::{Segment, Station, Wait};
@@ -234,7 +234,11 @@ fn move_line(
     // Check every segment before anything moves.
     let mut from = s.arm.state().joints.to_vec();
     for seg in &segments {
-        if let Err(e) = s.arm.check_move(&from, &seg.target, seg.speed, seg.accel) {
+        if let Err(e) = s
+            .arm
+            .inner()
+            .check_move(&from, &seg.target, seg.speed, seg.accel)
+        {
             return refused(lua, e.to_string());
         }
         from.clone_from(&seg.target);
@@ -271,7 +275,7 @@ fn gripper(lua: &Lua, st: &Link, cmd: String) -> mlua::Result<MultiValue> {
             );
         }
     };
-    match s.arm.gripper(c) {
+    match s.arm.need_gripper().and_then(|g| g.grip(c)) {
         Ok(()) => {
             s.wait = Some(Wait::Gripper);
             Ok(started())
@@ -294,7 +298,10 @@ fn teach(lua: &Lua, st: &Link, on: bool) -> mlua::Result<()> {
         .lock_in_task(lua, "arm.teach")
         .map_err(|e| misuse(lua, e))?;
     s.clear_moves();
-    s.arm.set_teach(on).map_err(|e| misuse(lua, e))
+    s.arm
+        .need_free_drive()
+        .and_then(|f| f.set_teach(on))
+        .map_err(|e| misuse(lua, e))
 }
 
 /// `arm.set_joints(q)`: moves the arm by hand to `q` (the simulator's free drive).
@@ -304,7 +311,10 @@ fn set_joints(lua: &Lua, st: &Link, q: Value) -> mlua::Result<()> {
         .map_err(|e| misuse(lua, e))?;
     let n = s.model.joints();
     let q = numbers(&q, "arm.set_joints", Some(n)).map_err(|e| misuse(lua, e))?;
-    s.arm.set_joints_free(&q).map_err(|e| misuse(lua, e))
+    s.arm
+        .need_hand_guide()
+        .and_then(|h| h.set_joints_free(&q))
+        .map_err(|e| misuse(lua, e))
 }
 
 /// `arm.jog(v)`: joint velocities (rad/s) until the next jog or stop.
@@ -318,61 +328,65 @@ fn jog(lua: &Lua, st: &Link, v: Value) -> mlua::Result<()> {
     s.arm.jog(&v).map_err(|e| misuse(lua, e))
 }
 
-/// A value, or nil and why there is none.
-fn value_or_why(lua: &Lua, v: Option<Value>, why: &str) -> mlua::Result<(Value, Value)> {
-    Ok(match v {
-        Some(v) => (v, Value::Nil),
-        None => Failure::new(Kind::Controller, why).nil_err(lua)?,
-    })
+/// One question to the vendor's controller: its answer made a Lua value, or nil and why not:
+/// the arm has no vendor controller (`none` says so), or the question failed on the wire.
+fn ask_vendor<T>(
+    lua: &Lua,
+    st: &Link,
+    none: &str,
+    ask: impl FnOnce(&mut dyn VendorInfo) -> Result<T, ArmError>,
+    to_lua: impl FnOnce(T) -> mlua::Result<Value>,
+) -> mlua::Result<(Value, Value)> {
+    let mut s = st.lock().map_err(poisoned)?;
+    let answer = match s.arm.vendor() {
+        None => Err(none.to_string()),
+        Some(v) => ask(v).map_err(|e| e.to_string()),
+    };
+    drop(s);
+    match answer {
+        Ok(v) => Ok((to_lua(v)?, Value::Nil)),
+        Err(why) => Failure::new(Kind::Controller, why).nil_err(lua),
+    }
 }
 
 /// `arm.calibration()`: the controller's kinematic calibration rows.
 fn calibration(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
-    let mut s = st.lock().map_err(poisoned)?;
-    let rows = match s.arm.calibration() {
-        Some(rows) => {
+    ask_vendor(
+        lua,
+        st,
+        "this arm reports no kinematic calibration (the simulator has none)",
+        |v| v.calibration(),
+        |rows| {
             let list: Vec<Table> = rows
                 .iter()
                 .map(|r| lua.create_sequence_from(r.to_vec()))
                 .collect::<mlua::Result<_>>()?;
-            Some(Value::Table(lua.create_sequence_from(list)?))
-        }
-        None => None,
-    };
-    value_or_why(
-        lua,
-        rows,
-        "this arm reports no kinematic calibration (the simulator has none)",
+            Ok(Value::Table(lua.create_sequence_from(list)?))
+        },
     )
 }
 
 /// `arm.firmware_dh()`: the DH list the controller reports.
 fn firmware_dh(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
-    let mut s = st.lock().map_err(poisoned)?;
-    let list = match s.arm.firmware_dh() {
-        Some(list) => Some(Value::Table(lua.create_sequence_from(list)?)),
-        None => None,
-    };
-    value_or_why(
+    ask_vendor(
         lua,
-        list,
+        st,
         "this arm reports no DH list (the simulator has none)",
+        |v| v.firmware_dh(),
+        |list| Ok(Value::Table(lua.create_sequence_from(list)?)),
     )
 }
 
 /// `arm.vendor_fk(q)`: the controller's own FK of `q`.
 fn vendor_fk(lua: &Lua, st: &Link, q: Value) -> mlua::Result<(Value, Value)> {
-    let mut s = st.lock().map_err(poisoned)?;
-    let n = s.model.joints();
+    let n = st.lock().map_err(poisoned)?.model.joints();
     let q = numbers(&q, "arm.vendor_fk", Some(n)).map_err(|e| misuse(lua, e))?;
-    let pose = match s.arm.vendor_fk(&q) {
-        Some(p) => Some(Value::Table(pose_to(lua, &p)?)),
-        None => None,
-    };
-    value_or_why(
+    ask_vendor(
         lua,
-        pose,
+        st,
         "this arm has no vendor FK (the simulator has none)",
+        |v| v.vendor_fk(&q),
+        |p| Ok(Value::Table(pose_to(lua, &p)?)),
     )
 }
 
