@@ -46,7 +46,7 @@ fn benches(c: &mut Criterion) {
     let scene_only = Scene::from_workcell(&w).expect("scene");
     g.bench_function("render_1280x720_clean_no_noise", |b| {
         b.iter(|| {
-            black_box(armlab::sim::render::render(
+            black_box(armlab::sim::tiles::render(
                 &scene_only,
                 &w.intrinsics,
                 &w.camera,
@@ -55,8 +55,7 @@ fn benches(c: &mut Criterion) {
             ))
         })
     });
-    let clean =
-        armlab::sim::render::render(&scene_only, &w.intrinsics, &w.camera, w.depth_scale, 2);
+    let clean = armlab::sim::tiles::render(&scene_only, &w.intrinsics, &w.camera, w.depth_scale, 2);
     // The live camera's case: the arm moves a little every frame over a cached picture.
     let model = armlab::kin::load::load_robot("lite6").expect("robot");
     let home = model.pose("home").expect("home");

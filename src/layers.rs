@@ -59,12 +59,6 @@ const KNOWN_CIRCLES: &[&[&str]] = &[
     // The model dispatches to its IK solvers, which take the model.
     &["kin::ik", "kin::model"],
     &["kin::model", "kin::numeric"],
-    // The signal reader stops the station's e-stop line; the line and the shutdown name the
-    // signal.
-    &["runtime::estop", "runtime::signals"],
-    &["runtime::shutdown", "runtime::signals"],
-    // The incremental renderer's tiles ask the scene's rays; the scene renders by tiles.
-    &["sim::render", "sim::tiles"],
 ];
 
 /// The layer of module path `m` (`a::b::c`); `None` for the crate root.

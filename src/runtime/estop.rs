@@ -4,7 +4,7 @@
 //! once; the runtime is told afterwards on its event channel and ends the task.
 
 use super::Event;
-use super::signals::Signal;
+use super::exit_code::Signal;
 use crate::arm::{StopHandle, StopOutcome};
 use crate::script::control::TaskControl;
 use std::sync::mpsc::Sender;

@@ -7,6 +7,7 @@ mod actions;
 mod attach;
 pub mod builder;
 pub mod estop;
+pub mod exit_code;
 pub mod job;
 pub mod log_book;
 mod recording;

@@ -3,14 +3,13 @@
 //! (bounded), what became of the stop is logged and recorded, the session is closed, and the
 //! caller gets one line to print and an exit code that tells the cases apart.
 
+use super::exit_code::Signal;
 use super::log_book::Level;
-use super::signals::Signal;
 use super::{Event, Runtime, TaskStatus, lock};
 use crate::arm::{Arm, StopOutcome};
 use std::time::{Duration, Instant};
 
-/// Exit code when a stop was sent and the controller never said it stopped.
-pub const EXIT_STOP_NOT_CONFIRMED: i32 = 4;
+pub use super::exit_code::EXIT_STOP_NOT_CONFIRMED;
 
 /// The longest a run's end waits for the controller to confirm its stop (the drivers give
 /// their own verdict within 1 s).
@@ -173,7 +172,7 @@ mod tests {
     fn ending(signal: Option<i32>, stop: StopOutcome) -> Ending {
         Ending {
             status: TaskStatus::Finished,
-            signal: signal.map(super::super::signals::Signal::from_raw),
+            signal: signal.map(super::super::exit_code::Signal::from_raw),
             stop,
             session: None,
             session_error: None,

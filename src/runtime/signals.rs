@@ -7,43 +7,16 @@
 //! do); a thread of its own reads the pipe and acts, so nothing here runs in signal context.
 
 use super::estop::EstopLine;
+pub use super::exit_code::Signal;
 use std::sync::atomic::{AtomicI32, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
-
-/// A signal that ends armlab.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Signal(i32);
 
 /// The signals armlab stops the arm for.
 const HANDLED: [i32; 4] = [libc::SIGINT, libc::SIGTERM, libc::SIGHUP, libc::SIGQUIT];
 
 /// How long a second signal waits for the controller's answer to its STOP before exiting.
 const SECOND_SIGNAL_WAIT: Duration = Duration::from_millis(300);
-
-impl Signal {
-    /// The signal numbered `n` (tests make endings with it).
-    #[cfg(test)]
-    pub(crate) fn from_raw(n: i32) -> Signal {
-        Signal(n)
-    }
-
-    /// Its name ("SIGTERM").
-    pub fn name(self) -> &'static str {
-        match self.0 {
-            libc::SIGINT => "SIGINT",
-            libc::SIGTERM => "SIGTERM",
-            libc::SIGHUP => "SIGHUP",
-            libc::SIGQUIT => "SIGQUIT",
-            _ => "a signal",
-        }
-    }
-
-    /// The exit code a shell expects of a process ended by it: 128 + its number.
-    pub fn exit_code(self) -> i32 {
-        128 + self.0
-    }
-}
 
 /// The write end of the pipe the handler writes into (-1 before [`install`]).
 static PIPE_WRITE: AtomicI32 = AtomicI32::new(-1);
@@ -81,7 +54,7 @@ pub fn install(line: Arc<EstopLine>) -> Result<(), SetupError> {
 pub fn received() -> Option<Signal> {
     match FIRST.load(Ordering::SeqCst) {
         0 => None,
-        n => Some(Signal(n)),
+        n => Some(Signal::from_raw(n)),
     }
 }
 
@@ -118,7 +91,7 @@ fn install_handlers() -> Result<(), SetupError> {
         if !ok {
             return Err(SetupError(format!(
                 "cannot handle {}: {}",
-                Signal(sig).name(),
+                Signal::from_raw(sig).name(),
                 std::io::Error::last_os_error()
             )));
         }
@@ -137,7 +110,7 @@ fn read_loop(fd: libc::c_int) {
             }
             return;
         }
-        on_received(Signal(byte as i32));
+        on_received(Signal::from_raw(byte as i32));
     }
 }
 
@@ -149,7 +122,7 @@ fn target() -> Option<Arc<EstopLine>> {
 /// short wait for the controller's answer, and exit now.
 fn on_received(sig: Signal) {
     let first = FIRST
-        .compare_exchange(0, sig.0, Ordering::SeqCst, Ordering::SeqCst)
+        .compare_exchange(0, sig.number(), Ordering::SeqCst, Ordering::SeqCst)
         .is_ok();
     let line = target();
     if let Some(line) = &line {
@@ -183,24 +156,11 @@ fn on_received(sig: Signal) {
         sig.name()
     );
     let code = if outcome.is_not_confirmed() || outcome.is_pending() {
-        super::shutdown::EXIT_STOP_NOT_CONFIRMED
+        super::exit_code::EXIT_STOP_NOT_CONFIRMED
     } else {
         sig.exit_code()
     };
     // SAFETY: _exit ends the process without running destructors that could block on the
     // threads a wedged shutdown holds.
     unsafe { libc::_exit(code) }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn names_and_exit_codes_follow_the_shell() {
-        assert_eq!(Signal(libc::SIGTERM).name(), "SIGTERM");
-        assert_eq!(Signal(libc::SIGINT).exit_code(), 130);
-        assert_eq!(Signal(libc::SIGHUP).exit_code(), 129);
-        assert_eq!(Signal(libc::SIGQUIT).exit_code(), 131);
-    }
 }

@@ -10,7 +10,6 @@
 //! against, and which pixels are drawn again, is [`super::tiles`]' job.
 
 use super::tags::{TagPattern, tag_standard_41h12};
-use crate::camera::model::{CameraPose, Intrinsics};
 use crate::config::workcell::{Board, TagPlacement, Workcell};
 use crate::kin::body::PaintedSolid;
 use nalgebra::Vector3;
@@ -578,16 +577,4 @@ fn body_hit(b: &BlockBody, o: &Vector3<f64>, d: &Vector3<f64>) -> Option<(f64, V
             n_local.z,
         ),
     ))
-}
-
-/// Renders the whole scene through the camera; `samples` rays a side per pixel for RGB (1–8).
-/// The same picture as [`super::tiles::Renderer::render`] draws frame after frame.
-pub fn render(
-    scene: &Scene,
-    k: &Intrinsics,
-    pose: &CameraPose,
-    depth_scale: f64,
-    samples: usize,
-) -> Image {
-    super::tiles::Renderer::new(k, pose, depth_scale, samples).render_full(scene)
 }

@@ -514,3 +514,15 @@ impl Lists {
         }
     }
 }
+
+/// Renders the whole scene through the camera; `samples` rays a side per pixel for RGB (1–8).
+/// The same picture as [`Renderer::render`] draws frame after frame.
+pub fn render(
+    scene: &Scene,
+    k: &Intrinsics,
+    pose: &CameraPose,
+    depth_scale: f64,
+    samples: usize,
+) -> Image {
+    Renderer::new(k, pose, depth_scale, samples).render_full(scene)
+}

@@ -122,9 +122,9 @@ mod tests {
         let q = model.pose("home").unwrap();
         let mut scene = crate::sim::render::Scene::from_workcell(&w).unwrap();
         scene.blocks.clear();
-        let bare = crate::sim::render::render(&scene, &w.intrinsics, &w.camera, w.depth_scale, 1);
+        let bare = crate::sim::tiles::render(&scene, &w.intrinsics, &w.camera, w.depth_scale, 1);
         scene.arm = crate::kin::body::arm_solids(&model, q.as_slice(), 25.0).unwrap();
-        let arm = crate::sim::render::render(&scene, &w.intrinsics, &w.camera, w.depth_scale, 1);
+        let arm = crate::sim::tiles::render(&scene, &w.intrinsics, &w.camera, w.depth_scale, 1);
         let mask = ArmMask::new(&model, q.as_slice(), 25.0, &w.camera, &w.intrinsics, 0.0)
             .unwrap()
             .unwrap();

@@ -3,7 +3,8 @@
 
 use armlab::camera::model::{deproject, project};
 use armlab::config::workcell::load_workcell;
-use armlab::sim::render::{Scene, render};
+use armlab::sim::render::Scene;
+use armlab::sim::tiles::render;
 use armlab::vision::tags::TagDetector;
 
 /// True if the board point `p` is seen by the camera (no block in front of it): the clean

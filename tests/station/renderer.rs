@@ -6,7 +6,8 @@ use armlab::camera::model::project;
 use armlab::config::workcell::load_workcell;
 use armlab::kin::body::arm_solids;
 use armlab::kin::load::load_robot;
-use armlab::sim::render::{BlockBody, Scene, render};
+use armlab::sim::render::{BlockBody, Scene};
+use armlab::sim::tiles::render;
 use armlab::sim::tiles::{BAKE_AFTER, Renderer};
 
 fn setup() -> (
