@@ -39,6 +39,7 @@ const LAYERS: &[(&str, u8)] = &[
     ("runtime::job", 8),
     ("runtime::snapshot", 8),
     ("runtime::vision_worker", 8),
+    ("runtime::perception", 8),
     // 9 sessions.
     ("session", 9),
     // 10 Lua.
@@ -54,12 +55,8 @@ const LAYERS: &[(&str, u8)] = &[
 const KNOWN_UPWARD: &[(&str, &str)] = &[];
 
 /// Files that still import each other round a circle (each circle by its files, sorted), to
-/// be taken apart: like [`KNOWN_UPWARD`], the list may only shrink.
-const KNOWN_CIRCLES: &[&[&str]] = &[
-    // The model dispatches to its IK solvers, which take the model.
-    &["kin::ik", "kin::model"],
-    &["kin::model", "kin::numeric"],
-];
+/// be taken apart: like [`KNOWN_UPWARD`], the list may only shrink. None today: keep it so.
+const KNOWN_CIRCLES: &[&[&str]] = &[];
 
 /// The layer of module path `m` (`a::b::c`); `None` for the crate root.
 fn layer_of(m: &str) -> Option<u8> {

@@ -7,6 +7,7 @@ pub mod journal;
 pub mod lite6;
 pub mod rx200;
 pub mod safety;
+pub mod segments;
 pub mod sim;
 pub mod stop;
 

@@ -71,13 +71,12 @@ fn camera_score(
         .station()
         .lock()
         .map_err(|_| anyhow::anyhow!("the station lock is poisoned"))?;
-    let now = s.now;
+    let now = s.now();
     let vision = s
-        .vision
-        .as_mut()
+        .vision_mut()
         .ok_or_else(|| anyhow::anyhow!("this station has no camera"))?;
     vision.detect_blocks(now)?;
-    let observed = crate::events::observed::pieces_from(&vision.blocks, &cell.cubes);
+    let observed = crate::events::observed::pieces_from(vision.blocks(), &cell.cubes);
     Ok((
         event.score(cell, level, &observed.pieces, elapsed),
         observed,
@@ -212,7 +211,7 @@ fn run_task(
             })
             .map(|l| l.t)
             // Left before the end: the run took until then.
-            .unwrap_or(s.now);
+            .unwrap_or(s.now());
         return Ok((status, ended));
     }
     let status = rt.run_until_done(timeout, |rt| {
@@ -220,7 +219,11 @@ fn run_task(
             println!("{:9.3} {}: {}", l.t, l.source, l.text);
         }
     });
-    let elapsed = rt.station().lock().map(|s| s.now).unwrap_or(f64::INFINITY);
+    let elapsed = rt
+        .station()
+        .lock()
+        .map(|s| s.now())
+        .unwrap_or(f64::INFINITY);
     Ok((status, elapsed))
 }
 

@@ -65,10 +65,10 @@ pub(super) fn start(
             .lock()
             .map_err(|_| anyhow::anyhow!("the station lock is poisoned"))?;
         let joints = s
-            .model
+            .model()
             .joint_names()
             .iter()
-            .zip(s.model.limits())
+            .zip(s.model().limits())
             .map(|(name, l)| JointInfo {
                 name: name.clone(),
                 min: l.min,

@@ -12,10 +12,15 @@
 //! Every branch is wrapped into the joint limits (continuous joints take the representative
 //! nearest the seed), checked by FK, de-duplicated, and ordered by distance to the seed.
 
+pub use super::ik_error::IkError;
 use super::model::{EndPoint, LimitViolation, RobotModel};
+use super::numeric::NumericOptions;
 use super::pose::{Frame, Pose};
 use super::pox::PoxChain;
+pub use super::structure::IkStructure;
 use super::subproblems::{Angles, REACH_SLACK, Turn, rotate_onto, to_distance, two_axes};
+pub use super::wrist_reach::reach_error;
+use super::wrist_reach::reach_range;
 use super::{Joints, JointsError, MAX_JOINTS, numeric};
 use nalgebra::Vector3;
 use std::f64::consts::TAU;
@@ -30,77 +35,6 @@ pub const LIMIT_SLACK: f64 = 1e-9;
 pub const VERIFY_POSITION_MM: f64 = 1e-6;
 /// ...and this (rad).
 pub const VERIFY_ROTATION_RAD: f64 = 1e-9;
-
-/// Which closed form the geometry admits.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum IkStructure {
-    /// 6R, axes 1–2 intersect at `shoulder`, axes 4–5–6 meet at `wrist` (mm, zero pose).
-    SphericalWrist {
-        /// Intersection of axes 1 and 2 (mm).
-        shoulder: Vector3<f64>,
-        /// Wrist centre (mm).
-        wrist: Vector3<f64>,
-        /// Axes 4 and 6 coincide at zero and axis 5 is perpendicular (a Z-Y-Z wrist): the
-        /// second wrist solution is then (θ4 + π, −θ5, θ6 + π), no subproblem needed.
-        flip: bool,
-    },
-    /// 5R, axes 2–4 parallel and perpendicular to axis 1, axes 4–5 meet at `wrist` (mm).
-    Planar5 {
-        /// Intersection of axes 4 and 5 (mm).
-        wrist: Vector3<f64>,
-    },
-    /// Only numeric IK.
-    None,
-}
-
-/// Why IK found no solution.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-pub enum IkError {
-    /// The target is farther than (or closer than) the arm can reach.
-    #[error(
-        "out of reach: the wrist centre would be {distance:.2} mm from the shoulder, the arm reaches {min:.2} to {max:.2} mm"
-    )]
-    OutOfReach {
-        /// Distance asked for (mm).
-        distance: f64,
-        /// Closest reachable (mm).
-        min: f64,
-        /// Farthest reachable (mm).
-        max: f64,
-    },
-    /// Every branch needs a joint outside its limits; the first branch's violation is shown.
-    #[error("no solution within the joint limits: {0}")]
-    JointLimits(LimitViolation),
-    /// A singular target the solver cannot resolve.
-    #[error("singular target: {0}")]
-    Singular(String),
-    /// The orientation cannot be taken by this arm (5-DOF arms).
-    #[error("orientation not reachable: {0}")]
-    Orientation(String),
-    /// Numeric IK stopped short.
-    #[error(
-        "did not converge after {iterations} iterations from {starts} starts: position error {position_mm:.4} mm, orientation error {rotation_deg:.4}°"
-    )]
-    NotConverged {
-        /// Iterations used in all.
-        iterations: usize,
-        /// Start configurations tried.
-        starts: usize,
-        /// Best remaining position error (mm).
-        position_mm: f64,
-        /// Best remaining orientation error (deg).
-        rotation_deg: f64,
-    },
-    /// The target has NaN or infinite entries.
-    #[error("the target pose is not finite: {0}")]
-    BadTarget(String),
-    /// This robot's geometry has no closed form; use numeric IK.
-    #[error("no closed-form IK for this geometry ({0}); use the numeric solver")]
-    NoClosedForm(String),
-    /// Seed of the wrong length.
-    #[error("seed: {0}")]
-    Seed(#[from] JointsError),
-}
 
 /// Up to [`MAX_SOLUTIONS`] joint vectors, inline.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -146,81 +80,6 @@ impl IkSolutions {
     }
 }
 
-/// Distance between two lines (point, unit direction) and, when not parallel, the midpoint of
-/// their closest approach.
-fn lines_meet(
-    p1: &Vector3<f64>,
-    w1: &Vector3<f64>,
-    p2: &Vector3<f64>,
-    w2: &Vector3<f64>,
-) -> Option<(f64, Vector3<f64>)> {
-    let n = w1.cross(w2);
-    let nn = n.norm_squared();
-    if nn < 1e-12 {
-        return None;
-    }
-    let d = p2 - p1;
-    let t1 = d.cross(w2).dot(&n) / nn;
-    let t2 = d.cross(w1).dot(&n) / nn;
-    let c1 = p1 + w1 * t1;
-    let c2 = p2 + w2 * t2;
-    Some(((c1 - c2).norm(), 0.5 * (c1 + c2)))
-}
-
-/// Lines closer than this (mm) count as intersecting.
-const MEET_MM: f64 = 1e-7;
-
-impl IkStructure {
-    /// Recognises the geometry from the screws at the zero pose.
-    pub fn detect(pox: &PoxChain) -> IkStructure {
-        let s = pox.screws();
-        let axis = |i: usize| (s[i].point(), s[i].w);
-        match s.len() {
-            6 => {
-                let (p1, w1) = axis(0);
-                let (p2, w2) = axis(1);
-                let (p4, w4) = axis(3);
-                let (p5, w5) = axis(4);
-                let (p6, w6) = axis(5);
-                let Some((d12, shoulder)) = lines_meet(&p1, &w1, &p2, &w2) else {
-                    return IkStructure::None;
-                };
-                let Some((d45, wrist)) = lines_meet(&p4, &w4, &p5, &w5) else {
-                    return IkStructure::None;
-                };
-                // Axis 6 must pass through the 4–5 intersection.
-                let off6 = (wrist - p6).cross(&w6).norm();
-                if d12 < MEET_MM && d45 < MEET_MM && off6 < MEET_MM {
-                    let flip = w4.cross(&w6).norm() < 1e-12 && w4.dot(&w5).abs() < 1e-12;
-                    IkStructure::SphericalWrist {
-                        shoulder,
-                        wrist,
-                        flip,
-                    }
-                } else {
-                    IkStructure::None
-                }
-            }
-            5 => {
-                let (_, w1) = axis(0);
-                let (_, w2) = axis(1);
-                let (_, w3) = axis(2);
-                let (p4, w4) = axis(3);
-                let (p5, w5) = axis(4);
-                let parallel = w2.cross(&w3).norm() < 1e-9 && w2.cross(&w4).norm() < 1e-9;
-                let perpendicular = w1.dot(&w2).abs() < 1e-9;
-                match lines_meet(&p4, &w4, &p5, &w5) {
-                    Some((d45, wrist)) if parallel && perpendicular && d45 < MEET_MM => {
-                        IkStructure::Planar5 { wrist }
-                    }
-                    _ => IkStructure::None,
-                }
-            }
-            _ => IkStructure::None,
-        }
-    }
-}
-
 /// The full pose a 5-DOF planar arm takes for a tool position (mm), gripper pitch (rad,
 /// positive pointing down, π/2 straight down) and wrist rotation about the approach axis (rad):
 /// yaw is set by the position, `atan2(y, x)`.
@@ -239,27 +98,6 @@ pub fn planar5_pose(x: f64, y: f64, z: f64, pitch: f64, wrist_rotate: f64) -> Fr
         yaw,
     }
     .to_frame()
-}
-
-/// An out-of-reach error when the geometry gives a reach range and the flange target's wrist
-/// centre lies outside it (spherical-wrist arms); `None` otherwise.
-pub fn reach_error(model: &RobotModel, flange: &Frame) -> Option<IkError> {
-    let IkStructure::SphericalWrist {
-        shoulder, wrist, ..
-    } = *model.ik_structure()
-    else {
-        return None;
-    };
-    let s = &model.pox().screws()[2];
-    let pw = flange.mul(&model.pox().m().inverse()).apply(&wrist);
-    let distance = (pw - shoulder).norm();
-    let (min, max) = reach_range(&s.w, &s.point(), &wrist, &shoulder);
-    let slack = REACH_SLACK * (max + 1.0);
-    if distance > max + slack || distance < min - slack {
-        Some(IkError::OutOfReach { distance, min, max })
-    } else {
-        None
-    }
 }
 
 /// All closed-form solutions for `target` at `at`, nearest `seed` first.
@@ -451,22 +289,6 @@ fn wrap_angles(model: &RobotModel, q: &[f64], seed: &[f64]) -> Result<Joints, (u
     Ok(out)
 }
 
-/// The reachable range of distances from `q` for points on the circle swept by `p` about
-/// axis (`w`, `r`), for the out-of-reach message.
-fn reach_range(
-    w: &Vector3<f64>,
-    r: &Vector3<f64>,
-    p: &Vector3<f64>,
-    q: &Vector3<f64>,
-) -> (f64, f64) {
-    let u = p - r;
-    let v = q - r;
-    let nu = (u - w * w.dot(&u)).norm();
-    let nv = (v - w * w.dot(&v)).norm();
-    let axial = w.dot(&(p - q));
-    ((nu - nv).hypot(axial), (nu + nv).hypot(axial))
-}
-
 fn unit_perpendicular(w: &Vector3<f64>) -> Vector3<f64> {
     let helper = if w.x.abs() < 0.9 {
         Vector3::x()
@@ -640,4 +462,55 @@ fn planar5(
         return Err(reach_miss.unwrap_or_else(|| IkError::Singular("no branch reaches".into())));
     }
     Ok(count)
+}
+
+/// IK through the model: the closed form where its geometry admits one, numeric otherwise.
+impl RobotModel {
+    /// Every closed-form solution for `target` at `at`, wrapped into the limits and ordered by
+    /// distance to `seed` (rad). See [`solve`].
+    pub fn ik(&self, target: &Frame, at: EndPoint, seed: &[f64]) -> Result<IkSolutions, IkError> {
+        solve(self, target, at, seed)
+    }
+
+    /// Closed-form IK that also takes the nearest configuration within `mm` and `rad` of
+    /// `target` (see [`solve_within`]): for a 5-joint arm on a path through orientations
+    /// it cannot hold exactly. A 6-joint arm's answers are exact either way.
+    pub fn ik_nearest(
+        &self,
+        target: &Frame,
+        at: EndPoint,
+        seed: &[f64],
+        mm: f64,
+        rad: f64,
+    ) -> Result<IkSolutions, IkError> {
+        solve_within(self, target, at, seed, Some((mm, rad)))
+    }
+
+    /// Numeric IK from `seed` (damped least squares, joint limits). See [`numeric::solve`].
+    pub fn ik_numeric(
+        &self,
+        target: &Frame,
+        at: EndPoint,
+        seed: &[f64],
+        options: &NumericOptions,
+    ) -> Result<Joints, IkError> {
+        numeric::solve(self, target, at, seed, options)
+    }
+
+    /// Closed form where the geometry admits it, numeric otherwise: the solutions ordered by
+    /// distance to `seed`.
+    pub fn ik_any(
+        &self,
+        target: &Frame,
+        at: EndPoint,
+        seed: &[f64],
+    ) -> Result<IkSolutions, IkError> {
+        match self.ik_structure() {
+            IkStructure::None => {
+                let q = self.ik_numeric(target, at, seed, &NumericOptions::default())?;
+                Ok(IkSolutions::single(q))
+            }
+            _ => self.ik(target, at, seed),
+        }
+    }
 }

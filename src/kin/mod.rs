@@ -16,6 +16,7 @@
 pub mod body;
 pub mod dh;
 pub mod ik;
+pub mod ik_error;
 pub mod load;
 pub mod model;
 pub mod numeric;
@@ -24,9 +25,11 @@ pub mod pox;
 pub mod reach;
 pub mod sag;
 pub mod sag_fit;
+pub mod structure;
 pub mod subproblems;
 pub mod trig;
 pub mod urdf;
+pub mod wrist_reach;
 
 pub use model::{EndPoint, FkMethod, RobotModel};
 pub use pose::{Frame, Pose};

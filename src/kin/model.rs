@@ -3,9 +3,8 @@
 //! by `config::arm`; nothing here does I/O.
 
 use super::dh::{DhChain, DhConvention};
-use super::ik::{self, IkError, IkSolutions, IkStructure};
-use super::numeric::{self, NumericOptions};
 use super::pose::Frame;
+use super::structure::IkStructure;
 use super::{Joints, JointsError};
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
@@ -380,54 +379,6 @@ impl RobotModel {
             deg: value.to_degrees(),
             min: lim.min,
             max: lim.max,
-        }
-    }
-
-    /// Every closed-form solution for `target` at `at`, wrapped into the limits and ordered by
-    /// distance to `seed` (rad). See [`ik::solve`].
-    pub fn ik(&self, target: &Frame, at: EndPoint, seed: &[f64]) -> Result<IkSolutions, IkError> {
-        ik::solve(self, target, at, seed)
-    }
-
-    /// Closed-form IK that also takes the nearest configuration within `mm` and `rad` of
-    /// `target` (see [`ik::solve_within`]): for a 5-joint arm on a path through orientations
-    /// it cannot hold exactly. A 6-joint arm's answers are exact either way.
-    pub fn ik_nearest(
-        &self,
-        target: &Frame,
-        at: EndPoint,
-        seed: &[f64],
-        mm: f64,
-        rad: f64,
-    ) -> Result<IkSolutions, IkError> {
-        ik::solve_within(self, target, at, seed, Some((mm, rad)))
-    }
-
-    /// Numeric IK from `seed` (damped least squares, joint limits). See [`numeric::solve`].
-    pub fn ik_numeric(
-        &self,
-        target: &Frame,
-        at: EndPoint,
-        seed: &[f64],
-        options: &NumericOptions,
-    ) -> Result<Joints, IkError> {
-        numeric::solve(self, target, at, seed, options)
-    }
-
-    /// Closed form where the geometry admits it, numeric otherwise: the solutions ordered by
-    /// distance to `seed`.
-    pub fn ik_any(
-        &self,
-        target: &Frame,
-        at: EndPoint,
-        seed: &[f64],
-    ) -> Result<IkSolutions, IkError> {
-        match self.structure {
-            IkStructure::None => {
-                let q = self.ik_numeric(target, at, seed, &NumericOptions::default())?;
-                Ok(IkSolutions::single(q))
-            }
-            _ => self.ik(target, at, seed),
         }
     }
 }

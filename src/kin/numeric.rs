@@ -6,7 +6,7 @@
 //! seed with the base turned toward the target) it restarts from a fixed, deterministic set of
 //! configurations spread over the limits: the same call always gives the same answer.
 
-use super::ik::IkError;
+use super::ik_error::IkError;
 use super::model::{EndPoint, RobotModel};
 use super::pose::{Frame, rotation_log};
 use super::{Joints, JointsError, MAX_JOINTS};
@@ -83,7 +83,7 @@ pub fn solve(
         return Err(IkError::BadTarget(format!("{:?}", target.p)));
     }
     let flange_target = model.flange_for(target, at);
-    if let Some(err) = super::ik::reach_error(model, &flange_target) {
+    if let Some(err) = super::wrist_reach::reach_error(model, &flange_target) {
         return Err(err);
     }
     let point = match at {

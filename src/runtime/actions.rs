@@ -9,7 +9,7 @@ impl Runtime {
     /// started again with `r` afterwards). Unreachable targets are refused by motion.lua before
     /// anything moves.
     pub(super) fn start_pick_place(&mut self, b: &snapshot::BlockView, to: [f64; 3]) {
-        let cubes = lock(&self.station).workcell.cubes;
+        let cubes = lock(&self.station).workcell().cubes;
         let side = if b.side > 0.0 {
             b.side
         } else {
@@ -46,7 +46,7 @@ impl Runtime {
         if self.task_running {
             self.end_task(TaskStatus::Stopped("pick-and-place".into()));
         }
-        let robot = lock(&self.station).model.name().to_string();
+        let robot = lock(&self.station).model().name().to_string();
         match self.start_on_thread(|t, generation| {
             t.start_source(
                 "dashboard pick-and-place",
@@ -60,7 +60,8 @@ impl Runtime {
                 self.task_running = true;
                 self.status = TaskStatus::Running;
                 let mut s = lock(&self.station);
-                s.wait = Some(Wait::Until(s.now));
+                let now = s.now();
+                s.set_wait(Some(Wait::Until(now)));
                 s.log(
                     Level::Info,
                     "dashboard",
@@ -106,7 +107,7 @@ impl Runtime {
                     crate::arm::GripperCommand::Close
                 };
                 let mut s = lock(&self.station);
-                if let Err(e) = s.arm.need_gripper().and_then(|g| g.grip(cmd)) {
+                if let Err(e) = s.arm_mut().need_gripper().and_then(|g| g.grip(cmd)) {
                     s.log(Level::Warn, "dashboard", e.to_string());
                 }
             }
@@ -118,17 +119,19 @@ impl Runtime {
             Action::TeachToggle => self.toggle_teach(),
             Action::Jog { joint, step } => {
                 let mut s = lock(&self.station);
-                let state = s.arm.state();
+                let state = s.arm().state();
                 if joint >= state.joints.len() {
                     return;
                 }
                 let mut q = state.joints.to_vec();
                 q[joint] += step;
                 let result = if state.mode == ArmMode::Teach {
-                    s.arm.need_hand_guide().and_then(|h| h.set_joints_free(&q))
+                    s.arm_mut()
+                        .need_hand_guide()
+                        .and_then(|h| h.set_joints_free(&q))
                 } else if idle {
                     let (speed, accel) = (s.motion().speed, s.motion().accel);
-                    s.arm.move_joints(&q, speed, accel)
+                    s.arm_mut().move_joints(&q, speed, accel)
                 } else {
                     drop(s);
                     refuse(self, "jogging");
@@ -151,13 +154,13 @@ impl Runtime {
     /// The `b` key: looks for blocks in a fresh frame and says how many it sees.
     fn detect_blocks_now(&mut self) {
         let mut s = lock(&self.station);
-        let now = s.now;
-        let found = match s.vision.as_mut() {
+        let now = s.now();
+        let found = match s.vision_mut() {
             None => Err("this station has no camera".to_string()),
             Some(v) => v
                 .detect_blocks(now)
                 .map(|()| {
-                    v.blocks
+                    v.blocks()
                         .iter()
                         .filter(|b| b.distractor.is_none() && !b.covered)
                         .count()
@@ -173,8 +176,8 @@ impl Runtime {
     /// The `t` key: free-drive (teach) on or off.
     fn toggle_teach(&mut self) {
         let mut s = lock(&self.station);
-        let on = s.arm.state().mode != ArmMode::Teach;
-        match s.arm.need_free_drive().and_then(|f| f.set_teach(on)) {
+        let on = s.arm().state().mode != ArmMode::Teach;
+        match s.arm_mut().need_free_drive().and_then(|f| f.set_teach(on)) {
             Ok(()) => s.log(
                 Level::Info,
                 "dashboard",

@@ -30,7 +30,7 @@ impl Runtime {
             )?,
             workcell.tags.len(),
         );
-        let path = station::VisionState::calibration_path(&self.opts.data_dir);
+        let path = perception::VisionState::calibration_path(&self.opts.data_dir);
         let calibration = crate::vision::extrinsics::Extrinsics::load(&path)?;
         let mut s = lock(&self.station);
         if calibration.is_some() {
@@ -48,28 +48,15 @@ impl Runtime {
         };
         let worker = vision_worker::VisionWorker::start(camera, tracker, stream)?;
         let workcell = Arc::new(workcell);
-        s.workcell = workcell.clone();
-        s.vision = Some(station::VisionState {
-            worker,
-            workcell,
-            frame: None,
-            tags: Vec::new(),
-            preview: None,
-            calibration,
-            depth_correction: None,
-            views: Vec::new(),
-            pattern: None,
-            intrinsics_override: None,
-            blocks: Vec::new(),
-            frame_times: std::collections::VecDeque::new(),
-            body: s.model.clone(),
-            frame_joints: None,
-            arm_mask_cache: None,
-        });
-        let q = s.arm.state().joints;
-        let now = s.now;
-        if let Some(v) = &s.vision {
-            v.worker.set_state(now, q);
+        let body = s.model().clone();
+        s.attach_vision(
+            workcell.clone(),
+            perception::VisionState::new(worker, workcell, body, calibration),
+        );
+        let q = s.arm().state().joints;
+        let now = s.now();
+        if let Some(v) = s.vision() {
+            v.worker().set_state(now, q);
         }
         Ok(())
     }
@@ -77,7 +64,7 @@ impl Runtime {
     /// Uses the intrinsics saved by `calib.intrinsics` (`DATA/intrinsics.json`) instead of the
     /// camera's own, for every frame from now on; returns what was loaded, for people.
     pub fn use_saved_intrinsics(&mut self) -> Result<String, VisionError> {
-        let path = station::VisionState::intrinsics_path(&self.opts.data_dir);
+        let path = perception::VisionState::intrinsics_path(&self.opts.data_dir);
         let fit = crate::vision::intrinsics::IntrinsicsFit::load(&path)?.ok_or_else(|| {
             VisionError::File(format!(
                 "no saved intrinsics at {}: run scripts/tasks/calibrate_intrinsics.lua first",
@@ -85,12 +72,12 @@ impl Runtime {
             ))
         })?;
         let mut s = lock(&self.station);
-        let Some(v) = s.vision.as_mut() else {
+        let Some(v) = s.vision_mut() else {
             return Err(
                 crate::camera::CameraError::NoDevice("this station has no camera".into()).into(),
             );
         };
-        let own = v.worker.intrinsics();
+        let own = v.worker().intrinsics();
         if (own.width, own.height) != (fit.intrinsics.width, fit.intrinsics.height) {
             return Err(VisionError::Input(format!(
                 "{} is for {}×{} images, the camera gives {}×{}",
@@ -101,8 +88,7 @@ impl Runtime {
                 own.height
             )));
         }
-        v.intrinsics_override = Some(fit.intrinsics);
-        v.frame = None;
+        v.use_intrinsics(fit.intrinsics);
         let k = fit.intrinsics;
         let msg = format!(
             "using the saved intrinsics from {}: fx {:.2} fy {:.2} cx {:.2} cy {:.2} px, rms {:.3} px",

@@ -10,6 +10,7 @@ pub mod estop;
 pub mod exit_code;
 pub mod job;
 pub mod log_book;
+pub mod perception;
 mod recording;
 mod reloading;
 pub mod report;
@@ -290,11 +291,11 @@ impl Runtime {
         {
             // The arm's sag as fitted on this station, if it has been (calib.volume).
             let mut s = lock(&station);
-            if let Some(w) = s.model.workspace().filter(|w| w.allow_below_board) {
+            if let Some(w) = s.model().workspace().filter(|w| w.allow_below_board) {
                 let text = format!(
                     "the workspace lets the tool and the gripper below the board, to z = {} mm (allow_below_board = true in {}'s config): nothing must be there",
                     w.min.z,
-                    s.model.name()
+                    s.model().name()
                 );
                 s.log(Level::Warn, "safety", text);
             }
@@ -305,7 +306,7 @@ impl Runtime {
                 .sag_file
                 .clone()
                 .unwrap_or_else(|| Station::sag_path(&opts.data_dir));
-            match Station::load_sag(&path, s.model.joints()) {
+            match Station::load_sag(&path, s.model().joints()) {
                 Ok(Some(fit)) => {
                     s.log(
                         Level::Info,
@@ -438,7 +439,7 @@ impl Runtime {
 
     /// Station time (s).
     pub fn now(&self) -> f64 {
-        lock(&self.station).now
+        lock(&self.station).now()
     }
 
     /// One tick of station time (s).
@@ -477,7 +478,7 @@ impl Drop for Runtime {
         // dropped last by another thread (the script's), and a camera library still running at
         // exit crashes (librealsense's playback threads log into a logger already destroyed).
         // Dropping the vision worker joins its thread, which owns and drops the camera.
-        let vision = self.station.lock().ok().and_then(|mut s| s.vision.take());
+        let vision = self.station.lock().ok().and_then(|mut s| s.take_vision());
         drop(vision);
     }
 }

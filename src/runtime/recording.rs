@@ -9,16 +9,16 @@ impl Runtime {
     pub fn record(&mut self, mut recorder: crate::session::recorder::Recorder) {
         let files = self.script_files();
         let mut s = lock(&self.station);
-        s.arm.keep_commands(true);
-        if let Some(v) = &s.vision {
+        s.arm_mut().keep_commands(true);
+        if let Some(v) = s.vision() {
             // The stream's clock is the real one; the recording's rate is in station time.
             let per_real_s = match self.opts.pace {
                 Pace::Real(speed) => recorder.fps() * speed,
                 Pace::Max => recorder.fps(),
             };
-            v.worker.keep_frames(per_real_s);
+            v.worker().keep_frames(per_real_s);
         }
-        recorder.scripts(s.now, self.generation, &files);
+        recorder.scripts(s.now(), self.generation, &files);
         s.log(
             Level::Info,
             "runtime",
@@ -45,7 +45,7 @@ impl Runtime {
     pub(super) fn status_rec(&self, s: &Station) -> crate::session::StatusRec {
         let (status, detail) = self.status.parts();
         crate::session::StatusRec {
-            t: s.now,
+            t: s.now(),
             status: status.into(),
             detail,
             generation: self.generation,

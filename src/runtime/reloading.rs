@@ -33,7 +33,7 @@ impl Runtime {
                     let _ = w.set_files(&files);
                 }
                 if let Some(r) = self.recorder.as_mut() {
-                    let now = lock(&self.station).now;
+                    let now = lock(&self.station).now();
                     r.event(now, "reload", format!("version {}", self.generation));
                     r.scripts(now, self.generation, &files);
                 }

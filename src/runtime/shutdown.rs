@@ -94,9 +94,9 @@ impl Runtime {
         }
         {
             let mut s = lock(&self.station);
-            if s.arm.state().moving {
+            if s.arm().state().moving {
                 s.clear_moves();
-                s.arm.stop();
+                s.arm_mut().stop();
             }
         }
         let stop = self.await_stop();
@@ -104,7 +104,7 @@ impl Runtime {
         if let Some(sig) = self.quit
             && let Some(r) = self.recorder.as_mut()
         {
-            let now = lock(&self.station).now;
+            let now = lock(&self.station).now();
             r.event(now, "signal", sig.name());
         }
         let session_error = self.recorder.as_mut().and_then(|r| r.failure());
@@ -123,7 +123,7 @@ impl Runtime {
     fn await_stop(&mut self) -> StopOutcome {
         let t0 = Instant::now();
         loop {
-            let outcome = lock(&self.station).arm.stop_outcome();
+            let outcome = lock(&self.station).arm().stop_outcome();
             if !outcome.is_pending() {
                 return outcome;
             }
@@ -154,13 +154,13 @@ impl Runtime {
         let mut s = lock(&self.station);
         s.log(level, "arm", text.clone());
         if let Some(r) = self.recorder.as_mut() {
-            r.event(s.now, "stop", text);
+            r.event(s.now(), "stop", text);
         }
     }
 
     /// Follows the arm's stops as the run goes: each outcome is said once when it is known.
     pub(super) fn watch_stop(&mut self) {
-        let outcome = lock(&self.station).arm.stop_outcome();
+        let outcome = lock(&self.station).arm().stop_outcome();
         self.note_stop(&outcome);
     }
 }

@@ -174,8 +174,8 @@ impl Snapshot {
     /// A snapshot of the station `s`; the task's fields (script, status, generation, error,
     /// changed on disk) are the runtime's to fill in (see `Runtime::snapshot`).
     pub fn of_station(s: &Station) -> Snapshot {
-        let state = s.arm.state();
-        let model = &s.model;
+        let state = s.arm().state();
+        let model = s.model();
         let joints = model
             .joint_names()
             .iter()
@@ -204,13 +204,13 @@ impl Snapshot {
             .len()
             .saturating_sub(SNAPSHOT_LOG_LINES);
         Snapshot {
-            t: s.now,
-            backend: s.arm.describe(),
+            t: s.now(),
+            backend: s.arm().describe(),
             robot: model.name().to_string(),
             mode: format!("{:?}", state.mode).to_lowercase(),
             moving: state.moving,
             fault: state.fault.clone(),
-            stop_alarm: Some(s.arm.stop_outcome())
+            stop_alarm: Some(s.arm().stop_outcome())
                 .filter(|o| o.is_not_confirmed())
                 .and_then(|o| o.describe()),
             below_board_to: model
@@ -241,22 +241,22 @@ impl Snapshot {
             script_values: s.panel().value_pairs(),
             camera: camera_view(s),
             blocks: block_views(s),
-            preview: s.vision.as_ref().and_then(|v| v.current_preview()),
+            preview: s.vision().and_then(|v| v.current_preview()),
             log: s.log_book().lines().iter().skip(skip).cloned().collect(),
             station: crate::config::root::root().dir.display().to_string(),
-            grid_mm: s.workcell.board.grid,
+            grid_mm: s.workcell().board.grid,
         }
     }
 }
 
 /// The camera panel's view of the station.
 pub fn camera_view(s: &super::station::Station) -> Option<CameraView> {
-    s.vision.as_ref().map(|v| CameraView {
-        backend: v.worker.describe().to_string(),
+    s.vision().map(|v| CameraView {
+        backend: v.worker().describe().to_string(),
         fps: v.fps(),
         tags: v.live_tags(),
-        reprojection_px: v.calibration.as_ref().map(|c| c.rms_px),
-        position: v.calibration.as_ref().map(|c| {
+        reprojection_px: v.calibration().map(|c| c.rms_px),
+        position: v.calibration().map(|c| {
             let p = c.pose.position();
             [p.x, p.y, p.z]
         }),
@@ -265,10 +265,9 @@ pub fn camera_view(s: &super::station::Station) -> Option<CameraView> {
 
 /// The blocks the last detection found, as the dashboard lists them.
 pub fn block_views(s: &super::station::Station) -> Vec<BlockView> {
-    s.vision
-        .as_ref()
+    s.vision()
         .map(|v| {
-            v.blocks
+            v.blocks()
                 .iter()
                 .filter(|b| b.distractor.is_none() && !b.covered)
                 .map(|b| BlockView {

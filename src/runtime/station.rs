@@ -3,15 +3,16 @@
 
 pub use super::log_book::LogBook;
 use super::log_book::{Level, LogLine};
+use super::perception::VisionState;
 use super::report::Report;
 use super::script_panel::ScriptPanel;
 use crate::arm::journal::Journaled;
 use crate::arm::safety::SafeArm;
+pub use crate::arm::segments::Segment;
+use crate::arm::segments::SegmentQueue;
 use crate::config::ConfigError;
 use crate::kin::RobotModel;
 use crate::runtime::job::JobError;
-use crate::vision::error::VisionError;
-use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -29,17 +30,6 @@ pub enum Wait {
     /// A job on its own thread ([`Station::job`]: a corner search, block detection, a
     /// calibration fit, a report figure).
     Job,
-}
-
-/// One queued joint move (the steps of `arm.move_line`).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Segment {
-    /// Target (rad).
-    pub target: Vec<f64>,
-    /// Peak joint speed (rad/s).
-    pub speed: f64,
-    /// Joint acceleration (rad/s²).
-    pub accel: f64,
 }
 
 /// Defaults for motion commands that do not say.
@@ -71,13 +61,13 @@ impl Default for MotionDefaults {
 pub struct Station {
     /// The arm, behind the safety layer (nothing reaches a driver without passing it), its
     /// commands journaled while a session records.
-    pub arm: Journaled<SafeArm>,
+    arm: Journaled<SafeArm>,
     /// The robot.
-    pub model: Arc<RobotModel>,
+    model: Arc<RobotModel>,
     /// The workcell: board, tags, cubes, camera (`config/workcell.toml`).
-    pub workcell: Arc<crate::config::workcell::Workcell>,
+    workcell: Arc<crate::config::workcell::Workcell>,
     /// Station time (s): virtual in the simulator, real on hardware.
-    pub now: f64,
+    now: f64,
     /// The log: recent lines, and which of them headless output has printed.
     log: LogBook,
     /// Files the running task asked to save and that were not written (a full disk, …).
@@ -85,7 +75,7 @@ pub struct Station {
     /// Where this run's results come from: stamped into every file it writes.
     provenance: Arc<crate::provenance::Stamp>,
     /// What the running script waits for.
-    pub wait: Option<Wait>,
+    wait: Option<Wait>,
     /// Where `data.load`/`data.save` read and write.
     data_dir: PathBuf,
     /// Defaults for motion.
@@ -93,11 +83,11 @@ pub struct Station {
     /// Files the script `require`d (watched for reload).
     required: Vec<PathBuf>,
     /// Moves still to start after the current one arrives.
-    queue: VecDeque<Segment>,
+    queue: SegmentQueue,
     /// The keys and values the script shows on the dashboard.
     panel: ScriptPanel,
     /// The camera and what vision knows, if the station has a camera.
-    pub vision: Option<VisionState>,
+    vision: Option<VisionState>,
     /// The competition event running, if any (the `world` ground truth is refused meanwhile).
     event: Option<String>,
     /// What an acceptance check reported: criteria, tables, figures.
@@ -112,192 +102,6 @@ pub struct Station {
     depth_scale: f64,
     /// The simulated workcell's pieces (simulator only; shared with the simulated camera).
     world: Option<Arc<std::sync::Mutex<crate::sim::world::World>>>,
-}
-
-/// The camera side of the station.
-pub struct VisionState {
-    /// The camera, on its own thread with the tag tracker.
-    pub worker: crate::runtime::vision_worker::VisionWorker,
-    /// The board, tags and nominal camera (the station's workcell).
-    pub workcell: Arc<crate::config::workcell::Workcell>,
-    /// The last frame taken (shared with the jobs that look at it).
-    pub frame: Option<Arc<crate::camera::Frame>>,
-    /// Tags in the last frame.
-    pub tags: Vec<crate::vision::tags::TagDetection>,
-    /// The dashboard's thumbnail of the last frame, made once per frame (not per snapshot).
-    pub preview: Option<crate::camera::preview::Preview>,
-    /// The current calibration (loaded at start, replaced by `calib.from_tags`).
-    pub calibration: Option<crate::vision::extrinsics::Extrinsics>,
-    /// The depth-bias correction fitted on the board (`calib.fit_depth`).
-    pub depth_correction: Option<crate::vision::geometry::DepthCorrection>,
-    /// Checkerboard views captured for intrinsic calibration (corners, px).
-    pub views: Vec<Vec<[f64; 2]>>,
-    /// The pattern of those views.
-    pub pattern: Option<crate::vision::intrinsics::Pattern>,
-    /// Intrinsics to use instead of the camera's own (a saved calibration, when asked for).
-    pub intrinsics_override: Option<crate::camera::model::Intrinsics>,
-    /// Blocks found in the last `vision.blocks()` call.
-    pub blocks: Vec<crate::vision::blocks::BlockDetection>,
-    /// Frame times (real s) of the last frames, for the frame rate.
-    pub frame_times: std::collections::VecDeque<std::time::Instant>,
-    /// The robot, whose body vision masks out of the frames.
-    pub body: Arc<crate::kin::RobotModel>,
-    /// The arm's joints (rad) when the current frame was taken.
-    pub frame_joints: Option<crate::kin::Joints>,
-    /// The arm's mask of the current frame as last made, and what it was made for (the frame
-    /// and the camera pose): `vision.hidden` asks for it once per point, and it takes ~5 ms.
-    pub arm_mask_cache: Option<MaskCache>,
-}
-
-/// A made arm mask and the frame and camera pose it belongs to.
-#[derive(Clone)]
-pub struct MaskCache {
-    frame: usize,
-    pose: [[f64; 4]; 4],
-    mask: Option<Arc<crate::vision::arm_mask::ArmMask>>,
-}
-
-impl VisionState {
-    /// Takes a new frame and finds the tags in it, waiting for the camera thread (for calls
-    /// that cannot yield; the waiting Lua calls use `worker.request` and [`Self::install`]).
-    pub fn grab(&mut self, now: f64) -> Result<(), VisionError> {
-        let c = self.worker.capture_blocking(now)?;
-        self.install(c);
-        Ok(())
-    }
-
-    /// A fresh frame and the blocks in it (needs a calibration).
-    pub fn detect_blocks(&mut self, now: f64) -> Result<(), VisionError> {
-        self.grab(now)?;
-        self.find_blocks()
-    }
-
-    /// The blocks in the current frame (needs a calibration), kept for the dashboard.
-    pub fn find_blocks(&mut self) -> Result<(), VisionError> {
-        self.blocks = self.block_detection()?()?;
-        Ok(())
-    }
-
-    /// Block detection on the current frame with the current calibration, to run here or on
-    /// a job's thread (it owns what it needs); an error if there is no calibration or frame.
-    pub fn block_detection(
-        &self,
-    ) -> Result<
-        impl FnOnce() -> Result<Vec<crate::vision::blocks::BlockDetection>, VisionError>
-        + Send
-        + 'static,
-        VisionError,
-    > {
-        let Some(cal) = self.calibration.as_ref() else {
-            return Err(VisionError::NotCalibrated);
-        };
-        let Some(frame) = self.frame.clone() else {
-            return Err(VisionError::unseen("the camera gave no frame"));
-        };
-        let (pose, correction, cfg) = (
-            cal.pose,
-            self.depth_correction,
-            self.workcell.vision.clone(),
-        );
-        // The arm's mask is made on the job's thread with the detection (milliseconds of ray
-        // casting that need not hold the station).
-        let (body, joints) = (self.body.clone(), self.frame_joints);
-        Ok(move || {
-            let arm = match joints {
-                Some(q) => arm_mask_of(&body, &q, &pose, &frame.intrinsics)?,
-                None => None,
-            };
-            crate::vision::blocks::detect(&frame, &pose, correction.as_ref(), &cfg, arm.as_ref())
-        })
-    }
-
-    /// The pixels of the current frame the arm may hide (from its joints when the frame was
-    /// taken and the calibration); `None` without a frame, a calibration or a body to mask.
-    /// Made once per frame and calibration (cached).
-    pub fn arm_mask(
-        &mut self,
-    ) -> Result<Option<Arc<crate::vision::arm_mask::ArmMask>>, VisionError> {
-        let (Some(cal), Some(frame), Some(q)) = (
-            self.calibration.as_ref(),
-            self.frame.as_ref(),
-            self.frame_joints.as_ref(),
-        ) else {
-            return Ok(None);
-        };
-        let key = (
-            Arc::as_ptr(frame) as usize,
-            cal.pose.world_to_camera().to_rows(),
-        );
-        if let Some(c) = &self.arm_mask_cache
-            && (c.frame, c.pose) == key
-        {
-            return Ok(c.mask.clone());
-        }
-        let mask = arm_mask_of(&self.body, q, &cal.pose, &frame.intrinsics)?.map(Arc::new);
-        self.arm_mask_cache = Some(MaskCache {
-            frame: key.0,
-            pose: key.1,
-            mask: mask.clone(),
-        });
-        Ok(mask)
-    }
-
-    /// The intrinsics in use: a saved calibration if one was asked for, else the camera's own.
-    pub fn intrinsics(&self) -> crate::camera::model::Intrinsics {
-        self.intrinsics_override
-            .unwrap_or_else(|| self.worker.intrinsics())
-    }
-
-    /// Where a saved intrinsic calibration lives.
-    pub fn intrinsics_path(data_dir: &std::path::Path) -> PathBuf {
-        data_dir.join("intrinsics.json")
-    }
-
-    /// Makes a capture from the camera thread the current frame.
-    pub fn install(&mut self, mut c: crate::runtime::vision_worker::Captured) {
-        if let Some(k) = self.intrinsics_override {
-            c.frame.intrinsics = k;
-        }
-        self.tags = c.tags;
-        self.preview = Some(c.preview);
-        self.frame_joints = c.joints;
-        self.frame = Some(Arc::new(c.frame));
-        self.arm_mask_cache = None;
-        self.frame_times.push_back(std::time::Instant::now());
-        while self.frame_times.len() > 30 {
-            self.frame_times.pop_front();
-        }
-    }
-
-    /// Frames per second the camera takes: the streaming thread's measured rate, or on
-    /// request the rate of the frames scripts took.
-    pub fn fps(&self) -> f64 {
-        match self.worker.live() {
-            Some(l) => l.fps(),
-            None => crate::runtime::vision_worker::rate(&self.frame_times),
-        }
-    }
-
-    /// The dashboard's thumbnail: the newest streamed frame's, else the last one taken.
-    pub fn current_preview(&self) -> Option<crate::camera::preview::Preview> {
-        match self.worker.live() {
-            Some(l) if l.preview.is_some() => l.preview.clone(),
-            _ => self.preview.clone(),
-        }
-    }
-
-    /// Tag ids for the dashboard: the stream's newest search, else the last frame's.
-    pub fn live_tags(&self) -> Vec<u32> {
-        match self.worker.live() {
-            Some(l) if l.frames > 0 => l.tags.iter().map(|t| t.id).collect(),
-            _ => self.tags.iter().map(|t| t.id).collect(),
-        }
-    }
-
-    /// Where `calibration.json` lives.
-    pub fn calibration_path(data_dir: &std::path::Path) -> PathBuf {
-        data_dir.join("calibration.json")
-    }
 }
 
 impl Station {
@@ -378,7 +182,7 @@ impl Station {
             data_dir,
             motion: MotionDefaults::default(),
             required: Vec::new(),
-            queue: VecDeque::new(),
+            queue: SegmentQueue::default(),
             panel: ScriptPanel::default(),
             vision: None,
             event: None,
@@ -429,12 +233,12 @@ impl Station {
 
     /// Moves the line of `segments` still has to start, in order, after the current one.
     pub fn queue_moves(&mut self, segments: Vec<Segment>) {
-        self.queue = segments.into();
+        self.queue.replace(segments);
     }
 
     /// The next queued move, taken off the queue.
     pub fn next_move(&mut self) -> Option<Segment> {
-        self.queue.pop_front()
+        self.queue.take_next()
     }
 
     /// Whether moves are queued after the current one.
@@ -455,6 +259,71 @@ impl Station {
     /// Sets where this run's results come from.
     pub fn set_provenance(&mut self, stamp: crate::provenance::Stamp) {
         self.provenance = Arc::new(stamp);
+    }
+
+    /// The arm, behind the safety layer, its commands journaled while a session records.
+    pub fn arm(&self) -> &Journaled<SafeArm> {
+        &self.arm
+    }
+
+    /// The arm, to command: every command passes the safety layer.
+    pub fn arm_mut(&mut self) -> &mut Journaled<SafeArm> {
+        &mut self.arm
+    }
+
+    /// The robot.
+    pub fn model(&self) -> &Arc<RobotModel> {
+        &self.model
+    }
+
+    /// The workcell: board, tags, cubes, camera (`config/workcell.toml`).
+    pub fn workcell(&self) -> &Arc<crate::config::workcell::Workcell> {
+        &self.workcell
+    }
+
+    /// Station time (s): virtual in the simulator, real on hardware.
+    pub fn now(&self) -> f64 {
+        self.now
+    }
+
+    /// The station's clock moved on to `now` (s); only the runtime's loop moves it.
+    pub(crate) fn set_now(&mut self, now: f64) {
+        self.now = now;
+    }
+
+    /// What the running script waits for, if anything.
+    pub fn wait(&self) -> Option<Wait> {
+        self.wait
+    }
+
+    /// The running script waits for `wait` from now on (None: for nothing).
+    pub fn set_wait(&mut self, wait: Option<Wait>) {
+        self.wait = wait;
+    }
+
+    /// The camera and what vision knows, if the station has a camera.
+    pub fn vision(&self) -> Option<&VisionState> {
+        self.vision.as_ref()
+    }
+
+    /// The camera and what vision knows, to change.
+    pub fn vision_mut(&mut self) -> Option<&mut VisionState> {
+        self.vision.as_mut()
+    }
+
+    /// A camera attached: its perception, and the workcell it looks at.
+    pub fn attach_vision(
+        &mut self,
+        workcell: Arc<crate::config::workcell::Workcell>,
+        vision: VisionState,
+    ) {
+        self.workcell = workcell;
+        self.vision = Some(vision);
+    }
+
+    /// The camera taken off the station (at the end of a run, to stop its thread).
+    pub fn take_vision(&mut self) -> Option<VisionState> {
+        self.vision.take()
     }
 
     /// Where `data.load`/`data.save` read and write, and the calibrations live.
@@ -579,23 +448,4 @@ impl Station {
     pub fn take_lost_writes(&mut self) -> Vec<String> {
         std::mem::take(&mut self.lost_writes)
     }
-}
-
-/// The mask of `body` at joints `q` seen through `k` at `pose`, the jaws at their widest (the
-/// mask must hold them however open they are), with the vision margin.
-fn arm_mask_of(
-    body: &crate::kin::RobotModel,
-    q: &crate::kin::Joints,
-    pose: &crate::camera::model::CameraPose,
-    k: &crate::camera::model::Intrinsics,
-) -> Result<Option<crate::vision::arm_mask::ArmMask>, VisionError> {
-    let half = body.gripper().map_or(0.0, |g| g.stroke_mm / 2.0);
-    crate::vision::arm_mask::ArmMask::new(
-        body,
-        q.as_slice(),
-        half,
-        pose,
-        k,
-        crate::vision::arm_mask::ARM_MARGIN_MM,
-    )
 }

@@ -13,10 +13,10 @@ impl Runtime {
         {
             let mut s = lock(&self.station);
             s.panel_mut().clear();
-            s.arm.acknowledge();
+            s.arm_mut().acknowledge();
             s.take_lost_writes();
         }
-        let robot = lock(&self.station).model.name().to_string();
+        let robot = lock(&self.station).model().name().to_string();
         let mut args = self.opts.args.clone();
         args.entry("seed".into())
             .or_insert_with(|| self.opts.seed.to_string());
@@ -26,7 +26,8 @@ impl Runtime {
                 self.status = TaskStatus::Running;
                 self.changed_on_disk = false;
                 let mut s = lock(&self.station);
-                s.wait = Some(Wait::Until(s.now));
+                let now = s.now();
+                s.set_wait(Some(Wait::Until(now)));
                 s.log(
                     Level::Info,
                     "runtime",
@@ -54,10 +55,10 @@ impl Runtime {
         {
             let mut s = lock(&self.station);
             s.clear_moves();
-            s.arm.stop();
+            s.arm_mut().stop();
             s.log(Level::Warn, "runtime", format!("STOP: {why}"));
             if let Some(r) = self.recorder.as_mut() {
-                r.event(s.now, "estop", why);
+                r.event(s.now(), "estop", why);
             }
         }
         if self.task_running {
@@ -159,11 +160,11 @@ impl Runtime {
             }
         }
         let mut s = lock(&self.station);
-        s.wait = None;
+        s.set_wait(None);
         // Nothing from the ended task may keep the arm moving.
-        if s.arm.state().moving || s.has_queued_moves() {
+        if s.arm().state().moving || s.has_queued_moves() {
             s.clear_moves();
-            s.arm.stop();
+            s.arm_mut().stop();
         }
         drop(s);
         self.status = status;
@@ -173,7 +174,7 @@ impl Runtime {
         {
             let mut s = lock(&self.station);
             s.clear_moves();
-            s.arm.stop();
+            s.arm_mut().stop();
             s.log(
                 Level::Error,
                 "runtime",
@@ -230,7 +231,7 @@ impl Runtime {
         if !self.task_running {
             return;
         }
-        lock(&self.station).wait = None;
+        lock(&self.station).set_wait(None);
         let sent = self.script.as_mut().is_some_and(|t| t.resume(result));
         if !sent {
             self.fail(ScriptError::new(
@@ -249,9 +250,10 @@ impl Runtime {
         match r {
             Ok(Step::Yielded) => {
                 let mut s = lock(&self.station);
-                if s.wait.is_none() {
+                if s.wait().is_none() {
                     // A bare coroutine.yield(): go on next tick.
-                    s.wait = Some(Wait::Until(s.now));
+                    let now = s.now();
+                    s.set_wait(Some(Wait::Until(now)));
                 }
             }
             Ok(Step::Finished) => {

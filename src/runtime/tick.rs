@@ -61,18 +61,18 @@ impl Runtime {
         }
         let (ready, fault) = {
             let mut s = lock(&self.station);
-            s.now = now;
-            s.arm.tick(now);
-            if let Some(v) = &s.vision {
-                v.worker.set_state(now, s.arm.state().joints);
+            s.set_now(now);
+            s.arm_mut().tick(now);
+            if let Some(v) = s.vision() {
+                v.worker().set_state(now, s.arm().state().joints);
             }
-            for note in s.arm.inner_mut().take_notes() {
+            for note in s.arm_mut().inner_mut().take_notes() {
                 s.log(Level::Warn, "safety", note);
             }
             step_world(&mut s);
             // One reading of the arm for both questions: a driver thread may change it between
             // two readings (a lost connection also ends the pending move).
-            let state = s.arm.state();
+            let state = s.arm().state();
             let fault = state.fault.clone();
             (self.ready(&mut s, &state), fault)
         };
@@ -137,13 +137,9 @@ impl Runtime {
         }
         let off = {
             let s = lock(&self.station);
-            match s.wait {
+            match s.wait() {
                 Some(Wait::Job) => s.job_waiter().map(Off::Job),
-                Some(Wait::Camera) => s
-                    .vision
-                    .as_ref()
-                    .and_then(|v| v.worker.waiter())
-                    .map(Off::Frame),
+                Some(Wait::Camera) => s.vision().and_then(|v| v.worker().waiter()).map(Off::Frame),
                 _ => None,
             }
         };
@@ -166,21 +162,21 @@ impl Runtime {
         if self.status == TaskStatus::Paused {
             return None;
         }
-        match s.wait {
+        match s.wait() {
             None => Some(Ok(())),
-            Some(Wait::Until(t)) => (s.now >= t - 1e-12).then_some(Ok(())),
+            Some(Wait::Until(t)) => (s.now() >= t - 1e-12).then_some(Ok(())),
             Some(Wait::Gripper) => (state.gripper != GripperState::Moving).then_some(Ok(())),
             // On the virtual clock `step` has waited for the job before the tick (time stands
             // still meanwhile); on the real clock the station lives on until it ends.
             Some(Wait::Job) => s.job_done().then_some(Ok(())),
             Some(Wait::Camera) => {
-                let v = s.vision.as_mut()?;
+                let v = s.vision_mut()?;
                 // On the virtual clock a frame takes one tick whatever the render costs, so
                 // runs stay deterministic; on the real clock the station lives on meanwhile.
                 let answer = if self.opts.pace == Pace::Max {
-                    Some(v.worker.wait())
+                    Some(v.worker_mut().wait())
                 } else {
-                    v.worker.poll()
+                    v.worker_mut().poll()
                 };
                 match answer? {
                     Ok(c) => {
@@ -202,7 +198,10 @@ impl Runtime {
                     )));
                 }
                 if let Some(next) = s.next_move() {
-                    return match s.arm.move_joints(&next.target, next.speed, next.accel) {
+                    return match s
+                        .arm_mut()
+                        .move_joints(&next.target, next.speed, next.accel)
+                    {
                         Ok(()) => None,
                         Err(e) => {
                             s.clear_moves();
@@ -221,32 +220,15 @@ fn step_world(s: &mut Station) {
     let Some(world) = s.world().cloned() else {
         return;
     };
-    let state = s.arm.state();
-    let events = match world.lock() {
-        Ok(mut w) => {
-            // Where the arm really is: the commanded joints given way under gravity, when the
-            // workcell turns the robot's sag model on.
-            let real = match (s.workcell.sag, s.model.sag()) {
-                (true, Some(sag)) => {
-                    sag.real_joints(&s.model, state.joints.as_slice(), w.carried_mass_kg())
-                }
-                _ => state.joints,
-            };
-            let Ok(tool) = s.model.fk(
-                crate::kin::model::FkMethod::Pox,
-                real.as_slice(),
-                crate::kin::model::EndPoint::Tool,
-            ) else {
-                return;
-            };
-            let events = w.step(&tool, state.gripper);
-            if let Err(e) = w.set_arm(&s.model, real.as_slice(), state.gripper) {
-                s.log(Level::Warn, "sim", format!("the arm cannot be drawn: {e}"));
-            }
-            events
-        }
+    let state = s.arm().state();
+    let sag = s.workcell().sag;
+    let (events, drawn) = match world.lock() {
+        Ok(mut w) => w.follow_arm(s.model(), &state.joints, state.gripper, sag),
         Err(_) => return,
     };
+    if let Err(e) = drawn {
+        s.log(Level::Warn, "sim", format!("the arm cannot be drawn: {e}"));
+    }
     for e in events {
         let level = match e {
             crate::sim::world::WorldEvent::Collision(_)

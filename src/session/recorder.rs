@@ -372,8 +372,8 @@ impl Recorder {
     /// the task's status (when it changed), new log lines, commands, a frame when one is due,
     /// and the events they make.
     pub fn tick(&mut self, s: &mut Station, status: StatusRec) {
-        let t = s.now;
-        let state = s.arm.state();
+        let t = s.now();
+        let state = s.arm().state();
         let rec = StateRec {
             t,
             q: state.joints.as_slice().to_vec(),
@@ -434,7 +434,7 @@ impl Recorder {
             }
             self.send(Msg::Log(l));
         }
-        for c in s.arm.take_commands() {
+        for c in s.arm_mut().take_commands() {
             self.send(Msg::Command(CommandRec { t, command: c }));
         }
         self.frame(s);
@@ -475,17 +475,17 @@ impl Recorder {
 
     /// Hands the newest frame to the encoder when one is due (never waits for it).
     fn frame(&mut self, s: &Station) {
-        let Some(v) = &s.vision else {
+        let Some(v) = s.vision() else {
             return;
         };
-        let streamed = v.worker.live().and_then(|l| l.latest.clone());
-        let newest = match (streamed, &v.frame) {
+        let streamed = v.worker().live().and_then(|l| l.latest.clone());
+        let newest = match (streamed, v.frame()) {
             (Some(a), Some(b)) => Some(if a.timestamp >= b.timestamp {
                 a
             } else {
                 b.clone()
             }),
-            (a, b) => a.or_else(|| b.clone()),
+            (a, b) => a.or_else(|| b.cloned()),
         };
         let Some(f) = newest else {
             return;

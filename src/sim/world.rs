@@ -474,6 +474,32 @@ impl World {
             .collect()
     }
 
+    /// One step of the arm at commanded joints `q` (rad) with its gripper: where the arm really
+    /// is (given way under gravity with what it carries, when `sag` turns the robot's sag model
+    /// on), the pieces moved with the jaws, and the arm drawn there for the camera. What
+    /// happened to the pieces; an error when the arm cannot be drawn (the pieces moved anyway).
+    pub fn follow_arm(
+        &mut self,
+        model: &crate::kin::RobotModel,
+        q: &crate::kin::Joints,
+        gripper: GripperState,
+        sag: bool,
+    ) -> (Vec<WorldEvent>, Result<(), WorldError>) {
+        let real = match (sag, model.sag()) {
+            (true, Some(s)) => s.real_joints(model, q.as_slice(), self.carried_mass_kg()),
+            _ => *q,
+        };
+        let Ok(tool) = model.fk(
+            crate::kin::model::FkMethod::Pox,
+            real.as_slice(),
+            crate::kin::model::EndPoint::Tool,
+        ) else {
+            return (Vec::new(), Ok(()));
+        };
+        let events = self.step(&tool, gripper);
+        (events, self.set_arm(model, real.as_slice(), gripper))
+    }
+
     /// Puts the arm's body where the arm really is: links at joints `q` (rad), the gripper as
     /// open as `gripper` and the held piece leave it. What the camera draws.
     pub fn set_arm(

@@ -78,7 +78,7 @@ fn log_text(rt: &Runtime) -> String {
 }
 
 fn arm_state(rt: &Runtime) -> armlab::arm::ArmState {
-    rt.station().lock().unwrap().arm.state()
+    rt.station().lock().unwrap().arm().state()
 }
 
 #[test]

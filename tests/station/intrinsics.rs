@@ -93,9 +93,8 @@ fn the_script_recovers_the_simulated_lens() {
         .station()
         .lock()
         .unwrap()
-        .vision
-        .as_ref()
-        .and_then(|v| v.frame.as_ref().map(|f| f.intrinsics))
+        .vision()
+        .and_then(|v| v.frame().map(|f| f.intrinsics))
         .unwrap();
     assert_eq!(frame_k, fit.intrinsics);
 }

@@ -49,7 +49,7 @@ log.info("views " .. calib.views())
             while !done.load(Ordering::Relaxed) {
                 if let Ok(s) = station.lock() {
                     let mut seen = seen.lock().unwrap();
-                    match s.wait {
+                    match s.wait() {
                         Some(Wait::Job) if !s.job_done() => seen.0 += 1,
                         Some(Wait::Camera) => seen.1 += 1,
                         _ => {}

@@ -77,9 +77,9 @@ fn start_move(
         Err(e) => return refused(lua, e),
     };
     s.clear_moves();
-    match s.arm.move_joints(q, speed, accel) {
+    match s.arm_mut().move_joints(q, speed, accel) {
         Ok(()) => {
-            s.wait = Some(Wait::Motion);
+            s.set_wait(Some(Wait::Motion));
             Ok(started())
         }
         Err(e) => refused(lua, e.to_string()),
@@ -119,13 +119,13 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
 /// `arm.joints()`: the joint angles (rad).
 fn joints(lua: &Lua, st: &Link, (): ()) -> mlua::Result<Table> {
     let s = st.lock().map_err(poisoned)?;
-    lua.create_sequence_from(s.arm.state().joints.to_vec())
+    lua.create_sequence_from(s.arm().state().joints.to_vec())
 }
 
 /// `arm.state()`: joints, velocities, moving, mode, gripper, fault, backend.
 fn state(lua: &Lua, st: &Link, (): ()) -> mlua::Result<Table> {
     let s = st.lock().map_err(poisoned)?;
-    let a = s.arm.state();
+    let a = s.arm().state();
     let out = lua.create_table()?;
     out.set("joints", lua.create_sequence_from(a.joints.to_vec())?)?;
     out.set(
@@ -136,7 +136,7 @@ fn state(lua: &Lua, st: &Link, (): ()) -> mlua::Result<Table> {
     out.set("mode", mode_name(a.mode))?;
     out.set("gripper", gripper_name(a.gripper))?;
     out.set("fault", a.fault)?;
-    out.set("backend", s.arm.describe())?;
+    out.set("backend", s.arm().describe())?;
     Ok(out)
 }
 
@@ -147,11 +147,11 @@ fn pose(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result<Table> {
     // Where the tool is: with a fitted sag model, where the arm really is for the
     // commanded joints (unless asked for `compensated = false`, FK's nominal pose).
     let q = match aim(&s, &opts) {
-        Some(sag) => sag.real_joints(&s.model, s.arm.state().joints.as_slice(), 0.0),
-        None => s.arm.state().joints,
+        Some(sag) => sag.real_joints(s.model(), s.arm().state().joints.as_slice(), 0.0),
+        None => s.arm().state().joints,
     };
     let f = s
-        .model
+        .model()
         .fk(FkMethod::Pox, &q, at)
         .map_err(|e| misuse(lua, e))?;
     pose_to(lua, &f.pose())
@@ -162,7 +162,7 @@ fn move_j(lua: &Lua, st: &Link, (q, opts): (Value, Option<Table>)) -> mlua::Resu
     let mut s = st
         .lock_in_task(lua, "arm.move_j")
         .map_err(|e| misuse(lua, e))?;
-    let n = s.model.joints();
+    let n = s.model().joints();
     let q = match numbers(&q, "arm.move_j target", Some(n)) {
         Ok(q) => q,
         Err(e) => return refused(lua, e),
@@ -180,8 +180,8 @@ fn move_to(lua: &Lua, st: &Link, (pose, opts): (Value, Option<Table>)) -> mlua::
         Err(e) => return refused(lua, e),
     };
     let at = end_point(&opts);
-    let seed = s.arm.state().joints;
-    let q = match s.model.ik_any(&target, at, &seed) {
+    let seed = s.arm().state().joints;
+    let q = match s.model().ik_any(&target, at, &seed) {
         Ok(sols) => match sols.best() {
             Some(q) => *q,
             None => return unreachable(lua, "IK returned no solution"),
@@ -190,7 +190,7 @@ fn move_to(lua: &Lua, st: &Link, (pose, opts): (Value, Option<Table>)) -> mlua::
     };
     // Aimed: the joints that make the sagging arm really arrive there.
     let q = match aim(&s, &opts) {
-        Some(sag) => sag.command_for(&s.model, q.as_slice(), 0.0),
+        Some(sag) => sag.command_for(s.model(), q.as_slice(), 0.0),
         None => q,
     };
     start_move(lua, &mut s, &q, &opts)
@@ -232,10 +232,10 @@ fn move_line(
         Err(e) => return unreachable(lua, e),
     };
     // Check every segment before anything moves.
-    let mut from = s.arm.state().joints.to_vec();
+    let mut from = s.arm().state().joints.to_vec();
     for seg in &segments {
         if let Err(e) = s
-            .arm
+            .arm()
             .inner()
             .check_move(&from, &seg.target, seg.speed, seg.accel)
         {
@@ -246,9 +246,12 @@ fn move_line(
     s.queue_moves(segments);
     match s.next_move() {
         None => Ok(started()),
-        Some(first) => match s.arm.move_joints(&first.target, first.speed, first.accel) {
+        Some(first) => match s
+            .arm_mut()
+            .move_joints(&first.target, first.speed, first.accel)
+        {
             Ok(()) => {
-                s.wait = Some(Wait::Motion);
+                s.set_wait(Some(Wait::Motion));
                 Ok(started())
             }
             Err(e) => {
@@ -275,9 +278,9 @@ fn gripper(lua: &Lua, st: &Link, cmd: String) -> mlua::Result<MultiValue> {
             );
         }
     };
-    match s.arm.need_gripper().and_then(|g| g.grip(c)) {
+    match s.arm_mut().need_gripper().and_then(|g| g.grip(c)) {
         Ok(()) => {
-            s.wait = Some(Wait::Gripper);
+            s.set_wait(Some(Wait::Gripper));
             Ok(started())
         }
         Err(e) => refused(lua, e.to_string()),
@@ -288,7 +291,7 @@ fn gripper(lua: &Lua, st: &Link, cmd: String) -> mlua::Result<MultiValue> {
 fn stop(_: &Lua, st: &Link, (): ()) -> mlua::Result<()> {
     let mut s = st.lock().map_err(poisoned)?;
     s.clear_moves();
-    s.arm.stop();
+    s.arm_mut().stop();
     Ok(())
 }
 
@@ -298,7 +301,7 @@ fn teach(lua: &Lua, st: &Link, on: bool) -> mlua::Result<()> {
         .lock_in_task(lua, "arm.teach")
         .map_err(|e| misuse(lua, e))?;
     s.clear_moves();
-    s.arm
+    s.arm_mut()
         .need_free_drive()
         .and_then(|f| f.set_teach(on))
         .map_err(|e| misuse(lua, e))
@@ -309,9 +312,9 @@ fn set_joints(lua: &Lua, st: &Link, q: Value) -> mlua::Result<()> {
     let mut s = st
         .lock_in_task(lua, "arm.set_joints")
         .map_err(|e| misuse(lua, e))?;
-    let n = s.model.joints();
+    let n = s.model().joints();
     let q = numbers(&q, "arm.set_joints", Some(n)).map_err(|e| misuse(lua, e))?;
-    s.arm
+    s.arm_mut()
         .need_hand_guide()
         .and_then(|h| h.set_joints_free(&q))
         .map_err(|e| misuse(lua, e))
@@ -322,10 +325,10 @@ fn jog(lua: &Lua, st: &Link, v: Value) -> mlua::Result<()> {
     let mut s = st
         .lock_in_task(lua, "arm.jog")
         .map_err(|e| misuse(lua, e))?;
-    let n = s.model.joints();
+    let n = s.model().joints();
     let v = numbers(&v, "arm.jog velocities", Some(n)).map_err(|e| misuse(lua, e))?;
     s.clear_moves();
-    s.arm.jog(&v).map_err(|e| misuse(lua, e))
+    s.arm_mut().jog(&v).map_err(|e| misuse(lua, e))
 }
 
 /// One question to the vendor's controller: its answer made a Lua value, or nil and why not:
@@ -338,7 +341,7 @@ fn ask_vendor<T>(
     to_lua: impl FnOnce(T) -> mlua::Result<Value>,
 ) -> mlua::Result<(Value, Value)> {
     let mut s = st.lock().map_err(poisoned)?;
-    let answer = match s.arm.vendor() {
+    let answer = match s.arm_mut().vendor() {
         None => Err(none.to_string()),
         Some(v) => ask(v).map_err(|e| e.to_string()),
     };
@@ -379,7 +382,7 @@ fn firmware_dh(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
 
 /// `arm.vendor_fk(q)`: the controller's own FK of `q`.
 fn vendor_fk(lua: &Lua, st: &Link, q: Value) -> mlua::Result<(Value, Value)> {
-    let n = st.lock().map_err(poisoned)?.model.joints();
+    let n = st.lock().map_err(poisoned)?.model().joints();
     let q = numbers(&q, "arm.vendor_fk", Some(n)).map_err(|e| misuse(lua, e))?;
     ask_vendor(
         lua,
@@ -446,12 +449,12 @@ fn plan_line(
     speed: f64,
     sag: Option<&crate::kin::sag::SagModel>,
 ) -> Result<Vec<Segment>, NoLine> {
-    let model = &s.model;
+    let model = s.model();
     // Aimed with a sag model, the line runs through where the arm really is: planned in real
     // joints, each step commanded by the model's inverse.
     let q0 = match sag {
-        Some(m) => m.real_joints(model, s.arm.state().joints.as_slice(), 0.0),
-        None => s.arm.state().joints,
+        Some(m) => m.real_joints(model, s.arm().state().joints.as_slice(), 0.0),
+        None => s.arm().state().joints,
     };
     let start = model
         .fk(FkMethod::Pox, &q0, at)

@@ -4,7 +4,8 @@
 use super::{add, add_heavy, misuse, poisoned};
 use crate::camera::model::project;
 use crate::runtime::job::JobOutput;
-use crate::runtime::station::{Station, VisionState};
+use crate::runtime::perception::VisionState;
+use crate::runtime::station::Station;
 use crate::script::control::Link;
 use crate::script::failure::{Failure, Kind};
 use crate::vision::error::VisionError;
@@ -60,7 +61,7 @@ fn err(lua: &Lua, kind: Kind, e: impl std::fmt::Display) -> mlua::Result<(Value,
 
 /// The current frame, grabbing one if none was taken yet.
 fn ensure_frame(v: &mut VisionState, now: f64) -> Result<(), Failure> {
-    if v.frame.is_none() {
+    if v.frame().is_none() {
         v.grab(now).map_err(|e| Failure::new(Kind::Camera, e))?;
     }
     Ok(())
@@ -83,8 +84,8 @@ fn fill_of(opts: &Option<Table>) -> DepthFill {
 /// The station's camera state with a current frame, or why there is none: the preamble of
 /// every call that reads a frame (each then fails in its own documented way).
 fn framed(s: &mut Station) -> Result<&mut VisionState, Failure> {
-    let now = s.now;
-    let v = s.vision.as_mut().ok_or_else(Failure::no_camera)?;
+    let now = s.now();
+    let v = s.vision_mut().ok_or_else(Failure::no_camera)?;
     ensure_frame(v, now)?;
     Ok(v)
 }
@@ -136,18 +137,18 @@ fn cam_capture(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
     let mut s = st
         .lock_in_task(lua, "cam.frame")
         .map_err(|e| misuse(lua, e))?;
-    let now = s.now;
-    let Some(v) = s.vision.as_mut() else {
+    let now = s.now();
+    let Some(v) = s.vision_mut() else {
         return (false, Failure::no_camera().to_lua(lua)?).into_lua_multi(lua);
     };
-    if let Err(e) = v.worker.request(now) {
+    if let Err(e) = v.worker_mut().request(now) {
         return (
             false,
             Failure::of_vision(Kind::Camera, e.into()).to_lua(lua)?,
         )
             .into_lua_multi(lua);
     }
-    s.wait = Some(crate::runtime::station::Wait::Camera);
+    s.set_wait(Some(crate::runtime::station::Wait::Camera));
     true.into_lua_multi(lua)
 }
 
@@ -159,15 +160,14 @@ fn cam_frame(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
         Err(e) => return e.nil_err(lua),
     };
     let f = v
-        .frame
-        .as_ref()
+        .frame()
         .ok_or_else(|| mlua::Error::RuntimeError("no frame".into()))?;
     let t = lua.create_table()?;
     t.set("width", f.width)?;
     t.set("height", f.height)?;
     t.set("t", f.timestamp)?;
     t.set("seq", f.seq)?;
-    t.set("tags", v.tags.len())?;
+    t.set("tags", v.tags().len())?;
     t.set("fps", v.fps())?;
     Ok((Value::Table(t), Value::Nil))
 }
@@ -180,7 +180,7 @@ fn cam_tags(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
         Err(e) => return e.nil_err(lua),
     };
     let list = lua.create_table()?;
-    for (i, d) in v.tags.iter().enumerate() {
+    for (i, d) in v.tags().iter().enumerate() {
         let t = lua.create_table()?;
         t.set("id", d.id)?;
         t.set("centre", lua.create_sequence_from(d.centre)?)?;
@@ -207,12 +207,12 @@ fn cam_pixel_to_world(
         Ok(v) => v,
         Err(e) => return Ok((Value::Nil, Value::Table(e.to_lua(lua)?), Value::Nil)),
     };
-    let Some(cal) = vs.calibration.as_ref() else {
+    let Some(cal) = vs.calibration() else {
         let e = Failure::not_calibrated();
         return Ok((Value::Nil, Value::Table(e.to_lua(lua)?), Value::Nil));
     };
     let fill = fill_of(&opts);
-    let Some(f) = vs.frame.as_ref() else {
+    let Some(f) = vs.frame() else {
         return Ok((Value::Nil, Value::Nil, Value::Nil));
     };
     if !(u >= 0.0 && v >= 0.0) {
@@ -221,7 +221,7 @@ fn cam_pixel_to_world(
             format!("pixel ({u}, {v}) must be non-negative"),
         ));
     }
-    match pixel_to_world(f, &cal.pose, u, v, fill, vs.depth_correction.as_ref()) {
+    match pixel_to_world(f, &cal.pose, u, v, fill, vs.depth_correction()) {
         Ok(p) => Ok((Value::Number(p.x), Value::Number(p.y), Value::Number(p.z))),
         Err(e) => {
             let e = Failure::new(Kind::OutOfView, e);
@@ -247,10 +247,10 @@ fn cam_depth_at(
             format!("pixel ({u}, {v}) must be non-negative"),
         ));
     }
-    let Some(f) = vs.frame.as_ref() else {
+    let Some(f) = vs.frame() else {
         return err(lua, Kind::Camera, "no frame");
     };
-    match corrected_depth(f, u, v, fill_of(&opts), vs.depth_correction.as_ref()) {
+    match corrected_depth(f, u, v, fill_of(&opts), vs.depth_correction()) {
         Ok(z) => Ok((Value::Number(z), Value::Nil)),
         Err(e) => err(lua, Kind::OutOfView, e),
     }
@@ -263,10 +263,10 @@ fn cam_world_to_pixel(
     (x, y, z): (f64, f64, f64),
 ) -> mlua::Result<(Value, Value)> {
     let s = st.lock().map_err(poisoned)?;
-    let Some(vs) = s.vision.as_ref() else {
+    let Some(vs) = s.vision() else {
         return no_camera(lua);
     };
-    let Some(cal) = vs.calibration.as_ref() else {
+    let Some(cal) = vs.calibration() else {
         return Failure::not_calibrated().nil_err(lua);
     };
     match project(
@@ -303,7 +303,7 @@ fn cam_save_image(
         Ok(v) => v,
         Err(e) => return e.nil_err(lua),
     };
-    let Some(f) = vs.frame.as_ref() else {
+    let Some(f) = vs.frame() else {
         return no_camera(lua);
     };
     let file = |e: crate::camera::CameraError| Failure::new(Kind::File, e.to_string());
@@ -317,17 +317,17 @@ fn cam_save_image(
     let result = match kind.as_str() {
         "rgb" => crate::camera::replay::save_rgb_png(&path, &f.rgb, f.height).map_err(file),
         "depth" => crate::camera::replay::save_depth_png(&path, &f.depth, f.height).map_err(file),
-        "tags" => crate::vision::overlay::draw_tags(&f.rgb, f.width, f.height, &vs.tags)
+        "tags" => crate::vision::overlay::draw_tags(&f.rgb, f.width, f.height, vs.tags())
             .map_err(drawn)
             .and_then(|img| {
                 crate::camera::replay::save_rgb_png(&path, &img, f.height).map_err(file)
             }),
-        "workspace" => match vs.calibration.as_ref() {
+        "workspace" => match vs.calibration() {
             None => needs("the workspace view"),
             Some(cal) => crate::vision::workspace::WorkspaceView::new(
                 &f.intrinsics,
                 &cal.pose,
-                &vs.workcell.board,
+                &vs.workcell().board,
                 f.width,
                 f.height,
             )
@@ -336,22 +336,22 @@ fn cam_save_image(
                 crate::camera::replay::save_rgb_png(&path, &view.warp(f), view.size.1).map_err(file)
             }),
         },
-        "grid" => match vs.calibration.as_ref() {
+        "grid" => match vs.calibration() {
             None => needs("the grid overlay"),
-            Some(cal) => crate::vision::overlay::draw_grid(f, &cal.pose, &vs.workcell.board)
+            Some(cal) => crate::vision::overlay::draw_grid(f, &cal.pose, &vs.workcell().board)
                 .map_err(drawn)
                 .and_then(|img| {
                     crate::camera::replay::save_rgb_png(&path, &img, f.height).map_err(file)
                 }),
         },
-        "zmap" => match vs.calibration.as_ref() {
+        "zmap" => match vs.calibration() {
             None => needs("the board height map"),
             Some(cal) => {
                 let img = crate::vision::overlay::board_z_map(
                     f,
                     &cal.pose,
-                    vs.depth_correction.as_ref(),
-                    &vs.workcell.board,
+                    vs.depth_correction(),
+                    &vs.workcell().board,
                     2.0,
                 );
                 crate::camera::replay::save_rgb_png(&path, &img, f.height).map_err(file)
@@ -383,7 +383,7 @@ fn calib_from_tags(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)>
         Err(e) => return e.nil_err(lua),
     };
     let k = vs.intrinsics();
-    match crate::vision::extrinsics::from_tags(&vs.workcell, &k, &vs.tags) {
+    match crate::vision::extrinsics::from_tags(vs.workcell(), &k, vs.tags()) {
         Ok(cal) => {
             let p = cal.pose.position();
             let mut msg = format!(
@@ -404,9 +404,8 @@ fn calib_from_tags(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)>
                     format!("{msg}; but NOT saved ({e}): it is used until armlab stops"),
                 )
             });
-            vs.calibration = Some(cal);
-            // A new pose invalidates a correction fitted against the old one.
-            vs.depth_correction = None;
+            // A new pose invalidates a correction fitted against the old one: it goes too.
+            vs.set_calibration(cal);
             // A turned tag is worth more than a line in the script's message: the
             // config is wrong and every later run would hit it again.
             for t in turned {
@@ -438,13 +437,10 @@ fn calib_checkerboard(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result
         Ok(v) => v,
         Err(e) => return e.nil_err(lua),
     };
-    let Some(frame) = vs.frame.clone() else {
+    let Some(frame) = vs.frame().cloned() else {
         return no_camera(lua);
     };
-    if vs.pattern.is_some_and(|p| p != pattern) {
-        vs.views.clear();
-    }
-    vs.pattern = Some(pattern);
+    vs.look_for(pattern);
     s.start_job("the checkerboard search", move || {
         JobOutput::Corners(crate::vision::intrinsics::find_corners(&frame, &pattern))
     })
@@ -463,17 +459,17 @@ fn calib_checkerboard_result(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Valu
         )),
         Err(e) => Err(Failure::new(Kind::Vision, e)),
     };
-    let Some(vs) = s.vision.as_mut() else {
+    let Some(vs) = s.vision_mut() else {
         return no_camera(lua);
     };
     match found {
         Ok(Some(corners)) => {
-            vs.views.push(corners);
-            Ok((Value::Boolean(true), Value::Integer(vs.views.len() as i64)))
+            let n = vs.add_view(corners);
+            Ok((Value::Boolean(true), Value::Integer(n as i64)))
         }
         Ok(None) => {
             let board = vs
-                .pattern
+                .pattern()
                 .map_or(String::new(), |p| format!("{}×{} ", p.cols, p.rows));
             err(
                 lua,
@@ -490,13 +486,13 @@ fn calib_checkerboard_result(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Valu
 /// The Lua function `calib.views`.
 fn calib_views(_: &Lua, st: &Link, clear: Option<bool>) -> mlua::Result<usize> {
     let mut s = st.lock().map_err(poisoned)?;
-    let Some(vs) = s.vision.as_mut() else {
+    let Some(vs) = s.vision_mut() else {
         return Ok(0);
     };
     if clear == Some(true) {
-        vs.views.clear();
+        vs.clear_views();
     }
-    Ok(vs.views.len())
+    Ok(vs.views().len())
 }
 
 /// `calib.intrinsics(opts)`, started: calibrateCamera over the views handed to a job.
@@ -507,10 +503,10 @@ fn calib_intrinsics_start(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Re
     let mut s = st
         .lock_in_task(lua, "calib.intrinsics")
         .map_err(|e| misuse(lua, e))?;
-    let Some(vs) = s.vision.as_mut() else {
+    let Some(vs) = s.vision_mut() else {
         return (false, Failure::no_camera().to_lua(lua)?).into_lua_multi(lua);
     };
-    let Some(pattern) = vs.pattern else {
+    let Some(pattern) = vs.pattern() else {
         let e = Failure::new(
             Kind::Calibration,
             "no checkerboard views: at least 3 are needed; capture them with calib.checkerboard() first",
@@ -518,7 +514,7 @@ fn calib_intrinsics_start(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Re
         return (false, e.to_lua(lua)?).into_lua_multi(lua);
     };
     let current = vs.intrinsics();
-    let views = vs.views.clone();
+    let views = vs.views().to_vec();
     // calibrateCamera takes seconds over many views: a job, waited for.
     s.start_job("the intrinsic calibration", move || {
         JobOutput::IntrinsicsFit(crate::vision::intrinsics::calibrate(
@@ -558,7 +554,7 @@ fn calib_intrinsics_result(
             );
         }
     };
-    let Some(vs) = s.vision.as_mut() else {
+    let Some(vs) = s.vision_mut() else {
         return no_camera(lua);
     };
     let current = vs.intrinsics();
@@ -578,7 +574,7 @@ fn calib_intrinsics_result(
         "dropped",
         lua.create_sequence_from(fit.dropped.iter().map(|i| i + 1))?,
     )?;
-    t.set("views", vs.views.len())?;
+    t.set("views", vs.views().len())?;
     let cmp = lua.create_table()?;
     for (i, (name, a, b, d, pct)) in crate::vision::intrinsics::compare(k, &current)
         .into_iter()
@@ -618,25 +614,25 @@ fn calib_intrinsics_result(
 /// The Lua function `calib._fit_depth`.
 fn calib_fit_depth(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
     let mut s = st.lock().map_err(poisoned)?;
-    let now = s.now;
+    let now = s.now();
     let scale = s.depth_scale();
-    let Some(vs) = s.vision.as_mut() else {
+    let Some(vs) = s.vision_mut() else {
         return no_camera(lua);
     };
-    let Some(pose) = vs.calibration.as_ref().map(|c| c.pose) else {
+    let Some(pose) = vs.calibration().map(|c| c.pose) else {
         return Failure::not_calibrated().nil_err(lua);
     };
     if let Err(e) = ensure_frame(vs, now) {
         return e.nil_err(lua);
     }
-    let Some(f) = vs.frame.as_ref() else {
+    let Some(f) = vs.frame() else {
         return err(lua, Kind::Camera, "no frame");
     };
-    match crate::vision::geometry::DepthCorrection::fit(f, &pose, &vs.workcell.board) {
+    match crate::vision::geometry::DepthCorrection::fit(f, &pose, &vs.workcell().board) {
         Ok((c, r)) => {
             // Above the board, the range scale the volume calibration fitted.
             let k = vs.intrinsics();
-            vs.depth_correction = Some(c.with_range_scale(scale, &k, &pose));
+            vs.set_depth_correction(c.with_range_scale(scale, &k, &pose));
             let msg = format!(
                 "depth corrected: the board plane reads {:.2} mm rms before, {:.2} mm after ({} board pixels; {} off the plane, blocks, left out of both)",
                 r.before_rms_mm, r.after_rms_mm, r.samples, r.excluded
@@ -650,7 +646,7 @@ fn calib_fit_depth(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)>
 /// The Lua function `calib.extrinsics`.
 fn calib_extrinsics(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
     let s = st.lock().map_err(poisoned)?;
-    match s.vision.as_ref().and_then(|v| v.calibration.as_ref()) {
+    match s.vision().and_then(|v| v.calibration()) {
         Some(c) => {
             let rows = c.pose.world_to_camera().to_rows();
             let t: Vec<Table> = rows
@@ -666,7 +662,7 @@ fn calib_extrinsics(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)
 /// The Lua function `calib.reprojection_error`.
 fn calib_reprojection_error(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
     let s = st.lock().map_err(poisoned)?;
-    match s.vision.as_ref().and_then(|v| v.calibration.as_ref()) {
+    match s.vision().and_then(|v| v.calibration()) {
         Some(c) => Ok((Value::Number(c.rms_px), Value::Nil)),
         None => Failure::not_calibrated().nil_err(lua),
     }

@@ -30,7 +30,7 @@ pub const TABLES: [&str; 12] = [
 pub fn install(lua: &Lua, station: Link, script_dir: &Path, lib_dir: &Path) -> mlua::Result<()> {
     let (model, workcell, aim) = {
         let s = station.lock_any().map_err(poisoned)?;
-        (s.model.clone(), s.workcell.clone(), s.aim().clone())
+        (s.model().clone(), s.workcell().clone(), s.aim().clone())
     };
     arm::install(lua, station.clone())?;
     kin::install(lua, model.clone(), aim)?;

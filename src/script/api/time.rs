@@ -10,7 +10,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
     let st = station.clone();
     t.set(
         "now",
-        super::func(lua, move |_, ()| Ok(st.lock().map_err(poisoned)?.now))?,
+        super::func(lua, move |_, ()| Ok(st.lock().map_err(poisoned)?.now()))?,
     )?;
     let st = station;
     t.set(
@@ -25,8 +25,8 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
             let mut s = st
                 .lock_in_task(lua, "time.sleep")
                 .map_err(|e| misuse(lua, e))?;
-            let until = s.now + seconds;
-            s.wait = Some(Wait::Until(until));
+            let until = s.now() + seconds;
+            s.set_wait(Some(Wait::Until(until)));
             Ok(MultiValue::from_vec(vec![Value::Boolean(true)]))
         })?,
     )?;

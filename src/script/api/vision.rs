@@ -3,7 +3,7 @@
 
 use super::{add, add_heavy, misuse, poisoned};
 use crate::runtime::job::JobOutput;
-use crate::runtime::station::VisionState;
+use crate::runtime::perception::VisionState;
 use crate::script::control::Link;
 use crate::script::failure::{Failure, Kind};
 use crate::vision::blocks::BlockDetection;
@@ -12,7 +12,7 @@ use mlua::{Lua, Table, Value};
 
 /// The blocks in the current frame (taken now if there is none).
 fn detect(vs: &mut VisionState, now: f64) -> Result<(), VisionError> {
-    if vs.frame.is_none() {
+    if vs.frame().is_none() {
         vs.detect_blocks(now)
     } else {
         vs.find_blocks()
@@ -111,11 +111,11 @@ fn vision_blocks(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result<(Val
     let mut s = st
         .lock_in_task(lua, "vision.blocks")
         .map_err(|e| misuse(lua, e))?;
-    let now = s.now;
-    let Some(vs) = s.vision.as_mut() else {
+    let now = s.now();
+    let Some(vs) = s.vision_mut() else {
         return Failure::no_camera().nil_err(lua);
     };
-    if vs.frame.is_none()
+    if vs.frame().is_none()
         && let Err(e) = vs.grab(now)
     {
         return Failure::of_vision(Kind::Camera, e).nil_err(lua);
@@ -141,17 +141,17 @@ fn vision_blocks_result(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Resu
         )),
         Err(e) => Err(Failure::new(Kind::Vision, e)),
     };
-    let Some(vs) = s.vision.as_mut() else {
+    let Some(vs) = s.vision_mut() else {
         return Failure::no_camera().nil_err(lua);
     };
     match found {
         // Kept for the dashboard's Blocks panel and vision.save_debug.
-        Ok(blocks) => vs.blocks = blocks,
+        Ok(blocks) => vs.set_blocks(blocks),
         Err(e) => return e.nil_err(lua),
     }
     let list = lua.create_table()?;
     let mut n = 0;
-    for b in &vs.blocks {
+    for b in vs.blocks() {
         if !all && (b.distractor.is_some() || b.covered) {
             continue;
         }
@@ -180,12 +180,12 @@ fn vision_hidden(
         ));
     }
     let mut s = st.lock().map_err(poisoned)?;
-    let Some(vs) = s.vision.as_mut() else {
+    let Some(vs) = s.vision_mut() else {
         return Failure::no_camera().nil_err(lua);
     };
     let (Some(pose), Some(k)) = (
-        vs.calibration.as_ref().map(|c| c.pose),
-        vs.frame.as_ref().map(|f| f.intrinsics),
+        vs.calibration().map(|c| c.pose),
+        vs.frame().map(|f| f.intrinsics),
     ) else {
         let e = Failure::new(
             Kind::NotCalibrated,
@@ -216,31 +216,31 @@ fn vision_save_debug(lua: &Lua, st: &Link, name: String) -> mlua::Result<(Value,
         ));
     }
     let mut s = st.lock().map_err(poisoned)?;
-    let now = s.now;
+    let now = s.now();
     let dir = s.data_dir().to_path_buf();
-    let Some(vs) = s.vision.as_mut() else {
+    let Some(vs) = s.vision_mut() else {
         return Failure::no_camera().nil_err(lua);
     };
-    if vs.frame.is_none()
+    if vs.frame().is_none()
         && let Err(e) = detect(vs, now)
     {
         return Failure::new(Kind::Camera, e).nil_err(lua);
     }
-    let Some(f) = vs.frame.as_ref() else {
+    let Some(f) = vs.frame() else {
         return Failure::new(Kind::Camera, "no frame").nil_err(lua);
     };
-    let Some(cal) = vs.calibration.as_ref() else {
+    let Some(cal) = vs.calibration() else {
         return Failure::not_calibrated().nil_err(lua);
     };
     std::fs::create_dir_all(&dir).ok();
     let saved = crate::vision::blocks::mask_image(
         f,
         &cal.pose,
-        vs.depth_correction.as_ref(),
-        &vs.workcell.vision,
+        vs.depth_correction(),
+        &vs.workcell().vision,
     )
     .and_then(|masks| {
-        crate::vision::overlay::save_block_debug(&dir.join(&name), f, &vs.blocks, &masks)
+        crate::vision::overlay::save_block_debug(&dir.join(&name), f, vs.blocks(), &masks)
     });
     match saved {
         Ok(()) => Ok((Value::Boolean(true), Value::Nil)),

@@ -6,7 +6,8 @@
 
 use super::{add_heavy, misuse, numbers, poisoned};
 use crate::runtime::job::JobOutput;
-use crate::runtime::station::{Station, VisionState};
+use crate::runtime::perception::VisionState;
+use crate::runtime::station::Station;
 use crate::script::control::Link;
 use crate::script::failure::{Failure, Kind};
 use crate::vision::volume::FixtureView;
@@ -94,7 +95,7 @@ fn calib_volume_start(
     let mut s = st
         .lock_in_task(lua, "calib.volume")
         .map_err(|e| misuse(lua, e))?;
-    let robot = s.model.clone();
+    let robot = s.model().clone();
     let views = views(lua, &list, robot.joints())?;
     let point = match opts.as_ref().map(|o| o.get::<Value>("point")).transpose()? {
         None | Some(Value::Nil) => FIXTURE_POINT,
@@ -106,11 +107,11 @@ fn calib_volume_start(
             [p[0], p[1], p[2]]
         }
     };
-    let Some(vs) = s.vision.as_ref() else {
+    let Some(vs) = s.vision() else {
         let e = Failure::new(Kind::NoCamera, "calib.volume needs the camera");
         return (false, e.to_lua(lua)?).into_lua_multi(lua);
     };
-    let Some(cal) = vs.calibration.as_ref() else {
+    let Some(cal) = vs.calibration() else {
         return (false, Failure::not_calibrated().to_lua(lua)?).into_lua_multi(lua);
     };
     let (k, camera, corners) = (vs.intrinsics(), cal.pose, cal.corners.clone());
@@ -179,19 +180,15 @@ fn calib_volume_result(
     let data_dir = s.data_dir().to_path_buf();
     let stamp = s.provenance().clone();
     let mut errors: Vec<String> = Vec::new();
-    if let Some(vs) = s.vision.as_mut() {
+    if let Some(vs) = s.vision_mut() {
         let k = vs.intrinsics();
-        if let Some(cal) = vs.calibration.as_mut() {
-            cal.pose = fit.camera;
-            if save.unwrap_or(true)
-                && let Err(e) = cal.save(&VisionState::calibration_path(&data_dir), &stamp)
-            {
-                errors.push(e.to_string());
-            }
+        vs.refit_camera(fit.camera, fit.depth_scale, &k);
+        if let Some(cal) = vs.calibration()
+            && save.unwrap_or(true)
+            && let Err(e) = cal.save(&VisionState::calibration_path(&data_dir), &stamp)
+        {
+            errors.push(e.to_string());
         }
-        vs.depth_correction = vs
-            .depth_correction
-            .map(|c| c.with_range_scale(fit.depth_scale, &k, &fit.camera));
     }
     if save.unwrap_or(true)
         && let Err(e) = Station::save_sag(sag, &Station::sag_path(&data_dir), &stamp)

@@ -42,7 +42,7 @@ use mlua::{IntoLuaMulti, MultiValue};
 
 /// The station's cube sizes (`config.workcell.cubes`).
 fn cubes_of(station: &Link) -> mlua::Result<Cubes> {
-    Ok(station.lock().map_err(poisoned)?.workcell.cubes)
+    Ok(station.lock().map_err(poisoned)?.workcell().cubes)
 }
 
 /// A piece as `world.blocks()` gives it: the same fields and meanings as `vision.blocks()`
@@ -355,8 +355,8 @@ fn world_reset(
     let (cubes, keep_out): (Cubes, Vec<[f64; 2]>) = {
         let s = st.lock().map_err(poisoned)?;
         (
-            s.workcell.cubes,
-            s.workcell.tags.iter().map(|t| t.centre).collect(),
+            s.workcell().cubes,
+            s.workcell().tags.iter().map(|t| t.centre).collect(),
         )
     };
     let spec = spec_from(lua, opts, &cubes)?;
@@ -425,7 +425,7 @@ fn world_drop_checkerboard(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiVa
 /// The Lua function `world.hold_tag`.
 fn world_hold_tag(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result<MultiValue> {
     let get = |k: &str, d: f64| number(&opts, k, d);
-    let printed = st.lock().map_err(poisoned)?.workcell.tag_size;
+    let printed = st.lock().map_err(poisoned)?.workcell().tag_size;
     let (id, size) = (get("id", 5.0)?, get("size", printed)?);
     let offset: Vec<f64> = match &opts {
         Some(o) => o
