@@ -162,11 +162,7 @@ fn run_one(
         }
         // The callback runs every tick: the station is only asked when a bar is drawn.
         if progress.on {
-            let criteria = rt
-                .station()
-                .lock()
-                .map(|s| s.report().criteria().len())
-                .unwrap_or(0);
+            let criteria = rt.report().criteria().len();
             progress.show(name, criteria);
         }
     });
@@ -176,11 +172,8 @@ fn run_one(
         println!("  session recorded in {}", dir.display());
     }
     super::run::stop_here(&ending)?;
-    let s = rt
-        .station()
-        .lock()
-        .map_err(|_| anyhow::anyhow!("the station lock is poisoned"))?;
-    let mut checks = s.report().criteria().to_vec();
+    let report = rt.report();
+    let mut checks = report.criteria().to_vec();
     for c in &mut checks {
         c.check = name.to_string();
     }
@@ -191,10 +184,10 @@ fn run_one(
     };
     Ok(Outcome {
         criteria: checks,
-        tables: s.report().tables().to_vec(),
-        figures: s.report().figures().to_vec(),
+        tables: report.tables().to_vec(),
+        figures: report.figures().to_vec(),
         failure,
-        stamp: s.provenance().as_ref().clone(),
+        stamp: rt.provenance(),
     })
 }
 

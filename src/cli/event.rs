@@ -67,16 +67,10 @@ fn camera_score(
     level: u32,
     elapsed: f64,
 ) -> anyhow::Result<(crate::events::Score, crate::events::observed::Observed)> {
-    let mut s = rt
-        .station()
-        .lock()
-        .map_err(|_| anyhow::anyhow!("the station lock is poisoned"))?;
-    let now = s.now();
-    let vision = s
-        .vision_mut()
-        .ok_or_else(|| anyhow::anyhow!("this station has no camera"))?;
-    vision.detect_blocks(now)?;
-    let observed = crate::events::observed::pieces_from(vision.blocks(), &cell.cubes);
+    let blocks = rt
+        .detect_blocks()
+        .ok_or_else(|| anyhow::anyhow!("this station has no camera"))??;
+    let observed = crate::events::observed::pieces_from(&blocks, &cell.cubes);
     Ok((
         event.score(cell, level, &observed.pieces, elapsed),
         observed,
@@ -196,34 +190,15 @@ fn run_task(
         let status = crate::tui::terminal::run_local(rt, None)?;
         // The clock goes on while the dashboard stays open after the task: the run took until
         // the runtime's "task finished" (or failed) line.
-        let s = rt
-            .station()
-            .lock()
-            .map_err(|_| anyhow::anyhow!("the station lock is poisoned"))?;
-        let ended = s
-            .log_book()
-            .lines()
-            .iter()
-            .rev()
-            .find(|l| {
-                l.source == "runtime"
-                    && (l.text == "task finished" || l.text.starts_with("task failed"))
-            })
-            .map(|l| l.t)
-            // Left before the end: the run took until then.
-            .unwrap_or(s.now());
-        return Ok((status, ended));
+        // Left before the end: the run took until then.
+        return Ok((status, rt.task_ended_at()));
     }
     let status = rt.run_until_done(timeout, |rt| {
         for l in rt.take_new_lines() {
             println!("{:9.3} {}: {}", l.t, l.source, l.text);
         }
     });
-    let elapsed = rt
-        .station()
-        .lock()
-        .map(|s| s.now())
-        .unwrap_or(f64::INFINITY);
+    let elapsed = rt.now();
     Ok((status, elapsed))
 }
 
@@ -279,11 +254,7 @@ fn write_result(
     file: &Path,
     session: Option<&Path>,
 ) -> anyhow::Result<()> {
-    let stamp = rt
-        .station()
-        .lock()
-        .map(|s| s.provenance().as_ref().clone())
-        .unwrap_or_else(|_| crate::provenance::Stamp::code());
+    let stamp = rt.provenance();
     let text = serde_json::to_string_pretty(&stamp.into_json(result))?;
     crate::fsutil::write_atomic(file, text.as_bytes())?;
     println!("\nwrote {}", file.display());

@@ -216,10 +216,8 @@ pub(super) fn record_dir(
 /// After a headless run of a script that used `check`: its tables, as text, and the count of
 /// criteria that failed (which make the exit code 1, as `armlab check` does).
 fn report_checks(rt: &Runtime) -> usize {
-    let Ok(s) = rt.station().lock() else {
-        return 0;
-    };
-    for t in s.report().tables() {
+    let report = rt.report();
+    for t in report.tables() {
         println!("\n{}", t.title);
         let mut widths: Vec<usize> = t.header.iter().map(|h| h.chars().count()).collect();
         for row in &t.rows {
@@ -243,8 +241,8 @@ fn report_checks(rt: &Runtime) -> usize {
             println!("  {}", line(row));
         }
     }
-    let (passed, failed, skipped) = s.report().tally();
-    if !s.report().criteria().is_empty() {
+    let (passed, failed, skipped) = report.tally();
+    if !report.criteria().is_empty() {
         println!("\n{passed} passed, {failed} failed, {skipped} not applicable here");
     }
     failed

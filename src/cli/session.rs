@@ -60,15 +60,11 @@ pub(super) fn start(
     script: &Path,
 ) -> anyhow::Result<PathBuf> {
     let (stamp, joints, tick) = {
-        let s = rt
-            .station()
-            .lock()
-            .map_err(|_| anyhow::anyhow!("the station lock is poisoned"))?;
-        let joints = s
-            .model()
+        let model = rt.model();
+        let joints = model
             .joint_names()
             .iter()
-            .zip(s.model().limits())
+            .zip(model.limits())
             .map(|(name, l)| JointInfo {
                 name: name.clone(),
                 min: l.min,
@@ -76,7 +72,7 @@ pub(super) fn start(
                 speed: l.speed,
             })
             .collect();
-        (s.provenance().as_ref().clone(), joints, rt.tick())
+        (rt.provenance(), joints, rt.tick())
     };
     // The files the stamp hashed are the ones the run loaded: the session keeps copies.
     let hashed = |h: &Option<crate::provenance::FilesHash>| -> Vec<PathBuf> {

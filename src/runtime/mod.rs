@@ -442,6 +442,48 @@ impl Runtime {
         lock(&self.station).now()
     }
 
+    /// When the task finished or failed (station time, s), or now if it has not ended: how
+    /// long a run took, though the dashboard stayed open after it.
+    pub fn task_ended_at(&self) -> f64 {
+        let s = lock(&self.station);
+        s.log_book()
+            .lines()
+            .iter()
+            .rev()
+            .find(|l| {
+                l.source == "runtime"
+                    && (l.text == "task finished" || l.text.starts_with("task failed"))
+            })
+            .map_or(s.now(), |l| l.t)
+    }
+
+    /// Where this run's results come from (the stamp every file it writes carries).
+    pub fn provenance(&self) -> crate::provenance::Stamp {
+        lock(&self.station).provenance().as_ref().clone()
+    }
+
+    /// The robot.
+    pub fn model(&self) -> Arc<crate::kin::RobotModel> {
+        lock(&self.station).model().clone()
+    }
+
+    /// What the script's checks reported so far: criteria, tables, figures.
+    pub fn report(&self) -> report::Report {
+        lock(&self.station).report().clone()
+    }
+
+    /// A fresh frame and the blocks vision finds in it (the camera's view of a run's end);
+    /// None when the station has no camera.
+    pub fn detect_blocks(
+        &self,
+    ) -> Option<Result<Vec<crate::vision::blocks::BlockDetection>, crate::vision::error::VisionError>>
+    {
+        let mut s = lock(&self.station);
+        let now = s.now();
+        let v = s.vision_mut()?;
+        Some(v.detect_blocks(now).map(|()| v.blocks().to_vec()))
+    }
+
     /// One tick of station time (s).
     pub fn tick(&self) -> f64 {
         self.opts.tick
