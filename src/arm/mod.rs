@@ -1,5 +1,7 @@
-//! The arm abstraction: a small trait that the simulator, the Lite 6 driver and test fakes
-//! implement, and the safety layer that wraps any of them (joint angles in rad, speeds in rad/s).
+//! The arm abstraction: a small trait of motion and state that the simulator, the Lite 6 and
+//! RX200 drivers and the test fakes implement, the capabilities only some of them have as small
+//! traits of their own, the safety layer that wraps any of them, and the session's journal
+//! outside it (joint angles in rad, speeds in rad/s).
 
 pub mod dynamixel;
 pub mod fake;
