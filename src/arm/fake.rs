@@ -101,11 +101,7 @@ impl Arm for RecordingArm {
 impl GripperDrive for RecordingArm {
     fn grip(&mut self, cmd: GripperCommand) -> Result<(), ArmError> {
         self.record(Call::Gripper(cmd));
-        self.gripper = match cmd {
-            GripperCommand::Open => GripperState::Open,
-            GripperCommand::Close => GripperState::Closed,
-            GripperCommand::Stop => GripperState::Stopped,
-        };
+        self.gripper = cmd.goal();
         Ok(())
     }
 }

@@ -56,6 +56,17 @@ pub enum GripperCommand {
     Stop,
 }
 
+impl GripperCommand {
+    /// The state the gripper ends in once the command is done.
+    pub fn goal(self) -> GripperState {
+        match self {
+            GripperCommand::Open => GripperState::Open,
+            GripperCommand::Close => GripperState::Closed,
+            GripperCommand::Stop => GripperState::Stopped,
+        }
+    }
+}
+
 /// A snapshot of the arm.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ArmState {

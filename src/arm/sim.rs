@@ -329,11 +329,7 @@ impl GripperDrive for SimArm {
                 self.gripper_goal = GripperState::Stopped;
             }
             GripperCommand::Open | GripperCommand::Close => {
-                self.gripper_goal = if cmd == GripperCommand::Open {
-                    GripperState::Open
-                } else {
-                    GripperState::Closed
-                };
+                self.gripper_goal = cmd.goal();
                 self.gripper = GripperState::Moving;
                 self.gripper_until = self.now + self.dwell;
                 if self.dwell == 0.0 {

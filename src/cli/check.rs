@@ -162,7 +162,7 @@ fn run_one(
         }
         // The callback runs every tick: the station is only asked when a bar is drawn.
         if progress.on {
-            let criteria = rt.report().criteria().len();
+            let criteria = rt.criteria_count();
             progress.show(name, criteria);
         }
     });

@@ -467,6 +467,12 @@ impl Runtime {
         lock(&self.station).model().clone()
     }
 
+    /// How many criteria the script's checks reported so far (asked every tick for the
+    /// progress bar: no copy of the report).
+    pub fn criteria_count(&self) -> usize {
+        lock(&self.station).report().criteria().len()
+    }
+
     /// What the script's checks reported so far: criteria, tables, figures.
     pub fn report(&self) -> report::Report {
         lock(&self.station).report().clone()

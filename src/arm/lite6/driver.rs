@@ -545,11 +545,7 @@ impl GripperDrive for Lite6Arm {
             }
             GripperCommand::Open | GripperCommand::Close => {
                 l.gripper = GripperState::Moving;
-                l.gripper_goal = if cmd == GripperCommand::Open {
-                    GripperState::Open
-                } else {
-                    GripperState::Closed
-                };
+                l.gripper_goal = cmd.goal();
                 l.gripper_at = Instant::now();
             }
         }
