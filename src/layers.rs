@@ -40,6 +40,8 @@ const LAYERS: &[(&str, u8)] = &[
     ("runtime::snapshot", 8),
     ("runtime::vision_worker", 8),
     ("runtime::perception", 8),
+    ("runtime::task_control", 8),
+    ("runtime::link", 8),
     // 9 sessions.
     ("session", 9),
     // 10 Lua.

@@ -9,8 +9,10 @@ pub mod builder;
 pub mod estop;
 pub mod exit_code;
 pub mod job;
+pub mod link;
 pub mod log_book;
 pub mod perception;
+mod probe;
 mod recording;
 mod reloading;
 pub mod report;
@@ -20,6 +22,7 @@ pub mod signals;
 pub mod snapshot;
 pub mod station;
 mod task;
+pub mod task_control;
 mod tick;
 pub mod vision_worker;
 
@@ -31,6 +34,7 @@ use crate::script::worker::{Reply, ScriptThread};
 use crate::script::{HostOptions, ScriptError, ScriptHost, Step};
 use estop::EstopLine;
 use log_book::Level;
+pub use probe::Probe;
 use station::{Station, Wait};
 use std::collections::{BTreeMap, VecDeque};
 use std::path::PathBuf;
@@ -396,9 +400,14 @@ impl Runtime {
         lock(&self.station).take_unprinted()
     }
 
-    /// The shared station (lock it briefly; never across [`Runtime::step`]).
-    pub fn station(&self) -> &Arc<Mutex<Station>> {
+    /// The shared station (the runtime's own; API tables reach it through their handles).
+    pub(crate) fn station(&self) -> &Arc<Mutex<Station>> {
         &self.station
+    }
+
+    /// A read-only look at the station for a thread beside the loop (a test, a monitor).
+    pub fn probe(&self) -> Probe {
+        Probe::new(self.station.clone())
     }
 
     /// The e-stop line, for threads that must stop the arm whatever the script does (the

@@ -451,10 +451,11 @@ pub(crate) fn sandbox(lua: &Lua, link: Link) -> mlua::Result<()> {
     })?;
     g.set("load", safe_load)?;
     let ctl = link.control().clone();
+    let log = link.handle::<crate::runtime::link::Logging>();
     let print = lua.create_function(move |lua, args: mlua::Variadic<Value>| {
         let text = api::join_values(lua, &args)?;
         let at = api::caller_location(lua);
-        link.lock()
+        log.lock()
             .map_err(api::poisoned)?
             .log(crate::runtime::log_book::Level::Info, at, text);
         Ok(())

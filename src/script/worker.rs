@@ -58,7 +58,7 @@ impl ScriptThread {
         std::thread::Builder::new()
             .name("lua".into())
             .spawn(move || {
-                host.control().register_lua_thread();
+                super::control::register_lua_thread(host.control());
                 serve(host, inbox, outbox)
             })
             .map_err(|e| ScriptError::new(format!("cannot start the script's thread: {e}")))?;

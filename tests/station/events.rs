@@ -119,18 +119,14 @@ fn the_ground_truth_is_refused_while_an_event_runs() {
     let dir = tempfile::tempdir().unwrap();
     let script = dir.path().join("peek.lua");
     std::fs::write(&script, "local b = world.blocks()\n").unwrap();
-    let (mut rt, _) = common::sim_station(
-        &script,
-        dir.path(),
-        Vec::new(),
-        armlab::sim::noise::NoiseModel::OFF,
-        1,
-        &[],
-    );
-    rt.station()
-        .lock()
-        .unwrap()
-        .set_event(Some("to_the_sky".into()));
+    let mut rt = common::bare_station(&script)
+        .world(true)
+        .pace(armlab::runtime::Pace::Max)
+        .data_dir(dir.path())
+        .pieces(armlab::runtime::builder::Pieces::Given(Vec::new()))
+        .event("to_the_sky")
+        .build()
+        .unwrap();
     rt.start();
     match rt.run_until_done(5.0, |_| {}) {
         armlab::runtime::TaskStatus::Failed(e) => {

@@ -4,7 +4,7 @@
 //! the arm within one tick and ends the task; the watchdog's error cannot be caught.
 
 use crate::common;
-use armlab::arm::{Arm, ArmMode};
+use armlab::arm::ArmMode;
 use armlab::runtime::{Pace, Runtime, TaskStatus};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -67,18 +67,15 @@ fn run_to_end(path: &Path, limit: Duration) -> (Runtime, Duration) {
 
 /// The log's texts, a line each.
 fn log_text(rt: &Runtime) -> String {
-    rt.station()
-        .lock()
-        .unwrap()
-        .log_book()
-        .lines()
+    rt.probe()
+        .log_lines()
         .iter()
         .map(|l| l.text.clone() + "\n")
         .collect()
 }
 
 fn arm_state(rt: &Runtime) -> armlab::arm::ArmState {
-    rt.station().lock().unwrap().arm().state()
+    rt.probe().arm_state()
 }
 
 #[test]

@@ -89,13 +89,7 @@ fn the_script_recovers_the_simulated_lens() {
     assert!(said.contains("using the saved intrinsics"), "{said}");
     rt2.start();
     assert_eq!(rt2.run_until_done(10.0, |_| {}), TaskStatus::Finished);
-    let frame_k = rt2
-        .station()
-        .lock()
-        .unwrap()
-        .vision()
-        .and_then(|v| v.frame().map(|f| f.intrinsics))
-        .unwrap();
+    let frame_k = rt2.probe().frame_intrinsics().unwrap();
     assert_eq!(frame_k, fit.intrinsics);
 }
 

@@ -38,7 +38,7 @@ log.info("views " .. calib.views())
         1,
         &[],
     );
-    let station = rt.station().clone();
+    let probe = rt.probe();
     let done = Arc::new(AtomicBool::new(false));
     // What a second thread saw while holding the station: (waits on a running job, waits on a
     // frame still being made).
@@ -47,14 +47,14 @@ log.info("views " .. calib.views())
         let (done, seen) = (done.clone(), seen.clone());
         std::thread::spawn(move || {
             while !done.load(Ordering::Relaxed) {
-                if let Ok(s) = station.lock() {
-                    let mut seen = seen.lock().unwrap();
-                    match s.wait() {
-                        Some(Wait::Job) if !s.job_done() => seen.0 += 1,
-                        Some(Wait::Camera) => seen.1 += 1,
-                        _ => {}
-                    }
+                let (wait, job_done) = probe.waiting();
+                let mut seen = seen.lock().unwrap();
+                match wait {
+                    Some(Wait::Job) if !job_done => seen.0 += 1,
+                    Some(Wait::Camera) => seen.1 += 1,
+                    _ => {}
                 }
+                drop(seen);
                 std::thread::sleep(std::time::Duration::from_micros(200));
             }
         })

@@ -34,9 +34,8 @@ fn sim_arm() -> Box<dyn Arm> {
 }
 
 fn log_text(rt: &Runtime) -> String {
-    let s = rt.station().lock().unwrap();
-    s.log_book()
-        .lines()
+    rt.probe()
+        .log_lines()
         .iter()
         .map(|l| format!("{} {}: {}\n", l.level.label(), l.source, l.text))
         .collect()
@@ -163,17 +162,17 @@ fn estop_during_a_long_move_halts_within_one_tick() {
     for _ in 0..100 {
         rt.step();
     }
-    assert!(rt.station().lock().unwrap().arm().state().moving);
+    assert!(rt.probe().arm_state().moving);
     tx.send(Event::Estop("space pressed".into())).unwrap();
     rt.step();
-    let held = rt.station().lock().unwrap().arm().state();
+    let held = rt.probe().arm_state();
     assert!(!held.moving && held.mode == ArmMode::Stopped);
     assert_eq!(rt.status(), &TaskStatus::Stopped("space pressed".into()));
     for _ in 0..50 {
         rt.step();
     }
     assert_eq!(
-        rt.station().lock().unwrap().arm().state().joints,
+        rt.probe().arm_state().joints,
         held.joints,
         "the arm stays put"
     );
@@ -331,8 +330,7 @@ fn same_script_same_trajectory_bit_for_bit() {
         rt.start();
         let mut samples: Vec<u64> = Vec::new();
         rt.run_until_done(100.0, |rt| {
-            let s = rt.station().lock().unwrap();
-            samples.extend(s.arm().state().joints.iter().map(|v| v.to_bits()));
+            samples.extend(rt.probe().arm_state().joints.iter().map(|v| v.to_bits()));
         });
         samples
     };
@@ -735,9 +733,7 @@ fn a_key_handler_may_not_move_the_arm_nor_resume_the_task() {
     let mut rt = runtime(&script, sim_arm(), false);
     let tx = rt.sender();
     rt.start();
-    step_until(&mut rt, |rt| {
-        rt.station().lock().unwrap().arm().state().moving
-    });
+    step_until(&mut rt, |rt| rt.probe().arm_state().moving);
     for key in ["m", "x", "j"] {
         tx.send(Event::Action(armlab::runtime::Action::ScriptKey {
             key: key.into(),
@@ -761,6 +757,6 @@ fn a_key_handler_may_not_move_the_arm_nor_resume_the_task() {
     );
     assert!(log.contains("move_j returned; moving=false"), "{log}");
     assert!(log.contains("in a coroutine: false"), "{log}");
-    let q = rt.station().lock().unwrap().arm().state().joints;
+    let q = rt.probe().arm_state().joints;
     assert!((q[0] - 1.2).abs() < 1e-3, "only the task's move ran: {q:?}");
 }

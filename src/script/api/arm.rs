@@ -1,12 +1,13 @@
 //! `arm`: read the arm, command it (every command through the safety layer), and the
 //! primitives the prelude's waiting wrappers (`move_j`, `move_to`, `move_line`, `gripper`) use.
 
+use super::InTask;
 use super::{Misuse, add, misuse, numbers, poisoned, pose_from, pose_to};
 use crate::arm::{Arm, ArmError, ArmMode, GripperCommand, GripperState, Needs, VendorInfo};
 use crate::kin::pose::{Frame, rotation_angle_between};
 use crate::kin::{EndPoint, FkMethod, Joints};
-use crate::runtime::station::{Segment, Station, Wait};
-use crate::script::control::Link;
+use crate::runtime::link::{Handle, Held, Motion};
+use crate::runtime::station::{Segment, Wait};
 use crate::script::failure::{Failure, Kind};
 use mlua::{Lua, MultiValue, Table, Value};
 use nalgebra::UnitQuaternion;
@@ -58,7 +59,7 @@ fn opt_bool(opts: &Option<Table>, key: &str, default: bool) -> bool {
 }
 
 /// Speed and acceleration from the options or the station's defaults.
-fn speed_accel(s: &Station, opts: &Option<Table>) -> Result<(f64, f64), Misuse> {
+fn speed_accel(s: &Held<'_, Motion>, opts: &Option<Table>) -> Result<(f64, f64), Misuse> {
     Ok((
         opt_number(opts, "speed")?.unwrap_or(s.motion().speed),
         opt_number(opts, "accel")?.unwrap_or(s.motion().accel),
@@ -68,7 +69,7 @@ fn speed_accel(s: &Station, opts: &Option<Table>) -> Result<(f64, f64), Misuse> 
 /// Starts a joint move to `q` through the safety layer and makes the task wait for it.
 fn start_move(
     lua: &Lua,
-    s: &mut Station,
+    s: &mut Held<'_, Motion>,
     q: &[f64],
     opts: &Option<Table>,
 ) -> mlua::Result<MultiValue> {
@@ -94,7 +95,7 @@ fn end_point(opts: &Option<Table>) -> EndPoint {
     }
 }
 
-pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
+pub(super) fn install(lua: &Lua, station: Handle<Motion>) -> mlua::Result<()> {
     let t = lua.create_table()?;
     // Reading the arm.
     add(lua, &t, "joints", &station, joints)?;
@@ -117,13 +118,13 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
 }
 
 /// `arm.joints()`: the joint angles (rad).
-fn joints(lua: &Lua, st: &Link, (): ()) -> mlua::Result<Table> {
+fn joints(lua: &Lua, st: &Handle<Motion>, (): ()) -> mlua::Result<Table> {
     let s = st.lock().map_err(poisoned)?;
     lua.create_sequence_from(s.arm().state().joints.to_vec())
 }
 
 /// `arm.state()`: joints, velocities, moving, mode, gripper, fault, backend.
-fn state(lua: &Lua, st: &Link, (): ()) -> mlua::Result<Table> {
+fn state(lua: &Lua, st: &Handle<Motion>, (): ()) -> mlua::Result<Table> {
     let s = st.lock().map_err(poisoned)?;
     let a = s.arm().state();
     let out = lua.create_table()?;
@@ -141,7 +142,7 @@ fn state(lua: &Lua, st: &Link, (): ()) -> mlua::Result<Table> {
 }
 
 /// `arm.pose(opts)`: where the tool (or flange) is (mm, rad).
-fn pose(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result<Table> {
+fn pose(lua: &Lua, st: &Handle<Motion>, opts: Option<Table>) -> mlua::Result<Table> {
     let s = st.lock().map_err(poisoned)?;
     let at = end_point(&opts);
     // Where the tool is: with a fitted sag model, where the arm really is for the
@@ -158,7 +159,11 @@ fn pose(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result<Table> {
 }
 
 /// `arm._move_j(q, opts)`: starts a joint move.
-fn move_j(lua: &Lua, st: &Link, (q, opts): (Value, Option<Table>)) -> mlua::Result<MultiValue> {
+fn move_j(
+    lua: &Lua,
+    st: &Handle<Motion>,
+    (q, opts): (Value, Option<Table>),
+) -> mlua::Result<MultiValue> {
     let mut s = st
         .lock_in_task(lua, "arm.move_j")
         .map_err(|e| misuse(lua, e))?;
@@ -171,7 +176,11 @@ fn move_j(lua: &Lua, st: &Link, (q, opts): (Value, Option<Table>)) -> mlua::Resu
 }
 
 /// `arm._move_to(pose, opts)`: starts a joint move to the IK solution nearest the arm.
-fn move_to(lua: &Lua, st: &Link, (pose, opts): (Value, Option<Table>)) -> mlua::Result<MultiValue> {
+fn move_to(
+    lua: &Lua,
+    st: &Handle<Motion>,
+    (pose, opts): (Value, Option<Table>),
+) -> mlua::Result<MultiValue> {
     let mut s = st
         .lock_in_task(lua, "arm.move_to")
         .map_err(|e| misuse(lua, e))?;
@@ -199,7 +208,7 @@ fn move_to(lua: &Lua, st: &Link, (pose, opts): (Value, Option<Table>)) -> mlua::
 /// `arm._move_line(pose, opts)`: plans a straight tool line, checks every step, starts it.
 fn move_line(
     lua: &Lua,
-    st: &Link,
+    st: &Handle<Motion>,
     (pose, opts): (Value, Option<Table>),
 ) -> mlua::Result<MultiValue> {
     let mut s = st
@@ -263,7 +272,7 @@ fn move_line(
 }
 
 /// `arm._gripper(cmd)`: "open", "close" or "stop".
-fn gripper(lua: &Lua, st: &Link, cmd: String) -> mlua::Result<MultiValue> {
+fn gripper(lua: &Lua, st: &Handle<Motion>, cmd: String) -> mlua::Result<MultiValue> {
     let mut s = st
         .lock_in_task(lua, "arm.gripper")
         .map_err(|e| misuse(lua, e))?;
@@ -288,7 +297,7 @@ fn gripper(lua: &Lua, st: &Link, cmd: String) -> mlua::Result<MultiValue> {
 }
 
 /// `arm.stop()`: stops the arm (allowed from anywhere).
-fn stop(_: &Lua, st: &Link, (): ()) -> mlua::Result<()> {
+fn stop(_: &Lua, st: &Handle<Motion>, (): ()) -> mlua::Result<()> {
     let mut s = st.lock().map_err(poisoned)?;
     s.clear_moves();
     s.arm_mut().stop();
@@ -296,7 +305,7 @@ fn stop(_: &Lua, st: &Link, (): ()) -> mlua::Result<()> {
 }
 
 /// `arm.teach(on)`: free-drive on or off.
-fn teach(lua: &Lua, st: &Link, on: bool) -> mlua::Result<()> {
+fn teach(lua: &Lua, st: &Handle<Motion>, on: bool) -> mlua::Result<()> {
     let mut s = st
         .lock_in_task(lua, "arm.teach")
         .map_err(|e| misuse(lua, e))?;
@@ -308,7 +317,7 @@ fn teach(lua: &Lua, st: &Link, on: bool) -> mlua::Result<()> {
 }
 
 /// `arm.set_joints(q)`: moves the arm by hand to `q` (the simulator's free drive).
-fn set_joints(lua: &Lua, st: &Link, q: Value) -> mlua::Result<()> {
+fn set_joints(lua: &Lua, st: &Handle<Motion>, q: Value) -> mlua::Result<()> {
     let mut s = st
         .lock_in_task(lua, "arm.set_joints")
         .map_err(|e| misuse(lua, e))?;
@@ -321,7 +330,7 @@ fn set_joints(lua: &Lua, st: &Link, q: Value) -> mlua::Result<()> {
 }
 
 /// `arm.jog(v)`: joint velocities (rad/s) until the next jog or stop.
-fn jog(lua: &Lua, st: &Link, v: Value) -> mlua::Result<()> {
+fn jog(lua: &Lua, st: &Handle<Motion>, v: Value) -> mlua::Result<()> {
     let mut s = st
         .lock_in_task(lua, "arm.jog")
         .map_err(|e| misuse(lua, e))?;
@@ -335,7 +344,7 @@ fn jog(lua: &Lua, st: &Link, v: Value) -> mlua::Result<()> {
 /// the arm has no vendor controller (`none` says so), or the question failed on the wire.
 fn ask_vendor<T>(
     lua: &Lua,
-    st: &Link,
+    st: &Handle<Motion>,
     none: &str,
     ask: impl FnOnce(&mut dyn VendorInfo) -> Result<T, ArmError>,
     to_lua: impl FnOnce(T) -> mlua::Result<Value>,
@@ -353,7 +362,7 @@ fn ask_vendor<T>(
 }
 
 /// `arm.calibration()`: the controller's kinematic calibration rows.
-fn calibration(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
+fn calibration(lua: &Lua, st: &Handle<Motion>, (): ()) -> mlua::Result<(Value, Value)> {
     ask_vendor(
         lua,
         st,
@@ -370,7 +379,7 @@ fn calibration(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
 }
 
 /// `arm.firmware_dh()`: the DH list the controller reports.
-fn firmware_dh(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
+fn firmware_dh(lua: &Lua, st: &Handle<Motion>, (): ()) -> mlua::Result<(Value, Value)> {
     ask_vendor(
         lua,
         st,
@@ -381,7 +390,7 @@ fn firmware_dh(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
 }
 
 /// `arm.vendor_fk(q)`: the controller's own FK of `q`.
-fn vendor_fk(lua: &Lua, st: &Link, q: Value) -> mlua::Result<(Value, Value)> {
+fn vendor_fk(lua: &Lua, st: &Handle<Motion>, q: Value) -> mlua::Result<(Value, Value)> {
     let n = st.lock().map_err(poisoned)?.model().joints();
     let q = numbers(&q, "arm.vendor_fk", Some(n)).map_err(|e| misuse(lua, e))?;
     ask_vendor(
@@ -434,7 +443,7 @@ struct NoLine(String);
 
 /// The sag model a Cartesian move aims with: the station's fitted one, unless the call says
 /// `compensated = false`.
-fn aim(s: &Station, opts: &Option<Table>) -> Option<crate::kin::sag::SagModel> {
+fn aim(s: &Held<'_, Motion>, opts: &Option<Table>) -> Option<crate::kin::sag::SagModel> {
     if !opt_bool(opts, "compensated", true) {
         return None;
     }
@@ -442,7 +451,7 @@ fn aim(s: &Station, opts: &Option<Table>) -> Option<crate::kin::sag::SagModel> {
 }
 
 fn plan_line(
-    s: &Station,
+    s: &Held<'_, Motion>,
     goal: &Frame,
     at: EndPoint,
     step: f64,

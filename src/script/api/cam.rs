@@ -1,12 +1,12 @@
 //! `cam` and `calib`: frames, tags, pixel ↔ world, images for people, and the calibration from
 //! the board's AprilTags (saved atomically under the data directory).
 
+use super::InTask;
 use super::{add, add_heavy, misuse, poisoned};
 use crate::camera::model::project;
 use crate::runtime::job::JobOutput;
+use crate::runtime::link::{Handle, Held, Perception};
 use crate::runtime::perception::VisionState;
-use crate::runtime::station::Station;
-use crate::script::control::Link;
 use crate::script::failure::{Failure, Kind};
 use crate::vision::error::VisionError;
 use crate::vision::geometry::{DepthFill, corrected_depth, pixel_to_world};
@@ -83,14 +83,14 @@ fn fill_of(opts: &Option<Table>) -> DepthFill {
 
 /// The station's camera state with a current frame, or why there is none: the preamble of
 /// every call that reads a frame (each then fails in its own documented way).
-fn framed(s: &mut Station) -> Result<&mut VisionState, Failure> {
+fn framed<'a>(s: &'a mut Held<'_, Perception>) -> Result<&'a mut VisionState, Failure> {
     let now = s.now();
     let v = s.vision_mut().ok_or_else(Failure::no_camera)?;
     ensure_frame(v, now)?;
     Ok(v)
 }
 
-pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
+pub(super) fn install(lua: &Lua, station: Handle<Perception>) -> mlua::Result<()> {
     let cam = lua.create_table()?;
     add(lua, &cam, "_capture", &station, cam_capture)?;
     add(lua, &cam, "_frame", &station, cam_frame)?;
@@ -133,7 +133,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
 }
 
 /// The Lua function `cam._capture`.
-fn cam_capture(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
+fn cam_capture(lua: &Lua, st: &Handle<Perception>, (): ()) -> mlua::Result<MultiValue> {
     let mut s = st
         .lock_in_task(lua, "cam.frame")
         .map_err(|e| misuse(lua, e))?;
@@ -153,7 +153,7 @@ fn cam_capture(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
 }
 
 /// The Lua function `cam._frame`.
-fn cam_frame(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
+fn cam_frame(lua: &Lua, st: &Handle<Perception>, (): ()) -> mlua::Result<(Value, Value)> {
     let mut s = st.lock().map_err(poisoned)?;
     let v = match framed(&mut s) {
         Ok(v) => v,
@@ -173,7 +173,7 @@ fn cam_frame(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
 }
 
 /// The Lua function `cam.tags`.
-fn cam_tags(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
+fn cam_tags(lua: &Lua, st: &Handle<Perception>, (): ()) -> mlua::Result<(Value, Value)> {
     let mut s = st.lock().map_err(poisoned)?;
     let v = match framed(&mut s) {
         Ok(v) => v,
@@ -199,7 +199,7 @@ fn cam_tags(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
 /// The Lua function `cam.pixel_to_world`.
 fn cam_pixel_to_world(
     lua: &Lua,
-    st: &Link,
+    st: &Handle<Perception>,
     (u, v, opts): (f64, f64, Option<Table>),
 ) -> mlua::Result<(Value, Value, Value)> {
     let mut s = st.lock().map_err(poisoned)?;
@@ -233,7 +233,7 @@ fn cam_pixel_to_world(
 /// The Lua function `cam.depth_at`.
 fn cam_depth_at(
     lua: &Lua,
-    st: &Link,
+    st: &Handle<Perception>,
     (u, v, opts): (f64, f64, Option<Table>),
 ) -> mlua::Result<(Value, Value)> {
     let mut s = st.lock().map_err(poisoned)?;
@@ -259,7 +259,7 @@ fn cam_depth_at(
 /// The Lua function `cam.world_to_pixel`.
 fn cam_world_to_pixel(
     lua: &Lua,
-    st: &Link,
+    st: &Handle<Perception>,
     (x, y, z): (f64, f64, f64),
 ) -> mlua::Result<(Value, Value)> {
     let s = st.lock().map_err(poisoned)?;
@@ -286,7 +286,7 @@ fn cam_world_to_pixel(
 /// The Lua function `cam.save_image`.
 fn cam_save_image(
     lua: &Lua,
-    st: &Link,
+    st: &Handle<Perception>,
     (kind, name): (String, String),
 ) -> mlua::Result<(Value, Value)> {
     if !(name.ends_with(".png") && super::is_plain_file_name(&name)) {
@@ -374,7 +374,7 @@ fn cam_save_image(
 }
 
 /// The Lua function `calib._from_tags`.
-fn calib_from_tags(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
+fn calib_from_tags(lua: &Lua, st: &Handle<Perception>, (): ()) -> mlua::Result<(Value, Value)> {
     let mut s = st.lock().map_err(poisoned)?;
     let data_dir = s.data_dir().to_path_buf();
     let stamp = s.provenance().clone();
@@ -428,7 +428,11 @@ fn calib_from_tags(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)>
 }
 
 /// `calib.checkerboard(opts)`, started: the corner search handed to a job.
-fn calib_checkerboard(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result<(Value, Value)> {
+fn calib_checkerboard(
+    lua: &Lua,
+    st: &Handle<Perception>,
+    opts: Option<Table>,
+) -> mlua::Result<(Value, Value)> {
     let pattern = pattern_from(lua, opts.as_ref())?;
     let mut s = st
         .lock_in_task(lua, "calib.checkerboard")
@@ -449,7 +453,11 @@ fn calib_checkerboard(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result
 }
 
 /// `calib.checkerboard(opts)`, finished: the view kept, and how many there are.
-fn calib_checkerboard_result(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
+fn calib_checkerboard_result(
+    lua: &Lua,
+    st: &Handle<Perception>,
+    (): (),
+) -> mlua::Result<(Value, Value)> {
     let mut s = st.lock().map_err(poisoned)?;
     let found = match s.take_job("checkerboard search") {
         Ok(JobOutput::Corners(r)) => r.map_err(|e| Failure::of_vision(Kind::Vision, e)),
@@ -484,7 +492,7 @@ fn calib_checkerboard_result(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Valu
 }
 
 /// The Lua function `calib.views`.
-fn calib_views(_: &Lua, st: &Link, clear: Option<bool>) -> mlua::Result<usize> {
+fn calib_views(_: &Lua, st: &Handle<Perception>, clear: Option<bool>) -> mlua::Result<usize> {
     let mut s = st.lock().map_err(poisoned)?;
     let Some(vs) = s.vision_mut() else {
         return Ok(0);
@@ -496,7 +504,11 @@ fn calib_views(_: &Lua, st: &Link, clear: Option<bool>) -> mlua::Result<usize> {
 }
 
 /// `calib.intrinsics(opts)`, started: calibrateCamera over the views handed to a job.
-fn calib_intrinsics_start(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result<MultiValue> {
+fn calib_intrinsics_start(
+    lua: &Lua,
+    st: &Handle<Perception>,
+    opts: Option<Table>,
+) -> mlua::Result<MultiValue> {
     let drop_above: Option<f64> = opts
         .as_ref()
         .and_then(|o| o.get::<Option<f64>>("drop_above_px").ok().flatten());
@@ -532,7 +544,7 @@ fn calib_intrinsics_start(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Re
 /// `calib.intrinsics(opts)`, finished: the fit, compared, saved unless `opts.save == false`.
 fn calib_intrinsics_result(
     lua: &Lua,
-    st: &Link,
+    st: &Handle<Perception>,
     opts: Option<Table>,
 ) -> mlua::Result<(Value, Value)> {
     // As before: saved unless `save = false` is given.
@@ -612,7 +624,7 @@ fn calib_intrinsics_result(
 }
 
 /// The Lua function `calib._fit_depth`.
-fn calib_fit_depth(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
+fn calib_fit_depth(lua: &Lua, st: &Handle<Perception>, (): ()) -> mlua::Result<(Value, Value)> {
     let mut s = st.lock().map_err(poisoned)?;
     let now = s.now();
     let scale = s.depth_scale();
@@ -644,7 +656,7 @@ fn calib_fit_depth(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)>
 }
 
 /// The Lua function `calib.extrinsics`.
-fn calib_extrinsics(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
+fn calib_extrinsics(lua: &Lua, st: &Handle<Perception>, (): ()) -> mlua::Result<(Value, Value)> {
     let s = st.lock().map_err(poisoned)?;
     match s.vision().and_then(|v| v.calibration()) {
         Some(c) => {
@@ -660,7 +672,11 @@ fn calib_extrinsics(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)
 }
 
 /// The Lua function `calib.reprojection_error`.
-fn calib_reprojection_error(lua: &Lua, st: &Link, (): ()) -> mlua::Result<(Value, Value)> {
+fn calib_reprojection_error(
+    lua: &Lua,
+    st: &Handle<Perception>,
+    (): (),
+) -> mlua::Result<(Value, Value)> {
     let s = st.lock().map_err(poisoned)?;
     match s.vision().and_then(|v| v.calibration()) {
         Some(c) => Ok((Value::Number(c.rms_px), Value::Nil)),

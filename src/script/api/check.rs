@@ -3,14 +3,14 @@
 //! and raw-data CSV files for the report. `armlab check` prints them, writes the report, and
 //! sets the exit code.
 
+use super::InTask;
 use super::limits::{CHECK_CRITERIA_MAX, CHECK_TABLES_BYTES_MAX, CHECK_TEXT_MAX, bounded, room};
 use super::{Misuse, Text, add, add_heavy, is_plain_file_name, misuse, poisoned};
 use crate::report::plot;
 use crate::runtime::job::JobOutput;
+use crate::runtime::link::{Checks, Handle, Held};
 use crate::runtime::log_book::Level;
 use crate::runtime::report::{Criterion, ReportTable};
-use crate::runtime::station::Station;
-use crate::script::control::Link;
 use crate::script::failure::{Failure, Kind};
 use mlua::{IntoLuaMulti, Lua, MultiValue, Table, Value};
 use std::path::{Path, PathBuf};
@@ -260,7 +260,7 @@ fn read_figure(lua: &Lua, kind: &str, spec: &Table) -> mlua::Result<Figure> {
 }
 
 /// Where a figure or CSV named `name` goes (the data directory), or a misuse error.
-fn report_file(lua: &Lua, s: &Station, name: &str, ext: &str) -> mlua::Result<PathBuf> {
+fn report_file(lua: &Lua, s: &Held<'_, Checks>, name: &str, ext: &str) -> mlua::Result<PathBuf> {
     if !(name.ends_with(ext) && is_plain_file_name(name)) {
         return Err(misuse(
             lua,
@@ -299,7 +299,7 @@ fn rows_of(rows: &[Table]) -> mlua::Result<Vec<Vec<String>>> {
         .collect()
 }
 
-pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
+pub(super) fn install(lua: &Lua, station: Handle<Checks>) -> mlua::Result<()> {
     let check = lua.create_table()?;
     add(lua, &check, "criterion", &station, check_criterion)?;
     add_heavy(
@@ -319,7 +319,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
 /// The Lua function `check.criterion`.
 fn check_criterion(
     lua: &Lua,
-    st: &Link,
+    st: &Handle<Checks>,
     (name, pass, measured, threshold, meaning): (String, Option<bool>, Text, Text, Option<Text>),
 ) -> mlua::Result<()> {
     let text = |what: &str, t: String| bounded(lua, what, t, CHECK_TEXT_MAX);
@@ -354,7 +354,7 @@ fn check_criterion(
 /// `check.figure(kind, file, spec)`, started: the figure read and handed to a job to draw.
 fn check_figure(
     lua: &Lua,
-    st: &Link,
+    st: &Handle<Checks>,
     (kind, file, spec): (String, String, Table),
 ) -> mlua::Result<MultiValue> {
     let figure = read_figure(lua, &kind, &spec)?;
@@ -378,7 +378,7 @@ fn check_figure(
 }
 
 /// `check.figure(kind, file, spec)`, finished: whether the figure was written.
-fn check_job_result(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
+fn check_job_result(lua: &Lua, st: &Handle<Checks>, (): ()) -> mlua::Result<MultiValue> {
     let result = match st.lock().map_err(poisoned)?.take_job("figure") {
         Ok(JobOutput::Figure(r)) => r.map_err(|e| e.to_string()),
         Ok(other) => Err(other.unexpected("a figure").to_string()),
@@ -393,7 +393,11 @@ fn check_job_result(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
 }
 
 /// The Lua function `check.caption`.
-fn check_caption(lua: &Lua, st: &Link, (file, caption): (String, Text)) -> mlua::Result<()> {
+fn check_caption(
+    lua: &Lua,
+    st: &Handle<Checks>,
+    (file, caption): (String, Text),
+) -> mlua::Result<()> {
     let caption = caption.0;
     let mut s = st.lock().map_err(poisoned)?;
     report_file(lua, &s, &file, ".png")?;
@@ -404,7 +408,7 @@ fn check_caption(lua: &Lua, st: &Link, (file, caption): (String, Text)) -> mlua:
 /// The Lua function `check.csv`.
 fn check_csv(
     lua: &Lua,
-    st: &Link,
+    st: &Handle<Checks>,
     (file, header, rows): (String, Vec<String>, Vec<Table>),
 ) -> mlua::Result<MultiValue> {
     let s = st.lock().map_err(poisoned)?;
@@ -434,7 +438,7 @@ fn check_csv(
 /// The Lua function `check.table`.
 fn check_table(
     lua: &Lua,
-    st: &Link,
+    st: &Handle<Checks>,
     (title, header, rows): (String, Vec<String>, Vec<Table>),
 ) -> mlua::Result<()> {
     let table = ReportTable {

@@ -3,7 +3,7 @@
 
 use super::limits::{DASH_KEYS_MAX, DASH_NAME_MAX, DASH_VALUE_MAX, DASH_VALUES_MAX, bounded, room};
 use super::{join_values, misuse, poisoned};
-use crate::script::control::Link;
+use crate::runtime::link::{Handle, Panel};
 use mlua::{Function, Lua, Value};
 
 /// Name of the global table holding the key handlers (not part of the API).
@@ -12,7 +12,7 @@ pub const HANDLERS: &str = "__armlab_dash_handlers";
 /// Keys the dashboard itself uses; scripts cannot take them.
 pub const RESERVED: [&str; 9] = [" ", "r", "p", "o", "c", "t", "q", "v", "?"];
 
-pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
+pub(super) fn install(lua: &Lua, station: Handle<Panel>) -> mlua::Result<()> {
     let handlers = lua.create_table()?;
     lua.globals().set(HANDLERS, handlers.clone())?;
     let t = lua.create_table()?;

@@ -3,7 +3,7 @@
 //! the run's provenance stamp under `provenance` (which `data.load` leaves out again).
 
 use super::{add, is_plain_file_name, misuse, poisoned};
-use crate::script::control::Link;
+use crate::runtime::link::{Files, Handle};
 use crate::script::failure::{Failure, Kind};
 use mlua::{Lua, LuaSerdeExt, Table, Value};
 use std::path::PathBuf;
@@ -26,14 +26,19 @@ fn file_name(name: &str) -> Result<String, super::Misuse> {
     }
 }
 
-fn path_of(station: &Link, lua: &Lua, name: &str) -> mlua::Result<PathBuf> {
+fn path_of(station: &Handle<Files>, lua: &Lua, name: &str) -> mlua::Result<PathBuf> {
     let f = file_name(name).map_err(|e| misuse(lua, e))?;
     Ok(station.lock().map_err(poisoned)?.data_dir().join(f))
 }
 
 /// Writes `text` to `path` atomically: `true`, or `nil, err` with the failure also noted on
 /// the station (a task whose files were not written cannot end as finished).
-fn saved(lua: &Lua, st: &Link, path: &std::path::Path, text: &str) -> mlua::Result<(Value, Value)> {
+fn saved(
+    lua: &Lua,
+    st: &Handle<Files>,
+    path: &std::path::Path,
+    text: &str,
+) -> mlua::Result<(Value, Value)> {
     match crate::fsutil::write_atomic(path, text.as_bytes()) {
         Ok(()) => Ok((Value::Boolean(true), Value::Nil)),
         Err(e) => {
@@ -44,7 +49,7 @@ fn saved(lua: &Lua, st: &Link, path: &std::path::Path, text: &str) -> mlua::Resu
     }
 }
 
-pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
+pub(super) fn install(lua: &Lua, station: Handle<Files>) -> mlua::Result<()> {
     let t = lua.create_table()?;
     add(lua, &t, "save", &station, data_save)?;
     add(lua, &t, "load", &station, data_load)?;
@@ -54,7 +59,11 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
 }
 
 /// The Lua function `data.save`.
-fn data_save(lua: &Lua, st: &Link, (name, value): (String, Value)) -> mlua::Result<(Value, Value)> {
+fn data_save(
+    lua: &Lua,
+    st: &Handle<Files>,
+    (name, value): (String, Value),
+) -> mlua::Result<(Value, Value)> {
     let path = path_of(st, lua, &name)?;
     let json: serde_json::Value = lua.from_value(value).map_err(|e| {
         misuse(
@@ -79,7 +88,7 @@ fn data_save(lua: &Lua, st: &Link, (name, value): (String, Value)) -> mlua::Resu
 }
 
 /// The Lua function `data.load`.
-fn data_load(lua: &Lua, st: &Link, name: String) -> mlua::Result<(Value, Value)> {
+fn data_load(lua: &Lua, st: &Handle<Files>, name: String) -> mlua::Result<(Value, Value)> {
     let path = path_of(st, lua, &name)?;
     let text = match std::fs::read_to_string(&path) {
         Ok(t) => t,
@@ -109,7 +118,7 @@ fn data_load(lua: &Lua, st: &Link, name: String) -> mlua::Result<(Value, Value)>
 /// The Lua function `data.save_csv`.
 fn data_save_csv(
     lua: &Lua,
-    st: &Link,
+    st: &Handle<Files>,
     (name, rows): (String, Table),
 ) -> mlua::Result<(Value, Value)> {
     if !name.ends_with(".csv") {
@@ -153,7 +162,7 @@ fn data_save_csv(
 }
 
 /// The Lua function `data.exists`.
-fn data_exists(lua: &Lua, st: &Link, name: String) -> mlua::Result<bool> {
+fn data_exists(lua: &Lua, st: &Handle<Files>, name: String) -> mlua::Result<bool> {
     Ok(path_of(st, lua, &name)?.is_file())
 }
 

@@ -2,11 +2,11 @@
 //! headless output.
 
 use super::{caller_location, join_values, poisoned};
+use crate::runtime::link::{Handle, Logging};
 use crate::runtime::log_book::Level;
-use crate::script::control::Link;
 use mlua::{Lua, Value, Variadic};
 
-pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
+pub(super) fn install(lua: &Lua, station: Handle<Logging>) -> mlua::Result<()> {
     let t = lua.create_table()?;
     for (name, level) in [
         ("debug", Level::Debug),

@@ -16,6 +16,7 @@ mod volume;
 mod world;
 
 use crate::kin::Pose;
+use crate::runtime::link::{Handle, Held, LinkError, Modules};
 use crate::script::control::{ApiCall, Link};
 use mlua::{Lua, Table, Value};
 use std::path::{Path, PathBuf};
@@ -28,28 +29,37 @@ pub const TABLES: [&str; 12] = [
 
 /// Installs every table and `require` into `lua`.
 pub fn install(lua: &Lua, station: Link, script_dir: &Path, lib_dir: &Path) -> mlua::Result<()> {
-    let (model, workcell, aim) = {
-        let s = station.lock_any().map_err(poisoned)?;
-        (s.model().clone(), s.workcell().clone(), s.aim().clone())
-    };
-    arm::install(lua, station.clone())?;
-    kin::install(lua, model.clone(), aim)?;
-    time::install(lua, station.clone())?;
-    log::install(lua, station.clone())?;
-    config::install(lua, &model, &workcell)?;
-    data::install(lua, station.clone())?;
-    dash::install(lua, station.clone())?;
-    cam::install(lua, station.clone())?;
-    vision::install(lua, station.clone())?;
-    volume::install(lua, station.clone())?;
-    world::install(lua, station.clone())?;
-    check::install(lua, station.clone())?;
+    let fixed = station.fixtures().map_err(poisoned)?;
+    arm::install(lua, station.handle())?;
+    kin::install(lua, fixed.model.clone(), fixed.aim)?;
+    time::install(lua, station.handle())?;
+    log::install(lua, station.handle())?;
+    config::install(lua, &fixed.model, &fixed.workcell)?;
+    data::install(lua, station.handle())?;
+    dash::install(lua, station.handle())?;
+    cam::install(lua, station.handle())?;
+    vision::install(lua, station.handle())?;
+    volume::install(lua, station.handle())?;
+    world::install(lua, station.handle())?;
+    check::install(lua, station.handle())?;
     install_require(
         lua,
-        station,
+        station.handle(),
         script_dir.to_path_buf(),
         lib_dir.to_path_buf(),
     )
+}
+
+/// [`Handle::lock_for_task`] for the Lua code calling: the view for a call that moves the arm
+/// or waits (`what`), refused unless the caller is the task's own coroutine.
+pub(crate) trait InTask<V> {
+    fn lock_in_task(&self, lua: &Lua, what: &'static str) -> Result<Held<'_, V>, LinkError>;
+}
+
+impl<V> InTask<V> for Handle<V> {
+    fn lock_in_task(&self, lua: &Lua, what: &'static str) -> Result<Held<'_, V>, LinkError> {
+        self.lock_for_task(lua.current_thread().to_pointer(), what)
+    }
 }
 
 /// The error of a refused station lock (the task was stopped, or a re-entrant call) or of a
@@ -432,7 +442,7 @@ pub fn resolve_module(name: &str, script_dir: &Path, lib_dir: &Path) -> Option<P
 
 fn install_require(
     lua: &Lua,
-    station: Link,
+    station: Handle<Modules>,
     script_dir: PathBuf,
     lib_dir: PathBuf,
 ) -> mlua::Result<()> {

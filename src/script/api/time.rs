@@ -1,11 +1,12 @@
 //! `time`: the station clock (virtual in the simulator) and the primitive behind `time.sleep`.
 
+use super::InTask;
 use super::{misuse, poisoned};
+use crate::runtime::link::{Clock, Handle};
 use crate::runtime::station::Wait;
-use crate::script::control::Link;
 use mlua::{Lua, MultiValue, Value};
 
-pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
+pub(super) fn install(lua: &Lua, station: Handle<Clock>) -> mlua::Result<()> {
     let t = lua.create_table()?;
     let st = station.clone();
     t.set(

@@ -1,10 +1,11 @@
 //! `vision`: blocks on the board from the current camera frame and the calibration, and a debug
 //! picture of what the detector saw.
 
+use super::InTask;
 use super::{add, add_heavy, misuse, poisoned};
 use crate::runtime::job::JobOutput;
+use crate::runtime::link::{Handle, Perception};
 use crate::runtime::perception::VisionState;
-use crate::script::control::Link;
 use crate::script::failure::{Failure, Kind};
 use crate::vision::blocks::BlockDetection;
 use crate::vision::error::VisionError;
@@ -90,7 +91,7 @@ fn block_table(lua: &Lua, b: &BlockDetection) -> mlua::Result<Table> {
     Ok(t)
 }
 
-pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
+pub(super) fn install(lua: &Lua, station: Handle<Perception>) -> mlua::Result<()> {
     let vision = lua.create_table()?;
     add_heavy(
         lua,
@@ -106,7 +107,11 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
 }
 
 /// `vision.blocks(opts)`, started: the detection handed to a job on the current frame.
-fn vision_blocks(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result<(Value, Value)> {
+fn vision_blocks(
+    lua: &Lua,
+    st: &Handle<Perception>,
+    opts: Option<Table>,
+) -> mlua::Result<(Value, Value)> {
     filter_from(lua, opts.as_ref())?;
     let mut s = st
         .lock_in_task(lua, "vision.blocks")
@@ -130,7 +135,11 @@ fn vision_blocks(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result<(Val
 }
 
 /// `vision.blocks(opts)`, finished: the blocks the job found, filtered by `opts`.
-fn vision_blocks_result(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result<(Value, Value)> {
+fn vision_blocks_result(
+    lua: &Lua,
+    st: &Handle<Perception>,
+    opts: Option<Table>,
+) -> mlua::Result<(Value, Value)> {
     let (region, all) = filter_from(lua, opts.as_ref())?;
     let mut s = st.lock().map_err(poisoned)?;
     let found = match s.take_job("block detection") {
@@ -169,7 +178,7 @@ fn vision_blocks_result(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Resu
 /// The Lua function `vision.hidden`.
 fn vision_hidden(
     lua: &Lua,
-    st: &Link,
+    st: &Handle<Perception>,
     (x, y, z): (f64, f64, Option<f64>),
 ) -> mlua::Result<(Value, Value)> {
     let z = z.unwrap_or(0.0);
@@ -206,7 +215,11 @@ fn vision_hidden(
 }
 
 /// The Lua function `vision.save_debug`.
-fn vision_save_debug(lua: &Lua, st: &Link, name: String) -> mlua::Result<(Value, Value)> {
+fn vision_save_debug(
+    lua: &Lua,
+    st: &Handle<Perception>,
+    name: String,
+) -> mlua::Result<(Value, Value)> {
     if !(name.ends_with(".png") && super::is_plain_file_name(&name)) {
         return Err(misuse(
             lua,

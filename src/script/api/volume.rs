@@ -4,11 +4,12 @@
 //! to `sag.json` and the camera to `calibration.json` (both atomically) and used from then on
 //! by the arm's moves, `kin.fk{compensated = true}`, `kin.compensate` and `cam.pixel_to_world`.
 
+use super::InTask;
 use super::{add_heavy, misuse, numbers, poisoned};
 use crate::runtime::job::JobOutput;
+use crate::runtime::link::{Handle, Perception};
 use crate::runtime::perception::VisionState;
 use crate::runtime::station::Station;
-use crate::script::control::Link;
 use crate::script::failure::{Failure, Kind};
 use crate::vision::volume::FixtureView;
 use mlua::{IntoLuaMulti, Lua, MultiValue, Table, Value};
@@ -75,7 +76,7 @@ fn views(lua: &Lua, list: &Table, joints: usize) -> mlua::Result<Vec<FixtureView
     Ok(out)
 }
 
-pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
+pub(super) fn install(lua: &Lua, station: Handle<Perception>) -> mlua::Result<()> {
     add_heavy(
         lua,
         ("calib", "volume"),
@@ -89,7 +90,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
 /// `calib.volume(poses, opts)`, started: the joint fit handed to a job.
 fn calib_volume_start(
     lua: &Lua,
-    st: &Link,
+    st: &Handle<Perception>,
     (list, opts): (Table, Option<Table>),
 ) -> mlua::Result<MultiValue> {
     let mut s = st
@@ -128,7 +129,7 @@ fn calib_volume_start(
 /// `calib.volume(poses, opts)`, finished: the fit in use, saved unless `opts.save == false`.
 fn calib_volume_result(
     lua: &Lua,
-    st: &Link,
+    st: &Handle<Perception>,
     (_poses, opts): (Value, Option<Table>),
 ) -> mlua::Result<MultiValue> {
     // As before: saved unless `save = false` is given.

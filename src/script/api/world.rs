@@ -3,7 +3,7 @@
 
 use super::{add, misuse, poisoned};
 use crate::config::pieces::{Colour, CubeSize, Cubes};
-use crate::script::control::Link;
+use crate::runtime::link::{Handle, Truth};
 use crate::script::failure::{Failure, Kind};
 use crate::sim::scenes::{SceneSpec, generate};
 use crate::sim::shapes::Shape;
@@ -15,7 +15,7 @@ const NO_WORLD: &str = "this station has no simulated world (world.* works in th
 /// Runs `f` on the station's world, or returns (nil, message).
 fn with_world<R: mlua::IntoLuaMulti>(
     lua: &Lua,
-    station: &Link,
+    station: &Handle<Truth>,
     f: impl FnOnce(&Lua, &mut World) -> mlua::Result<R>,
 ) -> mlua::Result<mlua::MultiValue> {
     let (world, event) = {
@@ -41,7 +41,7 @@ fn with_world<R: mlua::IntoLuaMulti>(
 use mlua::{IntoLuaMulti, MultiValue};
 
 /// The station's cube sizes (`config.workcell.cubes`).
-fn cubes_of(station: &Link) -> mlua::Result<Cubes> {
+fn cubes_of(station: &Handle<Truth>) -> mlua::Result<Cubes> {
     Ok(station.lock().map_err(poisoned)?.workcell().cubes)
 }
 
@@ -260,7 +260,7 @@ const FIXTURE_OFFSET: [f64; 3] = [60.0, 0.0, 0.0];
 /// station's data folder. Nothing else is opened, and a data file that does not parse is not
 /// quoted back (the message names the file only).
 fn scene_for_script(
-    station: &Link,
+    station: &Handle<Truth>,
     name: &str,
 ) -> mlua::Result<Result<Vec<crate::config::workcell::BlockPlacement>, Failure>> {
     let bad = |message: String| Failure::new(Kind::File, message);
@@ -296,7 +296,7 @@ fn scene_for_script(
     ))))
 }
 
-pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
+pub(super) fn install(lua: &Lua, station: Handle<Truth>) -> mlua::Result<()> {
     let world = lua.create_table()?;
     add(lua, &world, "blocks", &station, world_blocks)?;
     add(lua, &world, "spawn", &station, world_spawn)?;
@@ -325,7 +325,7 @@ pub(super) fn install(lua: &Lua, station: Link) -> mlua::Result<()> {
 }
 
 /// The Lua function `world.blocks`.
-fn world_blocks(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
+fn world_blocks(lua: &Lua, st: &Handle<Truth>, (): ()) -> mlua::Result<MultiValue> {
     with_world(lua, st, |lua, w| {
         let list = lua.create_table()?;
         let held = w.held();
@@ -338,7 +338,7 @@ fn world_blocks(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
 }
 
 /// The Lua function `world.spawn`.
-fn world_spawn(lua: &Lua, st: &Link, spec: Table) -> mlua::Result<MultiValue> {
+fn world_spawn(lua: &Lua, st: &Handle<Truth>, spec: Table) -> mlua::Result<MultiValue> {
     let piece = piece_from(lua, &spec, &cubes_of(st)?)?;
     with_world(lua, st, |lua, w| match w.spawn(piece) {
         Ok(id) => (id, Value::Nil).into_lua_multi(lua),
@@ -349,7 +349,7 @@ fn world_spawn(lua: &Lua, st: &Link, spec: Table) -> mlua::Result<MultiValue> {
 /// The Lua function `world.reset`.
 fn world_reset(
     lua: &Lua,
-    st: &Link,
+    st: &Handle<Truth>,
     (seed, opts): (u64, Option<Table>),
 ) -> mlua::Result<MultiValue> {
     let (cubes, keep_out): (Cubes, Vec<[f64; 2]>) = {
@@ -376,7 +376,7 @@ fn world_reset(
 }
 
 /// The Lua function `world.load`.
-fn world_load(lua: &Lua, st: &Link, name: String) -> mlua::Result<MultiValue> {
+fn world_load(lua: &Lua, st: &Handle<Truth>, name: String) -> mlua::Result<MultiValue> {
     let blocks = match scene_for_script(st, &name)? {
         Ok(b) => b,
         Err(e) => {
@@ -395,7 +395,7 @@ fn world_load(lua: &Lua, st: &Link, name: String) -> mlua::Result<MultiValue> {
 }
 
 /// The Lua function `world.clear`.
-fn world_clear(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
+fn world_clear(lua: &Lua, st: &Handle<Truth>, (): ()) -> mlua::Result<MultiValue> {
     with_world(lua, st, |_, w| {
         w.clear();
         Ok(true)
@@ -403,7 +403,11 @@ fn world_clear(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
 }
 
 /// The Lua function `world.hold_checkerboard`.
-fn world_hold_checkerboard(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result<MultiValue> {
+fn world_hold_checkerboard(
+    lua: &Lua,
+    st: &Handle<Truth>,
+    opts: Option<Table>,
+) -> mlua::Result<MultiValue> {
     let get = |k: &str, d: f64| number(&opts, k, d);
     let (cols, rows, square) = (get("cols", 9.0)?, get("rows", 6.0)?, get("square", 25.0)?);
     with_world(lua, st, |lua, w| {
@@ -415,7 +419,7 @@ fn world_hold_checkerboard(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::R
 }
 
 /// The Lua function `world.drop_checkerboard`.
-fn world_drop_checkerboard(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
+fn world_drop_checkerboard(lua: &Lua, st: &Handle<Truth>, (): ()) -> mlua::Result<MultiValue> {
     with_world(lua, st, |_, w| {
         w.drop_checkerboard();
         Ok(true)
@@ -423,7 +427,7 @@ fn world_drop_checkerboard(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiVa
 }
 
 /// The Lua function `world.hold_tag`.
-fn world_hold_tag(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result<MultiValue> {
+fn world_hold_tag(lua: &Lua, st: &Handle<Truth>, opts: Option<Table>) -> mlua::Result<MultiValue> {
     let get = |k: &str, d: f64| number(&opts, k, d);
     let printed = st.lock().map_err(poisoned)?.workcell().tag_size;
     let (id, size) = (get("id", 5.0)?, get("size", printed)?);
@@ -450,7 +454,7 @@ fn world_hold_tag(lua: &Lua, st: &Link, opts: Option<Table>) -> mlua::Result<Mul
 }
 
 /// The Lua function `world.drop_tag`.
-fn world_drop_tag(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
+fn world_drop_tag(lua: &Lua, st: &Handle<Truth>, (): ()) -> mlua::Result<MultiValue> {
     with_world(lua, st, |_, w| {
         w.drop_tag();
         Ok(true)
@@ -458,12 +462,12 @@ fn world_drop_tag(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
 }
 
 /// The Lua function `world.collisions`.
-fn world_collisions(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
+fn world_collisions(lua: &Lua, st: &Handle<Truth>, (): ()) -> mlua::Result<MultiValue> {
     with_world(lua, st, |_, w| Ok(w.collisions()))
 }
 
 /// The Lua function `world.tool`.
-fn world_tool(lua: &Lua, st: &Link, (): ()) -> mlua::Result<MultiValue> {
+fn world_tool(lua: &Lua, st: &Handle<Truth>, (): ()) -> mlua::Result<MultiValue> {
     with_world(lua, st, |lua, w| {
         let p = w.tool().p;
         let t = lua.create_table()?;
