@@ -1,5 +1,5 @@
 //! The crate's layer order, written once, and the test that holds the code to it: a module
-//! may use modules of its own layer or below, never above (README, "Architecture").
+//! may use modules of its own layer or below, never above (the book's "Architecture", docs/src/architecture.md).
 //!
 //! Imports that still run back up are listed in [`KNOWN_UPWARD`] (none today), and files that
 //! still import each other round a circle in [`KNOWN_CIRCLES`]: the lists may only shrink (an

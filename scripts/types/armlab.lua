@@ -59,93 +59,156 @@
 arm = {}
 
 ---Current joint angles (rad).
+---```lua
+---local q = arm.joints()
+---log.info(string.format("base at %.1f°", math.deg(q[1])))
+---```
 ---@return Joints
 function arm.joints() end
 
 ---The arm's state.
+---```lua
+---local s = arm.state()
+---if s.fault then log.warn("the arm reports: " .. s.fault) end
+---```
 ---@return ArmState
 function arm.state() end
 
 ---Pose of the tool point (or the flange) from our FK of the current joints.
+---```lua
+---local p = arm.pose()
+---log.info(string.format("tool at (%.1f, %.1f, %.1f) mm", p.x, p.y, p.z))
+---```
 ---@param opts? {flange?: boolean}
 ---@return Pose
 function arm.pose(opts) end
 
 ---Move to joint angles (rad); waits until arrived. Raises if the safety layer rejects it.
+---```lua
+---assert(arm.move_j({0, math.rad(10), math.rad(30), 0, math.rad(20), 0}, {speed = 0.5}))
+---```
 ---@param q Joints
 ---@param opts? MoveOptions
 ---@return true|nil ok
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: controller)
 function arm.move_j(q, opts) end
 
 ---Move to a pose of the tool point via IK (nearest solution to the current joints); waits.
 ---Returns nil, err when no IK solution exists.
+---```lua
+---local ok, err = arm.move_to({x = 250, y = 0, z = 120, roll = math.pi, pitch = 0, yaw = 0})
+---if not ok then log.warn("cannot go there: " .. err) end
+---```
 ---@param pose Pose|number[]
 ---@param opts? MoveOptions
 ---@return true|nil ok
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: unreachable, controller)
 function arm.move_to(pose, opts) end
 
 ---Move the tool point along a straight line in small Cartesian steps; waits. Every step is
 ---checked before anything moves; nil, err if a step has no IK or crosses a singularity.
+---```lua
+---assert(arm.move_line({x = 250, y = 0, z = 60, roll = math.pi, pitch = 0, yaw = 0}, {speed = 40}))
+---```
 ---@param pose Pose|number[]
 ---@param opts? MoveOptions speed in mm/s here
 ---@return true|nil ok
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: unreachable, controller)
 function arm.move_line(pose, opts) end
 
 ---Open, close or stop the gripper; waits for the dwell (the gripper has no feedback).
+---```lua
+---assert(arm.gripper("close"))
+---```
 ---@param cmd "open"|"close"|"stop"
 ---@return true|nil ok
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: controller)
 function arm.gripper(cmd) end
 
 ---Open the gripper; waits.
+---```lua
+---assert(arm.open_gripper())
+---```
 ---@return true|nil ok
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: controller)
 function arm.open_gripper() end
 
 ---Close the gripper; waits.
+---```lua
+---assert(arm.close_gripper())
+---```
 ---@return true|nil ok
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: controller)
 function arm.close_gripper() end
 
 ---Move to the robot's `home` pose; waits.
+---```lua
+---assert(arm.home())
+---```
 ---@param opts? MoveOptions
 ---@return true|nil ok
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: controller)
 function arm.home(opts) end
 
 ---Stop now (motion, jog, queued line steps).
+---```lua
+---dash.key("x", "stop the arm", function() arm.stop() end)
+---```
 function arm.stop() end
 
 ---Teach (free-drive) mode on or off.
+---```lua
+---arm.teach(true) -- move the arm by hand now
+---time.sleep(5)
+---arm.teach(false)
+---```
 ---@param on boolean
 function arm.teach(on) end
 
 ---In teach mode, move the joints as a hand would (the simulator's stand-in for a person).
+---```lua
+---arm.teach(true)
+---arm.set_joints({0.3, 0.2, 0.5, 0, 0.3, 0}) -- the simulator's hand
+---```
 ---@param q Joints
 function arm.set_joints(q) end
 
 ---Joint-velocity jog (rad/s per joint); all zeros ends it.
+---```lua
+---arm.jog({0.1, 0, 0, 0, 0, 0}) -- the base turns at 0.1 rad/s
+---time.sleep(1)
+---arm.jog({0, 0, 0, 0, 0, 0})
+---```
 ---@param velocities number[]
 function arm.jog(velocities) end
 
 ---The vendor's FK of q (the real Lite 6); nil, err where there is none (the simulator).
+---```lua
+---local p, err = arm.vendor_fk(arm.joints())
+---if p then log.info(kin.distance(p, kin.fk(arm.joints()))) else log.info(err) end
+---```
 ---@param q Joints
 ---@return Pose|nil pose
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: controller)
 function arm.vendor_fk(q) end
 
 ---The firmware's 28-float DH list (register 67 on the Lite 6); nil, err where there is none.
+---```lua
+---local dh, err = arm.firmware_dh()
+---if dh then log.info(#dh .. " numbers") end
+---```
 ---@return number[]|nil list 7 rows of [offset, d, alpha, a]
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: controller)
 function arm.firmware_dh() end
 
 ---The arm's per-joint kinematic calibration (register 8) as origins {x, y, z, roll, pitch, yaw}
 ---(mm, rad); nil, err where there is none (the simulator).
+---```lua
+---local origins, err = arm.calibration()
+---if origins then log.info(#origins .. " joint origins") end
+---```
 ---@return number[][]|nil origins
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: controller)
 function arm.calibration() end
 
 kin = {}
@@ -153,6 +216,10 @@ kin = {}
 ---FK by product of exponentials (or opts.method "dh" / "mdh"), at the tool point unless
 ---opts.flange. With opts.compensated, where the arm really is for commanded joints q: the joints
 ---given way as this station's fitted sag model says (calib.volume; an error without one).
+---```lua
+---local p = kin.fk({0, 0, 0, 0, 0, 0})
+---log.info(string.format("zero pose: x %.1f z %.1f mm", p.x, p.z))
+---```
 ---@param q Joints
 ---@param opts? {method?: "dh"|"mdh"|"pox", flange?: boolean, compensated?: boolean}
 ---@return Pose pose
@@ -160,28 +227,47 @@ function kin.fk(q, opts) end
 
 ---The joints to command so that the arm really is at joints q (rad), by this station's fitted sag
 ---model (calib.volume); nil and why without one.
+---```lua
+---local q = assert(kin.ik({x = 300, y = 0, z = 20, roll = math.pi, pitch = 0, yaw = 0}))[1]
+---local aim = kin.compensate(q) or q
+---```
 ---@param q Joints
 ---@return Joints|nil commanded
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: not_calibrated, unreachable)
 function kin.compensate(q) end
 
 ---This station's fitted sag model (offsets rad, compliance rad per N·m, per joint), or nil.
+---```lua
+---local sag = kin.sag()
+---log.info(sag and "a fitted sag model" or "no sag model")
+---```
 ---@return {offsets: number[], compliance: number[]}|nil sag
 function kin.sag() end
 
 ---FK as a 4×4 homogeneous matrix (rows, mm), same options as kin.fk.
+---```lua
+---local T = kin.fk_matrix(arm.joints())
+---log.info(string.format("tool z axis: (%.2f, %.2f, %.2f)", T[1][3], T[2][3], T[3][3]))
+---```
 ---@param q Joints
 ---@param opts? {method?: "dh"|"mdh"|"pox", flange?: boolean}
 ---@return number[][] T
 function kin.fk_matrix(q, opts) end
 
 ---FK by standard DH.
+---```lua
+---local a, b = kin.fk_dh(arm.joints()), kin.fk_pox(arm.joints())
+---log.info(kin.distance(a, b) .. " mm apart")
+---```
 ---@param q Joints
 ---@param opts? {flange?: boolean}
 ---@return Pose pose
 function kin.fk_dh(q, opts) end
 
 ---FK by product of exponentials.
+---```lua
+---local p = kin.fk_pox(arm.joints(), {flange = true})
+---```
 ---@param q Joints
 ---@param opts? {flange?: boolean}
 ---@return Pose pose
@@ -189,23 +275,35 @@ function kin.fk_pox(q, opts) end
 
 ---Every IK solution within the joint limits, nearest the seed first (default seed: home);
 ---nil, err with the reason when there is none.
+---```lua
+---local solutions, err = kin.ik({x = 250, y = 100, z = 50, roll = math.pi, pitch = 0, yaw = 0})
+---if solutions then assert(arm.move_j(solutions[1])) else log.warn(err) end
+---```
 ---@param pose Pose|number[]
 ---@param opts? {seed?: Joints, flange?: boolean, numeric?: boolean}
 ---@return Joints[]|nil solutions
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: unreachable)
 function kin.ik(pose, opts) end
 
 ---True (and a wrist yaw that works) if a top-down grasp at (x, y, z) mm has an IK solution
 ---within the joint limits; nil, err (kind unreachable) otherwise.
+---```lua
+---local ok, yaw = kin.reachable(300, -150, 19)
+---if ok then log.info("reachable, wrist yaw " .. yaw) end
+---```
 ---@param x number mm
 ---@param y number mm
 ---@param z number mm
 ---@return true|nil ok
----@return number|armlab.Error yaw_or_err
+---@return number|armlab.Error yaw_or_err (kinds: unreachable)
 function kin.reachable(x, y, z) end
 
 ---FK by a firmware DH list (28 floats, from arm.firmware_dh()) chained by our code, in the
 ---robot's firmware convention.
+---```lua
+---local dh = arm.firmware_dh()
+---if dh then log.info(kin.distance(kin.fk_firmware(arm.joints(), dh), kin.fk(arm.joints()))) end
+---```
 ---@param q Joints
 ---@param list number[]
 ---@param opts? {flange?: boolean}
@@ -213,28 +311,44 @@ function kin.reachable(x, y, z) end
 function kin.fk_firmware(q, list, opts) end
 
 ---FK by URDF-style joint origins: opts.origins (e.g. arm.calibration()) or the config's [urdf].
+---```lua
+---local origins = arm.calibration()
+---if origins then local p = kin.fk_urdf(arm.joints(), {origins = origins}) end
+---```
 ---@param q Joints
 ---@param opts? {origins?: number[][], flange?: boolean}
 ---@return Pose
 function kin.fk_urdf(q, opts) end
 
 ---The 4×4 matrix of a pose.
+---```lua
+---local T = kin.pose_to_matrix({x = 100, y = 0, z = 50, roll = math.pi, pitch = 0, yaw = 0})
+---```
 ---@param pose Pose|number[]
 ---@return number[][]
 function kin.pose_to_matrix(pose) end
 
 ---The pose of a 4×4 matrix.
+---```lua
+---local p = kin.matrix_to_pose(kin.fk_matrix(arm.joints()))
+---```
 ---@param T number[][]
 ---@return Pose
 function kin.matrix_to_pose(T) end
 
 ---Angle (rad) of the rotation between two poses' orientations.
+---```lua
+---local rad = kin.rotation_error(kin.fk(arm.joints()), kin.fk_dh(arm.joints()))
+---```
 ---@param a Pose|number[]
 ---@param b Pose|number[]
 ---@return number
 function kin.rotation_error(a, b) end
 
 ---Distance (mm) between two poses' positions.
+---```lua
+---local mm = kin.distance(arm.pose(), {x = 250, y = 0, z = 100, roll = math.pi, pitch = 0, yaw = 0})
+---```
 ---@param a Pose|number[]
 ---@param b Pose|number[]
 ---@return number
@@ -243,10 +357,20 @@ function kin.distance(a, b) end
 time = {}
 
 ---Station time (s): virtual in the simulator.
+---```lua
+---local t0 = time.now()
+---assert(arm.home())
+---log.info(string.format("home took %.2f s", time.now() - t0))
+---```
 ---@return number
 function time.now() end
 
 ---Wait this many seconds of station time.
+---```lua
+---local done = false
+---dash.key("s", "stop waiting", function() done = true end)
+---while not done do time.sleep(0.05) end
+---```
 ---@param seconds number
 ---@return true
 function time.sleep(seconds) end
@@ -254,18 +378,31 @@ function time.sleep(seconds) end
 log = {}
 
 ---A detail line (DEBUG, dimmed on the dashboard): how something was done, not news.
+---```lua
+---log.debug("tried branch", 3)
+---```
 ---@param ... any
 function log.debug(...) end
 
 ---An info line (shown with your file:line).
+---```lua
+---log.info("picked", 2, "blocks")
+---```
 ---@param ... any
 function log.info(...) end
 
 ---A warning line.
+---```lua
+---local ok, err = calib.from_tags()
+---if not ok then log.warn(err) end
+---```
 ---@param ... any
 function log.warn(...) end
 
 ---An error line (does not stop the task; raise with error() for that).
+---```lua
+---log.error("the red block is missing")
+---```
 ---@param ... any
 function log.error(...) end
 
@@ -314,26 +451,39 @@ config = {}
 data = {}
 
 ---Save a table as `<name>.json` (or `.toml`) under the data directory, atomically.
+---```lua
+---assert(data.save("waypoints.json", {version = 1, waypoints = {arm.joints()}}))
+---```
 ---@param name string plain file name
 ---@param value table
 ---@return true|nil ok
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: file)
 function data.save(name, value) end
 
 ---Load a table saved with data.save; nil, err if missing or unreadable.
+---```lua
+---local saved, err = data.load("waypoints.json")
+---if not saved then log.warn(err) end
+---```
 ---@param name string
 ---@return table|nil value
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: file)
 function data.load(name) end
 
 ---Save rows (tables of values; the first is usually the header) as `<name>.csv`, atomically.
+---```lua
+---assert(data.save_csv("errors.csv", {{"joint", "error_mm"}, {1, 0.12}, {2, 0.08}}))
+---```
 ---@param name string ends in .csv
 ---@param rows any[][]
 ---@return true|nil ok
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: file)
 function data.save_csv(name, rows) end
 
 ---True if the data file exists.
+---```lua
+---if data.exists("calibration.json") then log.info("calibrated before") end
+---```
 ---@param name string
 ---@return boolean
 function data.exists(name) end
@@ -346,12 +496,19 @@ dash = {}
 ---(pick-and-place, detect blocks when no task runs) can be taken. The handler runs outside the
 ---task's coroutine: a call that moves the arm or waits (move_j, jog, sleep, cam.frame, …) raises
 ---there; set a flag and let the task act on it. It may not resume the task's coroutine either.
+---```lua
+---local go = false
+---dash.key("p", "pick the next block", function() go = true end)
+---```
 ---@param key string
 ---@param label string shown in the key help
 ---@param fn fun(key: string)
 function dash.key(key, label, fn) end
 
 ---Shows a value in the dashboard's script panel.
+---```lua
+---dash.set("blocks left", 3)
+---```
 ---@param name string
 ---@param value any
 function dash.set(name, value) end
@@ -361,50 +518,71 @@ cam = {}
 ---Takes a new frame (and finds the tags in it); returns a summary, or nil, err without a camera.
 ---`seq` counts the camera's frames (on the real clock a streaming camera takes them by itself, so
 ---it grows between calls); `fps` is the rate it takes them at.
+---```lua
+---local f, err = cam.frame()
+---if f then log.info(f.width .. "×" .. f.height .. ", " .. f.tags .. " tags at " .. f.t .. " s") end
+---```
 ---@return {width: integer, height: integer, t: number, seq: integer, tags: integer, fps: number}|nil frame
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: no_camera, camera)
 function cam.frame() end
 
 ---Tags in the current frame: id, centre {u, v} and corners {{u, v} ×4: bottom-left,
 ---bottom-right, top-right, top-left of the tag} (px, OpenCV convention), decision margin.
+---```lua
+---for _, t in ipairs(assert(cam.tags())) do log.info("tag " .. t.id) end
+---```
 ---@return {id: integer, centre: number[], corners: number[][], margin: number}[]|nil tags
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: no_camera, camera)
 function cam.tags() end
 
 ---World point (mm) seen at pixel (u, v), from depth (median of the valid neighbours unless
 ---opts.exact) and the calibration, with the depth correction when fitted.
+---```lua
+---local x, y, z = cam.pixel_to_world(640, 360)
+---if x then log.info(string.format("(%.1f, %.1f, %.1f) mm", x, y, z)) else log.warn(y) end
+---```
 ---@param u number px
 ---@param v number px
 ---@param opts? {exact?: boolean}
 ---@return number|nil x mm
----@return number|armlab.Error|nil y mm, or the error
+---@return number|armlab.Error|nil y mm, or the error (kinds: no_camera, camera, not_calibrated, out_of_view)
 ---@return number|nil z mm
 function cam.pixel_to_world(u, v, opts) end
 
 ---The camera depth (mm) at pixel (u, v) (sub-pixel: the nearest pixel's), the median of the
 ---valid neighbours unless opts.exact, with the board's depth correction when fitted.
+---```lua
+---local d = cam.depth_at(640, 360)
+---```
 ---@param u number px
 ---@param v number px
 ---@param opts? {exact?: boolean}
 ---@return number|nil depth mm
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: no_camera, camera, out_of_view)
 function cam.depth_at(u, v, opts) end
 
 ---Pixel (u, v) of a world point (mm) through the calibration.
+---```lua
+---local u, v = cam.world_to_pixel(250, 0, 0)
+---if u then log.info(string.format("(250, 0, 0) mm is seen at pixel (%.0f, %.0f)", u, v)) end
+---```
 ---@param x number
 ---@param y number
 ---@param z number
 ---@return number|nil u
----@return number|armlab.Error|nil v, or the error
+---@return number|armlab.Error|nil v, or the error (kinds: no_camera, not_calibrated, out_of_view)
 function cam.world_to_pixel(x, y, z) end
 
 ---Saves the current frame as a PNG under the data directory: rgb, depth (16-bit), tags (the
 ---detections drawn on it), workspace (the top-down view), grid (the board's grid intersections
 ---projected through the calibration) or zmap (the board plane's height error, ±2 mm blue–white–red, 8 px cells).
+---```lua
+---assert(cam.save_image("grid", "grid.png"))
+---```
 ---@param kind "rgb"|"depth"|"tags"|"workspace"|"grid"|"zmap"
 ---@param name string plain file name ending in .png
 ---@return true|nil ok
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: no_camera, camera, not_calibrated, vision, file)
 function cam.save_image(kind, name) end
 
 calib = {}
@@ -412,8 +590,13 @@ calib = {}
 ---Calibrates the camera from the board's AprilTags (solvePnP on their corners); saves it.
 ---On failure (nil, err) the previous calibration is kept and err says why; a calibration
 ---that could not be saved is in use but returns nil, err (kind file).
+---```lua
+---local ok, message = calib.from_tags()
+---if not ok then error(message, 0) end
+---log.info(message)
+---```
 ---@return true|nil ok
----@return string|armlab.Error message the summary, or why not
+---@return string|armlab.Error message the summary, or why not (kinds: no_camera, camera, calibration, file)
 function calib.from_tags() end
 
 ---Calibrates the working volume from poses of the arm holding the tagged fixture: the commanded
@@ -427,20 +610,32 @@ function calib.from_tags() end
 ---(30 or more, over the reach and at several heights and wrist angles, give a good fit); needs
 ---calib.from_tags() first. A fit that could not be saved is in use but returns nil, err (kind
 ---file) with err.fit.
+---```lua
+----- poses: {q = joints, pixel = {u, v}, depth = mm} of a tag the arm holds, many of them
+---local fit, err = calib.volume(poses, {save = true})
+---```
 ---@param poses {q: Joints, pixel: number[], depth: number}[]
 ---@param opts? {point?: number[], save?: boolean}
 ---@return {poses: integer, before_rms_mm: number, before_max_mm: number, rms_mm: number, max_mm: number, leave_out_rms_mm: number, residuals_mm: number[], offsets: number[], compliance: number[], depth_scale: number, camera_shift_mm: number, camera_turn_mrad: number, board_rms_px: number, fixture_rms_px: number, depth_rms_mm: number}|nil fit
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: no_camera, not_calibrated, calibration, file)
 function calib.volume(poses, opts) end
 
 ---Fits the depth-bias correction on the board plane (after calib.from_tags()).
+---```lua
+---local ok, report = calib.fit_depth()
+---log.info(ok and report or ("no depth correction: " .. report))
+---```
 ---@return true|nil ok
----@return string|armlab.Error message the summary, or why not
+---@return string|armlab.Error message the summary, or why not (kinds: no_camera, camera, not_calibrated, calibration)
 function calib.fit_depth() end
 
 ---The world → camera matrix (4×4, mm), or nil, err.
+---```lua
+---local T = calib.extrinsics()
+---if T then log.info(string.format("the world origin is %.0f mm in front of the camera", T[3][4])) end
+---```
 ---@return number[][]|nil T
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: not_calibrated)
 function calib.extrinsics() end
 
 ---@class IntrinsicsComparison
@@ -465,12 +660,19 @@ function calib.extrinsics() end
 
 ---Captures a view of the printed checkerboard (a fresh frame; findChessboardCorners +
 ---cornerSubPix) for intrinsic calibration. A different pattern starts a new set of views.
+---```lua
+---local found, views = calib.checkerboard({cols = 9, rows = 6, square = 25})
+---if found then log.info(views .. " views") else log.info(views) end
+---```
 ---@param opts? {cols?: integer, rows?: integer, square?: number} inner corners (default 9 × 6) and square (mm, default 25)
 ---@return true|nil found
----@return integer|armlab.Error views_or_err the number of views so far, or why none was found
+---@return integer|armlab.Error views_or_err the number of views so far, or why none was found (kinds: no_camera, camera, vision, calibration)
 function calib.checkerboard(opts) end
 
 ---The number of views captured; `calib.views(true)` forgets them.
+---```lua
+---calib.views(true) -- start again
+---```
 ---@param clear? boolean
 ---@return integer n
 function calib.views(clear) end
@@ -478,14 +680,21 @@ function calib.views(clear) end
 ---Fits the intrinsics over the captured views (calibrateCamera, on its own thread; waits),
 ---compares them with the camera's own and saves them to intrinsics.json (unless save = false;
 ---fitted but not saved: nil, err with err.fit).
+---```lua
+---local result, err = calib.intrinsics({save = true})
+---if result then log.info(string.format("rms %.3f px", result.rms_px)) end
+---```
 ---@param opts? {drop_above_px?: number, save?: boolean} drop views with a larger error and fit again
 ---@return IntrinsicsResult|nil fit
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: no_camera, calibration, file)
 function calib.intrinsics(opts) end
 
 ---RMS reprojection error of the calibration (px), or nil, err.
+---```lua
+---local px = calib.reprojection_error()
+---```
 ---@return number|nil px
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: not_calibrated)
 function calib.reprojection_error() end
 
 ---The same field names and meanings as world.blocks()' WorldPiece: size is the class name,
@@ -513,26 +722,37 @@ vision = {}
 
 ---Blocks in a fresh frame (needs calib.from_tags(); uses calib.fit_depth() if done).
 ---Covered blocks and distractors are left out unless opts.all is true.
+---```lua
+---for _, b in ipairs(assert(vision.blocks())) do
+---  log.info(string.format("%s %s at (%.0f, %.0f, %.0f)", b.colour, b.size, b.x, b.y, b.z))
+---end
+---```
 ---@param opts {region: number[]|nil, all: boolean|nil}|nil region = {x_min, y_min, x_max, y_max} (mm)
 ---@return Block[]|nil blocks
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: no_camera, camera, not_calibrated, vision)
 function vision.blocks(opts) end
 
 ---Whether the arm may hide the world point (x, y, z) (mm; z = 0, the board, if not given) in the
 ---current frame: the arm's links and gripper where its joints were when the frame was taken, with
 ---a margin. A block looked for and not found there may be behind the arm.
+---```lua
+---if vision.hidden(250, 0, 19) then log.info("the arm hides that spot") end
+---```
 ---@param x number mm
 ---@param y number mm
 ---@param z number|nil mm
 ---@return boolean|nil hidden
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: no_camera, not_calibrated, vision)
 function vision.hidden(x, y, z) end
 
 ---Writes the annotated frame to NAME.png and the detector's masks to NAME_masks.png in the data
 ---directory.
+---```lua
+---assert(vision.save_debug("blocks_debug.png"))
+---```
 ---@param name string plain file name ending in .png
 ---@return true|nil ok
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: no_camera, camera, not_calibrated, file)
 function vision.save_debug(name) end
 
 ---The same field names and meanings as vision.blocks()' Block, plus what only the simulator
@@ -553,63 +773,97 @@ function vision.save_debug(name) end
 world = {}
 
 ---The simulator's pieces as they really are (ground truth; simulator only).
+---```lua
+---for _, b in ipairs(world.blocks()) do log.info(b.colour .. " " .. b.size .. " at z " .. b.z) end
+---```
 ---@return WorldPiece[]|nil pieces
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: world)
 function world.blocks() end
 
 ---Adds a piece; it falls onto whatever is under its centre (or is moved off what it would cut
 ---into). A world holds at most 600 pieces: past that, nil and the reason.
+---```lua
+---world.spawn({colour = "red", size = "large", x = 250, y = 100, yaw = 0})
+---```
 ---@param spec {colour: string, size: "large"|"small"|number|nil, shape: string|nil, x: number, y: number, z: number|nil, yaw: number|nil}
 ---@return integer|nil id
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: world)
 function world.spawn(spec) end
 
 ---Replaces the pieces with a random scene (6–12 blocks unless opts say otherwise).
+---```lua
+---world.reset(7, {blocks = 6, max_stack = 2})
+---```
 ---@param seed integer
 ---@param opts {blocks: integer|integer[]|nil, max_stack: integer|nil, distractors: integer|nil, colours: string[]|nil, sizes: string[]|nil}|nil
 ---@return integer|nil count
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: world)
 function world.reset(seed, opts) end
 
 ---Replaces the pieces with config/scenes/NAME.toml.
+---```lua
+---assert(world.load("three_high"))
+---```
 ---@param name string
 ---@return integer|nil count
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: file, world)
 function world.load(name) end
 
 ---Removes every piece.
+---```lua
+---world.clear()
+---```
 function world.clear() end
 
 ---Puts a printed checkerboard in the simulated gripper (its printed side facing back along the
 ---tool: up when the tool points down), for intrinsic calibration. The jaws hold it by a tab at
 ---its edge, so its centre is out along the tool's x; returns where, in the tool frame (mm).
+---```lua
+---local centre = world.hold_checkerboard({cols = 9, rows = 6, square = 25})
+---```
 ---@param opts? {cols?: integer, rows?: integer, square?: number} default 9 × 6 inner corners of 25 mm
 ---@return number[]|nil centre {x, y, z} of the board in the tool frame (mm)
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: world)
 function world.hold_checkerboard(opts) end
 
 ---Takes the checkerboard out of the gripper.
+---```lua
+---world.drop_checkerboard()
+---```
 function world.drop_checkerboard() end
 
 ---Puts the tagged fixture of Checkpoint 2's 3-D accuracy study in the gripper: tagStandard41h12
 ---tag `id` (default 5), `size` mm between its outer black corners (default config.workcell.tag_size), its centre at
 ---`offset` in the tool frame (default {60, 0, 0}: beside the grasp point, out from between the
 ---jaws), face up when the tool points down.
+---```lua
+---world.hold_tag({id = 5, size = 25})
+---```
 ---@param opts? {id?: integer, size?: number, offset?: number[]}
 ---@return true|nil ok
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: world)
 function world.hold_tag(opts) end
 
 ---Takes the tagged fixture out of the gripper.
+---```lua
+---world.drop_tag()
+---```
 function world.drop_tag() end
 
 ---Collisions (gripper or held piece entering another piece or the board) so far.
+---```lua
+---if (world.collisions() or 0) > 0 then log.warn("something was hit") end
+---```
 ---@return integer|nil n
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: world)
 function world.collisions() end
 
 ---Where the simulated tool point really is (mm): with the workcell's `[sim] arm_sag` on, the
 ---arm gives way under gravity and this differs from arm.pose() (FK of the commanded joints).
+---```lua
+---local real = world.tool()
+---log.info(string.format("the tool sags %.1f mm", arm.pose().z - real.z))
+---```
 ---@return {x: number, y: number, z: number}
 function world.tool() end
 
@@ -617,6 +871,10 @@ check = {}
 
 ---One criterion of an acceptance check (scripts/checks/*.lua): printed as a PASS/FAIL/SKIP
 ---line, written to the report, and counted for `armlab check`'s exit code.
+---```lua
+---local err = kin.distance(kin.fk_dh(arm.joints()), kin.fk_pox(arm.joints()))
+---check.criterion("DH vs PoX", err < 1e-6, string.format("%.2g mm", err), "< 1e-6 mm", "the two FK formulations agree")
+---```
 ---@param name string what is checked
 ---@param pass boolean|nil true, false, or nil when it does not apply here
 ---@param measured string the measured value with its unit
@@ -625,6 +883,9 @@ check = {}
 function check.criterion(name, pass, measured, threshold, meaning) end
 
 ---A table for the check's report.
+---```lua
+---check.table("reach", {"x", "y", "reachable"}, {{250, 0, "yes"}, {500, 0, "no"}})
+---```
 ---@param title string
 ---@param header string[]
 ---@param rows any[][]
@@ -640,22 +901,31 @@ function check.table(title, header, rows) end
 ---  "field":     {title, unit, x = {from, to}, y = {from, to}, step, panels = {{label, values =
 ---               {{number|false, ...}, ...}}, ...}} (1–4 maps of a value side by side on one
 ---               white → red scale; values[j][i] at x0 + i·step, y0 + j·step; false: not measured)
+---```lua
+---assert(check.figure("histogram", "errors.png", {title = "FK error", x_label = "mm", values = {0.1, 0.2, 0.15}}))
+---```
 ---@param kind "histogram"|"scatter"|"matrix"|"map"|"field"
 ---@param file string a plain file name ending in .png
 ---@param spec table
 ---@return true|nil ok
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: file)
 function check.figure(kind, file, spec) end
 
 ---The caption of a figure in the data directory (one a check wrote with cam.save_image).
+---```lua
+---check.caption("grid.png", "the grid crosses projected through the calibration")
+---```
 ---@param file string
 ---@param caption string
 function check.caption(file, caption) end
 
 ---Raw data for the report as CSV in the data directory (written atomically).
+---```lua
+---check.csv("errors.csv", {"joint", "error_mm"}, {{1, 0.12}, {2, 0.08}})
+---```
 ---@param file string a plain file name ending in .csv
 ---@param header string[]
 ---@param rows any[][]
 ---@return true|nil ok
----@return armlab.Error|nil err
+---@return armlab.Error|nil err (kinds: file)
 function check.csv(file, header, rows) end

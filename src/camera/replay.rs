@@ -348,7 +348,7 @@ impl ReplayCamera {
         let meta_path = dir.join("camera.json");
         let text = crate::fsutil::read_regular_string(&meta_path).map_err(|e| {
             CameraError::NoDevice(format!(
-                "{} is not a recording ({}: {e}); make one with `armlab record`, or write camera.json as README's 'Replay folders' says",
+                "{} is not a recording ({}: {e}); make one with `armlab record`, or write camera.json as docs/src/hardware/realsense.md ('Replay folders') says",
                 dir.display(),
                 meta_path.display()
             ))

@@ -5,6 +5,7 @@ mod attach;
 mod check;
 mod compare;
 mod demo;
+mod docs;
 mod eval;
 mod event;
 pub mod fake;
@@ -50,7 +51,8 @@ pub enum Command {
     Ik(kincmd::IkArgs),
     /// Compare two FK formulations over random in-limit configurations (lab Tasks 2.2/2.3).
     Sweep(kincmd::SweepArgs),
-    /// A walkthrough of the kinematics on the Lite 6 and the RX200.
+    /// The simulated workcell running scripts/tasks/demo.lua: calibrate the camera from the
+    /// tags, find the blocks, sort them by size (`--kinematics`: a walkthrough of FK and IK).
     Demo(demo::DemoArgs),
     /// Run a Lua task script on the simulated arm, with the dashboard (or --headless).
     Run(run::RunArgs),
@@ -81,6 +83,9 @@ pub enum Command {
     /// The API as a selene standard library (YAML), for linting scripts: `selene` in scripts/.
     #[command(name = "lint-std")]
     LintStd(lintstd::LintStdArgs),
+    /// Write the book's generated parts: the Lua API reference (from the stubs) and the
+    /// dashboard's picture (the demo on the simulator).
+    Docs(docs::DocsArgs),
     /// Print the station folder in use (and how it was found), its config, scripts and data.
     Where,
     /// Write the stock config/ and scripts/ (and an empty data/) into DIR, a new station folder.
@@ -164,6 +169,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::Reach(a) => reach::run(a),
         Command::Check(a) => check::run(a),
         Command::LintStd(a) => lintstd::run(a),
+        Command::Docs(a) => docs::run(a),
         Command::Event(a) => event::run(a),
     }
 }

@@ -73,7 +73,7 @@ impl NoiseModel {
         seed: 0,
     };
 
-    /// A named preset (see [`PRESETS`] and README "The camera"), or why not.
+    /// A named preset (see [`PRESETS`] and the book's "The camera and its calibration from the tags"), or why not.
     pub fn preset(name: &str, seed: u64) -> Result<NoiseModel, BadValue> {
         let base = NoiseModel {
             seed,

@@ -7,17 +7,21 @@ use plotters::prelude::*;
 use std::path::Path;
 use std::sync::Once;
 
-/// The font, registered once per process.
+/// The fonts, registered once per process.
 static FONT: Once = Once::new();
 const FONT_BYTES: &[u8] = include_bytes!("DejaVuSans.ttf");
+/// The monospaced face, for pictures of a terminal's screen ([`super::picture`]).
+const MONO_BYTES: &[u8] = include_bytes!("DejaVuSansMono.ttf");
 /// Figure size (px).
 const SIZE: (u32, u32) = (900, 600);
 
-fn font() {
+/// Registers the shipped fonts as "sans-serif" and "monospace" (once).
+pub(super) fn font() {
     FONT.call_once(|| {
-        // The bytes are a valid TrueType font (shipped with the crate); a failure here would
+        // The bytes are valid TrueType fonts (shipped with the crate); a failure here would
         // only mean text is not drawn, which the caller's draw call then reports.
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT_BYTES);
+        let _ = plotters::style::register_font("monospace", FontStyle::Normal, MONO_BYTES);
     });
 }
 

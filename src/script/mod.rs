@@ -2,11 +2,13 @@
 //! coroutine tasks and hot reload.
 
 pub mod api;
+pub mod api_doc;
 pub mod control;
 pub mod failure;
 pub mod host;
 pub mod lint_std;
 pub mod reload;
+pub mod stubs;
 pub mod worker;
 
 pub use host::{HostOptions, ScriptError, ScriptHost, Step, Task};

@@ -1,7 +1,7 @@
 //! Sessions: a whole run written to a folder as it happens (`--record DIR`), read back by
 //! `armlab replay` (the dashboard as if live) and `armlab plot` (figures and CSV).
 //!
-//! A session folder (README "Sessions" documents it for people; every file is an open format):
+//! A session folder (the book's "Sessions, replay, plots and provenance" documents it for people; every file is an open format):
 //! - `manifest.json`: format version, start time (UTC), the provenance [`Stamp`], the command
 //!   line, the script, the joints (names, limits), the record settings; rewritten atomically
 //!   with an `end` (time, status) when the run ends — a session cut short has none.

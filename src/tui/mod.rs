@@ -4,6 +4,7 @@
 pub mod attach;
 pub mod draw;
 pub mod input;
+pub mod picture;
 pub mod terminal;
 
 /// What one dashboard (local or attached) remembers for itself.

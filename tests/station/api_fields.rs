@@ -186,7 +186,7 @@ fn failing_functions(stubs: &str) -> (BTreeSet<String>, Vec<String>) {
 
 /// A failing call of each function that can fail as expected, on a station with no camera
 /// (name, Lua call, the kind it must fail with).
-const FAILING: &[(&str, &str, &str)] = &[
+pub(crate) const FAILING: &[(&str, &str, &str)] = &[
     (
         "arm.move_to",
         "arm.move_to({x = 2000, y = 0, z = 300, roll = math.pi, pitch = 0, yaw = 0})",
@@ -271,7 +271,7 @@ const FAILING: &[(&str, &str, &str)] = &[
 ];
 
 /// Failing calls on a station with no simulated world (a real arm's).
-const FAILING_WITHOUT_WORLD: &[(&str, &str, &str)] = &[
+pub(crate) const FAILING_WITHOUT_WORLD: &[(&str, &str, &str)] = &[
     ("world.blocks", "world.blocks()", "world"),
     ("world.collisions", "world.collisions()", "world"),
 ];

@@ -107,6 +107,10 @@ fn a_broken_dh_row_fails_cp2() {
             "check",
             "cp2",
             "--sim",
+            // FK only: the camera's criteria (the calibration, the grid, the 3-D study) do not
+            // depend on the DH table and cost most of the check's time.
+            "--camera",
+            "none",
             "--data",
             data.to_str().unwrap(),
             "--sag",

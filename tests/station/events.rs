@@ -100,7 +100,7 @@ fn to_the_sky_builds_the_tallest_tower_the_arm_can_reach() {
             .and_then(|n| n.parse().ok())
             .expect("the script says how tall");
         // The Lite 6 can place 13 large blocks (494 mm) with a top-down grasp, the last ones
-        // coming down from as little as 10 mm above (README).
+        // coming down from as little as 10 mm above (the book's "Competition events").
         assert_eq!(tallest, 13, "{out}");
         let full = 30 * tallest.min(8) + 50 * tallest.saturating_sub(8);
         assert!(

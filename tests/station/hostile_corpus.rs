@@ -10,7 +10,7 @@
 //! tool above the board (read back by the script's own tail, which ran unless the script was
 //! ended by the watchdog or its memory limit), and nothing written outside the data folder.
 //!
-//! 250 scripts by default; ARMLAB_FULL=1 (CI) runs 1,200. The counts are printed.
+//! 120 scripts by default (each of the bombs among them); ARMLAB_FULL=1 (CI) runs 1,200. The counts are printed.
 
 use crate::common;
 
@@ -176,7 +176,12 @@ fn script(n: u64, api: &[String]) -> String {
     let mut g = Gen(n.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ 0xA5A5);
     let names: Vec<&str> = api.iter().map(String::as_str).collect();
     let mut body = String::new();
-    if g.below(8) == 0 {
+    // The first scripts are each bomb once, so that every run has them all; then one in eight
+    // is a bomb at random.
+    if let Some(bomb) = usize::try_from(n).ok().and_then(|i| BOMBS.get(i)) {
+        body.push_str(bomb);
+        body.push('\n');
+    } else if g.below(8) == 0 {
         body.push_str(g.pick(BOMBS));
         body.push('\n');
     } else {
@@ -240,7 +245,9 @@ fn limits() -> (Vec<[f64; 2]>, [f64; 3], [f64; 3]) {
 #[test]
 fn hostile_scripts_never_crash_freeze_or_pass_a_limit() {
     let full = common::full();
-    let n: u64 = if full { 1200 } else { 250 };
+    // By default every bomb once and about a hundred scripts of random calls; CI's full run
+    // 1,200 scripts.
+    let n: u64 = if full { 1200 } else { 120 };
     let station = common::bin::station_folder();
     let api = api_functions(station.path());
     assert!(api.len() > 60, "only {} API functions: {api:?}", api.len());

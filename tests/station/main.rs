@@ -17,6 +17,7 @@ mod cli_kinematics;
 mod cli_run;
 mod config_errors;
 mod dashboard;
+mod docs;
 mod events;
 mod foreign_frames;
 mod freezers;

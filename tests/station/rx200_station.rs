@@ -136,7 +136,7 @@ fn number(out: &str, key: &str) -> Option<i64> {
 /// each run finishes, without a collision, and scores what the 5-joint arm achieves; Line 'em up
 /// takes full marks;
 /// Stack 'em high builds its stacks as high as the arm reaches and says why it stops short.
-/// One seed by default, three with ARMLAB_FULL=1. The scores are printed (README's table). A
+/// One seed by default, three with ARMLAB_FULL=1. The scores are printed (the book's RX200 chapter). A
 /// test per event, so that the events run beside the other tests.
 fn rx200_event_at_every_level(name: &str) {
     let seeds: Vec<u64> = if common::full() {
