@@ -1,4 +1,4 @@
--- The whole pipeline in about a minute (`armlab demo`): calibrate the camera from the board's
+-- The whole pipeline (`armlab demo`, about 160 s of station time): calibrate the camera from the board's
 -- AprilTags, find the blocks, sort them by size into the two halves of the board (large to
 -- y < 0, small to y > 0), and report what the camera sees at the end.
 local motion = require("motion")

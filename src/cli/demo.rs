@@ -15,7 +15,8 @@ pub struct DemoArgs {
     /// Print log lines instead of the dashboard (exit code 0 when the blocks end up sorted).
     #[arg(long)]
     pub headless: bool,
-    /// Station time per real second: a number or `max` (2: the demo takes about a minute).
+    /// Station time per real second: a number or `max` (the demo runs about 160 s of station time:
+    /// at 2, 80 s).
     #[arg(long, default_value = "2")]
     pub speed: String,
     /// The most frames a second the simulated camera takes (0: only when the script asks).
