@@ -107,12 +107,26 @@ impl Link {
 
 /// The unchanging parts a host's tables are built from ([`Link::fixtures`]).
 pub struct Fixtures {
+    model: Arc<RobotModel>,
+    workcell: Arc<Workcell>,
+    aim: Arc<Mutex<Option<SagModel>>>,
+}
+
+impl Fixtures {
     /// The robot.
-    pub model: Arc<RobotModel>,
+    pub fn model(&self) -> &Arc<RobotModel> {
+        &self.model
+    }
+
     /// The workcell.
-    pub workcell: Arc<Workcell>,
+    pub fn workcell(&self) -> &Arc<Workcell> {
+        &self.workcell
+    }
+
     /// The fitted sag model, shared with the station (`kin.fk{compensated}` reads it).
-    pub aim: Arc<Mutex<Option<SagModel>>>,
+    pub fn aim(&self) -> &Arc<Mutex<Option<SagModel>>> {
+        &self.aim
+    }
 }
 
 /// A Lua table's way to the components of view `V`.

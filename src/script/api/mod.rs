@@ -31,10 +31,10 @@ pub const TABLES: [&str; 12] = [
 pub fn install(lua: &Lua, station: Link, script_dir: &Path, lib_dir: &Path) -> mlua::Result<()> {
     let fixed = station.fixtures().map_err(poisoned)?;
     arm::install(lua, station.handle())?;
-    kin::install(lua, fixed.model.clone(), fixed.aim)?;
+    kin::install(lua, fixed.model().clone(), fixed.aim().clone())?;
     time::install(lua, station.handle())?;
     log::install(lua, station.handle())?;
-    config::install(lua, &fixed.model, &fixed.workcell)?;
+    config::install(lua, fixed.model(), fixed.workcell())?;
     data::install(lua, station.handle())?;
     dash::install(lua, station.handle())?;
     cam::install(lua, station.handle())?;
