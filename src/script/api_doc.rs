@@ -43,21 +43,14 @@ pub fn reference(stubs: &Stubs) -> Result<String, DocError> {
     let _ = writeln!(
         out,
         "Tables: {}. The types they take and give are at the end ([Types](#types)).\n",
-        tables
-            .iter()
-            .map(|t| format!("[`{t}`](#{t})"))
-            .collect::<Vec<_>>()
-            .join(", ")
+        listed(tables.iter().map(|t| format!("[`{t}`](#{t})")))
     );
+    // One state compiles every example (compiling only: nothing of them runs).
+    let lua = mlua::Lua::new();
     for item in &stubs.items {
         match item {
-            Item::Table { name, doc } => {
-                let _ = writeln!(out, "## {name}\n");
-                if !doc.is_empty() {
-                    let _ = writeln!(out, "{doc}\n");
-                }
-            }
-            Item::Function(f) => function(&mut out, f)?,
+            Item::Table { name, doc } => heading(&mut out, "##", name, doc),
+            Item::Function(f) => function(&mut out, &lua, f)?,
             _ => {}
         }
     }
@@ -66,10 +59,7 @@ pub fn reference(stubs: &Stubs) -> Result<String, DocError> {
         match item {
             Item::Class(c) => class(&mut out, c),
             Item::Alias { name, ty, doc } => {
-                let _ = writeln!(out, "### {name}\n");
-                if !doc.is_empty() {
-                    let _ = writeln!(out, "{doc}\n");
-                }
+                heading(&mut out, "###", name, doc);
                 let _ = writeln!(out, "One of: `{}`\n", cell(ty));
             }
             _ => {}
@@ -78,13 +68,27 @@ pub fn reference(stubs: &Stubs) -> Result<String, DocError> {
     Ok(out.trim_end().to_string() + "\n")
 }
 
+/// A heading (`level` is its `#`s) and the description under it, if there is one.
+fn heading(out: &mut String, level: &str, title: &str, doc: &str) {
+    let _ = writeln!(out, "{level} {title}\n");
+    let doc = doc.trim();
+    if !doc.is_empty() {
+        let _ = writeln!(out, "{doc}\n");
+    }
+}
+
+/// Items joined with commas.
+fn listed(items: impl Iterator<Item = String>) -> String {
+    items.collect::<Vec<_>>().join(", ")
+}
+
 /// The stubs' opening comment as a paragraph.
 fn contract(stubs: &Stubs) -> String {
     stubs.preamble.join(" ")
 }
 
 /// One function's section.
-fn function(out: &mut String, f: &StubFn) -> Result<(), DocError> {
+fn function(out: &mut String, lua: &mlua::Lua, f: &StubFn) -> Result<(), DocError> {
     let problem = |p: &str| DocError {
         line: f.line,
         path: f.path.clone(),
@@ -95,7 +99,7 @@ fn function(out: &mut String, f: &StubFn) -> Result<(), DocError> {
             "no example: add one as a ```lua fenced block in its --- description",
         ));
     };
-    if let Err(e) = mlua::Lua::new()
+    if let Err(e) = lua
         .load(example)
         .set_name(format!("={} example", f.path))
         .into_function()
@@ -134,11 +138,7 @@ fn function(out: &mut String, f: &StubFn) -> Result<(), DocError> {
         let _ = writeln!(
             out,
             "Fails with (`nil, err`; `err.kind`): {}.\n",
-            kinds
-                .iter()
-                .map(|k| format!("`{k}`"))
-                .collect::<Vec<_>>()
-                .join(", ")
+            listed(kinds.iter().map(|k| format!("`{k}`")))
         );
     }
     Ok(())
@@ -199,10 +199,7 @@ pub fn failure_kinds(desc: &str) -> Result<Vec<&'static str>, KindsError> {
 
 /// One class's section: its fields as a table.
 fn class(out: &mut String, c: &Class) {
-    let _ = writeln!(out, "### {}\n", c.name);
-    if !c.doc.trim().is_empty() {
-        let _ = writeln!(out, "{}\n", c.doc.trim());
-    }
+    heading(out, "###", &c.name, &c.doc);
     if c.fields.is_empty() {
         return;
     }

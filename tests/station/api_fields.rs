@@ -7,41 +7,26 @@
 use crate::common;
 
 use armlab::runtime::TaskStatus;
+use armlab::script::stubs::{Item, Stubs};
 use armlab::sim::world::Piece;
 use std::collections::{BTreeMap, BTreeSet};
 
 /// `---@class` name → (every field, the required ones), from the stubs.
 fn stub_classes(stubs: &str) -> BTreeMap<String, (BTreeSet<String>, BTreeSet<String>)> {
     let mut out: BTreeMap<String, (BTreeSet<String>, BTreeSet<String>)> = BTreeMap::new();
-    let mut current: Option<String> = None;
-    for line in stubs.lines() {
-        if let Some(rest) = line.strip_prefix("---@class ") {
-            let name = rest.split_whitespace().next().unwrap_or("").to_string();
-            out.entry(name.clone()).or_default();
-            current = Some(name);
-        } else if let Some(rest) = line.strip_prefix("---@field ") {
-            let Some(class) = &current else { continue };
-            let mut words = rest.split_whitespace();
-            let (Some(name), Some(ty)) = (words.next(), words.next()) else {
-                continue;
-            };
-            if name.starts_with('[') {
+    for item in Stubs::parse(stubs).unwrap().items {
+        let Item::Class(class) = item else { continue };
+        let entry = out.entry(class.name).or_default();
+        for field in class.fields {
+            if field.name.starts_with('[') {
                 // `[1]` / `[integer]`: the table is also a sequence.
-                out.entry(class.clone())
-                    .or_default()
-                    .0
-                    .insert("[integer]".into());
+                entry.0.insert("[integer]".into());
                 continue;
             }
-            let optional = name.ends_with('?') || ty.split('|').any(|t| t == "nil");
-            let name = name.trim_end_matches('?').to_string();
-            let entry = out.entry(class.clone()).or_default();
-            entry.0.insert(name.clone());
-            if !optional {
-                entry.1.insert(name);
+            entry.0.insert(field.name.clone());
+            if !field.optional {
+                entry.1.insert(field.name);
             }
-        } else if !line.starts_with("---") {
-            current = None;
         }
     }
     out
@@ -154,31 +139,21 @@ fn returned_tables_have_exactly_the_stubbed_fields() {
 fn failing_functions(stubs: &str) -> (BTreeSet<String>, Vec<String>) {
     let mut out = BTreeSet::new();
     let mut old = Vec::new();
-    let mut returns: Vec<&str> = Vec::new();
-    for line in stubs.lines() {
-        if let Some(r) = line.strip_prefix("---@return ") {
-            returns.push(r);
-        } else if let Some(f) = line.strip_prefix("function ") {
-            let name = f.split('(').next().unwrap_or("").to_string();
-            if returns.iter().any(|r| r.contains("armlab.Error")) {
-                out.insert(name.clone());
-            }
-            let ty = |r: &str| r.split_whitespace().next().unwrap_or("").to_string();
-            let second_is_text = returns.get(1).is_some_and(|r| {
-                let t = ty(r);
-                t.split('|').any(|p| p == "string") && !t.contains("armlab.Error")
-            });
-            let first_is_bool = returns.first().is_some_and(|r| ty(r).contains("boolean"));
-            if (first_is_bool && second_is_text)
-                || returns
-                    .iter()
-                    .any(|r| r.starts_with("string|nil err") || r.contains("or the reason"))
-            {
-                old.push(format!("{name}: {returns:?}"));
-            }
-            returns.clear();
-        } else if !line.starts_with("---") {
-            returns.clear();
+    for f in Stubs::parse(stubs).unwrap().functions() {
+        let returns = &f.returns;
+        if returns.iter().any(|r| r.ty.contains("armlab.Error")) {
+            out.insert(f.path.clone());
+        }
+        let second_is_text = returns.get(1).is_some_and(|r| {
+            r.ty.split('|').any(|p| p == "string") && !r.ty.contains("armlab.Error")
+        });
+        let first_is_bool = returns.first().is_some_and(|r| r.ty.contains("boolean"));
+        if (first_is_bool && second_is_text)
+            || returns.iter().any(|r| {
+                (r.ty == "string|nil" && r.name == "err") || r.desc.contains("or the reason")
+            })
+        {
+            old.push(format!("{}: {returns:?}", f.path));
         }
     }
     (out, old)
