@@ -91,8 +91,9 @@ fn picture_of_run(demo: &Path, data: &Path, path: &Path) -> anyhow::Result<()> {
     let mut moving_since = None;
     while rt.status() == &TaskStatus::Running && rt.now() < PICTURE_LIMIT_S {
         rt.step();
-        let snap = rt.snapshot();
-        if moving_since.is_none() && snap.log.iter().any(|l| l.text.starts_with("moving the")) {
+        // The tick's new log lines only (a whole snapshot a tick would copy the log each time).
+        let new = rt.take_new_lines();
+        if moving_since.is_none() && new.iter().any(|l| l.text.starts_with("moving the")) {
             moving_since = Some(rt.now());
         }
         if moving_since.is_some_and(|t0| rt.now() - t0 >= PICTURE_AFTER_S) {
@@ -100,7 +101,7 @@ fn picture_of_run(demo: &Path, data: &Path, path: &Path) -> anyhow::Result<()> {
                 preview: true,
                 ..UiState::default()
             };
-            crate::tui::picture::dashboard_png(&snap, &ui, PICTURE_SIZE, path)?;
+            crate::tui::picture::dashboard_png(&rt.snapshot(), &ui, PICTURE_SIZE, path)?;
             return Ok(());
         }
     }
