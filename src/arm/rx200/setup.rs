@@ -3,7 +3,7 @@
 //! (with the torque off), the goal set where the arm stands, then the torque on.
 
 use crate::arm::ArmError;
-use crate::arm::dynamixel::bus::{Bus, BusError};
+use crate::arm::dynamixel::bus::{Bus, BusError, Port};
 use crate::arm::dynamixel::table::{self as t, mode};
 use crate::config::servos::ServoLayout;
 
@@ -34,11 +34,7 @@ fn wanted_setup(layout: &ServoLayout) -> Vec<(u8, &str, u8, u8, u8)> {
 /// A control-table entry of servo `id` (up to 4 bytes, little-endian). An answer lost once (a
 /// noisy cable, a busy host) is asked for again, twice, before the servo is called silent;
 /// anything else fails at once.
-fn read_entry<P: crate::arm::dynamixel::bus::Port>(
-    bus: &mut Bus<P>,
-    id: u8,
-    e: t::Entry,
-) -> Result<u32, ArmError> {
+fn read_entry<P: Port>(bus: &mut Bus<P>, id: u8, e: t::Entry) -> Result<u32, ArmError> {
     let mut tries = 0;
     let rep = loop {
         match bus.read(id, e.0, e.1) {
@@ -55,12 +51,7 @@ fn read_entry<P: crate::arm::dynamixel::bus::Port>(
 /// Writes one byte to servo `id`'s entry `e`. The same value written again is harmless, so an
 /// answer lost once (as in [`read_entry`]) is written again, twice, before the servo is called
 /// silent.
-fn write_entry<P: crate::arm::dynamixel::bus::Port>(
-    bus: &mut Bus<P>,
-    id: u8,
-    e: t::Entry,
-    v: u8,
-) -> Result<(), ArmError> {
+fn write_entry<P: Port>(bus: &mut Bus<P>, id: u8, e: t::Entry, v: u8) -> Result<(), ArmError> {
     let mut tries = 0;
     loop {
         match bus.write(id, e.0, &[v]) {
@@ -76,17 +67,30 @@ fn write_entry<P: crate::arm::dynamixel::bus::Port>(
     }
 }
 
+/// Pings per servo before setup gives up on it.
+const PING_TRIES: u32 = 3;
+
+/// Pings `id` up to [`PING_TRIES`] times: a servo just powered on, or a USB adapter just
+/// opened, may miss the first packet, and one lost answer is no reason to refuse the arm.
+/// A wrong answer (not a silence) is returned at once.
+fn ping_patiently<P: Port>(bus: &mut Bus<P>, id: u8) -> Result<(u16, u8), BusError> {
+    let mut tries = 1;
+    loop {
+        match bus.ping(id) {
+            Err(BusError::Timeout { .. }) if tries < PING_TRIES => tries += 1,
+            other => return other,
+        }
+    }
+}
+
 /// Pings every servo, checks its model, writes the EEPROM setup where it differs (torque off
 /// only), and returns what was found.
-pub(super) fn setup<P: crate::arm::dynamixel::bus::Port>(
-    bus: &mut Bus<P>,
-    layout: &ServoLayout,
-) -> Result<String, ArmError> {
+pub(super) fn setup<P: Port>(bus: &mut Bus<P>, layout: &ServoLayout) -> Result<String, ArmError> {
     let mut found = Vec::new();
     for (id, model, dm, om, sec) in wanted_setup(layout) {
-        let (m, fw) = bus.ping(id).map_err(|e| {
+        let (m, fw) = ping_patiently(bus, id).map_err(|e| {
             ArmError::Driver(format!(
-                "servo ID {id} ({model}) does not answer a ping: {e}; check its cable and power, and that it is set to {} baud",
+                "servo ID {id} ({model}) does not answer {PING_TRIES} pings: {e}; check its cable and power, and that it is set to {} baud",
                 layout.baud
             ))
         })?;
@@ -155,4 +159,68 @@ pub(super) fn profile_block(total_ms: u32, ramp_ms: u32, goal: i32) -> Vec<u8> {
     b.extend_from_slice(&total_ms.to_le_bytes());
     b.extend_from_slice(&goal.to_le_bytes());
     b
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::arm::dynamixel::packet;
+    use std::io;
+    use std::time::Duration;
+
+    /// A servo (ID 1, an XM430-W350 at firmware 45) that lets the first `deaf` pings go by.
+    struct Sleepy {
+        deaf: u32,
+        answer: Vec<u8>,
+    }
+
+    impl Port for Sleepy {
+        fn send(&mut self, _bytes: &[u8]) -> io::Result<()> {
+            if self.deaf > 0 {
+                self.deaf -= 1;
+            } else {
+                let model = t::model_number("XM430-W350").expect("a known model");
+                let [lo, hi] = model.to_le_bytes();
+                self.answer =
+                    packet::encode_status(1, 0, &[lo, hi, 45]).expect("a short status packet");
+            }
+            Ok(())
+        }
+        fn recv(&mut self, buf: &mut [u8], _timeout: Duration) -> io::Result<usize> {
+            let n = self.answer.len().min(buf.len());
+            buf[..n].copy_from_slice(&self.answer[..n]);
+            self.answer.drain(..n);
+            Ok(n)
+        }
+        fn discard_input(&mut self) -> io::Result<()> {
+            self.answer.clear();
+            Ok(())
+        }
+    }
+
+    fn bus(deaf: u32) -> Bus<Sleepy> {
+        let port = Sleepy {
+            deaf,
+            answer: Vec::new(),
+        };
+        Bus::new(port, Duration::from_millis(1))
+    }
+
+    #[test]
+    fn a_servo_that_misses_its_first_pings_is_still_found() {
+        let model = t::model_number("XM430-W350").expect("a known model");
+        for deaf in 0..PING_TRIES {
+            let found = ping_patiently(&mut bus(deaf), 1).expect("found within the tries");
+            assert_eq!(found, (model, 45), "after {deaf} lost pings");
+        }
+    }
+
+    #[test]
+    fn a_servo_that_never_answers_is_a_timeout_after_every_try() {
+        let e = ping_patiently(&mut bus(PING_TRIES), 1).expect_err("silent");
+        assert!(
+            matches!(e, BusError::Timeout { ref ids, .. } if ids == &[1]),
+            "{e}"
+        );
+    }
 }
