@@ -1,12 +1,13 @@
 -- Intrinsic calibration from a printed checkerboard (Checkpoint 1's camera calibration).
 --
 --   armlab run scripts/tasks/calibrate_intrinsics.lua --headless --speed max [--arg runs=3]
---       [--arg cols=9 --arg rows=6 --arg square=25] [--arg drop_above_px=1.0] [--arg max_views=60]
+--       [--arg cols=9 --arg rows=6 --arg square=25] [--arg drop_above_px=0.5] [--arg max_views=36]
 --
--- In the simulator the gripper holds the board and the arm presents it at a spread of poses
--- (over the reachable part of the view, at three heights, tilted up to 40° and turned); each view where
--- the board is found is kept. With a real camera and no arm to hold it, press k to capture a
--- view while a person moves the board and s to solve. Each run fits the intrinsics
+-- In the simulator the gripper holds the board and the arm presents it at up to 72 planned
+-- poses (below); each view where the board is found is kept, and calib.intrinsics leaves out
+-- views whose error marks them as outliers (a finger over a corner), saying which. With a real
+-- camera and no arm to hold it, press k to capture a view while a person moves the board and
+-- s to solve. Each run fits the intrinsics
 -- (calibrateCamera), prints them against the camera's own, and saves them to intrinsics.json
 -- (atomically); several runs give a mean and standard deviation, as the lab's reports do.
 local ctx = ...
@@ -24,15 +25,18 @@ local in_sim = world.hold_checkerboard(pattern)
 -- Where the gripper holds the board (tool frame, mm).
 local mount = in_sim or { 0, 0, 0 }
 -- Where the board's centre goes (mm) and how it is tilted (roll, pitch about the tool, rad).
+-- The views are planned for coverage, not numbers: the board's centre at three places across
+-- and three along the view, at two heights, each place seen tilted 34° four ways (towards and
+-- away from the camera about both of the board's axes, turned a little so that the squares'
+-- edges never line up with the pixels). A few dozen such views pin the focal lengths, the
+-- centre and the distortion out to the image's corners better than hundreds from one tilt.
 local spots = {}
-for _, z in ipairs({ 200, 300, 380 }) do
-  for _, x in ipairs({ 60, 140, 220, 300, 380 }) do
-    time.sleep(0) -- a row of reach checks at a time, within the watchdog's budget
-    for _, y in ipairs({ -260, -130, 0, 130, 260 }) do
+local tilts = { { 0.6, 0, 0.3 }, { -0.6, 0, -0.3 }, { 0, 0.6, 0.5 }, { 0, -0.6, -0.5 } }
+for _, z in ipairs({ 200, 330 }) do
+  for _, x in ipairs({ 60, 220, 380 }) do
+    for _, y in ipairs({ -260, 0, 260 }) do
       if kin.reachable(x - mount[1], y, z + mount[3]) then
-        -- Several tilts (up to 40°) and turns at every place, so each region of the image
-        -- sees the board at several angles (what pins down the focal length and centre).
-        for _, t in ipairs({ { 0, 0, 0 }, { 0.7, 0, 0 }, { -0.7, 0, 0.8 }, { 0, 0.7, 0 }, { 0, -0.7, 0.8 }, { 0.45, 0.45, 1.57 } }) do
+        for _, t in ipairs(tilts) do
           spots[#spots + 1] = { x = x, y = y, z = z, roll = t[1], pitch = t[2], yaw = t[3] }
         end
       end
@@ -113,6 +117,12 @@ for run = 1, runs do
   log.info(string.format("run %d: fx %.2f fy %.2f cx %.2f cy %.2f px, rms %.3f px over %d views%s", run,
     fit.fx, fit.fy, fit.cx, fit.cy, fit.rms_px, fit.views - #fit.dropped,
     #fit.dropped > 0 and (" (" .. #fit.dropped .. " dropped)") or ""))
+  if #fit.dropped > 0 then
+    local why = {}
+    for _, i in ipairs(fit.dropped) do why[#why + 1] = string.format("%d (%.2f px)", i, fit.per_view_px[i]) end
+    log.info(string.format("  left out as outliers, their error above %.3f px: views %s", fit.drop_limit_px,
+      table.concat(why, ", ")))
+  end
   for _, c in ipairs(fit.compare) do
     log.info(string.format("  %-3s fit %12.6f  camera %12.6f  diff %+10.6f%s", c.name, c.fit, c.camera, c.diff,
       c.percent and string.format("  (%+.3f %%)", c.percent) or ""))

@@ -652,8 +652,9 @@ function calib.extrinsics() end
 ---@field cy number px
 ---@field dist number[] k1, k2, p1, p2, k3 (OpenCV's order; k3 is held at 0)
 ---@field rms_px number reprojection error over the views used
----@field per_view_px number[] each view's error
----@field dropped integer[] views left out (error above drop_above_px)
+---@field per_view_px number[] each view's error (px; a dropped view's in the last fit that used it)
+---@field dropped integer[] views left out as outliers (error above drop_limit_px)
+---@field drop_limit_px number the error above which a view was left out (px): drop_above_px, or 3× the median view's and at least 0.25
 ---@field views integer views captured
 ---@field compare IntrinsicsComparison[]
 ---@field distortion_diff_px number largest difference from the camera's own distortion over the image
@@ -679,12 +680,14 @@ function calib.views(clear) end
 
 ---Fits the intrinsics over the captured views (calibrateCamera, on its own thread; waits),
 ---compares them with the camera's own and saves them to intrinsics.json (unless save = false;
----fitted but not saved: nil, err with err.fit).
+---fitted but not saved: nil, err with err.fit). Views whose error is an outlier (over 3× the
+---median view's and 0.25 px, or over drop_above_px when given) are left out and the fit is
+---made again, until none is left.
 ---```lua
 ---local result, err = calib.intrinsics({save = true})
 ---if result then log.info(string.format("rms %.3f px", result.rms_px)) end
 ---```
----@param opts? {drop_above_px?: number, save?: boolean} drop views with a larger error and fit again
+---@param opts? {drop_above_px?: number, save?: boolean} a fixed outlier limit (px) instead of the median rule
 ---@return IntrinsicsResult|nil fit
 ---@return armlab.Error|nil err (kinds: no_camera, calibration, file)
 function calib.intrinsics(opts) end

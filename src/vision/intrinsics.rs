@@ -129,10 +129,14 @@ pub struct IntrinsicsFit {
     pub intrinsics: Intrinsics,
     /// RMS reprojection error over every corner of the views used (px).
     pub rms_px: f64,
-    /// RMS reprojection error of each view given (px; dropped views included).
+    /// RMS reprojection error of each view given (px): a kept view's in the final fit, a
+    /// dropped view's in the last fit that used it.
     pub per_view_px: Vec<f64>,
     /// Views left out of the final fit (their error was above the limit).
     pub dropped: Vec<usize>,
+    /// The error above which a view was an outlier (px): the limit given, or the one found.
+    #[serde(default)]
+    pub drop_limit_px: f64,
     /// The pixel box the views' corners cover `[u0, v0, u1, v1]`.
     #[serde(default)]
     pub covered_px: [f64; 4],
@@ -233,8 +237,20 @@ fn fit_once(
     Ok((intrinsics, rms, per_view))
 }
 
-/// Calibrates from views of the pattern (each the corners [`find_corners`] gave). With
-/// `drop_above_px`, views whose error is above it are dropped and the fit is done again.
+/// Without a limit given, a view is an outlier when its error is above this many times the
+/// median view's (a view whose corners something pulled: a finger over the board, a blurred
+/// frame) ...
+const OUTLIER_TIMES_MEDIAN: f64 = 3.0;
+/// ... and above this (px): views of a clean image all agree to a few hundredths of a pixel,
+/// and none of them is an outlier for being at 0.1 px beside a median of 0.03.
+const OUTLIER_FLOOR_PX: f64 = 0.25;
+/// Rounds of dropping and fitting again (each round's fit moves the others' errors a little).
+const OUTLIER_ROUNDS: usize = 4;
+
+/// Calibrates from views of the pattern (each the corners [`find_corners`] gave), leaving
+/// out views whose error marks them as outliers and fitting again until none is left: with
+/// `drop_above_px`, views whose error is above it; without, views above
+/// [`OUTLIER_TIMES_MEDIAN`] times the median view's error and [`OUTLIER_FLOOR_PX`].
 pub fn calibrate(
     views: &[Vec<[f64; 2]>],
     p: &Pattern,
@@ -257,33 +273,55 @@ pub fn calibrate(
             p.rows
         )));
     }
-    let all: Vec<&Vec<[f64; 2]>> = views.iter().collect();
-    let (mut k, mut rms, per_view) = fit_once(&all, p, width, height)?;
-    let mut dropped = Vec::new();
-    if let Some(limit) = drop_above_px {
-        dropped = (0..views.len()).filter(|&i| per_view[i] > limit).collect();
-        if !dropped.is_empty() {
-            let kept: Vec<&Vec<[f64; 2]>> = (0..views.len())
-                .filter(|i| !dropped.contains(i))
-                .map(|i| &views[i])
-                .collect();
-            if kept.len() < 3 {
-                return Err(VisionError::Unseen(format!(
-                    "only {} view(s) have an error below {limit} px: capture more, or raise the limit",
-                    kept.len()
-                )));
-            }
-            (k, rms, _) = fit_once(&kept, p, width, height)?;
+    let mut kept: Vec<usize> = (0..views.len()).collect();
+    let mut per_view_px = vec![0.0; views.len()];
+    let mut limit_px = drop_above_px.unwrap_or(f64::INFINITY);
+    let mut round = 0;
+    loop {
+        let used: Vec<&Vec<[f64; 2]>> = kept.iter().map(|&i| &views[i]).collect();
+        let (k, rms, errors) = fit_once(&used, p, width, height)?;
+        for (&i, e) in kept.iter().zip(&errors) {
+            per_view_px[i] = *e;
         }
+        if drop_above_px.is_none() {
+            limit_px = (OUTLIER_TIMES_MEDIAN * median(&errors)).max(OUTLIER_FLOOR_PX);
+        }
+        let within: Vec<usize> = kept
+            .iter()
+            .copied()
+            .filter(|&i| per_view_px[i] <= limit_px)
+            .collect();
+        if within.len() == kept.len() || round == OUTLIER_ROUNDS {
+            return Ok(IntrinsicsFit {
+                intrinsics: k,
+                rms_px: rms,
+                dropped: (0..views.len()).filter(|i| !kept.contains(i)).collect(),
+                per_view_px,
+                drop_limit_px: limit_px,
+                covered_px: covered_box(views),
+                pattern: *p,
+            });
+        }
+        if within.len() < 3 {
+            return Err(VisionError::Unseen(format!(
+                "only {} view(s) have an error below {limit_px:.3} px: capture more, or raise the limit",
+                within.len()
+            )));
+        }
+        kept = within;
+        round += 1;
     }
-    Ok(IntrinsicsFit {
-        intrinsics: k,
-        rms_px: rms,
-        per_view_px: per_view,
-        dropped,
-        covered_px: covered_box(views),
-        pattern: *p,
-    })
+}
+
+/// The median of `values` (0 for none).
+fn median(values: &[f64]) -> f64 {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => 0.0,
+        n if n % 2 == 1 => v[n / 2],
+        n => (v[n / 2 - 1] + v[n / 2]) / 2.0,
+    }
 }
 
 /// One line of the comparison with other intrinsics: name, fitted, theirs, difference, per cent.
@@ -452,5 +490,86 @@ mod tests {
         let e = calibrate(&[vec![[0.0, 0.0]; 54]], &p, 1280, 720, None).unwrap_err();
         assert!(matches!(e, VisionError::Unseen(_)), "{e:?}");
         assert!(e.to_string().contains("at least 3"), "{e}");
+    }
+
+    /// Views of the 9 × 6 board of 25 mm squares through `k`: tilted ±0.4 rad about x and
+    /// y, at three places across the image, 600 mm away; every corner exact.
+    fn exact_views(k: &Intrinsics, p: &Pattern) -> Vec<Vec<[f64; 2]>> {
+        use nalgebra::{Rotation3, Vector3};
+        let mut views = Vec::new();
+        for (ax, ay) in [(0.4, 0.0), (-0.4, 0.0), (0.0, 0.4), (0.0, -0.4), (0.3, 0.3)] {
+            for shift in [-150.0, 0.0, 150.0] {
+                let r = Rotation3::from_euler_angles(ax, ay, 0.2);
+                let centre = Vector3::new(
+                    (p.cols - 1) as f64 * p.square / 2.0,
+                    (p.rows - 1) as f64 * p.square / 2.0,
+                    0.0,
+                );
+                let view = object_points(p)
+                    .iter()
+                    .map(|q| {
+                        let local = Vector3::new(q.x as f64, q.y as f64, 0.0) - centre;
+                        let c = r * local + Vector3::new(shift, shift / 3.0, 600.0);
+                        let (u, v) = k.pixel(c.x / c.z, c.y / c.z);
+                        [u, v]
+                    })
+                    .collect();
+                views.push(view);
+            }
+        }
+        views
+    }
+
+    #[test]
+    fn a_view_pulled_off_is_left_out_by_the_median_rule_and_kept_under_a_high_limit() {
+        let k = Intrinsics {
+            width: 1280,
+            height: 720,
+            fx: 938.6,
+            fy: 938.5,
+            cx: 662.6,
+            cy: 364.9,
+            dist: [0.132089, -0.248230, 0.005286, 0.008272, 0.0],
+        };
+        let p = Pattern {
+            cols: 9,
+            rows: 6,
+            square: 25.0,
+        };
+        let mut views = exact_views(&k, &p);
+        // Corners of view 4 pulled by up to 1.5 px (a finger over part of the board), and a
+        // little noise on every view so that the median is not zero.
+        for (i, v) in views.iter_mut().enumerate() {
+            for (j, c) in v.iter_mut().enumerate() {
+                let wobble = 0.03 * (((i * 54 + j) * 7919 % 13) as f64 - 6.0) / 6.0;
+                c[0] += wobble;
+                c[1] -= wobble;
+                if i == 4 && j % 9 < 3 {
+                    c[0] += 1.5;
+                }
+            }
+        }
+        let fit = calibrate(&views, &p, k.width, k.height, None).unwrap();
+        assert_eq!(fit.dropped, vec![4]);
+        assert!(fit.per_view_px[4] > fit.drop_limit_px, "{fit:?}");
+        assert!(fit.drop_limit_px >= OUTLIER_FLOOR_PX);
+        let kept = calibrate(&views, &p, k.width, k.height, Some(5.0)).unwrap();
+        assert!(kept.dropped.is_empty());
+        assert_eq!(kept.drop_limit_px, 5.0);
+        // Leaving it out brings the fit closer to the lens.
+        let off = |f: &IntrinsicsFit| {
+            let i = f.intrinsics;
+            (i.fx - k.fx).abs() + (i.fy - k.fy).abs() + (i.cx - k.cx).abs() + (i.cy - k.cy).abs()
+        };
+        assert!(off(&fit) < off(&kept), "{} vs {}", off(&fit), off(&kept));
+        assert!(off(&fit) < 1.0, "{}", off(&fit));
+        // The exact views alone: nothing is an outlier for being a little off.
+        let clean = calibrate(&exact_views(&k, &p), &p, k.width, k.height, None).unwrap();
+        assert!(clean.dropped.is_empty(), "{:?}", clean.per_view_px);
+        assert!(
+            (clean.intrinsics.fx - k.fx).abs() < 1e-3,
+            "{}",
+            clean.intrinsics.fx
+        );
     }
 }

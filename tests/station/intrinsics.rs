@@ -16,30 +16,24 @@ fn station(
     common::sim_station(script, dir, Vec::new(), noise, samples, args).0
 }
 
+/// The stock calibration through the binary, as a student runs it (`--speed max`, the default
+/// noise): its planned views, outliers left out, the fit scored against the simulated lens.
 #[test]
 fn the_script_recovers_the_simulated_lens() {
-    let dir = tempfile::tempdir().unwrap();
-    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("scripts/tasks/calibrate_intrinsics.lua");
-    // By default an even half of the script's poses (the views still reach the image's
-    // corners); ARMLAB_FULL=1 presents them all.
-    let args: &[(&str, &str)] = if common::full() {
-        &[]
-    } else {
-        &[("max_views", "200")]
-    };
-    let mut rt = station(
-        &script,
-        dir.path(),
-        armlab::sim::noise::NoiseModel::OFF,
-        2,
-        args,
-    );
-    rt.start();
-    let status = rt.run_until_done(3000.0, |_| {});
-    let log = common::log_of(&rt);
-    assert_eq!(status, TaskStatus::Finished, "{log}");
-    let fit = IntrinsicsFit::load(&dir.path().join("intrinsics.json"))
+    let dir = common::bin::station_folder();
+    let run = common::bin::armlab()
+        .args([
+            "run",
+            "scripts/tasks/calibrate_intrinsics.lua",
+            "--headless",
+            "--speed",
+            "max",
+        ])
+        .current_dir(dir.path())
+        .output();
+    let log = run.text();
+    assert_eq!(run.code(), 0, "{log}");
+    let fit = IntrinsicsFit::load(&dir.path().join("data/intrinsics.json"))
         .unwrap()
         .expect("saved");
     let truth = armlab::config::workcell::load_workcell("workcell")
@@ -47,40 +41,47 @@ fn the_script_recovers_the_simulated_lens() {
         .intrinsics;
     let k = fit.intrinsics;
     let rel = |a: f64, b: f64| 100.0 * (a - b).abs() / b;
-    let d_all = distortion_difference_px(&k, &truth);
-    let d = armlab::vision::intrinsics::distortion_difference_in(&k, &truth, fit.covered_px);
+    let d = distortion_difference_px(&k, &truth);
+    let kept = fit.per_view_px.len() - fit.dropped.len();
     eprintln!(
-        "{} views: fx {:.3}% fy {:.3}% cx {:.3}% cy {:.3}% off; distortion {:?} within {d:.3} px over the {:?} px the views cover ({d_all:.3} px over the whole image); rms {:.3} px",
-        fit.per_view_px.len(),
+        "{kept} views kept, {} dropped: fx {:.3}% fy {:.3}% cx {:.3}% cy {:.3}% off; distortion {:?} within {d:.3} px over the whole image; rms {:.3} px",
+        fit.dropped.len(),
         rel(k.fx, truth.fx),
         rel(k.fy, truth.fy),
         rel(k.cx, truth.cx),
         rel(k.cy, truth.cy),
         k.dist,
-        fit.covered_px,
         fit.rms_px
     );
-    assert!(fit.per_view_px.len() >= 40, "{log}");
+    // The plan's views that show the whole board, outliers gone.
+    assert!(kept >= 25, "{log}");
+    for i in &fit.dropped {
+        assert!(fit.per_view_px[*i] > fit.drop_limit_px, "{log}");
+        assert!(
+            log.contains(&format!("{} ({:.2} px)", i + 1, fit.per_view_px[*i])),
+            "the dropped view {} is said: {log}",
+            i + 1
+        );
+    }
+    // Measured 0.02–0.09 % on the focal lengths and centre, 0.46–0.81 px over the whole image,
+    // over five variations of the plan (tilts 29–40°, heights 150–380 mm).
     for (a, b) in [
         (k.fx, truth.fx),
         (k.fy, truth.fy),
         (k.cx, truth.cx),
         (k.cy, truth.cy),
     ] {
-        assert!(rel(a, b) < 0.5, "{a} vs {b}\n{log}");
+        assert!(rel(a, b) < 0.15, "{a} vs {b}\n{log}");
     }
-    // The gripper holding the board is in the picture (issue 17): it hides the board in some
-    // tilted views, so fewer views reach the image's edges than when the board floated free
-    // (0.2 px then; 0.30 px measured now with 188 views).
-    assert!(d < 0.35, "distortion {d} px\n{log}");
-    assert!(fit.rms_px < 0.3, "rms {}", fit.rms_px);
+    assert!(d < 1.0, "distortion {d} px\n{log}");
+    assert!(fit.rms_px < 0.15, "rms {}", fit.rms_px);
 
     // A station told to use the saved intrinsics gives frames with them.
     let probe = dir.path().join("probe.lua");
     std::fs::write(&probe, "assert(cam.frame())\n").unwrap();
     let mut rt2 = station(
         &probe,
-        dir.path(),
+        &dir.path().join("data"),
         armlab::sim::noise::NoiseModel::OFF,
         2,
         &[],

@@ -586,6 +586,7 @@ fn calib_intrinsics_result(
         "dropped",
         lua.create_sequence_from(fit.dropped.iter().map(|i| i + 1))?,
     )?;
+    t.set("drop_limit_px", fit.drop_limit_px)?;
     t.set("views", vs.views().len())?;
     let cmp = lua.create_table()?;
     for (i, (name, a, b, d, pct)) in crate::vision::intrinsics::compare(k, &current)
