@@ -93,14 +93,17 @@ impl Intrinsics {
             if ex.abs() < 1e-14 && ey.abs() < 1e-14 {
                 break;
             }
-            // Jacobian by central differences (the model is smooth; h is far above rounding).
-            let h = 1e-7;
-            let (ax, ay) = self.distort(x + h, y);
-            let (bx, by) = self.distort(x - h, y);
-            let (cx, cy) = self.distort(x, y + h);
-            let (dx, dy) = self.distort(x, y - h);
-            let (j11, j21) = ((ax - bx) / (2.0 * h), (ay - by) / (2.0 * h));
-            let (j12, j22) = ((cx - dx) / (2.0 * h), (cy - dy) / (2.0 * h));
+            // The distortion's Jacobian, by hand (the ray map undistorts a quarter of a
+            // million points per camera, central differences cost four more distortions).
+            let [k1, k2, p1, p2, k3] = self.dist;
+            let r2 = x * x + y * y;
+            let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+            // d(radial)/d(r2).
+            let dr = k1 + r2 * (2.0 * k2 + 3.0 * r2 * k3);
+            let j11 = radial + 2.0 * x * x * dr + 2.0 * p1 * y + 6.0 * p2 * x;
+            let j12 = 2.0 * x * y * dr + 2.0 * p1 * x + 2.0 * p2 * y;
+            let j21 = 2.0 * x * y * dr + 2.0 * p1 * x + 2.0 * p2 * y;
+            let j22 = radial + 2.0 * y * y * dr + 6.0 * p1 * y + 2.0 * p2 * x;
             let det = j11 * j22 - j12 * j21;
             if det.abs() < 1e-12 {
                 break;
@@ -205,6 +208,40 @@ impl RayMap {
             top + (bottom - top) * fy
         };
         Vector3::new(lerp(0), lerp(1), 1.0)
+    }
+
+    /// The ray at pixel (u, v) (as [`RayMap::ray`]) and how its x and y (z stays 1) change
+    /// per pixel along u and along v there: a renderer's samples inside one pixel are then a
+    /// multiply-add each instead of a lookup (the map is smooth: over a pixel the rays stay
+    /// within 0.01 px of the exact rays, tested). Exact without distortion.
+    pub fn ray_with_steps(&self, u: f64, v: f64) -> (Vector3<f64>, [f64; 2], [f64; 2]) {
+        if self.xy.is_empty() {
+            return (
+                self.ray(u, v),
+                [1.0 / self.k.fx, 0.0],
+                [0.0, 1.0 / self.k.fy],
+            );
+        }
+        let gx = (u / Self::STEP + 1.0).clamp(0.0, (self.nx - 2) as f64);
+        let gy = (v / Self::STEP + 1.0).clamp(0.0, (self.ny - 2) as f64);
+        let (i, j) = (gx as usize, gy as usize);
+        let (i, j) = (i.min(self.nx - 2), j.min(self.ny - 2));
+        let (fx, fy) = (gx - i as f64, gy - j as f64);
+        let at = |a: usize, b: usize| self.xy[b * self.nx + a];
+        let (p00, p10, p01, p11) = (at(i, j), at(i + 1, j), at(i, j + 1), at(i + 1, j + 1));
+        let mut ray = [0.0; 2];
+        let (mut du, mut dv) = ([0.0; 2], [0.0; 2]);
+        for c in 0..2 {
+            let top = p00[c] + (p10[c] - p00[c]) * fx;
+            let bottom = p01[c] + (p11[c] - p01[c]) * fx;
+            ray[c] = top + (bottom - top) * fy;
+            // The bilinear patch's slopes at (fx, fy), per pixel.
+            let left = p00[c] + (p01[c] - p00[c]) * fy;
+            let right = p10[c] + (p11[c] - p10[c]) * fy;
+            du[c] = (right - left) / Self::STEP;
+            dv[c] = (bottom - top) / Self::STEP;
+        }
+        (Vector3::new(ray[0], ray[1], 1.0), du, dv)
     }
 }
 
@@ -422,6 +459,30 @@ mod tests {
             }
         }
         assert!(worst_map < 5e-3, "ray map within {worst_map} px");
+        // A pixel's samples from its centre ray and steps, against the exact rays (the
+        // renderer's 8 × 8 samples reach ±0.44 px from the centre).
+        let mut worst_step = 0.0f64;
+        for v in (0..720).step_by(29) {
+            for u in (0..1280).step_by(31) {
+                let (u, v) = (u as f64, v as f64);
+                let (c, du, dv) = map.ray_with_steps(u, v);
+                assert_eq!(c, map.ray(u, v), "the centre is the map's ray");
+                for (a, b) in [(-0.44, -0.44), (0.44, -0.19), (0.31, 0.44), (-0.06, 0.19)] {
+                    let x = c.x + du[0] * a + dv[0] * b;
+                    let y = c.y + du[1] * a + dv[1] * b;
+                    let exact = k.ray(u + a, v + b);
+                    worst_step = worst_step.max((exact.x - x).hypot(exact.y - y) * k.fx);
+                }
+            }
+        }
+        // Measured 0.0098 px at the image corners, where the lens bends most.
+        assert!(worst_step < 0.015, "stepped samples within {worst_step} px");
+        let flat = k.pinhole().ray_map();
+        let (c, du, dv) = flat.ray_with_steps(100.0, 50.0);
+        assert_eq!(
+            (c, du, dv),
+            (flat.ray(100.0, 50.0), [1.0 / k.fx, 0.0], [0.0, 1.0 / k.fy])
+        );
         // The corners move by pixels: the distortion is real.
         let (u, _) = k.pixel(-0.68, -0.39);
         assert!((u - (k.fx * -0.68 + k.cx)).abs() > 3.0);

@@ -49,6 +49,14 @@ impl SimCamera {
         self
     }
 
+    /// From the next frame on, the noise model `noise`, as the first frame of a new camera
+    /// (the frame count that seeds each frame's noise starts again); the render of a scene
+    /// that has not changed is reused, since noise is applied after rendering.
+    pub fn restart_noise(&mut self, noise: NoiseModel) {
+        self.noise = noise;
+        self.seq = 0;
+    }
+
     /// The scene, to move blocks.
     pub fn scene_mut(&mut self) -> &mut Scene {
         &mut self.scene

@@ -444,11 +444,17 @@ impl Renderer {
                 let uf = u as f64;
                 let mut acc = [0.0; 3];
                 let mut lit = None;
+                // The pixel's centre ray and its steps in the world: each sample's ray is
+                // a multiply-add away.
+                let (centre, su, sv) = self.rays.ray_with_steps(uf, vf);
+                let centre = self.rot * centre;
+                let step_u = self.rot * Vector3::new(su[0], su[1], 0.0);
+                let step_v = self.rot * Vector3::new(sv[0], sv[1], 0.0);
                 for sy in 0..n {
                     for sx in 0..n {
                         let du = (sx as f64 + 0.5) / n as f64 - 0.5;
                         let dv = (sy as f64 + 0.5) / n as f64 - 0.5;
-                        let d = self.world_ray(uf + du, vf + dv);
+                        let d = centre + step_u * du + step_v * dv;
                         let (c, _) = scene.shade(&o, &d, view, Some(&mut lit));
                         for i in 0..3 {
                             acc[i] += c[i];
@@ -460,8 +466,7 @@ impl Renderer {
                     rgb[3 * at + i] = (a / m + 0.5).clamp(0.0, 255.0) as u8;
                 }
                 // Depth along the optical axis: the ray has camera z = 1, so z = t.
-                let d = self.world_ray(uf, vf);
-                let (_, z) = scene.shade(&o, &d, view, None);
+                let (_, z) = scene.shade(&o, &centre, view, None);
                 depth[at] = (z / self.depth_scale + 0.5).clamp(0.0, 65535.0) as u16;
             }
         }

@@ -175,38 +175,64 @@ pub fn run_scene(
     pieces: Vec<Piece>,
     noise_seed: u64,
 ) -> Result<(SceneScore, Vec<BlockDetection>, crate::camera::Frame), VisionError> {
-    let mut world = World::new(w.cubes);
-    for p in pieces {
-        world
-            .spawn(p)
+    SceneRig::new(w, pieces)?.run(w, noise_seed)
+}
+
+/// A scene set up in front of the simulated camera, to be seen under several noise models
+/// (the sweep's cells): its clean render is made once and kept, since the noise (depth
+/// sigma, holes, mixed pixels, exposure, white balance) is applied after rendering.
+pub struct SceneRig {
+    truth: Vec<Truth>,
+    camera: SimCamera,
+}
+
+impl SceneRig {
+    /// The scene of `w`'s board and tags with `pieces` on it.
+    pub fn new(w: &Workcell, pieces: Vec<Piece>) -> Result<SceneRig, VisionError> {
+        let mut world = World::new(w.cubes);
+        for p in pieces {
+            world
+                .spawn(p)
+                .map_err(|e| VisionError::Input(e.to_string()))?;
+        }
+        let truth = visible_tops(world.pieces(), &w.cubes);
+        let world = Arc::new(Mutex::new(world));
+        let scene = crate::sim::render::Scene::from_workcell(w)
             .map_err(|e| VisionError::Input(e.to_string()))?;
+        let camera = SimCamera::new(scene, w.intrinsics, w.camera, w.depth_scale, w.noise, 2)
+            .with_world(world);
+        Ok(SceneRig { truth, camera })
     }
-    let truth = visible_tops(world.pieces(), &w.cubes);
-    let world = Arc::new(Mutex::new(world));
-    let scene = crate::sim::render::Scene::from_workcell(w)
-        .map_err(|e| VisionError::Input(e.to_string()))?;
-    let noise = crate::sim::noise::NoiseModel {
-        seed: noise_seed,
-        ..w.noise
-    };
-    let mut cam =
-        SimCamera::new(scene, w.intrinsics, w.camera, w.depth_scale, noise, 2).with_world(world);
-    let frame = cam
-        .frame(0.0)
-        .map_err(|e| VisionError::Input(e.to_string()))?;
-    // As the station does: the decimated search, and the exhaustive one if it sees fewer
-    // than the board's tags (at 640×480 the tags are too small to decimate).
-    let mut tracker = crate::vision::tags::TagTracker::new(
-        crate::vision::tags::TagDetector::new(
-            crate::vision::tags::TagDetector::STATION_DECIMATION,
-        )?,
-        w.tags.len(),
-    );
-    let tags = tracker.detect(&frame.grey(), frame.width, frame.height)?;
-    let cal = crate::vision::extrinsics::from_tags(w, &w.intrinsics, &tags)?;
-    let (corr, _) = crate::vision::geometry::DepthCorrection::fit(&frame, &cal.pose, &w.board)?;
-    let found = detect(&frame, &cal.pose, Some(&corr), &w.vision, None)?;
-    Ok((score(&truth, &found), found, frame))
+
+    /// One frame under `w`'s noise model (seeded with `noise_seed`, as the first frame of a
+    /// camera with that noise) through the whole pipeline, scored.
+    pub fn run(
+        &mut self,
+        w: &Workcell,
+        noise_seed: u64,
+    ) -> Result<(SceneScore, Vec<BlockDetection>, crate::camera::Frame), VisionError> {
+        self.camera.restart_noise(crate::sim::noise::NoiseModel {
+            seed: noise_seed,
+            ..w.noise
+        });
+        let frame = self
+            .camera
+            .frame(0.0)
+            .map_err(|e| VisionError::Input(e.to_string()))?;
+        // As the station does: the decimated search, and the exhaustive one if it sees fewer
+        // than the board's tags (at 640×480 the tags are too small to decimate).
+        let mut tracker = crate::vision::tags::TagTracker::new(
+            crate::vision::tags::TagDetector::new(
+                crate::vision::tags::TagDetector::STATION_DECIMATION,
+            )?,
+            w.tags.len(),
+        );
+        let tags = tracker.detect(&frame.grey(), frame.width, frame.height)?;
+        let cal = crate::vision::extrinsics::from_tags(w, &w.intrinsics, &tags)?;
+        let (corr, _) = crate::vision::geometry::DepthCorrection::fit(&frame, &cal.pose, &w.board)?;
+        let found = detect(&frame, &cal.pose, Some(&corr), &w.vision, None)?;
+        Ok((score(&self.truth, &found), found, frame))
+    }
 }
 
 /// The random scenes `eval-blocks` uses: 6–12 blocks, stacks up to 3, `distractors` others.
@@ -473,6 +499,10 @@ pub fn sweep(
         .collect::<Result<_, _>>()
         .map_err(|e| VisionError::Input(e.to_string()))?;
     layouts.extend(hard_scenes(w));
+    let mut rigs: Vec<SceneRig> = layouts
+        .into_iter()
+        .map(|pieces| SceneRig::new(w, pieces))
+        .collect::<Result<_, _>>()?;
     let mut out = Vec::new();
     for &sigma in sigmas {
         for edges in Edges::ALL {
@@ -493,8 +523,8 @@ pub fn sweep(
                     yaw_max: 0.0,
                 };
                 let mut errs = Vec::new();
-                for (k, pieces) in layouts.iter().enumerate() {
-                    let (s, _, _) = run_scene(&cell_w, pieces.clone(), seed + k as u64)?;
+                for (k, rig) in rigs.iter_mut().enumerate() {
+                    let (s, _, _) = rig.run(&cell_w, seed + k as u64)?;
                     c.blocks += s.blocks;
                     c.found += s.found;
                     c.right += s.right;

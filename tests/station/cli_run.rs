@@ -637,7 +637,9 @@ mod signals {
             if let Some(tmux) = &tmux {
                 tmux.wait_for("Quit armlab?", 5);
                 tmux.send("y");
-                assert!(until(Duration::from_secs(5), || rc.exists()).is_some());
+                // The shell creates rc.txt before it writes the code into it.
+                let written = || std::fs::read_to_string(&rc).is_ok_and(|c| c.ends_with('\n'));
+                assert!(until(Duration::from_secs(5), written).is_some());
                 let code = std::fs::read_to_string(&rc).unwrap();
                 assert_eq!(code.trim(), "0", "{}", text(dir.path(), "err.txt"));
                 let err = text(dir.path(), "err.txt");

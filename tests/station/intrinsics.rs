@@ -33,6 +33,8 @@ fn the_script_recovers_the_simulated_lens() {
         .output();
     let log = run.text();
     assert_eq!(run.code(), 0, "{log}");
+    // As every stock script's run (tests/station/stock_binary.rs, which leaves this one here).
+    assert!(!log.contains("watchdog"), "a watchdog tripped: {log}");
     let fit = IntrinsicsFit::load(&dir.path().join("data/intrinsics.json"))
         .unwrap()
         .expect("saved");

@@ -4,9 +4,9 @@
 //!
 //! Every script under `scripts/tasks`, `scripts/checks` and `scripts/events` must have a run
 //! here (a new stock script without one fails the test). Each run must exit 0 and no watchdog may
-//! trip. Each runs once, the intrinsic calibration on 40 poses (tests/station/intrinsics.rs runs all of
-//! them); the volume calibration and the checkpoints are the shared station's `check all`
-//! (`common::checked_station`), judged here too. `ARMLAB_SOAK=N` repeats everything N times
+//! trip. Each runs once; the volume calibration and the checkpoints are the shared station's
+//! `check all` (`common::checked_station`), judged here too, and the intrinsic calibration is
+//! tests/station/intrinsics.rs's run. `ARMLAB_SOAK=N` repeats everything N times
 //! (those too), with another seed each time and two CPU burners spinning meanwhile (0 watchdog
 //! trips wanted), and prints the counts.
 
@@ -73,6 +73,9 @@ fn runs(seed: u64, level: u32, shared: bool) -> Vec<Run> {
     // simulated arm with it.
     let mut out = Vec::new();
     if shared {
+        // tests/station/intrinsics.rs runs the whole plan through the binary from a station
+        // folder of its own and judges its exit, its output and its accuracy.
+        out.push(task(ELSEWHERE[0], &[]));
         out.push(task(SHARED[0], &[]));
         for (check, covers) in ["cp1", "cp2", "cp3"]
             .into_iter()
@@ -95,12 +98,6 @@ fn runs(seed: u64, level: u32, shared: bool) -> Vec<Run> {
         task(
             "scripts/tasks/teach_repeat.lua",
             &["mode=replay", "name=soak", "cycles=2"],
-        ),
-        task(
-            "scripts/tasks/calibrate_intrinsics.lua",
-            // 40 of its poses: tests/station/intrinsics.rs fits the whole set in-process, where its
-            // accuracy is judged; here what counts is that the binary runs it to the end.
-            &["max_views=40"],
         ),
         task("scripts/checks/vendor_fk.lua", &[]),
     ]);
@@ -136,6 +133,10 @@ const SHARED: [&str; 4] = [
     "scripts/checks/cp2.lua",
     "scripts/checks/cp3.lua",
 ];
+
+/// Stock scripts that another test runs through the binary from a station folder (and a
+/// soak's later passes here).
+const ELSEWHERE: [&str; 1] = ["scripts/tasks/calibrate_intrinsics.lua"];
 
 fn stock_scripts() -> Vec<String> {
     let mut all = Vec::new();
@@ -200,7 +201,7 @@ fn every_stock_script_runs_through_the_binary_from_a_station_folder() {
             .iter()
             .map(|r| r.covers.to_string())
             .collect();
-        c.extend(SHARED.iter().map(|s| s.to_string()));
+        c.extend(SHARED.iter().chain(&ELSEWHERE).map(|s| s.to_string()));
         c.sort();
         c.dedup();
         c
@@ -277,11 +278,7 @@ fn every_stock_script_runs_through_the_binary_from_a_station_folder() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n\n"));
     // What the runs leave where a student looks for it.
-    for file in [
-        "data/intrinsics.json",
-        "data/calibration.json",
-        "data/soak.json",
-    ] {
+    for file in ["data/calibration.json", "data/soak.json"] {
         assert!(station.path().join(file).is_file(), "no {file}");
     }
     assert!(shared.dir.join("report/report.md").is_file());
