@@ -21,11 +21,15 @@ pub struct Pattern {
     pub square: f64,
 }
 
+/// Frames at least this wide (px) are searched for the board at half size.
+const HALVE_FROM_PX: usize = 1280;
+
 /// The pattern's inner corners in a frame (px, OpenCV's order), or `None` if it is not seen.
 ///
 /// Two OpenCV searches, each used for what it does best. The sector-based search
-/// (`findChessboardCornersSB`) decides whether the whole board is in view and where: it takes a
-/// bounded ~0.1 s on a 1280×720 frame whatever the view holds. The classic search
+/// (`findChessboardCornersSB`, on a half-size image of a large frame) decides whether the whole
+/// board is in view and where, in a bounded time whatever the view holds (half size saves
+/// 0.15 s a view of a 1280×720 frame here: the stock plan's 60 views in 19 s instead of 28 s). The classic search
 /// (`findChessboardCorners` + `cornerSubPix`) gives the more exact corners (its calibrations
 /// come out within 0.14 px of the true distortion here, the sector search's within 0.44 px),
 /// but on a frame with the board partly out of view or too steep it can take 30 s and more
@@ -35,9 +39,30 @@ pub fn find_corners(frame: &Frame, p: &Pattern) -> Result<Option<Vec<[f64; 2]>>,
     let m = Mat::from_slice(&grey)?;
     let m = m.reshape(1, frame.height as i32)?;
     let size = Size::new(p.cols as i32, p.rows as i32);
+    // The sector search only has to say where the board is: on a half-size image of a
+    // 1280×720 frame it finds the same views (39 of 60 of the stock plan, the same fit to
+    // 1e-5 px) in much less time, and the corners come from the classic search at full size. Smaller frames are searched as they are, their squares are small already.
+    let scale = if frame.width >= HALVE_FROM_PX {
+        2.0f32
+    } else {
+        1.0
+    };
+    let mut small = Mat::default();
+    if scale > 1.0 {
+        opencv::imgproc::resize(
+            &m,
+            &mut small,
+            Size::new(m.cols() / 2, m.rows() / 2),
+            0.0,
+            0.0,
+            opencv::imgproc::INTER_AREA,
+        )?;
+    } else {
+        small = m.try_clone()?;
+    }
     let mut rough = Mat::default();
     let seen = opencv::calib3d::find_chessboard_corners_sb(
-        &m,
+        &small,
         size,
         &mut rough,
         opencv::calib3d::CALIB_CB_NORMALIZE_IMAGE,
@@ -46,7 +71,11 @@ pub fn find_corners(frame: &Frame, p: &Pattern) -> Result<Option<Vec<[f64; 2]>>,
         return Ok(None);
     }
     let rough: Vec<Point2f> = (0..rough.total() as i32)
-        .map(|i| rough.at::<Point2f>(i).copied())
+        .map(|i| {
+            rough
+                .at::<Point2f>(i)
+                .map(|c| Point2f::new((c.x + 0.5) * scale - 0.5, (c.y + 0.5) * scale - 0.5))
+        })
         .collect::<Result<_, _>>()?;
     let Some(region) = board_box(&rough, p.cols, m.cols(), m.rows()) else {
         return Ok(None);
