@@ -529,8 +529,11 @@ fn nonsense_at_connect_is_no_arm_and_a_jumping_reading_is_not_believed() {
         .unwrap();
     std::thread::sleep(Duration::from_millis(200));
     let before = arm.state().joints;
-    // The shoulder reads 500 ticks (0.77 rad) off in one reading.
-    fake.inject(FakeFault::ReadingJump(2, 500));
+    // The shoulder reads 1,400 ticks (2.15 rad) off in one reading. What a servo can turn
+    // grows with the time since its last reading (twice an XM430's 4.8 rad/s): 500 ticks were
+    // explained by an 80 ms stall of the bus loop on a loaded machine, and then it was the
+    // shadow's disagreement that caught the jump; this one would take a 220 ms stall.
+    fake.inject(FakeFault::ReadingJump(2, 1400));
     assert!(wait(1.0, || arm.state().fault.is_some()));
     let f = arm.state().fault.unwrap();
     assert!(f.contains("Shoulder") && f.contains("not believed"), "{f}");
