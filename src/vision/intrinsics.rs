@@ -29,11 +29,11 @@ const HALVE_FROM_PX: usize = 1280;
 /// Two OpenCV searches, each used for what it does best. The sector-based search
 /// (`findChessboardCornersSB`, on a half-size image of a large frame) decides whether the whole
 /// board is in view and where, in a bounded time whatever the view holds (half size saves
-/// 0.15 s a view of a 1280×720 frame here: the stock plan's 60 views in 19 s instead of 28 s). The classic search
-/// (`findChessboardCorners` + `cornerSubPix`) gives the more exact corners (its calibrations
-/// come out within 0.14 px of the true distortion here, the sector search's within 0.44 px),
-/// but on a frame with the board partly out of view or too steep it can take 30 s and more
-/// before it gives up; run on the board's box only, it takes a few ms.
+/// 0.15 s a view of a 1280×720 frame here: the stock plan's 60 views in 19 s instead of 28 s).
+/// The classic search (`findChessboardCorners` + `cornerSubPix`) gives the more exact corners
+/// (its calibrations come out within 0.14 px of the true distortion here, the sector search's
+/// within 0.44 px), but on a frame with the board partly out of view or too steep it can take
+/// 30 s and more before it gives up; run on the board's box only, it takes a few ms.
 pub fn find_corners(frame: &Frame, p: &Pattern) -> Result<Option<Vec<[f64; 2]>>, VisionError> {
     let grey = frame.grey();
     let m = Mat::from_slice(&grey)?;
@@ -41,7 +41,8 @@ pub fn find_corners(frame: &Frame, p: &Pattern) -> Result<Option<Vec<[f64; 2]>>,
     let size = Size::new(p.cols as i32, p.rows as i32);
     // The sector search only has to say where the board is: on a half-size image of a
     // 1280×720 frame it finds the same views (39 of 60 of the stock plan, the same fit to
-    // 1e-5 px) in much less time, and the corners come from the classic search at full size. Smaller frames are searched as they are, their squares are small already.
+    // 1e-5 px) in much less time, and the corners come from the classic search at full size.
+    // Smaller frames are searched as they are: their squares are small already.
     let scale = if frame.width >= HALVE_FROM_PX {
         2.0f32
     } else {
@@ -333,7 +334,7 @@ pub fn calibrate(
         }
         if within.len() < 3 {
             return Err(VisionError::Unseen(format!(
-                "only {} view(s) have an error below {limit_px:.3} px: capture more, or raise the limit",
+                "only {} view(s) have an error below {limit_px:.3} px: capture more views, or give a higher drop_above_px",
                 within.len()
             )));
         }
