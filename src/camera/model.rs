@@ -193,15 +193,7 @@ impl RayMap {
                 1.0,
             );
         }
-        let gx = (u / Self::STEP + 1.0).clamp(0.0, (self.nx - 2) as f64);
-        let gy = (v / Self::STEP + 1.0).clamp(0.0, (self.ny - 2) as f64);
-        // Both are clamped to ≥ 0, so truncation is the floor (and no libm call: this runs
-        // five times a rendered pixel).
-        let (i, j) = (gx as usize, gy as usize);
-        let (i, j) = (i.min(self.nx - 2), j.min(self.ny - 2));
-        let (fx, fy) = (gx - i as f64, gy - j as f64);
-        let at = |a: usize, b: usize| self.xy[b * self.nx + a];
-        let (p00, p10, p01, p11) = (at(i, j), at(i + 1, j), at(i, j + 1), at(i + 1, j + 1));
+        let ([p00, p10, p01, p11], fx, fy) = self.cell(u, v);
         let lerp = |c: usize| {
             let top = p00[c] + (p10[c] - p00[c]) * fx;
             let bottom = p01[c] + (p11[c] - p01[c]) * fx;
@@ -222,13 +214,7 @@ impl RayMap {
                 [0.0, 1.0 / self.k.fy],
             );
         }
-        let gx = (u / Self::STEP + 1.0).clamp(0.0, (self.nx - 2) as f64);
-        let gy = (v / Self::STEP + 1.0).clamp(0.0, (self.ny - 2) as f64);
-        let (i, j) = (gx as usize, gy as usize);
-        let (i, j) = (i.min(self.nx - 2), j.min(self.ny - 2));
-        let (fx, fy) = (gx - i as f64, gy - j as f64);
-        let at = |a: usize, b: usize| self.xy[b * self.nx + a];
-        let (p00, p10, p01, p11) = (at(i, j), at(i + 1, j), at(i, j + 1), at(i + 1, j + 1));
+        let ([p00, p10, p01, p11], fx, fy) = self.cell(u, v);
         let mut ray = [0.0; 2];
         let (mut du, mut dv) = ([0.0; 2], [0.0; 2]);
         for c in 0..2 {
@@ -242,6 +228,23 @@ impl RayMap {
             dv[c] = (bottom - top) / Self::STEP;
         }
         (Vector3::new(ray[0], ray[1], 1.0), du, dv)
+    }
+
+    /// The grid cell around pixel (u, v) of a distorted map: its four nodes' rays (x, y) —
+    /// top-left, top-right, bottom-left, bottom-right — and where (u, v) lies in it (0–1 each).
+    fn cell(&self, u: f64, v: f64) -> ([[f64; 2]; 4], f64, f64) {
+        let gx = (u / Self::STEP + 1.0).clamp(0.0, (self.nx - 2) as f64);
+        let gy = (v / Self::STEP + 1.0).clamp(0.0, (self.ny - 2) as f64);
+        // Both are clamped to ≥ 0, so truncation is the floor (and no libm call: this runs
+        // once or more a rendered pixel).
+        let (i, j) = (gx as usize, gy as usize);
+        let (i, j) = (i.min(self.nx - 2), j.min(self.ny - 2));
+        let at = |a: usize, b: usize| self.xy[b * self.nx + a];
+        (
+            [at(i, j), at(i + 1, j), at(i, j + 1), at(i + 1, j + 1)],
+            gx - i as f64,
+            gy - j as f64,
+        )
     }
 }
 

@@ -43,13 +43,11 @@ pub fn find_corners(frame: &Frame, p: &Pattern) -> Result<Option<Vec<[f64; 2]>>,
     // 1280×720 frame it finds the same views (39 of 60 of the stock plan, the same fit to
     // 1e-5 px) in much less time, and the corners come from the classic search at full size.
     // Smaller frames are searched as they are: their squares are small already.
-    let scale = if frame.width >= HALVE_FROM_PX {
-        2.0f32
-    } else {
-        1.0
-    };
-    let mut small = Mat::default();
-    if scale > 1.0 {
+    let halve = frame.width >= HALVE_FROM_PX;
+    let scale = if halve { 2.0f32 } else { 1.0 };
+    let mut rough = Mat::default();
+    let seen = if halve {
+        let mut small = Mat::default();
         opencv::imgproc::resize(
             &m,
             &mut small,
@@ -58,16 +56,10 @@ pub fn find_corners(frame: &Frame, p: &Pattern) -> Result<Option<Vec<[f64; 2]>>,
             0.0,
             opencv::imgproc::INTER_AREA,
         )?;
+        sector_search(&small, size, &mut rough)?
     } else {
-        small = m.try_clone()?;
-    }
-    let mut rough = Mat::default();
-    let seen = opencv::calib3d::find_chessboard_corners_sb(
-        &small,
-        size,
-        &mut rough,
-        opencv::calib3d::CALIB_CB_NORMALIZE_IMAGE,
-    )?;
+        sector_search(&m, size, &mut rough)?
+    };
     if !seen || rough.total() != p.cols * p.rows {
         return Ok(None);
     }
@@ -117,6 +109,21 @@ pub fn find_corners(frame: &Frame, p: &Pattern) -> Result<Option<Vec<[f64; 2]>>,
             })
             .collect(),
     ))
+}
+
+/// OpenCV's sector-based search for a board of `size` inner corners in `image`: whether it is
+/// there, its rough corners into `rough`.
+fn sector_search(
+    image: &impl opencv::core::ToInputArray,
+    size: Size,
+    rough: &mut Mat,
+) -> opencv::Result<bool> {
+    opencv::calib3d::find_chessboard_corners_sb(
+        image,
+        size,
+        rough,
+        opencv::calib3d::CALIB_CB_NORMALIZE_IMAGE,
+    )
 }
 
 /// The image box (px) around a board's rough inner corners, with a margin of one and a half
@@ -466,6 +473,19 @@ impl IntrinsicsFit {
 mod tests {
     use super::*;
 
+    /// A 1280×720 lens with the L515's distortion (the stock workcell's camera, rounded).
+    fn lens() -> Intrinsics {
+        Intrinsics {
+            width: 1280,
+            height: 720,
+            fx: 938.6,
+            fy: 938.5,
+            cx: 662.6,
+            cy: 364.9,
+            dist: [0.132089, -0.248230, 0.005286, 0.008272, 0.0],
+        }
+    }
+
     #[test]
     fn the_board_box_has_a_square_and_a_half_of_margin_and_stays_in_the_image() {
         // A 3 × 2 grid of 20 px squares from (100, 50).
@@ -494,15 +514,7 @@ mod tests {
 
     #[test]
     fn the_same_distortion_differs_by_nothing_and_another_by_pixels() {
-        let a = Intrinsics {
-            width: 1280,
-            height: 720,
-            fx: 938.6,
-            fy: 938.5,
-            cx: 662.6,
-            cy: 364.9,
-            dist: [0.132089, -0.248230, 0.005286, 0.008272, 0.0],
-        };
+        let a = lens();
         assert!(distortion_difference_px(&a, &a) < 1e-6);
         assert!(distortion_difference_px(&a, &a.pinhole()) > 3.0);
         let c = compare(&a, &a.pinhole());
@@ -552,15 +564,7 @@ mod tests {
 
     #[test]
     fn a_view_pulled_off_is_left_out_by_the_median_rule_and_kept_under_a_high_limit() {
-        let k = Intrinsics {
-            width: 1280,
-            height: 720,
-            fx: 938.6,
-            fy: 938.5,
-            cx: 662.6,
-            cy: 364.9,
-            dist: [0.132089, -0.248230, 0.005286, 0.008272, 0.0],
-        };
+        let k = lens();
         let p = Pattern {
             cols: 9,
             rows: 6,
