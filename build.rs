@@ -22,12 +22,23 @@ fn files(base: &Path, dir: &Path, out: &mut Vec<PathBuf>) {
 }
 
 fn main() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    // Read when the script runs, not when it was compiled (`env!`): a checkout moved to another
+    // folder keeps its compiled build script, which would otherwise look in the old folder and
+    // find no stock files at all.
+    let root =
+        PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"));
+    let root = root.as_path();
     let mut list = Vec::new();
     for dir in ["config", "scripts"] {
         files(root, &root.join(dir), &mut list);
         println!("cargo:rerun-if-changed={dir}");
     }
+    assert!(
+        list.iter().any(|p| p.starts_with("config"))
+            && list.iter().any(|p| p.starts_with("scripts")),
+        "no stock files under {}: config/ and scripts/ belong beside Cargo.toml",
+        root.display()
+    );
     let mut code = String::from(
         "/// The stock station files: (path in the station folder, contents).\npub const FILES: &[(&str, &[u8])] = &[\n",
     );
