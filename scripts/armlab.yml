@@ -92,7 +92,9 @@ globals:
       - type: any
         required: false
   cam.frame:
-    args: []
+    args:
+      - type: any
+        required: false
   cam.pixel_to_world:
     args:
       - type: any

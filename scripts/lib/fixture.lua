@@ -6,13 +6,15 @@
 --   local view = fixture.observe(5)   -- {pixel = {u, v}, depth = mm}, for calib.volume
 local M = {}
 
---- The camera's view of tag `id` (the fixture's tag), taking frames until the tag tracker has
---- found the moved tag (16 at most, a full search at worst); nil if it is not seen.
+--- The camera's view of tag `id` (the fixture's tag): a frame, and when the tracker did not see
+--- the tag in it (it looks near the tags it last saw, and the fixture has moved), frames searched
+--- whole (three at most: one sees a tag that is in view; the others let a real camera's frame
+--- catch up with an arm that has just stopped); nil if it is not seen.
 ---@param id integer
 ---@return table|nil tag {id, centre = {u, v}, corners, margin}
 local function found(id)
-  for _ = 1, 16 do
-    cam.frame()
+  for attempt = 1, 4 do
+    cam.frame({ full_search = attempt > 1 })
     for _, t in ipairs(cam.tags() or {}) do
       if t.id == id then return t end
     end

@@ -517,14 +517,19 @@ cam = {}
 
 ---Takes a new frame (and finds the tags in it); returns a summary, or nil, err without a camera.
 ---`seq` counts the camera's frames (on the real clock a streaming camera takes them by itself, so
----it grows between calls); `fps` is the rate it takes them at.
+---it grows between calls); `fps` is the rate it takes them at. Tags are searched for around
+---those last seen (the whole frame when one of them is missing, and every 15th frame); a tag
+---that has just come into view elsewhere, such as a tag the arm has carried there, is found at
+---once with `full_search = true` (a slower search).
 ---```lua
 ---local f, err = cam.frame()
 ---if f then log.info(f.width .. "×" .. f.height .. ", " .. f.tags .. " tags at " .. f.t .. " s") end
+---local moved = cam.frame({ full_search = true })
 ---```
+---@param opts? {full_search: boolean}
 ---@return {width: integer, height: integer, t: number, seq: integer, tags: integer, fps: number}|nil frame
 ---@return armlab.Error|nil err (kinds: no_camera, camera)
-function cam.frame() end
+function cam.frame(opts) end
 
 ---Tags in the current frame: id, centre {u, v} and corners {{u, v} ×4: bottom-left,
 ---bottom-right, top-right, top-left of the tag} (px, OpenCV convention), decision margin.

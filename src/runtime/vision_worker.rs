@@ -38,9 +38,26 @@ pub struct Captured {
     pub camera: String,
 }
 
+/// Where a requested frame's tags are searched for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TagSearch {
+    /// Around the tags last seen, the whole frame when one is missing or now and then
+    /// ([`TagTracker`]'s rule).
+    Tracked,
+    /// The whole frame: a tag may have just come into view where none was.
+    Whole,
+}
+
+/// A request to the thread: a frame at station time `now` (s), tags searched by `search`.
+#[derive(Clone, Copy, Debug)]
+struct Request {
+    now: f64,
+    search: TagSearch,
+}
+
 /// The handle the station keeps.
 pub struct VisionWorker {
-    requests: Option<Sender<f64>>,
+    requests: Option<Sender<Request>>,
     results: Receiver<Result<Captured, VisionError>>,
     describe: String,
     intrinsics: Intrinsics,
@@ -135,7 +152,7 @@ impl VisionWorker {
     ) -> Result<VisionWorker, CameraError> {
         let describe = camera.describe();
         let intrinsics = camera.intrinsics();
-        let (req_tx, req_rx) = channel::<f64>();
+        let (req_tx, req_rx) = channel::<Request>();
         let (res_tx, res_rx) = channel();
         let answered = Arc::new(Signal::default());
         let signal = answered.clone();
@@ -225,15 +242,16 @@ impl VisionWorker {
         self.intrinsics
     }
 
-    /// Asks for a frame at station time `now` (once: a request in flight is not repeated).
-    pub fn request(&mut self, now: f64) -> Result<(), CameraError> {
+    /// Asks for a frame at station time `now` (s), its tags searched by `search` (once: a
+    /// request in flight is not repeated).
+    pub fn request(&mut self, now: f64, search: TagSearch) -> Result<(), CameraError> {
         if self.in_flight {
             return Ok(());
         }
         self.requests
             .as_ref()
             .ok_or(CameraError::Stopped)?
-            .send(now)
+            .send(Request { now, search })
             .map_err(|_| CameraError::Stopped)?;
         self.in_flight = true;
         self.sent += 1;
@@ -273,7 +291,7 @@ impl VisionWorker {
 
     /// A frame at `now`, waiting for it (for calls that cannot yield).
     pub fn capture_blocking(&mut self, now: f64) -> Result<Captured, VisionError> {
-        self.request(now)?;
+        self.request(now, TagSearch::Tracked)?;
         self.wait()
     }
 
@@ -359,11 +377,14 @@ fn on_request(
     mut camera: Box<dyn Camera>,
     mut tracker: TagTracker,
     joints: Arc<Mutex<Option<crate::kin::Joints>>>,
-    requests: Receiver<f64>,
+    requests: Receiver<Request>,
     results: Sender<Result<Captured, VisionError>>,
     signal: &Signal,
 ) {
-    while let Ok(now) = requests.recv() {
+    while let Ok(Request { now, search }) = requests.recv() {
+        if search == TagSearch::Whole {
+            tracker.search_whole_next();
+        }
         let r = capture(&mut camera, &mut tracker, &joints, now, Use::Read, true);
         if results.send(r).is_err() {
             break;
@@ -387,7 +408,7 @@ fn stream(
     mut camera: Box<dyn Camera>,
     mut tracker: TagTracker,
     st: Streaming,
-    requests: Receiver<f64>,
+    requests: Receiver<Request>,
     results: Sender<Result<Captured, VisionError>>,
     signal: &Signal,
 ) {
@@ -400,7 +421,12 @@ fn stream(
         let now = Instant::now();
         if !pending && now < next {
             match requests.recv_timeout(next - now) {
-                Ok(_) => pending = true,
+                Ok(r) => {
+                    pending = true;
+                    if r.search == TagSearch::Whole {
+                        tracker.search_whole_next();
+                    }
+                }
                 Err(RecvTimeoutError::Timeout) => {}
                 Err(RecvTimeoutError::Disconnected) => return,
             }
@@ -408,7 +434,12 @@ fn stream(
         }
         loop {
             match requests.try_recv() {
-                Ok(_) => pending = true,
+                Ok(r) => {
+                    pending = true;
+                    if r.search == TagSearch::Whole {
+                        tracker.search_whole_next();
+                    }
+                }
                 Err(TryRecvError::Empty) => break,
                 Err(TryRecvError::Disconnected) => return,
             }

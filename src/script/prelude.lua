@@ -73,13 +73,13 @@ function arm.home(opts) local a, b = waited(arm._move_j(config.robot.poses.home,
 function time.sleep(seconds) local a, b = waited(time._sleep(seconds)); return a, b end
 
 -- Camera calls wait for a fresh frame from the camera thread (cam._capture), then read it.
-local function captured()
-  local ok, err = cam._capture()
+local function captured(opts)
+  local ok, err = cam._capture(opts)
   if not ok then return nil, err end
   return yield()
 end
-function cam.frame()
-  local ok, err = captured()
+function cam.frame(opts)
+  local ok, err = captured(opts)
   if not ok then return nil, err end
   local t, e = cam._frame()
   return t, e

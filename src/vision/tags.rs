@@ -216,11 +216,14 @@ impl TagDetector {
 /// full frame whenever a tag it saw last time is missing (a tag that moved, like the fixture in
 /// the gripper) and every [`TagTracker::FULL_EVERY`] frames (to find new ones). A full-frame
 /// search that finds fewer than the board's tags is repeated exhaustively at full resolution.
+/// A caller that knows a tag has just come into view (the fixture the arm has carried there)
+/// asks for the full frame at once with [`TagTracker::search_whole_next`].
 pub struct TagTracker {
     detector: TagDetector,
     last: Vec<TagDetection>,
     expected: usize,
     frames: u64,
+    whole_next: bool,
 }
 
 impl TagTracker {
@@ -234,7 +237,14 @@ impl TagTracker {
             last: Vec::new(),
             expected,
             frames: 0,
+            whole_next: false,
         }
+    }
+
+    /// The next [`TagTracker::detect`] searches the whole frame, not only the windows around
+    /// the tags last seen.
+    pub fn search_whole_next(&mut self) {
+        self.whole_next = true;
     }
 
     /// Detects tags in this frame.
@@ -247,7 +257,8 @@ impl TagTracker {
         check_size(grey, width, height)?;
         self.frames += 1;
         let periodic = self.frames.is_multiple_of(Self::FULL_EVERY);
-        if self.last.len() >= self.expected && self.expected > 0 && !periodic {
+        let whole = std::mem::take(&mut self.whole_next);
+        if self.last.len() >= self.expected && self.expected > 0 && !periodic && !whole {
             let found = self
                 .detector
                 .search_near(grey, width, height, &self.last, false)?;

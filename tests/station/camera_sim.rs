@@ -295,6 +295,52 @@ fn tracking_finds_the_same_tags_as_full_frame_detection() {
     }
 }
 
+/// A tag that comes into view where the tracker was not looking (the fixture carried in by the
+/// arm) is missed by the window search until the periodic full search, and found at once when
+/// the caller asks for the whole frame.
+#[test]
+fn a_tag_come_into_view_is_found_when_the_whole_frame_is_asked_for() {
+    let (_, mut cam) = noisy_camera(4);
+    let f = cam.frame(0.0).unwrap();
+    let grey = f.grey();
+    let all = TagDetector::new(1.0)
+        .unwrap()
+        .detect(&grey, f.width, f.height)
+        .unwrap();
+    assert_eq!(all.len(), 4);
+    // The first frame without the last tag (painted over white): the tracker tracks three.
+    let hidden = &all[3];
+    let mut without = grey.clone();
+    let (xs, ys): (Vec<f64>, Vec<f64>) = hidden.corners.iter().map(|c| (c[0], c[1])).unzip();
+    let lo = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min) as usize - 6;
+    let hi = |v: &[f64]| v.iter().cloned().fold(0.0, f64::max) as usize + 6;
+    for y in lo(&ys)..hi(&ys) {
+        for x in lo(&xs)..hi(&xs) {
+            without[y * f.width + x] = 255;
+        }
+    }
+    let mut tracker = armlab::vision::tags::TagTracker::new(
+        TagDetector::new(TagDetector::STATION_DECIMATION).unwrap(),
+        3,
+    );
+    let ids = |d: &[armlab::vision::tags::TagDetection]| d.iter().map(|t| t.id).collect::<Vec<_>>();
+    let first = tracker.detect(&without, f.width, f.height).unwrap();
+    assert_eq!(ids(&first), ids(&all[..3]));
+    // The tag appears: the windows around the three do not reach it.
+    let tracked = tracker.detect(&grey, f.width, f.height).unwrap();
+    assert_eq!(
+        ids(&tracked),
+        ids(&all[..3]),
+        "the window search is the cheap path"
+    );
+    tracker.search_whole_next();
+    let whole = tracker.detect(&grey, f.width, f.height).unwrap();
+    assert_eq!(ids(&whole), ids(&all));
+    // Once seen it is tracked.
+    let after = tracker.detect(&grey, f.width, f.height).unwrap();
+    assert_eq!(ids(&after), ids(&all));
+}
+
 #[test]
 fn workspace_view_keeps_the_grid_square_and_round_trips() {
     let (w, mut cam) = noisy_camera(5);

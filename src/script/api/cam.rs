@@ -7,6 +7,7 @@ use crate::camera::model::project;
 use crate::runtime::job::JobOutput;
 use crate::runtime::link::{Handle, Held, Perception};
 use crate::runtime::perception::VisionState;
+use crate::runtime::vision_worker::TagSearch;
 use crate::script::failure::{Failure, Kind};
 use crate::vision::error::VisionError;
 use crate::vision::geometry::{DepthFill, corrected_depth, pixel_to_world};
@@ -132,8 +133,17 @@ pub(super) fn install(lua: &Lua, station: Handle<Perception>) -> mlua::Result<()
     lua.globals().set("calib", calib)
 }
 
-/// The Lua function `cam._capture`.
-fn cam_capture(lua: &Lua, st: &Handle<Perception>, (): ()) -> mlua::Result<MultiValue> {
+/// The Lua function `cam._capture`: `{full_search = true}` searches the whole frame for tags.
+fn cam_capture(
+    lua: &Lua,
+    st: &Handle<Perception>,
+    opts: Option<Table>,
+) -> mlua::Result<MultiValue> {
+    let search = if super::flag(lua, opts.as_ref(), "full_search")? {
+        TagSearch::Whole
+    } else {
+        TagSearch::Tracked
+    };
     let mut s = st
         .lock_in_task(lua, "cam.frame")
         .map_err(|e| misuse(lua, e))?;
@@ -141,7 +151,7 @@ fn cam_capture(lua: &Lua, st: &Handle<Perception>, (): ()) -> mlua::Result<Multi
     let Some(v) = s.vision_mut() else {
         return (false, Failure::no_camera().to_lua(lua)?).into_lua_multi(lua);
     };
-    if let Err(e) = v.worker_mut().request(now) {
+    if let Err(e) = v.worker_mut().request(now, search) {
         return (
             false,
             Failure::of_vision(Kind::Camera, e.into()).to_lua(lua)?,

@@ -105,23 +105,7 @@ fn fk_fn(
     super::func(lua, move |lua, (q, opts): (Value, Option<Table>)| {
         let mut q =
             numbers(&q, "joint angles", Some(model.joints())).map_err(|e| misuse(lua, e))?;
-        let compensated = match opts
-            .as_ref()
-            .map(|o| o.get::<Value>("compensated"))
-            .transpose()?
-        {
-            None | Some(Value::Nil) => false,
-            Some(Value::Boolean(b)) => b,
-            Some(other) => {
-                return Err(misuse(
-                    lua,
-                    format!(
-                        "compensated must be true or false, got {}",
-                        other.type_name()
-                    ),
-                ));
-            }
-        };
+        let compensated = super::flag(lua, opts.as_ref(), "compensated")?;
         if compensated {
             // Where the arm really is: the commanded joints given way as the fit says.
             let sag = fitted(&aim).map_err(|e| misuse(lua, e))?;

@@ -262,6 +262,19 @@ pub(crate) fn misuse(lua: &Lua, msg: impl std::fmt::Display) -> mlua::Error {
     mlua::Error::RuntimeError(format!("{}: {msg}", caller_location(lua)))
 }
 
+/// The option `key` of an options table as a flag: absent (or no table) is false, and anything
+/// but a boolean is the script's error, naming the key and what it was given.
+pub(crate) fn flag(lua: &Lua, opts: Option<&Table>, key: &str) -> mlua::Result<bool> {
+    match opts.map(|o| o.get::<Value>(key)).transpose()? {
+        None | Some(Value::Nil) => Ok(false),
+        Some(Value::Boolean(b)) => Ok(b),
+        Some(other) => Err(misuse(
+            lua,
+            format!("{key} must be true or false, got {}", other.type_name()),
+        )),
+    }
+}
+
 /// `tostring` of each value, joined by spaces (as `print` does).
 pub fn join_values(lua: &Lua, values: &[Value]) -> mlua::Result<String> {
     let tostring: mlua::Function = lua.globals().get("tostring")?;

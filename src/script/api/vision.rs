@@ -49,17 +49,7 @@ fn filter_from(lua: &Lua, opts: Option<&Table>) -> mlua::Result<(Option<[f64; 4]
         }
         Some(Err(e)) => return Err(e),
     };
-    let all = match opts.map(|o| o.get::<Value>("all")) {
-        None | Some(Ok(Value::Nil)) => false,
-        Some(Ok(Value::Boolean(b))) => b,
-        Some(Ok(other)) => {
-            return Err(misuse(
-                lua,
-                format!("all must be true or false, got {}", other.type_name()),
-            ));
-        }
-        Some(Err(e)) => return Err(e),
-    };
+    let all = super::flag(lua, opts, "all")?;
     Ok((region, all))
 }
 
