@@ -43,6 +43,9 @@ pub struct Extrinsics {
     /// The corners the solve used: where each is on the board (mm) and was seen (px). The
     /// volume calibration fits the camera again with them and the arm's views.
     pub corners: Vec<BoardCorner>,
+    /// Tags that lie turned by a few degrees against the config (id, angle counter-clockwise
+    /// seen from above, rad), used as they lie.
+    crooked: Vec<(u32, f64)>,
 }
 
 /// A tag whose detected corner order is turned by quarter turns against the config.
@@ -77,6 +80,23 @@ pub const MAX_RMS_PX: f64 = 2.0;
 
 /// A tag whose RMS error is above this (px) and five times the median is an outlier.
 const OUTLIER_PX: f64 = 2.0;
+
+/// A tag that reprojects worse than this (px) and [`DISAGREE_TIMES`] the others' median
+/// disagrees with them: a print taped a few degrees crooked or shifted a millimetre or two,
+/// which the outlier rule above lets through and which moves the camera by millimetres. Clean
+/// prints reproject within 0.1–0.3 px here.
+const DISAGREE_PX: f64 = 0.5;
+const DISAGREE_TIMES: f64 = 3.0;
+
+/// A tag whose corners, seen on the board through the solved camera, lie turned by more than
+/// this (rad, 1.5°) about their centre from the config's is taken as it lies (a print taped
+/// crooked). Clean prints measure within 0.3° here; each degree of a 25 mm tag left
+/// uncorrected moves the camera by about half a millimetre.
+const CROOKED_RAD: f64 = 0.026;
+
+/// Rounds of measuring the crooked tags' angles and solving again (each round's correction is
+/// a tenth of the one before).
+const CROOKED_ROUNDS: usize = 3;
 
 fn solve(
     k: &Intrinsics,
@@ -270,14 +290,22 @@ pub fn from_tags(
                 w.tags.iter().map(|t| t.id).collect::<Vec<_>>()
             )));
         }
-        let (pose, per_tag) = solve_set(k, &used)?;
+        // Each round starts from the config's corners: a tag straightened in a round that
+        // another tag biased is measured afresh once that tag is gone.
+        let mut solved = used.clone();
+        let (pose, per_tag) = solve_set(k, &solved)?;
+        let (pose, per_tag, crooked) = straighten(k, &mut solved, pose, per_tag)?;
         let worst = per_tag
             .iter()
             .cloned()
             .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
-        if worst.1 > OUTLIER_PX
-            && used.len() > 3
-            && let Some((i, why)) = outlier(k, &used)?
+        let odd = if worst.1 > OUTLIER_PX && used.len() > 3 {
+            outlier(k, &solved)?
+        } else {
+            None
+        };
+        if let Some((i, why)) =
+            odd.map_or_else(|| disagreeing(k, &solved, &pose, &per_tag), |o| Ok(Some(o)))?
         {
             rejected.push((used[i].0, why));
             used.remove(i);
@@ -291,7 +319,8 @@ pub fn from_tags(
             rms_px: rms,
             rejected,
             turned,
-            corners: used
+            crooked,
+            corners: solved
                 .iter()
                 .flat_map(|u| u.1.iter().zip(u.2).map(|(w, p)| ([w.x, w.y, w.z], p)))
                 .collect(),
@@ -349,6 +378,138 @@ fn outlier(k: &Intrinsics, used: &[TagCorners]) -> Result<Option<(usize, String)
                 format!("{predicted:.1} px from where the other tags put it (they agree to {rms_rest:.2} px): moved, or its position in the config is wrong"),
             )
         }))
+}
+
+/// Where pixel `px` is on the board plane z = 0 (mm), seen through `pose`; `None` for a ray
+/// that does not come down to it.
+fn on_board(k: &Intrinsics, pose: &CameraPose, px: &[f64; 2]) -> Option<[f64; 2]> {
+    let c2w = pose.camera_to_world();
+    let d = c2w.r * k.ray(px[0], px[1]);
+    let t = -c2w.p.z / d.z;
+    (d.z.abs() > 1e-9 && t > 0.0).then(|| [c2w.p.x + t * d.x, c2w.p.y + t * d.y])
+}
+
+/// The angle (rad, counter-clockwise seen from above) by which a tag's detected corners, put
+/// on the board through `pose`, are turned about their own centre from its config corners.
+fn seen_turn(k: &Intrinsics, pose: &CameraPose, tag: &TagCorners) -> Option<f64> {
+    let seen: Vec<[f64; 2]> = tag
+        .2
+        .iter()
+        .map(|p| on_board(k, pose, p))
+        .collect::<Option<_>>()?;
+    let mean = |pts: &mut dyn Iterator<Item = [f64; 2]>| {
+        let (mut sx, mut sy) = (0.0, 0.0);
+        for p in pts {
+            sx += p[0];
+            sy += p[1];
+        }
+        [sx / 4.0, sy / 4.0]
+    };
+    let sc = mean(&mut seen.iter().copied());
+    let cc = mean(&mut tag.1.iter().map(|c| [c.x, c.y]));
+    // The 2-D Procrustes angle: atan2 of the summed cross and dot products.
+    let (mut cross, mut dot) = (0.0, 0.0);
+    for (c, s) in tag.1.iter().zip(&seen) {
+        let (ax, ay) = (c.x - cc[0], c.y - cc[1]);
+        let (bx, by) = (s[0] - sc[0], s[1] - sc[1]);
+        cross += ax * by - ay * bx;
+        dot += ax * bx + ay * by;
+    }
+    Some(cross.atan2(dot))
+}
+
+/// A solve after [`straighten`]: the pose, each tag's RMS error (px) and the tags turned (id,
+/// angle in rad).
+type Straightened = (CameraPose, Vec<(u32, f64)>, Vec<(u32, f64)>);
+
+/// Tags taped a few degrees crooked, used as they lie: each tag's turn is measured through the
+/// solved camera, the config corners of those turned past [`CROOKED_RAD`] are turned to match
+/// about the tag's centre (which a turn does not move), and the camera solved again. The new
+/// pose, its per-tag errors and the tags so turned (id, angle).
+fn straighten(
+    k: &Intrinsics,
+    used: &mut [TagCorners],
+    mut pose: CameraPose,
+    mut per_tag: Vec<(u32, f64)>,
+) -> Result<Straightened, VisionError> {
+    let mut turned: Vec<(u32, f64)> = Vec::new();
+    for _ in 0..CROOKED_ROUNDS {
+        let mut changed = false;
+        for tag in used.iter_mut() {
+            let Some(a) = seen_turn(k, &pose, tag) else {
+                continue;
+            };
+            let known = turned.iter().position(|t| t.0 == tag.0);
+            if known.is_none() && a.abs() < CROOKED_RAD {
+                continue;
+            }
+            let centre = tag.1.iter().fold(Vector3::zeros(), |s, c| s + c) / 4.0;
+            let (sn, cs) = a.sin_cos();
+            for c in tag.1.iter_mut() {
+                let (dx, dy) = (c.x - centre.x, c.y - centre.y);
+                *c = Vector3::new(
+                    centre.x + cs * dx - sn * dy,
+                    centre.y + sn * dx + cs * dy,
+                    c.z,
+                );
+            }
+            match known {
+                Some(i) => turned[i].1 += a,
+                None => turned.push((tag.0, a)),
+            }
+            changed = true;
+        }
+        if !changed {
+            break;
+        }
+        (pose, per_tag) = solve_set(k, used)?;
+    }
+    Ok((pose, per_tag, turned))
+}
+
+/// The tag that disagrees with the others (at least three others, which then still fix the
+/// camera), if one does: its index, and why, with where the camera is with it and without it.
+fn disagreeing(
+    k: &Intrinsics,
+    used: &[TagCorners],
+    pose: &CameraPose,
+    per_tag: &[(u32, f64)],
+) -> Result<Option<(usize, String)>, VisionError> {
+    if used.len() < 4 || per_tag.len() != used.len() {
+        return Ok(None);
+    }
+    let Some((i, &(_, worst))) = per_tag
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.1.total_cmp(&b.1.1))
+    else {
+        return Ok(None);
+    };
+    let mut others: Vec<f64> = per_tag
+        .iter()
+        .enumerate()
+        .filter(|(j, _)| *j != i)
+        .map(|(_, e)| e.1)
+        .collect();
+    others.sort_by(f64::total_cmp);
+    let median = others[others.len() / 2];
+    if worst <= DISAGREE_PX.max(DISAGREE_TIMES * median) {
+        return Ok(None);
+    }
+    let rest: Vec<TagCorners> = used
+        .iter()
+        .enumerate()
+        .filter(|(j, _)| *j != i)
+        .map(|(_, u)| *u)
+        .collect();
+    let (without, _) = solve_set(k, &rest)?;
+    let shift = (pose.position() - without.position()).norm();
+    Ok(Some((
+        i,
+        format!(
+            "it reprojects {worst:.2} px where the other tags agree to {median:.2} px: its print is not where or as the config says (check its place and its printed size against config/workcell.toml); left out, the camera is {shift:.1} mm from where it would be with it"
+        ),
+    )))
 }
 
 /// The solution's rms reprojection (px) when it is a camera above the board looking down
@@ -418,6 +579,49 @@ struct Saved {
 }
 
 impl Extrinsics {
+    /// What a person should hear about this calibration: each of the board's tags it does not
+    /// rest on (not seen, or left out and why), and what a calibration from fewer than all of
+    /// them means. Empty when every tag of `w`'s board was used.
+    pub fn warnings(&self, w: &Workcell) -> Vec<String> {
+        let mut out: Vec<String> = self
+            .crooked
+            .iter()
+            .map(|(id, a)| {
+                let yaw = w.tags.iter().find(|t| t.id == *id).map_or(0.0, |t| t.yaw);
+                format!(
+                    "tag {id} lies turned {:.1}° {} from its config: used as it lies (re-tape it square, or set its yaw to {:.3} rad in config/workcell.toml)",
+                    a.abs().to_degrees(),
+                    if *a > 0.0 { "counter-clockwise" } else { "clockwise" },
+                    yaw + a
+                )
+            })
+            .collect();
+        let board: Vec<u32> = w.tags.iter().map(|t| t.id).collect();
+        let unseen: Vec<u32> = board
+            .iter()
+            .copied()
+            .filter(|id| !self.tags.contains(id) && !self.rejected.iter().any(|r| r.0 == *id))
+            .collect();
+        if !unseen.is_empty() {
+            out.push(format!(
+                "tag{} {unseen:?} not seen (a block or the arm beside a tag hides its outer ring; clear them and calibrate again)",
+                if unseen.len() == 1 { "" } else { "s" }
+            ));
+        }
+        for (id, why) in &self.rejected {
+            out.push(format!("tag {id} left out: {why}"));
+        }
+        if self.tags.len() < board.len() {
+            out.push(format!(
+                "calibrated from {} of the board's {} tags {:?}: the camera rests on fewer corners and can be millimetres off",
+                self.tags.len(),
+                board.len(),
+                self.tags
+            ));
+        }
+        out
+    }
+
     /// Saves the calibration as JSON, atomically, with where it came from (`"provenance"`).
     pub fn save(
         &self,
@@ -469,6 +673,7 @@ impl Extrinsics {
             rejected: Vec::new(),
             turned: Vec::new(),
             corners: s.corners,
+            crooked: Vec::new(),
         }))
     }
 }

@@ -613,6 +613,74 @@ fn tags_printed_turned_are_named_and_used_as_they_lie() {
     assert!(dp < 1.0 && cal.rms_px < 0.5, "{dp} mm, {} px", cal.rms_px);
 }
 
+/// A tag taped a few degrees crooked (the config says square) is measured through the solved
+/// camera and used as it lies, named with its angle; a tag printed at another size disagrees
+/// with the others and is left out, said with where the camera would be with it; a tag not seen
+/// is named; a clean board says nothing. (Three tags leave the camera up to 2.2 mm off here where
+/// four give 0.2 mm: why a three-tag calibration is never silent.)
+#[test]
+fn a_crooked_moved_or_hidden_tag_is_named_and_a_clean_board_is_silent() {
+    let w = load_workcell("workcell").unwrap();
+    let calibrate = |printed: &armlab::config::workcell::Workcell, hide: Option<u32>| {
+        let scene = Scene::from_workcell(printed).unwrap();
+        let img = render(&scene, &w.intrinsics, &w.camera, w.depth_scale, 4);
+        let found: Vec<_> = TagDetector::new(1.0)
+            .unwrap()
+            .detect(&img.grey(), img.width, img.height)
+            .unwrap()
+            .into_iter()
+            .filter(|d| Some(d.id) != hide)
+            .collect();
+        let cal = armlab::vision::extrinsics::from_tags(&w, &w.intrinsics, &found).unwrap();
+        let dp = (cal.pose.position() - w.camera.position()).norm();
+        let said = cal.warnings(&w).join("\n");
+        (cal, dp, said)
+    };
+    let (_, dp, said) = calibrate(&w, None);
+    assert!(said.is_empty() && dp < 0.5, "{dp} mm: {said}");
+    let id = w.tags[2].id;
+    for degrees in [-4.0f64, 4.0, 8.0, 12.0] {
+        let mut printed = w.clone();
+        printed.tags[2].yaw += degrees.to_radians();
+        let (cal, dp, said) = calibrate(&printed, None);
+        eprintln!("tag {id} {degrees}° crooked: camera within {dp:.2} mm; {said}");
+        assert_eq!(cal.tags.len(), 4, "{said}");
+        let way = if degrees > 0.0 {
+            "counter-clockwise"
+        } else {
+            "clockwise"
+        };
+        let named = (0..=10).any(|tenths| {
+            let a = degrees.abs() - 0.5 + f64::from(tenths) / 10.0;
+            said.contains(&format!("tag {id} lies turned {a:.1}° {way}"))
+        });
+        assert!(named, "the angle within 0.5°: {said}");
+        assert!(dp < 1.0, "{dp} mm");
+    }
+    // Printed at 27 mm where the config says 25: its corners disagree with the others', so it
+    // is left out and the result said to rest on three tags. (A tag moved along the board is
+    // not caught so: the camera's pose takes up a 1.5 mm shift, 7.7 mm off with all four tags
+    // reprojecting within 0.4 px.)
+    let mut printed = w.clone();
+    printed.tags[2].size = 27.0;
+    let (cal, dp, said) = calibrate(&printed, None);
+    eprintln!("tag {id} printed at 27 mm: camera within {dp:.2} mm; {said}");
+    assert!(!cal.tags.contains(&id), "{said}");
+    assert!(said.contains(&format!("tag {id} left out")), "{said}");
+    assert!(said.contains("from where it would be with it"), "{said}");
+    assert!(
+        said.contains("calibrated from 3 of the board's 4 tags"),
+        "{said}"
+    );
+    // One tag not seen at all.
+    let (_, _, said) = calibrate(&w, Some(id));
+    assert!(said.contains(&format!("tag [{id}] not seen")), "{said}");
+    assert!(
+        said.contains("calibrated from 3 of the board's 4 tags"),
+        "{said}"
+    );
+}
+
 /// The station's full-frame search (decimated 2×, each tag found again at full resolution in a
 /// window) against the exhaustive full-resolution search, on every noise preset: the same tags,
 /// and corners as close to the truth.

@@ -456,11 +456,15 @@ mod signals {
         let session = dir.path().join("session");
         let mut child = moving_lite6(dir.path(), &fake, &["--record", session.to_str().unwrap()]);
         kill(&mut child, libc::SIGTERM);
-        assert_eq!(exit_code(&mut child, Duration::from_secs(5)), 143);
+        let code = exit_code(&mut child, Duration::from_secs(5));
+        let err = text(dir.path(), "err.txt");
+        assert_eq!(code, 143, "{err}");
         let manifest = std::fs::read_to_string(session.join("manifest.json")).unwrap();
         let m: serde_json::Value = serde_json::from_str(&manifest).unwrap();
         let end = m["end"]["status"].as_str().unwrap_or_default();
-        assert!(end.contains("SIGTERM"), "{manifest}");
+        // Seen once in a default run (not reproduced in 6 more): exit 143 and a manifest
+        // without its `end`; what armlab said then is the first clue.
+        assert!(end.contains("SIGTERM"), "armlab said:\n{err}\nmanifest: {manifest}");
         let events = std::fs::read_to_string(session.join("events.jsonl")).unwrap();
         assert!(events.contains("STOP confirmed"), "{events}");
     }

@@ -400,12 +400,13 @@ fn calib_from_tags(lua: &Lua, st: &Handle<Perception>, (): ()) -> mlua::Result<(
                 "calibrated from tags {:?}: camera at ({:.1}, {:.1}, {:.1}) mm, reprojection {:.2} px",
                 cal.tags, p.x, p.y, p.z, cal.rms_px
             );
-            for (id, why) in &cal.rejected {
-                msg.push_str(&format!("; tag {id} ignored: {why}"));
-            }
-            let turned: Vec<String> = cal.turned.iter().map(|t| t.message()).collect();
-            for t in &turned {
-                msg.push_str(&format!("; {t}"));
+            // A tag not seen, left out or turned is worth more than a line in the script's
+            // message: the camera rests on fewer corners, or the config is wrong and every
+            // later run would hit it again.
+            let mut warnings = cal.warnings(vs.workcell());
+            warnings.extend(cal.turned.iter().map(|t| t.message()));
+            for w in &warnings {
+                msg.push_str(&format!("; {w}"));
             }
             let path = VisionState::calibration_path(&data_dir);
             let unsaved = cal.save(&path, &stamp).err().map(|e| {
@@ -416,10 +417,8 @@ fn calib_from_tags(lua: &Lua, st: &Handle<Perception>, (): ()) -> mlua::Result<(
             });
             // A new pose invalidates a correction fitted against the old one: it goes too.
             vs.set_calibration(cal);
-            // A turned tag is worth more than a line in the script's message: the
-            // config is wrong and every later run would hit it again.
-            for t in turned {
-                s.log(crate::runtime::log_book::Level::Warn, "calib", t);
+            for w in warnings {
+                s.log(crate::runtime::log_book::Level::Warn, "calib", w);
             }
             match unsaved {
                 Some(e) => {
