@@ -126,7 +126,7 @@ impl Renderer {
             rays: k.ray_map(),
             cones: Vec::new(),
             depth_scale,
-            samples: samples.clamp(1, 8),
+            samples: samples.clamp(1, MAX_SAMPLES),
             cache: None,
             history: Vec::new(),
             drawn: 0,
@@ -436,34 +436,38 @@ impl Renderer {
         depth: &mut [u16],
     ) {
         let n = self.samples;
-        let m = (n * n) as f64;
         let o = self.origin;
         for v in v0..v1 {
             let vf = v as f64;
             for u in u0..u1 {
                 let uf = u as f64;
-                let mut acc = [0.0; 3];
                 let mut lit = None;
                 // The pixel's centre ray and its steps in the world: each sample's ray is
                 // a multiply-add away.
                 let (centre, su, sv) = self.rays.ray_with_steps(uf, vf);
                 let centre = self.rot * centre;
-                let step_u = self.rot * Vector3::new(su[0], su[1], 0.0);
-                let step_v = self.rot * Vector3::new(sv[0], sv[1], 0.0);
-                for sy in 0..n {
-                    for sx in 0..n {
-                        let du = (sx as f64 + 0.5) / n as f64 - 0.5;
-                        let dv = (sy as f64 + 0.5) / n as f64 - 0.5;
-                        let d = centre + step_u * du + step_v * dv;
-                        let (c, _) = scene.shade(&o, &d, view, Some(&mut lit));
-                        for i in 0..3 {
-                            acc[i] += c[i];
-                        }
-                    }
+                let steps = (
+                    self.rot * Vector3::new(su[0], su[1], 0.0),
+                    self.rot * Vector3::new(sv[0], sv[1], 0.0),
+                );
+                let sample = |k: usize, lit: &mut Option<_>| {
+                    grid_mean(k, |du, dv| {
+                        let d = centre + steps.0 * du + steps.1 * dv;
+                        scene.shade(&o, &d, view, Some(lit)).0
+                    })
+                };
+                let (mut acc, spread) = sample(n, &mut lit);
+                // A pixel an edge crosses (its samples disagree) is sampled again on a grid
+                // twice as fine: a camera's pixel integrates its whole area, and the corners of
+                // a checkerboard or a tag are only as exact as their edges (2 × 2 samples
+                // leave 0.09 px of corner noise, 4 × 4 0.05 px). Flat pixels, most of a frame,
+                // keep their n × n.
+                if (2..MAX_SAMPLES).contains(&n) && spread > EDGE_SPREAD {
+                    acc = sample((2 * n).min(MAX_SAMPLES), &mut lit).0;
                 }
                 let at = (v - v0) * (u1 - u0) + (u - u0);
                 for (i, a) in acc.iter().enumerate() {
-                    rgb[3 * at + i] = (a / m + 0.5).clamp(0.0, 255.0) as u8;
+                    rgb[3 * at + i] = (a + 0.5).clamp(0.0, 255.0) as u8;
                 }
                 // Depth along the optical axis: the ray has camera z = 1, so z = t.
                 let (_, z) = scene.shade(&o, &centre, view, None);
@@ -471,6 +475,35 @@ impl Renderer {
             }
         }
     }
+}
+
+/// The most RGB samples a side per pixel.
+const MAX_SAMPLES: usize = 8;
+
+/// A pixel whose samples differ by more than this (grey levels, in any channel) is crossed by
+/// an edge and sampled again more finely.
+const EDGE_SPREAD: f64 = 12.0;
+
+/// The mean colour of `shade` over a `k` × `k` grid of sample offsets within a pixel (−0.5..0.5
+/// px each way), and the largest difference between two samples in any channel.
+fn grid_mean(k: usize, mut shade: impl FnMut(f64, f64) -> [f64; 3]) -> ([f64; 3], f64) {
+    let mut acc = [0.0; 3];
+    let (mut lo, mut hi) = ([f64::MAX; 3], [f64::MIN; 3]);
+    for sy in 0..k {
+        for sx in 0..k {
+            let du = (sx as f64 + 0.5) / k as f64 - 0.5;
+            let dv = (sy as f64 + 0.5) / k as f64 - 0.5;
+            let c = shade(du, dv);
+            for i in 0..3 {
+                acc[i] += c[i];
+                lo[i] = lo[i].min(c[i]);
+                hi[i] = hi[i].max(c[i]);
+            }
+        }
+    }
+    let m = (k * k) as f64;
+    let spread = (0..3).map(|i| hi[i] - lo[i]).fold(0.0, f64::max);
+    (acc.map(|a| a / m), spread)
 }
 
 /// The items a block of pixels is tested against (indices into the frame's items).

@@ -464,7 +464,10 @@ mod signals {
         let end = m["end"]["status"].as_str().unwrap_or_default();
         // Seen once in a default run (not reproduced in 6 more): exit 143 and a manifest
         // without its `end`; what armlab said then is the first clue.
-        assert!(end.contains("SIGTERM"), "armlab said:\n{err}\nmanifest: {manifest}");
+        assert!(
+            end.contains("SIGTERM"),
+            "armlab said:\n{err}\nmanifest: {manifest}"
+        );
         let events = std::fs::read_to_string(session.join("events.jsonl")).unwrap();
         assert!(events.contains("STOP confirmed"), "{events}");
     }
