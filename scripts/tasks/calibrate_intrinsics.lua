@@ -33,7 +33,7 @@ local mount = in_sim or { 0, 0, 0 }
 local spots = {}
 local tilts = { { 0.6, 0, 0.3 }, { -0.6, 0, -0.3 }, { 0, 0.6, 0.5 }, { 0, -0.6, -0.5 } }
 for _, z in ipairs({ 200, 330 }) do
-  for _, x in ipairs({ 60, 220, 380 }) do
+  for _, x in ipairs({ 20, 220, 420 }) do
     for _, y in ipairs({ -260, 0, 260 }) do
       if kin.reachable(x - mount[1], y, z + mount[3]) then
         for _, t in ipairs(tilts) do

@@ -65,17 +65,18 @@ fn the_script_recovers_the_simulated_lens() {
             i + 1
         );
     }
-    // Measured 0.02–0.09 % on the focal lengths and centre, 0.46–0.81 px over the whole image,
-    // over five variations of the plan (tilts 29–40°, heights 150–380 mm).
+    // Perception issue's target: 0.05 % on each, 0.5 px of distortion over the whole image.
+    // Measured (the simulator is deterministic; noise seeds 0, 1, 2 through --seed): fx, fy
+    // +0.004–0.013 %, cx +0.035–0.041 %, cy −0.012–+0.004 %, 0.20–0.26 px.
     for (a, b) in [
         (k.fx, truth.fx),
         (k.fy, truth.fy),
         (k.cx, truth.cx),
         (k.cy, truth.cy),
     ] {
-        assert!(rel(a, b) < 0.15, "{a} vs {b}\n{log}");
+        assert!(rel(a, b) < 0.05, "{a} vs {b}\n{log}");
     }
-    assert!(d < 1.0, "distortion {d} px\n{log}");
+    assert!(d < 0.5, "distortion {d} px\n{log}");
     assert!(fit.rms_px < 0.15, "rms {}", fit.rms_px);
 
     // A station told to use the saved intrinsics gives frames with them.
