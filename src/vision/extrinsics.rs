@@ -389,6 +389,15 @@ fn on_board(k: &Intrinsics, pose: &CameraPose, px: &[f64; 2]) -> Option<[f64; 2]
     (d.z.abs() > 1e-9 && t > 0.0).then(|| [c2w.p.x + t * d.x, c2w.p.y + t * d.y])
 }
 
+/// The mean of points (mm).
+fn centroid(points: &[[f64; 2]]) -> [f64; 2] {
+    let n = points.len().max(1) as f64;
+    let (sx, sy) = points
+        .iter()
+        .fold((0.0, 0.0), |(x, y), p| (x + p[0], y + p[1]));
+    [sx / n, sy / n]
+}
+
 /// The angle (rad, counter-clockwise seen from above) by which a tag's detected corners, put
 /// on the board through `pose`, are turned about their own centre from its config corners.
 fn seen_turn(k: &Intrinsics, pose: &CameraPose, tag: &TagCorners) -> Option<f64> {
@@ -397,20 +406,13 @@ fn seen_turn(k: &Intrinsics, pose: &CameraPose, tag: &TagCorners) -> Option<f64>
         .iter()
         .map(|p| on_board(k, pose, p))
         .collect::<Option<_>>()?;
-    let mean = |pts: &mut dyn Iterator<Item = [f64; 2]>| {
-        let (mut sx, mut sy) = (0.0, 0.0);
-        for p in pts {
-            sx += p[0];
-            sy += p[1];
-        }
-        [sx / 4.0, sy / 4.0]
-    };
-    let sc = mean(&mut seen.iter().copied());
-    let cc = mean(&mut tag.1.iter().map(|c| [c.x, c.y]));
+    let config: [[f64; 2]; 4] = tag.1.map(|c| [c.x, c.y]);
+    let sc = centroid(&seen);
+    let cc = centroid(&config);
     // The 2-D Procrustes angle: atan2 of the summed cross and dot products.
     let (mut cross, mut dot) = (0.0, 0.0);
-    for (c, s) in tag.1.iter().zip(&seen) {
-        let (ax, ay) = (c.x - cc[0], c.y - cc[1]);
+    for (c, s) in config.iter().zip(&seen) {
+        let (ax, ay) = (c[0] - cc[0], c[1] - cc[1]);
         let (bx, by) = (s[0] - sc[0], s[1] - sc[1]);
         cross += ax * by - ay * bx;
         dot += ax * bx + ay * by;
