@@ -356,6 +356,21 @@ pub fn deproject(k: &Intrinsics, pose: &CameraPose, u: f64, v: f64, z: f64) -> V
     pose.camera_to_world().apply(&(k.ray(u, v) * z))
 }
 
+/// Where pixel (u, v)'s ray meets the world plane z = `level` (mm): its (x, y), or `None` for a
+/// ray parallel to the plane or one that meets it behind the camera.
+pub fn on_plane(k: &Intrinsics, pose: &CameraPose, u: f64, v: f64, level: f64) -> Option<[f64; 2]> {
+    let c2w = pose.camera_to_world();
+    let d = c2w.r * k.ray(u, v);
+    if d.z.abs() < 1e-9 {
+        return None;
+    }
+    let t = (level - c2w.p.z) / d.z;
+    (t > 0.0).then(|| {
+        let p = c2w.p + d * t;
+        [p.x, p.y]
+    })
+}
+
 /// Grey levels (ITU-R 601 luma) of RGB pixels, row-major.
 pub fn grey_of(rgb: &[u8]) -> Vec<u8> {
     rgb.chunks_exact(3)

@@ -55,6 +55,15 @@ struct Request {
     search: TagSearch,
 }
 
+impl Request {
+    /// Tells `tracker` how this request's frame is to be searched.
+    fn tell(&self, tracker: &mut TagTracker) {
+        if self.search == TagSearch::Whole {
+            tracker.search_whole_next();
+        }
+    }
+}
+
 /// The handle the station keeps.
 pub struct VisionWorker {
     requests: Option<Sender<Request>>,
@@ -381,10 +390,9 @@ fn on_request(
     results: Sender<Result<Captured, VisionError>>,
     signal: &Signal,
 ) {
-    while let Ok(Request { now, search }) = requests.recv() {
-        if search == TagSearch::Whole {
-            tracker.search_whole_next();
-        }
+    while let Ok(req) = requests.recv() {
+        req.tell(&mut tracker);
+        let now = req.now;
         let r = capture(&mut camera, &mut tracker, &joints, now, Use::Read, true);
         if results.send(r).is_err() {
             break;
@@ -422,10 +430,8 @@ fn stream(
         if !pending && now < next {
             match requests.recv_timeout(next - now) {
                 Ok(r) => {
+                    r.tell(&mut tracker);
                     pending = true;
-                    if r.search == TagSearch::Whole {
-                        tracker.search_whole_next();
-                    }
                 }
                 Err(RecvTimeoutError::Timeout) => {}
                 Err(RecvTimeoutError::Disconnected) => return,
@@ -435,10 +441,8 @@ fn stream(
         loop {
             match requests.try_recv() {
                 Ok(r) => {
+                    r.tell(&mut tracker);
                     pending = true;
-                    if r.search == TagSearch::Whole {
-                        tracker.search_whole_next();
-                    }
                 }
                 Err(TryRecvError::Empty) => break,
                 Err(TryRecvError::Disconnected) => return,

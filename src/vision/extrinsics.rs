@@ -14,7 +14,7 @@
 //! tag's real turn. The tag is used at that turn and the turn reported.
 
 use super::error::VisionError;
-use crate::camera::model::{CameraPose, Intrinsics, project};
+use crate::camera::model::{CameraPose, Intrinsics, on_plane, project};
 use crate::config::workcell::Workcell;
 use crate::kin::Frame;
 use crate::vision::tags::TagDetection;
@@ -299,14 +299,17 @@ pub fn from_tags(
             .iter()
             .cloned()
             .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
-        let odd = if worst.1 > OUTLIER_PX && used.len() > 3 {
+        // A tag far off the others first; else one that disagrees with them by less.
+        let far = if worst.1 > OUTLIER_PX && used.len() > 3 {
             outlier(k, &solved)?
         } else {
             None
         };
-        if let Some((i, why)) =
-            odd.map_or_else(|| disagreeing(k, &solved, &pose, &per_tag), |o| Ok(Some(o)))?
-        {
+        let odd = match far {
+            Some(o) => Some(o),
+            None => disagreeing(k, &solved, &pose, &per_tag)?,
+        };
+        if let Some((i, why)) = odd {
             rejected.push((used[i].0, why));
             used.remove(i);
             continue;
@@ -352,18 +355,21 @@ fn turn_tags(w: &Workcell, used: &mut [TagCorners]) -> Vec<TurnedTag> {
     turned
 }
 
+/// Every tag of `used` but the `i`-th.
+fn all_but(used: &[TagCorners], i: usize) -> Vec<TagCorners> {
+    used.iter()
+        .enumerate()
+        .filter(|(j, _)| *j != i)
+        .map(|(_, u)| *u)
+        .collect()
+}
+
 /// The outlier among `used` (more than 3 tags), if one is: each tag left out in turn, the one
 /// the others predict worst, with the others then agreeing among themselves; its index and why.
 fn outlier(k: &Intrinsics, used: &[TagCorners]) -> Result<Option<(usize, String)>, VisionError> {
     let mut best: Option<(usize, f64, f64)> = None;
     for i in 0..used.len() {
-        let rest: Vec<_> = used
-            .iter()
-            .enumerate()
-            .filter(|(j, _)| *j != i)
-            .map(|(_, u)| *u)
-            .collect();
-        let (p, errs) = solve_set(k, &rest)?;
+        let (p, errs) = solve_set(k, &all_but(used, i))?;
         let rms_rest = (errs.iter().map(|e| e.1 * e.1).sum::<f64>() / errs.len() as f64).sqrt();
         let predicted = tag_error(k, &p, &used[i].1, &used[i].2);
         if best.is_none_or(|b| rms_rest < b.1) {
@@ -378,15 +384,6 @@ fn outlier(k: &Intrinsics, used: &[TagCorners]) -> Result<Option<(usize, String)
                 format!("{predicted:.1} px from where the other tags put it (they agree to {rms_rest:.2} px): moved, or its position in the config is wrong"),
             )
         }))
-}
-
-/// Where pixel `px` is on the board plane z = 0 (mm), seen through `pose`; `None` for a ray
-/// that does not come down to it.
-fn on_board(k: &Intrinsics, pose: &CameraPose, px: &[f64; 2]) -> Option<[f64; 2]> {
-    let c2w = pose.camera_to_world();
-    let d = c2w.r * k.ray(px[0], px[1]);
-    let t = -c2w.p.z / d.z;
-    (d.z.abs() > 1e-9 && t > 0.0).then(|| [c2w.p.x + t * d.x, c2w.p.y + t * d.y])
 }
 
 /// The mean of points (mm).
@@ -404,7 +401,7 @@ fn seen_turn(k: &Intrinsics, pose: &CameraPose, tag: &TagCorners) -> Option<f64>
     let seen: Vec<[f64; 2]> = tag
         .2
         .iter()
-        .map(|p| on_board(k, pose, p))
+        .map(|p| on_plane(k, pose, p[0], p[1], 0.0))
         .collect::<Option<_>>()?;
     let config: [[f64; 2]; 4] = tag.1.map(|c| [c.x, c.y]);
     let sc = centroid(&seen);
@@ -498,13 +495,7 @@ fn disagreeing(
     if worst <= DISAGREE_PX.max(DISAGREE_TIMES * median) {
         return Ok(None);
     }
-    let rest: Vec<TagCorners> = used
-        .iter()
-        .enumerate()
-        .filter(|(j, _)| *j != i)
-        .map(|(_, u)| *u)
-        .collect();
-    let (without, _) = solve_set(k, &rest)?;
+    let (without, _) = solve_set(k, &all_but(used, i))?;
     let shift = (pose.position() - without.position()).norm();
     Ok(Some((
         i,

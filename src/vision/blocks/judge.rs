@@ -1,8 +1,9 @@
 //! What each top face is: a block (its size, yaw and stack level), a covered block, or a
 //! distractor with the reason; and which blocks the gripper can take.
 
-use super::shape::{Rect, fit_rect, hull_fill, inside, on_plane, rect_corners, shoelace};
+use super::shape::{Rect, fit_rect, hull_fill, inside, rect_corners, shoelace};
 use super::{BlockDetection, Look, faces::Face, pixels::hsv};
+use crate::camera::model::on_plane;
 use crate::config::pieces::Cubes;
 use crate::config::workcell::BlockVision;
 use crate::vision::arm_mask::ArmMask;
@@ -69,7 +70,7 @@ fn measure(look: &Look, f: &Face) -> Result<Option<Measured>, VisionError> {
     let pts: Vec<[f64; 2]> = f
         .outline
         .iter()
-        .filter_map(|&(u, v)| on_plane(frame, pose, u as f64, v as f64, f.level))
+        .filter_map(|&(u, v)| on_plane(&frame.intrinsics, pose, u as f64, v as f64, f.level))
         .collect();
     if pts.len() < 8 {
         return Ok(None);
@@ -123,7 +124,7 @@ fn measure(look: &Look, f: &Face) -> Result<Option<Measured>, VisionError> {
 fn pixel_mm(look: &Look, f: &Face) -> f64 {
     let (mu, mv) = f.pixels[f.pixels.len() / 2];
     let (mu, mv) = (mu as f64, mv as f64);
-    let at = |u: f64, v: f64| on_plane(look.frame, look.pose, u, v, f.level);
+    let at = |u: f64, v: f64| on_plane(&look.frame.intrinsics, look.pose, u, v, f.level);
     match (at(mu, mv), at(mu + 1.0, mv), at(mu, mv + 1.0)) {
         (Some(a), Some(b), Some(c)) => {
             let d =
@@ -328,7 +329,13 @@ pub(super) fn distractor_of(
             votes[k] += 1;
         }
         if zs[j].is_finite()
-            && let Some(p) = on_plane(look.frame, look.pose, u as f64, v as f64, zs[j] as f64)
+            && let Some(p) = on_plane(
+                &look.frame.intrinsics,
+                look.pose,
+                u as f64,
+                v as f64,
+                zs[j] as f64,
+            )
         {
             pts.push(p);
         }

@@ -1,31 +1,9 @@
 //! Plane geometry of faces in the world: pixels onto a face's plane, rectangles fitted to an
 //! outline, convex hulls and areas.
 
-use crate::camera::Frame;
-use crate::camera::model::CameraPose;
 use crate::vision::error::VisionError;
 use opencv::core::{Point2f, Vector};
 use opencv::imgproc;
-
-/// World point where pixel (u, v)'s ray meets the plane z = `level`.
-pub(super) fn on_plane(
-    frame: &Frame,
-    pose: &CameraPose,
-    u: f64,
-    v: f64,
-    level: f64,
-) -> Option<[f64; 2]> {
-    let c2w = pose.camera_to_world();
-    let d = c2w.r * frame.intrinsics.ray(u, v);
-    if d.z.abs() < 1e-9 {
-        return None;
-    }
-    let t = (level - c2w.p.z) / d.z;
-    (t > 0.0).then(|| {
-        let p = c2w.p + d * t;
-        [p.x, p.y]
-    })
-}
 
 /// A rectangle in the world: centre, unit axis of one side, side lengths.
 #[derive(Clone, Copy, Debug)]
