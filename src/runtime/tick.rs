@@ -93,10 +93,11 @@ impl Runtime {
     }
 
     /// Ends a task whose Lua thread is stuck inside a C library function, where the VM's hook
-    /// never runs and so neither the watchdog nor an abort can reach it (Lua's pattern matcher
-    /// backtracking through `("a*"):rep(40)`, for one): its CPU time grows while its heartbeat
-    /// stands still. The thread is abandoned (it can never command anything again) and the task
-    /// fails with what happened.
+    /// never runs and so neither the watchdog nor an abort can reach it: its CPU time grows
+    /// while its heartbeat stands still. The last line of defence: the one such function known
+    /// (Lua's backtracking pattern matcher) is replaced by one that checks the watchdog
+    /// ([`crate::script::pattern`]). The thread is abandoned (it can never command anything
+    /// again) and the task fails with what happened.
     pub(super) fn watch_for_stuck(&mut self) {
         let Some(control) = self.script.as_ref().map(|t| t.control().clone()) else {
             self.last_beat = None;
@@ -119,7 +120,7 @@ impl Runtime {
                         t.control().abort("the task was abandoned");
                     }
                     self.fail(ScriptError::new(format!(
-                        "the script spent {:.1} s of CPU inside a Lua library function without coming back (a string pattern that backtracks without end, such as string.find(s, (\"a*\"):rep(40) .. \"c\")?); the task was ended and its thread abandoned (it keeps a core busy until armlab exits)",
+                        "the script spent {:.1} s of CPU inside a Lua library function without coming back; the task was ended and its thread abandoned (it keeps a core busy until armlab exits)",
                         stuck.as_secs_f64()
                     )));
                 }

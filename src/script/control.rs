@@ -143,6 +143,61 @@ pub fn vm_time() -> Option<(Duration, Option<Duration>)> {
     Some((clock.elapsed(), inside))
 }
 
+/// Why the running task must end now: its abort's reason, or the watchdog's verdict (the
+/// message the script fails with).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct Halt(pub String);
+
+/// The watchdog's rule, applied on the Lua thread between VM instructions (the hook) and
+/// between the steps of a long library call (a string pattern): the task ends when it was
+/// aborted, or when its VM time since it last yielded passes the budget.
+#[derive(Clone)]
+pub struct Watchdog {
+    control: Arc<TaskControl>,
+    budget: Duration,
+}
+
+impl Watchdog {
+    /// The rule for the tasks of `control`, with `budget` of VM time between two yields.
+    pub fn new(control: Arc<TaskControl>, budget: Duration) -> Watchdog {
+        Watchdog { control, budget }
+    }
+
+    /// A sign of life, then a [`Halt`] if the task must end now: the abort's reason, or
+    /// the watchdog's own verdict (the task is aborted here), which starts with `at()`, the
+    /// script's `file:line`.
+    pub fn check(&self, at: impl FnOnce() -> String) -> Result<(), Halt> {
+        self.control.beat();
+        if let Some(why) = self.control.abort_reason() {
+            return Err(Halt(why));
+        }
+        let Some((vm, inside_api)) = vm_time() else {
+            return Ok(());
+        };
+        let what = if vm > self.budget {
+            format!(
+                "the script ran {} ms in Lua without yielding",
+                vm.as_millis()
+            )
+        } else if let Some(t) = inside_api.filter(|t| *t > self.budget) {
+            format!(
+                "Lua code run from inside an armlab call (a metamethod or callback) ran {} ms",
+                t.as_millis()
+            )
+        } else {
+            return Ok(());
+        };
+        let msg = format!(
+            "{}: watchdog: {what} (budget {} ms); long loops must call time.sleep() or another waiting call",
+            at(),
+            self.budget.as_millis()
+        );
+        self.control.abort(&msg);
+        Err(Halt(msg))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

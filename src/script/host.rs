@@ -188,7 +188,9 @@ impl ScriptHost {
         let script_dir = std::fs::canonicalize(&script_dir).unwrap_or(script_dir);
         let control = TaskControl::new();
         let link = Link::new(station, control.clone());
-        sandbox(&lua, link.clone()).map_err(|e| ScriptError::from_lua(&e))?;
+        let watchdog = control::Watchdog::new(control.clone(), opts.watchdog);
+        sandbox(&lua, link.clone(), &watchdog, opts.memory_limit)
+            .map_err(|e| ScriptError::from_lua(&e))?;
         api::install(&lua, link, &script_dir, &opts.lib_dir)
             .map_err(|e| ScriptError::from_lua(&e))?;
         lua.load(PRELUDE)
@@ -219,43 +221,18 @@ impl ScriptHost {
             }
         }
 
-        let ctl = control.clone();
-        let budget = opts.watchdog;
         lua.set_global_hook(
             HookTriggers::new().every_nth_instruction(HOOK_EVERY),
             move |_lua, debug| {
-                ctl.beat();
-                if let Some(why) = ctl.abort_reason() {
-                    return Err(mlua::Error::RuntimeError(why));
-                }
-                let Some((vm, inside_api)) = control::vm_time() else {
-                    return Ok(VmState::Continue);
+                let at = || {
+                    let src = debug.source();
+                    let file = src.short_src.as_deref().unwrap_or("?");
+                    format!("{file}:{}", debug.current_line().unwrap_or(0))
                 };
-                let what = if vm > budget {
-                    Some(format!(
-                        "the script ran {} ms in Lua without yielding",
-                        vm.as_millis()
-                    ))
-                } else {
-                    inside_api.filter(|t| *t > budget).map(|t| {
-                        format!(
-                            "Lua code run from inside an armlab call (a metamethod or callback) ran {} ms",
-                            t.as_millis()
-                        )
-                    })
-                };
-                let Some(what) = what else {
-                    return Ok(VmState::Continue);
-                };
-                let src = debug.source();
-                let file = src.short_src.as_deref().unwrap_or("?").to_string();
-                let line = debug.current_line().unwrap_or(0);
-                let msg = format!(
-                    "{file}:{line}: watchdog: {what} (budget {} ms); long loops must call time.sleep() or another waiting call",
-                    budget.as_millis()
-                );
-                ctl.abort(&msg);
-                Err(mlua::Error::RuntimeError(msg))
+                watchdog
+                    .check(at)
+                    .map(|()| VmState::Continue)
+                    .map_err(|control::Halt(why)| mlua::Error::RuntimeError(why))
             },
         )
         .map_err(|e| ScriptError::from_lua(&e))?;
@@ -436,14 +413,23 @@ pub(crate) fn script_libs() -> StdLib {
 /// The prelude: the waiting API calls over their `_` halves, and the guarded pcall.
 pub(crate) const PRELUDE: &str = include_str!("prelude.lua");
 
-/// Takes away what a script must not have and routes `print` to the log.
-pub(crate) fn sandbox(lua: &Lua, link: Link) -> mlua::Result<()> {
+/// The script's globals made safe: no files, no `os`, text-only `load`, `print` to the log, and
+/// string patterns the watchdog can stop (`memory_limit`: the state's, in bytes).
+pub(crate) fn sandbox(
+    lua: &Lua,
+    link: Link,
+    watchdog: &control::Watchdog,
+    memory_limit: usize,
+) -> mlua::Result<()> {
     let g = lua.globals();
     for name in ["dofile", "loadfile", "os", "io", "debug", "package"] {
         g.set(name, Value::Nil)?;
     }
     let string: mlua::Table = g.get("string")?;
     string.set("dump", Value::Nil)?;
+    // Patterns matched where the watchdog and the e-stop reach them (a backtracking pattern
+    // would otherwise run inside one C call for ever).
+    super::strings::install(lua, &string, watchdog, memory_limit)?;
     // `load` of text only (no binary chunks), in the sandbox's globals.
     let raw_load: Function = g.get("load")?;
     let safe_load = lua.create_function(move |_, (chunk, name): (Value, Option<String>)| {

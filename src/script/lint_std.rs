@@ -184,9 +184,11 @@ pub fn selene_std(station: Arc<Mutex<Station>>, stubs: &str) -> mlua::Result<Str
     // The state a script gets: the same libraries, the sandbox, the API and the prelude (which
     // defines the waiting calls over their `_` halves).
     let lua = mlua::Lua::new_with(super::host::script_libs(), mlua::LuaOptions::default())?;
-    let link = Link::new(station, TaskControl::new());
+    let control = TaskControl::new();
+    let link = Link::new(station, control.clone());
     let dir = std::env::temp_dir();
-    super::host::sandbox(&lua, link.clone()).context("the sandbox")?;
+    let watchdog = super::control::Watchdog::new(control, std::time::Duration::from_secs(1));
+    super::host::sandbox(&lua, link.clone(), &watchdog, 64 << 20).context("the sandbox")?;
     api::install(&lua, link, &dir, &dir).context("installing the API")?;
     lua.load(super::host::PRELUDE)
         .set_name(super::host::PRELUDE_NAME)

@@ -7,7 +7,9 @@ pub mod control;
 pub mod failure;
 pub mod host;
 pub mod lint_std;
+pub mod pattern;
 pub mod reload;
+pub mod strings;
 pub mod stubs;
 pub mod worker;
 

@@ -48,7 +48,7 @@ fn a_timeout_prints_the_stop_and_the_last_ticks_lines_and_exits_3() {
 }
 
 #[test]
-fn a_script_stuck_in_the_pattern_matcher_ends_with_exit_1_and_says_why() {
+fn a_backtracking_pattern_ends_with_exit_1_and_the_watchdog_s_line() {
     let dir = tempfile::tempdir().unwrap();
     let (code, out, err) = run(
         dir.path(),
@@ -56,7 +56,7 @@ fn a_script_stuck_in_the_pattern_matcher_ends_with_exit_1_and_says_why() {
         &[],
     );
     assert_eq!(code, Some(1), "{out}{err}");
-    assert!(err.contains("inside a Lua library function"), "{err}");
+    assert!(err.contains(":2: watchdog: the script ran"), "{err}");
 }
 
 fn armlab(dir: &std::path::Path, home: &std::path::Path, args: &[&str]) -> (Option<i32>, String) {

@@ -216,7 +216,8 @@ fn hostile_arguments_get_errors_not_crashes() {
 }
 
 #[test]
-fn a_script_stuck_inside_the_pattern_matcher_is_ended_without_an_estop() {
+fn a_backtracking_pattern_is_ended_by_the_watchdog_at_its_line() {
+    // Lua's own matcher would run this for ever inside one C call; armlab's checks the watchdog.
     let dir = tempfile::tempdir().unwrap();
     let path = script(
         dir.path(),
@@ -227,9 +228,12 @@ fn a_script_stuck_inside_the_pattern_matcher_is_ended_without_an_estop() {
     let log = log_text(&rt);
     match rt.status() {
         armlab::runtime::TaskStatus::Failed(msg) => {
-            assert!(msg.contains("inside a Lua library function"), "{msg}")
+            assert!(
+                msg.contains("pattern.lua:3: watchdog: the script ran"),
+                "{msg}"
+            )
         }
-        other => panic!("the stuck script was not ended: {other:?}\n{log}"),
+        other => panic!("the backtracking script was not ended: {other:?}\n{log}"),
     }
     eprintln!("ended after {took:?}");
     assert!(

@@ -82,6 +82,21 @@ where
     })
 }
 
+/// A function of Lua's own library done in Rust (the string patterns): its arguments
+/// converted, and misuse named at the caller's line, as [`func`] does, but not timed as an
+/// API call: its CPU time is the script's, under the watchdog's budget.
+pub(crate) fn library_func<A, R, F>(lua: &Lua, f: F) -> mlua::Result<mlua::Function>
+where
+    A: mlua::FromLuaMulti,
+    R: mlua::IntoLuaMulti,
+    F: Fn(&Lua, A) -> mlua::Result<R> + mlua::MaybeSend + 'static,
+{
+    lua.create_function(move |lua, args: Args<A>| {
+        let args = args.0.map_err(|e| bad_argument(lua, e))?;
+        f(lua, args)
+    })
+}
+
 /// Registers `f` as `table[name]`: a named Rust function of the Lua table, given the handle
 /// it works on (the script's link to the station, or a smaller one such as the robot model) and
 /// its converted arguments (timed, and with argument errors named, as [`func`] does). One line
