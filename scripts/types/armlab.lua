@@ -768,7 +768,7 @@ function vision.save_debug(name) end
 ---@class WorldPiece
 ---@field id integer
 ---@field colour string
----@field shape "cube"|"cylinder"|"semicircle"|"wedge"|"arch"
+---@field shape "cube"|"cylinder"|"semicircle"|"wedge"|"arch"|"post"
 ---@field size "large"|"small"|nil a cube's size class; nil for other shapes
 ---@field side_mm number a cube's side, or the characteristic size of another shape (mm)
 ---@field x number centre of its footprint (mm)

@@ -92,30 +92,7 @@ fn run_sweep(a: &EvalArgs, w: &crate::config::workcell::Workcell) -> anyhow::Res
     let started = std::time::Instant::now();
     let cells = crate::vision::evaluate::sweep(w, &a.sigmas, a.scenes, a.seed, a.distractors)
         .map_err(anyhow::Error::msg)?;
-    println!(
-        "{:>5} {:>6} {:>8} {:>7} {:>8} {:>9} {:>6} {:>12} {:>8}",
-        "σ mm", "edges", "light", "blocks", "found %", "right %", "false", "centre mm", "yaw °"
-    );
-    let mut failed = Vec::new();
-    for c in &cells {
-        let pct = |n: usize| 100.0 * n as f64 / c.blocks.max(1) as f64;
-        println!(
-            "{:>5.1} {:>6} {:>8} {:>7} {:>8.1} {:>9.1} {:>6} {:>5.2}/{:<6.2} {:>8.2}",
-            c.sigma,
-            c.edges.name(),
-            c.light.name(),
-            c.blocks,
-            pct(c.found),
-            pct(c.right),
-            c.false_blocks,
-            c.centre.0,
-            c.centre.1,
-            c.yaw_max
-        );
-        if !c.meets_requirement() {
-            failed.push(c.summary());
-        }
-    }
+    let failed = print_sweep_table(&cells);
     let cols: Vec<String> = crate::vision::evaluate::Edges::ALL
         .iter()
         .flat_map(|e| {
@@ -152,7 +129,7 @@ fn run_sweep(a: &EvalArgs, w: &crate::config::workcell::Workcell) -> anyhow::Res
                 "blocks": c.blocks, "found": c.found, "right": c.right,
                 "false_blocks": c.false_blocks, "centre_mean_mm": c.centre.0,
                 "centre_max_mm": c.centre.1, "yaw_max_deg": c.yaw_max,
-                "meets_requirement": c.meets_requirement(),
+                "top_max_mm": c.top_max, "meets_requirement": c.meets_requirement(),
             })
         })
         .collect();
@@ -183,6 +160,45 @@ fn run_sweep(a: &EvalArgs, w: &crate::config::workcell::Workcell) -> anyhow::Res
     }
 }
 
+/// The sweep's table, a row per cell; the summaries of the cells that miss the requirement.
+fn print_sweep_table(cells: &[crate::vision::evaluate::SweepCell]) -> Vec<String> {
+    println!(
+        "{:>5} {:>6} {:>8} {:>7} {:>8} {:>9} {:>6} {:>12} {:>8} {:>7}",
+        "σ mm",
+        "edges",
+        "light",
+        "blocks",
+        "found %",
+        "right %",
+        "false",
+        "centre mm",
+        "yaw °",
+        "top mm"
+    );
+    let mut failed = Vec::new();
+    for c in cells {
+        let pct = |n: usize| 100.0 * n as f64 / c.blocks.max(1) as f64;
+        println!(
+            "{:>5.1} {:>6} {:>8} {:>7} {:>8.1} {:>9.1} {:>6} {:>5.2}/{:<6.2} {:>8.2} {:>7.2}",
+            c.sigma,
+            c.edges.name(),
+            c.light.name(),
+            c.blocks,
+            pct(c.found),
+            pct(c.right),
+            c.false_blocks,
+            c.centre.0,
+            c.centre.1,
+            c.yaw_max,
+            c.top_max
+        );
+        if !c.meets_requirement() {
+            failed.push(c.summary());
+        }
+    }
+    failed
+}
+
 fn stats(v: &[f64]) -> (f64, f64) {
     let n = v.len().max(1) as f64;
     (
@@ -195,8 +211,9 @@ fn stats(v: &[f64]) -> (f64, f64) {
 fn print_scene(i: usize, seed: u64, s: &crate::vision::evaluate::SceneScore) {
     let (cm, cx) = stats(&s.centre_err);
     let (_, yx) = stats(&s.yaw_err);
+    let tx = s.top_err.iter().map(|e| e.abs()).fold(0.0, f64::max);
     println!(
-        "scene {:3} (seed {}): {}/{} found, {} right, levels {}/{}, centre mean {cm:.2} max {cx:.2} mm, yaw max {yx:.2}°, distractors {}/{} flagged, {} false",
+        "scene {:3} (seed {}): {}/{} found, {} right, levels {}/{}, centre mean {cm:.2} max {cx:.2} mm, yaw max {yx:.2}°, top max {tx:.2} mm, distractors {}/{} flagged, {} false",
         i,
         seed,
         s.found,
@@ -275,12 +292,14 @@ pub fn run(a: EvalArgs) -> anyhow::Result<i32> {
     let scores = evaluate(&w, a.scenes, a.seed, a.distractors).map_err(anyhow::Error::msg)?;
     let mut all_c = Vec::new();
     let mut all_y = Vec::new();
+    let mut all_t = Vec::new();
     let (mut blocks, mut found, mut right, mut level, mut fp, mut dis, mut flagged) =
         (0, 0, 0, 0, 0, 0, 0);
     for (i, s) in scores.iter().enumerate() {
         print_scene(i, a.seed + i as u64, s);
         all_c.extend(&s.centre_err);
         all_y.extend(&s.yaw_err);
+        all_t.extend(s.top_err.iter().map(|e| e.abs()));
         blocks += s.blocks;
         found += s.found;
         right += s.right;
@@ -291,6 +310,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<i32> {
     }
     let (cm, cx) = stats(&all_c);
     let (ym, yx) = stats(&all_y);
+    let (tm, tx) = stats(&all_t);
     println!();
     println!(
         "{} scenes in {:.1} s",
@@ -302,6 +322,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<i32> {
     println!("stack level         {level}/{found} right");
     println!("centre error        mean {cm:.2} mm, max {cx:.2} mm (≤ 2 mm wanted)");
     println!("yaw error           mean {ym:.2}°, max {yx:.2}° (≤ 3° wanted)");
+    println!("top height error    mean {tm:.2} mm, max {tx:.2} mm");
     println!("distractors flagged {flagged}/{dis}");
     println!("false blocks        {fp}");
     println!();
@@ -319,7 +340,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<i32> {
                 "scenes": scores.len(), "blocks": blocks, "found": found, "right": right,
                 "level_right": level, "false_blocks": fp, "distractors": dis,
                 "distractors_flagged": flagged, "centre_mean_mm": cm, "centre_max_mm": cx,
-                "yaw_mean_deg": ym, "yaw_max_deg": yx,
+                "yaw_mean_deg": ym, "yaw_max_deg": yx, "top_mean_mm": tm, "top_max_mm": tx,
                 "confusion": confusion(&scores), "all_right": ok,
             }),
         )?;

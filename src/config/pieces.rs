@@ -191,16 +191,23 @@ pub enum Shape {
     /// An arch: a `2 size × size × size` box with a half-cylinder of radius `size / 2` cut out
     /// of its underside.
     Arch,
+    /// An upright square bar: footprint `size × size`, height `2.4 size` (a 25 mm bar stands
+    /// 60 mm tall: its top is a small cube's face at a height no stack of cubes has).
+    Post,
 }
+
+/// A post's height over its side.
+const POST_HEIGHT: f64 = 2.4;
 
 impl Shape {
     /// Every shape, for parsing and random scenes.
-    pub const ALL: [Shape; 5] = [
+    pub const ALL: [Shape; 6] = [
         Shape::Cube,
         Shape::Cylinder,
         Shape::Semicircle,
         Shape::Wedge,
         Shape::Arch,
+        Shape::Post,
     ];
 
     /// Its name in configs and Lua.
@@ -211,6 +218,7 @@ impl Shape {
             Shape::Semicircle => "semicircle",
             Shape::Wedge => "wedge",
             Shape::Arch => "arch",
+            Shape::Post => "post",
         }
     }
 
@@ -222,7 +230,7 @@ impl Shape {
             .find(|s| s.name() == name)
             .ok_or_else(|| {
                 BadValue(format!(
-                    "shape \"{name}\": use cube, cylinder, semicircle, wedge or arch"
+                    "shape \"{name}\": use cube, cylinder, semicircle, wedge, arch or post"
                 ))
             })
     }
@@ -235,6 +243,7 @@ impl Shape {
             Shape::Semicircle => [h, h, h],
             Shape::Wedge => [0.75 * size, h, size],
             Shape::Arch => [size, h, size],
+            Shape::Post => [h, h, POST_HEIGHT * size],
         }
     }
 }

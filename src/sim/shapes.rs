@@ -1,5 +1,5 @@
 //! The shapes on the board, as solids a ray can hit: the lab's cubes and the distractor pieces
-//! of the competition's level 3 (cylinders, half cylinders, wedges, arches).
+//! of the competition's level 3 (cylinders, half cylinders, wedges, arches), and an upright bar.
 //!
 //! Every solid is described in its own frame: origin at the centre of its footprint on the
 //! surface it stands on, x along its length, z up (mm). Convex solids are intersections of half
@@ -114,7 +114,7 @@ pub fn intersect(shape: Shape, size: f64, o: &Vector3<f64>, d: &Vector3<f64>) ->
     iv.plane(-z, 0.0, o, d);
     iv.plane(z, hz, o, d);
     match shape {
-        Shape::Cube => {
+        Shape::Cube | Shape::Post => {
             for (n, c) in [(x, hx), (-x, hx), (y, hy), (-y, hy)] {
                 iv.plane(n, c, o, d);
             }

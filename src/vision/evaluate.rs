@@ -80,6 +80,8 @@ pub struct SceneScore {
     pub centre_err: Vec<f64>,
     /// Yaw errors (degrees) of found blocks.
     pub yaw_err: Vec<f64>,
+    /// Errors of the found blocks' top heights, measured minus true (mm).
+    pub top_err: Vec<f64>,
     /// Distractors in the scene, and how many were flagged.
     pub distractors: (usize, usize),
     /// Detections matching nothing (false blocks).
@@ -142,6 +144,7 @@ pub fn score(truth: &[Truth], found: &[BlockDetection]) -> SceneScore {
                 s.found += 1;
                 s.centre_err.push(e);
                 s.yaw_err.push(yaw_diff_deg(d.yaw, t.yaw));
+                s.top_err.push(d.centre[2] - t.centre[2]);
                 let want = format!("{} {}", t.colour, t.size);
                 let got = if d.distractor.is_some() {
                     format!("{} distractor", d.colour)
@@ -395,6 +398,8 @@ pub struct SweepCell {
     pub centre: (f64, f64),
     /// Yaw error max (degrees).
     pub yaw_max: f64,
+    /// The largest error of a found block's top height (mm, either way).
+    pub top_max: f64,
 }
 
 impl SweepCell {
@@ -418,14 +423,15 @@ impl SweepCell {
     /// The cell in one line, for a failed requirement.
     pub fn summary(&self) -> String {
         format!(
-            "σ {} {} {}: {:.1} % right of {}, {} false, centre max {:.2} mm",
+            "σ {} {} {}: {:.1} % right of {}, {} false, centre max {:.2} mm, top max {:.2} mm",
             self.sigma,
             self.edges.name(),
             self.light.name(),
             self.right_percent(),
             self.blocks,
             self.false_blocks,
-            self.centre.1
+            self.centre.1,
+            self.top_max
         )
     }
 }
@@ -433,7 +439,7 @@ impl SweepCell {
 /// The hard layouts every sweep cell also sees: six large blocks in a line at a 45 mm pitch
 /// (Line 'em up's spacing, 7 mm gaps); two blocks touching, and a small and a large 3 mm apart;
 /// a small block 5 mm beside each tag, a block 3 mm inside each edge of the board and a 3-high
-/// stack.
+/// stack; two 60 mm bars beside small cubes stacked on large ones.
 pub fn hard_scenes(w: &Workcell) -> Vec<Vec<Piece>> {
     use crate::config::pieces::Colour;
     let (l, s) = (w.cubes.large_mm, w.cubes.small_mm);
@@ -480,7 +486,23 @@ pub fn hard_scenes(w: &Workcell) -> Vec<Vec<Piece>> {
         Piece::cube(Colour::Orange, l, [mid(b.x), mid(b.y), l], 0.3),
         Piece::cube(Colour::Red, s, [mid(b.x), mid(b.y), 2.0 * l], 0.1),
     ]);
-    vec![line, touching, edges]
+    // Tops the size of a small cube's face that are not blocks: upright bars 2.4 sides tall
+    // (60 mm), and beside them the stacks they could be taken for (a small cube on a large one,
+    // and on a small one on a large one).
+    let post = |c: Colour, x: f64, y: f64, yaw: f64| Piece {
+        shape: crate::sim::shapes::Shape::Post,
+        ..Piece::cube(c, s, [x, y, 0.0], yaw)
+    };
+    let not_blocks = vec![
+        post(Colour::Red, 180.0, 60.0, 0.0),
+        post(Colour::Yellow, 330.0, -60.0, 0.4),
+        cube(Colour::Green, l, 250.0, 40.0),
+        Piece::cube(Colour::Blue, s, [251.0, 39.0, l], 0.2),
+        cube(Colour::Purple, l, 330.0, 90.0),
+        Piece::cube(Colour::Orange, s, [331.0, 91.0, l], 0.0),
+        Piece::cube(Colour::Red, s, [331.0, 91.0, l + s], 0.1),
+    ];
+    vec![line, touching, edges, not_blocks]
 }
 
 /// Runs block detection over the grid `sigmas × Edges × Light`, `scenes` random scenes per
@@ -521,6 +543,7 @@ pub fn sweep(
                     false_blocks: 0,
                     centre: (0.0, 0.0),
                     yaw_max: 0.0,
+                    top_max: 0.0,
                 };
                 let mut errs = Vec::new();
                 for (k, rig) in rigs.iter_mut().enumerate() {
@@ -528,9 +551,15 @@ pub fn sweep(
                     c.blocks += s.blocks;
                     c.found += s.found;
                     c.right += s.right;
-                    c.false_blocks += s.false_blocks.len();
+                    // A piece that is not a block reported as one is a false block too.
+                    let claimed = s
+                        .unflagged
+                        .iter()
+                        .filter(|(_, d)| d.as_ref().is_some_and(|d| d.distractor.is_none()));
+                    c.false_blocks += s.false_blocks.len() + claimed.count();
                     errs.extend(s.centre_err.iter().copied());
                     c.yaw_max = s.yaw_err.iter().copied().fold(c.yaw_max, f64::max);
+                    c.top_max = s.top_err.iter().map(|e| e.abs()).fold(c.top_max, f64::max);
                 }
                 let n = errs.len().max(1) as f64;
                 c.centre = (

@@ -5,7 +5,8 @@
 //! keep their depth** (no holes anywhere), depth along the optical axis with Gaussian noise
 //! growing with range² (σ at 1 m of 0.5, 1.5 and 2.5 mm), z16 at 0.25 mm a count, colour
 //! antialiased 2×2. Layouts: random singles, stacks up to three, touching pairs (gap 0–7 mm) and
-//! lines at a 45 mm pitch. The detector gets the true camera pose (this is about blocks, not
+//! lines at a 45 mm pitch, and upright bars with a small cube's top (60 and 63 mm tall) that must
+//! not be taken for blocks. The detector gets the true camera pose (this is about blocks, not
 //! calibration) and the workcell's own `[vision]` and `[cubes]`.
 
 use crate::common;
@@ -15,6 +16,7 @@ use armlab::camera::model::{CameraPose, Intrinsics};
 use armlab::config::workcell::load_workcell;
 use armlab::kin::Frame as Pose;
 use armlab::vision::blocks::detect;
+use armlab::vision::geometry::DepthCorrection;
 use nalgebra::{Matrix3, Vector3};
 
 /// xorshift64*: the caster's own random numbers.
@@ -36,7 +38,8 @@ impl Rng {
     }
 }
 
-/// A cube: colour name, paint, side, centre of its bottom face, yaw.
+/// A cube: colour name, paint, side, centre of its bottom face, yaw; a bar stands `tall` more
+/// than its side (a 25 mm bar 60 mm tall has `tall` 35).
 #[derive(Clone, Debug)]
 struct Cube {
     colour: &'static str,
@@ -44,6 +47,7 @@ struct Cube {
     side: f64,
     base: [f64; 3],
     yaw: f64,
+    tall: f64,
 }
 
 /// This caster's paints: not the workcell's RGB, as another person's renderer would choose.
@@ -58,7 +62,7 @@ const PAINTS: [(&str, [f64; 3]); 6] = [
 
 impl Cube {
     fn top(&self) -> f64 {
-        self.base[2] + self.side
+        self.base[2] + self.side + self.tall
     }
 
     /// The ray (o, d) against the box: distance and world normal of the nearest hit.
@@ -68,7 +72,7 @@ impl Cube {
         let lo = [c * r.x + s * r.y, -s * r.x + c * r.y, r.z];
         let ld = [c * d.x + s * d.y, -s * d.x + c * d.y, d.z];
         let h = self.side / 2.0;
-        let (min, max) = ([-h, -h, 0.0], [h, h, self.side]);
+        let (min, max) = ([-h, -h, 0.0], [h, h, self.side + self.tall]);
         let (mut t0, mut t1, mut axis) = (f64::NEG_INFINITY, f64::INFINITY, 0usize);
         let mut sign = 1.0;
         for k in 0..3 {
@@ -255,6 +259,7 @@ fn layout(rng: &mut Rng, kind: usize, large: f64, small: f64, tags: &[[f64; 2]])
                 side: large,
                 base: [x0, y0 + 45.0 * i as f64, 0.0],
                 yaw: 0.0,
+                tall: 0.0,
             });
         }
     }
@@ -283,6 +288,7 @@ fn layout(rng: &mut Rng, kind: usize, large: f64, small: f64, tags: &[[f64; 2]])
                         side: s1,
                         base: [x, y, 0.0],
                         yaw,
+                        tall: 0.0,
                     });
                     cubes.push(Cube {
                         colour: n2,
@@ -290,6 +296,29 @@ fn layout(rng: &mut Rng, kind: usize, large: f64, small: f64, tags: &[[f64; 2]])
                         side: s2,
                         base: [x2, y2, 0.0],
                         yaw,
+                        tall: 0.0,
+                    });
+                    break;
+                }
+            }
+        }
+    }
+    if kind.is_multiple_of(4) {
+        // Bars with a small cube's top that are not blocks: 60 mm tall (no stack of cubes is)
+        // and 63 mm (a small cube on a large one is, but its top would show around).
+        for tall in [60.0 - small, 63.0 - small] {
+            for _ in 0..100 {
+                let (x, y) = (rng.range(40.0, 380.0), rng.range(-350.0, 350.0));
+                if free(&cubes, x, y, small * 0.71) {
+                    let (name, p) = paint(rng);
+                    let yaw = rng.range(0.0, 1.5);
+                    cubes.push(Cube {
+                        colour: name,
+                        paint: p,
+                        side: small,
+                        base: [x, y, 0.0],
+                        yaw,
+                        tall,
                     });
                     break;
                 }
@@ -313,6 +342,7 @@ fn layout(rng: &mut Rng, kind: usize, large: f64, small: f64, tags: &[[f64; 2]])
                 side,
                 base: [x, y, 0.0],
                 yaw,
+                tall: 0.0,
             });
             if kind % 4 == 3 || rng.next() < 0.3 {
                 // A stack: a smaller or equal cube on top, then maybe a third.
@@ -331,6 +361,7 @@ fn layout(rng: &mut Rng, kind: usize, large: f64, small: f64, tags: &[[f64; 2]])
                         side: s,
                         base: [x + rng.range(-2.0, 2.0), y + rng.range(-2.0, 2.0), z],
                         yaw: yaw + rng.range(-0.3, 0.3),
+                        tall: 0.0,
                     });
                     z += s;
                     below = s;
@@ -382,9 +413,13 @@ fn blocks_on_frames_from_an_independent_ray_caster() {
         let sigma = [0.5, 1.5, 2.5][i % 3];
         let frame = caster.render(sigma, i as u64);
         let pose = CameraPose::from_world_to_camera(w2c);
-        let found = detect(&frame, &pose, None, &w.vision, None).unwrap();
+        // The depth corrected on the board, as the lab's calibration does (`calib.fit_depth`).
+        let (corr, _) = DepthCorrection::fit(&frame, &pose, &w.board).unwrap();
+        let found = detect(&frame, &pose, Some(&corr), &w.vision, None).unwrap();
+        // The blocks' tops (a bar is not a block: a detection there is a false block).
         let tops: Vec<&Cube> = cubes
             .iter()
+            .filter(|c| c.tall == 0.0)
             .filter(|c| {
                 !cubes.iter().any(|o| {
                     (o.base[2] - c.top()).abs() < 0.5

@@ -113,7 +113,7 @@ pub(super) struct BlockTable {
     pub(super) yaw: f64,
     /// Index (0-based, in this list) of the block it stands on.
     pub(super) on: Option<usize>,
-    /// cube (default), cylinder, semicircle, wedge or arch.
+    /// cube (default), cylinder, semicircle, wedge, arch or post.
     pub(super) shape: Option<String>,
 }
 

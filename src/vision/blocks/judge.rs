@@ -32,11 +32,21 @@ pub(super) fn judge(
         let distractor = if covered {
             None
         } else {
-            not_a_cube(cubes, f, &m, size.is_some())
+            not_a_cube(cubes, f, &m, size.is_some()).or_else(|| {
+                let side = size.as_ref().map(|(_, side)| *side)?;
+                // Raw depths can be several mm off: heights decide only once corrected.
+                look.corrected
+                    .then(|| off_stack(cubes, f.level, side))
+                    .flatten()
+            })
         };
         placed.push(detection(look.cfg, f, m, size, covered, distractor));
     }
-    out.extend(merge_duplicates(placed, look.cfg.face_tolerance_mm));
+    let mut placed = merge_duplicates(placed, look.cfg.face_tolerance_mm);
+    if look.corrected {
+        unsupported(cubes, &mut placed);
+    }
+    out.extend(placed);
     Ok(())
 }
 
@@ -292,20 +302,82 @@ fn corner_limit(px_mm: f64) -> f64 {
 /// How far a measured side may be from a cube's and still be that cube (mm).
 const SIDE_TOLERANCE_MM: f64 = 5.0;
 
-/// The number of cubes (of the workcell's two sizes) whose stacked height best explains `h`
-/// (mm).
-pub(super) fn blocks_under(cubes: &Cubes, h: f64) -> u32 {
-    let mut best = (f64::INFINITY, 0u32);
+/// The stack of the workcell's cubes (how many large, how many small) whose height best
+/// explains `h` (mm), the fewest cubes on a tie.
+pub(super) fn nearest_stack(cubes: &Cubes, h: f64) -> (u32, u32) {
+    let mut best = (f64::INFINITY, (0u32, 0u32));
     for large in 0..8u32 {
         for small in 0..8u32 {
-            let err = (h - cubes.large_mm * large as f64 - cubes.small_mm * small as f64).abs();
+            let err = (h - stack_height(cubes, (large, small))).abs();
             let n = large + small;
-            if err < best.0 - 1e-9 || ((err - best.0).abs() < 1e-9 && n < best.1) {
-                best = (err, n);
+            if err < best.0 - 1e-9 || ((err - best.0).abs() < 1e-9 && n < best.1.0 + best.1.1) {
+                best = (err, (large, small));
             }
         }
     }
     best.1
+}
+
+/// The height of `large` and `small` cubes stacked (mm).
+fn stack_height(cubes: &Cubes, (large, small): (u32, u32)) -> f64 {
+    cubes.large_mm * large as f64 + cubes.small_mm * small as f64
+}
+
+/// The number of cubes whose stacked height best explains `h` (mm).
+pub(super) fn blocks_under(cubes: &Cubes, h: f64) -> u32 {
+    let (large, small) = nearest_stack(cubes, h);
+    large + small
+}
+
+/// How far a block's top may be from the height of a stack of whole cubes (mm): a face's level
+/// is a statistic over hundreds of depths, within 1 mm of the truth on every cell of the
+/// perception sweep (σ to 4x, every edge and light model: `eval-blocks --sweep`, column "top"),
+/// and real cubes are cut to about ±0.5 mm; a 25 mm bar standing 60 mm tall is 3 mm from the
+/// nearest stack (a small cube on a large, 63 mm).
+const STACK_TOLERANCE_MM: f64 = 2.0;
+
+/// Why a face the size of a cube of `side` (mm) at `level` (mm above the board) is not a
+/// block's top: no stack of the workcell's cubes ends there.
+fn off_stack(cubes: &Cubes, level: f64, side: f64) -> Option<String> {
+    let under = stack_height(cubes, nearest_stack(cubes, level - side));
+    let off = level - side - under;
+    (off.abs() > STACK_TOLERANCE_MM).then(|| {
+        format!(
+            "its top is {level:.1} mm above the board, {:.1} mm from where a {side:.0} mm cube on a stack of {} and {} mm cubes ends (the nearest, {:.0} mm): not a block (a taller piece?)",
+            off.abs(),
+            cubes.small_mm,
+            cubes.large_mm,
+            side + under
+        )
+    })
+}
+
+/// Marks as not blocks the small cubes' faces (of one region, `list`) that stand where a large
+/// cube would have to be under them but none shows: the top of a large cube under a small one
+/// shows around it from above (as a covered face, or in pieces where the small one hides part of
+/// it), so a small face over "a large cube" with no lower face around it is a bar or a post.
+fn unsupported(cubes: &Cubes, list: &mut [BlockDetection]) {
+    let small = crate::config::pieces::CubeSize::Small.name();
+    let around = cubes.large_mm / 2.0 + 4.0;
+    let faces: Vec<[f64; 3]> = list.iter().map(|d| d.centre).collect();
+    for d in list
+        .iter_mut()
+        .filter(|d| d.size == small && d.distractor.is_none())
+    {
+        let (large_under, _) = nearest_stack(cubes, d.centre[2] - cubes.small_mm);
+        let seen = faces.iter().any(|b| {
+            b[2] < d.centre[2] - cubes.small_mm / 2.0
+                && (b[0] - d.centre[0]).hypot(b[1] - d.centre[1]) < around
+        });
+        if large_under > 0 && !seen {
+            d.distractor = Some(format!(
+                "a {} mm face {:.0} mm above the board with no {} mm cube seen under it (its top would show around this face): not a block on a stack (a bar or a post?)",
+                cubes.small_mm, d.centre[2], cubes.large_mm
+            ));
+            d.size = String::new();
+            d.level = 0;
+        }
+    }
 }
 
 /// A region with no block face: reported as a distractor at its highest part.
@@ -428,4 +500,77 @@ pub(super) fn outline_near(outline: &[[f64; 2]], m: &ArmMask) -> bool {
             m.near(u, v, OCCLUSION_PX + 1.0)
         })
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_top_off_every_stack_of_cubes_is_not_a_block() {
+        let lab = Cubes::new(38.0, 25.0).unwrap();
+        for (level, side) in [
+            (25.0, 25.0),
+            (24.0, 25.0),
+            (38.3, 38.0),
+            (50.0, 25.0),
+            (63.5, 25.0),
+            (63.0, 38.0),
+            (76.0, 38.0),
+            (88.0, 25.0),
+            (114.0, 38.0),
+        ] {
+            assert_eq!(off_stack(&lab, level, side), None, "{side} mm at {level}");
+        }
+        let why = off_stack(&lab, 60.0, 25.0).unwrap();
+        assert!(
+            why.contains("60.0 mm above the board, 3.0 mm from") && why.contains("nearest, 63 mm"),
+            "{why}"
+        );
+        assert!(off_stack(&lab, 44.0, 38.0).is_some());
+        assert_eq!(nearest_stack(&lab, 63.0), (1, 1));
+        assert_eq!(nearest_stack(&lab, 50.2), (0, 2));
+    }
+
+    fn face(size: &str, centre: [f64; 3], covered: bool) -> BlockDetection {
+        BlockDetection {
+            colour: "red".into(),
+            confidence: 1.0,
+            size: size.into(),
+            sides: [25.0, 25.0],
+            centre,
+            yaw: 0.0,
+            long_yaw: 0.0,
+            level: 1,
+            grabbable: false,
+            why: None,
+            covered,
+            distractor: None,
+            outline_px: Vec::new(),
+            occluded: false,
+        }
+    }
+
+    #[test]
+    fn a_small_face_over_a_large_cube_that_does_not_show_is_not_a_block() {
+        let lab = Cubes::new(38.0, 25.0).unwrap();
+        // A small cube on a large one: the large one's top shows around it (covered).
+        let mut stack = vec![
+            face("small", [200.0, 0.0, 63.0], false),
+            face("large", [203.0, 1.0, 38.0], true),
+        ];
+        unsupported(&lab, &mut stack);
+        assert!(stack.iter().all(|d| d.distractor.is_none()), "{stack:?}");
+        // A 63 mm bar: the same top with nothing under it; and a small cube on a small one
+        // (50 mm), whose lower cube is hidden, stays a block.
+        let mut bar = vec![
+            face("small", [200.0, 0.0, 63.0], false),
+            face("small", [300.0, 0.0, 50.0], false),
+        ];
+        unsupported(&lab, &mut bar);
+        let why = bar[0].distractor.as_deref().unwrap_or_default();
+        assert!(why.contains("no 38 mm cube seen under it"), "{why}");
+        assert_eq!((bar[0].size.as_str(), bar[0].level), ("", 0));
+        assert!(bar[1].distractor.is_none());
+    }
 }

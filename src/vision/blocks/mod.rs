@@ -136,6 +136,7 @@ pub fn detect(
         heights,
         footprint,
         min_face_px,
+        corrected: corr.is_some(),
     };
     let mut out = Vec::new();
     let mut scratch = Scratch::new(w * h);
@@ -159,6 +160,10 @@ struct Look<'a> {
     footprint: f64,
     /// The fewest pixels a face may have.
     min_face_px: usize,
+    /// Whether the depths were corrected against the board: only then is a face's height
+    /// good to a millimetre (raw depths can be several mm off), enough to tell a block's top
+    /// from a taller piece's.
+    corrected: bool,
 }
 
 impl Look<'_> {
