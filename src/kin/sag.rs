@@ -11,7 +11,7 @@
 //! inverse is exact for this form: `q_cmd = q_real − offsets − C · τ(q_real)`).
 
 use super::pose::Frame;
-use super::{Joints, RobotModel};
+use super::{Joints, MAX_JOINTS, RobotModel};
 use nalgebra::Vector3;
 
 /// Standard gravity (m/s²), along −z of the world.
@@ -23,42 +23,47 @@ impl SagModel {
     /// The gravity torque each joint carries (N·m) with the arm at `q` (rad) and `payload_kg`
     /// held at the tool point.
     pub fn torques(&self, model: &RobotModel, q: &[f64], payload_kg: f64) -> Vec<f64> {
+        let (tau, n) = self.torques_fixed(model, q, payload_kg);
+        tau[..n].to_vec()
+    }
+
+    /// [`Self::torques`] without a heap allocation (the simulator and the safety layer ask for
+    /// it at every tick and every sampled pose): the torques and how many joints they cover.
+    fn torques_fixed(
+        &self,
+        model: &RobotModel,
+        q: &[f64],
+        payload_kg: f64,
+    ) -> ([f64; MAX_JOINTS], usize) {
         let dh = model.dh();
-        let n = q.len().min(dh.joints());
+        let n = q.len().min(dh.joints()).min(MAX_JOINTS);
         // Frame origins and joint axes: joint i turns about z of frame i − 1.
-        let mut frames = Vec::with_capacity(n + 1);
-        let mut f = Frame::translation(0.0, 0.0, 0.0);
-        frames.push(f);
+        let mut frames = [Frame::translation(0.0, 0.0, 0.0); MAX_JOINTS + 1];
         for (i, qi) in q.iter().take(n).enumerate() {
-            f = f.mul(&dh.link(i, *qi));
-            frames.push(f);
+            frames[i + 1] = frames[i].mul(&dh.link(i, *qi));
         }
-        let tool = model.at(f.mul(dh.end()), super::EndPoint::Tool);
-        // Point masses (m, kg) where they act.
-        let mut masses: Vec<(Vector3<f64>, f64)> = (1..=n)
-            .map(|k| {
-                let mid = (frames[k - 1].p + frames[k].p) / 2.0;
-                (
-                    mid / 1000.0,
-                    self.link_masses_kg.get(k - 1).copied().unwrap_or(0.0),
-                )
-            })
-            .collect();
-        masses.push((tool.p / 1000.0, self.tool_mass_kg + payload_kg.max(0.0)));
-        let weight = |m: f64| Vector3::new(0.0, 0.0, -m * G);
-        (0..n)
-            .map(|i| {
-                let axis = frames[i].r.column(2).into_owned();
-                let origin = frames[i].p / 1000.0;
-                // Only what moves with joint i: links i+1.. (index ≥ i) and the tool.
-                masses
-                    .iter()
-                    .enumerate()
-                    .filter(|(k, _)| *k >= i)
-                    .map(|(_, (p, m))| axis.dot(&(p - origin).cross(&weight(*m))))
-                    .sum()
-            })
-            .collect()
+        let tool = model.at(frames[n].mul(dh.end()), super::EndPoint::Tool);
+        // Point masses where they act (m) and their weights (N): link k at the middle of its
+        // segment, the gripper and payload at the tool point (index n).
+        let mut at = [Vector3::zeros(); MAX_JOINTS + 1];
+        let mut weight = [Vector3::zeros(); MAX_JOINTS + 1];
+        for k in 1..=n {
+            at[k - 1] = (frames[k - 1].p + frames[k].p) / 2000.0;
+            let m = self.link_masses_kg.get(k - 1).copied().unwrap_or(0.0);
+            weight[k - 1] = Vector3::new(0.0, 0.0, -m * G);
+        }
+        at[n] = tool.p / 1000.0;
+        weight[n] = Vector3::new(0.0, 0.0, -(self.tool_mass_kg + payload_kg.max(0.0)) * G);
+        let mut tau = [0.0; MAX_JOINTS];
+        for (i, t) in tau.iter_mut().enumerate().take(n) {
+            let axis = frames[i].r.column(2).into_owned();
+            let origin = frames[i].p / 1000.0;
+            // Only what moves with joint i: links i+1.. (index ≥ i) and the tool.
+            *t = (i..=n)
+                .map(|k| axis.dot(&(at[k] - origin).cross(&weight[k])))
+                .sum();
+        }
+        (tau, n)
     }
 
     /// The largest tool error (mm) over top-down reaches at height `z` (mm; a block's centre)
@@ -85,29 +90,36 @@ impl SagModel {
 
     /// How far each joint is off what it was told (rad) when the arm stands at `at` with
     /// `payload_kg` held: `offsets + C·τ(at)`.
-    fn deflection(&self, model: &RobotModel, at: &[f64], payload_kg: f64) -> Vec<f64> {
-        let tau = self.torques(model, at, payload_kg);
-        (0..at.len())
-            .map(|i| {
-                self.offsets.get(i).copied().unwrap_or(0.0)
-                    + self.compliance.get(i).copied().unwrap_or(0.0)
-                        * tau.get(i).copied().unwrap_or(0.0)
-            })
-            .collect()
+    fn deflection(&self, model: &RobotModel, at: &[f64], payload_kg: f64) -> [f64; MAX_JOINTS] {
+        let (tau, _) = self.torques_fixed(model, at, payload_kg);
+        let mut d = [0.0; MAX_JOINTS];
+        for (i, di) in d.iter_mut().enumerate().take(at.len().min(MAX_JOINTS)) {
+            *di = self.offsets.get(i).copied().unwrap_or(0.0)
+                + self.compliance.get(i).copied().unwrap_or(0.0) * tau[i];
+        }
+        d
     }
 
     /// The joints the arm really has (rad) when commanded to `q` with `payload_kg` held: a
     /// fixed point of `q + deflection(real)` (the deflection is small, so it converges in a few
-    /// steps to far below a micro-radian).
+    /// steps to far below a micro-radian; the iteration stops once a step changes nothing).
     pub fn real_joints(&self, model: &RobotModel, q: &[f64], payload_kg: f64) -> Joints {
-        let mut real = q.to_vec();
+        let n = q.len().min(MAX_JOINTS);
+        let mut real = [0.0; MAX_JOINTS];
+        real[..n].copy_from_slice(&q[..n]);
         for _ in 0..6 {
-            let d = self.deflection(model, &real, payload_kg);
-            for (r, (qi, di)) in real.iter_mut().zip(q.iter().zip(&d)) {
-                *r = qi + di;
+            let d = self.deflection(model, &real[..n], payload_kg);
+            let mut moved = false;
+            for i in 0..n {
+                let next = q[i] + d[i];
+                moved |= next != real[i];
+                real[i] = next;
+            }
+            if !moved {
+                break;
             }
         }
-        Joints::from_slice(&real).unwrap_or_default()
+        Joints::from_slice(&real[..n]).unwrap_or_default()
     }
 
     /// The joints to command (rad) so that the arm really is at `real` with `payload_kg`
