@@ -149,6 +149,13 @@ pub fn vm_time() -> Option<(Duration, Option<Duration>)> {
 #[error("{0}")]
 pub struct Halt(pub String);
 
+impl From<Halt> for mlua::Error {
+    /// Raised as the script's error, its message as it is (it already says where).
+    fn from(Halt(why): Halt) -> mlua::Error {
+        mlua::Error::RuntimeError(why)
+    }
+}
+
 /// The watchdog's rule, applied on the Lua thread between VM instructions (the hook) and
 /// between the steps of a long library call (a string pattern): the task ends when it was
 /// aborted, or when its VM time since it last yielded passes the budget.

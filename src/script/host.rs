@@ -232,7 +232,7 @@ impl ScriptHost {
                 watchdog
                     .check(at)
                     .map(|()| VmState::Continue)
-                    .map_err(|control::Halt(why)| mlua::Error::RuntimeError(why))
+                    .map_err(mlua::Error::from)
             },
         )
         .map_err(|e| ScriptError::from_lua(&e))?;

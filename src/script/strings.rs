@@ -70,7 +70,7 @@ fn checker<'a>(lua: &'a Lua, w: &'a Watchdog) -> impl FnMut() -> Result<(), Halt
 /// A pattern error as the script's error: a stop as it came, the pattern's fault at the line.
 fn failed(lua: &Lua, name: &str, e: PatternError) -> mlua::Error {
     match e {
-        PatternError::Stopped(Halt(why)) => mlua::Error::RuntimeError(why),
+        PatternError::Stopped(halt) => halt.into(),
         e => misuse(lua, format!("string.{name}: {e}")),
     }
 }
@@ -116,8 +116,7 @@ fn find(
         return Ok(fail());
     }
     if plain == Some(true) || (plain.is_some() && is_plain(&pat)) {
-        let found = plain_find(&src, &pat, init, checker(lua, w))
-            .map_err(|Halt(why)| mlua::Error::RuntimeError(why))?;
+        let found = plain_find(&src, &pat, init, checker(lua, w))?;
         return Ok(match found {
             Some(at) => MultiValue::from_vec(vec![
                 Value::Integer(at as i64 + 1),

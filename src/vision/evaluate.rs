@@ -96,6 +96,18 @@ pub struct SceneScore {
     pub pairs: Vec<(String, String)>,
 }
 
+impl SceneScore {
+    /// Blocks reported where there is none: detections matching nothing, and pieces that are
+    /// not blocks (distractors) reported as blocks.
+    pub fn false_count(&self) -> usize {
+        let claimed = self
+            .unflagged
+            .iter()
+            .filter(|(_, d)| d.as_ref().is_some_and(|d| d.distractor.is_none()));
+        self.false_blocks.len() + claimed.count()
+    }
+}
+
 /// Folded yaw difference in degrees (0–45).
 fn yaw_diff_deg(a: f64, b: f64) -> f64 {
     let q = std::f64::consts::FRAC_PI_2;
@@ -551,12 +563,7 @@ pub fn sweep(
                     c.blocks += s.blocks;
                     c.found += s.found;
                     c.right += s.right;
-                    // A piece that is not a block reported as one is a false block too.
-                    let claimed = s
-                        .unflagged
-                        .iter()
-                        .filter(|(_, d)| d.as_ref().is_some_and(|d| d.distractor.is_none()));
-                    c.false_blocks += s.false_blocks.len() + claimed.count();
+                    c.false_blocks += s.false_count();
                     errs.extend(s.centre_err.iter().copied());
                     c.yaw_max = s.yaw_err.iter().copied().fold(c.yaw_max, f64::max);
                     c.top_max = s.top_err.iter().map(|e| e.abs()).fold(c.top_max, f64::max);

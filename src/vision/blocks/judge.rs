@@ -365,11 +365,14 @@ fn unsupported(cubes: &Cubes, list: &mut [BlockDetection]) {
         .filter(|d| d.size == small && d.distractor.is_none())
     {
         let (large_under, _) = nearest_stack(cubes, d.centre[2] - cubes.small_mm);
+        if large_under == 0 {
+            continue;
+        }
         let seen = faces.iter().any(|b| {
             b[2] < d.centre[2] - cubes.small_mm / 2.0
                 && (b[0] - d.centre[0]).hypot(b[1] - d.centre[1]) < around
         });
-        if large_under > 0 && !seen {
+        if !seen {
             d.distractor = Some(format!(
                 "a {} mm face {:.0} mm above the board with no {} mm cube seen under it (its top would show around this face): not a block on a stack (a bar or a post?)",
                 cubes.small_mm, d.centre[2], cubes.large_mm
