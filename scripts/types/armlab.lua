@@ -710,7 +710,7 @@ function calib.reprojection_error() end
 ---@class Block
 ---@field colour string red, orange, yellow, green, blue, purple (or "unknown")
 ---@field size "large"|"small"|nil the cube's size class; nil for a distractor
----@field side_mm number mean measured side of the top face (mm)
+---@field side_mm number the side of its size class (config.workcell.cubes), for a piece that is no block the mean measured side of its top (mm)
 ---@field x number centre of the top face (mm)
 ---@field y number
 ---@field z number height of the top face above the board (mm)

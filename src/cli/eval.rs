@@ -142,7 +142,7 @@ fn run_sweep(a: &EvalArgs, w: &crate::config::workcell::Workcell) -> anyhow::Res
         "\n{} cells, {} scenes each (+{} hard layouts), {:.1} s; heat map {}",
         cells.len(),
         a.scenes,
-        crate::vision::evaluate::hard_scenes(w).len(),
+        crate::vision::evaluate::hard_scenes(w).map_or(0, |h| h.len()),
         started.elapsed().as_secs_f64(),
         a.png.display()
     );

@@ -167,6 +167,90 @@ pub fn generate(spec: &SceneSpec, seed: u64) -> Result<Vec<Piece>, crate::sim::w
     Ok(pieces)
 }
 
+/// Rows of touching blocks, as Line 'em up builds them and students leave them: one row of
+/// each length 2–6, `gap_mm` between neighbours, each row of one size, most of one colour (the
+/// hard case: nothing but their shape tells them apart) and one of two alternating colours;
+/// each row along a random direction, its blocks staggered up to 2 mm across it and, where
+/// the gap leaves room, turned up to 0.8 × gap / side rad. Rows keep 10 mm apart and 60 mm
+/// from `keep_out` (the tags), between 150 and 390 mm from the base.
+pub fn touching_rows(
+    cubes: &Cubes,
+    gap_mm: f64,
+    keep_out: &[[f64; 2]],
+    seed: u64,
+) -> Result<Vec<Piece>, crate::sim::world::WorldError> {
+    let mut rng = rand::rngs::SmallRng::seed_from_u64(seed);
+    let mut pieces: Vec<Piece> = Vec::new();
+    for (n, row) in (2..=6usize).enumerate() {
+        let mut placed = false;
+        for _ in 0..5_000 {
+            let side = if rng.random_bool(0.5) {
+                cubes.large_mm
+            } else {
+                cubes.small_mm
+            };
+            let dir = rng.random_range(0.0..std::f64::consts::PI);
+            let (r, a) = (
+                rng.random_range(150.0..390.0),
+                rng.random_range(-1.2..1.2f64),
+            );
+            let centre = [r * a.cos(), r * a.sin()];
+            let first = rng.random_range(0..Colour::ALL.len());
+            let second = (first + 1 + rng.random_range(0..Colour::ALL.len() - 1)) % 6;
+            let mixed = n == 4;
+            let turn = 0.8 * gap_mm / side;
+            let (u, v) = ([dir.cos(), dir.sin()], [-dir.sin(), dir.cos()]);
+            let row_pieces: Vec<Piece> = (0..row)
+                .map(|i| {
+                    let along = (i as f64 - (row as f64 - 1.0) / 2.0) * (side + gap_mm);
+                    let across = rng.random_range(-2.0..2.0);
+                    let colour = Colour::ALL[if mixed && i % 2 == 1 { second } else { first }];
+                    let yaw = dir
+                        + if turn > 0.0 {
+                            rng.random_range(-turn..turn)
+                        } else {
+                            0.0
+                        };
+                    Piece::cube(
+                        colour,
+                        side,
+                        [
+                            centre[0] + along * u[0] + across * v[0],
+                            centre[1] + along * u[1] + across * v[1],
+                            0.0,
+                        ],
+                        yaw,
+                    )
+                })
+                .collect();
+            let clear = row_pieces.iter().all(|p| {
+                let reach = p.base[0].hypot(p.base[1]);
+                let room = |q: &Piece| {
+                    (p.base[0] - q.base[0]).hypot(p.base[1] - q.base[1])
+                        > (p.size + q.size) * std::f64::consts::FRAC_1_SQRT_2 + 10.0
+                };
+                (150.0..390.0).contains(&reach)
+                    && p.base[0] > 60.0
+                    && keep_out
+                        .iter()
+                        .all(|t| (p.base[0] - t[0]).hypot(p.base[1] - t[1]) > 60.0)
+                    && pieces.iter().all(room)
+            });
+            if clear {
+                pieces.extend(row_pieces);
+                placed = true;
+                break;
+            }
+        }
+        if !placed {
+            return Err(crate::sim::world::WorldError::Refused(format!(
+                "no room for a row of {row} touching blocks beside the others"
+            )));
+        }
+    }
+    Ok(pieces)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

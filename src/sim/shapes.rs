@@ -104,6 +104,36 @@ fn cylinder_span(
     Some((t0, n0, t1))
 }
 
+/// The radius of a wooden piece's rounded top edges (mm): sanded blocks are not sharp, and
+/// where two touch their rounded edges meet in a groove, the seam that shows them two.
+pub const EDGE_RADIUS_MM: f64 = 1.0;
+
+/// A hit on the flat top of a box of half extents `hx`, `hy` and height `hz` shaded as its
+/// rounded edge where it lies within [`EDGE_RADIUS_MM`] of a side: the normal turns toward
+/// that side as a quarter circle's does (its shape is left flat: a millimetre of depth is
+/// below the depth camera's noise).
+fn rounded_top(hit: Hit, o: &Vector3<f64>, d: &Vector3<f64>, [hx, hy, hz]: [f64; 3]) -> Hit {
+    let (t, n) = hit;
+    if n.z < 0.5 {
+        return hit;
+    }
+    let p = o + d * t;
+    if (p.z - hz).abs() > 1e-6 {
+        return hit;
+    }
+    let (ex, ey) = (hx - p.x.abs(), hy - p.y.abs());
+    let (edge, side) = if ex < ey {
+        (ex, Vector3::new(p.x.signum(), 0.0, 0.0))
+    } else {
+        (ey, Vector3::new(0.0, p.y.signum(), 0.0))
+    };
+    if edge >= EDGE_RADIUS_MM {
+        return hit;
+    }
+    let out = ((EDGE_RADIUS_MM - edge.max(0.0)) / EDGE_RADIUS_MM).min(1.0);
+    (t, side * out + Vector3::z() * (1.0 - out * out).sqrt())
+}
+
 /// The first hit of the ray `o + t d` (piece frame) on a `shape` of `size`.
 pub fn intersect(shape: Shape, size: f64, o: &Vector3<f64>, d: &Vector3<f64>) -> Option<Hit> {
     let [hx, hy, hz] = shape.extents(size);
@@ -118,7 +148,7 @@ pub fn intersect(shape: Shape, size: f64, o: &Vector3<f64>, d: &Vector3<f64>) ->
             for (n, c) in [(x, hx), (-x, hx), (y, hy), (-y, hy)] {
                 iv.plane(n, c, o, d);
             }
-            iv.hit()
+            iv.hit().map(|h| rounded_top(h, o, d, [hx, hy, hz]))
         }
         Shape::Cylinder => {
             iv.cylinder(Vector3::zeros(), z, hx, o, d);
@@ -157,7 +187,7 @@ pub fn intersect(shape: Shape, size: f64, o: &Vector3<f64>, d: &Vector3<f64>) ->
                         (c1, -Vector3::new(p.x, 0.0, p.z) / (size / 2.0))
                     })
                 }
-                _ => Some((t_in, n_in)),
+                _ => Some(rounded_top((t_in, n_in), o, d, [hx, hy, hz])),
             }
         }
     }

@@ -7,7 +7,7 @@ use crate::camera::Camera;
 use crate::camera::sim::SimCamera;
 use crate::config::pieces::Cubes;
 use crate::config::workcell::Workcell;
-use crate::sim::scenes::{SceneSpec, generate};
+use crate::sim::scenes::{SceneSpec, generate, touching_rows};
 use crate::sim::shapes::Shape;
 use crate::sim::world::{Piece, World};
 use crate::vision::blocks::{BlockDetection, detect};
@@ -451,8 +451,9 @@ impl SweepCell {
 /// The hard layouts every sweep cell also sees: six large blocks in a line at a 45 mm pitch
 /// (Line 'em up's spacing, 7 mm gaps); two blocks touching, and a small and a large 3 mm apart;
 /// a small block 5 mm beside each tag, a block 3 mm inside each edge of the board and a 3-high
-/// stack; two 60 mm bars beside small cubes stacked on large ones.
-pub fn hard_scenes(w: &Workcell) -> Vec<Vec<Piece>> {
+/// stack; two 60 mm bars beside small cubes stacked on large ones; rows of 2–6 touching blocks
+/// at gaps of 0–3 mm ([`touching_rows`]).
+pub fn hard_scenes(w: &Workcell) -> Result<Vec<Vec<Piece>>, crate::sim::world::WorldError> {
     use crate::config::pieces::Colour;
     let (l, s) = (w.cubes.large_mm, w.cubes.small_mm);
     let cube = |c: Colour, side: f64, x: f64, y: f64| Piece::cube(c, side, [x, y, 0.0], 0.0);
@@ -514,7 +515,13 @@ pub fn hard_scenes(w: &Workcell) -> Vec<Vec<Piece>> {
         Piece::cube(Colour::Orange, s, [331.0, 91.0, l], 0.0),
         Piece::cube(Colour::Red, s, [331.0, 91.0, l + s], 0.1),
     ];
-    vec![line, touching, edges, not_blocks]
+    let mut layouts = vec![line, touching, edges, not_blocks];
+    // Rows of 2–6 touching blocks, most of one colour, 0, 1, 2 and 3 mm apart.
+    let tags: Vec<[f64; 2]> = w.tags.iter().map(|t| t.centre).collect();
+    for (k, gap) in [0.0, 1.0, 2.0, 3.0].into_iter().enumerate() {
+        layouts.push(touching_rows(&w.cubes, gap, &tags, 40 + k as u64)?);
+    }
+    Ok(layouts)
 }
 
 /// Runs block detection over the grid `sigmas × Edges × Light`, `scenes` random scenes per
@@ -532,7 +539,7 @@ pub fn sweep(
         .map(|i| generate(&spec, seed + i))
         .collect::<Result<_, _>>()
         .map_err(|e| VisionError::Input(e.to_string()))?;
-    layouts.extend(hard_scenes(w));
+    layouts.extend(hard_scenes(w).map_err(|e| VisionError::Input(e.to_string()))?);
     let mut rigs: Vec<SceneRig> = layouts
         .into_iter()
         .map(|pieces| SceneRig::new(w, pieces))

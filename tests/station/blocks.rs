@@ -4,6 +4,7 @@
 use crate::common;
 
 use armlab::config::workcell::{load_scene, load_workcell};
+use armlab::sim::scenes::touching_rows;
 use armlab::sim::world::Piece;
 use armlab::vision::evaluate::{evaluate, run_scene};
 
@@ -176,4 +177,55 @@ fn the_sweep_over_noise_edges_and_lighting_meets_the_requirement() {
         .map(|c| c.summary())
         .collect();
     assert!(bad.is_empty(), "{}", bad.join("\n"));
+}
+
+/// Rows of 2–6 touching blocks (most of one colour), gaps 0–3 mm: every block found with its
+/// colour and size, no false block, centres within 2 mm.
+#[test]
+fn rows_of_touching_blocks_are_taken_apart() {
+    let w = load_workcell("workcell").unwrap();
+    let keep_out: Vec<[f64; 2]> = w.tags.iter().map(|t| t.centre).collect();
+    let mut report = Vec::new();
+    let (mut blocks, mut right, mut false_n, mut centre) = (0, 0, 0, 0.0f64);
+    for (k, gap) in [0.0, 1.0, 2.0, 3.0].into_iter().enumerate() {
+        let pieces = touching_rows(&w.cubes, gap, &keep_out, 40 + k as u64).unwrap();
+        let (s, found, _) = run_scene(&w, pieces, 40 + k as u64).unwrap();
+        blocks += s.blocks;
+        right += s.right;
+        false_n += s.false_count();
+        centre = s.centre_err.iter().copied().fold(centre, f64::max);
+        for t in &s.missed {
+            let near: Vec<String> = found
+                .iter()
+                .filter(|d| (d.centre[0] - t.centre[0]).hypot(d.centre[1] - t.centre[1]) < 60.0)
+                .map(|d| {
+                    format!(
+                        "{} {} at ({:.0}, {:.0}) {:?}",
+                        d.colour, d.size, d.centre[0], d.centre[1], d.distractor
+                    )
+                })
+                .collect();
+            report.push(format!(
+                "gap {gap}: missed {} {} at ({:.0}, {:.0}); near: {near:?}",
+                t.colour, t.size, t.centre[0], t.centre[1]
+            ));
+        }
+        for (t, d) in &s.wrong {
+            report.push(format!(
+                "gap {gap}: {} {} read as {} {}",
+                t.colour, t.size, d.colour, d.size
+            ));
+        }
+        for d in &s.false_blocks {
+            report.push(format!(
+                "gap {gap}: false {} {} at ({:.0}, {:.0})",
+                d.colour, d.size, d.centre[0], d.centre[1]
+            ));
+        }
+    }
+    eprintln!(
+        "{right} of {blocks} right, {false_n} false, centre max {centre:.2} mm\n{}",
+        report.join("\n")
+    );
+    assert!(report.is_empty() && centre <= 2.0, "{}", report.join("\n"));
 }

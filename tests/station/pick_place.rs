@@ -16,7 +16,23 @@ fn cube(colour: &str, size: f64, x: f64, y: f64) -> Piece {
 /// Runs a test script on a simulated station with these pieces; returns the status, the log
 /// and the world.
 fn run(script: &str, pieces: Vec<Piece>) -> (TaskStatus, String, Arc<Mutex<World>>) {
+    run_in(tempfile::tempdir().unwrap(), script, pieces)
+}
+
+/// As [`run`], on a station whose working volume was calibrated (the shared `sag.json`): the
+/// simulated arm sags up to 6 mm at the far reach, and without the model a block set down
+/// there with the library's 1.5 mm of clearance meets the board.
+fn run_calibrated(script: &str, pieces: Vec<Piece>) -> (TaskStatus, String, Arc<Mutex<World>>) {
     let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(common::fitted_sag(), dir.path().join("sag.json")).unwrap();
+    run_in(dir, script, pieces)
+}
+
+fn run_in(
+    dir: tempfile::TempDir,
+    script: &str,
+    pieces: Vec<Piece>,
+) -> (TaskStatus, String, Arc<Mutex<World>>) {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tests/scripts")
         .join(script);
@@ -41,7 +57,7 @@ fn fifty_pick_and_place_moves_without_a_collision() {
         cube("green", 38.0, 200.0, 150.0),
         cube("yellow", 25.0, 200.0, -200.0),
     ];
-    let (status, log, world) = run("pick_place_50.lua", pieces);
+    let (status, log, world) = run_calibrated("pick_place_50.lua", pieces);
     assert_eq!(status, TaskStatus::Finished, "{log}");
     assert!(
         log.contains("pick-and-place moves done: 50, collisions: 0"),

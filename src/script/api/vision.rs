@@ -3,6 +3,7 @@
 
 use super::InTask;
 use super::{add, add_heavy, misuse, poisoned};
+use crate::config::pieces::{CubeSize, Cubes};
 use crate::runtime::job::JobOutput;
 use crate::runtime::link::{Handle, Perception};
 use crate::runtime::perception::VisionState;
@@ -53,13 +54,21 @@ fn filter_from(lua: &Lua, opts: Option<&Table>) -> mlua::Result<(Option<[f64; 4]
     Ok((region, all))
 }
 
-fn block_table(lua: &Lua, b: &BlockDetection) -> mlua::Result<Table> {
+/// A detection as the Lua table `vision.blocks` gives. `side_mm` is the side of the block's
+/// size class in `cubes` (what it is: the measured sides of a top come out a millimetre or two
+/// short where its edges are rounded, and motion.lua grasps and sets it down by its side), the
+/// mean measured side for a piece that is no block.
+fn block_table(lua: &Lua, b: &BlockDetection, cubes: &Cubes) -> mlua::Result<Table> {
     let t = lua.create_table()?;
     t.set("colour", b.colour.as_str())?;
     if !b.size.is_empty() {
         t.set("size", b.size.as_str())?;
     }
-    t.set("side_mm", (b.sides[0] + b.sides[1]) / 2.0)?;
+    let class = CubeSize::ALL
+        .into_iter()
+        .find(|c| c.name() == b.size)
+        .map(|c| cubes.side(c));
+    t.set("side_mm", class.unwrap_or((b.sides[0] + b.sides[1]) / 2.0))?;
     t.set("x", b.centre[0])?;
     t.set("y", b.centre[1])?;
     t.set("z", b.centre[2])?;
@@ -150,6 +159,7 @@ fn vision_blocks_result(
     }
     let list = lua.create_table()?;
     let mut n = 0;
+    let cubes = vs.workcell().cubes;
     for b in vs.blocks() {
         if !all && (b.distractor.is_some() || b.covered) {
             continue;
@@ -160,7 +170,7 @@ fn vision_blocks_result(
             continue;
         }
         n += 1;
-        list.set(n, block_table(lua, b)?)?;
+        list.set(n, block_table(lua, b, &cubes)?)?;
     }
     Ok((Value::Table(list), Value::Nil))
 }

@@ -2,6 +2,7 @@
 //! distractor with the reason; and which blocks the gripper can take.
 
 use super::shape::{Rect, fit_rect, hull_fill, inside, rect_corners, shoelace};
+use super::split::{Plane, Square, flush_pair, seam_points, split};
 use super::{BlockDetection, Look, faces::Face, pixels::hsv};
 use crate::camera::model::on_plane;
 use crate::config::pieces::Cubes;
@@ -25,22 +26,37 @@ pub(super) fn judge(
         let size = cubes
             .matching(m.mean, SIDE_TOLERANCE_MM)
             .map(|c| (c.name().to_string(), cubes.side(c)));
-        // A higher face standing inside this one's rectangle covers it.
-        let covered = placed
-            .iter()
-            .any(|p| p.centre[2] > f.level + 10.0 && inside(&m.rect, p.centre[0], p.centre[1]));
+        let covered = covered_by(&placed, &m.rect, f.level);
         let distractor = if covered {
             None
         } else {
-            not_a_cube(cubes, f, &m, size.is_some()).or_else(|| {
-                let side = size.as_ref().map(|(_, side)| *side)?;
-                // Raw depths can be several mm off: heights decide only once corrected.
-                look.corrected
-                    .then(|| off_stack(cubes, f.level, side))
-                    .flatten()
-            })
+            not_a_cube(cubes, f, &m, size.is_some())
         };
-        placed.push(detection(look.cfg, f, m, size, covered, distractor));
+        // A face that is no one cube may be several touching: each is judged as a face.
+        let (apart, one_piece) = match distractor {
+            Some(_) => match take_apart(look, f, &m)? {
+                Apart::Cubes(parts) => (parts, None),
+                Apart::OnePiece(why) => (Vec::new(), Some(why)),
+                Apart::No => (Vec::new(), None),
+            },
+            None => (Vec::new(), None),
+        };
+        if apart.is_empty() {
+            let distractor = one_piece
+                .or(distractor)
+                .or_else(|| stands_off(look, f, size.as_ref()));
+            placed.push(detection(look.cfg, f, m, size, covered, distractor));
+        }
+        for (part, side) in apart {
+            let size = cubes
+                .matching(side, SIDE_TOLERANCE_MM)
+                .map(|c| (c.name().to_string(), side));
+            let covered = covered_by(&placed, &part.rect, f.level);
+            let distractor = (!covered)
+                .then(|| stands_off(look, f, size.as_ref()))
+                .flatten();
+            placed.push(detection(look.cfg, f, part, size, covered, distractor));
+        }
     }
     let mut placed = merge_duplicates(placed, look.cfg.face_tolerance_mm);
     if look.corrected {
@@ -48,6 +64,166 @@ pub(super) fn judge(
     }
     out.extend(placed);
     Ok(())
+}
+
+/// Whether a face placed higher in the region stands inside `rect` (a face at `level`).
+fn covered_by(placed: &[BlockDetection], rect: &Rect, level: f64) -> bool {
+    placed
+        .iter()
+        .any(|p| p.centre[2] > level + 10.0 && inside(rect, p.centre[0], p.centre[1]))
+}
+
+/// Why a face the size of a cube (`size`: its name and side) is not a block's top by its
+/// height: no stack of the workcell's cubes ends there. Raw depths can be several mm off:
+/// heights decide only once corrected.
+fn stands_off(look: &Look, f: &Face, size: Option<&(String, f64)>) -> Option<String> {
+    let side = size.map(|(_, side)| *side)?;
+    look.corrected
+        .then(|| off_stack(&look.cfg.cubes, f.level, side))
+        .flatten()
+}
+
+/// What a face that is no one cube is.
+enum Apart {
+    /// Touching cubes, each measured as a face of its own, with its side (mm).
+    Cubes(Vec<(Measured, f64)>),
+    /// Exactly two cubes long with no seam: one piece, or two cubes that cannot be told apart.
+    OnePiece(String),
+    /// No row or cluster of cubes.
+    No,
+}
+
+/// Face `f` (measured as `m`) taken apart into the touching cubes it is: a row or a cluster of
+/// one cube size (a size whose stack ends at the face's level, once depths are corrected).
+fn take_apart(look: &Look, f: &Face, m: &Measured) -> Result<Apart, VisionError> {
+    let cubes = &look.cfg.cubes;
+    let pixels: Vec<[f64; 2]> = f
+        .pixels
+        .iter()
+        .filter_map(|&(u, v)| {
+            on_plane(
+                &look.frame.intrinsics,
+                look.pose,
+                u as f64,
+                v as f64,
+                f.level,
+            )
+        })
+        .collect();
+    let plane = Plane {
+        pixels: &pixels,
+        outline: &m.pts,
+        px_mm: m.px_mm,
+        rect: &m.rect,
+    };
+    let limit = outline_limit(f.noise_mm, m.px_mm);
+    let best = [cubes.large_mm, cubes.small_mm]
+        .into_iter()
+        .filter(|&side| !look.corrected || off_stack(cubes, f.level, side).is_none())
+        .filter_map(|side| split(&plane, side).map(|s| (s, side)))
+        .filter(|(s, _)| s.rms <= limit)
+        .min_by(|a, b| a.0.rms.total_cmp(&b.0.rms));
+    let Some((found, side)) = best else {
+        return Ok(Apart::No);
+    };
+    // Two cubes flush side by side are one rectangle, as one piece twice a cube long is (an
+    // arch, a brick): only the seam between them says they are two.
+    if let Some(pair) = flush_pair(&found.squares, side)
+        && !seam_shows(look, f, &pair, side)
+    {
+        return Ok(Apart::OnePiece(format!(
+            "one piece {:.0} × {side:.0} mm (an arch? a brick?), or two {side:.0} mm blocks flush side by side with no seam between them: move them apart to tell",
+            2.0 * side
+        )));
+    }
+    Ok(Apart::Cubes(
+        found
+            .squares
+            .iter()
+            .zip(&found.fills)
+            .map(|(sq, &fill)| {
+                (
+                    square_measured(look, f, sq, side, m.px_mm, found.rms, fill),
+                    side,
+                )
+            })
+            .collect(),
+    ))
+}
+
+/// A seam point differs from the face when its pixel is not of the face's colour or is darker
+/// than this share of the face's median value: the rounded edges of two wooden cubes meet in a
+/// dark groove, a gap shows the walls below.
+const SEAM_DARKER: f64 = 0.85;
+
+/// Whether the seam between two squares of face `f` shows in the image: at most of the
+/// places along it, a pixel within 1 mm of its midline differs from the face.
+fn seam_shows(look: &Look, f: &Face, pair: &[Square; 2], side: f64) -> bool {
+    let groups = seam_points(pair, side);
+    let differs = |p: &[f64; 2]| {
+        let Some((u, v, _)) = crate::camera::model::project(
+            &look.frame.intrinsics,
+            look.pose,
+            &Vector3::new(p[0], p[1], f.level),
+        ) else {
+            return false;
+        };
+        let (u, v) = (u.round(), v.round());
+        if u < 0.0 || v < 0.0 || u >= look.frame.width as f64 || v >= look.frame.height as f64 {
+            return false;
+        }
+        let i = v as usize * look.frame.width + u as usize;
+        look.colour_of(i)
+            .is_none_or(|(k, val)| k != f.colour || val < SEAM_DARKER * f.value)
+    };
+    let seen = groups.iter().filter(|g| g.iter().any(differs)).count();
+    seen * 5 >= groups.len() * 3
+}
+
+/// One square of a face taken apart, as [`measure`] would have measured it alone.
+fn square_measured(
+    look: &Look,
+    f: &Face,
+    sq: &Square,
+    side: f64,
+    px_mm: f64,
+    rms: f64,
+    fill: f64,
+) -> Measured {
+    let rect = Rect {
+        centre: sq.centre,
+        yaw: sq.yaw,
+        sides: [side - px_mm, side - px_mm],
+        rms,
+    };
+    let poly = image_outline(look, &rect, f.level);
+    Measured {
+        pts: Vec::new(),
+        rect,
+        px_mm,
+        sides: [side, side],
+        lo: side,
+        hi: side,
+        mean: side,
+        corner_gap: 0.0,
+        poly,
+        fill,
+    }
+}
+
+/// The corners of `rect` (at `level` above the board) in the image (px).
+fn image_outline(look: &Look, rect: &Rect, level: f64) -> Vec<[f64; 2]> {
+    rect_corners(rect)
+        .iter()
+        .filter_map(|c| {
+            crate::camera::model::project(
+                &look.frame.intrinsics,
+                look.pose,
+                &Vector3::new(c[0], c[1], level),
+            )
+            .map(|(u, v, _)| [u, v])
+        })
+        .collect()
 }
 
 /// A face's rectangle on its plane and what it measures.
@@ -104,17 +280,7 @@ fn measure(look: &Look, f: &Face) -> Result<Option<Measured>, VisionError> {
                 .fold(f64::INFINITY, f64::min)
         })
         .fold(0.0, f64::max);
-    let poly: Vec<[f64; 2]> = corners
-        .iter()
-        .filter_map(|c| {
-            crate::camera::model::project(
-                &frame.intrinsics,
-                pose,
-                &Vector3::new(c[0], c[1], f.level),
-            )
-            .map(|(u, v, _)| [u, v])
-        })
-        .collect();
+    let poly = image_outline(look, &rect, f.level);
     let fill = f.pixels.len() as f64 / shoelace(&poly).max(1.0);
     Ok(Some(Measured {
         pts,

@@ -15,14 +15,21 @@
 //! 4. Judgement: a face that fills its rectangle, square and of a block's size is a block; a
 //!    lower face under a higher one is a covered block (reported, not grabbable); everything
 //!    else that rises above the board is a distractor, with the reason.
+//! 5. Touching blocks: blocks of one colour touching at one level are one face. A face that is
+//!    no one cube but whose area is a whole number of a cube's tops is taken apart into squares
+//!    of that side (its outline and its pixels place each), and each is judged as a face. Two
+//!    flush side by side are one rectangle, as one piece twice a cube long is (an arch, a
+//!    brick): they are taken apart only where the seam between them shows.
 //!
 //! `pixels` turns the frame into heights, colours and regions; `faces` finds the top faces in a
-//! region; `shape` fits rectangles and hulls in the world; `judge` decides what each face is.
+//! region; `shape` fits rectangles and hulls in the world; `split` takes a face of touching
+//! blocks apart; `judge` decides what each face is.
 
 mod faces;
 mod judge;
 mod pixels;
 mod shape;
+mod split;
 
 use super::error::VisionError;
 use crate::camera::Frame;
