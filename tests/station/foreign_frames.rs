@@ -4,9 +4,12 @@
 //! the board plane with its grid and dark tag squares, cubes as oriented boxes whose **side faces
 //! keep their depth** (no holes anywhere), depth along the optical axis with Gaussian noise
 //! growing with range² (σ at 1 m of 0.5, 1.5 and 2.5 mm), z16 at 0.25 mm a count, colour
-//! antialiased 2×2. Layouts: random singles, stacks up to three, touching pairs (gap 0–7 mm) and
-//! lines at a 45 mm pitch, and upright bars with a small cube's top (60 and 63 mm tall) that must
-//! not be taken for blocks. The detector gets the true camera pose (this is about blocks, not
+//! antialiased 2×2, sharp edges. Layouts: random singles, stacks up to three, touching pairs of
+//! two colours (gap 0–7 mm), blocks of one colour touching (a staggered row of three 0–3 mm
+//! apart, a pair 1–3 mm apart: every block found; a pair flush with no gap, which is one
+//! rectangle as an arch is: reported as "one piece … or two … with no seam"), lines at a 45 mm
+//! pitch, and upright bars with a small cube's top (60 and 63 mm tall) that must not be taken for
+//! blocks. The detector gets the true camera pose (this is about blocks, not
 //! calibration) and the workcell's own `[vision]` and `[cubes]`.
 
 use crate::common;
@@ -39,7 +42,8 @@ impl Rng {
 }
 
 /// A cube: colour name, paint, side, centre of its bottom face, yaw; a bar stands `tall` more
-/// than its side (a 25 mm bar 60 mm tall has `tall` 35).
+/// than its side (a 25 mm bar 60 mm tall has `tall` 35); `flush`: one of two of one colour
+/// side by side with no gap, which must be reported as what it may be (one piece or two).
 #[derive(Clone, Debug)]
 struct Cube {
     colour: &'static str,
@@ -48,6 +52,7 @@ struct Cube {
     base: [f64; 3],
     yaw: f64,
     tall: f64,
+    flush: bool,
 }
 
 /// This caster's paints: not the workcell's RGB, as another person's renderer would choose.
@@ -260,6 +265,7 @@ fn layout(rng: &mut Rng, kind: usize, large: f64, small: f64, tags: &[[f64; 2]])
                 base: [x0, y0 + 45.0 * i as f64, 0.0],
                 yaw: 0.0,
                 tall: 0.0,
+                flush: false,
             });
         }
     }
@@ -289,6 +295,7 @@ fn layout(rng: &mut Rng, kind: usize, large: f64, small: f64, tags: &[[f64; 2]])
                         base: [x, y, 0.0],
                         yaw,
                         tall: 0.0,
+                        flush: false,
                     });
                     cubes.push(Cube {
                         colour: n2,
@@ -297,7 +304,52 @@ fn layout(rng: &mut Rng, kind: usize, large: f64, small: f64, tags: &[[f64; 2]])
                         base: [x2, y2, 0.0],
                         yaw,
                         tall: 0.0,
+                        flush: false,
                     });
+                    break;
+                }
+            }
+        }
+    }
+    if kind % 4 == 2 {
+        // Touching blocks of one colour: a row of three 0–3 mm apart, staggered up to 2 mm,
+        // and a pair 1–3 mm apart; and a pair flush side by side with no gap (this caster's
+        // edges are sharp: no seam shows, and the pair is one rectangle, as an arch is).
+        let side = if rng.next() < 0.5 { large } else { small };
+        let rows = [
+            (3, rng.range(0.0, 3.0), 2.0, false),
+            (2, rng.range(1.0, 3.0), 0.0, false),
+            (2, 0.0, 0.0, true),
+        ];
+        for (n, gap, stagger, flush) in rows {
+            for _ in 0..200 {
+                let (x, y, yaw) = (
+                    rng.range(80.0, 340.0),
+                    rng.range(-300.0, 300.0),
+                    rng.range(0.0, 1.5),
+                );
+                let (u, v) = ([yaw.cos(), yaw.sin()], [-yaw.sin(), yaw.cos()]);
+                let row: Vec<[f64; 2]> = (0..n)
+                    .map(|k| {
+                        let along = (k as f64 - (n as f64 - 1.0) / 2.0) * (side + gap);
+                        let across = if k % 2 == 0 { stagger } else { -stagger } * rng.next();
+                        [
+                            x + along * u[0] + across * v[0],
+                            y + along * u[1] + across * v[1],
+                        ]
+                    })
+                    .collect();
+                if row.iter().all(|p| free(&cubes, p[0], p[1], side * 0.71)) {
+                    let (name, p) = paint(rng);
+                    cubes.extend(row.into_iter().map(|c| Cube {
+                        colour: name,
+                        paint: p,
+                        side,
+                        base: [c[0], c[1], 0.0],
+                        yaw,
+                        tall: 0.0,
+                        flush,
+                    }));
                     break;
                 }
             }
@@ -319,6 +371,7 @@ fn layout(rng: &mut Rng, kind: usize, large: f64, small: f64, tags: &[[f64; 2]])
                         base: [x, y, 0.0],
                         yaw,
                         tall,
+                        flush: false,
                     });
                     break;
                 }
@@ -343,6 +396,7 @@ fn layout(rng: &mut Rng, kind: usize, large: f64, small: f64, tags: &[[f64; 2]])
                 base: [x, y, 0.0],
                 yaw,
                 tall: 0.0,
+                flush: false,
             });
             if kind % 4 == 3 || rng.next() < 0.3 {
                 // A stack: a smaller or equal cube on top, then maybe a third.
@@ -362,6 +416,7 @@ fn layout(rng: &mut Rng, kind: usize, large: f64, small: f64, tags: &[[f64; 2]])
                         base: [x + rng.range(-2.0, 2.0), y + rng.range(-2.0, 2.0), z],
                         yaw: yaw + rng.range(-0.3, 0.3),
                         tall: 0.0,
+                        flush: false,
                     });
                     z += s;
                     below = s;
@@ -389,6 +444,7 @@ fn blocks_on_frames_from_an_independent_ray_caster() {
     };
     let scenes: usize = if common::full() { 28 } else { 8 };
     let (mut truth_n, mut right, mut false_n) = (0usize, 0usize, 0usize);
+    let mut flush_pairs = 0usize;
     let mut centre = Vec::new();
     let mut misses = Vec::new();
     for i in 0..scenes {
@@ -419,7 +475,7 @@ fn blocks_on_frames_from_an_independent_ray_caster() {
         // The blocks' tops (a bar is not a block: a detection there is a false block).
         let tops: Vec<&Cube> = cubes
             .iter()
-            .filter(|c| c.tall == 0.0)
+            .filter(|c| c.tall == 0.0 && !c.flush)
             .filter(|c| {
                 !cubes.iter().any(|o| {
                     (o.base[2] - c.top()).abs() < 0.5
@@ -427,6 +483,27 @@ fn blocks_on_frames_from_an_independent_ray_caster() {
                 })
             })
             .collect();
+        // Two flush with no seam: one rectangle, which one piece twice a cube long is too.
+        let flush: Vec<&Cube> = cubes.iter().filter(|c| c.flush).collect();
+        for pair in flush.chunks(2) {
+            let mid = [
+                (pair[0].base[0] + pair[1].base[0]) / 2.0,
+                (pair[0].base[1] + pair[1].base[1]) / 2.0,
+            ];
+            flush_pairs += 1;
+            let said = found.iter().any(|d| {
+                (d.centre[0] - mid[0]).hypot(d.centre[1] - mid[1]) < 5.0
+                    && d.distractor.as_deref().is_some_and(|r| {
+                        r.contains("one piece") && r.contains("no seam between them")
+                    })
+            });
+            if !said {
+                misses.push(format!(
+                    "scene {i} σ {sigma}: a flush pair at ({:.0}, {:.0}) is not reported as one piece or two",
+                    mid[0], mid[1]
+                ));
+            }
+        }
         let mut used = vec![false; found.len()];
         for c in &tops {
             truth_n += 1;
@@ -491,7 +568,7 @@ fn blocks_on_frames_from_an_independent_ray_caster() {
     let mean = centre.iter().sum::<f64>() / centre.len().max(1) as f64;
     let max = centre.iter().copied().fold(0.0, f64::max);
     eprintln!(
-        "independent caster, {scenes} scenes: {right}/{truth_n} right, {false_n} false, centre mean {mean:.2} max {max:.2} mm"
+        "independent caster, {scenes} scenes: {right}/{truth_n} right, {false_n} false, centre mean {mean:.2} max {max:.2} mm; {flush_pairs} flush pairs"
     );
     for m in &misses {
         eprintln!("  {m}");
@@ -501,5 +578,7 @@ fn blocks_on_frames_from_an_independent_ray_caster() {
         "{right}/{truth_n}: {misses:#?}"
     );
     assert_eq!(false_n, 0, "{misses:#?}");
+    let unsaid = misses.iter().filter(|m| m.contains("flush pair")).count();
+    assert_eq!(unsaid, 0, "{misses:#?}");
     assert!(max < 2.0, "centre max {max} mm");
 }
