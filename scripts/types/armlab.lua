@@ -723,6 +723,7 @@ function calib.reprojection_error() end
 ---@field why string|nil why it is not grabbable (nil when it is)
 ---@field covered boolean something stands on it
 ---@field occluded boolean part of it may be behind the arm: its centre and size are not to be trusted (motion.clear_view() and look again)
+---@field hidden number share of its top hidden by a taller piece beside it (0-1, 0 when all of it shows): its centre is then from the sides that show
 ---@field confidence number fraction of its face's pixels in its colour window
 ---@field distractor string|nil why it is not a block (only with all = true)
 

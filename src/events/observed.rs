@@ -143,6 +143,7 @@ mod tests {
             distractor: None,
             outline_px: Vec::new(),
             occluded: false,
+            hidden: 0.0,
         }
     }
 

@@ -524,6 +524,36 @@ pub fn hard_scenes(w: &Workcell) -> Result<Vec<Vec<Piece>>, crate::sim::world::W
     Ok(layouts)
 }
 
+/// Small blocks with a large one beside them on the camera's side, 0, 0.5, 1 and 2 mm apart
+/// (the large one's top and wall hide up to a fifth of the small one's top): sixteen pairs,
+/// 60 mm apart in two columns, each turned to face the camera. Not among the sweep's hard
+/// layouts: a partly hidden block's centre is from the sides that show, up to 3.5 mm off at
+/// σ 3 mm (tests/station/blocks.rs holds it to its own numbers).
+pub fn beside_taller(w: &Workcell) -> Vec<Piece> {
+    use crate::config::pieces::Colour;
+    let (l, s) = (w.cubes.large_mm, w.cubes.small_mm);
+    let eye = w.camera.position();
+    let mut pieces = Vec::new();
+    for (k, (x, y)) in [140.0, 250.0]
+        .into_iter()
+        .flat_map(|x| (0..8).map(move |j| (x, -210.0 + 60.0 * j as f64)))
+        .enumerate()
+    {
+        let gap = [0.0, 0.5, 1.0, 2.0][k % 4];
+        let toward = (eye.x - x, eye.y - y);
+        let yaw = toward.1.atan2(toward.0);
+        let d = (l + s) / 2.0 + gap;
+        pieces.push(Piece::cube(Colour::ALL[k % 6], s, [x, y, 0.0], yaw));
+        pieces.push(Piece::cube(
+            Colour::ALL[(k + 1) % 6],
+            l,
+            [x + d * yaw.cos(), y + d * yaw.sin(), 0.0],
+            yaw,
+        ));
+    }
+    pieces
+}
+
 /// Runs block detection over the grid `sigmas × Edges × Light`, `scenes` random scenes per
 /// cell (from `seed`, with `distractors`) plus the hard layouts, on the workcell's noise model
 /// otherwise.

@@ -229,3 +229,68 @@ fn rows_of_touching_blocks_are_taken_apart() {
     );
     assert!(report.is_empty() && centre <= 2.0, "{}", report.join("\n"));
 }
+
+/// Small blocks with a large one beside them on the camera's side (0–2 mm apart: up to a fifth
+/// of the small top hidden): every block found with its colour and size, the hidden ones said
+/// to be partly hidden (and not grabbable), their centres from the sides that show within
+/// 3.5 mm, the others' within 2 mm; σ 1 and 3 mm of depth noise (0.5–3 with ARMLAB_FULL=1).
+#[test]
+fn a_block_partly_hidden_by_a_taller_one_beside_it_is_reported_as_partly_hidden() {
+    let w = load_workcell("workcell").unwrap();
+    let sigmas: &[f64] = if common::full() {
+        &[0.5, 1.0, 2.0, 3.0]
+    } else {
+        &[1.0, 3.0]
+    };
+    let mut report = Vec::new();
+    let (mut hidden_n, mut hidden_max, mut seen_max) = (0, 0.0f64, 0.0f64);
+    for &sigma in sigmas {
+        let mut cw = w.clone();
+        cw.noise.depth_sigma_1m = sigma;
+        let pieces = armlab::vision::evaluate::beside_taller(&cw);
+        let truth = armlab::vision::evaluate::visible_tops(&pieces, &cw.cubes);
+        let (s, found, _) = run_scene(&cw, pieces, 21).unwrap();
+        for (t, d) in &s.wrong {
+            report.push(format!(
+                "σ {sigma}: {} {} read as {} {} ({:?})",
+                t.colour, t.size, d.colour, d.size, d.distractor
+            ));
+        }
+        for t in &s.missed {
+            report.push(format!("σ {sigma}: missed {} {}", t.colour, t.size));
+        }
+        assert_eq!(s.false_count(), 0, "σ {sigma}: {:?}", s.false_blocks);
+        for t in &truth {
+            let Some((d, e)) = found
+                .iter()
+                .filter(|d| d.distractor.is_none())
+                .map(|d| {
+                    (
+                        d,
+                        (d.centre[0] - t.centre[0]).hypot(d.centre[1] - t.centre[1]),
+                    )
+                })
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+            else {
+                continue;
+            };
+            if d.hidden > 0.0 {
+                hidden_n += 1;
+                hidden_max = hidden_max.max(e);
+                let why = d.why.as_deref().unwrap_or_default();
+                assert!(!d.grabbable && why.contains("partly hidden ("), "{d:?}");
+            } else {
+                seen_max = seen_max.max(e);
+            }
+        }
+    }
+    eprintln!(
+        "{hidden_n} reported partly hidden; centres: hidden max {hidden_max:.2} mm, others max {seen_max:.2} mm"
+    );
+    assert!(report.is_empty(), "{}", report.join("\n"));
+    assert!(hidden_n >= sigmas.len() * 3, "{hidden_n} partly hidden");
+    assert!(
+        hidden_max <= 3.5 && seen_max <= 2.0,
+        "{hidden_max} {seen_max}"
+    );
+}

@@ -7,7 +7,8 @@
 //! antialiased 2×2, sharp edges. Layouts: random singles, stacks up to three, touching pairs of
 //! two colours (gap 0–7 mm), blocks of one colour touching (a staggered row of three 0–3 mm
 //! apart, a pair 1–3 mm apart: every block found; a pair flush with no gap, which is one
-//! rectangle as an arch is: reported as "one piece … or two … with no seam"), lines at a 45 mm
+//! rectangle as an arch is: reported as "one piece … or two … with no seam"), small cubes with a
+//! large one beside them on the camera's side (part of their top hidden), lines at a 45 mm
 //! pitch, and upright bars with a small cube's top (60 and 63 mm tall) that must not be taken for
 //! blocks. The detector gets the true camera pose (this is about blocks, not
 //! calibration) and the workcell's own `[vision]` and `[cubes]`.
@@ -240,7 +241,13 @@ fn look_at(eye: Vector3<f64>, target: Vector3<f64>) -> Pose {
 }
 
 /// A layout: singles, stacks, a touching pair, a 45 mm line, as `kind` asks.
-fn layout(rng: &mut Rng, kind: usize, large: f64, small: f64, tags: &[[f64; 2]]) -> Vec<Cube> {
+fn layout(
+    rng: &mut Rng,
+    kind: usize,
+    (large, small): (f64, f64),
+    tags: &[[f64; 2]],
+    eye: [f64; 2],
+) -> Vec<Cube> {
     let mut cubes: Vec<Cube> = Vec::new();
     let paint = |rng: &mut Rng| PAINTS[(rng.next() * 6.0) as usize % 6];
     let free = |cubes: &[Cube], x: f64, y: f64, r: f64| {
@@ -355,6 +362,33 @@ fn layout(rng: &mut Rng, kind: usize, large: f64, small: f64, tags: &[[f64; 2]])
             }
         }
     }
+    if kind % 4 == 3 {
+        // Small cubes with a large one beside them on the camera's side, 0–1.5 mm apart: the
+        // large one hides up to a quarter of the small one's top.
+        for _ in 0..2 {
+            for _ in 0..200 {
+                let (x, y) = (rng.range(80.0, 300.0), rng.range(-300.0, 300.0));
+                let yaw = (eye[1] - y).atan2(eye[0] - x);
+                let d = (large + small) / 2.0 + rng.range(0.0, 1.5);
+                let (x2, y2) = (x + d * yaw.cos(), y + d * yaw.sin());
+                if free(&cubes, x, y, small * 0.71) && free(&cubes, x2, y2, large * 0.71) {
+                    for (side, at) in [(small, [x, y]), (large, [x2, y2])] {
+                        let (name, p) = paint(rng);
+                        cubes.push(Cube {
+                            colour: name,
+                            paint: p,
+                            side,
+                            base: [at[0], at[1], 0.0],
+                            yaw,
+                            tall: 0.0,
+                            flush: false,
+                        });
+                    }
+                    break;
+                }
+            }
+        }
+    }
     if kind.is_multiple_of(4) {
         // Bars with a small cube's top that are not blocks: 60 mm tall (no stack of cubes is)
         // and 63 mm (a small cube on a large one is, but its top would show around).
@@ -444,7 +478,7 @@ fn blocks_on_frames_from_an_independent_ray_caster() {
     };
     let scenes: usize = if common::full() { 28 } else { 8 };
     let (mut truth_n, mut right, mut false_n) = (0usize, 0usize, 0usize);
-    let mut flush_pairs = 0usize;
+    let (mut flush_pairs, mut hidden_n) = (0usize, 0usize);
     let mut centre = Vec::new();
     let mut misses = Vec::new();
     for i in 0..scenes {
@@ -456,7 +490,7 @@ fn blocks_on_frames_from_an_independent_ray_caster() {
         );
         let target = Vector3::new(rng.range(170.0, 220.0), rng.range(-20.0, 20.0), 0.0);
         let w2c = look_at(eye, target);
-        let cubes = layout(&mut rng, i, large, small, &tags);
+        let cubes = layout(&mut rng, i, (large, small), &tags, [eye.x, eye.y]);
         let caster = Caster {
             k,
             w2c,
@@ -472,6 +506,7 @@ fn blocks_on_frames_from_an_independent_ray_caster() {
         // The depth corrected on the board, as the lab's calibration does (`calib.fit_depth`).
         let (corr, _) = DepthCorrection::fit(&frame, &pose, &w.board).unwrap();
         let found = detect(&frame, &pose, Some(&corr), &w.vision, None).unwrap();
+        hidden_n += found.iter().filter(|d| d.hidden > 0.0).count();
         // The blocks' tops (a bar is not a block: a detection there is a false block).
         let tops: Vec<&Cube> = cubes
             .iter()
@@ -568,7 +603,7 @@ fn blocks_on_frames_from_an_independent_ray_caster() {
     let mean = centre.iter().sum::<f64>() / centre.len().max(1) as f64;
     let max = centre.iter().copied().fold(0.0, f64::max);
     eprintln!(
-        "independent caster, {scenes} scenes: {right}/{truth_n} right, {false_n} false, centre mean {mean:.2} max {max:.2} mm; {flush_pairs} flush pairs"
+        "independent caster, {scenes} scenes: {right}/{truth_n} right, {false_n} false, centre mean {mean:.2} max {max:.2} mm; {flush_pairs} flush pairs, {hidden_n} partly hidden"
     );
     for m in &misses {
         eprintln!("  {m}");

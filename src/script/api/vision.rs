@@ -83,6 +83,7 @@ fn block_table(lua: &Lua, b: &BlockDetection, cubes: &Cubes) -> mlua::Result<Tab
     }
     t.set("covered", b.covered)?;
     t.set("occluded", b.occluded)?;
+    t.set("hidden", b.hidden)?;
     t.set("confidence", b.confidence)?;
     if let Some(r) = &b.distractor {
         t.set("distractor", r.as_str())?;

@@ -1,15 +1,16 @@
 //! What each top face is: a block (its size, yaw and stack level), a covered block, or a
 //! distractor with the reason; and which blocks the gripper can take.
 
-use super::shape::{Rect, fit_rect, hull_fill, inside, rect_corners, shoelace};
-use super::split::{Plane, Square, flush_pair, seam_points, split};
+use super::apart::{Apart, hidden_part, take_apart};
+use super::measure::{Measured, measure, outline_limit};
+use super::shape::{Rect, hull_fill, inside};
+use super::stacks::{blocks_under, nearest_stack, off_stack};
 use super::{BlockDetection, Look, faces::Face, pixels::hsv};
 use crate::camera::model::on_plane;
 use crate::config::pieces::Cubes;
 use crate::config::workcell::BlockVision;
 use crate::vision::arm_mask::ArmMask;
 use crate::vision::error::VisionError;
-use nalgebra::Vector3;
 
 /// Turns a region's faces into detections (appended to `out`), highest face first.
 pub(super) fn judge(
@@ -41,7 +42,20 @@ pub(super) fn judge(
             },
             None => (Vec::new(), None),
         };
-        if apart.is_empty() {
+        // A face beside something taller may be a block partly hidden: placed by the sides
+        // that show (a face cut short on one side would put its centre off by half the cut).
+        let hidden = match (covered, &one_piece, apart.is_empty()) {
+            (false, None, true) => hidden_part(look, f, &m)?,
+            _ => None,
+        };
+        if let Some((part, side, share)) = hidden {
+            let size = cubes
+                .matching(side, SIDE_TOLERANCE_MM)
+                .map(|c| (c.name().to_string(), side));
+            let mut d = detection(look.cfg, f, part, size, covered, None);
+            d.hidden = share;
+            placed.push(d);
+        } else if apart.is_empty() {
             let distractor = one_piece
                 .or(distractor)
                 .or_else(|| stands_off(look, f, size.as_ref()));
@@ -81,234 +95,6 @@ fn stands_off(look: &Look, f: &Face, size: Option<&(String, f64)>) -> Option<Str
     look.corrected
         .then(|| off_stack(&look.cfg.cubes, f.level, side))
         .flatten()
-}
-
-/// What a face that is no one cube is.
-enum Apart {
-    /// Touching cubes, each measured as a face of its own, with its side (mm).
-    Cubes(Vec<(Measured, f64)>),
-    /// Exactly two cubes long with no seam: one piece, or two cubes that cannot be told apart.
-    OnePiece(String),
-    /// No row or cluster of cubes.
-    No,
-}
-
-/// Face `f` (measured as `m`) taken apart into the touching cubes it is: a row or a cluster of
-/// one cube size (a size whose stack ends at the face's level, once depths are corrected).
-fn take_apart(look: &Look, f: &Face, m: &Measured) -> Result<Apart, VisionError> {
-    let cubes = &look.cfg.cubes;
-    let pixels: Vec<[f64; 2]> = f
-        .pixels
-        .iter()
-        .filter_map(|&(u, v)| {
-            on_plane(
-                &look.frame.intrinsics,
-                look.pose,
-                u as f64,
-                v as f64,
-                f.level,
-            )
-        })
-        .collect();
-    let plane = Plane {
-        pixels: &pixels,
-        outline: &m.pts,
-        px_mm: m.px_mm,
-        rect: &m.rect,
-    };
-    let limit = outline_limit(f.noise_mm, m.px_mm);
-    let best = [cubes.large_mm, cubes.small_mm]
-        .into_iter()
-        .filter(|&side| !look.corrected || off_stack(cubes, f.level, side).is_none())
-        .filter_map(|side| split(&plane, side).map(|s| (s, side)))
-        .filter(|(s, _)| s.rms <= limit)
-        .min_by(|a, b| a.0.rms.total_cmp(&b.0.rms));
-    let Some((found, side)) = best else {
-        return Ok(Apart::No);
-    };
-    // Two cubes flush side by side are one rectangle, as one piece twice a cube long is (an
-    // arch, a brick): only the seam between them says they are two.
-    if let Some(pair) = flush_pair(&found.squares, side)
-        && !seam_shows(look, f, &pair, side)
-    {
-        return Ok(Apart::OnePiece(format!(
-            "one piece {:.0} × {side:.0} mm (an arch? a brick?), or two {side:.0} mm blocks flush side by side with no seam between them: move them apart to tell",
-            2.0 * side
-        )));
-    }
-    Ok(Apart::Cubes(
-        found
-            .squares
-            .iter()
-            .zip(&found.fills)
-            .map(|(sq, &fill)| {
-                (
-                    square_measured(look, f, sq, side, m.px_mm, found.rms, fill),
-                    side,
-                )
-            })
-            .collect(),
-    ))
-}
-
-/// A seam point differs from the face when its pixel is not of the face's colour or is darker
-/// than this share of the face's median value: the rounded edges of two wooden cubes meet in a
-/// dark groove, a gap shows the walls below.
-const SEAM_DARKER: f64 = 0.85;
-
-/// Whether the seam between two squares of face `f` shows in the image: at most of the
-/// places along it, a pixel within 1 mm of its midline differs from the face.
-fn seam_shows(look: &Look, f: &Face, pair: &[Square; 2], side: f64) -> bool {
-    let groups = seam_points(pair, side);
-    let differs = |p: &[f64; 2]| {
-        let Some((u, v, _)) = crate::camera::model::project(
-            &look.frame.intrinsics,
-            look.pose,
-            &Vector3::new(p[0], p[1], f.level),
-        ) else {
-            return false;
-        };
-        let (u, v) = (u.round(), v.round());
-        if u < 0.0 || v < 0.0 || u >= look.frame.width as f64 || v >= look.frame.height as f64 {
-            return false;
-        }
-        let i = v as usize * look.frame.width + u as usize;
-        look.colour_of(i)
-            .is_none_or(|(k, val)| k != f.colour || val < SEAM_DARKER * f.value)
-    };
-    let seen = groups.iter().filter(|g| g.iter().any(differs)).count();
-    seen * 5 >= groups.len() * 3
-}
-
-/// One square of a face taken apart, as [`measure`] would have measured it alone.
-fn square_measured(
-    look: &Look,
-    f: &Face,
-    sq: &Square,
-    side: f64,
-    px_mm: f64,
-    rms: f64,
-    fill: f64,
-) -> Measured {
-    let rect = Rect {
-        centre: sq.centre,
-        yaw: sq.yaw,
-        sides: [side - px_mm, side - px_mm],
-        rms,
-    };
-    let poly = image_outline(look, &rect, f.level);
-    Measured {
-        pts: Vec::new(),
-        rect,
-        px_mm,
-        sides: [side, side],
-        lo: side,
-        hi: side,
-        mean: side,
-        corner_gap: 0.0,
-        poly,
-        fill,
-    }
-}
-
-/// The corners of `rect` (at `level` above the board) in the image (px).
-fn image_outline(look: &Look, rect: &Rect, level: f64) -> Vec<[f64; 2]> {
-    rect_corners(rect)
-        .iter()
-        .filter_map(|c| {
-            crate::camera::model::project(
-                &look.frame.intrinsics,
-                look.pose,
-                &Vector3::new(c[0], c[1], level),
-            )
-            .map(|(u, v, _)| [u, v])
-        })
-        .collect()
-}
-
-/// A face's rectangle on its plane and what it measures.
-struct Measured {
-    /// The outline on the face's plane (mm).
-    pts: Vec<[f64; 2]>,
-    rect: Rect,
-    /// One pixel's footprint on the face's plane (mm).
-    px_mm: f64,
-    /// The rectangle's sides with a pixel's footprint added (mm).
-    sides: [f64; 2],
-    /// The shorter and the longer side, and their mean (mm).
-    lo: f64,
-    hi: f64,
-    mean: f64,
-    /// The farthest the outline passes from a corner of the rectangle (mm).
-    corner_gap: f64,
-    /// The rectangle's corners in the image (px).
-    poly: Vec<[f64; 2]>,
-    /// How much of its rectangle the face fills, counted in pixels through the camera.
-    fill: f64,
-}
-
-/// Fits face `f`'s rectangle on its plane; None when too little of its outline meets it.
-fn measure(look: &Look, f: &Face) -> Result<Option<Measured>, VisionError> {
-    let (frame, pose) = (look.frame, look.pose);
-    // The outline's pixel centres lie half a pixel inside the true edge, so a pixel's
-    // footprint is added to each measured side (below). Every outline pixel is the face's (its
-    // colour and brightness say so, whatever its depth), so each is put on the face's plane.
-    let pts: Vec<[f64; 2]> = f
-        .outline
-        .iter()
-        .filter_map(|&(u, v)| on_plane(&frame.intrinsics, pose, u as f64, v as f64, f.level))
-        .collect();
-    if pts.len() < 8 {
-        return Ok(None);
-    }
-    let rect = fit_rect(&pts)?;
-    let px_mm = pixel_mm(look, f);
-    let sides = [rect.sides[0] + px_mm, rect.sides[1] + px_mm];
-    let (lo, hi) = if sides[0] < sides[1] {
-        (sides[0], sides[1])
-    } else {
-        (sides[1], sides[0])
-    };
-    let corners = rect_corners(&rect);
-    // A cube's face reaches the corners of its rectangle; a disc's outline cuts them off (a
-    // 38 mm cylinder passes ~7 mm from them), whatever the noise does to single points.
-    let corner_gap = corners
-        .iter()
-        .map(|c| {
-            pts.iter()
-                .map(|p| ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)).sqrt())
-                .fold(f64::INFINITY, f64::min)
-        })
-        .fold(0.0, f64::max);
-    let poly = image_outline(look, &rect, f.level);
-    let fill = f.pixels.len() as f64 / shoelace(&poly).max(1.0);
-    Ok(Some(Measured {
-        pts,
-        rect,
-        px_mm,
-        sides,
-        lo,
-        hi,
-        mean: (lo + hi) / 2.0,
-        corner_gap,
-        poly,
-        fill,
-    }))
-}
-
-/// One pixel's footprint on face `f`'s plane (mm), at the face's middle pixel.
-fn pixel_mm(look: &Look, f: &Face) -> f64 {
-    let (mu, mv) = f.pixels[f.pixels.len() / 2];
-    let (mu, mv) = (mu as f64, mv as f64);
-    let at = |u: f64, v: f64| on_plane(&look.frame.intrinsics, look.pose, u, v, f.level);
-    match (at(mu, mv), at(mu + 1.0, mv), at(mu, mv + 1.0)) {
-        (Some(a), Some(b), Some(c)) => {
-            let d =
-                |p: [f64; 2], q: [f64; 2]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
-            (d(a, b) + d(a, c)) / 2.0
-        }
-        _ => 1.0 / look.footprint,
-    }
 }
 
 /// Why face `f` (measured as `m`; `sized` when its sides are a cube's) is not a cube's top
@@ -401,6 +187,7 @@ fn detection(
         distractor,
         outline_px: m.poly,
         occluded: false,
+        hidden: 0.0,
     }
 }
 
@@ -424,15 +211,6 @@ fn merge_duplicates(placed: Vec<BlockDetection>, tol: f64) -> Vec<BlockDetection
         }
     }
     merged
-}
-
-/// How far (rms, mm) a cube face's outline may stray from its rectangle: 1.2 mm where a pixel
-/// covers up to 1 mm of the face (in proportion on coarser pixels: a lower-resolution camera's
-/// outline is a staircase of bigger steps), or more on a face whose own heights are noisier (a
-/// noisy rim decides which pixels are in the face), at 0.7 mm per mm of height σ. Discs and
-/// wedges are told apart by the corner and fill tests too.
-fn outline_limit(noise_mm: f64, px_mm: f64) -> f64 {
-    (1.2 * px_mm.max(1.0)).max(0.7 * noise_mm)
 }
 
 /// The farthest a cube face's outline may pass from a corner of its fitted rectangle (mm) where
@@ -467,56 +245,6 @@ fn corner_limit(px_mm: f64) -> f64 {
 
 /// How far a measured side may be from a cube's and still be that cube (mm).
 const SIDE_TOLERANCE_MM: f64 = 5.0;
-
-/// The stack of the workcell's cubes (how many large, how many small) whose height best
-/// explains `h` (mm), the fewest cubes on a tie.
-pub(super) fn nearest_stack(cubes: &Cubes, h: f64) -> (u32, u32) {
-    let mut best = (f64::INFINITY, (0u32, 0u32));
-    for large in 0..8u32 {
-        for small in 0..8u32 {
-            let err = (h - stack_height(cubes, (large, small))).abs();
-            let n = large + small;
-            if err < best.0 - 1e-9 || ((err - best.0).abs() < 1e-9 && n < best.1.0 + best.1.1) {
-                best = (err, (large, small));
-            }
-        }
-    }
-    best.1
-}
-
-/// The height of `large` and `small` cubes stacked (mm).
-fn stack_height(cubes: &Cubes, (large, small): (u32, u32)) -> f64 {
-    cubes.large_mm * large as f64 + cubes.small_mm * small as f64
-}
-
-/// The number of cubes whose stacked height best explains `h` (mm).
-pub(super) fn blocks_under(cubes: &Cubes, h: f64) -> u32 {
-    let (large, small) = nearest_stack(cubes, h);
-    large + small
-}
-
-/// How far a block's top may be from the height of a stack of whole cubes (mm): a face's level
-/// is a statistic over hundreds of depths, within 1 mm of the truth on every cell of the
-/// perception sweep (σ to 4x, every edge and light model: `eval-blocks --sweep`, column "top"),
-/// and real cubes are cut to about ±0.5 mm; a 25 mm bar standing 60 mm tall is 3 mm from the
-/// nearest stack (a small cube on a large, 63 mm).
-const STACK_TOLERANCE_MM: f64 = 2.0;
-
-/// Why a face the size of a cube of `side` (mm) at `level` (mm above the board) is not a
-/// block's top: no stack of the workcell's cubes ends there.
-fn off_stack(cubes: &Cubes, level: f64, side: f64) -> Option<String> {
-    let under = stack_height(cubes, nearest_stack(cubes, level - side));
-    let off = level - side - under;
-    (off.abs() > STACK_TOLERANCE_MM).then(|| {
-        format!(
-            "its top is {level:.1} mm above the board, {:.1} mm from where a {side:.0} mm cube on a stack of {} and {} mm cubes ends (the nearest, {:.0} mm): not a block (a taller piece?)",
-            off.abs(),
-            cubes.small_mm,
-            cubes.large_mm,
-            side + under
-        )
-    })
-}
 
 /// Marks as not blocks the small cubes' faces (of one region, `list`) that stand where a large
 /// cube would have to be under them but none shows: the top of a large cube under a small one
@@ -609,6 +337,7 @@ pub(super) fn distractor_of(
         distractor: Some(why.into()),
         outline_px: Vec::new(),
         occluded: false,
+        hidden: 0.0,
     }
 }
 
@@ -634,6 +363,13 @@ pub(super) fn mark_grabbable(list: &mut [BlockDetection]) {
         }
         if d.covered {
             d.why = Some("something stands on it: take that first".into());
+            continue;
+        }
+        if d.hidden > 0.0 {
+            d.why = Some(format!(
+                "partly hidden ({:.0} % of its top) by a taller piece beside it: its centre is from the sides that show; take the taller piece first",
+                100.0 * d.hidden
+            ));
             continue;
         }
         // Lower things under this block's footprint (and a little beyond: the walls of a tall
@@ -675,32 +411,6 @@ pub(super) fn outline_near(outline: &[[f64; 2]], m: &ArmMask) -> bool {
 mod tests {
     use super::*;
 
-    #[test]
-    fn a_top_off_every_stack_of_cubes_is_not_a_block() {
-        let lab = Cubes::new(38.0, 25.0).unwrap();
-        for (level, side) in [
-            (25.0, 25.0),
-            (24.0, 25.0),
-            (38.3, 38.0),
-            (50.0, 25.0),
-            (63.5, 25.0),
-            (63.0, 38.0),
-            (76.0, 38.0),
-            (88.0, 25.0),
-            (114.0, 38.0),
-        ] {
-            assert_eq!(off_stack(&lab, level, side), None, "{side} mm at {level}");
-        }
-        let why = off_stack(&lab, 60.0, 25.0).unwrap();
-        assert!(
-            why.contains("60.0 mm above the board, 3.0 mm from") && why.contains("nearest, 63 mm"),
-            "{why}"
-        );
-        assert!(off_stack(&lab, 44.0, 38.0).is_some());
-        assert_eq!(nearest_stack(&lab, 63.0), (1, 1));
-        assert_eq!(nearest_stack(&lab, 50.2), (0, 2));
-    }
-
     fn face(size: &str, centre: [f64; 3], covered: bool) -> BlockDetection {
         BlockDetection {
             colour: "red".into(),
@@ -717,6 +427,7 @@ mod tests {
             distractor: None,
             outline_px: Vec::new(),
             occluded: false,
+            hidden: 0.0,
         }
     }
 

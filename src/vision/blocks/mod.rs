@@ -21,15 +21,23 @@
 //!    flush side by side are one rectangle, as one piece twice a cube long is (an arch, a
 //!    brick): they are taken apart only where the seam between them shows.
 //!
+//! 6. Partly hidden: a face whose outline runs along something taller beside it is placed by a
+//!    square of the cube's side fitted to the sides that show, and reported with the share of
+//!    its top hidden.
+//!
 //! `pixels` turns the frame into heights, colours and regions; `faces` finds the top faces in a
-//! region; `shape` fits rectangles and hulls in the world; `split` takes a face of touching
-//! blocks apart; `judge` decides what each face is.
+//! region; `shape` fits rectangles and hulls in the world; `measure` measures a face on its
+//! plane; `stacks` knows where stacks of cubes end; `split` fits squares to touching or hidden
+//! faces and `apart` applies it to a face in the frame; `judge` decides what each face is.
 
+mod apart;
 mod faces;
 mod judge;
+mod measure;
 mod pixels;
 mod shape;
 mod split;
+mod stacks;
 
 use super::error::VisionError;
 use crate::camera::Frame;
@@ -75,6 +83,9 @@ pub struct BlockDetection {
     /// Part of it may be behind the arm: its centre, size and yaw are not to be trusted, and
     /// the gripper is not sent to it (move the arm clear, `motion.clear_view()`, and look again).
     pub occluded: bool,
+    /// The share of its top hidden by a taller piece beside it (0–1; 0 when all of it shows):
+    /// its centre and yaw are then from the sides that show and its size from the workcell's.
+    pub hidden: f64,
 }
 
 /// The detector's masks as an RGB picture: raised pixels in the RGB of their colour class
@@ -244,9 +255,9 @@ impl Look<'_> {
 #[cfg(test)]
 mod tests {
     use super::faces::face_levels;
-    use super::judge::blocks_under;
     use super::pixels::hsv;
     use super::shape::{fit_rect, hull_fill};
+    use super::stacks::blocks_under;
     use crate::config::pieces::Cubes;
 
     #[test]

@@ -123,7 +123,7 @@ fn split_in(face: &Plane, side: f64, k: usize) -> Option<Split> {
                 .filter(|(_, o)| **o == Some(i))
                 .map(|(p, _)| *p);
             if let Some(s) = shares[i] {
-                *sq = fit_square(*sq, own, s, half, face.px_mm);
+                *sq = fit_square(*sq, own, Some(s), half, face.px_mm);
             }
         }
     }
@@ -243,12 +243,12 @@ fn nearest_centre(squares: &[Square], p: [f64; 2]) -> usize {
 }
 
 /// One Gauss-Newton step of square `sq` (half side `half`) toward its outline points `own`
-/// (each against its nearer side, robustly: beyond 1.5 px a point counts less) and the middle
-/// `share` of its pixels.
+/// (each against its nearer side, robustly: beyond 1.5 px a point counts less) and, if given,
+/// the middle `share` of its pixels.
 fn fit_square(
     sq: Square,
     own: impl Iterator<Item = [f64; 2]>,
-    share: [f64; 2],
+    share: Option<[f64; 2]>,
     half: f64,
     px_mm: f64,
 ) -> Square {
@@ -283,6 +283,9 @@ fn fit_square(
         g += w * j * r;
     }
     for (axis, j) in [Vector3::x(), Vector3::y()].into_iter().enumerate() {
+        let Some(share) = share else {
+            break;
+        };
         let r = sq.centre[axis] - share[axis];
         h += SHARE_WEIGHT * j * j.transpose();
         g += SHARE_WEIGHT * j * r;
@@ -353,6 +356,64 @@ fn check(face: &Plane, squares: Vec<Square>, side: f64) -> Option<Split> {
         squares,
         rms,
         fills,
+    })
+}
+
+/// A block whose top is partly hidden (a taller piece beside it on the camera's side): the
+/// square of its side fitted to the visible part of its outline, and how much of the square
+/// the face's pixels leave unfilled.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Hidden {
+    pub(super) square: Square,
+    /// How far the visible outline strays from the square's sides (rms of the best four
+    /// fifths, mm).
+    pub(super) rms: f64,
+    /// The share of the square's top that no face pixel covers (0–1).
+    pub(super) hidden: f64,
+}
+
+/// The most of a top that may be hidden for its visible sides still to place it.
+const MOST_HIDDEN: f64 = 0.45;
+
+/// The square of `side` (mm) that the face's visible outline `seen` (its outline without the
+/// points along the edge something taller hides) is part of, starting from `face.rect`; None
+/// when the visible outline is no part of such a square, pixels lie outside it, or too much of
+/// it is hidden to be sure.
+pub(super) fn partly_hidden(face: &Plane, seen: &[[f64; 2]], side: f64) -> Option<Hidden> {
+    let half = (side - face.px_mm) / 2.0;
+    let mut sq = Square {
+        centre: face.rect.centre,
+        yaw: face.rect.yaw,
+    };
+    for _ in 0..ROUNDS {
+        sq = fit_square(sq, seen.iter().copied(), None, half, face.px_mm);
+    }
+    let outer = side / 2.0;
+    let stray = face
+        .pixels
+        .iter()
+        .filter(|&&p| sq.outside(p, outer) > face.px_mm)
+        .count();
+    if stray as f64 > 0.04 * face.pixels.len() as f64 {
+        return None;
+    }
+    let inside = face
+        .pixels
+        .iter()
+        .filter(|&&p| sq.outside(p, outer) <= 0.0)
+        .count();
+    let hidden = (1.0 - inside as f64 / (side / face.px_mm).powi(2)).max(0.0);
+    if hidden > MOST_HIDDEN {
+        return None;
+    }
+    let mut d2: Vec<f64> = seen.iter().map(|&p| sq.outside(p, half).powi(2)).collect();
+    d2.sort_by(f64::total_cmp);
+    let keep = (d2.len() * 4).div_ceil(5).clamp(1, d2.len().max(1));
+    let rms = (d2.iter().take(keep).sum::<f64>() / keep as f64).sqrt();
+    Some(Hidden {
+        square: sq,
+        rms,
+        hidden,
     })
 }
 
@@ -532,6 +593,50 @@ mod tests {
             flush_pair(&row(3, 38.0, 0.0, 0.3, 0.0), 38.0).is_none(),
             "three"
         );
+    }
+
+    #[test]
+    fn a_square_a_fifth_hidden_is_placed_by_its_visible_sides() {
+        let truth = Square {
+            centre: [10.0, -4.0],
+            yaw: 0.3,
+        };
+        let (all, outline) = face_of(&[truth], 25.0);
+        // What a taller piece on one side hides: the square's last 5 mm along its local x.
+        let shown = |p: &[f64; 2]| truth.local(*p)[0] < 7.5;
+        let pixels: Vec<[f64; 2]> = all.iter().copied().filter(shown).collect();
+        let seen: Vec<[f64; 2]> = outline
+            .iter()
+            .copied()
+            .filter(|p| truth.local(*p)[0] < 6.5)
+            .collect();
+        let visible_outline: Vec<[f64; 2]> = outline.iter().copied().filter(shown).collect();
+        let rect = fit_rect(&visible_outline).unwrap();
+        let face = Plane {
+            pixels: &pixels,
+            outline: &visible_outline,
+            px_mm: 1.0,
+            rect: &rect,
+        };
+        let got = partly_hidden(&face, &seen, 25.0).expect("placed");
+        let e =
+            (got.square.centre[0] - truth.centre[0]).hypot(got.square.centre[1] - truth.centre[1]);
+        assert!(e < 0.8, "{:?} is {e:.2} mm off", got.square);
+        assert!((got.hidden - 0.2).abs() < 0.05, "hidden {}", got.hidden);
+        // A 50 × 25 face is no square partly hidden: half of it lies outside any 25 mm square.
+        let long = [0.0, 25.0].map(|x| Square {
+            centre: [x, 0.0],
+            yaw: 0.0,
+        });
+        let (pixels, outline) = face_of(&long, 25.0);
+        let rect = fit_rect(&outline).unwrap();
+        let face = Plane {
+            pixels: &pixels,
+            outline: &outline,
+            px_mm: 1.0,
+            rect: &rect,
+        };
+        assert!(partly_hidden(&face, &outline, 25.0).is_none());
     }
 
     #[test]
