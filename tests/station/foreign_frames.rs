@@ -10,7 +10,7 @@
 //! rectangle as an arch is: reported as "one piece … or two … with no seam"), small cubes with a
 //! large one beside them on the camera's side (part of their top hidden), lines at a 45 mm
 //! pitch, and upright bars with a small cube's top (60 and 63 mm tall) that must not be taken for
-//! blocks. The detector gets the true camera pose (this is about blocks, not
+//! blocks, and a brown cube (no colour of the palette: refused with its hue named). The detector gets the true camera pose (this is about blocks, not
 //! calibration) and the workcell's own `[vision]` and `[cubes]`.
 
 use crate::common;
@@ -65,6 +65,9 @@ const PAINTS: [(&str, [f64; 3]); 6] = [
     ("blue", [28.0, 72.0, 186.0]),
     ("purple", [104.0, 48.0, 146.0]),
 ];
+
+/// A paint of none of the palette's colours: a brown cube.
+const BROWN: [f64; 3] = [118.0, 70.0, 38.0];
 
 impl Cube {
     fn top(&self) -> f64 {
@@ -276,6 +279,24 @@ fn layout(
             });
         }
     }
+    if kind % 4 == 1 {
+        // A brown cube, of no colour of the palette (orange's hue at about half its value).
+        for _ in 0..200 {
+            let (x, y) = (rng.range(80.0, 340.0), rng.range(-300.0, 300.0));
+            if free(&cubes, x, y, large * 0.71) {
+                cubes.push(Cube {
+                    colour: "brown",
+                    paint: BROWN,
+                    side: if rng.next() < 0.5 { large } else { small },
+                    base: [x, y, 0.0],
+                    yaw: rng.range(0.0, 1.5),
+                    tall: 0.0,
+                    flush: false,
+                });
+                break;
+            }
+        }
+    }
     if kind % 4 == 2 {
         // Touching pairs: gap 0–7 mm, side by side along a common yaw.
         for _ in 0..2 {
@@ -478,7 +499,7 @@ fn blocks_on_frames_from_an_independent_ray_caster() {
     };
     let scenes: usize = if common::full() { 28 } else { 8 };
     let (mut truth_n, mut right, mut false_n) = (0usize, 0usize, 0usize);
-    let (mut flush_pairs, mut hidden_n) = (0usize, 0usize);
+    let (mut flush_pairs, mut hidden_n, mut browns) = (0usize, 0usize, 0usize);
     let mut centre = Vec::new();
     let mut misses = Vec::new();
     for i in 0..scenes {
@@ -510,7 +531,7 @@ fn blocks_on_frames_from_an_independent_ray_caster() {
         // The blocks' tops (a bar is not a block: a detection there is a false block).
         let tops: Vec<&Cube> = cubes
             .iter()
-            .filter(|c| c.tall == 0.0 && !c.flush)
+            .filter(|c| c.tall == 0.0 && !c.flush && c.colour != "brown")
             .filter(|c| {
                 !cubes.iter().any(|o| {
                     (o.base[2] - c.top()).abs() < 0.5
@@ -536,6 +557,27 @@ fn blocks_on_frames_from_an_independent_ray_caster() {
                 misses.push(format!(
                     "scene {i} σ {sigma}: a flush pair at ({:.0}, {:.0}) is not reported as one piece or two",
                     mid[0], mid[1]
+                ));
+            }
+        }
+        for c in cubes.iter().filter(|c| c.colour == "brown") {
+            browns += 1;
+            let said = found.iter().any(|d| {
+                (d.centre[0] - c.base[0]).hypot(d.centre[1] - c.base[1]) < 10.0
+                    && d.distractor
+                        .as_deref()
+                        .is_some_and(|r| r.contains("no colour of the palette: hue"))
+            });
+            if !said {
+                misses.push(format!(
+                    "scene {i} σ {sigma}: the brown cube at ({:.0}, {:.0}) is not refused by its colour: {:?}",
+                    c.base[0],
+                    c.base[1],
+                    found
+                        .iter()
+                        .filter(|d| (d.centre[0] - c.base[0]).hypot(d.centre[1] - c.base[1]) < 20.0)
+                        .map(|d| (d.colour.clone(), d.size.clone(), d.distractor.clone()))
+                        .collect::<Vec<_>>()
                 ));
             }
         }
@@ -603,7 +645,7 @@ fn blocks_on_frames_from_an_independent_ray_caster() {
     let mean = centre.iter().sum::<f64>() / centre.len().max(1) as f64;
     let max = centre.iter().copied().fold(0.0, f64::max);
     eprintln!(
-        "independent caster, {scenes} scenes: {right}/{truth_n} right, {false_n} false, centre mean {mean:.2} max {max:.2} mm; {flush_pairs} flush pairs, {hidden_n} partly hidden"
+        "independent caster, {scenes} scenes: {right}/{truth_n} right, {false_n} false, centre mean {mean:.2} max {max:.2} mm; {flush_pairs} flush pairs, {hidden_n} partly hidden, {browns} brown cubes"
     );
     for m in &misses {
         eprintln!("  {m}");
@@ -613,7 +655,10 @@ fn blocks_on_frames_from_an_independent_ray_caster() {
         "{right}/{truth_n}: {misses:#?}"
     );
     assert_eq!(false_n, 0, "{misses:#?}");
-    let unsaid = misses.iter().filter(|m| m.contains("flush pair")).count();
+    let unsaid = misses
+        .iter()
+        .filter(|m| m.contains("flush pair") || m.contains("brown cube"))
+        .count();
     assert_eq!(unsaid, 0, "{misses:#?}");
     assert!(max < 2.0, "centre max {max} mm");
 }

@@ -69,6 +69,8 @@ pub(super) struct ColourTable {
     pub(super) hue: [f64; 2],
     pub(super) s_min: f64,
     pub(super) v_min: f64,
+    #[serde(default)]
+    pub(super) white_min: f64,
 }
 
 #[derive(Debug, Deserialize)]

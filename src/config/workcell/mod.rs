@@ -25,6 +25,9 @@ pub struct ColourRange {
     pub s_min: f64,
     /// Least value.
     pub v_min: f64,
+    /// Least median value of a block's top as a share of the board's white near it (0 for
+    /// none): a paint of the colour's hue but darker (brown for orange) is not the colour.
+    pub white_min: f64,
 }
 
 impl ColourRange {

@@ -234,11 +234,21 @@ fn parse_vision(v: &VisionTable, cubes: Cubes, err: &Invalid) -> Result<BlockVis
                 format!("s_min {} and v_min {} must be 0–255", c.s_min, c.v_min),
             ));
         }
+        if !(0.0..=2.0).contains(&c.white_min) {
+            return Err(err(
+                &format!("{key}.white_min"),
+                format!(
+                    "{}: the least value as a share of the board's white is 0–2 (0: none)",
+                    c.white_min
+                ),
+            ));
+        }
         colours.push(ColourRange {
             colour,
             hue: c.hue,
             s_min: c.s_min,
             v_min: c.v_min,
+            white_min: c.white_min,
         });
     }
     colours.sort_by_key(|c| c.colour);

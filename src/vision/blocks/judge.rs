@@ -5,7 +5,7 @@ use super::apart::{Apart, hidden_part, take_apart};
 use super::measure::{Measured, measure, outline_limit};
 use super::shape::{Rect, hull_fill, inside};
 use super::stacks::{blocks_under, nearest_stack, off_stack};
-use super::{BlockDetection, Look, faces::Face, pixels::hsv};
+use super::{BlockDetection, Look, faces::Face};
 use crate::camera::model::on_plane;
 use crate::config::pieces::Cubes;
 use crate::config::workcell::BlockVision;
@@ -28,6 +28,11 @@ pub(super) fn judge(
             .matching(m.mean, SIDE_TOLERANCE_MM)
             .map(|c| (c.name().to_string(), cubes.side(c)));
         let covered = covered_by(&placed, &m.rect, f.level);
+        // A face of a colour's hue but darker than its paint is no block of any size.
+        if let Some(why) = look.too_dark(f) {
+            placed.push(detection(look.cfg, f, m, None, covered, Some(why)));
+            continue;
+        }
         let distractor = if covered {
             None
         } else {
@@ -293,8 +298,7 @@ pub(super) fn distractor_of(
     let mut pts = Vec::new();
     for (j, &(u, v)) in region.iter().enumerate() {
         let i = v as usize * look.frame.width + u as usize;
-        let (h, s, val) = hsv(&look.frame.rgb[3 * i..3 * i + 3]);
-        if let Some(k) = look.cfg.colours.iter().position(|c| c.contains(h, s, val)) {
+        if let Some((k, _)) = look.colour_of(i) {
             votes[k] += 1;
         }
         if zs[j].is_finite()

@@ -38,6 +38,7 @@ mod pixels;
 mod shape;
 mod split;
 mod stacks;
+mod white;
 
 use super::error::VisionError;
 use crate::camera::Frame;
@@ -49,6 +50,7 @@ use faces::Scratch;
 use judge::{OCCLUSION_PX, distractor_of, judge, mark_grabbable, outline_near};
 pub(crate) use pixels::heights;
 use pixels::{components, hsv, median3, raised_mask};
+use white::BoardWhite;
 
 /// One detected block (or distractor), in world coordinates.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -117,6 +119,24 @@ pub fn mask_image(
     Ok(out)
 }
 
+/// The mean hue (OpenCV's 0–180, as a direction: red's hues wrap through 0) and the median
+/// saturation of HSV pixels `px`.
+fn hue_and_saturation(px: &[(f64, f64, f64)]) -> (f64, f64) {
+    let (sy, sx) = px.iter().fold((0.0, 0.0), |(y, x), p| {
+        let a = (p.0 * 2.0).to_radians();
+        (y + a.sin(), x + a.cos())
+    });
+    let hue = (f64::atan2(sy, sx).to_degrees() / 2.0).rem_euclid(180.0);
+    let mut s: Vec<f64> = px.iter().map(|p| p.1).collect();
+    s.sort_by(f64::total_cmp);
+    (hue, s.get(s.len() / 2).copied().unwrap_or(0.0))
+}
+
+/// Pixels this close to the board (mm) are the board, for its white: half of what is raised.
+fn board_mm(cfg: &BlockVision) -> f32 {
+    (cfg.min_height_mm / 2.0) as f32
+}
+
 /// Detects blocks in `frame` given the calibration `pose` and the depth correction; what the
 /// arm's mask covers is left out (and what may go on behind it is marked occluded).
 pub fn detect(
@@ -143,6 +163,7 @@ pub fn detect(
         }
     }
     let raised = raised_mask(&heights, w, h, cfg.min_height_mm)?;
+    let white = BoardWhite::measure(&frame.rgb, &heights, (w, h), board_mm(cfg));
     // The smallest face worth a look: a quarter of a small block's top at the far edge.
     let footprint = frame.intrinsics.fx / pose.position().z.max(1.0);
     let min_face_px = ((cfg.cubes.small_mm * footprint).powi(2) * 0.25) as usize;
@@ -152,6 +173,7 @@ pub fn detect(
         cfg,
         arm,
         heights,
+        white,
         footprint,
         min_face_px,
         corrected: corr.is_some(),
@@ -174,6 +196,8 @@ struct Look<'a> {
     arm: Option<&'a ArmMask>,
     /// Height above the board per pixel (mm; NaN without depth or under the arm's mask).
     heights: Vec<f32>,
+    /// The board's white near each pixel, that colours are measured against.
+    white: BoardWhite,
     /// Pixels per mm on the board at the camera's height.
     footprint: f64,
     /// The fewest pixels a face may have.
@@ -193,6 +217,78 @@ impl Look<'_> {
             .iter()
             .position(|c| c.contains(hh, s, v))
             .map(|k| (k, v))
+    }
+
+    /// Why face `f` is of no colour of the palette though its pixels have a colour's hue: its
+    /// median value is under the colour's `white_min` share of the board's white near it (a
+    /// brown cube has orange's hue at about half orange's value), or None.
+    fn too_dark(&self, f: &faces::Face) -> Option<String> {
+        let c = self.cfg.colours.get(f.colour)?;
+        let (mu, mv) = f.pixels[f.pixels.len() / 2];
+        let white = self.white.at(mv as usize * self.frame.width + mu as usize);
+        let share = f.value / white.max(1.0);
+        (share < c.white_min).then(|| {
+            let px: Vec<(f64, f64, f64)> = f
+                .pixels
+                .iter()
+                .map(|&(u, v)| {
+                    let i = v as usize * self.frame.width + u as usize;
+                    hsv(&self.frame.rgb[3 * i..3 * i + 3])
+                })
+                .collect();
+            let (hue, sat) = hue_and_saturation(&px);
+            format!(
+                "its top is no colour of the palette: hue {hue:.0} (OpenCV's 0–180), saturation {sat:.0}, value {:.0} ({:.0} % of the board's white near it; {} is at least {:.0} %): a darker paint of {}'s hue (brown?)",
+                f.value,
+                100.0 * share,
+                c.colour.name(),
+                100.0 * c.white_min,
+                c.colour.name()
+            )
+        })
+    }
+
+    /// Why a region with no block face is none: its flat top, when it has one, is of no colour
+    /// of the palette (named by its hue, saturation and value beside the board's white), or it
+    /// has no flat top.
+    fn no_face(&self, idx: &[usize], zs: &[f32]) -> String {
+        let tol = self.cfg.face_tolerance_mm;
+        let Some(&level) = faces::face_levels(zs, tol, self.min_face_px).first() else {
+            return "no flat top face".into();
+        };
+        let band: Vec<usize> = idx
+            .iter()
+            .zip(zs)
+            .filter(|(_, z)| (f64::from(**z) - level).abs() <= tol)
+            .map(|(i, _)| *i)
+            .collect();
+        let coloured = band
+            .iter()
+            .filter(|&&i| self.colour_of(i).is_some())
+            .count();
+        if band.is_empty() || coloured * 2 > band.len() {
+            return "no flat top face".into();
+        }
+        let median = |mut v: Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v.get(v.len() / 2).copied().unwrap_or(0.0)
+        };
+        let px: Vec<(f64, f64, f64)> = band
+            .iter()
+            .map(|&i| hsv(&self.frame.rgb[3 * i..3 * i + 3]))
+            .collect();
+        let (hue, s) = hue_and_saturation(&px);
+        let v = median(px.iter().map(|p| p.2).collect());
+        let white = median(band.iter().map(|&i| self.white.at(i)).collect());
+        if s < 60.0 {
+            return format!(
+                "its top, {level:.0} mm above the board, is white, grey or black (saturation {s:.0} of 255): no colour of the palette"
+            );
+        }
+        format!(
+            "its top, {level:.0} mm above the board, is no colour of the palette: hue {hue:.0} (OpenCV's 0–180), saturation {s:.0}, value {v:.0} ({:.0} % of the board's white near it): a darker or paler paint than the palette's (brown for orange?)",
+            100.0 * v / white.max(1.0)
+        )
     }
 
     /// The pixels regions are made of: the raised ones, and those without depth (not under the
@@ -238,7 +334,12 @@ impl Look<'_> {
         judge(self, &faces, out)?;
         if out.len() == before {
             // Something rises above the board but has no flat top: a distractor.
-            out.push(distractor_of(self, region, &zs, "no flat top face"));
+            out.push(distractor_of(
+                self,
+                region,
+                &zs,
+                &self.no_face(&region_idx, &zs),
+            ));
         }
         // Of such a region, what may be cut by the arm is a detection whose outline (its top
         // face's rectangle, or a distractor's hull) comes within reach of the mask: a tower's
