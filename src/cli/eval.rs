@@ -90,9 +90,11 @@ fn run_sweep(a: &EvalArgs, w: &crate::config::workcell::Workcell) -> anyhow::Res
         anyhow::bail!("--sigmas {:?}: depth σ values in mm from 0 to 50", a.sigmas);
     }
     let started = std::time::Instant::now();
-    let cells = crate::vision::evaluate::sweep(w, &a.sigmas, a.scenes, a.seed, a.distractors)
+    let sweep = crate::vision::evaluate::sweep(w, &a.sigmas, a.scenes, a.seed, a.distractors)
         .map_err(anyhow::Error::msg)?;
-    let failed = print_sweep_table(&cells);
+    let cells = &sweep.cells;
+    let failed = print_sweep_table(cells);
+    print_layout_table(&sweep.layouts);
     let cols: Vec<String> = crate::vision::evaluate::Edges::ALL
         .iter()
         .flat_map(|e| {
@@ -136,13 +138,18 @@ fn run_sweep(a: &EvalArgs, w: &crate::config::workcell::Workcell) -> anyhow::Res
     write_stamped(
         &a.png.with_extension("json"),
         a,
-        serde_json::json!({ "scenes_per_cell": a.scenes, "cells": table, "requirement_met": failed.is_empty() }),
+        serde_json::json!({
+            "scenes_per_cell": a.scenes,
+            "cells": table,
+            "layouts": layout_json(&sweep.layouts),
+            "requirement_met": failed.is_empty(),
+        }),
     )?;
     println!(
         "\n{} cells, {} scenes each (+{} hard layouts), {:.1} s; heat map {}",
         cells.len(),
         a.scenes,
-        crate::vision::evaluate::hard_scenes(w).map_or(0, |h| h.len()),
+        sweep.layouts.len() - usize::from(a.scenes > 0),
         started.elapsed().as_secs_f64(),
         a.png.display()
     );
@@ -197,6 +204,45 @@ fn print_sweep_table(cells: &[crate::vision::evaluate::SweepCell]) -> Vec<String
         }
     }
     failed
+}
+
+/// Each layout over every cell: the random scenes together, then each hard layout by name.
+fn print_layout_table(layouts: &[crate::vision::evaluate::LayoutScore]) {
+    println!(
+        "\n{:<32} {:>7} {:>8} {:>6} {:>10}  {:<24} worst cell",
+        "layout (over every cell)", "blocks", "right %", "false", "centre max", "(in cell)"
+    );
+    for l in layouts {
+        let worst = l
+            .worst
+            .as_ref()
+            .map(|(cell, _)| cell.as_str())
+            .unwrap_or("none: every block in every cell");
+        println!(
+            "{:<32} {:>7} {:>8.1} {:>6} {:>7.2} mm  {:<24} {worst}",
+            l.name,
+            l.blocks,
+            l.right_percent(),
+            l.false_blocks,
+            l.centre_max,
+            l.centre_cell
+        );
+    }
+}
+
+/// The layouts' totals for the sweep's JSON.
+fn layout_json(layouts: &[crate::vision::evaluate::LayoutScore]) -> Vec<serde_json::Value> {
+    layouts
+        .iter()
+        .map(|l| {
+            serde_json::json!({
+                "name": l.name, "blocks": l.blocks, "right": l.right,
+                "false_blocks": l.false_blocks, "centre_max_mm": l.centre_max,
+                "centre_max_cell": l.centre_cell,
+                "worst_cell": l.worst.as_ref().map(|w| w.0.clone()),
+            })
+        })
+        .collect()
 }
 
 fn stats(v: &[f64]) -> (f64, f64) {

@@ -453,7 +453,7 @@ impl SweepCell {
 /// a small block 5 mm beside each tag, a block 3 mm inside each edge of the board and a 3-high
 /// stack; two 60 mm bars beside small cubes stacked on large ones; rows of 2–6 touching blocks
 /// at gaps of 0–3 mm ([`touching_rows`]).
-pub fn hard_scenes(w: &Workcell) -> Result<Vec<Vec<Piece>>, crate::sim::world::WorldError> {
+pub fn hard_scenes(w: &Workcell) -> Result<Vec<HardLayout>, crate::sim::world::WorldError> {
     use crate::config::pieces::Colour;
     let (l, s) = (w.cubes.large_mm, w.cubes.small_mm);
     let cube = |c: Colour, side: f64, x: f64, y: f64| Piece::cube(c, side, [x, y, 0.0], 0.0);
@@ -515,13 +515,84 @@ pub fn hard_scenes(w: &Workcell) -> Result<Vec<Vec<Piece>>, crate::sim::world::W
         Piece::cube(Colour::Orange, s, [331.0, 91.0, l], 0.0),
         Piece::cube(Colour::Red, s, [331.0, 91.0, l + s], 0.1),
     ];
-    let mut layouts = vec![line, touching, edges, not_blocks];
+    let named = |name: &str, pieces: Vec<Piece>| HardLayout {
+        name: name.to_string(),
+        pieces,
+    };
+    let mut layouts = vec![
+        named("a line at a 45 mm pitch", line),
+        named("touching, two colours", touching),
+        named("beside tags, at edges, 3 high", edges),
+        named("bars beside stacks", not_blocks),
+    ];
     // Rows of 2–6 touching blocks, most of one colour, 0, 1, 2 and 3 mm apart.
     let tags: Vec<[f64; 2]> = w.tags.iter().map(|t| t.centre).collect();
     for (k, gap) in [0.0, 1.0, 2.0, 3.0].into_iter().enumerate() {
-        layouts.push(touching_rows(&w.cubes, gap, &tags, 40 + k as u64)?);
+        let rows = touching_rows(&w.cubes, gap, &tags, 40 + k as u64)?;
+        layouts.push(named(&format!("rows touching, {gap} mm apart"), rows));
     }
+    layouts.push(named("beside a taller block", beside_taller(w)));
     Ok(layouts)
+}
+
+/// One of the sweep's hard layouts and its name in the table.
+#[derive(Clone, Debug)]
+pub struct HardLayout {
+    /// What it holds, for the table.
+    pub name: String,
+    /// Its pieces.
+    pub pieces: Vec<Piece>,
+}
+
+/// One layout (a hard one, or the random scenes together) over every cell of a sweep.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LayoutScore {
+    /// The layout's name.
+    pub name: String,
+    /// Visible blocks, summed over the cells.
+    pub blocks: usize,
+    /// Found with the right colour and size.
+    pub right: usize,
+    /// False blocks (a non-block reported as a block counts).
+    pub false_blocks: usize,
+    /// The largest centre error of a found block (mm).
+    pub centre_max: f64,
+    /// The cell where it did worst (fewest right, then most false), and its right % less its
+    /// false blocks; None while every cell found every block and no false one.
+    pub worst: Option<(String, f64)>,
+    /// The cell of the largest centre error.
+    pub centre_cell: String,
+}
+
+impl LayoutScore {
+    /// Found with the right colour and size (% of the visible ones, over every cell).
+    pub fn right_percent(&self) -> f64 {
+        100.0 * self.right as f64 / self.blocks.max(1) as f64
+    }
+
+    fn add(&mut self, cell: &str, s: &SceneScore) {
+        self.blocks += s.blocks;
+        self.right += s.right;
+        self.false_blocks += s.false_count();
+        let centre = s.centre_err.iter().copied().fold(0.0, f64::max);
+        if centre > self.centre_max {
+            self.centre_max = centre;
+            self.centre_cell = cell.to_string();
+        }
+        let here = 100.0 * s.right as f64 / s.blocks.max(1) as f64 - s.false_count() as f64;
+        if here < 100.0 && self.worst.as_ref().is_none_or(|(_, w)| here < *w) {
+            self.worst = Some((cell.to_string(), here));
+        }
+    }
+}
+
+/// A sweep's outcome: its cells, and each layout over all of them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sweep {
+    /// One per σ × edges × light.
+    pub cells: Vec<SweepCell>,
+    /// The random scenes together, then each hard layout.
+    pub layouts: Vec<LayoutScore>,
 }
 
 /// Small blocks with a large one beside them on the camera's side, 0, 0.5, 1 and 2 mm apart
@@ -563,56 +634,87 @@ pub fn sweep(
     scenes: usize,
     seed: u64,
     distractors: usize,
-) -> Result<Vec<SweepCell>, VisionError> {
+) -> Result<Sweep, VisionError> {
     let spec = eval_spec(w, distractors);
-    let mut layouts: Vec<Vec<Piece>> = (0..scenes as u64)
-        .map(|i| generate(&spec, seed + i))
+    let mut layouts: Vec<(usize, Vec<Piece>)> = (0..scenes as u64)
+        .map(|i| generate(&spec, seed + i).map(|p| (0, p)))
         .collect::<Result<_, _>>()
         .map_err(|e| VisionError::Input(e.to_string()))?;
-    layouts.extend(hard_scenes(w).map_err(|e| VisionError::Input(e.to_string()))?);
-    let mut rigs: Vec<SceneRig> = layouts
+    let hard = hard_scenes(w).map_err(|e| VisionError::Input(e.to_string()))?;
+    let mut scores: Vec<LayoutScore> = std::iter::once("random scenes".to_string())
+        .chain(hard.iter().map(|h| h.name.clone()))
+        .map(|name| LayoutScore {
+            name,
+            ..LayoutScore::default()
+        })
+        .collect();
+    layouts.extend(hard.into_iter().enumerate().map(|(k, h)| (k + 1, h.pieces)));
+    let mut rigs: Vec<(usize, SceneRig)> = layouts
         .into_iter()
-        .map(|pieces| SceneRig::new(w, pieces))
+        .map(|(named, pieces)| SceneRig::new(w, pieces).map(|r| (named, r)))
         .collect::<Result<_, _>>()?;
-    let mut out = Vec::new();
+    let mut cells = Vec::new();
     for &sigma in sigmas {
         for edges in Edges::ALL {
             for light in Light::ALL {
-                let mut cell_w = w.clone();
-                cell_w.noise.depth_sigma_1m = sigma;
-                edges.apply(&mut cell_w.noise);
-                light.apply(&mut cell_w.noise);
-                let mut c = SweepCell {
-                    sigma,
-                    edges,
-                    light,
-                    blocks: 0,
-                    found: 0,
-                    right: 0,
-                    false_blocks: 0,
-                    centre: (0.0, 0.0),
-                    yaw_max: 0.0,
-                    top_max: 0.0,
-                };
-                let mut errs = Vec::new();
-                for (k, rig) in rigs.iter_mut().enumerate() {
-                    let (s, _, _) = rig.run(&cell_w, seed + k as u64)?;
-                    c.blocks += s.blocks;
-                    c.found += s.found;
-                    c.right += s.right;
-                    c.false_blocks += s.false_count();
-                    errs.extend(s.centre_err.iter().copied());
-                    c.yaw_max = s.yaw_err.iter().copied().fold(c.yaw_max, f64::max);
-                    c.top_max = s.top_err.iter().map(|e| e.abs()).fold(c.top_max, f64::max);
-                }
-                let n = errs.len().max(1) as f64;
-                c.centre = (
-                    errs.iter().sum::<f64>() / n,
-                    errs.iter().copied().fold(0.0, f64::max),
-                );
-                out.push(c);
+                let c = sweep_cell(w, (sigma, edges, light), &mut rigs, seed, &mut scores)?;
+                cells.push(c);
             }
         }
     }
-    Ok(out)
+    if scenes == 0 {
+        scores.remove(0);
+    }
+    Ok(Sweep {
+        cells,
+        layouts: scores,
+    })
+}
+
+/// One cell of the sweep over every rig (its layout's index into `scores`, which each scene's
+/// outcome is added to).
+fn sweep_cell(
+    w: &Workcell,
+    (sigma, edges, light): (f64, Edges, Light),
+    rigs: &mut [(usize, SceneRig)],
+    seed: u64,
+    scores: &mut [LayoutScore],
+) -> Result<SweepCell, VisionError> {
+    let mut cell_w = w.clone();
+    cell_w.noise.depth_sigma_1m = sigma;
+    edges.apply(&mut cell_w.noise);
+    light.apply(&mut cell_w.noise);
+    let mut c = SweepCell {
+        sigma,
+        edges,
+        light,
+        blocks: 0,
+        found: 0,
+        right: 0,
+        false_blocks: 0,
+        centre: (0.0, 0.0),
+        yaw_max: 0.0,
+        top_max: 0.0,
+    };
+    let name = format!("σ {sigma} {} {}", edges.name(), light.name());
+    let mut errs = Vec::new();
+    for (k, (named, rig)) in rigs.iter_mut().enumerate() {
+        let (s, _, _) = rig.run(&cell_w, seed + k as u64)?;
+        c.blocks += s.blocks;
+        c.found += s.found;
+        c.right += s.right;
+        c.false_blocks += s.false_count();
+        errs.extend(s.centre_err.iter().copied());
+        c.yaw_max = s.yaw_err.iter().copied().fold(c.yaw_max, f64::max);
+        c.top_max = s.top_err.iter().map(|e| e.abs()).fold(c.top_max, f64::max);
+        if let Some(score) = scores.get_mut(*named) {
+            score.add(&name, &s);
+        }
+    }
+    let n = errs.len().max(1) as f64;
+    c.centre = (
+        errs.iter().sum::<f64>() / n,
+        errs.iter().copied().fold(0.0, f64::max),
+    );
+    Ok(c)
 }

@@ -168,8 +168,32 @@ fn the_sweep_over_noise_edges_and_lighting_meets_the_requirement() {
     } else {
         (vec![1.0, 2.0], 1)
     };
-    let cells = armlab::vision::evaluate::sweep(&w, &sigmas, scenes, 11, 2).unwrap();
+    let sweep = armlab::vision::evaluate::sweep(&w, &sigmas, scenes, 11, 2).unwrap();
+    let cells = &sweep.cells;
     assert_eq!(cells.len(), sigmas.len() * 12);
+    // Each layout by name, over every cell: ≥ 99 % right (every block up to σ 2), none false.
+    let names: Vec<&str> = sweep.layouts.iter().map(|l| l.name.as_str()).collect();
+    assert!(
+        names.contains(&"rows touching, 0 mm apart") && names.contains(&"beside a taller block"),
+        "{names:?}"
+    );
+    // Centres: 2 mm up to σ 2; at σ 3 the middle of a row and a partly hidden block's (from
+    // the sides that show) come out up to 2.3 and 3.9 mm off.
+    let centre_limit = if full { 4.0 } else { 2.0 };
+    for l in &sweep.layouts {
+        assert!(
+            l.right_percent() >= if full { 99.0 } else { 100.0 }
+                && l.false_blocks == 0
+                && l.centre_max <= centre_limit,
+            "{}: {} of {} right, {} false, centre max {:.2} mm (worst {:?})",
+            l.name,
+            l.right,
+            l.blocks,
+            l.false_blocks,
+            l.centre_max,
+            l.worst
+        );
+    }
     // The grid here stops at σ 3 mm, where the requirement still asks for 95 %.
     let bad: Vec<String> = cells
         .iter()

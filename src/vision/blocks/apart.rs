@@ -86,8 +86,13 @@ pub(super) fn take_apart(look: &Look, f: &Face, m: &Measured) -> Result<Apart, V
 /// dark groove, a gap shows the walls below.
 const SEAM_DARKER: f64 = 0.85;
 
-/// Whether the seam between two squares of face `f` shows in the image: at most of the
-/// places along it, a pixel within 1 mm of its midline differs from the face.
+/// The share of the places along a seam where it must show: the simulator's flush cubes show
+/// theirs at 59–70 % of them (a pixel across the groove is only partly dark), its arches at
+/// none (0 of 61 in every scene of the tests).
+const SEAM_SHOWN: f64 = 0.35;
+
+/// Whether the seam between two squares of face `f` shows in the image: at [`SEAM_SHOWN`] of
+/// the places along it, a pixel within 2 mm of its midline differs from the face.
 fn seam_shows(look: &Look, f: &Face, pair: &[Square; 2], side: f64) -> bool {
     let groups = seam_points(pair, side);
     let differs = |p: &[f64; 2]| {
@@ -107,7 +112,7 @@ fn seam_shows(look: &Look, f: &Face, pair: &[Square; 2], side: f64) -> bool {
             .is_none_or(|(k, val)| k != f.colour || val < SEAM_DARKER * f.value)
     };
     let seen = groups.iter().filter(|g| g.iter().any(differs)).count();
-    seen * 5 >= groups.len() * 3
+    seen as f64 >= SEAM_SHOWN * groups.len() as f64
 }
 
 /// One square of a face taken apart, as [`measure`] would have measured it alone.

@@ -12,9 +12,10 @@ const MAX_SQUARES: usize = 8;
 
 /// How many cube tops a face's area may be short of, or over, a whole number of them (in
 /// tops): the face's mask loses the rim of each top (a rounded edge, darker, and pixel centres
-/// half a pixel inside the edge: half a small top over a row of five), and a gap of up to 3 mm
-/// bridged by mixed pixels adds a tenth of a small top per seam.
-const AREA_SHORT: f64 = 0.6;
+/// half a pixel inside the edge: half a small top over a row of five; 0.61 with mixed pixels at
+/// σ 2.5 mm), and a gap of up to 3 mm bridged by mixed pixels adds a tenth of a small top per
+/// seam. A count too high leaves a square unfilled, which the fill test refuses.
+const AREA_SHORT: f64 = 0.8;
 const AREA_OVER: f64 = 0.3;
 
 /// Rounds of "each square's share of the face, then each square fitted to its share".
@@ -441,9 +442,10 @@ pub(super) fn flush_pair(squares: &[Square], side: f64) -> Option<[Square; 2]> {
     (turn < FLUSH_YAW && (along - side).abs() < FLUSH_MM && across < FLUSH_MM).then_some([*a, *b])
 }
 
-/// Across the seam between two squares side by side (side `side`, mm): groups of five points
-/// 1 mm either side of the midline, every half millimetre along its middle 80 % (mm).
-pub(super) fn seam_points(pair: &[Square; 2], side: f64) -> Vec<[[f64; 2]; 5]> {
+/// Across the seam between two squares side by side (side `side`, mm): groups of nine points
+/// to 2 mm either side of the midline (the squares' fit can put it a millimetre or two off in
+/// depth noise), every half millimetre along its middle 80 % (mm).
+pub(super) fn seam_points(pair: &[Square; 2], side: f64) -> Vec<[[f64; 2]; 9]> {
     let [a, b] = pair;
     let mid = [
         (a.centre[0] + b.centre[0]) / 2.0,
@@ -456,7 +458,7 @@ pub(super) fn seam_points(pair: &[Square; 2], side: f64) -> Vec<[[f64; 2]; 5]> {
     (-steps / 2..=steps / 2)
         .map(|i| {
             let along = 0.5 * i as f64;
-            [-1.0, -0.5, 0.0, 0.5, 1.0].map(|off| {
+            [-2.0, -1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0].map(|off| {
                 [
                     mid[0] + t[0] * along + n[0] * off,
                     mid[1] + t[1] * along + n[1] * off,
@@ -571,7 +573,7 @@ mod tests {
             let seam = seam_points(&flush, 38.0);
             assert_eq!(seam.len(), 61);
             // The seam's middle point lies half way between the two centres.
-            let m = seam[30][2];
+            let m = seam[30][4];
             let want = [
                 (pair[0].centre[0] + pair[1].centre[0]) / 2.0,
                 (pair[0].centre[1] + pair[1].centre[1]) / 2.0,
