@@ -26,33 +26,7 @@ pub(super) enum Apart {
 /// Face `f` (measured as `m`) taken apart into the touching cubes it is: a row or a cluster of
 /// one cube size (a size whose stack ends at the face's level, once depths are corrected).
 pub(super) fn take_apart(look: &Look, f: &Face, m: &Measured) -> Result<Apart, VisionError> {
-    let cubes = &look.cfg.cubes;
-    let pixels: Vec<[f64; 2]> = f
-        .pixels
-        .iter()
-        .filter_map(|&(u, v)| {
-            on_plane(
-                &look.frame.intrinsics,
-                look.pose,
-                u as f64,
-                v as f64,
-                f.level,
-            )
-        })
-        .collect();
-    let plane = Plane {
-        pixels: &pixels,
-        outline: &m.pts,
-        px_mm: m.px_mm,
-        rect: &m.rect,
-    };
-    let limit = outline_limit(f.noise_mm, m.px_mm);
-    let best = [cubes.large_mm, cubes.small_mm]
-        .into_iter()
-        .filter(|&side| !look.corrected || off_stack(cubes, f.level, side).is_none())
-        .filter_map(|side| split(&plane, side).map(|s| (s, side)))
-        .filter(|(s, _)| s.rms <= limit)
-        .min_by(|a, b| a.0.rms.total_cmp(&b.0.rms));
+    let best = best_fit(look, f, m, split, |s| s.rms);
     let Some((found, side)) = best else {
         return Ok(Apart::No);
     };
@@ -199,35 +173,65 @@ pub(super) fn hidden_part(
     if (f.outline.len() - shown.len()) * 20 < f.outline.len() {
         return Ok(None);
     }
-    let on = |&(u, v): &(u32, u32)| {
-        on_plane(
-            &look.frame.intrinsics,
-            look.pose,
-            u as f64,
-            v as f64,
-            f.level,
-        )
-    };
-    let seen: Vec<[f64; 2]> = shown.iter().filter_map(on).collect();
-    let pixels: Vec<[f64; 2]> = f.pixels.iter().filter_map(on).collect();
-    let plane = Plane {
-        pixels: &pixels,
-        outline: &m.pts,
-        px_mm: m.px_mm,
-        rect: &m.rect,
-    };
-    let cubes = &look.cfg.cubes;
-    let limit = outline_limit(f.noise_mm, m.px_mm);
-    let best = [cubes.large_mm, cubes.small_mm]
-        .into_iter()
-        .filter(|&side| !look.corrected || off_stack(cubes, f.level, side).is_none())
-        .filter_map(|side| partly_hidden(&plane, &seen, side).map(|p| (p, side)))
-        .filter(|(p, _)| p.rms <= limit)
-        .min_by(|a, b| a.0.rms.total_cmp(&b.0.rms));
+    let seen = on_face_plane(look, f, &shown);
+    let best = best_fit(
+        look,
+        f,
+        m,
+        |plane, side| partly_hidden(plane, &seen, side),
+        |p| p.rms,
+    );
     // A few per cent unfilled is a whole top's chipped rim: measured as a face it is.
     let best = best.filter(|(p, _)| p.hidden >= LEAST_HIDDEN);
     Ok(best.map(|(p, side)| {
         let part = square_measured(look, f, &p.square, side, m.px_mm, p.rms, 1.0 - p.hidden);
         (part, side, p.hidden)
     }))
+}
+
+/// Pixels `px` (u, v) of face `f` put on its plane (mm).
+fn on_face_plane(look: &Look, f: &Face, px: &[(u32, u32)]) -> Vec<[f64; 2]> {
+    px.iter()
+        .filter_map(|&(u, v)| {
+            on_plane(
+                &look.frame.intrinsics,
+                look.pose,
+                u as f64,
+                v as f64,
+                f.level,
+            )
+        })
+        .collect()
+}
+
+/// Of `fit` (face `f` on its plane, measured as `m`, and a cube's side) over the sides `f` may
+/// be, the one whose `rms` is least and within what the face's noise explains, with its side.
+fn best_fit<T>(
+    look: &Look,
+    f: &Face,
+    m: &Measured,
+    fit: impl Fn(&Plane, f64) -> Option<T>,
+    rms: impl Fn(&T) -> f64,
+) -> Option<(T, f64)> {
+    let pixels = on_face_plane(look, f, &f.pixels);
+    let plane = Plane {
+        pixels: &pixels,
+        outline: &m.pts,
+        px_mm: m.px_mm,
+        rect: &m.rect,
+    };
+    let limit = outline_limit(f.noise_mm, m.px_mm);
+    sides_at(look, f)
+        .filter_map(|side| fit(&plane, side).map(|t| (t, side)))
+        .filter(|(t, _)| rms(t) <= limit)
+        .min_by(|a, b| rms(&a.0).total_cmp(&rms(&b.0)))
+}
+
+/// The cube sides face `f` may be the top of: those whose stack ends at its level, once depths
+/// are corrected (both before: raw depths can be several mm off).
+fn sides_at<'a>(look: &'a Look, f: &'a Face) -> impl Iterator<Item = f64> + 'a {
+    let cubes = &look.cfg.cubes;
+    [cubes.large_mm, cubes.small_mm]
+        .into_iter()
+        .filter(move |&side| !look.corrected || off_stack(cubes, f.level, side).is_none())
 }

@@ -493,18 +493,20 @@ mod tests {
         (pixels, outline)
     }
 
+    /// `pixels` and `outline` as a face on its plane (1 mm pixels), given to `f`.
+    fn with_plane<T>(pixels: &[[f64; 2]], outline: &[[f64; 2]], f: impl FnOnce(&Plane) -> T) -> T {
+        let rect = fit_rect(outline).unwrap();
+        f(&Plane {
+            pixels,
+            outline,
+            px_mm: 1.0,
+            rect: &rect,
+        })
+    }
+
     fn taken_apart(truth: &[Square], side: f64) -> Option<Split> {
         let (pixels, outline) = face_of(truth, side);
-        let rect = fit_rect(&outline).unwrap();
-        split(
-            &Plane {
-                pixels: &pixels,
-                outline: &outline,
-                px_mm: 1.0,
-                rect: &rect,
-            },
-            side,
-        )
+        with_plane(&pixels, &outline, |face| split(face, side))
     }
 
     fn row(k: usize, side: f64, gap: f64, yaw: f64, stagger: f64) -> Vec<Square> {
@@ -613,14 +615,10 @@ mod tests {
             .filter(|p| truth.local(*p)[0] < 6.5)
             .collect();
         let visible_outline: Vec<[f64; 2]> = outline.iter().copied().filter(shown).collect();
-        let rect = fit_rect(&visible_outline).unwrap();
-        let face = Plane {
-            pixels: &pixels,
-            outline: &visible_outline,
-            px_mm: 1.0,
-            rect: &rect,
-        };
-        let got = partly_hidden(&face, &seen, 25.0).expect("placed");
+        let got = with_plane(&pixels, &visible_outline, |face| {
+            partly_hidden(face, &seen, 25.0)
+        })
+        .expect("placed");
         let e =
             (got.square.centre[0] - truth.centre[0]).hypot(got.square.centre[1] - truth.centre[1]);
         assert!(e < 0.8, "{:?} is {e:.2} mm off", got.square);
@@ -631,14 +629,10 @@ mod tests {
             yaw: 0.0,
         });
         let (pixels, outline) = face_of(&long, 25.0);
-        let rect = fit_rect(&outline).unwrap();
-        let face = Plane {
-            pixels: &pixels,
-            outline: &outline,
-            px_mm: 1.0,
-            rect: &rect,
-        };
-        assert!(partly_hidden(&face, &outline, 25.0).is_none());
+        let got = with_plane(&pixels, &outline, |face| {
+            partly_hidden(face, &outline, 25.0)
+        });
+        assert!(got.is_none());
     }
 
     #[test]
@@ -649,14 +643,7 @@ mod tests {
             yaw: 0.0,
         });
         let (pixels, outline) = face_of(&half_over, 38.0);
-        let rect = fit_rect(&outline).unwrap();
-        let face = Plane {
-            pixels: &pixels,
-            outline: &outline,
-            px_mm: 1.0,
-            rect: &rect,
-        };
-        assert!(split(&face, 38.0).is_none());
+        assert!(with_plane(&pixels, &outline, |face| split(face, 38.0)).is_none());
         let r = (2.0 * 38.0f64.powi(2) / std::f64::consts::PI).sqrt();
         let mut disc = Vec::new();
         let mut rim = Vec::new();
@@ -672,15 +659,8 @@ mod tests {
                 }
             }
         }
-        let rect = fit_rect(&rim).unwrap();
-        let face = Plane {
-            pixels: &disc,
-            outline: &rim,
-            px_mm: 1.0,
-            rect: &rect,
-        };
         assert!(
-            split(&face, 38.0).is_none(),
+            with_plane(&disc, &rim, |face| split(face, 38.0)).is_none(),
             "a disc of two tops is no two cubes"
         );
     }
