@@ -407,7 +407,19 @@ pub(super) fn partly_hidden(face: &Plane, seen: &[[f64; 2]], side: f64) -> Optio
     if hidden > MOST_HIDDEN {
         return None;
     }
-    let mut d2: Vec<f64> = seen.iter().map(|&p| sq.outside(p, half).powi(2)).collect();
+    // The sides that show are the outline points on the square's boundary; the rest run along
+    // the taller piece (mixed pixels there did not stand high enough to be left out) and must
+    // be the fewer.
+    let band = BOUNDARY_MM.max(3.0 * face.px_mm);
+    let mut d2: Vec<f64> = seen
+        .iter()
+        .map(|&p| sq.outside(p, half))
+        .filter(|d| d.abs() <= band)
+        .map(|d| d * d)
+        .collect();
+    if (d2.len() as f64) < 0.6 * seen.len() as f64 {
+        return None;
+    }
     d2.sort_by(f64::total_cmp);
     let keep = (d2.len() * 4).div_ceil(5).clamp(1, d2.len().max(1));
     let rms = (d2.iter().take(keep).sum::<f64>() / keep as f64).sqrt();
