@@ -64,10 +64,7 @@ fn block_table(lua: &Lua, b: &BlockDetection, cubes: &Cubes) -> mlua::Result<Tab
     if !b.size.is_empty() {
         t.set("size", b.size.as_str())?;
     }
-    let class = CubeSize::ALL
-        .into_iter()
-        .find(|c| c.name() == b.size)
-        .map(|c| cubes.side(c));
+    let class = CubeSize::parse(&b.size).ok().map(|c| cubes.side(c));
     t.set("side_mm", class.unwrap_or((b.sides[0] + b.sides[1]) / 2.0))?;
     t.set("x", b.centre[0])?;
     t.set("y", b.centre[1])?;

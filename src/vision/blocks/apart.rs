@@ -138,12 +138,12 @@ pub(super) fn hidden_part(
     m: &Measured,
 ) -> Result<Option<(Measured, f64, f64)>, VisionError> {
     let (w, h) = (look.frame.width as i64, look.frame.height as i64);
-    // Something taller: pixels off the face whose heights, their own and through the 3×3
-    // median (as the faces' are), stand twice the tolerance over its level; a noisy height on
-    // the face's own rim does not. (Its own height first: most pixels are lower, and the
-    // median is the costly part.)
+    // Something taller: pixels whose heights, their own and through the 3×3 median (as the
+    // faces' are), stand twice the tolerance over its level; a noisy height on the face's own
+    // rim does not. (No pixel of the face passes: its pixels' medians are within the tolerance
+    // of its level, or it joined without a height of the face's. Its own height first: most
+    // pixels are lower, and the median is the costly part.)
     let above = (f.level + 2.0 * look.cfg.face_tolerance_mm) as f32;
-    let own: std::collections::HashSet<(u32, u32)> = f.pixels.iter().copied().collect();
     let hides = |u: u32, v: u32| {
         (-HIDING_PX..=HIDING_PX).any(|dv| {
             (-HIDING_PX..=HIDING_PX).any(|du| {
@@ -153,7 +153,6 @@ pub(super) fn hidden_part(
                     && x < w
                     && y < h
                     && look.heights[(y * w + x) as usize] > above
-                    && !own.contains(&(x as u32, y as u32))
                     && median3(
                         &look.heights,
                         w as usize,

@@ -2,7 +2,7 @@
 //! distractor with the reason; and which blocks the gripper can take.
 
 use super::apart::{Apart, hidden_part, take_apart};
-use super::measure::{Measured, measure, outline_limit};
+use super::measure::{FACE_FILL, Measured, measure, outline_limit};
 use super::shape::{Rect, hull_fill, inside};
 use super::stacks::{blocks_under, nearest_stack, off_stack};
 use super::{BlockDetection, Look, faces::Face};
@@ -24,9 +24,7 @@ pub(super) fn judge(
         let Some(m) = measure(look, f)? else {
             continue;
         };
-        let size = cubes
-            .matching(m.mean, SIDE_TOLERANCE_MM)
-            .map(|c| (c.name().to_string(), cubes.side(c)));
+        let size = cube_of(cubes, m.mean);
         let covered = covered_by(&placed, &m.rect, f.level);
         // A face of a colour's hue but darker than its paint is no block of any size.
         if let Some(why) = look.too_dark(f) {
@@ -54,10 +52,7 @@ pub(super) fn judge(
             _ => None,
         };
         if let Some((part, side, share)) = hidden {
-            let size = cubes
-                .matching(side, SIDE_TOLERANCE_MM)
-                .map(|c| (c.name().to_string(), side));
-            let mut d = detection(look.cfg, f, part, size, covered, None);
+            let mut d = detection(look.cfg, f, part, cube_of(cubes, side), covered, None);
             d.hidden = share;
             placed.push(d);
         } else if apart.is_empty() {
@@ -67,9 +62,7 @@ pub(super) fn judge(
             placed.push(detection(look.cfg, f, m, size, covered, distractor));
         }
         for (part, side) in apart {
-            let size = cubes
-                .matching(side, SIDE_TOLERANCE_MM)
-                .map(|c| (c.name().to_string(), side));
+            let size = cube_of(cubes, side);
             let covered = covered_by(&placed, &part.rect, f.level);
             let distractor = (!covered)
                 .then(|| stands_off(look, f, size.as_ref()))
@@ -83,6 +76,14 @@ pub(super) fn judge(
     }
     out.extend(placed);
     Ok(())
+}
+
+/// The workcell's cube whose side `side_mm` is (within [`SIDE_TOLERANCE_MM`]): its size's name
+/// and its side (mm).
+fn cube_of(cubes: &Cubes, side_mm: f64) -> Option<(String, f64)> {
+    cubes
+        .matching(side_mm, SIDE_TOLERANCE_MM)
+        .map(|c| (c.name().to_string(), cubes.side(c)))
 }
 
 /// Whether a face placed higher in the region stands inside `rect` (a face at `level`).
@@ -132,7 +133,7 @@ fn not_a_cube(cubes: &Cubes, f: &Face, m: &Measured, sized: bool) -> Option<Stri
             m.corner_gap,
             corner_limit(px_mm)
         ))
-    } else if m.fill < 0.88 {
+    } else if m.fill < FACE_FILL {
         Some(format!(
             "fills {:.0} % of its rectangle: not a cube's face",
             m.fill * 100.0

@@ -9,6 +9,11 @@ use crate::camera::model::on_plane;
 use crate::vision::error::VisionError;
 use nalgebra::Vector3;
 
+/// The least share of its rectangle a cube's top fills, counted in pixels through the camera
+/// (a disc, a wedge or an arch's end fills less); each square of a face taken apart is held
+/// to it too.
+pub(super) const FACE_FILL: f64 = 0.88;
+
 /// A face's rectangle on its plane and what it measures.
 pub(super) struct Measured {
     /// The outline on the face's plane (mm).

@@ -115,7 +115,7 @@ fn refine(rect: &mut Rect, points: &[[f64; 2]]) -> bool {
 fn outline_rms(rect: &Rect, points: &[[f64; 2]]) -> f64 {
     let (s, c) = rect.yaw.sin_cos();
     let half = [rect.sides[0] / 2.0, rect.sides[1] / 2.0];
-    let mut d2: Vec<f64> = points
+    let d2: Vec<f64> = points
         .iter()
         .map(|p| {
             let (dx, dy) = (p[0] - rect.centre[0], p[1] - rect.centre[1]);
@@ -128,6 +128,12 @@ fn outline_rms(rect: &Rect, points: &[[f64; 2]]) -> f64 {
             d * d
         })
         .collect();
+    best_four_fifths_rms(d2)
+}
+
+/// The rms of the best four fifths of squared distances `d2` (mm²; 0 for none): how far an
+/// outline strays from a shape when noise and mixed pixels scatter single points off it.
+pub(super) fn best_four_fifths_rms(mut d2: Vec<f64>) -> f64 {
     d2.sort_by(f64::total_cmp);
     let keep = (d2.len() * 4).div_ceil(5).max(1).min(d2.len());
     let kept = &d2[..keep];

@@ -4,7 +4,8 @@
 //! outer sides) and from its pixels (each square's share of them, which is what places the
 //! middle block of a row: its outline is only its two long sides).
 
-use super::shape::Rect;
+use super::measure::FACE_FILL;
+use super::shape::{Rect, best_four_fifths_rms};
 use nalgebra::{Matrix3, Vector3};
 
 /// The most blocks one face is taken apart into (a row of Line 'em up is six).
@@ -37,10 +38,6 @@ const OVERLAP_MM: f64 = 4.0;
 
 /// How far off a square's boundary (mm) an outline point may lie and count in its fit.
 const BOUNDARY_MM: f64 = 3.0;
-
-/// The least share of its square a block's pixels fill (as a whole face's must fill its
-/// rectangle).
-pub(super) const SQUARE_FILL: f64 = 0.88;
 
 /// A square of a known side on a face's plane.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -307,7 +304,7 @@ fn fit_square(
 
 /// The split, if the squares hold the face: no two overlap by more than the noise may place
 /// them (centres a side apart, less [`OVERLAP_MM`]),
-/// at most 4 % of its pixels lie outside them, and each is filled to [`SQUARE_FILL`].
+/// at most 4 % of its pixels lie outside them, and each is filled to [`FACE_FILL`] (as a whole face must fill its rectangle).
 fn check(face: &Plane, squares: Vec<Square>, side: f64) -> Option<Split> {
     for (i, a) in squares.iter().enumerate() {
         for b in &squares[i + 1..] {
@@ -335,11 +332,11 @@ fn check(face: &Plane, squares: Vec<Square>, side: f64) -> Option<Split> {
     }
     let per_square = (2.0 * inner / face.px_mm).powi(2);
     let fills: Vec<f64> = inside.iter().map(|&n| n as f64 / per_square).collect();
-    if fills.iter().any(|&f| f < SQUARE_FILL) {
+    if fills.iter().any(|&f| f < FACE_FILL) {
         return None;
     }
     let edge = (side - face.px_mm) / 2.0;
-    let mut d2: Vec<f64> = face
+    let d2: Vec<f64> = face
         .outline
         .iter()
         .map(|&p| {
@@ -350,9 +347,7 @@ fn check(face: &Plane, squares: Vec<Square>, side: f64) -> Option<Split> {
                 .powi(2)
         })
         .collect();
-    d2.sort_by(f64::total_cmp);
-    let keep = (d2.len() * 4).div_ceil(5).clamp(1, d2.len().max(1));
-    let rms = (d2.iter().take(keep).sum::<f64>() / keep as f64).sqrt();
+    let rms = best_four_fifths_rms(d2);
     Some(Split {
         squares,
         rms,
@@ -411,7 +406,7 @@ pub(super) fn partly_hidden(face: &Plane, seen: &[[f64; 2]], side: f64) -> Optio
     // the taller piece (mixed pixels there did not stand high enough to be left out) and must
     // be the fewer.
     let band = BOUNDARY_MM.max(3.0 * face.px_mm);
-    let mut d2: Vec<f64> = seen
+    let d2: Vec<f64> = seen
         .iter()
         .map(|&p| sq.outside(p, half))
         .filter(|d| d.abs() <= band)
@@ -420,9 +415,7 @@ pub(super) fn partly_hidden(face: &Plane, seen: &[[f64; 2]], side: f64) -> Optio
     if (d2.len() as f64) < 0.6 * seen.len() as f64 {
         return None;
     }
-    d2.sort_by(f64::total_cmp);
-    let keep = (d2.len() * 4).div_ceil(5).clamp(1, d2.len().max(1));
-    let rms = (d2.iter().take(keep).sum::<f64>() / keep as f64).sqrt();
+    let rms = best_four_fifths_rms(d2);
     Some(Hidden {
         square: sq,
         rms,
