@@ -2,6 +2,7 @@
 //! replayed folder, and the RealSense, live or recorded).
 
 pub mod depth_align;
+pub mod fuse;
 pub mod image_file;
 pub mod image_size;
 pub mod model;
@@ -61,6 +62,10 @@ pub enum CameraError {
     /// No frame came within this many seconds.
     #[error("the camera gave no frame in {0} s")]
     Timeout(u64),
+    /// Frames that cannot be fused into one (none, of different sizes, or the arm moved
+    /// between them).
+    #[error("cannot fuse the frames: {0}")]
+    Unfusable(String),
 }
 
 /// A camera: the simulator's renderer, a replayed recording, or a RealSense.

@@ -24,9 +24,14 @@ pub struct EvalArgs {
     /// touching blocks); a table, a heat map and the requirement checked.
     #[arg(long)]
     pub sweep: bool,
-    /// The depth σ at 1 m (mm) the sweep runs, comma-separated.
-    #[arg(long, default_value = "0.5,1,1.5,2,2.5,3", value_delimiter = ',')]
+    /// The depth σ at 1 m (mm) the sweep runs, comma-separated; those above 3 mm (three times
+    /// the default camera's) are run on `--frames` fused frames.
+    #[arg(long, default_value = "0.5,1,1.5,2,2.5,3,4", value_delimiter = ',')]
     pub sigmas: Vec<f64>,
+    /// Frames of a still scene fused (depth median, colour mean) for the sweep's cells above σ
+    /// 3 mm, as `cam.frame{frames = n}` does on a station (1 to 30).
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u8).range(1..=30))]
+    pub frames: u8,
     /// Where the sweep's heat map of found % goes (PNG).
     #[arg(long, default_value = "eval_sweep.png")]
     pub png: std::path::PathBuf,
@@ -80,8 +85,9 @@ fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
     Ok((w, h))
 }
 
-/// The sweep: a row per cell, the heat map, and the requirement (σ ≤ 2 mm: every cell ≥ 99 %
-/// found with the right colour and size, no false block, centre ≤ 2 mm; σ 3 mm: ≥ 95 %).
+/// The sweep: a row per cell, the heat map, and the requirement (every cell ≥ 99 % found with
+/// the right colour and size, no false block, centre ≤ 2 mm: on one frame up to σ 3 mm, on
+/// fused frames above).
 fn run_sweep(a: &EvalArgs, w: &crate::config::workcell::Workcell) -> anyhow::Result<i32> {
     if a.sigmas
         .iter()
@@ -90,8 +96,14 @@ fn run_sweep(a: &EvalArgs, w: &crate::config::workcell::Workcell) -> anyhow::Res
         anyhow::bail!("--sigmas {:?}: depth σ values in mm from 0 to 50", a.sigmas);
     }
     let started = std::time::Instant::now();
-    let sweep = crate::vision::evaluate::sweep(w, &a.sigmas, a.scenes, a.seed, a.distractors)
-        .map_err(anyhow::Error::msg)?;
+    let grid = crate::vision::evaluate::SweepGrid {
+        sigmas: a.sigmas.clone(),
+        scenes: a.scenes,
+        seed: a.seed,
+        distractors: a.distractors,
+        frames: a.frames as usize,
+    };
+    let sweep = crate::vision::evaluate::sweep(w, &grid).map_err(anyhow::Error::msg)?;
     let cells = &sweep.cells;
     let failed = print_sweep_table(cells);
     print_layout_table(&sweep.layouts);
@@ -128,9 +140,11 @@ fn run_sweep(a: &EvalArgs, w: &crate::config::workcell::Workcell) -> anyhow::Res
         .map(|c| {
             serde_json::json!({
                 "sigma_mm": c.sigma, "edges": c.edges.name(), "light": c.light.name(),
+                "frames": c.frames,
                 "blocks": c.blocks, "found": c.found, "right": c.right,
                 "false_blocks": c.false_blocks, "centre_mean_mm": c.centre.0,
                 "centre_max_mm": c.centre.1, "yaw_max_deg": c.yaw_max,
+                "partly_hidden_centre_max_mm": c.hidden_centre_max,
                 "top_max_mm": c.top_max, "meets_requirement": c.meets_requirement(),
             })
         })
@@ -155,7 +169,11 @@ fn run_sweep(a: &EvalArgs, w: &crate::config::workcell::Workcell) -> anyhow::Res
     );
     if failed.is_empty() {
         println!(
-            "requirement met: σ ≤ 2 mm ≥ 99 % right, no false block, centre ≤ 2 mm; σ 3 mm ≥ 95 %"
+            "requirement met: every cell ≥ 99 % right, no false block, centre ≤ 2 mm (partly \
+             hidden ≤ {} mm), one frame up to σ {} mm, {} fused above",
+            crate::vision::evaluate::PARTLY_HIDDEN_CENTRE_MM,
+            crate::vision::evaluate::ONE_FRAME_SIGMA_MM,
+            a.frames
         );
         Ok(0)
     } else {
@@ -170,15 +188,17 @@ fn run_sweep(a: &EvalArgs, w: &crate::config::workcell::Workcell) -> anyhow::Res
 /// The sweep's table, a row per cell; the summaries of the cells that miss the requirement.
 fn print_sweep_table(cells: &[crate::vision::evaluate::SweepCell]) -> Vec<String> {
     println!(
-        "{:>5} {:>6} {:>8} {:>7} {:>8} {:>9} {:>6} {:>12} {:>8} {:>7}",
+        "{:>5} {:>6} {:>8} {:>6} {:>7} {:>8} {:>9} {:>6} {:>12} {:>9} {:>8} {:>7}",
         "σ mm",
         "edges",
         "light",
+        "frames",
         "blocks",
         "found %",
         "right %",
         "false",
         "centre mm",
+        "hidden mm",
         "yaw °",
         "top mm"
     );
@@ -186,16 +206,18 @@ fn print_sweep_table(cells: &[crate::vision::evaluate::SweepCell]) -> Vec<String
     for c in cells {
         let pct = |n: usize| 100.0 * n as f64 / c.blocks.max(1) as f64;
         println!(
-            "{:>5.1} {:>6} {:>8} {:>7} {:>8.1} {:>9.1} {:>6} {:>5.2}/{:<6.2} {:>8.2} {:>7.2}",
+            "{:>5.1} {:>6} {:>8} {:>6} {:>7} {:>8.1} {:>9.1} {:>6} {:>5.2}/{:<6.2} {:>9.2} {:>8.2} {:>7.2}",
             c.sigma,
             c.edges.name(),
             c.light.name(),
+            c.frames,
             c.blocks,
             pct(c.found),
             pct(c.right),
             c.false_blocks,
             c.centre.0,
             c.centre.1,
+            c.hidden_centre_max,
             c.yaw_max,
             c.top_max
         );
@@ -209,8 +231,14 @@ fn print_sweep_table(cells: &[crate::vision::evaluate::SweepCell]) -> Vec<String
 /// Each layout over every cell: the random scenes together, then each hard layout by name.
 fn print_layout_table(layouts: &[crate::vision::evaluate::LayoutScore]) {
     println!(
-        "\n{:<32} {:>7} {:>8} {:>6} {:>10}  {:<24} worst cell",
-        "layout (over every cell)", "blocks", "right %", "false", "centre max", "(in cell)"
+        "\n{:<32} {:>7} {:>8} {:>6} {:>10}  {:<24} {:>10}  worst cell",
+        "layout (over every cell)",
+        "blocks",
+        "right %",
+        "false",
+        "centre max",
+        "(in cell)",
+        "hidden max"
     );
     for l in layouts {
         let worst = l
@@ -219,13 +247,14 @@ fn print_layout_table(layouts: &[crate::vision::evaluate::LayoutScore]) {
             .map(|(cell, _)| cell.as_str())
             .unwrap_or("none: every block in every cell");
         println!(
-            "{:<32} {:>7} {:>8.1} {:>6} {:>7.2} mm  {:<24} {worst}",
+            "{:<32} {:>7} {:>8.1} {:>6} {:>7.2} mm  {:<24} {:>7.2} mm  {worst}",
             l.name,
             l.blocks,
             l.right_percent(),
             l.false_blocks,
             l.centre_max,
-            l.centre_cell
+            l.centre_cell,
+            l.hidden_centre_max
         );
     }
 }
@@ -239,6 +268,7 @@ fn layout_json(layouts: &[crate::vision::evaluate::LayoutScore]) -> Vec<serde_js
                 "name": l.name, "blocks": l.blocks, "right": l.right,
                 "false_blocks": l.false_blocks, "centre_max_mm": l.centre_max,
                 "centre_max_cell": l.centre_cell,
+                "partly_hidden_centre_max_mm": l.hidden_centre_max,
                 "worst_cell": l.worst.as_ref().map(|w| w.0.clone()),
             })
         })
@@ -255,7 +285,13 @@ fn stats(v: &[f64]) -> (f64, f64) {
 
 /// One scene's line and what it got wrong (missed, wrong class, distractors, false blocks).
 fn print_scene(i: usize, seed: u64, s: &crate::vision::evaluate::SceneScore) {
-    let (cm, cx) = stats(&s.centre_err);
+    let all: Vec<f64> = s
+        .centre_err
+        .iter()
+        .chain(&s.hidden_centre_err)
+        .copied()
+        .collect();
+    let (cm, cx) = stats(&all);
     let (_, yx) = stats(&s.yaw_err);
     let tx = s.top_err.iter().map(|e| e.abs()).fold(0.0, f64::max);
     println!(
@@ -344,6 +380,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<i32> {
     for (i, s) in scores.iter().enumerate() {
         print_scene(i, a.seed + i as u64, s);
         all_c.extend(&s.centre_err);
+        all_c.extend(&s.hidden_centre_err);
         all_y.extend(&s.yaw_err);
         all_t.extend(s.top_err.iter().map(|e| e.abs()));
         blocks += s.blocks;

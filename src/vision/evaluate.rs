@@ -76,8 +76,11 @@ pub struct SceneScore {
     pub right: usize,
     /// Found at the right stack level.
     pub level_right: usize,
-    /// Centre errors (mm) of found blocks.
+    /// Centre errors (mm) of found blocks seen whole.
     pub centre_err: Vec<f64>,
+    /// Centre errors (mm) of found blocks reported partly hidden by a taller piece beside
+    /// them: their centres are from the sides that show (held to [`PARTLY_HIDDEN_CENTRE_MM`]).
+    pub hidden_centre_err: Vec<f64>,
     /// Yaw errors (degrees) of found blocks.
     pub yaw_err: Vec<f64>,
     /// Errors of the found blocks' top heights, measured minus true (mm).
@@ -154,7 +157,11 @@ pub fn score(truth: &[Truth], found: &[BlockDetection]) -> SceneScore {
                 used[i] = true;
                 let d = &found[i];
                 s.found += 1;
-                s.centre_err.push(e);
+                if d.hidden > 0.0 {
+                    s.hidden_centre_err.push(e);
+                } else {
+                    s.centre_err.push(e);
+                }
                 s.yaw_err.push(yaw_diff_deg(d.yaw, t.yaw));
                 s.top_err.push(d.centre[2] - t.centre[2]);
                 let want = format!("{} {}", t.colour, t.size);
@@ -226,14 +233,25 @@ impl SceneRig {
         w: &Workcell,
         noise_seed: u64,
     ) -> Result<(SceneScore, Vec<BlockDetection>, crate::camera::Frame), VisionError> {
+        self.run_fused(w, noise_seed, 1)
+    }
+
+    /// As [`Self::run`] on `frames` successive frames fused into one
+    /// ([`crate::camera::fuse::fuse`]), as the station does with `cam.frame{frames = n}`.
+    pub fn run_fused(
+        &mut self,
+        w: &Workcell,
+        noise_seed: u64,
+        frames: usize,
+    ) -> Result<(SceneScore, Vec<BlockDetection>, crate::camera::Frame), VisionError> {
         self.camera.restart_noise(crate::sim::noise::NoiseModel {
             seed: noise_seed,
             ..w.noise
         });
-        let frame = self
-            .camera
-            .frame(0.0)
-            .map_err(|e| VisionError::Input(e.to_string()))?;
+        let taken = (0..frames.max(1))
+            .map(|_| self.camera.frame(0.0))
+            .collect::<Result<Vec<_>, _>>()?;
+        let frame = crate::camera::fuse::fuse(&taken)?;
         // As the station does: the decimated search, and the exhaustive one if it sees fewer
         // than the board's tags (at 640×480 the tags are too small to decimate).
         let mut tracker = crate::vision::tags::TagTracker::new(
@@ -398,6 +416,8 @@ pub struct SweepCell {
     pub edges: Edges,
     /// Lighting.
     pub light: Light,
+    /// Frames fused for each scene (1: one frame).
+    pub frames: usize,
     /// Visible blocks over the scenes.
     pub blocks: usize,
     /// Found.
@@ -406,8 +426,10 @@ pub struct SweepCell {
     pub right: usize,
     /// False blocks.
     pub false_blocks: usize,
-    /// Centre error, mean and max (mm).
+    /// Centre error of the blocks seen whole, mean and max (mm).
     pub centre: (f64, f64),
+    /// The largest centre error of a block reported partly hidden (mm).
+    pub hidden_centre_max: f64,
     /// Yaw error max (degrees).
     pub yaw_max: f64,
     /// The largest error of a found block's top height (mm, either way).
@@ -420,29 +442,31 @@ impl SweepCell {
         100.0 * self.right as f64 / self.blocks.max(1) as f64
     }
 
-    /// The issue's requirement for this cell: up to σ 2 mm ≥ 99 % right, no false block and
-    /// centres within 2 mm; up to σ 3 mm ≥ 95 % right; above that, none.
+    /// The requirement for this cell: ≥ 99 % right, no false block and centres within 2 mm
+    /// (a partly hidden block's within [`PARTLY_HIDDEN_CENTRE_MM`]), on one frame up to [`ONE_FRAME_SIGMA_MM`], on fused frames above it.
     pub fn meets_requirement(&self) -> bool {
-        if self.sigma <= 2.0 + 1e-9 {
-            self.right_percent() >= 99.0 && self.false_blocks == 0 && self.centre.1 <= 2.0
-        } else if self.sigma <= 3.0 + 1e-9 {
-            self.right_percent() >= 95.0
-        } else {
-            true
-        }
+        let fused_enough = self.sigma <= ONE_FRAME_SIGMA_MM + 1e-9 || self.frames > 1;
+        fused_enough
+            && self.right_percent() >= 99.0
+            && self.false_blocks == 0
+            && self.centre.1 <= 2.0
+            && self.hidden_centre_max <= PARTLY_HIDDEN_CENTRE_MM
     }
 
     /// The cell in one line, for a failed requirement.
     pub fn summary(&self) -> String {
         format!(
-            "σ {} {} {}: {:.1} % right of {}, {} false, centre max {:.2} mm, top max {:.2} mm",
+            "σ {} {} {} on {} frame(s): {:.1} % right of {}, {} false, centre max {:.2} mm \
+             (partly hidden {:.2} mm), top max {:.2} mm",
             self.sigma,
             self.edges.name(),
             self.light.name(),
+            self.frames,
             self.right_percent(),
             self.blocks,
             self.false_blocks,
             self.centre.1,
+            self.hidden_centre_max,
             self.top_max
         )
     }
@@ -452,7 +476,8 @@ impl SweepCell {
 /// (Line 'em up's spacing, 7 mm gaps); two blocks touching, and a small and a large 3 mm apart;
 /// a small block 5 mm beside each tag, a block 3 mm inside each edge of the board and a 3-high
 /// stack; two 60 mm bars beside small cubes stacked on large ones; rows of 2–6 touching blocks
-/// at gaps of 0–3 mm ([`touching_rows`]).
+/// at gaps of 0–3 mm ([`touching_rows`]); small blocks partly hidden by large ones beside them
+/// ([`beside_taller`]).
 pub fn hard_scenes(w: &Workcell) -> Result<Vec<HardLayout>, crate::sim::world::WorldError> {
     use crate::config::pieces::Colour;
     let (l, s) = (w.cubes.large_mm, w.cubes.small_mm);
@@ -555,8 +580,10 @@ pub struct LayoutScore {
     pub right: usize,
     /// False blocks (a non-block reported as a block counts).
     pub false_blocks: usize,
-    /// The largest centre error of a found block (mm).
+    /// The largest centre error of a found block seen whole (mm).
     pub centre_max: f64,
+    /// The largest centre error of a block reported partly hidden (mm).
+    pub hidden_centre_max: f64,
     /// The cell where it did worst (fewest right, then most false), and its right % less its
     /// false blocks; None while every cell found every block and no false one.
     pub worst: Option<(String, f64)>,
@@ -574,6 +601,11 @@ impl LayoutScore {
         self.blocks += s.blocks;
         self.right += s.right;
         self.false_blocks += s.false_count();
+        self.hidden_centre_max = s
+            .hidden_centre_err
+            .iter()
+            .copied()
+            .fold(self.hidden_centre_max, f64::max);
         let centre = s.centre_err.iter().copied().fold(0.0, f64::max);
         if centre > self.centre_max {
             self.centre_max = centre;
@@ -597,9 +629,9 @@ pub struct Sweep {
 
 /// Small blocks with a large one beside them on the camera's side, 0, 0.5, 1 and 2 mm apart
 /// (the large one's top and wall hide up to a fifth of the small one's top): sixteen pairs,
-/// 60 mm apart in two columns, each turned to face the camera. Not among the sweep's hard
-/// layouts: a partly hidden block's centre is from the sides that show, up to 3.5 mm off at
-/// σ 3 mm (tests/station/blocks.rs holds it to its own numbers).
+/// 60 mm apart in two columns, each turned to face the camera. One of the sweep's hard layouts:
+/// a partly hidden block's centre is from the sides that show, held to
+/// [`PARTLY_HIDDEN_CENTRE_MM`].
 pub fn beside_taller(w: &Workcell) -> Vec<Piece> {
     use crate::config::pieces::Colour;
     let (l, s) = (w.cubes.large_mm, w.cubes.small_mm);
@@ -625,17 +657,48 @@ pub fn beside_taller(w: &Workcell) -> Vec<Piece> {
     pieces
 }
 
-/// Runs block detection over the grid `sigmas × Edges × Light`, `scenes` random scenes per
-/// cell (from `seed`, with `distractors`) plus the hard layouts, on the workcell's noise model
-/// otherwise.
-pub fn sweep(
-    w: &Workcell,
-    sigmas: &[f64],
-    scenes: usize,
-    seed: u64,
-    distractors: usize,
-) -> Result<Sweep, VisionError> {
-    let spec = eval_spec(w, distractors);
+/// The depth σ at 1 m (mm) up to which detection is held to the requirement on one frame: the
+/// perception issue's "3× the default model". Cells above it are run on fused frames, as a
+/// station with a noisier sensor takes them (`cam.frame{frames = n}`).
+pub const ONE_FRAME_SIGMA_MM: f64 = 3.0;
+
+/// How far off (mm) the centre of a block reported partly hidden may be: it is placed by the
+/// sides that show, and it is not grabbable until the taller piece beside it is taken away
+/// (then it is seen whole and held to 2 mm like any other).
+pub const PARTLY_HIDDEN_CENTRE_MM: f64 = 4.0;
+
+/// What a sweep runs: depth σ values at 1 m (mm) × [`Edges`] × [`Light`], `scenes` random
+/// scenes a cell (from `seed`, with `distractors`) plus the hard layouts; the cells above
+/// [`ONE_FRAME_SIGMA_MM`] on `frames` fused frames.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SweepGrid {
+    /// Depth σ at 1 m (mm), a row of cells each.
+    pub sigmas: Vec<f64>,
+    /// Random scenes per cell.
+    pub scenes: usize,
+    /// Seed of the first scene.
+    pub seed: u64,
+    /// Distractor pieces per random scene.
+    pub distractors: usize,
+    /// Frames fused for the cells above [`ONE_FRAME_SIGMA_MM`].
+    pub frames: usize,
+}
+
+impl SweepGrid {
+    /// The frames a cell at `sigma` fuses.
+    pub fn frames_at(&self, sigma: f64) -> usize {
+        if sigma > ONE_FRAME_SIGMA_MM + 1e-9 {
+            self.frames.max(1)
+        } else {
+            1
+        }
+    }
+}
+
+/// Runs block detection over `grid`, on the workcell's noise model otherwise.
+pub fn sweep(w: &Workcell, grid: &SweepGrid) -> Result<Sweep, VisionError> {
+    let (scenes, seed) = (grid.scenes, grid.seed);
+    let spec = eval_spec(w, grid.distractors);
     let mut layouts: Vec<(usize, Vec<Piece>)> = (0..scenes as u64)
         .map(|i| generate(&spec, seed + i).map(|p| (0, p)))
         .collect::<Result<_, _>>()
@@ -654,11 +717,16 @@ pub fn sweep(
         .map(|(named, pieces)| SceneRig::new(w, pieces).map(|r| (named, r)))
         .collect::<Result<_, _>>()?;
     let mut cells = Vec::new();
-    for &sigma in sigmas {
+    for &sigma in &grid.sigmas {
         for edges in Edges::ALL {
             for light in Light::ALL {
-                let c = sweep_cell(w, (sigma, edges, light), &mut rigs, seed, &mut scores)?;
-                cells.push(c);
+                let at = CellAt {
+                    sigma,
+                    edges,
+                    light,
+                    frames: grid.frames_at(sigma),
+                };
+                cells.push(sweep_cell(w, at, &mut rigs, seed, &mut scores)?);
             }
         }
     }
@@ -671,11 +739,25 @@ pub fn sweep(
     })
 }
 
+/// Where a cell is in the grid.
+#[derive(Clone, Copy)]
+struct CellAt {
+    sigma: f64,
+    edges: Edges,
+    light: Light,
+    frames: usize,
+}
+
 /// One cell of the sweep over every rig (its layout's index into `scores`, which each scene's
 /// outcome is added to).
 fn sweep_cell(
     w: &Workcell,
-    (sigma, edges, light): (f64, Edges, Light),
+    CellAt {
+        sigma,
+        edges,
+        light,
+        frames,
+    }: CellAt,
     rigs: &mut [(usize, SceneRig)],
     seed: u64,
     scores: &mut [LayoutScore],
@@ -688,23 +770,35 @@ fn sweep_cell(
         sigma,
         edges,
         light,
+        frames,
         blocks: 0,
         found: 0,
         right: 0,
         false_blocks: 0,
         centre: (0.0, 0.0),
+        hidden_centre_max: 0.0,
         yaw_max: 0.0,
         top_max: 0.0,
     };
     let name = format!("σ {sigma} {} {}", edges.name(), light.name());
+    let name = if frames > 1 {
+        format!("{name} ×{frames}")
+    } else {
+        name
+    };
     let mut errs = Vec::new();
     for (k, (named, rig)) in rigs.iter_mut().enumerate() {
-        let (s, _, _) = rig.run(&cell_w, seed + k as u64)?;
+        let (s, _, _) = rig.run_fused(&cell_w, seed + k as u64, frames)?;
         c.blocks += s.blocks;
         c.found += s.found;
         c.right += s.right;
         c.false_blocks += s.false_count();
         errs.extend(s.centre_err.iter().copied());
+        c.hidden_centre_max = s
+            .hidden_centre_err
+            .iter()
+            .copied()
+            .fold(c.hidden_centre_max, f64::max);
         c.yaw_max = s.yaw_err.iter().copied().fold(c.yaw_max, f64::max);
         c.top_max = s.top_err.iter().map(|e| e.abs()).fold(c.top_max, f64::max);
         if let Some(score) = scores.get_mut(*named) {

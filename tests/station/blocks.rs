@@ -152,49 +152,61 @@ fn reach_maps_the_board_and_writes_a_png() {
     assert!(text.contains("reachable at") && png.is_file(), "{text}");
 }
 
-/// The perception sweep (issue 16's requirement) on a reduced grid: depth σ × edge model
-/// (holes, mixed pixels, none) × lighting (nominal, dim, bright, warm), a random scene and the
-/// hard layouts (six blocks in a line at a 45 mm pitch; touching blocks of two colours and a small
-/// one 3 mm from a large one; blocks beside the tags, at the board's edges and a 3-high stack)
-/// per cell. Every cell up to σ 2 mm finds every block with the right
-/// colour and size, no false block, centres within 2 mm; σ 3 mm ≥ 95 %. By default σ 1 and 2
-/// mm; with ARMLAB_FULL=1 (CI) σ 0.5–3 mm and ten random scenes a cell.
+/// The perception sweep on a reduced grid: depth σ × edge model (holes, mixed pixels, none) ×
+/// lighting (nominal, dim, bright, warm), a random scene and the hard layouts (a line at a 45 mm
+/// pitch, touching blocks, blocks beside the tags and at the board's edges, a 3-high stack, bars
+/// beside stacks, rows touching at 0–3 mm, small blocks partly hidden by taller ones) per cell.
+/// Every cell finds every block with the right colour and size, no false block, centres within
+/// 2 mm (a partly hidden block's within 4 mm): on one frame up to σ 3 mm, on five fused frames
+/// at σ 4 mm. By default σ 1 and 2 mm; with ARMLAB_FULL=1 (CI) σ 0.5–4 mm and ten random
+/// scenes a cell.
 #[test]
 fn the_sweep_over_noise_edges_and_lighting_meets_the_requirement() {
     let w = load_workcell("workcell").unwrap();
     let full = common::full();
     let (sigmas, scenes): (Vec<f64>, usize) = if full {
-        (vec![0.5, 1.0, 1.5, 2.0, 2.5, 3.0], 10)
+        (vec![0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0], 10)
     } else {
         (vec![1.0, 2.0], 1)
     };
-    let sweep = armlab::vision::evaluate::sweep(&w, &sigmas, scenes, 11, 2).unwrap();
+    let grid = armlab::vision::evaluate::SweepGrid {
+        sigmas: sigmas.clone(),
+        scenes,
+        seed: 11,
+        distractors: 2,
+        frames: 5,
+    };
+    let sweep = armlab::vision::evaluate::sweep(&w, &grid).unwrap();
     let cells = &sweep.cells;
     assert_eq!(cells.len(), sigmas.len() * 12);
-    // Each layout by name, over every cell: ≥ 99 % right (every block up to σ 2), none false.
+    assert!(
+        cells
+            .iter()
+            .all(|c| c.frames == if c.sigma > 3.0 { 5 } else { 1 })
+    );
+    // Each layout by name, over every cell: every block right, none false.
     let names: Vec<&str> = sweep.layouts.iter().map(|l| l.name.as_str()).collect();
     assert!(
         names.contains(&"rows touching, 0 mm apart") && names.contains(&"beside a taller block"),
         "{names:?}"
     );
-    // Centres: 2 mm up to σ 2; at σ 3 the middle of a row and a partly hidden block's (from
-    // the sides that show) come out up to 2.3 and 3.9 mm off.
-    let centre_limit = if full { 4.0 } else { 2.0 };
+    let hidden_limit = armlab::vision::evaluate::PARTLY_HIDDEN_CENTRE_MM;
     for l in &sweep.layouts {
         assert!(
             l.right_percent() >= if full { 99.0 } else { 100.0 }
                 && l.false_blocks == 0
-                && l.centre_max <= centre_limit,
-            "{}: {} of {} right, {} false, centre max {:.2} mm (worst {:?})",
+                && l.centre_max <= 2.0
+                && l.hidden_centre_max <= hidden_limit,
+            "{}: {} of {} right, {} false, centre max {:.2} mm, partly hidden {:.2} mm (worst {:?})",
             l.name,
             l.right,
             l.blocks,
             l.false_blocks,
             l.centre_max,
+            l.hidden_centre_max,
             l.worst
         );
     }
-    // The grid here stops at σ 3 mm, where the requirement still asks for 95 %.
     let bad: Vec<String> = cells
         .iter()
         .filter(|c| !c.meets_requirement())

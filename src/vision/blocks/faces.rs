@@ -152,29 +152,14 @@ impl Look<'_> {
             }
         }
         for comp in components_from(idx, mask, seen, w, h, self.min_face_px) {
-            faces.push(self.face(comp, mask, band, v_med));
+            faces.push(self.face(comp, band, v_med));
         }
     }
 
     /// One connected face `comp` of `mask`: its outline, colour confidence and height noise.
-    fn face(&self, comp: Vec<(u32, u32)>, mask: &[bool], band: &Band, v_med: f64) -> Face {
-        let (w, h) = (self.frame.width, self.frame.height);
-        let at = |u: u32, v: u32| v as usize * w + u as usize;
-        let outline: Vec<(u32, u32)> = comp
-            .iter()
-            .copied()
-            .filter(|&(u, v)| {
-                let (u, v) = (u as usize, v as usize);
-                u == 0
-                    || v == 0
-                    || u + 1 == w
-                    || v + 1 == h
-                    || !mask[v * w + u - 1]
-                    || !mask[v * w + u + 1]
-                    || !mask[(v - 1) * w + u]
-                    || !mask[(v + 1) * w + u]
-            })
-            .collect();
+    fn face(&self, comp: Vec<(u32, u32)>, band: &Band, v_med: f64) -> Face {
+        let at = |u: u32, v: u32| v as usize * self.frame.width + u as usize;
+        let outline = outer_outline(&comp);
         let in_colour = comp
             .iter()
             .filter(|&&(u, v)| {
@@ -200,6 +185,53 @@ impl Look<'_> {
             value: v_med,
         }
     }
+}
+
+/// The pixels of the connected face `comp` on its outer boundary: those with a 4-neighbour
+/// outside the face that is not enclosed by it. A hole inside a face (the dark seam between two
+/// touching tops, a noisy height left out) is no edge of the face: its rim pulled the sides
+/// fitted to the outline inward (a row of five small cubes measured 125 × 20 mm at σ 3 mm).
+/// A pixel at the image's border is on the boundary (the box's margin is outside).
+fn outer_outline(comp: &[(u32, u32)]) -> Vec<(u32, u32)> {
+    let Some(&(u0, v0)) = comp.first() else {
+        return Vec::new();
+    };
+    let (mut lo, mut hi) = ((u0, v0), (u0, v0));
+    for &(u, v) in comp {
+        lo = (lo.0.min(u), lo.1.min(v));
+        hi = (hi.0.max(u), hi.1.max(v));
+    }
+    // A grid one cell larger on every side than the face's box: 1 = the face, 2 = outside.
+    let (gw, gh) = ((hi.0 - lo.0 + 3) as usize, (hi.1 - lo.1 + 3) as usize);
+    let cell = |u: u32, v: u32| (v - lo.1 + 1) as usize * gw + (u - lo.0 + 1) as usize;
+    let mut grid = vec![0u8; gw * gh];
+    for &(u, v) in comp {
+        grid[cell(u, v)] = 1;
+    }
+    let mut stack = vec![0usize];
+    grid[0] = 2;
+    while let Some(i) = stack.pop() {
+        let (x, y) = (i % gw, i / gw);
+        let next = [
+            (x > 0).then(|| i - 1),
+            (x + 1 < gw).then_some(i + 1),
+            (y > 0).then(|| i - gw),
+            (y + 1 < gh).then_some(i + gw),
+        ];
+        for j in next.into_iter().flatten() {
+            if grid[j] == 0 {
+                grid[j] = 2;
+                stack.push(j);
+            }
+        }
+    }
+    comp.iter()
+        .copied()
+        .filter(|&(u, v)| {
+            let i = cell(u, v);
+            [i - 1, i + 1, i - gw, i + gw].iter().any(|&j| grid[j] == 2)
+        })
+        .collect()
 }
 
 /// A region's pixels at one level, and the colour a face is sought in.
