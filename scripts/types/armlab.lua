@@ -520,14 +520,19 @@ cam = {}
 ---it grows between calls); `fps` is the rate it takes them at. Tags are searched for around
 ---those last seen (the whole frame when one of them is missing, and every 15th frame); a tag
 ---that has just come into view elsewhere, such as a tag the arm has carried there, is found at
----once with `full_search = true` (a slower search).
+---once with `full_search = true` (a slower search). `frames = n` (1–30; the workcell's
+---`[vision] frames` if absent, 1 by default) fuses n frames of a still scene into one: the depth
+---of each pixel is their median, its colour their mean, which takes a noisy depth sensor's
+---noise down by about half at 5 frames. The arm must be still while they are taken: if it
+---moves, the call fails with kind `camera` and says which joint moved.
 ---```lua
 ---local f, err = cam.frame()
 ---if f then log.info(f.width .. "×" .. f.height .. ", " .. f.tags .. " tags at " .. f.t .. " s") end
 ---local moved = cam.frame({ full_search = true })
+---local steady = cam.frame({ frames = 5 })
 ---```
----@param opts? {full_search: boolean}
----@return {width: integer, height: integer, t: number, seq: integer, tags: integer, fps: number}|nil frame
+---@param opts? {full_search: boolean|nil, frames: integer|nil}
+---@return {width: integer, height: integer, t: number, seq: integer, tags: integer, fps: number, frames: integer}|nil frame
 ---@return armlab.Error|nil err (kinds: no_camera, camera)
 function cam.frame(opts) end
 
@@ -730,13 +735,15 @@ function calib.reprojection_error() end
 vision = {}
 
 ---Blocks in a fresh frame (needs calib.from_tags(); uses calib.fit_depth() if done).
----Covered blocks and distractors are left out unless opts.all is true.
+---Covered blocks and distractors are left out unless opts.all is true. `frames = n` fuses n
+---frames of a still scene first, as cam.frame does (the workcell's `[vision] frames` if absent).
 ---```lua
 ---for _, b in ipairs(assert(vision.blocks())) do
 ---  log.info(string.format("%s %s at (%.0f, %.0f, %.0f)", b.colour, b.size, b.x, b.y, b.z))
 ---end
+---local steady = vision.blocks({ frames = 5 })
 ---```
----@param opts {region: number[]|nil, all: boolean|nil}|nil region = {x_min, y_min, x_max, y_max} (mm)
+---@param opts {region: number[]|nil, all: boolean|nil, frames: integer|nil}|nil region = {x_min, y_min, x_max, y_max} (mm)
 ---@return Block[]|nil blocks
 ---@return armlab.Error|nil err (kinds: no_camera, camera, not_calibrated, vision)
 function vision.blocks(opts) end

@@ -8,9 +8,8 @@
 
 use super::{CameraError, Frame};
 
-/// The most frames fused at once (a second of a 30 fps stream; more buys nothing a still scene
-/// can use and holds a script that long).
-pub const MAX_FRAMES: usize = 30;
+/// The most frames fused at once ([`crate::config::workcell::MAX_FUSED_FRAMES`]).
+pub const MAX_FRAMES: usize = crate::config::workcell::MAX_FUSED_FRAMES;
 
 /// `frames` fused into one: depth the per-pixel median of the frames with a depth there (none
 /// where fewer than half of them have one: a hole that most frames agree on stays a hole), RGB

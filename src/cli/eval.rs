@@ -96,21 +96,21 @@ fn run_sweep(a: &EvalArgs, w: &crate::config::workcell::Workcell) -> anyhow::Res
         anyhow::bail!("--sigmas {:?}: depth σ values in mm from 0 to 50", a.sigmas);
     }
     let started = std::time::Instant::now();
-    let grid = crate::vision::evaluate::SweepGrid {
+    let grid = crate::vision::sweep::SweepGrid {
         sigmas: a.sigmas.clone(),
         scenes: a.scenes,
         seed: a.seed,
         distractors: a.distractors,
         frames: a.frames as usize,
     };
-    let sweep = crate::vision::evaluate::sweep(w, &grid).map_err(anyhow::Error::msg)?;
+    let sweep = crate::vision::sweep::sweep(w, &grid).map_err(anyhow::Error::msg)?;
     let cells = &sweep.cells;
     let failed = print_sweep_table(cells);
     print_layout_table(&sweep.layouts);
-    let cols: Vec<String> = crate::vision::evaluate::Edges::ALL
+    let cols: Vec<String> = crate::vision::sweep::Edges::ALL
         .iter()
         .flat_map(|e| {
-            crate::vision::evaluate::Light::ALL
+            crate::vision::sweep::Light::ALL
                 .iter()
                 .map(move |l| format!("{} {}", e.name(), l.name()))
         })
@@ -171,8 +171,8 @@ fn run_sweep(a: &EvalArgs, w: &crate::config::workcell::Workcell) -> anyhow::Res
         println!(
             "requirement met: every cell ≥ 99 % right, no false block, centre ≤ 2 mm (partly \
              hidden ≤ {} mm), one frame up to σ {} mm, {} fused above",
-            crate::vision::evaluate::PARTLY_HIDDEN_CENTRE_MM,
-            crate::vision::evaluate::ONE_FRAME_SIGMA_MM,
+            crate::vision::sweep::PARTLY_HIDDEN_CENTRE_MM,
+            crate::vision::sweep::ONE_FRAME_SIGMA_MM,
             a.frames
         );
         Ok(0)
@@ -186,7 +186,7 @@ fn run_sweep(a: &EvalArgs, w: &crate::config::workcell::Workcell) -> anyhow::Res
 }
 
 /// The sweep's table, a row per cell; the summaries of the cells that miss the requirement.
-fn print_sweep_table(cells: &[crate::vision::evaluate::SweepCell]) -> Vec<String> {
+fn print_sweep_table(cells: &[crate::vision::sweep::SweepCell]) -> Vec<String> {
     println!(
         "{:>5} {:>6} {:>8} {:>6} {:>7} {:>8} {:>9} {:>6} {:>12} {:>9} {:>8} {:>7}",
         "σ mm",
@@ -229,7 +229,7 @@ fn print_sweep_table(cells: &[crate::vision::evaluate::SweepCell]) -> Vec<String
 }
 
 /// Each layout over every cell: the random scenes together, then each hard layout by name.
-fn print_layout_table(layouts: &[crate::vision::evaluate::LayoutScore]) {
+fn print_layout_table(layouts: &[crate::vision::sweep::LayoutScore]) {
     println!(
         "\n{:<32} {:>7} {:>8} {:>6} {:>10}  {:<24} {:>10}  worst cell",
         "layout (over every cell)",
@@ -260,7 +260,7 @@ fn print_layout_table(layouts: &[crate::vision::evaluate::LayoutScore]) {
 }
 
 /// The layouts' totals for the sweep's JSON.
-fn layout_json(layouts: &[crate::vision::evaluate::LayoutScore]) -> Vec<serde_json::Value> {
+fn layout_json(layouts: &[crate::vision::sweep::LayoutScore]) -> Vec<serde_json::Value> {
     layouts
         .iter()
         .map(|l| {

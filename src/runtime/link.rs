@@ -325,6 +325,11 @@ give!([Motion] {
 });
 
 give!([Perception] {
+    /// Whether the arm is moving or has moves queued: frames taken now show it on its way.
+    pub fn arm_moving(&self) -> bool {
+        crate::arm::Arm::state(self.station.arm()).moving || self.station.has_queued_moves()
+    }
+
     /// The camera and what vision knows, if the station has a camera.
     pub fn vision(&self) -> Option<&VisionState> {
         self.station.vision()

@@ -39,6 +39,8 @@ pub struct VisionState {
     /// The arm's mask of the current frame as last made, and what it was made for (the frame
     /// and the camera pose): `vision.hidden` asks for it once per point, and it takes ~5 ms.
     arm_mask_cache: Option<MaskCache>,
+    /// Frames fused into the frame asked for last, and into the current frame.
+    fused: (usize, usize),
 }
 
 /// A made arm mask and the frame and camera pose it belongs to.
@@ -74,6 +76,7 @@ impl VisionState {
             body,
             frame_joints: None,
             arm_mask_cache: None,
+            fused: (1, 1),
         }
     }
 
@@ -188,10 +191,12 @@ impl VisionState {
         self.blocks = blocks;
     }
 
-    /// Takes a new frame and finds the tags in it, waiting for the camera thread (for calls
-    /// that cannot yield; the waiting Lua calls use `worker.request` and [`Self::install`]).
+    /// Takes a new frame (fused from the workcell's `[vision] frames`) and finds the tags in
+    /// it, waiting for the camera thread (for calls that cannot yield; the waiting Lua calls
+    /// use `worker.request` and [`Self::install`]).
     pub fn grab(&mut self, now: f64) -> Result<(), VisionError> {
-        let c = self.worker.capture_blocking(now)?;
+        self.fused.0 = self.workcell.vision.frames;
+        let c = self.worker.capture_blocking(now, self.fused.0)?;
         self.install(c);
         Ok(())
     }
@@ -283,6 +288,24 @@ impl VisionState {
         data_dir.join("intrinsics.json")
     }
 
+    /// Asks the camera thread for a frame at station time `now` (s), its tags searched by
+    /// `search`, fused from `frames` frames of a still scene; [`Self::install`] it when it comes.
+    pub fn request(
+        &mut self,
+        now: f64,
+        search: crate::runtime::vision_worker::TagSearch,
+        frames: usize,
+    ) -> Result<(), crate::camera::CameraError> {
+        self.worker.request(now, search, frames)?;
+        self.fused.0 = frames;
+        Ok(())
+    }
+
+    /// How many frames of a still scene the current frame was fused from (1: not fused).
+    pub fn fused_frames(&self) -> usize {
+        self.fused.1
+    }
+
     /// Makes a capture from the camera thread the current frame.
     pub fn install(&mut self, mut c: crate::runtime::vision_worker::Captured) {
         if let Some(k) = self.intrinsics_override {
@@ -292,6 +315,7 @@ impl VisionState {
         self.preview = Some(c.preview);
         self.frame_joints = c.joints;
         self.frame = Some(Arc::new(c.frame));
+        self.fused.1 = self.fused.0;
         self.arm_mask_cache = None;
         self.frame_times.push_back(std::time::Instant::now());
         while self.frame_times.len() > 30 {

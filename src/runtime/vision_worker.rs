@@ -48,11 +48,13 @@ pub enum TagSearch {
     Whole,
 }
 
-/// A request to the thread: a frame at station time `now` (s), tags searched by `search`.
+/// A request to the thread: a frame at station time `now` (s), tags searched by `search`,
+/// fused from `frames` frames of a still scene.
 #[derive(Clone, Copy, Debug)]
 struct Request {
     now: f64,
     search: TagSearch,
+    frames: usize,
 }
 
 impl Request {
@@ -84,7 +86,7 @@ pub struct VisionWorker {
     /// The station time, for the streaming thread's stamps (f64 bits).
     clock: Arc<AtomicU64>,
     /// The arm's joints as of the last tick, stamped on each capture.
-    joints: Arc<Mutex<Option<crate::kin::Joints>>>,
+    joints: Arc<Mutex<ArmSeen>>,
     /// Whole frames the streaming thread keeps a second for a session (f64 bits; 0: none).
     keep_fps: Arc<AtomicU64>,
 }
@@ -168,7 +170,7 @@ impl VisionWorker {
         let clock = Arc::new(AtomicU64::new(0f64.to_bits()));
         let fps = stream_fps.filter(|f| f.is_finite() && *f > 0.0 && camera.streams());
         let live = fps.map(|_| Arc::new(Mutex::new(Live::default())));
-        let joints = Arc::new(Mutex::new(None));
+        let joints = Arc::new(Mutex::new(ArmSeen::default()));
         let keep_fps = Arc::new(AtomicU64::new(0f64.to_bits()));
         let (thread_live, thread_clock, thread_joints, thread_keep) = (
             live.clone(),
@@ -231,7 +233,11 @@ impl VisionWorker {
     /// stamps.
     pub fn set_state(&self, now: f64, joints: crate::kin::Joints) {
         self.clock.store(now.to_bits(), Ordering::Relaxed);
-        *self.joints.lock().unwrap_or_else(|p| p.into_inner()) = Some(joints);
+        let mut seen = self.joints.lock().unwrap_or_else(|p| p.into_inner());
+        seen.moving = seen
+            .joints
+            .is_some_and(|q| largest_change(&q, &joints).is_some_and(|(_, d)| d > TICK_STILL_RAD));
+        seen.joints = Some(joints);
     }
 
     /// The streaming thread's state (`None` when frames come on request).
@@ -251,16 +257,25 @@ impl VisionWorker {
         self.intrinsics
     }
 
-    /// Asks for a frame at station time `now` (s), its tags searched by `search` (once: a
-    /// request in flight is not repeated).
-    pub fn request(&mut self, now: f64, search: TagSearch) -> Result<(), CameraError> {
+    /// Asks for a frame at station time `now` (s), its tags searched by `search`, fused from
+    /// `frames` frames of a still scene (once: a request in flight is not repeated).
+    pub fn request(
+        &mut self,
+        now: f64,
+        search: TagSearch,
+        frames: usize,
+    ) -> Result<(), CameraError> {
         if self.in_flight {
             return Ok(());
         }
         self.requests
             .as_ref()
             .ok_or(CameraError::Stopped)?
-            .send(Request { now, search })
+            .send(Request {
+                now,
+                search,
+                frames: frames.clamp(1, crate::camera::fuse::MAX_FRAMES),
+            })
             .map_err(|_| CameraError::Stopped)?;
         self.in_flight = true;
         self.sent += 1;
@@ -298,9 +313,9 @@ impl VisionWorker {
         }
     }
 
-    /// A frame at `now`, waiting for it (for calls that cannot yield).
-    pub fn capture_blocking(&mut self, now: f64) -> Result<Captured, VisionError> {
-        self.request(now, TagSearch::Tracked)?;
+    /// A frame at `now` fused from `frames`, waiting for it (for calls that cannot yield).
+    pub fn capture_blocking(&mut self, now: f64, frames: usize) -> Result<Captured, VisionError> {
+        self.request(now, TagSearch::Tracked, frames)?;
         self.wait()
     }
 
@@ -351,21 +366,39 @@ enum Use {
     Preview,
 }
 
-/// One capture: the frame (whole when `mode` is `Read`), its tags (searched when `tags`, else
-/// none) and thumbnail.
+/// How far (rad) a joint may move between the frames fused into one: encoder jitter of an
+/// arm at rest, a fraction of a millimetre at full reach.
+const STILL_RAD: f64 = 1e-3;
+
+/// A joint that changes more than this (rad) from one tick to the next is moving: a move's
+/// slowest crawl, far above the readings of an arm at rest.
+const TICK_STILL_RAD: f64 = 1e-5;
+
+/// The arm as the station last told the thread: its joints (rad), and whether they changed
+/// from the tick before.
+#[derive(Clone, Copy, Default)]
+struct ArmSeen {
+    joints: Option<crate::kin::Joints>,
+    moving: bool,
+}
+
+/// One capture: the frame (whole when `mode` is `Read`, fused from `frames` of them then), its
+/// tags (searched when `tags`, else none) and thumbnail.
 fn capture(
     camera: &mut Box<dyn Camera>,
     tracker: &mut TagTracker,
-    joints: &Mutex<Option<crate::kin::Joints>>,
-    now: f64,
-    mode: Use,
+    joints: &Mutex<ArmSeen>,
+    now: impl Fn() -> f64,
+    (mode, frames): (Use, usize),
     tags: bool,
 ) -> Result<Captured, VisionError> {
-    let joints = *joints.lock().unwrap_or_else(|p| p.into_inner());
+    let read_arm = || *joints.lock().unwrap_or_else(|p| p.into_inner());
+    let joints = read_arm().joints;
     let frame = match mode {
-        Use::Read => camera.frame(now),
-        Use::Preview => camera.preview_frame(now),
-    }?;
+        Use::Read if frames > 1 => fused(camera, &read_arm, &now, frames)?,
+        Use::Read => camera.frame(now())?,
+        Use::Preview => camera.preview_frame(now())?,
+    };
     let tags = if tags {
         tracker.detect(&frame.grey(), frame.width, frame.height)?
     } else {
@@ -381,11 +414,56 @@ fn capture(
     })
 }
 
+/// `frames` frames fused into one ([`crate::camera::fuse`]), refused if the arm is moving or
+/// moves while they are taken (a block in the jaws would be smeared over its path).
+fn fused(
+    camera: &mut Box<dyn Camera>,
+    arm: &impl Fn() -> ArmSeen,
+    now: &impl Fn() -> f64,
+    frames: usize,
+) -> Result<Frame, VisionError> {
+    let first = arm();
+    let moved = |why: String| -> VisionError {
+        CameraError::Unfusable(format!(
+            "{why} while {frames} frames were to be fused: fuse frames with the arm still (after \
+             its move has ended)"
+        ))
+        .into()
+    };
+    if first.moving {
+        return Err(moved("the arm is moving".into()));
+    }
+    let mut taken = Vec::with_capacity(frames);
+    for k in 0..frames {
+        taken.push(camera.frame(now())?);
+        if let (Some(a), Some(b)) = (first.joints, arm().joints)
+            && let Some((j, d)) = largest_change(&a, &b).filter(|(_, d)| *d > STILL_RAD)
+        {
+            return Err(moved(format!(
+                "the arm moved (joint {} by {d:.4} rad by frame {})",
+                j + 1,
+                k + 1
+            )));
+        }
+    }
+    Ok(crate::camera::fuse::fuse(&taken)?)
+}
+
+/// The joint that changed most from `a` to `b` and by how much (rad); None for no joints.
+fn largest_change(a: &crate::kin::Joints, b: &crate::kin::Joints) -> Option<(usize, f64)> {
+    a.as_slice()
+        .iter()
+        .zip(b.as_slice())
+        .map(|(x, y)| (y - x).abs())
+        .enumerate()
+        .max_by(|x, y| x.1.total_cmp(&y.1))
+}
+
 /// The thread on request: one capture per request, at the request's station time.
 fn on_request(
     mut camera: Box<dyn Camera>,
     mut tracker: TagTracker,
-    joints: Arc<Mutex<Option<crate::kin::Joints>>>,
+    joints: Arc<Mutex<ArmSeen>>,
     requests: Receiver<Request>,
     results: Sender<Result<Captured, VisionError>>,
     signal: &Signal,
@@ -393,7 +471,14 @@ fn on_request(
     while let Ok(req) = requests.recv() {
         req.tell(&mut tracker);
         let now = req.now;
-        let r = capture(&mut camera, &mut tracker, &joints, now, Use::Read, true);
+        let r = capture(
+            &mut camera,
+            &mut tracker,
+            &joints,
+            || now,
+            (Use::Read, req.frames),
+            true,
+        );
         if results.send(r).is_err() {
             break;
         }
@@ -406,7 +491,7 @@ struct Streaming {
     fps: f64,
     live: Arc<Mutex<Live>>,
     clock: Arc<AtomicU64>,
-    joints: Arc<Mutex<Option<crate::kin::Joints>>>,
+    joints: Arc<Mutex<ArmSeen>>,
     keep_fps: Arc<AtomicU64>,
 }
 
@@ -422,16 +507,17 @@ fn stream(
 ) {
     let period = Duration::from_secs_f64(1.0 / st.fps.clamp(0.1, 1000.0));
     let mut next = Instant::now();
-    let mut pending = false;
+    // The frames the request waiting to be answered fuses.
+    let mut pending: Option<usize> = None;
     let mut tags_at: Option<Instant> = None;
     let mut kept_at: Option<Instant> = None;
     loop {
         let now = Instant::now();
-        if !pending && now < next {
+        if pending.is_none() && now < next {
             match requests.recv_timeout(next - now) {
                 Ok(r) => {
                     r.tell(&mut tracker);
-                    pending = true;
+                    pending = Some(r.frames);
                 }
                 Err(RecvTimeoutError::Timeout) => {}
                 Err(RecvTimeoutError::Disconnected) => return,
@@ -442,7 +528,7 @@ fn stream(
             match requests.try_recv() {
                 Ok(r) => {
                     r.tell(&mut tracker);
-                    pending = true;
+                    pending = Some(r.frames);
                 }
                 Err(TryRecvError::Empty) => break,
                 Err(TryRecvError::Disconnected) => return,
@@ -456,13 +542,13 @@ fn stream(
         if next + period < now {
             next = now;
         }
-        let want_tags = pending || tags_at.is_none_or(|t| t.elapsed() >= LIVE_TAGS_EVERY);
+        let want_tags = pending.is_some() || tags_at.is_none_or(|t| t.elapsed() >= LIVE_TAGS_EVERY);
         let keep = f64::from_bits(st.keep_fps.load(Ordering::Relaxed));
         let want_whole = keep > 0.0
             && kept_at.is_none_or(|t| {
                 t.elapsed().as_secs_f64() >= 1.0 / keep - period.as_secs_f64() / 2.0
             });
-        let t = f64::from_bits(st.clock.load(Ordering::Relaxed));
+        let clock = || f64::from_bits(st.clock.load(Ordering::Relaxed));
         // A frame nobody reads (no request, no tag search due, none kept) is made for the
         // thumbnail.
         let mode = if want_tags || want_whole {
@@ -470,7 +556,14 @@ fn stream(
         } else {
             Use::Preview
         };
-        let r = capture(&mut camera, &mut tracker, &st.joints, t, mode, want_tags);
+        let r = capture(
+            &mut camera,
+            &mut tracker,
+            &st.joints,
+            clock,
+            (mode, pending.unwrap_or(1)),
+            want_tags,
+        );
         {
             let mut live = st.live.lock().unwrap_or_else(|p| p.into_inner());
             match &r {
@@ -496,12 +589,90 @@ fn stream(
                 Err(e) => live.error = Some(e.to_string()),
             }
         }
-        if pending {
-            pending = false;
+        if pending.take().is_some() {
             if results.send(r).is_err() {
                 return;
             }
             signal.bump();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::cell::Cell;
+
+    /// A camera of 4 × 1 px frames whose depth is its frame count.
+    struct Counting(u16);
+
+    impl Camera for Counting {
+        fn describe(&self) -> String {
+            "counting".into()
+        }
+        fn intrinsics(&self) -> Intrinsics {
+            Intrinsics {
+                width: 4,
+                height: 1,
+                fx: 500.0,
+                fy: 500.0,
+                cx: 2.0,
+                cy: 0.5,
+                dist: [0.0; 5],
+            }
+        }
+        fn frame(&mut self, now: f64) -> Result<Frame, CameraError> {
+            self.0 += 1;
+            Ok(Frame {
+                width: 4,
+                height: 1,
+                rgb: vec![10 * self.0 as u8; 12],
+                depth: vec![1000 + self.0; 4],
+                depth_scale: 1.0,
+                intrinsics: self.intrinsics(),
+                timestamp: now,
+                seq: self.0 as u64,
+            })
+        }
+    }
+
+    fn at(q: &[f64]) -> ArmSeen {
+        ArmSeen {
+            joints: Some(crate::kin::Joints::from_slice(q).expect("joints")),
+            moving: false,
+        }
+    }
+
+    #[test]
+    fn frames_of_a_still_arm_are_fused_and_a_moving_arm_is_refused() {
+        let mut cam: Box<dyn Camera> = Box::new(Counting(0));
+        let still = || at(&[0.1, 0.2, 0.3]);
+        let f = fused(&mut cam, &still, &|| 1.5, 5).expect("still");
+        // Depths 1001..1005: the median 1003; colours 10..50: the mean 30.
+        assert_eq!((f.depth[0], f.rgb[0], f.seq), (1003, 30, 5));
+
+        // The arm moves 0.002 rad on joint 2 after the second frame.
+        let calls = Cell::new(0);
+        let creeping = || {
+            calls.set(calls.get() + 1);
+            at(&[0.1, if calls.get() > 2 { 0.202 } else { 0.2 }, 0.3])
+        };
+        let e = fused(&mut cam, &creeping, &|| 1.5, 5)
+            .expect_err("moved")
+            .to_string();
+        assert!(
+            e.contains("the arm moved (joint 2 by 0.0020 rad by frame 2)")
+                && e.contains("with the arm still"),
+            "{e}"
+        );
+
+        let moving = || ArmSeen {
+            moving: true,
+            ..still()
+        };
+        let e = fused(&mut cam, &moving, &|| 1.5, 3)
+            .expect_err("moving")
+            .to_string();
+        assert!(e.contains("the arm is moving while 3 frames"), "{e}");
     }
 }

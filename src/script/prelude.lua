@@ -93,11 +93,18 @@ end
 -- Heavy calls (a block detection, a corner search, a fit, a figure): the Rust half starts the
 -- work on a thread of its own or says why not; the task waits for it (after a fresh frame, for
 -- those that look), and the Rust half turns what the job gave into the call's results.
+-- A heavy call's own options may say how many frames to fuse (vision.blocks{frames = 5}).
+local function frame_opts(opts)
+  if type(opts) == "table" and rawget(opts, "frames") ~= nil then
+    return { frames = rawget(opts, "frames") }
+  end
+  return nil
+end
 for _, h in ipairs(__armlab_heavy) do
   local start, finish, fresh_frame = h.start, h.finish, h.fresh_frame
   _G[h.table][h.name] = function(...)
     if fresh_frame then
-      local ok, err = captured()
+      local ok, err = captured(frame_opts((...)))
       if not ok then return nil, err end
     end
     local started, err = start(...)

@@ -8,6 +8,7 @@ pub mod extrinsics;
 pub mod geometry;
 pub mod intrinsics;
 pub mod overlay;
+pub mod sweep;
 pub mod tags;
 pub mod volume;
 pub mod workspace;

@@ -169,14 +169,14 @@ fn the_sweep_over_noise_edges_and_lighting_meets_the_requirement() {
     } else {
         (vec![1.0, 2.0], 1)
     };
-    let grid = armlab::vision::evaluate::SweepGrid {
+    let grid = armlab::vision::sweep::SweepGrid {
         sigmas: sigmas.clone(),
         scenes,
         seed: 11,
         distractors: 2,
         frames: 5,
     };
-    let sweep = armlab::vision::evaluate::sweep(&w, &grid).unwrap();
+    let sweep = armlab::vision::sweep::sweep(&w, &grid).unwrap();
     let cells = &sweep.cells;
     assert_eq!(cells.len(), sigmas.len() * 12);
     assert!(
@@ -190,7 +190,7 @@ fn the_sweep_over_noise_edges_and_lighting_meets_the_requirement() {
         names.contains(&"rows touching, 0 mm apart") && names.contains(&"beside a taller block"),
         "{names:?}"
     );
-    let hidden_limit = armlab::vision::evaluate::PARTLY_HIDDEN_CENTRE_MM;
+    let hidden_limit = armlab::vision::sweep::PARTLY_HIDDEN_CENTRE_MM;
     for l in &sweep.layouts {
         assert!(
             l.right_percent() >= if full { 99.0 } else { 100.0 }
@@ -328,5 +328,85 @@ fn a_block_partly_hidden_by_a_taller_one_beside_it_is_reported_as_partly_hidden(
     assert!(
         hidden_max <= 3.5 && seen_max <= 2.0,
         "{hidden_max} {seen_max}"
+    );
+}
+
+/// On the station, `vision.blocks{frames = 5}` fuses five frames of the still scene before it
+/// looks: rows of touching blocks at σ 4 mm (four times the default camera's depth noise) with
+/// mixed edge pixels are all found with their colour and size, centres within 2 mm. A fusion
+/// asked for while the arm moves is refused, and a wrong count is the script's error, quoted.
+#[test]
+fn the_station_fuses_frames_of_a_still_scene_before_it_looks() {
+    let w = load_workcell("workcell").unwrap();
+    let keep_out: Vec<[f64; 2]> = w.tags.iter().map(|t| t.centre).collect();
+    let pieces = touching_rows(&w.cubes, 0.0, &keep_out, 40).unwrap();
+    let truth = armlab::vision::evaluate::visible_tops(&pieces, &w.cubes);
+    let mut noise = w.noise;
+    noise.depth_sigma_1m = 4.0;
+    noise.mixed_fraction = 1.0;
+    let dir = tempfile::tempdir().unwrap();
+    let script = dir.path().join("fused.lua");
+    std::fs::write(
+        &script,
+        r#"
+assert(require("motion").clear_view())
+assert(calib.from_tags())
+assert(calib.fit_depth())
+local f = assert(cam.frame({ frames = 5 }))
+log.info("FRAMES " .. f.frames)
+for _, b in ipairs(assert(vision.blocks({ frames = 5 }))) do
+  log.info(string.format("FUSED %s %s %.3f %.3f", b.colour, b.size, b.x, b.y))
+end
+log.info("ONE FRAME " .. #assert(vision.blocks()))
+local ok, bad = pcall(cam.frame, { frames = 0 })
+log.info("ZERO " .. tostring(ok) .. " " .. tostring(bad))
+assert(arm._move_j({ 0.3, 0.1, 0.6, 0, 0.5, 0 }))
+local moving, err = cam.frame({ frames = 5 })
+log.info("MOVING " .. tostring(moving) .. " " .. err.kind .. " " .. err.message)
+"#,
+    )
+    .unwrap();
+    let (mut rt, _world) = common::sim_station(&script, dir.path(), pieces, noise, 2, &[]);
+    rt.start();
+    let status = rt.run_until_done(600.0, |_| {});
+    let log = common::log_of(&rt);
+    assert_eq!(status, armlab::runtime::TaskStatus::Finished, "{log}");
+    assert!(log.contains("FRAMES 5"), "{log}");
+    let found: Vec<(String, [f64; 2])> = log
+        .lines()
+        .filter_map(|l| l.split_once("FUSED ").map(|(_, r)| r))
+        .map(|r| {
+            let p: Vec<&str> = r.split(' ').collect();
+            (
+                format!("{} {}", p[0], p[1]),
+                [p[2].parse().unwrap(), p[3].parse().unwrap()],
+            )
+        })
+        .collect();
+    let mut worst = 0.0f64;
+    for t in &truth {
+        let near = found
+            .iter()
+            .map(|(class, c)| (class, (c[0] - t.centre[0]).hypot(c[1] - t.centre[1])))
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        let Some((class, e)) = near.filter(|(_, e)| *e < 15.0) else {
+            panic!("{} {} at {:?} not found: {log}", t.colour, t.size, t.centre);
+        };
+        assert_eq!(*class, format!("{} {}", t.colour, t.size), "{log}");
+        worst = worst.max(e);
+    }
+    assert_eq!(found.len(), truth.len(), "{log}");
+    eprintln!(
+        "{} blocks fused from 5 frames at σ 4 mm: centre max {worst:.2} mm",
+        truth.len()
+    );
+    assert!(worst <= 2.0, "centre max {worst:.2} mm: {log}");
+    assert!(
+        log.contains("ZERO false") && log.contains("frames = 0: say how many frames"),
+        "{log}"
+    );
+    assert!(
+        log.contains("MOVING nil camera") && log.contains("the arm is moving while 5 frames"),
+        "{log}"
     );
 }

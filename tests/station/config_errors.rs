@@ -216,6 +216,11 @@ fn workcell_mistakes_name_the_key_and_say_what_to_write() {
         e.contains("\"medium\"") && e.contains("large or small"),
         "{e}"
     );
+    let e = workcell_error("frames = 1\n", "frames = 0\n");
+    assert!(
+        e.contains("vision.frames") && e.contains("0: frames fused") && e.contains("to 30"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -60,6 +60,9 @@ fn wood_density() -> f64 {
 pub(super) struct VisionTable {
     pub(super) min_height_mm: f64,
     pub(super) face_tolerance_mm: f64,
+    /// Frames of a still scene fused into each frame the station reads (absent: 1).
+    #[serde(default)]
+    pub(super) frames: Option<i64>,
     pub(super) colours: std::collections::BTreeMap<String, ColourTable>,
 }
 

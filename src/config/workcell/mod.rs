@@ -43,6 +43,10 @@ impl ColourRange {
     }
 }
 
+/// The most frames of a still scene fused into one (a second of a 30 fps stream; more buys
+/// nothing a still scene can use and holds a script that long).
+pub const MAX_FUSED_FRAMES: usize = 30;
+
 /// What block detection needs to know.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BlockVision {
@@ -50,6 +54,9 @@ pub struct BlockVision {
     pub min_height_mm: f64,
     /// A top face is the pixels within this of its height (mm).
     pub face_tolerance_mm: f64,
+    /// Frames of a still scene the station fuses into each frame it reads (1: none fused):
+    /// more for a noisier depth sensor ([`crate::camera::fuse`]).
+    pub frames: usize,
     /// The colours, in the order they are tried.
     pub colours: Vec<ColourRange>,
     /// The cubes to tell apart (`[cubes]`).

@@ -218,6 +218,16 @@ fn parse_vision(v: &VisionTable, cubes: Cubes, err: &Invalid) -> Result<BlockVis
             ),
         ));
     }
+    let frames = v.frames.unwrap_or(1);
+    let most = super::MAX_FUSED_FRAMES as i64;
+    if !(1..=most).contains(&frames) {
+        return Err(err(
+            "vision.frames",
+            format!(
+                "{frames}: frames fused into each frame are 1 (none fused) to {most} (a second at 30 fps)"
+            ),
+        ));
+    }
     let mut colours = Vec::new();
     for (name, c) in &v.colours {
         let key = format!("vision.colours.{name}");
@@ -255,6 +265,7 @@ fn parse_vision(v: &VisionTable, cubes: Cubes, err: &Invalid) -> Result<BlockVis
     Ok(BlockVision {
         min_height_mm: v.min_height_mm,
         face_tolerance_mm: v.face_tolerance_mm,
+        frames: frames as usize,
         colours,
         cubes,
     })

@@ -133,7 +133,32 @@ pub(super) fn install(lua: &Lua, station: Handle<Perception>) -> mlua::Result<()
     lua.globals().set("calib", calib)
 }
 
-/// The Lua function `cam._capture`: `{full_search = true}` searches the whole frame for tags.
+/// The option `frames` of a capture: how many frames of a still scene to fuse, a whole number
+/// from 1 to [`crate::camera::fuse::MAX_FRAMES`]; absent, `default` (the workcell's).
+fn frames_from(lua: &Lua, opts: Option<&Table>, default: usize) -> mlua::Result<usize> {
+    let most = crate::camera::fuse::MAX_FRAMES;
+    let bad = |what: String| {
+        misuse(
+            lua,
+            format!(
+                "frames = {what}: say how many frames of a still scene to fuse, a whole number from 1 to {most}"
+            ),
+        )
+    };
+    match opts.map(|o| o.get::<Value>("frames")).transpose()? {
+        None | Some(Value::Nil) => Ok(default),
+        Some(Value::Integer(n)) if (1..=most as i64).contains(&n) => Ok(n as usize),
+        Some(Value::Number(x)) if x.fract() == 0.0 && (1.0..=most as f64).contains(&x) => {
+            Ok(x as usize)
+        }
+        Some(Value::Integer(n)) => Err(bad(n.to_string())),
+        Some(Value::Number(x)) => Err(bad(x.to_string())),
+        Some(other) => Err(bad(format!("a {}", other.type_name()))),
+    }
+}
+
+/// The Lua function `cam._capture`: `{full_search = true}` searches the whole frame for tags,
+/// `{frames = n}` fuses n frames of a still scene (the workcell's `[vision] frames` if absent).
 fn cam_capture(
     lua: &Lua,
     st: &Handle<Perception>,
@@ -151,7 +176,26 @@ fn cam_capture(
     let Some(v) = s.vision_mut() else {
         return (false, Failure::no_camera().to_lua(lua)?).into_lua_multi(lua);
     };
-    if let Err(e) = v.worker_mut().request(now, search) {
+    let frames = frames_from(lua, opts.as_ref(), v.workcell().vision.frames)?;
+    // The camera's thread refuses to fuse frames over which the arm's joints change; a move
+    // just commanded has not changed them yet (and on the virtual clock the frames are all
+    // of one instant), so the station's own word that the arm is under way is asked first.
+    let moving = frames > 1 && s.arm_moving();
+    let Some(v) = s.vision_mut() else {
+        return (false, Failure::no_camera().to_lua(lua)?).into_lua_multi(lua);
+    };
+    if moving {
+        let e = crate::camera::CameraError::Unfusable(format!(
+            "the arm is moving while {frames} frames were to be fused: fuse frames with the arm \
+             still (after its move has ended)"
+        ));
+        return (
+            false,
+            Failure::of_vision(Kind::Camera, e.into()).to_lua(lua)?,
+        )
+            .into_lua_multi(lua);
+    }
+    if let Err(e) = v.request(now, search, frames) {
         return (
             false,
             Failure::of_vision(Kind::Camera, e.into()).to_lua(lua)?,
@@ -179,6 +223,7 @@ fn cam_frame(lua: &Lua, st: &Handle<Perception>, (): ()) -> mlua::Result<(Value,
     t.set("seq", f.seq)?;
     t.set("tags", v.tags().len())?;
     t.set("fps", v.fps())?;
+    t.set("frames", v.fused_frames())?;
     Ok((Value::Table(t), Value::Nil))
 }
 
