@@ -64,6 +64,8 @@ globals:
     args:
       - type: any
         required: false
+  calib.colours:
+    args: []
   calib.extrinsics:
     args: []
   calib.fit_depth:

@@ -1,11 +1,13 @@
 -- Camera extrinsics from the board's AprilTags (Checkpoint 2, Task 2.5).
 --
---   armlab run scripts/tasks/calibrate.lua --headless [--arg images=true]
+--   armlab run scripts/tasks/calibrate.lua --headless [--arg images=true] [--arg colours=true]
 --
 -- Finds the tags, solves the camera pose (saved to calibration.json under the data directory,
 -- loaded at every start), fits the depth-bias correction on the board, and reports where the
 -- camera is. With images=true it also writes
--- tags.png (the detections drawn on the frame) and workspace.png (the top-down view).
+-- tags.png (the detections drawn on the frame) and workspace.png (the top-down view). With
+-- colours=true (a block of each colour on the board first) it fits the colour windows to the
+-- room's light (colours.json, loaded at every start).
 local ctx = ...
 -- The arm is in the picture: out of the camera's way first.
 assert(require("motion").clear_view())
@@ -22,6 +24,10 @@ if fitted then log.info(report) else log.warn("depth correction: " .. report) en
 local u, v = assert(cam.world_to_pixel(200, 0, 0))
 local x, y, z = cam.pixel_to_world(u, v)
 if x then log.info(string.format("board centre → pixel (%.1f, %.1f) → (%.1f, %.1f, %.1f) mm", u, v, x, y, z)) end
+if ctx and ctx.args and ctx.args.colours == "true" then
+  local fit, err = calib.colours()
+  if not fit then error("colour fit failed: " .. err.message, 0) end
+end
 if ctx and ctx.args and ctx.args.images == "true" then
   assert(cam.save_image("tags", "tags.png"))
   assert(cam.save_image("workspace", "workspace.png"))

@@ -639,6 +639,19 @@ function calib.volume(poses, opts) end
 ---@return string|armlab.Error message the summary, or why not (kinds: no_camera, camera, not_calibrated, calibration)
 function calib.fit_depth() end
 
+---Fits the colour windows to the station's light (after calib.from_tags(); better after
+---calib.fit_depth()), with a block of each of the palette's colours on the board and the arm out
+---of view: a warm or cold light moves a paint's hue (yellow toward orange, purple toward red),
+---and this moves each window onto its paint. Saved to `data/colours.json`, used from now on and
+---loaded when the station starts; delete the file to go back to the workcell's windows.
+---```lua
+---local fitted, err = calib.colours()
+---if fitted then log.info("yellow now " .. fitted.yellow.hue[1] .. "-" .. fitted.yellow.hue[2]) end
+---```
+---@return table<string, {hue: number[], was: number[], peak: number, pixels: integer}>|nil fitted by colour name: the window's hues from, to (OpenCV's 0–180), before the fit, where its paint's hues pile up, and how many pixels
+---@return armlab.Error|nil err (kinds: no_camera, camera, not_calibrated, calibration, file)
+function calib.colours() end
+
 ---The world → camera matrix (4×4, mm), or nil, err.
 ---```lua
 ---local T = calib.extrinsics()

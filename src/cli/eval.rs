@@ -20,8 +20,9 @@ pub struct EvalArgs {
     #[arg(long, default_value = "workcell")]
     pub workcell: String,
     /// Sweep depth σ × edge model (holes, mixed pixels, none) × lighting (nominal, dim,
-    /// bright, warm): `--scenes` random scenes per cell plus the hard layouts (a 45 mm line,
-    /// touching blocks); a table, a heat map and the requirement checked.
+    /// bright, warm, harsh): `--scenes` random scenes per cell plus the hard layouts (a 45 mm
+    /// line, touching blocks and rows, blocks beside tags and taller pieces, bars); a table, a
+    /// heat map and the requirement checked.
     #[arg(long)]
     pub sweep: bool,
     /// The depth σ at 1 m (mm) the sweep runs, comma-separated; those above 3 mm (three times

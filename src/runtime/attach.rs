@@ -32,7 +32,21 @@ impl Runtime {
         );
         let path = perception::VisionState::calibration_path(&self.opts.data_dir);
         let calibration = crate::vision::extrinsics::Extrinsics::load(&path)?;
+        let colours_path = perception::VisionState::colours_path(&self.opts.data_dir);
+        let fitted = crate::vision::blocks::palette::load(&colours_path, &workcell.vision)?;
+        let mut workcell = workcell;
         let mut s = lock(&self.station);
+        if let Some(vision) = fitted {
+            workcell.vision = vision;
+            s.log(
+                Level::Info,
+                "runtime",
+                format!(
+                    "colour windows fitted on this station loaded from {}",
+                    colours_path.display()
+                ),
+            );
+        }
         if calibration.is_some() {
             s.log(
                 Level::Info,

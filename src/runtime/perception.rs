@@ -348,6 +348,18 @@ impl VisionState {
         }
     }
 
+    /// Colour windows fitted on the station (`calib.colours()`) used from now on.
+    pub fn use_colours(&mut self, vision: crate::config::workcell::BlockVision) {
+        let mut w = (*self.workcell).clone();
+        w.vision = vision;
+        self.workcell = Arc::new(w);
+    }
+
+    /// Where the colour windows fitted on the station are kept.
+    pub fn colours_path(data_dir: &std::path::Path) -> PathBuf {
+        data_dir.join("colours.json")
+    }
+
     /// Where `calibration.json` lives.
     pub fn calibration_path(data_dir: &std::path::Path) -> PathBuf {
         data_dir.join("calibration.json")

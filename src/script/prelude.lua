@@ -115,6 +115,12 @@ for _, h in ipairs(__armlab_heavy) do
   end
 end
 __armlab_heavy = nil
+function calib.colours()
+  local ok, err = captured()
+  if not ok then return nil, err end
+  local a, b = calib._colours()
+  return a, b
+end
 function calib.fit_depth()
   local ok, err = captured()
   if not ok then return nil, err end

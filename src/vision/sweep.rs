@@ -53,11 +53,20 @@ pub enum Light {
     Bright,
     /// Warm white balance (red up 15 %, blue down 20 %).
     Warm,
+    /// The harsh preset's light: a quarter darker, the warm balance, and 30 % brighter from one
+    /// side of the image to the other.
+    Harsh,
 }
 
 impl Light {
     /// All, in the sweep's order.
-    pub const ALL: [Light; 4] = [Light::Nominal, Light::Dim, Light::Bright, Light::Warm];
+    pub const ALL: [Light; 5] = [
+        Light::Nominal,
+        Light::Dim,
+        Light::Bright,
+        Light::Warm,
+        Light::Harsh,
+    ];
 
     /// Its name in the table.
     pub fn name(self) -> &'static str {
@@ -66,6 +75,7 @@ impl Light {
             Light::Dim => "dim",
             Light::Bright => "bright",
             Light::Warm => "warm",
+            Light::Harsh => "harsh",
         }
     }
 
@@ -75,6 +85,11 @@ impl Light {
             Light::Dim => n.exposure = -0.25,
             Light::Bright => n.exposure = 0.25,
             Light::Warm => n.white_balance = [1.15, 1.0, 0.8],
+            Light::Harsh => {
+                n.exposure = -0.25;
+                n.white_balance = [1.15, 1.0, 0.8];
+                n.gradient = 0.3;
+            }
         }
     }
 }

@@ -211,6 +211,7 @@ pub(crate) const FAILING: &[(&str, &str, &str)] = &[
     ),
     ("calib.from_tags", "calib.from_tags()", "no_camera"),
     ("calib.fit_depth", "calib.fit_depth()", "no_camera"),
+    ("calib.colours", "calib.colours()", "no_camera"),
     ("calib.extrinsics", "calib.extrinsics()", "not_calibrated"),
     (
         "calib.reprojection_error",

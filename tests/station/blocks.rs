@@ -153,7 +153,7 @@ fn reach_maps_the_board_and_writes_a_png() {
 }
 
 /// The perception sweep on a reduced grid: depth σ × edge model (holes, mixed pixels, none) ×
-/// lighting (nominal, dim, bright, warm), a random scene and the hard layouts (a line at a 45 mm
+/// lighting (nominal, dim, bright, warm, harsh), a random scene and the hard layouts (a line at a 45 mm
 /// pitch, touching blocks, blocks beside the tags and at the board's edges, a 3-high stack, bars
 /// beside stacks, rows touching at 0–3 mm, small blocks partly hidden by taller ones) per cell.
 /// Every cell finds every block with the right colour and size, no false block, centres within
@@ -178,7 +178,7 @@ fn the_sweep_over_noise_edges_and_lighting_meets_the_requirement() {
     };
     let sweep = armlab::vision::sweep::sweep(&w, &grid).unwrap();
     let cells = &sweep.cells;
-    assert_eq!(cells.len(), sigmas.len() * 12);
+    assert_eq!(cells.len(), sigmas.len() * 15);
     assert!(
         cells
             .iter()
@@ -407,6 +407,143 @@ log.info("MOVING " .. tostring(moving) .. " " .. err.kind .. " " .. err.message)
     );
     assert!(
         log.contains("MOVING nil camera") && log.contains("the arm is moving while 5 frames"),
+        "{log}"
+    );
+}
+
+/// Under a light far warmer than the palette was written for (red × 1.4, blue × 0.6, a quarter
+/// darker, a gradient), yellow reads as orange and purple as red; `calib.colours()` with a block
+/// of every colour on the board moves each window onto its paint, saves them, and the next
+/// station started on the same data folder loads them: every block then has its colour.
+#[test]
+fn colour_windows_fitted_on_the_station_hold_under_a_warm_light() {
+    use armlab::config::pieces::Colour;
+    let w = load_workcell("workcell").unwrap();
+    let mut pieces = Vec::new();
+    for (k, c) in Colour::ALL.into_iter().enumerate() {
+        let y = -150.0 + 60.0 * k as f64;
+        pieces.push(Piece::cube(
+            c,
+            w.cubes.large_mm,
+            [180.0, y, 0.0],
+            0.2 * k as f64,
+        ));
+        pieces.push(Piece::cube(
+            c,
+            w.cubes.small_mm,
+            [300.0, y, 0.0],
+            0.1 * k as f64,
+        ));
+    }
+    let truth = armlab::vision::evaluate::visible_tops(&pieces, &w.cubes);
+    let mut noise = w.noise;
+    noise.white_balance = [1.4, 1.0, 0.6];
+    noise.exposure = -0.25;
+    noise.gradient = 0.3;
+    let dir = tempfile::tempdir().unwrap();
+    let script = dir.path().join("colours.lua");
+    let look = r#"
+for _, b in ipairs(assert(vision.blocks({ all = true }))) do
+  log.info(string.format("SEEN %s %s %.1f %.1f", b.colour, b.size ~= "" and b.size or "none", b.x, b.y))
+end
+"#;
+    let run = |body: &str| {
+        std::fs::write(&script, body).unwrap();
+        let (mut rt, _w) = common::sim_station(&script, dir.path(), pieces.clone(), noise, 2, &[]);
+        rt.start();
+        let status = rt.run_until_done(600.0, |_| {});
+        let log = common::log_of(&rt);
+        assert_eq!(status, armlab::runtime::TaskStatus::Finished, "{log}");
+        log
+    };
+    // How many of the truth's blocks were seen with their colour and size.
+    let right = |log: &str| {
+        let seen: Vec<(String, f64, f64)> = log
+            .lines()
+            .filter_map(|l| l.split_once("SEEN ").map(|(_, r)| r))
+            .map(|r| {
+                let p: Vec<&str> = r.split(' ').collect();
+                (
+                    format!("{} {}", p[0], p[1]),
+                    p[2].parse().unwrap(),
+                    p[3].parse().unwrap(),
+                )
+            })
+            .collect();
+        truth
+            .iter()
+            .filter(|t| {
+                seen.iter().any(|(class, x, y)| {
+                    *class == format!("{} {}", t.colour, t.size)
+                        && (x - t.centre[0]).hypot(y - t.centre[1]) < 5.0
+                })
+            })
+            .count()
+    };
+    let setup = "assert(require('motion').clear_view())\nassert(calib.from_tags())\nassert(calib.fit_depth())\n";
+    let before = run(&format!("{setup}{look}"));
+    let wrong = truth.len() - right(&before);
+    assert!(
+        wrong >= 4,
+        "the warm light should fool the stock windows: {before}"
+    );
+    let fitted = run(&format!(
+        "{setup}local f = assert(calib.colours())\nlog.info('YELLOW ' .. f.yellow.hue[1] .. ' ' .. f.yellow.hue[2] .. ' was ' .. f.yellow.was[1])\n{look}"
+    ));
+    assert_eq!(right(&fitted), truth.len(), "{fitted}");
+    assert!(
+        fitted.contains("colour windows fitted and saved"),
+        "{fitted}"
+    );
+    assert!(dir.path().join("colours.json").is_file());
+    let later = run(&format!("{setup}{look}"));
+    assert!(
+        later.contains("colour windows fitted on this station loaded"),
+        "{later}"
+    );
+    assert_eq!(right(&later), truth.len(), "{later}");
+    eprintln!(
+        "warm light: {wrong} of {} blocks of the wrong colour with the stock windows, none after calib.colours(); {}",
+        truth.len(),
+        fitted
+            .lines()
+            .find(|l| l.contains("colour windows fitted"))
+            .unwrap_or("")
+    );
+    // Under the workcell's own light the fitted windows find every colour too.
+    let nominal = tempfile::tempdir().unwrap();
+    let nominal_script = nominal.path().join("colours.lua");
+    std::fs::write(
+        &nominal_script,
+        format!("{setup}assert(calib.colours())\n{look}"),
+    )
+    .unwrap();
+    let (mut rt, _w) = common::sim_station(
+        &nominal_script,
+        nominal.path(),
+        pieces.clone(),
+        w.noise,
+        2,
+        &[],
+    );
+    rt.start();
+    rt.run_until_done(600.0, |_| {});
+    let log = common::log_of(&rt);
+    assert_eq!(right(&log), truth.len(), "{log}");
+    // Without every colour on the board the fit says what it needs.
+    let few: Vec<Piece> = pieces[..4].to_vec();
+    std::fs::write(
+        &script,
+        format!("{setup}local f, err = calib.colours()\nlog.info('FEW ' .. tostring(f) .. ' ' .. err.kind .. ' ' .. err.message)\n"),
+    )
+    .unwrap();
+    let (mut rt, _w) = common::sim_station(&script, dir.path(), few, noise, 2, &[]);
+    rt.start();
+    rt.run_until_done(600.0, |_| {});
+    let log = common::log_of(&rt);
+    assert!(
+        log.contains("FEW nil calibration")
+            && log.contains("needs a block of each of the palette's 6 colours"),
         "{log}"
     );
 }

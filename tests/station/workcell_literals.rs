@@ -31,7 +31,7 @@ const ALLOWED: [(&str, &str, &str); 14] = [
         "the unreachable cells' colour in the map",
     ),
     (
-        "src/script/api/cam.rs",
+        "src/script/api/calib.rs",
         "get(\"square\", 25.0)",
         "the printed checkerboard's default square (mm), a calibration target",
     ),

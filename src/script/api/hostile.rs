@@ -103,6 +103,8 @@ fn key() -> impl Strategy<Value = String> {
         Just("title"),
         Just("method"),
         Just("flange"),
+        Just("frames"),
+        Just("full_search"),
         Just("\u{1b}[2J"),
     ]
     .prop_map(String::from)

@@ -2,6 +2,7 @@
 //! `cam`/`calib`, `vision`, `world`, `check` (the simulator's ground truth), plus the sandboxed `require`. Shared helpers for converting values live here.
 
 mod arm;
+mod calib;
 mod cam;
 mod check;
 mod config;
@@ -38,6 +39,7 @@ pub fn install(lua: &Lua, station: Link, script_dir: &Path, lib_dir: &Path) -> m
     data::install(lua, station.handle())?;
     dash::install(lua, station.handle())?;
     cam::install(lua, station.handle())?;
+    calib::install(lua, station.handle())?;
     vision::install(lua, station.handle())?;
     volume::install(lua, station.handle())?;
     world::install(lua, station.handle())?;

@@ -34,6 +34,7 @@ mod apart;
 mod faces;
 mod judge;
 mod measure;
+pub mod palette;
 mod pixels;
 mod shape;
 mod split;
