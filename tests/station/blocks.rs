@@ -333,8 +333,9 @@ fn a_block_partly_hidden_by_a_taller_one_beside_it_is_reported_as_partly_hidden(
 
 /// On the station, `vision.blocks{frames = 5}` fuses five frames of the still scene before it
 /// looks: rows of touching blocks at σ 4 mm (four times the default camera's depth noise) with
-/// mixed edge pixels are all found with their colour and size, centres within 2 mm. A fusion
-/// asked for while the arm moves is refused, and a wrong count is the script's error, quoted.
+/// mixed edge pixels are all found with their colour and size, centres within 2 mm, on the
+/// virtual clock and on a live stream. A fusion asked for while the arm moves is refused, and a
+/// wrong count is the script's error, quoted.
 #[test]
 fn the_station_fuses_frames_of_a_still_scene_before_it_looks() {
     let w = load_workcell("workcell").unwrap();
@@ -366,11 +367,26 @@ log.info("MOVING " .. tostring(moving) .. " " .. err.kind .. " " .. err.message)
 "#,
     )
     .unwrap();
-    let (mut rt, _world) = common::sim_station(&script, dir.path(), pieces, noise, 2, &[]);
-    rt.start();
-    let status = rt.run_until_done(600.0, |_| {});
-    let log = common::log_of(&rt);
-    assert_eq!(status, armlab::runtime::TaskStatus::Finished, "{log}");
+    // On the virtual clock (frames of one instant) and on the real one at 4× (the camera's
+    // thread streams, and the five frames are the next five it takes).
+    for pace in [armlab::runtime::Pace::Max, armlab::runtime::Pace::Real(4.0)] {
+        let (mut rt, _world) =
+            common::sim_station_paced(&script, dir.path(), (pieces.clone(), noise, 2), &[], pace);
+        rt.start();
+        let status = rt.run_until_done(600.0, |_| {});
+        let log = common::log_of(&rt);
+        assert_eq!(
+            status,
+            armlab::runtime::TaskStatus::Finished,
+            "{pace:?}: {log}"
+        );
+        fused_right(&truth, &log, &format!("{pace:?}"));
+    }
+}
+
+/// The blocks a station's log says it found fused ("FUSED colour size x y") are the truth,
+/// each within 2 mm; the wrong frame count and a fusion while the arm moves were refused.
+fn fused_right(truth: &[armlab::vision::evaluate::Truth], log: &str, pace: &str) {
     assert!(log.contains("FRAMES 5"), "{log}");
     let found: Vec<(String, [f64; 2])> = log
         .lines()
@@ -384,7 +400,7 @@ log.info("MOVING " .. tostring(moving) .. " " .. err.kind .. " " .. err.message)
         })
         .collect();
     let mut worst = 0.0f64;
-    for t in &truth {
+    for t in truth {
         let near = found
             .iter()
             .map(|(class, c)| (class, (c[0] - t.centre[0]).hypot(c[1] - t.centre[1])))
@@ -397,7 +413,7 @@ log.info("MOVING " .. tostring(moving) .. " " .. err.kind .. " " .. err.message)
     }
     assert_eq!(found.len(), truth.len(), "{log}");
     eprintln!(
-        "{} blocks fused from 5 frames at σ 4 mm: centre max {worst:.2} mm",
+        "{pace}: {} blocks fused from 5 frames at σ 4 mm, centre max {worst:.2} mm",
         truth.len()
     );
     assert!(worst <= 2.0, "centre max {worst:.2} mm: {log}");

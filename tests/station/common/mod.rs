@@ -27,12 +27,29 @@ pub fn sim_station(
     samples: usize,
     args: &[(&str, &str)],
 ) -> (Runtime, Arc<Mutex<World>>) {
+    sim_station_paced(
+        script,
+        data,
+        (pieces, noise, samples),
+        args,
+        armlab::runtime::Pace::Max,
+    )
+}
+
+/// As [`sim_station`], on the clock `pace` (the real clock streams the camera).
+pub fn sim_station_paced(
+    script: &Path,
+    data: &Path,
+    (pieces, noise, samples): (Vec<Piece>, NoiseModel, usize),
+    args: &[(&str, &str)],
+    pace: armlab::runtime::Pace,
+) -> (Runtime, Arc<Mutex<World>>) {
     timing::stamp();
     prewarm();
     let mut b = StationBuilder::new(script, "lite6")
         .unwrap()
         .watch(false)
-        .pace(armlab::runtime::Pace::Max)
+        .pace(pace)
         .data_dir(data)
         .lib_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/lib"))
         .pieces(Pieces::Given(pieces))
