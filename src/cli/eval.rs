@@ -146,6 +146,8 @@ fn run_sweep(a: &EvalArgs, w: &crate::config::workcell::Workcell) -> anyhow::Res
                 "false_blocks": c.false_blocks, "centre_mean_mm": c.centre.0,
                 "centre_max_mm": c.centre.1, "yaw_max_deg": c.yaw_max,
                 "partly_hidden_centre_max_mm": c.hidden_centre_max,
+                "camera_max_mm": c.camera_max, "calibrations_degraded_said": c.degraded,
+                "misprinted_unsaid": c.unsaid,
                 "top_max_mm": c.top_max, "meets_requirement": c.meets_requirement(),
             })
         })
@@ -171,8 +173,10 @@ fn run_sweep(a: &EvalArgs, w: &crate::config::workcell::Workcell) -> anyhow::Res
     if failed.is_empty() {
         println!(
             "requirement met: every cell ≥ 99 % right, no false block, centre ≤ 2 mm (partly \
-             hidden ≤ {} mm), one frame up to σ {} mm, {} fused above",
+             hidden ≤ {} mm), camera ≤ {} mm from every tag, every misprinted board said; one \
+             frame up to σ {} mm, {} fused above",
             crate::vision::sweep::PARTLY_HIDDEN_CENTRE_MM,
+            crate::vision::sweep::CAMERA_MM,
             crate::vision::sweep::ONE_FRAME_SIGMA_MM,
             a.frames
         );
@@ -189,7 +193,7 @@ fn run_sweep(a: &EvalArgs, w: &crate::config::workcell::Workcell) -> anyhow::Res
 /// The sweep's table, a row per cell; the summaries of the cells that miss the requirement.
 fn print_sweep_table(cells: &[crate::vision::sweep::SweepCell]) -> Vec<String> {
     println!(
-        "{:>5} {:>6} {:>8} {:>6} {:>7} {:>8} {:>9} {:>6} {:>12} {:>9} {:>8} {:>7}",
+        "{:>5} {:>6} {:>8} {:>6} {:>7} {:>8} {:>9} {:>6} {:>12} {:>9} {:>8} {:>7} {:>9} {:>6}",
         "σ mm",
         "edges",
         "light",
@@ -201,13 +205,15 @@ fn print_sweep_table(cells: &[crate::vision::sweep::SweepCell]) -> Vec<String> {
         "centre mm",
         "hidden mm",
         "yaw °",
-        "top mm"
+        "top mm",
+        "camera mm",
+        "said"
     );
     let mut failed = Vec::new();
     for c in cells {
         let pct = |n: usize| 100.0 * n as f64 / c.blocks.max(1) as f64;
         println!(
-            "{:>5.1} {:>6} {:>8} {:>6} {:>7} {:>8.1} {:>9.1} {:>6} {:>5.2}/{:<6.2} {:>9.2} {:>8.2} {:>7.2}",
+            "{:>5.1} {:>6} {:>8} {:>6} {:>7} {:>8.1} {:>9.1} {:>6} {:>5.2}/{:<6.2} {:>9.2} {:>8.2} {:>7.2} {:>9.2} {:>6}",
             c.sigma,
             c.edges.name(),
             c.light.name(),
@@ -220,7 +226,9 @@ fn print_sweep_table(cells: &[crate::vision::sweep::SweepCell]) -> Vec<String> {
             c.centre.1,
             c.hidden_centre_max,
             c.yaw_max,
-            c.top_max
+            c.top_max,
+            c.camera_max,
+            c.degraded
         );
         if !c.meets_requirement() {
             failed.push(c.summary());
@@ -232,14 +240,16 @@ fn print_sweep_table(cells: &[crate::vision::sweep::SweepCell]) -> Vec<String> {
 /// Each layout over every cell: the random scenes together, then each hard layout by name.
 fn print_layout_table(layouts: &[crate::vision::sweep::LayoutScore]) {
     println!(
-        "\n{:<32} {:>7} {:>8} {:>6} {:>10}  {:<24} {:>10}  worst cell",
+        "\n{:<32} {:>7} {:>8} {:>6} {:>10}  {:<24} {:>10} {:>10} {:>5}  worst cell",
         "layout (over every cell)",
         "blocks",
         "right %",
         "false",
         "centre max",
         "(in cell)",
-        "hidden max"
+        "hidden max",
+        "camera max",
+        "said"
     );
     for l in layouts {
         let worst = l
@@ -248,14 +258,16 @@ fn print_layout_table(layouts: &[crate::vision::sweep::LayoutScore]) {
             .map(|(cell, _)| cell.as_str())
             .unwrap_or("none: every block in every cell");
         println!(
-            "{:<32} {:>7} {:>8.1} {:>6} {:>7.2} mm  {:<24} {:>7.2} mm  {worst}",
+            "{:<32} {:>7} {:>8.1} {:>6} {:>7.2} mm  {:<24} {:>7.2} mm {:>7.2} mm {:>5}  {worst}",
             l.name,
             l.blocks,
             l.right_percent(),
             l.false_blocks,
             l.centre_max,
             l.centre_cell,
-            l.hidden_centre_max
+            l.hidden_centre_max,
+            l.camera_max,
+            l.degraded
         );
     }
 }
@@ -270,6 +282,8 @@ fn layout_json(layouts: &[crate::vision::sweep::LayoutScore]) -> Vec<serde_json:
                 "false_blocks": l.false_blocks, "centre_max_mm": l.centre_max,
                 "centre_max_cell": l.centre_cell,
                 "partly_hidden_centre_max_mm": l.hidden_centre_max,
+                "camera_max_mm": l.camera_max, "calibrations_degraded_said": l.degraded,
+                "misprinted_unsaid": l.unsaid,
                 "worst_cell": l.worst.as_ref().map(|w| w.0.clone()),
             })
         })

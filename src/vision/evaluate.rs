@@ -91,6 +91,11 @@ pub struct SceneScore {
     pub false_blocks: Vec<BlockDetection>,
     /// Blocks not found.
     pub missed: Vec<Truth>,
+    /// How far the camera calibrated from the tags is from where it is (mm).
+    pub camera_mm: f64,
+    /// What the calibration said of itself: every tag it left out, found crooked or did not
+    /// see (empty when all the board's tags were used as configured).
+    pub calibration_said: Vec<String>,
     /// Blocks found with the wrong colour, size or level, and what was reported.
     pub wrong: Vec<(Truth, BlockDetection)>,
     /// Distractors not flagged, and what was reported there instead.
@@ -221,7 +226,9 @@ impl SceneRig {
         let world = Arc::new(Mutex::new(world));
         let scene = crate::sim::render::Scene::from_workcell(w)
             .map_err(|e| VisionError::Input(e.to_string()))?;
-        let camera = SimCamera::new(scene, w.intrinsics, w.camera, w.depth_scale, w.noise, 2)
+        // Four rays a pixel side: with two the tags' edges alias, and the camera solved from
+        // them came out 0.8-1.1 mm off where four (and a lens) give 0.3-0.5 mm.
+        let camera = SimCamera::new(scene, w.intrinsics, w.camera, w.depth_scale, w.noise, 4)
             .with_world(world);
         Ok(SceneRig { truth, camera })
     }
@@ -264,7 +271,10 @@ impl SceneRig {
         let cal = crate::vision::extrinsics::from_tags(w, &w.intrinsics, &tags)?;
         let (corr, _) = crate::vision::geometry::DepthCorrection::fit(&frame, &cal.pose, &w.board)?;
         let found = detect(&frame, &cal.pose, Some(&corr), &w.vision, None)?;
-        Ok((score(&self.truth, &found), found, frame))
+        let mut s = score(&self.truth, &found);
+        s.camera_mm = (cal.pose.position() - w.camera.position()).norm();
+        s.calibration_said = cal.warnings(w);
+        Ok((s, found, frame))
     }
 }
 
@@ -340,7 +350,7 @@ pub fn confusion(scores: &[SceneScore]) -> Vec<String> {
 /// a small block 5 mm beside each tag, a block 3 mm inside each edge of the board and a 3-high
 /// stack; two 60 mm bars beside small cubes stacked on large ones; rows of 2–6 touching blocks
 /// at gaps of 0–3 mm ([`touching_rows`]); small blocks partly hidden by large ones beside them
-/// ([`beside_taller`]).
+/// ([`beside_taller`]); the line on a board whose third tag is taped 8° crooked.
 pub fn hard_scenes(w: &Workcell) -> Result<Vec<HardLayout>, crate::sim::world::WorldError> {
     use crate::config::pieces::Colour;
     let (l, s) = (w.cubes.large_mm, w.cubes.small_mm);
@@ -406,6 +416,7 @@ pub fn hard_scenes(w: &Workcell) -> Result<Vec<HardLayout>, crate::sim::world::W
     let named = |name: &str, pieces: Vec<Piece>| HardLayout {
         name: name.to_string(),
         pieces,
+        printed: None,
     };
     let mut layouts = vec![
         named("a line at a 45 mm pitch", line),
@@ -420,6 +431,15 @@ pub fn hard_scenes(w: &Workcell) -> Result<Vec<HardLayout>, crate::sim::world::W
         layouts.push(named(&format!("rows touching, {gap} mm apart"), rows));
     }
     layouts.push(named("beside a taller block", beside_taller(w)));
+    // The line again, with the board's third tag taped 8° crooked.
+    let mut printed = w.clone();
+    if let Some(t) = printed.tags.get_mut(2) {
+        t.yaw += 8f64.to_radians();
+    }
+    layouts.push(HardLayout {
+        printed: Some(printed),
+        ..named("a tag taped 8° crooked", layouts[0].pieces.clone())
+    });
     Ok(layouts)
 }
 
@@ -430,6 +450,9 @@ pub struct HardLayout {
     pub name: String,
     /// Its pieces.
     pub pieces: Vec<Piece>,
+    /// The board as printed when it is not as the workcell says (a tag taped crooked): the
+    /// calibration must say so.
+    pub printed: Option<Workcell>,
 }
 
 /// Small blocks with a large one beside them on the camera's side, 0, 0.5, 1 and 2 mm apart

@@ -121,6 +121,13 @@ pub struct SweepCell {
     pub yaw_max: f64,
     /// The largest error of a found block's top height (mm, either way).
     pub top_max: f64,
+    /// How far the camera calibrated from the tags was from the truth at most, over the
+    /// scenes whose calibration used every tag as configured (mm).
+    pub camera_max: f64,
+    /// Scenes whose calibration said it was degraded (a tag left out, crooked or unseen).
+    pub degraded: usize,
+    /// Scenes on a misprinted board whose calibration said nothing of it.
+    pub unsaid: usize,
 }
 
 impl SweepCell {
@@ -131,7 +138,9 @@ impl SweepCell {
 
     /// The requirement for this cell: ≥ 99 % right, no false block and centres within 2 mm
     /// (a partly hidden block's within [`PARTLY_HIDDEN_CENTRE_MM`]), on one frame up to
-    /// [`ONE_FRAME_SIGMA_MM`], on fused frames above it.
+    /// [`ONE_FRAME_SIGMA_MM`], on fused frames above it; the camera within
+    /// [`CAMERA_MM`] wherever the calibration used every tag, and every misprinted board
+    /// said.
     pub fn meets_requirement(&self) -> bool {
         let fused_enough = self.sigma <= ONE_FRAME_SIGMA_MM + 1e-9 || self.frames > 1;
         fused_enough
@@ -139,13 +148,16 @@ impl SweepCell {
             && self.false_blocks == 0
             && self.centre.1 <= 2.0
             && self.hidden_centre_max <= PARTLY_HIDDEN_CENTRE_MM
+            && self.camera_max <= CAMERA_MM
+            && self.unsaid == 0
     }
 
     /// The cell in one line, for a failed requirement.
     pub fn summary(&self) -> String {
         format!(
             "σ {} {} {} on {} frame(s): {:.1} % right of {}, {} false, centre max {:.2} mm \
-             (partly hidden {:.2} mm), top max {:.2} mm",
+             (partly hidden {:.2} mm), top max {:.2} mm, camera max {:.2} mm, {} misprinted \
+             board(s) unsaid",
             self.sigma,
             self.edges.name(),
             self.light.name(),
@@ -155,7 +167,9 @@ impl SweepCell {
             self.false_blocks,
             self.centre.1,
             self.hidden_centre_max,
-            self.top_max
+            self.top_max,
+            self.camera_max,
+            self.unsaid
         )
     }
 }
@@ -180,6 +194,13 @@ pub struct LayoutScore {
     pub worst: Option<(String, f64)>,
     /// The cell of the largest centre error.
     pub centre_cell: String,
+    /// The camera's largest error (mm), degraded calibrations too (a crooked tag is measured
+    /// and used as it lies; a tag left out leaves three).
+    pub camera_max: f64,
+    /// Scenes whose calibration said it was degraded.
+    pub degraded: usize,
+    /// Scenes on a misprinted board whose calibration said nothing of it.
+    pub unsaid: usize,
 }
 
 impl LayoutScore {
@@ -188,7 +209,13 @@ impl LayoutScore {
         100.0 * self.right as f64 / self.blocks.max(1) as f64
     }
 
-    fn add(&mut self, cell: &str, s: &SceneScore) {
+    fn add(&mut self, cell: &str, s: &SceneScore, misprinted: bool) {
+        self.camera_max = self.camera_max.max(s.camera_mm);
+        if s.calibration_said.is_empty() {
+            self.unsaid += usize::from(misprinted);
+        } else {
+            self.degraded += 1;
+        }
         self.blocks += s.blocks;
         self.right += s.right;
         self.false_blocks += s.false_count();
@@ -228,6 +255,9 @@ pub const ONE_FRAME_SIGMA_MM: f64 = 3.0;
 /// (then it is seen whole and held to 2 mm like any other).
 pub const PARTLY_HIDDEN_CENTRE_MM: f64 = 4.0;
 
+/// How far (mm) the camera calibrated from every tag of the board may be from where it is.
+pub const CAMERA_MM: f64 = 1.0;
+
 /// What a sweep runs: depth σ values at 1 m (mm) × [`Edges`] × [`Light`], `scenes` random
 /// scenes a cell (from `seed`, with `distractors`) plus the hard layouts; the cells above
 /// [`ONE_FRAME_SIGMA_MM`] on `frames` fused frames.
@@ -260,8 +290,8 @@ impl SweepGrid {
 pub fn sweep(w: &Workcell, grid: &SweepGrid) -> Result<Sweep, VisionError> {
     let (scenes, seed) = (grid.scenes, grid.seed);
     let spec = eval_spec(w, grid.distractors);
-    let mut layouts: Vec<(usize, Vec<Piece>)> = (0..scenes as u64)
-        .map(|i| generate(&spec, seed + i).map(|p| (0, p)))
+    let mut layouts: Vec<(usize, Vec<Piece>, Option<Workcell>)> = (0..scenes as u64)
+        .map(|i| generate(&spec, seed + i).map(|p| (0, p, None)))
         .collect::<Result<_, _>>()
         .map_err(|e| VisionError::Input(e.to_string()))?;
     let hard = hard_scenes(w).map_err(|e| VisionError::Input(e.to_string()))?;
@@ -272,11 +302,21 @@ pub fn sweep(w: &Workcell, grid: &SweepGrid) -> Result<Sweep, VisionError> {
             ..LayoutScore::default()
         })
         .collect();
-    layouts.extend(hard.into_iter().enumerate().map(|(k, h)| (k + 1, h.pieces)));
-    let mut rigs: Vec<(usize, SceneRig)> = layouts
+    layouts.extend(
+        hard.into_iter()
+            .enumerate()
+            .map(|(k, h)| (k + 1, h.pieces, h.printed)),
+    );
+    let mut rigs: Vec<Rig> = layouts
         .into_iter()
-        .map(|(named, pieces)| SceneRig::new(w, pieces).map(|r| (named, r)))
-        .collect::<Result<_, _>>()?;
+        .map(|(layout, pieces, printed)| {
+            Ok(Rig {
+                layout,
+                misprinted: printed.is_some(),
+                rig: SceneRig::new(printed.as_ref().unwrap_or(w), pieces)?,
+            })
+        })
+        .collect::<Result<_, VisionError>>()?;
     let mut cells = Vec::new();
     for &sigma in &grid.sigmas {
         for edges in Edges::ALL {
@@ -300,6 +340,14 @@ pub fn sweep(w: &Workcell, grid: &SweepGrid) -> Result<Sweep, VisionError> {
     })
 }
 
+/// A scene of the sweep: its layout (index into the layout scores), whether its board is
+/// printed otherwise than the workcell says, and the scene in front of the camera.
+struct Rig {
+    layout: usize,
+    misprinted: bool,
+    rig: SceneRig,
+}
+
 /// Where a cell is in the grid.
 #[derive(Clone, Copy)]
 struct CellAt {
@@ -319,7 +367,7 @@ fn sweep_cell(
         light,
         frames,
     }: CellAt,
-    rigs: &mut [(usize, SceneRig)],
+    rigs: &mut [Rig],
     seed: u64,
     scores: &mut [LayoutScore],
 ) -> Result<SweepCell, VisionError> {
@@ -340,6 +388,9 @@ fn sweep_cell(
         hidden_centre_max: 0.0,
         yaw_max: 0.0,
         top_max: 0.0,
+        camera_max: 0.0,
+        degraded: 0,
+        unsaid: 0,
     };
     let name = format!("σ {sigma} {} {}", edges.name(), light.name());
     let name = if frames > 1 {
@@ -348,8 +399,14 @@ fn sweep_cell(
         name
     };
     let mut errs = Vec::new();
-    for (k, (named, rig)) in rigs.iter_mut().enumerate() {
-        let (s, _, _) = rig.run_fused(&cell_w, seed + k as u64, frames)?;
+    for (k, r) in rigs.iter_mut().enumerate() {
+        let (s, _, _) = r.rig.run_fused(&cell_w, seed + k as u64, frames)?;
+        if s.calibration_said.is_empty() {
+            c.camera_max = c.camera_max.max(s.camera_mm);
+            c.unsaid += usize::from(r.misprinted);
+        } else {
+            c.degraded += 1;
+        }
         c.blocks += s.blocks;
         c.found += s.found;
         c.right += s.right;
@@ -362,8 +419,8 @@ fn sweep_cell(
             .fold(c.hidden_centre_max, f64::max);
         c.yaw_max = s.yaw_err.iter().copied().fold(c.yaw_max, f64::max);
         c.top_max = s.top_err.iter().map(|e| e.abs()).fold(c.top_max, f64::max);
-        if let Some(score) = scores.get_mut(*named) {
-            score.add(&name, &s);
+        if let Some(score) = scores.get_mut(r.layout) {
+            score.add(&name, &s, r.misprinted);
         }
     }
     let n = errs.len().max(1) as f64;

@@ -158,7 +158,8 @@ fn reach_maps_the_board_and_writes_a_png() {
 /// beside stacks, rows touching at 0–3 mm, small blocks partly hidden by taller ones) per cell.
 /// Every cell finds every block with the right colour and size, no false block, centres within
 /// 2 mm (a partly hidden block's within 4 mm): on one frame up to σ 3 mm, on five fused frames
-/// at σ 4 mm. By default σ 1 and 2 mm; with ARMLAB_FULL=1 (CI) σ 0.5–4 mm and ten random
+/// at σ 4 mm. The camera calibrated from the tags is within 1 mm, and a board with a tag taped
+/// 8° crooked is said every time. By default σ 1 and 2 mm; with ARMLAB_FULL=1 (CI) σ 0.5–4 mm and ten random
 /// scenes a cell.
 #[test]
 fn the_sweep_over_noise_edges_and_lighting_meets_the_requirement() {
@@ -189,6 +190,16 @@ fn the_sweep_over_noise_edges_and_lighting_meets_the_requirement() {
     assert!(
         names.contains(&"rows touching, 0 mm apart") && names.contains(&"beside a taller block"),
         "{names:?}"
+    );
+    // The board with a crooked tag: every calibration says so, and the camera is where it is.
+    let crooked = sweep
+        .layouts
+        .iter()
+        .find(|l| l.name == "a tag taped 8° crooked")
+        .unwrap();
+    assert!(
+        crooked.unsaid == 0 && crooked.degraded == cells.len() && crooked.camera_max <= 1.0,
+        "{crooked:?}"
     );
     let hidden_limit = armlab::vision::sweep::PARTLY_HIDDEN_CENTRE_MM;
     for l in &sweep.layouts {
