@@ -1,8 +1,9 @@
 //! The simulated camera and the vision on it: rendering a 1280×720 RGB + depth frame, tag
 //! detection (exhaustive at full resolution, and the station's decimated search with
 //! full-resolution windows), deprojection of a 100-point grid, the calibration solve, and a
-//! whole perception frame (grey, tracked tags, blocks with the depth correction), and the
-//! RealSense backend's mapping of its depth sensor's image onto colour.
+//! whole perception frame (grey, tracked tags, blocks with the depth correction), five frames
+//! of a still scene fused into one, and the RealSense backend's mapping of its depth sensor's
+//! image onto colour.
 
 use armlab::camera::Camera;
 use armlab::camera::sim::SimCamera;
@@ -42,6 +43,10 @@ fn benches(c: &mut Criterion) {
     g.sample_size(10);
     g.bench_function("render_1280x720_rgb_depth_noise", |b| {
         b.iter(|| black_box(cam.frame(0.0).expect("frame")))
+    });
+    let five: Vec<armlab::camera::Frame> = (0..5).map(|_| cam.frame(0.0).expect("frame")).collect();
+    g.bench_function("fuse_5_frames_1280x720", |b| {
+        b.iter(|| black_box(armlab::camera::fuse::fuse(&five).expect("fused")))
     });
     let scene_only = Scene::from_workcell(&w).expect("scene");
     g.bench_function("render_1280x720_clean_no_noise", |b| {
