@@ -11,7 +11,8 @@
 //! large one beside them on the camera's side (part of their top hidden), lines at a 45 mm
 //! pitch, and upright bars with a small cube's top (60 and 63 mm tall) that must not be taken for
 //! blocks, and a brown cube (no colour of the palette: refused with its hue named). The detector gets the true camera pose (this is about blocks, not
-//! calibration) and the workcell's own `[vision]` and `[cubes]`.
+//! calibration) and the workcell's own `[vision]` and `[cubes]`. A last test puts the six paints
+//! under a warm light and checks the colour windows fitted on the frame (`calib.colours()`).
 
 use crate::common;
 
@@ -661,4 +662,107 @@ fn blocks_on_frames_from_an_independent_ray_caster() {
         .count();
     assert_eq!(unsaid, 0, "{misses:#?}");
     assert!(max < 2.0, "centre max {max} mm");
+}
+
+/// The colour fit (`calib.colours()`'s) on this caster's frames: its six paints, a large and a
+/// small cube each, under a light far warmer than the palette was written for (red × 1.4, blue
+/// × 0.6, a quarter darker, 30 % brighter from left to right, applied to the rendered colour).
+/// The stock windows read some of them as a neighbour's colour; the fitted ones every one.
+#[test]
+fn colour_windows_fitted_on_a_foreign_frame_hold_under_a_warm_light() {
+    let w = load_workcell("workcell").unwrap();
+    let k = Intrinsics {
+        width: 1280,
+        height: 720,
+        fx: 905.0,
+        fy: 905.0,
+        cx: 640.0,
+        cy: 360.0,
+        dist: [0.0; 5],
+    };
+    let eye = Vector3::new(560.0, 10.0, 1000.0);
+    let w2c = look_at(eye, Vector3::new(200.0, 0.0, 0.0));
+    let cubes: Vec<Cube> = PAINTS
+        .iter()
+        .enumerate()
+        .flat_map(|(j, &(colour, paint))| {
+            let y = -150.0 + 60.0 * j as f64;
+            [(w.cubes.large_mm, 160.0), (w.cubes.small_mm, 290.0)].map(|(side, x)| Cube {
+                colour,
+                paint,
+                side,
+                base: [x, y, 0.0],
+                yaw: 0.15 * j as f64,
+                tall: 0.0,
+                flush: false,
+            })
+        })
+        .collect();
+    let caster = Caster {
+        k,
+        w2c,
+        eye,
+        cubes: cubes.clone(),
+        tags: w.tags.iter().map(|t| t.centre).collect(),
+        tag_size: w.tag_size + 8.0,
+        board: (w.board.x, w.board.y, w.board.grid),
+    };
+    let mut frame = caster.render(1.0, 7);
+    let width = frame.width;
+    for (i, px) in frame.rgb.chunks_mut(3).enumerate() {
+        let across = (i % width) as f64 / width as f64 - 0.5;
+        let gain = 0.75 * (1.0 + 0.3 * across);
+        for (c, g) in px.iter_mut().zip([1.4, 1.0, 0.6]) {
+            *c = (f64::from(*c) * g * gain).round().clamp(0.0, 255.0) as u8;
+        }
+    }
+    let pose = CameraPose::from_world_to_camera(w2c);
+    let (corr, _) = DepthCorrection::fit(&frame, &pose, &w.board).unwrap();
+    let right = |vision: &armlab::config::workcell::BlockVision| {
+        let found = detect(&frame, &pose, Some(&corr), vision, None).unwrap();
+        cubes
+            .iter()
+            .filter(|c| {
+                let size = if c.side == w.cubes.large_mm {
+                    "large"
+                } else {
+                    "small"
+                };
+                found.iter().any(|d| {
+                    d.colour == c.colour
+                        && d.size == size
+                        && (d.centre[0] - c.base[0]).hypot(d.centre[1] - c.base[1]) < 5.0
+                })
+            })
+            .count()
+    };
+    let stock = right(&w.vision);
+    let fitted =
+        armlab::vision::blocks::palette::fit_colours(&frame, &pose, Some(&corr), &w.vision)
+            .unwrap();
+    let said: Vec<String> = fitted
+        .iter()
+        .map(|f| {
+            format!(
+                "{} {:.0}-{:.0} (paint {:.1})",
+                f.window().colour.name(),
+                f.window().hue[0],
+                f.window().hue[1],
+                f.peak()
+            )
+        })
+        .collect();
+    let vision = armlab::vision::blocks::palette::with_fitted(&w.vision, &fitted);
+    let after = right(&vision);
+    eprintln!(
+        "foreign frame, warm light: stock windows {stock}/{}, fitted {after}/{}: {}",
+        cubes.len(),
+        cubes.len(),
+        said.join(", ")
+    );
+    assert!(
+        stock < cubes.len(),
+        "the light should fool the stock windows"
+    );
+    assert_eq!(after, cubes.len(), "{}", said.join(", "));
 }
