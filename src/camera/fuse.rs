@@ -71,17 +71,39 @@ impl Frame {
     }
 }
 
-/// Each byte the rounded mean of the frames' bytes there.
+/// Each byte the rounded mean of the frames' bytes there (the division looked up: a sum is at
+/// most 255 × [`MAX_FRAMES`]), over the machine's cores.
 fn mean_colour(frames: &[Frame]) -> Vec<u8> {
     let n = frames.len() as u32;
+    let mean: Vec<u8> = (0..=255 * n).map(|s| ((s + n / 2) / n) as u8).collect();
     let len = frames[0].rgb.len();
-    let mut sum = vec![0u32; len];
-    for f in frames {
-        for (s, &v) in sum.iter_mut().zip(&f.rgb) {
-            *s += v as u32;
+    let mut out = vec![0u8; len];
+    let per = len.div_ceil(workers()).max(1);
+    std::thread::scope(|sc| {
+        for (k, chunk) in out.chunks_mut(per).enumerate() {
+            let mean = &mean;
+            sc.spawn(move || {
+                let at = k * per;
+                let mut sum = vec![0u16; chunk.len()];
+                for f in frames {
+                    for (s, &v) in sum.iter_mut().zip(&f.rgb[at..at + chunk.len()]) {
+                        *s += u16::from(v);
+                    }
+                }
+                for (o, s) in chunk.iter_mut().zip(sum) {
+                    *o = mean[usize::from(s)];
+                }
+            });
         }
-    }
-    sum.into_iter().map(|s| ((s + n / 2) / n) as u8).collect()
+    });
+    out
+}
+
+/// Threads for a frame's pixels.
+fn workers() -> usize {
+    std::thread::available_parallelism()
+        .map_or(1, |p| p.get())
+        .clamp(1, 8)
 }
 
 /// Each pixel the median of the frames' non-zero depths there (the mean of the middle two for
@@ -89,34 +111,40 @@ fn mean_colour(frames: &[Frame]) -> Vec<u8> {
 fn median_depth(frames: &[Frame]) -> Vec<u16> {
     let n = frames.len();
     let len = frames[0].depth.len();
-    let workers = std::thread::available_parallelism()
-        .map_or(1, |p| p.get())
-        .clamp(1, 8);
-    let per = len.div_ceil(workers).max(1);
+    let per = len.div_ceil(workers()).max(1);
     let mut out = vec![0u16; len];
     std::thread::scope(|sc| {
         for (k, chunk) in out.chunks_mut(per).enumerate() {
             sc.spawn(move || {
+                let at = k * per;
+                let depths: Vec<&[u16]> = frames
+                    .iter()
+                    .map(|f| &f.depth[at..at + chunk.len()])
+                    .collect();
                 let mut seen = [0u16; MAX_FRAMES];
                 for (j, o) in chunk.iter_mut().enumerate() {
-                    let i = k * per + j;
+                    // The readings there, kept in order as they come (insertion: a handful).
                     let mut m = 0;
-                    for f in frames {
-                        let d = f.depth[i];
-                        if d != 0 {
-                            seen[m] = d;
-                            m += 1;
+                    for d in &depths {
+                        let v = d[j];
+                        if v == 0 {
+                            continue;
                         }
+                        let mut p = m;
+                        while p > 0 && seen[p - 1] > v {
+                            seen[p] = seen[p - 1];
+                            p -= 1;
+                        }
+                        seen[p] = v;
+                        m += 1;
                     }
-                    if 2 * m < n || m == 0 {
+                    if m == 0 || 2 * m < n {
                         continue;
                     }
-                    let s = &mut seen[..m];
-                    s.sort_unstable();
                     *o = if m % 2 == 1 {
-                        s[m / 2]
+                        seen[m / 2]
                     } else {
-                        (s[m / 2 - 1] as u32 + s[m / 2] as u32).div_ceil(2) as u16
+                        (u32::from(seen[m / 2 - 1]) + u32::from(seen[m / 2])).div_ceil(2) as u16
                     };
                 }
             });
