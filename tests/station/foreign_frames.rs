@@ -236,6 +236,19 @@ impl Caster {
 }
 
 /// A look-at camera: eye, target; image x across the board, y toward the arm.
+/// The caster's camera: 1280×720, its own focal length, no distortion.
+fn caster_lens() -> Intrinsics {
+    Intrinsics {
+        width: 1280,
+        height: 720,
+        fx: 905.0,
+        fy: 905.0,
+        cx: 640.0,
+        cy: 360.0,
+        dist: [0.0; 5],
+    }
+}
+
 fn look_at(eye: Vector3<f64>, target: Vector3<f64>) -> Pose {
     let z = (target - eye).normalize();
     let x = z.cross(&Vector3::x()).normalize();
@@ -489,15 +502,7 @@ fn blocks_on_frames_from_an_independent_ray_caster() {
     let w = load_workcell("workcell").unwrap();
     let (large, small) = (w.cubes.large_mm, w.cubes.small_mm);
     let tags: Vec<[f64; 2]> = w.tags.iter().map(|t| t.centre).collect();
-    let k = Intrinsics {
-        width: 1280,
-        height: 720,
-        fx: 905.0,
-        fy: 905.0,
-        cx: 640.0,
-        cy: 360.0,
-        dist: [0.0; 5],
-    };
+    let k = caster_lens();
     let scenes: usize = if common::full() { 28 } else { 8 };
     let (mut truth_n, mut right, mut false_n) = (0usize, 0usize, 0usize);
     let (mut flush_pairs, mut hidden_n, mut browns) = (0usize, 0usize, 0usize);
@@ -671,15 +676,7 @@ fn blocks_on_frames_from_an_independent_ray_caster() {
 #[test]
 fn colour_windows_fitted_on_a_foreign_frame_hold_under_a_warm_light() {
     let w = load_workcell("workcell").unwrap();
-    let k = Intrinsics {
-        width: 1280,
-        height: 720,
-        fx: 905.0,
-        fy: 905.0,
-        cx: 640.0,
-        cy: 360.0,
-        dist: [0.0; 5],
-    };
+    let k = caster_lens();
     let eye = Vector3::new(560.0, 10.0, 1000.0);
     let w2c = look_at(eye, Vector3::new(200.0, 0.0, 0.0));
     let cubes: Vec<Cube> = PAINTS

@@ -332,6 +332,30 @@ fn calib_intrinsics_result(
     Ok((Value::Table(t), Value::Nil))
 }
 
+/// The calibration's camera pose and the current frame (taken now if there is none), or why
+/// not: what the fits on the board start from.
+fn posed(
+    vs: &mut VisionState,
+    now: f64,
+) -> Result<
+    (
+        crate::camera::model::CameraPose,
+        std::sync::Arc<crate::camera::Frame>,
+    ),
+    Failure,
+> {
+    let pose = vs
+        .calibration()
+        .map(|c| c.pose)
+        .ok_or_else(Failure::not_calibrated)?;
+    ensure_frame(vs, now)?;
+    let frame = vs
+        .frame()
+        .cloned()
+        .ok_or_else(|| Failure::new(Kind::Camera, "no frame"))?;
+    Ok((pose, frame))
+}
+
 /// The Lua function `calib._fit_depth`.
 fn calib_fit_depth(lua: &Lua, st: &Handle<Perception>, (): ()) -> mlua::Result<(Value, Value)> {
     let mut s = st.lock().map_err(poisoned)?;
@@ -340,16 +364,11 @@ fn calib_fit_depth(lua: &Lua, st: &Handle<Perception>, (): ()) -> mlua::Result<(
     let Some(vs) = s.vision_mut() else {
         return no_camera(lua);
     };
-    let Some(pose) = vs.calibration().map(|c| c.pose) else {
-        return Failure::not_calibrated().nil_err(lua);
+    let (pose, f) = match posed(vs, now) {
+        Ok(p) => p,
+        Err(e) => return e.nil_err(lua),
     };
-    if let Err(e) = ensure_frame(vs, now) {
-        return e.nil_err(lua);
-    }
-    let Some(f) = vs.frame() else {
-        return err(lua, Kind::Camera, "no frame");
-    };
-    match crate::vision::geometry::DepthCorrection::fit(f, &pose, &vs.workcell().board) {
+    match crate::vision::geometry::DepthCorrection::fit(&f, &pose, &vs.workcell().board) {
         Ok((c, r)) => {
             // Above the board, the range scale the volume calibration fitted.
             let k = vs.intrinsics();
@@ -373,18 +392,13 @@ fn calib_colours(lua: &Lua, st: &Handle<Perception>, (): ()) -> mlua::Result<(Va
     let Some(vs) = s.vision_mut() else {
         return no_camera(lua);
     };
-    let Some(pose) = vs.calibration().map(|c| c.pose) else {
-        return Failure::not_calibrated().nil_err(lua);
-    };
-    if let Err(e) = ensure_frame(vs, now) {
-        return e.nil_err(lua);
-    }
-    let Some(f) = vs.frame() else {
-        return err(lua, Kind::Camera, "no frame");
+    let (pose, f) = match posed(vs, now) {
+        Ok(p) => p,
+        Err(e) => return e.nil_err(lua),
     };
     let cfg = &vs.workcell().vision;
     let fitted =
-        match crate::vision::blocks::palette::fit_colours(f, &pose, vs.depth_correction(), cfg) {
+        match crate::vision::blocks::palette::fit_colours(&f, &pose, vs.depth_correction(), cfg) {
             Ok(fitted) => fitted,
             Err(e) => return err(lua, Kind::Calibration, e),
         };
