@@ -147,7 +147,7 @@ fn run_sweep(a: &EvalArgs, w: &crate::config::workcell::Workcell) -> anyhow::Res
                 "centre_max_mm": c.centre.1, "yaw_max_deg": c.yaw_max,
                 "partly_hidden_centre_max_mm": c.hidden_centre_max,
                 "camera_max_mm": c.camera_max, "calibrations_degraded_said": c.degraded,
-                "misprinted_unsaid": c.unsaid,
+                "degraded_unsaid": c.unsaid,
                 "top_max_mm": c.top_max, "meets_requirement": c.meets_requirement(),
             })
         })
@@ -173,7 +173,7 @@ fn run_sweep(a: &EvalArgs, w: &crate::config::workcell::Workcell) -> anyhow::Res
     if failed.is_empty() {
         println!(
             "requirement met: every cell ≥ 99 % right, no false block, centre ≤ 2 mm (partly \
-             hidden ≤ {} mm), camera ≤ {} mm from every tag, every misprinted board said; one \
+             hidden ≤ {} mm), camera ≤ {} mm from every tag, every degraded board said; one \
              frame up to σ {} mm, {} fused above",
             crate::vision::sweep::PARTLY_HIDDEN_CENTRE_MM,
             crate::vision::sweep::CAMERA_MM,
@@ -283,7 +283,7 @@ fn layout_json(layouts: &[crate::vision::sweep::LayoutScore]) -> Vec<serde_json:
                 "centre_max_cell": l.centre_cell,
                 "partly_hidden_centre_max_mm": l.hidden_centre_max,
                 "camera_max_mm": l.camera_max, "calibrations_degraded_said": l.degraded,
-                "misprinted_unsaid": l.unsaid,
+                "degraded_unsaid": l.unsaid,
                 "worst_cell": l.worst.as_ref().map(|w| w.0.clone()),
             })
         })

@@ -374,9 +374,7 @@ pub fn hard_scenes(w: &Workcell) -> Result<Vec<HardLayout>, crate::sim::world::W
         .iter()
         .zip(Colour::ALL.iter().cycle())
         .map(|(t, c)| {
-            let printed_half = crate::sim::tags::tag_standard_41h12(t.id)
-                .map(|p| t.size / p.border as f64 * p.size as f64 / 2.0)
-                .unwrap_or(t.size);
+            let printed_half = printed_half_mm(t.id, t.size);
             let toward = if t.centre[1] > 0.0 { -1.0 } else { 1.0 };
             cube(
                 *c,
@@ -413,11 +411,7 @@ pub fn hard_scenes(w: &Workcell) -> Result<Vec<HardLayout>, crate::sim::world::W
         Piece::cube(Colour::Orange, s, [331.0, 91.0, l], 0.0),
         Piece::cube(Colour::Red, s, [331.0, 91.0, l + s], 0.1),
     ];
-    let named = |name: &str, pieces: Vec<Piece>| HardLayout {
-        name: name.to_string(),
-        pieces,
-        printed: None,
-    };
+    let named = HardLayout::named;
     let mut layouts = vec![
         named("a line at a 45 mm pitch", line),
         named("touching, two colours", touching),
@@ -431,16 +425,68 @@ pub fn hard_scenes(w: &Workcell) -> Result<Vec<HardLayout>, crate::sim::world::W
         layouts.push(named(&format!("rows touching, {gap} mm apart"), rows));
     }
     layouts.push(named("beside a taller block", beside_taller(w)));
+    let line = layouts[0].pieces.clone();
+    layouts.extend(degraded_boards(w, line));
+    Ok(layouts)
+}
+
+/// The line of blocks `line` on two boards whose calibration cannot be whole and must say so:
+/// the third tag taped 8° crooked, and the first hidden by a large block beside it.
+fn degraded_boards(w: &Workcell, line: Vec<Piece>) -> Vec<HardLayout> {
+    use crate::config::pieces::Colour;
+    let l = w.cubes.large_mm;
+    let named = HardLayout::named;
     // The line again, with the board's third tag taped 8° crooked.
     let mut printed = w.clone();
     if let Some(t) = printed.tags.get_mut(2) {
         t.yaw += 8f64.to_radians();
     }
-    layouts.push(HardLayout {
+    let crooked = HardLayout {
         printed: Some(printed),
-        ..named("a tag taped 8° crooked", layouts[0].pieces.clone())
-    });
-    Ok(layouts)
+        degraded: true,
+        ..named("a tag taped 8° crooked", line.clone())
+    };
+    // The line again, and a large block 3 mm beside the first tag on the camera's side: its top
+    // edge covers the tag's outer ring in the image (the camera is tilted), so the tag is lost
+    // and the calibration rests on three, which it must say.
+    let mut beside_tag = line;
+    if let Some(t) = w.tags.first() {
+        let eye = w.camera.position();
+        let (dx, dy) = (eye.x - t.centre[0], eye.y - t.centre[1]);
+        let n = dx.hypot(dy).max(1.0);
+        let d = printed_half_mm(t.id, t.size) + l / 2.0 + 3.0;
+        beside_tag.push(Piece::cube(
+            Colour::Blue,
+            l,
+            [t.centre[0] + d * dx / n, t.centre[1] + d * dy / n, 0.0],
+            dy.atan2(dx),
+        ));
+    }
+    let hidden = HardLayout {
+        degraded: true,
+        ..named("a large block hiding a tag", beside_tag)
+    };
+    vec![crooked, hidden]
+}
+
+impl HardLayout {
+    /// A layout on the board as the workcell says.
+    fn named(name: &str, pieces: Vec<Piece>) -> HardLayout {
+        HardLayout {
+            name: name.to_string(),
+            pieces,
+            printed: None,
+            degraded: false,
+        }
+    }
+}
+
+/// Half the side of tag `id`'s whole printed pattern (mm; its code ring outside the detected
+/// square of `size` mm included).
+fn printed_half_mm(id: u32, size: f64) -> f64 {
+    crate::sim::tags::tag_standard_41h12(id)
+        .map(|p| size / p.border as f64 * p.size as f64 / 2.0)
+        .unwrap_or(size)
 }
 
 /// One of the sweep's hard layouts and its name in the table.
@@ -450,9 +496,10 @@ pub struct HardLayout {
     pub name: String,
     /// Its pieces.
     pub pieces: Vec<Piece>,
-    /// The board as printed when it is not as the workcell says (a tag taped crooked): the
-    /// calibration must say so.
+    /// The board as printed when it is not as the workcell says (a tag taped crooked).
     pub printed: Option<Workcell>,
+    /// The calibration cannot be whole here (a tag crooked or hidden) and must say so.
+    pub degraded: bool,
 }
 
 /// Small blocks with a large one beside them on the camera's side, 0, 0.5, 1 and 2 mm apart

@@ -126,7 +126,7 @@ pub struct SweepCell {
     pub camera_max: f64,
     /// Scenes whose calibration said it was degraded (a tag left out, crooked or unseen).
     pub degraded: usize,
-    /// Scenes on a misprinted board whose calibration said nothing of it.
+    /// Scenes whose calibration cannot be whole (a tag crooked or hidden) and said nothing.
     pub unsaid: usize,
 }
 
@@ -139,8 +139,8 @@ impl SweepCell {
     /// The requirement for this cell: ≥ 99 % right, no false block and centres within 2 mm
     /// (a partly hidden block's within [`PARTLY_HIDDEN_CENTRE_MM`]), on one frame up to
     /// [`ONE_FRAME_SIGMA_MM`], on fused frames above it; the camera within
-    /// [`CAMERA_MM`] wherever the calibration used every tag, and every misprinted board
-    /// said.
+    /// [`CAMERA_MM`] wherever the calibration used every tag, and every degraded board (a tag
+    /// crooked or hidden) said.
     pub fn meets_requirement(&self) -> bool {
         let fused_enough = self.sigma <= ONE_FRAME_SIGMA_MM + 1e-9 || self.frames > 1;
         fused_enough
@@ -156,7 +156,7 @@ impl SweepCell {
     pub fn summary(&self) -> String {
         format!(
             "σ {} {} {} on {} frame(s): {:.1} % right of {}, {} false, centre max {:.2} mm \
-             (partly hidden {:.2} mm), top max {:.2} mm, camera max {:.2} mm, {} misprinted \
+             (partly hidden {:.2} mm), top max {:.2} mm, camera max {:.2} mm, {} degraded \
              board(s) unsaid",
             self.sigma,
             self.edges.name(),
@@ -199,7 +199,7 @@ pub struct LayoutScore {
     pub camera_max: f64,
     /// Scenes whose calibration said it was degraded.
     pub degraded: usize,
-    /// Scenes on a misprinted board whose calibration said nothing of it.
+    /// Scenes whose calibration cannot be whole (a tag crooked or hidden) and said nothing.
     pub unsaid: usize,
 }
 
@@ -209,10 +209,10 @@ impl LayoutScore {
         100.0 * self.right as f64 / self.blocks.max(1) as f64
     }
 
-    fn add(&mut self, cell: &str, s: &SceneScore, misprinted: bool) {
+    fn add(&mut self, cell: &str, s: &SceneScore, must_say: bool) {
         self.camera_max = self.camera_max.max(s.camera_mm);
         if s.calibration_said.is_empty() {
-            self.unsaid += usize::from(misprinted);
+            self.unsaid += usize::from(must_say);
         } else {
             self.degraded += 1;
         }
@@ -290,8 +290,8 @@ impl SweepGrid {
 pub fn sweep(w: &Workcell, grid: &SweepGrid) -> Result<Sweep, VisionError> {
     let (scenes, seed) = (grid.scenes, grid.seed);
     let spec = eval_spec(w, grid.distractors);
-    let mut layouts: Vec<(usize, Vec<Piece>, Option<Workcell>)> = (0..scenes as u64)
-        .map(|i| generate(&spec, seed + i).map(|p| (0, p, None)))
+    let mut layouts: Vec<(usize, Vec<Piece>, Option<Workcell>, bool)> = (0..scenes as u64)
+        .map(|i| generate(&spec, seed + i).map(|p| (0, p, None, false)))
         .collect::<Result<_, _>>()
         .map_err(|e| VisionError::Input(e.to_string()))?;
     let hard = hard_scenes(w).map_err(|e| VisionError::Input(e.to_string()))?;
@@ -305,14 +305,14 @@ pub fn sweep(w: &Workcell, grid: &SweepGrid) -> Result<Sweep, VisionError> {
     layouts.extend(
         hard.into_iter()
             .enumerate()
-            .map(|(k, h)| (k + 1, h.pieces, h.printed)),
+            .map(|(k, h)| (k + 1, h.pieces, h.printed, h.degraded)),
     );
     let mut rigs: Vec<Rig> = layouts
         .into_iter()
-        .map(|(layout, pieces, printed)| {
+        .map(|(layout, pieces, printed, degraded)| {
             Ok(Rig {
                 layout,
-                misprinted: printed.is_some(),
+                must_say: degraded,
                 rig: SceneRig::new(printed.as_ref().unwrap_or(w), pieces)?,
             })
         })
@@ -341,10 +341,11 @@ pub fn sweep(w: &Workcell, grid: &SweepGrid) -> Result<Sweep, VisionError> {
 }
 
 /// A scene of the sweep: its layout (index into the layout scores), whether its board is
-/// printed otherwise than the workcell says, and the scene in front of the camera.
+/// printed otherwise than the workcell says or a tag hidden (its calibration must say so), and
+/// the scene in front of the camera.
 struct Rig {
     layout: usize,
-    misprinted: bool,
+    must_say: bool,
     rig: SceneRig,
 }
 
@@ -403,7 +404,7 @@ fn sweep_cell(
         let (s, _, _) = r.rig.run_fused(&cell_w, seed + k as u64, frames)?;
         if s.calibration_said.is_empty() {
             c.camera_max = c.camera_max.max(s.camera_mm);
-            c.unsaid += usize::from(r.misprinted);
+            c.unsaid += usize::from(r.must_say);
         } else {
             c.degraded += 1;
         }
@@ -420,7 +421,7 @@ fn sweep_cell(
         c.yaw_max = s.yaw_err.iter().copied().fold(c.yaw_max, f64::max);
         c.top_max = s.top_err.iter().map(|e| e.abs()).fold(c.top_max, f64::max);
         if let Some(score) = scores.get_mut(r.layout) {
-            score.add(&name, &s, r.misprinted);
+            score.add(&name, &s, r.must_say);
         }
     }
     let n = errs.len().max(1) as f64;

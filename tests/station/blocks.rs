@@ -159,7 +159,7 @@ fn reach_maps_the_board_and_writes_a_png() {
 /// Every cell finds every block with the right colour and size, no false block, centres within
 /// 2 mm (a partly hidden block's within 4 mm): on one frame up to σ 3 mm, on five fused frames
 /// at σ 4 mm. The camera calibrated from the tags is within 1 mm, and a board with a tag taped
-/// 8° crooked is said every time. By default σ 1 and 2 mm; with ARMLAB_FULL=1 (CI) σ 0.5–4 mm and ten random
+/// 8° crooked or hidden by a large block beside it is said every time. By default σ 1 and 2 mm; with ARMLAB_FULL=1 (CI) σ 0.5–4 mm and ten random
 /// scenes a cell.
 #[test]
 fn the_sweep_over_noise_edges_and_lighting_meets_the_requirement() {
@@ -200,6 +200,16 @@ fn the_sweep_over_noise_edges_and_lighting_meets_the_requirement() {
     assert!(
         crooked.unsaid == 0 && crooked.degraded == cells.len() && crooked.camera_max <= 1.0,
         "{crooked:?}"
+    );
+    // A large block beside a tag hides it: every calibration says it rests on three tags.
+    let hidden_tag = sweep
+        .layouts
+        .iter()
+        .find(|l| l.name == "a large block hiding a tag")
+        .unwrap();
+    assert!(
+        hidden_tag.unsaid == 0 && hidden_tag.degraded == cells.len(),
+        "{hidden_tag:?}"
     );
     let hidden_limit = armlab::vision::sweep::PARTLY_HIDDEN_CENTRE_MM;
     for l in &sweep.layouts {
