@@ -423,15 +423,9 @@ fn fused(
     frames: usize,
 ) -> Result<Frame, VisionError> {
     let first = arm();
-    let moved = |why: String| -> VisionError {
-        CameraError::Unfusable(format!(
-            "{why} while {frames} frames were to be fused: fuse frames with the arm still (after \
-             its move has ended)"
-        ))
-        .into()
-    };
+    let moved = |why: &str| -> VisionError { not_still(why, frames).into() };
     if first.moving {
-        return Err(moved("the arm is moving".into()));
+        return Err(moved("the arm is moving"));
     }
     let mut taken = Vec::with_capacity(frames);
     for k in 0..frames {
@@ -439,7 +433,7 @@ fn fused(
         if let (Some(a), Some(b)) = (first.joints, arm().joints)
             && let Some((j, d)) = largest_change(&a, &b).filter(|(_, d)| *d > STILL_RAD)
         {
-            return Err(moved(format!(
+            return Err(moved(&format!(
                 "the arm moved (joint {} by {d:.4} rad by frame {})",
                 j + 1,
                 k + 1
@@ -447,6 +441,14 @@ fn fused(
         }
     }
     Ok(crate::camera::fuse::fuse(&taken)?)
+}
+
+/// Why `frames` frames cannot be fused: the arm was not still (`why`, as "the arm is moving").
+pub fn not_still(why: &str, frames: usize) -> CameraError {
+    CameraError::Unfusable(format!(
+        "{why} while {frames} frames were to be fused: fuse frames with the arm still (after its \
+         move has ended)"
+    ))
 }
 
 /// The joint that changed most from `a` to `b` and by how much (rad); None for no joints.

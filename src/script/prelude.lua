@@ -84,12 +84,18 @@ function cam.frame(opts)
   local t, e = cam._frame()
   return t, e
 end
-function calib.from_tags()
-  local ok, err = captured()
-  if not ok then return nil, err end
-  local a, b = calib._from_tags()
-  return a, b
+-- Calls that read a fresh frame: the frame first, then the Rust half reads it.
+local function on_fresh_frame(read)
+  return function()
+    local ok, err = captured()
+    if not ok then return nil, err end
+    local a, b = read()
+    return a, b
+  end
 end
+calib.from_tags = on_fresh_frame(calib._from_tags)
+calib.fit_depth = on_fresh_frame(calib._fit_depth)
+calib.colours = on_fresh_frame(calib._colours)
 -- Heavy calls (a block detection, a corner search, a fit, a figure): the Rust half starts the
 -- work on a thread of its own or says why not; the task waits for it (after a fresh frame, for
 -- those that look), and the Rust half turns what the job gave into the call's results.
@@ -115,18 +121,6 @@ for _, h in ipairs(__armlab_heavy) do
   end
 end
 __armlab_heavy = nil
-function calib.colours()
-  local ok, err = captured()
-  if not ok then return nil, err end
-  local a, b = calib._colours()
-  return a, b
-end
-function calib.fit_depth()
-  local ok, err = captured()
-  if not ok then return nil, err end
-  local a, b = calib._fit_depth()
-  return a, b
-end
 
 -- Poses are built here from six numbers: a Lua table constructor is far cheaper than
 -- setting twelve fields through the C API.

@@ -120,10 +120,7 @@ fn cam_capture(
         return (false, Failure::no_camera().to_lua(lua)?).into_lua_multi(lua);
     };
     if moving {
-        let e = crate::camera::CameraError::Unfusable(format!(
-            "the arm is moving while {frames} frames were to be fused: fuse frames with the arm \
-             still (after its move has ended)"
-        ));
+        let e = crate::runtime::vision_worker::not_still("the arm is moving", frames);
         return (
             false,
             Failure::of_vision(Kind::Camera, e.into()).to_lua(lua)?,

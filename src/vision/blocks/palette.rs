@@ -101,7 +101,8 @@ pub fn fit_colours(
     for k in 0..n {
         let (prev, here, next) = (order[(k + n - 1) % n], order[k], order[(k + 1) % n]);
         let c = &cfg.colours[here.1];
-        let peak = centroid(&hist, peaks[here.0].0).round() as usize % BINS;
+        let centre = centroid(&hist, peaks[here.0].0);
+        let peak = centre.round() as usize % BINS;
         let half = (c.hue[1] - c.hue[0]).rem_euclid(BINS as f64) / 2.0;
         // How far the window may reach down and up from the peak (bins): half its width, and
         // no farther than the valley toward each neighbour.
@@ -117,7 +118,7 @@ pub fn fit_colours(
         ];
         out.push(FittedColour {
             window: ColourRange { hue, ..c.clone() },
-            peak: centroid(&hist, peaks[here.0].0),
+            peak: centre,
             pixels: peaks[here.0].1,
             was: c.hue,
         });
