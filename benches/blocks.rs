@@ -55,7 +55,7 @@ fn benches(c: &mut Criterion) {
             black_box(detect(&frame, &cal.pose, Some(&corr), &w.vision, None).expect("blocks"))
         })
     });
-    let mut tracker = armlab::vision::tags::TagTracker::new(det, w.tags.len());
+    let mut tracker = armlab::vision::tag_tracker::TagTracker::new(det, w.tags.clone());
     // One full-frame search, as at start; then frames are tracked, with a full-frame search
     // every FULL_EVERY frames, as on the station.
     tracker
@@ -63,10 +63,7 @@ fn benches(c: &mut Criterion) {
         .expect("tags");
     g.bench_function("perception_frame_1280x720_tracked_tags_and_blocks", |b| {
         b.iter(|| {
-            let grey = frame.grey();
-            let tags = tracker
-                .detect(&grey, frame.width, frame.height)
-                .expect("tags");
+            let tags = tracker.detect_frame(&frame).expect("tags");
             assert_eq!(tags.len(), 4);
             black_box(detect(&frame, &cal.pose, Some(&corr), &w.vision, None).expect("blocks"))
         })

@@ -125,6 +125,25 @@ fn benches(c: &mut Criterion) {
             )
         })
     });
+    // The board's tags after the library: corners fitted to their edges (all four), and a tag
+    // the library missed read where the others put it (the last one left out here).
+    let read = station
+        .detect(&grey, frame.width, frame.height)
+        .expect("detect");
+    g.bench_function("tag_corners_from_edges_4_tags", |b| {
+        b.iter(|| {
+            black_box(armlab::vision::tag_edges::refine(
+                &w.tags, &frame, &grey, &read,
+            ))
+        })
+    });
+    g.bench_function("tag_corners_from_edges_3_tags_and_one_found", |b| {
+        b.iter(|| {
+            let found = armlab::vision::tag_edges::refine(&w.tags, &frame, &grey, &read[..3]);
+            assert_eq!(found.len(), 4);
+            black_box(found)
+        })
+    });
     g.bench_function("tag_detection_1280x720_exhaustive_full_resolution", |b| {
         b.iter(|| {
             black_box(
@@ -155,9 +174,9 @@ fn benches(c: &mut Criterion) {
         })
     });
     // What runs on every frame: tags tracked near where they were, plus the deprojection.
-    let mut tracker = armlab::vision::tags::TagTracker::new(
+    let mut tracker = armlab::vision::tag_tracker::TagTracker::new(
         TagDetector::new(TagDetector::STATION_DECIMATION).expect("detector"),
-        4,
+        w.tags.clone(),
     );
     tracker
         .detect(&grey, frame.width, frame.height)

@@ -240,7 +240,7 @@ fn print_sweep_table(cells: &[crate::vision::sweep::SweepCell]) -> Vec<String> {
 /// Each layout over every cell: the random scenes together, then each hard layout by name.
 fn print_layout_table(layouts: &[crate::vision::sweep::LayoutScore]) {
     println!(
-        "\n{:<32} {:>7} {:>8} {:>6} {:>10}  {:<24} {:>10} {:>10} {:>5}  worst cell",
+        "\n{:<32} {:>7} {:>8} {:>6} {:>10}  {:<24} {:>10} {:>10} {:>5} {:>5}  worst cell",
         "layout (over every cell)",
         "blocks",
         "right %",
@@ -249,6 +249,7 @@ fn print_layout_table(layouts: &[crate::vision::sweep::LayoutScore]) {
         "(in cell)",
         "hidden max",
         "camera max",
+        "whole",
         "said"
     );
     for l in layouts {
@@ -258,7 +259,7 @@ fn print_layout_table(layouts: &[crate::vision::sweep::LayoutScore]) {
             .map(|(cell, _)| cell.as_str())
             .unwrap_or("none: every block in every cell");
         println!(
-            "{:<32} {:>7} {:>8.1} {:>6} {:>7.2} mm  {:<24} {:>7.2} mm {:>7.2} mm {:>5}  {worst}",
+            "{:<32} {:>7} {:>8.1} {:>6} {:>7.2} mm  {:<24} {:>7.2} mm {:>7.2} mm {:>5} {:>5}  {worst}",
             l.name,
             l.blocks,
             l.right_percent(),
@@ -267,6 +268,7 @@ fn print_layout_table(layouts: &[crate::vision::sweep::LayoutScore]) {
             l.centre_cell,
             l.hidden_centre_max,
             l.camera_max,
+            l.whole,
             l.degraded
         );
     }
@@ -283,7 +285,7 @@ fn layout_json(layouts: &[crate::vision::sweep::LayoutScore]) -> Vec<serde_json:
                 "centre_max_cell": l.centre_cell,
                 "partly_hidden_centre_max_mm": l.hidden_centre_max,
                 "camera_max_mm": l.camera_max, "calibrations_degraded_said": l.degraded,
-                "degraded_unsaid": l.unsaid,
+                "degraded_unsaid": l.unsaid, "calibrations_whole": l.whole,
                 "worst_cell": l.worst.as_ref().map(|w| w.0.clone()),
             })
         })

@@ -24,11 +24,11 @@ impl Runtime {
         camera: Box<dyn crate::camera::Camera>,
         workcell: crate::config::workcell::Workcell,
     ) -> Result<(), VisionError> {
-        let tracker = crate::vision::tags::TagTracker::new(
+        let tracker = crate::vision::tag_tracker::TagTracker::new(
             crate::vision::tags::TagDetector::new(
                 crate::vision::tags::TagDetector::STATION_DECIMATION,
             )?,
-            workcell.tags.len(),
+            workcell.tags.clone(),
         );
         let path = perception::VisionState::calibration_path(&self.opts.data_dir);
         let calibration = crate::vision::extrinsics::Extrinsics::load(&path)?;

@@ -16,7 +16,8 @@ use crate::camera::preview::Preview;
 use crate::camera::{Camera, CameraError, Frame};
 use crate::runtime::job::Signal;
 use crate::vision::error::VisionError;
-use crate::vision::tags::{TagDetection, TagTracker};
+use crate::vision::tag_tracker::TagTracker;
+use crate::vision::tags::TagDetection;
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, TryRecvError, channel};
@@ -400,7 +401,7 @@ fn capture(
         Use::Preview => camera.preview_frame(now())?,
     };
     let tags = if tags {
-        tracker.detect(&frame.grey(), frame.width, frame.height)?
+        tracker.detect_frame(&frame)?
     } else {
         Vec::new()
     };

@@ -96,6 +96,9 @@ pub struct SceneScore {
     /// What the calibration said of itself: every tag it left out, found crooked or did not
     /// see (empty when all the board's tags were used as configured).
     pub calibration_said: Vec<String>,
+    /// The calibration rested on every tag of the board where the workcell puts it
+    /// ([`crate::vision::extrinsics::Extrinsics::is_whole`]): its camera must be right.
+    pub calibration_whole: bool,
     /// Blocks found with the wrong colour, size or level, and what was reported.
     pub wrong: Vec<(Truth, BlockDetection)>,
     /// Distractors not flagged, and what was reported there instead.
@@ -261,19 +264,20 @@ impl SceneRig {
         let frame = crate::camera::fuse::fuse(&taken)?;
         // As the station does: the decimated search, and the exhaustive one if it sees fewer
         // than the board's tags (at 640×480 the tags are too small to decimate).
-        let mut tracker = crate::vision::tags::TagTracker::new(
+        let mut tracker = crate::vision::tag_tracker::TagTracker::new(
             crate::vision::tags::TagDetector::new(
                 crate::vision::tags::TagDetector::STATION_DECIMATION,
             )?,
-            w.tags.len(),
+            w.tags.clone(),
         );
-        let tags = tracker.detect(&frame.grey(), frame.width, frame.height)?;
+        let tags = tracker.detect_frame(&frame)?;
         let cal = crate::vision::extrinsics::from_tags(w, &w.intrinsics, &tags)?;
         let (corr, _) = crate::vision::geometry::DepthCorrection::fit(&frame, &cal.pose, &w.board)?;
         let found = detect(&frame, &cal.pose, Some(&corr), &w.vision, None)?;
         let mut s = score(&self.truth, &found);
         s.camera_mm = (cal.pose.position() - w.camera.position()).norm();
         s.calibration_said = cal.warnings(w);
+        s.calibration_whole = cal.is_whole(w);
         Ok((s, found, frame))
     }
 }
@@ -430,11 +434,11 @@ pub fn hard_scenes(w: &Workcell) -> Result<Vec<HardLayout>, crate::sim::world::W
     Ok(layouts)
 }
 
-/// The line of blocks `line` on two boards whose calibration cannot be whole and must say so:
-/// the third tag taped 8° crooked, and the first hidden by a large block beside it.
+/// The line of blocks `line` on boards whose calibration must say something: the third tag
+/// taped 8° crooked and the first hidden by a large block beside it (it cannot be whole), and
+/// the first partly hidden by a large block a little farther away (its corners show: it is
+/// used, and said).
 fn degraded_boards(w: &Workcell, line: Vec<Piece>) -> Vec<HardLayout> {
-    use crate::config::pieces::Colour;
-    let l = w.cubes.large_mm;
     let named = HardLayout::named;
     // The line again, with the board's third tag taped 8° crooked.
     let mut printed = w.clone();
@@ -447,26 +451,44 @@ fn degraded_boards(w: &Workcell, line: Vec<Piece>) -> Vec<HardLayout> {
         ..named("a tag taped 8° crooked", line.clone())
     };
     // The line again, and a large block 3 mm beside the first tag on the camera's side: its top
-    // edge covers the tag's outer ring in the image (the camera is tilted), so the tag is lost
-    // and the calibration rests on three, which it must say.
-    let mut beside_tag = line;
+    // edge covers the tag's square in the image (the camera is tilted), so the tag is lost and
+    // the calibration rests on three, which it must say.
+    let hidden = HardLayout {
+        degraded: true,
+        ..named(
+            "a large block hiding a tag",
+            beside_first_tag(w, line.clone(), 3.0),
+        )
+    };
+    // 12 mm away it covers the tag's outer ring of bits but not its square: the tag is read
+    // from the bits that show, used, and said.
+    let partly = HardLayout {
+        degraded: true,
+        ..named(
+            "a large block 12 mm beside a tag",
+            beside_first_tag(w, line, 12.0),
+        )
+    };
+    vec![crooked, hidden, partly]
+}
+
+/// `pieces` and a large block `gap` mm beside the board's first tag's print, on the camera's
+/// side.
+fn beside_first_tag(w: &Workcell, mut pieces: Vec<Piece>, gap: f64) -> Vec<Piece> {
+    let l = w.cubes.large_mm;
     if let Some(t) = w.tags.first() {
         let eye = w.camera.position();
         let (dx, dy) = (eye.x - t.centre[0], eye.y - t.centre[1]);
         let n = dx.hypot(dy).max(1.0);
-        let d = printed_half_mm(t.id, t.size) + l / 2.0 + 3.0;
-        beside_tag.push(Piece::cube(
-            Colour::Blue,
+        let d = printed_half_mm(t.id, t.size) + l / 2.0 + gap;
+        pieces.push(Piece::cube(
+            crate::config::pieces::Colour::Blue,
             l,
             [t.centre[0] + d * dx / n, t.centre[1] + d * dy / n, 0.0],
             dy.atan2(dx),
         ));
     }
-    let hidden = HardLayout {
-        degraded: true,
-        ..named("a large block hiding a tag", beside_tag)
-    };
-    vec![crooked, hidden]
+    pieces
 }
 
 impl HardLayout {
@@ -498,7 +520,8 @@ pub struct HardLayout {
     pub pieces: Vec<Piece>,
     /// The board as printed when it is not as the workcell says (a tag taped crooked).
     pub printed: Option<Workcell>,
-    /// The calibration cannot be whole here (a tag crooked or hidden) and must say so.
+    /// The calibration must say something here (a tag crooked or hidden, or used though
+    /// partly hidden).
     pub degraded: bool,
 }
 

@@ -46,6 +46,9 @@ pub struct Extrinsics {
     /// Tags that lie turned by a few degrees against the config (id, angle counter-clockwise
     /// seen from above, rad), used as they lie.
     crooked: Vec<(u32, f64)>,
+    /// Tags used though partly hidden (id, bits not read): found where the others put them
+    /// ([`crate::vision::tag_edges`]).
+    partly_hidden: Vec<(u32, u32)>,
 }
 
 /// A tag whose detected corner order is turned by quarter turns against the config.
@@ -138,6 +141,16 @@ fn solve(
         *tvec.at::<f64>(2)?,
     );
     Ok(Frame::new(r, t))
+}
+
+/// The camera's pose from board points (mm) and where they were seen (px): the planar solve
+/// and its refinement, as the calibration does (for predicting where a tag should be).
+pub(crate) fn pose_from(
+    k: &Intrinsics,
+    world: &[Vector3<f64>],
+    pixels: &[[f64; 2]],
+) -> Result<CameraPose, VisionError> {
+    Ok(CameraPose::from_world_to_camera(solve(k, world, pixels)?))
 }
 
 type TagCorners = (u32, [Vector3<f64>; 4], [[f64; 2]; 4]);
@@ -286,7 +299,7 @@ pub fn from_tags(
         if used.len() < 3 {
             let seen: Vec<u32> = detections.iter().map(|d| d.id).collect();
             return Err(VisionError::Unseen(format!(
-                "calibration needs at least 3 of the board's tags {:?}; the camera sees {seen:?} (check lighting, focus and that the tags are in view)",
+                "calibration needs at least 3 of the board's tags {:?}; the camera sees {seen:?} (check lighting, focus, that the tags are in view, and that no block or the arm stands within a centimetre of a tag)",
                 w.tags.iter().map(|t| t.id).collect::<Vec<_>>()
             )));
         }
@@ -323,6 +336,11 @@ pub fn from_tags(
             rejected,
             turned,
             crooked,
+            partly_hidden: detections
+                .iter()
+                .filter(|d| d.hidden > 0 && used.iter().any(|u| u.0 == d.id))
+                .map(|d| (d.id, d.hidden))
+                .collect(),
             corners: solved
                 .iter()
                 .flat_map(|u| u.1.iter().zip(u.2).map(|(w, p)| ([w.x, w.y, w.z], p)))
@@ -572,6 +590,15 @@ struct Saved {
 }
 
 impl Extrinsics {
+    /// Whether this calibration rests on every tag of `w`'s board where the workcell puts it
+    /// (none unseen, left out or lying crooked; a partly hidden tag whose corners showed is
+    /// whole).
+    pub fn is_whole(&self, w: &Workcell) -> bool {
+        self.crooked.is_empty()
+            && self.rejected.is_empty()
+            && w.tags.iter().all(|t| self.tags.contains(&t.id))
+    }
+
     /// What a person should hear about this calibration: each of the board's tags it does not
     /// rest on (not seen, or left out and why), and what a calibration from fewer than all of
     /// them means. Empty when every tag of `w`'s board was used.
@@ -589,6 +616,11 @@ impl Extrinsics {
                 )
             })
             .collect();
+        out.extend(self.partly_hidden.iter().map(|(id, bits)| {
+            format!(
+                "tag {id} is partly hidden ({bits} of its bits under something standing beside it): used, found where the other tags put it and read from the bits that show; move what stands beside it for the surest calibration"
+            )
+        }));
         let board: Vec<u32> = w.tags.iter().map(|t| t.id).collect();
         let unseen: Vec<u32> = board
             .iter()
@@ -597,7 +629,7 @@ impl Extrinsics {
             .collect();
         if !unseen.is_empty() {
             out.push(format!(
-                "tag{} {unseen:?} not seen (a block or the arm beside a tag hides its outer ring; clear them and calibrate again)",
+                "tag{} {unseen:?} not seen (a block or the arm beside a tag covers it; keep them a centimetre clear of the tags and calibrate again)",
                 if unseen.len() == 1 { "" } else { "s" }
             ));
         }
@@ -667,6 +699,7 @@ impl Extrinsics {
             turned: Vec::new(),
             corners: s.corners,
             crooked: Vec::new(),
+            partly_hidden: Vec::new(),
         }))
     }
 }
@@ -727,6 +760,7 @@ mod tests {
                     corners,
                     margin: 100.0,
                     hamming: 0,
+                    hidden: 0,
                 }
             })
             .collect()

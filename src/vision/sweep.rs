@@ -201,6 +201,9 @@ pub struct LayoutScore {
     pub degraded: usize,
     /// Scenes whose calibration cannot be whole (a tag crooked or hidden) and said nothing.
     pub unsaid: usize,
+    /// Scenes whose calibration rested on every tag where the workcell puts it (a tag read
+    /// though partly hidden counts).
+    pub whole: usize,
 }
 
 impl LayoutScore {
@@ -211,6 +214,7 @@ impl LayoutScore {
 
     fn add(&mut self, cell: &str, s: &SceneScore, must_say: bool) {
         self.camera_max = self.camera_max.max(s.camera_mm);
+        self.whole += usize::from(s.calibration_whole);
         if s.calibration_said.is_empty() {
             self.unsaid += usize::from(must_say);
         } else {
@@ -402,8 +406,10 @@ fn sweep_cell(
     let mut errs = Vec::new();
     for (k, r) in rigs.iter_mut().enumerate() {
         let (s, _, _) = r.rig.run_fused(&cell_w, seed + k as u64, frames)?;
-        if s.calibration_said.is_empty() {
+        if s.calibration_whole {
             c.camera_max = c.camera_max.max(s.camera_mm);
+        }
+        if s.calibration_said.is_empty() {
             c.unsaid += usize::from(r.must_say);
         } else {
             c.degraded += 1;

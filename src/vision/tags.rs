@@ -21,10 +21,14 @@ pub struct TagDetection {
     pub margin: f32,
     /// Bits corrected.
     pub hamming: u32,
+    /// Bits not read because something stands over them (a tag partly hidden, found where the
+    /// other tags put it: [`crate::vision::tag_edges`]); 0 for a tag the library read.
+    #[serde(default)]
+    pub hidden: u32,
 }
 
 /// `Ok` if `grey` holds `width × height` pixels.
-fn check_size(grey: &[u8], width: usize, height: usize) -> Result<(), VisionError> {
+pub(crate) fn check_size(grey: &[u8], width: usize, height: usize) -> Result<(), VisionError> {
     if grey.len() == width * height {
         Ok(())
     } else {
@@ -126,6 +130,7 @@ fn detect_in(
                 corners: k.map(|p| [p[0] - 0.5 + ox, p[1] - 0.5 + oy]),
                 margin: d.decision_margin(),
                 hamming: d.hamming() as u32,
+                hidden: 0,
             }
         })
         .collect();
@@ -167,6 +172,11 @@ impl TagDetector {
         self.search_near(grey, width, height, &found, true)
     }
 
+    /// Whether the full-frame search is decimated (and an exhaustive one can find more).
+    pub(crate) fn decimates(&self) -> bool {
+        self.coarse.is_some()
+    }
+
     /// The exhaustive search at full resolution (what `detect` falls back to when the decimated
     /// search misses a tag that should be there).
     pub fn detect_full_resolution(
@@ -181,7 +191,7 @@ impl TagDetector {
 
     /// Each of `near` searched again at full resolution in a window around it; the ones found
     /// (sorted by id), and for a tag the window misses its detection in `near` when `keep`.
-    fn search_near(
+    pub(crate) fn search_near(
         &mut self,
         grey: &[u8],
         width: usize,
@@ -208,71 +218,5 @@ impl TagDetector {
         }
         found.sort_by_key(|d| d.id);
         Ok(found)
-    }
-}
-
-/// Detection on every frame at camera rate: after a full-frame detection it searches only
-/// windows around the tags it last saw (three tag widths around each), and goes back to the
-/// full frame whenever a tag it saw last time is missing (a tag that moved, like the fixture in
-/// the gripper) and every [`TagTracker::FULL_EVERY`] frames (to find new ones). A full-frame
-/// search that finds fewer than the board's tags is repeated exhaustively at full resolution.
-/// A caller that knows a tag has just come into view (the fixture the arm has carried there)
-/// asks for the full frame at once with [`TagTracker::search_whole_next`].
-pub struct TagTracker {
-    detector: TagDetector,
-    last: Vec<TagDetection>,
-    expected: usize,
-    frames: u64,
-    whole_next: bool,
-}
-
-impl TagTracker {
-    /// A full-frame detection at least this often (frames).
-    pub const FULL_EVERY: u64 = 15;
-
-    /// Tracks the tags once it has seen at least `expected` (the board's).
-    pub fn new(detector: TagDetector, expected: usize) -> TagTracker {
-        TagTracker {
-            detector,
-            last: Vec::new(),
-            expected,
-            frames: 0,
-            whole_next: false,
-        }
-    }
-
-    /// The next [`TagTracker::detect`] searches the whole frame, not only the windows around
-    /// the tags last seen.
-    pub fn search_whole_next(&mut self) {
-        self.whole_next = true;
-    }
-
-    /// Detects tags in this frame.
-    pub fn detect(
-        &mut self,
-        grey: &[u8],
-        width: usize,
-        height: usize,
-    ) -> Result<Vec<TagDetection>, VisionError> {
-        check_size(grey, width, height)?;
-        self.frames += 1;
-        let periodic = self.frames.is_multiple_of(Self::FULL_EVERY);
-        let whole = std::mem::take(&mut self.whole_next);
-        if self.last.len() >= self.expected && self.expected > 0 && !periodic && !whole {
-            let found = self
-                .detector
-                .search_near(grey, width, height, &self.last, false)?;
-            if found.len() >= self.last.len() {
-                self.last.clone_from(&found);
-                return Ok(found);
-            }
-        }
-        let mut all = self.detector.detect(grey, width, height)?;
-        // Fewer than the board's tags: look harder, at full resolution, before saying so.
-        if all.len() < self.expected && self.detector.coarse.is_some() {
-            all = self.detector.detect_full_resolution(grey, width, height)?;
-        }
-        self.last.clone_from(&all);
-        Ok(all)
     }
 }

@@ -158,8 +158,9 @@ fn reach_maps_the_board_and_writes_a_png() {
 /// beside stacks, rows touching at 0–3 mm, small blocks partly hidden by taller ones) per cell.
 /// Every cell finds every block with the right colour and size, no false block, centres within
 /// 2 mm (a partly hidden block's within 4 mm): on one frame up to σ 3 mm, on five fused frames
-/// at σ 4 mm. The camera calibrated from the tags is within 1 mm, and a board with a tag taped
-/// 8° crooked or hidden by a large block beside it is said every time. By default σ 1 and 2 mm; with ARMLAB_FULL=1 (CI) σ 0.5–4 mm and ten random
+/// at σ 4 mm. The camera calibrated from the tags is within 1 mm, a board with a tag taped
+/// 8° crooked or hidden by a large block beside it is said every time, and a tag whose outer
+/// ring a block 12 mm away hides is read from the bits that show, used, and said. By default σ 1 and 2 mm; with ARMLAB_FULL=1 (CI) σ 0.5–4 mm and ten random
 /// scenes a cell.
 #[test]
 fn the_sweep_over_noise_edges_and_lighting_meets_the_requirement() {
@@ -210,6 +211,19 @@ fn the_sweep_over_noise_edges_and_lighting_meets_the_requirement() {
     assert!(
         hidden_tag.unsaid == 0 && hidden_tag.degraded == cells.len(),
         "{hidden_tag:?}"
+    );
+    // 12 mm away it hides the tag's outer ring of bits, not its square: the tag is read from
+    // the bits that show and used in every cell, and said.
+    let partly = sweep
+        .layouts
+        .iter()
+        .find(|l| l.name == "a large block 12 mm beside a tag")
+        .unwrap();
+    assert!(
+        partly.whole == cells.len()
+            && partly.degraded == cells.len()
+            && partly.camera_max <= armlab::vision::sweep::CAMERA_MM,
+        "{partly:?}"
     );
     let hidden_limit = armlab::vision::sweep::PARTLY_HIDDEN_CENTRE_MM;
     for l in &sweep.layouts {

@@ -262,9 +262,9 @@ fn a_hole_in_depth_is_an_error_unless_filled() {
 fn tracking_finds_the_same_tags_as_full_frame_detection() {
     let (w, mut cam) = noisy_camera(4);
     let mut full = TagDetector::new(1.0).unwrap();
-    let mut tracker = armlab::vision::tags::TagTracker::new(
+    let mut tracker = armlab::vision::tag_tracker::TagTracker::new(
         TagDetector::new(TagDetector::STATION_DECIMATION).unwrap(),
-        w.tags.len(),
+        w.tags.clone(),
     );
     for _ in 0..2 {
         let f = cam.frame(0.0).unwrap();
@@ -300,7 +300,7 @@ fn tracking_finds_the_same_tags_as_full_frame_detection() {
 /// the caller asks for the whole frame.
 #[test]
 fn a_tag_come_into_view_is_found_when_the_whole_frame_is_asked_for() {
-    let (_, mut cam) = noisy_camera(4);
+    let (w, mut cam) = noisy_camera(4);
     let f = cam.frame(0.0).unwrap();
     let grey = f.grey();
     let all = TagDetector::new(1.0)
@@ -319,9 +319,14 @@ fn a_tag_come_into_view_is_found_when_the_whole_frame_is_asked_for() {
             without[y * f.width + x] = 255;
         }
     }
-    let mut tracker = armlab::vision::tags::TagTracker::new(
+    let mut tracker = armlab::vision::tag_tracker::TagTracker::new(
         TagDetector::new(TagDetector::STATION_DECIMATION).unwrap(),
-        3,
+        // A board of the three tags seen first.
+        w.tags
+            .iter()
+            .filter(|t| all[..3].iter().any(|d| d.id == t.id))
+            .cloned()
+            .collect(),
     );
     let ids = |d: &[armlab::vision::tags::TagDetection]| d.iter().map(|t| t.id).collect::<Vec<_>>();
     let first = tracker.detect(&without, f.width, f.height).unwrap();

@@ -21,6 +21,7 @@ mod docs;
 mod events;
 mod foreign_frames;
 mod freezers;
+mod hidden_tags;
 mod hostile_corpus;
 mod intrinsics;
 mod jobs;
