@@ -11,7 +11,6 @@ use crate::sim::scenes::{SceneSpec, generate, touching_rows};
 use crate::sim::shapes::Shape;
 use crate::sim::world::{Piece, World};
 use crate::vision::blocks::{BlockDetection, detect};
-use std::sync::{Arc, Mutex};
 
 /// What one visible piece should be reported as.
 #[derive(Clone, Debug, PartialEq)]
@@ -219,20 +218,46 @@ pub struct SceneRig {
 impl SceneRig {
     /// The scene of `w`'s board and tags with `pieces` on it.
     pub fn new(w: &Workcell, pieces: Vec<Piece>) -> Result<SceneRig, VisionError> {
+        SceneRig::painted(w, pieces, &[])
+    }
+
+    /// The scene with `pieces`, those `paints` names (index into `pieces`, RGB) painted a
+    /// colour of no palette: they are not blocks, and must be refused as such.
+    pub fn painted(
+        w: &Workcell,
+        pieces: Vec<Piece>,
+        paints: &[(usize, [u8; 3])],
+    ) -> Result<SceneRig, VisionError> {
         let mut world = World::new(w.cubes);
         for p in pieces {
             world
                 .spawn(p)
                 .map_err(|e| VisionError::Input(e.to_string()))?;
         }
-        let truth = visible_tops(world.pieces(), &w.cubes);
-        let world = Arc::new(Mutex::new(world));
-        let scene = crate::sim::render::Scene::from_workcell(w)
+        let mut truth = visible_tops(world.pieces(), &w.cubes);
+        let mut bodies = world.bodies();
+        for &(i, rgb) in paints {
+            let (Some(p), Some(b)) = (world.pieces().get(i), bodies.get_mut(i)) else {
+                return Err(VisionError::Input(format!(
+                    "paint for piece {i}: the scene has {} pieces",
+                    world.pieces().len()
+                )));
+            };
+            b.colour = rgb;
+            let top = [p.base[0], p.base[1], p.top()];
+            for t in truth.iter_mut().filter(|t| t.centre == top) {
+                t.distractor = true;
+                t.size = String::new();
+                t.colour = "off-palette".into();
+            }
+        }
+        let mut scene = crate::sim::render::Scene::from_workcell(w)
             .map_err(|e| VisionError::Input(e.to_string()))?;
+        // The scene stands still: its pieces are drawn as they are, no world attached.
+        scene.blocks = bodies;
         // Four rays a pixel side: with two the tags' edges alias, and the camera solved from
         // them came out 0.8-1.1 mm off where four (and a lens) give 0.3-0.5 mm.
-        let camera = SimCamera::new(scene, w.intrinsics, w.camera, w.depth_scale, w.noise, 4)
-            .with_world(world);
+        let camera = SimCamera::new(scene, w.intrinsics, w.camera, w.depth_scale, w.noise, 4);
         Ok(SceneRig { truth, camera })
     }
 
@@ -429,9 +454,39 @@ pub fn hard_scenes(w: &Workcell) -> Result<Vec<HardLayout>, crate::sim::world::W
         layouts.push(named(&format!("rows touching, {gap} mm apart"), rows));
     }
     layouts.push(named("beside a taller block", beside_taller(w)));
+    layouts.push(off_palette(w));
     let line = layouts[0].pieces.clone();
     layouts.extend(degraded_boards(w, line));
     Ok(layouts)
+}
+
+/// Paints of no palette colour (RGB as the simulator renders them).
+const BROWN: [u8; 3] = [118, 70, 40];
+const OLIVE: [u8; 3] = [112, 100, 30];
+const WHITE: [u8; 3] = [232, 232, 226];
+const GREY: [u8; 3] = [128, 128, 128];
+
+/// Cubes of no palette's colour (a brown and an olive one: orange's and yellow's hue, dark; a
+/// white and a grey one), each beside a block of the palette. (Cyan and pink are not here:
+/// the palette's windows leave cyan a gap 4 hues wide between green and blue, which a warm
+/// light moves it out of, and pink falls in purple's.)
+fn off_palette(w: &Workcell) -> HardLayout {
+    use crate::config::pieces::Colour;
+    let (l, s) = (w.cubes.large_mm, w.cubes.small_mm);
+    let cube = |c: Colour, side: f64, x: f64, y: f64| Piece::cube(c, side, [x, y, 0.0], 0.3);
+    let pieces = vec![
+        cube(Colour::Orange, l, 160.0, 40.0),
+        cube(Colour::Orange, l, 160.0, 100.0),
+        cube(Colour::Yellow, s, 260.0, 40.0),
+        cube(Colour::Yellow, l, 260.0, 100.0),
+        cube(Colour::Red, s, 360.0, 40.0),
+        cube(Colour::Red, s, 360.0, 100.0),
+        cube(Colour::Blue, l, 210.0, -40.0),
+    ];
+    HardLayout {
+        paints: vec![(0, BROWN), (2, OLIVE), (4, WHITE), (6, GREY)],
+        ..HardLayout::named("off-palette paints", pieces)
+    }
 }
 
 /// The line of blocks `line` on boards whose calibration must say something: the third tag
@@ -493,10 +548,11 @@ fn beside_first_tag(w: &Workcell, mut pieces: Vec<Piece>, gap: f64) -> Vec<Piece
 
 impl HardLayout {
     /// A layout on the board as the workcell says.
-    fn named(name: &str, pieces: Vec<Piece>) -> HardLayout {
+    pub(crate) fn named(name: &str, pieces: Vec<Piece>) -> HardLayout {
         HardLayout {
             name: name.to_string(),
             pieces,
+            paints: Vec::new(),
             printed: None,
             degraded: false,
         }
@@ -518,6 +574,8 @@ pub struct HardLayout {
     pub name: String,
     /// Its pieces.
     pub pieces: Vec<Piece>,
+    /// Pieces painted a colour of no palette (index into `pieces`, RGB): not blocks.
+    pub paints: Vec<(usize, [u8; 3])>,
     /// The board as printed when it is not as the workcell says (a tag taped crooked).
     pub printed: Option<Workcell>,
     /// The calibration must say something here (a tag crooked or hidden, or used though

@@ -3,10 +3,9 @@
 //! cells above the one-frame limit on fused frames. `armlab eval-blocks --sweep` prints it.
 
 use super::error::VisionError;
-use super::evaluate::{SceneRig, SceneScore, eval_spec, hard_scenes};
+use super::evaluate::{HardLayout, SceneRig, SceneScore, eval_spec, hard_scenes};
 use crate::config::workcell::Workcell;
 use crate::sim::scenes::generate;
-use crate::sim::world::Piece;
 /// How depth behaves at block edges in a sweep cell.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Edges {
@@ -294,8 +293,8 @@ impl SweepGrid {
 pub fn sweep(w: &Workcell, grid: &SweepGrid) -> Result<Sweep, VisionError> {
     let (scenes, seed) = (grid.scenes, grid.seed);
     let spec = eval_spec(w, grid.distractors);
-    let mut layouts: Vec<(usize, Vec<Piece>, Option<Workcell>, bool)> = (0..scenes as u64)
-        .map(|i| generate(&spec, seed + i).map(|p| (0, p, None, false)))
+    let mut layouts: Vec<(usize, HardLayout)> = (0..scenes as u64)
+        .map(|i| generate(&spec, seed + i).map(|p| (0, HardLayout::named("random scenes", p))))
         .collect::<Result<_, _>>()
         .map_err(|e| VisionError::Input(e.to_string()))?;
     let hard = hard_scenes(w).map_err(|e| VisionError::Input(e.to_string()))?;
@@ -306,18 +305,14 @@ pub fn sweep(w: &Workcell, grid: &SweepGrid) -> Result<Sweep, VisionError> {
             ..LayoutScore::default()
         })
         .collect();
-    layouts.extend(
-        hard.into_iter()
-            .enumerate()
-            .map(|(k, h)| (k + 1, h.pieces, h.printed, h.degraded)),
-    );
+    layouts.extend(hard.into_iter().enumerate().map(|(k, h)| (k + 1, h)));
     let mut rigs: Vec<Rig> = layouts
         .into_iter()
-        .map(|(layout, pieces, printed, degraded)| {
+        .map(|(layout, h)| {
             Ok(Rig {
                 layout,
-                must_say: degraded,
-                rig: SceneRig::new(printed.as_ref().unwrap_or(w), pieces)?,
+                must_say: h.degraded,
+                rig: SceneRig::painted(h.printed.as_ref().unwrap_or(w), h.pieces, &h.paints)?,
             })
         })
         .collect::<Result<_, VisionError>>()?;

@@ -155,7 +155,8 @@ fn reach_maps_the_board_and_writes_a_png() {
 /// The perception sweep on a reduced grid: depth σ × edge model (holes, mixed pixels, none) ×
 /// lighting (nominal, dim, bright, warm, harsh), a random scene and the hard layouts (a line at a 45 mm
 /// pitch, touching blocks, blocks beside the tags and at the board's edges, a 3-high stack, bars
-/// beside stacks, rows touching at 0–3 mm, small blocks partly hidden by taller ones) per cell.
+/// beside stacks, rows touching at 0–3 mm, small blocks partly hidden by taller ones, cubes of
+/// no palette colour: brown, olive, white, grey, never reported as blocks) per cell.
 /// Every cell finds every block with the right colour and size, no false block, centres within
 /// 2 mm (a partly hidden block's within 4 mm): on one frame up to σ 3 mm, on five fused frames
 /// at σ 4 mm. The camera calibrated from the tags is within 1 mm, a board with a tag taped
@@ -189,7 +190,9 @@ fn the_sweep_over_noise_edges_and_lighting_meets_the_requirement() {
     // Each layout by name, over every cell: every block right, none false.
     let names: Vec<&str> = sweep.layouts.iter().map(|l| l.name.as_str()).collect();
     assert!(
-        names.contains(&"rows touching, 0 mm apart") && names.contains(&"beside a taller block"),
+        names.contains(&"rows touching, 0 mm apart")
+            && names.contains(&"beside a taller block")
+            && names.contains(&"off-palette paints"),
         "{names:?}"
     );
     // The board with a crooked tag: every calibration says so, and the camera is where it is.

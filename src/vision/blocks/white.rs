@@ -11,8 +11,11 @@ const CELL_PX: usize = 64;
 /// Every how many pixels (in each direction) the board is sampled.
 const STEP: usize = 4;
 
-/// Board pixels are this unsaturated (HSV saturation, 0–255): the board, the tags' white.
-const BOARD_SATURATION: f64 = 64.0;
+/// Board pixels are at most this much more saturated (HSV saturation, 0–255) than the board's
+/// median: its paper and the tags' white, not a coloured card lying on it. Measured against
+/// the board's own median because a warm light saturates the paper too (a beige board under a
+/// warm white balance is at 112 where it is at 50 under a neutral one).
+const BOARD_SATURATION_ABOVE: f64 = 40.0;
 
 /// The least samples a cell needs for a white of its own.
 const LEAST_SAMPLES: usize = 8;
@@ -26,9 +29,9 @@ pub(super) struct BoardWhite {
 
 impl BoardWhite {
     /// Measured on the pixels of `rgb` (`width` × `height`) whose `heights` put them on the
-    /// board (below `board_mm`) and that are unsaturated: per cell the 90th percentile of
-    /// their value (the board's paper, not its grid lines or a shadow); a cell with too few
-    /// (under the blocks) takes the whole board's.
+    /// board (below `board_mm`) and that are no more saturated than the board mostly is: per
+    /// cell the 90th percentile of their value (the board's paper, not its grid lines or a
+    /// shadow); a cell with too few (under the blocks) takes the whole board's.
     pub(super) fn measure(
         rgb: &[u8],
         heights: &[f32],
@@ -37,20 +40,24 @@ impl BoardWhite {
     ) -> BoardWhite {
         let cols = width.div_ceil(CELL_PX).max(1);
         let rows = height.div_ceil(CELL_PX).max(1);
-        let mut samples: Vec<Vec<f64>> = vec![Vec::new(); cols * rows];
+        // (cell, saturation, value) of every sampled pixel on the board: a height near zero
+        // (NaN, no depth, is not).
+        let mut board: Vec<(usize, f64, f64)> = Vec::new();
         for v in (0..height).step_by(STEP) {
             for u in (0..width).step_by(STEP) {
                 let i = v * width + u;
-                // On the board: a height near zero (NaN, no depth, is not).
-                let on_board = heights[i].abs() < board_mm;
-                if !on_board {
-                    continue;
-                }
-                let (_, s, val) = hsv(&rgb[3 * i..3 * i + 3]);
-                if s < BOARD_SATURATION {
-                    samples[(v / CELL_PX) * cols + u / CELL_PX].push(val);
+                if heights[i].abs() < board_mm {
+                    let (_, s, val) = hsv(&rgb[3 * i..3 * i + 3]);
+                    board.push(((v / CELL_PX) * cols + u / CELL_PX, s, val));
                 }
             }
+        }
+        let mut sats: Vec<f64> = board.iter().map(|b| b.1).collect();
+        sats.sort_by(f64::total_cmp);
+        let most = sats.get(sats.len() / 2).copied().unwrap_or(0.0) + BOARD_SATURATION_ABOVE;
+        let mut samples: Vec<Vec<f64>> = vec![Vec::new(); cols * rows];
+        for (cell, _, val) in board.into_iter().filter(|b| b.1 <= most) {
+            samples[cell].push(val);
         }
         let high = |v: &mut Vec<f64>| {
             v.sort_by(f64::total_cmp);
