@@ -537,11 +537,13 @@ cam = {}
 function cam.frame(opts) end
 
 ---Tags in the current frame: id, centre {u, v} and corners {{u, v} ×4: bottom-left,
----bottom-right, top-right, top-left of the tag} (px, OpenCV convention), decision margin.
+---bottom-right, top-right, top-left of the tag} (px, OpenCV convention), decision margin, and
+---`hidden`: the bits not read because something stands over them (a board tag partly hidden by
+---a block beside it, found where the other tags put it; 0 for a tag read whole).
 ---```lua
 ---for _, t in ipairs(assert(cam.tags())) do log.info("tag " .. t.id) end
 ---```
----@return {id: integer, centre: number[], corners: number[][], margin: number}[]|nil tags
+---@return {id: integer, centre: number[], corners: number[][], margin: number, hidden: integer}[]|nil tags
 ---@return armlab.Error|nil err (kinds: no_camera, camera)
 function cam.tags() end
 

@@ -39,8 +39,8 @@ pub struct VisionState {
     /// The arm's mask of the current frame as last made, and what it was made for (the frame
     /// and the camera pose): `vision.hidden` asks for it once per point, and it takes ~5 ms.
     arm_mask_cache: Option<MaskCache>,
-    /// Frames fused into the frame asked for last, and into the current frame.
-    fused: (usize, usize),
+    /// Frames fused into the current frame.
+    fused: usize,
 }
 
 /// A made arm mask and the frame and camera pose it belongs to.
@@ -76,7 +76,7 @@ impl VisionState {
             body,
             frame_joints: None,
             arm_mask_cache: None,
-            fused: (1, 1),
+            fused: 1,
         }
     }
 
@@ -195,8 +195,9 @@ impl VisionState {
     /// it, waiting for the camera thread (for calls that cannot yield; the waiting Lua calls
     /// use `worker.request` and [`Self::install`]).
     pub fn grab(&mut self, now: f64) -> Result<(), VisionError> {
-        self.fused.0 = self.workcell.vision.frames;
-        let c = self.worker.capture_blocking(now, self.fused.0)?;
+        let c = self
+            .worker
+            .capture_blocking(now, self.workcell.vision.frames)?;
         self.install(c);
         Ok(())
     }
@@ -296,14 +297,12 @@ impl VisionState {
         search: crate::runtime::vision_worker::TagSearch,
         frames: usize,
     ) -> Result<(), crate::camera::CameraError> {
-        self.worker.request(now, search, frames)?;
-        self.fused.0 = frames;
-        Ok(())
+        self.worker.request(now, search, frames)
     }
 
     /// How many frames of a still scene the current frame was fused from (1: not fused).
     pub fn fused_frames(&self) -> usize {
-        self.fused.1
+        self.fused
     }
 
     /// Makes a capture from the camera thread the current frame.
@@ -315,7 +314,7 @@ impl VisionState {
         self.preview = Some(c.preview);
         self.frame_joints = c.joints;
         self.frame = Some(Arc::new(c.frame));
-        self.fused.1 = self.fused.0;
+        self.fused = c.fused;
         self.arm_mask_cache = None;
         self.frame_times.push_back(std::time::Instant::now());
         while self.frame_times.len() > 30 {

@@ -37,6 +37,8 @@ pub struct Captured {
     pub joints: Option<crate::kin::Joints>,
     /// The camera's description then (a recording says when it has ended).
     pub camera: String,
+    /// How many frames of a still scene it was fused from (1: not fused).
+    pub fused: usize,
 }
 
 /// Where a requested frame's tags are searched for.
@@ -395,10 +397,10 @@ fn capture(
 ) -> Result<Captured, VisionError> {
     let read_arm = || *joints.lock().unwrap_or_else(|p| p.into_inner());
     let joints = read_arm().joints;
-    let frame = match mode {
-        Use::Read if frames > 1 => fused(camera, &read_arm, &now, frames)?,
-        Use::Read => camera.frame(now())?,
-        Use::Preview => camera.preview_frame(now())?,
+    let (frame, fused_from) = match mode {
+        Use::Read if frames > 1 => (fused(camera, &read_arm, &now, frames)?, frames),
+        Use::Read => (camera.frame(now())?, 1),
+        Use::Preview => (camera.preview_frame(now())?, 1),
     };
     let tags = if tags {
         tracker.detect_frame(&frame)?
@@ -412,6 +414,7 @@ fn capture(
         preview,
         joints,
         camera: camera.describe(),
+        fused: fused_from,
     })
 }
 

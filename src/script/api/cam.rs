@@ -178,6 +178,7 @@ fn cam_tags(lua: &Lua, st: &Handle<Perception>, (): ()) -> mlua::Result<(Value, 
             .collect::<mlua::Result<_>>()?;
         t.set("corners", lua.create_sequence_from(corners)?)?;
         t.set("margin", d.margin)?;
+        t.set("hidden", d.hidden)?;
         list.set(i + 1, t)?;
     }
     Ok((Value::Table(list), Value::Nil))
