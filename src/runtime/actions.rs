@@ -87,7 +87,7 @@ impl Runtime {
         };
         match action {
             Action::Estop => self.estop("e-stop key"),
-            Action::Restart => self.start(),
+            Action::Restart => self.restart(),
             Action::PauseResume => match self.status {
                 TaskStatus::Running => {
                     self.status = TaskStatus::Paused;
@@ -189,5 +189,52 @@ impl Runtime {
             ),
             Err(e) => s.log(Level::Warn, "dashboard", e.to_string()),
         }
+    }
+}
+
+/// A second `r` within this long restarts a task although the gripper holds a piece.
+const RESTART_CONFIRM: Duration = Duration::from_secs(5);
+
+impl Runtime {
+    /// `r`: starts the task again, unless the gripper holds a piece (a restarted task may open
+    /// it first thing and drop the piece): then it asks, and a second `r` within
+    /// [`RESTART_CONFIRM`] restarts anyway.
+    fn restart(&mut self) {
+        let asked = self
+            .restart_asked
+            .take()
+            .is_some_and(|t| t.elapsed() < RESTART_CONFIRM);
+        match self.holding() {
+            Some(what) if !asked => {
+                self.restart_asked = Some(Instant::now());
+                lock(&self.station).log(
+                    Level::Warn,
+                    "dashboard",
+                    format!(
+                        "{what}: a restarted task may open the gripper and drop it. Put it down first (space stops the task; lower it with the arrow keys or in teach mode, t; o opens the gripper), or press r again within {} s to restart anyway",
+                        RESTART_CONFIRM.as_secs()
+                    ),
+                );
+            }
+            _ => self.start(),
+        }
+    }
+
+    /// What the gripper may be holding: the simulator's piece in it, or, on an arm whose pieces
+    /// the station cannot see, a closed gripper.
+    fn holding(&self) -> Option<String> {
+        let s = lock(&self.station);
+        if let Some(world) = s.world() {
+            let w = world.lock().ok()?;
+            let id = w.held()?;
+            let p = w.pieces().iter().find(|p| p.id == id)?;
+            return Some(format!(
+                "the gripper holds {} at z = {:.0} mm",
+                p.describe(w.cubes()),
+                p.base[2]
+            ));
+        }
+        (s.arm().state().gripper == GripperState::Closed)
+            .then(|| "the gripper is closed and may hold a piece".to_string())
     }
 }

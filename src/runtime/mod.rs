@@ -225,6 +225,10 @@ pub struct Runtime {
     reloads: u64,
     last_error: Option<String>,
     changed_on_disk: bool,
+    /// The loaded version's content, and a newer one waiting for a restart.
+    versions: reloading::Versions,
+    /// When `r` last asked to be pressed again (the gripper held a piece).
+    restart_asked: Option<Instant>,
     watcher: Option<Watcher>,
     events: (Sender<Event>, Receiver<Event>),
     real_start: Instant,
@@ -270,6 +274,44 @@ fn lock(station: &Arc<Mutex<Station>>) -> std::sync::MutexGuard<'_, Station> {
     station.lock().unwrap_or_else(|p| p.into_inner())
 }
 
+/// What a new station says and loads before its script: a workspace that reaches below the
+/// board (a warning), the provenance stamp, and the arm's sag as fitted on this station, if
+/// it has been (calib.volume).
+fn prepare_station(s: &mut Station, opts: &RuntimeOptions) {
+    if let Some(w) = s.model().workspace().filter(|w| w.allow_below_board) {
+        let text = format!(
+            "the workspace lets the tool and the gripper below the board, to z = {} mm (allow_below_board = true in {}'s config): nothing must be there",
+            w.min.z,
+            s.model().name()
+        );
+        s.log(Level::Warn, "safety", text);
+    }
+    if let Some(p) = &opts.provenance {
+        s.set_provenance(p.clone());
+    }
+    let path = opts
+        .sag_file
+        .clone()
+        .unwrap_or_else(|| Station::sag_path(&opts.data_dir));
+    match Station::load_sag(&path, s.model().joints()) {
+        Ok(Some(fit)) => {
+            s.log(
+                Level::Info,
+                "runtime",
+                format!(
+                    "sag model loaded from {} ({} poses, {:.2} mm rms)",
+                    path.display(),
+                    fit.poses,
+                    fit.rms_mm
+                ),
+            );
+            s.set_sag(fit.model, fit.depth_scale);
+        }
+        Ok(None) => {}
+        Err(e) => s.log(Level::Warn, "runtime", e.to_string()),
+    }
+}
+
 impl Runtime {
     /// Loads the script (nothing runs yet) around `arm`, which is wrapped in the safety layer.
     pub fn new(
@@ -292,45 +334,11 @@ impl Runtime {
             opts.data_dir.clone(),
             workcell,
         )));
-        {
-            // The arm's sag as fitted on this station, if it has been (calib.volume).
-            let mut s = lock(&station);
-            if let Some(w) = s.model().workspace().filter(|w| w.allow_below_board) {
-                let text = format!(
-                    "the workspace lets the tool and the gripper below the board, to z = {} mm (allow_below_board = true in {}'s config): nothing must be there",
-                    w.min.z,
-                    s.model().name()
-                );
-                s.log(Level::Warn, "safety", text);
-            }
-            if let Some(p) = &opts.provenance {
-                s.set_provenance(p.clone());
-            }
-            let path = opts
-                .sag_file
-                .clone()
-                .unwrap_or_else(|| Station::sag_path(&opts.data_dir));
-            match Station::load_sag(&path, s.model().joints()) {
-                Ok(Some(fit)) => {
-                    s.log(
-                        Level::Info,
-                        "runtime",
-                        format!(
-                            "sag model loaded from {} ({} poses, {:.2} mm rms)",
-                            path.display(),
-                            fit.poses,
-                            fit.rms_mm
-                        ),
-                    );
-                    s.set_sag(fit.model, fit.depth_scale);
-                }
-                Ok(None) => {}
-                Err(e) => s.log(Level::Warn, "runtime", e.to_string()),
-            }
-        }
+        prepare_station(&mut lock(&station), &opts);
         let host = ScriptHost::load(&opts.host, station.clone())?;
         estop_line.set_task(host.control().clone());
         let script = ScriptThread::spawn(host)?;
+        let versions = reloading::Versions::loaded_from(script.files());
         let watcher = if opts.watch {
             match Watcher::new(script.files()) {
                 Ok(w) => Some(w),
@@ -359,6 +367,8 @@ impl Runtime {
             reloads: 0,
             last_error: None,
             changed_on_disk: false,
+            versions,
+            restart_asked: None,
             watcher,
             events,
             real_start: Instant::now(),
@@ -441,7 +451,8 @@ impl Runtime {
         self.last_error.as_deref()
     }
 
-    /// True after a good reload until the task is restarted ("changed on disk, press r").
+    /// True after a good reload until the task is restarted (a newer version loaded or
+    /// waiting: the dashboard says "r runs it").
     pub fn changed_on_disk(&self) -> bool {
         self.changed_on_disk
     }

@@ -10,6 +10,10 @@ impl Runtime {
         if self.task_running {
             self.end_task(TaskStatus::Stopped("restarted".into()));
         }
+        // A version saved while the task ran is the one that starts now.
+        if !self.adopt_waiting() {
+            return;
+        }
         {
             let mut s = lock(&self.station);
             s.panel_mut().clear();

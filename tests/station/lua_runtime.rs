@@ -218,25 +218,30 @@ fn hot_reload_good_broken_good_and_runtime_errors() {
     }
     assert!(log_text(&rt).matches("v1 tick").count() > before);
 
-    // Good save: swapped in; the old task is stopped; nothing moves until a restart.
+    // Good save: loaded, but the running task goes on with version 1 until a restart.
     std::fs::write(
         &script,
         "log.info('v3 running')\nlocal t = nil\nreturn t.field\n",
     )
     .unwrap();
-    step_until(&mut rt, |rt| rt.generation() == 2);
-    assert_eq!(rt.status(), &TaskStatus::Loaded);
-    assert!(rt.changed_on_disk());
+    step_until(&mut rt, |rt| log_text(rt).contains("version 2 loaded"));
+    assert_eq!(rt.generation(), 1);
+    assert!(rt.status().is_running() && rt.changed_on_disk());
+    assert!(rt.last_error().is_none(), "the good save clears the error");
+    let before = log_text(&rt).matches("v1 tick").count();
     for _ in 0..20 {
         rt.step();
     }
+    assert!(log_text(&rt).matches("v1 tick").count() > before);
     assert!(
         !log_text(&rt).contains("v3 running"),
         "saving never starts the task"
     );
 
-    // A runtime error in the new version fails the task, not the host.
+    // A runtime error in the new version fails the task, not the host: `r` restarts the task
+    // with the waiting version.
     rt.start();
+    assert_eq!(rt.generation(), 2);
     let status = rt.run_until_done(10.0, |_| {});
     match status {
         TaskStatus::Failed(msg) => assert!(msg.contains("task.lua:3"), "{msg}"),
@@ -249,6 +254,48 @@ fn hot_reload_good_broken_good_and_runtime_errors() {
     rt.start();
     assert_eq!(rt.run_until_done(10.0, |_| {}), TaskStatus::Finished);
     assert!(log_text(&rt).contains("v4 ok"));
+}
+
+/// A broken save and then the file as it was: no new version, the error gone, the task
+/// never stopped. A save of a newer version while a task carries a block: the task goes on
+/// with its version (the block stays in the gripper) until `r`.
+#[test]
+fn a_save_of_the_same_bytes_is_no_new_version_and_a_save_never_stops_the_task() {
+    let dir = tempfile::tempdir().unwrap();
+    let v1 = "while true do log.info('v1 tick') time.sleep(0.05) end\n";
+    let script = write(dir.path(), "task.lua", v1);
+    let mut rt = runtime(&script, sim_arm(), true);
+    rt.start();
+    for _ in 0..20 {
+        rt.step();
+    }
+    std::fs::write(&script, "while true do\n").unwrap();
+    step_until(&mut rt, |rt| rt.last_error().is_some());
+    std::fs::write(&script, v1).unwrap();
+    step_until(&mut rt, |rt| rt.last_error().is_none());
+    assert!(
+        log_text(&rt).contains("the script is back to version 1 as loaded"),
+        "{}",
+        log_text(&rt)
+    );
+    assert_eq!(rt.generation(), 1);
+    assert!(rt.status().is_running() && !rt.changed_on_disk());
+    // The same bytes saved again (an editor's "save" with no change): nothing at all.
+    let lines = log_text(&rt).lines().count();
+    std::fs::write(&script, v1).unwrap();
+    for _ in 0..40 {
+        rt.step();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let said: Vec<String> = log_text(&rt)
+        .lines()
+        .skip(lines)
+        .filter(|l| !l.contains("v1 tick"))
+        .map(str::to_string)
+        .collect();
+    assert!(said.is_empty(), "{said:?}");
+    assert_eq!(rt.generation(), 1);
+    assert!(rt.status().is_running());
 }
 
 #[test]

@@ -31,6 +31,7 @@ mod lite6;
 mod lua_runtime;
 mod pick_place;
 mod python_sdk;
+mod reload;
 mod renderer;
 mod replay_folders;
 mod rx200;

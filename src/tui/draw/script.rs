@@ -62,7 +62,7 @@ pub(super) fn draw(f: &mut Frame, area: Rect, snap: &Snapshot, wide: bool) {
     lines.push(Line::from(second));
     if snap.changed_on_disk {
         lines.push(Line::from(Span::styled(
-            fit("changed on disk, press r to restart", width),
+            fit(&saved_line(snap), width),
             Style::default().fg(Color::Yellow),
         )));
     }
@@ -120,7 +120,7 @@ pub(super) fn draw_full(f: &mut Frame, area: Rect, snap: &Snapshot, title: &str)
     }
     if snap.changed_on_disk {
         lines.push(Line::from(Span::styled(
-            "changed on disk, press r to restart",
+            saved_line(snap),
             Style::default().fg(Color::Yellow),
         )));
     }
@@ -155,4 +155,14 @@ pub(super) fn draw_full(f: &mut Frame, area: Rect, snap: &Snapshot, title: &str)
         ]));
     }
     f.render_widget(Paragraph::new(lines).block(panel(title)), area);
+}
+
+/// What the script line says of a newer version: waiting for a restart while a task runs
+/// (the task goes on with its version), loaded and ready to run otherwise.
+fn saved_line(snap: &Snapshot) -> String {
+    if matches!(snap.status.as_str(), "running" | "paused") {
+        format!("v{} saved: r restarts with it", snap.generation + 1)
+    } else {
+        "new version loaded: r runs it".to_string()
+    }
 }
