@@ -295,6 +295,9 @@ pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
     let mut progress = Progress::new(checks.len());
     let model = crate::kin::load::load_robot(&a.robot)?;
     let own = super::robot_data_dir(&a.data, Some("check"), &model);
+    // What the data folder holds before the checks run: every file they write or change is
+    // theirs, and goes into the report whatever its name.
+    let before = listing(&own);
     let sag = super::aim::sag_for(&a.sag, &a.data, &own, &a.robot, a.arm.is_none() || a.sim)?;
     for (n, script) in &checks {
         let o = run_one(&a, n, script, &sag, &own, &mut progress)?;
@@ -321,24 +324,33 @@ pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
             format!("; {} check(s) did not finish", series.failures.len())
         }
     );
+    let mut missing = Vec::new();
     if let Some(dir) = &a.report {
-        write_report(dir, &check_name, &series, &own)?;
+        missing = write_report(dir, &check_name, &series, (&own, &before))?;
+        for f in &missing {
+            println!(
+                "  FAIL the report links {f}, which no check wrote (check.figure names the file the check writes)"
+            );
+        }
     }
-    Ok(if failed == 0 && series.failures.is_empty() {
-        0
-    } else {
-        1
-    })
+    Ok(
+        if failed == 0 && series.failures.is_empty() && missing.is_empty() {
+            0
+        } else {
+            1
+        },
+    )
 }
 
 /// Writes `report.md` (every criterion, table and figure), `results.csv`, `provenance.json`
-/// and the checks' figures and raw data (copied from the data folder `own`) into `dir`.
+/// and every file the checks wrote or changed in the data folder (`own`, which held `before`)
+/// into `dir`; the figures report.md links that are not there.
 fn write_report(
     dir: &std::path::Path,
     check_name: &str,
     series: &Series<'_>,
-    own: &std::path::Path,
-) -> anyhow::Result<()> {
+    (own, before): (&std::path::Path, &Listing),
+) -> anyhow::Result<Vec<String>> {
     std::fs::create_dir_all(dir)?;
     let (passed, failed, skipped) = series.tally();
     let mut md = format!("# armlab check {check_name}\n\n");
@@ -352,7 +364,13 @@ fn write_report(
     for f in &series.failures {
         let _ = writeln!(md, "**Did not finish:** {f}\n");
     }
-    copy_check_files(&mut md, dir, series, own)?;
+    copy_check_files(&mut md, dir, series, (own, before))?;
+    let missing: Vec<String> = series
+        .figures
+        .iter()
+        .map(|(_, f, _)| f.clone())
+        .filter(|f| !dir.join(f).is_file())
+        .collect();
     provenance_section(&mut md, dir, &series.stamps)?;
     crate::fsutil::write_atomic(&dir.join("report.md"), md.as_bytes())?;
     crate::fsutil::write_atomic(
@@ -365,7 +383,7 @@ fn write_report(
         dir.join("results.csv").display(),
         dir.join("provenance.json").display()
     );
-    Ok(())
+    Ok(missing)
 }
 
 /// A check's part of report.md: its criteria, figures (with captions) and tables.
@@ -405,35 +423,47 @@ fn check_section(md: &mut String, n: &str, series: &Series<'_>) {
     md.push('\n');
 }
 
-/// Copies the figures and raw data the checks wrote to the data folder (`cpN_*.png`,
-/// `cpN_*.csv`) next to the report; a figure without a caption is listed at the end.
+/// The files of a folder (plain names) and their (modified time, length).
+type Listing = std::collections::BTreeMap<String, (Option<std::time::SystemTime>, u64)>;
+
+/// What `dir` holds now (empty when it does not exist).
+fn listing(dir: &std::path::Path) -> Listing {
+    std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let m = e.metadata().ok().filter(|m| m.is_file())?;
+            let name = e.file_name().to_string_lossy().to_string();
+            Some((name, (m.modified().ok(), m.len())))
+        })
+        .collect()
+}
+
+/// Copies every file the checks wrote or changed in the data folder (`own`, which held
+/// `before`), and every figure they named, next to the report: images not linked by a
+/// caption are listed at the end, the other files as the checks' data.
 fn copy_check_files(
     md: &mut String,
     dir: &std::path::Path,
     series: &Series<'_>,
-    own: &std::path::Path,
+    (own, before): (&std::path::Path, &Listing),
 ) -> anyhow::Result<()> {
     let mut extra: Vec<String> = Vec::new();
     let mut data_files: Vec<String> = Vec::new();
-    if let Ok(entries) = std::fs::read_dir(own) {
-        for e in entries.flatten() {
-            let name = e.file_name().to_string_lossy().to_string();
-            let ours = series
-                .names
-                .iter()
-                .any(|n| name.starts_with(&format!("{n}_")));
-            if ours && (name.ends_with(".png") || name.ends_with(".csv")) {
-                std::fs::copy(e.path(), dir.join(&name))?;
-                if name.ends_with(".csv") {
-                    data_files.push(name);
-                } else if !series.figures.iter().any(|(_, f, _)| *f == name) {
-                    extra.push(name);
-                }
-            }
+    for (name, stamp) in listing(own) {
+        let named = series.figures.iter().any(|(_, f, _)| *f == name);
+        if !named && before.get(&name) == Some(&stamp) {
+            continue;
+        }
+        std::fs::copy(own.join(&name), dir.join(&name))?;
+        let image = [".png", ".jpg", ".jpeg"].iter().any(|x| name.ends_with(x));
+        if !image {
+            data_files.push(name);
+        } else if !named {
+            extra.push(name);
         }
     }
-    extra.sort();
-    data_files.sort();
     if !extra.is_empty() {
         md.push_str("## Other figures\n\n");
         for f in &extra {
@@ -441,7 +471,7 @@ fn copy_check_files(
         }
     }
     if !data_files.is_empty() {
-        md.push_str("## Raw data\n\n");
+        md.push_str("## Files the checks wrote\n\n");
         for f in &data_files {
             let _ = writeln!(md, "- [{f}]({f})");
         }

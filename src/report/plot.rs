@@ -133,28 +133,32 @@ pub fn histogram(
         let k = (((x - lo) / width) as usize).min(bins - 1);
         counts[k] += 1;
     }
-    let top = counts.iter().copied().max().unwrap_or(1) as f64 * 1.1;
+    // Counts are whole: an integer axis puts its ticks on whole numbers (a float axis up to
+    // 1.1 labelled its tenths "0 0 0 1 1 1").
+    let most = counts.iter().copied().max().unwrap_or(1);
+    let top = most + (most / 10).max(1);
     render(path, SIZE, |root| {
         let mut chart = ChartBuilder::on(root)
             .caption(title, ("sans-serif", 24))
             .margin(16)
             .x_label_area_size(50)
             .y_label_area_size(60)
-            .build_cartesian_2d(lo..lo + width * bins as f64, 0.0..top)
+            .build_cartesian_2d(lo..lo + width * bins as f64, 0u32..top)
             .map_err(err(path))?;
         chart
             .configure_mesh()
             .x_desc(x_label)
             .y_desc("count")
             .x_label_formatter(&|x| tick(*x, hi - lo))
-            .y_label_formatter(&|y| format!("{y:.0}"))
+            .y_labels((top as usize + 1).min(11))
+            .y_label_formatter(&|y| y.to_string())
             .draw()
             .map_err(err(path))?;
         chart
             .draw_series(counts.iter().enumerate().map(|(k, n)| {
                 let x0 = lo + width * k as f64;
                 Rectangle::new(
-                    [(x0, 0.0), (x0 + width * 0.95, *n as f64)],
+                    [(x0, 0u32), (x0 + width * 0.95, *n)],
                     RGBColor(60, 110, 190).filled(),
                 )
             }))

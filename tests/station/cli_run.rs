@@ -220,6 +220,8 @@ local q = arm.joints()
 check.criterion("joint 1 near zero", math.abs(q[1]) < 1e-6, string.format("%.3g rad", q[1]), "< 1e-6 rad", "the arm starts at home")
 check.criterion("a criterion that fails", false, "1", "0")
 check.table("what was measured", { "joint", "rad" }, { { "1", string.format("%.4f", q[1]) }, { "2", string.format("%.4f", q[2]) } })
+assert(check.figure("histogram", "my_sides.png", { title = "sides", x_label = "mm", values = { 24.8, 25.1, 38.0 } }))
+assert(data.save("my_numbers.json", { 1, 2, 3 }))
 "#,
     )
     .unwrap();
@@ -237,6 +239,31 @@ check.table("what was measured", { "joint", "rad" }, { { "1", string.format("%.4
     assert!(
         report.contains("## my_check") && report.contains("what was measured"),
         "{report}"
+    );
+    // Every file the check wrote is in the report folder, whatever its name.
+    for f in ["my_sides.png", "my_numbers.json"] {
+        assert!(
+            station.path().join("report").join(f).is_file(),
+            "{f}\n{report}"
+        );
+        assert!(report.contains(f), "{f}\n{report}");
+    }
+    // A caption for a file the check never wrote: the report would link nothing, so the
+    // check run fails and says which.
+    std::fs::write(
+        station.path().join("ghost_check.lua"),
+        "check.criterion('ok', true, '1', '1')\ncheck.caption('ghost.png', 'never written')\n",
+    )
+    .unwrap();
+    let (code, out) = armlab(
+        station.path(),
+        home.path(),
+        &["check", "ghost_check.lua", "--report", "ghost_report"],
+    );
+    assert_eq!(code, Some(1), "{out}");
+    assert!(
+        out.contains("the report links ghost.png, which no check wrote"),
+        "{out}"
     );
     let (code, out) = armlab(station.path(), home.path(), &["check", "nope"]);
     assert_ne!(code, Some(0));
