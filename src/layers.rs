@@ -10,6 +10,7 @@ const LAYERS: &[(&str, u8)] = &[
     // 1 ground: plain data, parsing and small tools.
     ("config", 1),
     ("fsutil", 1),
+    ("shown", 1),
     ("stats", 1),
     ("lm", 1),
     ("provenance", 1),

@@ -35,6 +35,7 @@ pub mod report;
 pub mod runtime;
 pub mod script;
 pub mod session;
+pub mod shown;
 pub mod sim;
 pub mod stats;
 pub mod tui;

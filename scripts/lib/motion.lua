@@ -25,6 +25,36 @@ local M = {
 
 local quarter = math.pi / 2
 
+--- Raises an error at the line that called the library function `fname` (level 3: the caller
+--- of the function that called this) when `v` is not a finite number.
+---@param fname string
+---@param name string
+---@param v any
+local function number_arg(fname, name, v)
+  if type(v) ~= "number" or v ~= v or v == math.huge or v == -math.huge then
+    local got = type(v) == "string" and string.format("the string %q", v) or tostring(v)
+    error(string.format("motion.%s: %s must be a number (mm or rad), got %s", fname, name, got), 3)
+  end
+end
+
+--- Raises an error at the caller of `fname` unless `block` is a block table (from
+--- vision.blocks() or world.blocks(): x, y, z numbers).
+---@param fname string
+---@param block any
+local function block_arg(fname, block)
+  if type(block) ~= "table" then
+    local got = type(block) == "string" and string.format("the string %q", block) or tostring(block)
+    error(string.format(
+      "motion.%s: give a block from vision.blocks() (a table with x, y, z), got %s", fname, got), 3)
+  end
+  for _, k in ipairs({ "x", "y", "z" }) do
+    if type(block[k]) ~= "number" then
+      error(string.format("motion.%s: the block has no number %s (mm): give a block from vision.blocks()",
+        fname, k), 3)
+    end
+  end
+end
+
 --- The joints to command for IK's joints `q`: with this station's fitted sag model (calib.volume)
 --- the ones that make the sagging arm really arrive (arm.move_to and arm.move_line aim the same
 --- way by themselves); without one, `q`.
@@ -308,6 +338,7 @@ end
 ---@return true|nil ok
 ---@return string|nil why
 function M.pick(block)
+  block_arg("pick", block)
   if M.held then return nil, "already holding a block: place it first" end
   local side = M.side_of(block)
   local z = block.z - side / 2
@@ -331,6 +362,10 @@ end
 ---@return true|nil ok
 ---@return string|nil why
 function M.place(x, y, z, yaw, exact)
+  number_arg("place", "x", x)
+  number_arg("place", "y", y)
+  number_arg("place", "z", z)
+  if yaw ~= nil then number_arg("place", "yaw", yaw) end
   if not M.held then return nil, "not holding a block: pick one first" end
   local at = z + M.held.side / 2 + M.clearance
   local ok, err = visit(x, y, at, yaw or M.held.yaw, function() arm.open_gripper() end, exact)
@@ -355,6 +390,11 @@ end
 ---@return true|nil ok
 ---@return string|nil why
 function M.pick_and_place(block, x, y, z, yaw, exact)
+  block_arg("pick_and_place", block)
+  number_arg("pick_and_place", "x", x)
+  number_arg("pick_and_place", "y", y)
+  number_arg("pick_and_place", "z", z)
+  if yaw ~= nil then number_arg("pick_and_place", "yaw", yaw) end
   local side = M.side_of(block)
   local ok, why = M.reachable(block.x, block.y, block.z - side / 2)
   if not ok then return nil, "cannot pick it: " .. why end

@@ -279,8 +279,18 @@ impl SafeArm {
                 )));
             }
             if value > max {
+                let r = crate::shown::short;
+                // Over the limit in rad/s but within it in degrees per second: said so.
+                let hint = if unit.starts_with("rad") && value.to_radians() <= max {
+                    format!(" (math.rad({}) if you meant degrees)", r(value))
+                } else {
+                    String::new()
+                };
                 return Err(ArmError::Safety(format!(
-                    "{what} {value} {unit} is over the limit {max} {unit}: ask for at most {max}"
+                    "{what} {} {unit} is over the limit {} {unit}: ask for at most {}{hint}",
+                    r(value),
+                    r(max),
+                    r(max)
                 )));
             }
         }
@@ -292,7 +302,16 @@ impl SafeArm {
         }
         let samples = self.samples_for(from, target)?;
         self.check_line(from, target, samples).map_err(|(s, why)| {
-            ArmError::Safety(if s >= 1.0 {
+            // A target that is itself outside is what the student wrote wrong: name it, not the
+            // first point on the way that crosses the border.
+            let at_target = if s < 1.0 {
+                self.check_tool_point(target).err()
+            } else {
+                None
+            };
+            ArmError::Safety(if let Some(t) = at_target {
+                format!("target: {t}")
+            } else if s >= 1.0 {
                 format!("target: {why}")
             } else {
                 format!(

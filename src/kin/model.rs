@@ -64,10 +64,7 @@ pub enum EndPoint {
 }
 
 /// A joint outside its range.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-#[error(
-    "joint {joint} ({name}) = {value:.6} rad ({deg:.2}°) is outside its limits [{min:.6}, {max:.6}] rad"
-)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct LimitViolation {
     /// 1-based joint number.
     pub joint: usize,
@@ -82,6 +79,28 @@ pub struct LimitViolation {
     /// Upper limit (rad).
     pub max: f64,
 }
+
+impl std::fmt::Display for LimitViolation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "joint {} ({}) = {:.4} rad ({:.1}°) is outside its limits [{:.4}, {:.4}] rad",
+            self.joint, self.name, self.value, self.deg, self.min, self.max
+        )?;
+        // A value that is in range as degrees was most likely meant as degrees.
+        let as_rad = self.value.to_radians();
+        if self.value.abs() > std::f64::consts::TAU && (self.min..=self.max).contains(&as_rad) {
+            write!(
+                f,
+                ": joints are in radians (math.rad({}) if you meant degrees)",
+                crate::shown::short(self.value)
+            )?;
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for LimitViolation {}
 
 /// A robot's kinematic model.
 #[derive(Clone, Debug)]

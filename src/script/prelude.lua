@@ -145,3 +145,46 @@ function __armlab_task(chunk, ctx)
   if not ok then error(err, 0) end
   return err
 end
+
+-- A name an API table does not have is a typo (arm.move_too), not a nil to call: it is an error
+-- at the student's line, with the nearest names the table has.
+local function distance(a, b)
+  local prev = {}
+  for j = 0, #b do prev[j] = j end
+  for i = 1, #a do
+    local cur = { [0] = i }
+    for j = 1, #b do
+      local cost = a:sub(i, i) == b:sub(j, j) and 0 or 1
+      cur[j] = math.min(prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + cost)
+    end
+    prev = cur
+  end
+  return prev[#b]
+end
+local function strict(name, t)
+  raw_setmetatable(t, {
+    __index = function(_, key)
+      if type(key) ~= "string" then return nil end
+      local best, near = math.huge, {}
+      for k in pairs(t) do
+        if type(k) == "string" and k:sub(1, 1) ~= "_" then
+          local d = distance(key, k)
+          if d < best then best, near = d, { k } elseif d == best then near[#near + 1] = k end
+        end
+      end
+      local hint = ""
+      if best <= math.max(2, #key // 3) then
+        table.sort(near)
+        for i, k in ipairs(near) do near[i] = name .. "." .. k end
+        hint = ": did you mean " .. table.concat(near, " or ") .. "?"
+      end
+      error(string.format("%s.%s does not exist%s (the book's Lua API page lists every call)",
+        name, key, hint), 2)
+    end,
+  })
+end
+for _, name in ipairs({ "arm", "calib", "cam", "check", "dash", "data", "kin", "log", "time",
+  "vision", "world", "volume" }) do
+  local t = rawget(_G, name)
+  if type(t) == "table" and getmetatable(t) == nil then strict(name, t) end
+end

@@ -91,7 +91,7 @@ fn rejected_commands_never_reach_the_driver() {
     let status = rt.run_until_done(60.0, |_| {});
     let log = log_text(&rt);
     assert_eq!(status, TaskStatus::Finished, "{log}");
-    assert!(log.contains("joint 3 (Elbow) = 5.500000 rad"), "{log}");
+    assert!(log.contains("joint 3 (Elbow) = 5.5000 rad"), "{log}");
     assert!(log.contains("below the board"), "{log}");
     assert!(log.contains("speed 9 rad/s is over the limit"), "{log}");
     assert!(
@@ -604,7 +604,42 @@ fn a_wrong_argument_names_the_function_the_argument_and_the_line() {
     let msg = failure_of("\n\ntime.sleep('soon')\n");
     assert!(
         msg.contains("bad.lua:3:")
-            && msg.contains("sleep: argument 1 must be a number, got string"),
+            && msg.contains("time.sleep got the string \"soon\": give the seconds as a number"),
+        "{msg}"
+    );
+    // A number in a string is a string too (Lua would turn "1" into 1).
+    let msg = failure_of("time.sleep('1')\n");
+    assert!(
+        msg.contains("bad.lua:1: time.sleep got the string \"1\""),
+        "{msg}"
+    );
+    // A typo in an API name, at the student's line, with the name meant.
+    let msg = failure_of("\narm.move_too({0, 0, 0, 0, 0, 0})\n");
+    assert!(
+        msg.contains("bad.lua:2: arm.move_too does not exist: did you mean arm.move_to?"),
+        "{msg}"
+    );
+    // The motion library checks its arguments and blames the student's line, not its own.
+    let msg =
+        failure_of("local motion = require('motion')\nmotion.pick_and_place('red', 250, 0, 0)\n");
+    assert!(
+        msg.contains("bad.lua:2: motion.pick_and_place: give a block from vision.blocks()")
+            && msg.contains("got the string \"red\""),
+        "{msg}"
+    );
+    // A pose one value short says how many it has and needs.
+    let msg = failure_of("arm.move_to({250, 0, 100, math.pi, 0})\n");
+    assert!(msg.contains("the pose has 5 values, it needs 6"), "{msg}");
+    // Joints in degrees: the hint, with the number as written; a target below the board names
+    // the target's own z.
+    let msg = failure_of("assert(arm.move_j({90, 0, 0, 0, 0, 0}))\n");
+    assert!(
+        msg.contains("= 90.0000 rad") && msg.contains("math.rad(90) if you meant degrees"),
+        "{msg}"
+    );
+    let msg = failure_of("assert(arm.move_to({250, 0, -20, math.pi, 0, 0}))\n");
+    assert!(
+        msg.contains("target: the tool point would be at z = -20.0 mm"),
         "{msg}"
     );
     let msg = failure_of("dash.key(nil, 'label', function() end)\n");

@@ -383,9 +383,16 @@ pub(crate) fn pose_from(value: &Value) -> Result<Pose, Misuse> {
     };
     let named = ["x", "y", "z", "roll", "pitch", "yaw"];
     let mut a = [0.0; 6];
-    if t.len().unwrap_or(0) >= 6 {
+    let listed = t.len().unwrap_or(0);
+    if listed >= 6 {
         let v = numbers(value, "pose", None)?;
         a.copy_from_slice(&v[..6]);
+    } else if listed > 0 && matches!(t.get::<Value>("x"), Ok(Value::Nil)) {
+        // A list that is too short: say so, not that the names are missing.
+        return Err(Misuse(format!(
+            "the pose has {listed} value{}, it needs 6: x, y, z (mm), roll, pitch, yaw (rad; the tool points down at roll = math.pi, pitch = 0)",
+            if listed == 1 { "" } else { "s" }
+        )));
     } else {
         for (k, key) in named.iter().enumerate() {
             a[k] = match t.get::<Value>(*key) {
@@ -421,7 +428,8 @@ pub(crate) fn pose_from(value: &Value) -> Result<Pose, Misuse> {
         if a[k].abs() > 2.0 * std::f64::consts::PI + 1e-9 {
             return Err(Misuse(format!(
                 "pose.{key} = {} is more than 2π: angles are in radians (math.rad({}) if you meant degrees)",
-                a[k], a[k]
+                crate::shown::short(a[k]),
+                crate::shown::short(a[k])
             )));
         }
     }

@@ -16,7 +16,24 @@ pub(super) fn install(lua: &Lua, station: Handle<Clock>) -> mlua::Result<()> {
     let st = station;
     t.set(
         "_sleep",
-        super::func(lua, move |lua, seconds: f64| {
+        super::func(lua, move |lua, seconds: Value| {
+            // A number only: Lua would turn "1" into 1, and a string here is a mistake.
+            let seconds = match seconds {
+                Value::Integer(n) => n as f64,
+                Value::Number(x) => x,
+                other => {
+                    let got = match &other {
+                        Value::String(t) => format!("the string {:?}", t.to_string_lossy()),
+                        v => format!("a {}", v.type_name()),
+                    };
+                    return Err(misuse(
+                        lua,
+                        format!(
+                            "time.sleep got {got}: give the seconds as a number, e.g. time.sleep(1)"
+                        ),
+                    ));
+                }
+            };
             if !(seconds.is_finite() && seconds >= 0.0) {
                 return Err(misuse(
                     lua,
