@@ -7,16 +7,29 @@
 -- the file in degrees.
 local M = {}
 
--- A routine of 8 waypoints over the front of the board (deg), safe on the simulated Lite 6.
+-- Routines of 8 waypoints over the front of the board (deg), one per robot: the Lite 6's six
+-- joints, the RX200's five (waist, shoulder, elbow, wrist angle, wrist rotate).
 local DEMO_DEG = {
-  { 0, 9.9, 31.8, 0, 21.9, 0 },
-  { 30, 20, 50, 0, 30, 30 },
-  { 45, 35, 70, 0, 35, 0 },
-  { 20, 15, 40, 10, 25, -20 },
-  { -20, 15, 40, -10, 25, 20 },
-  { -45, 35, 70, 0, 35, 0 },
-  { -30, 20, 50, 0, 30, -30 },
-  { 0, 9.9, 31.8, 0, 21.9, 0 },
+  lite6 = {
+    { 0, 9.9, 31.8, 0, 21.9, 0 },
+    { 30, 20, 50, 0, 30, 30 },
+    { 45, 35, 70, 0, 35, 0 },
+    { 20, 15, 40, 10, 25, -20 },
+    { -20, 15, 40, -10, 25, 20 },
+    { -45, 35, 70, 0, 35, 0 },
+    { -30, 20, 50, 0, 30, -30 },
+    { 0, 9.9, 31.8, 0, 21.9, 0 },
+  },
+  rx200 = {
+    { 0, -10, 10, 30, 0 },
+    { 30, 0, 10, 30, 30 },
+    { 45, 5, 5, 30, 0 },
+    { 20, 0, 5, 20, -20 },
+    { -20, 0, 5, 20, 20 },
+    { -45, 5, 5, 30, 0 },
+    { -30, 0, 10, 30, -30 },
+    { 0, -10, 10, 30, 0 },
+  },
 }
 
 local function to_rad(list)
@@ -35,7 +48,19 @@ function M.run(ctx)
     if not t then error(err, 0) end
     list = (ctx.args.deg == "true") and to_rad(t) or t
   else
-    list = to_rad(DEMO_DEG)
+    local robot = config.robot.name
+    local routine = DEMO_DEG[robot]
+    if not routine then
+      error(string.format("no built-in routine for the %s: give your waypoints with --arg file=NAME", robot), 0)
+    end
+    list = to_rad(routine)
+  end
+  local n = #config.robot.joints
+  for i, q in ipairs(list) do
+    if #q ~= n then
+      error(string.format("waypoint %d has %d joints; the %s has %d (%s)", i, #q, config.robot.name, n,
+        table.concat(config.robot.joints, ", ")), 0)
+    end
   end
   if #list < 6 or #list > 10 then
     log.warn(string.format("%d waypoints: the checkpoint asks for 6 to 10", #list))

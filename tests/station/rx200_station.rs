@@ -95,6 +95,28 @@ fn rx200_teach_by_hand_and_repeat_five_cycles() {
     assert!(!out.contains("collision"), "{out}");
 }
 
+/// The stock waypoint follower is robot-generic: its built-in routine on the RX200's five
+/// joints, and a file of six-joint waypoints refused before anything moves, naming the joints.
+#[test]
+fn rx200_follows_the_stock_waypoints_and_refuses_six_joint_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path();
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/tasks/waypoints.lua");
+    let (code, out) = run_rx200(data, script, &[]);
+    assert_eq!(code, 0, "{out}");
+    assert!(
+        out.contains("waypoint 8: tool at") && out.contains("cycle 1 of 1 done"),
+        "{out}"
+    );
+    std::fs::write(data.join("six.json"), "[[0, 0, 0, 0, 0, 0]]").unwrap();
+    let (code, out) = run_rx200(data, script, &["file=six"]);
+    assert_eq!(code, 1, "{out}");
+    assert!(
+        out.contains("waypoint 1 has 6 joints; the rx200 has 5 (Waist, Shoulder, Elbow"),
+        "{out}"
+    );
+}
+
 /// The stock checkpoints through the binary on the simulated RX200, from a folder other than
 /// the repo: cp1 and cp3 pass whole; cp2's vendor sweep is not applicable (no vendor solver),
 /// its DH-vs-PoX and camera parts pass, the 12-pose study among them with the sag aimed out.
