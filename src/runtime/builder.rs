@@ -377,6 +377,14 @@ impl StationBuilder {
             None
         };
         let saved_intrinsics = self.saved_intrinsics;
+        if matches!(self.camera, CameraChoice::Default) && !sim_arm {
+            // Said at start, not when the task first looks.
+            lock(rt.station()).log(
+                Level::Warn,
+                "runtime",
+                "this station has no camera: a connected arm gets none unless asked (--camera realsense, or --camera replay:DIR); cam, calib and vision calls fail with kind no_camera",
+            );
+        }
         if let Some(cam) = self.make_camera(&w, world, sim_arm)? {
             rt.attach_camera(cam, w)?;
             if saved_intrinsics {

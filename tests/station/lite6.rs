@@ -656,3 +656,21 @@ fn a_controller_that_lies_is_not_believed() {
         );
     }
 }
+
+/// A connected arm with no `--camera` has none, and the station says so as it starts, not when
+/// the task first looks.
+#[test]
+fn a_connected_arm_without_a_camera_is_said_at_start() {
+    let fake = fake(None);
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("task.lua"), "log.info('the task ran')\n").unwrap();
+    let out = common::bin::armlab()
+        .args(["run", "task.lua", "--headless", "--arm", &fake.url()])
+        .current_dir(dir.path())
+        .output();
+    let text = out.text();
+    assert_eq!(out.status.code(), Some(0), "{text}");
+    let said = text.find("this station has no camera").expect(&text);
+    let ran = text.find("task started").expect(&text);
+    assert!(said < ran, "{text}");
+}
