@@ -74,6 +74,8 @@ pub fn parse_command(line: &str) -> anyhow::Result<FakeFault> {
 
 /// Runs the fake until stdin closes (or forever, when stdin is not a pipe).
 pub fn run(a: FakeRx200Args) -> anyhow::Result<i32> {
+    // Before any thread starts: they inherit the blocked signals.
+    end_on_signals(a.pty.clone())?;
     let model = Arc::new(load_robot(&a.robot)?);
     let start = model
         .pose(&a.start)
@@ -84,7 +86,9 @@ pub fn run(a: FakeRx200Args) -> anyhow::Result<i32> {
         fake.path().display(),
         fake.url()
     );
-    println!("faults on stdin: {COMMANDS}");
+    println!(
+        "faults on stdin: {COMMANDS}; a fault stays for every connection until this fake exits (start it again for a clean bus)"
+    );
     let stdin = std::io::stdin();
     let mut any = false;
     for line in stdin.lock().lines() {
@@ -96,7 +100,10 @@ pub fn run(a: FakeRx200Args) -> anyhow::Result<i32> {
         match parse_command(&line) {
             Ok(f) => {
                 fake.inject(f);
-                println!("ok {}", line.trim());
+                println!(
+                    "ok {} (it stays for the next connections too, until this fake exits)",
+                    line.trim()
+                );
             }
             Err(e) => println!("error {e}"),
         }
@@ -108,6 +115,41 @@ pub fn run(a: FakeRx200Args) -> anyhow::Result<i32> {
         }
     }
     Ok(0)
+}
+
+/// SIGINT, SIGTERM and SIGHUP end the fake with its pty link removed (left behind, the next
+/// run would open a dead link): the signals are blocked in every thread and one thread waits
+/// for them, so nothing runs in signal context.
+fn end_on_signals(link: Option<PathBuf>) -> anyhow::Result<()> {
+    // SAFETY: the set is initialised by sigemptyset before use; blocking signals in this
+    // thread (the only one yet) and waiting for them in another are what sigwait is for.
+    let set = unsafe {
+        let mut set: libc::sigset_t = std::mem::zeroed();
+        libc::sigemptyset(&mut set);
+        for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
+            libc::sigaddset(&mut set, sig);
+        }
+        if libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut()) != 0 {
+            anyhow::bail!("cannot block the signals the fake ends on");
+        }
+        set
+    };
+    std::thread::Builder::new()
+        .name("fake-rx200 signals".into())
+        .spawn(move || {
+            let mut sig: libc::c_int = 0;
+            // SAFETY: `set` is a valid, initialised signal set; `sig` is a valid out pointer.
+            if unsafe { libc::sigwait(&set, &mut sig) } != 0 {
+                return;
+            }
+            if let Some(l) = &link
+                && std::fs::symlink_metadata(l).is_ok_and(|m| m.file_type().is_symlink())
+            {
+                let _ = std::fs::remove_file(l);
+            }
+            std::process::exit(128 + sig);
+        })?;
+    Ok(())
 }
 
 #[cfg(test)]

@@ -438,6 +438,39 @@ fn the_binary_drives_the_fake_and_a_servo_error_ends_the_task() {
     let _ = fake.wait();
 }
 
+/// `armlab fake-rx200 --pty LINK` ended by SIGTERM, SIGINT or SIGHUP (a terminal closed):
+/// its link is removed (left, the next run would open a dead link), exit 128 + the signal.
+#[test]
+fn the_fake_removes_its_pty_link_when_a_signal_ends_it() {
+    use std::process::Stdio;
+    let dir = tempfile::tempdir().unwrap();
+    for sig in [libc::SIGTERM, libc::SIGINT, libc::SIGHUP] {
+        let tty = dir.path().join(format!("ttyRX{sig}"));
+        let mut fake = common::bin::armlab()
+            .args(["fake-rx200", "--pty"])
+            .arg(&tty)
+            .current_dir(dir.path())
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn();
+        assert!(wait(10.0, || tty.exists()), "the fake did not start");
+        fake.signal(sig);
+        let ended = fake.wait_at_most(Duration::from_secs(5)).expect("it ended");
+        assert_eq!(ended.code(), 128 + sig, "{}", ended.text());
+        assert!(
+            std::fs::symlink_metadata(&tty).is_err(),
+            "the link {} is left after signal {sig}",
+            tty.display()
+        );
+        assert!(
+            ended.out().contains("a fault stays for every connection"),
+            "{}",
+            ended.out()
+        );
+    }
+}
+
 /// The bus master's bulk read against the fake: different addresses and lengths from
 /// different servos in one transaction, in order; a silent servo's entry is missing.
 #[test]
