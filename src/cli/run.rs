@@ -139,10 +139,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
         if let Some(dir) = &ending.session {
             eprintln!("armlab: session recorded in {}", dir.display());
         }
-        let code = say_ending(
-            &ending,
-            matches!(ending.status, TaskStatus::Failed(_)) as i32,
-        );
+        let code = say_ending(&ending, outcome(&ending.status, report_checks(&rt)));
         return match shown {
             Err(e) if ending.signal.is_none() => Err(e.into()),
             _ => Ok(code),
@@ -169,15 +166,20 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
     if let Some(dir) = &ending.session {
         println!("session recorded in {}", dir.display());
     }
-    Ok(say_ending(
-        &ending,
-        match status {
-            TaskStatus::Finished if failed_criteria > 0 => 1,
-            TaskStatus::Finished => 0,
-            TaskStatus::Failed(_) => 1,
-            _ => 3,
-        },
-    ))
+    Ok(say_ending(&ending, outcome(&status, failed_criteria)))
+}
+
+/// The exit code of a run whose task ended as `status` with `failed_criteria` check criteria
+/// failed: 0 finished, 1 failed (or a criterion failed), 3 stopped before its end (a quit from
+/// the dashboard half way, the space bar, a timeout). A dashboard quit with no task run since
+/// the script loaded is 0.
+fn outcome(status: &TaskStatus, failed_criteria: usize) -> i32 {
+    match status {
+        TaskStatus::Finished if failed_criteria > 0 => 1,
+        TaskStatus::Finished | TaskStatus::Loaded => 0,
+        TaskStatus::Failed(_) => 1,
+        _ => 3,
+    }
 }
 
 /// A signal or a stop not confirmed ends the whole command (the rest of a check series or an

@@ -675,7 +675,8 @@ mod signals {
                 let written = || std::fs::read_to_string(&rc).is_ok_and(|c| c.ends_with('\n'));
                 assert!(until(Duration::from_secs(5), written).is_some());
                 let code = std::fs::read_to_string(&rc).unwrap();
-                assert_eq!(code.trim(), "0", "{}", text(dir.path(), "err.txt"));
+                // The task was stopped before its end: 3, as headless.
+                assert_eq!(code.trim(), "3", "{}", text(dir.path(), "err.txt"));
                 let err = text(dir.path(), "err.txt");
                 assert!(err.contains("STOP confirmed after"), "{err}");
             }
