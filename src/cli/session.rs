@@ -123,6 +123,40 @@ pub struct ReplayArgs {
     pub headless: bool,
 }
 
+/// The script versions a session ran and the files of each, counted apart: "1 script version
+/// (2 files: task.lua, helper.lua)", or per file how many contents it had when they differ.
+fn versions_line(scripts: &[crate::session::ScriptRec]) -> String {
+    let generations: std::collections::BTreeSet<u64> =
+        scripts.iter().map(|s| s.generation).collect();
+    let mut files: Vec<(String, std::collections::BTreeSet<&str>)> = Vec::new();
+    for s in scripts {
+        let name = std::path::Path::new(&s.file)
+            .file_name()
+            .map_or(s.file.clone(), |n| n.to_string_lossy().into_owned());
+        match files.iter_mut().find(|(n, _)| *n == name) {
+            Some((_, shas)) => {
+                shas.insert(&s.sha256);
+            }
+            None => files.push((name, [s.sha256.as_str()].into())),
+        }
+    }
+    let n = generations.len();
+    let listed: Vec<String> = files
+        .iter()
+        .map(|(name, shas)| match shas.len() {
+            1 => name.clone(),
+            k => format!("{name} in {k} versions"),
+        })
+        .collect();
+    format!(
+        "{n} script version{} ({} file{}: {})",
+        if n == 1 { "" } else { "s" },
+        files.len(),
+        if files.len() == 1 { "" } else { "s" },
+        listed.join(", ")
+    )
+}
+
 /// Replays a session; never touches an arm.
 pub fn replay(a: ReplayArgs) -> anyhow::Result<i32> {
     let session = Session::open(&a.session).map_err(anyhow::Error::msg)?;
@@ -142,7 +176,7 @@ pub fn replay(a: ReplayArgs) -> anyhow::Result<i32> {
             println!("{:9.3} {} {}: {}", l.t, l.level.label(), l.source, l.text);
         }
         println!(
-            "{:.1} s of station time: {} arm states, {} commands ({} refused), {} events, {} frames, {} script version(s); {}",
+            "{:.1} s of station time: {} arm states, {} commands ({} refused), {} events, {} frames, {}; {}",
             session.end_time(),
             session.states.len(),
             session.commands.len(),
@@ -153,7 +187,7 @@ pub fn replay(a: ReplayArgs) -> anyhow::Result<i32> {
                 .count(),
             session.events.len(),
             session.frames.len(),
-            session.scripts.len(),
+            versions_line(&session.scripts),
             match &m.end {
                 Some(e) if e.dropped_frames > 0 => format!(
                     "ended {}: {} ({} frames dropped: the encoder was behind)",

@@ -246,6 +246,8 @@ fn a_recorded_teach_and_repeat_replays_to_the_same_joint_trace_and_plots() {
     assert_eq!(code, 0, "{out}{err}");
     assert!(out.contains("cycle 5 of 5 done"), "{out}");
     assert!(out.contains("ended"), "{out}");
+    // One version of the task, however many files it is made of.
+    assert!(out.contains("1 script version ("), "{out}");
 }
 
 /// Waits for a line of `child`'s stdout that contains `what`; returns it.
