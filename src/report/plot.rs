@@ -106,6 +106,26 @@ fn span(v: &[f64]) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// A panel's y range over its values `ys`: their span; a limit near the trace drawn too (its
+/// shading seen; a far one is not worth flattening the trace for); at least `min_span` wide.
+fn y_range(p: &LinePanel, ys: &mut Vec<f64>) -> (f64, f64) {
+    let (mut y0, mut y1) = span(ys);
+    if let Some((lo, hi)) = p.allowed {
+        let reach = (y1 - y0).max(0.5);
+        for l in [lo, hi] {
+            if l.is_finite() && l > y0 - reach && l < y1 + reach {
+                ys.push(l);
+            }
+        }
+        (y0, y1) = span(ys);
+    }
+    if y1 - y0 < p.min_span {
+        let c = (y0 + y1) / 2.0;
+        (y0, y1) = (c - p.min_span / 2.0, c + p.min_span / 2.0);
+    }
+    (y0, y1)
+}
+
 /// A histogram of `values` in `bins` bins, written to `path`.
 pub fn histogram(
     path: &Path,
@@ -495,6 +515,21 @@ mod tests {
     }
 
     #[test]
+    fn a_still_joint_spans_its_least_range_and_a_moving_one_its_own() {
+        let still = LinePanel {
+            min_span: 0.1,
+            ..LinePanel::default()
+        };
+        let (a, b) = y_range(&still, &mut vec![0.5, 0.5003, 0.4998]);
+        assert!(
+            (b - a - 0.1).abs() < 1e-12 && (a + b) / 2.0 > 0.49,
+            "{a} {b}"
+        );
+        let (a, b) = y_range(&still, &mut vec![0.0, 1.0]);
+        assert!(a < 0.0 && b > 1.0 && b - a < 1.2, "{a} {b}");
+    }
+
+    #[test]
     fn each_figure_writes_a_png_of_its_size() {
         let dir = tempfile::tempdir().unwrap();
         let h = dir.path().join("h.png");
@@ -600,6 +635,9 @@ pub struct LinePanel {
     pub levels: Vec<f64>,
     /// One unit on x is one on y (a path in mm).
     pub equal_axes: bool,
+    /// The y axis spans at least this much, centred on the data (0: the data's own span): a
+    /// joint held still is a flat line, not its 3e-4 rad of noise drawn as a square wave.
+    pub min_span: f64,
 }
 
 /// Line colours, in order.
@@ -643,18 +681,7 @@ pub fn line_panels(path: &Path, title: &str, panels: &[LinePanel]) -> Result<(),
                 .chain(p.levels.iter().copied())
                 .collect();
             let (mut x0, mut x1) = span(&xs);
-            let (mut y0, mut y1) = span(&ys);
-            // A limit near the trace is drawn (and its shading seen); a far one is not worth
-            // flattening the trace for.
-            if let Some((lo, hi)) = p.allowed {
-                let reach = (y1 - y0).max(0.5);
-                for l in [lo, hi] {
-                    if l.is_finite() && l > y0 - reach && l < y1 + reach {
-                        ys.push(l);
-                    }
-                }
-                (y0, y1) = span(&ys);
-            }
+            let (mut y0, mut y1) = y_range(p, &mut ys);
             if p.equal_axes {
                 // The wider span sets both.
                 let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);

@@ -190,6 +190,13 @@ fn series(session: &Session, model: &RobotModel) -> Series {
 }
 
 /// Writes the figures (PNG) of `session` into `out` and, with `csv`, their series; returns the
+/// The least y span of a joint's angle or speed plot (rad, rad/s): about 6°, so a joint held
+/// still draws flat.
+const MIN_JOINT_SPAN_RAD: f64 = 0.1;
+
+/// The least span of a tool path's axes (mm).
+const MIN_PATH_SPAN_MM: f64 = 20.0;
+
 /// files written.
 pub fn write(session: &Session, out: &Path, csv: bool) -> Result<Vec<PathBuf>, SessionError> {
     if session.states.is_empty() {
@@ -223,6 +230,7 @@ pub fn write(session: &Session, out: &Path, csv: bool) -> Result<Vec<PathBuf>, S
             x_label: "t (s)".into(),
             series: vec![(String::new(), col(&sr.joints, j + 1))],
             allowed: Some((ji.min, ji.max)),
+            min_span: MIN_JOINT_SPAN_RAD,
             marks: marks.clone(),
             dots: arrived.iter().map(|s| (s.t, s.q[j])).collect(),
             ..LinePanel::default()
@@ -252,6 +260,7 @@ pub fn write(session: &Session, out: &Path, csv: bool) -> Result<Vec<PathBuf>, S
             x_label: "t (s)".into(),
             series: vec![(String::new(), col(&sr.speeds, j + 1))],
             levels: vec![ji.speed, -ji.speed],
+            min_span: MIN_JOINT_SPAN_RAD,
             ..LinePanel::default()
         })
         .collect();
@@ -303,6 +312,7 @@ fn tool_path_panels(tool: &Table) -> [LinePanel; 2] {
             y_label: "y (mm)".into(),
             series: vec![(String::new(), xyz(1, 2))],
             equal_axes: true,
+            min_span: MIN_PATH_SPAN_MM,
             ..LinePanel::default()
         },
         LinePanel {
@@ -310,6 +320,7 @@ fn tool_path_panels(tool: &Table) -> [LinePanel; 2] {
             y_label: "z (mm)".into(),
             series: vec![(String::new(), xyz(1, 3))],
             equal_axes: true,
+            min_span: MIN_PATH_SPAN_MM,
             ..LinePanel::default()
         },
     ]
