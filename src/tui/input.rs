@@ -41,6 +41,8 @@ pub enum Command {
     NextView,
     /// Dismiss the error on screen (Enter).
     DismissError,
+    /// The overlay of every key of this mode on or off (`?`; Esc closes it).
+    ToggleKeys,
 }
 
 /// Maps a key to a command, given what is on screen.
@@ -63,6 +65,16 @@ pub fn map_key(key: KeyEvent, snap: &Snapshot, ui: &UiState) -> Option<Command> 
             KeyCode::Char(' ') => Some(Command::Station(Action::Estop)),
             _ => Some(Command::StayOpen),
         };
+    }
+    // The key overlay: ? or Esc closes it; the e-stop works through it, as everywhere.
+    if ui.keys_help {
+        return match key.code {
+            KeyCode::Char(' ') => Some(Command::Station(Action::Estop)),
+            _ => Some(Command::ToggleKeys),
+        };
+    }
+    if key.code == KeyCode::Char('?') {
+        return Some(Command::ToggleKeys);
     }
     if let Some(p) = &ui.pick {
         let cmd = match key.code {
@@ -138,6 +150,10 @@ pub fn apply_local(cmd: Command, snap: &Snapshot, ui: &mut UiState) -> Option<Co
         }
         Command::StayOpen => {
             ui.confirm_quit = false;
+            None
+        }
+        Command::ToggleKeys => {
+            ui.keys_help = !ui.keys_help;
             None
         }
         Command::NextView => {

@@ -32,6 +32,8 @@ pub struct UiState {
     pub view: View,
     /// The error the person dismissed (⏎); a new error shows again.
     pub dismissed_error: Option<String>,
+    /// The overlay of every key of the current mode is showing (`?`).
+    pub keys_help: bool,
 }
 
 /// The lower panel's view.

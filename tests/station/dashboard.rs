@@ -240,7 +240,16 @@ fn states() -> Vec<(&'static str, Snapshot, UiState)> {
             },
             ui,
         ),
-        ("confirm_quit", moving, confirm),
+        ("confirm_quit", moving.clone(), confirm),
+        // `?`: every key of the mode, the station's and the running script's.
+        (
+            "keys_overlay",
+            moving,
+            UiState {
+                keys_help: true,
+                ..UiState::default()
+            },
+        ),
     ]
 }
 
@@ -627,4 +636,24 @@ fn the_end_effector_panel_shows_where_the_fitted_sag_model_says_the_tool_is() {
         aimed.contains("aimed   201.0      0.5    112.4 mm"),
         "{aimed}"
     );
+}
+
+/// `?` opens the list of every key of the mode (it only logged `no script key "?"`); `?` or
+/// Esc closes it; the space bar still stops the arm while it shows.
+#[test]
+fn question_mark_opens_the_keys_and_space_still_stops() {
+    let snap = base();
+    let mut ui = UiState::default();
+    let mut local = |k: KeyCode, ui: &mut UiState| {
+        map_key(key(k), &snap, ui).and_then(|c| apply_local(c, &snap, ui))
+    };
+    assert!(local(KeyCode::Char('?'), &mut ui).is_none() && ui.keys_help);
+    assert!(matches!(
+        local(KeyCode::Char(' '), &mut ui),
+        Some(Command::Station(armlab::runtime::Action::Estop))
+    ));
+    assert!(ui.keys_help, "the stop leaves the list up");
+    assert!(local(KeyCode::Esc, &mut ui).is_none() && !ui.keys_help);
+    assert!(local(KeyCode::Char('?'), &mut ui).is_none() && ui.keys_help);
+    assert!(local(KeyCode::Char('?'), &mut ui).is_none() && !ui.keys_help);
 }

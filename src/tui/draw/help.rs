@@ -61,6 +61,9 @@ pub(super) fn draw(f: &mut Frame, area: Rect, snap: &Snapshot, ui: &UiState) {
             spans.push(Span::styled(k.to_string(), key));
             spans.push(Span::raw(format!(" {what}")));
         };
+        // Always in view, whatever the width: the overlay lists the rest.
+        add("?", "keys");
+        add("q", "quit");
         if snap
             .unacknowledged_error(ui.dismissed_error.as_deref())
             .is_some()
@@ -83,7 +86,6 @@ pub(super) fn draw(f: &mut Frame, area: Rect, snap: &Snapshot, ui: &UiState) {
             ("↑↓←→", "jog"),
             ("v", "cam"),
             ("b/g", "pick"),
-            ("q", "quit"),
         ] {
             add(k, what);
         }
@@ -94,4 +96,65 @@ pub(super) fn draw(f: &mut Frame, area: Rect, snap: &Snapshot, ui: &UiState) {
         }
     }
     f.render_widget(Paragraph::new(Line::from(spans)), area);
+}
+
+/// The station's keys outside pick mode and what each does.
+const STATION_KEYS: [(&str, &str); 16] = [
+    ("space", "STOP the arm now (every mode)"),
+    ("?", "this list (? or esc closes it)"),
+    ("q", "quit (asks while the arm is busy)"),
+    ("r", "restart the task (the newest version saved)"),
+    ("p", "pause / resume the task"),
+    ("o / c", "open / close the gripper (no task running)"),
+    ("t", "teach mode: the arm goes limp (free-drive)"),
+    ("↑ ↓", "choose a joint"),
+    ("← →", "jog the chosen joint (teach mode, or no task)"),
+    ("v", "camera preview on / off"),
+    ("b", "look for blocks"),
+    ("g", "pick a block and place it (choose, then where)"),
+    ("tab", "lower panel: log, script, blocks"),
+    ("⏎", "dismiss the error shown"),
+    ("PgUp PgDn", "scroll the log"),
+    ("ctrl-c", "STOP, then asks to quit"),
+];
+
+/// The overlay of every key of the current mode: the station's, and the running script's own.
+pub(super) fn draw_keys(f: &mut Frame, area: Rect, snap: &Snapshot, ui: &UiState) {
+    use ratatui::widgets::{Block, Borders, Clear};
+    let key = Style::default().fg(Color::Black).bg(Color::Cyan);
+    let mut lines: Vec<Line> = Vec::new();
+    let mut row = |k: &str, what: &str| {
+        lines.push(Line::from(vec![
+            Span::styled(format!("{k:>9}"), key),
+            Span::raw(format!(" {what}")),
+        ]));
+    };
+    if ui.replay || ui.watch_only {
+        row("q", "leave");
+    } else {
+        for (k, what) in STATION_KEYS {
+            row(k, what);
+        }
+    }
+    let mut script: Vec<Line> = Vec::new();
+    for (k, label) in &snap.script_keys {
+        script.push(Line::from(vec![
+            Span::styled(format!("{k:>9}"), key),
+            Span::raw(format!(" {label} (the script's)")),
+        ]));
+    }
+    lines.extend(script);
+    let h = (lines.len() as u16 + 2).min(area.height);
+    let w = 60.min(area.width);
+    let r = Rect::new(
+        area.x + (area.width - w) / 2,
+        area.y + (area.height - h) / 2,
+        w,
+        h,
+    );
+    f.render_widget(Clear, r);
+    let block = Block::default()
+        .borders(Borders::ALL)
+        .title(" Keys (? or esc: close) ");
+    f.render_widget(Paragraph::new(lines).block(block), r);
 }

@@ -97,6 +97,9 @@ pub fn draw(f: &mut Frame, snap: &Snapshot, ui: &UiState) {
     }
     camera::draw_strip(f, strip, snap, ui);
     help::draw(f, help_area, snap, ui);
+    if ui.keys_help {
+        help::draw_keys(f, area, snap, ui);
+    }
     if ui.confirm_quit {
         confirm(f, area, snap.busy());
     }
