@@ -644,7 +644,7 @@ fn the_end_effector_panel_shows_where_the_fitted_sag_model_says_the_tool_is() {
 fn question_mark_opens_the_keys_and_space_still_stops() {
     let snap = base();
     let mut ui = UiState::default();
-    let mut local = |k: KeyCode, ui: &mut UiState| {
+    let local = |k: KeyCode, ui: &mut UiState| {
         map_key(key(k), &snap, ui).and_then(|c| apply_local(c, &snap, ui))
     };
     assert!(local(KeyCode::Char('?'), &mut ui).is_none() && ui.keys_help);
