@@ -99,7 +99,13 @@ impl Runtime {
                 }
                 _ => {}
             },
-            Action::OpenGripper | Action::CloseGripper if !idle => refuse(self, "the gripper key"),
+            // In teach mode (the arm limp, a person at it) the gripper keys work while a task
+            // records: teach and repeat's g only notes the state to record.
+            Action::OpenGripper | Action::CloseGripper
+                if !idle && lock(&self.station).arm().state().mode != ArmMode::Teach =>
+            {
+                refuse(self, "the gripper key")
+            }
             Action::OpenGripper | Action::CloseGripper => {
                 let cmd = if action == Action::OpenGripper {
                     crate::arm::GripperCommand::Open

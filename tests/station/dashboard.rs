@@ -657,3 +657,45 @@ fn question_mark_opens_the_keys_and_space_still_stops() {
     assert!(local(KeyCode::Char('?'), &mut ui).is_none() && ui.keys_help);
     assert!(local(KeyCode::Char('?'), &mut ui).is_none() && !ui.keys_help);
 }
+
+/// While a task records in teach mode (the arm limp, a person at it), `o` and `c` drive the
+/// gripper; while a task runs otherwise they are refused.
+#[test]
+fn the_gripper_keys_work_while_a_task_records_in_teach_mode() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write(
+        dir.path(),
+        "rec.lua",
+        "assert(arm.teach(true))\nwhile true do time.sleep(0.05) end\n",
+    );
+    let mut rt = station(&script);
+    rt.start();
+    for _ in 0..20 {
+        rt.step();
+    }
+    assert_eq!(rt.snapshot().mode, "teach");
+    let mut ui = UiState::default();
+    press(&mut rt, &mut ui, key(KeyCode::Char('c')));
+    for _ in 0..200 {
+        rt.step();
+    }
+    assert_eq!(rt.snapshot().gripper, "closed", "{:?}", rt.snapshot().log);
+    // Out of teach mode, with a task running, the key is refused.
+    let script = write(
+        dir.path(),
+        "run.lua",
+        "while true do time.sleep(0.05) end\n",
+    );
+    let mut rt = station(&script);
+    rt.start();
+    rt.step();
+    press(&mut rt, &mut ui, key(KeyCode::Char('c')));
+    assert!(
+        rt.snapshot()
+            .log
+            .iter()
+            .any(|l| l.text.contains("the gripper key works when no task runs")),
+        "{:?}",
+        rt.snapshot().log
+    );
+}

@@ -105,7 +105,7 @@ const STATION_KEYS: [(&str, &str); 16] = [
     ("q", "quit (asks while the arm is busy)"),
     ("r", "restart the task (the newest version saved)"),
     ("p", "pause / resume the task"),
-    ("o / c", "open / close the gripper (no task running)"),
+    ("o / c", "open / close the gripper (no task, or teach mode)"),
     ("t", "teach mode: the arm goes limp (free-drive)"),
     ("↑ ↓", "choose a joint"),
     ("← →", "jog the chosen joint (teach mode, or no task)"),
