@@ -273,32 +273,40 @@ pub fn write(session: &Session, out: &Path, csv: bool) -> Result<Vec<PathBuf>, S
     written.push(path);
 
     if let Some(v) = &sr.vendor {
-        let path = out.join("vendor_fk.png");
-        line_panels(
-            &path,
-            &format!("{name}: the controller's FK against ours, along the run"),
-            &[
-                LinePanel {
-                    x_label: "t (s)".into(),
-                    y_label: "position difference (mm)".into(),
-                    series: vec![(String::new(), col(v, 7))],
-                    ..LinePanel::default()
-                },
-                LinePanel {
-                    x_label: "t (s)".into(),
-                    y_label: "rotation difference (°)".into(),
-                    series: vec![(String::new(), col(v, 8))],
-                    ..LinePanel::default()
-                },
-            ],
-        )?;
-        written.push(path);
+        written.push(write_vendor(out, name, v)?);
     }
 
     if csv {
         written.extend(write_csv(out, &sr)?);
     }
     Ok(written)
+}
+
+/// The controller's FK against ours along the run, as `vendor_fk.png` in `out`.
+fn write_vendor(out: &Path, name: &str, v: &Table) -> Result<PathBuf, SessionError> {
+    let col = |t: &Table, j: usize| -> Vec<(f64, f64)> {
+        thin(&t.rows).iter().map(|r| (r[0], r[j])).collect()
+    };
+    let path = out.join("vendor_fk.png");
+    line_panels(
+        &path,
+        &format!("{name}: the controller's FK against ours, along the run"),
+        &[
+            LinePanel {
+                x_label: "t (s)".into(),
+                y_label: "position difference (mm)".into(),
+                series: vec![(String::new(), col(v, 7))],
+                ..LinePanel::default()
+            },
+            LinePanel {
+                x_label: "t (s)".into(),
+                y_label: "rotation difference (°)".into(),
+                series: vec![(String::new(), col(v, 8))],
+                ..LinePanel::default()
+            },
+        ],
+    )?;
+    Ok(path)
 }
 
 /// The tool's path seen from above (x, y) and from the side (x, z), axes to scale.

@@ -168,6 +168,28 @@ pub fn apply_local(cmd: Command, snap: &Snapshot, ui: &mut UiState) -> Option<Co
             ui.preview = !ui.preview;
             None
         }
+        Command::PickStart
+        | Command::PickCancel
+        | Command::PickMove(..)
+        | Command::PickOnto
+        | Command::PickConfirm => apply_pick(cmd, snap, ui),
+        Command::Quit if snap.busy() && !ui.watch_only => {
+            ui.confirm_quit = true;
+            None
+        }
+        // Watching another station, Ctrl-C leaves it (and never stops its arm).
+        Command::Interrupt if ui.watch_only => Some(Command::Quit),
+        Command::Interrupt => {
+            ui.confirm_quit = true;
+            Some(Command::Station(Action::Estop))
+        }
+        other => Some(other),
+    }
+}
+
+/// The pick-and-place chooser's commands (`g`, then the block and where it goes).
+fn apply_pick(cmd: Command, snap: &Snapshot, ui: &mut UiState) -> Option<Command> {
+    match cmd {
         Command::PickStart => {
             if snap.blocks.is_empty() {
                 ui.notice = Some("no blocks to pick: press b to look for them".into());
@@ -226,16 +248,6 @@ pub fn apply_local(cmd: Command, snap: &Snapshot, ui: &mut UiState) -> Option<Co
                 ui.pick = None;
                 Some(Command::Station(Action::PickPlace { block: b, to }))
             }
-        }
-        Command::Quit if snap.busy() && !ui.watch_only => {
-            ui.confirm_quit = true;
-            None
-        }
-        // Watching another station, Ctrl-C leaves it (and never stops its arm).
-        Command::Interrupt if ui.watch_only => Some(Command::Quit),
-        Command::Interrupt => {
-            ui.confirm_quit = true;
-            Some(Command::Station(Action::Estop))
         }
         other => Some(other),
     }
