@@ -360,6 +360,21 @@ fn seed_servo_offsets_are_applied() {
     assert!(max_err(arm.state().joints.as_slice(), &q) < 0.001);
 }
 
+/// `armlab fake-rx200 --pty TTY` started in `dir` (stdin and stdout piped), once its link is there.
+fn fake_binary(dir: &std::path::Path, tty: &std::path::Path) -> common::bin::Running {
+    use std::process::Stdio;
+    let fake = common::bin::armlab()
+        .args(["fake-rx200", "--pty"])
+        .arg(tty)
+        .current_dir(dir)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn();
+    assert!(wait(10.0, || tty.exists()), "the fake did not start");
+    fake
+}
+
 /// `armlab fake-rx200` and `armlab run --arm rx200://…` as a station runs them, from a folder
 /// other than the repo: waypoints reached; then a servo's overload, injected on the fake's
 /// stdin mid-task, ends the task with the fault in words.
@@ -369,15 +384,7 @@ fn the_binary_drives_the_fake_and_a_servo_error_ends_the_task() {
     use std::process::Stdio;
     let dir = tempfile::tempdir().unwrap();
     let tty = dir.path().join("ttyRX200");
-    let mut fake = common::bin::armlab()
-        .args(["fake-rx200", "--pty"])
-        .arg(&tty)
-        .current_dir(dir.path())
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn();
-    assert!(wait(10.0, || tty.exists()), "the fake did not start");
+    let mut fake = fake_binary(dir.path(), &tty);
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scripts/rx200_moves.lua");
     let url = format!("rx200://{}", tty.display());
     let run = |rounds: &str| {
@@ -442,19 +449,10 @@ fn the_binary_drives_the_fake_and_a_servo_error_ends_the_task() {
 /// its link is removed (left, the next run would open a dead link), exit 128 + the signal.
 #[test]
 fn the_fake_removes_its_pty_link_when_a_signal_ends_it() {
-    use std::process::Stdio;
     let dir = tempfile::tempdir().unwrap();
     for sig in [libc::SIGTERM, libc::SIGINT, libc::SIGHUP] {
         let tty = dir.path().join(format!("ttyRX{sig}"));
-        let mut fake = common::bin::armlab()
-            .args(["fake-rx200", "--pty"])
-            .arg(&tty)
-            .current_dir(dir.path())
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn();
-        assert!(wait(10.0, || tty.exists()), "the fake did not start");
+        let mut fake = fake_binary(dir.path(), &tty);
         fake.signal(sig);
         let ended = fake.wait_at_most(Duration::from_secs(5)).expect("it ended");
         assert_eq!(ended.code(), 128 + sig, "{}", ended.text());
