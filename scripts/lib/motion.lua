@@ -25,6 +25,13 @@ local M = {
 
 local quarter = math.pi / 2
 
+--- `v` as an argument error names it: a string quoted, anything else as tostring gives it.
+---@param v any
+---@return string
+local function shown(v)
+  return type(v) == "string" and string.format("the string %q", v) or tostring(v)
+end
+
 --- Raises an error at the line that called the library function `fname` (level 3: the caller
 --- of the function that called this) when `v` is not a finite number.
 ---@param fname string
@@ -32,8 +39,7 @@ local quarter = math.pi / 2
 ---@param v any
 local function number_arg(fname, name, v)
   if type(v) ~= "number" or v ~= v or v == math.huge or v == -math.huge then
-    local got = type(v) == "string" and string.format("the string %q", v) or tostring(v)
-    error(string.format("motion.%s: %s must be a number (mm or rad), got %s", fname, name, got), 3)
+    error(string.format("motion.%s: %s must be a number (mm or rad), got %s", fname, name, shown(v)), 3)
   end
 end
 
@@ -43,9 +49,8 @@ end
 ---@param block any
 local function block_arg(fname, block)
   if type(block) ~= "table" then
-    local got = type(block) == "string" and string.format("the string %q", block) or tostring(block)
     error(string.format(
-      "motion.%s: give a block from vision.blocks() (a table with x, y, z), got %s", fname, got), 3)
+      "motion.%s: give a block from vision.blocks() (a table with x, y, z), got %s", fname, shown(block)), 3)
   end
   for _, k in ipairs({ "x", "y", "z" }) do
     if type(block[k]) ~= "number" then

@@ -158,12 +158,13 @@ type TagCorners = (u32, [Vector3<f64>; 4], [[f64; 2]; 4]);
 /// A tag's four corners on the board (mm) and in the image (px), in the detector's order.
 type CornerPair = ([Vector3<f64>; 4], [[f64; 2]; 4]);
 
-/// RMS reprojection error (px) of one tag's corners under a pose.
-fn tag_error(
+/// RMS reprojection error (px) of board points `world` seen at `px` under a pose (a point
+/// behind the camera counts as a million pixels off); one tag's corners, or several tags'.
+pub(crate) fn rms_px(
     k: &Intrinsics,
     pose: &CameraPose,
-    world: &[Vector3<f64>; 4],
-    px: &[[f64; 2]; 4],
+    world: &[Vector3<f64>],
+    px: &[[f64; 2]],
 ) -> f64 {
     let se: f64 = world
         .iter()
@@ -173,7 +174,7 @@ fn tag_error(
             None => 1e12,
         })
         .sum();
-    (se / 4.0).sqrt()
+    (se / world.len().max(1) as f64).sqrt()
 }
 
 /// Solves with a set of tags; the pose and each tag's RMS error.
@@ -186,7 +187,7 @@ fn solve_set(
     let pose = CameraPose::from_world_to_camera(solve(k, &world, &pixels)?);
     let errs = set
         .iter()
-        .map(|(id, wc, px)| (*id, tag_error(k, &pose, wc, px)))
+        .map(|(id, wc, px)| (*id, rms_px(k, &pose, wc, px)))
         .collect();
     Ok((pose, errs))
 }
@@ -389,7 +390,7 @@ fn outlier(k: &Intrinsics, used: &[TagCorners]) -> Result<Option<(usize, String)
     for i in 0..used.len() {
         let (p, errs) = solve_set(k, &all_but(used, i))?;
         let rms_rest = (errs.iter().map(|e| e.1 * e.1).sum::<f64>() / errs.len() as f64).sqrt();
-        let predicted = tag_error(k, &p, &used[i].1, &used[i].2);
+        let predicted = rms_px(k, &p, &used[i].1, &used[i].2);
         if best.is_none_or(|b| rms_rest < b.1) {
             best = Some((i, rms_rest, predicted));
         }

@@ -20,7 +20,7 @@
 //! the board's plane, or none) left out, as erasures ([`super::tag_code::judge`]). The tag is
 //! used when every edge shows enough of itself; its corners are then as sound as a read tag's.
 
-use super::extrinsics::pose_from;
+use super::extrinsics::{pose_from, rms_px};
 use super::tag_code::{Codebook, Reading, codebook, judge};
 use super::tags::TagDetection;
 use crate::camera::Frame;
@@ -464,15 +464,7 @@ fn board_pose(
     let pixels: Vec<[f64; 2]> = read.iter().flat_map(|(_, d)| d.corners).collect();
     let k = &frame.intrinsics;
     let pose = pose_from(k, &world, &pixels).ok()?;
-    let se: f64 = world
-        .iter()
-        .zip(&pixels)
-        .map(|(w, p)| match project(k, &pose, w) {
-            Some((u, v, _)) => (u - p[0]).powi(2) + (v - p[1]).powi(2),
-            None => f64::INFINITY,
-        })
-        .sum();
-    ((se / world.len() as f64).sqrt() <= MAX_PREDICTION_PX).then_some(pose)
+    (rms_px(k, &pose, &world, &pixels) <= MAX_PREDICTION_PX).then_some(pose)
 }
 
 /// A search of the square whose corners are thought to be at `corners` (px).
