@@ -12,6 +12,7 @@ const LAYERS: &[(&str, u8)] = &[
     ("fsutil", 1),
     ("shown", 1),
     ("stats", 1),
+    ("suggest", 1),
     ("lm", 1),
     ("provenance", 1),
     // The geometry a workcell file is written in: poses (frames, roll-pitch-yaw) and the

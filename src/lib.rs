@@ -38,5 +38,6 @@ pub mod session;
 pub mod shown;
 pub mod sim;
 pub mod stats;
+pub mod suggest;
 pub mod tui;
 pub mod vision;

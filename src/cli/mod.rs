@@ -11,7 +11,7 @@ mod event;
 pub mod fake;
 pub mod fake_rx200;
 mod kincmd;
-mod lintstd;
+mod lint;
 mod reach;
 mod record;
 mod run;
@@ -80,9 +80,12 @@ pub enum Command {
     /// A fake RX200 servo bus (seven Dynamixels, Protocol 2.0) behind a pseudo-terminal.
     #[command(name = "fake-rx200")]
     FakeRx200(fake_rx200::FakeRx200Args),
-    /// The API as a selene standard library (YAML), for linting scripts: `selene` in scripts/.
+    /// Check scripts (default: the station's scripts/) with selene's lints and the API: a
+    /// misspelt call, config key or module is an error with the names that exist.
+    Lint(lint::LintArgs),
+    /// The API as a selene standard library (YAML), for an editor's selene plugin.
     #[command(name = "lint-std")]
-    LintStd(lintstd::LintStdArgs),
+    LintStd(lint::LintStdArgs),
     /// Write the book's generated parts: the Lua API reference (from the stubs) and the
     /// dashboard's picture (the demo on the simulator).
     Docs(docs::DocsArgs),
@@ -168,7 +171,8 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::EvalBlocks(a) => eval::run(a),
         Command::Reach(a) => reach::run(a),
         Command::Check(a) => check::run(a),
-        Command::LintStd(a) => lintstd::run(a),
+        Command::Lint(a) => lint::run(a),
+        Command::LintStd(a) => lint::run_std(a),
         Command::Docs(a) => docs::run(a),
         Command::Event(a) => event::run(a),
     }

@@ -176,15 +176,23 @@ pub fn set_root(explicit: Option<&Path>) -> Result<&'static Root, RootError> {
     Ok(set)
 }
 
-/// Writes the stock files into `dir` (a new station folder, with an empty `data/`); files that
-/// exist are kept unless `overwrite`. Returns how many were written.
+/// The editor's files of a station folder, beside config/ and scripts/: LuaLS finds the API's
+/// stubs and the library modules through `.luarc.json`, selene its std through `selene.toml`
+/// (the same files as this repository's own).
+const EDITOR_FILES: [(&str, &[u8]); 2] = [
+    (".luarc.json", include_bytes!("../../.luarc.json")),
+    ("selene.toml", include_bytes!("../../selene.toml")),
+];
+
+/// Writes the stock files and the editor's files into `dir` (a new station folder, with an
+/// empty `data/`); files that exist are kept unless `overwrite`. Returns how many were written.
 pub fn init(dir: &Path, overwrite: bool) -> Result<usize, RootError> {
     let failed = |path: &Path, e: std::io::Error| RootError::Write {
         path: path.display().to_string(),
         message: e.to_string(),
     };
     let mut written = 0;
-    for (rel, bytes) in stock_files() {
+    for (rel, bytes) in stock_files().iter().chain(EDITOR_FILES.iter()) {
         let path = dir.join(rel);
         if path.exists() && !overwrite {
             continue;

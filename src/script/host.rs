@@ -453,5 +453,14 @@ pub(crate) fn sandbox(
         "__armlab_aborted",
         lua.create_function(move |_, ()| Ok(ctl.abort_reason()))?,
     )?;
+    // For the prelude's strict API tables: the names nearest a misspelt one, by the rule the
+    // linter uses (`crate::suggest`).
+    g.set(
+        "__armlab_nearest",
+        lua.create_function(|_, (key, names): (String, Vec<String>)| {
+            let near = crate::suggest::nearest(&key, names.iter().map(String::as_str));
+            Ok(near.into_iter().map(str::to_string).collect::<Vec<_>>())
+        })?,
+    )?;
     Ok(())
 }

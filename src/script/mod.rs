@@ -6,6 +6,7 @@ pub mod api_doc;
 pub mod control;
 pub mod failure;
 pub mod host;
+pub mod lint;
 pub mod lint_std;
 pub mod pattern;
 pub mod reload;

@@ -147,34 +147,21 @@ function __armlab_task(chunk, ctx)
 end
 
 -- A name an API table does not have is a typo (arm.move_too), not a nil to call: it is an error
--- at the student's line, with the nearest names the table has.
-local function distance(a, b)
-  local prev = {}
-  for j = 0, #b do prev[j] = j end
-  for i = 1, #a do
-    local cur = { [0] = i }
-    for j = 1, #b do
-      local cost = a:sub(i, i) == b:sub(j, j) and 0 or 1
-      cur[j] = math.min(prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + cost)
-    end
-    prev = cur
-  end
-  return prev[#b]
-end
+-- at the student's line, with the nearest names the table has (chosen in Rust, as the linter
+-- chooses them).
+local nearest = __armlab_nearest
+__armlab_nearest = nil
 local function strict(name, t)
   raw_setmetatable(t, {
     __index = function(_, key)
       if type(key) ~= "string" then return nil end
-      local best, near = math.huge, {}
+      local names = {}
       for k in pairs(t) do
-        if type(k) == "string" and k:sub(1, 1) ~= "_" then
-          local d = distance(key, k)
-          if d < best then best, near = d, { k } elseif d == best then near[#near + 1] = k end
-        end
+        if type(k) == "string" and k:sub(1, 1) ~= "_" then names[#names + 1] = k end
       end
+      local near = nearest(key, names)
       local hint = ""
-      if best <= math.max(2, #key // 3) then
-        table.sort(near)
+      if #near > 0 then
         for i, k in ipairs(near) do near[i] = name .. "." .. k end
         hint = ": did you mean " .. table.concat(near, " or ") .. "?"
       end

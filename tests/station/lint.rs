@@ -1,40 +1,27 @@
 //! Editor and lint: every function of `scripts/lib/*.lua` carries LuaLS annotations; the selene
 //! standard library `scripts/armlab.yml` is what `armlab lint-std` generates from the registered
-//! API now; and selene lints all of `scripts/` clean with it, while a misspelt API call, a call
-//! with too many arguments and a function the sandbox removed are errors. selene is installed by
-//! `.ci/run` (`cargo install selene --version 0.31.0 --locked --no-default-features --features
-//! selene-lib/lua52,selene-lib/lua53,selene-lib/lua54`); without it the selene tests skip, except
-//! under ARMLAB_FULL=1 (CI), where they fail.
+//! API now; and `armlab lint` (selene's checks built in) passes the stock scripts clean, while a
+//! misspelt API call, config key or module, a call with too many arguments and a function the
+//! sandbox removed are errors at their line with the names that exist; `armlab init` writes
+//! the editor's files.
 
 use crate::common;
 
 use std::path::Path;
-use std::process::Command;
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
-/// selene, if installed; a failure under ARMLAB_FULL when it is not.
-fn selene() -> Option<&'static str> {
-    let found = Command::new("selene").arg("--version").output().is_ok();
-    if found {
-        return Some("selene");
-    }
-    assert!(
-        !common::full(),
-        "selene is not installed; CI installs it (.ci/run): cargo install selene --version 0.31.0 --locked --no-default-features --features selene-lib/lua52,selene-lib/lua53,selene-lib/lua54"
-    );
-    eprintln!("SKIPPED: selene is not installed");
-    None
-}
-
-fn lint(dir: &Path, what: &str) -> (bool, String) {
-    let out = Command::new(selene().unwrap_or("selene"))
-        .arg(what)
+/// `armlab lint ARGS…` from `dir`, the station `root`: (exit code, stdout + stderr).
+fn lint(root: &Path, dir: &Path, args: &[&str]) -> (i32, String) {
+    let out = common::bin::armlab()
+        .arg("--root")
+        .arg(root)
+        .arg("lint")
+        .args(args)
         .current_dir(dir)
-        .output()
-        .unwrap();
+        .output();
     (
-        out.status.success(),
+        out.status.code().unwrap_or(-1),
         format!(
             "{}{}",
             String::from_utf8_lossy(&out.stdout),
@@ -73,41 +60,88 @@ fn the_committed_standard_library_is_the_generated_one() {
 }
 
 #[test]
-fn selene_lints_the_stock_scripts_clean() {
-    if selene().is_none() {
-        return;
-    }
-    let (ok, out) = lint(&Path::new(ROOT).join("scripts"), ".");
-    assert!(ok, "{out}");
-    assert!(
-        out.contains("0 errors") && out.contains("0 warnings"),
-        "{out}"
-    );
+fn the_stock_scripts_lint_clean() {
+    let root = Path::new(ROOT);
+    let (code, out) = lint(root, root, &["--deny-warnings"]);
+    assert_eq!(code, 0, "{out}");
+    assert!(out.contains("files checked: 0 errors, 0 warnings"), "{out}");
 }
 
+/// A student's station from `armlab init`, a script of theirs in a folder of their own.
 #[test]
-fn a_misspelt_api_call_is_a_lint_error() {
-    if selene().is_none() {
-        return;
-    }
+fn a_students_mistakes_are_errors_at_their_line_with_the_names_that_exist() {
     let dir = tempfile::tempdir().unwrap();
-    for f in ["selene.toml", "armlab.yml"] {
-        std::fs::copy(Path::new(ROOT).join("scripts").join(f), dir.path().join(f)).unwrap();
-    }
+    let st = dir.path();
+    let init = common::bin::armlab().arg("init").arg(st).output();
+    assert!(init.status.success());
+    // The editor's files: LuaLS finds the stubs and the modules, selene its std.
+    let luarc = std::fs::read_to_string(st.join(".luarc.json")).unwrap();
+    assert!(
+        luarc.contains("\"scripts/types\"") && luarc.contains("scripts/lib/?.lua"),
+        "{luarc}"
+    );
+    let selene = std::fs::read_to_string(st.join("selene.toml")).unwrap();
+    assert!(selene.contains("std = \"scripts/armlab\""), "{selene}");
+    assert!(
+        st.join("scripts/armlab.yml").is_file() && st.join("scripts/types/armlab.lua").is_file()
+    );
+
+    let mine = st.join("scripts/mine");
+    std::fs::create_dir_all(&mine).unwrap();
     let good = "local motion = require('motion')\nlocal ok = arm.move_j(config.robot.poses.home, { speed = 1 })\nlog.info(ok, motion, 7 // 2, config.workcell.cubes.large)\n";
-    std::fs::write(dir.path().join("good.lua"), good).unwrap();
-    let (ok, out) = lint(dir.path(), "good.lua");
-    assert!(ok, "a correct script: {out}");
+    std::fs::write(mine.join("good.lua"), good).unwrap();
+    let (code, out) = lint(st, st, &["scripts/mine/good.lua"]);
+    assert_eq!(code, 0, "a correct script: {out}");
     for (bad, says) in [
-        ("arm.move_jj({0, 0, 0, 0, 0, 0})\n", "move_jj"),
+        (
+            "arm.move_too({0, 0, 0, 0, 0, 0})\n",
+            "did you mean arm.move_to?",
+        ),
         ("arm.home(1, 2, 3, 4)\n", "arm.home"),
-        ("os.exit(1)\n", "os"),
-        ("log.info(config.workcell.cubez)\n", "cubez"),
+        ("os.exit(1)\n", "scripts run without files or processes"),
+        (
+            "log.info(config.workcell.cubes.larg)\n",
+            "did you mean config.workcell.cubes.large?",
+        ),
+        ("vison.blocks()\n", "did you mean vision?"),
+        (
+            "local m = require('motoin')\nlog.info(m)\n",
+            "did you mean motion?",
+        ),
+        ("local x = (1\n", "parse_error"),
     ] {
-        std::fs::write(dir.path().join("bad.lua"), bad).unwrap();
-        let (ok, out) = lint(dir.path(), "bad.lua");
-        assert!(!ok && out.contains(says), "{bad}: {out}");
+        std::fs::write(mine.join("bad.lua"), bad).unwrap();
+        let (code, out) = lint(st, &mine, &["bad.lua"]);
+        assert!(code == 1 && out.contains(says), "{bad}: {out}");
+        // At the student's line, in the student's file.
+        assert!(out.contains("bad.lua:"), "{bad}: {out}");
     }
+    // A module of the student's own folder is found; a warning alone does not fail.
+    std::fs::write(mine.join("helpers.lua"), "return {}\n").unwrap();
+    std::fs::write(
+        mine.join("bad.lua"),
+        "local h = require('helpers')\nlocal unused = 1\nlog.info(h)\n",
+    )
+    .unwrap();
+    let (code, out) = lint(st, &mine, &["bad.lua"]);
+    assert!(code == 0 && out.contains("1 warning"), "{out}");
+    let (code, _) = lint(st, &mine, &["--deny-warnings", "bad.lua"]);
+    assert_eq!(code, 1);
+    // The whole station by default; a path that is not there is said.
+    let (code, out) = lint(st, st, &[]);
+    assert!(
+        code == 0 && out.contains("files checked: 0 errors, 1 warning"),
+        "{out}"
+    );
+    assert!(
+        out.contains("\n  ┌─ scripts/mine/bad.lua:2:7"),
+        "named from where it was run: {out}"
+    );
+    let (code, out) = lint(st, st, &["nowhere.lua"]);
+    assert!(
+        code != 0 && out.contains("nowhere.lua: no such file or folder"),
+        "{out}"
+    );
 }
 
 /// A function of a library file.

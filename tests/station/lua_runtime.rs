@@ -619,6 +619,19 @@ fn a_wrong_argument_names_the_function_the_argument_and_the_line() {
         msg.contains("bad.lua:2: arm.move_too does not exist: did you mean arm.move_to?"),
         "{msg}"
     );
+    // A misspelt config key is the same kind of error; what a robot may lack reads as nil.
+    let msg = failure_of("\nlog.info(config.workcell.cubes.larg)\n");
+    assert!(
+        msg.contains("bad.lua:2: config.workcell.cubes.larg does not exist: did you mean config.workcell.cubes.large? (config.workcell.cubes has large, small, threshold)"),
+        "{msg}"
+    );
+    let msg = failure_of(
+        "assert(config.robot.gripper and config.robot.poses.nothing == nil)\nlog.info(config.robot.limits[1].maxx)\n",
+    );
+    assert!(
+        msg.contains("bad.lua:2: config.robot.limits[1].maxx does not exist: did you mean config.robot.limits[1].max?"),
+        "{msg}"
+    );
     // The motion library checks its arguments and blames the student's line, not its own.
     let msg =
         failure_of("local motion = require('motion')\nmotion.pick_and_place('red', 250, 0, 0)\n");
