@@ -5,7 +5,8 @@
 --
 -- record: turns on teach (free-drive) mode and records waypoints. In the dashboard, move the arm
 --   (by hand on the real arm; with ↑↓ to pick a joint and ←→ to move it in the simulator), press g
---   to toggle the gripper state to record, w to record a waypoint and s to save and finish. Headless, `hand` names a data
+--   to toggle the gripper state to record, w to record a waypoint, x to replay what was taught
+--   (saved first; teach mode again after) and s to save and finish. Headless, `hand` names a data
 --   file with the positions and gripper states a hand would produce
 --   ({ {q = {...}, gripper = "closed"}, ... }).
 -- replay: loads `name` and replays it `cycles` times at `speed` rad/s with `pause` s between
@@ -22,25 +23,50 @@ local function number_arg(ctx, key, default)
   return n
 end
 
--- Records from the dashboard keys until s is pressed.
-local function record_interactively()
-  local waypoints, done, gripper = {}, false, "open"
-  dash.key("g", "gripper open/closed", function()
+-- Saves the waypoints taught so far and replays them once, then teach mode again: the student
+-- sees what was taught without leaving the task.
+local function replay_taught(name, waypoints)
+  if #waypoints == 0 then
+    log.warn("nothing to replay yet: w records a waypoint")
+    return
+  end
+  local ok, werr = teach.save(name, waypoints)
+  if not ok then error(werr, 0) end
+  arm.teach(false)
+  log.info(string.format("replaying the %d waypoints taught (saved as %s)", #waypoints, name))
+  local done, err = teach.replay(waypoints, { pause = 0.5 })
+  if not done then log.warn("replay stopped: " .. err) end
+  arm.teach(true)
+  log.info("teach mode again: w records more, x replays, s saves and finishes")
+end
+
+-- Records from the dashboard keys until s is pressed; x replays what was taught so far.
+local function record_interactively(name)
+  local waypoints, done, gripper, replay = {}, false, "open", false
+  dash.key("g", "gripper state to record (open/closed)", function()
     gripper = (gripper == "open") and "closed" or "open"
     dash.set("gripper to record", gripper)
   end)
-  dash.key("w", "record waypoint", function()
+  dash.key("w", "waypoint: record the arm as it is", function()
     local wp = teach.capture()
     wp.gripper = gripper
     waypoints[#waypoints + 1] = wp
     dash.set("waypoints", #waypoints)
     log.info(string.format("recorded waypoint %d (gripper %s)", #waypoints, gripper))
   end)
+  dash.key("x", "replay what was taught (saves it first)", function() replay = true end)
   dash.key("s", "save and finish", function() done = true end)
   dash.set("waypoints", 0)
   dash.set("gripper to record", gripper)
-  log.info("teach mode: move the arm, g gripper, w record, s save")
-  while not done do time.sleep(0.05) end
+  log.info("teach mode: move the arm (simulator: ↑↓ choose a joint, ←→ move it; a real arm: "
+    .. "by hand), g gripper state, w record a waypoint, x replay, s save and finish, q quit")
+  while not done do
+    if replay then
+      replay = false
+      replay_taught(name, waypoints)
+    end
+    time.sleep(0.05)
+  end
   return waypoints
 end
 
@@ -48,7 +74,7 @@ function M.record(ctx)
   local name = ctx.args.name or "teach"
   arm.teach(true)
   if not ctx.args.hand then
-    local waypoints = record_interactively()
+    local waypoints = record_interactively(name)
     arm.teach(false)
     local ok, werr = teach.save(name, waypoints)
     if not ok then error(werr, 0) end

@@ -253,9 +253,78 @@ fn states() -> Vec<(&'static str, Snapshot, UiState)> {
     ]
 }
 
+/// One state per mode the station can be in, each with the keys that mode needs in view.
+fn modes() -> Vec<(&'static str, Snapshot, UiState)> {
+    // Recording a teach-and-repeat: the arm limp, the script's own keys, how to move it.
+    let mut teach = base();
+    teach.mode = "teach".into();
+    teach.status = "running".into();
+    teach.script_keys = vec![
+        ("g".into(), "gripper state to record (open/closed)".into()),
+        ("w".into(), "waypoint: record the arm as it is".into()),
+        ("x".into(), "replay what was taught (saves it first)".into()),
+        ("s".into(), "save and finish".into()),
+    ];
+    teach.log.push(LogLine {
+        t: 0.02,
+        level: Level::Info,
+        source: "teach_repeat.lua:61".into(),
+        text: "teach mode: move the arm (simulator: ↑↓ choose a joint, ←→ move it; a real arm: by hand), g gripper state, w record a waypoint, x replay, s save and finish, q quit".into(),
+    });
+    let mut blocks = base();
+    blocks.blocks = vec![armlab::runtime::snapshot::BlockView {
+        colour: "green".into(),
+        size: "large".into(),
+        xyz: [250.3, -101.2, 38.1],
+        yaw: 0.35,
+        side: 38.2,
+        grabbable: true,
+        why: None,
+    }];
+    let choosing = UiState {
+        pick: Some(armlab::tui::PickUi {
+            choosing_block: true,
+            block: 0,
+            cell: [250.0, -100.0],
+            onto: None,
+        }),
+        ..UiState::default()
+    };
+    let mut keys_teach = teach.clone();
+    keys_teach.status = "running".into();
+    vec![
+        ("teach_record", teach, UiState::default()),
+        (
+            "teach_record_keys",
+            keys_teach,
+            UiState {
+                keys_help: true,
+                ..UiState::default()
+            },
+        ),
+        ("pick_choose_block", blocks, choosing),
+        (
+            "replay",
+            base(),
+            UiState {
+                replay: true,
+                ..UiState::default()
+            },
+        ),
+        (
+            "watching",
+            base(),
+            UiState {
+                watch_only: true,
+                ..UiState::default()
+            },
+        ),
+    ]
+}
+
 #[test]
 fn snapshots_80x24_and_160x48() {
-    for (name, snap, ui) in states() {
+    for (name, snap, ui) in states().into_iter().chain(modes()) {
         insta::assert_snapshot!(format!("{name}_80x24"), screen(&snap, &ui, 80, 24));
         insta::assert_snapshot!(format!("{name}_160x48"), screen(&snap, &ui, 160, 48));
     }

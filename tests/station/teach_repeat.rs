@@ -205,7 +205,16 @@ fn teach_and_repeat_through_the_dashboard_keys() {
     term.send("g");
     std::thread::sleep(Duration::from_millis(300));
     term.send("w");
-    term.wait_for("recorded waypoint 3", 10);
+    let screen = term.wait_for("recorded waypoint 3", 10);
+    // At 80×24 the help line says how to move the arm and every key of the recording.
+    assert!(
+        screen.contains("↑↓ joint ←→ move g gripper w waypoint x replay s save"),
+        "{screen}"
+    );
+    // What was taught replays with one key, and teaching goes on after it.
+    term.send("x");
+    term.wait_for("replaying the 3 waypoints", 10);
+    term.wait_for("teach mode again", 60);
     term.send("s");
     term.wait_for("saved 3 waypoints as keys", 10);
     quit(&term);

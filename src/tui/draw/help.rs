@@ -70,11 +70,18 @@ pub(super) fn draw(f: &mut Frame, area: Rect, snap: &Snapshot, ui: &UiState) {
         {
             add("⏎", "dismiss");
         }
-        // A running task's own keys first: on 80 columns the line is cut at the right, and
-        // the script view (tab) lists them all.
+        // In teach mode the arm is moved from here (in the simulator; by hand on a real arm):
+        // how comes before anything else.
+        let teaching = snap.mode == "teach";
+        if teaching {
+            add("↑↓", "joint");
+            add("←→", "move");
+        }
+        // A running task's own keys next: on 80 columns the line is cut at the right, and
+        // the overlay (?) and the script view (tab) list them all.
         if snap.task_active() {
             for (k, label) in &snap.script_keys {
-                add(k, &fit(label, 12));
+                add(k, &short_label(label));
             }
         }
         add("tab", "view");
@@ -87,15 +94,27 @@ pub(super) fn draw(f: &mut Frame, area: Rect, snap: &Snapshot, ui: &UiState) {
             ("v", "cam"),
             ("b/g", "pick"),
         ] {
-            add(k, what);
+            if !(teaching && k == "↑↓←→") {
+                add(k, what);
+            }
         }
         if !snap.task_active() {
             for (k, label) in &snap.script_keys {
-                add(k, &fit(label, 12));
+                add(k, &short_label(label));
             }
         }
     }
     f.render_widget(Paragraph::new(Line::from(spans)), area);
+}
+
+/// A script key's label for the help line: whole when short, else its first word ("record a
+/// waypoint" → "record"), which is the verb of a label written the usual way.
+fn short_label(label: &str) -> String {
+    if label.chars().count() <= 12 {
+        return label.to_string();
+    }
+    let word = label.split_whitespace().next().unwrap_or(label);
+    fit(word.trim_end_matches([':', ',', ';', '.']), 12)
 }
 
 /// The station's keys outside pick mode and what each does.
@@ -118,34 +137,42 @@ const STATION_KEYS: [(&str, &str); 16] = [
     ("ctrl-c", "STOP, then asks to quit"),
 ];
 
-/// The overlay of every key of the current mode: the station's, and the running script's own.
+/// The overlay of every key of the current mode: the running script's own first (while it
+/// runs, a key it registered is its, not the station's), then the station's.
 pub(super) fn draw_keys(f: &mut Frame, area: Rect, snap: &Snapshot, ui: &UiState) {
     use ratatui::widgets::{Block, Borders, Clear};
     let key = Style::default().fg(Color::Black).bg(Color::Cyan);
+    let heading = Style::default().add_modifier(Modifier::BOLD);
     let mut lines: Vec<Line> = Vec::new();
-    let mut row = |k: &str, what: &str| {
-        lines.push(Line::from(vec![
+    let row = |k: &str, what: &str| {
+        Line::from(vec![
             Span::styled(format!("{k:>9}"), key),
             Span::raw(format!(" {what}")),
-        ]));
+        ])
+    };
+    let script_has = |k: &str| {
+        snap.task_active()
+            && k.split(" / ")
+                .any(|part| snap.script_keys.iter().any(|(s, _)| s == part))
     };
     if ui.replay || ui.watch_only {
-        row("q", "leave");
+        lines.push(row("q", "leave"));
     } else {
+        if !snap.script_keys.is_empty() {
+            lines.push(Line::styled("the task's keys", heading));
+            for (k, label) in &snap.script_keys {
+                lines.push(row(k, label));
+            }
+            lines.push(Line::styled("the station's keys", heading));
+        }
         for (k, what) in STATION_KEYS {
-            row(k, what);
+            if !script_has(k) {
+                lines.push(row(k, what));
+            }
         }
     }
-    let mut script: Vec<Line> = Vec::new();
-    for (k, label) in &snap.script_keys {
-        script.push(Line::from(vec![
-            Span::styled(format!("{k:>9}"), key),
-            Span::raw(format!(" {label} (the script's)")),
-        ]));
-    }
-    lines.extend(script);
     let h = (lines.len() as u16 + 2).min(area.height);
-    let w = 60.min(area.width);
+    let w = 76.min(area.width);
     let r = Rect::new(
         area.x + (area.width - w) / 2,
         area.y + (area.height - h) / 2,
