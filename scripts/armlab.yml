@@ -416,6 +416,8 @@ globals:
       - type: any
       - type: any
         required: false
+  vision.last:
+    args: []
   vision.save_debug:
     args:
       - type: any

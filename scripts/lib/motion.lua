@@ -24,6 +24,7 @@ local M = {
 }
 
 local quarter = math.pi / 2
+local room = require("room")
 
 --- `v` as an argument error names it: a string quoted, anything else as tostring gives it.
 ---@param v any
@@ -97,22 +98,39 @@ local function distance(a, b)
   return math.sqrt(d)
 end
 
---- The IK solutions of the poses at `heights` over (x, y) for the yaw among yaw + k·90° (or
---- yaw + k·180° when `exact`: the jaws must close across one particular pair of faces) whose
---- first solution is nearest the current joints; nil and why if one of them is unreachable.
+--- The wrist yaws a grasp at `yaw` may use: yaw + k·90°, or yaw + k·180° when `exact` (the
+--- jaws must close across one particular pair of faces).
+---@param yaw number rad
+---@param exact boolean|nil
+---@return number[] yaws rad
+local function yaws(yaw, exact)
+  local out = {}
+  for k = -2, 2 do
+    if not (exact and k % 2 ~= 0) then out[#out + 1] = wrap(yaw + k * quarter) end
+  end
+  return out
+end
+
+--- The IK solutions of the poses at `heights` over (x, y) for the yaw among `yaws(yaw, exact)`
+--- whose first solution is nearest the current joints; nil and why if one of them is
+--- unreachable. `blocked(a)`, if given, says why the yaw a cannot be used (nil: it can).
 ---@param x number mm
 ---@param y number mm
 ---@param heights number[] mm, in the order they are visited
 ---@param yaw number rad
 ---@param exact boolean|nil
+---@param blocked (fun(a: number): string|nil)|nil
 ---@return {yaw: number, q: number[][]}|nil plan
 ---@return string|nil why
-local function plan(x, y, heights, yaw, exact)
+local function plan(x, y, heights, yaw, exact, blocked)
   local here = arm.joints()
   local best, best_cost, why = nil, math.huge, nil
-  for k = -2, 2 do
-    if exact and k % 2 ~= 0 then goto continue end
-    local a = wrap(yaw + k * quarter)
+  for _, a in ipairs(yaws(yaw, exact)) do
+    local no = blocked and blocked(a)
+    if no then
+      why = string.format("cannot put it at (%.1f, %.1f): %s", x, y, no)
+      goto continue
+    end
     local qs, cost = {}, 0
     local seed = here
     for i, z in ipairs(heights) do
@@ -273,12 +291,13 @@ end
 ---@param yaw number rad
 ---@param act function what to do down there (close or open the gripper)
 ---@param exact boolean|nil
+---@param blocked (fun(a: number): string|nil)|nil as for plan
 ---@return true|nil ok
 ---@return string|nil why
-local function visit(x, y, z, yaw, act, exact)
+local function visit(x, y, z, yaw, act, exact, blocked)
   local above = math.max(z + M.approach, M.travel)
   local here = arm.pose()
-  local p, why = plan(x, y, { above, z }, yaw, exact)
+  local p, why = plan(x, y, { above, z }, yaw, exact, blocked)
   if not p then return nil, why end
   local function step(what, ok, err)
     if ok then return true end
@@ -351,7 +370,8 @@ function M.pick(block)
   if not ok then return nil, err end
   ok, err = visit(block.x, block.y, z, block.yaw or 0, function() arm.close_gripper() end, block.exact)
   if not ok then return nil, err end
-  M.held = { side = side, yaw = block.yaw or 0, colour = block.colour }
+  M.held = { side = side, yaw = block.yaw or 0, colour = block.colour,
+    from = { x = block.x, y = block.y, z = block.z } }
   return true
 end
 
@@ -372,10 +392,18 @@ function M.place(x, y, z, yaw, exact)
   number_arg("place", "z", z)
   if yaw ~= nil then number_arg("place", "yaw", yaw) end
   if not M.held then return nil, "not holding a block: pick one first" end
-  local at = z + M.held.side / 2 + M.clearance
-  local ok, err = visit(x, y, at, yaw or M.held.yaw, function() arm.open_gripper() end, exact)
+  local held = M.held
+  local at = z + held.side / 2 + M.clearance
+  -- Of the wrist's turns, only those where the block, the open jaws and the palm have room.
+  local pieces = room.pieces()
+  local function blocked(a)
+    return room.in_the_way({ x = x, y = y, z = z, yaw = a, side = held.side }, nil, pieces)
+  end
+  local ok, err = visit(x, y, at, yaw or held.yaw, function() arm.open_gripper() end, exact, blocked)
   if not ok then return nil, err end
   M.held = nil
+  room.moved(held.from, { x = x, y = y, z = z + held.side, yaw = yaw or held.yaw, side = held.side,
+    colour = held.colour })
   -- Where the open fingers let go (M.home will not sweep them through it).
   M.left = { x = x, y = y, z = at }
   -- A short approach (near the top of the reach) leaves the open fingers around the block.
@@ -405,9 +433,35 @@ function M.pick_and_place(block, x, y, z, yaw, exact)
   if not ok then return nil, "cannot pick it: " .. why end
   ok, why = M.reachable(x, y, z + side / 2 + M.clearance)
   if not ok then return nil, "cannot put it there: " .. why end
+  ok, why = M.room_at(x, y, z, yaw or block.yaw or 0, exact, side, block)
+  if not ok then return nil, "cannot put it there: " .. why end
   ok, why = M.pick(block)
   if not ok then return nil, why end
   return M.place(x, y, z, yaw, exact)
+end
+
+--- True if a block of `side` (mm) set down at (x, y) on the surface at height z, its faces at
+--- one of the turns of `yaw` that place allows (see motion.place; `exact`), leaves room for it,
+--- the open jaws and the palm among what the station knows stands there (the simulator's
+--- pieces, the camera's last look); `except` (a block) is left out, as the one to be moved.
+--- False and why not otherwise.
+---@param x number mm
+---@param y number mm
+---@param z number mm, the surface
+---@param yaw number rad
+---@param exact boolean|nil
+---@param side number mm
+---@param except table|nil {x, y, z = its top}
+---@return boolean ok
+---@return string|nil why
+function M.room_at(x, y, z, yaw, exact, side, except)
+  local pieces = room.pieces()
+  local why
+  for _, a in ipairs(yaws(yaw, exact)) do
+    why = room.in_the_way({ x = x, y = y, z = z, yaw = a, side = side }, except, pieces)
+    if not why then return true end
+  end
+  return false, why
 end
 
 --- True if no block of `blocks` (from vision.blocks) has its centre within `mm` of the cell

@@ -763,6 +763,17 @@ vision = {}
 ---@return armlab.Error|nil err (kinds: no_camera, camera, not_calibrated, vision)
 function vision.blocks(opts) end
 
+---Every piece the last look found (vision.blocks() or the dashboard's b; covered blocks and
+---distractors too), with no new frame: what motion.place checks its destination against. An
+---empty list before any look or without a camera.
+---```lua
+---local seen, look = vision.last()
+---for _, b in ipairs(seen) do log.info(b.colour .. " seen at z " .. b.z .. " in look " .. look) end
+---```
+---@return Block[] blocks
+---@return integer look the look's number (1 for the first; 0 before any)
+function vision.last() end
+
 ---Whether the arm may hide the world point (x, y, z) (mm; z = 0, the board, if not given) in the
 ---current frame: the arm's links and gripper where its joints were when the frame was taken, with
 ---a margin. A block looked for and not found there may be behind the arm.

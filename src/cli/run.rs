@@ -83,6 +83,10 @@ pub struct RunArgs {
     /// (`--speed max`) only the frames the script takes exist, at most this many.
     #[arg(long, default_value_t = crate::session::DEFAULT_RECORD_FPS, value_parser = super::session::parse_record_fps)]
     pub record_fps: f64,
+    /// A collision in the simulator (the gripper or a held piece running into a piece or the
+    /// board) is what this task means to do: the run is not failed for it.
+    #[arg(long)]
+    pub allow_collisions: bool,
 }
 
 /// `--camera-fps`: 0 to 240.
@@ -139,7 +143,8 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
         if let Some(dir) = &ending.session {
             eprintln!("armlab: session recorded in {}", dir.display());
         }
-        let code = say_ending(&ending, outcome(&ending.status, report_checks(&rt)));
+        let code = outcome(&ending.status, report_checks(&rt));
+        let code = say_ending(&ending, judge_collisions(&rt, code, a.allow_collisions));
         return match shown {
             Err(e) if ending.signal.is_none() => Err(e.into()),
             _ => Ok(code),
@@ -166,7 +171,36 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
     if let Some(dir) = &ending.session {
         println!("session recorded in {}", dir.display());
     }
-    Ok(say_ending(&ending, outcome(&status, failed_criteria)))
+    let code = judge_collisions(&rt, outcome(&status, failed_criteria), a.allow_collisions);
+    Ok(say_ending(&ending, code))
+}
+
+/// A run that ended well (`code` 0) on a simulator that counted collisions is failed (1), and
+/// says so, unless they were allowed.
+fn judge_collisions(rt: &Runtime, code: i32, allowed: bool) -> i32 {
+    let n = rt
+        .world()
+        .and_then(|w| w.lock().ok().map(|w| w.all_collisions()))
+        .unwrap_or(0);
+    if n == 0 || code != 0 {
+        return code;
+    }
+    if allowed {
+        eprintln!(
+            "armlab: the simulator counted {n} collision{} (allowed)",
+            plural(n)
+        );
+        return code;
+    }
+    eprintln!(
+        "armlab: the task finished, but the simulator counted {n} collision{} (the gripper or a held piece ran into a piece or the board; the log says where): exit 1. Pass --allow-collisions if the task means them.",
+        plural(n)
+    );
+    1
+}
+
+fn plural(n: u32) -> &'static str {
+    if n == 1 { "" } else { "s" }
 }
 
 /// The exit code of a run whose task ended as `status` with `failed_criteria` check criteria

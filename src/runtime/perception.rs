@@ -30,6 +30,8 @@ pub struct VisionState {
     intrinsics_override: Option<crate::camera::model::Intrinsics>,
     /// Blocks found in the last `vision.blocks()` call.
     blocks: Vec<crate::vision::blocks::BlockDetection>,
+    /// How many looks found `blocks` so far (the last one's number).
+    looks: u64,
     /// Frame times (real s) of the last frames, for the frame rate.
     frame_times: std::collections::VecDeque<std::time::Instant>,
     /// The robot, whose body vision masks out of the frames.
@@ -72,6 +74,7 @@ impl VisionState {
             pattern: None,
             intrinsics_override: None,
             blocks: Vec::new(),
+            looks: 0,
             frame_times: std::collections::VecDeque::new(),
             body,
             frame_joints: None,
@@ -186,9 +189,16 @@ impl VisionState {
         &self.blocks
     }
 
+    /// The number of the last look at the blocks (0 before any): a script tells with it what
+    /// it did since (motion.place).
+    pub fn looks(&self) -> u64 {
+        self.looks
+    }
+
     /// The blocks a detection found, kept for the dashboard.
     pub fn set_blocks(&mut self, blocks: Vec<crate::vision::blocks::BlockDetection>) {
         self.blocks = blocks;
+        self.looks += 1;
     }
 
     /// Takes a new frame (fused from the workcell's `[vision] frames`) and finds the tags in
@@ -210,7 +220,8 @@ impl VisionState {
 
     /// The blocks in the current frame (needs a calibration), kept for the dashboard.
     pub fn find_blocks(&mut self) -> Result<(), VisionError> {
-        self.blocks = self.block_detection()?()?;
+        let found = self.block_detection()?()?;
+        self.set_blocks(found);
         Ok(())
     }
 

@@ -121,6 +121,9 @@ pub struct World {
     last_gripper: GripperState,
     contacts: std::collections::BTreeSet<(String, u32)>,
     collisions: u32,
+    /// Collisions since the world was made (a reset or clear does not forget them): what
+    /// `armlab run` judges a run by.
+    all_collisions: u32,
     next_id: u32,
     /// Grasp tolerances.
     pub rules: GraspRules,
@@ -153,6 +156,7 @@ impl World {
             last_gripper: GripperState::Open,
             contacts: Default::default(),
             collisions: 0,
+            all_collisions: 0,
             next_id: 1,
             rules: GraspRules::default(),
             density_kg_m3: 600.0,
@@ -318,6 +322,11 @@ impl World {
     /// Collisions since the last reset.
     pub fn collisions(&self) -> u32 {
         self.collisions
+    }
+
+    /// Collisions since the world was made, resets and clears included.
+    pub fn all_collisions(&self) -> u32 {
+        self.all_collisions
     }
 
     /// Changes with every visible change (for the camera's cache).
@@ -544,6 +553,7 @@ impl World {
         for (name, id) in &now {
             if !self.contacts.contains(&(name.clone(), *id)) {
                 self.collisions += 1;
+                self.all_collisions += 1;
                 let what = if *id == 0 {
                     "the board".to_string()
                 } else {

@@ -48,6 +48,27 @@ fn a_timeout_prints_the_stop_and_the_last_ticks_lines_and_exits_3() {
 }
 
 #[test]
+fn a_collision_in_the_simulator_fails_the_run_unless_allowed() {
+    let dir = tempfile::tempdir().unwrap();
+    // The closed gripper lowered onto a block standing on the board.
+    let script = "world.clear()\nworld.spawn({colour = 'red', size = 'large', x = 250, y = 0})\nassert(arm.move_to({250, 0, 60, math.pi, 0, 0}))\narm.close_gripper()\nassert(arm.move_to({250, 0, 30, math.pi, 0, 0}))\nlog.info('down')\n";
+    let (code, out, err) = run(dir.path(), script, &[]);
+    assert!(
+        out.contains("down") && out.contains("collision"),
+        "{out}{err}"
+    );
+    assert_eq!(code, Some(1), "{out}{err}");
+    assert!(
+        err.contains("the task finished, but the simulator counted")
+            && err.contains("Pass --allow-collisions if the task means them"),
+        "{err}"
+    );
+    let (code, _, err) = run(dir.path(), script, &["--allow-collisions"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("(allowed)"), "{err}");
+}
+
+#[test]
 fn a_backtracking_pattern_ends_with_exit_1_and_the_watchdog_s_line() {
     let dir = tempfile::tempdir().unwrap();
     let (code, out, err) = run(

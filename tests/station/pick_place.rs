@@ -107,6 +107,34 @@ fn an_unreachable_target_is_refused_before_the_arm_moves() {
 }
 
 #[test]
+fn a_destination_without_room_is_refused_and_a_free_turn_is_taken() {
+    let pieces = vec![
+        Piece::cube(
+            armlab::config::pieces::Colour::Red,
+            38.0,
+            [300.0, -100.0, 0.0],
+            0.0,
+        ),
+        Piece::cube(
+            armlab::config::pieces::Colour::Blue,
+            38.0,
+            [250.0, 50.0, 0.0],
+            0.0,
+        ),
+        Piece::cube(
+            armlab::config::pieces::Colour::Green,
+            25.0,
+            [200.0, 150.0, 0.0],
+            0.3,
+        ),
+    ];
+    let (status, log, world) = run_calibrated("destination.lua", pieces);
+    assert_eq!(status, TaskStatus::Finished, "{log}");
+    assert!(log.contains("destination checks ok"), "{log}");
+    assert_eq!(world.lock().unwrap().all_collisions(), 0);
+}
+
+#[test]
 fn the_dashboard_picks_a_seen_block_and_places_it_on_a_cell() {
     use armlab::runtime::Action;
     // A station whose script only calibrates; then the dashboard's b and the pick action.

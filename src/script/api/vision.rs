@@ -98,6 +98,7 @@ pub(super) fn install(lua: &Lua, station: Handle<Perception>) -> mlua::Result<()
         vision_blocks,
         vision_blocks_result,
     )?;
+    add(lua, &vision, "last", &station, vision_last)?;
     add(lua, &vision, "hidden", &station, vision_hidden)?;
     add(lua, &vision, "save_debug", &station, vision_save_debug)?;
     lua.globals().set("vision", vision)
@@ -174,6 +175,23 @@ fn vision_blocks_result(
 }
 
 /// The Lua function `vision.hidden`.
+/// `vision.last()`: every piece the last look found (covered blocks and distractors too), with
+/// no new frame, and the look's number (0 before any; an empty list then, and on a station with
+/// no camera).
+fn vision_last(lua: &Lua, st: &Handle<Perception>, (): ()) -> mlua::Result<(Table, u64)> {
+    let s = st.lock().map_err(poisoned)?;
+    let list = lua.create_table()?;
+    let mut looks = 0;
+    if let Some(vs) = s.vision() {
+        let cubes = vs.workcell().cubes;
+        for (i, b) in vs.blocks().iter().enumerate() {
+            list.set(i + 1, block_table(lua, b, &cubes)?)?;
+        }
+        looks = vs.looks();
+    }
+    Ok((list, looks))
+}
+
 fn vision_hidden(
     lua: &Lua,
     st: &Handle<Perception>,
