@@ -397,7 +397,8 @@ function M.place(x, y, z, yaw, exact)
   -- Of the wrist's turns, only those where the block, the open jaws and the palm have room.
   local pieces = room.pieces()
   local function blocked(a)
-    return room.in_the_way({ x = x, y = y, z = z, yaw = a, side = held.side }, nil, pieces)
+    -- Where the held block was is free now (the camera's last look still shows it there).
+    return room.in_the_way({ x = x, y = y, z = z, yaw = a, side = held.side }, held.from, pieces)
   end
   local ok, err = visit(x, y, at, yaw or held.yaw, function() arm.open_gripper() end, exact, blocked)
   if not ok then return nil, err end

@@ -8,6 +8,8 @@
 --   if why then log.warn(why) end
 local M = {
   margin = 1,  -- mm kept between the open fingers and a piece (vision's error is about 1 mm)
+  support_mm = 8, -- mm: a piece whose top is this near the surface (or below) is what the block
+                  -- goes onto (a stack's top is seen and reckoned a few mm apart), not in the way
   moves = {},  -- what motion moved: {from = {x, y, z}, to = {x, y, z, yaw, side, colour}, look}
 }
 
@@ -97,18 +99,23 @@ function M.moved(from, to)
   M.moves[#M.moves + 1] = { from = from, to = to, look = look }
 end
 
---- What the station knows stands on the board: {rect, top, colour, x, y} each.
+--- What the station knows stands on the board: {rect, top, colour, x, y} each. The
+--- simulator's own list where there is one (it knows everything); else the camera's last look,
+--- less what motion took away since and with what it put down since.
 ---@return table[] pieces
 function M.pieces()
   local out = {}
   local function add(p, top, r)
     out[#out + 1] = { rect = r or footprint(p), top = top, colour = p.colour or "unknown", x = p.x, y = p.y }
   end
-  local truth = world.blocks()
-  for _, p in ipairs(truth or {}) do
-    if not p.held then add(p, p.z) end
+  -- Not on a real station, nor while a competition event runs (world.* raises there).
+  local known, truth = pcall(world.blocks)
+  if known and truth then
+    for _, p in ipairs(truth) do
+      if not p.held then add(p, p.z) end
+    end
+    return out
   end
-  -- The camera's last look, less what was taken away since and with what was put down since.
   local seen, look = vision.last()
   local since = {}
   for _, m in ipairs(M.moves) do
@@ -158,10 +165,13 @@ function M.in_the_way(spot, except, pieces)
   local palm = rect(spot.x, spot.y, jaw, g.palm_width_mm / 2, g.palm_depth_mm / 2)
   local body = rect(spot.x, spot.y, spot.yaw, spot.side / 2, spot.side / 2)
   for _, p in ipairs(pieces or M.pieces()) do
-    if not (except and same_spot({ x = p.x, y = p.y, z = p.top }, except)) then
+    -- What it goes onto (a top within M.support_mm of the surface, as seen or stacked) and the
+    -- piece being moved are not in the way.
+    local support = p.top <= spot.z + M.support_mm
+    if not support and not (except and same_spot({ x = p.x, y = p.y, z = p.top }, except)) then
       local what = string.format("a %s piece at (%.0f, %.0f) mm, its top at z = %.0f mm",
         p.colour, p.x, p.y, p.top)
-      if p.top > spot.z + 1 and M.overlap(body, p.rect) then
+      if M.overlap(body, p.rect) then
         return "the spot is taken: " .. what
       end
       if p.top > tips and (M.overlap(fingers[1], p.rect) or M.overlap(fingers[2], p.rect)) then

@@ -27,12 +27,30 @@ if not held and not args.fixture then
   error("no fixture: clamp the tagged fixture (tag 5, 60 mm out along the tool's x) in the gripper and pass fixture=1", 0)
 end
 
+-- The poses fitted on (a grid at three heights, two wrist angles) and the targets checked on
+-- after (each once by FK alone and once aimed), in mm and rad.
+local FIT = { z = { 60, 150, 250 }, x = { 120, 200, 280, 360 }, y = { -240, -80, 80, 240 }, pitch = { 0, 0.35 } }
+local CHECK = { z = { 50, 250 }, x = { 160, 240, 320, 400 }, y = { -160, 0, 160 } }
+
+-- Progress on the dashboard: the moves done of all of them and about how long is left, from
+-- the pace so far (station time: at --speed 2 the wait is half of it).
+local total = #FIT.z * #FIT.x * #FIT.y * #FIT.pitch + #CHECK.z * #CHECK.x * #CHECK.y * 2
+local done, started = 0, time.now()
+local function progress(what)
+  done = done + 1
+  local left = (time.now() - started) / done * (total - done)
+  dash.set("progress", string.format("%d/%d moves, %.0f s left", done, total, left))
+  dash.set("step", what)
+end
+dash.set("progress", string.format("0/%d moves", total))
+
 local poses, skipped, unseen = {}, {}, 0
-for _, z in ipairs({ 60, 150, 250 }) do
-  for _, x in ipairs({ 120, 200, 280, 360 }) do
+for _, z in ipairs(FIT.z) do
+  for _, x in ipairs(FIT.x) do
     time.sleep(0) -- a row of IK at a time, within the watchdog's budget
-    for _, y in ipairs({ -240, -80, 80, 240 }) do
-      for _, pitch in ipairs({ 0, 0.35 }) do
+    for _, y in ipairs(FIT.y) do
+      for _, pitch in ipairs(FIT.pitch) do
+        progress("measuring the fixture")
         -- The tool down (tilted by `pitch`), yaw 0: the fixture's centre is OFFSET mm along x.
         local target = { x = x - OFFSET, y = y, z = z, roll = math.pi, pitch = pitch, yaw = 0 }
         local sols, why = kin.ik(target, { seed = arm.joints() })
@@ -83,14 +101,15 @@ local function stats(v)
   for _, e in ipairs(v) do sum, worst = sum + e, math.max(worst, e) end
   return sum / math.max(#v, 1), worst
 end
-for _, z in ipairs({ 50, 250 }) do
-  for _, x in ipairs({ 160, 240, 320, 400 }) do
+for _, z in ipairs(CHECK.z) do
+  for _, x in ipairs(CHECK.x) do
     time.sleep(0)
-    for _, y in ipairs({ -160, 0, 160 }) do
+    for _, y in ipairs(CHECK.y) do
       local target = { x = x - OFFSET, y = y, z = z, roll = math.pi, pitch = 0, yaw = 0 }
       if kin.ik(target) then
         local errs = {}
         for _, aimed in ipairs({ false, true }) do
+          progress("checking the fit")
           if arm.move_to(target, { compensated = aimed }) then
             local wx, wy, wz = fixture.seen(FIXTURE_ID)
             if wx then errs[#errs + 1] = math.sqrt((wx - x) ^ 2 + (wy - y) ^ 2 + (wz - z) ^ 2) end

@@ -1,6 +1,7 @@
-//! Which fitted sag model (`sag.json`) a run of `event`, `check` or `demo` aims the arm with,
-//! and, when the simulated arm sags and the station has none yet, the volume calibration that
-//! makes one, run once before (as a student calibrates a station before the competition).
+//! Which fitted sag model (`sag.json`) a run of `run`, `event`, `check` or `demo` aims the arm
+//! with, and, when the simulated arm sags and the station has none yet, the volume calibration
+//! that makes one, run once before (as a student calibrates a station before the competition):
+//! on the dashboard when the command shows one, else as printed lines.
 
 use crate::kin::RobotModel;
 use crate::runtime::TaskStatus;
@@ -27,18 +28,28 @@ fn sag_file(
     super::robot_data_dir(&None, None, model).join("sag.json")
 }
 
+/// How a command runs the volume calibration it needs first.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Shown {
+    /// Its lines printed (headless commands).
+    Printed,
+    /// On the dashboard, like any task, closing by itself when it is done.
+    Dashboard,
+}
+
 /// The `sag.json` a command aims with ([`sag_file`]), made first by [`calibrate_if_needed`]
-/// where the simulator sags and there is none: what `event`, `check` and `demo` call.
+/// where the simulator sags and there is none: what `run`, `event`, `check` and `demo` call.
 pub(crate) fn sag_for(
     given: &Option<PathBuf>,
     data: &Option<PathBuf>,
     own: &Path,
     robot: &str,
     sim: bool,
+    shown: Shown,
 ) -> anyhow::Result<PathBuf> {
     let model = crate::kin::load::load_robot(robot)?;
     let path = sag_file(given, data, own, &model);
-    calibrate_if_needed(&path, given.is_some(), robot, &model, sim)?;
+    calibrate_if_needed(&path, given.is_some(), robot, &model, sim, shown)?;
     Ok(path)
 }
 
@@ -59,6 +70,7 @@ fn calibrate_if_needed(
     robot: &str,
     model: &RobotModel,
     sim: bool,
+    shown: Shown,
 ) -> anyhow::Result<()> {
     if path.is_file() {
         return Ok(());
@@ -93,22 +105,38 @@ fn calibrate_if_needed(
         Err(BuildError::Script { .. }) => anyhow::bail!("{}: does not load", script.display()),
         Err(e) => return Err(e.into()),
     };
+    if shown == Shown::Dashboard
+        && let Ok(mut st) = rt.station().lock()
+    {
+        st.log(
+            crate::runtime::log_book::Level::Info,
+            "armlab",
+            format!("the simulated arm sags and this station has no sag model yet ({}): calibrating the working volume first, once; your task starts when it is done (q stops it)", path.display()),
+        );
+    }
     rt.start();
     let mut failure = None;
-    let status = rt.run_until_done(3600.0, |rt| {
-        for l in rt.take_new_lines() {
-            let level = l.level;
-            if level == crate::runtime::log_book::Level::Error {
-                failure = Some(l.text.clone());
-            }
-            // The script's own lines (`…/calibrate_volume.lua:75`, absolute from a station
-            // folder), not the runtime's.
-            if l.source.contains(".lua:") && level >= crate::runtime::log_book::Level::Info {
-                println!("  {}", l.text);
-            }
+    let status = match shown {
+        Shown::Dashboard => {
+            let status = crate::tui::terminal::run_local_until_done(&mut rt)?;
+            failure = rt.last_error().map(str::to_string);
+            status
         }
-    });
-    super::run::stop_here(&rt.shut_down("the volume calibration ended"))?;
+        Shown::Printed => rt.run_until_done(3600.0, |rt| {
+            for l in rt.take_new_lines() {
+                let level = l.level;
+                if level == crate::runtime::log_book::Level::Error {
+                    failure = Some(l.text.clone());
+                }
+                // The script's own lines (`…/calibrate_volume.lua:75`, absolute from a station
+                // folder), not the runtime's.
+                if l.source.contains(".lua:") && level >= crate::runtime::log_book::Level::Info {
+                    println!("  {}", l.text);
+                }
+            }
+        }),
+    };
+    super::ending::stop_here(&rt.shut_down("the volume calibration ended"))?;
     if status != TaskStatus::Finished || !path.is_file() {
         anyhow::bail!(
             "the volume calibration did not finish ({status:?}{}): run `armlab run scripts/tasks/calibrate_volume.lua` and read its log",

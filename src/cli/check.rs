@@ -171,7 +171,7 @@ fn run_one(
     if let Some(dir) = &ending.session {
         println!("  session recorded in {}", dir.display());
     }
-    super::run::stop_here(&ending)?;
+    super::ending::stop_here(&ending)?;
     let report = rt.report();
     let mut checks = report.criteria().to_vec();
     for c in &mut checks {
@@ -298,7 +298,14 @@ pub fn run(a: CheckArgs) -> anyhow::Result<i32> {
     // What the data folder holds before the checks run: every file they write or change is
     // theirs, and goes into the report whatever its name.
     let before = listing(&own);
-    let sag = super::aim::sag_for(&a.sag, &a.data, &own, &a.robot, a.arm.is_none() || a.sim)?;
+    let sag = super::aim::sag_for(
+        &a.sag,
+        &a.data,
+        &own,
+        &a.robot,
+        a.arm.is_none() || a.sim,
+        super::aim::Shown::Printed,
+    )?;
     for (n, script) in &checks {
         let o = run_one(&a, n, script, &sag, &own, &mut progress)?;
         progress.done += 1;

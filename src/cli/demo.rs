@@ -54,7 +54,12 @@ pub fn run(a: DemoArgs) -> anyhow::Result<i32> {
     }
     let script = crate::config::root::root().scripts().join("tasks/demo.lua");
     let own = super::data_dir(&a.data, Some("demo"));
-    let sag = super::aim::sag_for(&a.sag, &a.data, &own, "lite6", true)?;
+    let shown = if a.headless {
+        super::aim::Shown::Printed
+    } else {
+        super::aim::Shown::Dashboard
+    };
+    let sag = super::aim::sag_for(&a.sag, &a.data, &own, "lite6", true, shown)?;
     let mut argv = vec![
         "run".to_string(),
         script.display().to_string(),

@@ -86,7 +86,19 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
         .layout(a.level, a.seed, &w)
         .map_err(anyhow::Error::msg)?;
     let own = super::robot_data_dir(&a.data, Some("event"), &model);
-    let sag = super::aim::sag_for(&a.sag, &a.data, &own, &a.robot, true)?;
+    let shown = if a.dashboard {
+        super::aim::Shown::Dashboard
+    } else {
+        super::aim::Shown::Printed
+    };
+    let sag = super::aim::sag_for(
+        &a.sag,
+        &a.data,
+        &own,
+        &a.robot,
+        true,
+        super::aim::Shown::Printed,
+    )?;
     let script = strategy(&a, event)?;
     let built = StationBuilder::for_model(&script, &a.robot, model)
         .workcell(w.clone())
@@ -123,7 +135,7 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
     rt.start();
     let (status, elapsed) = run_task(&mut rt, a.dashboard, event.time_limit() * 2.0)?;
     if rt.quit_requested().is_some() {
-        super::run::stop_here(&rt.shut_down("quit"))?;
+        super::ending::stop_here(&rt.shut_down("quit"))?;
     }
     let pieces = world
         .lock()
@@ -137,7 +149,7 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
     // What a real station can score: the pieces its camera sees at the end.
     let seen_score = camera_score(&rt, &w, event, a.level, elapsed);
     print_camera_score(&seen_score, &score);
-    super::run::stop_here(&rt.shut_down("the event ended"))?;
+    super::ending::stop_here(&rt.shut_down("the event ended"))?;
     // The result, stamped with where it came from (beside the data, and in the session).
     let result = serde_json::json!({
         "event": a.name,

@@ -6,6 +6,7 @@ mod check;
 mod compare;
 mod demo;
 mod docs;
+mod ending;
 mod eval;
 mod event;
 pub mod fake;
@@ -123,7 +124,7 @@ pub fn normalize_args(
 }
 
 /// A command ended early by a signal or by a stop the controller did not confirm: what happened
-/// was said already; the process exits with this code (see `run::say_ending`).
+/// was said already; the process exits with this code (see `ending::say_ending`).
 #[derive(Debug, thiserror::Error)]
 #[error("ended with exit code {0} (said above)")]
 pub struct EndedBy(pub i32);

@@ -114,6 +114,7 @@ fn print_line(l: &LogLine) {
 
 /// Runs the task; returns the exit code (0 success, 1 failure, 3 stopped).
 pub fn run(a: RunArgs) -> anyhow::Result<i32> {
+    calibrate_volume_first(&a)?;
     let mut rt = match station(&a)? {
         Ok(rt) => rt,
         Err(code) => return Ok(code),
@@ -144,7 +145,8 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
             eprintln!("armlab: session recorded in {}", dir.display());
         }
         let code = outcome(&ending.status, report_checks(&rt));
-        let code = say_ending(&ending, judge_collisions(&rt, code, a.allow_collisions));
+        let code =
+            super::ending::say_ending(&ending, judge_collisions(&rt, code, a.allow_collisions));
         return match shown {
             Err(e) if ending.signal.is_none() => Err(e.into()),
             _ => Ok(code),
@@ -172,7 +174,31 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
         println!("session recorded in {}", dir.display());
     }
     let code = judge_collisions(&rt, outcome(&status, failed_criteria), a.allow_collisions);
-    Ok(say_ending(&ending, code))
+    Ok(super::ending::say_ending(&ending, code))
+}
+
+/// On the simulated arm that sags, with its simulated camera and no sag model yet (no `--sag`,
+/// none in the data folder), the volume calibration runs first, as `demo`, `check` and `event`
+/// do, so the task is aimed as a calibrated station's is (not for the calibration itself).
+fn calibrate_volume_first(a: &RunArgs) -> anyhow::Result<()> {
+    let sim = a.arm.is_none() || a.sim;
+    let sim_camera = a.camera.as_deref().is_none_or(|c| c == "sim");
+    let is_it = a
+        .script
+        .file_name()
+        .is_some_and(|n| n == "calibrate_volume.lua");
+    if !sim || !sim_camera || is_it {
+        return Ok(());
+    }
+    let model = crate::kin::load::load_robot(&a.robot)?;
+    let own = super::robot_data_dir(&a.data, None, &model);
+    let shown = if a.headless {
+        super::aim::Shown::Printed
+    } else {
+        super::aim::Shown::Dashboard
+    };
+    super::aim::sag_for(&a.sag, &a.data, &own, &a.robot, true, shown)?;
+    Ok(())
 }
 
 /// A run that ended well (`code` 0) on a simulator that counted collisions is failed (1), and
@@ -214,29 +240,6 @@ fn outcome(status: &TaskStatus, failed_criteria: usize) -> i32 {
         TaskStatus::Failed(_) => 1,
         _ => 3,
     }
-}
-
-/// A signal or a stop not confirmed ends the whole command (the rest of a check series or an
-/// event's scoring would only keep the person waiting): the line is said and the error carries
-/// the exit code.
-pub(super) fn stop_here(ending: &crate::runtime::shutdown::Ending) -> anyhow::Result<()> {
-    if ending.signal.is_some() || ending.stop.is_not_confirmed() {
-        return Err(super::EndedBy(say_ending(ending, 3)).into());
-    }
-    Ok(())
-}
-
-/// Prints how the run ended when there is something to say of the arm (a signal, a stop and
-/// whether the controller confirmed it) and gives the exit code: 4 for a stop not confirmed,
-/// 128 + the signal, else `otherwise`.
-pub(super) fn say_ending(ending: &crate::runtime::shutdown::Ending, otherwise: i32) -> i32 {
-    if let Some(line) = ending.line() {
-        eprintln!("armlab: {line}");
-    }
-    if let Some(e) = &ending.session_error {
-        eprintln!("armlab: the session is not whole: {e}");
-    }
-    ending.exit_code(otherwise)
 }
 
 /// The folder `--record` named (none: a new one under the data folder's sessions/).

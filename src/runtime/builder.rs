@@ -448,8 +448,21 @@ impl StationBuilder {
         let Some(sag) = self.model.sag().filter(|_| w.sag) else {
             return;
         };
+        // The calibration that makes the model is not told to run itself.
+        let calibrating = self
+            .opts
+            .host
+            .script
+            .file_name()
+            .is_some_and(|n| n == "calibrate_volume.lua");
         let mut s = lock(rt.station());
-        if s.sag_model().is_none() {
+        if calibrating {
+            s.log(
+                Level::Info,
+                "runtime",
+                "calibrating the working volume: the arm visits poses over the board with the tagged fixture; the fit is saved as sag.json",
+            );
+        } else if s.sag_model().is_none() {
             let text = format!(
                 "the simulated {} sags ([sim] arm_sag in config/{}.toml) and this station has no sag.json: the tool lands up to {:.0} mm low on the board; run scripts/tasks/calibrate_volume.lua once (or pass --sag FILE)",
                 self.model.name(),

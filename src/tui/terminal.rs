@@ -159,11 +159,34 @@ impl Drop for Screen {
 /// Runs the station with the dashboard until the user quits or a signal asks it to end; the
 /// caller ends the run ([`Runtime::shut_down`]) on every path, errors included.
 pub fn run_local(rt: &mut Runtime, server: Option<&AttachServer>) -> std::io::Result<TaskStatus> {
+    run_dashboard(rt, server, false)
+}
+
+/// As [`run_local`] for a task that comes before the one asked for (the volume calibration a
+/// new station needs): the dashboard closes by itself when the task has ended, or when `q` is
+/// pressed (the status then says it was stopped).
+pub fn run_local_until_done(rt: &mut Runtime) -> std::io::Result<TaskStatus> {
+    run_dashboard(rt, None, true)
+}
+
+fn run_dashboard(
+    rt: &mut Runtime,
+    server: Option<&AttachServer>,
+    until_done: bool,
+) -> std::io::Result<TaskStatus> {
     let mut screen = Screen::new(false, Some(rt.estop_line()))?;
     let mut last_publish = Instant::now() - Duration::from_secs(1);
     loop {
         rt.step();
         if rt.quit_requested().is_some() {
+            return Ok(rt.status().clone());
+        }
+        if until_done
+            && matches!(
+                rt.status(),
+                TaskStatus::Finished | TaskStatus::Failed(_) | TaskStatus::Stopped(_)
+            )
+        {
             return Ok(rt.status().clone());
         }
         let busy = matches!(rt.status(), TaskStatus::Running);

@@ -1,6 +1,8 @@
 -- Where the sagging arm really lands (world.tool()) when told to go to targets over the board at
 -- z 19 (a large block's grasp height) and at z 250: without the fitted sag model (compensated =
 -- false) and with it. Prints one AIM line per height and way.
+-- An empty board: the tool goes down to z 19 where the stock blocks stand.
+world.clear()
 local report = {}
 for _, z in ipairs({ 19, 250 }) do
   for _, way in ipairs({ "nominal", "aimed" }) do

@@ -585,6 +585,9 @@ fn real_terminal_through_tmux() {
         "long.lua",
         "log.info('on its way')\narm.move_j({2.5, 0.3, 0.8, 0, 0.4, 0}, {speed = 0.2})\n",
     );
+    // A calibrated station (else the volume calibration comes first, on this dashboard).
+    std::fs::create_dir_all(dir.path().join("data")).unwrap();
+    std::fs::copy(common::fitted_sag(), dir.path().join("data/sag.json")).unwrap();
     let cmd = format!(
         "{} run {} --data {}",
         env!("CARGO_BIN_EXE_armlab"),

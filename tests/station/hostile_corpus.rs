@@ -380,8 +380,11 @@ fn hostile_scripts_never_crash_freeze_or_pass_a_limit() {
         c.violations
     );
     assert!(problems.is_empty(), "{}", problems.join("\n\n"));
+    // A floor on coverage, not a result: a fifth of the calls are unprotected, and which
+    // functions the generator picks moves with every function the API gains (the share was
+    // 50–60 % over the last releases), so the floor is 40 %.
     assert!(
-        c.arm_checked > n as u32 / 2,
+        c.arm_checked >= n as u32 * 2 / 5,
         "the tail ran too rarely: {c:?}"
     );
 }

@@ -58,7 +58,17 @@ end
     .unwrap();
     let out = armlab(
         dir.path(),
-        &["run", "sag.lua", "--headless", "--speed", "max"],
+        // No camera: the raw sag, without the volume calibration a run on the simulated
+        // camera makes first on a station that has no sag model.
+        &[
+            "run",
+            "sag.lua",
+            "--headless",
+            "--speed",
+            "max",
+            "--camera",
+            "none",
+        ],
     );
     out.lines()
         .filter_map(|l| l.split("DROP ").nth(1))
@@ -149,6 +159,8 @@ fn a_sag_model_fitted_on_the_arm_aims_it_where_it_was_sent() {
             "--headless",
             "--speed",
             "max",
+            // FK alone sets the block down into the board: collisions it means to show.
+            "--allow-collisions",
         ],
     );
     let place_stat = |way: &str, key: &str| value(&out, &format!("PLACE {way} "), key);

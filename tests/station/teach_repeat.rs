@@ -163,6 +163,8 @@ fn teach_and_repeat_through_the_dashboard_keys() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    // A calibrated station (else the volume calibration comes first, on this dashboard).
+    std::fs::copy(common::fitted_sag(), station.join("data/sag.json")).unwrap();
     let quit = |term: &common::Tmux| {
         term.send("q");
         let t0 = std::time::Instant::now();

@@ -82,6 +82,17 @@ pub(super) fn draw(f: &mut Frame, area: Rect, snap: &Snapshot, wide: bool) {
             )));
         }
     }
+    // Narrow: the values that fit in the lines left (a task's progress, say); the script
+    // view (tab) has them all.
+    let room = area.height.saturating_sub(2) as usize;
+    if !wide {
+        for (k, v) in &snap.script_values {
+            if lines.len() >= room {
+                break;
+            }
+            lines.push(Line::from(fit(&format!("{k}: {v}"), width)));
+        }
+    }
     if wide {
         for (k, v) in &snap.script_values {
             lines.push(Line::from(fit(&format!("{k}: {v}"), width)));

@@ -323,21 +323,32 @@ pub fn fitted_sag_for(robot: &'static str) -> &'static Path {
     p
 }
 
-/// Runs calibrate_volume.lua for `robot` in a folder kept for the test binary's life.
+/// The sag model of `robot` fitted as a new station gets it: `armlab run` of a task on the
+/// simulated arm that sags, with no sag.json in its data folder, runs the stock volume
+/// calibration first, then the task (in a folder kept for the test binary's life).
 fn fit_sag(robot: &str) -> PathBuf {
     let dir = tempfile::tempdir().unwrap();
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/tasks/calibrate_volume.lua");
+    let task = dir.path().join("task.lua");
+    std::fs::write(
+        &task,
+        "assert(kin.sag(), 'no sag model')\nlog.info('aimed with the fitted sag model')\n",
+    )
+    .unwrap();
     let out = bin::armlab()
         .arg("run")
-        .arg(&script)
+        .arg(&task)
         .args(["--robot", robot, "--headless", "--speed", "max", "--data"])
         .arg(dir.path())
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output();
+    let text = out.text();
     assert!(
         out.code() == 0 && dir.path().join("sag.json").is_file(),
-        "the volume calibration failed: {}",
-        out.text()
+        "the volume calibration failed: {text}"
+    );
+    assert!(
+        text.contains("calibrating the working volume first") && text.contains("aimed with"),
+        "the run calibrated first, then ran the task aimed: {text}"
     );
     // Kept: the folder lives as long as the test binary.
     dir.keep().join("sag.json")
