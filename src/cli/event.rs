@@ -97,7 +97,7 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
         &own,
         &a.robot,
         true,
-        super::aim::Shown::Printed,
+        shown,
     )?;
     let script = strategy(&a, event)?;
     let built = StationBuilder::for_model(&script, &a.robot, model)
