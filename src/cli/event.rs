@@ -91,14 +91,7 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
     } else {
         super::aim::Shown::Printed
     };
-    let sag = super::aim::sag_for(
-        &a.sag,
-        &a.data,
-        &own,
-        &a.robot,
-        true,
-        shown,
-    )?;
+    let sag = super::aim::sag_for(&a.sag, &a.data, &own, &a.robot, true, shown)?;
     let script = strategy(&a, event)?;
     let built = StationBuilder::for_model(&script, &a.robot, model)
         .workcell(w.clone())

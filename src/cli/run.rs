@@ -179,14 +179,15 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
 
 /// On the simulated arm that sags, with its simulated camera and no sag model yet (no `--sag`,
 /// none in the data folder), the volume calibration runs first, as `demo`, `check` and `event`
-/// do, so the task is aimed as a calibrated station's is (not for the calibration itself).
+/// do, so the task is aimed as a calibrated station's is. Not before a calibration script
+/// (`calibrate*.lua`: the lens and the camera's pose come before the volume, as in the lab).
 fn calibrate_volume_first(a: &RunArgs) -> anyhow::Result<()> {
     let sim = a.arm.is_none() || a.sim;
     let sim_camera = a.camera.as_deref().is_none_or(|c| c == "sim");
     let is_it = a
         .script
         .file_name()
-        .is_some_and(|n| n == "calibrate_volume.lua");
+        .is_some_and(|n| n.to_string_lossy().starts_with("calibrate"));
     if !sim || !sim_camera || is_it {
         return Ok(());
     }

@@ -10,6 +10,7 @@ fn a_block_under_the_arm_is_occluded_not_missing_or_misplaced() {
     let dir = tempfile::tempdir().unwrap();
     let script =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scripts/arm_over_block.lua");
+    common::calibrated(&dir.path().join("data"));
     let out = common::bin::armlab()
         .args(["run"])
         .arg(&script)

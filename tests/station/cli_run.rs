@@ -788,6 +788,7 @@ fn a_full_disk_ends_the_recording_cleanly_and_says_so() {
         "for i = 1, 6 do cam.frame(); time.sleep(0.5) end\nlog.info('done')\n",
     )
     .unwrap();
+    common::calibrated(&dir.path().join("data"));
     let out = common::bin::armlab()
         .args([
             "run",

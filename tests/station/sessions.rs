@@ -36,6 +36,7 @@ fn station() -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
     let (code, out, err) = run_in(dir.path(), &["init", "."]);
     assert_eq!(code, 0, "{out}{err}");
+    common::calibrated(&dir.path().join("data"));
     dir
 }
 
@@ -541,6 +542,7 @@ fn a_folder_that_holds_a_session_is_not_overwritten() {
         .count();
     assert_eq!(n, 2);
     // With --data elsewhere, under that folder's sessions/.
+    common::calibrated(&dir.join("mine"));
     let (code, out, err) = run_in(
         dir,
         &[

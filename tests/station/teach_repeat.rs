@@ -13,6 +13,9 @@ const TEACH: &str = concat!(
 );
 
 fn run(data: &Path, script: &str, args: &[&str]) -> (i32, String, String) {
+    if !data.join("sag.json").is_file() {
+        common::calibrated(data);
+    }
     let mut cmd = common::bin::armlab();
     cmd.args(["run", script, "--headless", "--speed", "max", "--data"])
         .arg(data);
@@ -100,6 +103,7 @@ fn waypoint_file_survives_a_crash_mid_save() {
     )
     .unwrap();
     let path = data.join("wp.json");
+    common::calibrated(&data);
     let mut checked = 0;
     for round in 0..6 {
         let mut child = common::bin::armlab()

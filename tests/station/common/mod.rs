@@ -309,6 +309,14 @@ pub fn fitted_sag() -> &'static Path {
     })
 }
 
+/// Makes `data` (a station's data folder, created if missing) one of a station whose working
+/// volume was calibrated: the shared [`fitted_sag`] in it. Else `armlab run` on the simulated
+/// camera calibrates it first, as a new station's first run does (13 s of its own).
+pub fn calibrated(data: &Path) {
+    std::fs::create_dir_all(data).unwrap();
+    std::fs::copy(fitted_sag(), data.join("sag.json")).unwrap();
+}
+
 /// A `sag.json` fitted once per test binary for another robot (`--robot`), by the stock
 /// volume calibration through the binary.
 pub fn fitted_sag_for(robot: &'static str) -> &'static Path {
