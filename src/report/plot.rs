@@ -631,6 +631,8 @@ pub struct LinePanel {
     pub marks: Vec<(f64, String)>,
     /// Points marked with a dot (waypoints reached).
     pub dots: Vec<(f64, f64)>,
+    /// Points marked with a ring and a word beside it (a path's start, end, grasps).
+    pub labelled: Vec<(f64, f64, String)>,
     /// Horizontal lines (a speed limit).
     pub levels: Vec<f64>,
     /// One unit on x is one on y (a path in mm).
@@ -672,6 +674,7 @@ pub fn line_panels(path: &Path, title: &str, panels: &[LinePanel]) -> Result<(),
                 .iter()
                 .flat_map(|s| s.1.iter().copied())
                 .chain(p.dots.iter().copied())
+                .chain(p.labelled.iter().map(|(x, y, _)| (*x, *y)))
                 .filter(|(x, y)| x.is_finite() && y.is_finite())
                 .collect();
             let xs: Vec<f64> = pts.iter().map(|q| q.0).collect();
@@ -764,6 +767,16 @@ pub fn line_panels(path: &Path, title: &str, panels: &[LinePanel]) -> Result<(),
                             .iter()
                             .map(|(x, y)| Circle::new((*x, *y), 3, BLACK.filled())),
                     )
+                    .map_err(err(path))?;
+            }
+            if !p.labelled.is_empty() {
+                let ring = RGBColor(200, 40, 40);
+                chart
+                    .draw_series(p.labelled.iter().map(|(x, y, what)| {
+                        EmptyElement::at((*x, *y))
+                            + Circle::new((0, 0), 5, ring.stroke_width(2))
+                            + Text::new(what.clone(), (7, -14), ("sans-serif", 14).into_font())
+                    }))
                     .map_err(err(path))?;
             }
             if p.series.iter().filter(|s| !s.0.is_empty()).count() > 1 {

@@ -95,6 +95,18 @@ struct Series {
     tool: Table,
     speeds: Table,
     vendor: Option<Table>,
+    /// Where the tool was when the gripper closed ("grasp") or opened ("release"): (x, y, z)
+    /// mm and the label.
+    grips: Vec<([f64; 3], &'static str)>,
+}
+
+/// "grasp" where the gripper's state becomes closed, "release" where it stops being closed.
+fn grip_change(before: Option<&str>, now: &str) -> Option<&'static str> {
+    match (before?, now) {
+        (b, "closed") if b != "closed" => Some("grasp"),
+        ("closed", n) if n != "closed" => Some("release"),
+        _ => None,
+    }
 }
 
 fn series(session: &Session, model: &RobotModel) -> Series {
@@ -147,12 +159,17 @@ fn series(session: &Session, model: &RobotModel) -> Series {
         .to_vec(),
         rows: Vec::new(),
     };
+    let mut grips = Vec::new();
     for (i, s) in states.iter().enumerate() {
         joints
             .rows
             .push(std::iter::once(s.t).chain(s.q.iter().copied()).collect());
         if let Ok(f) = model.fk(FkMethod::Pox, &s.q, EndPoint::Tool) {
             let p = f.pose().to_array();
+            let before = i.checked_sub(1).map(|k| states[k].gripper.as_str());
+            if let Some(what) = grip_change(before, &s.gripper) {
+                grips.push(([p[0], p[1], p[2]], what));
+            }
             tool.rows
                 .push(std::iter::once(s.t).chain(p.iter().copied()).collect());
         }
@@ -186,10 +203,10 @@ fn series(session: &Session, model: &RobotModel) -> Series {
         tool,
         speeds,
         vendor: (!vendor.rows.is_empty()).then_some(vendor),
+        grips,
     }
 }
 
-/// Writes the figures (PNG) of `session` into `out` and, with `csv`, their series; returns the
 /// The least y span of a joint's angle or speed plot (rad, rad/s): about 6°, so a joint held
 /// still draws flat.
 const MIN_JOINT_SPAN_RAD: f64 = 0.1;
@@ -197,6 +214,7 @@ const MIN_JOINT_SPAN_RAD: f64 = 0.1;
 /// The least span of a tool path's axes (mm).
 const MIN_PATH_SPAN_MM: f64 = 20.0;
 
+/// Writes the figures (PNG) of `session` into `out` and, with `csv`, their series; returns the
 /// files written.
 pub fn write(session: &Session, out: &Path, csv: bool) -> Result<Vec<PathBuf>, SessionError> {
     if session.states.is_empty() {
@@ -248,7 +266,7 @@ pub fn write(session: &Session, out: &Path, csv: bool) -> Result<Vec<PathBuf>, S
     line_panels(
         &path,
         &format!("{name}: tool path (our FK of the recorded joints)"),
-        &tool_path_panels(&sr.tool),
+        &tool_path_panels(&sr.tool, &sr.grips),
     )?;
     written.push(path);
 
@@ -309,16 +327,36 @@ fn write_vendor(out: &Path, name: &str, v: &Table) -> Result<PathBuf, SessionErr
     Ok(path)
 }
 
-/// The tool's path seen from above (x, y) and from the side (x, z), axes to scale.
-fn tool_path_panels(tool: &Table) -> [LinePanel; 2] {
+/// The tool's path seen from above (x, y) and from the side (x, z), axes to scale, its start
+/// and end and each grasp and release marked.
+fn tool_path_panels(tool: &Table, grips: &[([f64; 3], &'static str)]) -> [LinePanel; 2] {
     let xyz = |a: usize, b: usize| -> Vec<(f64, f64)> {
         thin(&tool.rows).iter().map(|r| (r[a], r[b])).collect()
+    };
+    let labelled = |a: usize, b: usize| -> Vec<(f64, f64, String)> {
+        let mut out = Vec::new();
+        if let (Some(first), Some(last)) = (tool.rows.first(), tool.rows.last()) {
+            // Back where it began (home, say): one mark, not two words on top of each other.
+            if (first[a] - last[a]).hypot(first[b] - last[b]) < 5.0 {
+                out.push((first[a], first[b], "start, end".to_string()));
+            } else {
+                out.push((first[a], first[b], "start".to_string()));
+                out.push((last[a], last[b], "end".to_string()));
+            }
+        }
+        out.extend(
+            grips
+                .iter()
+                .map(|(p, what)| (p[a - 1], p[b - 1], what.to_string())),
+        );
+        out
     };
     [
         LinePanel {
             x_label: "x (mm)".into(),
             y_label: "y (mm)".into(),
             series: vec![(String::new(), xyz(1, 2))],
+            labelled: labelled(1, 2),
             equal_axes: true,
             min_span: MIN_PATH_SPAN_MM,
             ..LinePanel::default()
@@ -327,6 +365,7 @@ fn tool_path_panels(tool: &Table) -> [LinePanel; 2] {
             x_label: "x (mm)".into(),
             y_label: "z (mm)".into(),
             series: vec![(String::new(), xyz(1, 3))],
+            labelled: labelled(1, 3),
             equal_axes: true,
             min_span: MIN_PATH_SPAN_MM,
             ..LinePanel::default()
@@ -357,6 +396,39 @@ fn write_csv(out: &Path, sr: &Series) -> Result<Vec<PathBuf>, SessionError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_tool_path_marks_its_ends_and_each_grasp_and_release() {
+        assert_eq!(grip_change(Some("open"), "closed"), Some("grasp"));
+        assert_eq!(grip_change(Some("closed"), "open"), Some("release"));
+        assert_eq!(grip_change(Some("closed"), "closed"), None);
+        assert_eq!(grip_change(None, "closed"), None);
+        let row = |t: f64, x: f64, z: f64| vec![t, x, 0.0, z, 0.0, 0.0, 0.0];
+        let tool = Table {
+            header: Vec::new(),
+            rows: vec![
+                row(0.0, 200.0, 120.0),
+                row(1.0, 250.0, 20.0),
+                row(2.0, 300.0, 120.0),
+            ],
+        };
+        let grips = [([250.0, 0.0, 20.0], "grasp")];
+        let [top, side] = tool_path_panels(&tool, &grips);
+        let words =
+            |p: &LinePanel| -> Vec<String> { p.labelled.iter().map(|l| l.2.clone()).collect() };
+        assert_eq!(words(&top), ["start", "end", "grasp"]);
+        assert_eq!((side.labelled[2].0, side.labelled[2].1), (250.0, 20.0));
+        // Back where it began: one mark.
+        let round = Table {
+            header: Vec::new(),
+            rows: vec![
+                row(0.0, 200.0, 120.0),
+                row(1.0, 250.0, 20.0),
+                row(2.0, 201.0, 121.0),
+            ],
+        };
+        assert_eq!(words(&tool_path_panels(&round, &[])[0]), ["start, end"]);
+    }
 
     fn st(t: f64, q: f64, moving: bool) -> StateRec {
         StateRec {
