@@ -333,7 +333,9 @@ pub fn fitted_sag_for(robot: &'static str) -> &'static Path {
 
 /// The sag model of `robot` fitted as a new station gets it: `armlab run` of a task on the
 /// simulated arm that sags, with no sag.json in its data folder, runs the stock volume
-/// calibration first, then the task (in a folder kept for the test binary's life).
+/// calibration first, then the task (in a folder kept for the test binary's life). On the
+/// dashboard at 80×24 where tmux is installed (the calibration's progress in view), else
+/// headless.
 fn fit_sag(robot: &str) -> PathBuf {
     let dir = tempfile::tempdir().unwrap();
     let task = dir.path().join("task.lua");
@@ -342,22 +344,43 @@ fn fit_sag(robot: &str) -> PathBuf {
         "assert(kin.sag(), 'no sag model')\nlog.info('aimed with the fitted sag model')\n",
     )
     .unwrap();
-    let out = bin::armlab()
-        .arg("run")
-        .arg(&task)
-        .args(["--robot", robot, "--headless", "--speed", "max", "--data"])
-        .arg(dir.path())
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output();
-    let text = out.text();
-    assert!(
-        out.code() == 0 && dir.path().join("sag.json").is_file(),
-        "the volume calibration failed: {text}"
-    );
-    assert!(
-        text.contains("calibrating the working volume first") && text.contains("aimed with"),
-        "the run calibrated first, then ran the task aimed: {text}"
-    );
+    if Tmux::available() {
+        let cmd = format!(
+            "cd {} && {} run {} --robot {robot} --speed max --data {}; echo EXITED $?",
+            env!("CARGO_MANIFEST_DIR"),
+            bin::BIN,
+            task.display(),
+            dir.path().display()
+        );
+        let term = Tmux::start(dir.path(), "fit-sag", &cmd, 80, 24);
+        let screen = term.wait_for("moves,", 60);
+        assert!(
+            screen.contains("calibrate_volume.lua running") && screen.contains("s left"),
+            "the calibration on the dashboard with its progress:\n{screen}"
+        );
+        term.wait_for("aimed with the fitted sag model", 180);
+        term.send("q");
+        let screen = term.wait_for("EXITED", 20);
+        assert!(screen.contains("EXITED 0"), "{screen}");
+        assert!(dir.path().join("sag.json").is_file(), "{screen}");
+    } else {
+        let out = bin::armlab()
+            .arg("run")
+            .arg(&task)
+            .args(["--robot", robot, "--headless", "--speed", "max", "--data"])
+            .arg(dir.path())
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .output();
+        let text = out.text();
+        assert!(
+            out.code() == 0 && dir.path().join("sag.json").is_file(),
+            "the volume calibration failed: {text}"
+        );
+        assert!(
+            text.contains("calibrating the working volume first") && text.contains("aimed with"),
+            "the run calibrated first, then ran the task aimed: {text}"
+        );
+    }
     // Kept: the folder lives as long as the test binary.
     dir.keep().join("sag.json")
 }
