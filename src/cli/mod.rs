@@ -66,6 +66,8 @@ pub enum Command {
     Replay(session::ReplayArgs),
     /// Figures (PNG) of a recorded session: joints, tool path, speeds, vendor FK; `--csv`.
     Plot(session::PlotArgs),
+    /// A recorded session as MCAP (`--mcap FILE`), for the Foxglove app or any MCAP reader.
+    Export(session::ExportArgs),
     /// Map where top-down grasps are reachable over the board (numbers and a PNG).
     Reach(reach::ReachArgs),
     /// Run the acceptance checks of a checkpoint (cp1, cp2, cp3, all) and write a report.
@@ -169,6 +171,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::Record(a) => record::run(a),
         Command::Replay(a) => session::replay(a),
         Command::Plot(a) => session::plot(a),
+        Command::Export(a) => session::export(a),
         Command::EvalBlocks(a) => eval::run(a),
         Command::Reach(a) => reach::run(a),
         Command::Check(a) => check::run(a),

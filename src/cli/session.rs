@@ -235,3 +235,31 @@ pub fn plot(a: PlotArgs) -> anyhow::Result<i32> {
     }
     Ok(0)
 }
+
+/// `armlab export`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// The session folder (from `--record`).
+    pub session: PathBuf,
+    /// The MCAP file to write (for the Foxglove app, or any MCAP reader).
+    #[arg(long, value_name = "FILE")]
+    pub mcap: PathBuf,
+}
+
+/// Writes a session as MCAP.
+pub fn export(a: ExportArgs) -> anyhow::Result<i32> {
+    let session = Session::open(&a.session).map_err(anyhow::Error::msg)?;
+    for n in &session.notes {
+        eprintln!("armlab: {}: {n}", a.session.display());
+    }
+    let n = crate::session::mcap::export(&session, &a.mcap).map_err(anyhow::Error::msg)?;
+    println!(
+        "wrote {}: /joints {}, /tf {}, /log {}, /events {} messages",
+        a.mcap.display(),
+        n.joints,
+        n.transforms,
+        n.log,
+        n.events
+    );
+    Ok(0)
+}

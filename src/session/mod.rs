@@ -26,6 +26,7 @@
 //! frames are written to a temporary name and renamed; a session cut by `kill -9` reads up to
 //! its last second, a torn last line is skipped with a note.
 
+pub mod mcap;
 pub mod plot;
 pub mod reader;
 
@@ -286,9 +287,42 @@ pub fn utc_text(secs: i64) -> String {
     )
 }
 
+/// The seconds since 1970 of a UTC ISO 8601 time as [`utc_text`] writes it
+/// (`2026-12-20T13:04:05Z`); `None` for any other text.
+pub fn utc_seconds(text: &str) -> Option<i64> {
+    let b = text.as_bytes();
+    if b.len() != 20 || b[4] != b'-' || b[7] != b'-' || b[10] != b'T' || b[19] != b'Z' {
+        return None;
+    }
+    let num = |r: std::ops::Range<usize>| text.get(r)?.parse::<i64>().ok();
+    let (y, m, d) = (num(0..4)?, num(5..7)?, num(8..10)?);
+    let (hh, mm, ss) = (num(11..13)?, num(14..16)?, num(17..19)?);
+    if !(1..=12).contains(&m) || !(1..=31).contains(&d) || hh > 23 || mm > 59 || ss > 60 {
+        return None;
+    }
+    // Howard Hinnant's days from a civil date, the inverse of utc_text's.
+    let y = if m <= 2 { y - 1 } else { y };
+    let era = y.div_euclid(400);
+    let yoe = y - era * 400;
+    let mp = (m + 9) % 12;
+    let doy = (153 * mp + 2) / 5 + d - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    let days = era * 146_097 + doe - 719_468;
+    Some(days * 86_400 + hh * 3600 + mm * 60 + ss)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn utc_text_reads_back() {
+        for secs in [0, 951_782_400, 1_797_777_845, 4_102_444_799] {
+            assert_eq!(utc_seconds(&utc_text(secs)), Some(secs));
+        }
+        assert_eq!(utc_seconds("2026-13-01T00:00:00Z"), None);
+        assert_eq!(utc_seconds("yesterday"), None);
+    }
 
     #[test]
     fn utc_dates() {

@@ -40,6 +40,73 @@ fn station() -> tempfile::TempDir {
     dir
 }
 
+/// `armlab export session --mcap` in `dir`, read back with the `mcap` crate: the channels and
+/// their schemas, a message per recorded state, time order, and the tool frame of every state
+/// equal to our FK of its joints (to 1e-6 mm).
+fn mcap_reads_back(dir: &Path, session: &Session) {
+    use foxglove::Decode as _;
+    let (code, out, err) = run_in(dir, &["export", "session", "--mcap", "run.mcap"]);
+    assert_eq!(code, 0, "{out}{err}");
+    let bytes = std::fs::read(dir.join("run.mcap")).unwrap();
+    let model = session.robot().unwrap();
+    let mut counts = std::collections::BTreeMap::<String, usize>::new();
+    let mut last = std::collections::BTreeMap::<String, u64>::new();
+    let mut tools = 0;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let topic = m.channel.topic.clone();
+        let schema = m
+            .channel
+            .schema
+            .as_ref()
+            .map(|s| s.name.clone())
+            .unwrap_or_default();
+        let want = match topic.as_str() {
+            "/joints" => "foxglove.JointStates",
+            "/tf" => "foxglove.FrameTransforms",
+            "/log" | "/events" => "foxglove.Log",
+            other => panic!("an unexpected channel {other}"),
+        };
+        assert_eq!(schema, want, "{topic}");
+        assert!(
+            m.log_time >= *last.get(&topic).unwrap_or(&0),
+            "{topic} in time order"
+        );
+        last.insert(topic.clone(), m.log_time);
+        if topic == "/tf" {
+            let i = counts.get("/tf").copied().unwrap_or(0);
+            let tf = foxglove::messages::FrameTransforms::decode(&m.data[..]).unwrap();
+            let tool = tf
+                .transforms
+                .iter()
+                .find(|t| t.child_frame_id == "tool")
+                .unwrap();
+            let p = tool.translation.as_ref().unwrap();
+            let f = model
+                .fk(
+                    armlab::kin::FkMethod::Pox,
+                    &session.states[i].q,
+                    armlab::kin::EndPoint::Tool,
+                )
+                .unwrap();
+            let d = ((p.x * 1000.0 - f.p.x).powi(2)
+                + (p.y * 1000.0 - f.p.y).powi(2)
+                + (p.z * 1000.0 - f.p.z).powi(2))
+            .sqrt();
+            assert!(d < 1e-6, "state {i}: the tool frame is {d} mm from FK");
+            tools += 1;
+        }
+        *counts.entry(topic).or_default() += 1;
+    }
+    assert_eq!(counts["/joints"], session.states.len(), "{counts:?}");
+    assert_eq!(tools, session.states.len());
+    assert_eq!(counts["/log"], session.log.len(), "{counts:?}");
+    assert!(
+        out.contains(&format!("/joints {}", session.states.len())),
+        "{out}"
+    );
+}
+
 /// Teaches three waypoints (tests/fixtures/hand.json stands in for the hand) into `demo`.
 fn teach(dir: &Path) {
     std::fs::write(
@@ -241,6 +308,8 @@ fn a_recorded_teach_and_repeat_replays_to_the_same_joint_trace_and_plots() {
     assert_eq!(marks.iter().filter(|m| m.1.starts_with("cycle")).count(), 5);
     // Three waypoints a cycle; the first cycle starts on its first (no move to arrive from).
     assert_eq!(armlab::session::plot::arrivals(&session.states).len(), 14);
+    // The same session as MCAP, read back with the format's own reader.
+    mcap_reads_back(dir, &session);
 
     // Replay prints the log with its times and never moves an arm.
     let (code, out, err) = run_in(dir, &["replay", "session", "--headless"]);
