@@ -254,12 +254,13 @@ pub fn export(a: ExportArgs) -> anyhow::Result<i32> {
     }
     let n = crate::session::mcap::export(&session, &a.mcap).map_err(anyhow::Error::msg)?;
     println!(
-        "wrote {}: /joints {}, /tf {}, /log {}, /events {} messages",
+        "wrote {}: /joints {}, /tf {}, /log {}, /events {}, /camera/color {} messages",
         a.mcap.display(),
         n.joints,
         n.transforms,
         n.log,
-        n.events
+        n.events,
+        n.images
     );
     Ok(0)
 }

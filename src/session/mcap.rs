@@ -6,7 +6,9 @@
 //!   of those joints, and `world → vendor_flange` where the controller reported its own FK;
 //!   translations in metres, as Foxglove's 3-D panel reads them;
 //! - `/log` (`foxglove.Log`): the log, with its level and where each line came from;
-//! - `/events` (`foxglove.Log`): reloads, e-stops, errors, faults and the rest of the events.
+//! - `/events` (`foxglove.Log`): reloads, e-stops, errors, faults and the rest of the events;
+//! - `/camera/color` (`foxglove.CompressedImage`, PNG as recorded): the colour frames the
+//!   session kept (the depth frames are not exported yet).
 //!
 //! The file is written beside its name and renamed into place when whole.
 
@@ -15,8 +17,8 @@ use super::reader::Session;
 use crate::kin::{EndPoint, FkMethod, Frame, Pose};
 use crate::runtime::log_book::Level;
 use foxglove::messages::{
-    FrameTransform, FrameTransforms, JointState, JointStates, Log, Quaternion, Timestamp, Vector3,
-    log::Level as FoxLevel,
+    CompressedImage, FrameTransform, FrameTransforms, JointState, JointStates, Log, Quaternion,
+    Timestamp, Vector3, log::Level as FoxLevel,
 };
 use std::path::Path;
 
@@ -31,6 +33,8 @@ pub struct Exported {
     pub log: usize,
     /// `/events` messages.
     pub events: usize,
+    /// `/camera/color` messages.
+    pub images: usize,
 }
 
 /// The session's clock: its start (s since 1970, from the manifest) plus station time.
@@ -63,6 +67,9 @@ pub fn export(session: &Session, out: &Path) -> Result<Exported, SessionError> {
     let tf = ctx.channel_builder("/tf").build::<FrameTransforms>();
     let log = ctx.channel_builder("/log").build::<Log>();
     let events = ctx.channel_builder("/events").build::<Log>();
+    let color = ctx
+        .channel_builder("/camera/color")
+        .build::<CompressedImage>();
     let mut n = Exported::default();
     let names: Vec<&str> = session
         .manifest
@@ -135,6 +142,22 @@ pub fn export(session: &Session, out: &Path) -> Result<Exported, SessionError> {
         };
         events.log_with_time(&msg, stamp);
         n.events += 1;
+    }
+    for f in &session.frames {
+        // The file the (hostile) index names must be a regular file inside the session.
+        let path = crate::fsutil::inside(&session.dir, Path::new(&f.rgb))
+            .map_err(|e| SessionError::Format(format!("frames.jsonl: {e}")))?;
+        crate::fsutil::regular(&path).map_err(|e| SessionError::Format(e.to_string()))?;
+        let png = std::fs::read(&path).map_err(|e| SessionError::file(&path, e))?;
+        let stamp = clock.stamp(f.t);
+        let msg = CompressedImage {
+            timestamp: Some(stamp),
+            frame_id: "camera".into(),
+            data: png.into(),
+            format: "png".into(),
+        };
+        color.log_with_time(&msg, stamp);
+        n.images += 1;
     }
     writer.close().map_err(|e| SessionError::file(&part, e))?;
     std::fs::rename(&part, out).map_err(|e| SessionError::file(out, e))?;

@@ -721,6 +721,27 @@ fn recorded_frames_show_on_replay_and_play_as_a_camera() {
     );
     assert!(session.frames.windows(2).all(|w| w[1].t > w[0].t));
     assert_eq!(session.manifest.end.as_ref().unwrap().frames, n);
+    // As MCAP: every recorded colour frame, a PNG that decodes to the recorded picture.
+    let (code, out, err) = run_in(dir, &["export", "cal", "--mcap", "cal.mcap"]);
+    assert!(
+        code == 0 && out.contains(&format!("/camera/color {n} messages")),
+        "{out}{err}"
+    );
+    let bytes = std::fs::read(dir.join("cal.mcap")).unwrap();
+    let images: Vec<Vec<u8>> = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == "/camera/color")
+        .map(|m| {
+            use foxglove::Decode as _;
+            let img = foxglove::messages::CompressedImage::decode(&m.data[..]).unwrap();
+            assert_eq!(img.format, "png");
+            img.data.to_vec()
+        })
+        .collect();
+    assert_eq!(images.len(), n);
+    let first = std::fs::read(dir.join("cal").join(&session.frames[0].rgb)).unwrap();
+    assert!(images[0] == first, "the first frame's PNG, as recorded");
     let mut timeline = Timeline::new(session.clone());
     let shown = timeline.snapshot_at(session.frames[1].t + 0.01);
     assert!(shown.preview.is_some(), "no preview at a recorded frame");
