@@ -5,6 +5,8 @@
 //! - `/tf` (`foxglove.FrameTransforms`): `world → flange` and `world → tool` by our FK (PoX)
 //!   of those joints, and `world → vendor_flange` where the controller reported its own FK;
 //!   translations in metres, as Foxglove's 3-D panel reads them;
+//! - `/scene` (`foxglove.SceneUpdate`): the arm's links and its gripper drawn at those joints
+//!   (`arm_scene`), for the 3-D panel, at most 30 times a second;
 //! - `/log` (`foxglove.Log`): the log, with its level and where each line came from;
 //! - `/events` (`foxglove.Log`): reloads, e-stops, errors, faults and the rest of the events;
 //! - `/camera/color` (`foxglove.CompressedImage`, PNG as recorded): the colour frames the
@@ -18,9 +20,12 @@ use crate::kin::{EndPoint, FkMethod, Frame, Pose};
 use crate::runtime::log_book::Level;
 use foxglove::messages::{
     CompressedImage, FrameTransform, FrameTransforms, JointState, JointStates, Log, Quaternion,
-    Timestamp, Vector3, log::Level as FoxLevel,
+    SceneUpdate, Timestamp, Vector3, log::Level as FoxLevel,
 };
 use std::path::Path;
+
+/// The most arm pictures (`/scene`) a second of the session.
+const SCENE_HZ: f64 = 30.0;
 
 /// What an export wrote: messages per channel.
 #[derive(Debug, Default, PartialEq)]
@@ -29,6 +34,8 @@ pub struct Exported {
     pub joints: usize,
     /// `/tf` messages.
     pub transforms: usize,
+    /// `/scene` messages.
+    pub scenes: usize,
     /// `/log` messages.
     pub log: usize,
     /// `/events` messages.
@@ -51,6 +58,16 @@ impl Clock {
     }
 }
 
+/// The export's channels, on one context.
+struct Channels {
+    joints: foxglove::Channel<JointStates>,
+    tf: foxglove::Channel<FrameTransforms>,
+    scene: foxglove::Channel<SceneUpdate>,
+    log: foxglove::Channel<Log>,
+    events: foxglove::Channel<Log>,
+    color: foxglove::Channel<CompressedImage>,
+}
+
 /// Writes `session` to `out` as MCAP (see the module's channels).
 pub fn export(session: &Session, out: &Path) -> Result<Exported, SessionError> {
     let model = session.robot()?;
@@ -63,20 +80,38 @@ pub fn export(session: &Session, out: &Path) -> Result<Exported, SessionError> {
         .context(&ctx)
         .create_new_buffered_file(&part)
         .map_err(|e| SessionError::file(&part, e))?;
-    let joints = ctx.channel_builder("/joints").build::<JointStates>();
-    let tf = ctx.channel_builder("/tf").build::<FrameTransforms>();
-    let log = ctx.channel_builder("/log").build::<Log>();
-    let events = ctx.channel_builder("/events").build::<Log>();
-    let color = ctx
-        .channel_builder("/camera/color")
-        .build::<CompressedImage>();
+    let ch = Channels {
+        joints: ctx.channel_builder("/joints").build(),
+        tf: ctx.channel_builder("/tf").build(),
+        scene: ctx.channel_builder("/scene").build(),
+        log: ctx.channel_builder("/log").build(),
+        events: ctx.channel_builder("/events").build(),
+        color: ctx.channel_builder("/camera/color").build(),
+    };
     let mut n = Exported::default();
+    arm(&ch, session, &model, &clock, &mut n);
+    log_and_events(&ch, session, &clock, &mut n);
+    frames(&ch, session, &clock, &mut n)?;
+    writer.close().map_err(|e| SessionError::file(&part, e))?;
+    std::fs::rename(&part, out).map_err(|e| SessionError::file(out, e))?;
+    Ok(n)
+}
+
+/// `/joints`, `/tf` and `/scene` of every recorded state.
+fn arm(
+    ch: &Channels,
+    session: &Session,
+    model: &crate::kin::RobotModel,
+    clock: &Clock,
+    n: &mut Exported,
+) {
     let names: Vec<&str> = session
         .manifest
         .joints
         .iter()
         .map(|j| j.name.as_str())
         .collect();
+    let mut drawn: Option<(f64, String)> = None;
     for s in &session.states {
         let stamp = clock.stamp(s.t);
         let msg = JointStates {
@@ -94,7 +129,7 @@ pub fn export(session: &Session, out: &Path) -> Result<Exported, SessionError> {
                 })
                 .collect(),
         };
-        joints.log_with_time(&msg, stamp);
+        ch.joints.log_with_time(&msg, stamp);
         n.joints += 1;
         let mut transforms = Vec::new();
         for (child, end) in [("flange", EndPoint::Flange), ("tool", EndPoint::Tool)] {
@@ -109,9 +144,31 @@ pub fn export(session: &Session, out: &Path) -> Result<Exported, SessionError> {
                 &Pose::from_array(v).to_frame(),
             ));
         }
-        tf.log_with_time(&FrameTransforms { transforms }, stamp);
+        ch.tf.log_with_time(&FrameTransforms { transforms }, stamp);
         n.transforms += 1;
+        // The drawn arm at most SCENE_HZ times a second (and when the gripper changes, and
+        // at the end): a picture a tick would make the file ten times larger.
+        let last = std::ptr::eq(s, session.states.last().unwrap_or(s));
+        let due = drawn.as_ref().is_none_or(|(t, g): &(f64, String)| {
+            s.t - t >= 1.0 / SCENE_HZ || *g != s.gripper || last
+        });
+        if !due {
+            continue;
+        }
+        drawn = Some((s.t, s.gripper.clone()));
+        if let Some(arm) = super::arm_scene::arm_entity(model, &s.q, &s.gripper, stamp) {
+            let update = SceneUpdate {
+                deletions: Vec::new(),
+                entities: vec![arm],
+            };
+            ch.scene.log_with_time(&update, stamp);
+            n.scenes += 1;
+        }
     }
+}
+
+/// `/log` and `/events`.
+fn log_and_events(ch: &Channels, session: &Session, clock: &Clock, n: &mut Exported) {
     for l in &session.log {
         let stamp = clock.stamp(l.t);
         let (file, line) = source_of(&l.source);
@@ -127,7 +184,7 @@ pub fn export(session: &Session, out: &Path) -> Result<Exported, SessionError> {
             file,
             line,
         };
-        log.log_with_time(&msg, stamp);
+        ch.log.log_with_time(&msg, stamp);
         n.log += 1;
     }
     for e in &session.events {
@@ -140,9 +197,18 @@ pub fn export(session: &Session, out: &Path) -> Result<Exported, SessionError> {
             name: e.kind.clone(),
             ..Log::default()
         };
-        events.log_with_time(&msg, stamp);
+        ch.events.log_with_time(&msg, stamp);
         n.events += 1;
     }
+}
+
+/// `/camera/color`: the recorded colour frames.
+fn frames(
+    ch: &Channels,
+    session: &Session,
+    clock: &Clock,
+    n: &mut Exported,
+) -> Result<(), SessionError> {
     for f in &session.frames {
         // The file the (hostile) index names must be a regular file inside the session.
         let path = crate::fsutil::inside(&session.dir, Path::new(&f.rgb))
@@ -156,12 +222,10 @@ pub fn export(session: &Session, out: &Path) -> Result<Exported, SessionError> {
             data: png.into(),
             format: "png".into(),
         };
-        color.log_with_time(&msg, stamp);
+        ch.color.log_with_time(&msg, stamp);
         n.images += 1;
     }
-    writer.close().map_err(|e| SessionError::file(&part, e))?;
-    std::fs::rename(&part, out).map_err(|e| SessionError::file(out, e))?;
-    Ok(n)
+    Ok(())
 }
 
 /// `parent world → child` for a frame in mm (the message in metres).

@@ -26,6 +26,7 @@
 //! frames are written to a temporary name and renamed; a session cut by `kill -9` reads up to
 //! its last second, a torn last line is skipped with a note.
 
+pub mod arm_scene;
 pub mod mcap;
 pub mod plot;
 pub mod reader;

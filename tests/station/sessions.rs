@@ -64,6 +64,7 @@ fn mcap_reads_back(dir: &Path, session: &Session) {
         let want = match topic.as_str() {
             "/joints" => "foxglove.JointStates",
             "/tf" => "foxglove.FrameTransforms",
+            "/scene" => "foxglove.SceneUpdate",
             "/log" | "/events" => "foxglove.Log",
             other => panic!("an unexpected channel {other}"),
         };
@@ -99,6 +100,12 @@ fn mcap_reads_back(dir: &Path, session: &Session) {
         *counts.entry(topic).or_default() += 1;
     }
     assert_eq!(counts["/joints"], session.states.len(), "{counts:?}");
+    // The arm drawn at most 30 times a second of the session, and at its end.
+    let span = session.states.last().unwrap().t - session.states[0].t;
+    assert!(
+        counts["/scene"] >= 2 && counts["/scene"] as f64 <= 30.0 * span + 40.0,
+        "{counts:?}"
+    );
     assert_eq!(tools, session.states.len());
     assert_eq!(counts["/log"], session.log.len(), "{counts:?}");
     assert!(

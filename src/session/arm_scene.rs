@@ -1,0 +1,151 @@
+//! The arm drawn for Foxglove's 3-D panel: the robot model's body (`[body]` links as capsules:
+//! a cylinder and two spheres each) and the gripper's fingers and palm, at given joints, as one
+//! `SceneEntity` in the `world` frame, sizes in metres. The fingers stand where the gripper's
+//! state puts them: open at its stroke, closed meeting in the middle (a block held between them
+//! is not known to a recording).
+
+use crate::kin::RobotModel;
+use crate::kin::body::{PaintedSolid, Solid, arm_solids};
+use foxglove::messages::{
+    Color, CubePrimitive, CylinderPrimitive, Pose, Quaternion, SceneEntity, SpherePrimitive,
+    Timestamp, Vector3,
+};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3 as V3};
+
+/// mm to the message's metres.
+fn metres(v: &V3<f64>) -> Vector3 {
+    Vector3 {
+        x: v.x / 1000.0,
+        y: v.y / 1000.0,
+        z: v.z / 1000.0,
+    }
+}
+
+fn quaternion(q: &UnitQuaternion<f64>) -> Quaternion {
+    Quaternion {
+        x: q.i,
+        y: q.j,
+        z: q.k,
+        w: q.w,
+    }
+}
+
+fn colour(rgb: [u8; 3]) -> Color {
+    Color {
+        r: f64::from(rgb[0]) / 255.0,
+        g: f64::from(rgb[1]) / 255.0,
+        b: f64::from(rgb[2]) / 255.0,
+        a: 1.0,
+    }
+}
+
+/// The arm of `model` at joints `q` with the gripper `gripper` ("open", "closed", …); `None`
+/// when the joints do not fit the model.
+pub fn arm_entity(
+    model: &RobotModel,
+    q: &[f64],
+    gripper: &str,
+    stamp: Timestamp,
+) -> Option<SceneEntity> {
+    let half_opening = match (model.gripper(), gripper) {
+        (Some(g), "open") => g.stroke_mm / 2.0,
+        _ => 0.0,
+    };
+    let solids = arm_solids(model, q, half_opening).ok()?;
+    let mut e = SceneEntity {
+        timestamp: Some(stamp),
+        frame_id: "world".into(),
+        id: "arm".into(),
+        ..SceneEntity::default()
+    };
+    for PaintedSolid { solid, colour: rgb } in solids {
+        add(&mut e, &solid, colour(rgb));
+    }
+    Some(e)
+}
+
+fn add(e: &mut SceneEntity, solid: &Solid, color: Color) {
+    match *solid {
+        Solid::Capsule { a, b, radius } => {
+            let axis = b - a;
+            let length = axis.norm();
+            // The cylinder's own axis is z.
+            let turn = UnitQuaternion::rotation_between(&V3::z(), &axis).unwrap_or_else(|| {
+                UnitQuaternion::from_axis_angle(&V3::x_axis(), std::f64::consts::PI)
+            });
+            e.cylinders.push(CylinderPrimitive {
+                pose: Some(Pose {
+                    position: Some(metres(&((a + b) / 2.0))),
+                    orientation: Some(quaternion(&turn)),
+                }),
+                size: Some(Vector3 {
+                    x: 2.0 * radius / 1000.0,
+                    y: 2.0 * radius / 1000.0,
+                    z: length / 1000.0,
+                }),
+                bottom_scale: 1.0,
+                top_scale: 1.0,
+                color: Some(color),
+            });
+            for end in [a, b] {
+                e.spheres.push(SpherePrimitive {
+                    pose: Some(Pose {
+                        position: Some(metres(&end)),
+                        orientation: Some(quaternion(&UnitQuaternion::identity())),
+                    }),
+                    size: Some(Vector3 {
+                        x: 2.0 * radius / 1000.0,
+                        y: 2.0 * radius / 1000.0,
+                        z: 2.0 * radius / 1000.0,
+                    }),
+                    color: Some(color),
+                });
+            }
+        }
+        Solid::Box { centre, axes, half } => {
+            let r: Matrix3<f64> = axes;
+            e.cubes.push(CubePrimitive {
+                pose: Some(Pose {
+                    position: Some(metres(&centre)),
+                    orientation: Some(quaternion(&UnitQuaternion::from_matrix(&r))),
+                }),
+                size: Some(metres(&(2.0 * half))),
+                color: Some(color),
+            });
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_lite6_is_drawn_link_by_link_with_its_gripper() {
+        let m = crate::kin::load::load_robot("lite6").unwrap();
+        let q = m.pose("home").unwrap();
+        let e = arm_entity(&m, &q, "open", Timestamp::new(1, 0)).unwrap();
+        let links = m.body().unwrap().links.len();
+        assert_eq!(e.cylinders.len(), links);
+        assert_eq!(e.spheres.len(), 2 * links);
+        // Two fingers and the palm.
+        assert_eq!(e.cubes.len(), 3);
+        // The fingers' centres lie the open stroke apart (plus a finger), in metres.
+        let at = |i: usize| {
+            let p = e.cubes[i].pose.as_ref().unwrap().position.as_ref().unwrap();
+            V3::new(p.x, p.y, p.z)
+        };
+        let g = m.gripper().unwrap();
+        let apart = (at(0) - at(1)).norm() * 1000.0;
+        assert!(
+            (apart - (g.stroke_mm + g.finger_thick_mm)).abs() < 1e-9,
+            "{apart}"
+        );
+        let closed = arm_entity(&m, &q, "closed", Timestamp::new(1, 0)).unwrap();
+        let p = |c: &CubePrimitive| c.pose.as_ref().unwrap().position.unwrap();
+        let (a, b) = (p(&closed.cubes[0]), p(&closed.cubes[1]));
+        let d = ((a.x - b.x).powi(2) + (a.y - b.y).powi(2) + (a.z - b.z).powi(2)).sqrt() * 1000.0;
+        assert!((d - g.finger_thick_mm).abs() < 1e-9, "{d}");
+        assert!(arm_entity(&m, &[0.0; 3], "open", Timestamp::new(1, 0)).is_none());
+    }
+}
