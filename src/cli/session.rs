@@ -254,11 +254,12 @@ pub fn export(a: ExportArgs) -> anyhow::Result<i32> {
     }
     let n = crate::session::mcap::export(&session, &a.mcap).map_err(anyhow::Error::msg)?;
     println!(
-        "wrote {}: /joints {}, /tf {}, /scene {}, /log {}, /events {}, /camera/color {} messages",
+        "wrote {}: /joints {}, /tf {}, /scene {}, /blocks {}, /log {}, /events {}, /camera/color {} messages",
         a.mcap.display(),
         n.joints,
         n.transforms,
         n.scenes,
+        n.blocks,
         n.log,
         n.events,
         n.images

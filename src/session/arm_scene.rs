@@ -1,4 +1,5 @@
-//! The arm drawn for Foxglove's 3-D panel: the robot model's body (`[body]` links as capsules:
+//! The station drawn for Foxglove's 3-D panel: the blocks vision detected, as cubes of their
+//! colour standing on their top face's centre; and the arm: the robot model's body (`[body]` links as capsules:
 //! a cylinder and two spheres each) and the gripper's fingers and palm, at given joints, as one
 //! `SceneEntity` in the `world` frame, sizes in metres. The fingers stand where the gripper's
 //! state puts them: open at its stroke, closed meeting in the middle (a block held between them
@@ -37,6 +38,42 @@ fn colour(rgb: [u8; 3]) -> Color {
         b: f64::from(rgb[2]) / 255.0,
         a: 1.0,
     }
+}
+
+/// The blocks vision detected (the dashboard's list), as one entity of cubes in `world`: each
+/// its side, centred half a side below its top, turned by its yaw, in its colour (grey for one
+/// vision could not name), a little see-through when it cannot be grabbed.
+pub fn blocks_entity(
+    blocks: &[crate::runtime::snapshot::BlockView],
+    stamp: Timestamp,
+) -> SceneEntity {
+    let mut e = SceneEntity {
+        timestamp: Some(stamp),
+        frame_id: "world".into(),
+        id: "seen_blocks".into(),
+        ..SceneEntity::default()
+    };
+    for b in blocks {
+        let rgb =
+            crate::config::pieces::Colour::parse(&b.colour).map_or([128, 128, 128], |c| c.rgb());
+        let mut c = colour(rgb);
+        if !b.grabbable {
+            c.a = 0.5;
+        }
+        let centre = V3::new(b.xyz[0], b.xyz[1], b.xyz[2] - b.side / 2.0);
+        e.cubes.push(CubePrimitive {
+            pose: Some(Pose {
+                position: Some(metres(&centre)),
+                orientation: Some(quaternion(&UnitQuaternion::from_axis_angle(
+                    &V3::z_axis(),
+                    b.yaw,
+                ))),
+            }),
+            size: Some(metres(&V3::new(b.side, b.side, b.side))),
+            color: Some(c),
+        });
+    }
+    e
 }
 
 /// The arm of `model` at joints `q` with the gripper `gripper` ("open", "closed", …); `None`
@@ -147,5 +184,24 @@ mod tests {
         let d = ((a.x - b.x).powi(2) + (a.y - b.y).powi(2) + (a.z - b.z).powi(2)).sqrt() * 1000.0;
         assert!((d - g.finger_thick_mm).abs() < 1e-9, "{d}");
         assert!(arm_entity(&m, &[0.0; 3], "open", Timestamp::new(1, 0)).is_none());
+    }
+
+    #[test]
+    fn a_seen_block_stands_on_its_top_face() {
+        let b = crate::runtime::snapshot::BlockView {
+            colour: "red".into(),
+            size: "large".into(),
+            xyz: [250.0, -100.0, 38.0],
+            yaw: 0.3,
+            side: 38.0,
+            grabbable: false,
+            why: Some("covered".into()),
+        };
+        let e = blocks_entity(&[b], Timestamp::new(1, 0));
+        let cube = &e.cubes[0];
+        let p = cube.pose.as_ref().unwrap().position.unwrap();
+        assert!((p.x - 0.25).abs() < 1e-12 && (p.z - 0.019).abs() < 1e-12);
+        let c = cube.color.unwrap();
+        assert!(c.r > 0.5 && c.a == 0.5);
     }
 }

@@ -7,6 +7,7 @@
 //!   translations in metres, as Foxglove's 3-D panel reads them;
 //! - `/scene` (`foxglove.SceneUpdate`): the arm's links and its gripper drawn at those joints
 //!   (`arm_scene`), for the 3-D panel, at most 30 times a second;
+//! - `/blocks` (`foxglove.SceneUpdate`): the blocks vision detected, each time the list changed;
 //! - `/log` (`foxglove.Log`): the log, with its level and where each line came from;
 //! - `/events` (`foxglove.Log`): reloads, e-stops, errors, faults and the rest of the events;
 //! - `/camera/color` (`foxglove.CompressedImage`, PNG as recorded): the colour frames the
@@ -36,6 +37,8 @@ pub struct Exported {
     pub transforms: usize,
     /// `/scene` messages.
     pub scenes: usize,
+    /// `/blocks` messages.
+    pub blocks: usize,
     /// `/log` messages.
     pub log: usize,
     /// `/events` messages.
@@ -63,6 +66,7 @@ struct Channels {
     joints: foxglove::Channel<JointStates>,
     tf: foxglove::Channel<FrameTransforms>,
     scene: foxglove::Channel<SceneUpdate>,
+    blocks: foxglove::Channel<SceneUpdate>,
     log: foxglove::Channel<Log>,
     events: foxglove::Channel<Log>,
     color: foxglove::Channel<CompressedImage>,
@@ -84,12 +88,14 @@ pub fn export(session: &Session, out: &Path) -> Result<Exported, SessionError> {
         joints: ctx.channel_builder("/joints").build(),
         tf: ctx.channel_builder("/tf").build(),
         scene: ctx.channel_builder("/scene").build(),
+        blocks: ctx.channel_builder("/blocks").build(),
         log: ctx.channel_builder("/log").build(),
         events: ctx.channel_builder("/events").build(),
         color: ctx.channel_builder("/camera/color").build(),
     };
     let mut n = Exported::default();
     arm(&ch, session, &model, &clock, &mut n);
+    seen_blocks(&ch, session, &clock, &mut n);
     log_and_events(&ch, session, &clock, &mut n);
     frames(&ch, session, &clock, &mut n)?;
     writer.close().map_err(|e| SessionError::file(&part, e))?;
@@ -164,6 +170,24 @@ fn arm(
             ch.scene.log_with_time(&update, stamp);
             n.scenes += 1;
         }
+    }
+}
+
+/// `/blocks`: the detected blocks each time the recorded list changed.
+fn seen_blocks(ch: &Channels, session: &Session, clock: &Clock, n: &mut Exported) {
+    let mut last: Option<&Vec<crate::runtime::snapshot::BlockView>> = None;
+    for st in &session.statuses {
+        if last.is_some_and(|l| *l == st.blocks) || (last.is_none() && st.blocks.is_empty()) {
+            continue;
+        }
+        last = Some(&st.blocks);
+        let stamp = clock.stamp(st.t);
+        let update = SceneUpdate {
+            deletions: Vec::new(),
+            entities: vec![super::arm_scene::blocks_entity(&st.blocks, stamp)],
+        };
+        ch.blocks.log_with_time(&update, stamp);
+        n.blocks += 1;
     }
 }
 

@@ -64,7 +64,7 @@ fn mcap_reads_back(dir: &Path, session: &Session) {
         let want = match topic.as_str() {
             "/joints" => "foxglove.JointStates",
             "/tf" => "foxglove.FrameTransforms",
-            "/scene" => "foxglove.SceneUpdate",
+            "/scene" | "/blocks" => "foxglove.SceneUpdate",
             "/log" | "/events" => "foxglove.Log",
             other => panic!("an unexpected channel {other}"),
         };
