@@ -291,25 +291,22 @@ pub fn utc_text(secs: i64) -> String {
 /// The seconds since 1970 of a UTC ISO 8601 time as [`utc_text`] writes it
 /// (`2026-12-20T13:04:05Z`); `None` for any other text.
 pub fn utc_seconds(text: &str) -> Option<i64> {
-    let b = text.as_bytes();
-    if b.len() != 20 || b[4] != b'-' || b[7] != b'-' || b[10] != b'T' || b[19] != b'Z' {
-        return None;
-    }
-    let num = |r: std::ops::Range<usize>| text.get(r)?.parse::<i64>().ok();
-    let (y, m, d) = (num(0..4)?, num(5..7)?, num(8..10)?);
-    let (hh, mm, ss) = (num(11..13)?, num(14..16)?, num(17..19)?);
-    if !(1..=12).contains(&m) || !(1..=31).contains(&d) || hh > 23 || mm > 59 || ss > 60 {
-        return None;
-    }
+    let (date, time) = text.strip_suffix('Z')?.split_once('T')?;
+    let num = |t: &str| t.parse::<i64>().ok();
+    let mut d = date.splitn(3, '-').map(num);
+    let (y, m, day) = (d.next()??, d.next()??, d.next()??);
+    let mut t = time.splitn(3, ':').map(num);
+    let (hh, mm, ss) = (t.next()??, t.next()??, t.next()??);
     // Howard Hinnant's days from a civil date, the inverse of utc_text's.
     let y = if m <= 2 { y - 1 } else { y };
     let era = y.div_euclid(400);
     let yoe = y - era * 400;
-    let mp = (m + 9) % 12;
-    let doy = (153 * mp + 2) / 5 + d - 1;
+    let mp = (m + 9).rem_euclid(12);
+    let doy = (153 * mp + 2) / 5 + day - 1;
     let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
-    let days = era * 146_097 + doe - 719_468;
-    Some(days * 86_400 + hh * 3600 + mm * 60 + ss)
+    let secs = (era * 146_097 + doe - 719_468) * 86_400 + hh * 3600 + mm * 60 + ss;
+    // Only a time utc_text writes back as the same text (no 13th month, no February 30th).
+    (utc_text(secs) == text).then_some(secs)
 }
 
 #[cfg(test)]
@@ -322,6 +319,7 @@ mod tests {
             assert_eq!(utc_seconds(&utc_text(secs)), Some(secs));
         }
         assert_eq!(utc_seconds("2026-13-01T00:00:00Z"), None);
+        assert_eq!(utc_seconds("2026-02-30T00:00:00Z"), None);
         assert_eq!(utc_seconds("yesterday"), None);
     }
 
