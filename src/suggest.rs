@@ -45,13 +45,20 @@ pub fn nearest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) ->
     near
 }
 
-/// ": did you mean arm.move_to?" for the nearest names (each after `prefix`), or "" when none.
-pub fn did_you_mean(prefix: &str, near: &[&str]) -> String {
+/// "did you mean arm.move_to?" for the nearest names (each after `prefix`), or `None` when
+/// there are none: a note of its own (the linter's).
+pub fn meant(prefix: &str, near: &[&str]) -> Option<String> {
     if near.is_empty() {
-        return String::new();
+        return None;
     }
     let names: Vec<String> = near.iter().map(|n| format!("{prefix}{n}")).collect();
-    format!(": did you mean {}?", names.join(" or "))
+    Some(format!("did you mean {}?", names.join(" or ")))
+}
+
+/// ": did you mean arm.move_to?" for the nearest names (each after `prefix`), or "" when none:
+/// the tail of a message ("arm.move_too does not exist: did you mean arm.move_to?").
+pub fn did_you_mean(prefix: &str, near: &[&str]) -> String {
+    meant(prefix, near).map_or_else(String::new, |m| format!(": {m}"))
 }
 
 #[cfg(test)]
@@ -79,5 +86,9 @@ mod tests {
             ": did you mean arm.move_to?"
         );
         assert_eq!(did_you_mean("arm.", &[]), "");
+        assert_eq!(
+            meant("", &["motion", "motor"]).as_deref(),
+            Some("did you mean motion or motor?")
+        );
     }
 }

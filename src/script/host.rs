@@ -453,13 +453,13 @@ pub(crate) fn sandbox(
         "__armlab_aborted",
         lua.create_function(move |_, ()| Ok(ctl.abort_reason()))?,
     )?;
-    // For the prelude's strict API tables: the names nearest a misspelt one, by the rule the
-    // linter uses (`crate::suggest`).
+    // For the prelude's strict API tables: ": did you mean arm.move_to?" (or "") for a
+    // misspelt `key` of the table `owner`, by the rule and in the words the linter uses.
     g.set(
-        "__armlab_nearest",
-        lua.create_function(|_, (key, names): (String, Vec<String>)| {
+        "__armlab_did_you_mean",
+        lua.create_function(|_, (owner, key, names): (String, String, Vec<String>)| {
             let near = crate::suggest::nearest(&key, names.iter().map(String::as_str));
-            Ok(near.into_iter().map(str::to_string).collect::<Vec<_>>())
+            Ok(crate::suggest::did_you_mean(&format!("{owner}."), &near))
         })?,
     )?;
     Ok(())

@@ -142,8 +142,7 @@ impl Linter {
         let members = self.members(owner);
         let near = suggest::nearest(field, members.iter().map(String::as_str));
         let prefix = owner.map(|o| format!("{o}.")).unwrap_or_default();
-        let hint = suggest::did_you_mean(&prefix, &near);
-        (!hint.is_empty()).then(|| format!("did you mean{}", &hint[": did you mean".len()..]))
+        suggest::meant(&prefix, &near)
     }
 
     /// What to use instead of a name the script state does not have (the sandbox removed it,
@@ -203,12 +202,8 @@ impl Linter {
                 dir.display(),
                 self.lib_dir.display()
             )];
-            let hint = suggest::did_you_mean("", &near);
-            if !hint.is_empty() {
-                notes.insert(
-                    0,
-                    format!("did you mean{}", &hint[": did you mean".len()..]),
-                );
+            if let Some(hint) = suggest::meant("", &near) {
+                notes.insert(0, hint);
             }
             out.push(Finding {
                 severity: Severity::Error,

@@ -149,8 +149,8 @@ end
 -- A name an API table does not have is a typo (arm.move_too), not a nil to call: it is an error
 -- at the student's line, with the nearest names the table has (chosen in Rust, as the linter
 -- chooses them).
-local nearest = __armlab_nearest
-__armlab_nearest = nil
+local did_you_mean = __armlab_did_you_mean
+__armlab_did_you_mean = nil
 local function strict(name, t)
   raw_setmetatable(t, {
     __index = function(_, key)
@@ -159,12 +159,7 @@ local function strict(name, t)
       for k in pairs(t) do
         if type(k) == "string" and k:sub(1, 1) ~= "_" then names[#names + 1] = k end
       end
-      local near = nearest(key, names)
-      local hint = ""
-      if #near > 0 then
-        for i, k in ipairs(near) do near[i] = name .. "." .. k end
-        hint = ": did you mean " .. table.concat(near, " or ") .. "?"
-      end
+      local hint = did_you_mean(name, key, names)
       error(string.format("%s.%s does not exist%s (the book's Lua API page lists every call)",
         name, key, hint), 2)
     end,

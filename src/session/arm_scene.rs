@@ -14,7 +14,7 @@ use foxglove::messages::{
 use nalgebra::{Matrix3, UnitQuaternion, Vector3 as V3};
 
 /// mm to the message's metres.
-fn metres(v: &V3<f64>) -> Vector3 {
+pub(super) fn metres(v: &V3<f64>) -> Vector3 {
     Vector3 {
         x: v.x / 1000.0,
         y: v.y / 1000.0,
@@ -22,7 +22,8 @@ fn metres(v: &V3<f64>) -> Vector3 {
     }
 }
 
-fn quaternion(q: &UnitQuaternion<f64>) -> Quaternion {
+/// A rotation as the message's quaternion.
+pub(super) fn quaternion(q: &UnitQuaternion<f64>) -> Quaternion {
     Quaternion {
         x: q.i,
         y: q.j,

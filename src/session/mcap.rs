@@ -20,8 +20,8 @@ use super::reader::Session;
 use crate::kin::{EndPoint, FkMethod, Frame, Pose};
 use crate::runtime::log_book::Level;
 use foxglove::messages::{
-    CompressedImage, FrameTransform, FrameTransforms, JointState, JointStates, Log, Quaternion,
-    SceneUpdate, Timestamp, Vector3, log::Level as FoxLevel,
+    CompressedImage, FrameTransform, FrameTransforms, JointState, JointStates, Log, SceneUpdate,
+    Timestamp, log::Level as FoxLevel,
 };
 use std::path::Path;
 
@@ -254,22 +254,13 @@ fn frames(
 
 /// `parent world → child` for a frame in mm (the message in metres).
 fn transform(stamp: Timestamp, child: &str, f: &Frame) -> FrameTransform {
-    let q = nalgebra::UnitQuaternion::from_matrix(&f.r);
+    use super::arm_scene::{metres, quaternion};
     FrameTransform {
         timestamp: Some(stamp),
         parent_frame_id: "world".into(),
         child_frame_id: child.into(),
-        translation: Some(Vector3 {
-            x: f.p.x / 1000.0,
-            y: f.p.y / 1000.0,
-            z: f.p.z / 1000.0,
-        }),
-        rotation: Some(Quaternion {
-            x: q.i,
-            y: q.j,
-            z: q.k,
-            w: q.w,
-        }),
+        translation: Some(metres(&f.p)),
+        rotation: Some(quaternion(&nalgebra::UnitQuaternion::from_matrix(&f.r))),
     }
 }
 
