@@ -113,6 +113,16 @@ pub(super) fn start(
     Ok(dir.to_path_buf())
 }
 
+/// Starts the live Foxglove view of `rt` when `--foxglove` gave an address.
+pub(super) fn serve_foxglove(rt: &mut Runtime, given: Option<&str>) -> anyhow::Result<()> {
+    let Some(given) = given else {
+        return Ok(());
+    };
+    let addr = crate::session::live::parse_addr(given)?;
+    rt.serve_foxglove(addr)?;
+    Ok(())
+}
+
 /// `armlab replay`.
 #[derive(Debug, Args)]
 pub struct ReplayArgs {
@@ -253,16 +263,7 @@ pub fn export(a: ExportArgs) -> anyhow::Result<i32> {
         eprintln!("armlab: {}: {n}", a.session.display());
     }
     let n = crate::session::mcap::export(&session, &a.mcap).map_err(anyhow::Error::msg)?;
-    println!(
-        "wrote {}: /joints {}, /tf {}, /scene {}, /blocks {}, /log {}, /events {}, /camera/color {} messages",
-        a.mcap.display(),
-        n.joints,
-        n.transforms,
-        n.scenes,
-        n.blocks,
-        n.log,
-        n.events,
-        n.images
-    );
+    let counts: Vec<String> = n.counts.iter().map(|(t, n)| format!("{t} {n}")).collect();
+    println!("wrote {}: {} messages", a.mcap.display(), counts.join(", "));
     Ok(0)
 }

@@ -235,9 +235,9 @@ pub struct Runtime {
     ticks: u64,
     /// The Lua thread's heartbeat and CPU time when it last moved (see [`Self::watch_for_stuck`]).
     last_beat: Option<(u64, Duration)>,
-    /// The session being recorded (`--record`), and the last tick it saw.
-    recorder: Option<crate::session::recorder::Recorder>,
-    recorded_tick: u64,
+    /// The session being recorded (`--record`) and the live view (`--foxglove`), fed by one
+    /// observer of the station.
+    feeds: recording::Feeds,
     /// A signal asked the run to end.
     quit: Option<signals::Signal>,
     /// The last stop outcome logged (each is said once).
@@ -373,8 +373,7 @@ impl Runtime {
             events,
             real_start: Instant::now(),
             ticks: 0,
-            recorder: None,
-            recorded_tick: u64::MAX,
+            feeds: recording::Feeds::default(),
             quit: None,
             stop_seen: crate::arm::StopOutcome::None,
             shut: false,

@@ -1,12 +1,47 @@
-//! The runtime's session recording: a recorder attached to the loop, fed each tick with what
-//! changed (status, arm state, log lines, script files) and finished when the run ends.
+//! What the runtime hands on each tick: one observer of the station whose records go to the
+//! session being recorded (`--record`) and to the live Foxglove view (`--foxglove`); events
+//! the runtime notes itself (reloads, e-stops, stops, signals) go to both too.
 
 use super::*;
+use crate::session::live::LiveView;
+use crate::session::observe::{Observer, Record};
+use crate::session::recorder::Recorder;
+
+/// The runtime's feeds.
+#[derive(Default)]
+pub(super) struct Feeds {
+    observer: Observer,
+    recorder: Option<Recorder>,
+    live: Option<LiveView>,
+    /// The last tick handed on.
+    seen_tick: Option<u64>,
+}
+
+impl Feeds {
+    /// Something is fed.
+    fn any(&self) -> bool {
+        self.recorder.is_some() || self.live.is_some()
+    }
+
+    /// Hands `records` to the recorder and the view.
+    fn send(&mut self, records: &[Record], s: &mut Station) {
+        if let Some(r) = self.recorder.as_mut() {
+            r.write(records);
+            r.frame(s);
+            for f in r.take_failures() {
+                s.log(Level::Warn, "session", f);
+            }
+        }
+        if let Some(l) = self.live.as_mut() {
+            l.tick(records, s);
+        }
+    }
+}
 
 impl Runtime {
     /// Records the rest of the run into `recorder`'s session: every tick from now on, the
     /// script files (now, and each version on reload) and the frames at its rate.
-    pub fn record(&mut self, mut recorder: crate::session::recorder::Recorder) {
+    pub fn record(&mut self, mut recorder: Recorder) {
         let files = self.script_files();
         let mut s = lock(&self.station);
         s.arm_mut().keep_commands(true);
@@ -25,13 +60,67 @@ impl Runtime {
             format!("recording this session into {}", recorder.dir().display()),
         );
         drop(s);
-        self.recorder = Some(recorder);
+        self.feeds.recorder = Some(recorder);
     }
 
-    /// Ends the recording (its manifest gets the end and the task's status); the folder.
+    /// Serves the station live to Foxglove on `addr` from now on; where it serves.
+    pub fn serve_foxglove(
+        &mut self,
+        addr: std::net::SocketAddr,
+    ) -> Result<std::net::SocketAddr, crate::session::live::LiveError> {
+        let mut s = lock(&self.station);
+        let view = LiveView::start(addr, &s)?;
+        let at = view.addr();
+        s.arm_mut().keep_commands(true);
+        s.log(
+            Level::Info,
+            "runtime",
+            format!("Foxglove view on ws://{at} (open it in the Foxglove app)"),
+        );
+        drop(s);
+        self.feeds.live = Some(view);
+        Ok(at)
+    }
+
+    /// Clients of the live view now (0 without one).
+    pub fn foxglove_clients(&self) -> usize {
+        self.feeds.live.as_ref().map_or(0, LiveView::clients)
+    }
+
+    /// Notes an event at station time `t` in the session and the live view.
+    pub(super) fn note_event(&mut self, t: f64, kind: &str, text: impl Into<String>) {
+        if !self.feeds.any() {
+            return;
+        }
+        let record = crate::session::observe::event(t, kind, text);
+        let station = self.station.clone();
+        let mut s = lock(&station);
+        self.feeds.send(std::slice::from_ref(&record), &mut s);
+    }
+
+    /// Saves the script files' versions not saved yet into the session (version `generation`).
+    pub(super) fn save_scripts(&mut self) {
+        if self.feeds.recorder.is_none() {
+            return;
+        }
+        let files = self.script_files();
+        let now = self.now();
+        if let Some(r) = self.feeds.recorder.as_mut() {
+            r.scripts(now, self.generation, &files);
+        }
+    }
+
+    /// The first write of the session that failed, if one did.
+    pub(super) fn session_failure(&mut self) -> Option<String> {
+        self.feeds.recorder.as_mut().and_then(Recorder::failure)
+    }
+
+    /// Ends the recording (its manifest gets the end and the task's status) and the live view;
+    /// the session's folder.
     pub fn finish_recording(&mut self) -> Option<PathBuf> {
-        let mut r = self.recorder.take()?;
         self.record_tick();
+        self.feeds.live = None;
+        let mut r = self.feeds.recorder.take()?;
         let t = self.now();
         let status = match self.status.parts() {
             (name, Some(detail)) => format!("{name}: {detail}"),
@@ -63,20 +152,16 @@ impl Runtime {
         }
     }
 
-    /// Hands the tick just made to the recorder (once per tick).
+    /// Hands the tick just made to the recorder and the view (once per tick).
     pub(super) fn record_tick(&mut self) {
-        if self.recorder.is_none() || self.recorded_tick == self.ticks {
+        if !self.feeds.any() || self.feeds.seen_tick == Some(self.ticks) {
             return;
         }
-        self.recorded_tick = self.ticks;
+        self.feeds.seen_tick = Some(self.ticks);
         let station = self.station.clone();
         let mut s = lock(&station);
         let status = self.status_rec(&s);
-        if let Some(r) = self.recorder.as_mut() {
-            r.tick(&mut s, status);
-            for f in r.take_failures() {
-                s.log(Level::Warn, "session", f);
-            }
-        }
+        let records = self.feeds.observer.tick(&mut s, status);
+        self.feeds.send(&records, &mut s);
     }
 }

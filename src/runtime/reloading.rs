@@ -127,12 +127,9 @@ impl Runtime {
         self.versions.loaded = Some(d);
         self.changed_on_disk = true;
         self.watch_versions();
-        let files = self.script_files();
-        if let Some(r) = self.recorder.as_mut() {
-            let now = lock(&self.station).now();
-            r.event(now, "reload", format!("version {}", self.generation));
-            r.scripts(now, self.generation, &files);
-        }
+        let now = self.now();
+        self.note_event(now, "reload", format!("version {}", self.generation));
+        self.save_scripts();
         true
     }
 

@@ -101,13 +101,11 @@ impl Runtime {
         }
         let stop = self.await_stop();
         self.note_stop(&stop);
-        if let Some(sig) = self.quit
-            && let Some(r) = self.recorder.as_mut()
-        {
-            let now = lock(&self.station).now();
-            r.event(now, "signal", sig.name());
+        if let Some(sig) = self.quit {
+            let now = self.now();
+            self.note_event(now, "signal", sig.name());
         }
-        let session_error = self.recorder.as_mut().and_then(|r| r.failure());
+        let session_error = self.session_failure();
         let session = self.finish_recording();
         self.shut = true;
         Ending {
@@ -151,11 +149,12 @@ impl Runtime {
         } else {
             Level::Info
         };
-        let mut s = lock(&self.station);
-        s.log(level, "arm", text.clone());
-        if let Some(r) = self.recorder.as_mut() {
-            r.event(s.now(), "stop", text);
-        }
+        let now = {
+            let mut s = lock(&self.station);
+            s.log(level, "arm", text.clone());
+            s.now()
+        };
+        self.note_event(now, "stop", text);
     }
 
     /// Follows the arm's stops as the run goes: each outcome is said once when it is known.

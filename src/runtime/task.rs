@@ -39,13 +39,7 @@ impl Runtime {
                 );
                 drop(s);
                 // Modules a task requires as it starts are saved with the session too.
-                if self.recorder.is_some() {
-                    let files = self.script_files();
-                    let now = self.now();
-                    if let Some(r) = self.recorder.as_mut() {
-                        r.scripts(now, self.generation, &files);
-                    }
-                }
+                self.save_scripts();
             }
             Err(e) => self.fail(e),
         }
@@ -61,10 +55,9 @@ impl Runtime {
             s.clear_moves();
             s.arm_mut().stop();
             s.log(Level::Warn, "runtime", format!("STOP: {why}"));
-            if let Some(r) = self.recorder.as_mut() {
-                r.event(s.now(), "estop", why);
-            }
         }
+        let now = self.now();
+        self.note_event(now, "estop", why);
         if self.task_running {
             self.end_task(TaskStatus::Stopped(why.to_string()));
         }

@@ -232,6 +232,11 @@ impl VisionWorker {
         self.keep_fps.store(fps.to_bits(), Ordering::Relaxed);
     }
 
+    /// The rate [`Self::keep_frames`] last asked for (frames a second; 0: none).
+    pub fn kept_fps(&self) -> f64 {
+        f64::from_bits(self.keep_fps.load(Ordering::Relaxed))
+    }
+
     /// Tells the thread the station time (s) and the arm's joints (rad), for its frames'
     /// stamps.
     pub fn set_state(&self, now: f64, joints: crate::kin::Joints) {

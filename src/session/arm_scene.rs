@@ -9,7 +9,7 @@ use crate::kin::RobotModel;
 use crate::kin::body::{PaintedSolid, Solid, arm_solids};
 use foxglove::messages::{
     Color, CubePrimitive, CylinderPrimitive, Pose, Quaternion, SceneEntity, SpherePrimitive,
-    Timestamp, Vector3,
+    TextPrimitive, Timestamp, Vector3,
 };
 use nalgebra::{Matrix3, UnitQuaternion, Vector3 as V3};
 
@@ -73,6 +73,92 @@ pub fn blocks_entity(
             size: Some(metres(&V3::new(b.side, b.side, b.side))),
             color: Some(c),
         });
+        if let Some(why) = &b.why {
+            let above = V3::new(b.xyz[0], b.xyz[1], b.xyz[2] + b.side / 2.0);
+            e.texts.push(label(&above, why));
+        }
+    }
+    e
+}
+
+/// A text floating at `at` (mm), facing the viewer.
+fn label(at: &V3<f64>, text: &str) -> TextPrimitive {
+    TextPrimitive {
+        pose: Some(Pose {
+            position: Some(metres(at)),
+            orientation: Some(quaternion(&UnitQuaternion::identity())),
+        }),
+        billboard: true,
+        font_size: 12.0,
+        scale_invariant: true,
+        color: Some(colour([255, 255, 255])),
+        text: text.into(),
+    }
+}
+
+/// A box of `size` (mm) centred at `centre`, turned by `yaw` about z.
+fn cube(centre: V3<f64>, size: V3<f64>, yaw: f64, color: Color) -> CubePrimitive {
+    CubePrimitive {
+        pose: Some(Pose {
+            position: Some(metres(&centre)),
+            orientation: Some(quaternion(&UnitQuaternion::from_axis_angle(
+                &V3::z_axis(),
+                yaw,
+            ))),
+        }),
+        size: Some(metres(&size)),
+        color: Some(color),
+    }
+}
+
+/// The board (a sheet just under z = 0) and its tags (dark squares on it, each labelled with
+/// its id), from the workcell.
+pub fn workcell_entity(w: &crate::config::workcell::Workcell, stamp: Timestamp) -> SceneEntity {
+    let mut e = SceneEntity {
+        timestamp: Some(stamp),
+        frame_id: "world".into(),
+        id: "workcell".into(),
+        ..SceneEntity::default()
+    };
+    let (x, y) = (w.board.x, w.board.y);
+    let sheet = 2.0;
+    e.cubes.push(cube(
+        V3::new((x[0] + x[1]) / 2.0, (y[0] + y[1]) / 2.0, -sheet / 2.0),
+        V3::new(x[1] - x[0], y[1] - y[0], sheet),
+        0.0,
+        colour([150, 120, 90]),
+    ));
+    for t in &w.tags {
+        let centre = V3::new(t.centre[0], t.centre[1], 0.25);
+        e.cubes.push(cube(
+            centre,
+            V3::new(t.size, t.size, 0.5),
+            t.yaw,
+            colour([20, 20, 20]),
+        ));
+        e.texts.push(label(
+            &(centre + V3::new(0.0, 0.0, 5.0)),
+            &format!("tag {}", t.id),
+        ));
+    }
+    e
+}
+
+/// The simulator's pieces where they truly are (each its bounding box, in its colour), for
+/// comparing with what vision saw.
+pub fn pieces_entity(pieces: &[crate::sim::piece::Piece], stamp: Timestamp) -> SceneEntity {
+    let mut e = SceneEntity {
+        timestamp: Some(stamp),
+        frame_id: "world".into(),
+        id: "sim_pieces".into(),
+        ..SceneEntity::default()
+    };
+    for p in pieces {
+        let b = p.obb();
+        let mut c = colour(p.colour.rgb());
+        c.a = 0.35;
+        let yaw = b.axes[(1, 0)].atan2(b.axes[(0, 0)]);
+        e.cubes.push(cube(b.centre, 2.0 * b.half, yaw, c));
     }
     e
 }

@@ -27,7 +27,11 @@
 //! its last second, a torn last line is skipped with a note.
 
 pub mod arm_scene;
+pub mod fox;
+pub mod live;
+pub mod live_camera;
 pub mod mcap;
+pub mod observe;
 pub mod plot;
 pub mod reader;
 

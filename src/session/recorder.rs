@@ -4,12 +4,9 @@
 //! only for noticing what changed — never for a disk write or an fsync.
 
 use super::SessionError;
-use super::{
-    CommandRec, End, EventRec, FrameRec, Manifest, ScriptRec, StateRec, StatusRec, utc_now,
-};
-use crate::arm::Arm;
+use super::observe::Record;
+use super::{End, FrameRec, Manifest, ScriptRec, utc_now};
 use crate::camera::Frame;
-use crate::runtime::log_book::{Level, LogLine};
 use crate::runtime::station::Station;
 use std::collections::HashSet;
 use std::fs::File;
@@ -21,19 +18,13 @@ use std::time::{Duration, Instant};
 
 /// How often the writer makes what it has written durable (fsync).
 pub const SYNC_EVERY: Duration = Duration::from_secs(1);
-/// A state line is written at least this often (station s) even when nothing changed.
-const HEARTBEAT_S: f64 = 1.0;
 /// Frames waiting for the encoder before new ones are dropped (encoding a 1280×720 frame
 /// takes tens of ms; the runtime never waits for it).
 const FRAME_QUEUE: usize = 2;
 
 /// What goes to the writer thread.
 enum Msg {
-    State(StateRec),
-    Status(StatusRec),
-    Command(CommandRec),
-    Log(LogLine),
-    Event(EventRec),
+    Record(Record),
     Frame(FrameRec),
     Script(ScriptRec),
     /// The final manifest: written, then the thread ends.
@@ -87,11 +78,11 @@ impl Streams {
 
     fn write(&mut self, m: &Msg) -> std::io::Result<()> {
         let (w, text) = match m {
-            Msg::State(r) => (&mut self.state, serde_json::to_string(r)),
-            Msg::Status(r) => (&mut self.status, serde_json::to_string(r)),
-            Msg::Command(r) => (&mut self.commands, serde_json::to_string(r)),
-            Msg::Log(r) => (&mut self.log, serde_json::to_string(r)),
-            Msg::Event(r) => (&mut self.events, serde_json::to_string(r)),
+            Msg::Record(Record::State(r)) => (&mut self.state, serde_json::to_string(r)),
+            Msg::Record(Record::Status(r)) => (&mut self.status, serde_json::to_string(r)),
+            Msg::Record(Record::Command(r)) => (&mut self.commands, serde_json::to_string(r)),
+            Msg::Record(Record::Log(r)) => (&mut self.log, serde_json::to_string(r)),
+            Msg::Record(Record::Event(r)) => (&mut self.events, serde_json::to_string(r)),
             Msg::Frame(r) => (&mut self.frames, serde_json::to_string(r)),
             Msg::Script(r) => (&mut self.scripts, serde_json::to_string(r)),
             Msg::End(_) => return Ok(()),
@@ -203,9 +194,8 @@ pub struct Recorder {
     failures: Receiver<String>,
     /// The first failure the writer threads reported (the manifest's `end` says it).
     first_failure: Option<String>,
-    last_state: Option<StateRec>,
-    last_status: Option<StatusRec>,
-    log_seen: u64,
+    /// Station time of the last state written (s).
+    last_t: f64,
     /// Seconds between recorded frames (infinite: none).
     frame_period: f64,
     /// The station time and number of the last frame recorded.
@@ -281,9 +271,7 @@ impl Recorder {
             framer: Some(framer),
             failures,
             first_failure: None,
-            last_state: None,
-            last_status: None,
-            log_seen: 0,
+            last_t: 0.0,
             frame_period: if fps > 0.0 { 1.0 / fps } else { f64::INFINITY },
             last_frame: None,
             frames: 0,
@@ -324,15 +312,6 @@ impl Recorder {
         self.first_failure.clone()
     }
 
-    /// Notes an event.
-    pub fn event(&mut self, t: f64, kind: &str, text: impl Into<String>) {
-        self.send(Msg::Event(EventRec {
-            t,
-            kind: kind.to_string(),
-            text: text.into(),
-        }));
-    }
-
     /// Saves the versions of `files` (script version `generation`) not saved yet.
     pub fn scripts(&mut self, t: f64, generation: u64, files: &[PathBuf]) {
         let root = crate::config::root::root().dir.clone();
@@ -368,113 +347,19 @@ impl Recorder {
         }
     }
 
-    /// Records one tick of the station: the arm's state (when it changed, or once a second),
-    /// the task's status (when it changed), new log lines, commands, a frame when one is due,
-    /// and the events they make.
-    pub fn tick(&mut self, s: &mut Station, status: StatusRec) {
-        let t = s.now();
-        let state = s.arm().state();
-        let rec = StateRec {
-            t,
-            q: state.joints.as_slice().to_vec(),
-            gripper: format!("{:?}", state.gripper).to_lowercase(),
-            mode: format!("{:?}", state.mode).to_lowercase(),
-            moving: state.moving,
-            fault: state.fault.clone(),
-            vendor: state.vendor_pose,
-        };
-        let prev = self.last_state.take();
-        if let Some(p) = &prev {
-            if p.gripper != rec.gripper {
-                match rec.gripper.as_str() {
-                    "closed" => self.event(t, "grasp", "the gripper closed"),
-                    "open" => self.event(t, "release", "the gripper opened"),
-                    _ => {}
-                }
+    /// Writes what the station's observer saw this tick (events the runtime notes itself
+    /// included).
+    pub fn write(&mut self, records: &[Record]) {
+        for r in records {
+            if let Record::State(st) = r {
+                self.last_t = st.t;
             }
-            if p.fault != rec.fault {
-                match &rec.fault {
-                    Some(f) => self.event(t, "fault", f.clone()),
-                    None => self.event(t, "fault_cleared", "the arm's fault is over"),
-                }
-            }
-        } else if let Some(f) = &rec.fault {
-            self.event(t, "fault", f.clone());
+            self.send(Msg::Record(r.clone()));
         }
-        let write = match &prev {
-            None => true,
-            Some(p) => !p.same_as(&rec) || t - p.t >= HEARTBEAT_S,
-        };
-        if write {
-            self.send(Msg::State(rec.clone()));
-            self.last_state = Some(rec);
-        } else {
-            self.last_state = prev;
-        }
-        self.status(status);
-        let (lines, seen) = s.log_book().lines_since(self.log_seen);
-        let lines: Vec<LogLine> = lines.cloned().collect();
-        // More lines in one tick than the station keeps: say how many the session lost.
-        let lost = (seen - self.log_seen).saturating_sub(lines.len() as u64);
-        self.log_seen = seen;
-        if lost > 0 {
-            self.send(Msg::Log(LogLine {
-                t,
-                level: Level::Warn,
-                source: "session".into(),
-                text: format!(
-                    "{lost} log lines in one tick were not recorded (the station keeps the last {})",
-                    crate::runtime::log_book::LOG_KEEP
-                ),
-            }));
-        }
-        for l in lines {
-            if l.level == Level::Error {
-                self.event(l.t, "error", l.text.clone());
-            }
-            self.send(Msg::Log(l));
-        }
-        for c in s.arm_mut().take_commands() {
-            self.send(Msg::Command(CommandRec { t, command: c }));
-        }
-        self.frame(s);
-    }
-
-    fn status(&mut self, rec: StatusRec) {
-        if self.last_status.is_none() && rec.status == "running" {
-            self.event(
-                rec.t,
-                "start",
-                format!("task started (version {})", rec.generation),
-            );
-        }
-        if let Some(p) = &self.last_status {
-            if p.same_as(&rec) {
-                return;
-            }
-            if p.status != rec.status {
-                let detail = rec.detail.clone().unwrap_or_default();
-                let (kind, text) = match rec.status.as_str() {
-                    "running" if p.status == "paused" => ("resume", "task resumed".to_string()),
-                    "running" => (
-                        "start",
-                        format!("task started (version {})", rec.generation),
-                    ),
-                    "paused" => ("pause", "task paused".to_string()),
-                    "finished" => ("finish", "task finished".to_string()),
-                    "failed" => ("fail", format!("task failed: {detail}")),
-                    "stopped" => ("stop", format!("task stopped: {detail}")),
-                    _ => ("status", rec.status.clone()),
-                };
-                self.event(rec.t, kind, text);
-            }
-        }
-        self.send(Msg::Status(rec.clone()));
-        self.last_status = Some(rec);
     }
 
     /// Hands the newest frame to the encoder when one is due (never waits for it).
-    fn frame(&mut self, s: &Station) {
+    pub fn frame(&mut self, s: &Station) {
         let Some(v) = s.vision() else {
             return;
         };
@@ -540,7 +425,7 @@ impl Recorder {
 
 impl Drop for Recorder {
     fn drop(&mut self) {
-        let t = self.last_state.as_ref().map_or(0.0, |s| s.t);
+        let t = self.last_t;
         self.finish(t, "ended without a status (armlab left)");
     }
 }

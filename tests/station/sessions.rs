@@ -64,11 +64,18 @@ fn mcap_reads_back(dir: &Path, session: &Session) {
         let want = match topic.as_str() {
             "/joints" => "foxglove.JointStates",
             "/tf" => "foxglove.FrameTransforms",
-            "/scene" | "/blocks" => "foxglove.SceneUpdate",
+            "/arm/scene" | "/vision/blocks" => "foxglove.SceneUpdate",
             "/log" | "/events" => "foxglove.Log",
+            "/arm/state" => "armlab.ArmState",
+            "/task/state" => "armlab.TaskState",
+            "/commands" => "armlab.Command",
             other => panic!("an unexpected channel {other}"),
         };
         assert_eq!(schema, want, "{topic}");
+        if m.channel.message_encoding == "json" {
+            let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            assert!(v["t"].is_number(), "{topic}: {v}");
+        }
         assert!(
             m.log_time >= *last.get(&topic).unwrap_or(&0),
             "{topic} in time order"
@@ -77,12 +84,7 @@ fn mcap_reads_back(dir: &Path, session: &Session) {
         if topic == "/tf" {
             let i = counts.get("/tf").copied().unwrap_or(0);
             let tf = foxglove::messages::FrameTransforms::decode(&m.data[..]).unwrap();
-            let tool = tf
-                .transforms
-                .iter()
-                .find(|t| t.child_frame_id == "tool")
-                .unwrap();
-            let p = tool.translation.as_ref().unwrap();
+            let p = frame_in_world(&tf, "tool");
             let f = model
                 .fk(
                     armlab::kin::FkMethod::Pox,
@@ -90,10 +92,7 @@ fn mcap_reads_back(dir: &Path, session: &Session) {
                     armlab::kin::EndPoint::Tool,
                 )
                 .unwrap();
-            let d = ((p.x * 1000.0 - f.p.x).powi(2)
-                + (p.y * 1000.0 - f.p.y).powi(2)
-                + (p.z * 1000.0 - f.p.z).powi(2))
-            .sqrt();
+            let d = (p - f.p).norm();
             assert!(d < 1e-6, "state {i}: the tool frame is {d} mm from FK");
             tools += 1;
         }
@@ -103,7 +102,7 @@ fn mcap_reads_back(dir: &Path, session: &Session) {
     // The arm drawn at most 30 times a second of the session, and at its end.
     let span = session.states.last().unwrap().t - session.states[0].t;
     assert!(
-        counts["/scene"] >= 2 && counts["/scene"] as f64 <= 30.0 * span + 40.0,
+        counts["/arm/scene"] >= 2 && counts["/arm/scene"] as f64 <= 30.0 * span + 40.0,
         "{counts:?}"
     );
     assert_eq!(tools, session.states.len());
@@ -112,6 +111,30 @@ fn mcap_reads_back(dir: &Path, session: &Session) {
         out.contains(&format!("/joints {}", session.states.len())),
         "{out}"
     );
+}
+
+/// Where `child`'s origin is in `world` (mm), composing the transforms up its parents.
+pub fn frame_in_world(
+    tf: &foxglove::messages::FrameTransforms,
+    child: &str,
+) -> nalgebra::Vector3<f64> {
+    let mut p = nalgebra::Vector3::zeros();
+    let mut at = child.to_string();
+    while at != "world" {
+        let t = tf
+            .transforms
+            .iter()
+            .find(|t| t.child_frame_id == at)
+            .unwrap_or_else(|| panic!("no transform to {at}"));
+        let v = t.translation.as_ref().unwrap();
+        let r = t.rotation.as_ref().unwrap();
+        let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            r.w, r.x, r.y, r.z,
+        ));
+        p = q * p + nalgebra::Vector3::new(v.x, v.y, v.z) * 1000.0;
+        at = t.parent_frame_id.clone();
+    }
+    p
 }
 
 /// Teaches three waypoints (tests/fixtures/hand.json stands in for the hand) into `demo`.
