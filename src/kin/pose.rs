@@ -3,7 +3,7 @@
 //! Poses are `[x, y, z, roll, pitch, yaw]` with roll-pitch-yaw about fixed axes,
 //! `R = Rz(yaw)·Ry(pitch)·Rx(roll)`, the convention of the Lite 6 SDK and the lab.
 
-use nalgebra::{Matrix3, Matrix4, Vector3};
+use nalgebra::{Matrix3, Matrix4, Rotation3, UnitQuaternion, Vector3};
 
 /// Below this `cos(pitch)` the pitch is treated as exactly ±90° (gimbal lock), where only
 /// `roll - yaw` (or `roll + yaw`) is defined and yaw is reported as 0.
@@ -193,6 +193,15 @@ pub fn rpy_from_matrix(r: &Matrix3<f64>) -> (f64, f64, f64) {
     }
 }
 
+/// The unit quaternion of the rotation matrix `r` (orthonormal to rounding), in closed form.
+///
+/// Not nalgebra's `UnitQuaternion::from_matrix`: that is an iterative fit started from the
+/// identity, and for a rotation near 180° (a link turned half round, a gripper pointing down)
+/// it can stop at a rotation hundreds of mm of arm away from `r`.
+pub fn quaternion_of(r: &Matrix3<f64>) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r))
+}
+
 /// The angle (rad, in [0, π]) of the rotation taking `a` to `b`, i.e. of `aᵀ·b`.
 ///
 /// Uses `atan2(|sin|, cos)` from the skew and symmetric parts, which stays accurate near 0
@@ -280,6 +289,33 @@ mod tests {
 
     fn max_abs(m: &Matrix3<f64>) -> f64 {
         m.iter().fold(0.0f64, |a, b| a.max(b.abs()))
+    }
+
+    /// Every rotation of a grid, the half turns about each axis among them, back from its
+    /// quaternion to rounding (nalgebra's iterative `from_matrix` was wrong at 18 of these
+    /// 2,601, all with yaw ±180°).
+    #[test]
+    fn quaternions_of_every_rotation_even_half_turns() {
+        let mut worst = 0.0f64;
+        for i in 0..17 {
+            for j in 0..17 {
+                for k in 0..9 {
+                    let r = matrix_from_rpy(
+                        -PI + 2.0 * PI * i as f64 / 16.0,
+                        -FRAC_PI_2 + PI * k as f64 / 8.0,
+                        -PI + 2.0 * PI * j as f64 / 16.0,
+                    );
+                    let back = quaternion_of(&r).to_rotation_matrix().into_inner();
+                    worst = worst.max(max_abs(&(back - r)));
+                }
+            }
+        }
+        assert!(worst < 1e-14, "{worst}");
+        for axis in [Vector3::x(), Vector3::y(), Vector3::z()] {
+            let r = axis_angle(&axis, PI);
+            let back = quaternion_of(&r).to_rotation_matrix().into_inner();
+            assert!(max_abs(&(back - r)) < 1e-15, "half turn about {axis:?}");
+        }
     }
 
     #[test]

@@ -231,7 +231,7 @@ fn add(e: &mut SceneEntity, solid: &Solid, color: Color) {
             e.cubes.push(CubePrimitive {
                 pose: Some(Pose {
                     position: Some(metres(&centre)),
-                    orientation: Some(quaternion(&UnitQuaternion::from_matrix(&r))),
+                    orientation: Some(quaternion(&crate::kin::pose::quaternion_of(&r))),
                 }),
                 size: Some(metres(&(2.0 * half))),
                 color: Some(color),

@@ -74,6 +74,10 @@ impl Clock {
 
 /// The channels on one context, and what the conversion remembers between records.
 pub struct Channels {
+    /// The context the channels and their sinks belong to: a server or writer holds it only
+    /// weakly, so without this it would be gone with the function that made it, and a client
+    /// that connects later would be told of no channel.
+    _ctx: Arc<Context>,
     model: Arc<RobotModel>,
     names: Vec<String>,
     clock: Clock,
@@ -117,6 +121,7 @@ impl Channels {
     ) -> Result<Channels, foxglove::FoxgloveError> {
         let names = model.joint_names().to_vec();
         Ok(Channels {
+            _ctx: ctx.clone(),
             names,
             clock,
             joints: ctx.channel_builder(topic::JOINTS).build(),
@@ -360,7 +365,7 @@ pub fn transform(stamp: Timestamp, parent: &str, child: &str, f: &Frame) -> Fram
         parent_frame_id: parent.into(),
         child_frame_id: child.into(),
         translation: Some(metres(&f.p)),
-        rotation: Some(quaternion(&nalgebra::UnitQuaternion::from_matrix(&f.r))),
+        rotation: Some(quaternion(&crate::kin::pose::quaternion_of(&f.r))),
     }
 }
 
@@ -416,28 +421,42 @@ mod tests {
     fn the_chain_composes_to_fk() {
         for robot in ["lite6", "rx200"] {
             let m = crate::kin::load::load_robot(robot).unwrap();
-            let q: Vec<f64> = (0..m.joints()).map(|i| 0.3 - 0.17 * i as f64).collect();
-            let tf = chain(&m, &q, Timestamp::new(1, 0));
-            assert_eq!(tf.len(), m.joints() + 3, "{robot}");
-            let mut f = Frame::translation(0.0, 0.0, 0.0);
-            for t in &tf {
-                let p = t.translation.unwrap();
-                let r = t.rotation.unwrap();
-                let rot = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-                    r.w, r.x, r.y, r.z,
-                ));
-                let step = Frame::new(
-                    *rot.to_rotation_matrix().matrix(),
-                    nalgebra::Vector3::new(p.x, p.y, p.z) * 1000.0,
-                );
-                f = f.mul(&step);
+            let mut poses: Vec<Vec<f64>> =
+                vec![(0..m.joints()).map(|i| 0.3 - 0.17 * i as f64).collect()];
+            // Links turned half round (the Lite 6 clearing the camera's view): an iterative
+            // quaternion fit put this tool 490 mm off.
+            poses.push([0.0, -1.2, 0.4, 0.0, 1.5, 0.0][..m.joints()].to_vec());
+            for q in &poses {
+                composes_to_fk(robot, &m, q);
             }
-            let fk = m
-                .fk(crate::kin::FkMethod::Pox, &q, crate::kin::EndPoint::Tool)
-                .unwrap();
-            let d = (f.p - fk.p).norm();
-            assert!(d < 1e-6, "{robot}: the chain's tool is {d} mm from FK");
-            assert_eq!(tf.last().unwrap().child_frame_id, "tool");
         }
+    }
+
+    /// The chain at `q` composed is the tool of FK (1e-6 mm).
+    fn composes_to_fk(robot: &str, m: &crate::kin::RobotModel, q: &[f64]) {
+        let tf = chain(m, q, Timestamp::new(1, 0));
+        assert_eq!(tf.len(), m.joints() + 3, "{robot}");
+        let mut f = Frame::translation(0.0, 0.0, 0.0);
+        for t in &tf {
+            let p = t.translation.unwrap();
+            let r = t.rotation.unwrap();
+            let rot = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                r.w, r.x, r.y, r.z,
+            ));
+            let step = Frame::new(
+                *rot.to_rotation_matrix().matrix(),
+                nalgebra::Vector3::new(p.x, p.y, p.z) * 1000.0,
+            );
+            f = f.mul(&step);
+        }
+        let fk = m
+            .fk(crate::kin::FkMethod::Pox, q, crate::kin::EndPoint::Tool)
+            .unwrap();
+        let d = (f.p - fk.p).norm();
+        assert!(
+            d < 1e-6,
+            "{robot} at {q:?}: the chain's tool is {d} mm from FK"
+        );
+        assert_eq!(tf.last().unwrap().child_frame_id, "tool");
     }
 }

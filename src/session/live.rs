@@ -246,10 +246,13 @@ impl LiveView {
         if self.sent.camera.is_some_and(|(_, seq)| seq == f.seq) {
             return;
         }
-        let pose = v.calibration().map(|c| c.pose);
+        let placed = v.calibration().map(|c| super::live_camera::Placed {
+            pose: c.pose,
+            correction: v.depth_correction().copied(),
+        });
         self.sent.camera = Some((now, f.seq));
         self.camera
-            .offer(f.clone(), self.ch.clock().stamp(f.timestamp), pose);
+            .offer(f.clone(), self.ch.clock().stamp(f.timestamp), placed);
     }
 
     /// What changes rarely, again: the board, the task and blocks, the camera's pose.

@@ -4,15 +4,17 @@
 //! - `/camera/color` (`foxglove.CompressedImage`, JPEG),
 //! - `/camera/depth` (`foxglove.RawImage`, `16UC1` in mm, every second pixel each way),
 //! - `/camera/points` (`foxglove.PointCloud`): every [`CLOUD_STEP`]th pixel with depth, in
-//!   the `world` frame by the camera's calibrated pose (in the `camera` frame before a
-//!   calibration), x y z in metres and the pixel's colour,
+//!   the `world` frame by the camera's calibrated pose and the depth correction that vision
+//!   uses (in the `camera` frame, as read, before a calibration), x y z in metres and the
+//!   pixel's colour,
 //! - `/camera/info` (`foxglove.CameraCalibration`): the intrinsics, so the 3-D panel draws the
 //!   camera's frustum and can lay the image on the scene.
 //!
 //! Each output is made only while a client subscribes to it.
 
 use crate::camera::Frame;
-use crate::camera::model::{CameraPose, Intrinsics};
+use crate::camera::model::{CameraPose, Intrinsics, deproject};
+use crate::vision::geometry::DepthCorrection;
 use foxglove::messages::{
     CameraCalibration, CompressedImage, PackedElementField, PointCloud, RawImage, Timestamp,
     packed_element_field::NumericType,
@@ -27,11 +29,21 @@ pub const CLOUD_STEP: usize = 8;
 /// Pixels between the depth image's pixels, each way.
 const DEPTH_STEP: usize = 2;
 
-/// A frame to publish: the frame, its stamp, and the camera's calibrated pose.
+/// A frame to publish: the frame, its stamp, and where the camera is.
 struct Job {
     frame: Arc<Frame>,
     stamp: Timestamp,
-    pose: Option<CameraPose>,
+    placed: Option<Placed>,
+}
+
+/// Where the calibration puts the camera, and the depth correction fitted on the board: what
+/// vision deprojects with, so that the cloud lies where vision sees.
+#[derive(Clone, Copy, Debug)]
+pub struct Placed {
+    /// The camera's calibrated pose.
+    pub pose: CameraPose,
+    /// The depth correction (`calib.fit_depth`), when fitted.
+    pub correction: Option<DepthCorrection>,
 }
 
 /// The camera channels (besides `/camera/color`, which the session's channels own).
@@ -77,11 +89,16 @@ impl CameraFeed {
     }
 
     /// Hands `frame` over unless the thread is still busy with the last one.
-    pub fn offer(&mut self, frame: Arc<Frame>, stamp: Timestamp, pose: Option<CameraPose>) {
+    pub fn offer(&mut self, frame: Arc<Frame>, stamp: Timestamp, placed: Option<Placed>) {
         let Some(tx) = &self.tx else {
             return;
         };
-        if let Err(TrySendError::Full(_)) = tx.try_send(Job { frame, stamp, pose }) {
+        let job = Job {
+            frame,
+            stamp,
+            placed,
+        };
+        if let Err(TrySendError::Full(_)) = tx.try_send(job) {
             self.dropped += 1;
         }
     }
@@ -128,7 +145,7 @@ fn feed_loop(out: &Outputs, rx: &Receiver<Job>) {
                 .log_with_time(&depth_image(f, job.stamp), job.stamp);
         }
         if out.points.has_sinks() {
-            let cloud = point_cloud(f, job.pose.as_ref(), job.stamp);
+            let cloud = point_cloud(f, job.placed.as_ref(), job.stamp);
             out.points.log_with_time(&cloud, job.stamp);
         }
         if out.info.has_sinks() {
@@ -179,9 +196,9 @@ fn depth_image(f: &Frame, stamp: Timestamp) -> RawImage {
 /// Bytes a point takes: x, y, z (f32, metres) and r, g, b, a (u8).
 const POINT_STRIDE: usize = 16;
 
-/// The cloud of every [`CLOUD_STEP`]th pixel with depth, in `world` when the camera's pose is
-/// known (else in `camera`).
-pub fn point_cloud(f: &Frame, pose: Option<&CameraPose>, stamp: Timestamp) -> PointCloud {
+/// The cloud of every [`CLOUD_STEP`]th pixel with depth, in `world` when the camera is placed
+/// (its depth corrected as vision corrects it), else in `camera` as the sensor reads.
+pub fn point_cloud(f: &Frame, placed: Option<&Placed>, stamp: Timestamp) -> PointCloud {
     let k = &f.intrinsics;
     let mut data = Vec::new();
     for v in (CLOUD_STEP / 2..f.height).step_by(CLOUD_STEP) {
@@ -194,10 +211,13 @@ pub fn point_cloud(f: &Frame, pose: Option<&CameraPose>, stamp: Timestamp) -> Po
             if z <= 0.0 {
                 continue;
             }
-            let in_camera = k.ray(u as f64, v as f64) * z;
-            let p = match pose {
-                Some(c) => c.camera_to_world().apply(&in_camera),
-                None => in_camera,
+            let (u_px, v_px) = (u as f64, v as f64);
+            let p = match placed {
+                Some(at) => {
+                    let z = at.correction.map_or(z, |c| c.correct(u_px, v_px, z));
+                    deproject(k, &at.pose, u_px, v_px, z)
+                }
+                None => k.ray(u_px, v_px) * z,
             };
             for c in [p.x, p.y, p.z] {
                 data.extend_from_slice(&((c / 1000.0) as f32).to_le_bytes());
@@ -213,7 +233,7 @@ pub fn point_cloud(f: &Frame, pose: Option<&CameraPose>, stamp: Timestamp) -> Po
     };
     PointCloud {
         timestamp: Some(stamp),
-        frame_id: if pose.is_some() { "world" } else { "camera" }.into(),
+        frame_id: if placed.is_some() { "world" } else { "camera" }.into(),
         pose: None,
         point_stride: POINT_STRIDE as u32,
         fields: vec![
@@ -279,7 +299,11 @@ mod tests {
             timestamp: 0.0,
             seq: 1,
         };
-        let c = point_cloud(&f, Some(&pose), Timestamp::new(1, 0));
+        let placed = Placed {
+            pose,
+            correction: None,
+        };
+        let c = point_cloud(&f, Some(&placed), Timestamp::new(1, 0));
         assert_eq!(c.frame_id, "world");
         let n = c.data.len() / POINT_STRIDE;
         assert_eq!(n, (64 / CLOUD_STEP) * (48 / CLOUD_STEP));

@@ -82,8 +82,10 @@ let done = false;
 function finish() {
   if (done) return;
   done = true;
-  process.stdout.write(JSON.stringify({ server: serverName, subscriptions: nextSub, topics }) + "\n");
-  process.exit(0);
+  // Exit once the write is flushed: exiting at once cuts what a pipe has not taken yet.
+  process.stdout.write(JSON.stringify({ server: serverName, subscriptions: nextSub, topics }) + "\n", () =>
+    process.exit(0),
+  );
 }
 setTimeout(() => {
   client.close();

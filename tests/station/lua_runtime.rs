@@ -400,6 +400,11 @@ fn move_to_and_move_line() {
         assert(arm.move_line({250, -100, 60, down, 0, 0}, {step = 5, speed = 100}))
         p = arm.pose()
         assert(math.abs(p.y + 100) < 1e-6, "line end")
+        -- A line that turns the gripper half round about the vertical (yaw π): the same
+        -- gripper pointing down, written as nalgebra's iterative quaternion fit got wrong.
+        assert(arm.move_line({250, -50, 60, down, 0, math.pi}, {step = 5, speed = 100}))
+        p = arm.pose()
+        assert(math.abs(p.y + 50) < 1e-6 and math.abs(math.abs(p.yaw) - math.pi) < 1e-6, "half-turn line end")
         local ok, err = arm.move_to({900, 0, 100, down, 0, 0})
         assert(not ok and err:find("out of reach"), err)
         log.info("done")

@@ -20,6 +20,7 @@ mod dashboard;
 mod docs;
 mod events;
 mod foreign_frames;
+mod foxglove;
 mod freezers;
 mod hidden_tags;
 mod hostile_corpus;

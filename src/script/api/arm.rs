@@ -10,7 +10,6 @@ use crate::runtime::link::{Handle, Held, Motion};
 use crate::runtime::station::{Segment, Wait};
 use crate::script::failure::{Failure, Kind};
 use mlua::{Lua, MultiValue, Table, Value};
-use nalgebra::UnitQuaternion;
 
 /// `true` for a started action.
 fn started() -> MultiValue {
@@ -482,8 +481,8 @@ fn plan_line(
         )));
     }
     let steps = (steps_f as usize).max(1);
-    let ra = UnitQuaternion::from_matrix(&start.r);
-    let rb = UnitQuaternion::from_matrix(&goal.r);
+    let ra = crate::kin::pose::quaternion_of(&start.r);
+    let rb = crate::kin::pose::quaternion_of(&goal.r);
     let mut prev: Joints = q0;
     let mut out = Vec::with_capacity(steps);
     let seg_time = (dist / steps as f64) / speed;
