@@ -200,34 +200,10 @@ pub enum PngData<'a> {
 /// picks the quick deflate (frames beside a running station) over the smaller one (figures).
 pub fn write_png(
     path: &Path,
-    (w, h): (usize, usize),
+    size: (usize, usize),
     data: PngData<'_>,
     fast: bool,
 ) -> Result<(), crate::camera::CameraError> {
-    let (colour, depth, bytes): (_, _, std::borrow::Cow<'_, [u8]>) = match data {
-        PngData::Rgb8(rgb) => {
-            if rgb.len() != w * h * 3 {
-                return Err(crate::camera::CameraError::Failed(format!(
-                    "{}: {} bytes for {w}×{h} RGB pixels",
-                    path.display(),
-                    rgb.len()
-                )));
-            }
-            (png::ColorType::Rgb, png::BitDepth::Eight, rgb.into())
-        }
-        PngData::Grey16(d) => {
-            if d.len() != w * h {
-                return Err(crate::camera::CameraError::Failed(format!(
-                    "{}: {} samples for {w}×{h} pixels",
-                    path.display(),
-                    d.len()
-                )));
-            }
-            // 16-bit PNG samples are big-endian.
-            let be: Vec<u8> = d.iter().flat_map(|v| v.to_be_bytes()).collect();
-            (png::ColorType::Grayscale, png::BitDepth::Sixteen, be.into())
-        }
-    };
     let name = path.file_name().ok_or_else(|| {
         crate::camera::CameraError::Failed(format!("{}: not a file name", path.display()))
     })?;
@@ -238,16 +214,7 @@ pub fn write_png(
     let written = (|| {
         let file = std::fs::File::create(&tmp).map_err(|e| fail(&e))?;
         let mut buf = std::io::BufWriter::new(file);
-        let mut enc = png::Encoder::new(&mut buf, w as u32, h as u32);
-        enc.set_color(colour);
-        enc.set_depth(depth);
-        if fast {
-            enc.set_compression(png::Compression::Fast);
-            enc.set_filter(png::FilterType::Up);
-        }
-        let mut writer = enc.write_header().map_err(|e| fail(&e))?;
-        writer.write_image_data(&bytes).map_err(|e| fail(&e))?;
-        writer.finish().map_err(|e| fail(&e))?;
+        encode_png(&mut buf, size, data, fast, &path.display().to_string())?;
         // Flushed here, where a full disk is an error (a drop would swallow it).
         std::io::Write::flush(&mut buf).map_err(|e| fail(&e))?;
         drop(buf);
@@ -258,6 +225,62 @@ pub fn write_png(
         let _ = std::fs::remove_file(&tmp);
     }
     written
+}
+
+/// A PNG of `w × h` px in memory (`fast` as for [`write_png`]): a frame for an MCAP file.
+pub fn png_bytes(
+    size: (usize, usize),
+    data: PngData<'_>,
+    fast: bool,
+) -> Result<Vec<u8>, crate::camera::CameraError> {
+    let mut out = Vec::new();
+    encode_png(&mut out, size, data, fast, "an image")?;
+    Ok(out)
+}
+
+/// Encodes a PNG of `w × h` px into `out`; `what` names it in an error.
+fn encode_png(
+    out: impl std::io::Write,
+    (w, h): (usize, usize),
+    data: PngData<'_>,
+    fast: bool,
+    what: &str,
+) -> Result<(), crate::camera::CameraError> {
+    let (colour, depth, bytes): (_, _, std::borrow::Cow<'_, [u8]>) = match data {
+        PngData::Rgb8(rgb) => {
+            if rgb.len() != w * h * 3 {
+                return Err(crate::camera::CameraError::Failed(format!(
+                    "{what}: {} bytes for {w}×{h} RGB pixels",
+                    rgb.len()
+                )));
+            }
+            (png::ColorType::Rgb, png::BitDepth::Eight, rgb.into())
+        }
+        PngData::Grey16(d) => {
+            if d.len() != w * h {
+                return Err(crate::camera::CameraError::Failed(format!(
+                    "{what}: {} samples for {w}×{h} pixels",
+                    d.len()
+                )));
+            }
+            // 16-bit PNG samples are big-endian.
+            let be: Vec<u8> = d.iter().flat_map(|v| v.to_be_bytes()).collect();
+            (png::ColorType::Grayscale, png::BitDepth::Sixteen, be.into())
+        }
+    };
+    let fail = |e: &dyn std::fmt::Display| {
+        crate::camera::CameraError::Failed(format!("cannot write {what}: {e}"))
+    };
+    let mut enc = png::Encoder::new(out, w as u32, h as u32);
+    enc.set_color(colour);
+    enc.set_depth(depth);
+    if fast {
+        enc.set_compression(png::Compression::Fast);
+        enc.set_filter(png::FilterType::Up);
+    }
+    let mut writer = enc.write_header().map_err(|e| fail(&e))?;
+    writer.write_image_data(&bytes).map_err(|e| fail(&e))?;
+    writer.finish().map_err(|e| fail(&e))
 }
 
 #[cfg(test)]

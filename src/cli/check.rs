@@ -26,6 +26,10 @@ pub struct CheckArgs {
     /// Camera frames a second a recording keeps (0: none; at most the frames a check takes).
     #[arg(long, default_value_t = crate::session::DEFAULT_RECORD_FPS, value_parser = super::session::parse_record_fps)]
     pub record_fps: f64,
+    #[command(flatten)]
+    pub foxglove: super::session::FoxgloveArg,
+    #[command(flatten)]
+    pub record_format: super::session::RecordFormatArg,
     /// The simulator (the default).
     #[arg(long)]
     pub sim: bool,
@@ -146,8 +150,9 @@ fn run_one(
         } else {
             given.join(name)
         };
-        super::session::start(&mut rt, &dir, a.record_fps, script)?;
+        super::session::start(&mut rt, &dir, a.record_fps, &a.record_format, script)?;
     }
+    super::session::serve_foxglove(&mut rt, &a.foxglove)?;
     rt.start();
     let status = rt.run_until_done(3600.0, |rt| {
         let lines = rt.take_new_lines();

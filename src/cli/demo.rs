@@ -38,6 +38,10 @@ pub struct DemoArgs {
     /// Camera frames a second a recording keeps (0: none).
     #[arg(long, default_value = "2")]
     pub record_fps: String,
+    #[command(flatten)]
+    pub foxglove: super::session::FoxgloveArg,
+    #[command(flatten)]
+    pub record_format: super::session::RecordFormatArg,
 }
 
 fn fmt_q(q: &[f64]) -> String {
@@ -85,6 +89,11 @@ pub fn run(a: DemoArgs) -> anyhow::Result<i32> {
         argv.push(dir.display().to_string());
         argv.push("--record-fps".into());
         argv.push(a.record_fps.clone());
+        argv.push("--record-format".into());
+        argv.push(a.record_format.record_format.name().into());
+    }
+    if let Some(addr) = &a.foxglove.foxglove {
+        argv.push(format!("--foxglove={addr}"));
     }
     let parsed = super::Cli::try_parse_from(std::iter::once("armlab".to_string()).chain(argv))
         .map_err(|e| anyhow::anyhow!("{e}"))?;

@@ -50,6 +50,10 @@ pub struct EventArgs {
     /// on the virtual clock).
     #[arg(long, default_value_t = crate::session::DEFAULT_RECORD_FPS, value_parser = super::session::parse_record_fps)]
     pub record_fps: f64,
+    #[command(flatten)]
+    pub foxglove: super::session::FoxgloveArg,
+    #[command(flatten)]
+    pub record_format: super::session::RecordFormatArg,
 }
 
 fn script_for(name: &str) -> PathBuf {
@@ -121,10 +125,17 @@ pub fn run(a: EventArgs) -> anyhow::Result<i32> {
     let session = match &a.record {
         Some(given) => {
             let dir = super::session::session_dir(given, &own.join("sessions"), Path::new(&a.name));
-            Some(super::session::start(&mut rt, &dir, a.record_fps, &script)?)
+            Some(super::session::start(
+                &mut rt,
+                &dir,
+                a.record_fps,
+                &a.record_format,
+                &script,
+            )?)
         }
         None => None,
     };
+    super::session::serve_foxglove(&mut rt, &a.foxglove)?;
     rt.start();
     let (status, elapsed) = run_task(&mut rt, a.dashboard, event.time_limit() * 2.0)?;
     if rt.quit_requested().is_some() {

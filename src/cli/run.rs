@@ -83,11 +83,10 @@ pub struct RunArgs {
     /// (`--speed max`) only the frames the script takes exist, at most this many.
     #[arg(long, default_value_t = crate::session::DEFAULT_RECORD_FPS, value_parser = super::session::parse_record_fps)]
     pub record_fps: f64,
-    /// Serve the station live to the Foxglove app (WebSocket; default 127.0.0.1:8765, the
-    /// app's own default; 0.0.0.0:PORT serves other machines, unencrypted: the book's "Foxglove"
-    /// says how to tunnel over SSH instead).
-    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::session::live::DEFAULT_ADDR)]
-    pub foxglove: Option<String>,
+    #[command(flatten)]
+    pub foxglove: super::session::FoxgloveArg,
+    #[command(flatten)]
+    pub record_format: super::session::RecordFormatArg,
     /// A collision in the simulator (the gripper or a held piece running into a piece or the
     /// board) is what this task means to do: the run is not failed for it.
     #[arg(long)]
@@ -139,9 +138,9 @@ pub fn run(a: RunArgs) -> anyhow::Result<i32> {
     };
     if let Some(dir) = &a.record {
         let dir = record_dir(dir, &a.data, &a.script);
-        super::session::start(&mut rt, &dir, a.record_fps, &a.script)?;
+        super::session::start(&mut rt, &dir, a.record_fps, &a.record_format, &a.script)?;
     }
-    super::session::serve_foxglove(&mut rt, a.foxglove.as_deref())?;
+    super::session::serve_foxglove(&mut rt, &a.foxglove)?;
     rt.start();
     if !a.headless {
         let shown = crate::tui::terminal::run_local(&mut rt, server.as_ref());

@@ -5,7 +5,7 @@
 use crate::runtime::Runtime;
 use crate::session::reader::Session;
 use crate::session::recorder::Recorder;
-use crate::session::{FORMAT, JointInfo, Manifest, utc_now};
+use crate::session::{FORMAT, JointInfo, Manifest, RecordFormat, utc_now};
 use clap::Args;
 use std::path::{Path, PathBuf};
 
@@ -57,6 +57,7 @@ pub(super) fn start(
     rt: &mut Runtime,
     dir: &Path,
     fps: f64,
+    format: &RecordFormatArg,
     script: &Path,
 ) -> anyhow::Result<PathBuf> {
     let (stamp, joints, tick) = {
@@ -107,15 +108,36 @@ pub(super) fn start(
         record_fps: fps,
         robot_file: robot_rel,
         end: None,
+        record_format: format.record_format,
     };
-    let rec = Recorder::create(dir, manifest, &configs).map_err(anyhow::Error::msg)?;
+    let model = rt.model().clone();
+    let rec = Recorder::create(dir, manifest, &configs, model).map_err(anyhow::Error::msg)?;
     rt.record(rec);
     Ok(dir.to_path_buf())
 }
 
+/// `--record-format`, the same on `run`, `demo`, `check` and `event`.
+#[derive(Debug, Clone, Default, Args)]
+pub struct RecordFormatArg {
+    /// What `--record` writes: folder (JSON lines and PNG frames, which replay and plot read),
+    /// mcap (session.mcap alone, for Foxglove) or folder+mcap.
+    #[arg(long, value_name = "FORMAT", default_value = "folder", value_parser = RecordFormat::parse)]
+    pub record_format: RecordFormat,
+}
+
+/// `--foxglove [ADDR]`, the same on `run`, `demo`, `check` and `event`.
+#[derive(Debug, Clone, Default, Args)]
+pub struct FoxgloveArg {
+    /// Serve the station live to the Foxglove app (WebSocket; default 127.0.0.1:8765, the
+    /// app's own default; 0.0.0.0:PORT serves other machines, unencrypted: the book's "Foxglove"
+    /// says how to tunnel over SSH instead).
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::session::live::DEFAULT_ADDR)]
+    pub foxglove: Option<String>,
+}
+
 /// Starts the live Foxglove view of `rt` when `--foxglove` gave an address.
-pub(super) fn serve_foxglove(rt: &mut Runtime, given: Option<&str>) -> anyhow::Result<()> {
-    let Some(given) = given else {
+pub(super) fn serve_foxglove(rt: &mut Runtime, arg: &FoxgloveArg) -> anyhow::Result<()> {
+    let Some(given) = arg.foxglove.as_deref() else {
         return Ok(());
     };
     let addr = crate::session::live::parse_addr(given)?;

@@ -119,6 +119,8 @@ pub struct McapSink {
     ch: Channels,
     drawing: Drawing,
     writer: Option<foxglove::McapWriterHandle<BufWriter<std::fs::File>>>,
+    /// The file again, to make what was flushed durable (the writer owns its own handle).
+    durable: std::fs::File,
 }
 
 impl McapSink {
@@ -134,10 +136,12 @@ impl McapSink {
             .create_new_buffered_file(path)
             .map_err(|e| SessionError::file(path, e))?;
         let ch = Channels::new(&ctx, model, clock).map_err(|e| SessionError::file(path, e))?;
+        let durable = std::fs::File::open(path).map_err(|e| SessionError::file(path, e))?;
         Ok(McapSink {
             ch,
             drawing: Drawing::default(),
             writer: Some(writer),
+            durable,
         })
     }
 
@@ -155,10 +159,14 @@ impl McapSink {
         self.ch.color(t, "png", png);
     }
 
-    /// Ends the chunk under way and writes it out, so that a reader gets everything so far.
+    /// Ends the chunk under way and makes it durable, so that a reader gets everything so far
+    /// even from a file whose writer was killed.
     pub fn flush(&self) -> std::io::Result<()> {
         match &self.writer {
-            Some(w) => w.flush().map_err(std::io::Error::other),
+            Some(w) => {
+                w.flush().map_err(std::io::Error::other)?;
+                self.durable.sync_data()
+            }
             None => Ok(()),
         }
     }

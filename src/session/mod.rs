@@ -21,6 +21,9 @@
 //! - `scripts/`: each version of each script file run (`scripts/v<version>/<name>`), and
 //!   `scripts.jsonl`: `t`, version, file, SHA-256, where the copy is.
 //! - `config/`: the robot and workcell files the run loaded (replay computes poses from them).
+//! - `session.mcap` (`--record-format mcap` or `folder+mcap`): the same run as MCAP, with the
+//!   live view's channels ([`fox`]); with `mcap` alone the JSON lines and PNG frames are not
+//!   written and `replay`/`plot` say to open the MCAP in Foxglove instead.
 //!
 //! Crash safety: lines are appended by a writer thread and flushed to disk (fsync) every second,
 //! frames are written to a temporary name and renamed; a session cut by `kill -9` reads up to
@@ -134,6 +137,64 @@ pub struct Manifest {
     /// How it ended (absent while it runs, and in a session cut short).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub end: Option<End>,
+    /// What was written (absent: the folder alone, as before MCAP).
+    #[serde(default, skip_serializing_if = "RecordFormat::is_folder")]
+    pub record_format: RecordFormat,
+}
+
+/// What a recording writes (`--record-format`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum RecordFormat {
+    /// JSON lines and PNG frames (`replay` and `plot` read them).
+    #[default]
+    #[serde(rename = "folder")]
+    Folder,
+    /// `session.mcap` alone (Foxglove reads it).
+    #[serde(rename = "mcap")]
+    Mcap,
+    /// Both.
+    #[serde(rename = "folder+mcap")]
+    Both,
+}
+
+/// The MCAP file of a session recorded with it.
+pub const SESSION_MCAP: &str = "session.mcap";
+
+impl RecordFormat {
+    /// `folder`, `mcap` or `folder+mcap`.
+    pub fn parse(s: &str) -> Result<RecordFormat, String> {
+        match s {
+            "folder" => Ok(RecordFormat::Folder),
+            "mcap" => Ok(RecordFormat::Mcap),
+            "folder+mcap" | "mcap+folder" => Ok(RecordFormat::Both),
+            other => Err(format!(
+                "{other:?} is no record format: give folder (JSON lines and PNG frames, for replay and plot), mcap (session.mcap, for Foxglove) or folder+mcap"
+            )),
+        }
+    }
+
+    /// Its name on the command line (what [`RecordFormat::parse`] reads).
+    pub fn name(self) -> &'static str {
+        match self {
+            RecordFormat::Folder => "folder",
+            RecordFormat::Mcap => "mcap",
+            RecordFormat::Both => "folder+mcap",
+        }
+    }
+
+    /// The JSON lines and PNG frames are written.
+    pub fn folder(self) -> bool {
+        self != RecordFormat::Mcap
+    }
+
+    /// `session.mcap` is written.
+    pub fn mcap(self) -> bool {
+        self != RecordFormat::Folder
+    }
+
+    fn is_folder(&self) -> bool {
+        *self == RecordFormat::Folder
+    }
 }
 
 /// A `state.jsonl` line.

@@ -102,6 +102,13 @@ impl Session {
                 super::FORMAT
             )));
         }
+        if !manifest.record_format.folder() {
+            return Err(SessionError::Format(format!(
+                "{} was recorded as MCAP only (--record-format mcap): open {} in Foxglove; replay and plot read sessions recorded with --record-format folder or folder+mcap",
+                dir.display(),
+                dir.join(super::SESSION_MCAP).display()
+            )));
+        }
         let mut notes = Vec::new();
         if manifest.end.is_none() {
             notes.push(
@@ -192,6 +199,7 @@ mod tests {
             record_fps: 2.0,
             robot_file: "config/arm/none.toml".into(),
             end: None,
+            record_format: Default::default(),
         };
         std::fs::write(
             dir.join("manifest.json"),

@@ -1,11 +1,14 @@
 //! The session recorder: the runtime hands it the station once per tick; it keeps what changed
-//! and sends it to a writer thread (JSON lines, flushed to disk every second) and frames to an
-//! encoder thread (PNGs under temporary names, renamed when whole), so the runtime loop pays
-//! only for noticing what changed — never for a disk write or an fsync.
+//! and sends it to a writer thread (JSON lines and/or `session.mcap`, made durable every
+//! second; an MCAP chunk ends at each of those, so a run cut by `kill -9` reads up to there)
+//! and frames to an encoder thread (PNGs under temporary names, renamed when whole), so the
+//! runtime loop pays only for noticing what changed — never for a disk write or an fsync.
 
 use super::SessionError;
+use super::fox::Clock;
+use super::mcap::McapSink;
 use super::observe::Record;
-use super::{End, FrameRec, Manifest, ScriptRec, utc_now};
+use super::{End, FrameRec, Manifest, RecordFormat, SESSION_MCAP, ScriptRec, utc_now};
 use crate::camera::Frame;
 use crate::runtime::station::Station;
 use std::collections::HashSet;
@@ -26,6 +29,8 @@ const FRAME_QUEUE: usize = 2;
 enum Msg {
     Record(Record),
     Frame(FrameRec),
+    /// A colour frame for the MCAP file: station time (s), PNG.
+    Image(f64, Vec<u8>),
     Script(ScriptRec),
     /// The final manifest: written, then the thread ends.
     End(Box<Manifest>),
@@ -85,7 +90,7 @@ impl Streams {
             Msg::Record(Record::Event(r)) => (&mut self.events, serde_json::to_string(r)),
             Msg::Frame(r) => (&mut self.frames, serde_json::to_string(r)),
             Msg::Script(r) => (&mut self.scripts, serde_json::to_string(r)),
-            Msg::End(_) => return Ok(()),
+            Msg::Image(..) | Msg::End(_) => return Ok(()),
         };
         let mut text = text.map_err(std::io::Error::other)?;
         text.push('\n');
@@ -102,8 +107,50 @@ impl Streams {
     }
 }
 
+/// What the writer thread writes to: the JSON lines, the MCAP file, or both.
+struct Outputs {
+    folder: Option<Streams>,
+    mcap: Option<McapSink>,
+}
+
+impl Outputs {
+    fn write(&mut self, m: &Msg) -> std::io::Result<()> {
+        if let Some(f) = &mut self.folder {
+            f.write(m)?;
+        }
+        if let Some(x) = &mut self.mcap {
+            match m {
+                Msg::Record(r) => x.write(r),
+                Msg::Image(t, png) => x.color(*t, png.clone()),
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
+    /// Everything so far made durable (the MCAP's chunk under way ended).
+    fn sync(&mut self) -> std::io::Result<()> {
+        if let Some(f) = &mut self.folder {
+            f.sync()?;
+        }
+        if let Some(x) = &self.mcap {
+            x.flush()?;
+        }
+        Ok(())
+    }
+
+    /// The last sync, and the MCAP file's summary written.
+    fn close(&mut self) -> std::io::Result<()> {
+        self.sync()?;
+        match &mut self.mcap {
+            Some(x) => x.close(),
+            None => Ok(()),
+        }
+    }
+}
+
 /// The writer thread: appends lines, syncs every [`SYNC_EVERY`], writes the final manifest.
-fn write_loop(dir: PathBuf, mut streams: Streams, rx: Receiver<Msg>, failed: Sender<String>) {
+fn write_loop(dir: PathBuf, mut streams: Outputs, rx: Receiver<Msg>, failed: Sender<String>) {
     let mut last_sync = Instant::now();
     let mut broken = false;
     loop {
@@ -113,12 +160,12 @@ fn write_loop(dir: PathBuf, mut streams: Streams, rx: Receiver<Msg>, failed: Sen
             Err(RecvTimeoutError::Timeout) => None,
             // The recorder was dropped without an end: make what there is durable.
             Err(RecvTimeoutError::Disconnected) => {
-                let _ = streams.sync();
+                let _ = streams.close();
                 return;
             }
         };
         if let Some(Msg::End(manifest)) = &msg {
-            let r = streams.sync().and_then(|()| {
+            let r = streams.close().and_then(|()| {
                 let text = serde_json::to_string_pretty(manifest).map_err(std::io::Error::other)?;
                 crate::fsutil::write_atomic(&dir.join("manifest.json"), text.as_bytes())
             });
@@ -148,9 +195,11 @@ fn write_loop(dir: PathBuf, mut streams: Streams, rx: Receiver<Msg>, failed: Sen
     }
 }
 
-/// The frame encoder thread: PNGs under temporary names, renamed when whole, then the line.
+/// The frame encoder thread: PNGs under temporary names, renamed when whole, then the line;
+/// the colour PNG to the MCAP file too when it is written.
 fn frame_loop(
     dir: PathBuf,
+    format: RecordFormat,
     rx: Receiver<(f64, usize, Arc<Frame>)>,
     lines: Sender<Msg>,
     failed: Sender<String>,
@@ -158,6 +207,20 @@ fn frame_loop(
     let frames = dir.join("frames");
     let mut wrote_meta = false;
     while let Ok((t, i, f)) = rx.recv() {
+        if format.mcap() {
+            use crate::camera::image_file::{PngData, png_bytes};
+            match png_bytes((f.width, f.height), PngData::Rgb8(&f.rgb), true) {
+                Ok(png) => {
+                    let _ = lines.send(Msg::Image(t, png));
+                }
+                Err(e) => {
+                    let _ = failed.send(format!("session frame {i}: {e}"));
+                }
+            }
+        }
+        if !format.folder() {
+            continue;
+        }
         let rgb = format!("frame_{i:05}_rgb.png");
         let depth = format!("frame_{i:05}_depth.png");
         let r = (|| -> Result<(), crate::camera::CameraError> {
@@ -218,11 +281,12 @@ fn refuse(dir: &Path, why: impl std::fmt::Display) -> SessionError {
 impl Recorder {
     /// Starts a session in `dir` (made if missing; one that already holds a session is
     /// refused), copying the config files the run loaded (`configs`: path in the session,
-    /// file) and writing the manifest.
+    /// file) and writing the manifest; `model` is the arm drawn in `session.mcap`.
     pub fn create(
         dir: &Path,
         manifest: Manifest,
         configs: &[(String, PathBuf)],
+        model: Arc<crate::kin::RobotModel>,
     ) -> Result<Recorder, SessionError> {
         if dir.join("manifest.json").exists() {
             return Err(refuse(
@@ -230,7 +294,9 @@ impl Recorder {
                 "already holds a session (manifest.json); give a new folder, or none for data/sessions/<time>",
             ));
         }
-        std::fs::create_dir_all(dir.join("frames")).map_err(|e| refuse(dir, e))?;
+        if manifest.record_format.folder() {
+            std::fs::create_dir_all(dir.join("frames")).map_err(|e| refuse(dir, e))?;
+        }
         std::fs::create_dir_all(dir.join("scripts")).map_err(|e| refuse(dir, e))?;
         for (rel, file) in configs {
             let to = dir.join(rel);
@@ -243,7 +309,22 @@ impl Recorder {
         let text = serde_json::to_string_pretty(&manifest).map_err(|e| refuse(dir, e))?;
         crate::fsutil::write_atomic(&dir.join("manifest.json"), text.as_bytes())
             .map_err(|e| refuse(dir, e))?;
-        let streams = Streams::open(dir).map_err(|e| refuse(dir, e))?;
+        let format = manifest.record_format;
+        let streams = Outputs {
+            folder: match format.folder() {
+                true => Some(Streams::open(dir).map_err(|e| refuse(dir, e))?),
+                false => None,
+            },
+            mcap: match format.mcap() {
+                true => {
+                    let clock = Clock {
+                        start: super::utc_seconds(&manifest.started).unwrap_or(0) as f64,
+                    };
+                    Some(McapSink::create(&dir.join(SESSION_MCAP), model, clock)?)
+                }
+                false => None,
+            },
+        };
         let (tx, rx) = std::sync::mpsc::channel();
         let (ftx, frx) = std::sync::mpsc::sync_channel(FRAME_QUEUE);
         let (fail_tx, failures) = std::sync::mpsc::channel();
@@ -258,7 +339,7 @@ impl Recorder {
             let (to, lines) = (dir.to_path_buf(), tx.clone());
             std::thread::Builder::new()
                 .name("armlab-frames".into())
-                .spawn(move || frame_loop(to, frx, lines, fail_tx))
+                .spawn(move || frame_loop(to, format, frx, lines, fail_tx))
                 .map_err(|e| refuse(dir, e))?
         };
         let fps = manifest.record_fps;

@@ -6,6 +6,8 @@
 //! JPEG decoding, the point cloud lying on the board, and armlab ending cleanly. The built
 //! binary from a station folder of its own, on the simulated Lite 6 and RX200. Without Node.js
 //! or the client's packages (`npm ci --prefix tests/foxglove`, which CI runs) it says SKIPPED.
+//! And a run recorded with `--record-format mcap`, cut by `kill -9`, read back with the `mcap`
+//! crate (the format project's own reader) up to its last second.
 
 use crate::common;
 
@@ -329,4 +331,84 @@ fn the_rx200_is_drawn_from_its_own_model() {
     let state = &last(&seen, "/arm/state").last().unwrap()["msg"];
     assert_eq!(state["q"].as_array().unwrap().len(), 5, "{state}");
     assert_eq!(state["lower"].as_array().unwrap().len(), 5, "{state}");
+}
+
+/// The `/arm/state` times (s) and topics an MCAP file gives up to where it can be read (a file
+/// cut short has no summary and may end in a torn record).
+fn readable(bytes: &[u8]) -> (Vec<f64>, std::collections::BTreeMap<String, usize>) {
+    let mut times = Vec::new();
+    let mut topics = std::collections::BTreeMap::new();
+    let Ok(stream) = mcap::MessageStream::new(bytes) else {
+        return (times, topics);
+    };
+    for m in stream {
+        let Ok(m) = m else {
+            break;
+        };
+        *topics.entry(m.channel.topic.clone()).or_insert(0) += 1;
+        if m.channel.topic == "/arm/state" {
+            let v: Value = serde_json::from_slice(&m.data).unwrap();
+            times.push(v["t"].as_f64().unwrap());
+        }
+    }
+    (times, topics)
+}
+
+#[test]
+fn an_mcap_recording_cut_by_kill_9_reads_up_to_its_last_second() {
+    let st = tempfile::tempdir().unwrap();
+    let dir = st.path();
+    let busy = "for i = 1, 200 do arm.move_j({0.3 * (i % 2), 0, 0, 0, 0, 0}, {speed = 1.0}) end";
+    std::fs::write(dir.join("busy.lua"), busy).unwrap();
+    let mut armlab = common::bin::armlab()
+        .current_dir(dir)
+        .args(["run", "busy.lua", "--headless", "--record", "cut"])
+        .args(["--record-format", "mcap", "--record-fps", "2", "--sag"])
+        .arg(common::fitted_sag_for("lite6"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn();
+    let file = dir.join("cut/session.mcap");
+    let last_t = || {
+        let bytes = std::fs::read(&file).unwrap_or_default();
+        readable(&bytes).0.last().copied().unwrap_or(0.0)
+    };
+    let t0 = Instant::now();
+    // The file is read while it is written: what its chunks hold so far.
+    while last_t() < 2.0 {
+        assert!(t0.elapsed() < Duration::from_secs(30), "no states written");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    // Station time is real time here: where the run is when it is killed.
+    let (t_seen, at) = (last_t(), Instant::now());
+    std::thread::sleep(Duration::from_millis(1700));
+    let t_killed = t_seen + at.elapsed().as_secs_f64();
+    armlab.signal(libc::SIGKILL);
+    let _ = armlab.wait();
+    let bytes = std::fs::read(&file).unwrap();
+    let (times, topics) = readable(&bytes);
+    let last = *times.last().unwrap();
+    assert!(
+        last >= t_killed - 1.0 - 0.3,
+        "the file reads to {last:.2} s; the run was killed at {t_killed:.2} s"
+    );
+    assert!(times.windows(2).all(|w| w[0] <= w[1]), "time order");
+    for topic in ["/joints", "/tf", "/arm/scene", "/commands", "/camera/color"] {
+        assert!(
+            topics.get(topic).is_some_and(|n| *n > 0),
+            "{topic}: {topics:?}"
+        );
+    }
+    // MCAP alone: no JSON lines, and replay says where the run is instead.
+    assert!(!dir.join("cut/state.jsonl").exists());
+    let out = common::bin::armlab()
+        .current_dir(dir)
+        .args(["replay", "cut", "--headless"])
+        .output();
+    assert_ne!(out.code(), 0);
+    assert!(
+        out.text().contains("recorded as MCAP only") && out.text().contains("session.mcap"),
+        "{}",
+        out.text()
+    );
 }
