@@ -3,7 +3,10 @@
 //! frames a second, without and with the recorder (state every tick, status, log, commands,
 //! the frames at the same rate encoded on the recorder's own thread). The camera hands out a
 //! prepared 1280×720 frame, so the numbers are the runtime's and the recorder's, not a
-//! renderer's. Reported per tick.
+//! renderer's. Reported per tick. And what the live Foxglove view (`--foxglove`) costs the
+//! same loop on the real clock: off, serving with no client, and with a client subscribed to
+//! every channel (camera JPEG, depth and point cloud at 10 fps included), as CPU per tick of
+//! the loop's thread and of the process, and the ticks' lateness against the 10 ms schedule.
 
 use armlab::arm::sim::SimArm;
 use armlab::camera::model::Intrinsics;
@@ -135,8 +138,9 @@ fn recorder(dir: &std::path::Path, fps: f64) -> Recorder {
         record_fps: fps,
         robot_file: "config/arm/lite6.toml".into(),
         end: None,
+        record_format: Default::default(),
     };
-    Recorder::create(dir, manifest, &[]).expect("session")
+    Recorder::create(dir, manifest, &[], Arc::new(model)).expect("session")
 }
 
 /// Time for `ticks` ticks of station time.
@@ -161,6 +165,27 @@ fn cpu(thread: bool) -> Duration {
     unsafe { libc::getrusage(who, &mut u) };
     let t = |v: libc::timeval| Duration::new(v.tv_sec as u64, v.tv_usec as u32 * 1000);
     t(u.ru_utime) + t(u.ru_stime)
+}
+
+/// Benches `name` as the CPU time (this thread's, or the process's) of `ticks` ticks of `rt`.
+fn cpu_per_ticks(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    rt: &mut Runtime,
+    thread: bool,
+    ticks: u64,
+) {
+    g.bench_function(name, |b| {
+        b.iter_custom(|iters| {
+            (0..iters)
+                .map(|_| {
+                    let c0 = cpu(thread);
+                    run_ticks(rt, ticks);
+                    cpu(thread) - c0
+                })
+                .sum()
+        })
+    });
 }
 
 /// The station's case: the real clock (`--speed 1`), where a tick is 10 ms of wall time. The
@@ -190,17 +215,110 @@ fn real_time(c: &mut Criterion) {
                 }
                 rt.start();
                 run_ticks(&mut rt, 20);
-                g.bench_function(&name, |b| {
-                    b.iter_custom(|iters| {
-                        (0..iters)
-                            .map(|_| {
-                                let c0 = cpu(thread);
-                                run_ticks(&mut rt, TICKS);
-                                cpu(thread) - c0
-                            })
-                            .sum()
-                    })
-                });
+                cpu_per_ticks(&mut g, &name, &mut rt, thread, TICKS);
+            }
+        }
+        g.finish();
+    }
+}
+
+/// A Foxglove client on a thread of its own: subscribes to every channel the view advertises
+/// and reads everything it is sent until the view closes; the bytes it got.
+fn foxglove_client(addr: std::net::SocketAddr) -> Arc<std::sync::atomic::AtomicU64> {
+    use std::sync::atomic::Ordering;
+    use tungstenite::client::IntoClientRequest as _;
+    let got = Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let bytes = got.clone();
+    let mut req = format!("ws://{addr}")
+        .into_client_request()
+        .expect("request");
+    req.headers_mut().insert(
+        "Sec-WebSocket-Protocol",
+        "foxglove.sdk.v1".parse().expect("header"),
+    );
+    let (mut ws, _) = tungstenite::connect(req).expect("the view accepts a client");
+    std::thread::spawn(move || {
+        let mut next = 0u32;
+        while let Ok(m) = ws.read() {
+            bytes.fetch_add(m.len() as u64, Ordering::Relaxed);
+            let tungstenite::Message::Text(text) = m else {
+                continue;
+            };
+            let v: serde_json::Value = serde_json::from_str(text.as_str()).unwrap_or_default();
+            if v["op"] != "advertise" {
+                continue;
+            }
+            let subs: Vec<serde_json::Value> = v["channels"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .map(|ch| {
+                    next += 1;
+                    serde_json::json!({"id": next, "channelId": ch["id"]})
+                })
+                .collect();
+            let msg = serde_json::json!({"op": "subscribe", "subscriptions": subs});
+            if ws
+                .send(tungstenite::Message::text(msg.to_string()))
+                .is_err()
+            {
+                break;
+            }
+        }
+    });
+    got
+}
+
+/// How late (ms) `ticks` ticks come against a 10 ms schedule: median, 99th percentile, worst.
+/// The schedule's origin is the one that puts the earliest tick exactly on time (the runtime's
+/// own origin is older than this measurement).
+fn lateness(rt: &mut Runtime, ticks: usize) -> [f64; 3] {
+    let t0 = Instant::now();
+    let ahead: Vec<f64> = (0..ticks)
+        .map(|i| {
+            rt.step();
+            (t0.elapsed().as_secs_f64() - 0.01 * i as f64) * 1e3
+        })
+        .collect();
+    let origin = ahead.iter().copied().fold(f64::INFINITY, f64::min);
+    let mut late: Vec<f64> = ahead.iter().map(|a| a - origin).collect();
+    late.sort_by(f64::total_cmp);
+    [late[ticks / 2], late[ticks * 99 / 100], late[ticks - 1]]
+}
+
+/// The live view on the real clock, with a camera task at 30 fps.
+fn live_view(c: &mut Criterion) {
+    const TICKS: u64 = 50;
+    for (group, thread) in [
+        ("live_view_loop_cpu", true),
+        ("live_view_process_cpu", false),
+    ] {
+        let mut g = c.benchmark_group(group);
+        g.throughput(Throughput::Elements(TICKS));
+        g.sample_size(10);
+        g.warm_up_time(Duration::from_millis(500));
+        g.measurement_time(Duration::from_secs(5));
+        for case in ["off", "serving_no_client", "one_client_all_channels"] {
+            let dir = tempfile::tempdir().expect("temp dir");
+            let mut rt = station(dir.path(), 30.0, Pace::Real(1.0));
+            let mut received = None;
+            if case != "off" {
+                let any_port = "127.0.0.1:0".parse().expect("address");
+                let at = rt.serve_foxglove(any_port).expect("the view starts");
+                if case == "one_client_all_channels" {
+                    received = Some(foxglove_client(at));
+                }
+            }
+            rt.start();
+            run_ticks(&mut rt, 50);
+            cpu_per_ticks(&mut g, case, &mut rt, thread, TICKS);
+            if thread {
+                let [p50, p99, max] = lateness(&mut rt, 500);
+                let got = received.map_or(0, |b| b.load(std::sync::atomic::Ordering::Relaxed));
+                println!(
+                    "live_view {case}: tick lateness over 500 ticks p50 {p50:.2} ms, p99 {p99:.2} ms, worst {max:.2} ms; the client got {:.1} MB",
+                    got as f64 / 1e6
+                );
             }
         }
         g.finish();
@@ -234,6 +352,7 @@ fn benches(c: &mut Criterion) {
     }
     g.finish();
     real_time(c);
+    live_view(c);
     // What the encoder thread spends on one frame (the CPU it takes beside the loop).
     let dir = tempfile::tempdir().expect("temp dir");
     let w = armlab::config::workcell::load_workcell("workcell").expect("workcell");

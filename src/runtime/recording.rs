@@ -23,6 +23,12 @@ impl Feeds {
         self.recorder.is_some() || self.live.is_some()
     }
 
+    /// Someone takes the records: a recording, or a client of the view. (Without, a tick of
+    /// the view costs a client count.)
+    fn watched(&self) -> bool {
+        self.recorder.is_some() || self.live.as_ref().is_some_and(|l| l.clients() > 0)
+    }
+
     /// Hands `records` to the recorder and the view.
     fn send(&mut self, records: &[Record], s: &mut Station) {
         if let Some(r) = self.recorder.as_mut() {
@@ -89,7 +95,7 @@ impl Runtime {
 
     /// Notes an event at station time `t` in the session and the live view.
     pub(super) fn note_event(&mut self, t: f64, kind: &str, text: impl Into<String>) {
-        if !self.feeds.any() {
+        if !self.feeds.watched() {
             return;
         }
         let record = crate::session::observe::event(t, kind, text);
@@ -160,6 +166,13 @@ impl Runtime {
         self.feeds.seen_tick = Some(self.ticks);
         let station = self.station.clone();
         let mut s = lock(&station);
+        if !self.feeds.watched() {
+            self.feeds.observer.pass(&mut s);
+            if let Some(l) = self.feeds.live.as_mut() {
+                l.idle(&s);
+            }
+            return;
+        }
         let status = self.status_rec(&s);
         let records = self.feeds.observer.tick(&mut s, status);
         self.feeds.send(&records, &mut s);

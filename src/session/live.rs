@@ -208,14 +208,27 @@ impl LiveView {
         }
     }
 
-    /// The newest camera frame to the feed, at most [`CAMERA_FPS`] a second.
-    fn frames(&mut self, s: &Station) {
-        let Some(v) = s.vision() else {
-            return;
+    /// A tick with no client: nothing is built or sent; the camera keeps the rate it had
+    /// before the view, and the next client gets everything at once.
+    pub fn idle(&mut self, s: &Station) {
+        self.keep_camera(s, false);
+        self.last_state = None;
+        self.last_status = None;
+        self.sent = Sent {
+            drawn: None,
+            camera: None,
+            again: None,
         };
-        let wanted = self.camera.wanted();
-        if wanted != self.raised {
-            self.raised = wanted;
+    }
+
+    /// Whole frames at [`CAMERA_FPS`] while a client watches the camera, else the rate the
+    /// camera kept before the view.
+    fn keep_camera(&mut self, s: &Station, wanted: bool) {
+        if wanted == self.raised {
+            return;
+        }
+        self.raised = wanted;
+        if let Some(v) = s.vision() {
             let fps = if wanted {
                 CAMERA_FPS.max(self.kept_fps)
             } else {
@@ -223,6 +236,15 @@ impl LiveView {
             };
             v.worker().keep_frames(fps);
         }
+    }
+
+    /// The newest camera frame to the feed, at most [`CAMERA_FPS`] a second.
+    fn frames(&mut self, s: &Station) {
+        let wanted = self.camera.wanted();
+        self.keep_camera(s, wanted);
+        let Some(v) = s.vision() else {
+            return;
+        };
         if !wanted {
             return;
         }

@@ -68,6 +68,16 @@ impl Observer {
         out
     }
 
+    /// A tick nobody takes records of (no recording, no client of the view): nothing is
+    /// built; the arm's commands are drained and the log marked read, and the next tick that
+    /// is watched gives the whole state again.
+    pub fn pass(&mut self, s: &mut Station) {
+        let _ = s.arm_mut().take_commands();
+        self.log_seen = s.log_book().lines_since(self.log_seen).1;
+        self.last_state = None;
+        self.last_status = None;
+    }
+
     fn state(&mut self, s: &Station, out: &mut Vec<Record>) {
         let t = s.now();
         let state = s.arm().state();

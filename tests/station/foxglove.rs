@@ -412,3 +412,56 @@ fn an_mcap_recording_cut_by_kill_9_reads_up_to_its_last_second() {
         out.text()
     );
 }
+
+/// Every panel id in a layout's mosaic tree.
+fn panels(tree: &Value, out: &mut Vec<String>) {
+    match tree {
+        Value::String(id) => out.push(id.clone()),
+        Value::Object(split) => {
+            panels(&split["first"], out);
+            panels(&split["second"], out);
+        }
+        other => panic!("a layout node that is no panel and no split: {other}"),
+    }
+}
+
+/// The book's Foxglove layout reads as JSON, places every panel it configures, and shows only
+/// channels the view and the MCAP files have.
+#[test]
+fn the_foxglove_layout_shows_only_channels_armlab_sends() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/src/armlab.foxglove-layout.json");
+    let layout: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let configs = layout["configById"].as_object().unwrap();
+    let mut placed = Vec::new();
+    panels(&layout["layout"], &mut placed);
+    placed.sort();
+    let mut configured: Vec<String> = configs.keys().cloned().collect();
+    configured.sort();
+    assert_eq!(placed, configured);
+    let known = |topic: &str| CHANNELS.iter().any(|(t, _)| *t == topic);
+    let mut shown = Vec::new();
+    for (id, c) in configs {
+        shown.extend(
+            c["topics"]
+                .as_object()
+                .into_iter()
+                .flatten()
+                .map(|(t, _)| t.clone()),
+        );
+        for key in ["imageTopic", "calibrationTopic"] {
+            shown.extend(c["imageMode"][key].as_str().map(String::from));
+        }
+        for key in ["topicToRender", "topicPath"] {
+            shown.extend(c[key].as_str().map(String::from));
+        }
+        for p in c["paths"].as_array().into_iter().flatten() {
+            let value = p["value"].as_str().unwrap();
+            shown.push(value.split('.').next().unwrap().to_string());
+        }
+        assert!(id.contains('!'), "{id}: a panel id is TYPE!name");
+    }
+    assert!(shown.len() >= 10, "{shown:?}");
+    for t in &shown {
+        assert!(known(t), "the layout shows {t}, which armlab does not send");
+    }
+}
