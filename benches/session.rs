@@ -298,11 +298,18 @@ fn live_view(c: &mut Criterion) {
         g.sample_size(10);
         g.warm_up_time(Duration::from_millis(500));
         g.measurement_time(Duration::from_secs(5));
-        for case in ["off", "serving_no_client", "one_client_all_channels"] {
+        // The first case takes no frames: what the loop does without a camera to wait on.
+        for case in [
+            "off_no_frames",
+            "off",
+            "serving_no_client",
+            "one_client_all_channels",
+        ] {
             let dir = tempfile::tempdir().expect("temp dir");
-            let mut rt = station(dir.path(), 30.0, Pace::Real(1.0));
+            let fps = if case == "off_no_frames" { 0.0 } else { 30.0 };
+            let mut rt = station(dir.path(), fps, Pace::Real(1.0));
             let mut received = None;
-            if case != "off" {
+            if !case.starts_with("off") {
                 let any_port = "127.0.0.1:0".parse().expect("address");
                 let at = rt.serve_foxglove(any_port).expect("the view starts");
                 if case == "one_client_all_channels" {

@@ -162,14 +162,14 @@ pub const SESSION_MCAP: &str = "session.mcap";
 
 impl RecordFormat {
     /// `folder`, `mcap` or `folder+mcap`.
-    pub fn parse(s: &str) -> Result<RecordFormat, String> {
+    pub fn parse(s: &str) -> Result<RecordFormat, SessionError> {
         match s {
             "folder" => Ok(RecordFormat::Folder),
             "mcap" => Ok(RecordFormat::Mcap),
             "folder+mcap" | "mcap+folder" => Ok(RecordFormat::Both),
-            other => Err(format!(
+            other => Err(SessionError::Format(format!(
                 "{other:?} is no record format: give folder (JSON lines and PNG frames, for replay and plot), mcap (session.mcap, for Foxglove) or folder+mcap"
-            )),
+            ))),
         }
     }
 

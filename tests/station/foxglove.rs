@@ -61,7 +61,7 @@ log.info("watched: " .. #blocks .. " blocks")
 time.sleep(0.5)
 "#;
 
-/// A short move for an arm without a camera check.
+/// A short move for an arm without a camera check (the RX200's five joints).
 const MOVE: &str = r#"
 time.sleep(1)
 arm.move_j({ 0.3, 0.2, 0.5, 0, 0.3 })
@@ -411,6 +411,47 @@ fn an_mcap_recording_cut_by_kill_9_reads_up_to_its_last_second() {
         "{}",
         out.text()
     );
+}
+
+/// On the fake Lite 6 controller over loopback: the controller's own flange beside ours.
+#[test]
+fn the_fake_lite6_is_drawn_with_the_controllers_own_flange() {
+    use armlab::arm::lite6::{FakeLite6, FakeOptions};
+    if client().is_none() {
+        eprintln!("SKIPPED: needs Node.js and `npm ci --prefix tests/foxglove` (CI has both)");
+        return;
+    }
+    let fake = FakeLite6::start(FakeOptions {
+        host: "127.0.0.1".into(),
+        cmd_port: 0,
+        report_port: 0,
+        rich_port: None,
+        model: std::sync::Arc::new(armlab::kin::load::load_robot("lite6").unwrap()),
+        calibration: None,
+    })
+    .unwrap();
+    let url = fake.url();
+    let seen = watch(
+        "lite6",
+        &MOVE.replace("0, 0.3 }", "0, 0.3, 0 }"),
+        &["--arm", &url],
+    );
+    let (compared, moving) = tool_frames_match_fk(&seen, "lite6");
+    assert!(
+        compared >= 50 && moving >= 5,
+        "{compared} states, {moving} moving"
+    );
+    let mut pairs = 0;
+    for m in last(&seen, "/tf") {
+        let tf = m["msg"]["transforms"].as_array().unwrap();
+        if let (Some(ours), Some(theirs)) = (in_world(tf, "flange"), in_world(tf, "vendor_flange"))
+        {
+            let d = (ours - theirs).norm();
+            assert!(d < 0.01, "the controller's flange is {d} mm from ours");
+            pairs += 1;
+        }
+    }
+    assert!(pairs >= 50, "{pairs} frames with the controller's flange");
 }
 
 /// Every panel id in a layout's mosaic tree.
