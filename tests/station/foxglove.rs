@@ -4,7 +4,8 @@
 //! prints what it got. Checked here: the schemas, the tool frame against our FK of the joints
 //! sent at the same instant (1e-6 mm), the detected blocks against the simulator's (2 mm), the
 //! JPEG decoding, the point cloud lying on the board, and armlab ending cleanly. The built
-//! binary from a station folder of its own, on the simulated Lite 6 and RX200. Without Node.js
+//! binary from a station folder of its own, on the simulated Lite 6 and RX200 and on the fake
+//! controllers of both (the Lite 6's over loopback, the RX200's servo bus on a pty). Without Node.js
 //! or the client's packages (`npm ci --prefix tests/foxglove`, which CI runs) it says SKIPPED.
 //! And a run recorded with `--record-format mcap`, cut by `kill -9`, read back with the `mcap`
 //! crate (the format project's own reader) up to its last second.
@@ -315,22 +316,33 @@ fn the_live_view_reads_back_with_foxgloves_client() {
     );
 }
 
+/// The RX200's five joints and its own links, simulated and on its fake servo bus.
 #[test]
 fn the_rx200_is_drawn_from_its_own_model() {
     if client().is_none() {
         eprintln!("SKIPPED: needs Node.js and `npm ci --prefix tests/foxglove` (CI has both)");
         return;
     }
-    let seen = watch("rx200", MOVE, &[]);
-    assert_eq!(seen["server"], "armlab rx200");
-    let (compared, moving) = tool_frames_match_fk(&seen, "rx200");
-    assert!(
-        compared >= 50 && moving >= 5,
-        "{compared} states, {moving} moving"
-    );
-    let state = &last(&seen, "/arm/state").last().unwrap()["msg"];
-    assert_eq!(state["q"].as_array().unwrap().len(), 5, "{state}");
-    assert_eq!(state["lower"].as_array().unwrap().len(), 5, "{state}");
+    // The simulated arm, then `armlab fake-rx200`'s servo bus on a pty.
+    let bus = tempfile::tempdir().unwrap();
+    let tty = bus.path().join("ttyRX200");
+    let fake = crate::rx200::fake_binary(bus.path(), &tty);
+    let url = format!("rx200://{}", tty.display());
+    for extra in [&[][..], &["--arm", &url][..]] {
+        let seen = watch("rx200", MOVE, extra);
+        assert_eq!(seen["server"], "armlab rx200");
+        let (compared, moving) = tool_frames_match_fk(&seen, "rx200");
+        assert!(
+            compared >= 50 && moving >= 5,
+            "{extra:?}: {compared} states, {moving} moving"
+        );
+        let state = &last(&seen, "/arm/state").last().unwrap()["msg"];
+        assert_eq!(state["q"].as_array().unwrap().len(), 5, "{state}");
+        assert_eq!(state["lower"].as_array().unwrap().len(), 5, "{state}");
+        let scene = &last(&seen, "/arm/scene").last().unwrap()["msg"]["entities"];
+        assert!(!scene.as_array().unwrap().is_empty(), "the arm is drawn");
+    }
+    fake.kill();
 }
 
 /// The `/arm/state` times (s) and topics an MCAP file gives up to where it can be read (a file

@@ -361,7 +361,7 @@ fn seed_servo_offsets_are_applied() {
 }
 
 /// `armlab fake-rx200 --pty TTY` started in `dir` (stdin and stdout piped), once its link is there.
-fn fake_binary(dir: &std::path::Path, tty: &std::path::Path) -> common::bin::Running {
+pub(crate) fn fake_binary(dir: &std::path::Path, tty: &std::path::Path) -> common::bin::Running {
     use std::process::Stdio;
     let fake = common::bin::armlab()
         .args(["fake-rx200", "--pty"])
