@@ -273,6 +273,15 @@ fn foxglove_client(addr: std::net::SocketAddr) -> Arc<std::sync::atomic::AtomicU
 /// The schedule's origin is the one that puts the earliest tick exactly on time (the runtime's
 /// own origin is older than this measurement).
 fn lateness(rt: &mut Runtime, ticks: usize) -> [f64; 3] {
+    // Caught up first: after a measurement the runtime is behind its schedule and its next
+    // ticks come at once, which would count as early ones and make the rest look late.
+    for _ in 0..1000 {
+        let t = Instant::now();
+        rt.step();
+        if t.elapsed() >= Duration::from_millis(5) {
+            break;
+        }
+    }
     let t0 = Instant::now();
     let ahead: Vec<f64> = (0..ticks)
         .map(|i| {
