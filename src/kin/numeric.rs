@@ -91,29 +91,39 @@ pub fn solve(
         EndPoint::Tool => model.tool().p,
     };
 
-    let mut starts: Vec<Joints> = Vec::with_capacity(2 + options.restarts);
     let clamped_seed = clamp(model, seed);
-    starts.push(clamped_seed);
     // The seed with the base turned toward the target: the usual first move of a person.
-    let azimuth = flange_target.p.y.atan2(flange_target.p.x);
-    let mut turned = clamped_seed;
-    let q0 = model.pox().fk_unchecked(&clamped_seed).p;
-    let delta = azimuth - q0.y.atan2(q0.x);
-    turned.as_mut_slice()[0] += super::pose::wrap_pi(delta);
-    starts.push(clamp(model, &turned));
-    let mut rng = rand::rngs::StdRng::seed_from_u64(0x00a7_1ab5);
-    for _ in 0..options.restarts {
+    let turned = || {
+        let azimuth = flange_target.p.y.atan2(flange_target.p.x);
+        let mut turned = clamped_seed;
+        let q0 = model.pox().fk_unchecked(&clamped_seed).p;
+        let delta = azimuth - q0.y.atan2(q0.x);
+        turned.as_mut_slice()[0] += super::pose::wrap_pi(delta);
+        clamp(model, &turned)
+    };
+    // The restarts, the same fixed sequence every call, drawn only when a start before them
+    // failed: most targets converge from the seed, and seeding the generator and drawing 32
+    // starts up front cost more than that first descent.
+    let mut rng = None;
+    let mut restart = || {
+        let rng = rng.get_or_insert_with(|| rand::rngs::StdRng::seed_from_u64(0x00a7_1ab5));
         let mut q = Joints::zeros(n);
         for (v, lim) in q.as_mut_slice().iter_mut().zip(model.limits()) {
             *v = rng.random_range(lim.min..=lim.max);
         }
-        starts.push(q);
-    }
+        q
+    };
+    let starts = 2 + options.restarts;
 
     let mut iterations = 0;
     let mut best = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
-    for start in &starts {
-        let (q, res, used) = descend(model, &flange_target, &point, start, options);
+    for k in 0..starts {
+        let start = match k {
+            0 => clamped_seed,
+            1 => turned(),
+            _ => restart(),
+        };
+        let (q, res, used) = descend(model, &flange_target, &point, &start, options);
         iterations += used;
         if res.position <= options.position_tolerance && res.rotation <= options.rotation_tolerance
         {
@@ -126,7 +136,7 @@ pub fn solve(
     }
     Err(IkError::NotConverged {
         iterations,
-        starts: starts.len(),
+        starts,
         position_mm: best.1,
         rotation_deg: best.2.to_degrees(),
     })
