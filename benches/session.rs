@@ -167,6 +167,20 @@ fn cpu(thread: bool) -> Duration {
     t(u.ru_utime) + t(u.ru_stime)
 }
 
+/// A group of real-clock cases of `ticks` ticks each: few samples (each takes real seconds).
+fn real_time_group<'a>(
+    c: &'a mut Criterion,
+    name: &str,
+    ticks: u64,
+) -> criterion::BenchmarkGroup<'a, criterion::measurement::WallTime> {
+    let mut g = c.benchmark_group(name);
+    g.throughput(Throughput::Elements(ticks));
+    g.sample_size(10);
+    g.warm_up_time(Duration::from_millis(500));
+    g.measurement_time(Duration::from_secs(5));
+    g
+}
+
 /// Benches `name` as the CPU time (this thread's, or the process's) of `ticks` ticks of `rt`.
 fn cpu_per_ticks(
     g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
@@ -197,11 +211,7 @@ fn real_time(c: &mut Criterion) {
         ("session_real_time_loop_cpu", true),
         ("session_real_time_process_cpu", false),
     ] {
-        let mut g = c.benchmark_group(group);
-        g.throughput(Throughput::Elements(TICKS));
-        g.sample_size(10);
-        g.warm_up_time(Duration::from_millis(500));
-        g.measurement_time(Duration::from_secs(5));
+        let mut g = real_time_group(c, group, TICKS);
         for fps in [2.0, 30.0] {
             for record in [false, true] {
                 let name = format!(
@@ -302,12 +312,8 @@ fn live_view(c: &mut Criterion) {
         ("live_view_loop_cpu", true),
         ("live_view_process_cpu", false),
     ] {
-        let mut g = c.benchmark_group(group);
-        g.throughput(Throughput::Elements(TICKS));
-        g.sample_size(10);
-        g.warm_up_time(Duration::from_millis(500));
-        g.measurement_time(Duration::from_secs(5));
-        // The first case takes no frames: what the loop does without a camera to wait on.
+        let mut g = real_time_group(c, group, TICKS);
+        // The first case takes no frames: the loop's baseline without a camera to serve.
         for case in [
             "off_no_frames",
             "off",

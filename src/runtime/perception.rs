@@ -108,6 +108,17 @@ impl VisionState {
         self.frame.as_ref()
     }
 
+    /// The newest frame there is: the camera thread's latest streamed one, or the last one a
+    /// script took when that is newer (the streamed one on a tie).
+    pub fn newest_frame(&self) -> Option<Arc<crate::camera::Frame>> {
+        let streamed = self.worker().live().and_then(|l| l.latest.clone());
+        match (streamed, self.frame()) {
+            (Some(a), Some(b)) if b.timestamp > a.timestamp => Some(b.clone()),
+            (Some(a), _) => Some(a),
+            (None, b) => b.cloned(),
+        }
+    }
+
     /// The calibration in use, if there is one.
     pub fn calibration(&self) -> Option<&crate::vision::extrinsics::Extrinsics> {
         self.calibration.as_ref()

@@ -256,13 +256,7 @@ impl LiveView {
         {
             return;
         }
-        let streamed = v.worker().live().and_then(|l| l.latest.clone());
-        let newest = match (streamed, v.frame()) {
-            (Some(a), Some(b)) if b.timestamp > a.timestamp => Some(b.clone()),
-            (Some(a), _) => Some(a),
-            (None, b) => b.cloned(),
-        };
-        let Some(f) = newest else {
+        let Some(f) = v.newest_frame() else {
             return;
         };
         if self.sent.camera.is_some_and(|(_, seq)| seq == f.seq) {
@@ -273,8 +267,8 @@ impl LiveView {
             correction: v.depth_correction().copied(),
         });
         self.sent.camera = Some((now, f.seq));
-        self.camera
-            .offer(f.clone(), self.ch.clock().stamp(f.timestamp), placed);
+        let stamp = self.ch.clock().stamp(f.timestamp);
+        self.camera.offer(f, stamp, placed);
     }
 
     /// What changes rarely, again: the board, the task and blocks, the camera's pose.

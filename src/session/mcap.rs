@@ -64,15 +64,9 @@ fn clock_of(session: &Session) -> Clock {
 pub fn export(session: &Session, out: &Path) -> Result<Exported, SessionError> {
     let model = Arc::new(session.robot()?);
     let part = out.with_extension("mcap.part");
-    let ctx = foxglove::Context::new();
-    let writer = foxglove::McapWriter::new()
-        .context(&ctx)
-        .create_new_buffered_file(&part)
-        .map_err(|e| SessionError::file(&part, e))?;
-    let mut ch =
-        Channels::new(&ctx, model, clock_of(session)).map_err(|e| SessionError::file(&part, e))?;
+    let mut sink = McapSink::create(&part, model, clock_of(session))?;
+    let (ch, drawing) = (&mut sink.ch, &mut sink.drawing);
     let mut n = Exported::default();
-    let mut drawing = Drawing::default();
     let mut drawn = 0;
     for (i, s) in session.states.iter().enumerate() {
         let draw = drawing.due(s, i + 1 == session.states.len());
@@ -108,7 +102,7 @@ pub fn export(session: &Session, out: &Path) -> Result<Exported, SessionError> {
         ch.color(f.t, "png", png);
     }
     n.add(topic::COLOR, session.frames.len());
-    writer.close().map_err(|e| SessionError::file(&part, e))?;
+    sink.close().map_err(|e| SessionError::file(&part, e))?;
     std::fs::rename(&part, out).map_err(|e| SessionError::file(out, e))?;
     Ok(n)
 }

@@ -444,16 +444,7 @@ impl Recorder {
         let Some(v) = s.vision() else {
             return;
         };
-        let streamed = v.worker().live().and_then(|l| l.latest.clone());
-        let newest = match (streamed, v.frame()) {
-            (Some(a), Some(b)) => Some(if a.timestamp >= b.timestamp {
-                a
-            } else {
-                b.clone()
-            }),
-            (a, b) => a.or_else(|| b.cloned()),
-        };
-        let Some(f) = newest else {
+        let Some(f) = v.newest_frame() else {
             return;
         };
         let due = match self.last_frame {

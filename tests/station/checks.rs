@@ -151,15 +151,7 @@ fn cp2_against_a_calibrated_controller_plots_the_vendor_fk_error() {
     // factory calibration moves them: our nominal DH then differs from its FK by millimetres.
     let model = armlab::kin::load::load_robot("lite6").unwrap();
     let calibrated = armlab::cli::fake::perturbed(model.urdf().unwrap(), 2.0, 4);
-    let fake = armlab::arm::lite6::fake::FakeLite6::start(armlab::arm::lite6::fake::FakeOptions {
-        host: "127.0.0.1".into(),
-        cmd_port: 0,
-        report_port: 0,
-        rich_port: None,
-        model: model.into(),
-        calibration: Some(calibrated),
-    })
-    .unwrap();
+    let fake = common::fake_lite6(Some(calibrated));
     let dir = tempfile::tempdir().unwrap();
     let report = dir.path().join("report");
     let data = dir.path().join("data");

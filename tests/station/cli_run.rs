@@ -365,7 +365,7 @@ mod signals {
     use super::common::Tmux;
     use crate::common;
     use crate::common::bin::Running;
-    use armlab::arm::lite6::{FakeLite6, FakeOptions, Fault};
+    use armlab::arm::lite6::{FakeLite6, Fault};
     use armlab::arm::rx200::FakeRx200;
     use armlab::kin::load::load_robot;
     use std::path::Path;
@@ -393,15 +393,7 @@ mod signals {
     const LONG_MOVE_RX200: &str = "arm.move_j({1.5, 0, 0, 0, 0}, {speed = 0.3})\n";
 
     fn fake_lite6() -> FakeLite6 {
-        FakeLite6::start(FakeOptions {
-            host: "127.0.0.1".into(),
-            cmd_port: 0,
-            report_port: 0,
-            rich_port: None,
-            model: Arc::new(load_robot("lite6").unwrap()),
-            calibration: None,
-        })
-        .unwrap()
+        common::fake_lite6(None)
     }
 
     /// `armlab run task.lua --headless --arm URL [extra]` in `dir`, output to files there.

@@ -428,20 +428,11 @@ fn an_mcap_recording_cut_by_kill_9_reads_up_to_its_last_second() {
 /// On the fake Lite 6 controller over loopback: the controller's own flange beside ours.
 #[test]
 fn the_fake_lite6_is_drawn_with_the_controllers_own_flange() {
-    use armlab::arm::lite6::{FakeLite6, FakeOptions};
     if client().is_none() {
         eprintln!("SKIPPED: needs Node.js and `npm ci --prefix tests/foxglove` (CI has both)");
         return;
     }
-    let fake = FakeLite6::start(FakeOptions {
-        host: "127.0.0.1".into(),
-        cmd_port: 0,
-        report_port: 0,
-        rich_port: None,
-        model: std::sync::Arc::new(armlab::kin::load::load_robot("lite6").unwrap()),
-        calibration: None,
-    })
-    .unwrap();
+    let fake = common::fake_lite6(None);
     let url = fake.url();
     let seen = watch(
         "lite6",

@@ -19,15 +19,7 @@ fn model() -> Arc<RobotModel> {
 }
 
 fn fake(calibration: Option<UrdfChain>) -> FakeLite6 {
-    FakeLite6::start(FakeOptions {
-        host: "127.0.0.1".into(),
-        cmd_port: 0,
-        report_port: 0,
-        rich_port: None,
-        model: model(),
-        calibration,
-    })
-    .unwrap()
+    common::fake_lite6(calibration)
 }
 
 fn fake_on(cmd: u16, report: u16) -> std::io::Result<FakeLite6> {

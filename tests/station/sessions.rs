@@ -370,19 +370,11 @@ log.info("arrived")
 
 #[test]
 fn a_controller_error_on_the_fake_lite6_shows_on_replay_when_it_happened() {
-    use armlab::arm::lite6::{FakeLite6, FakeOptions, Fault};
+    use armlab::arm::lite6::Fault;
     let st = station();
     let dir = st.path();
     std::fs::write(dir.join("scripts/slow.lua"), SLOW_MOVE).unwrap();
-    let fake = FakeLite6::start(FakeOptions {
-        host: "127.0.0.1".into(),
-        cmd_port: 0,
-        report_port: 0,
-        rich_port: None,
-        model: std::sync::Arc::new(armlab::kin::load::load_robot("lite6").unwrap()),
-        calibration: None,
-    })
-    .unwrap();
+    let fake = common::fake_lite6(None);
     let mut child = armlab(dir)
         .args([
             "run",

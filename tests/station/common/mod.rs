@@ -384,3 +384,19 @@ fn fit_sag(robot: &str) -> PathBuf {
     // Kept: the folder lives as long as the test binary.
     dir.keep().join("sag.json")
 }
+
+/// The fake Lite 6 controller on loopback (ports the system gives), the nominal arm, its joint
+/// origins moved by `calibration` when given (a real arm's factory calibration).
+pub fn fake_lite6(
+    calibration: Option<armlab::kin::urdf::UrdfChain>,
+) -> armlab::arm::lite6::FakeLite6 {
+    armlab::arm::lite6::FakeLite6::start(armlab::arm::lite6::FakeOptions {
+        host: "127.0.0.1".into(),
+        cmd_port: 0,
+        report_port: 0,
+        rich_port: None,
+        model: Arc::new(armlab::kin::load::load_robot("lite6").unwrap()),
+        calibration,
+    })
+    .unwrap()
+}
